@@ -1,0 +1,4 @@
+"""Allow ``python -m auvdepth``."""
+from .scripts.cli import main
+
+raise SystemExit(main())

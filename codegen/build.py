@@ -1,0 +1,525 @@
+"""Generate, build and load compiled CasADi functions, with a content-addressed cache.
+
+Three explicit phases, in the style of acados' code templates and PyBaMM's
+ahead-of-time compilation:
+
+1. :func:`generate` writes one C file (plus header) for a :class:`BuildSpec`'s
+   CasADi functions and any hand-written extra C sources into a folder;
+2. :func:`build` compiles them into ``lib<name>.so`` inside
+   ``build_root()/<name>-<key[:16]>/``, where the key is a sha256 over
+   everything that changes the binary (:func:`cache_key`);
+3. :func:`load` opens the library with :mod:`ctypes` (once per process).
+
+Each published folder holds the sources, the library, ``build.log`` (compiler
+output) and ``manifest.json``. A folder is only trusted if it *validates*
+(:func:`validate`): manifest readable, key matches, the library's sha256
+equals the manifest's. Builds happen in a temporary sibling folder that is
+published with one atomic :func:`os.rename`, so neither an interrupted nor a
+concurrent build can leave a broken library under the final name.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import datetime
+import errno
+import functools
+import hashlib
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import tempfile
+
+import casadi
+
+from ..errors import BuildError
+
+__all__ = [
+    "BuildSpec",
+    "BuildResult",
+    "build_root",
+    "cache_key",
+    "generate",
+    "build",
+    "validate",
+    "load",
+    "bind",
+]
+
+#: The repository's own build folder (first choice when writable).
+_REPO_BUILD_DIR = pathlib.Path(__file__).resolve().parents[1] / "build"
+_MANIFEST = "manifest.json"
+_LOG = "build.log"
+_LOG_TAIL_LINES = 15
+_PUBLISH_ATTEMPTS = 5
+_LOADED: dict[str, ctypes.CDLL] = {}
+
+
+@dataclasses.dataclass(frozen=True)
+class BuildSpec:
+    """What goes into one compiled library.
+
+    Attributes
+    ----------
+    name : str
+        Library and file family name, a C identifier, e.g. ``"closedloop"``.
+        Produces ``<name>.c``, ``<name>.h`` and ``lib<name>.so``.
+    functions : tuple of casadi.Function
+        Functions generated together into the single C file ``<name>.c``
+        (``casadi.CodeGenerator`` with ``with_header=True``).
+    extra_sources : tuple of (str, str)
+        ``(filename, C source text)`` pairs compiled into the same library,
+        e.g. a hand-written driver that ``#include "<name>.h"`` and calls the
+        generated functions. Filenames must be plain names (no directories).
+    extra_key : str
+        Any further text that changes the binary (e.g. JSON of baked-in
+        vehicle parameters); it only enters the cache key.
+    cflags : tuple of str
+        Compiler flags; must produce a shared library.
+    libs : tuple of str
+        Linker arguments placed after the sources.
+    """
+
+    name: str
+    functions: tuple
+    extra_sources: tuple = ()
+    extra_key: str = ""
+    cflags: tuple = ("-O3", "-fPIC", "-shared", "-pthread")
+    libs: tuple = ("-lm",)
+
+    def __post_init__(self):
+        if not self.name.isidentifier():
+            raise ValueError(f"BuildSpec.name must be a C identifier, got {self.name!r}")
+        for field in ("functions", "extra_sources", "cflags", "libs"):
+            object.__setattr__(self, field, tuple(getattr(self, field)))
+        object.__setattr__(
+            self, "extra_sources", tuple((str(n), str(t)) for n, t in self.extra_sources)
+        )
+        reserved = {f"{self.name}.c", f"{self.name}.h", _MANIFEST, _LOG}
+        for fname, _ in self.extra_sources:
+            if pathlib.PurePath(fname).name != fname or fname in reserved:
+                raise ValueError(f"invalid extra source filename {fname!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class BuildResult:
+    """Outcome of :func:`build`.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The shared library ``lib<name>.so``.
+    folder : pathlib.Path
+        Its published folder ``<build root>/<name>-<key[:16]>/``.
+    key : str
+        Full sha256 hex digest of the spec (:func:`cache_key`).
+    rebuilt : bool
+        True if this call ran the compiler.
+    reason : str
+        Human-readable explanation, e.g. ``"cache hit"`` or
+        ``"not built before"``.
+    """
+
+    path: pathlib.Path
+    folder: pathlib.Path
+    key: str
+    rebuilt: bool
+    reason: str
+
+
+# --------------------------------------------------------------------------- locations
+
+
+def _is_writable(path: pathlib.Path) -> bool:
+    """Return True if a file can actually be created in ``path``.
+
+    Permission bits are not consulted (root ignores them); we try it.
+    """
+    try:
+        with tempfile.TemporaryFile(dir=path):
+            return True
+    except OSError:
+        return False
+
+
+def _usable(path: pathlib.Path) -> bool:
+    """Create ``path`` if needed and report whether it is writable."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return _is_writable(path)
+
+
+def build_root() -> pathlib.Path:
+    """Return the folder that holds all build folders.
+
+    Returns
+    -------
+    pathlib.Path
+        ``$AUVDEPTH_BUILD_DIR`` if set; otherwise the repository's ``build/``
+        folder if it is (or can be made) writable; otherwise the user cache
+        folder ``$XDG_CACHE_HOME/auvdepth`` (default ``~/.cache/auvdepth``).
+
+    Raises
+    ------
+    BuildError
+        If ``$AUVDEPTH_BUILD_DIR`` is set but not writable, or no candidate is.
+
+    Notes
+    -----
+    The fallback from a read-only repository to the cache folder is silent;
+    the returned path (and :attr:`BuildResult.folder`) shows which was used.
+    """
+    explicit = os.environ.get("AUVDEPTH_BUILD_DIR")
+    if explicit:
+        path = pathlib.Path(explicit).expanduser()
+        if not _usable(path):
+            raise BuildError(
+                f"build directory {str(path)!r} (from AUVDEPTH_BUILD_DIR) is not writable. "
+                "Point AUVDEPTH_BUILD_DIR at a writable folder, or unset it to use "
+                "the default (the repository's build/ or ~/.cache/auvdepth)."
+            )
+        return path
+    if _usable(_REPO_BUILD_DIR):
+        return _REPO_BUILD_DIR
+    cache_home = os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache"
+    path = pathlib.Path(cache_home).expanduser() / "auvdepth"
+    if not _usable(path):
+        raise BuildError(
+            f"no writable build directory: neither {str(_REPO_BUILD_DIR)!r} nor "
+            f"{str(path)!r} is writable. Set AUVDEPTH_BUILD_DIR to a writable folder."
+        )
+    return path
+
+
+# --------------------------------------------------------------------------- compiler
+
+
+def _compiler() -> tuple[str, str]:
+    """Resolve ``$CC`` (default ``cc``); return ``(path, first line of --version)``."""
+    name = os.environ.get("CC", "cc")
+    path = shutil.which(name)
+    if path is None:
+        raise BuildError(
+            f"C compiler {name!r} not found on PATH. Install one (e.g. apt-get install gcc) "
+            f"or point CC at it: CC=/usr/bin/gcc auvdepth ..."
+        )
+    path = os.path.realpath(path)
+    return path, _compiler_version(path)
+
+
+@functools.lru_cache(maxsize=None)
+def _compiler_version(path: str) -> str:
+    try:
+        proc = subprocess.run(
+            [path, "--version"], capture_output=True, text=True, timeout=30, check=False
+        )
+    except (OSError, subprocess.SubprocessError) as err:
+        raise BuildError(f"C compiler {path!r} could not be run: {err}") from err
+    lines = (proc.stdout or proc.stderr).splitlines()
+    return lines[0].strip() if lines else ""
+
+
+# --------------------------------------------------------------------------- phases
+
+
+def cache_key(spec: BuildSpec) -> str:
+    """Hash everything that changes the compiled library.
+
+    Parameters
+    ----------
+    spec : BuildSpec
+        The library to describe.
+
+    Returns
+    -------
+    str
+        sha256 hex digest over the name, each function's ``serialize()``
+        string, every extra source's name and text, ``extra_key``, the CasADi
+        version, the compiler's resolved path and ``--version`` line, cflags
+        and libs.
+
+    Raises
+    ------
+    BuildError
+        If the C compiler cannot be found.
+    """
+    cc_path, cc_version = _compiler()
+    h = hashlib.sha256()
+
+    def part(text: str) -> None:
+        data = text.encode()
+        h.update(len(data).to_bytes(8, "little"))  # length-prefix: no ambiguous joins
+        h.update(data)
+
+    part(spec.name)
+    for f in spec.functions:
+        part(f.serialize())
+    for fname, text in spec.extra_sources:
+        part(fname)
+        part(text)
+    for text in (spec.extra_key, casadi.__version__, cc_path, cc_version):
+        part(text)
+    part("\0".join(spec.cflags))
+    part("\0".join(spec.libs))
+    return h.hexdigest()
+
+
+def generate(spec: BuildSpec, folder) -> list[pathlib.Path]:
+    """Write the C sources of ``spec`` into ``folder``.
+
+    Parameters
+    ----------
+    spec : BuildSpec
+        Functions and extra sources to write.
+    folder : path-like
+        Existing destination folder.
+
+    Returns
+    -------
+    list of pathlib.Path
+        ``<name>.c``, ``<name>.h``, then the extra sources, in order.
+    """
+    folder = pathlib.Path(folder)
+    cg = casadi.CodeGenerator(f"{spec.name}.c", {"with_header": True})
+    for f in spec.functions:
+        cg.add(f)
+    cg.generate(str(folder) + os.sep)
+    paths = [folder / f"{spec.name}.c", folder / f"{spec.name}.h"]
+    for fname, text in spec.extra_sources:
+        (folder / fname).write_text(text)
+        paths.append(folder / fname)
+    return paths
+
+
+def _sha256_file(path: pathlib.Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def validate(folder, key: str | None = None) -> str | None:
+    """Check that a build folder holds an intact library.
+
+    Parameters
+    ----------
+    folder : path-like
+        A ``<name>-<key16>`` build folder.
+    key : str, optional
+        Expected full cache key; if given, the manifest's must equal it.
+
+    Returns
+    -------
+    str or None
+        None if the folder validates, else what is wrong (e.g. ``"not built
+        before"``, ``"library failed its manifest hash (truncated or foreign
+        file)"``).
+    """
+    folder = pathlib.Path(folder)
+    if not folder.is_dir():
+        return "not built before"
+    try:
+        manifest = json.loads((folder / _MANIFEST).read_text())
+        so = folder / manifest["library"]
+        expected_sha = manifest["library_sha256"]
+        found_key = manifest["key"]
+    except FileNotFoundError:
+        return "manifest missing (interrupted or foreign folder)"
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        return f"manifest unreadable ({type(err).__name__}: {err})"
+    if key is not None and found_key != key:
+        return "manifest key does not match the folder's spec"
+    if not so.is_file():
+        return "library missing"
+    if _sha256_file(so) != expected_sha:
+        return "library failed its manifest hash (truncated or foreign file)"
+    return None
+
+
+def _compile(spec: BuildSpec, folder: pathlib.Path, sources, cc_path: str) -> pathlib.Path:
+    """Compile ``sources`` in ``folder`` into ``lib<name>.so``; log to ``build.log``."""
+    so = folder / f"lib{spec.name}.so"
+    cmd = [cc_path, *spec.cflags, "-I", ".", "-o", so.name]
+    cmd += [p.name for p in sources if p.suffix == ".c"]
+    cmd += list(spec.libs)
+    log = folder / _LOG
+    try:
+        proc = subprocess.run(
+            cmd, cwd=folder, capture_output=True, text=True, check=False
+        )
+        output, ok = proc.stdout + proc.stderr, proc.returncode == 0 and so.is_file()
+        status = f"exit code {proc.returncode}"
+    except OSError as err:
+        output, ok, status = str(err), False, "could not start"
+    log.write_text("$ " + " ".join(cmd) + "\n" + output + f"\n[{status}]\n")
+    if not ok:
+        failed = folder.with_name(folder.name.replace(".tmp-", ".failed-", 1))
+        os.rename(folder, failed)
+        tail = "\n".join(output.strip().splitlines()[-_LOG_TAIL_LINES:])
+        raise BuildError(
+            f"compiling {spec.name!r} failed ({status}); full log: {failed / _LOG}\n{tail}"
+        )
+    return so
+
+
+def _write_manifest(spec, folder, key, so, sources, cc_path, cc_version) -> None:
+    manifest = {
+        "name": spec.name,
+        "key": key,
+        "casadi_version": casadi.__version__,
+        "compiler": {"path": cc_path, "version": cc_version},
+        "cflags": list(spec.cflags),
+        "libs": list(spec.libs),
+        "functions": [f.name() for f in spec.functions],
+        "sources": [p.name for p in sources],
+        "library": so.name,
+        "library_sha256": _sha256_file(so),
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(),
+        "extra_key": spec.extra_key,
+    }
+    (folder / _MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+
+
+def _discard(folder: pathlib.Path) -> None:
+    """Move ``folder`` aside atomically, then delete it (no-op if it vanished)."""
+    trash = folder.with_name(f".trash-{folder.name}-{os.getpid()}-{os.urandom(4).hex()}")
+    try:
+        os.rename(folder, trash)
+    except FileNotFoundError:
+        return
+    shutil.rmtree(trash, ignore_errors=True)
+
+
+def build(spec: BuildSpec, root=None, force: bool = False) -> BuildResult:
+    """Return a valid compiled library for ``spec``, compiling only if needed.
+
+    Parameters
+    ----------
+    spec : BuildSpec
+        What to build.
+    root : path-like, optional
+        Build root; default :func:`build_root`.
+    force : bool
+        Rebuild and replace even if a valid cached library exists.
+
+    Returns
+    -------
+    BuildResult
+        Path of the library and why it was (not) rebuilt.
+
+    Raises
+    ------
+    BuildError
+        If the compiler is missing, the build root is not writable, or the
+        compile fails (the message names the log; the failed folder is kept
+        as ``.failed-<name>-<key16>-...`` and never published).
+
+    Notes
+    -----
+    The folder is compiled as ``.tmp-<name>-<key16>-<pid>-<random>`` and
+    published with :func:`os.rename`. If another process published first and
+    its folder validates, that one is used and ours deleted; a folder that
+    does not validate is moved aside (``.trash-...``) and replaced. The
+    published library is never written in place, so processes that already
+    loaded it are unaffected.
+    """
+    root = pathlib.Path(root) if root is not None else build_root()
+    key = cache_key(spec)
+    tag = f"{spec.name}-{key[:16]}"
+    final = root / tag
+    result = functools.partial(BuildResult, final / f"lib{spec.name}.so", final, key)
+
+    problem = validate(final, key)
+    if problem is None and not force:
+        return result(False, "cache hit")
+    reason = "forced rebuild (force=True)" if force else problem
+    if problem not in (None, "not built before"):
+        reason += ": rebuilt"
+
+    cc_path, cc_version = _compiler()
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".tmp-{tag}-{os.getpid()}-", dir=root))
+    except OSError as err:
+        raise BuildError(f"cannot create a build folder in {str(root)!r}: {err}") from err
+    try:
+        sources = generate(spec, tmp)
+        so = _compile(spec, tmp, sources, cc_path)  # renames tmp to .failed-* on error
+        _write_manifest(spec, tmp, key, so, sources, cc_path, cc_version)
+        for _ in range(_PUBLISH_ATTEMPTS):
+            try:
+                os.rename(tmp, final)
+                return result(True, reason)
+            except OSError as err:
+                if err.errno not in (errno.EEXIST, errno.ENOTEMPTY):
+                    raise
+            if not force and validate(final, key) is None:
+                shutil.rmtree(tmp, ignore_errors=True)
+                return result(True, reason + "; another process published the same "
+                              "library first, using its copy")
+            _discard(final)  # invalid (or force): move it aside, then retry
+            force = False  # replace at most once; afterwards defer to a valid copy
+        raise BuildError(f"could not publish {final} (concurrent builds kept replacing it)")
+    except BaseException:
+        if tmp.exists():  # interrupted or failed before publishing: never leave .tmp-*
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def load(result: BuildResult) -> ctypes.CDLL:
+    """Open a built library, at most once per process and path.
+
+    Parameters
+    ----------
+    result : BuildResult
+        As returned by :func:`build`.
+
+    Returns
+    -------
+    ctypes.CDLL
+        The library; no argtypes are set (use :func:`bind`).
+    """
+    key = str(pathlib.Path(result.path).resolve())
+    if key not in _LOADED:
+        _LOADED[key] = ctypes.CDLL(key)
+    return _LOADED[key]
+
+
+def bind(lib: ctypes.CDLL, name: str, restype, argtypes):
+    """Look up a C function and set its signature (once).
+
+    Parameters
+    ----------
+    lib : ctypes.CDLL
+        Library from :func:`load`.
+    name : str
+        Exported symbol name.
+    restype : ctypes type or None
+        Return type.
+    argtypes : sequence of ctypes types
+        Argument types.
+
+    Returns
+    -------
+    ctypes function pointer
+        ``getattr(lib, name)`` with ``restype`` and ``argtypes`` set.
+
+    Notes
+    -----
+    ctypes caches the attribute, so every caller shares one function object;
+    the signature is set only if it differs from the current one.
+    """
+    fn = getattr(lib, name)
+    argtypes = list(argtypes)
+    if fn.restype is not restype or list(fn.argtypes or ()) != argtypes:
+        fn.restype, fn.argtypes = restype, argtypes
+    return fn

@@ -1,0 +1,231 @@
+"""The symbolic 6-DOF model of the hybrid AUV (eqs. 1-3, 7-8), in CasADi SX.
+
+The model is written once, in residual form
+
+    R(x, nu_dot, u) = LHS of eq. 2  -  RHS of eq. 3  = 0,
+
+so that the mass matrix is ``M = dR/d nu_dot`` (by AD, exact because R is
+affine in ``nu_dot``) and the accelerations are ``nu_dot = M^-1 (-R(x, 0, u))``
+solved symbolically for every counterweight position (x_G is an input, not a
+constant).  The depth-plane model of ``auvdepth.control.depth_plane`` takes the
+pitch row of the same residual.
+
+State ``x`` (12): x, y, z (earth frame, z down), phi, theta, psi, u, v, w, p, q, r
+(body frame).  Input ``u`` (2): counterweight position x_m (m), propeller
+speed n (rev/s).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from . import mechanisms
+from .parameters import PARAM_NAMES, Vehicle
+
+STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
+INPUT_NAMES = ("x_m", "n")
+#: Disturbances the plant accepts beyond the paper's model: an unmodelled
+#: constant pitch moment (N m) and a buoyancy offset B - W (N).
+DISTURBANCE_NAMES = ("pitch_torque", "buoyancy_offset")
+IX = {n: i for i, n in enumerate(STATE_NAMES)}
+
+
+def symbolic_parameters():
+    """Return ``(p_sym, p_dict)``: an SX vector of all parameters and a name -> element dict.
+
+    Returns
+    -------
+    tuple
+        ``p_sym`` (SX, len(PARAM_NAMES)) and the dict used by the model builders.
+    """
+    p_sym = ca.SX.sym("p", len(PARAM_NAMES))
+    return p_sym, {n: p_sym[i] for i, n in enumerate(PARAM_NAMES)}
+
+
+def kinematics(x):
+    """Eq. 1: earth-frame rates of position and Euler angles from body velocities.
+
+    Parameters
+    ----------
+    x : casadi.SX
+        State (12).
+
+    Returns
+    -------
+    casadi.SX
+        ``[x_dot, y_dot, z_dot, phi_dot, theta_dot, psi_dot]`` = ``[J1 nu1; J2 nu2]``.
+    """
+    phi, th, psi = x[3], x[4], x[5]
+    nu1, nu2 = x[6:9], x[9:12]
+    cf, sf, ct, st, cs, ss = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th), ca.cos(psi), ca.sin(psi)
+    J1 = ca.vertcat(
+        ca.horzcat(cs * ct, -ss * cf + cs * st * sf, ss * sf + cs * st * cf),
+        ca.horzcat(ss * ct, cs * cf + ss * st * sf, -cs * sf + ss * st * cf),
+        ca.horzcat(-st, ct * sf, ct * cf))
+    J2 = ca.vertcat(
+        ca.horzcat(1, sf * st / ct, cf * st / ct),
+        ca.horzcat(0, cf, -sf),
+        ca.horzcat(0, sf / ct, cf / ct))
+    return ca.vertcat(ca.mtimes(J1, nu1), ca.mtimes(J2, nu2))
+
+
+def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0)):
+    """Residual of the dynamics, eq. 2 (LHS) minus eq. 3 (RHS), all six rows.
+
+    Parameters
+    ----------
+    x : casadi.SX
+        State (12).
+    nu_dot : casadi.SX
+        Body accelerations ``[u_dot, v_dot, w_dot, p_dot, q_dot, r_dot]``.
+    u : casadi.SX
+        Input ``[x_m, n]``.
+    p : mapping
+        Parameters by flat name (floats or SX).
+    dist : sequence
+        ``(pitch_torque, buoyancy_offset)``: unmodelled pitch moment (N m) added
+        to eq. 3e and buoyancy offset (N) added to B.
+
+    Returns
+    -------
+    casadi.SX
+        6-vector; zero along any trajectory of the model.
+
+    Notes
+    -----
+    Corrections to the printed eq. 3 (shared/reference/seed-notes.md): in 3e
+    the v p term is ``-Y_rdot v p`` (printed ``-Y_vdot``) and the lift is
+    ``(M_uwl + M_uwf) u w``; the fin lift terms ``Y_uvf u v``, ``Y_urf u r``,
+    ``N_uvf u v``, ``N_urf u r`` of Prestero are included in 3b and 3f.
+    The Munk/added-mass cross terms are written with the added-mass
+    coefficients as the paper does (X_wq = Z_wdot, ...).
+    """
+    uu, v, w, pp, q, r = (x[i] for i in range(6, 12))
+    phi, th = x[3], x[4]
+    ud, vd, wd, pd, qd, rd = (nu_dot[i] for i in range(6))
+    x_m, n = u[0], u[1]
+    pitch_torque, buoyancy_offset = dist
+
+    m, W = mechanisms.mass_and_weight(p)
+    x_G, y_G, z_G = mechanisms.centre_of_gravity(p, x_m)                      # eq. 7
+    B, x_B, y_B, z_B, _ = mechanisms.buoyancy(p, p["x_p"])                     # eqs. 4-6
+    B = B + buoyancy_offset
+    X_prop, K_prop = mechanisms.propeller(p, n)
+    cf, sf, ct, st = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th)
+    a = ca.fabs
+
+    # eq. 2a-2f, left-hand sides (rigid body)
+    lhs = ca.vertcat(
+        m * (ud - v * r + w * q - x_G * (q**2 + r**2) + y_G * (pp * q - rd) + z_G * (pp * r + qd)),
+        m * (vd - w * pp + uu * r - y_G * (r**2 + pp**2) + z_G * (q * r - pd) + x_G * (q * pp + rd)),
+        m * (wd - uu * q + v * pp - z_G * (pp**2 + q**2) + x_G * (r * pp - qd) + y_G * (r * q + pd)),
+        p["I_xx"] * pd + (p["I_zz"] - p["I_yy"]) * q * r
+        + m * (y_G * (wd - uu * q + v * pp) - z_G * (vd - w * pp + uu * r)),
+        p["I_yy"] * qd + (p["I_xx"] - p["I_zz"]) * r * pp
+        + m * (z_G * (ud - v * r + w * q) - x_G * (wd - uu * q + v * pp)),
+        p["I_zz"] * rd + (p["I_yy"] - p["I_xx"]) * pp * q
+        + m * (x_G * (vd - w * pp + uu * r) - y_G * (ud - v * r + w * q)))
+
+    Xu, Yv, Zw, Yr, Zq = p["X_udot"], p["Y_vdot"], p["Z_wdot"], p["Y_rdot"], p["Z_qdot"]
+    Mw, Nv, Mq, Nr, Kp = p["M_wdot"], p["N_vdot"], p["M_qdot"], p["N_rdot"], p["K_pdot"]
+    # eq. 3a-3f, external forces and moments (rudder force/moment zero)
+    X = (Xu * ud + Zw * w * q + Zq * q**2 - Yv * v * r - Yr * r**2 + p["X_uu"] * uu * a(uu)
+         - (W - B) * st + X_prop)                                                           # 3a
+    Y = (Yv * vd + Yr * rd + Xu * uu * r - Zw * w * pp - Zq * pp * q + p["Y_vv"] * v * a(v)
+         + p["Y_rr"] * r * a(r) + (p["Y_uvl"] + p["Y_uvf"]) * uu * v + p["Y_urf"] * uu * r
+         + (W - B) * ct * sf)                                                               # 3b
+    Z = (Zw * wd + Zq * qd - Xu * uu * q + Yv * v * pp + Yr * r * pp + p["Z_ww"] * w * a(w)
+         + p["Z_qq"] * q * a(q) + (p["Z_uwl"] + p["Z_uwf"]) * uu * w + p["Z_uqf"] * uu * q
+         + (W - B) * ct * cf)                                                               # 3c
+    K = (Kp * pd + (Zw - Yv) * w * v + (Zq + Yr) * v * q - (Zq + Yr) * w * r + (Nr - Mq) * q * r
+         + p["K_pp"] * pp * a(pp) + (y_G * W - y_B * B) * ct * cf - (z_G * W - z_B * B) * ct * sf
+         + K_prop)                                                                          # 3d
+    M = (Mw * wd + Mq * qd - (Zw - Xu) * uu * w - Yr * v * pp + (Kp - Nr) * r * pp - Zq * uu * q
+         + p["M_ww"] * w * a(w) + p["M_qq"] * q * a(q) + (p["M_uwl"] + p["M_uwf"]) * uu * w
+         + p["M_uqf"] * uu * q - (z_G * W - z_B * B) * st - (x_G * W - x_B * B) * ct * cf
+         + pitch_torque)                                                                    # 3e
+    N = (Nv * vd + Nr * rd - (Xu - Yv) * uu * v + Zq * w * pp - (Kp - Mq) * pp * q + Yr * uu * r
+         + p["N_vv"] * v * a(v) + p["N_rr"] * r * a(r) + (p["N_uvl"] + p["N_uvf"]) * uu * v
+         + p["N_urf"] * uu * r + (x_G * W - x_B * B) * ct * sf + (y_G * W - y_B * B) * st)  # 3f
+    return lhs - ca.vertcat(X, Y, Z, K, M, N)
+
+
+def mass_matrix_and_forcing(x, u, p, dist=(0.0, 0.0)):
+    """Split the residual into ``M(x_G) nu_dot = f(x, u)``.
+
+    Parameters
+    ----------
+    x, u, p, dist
+        As for :func:`dynamics_residual`.
+
+    Returns
+    -------
+    tuple
+        ``(M, f)``: the 6x6 mass matrix (rigid body plus added mass, a function
+        of x_G through the counterweight input) and the 6-vector of all other
+        forces, both SX.
+    """
+    nu_dot = ca.SX.sym("nu_dot", 6)
+    R = dynamics_residual(x, nu_dot, u, p, dist)
+    M = ca.jacobian(R, nu_dot)
+    f = -ca.substitute(R, nu_dot, ca.DM.zeros(6))
+    return ca.substitute(M, nu_dot, ca.DM.zeros(6)), f
+
+
+def state_derivative(x, u, p, dist=(0.0, 0.0)):
+    """Right-hand side of the 6-DOF model: eq. 1 and eq. 2 solved for the accelerations.
+
+    Parameters
+    ----------
+    x, u, p, dist
+        As for :func:`dynamics_residual`.
+
+    Returns
+    -------
+    casadi.SX
+        ``x_dot`` (12).
+    """
+    M, f = mass_matrix_and_forcing(x, u, p, dist)
+    return ca.vertcat(kinematics(x), ca.solve(M, f))
+
+
+def plant_ode(vehicle: Vehicle) -> ca.Function:
+    """The 6-DOF plant as a CasADi function with the vehicle's parameters baked in.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        From :func:`auvdepth.model.load_vehicle`.
+
+    Returns
+    -------
+    casadi.Function
+        ``plant_ode(x[12], u[2]) -> xdot[12]``; names and order are fixed
+        (``x``: x, y, z, phi, theta, psi, u, v, w, p, q, r; ``u``: x_m in m,
+        n in rev/s).
+    """
+    x = ca.SX.sym("x", 12)
+    u = ca.SX.sym("u", 2)
+    return ca.Function("plant_ode", [x, u], [state_derivative(x, u, vehicle.params)],
+                       ["x", "u"], ["xdot"])
+
+
+def plant_ode_parametric() -> ca.Function:
+    """The 6-DOF plant with parameters and disturbances as inputs.
+
+    Returns
+    -------
+    casadi.Function
+        ``plant_ode_p(x[12], u[2], p[n_params], dist[2]) -> xdot[12]`` with
+        ``p`` in :data:`auvdepth.model.parameters.PARAM_NAMES` order and
+        ``dist`` = (pitch_torque, buoyancy_offset).  Used by the generated
+        closed loop, so that Monte Carlo over plant parameters never recompiles.
+    """
+    x = ca.SX.sym("x", 12)
+    u = ca.SX.sym("u", 2)
+    dist = ca.SX.sym("dist", 2)
+    p_sym, p = symbolic_parameters()
+    return ca.Function("plant_ode_p", [x, u, p_sym, dist],
+                       [state_derivative(x, u, p, (dist[0], dist[1]))],
+                       ["x", "u", "p", "dist"], ["xdot"])

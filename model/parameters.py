@@ -1,0 +1,259 @@
+"""Vehicle parameter files: schema, loading and validation.
+
+A vehicle file is TOML; its tables only group the values.  The resolved
+parameter set uses the flat canonical names of
+``shared/reference/parameter-names.md`` (SI units).  Loading validates the file
+completely: a malformed or non-physical file raises :class:`VehicleError`
+naming the key and the file, never a traceback and never a silently wrong
+model.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import pathlib
+import tomllib
+from importlib import resources
+
+from ..errors import VehicleError
+from . import mechanisms
+
+#: Table -> parameter names, in the order of the resolved parameter vector.
+SCHEMA: dict[str, tuple[str, ...]] = {
+    "environment": ("rho", "g"),
+    "rigid_body": ("m_h", "l_hx", "l_hy", "l_hz", "m_m", "I_xx", "I_yy", "I_zz"),
+    "counterweight": ("x_m_min", "x_m_max", "x_m_rate_max"),
+    "ballast": ("V_fix", "l_fix", "S_c", "l_c", "x_p"),
+    "drag": ("X_uu", "Y_vv", "Z_ww", "Y_rr", "Z_qq", "M_ww", "N_vv", "M_qq", "N_rr", "K_pp"),
+    "added_mass": ("X_udot", "Y_vdot", "Z_wdot", "Y_rdot", "Z_qdot", "M_wdot", "N_vdot",
+                   "M_qdot", "N_rdot", "K_pdot"),
+    "lift": ("Z_uwl", "Z_uwf", "Z_uqf", "M_uwl", "M_uwf", "M_uqf",
+             "Y_uvl", "Y_uvf", "Y_urf", "N_uvl", "N_uvf", "N_urf"),
+    "propeller": ("U0", "n0", "K_T", "K_Q"),
+}
+
+#: Flat parameter names in vector order (the order of the runtime parameter vector).
+PARAM_NAMES: tuple[str, ...] = tuple(n for names in SCHEMA.values() for n in names)
+
+_TABLE_OF = {n: t for t, names in SCHEMA.items() for n in names}
+_TOP_LEVEL = ("name",)
+
+#: Strictly positive parameters (name -> what it is, for the message).
+_POSITIVE = {
+    "rho": "fluid density", "g": "gravity", "m_h": "hull mass", "m_m": "counterweight mass",
+    "I_xx": "roll inertia", "I_yy": "pitch inertia", "I_zz": "yaw inertia",
+    "x_m_rate_max": "counterweight speed limit", "V_fix": "fixed volume",
+    "S_c": "cylinder cross-section", "l_c": "cylinder length", "U0": "operating speed",
+    "n0": "propeller speed", "K_T": "thrust coefficient",
+}
+#: Damping coefficients that must be negative for the hull to be dissipative.
+_NEGATIVE = ("X_uu", "Y_vv", "Z_ww", "M_qq", "N_rr", "K_pp")
+
+DEFAULT_VEHICLE = "auv2000.toml"
+
+
+@dataclasses.dataclass(frozen=True)
+class Vehicle:
+    """A loaded, validated vehicle.
+
+    Attributes
+    ----------
+    name : str
+        Human-readable vehicle name from the file.
+    params : dict[str, float]
+        Resolved parameters by canonical flat name, SI units; the piston
+        position ``x_p`` is numeric (solved for B = W when the file says
+        ``"neutral"``).
+    source : pathlib.Path
+        The file the vehicle was loaded from.
+    x_p_neutral : bool
+        True when the file asked for the piston to be solved for B = W.
+    """
+
+    name: str
+    params: dict
+    source: pathlib.Path
+    x_p_neutral: bool = False
+
+    def __getitem__(self, key: str) -> float:
+        return self.params[key]
+
+    def vector(self) -> list[float]:
+        """Return the parameters as a list in :data:`PARAM_NAMES` order."""
+        return [self.params[n] for n in PARAM_NAMES]
+
+    def derived(self, x_m: float = 0.0) -> dict[str, float]:
+        """Return the derived quantities of parameter-names.md at counterweight position ``x_m``.
+
+        Parameters
+        ----------
+        x_m : float
+            Counterweight position in m (eq. 7).
+
+        Returns
+        -------
+        dict
+            ``m``, ``W`` (eq. 8), ``x_G``, ``y_G``, ``z_G`` (eq. 7), ``B`` (eq. 6),
+            ``x_B``, ``y_B``, ``z_B`` (eq. 5), ``V_var`` (eq. 4), and the
+            propeller thrust and torque at ``n0``.
+        """
+        p = self.params
+        out = dict(zip(("m", "W"), mechanisms.mass_and_weight(p)))
+        out.update(zip(("x_G", "y_G", "z_G"), mechanisms.centre_of_gravity(p, x_m)))
+        out.update(zip(("B", "x_B", "y_B", "z_B", "V_var"), mechanisms.buoyancy(p, p["x_p"])))
+        thrust, torque = mechanisms.propeller(p, p["n0"])
+        out["X_prop_n0"], out["K_prop_n0"] = thrust, torque
+        return {k: float(v) for k, v in out.items()}
+
+    def replace(self, **changes: float) -> "Vehicle":
+        """Return a copy with some parameters changed (validated again)."""
+        unknown = [k for k in changes if k not in self.params]
+        if unknown:
+            raise VehicleError(f"unknown parameter(s) {unknown}; valid names: {', '.join(PARAM_NAMES)}")
+        params = dict(self.params, **{k: float(v) for k, v in changes.items()})
+        _check_physical(params, self.source)
+        return dataclasses.replace(self, params=params)
+
+
+def default_vehicle_path() -> pathlib.Path:
+    """Return the path of the packaged default vehicle file (AUV2000)."""
+    return pathlib.Path(str(resources.files("auvdepth.model") / "vehicles" / DEFAULT_VEHICLE))
+
+
+def load_vehicle(path: str | pathlib.Path | None = None) -> Vehicle:
+    """Load and validate a vehicle parameter file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        TOML file; the packaged AUV2000 file when None.
+
+    Returns
+    -------
+    Vehicle
+        The validated vehicle with resolved flat parameters.
+
+    Raises
+    ------
+    VehicleError
+        On a syntax error (with line), an unknown key (with the nearest valid
+        name), a missing key, a wrong type, NaN/inf, or a non-physical value.
+        The message names the key and the file.
+    """
+    path = pathlib.Path(path) if path is not None else default_vehicle_path()
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise VehicleError(f"{path}: vehicle file not found; pass an existing TOML file with --vehicle") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise VehicleError(f"{path}: cannot read vehicle file ({err})") from None
+    return parse_vehicle(text, path)
+
+
+def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
+    """Parse and validate the text of a vehicle file (see :func:`load_vehicle`).
+
+    Parameters
+    ----------
+    text : str
+        TOML text.
+    path : str or pathlib.Path
+        Where the text came from, for messages.
+
+    Returns
+    -------
+    Vehicle
+    """
+    path = pathlib.Path(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise VehicleError(f"{path}: TOML syntax error: {err}") from None
+
+    params: dict[str, float] = {}
+    for key, value in data.items():
+        if key in _TOP_LEVEL:
+            if not isinstance(value, str):
+                raise VehicleError(f"{path}: 'name' must be a string, got {type(value).__name__}")
+            continue
+        if key not in SCHEMA:
+            raise VehicleError(f"{path}: unknown table or key '{key}'{_suggest(key, list(SCHEMA) + list(_TOP_LEVEL))}")
+        if not isinstance(value, dict):
+            raise VehicleError(f"{path}: '{key}' must be a table [{key}] of parameters")
+        for name, v in value.items():
+            if name not in SCHEMA[key]:
+                where = _TABLE_OF.get(name)
+                hint = (f"; '{name}' belongs in table [{where}]" if where
+                        else _suggest(name, SCHEMA[key]))
+                raise VehicleError(f"{path}: unknown key '{key}.{name}'{hint}")
+            params[name] = _number(path, key, name, v)
+
+    missing = [f"{_TABLE_OF[n]}.{n}" for n in PARAM_NAMES if n not in params]
+    if missing:
+        raise VehicleError(f"{path}: missing key(s) {', '.join(missing)}; every parameter must be given "
+                           f"(copy the default file from `auvdepth params --path` and edit it)")
+
+    neutral = params["x_p"] == "neutral"
+    if neutral:
+        params["x_p"] = mechanisms.piston_for_neutral_buoyancy(params)
+    _check_physical(params, path)
+    return Vehicle(name=str(data.get("name", path.stem)), params=params, source=path, x_p_neutral=neutral)
+
+
+def _number(path, table, name, v):
+    if name == "x_p" and v == "neutral":
+        return v
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        extra = ' or the string "neutral"' if name == "x_p" else ""
+        raise VehicleError(f"{path}: '{table}.{name}' must be a number{extra}, got {type(v).__name__} {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise VehicleError(f"{path}: '{table}.{name}' is {v}; every parameter must be a finite number")
+    return v
+
+
+def _suggest(name, candidates):
+    close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.5)
+    return f"; did you mean '{close[0]}'?" if close else f"; valid names: {', '.join(candidates)}"
+
+
+def _fail(path, name, msg):
+    raise VehicleError(f"{path}: '{_TABLE_OF.get(name, '')}.{name}' {msg}")
+
+
+def _check_physical(p: dict, path) -> None:
+    """Reject non-physical parameter sets (see :func:`load_vehicle`)."""
+    for name, what in _POSITIVE.items():
+        if p[name] <= 0:
+            _fail(path, name, f"= {p[name]:g}: the {what} must be > 0")
+    for name in _NEGATIVE:
+        if p[name] >= 0:
+            _fail(path, name, f"= {p[name]:g}: this damping coefficient must be < 0 (dissipative)")
+    for inertia, added in (("I_xx", "K_pdot"), ("I_yy", "M_qdot"), ("I_zz", "N_rdot")):
+        if p[inertia] - p[added] <= 0:
+            _fail(path, added, f"= {p[added]:g} makes {inertia} - {added} = {p[inertia] - p[added]:g} <= 0: "
+                               f"the total (rigid + added) inertia must be positive")
+    m = p["m_h"] + p["m_m"]
+    for name in ("X_udot", "Y_vdot", "Z_wdot"):
+        if m - p[name] <= 0:
+            _fail(path, name, f"= {p[name]:g} makes m - {name} <= 0: the total mass must be positive")
+    if p["x_m_min"] >= p["x_m_max"]:
+        _fail(path, "x_m_min", f"= {p['x_m_min']:g} is not below x_m_max = {p['x_m_max']:g}: "
+                               f"the counterweight travel must have x_m_min < x_m_max")
+    # Ballast: the piston must lie inside the cylinder (eq. 4).
+    if not 0.0 <= p["x_p"] <= p["l_c"]:
+        need = mechanisms.piston_for_neutral_buoyancy(p)
+        _fail(path, "x_p", f"= {p['x_p']:g} m is outside the cylinder [0, l_c = {p['l_c']:g}] m"
+                           + (f" (B = W would need x_p = {need:g} m: change V_fix, S_c or l_c)"
+                              if not 0 <= need <= p["l_c"] else ""))
+    # The counterweight must be able to reach the level-flight trim position
+    # (x_G W = x_B B at theta = 0, eqs. 3e and 7).
+    W = m * p["g"]
+    B, x_B, *_ = mechanisms.buoyancy(p, p["x_p"])
+    x_m_trim = (m * x_B * B / W - p["m_h"] * p["l_hx"]) / p["m_m"]
+    if not p["x_m_min"] <= x_m_trim <= p["x_m_max"]:
+        _fail(path, "x_m_max" if x_m_trim > p["x_m_max"] else "x_m_min",
+              f": the counterweight travel [{p['x_m_min']:g}, {p['x_m_max']:g}] m cannot reach the level-trim "
+              f"position x_m = {x_m_trim:.4g} m; move l_hx or widen the travel")
