@@ -1,5 +1,6 @@
-"""C code generation, build cache and loading of compiled CasADi functions."""
+"""C code generation, build cache and loading of compiled CasADi functions.
 
-from .build import BuildResult, BuildSpec, bind, build, build_root, cache_key, generate, load, validate
-
-__all__ = ["BuildSpec", "BuildResult", "build_root", "cache_key", "generate", "build", "validate", "load", "bind"]
+Import from the submodules, e.g. ``from auvdepth.codegen.build import BuildSpec,
+build, load``. (``build`` is deliberately not re-exported here: a package
+attribute named ``build`` would shadow the ``auvdepth.codegen.build`` module.)
+"""

@@ -52,4 +52,4 @@ def toy_spec(extra_key="", driver=DRIVER):
 
 def expected_sum(a):
     """What ``toy_sum(a)`` must return, evaluated by CasADi itself."""
-    return float(np.sum(toy_function()(np.array([a, 2 * a, 3 * a]))))
+    return float(np.sum(toy_function()(np.array([a, 2 * a, 3 * a])).full()))

@@ -1,0 +1,174 @@
+"""One closed-loop step as a CasADi function: law, actuator, NDO update, plant RK4.
+
+``closed_loop_step(vehicle, controller)`` builds
+
+    step(x, xc, t, ref, gains, unc, dist, p, opts) -> (x_next, xc_next, y)
+
+- the law of :mod:`auvdepth.control.laws` gives the desired x_G (eq. 26 or a
+  baseline); eq. 7 turns it into the counterweight command x_m;
+- the actuator saturates the command at the travel limits and moves at most
+  ``x_m_rate_max * dt`` per step (``opts``; a huge rate is the paper's ideal
+  actuator);
+- the NDO (eq. 14) is advanced over dt by forward Euler with the *applied* x_G;
+- the 6-DOF plant (:func:`auvdepth.model.plant_ode_parametric`, parameters
+  ``p`` at run time) is integrated by RK4 over dt with the counterweight held
+  (zero-order hold), in ``substeps`` sub-steps;
+- ``y`` carries the diagnostics named by :data:`OUTPUT_NAMES`, the last one a
+  failure code (:data:`FAIL_CODES`) computed symbolically, so the interpreted
+  and the generated paths detect NaN/inf and envelope exits identically.
+
+The same function is called from Python (interpreted reference path) and
+generated to C (:mod:`auvdepth.codegen`).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+
+import casadi as ca
+
+from ..model import mechanisms
+from ..model.dynamics import IX, plant_ode_parametric
+from ..model.parameters import PARAM_NAMES, Vehicle
+from . import laws
+from .reference import MAX_SEGMENTS, ROW
+
+#: opts vector layout.
+OPT_NAMES = ("dt", "x_m_rate_max", "use_ndo", "n_prop", "pitch_limit", "depth_max", "depth_min", "g_q_min")
+#: Diagnostic outputs ``y`` (after the law's, the actuator's and the failure code).
+OUTPUT_NAMES = laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "x_m", "x_G", "saturated", "d", "fail")
+OUTPUT_UNITS = {"z_d": "m", "z_d_dot": "m/s", "e": "m", "theta_d": "rad", "alpha": "rad", "beta": "rad/s",
+                "q_d": "rad/s", "q_d_dot": "rad/s^2", "f_q": "rad/s^2", "g_q": "1/(m s^2)",
+                "d_hat": "rad/s^2", "guard": "-", "x_G_cmd": "m", "x_m_cmd": "m", "x_m": "m", "x_G": "m",
+                "saturated": "-", "d": "rad/s^2", "fail": "-"}
+#: Failure codes of the ``fail`` output.
+FAIL_CODES = {0: "ok", 1: "NaN or inf in the state", 2: "pitch beyond the pitch limit",
+              3: "depth beyond the depth limit", 4: "vehicle left the water (z above the surface limit)"}
+N_Y = len(OUTPUT_NAMES)
+N_REF = MAX_SEGMENTS * ROW
+
+
+def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
+    """Law plus actuator: the applied counterweight and the next controller state.
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`auvdepth.control.laws.CONTROLLERS`.
+    x, xc, t, ref, gains, unc, opts : casadi.SX
+        As for :func:`closed_loop_step`.
+    p_nom : mapping
+        The controller's (nominal) vehicle parameters.
+
+    Returns
+    -------
+    tuple
+        ``(x_m_applied, xc_next, diag)`` where diag holds :data:`OUTPUT_NAMES`
+        except ``d`` and ``fail``.
+    """
+    dt, rate, use_ndo = opts[0], opts[1], opts[2]
+    if controller == "backstepping":
+        use_ndo = 0                                      # the paper's "without NDO" case
+    x_G_cmd, int_rates, diag = laws.law(controller, x, xc, t, ref, gains, unc, p_nom, opts[7], use_ndo)
+    x_m_cmd = mechanisms.counterweight_for_x_G(p_nom, x_G_cmd)                    # eq. 7 inverted
+    x_m_prev = xc[1]
+    step = ca.fmin(ca.fmax(x_m_cmd - x_m_prev, -rate * dt), rate * dt)             # rate limit
+    x_m = ca.fmin(ca.fmax(x_m_prev + step, p_nom["x_m_min"]), p_nom["x_m_max"])    # travel limit
+    saturated = ca.fabs(x_m - x_m_cmd) > 1e-9
+    x_G = mechanisms.centre_of_gravity(p_nom, x_m)[0]
+    # NDO update with the applied x_G (eq. 14), forward Euler over dt.
+    if laws.family(controller) == "backstepping":
+        L = gains[3]
+        F_next = xc[0] + dt * laws.ndo_rate(diag["f_q"], diag["g_q"], x_G, diag["d_hat"], L)
+    else:
+        F_next = xc[0]
+    # Baseline integrators: conditional integration (frozen while saturated: anti-windup).
+    ints = xc[2:4] + ca.if_else(saturated, 0, 1) * dt * int_rates
+    diag.update(x_G_cmd=x_G_cmd, x_m_cmd=x_m_cmd, x_m=x_m, x_G=x_G, saturated=saturated)
+    return x_m, ca.vertcat(F_next, x_m, ints), diag
+
+
+def _rk4(f, x, h, substeps):
+    k = h / substeps
+    for _ in range(substeps):
+        k1 = f(x)
+        k2 = f(x + k / 2 * k1)
+        k3 = f(x + k / 2 * k2)
+        k4 = f(x + k * k3)
+        x = x + k / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+def failure_code(x_next, opts):
+    """Failure code (see :data:`FAIL_CODES`) of a state, as an SX expression.
+
+    Parameters
+    ----------
+    x_next : casadi.SX
+        State after the step.
+    opts : casadi.SX
+        Options vector (pitch_limit, depth_max, depth_min used).
+
+    Returns
+    -------
+    casadi.SX
+    """
+    finite = ca.fabs(ca.sum1(x_next)) < 1e300         # false for NaN and inf
+    code = ca.if_else(x_next[IX["z"]] < opts[6], 4, 0)
+    code = ca.if_else(x_next[IX["z"]] > opts[5], 3, code)
+    code = ca.if_else(ca.fabs(x_next[IX["theta"]]) > opts[4], 2, code)
+    return ca.if_else(finite, code, 1)
+
+
+@functools.lru_cache(maxsize=32)
+def _step_cached(vehicle_json, controller, substeps):
+    p_nom = json.loads(vehicle_json)
+    x = ca.SX.sym("x", 12)
+    xc = ca.SX.sym("xc", laws.N_XC)
+    t = ca.SX.sym("t")
+    ref = ca.SX.sym("ref", N_REF)
+    gains = ca.SX.sym("gains", laws.N_GAINS)
+    unc = ca.SX.sym("unc", 2)
+    dist = ca.SX.sym("dist", 2)
+    p = ca.SX.sym("p", len(PARAM_NAMES))
+    opts = ca.SX.sym("opts", len(OPT_NAMES))
+
+    x_m, xc_next, diag = controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom)
+    plant = plant_ode_parametric()
+    u = ca.vertcat(x_m, opts[3])
+    f = lambda s: plant(s, u, p, dist)                                           # noqa: E731
+    x_next = _rk4(f, x, opts[0], substeps)
+    # True d as the controller sees it: q_dot of the 6-DOF plant minus its model (eq. 12).
+    d = f(x)[IX["q"]] - diag["f_q"] - diag["g_q"] * diag["x_G"]
+    diag.update(d=d, fail=failure_code(x_next, opts))
+    y = ca.vertcat(*[diag[n] for n in OUTPUT_NAMES])
+    name = "cl_" + controller.replace("-", "_")
+    return ca.Function(name, [x, xc, t, ref, gains, unc, dist, p, opts], [x_next, xc_next, y],
+                       ["x", "xc", "t", "ref", "gains", "unc", "dist", "p", "opts"],
+                       ["x_next", "xc_next", "y"])
+
+
+def closed_loop_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> ca.Function:
+    """The closed-loop step function of ``controller`` for ``vehicle``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Its parameters are the controller's nominal model (baked in); the plant's
+        parameters are the runtime input ``p`` (normally ``vehicle.vector()``,
+        perturbed by Monte Carlo).
+    controller : str
+        One of :data:`auvdepth.control.laws.CONTROLLERS`.
+    substeps : int
+        RK4 sub-steps per control period.
+
+    Returns
+    -------
+    casadi.Function
+        ``(x[12], xc[4], t, ref[48], gains[8], unc[2], dist[2], p[n_params], opts[8])
+        -> (x_next[12], xc_next[4], y[N_Y])``.
+    """
+    if controller not in laws.CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; choose one of {', '.join(laws.CONTROLLERS)}")
+    return _step_cached(json.dumps(vehicle.params, sort_keys=True), controller, int(substeps))

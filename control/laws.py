@@ -1,0 +1,169 @@
+"""Depth control laws as CasADi expressions: NDO + backstepping (eqs. 14-26) and two baselines.
+
+Every law maps the measured 6-DOF state, the controller state, the time and
+the reference table to a desired centre-of-gravity position ``x_G`` (the
+paper's control, eq. 26); the closed loop (:mod:`auvdepth.control.closed_loop`)
+turns it into a counterweight position with eq. 7, applies the actuator
+limits and feeds the *applied* x_G back to the NDO.
+
+Controller state ``xc`` (4): ``F_hat`` (NDO, eq. 14), ``x_m`` applied (m), and
+two integrator states used by the baselines.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ..model.dynamics import IX, kinematics
+from .depth_plane import depth_plane_terms
+from .reference import reference_expressions
+
+CONTROLLERS = ("backstepping-ndo", "backstepping", "los-pid", "pid")
+#: Gains per law family, in gain-vector order (the vector has N_GAINS slots).
+GAIN_NAMES = {
+    "backstepping": ("k1", "k2", "k3", "L", "U0"),
+    "los-pid": ("Kp", "Ki", "Kd", "lookahead", "theta_max"),
+    "pid": ("Kz", "Kzi", "Kzd", "Kp", "Ki", "Kd", "theta_max"),
+}
+#: Paper's gains (Section 4) and the recorded baseline tuning (README, "Baselines").
+DEFAULT_GAINS = {
+    "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
+    "los-pid": {"Kp": 0.12, "Ki": 0.02, "Kd": 0.1, "lookahead": 8.0, "theta_max": 0.8},
+    "pid": {"Kz": 0.12, "Kzi": 0.002, "Kzd": 0.2, "Kp": 0.12, "Ki": 0.02, "Kd": 0.1, "theta_max": 0.8},
+}
+N_GAINS = 8
+N_XC = 4
+#: Names of the law's diagnostic outputs (same for every law; unused ones are 0).
+LAW_OUTPUTS = ("z_d", "z_d_dot", "e", "theta_d", "alpha", "beta", "q_d", "q_d_dot",
+               "f_q", "g_q", "d_hat", "guard")
+
+
+def family(controller: str) -> str:
+    """Law family of a controller name (``backstepping-ndo`` -> ``backstepping``)."""
+    return "backstepping" if controller.startswith("backstepping") else controller
+
+
+def assumed_state_derivative(x):
+    """State derivative used to differentiate theta_d and q_d along the model.
+
+    Parameters
+    ----------
+    x : casadi.SX
+        Measured 6-DOF state.
+
+    Returns
+    -------
+    casadi.SX
+        Kinematics (eq. 1) exact from the measured state; body accelerations
+        u_dot = v_dot = w_dot = 0 by the paper's assumptions of eq. 11.
+
+    Notes
+    -----
+    theta_d depends on (z, t) and q_d on (z, theta, phi, u, v, w, t), so their
+    derivatives need z_dot, theta_dot, phi_dot (known exactly from the measured
+    velocities through eq. 1) and u_dot, v_dot, w_dot.  The latter are taken
+    as zero, the assumptions under which f_q and g_q were derived: the nominal
+    6-DOF values would couple w_dot to q_dot and hence to x_G through the mass
+    matrix, making eq. 26 implicit in its own output.  What this drops is part
+    of d, which the NDO estimates.
+    """
+    return ca.vertcat(kinematics(x), ca.SX.zeros(6))
+
+
+def ndo_estimate(F_hat, q, L):
+    """NDO output, eq. 14 first line: ``d_hat = F_hat + L q``."""
+    return F_hat + L * q
+
+
+def ndo_rate(f_q, g_q, x_G, d_hat, L):
+    """NDO state rate, eq. 14 second line (with x_G, see seed-notes): ``F_hat_dot = -L (f_q + g_q x_G + d_hat)``."""
+    return -L * (f_q + g_q * x_G + d_hat)
+
+
+def guard_g_q(g_q, g_q_min):
+    """Keep |g_q| >= g_q_min with g_q's nominal (negative) sign, so eq. 26 stays finite.
+
+    Returns
+    -------
+    tuple
+        ``(g_q_used, guard_active)``.
+    """
+    active = g_q > -g_q_min
+    return ca.if_else(active, -g_q_min, g_q), active
+
+
+def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
+    """Desired x_G of a depth law, and its diagnostics.
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`CONTROLLERS`.
+    x : casadi.SX
+        Measured 6-DOF state (12).
+    xc : casadi.SX
+        Controller state (4): F_hat, applied x_m, integrator 1, integrator 2.
+    t : casadi.SX
+        Time, s.
+    table : casadi.SX
+        Reference table (see :mod:`auvdepth.control.reference`).
+    gains : casadi.SX
+        Gain vector (:data:`N_GAINS`), names in :data:`GAIN_NAMES`.
+    unc : casadi.SX
+        ``(fq_scale, gq_scale)``: the controller's f_q and g_q are the nominal
+        ones times these (model uncertainty, Fig. 9-10).
+    p : mapping
+        Nominal vehicle parameters (the controller's model).
+    g_q_min : casadi.SX
+        Guard on |g_q|.
+    use_ndo : casadi.SX
+        1 to feed d_hat into eq. 26, 0 for the paper's "without NDO" case.
+
+    Returns
+    -------
+    tuple
+        ``(x_G_cmd, integrator_rates (2), diag dict with LAW_OUTPUTS)``.
+    """
+    fam = family(controller)
+    z, th, u, q = x[IX["z"]], x[IX["theta"]], x[IX["u"]], x[IX["q"]]
+    z_d, z_d_dot, _, _ = reference_expressions(t, table)
+    e = z - z_d                                                     # eq. 16
+    f_q0, g_q0 = depth_plane_terms(x, p)
+    f_q, g_q_raw = unc[0] * f_q0, unc[1] * g_q0                     # controller's model (eq. 12)
+    g_q, guard = guard_g_q(g_q_raw, g_q_min)
+    zero = ca.SX(0)
+    diag = dict.fromkeys(LAW_OUTPUTS, zero)
+    diag.update(z_d=z_d, z_d_dot=z_d_dot, e=e, f_q=f_q, g_q=g_q, guard=guard)
+
+    if fam == "backstepping":
+        k1, k2, k3, L, U0 = (gains[i] for i in range(5))
+        s = ca.vertcat(x, t)
+        s_dot = ca.vertcat(assumed_state_derivative(x), 1)
+        theta_d = (k1 * e - z_d_dot) / U0                           # eq. 18b
+        alpha = th - theta_d                                        # eq. 18a
+        theta_d_dot = ca.jtimes(theta_d, s, s_dot)                  # by AD along the model
+        q_d = -k2 * alpha + theta_d_dot + u * e                     # eq. 22b (theta_d_dot, seed-notes)
+        q_d_dot = ca.jtimes(q_d, s, s_dot)
+        beta = q - q_d                                              # eq. 22a
+        d_hat = ndo_estimate(xc[0], q, L)                           # eq. 14
+        x_G = (-k3 * beta - f_q + q_d_dot - alpha - use_ndo * d_hat) / g_q   # eq. 26
+        diag.update(theta_d=theta_d, alpha=alpha, beta=beta, q_d=q_d, q_d_dot=q_d_dot, d_hat=d_hat)
+        return x_G, ca.vertcat(0, 0), diag
+
+    # Baselines (reconstructions, see README): desired pitch, then a PID pitch loop on x_G.
+    if fam == "los-pid":
+        Kp, Ki, Kd, lookahead, th_max = (gains[i] for i in range(5))
+        theta_d = ca.atan(e / lookahead)                            # vertical-plane line of sight
+        depth_int_rate = zero
+    elif fam == "pid":
+        Kz, Kzi, Kzd, Kp, Ki, Kd, th_max = (gains[i] for i in range(7))
+        e_dot = kinematics(x)[IX["z"]] - z_d_dot
+        theta_d = Kz * e + Kzi * xc[2] + Kzd * e_dot                # depth loop -> desired pitch
+        depth_int_rate = e
+    else:
+        raise ValueError(f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}")
+    theta_d = ca.fmin(ca.fmax(theta_d, -th_max), th_max)
+    alpha = th - theta_d
+    x_G = Kp * alpha + Ki * xc[3] + Kd * q                          # pitch loop -> x_G (nose down for x_G > 0)
+    diag.update(theta_d=theta_d, alpha=alpha)
+    return x_G, ca.vertcat(depth_int_rate, alpha), diag

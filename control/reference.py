@@ -1,0 +1,233 @@
+"""Depth reference trajectories z_d(t) as a runtime table, with derivatives by AD.
+
+A reference is a table of up to :data:`MAX_SEGMENTS` rows
+``[t_start, c0, c1, c2, c3, c4]``; on ``t_start <= t < next t_start``
+
+    z_d(t) = c0 + c1 t + c2 cos(c3 t + c4)       (t absolute, s; z_d in m, down)
+
+which covers the paper's constant, ramp and cosine pieces (Section 4).  The
+table is an input of the generated code, so a new reference never forces a
+rebuild, and the loop never calls back to Python.  z_d_dot, z_d_ddot and
+z_d_dddot come from automatic differentiation of the same expression.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import pathlib
+import tomllib
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError
+
+MAX_SEGMENTS = 8
+ROW = 6
+#: t_start of an unused row: never reached.
+UNUSED = 1e300
+
+
+def reference_expressions(t, table):
+    """z_d and its first three time derivatives as SX expressions of ``t``.
+
+    Parameters
+    ----------
+    t : casadi.SX
+        Time (scalar symbol).
+    table : casadi.SX
+        Flattened reference table (``MAX_SEGMENTS * 6``), row-major.
+
+    Returns
+    -------
+    tuple
+        ``(z_d, z_d_dot, z_d_ddot, z_d_dddot)``.
+    """
+    def piece(i):
+        r = table[i * ROW:(i + 1) * ROW]
+        return r[1] + r[2] * t + r[3] * ca.cos(r[4] * t + r[5])
+
+    z_d = piece(0)
+    for i in range(1, MAX_SEGMENTS):
+        z_d = ca.if_else(t >= table[i * ROW], piece(i), z_d)
+    derivs = [z_d]
+    for _ in range(3):
+        derivs.append(ca.jacobian(derivs[-1], t))
+    return tuple(derivs)
+
+
+def reference_function() -> ca.Function:
+    """CasADi function ``reference(t, table) -> (z_d, z_d_dot, z_d_ddot, z_d_dddot)``.
+
+    Returns
+    -------
+    casadi.Function
+    """
+    t = ca.SX.sym("t")
+    table = ca.SX.sym("table", MAX_SEGMENTS * ROW)
+    return ca.Function("reference", [t, table], list(reference_expressions(t, table)),
+                       ["t", "table"], ["z_d", "z_d_dot", "z_d_ddot", "z_d_dddot"])
+
+
+@dataclasses.dataclass(frozen=True)
+class Reference:
+    """A depth reference: rows ``(t_start, c0, c1, c2, c3, c4)`` and a name.
+
+    Attributes
+    ----------
+    name : str
+        Scenario or file name.
+    rows : tuple
+        One tuple of six floats per segment, ``t_start`` increasing from 0.
+    """
+
+    name: str
+    rows: tuple
+
+    def table(self) -> np.ndarray:
+        """Flattened table for the generated code (unused rows never reached)."""
+        tab = np.zeros((MAX_SEGMENTS, ROW))
+        tab[:, 0] = UNUSED
+        tab[: len(self.rows)] = np.array(self.rows, dtype=float)
+        return tab.ravel()
+
+    def evaluate(self, t) -> np.ndarray:
+        """Evaluate ``(z_d, z_d_dot, z_d_ddot, z_d_dddot)`` at times ``t`` (array), shape (4, len(t))."""
+        f = reference_function().map(np.size(t))
+        return np.array(ca.vertcat(*f(np.atleast_1d(t)[None, :], self.table()))).reshape(4, -1)
+
+
+def constant(depth: float, name: str = "constant") -> Reference:
+    """Constant depth ``z_d = depth`` (m)."""
+    return Reference(name, ((0.0, float(depth), 0.0, 0.0, 0.0, 0.0),))
+
+
+def composite() -> Reference:
+    """The composite reference of the paper's Fig. 7.
+
+    z_d = 5 + 0.3 t (0 <= t < 50); 30 - 0.2 t (50 <= t < 100);
+    30 - 20 cos(0.005 pi t - 0.5 pi) (t >= 100).
+    """
+    w = 0.005 * math.pi
+    return Reference("composite", ((0.0, 5.0, 0.3, 0.0, 0.0, 0.0),
+                                   (50.0, 30.0, -0.2, 0.0, 0.0, 0.0),
+                                   (100.0, 30.0, 0.0, -20.0, w, -0.5 * math.pi)))
+
+
+def uncertain() -> Reference:
+    """The reference of the paper's Fig. 9.
+
+    z_d = 20 (0 <= t < 60); 35 - 0.25 t (60 <= t < 100);
+    30 - 20 cos(0.005 pi t - 0.5 pi) (t >= 100).
+    """
+    w = 0.005 * math.pi
+    return Reference("uncertain", ((0.0, 20.0, 0.0, 0.0, 0.0, 0.0),
+                                   (60.0, 35.0, -0.25, 0.0, 0.0, 0.0),
+                                   (100.0, 30.0, 0.0, -20.0, w, -0.5 * math.pi)))
+
+
+_KINDS = {"constant": ("depth",), "ramp": ("depth", "rate"), "cosine": ("mean", "amplitude", "omega", "phase")}
+
+
+def load_reference(path: str | pathlib.Path) -> Reference:
+    """Load a user reference from a TOML file of piecewise segments.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        File with ``[[segment]]`` tables, each with ``t_start``, ``t_end``
+        (optional on the last one) and ``kind``:
+
+        - ``constant``: ``depth`` (m)
+        - ``ramp``: ``depth`` at ``t_start`` (m) and ``rate`` (m/s, positive down)
+        - ``cosine``: ``mean + amplitude cos(omega t + phase)`` with absolute t
+
+    Returns
+    -------
+    Reference
+
+    Raises
+    ------
+    InputError
+        On gaps or overlaps between segments, a first segment not starting at
+        0, unknown kinds or keys, too many segments, or depths above the
+        surface (z_d < 0).
+    """
+    path = pathlib.Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: reference file not found") from None
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"{path}: TOML syntax error: {err}") from None
+    segs = data.get("segment")
+    if not isinstance(segs, list) or not segs:
+        raise InputError(f"{path}: no [[segment]] tables; each segment needs t_start, kind and its values")
+    if len(segs) > MAX_SEGMENTS:
+        raise InputError(f"{path}: {len(segs)} segments; at most {MAX_SEGMENTS} are supported")
+    rows = []
+    for i, s in enumerate(segs):
+        where = f"{path}: segment {i + 1}"
+        kind = s.get("kind")
+        if kind not in _KINDS:
+            raise InputError(f"{where}: kind must be one of {', '.join(_KINDS)}, got {kind!r}")
+        allowed = {"t_start", "t_end", "kind", *_KINDS[kind]}
+        extra = set(s) - allowed
+        if extra:
+            raise InputError(f"{where}: unknown key(s) {sorted(extra)} for a {kind} segment "
+                             f"(it takes {', '.join(_KINDS[kind])})")
+        vals = {}
+        for key in ("t_start", *_KINDS[kind]) + (("t_end",) if "t_end" in s else ()):
+            v = s.get(key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise InputError(f"{where}: '{key}' must be a finite number, got {v!r}")
+            vals[key] = float(v)
+        t0 = vals["t_start"]
+        if i == 0 and t0 != 0.0:
+            raise InputError(f"{where}: the first segment must start at t_start = 0, not {t0:g}")
+        if i > 0:
+            prev_end = segs[i - 1].get("t_end")
+            if prev_end is None:
+                raise InputError(f"{path}: segment {i} has no t_end; only the last segment may be open-ended")
+            if t0 > prev_end:
+                raise InputError(f"{where}: gap between t = {prev_end:g} and t_start = {t0:g} s; "
+                                 f"make t_start equal the previous segment's t_end")
+            if t0 < prev_end:
+                raise InputError(f"{where}: overlaps the previous segment (t_start = {t0:g} < its t_end "
+                                 f"= {prev_end:g} s); make t_start equal the previous t_end")
+        if "t_end" in vals and vals["t_end"] <= t0:
+            raise InputError(f"{where}: t_end = {vals['t_end']:g} must be after t_start = {t0:g}")
+        if kind == "constant":
+            rows.append((t0, vals["depth"], 0.0, 0.0, 0.0, 0.0))
+        elif kind == "ramp":
+            rows.append((t0, vals["depth"] - vals["rate"] * t0, vals["rate"], 0.0, 0.0, 0.0))
+        else:
+            rows.append((t0, vals["mean"], 0.0, vals["amplitude"], vals["omega"], vals["phase"]))
+    ref = Reference(path.stem, tuple(rows))
+    check_below_surface(ref, t_final=max(r[0] for r in rows) + 600.0, where=str(path))
+    return ref
+
+
+def check_below_surface(ref: Reference, t_final: float, where: str = "") -> None:
+    """Raise :class:`InputError` if z_d < 0 (above the surface) anywhere on [0, t_final].
+
+    Parameters
+    ----------
+    ref : Reference
+    t_final : float
+        End of the checked window, s (sampled every 0.1 s and at every segment start).
+    where : str
+        Name for the message.
+    """
+    t = np.unique(np.concatenate([np.arange(0.0, t_final + 0.1, 0.1), [r[0] for r in ref.rows]]))
+    z = ref.evaluate(t)[0]
+    if np.any(z < 0):
+        k = int(np.argmax(z < 0))
+        raise InputError(f"{where or ref.name}: desired depth z_d = {z[k]:.3g} m at t = {t[k]:g} s is above "
+                         f"the surface; depth targets must be below it (z_d >= 0, z positive down)")
+
+
+PRESETS = {"constant": lambda: constant(20.0), "composite": composite, "uncertain": uncertain}
+#: Default final time of each preset, s.
+PRESET_T_FINAL = {"constant": 100.0, "composite": 300.0, "uncertain": 300.0}

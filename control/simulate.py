@@ -1,0 +1,283 @@
+"""Closed-loop simulation settings, inputs of the step function, and the interpreted reference path.
+
+:class:`SimSettings` holds everything a run needs besides the vehicle and the
+reference; :func:`step_inputs` turns it into the numeric inputs of
+:func:`auvdepth.control.closed_loop.closed_loop_step`, which both the
+interpreted path here and the generated C path (:mod:`auvdepth.codegen.runner`)
+consume, so the two agree to rounding.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import InputError
+from ..model.dynamics import STATE_NAMES
+from ..model.parameters import PARAM_NAMES, Vehicle
+from . import laws
+from .closed_loop import FAIL_CODES, N_Y, OPT_NAMES, OUTPUT_NAMES, closed_loop_step
+from .reference import Reference
+
+#: x_m_rate_max used for the paper's ideal (instantaneous) counterweight.
+IDEAL_RATE = 1e9
+
+
+@dataclasses.dataclass
+class SimSettings:
+    """Settings of one closed-loop run (all SI).
+
+    Attributes
+    ----------
+    controller : str
+        ``backstepping-ndo``, ``backstepping`` (no NDO), ``los-pid`` or ``pid``.
+    dt : float
+        Control period and RK4 step, s.
+    t_final : float
+        Final time, s.
+    substeps : int
+        RK4 sub-steps per control period (compile-time for generated code).
+    gains : dict
+        Gain overrides by name (see ``laws.GAIN_NAMES``); missing ones take ``laws.DEFAULT_GAINS``.
+    fq_scale, gq_scale : float
+        The controller's f_q and g_q are the nominal ones times these (model error, Fig. 9-10).
+    pitch_torque : float
+        Constant unmodelled pitch moment on the plant, N m.
+    buoyancy_offset : float
+        Plant buoyancy minus weight, N.
+    ideal_actuator : bool
+        Counterweight without rate limit (the paper's actuator).
+    x_m_rate_max : float or None
+        Shifter speed, m/s; None = the vehicle file's.
+    x0 : sequence or None
+        Initial 6-DOF state (12); None = all zero (at the surface, at rest; paper Section 4).
+    x_m0 : float
+        Initial counterweight position, m.
+    pitch_limit_deg : float
+        A run whose |theta| exceeds this stops and is reported (J2 of eq. 1 is singular at 90 deg).
+    depth_max : float
+        A run deeper than this stops (m).
+    depth_min : float
+        A run above this (z < depth_min, i.e. out of the water) stops (m).
+    g_q_min_frac : float
+        Guard: |g_q| is kept >= this fraction of W/(I_yy - M_qdot) (|theta| ~ 84 deg at 0.1).
+    use_ndo : bool
+        Feed d_hat into eq. 26 (only for ``backstepping-ndo``).
+    plant_params : dict
+        Plant parameter overrides (the controller keeps the nominal vehicle).
+    decimate : int
+        Keep every ``decimate``-th sample of the time series.
+    """
+
+    controller: str = "backstepping-ndo"
+    dt: float = 0.01
+    t_final: float = 300.0
+    substeps: int = 1
+    gains: dict = dataclasses.field(default_factory=dict)
+    fq_scale: float = 1.0
+    gq_scale: float = 1.0
+    pitch_torque: float = 0.0
+    buoyancy_offset: float = 0.0
+    ideal_actuator: bool = False
+    x_m_rate_max: float | None = None
+    x0: tuple | None = None
+    x_m0: float = 0.0
+    pitch_limit_deg: float = 80.0
+    depth_max: float = 100.0
+    depth_min: float = -0.1
+    g_q_min_frac: float = 0.1
+    use_ndo: bool = True
+    plant_params: dict = dataclasses.field(default_factory=dict)
+    decimate: int = 1
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control periods."""
+        return int(round(self.t_final / self.dt))
+
+
+def gain_vector(controller: str, overrides: dict | None = None) -> np.ndarray:
+    """Gain vector of ``controller`` with ``overrides`` applied.
+
+    Parameters
+    ----------
+    controller : str
+    overrides : dict, optional
+        Gains by name.
+
+    Returns
+    -------
+    numpy.ndarray
+        Length ``laws.N_GAINS``.
+    """
+    fam = laws.family(controller)
+    names = laws.GAIN_NAMES[fam]
+    vals = dict(laws.DEFAULT_GAINS[fam])
+    for k, v in (overrides or {}).items():
+        if k not in names:
+            raise InputError(f"unknown gain '{k}' for controller {controller}; its gains are {', '.join(names)}")
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise InputError(f"gain {k} = {v!r} must be a positive finite number")
+        vals[k] = float(v)
+    g = np.zeros(laws.N_GAINS)
+    g[: len(names)] = [vals[n] for n in names]
+    return g
+
+
+def validate_settings(s: SimSettings) -> None:
+    """Raise :class:`InputError` for settings no run can use.
+
+    Parameters
+    ----------
+    s : SimSettings
+    """
+    if s.controller not in laws.CONTROLLERS:
+        raise InputError(f"unknown controller '{s.controller}'; choose one of {', '.join(laws.CONTROLLERS)}")
+    for name in ("dt", "t_final"):
+        v = getattr(s, name)
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"--{name.replace('_', '-')} must be a positive number of seconds, got {v:g}")
+    if s.dt > s.t_final:
+        raise InputError(f"--dt {s.dt:g} s is longer than --t-final {s.t_final:g} s")
+    # RK4 on this plant is stable to about 0.15-0.2 s (fast sway/roll modes); the
+    # controller's NDO Euler step needs L dt < 2.  Refuse a dt beyond a safe 0.05 s.
+    if s.dt * s.substeps ** -1 > MAX_RK4_STEP:
+        raise InputError(f"--dt {s.dt:g} s per RK4 step is beyond the stable step of RK4 for this model "
+                         f"(use dt <= {MAX_RK4_STEP:g} s, or --substeps {math.ceil(s.dt / MAX_RK4_STEP)})")
+    if not isinstance(s.substeps, int) or s.substeps < 1:
+        raise InputError(f"--substeps must be a positive integer, got {s.substeps!r}")
+    for name in ("fq_scale", "gq_scale"):
+        v = getattr(s, name)
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"--{name.replace('_', '-')} must be a positive factor, got {v:g}")
+    if s.x0 is not None and len(s.x0) != 12:
+        raise InputError(f"initial state needs 12 values ({', '.join(STATE_NAMES)}), got {len(s.x0)}")
+
+
+#: Largest RK4 step accepted (s); see validate_settings.
+MAX_RK4_STEP = 0.05
+
+
+def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
+    """Numeric inputs of the step function that stay fixed during a run.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle (the controller's model and the plant's default).
+    ref : Reference
+    s : SimSettings
+
+    Returns
+    -------
+    dict
+        ``x0``, ``xc0``, ``ref``, ``gains``, ``unc``, ``dist``, ``p``, ``opts`` as numpy arrays.
+    """
+    validate_settings(s)
+    p = dict(vehicle.params)
+    for k, v in s.plant_params.items():
+        if k not in p:
+            raise InputError(f"unknown plant parameter '{k}'")
+        p[k] = float(v)
+    rate = IDEAL_RATE if s.ideal_actuator else (vehicle["x_m_rate_max"] if s.x_m_rate_max is None
+                                                else s.x_m_rate_max)
+    if not (rate > 0 and math.isfinite(rate)):
+        raise InputError(f"--rate must be a positive speed in m/s, got {rate:g}")
+    W = (vehicle["m_h"] + vehicle["m_m"]) * vehicle["g"]
+    g_q_min = s.g_q_min_frac * W / (vehicle["I_yy"] - vehicle["M_qdot"])
+    opts = dict(dt=s.dt, x_m_rate_max=rate, use_ndo=1.0 if s.use_ndo else 0.0, n_prop=vehicle["n0"],
+                pitch_limit=math.radians(s.pitch_limit_deg), depth_max=s.depth_max, depth_min=s.depth_min,
+                g_q_min=g_q_min)
+    x0 = np.zeros(12) if s.x0 is None else np.asarray(s.x0, dtype=float)
+    gains = gain_vector(s.controller, s.gains)
+    xc0 = np.zeros(laws.N_XC)
+    xc0[1] = s.x_m0
+    if laws.family(s.controller) == "backstepping":
+        xc0[0] = -gains[3] * x0[10]                      # F_hat(0) = -L q(0): d_hat(0) = 0
+    return {"x0": x0, "xc0": xc0, "ref": ref.table(), "gains": gains,
+            "unc": np.array([s.fq_scale, s.gq_scale]), "dist": np.array([s.pitch_torque, s.buoyancy_offset]),
+            "p": np.array([p[n] for n in PARAM_NAMES]), "opts": np.array([opts[n] for n in OPT_NAMES])}
+
+
+@dataclasses.dataclass
+class SimResult:
+    """Time series of one run.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Sample times, s (the state at ``t[k]``, the diagnostics of the step from ``t[k]``).
+    x : numpy.ndarray
+        States, shape (n, 12), columns :data:`auvdepth.model.STATE_NAMES`.
+    y : numpy.ndarray
+        Diagnostics, shape (n, N_Y), columns :data:`auvdepth.control.closed_loop.OUTPUT_NAMES`.
+    fail_code : int
+        0 if the run completed; else the code of :data:`FAIL_CODES`.
+    fail_time : float
+        Time of the failing step (NaN if none).
+    settings : SimSettings
+    reference : Reference
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    fail_code: int
+    fail_time: float
+    settings: SimSettings
+    reference: Reference
+
+    def col(self, name: str) -> np.ndarray:
+        """A state or diagnostic column by name."""
+        if name in STATE_NAMES:
+            return self.x[:, STATE_NAMES.index(name)]
+        return self.y[:, OUTPUT_NAMES.index(name)]
+
+    def failure_message(self) -> str | None:
+        """One line describing the failure, or None."""
+        if not self.fail_code:
+            return None
+        last = self.x[-1]
+        state = ", ".join(f"{n}={v:.4g}" for n, v in zip(STATE_NAMES, last))
+        return (f"simulation stopped at t = {self.fail_time:.2f} s: {FAIL_CODES.get(self.fail_code, '?')} "
+                f"(state after the step: {state})")
+
+
+def simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> SimResult:
+    """Run the closed loop by calling the CasADi step function from a Python loop.
+
+    The reference path for checking the generated code; about 30 us a step.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    ref : Reference
+    s : SimSettings
+
+    Returns
+    -------
+    SimResult
+        Stops at the first step whose failure code is non-zero (that step's
+        diagnostics and the failing state are the last rows).
+    """
+    inp = step_inputs(vehicle, ref, s)
+    step = closed_loop_step(vehicle, s.controller, s.substeps)
+    n = s.n_steps
+    x, xc = inp["x0"].copy(), inp["xc0"].copy()
+    ts, xs, ys = [], [], []
+    fail, t_fail = 0, math.nan
+    fixed = (inp["ref"], inp["gains"], inp["unc"], inp["dist"], inp["p"], inp["opts"])
+    for k in range(n):
+        t = k * s.dt
+        x_next, xc_next, y = step(x, xc, t, *fixed)
+        y = np.array(y).ravel()
+        if k % s.decimate == 0 or y[-1]:
+            ts.append(t), xs.append(x), ys.append(y)
+        x, xc = np.array(x_next).ravel(), np.array(xc_next).ravel()
+        if y[-1]:
+            fail, t_fail = int(y[-1]), t
+            xs[-1] = x                                       # report the failing state
+            break
+    return SimResult(np.array(ts), np.array(xs), np.array(ys).reshape(-1, N_Y), fail, t_fail, s, ref)
