@@ -1,0 +1,64 @@
+"""The ``auvdepth`` command line: argparse subcommands, each a thin wrapper in ``cmd_<name>.py``.
+
+Every user error (:class:`auvdepth.errors.AuvdepthError`, bad options) prints
+one line on stderr and exits with code 2; no tracebacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from ..errors import AuvdepthError
+
+#: Subcommand modules (``scripts/cmd_<name>.py``), in help order.
+COMMANDS = ("sim", "params", "trim", "check_gains", "regen", "bench", "figures", "montecarlo", "export")
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line and exit code 2."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the top-level parser with every available subcommand registered."""
+    parser = _Parser(prog="auvdepth", description="Robust depth control of a hybrid AUV (Tran, Pham, Choi 2021): "
+                     "symbolic 6-DOF model, NDO + backstepping, generated C.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            mod = importlib.import_module(f".cmd_{name}", __package__)
+        except ModuleNotFoundError as err:
+            if err.name == f"{__package__}.cmd_{name}":
+                continue
+            raise
+        mod.add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``auvdepth`` console script.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit code: 0 success, 1 a check failed (e.g. ``check-gains``), 2 bad input.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except AuvdepthError as err:
+        print(f"auvdepth {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"auvdepth {args.command}: interrupted", file=sys.stderr)
+        return 130
