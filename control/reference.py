@@ -231,3 +231,33 @@ def check_below_surface(ref: Reference, t_final: float, where: str = "") -> None
 PRESETS = {"constant": lambda: constant(20.0), "composite": composite, "uncertain": uncertain}
 #: Default final time of each preset, s.
 PRESET_T_FINAL = {"constant": 100.0, "composite": 300.0, "uncertain": 300.0}
+
+
+def resolve(scenario: str) -> tuple[Reference, float]:
+    """Reference and default final time of a preset name or a reference TOML file.
+
+    Parameters
+    ----------
+    scenario : str
+        ``constant``, ``composite``, ``uncertain``, or a path to a reference TOML file.
+
+    Returns
+    -------
+    tuple
+        ``(Reference, t_final_s)``; a file's default final time is its last
+        segment's ``t_end`` or, if open-ended, its start + 100 s.
+
+    Raises
+    ------
+    InputError
+        For an unknown name that is not an existing file.
+    """
+    if scenario in PRESETS:
+        return PRESETS[scenario](), PRESET_T_FINAL[scenario]
+    path = pathlib.Path(scenario)
+    if not path.is_file():
+        raise InputError(f"unknown scenario '{scenario}': use one of {', '.join(PRESETS)} "
+                         f"or the path of a reference TOML file")
+    ref = load_reference(path)
+    last = tomllib.loads(path.read_text())["segment"][-1]
+    return ref, float(last.get("t_end", ref.rows[-1][0] + 100.0))

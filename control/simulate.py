@@ -235,6 +235,20 @@ class SimResult:
             return self.x[:, STATE_NAMES.index(name)]
         return self.y[:, OUTPUT_NAMES.index(name)]
 
+    def write_csv(self, path) -> None:
+        """Write the time series as CSV; the header names each column and its unit.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+        """
+        from ..model.dynamics import STATE_UNITS
+        from .closed_loop import OUTPUT_UNITS
+        header = (["t [s]"] + [f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS)]
+                  + [f"{n} [{OUTPUT_UNITS[n]}]" for n in OUTPUT_NAMES])
+        data = np.column_stack([self.t, self.x, self.y])
+        np.savetxt(path, data, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
+
     def failure_message(self) -> str | None:
         """One line describing the failure, or None."""
         if not self.fail_code:

@@ -1,0 +1,245 @@
+/*
+ * Closed-loop driver around one generated CasADi step function (auvdepth).
+ *
+ * Hand-written; compiled into the same library as the generated step by
+ * auvdepth.codegen.runner, which prepends a preamble defining
+ *
+ *   AUV_STEP        name of the generated function, e.g. cl_backstepping_ndo
+ *   AUV_HEADER      its header, e.g. "cl_backstepping_ndo.h"
+ *   AUV_NX ...      input/output sizes (NX, NXC, NREF, NGAINS, NUNC, NDIST,
+ *                   NP, NOPTS, NY), derived from the CasADi function
+ *   AUV_SZ_ARG, AUV_SZ_RES, AUV_SZ_IW, AUV_SZ_W   its work sizes
+ *   AUV_DT_INDEX    index of dt in opts; the failure code is y[AUV_NY - 1]
+ *
+ * so nothing about the model is typed here.  The step is
+ *
+ *   AUV_STEP(x, xc, t, ref, gains, unc, dist, p, opts) -> (x_next, xc_next, y)
+ *
+ * and a run calls it for k = 0 .. n_steps-1 at t = t0 + k dt, writing the
+ * rows of auvdepth.control.simulate.simulate_interpreted: the state at t_k,
+ * the controller state at t_k and the diagnostics of the step from t_k, for
+ * every k with k % decimate == 0 and for the first step whose failure code
+ * is non-zero, whose row then holds the failing state (after the step).
+ * The run stops there.  The generated SX code keeps no state (sz_w = 0 in
+ * practice, work arrays are on the stack), so runs are independent and the
+ * batch spreads them over POSIX threads.
+ */
+#include <math.h>
+#include <pthread.h>
+#include <stdint.h>
+#include <string.h>
+
+#include AUV_HEADER
+
+#define AUV_NSTAT (AUV_NX + AUV_NY)
+#define AUV_MAX1(n) ((n) > 0 ? (n) : 1)
+
+/* One run: inputs, where to write, and what happened. */
+typedef struct {
+    const double *x0, *xc0, *ref, *gains, *unc, *dist, *p, *opts;
+    double t0;
+    int64_t n_steps, decimate, capacity;
+    double *t_out, *x_out, *xc_out, *y_out; /* capacity rows each, or NULL   */
+    double *x_final, *xc_final;             /* NX / NXC values, or NULL      */
+    double *absmax, *sumsq;                 /* NSTAT values each, or NULL    */
+    int64_t *n_stat;                        /* steps in the statistics       */
+    double stats_from;                      /* accumulate for t_k >= this    */
+    int64_t n_written, n_done;              /* rows written, steps taken     */
+    int32_t fail_code;                      /* 0, a FAIL_CODES code, -1 eval */
+    double fail_time;                       /* t of the failing step or NaN  */
+} auv_job;
+
+/* Sizes compiled in: NX, NXC, NREF, NGAINS, NUNC, NDIST, NP, NOPTS, NY. */
+int auv_sizes(int64_t *out) {
+    const int64_t s[9] = {AUV_NX, AUV_NXC, AUV_NREF, AUV_NGAINS, AUV_NUNC,
+                          AUV_NDIST, AUV_NP, AUV_NOPTS, AUV_NY};
+    memcpy(out, s, sizeof s);
+    return 9;
+}
+
+/* One step, for calling from Python; returns the generated function's flag. */
+int auv_step(const double *x, const double *xc, double t, const double *ref,
+             const double *gains, const double *unc, const double *dist,
+             const double *p, const double *opts, double *x_next,
+             double *xc_next, double *y) {
+    const casadi_real *arg[AUV_MAX1(AUV_SZ_ARG)];
+    casadi_real *res[AUV_MAX1(AUV_SZ_RES)];
+    casadi_int iw[AUV_MAX1(AUV_SZ_IW)];
+    casadi_real w[AUV_MAX1(AUV_SZ_W)];
+    arg[0] = x; arg[1] = xc; arg[2] = &t; arg[3] = ref; arg[4] = gains;
+    arg[5] = unc; arg[6] = dist; arg[7] = p; arg[8] = opts;
+    res[0] = x_next; res[1] = xc_next; res[2] = y;
+    return AUV_STEP(arg, res, iw, w, 0);
+}
+
+static void accumulate(auv_job *j, const double *x, const double *y) {
+    for (int i = 0; i < AUV_NSTAT; i++) {
+        double v = i < AUV_NX ? x[i] : y[i - AUV_NX];
+        double a = fabs(v);
+        if (a > j->absmax[i]) j->absmax[i] = a;   /* NaN never replaces */
+        j->sumsq[i] += v * v;
+    }
+    (*j->n_stat)++;
+}
+
+static void run_job(auv_job *j) {
+    double xa[AUV_NX], xb[AUV_NX], xca[AUV_NXC], xcb[AUV_NXC], y[AUV_NY];
+    double *x = xa, *xn = xb, *xc = xca, *xcn = xcb, *tmp;
+    const casadi_real *arg[AUV_MAX1(AUV_SZ_ARG)];
+    casadi_real *res[AUV_MAX1(AUV_SZ_RES)];
+    casadi_int iw[AUV_MAX1(AUV_SZ_IW)];
+    casadi_real w[AUV_MAX1(AUV_SZ_W)];
+    const double dt = j->opts[AUV_DT_INDEX];
+    const int64_t dec = j->decimate > 0 ? j->decimate : 1;
+    double t;
+    int64_t k, rows = 0;
+
+    memcpy(x, j->x0, sizeof xa);
+    memcpy(xc, j->xc0, sizeof xca);
+    if (j->absmax) {
+        for (int i = 0; i < AUV_NSTAT; i++) j->absmax[i] = j->sumsq[i] = 0.0;
+        *j->n_stat = 0;
+    }
+    j->fail_code = 0;
+    j->fail_time = NAN;
+    arg[2] = &t; arg[3] = j->ref; arg[4] = j->gains; arg[5] = j->unc;
+    arg[6] = j->dist; arg[7] = j->p; arg[8] = j->opts;
+    res[2] = y;
+    for (k = 0; k < j->n_steps; k++) {
+        t = j->t0 + (double)k * dt;
+        arg[0] = x; arg[1] = xc; res[0] = xn; res[1] = xcn;
+        int flag = AUV_STEP(arg, res, iw, w, 0);
+        double code = flag ? -1.0 : y[AUV_NY - 1];
+        int failed = code != 0.0;
+        const double *xrow = failed ? xn : x, *xcrow = failed ? xcn : xc;
+        if ((k % dec == 0 || failed) && rows < j->capacity) {
+            if (j->t_out) j->t_out[rows] = t;
+            if (j->x_out) memcpy(j->x_out + rows * AUV_NX, xrow, sizeof xa);
+            if (j->xc_out) memcpy(j->xc_out + rows * AUV_NXC, xcrow, sizeof xca);
+            if (j->y_out) memcpy(j->y_out + rows * AUV_NY, y, sizeof y);
+            rows++;
+        }
+        if (j->absmax && t >= j->stats_from) accumulate(j, xrow, y);
+        tmp = x; x = xn; xn = tmp;
+        tmp = xc; xc = xcn; xcn = tmp;
+        if (failed) {
+            j->fail_code = (int32_t)code;
+            j->fail_time = t;
+            k++;
+            break;
+        }
+    }
+    j->n_written = rows;
+    j->n_done = k;
+    if (j->x_final) memcpy(j->x_final, x, sizeof xa);
+    if (j->xc_final) memcpy(j->xc_final, xc, sizeof xca);
+}
+
+/*
+ * One whole run.  Outputs with capacity rows (any may be NULL): t_out,
+ * x_out (NX per row), xc_out (NXC), y_out (NY).  x_final/xc_final: the state
+ * after the last step taken (the failing state for a failed run).
+ * Statistics (absmax, sumsq: NSTAT values, states then diagnostics; n_stat)
+ * cover every step from t >= stats_from, with the same rows as decimate = 1.
+ * Returns the number of rows written.
+ */
+int64_t auv_run(const double *x0, const double *xc0, double t0,
+                const double *ref, const double *gains, const double *unc,
+                const double *dist, const double *p, const double *opts,
+                int64_t n_steps, int64_t decimate, int64_t capacity,
+                double *t_out, double *x_out, double *xc_out, double *y_out,
+                double *x_final, double *xc_final, double *absmax,
+                double *sumsq, int64_t *n_stat, double stats_from,
+                int32_t *fail_code, double *fail_time, int64_t *n_done) {
+    auv_job j = {x0, xc0, ref, gains, unc, dist, p, opts, t0, n_steps,
+                 decimate, capacity, t_out, x_out, xc_out, y_out, x_final,
+                 xc_final, absmax, sumsq, n_stat, stats_from, 0, 0, 0, NAN};
+    run_job(&j);
+    *fail_code = j.fail_code;
+    *fail_time = j.fail_time;
+    *n_done = j.n_done;
+    return j.n_written;
+}
+
+/* Batch: inputs in[0..7] = x0, xc0, ref, gains, unc, dist, p, opts, each
+ * with a per-run stride in doubles (0 = the same values for every run). */
+typedef struct {
+    int64_t n_runs;
+    const double *in[8];
+    int64_t stride[8];
+    double t0;
+    int64_t n_steps, decimate, capacity;
+    double *t_out, *x_out, *y_out, *x_final, *absmax, *sumsq;
+    int64_t *n_stat;
+    double stats_from;
+    int64_t *n_written, *n_done;
+    int32_t *fail_code;
+    double *fail_time;
+    int64_t next;  /* next run to take (atomic) */
+} auv_batch_args;
+
+static void batch_one(auv_batch_args *b, int64_t i) {
+    const double *in[8];
+    for (int m = 0; m < 8; m++) in[m] = b->in[m] + i * b->stride[m];
+    int64_t cap = b->capacity;
+    auv_job j = {in[0], in[1], in[2], in[3], in[4], in[5], in[6], in[7],
+                 b->t0, b->n_steps, b->decimate, cap,
+                 b->t_out ? b->t_out + i * cap : NULL,
+                 b->x_out ? b->x_out + i * cap * AUV_NX : NULL, NULL,
+                 b->y_out ? b->y_out + i * cap * AUV_NY : NULL,
+                 b->x_final ? b->x_final + i * AUV_NX : NULL, NULL,
+                 b->absmax ? b->absmax + i * AUV_NSTAT : NULL,
+                 b->absmax ? b->sumsq + i * AUV_NSTAT : NULL,
+                 b->absmax ? b->n_stat + i : NULL, b->stats_from,
+                 0, 0, 0, NAN};
+    run_job(&j);
+    b->n_written[i] = j.n_written;
+    b->n_done[i] = j.n_done;
+    b->fail_code[i] = j.fail_code;
+    b->fail_time[i] = j.fail_time;
+}
+
+static void *batch_worker(void *arg) {
+    auv_batch_args *b = (auv_batch_args *)arg;
+    for (;;) {
+        int64_t i = __atomic_fetch_add(&b->next, 1, __ATOMIC_RELAXED);
+        if (i >= b->n_runs) break;
+        batch_one(b, i);
+    }
+    return NULL;
+}
+
+/*
+ * n_runs independent runs on n_threads threads (dynamic: each thread takes
+ * the next run, so runs that fail early free their thread).  Each run stops
+ * at its own first failure; the others go on.  Per-run outputs are laid out
+ * run after run: t_out/x_out/y_out capacity rows per run (or NULL),
+ * x_final NX, absmax/sumsq NSTAT (or NULL), n_stat/n_written/n_done/
+ * fail_code/fail_time one value.  Returns the number of threads used.
+ */
+int auv_batch(int64_t n_runs, const double *x0, const double *xc0,
+              const double *ref, const double *gains, const double *unc,
+              const double *dist, const double *p, const double *opts,
+              const int64_t *stride, double t0, int64_t n_steps,
+              int64_t decimate, int64_t capacity, int n_threads,
+              double *t_out, double *x_out, double *y_out, double *x_final,
+              double *absmax, double *sumsq, int64_t *n_stat,
+              double stats_from, int64_t *n_written, int64_t *n_done,
+              int32_t *fail_code, double *fail_time) {
+    auv_batch_args b = {n_runs, {x0, xc0, ref, gains, unc, dist, p, opts},
+                        {0}, t0, n_steps, decimate, capacity, t_out, x_out,
+                        y_out, x_final, absmax, sumsq, n_stat, stats_from,
+                        n_written, n_done, fail_code, fail_time, 0};
+    memcpy(b.stride, stride, sizeof b.stride);
+    if (n_threads > n_runs) n_threads = (int)n_runs;
+    if (n_threads < 1) n_threads = 1;
+    pthread_t tid[n_threads];
+    int started = 0;
+    for (int i = 1; i < n_threads; i++) {  /* the caller is thread 0 */
+        if (pthread_create(&tid[started], NULL, batch_worker, &b) != 0) break;
+        started++;
+    }
+    batch_worker(&b);
+    for (int i = 0; i < started; i++) pthread_join(tid[i], NULL);
+    return started + 1;
+}

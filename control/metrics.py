@@ -1,0 +1,78 @@
+"""Performance metrics of a closed-loop run.
+
+Definitions (also in the README):
+
+- ``settling_time_s``: the last time |e| is outside the settling band
+  (``band_m``, default 0.1 m), i.e. from then on the depth stays within the
+  band until the end; ``None`` if it is outside the band at the end.
+- ``overshoot_m``: how far the vehicle passes the target during the first
+  segment of the reference, in the direction of its initial approach
+  (0 when it never passes it).
+- ``rms_error_m``, ``max_abs_error_m``: RMS and maximum of |e| = |z - z_d| for
+  t >= ``transient_s`` (default 60 s, after the initial dive).
+- ``steady_state_error_m``: mean of e over the last 10 % of the run.
+- ``max_abs_pitch_deg``, ``max_abs_roll_deg``: over the whole run.
+- ``saturation_time_s``: total time the counterweight command was clipped by
+  the travel or rate limit.
+- ``pitch_over_70deg_s``: total time |theta| > 70 deg (the paper's Assumption 3).
+- ``guard_time_s``: total time the |g_q| guard of eq. 26 was active.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+METRIC_NAMES = ("settling_time_s", "overshoot_m", "rms_error_m", "max_abs_error_m", "steady_state_error_m",
+                "max_abs_pitch_deg", "max_abs_roll_deg", "saturation_time_s", "pitch_over_70deg_s",
+                "guard_time_s")
+
+
+def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1) -> dict:
+    """Metrics of a :class:`auvdepth.control.simulate.SimResult`.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run (any decimation; sums use the sample spacing).
+    transient_s : float
+        Start of the window for RMS and max error, s.
+    band_m : float
+        Settling band, m.
+
+    Returns
+    -------
+    dict
+        Keys :data:`METRIC_NAMES`; floats, or None where undefined.
+    """
+    t = result.t
+    e = result.col("e")
+    z, z_d = result.col("z"), result.col("z_d")
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else result.settings.dt
+    out = dict.fromkeys(METRIC_NAMES)
+
+    outside = np.abs(e) > band_m
+    if not outside.any():
+        out["settling_time_s"] = 0.0
+    elif not outside[-1]:
+        out["settling_time_s"] = float(t[np.nonzero(outside)[0][-1] + 1])
+
+    rows = result.reference.rows
+    t_seg_end = rows[1][0] if len(rows) > 1 else math.inf
+    first = t < t_seg_end
+    direction = np.sign(z_d[0] - z[0]) or 1.0
+    out["overshoot_m"] = float(max(0.0, np.max(direction * (z[first] - z_d[first]))))
+
+    late = t >= transient_s
+    if late.any():
+        out["rms_error_m"] = float(np.sqrt(np.mean(e[late] ** 2)))
+        out["max_abs_error_m"] = float(np.max(np.abs(e[late])))
+    tail = t >= t[0] + 0.9 * (t[-1] - t[0])
+    out["steady_state_error_m"] = float(np.mean(e[tail]))
+    out["max_abs_pitch_deg"] = float(np.degrees(np.max(np.abs(result.col("theta")))))
+    out["max_abs_roll_deg"] = float(np.degrees(np.max(np.abs(result.col("phi")))))
+    out["saturation_time_s"] = float(np.sum(result.col("saturated") > 0.5) * dt)
+    out["pitch_over_70deg_s"] = float(np.sum(np.abs(result.col("theta")) > math.radians(70)) * dt)
+    out["guard_time_s"] = float(np.sum(result.col("guard") > 0.5) * dt)
+    return out

@@ -1,0 +1,84 @@
+"""Open-loop runs of the 6-DOF plant: RK4 of eq. 1-3 with a prescribed input.
+
+Used by the open-loop demo (``auvdepth sim --open-loop``) and by the model
+tests.  The whole run is one CasADi ``mapaccum`` call over an RK4 step, so the
+loop runs inside CasADi's virtual machine, not in Python.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .dynamics import plant_ode_parametric
+from .parameters import Vehicle
+
+
+def rk4_step_function(substeps: int = 1) -> ca.Function:
+    """RK4 step of the parametric plant with the input held.
+
+    Parameters
+    ----------
+    substeps : int
+        Sub-steps per call.
+
+    Returns
+    -------
+    casadi.Function
+        ``rk4(x[12], u[2], p, dist[2], h) -> x_next``.
+    """
+    f = plant_ode_parametric()
+    x = ca.SX.sym("x", 12)
+    u = ca.SX.sym("u", 2)
+    p = ca.SX.sym("p", f.size1_in(2))
+    dist = ca.SX.sym("dist", 2)
+    h = ca.SX.sym("h")
+    k = h / substeps
+    xn = x
+    for _ in range(substeps):
+        k1 = f(xn, u, p, dist)
+        k2 = f(xn + k / 2 * k1, u, p, dist)
+        k3 = f(xn + k / 2 * k2, u, p, dist)
+        k4 = f(xn + k * k3, u, p, dist)
+        xn = xn + k / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("rk4", [x, u, p, dist, h], [xn], ["x", "u", "p", "dist", "h"], ["x_next"])
+
+
+def simulate_open_loop(vehicle: Vehicle, u_of_t, t_final: float, dt: float = 0.01, x0=None,
+                       dist=(0.0, 0.0), params=None):
+    """Integrate the plant with a prescribed input ``u(t) = (x_m, n)``, zero-order hold per step.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    u_of_t : callable
+        ``u_of_t(t_array) -> array (n, 2)`` of counterweight position (m) and propeller speed (rev/s).
+    t_final : float
+        Final time, s.
+    dt : float
+        RK4 step, s.
+    x0 : array_like, optional
+        Initial state (12); zero when None.
+    dist : tuple
+        ``(pitch_torque, buoyancy_offset)``.
+    params : dict, optional
+        Parameter overrides for the plant.
+
+    Returns
+    -------
+    tuple
+        ``(t, X, U)``: times (n+1), states (n+1, 12), inputs (n, 2).
+    """
+    n = int(round(t_final / dt))
+    t = np.arange(n + 1) * dt
+    U = np.asarray(u_of_t(t[:-1]), dtype=float).reshape(n, 2)
+    p = dict(vehicle.params, **(params or {}))
+    from .parameters import PARAM_NAMES
+    pv = np.array([p[k] for k in PARAM_NAMES])
+    x0 = np.zeros(12) if x0 is None else np.asarray(x0, dtype=float)
+    step = rk4_step_function()
+    x = ca.MX.sym("x", 12)
+    u = ca.MX.sym("u", 2)
+    acc = ca.Function("acc", [x, u], [step(x, u, pv, np.asarray(dist, float), dt)]).mapaccum(n)
+    X = np.array(acc(x0, U.T)).T
+    return t, np.vstack([x0, X]), U

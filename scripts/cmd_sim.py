@@ -1,0 +1,213 @@
+"""``auvdepth sim``: closed-loop (or open-loop demo) simulation from the command line."""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import sys
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import STATE_NAMES, load_vehicle
+from .common import add_json, add_vehicle, emit_json, parse_assignments
+
+
+def add_parser(sub):
+    p = sub.add_parser("sim", help="simulate a depth scenario in closed loop (the main job)",
+                       description="Closed-loop 6-DOF simulation of a depth scenario. SCENARIO is a preset "
+                       "(constant: 20 m; composite: Fig. 7; uncertain: Fig. 9) or a reference TOML file.")
+    p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
+                   help="constant | composite | uncertain | FILE.toml")
+    p.add_argument("--controller", default="backstepping-ndo",
+                   help="backstepping-ndo (default) | backstepping (no NDO) | los-pid | pid")
+    p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
+                   help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28")
+    p.add_argument("--uncertainty", type=float, default=None, metavar="F",
+                   help="model error: controller's f_q x (1+F), g_q x (1-F) (e.g. 0.35)")
+    p.add_argument("--fq-scale", type=float, default=None, help="controller's f_q factor")
+    p.add_argument("--gq-scale", type=float, default=None, help="controller's g_q factor")
+    p.add_argument("--pitch-torque", type=float, default=0.0, metavar="NM",
+                   help="constant unmodelled pitch moment on the plant, N m")
+    p.add_argument("--buoyancy-offset", type=float, default=0.0, metavar="N", help="plant B - W, N")
+    add_vehicle(p)
+    p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario)")
+    p.add_argument("--dt", type=float, default=0.01, help="control period and RK4 step, s (default 0.01)")
+    p.add_argument("--substeps", type=int, default=1, help="RK4 sub-steps per control period")
+    p.add_argument("--x0", default=None, metavar="V1,...,V12",
+                   help=f"initial state ({','.join(STATE_NAMES)}), default all zero")
+    p.add_argument("--x-m0", type=float, default=0.0, help="initial counterweight position, m")
+    p.add_argument("--ideal-actuator", action="store_true", help="instantaneous counterweight (paper)")
+    p.add_argument("--rate", type=float, default=None, help="counterweight speed limit, m/s (default: vehicle file)")
+    p.add_argument("--depth-max", type=float, default=100.0, help="stop if deeper than this, m")
+    p.add_argument("--pitch-limit", type=float, default=80.0, help="stop if |pitch| exceeds this, deg")
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (CSV and PNG), default ./out")
+    p.add_argument("--no-plot", action="store_true", help="do not write the PNG figure")
+    p.add_argument("--interpreted", action="store_true",
+                   help="use the CasADi-interpreted step (reference path) instead of generated C")
+    p.add_argument("--force", action="store_true", help="run even if the gains violate eq. 34")
+    p.add_argument("--open-loop", action="store_true",
+                   help="open-loop demo: propeller at n0, counterweight stepped to --step-x-m at t = 10 s, 60 s")
+    p.add_argument("--step-x-m", type=float, default=0.1, help="open-loop counterweight step, m")
+    add_json(p)
+    p.set_defaults(run=run)
+
+
+def _settings(args, vehicle, t_final):
+    from ..control.simulate import SimSettings
+    fq, gq = 1.0, 1.0
+    if args.uncertainty is not None:
+        if not (0 <= args.uncertainty < 1):
+            raise InputError(f"--uncertainty {args.uncertainty:g} must be in [0, 1)")
+        fq, gq = 1 + args.uncertainty, 1 - args.uncertainty
+    fq = args.fq_scale if args.fq_scale is not None else fq
+    gq = args.gq_scale if args.gq_scale is not None else gq
+    x0 = None
+    if args.x0:
+        try:
+            x0 = tuple(float(v) for v in args.x0.split(","))
+        except ValueError:
+            raise InputError(f"--x0 '{args.x0}' must be 12 comma-separated numbers") from None
+        if len(x0) != 12 or not all(math.isfinite(v) for v in x0):
+            raise InputError(f"--x0 needs 12 finite numbers ({','.join(STATE_NAMES)}), got {len(x0)}")
+    for name in ("pitch_torque", "buoyancy_offset", "x_m0", "depth_max", "pitch_limit"):
+        if not math.isfinite(getattr(args, name)):
+            raise InputError(f"--{name.replace('_', '-')} must be a finite number")
+    if not (0 < args.pitch_limit < 90):
+        raise InputError(f"--pitch-limit {args.pitch_limit:g} must be between 0 and 90 deg")
+    if not (vehicle["x_m_min"] <= args.x_m0 <= vehicle["x_m_max"]):
+        raise InputError(f"--x-m0 {args.x_m0:g} m is outside the counterweight travel "
+                         f"[{vehicle['x_m_min']:g}, {vehicle['x_m_max']:g}] m")
+    return SimSettings(controller=args.controller, dt=args.dt, t_final=t_final, substeps=args.substeps,
+                       gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq,
+                       pitch_torque=args.pitch_torque, buoyancy_offset=args.buoyancy_offset,
+                       ideal_actuator=args.ideal_actuator, x_m_rate_max=args.rate, x0=x0, x_m0=args.x_m0,
+                       pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max)
+
+
+def _out_dir(path):
+    out = pathlib.Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a folder; choose a folder name")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError(f"--out {out}: cannot create the folder ({err.strerror})") from None
+    return out
+
+
+def run(args):
+    vehicle = load_vehicle(args.vehicle)
+    if args.open_loop:
+        return _open_loop(args, vehicle)
+    if args.scenario is None:
+        raise InputError("give a SCENARIO (constant, composite, uncertain or FILE.toml), or --open-loop")
+    from ..control import metrics, reference
+    from ..control.simulate import simulate_interpreted, validate_settings
+    ref, t_default = reference.resolve(args.scenario)
+    s = _settings(args, vehicle, args.t_final if args.t_final is not None else t_default)
+    validate_settings(s)
+    reference.check_below_surface(ref, s.t_final)
+    if max(ref.evaluate(np.arange(0, s.t_final, 0.1))[0]) > s.depth_max:
+        raise InputError(f"the reference goes deeper than --depth-max {s.depth_max:g} m; raise --depth-max "
+                         f"or change the reference")
+    _warn_gains(s, vehicle, args.force)
+    out = _out_dir(args.out)
+    if args.interpreted:
+        result = simulate_interpreted(vehicle, ref, s)
+    else:
+        from ..codegen.runner import simulate
+        result = simulate(vehicle, ref, s)
+    stem = f"{ref.name}_{s.controller}"
+    csv = out / f"{stem}.csv"
+    result.write_csv(csv)
+    png = None
+    if not args.no_plot:
+        from ..control.plots import plot_runs
+        png = plot_runs([result], [s.controller], out / f"{stem}.png",
+                        title=f"{ref.name}: {s.controller} ({vehicle.name})")
+    m = metrics.compute_metrics(result)
+    msg = result.failure_message()
+    if args.json:
+        emit_json({"scenario": ref.name, "controller": s.controller, "vehicle": vehicle.name, "dt_s": s.dt,
+                   "t_final_s": s.t_final, "metrics": {k: m[k] for k in (
+                       "settling_time_s", "overshoot_m", "rms_error_m", "max_abs_error_m", "steady_state_error_m",
+                       "max_abs_pitch_deg", "max_abs_roll_deg", "saturation_time_s")},
+                   "extra_metrics": {k: m[k] for k in ("pitch_over_70deg_s", "guard_time_s")},
+                   "failure": msg, "timeseries_csv": str(csv), "figure_png": str(png) if png else None})
+    else:
+        print(f"{ref.name} with {s.controller} on {vehicle.name}: {s.t_final:g} s at dt = {s.dt:g} s")
+        for k, v in m.items():
+            print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
+        print(f"  time series: {csv}" + (f"\n  figure:      {png}" if png else ""))
+    if msg:
+        print(f"auvdepth sim: {msg}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _warn_gains(s, vehicle, force):
+    """Warn (or refuse without --force) when the gains violate eq. 34 under the default bounds."""
+    from ..control import laws
+    if laws.family(s.controller) != "backstepping":
+        return
+    try:
+        from ..control.lyapunov import check_conditions, default_bounds, default_eps
+    except ImportError:
+        return
+    from ..control.simulate import gain_vector
+    names = laws.GAIN_NAMES["backstepping"]
+    gains = dict(zip(names, gain_vector(s.controller, s.gains)))
+    failed = [c for c in check_conditions(gains, default_eps(), default_bounds()) if not c["ok"]]
+    if failed:
+        names = "; ".join(f"{c['name']} (margin {c['margin']:.3g})" for c in failed)
+        if not force:
+            raise InputError(f"the gains violate eq. 34: {names}; change the gains or pass --force to run anyway")
+        print(f"auvdepth sim: warning: the gains violate eq. 34: {names}", file=sys.stderr)
+
+
+def _open_loop(args, vehicle):
+    from ..model.openloop import simulate_open_loop
+    out = _out_dir(args.out)
+    t_final = args.t_final if args.t_final is not None else 60.0
+    n0 = vehicle["n0"]
+    step = args.step_x_m
+    if not (vehicle["x_m_min"] <= step <= vehicle["x_m_max"]):
+        raise InputError(f"--step-x-m {step:g} m is outside the travel [{vehicle['x_m_min']:g}, "
+                         f"{vehicle['x_m_max']:g}] m")
+    t, X, U = simulate_open_loop(vehicle, lambda t: np.column_stack([np.where(t >= 10.0, step, 0.0),
+                                                                     np.full_like(t, n0)]), t_final, args.dt)
+    csv = out / "open_loop.csv"
+    from ..model.dynamics import STATE_UNITS
+    U_full = np.vstack([U, U[-1]])
+    np.savetxt(csv, np.column_stack([t, X, U_full]), delimiter=",", comments="", fmt="%.10g",
+               header=",".join(["t [s]"] + [f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS)]
+                               + ["x_m [m]", "n [rev/s]"]))
+    png = None
+    if not args.no_plot:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, axs = plt.subplots(2, 2, figsize=(11, 6))
+        axs[0, 0].plot(t, X[:, 2]); axs[0, 0].invert_yaxis(); axs[0, 0].set_ylabel("depth z [m]")
+        axs[0, 1].plot(t, np.degrees(X[:, 4]), label="pitch θ"); axs[0, 1].plot(t, np.degrees(X[:, 3]), label="roll φ")
+        axs[0, 1].set_ylabel("[deg]"); axs[0, 1].legend()
+        axs[1, 0].plot(t, X[:, 6], label="u"); axs[1, 0].plot(t, X[:, 8], label="w"); axs[1, 0].set_ylabel("[m/s]")
+        axs[1, 0].legend()
+        axs[1, 1].plot(t[:-1], 1000 * U[:, 0]); axs[1, 1].set_ylabel("counterweight x_m [mm]")
+        for a in axs.ravel():
+            a.set_xlabel("t [s]"); a.grid(alpha=0.3)
+        fig.suptitle(f"open loop: propeller at n0 = {n0:g} rev/s, counterweight stepped to {step:g} m at t = 10 s")
+        fig.tight_layout()
+        png = out / "open_loop.png"
+        fig.savefig(png, dpi=90)
+        plt.close(fig)
+    final = {n: float(v) for n, v in zip(STATE_NAMES, X[-1])}
+    if args.json:
+        emit_json({"open_loop": True, "t_final_s": t_final, "final_state": final, "timeseries_csv": str(csv),
+                   "figure_png": str(png) if png else None})
+    else:
+        print(f"open loop, {t_final:g} s: final depth {final['z']:.3g} m, pitch {math.degrees(final['theta']):.3g} deg, "
+              f"roll {math.degrees(final['phi']):.3g} deg, u {final['u']:.3g} m/s")
+        print(f"  time series: {csv}" + (f"\n  figure:      {png}" if png else ""))
+    return 0

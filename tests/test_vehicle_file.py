@@ -1,0 +1,175 @@
+"""Vehicle-file loading and validation: each bad file gives one clear error naming key and file."""
+
+import re
+import subprocess
+import sys
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from auvdepth.errors import VehicleError
+from auvdepth.model import PARAM_NAMES, default_vehicle_path, load_vehicle, parse_vehicle
+
+DEFAULT = default_vehicle_path().read_text()
+
+
+def _set(text, key, value):
+    """Replace ``key = ...`` in the default file (keeping the comment out)."""
+    new, n = re.subn(rf"^{key} = .*$", f"{key} = {value}", text, count=1, flags=re.M)
+    assert n == 1, key
+    return new
+
+
+def _error(text, tmp_path):
+    path = tmp_path / "veh.toml"
+    path.write_text(text)
+    with pytest.raises(VehicleError) as err:
+        load_vehicle(path)
+    msg = str(err.value)
+    assert str(path) in msg                     # names the file
+    assert "\n" not in msg                      # one line
+    return msg
+
+
+def test_default_vehicle_resolves_every_canonical_name():
+    v = load_vehicle()
+    assert set(v.params) == set(PARAM_NAMES)
+    assert v["m_m"] == 5.0 and v["Z_uwl"] == -18.96
+    assert all(isinstance(x, float) for x in v.params.values())
+
+
+def test_syntax_error_names_line(tmp_path):
+    msg = _error(DEFAULT.replace("m_m = 5.0", "m_m = = 5.0"), tmp_path)
+    assert "syntax" in msg and "line" in msg
+
+
+def test_unknown_key_suggests_nearest(tmp_path):
+    msg = _error(DEFAULT.replace("I_yy = 3.45", "I_yy = 3.45\nI_yyy = 1.0"), tmp_path)
+    assert "I_yyy" in msg and "did you mean 'I_yy'" in msg
+
+
+def test_key_in_wrong_table_is_named(tmp_path):
+    msg = _error(DEFAULT.replace("m_m = 5.0", "m_m = 5.0\nX_uu = -1.62"), tmp_path)
+    assert "X_uu" in msg and "[drag]" in msg
+
+
+def test_unknown_table(tmp_path):
+    msg = _error(DEFAULT + "\n[dragg]\nX_uu = 1\n", tmp_path)
+    assert "dragg" in msg and "did you mean 'drag'" in msg
+
+
+def test_missing_key(tmp_path):
+    msg = _error(re.sub(r"^M_qdot = .*$", "", DEFAULT, flags=re.M), tmp_path)
+    assert "missing" in msg and "added_mass.M_qdot" in msg
+
+
+@pytest.mark.parametrize("value", ['"heavy"', "true", "[1, 2]"])
+def test_wrong_type(tmp_path, value):
+    msg = _error(_set(DEFAULT, "m_m", value), tmp_path)
+    assert "rigid_body.m_m" in msg and "must be a number" in msg
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_nan_inf(tmp_path, value):
+    msg = _error(_set(DEFAULT, "I_xx", value), tmp_path)
+    assert "rigid_body.I_xx" in msg and "finite" in msg
+
+
+@pytest.mark.parametrize("key,value,needle", [
+    ("m_h", "0.0", "hull mass must be > 0"),
+    ("m_m", "-1.0", "counterweight mass must be > 0"),
+    ("I_yy", "0.0", "pitch inertia must be > 0"),
+    ("M_qdot", "4.0", "I_yy - M_qdot"),
+    ("K_pdot", "0.5", "I_xx - K_pdot"),
+    ("x_m_min", "0.3", "x_m_min < x_m_max"),
+    ("X_uu", "1.62", "must be < 0"),
+    ("x_m_rate_max", "0.0", "speed limit must be > 0"),
+])
+def test_non_physical(tmp_path, key, value, needle):
+    msg = _error(_set(DEFAULT, key, value), tmp_path)
+    assert key in msg and needle in msg
+
+
+def test_counterweight_cannot_reach_trim(tmp_path):
+    # a hull CG far aft needs the counterweight beyond its travel to trim level
+    msg = _error(_set(DEFAULT, "l_hx", "-0.1"), tmp_path)
+    assert "cannot reach the level-trim position" in msg
+
+
+def test_ballast_cannot_reach_neutral(tmp_path):
+    # a fixed volume so small that even the empty cylinder cannot make B = W
+    msg = _error(_set(DEFAULT, "V_fix", "0.028"), tmp_path)
+    assert "x_p" in msg and "B = W" in msg
+
+
+def test_piston_given_numerically_outside_cylinder(tmp_path):
+    msg = _error(_set(DEFAULT, "x_p", "0.5"), tmp_path)
+    assert "ballast.x_p" in msg and "outside the cylinder" in msg
+
+
+def test_cli_params_bad_file_exit_code_2(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(_set(DEFAULT, "I_yy", "-3.45"))
+    r = subprocess.run([sys.executable, "-m", "auvdepth", "params", "--vehicle", str(path)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "I_yy" in lines[0] and str(path) in lines[0]
+    assert "Traceback" not in r.stderr
+
+
+def test_cli_params_json_has_derived():
+    import json
+    r = subprocess.run([sys.executable, "-m", "auvdepth", "params", "--json"], capture_output=True, text=True)
+    assert r.returncode == 0
+    out = json.loads(r.stdout)
+    assert set(PARAM_NAMES) <= set(out["params"])
+    for k in ("m", "W", "x_G", "y_G", "z_G", "B", "x_B", "y_B", "z_B"):
+        assert k in out["derived_at_x_m_0"]
+    assert abs(out["derived_at_x_m_0"]["B"] - out["derived_at_x_m_0"]["W"]) < 1e-6
+
+
+# --- property-based: random and mutated files either load or raise VehicleError -------------------
+
+_LINES = DEFAULT.splitlines()
+_values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
+                    st.text(max_size=8).map(lambda s: '"' + s.replace('"', "").replace("\\", "") + '"'),
+                    st.booleans().map(lambda b: str(b).lower()), st.just("[1, 2]"), st.just("{a = 1}"))
+
+
+def _fmt(v):
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.integers(0, len(_LINES) - 1), st.integers(0, 3), _values), min_size=1, max_size=4))
+def test_mutated_files_load_or_raise_vehicle_error(mutations):
+    lines = list(_LINES)
+    for idx, kind, value in mutations:
+        line = lines[idx]
+        if kind == 0 and " = " in line and not line.startswith("#"):
+            key = line.split(" = ")[0]
+            lines[idx] = f"{key} = {_fmt(value)}"
+        elif kind == 1:
+            lines[idx] = ""                                   # delete a line
+        elif kind == 2:
+            lines[idx] = line[: len(line) // 2]               # truncate a line
+        else:
+            lines.insert(idx, f"extra_{idx} = {_fmt(value)}")  # add an unknown key
+    try:
+        v = parse_vehicle("\n".join(lines), "mutated.toml")
+    except VehicleError as err:
+        assert "mutated.toml" in str(err)
+    else:
+        assert set(v.params) == set(PARAM_NAMES)
+        assert v["I_yy"] - v["M_qdot"] > 0 and v["m_h"] > 0 and v["x_m_min"] < v["x_m_max"]
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.text(max_size=300))
+def test_random_text_loads_or_raises_vehicle_error(text):
+    try:
+        parse_vehicle(text, "random.toml")
+    except VehicleError:
+        pass
