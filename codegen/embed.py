@@ -1,0 +1,655 @@
+"""The depth controller alone as standalone C99 for a vehicle's computer (``auvdepth export``).
+
+One controller period -- the NDO (eq. 14), the backstepping law (eqs. 16-26),
+eq. 7 inverted, and the counterweight's rate and travel limits -- is taken
+from :func:`auvdepth.control.closed_loop.controller_outputs`, the very code
+the closed-loop simulation uses, and written by :class:`casadi.CodeGenerator`
+as plain C (an SX function generates to self-contained C: only ``<math.h>``,
+no CasADi runtime).  A thin hand-written wrapper (templates
+``codegen/embed_controller.h`` / ``.c``) gives it a C API with a config and a
+state struct.  Everything that names or orders something -- the gain names,
+the option slots, the state order, the diagnostics -- is filled into the
+templates from the Python tuples, so nothing is typed twice.
+
+Exported files (see :func:`export_controller`):
+
+- ``auvdepth_ctrl.h``, ``auvdepth_ctrl.inc``: CasADi's generated header and
+  code (``.inc``: included by the wrapper, not compiled on its own);
+- ``auvdepth_controller.h``, ``auvdepth_controller.c``: the C API;
+- ``README.txt``: how to compile and call it;
+- with ``with_test``: ``auvdepth_controller_test.c`` and
+  ``auvdepth_test_vectors.txt`` (inputs recorded along a closed-loop run and
+  the Python/CasADi controller's outputs), see :func:`record_test_vectors`.
+
+The vehicle's nominal parameters are compiled in as constants; gains,
+reference, time step, rate limit and g_q guard stay runtime inputs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import os
+import pathlib
+import re
+import tempfile
+from importlib import resources
+
+import casadi as ca
+import numpy as np
+
+from .. import __version__
+from ..errors import InputError, SimulationError
+from ..control import closed_loop, laws
+from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED, Reference
+from ..control.simulate import SimSettings, simulate_interpreted, step_inputs
+from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
+from ..model.parameters import PARAM_NAMES, Vehicle
+
+__all__ = ["CONTROLLERS", "DIAG_NAMES", "CONFIG_FIELDS", "controller_function", "init_function",
+           "TestVectors", "record_test_vectors", "write_test_vectors", "read_test_vectors",
+           "export_controller", "ExportedFile", "C_TOLERANCE"]
+
+#: Controllers that can be exported (the backstepping family).
+CONTROLLERS = ("backstepping-ndo", "backstepping")
+#: Diagnostics returned by one step, in order (names of closed_loop.OUTPUT_NAMES).
+DIAG_NAMES = ("z_d", "e", "theta_d", "alpha", "beta", "d_hat", "saturated", "guard")
+#: Entries of ``opts`` (closed_loop.OPT_NAMES) the controller reads; the others
+#: (propeller speed, envelope limits) belong to the simulation, and
+#: :func:`controller_function` checks that the controller does not depend on them.
+CONFIG_OPTS = ("dt", "x_m_rate_max", "use_ndo", "g_q_min")
+#: Names of the ``unc`` entries (model-error factors of the controller's f_q, g_q).
+UNC_NAMES = ("fq_scale", "gq_scale")
+#: Gain names of the exported law, in gain-vector order.
+GAIN_NAMES = laws.GAIN_NAMES["backstepping"]
+#: Scalar fields of the C config struct, in order (the reference table follows).
+CONFIG_FIELDS = GAIN_NAMES + CONFIG_OPTS + UNC_NAMES
+#: Relative agreement the C test program demands (see the template embed_test.c).
+C_TOLERANCE = 1e-12
+
+_GEN = "auvdepth_ctrl"                     # generated file family and symbol prefix
+_STEP = f"{_GEN}_step"
+_INIT = f"{_GEN}_init"
+_VECTORS_FORMAT = 1
+_FIELD_DOC = {
+    "k1": ("1/s", "depth error gain (eq. 18b)"),
+    "k2": ("1/s", "pitch error gain (eq. 22b)"),
+    "k3": ("1/s", "pitch-rate error gain (eq. 26)"),
+    "L": ("1/s", "NDO gain (eq. 14)"),
+    "U0": ("m/s", "operating surge speed in theta_d (eq. 18b)"),
+    "dt": ("s", "control period: time between calls of auvdepth_step"),
+    "x_m_rate_max": ("m/s", "counterweight speed limit (moves at most x_m_rate_max*dt per step)"),
+    "use_ndo": ("-", "1: feed d_hat into eq. 26; 0: without NDO (ignored by the 'backstepping' export)"),
+    "g_q_min": ("1/(m s^2)", "guard: |g_q| is kept >= g_q_min so eq. 26 stays finite"),
+    "fq_scale": ("-", "factor on the model's f_q (1 = nominal; model-error studies, Fig. 9-10)"),
+    "gq_scale": ("-", "factor on the model's g_q (1 = nominal)"),
+}
+_DIAG_DOC = {
+    "z_d": "desired depth (reference table at t)",
+    "e": "depth error z - z_d (eq. 16)",
+    "theta_d": "virtual pitch command (eq. 18b)",
+    "alpha": "pitch error theta - theta_d (eq. 18a)",
+    "beta": "pitch-rate error q - q_d (eq. 22a)",
+    "d_hat": "NDO disturbance estimate F_hat + L q (eq. 14)",
+    "saturated": "1 if the travel or rate limit changed the command of eqs. 26 and 7",
+    "guard": "1 if the |g_q| guard was active",
+}
+
+
+# --------------------------------------------------------------------------- CasADi functions
+
+
+def _check_controller(controller: str) -> None:
+    if controller not in CONTROLLERS:
+        raise InputError(f"cannot export controller '{controller}'; choose one of {', '.join(CONTROLLERS)}")
+
+
+def _p_nom(vehicle: Vehicle) -> dict:
+    return {k: float(v) for k, v in vehicle.params.items()}
+
+
+def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") -> ca.Function:
+    """One controller period as a CasADi SX function (the function that is exported).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle; its parameters are baked in as constants.
+    controller : str
+        ``backstepping-ndo`` or ``backstepping`` (eq. 26 without d_hat).
+
+    Returns
+    -------
+    casadi.Function
+        ``auvdepth_ctrl_step(x[12], xc[4], t, ref[48], gains[8], unc[2], opts[8])
+        -> (x_m, xc_next[4], diag[8])``: the counterweight position to apply
+        (m; eq. 26, eq. 7 inverted, rate and travel limits), the next
+        controller state (F_hat advanced by eq. 14, applied x_m, two unused
+        integrator slots) and :data:`DIAG_NAMES`.
+
+    Raises
+    ------
+    InputError
+        For a controller that cannot be exported.
+    RuntimeError
+        If the controller reads an ``opts`` entry outside :data:`CONFIG_OPTS`
+        (the C wrapper fills those with 0).
+
+    Notes
+    -----
+    Built from :func:`auvdepth.control.closed_loop.controller_outputs`, so it is
+    the controller of the closed-loop step function by construction.
+    """
+    _check_controller(controller)
+    x = ca.SX.sym("x", len(STATE_NAMES))
+    xc = ca.SX.sym("xc", laws.N_XC)
+    t = ca.SX.sym("t")
+    ref = ca.SX.sym("ref", closed_loop.N_REF)
+    gains = ca.SX.sym("gains", laws.N_GAINS)
+    unc = ca.SX.sym("unc", len(UNC_NAMES))
+    opts = ca.SX.sym("opts", len(closed_loop.OPT_NAMES))
+    x_m, xc_next, diag = closed_loop.controller_outputs(controller, x, xc, t, ref, gains, unc, opts,
+                                                        _p_nom(vehicle))
+    f = ca.Function(_STEP, [x, xc, t, ref, gains, unc, opts],
+                    [x_m, xc_next, ca.vertcat(*[diag[n] for n in DIAG_NAMES])],
+                    ["x", "xc", "t", "ref", "gains", "unc", "opts"], ["x_m", "xc_next", "diag"])
+    used = [n for n, dep in zip(closed_loop.OPT_NAMES, f.which_depends("opts", ["x_m", "xc_next", "diag"], 1, False))
+            if dep]
+    stray = [n for n in used if n not in CONFIG_OPTS]
+    if stray:
+        raise RuntimeError(f"the controller reads opts {stray}, which the C config does not carry")
+    return f
+
+
+def init_function() -> ca.Function:
+    """Initial controller state as a CasADi function.
+
+    Returns
+    -------
+    casadi.Function
+        ``auvdepth_ctrl_init(x0[12], x_m0, gains[8]) -> xc0[4]``: F_hat(0)
+        such that d_hat(0) = 0 (eq. 14 solved for F_hat), x_m0, and zeros.
+
+    Notes
+    -----
+    eq. 14's d_hat is affine in F_hat; one Newton step from F_hat = 0 solves
+    d_hat(F_hat) = 0 exactly, and it is computed from
+    :func:`auvdepth.control.laws.ndo_estimate` itself.  This matches
+    :func:`auvdepth.control.simulate.step_inputs` (checked by the tests).
+    """
+    x0 = ca.SX.sym("x0", len(STATE_NAMES))
+    x_m0 = ca.SX.sym("x_m0")
+    gains = ca.SX.sym("gains", laws.N_GAINS)
+    F = ca.SX.sym("F")
+    L = gains[GAIN_NAMES.index("L")]
+    d_hat = laws.ndo_estimate(F, x0[IX["q"]], L)                      # eq. 14
+    newton = -ca.substitute(d_hat / ca.jacobian(d_hat, F), F, ca.SX(0))
+    xc0 = ca.vertcat(newton, x_m0, ca.SX.zeros(laws.N_XC - 2))
+    return ca.Function(_INIT, [x0, x_m0, gains], [xc0], ["x0", "x_m0", "gains"], ["xc0"])
+
+
+def _generate(functions) -> tuple[str, str]:
+    """CasADi C for ``functions``: ``(header text, code text)``."""
+    opts = {"with_header": True, "casadi_real": "double", "casadi_int": "int"}
+    with tempfile.TemporaryDirectory(prefix="auvdepth-export-") as tmp:
+        cg = ca.CodeGenerator(f"{_GEN}.c", opts)
+        for f in functions:
+            cg.add(f)
+        cg.generate(tmp + os.sep)
+        header = pathlib.Path(tmp, f"{_GEN}.h").read_text()
+        code = pathlib.Path(tmp, f"{_GEN}.c").read_text()
+    return header, code
+
+
+# --------------------------------------------------------------------------- C text
+
+
+def _c_double(v: float) -> str:
+    """A C double literal that round-trips exactly."""
+    v = float(v)
+    if not math.isfinite(v):
+        raise ValueError(f"non-finite constant {v!r}")
+    text = repr(v)
+    return text if any(c in text for c in ".e") else text + ".0"
+
+
+def _c_string(text: str) -> str:
+    return text.replace("*/", "* /")
+
+
+def _template(name: str) -> str:
+    return (resources.files("auvdepth.codegen") / name).read_text()
+
+
+def _fill(text: str, values: dict) -> str:
+    for k, v in values.items():
+        text = text.replace(f"@{k}@", v)
+    left = sorted(set(re.findall(r"@[A-Z0-9_]+@", text)))
+    if left:
+        raise RuntimeError(f"unfilled template fields {left}")
+    return text
+
+
+def _file_sha256(path: pathlib.Path) -> str:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return "(file not readable)"
+
+
+def _defaults(vehicle: Vehicle, controller: str) -> dict:
+    """Paper defaults for auvdepth_config_default, from step_inputs (nothing retyped)."""
+    inp = step_inputs(vehicle, PRESETS["constant"](), SimSettings(controller=controller))
+    vals = dict(zip(GAIN_NAMES, inp["gains"]))
+    vals.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
+    vals.update(zip(UNC_NAMES, inp["unc"]))
+    return {"fields": vals, "ref": inp["ref"], "ref_name": PRESETS["constant"]().name}
+
+
+def _substitutions(vehicle: Vehicle, controller: str, sizes: dict) -> dict:
+    p = vehicle.params
+    width = max(len(n) for n in PARAM_NAMES)
+    param_lines = "\n".join(f" *   {n:<{width}} = {_c_double(p[n])}" for n in PARAM_NAMES)
+    state_order = ", ".join(f"{i}:{n} [{u}]" for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
+
+    fields = []
+    for n in CONFIG_FIELDS:
+        unit, doc = _FIELD_DOC[n]
+        ctype = "int   " if n == "use_ndo" else "double"
+        fields.append(f"    {ctype} {n};{' ' * (14 - len(n))}/* {doc} [{unit}] */")
+    state_defs = "\n".join(f"#define AUVDEPTH_IX_{n.upper():<6} {i}  /* {n} [{u}] */"
+                           for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
+    diag_defs = "\n".join(f"#define AUVDEPTH_DIAG_{n.upper():<10} {i}  /* {_DIAG_DOC[n]} "
+                          f"[{closed_loop.OUTPUT_UNITS[n]}] */" for i, n in enumerate(DIAG_NAMES))
+
+    pack = []
+    for i, n in enumerate(GAIN_NAMES):
+        pack.append(f"    gains[{i}] = cfg->{n};")
+    for i in range(len(GAIN_NAMES), laws.N_GAINS):
+        pack.append(f"    gains[{i}] = 0.0;  /* unused slot of the gain vector */")
+    for i, n in enumerate(closed_loop.OPT_NAMES):
+        if n in CONFIG_OPTS:
+            cast = "(double)" if n == "use_ndo" else ""
+            pack.append(f"    opts[{i}] = {cast}cfg->{n};")
+        else:
+            pack.append(f"    opts[{i}] = 0.0;  /* {n}: simulation only, not read by the controller */")
+    for i, n in enumerate(UNC_NAMES):
+        pack.append(f"    unc[{i}] = cfg->{n};")
+
+    checks = []
+    for n in CONFIG_FIELDS:
+        if n == "use_ndo":
+            checks.append("    if (cfg->use_ndo != 0 && cfg->use_ndo != 1) return AUVDEPTH_E_CONFIG;")
+        else:
+            checks.append(f"    if (!(isfinite(cfg->{n}) && cfg->{n} > 0.0)) return AUVDEPTH_E_CONFIG;")
+
+    d = _defaults(vehicle, controller)
+    default_lines = []
+    for n in CONFIG_FIELDS:
+        v = d["fields"][n]
+        default_lines.append(f"    cfg->{n} = {int(v) if n == 'use_ndo' else _c_double(v)};")
+    ref_init = ",\n        ".join(", ".join(_c_double(v) for v in d["ref"][i * ROW:(i + 1) * ROW])
+                                  for i in range(MAX_SEGMENTS))
+
+    read_cfg = "\n".join(
+        f"    if (read_number(f, &v)) return bad_file(path, \"config {n}\"); cfg.{n} = "
+        f"{'(int)v' if n == 'use_ndo' else 'v'};" for n in CONFIG_FIELDS)
+    diag_names = ", ".join(f'"{n}"' for n in DIAG_NAMES)
+
+    return {
+        "VERSION": __version__,
+        "CASADI_VERSION": ca.__version__,
+        "CONTROLLER": controller,
+        "CONTROLLER_NDO": "1" if controller == "backstepping-ndo" else "0",
+        "VEHICLE_NAME": _c_string(vehicle.name),
+        "VEHICLE_FILE": _c_string(pathlib.Path(vehicle.source).name),
+        "VEHICLE_SHA256": _file_sha256(pathlib.Path(vehicle.source)),
+        "X_P_NOTE": " (x_p solved for B = W)" if vehicle.x_p_neutral else "",
+        "PARAM_TABLE": param_lines,
+        "STATE_ORDER": state_order,
+        "STATE_DEFINES": state_defs,
+        "DIAG_DEFINES": diag_defs,
+        "NX": str(len(STATE_NAMES)),
+        "N_DIAG": str(len(DIAG_NAMES)),
+        "N_XC": str(laws.N_XC),
+        "N_GAINS": str(laws.N_GAINS),
+        "N_OPTS": str(len(closed_loop.OPT_NAMES)),
+        "N_UNC": str(len(UNC_NAMES)),
+        "REF_SEGMENTS": str(MAX_SEGMENTS),
+        "REF_ROW": str(ROW),
+        "REF_UNUSED": _c_double(UNUSED),
+        "X_M_MIN": _c_double(p["x_m_min"]),
+        "X_M_MAX": _c_double(p["x_m_max"]),
+        "CONFIG_FIELDS": "\n".join(fields),
+        "PACK_INPUTS": "\n".join(pack),
+        "CHECK_CONFIG": "\n".join(checks),
+        "DEFAULT_CONFIG": "\n".join(default_lines),
+        "DEFAULT_REF": ref_init,
+        "DEFAULT_REF_NAME": d["ref_name"],
+        "GEN": _GEN,
+        "STEP": _STEP,
+        "INIT": _INIT,
+        "STEP_SZ_ARG": str(sizes["arg"]),
+        "READ_CONFIG": read_cfg,
+        "DIAG_NAMES": diag_names,
+        "VECTORS_FORMAT": str(_VECTORS_FORMAT),
+        "TOLERANCE": repr(C_TOLERANCE),
+    }
+
+
+# --------------------------------------------------------------------------- test vectors
+
+
+@dataclasses.dataclass
+class TestVectors:
+    """Inputs recorded along a closed-loop run and the controller's outputs there.
+
+    Attributes
+    ----------
+    controller : str
+    config : dict
+        :data:`CONFIG_FIELDS` values of the run.
+    ref : numpy.ndarray
+        Reference table (48).
+    x0 : numpy.ndarray
+        Initial state (12).
+    x_m0 : float
+        Initial counterweight position, m.
+    F_hat0 : float
+        Initial NDO state of the run (:func:`auvdepth.control.simulate.step_inputs`).
+    t : numpy.ndarray
+        Step times, s (n).
+    x : numpy.ndarray
+        Measured states at ``t``, (n, 12).
+    x_m : numpy.ndarray
+        Applied counterweight position of each step (n), m.
+    diag : numpy.ndarray
+        :data:`DIAG_NAMES` of each step, (n, 8).
+    note : str
+        What was recorded (one line).
+    """
+
+    __test__ = False                       # not a pytest test class
+
+    controller: str
+    config: dict
+    ref: np.ndarray
+    x0: np.ndarray
+    x_m0: float
+    F_hat0: float
+    t: np.ndarray
+    x: np.ndarray
+    x_m: np.ndarray
+    diag: np.ndarray
+    note: str = ""
+
+
+def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", scenario: str = "composite",
+                        t_final: float = 40.0, dt: float = 0.01) -> TestVectors:
+    """Record controller inputs and outputs along an interpreted closed-loop run.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle (controller model and plant).
+    controller : str
+        ``backstepping-ndo`` or ``backstepping``.
+    scenario : str
+        Reference preset (:data:`auvdepth.control.reference.PRESETS`).
+    t_final, dt : float
+        Duration and control period, s (the vehicle's finite counterweight speed).
+
+    Returns
+    -------
+    TestVectors
+        States x_k and times t_k of the run as the measured inputs; the closed-loop
+        step's own outputs (y columns ``x_m`` and :data:`DIAG_NAMES`) as the
+        expected values.
+
+    Raises
+    ------
+    InputError
+        For an unknown controller or scenario.
+    SimulationError
+        If the run leaves the envelope before ``t_final``.
+    """
+    _check_controller(controller)
+    if scenario not in PRESETS:
+        raise InputError(f"unknown scenario '{scenario}'; choose one of {', '.join(PRESETS)}")
+    ref: Reference = PRESETS[scenario]()
+    s = SimSettings(controller=controller, dt=dt, t_final=t_final)
+    inp = step_inputs(vehicle, ref, s)
+    res = simulate_interpreted(vehicle, ref, s)
+    if res.fail_code:
+        raise SimulationError(res.failure_message())
+    config = dict(zip(GAIN_NAMES, inp["gains"]))
+    config.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
+    config.update(zip(UNC_NAMES, inp["unc"]))
+    return TestVectors(controller=controller, config={k: float(v) for k, v in config.items()},
+                       ref=np.asarray(inp["ref"], float), x0=inp["x0"].copy(), x_m0=float(inp["xc0"][1]),
+                       F_hat0=float(inp["xc0"][0]), t=res.t.copy(), x=res.x.copy(), x_m=res.col("x_m").copy(),
+                       diag=np.column_stack([res.col(n) for n in DIAG_NAMES]),
+                       note=f"{scenario} reference, {t_final:g} s at dt = {dt:g} s, simulate_interpreted")
+
+
+def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -> pathlib.Path:
+    """Write test vectors as the text file the C test program reads.
+
+    Parameters
+    ----------
+    path : path-like
+    vec : TestVectors
+    vehicle : Vehicle, optional
+        Named in the comment header.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Notes
+    -----
+    Comment lines start with ``#``. Then numbers separated by white space:
+    format version, n steps, the :data:`CONFIG_FIELDS` values, the 48
+    reference-table values, x_m0, x0 (12), F_hat0, and n lines
+    ``t x[12] x_m diag[8]``. Numbers are written with Python's shortest
+    round-trip repr, which C's strtod reads back exactly.
+    """
+    path = pathlib.Path(path)
+    r = lambda v: repr(float(v))                                                 # noqa: E731
+    lines = [f"# auvdepth controller test vectors ({vec.controller}): {vec.note}"]
+    if vehicle is not None:
+        lines.append(f"# vehicle: {vehicle.name}; {pathlib.Path(vehicle.source).name} sha256 "
+                     f"{_file_sha256(pathlib.Path(vehicle.source))}")
+    lines += [f"# format, steps; config: {' '.join(CONFIG_FIELDS)}; ref[{closed_loop.N_REF}]; x_m0 x0[12] F_hat0",
+              f"# then per step: t {' '.join(STATE_NAMES)} x_m {' '.join(DIAG_NAMES)}",
+              f"{_VECTORS_FORMAT} {len(vec.t)}",
+              " ".join(r(vec.config[n]) for n in CONFIG_FIELDS),
+              " ".join(r(v) for v in vec.ref),
+              " ".join(r(v) for v in [vec.x_m0, *vec.x0, vec.F_hat0])]
+    for k in range(len(vec.t)):
+        lines.append(" ".join(r(v) for v in [vec.t[k], *vec.x[k], vec.x_m[k], *vec.diag[k]]))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def read_test_vectors(path) -> TestVectors:
+    """Read a file written by :func:`write_test_vectors`.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    TestVectors
+        ``controller`` is taken from the first comment line.
+    """
+    path = pathlib.Path(path)
+    text = path.read_text().splitlines()
+    head = text[0]
+    controller = head[head.find("(") + 1:head.find(")")]
+    nums = np.array(" ".join(l for l in text if not l.startswith("#")).split(), dtype=float)
+    fmt, n = int(nums[0]), int(nums[1])
+    if fmt != _VECTORS_FORMAT:
+        raise InputError(f"{path}: test-vector format {fmt}, expected {_VECTORS_FORMAT}")
+    i = 2
+    nc, nr, nx, nd = len(CONFIG_FIELDS), closed_loop.N_REF, len(STATE_NAMES), len(DIAG_NAMES)
+    config = dict(zip(CONFIG_FIELDS, nums[i:i + nc])); i += nc
+    ref = nums[i:i + nr]; i += nr
+    x_m0, x0, F_hat0 = nums[i], nums[i + 1:i + 1 + nx], nums[i + 1 + nx]; i += nx + 2
+    rows = nums[i:].reshape(n, 1 + nx + 1 + nd)
+    return TestVectors(controller, {k: float(v) for k, v in config.items()}, ref, x0, float(x_m0), float(F_hat0),
+                       rows[:, 0], rows[:, 1:1 + nx], rows[:, 1 + nx], rows[:, 2 + nx:], note=head)
+
+
+# --------------------------------------------------------------------------- export
+
+
+@dataclasses.dataclass(frozen=True)
+class ExportedFile:
+    """One file written by :func:`export_controller`.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+    size : int
+        Bytes.
+    what : str
+        One-line description.
+    """
+
+    path: pathlib.Path
+    size: int
+    what: str
+
+
+_README = """\
+auvdepth depth controller ({controller}) -- standalone C99
+==========================================================
+
+Generated by `auvdepth export` (auvdepth {version}, CasADi {casadi}) for the vehicle
+  {vehicle}
+  file {vfile}, sha256 {vsha}
+The vehicle's nominal parameters are compiled in (see the comment at the top of
+auvdepth_controller.h). After editing the vehicle file, run `auvdepth export` again.
+
+Files
+  auvdepth_controller.h   the C API (config and state structs, init, step); documented
+  auvdepth_controller.c   the wrapper; compile this file (it includes auvdepth_ctrl.inc)
+  auvdepth_ctrl.h         CasADi-generated header (prototypes, work sizes)
+  auvdepth_ctrl.inc       CasADi-generated code of one controller period; do not compile it
+                          on its own (it is #included by auvdepth_controller.c)
+{test_files}
+Dependencies: a C99 compiler and the C math library (-lm). No Python, no CasADi, no
+malloc; the state struct holds everything between calls (one per controller).
+
+Compile
+  cc -std=c99 -Wall -Wextra -Werror -O2 -c auvdepth_controller.c
+  (link with -lm)
+
+Call, once per control period dt
+  #include "auvdepth_controller.h"
+  auvdepth_config cfg;
+  auvdepth_state st;
+  double x[AUVDEPTH_NX], x_m_cmd, diag[AUVDEPTH_N_DIAG];
+  auvdepth_config_default(&cfg);      /* paper gains, vehicle rate limit, z_d = 20 m */
+  /* cfg.ref: rows [t_start, c0, c1, c2, c3, c4]: z_d = c0 + c1 t + c2 cos(c3 t + c4) */
+  if (auvdepth_init(&st, &cfg, x0, x_m0) != AUVDEPTH_OK) ...;
+  for (k = 0; ; k++) {{
+      /* x: measured state in the order x y z phi theta psi u v w p q r (SI, rad) */
+      int rc = auvdepth_step(&st, &cfg, k * cfg.dt, x, &x_m_cmd, diag);
+      /* drive the counterweight to x_m_cmd (m); rc != 0: see auvdepth_strerror(rc) */
+  }}
+{test_howto}"""
+
+_TEST_HOWTO = """
+Test against the Python/CasADi controller
+  cc -std=c99 -Wall -Wextra -Werror -O2 -o auvdepth_controller_test \\
+     auvdepth_controller.c auvdepth_controller_test.c -lm
+  ./auvdepth_controller_test auvdepth_test_vectors.txt
+  It replays the recorded measured states through auvdepth_step, carrying its own
+  controller state, prints the largest difference of each output and exits 0 if every
+  output agrees to {tol:g} relative to that output's largest magnitude in the run.
+"""
+
+
+def _writable_folder(out) -> pathlib.Path:
+    out = pathlib.Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a directory; give a folder (it is created if missing)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError(f"--out {out}: cannot create the folder ({err.strerror or err})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise InputError(f"--out {out}: folder is not writable")
+    return out
+
+
+def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo", with_test: bool = False,
+                      test_seconds: float = 40.0) -> list[ExportedFile]:
+    """Write the controller as standalone C99 into a folder.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle, compiled in as constants.
+    out : path-like
+        Destination folder (created if missing; files of the same names are replaced).
+    controller : str
+        ``backstepping-ndo`` (default) or ``backstepping``.
+    with_test : bool
+        Also write the C test program and test vectors recorded along a
+        ``composite`` closed-loop run of ``test_seconds``.
+    test_seconds : float
+        Length of the recorded run, s.
+
+    Returns
+    -------
+    list of ExportedFile
+        What was written, in order.
+
+    Raises
+    ------
+    InputError
+        If ``out`` is a file or cannot be created or written, or for a
+        controller that cannot be exported.
+    SimulationError
+        If the recorded run fails (``with_test``).
+    """
+    _check_controller(controller)
+    out = _writable_folder(out)
+    step, init = controller_function(vehicle, controller), init_function()
+    header, code = _generate([step, init])
+    sizes = {"arg": max(step.sz_arg(), init.sz_arg())}
+    subs = _substitutions(vehicle, controller, sizes)
+    files = [("auvdepth_controller.h", _fill(_template("embed_controller.h"), subs), "C API (include this)"),
+             ("auvdepth_controller.c", _fill(_template("embed_controller.c"), subs), "C wrapper (compile this)"),
+             (f"{_GEN}.h", header, "CasADi-generated header"),
+             (f"{_GEN}.inc", code, "CasADi-generated controller code (included by the wrapper)")]
+    if with_test:
+        vec = record_test_vectors(vehicle, controller, t_final=test_seconds)
+        files.append(("auvdepth_controller_test.c", _fill(_template("embed_test.c"), subs),
+                      "C test program"))
+    test_files = ("  auvdepth_controller_test.c  test program (see below)\n"
+                  "  auvdepth_test_vectors.txt   recorded inputs and expected outputs\n") if with_test else ""
+    readme = _README.format(controller=controller, version=__version__, casadi=ca.__version__,
+                            vehicle=vehicle.name, vfile=pathlib.Path(vehicle.source).name,
+                            vsha=subs["VEHICLE_SHA256"], test_files=test_files,
+                            test_howto=_TEST_HOWTO.format(tol=C_TOLERANCE) if with_test else "")
+    files.append(("README.txt", readme, "how to compile and call it"))
+    written = []
+    try:
+        for name, text, what in files:
+            path = out / name
+            path.write_text(text)
+            written.append(ExportedFile(path, path.stat().st_size, what))
+        if with_test:
+            path = write_test_vectors(out / "auvdepth_test_vectors.txt", vec, vehicle)
+            written.append(ExportedFile(path, path.stat().st_size,
+                                        f"test vectors ({len(vec.t)} steps: {vec.note})"))
+    except OSError as err:
+        raise InputError(f"--out {out}: cannot write {name if not with_test else ''} ({err.strerror or err})") \
+            from None
+    return written
