@@ -32,6 +32,10 @@
 #include AUV_HEADER
 
 #define AUV_NSTAT (AUV_NX + AUV_NY)
+/* The library is compiled with -fvisibility=hidden (so the generated helpers
+ * such as casadi_sq are inlined instead of called through the PLT); only the
+ * driver's entry points and CasADi's own API are exported. */
+#define AUV_EXPORT __attribute__((visibility("default")))
 #define AUV_MAX1(n) ((n) > 0 ? (n) : 1)
 
 /* One run: inputs, where to write, and what happened. */
@@ -50,7 +54,7 @@ typedef struct {
 } auv_job;
 
 /* Sizes compiled in: NX, NXC, NREF, NGAINS, NUNC, NDIST, NP, NOPTS, NY. */
-int auv_sizes(int64_t *out) {
+AUV_EXPORT int auv_sizes(int64_t *out) {
     const int64_t s[9] = {AUV_NX, AUV_NXC, AUV_NREF, AUV_NGAINS, AUV_NUNC,
                           AUV_NDIST, AUV_NP, AUV_NOPTS, AUV_NY};
     memcpy(out, s, sizeof s);
@@ -58,7 +62,7 @@ int auv_sizes(int64_t *out) {
 }
 
 /* One step, for calling from Python; returns the generated function's flag. */
-int auv_step(const double *x, const double *xc, double t, const double *ref,
+AUV_EXPORT int auv_step(const double *x, const double *xc, double t, const double *ref,
              const double *gains, const double *unc, const double *dist,
              const double *p, const double *opts, double *x_next,
              double *xc_next, double *y) {
@@ -143,7 +147,7 @@ static void run_job(auv_job *j) {
  * cover every step from t >= stats_from, with the same rows as decimate = 1.
  * Returns the number of rows written.
  */
-int64_t auv_run(const double *x0, const double *xc0, double t0,
+AUV_EXPORT int64_t auv_run(const double *x0, const double *xc0, double t0,
                 const double *ref, const double *gains, const double *unc,
                 const double *dist, const double *p, const double *opts,
                 int64_t n_steps, int64_t decimate, int64_t capacity,
@@ -169,7 +173,7 @@ typedef struct {
     int64_t stride[8];
     double t0;
     int64_t n_steps, decimate, capacity;
-    double *t_out, *x_out, *y_out, *x_final, *absmax, *sumsq;
+    double *x_out, *y_out, *x_final, *absmax, *sumsq;
     int64_t *n_stat;
     double stats_from;
     int64_t *n_written, *n_done;
@@ -184,7 +188,7 @@ static void batch_one(auv_batch_args *b, int64_t i) {
     int64_t cap = b->capacity;
     auv_job j = {in[0], in[1], in[2], in[3], in[4], in[5], in[6], in[7],
                  b->t0, b->n_steps, b->decimate, cap,
-                 b->t_out ? b->t_out + i * cap : NULL,
+                 NULL,
                  b->x_out ? b->x_out + i * cap * AUV_NX : NULL, NULL,
                  b->y_out ? b->y_out + i * cap * AUV_NY : NULL,
                  b->x_final ? b->x_final + i * AUV_NX : NULL, NULL,
@@ -213,21 +217,22 @@ static void *batch_worker(void *arg) {
  * n_runs independent runs on n_threads threads (dynamic: each thread takes
  * the next run, so runs that fail early free their thread).  Each run stops
  * at its own first failure; the others go on.  Per-run outputs are laid out
- * run after run: t_out/x_out/y_out capacity rows per run (or NULL),
+ * run after run: x_out/y_out capacity rows per run (or NULL; the rows' times
+ * are the grid t0 + j decimate dt, a failed run's last row at fail_time),
  * x_final NX, absmax/sumsq NSTAT (or NULL), n_stat/n_written/n_done/
  * fail_code/fail_time one value.  Returns the number of threads used.
  */
-int auv_batch(int64_t n_runs, const double *x0, const double *xc0,
+AUV_EXPORT int auv_batch(int64_t n_runs, const double *x0, const double *xc0,
               const double *ref, const double *gains, const double *unc,
               const double *dist, const double *p, const double *opts,
               const int64_t *stride, double t0, int64_t n_steps,
               int64_t decimate, int64_t capacity, int n_threads,
-              double *t_out, double *x_out, double *y_out, double *x_final,
+              double *x_out, double *y_out, double *x_final,
               double *absmax, double *sumsq, int64_t *n_stat,
               double stats_from, int64_t *n_written, int64_t *n_done,
               int32_t *fail_code, double *fail_time) {
     auv_batch_args b = {n_runs, {x0, xc0, ref, gains, unc, dist, p, opts},
-                        {0}, t0, n_steps, decimate, capacity, t_out, x_out,
+                        {0}, t0, n_steps, decimate, capacity, x_out,
                         y_out, x_final, absmax, sumsq, n_stat, stats_from,
                         n_written, n_done, fail_code, fail_time, 0};
     memcpy(b.stride, stride, sizeof b.stride);

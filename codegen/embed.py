@@ -49,7 +49,7 @@ from ..model.parameters import PARAM_NAMES, Vehicle
 
 __all__ = ["CONTROLLERS", "DIAG_NAMES", "CONFIG_FIELDS", "controller_function", "init_function",
            "TestVectors", "record_test_vectors", "write_test_vectors", "read_test_vectors",
-           "export_controller", "ExportedFile", "C_TOLERANCE"]
+           "export_controller", "ExportedFile", "C_TOLERANCE", "TEST_X0", "TEST_X_M0"]
 
 #: Controllers that can be exported (the backstepping family).
 CONTROLLERS = ("backstepping-ndo", "backstepping")
@@ -67,6 +67,10 @@ GAIN_NAMES = laws.GAIN_NAMES["backstepping"]
 CONFIG_FIELDS = GAIN_NAMES + CONFIG_OPTS + UNC_NAMES
 #: Relative agreement the C test program demands (see the template embed_test.c).
 C_TOLERANCE = 1e-12
+#: Start of the recorded test run: a few metres down, moving, pitching (so that
+#: the initial NDO state of auvdepth_init is not trivially 0), counterweight off centre.
+TEST_X0 = {"z": 2.0, "theta": 0.05, "u": 1.0, "w": 0.05, "q": 0.02}
+TEST_X_M0 = 0.01
 
 _GEN = "auvdepth_ctrl"                     # generated file family and symbol prefix
 _STEP = f"{_GEN}_step"
@@ -247,7 +251,7 @@ def _defaults(vehicle: Vehicle, controller: str) -> dict:
     return {"fields": vals, "ref": inp["ref"], "ref_name": PRESETS["constant"]().name}
 
 
-def _substitutions(vehicle: Vehicle, controller: str, sizes: dict) -> dict:
+def _substitutions(vehicle: Vehicle, controller: str) -> dict:
     p = vehicle.params
     width = max(len(n) for n in PARAM_NAMES)
     param_lines = "\n".join(f" *   {n:<{width}} = {_c_double(p[n])}" for n in PARAM_NAMES)
@@ -293,8 +297,8 @@ def _substitutions(vehicle: Vehicle, controller: str, sizes: dict) -> dict:
                                   for i in range(MAX_SEGMENTS))
 
     read_cfg = "\n".join(
-        f"    if (read_number(f, &v)) return bad_file(path, \"config {n}\"); cfg.{n} = "
-        f"{'(int)v' if n == 'use_ndo' else 'v'};" for n in CONFIG_FIELDS)
+        f"    if (read_number(f, &v)) return bad_file(path, \"config {n}\");\n"
+        f"    cfg.{n} = {'(int)v' if n == 'use_ndo' else 'v'};" for n in CONFIG_FIELDS)
     diag_names = ", ".join(f'"{n}"' for n in DIAG_NAMES)
 
     return {
@@ -305,7 +309,7 @@ def _substitutions(vehicle: Vehicle, controller: str, sizes: dict) -> dict:
         "VEHICLE_NAME": _c_string(vehicle.name),
         "VEHICLE_FILE": _c_string(pathlib.Path(vehicle.source).name),
         "VEHICLE_SHA256": _file_sha256(pathlib.Path(vehicle.source)),
-        "X_P_NOTE": " (x_p solved for B = W)" if vehicle.x_p_neutral else "",
+        "X_P_NOTE": "; x_p solved for B = W" if vehicle.x_p_neutral else "",
         "PARAM_TABLE": param_lines,
         "STATE_ORDER": state_order,
         "STATE_DEFINES": state_defs,
@@ -330,7 +334,6 @@ def _substitutions(vehicle: Vehicle, controller: str, sizes: dict) -> dict:
         "GEN": _GEN,
         "STEP": _STEP,
         "INIT": _INIT,
-        "STEP_SZ_ARG": str(sizes["arg"]),
         "READ_CONFIG": read_cfg,
         "DIAG_NAMES": diag_names,
         "VECTORS_FORMAT": str(_VECTORS_FORMAT),
@@ -386,7 +389,7 @@ class TestVectors:
 
 
 def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", scenario: str = "composite",
-                        t_final: float = 40.0, dt: float = 0.01) -> TestVectors:
+                        t_final: float = 40.0, dt: float = 0.01, x0=None, x_m0: float | None = None) -> TestVectors:
     """Record controller inputs and outputs along an interpreted closed-loop run.
 
     Parameters
@@ -399,6 +402,10 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
         Reference preset (:data:`auvdepth.control.reference.PRESETS`).
     t_final, dt : float
         Duration and control period, s (the vehicle's finite counterweight speed).
+    x0 : sequence of 12 floats, optional
+        Initial state; default :data:`TEST_X0` (other states 0).
+    x_m0 : float, optional
+        Initial counterweight position, m; default :data:`TEST_X_M0`.
 
     Returns
     -------
@@ -418,7 +425,10 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
     if scenario not in PRESETS:
         raise InputError(f"unknown scenario '{scenario}'; choose one of {', '.join(PRESETS)}")
     ref: Reference = PRESETS[scenario]()
-    s = SimSettings(controller=controller, dt=dt, t_final=t_final)
+    if x0 is None:
+        x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES]
+    s = SimSettings(controller=controller, dt=dt, t_final=t_final, x0=tuple(float(v) for v in x0),
+                    x_m0=TEST_X_M0 if x_m0 is None else float(x_m0))
     inp = step_inputs(vehicle, ref, s)
     res = simulate_interpreted(vehicle, ref, s)
     if res.fail_code:
@@ -430,7 +440,8 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
                        ref=np.asarray(inp["ref"], float), x0=inp["x0"].copy(), x_m0=float(inp["xc0"][1]),
                        F_hat0=float(inp["xc0"][0]), t=res.t.copy(), x=res.x.copy(), x_m=res.col("x_m").copy(),
                        diag=np.column_stack([res.col(n) for n in DIAG_NAMES]),
-                       note=f"{scenario} reference, {t_final:g} s at dt = {dt:g} s, simulate_interpreted")
+                       note=f"{scenario} reference, {t_final:g} s at dt = {dt:g} s from z = {s.x0[IX['z']]:g} m, "
+                            f"simulate_interpreted")
 
 
 def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -> pathlib.Path:
@@ -525,8 +536,8 @@ class ExportedFile:
 
 
 _README = """\
-auvdepth depth controller ({controller}) -- standalone C99
-==========================================================
+{title}
+{underline}
 
 Generated by `auvdepth export` (auvdepth {version}, CasADi {casadi}) for the vehicle
   {vehicle}
@@ -622,8 +633,7 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     out = _writable_folder(out)
     step, init = controller_function(vehicle, controller), init_function()
     header, code = _generate([step, init])
-    sizes = {"arg": max(step.sz_arg(), init.sz_arg())}
-    subs = _substitutions(vehicle, controller, sizes)
+    subs = _substitutions(vehicle, controller)
     files = [("auvdepth_controller.h", _fill(_template("embed_controller.h"), subs), "C API (include this)"),
              ("auvdepth_controller.c", _fill(_template("embed_controller.c"), subs), "C wrapper (compile this)"),
              (f"{_GEN}.h", header, "CasADi-generated header"),
@@ -634,22 +644,24 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
                       "C test program"))
     test_files = ("  auvdepth_controller_test.c  test program (see below)\n"
                   "  auvdepth_test_vectors.txt   recorded inputs and expected outputs\n") if with_test else ""
-    readme = _README.format(controller=controller, version=__version__, casadi=ca.__version__,
+    title = f"auvdepth depth controller ({controller}) -- standalone C99"
+    readme = _README.format(title=title, underline="=" * len(title), version=__version__, casadi=ca.__version__,
                             vehicle=vehicle.name, vfile=pathlib.Path(vehicle.source).name,
                             vsha=subs["VEHICLE_SHA256"], test_files=test_files,
                             test_howto=_TEST_HOWTO.format(tol=C_TOLERANCE) if with_test else "")
     files.append(("README.txt", readme, "how to compile and call it"))
     written = []
+    path = out
     try:
         for name, text, what in files:
             path = out / name
             path.write_text(text)
             written.append(ExportedFile(path, path.stat().st_size, what))
         if with_test:
-            path = write_test_vectors(out / "auvdepth_test_vectors.txt", vec, vehicle)
+            path = out / "auvdepth_test_vectors.txt"
+            write_test_vectors(path, vec, vehicle)
             written.append(ExportedFile(path, path.stat().st_size,
                                         f"test vectors ({len(vec.t)} steps: {vec.note})"))
     except OSError as err:
-        raise InputError(f"--out {out}: cannot write {name if not with_test else ''} ({err.strerror or err})") \
-            from None
+        raise InputError(f"--out {out}: cannot write {path.name} ({err.strerror or err})") from None
     return written

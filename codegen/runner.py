@@ -61,6 +61,14 @@ _DT = OPT_NAMES.index("dt")
 #: Statistics columns of a batch: the states, then the diagnostics.
 STAT_NAMES = STATE_NAMES + OUTPUT_NAMES
 
+#: Compiler flags of the closed-loop libraries: -O3 without fast-math (no
+#: reassociation, no FMA contraction: the same operations as the interpreted
+#: CasADi path, to the bit); hidden visibility lets the generated helpers
+#: (casadi_sq, casadi_fabs, ...) inline instead of going through the PLT,
+#: GCC_HASCLASSVISIBILITY keeps CasADi's API exported. No -march=native: the
+#: build cache does not key on the CPU.
+CFLAGS = ("-O3", "-fPIC", "-shared", "-pthread", "-fvisibility=hidden", "-DGCC_HASCLASSVISIBILITY")
+
 _DBL = ctypes.c_double
 _I64 = ctypes.c_int64
 _PTR = ctypes.c_void_p
@@ -106,7 +114,7 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
                             "substeps": int(substeps)}, sort_keys=True)
     return BuildSpec(name=f.name(), functions=(f,),
                      extra_sources=(("driver.c", "\n".join(preamble) + "\n\n" + _driver_source()),),
-                     extra_key=extra_key)
+                     extra_key=extra_key, cflags=CFLAGS)
 
 
 class _Library:

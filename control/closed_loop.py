@@ -143,6 +143,9 @@ def _step_cached(vehicle_json, controller, substeps):
     d = f(x)[IX["q"]] - diag["f_q"] - diag["g_q"] * diag["x_G"]
     diag.update(d=d, fail=failure_code(x_next, opts))
     y = ca.vertcat(*[diag[n] for n in OUTPUT_NAMES])
+    # Common subexpressions once (the RK4 stages, the law and d share many): about
+    # half the instructions, same operations, so the same results to the bit.
+    x_next, xc_next, y = ca.cse([x_next, xc_next, y])
     name = "cl_" + controller.replace("-", "_")
     return ca.Function(name, [x, xc, t, ref, gains, unc, dist, p, opts], [x_next, xc_next, y],
                        ["x", "xc", "t", "ref", "gains", "unc", "dist", "p", "opts"],

@@ -828,8 +828,8 @@ class RunCheck:
         ``holds_where_assumptions_hold``, ``omega0``; None when ρ <= 0.
     assumptions : list of dict
         ``name``, ``fraction_run``, ``fraction_window`` for each assumption.
-    reference_kinks : list of float
-        Times where ż_d jumps (z̈_d unbounded: Assumption 2 fails there).
+    reference_kinks : list of dict
+        :func:`reference_kinks` of the run's reference (up to its end).
     q_d_dot_error : float
         sup over the window of |q̇_d (finite differences of q_d) - q̇_d used in
         eq. 26|, the term the analysis does not contain (module docstring).
@@ -870,6 +870,64 @@ def _simulate(vehicle, ref, settings, backend):
         else:
             return simulate(vehicle, ref, settings), "generated"
     return simulate_interpreted(vehicle, ref, settings), "interpreted"
+
+
+def reference_kinks(ref) -> list:
+    """Segment starts where z_d, z_d_dot or z_d_ddot jump.
+
+    There α (eq. 18) or β (eq. 22) jump, so Ω and V4 are discontinuous and
+    the comparison-lemma argument of eq. 37 does not apply across them
+    (Assumption 2 asks for bounded ż_d and z̈_d; the derivation also needs
+    them continuous).
+
+    Parameters
+    ----------
+    ref : Reference
+
+    Returns
+    -------
+    list of dict
+        ``{"t": t_start, "jumps": [names of the derivatives that jump]}``.
+    """
+    out = []
+    names = ("z_d", "z_d_dot", "z_d_ddot")
+    for row in ref.rows[1:]:
+        ts = row[0]
+        left, right = ref.evaluate(np.array([ts - 1e-9, ts]))[:3].T
+        jumps = [n for n, a, b in zip(names, left, right) if abs(a - b) > 1e-6 * (1 + abs(b))]
+        if jumps:
+            out.append({"t": float(ts), "jumps": jumps})
+    return out
+
+
+def _eq37_margins(t, omega, win, all_hold, rho, bound):
+    """Eq. 37 along a run: from the window start, and restarted on each interval where all assumptions hold."""
+    iw = np.nonzero(win)[0]
+    t0 = t[iw[0]]
+    rhs = omega[iw[0]] * np.exp(-rho * (t[iw] - t0)) + bound                     # eq. 37 with Ω(0) = Ω(t_from)
+    margin = rhs - omega[iw]
+    k = int(np.argmin(margin))
+    hold = all_hold[iw]
+    out = {"omega0": float(omega[iw[0]]), "max_omega": float(np.max(omega[iw])),
+           "worst_margin": float(margin[k]), "worst_margin_t": float(t[iw[k]]),
+           "violated_fraction": float(np.mean(margin < 0)), "holds": bool(np.all(margin >= 0)),
+           "n_window": int(len(iw)), "n_assumptions_hold": int(hold.sum()),
+           "worst_margin_assumptions_hold": float(np.min(margin[hold])) if hold.any() else None,
+           "holds_where_assumptions_hold": bool(np.all(margin[hold] >= 0)) if hold.any() else None}
+    # Restarted: on every maximal interval of the window where all assumptions hold, Ω(0) := Ω(start).
+    ok = win & all_hold
+    edges = np.diff(np.concatenate([[0], ok.astype(int), [0]]))
+    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    worst, worst_t = math.inf, math.nan
+    for a, b in zip(starts, ends):
+        m = omega[a] * np.exp(-rho * (t[a:b] - t[a])) + bound - omega[a:b]
+        j = int(np.argmin(m))
+        if m[j] < worst:
+            worst, worst_t = float(m[j]), float(t[a + j])
+    out["restarted"] = {"n_intervals": int(len(starts)), "worst_margin": worst if starts.size else None,
+                        "worst_margin_t": worst_t if starts.size else None,
+                        "holds": bool(worst >= 0) if starts.size else None}
+    return out
 
 
 def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
@@ -923,12 +981,17 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     omega = np.sqrt(c("e") ** 2 + c("alpha") ** 2 + c("beta") ** 2 + (c("d") - c("d_hat")) ** 2)   # ‖Ω‖
 
     terms = _sample_terms(result, vehicle)
+    kinks = [k for k in reference_kinks(result.reference) if k["t"] <= t[-1]]
+    at_kink = np.zeros_like(t, dtype=bool)
+    for k in kinks:
+        at_kink[int(np.searchsorted(t, k["t"] - 1e-9))] = True
     checks = {
         "law's x_G applied (not saturated): eq. 26 in V3_dot": c("saturated") > 0.5,
         "|g_q| guard inactive (eq. 26 as designed)": c("guard") > 0.5,
+        "Assumption 2: z_d, z_d_dot, z_d_ddot continuous (Omega continuous)": at_kink,
         "Assumption 3: |theta| <= 70 deg": terms["theta_max_deg"] > 70.0,
-        "Assumption 4: u_min <= u <= u_max": (terms["u"] < bounds["u_min"]) | (terms["u"] > bounds["u_max"]),
         "Assumption 3 (bound used): |theta| <= theta_max_deg": terms["theta_max_deg"] > bounds["theta_max_deg"],
+        "Assumption 4: u_min <= u <= u_max": (terms["u"] < bounds["u_min"]) | (terms["u"] > bounds["u_max"]),
     }
     for k in ("Delta_v", "Delta_w", "Delta_r", "Delta_phi", "Delta_zd", "Delta_theta_d_dot", "Delta_d"):
         checks[f"{MEASURED[k].replace('sup ', '', 1)} <= {k}"] = terms[k] > bounds[k]
@@ -942,29 +1005,16 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
 
     eq37 = None
     if gc.ultimate_bound is not None:
-        iw = np.nonzero(win)[0]
-        t0 = t[iw[0]]
-        rhs = omega[iw[0]] * np.exp(-gc.rho * (t[iw] - t0)) + gc.ultimate_bound          # eq. 37
-        margin = rhs - omega[iw]
-        k = int(np.argmin(margin))
-        hold = all_hold[iw]
-        eq37 = {"omega0": float(omega[iw[0]]), "worst_margin": float(margin[k]), "worst_margin_t": float(t[iw[k]]),
-                "violated_fraction": float(np.mean(margin < 0)), "holds": bool(np.all(margin >= 0)),
-                "n_window": int(len(iw)), "n_assumptions_hold": int(hold.sum()),
-                "worst_margin_assumptions_hold": float(np.min(margin[hold])) if hold.any() else None,
-                "holds_where_assumptions_hold": bool(np.all(margin[hold] >= 0)) if hold.any() else None,
-                "max_omega": float(np.max(omega[iw]))}
+        eq37 = _eq37_margins(t, omega, win, all_hold, gc.rho, gc.ultimate_bound)
 
-    # Reference kinks: z_d_dot jumps by more than z_d_ddot can explain over one step.
-    zd_dot = c("z_d_dot")
-    zd_ddot = result.reference.evaluate(t)[2]
-    jump = np.abs(np.diff(zd_dot)) > 10 * np.abs(zd_ddot[:-1]) * np.diff(t) + 1e-9
-    kinks = [float(t[i + 1]) for i in np.nonzero(jump)[0]]
-
+    # q_d_dot used in eq. 26 against the finite-difference derivative of the recorded q_d
+    # (steps across a reference kink excluded: q_d jumps there).
     q_d = c("q_d")
     q_err = np.full_like(q_d, np.nan)
     q_err[:-1] = np.abs(np.diff(q_d) / np.diff(t) - c("q_d_dot")[:-1])
-    q_err_sup = float(np.nanmax(q_err[win])) if np.any(np.isfinite(q_err[win])) else math.nan
+    q_err[np.nonzero(at_kink)[0] - 1] = np.nan
+    ok_w = win & np.isfinite(q_err)
+    q_err_sup = float(np.max(q_err[ok_w])) if ok_w.any() else math.nan
     return RunCheck(result.reference.name, float(result.settings.t_final), float(t_from), backend, gc, eq37,
                     assumptions, kinks, q_err_sup, result.failure_message())
 

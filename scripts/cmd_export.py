@@ -1,0 +1,29 @@
+"""``auvdepth export``: the controller alone as standalone C99 (with an optional C test)."""
+
+from ..codegen.embed import CONTROLLERS, export_controller
+from ..model import load_vehicle
+from .common import add_vehicle
+
+
+def add_parser(sub):
+    p = sub.add_parser("export", help="write the depth controller as standalone C99 for a vehicle's computer")
+    add_vehicle(p)
+    p.add_argument("--out", metavar="DIR", required=True, help="folder to write into (created if missing)")
+    p.add_argument("--controller", choices=CONTROLLERS, default=CONTROLLERS[0],
+                   help="law to export (default %(default)s)")
+    p.add_argument("--with-test", action="store_true",
+                   help="also write a C test program and test vectors recorded from the Python/CasADi controller")
+    p.add_argument("--test-seconds", type=float, default=40.0, metavar="S",
+                   help="length of the recorded closed-loop run for --with-test (default %(default)s s)")
+    p.set_defaults(run=run)
+
+
+def run(args):
+    v = load_vehicle(args.vehicle)
+    files = export_controller(v, args.out, args.controller, with_test=args.with_test,
+                              test_seconds=args.test_seconds)
+    print(f"exported {args.controller} for {v.name} into {files[0].path.parent}:")
+    for f in files:
+        print(f"  {f.path.name:<28} {f.size:>9} bytes  {f.what}")
+    print("the vehicle's parameters are compiled in: run `auvdepth export` again after editing the vehicle file")
+    return 0
