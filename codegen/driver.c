@@ -76,14 +76,15 @@ AUV_EXPORT int auv_step(const double *x, const double *xc, double t, const doubl
     return AUV_STEP(arg, res, iw, w, 0);
 }
 
-static void accumulate(auv_job *j, const double *x, const double *y) {
+/* Statistics in locals: the outputs of neighbouring runs may share a cache
+ * line, so they are written once at the end of a run (no false sharing). */
+static void accumulate(double *absmax, double *sumsq, const double *x, const double *y) {
     for (int i = 0; i < AUV_NSTAT; i++) {
         double v = i < AUV_NX ? x[i] : y[i - AUV_NX];
         double a = fabs(v);
-        if (a > j->absmax[i]) j->absmax[i] = a;   /* NaN never replaces */
-        j->sumsq[i] += v * v;
+        if (a > absmax[i]) absmax[i] = a;   /* NaN never replaces */
+        sumsq[i] += v * v;
     }
-    (*j->n_stat)++;
 }
 
 static void run_job(auv_job *j) {
@@ -95,15 +96,12 @@ static void run_job(auv_job *j) {
     casadi_real w[AUV_MAX1(AUV_SZ_W)];
     const double dt = j->opts[AUV_DT_INDEX];
     const int64_t dec = j->decimate > 0 ? j->decimate : 1;
-    double t;
-    int64_t k, rows = 0;
+    double t, absmax[AUV_NSTAT], sumsq[AUV_NSTAT];
+    int64_t k, rows = 0, n_stat = 0;
 
     memcpy(x, j->x0, sizeof xa);
     memcpy(xc, j->xc0, sizeof xca);
-    if (j->absmax) {
-        for (int i = 0; i < AUV_NSTAT; i++) j->absmax[i] = j->sumsq[i] = 0.0;
-        *j->n_stat = 0;
-    }
+    for (int i = 0; i < AUV_NSTAT; i++) absmax[i] = sumsq[i] = 0.0;
     j->fail_code = 0;
     j->fail_time = NAN;
     arg[2] = &t; arg[3] = j->ref; arg[4] = j->gains; arg[5] = j->unc;
@@ -123,7 +121,10 @@ static void run_job(auv_job *j) {
             if (j->y_out) memcpy(j->y_out + rows * AUV_NY, y, sizeof y);
             rows++;
         }
-        if (j->absmax && t >= j->stats_from) accumulate(j, xrow, y);
+        if (j->absmax && t >= j->stats_from) {
+            accumulate(absmax, sumsq, xrow, y);
+            n_stat++;
+        }
         tmp = x; x = xn; xn = tmp;
         tmp = xc; xc = xcn; xcn = tmp;
         if (failed) {
@@ -137,6 +138,11 @@ static void run_job(auv_job *j) {
     j->n_done = k;
     if (j->x_final) memcpy(j->x_final, x, sizeof xa);
     if (j->xc_final) memcpy(j->xc_final, xc, sizeof xca);
+    if (j->absmax) {
+        memcpy(j->absmax, absmax, sizeof absmax);
+        memcpy(j->sumsq, sumsq, sizeof sumsq);
+        *j->n_stat = n_stat;
+    }
 }
 
 /*

@@ -341,7 +341,7 @@ class CompiledStep:
         n_written, n_done = np.empty(n_runs, np.int64), np.empty(n_runs, np.int64)
         fail_code, fail_time = np.empty(n_runs, np.int32), np.empty(n_runs)
         stride = np.asarray(strides, dtype=np.int64)
-        self._lib.batch(n_runs, *(a.ctypes.data for a in stacked), stride.ctypes.data, float(t0), n_steps,
+        used = self._lib.batch(n_runs, *(a.ctypes.data for a in stacked), stride.ctypes.data, float(t0), n_steps,
                         decimate, cap, n_threads, _ptr(x), _ptr(y), x_final.ctypes.data, absmax.ctypes.data,
                         sumsq.ctypes.data, n_stat.ctypes.data, float(stats_from), n_written.ctypes.data,
                         n_done.ctypes.data, fail_code.ctypes.data, fail_time.ctypes.data)
@@ -350,7 +350,7 @@ class CompiledStep:
         t = t0 + (np.arange(cap) * decimate) * dt
         return BatchResult(t=t, x=x, y=y, fail_code=fail_code.astype(int), fail_time=fail_time,
                            n_written=n_written, n_done=n_done, x_final=x_final, absmax=absmax, rms=rms,
-                           n_stat=n_stat, decimate=decimate, n_steps=n_steps)
+                           n_stat=n_stat, decimate=decimate, n_steps=n_steps, threads=int(used))
 
     def _stack(self, inputs):
         """Contiguous per-input arrays and strides (0 = shared) for the C batch."""
@@ -547,6 +547,8 @@ class BatchResult:
     n_stat : numpy.ndarray
         (N,) steps in the statistics.
     decimate, n_steps : int
+    threads : int
+        Threads the batch ran on.
     settings : list of SimSettings or None
         Per-run settings (:func:`run_batch`); each reproduces its run alone.
     references : list of Reference or None
@@ -565,6 +567,7 @@ class BatchResult:
     n_stat: np.ndarray
     decimate: int
     n_steps: int
+    threads: int = 1
     settings: list | None = None
     references: list | None = None
 
@@ -759,15 +762,57 @@ class RegenEntry:
     Attributes
     ----------
     controller : str
+    function : str
+        The generated step function and library name, e.g. ``cl_backstepping_ndo``.
     result : BuildResult
         Folder, key, whether it compiled and why.
     seconds : float
         Wall time of the build call (generation and compile, or the cache check).
+    detail : str
+        For a library not built before: what differs from the newest other
+        build of the same function in the cache (e.g. the vehicle parameters
+        that changed), else empty.
     """
 
     controller: str
+    function: str
     result: BuildResult
     seconds: float
+    detail: str = ""
+
+    @property
+    def why(self) -> str:
+        """The build's reason, with :attr:`detail` if any."""
+        return f"{self.result.reason} ({self.detail})" if self.detail else self.result.reason
+
+
+def _changes_since_previous(spec: BuildSpec, result: BuildResult) -> str:
+    """Describe how ``spec`` differs from the newest other cached build of the same function."""
+    previous = []
+    for folder in result.folder.parent.glob(f"{spec.name}-*"):
+        if folder == result.folder:
+            continue
+        try:
+            manifest = json.loads((folder / "manifest.json").read_text())
+            previous.append((manifest["created"], json.loads(manifest["extra_key"])))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    if not previous:
+        return ""
+    old = max(previous, key=lambda item: item[0])[1]
+    new = json.loads(spec.extra_key)
+    try:
+        old_p, new_p = json.loads(old["nominal_vehicle"]), json.loads(new["nominal_vehicle"])
+        changed = [f"{k} {old_p.get(k)!r} -> {new_p.get(k)!r}" for k in sorted(set(old_p) | set(new_p))
+                   if old_p.get(k) != new_p.get(k)]
+        if old.get("substeps") != new.get("substeps"):
+            changed.append(f"substeps {old.get('substeps')} -> {new.get('substeps')}")
+    except (KeyError, TypeError, ValueError):
+        return ""
+    if not changed:
+        return "vehicle and substeps as in the newest other build; the generated code, driver or compiler changed"
+    shown = ", ".join(changed[:6]) + (f", and {len(changed) - 6} more" if len(changed) > 6 else "")
+    return "changed since the newest other build: " + shown
 
 
 def regen(vehicle: Vehicle, controllers=None, substeps: int = 1, force: bool = False) -> list[RegenEntry]:
@@ -805,7 +850,10 @@ def regen(vehicle: Vehicle, controllers=None, substeps: int = 1, force: bool = F
     entries = []
     for c in controllers:
         start = time.perf_counter()
-        result = build(step_spec(vehicle, c, substeps), force=force)
-        entries.append(RegenEntry(c, result, time.perf_counter() - start))
+        spec = step_spec(vehicle, c, substeps)
+        result = build(spec, force=force)
+        seconds = time.perf_counter() - start
+        detail = _changes_since_previous(spec, result) if result.reason == "not built before" else ""
+        entries.append(RegenEntry(c, spec.name, result, seconds, detail))
     return entries
 

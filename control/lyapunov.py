@@ -59,10 +59,11 @@ valid bound for φ ≠ 0 without it.
 
 Everything else of eqs. 16-30 checks out against the implementation, given
 the two misprints of shared/reference/seed-notes.md that the implementation
-already corrects: eq. 22b must use θ̇_d (with θ_d as printed the α(q - θ̇_d)
-terms do not cancel and the identity fails), and the first line of V̇2 must
-carry ``-(u/U0) k1 e²`` from eq. 19 (the printed ``-k1 e²`` is a typo; the
-next lines use the right term).  θ̇ = q cos φ - r sin φ (eq. 9b) holds in
+already corrects: eq. 22b must use θ̇_d (with θ_d as printed,
+``α (θ_d cos φ - θ̇_d)`` would remain in V̇2, a term no p_α contains), and
+the second equality on the first line of V̇2 must read ``-(u/U0) k1 e² + p_e
++ α (q cos φ - r sin φ - θ̇_d - u e)`` (the printed ``-k1 e²`` drops the
+factor u/U0 of eq. 19 and the term p_e; the next lines restore both).  θ̇ = q cos φ - r sin φ (eq. 9b) holds in
 ``assumed_state_derivative`` because it uses the full eq. 1 kinematics, and
 p_d's terms ``v cos θ sin φ + w cos θ cos φ`` (eq. 17) and ``-r sin φ`` (eq.
 21) are exactly what eq. 1 gives.  The identity also needs q̇_d in eq. 26 to
@@ -161,17 +162,18 @@ def validate_bounds(values, where: str = "bounds") -> dict:
     if unknown:
         raise InputError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; the keys are "
                          f"{', '.join(BOUND_NAMES)}")
-    missing = [k for k in BOUND_NAMES if k not in values]
-    if missing:
-        raise InputError(f"{where}: missing key(s) {', '.join(missing)}")
     out = {}
-    for k in BOUND_NAMES:
+    for k in (k for k in BOUND_NAMES if k in values):
         v = values[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise InputError(f"{where}: '{k}' must be a finite number, got {v!r}")
         if v < 0:
             raise InputError(f"{where}: '{k}' = {v:g} must be >= 0 (it bounds an absolute value)")
         out[k] = float(v)
+    missing = [k for k in BOUND_NAMES if k not in values]
+    if missing:
+        raise InputError(f"{where}: missing key(s) {', '.join(missing)}")
+    out = {k: out[k] for k in BOUND_NAMES}
     if out["u_min"] > out["u_max"]:
         raise InputError(f"{where}: 'u_min' = {out['u_min']:g} is above 'u_max' = {out['u_max']:g}")
     if not 0 < out["theta_max_deg"] < 90:
@@ -577,7 +579,7 @@ def optimise_eps(gains=None, bounds=None, variant: str = "printed", fixed=None) 
     st1 = nlp1.stats()
     z1 = np.array(sol1["x"]).ravel()
     best = float(np.min(np.array(ca.Function("rt", [y], [rho_terms])(z1[:-1])).ravel()))
-    eps1 = {k: float(math.exp(z1[i])) for i, k in enumerate(EPS_NAMES)}
+    eps1 = {k: fixed.get(k, float(math.exp(z1[i]))) for i, k in enumerate(EPS_NAMES)}
     if best <= 0:
         return EpsResult(eps1, bool(st1["success"]), st1["return_status"], False, best)
     mu_f = ca.Function("mu", [y], [mu])
@@ -587,7 +589,7 @@ def optimise_eps(gains=None, bounds=None, variant: str = "printed", fixed=None) 
     sol2 = nlp2(x0=list(z1[:-1]) + [best / 2], lbx=lby + [1e-9], ubx=uby + [ca.inf], lbg=0, ubg=ca.inf)
     st2 = nlp2.stats()
     z2 = np.array(sol2["x"]).ravel()
-    eps2 = {k: float(math.exp(z2[i])) for i, k in enumerate(EPS_NAMES)}
+    eps2 = {k: fixed.get(k, float(math.exp(z2[i]))) for i, k in enumerate(EPS_NAMES)}
     return EpsResult(eps2, bool(st1["success"] and st2["success"]), st2["return_status"], True, best)
 
 
@@ -822,10 +824,15 @@ class RunCheck:
         Conditions, ε, ρ, μ, bound with the measured bounds.
     eq37 : dict or None
         ``worst_margin`` (min over the window of the right side minus the left
-        side of eq. 37), ``worst_margin_t``, ``violated_fraction``,
-        ``worst_margin_assumptions_hold`` (same, on the samples where every
-        assumption holds), ``n_assumptions_hold``, ``holds``,
-        ``holds_where_assumptions_hold``, ``omega0``; None when ρ <= 0.
+        side of eq. 37, with Ω(0) := Ω(t_from)), ``worst_margin_t``,
+        ``violated_fraction``, ``holds``, ``omega0``, ``max_omega``,
+        ``worst_margin_assumptions_hold`` and ``holds_where_assumptions_hold``
+        (the same restricted to the samples where every assumption holds),
+        ``n_window``, ``n_assumptions_hold``, and ``restarted``
+        (``n_intervals``, ``worst_margin``, ``worst_margin_t``, ``holds``:
+        eq. 37 restarted at the start of every maximal interval of the window
+        on which every assumption holds, the only form the comparison lemma
+        supports when the assumptions fail in between); None when ρ <= 0.
     assumptions : list of dict
         ``name``, ``fraction_run``, ``fraction_window`` for each assumption.
     reference_kinks : list of dict
@@ -859,7 +866,14 @@ class RunCheck:
 
 
 def _simulate(vehicle, ref, settings, backend):
-    """Run the closed loop: generated C when available (and asked), else the interpreted step."""
+    """Run the closed loop: generated C when available (and asked), else the interpreted step.
+
+    ``auto`` uses :func:`auvdepth.codegen.runner.simulate` (generated C) when
+    that module imports and the build succeeds, and falls back to
+    :func:`auvdepth.control.simulate.simulate_interpreted` otherwise (the
+    returned backend name says which ran).
+    """
+    from ..errors import BuildError
     from .simulate import simulate_interpreted
     if backend in ("auto", "generated"):
         try:
@@ -868,7 +882,12 @@ def _simulate(vehicle, ref, settings, backend):
             if backend == "generated":
                 raise InputError("the generated-code runner (auvdepth.codegen.runner) is not available") from None
         else:
-            return simulate(vehicle, ref, settings), "generated"
+            try:
+                return simulate(vehicle, ref, settings, backend="generated"), "generated"
+            except BuildError as err:
+                if backend == "generated":
+                    raise
+                return simulate_interpreted(vehicle, ref, settings), f"interpreted (generated C failed: {err})"
     return simulate_interpreted(vehicle, ref, settings), "interpreted"
 
 
@@ -960,12 +979,22 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     bounds begin to apply); Ω = [e, α, β, d - d_hat] from the recorded
     columns.  The assumptions checked at each sample: the law's x_G applied
     (no saturation, else eq. 26 and V̇3 do not hold), the |g_q| guard off,
+    no reference kink (z_d, ż_d or z̈_d jumping makes α or β, hence Ω, jump),
     |θ| <= 70 deg (Assumption 3 as printed) and every term within its bound
     (by construction inside the window; the fractions show where they fail
     before it, e.g. u < u_min while the vehicle accelerates from rest).
+    Because a violation invalidates eq. 37 from then on, the check is also
+    reported restarted on each interval where all assumptions hold.
+
+    What to expect (composite scenario, paper's gains): the conditions hold,
+    but after each ż_d kink θ_d jumps by Δż_d/U0, the law asks for far more
+    than the counterweight's travel, and ‖Ω‖ grows to several times its
+    value at t_from while saturated, so eq. 37 from t_from fails there; the
+    restarted form holds.  The ultimate bound itself (a fraction of a metre
+    to metres on ‖Ω‖) is orders of magnitude above the centimetre-level
+    tracking error: it is a valid but loose bound.
     """
-    if laws.family(result.settings.controller) != "backstepping" or not result.settings.use_ndo \
-            or result.settings.controller != "backstepping-ndo":
+    if result.settings.controller != "backstepping-ndo" or not result.settings.use_ndo:
         raise InputError("the Lyapunov analysis is for the backstepping-ndo controller")
     if result.settings.decimate != 1:
         raise InputError("check_run needs an undecimated run (finite differences of d and q_d)")

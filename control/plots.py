@@ -96,3 +96,232 @@ def plot_runs(results, labels, path, title="", show_disturbance=None):
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+# --------------------------------------------------------------------------- paper-figure layouts
+
+#: Line style per controller (the paper draws the proposed law blue, its comparison red).
+CONTROLLER_STYLES = {"backstepping-ndo": dict(color="tab:blue", lw=1.6, zorder=4),
+                     "backstepping": dict(color="tab:red", lw=1.3, ls="--", zorder=3),
+                     "los-pid": dict(color="tab:green", lw=1.1, zorder=2),
+                     "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=2)}
+#: Most points drawn per line (longer runs are thinned for drawing only).
+MAX_POINTS = 4000
+
+
+def _style(result):
+    return dict(CONTROLLER_STYLES.get(result.settings.controller, {}))
+
+
+def _thin(result):
+    """Index of the samples drawn (every k-th, at most MAX_POINTS, always the last)."""
+    n = len(result.t)
+    k = max(1, -(-n // MAX_POINTS))
+    idx = np.arange(0, n, k)
+    return idx if n == 0 or idx[-1] == n - 1 else np.append(idx, n - 1)
+
+
+def _robust_limits(values, lo_pct=0.5, hi_pct=99.5, margin=0.25, floor=1e-3):
+    """Axis limits covering the bulk of ``values`` (percentiles plus a margin)."""
+    v = np.concatenate([np.asarray(a, dtype=float).ravel() for a in values]) if values else np.zeros(1)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return -floor, floor
+    lo, hi = np.percentile(v, [lo_pct, hi_pct])
+    span = max(hi - lo, floor)
+    return lo - margin * span, hi + margin * span
+
+
+def _zoom_panel(ax, results, labels, scale_runs, start, t_end, scale, unit, title):
+    for r, lab in zip(results, labels):
+        idx = np.nonzero(r.t >= start)[0]
+        idx = idx[:: max(1, -(-len(idx) // MAX_POINTS))]
+        ax.plot(r.t[idx], scale * r.col("e")[idx], label=lab, **_style(r))
+    ax.axhline(0, color="k", lw=0.6)
+    lo, hi = _robust_limits([scale * r.col("e")[r.t >= start] for r in scale_runs], floor=0.05)
+    ax.set_ylim(lo, hi)
+    ax.set_xlim(start, t_end)
+    off = [lab.split(" (")[0] for r, lab in zip(results, labels) if not any(r is q for q in scale_runs)
+           and np.any(np.abs(scale * r.col("e")[r.t >= start] - (lo + hi) / 2) > (hi - lo) / 2)]
+    ax.set_title(title + (f"\noff scale: {', '.join(off)}" if off else ""), fontsize=9)
+    ax.set_ylabel(f"e = z - z_d [{unit}]")
+    ax.set_xlabel("time t [s]")
+    ax.grid(alpha=0.3)
+
+
+def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_controllers=None, tail_frac=0.1):
+    """The paper's depth-response figure (Fig. 5, 7, 9): depth vs desired, error, and two zooms of the error.
+
+    Parameters
+    ----------
+    results : list of SimResult
+        Runs on the same reference.
+    labels : list of str
+        Legend label per run.
+    path : str or pathlib.Path
+        PNG file to write.
+    title : str
+        Figure title.
+    zoom_from : float
+        Start of the first zoom of the error, s (the metrics' transient window).
+    zoom_controllers : sequence of str, optional
+        Runs whose error sets the zooms' scale (default: the backstepping runs,
+        or all runs if there are none); other runs may leave that scale.
+    tail_frac : float
+        The steady-state window (last fraction of the run, as in
+        :func:`auvdepth.control.metrics.compute_metrics`), shaded in the second zoom.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+
+    Notes
+    -----
+    The second zoom covers the second half of the run, so the steady-state
+    error is visible next to the transients of the reference's kinks.
+    """
+    fig = plt.figure(figsize=(12, 10.5))
+    gs = fig.add_gridspec(3, 2, height_ratios=[2.2, 1.1, 1.3])
+    ax = fig.add_subplot(gs[0, :])
+    r0 = results[0]
+    i0 = _thin(r0)
+    ax.plot(r0.t[i0], r0.col("z_d")[i0], "k:", lw=2.0, label="desired depth z_d", zorder=5)
+    for r, lab in zip(results, labels):
+        i = _thin(r)
+        ax.plot(r.t[i], r.col("z")[i], label=lab, **_style(r))
+    ax.invert_yaxis()
+    ax.set_ylabel("depth z [m] (positive down)")
+    ax.set_xlabel("time t [s]")
+    ax.set_title("depth z vs desired z_d")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+
+    ax = fig.add_subplot(gs[1, :])
+    for r, lab in zip(results, labels):
+        i = _thin(r)
+        ax.plot(r.t[i], r.col("e")[i], label=lab, **_style(r))
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_ylabel("e = z - z_d [m]")
+    ax.set_xlabel("time t [s]")
+    ax.set_title("depth error", fontsize=10)
+    ax.grid(alpha=0.3)
+
+    if zoom_controllers is None:
+        zoom_controllers = [c for c in ("backstepping-ndo", "backstepping")
+                            if any(r.settings.controller == c for r in results)] or None
+    scale_runs = [r for r in results if zoom_controllers is None or r.settings.controller in zoom_controllers]
+    t_end = max(r.t[-1] for r in results)
+    start = zoom_from if t_end > zoom_from else 0.0
+    _zoom_panel(fig.add_subplot(gs[2, 0]), results, labels, scale_runs, start, t_end, 100, "cm",
+                f"zoom: depth error for t ≥ {start:g} s")
+    half = 0.5 * t_end
+    ax = fig.add_subplot(gs[2, 1])
+    _zoom_panel(ax, results, labels, scale_runs, half, t_end, 1000, "mm",
+                f"zoom: second half of the run (shaded: steady-state window, last {100 * tail_frac:g} %)")
+    ax.axvspan(t_end - tail_frac * t_end, t_end, color="grey", alpha=0.15, lw=0)
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = pathlib.Path(path)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def plot_state_response(results, labels, path, title="", show_disturbance=None, travel=None, d_from=5.0):
+    """The paper's state-response figure (Fig. 6, 8, 10): nine states, counterweight, and d vs d_hat.
+
+    Parameters
+    ----------
+    results : list of SimResult
+        Runs on the same reference.
+    labels : list of str
+        Legend label per run.
+    path : str or pathlib.Path
+        PNG file to write.
+    title : str
+        Figure title.
+    show_disturbance : bool, optional
+        Add the panel of the true lumped disturbance d (eq. 13) and the NDO
+        estimate d_hat (eq. 14); default: when any run is ``backstepping-ndo``.
+    travel : tuple of float, optional
+        Counterweight travel limits (m), drawn as grey lines; the command is
+        drawn on a scale of 1.5 times the travel (the law's command can be tens
+        of metres during a dive).
+    d_from : float
+        The d panel's scale is set by the samples after this time, s (the
+        estimate's initial transient may leave it).
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
+    if show_disturbance is None:
+        show_disturbance = any(r.settings.controller == "backstepping-ndo" for r in results)
+    n_rows = 5 if show_disturbance else 4
+    fig = plt.figure(figsize=(14, 2.7 * n_rows + 1.2))
+    gs = fig.add_gridspec(n_rows, 3)
+    handles = None
+    for k, (name, ylabel, deg) in enumerate(_STATE_PANELS):
+        ax = fig.add_subplot(gs[k // 3, k % 3])
+        for r, lab in zip(results, labels):
+            i = _thin(r)
+            y = r.col(name)[i]
+            ax.plot(r.t[i], np.degrees(y) if deg else y, label=lab, **_style(r))
+        if name == "theta":
+            ax.axhline(70, color="grey", lw=0.8, ls=":")
+            ax.axhline(-70, color="grey", lw=0.8, ls=":")
+        ax.set_ylabel(ylabel)
+        ax.set_xlabel("time t [s]")
+        ax.grid(alpha=0.3)
+        if handles is None:
+            handles = ax.get_legend_handles_labels()
+
+    ax = fig.add_subplot(gs[3, :])
+    for r, lab in zip(results, labels):
+        i = _thin(r)
+        st = _style(r)
+        ax.plot(r.t[i], 1000 * r.col("x_m")[i], **st)
+        st.update(ls=":", lw=0.9)
+        ax.plot(r.t[i], 1000 * r.col("x_m_cmd")[i], **st)
+    if travel is not None:
+        lo, hi = (1000 * v for v in travel)
+        for v in (lo, hi):
+            ax.axhline(v, color="grey", lw=0.8, ls="--")
+        span = hi - lo
+        ax.set_ylim(lo - 0.25 * span, hi + 0.25 * span)
+    ax.set_ylabel("counterweight x_m [mm]")
+    ax.set_xlabel("time t [s]")
+    ax.set_title("counterweight position: applied (solid) and commanded by the law (dotted; off-scale values "
+                 "not shown); grey dashed: travel limits", fontsize=9)
+    ax.grid(alpha=0.3)
+
+    if show_disturbance:
+        ax = fig.add_subplot(gs[4, :])
+        ndo = [(r, lab) for r, lab in zip(results, labels) if r.settings.controller == "backstepping-ndo"]
+        scale = []
+        for r, lab in ndo:
+            i = _thin(r)
+            line, = ax.plot(r.t[i], r.col("d")[i], color="k", lw=1.0, label=f"true d ({lab})")
+            ax.plot(r.t[i], r.col("d_hat")[i], color=_style(r).get("color"), ls="--", lw=1.2,
+                    label=f"NDO estimate d̂ ({lab})")
+            late = r.t >= d_from
+            scale += [r.col("d")[late], r.col("d_hat")[late]]
+        lo, hi = _robust_limits(scale, lo_pct=0.1, hi_pct=99.9, margin=0.15, floor=1e-3)
+        ax.set_ylim(lo, hi)
+        clipped = any(np.any((r.col(c) < lo) | (r.col(c) > hi)) for r, _ in ndo for c in ("d", "d_hat"))
+        ax.set_title("lumped disturbance d of eq. 13 and NDO estimate d̂ (eq. 14)"
+                     + (f"; scale set by t ≥ {d_from:g} s, earlier peaks clipped" if clipped else ""), fontsize=9)
+        ax.set_ylabel("d, d̂ [rad/s²]")
+        ax.set_xlabel("time t [s]")
+        ax.legend(fontsize=8, loc="upper right")
+        ax.grid(alpha=0.3)
+
+    fig.suptitle(title)
+    fig.legend(*handles, loc="lower center", ncol=len(results), fontsize=9, frameon=False)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    path = pathlib.Path(path)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

@@ -59,6 +59,9 @@ def main(argv=None) -> int:
     except AuvdepthError as err:
         print(f"auvdepth {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:                 # e.g. `auvdepth params --json | head`
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(f"auvdepth {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -1,0 +1,181 @@
+"""Side-by-side speed of the closed-loop paths, measured in one process.
+
+:func:`run_bench` times, on the paper's composite scenario (Fig. 7):
+
+1. the interpreted CasADi step in a Python loop
+   (:func:`auvdepth.control.simulate.simulate_interpreted`),
+2. the generated C step called from the same kind of Python loop
+   (:meth:`auvdepth.codegen.runner.CompiledStep.step`),
+3. the whole run in C (:meth:`~auvdepth.codegen.runner.CompiledStep.run`,
+   300 s = 30,000 steps at dt = 0.01 s),
+4. a batch of runs over all cores (:func:`auvdepth.codegen.runner.run_batch`,
+   Monte-Carlo-like: model-error factors drawn per run).
+
+Targets the project reports against (they are not asserted anywhere): the
+whole run at least 40x faster per step than the interpreted loop, at most
+0.5 us a step, a 300 s scenario in at most 15 ms, and 1,000 runs of 300 s in
+at most 10 s on 2 cores.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import platform
+import time
+
+import numpy as np
+
+from ..control.reference import PRESET_T_FINAL, composite
+from ..control.simulate import SimSettings, simulate_interpreted, step_inputs
+from ..errors import InputError
+from ..model.parameters import Vehicle
+from .runner import _default_threads, compiled_step, run_batch
+
+__all__ = ["run_bench", "cpu_description", "TARGETS"]
+
+#: The targets of the project's issue 4 (reported against, never asserted).
+TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
+           "batch_1000_runs_s_max_on_2_cores": 10.0}
+#: Wall time the default batch is sized to stay under, s.
+DEFAULT_BATCH_BUDGET_S = 20.0
+DEFAULT_BATCH_RUNS = 1000
+
+
+def cpu_description() -> str:
+    """CPU model name (``/proc/cpuinfo``) and the number of cores this process may use.
+
+    Returns
+    -------
+    str
+        E.g. ``"Intel(R) Xeon(R) Processor, 2 cores"``.
+    """
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    n = _default_threads()
+    return f"{model}, {n} core{'s' if n != 1 else ''}"
+
+
+def _generated_python_loop(cs, inp, n_steps, dt):
+    """The loop of simulate_interpreted, with the generated step (rows kept as there)."""
+    x, xc = inp["x0"].copy(), inp["xc0"].copy()
+    fixed = (inp["ref"], inp["gains"], inp["unc"], inp["dist"], inp["p"], inp["opts"])
+    ts, xs, ys = [], [], []
+    for k in range(n_steps):
+        t = k * dt
+        x_next, xc_next, y = cs.step(x, xc, t, *fixed)
+        ts.append(t), xs.append(x), ys.append(y)
+        x, xc = x_next, xc_next
+        if y[-1]:
+            break
+    return len(ts)
+
+
+def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs: int | None = None,
+              n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
+              batch_decimate: int = 100, seed: int = 0) -> dict:
+    """Measure the four closed-loop paths side by side.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    controller : str
+        Controller to time (default the paper's ``backstepping-ndo``).
+    batch_runs : int, optional
+        Runs of 300 s in the batch. Default 1000, or fewer if 1000 would
+        take longer than about 20 s (estimated from the whole-run time).
+    n_threads : int, optional
+        Threads of the batch; default all cores this process may use.
+    loop_steps : int
+        Steps timed in the two Python loops (the first ``loop_steps`` steps of
+        the scenario).
+    repeats : int
+        Repetitions of the whole run (the fastest counts).
+    batch_decimate : int
+        Decimation of the batch's stored time series.
+    seed : int
+        Seed of the per-run model-error factors of the batch.
+
+    Returns
+    -------
+    dict
+        ``interpreted_step_us``, ``generated_step_us``, ``whole_run_step_us``
+        (us per step), ``whole_run_speedup`` (interpreted_step_us /
+        whole_run_step_us), ``batch_runs``, ``batch_steps_per_s``, ``cpu``,
+        and ``scenario_ms`` (one 300 s run), ``scenario_steps``,
+        ``batch_wall_s``, ``batch_threads``, ``batch_failed``, ``controller``,
+        ``library`` (folder), ``targets``.
+
+    Raises
+    ------
+    InputError
+        For non-positive counts.
+    """
+    for name, v in (("loop_steps", loop_steps), ("repeats", repeats), ("batch_decimate", batch_decimate)):
+        if v < 1:
+            raise InputError(f"{name} must be a positive integer, got {v}")
+    if batch_runs is not None and batch_runs < 1:
+        raise InputError(f"--batch-runs must be a positive integer, got {batch_runs}")
+    threads = _default_threads() if n_threads is None else int(n_threads)
+    if threads < 1:
+        raise InputError(f"--threads must be a positive integer, got {threads}")
+    ref = composite()
+    settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
+    inp = step_inputs(vehicle, ref, settings)
+    cs = compiled_step(vehicle, controller, settings.substeps)       # compile (or cache hit) untimed
+    n_loop = min(loop_steps, settings.n_steps)
+    short = dataclasses.replace(settings, t_final=n_loop * settings.dt)
+
+    simulate_interpreted(vehicle, ref, dataclasses.replace(short, t_final=10 * settings.dt))  # warm up
+    start = time.perf_counter()
+    simulate_interpreted(vehicle, ref, short)
+    interpreted_us = (time.perf_counter() - start) / short.n_steps * 1e6
+
+    _generated_python_loop(cs, inp, 10, settings.dt)
+    start = time.perf_counter()
+    done = _generated_python_loop(cs, inp, short.n_steps, settings.dt)
+    generated_us = (time.perf_counter() - start) / done * 1e6
+
+    cs.run(inp, settings.n_steps)
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = cs.run(inp, settings.n_steps)
+        best = min(best, time.perf_counter() - start)
+    whole_us = best / settings.n_steps * 1e6
+
+    if batch_runs is None:
+        estimate = DEFAULT_BATCH_RUNS * settings.n_steps * whole_us * 1e-6 / threads
+        batch_runs = DEFAULT_BATCH_RUNS if estimate <= DEFAULT_BATCH_BUDGET_S else max(
+            1, int(DEFAULT_BATCH_RUNS * DEFAULT_BATCH_BUDGET_S / estimate))
+    rng = np.random.default_rng(seed)
+    unc = rng.uniform(0.7, 1.3, size=(batch_runs, 2))              # model error of Fig. 9-10, per run
+    start = time.perf_counter()
+    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads)
+    batch_wall = time.perf_counter() - start
+
+    return {
+        "interpreted_step_us": interpreted_us,
+        "generated_step_us": generated_us,
+        "whole_run_step_us": whole_us,
+        "whole_run_speedup": interpreted_us / whole_us,
+        "batch_runs": int(batch_runs),
+        "batch_steps_per_s": batch.total_steps / batch_wall,
+        "cpu": cpu_description(),
+        "scenario_ms": best * 1e3,
+        "scenario_steps": settings.n_steps,
+        "scenario_fail_code": out.fail_code,
+        "batch_wall_s": batch_wall,
+        "batch_threads": threads,
+        "batch_failed": int(np.count_nonzero(batch.fail_code)),
+        "controller": controller,
+        "library": str(cs.build_result.folder),
+        "targets": dict(TARGETS),
+        "python": platform.python_version(),
+    }

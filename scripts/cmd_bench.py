@@ -1,0 +1,49 @@
+"""``auvdepth bench``: speed of the interpreted, generated-step, whole-run and batch paths, side by side."""
+
+from ..codegen.bench import TARGETS, run_bench
+from ..control.laws import CONTROLLERS
+from ..model import load_vehicle
+from .common import add_json, add_vehicle, emit_json
+
+#: Keys of the JSON output every consumer may rely on.
+KEYS = ("interpreted_step_us", "generated_step_us", "whole_run_step_us", "whole_run_speedup",
+        "batch_runs", "batch_steps_per_s", "cpu")
+
+
+def add_parser(sub):
+    p = sub.add_parser("bench", help="time the interpreted and generated closed loop (steps, whole run, batch)")
+    add_vehicle(p)
+    add_json(p)
+    p.add_argument("--batch-runs", type=int, default=None, metavar="N",
+                   help="runs of 300 s in the batch (default 1000, fewer if that would take over ~20 s)")
+    p.add_argument("--threads", type=int, default=None, metavar="N", help="batch threads (default: all cores)")
+    p.add_argument("--controller", choices=CONTROLLERS, default="backstepping-ndo",
+                   help="controller to time (default backstepping-ndo)")
+    p.set_defaults(run=run)
+
+
+def run(args):
+    v = load_vehicle(args.vehicle)
+    r = run_bench(v, controller=args.controller, batch_runs=args.batch_runs, n_threads=args.threads)
+    if args.json:
+        emit_json({**{k: r[k] for k in KEYS}, "scenario_ms": r["scenario_ms"], "batch_wall_s": r["batch_wall_s"],
+                   "batch_threads": r["batch_threads"]})
+        return 0
+    t = TARGETS
+    print(f"closed-loop speed: {r['controller']} on {v.name}, composite scenario (Fig. 7), dt 0.01 s")
+    print(f"cpu: {r['cpu']}")
+    print(f"{'path':44s} {'per step':>12s} {'speedup':>9s}   target")
+    rows = [("interpreted CasADi step, Python loop", r["interpreted_step_us"], ""),
+            ("generated C step, Python loop", r["generated_step_us"], ""),
+            (f"whole run in C ({r['scenario_steps']} steps)", r["whole_run_step_us"],
+             f">= {t['whole_run_speedup_min']:g}x, <= {t['whole_run_step_us_max']:g} us")]
+    for name, us, target in rows:
+        print(f"{name:44s} {us:9.3f} us {r['interpreted_step_us'] / us:8.1f}x   {target}")
+    print(f"{'300 s scenario compute time':44s} {r['scenario_ms']:9.2f} ms {'':9s}   "
+          f"<= {t['scenario_ms_max']:g} ms")
+    batch = f"batch: {r['batch_runs']} runs x 300 s, {r['batch_threads']} threads"
+    print(f"{batch:44s} {r['batch_wall_s']:9.2f} s  {r['batch_steps_per_s'] / 1e6:6.2f} M steps/s   "
+          f"1000 runs <= {t['batch_1000_runs_s_max_on_2_cores']:g} s on 2 cores")
+    if r["batch_failed"]:
+        print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
+    return 0

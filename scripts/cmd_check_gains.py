@@ -1,0 +1,136 @@
+"""``auvdepth check-gains``: the stability conditions of eq. 34, ρ and μ (eq. 35) and the bound of eq. 37.
+
+Exit code 0 when all four conditions of eq. 34 hold, 1 when one fails (a check
+result), 2 for bad input.  The logic is in :mod:`auvdepth.control.lyapunov`.
+"""
+
+from __future__ import annotations
+
+from .common import add_json, add_vehicle, emit_json, parse_assignments
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "check-gains", help="check the stability conditions (eq. 34), rho, mu and the bound sqrt(mu/rho) (eq. 37)",
+        description="Evaluate conditions (34), rho and mu (35) and the ultimate bound sqrt(mu/rho) (37) for the "
+        "backstepping gains. The free eps_1..eps_6 of eq. 32 are chosen by ipopt for the tightest bound unless "
+        "given. Bounds: the packaged defaults, a TOML file (--bounds), or measured along a 6-DOF run "
+        "(--from-run), which also checks eq. 37 at every sample. Exit code 0: all conditions hold; 1: one "
+        "fails; 2: bad input.")
+    p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
+                   help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's)")
+    p.add_argument("--eps", action="append", metavar="NAME=VALUE[,...]",
+                   help="fix some or all of eps1..eps6 (the others are optimised)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--bounds", metavar="FILE", default=None,
+                     help="bounds TOML (keys Delta_v, Delta_w, Delta_r, Delta_phi, Delta_zd, Delta_theta_d_dot, "
+                     "Delta_d, u_max, u_min, theta_max_deg); default: the packaged bounds_default.toml")
+    src.add_argument("--from-run", metavar="SCENARIO", default=None,
+                     help="measure the bounds along a closed-loop run of SCENARIO (constant | composite | "
+                     "uncertain | FILE.toml) and check eq. 37 along it")
+    p.add_argument("--variant", choices=("printed", "corrected"), default="printed",
+                   help="printed: eq. 34 as in the paper (default); corrected: with the -k2 alpha^2 cos(phi) "
+                   "term the paper drops (condition 2 scaled by 1 - Delta_phi)")
+    p.add_argument("--t-final", type=float, default=None, help="--from-run: final time, s (default per scenario)")
+    p.add_argument("--t-from", type=float, default=None,
+                   help="--from-run: start of the window where bounds are measured and eq. 37 is checked, s "
+                   "(default 30: u starts at 0, and condition 1 cannot hold at u = 0)")
+    p.add_argument("--uncertainty", type=float, default=None, metavar="F",
+                   help="--from-run: model error, controller's f_q x (1+F), g_q x (1-F)")
+    p.add_argument("--interpreted", action="store_true",
+                   help="--from-run: use the CasADi-interpreted step instead of generated C")
+    add_vehicle(p)
+    add_json(p)
+    p.set_defaults(run=run)
+
+
+def run(args):
+    from ..control import lyapunov
+    from ..errors import InputError
+    gains = parse_assignments(args.gains)
+    eps = parse_assignments(args.eps, what="epsilon")
+    run_opts = [n for n in ("t_final", "uncertainty") if getattr(args, n) is not None]
+    if args.from_run is None and (run_opts or args.interpreted or args.t_from is not None):
+        raise InputError("--t-final, --t-from, --uncertainty and --interpreted apply only with --from-run")
+    if args.from_run is not None:
+        from ..model import load_vehicle
+        t_from = lyapunov.DEFAULT_T_FROM if args.t_from is None else args.t_from
+        rc = lyapunov.from_run(args.from_run, load_vehicle(args.vehicle), gains, eps or None, args.variant,
+                               args.t_final, t_from, args.uncertainty,
+                               "interpreted" if args.interpreted else "auto")
+        gc, source = rc.gains, f"measured along the run of {args.from_run}, t >= {t_from:g} s"
+    else:
+        bounds = lyapunov.load_bounds(args.bounds) if args.bounds else None
+        gc = lyapunov.analyse(gains, eps or None, bounds, args.variant)
+        rc, source = None, args.bounds or f"default, {lyapunov.default_bounds_path()}"
+    if args.json:
+        out = rc.as_dict() if rc else gc.as_dict()
+        out["bounds_source"] = source
+        emit_json(out)
+    else:
+        _print_check(gc, source)
+        if rc:
+            _print_run(rc)
+    return 0 if gc.ok else 1
+
+
+def _print_check(gc, source):
+    variant = "as printed in the paper" if gc.variant == "printed" else "corrected: -k2 alpha^2 cos(phi) kept"
+    print(f"eq. 34 ({variant}; u = u_min in condition 1), gains "
+          + " ".join(f"{k}={v:g}" for k, v in gc.gains.items()))
+    w = max(len(c.name) for c in gc.conditions)
+    print(f"  {'condition':{w}s} {'lhs':>10s} {'rhs':>10s} {'margin':>11s}  ok")
+    for c in gc.conditions:
+        print(f"  {c.name:{w}s} {c.lhs:10.5g} {c.rhs:10.5g} {c.margin:11.4g}  {'yes' if c.ok else 'NO'}")
+    if gc.eps_optimised:
+        s = gc.solver
+        how = f"optimised by ipopt ({s['status']}{'' if s['success'] else ', NOT converged'})"
+        if not s["feasible"]:
+            how += (f"; no eps satisfies all four conditions (largest smallest margin {s['best_min_margin']:.4g}),"
+                    " shown at the eps that maximise the smallest margin")
+    else:
+        how = "given"
+    if gc.bounds["u_min"] <= 0:
+        how += "; condition 1 cannot hold with u_min = 0 (with --from-run: start the window later, --t-from)"
+    print(f"eps ({how}):\n  " + "  ".join(f"{k}={v:.6g}" for k, v in gc.eps.items()))
+    print(f"bounds ({source}):\n  " + "  ".join(f"{k}={v:.4g}" for k, v in gc.bounds.items()))
+    if gc.ultimate_bound is None:
+        print(f"rho = {gc.rho:.5g} <= 0 (eq. 35): no ultimate bound; mu = {gc.mu:.5g}")
+    else:
+        print(f"rho = {gc.rho:.5g}, mu = {gc.mu:.5g} (eq. 35); ultimate bound sqrt(mu/rho) = "
+              f"{gc.ultimate_bound:.5g} (eq. 37, on |Omega| = |[e, alpha, beta, d~]|)")
+    if not gc.ok:
+        print("FAILED: " + "; ".join(c.name for c in gc.conditions if not c.ok))
+
+
+def _print_run(rc):
+    print(f"run: {rc.scenario}, {rc.t_final:g} s ({rc.backend}); bounds measured and eq. 37 checked on "
+          f"t >= {rc.t_from:g} s")
+    if rc.failure:
+        print(f"  the run stopped early: {rc.failure}")
+    q = rc.eq37
+    if q is None:
+        print("  eq. 37 not checked: rho <= 0")
+    else:
+        print(f"  eq. 37 from t = {rc.t_from:g} s (|Omega(t0)| = {q['omega0']:.4g}, max |Omega| = "
+              f"{q['max_omega']:.4g}): worst margin {q['worst_margin']:.4g} at t = {q['worst_margin_t']:g} s, "
+              f"violated on {100 * q['violated_fraction']:.2f} % of the samples -> "
+              f"{'holds' if q['holds'] else 'VIOLATED'}")
+        if q["worst_margin_assumptions_hold"] is not None:
+            print(f"  on the {q['n_assumptions_hold']} of {q['n_window']} samples where every assumption holds: "
+                  f"worst margin {q['worst_margin_assumptions_hold']:.4g} -> "
+                  f"{'holds' if q['holds_where_assumptions_hold'] else 'VIOLATED'}")
+        r = q["restarted"]
+        if r["n_intervals"]:
+            print(f"  restarted (Omega(0) := Omega at the start) on each of the {r['n_intervals']} intervals where "
+                  f"every assumption holds: worst margin {r['worst_margin']:.4g} at t = {r['worst_margin_t']:g} s "
+                  f"-> {'holds' if r['holds'] else 'VIOLATED'}")
+    print("  assumptions violated (fraction of samples: whole run / window):")
+    w = max(len(a["name"]) for a in rc.assumptions)
+    for a in rc.assumptions:
+        print(f"    {a['name']:{w}s} {100 * a['fraction_run']:7.2f} % / {100 * a['fraction_window']:6.2f} %")
+    if rc.reference_kinks:
+        print("  reference kinks (Omega jumps; eq. 37 does not apply across them): "
+              + ", ".join(f"t = {k['t']:g} s ({', '.join(k['jumps'])} jumps)" for k in rc.reference_kinks))
+    print(f"  sup |q_d_dot (finite differences) - q_d_dot used in eq. 26| on the window: {rc.q_d_dot_error:.4g} "
+          "rad/s^2 (u_dot, v_dot, w_dot dropped; a term outside the paper's analysis)")

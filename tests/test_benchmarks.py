@@ -1,0 +1,99 @@
+"""Speed of the closed-loop paths.
+
+The ``benchmark``-marked tests are pytest-benchmark measurements, deselected
+in the normal run; run them with
+
+    pytest -m benchmark --benchmark-enable tests/test_benchmarks.py
+
+The one normal test asserts a speed *ratio* measured side by side in one
+process (never an absolute time), with a wide margin so it cannot flake.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+import pytest
+
+from auvdepth.codegen import runner
+from auvdepth.codegen.bench import run_bench
+from auvdepth.control.reference import composite
+from auvdepth.control.simulate import SimSettings, simulate_interpreted, step_inputs
+from auvdepth.model import load_vehicle
+
+SCENARIO = SimSettings(controller="backstepping-ndo", t_final=300.0)     # composite, 30,000 steps
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    return load_vehicle()
+
+
+@pytest.fixture(scope="module")
+def compiled(vehicle):
+    return runner.compiled_step(vehicle, SCENARIO.controller)
+
+
+@pytest.fixture(scope="module")
+def inputs(vehicle):
+    return step_inputs(vehicle, composite(), SCENARIO)
+
+
+def test_whole_run_is_far_faster_per_step_than_the_interpreted_loop(vehicle, compiled, inputs):
+    short = dataclasses.replace(SCENARIO, t_final=3.0)                # 300 interpreted steps
+    simulate_interpreted(vehicle, composite(), dataclasses.replace(short, t_final=0.05))   # warm up
+    start = time.perf_counter()
+    slow = simulate_interpreted(vehicle, composite(), short)
+    interpreted = (time.perf_counter() - start) / short.n_steps
+    compiled.run(inputs, SCENARIO.n_steps)
+    whole = min(_timed(lambda: compiled.run(inputs, SCENARIO.n_steps)) for _ in range(3)) / SCENARIO.n_steps
+    assert len(slow.t) == short.n_steps
+    assert interpreted / whole >= 10.0, f"whole run only {interpreted / whole:.1f}x faster per step"
+
+
+def _timed(fn):
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+@pytest.mark.benchmark(group="one step")
+def test_bench_interpreted_step(benchmark, vehicle):
+    s = dataclasses.replace(SCENARIO, t_final=1.0)                    # 100 steps in a Python loop
+    result = benchmark(simulate_interpreted, vehicle, composite(), s)
+    assert len(result.t) == s.n_steps and result.fail_code == 0
+
+
+@pytest.mark.benchmark(group="one step")
+def test_bench_generated_step(benchmark, compiled, inputs):
+    fixed = (inputs["ref"], inputs["gains"], inputs["unc"], inputs["dist"], inputs["p"], inputs["opts"])
+
+    def loop():
+        x, xc = inputs["x0"], inputs["xc0"]
+        for k in range(100):
+            x, xc, y = compiled.step(x, xc, k * SCENARIO.dt, *fixed)
+        return x
+
+    x = benchmark(loop)
+    ref = compiled.run(inputs, 101)
+    np.testing.assert_array_equal(x, ref.x[100])
+
+
+@pytest.mark.benchmark(group="whole run (300 s)")
+def test_bench_whole_run(benchmark, compiled, inputs):
+    out = benchmark(compiled.run, inputs, SCENARIO.n_steps)
+    assert out.fail_code == 0 and out.x.shape == (SCENARIO.n_steps, 12)
+
+
+@pytest.mark.benchmark(group="batch")
+def test_bench_batch(benchmark, vehicle, compiled):
+    unc = np.random.default_rng(0).uniform(0.7, 1.3, size=(20, 2))
+    batch = benchmark(runner.run_batch, vehicle, composite(), SCENARIO, unc=unc, decimate=100)
+    assert batch.total_steps == 20 * SCENARIO.n_steps
+
+
+@pytest.mark.benchmark(group="auvdepth bench")
+def test_bench_command_numbers(vehicle, compiled):
+    r = run_bench(vehicle, batch_runs=10, loop_steps=300, repeats=2)
+    assert r["whole_run_speedup"] == pytest.approx(r["interpreted_step_us"] / r["whole_run_step_us"])
+    assert r["batch_runs"] == 10 and r["batch_steps_per_s"] > 0
