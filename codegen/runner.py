@@ -47,7 +47,7 @@ from .build import BuildResult, BuildSpec, bind, build, load
 
 __all__ = ["CompiledStep", "RunOutput", "BatchResult", "RegenEntry", "INPUT_KEYS", "step_spec",
            "compiled_step", "clear_cache", "simulate_generated", "simulate", "run_batch", "regen",
-           "BACKENDS"]
+           "BACKENDS", "STAT_NAMES", "CFLAGS"]
 
 #: Keys of a :func:`auvdepth.control.simulate.step_inputs` dict, in the order
 #: of the C driver's run and batch inputs.
@@ -99,6 +99,8 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
     """
     if controller not in laws.CONTROLLERS:
         raise InputError(f"unknown controller '{controller}'; choose one of {', '.join(laws.CONTROLLERS)}")
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise InputError(f"--substeps must be a positive integer, got {substeps!r}")
     f = closed_loop_step(vehicle, controller, substeps)
     names = tuple(f.name_in())
     if names != _STEP_INPUTS or f.n_out() != 3 or f.numel_in(2) != 1:
@@ -223,6 +225,8 @@ class CompiledStep:
         The inputs are copied into buffers preallocated once per object and the
         bound C function is called on them (no argtypes set per call); meant for
         Python-side loops such as the benchmark "generated step in a Python loop".
+        The buffers make one object unsafe to share between Python threads
+        (each :func:`compiled_step` call returns its own object).
         """
         b = self._in
         b[0][:], b[1][:], b[2][:], b[3][:], b[4][:], b[5][:], b[6][:], b[7][:] = (

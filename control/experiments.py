@@ -672,7 +672,8 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
         extra = f" ({sc.variant})" if sc.variant else ""
         if sc.depth_png:
             L.append(f"| {sc.depth_png} | Fig. {sc.figs[0]} depth response{extra} | {sc.title} | "
-                     f"depth vs desired, depth error, error after the transient (zoom) |")
+                     f"depth vs desired, depth error, zooms of the error (t ≥ 60 s; second half of the run "
+                     f"with the steady-state window) |")
         if sc.states_png:
             L.append(f"| {sc.states_png} | Fig. {sc.figs[1]} state response{extra} | {sc.title} | "
                      f"φ, θ, ψ, u, v, w, p, q, r; counterweight command and position; d vs d̂ (NDO runs) |")

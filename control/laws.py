@@ -25,12 +25,15 @@ GAIN_NAMES = {
     "los-pid": ("Kp", "Ki", "Kd", "lookahead", "theta_max"),
     "pid": ("Kz", "Kzi", "Kzd", "Kp", "Ki", "Kd", "theta_max"),
 }
-#: Paper's gains (Section 4) and the recorded baseline tuning (README, "Baselines").
+#: Paper's gains (Section 4) and the baseline tuning recorded by ``auvdepth tune``
+#: (grid search on the constant 20 m case, see auvdepth.control.tuning and the README).
 DEFAULT_GAINS = {
     "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
-    "los-pid": {"Kp": 0.12, "Ki": 0.02, "Kd": 0.1, "lookahead": 8.0, "theta_max": 0.8},
-    "pid": {"Kz": 0.12, "Kzi": 0.002, "Kzd": 0.2, "Kp": 0.12, "Ki": 0.02, "Kd": 0.1, "theta_max": 0.8},
+    "los-pid": {"Kp": 0.24, "Ki": 0.08, "Kd": 0.2, "lookahead": 3.0, "theta_max": 1.1},
+    "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.24, "Ki": 0.04, "Kd": 0.1, "theta_max": 1.1},
 }
+#: Baseline gains that may be zero (a term switched off); all others must be > 0.
+GAINS_ZERO_OK = frozenset({"Ki", "Kzi", "Kzd", "Kd"})
 N_GAINS = 8
 N_XC = 4
 #: Names of the law's diagnostic outputs (same for every law; unused ones are 0).

@@ -320,7 +320,7 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
 
     fig.suptitle(title)
     fig.legend(*handles, loc="lower center", ncol=len(results), fontsize=9, frameon=False)
-    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    fig.tight_layout(rect=(0, 0.03, 1, 0.985))
     path = pathlib.Path(path)
     fig.savefig(path, dpi=90)
     plt.close(fig)

@@ -118,8 +118,10 @@ def gain_vector(controller: str, overrides: dict | None = None) -> np.ndarray:
     for k, v in (overrides or {}).items():
         if k not in names:
             raise InputError(f"unknown gain '{k}' for controller {controller}; its gains are {', '.join(names)}")
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise InputError(f"gain {k} = {v!r} must be a positive finite number")
+        lower_ok = 0.0 if k in laws.GAINS_ZERO_OK else None
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and (v > 0 or (lower_ok is not None and v == 0))):
+            need = "a non-negative" if lower_ok is not None else "a positive"
+            raise InputError(f"gain {k} = {v!r} must be {need} finite number")
         vals[k] = float(v)
     g = np.zeros(laws.N_GAINS)
     g[: len(names)] = [vals[n] for n in names]

@@ -1,0 +1,34 @@
+"""``auvdepth tune``: grid-search the baseline controllers' gains on the constant-depth case."""
+
+from ..errors import InputError
+from ..model import load_vehicle
+from .common import add_json, add_vehicle, emit_json
+
+
+def add_parser(sub):
+    p = sub.add_parser("tune", help="tune the baseline controllers (los-pid, pid) on the constant-depth case")
+    p.add_argument("--controller", action="append", choices=("los-pid", "pid"),
+                   help="baseline to tune (default both)")
+    add_vehicle(p)
+    add_json(p)
+    p.set_defaults(run=run)
+
+
+def run(args):
+    from ..control.tuning import tune_baseline
+    vehicle = load_vehicle(args.vehicle)
+    out = [tune_baseline(vehicle, c) for c in (args.controller or ["los-pid", "pid"])]
+    if args.json:
+        emit_json(out)
+        return 0
+    for res in out:
+        print(f"{res['controller']}: {res['n_candidates']} candidates ({res['n_failed']} failed); cost = {res['cost']}")
+        for i, row in enumerate(res["ranking"]):
+            g = ", ".join(f"{k}={v:g}" for k, v in row["gains"].items())
+            st = row["settling_time_s"]
+            print(f"  {i + 1}. cost {row['cost']:.4g}  (IAE {row['iae']:.4g} m s, overshoot {row['overshoot_m']:.3g} m, "
+                  f"settling {'n/a' if st is None else f'{st:.1f} s'})  {g}")
+        print(f"  best: {res['best']}")
+    if not out:
+        raise InputError("nothing to tune")
+    return 0

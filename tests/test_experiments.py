@@ -1,0 +1,182 @@
+"""``auvdepth figures``: the paper's Fig. 5-10, the results table and the claim verdicts."""
+
+import json
+import re
+import struct
+
+import pytest
+
+from auvdepth.control import experiments as E
+from auvdepth.control import reference as R
+from auvdepth.control.metrics import METRIC_NAMES
+from auvdepth.control.simulate import SimSettings, simulate_interpreted
+from auvdepth.model import load_vehicle
+from auvdepth.scripts.cli import main
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def figures_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("figures")
+    assert main(["figures", "--out", str(out), "--quick"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def results(figures_dir):
+    return json.loads((figures_dir / "results.json").read_text())
+
+
+def _expected_pngs():
+    return [f for sc in E.scenarios() for f in (sc.depth_png, sc.states_png) if f]
+
+
+def test_figure_names_map_to_the_paper():
+    names = _expected_pngs()
+    for fig in range(5, 11):
+        assert any(n.startswith(f"fig{fig:02d}_") for n in names), f"no file for Fig. {fig}"
+    assert len(names) == len(set(names))
+
+
+def test_all_pngs_written_and_valid(figures_dir):
+    for name in _expected_pngs():
+        data = (figures_dir / name).read_bytes()
+        assert data[:8] == PNG_SIGNATURE, name
+        assert len(data) > 20_000, f"{name} is only {len(data)} bytes"
+        width, height = struct.unpack(">II", data[16:24])            # IHDR
+        assert width >= 800 and height >= 600, (name, width, height)
+
+
+def test_results_md_one_row_per_run_and_claims(figures_dir):
+    md = (figures_dir / "results.md").read_text()
+    runs = E.run_list(quick=True)
+    metrics_section = md.split("## Metrics of every run")[1].split("## Paper's claims")[0]
+    rows = [line for line in metrics_section.splitlines() if line.startswith("| ") and "/" in line.split("|")[1]]
+    assert [r.split("|")[1].strip() for r in rows] == [r.id for r in runs]
+    assert "## Paper's claims vs this project" in md
+    for title in E.CLAIM_TITLES.values():
+        assert title.replace("|", "\\|") in md
+    assert "20 m" in md and "gives no value" in md                  # the constant-depth choice is stated
+    assert "dt = 0.01 s" in md
+
+
+def test_results_md_numbers_are_the_json_numbers(figures_dir, results):
+    md = (figures_dir / "results.md").read_text()
+    for run in results["runs"]:
+        line = next(l for l in md.splitlines() if l.startswith(f"| {run['id']} |"))
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        heads = [h for _, h in E.TABLE_COLUMNS]
+        for (key, _), cell in zip(E.TABLE_COLUMNS, cells[4:4 + len(heads)]):
+            v = run["metrics"][key]
+            if v is None:
+                assert cell == "n/a"
+            else:
+                assert float(cell) == pytest.approx(v, rel=5e-4, abs=1e-12), (run["id"], key)
+
+
+def test_json_metrics_equal_an_independent_interpreted_run(results):
+    run = next(r for r in results["runs"] if r["id"] == "uncertain_model_error/backstepping")
+    s = run["settings"]
+    settings = SimSettings(controller=s["controller"], dt=s["dt"], t_final=s["t_final"], substeps=s["substeps"],
+                           fq_scale=s["fq_scale"], gq_scale=s["gq_scale"], pitch_torque=s["pitch_torque"],
+                           ideal_actuator=s["ideal_actuator"])
+    assert (s["fq_scale"], s["gq_scale"]) == (1 + E.MODEL_ERROR, 1 - E.MODEL_ERROR)
+    ref = R.Reference("uncertain", tuple(tuple(row) for row in run["reference_rows"]))
+    assert ref.rows == R.uncertain().rows
+    res = simulate_interpreted(load_vehicle(), ref, settings)
+    from auvdepth.control.metrics import compute_metrics
+    m = compute_metrics(res)
+    for k in METRIC_NAMES:
+        if m[k] is None:
+            assert run["metrics"][k] is None, k
+        else:
+            assert run["metrics"][k] == pytest.approx(m[k], abs=1e-6), k
+
+
+def test_json_claims_are_recomputed_from_json_metrics(results):
+    by_id = {r["id"]: r["metrics"] for r in results["runs"]}
+    for c in results["claims"]:
+        m = by_id[c["run"]]
+        if c["claim"] == "ndo":
+            other = by_id[c["run"].replace("/backstepping-ndo", "/backstepping")]
+            again = E.claim_ndo(c["run"], m, other)
+        elif c["claim"] == "convergence":
+            again = E.claim_convergence(c["run"], m)
+        elif c["claim"] == "pitch":
+            again = E.claim_pitch(c["run"], m)
+        elif c["claim"] == "roll":
+            again = E.claim_roll(c["run"], m)
+        else:
+            continue
+        assert again == c
+
+
+def _m(**kw):
+    base = dict.fromkeys(METRIC_NAMES, 0.0)
+    base.update(settling_time_s=20.0, failure=None, surge_90_s=10.0)
+    base.update(kw)
+    return base
+
+
+def test_overshoot_verdict():
+    assert E.claim_no_overshoot("r", _m(overshoot_m=0.5))["verdict"].startswith("differs")
+    assert "0.5 m" in E.claim_no_overshoot("r", _m(overshoot_m=0.5))["verdict"]
+    assert E.claim_no_overshoot("r", _m(overshoot_m=0.002))["verdict"] == "holds"
+
+
+def test_convergence_verdict():
+    assert E.claim_convergence("r", _m(settling_time_s=21.0))["holds"]
+    slow = E.claim_convergence("r", _m(settling_time_s=39.6))
+    assert not slow["holds"] and "39.6 s" in slow["verdict"] and "slower" in slow["verdict"]
+    assert "faster" in E.claim_convergence("r", _m(settling_time_s=5.0))["verdict"]
+    assert E.claim_convergence("r", _m(settling_time_s=None))["verdict"].startswith("differs")
+
+
+def test_pitch_and_roll_verdicts():
+    assert E.claim_pitch("r", _m(max_abs_pitch_deg=69.0))["holds"]
+    assert E.claim_pitch("r", _m(max_abs_pitch_deg=71.0))["verdict"].startswith("differs")
+    assert E.claim_roll("r", _m(max_abs_roll_deg=4.8))["holds"]
+    assert E.claim_roll("r", _m(max_abs_roll_deg=12.0))["verdict"].startswith("differs")
+
+
+def test_tracking_verdict():
+    good = E.claim_tracking("r", _m(rms_error_m=0.02), {"los-pid": _m(rms_error_m=1.4), "pid": _m(rms_error_m=1.3)})
+    assert good["holds"]
+    worse = E.claim_tracking("r", _m(rms_error_m=0.02), {"los-pid": _m(rms_error_m=0.01)})
+    assert not worse["holds"] and "los-pid" in worse["verdict"]
+    big = E.claim_tracking("r", _m(rms_error_m=0.5), {"pid": _m(rms_error_m=1.0)})
+    assert not big["holds"] and "0.5 m" in big["verdict"]
+
+
+def test_ndo_verdict():
+    assert E.claim_ndo("r", _m(steady_state_error_m=0.0002), _m(steady_state_error_m=0.013))["holds"]
+    partly = E.claim_ndo("r", _m(steady_state_error_m=0.005), _m(steady_state_error_m=0.013))
+    assert not partly["holds"] and "2.6-fold" in partly["verdict"]
+    none = E.claim_ndo("r", _m(steady_state_error_m=-0.02), _m(steady_state_error_m=0.013))
+    assert none["verdict"] == "differs: the NDO does not reduce it"
+
+
+def test_failed_run_never_holds():
+    failed = _m(failure="simulation stopped at t = 3.00 s: pitch beyond the pitch limit")
+    for c in (E.claim_no_overshoot("r", failed), E.claim_convergence("r", failed), E.claim_pitch("r", failed),
+              E.claim_ndo("r", failed, _m())):
+        assert not c["holds"] and "pitch beyond" in c["verdict"]
+
+
+def test_model_error_directions():
+    sc = {s.key: s for s in E.scenarios()}
+    fig9 = sc["uncertain_model_error"]
+    assert fig9.fq_scale > 1 > fig9.gq_scale                         # opposite directions (seed notes)
+    assert 0.3 <= fig9.fq_scale - 1 <= 0.4 and 0.3 <= 1 - fig9.gq_scale <= 0.4
+    assert sc["uncertain_pitch_torque"].pitch_torque != 0
+    assert sc["constant_20m"].reference.rows == R.PRESETS["constant"]().rows
+
+
+def test_bad_out_is_one_line_exit_2(tmp_path, capsys):
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    assert main(["figures", "--out", str(f), "--quick"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not a folder" in err
+    assert re.search("Traceback", err) is None
