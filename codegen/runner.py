@@ -586,7 +586,19 @@ class BatchResult:
         return int(np.sum(self.n_done))
 
     def col(self, name: str) -> np.ndarray:
-        """Time series of a state or diagnostic by name, shape (N, n_samples)."""
+        """Time series of a state or diagnostic by name.
+
+        Parameters
+        ----------
+        name : str
+            A state (:data:`~auvdepth.model.STATE_NAMES`) or diagnostic
+            (:data:`~auvdepth.control.closed_loop.OUTPUT_NAMES`) name.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N, n_samples), NaN past each run's ``n_written``.
+        """
         if self.x is None:
             raise InputError("this batch was run without time series (series=False)")
         if name in STATE_NAMES:
@@ -594,13 +606,37 @@ class BatchResult:
         return self.y[:, :, OUTPUT_NAMES.index(name)]
 
     def stat(self, name: str, kind: str = "absmax") -> np.ndarray:
-        """Per-run statistic of a state or diagnostic, ``kind`` ``absmax`` or ``rms``, shape (N,)."""
+        """Per-run statistic of a state or diagnostic.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`STAT_NAMES`.
+        kind : {"absmax", "rms"}
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N,).
+        """
         if kind not in ("absmax", "rms"):
             raise InputError(f"statistic must be absmax or rms, got {kind!r}")
         return getattr(self, kind)[:, STAT_NAMES.index(name)]
 
     def result(self, i: int) -> SimResult:
-        """Run ``i`` as a :class:`~auvdepth.control.simulate.SimResult` (the rows of that run alone)."""
+        """One run of the batch as a single-run result.
+
+        Parameters
+        ----------
+        i : int
+            Run index.
+
+        Returns
+        -------
+        SimResult
+            The rows :func:`simulate_generated` gives for ``settings[i]`` alone
+            (the failing row at ``fail_time``).
+        """
         if self.x is None:
             raise InputError("this batch was run without time series (series=False)")
         n = int(self.n_written[i])

@@ -44,13 +44,14 @@ def reference_expressions(t, table):
     tuple
         ``(z_d, z_d_dot, z_d_ddot, z_d_dddot)``.
     """
-    def piece(i):
-        r = table[i * ROW:(i + 1) * ROW]
-        return r[1] + r[2] * t + r[3] * ca.cos(r[4] * t + r[5])
-
-    z_d = piece(0)
+    # Select the active row's coefficients first (cheap comparisons), then evaluate one cosine:
+    # the generated loop pays for one cos per step, not one per segment.
+    coef = [table[k] for k in range(1, ROW)]
     for i in range(1, MAX_SEGMENTS):
-        z_d = ca.if_else(t >= table[i * ROW], piece(i), z_d)
+        active = t >= table[i * ROW]
+        coef = [ca.if_else(active, table[i * ROW + k], c) for k, c in enumerate(coef, start=1)]
+    c0, c1, c2, c3, c4 = coef
+    z_d = c0 + c1 * t + c2 * ca.cos(c3 * t + c4)
     derivs = [z_d]
     for _ in range(3):
         derivs.append(ca.jacobian(derivs[-1], t))

@@ -1,0 +1,276 @@
+"""Monte Carlo robustness: many closed-loop runs with a perturbed plant, through the generated batch.
+
+Each run draws, from one seeded generator (reproducible from its seed):
+
+- the hydrodynamic coefficients (drag, added mass, lift; every coefficient
+  independently) as nominal x (1 + hydro_spread xi);
+- the inertias as nominal x (1 + inertia_spread xi), the hull and
+  counterweight masses as nominal x (1 + mass_spread xi), the hull CG
+  (l_hx, l_hz) shifted by cg_spread_m xi; the ballast piston is re-trimmed for
+  B = W for the perturbed mass (as a vehicle is ballasted before a mission)
+  and a residual buoyancy error of buoyancy_spread_n xi newtons is added;
+- the initial state: depth in [0, x0_depth_max_m], pitch within
+  +-x0_pitch_deg, surge speed in [0, x0_speed_max_ms];
+
+where xi is uniform on [-1, 1] (or standard normal, clipped to +-3, with
+``distribution="normal"``).  The controller keeps the nominal model, so the
+plant's model error is what is being tested.  Runs that leave the envelope
+(NaN/inf, pitch or depth limit, out of the water) are counted and reported,
+never dropped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import mechanisms
+from ..model.parameters import PARAM_NAMES, SCHEMA
+from .closed_loop import FAIL_CODES
+from .simulate import SimSettings
+
+#: Parameters perturbed by ``hydro_spread``.
+HYDRO_PARAMS = SCHEMA["drag"] + SCHEMA["added_mass"] + SCHEMA["lift"]
+
+
+@dataclasses.dataclass
+class MonteCarloSpec:
+    """What to perturb and how much (defaults in the spirit of the paper's 20-40 % model error).
+
+    Attributes
+    ----------
+    n : int
+        Number of runs.
+    seed : int
+        Seed of the random generator; the same seed gives the same runs.
+    distribution : str
+        ``uniform`` (xi on [-1, 1]) or ``normal`` (xi standard normal, clipped to +-3).
+    hydro_spread : float
+        Relative spread of every drag, added-mass and lift coefficient (0.3 = +-30 %).
+    inertia_spread : float
+        Relative spread of I_xx, I_yy, I_zz.
+    mass_spread : float
+        Relative spread of m_h and m_m (the piston is re-trimmed for B = W).
+    cg_spread_m : float
+        Spread of the hull CG position l_hx and l_hz, m.
+    buoyancy_spread_n : float
+        Residual buoyancy error after ballasting, N.
+    x0_depth_max_m : float
+        Initial depth drawn in [0, this], m.
+    x0_pitch_deg : float
+        Initial pitch drawn in +-this, deg.
+    x0_speed_max_ms : float
+        Initial surge speed drawn in [0, this], m/s.
+    """
+
+    n: int = 500
+    seed: int = 1
+    distribution: str = "uniform"
+    hydro_spread: float = 0.3
+    inertia_spread: float = 0.2
+    mass_spread: float = 0.01
+    cg_spread_m: float = 0.002
+    buoyancy_spread_n: float = 0.5
+    x0_depth_max_m: float = 2.0
+    x0_pitch_deg: float = 5.0
+    x0_speed_max_ms: float = 0.5
+
+    def validate(self) -> None:
+        """Raise :class:`InputError` for a spec no run can use."""
+        if not (isinstance(self.n, int) and self.n >= 1):
+            raise InputError(f"-n must be a positive number of runs, got {self.n}")
+        if self.distribution not in ("uniform", "normal"):
+            raise InputError(f"--distribution must be uniform or normal, got {self.distribution!r}")
+        for name in ("hydro_spread", "inertia_spread", "mass_spread"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0 <= v < 1):
+                raise InputError(f"--{name.replace('_', '-')} {v:g} must be a fraction in [0, 1)")
+        for name in ("cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m", "x0_pitch_deg", "x0_speed_max_ms"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise InputError(f"--{name.replace('_', '-')} {v:g} must be a non-negative number")
+
+
+def _xi(rng, spec, size):
+    if spec.distribution == "uniform":
+        return rng.uniform(-1.0, 1.0, size)
+    return np.clip(rng.standard_normal(size), -3.0, 3.0)
+
+
+def draw_samples(vehicle, spec: MonteCarloSpec):
+    """Perturbed plant parameter vectors, buoyancy offsets and initial states.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle.
+    spec : MonteCarloSpec
+
+    Returns
+    -------
+    tuple
+        ``(P, dist, X0)``: (n, len(PARAM_NAMES)) plant parameters,
+        (n, 2) disturbances (pitch torque 0, buoyancy offset), (n, 12) initial states.
+    """
+    spec.validate()
+    rng = np.random.default_rng(spec.seed)
+    n = spec.n
+    nominal = np.array(vehicle.vector())
+    P = np.tile(nominal, (n, 1))
+    col = {k: i for i, k in enumerate(PARAM_NAMES)}
+    for name in HYDRO_PARAMS:
+        P[:, col[name]] *= 1 + spec.hydro_spread * _xi(rng, spec, n)
+    for name in ("I_xx", "I_yy", "I_zz"):
+        P[:, col[name]] *= 1 + spec.inertia_spread * _xi(rng, spec, n)
+    for name in ("m_h", "m_m"):
+        P[:, col[name]] *= 1 + spec.mass_spread * _xi(rng, spec, n)
+    for name in ("l_hx", "l_hz"):
+        P[:, col[name]] += spec.cg_spread_m * _xi(rng, spec, n)
+    for i in range(n):                                       # ballast re-trimmed for B = W (eqs. 4-8)
+        p = dict(zip(PARAM_NAMES, P[i]))
+        P[i, col["x_p"]] = min(max(mechanisms.piston_for_neutral_buoyancy(p), 0.0), p["l_c"])
+    dist = np.zeros((n, 2))
+    dist[:, 1] = spec.buoyancy_spread_n * _xi(rng, spec, n)
+    X0 = np.zeros((n, 12))
+    X0[:, 2] = rng.uniform(0.0, spec.x0_depth_max_m, n)
+    X0[:, 4] = np.radians(spec.x0_pitch_deg) * rng.uniform(-1.0, 1.0, n)
+    X0[:, 6] = rng.uniform(0.0, spec.x0_speed_max_ms, n)
+    return P, dist, X0
+
+
+def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, transient_s: float = 60.0,
+                   decimate: int = 50, chunk: int = 100, progress=None) -> dict:
+    """Run the Monte Carlo study through the generated batch function.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle (the controller's model).
+    ref : Reference
+    settings : SimSettings
+        Base settings (controller, gains, dt, t_final, model error of the controller, ...).
+    spec : MonteCarloSpec
+    transient_s : float
+        RMS and max depth error are taken for t >= this.
+    decimate : int
+        Decimation of the stored time series (for the error envelope).
+    chunk : int
+        Runs per batch call (progress is reported between calls).
+    progress : callable, optional
+        ``progress(done, total)`` after each chunk.
+
+    Returns
+    -------
+    dict
+        ``summary`` (JSON-ready: spec, counts, percentiles) and ``t``,
+        ``e`` (n, n_samples) decimated depth errors (NaN after a failure),
+        ``rms_error``, ``max_abs_error``, ``max_abs_pitch_deg``, ``max_abs_roll_deg``,
+        ``fail_code``, ``fail_time`` per run.
+    """
+    from ..codegen.runner import run_batch
+    P, dist, X0 = draw_samples(vehicle, spec)
+    n = spec.n
+    e_rows, t_grid = [], None
+    rms, emax, pitch, roll = (np.full(n, np.nan) for _ in range(4))
+    fail_code, fail_time = np.zeros(n, int), np.full(n, np.nan)
+    for lo in range(0, n, chunk):
+        hi = min(n, lo + chunk)
+        b = run_batch(vehicle, ref, settings, x0=X0[lo:hi], p=P[lo:hi], dist=dist[lo:hi], decimate=decimate,
+                      stats_from=transient_s)
+        t_grid = b.t
+        e_rows.append(b.col("e"))
+        fail_code[lo:hi], fail_time[lo:hi] = b.fail_code, b.fail_time
+        rms[lo:hi] = b.stat("e", "rms")
+        emax[lo:hi] = b.stat("e", "absmax")
+        th = b.col("theta")
+        ph = b.col("phi")
+        pitch[lo:hi] = np.degrees(np.nanmax(np.abs(th), axis=1))
+        roll[lo:hi] = np.degrees(np.nanmax(np.abs(ph), axis=1))
+        if progress:
+            progress(hi, n)
+    e = np.vstack(e_rows)
+    ok = fail_code == 0
+    for a in (rms, emax, pitch, roll):
+        a[~ok] = np.nan
+
+    def pct(a):
+        a = a[ok]
+        if not a.size:
+            return None
+        q = np.percentile(a, [5, 50, 95])
+        return {"p5": float(q[0]), "p50": float(q[1]), "p95": float(q[2]), "max": float(np.max(a))}
+
+    failures = [{"run": int(i), "code": int(fail_code[i]), "reason": FAIL_CODES[int(fail_code[i])],
+                 "time_s": float(fail_time[i])} for i in np.nonzero(~ok)[0]]
+    summary = {
+        "scenario": ref.name, "controller": settings.controller, "vehicle": vehicle.name,
+        "t_final_s": settings.t_final, "dt_s": settings.dt, "transient_s": transient_s,
+        "spec": dataclasses.asdict(spec), "runs": n, "completed": int(ok.sum()), "failed": int((~ok).sum()),
+        "failures_by_reason": {FAIL_CODES[c]: int(np.sum(fail_code == c)) for c in sorted(set(fail_code)) if c},
+        "failures": failures[:20],
+        "rms_error_m": pct(rms), "max_abs_error_m": pct(emax), "max_abs_pitch_deg": pct(pitch),
+        "max_abs_roll_deg": pct(roll),
+    }
+    return {"summary": summary, "t": t_grid, "e": e, "rms_error": rms, "max_abs_error": emax,
+            "max_abs_pitch_deg": pitch, "max_abs_roll_deg": roll, "fail_code": fail_code, "fail_time": fail_time}
+
+
+def plot_montecarlo(result: dict, path) -> None:
+    """Error envelope over time and histograms of RMS error and max pitch.
+
+    Parameters
+    ----------
+    result : dict
+        From :func:`run_montecarlo`.
+    path : str or pathlib.Path
+        PNG to write.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    s = result["summary"]
+    t, e = result["t"], result["e"]
+    fig, axs = plt.subplots(1, 3, figsize=(15, 4.2), gridspec_kw={"width_ratios": [2, 1, 1]})
+    import warnings
+    with warnings.catch_warnings():                     # samples after every run's failure are all NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        lo, med, hi = np.nanpercentile(e, [5, 50, 95], axis=0)
+        worst = np.nanmax(np.abs(e), axis=0)
+    ax = axs[0]
+    ax.fill_between(t, lo, hi, alpha=0.35, label="5-95 % of runs")
+    ax.plot(t, med, lw=1.2, label="median")
+    ax.plot(t, worst, "k:", lw=0.8, label="max |e| over runs")
+    ax.plot(t, -worst, "k:", lw=0.8)
+    lim = np.nanmax(np.abs(np.r_[lo[t >= s["transient_s"]], hi[t >= s["transient_s"]]])) if np.any(
+        t >= s["transient_s"]) else 1.0
+    ax.set_ylim(-4 * lim - 1e-3, 4 * lim + 1e-3)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("depth error e = z - z_d [m]")
+    ax.set_title(f"{s['scenario']}, {s['controller']}: {s['completed']}/{s['runs']} runs completed")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ok = result["fail_code"] == 0
+    axs[1].hist(100 * result["rms_error"][ok], bins=30)
+    axs[1].set_xlabel(f"RMS depth error after {s['transient_s']:g} s [cm]")
+    axs[1].set_ylabel("runs")
+    axs[2].hist(result["max_abs_pitch_deg"][ok], bins=30)
+    axs[2].set_xlabel("max |pitch| [deg]")
+    for a in axs[1:]:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def text_progress(done: int, total: int) -> None:
+    """A one-line progress bar on stderr."""
+    width = 30
+    k = int(width * done / total)
+    sys.stderr.write(f"\r[{'#' * k}{'.' * (width - k)}] {done}/{total} runs")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()

@@ -1,0 +1,80 @@
+"""``auvdepth montecarlo``: robustness of a controller to plant perturbations (generated batch)."""
+
+import json
+import sys
+
+from ..errors import InputError
+from ..model import load_vehicle
+from .common import add_json, add_vehicle, emit_json, parse_assignments
+
+
+def add_parser(sub):
+    from ..control.montecarlo import MonteCarloSpec
+    d = MonteCarloSpec()
+    p = sub.add_parser("montecarlo", help="Monte Carlo robustness study over perturbed plants")
+    p.add_argument("-n", type=int, default=d.n, help=f"number of runs (default {d.n})")
+    p.add_argument("--seed", type=int, default=d.seed, help="random seed (same seed, same runs)")
+    p.add_argument("--scenario", default="composite", help="constant | composite | uncertain | FILE.toml")
+    p.add_argument("--controller", default="backstepping-ndo")
+    p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]")
+    p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario)")
+    p.add_argument("--uncertainty", type=float, default=0.0, metavar="F",
+                   help="controller's model error on top: f_q x (1+F), g_q x (1-F)")
+    p.add_argument("--distribution", default=d.distribution, choices=("uniform", "normal"))
+    for name, help_ in (("hydro_spread", "relative spread of drag, added-mass and lift coefficients"),
+                        ("inertia_spread", "relative spread of the inertias"),
+                        ("mass_spread", "relative spread of the masses (piston re-trimmed for B = W)"),
+                        ("cg_spread_m", "spread of the hull CG position, m"),
+                        ("buoyancy_spread_n", "residual buoyancy error, N"),
+                        ("x0_depth_max_m", "initial depth drawn in [0, this], m"),
+                        ("x0_pitch_deg", "initial pitch drawn in +-this, deg"),
+                        ("x0_speed_max_ms", "initial surge speed drawn in [0, this], m/s")):
+        p.add_argument("--" + name.replace("_", "-"), type=float, default=getattr(d, name),
+                       help=f"{help_} (default {getattr(d, name):g})")
+    add_vehicle(p)
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (JSON summary and PNG)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_json(p)
+    p.set_defaults(run=run)
+
+
+def run(args):
+    from ..control import reference
+    from ..control.montecarlo import MonteCarloSpec, plot_montecarlo, run_montecarlo, text_progress
+    from ..control.simulate import SimSettings
+    from .cmd_sim import _out_dir
+    vehicle = load_vehicle(args.vehicle)
+    ref, t_default = reference.resolve(args.scenario)
+    if not (0 <= args.uncertainty < 1):
+        raise InputError(f"--uncertainty {args.uncertainty:g} must be in [0, 1)")
+    settings = SimSettings(controller=args.controller, t_final=args.t_final or t_default,
+                           gains=parse_assignments(args.gains), fq_scale=1 + args.uncertainty,
+                           gq_scale=1 - args.uncertainty)
+    spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
+                          **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
+                                                           "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",
+                                                           "x0_pitch_deg", "x0_speed_max_ms")})
+    spec.validate()
+    out = _out_dir(args.out)
+    show = not args.no_progress and not args.json
+    res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None)
+    s = res["summary"]
+    stem = f"montecarlo_{ref.name}_{settings.controller}_seed{spec.seed}"
+    (out / f"{stem}.json").write_text(json.dumps(s, indent=2))
+    plot_montecarlo(res, out / f"{stem}.png")
+    s["summary_json"], s["figure_png"] = str(out / f"{stem}.json"), str(out / f"{stem}.png")
+    if args.json:
+        emit_json(s)
+        return 0
+    print(f"{s['runs']} runs of {s['scenario']} with {s['controller']} (seed {spec.seed}): "
+          f"{s['completed']} completed, {s['failed']} failed {s['failures_by_reason'] or ''}")
+    for key, label in (("rms_error_m", "RMS depth error after transient [m]"),
+                       ("max_abs_error_m", "max |depth error| after transient [m]"),
+                       ("max_abs_pitch_deg", "max |pitch| [deg]"), ("max_abs_roll_deg", "max |roll| [deg]")):
+        q = s[key]
+        if q:
+            print(f"  {label:40s} p5 {q['p5']:.4g}  p50 {q['p50']:.4g}  p95 {q['p95']:.4g}  max {q['max']:.4g}")
+    for f in s["failures"][:5]:
+        print(f"  run {f['run']} failed at t = {f['time_s']:.2f} s: {f['reason']}", file=sys.stderr)
+    print(f"  summary: {s['summary_json']}\n  figure:  {s['figure_png']}")
+    return 0
