@@ -38,7 +38,7 @@ import pathlib
 import numpy as np
 
 from ..errors import InputError
-from . import laws
+from . import laws, tuning
 from . import reference as reference_mod
 from .metrics import METRIC_NAMES, compute_metrics
 from .simulate import SimSettings
@@ -374,6 +374,35 @@ def claim_convergence(run_id, m):
     return _verdict("convergence", st, run_id, meas, holds, why)
 
 
+def claim_faster_than_baselines(run_id, m, baselines):
+    """Verdict on "faster convergence than the comparison controller" at a constant depth (Section 4.1.1).
+
+    Parameters
+    ----------
+    run_id : str
+    m : dict
+        Metrics of the proposed law's run.
+    baselines : dict
+        Metrics of the baselines on the same scenario, by controller.
+
+    Returns
+    -------
+    dict
+        Holds when the settling time is below every baseline's.
+    """
+    st = "converges faster than the comparison controller (Section 4.1.1, Fig. 5)"
+    if m.get("failure"):
+        return _failed("faster", st, run_id, m)
+    ts = m["settling_time_s"]
+    others = {c: b["settling_time_s"] for c, b in baselines.items()}
+    meas = f"settling time {_fmt(ts, 's')}; " + "; ".join(f"{c}: {_fmt(v, 's')}" for c, v in others.items())
+    if ts is None:
+        return _verdict("faster", st, run_id, meas, False, "does not settle")
+    slower = [c for c, v in others.items() if v is not None and v <= ts]
+    return _verdict("faster", st, run_id, meas, not slower,
+                    f"{', '.join(slower)} settle{'s' if len(slower) == 1 else ''} as fast or faster")
+
+
 def claim_pitch(run_id, m):
     """Verdict on "|theta| stays below 70 deg" (Fig. 6, Assumption 3).
 
@@ -512,6 +541,8 @@ def evaluate_claims(outcomes) -> list[dict]:
             if sc.kind == "constant":
                 claims.append(claim_no_overshoot(o.run.id, o.metrics, base))
                 claims.append(claim_convergence(o.run.id, o.metrics))
+                if base:
+                    claims.append(claim_faster_than_baselines(o.run.id, o.metrics, base))
             elif base:
                 claims.append(claim_tracking(o.run.id, o.metrics, base))
             claims.append(claim_pitch(o.run.id, o.metrics))
@@ -531,6 +562,7 @@ TABLE_COLUMNS = (("settling_time_s", "settling [s]"), ("overshoot_m", "overshoot
                  ("steady_state_error_m", "steady-state e [m]"), ("max_abs_pitch_deg", "max abs θ [deg]"),
                  ("max_abs_roll_deg", "max abs φ [deg]"), ("saturation_time_s", "saturated [s]"))
 CLAIM_TITLES = {"no_overshoot": "No overshoot (constant depth)", "convergence": "≈20 s convergence (constant depth)",
+                "faster": "Faster than the comparison controller (constant depth)",
                  "pitch": "|θ| < 70°", "roll": "Roll bounded", "tracking": "Ramps and cosine tracked",
                  "ndo": "NDO removes the steady-state error"}
 
@@ -546,6 +578,14 @@ def _vehicle_rows(vehicle):
             ("I_yy, M_qdot", f"{p['I_yy']:g} kg m², {p['M_qdot']:g} kg m²"),
             ("Z_uwl, Z_uwf, M_uwl, M_uwf", f"{p['Z_uwl']:g}, {p['Z_uwf']:g} kg/m; {p['M_uwl']:g}, {p['M_uwf']:g} kg"),
             ("B - W", f"{d['B'] - d['W']:.3g} N")]
+
+
+def _source_name(vehicle):
+    """The vehicle file as a user would name it: the packaged default by its package path."""
+    from ..model.parameters import default_vehicle_path
+    if vehicle.source.resolve() == default_vehicle_path().resolve():
+        return "model/vehicles/" + vehicle.source.name + " (packaged default)"
+    return str(vehicle.source)
 
 
 def _gains_text():
@@ -581,7 +621,7 @@ def results_dict(vehicle, outcomes, claims, quick=False) -> dict:
                      "metrics": {k: o.metrics[k] for k in METRIC_NAMES + ("surge_90_s", "failure")},
                      "figures": [f for f in (o.run.scenario.depth_png, o.run.scenario.states_png) if f]})
     s0 = outcomes[0].run.settings if outcomes else SimSettings()
-    return {"vehicle": {"name": vehicle.name, "source": str(vehicle.source), **_vehicle_dict(vehicle)},
+    return {"vehicle": {"name": vehicle.name, "source": _source_name(vehicle), **_vehicle_dict(vehicle)},
             "choices": {"quick": quick, "dt_s": s0.dt, "substeps": s0.substeps,
                         "ideal_actuator": s0.ideal_actuator, "model_error": MODEL_ERROR,
                         "pitch_torque_nm": PITCH_TORQUE_NM, "constant_depths_m": [20.0, SHALLOW_DEPTH_M],
@@ -632,7 +672,7 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
     if quick:
         L += ["**Quick mode (`--quick`): shortened final times; numbers are not those of the full runs.**", ""]
     L += ["## Vehicle and choices", "",
-          f"Vehicle: {vehicle.name} (`{vehicle.source}`).", "",
+          f"Vehicle: {vehicle.name} (`{_source_name(vehicle)}`).", "",
           "| parameter | value |", "|---|---|"]
     L += [_row(kv) for kv in _vehicle_rows(vehicle)]
     L += ["",
@@ -644,9 +684,11 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
           f"- dt = {s0.dt:g} s (control period and RK4 step, {s0.substeps} sub-step(s)); runs in generated C "
           f"(`auvdepth.codegen.runner.simulate`).",
           f"- Counterweight actuator: {actuator}.",
-          f"- Gains (not tuned here): {_gains_text()}. Backstepping: the paper's Section 4. "
+          f"- Gains (none tuned for these figures): {_gains_text()}. Backstepping: the paper's Section 4. "
           f"The baselines are this project's reconstructions (the paper's comparison controller, Tran et al. "
-          f"2019, is not given in closed form).",
+          f"2019, is not given in closed form), tuned once by `auvdepth tune` on the constant-depth case "
+          f"({tuning.TUNING_DEPTH_M:g} m, cost: integral |e| dt + {tuning.OVERSHOOT_WEIGHT_S:g} s x overshoot) "
+          f"and then used unchanged everywhere.",
           f"- Model error (Fig. 9-10): the controller's f_q x {1 + f:g} and g_q x {1 - f:g} (the `--uncertainty "
           f"{f:g}` shorthand of `auvdepth sim`); the plant is nominal. Opposite directions because at an "
           f"equilibrium f_q + g_q x_G = 0, so scaling both by the same factor gives the same x_G and no "

@@ -264,7 +264,7 @@ class SimResult:
 def simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> SimResult:
     """Run the closed loop by calling the CasADi step function from a Python loop.
 
-    The reference path for checking the generated code; about 30 us a step.
+    The reference path for checking the generated code (about 25 us a step; ``auvdepth bench``).
 
     Parameters
     ----------
@@ -278,22 +278,27 @@ def simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> Si
         Stops at the first step whose failure code is non-zero (that step's
         diagnostics and the failing state are the last rows).
     """
+    import casadi as ca
     inp = step_inputs(vehicle, ref, s)
     step = closed_loop_step(vehicle, s.controller, s.substeps)
     n = s.n_steps
-    x, xc = inp["x0"].copy(), inp["xc0"].copy()
+    # Inputs fixed during the run are converted to DM once and the state stays a DM between steps:
+    # converting numpy arrays on every call would cost ~4x the evaluation itself.
+    fixed = [ca.DM(inp[k]) for k in ("ref", "gains", "unc", "dist", "p", "opts")]
+    x, xc = ca.DM(inp["x0"]), ca.DM(inp["xc0"])
     ts, xs, ys = [], [], []
     fail, t_fail = 0, math.nan
-    fixed = (inp["ref"], inp["gains"], inp["unc"], inp["dist"], inp["p"], inp["opts"])
     for k in range(n):
         t = k * s.dt
-        x_next, xc_next, y = step(x, xc, t, *fixed)
-        y = np.array(y).ravel()
-        if k % s.decimate == 0 or y[-1]:
+        x_next, xc_next, y = step.call([x, xc, ca.DM(t)] + fixed)
+        code = float(y[N_Y - 1])
+        if k % s.decimate == 0 or code:
             ts.append(t), xs.append(x), ys.append(y)
-        x, xc = np.array(x_next).ravel(), np.array(xc_next).ravel()
-        if y[-1]:
-            fail, t_fail = int(y[-1]), t
+        x, xc = x_next, xc_next
+        if code:
+            fail, t_fail = int(code), t
             xs[-1] = x                                       # report the failing state
             break
-    return SimResult(np.array(ts), np.array(xs), np.array(ys).reshape(-1, N_Y), fail, t_fail, s, ref)
+    xs = np.array(ca.horzcat(*xs)).T if xs else np.zeros((0, 12))
+    ys = np.array(ca.horzcat(*ys)).T if ys else np.zeros((0, N_Y))
+    return SimResult(np.array(ts), xs, ys.reshape(-1, N_Y), fail, t_fail, s, ref)

@@ -180,3 +180,12 @@ def test_bad_out_is_one_line_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "not a folder" in err
     assert re.search("Traceback", err) is None
+
+
+def test_faster_than_baselines_verdict_from_numbers():
+    from auvdepth.control.experiments import claim_faster_than_baselines
+    m = {"settling_time_s": 20.0, "failure": None}
+    assert claim_faster_than_baselines("r", m, {"pid": {"settling_time_s": 30.0}})["holds"]
+    v = claim_faster_than_baselines("r", m, {"pid": {"settling_time_s": 18.0}, "los-pid": {"settling_time_s": 25.0}})
+    assert not v["holds"] and "pid settles as fast or faster" in v["verdict"]
+    assert not claim_faster_than_baselines("r", {"settling_time_s": None, "failure": None}, {})["holds"]
