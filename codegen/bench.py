@@ -31,7 +31,7 @@ from ..errors import InputError
 from ..model.parameters import Vehicle
 from .runner import _default_threads, compiled_step, run_batch
 
-__all__ = ["run_bench", "cpu_description", "TARGETS"]
+__all__ = ["run_bench", "cpu_description", "instruction_counts", "TARGETS"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
@@ -39,6 +39,43 @@ TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenari
 #: Wall time the default batch is sized to stay under, s.
 DEFAULT_BATCH_BUDGET_S = 20.0
 DEFAULT_BATCH_RUNS = 1000
+
+
+def instruction_counts(vehicle: Vehicle, controller: str = "backstepping-ndo") -> dict:
+    """Size of the closed-loop step: as built (plant parameters at run time) and with them baked in.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    controller : str
+
+    Returns
+    -------
+    dict
+        ``step_runtime_plant`` (instructions of the generated step, whose
+        plant parameters are a runtime input), ``step_baked_plant`` (the same
+        step with the nominal plant parameters substituted and simplified,
+        i.e. what constant folding could save), ``controller_only`` (the
+        law, actuator and NDO update, without the plant's RK4).
+    """
+    import casadi as ca
+
+    from ..control import laws
+    from ..control.closed_loop import closed_loop_step, controller_outputs, N_REF, OPT_NAMES
+    f = closed_loop_step(vehicle, controller)
+    sym = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    i_p = f.name_in().index("p")
+    args = list(sym)
+    args[i_p] = ca.DM(vehicle.vector())
+    baked = ca.Function("baked", [a for k, a in enumerate(sym) if k != i_p],
+                        [ca.cse(ca.simplify(ca.vertcat(*f(*args))))])
+    x, xc, t = ca.SX.sym("x", 12), ca.SX.sym("xc", laws.N_XC), ca.SX.sym("t")
+    ref, g = ca.SX.sym("ref", N_REF), ca.SX.sym("g", laws.N_GAINS)
+    unc, opts = ca.SX.sym("unc", 2), ca.SX.sym("opts", len(OPT_NAMES))
+    x_m, xc_next, diag = controller_outputs(controller, x, xc, t, ref, g, unc, opts, vehicle.params)
+    ctrl = ca.Function("ctrl", [x, xc, t, ref, g, unc, opts], [ca.cse(ca.vertcat(x_m, xc_next, *diag.values()))])
+    return {"step_runtime_plant": f.n_instructions(), "step_baked_plant": baked.n_instructions(),
+            "controller_only": ctrl.n_instructions()}
 
 
 def cpu_description() -> str:
@@ -178,4 +215,5 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         "library": str(cs.build_result.folder),
         "targets": dict(TARGETS),
         "python": platform.python_version(),
+        "instructions": instruction_counts(vehicle, controller),
     }

@@ -140,6 +140,12 @@ def run(args):
         for k, v in m.items():
             print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
         print(f"  time series: {csv}" + (f"\n  figure:      {png}" if png else ""))
+    if m["guard_time_s"]:
+        print(f"auvdepth sim: warning: the |g_q| guard of eq. 26 acted for {m['guard_time_s']:.3g} s "
+              f"(pitch near 90 deg); the command was kept finite", file=sys.stderr)
+    if m["pitch_over_70deg_s"]:
+        print(f"auvdepth sim: warning: |pitch| exceeded 70 deg (the paper's Assumption 3) for "
+              f"{m['pitch_over_70deg_s']:.3g} s", file=sys.stderr)
     if msg:
         print(f"auvdepth sim: {msg}", file=sys.stderr)
         return 1

@@ -102,3 +102,22 @@ def test_trim_json():
     assert r.returncode == 0
     t = json.loads(r.stdout)
     assert t["residual"] < 1e-10 and abs(t["speed"] - 1.28) < 1e-12 and 20 < t["n"] < 30
+
+
+def test_guard_and_assumption_warnings_reported(tmp_path):
+    """A counterweight with far more authority pitches past 70 deg towards 90: the g_q guard acts, and
+    both the guard and the Assumption 3 violation are reported."""
+    from auvdepth.model import default_vehicle_path
+    text = default_vehicle_path().read_text()
+    for old, new in (("m_m = 5.0 ", "m_m = 15.0 "), ("m_h = 25.4791 ", "m_h = 15.4791 "),
+                     ("x_m_min = -0.20 ", "x_m_min = -0.30 "), ("x_m_max = 0.20 ", "x_m_max = 0.30 ")):
+        assert old in text
+        text = text.replace(old, new)
+    veh = tmp_path / "strong.toml"
+    veh.write_text(text)
+    r = auvdepth("sim", "constant", "--vehicle", str(veh), "--pitch-limit", "89", "--t-final", "40", "--json",
+                 "--no-plot", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["extra_metrics"]["guard_time_s"] > 0 and out["extra_metrics"]["pitch_over_70deg_s"] > 0
+    assert "guard of eq. 26 acted" in r.stderr and "Assumption 3" in r.stderr
