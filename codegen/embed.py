@@ -40,6 +40,7 @@ import casadi as ca
 import numpy as np
 
 from .. import __version__
+from ..files import output_folder
 from ..errors import InputError, SimulationError
 from ..control import closed_loop, laws
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED, Reference
@@ -585,19 +586,6 @@ Test against the Python/CasADi controller
 """
 
 
-def _writable_folder(out) -> pathlib.Path:
-    out = pathlib.Path(out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a directory; give a folder (it is created if missing)")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise InputError(f"--out {out}: cannot create the folder ({err.strerror or err})") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise InputError(f"--out {out}: folder is not writable")
-    return out
-
-
 def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo", with_test: bool = False,
                       test_seconds: float = 40.0) -> list[ExportedFile]:
     """Write the controller as standalone C99 into a folder.
@@ -630,7 +618,7 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
         If the recorded run fails (``with_test``).
     """
     _check_controller(controller)
-    out = _writable_folder(out)
+    out = output_folder(out)
     step, init = controller_function(vehicle, controller), init_function()
     header, code = _generate([step, init])
     subs = _substitutions(vehicle, controller)

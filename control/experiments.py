@@ -37,7 +37,7 @@ import pathlib
 
 import numpy as np
 
-from ..errors import InputError
+from ..files import output_folder
 from . import laws, tuning
 from . import reference as reference_mod
 from .metrics import METRIC_NAMES, compute_metrics
@@ -833,13 +833,7 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, s
     InputError
         If ``out`` exists and is not a folder, or cannot be created.
     """
-    out = pathlib.Path(out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a folder; choose a folder name")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise InputError(f"--out {out}: cannot create the folder ({err.strerror})") from None
+    out = output_folder(out)
     outcomes = run_all(vehicle, run_list(quick=quick, ideal_actuator=ideal_actuator), simulate)
     claims = evaluate_claims(outcomes)
     files = make_figures(out, outcomes, vehicle)

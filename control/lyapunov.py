@@ -712,6 +712,28 @@ def check_conditions(gains=None, eps=None, bounds=None, variant: str = "printed"
     return analyse(gains, eps, bounds, variant).conditions
 
 
+def violated_conditions(controller: str, gain_overrides=None) -> list:
+    """The conditions of eq. 34 that a run's gains violate (default bounds, ε optimised).
+
+    Parameters
+    ----------
+    controller : str
+        Controller name; the baselines have no eq. 34 and give ``[]``.
+    gain_overrides : mapping, optional
+        Gains by name on top of the defaults (as ``SimSettings.gains``).
+
+    Returns
+    -------
+    list of Condition
+        The failed conditions (empty when all hold).
+    """
+    from .simulate import gain_vector
+    if laws.family(controller) != "backstepping":
+        return []
+    gains = dict(zip(laws.GAIN_NAMES["backstepping"], gain_vector(controller, gain_overrides)))
+    return [c for c in check_conditions(gains, default_eps(), default_bounds()) if not c.ok]
+
+
 # --------------------------------------------------------------------------------------------
 # 3. Along a 6-DOF closed-loop run
 # --------------------------------------------------------------------------------------------

@@ -210,8 +210,8 @@ def load_reference(path: str | pathlib.Path) -> Reference:
     return ref
 
 
-def check_below_surface(ref: Reference, t_final: float, where: str = "") -> None:
-    """Raise :class:`InputError` if z_d < 0 (above the surface) anywhere on [0, t_final].
+def check_below_surface(ref: Reference, t_final: float, where: str = "", depth_max: float | None = None) -> None:
+    """Raise :class:`InputError` if z_d < 0 (above the surface) or z_d > depth_max anywhere on [0, t_final].
 
     Parameters
     ----------
@@ -220,6 +220,8 @@ def check_below_surface(ref: Reference, t_final: float, where: str = "") -> None
         End of the checked window, s (sampled every 0.1 s and at every segment start).
     where : str
         Name for the message.
+    depth_max : float, optional
+        Deepest allowed target, m (the simulation's depth limit).
     """
     t = np.unique(np.concatenate([np.arange(0.0, t_final + 0.1, 0.1), [r[0] for r in ref.rows]]))
     z = ref.evaluate(t)[0]
@@ -227,6 +229,10 @@ def check_below_surface(ref: Reference, t_final: float, where: str = "") -> None
         k = int(np.argmax(z < 0))
         raise InputError(f"{where or ref.name}: desired depth z_d = {z[k]:.3g} m at t = {t[k]:g} s is above "
                          f"the surface; depth targets must be below it (z_d >= 0, z positive down)")
+    if depth_max is not None and np.any(z > depth_max):
+        k = int(np.argmax(z > depth_max))
+        raise InputError(f"{where or ref.name}: desired depth z_d = {z[k]:.3g} m at t = {t[k]:g} s is deeper "
+                         f"than --depth-max {depth_max:g} m; raise --depth-max or change the reference")
 
 
 PRESETS = {"constant": lambda: constant(20.0), "composite": composite, "uncertain": uncertain}

@@ -82,3 +82,18 @@ def simulate_open_loop(vehicle: Vehicle, u_of_t, t_final: float, dt: float = 0.0
     acc = ca.Function("acc", [x, u], [step(x, u, pv, np.asarray(dist, float), dt)]).mapaccum(n)
     X = np.array(acc(x0, U.T)).T
     return t, np.vstack([x0, X]), U
+
+
+def write_open_loop_csv(path, t, X, U) -> None:
+    """Write an open-loop run as CSV; the header names each column and its unit.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    t, X, U : numpy.ndarray
+        As returned by :func:`simulate_open_loop` (the last input is repeated on the final row).
+    """
+    from .dynamics import STATE_NAMES, STATE_UNITS
+    header = (["t [s]"] + [f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS)] + ["x_m [m]", "n [rev/s]"])
+    np.savetxt(path, np.column_stack([t, X, np.vstack([U, U[-1]])]), delimiter=",", comments="", fmt="%.10g",
+               header=",".join(header))

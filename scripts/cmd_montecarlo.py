@@ -4,6 +4,7 @@ import json
 import sys
 
 from ..errors import InputError
+from ..files import output_folder
 from ..model import load_vehicle
 from .common import add_json, add_vehicle, emit_json, parse_assignments
 
@@ -42,7 +43,6 @@ def run(args):
     from ..control import reference
     from ..control.montecarlo import MonteCarloSpec, plot_montecarlo, run_montecarlo, text_progress
     from ..control.simulate import SimSettings
-    from .cmd_sim import _out_dir
     vehicle = load_vehicle(args.vehicle)
     ref, t_default = reference.resolve(args.scenario)
     if not (0 <= args.uncertainty < 1):
@@ -55,7 +55,7 @@ def run(args):
                                                            "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",
                                                            "x0_pitch_deg", "x0_speed_max_ms")})
     spec.validate()
-    out = _out_dir(args.out)
+    out = output_folder(args.out)
     show = not args.no_progress and not args.json
     res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None)
     s = res["summary"]

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
-import pathlib
 import sys
 
 import numpy as np
 
 from ..errors import InputError
+from ..files import output_folder
 from ..model import STATE_NAMES, load_vehicle
 from .common import add_json, add_vehicle, emit_json, parse_assignments
 
@@ -85,17 +85,6 @@ def _settings(args, vehicle, t_final):
                        pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max)
 
 
-def _out_dir(path):
-    out = pathlib.Path(path)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a folder; choose a folder name")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise InputError(f"--out {out}: cannot create the folder ({err.strerror})") from None
-    return out
-
-
 def run(args):
     vehicle = load_vehicle(args.vehicle)
     if args.open_loop:
@@ -107,12 +96,9 @@ def run(args):
     ref, t_default = reference.resolve(args.scenario)
     s = _settings(args, vehicle, args.t_final if args.t_final is not None else t_default)
     validate_settings(s)
-    reference.check_below_surface(ref, s.t_final)
-    if max(ref.evaluate(np.arange(0, s.t_final, 0.1))[0]) > s.depth_max:
-        raise InputError(f"the reference goes deeper than --depth-max {s.depth_max:g} m; raise --depth-max "
-                         f"or change the reference")
-    _warn_gains(s, vehicle, args.force)
-    out = _out_dir(args.out)
+    reference.check_below_surface(ref, s.t_final, depth_max=s.depth_max)
+    _warn_gains(s, args.force)
+    out = output_folder(args.out)
     if args.interpreted:
         result = simulate_interpreted(vehicle, ref, s)
     else:
@@ -123,9 +109,11 @@ def run(args):
     result.write_csv(csv)
     png = None
     if not args.no_plot:
-        from ..control.plots import plot_runs
-        png = plot_runs([result], [s.controller], out / f"{stem}.png",
-                        title=f"{ref.name}: {s.controller} ({vehicle.name})")
+        from ..control.plots import plot_depth_response, plot_state_response
+        title = f"{ref.name}: {s.controller} ({vehicle.name})"
+        png = plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
+        plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
+                            travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
     m = metrics.compute_metrics(result)
     msg = result.failure_message()
     if args.json:
@@ -152,19 +140,10 @@ def run(args):
     return 0
 
 
-def _warn_gains(s, vehicle, force):
-    """Warn (or refuse without --force) when the gains violate eq. 34 under the default bounds."""
-    from ..control import laws
-    if laws.family(s.controller) != "backstepping":
-        return
-    try:
-        from ..control.lyapunov import check_conditions, default_bounds, default_eps
-    except ImportError:
-        return
-    from ..control.simulate import gain_vector
-    names = laws.GAIN_NAMES["backstepping"]
-    gains = dict(zip(names, gain_vector(s.controller, s.gains)))
-    failed = [c for c in check_conditions(gains, default_eps(), default_bounds()) if not c["ok"]]
+def _warn_gains(s, force):
+    """Refuse (or, with --force, warn) when the gains violate eq. 34 under the default bounds."""
+    from ..control.lyapunov import violated_conditions
+    failed = violated_conditions(s.controller, s.gains)
     if failed:
         names = "; ".join(f"{c['name']} (margin {c['margin']:.3g})" for c in failed)
         if not force:
@@ -173,41 +152,23 @@ def _warn_gains(s, vehicle, force):
 
 
 def _open_loop(args, vehicle):
-    from ..model.openloop import simulate_open_loop
-    out = _out_dir(args.out)
+    from ..control.plots import plot_open_loop
+    from ..model.openloop import simulate_open_loop, write_open_loop_csv
+    out = output_folder(args.out)
     t_final = args.t_final if args.t_final is not None else 60.0
-    n0 = vehicle["n0"]
-    step = args.step_x_m
+    n0, step = vehicle["n0"], args.step_x_m
     if not (vehicle["x_m_min"] <= step <= vehicle["x_m_max"]):
         raise InputError(f"--step-x-m {step:g} m is outside the travel [{vehicle['x_m_min']:g}, "
                          f"{vehicle['x_m_max']:g}] m")
+    if not (math.isfinite(t_final) and t_final > 0 and math.isfinite(args.dt) and args.dt > 0):
+        raise InputError("--t-final and --dt must be positive numbers of seconds")
     t, X, U = simulate_open_loop(vehicle, lambda t: np.column_stack([np.where(t >= 10.0, step, 0.0),
                                                                      np.full_like(t, n0)]), t_final, args.dt)
     csv = out / "open_loop.csv"
-    from ..model.dynamics import STATE_UNITS
-    U_full = np.vstack([U, U[-1]])
-    np.savetxt(csv, np.column_stack([t, X, U_full]), delimiter=",", comments="", fmt="%.10g",
-               header=",".join(["t [s]"] + [f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS)]
-                               + ["x_m [m]", "n [rev/s]"]))
-    png = None
-    if not args.no_plot:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, axs = plt.subplots(2, 2, figsize=(11, 6))
-        axs[0, 0].plot(t, X[:, 2]); axs[0, 0].invert_yaxis(); axs[0, 0].set_ylabel("depth z [m]")
-        axs[0, 1].plot(t, np.degrees(X[:, 4]), label="pitch θ"); axs[0, 1].plot(t, np.degrees(X[:, 3]), label="roll φ")
-        axs[0, 1].set_ylabel("[deg]"); axs[0, 1].legend()
-        axs[1, 0].plot(t, X[:, 6], label="u"); axs[1, 0].plot(t, X[:, 8], label="w"); axs[1, 0].set_ylabel("[m/s]")
-        axs[1, 0].legend()
-        axs[1, 1].plot(t[:-1], 1000 * U[:, 0]); axs[1, 1].set_ylabel("counterweight x_m [mm]")
-        for a in axs.ravel():
-            a.set_xlabel("t [s]"); a.grid(alpha=0.3)
-        fig.suptitle(f"open loop: propeller at n0 = {n0:g} rev/s, counterweight stepped to {step:g} m at t = 10 s")
-        fig.tight_layout()
-        png = out / "open_loop.png"
-        fig.savefig(png, dpi=90)
-        plt.close(fig)
+    write_open_loop_csv(csv, t, X, U)
+    png = None if args.no_plot else plot_open_loop(
+        t, X, U, out / "open_loop.png",
+        title=f"open loop: propeller at n0 = {n0:g} rev/s, counterweight stepped to {step:g} m at t = 10 s")
     final = {n: float(v) for n, v in zip(STATE_NAMES, X[-1])}
     if args.json:
         emit_json({"open_loop": True, "t_final_s": t_final, "final_state": final, "timeseries_csv": str(csv),

@@ -38,7 +38,7 @@ def assert_one_line_error(r, *needles):
     (["sim", "constant", "--uncertainty", "1.5"], ["--uncertainty 1.5 must be in [0, 1)"]),
     (["sim", "constant", "--fq-scale", "-1"], ["--fq-scale must be a positive factor"]),
     (["sim", "constant", "--x-m0", "0.5"], ["outside the counterweight travel"]),
-    (["sim", "constant", "--depth-max", "10"], ["deeper than --depth-max"]),
+    (["sim", "constant", "--depth-max", "10"], ["deeper than --depth-max 10 m"]),
     (["sim"], ["give a SCENARIO"]),
     (["nosuchcommand"], ["invalid choice: 'nosuchcommand'"]),
     (["trim", "--speed", "0"], ["--speed must be a positive number"]),

@@ -202,7 +202,7 @@ def test_cli_export_to_a_file_is_one_error_line(tmp_path, capsys):
     cap = capsys.readouterr()
     assert cap.out == ""
     lines = cap.err.strip().splitlines()
-    assert len(lines) == 1 and str(target) in lines[0] and "not a directory" in lines[0]
+    assert len(lines) == 1 and str(target) in lines[0] and "not a folder" in lines[0]
     assert target.read_text() == "x"
 
 
