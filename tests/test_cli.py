@@ -121,3 +121,20 @@ def test_guard_and_assumption_warnings_reported(tmp_path):
     out = json.loads(r.stdout)
     assert out["extra_metrics"]["guard_time_s"] > 0 and out["extra_metrics"]["pitch_over_70deg_s"] > 0
     assert "guard of eq. 26 acted" in r.stderr and "Assumption 3" in r.stderr
+
+
+def test_gains_violating_eq34_refused_unless_force(tmp_path):
+    r = auvdepth("sim", "constant", "--gains", "k3=0.04", "--t-final", "2", "--no-plot", "--out", str(tmp_path))
+    assert_one_line_error(r, "violate eq. 34", "(34.3)", "--force")
+    r = auvdepth("sim", "constant", "--gains", "k3=0.04", "--t-final", "2", "--no-plot", "--force",
+                 "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert "warning: the gains violate eq. 34" in r.stderr and "(34.3)" in r.stderr
+
+
+def test_missing_compiler_is_one_line_naming_cc(tmp_path):
+    import os
+    env = dict(os.environ, CC="no-such-compiler-xyz", AUVDEPTH_BUILD_DIR=str(tmp_path / "cache"))
+    r = subprocess.run([sys.executable, "-m", "auvdepth", "sim", "constant", "--t-final", "1", "--no-plot",
+                        "--out", str(tmp_path)], capture_output=True, text=True, env=env)
+    assert_one_line_error(r, "no-such-compiler-xyz", "not found", "CC=")
