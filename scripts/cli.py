@@ -19,7 +19,8 @@ COMMANDS = ("sim", "params", "trim", "check_gains", "regen", "bench", "figures",
 class _Parser(argparse.ArgumentParser):
     """ArgumentParser whose errors are one line and exit code 2."""
 
-    def error(self, message):  # noqa: D401 - argparse API
+    def error(self, message):
+        """Print the usage error as one line and exit with code 2."""
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 

@@ -11,6 +11,7 @@ KEYS = ("interpreted_step_us", "generated_step_us", "whole_run_step_us", "whole_
 
 
 def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
     p = sub.add_parser("bench", help="time the interpreted and generated closed loop (steps, whole run, batch)")
     add_vehicle(p)
     add_json(p)
@@ -23,6 +24,7 @@ def add_parser(sub):
 
 
 def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
     r = run_bench(v, controller=args.controller, batch_runs=args.batch_runs, n_threads=args.threads)
     if args.json:

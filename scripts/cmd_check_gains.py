@@ -10,6 +10,7 @@ from .common import add_json, add_vehicle, emit_json, parse_assignments
 
 
 def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
     p = sub.add_parser(
         "check-gains", help="check the stability conditions (eq. 34), rho, mu and the bound sqrt(mu/rho) (eq. 37)",
         description="Evaluate conditions (34), rho and mu (35) and the ultimate bound sqrt(mu/rho) (37) for the "
@@ -45,6 +46,7 @@ def add_parser(sub):
 
 
 def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
     from ..control import lyapunov
     from ..errors import InputError
     gains = parse_assignments(args.gains)

@@ -6,6 +6,7 @@ from .common import add_vehicle
 
 
 def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
     p = sub.add_parser("export", help="write the depth controller as standalone C99 for a vehicle's computer")
     add_vehicle(p)
     p.add_argument("--out", metavar="DIR", required=True, help="folder to write into (created if missing)")
@@ -19,6 +20,7 @@ def add_parser(sub):
 
 
 def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
     files = export_controller(v, args.out, args.controller, with_test=args.with_test,
                               test_seconds=args.test_seconds)

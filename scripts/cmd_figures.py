@@ -7,6 +7,7 @@ from .common import add_json, add_vehicle, emit_json
 
 
 def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
     p = sub.add_parser("figures", help="reproduce the paper's Fig. 5-10 (PNG) and write the results table",
                        description="Run every scenario of the paper's Fig. 5-10 (constant depth 20 m and 5 m, "
                        "composite, uncertain with model error, uncertain with a pitch torque) with the proposed "
@@ -24,6 +25,7 @@ def add_parser(sub):
 
 
 def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
     from ..control.experiments import reproduce
     vehicle = load_vehicle(args.vehicle)
     backend = None

@@ -10,6 +10,7 @@ from .common import add_json, add_vehicle, emit_json, parse_assignments
 
 
 def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
     from ..control.montecarlo import MonteCarloSpec
     d = MonteCarloSpec()
     p = sub.add_parser("montecarlo", help="Monte Carlo robustness study over perturbed plants")
@@ -40,6 +41,7 @@ def add_parser(sub):
 
 
 def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
     from ..control import reference
     from ..control.montecarlo import MonteCarloSpec, plot_montecarlo, run_montecarlo, text_progress
     from ..control.simulate import SimSettings

@@ -7,6 +7,7 @@ from .common import add_json, add_vehicle, emit_json
 
 
 def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
     p = sub.add_parser("params", help="print the vehicle's resolved parameters (flat canonical names, SI)")
     add_vehicle(p)
     add_json(p)
@@ -15,6 +16,7 @@ def add_parser(sub):
 
 
 def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
     if args.path:
         print(v.source)

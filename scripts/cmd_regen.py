@@ -7,6 +7,7 @@ from .common import add_json, add_vehicle, emit_json
 
 
 def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
     p = sub.add_parser("regen", help="generate and compile the closed-loop C libraries (only what changed)")
     add_vehicle(p)
     add_json(p)
@@ -18,6 +19,7 @@ def add_parser(sub):
 
 
 def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
     entries = regen(v, args.controller, substeps=args.substeps, force=args.force)
     if args.json:

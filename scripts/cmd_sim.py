@@ -14,6 +14,7 @@ from .common import add_json, add_vehicle, emit_json, parse_assignments
 
 
 def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
     p = sub.add_parser("sim", help="simulate a depth scenario in closed loop (the main job)",
                        description="Closed-loop 6-DOF simulation of a depth scenario. SCENARIO is a preset "
                        "(constant: 20 m; composite: Fig. 7; uncertain: Fig. 9) or a reference TOML file.")
@@ -86,6 +87,7 @@ def _settings(args, vehicle, t_final):
 
 
 def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
     vehicle = load_vehicle(args.vehicle)
     if args.open_loop:
         return _open_loop(args, vehicle)

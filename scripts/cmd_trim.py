@@ -9,6 +9,7 @@ from .common import add_json, add_vehicle, emit_json
 
 
 def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
     p = sub.add_parser("trim", help="level-flight trim at a speed (propeller, counterweight, pitch, roll, y_G, piston)")
     add_vehicle(p)
     add_json(p)
@@ -17,6 +18,7 @@ def add_parser(sub):
 
 
 def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
     t = level_trim(v, args.speed)
     if args.json:

@@ -6,6 +6,7 @@ from .common import add_json, add_vehicle, emit_json
 
 
 def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
     p = sub.add_parser("tune", help="tune the baseline controllers (los-pid, pid) on the constant-depth case")
     p.add_argument("--controller", action="append", choices=("los-pid", "pid"),
                    help="baseline to tune (default both)")
@@ -15,6 +16,7 @@ def add_parser(sub):
 
 
 def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
     from ..control.tuning import tune_baseline
     vehicle = load_vehicle(args.vehicle)
     out = [tune_baseline(vehicle, c) for c in (args.controller or ["los-pid", "pid"])]
