@@ -33,6 +33,8 @@ from ..model.parameters import PARAM_NAMES, SCHEMA
 from .closed_loop import FAIL_CODES
 from .simulate import SimSettings
 
+#: Most depth-error samples kept for the envelope plot, over all runs (8 bytes each).
+MAX_STORED_SAMPLES = 20_000_000
 #: Parameters perturbed by ``hydro_spread``.
 HYDRO_PARAMS = SCHEMA["drag"] + SCHEMA["added_mass"] + SCHEMA["lift"]
 
@@ -157,7 +159,9 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     transient_s : float
         RMS and max depth error are taken for t >= this.
     decimate : int
-        Decimation of the stored time series (for the error envelope).
+        Decimation of the stored time series (for the error envelope); raised
+        automatically so that at most :data:`MAX_STORED_SAMPLES` error samples
+        are kept in memory over all runs.
     chunk : int
         Runs per batch call (progress is reported between calls).
     progress : callable, optional
@@ -174,6 +178,7 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     from ..codegen.runner import run_batch
     P, dist, X0 = draw_samples(vehicle, spec)
     n = spec.n
+    decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES))
     e_rows, t_grid = [], None
     rms, emax, pitch, roll = (np.full(n, np.nan) for _ in range(4))
     fail_code, fail_time = np.zeros(n, int), np.full(n, np.nan)

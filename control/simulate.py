@@ -154,10 +154,19 @@ def validate_settings(s: SimSettings) -> None:
         v = getattr(s, name)
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"--{name.replace('_', '-')} must be a positive factor, got {v:g}")
+    if not isinstance(s.decimate, int) or s.decimate < 1:
+        raise InputError(f"--decimate must be a positive integer, got {s.decimate!r}")
+    stored = s.n_steps // s.decimate * (13 + N_Y) * 8
+    if stored > MAX_STORED_BYTES:
+        raise InputError(f"--t-final {s.t_final:g} s at --dt {s.dt:g} s would store {stored / 1e9:.3g} GB of time "
+                         f"series; shorten the run or keep every k-th sample with --decimate "
+                         f"{math.ceil(stored / MAX_STORED_BYTES) * s.decimate}")
     if s.x0 is not None and len(s.x0) != 12:
         raise InputError(f"initial state needs 12 values ({', '.join(STATE_NAMES)}), got {len(s.x0)}")
 
 
+#: Largest time series a single run may store (bytes); see validate_settings.
+MAX_STORED_BYTES = 2_000_000_000
 #: Largest RK4 step accepted (s); see validate_settings.
 MAX_RK4_STEP = 0.05
 

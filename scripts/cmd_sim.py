@@ -35,6 +35,7 @@ def add_parser(sub):
     p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario)")
     p.add_argument("--dt", type=float, default=0.01, help="control period and RK4 step, s (default 0.01)")
     p.add_argument("--substeps", type=int, default=1, help="RK4 sub-steps per control period")
+    p.add_argument("--decimate", type=int, default=1, metavar="K", help="keep every K-th sample of the time series")
     p.add_argument("--x0", default=None, metavar="V1,...,V12",
                    help=f"initial state ({','.join(STATE_NAMES)}), default all zero")
     p.add_argument("--x-m0", type=float, default=0.0, help="initial counterweight position, m")
@@ -83,7 +84,8 @@ def _settings(args, vehicle, t_final):
                        gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq,
                        pitch_torque=args.pitch_torque, buoyancy_offset=args.buoyancy_offset,
                        ideal_actuator=args.ideal_actuator, x_m_rate_max=args.rate, x0=x0, x_m0=args.x_m0,
-                       pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max)
+                       pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max,
+                       decimate=args.decimate)
 
 
 def run(args):

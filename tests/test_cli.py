@@ -40,6 +40,8 @@ def assert_one_line_error(r, *needles):
     (["sim", "constant", "--x-m0", "0.5"], ["outside the counterweight travel"]),
     (["sim", "constant", "--depth-max", "10"], ["deeper than --depth-max 10 m"]),
     (["sim"], ["give a SCENARIO"]),
+    (["sim", "constant", "--t-final", "1e7"], ["GB of time series", "--decimate"]),
+    (["sim", "constant", "--decimate", "0"], ["--decimate must be a positive integer"]),
     (["nosuchcommand"], ["invalid choice: 'nosuchcommand'"]),
     (["trim", "--speed", "0"], ["--speed must be a positive number"]),
     (["params", "--vehicle", "/nonexistent/v.toml"], ["vehicle file not found"]),
