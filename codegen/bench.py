@@ -39,6 +39,8 @@ TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenari
 #: Wall time the default batch is sized to stay under, s.
 DEFAULT_BATCH_BUDGET_S = 20.0
 DEFAULT_BATCH_RUNS = 1000
+#: Most runs the bench's batch accepts (its decimated series are kept in memory).
+MAX_BATCH_RUNS = 10_000
 
 
 def instruction_counts(vehicle: Vehicle, controller: str = "backstepping-ndo") -> dict:
@@ -157,8 +159,8 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     for name, v in (("loop_steps", loop_steps), ("repeats", repeats), ("batch_decimate", batch_decimate)):
         if v < 1:
             raise InputError(f"{name} must be a positive integer, got {v}")
-    if batch_runs is not None and batch_runs < 1:
-        raise InputError(f"--batch-runs must be a positive integer, got {batch_runs}")
+    if batch_runs is not None and not 1 <= batch_runs <= MAX_BATCH_RUNS:
+        raise InputError(f"--batch-runs must be from 1 to {MAX_BATCH_RUNS}, got {batch_runs}")
     threads = _default_threads() if n_threads is None else int(n_threads)
     if threads < 1:
         raise InputError(f"--threads must be a positive integer, got {threads}")

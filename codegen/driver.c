@@ -18,8 +18,10 @@
  * and a run calls it for k = 0 .. n_steps-1 at t = t0 + k dt, writing the
  * rows of auvdepth.control.simulate.simulate_interpreted: the state at t_k,
  * the controller state at t_k and the diagnostics of the step from t_k, for
- * every k with k % decimate == 0 and for the first step whose failure code
- * is non-zero, whose row then holds the failing state (after the step).
+ * every k with k % decimate == 0 (the state at t_k and the diagnostics of the
+ * step from t_k); when a step's failure code is non-zero, one more row holds
+ * the failing state at t_k + dt (with that step's diagnostics) and the run
+ * stops there.
  * The run stops there.  The generated SX code keeps no state (sz_w = 0 in
  * practice, work arrays are on the stack), so runs are independent and the
  * batch spreads them over POSIX threads.
@@ -113,23 +115,33 @@ static void run_job(auv_job *j) {
         int flag = AUV_STEP(arg, res, iw, w, 0);
         double code = flag ? -1.0 : y[AUV_NY - 1];
         int failed = code != 0.0;
-        const double *xrow = failed ? xn : x, *xcrow = failed ? xcn : xc;
-        if ((k % dec == 0 || failed) && rows < j->capacity) {
+        if (k % dec == 0 && rows < j->capacity) {          /* the state at t and the step from t */
             if (j->t_out) j->t_out[rows] = t;
-            if (j->x_out) memcpy(j->x_out + rows * AUV_NX, xrow, sizeof xa);
-            if (j->xc_out) memcpy(j->xc_out + rows * AUV_NXC, xcrow, sizeof xca);
+            if (j->x_out) memcpy(j->x_out + rows * AUV_NX, x, sizeof xa);
+            if (j->xc_out) memcpy(j->xc_out + rows * AUV_NXC, xc, sizeof xca);
+            if (j->y_out) memcpy(j->y_out + rows * AUV_NY, y, sizeof y);
+            rows++;
+        }
+        if (failed && rows < j->capacity) {                /* the failing state, at t + dt */
+            if (j->t_out) j->t_out[rows] = t + dt;
+            if (j->x_out) memcpy(j->x_out + rows * AUV_NX, xn, sizeof xa);
+            if (j->xc_out) memcpy(j->xc_out + rows * AUV_NXC, xcn, sizeof xca);
             if (j->y_out) memcpy(j->y_out + rows * AUV_NY, y, sizeof y);
             rows++;
         }
         if (j->absmax && t >= j->stats_from) {
-            accumulate(absmax, sumsq, xrow, y);
+            accumulate(absmax, sumsq, x, y);
             n_stat++;
+            if (failed) {
+                accumulate(absmax, sumsq, xn, y);
+                n_stat++;
+            }
         }
         tmp = x; x = xn; xn = tmp;
         tmp = xc; xc = xcn; xcn = tmp;
         if (failed) {
             j->fail_code = (int32_t)code;
-            j->fail_time = t;
+            j->fail_time = t + dt;
             k++;
             break;
         }

@@ -161,8 +161,8 @@ def _ptr(a) -> int | None:
 
 
 def _capacity(n_steps: int, decimate: int) -> int:
-    """Most rows a run can write: the decimated grid plus an off-grid failure row."""
-    return -(-n_steps // decimate) + (1 if decimate > 1 else 0)
+    """Most rows a run can write: the decimated grid plus the failing-state row."""
+    return -(-n_steps // decimate) + 1
 
 
 def _check_counts(n_steps, decimate) -> tuple[int, int]:
@@ -269,7 +269,8 @@ class CompiledStep:
             ``(t, x, xc, y, fail_code, fail_time)``: ``t`` (n,), ``x`` (n, 12)
             the state at ``t``, ``xc`` (n, 4) the controller state, ``y`` (n, N_Y)
             the diagnostics of the step from ``t``; ``fail_code`` (int, 0 if the
-            run completed) and ``fail_time`` (t of the failing step, NaN if none).
+            run completed) and ``fail_time`` (when the failing state is reached: the end
+            of the failing step; NaN if none).
 
         Notes
         -----
@@ -524,7 +525,7 @@ class BatchResult:
     t : numpy.ndarray
         Sample grid, shape (n_samples,): ``t[j] = t0 + j decimate dt``. Row
         ``j < n_written[i]`` of run i is at ``t[j]``, except the last written
-        row of a failed run, which is its failing step at ``fail_time[i]``
+        row of a failed run, which is its failing state at ``fail_time[i]``
         (``t[j-1] < fail_time[i] <= t[j]``).
     x : numpy.ndarray or None
         States, shape (N, n_samples, 12); rows past ``n_written`` are NaN.

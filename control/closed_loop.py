@@ -30,6 +30,7 @@ import casadi as ca
 
 from ..model import mechanisms
 from ..model.dynamics import IX, plant_ode_parametric
+from ..model.openloop import rk4
 from ..model.parameters import PARAM_NAMES, Vehicle
 from . import laws
 from .reference import MAX_SEGMENTS, ROW
@@ -89,17 +90,6 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
     return x_m, ca.vertcat(F_next, x_m, ints), diag
 
 
-def _rk4(f, x, h, substeps):
-    k = h / substeps
-    for _ in range(substeps):
-        k1 = f(x)
-        k2 = f(x + k / 2 * k1)
-        k3 = f(x + k / 2 * k2)
-        k4 = f(x + k * k3)
-        x = x + k / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
-
-
 def failure_code(x_next, opts):
     """Failure code (see :data:`FAIL_CODES`) of a state, as an SX expression.
 
@@ -138,7 +128,7 @@ def _step_cached(vehicle_json, controller, substeps):
     plant = plant_ode_parametric()
     u = ca.vertcat(x_m, opts[3])
     f = lambda s: plant(s, u, p, dist)                                           # noqa: E731
-    x_next = _rk4(f, x, opts[0], substeps)
+    x_next = rk4(f, x, opts[0], substeps)
     # True d as the controller sees it: q_dot of the 6-DOF plant minus its model (eq. 12).
     d = f(x)[IX["q"]] - diag["f_q"] - diag["g_q"] * diag["x_G"]
     diag.update(d=d, fail=failure_code(x_next, opts))

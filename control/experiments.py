@@ -624,7 +624,7 @@ def results_dict(vehicle, outcomes, claims, quick=False) -> dict:
     return {"vehicle": {"name": vehicle.name, "source": _source_name(vehicle), **_vehicle_dict(vehicle)},
             "choices": {"quick": quick, "dt_s": s0.dt, "substeps": s0.substeps,
                         "ideal_actuator": s0.ideal_actuator, "model_error": MODEL_ERROR,
-                        "pitch_torque_nm": PITCH_TORQUE_NM, "constant_depths_m": [20.0, SHALLOW_DEPTH_M],
+                        "pitch_torque_nm": PITCH_TORQUE_NM, "constant_depths_m": [reference_mod.CONSTANT_DEPTH_M, SHALLOW_DEPTH_M],
                         "gains": laws.DEFAULT_GAINS,
                         "tolerances": {"overshoot_m": OVERSHOOT_TOL_M, "convergence_s": CONVERGENCE_PAPER_S,
                                        "convergence_tol_s": CONVERGENCE_TOL_S, "pitch_deg": PITCH_LIMIT_DEG,
@@ -676,7 +676,7 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
           "| parameter | value |", "|---|---|"]
     L += [_row(kv) for kv in _vehicle_rows(vehicle)]
     L += ["",
-          f"- Constant depth of Fig. 5-6: the paper gives no value; **20 m** is used (the first level of its "
+          f"- Constant depth of Fig. 5-6: the paper gives no value; **{reference_mod.CONSTANT_DEPTH_M:g} m** is used (the first level of its "
           f"Fig. 9 reference). A {SHALLOW_DEPTH_M:g} m case is added (fig05b/fig06b): the convergence time "
           f"depends on the depth, since the vehicle starts at rest (initial state all zero, paper Section 4) "
           f"and the pitch, hence the descent rate, is bounded by the counterweight travel.",

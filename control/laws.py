@@ -29,8 +29,8 @@ GAIN_NAMES = {
 #: (grid search on the constant 20 m case, see auvdepth.control.tuning and the README).
 DEFAULT_GAINS = {
     "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
-    "los-pid": {"Kp": 0.24, "Ki": 0.08, "Kd": 0.2, "lookahead": 3.0, "theta_max": 1.1},
-    "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.24, "Ki": 0.04, "Kd": 0.1, "theta_max": 1.1},
+    "los-pid": {"Kp": 0.48, "Ki": 0.16, "Kd": 0.1, "lookahead": 2.0, "theta_max": 1.2},
+    "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.12, "Ki": 0.04, "Kd": 0.05, "theta_max": 1.1},
 }
 #: Baseline gains that may be zero (a term switched off); all others must be > 0.
 GAINS_ZERO_OK = frozenset({"Ki", "Kzi", "Kzd", "Kd"})

@@ -891,25 +891,20 @@ def _simulate(vehicle, ref, settings, backend):
     """Run the closed loop: generated C when available (and asked), else the interpreted step.
 
     ``auto`` uses :func:`auvdepth.codegen.runner.simulate` (generated C) when
-    that module imports and the build succeeds, and falls back to
+    the build succeeds, and falls back to
     :func:`auvdepth.control.simulate.simulate_interpreted` otherwise (the
     returned backend name says which ran).
     """
+    from ..codegen.runner import simulate
     from ..errors import BuildError
     from .simulate import simulate_interpreted
     if backend in ("auto", "generated"):
         try:
-            from ..codegen.runner import simulate
-        except ImportError:
+            return simulate(vehicle, ref, settings, backend="generated"), "generated"
+        except BuildError as err:
             if backend == "generated":
-                raise InputError("the generated-code runner (auvdepth.codegen.runner) is not available") from None
-        else:
-            try:
-                return simulate(vehicle, ref, settings, backend="generated"), "generated"
-            except BuildError as err:
-                if backend == "generated":
-                    raise
-                return simulate_interpreted(vehicle, ref, settings), f"interpreted (generated C failed: {err})"
+                raise
+            return simulate_interpreted(vehicle, ref, settings), f"interpreted (generated C failed: {err})"
     return simulate_interpreted(vehicle, ref, settings), "interpreted"
 
 
@@ -1016,7 +1011,7 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     to metres on ‖Ω‖) is orders of magnitude above the centimetre-level
     tracking error: it is a valid but loose bound.
     """
-    if result.settings.controller != "backstepping-ndo" or not result.settings.use_ndo:
+    if result.settings.controller != "backstepping-ndo":
         raise InputError("the Lyapunov analysis is for the backstepping-ndo controller")
     if result.settings.decimate != 1:
         raise InputError("check_run needs an undecimated run (finite differences of d and q_d)")
@@ -1108,7 +1103,7 @@ def from_run(scenario: str, vehicle=None, gains=None, eps=None, variant: str = "
     """
     from ..model import load_vehicle
     from .reference import resolve
-    from .simulate import SimSettings, validate_settings
+    from .simulate import SimSettings, uncertainty_scales, validate_settings
     if backend not in ("auto", "generated", "interpreted"):
         raise InputError(f"unknown backend '{backend}'; choose auto, generated or interpreted")
     vehicle = vehicle or load_vehicle()
@@ -1118,11 +1113,7 @@ def from_run(scenario: str, vehicle=None, gains=None, eps=None, variant: str = "
         raise InputError(f"--t-from {t_from:g} must be a time >= 0 s")
     if not (math.isfinite(t_final) and t_final > t_from):
         raise InputError(f"--t-final {t_final:g} s must be after --t-from {t_from:g} s")
-    fq = gq = 1.0
-    if uncertainty is not None:
-        if not (0 <= uncertainty < 1):
-            raise InputError(f"--uncertainty {uncertainty:g} must be in [0, 1)")
-        fq, gq = 1 + uncertainty, 1 - uncertainty
+    fq, gq = (1.0, 1.0) if uncertainty is None else uncertainty_scales(uncertainty)
     s = SimSettings(controller="backstepping-ndo", t_final=t_final, gains=dict(gains or {}), fq_scale=fq,
                     gq_scale=gq)
     validate_settings(s)

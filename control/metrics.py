@@ -2,9 +2,10 @@
 
 Definitions (also in the README):
 
-- ``settling_time_s``: the last time |e| is outside the settling band
-  (``band_m``, default 0.1 m), i.e. from then on the depth stays within the
-  band until the end; ``None`` if it is outside the band at the end.
+- ``settling_time_s``: the time from which |e| stays within the settling
+  band (``band_m``, default 0.1 m) until the end, i.e. the first sample after
+  the last one outside it (0 if it never leaves the band); ``None`` if it is
+  outside the band at the end.
 - ``overshoot_m``: how far the vehicle passes the target during the first
   segment of the reference, in the direction of its initial approach
   (0 when it never passes it).

@@ -17,6 +17,10 @@ where xi is uniform on [-1, 1] (or standard normal, clipped to +-3, with
 plant's model error is what is being tested.  Runs that leave the envelope
 (NaN/inf, pitch or depth limit, out of the water) are counted and reported,
 never dropped.
+
+The RMS and max depth error come from the batch's full-resolution statistics;
+max |pitch| and |roll| from the stored series (every 0.5 s by default), so
+their peaks may be under-reported by a fraction of a degree.
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ from ..model.parameters import PARAM_NAMES, SCHEMA
 from .closed_loop import FAIL_CODES
 from .simulate import SimSettings
 
+#: Most runs of one study (the sample matrices alone take ~0.5 kB a run).
+MAX_RUNS = 100_000
 #: Most depth-error samples kept for the envelope plot, over all runs (8 bytes each).
 MAX_STORED_SAMPLES = 20_000_000
 #: Parameters perturbed by ``hydro_spread``.
@@ -83,8 +89,12 @@ class MonteCarloSpec:
 
     def validate(self) -> None:
         """Raise :class:`InputError` for a spec no run can use."""
-        if not (isinstance(self.n, int) and self.n >= 1):
-            raise InputError(f"-n must be a positive number of runs, got {self.n}")
+        if not (isinstance(self.n, int) and 1 <= self.n <= MAX_RUNS):
+            raise InputError(f"-n must be a number of runs from 1 to {MAX_RUNS}, got {self.n}")
+        if not (isinstance(self.seed, int) and self.seed >= 0):
+            raise InputError(f"--seed must be a non-negative integer, got {self.seed}")
+        if not (math.isfinite(self.x0_pitch_deg) and self.x0_pitch_deg < 90):
+            raise InputError(f"--x0-pitch-deg {self.x0_pitch_deg:g} must be below 90 deg")
         if self.distribution not in ("uniform", "normal"):
             raise InputError(f"--distribution must be uniform or normal, got {self.distribution!r}")
         for name in ("hydro_spread", "inertia_spread", "mass_spread"):
@@ -246,23 +256,27 @@ def plot_montecarlo(result: dict, path) -> None:
         lo, med, hi = np.nanpercentile(e, [5, 50, 95], axis=0)
         worst = np.nanmax(np.abs(e), axis=0)
     ax = axs[0]
-    ax.fill_between(t, lo, hi, alpha=0.35, label="5-95 % of runs")
-    ax.plot(t, med, lw=1.2, label="median")
-    ax.plot(t, worst, "k:", lw=0.8, label="max |e| over runs")
-    ax.plot(t, -worst, "k:", lw=0.8)
-    lim = np.nanmax(np.abs(np.r_[lo[t >= s["transient_s"]], hi[t >= s["transient_s"]]])) if np.any(
-        t >= s["transient_s"]) else 1.0
-    ax.set_ylim(-4 * lim - 1e-3, 4 * lim + 1e-3)
+    window = t >= s["transient_s"]
+    if np.any(np.isfinite(med)):
+        ax.fill_between(t, lo, hi, alpha=0.35, label="5-95 % of runs")
+        ax.plot(t, med, lw=1.2, label="median")
+        ax.plot(t, worst, "k:", lw=0.8, label="max |e| over runs")
+        ax.plot(t, -worst, "k:", lw=0.8)
+        band = np.abs(np.r_[lo[window], hi[window]])
+        lim = np.nanmax(band) if np.any(np.isfinite(band)) else np.nanmax(np.abs(med))
+        ax.set_ylim(-4 * lim - 1e-3, 4 * lim + 1e-3)
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "every run failed at once: no error envelope", ha="center", transform=ax.transAxes)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("depth error e = z - z_d [m]")
     ax.set_title(f"{s['scenario']}, {s['controller']}: {s['completed']}/{s['runs']} runs completed")
-    ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     ok = result["fail_code"] == 0
-    axs[1].hist(100 * result["rms_error"][ok], bins=30)
+    axs[1].hist(100 * result["rms_error"][ok & np.isfinite(result["rms_error"])], bins=30)
     axs[1].set_xlabel(f"RMS depth error after {s['transient_s']:g} s [cm]")
     axs[1].set_ylabel("runs")
-    axs[2].hist(result["max_abs_pitch_deg"][ok], bins=30)
+    axs[2].hist(result["max_abs_pitch_deg"][ok & np.isfinite(result["max_abs_pitch_deg"])], bins=30)
     axs[2].set_xlabel("max |pitch| [deg]")
     for a in axs[1:]:
         a.grid(alpha=0.3)

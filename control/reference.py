@@ -160,18 +160,23 @@ def load_reference(path: str | pathlib.Path) -> Reference:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise InputError(f"{path}: reference file not found") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"{path}: cannot read the reference file ({err})") from None
     except tomllib.TOMLDecodeError as err:
         raise InputError(f"{path}: TOML syntax error: {err}") from None
     segs = data.get("segment")
-    if not isinstance(segs, list) or not segs:
+    if not isinstance(segs, list) or not segs or not all(isinstance(x, dict) for x in segs):
         raise InputError(f"{path}: no [[segment]] tables; each segment needs t_start, kind and its values")
+    extra = set(data) - {"segment"}
+    if extra:
+        raise InputError(f"{path}: unknown key(s) {sorted(extra)}; a reference file holds only [[segment]] tables")
     if len(segs) > MAX_SEGMENTS:
         raise InputError(f"{path}: {len(segs)} segments; at most {MAX_SEGMENTS} are supported")
     rows = []
     for i, s in enumerate(segs):
         where = f"{path}: segment {i + 1}"
         kind = s.get("kind")
-        if kind not in _KINDS:
+        if not isinstance(kind, str) or kind not in _KINDS:
             raise InputError(f"{where}: kind must be one of {', '.join(_KINDS)}, got {kind!r}")
         allowed = {"t_start", "t_end", "kind", *_KINDS[kind]}
         extra = set(s) - allowed
@@ -210,6 +215,24 @@ def load_reference(path: str | pathlib.Path) -> Reference:
     return ref
 
 
+def _extremum_candidates(ref: Reference, t_final: float) -> np.ndarray:
+    """Times at which z_d can reach its extremes on [0, t_final] (see check_below_surface)."""
+    starts = [r[0] for r in ref.rows if r[0] <= t_final]
+    ends = starts[1:] + [t_final]
+    out = []
+    for (t0, _c0, _c1, c2, c3, c4), t1 in zip(ref.rows, ends):
+        # the next piece starts at t1: approach it from below
+        pts = [t0, np.nextafter(t1, t0) if t1 > t0 else t0, *np.linspace(t0, t1, 2000, endpoint=False)]
+        if c2 != 0 and c3 != 0:
+            k0, k1 = sorted(((c3 * t0 + c4) / math.pi, (c3 * t1 + c4) / math.pi))
+            ks = np.arange(math.ceil(k0), math.floor(k1) + 1)
+            if len(ks) > 4000:                           # a fast cosine: its extremes are c0 +- |c2| anyway
+                ks = np.concatenate([ks[:2000], ks[-2000:]])
+            pts.extend(((ks * math.pi - c4) / c3).tolist())
+        out.extend(p for p in pts if t0 <= p <= t1)
+    return np.unique(np.array(out))
+
+
 def check_below_surface(ref: Reference, t_final: float, where: str = "", depth_max: float | None = None) -> None:
     """Raise :class:`InputError` if z_d < 0 (above the surface) or z_d > depth_max anywhere on [0, t_final].
 
@@ -217,13 +240,17 @@ def check_below_surface(ref: Reference, t_final: float, where: str = "", depth_m
     ----------
     ref : Reference
     t_final : float
-        End of the checked window, s (sampled every 0.1 s and at every segment start).
+        End of the checked window, s.  Each segment is checked at its ends
+        and at the extrema of its cosine (where c3 t + c4 is a multiple of
+        pi), plus up to 2000 samples in between, so the check is exact for
+        the constant, ramp and cosine pieces and costs the same for any
+        ``t_final``.
     where : str
         Name for the message.
     depth_max : float, optional
         Deepest allowed target, m (the simulation's depth limit).
     """
-    t = np.unique(np.concatenate([np.arange(0.0, t_final + 0.1, 0.1), [r[0] for r in ref.rows]]))
+    t = _extremum_candidates(ref, t_final)
     z = ref.evaluate(t)[0]
     if np.any(z < 0):
         k = int(np.argmax(z < 0))
@@ -235,7 +262,9 @@ def check_below_surface(ref: Reference, t_final: float, where: str = "", depth_m
                          f"than --depth-max {depth_max:g} m; raise --depth-max or change the reference")
 
 
-PRESETS = {"constant": lambda: constant(20.0), "composite": composite, "uncertain": uncertain}
+#: Depth of the ``constant`` preset (Fig. 5-6 give no value; 20 m is the first level of Fig. 9), m.
+CONSTANT_DEPTH_M = 20.0
+PRESETS = {"constant": lambda: constant(CONSTANT_DEPTH_M), "composite": composite, "uncertain": uncertain}
 #: Default final time of each preset, s.
 PRESET_T_FINAL = {"constant": 100.0, "composite": 300.0, "uncertain": 300.0}
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.dynamics import STATE_NAMES
+from ..model.openloop import MAX_RK4_STEP
 from ..model.parameters import PARAM_NAMES, Vehicle
 from . import laws
 from .closed_loop import FAIL_CODES, N_Y, OPT_NAMES, OUTPUT_NAMES, closed_loop_step
@@ -63,8 +64,6 @@ class SimSettings:
         A run above this (z < depth_min, i.e. out of the water) stops (m).
     g_q_min_frac : float
         Guard: |g_q| is kept >= this fraction of W/(I_yy - M_qdot) (|theta| ~ 84 deg at 0.1).
-    use_ndo : bool
-        Feed d_hat into eq. 26 (only for ``backstepping-ndo``).
     plant_params : dict
         Plant parameter overrides (the controller keeps the nominal vehicle).
     decimate : int
@@ -88,7 +87,6 @@ class SimSettings:
     depth_max: float = 100.0
     depth_min: float = -0.1
     g_q_min_frac: float = 0.1
-    use_ndo: bool = True
     plant_params: dict = dataclasses.field(default_factory=dict)
     decimate: int = 1
 
@@ -96,6 +94,30 @@ class SimSettings:
     def n_steps(self) -> int:
         """Number of control periods."""
         return int(round(self.t_final / self.dt))
+
+
+def uncertainty_scales(uncertainty: float) -> tuple[float, float]:
+    """The ``--uncertainty F`` shorthand: the controller's f_q x (1 + F) and g_q x (1 - F).
+
+    Parameters
+    ----------
+    uncertainty : float
+        Relative model error F in [0, 1).
+
+    Returns
+    -------
+    tuple
+        ``(fq_scale, gq_scale)``.
+
+    Notes
+    -----
+    Opposite directions on purpose: scaling f_q and g_q by the same factor
+    gives the same x_G at an equilibrium (f_q + g_q x_G = 0), so it leaves no
+    steady-state error to remove (seed-notes.md).
+    """
+    if not (math.isfinite(uncertainty) and 0 <= uncertainty < 1):
+        raise InputError(f"--uncertainty {uncertainty:g} must be in [0, 1)")
+    return 1.0 + uncertainty, 1.0 - uncertainty
 
 
 def gain_vector(controller: str, overrides: dict | None = None) -> np.ndarray:
@@ -143,13 +165,25 @@ def validate_settings(s: SimSettings) -> None:
             raise InputError(f"--{name.replace('_', '-')} must be a positive number of seconds, got {v:g}")
     if s.dt > s.t_final:
         raise InputError(f"--dt {s.dt:g} s is longer than --t-final {s.t_final:g} s")
-    # RK4 on this plant is stable to about 0.15-0.2 s (fast sway/roll modes); the
-    # controller's NDO Euler step needs L dt < 2.  Refuse a dt beyond a safe 0.05 s.
-    if s.dt * s.substeps ** -1 > MAX_RK4_STEP:
+    if isinstance(s.substeps, bool) or not isinstance(s.substeps, int) or s.substeps < 1:
+        raise InputError(f"--substeps must be a positive integer, got {s.substeps!r}")
+    # RK4 on this plant is stable to about 0.15-0.2 s (fast sway/roll modes at high lateral speed,
+    # tests/test_numerics.py); refuse an RK4 step beyond a safe 0.05 s.
+    if s.dt / s.substeps > MAX_RK4_STEP:
         raise InputError(f"--dt {s.dt:g} s per RK4 step is beyond the stable step of RK4 for this model "
                          f"(use dt <= {MAX_RK4_STEP:g} s, or --substeps {math.ceil(s.dt / MAX_RK4_STEP)})")
-    if not isinstance(s.substeps, int) or s.substeps < 1:
-        raise InputError(f"--substeps must be a positive integer, got {s.substeps!r}")
+    if not (math.isfinite(s.pitch_limit_deg) and 0 < s.pitch_limit_deg < 90):
+        raise InputError(f"--pitch-limit {s.pitch_limit_deg:g} must be between 0 and 90 deg "
+                         f"(the Euler angles of eq. 1 are singular at 90 deg)")
+    for name in ("pitch_torque", "buoyancy_offset", "x_m0", "depth_max", "depth_min"):
+        if not math.isfinite(getattr(s, name)):
+            raise InputError(f"--{name.replace('_', '-')} must be a finite number, got {getattr(s, name)}")
+    if laws.family(s.controller) == "backstepping":
+        L = gain_vector(s.controller, s.gains)[laws.GAIN_NAMES["backstepping"].index("L")]
+        if L * s.dt >= 1.0:
+            raise InputError(f"the NDO gain L = {L:g} with --dt {s.dt:g} s gives L dt = {L * s.dt:.3g} >= 1: the "
+                             f"discrete NDO (eq. 14, forward Euler) would oscillate or diverge; use "
+                             f"dt < {1 / L:.3g} s or a smaller L")
     for name in ("fq_scale", "gq_scale"):
         v = getattr(s, name)
         if not (math.isfinite(v) and v > 0):
@@ -158,17 +192,15 @@ def validate_settings(s: SimSettings) -> None:
         raise InputError(f"--decimate must be a positive integer, got {s.decimate!r}")
     stored = s.n_steps // s.decimate * (13 + N_Y) * 8
     if stored > MAX_STORED_BYTES:
-        raise InputError(f"--t-final {s.t_final:g} s at --dt {s.dt:g} s would store {stored / 1e9:.3g} GB of time "
-                         f"series; shorten the run or keep every k-th sample with --decimate "
-                         f"{math.ceil(stored / MAX_STORED_BYTES) * s.decimate}")
+        raise InputError(f"a run of {s.t_final:g} s at dt = {s.dt:g} s would store {stored / 1e9:.3g} GB of time "
+                         f"series; shorten the run or keep every k-th sample (sim --decimate "
+                         f"{math.ceil(stored / MAX_STORED_BYTES) * s.decimate})")
     if s.x0 is not None and len(s.x0) != 12:
         raise InputError(f"initial state needs 12 values ({', '.join(STATE_NAMES)}), got {len(s.x0)}")
 
 
 #: Largest time series a single run may store (bytes); see validate_settings.
 MAX_STORED_BYTES = 2_000_000_000
-#: Largest RK4 step accepted (s); see validate_settings.
-MAX_RK4_STEP = 0.05
 
 
 def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
@@ -198,11 +230,17 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
         raise InputError(f"--rate must be a positive speed in m/s, got {rate:g}")
     W = (vehicle["m_h"] + vehicle["m_m"]) * vehicle["g"]
     g_q_min = s.g_q_min_frac * W / (vehicle["I_yy"] - vehicle["M_qdot"])
-    opts = dict(dt=s.dt, x_m_rate_max=rate, use_ndo=1.0 if s.use_ndo else 0.0, n_prop=vehicle["n0"],
+    opts = dict(dt=s.dt, x_m_rate_max=rate, use_ndo=1.0, n_prop=vehicle["n0"],
                 pitch_limit=math.radians(s.pitch_limit_deg), depth_max=s.depth_max, depth_min=s.depth_min,
                 g_q_min=g_q_min)
+    if not (vehicle["x_m_min"] <= s.x_m0 <= vehicle["x_m_max"]):
+        raise InputError(f"--x-m0 {s.x_m0:g} m is outside the counterweight travel "
+                         f"[{vehicle['x_m_min']:g}, {vehicle['x_m_max']:g}] m")
     x0 = np.zeros(12) if s.x0 is None else np.asarray(s.x0, dtype=float)
-    gains = gain_vector(s.controller, s.gains)
+    gain_overrides = dict(s.gains)
+    if laws.family(s.controller) == "backstepping":
+        gain_overrides.setdefault("U0", vehicle["U0"])   # the law's U0 (eq. 18b) is the vehicle's operating speed
+    gains = gain_vector(s.controller, gain_overrides)
     xc0 = np.zeros(laws.N_XC)
     xc0[1] = s.x_m0
     if laws.family(s.controller) == "backstepping":
@@ -219,7 +257,10 @@ class SimResult:
     Attributes
     ----------
     t : numpy.ndarray
-        Sample times, s (the state at ``t[k]``, the diagnostics of the step from ``t[k]``).
+        Sample times, s: ``t[k] = k decimate dt``, the state at ``t[k]`` and the
+        diagnostics of the step from ``t[k]`` (so the last row of a completed
+        run is at t_final - dt).  A failed run has one more row: the failing
+        state at ``fail_time`` with the diagnostics of the step that led to it.
     x : numpy.ndarray
         States, shape (n, 12), columns :data:`auvdepth.model.STATE_NAMES`.
     y : numpy.ndarray
@@ -227,7 +268,7 @@ class SimResult:
     fail_code : int
         0 if the run completed; else the code of :data:`FAIL_CODES`.
     fail_time : float
-        Time of the failing step (NaN if none).
+        Time at which the failing state is reached (end of the failing step; NaN if none).
     settings : SimSettings
     reference : Reference
     """
@@ -284,8 +325,8 @@ def simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> Si
     Returns
     -------
     SimResult
-        Stops at the first step whose failure code is non-zero (that step's
-        diagnostics and the failing state are the last rows).
+        Stops at the first step whose failure code is non-zero; the last row
+        is then the failing state (see :class:`SimResult`).
     """
     import casadi as ca
     inp = step_inputs(vehicle, ref, s)
@@ -301,13 +342,13 @@ def simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> Si
         t = k * s.dt
         x_next, xc_next, y = step.call([x, xc, ca.DM(t)] + fixed)
         code = float(y[N_Y - 1])
-        if k % s.decimate == 0 or code:
+        if k % s.decimate == 0:
             ts.append(t), xs.append(x), ys.append(y)
-        x, xc = x_next, xc_next
-        if code:
-            fail, t_fail = int(code), t
-            xs[-1] = x                                       # report the failing state
+        if code:                                            # the failing state, at t + dt (see SimResult)
+            fail, t_fail = int(code), t + s.dt
+            ts.append(t_fail), xs.append(x_next), ys.append(y)
             break
+        x, xc = x_next, xc_next
     xs = np.array(ca.horzcat(*xs)).T if xs else np.zeros((0, 12))
     ys = np.array(ca.horzcat(*ys)).T if ys else np.zeros((0, N_Y))
     return SimResult(np.array(ts), xs, ys.reshape(-1, N_Y), fail, t_fail, s, ref)

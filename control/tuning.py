@@ -20,18 +20,18 @@ import itertools
 import numpy as np
 
 from . import laws, metrics
-from .reference import constant
+from .reference import CONSTANT_DEPTH_M, constant
 from .simulate import SimSettings
 
 #: Grids per baseline (gain name -> candidate values).
 GRIDS = {
-    "los-pid": {"Kp": (0.06, 0.12, 0.24), "Ki": (0.0, 0.02, 0.04, 0.08), "Kd": (0.05, 0.1, 0.2),
-                "lookahead": (2.0, 3.0, 4.0, 6.0, 8.0, 12.0), "theta_max": (0.6, 0.8, 1.0, 1.1)},
-    "pid": {"Kz": (0.1, 0.2, 0.3, 0.5), "Kzi": (0.0, 0.001, 0.005), "Kzd": (0.0, 0.5, 1.0, 2.0),
-            "Kp": (0.12, 0.24), "Ki": (0.0, 0.02, 0.04), "Kd": (0.1, 0.2), "theta_max": (0.8, 1.0, 1.1)},
+    "los-pid": {"Kp": (0.12, 0.24, 0.48), "Ki": (0.04, 0.08, 0.16), "Kd": (0.1, 0.2, 0.4),
+                "lookahead": (2.0, 3.0, 4.0, 6.0), "theta_max": (1.0, 1.1, 1.2)},
+    "pid": {"Kz": (0.3, 0.5, 0.8), "Kzi": (0.0, 0.001), "Kzd": (0.0, 0.5, 1.0), "Kp": (0.12, 0.24, 0.48),
+            "Ki": (0.02, 0.04, 0.08), "Kd": (0.05, 0.1, 0.2), "theta_max": (1.0, 1.1, 1.2)},
 }
 OVERSHOOT_WEIGHT_S = 100.0
-TUNING_DEPTH_M = 20.0
+TUNING_DEPTH_M = CONSTANT_DEPTH_M
 TUNING_T_FINAL_S = 100.0
 
 

@@ -10,8 +10,43 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..errors import InputError
 from .dynamics import plant_ode_parametric
 from .parameters import Vehicle
+
+#: Largest RK4 step accepted anywhere (s): RK4 on this plant is stable to about 0.15-0.2 s (its fast
+#: sway/roll modes at high lateral speed; tests/test_numerics.py checks the margin), so 0.05 s is safe.
+MAX_RK4_STEP = 0.05
+#: Most steps of one open-loop run (the states are kept: 96 bytes a step).
+MAX_OPEN_LOOP_STEPS = 10_000_000
+
+
+def rk4(f, x, h, substeps=1):
+    """Classical RK4 of ``x_dot = f(x)`` over ``h`` in ``substeps`` equal steps (symbolic or numeric).
+
+    Parameters
+    ----------
+    f : callable
+        Right-hand side, ``f(x) -> x_dot``.
+    x : casadi.SX or casadi.MX or numpy.ndarray
+        State at the start.
+    h : float or casadi.SX
+        Interval length.
+    substeps : int
+        Number of RK4 steps.
+
+    Returns
+    -------
+    Same type as ``x``: the state after ``h``.
+    """
+    k = h / substeps
+    for _ in range(substeps):
+        k1 = f(x)
+        k2 = f(x + k / 2 * k1)
+        k3 = f(x + k / 2 * k2)
+        k4 = f(x + k * k3)
+        x = x + k / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
 
 
 def rk4_step_function(substeps: int = 1) -> ca.Function:
@@ -33,14 +68,7 @@ def rk4_step_function(substeps: int = 1) -> ca.Function:
     p = ca.SX.sym("p", f.size1_in(2))
     dist = ca.SX.sym("dist", 2)
     h = ca.SX.sym("h")
-    k = h / substeps
-    xn = x
-    for _ in range(substeps):
-        k1 = f(xn, u, p, dist)
-        k2 = f(xn + k / 2 * k1, u, p, dist)
-        k3 = f(xn + k / 2 * k2, u, p, dist)
-        k4 = f(xn + k * k3, u, p, dist)
-        xn = xn + k / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    xn = rk4(lambda s: f(s, u, p, dist), x, h, substeps)
     return ca.Function("rk4", [x, u, p, dist, h], [xn], ["x", "u", "p", "dist", "h"], ["x_next"])
 
 
@@ -69,7 +97,14 @@ def simulate_open_loop(vehicle: Vehicle, u_of_t, t_final: float, dt: float = 0.0
     tuple
         ``(t, X, U)``: times (n+1), states (n+1, 12), inputs (n, 2).
     """
+    for name, v in (("t_final", t_final), ("dt", dt)):
+        if not (np.isfinite(v) and v > 0):
+            raise InputError(f"--{name.replace('_', '-')} must be a positive number of seconds, got {v:g}")
+    if dt > MAX_RK4_STEP:
+        raise InputError(f"--dt {dt:g} s is beyond the stable step of RK4 for this model (use dt <= {MAX_RK4_STEP:g} s)")
     n = int(round(t_final / dt))
+    if not 1 <= n <= MAX_OPEN_LOOP_STEPS:
+        raise InputError(f"--t-final {t_final:g} s at --dt {dt:g} s is {n} steps; use 1 to {MAX_OPEN_LOOP_STEPS} steps")
     t = np.arange(n + 1) * dt
     U = np.asarray(u_of_t(t[:-1]), dtype=float).reshape(n, 2)
     p = dict(vehicle.params, **(params or {}))

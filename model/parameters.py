@@ -37,7 +37,8 @@ SCHEMA: dict[str, tuple[str, ...]] = {
 #: Flat parameter names in vector order (the order of the runtime parameter vector).
 PARAM_NAMES: tuple[str, ...] = tuple(n for names in SCHEMA.values() for n in names)
 
-_TABLE_OF = {n: t for t, names in SCHEMA.items() for n in names}
+#: Flat parameter name -> the TOML table it belongs in.
+TABLE_OF = {n: t for t, names in SCHEMA.items() for n in names}
 _TOP_LEVEL = ("name",)
 
 #: Strictly positive parameters (name -> what it is, for the message).
@@ -108,13 +109,28 @@ class Vehicle:
         return {k: float(v) for k, v in out.items()}
 
     def replace(self, **changes: float) -> "Vehicle":
-        """Return a copy with some parameters changed (validated again)."""
+        """Return a copy with some parameters changed (validated again).
+
+        Parameters
+        ----------
+        **changes : float
+            New values by flat name.
+
+        Returns
+        -------
+        Vehicle
+            If the file solved the piston for B = W and ``x_p`` is not among
+            the changes, the piston is solved again for the new parameters.
+        """
         unknown = [k for k in changes if k not in self.params]
         if unknown:
             raise VehicleError(f"unknown parameter(s) {unknown}; valid names: {', '.join(PARAM_NAMES)}")
         params = dict(self.params, **{k: float(v) for k, v in changes.items()})
+        neutral = self.x_p_neutral and "x_p" not in changes
+        if neutral:                                  # the file asks for B = W: re-trim for the new masses
+            params["x_p"] = mechanisms.piston_for_neutral_buoyancy(params)
         _check_physical(params, self.source)
-        return dataclasses.replace(self, params=params)
+        return dataclasses.replace(self, params=params, x_p_neutral=neutral)
 
 
 def default_vehicle_path() -> pathlib.Path:
@@ -184,13 +200,13 @@ def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
             raise VehicleError(f"{path}: '{key}' must be a table [{key}] of parameters")
         for name, v in value.items():
             if name not in SCHEMA[key]:
-                where = _TABLE_OF.get(name)
+                where = TABLE_OF.get(name)
                 hint = (f"; '{name}' belongs in table [{where}]" if where
                         else _suggest(name, SCHEMA[key]))
                 raise VehicleError(f"{path}: unknown key '{key}.{name}'{hint}")
             params[name] = _number(path, key, name, v)
 
-    missing = [f"{_TABLE_OF[n]}.{n}" for n in PARAM_NAMES if n not in params]
+    missing = [f"{TABLE_OF[n]}.{n}" for n in PARAM_NAMES if n not in params]
     if missing:
         raise VehicleError(f"{path}: missing key(s) {', '.join(missing)}; every parameter must be given "
                            f"(copy the default file from `auvdepth params --path` and edit it)")
@@ -220,7 +236,7 @@ def _suggest(name, candidates):
 
 
 def _fail(path, name, msg):
-    raise VehicleError(f"{path}: '{_TABLE_OF.get(name, '')}.{name}' {msg}")
+    raise VehicleError(f"{path}: '{TABLE_OF.get(name, '')}.{name}' {msg}")
 
 
 def _check_physical(p: dict, path) -> None:

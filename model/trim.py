@@ -14,8 +14,8 @@ import numpy as np
 
 from ..errors import AuvdepthError
 from . import mechanisms
-from .dynamics import IX, state_derivative, symbolic_parameters
-from .parameters import PARAM_NAMES, Vehicle
+from .dynamics import IX, state_derivative
+from .parameters import Vehicle
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,7 +66,7 @@ def _newton(residual_fn, guess, what):
     sol = np.array(solver(guess)).ravel()
     res = float(np.max(np.abs(np.array(ca.Function("r", [z], [g])(sol)).ravel())))
     if not np.all(np.isfinite(sol)) or res > 1e-8:
-        raise AuvdepthError(f"trim: no {what} found (residual {res:.3g}); the vehicle may not be able to "
+        raise AuvdepthError(f"no {what} found (residual {res:.3g}); the vehicle may not be able to "
                             f"hold this condition - check the counterweight travel and propeller calibration")
     return sol, res
 
@@ -100,7 +100,7 @@ def level_trim(vehicle: Vehicle, speed: float | None = None) -> LevelTrim:
     """
     U = float(vehicle["U0"] if speed is None else speed)
     if not (U > 0 and math.isfinite(U)):
-        raise AuvdepthError(f"trim: --speed must be a positive number of m/s, got {speed}")
+        raise AuvdepthError(f"--speed must be a positive number of m/s, got {speed}")
     p = vehicle.params
     n_guess = math.sqrt(max(-p["X_uu"] * U * U / p["K_T"], 1e-9))
 
@@ -177,4 +177,4 @@ def pitch_range(vehicle: Vehicle, speed: float | None = None) -> dict:
             "residual": max(r1, r2)}
 
 
-__all__ = ["LevelTrim", "level_trim", "steady_pitch", "pitch_range", "PARAM_NAMES", "symbolic_parameters"]
+__all__ = ["LevelTrim", "level_trim", "steady_pitch", "pitch_range"]

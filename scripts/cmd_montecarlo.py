@@ -3,7 +3,6 @@
 import json
 import sys
 
-from ..errors import InputError
 from ..files import output_folder
 from ..model import load_vehicle
 from .common import add_json, add_vehicle, emit_json, parse_assignments
@@ -44,14 +43,13 @@ def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     from ..control import reference
     from ..control.montecarlo import MonteCarloSpec, plot_montecarlo, run_montecarlo, text_progress
-    from ..control.simulate import SimSettings
+    from ..control.simulate import SimSettings, uncertainty_scales
     vehicle = load_vehicle(args.vehicle)
     ref, t_default = reference.resolve(args.scenario)
-    if not (0 <= args.uncertainty < 1):
-        raise InputError(f"--uncertainty {args.uncertainty:g} must be in [0, 1)")
-    settings = SimSettings(controller=args.controller, t_final=args.t_final or t_default,
-                           gains=parse_assignments(args.gains), fq_scale=1 + args.uncertainty,
-                           gq_scale=1 - args.uncertainty)
+    fq, gq = uncertainty_scales(args.uncertainty)
+    settings = SimSettings(controller=args.controller,
+                           t_final=args.t_final if args.t_final is not None else t_default,
+                           gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq)
     spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
                           **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
                                                            "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",

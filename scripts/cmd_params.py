@@ -1,7 +1,7 @@
 """``auvdepth params``: print the resolved vehicle parameters, derived ones included."""
 
 from ..model import PARAM_NAMES, load_vehicle
-from ..model.parameters import _TABLE_OF
+from ..model.parameters import TABLE_OF
 from ..model.trim import pitch_range
 from .common import add_json, add_vehicle, emit_json
 
@@ -29,7 +29,7 @@ def run(args):
         return 0
     print(f"# {v.name}\n# file: {v.source}")
     for n in PARAM_NAMES:
-        print(f"{_TABLE_OF[n] + '.' + n:28s} {v[n]: .6g}" + ("   (solved for B = W)" if n == "x_p" and v.x_p_neutral
+        print(f"{TABLE_OF[n] + '.' + n:28s} {v[n]: .6g}" + ("   (solved for B = W)" if n == "x_p" and v.x_p_neutral
                                                           else ""))
     print("# derived (counterweight at x_m = 0)")
     for k, val in derived.items():

@@ -15,12 +15,14 @@ from .common import add_json, add_vehicle, emit_json, parse_assignments
 
 def add_parser(sub):
     """Register this subcommand on the argparse subparsers ``sub``."""
+    from ..control.simulate import SimSettings
+    d = SimSettings()
     p = sub.add_parser("sim", help="simulate a depth scenario in closed loop (the main job)",
                        description="Closed-loop 6-DOF simulation of a depth scenario. SCENARIO is a preset "
                        "(constant: 20 m; composite: Fig. 7; uncertain: Fig. 9) or a reference TOML file.")
     p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
                    help="constant | composite | uncertain | FILE.toml")
-    p.add_argument("--controller", default="backstepping-ndo",
+    p.add_argument("--controller", default=d.controller,
                    help="backstepping-ndo (default) | backstepping (no NDO) | los-pid | pid")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28")
@@ -33,16 +35,18 @@ def add_parser(sub):
     p.add_argument("--buoyancy-offset", type=float, default=0.0, metavar="N", help="plant B - W, N")
     add_vehicle(p)
     p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario)")
-    p.add_argument("--dt", type=float, default=0.01, help="control period and RK4 step, s (default 0.01)")
-    p.add_argument("--substeps", type=int, default=1, help="RK4 sub-steps per control period")
-    p.add_argument("--decimate", type=int, default=1, metavar="K", help="keep every K-th sample of the time series")
+    p.add_argument("--dt", type=float, default=d.dt, help=f"control period and RK4 step, s (default {d.dt:g})")
+    p.add_argument("--substeps", type=int, default=d.substeps, help="RK4 sub-steps per control period")
+    p.add_argument("--decimate", type=int, default=d.decimate, metavar="K",
+                   help="keep every K-th sample of the time series")
     p.add_argument("--x0", default=None, metavar="V1,...,V12",
                    help=f"initial state ({','.join(STATE_NAMES)}), default all zero")
-    p.add_argument("--x-m0", type=float, default=0.0, help="initial counterweight position, m")
+    p.add_argument("--x-m0", type=float, default=d.x_m0, help="initial counterweight position, m")
     p.add_argument("--ideal-actuator", action="store_true", help="instantaneous counterweight (paper)")
     p.add_argument("--rate", type=float, default=None, help="counterweight speed limit, m/s (default: vehicle file)")
-    p.add_argument("--depth-max", type=float, default=100.0, help="stop if deeper than this, m")
-    p.add_argument("--pitch-limit", type=float, default=80.0, help="stop if |pitch| exceeds this, deg")
+    p.add_argument("--depth-max", type=float, default=d.depth_max, help=f"stop if deeper than this, m ({d.depth_max:g})")
+    p.add_argument("--pitch-limit", type=float, default=d.pitch_limit_deg,
+                   help=f"stop if |pitch| exceeds this, deg ({d.pitch_limit_deg:g})")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (CSV and PNG), default ./out")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG figure")
     p.add_argument("--interpreted", action="store_true",
@@ -55,13 +59,9 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
-def _settings(args, vehicle, t_final):
-    from ..control.simulate import SimSettings
-    fq, gq = 1.0, 1.0
-    if args.uncertainty is not None:
-        if not (0 <= args.uncertainty < 1):
-            raise InputError(f"--uncertainty {args.uncertainty:g} must be in [0, 1)")
-        fq, gq = 1 + args.uncertainty, 1 - args.uncertainty
+def _settings(args, t_final):
+    from ..control.simulate import SimSettings, uncertainty_scales
+    fq, gq = (1.0, 1.0) if args.uncertainty is None else uncertainty_scales(args.uncertainty)
     fq = args.fq_scale if args.fq_scale is not None else fq
     gq = args.gq_scale if args.gq_scale is not None else gq
     x0 = None
@@ -72,14 +72,6 @@ def _settings(args, vehicle, t_final):
             raise InputError(f"--x0 '{args.x0}' must be 12 comma-separated numbers") from None
         if len(x0) != 12 or not all(math.isfinite(v) for v in x0):
             raise InputError(f"--x0 needs 12 finite numbers ({','.join(STATE_NAMES)}), got {len(x0)}")
-    for name in ("pitch_torque", "buoyancy_offset", "x_m0", "depth_max", "pitch_limit"):
-        if not math.isfinite(getattr(args, name)):
-            raise InputError(f"--{name.replace('_', '-')} must be a finite number")
-    if not (0 < args.pitch_limit < 90):
-        raise InputError(f"--pitch-limit {args.pitch_limit:g} must be between 0 and 90 deg")
-    if not (vehicle["x_m_min"] <= args.x_m0 <= vehicle["x_m_max"]):
-        raise InputError(f"--x-m0 {args.x_m0:g} m is outside the counterweight travel "
-                         f"[{vehicle['x_m_min']:g}, {vehicle['x_m_max']:g}] m")
     return SimSettings(controller=args.controller, dt=args.dt, t_final=t_final, substeps=args.substeps,
                        gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq,
                        pitch_torque=args.pitch_torque, buoyancy_offset=args.buoyancy_offset,
@@ -98,7 +90,7 @@ def run(args):
     from ..control import metrics, reference
     from ..control.simulate import simulate_interpreted, validate_settings
     ref, t_default = reference.resolve(args.scenario)
-    s = _settings(args, vehicle, args.t_final if args.t_final is not None else t_default)
+    s = _settings(args, args.t_final if args.t_final is not None else t_default)
     validate_settings(s)
     reference.check_below_surface(ref, s.t_final, depth_max=s.depth_max)
     _warn_gains(s, args.force)

@@ -1,6 +1,5 @@
 """``auvdepth tune``: grid-search the baseline controllers' gains on the constant-depth case."""
 
-from ..errors import InputError
 from ..model import load_vehicle
 from .common import add_json, add_vehicle, emit_json
 
@@ -31,6 +30,4 @@ def run(args):
             print(f"  {i + 1}. cost {row['cost']:.4g}  (IAE {row['iae']:.4g} m s, overshoot {row['overshoot_m']:.3g} m, "
                   f"settling {'n/a' if st is None else f'{st:.1f} s'})  {g}")
         print(f"  best: {res['best']}")
-    if not out:
-        raise InputError("nothing to tune")
     return 0

@@ -145,22 +145,22 @@ def test_failures_are_detected_like_the_interpreted_path(vehicle, changes, code)
     ref = simulate_interpreted(vehicle, composite(), s)
     assert ref.fail_code == code and code in FAIL_CODES
     assert_same_run(gen, ref)
-    # the last row is the failing step, holding the state after it
-    k = round(gen.fail_time / s.dt)
-    assert gen.t[-1] == gen.fail_time
+    # the last row is the failing state, at the end of the failing step k
+    k = round(gen.fail_time / s.dt) - 1
+    assert gen.t[-1] == gen.fail_time and abs(gen.fail_time - (k + 1) * s.dt) < 1e-9
     inp = step_inputs(vehicle, composite(), s)
     full = runner.compiled_step(vehicle, s.controller).run(inp, s.n_steps)
-    assert len(full.t) == k + 1
+    assert len(full.t) == k + 2                                      # t_0..t_k, then the failing state
     assert_array_equal(gen.x[-1], full.x[-1])
-    if s.decimate > 1 and k % s.decimate:
-        assert len(gen.t) == k // s.decimate + 2                     # off-grid failure row appended
+    assert_array_equal(full.t[:-1], np.arange(k + 1) * s.dt)
+    assert len(gen.t) == k // s.decimate + 2                         # the decimated grid + the failing state
 
 
 def test_off_grid_failure_is_covered(vehicle):
     """The decimated depth case above really fails between grid points."""
     s = SimSettings(t_final=30.0, depth_max=0.5, decimate=10)
     gen = runner.simulate_generated(vehicle, composite(), s)
-    assert round(gen.fail_time / s.dt) % s.decimate != 0
+    assert (round(gen.fail_time / s.dt) - 1) % s.decimate != 0
 
 
 # --------------------------------------------------------------------------- batches
@@ -178,7 +178,7 @@ def test_batch_equals_runs_one_by_one_and_counts_the_diverging_run(vehicle):
     assert batch.x.shape == (4, runner._capacity(s.n_steps, s.decimate), 12)
     assert batch.y.shape[2] == N_Y
     assert list(batch.fail_code) == [0, 1, 0, 0]
-    assert batch.fail_time[1] == 0.0 and np.isnan(batch.fail_time[[0, 2, 3]]).all()
+    assert batch.fail_time[1] == s.dt and np.isnan(batch.fail_time[[0, 2, 3]]).all()
     assert list(batch.n_done) == [s.n_steps, 1, s.n_steps, s.n_steps]
     for i in range(4):
         alone = runner.simulate_generated(vehicle, composite(), batch.settings[i])

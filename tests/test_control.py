@@ -80,7 +80,8 @@ def test_reference_derivatives_by_ad():
     assert_allclose(zddd[2:], -20 * w**3 * np.sin(w * tc - 0.5 * math.pi))
     # continuity of z_d at the segment starts of Fig. 7 (not of z_d_dot)
     zz = ref.evaluate(np.array([50 - 1e-9, 50.0, 100 - 1e-9, 100.0]))[0]
-    assert_allclose(zz[0], zz[1], atol=1e-6) and assert_allclose(zz[2], zz[3], atol=1e-6)
+    assert_allclose(zz[0], zz[1], atol=1e-6)
+    assert_allclose(zz[2], zz[3], atol=1e-6)
 
 
 def test_uncertain_reference_matches_fig9():
@@ -270,8 +271,16 @@ def test_actuator_limits_respected(vehicle):
     assert x_m.max() <= vehicle["x_m_max"] + 1e-12 and x_m.min() >= vehicle["x_m_min"] - 1e-12
     assert np.max(np.abs(np.diff(x_m))) <= 0.3 * s.dt + 1e-12
     assert r.col("saturated").max() == 1.0       # the paper's gains do saturate on a 20 m step
-    # the NDO is fed the applied x_G, not the command
-    assert_allclose(r.col("x_G"), mechanisms.centre_of_gravity(vehicle.params, x_m)[0], rtol=1e-12)
+    # the NDO (eq. 14) is fed the applied x_G, not the command: rebuild F_hat = d_hat - L q from the
+    # recorded rows and check its forward-Euler update against both
+    L = gain_vector("backstepping-ndo")[3]
+    F = r.col("d_hat") - L * r.col("q")
+    fq, gq, d_hat = r.col("f_q"), r.col("g_q"), r.col("d_hat")
+    x_G_applied = mechanisms.centre_of_gravity(vehicle.params, x_m)[0]
+    applied = F[:-1] + s.dt * laws.ndo_rate(fq, gq, x_G_applied, d_hat, L)[:-1]
+    commanded = F[:-1] + s.dt * laws.ndo_rate(fq, gq, r.col("x_G_cmd"), d_hat, L)[:-1]
+    assert_allclose(F[1:], applied, rtol=1e-9, atol=1e-12)
+    assert np.max(np.abs(F[1:] - commanded)) > 1.0
 
 
 def test_slow_shifter_limit_cycles_with_paper_gains(vehicle):
@@ -290,3 +299,47 @@ def test_gain_overrides_validated():
     with pytest.raises(InputError, match="positive"):
         gain_vector("backstepping-ndo", {"k1": -1.0})
     assert gain_vector("backstepping-ndo", {"k1": 2.0})[0] == 2.0
+
+
+_REF_LINES = ['[[segment]]', 't_start = 0', 't_end = 40', 'kind = "constant"', 'depth = 10', '[[segment]]',
+              't_start = 40', 'kind = "cosine"', 'mean = 20', 'amplitude = 5', 'omega = 0.05', 'phase = 0']
+
+
+def test_mutated_reference_files_load_or_raise_input_error(tmp_path):
+    """Random and mutated reference files either load or raise InputError, never anything else."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+    values = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.integers(-10**9, 10**9).map(str),
+                       st.just('"ramp"'), st.just('["constant"]'), st.just("[1, 2]"), st.just("{a = 1}"),
+                       st.just("true"), st.just('"\\u00e9"'))
+    path = tmp_path / "ref.toml"
+
+    @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(st.lists(st.tuples(st.integers(0, len(_REF_LINES) - 1), st.integers(0, 2), values), max_size=4),
+           st.binary(max_size=3))
+    def check(mutations, junk):
+        lines = list(_REF_LINES)
+        for idx, kind, value in mutations:
+            if kind == 0 and " = " in lines[idx]:
+                lines[idx] = lines[idx].split(" = ")[0] + " = " + value
+            elif kind == 1:
+                lines[idx] = ""
+            else:
+                lines.insert(idx, "segment = " + value)
+        path.write_bytes("\n".join(lines).encode() + junk)
+        try:
+            ref = R.load_reference(path)
+        except InputError as err:
+            assert str(path) in str(err)
+        else:
+            assert 1 <= len(ref.rows) <= R.MAX_SEGMENTS
+
+    check()
+
+
+def test_surface_check_is_exact_for_a_cosine_dipping_between_samples():
+    """z_d = 5 + 5.001 cos(t): just above the surface at each t = (2k+1) pi, never at the 0.1 s grid points."""
+    ref = R.Reference("dip", ((0.0, 5.0, 0.0, 5.001, 1.0, 0.0),))
+    R.check_below_surface(ref, 3.0)                      # before the first minimum at pi: fine
+    with pytest.raises(InputError, match="above the surface"):
+        R.check_below_surface(ref, 1e6)                 # long run: found at once, without a 1e7-point grid

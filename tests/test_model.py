@@ -28,8 +28,7 @@ def no_roll_offset(vehicle):
 def _x_m_balanced(v):
     """Counterweight position with x_G W = x_B B (no hydrostatic pitch moment at rest)."""
     d = v.derived()
-    m = d["m"]
-    return mechanisms.counterweight_for_x_G(v.params, d["x_B"] * d["B"] / d["W"]) if m else 0.0
+    return mechanisms.counterweight_for_x_G(v.params, d["x_B"] * d["B"] / d["W"])
 
 
 def test_plant_ode_interface(vehicle):
@@ -206,3 +205,13 @@ def test_counterweight_pitch_authority(vehicle):
     assert r["residual"] < 1e-10
     assert -70 < r["theta_at_x_m_max_deg"] < -50     # enough for the paper's dives, inside its 70 deg
     assert 50 < r["theta_at_x_m_min_deg"] < 70
+
+
+def test_replace_retrims_the_piston_when_the_file_asks_for_neutral(vehicle):
+    heavier = vehicle.replace(m_m=5.1)
+    d = heavier.derived()
+    assert heavier.x_p_neutral and heavier["x_p"] < vehicle["x_p"]      # more water pushed out
+    assert_allclose(d["B"], d["W"], rtol=1e-12)
+    fixed = vehicle.replace(x_p=vehicle["x_p"]).replace(m_m=5.1)          # a numeric piston stays put
+    assert not fixed.x_p_neutral and fixed["x_p"] == vehicle["x_p"]
+    assert fixed.derived()["W"] > fixed.derived()["B"]

@@ -24,7 +24,9 @@ def test_samples_reproducible_and_within_spread(vehicle):
     spec = MonteCarloSpec(n=300, seed=7)
     P1, d1, X1 = draw_samples(vehicle, spec)
     P2, d2, X2 = draw_samples(vehicle, spec)
-    assert_array_equal(P1, P2) and assert_array_equal(X1, X2) and assert_array_equal(d1, d2)
+    assert_array_equal(P1, P2)
+    assert_array_equal(X1, X2)
+    assert_array_equal(d1, d2)
     P3, _, _ = draw_samples(vehicle, MonteCarloSpec(n=300, seed=8))
     assert not np.array_equal(P1, P3)
     nominal = np.array(vehicle.vector())
@@ -34,12 +36,17 @@ def test_samples_reproducible_and_within_spread(vehicle):
         assert ratio.min() >= 0.7 - 1e-12 and ratio.max() <= 1.3 + 1e-12
         assert ratio.max() - ratio.min() > 0.4              # really spread
     # the piston is re-trimmed: B = W for every perturbed plant whose piston stays in the cylinder
-    for row in P1[:20]:
+    inside = 0
+    for row in P1[:40]:
         p = dict(zip(PARAM_NAMES, row))
         B = mechanisms.buoyancy(p, p["x_p"])[0]
         W = mechanisms.mass_and_weight(p)[1]
         if 0 < p["x_p"] < p["l_c"]:
             assert_allclose(B, W, rtol=1e-12)
+            inside += 1
+        else:                                   # the piston at its end stop: as close to B = W as it gets
+            assert p["x_p"] in (0.0, p["l_c"])
+    assert inside >= 20
 
 
 def test_montecarlo_reproducible_and_matches_single_run(vehicle):
@@ -71,7 +78,7 @@ def test_diverging_runs_are_counted_not_dropped(vehicle):
 def test_spec_validation():
     with pytest.raises(InputError, match="fraction"):
         MonteCarloSpec(hydro_spread=1.5).validate()
-    with pytest.raises(InputError, match="positive number of runs"):
+    with pytest.raises(InputError, match="number of runs from 1 to"):
         MonteCarloSpec(n=0).validate()
 
 
