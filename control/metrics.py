@@ -25,6 +25,9 @@ import math
 
 import numpy as np
 
+#: The metrics of the ``sim --json`` interface (``"metrics"``); the others go to ``"extra_metrics"``.
+SIM_JSON_METRICS = ("settling_time_s", "overshoot_m", "rms_error_m", "max_abs_error_m", "steady_state_error_m",
+                    "max_abs_pitch_deg", "max_abs_roll_deg", "saturation_time_s")
 METRIC_NAMES = ("settling_time_s", "overshoot_m", "rms_error_m", "max_abs_error_m", "steady_state_error_m",
                 "max_abs_pitch_deg", "max_abs_roll_deg", "saturation_time_s", "pitch_over_70deg_s",
                 "guard_time_s")

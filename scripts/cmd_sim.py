@@ -114,10 +114,9 @@ def run(args):
     msg = result.failure_message()
     if args.json:
         emit_json({"scenario": ref.name, "controller": s.controller, "vehicle": vehicle.name, "dt_s": s.dt,
-                   "t_final_s": s.t_final, "metrics": {k: m[k] for k in (
-                       "settling_time_s", "overshoot_m", "rms_error_m", "max_abs_error_m", "steady_state_error_m",
-                       "max_abs_pitch_deg", "max_abs_roll_deg", "saturation_time_s")},
-                   "extra_metrics": {k: m[k] for k in ("pitch_over_70deg_s", "guard_time_s")},
+                   "t_final_s": s.t_final,
+                   "metrics": {k: m[k] for k in metrics.SIM_JSON_METRICS},
+                   "extra_metrics": {k: v for k, v in m.items() if k not in metrics.SIM_JSON_METRICS},
                    "failure": msg, "timeseries_csv": str(csv), "figure_png": str(png) if png else None})
     else:
         print(f"{ref.name} with {s.controller} on {vehicle.name}: {s.t_final:g} s at dt = {s.dt:g} s")
