@@ -35,3 +35,31 @@ def output_folder(path) -> pathlib.Path:
     if not os.access(out, os.W_OK | os.X_OK):
         raise InputError(f"--out {out}: the folder is not writable; choose another with --out")
     return out
+
+
+def read_toml(path, what: str, error=InputError) -> dict:
+    """Read a TOML file; every way it can fail is one ``error`` naming the file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    what : str
+        What the file is, for messages (e.g. ``"reference file"``).
+    error : type
+        Exception class to raise (an :class:`auvdepth.errors.AuvdepthError`).
+
+    Returns
+    -------
+    dict
+        The parsed document.
+    """
+    import tomllib
+    path = pathlib.Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"{path}: {what} not found") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise error(f"{path}: cannot read the {what} ({err})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise error(f"{path}: TOML syntax error: {err}") from None

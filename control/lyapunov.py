@@ -110,6 +110,7 @@ from importlib import resources
 import casadi as ca
 import numpy as np
 
+from ..files import read_toml
 from ..errors import InputError, SimulationError
 from ..model.dynamics import IX
 from . import laws
@@ -201,14 +202,7 @@ def load_bounds(path) -> dict:
         File missing, TOML syntax error, or invalid content (key named).
     """
     path = pathlib.Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: bounds file not found") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{path}: cannot read the bounds file ({err})") from None
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"{path}: TOML syntax error: {err}") from None
+    data = read_toml(path, "bounds file")
     return validate_bounds(data, str(path))
 
 

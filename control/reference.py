@@ -16,11 +16,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import pathlib
-import tomllib
 
 import casadi as ca
 import numpy as np
 
+from ..files import read_toml
 from ..errors import InputError
 
 MAX_SEGMENTS = 8
@@ -81,10 +81,13 @@ class Reference:
         Scenario or file name.
     rows : tuple
         One tuple of six floats per segment, ``t_start`` increasing from 0.
+    t_end : float or None
+        End of the last segment when a file gives one (the default final time), s.
     """
 
     name: str
     rows: tuple
+    t_end: float | None = None
 
     def table(self) -> np.ndarray:
         """Flattened table for the generated code (unused rows never reached)."""
@@ -156,14 +159,7 @@ def load_reference(path: str | pathlib.Path) -> Reference:
         surface (z_d < 0).
     """
     path = pathlib.Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: reference file not found") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{path}: cannot read the reference file ({err})") from None
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"{path}: TOML syntax error: {err}") from None
+    data = read_toml(path, "reference file")
     segs = data.get("segment")
     if not isinstance(segs, list) or not segs or not all(isinstance(x, dict) for x in segs):
         raise InputError(f"{path}: no [[segment]] tables; each segment needs t_start, kind and its values")
@@ -210,8 +206,8 @@ def load_reference(path: str | pathlib.Path) -> Reference:
             rows.append((t0, vals["depth"] - vals["rate"] * t0, vals["rate"], 0.0, 0.0, 0.0))
         else:
             rows.append((t0, vals["mean"], 0.0, vals["amplitude"], vals["omega"], vals["phase"]))
-    ref = Reference(path.stem, tuple(rows))
-    check_below_surface(ref, t_final=max(r[0] for r in rows) + 600.0, where=str(path))
+    ref = Reference(path.stem, tuple(rows), vals.get("t_end"))
+    check_below_surface(ref, t_final=ref.t_end or max(r[0] for r in rows) + 600.0, where=str(path))
     return ref
 
 
@@ -295,5 +291,4 @@ def resolve(scenario: str) -> tuple[Reference, float]:
         raise InputError(f"unknown scenario '{scenario}': use one of {', '.join(PRESETS)} "
                          f"or the path of a reference TOML file")
     ref = load_reference(path)
-    last = tomllib.loads(path.read_text())["segment"][-1]
-    return ref, float(last.get("t_end", ref.rows[-1][0] + 100.0))
+    return ref, float(ref.t_end if ref.t_end is not None else ref.rows[-1][0] + 100.0)
