@@ -291,9 +291,8 @@ class CompiledStep:
                           *(a.ctypes.data for a in arrs[2:]), n_steps, decimate, cap,
                           t.ctypes.data, x.ctypes.data, xc.ctypes.data, y.ctypes.data,
                           None, None, None, None, None, 0.0, code.ctypes.data, tf.ctypes.data, done.ctypes.data)
-        if n < cap:
-            t, x, xc, y = t[:n].copy(), x[:n].copy(), xc[:n].copy(), y[:n].copy()
-        return RunOutput(t, x, xc, y, int(code[0]), float(tf[0]))
+        # views, not copies: the buffer has one spare row for a failing state
+        return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(code[0]), float(tf[0]))
 
     def batch(self, inputs, n_steps: int, decimate: int = 1, n_threads: int | None = None,
               series: bool = True, stats_from: float = 0.0, t0: float = 0.0) -> "BatchResult":

@@ -63,10 +63,11 @@ def kinematics(x):
         ca.horzcat(cs * ct, -ss * cf + cs * st * sf, ss * sf + cs * st * cf),
         ca.horzcat(ss * ct, cs * cf + ss * st * sf, -cs * sf + ss * st * cf),
         ca.horzcat(-st, ct * sf, ct * cf))
+    sec = 1 / ct                                   # one division, not four (J2 has 1/cos(theta) in four places)
     J2 = ca.vertcat(
-        ca.horzcat(1, sf * st / ct, cf * st / ct),
+        ca.horzcat(1, sf * st * sec, cf * st * sec),
         ca.horzcat(0, cf, -sf),
-        ca.horzcat(0, sf / ct, cf / ct))
+        ca.horzcat(0, sf * sec, cf * sec))
     return ca.vertcat(ca.mtimes(J1, nu1), ca.mtimes(J2, nu2))
 
 
@@ -187,7 +188,62 @@ def state_derivative(x, u, p, dist=(0.0, 0.0)):
         ``x_dot`` (12).
     """
     M, f = mass_matrix_and_forcing(x, u, p, dist)
-    return ca.vertcat(kinematics(x), ca.solve(M, f))
+    return ca.vertcat(kinematics(x), solve_mass_matrix(M, f))
+
+
+def solve_mass_matrix(M, f):
+    """Solve ``M nu_dot = f`` symbolically by Gaussian elimination on M's sparsity, without pivoting.
+
+    Parameters
+    ----------
+    M : casadi.SX
+        The 6x6 mass matrix (rigid body plus added mass).
+    f : casadi.SX
+        Right-hand side (6).
+
+    Returns
+    -------
+    casadi.SX
+        ``nu_dot``.
+
+    Notes
+    -----
+    M is positive definite for a physical vehicle (rigid-body inertia plus the
+    added mass of eq. 3, both positive definite), so elimination needs no
+    pivoting.  The factorization depends only on the parameters and the
+    counterweight position, so within one RK4 step (counterweight held) it is
+    shared by the four stages after CSE, and each stage costs only the two
+    triangular sweeps, with the pivots' reciprocals precomputed (multiplications,
+    no divisions: cheaper than ``casadi.solve``'s QR in the generated loop).
+    """
+    n = M.size1()
+    sp = M.sparsity()
+    A = [[M[i, j] if sp.has_nz(i, j) else None for j in range(n)] for i in range(n)]
+    L = [[None] * n for _ in range(n)]
+    inv_pivot = []
+    for k in range(n):
+        inv = 1 / A[k][k]
+        inv_pivot.append(inv)
+        for i in range(k + 1, n):
+            if A[i][k] is None:
+                continue
+            L[i][k] = A[i][k] * inv
+            for j in range(k + 1, n):
+                if A[k][j] is not None:
+                    A[i][j] = (0 if A[i][j] is None else A[i][j]) - L[i][k] * A[k][j]
+    y = [f[i] for i in range(n)]
+    for i in range(n):                                   # L y = f
+        for k in range(i):
+            if L[i][k] is not None:
+                y[i] = y[i] - L[i][k] * y[k]
+    x = [None] * n
+    for i in reversed(range(n)):                         # U x = y
+        acc = y[i]
+        for j in range(i + 1, n):
+            if A[i][j] is not None:
+                acc = acc - A[i][j] * x[j]
+        x[i] = acc * inv_pivot[i]
+    return ca.vertcat(*x)
 
 
 def plant_ode(vehicle: Vehicle) -> ca.Function:
