@@ -215,3 +215,21 @@ def test_replace_retrims_the_piston_when_the_file_asks_for_neutral(vehicle):
     fixed = vehicle.replace(x_p=vehicle["x_p"]).replace(m_m=5.1)          # a numeric piston stays put
     assert not fixed.x_p_neutral and fixed["x_p"] == vehicle["x_p"]
     assert fixed.derived()["W"] > fixed.derived()["B"]
+
+
+def test_sparse_elimination_equals_dense_solve_for_perturbed_vehicles(vehicle):
+    """solve_mass_matrix (no pivoting, shared pivots) against numpy's LU with pivoting, over parameters
+    perturbed by +-40 % and counterweight positions across the travel."""
+    from auvdepth.model.dynamics import solve_mass_matrix, symbolic_parameters
+    x, u = ca.SX.sym("x", 12), ca.SX.sym("u", 2)
+    ps, p = symbolic_parameters()
+    M, f = mass_matrix_and_forcing(x, u, p)
+    fun = ca.Function("s", [x, u, ps], [M, f, solve_mass_matrix(M, f)])
+    rng = np.random.default_rng(3)
+    nominal = np.array(vehicle.vector())
+    for _ in range(50):
+        pv = nominal * (1 + 0.4 * rng.uniform(-1, 1, nominal.size))
+        xs = rng.normal(size=12) * 0.5
+        us = [rng.uniform(-0.2, 0.2), rng.uniform(0, 30)]
+        Mn, fn, nd = (np.array(v) for v in fun(xs, us, pv))
+        assert_allclose(nd.ravel(), np.linalg.solve(Mn, fn).ravel(), rtol=1e-10, atol=1e-12)
