@@ -37,9 +37,10 @@ from importlib import resources
 import numpy as np
 
 from ..control import laws
-from ..control.closed_loop import OPT_NAMES, OUTPUT_NAMES, closed_loop_step
+from ..control.closed_loop import N_Y, OPT_NAMES, OUTPUT_NAMES, closed_loop_step
 from ..control.reference import Reference
-from ..control.simulate import SimResult, SimSettings, simulate_interpreted, step_inputs, validate_settings
+from ..control.simulate import (MAX_STORED_BYTES, SimResult, SimSettings, simulate_interpreted, step_inputs,
+                                validate_settings)
 from ..errors import InputError
 from ..model.dynamics import STATE_NAMES
 from ..model.parameters import PARAM_NAMES, Vehicle
@@ -275,8 +276,8 @@ class CompiledStep:
         Notes
         -----
         Rows are those of :func:`auvdepth.control.simulate.simulate_interpreted`:
-        the run stops at the first step with a non-zero failure code, whose row
-        is always written and holds the failing state (after the step) in ``x``
+        the run stops at the first step with a non-zero failure code, and one
+        more row, always written, holds the failing state (at ``fail_time``) in ``x``
         and ``xc``.
         """
         n_steps, decimate = _check_counts(n_steps, decimate)
@@ -291,7 +292,7 @@ class CompiledStep:
                           *(a.ctypes.data for a in arrs[2:]), n_steps, decimate, cap,
                           t.ctypes.data, x.ctypes.data, xc.ctypes.data, y.ctypes.data,
                           None, None, None, None, None, 0.0, code.ctypes.data, tf.ctypes.data, done.ctypes.data)
-        # views, not copies: the buffer has one spare row for a failing state
+        # views, not copies (the buffer's capacity includes the row of a failing state)
         return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(code[0]), float(tf[0]))
 
     def batch(self, inputs, n_steps: int, decimate: int = 1, n_threads: int | None = None,
@@ -475,6 +476,7 @@ def simulate_generated(vehicle: Vehicle, ref: Reference, settings: SimSettings) 
         If the library cannot be compiled.
     """
     _check_decimate(settings)
+    validate_settings(settings)
     inp = step_inputs(vehicle, ref, settings)
     out = compiled_step(vehicle, settings.controller, settings.substeps).run(inp, settings.n_steps,
                                                                               settings.decimate)
@@ -536,7 +538,7 @@ class BatchResult:
         (N,) int: 0 if run i completed, else its
         :data:`~auvdepth.control.closed_loop.FAIL_CODES` code.
     fail_time : numpy.ndarray
-        (N,) time of the failing step, NaN for completed runs.
+        (N,) time at which the failing state is reached (end of the failing step), NaN for completed runs.
     n_written : numpy.ndarray
         (N,) rows written per run.
     n_done : numpy.ndarray
@@ -547,7 +549,7 @@ class BatchResult:
         (N, 12 + N_Y) max |value| and root mean square of every state and
         diagnostic (columns :data:`STAT_NAMES`) over every step from
         ``stats_from`` on, at full resolution (the rows ``decimate = 1``
-        would give, so the failing state for the failing step).
+        would give: for a failed run, the failing state counts as one more sample).
     n_stat : numpy.ndarray
         (N,) steps in the statistics.
     decimate, n_steps : int
@@ -778,7 +780,7 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
             change["pitch_torque"], change["buoyancy_offset"] = dist[i].tolist()
         s = dataclasses.replace(s, **change) if change else s
         r = refs[i] if refs is not None else ref
-        validate_settings(s)
+        validate_settings(s, check_memory=False)             # the batch checks its own storage below
         for what in ("controller", "substeps", "dt", "t_final"):
             if getattr(s, what) != getattr(s0, what):
                 raise InputError(f"run {i} has {what} = {getattr(s, what)!r}, run 0 {getattr(s0, what)!r}; "
@@ -786,6 +788,10 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         runs.append(s), run_refs.append(r), inputs.append(step_inputs(vehicle, r, s))
     dec = s0.decimate if decimate is None else decimate
     _, dec = _check_counts(1, dec)
+    stored = n * _capacity(s0.n_steps, dec) * (len(STATE_NAMES) + N_Y) * 8 if series else 0
+    if stored > MAX_STORED_BYTES:
+        raise InputError(f"a batch of {n} runs of {s0.t_final:g} s would store {stored / 1e9:.3g} GB of time series; "
+                         f"use fewer runs per batch, a larger decimation, or series=False")
     cs = compiled_step(vehicle, s0.controller, s0.substeps)
     out = cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
     out.settings, out.references = runs, run_refs

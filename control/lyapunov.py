@@ -706,7 +706,7 @@ def check_conditions(gains=None, eps=None, bounds=None, variant: str = "printed"
     return analyse(gains, eps, bounds, variant).conditions
 
 
-def violated_conditions(controller: str, gain_overrides=None) -> list:
+def violated_conditions(controller: str, gain_overrides=None, vehicle=None) -> list:
     """The conditions of eq. 34 that a run's gains violate (default bounds, ε optimised).
 
     Parameters
@@ -715,16 +715,19 @@ def violated_conditions(controller: str, gain_overrides=None) -> list:
         Controller name; the baselines have no eq. 34 and give ``[]``.
     gain_overrides : mapping, optional
         Gains by name on top of the defaults (as ``SimSettings.gains``).
+    vehicle : Vehicle, optional
+        Its U0 is the law's U0 unless overridden (as in a run).
 
     Returns
     -------
     list of Condition
         The failed conditions (empty when all hold).
     """
-    from .simulate import gain_vector
+    from .simulate import gain_vector, run_gains
     if laws.family(controller) != "backstepping":
         return []
-    gains = dict(zip(laws.GAIN_NAMES["backstepping"], gain_vector(controller, gain_overrides)))
+    vec = gain_vector(controller, gain_overrides) if vehicle is None else run_gains(vehicle, controller, gain_overrides)
+    gains = dict(zip(laws.GAIN_NAMES["backstepping"], vec))
     return [c for c in check_conditions(gains, default_eps(), default_bounds()) if not c.ok]
 
 
@@ -758,8 +761,8 @@ def theta_d_dot_along(result, vehicle) -> np.ndarray:
     numpy.ndarray
     """
     f = _theta_d_dot_cached(json.dumps(vehicle.params, sort_keys=True))
-    from .simulate import gain_vector
-    g = gain_vector(result.settings.controller, result.settings.gains)
+    from .simulate import run_gains
+    g = run_gains(vehicle, result.settings.controller, result.settings.gains)
     n = len(result.t)
     out = f.map(n)(result.x.T, result.t[None, :], np.tile(result.reference.table()[:, None], (1, n)),
                    np.tile(g[:, None], (1, n)))
@@ -1010,8 +1013,8 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     if result.settings.decimate != 1:
         raise InputError("check_run needs an undecimated run (finite differences of d and q_d)")
     if gains is None:
-        from .simulate import gain_vector
-        gains = dict(zip(GAIN_NAMES, gain_vector(result.settings.controller, result.settings.gains)[:5]))
+        from .simulate import run_gains
+        gains = dict(zip(GAIN_NAMES, run_gains(vehicle, result.settings.controller, result.settings.gains)[:5]))
     bounds = measure_bounds(result, vehicle, t_from)
     gc = analyse(gains, eps, bounds, variant)
 

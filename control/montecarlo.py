@@ -122,6 +122,11 @@ def draw_samples(vehicle, spec: MonteCarloSpec):
         Nominal vehicle.
     spec : MonteCarloSpec
 
+    Raises
+    ------
+    InputError
+        If a perturbed plant is not physical (mass matrix not positive definite).
+
     Returns
     -------
     tuple
@@ -145,6 +150,12 @@ def draw_samples(vehicle, spec: MonteCarloSpec):
     for i in range(n):                                       # ballast re-trimmed for B = W (eqs. 4-8)
         p = dict(zip(PARAM_NAMES, P[i]))
         P[i, col["x_p"]] = min(max(mechanisms.piston_for_neutral_buoyancy(p), 0.0), p["l_c"])
+    from ..model.dynamics import mass_matrix_min_eigenvalue
+    bad = [i for i in range(n) if not mass_matrix_min_eigenvalue(
+        P[i], (P[i, col["x_m_min"]], P[i, col["x_m_max"]])) > 0]
+    if bad:
+        raise InputError(f"{len(bad)} of {n} perturbed plants have a mass matrix that is not positive definite "
+                         f"(first: run {bad[0]}); reduce --inertia-spread, --mass-spread or --cg-spread-m")
     dist = np.zeros((n, 2))
     dist[:, 1] = spec.buoyancy_spread_n * _xi(rng, spec, n)
     X0 = np.zeros((n, 12))

@@ -25,6 +25,8 @@ from ..errors import InputError
 
 MAX_SEGMENTS = 8
 ROW = 6
+#: Latest segment time a reference file may give, s (about 115 days).
+MAX_TIME_S = 1e7
 #: t_start of an unused row: never reached.
 UNUSED = 1e300
 
@@ -186,6 +188,9 @@ def load_reference(path: str | pathlib.Path) -> Reference:
                 raise InputError(f"{where}: '{key}' must be a finite number, got {v!r}")
             vals[key] = float(v)
         t0 = vals["t_start"]
+        for key in ("t_start", "t_end"):
+            if key in vals and not 0 <= vals[key] <= MAX_TIME_S:
+                raise InputError(f"{where}: '{key}' = {vals[key]:g} s must be between 0 and {MAX_TIME_S:g} s")
         if i == 0 and t0 != 0.0:
             raise InputError(f"{where}: the first segment must start at t_start = 0, not {t0:g}")
         if i > 0:
@@ -221,9 +226,11 @@ def _extremum_candidates(ref: Reference, t_final: float) -> np.ndarray:
         pts = [t0, np.nextafter(t1, t0) if t1 > t0 else t0, *np.linspace(t0, t1, 2000, endpoint=False)]
         if c2 != 0 and c3 != 0:
             k0, k1 = sorted(((c3 * t0 + c4) / math.pi, (c3 * t1 + c4) / math.pi))
-            ks = np.arange(math.ceil(k0), math.floor(k1) + 1)
-            if len(ks) > 4000:                           # a fast cosine: its extremes are c0 +- |c2| anyway
-                ks = np.concatenate([ks[:2000], ks[-2000:]])
+            first, last = math.ceil(k0), math.floor(k1)
+            if last - first < 4000:
+                ks = np.arange(first, last + 1, dtype=float)
+            else:                                        # a fast cosine: its first and last 2000 extrema
+                ks = np.concatenate([first + np.arange(2000.0), last - np.arange(2000.0)])
             pts.extend(((ks * math.pi - c4) / c3).tolist())
         out.extend(p for p in pts if t0 <= p <= t1)
     return np.unique(np.array(out))

@@ -54,8 +54,9 @@ class SimSettings:
         Shifter speed, m/s; None = the vehicle file's.
     x0 : sequence or None
         Initial 6-DOF state (12); None = all zero (at the surface, at rest; paper Section 4).
-    x_m0 : float
-        Initial counterweight position, m.
+    x_m0 : float or None
+        Initial counterweight position, m; None: centred (x_m = 0), or the
+        nearest end of the travel if 0 is outside it.
     pitch_limit_deg : float
         A run whose |theta| exceeds this stops and is reported (J2 of eq. 1 is singular at 90 deg).
     depth_max : float
@@ -82,7 +83,7 @@ class SimSettings:
     ideal_actuator: bool = False
     x_m_rate_max: float | None = None
     x0: tuple | None = None
-    x_m0: float = 0.0
+    x_m0: float | None = None
     pitch_limit_deg: float = 80.0
     depth_max: float = 100.0
     depth_min: float = -0.1
@@ -150,12 +151,36 @@ def gain_vector(controller: str, overrides: dict | None = None) -> np.ndarray:
     return g
 
 
-def validate_settings(s: SimSettings) -> None:
+def run_gains(vehicle: Vehicle, controller: str, overrides: dict | None = None) -> np.ndarray:
+    """Gain vector of a run: defaults, the backstepping U0 from the vehicle file, then ``overrides``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    controller : str
+    overrides : dict, optional
+
+    Returns
+    -------
+    numpy.ndarray
+        As :func:`gain_vector`; the law's U0 (eq. 18b) is the vehicle's operating
+        speed unless a ``U0`` override is given.
+    """
+    gains = dict(overrides or {})
+    if laws.family(controller) == "backstepping":
+        gains.setdefault("U0", vehicle["U0"])
+    return gain_vector(controller, gains)
+
+
+def validate_settings(s: SimSettings, check_memory: bool = True) -> None:
     """Raise :class:`InputError` for settings no run can use.
 
     Parameters
     ----------
     s : SimSettings
+    check_memory : bool
+        Refuse a run whose stored time series would exceed :data:`MAX_STORED_BYTES`
+        (a batch checks its own storage instead).
     """
     if s.controller not in laws.CONTROLLERS:
         raise InputError(f"unknown controller '{s.controller}'; choose one of {', '.join(laws.CONTROLLERS)}")
@@ -175,15 +200,16 @@ def validate_settings(s: SimSettings) -> None:
     if not (math.isfinite(s.pitch_limit_deg) and 0 < s.pitch_limit_deg < 90):
         raise InputError(f"--pitch-limit {s.pitch_limit_deg:g} must be between 0 and 90 deg "
                          f"(the Euler angles of eq. 1 are singular at 90 deg)")
-    for name in ("pitch_torque", "buoyancy_offset", "x_m0", "depth_max", "depth_min"):
+    for name in ("pitch_torque", "buoyancy_offset", "depth_max", "depth_min") + (("x_m0",) if s.x_m0 is not None
+                                                                                  else ()):
         if not math.isfinite(getattr(s, name)):
             raise InputError(f"--{name.replace('_', '-')} must be a finite number, got {getattr(s, name)}")
-    if laws.family(s.controller) == "backstepping":
+    if s.controller == "backstepping-ndo":
         L = gain_vector(s.controller, s.gains)[laws.GAIN_NAMES["backstepping"].index("L")]
         if L * s.dt >= 1.0:
-            raise InputError(f"the NDO gain L = {L:g} with --dt {s.dt:g} s gives L dt = {L * s.dt:.3g} >= 1: the "
-                             f"discrete NDO (eq. 14, forward Euler) would oscillate or diverge; use "
-                             f"dt < {1 / L:.3g} s or a smaller L")
+            raise InputError(f"the NDO gain L = {L:g} with a control period dt = {s.dt:g} s gives L dt = "
+                             f"{L * s.dt:.3g} >= 1: the discrete NDO (eq. 14, forward Euler) would oscillate or "
+                             f"diverge; use a smaller L or dt < {1 / L:.3g} s")
     for name in ("fq_scale", "gq_scale"):
         v = getattr(s, name)
         if not (math.isfinite(v) and v > 0):
@@ -191,7 +217,7 @@ def validate_settings(s: SimSettings) -> None:
     if not isinstance(s.decimate, int) or s.decimate < 1:
         raise InputError(f"--decimate must be a positive integer, got {s.decimate!r}")
     stored = s.n_steps // s.decimate * (13 + N_Y) * 8
-    if stored > MAX_STORED_BYTES:
+    if check_memory and stored > MAX_STORED_BYTES:
         raise InputError(f"a run of {s.t_final:g} s at dt = {s.dt:g} s would store {stored / 1e9:.3g} GB of time "
                          f"series; shorten the run or keep every k-th sample (sim --decimate "
                          f"{math.ceil(stored / MAX_STORED_BYTES) * s.decimate})")
@@ -218,7 +244,7 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
     dict
         ``x0``, ``xc0``, ``ref``, ``gains``, ``unc``, ``dist``, ``p``, ``opts`` as numpy arrays.
     """
-    validate_settings(s)
+    validate_settings(s, check_memory=False)            # storage is checked by whoever stores
     p = dict(vehicle.params)
     for k, v in s.plant_params.items():
         if k not in p:
@@ -233,16 +259,17 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
     opts = dict(dt=s.dt, x_m_rate_max=rate, use_ndo=1.0, n_prop=vehicle["n0"],
                 pitch_limit=math.radians(s.pitch_limit_deg), depth_max=s.depth_max, depth_min=s.depth_min,
                 g_q_min=g_q_min)
-    if not (vehicle["x_m_min"] <= s.x_m0 <= vehicle["x_m_max"]):
+    if s.x_m0 is None:
+        x_m0 = min(max(0.0, vehicle["x_m_min"]), vehicle["x_m_max"])
+    elif vehicle["x_m_min"] <= s.x_m0 <= vehicle["x_m_max"]:
+        x_m0 = float(s.x_m0)
+    else:
         raise InputError(f"--x-m0 {s.x_m0:g} m is outside the counterweight travel "
                          f"[{vehicle['x_m_min']:g}, {vehicle['x_m_max']:g}] m")
     x0 = np.zeros(12) if s.x0 is None else np.asarray(s.x0, dtype=float)
-    gain_overrides = dict(s.gains)
-    if laws.family(s.controller) == "backstepping":
-        gain_overrides.setdefault("U0", vehicle["U0"])   # the law's U0 (eq. 18b) is the vehicle's operating speed
-    gains = gain_vector(s.controller, gain_overrides)
+    gains = run_gains(vehicle, s.controller, s.gains)
     xc0 = np.zeros(laws.N_XC)
-    xc0[1] = s.x_m0
+    xc0[1] = x_m0
     if laws.family(s.controller) == "backstepping":
         xc0[0] = -gains[3] * x0[10]                      # F_hat(0) = -L q(0): d_hat(0) = 0
     return {"x0": x0, "xc0": xc0, "ref": ref.table(), "gains": gains,
@@ -329,6 +356,7 @@ def simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> Si
         is then the failing state (see :class:`SimResult`).
     """
     import casadi as ca
+    validate_settings(s)
     inp = step_inputs(vehicle, ref, s)
     step = closed_loop_step(vehicle, s.controller, s.substeps)
     n = s.n_steps

@@ -17,6 +17,8 @@ speed n (rev/s).
 
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 
 from . import mechanisms
@@ -172,6 +174,46 @@ def mass_matrix_and_forcing(x, u, p, dist=(0.0, 0.0)):
     M = ca.jacobian(R, nu_dot)
     f = -ca.substitute(R, nu_dot, ca.DM.zeros(6))
     return ca.substitute(M, nu_dot, ca.DM.zeros(6)), f
+
+
+@functools.lru_cache(maxsize=1)
+def mass_matrix_function() -> ca.Function:
+    """``mass_matrix(x_m, p) -> M``: the 6x6 mass matrix for a counterweight position and parameter vector.
+
+    Returns
+    -------
+    casadi.Function
+        ``p`` in :data:`auvdepth.model.parameters.PARAM_NAMES` order.
+    """
+    x_m = ca.SX.sym("x_m")
+    p_sym, p = symbolic_parameters()
+    M, _ = mass_matrix_and_forcing(ca.SX.zeros(12), ca.vertcat(x_m, 0), p)
+    return ca.Function("mass_matrix", [x_m, p_sym], [M], ["x_m", "p"], ["M"])
+
+
+def mass_matrix_min_eigenvalue(p_vector, x_m_values) -> float:
+    """Smallest eigenvalue of the symmetric part of M over the given counterweight positions.
+
+    Parameters
+    ----------
+    p_vector : array_like
+        Parameters in PARAM_NAMES order.
+    x_m_values : iterable of float
+        Counterweight positions; M is affine in x_m, so the two ends of the
+        travel cover the whole travel.
+
+    Returns
+    -------
+    float
+        Positive for a physical vehicle (positive definite mass matrix).
+    """
+    import numpy as np
+    f = mass_matrix_function()
+    worst = float("inf")
+    for x_m in x_m_values:
+        M = np.array(f(x_m, p_vector))
+        worst = min(worst, float(np.linalg.eigvalsh((M + M.T) / 2).min()))
+    return worst
 
 
 def state_derivative(x, u, p, dist=(0.0, 0.0)):

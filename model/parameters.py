@@ -258,6 +258,15 @@ def _check_physical(p: dict, path) -> None:
     if p["x_m_min"] >= p["x_m_max"]:
         _fail(path, "x_m_min", f"= {p['x_m_min']:g} is not below x_m_max = {p['x_m_max']:g}: "
                                f"the counterweight travel must have x_m_min < x_m_max")
+    # The mass matrix (rigid body + added mass, with the counterweight anywhere in its travel) must be
+    # positive definite: M is affine in x_m, so checking both ends of the travel covers it.
+    from .dynamics import mass_matrix_min_eigenvalue
+    lam = mass_matrix_min_eigenvalue([p[n] for n in PARAM_NAMES], (p["x_m_min"], p["x_m_max"]))
+    if not lam > 0:
+        _fail(path, "m_m", f"= {p['m_m']:g} kg with the CG offsets (l_hz = {p['l_hz']:g} m) and travel "
+                           f"[{p['x_m_min']:g}, {p['x_m_max']:g}] m gives a mass matrix that is not positive "
+                           f"definite (smallest eigenvalue {lam:.3g}): reduce the CG offsets, the counterweight's "
+                           f"mass or travel, or raise the inertias")
     # Ballast: the piston must lie inside the cylinder (eq. 4).
     if not 0.0 <= p["x_p"] <= p["l_c"]:
         need = mechanisms.piston_for_neutral_buoyancy(p)

@@ -41,7 +41,8 @@ def add_parser(sub):
                    help="keep every K-th sample of the time series")
     p.add_argument("--x0", default=None, metavar="V1,...,V12",
                    help=f"initial state ({','.join(STATE_NAMES)}), default all zero")
-    p.add_argument("--x-m0", type=float, default=d.x_m0, help="initial counterweight position, m")
+    p.add_argument("--x-m0", type=float, default=d.x_m0,
+                   help="initial counterweight position, m (default: centred, or the nearest travel end)")
     p.add_argument("--ideal-actuator", action="store_true", help="instantaneous counterweight (paper)")
     p.add_argument("--rate", type=float, default=None, help="counterweight speed limit, m/s (default: vehicle file)")
     p.add_argument("--depth-max", type=float, default=d.depth_max, help=f"stop if deeper than this, m ({d.depth_max:g})")
@@ -93,7 +94,7 @@ def run(args):
     s = _settings(args, args.t_final if args.t_final is not None else t_default)
     validate_settings(s)
     reference.check_below_surface(ref, s.t_final, depth_max=s.depth_max)
-    _warn_gains(s, args.force)
+    _warn_gains(s, vehicle, args.force)
     out = output_folder(args.out)
     if args.interpreted:
         result = simulate_interpreted(vehicle, ref, s)
@@ -135,10 +136,10 @@ def run(args):
     return 0
 
 
-def _warn_gains(s, force):
+def _warn_gains(s, vehicle, force):
     """Refuse (or, with --force, warn) when the gains violate eq. 34 under the default bounds."""
     from ..control.lyapunov import violated_conditions
-    failed = violated_conditions(s.controller, s.gains)
+    failed = violated_conditions(s.controller, s.gains, vehicle)
     if failed:
         names = "; ".join(f"{c['name']} (margin {c['margin']:.3g})" for c in failed)
         if not force:

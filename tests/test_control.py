@@ -343,3 +343,34 @@ def test_surface_check_is_exact_for_a_cosine_dipping_between_samples():
     R.check_below_surface(ref, 3.0)                      # before the first minimum at pi: fine
     with pytest.raises(InputError, match="above the surface"):
         R.check_below_surface(ref, 1e6)                 # long run: found at once, without a 1e7-point grid
+
+
+def test_x_m0_default_follows_a_travel_without_zero(vehicle):
+    """A travel that excludes 0 (hull CG aft, counterweight forward): the run starts at the nearest end."""
+    v = vehicle.replace(l_hx=-0.04, x_m_min=0.05, x_m_max=0.45)
+    inp = step_inputs(v, R.constant(5.0), SimSettings(t_final=1.0))
+    assert inp["xc0"][1] == 0.05
+    with pytest.raises(InputError, match="outside the counterweight travel"):
+        step_inputs(v, R.constant(5.0), SimSettings(t_final=1.0, x_m0=0.0))
+
+
+def test_ndo_step_check_only_where_there_is_an_ndo(vehicle):
+    with pytest.raises(InputError, match="L dt"):
+        step_inputs(vehicle, R.constant(5.0), SimSettings(gains={"L": 150.0}, t_final=1.0))
+    step_inputs(vehicle, R.constant(5.0), SimSettings(controller="backstepping", gains={"L": 150.0}, t_final=1.0))
+
+
+def test_vehicle_u0_is_the_law_u0(vehicle):
+    v = vehicle.replace(U0=1.1)
+    g = step_inputs(v, R.constant(5.0), SimSettings(t_final=1.0))["gains"]
+    assert g[laws.GAIN_NAMES["backstepping"].index("U0")] == 1.1
+    g = step_inputs(v, R.constant(5.0), SimSettings(t_final=1.0, gains={"U0": 1.3}))["gains"]
+    assert g[laws.GAIN_NAMES["backstepping"].index("U0")] == 1.3
+
+
+def test_reference_times_are_bounded(tmp_path):
+    p = tmp_path / "long.toml"
+    p.write_text('[[segment]]\nt_start = 0\nt_end = 1e12\nkind = "cosine"\nmean = 20\namplitude = 5\n'
+                 'omega = 1\nphase = 0\n')
+    with pytest.raises(InputError, match="must be between 0 and"):
+        R.load_reference(p)

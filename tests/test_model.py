@@ -64,8 +64,9 @@ def test_steady_speed_matches_thrust_balance(vehicle):
     # Without propeller torque and y_G the motion stays in the vertical plane (the hull is directionally
     # unstable without a rudder loop, so any lateral excitation would start a turn and bleed speed), and
     # a bottom-heavy variant (z_G = 0.17 m) keeps the open-loop pitch stable: REMUS's own hydrostatic
-    # moment is weaker than its Munk moment at speed, so its open-loop pitch oscillates.
-    v = vehicle.replace(l_hy=0.0, K_Q=0.0, l_hz=0.2)
+    # moment is weaker than its Munk moment at speed, so its open-loop pitch oscillates. (Moving the CG
+    # down by z_G adds m z_G^2 to the roll and pitch inertias about the origin: parallel-axis theorem.)
+    v = vehicle.replace(l_hy=0.0, K_Q=0.0, l_hz=0.2, I_xx=1.1, I_yy=4.4)
     trim = level_trim(v)
     n = v["n0"]
     X_prop, _ = mechanisms.propeller(v.params, n)
@@ -233,3 +234,13 @@ def test_sparse_elimination_equals_dense_solve_for_perturbed_vehicles(vehicle):
         us = [rng.uniform(-0.2, 0.2), rng.uniform(0, 30)]
         Mn, fn, nd = (np.array(v) for v in fun(xs, us, pv))
         assert_allclose(nd.ravel(), np.linalg.solve(Mn, fn).ravel(), rtol=1e-10, atol=1e-12)
+
+
+def test_loader_rejects_a_mass_matrix_that_is_not_positive_definite(vehicle):
+    """A CG far below the origin with the original inertias: the rigid-body inertia about the CG would be
+    negative (I_xx < m z_G^2), so the mass matrix is indefinite."""
+    from auvdepth.errors import VehicleError
+    with pytest.raises(VehicleError, match="not positive definite"):
+        vehicle.replace(l_hz=0.2)
+    from auvdepth.model.dynamics import mass_matrix_min_eigenvalue
+    assert mass_matrix_min_eigenvalue(vehicle.vector(), (vehicle["x_m_min"], vehicle["x_m_max"])) > 0

@@ -95,3 +95,21 @@ def test_cli_json_and_files(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "auvdepth", "montecarlo", "-n", "0", "--out", str(tmp_path)],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_non_physical_perturbed_plants_refused(vehicle):
+    with pytest.raises(InputError, match="not positive definite"):
+        draw_samples(vehicle, MonteCarloSpec(n=50, seed=1, cg_spread_m=0.3))
+
+
+def test_long_runs_not_refused_by_the_single_run_memory_cap(vehicle):
+    """A batch checks its own storage: a run too long to store undecimated (2.3 GB) still runs as a
+    statistics-only batch, while the same run alone is refused."""
+    from auvdepth.codegen.runner import run_batch
+    from auvdepth.control.simulate import validate_settings
+    s = SimSettings(t_final=80000.0)
+    with pytest.raises(InputError, match="GB of time series"):
+        validate_settings(s)
+    b = run_batch(vehicle, R.constant(10.0), s, n_runs=1, series=False, stats_from=100.0)
+    assert b.fail_code[0] == 0 and b.n_done[0] == s.n_steps
+    assert b.stat("e", "absmax")[0] < 0.01
