@@ -23,3 +23,23 @@ class InputError(AuvdepthError):
 
 class SimulationError(AuvdepthError):
     """A simulation left the physical envelope or produced NaN/inf."""
+
+
+def positive_int(value, name: str) -> int:
+    """Return ``value`` as an int if it is a positive integer, else raise :class:`InputError`.
+
+    Parameters
+    ----------
+    value : object
+        Python or numpy integer (not bool).
+    name : str
+        The option as the user wrote it, for the message (e.g. ``"--substeps"``).
+
+    Returns
+    -------
+    int
+    """
+    import numbers
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise InputError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..control.reference import PRESET_T_FINAL, composite
 from ..control.simulate import SimSettings, simulate_interpreted, step_inputs
-from ..errors import InputError
+from ..errors import InputError, positive_int
 from ..model.parameters import Vehicle
 from .runner import _default_threads, compiled_step, run_batch
 
@@ -157,13 +157,10 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         For non-positive counts.
     """
     for name, v in (("loop_steps", loop_steps), ("repeats", repeats), ("batch_decimate", batch_decimate)):
-        if v < 1:
-            raise InputError(f"{name} must be a positive integer, got {v}")
+        positive_int(v, name)
     if batch_runs is not None and not 1 <= batch_runs <= MAX_BATCH_RUNS:
         raise InputError(f"--batch-runs must be from 1 to {MAX_BATCH_RUNS}, got {batch_runs}")
-    threads = _default_threads() if n_threads is None else int(n_threads)
-    if threads < 1:
-        raise InputError(f"--threads must be a positive integer, got {threads}")
+    threads = _default_threads() if n_threads is None else positive_int(n_threads, "--threads")
     ref = composite()
     settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
     inp = step_inputs(vehicle, ref, settings)

@@ -41,7 +41,7 @@ from ..control.closed_loop import N_Y, OPT_NAMES, OUTPUT_NAMES, closed_loop_step
 from ..control.reference import Reference
 from ..control.simulate import (MAX_STORED_BYTES, SimResult, SimSettings, simulate_interpreted, step_inputs,
                                 validate_settings)
-from ..errors import InputError
+from ..errors import InputError, positive_int
 from ..model.dynamics import STATE_NAMES
 from ..model.parameters import PARAM_NAMES, Vehicle
 from .build import BuildResult, BuildSpec, bind, build, load
@@ -98,11 +98,7 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
         plus ``driver.c`` behind a preamble of sizes derived from the function;
         ``extra_key`` holds the nominal parameters (sorted JSON) and substeps.
     """
-    if controller not in laws.CONTROLLERS:
-        raise InputError(f"unknown controller '{controller}'; choose one of {', '.join(laws.CONTROLLERS)}")
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise InputError(f"--substeps must be a positive integer, got {substeps!r}")
-    f = closed_loop_step(vehicle, controller, substeps)
+    f = closed_loop_step(vehicle, controller, substeps)       # checks controller and substeps
     names = tuple(f.name_in())
     if names != _STEP_INPUTS or f.n_out() != 3 or f.numel_in(2) != 1:
         raise RuntimeError(f"closed_loop_step has inputs {names}; the C driver expects {_STEP_INPUTS}")
@@ -167,10 +163,7 @@ def _capacity(n_steps: int, decimate: int) -> int:
 
 
 def _check_counts(n_steps, decimate) -> tuple[int, int]:
-    for name, v in (("n_steps", n_steps), ("decimate", decimate)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise InputError(f"{name} must be a positive integer, got {v!r}")
-    return int(n_steps), int(decimate)
+    return positive_int(n_steps, "n_steps"), positive_int(decimate, "decimate")
 
 
 #: Result of :meth:`CompiledStep.run`.
@@ -334,9 +327,7 @@ class CompiledStep:
         if np.any(dts != dts[0]):
             raise InputError("all runs of a batch need the same dt (they share one time grid)")
         dt = float(dts[0])
-        n_threads = _default_threads() if n_threads is None else int(n_threads)
-        if n_threads < 1:
-            raise InputError(f"n_threads must be a positive integer, got {n_threads}")
+        n_threads = _default_threads() if n_threads is None else positive_int(n_threads, "n_threads")
         cap = _capacity(n_steps, decimate)
         nx, ny, ns = self.sizes["x"], self.sizes["y"], self.sizes["x"] + self.sizes["y"]
         x = np.full((n_runs, cap, nx), np.nan) if series else None
@@ -443,11 +434,6 @@ def compiled_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> Compi
     return compiled
 
 
-def _check_decimate(s: SimSettings) -> None:
-    if isinstance(s.decimate, bool) or not isinstance(s.decimate, (int, np.integer)) or s.decimate < 1:
-        raise InputError(f"--decimate must be a positive integer, got {s.decimate!r}")
-
-
 def simulate_generated(vehicle: Vehicle, ref: Reference, settings: SimSettings) -> SimResult:
     """Run the closed loop in generated C (the fast path of ``auvdepth sim``).
 
@@ -475,7 +461,6 @@ def simulate_generated(vehicle: Vehicle, ref: Reference, settings: SimSettings) 
     BuildError
         If the library cannot be compiled.
     """
-    _check_decimate(settings)
     validate_settings(settings)
     inp = step_inputs(vehicle, ref, settings)
     out = compiled_step(vehicle, settings.controller, settings.substeps).run(inp, settings.n_steps,
@@ -509,7 +494,6 @@ def simulate(vehicle: Vehicle, ref: Reference, settings: SimSettings, backend: s
     if backend == "generated":
         return simulate_generated(vehicle, ref, settings)
     if backend == "interpreted":
-        _check_decimate(settings)
         return simulate_interpreted(vehicle, ref, settings)
     raise InputError(f"unknown backend '{backend}'; choose one of {', '.join(BACKENDS)}")
 
@@ -887,12 +871,8 @@ def regen(vehicle: Vehicle, controllers=None, substeps: int = 1, force: bool = F
     BuildError
         If a compile fails.
     """
-    controllers = list(controllers) if controllers else list(laws.CONTROLLERS)
-    for c in controllers:
-        if c not in laws.CONTROLLERS:
-            raise InputError(f"unknown controller '{c}'; choose one of {', '.join(laws.CONTROLLERS)}")
-    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-        raise InputError(f"--substeps must be a positive integer, got {substeps!r}")
+    controllers = [laws.check_controller(c) for c in controllers] if controllers else list(laws.CONTROLLERS)
+    positive_int(substeps, "--substeps")                 # all checked before anything is built
     entries = []
     for c in controllers:
         start = time.perf_counter()

@@ -28,6 +28,7 @@ import json
 
 import casadi as ca
 
+from ..errors import positive_int
 from ..model import mechanisms
 from ..model.dynamics import IX, plant_ode_parametric
 from ..model.openloop import rk4
@@ -162,6 +163,5 @@ def closed_loop_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> ca
         ``(x[12], xc[4], t, ref[48], gains[8], unc[2], dist[2], p[n_params], opts[8])
         -> (x_next[12], xc_next[4], y[N_Y])``.
     """
-    if controller not in laws.CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}; choose one of {', '.join(laws.CONTROLLERS)}")
-    return _step_cached(json.dumps(vehicle.params, sort_keys=True), controller, int(substeps))
+    laws.check_controller(controller)
+    return _step_cached(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps"))

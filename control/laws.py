@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ..errors import InputError
 from ..model.dynamics import IX, kinematics
 from .depth_plane import depth_plane_terms
 from .reference import reference_expressions
@@ -39,6 +40,13 @@ N_XC = 4
 #: Names of the law's diagnostic outputs (same for every law; unused ones are 0).
 LAW_OUTPUTS = ("z_d", "z_d_dot", "e", "theta_d", "alpha", "beta", "q_d", "q_d_dot",
                "f_q", "g_q", "d_hat", "guard")
+
+
+def check_controller(controller: str) -> str:
+    """Return ``controller`` if it is one of :data:`CONTROLLERS`, else raise :class:`InputError`."""
+    if controller not in CONTROLLERS:
+        raise InputError(f"unknown controller '{controller}'; choose one of {', '.join(CONTROLLERS)}")
+    return controller
 
 
 def family(controller: str) -> str:
@@ -127,7 +135,7 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
     tuple
         ``(x_G_cmd, integrator_rates (2), diag dict with LAW_OUTPUTS)``.
     """
-    fam = family(controller)
+    fam = family(check_controller(controller))
     z, th, u, q = x[IX["z"]], x[IX["theta"]], x[IX["u"]], x[IX["q"]]
     z_d, z_d_dot, _, _ = reference_expressions(t, table)
     e = z - z_d                                                     # eq. 16
@@ -158,13 +166,11 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
         Kp, Ki, Kd, lookahead, th_max = (gains[i] for i in range(5))
         theta_d = ca.atan(e / lookahead)                            # vertical-plane line of sight
         depth_int_rate = zero
-    elif fam == "pid":
+    else:                                                           # pid
         Kz, Kzi, Kzd, Kp, Ki, Kd, th_max = (gains[i] for i in range(7))
         e_dot = kinematics(x)[IX["z"]] - z_d_dot
         theta_d = Kz * e + Kzi * xc[2] + Kzd * e_dot                # depth loop -> desired pitch
         depth_int_rate = e
-    else:
-        raise ValueError(f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}")
     theta_d = ca.fmin(ca.fmax(theta_d, -th_max), th_max)
     alpha = th - theta_d
     x_G = Kp * alpha + Ki * xc[3] + Kd * q                          # pitch loop -> x_G (nose down for x_G > 0)

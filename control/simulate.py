@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, positive_int
 from ..model.dynamics import STATE_NAMES
 from ..model.openloop import MAX_RK4_STEP
 from ..model.parameters import PARAM_NAMES, Vehicle
@@ -182,16 +182,14 @@ def validate_settings(s: SimSettings, check_memory: bool = True) -> None:
         Refuse a run whose stored time series would exceed :data:`MAX_STORED_BYTES`
         (a batch checks its own storage instead).
     """
-    if s.controller not in laws.CONTROLLERS:
-        raise InputError(f"unknown controller '{s.controller}'; choose one of {', '.join(laws.CONTROLLERS)}")
+    laws.check_controller(s.controller)
     for name in ("dt", "t_final"):
         v = getattr(s, name)
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"--{name.replace('_', '-')} must be a positive number of seconds, got {v:g}")
     if s.dt > s.t_final:
         raise InputError(f"--dt {s.dt:g} s is longer than --t-final {s.t_final:g} s")
-    if isinstance(s.substeps, bool) or not isinstance(s.substeps, int) or s.substeps < 1:
-        raise InputError(f"--substeps must be a positive integer, got {s.substeps!r}")
+    positive_int(s.substeps, "--substeps")
     # RK4 on this plant is stable to about 0.15-0.2 s (fast sway/roll modes at high lateral speed,
     # tests/test_numerics.py); refuse an RK4 step beyond a safe 0.05 s.
     if s.dt / s.substeps > MAX_RK4_STEP:
@@ -214,8 +212,7 @@ def validate_settings(s: SimSettings, check_memory: bool = True) -> None:
         v = getattr(s, name)
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"--{name.replace('_', '-')} must be a positive factor, got {v:g}")
-    if not isinstance(s.decimate, int) or s.decimate < 1:
-        raise InputError(f"--decimate must be a positive integer, got {s.decimate!r}")
+    positive_int(s.decimate, "--decimate")
     stored = s.n_steps // s.decimate * (13 + N_Y) * 8
     if check_memory and stored > MAX_STORED_BYTES:
         raise InputError(f"a run of {s.t_final:g} s at dt = {s.dt:g} s would store {stored / 1e9:.3g} GB of time "
