@@ -403,6 +403,15 @@ def claim_faster_than_baselines(run_id, m, baselines):
                     f"{', '.join(slower)} settle{'s' if len(slower) == 1 else ''} as fast or faster")
 
 
+def _claim_max_below(claim, statement, run_id, m, key, label, bound):
+    """Verdict that the run's metric ``key`` (a maximum, in degrees) stays below ``bound``."""
+    if m.get("failure"):
+        return _failed(claim, statement, run_id, m)
+    v = m[key]
+    text = f"max {label} {_fmt(v, 'deg')}"
+    return _verdict(claim, statement, run_id, text, v < bound, text)
+
+
 def claim_pitch(run_id, m):
     """Verdict on "|theta| stays below 70 deg" (Fig. 6, Assumption 3).
 
@@ -416,12 +425,8 @@ def claim_pitch(run_id, m):
     dict
         Holds when ``max_abs_pitch_deg`` < :data:`PITCH_LIMIT_DEG`.
     """
-    st = f"|θ| < {PITCH_LIMIT_DEG:g}° (Fig. 6, Assumption 3)"
-    if m.get("failure"):
-        return _failed("pitch", st, run_id, m)
-    v = m["max_abs_pitch_deg"]
-    return _verdict("pitch", st, run_id, f"max |θ| {_fmt(v, 'deg')}", v < PITCH_LIMIT_DEG,
-                    f"max |θ| {_fmt(v, 'deg')}")
+    return _claim_max_below("pitch", f"|θ| < {PITCH_LIMIT_DEG:g}° (Fig. 6, Assumption 3)", run_id, m,
+                            "max_abs_pitch_deg", "|θ|", PITCH_LIMIT_DEG)
 
 
 def claim_roll(run_id, m):
@@ -437,11 +442,8 @@ def claim_roll(run_id, m):
     dict
         Holds when ``max_abs_roll_deg`` < :data:`ROLL_BOUND_DEG`.
     """
-    st = f"roll bounded near zero (|φ| < {ROLL_BOUND_DEG:g}°) despite the propeller torque (Fig. 6, 8)"
-    if m.get("failure"):
-        return _failed("roll", st, run_id, m)
-    v = m["max_abs_roll_deg"]
-    return _verdict("roll", st, run_id, f"max |φ| {_fmt(v, 'deg')}", v < ROLL_BOUND_DEG, f"max |φ| {_fmt(v, 'deg')}")
+    return _claim_max_below("roll", f"roll bounded near zero (|φ| < {ROLL_BOUND_DEG:g}°) despite the propeller "
+                            f"torque (Fig. 6, 8)", run_id, m, "max_abs_roll_deg", "|φ|", ROLL_BOUND_DEG)
 
 
 def claim_tracking(run_id, m, baselines):

@@ -26,6 +26,16 @@ CONTROLLER_STYLES = {"backstepping-ndo": dict(color="tab:blue", lw=1.6, zorder=4
 MAX_POINTS = 4000
 
 
+def _save(fig, path, title, rect=None):
+    """Title, lay out, write the PNG and close the figure; return the path."""
+    fig.suptitle(title)
+    fig.tight_layout(rect=rect)
+    path = pathlib.Path(path)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def _style(result):
     return dict(CONTROLLER_STYLES.get(result.settings.controller, {}))
 
@@ -137,12 +147,7 @@ def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_co
     _zoom_panel(ax, results, labels, scale_runs, half, t_end, 1000, "mm",
                 f"zoom: second half of the run (shaded: steady-state window, last {100 * tail_frac:g} %)")
     ax.axvspan(t_end - tail_frac * t_end, t_end, color="grey", alpha=0.15, lw=0)
-    fig.suptitle(title)
-    fig.tight_layout()
-    path = pathlib.Path(path)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, path, title)
 
 
 def plot_state_response(results, labels, path, title="", show_disturbance=None, travel=None, d_from=5.0):
@@ -235,13 +240,8 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
         ax.legend(fontsize=8, loc="upper right")
         ax.grid(alpha=0.3)
 
-    fig.suptitle(title)
     fig.legend(*handles, loc="lower center", ncol=len(results), fontsize=9, frameon=False)
-    fig.tight_layout(rect=(0, 0.03, 1, 0.985))
-    path = pathlib.Path(path)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, path, title, rect=(0, 0.03, 1, 0.985))
 
 
 def plot_open_loop(t, X, U, path, title=""):
@@ -276,9 +276,4 @@ def plot_open_loop(t, X, U, path, title=""):
     for a in axs.ravel():
         a.set_xlabel("t [s]")
         a.grid(alpha=0.3)
-    fig.suptitle(title)
-    fig.tight_layout()
-    path = pathlib.Path(path)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, path, title)
