@@ -40,7 +40,7 @@ from .reference import MAX_SEGMENTS, ROW
 OPT_NAMES = ("dt", "x_m_rate_max", "use_ndo", "n_prop", "pitch_limit", "depth_max", "depth_min", "g_q_min")
 #: Diagnostic outputs ``y`` (after the law's, the actuator's and the failure code).
 OUTPUT_NAMES = laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "x_m", "x_G", "saturated", "d", "fail")
-OUTPUT_UNITS = {"z_d": "m", "z_d_dot": "m/s", "e": "m", "theta_d": "rad", "alpha": "rad", "beta": "rad/s",
+OUTPUT_UNITS = {"z_d": "m", "z_d_dot": "m/s", "e": "m", "theta_d": "rad", "theta_d_dot": "rad/s", "alpha": "rad", "beta": "rad/s",
                 "q_d": "rad/s", "q_d_dot": "rad/s^2", "f_q": "rad/s^2", "g_q": "1/(m s^2)",
                 "d_hat": "rad/s^2", "guard": "-", "x_G_cmd": "m", "x_m_cmd": "m", "x_m": "m", "x_G": "m",
                 "saturated": "-", "d": "rad/s^2", "fail": "-"}

@@ -38,7 +38,7 @@ GAINS_ZERO_OK = frozenset({"Ki", "Kzi", "Kzd", "Kd"})
 N_GAINS = 8
 N_XC = 4
 #: Names of the law's diagnostic outputs (same for every law; unused ones are 0).
-LAW_OUTPUTS = ("z_d", "z_d_dot", "e", "theta_d", "alpha", "beta", "q_d", "q_d_dot",
+LAW_OUTPUTS = ("z_d", "z_d_dot", "e", "theta_d", "theta_d_dot", "alpha", "beta", "q_d", "q_d_dot",
                "f_q", "g_q", "d_hat", "guard")
 
 
@@ -158,7 +158,8 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
         beta = q - q_d                                              # eq. 22a
         d_hat = ndo_estimate(xc[0], q, L)                           # eq. 14
         x_G = (-k3 * beta - f_q + q_d_dot - alpha - use_ndo * d_hat) / g_q   # eq. 26
-        diag.update(theta_d=theta_d, alpha=alpha, beta=beta, q_d=q_d, q_d_dot=q_d_dot, d_hat=d_hat)
+        diag.update(theta_d=theta_d, theta_d_dot=theta_d_dot, alpha=alpha, beta=beta, q_d=q_d, q_d_dot=q_d_dot,
+                    d_hat=d_hat)
         return x_G, ca.vertcat(0, 0), diag
 
     # Baselines (reconstructions, see README): desired pitch, then a PID pitch loop on x_G.

@@ -363,9 +363,7 @@ def depth_plane_lyapunov(params: dict) -> DepthPlaneLyapunov:
     V4 = V3 + d_tilde ** 2 / 2
     V4_dot = ca.jtimes(V4, s, s_dot)
 
-    # theta_d_dot recomputed by AD along the same derivative the law uses (needed in p_d).
-    s_law = ca.vertcat(x, t)
-    theta_d_dot = ca.jtimes(diag["theta_d"], s_law, ca.vertcat(laws.assumed_state_derivative(x), 1))
+    theta_d_dot = diag["theta_d_dot"]                                  # the law's, by AD along the model
     th, phi, u, v, w, r = (x[IX[n]] for n in ("theta", "phi", "u", "v", "w", "r"))
     cphi, sphi, cth = ca.cos(phi), ca.sin(phi), ca.cos(th)
     # p_d as printed above eq. 31 (from eqs. 20, 23, 27, 29).
@@ -735,51 +733,17 @@ def violated_conditions(controller: str, gain_overrides=None, vehicle=None) -> l
 # 3. Along a 6-DOF closed-loop run
 # --------------------------------------------------------------------------------------------
 
-@functools.lru_cache(maxsize=8)
-def _theta_d_dot_cached(params_json):
-    x = ca.SX.sym("x", 12)
-    t = ca.SX.sym("t")
-    table = ca.SX.sym("table", MAX_SEGMENTS * ROW)
-    gains = ca.SX.sym("gains", laws.N_GAINS)
-    xc = ca.SX.zeros(laws.N_XC)
-    _, _, diag = laws.law("backstepping-ndo", x, xc, t, table, gains, ca.DM([1.0, 1.0]),
-                          json.loads(params_json), 1e-12, 1)
-    th_dd = ca.jtimes(diag["theta_d"], ca.vertcat(x, t), ca.vertcat(laws.assumed_state_derivative(x), 1))
-    return ca.Function("theta_d_dot", [x, t, table, gains], [th_dd])
-
-
-def theta_d_dot_along(result, vehicle) -> np.ndarray:
-    """θ̇_d at every sample of a run, recomputed by AD from the recorded states (as the law does).
-
-    Parameters
-    ----------
-    result : SimResult
-    vehicle : Vehicle
-
-    Returns
-    -------
-    numpy.ndarray
-    """
-    f = _theta_d_dot_cached(json.dumps(vehicle.params, sort_keys=True))
-    from .simulate import run_gains
-    g = run_gains(vehicle, result.settings.controller, result.settings.gains)
-    n = len(result.t)
-    out = f.map(n)(result.x.T, result.t[None, :], np.tile(result.reference.table()[:, None], (1, n)),
-                   np.tile(g[:, None], (1, n)))
-    return np.array(out).ravel()
-
-
 #: Per-sample terms whose sup gives each measured bound (name -> description).
 MEASURED = {
     "Delta_v": "sup |v cos(theta) sin(phi)|", "Delta_w": "sup |w cos(theta) cos(phi)|",
     "Delta_r": "sup |r sin(phi)|", "Delta_phi": "sup |cos(phi) - 1|", "Delta_zd": "sup |z_d_dot|",
-    "Delta_theta_d_dot": "sup |theta_d_dot| (AD from the recorded states)",
+    "Delta_theta_d_dot": "sup |theta_d_dot| (the law's, by AD)",
     "Delta_d": "sup |d_dot| (finite differences of the recorded d)", "u_max": "sup u", "u_min": "inf u",
     "theta_max_deg": "sup |theta| (deg)",
 }
 
 
-def _sample_terms(result, vehicle):
+def _sample_terms(result):
     """Per-sample values of each bounded term (arrays), keyed as :data:`BOUND_NAMES`."""
     c = result.col
     th, phi = c("theta"), c("phi")
@@ -794,22 +758,21 @@ def _sample_terms(result, vehicle):
         "Delta_r": np.abs(c("r") * np.sin(phi)),
         "Delta_phi": np.abs(np.cos(phi) - 1),
         "Delta_zd": np.abs(c("z_d_dot")),
-        "Delta_theta_d_dot": np.abs(theta_d_dot_along(result, vehicle)),
+        "Delta_theta_d_dot": np.abs(c("theta_d_dot")),
         "Delta_d": np.abs(d_dot),
         "u": c("u"),
         "theta_max_deg": np.degrees(np.abs(th)),
     }
 
 
-def measure_bounds(result, vehicle, t_from: float = DEFAULT_T_FROM) -> dict:
+def measure_bounds(result, t_from: float = DEFAULT_T_FROM) -> dict:
     """The Δ bounds as the measured sup of each term over ``t >= t_from`` of a run.
 
     Parameters
     ----------
     result : SimResult
-        A ``backstepping-ndo`` run (``decimate = 1``: ḋ is a finite difference).
-    vehicle : Vehicle
-        The controller's model (for θ̇_d).
+        A ``backstepping-ndo`` run (``decimate = 1``: ḋ is a finite difference;
+        θ̇_d is the law's own, recorded).
     t_from : float
         Start of the window, s (u starts at 0 and condition 1 needs u_min > 0).
 
@@ -818,7 +781,7 @@ def measure_bounds(result, vehicle, t_from: float = DEFAULT_T_FROM) -> dict:
     dict
         Keys :data:`BOUND_NAMES` (see :data:`MEASURED`).
     """
-    terms = _sample_terms(result, vehicle)
+    terms = _sample_terms(result)
     win = result.t >= t_from
     if win.sum() < 2:
         raise InputError(f"the run has fewer than 2 samples at t >= {t_from:g} s; lower --t-from or raise --t-final")
@@ -1015,7 +978,7 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     if gains is None:
         from .simulate import run_gains
         gains = dict(zip(GAIN_NAMES, run_gains(vehicle, result.settings.controller, result.settings.gains)[:5]))
-    bounds = measure_bounds(result, vehicle, t_from)
+    bounds = measure_bounds(result, t_from)
     gc = analyse(gains, eps, bounds, variant)
 
     t = result.t
@@ -1023,7 +986,7 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     c = result.col
     omega = np.sqrt(c("e") ** 2 + c("alpha") ** 2 + c("beta") ** 2 + (c("d") - c("d_hat")) ** 2)   # ‖Ω‖
 
-    terms = _sample_terms(result, vehicle)
+    terms = _sample_terms(result)
     kinks = [k for k in reference_kinks(result.reference) if k["t"] <= t[-1]]
     at_kink = np.zeros_like(t, dtype=bool)
     for k in kinks:

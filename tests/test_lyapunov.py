@@ -321,9 +321,9 @@ def test_run_sups_are_the_measured_sups(short_run):
     assert b["Delta_phi"] == pytest.approx(np.max(1 - np.cos(phi)), rel=1e-12)
     assert b["u_min"] == pytest.approx(np.min(c("u")[win])) and b["u_max"] == pytest.approx(np.max(c("u")[win]))
     assert b["Delta_zd"] == 0.0                                       # constant reference
-    # θ̇_d by AD from the states agrees with finite differences of the recorded θ_d.
+    # θ̇_d by AD (the law's, recorded) agrees with finite differences of the recorded θ_d.
     fd = np.diff(c("theta_d")) / np.diff(result.t)
-    ad = ly.theta_d_dot_along(result, load_vehicle())
+    ad = c("theta_d_dot")
     mid = 0.5 * (ad[1:] + ad[:-1])
     assert np.max(np.abs(fd - mid)) < 1e-3 * (1 + np.max(np.abs(ad)))
     assert b["Delta_theta_d_dot"] == pytest.approx(np.max(np.abs(ad[win])), rel=1e-12)
