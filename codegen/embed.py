@@ -110,10 +110,6 @@ def _check_controller(controller: str) -> None:
         raise InputError(f"cannot export controller '{controller}'; choose one of {', '.join(CONTROLLERS)}")
 
 
-def _p_nom(vehicle: Vehicle) -> dict:
-    return {k: float(v) for k, v in vehicle.params.items()}
-
-
 def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") -> ca.Function:
     """One controller period as a CasADi SX function (the function that is exported).
 
@@ -155,7 +151,7 @@ def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") 
     unc = ca.SX.sym("unc", len(UNC_NAMES))
     opts = ca.SX.sym("opts", len(closed_loop.OPT_NAMES))
     x_m, xc_next, diag = closed_loop.controller_outputs(controller, x, xc, t, ref, gains, unc, opts,
-                                                        _p_nom(vehicle))
+                                                        vehicle.params)
     f = ca.Function(_STEP, [x, xc, t, ref, gains, unc, opts],
                     [x_m, xc_next, ca.vertcat(*[diag[n] for n in DIAG_NAMES])],
                     ["x", "xc", "t", "ref", "gains", "unc", "opts"], ["x_m", "xc_next", "diag"])
@@ -178,19 +174,15 @@ def init_function() -> ca.Function:
 
     Notes
     -----
-    eq. 14's d_hat is affine in F_hat; one Newton step from F_hat = 0 solves
-    d_hat(F_hat) = 0 exactly, and it is computed from
-    :func:`auvdepth.control.laws.ndo_estimate` itself.  This matches
-    :func:`auvdepth.control.simulate.step_inputs` (checked by the tests).
+    F_hat(0) comes from :func:`auvdepth.control.laws.ndo_state_for`, as in
+    :func:`auvdepth.control.simulate.step_inputs` (the tests check they agree).
     """
     x0 = ca.SX.sym("x0", len(STATE_NAMES))
     x_m0 = ca.SX.sym("x_m0")
     gains = ca.SX.sym("gains", laws.N_GAINS)
-    F = ca.SX.sym("F")
     L = gains[GAIN_NAMES.index("L")]
-    d_hat = laws.ndo_estimate(F, x0[IX["q"]], L)                      # eq. 14
-    newton = -ca.substitute(d_hat / ca.jacobian(d_hat, F), F, ca.SX(0))
-    xc0 = ca.vertcat(newton, x_m0, ca.SX.zeros(laws.N_XC - 2))
+    F_hat0 = laws.ndo_state_for(0.0, x0[IX["q"]], L)                   # d_hat(0) = 0 (eq. 14)
+    xc0 = ca.vertcat(F_hat0, x_m0, ca.SX.zeros(laws.N_XC - 2))
     return ca.Function(_INIT, [x0, x_m0, gains], [xc0], ["x0", "x_m0", "gains"], ["xc0"])
 
 

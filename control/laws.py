@@ -86,6 +86,14 @@ def ndo_estimate(F_hat, q, L):
     return F_hat + L * q
 
 
+def ndo_state_for(d_hat, q, L):
+    """The NDO state that gives estimate ``d_hat`` at pitch rate ``q`` (eq. 14 solved for F_hat).
+
+    ``ndo_state_for(0, q0, L)`` starts the observer with d_hat(0) = 0.
+    """
+    return d_hat - L * q
+
+
 def ndo_rate(f_q, g_q, x_G, d_hat, L):
     """NDO state rate, eq. 14 second line (with x_G, see seed-notes): ``F_hat_dot = -L (f_q + g_q x_G + d_hat)``."""
     return -L * (f_q + g_q * x_G + d_hat)

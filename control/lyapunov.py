@@ -348,7 +348,7 @@ def depth_plane_lyapunov(params: dict) -> DepthPlaneLyapunov:
     gains = ca.vertcat(g, ca.SX.zeros(laws.N_GAINS - len(GAIN_NAMES)))
     q = x[IX["q"]]
     d_hat = d - d_tilde                                                # d~ = d - d_hat (eq. 15)
-    xc = ca.vertcat(d_hat - L * q, ca.SX.zeros(laws.N_XC - 1))       # F_hat, from d_hat = F_hat + L q (eq. 14)
+    xc = ca.vertcat(laws.ndo_state_for(d_hat, q, L), ca.SX.zeros(laws.N_XC - 1))   # F_hat (eq. 14)
     x_G, _, diag = laws.law("backstepping-ndo", x, xc, t, table, gains, ca.DM([1.0, 1.0]), params, 1e-12, 1)
 
     x_dot = laws.assumed_state_derivative(x)

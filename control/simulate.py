@@ -268,7 +268,8 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
     xc0 = np.zeros(laws.N_XC)
     xc0[1] = x_m0
     if laws.family(s.controller) == "backstepping":
-        xc0[0] = -gains[3] * x0[10]                      # F_hat(0) = -L q(0): d_hat(0) = 0
+        L = gains[laws.GAIN_NAMES["backstepping"].index("L")]
+        xc0[0] = laws.ndo_state_for(0.0, x0[STATE_NAMES.index("q")], L)     # d_hat(0) = 0
     return {"x0": x0, "xc0": xc0, "ref": ref.table(), "gains": gains,
             "unc": np.array([s.fq_scale, s.gq_scale]), "dist": np.array([s.pitch_torque, s.buoyancy_offset]),
             "p": np.array([p[n] for n in PARAM_NAMES]), "opts": np.array([opts[n] for n in OPT_NAMES])}
