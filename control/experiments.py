@@ -41,10 +41,10 @@ from ..files import output_folder
 from . import laws, tuning
 from . import reference as reference_mod
 from .metrics import METRIC_NAMES, compute_metrics
-from .simulate import SimSettings
+from .simulate import SimSettings, uncertainty_scales
 
 #: Controllers of every figure: the proposed law with and without the NDO, then the baselines.
-FIGURE_CONTROLLERS = ("backstepping-ndo", "backstepping", "los-pid", "pid")
+FIGURE_CONTROLLERS = laws.CONTROLLERS
 BASELINES = ("los-pid", "pid")
 PROPOSED = ("backstepping-ndo", "backstepping")
 CONTROLLER_LABELS = {"backstepping-ndo": "backstepping + NDO (proposed)",
@@ -201,6 +201,7 @@ def scenarios() -> list[Scenario]:
         In figure order; see the module docstring for the choices.
     """
     f = MODEL_ERROR
+    fq, gq = uncertainty_scales(f)
     return [
         Scenario("constant_20m", "constant depth 20 m", (5, 6), "", reference_mod.PRESETS["constant"](),
                  reference_mod.PRESET_T_FINAL["constant"], 70.0, depth_png="fig05_depth_constant_20m.png",
@@ -214,15 +215,15 @@ def scenarios() -> list[Scenario]:
                  states_png="fig08_states_composite.png"),
         Scenario("uncertain_model_error", f"uncertain reference, model error ±{100 * f:g} %", (9, 10), "",
                  reference_mod.uncertain(), reference_mod.PRESET_T_FINAL["uncertain"], 150.0,
-                 fq_scale=1 + f, gq_scale=1 - f, depth_png="fig09_depth_uncertain_model_error.png",
+                 fq_scale=fq, gq_scale=gq, depth_png="fig09_depth_uncertain_model_error.png",
                  states_png="fig10_states_uncertain_model_error.png"),
         Scenario("uncertain_pitch_torque", "uncertain reference, disturbance",
                  (9, 10), "pitch torque", reference_mod.uncertain(), reference_mod.PRESET_T_FINAL["uncertain"],
                  150.0, pitch_torque=PITCH_TORQUE_NM, depth_png="fig09b_depth_uncertain_pitch_torque.png",
                  states_png="fig10b_states_uncertain_pitch_torque.png"),
-        Scenario("uncertain_same_direction", f"uncertain reference, f_q and g_q both x {1 + f:g}",
+        Scenario("uncertain_same_direction", f"uncertain reference, f_q and g_q both x {fq:g}",
                  None, "", reference_mod.uncertain(),
-                 reference_mod.PRESET_T_FINAL["uncertain"], 150.0, fq_scale=1 + f, gq_scale=1 + f,
+                 reference_mod.PRESET_T_FINAL["uncertain"], 150.0, fq_scale=fq, gq_scale=fq,
                  controllers=("backstepping",)),
     ]
 
@@ -670,6 +671,7 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
                 f"the vehicle file's shifter speed {vehicle['x_m_rate_max']:g} m/s and travel "
                 f"[{vehicle['x_m_min']:g}, {vehicle['x_m_max']:g}] m (the paper assumes an ideal actuator)")
     f = MODEL_ERROR
+    fq, gq = uncertainty_scales(f)
     L = ["# Reproduction of the paper's Fig. 5-10 (`auvdepth figures`)", ""]
     if quick:
         L += ["**Quick mode (`--quick`): shortened final times; numbers are not those of the full runs.**", ""]
@@ -691,10 +693,10 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
           f"2019, is not given in closed form), tuned once by `auvdepth tune` on the constant-depth case "
           f"({tuning.TUNING_DEPTH_M:g} m, cost: integral |e| dt + {tuning.OVERSHOOT_WEIGHT_S:g} s x overshoot) "
           f"and then used unchanged everywhere.",
-          f"- Model error (Fig. 9-10): the controller's f_q x {1 + f:g} and g_q x {1 - f:g} (the `--uncertainty "
+          f"- Model error (Fig. 9-10): the controller's f_q x {fq:g} and g_q x {gq:g} (the `--uncertainty "
           f"{f:g}` shorthand of `auvdepth sim`); the plant is nominal. Opposite directions because at an "
           f"equilibrium f_q + g_q x_G = 0, so scaling both by the same factor gives the same x_G and no "
-          f"steady-state error; the supplementary run `uncertain_same_direction/backstepping` (both x {1 + f:g}, "
+          f"steady-state error; the supplementary run `uncertain_same_direction/backstepping` (both x {fq:g}, "
           f"no NDO, no figure) checks this. The baselines do not use f_q, g_q, so the model error does not "
           f"affect them.",
           f"- Disturbance case (fig09b/fig10b): the nominal controller model and a constant unmodelled pitch "
