@@ -53,6 +53,8 @@ __all__ = ["CompiledStep", "RunOutput", "BatchResult", "RegenEntry", "INPUT_KEYS
 #: Keys of a :func:`auvdepth.control.simulate.step_inputs` dict, in the order
 #: of the C driver's run and batch inputs.
 INPUT_KEYS = ("x0", "xc0", "ref", "gains", "unc", "dist", "p", "opts")
+#: Sizes the library reports (auv_sizes): those of the inputs INPUT_KEYS (x0 and xc0 as x, xc), then y.
+_SIZE_NAMES = ("x", "xc", "ref", "gains", "unc", "dist", "p", "opts", "y")
 #: The step function's inputs, in order (checked against the CasADi function).
 _STEP_INPUTS = ("x", "xc", "t", "ref", "gains", "unc", "dist", "p", "opts")
 #: Simulation backends of :func:`simulate`.
@@ -131,7 +133,7 @@ class _Library:
                            p, p, p, p, p, p, d, p, p, p, p])
         out = np.zeros(9, dtype=np.int64)
         sizes(out.ctypes.data)
-        self.sizes = dict(zip(("x", "xc", "ref", "gains", "unc", "dist", "p", "opts", "y"), out.tolist()))
+        self.sizes = dict(zip(_SIZE_NAMES, out.tolist()))
 
 
 #: Loaded and bound libraries by resolved path (argtypes are set once, here).
@@ -192,8 +194,7 @@ class CompiledStep:
         self.substeps = substeps
         self._lib = library
         self.sizes = dict(library.sizes)
-        order = ("x", "xc", "ref", "gains", "unc", "dist", "p", "opts")
-        self._in = [np.zeros(self.sizes[k]) for k in order]
+        self._in = [np.zeros(n) for n in self._in_sizes()]
         self._out = [np.zeros(self.sizes[k]) for k in ("x", "xc", "y")]
         self._in_ptr = [a.ctypes.data for a in self._in]
         self._out_ptr = [a.ctypes.data for a in self._out]
@@ -239,8 +240,7 @@ class CompiledStep:
         return arrs
 
     def _in_sizes(self):
-        s = self.sizes
-        return (s["x"], s["xc"], s["ref"], s["gains"], s["unc"], s["dist"], s["p"], s["opts"])
+        return tuple(self.sizes[k] for k in _SIZE_NAMES[:-1])
 
     def run(self, inputs: dict, n_steps: int, decimate: int = 1, t0: float = 0.0) -> RunOutput:
         """One whole run in C.
