@@ -60,11 +60,10 @@ class LevelTrim:
 
 def _newton(residual_fn, guess, what):
     z = ca.SX.sym("z", guess.size)
-    g = residual_fn(z)
-    solver = ca.rootfinder("trim", "newton", ca.Function("r", [z], [g]),
-                           {"abstol": 1e-12, "max_iter": 100, "error_on_fail": False})
+    r = ca.Function("r", [z], [residual_fn(z)])
+    solver = ca.rootfinder("trim", "newton", r, {"abstol": 1e-12, "max_iter": 100, "error_on_fail": False})
     sol = np.array(solver(guess)).ravel()
-    res = float(np.max(np.abs(np.array(ca.Function("r", [z], [g])(sol)).ravel())))
+    res = float(np.max(np.abs(np.array(r(sol)).ravel())))
     if not np.all(np.isfinite(sol)) or res > 1e-8:
         raise AuvdepthError(f"no {what} found (residual {res:.3g}); the vehicle may not be able to "
                             f"hold this condition - check the counterweight travel and propeller calibration")
