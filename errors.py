@@ -4,6 +4,9 @@ Every error raised for bad input derives from :class:`AuvdepthError`; the CLI
 prints its message on one line and exits with code 2.
 """
 
+import math
+import numbers
+
 
 class AuvdepthError(Exception):
     """Base class: every error a user can cause. The CLI prints str(err) and exits 2."""
@@ -39,7 +42,46 @@ def positive_int(value, name: str) -> int:
     -------
     int
     """
-    import numbers
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
         raise InputError(f"{name} must be a positive integer, got {value!r}")
     return int(value)
+
+
+def finite_number(value, name: str, error=None) -> float:
+    """Return ``value`` as a float if it is a finite real number, else raise.
+
+    Parameters
+    ----------
+    value : object
+        A Python or numpy real (not bool); integers too large for a float are refused.
+    name : str
+        What the value is, for the message (an option such as ``"--dt"`` or a key).
+    error : type, optional
+        Exception class (default :class:`InputError`).
+
+    Returns
+    -------
+    float
+    """
+    error = error or InputError
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise error(f"{name} must be a finite number, got {value!r}")
+    try:
+        v = float(value)
+    except OverflowError:
+        raise error(f"{name} = {value} is too large for a floating-point number") from None
+    if not math.isfinite(v):
+        raise error(f"{name} must be a finite number, got {v}")
+    return v
+
+
+def positive_seconds(value, name: str) -> float:
+    """Return ``value`` as a float if it is a positive finite number of seconds, else raise :class:`InputError`."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        try:
+            v = float(value)
+        except OverflowError:
+            v = math.inf
+        if math.isfinite(v) and v > 0:
+            return v
+    raise InputError(f"{name} must be a positive number of seconds, got {value!r}")

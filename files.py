@@ -1,9 +1,15 @@
-"""Output folders: one check for every command that writes files."""
+"""Files: the output-folder check, the one TOML reader, atomic writes and file hashes."""
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import os
 import pathlib
+import tempfile
+import tomllib
+
+import numpy as np
 
 from .errors import InputError
 
@@ -53,7 +59,6 @@ def read_toml(path, what: str, error=InputError) -> dict:
     dict
         The parsed document.
     """
-    import tomllib
     path = pathlib.Path(path)
     try:
         return tomllib.loads(path.read_text())
@@ -63,3 +68,64 @@ def read_toml(path, what: str, error=InputError) -> dict:
         raise error(f"{path}: cannot read the {what} ({err})") from None
     except tomllib.TOMLDecodeError as err:
         raise error(f"{path}: TOML syntax error: {err}") from None
+
+
+@contextlib.contextmanager
+def atomic_writer(path, mode: str = "w"):
+    """Open a temporary file beside ``path``; on success it replaces ``path`` atomically.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The final name.  Until the ``with`` block ends without an exception,
+        nothing exists under it (an interrupted or failing write leaves the old
+        file, or none, never a truncated one).
+    mode : {"w", "wb"}
+
+    Yields
+    ------
+    file object
+    """
+    path = pathlib.Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode) as handle:
+            yield handle
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (see :func:`atomic_writer`)."""
+    with atomic_writer(path) as handle:
+        handle.write(text)
+
+
+def atomic_savetxt(path, data, header: str, comments: str = "") -> None:
+    """``numpy.savetxt`` as CSV (``%.10g``), written atomically (see :func:`atomic_writer`).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    data : array_like
+    header : str
+        The column line.
+    comments : str
+        Prefix of the header lines.
+    """
+    with atomic_writer(path) as handle:
+        np.savetxt(handle, data, delimiter=",", header=header, comments=comments, fmt="%.10g")
+
+
+def sha256_file(path) -> str:
+    """SHA-256 hex digest of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()

@@ -1,12 +1,3 @@
-"""C code generation, build cache and loading of compiled CasADi functions.
-
-Import from the submodules, e.g. ``from auvdepth.codegen.build import BuildSpec,
-build, load``. (``build`` is deliberately not re-exported here: a package
-attribute named ``build`` would shadow the ``auvdepth.codegen.build`` module.)
-"""
-
-from .runner import (BatchResult, CompiledStep, compiled_step, regen, run_batch, simulate,
-                     simulate_generated, step_spec)
-
-__all__ = ["BatchResult", "CompiledStep", "compiled_step", "regen", "run_batch", "simulate",
-           "simulate_generated", "step_spec"]
+"""C code generation: generate -> build -> load (:mod:`.compilation`), the compiled closed-loop
+library (:mod:`.library`), ``regen`` (:mod:`.regen`) and the standalone C99 controller export
+(:mod:`.embed`).  Import from the submodules."""

@@ -2,7 +2,7 @@
  * Closed-loop driver around one generated CasADi step function (auvdepth).
  *
  * Hand-written; compiled into the same library as the generated step by
- * auvdepth.codegen.runner, which prepends a preamble defining
+ * auvdepth.codegen.library, which prepends a preamble defining
  *
  *   AUV_STEP        name of the generated function, e.g. cl_backstepping_ndo
  *   AUV_HEADER      its header, e.g. "cl_backstepping_ndo.h"
@@ -16,7 +16,7 @@
  *   AUV_STEP(x, xc, t, ref, gains, unc, dist, p, opts) -> (x_next, xc_next, y)
  *
  * and a run calls it for k = 0 .. n_steps-1 at t = t0 + k dt, writing the
- * rows of auvdepth.control.simulate.simulate_interpreted: the state at t_k,
+ * rows of the interpreted path (auvdepth.scripts.simulation.simulate): the state at t_k,
  * the controller state at t_k and the diagnostics of the step from t_k, for
  * every k with k % decimate == 0 (the state at t_k and the diagnostics of the
  * step from t_k); when a step's failure code is non-zero, one more row holds
@@ -158,29 +158,17 @@ static void run_job(auv_job *j) {
 }
 
 /*
- * One whole run.  Outputs with capacity rows (any may be NULL): t_out,
+ * One whole run, described by *j (the inputs, where to write, and room for
+ * what happened).  Outputs with capacity rows (any may be NULL): t_out,
  * x_out (NX per row), xc_out (NXC), y_out (NY).  x_final/xc_final: the state
  * after the last step taken (the failing state for a failed run).
  * Statistics (absmax, sumsq: NSTAT values, states then diagnostics; n_stat)
  * cover every step from t >= stats_from, with the same rows as decimate = 1.
- * Returns the number of rows written.
+ * Returns the number of rows written (also in j->n_written).
  */
-AUV_EXPORT int64_t auv_run(const double *x0, const double *xc0, double t0,
-                const double *ref, const double *gains, const double *unc,
-                const double *dist, const double *p, const double *opts,
-                int64_t n_steps, int64_t decimate, int64_t capacity,
-                double *t_out, double *x_out, double *xc_out, double *y_out,
-                double *x_final, double *xc_final, double *absmax,
-                double *sumsq, int64_t *n_stat, double stats_from,
-                int32_t *fail_code, double *fail_time, int64_t *n_done) {
-    auv_job j = {x0, xc0, ref, gains, unc, dist, p, opts, t0, n_steps,
-                 decimate, capacity, t_out, x_out, xc_out, y_out, x_final,
-                 xc_final, absmax, sumsq, n_stat, stats_from, 0, 0, 0, NAN};
-    run_job(&j);
-    *fail_code = j.fail_code;
-    *fail_time = j.fail_time;
-    *n_done = j.n_done;
-    return j.n_written;
+AUV_EXPORT int64_t auv_run(auv_job *j) {
+    run_job(j);
+    return j->n_written;
 }
 
 /* Batch: inputs in[0..7] = x0, xc0, ref, gains, unc, dist, p, opts, each
@@ -240,29 +228,17 @@ static void *batch_worker(void *arg) {
  * x_final NX, absmax/sumsq NSTAT (or NULL), n_stat/n_written/n_done/
  * fail_code/fail_time one value.  Returns the number of threads used.
  */
-AUV_EXPORT int auv_batch(int64_t n_runs, const double *x0, const double *xc0,
-              const double *ref, const double *gains, const double *unc,
-              const double *dist, const double *p, const double *opts,
-              const int64_t *stride, double t0, int64_t n_steps,
-              int64_t decimate, int64_t capacity, int n_threads,
-              double *x_out, double *y_out, double *x_final,
-              double *absmax, double *sumsq, int64_t *n_stat,
-              double stats_from, int64_t *n_written, int64_t *n_done,
-              int32_t *fail_code, double *fail_time) {
-    auv_batch_args b = {n_runs, {x0, xc0, ref, gains, unc, dist, p, opts},
-                        {0}, t0, n_steps, decimate, capacity, x_out,
-                        y_out, x_final, absmax, sumsq, n_stat, stats_from,
-                        n_written, n_done, fail_code, fail_time, 0};
-    memcpy(b.stride, stride, sizeof b.stride);
-    if (n_threads > n_runs) n_threads = (int)n_runs;
+AUV_EXPORT int auv_batch(auv_batch_args *b, int n_threads) {
+    b->next = 0;
+    if (n_threads > b->n_runs) n_threads = (int)b->n_runs;
     if (n_threads < 1) n_threads = 1;
     pthread_t tid[n_threads];
     int started = 0;
     for (int i = 1; i < n_threads; i++) {  /* the caller is thread 0 */
-        if (pthread_create(&tid[started], NULL, batch_worker, &b) != 0) break;
+        if (pthread_create(&tid[started], NULL, batch_worker, b) != 0) break;
         started++;
     }
-    batch_worker(&b);
+    batch_worker(b);
     for (int i = 0; i < started; i++) pthread_join(tid[i], NULL);
     return started + 1;
 }

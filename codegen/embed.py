@@ -19,7 +19,8 @@ Exported files (see :func:`export_controller`):
 - ``README.txt``: how to compile and call it;
 - with ``with_test``: ``auvdepth_controller_test.c`` and
   ``auvdepth_test_vectors.txt`` (inputs recorded along a closed-loop run and
-  the Python/CasADi controller's outputs), see :func:`record_test_vectors`.
+  the Python/CasADi controller's outputs), recorded by
+  :func:`auvdepth.scripts.studies.embed_vectors.record_test_vectors`.
 
 The vehicle's nominal parameters are compiled in as constants; gains,
 reference, time step, rate limit and g_q guard stay runtime inputs.
@@ -28,7 +29,6 @@ reference, time step, rate limit and g_q guard stay runtime inputs.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import math
 import os
 import pathlib
@@ -37,46 +37,35 @@ import tempfile
 from importlib import resources
 
 import casadi as ca
-import numpy as np
 
 from .. import __version__
-from ..files import output_folder
-from ..errors import InputError, SimulationError
-from ..control import closed_loop, laws
-from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED, Reference
-from ..control.simulate import SimSettings, simulate_interpreted, step_inputs
+from ..control import closed_loop
+from ..control.gains import EMBEDDABLE, N_GAINS, check_controller, run_gains
+from ..control.laws import N_XC, ndo_state_for
+from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
+from ..errors import InputError
+from ..files import atomic_write_text, output_folder
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
-from ..model.parameters import PARAM_NAMES, Vehicle
+from ..model.parameters import Vehicle
+from ..model.schema import PARAM_NAMES
+from .embed_vectors import (
+    CONFIG_FIELDS,
+    CONFIG_OPTS,
+    DIAG_NAMES,
+    GAIN_NAMES,
+    UNC_NAMES,
+    VECTORS_FORMAT,
+    TestVectors,
+    _source_sha256,
+    write_test_vectors,
+)
 
-__all__ = ["CONTROLLERS", "DIAG_NAMES", "CONFIG_FIELDS", "controller_function", "init_function",
-           "TestVectors", "record_test_vectors", "write_test_vectors", "read_test_vectors",
-           "export_controller", "ExportedFile", "C_TOLERANCE", "TEST_X0", "TEST_X_M0"]
-
-#: Controllers that can be exported (the backstepping family).
-CONTROLLERS = ("backstepping-ndo", "backstepping")
-#: Diagnostics returned by one step, in order (names of closed_loop.OUTPUT_NAMES).
-DIAG_NAMES = ("z_d", "e", "theta_d", "alpha", "beta", "d_hat", "saturated", "guard")
-#: Entries of ``opts`` (closed_loop.OPT_NAMES) the controller reads; the others
-#: (propeller speed, envelope limits) belong to the simulation, and
-#: :func:`controller_function` checks that the controller does not depend on them.
-CONFIG_OPTS = ("dt", "x_m_rate_max", "use_ndo", "g_q_min")
-#: Names of the ``unc`` entries (model-error factors of the controller's f_q, g_q).
-UNC_NAMES = ("fq_scale", "gq_scale")
-#: Gain names of the exported law, in gain-vector order.
-GAIN_NAMES = laws.GAIN_NAMES["backstepping"]
-#: Scalar fields of the C config struct, in order (the reference table follows).
-CONFIG_FIELDS = GAIN_NAMES + CONFIG_OPTS + UNC_NAMES
 #: Relative agreement the C test program demands (see the template embed_test.c).
 C_TOLERANCE = 1e-12
-#: Start of the recorded test run: a few metres down, moving, pitching (so that
-#: the initial NDO state of auvdepth_init is not trivially 0), counterweight off centre.
-TEST_X0 = {"z": 2.0, "theta": 0.05, "u": 1.0, "w": 0.05, "q": 0.02}
-TEST_X_M0 = 0.01
 
 _GEN = "auvdepth_ctrl"                     # generated file family and symbol prefix
 _STEP = f"{_GEN}_step"
 _INIT = f"{_GEN}_init"
-_VECTORS_FORMAT = 1
 _FIELD_DOC = {
     "k1": ("1/s", "depth error gain (eq. 18b)"),
     "k2": ("1/s", "pitch error gain (eq. 22b)"),
@@ -103,11 +92,6 @@ _DIAG_DOC = {
 
 
 # --------------------------------------------------------------------------- CasADi functions
-
-
-def _check_controller(controller: str) -> None:
-    if controller not in CONTROLLERS:
-        raise InputError(f"cannot export controller '{controller}'; choose one of {', '.join(CONTROLLERS)}")
 
 
 def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") -> ca.Function:
@@ -142,12 +126,12 @@ def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") 
     Built from :func:`auvdepth.control.closed_loop.controller_outputs`, so it is
     the controller of the closed-loop step function by construction.
     """
-    _check_controller(controller)
+    check_controller(controller, EMBEDDABLE)
     x = ca.SX.sym("x", len(STATE_NAMES))
-    xc = ca.SX.sym("xc", laws.N_XC)
+    xc = ca.SX.sym("xc", N_XC)
     t = ca.SX.sym("t")
     ref = ca.SX.sym("ref", closed_loop.N_REF)
-    gains = ca.SX.sym("gains", laws.N_GAINS)
+    gains = ca.SX.sym("gains", N_GAINS)
     unc = ca.SX.sym("unc", len(UNC_NAMES))
     opts = ca.SX.sym("opts", len(closed_loop.OPT_NAMES))
     x_m, xc_next, diag = closed_loop.controller_outputs(controller, x, xc, t, ref, gains, unc, opts,
@@ -174,15 +158,15 @@ def init_function() -> ca.Function:
 
     Notes
     -----
-    F_hat(0) comes from :func:`auvdepth.control.laws.ndo_state_for`, as in
+    F_hat(0) comes from :func:`auvdepth.control.ndo_state_for`, as in
     :func:`auvdepth.control.simulate.step_inputs` (the tests check they agree).
     """
     x0 = ca.SX.sym("x0", len(STATE_NAMES))
     x_m0 = ca.SX.sym("x_m0")
-    gains = ca.SX.sym("gains", laws.N_GAINS)
+    gains = ca.SX.sym("gains", N_GAINS)
     L = gains[GAIN_NAMES.index("L")]
-    F_hat0 = laws.ndo_state_for(0.0, x0[IX["q"]], L)                   # d_hat(0) = 0 (eq. 14)
-    xc0 = ca.vertcat(F_hat0, x_m0, ca.SX.zeros(laws.N_XC - 2))
+    F_hat0 = ndo_state_for(0.0, x0[IX["q"]], L)                   # d_hat(0) = 0 (eq. 14)
+    xc0 = ca.vertcat(F_hat0, x_m0, ca.SX.zeros(N_XC - 2))
     return ca.Function(_INIT, [x0, x_m0, gains], [xc0], ["x0", "x_m0", "gains"], ["xc0"])
 
 
@@ -228,20 +212,14 @@ def _fill(text: str, values: dict) -> str:
     return text
 
 
-def _file_sha256(path: pathlib.Path) -> str:
-    try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError:
-        return "(file not readable)"
-
-
 def _defaults(vehicle: Vehicle, controller: str) -> dict:
-    """Paper defaults for auvdepth_config_default, from step_inputs (nothing retyped)."""
-    inp = step_inputs(vehicle, PRESETS["constant"](), SimSettings(controller=controller))
-    vals = dict(zip(GAIN_NAMES, inp["gains"]))
-    vals.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
-    vals.update(zip(UNC_NAMES, inp["unc"]))
-    return {"fields": vals, "ref": inp["ref"], "ref_name": PRESETS["constant"]().name}
+    """Paper defaults for auvdepth_config_default: the run defaults of a simulation (nothing retyped)."""
+    opts = closed_loop.options_vector(vehicle)
+    vals = dict(zip(GAIN_NAMES, run_gains(vehicle, controller)))
+    vals.update({n: opts[closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
+    vals.update(zip(UNC_NAMES, closed_loop.NOMINAL_UNC))
+    ref = PRESETS["constant"]()
+    return {"fields": vals, "ref": ref.table(), "ref_name": ref.name}
 
 
 def _substitutions(vehicle: Vehicle, controller: str) -> dict:
@@ -263,7 +241,7 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
     pack = []
     for i, n in enumerate(GAIN_NAMES):
         pack.append(f"    gains[{i}] = cfg->{n};")
-    for i in range(len(GAIN_NAMES), laws.N_GAINS):
+    for i in range(len(GAIN_NAMES), N_GAINS):
         pack.append(f"    gains[{i}] = 0.0;  /* unused slot of the gain vector */")
     for i, n in enumerate(closed_loop.OPT_NAMES):
         if n in CONFIG_OPTS:
@@ -301,7 +279,7 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "CONTROLLER_NDO": "1" if controller == "backstepping-ndo" else "0",
         "VEHICLE_NAME": _c_string(vehicle.name),
         "VEHICLE_FILE": _c_string(pathlib.Path(vehicle.source).name),
-        "VEHICLE_SHA256": _file_sha256(pathlib.Path(vehicle.source)),
+        "VEHICLE_SHA256": _source_sha256(vehicle),
         "X_P_NOTE": "; x_p solved for B = W" if vehicle.x_p_neutral else "",
         "PARAM_TABLE": param_lines,
         "STATE_ORDER": state_order,
@@ -309,8 +287,8 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "DIAG_DEFINES": diag_defs,
         "NX": str(len(STATE_NAMES)),
         "N_DIAG": str(len(DIAG_NAMES)),
-        "N_XC": str(laws.N_XC),
-        "N_GAINS": str(laws.N_GAINS),
+        "N_XC": str(N_XC),
+        "N_GAINS": str(N_GAINS),
         "N_OPTS": str(len(closed_loop.OPT_NAMES)),
         "N_UNC": str(len(UNC_NAMES)),
         "REF_SEGMENTS": str(MAX_SEGMENTS),
@@ -329,182 +307,9 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "INIT": _INIT,
         "READ_CONFIG": read_cfg,
         "DIAG_NAMES": diag_names,
-        "VECTORS_FORMAT": str(_VECTORS_FORMAT),
+        "VECTORS_FORMAT": str(VECTORS_FORMAT),
         "TOLERANCE": repr(C_TOLERANCE),
     }
-
-
-# --------------------------------------------------------------------------- test vectors
-
-
-@dataclasses.dataclass
-class TestVectors:
-    """Inputs recorded along a closed-loop run and the controller's outputs there.
-
-    Attributes
-    ----------
-    controller : str
-    config : dict
-        :data:`CONFIG_FIELDS` values of the run.
-    ref : numpy.ndarray
-        Reference table (48).
-    x0 : numpy.ndarray
-        Initial state (12).
-    x_m0 : float
-        Initial counterweight position, m.
-    F_hat0 : float
-        Initial NDO state of the run (:func:`auvdepth.control.simulate.step_inputs`).
-    t : numpy.ndarray
-        Step times, s (n).
-    x : numpy.ndarray
-        Measured states at ``t``, (n, 12).
-    x_m : numpy.ndarray
-        Applied counterweight position of each step (n), m.
-    diag : numpy.ndarray
-        :data:`DIAG_NAMES` of each step, (n, 8).
-    note : str
-        What was recorded (one line).
-    """
-
-    __test__ = False                       # not a pytest test class
-
-    controller: str
-    config: dict
-    ref: np.ndarray
-    x0: np.ndarray
-    x_m0: float
-    F_hat0: float
-    t: np.ndarray
-    x: np.ndarray
-    x_m: np.ndarray
-    diag: np.ndarray
-    note: str = ""
-
-
-def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", scenario: str = "composite",
-                        t_final: float = 40.0, dt: float = 0.01, x0=None, x_m0: float | None = None) -> TestVectors:
-    """Record controller inputs and outputs along an interpreted closed-loop run.
-
-    Parameters
-    ----------
-    vehicle : Vehicle
-        Nominal vehicle (controller model and plant).
-    controller : str
-        ``backstepping-ndo`` or ``backstepping``.
-    scenario : str
-        Reference preset (:data:`auvdepth.control.reference.PRESETS`).
-    t_final, dt : float
-        Duration and control period, s (the vehicle's finite counterweight speed).
-    x0 : sequence of 12 floats, optional
-        Initial state; default :data:`TEST_X0` (other states 0).
-    x_m0 : float, optional
-        Initial counterweight position, m; default :data:`TEST_X_M0`.
-
-    Returns
-    -------
-    TestVectors
-        States x_k and times t_k of the run as the measured inputs; the closed-loop
-        step's own outputs (y columns ``x_m`` and :data:`DIAG_NAMES`) as the
-        expected values.
-
-    Raises
-    ------
-    InputError
-        For an unknown controller or scenario.
-    SimulationError
-        If the run leaves the envelope before ``t_final``.
-    """
-    _check_controller(controller)
-    if scenario not in PRESETS:
-        raise InputError(f"unknown scenario '{scenario}'; choose one of {', '.join(PRESETS)}")
-    ref: Reference = PRESETS[scenario]()
-    if x0 is None:
-        x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES]
-    s = SimSettings(controller=controller, dt=dt, t_final=t_final, x0=tuple(float(v) for v in x0),
-                    x_m0=TEST_X_M0 if x_m0 is None else float(x_m0))
-    inp = step_inputs(vehicle, ref, s)
-    res = simulate_interpreted(vehicle, ref, s)
-    if res.fail_code:
-        raise SimulationError(res.failure_message())
-    config = dict(zip(GAIN_NAMES, inp["gains"]))
-    config.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
-    config.update(zip(UNC_NAMES, inp["unc"]))
-    return TestVectors(controller=controller, config={k: float(v) for k, v in config.items()},
-                       ref=np.asarray(inp["ref"], float), x0=inp["x0"].copy(), x_m0=float(inp["xc0"][1]),
-                       F_hat0=float(inp["xc0"][0]), t=res.t.copy(), x=res.x.copy(), x_m=res.col("x_m").copy(),
-                       diag=np.column_stack([res.col(n) for n in DIAG_NAMES]),
-                       note=f"{scenario} reference, {t_final:g} s at dt = {dt:g} s from z = {s.x0[IX['z']]:g} m, "
-                            f"simulate_interpreted")
-
-
-def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -> pathlib.Path:
-    """Write test vectors as the text file the C test program reads.
-
-    Parameters
-    ----------
-    path : path-like
-    vec : TestVectors
-    vehicle : Vehicle, optional
-        Named in the comment header.
-
-    Returns
-    -------
-    pathlib.Path
-
-    Notes
-    -----
-    Comment lines start with ``#``. Then numbers separated by white space:
-    format version, n steps, the :data:`CONFIG_FIELDS` values, the 48
-    reference-table values, x_m0, x0 (12), F_hat0, and n lines
-    ``t x[12] x_m diag[8]``. Numbers are written with Python's shortest
-    round-trip repr, which C's strtod reads back exactly.
-    """
-    path = pathlib.Path(path)
-    r = lambda v: repr(float(v))                                                 # noqa: E731
-    lines = [f"# auvdepth controller test vectors ({vec.controller}): {vec.note}"]
-    if vehicle is not None:
-        lines.append(f"# vehicle: {vehicle.name}; {pathlib.Path(vehicle.source).name} sha256 "
-                     f"{_file_sha256(pathlib.Path(vehicle.source))}")
-    lines += [f"# format, steps; config: {' '.join(CONFIG_FIELDS)}; ref[{closed_loop.N_REF}]; x_m0 x0[12] F_hat0",
-              f"# then per step: t {' '.join(STATE_NAMES)} x_m {' '.join(DIAG_NAMES)}",
-              f"{_VECTORS_FORMAT} {len(vec.t)}",
-              " ".join(r(vec.config[n]) for n in CONFIG_FIELDS),
-              " ".join(r(v) for v in vec.ref),
-              " ".join(r(v) for v in [vec.x_m0, *vec.x0, vec.F_hat0])]
-    for k in range(len(vec.t)):
-        lines.append(" ".join(r(v) for v in [vec.t[k], *vec.x[k], vec.x_m[k], *vec.diag[k]]))
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-def read_test_vectors(path) -> TestVectors:
-    """Read a file written by :func:`write_test_vectors`.
-
-    Parameters
-    ----------
-    path : path-like
-
-    Returns
-    -------
-    TestVectors
-        ``controller`` is taken from the first comment line.
-    """
-    path = pathlib.Path(path)
-    text = path.read_text().splitlines()
-    head = text[0]
-    controller = head[head.find("(") + 1:head.find(")")]
-    nums = np.array(" ".join(l for l in text if not l.startswith("#")).split(), dtype=float)
-    fmt, n = int(nums[0]), int(nums[1])
-    if fmt != _VECTORS_FORMAT:
-        raise InputError(f"{path}: test-vector format {fmt}, expected {_VECTORS_FORMAT}")
-    i = 2
-    nc, nr, nx, nd = len(CONFIG_FIELDS), closed_loop.N_REF, len(STATE_NAMES), len(DIAG_NAMES)
-    config = dict(zip(CONFIG_FIELDS, nums[i:i + nc])); i += nc
-    ref = nums[i:i + nr]; i += nr
-    x_m0, x0, F_hat0 = nums[i], nums[i + 1:i + 1 + nx], nums[i + 1 + nx]; i += nx + 2
-    rows = nums[i:].reshape(n, 1 + nx + 1 + nd)
-    return TestVectors(controller, {k: float(v) for k, v in config.items()}, ref, x0, float(x_m0), float(F_hat0),
-                       rows[:, 0], rows[:, 1:1 + nx], rows[:, 1 + nx], rows[:, 2 + nx:], note=head)
 
 
 # --------------------------------------------------------------------------- export
@@ -578,8 +383,8 @@ Test against the Python/CasADi controller
 """
 
 
-def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo", with_test: bool = False,
-                      test_seconds: float = 40.0) -> list[ExportedFile]:
+def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo",
+                      test_vectors: TestVectors | None = None) -> list[ExportedFile]:
     """Write the controller as standalone C99 into a folder.
 
     Parameters
@@ -590,11 +395,9 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
         Destination folder (created if missing; files of the same names are replaced).
     controller : str
         ``backstepping-ndo`` (default) or ``backstepping``.
-    with_test : bool
-        Also write the C test program and test vectors recorded along a
-        ``composite`` closed-loop run of ``test_seconds``.
-    test_seconds : float
-        Length of the recorded run, s.
+    test_vectors : TestVectors, optional
+        Also write the C test program and these vectors (recorded along a
+        closed-loop run by :func:`auvdepth.scripts.studies.embed_vectors.record_test_vectors`).
 
     Returns
     -------
@@ -606,10 +409,8 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     InputError
         If ``out`` is a file or cannot be created or written, or for a
         controller that cannot be exported.
-    SimulationError
-        If the recorded run fails (``with_test``).
     """
-    _check_controller(controller)
+    check_controller(controller, EMBEDDABLE)
     out = output_folder(out)
     step, init = controller_function(vehicle, controller), init_function()
     header, code = _generate([step, init])
@@ -618,8 +419,8 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
              ("auvdepth_controller.c", _fill(_template("embed_controller.c"), subs), "C wrapper (compile this)"),
              (f"{_GEN}.h", header, "CasADi-generated header"),
              (f"{_GEN}.inc", code, "CasADi-generated controller code (included by the wrapper)")]
+    with_test, vec = test_vectors is not None, test_vectors
     if with_test:
-        vec = record_test_vectors(vehicle, controller, t_final=test_seconds)
         files.append(("auvdepth_controller_test.c", _fill(_template("embed_test.c"), subs),
                       "C test program"))
     test_files = ("  auvdepth_controller_test.c  test program (see below)\n"
@@ -635,7 +436,7 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     try:
         for name, text, what in files:
             path = out / name
-            path.write_text(text)
+            atomic_write_text(path, text)
             written.append(ExportedFile(path, path.stat().st_size, what))
         if with_test:
             path = out / "auvdepth_test_vectors.txt"

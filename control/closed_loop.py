@@ -25,19 +25,33 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 
 import casadi as ca
+import numpy as np
 
 from ..errors import positive_int
 from ..model import mechanisms
 from ..model.dynamics import IX, plant_ode_parametric
-from ..model.openloop import rk4
-from ..model.parameters import PARAM_NAMES, Vehicle
+from ..model.integrators import rk4
+from ..model.parameters import Vehicle
+from ..model.schema import PARAM_NAMES
 from . import laws
+from .gains import N_GAINS, check_controller, family
 from .reference import MAX_SEGMENTS, ROW
 
-#: opts vector layout.
+#: opts vector layout: control period and RK4 step (s), shifter speed limit (m/s), 1 to feed
+#: d_hat into eq. 26, propeller speed (rev/s), the envelope (pitch limit in rad, depth limits
+#: in m) and the |g_q| guard (1/(m s^2)).
 OPT_NAMES = ("dt", "x_m_rate_max", "use_ndo", "n_prop", "pitch_limit", "depth_max", "depth_min", "g_q_min")
+#: Defaults of a run's options (``auvdepth sim`` and the exported controller's config).
+DEFAULT_DT = 0.01
+DEFAULT_PITCH_LIMIT_DEG = 80.0
+DEFAULT_DEPTH_MAX = 100.0
+DEFAULT_DEPTH_MIN = -0.1
+DEFAULT_G_Q_MIN_FRAC = 0.1
+#: ``unc`` of an exact controller model: (fq_scale, gq_scale).
+NOMINAL_UNC = (1.0, 1.0)
 #: Diagnostic outputs ``y`` (after the law's, the actuator's and the failure code).
 OUTPUT_NAMES = laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "x_m", "x_G", "saturated", "d", "fail")
 OUTPUT_UNITS = {"z_d": "m", "z_d_dot": "m/s", "e": "m", "theta_d": "rad", "theta_d_dot": "rad/s", "alpha": "rad", "beta": "rad/s",
@@ -49,6 +63,44 @@ FAIL_CODES = {0: "ok", 1: "NaN or inf in the state", 2: "pitch beyond the pitch 
               3: "depth beyond the depth limit", 4: "vehicle left the water (z above the surface limit)"}
 N_Y = len(OUTPUT_NAMES)
 N_REF = MAX_SEGMENTS * ROW
+#: Slot of the failure code in ``y``.
+FAIL_INDEX = OUTPUT_NAMES.index("fail")
+
+
+def _opt(opts, name: str):
+    """Entry ``name`` of an options vector (layout :data:`OPT_NAMES`)."""
+    return opts[OPT_NAMES.index(name)]
+
+
+def options_vector(vehicle: Vehicle, dt: float = DEFAULT_DT, x_m_rate_max: float | None = None,
+                   pitch_limit_deg: float = DEFAULT_PITCH_LIMIT_DEG, depth_max: float = DEFAULT_DEPTH_MAX,
+                   depth_min: float = DEFAULT_DEPTH_MIN, g_q_min_frac: float = DEFAULT_G_Q_MIN_FRAC) -> np.ndarray:
+    """The ``opts`` input of the step (layout :data:`OPT_NAMES`).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle: its propeller speed n0, its shifter speed (when
+        ``x_m_rate_max`` is None) and the scale of the |g_q| guard.
+    dt : float
+        Control period and RK4 step, s.
+    x_m_rate_max : float, optional
+        Shifter speed limit, m/s.
+    pitch_limit_deg, depth_max, depth_min : float
+        The envelope: a run stops beyond it.
+    g_q_min_frac : float
+        The guard keeps |g_q| >= this fraction of W/(I_yy - M_qdot) (|theta| ~ 84 deg at 0.1).
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    W = (vehicle["m_h"] + vehicle["m_m"]) * vehicle["g"]
+    opts = dict(dt=dt, x_m_rate_max=vehicle["x_m_rate_max"] if x_m_rate_max is None else x_m_rate_max,
+                use_ndo=1.0, n_prop=vehicle["n0"], pitch_limit=math.radians(pitch_limit_deg),
+                depth_max=depth_max, depth_min=depth_min,
+                g_q_min=g_q_min_frac * W / (vehicle["I_yy"] - vehicle["M_qdot"]))
+    return np.array([opts[n] for n in OPT_NAMES], dtype=float)
 
 
 def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
@@ -57,7 +109,7 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
     Parameters
     ----------
     controller : str
-        One of :data:`auvdepth.control.laws.CONTROLLERS`.
+        One of :data:`auvdepth.control.gains.CONTROLLERS`.
     x, xc, t, ref, gains, unc, opts : casadi.SX
         As for :func:`closed_loop_step`.
     p_nom : mapping
@@ -69,24 +121,25 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
         ``(x_m_applied, xc_next, diag)`` where diag holds :data:`OUTPUT_NAMES`
         except ``d`` and ``fail``.
     """
-    dt, rate, use_ndo = opts[0], opts[1], opts[2]
+    dt, rate, use_ndo = _opt(opts, "dt"), _opt(opts, "x_m_rate_max"), _opt(opts, "use_ndo")
     if controller == "backstepping":
         use_ndo = 0                                      # the paper's "without NDO" case
-    x_G_cmd, int_rates, diag = laws.law(controller, x, xc, t, ref, gains, unc, p_nom, opts[7], use_ndo)
+    x_G_cmd, int_rates, diag = laws.law(controller, x, xc, t, ref, gains, unc, p_nom, _opt(opts, "g_q_min"),
+                                        use_ndo)
     x_m_cmd = mechanisms.counterweight_for_x_G(p_nom, x_G_cmd)                    # eq. 7 inverted
-    x_m_prev = xc[1]
+    x_m_prev = xc[laws.XC_X_M]
     step = ca.fmin(ca.fmax(x_m_cmd - x_m_prev, -rate * dt), rate * dt)             # rate limit
     x_m = ca.fmin(ca.fmax(x_m_prev + step, p_nom["x_m_min"]), p_nom["x_m_max"])    # travel limit
     saturated = ca.fabs(x_m - x_m_cmd) > 1e-9
     x_G = mechanisms.centre_of_gravity(p_nom, x_m)[0]
     # NDO update with the applied x_G (eq. 14), forward Euler over dt.
-    if laws.family(controller) == "backstepping":
+    if family(controller) == "backstepping":
         L = gains[3]
-        F_next = xc[0] + dt * laws.ndo_rate(diag["f_q"], diag["g_q"], x_G, diag["d_hat"], L)
+        F_next = xc[laws.XC_F_HAT] + dt * laws.ndo_rate(diag["f_q"], diag["g_q"], x_G, diag["d_hat"], L)
     else:
-        F_next = xc[0]
+        F_next = xc[laws.XC_F_HAT]
     # Baseline integrators: conditional integration (frozen while saturated: anti-windup).
-    ints = xc[2:4] + ca.if_else(saturated, 0, 1) * dt * int_rates
+    ints = xc[laws.XC_INTEGRATORS] + ca.if_else(saturated, 0, 1) * dt * int_rates
     diag.update(x_G_cmd=x_G_cmd, x_m_cmd=x_m_cmd, x_m=x_m, x_G=x_G, saturated=saturated)
     return x_m, ca.vertcat(F_next, x_m, ints), diag
 
@@ -106,9 +159,10 @@ def failure_code(x_next, opts):
     casadi.SX
     """
     finite = ca.fabs(ca.sum1(x_next)) < 1e300         # false for NaN and inf
-    code = ca.if_else(x_next[IX["z"]] < opts[6], 4, 0)
-    code = ca.if_else(x_next[IX["z"]] > opts[5], 3, code)
-    code = ca.if_else(ca.fabs(x_next[IX["theta"]]) > opts[4], 2, code)
+    z, theta = x_next[IX["z"]], x_next[IX["theta"]]
+    code = ca.if_else(z < _opt(opts, "depth_min"), 4, 0)
+    code = ca.if_else(z > _opt(opts, "depth_max"), 3, code)
+    code = ca.if_else(ca.fabs(theta) > _opt(opts, "pitch_limit"), 2, code)
     return ca.if_else(finite, code, 1)
 
 
@@ -119,7 +173,7 @@ def _step_cached(vehicle_json, controller, substeps):
     xc = ca.SX.sym("xc", laws.N_XC)
     t = ca.SX.sym("t")
     ref = ca.SX.sym("ref", N_REF)
-    gains = ca.SX.sym("gains", laws.N_GAINS)
+    gains = ca.SX.sym("gains", N_GAINS)
     unc = ca.SX.sym("unc", 2)
     dist = ca.SX.sym("dist", 2)
     p = ca.SX.sym("p", len(PARAM_NAMES))
@@ -127,9 +181,9 @@ def _step_cached(vehicle_json, controller, substeps):
 
     x_m, xc_next, diag = controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom)
     plant = plant_ode_parametric()
-    u = ca.vertcat(x_m, opts[3])
+    u = ca.vertcat(x_m, _opt(opts, "n_prop"))
     f = lambda s: plant(s, u, p, dist)                                           # noqa: E731
-    x_next = rk4(f, x, opts[0], substeps)
+    x_next = rk4(f, x, _opt(opts, "dt"), substeps)
     # True d as the controller sees it: q_dot of the 6-DOF plant minus its model (eq. 12).
     d = f(x)[IX["q"]] - diag["f_q"] - diag["g_q"] * diag["x_G"]
     diag.update(d=d, fail=failure_code(x_next, opts))
@@ -153,7 +207,7 @@ def closed_loop_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> ca
         parameters are the runtime input ``p`` (normally ``vehicle.vector()``,
         perturbed by Monte Carlo).
     controller : str
-        One of :data:`auvdepth.control.laws.CONTROLLERS`.
+        One of :data:`auvdepth.control.gains.CONTROLLERS`.
     substeps : int
         RK4 sub-steps per control period.
 
@@ -163,5 +217,5 @@ def closed_loop_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> ca
         ``(x[12], xc[4], t, ref[48], gains[8], unc[2], dist[2], p[n_params], opts[8])
         -> (x_next[12], xc_next[4], y[N_Y])``.
     """
-    laws.check_controller(controller)
+    check_controller(controller)
     return _step_cached(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps"))

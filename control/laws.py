@@ -14,44 +14,18 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..errors import InputError
 from ..model.dynamics import IX, kinematics
 from .depth_plane import depth_plane_terms
+from .gains import check_controller, family
 from .reference import reference_expressions
 
-CONTROLLERS = ("backstepping-ndo", "backstepping", "los-pid", "pid")
-#: Gains per law family, in gain-vector order (the vector has N_GAINS slots).
-GAIN_NAMES = {
-    "backstepping": ("k1", "k2", "k3", "L", "U0"),
-    "los-pid": ("Kp", "Ki", "Kd", "lookahead", "theta_max"),
-    "pid": ("Kz", "Kzi", "Kzd", "Kp", "Ki", "Kd", "theta_max"),
-}
-#: Paper's gains (Section 4) and the baseline tuning recorded by ``auvdepth tune``
-#: (grid search on the constant 20 m case, see auvdepth.control.tuning and the README).
-DEFAULT_GAINS = {
-    "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
-    "los-pid": {"Kp": 0.48, "Ki": 0.16, "Kd": 0.1, "lookahead": 2.0, "theta_max": 1.2},
-    "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.12, "Ki": 0.04, "Kd": 0.05, "theta_max": 1.1},
-}
-#: Baseline gains that may be zero (a term switched off); all others must be > 0.
-GAINS_ZERO_OK = frozenset({"Ki", "Kzi", "Kzd", "Kd"})
-N_GAINS = 8
-N_XC = 4
+#: Controller state ``xc`` layout: the NDO state F_hat (eq. 14), the applied counterweight
+#: position x_m (m, the rate limiter's memory), and two integrator states of the baselines.
+XC_F_HAT, XC_X_M, XC_INTEGRATORS = 0, 1, slice(2, 4)
+N_XC = 4          # slots of xc (see XC_*)
 #: Names of the law's diagnostic outputs (same for every law; unused ones are 0).
 LAW_OUTPUTS = ("z_d", "z_d_dot", "e", "theta_d", "theta_d_dot", "alpha", "beta", "q_d", "q_d_dot",
                "f_q", "g_q", "d_hat", "guard")
-
-
-def check_controller(controller: str) -> str:
-    """Return ``controller`` if it is one of :data:`CONTROLLERS`, else raise :class:`InputError`."""
-    if controller not in CONTROLLERS:
-        raise InputError(f"unknown controller '{controller}'; choose one of {', '.join(CONTROLLERS)}")
-    return controller
-
-
-def family(controller: str) -> str:
-    """Law family of a controller name (``backstepping-ndo`` -> ``backstepping``)."""
-    return "backstepping" if controller.startswith("backstepping") else controller
 
 
 def assumed_state_derivative(x):
@@ -117,7 +91,7 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
     Parameters
     ----------
     controller : str
-        One of :data:`CONTROLLERS`.
+        One of :data:`auvdepth.control.gains.CONTROLLERS`.
     x : casadi.SX
         Measured 6-DOF state (12).
     xc : casadi.SX
@@ -127,7 +101,8 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
     table : casadi.SX
         Reference table (see :mod:`auvdepth.control.reference`).
     gains : casadi.SX
-        Gain vector (:data:`N_GAINS`), names in :data:`GAIN_NAMES`.
+        Gain vector (:data:`auvdepth.control.gains.N_GAINS` slots, names in
+        :data:`auvdepth.control.gains.GAIN_NAMES`).
     unc : casadi.SX
         ``(fq_scale, gq_scale)``: the controller's f_q and g_q are the nominal
         ones times these (model uncertainty, Fig. 9-10).
@@ -144,7 +119,7 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
         ``(x_G_cmd, integrator_rates (2), diag dict with LAW_OUTPUTS)``.
     """
     fam = family(check_controller(controller))
-    z, th, u, q = x[IX["z"]], x[IX["theta"]], x[IX["u"]], x[IX["q"]]
+    z = x[IX["z"]]
     z_d, z_d_dot, _, _ = reference_expressions(t, table)
     e = z - z_d                                                     # eq. 16
     f_q0, g_q0 = depth_plane_terms(x, p)
@@ -155,33 +130,44 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
     diag.update(z_d=z_d, z_d_dot=z_d_dot, e=e, f_q=f_q, g_q=g_q, guard=guard)
 
     if fam == "backstepping":
-        k1, k2, k3, L, U0 = (gains[i] for i in range(5))
-        s = ca.vertcat(x, t)
-        s_dot = ca.vertcat(assumed_state_derivative(x), 1)
-        theta_d = (k1 * e - z_d_dot) / U0                           # eq. 18b
-        alpha = th - theta_d                                        # eq. 18a
-        theta_d_dot = ca.jtimes(theta_d, s, s_dot)                  # by AD along the model
-        q_d = -k2 * alpha + theta_d_dot + u * e                     # eq. 22b (theta_d_dot, seed-notes)
-        q_d_dot = ca.jtimes(q_d, s, s_dot)
-        beta = q - q_d                                              # eq. 22a
-        d_hat = ndo_estimate(xc[0], q, L)                           # eq. 14
-        x_G = (-k3 * beta - f_q + q_d_dot - alpha - use_ndo * d_hat) / g_q   # eq. 26
-        diag.update(theta_d=theta_d, theta_d_dot=theta_d_dot, alpha=alpha, beta=beta, q_d=q_d, q_d_dot=q_d_dot,
-                    d_hat=d_hat)
-        return x_G, ca.vertcat(0, 0), diag
+        return _backstepping(x, xc, t, e, z_d_dot, f_q, g_q, gains, use_ndo, diag)
+    return _baseline(fam, x, xc, e, z_d_dot, gains, diag)
 
-    # Baselines (reconstructions, see README): desired pitch, then a PID pitch loop on x_G.
+
+def _backstepping(x, xc, t, e, z_d_dot, f_q, g_q, gains, use_ndo, diag):
+    """NDO + backstepping (eqs. 14, 16-26); arguments as computed in :func:`law`."""
+    th, u, q = x[IX["theta"]], x[IX["u"]], x[IX["q"]]
+    k1, k2, k3, L, U0 = (gains[i] for i in range(5))
+    s = ca.vertcat(x, t)
+    s_dot = ca.vertcat(assumed_state_derivative(x), 1)
+    theta_d = (k1 * e - z_d_dot) / U0                           # eq. 18b
+    alpha = th - theta_d                                        # eq. 18a
+    theta_d_dot = ca.jtimes(theta_d, s, s_dot)                  # by AD along the model
+    q_d = -k2 * alpha + theta_d_dot + u * e                     # eq. 22b (theta_d_dot, seed-notes)
+    q_d_dot = ca.jtimes(q_d, s, s_dot)
+    beta = q - q_d                                              # eq. 22a
+    d_hat = ndo_estimate(xc[XC_F_HAT], q, L)                    # eq. 14
+    x_G = (-k3 * beta - f_q + q_d_dot - alpha - use_ndo * d_hat) / g_q   # eq. 26
+    diag.update(theta_d=theta_d, theta_d_dot=theta_d_dot, alpha=alpha, beta=beta, q_d=q_d, q_d_dot=q_d_dot,
+                d_hat=d_hat)
+    return x_G, ca.vertcat(0, 0), diag
+
+
+def _baseline(fam, x, xc, e, z_d_dot, gains, diag):
+    """Baselines (reconstructions, see README): desired pitch, then a PID pitch loop on x_G."""
+    th, q = x[IX["theta"]], x[IX["q"]]
+    integrator = xc[XC_INTEGRATORS]
     if fam == "los-pid":
         Kp, Ki, Kd, lookahead, th_max = (gains[i] for i in range(5))
         theta_d = ca.atan(e / lookahead)                            # vertical-plane line of sight
-        depth_int_rate = zero
+        depth_int_rate = ca.SX(0)
     else:                                                           # pid
         Kz, Kzi, Kzd, Kp, Ki, Kd, th_max = (gains[i] for i in range(7))
         e_dot = kinematics(x)[IX["z"]] - z_d_dot
-        theta_d = Kz * e + Kzi * xc[2] + Kzd * e_dot                # depth loop -> desired pitch
+        theta_d = Kz * e + Kzi * integrator[0] + Kzd * e_dot        # depth loop -> desired pitch
         depth_int_rate = e
     theta_d = ca.fmin(ca.fmax(theta_d, -th_max), th_max)
     alpha = th - theta_d
-    x_G = Kp * alpha + Ki * xc[3] + Kd * q                          # pitch loop -> x_G (nose down for x_G > 0)
+    x_G = Kp * alpha + Ki * integrator[1] + Kd * q                  # pitch loop -> x_G (nose down for x_G > 0)
     diag.update(theta_d=theta_d, alpha=alpha)
     return x_G, ca.vertcat(depth_int_rate, alpha), diag

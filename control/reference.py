@@ -20,8 +20,8 @@ import pathlib
 import casadi as ca
 import numpy as np
 
-from ..files import read_toml
 from ..errors import InputError
+from ..files import read_toml
 
 MAX_SEGMENTS = 8
 ROW = 6

@@ -20,9 +20,10 @@ from __future__ import annotations
 import functools
 
 import casadi as ca
+import numpy as np
 
 from . import mechanisms
-from .parameters import PARAM_NAMES, Vehicle
+from .schema import PARAM_NAMES
 
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
@@ -207,7 +208,6 @@ def mass_matrix_min_eigenvalue(p_vector, x_m_values) -> float:
     float
         Positive for a physical vehicle (positive definite mass matrix).
     """
-    import numpy as np
     f = mass_matrix_function()
     worst = float("inf")
     for x_m in x_m_values:
@@ -288,7 +288,7 @@ def solve_mass_matrix(M, f):
     return ca.vertcat(*x)
 
 
-def plant_ode(vehicle: Vehicle) -> ca.Function:
+def plant_ode(vehicle) -> ca.Function:
     """The 6-DOF plant as a CasADi function with the vehicle's parameters baked in.
 
     Parameters

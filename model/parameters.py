@@ -1,4 +1,4 @@
-"""Vehicle parameter files: schema, loading and validation.
+"""Vehicle parameter files: loading and validation (the schema is :mod:`.schema`).
 
 A vehicle file is TOML; its tables only group the values.  The resolved
 parameter set uses the flat canonical names of
@@ -19,26 +19,9 @@ from importlib import resources
 
 from ..errors import VehicleError
 from . import mechanisms
+from .dynamics import mass_matrix_min_eigenvalue
+from .schema import PARAM_NAMES, SCHEMA, TABLE_OF
 
-#: Table -> parameter names, in the order of the resolved parameter vector.
-SCHEMA: dict[str, tuple[str, ...]] = {
-    "environment": ("rho", "g"),
-    "rigid_body": ("m_h", "l_hx", "l_hy", "l_hz", "m_m", "I_xx", "I_yy", "I_zz"),
-    "counterweight": ("x_m_min", "x_m_max", "x_m_rate_max"),
-    "ballast": ("V_fix", "l_fix", "S_c", "l_c", "x_p"),
-    "drag": ("X_uu", "Y_vv", "Z_ww", "Y_rr", "Z_qq", "M_ww", "N_vv", "M_qq", "N_rr", "K_pp"),
-    "added_mass": ("X_udot", "Y_vdot", "Z_wdot", "Y_rdot", "Z_qdot", "M_wdot", "N_vdot",
-                   "M_qdot", "N_rdot", "K_pdot"),
-    "lift": ("Z_uwl", "Z_uwf", "Z_uqf", "M_uwl", "M_uwf", "M_uqf",
-             "Y_uvl", "Y_uvf", "Y_urf", "N_uvl", "N_uvf", "N_urf"),
-    "propeller": ("U0", "n0", "K_T", "K_Q"),
-}
-
-#: Flat parameter names in vector order (the order of the runtime parameter vector).
-PARAM_NAMES: tuple[str, ...] = tuple(n for names in SCHEMA.values() for n in names)
-
-#: Flat parameter name -> the TOML table it belongs in.
-TABLE_OF = {n: t for t, names in SCHEMA.items() for n in names}
 _TOP_LEVEL = ("name",)
 
 #: Strictly positive parameters (name -> what it is, for the message).
@@ -260,7 +243,6 @@ def _check_physical(p: dict, path) -> None:
                                f"the counterweight travel must have x_m_min < x_m_max")
     # The mass matrix (rigid body + added mass, with the counterweight anywhere in its travel) must be
     # positive definite: M is affine in x_m, so checking both ends of the travel covers it.
-    from .dynamics import mass_matrix_min_eigenvalue
     lam = mass_matrix_min_eigenvalue([p[n] for n in PARAM_NAMES], (p["x_m_min"], p["x_m_max"]))
     if not lam > 0:
         _fail(path, "m_m", f"= {p['m_m']:g} kg with the CG offsets (l_hz = {p['l_hz']:g} m) and travel "

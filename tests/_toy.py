@@ -1,13 +1,13 @@
 """A tiny build spec shared by the build-cache tests and their subprocesses.
 
-Kept free of pytest and of package imports other than ``auvdepth.codegen.build``
+Kept free of pytest and of package imports other than ``auvdepth.codegen.compilation``
 so a child ``python -c`` can load it by file path.
 """
 
 import casadi
 import numpy as np
 
-from auvdepth.codegen.build import BuildSpec
+from auvdepth.codegen.compilation import BuildSpec
 
 NAME = "toylib"
 

@@ -15,10 +15,12 @@ import time
 import numpy as np
 import pytest
 
-from auvdepth.codegen import runner
-from auvdepth.codegen.bench import run_bench
+from auvdepth.codegen import library
+from auvdepth.scripts.simulation.batch import run_batch
+from auvdepth.scripts.simulation.simulate import simulate
+from auvdepth.scripts.studies.bench import run_bench
 from auvdepth.control.reference import composite
-from auvdepth.control.simulate import SimSettings, simulate_interpreted, step_inputs
+from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
 from auvdepth.model import load_vehicle
 
 SCENARIO = SimSettings(controller="backstepping-ndo", t_final=300.0)     # composite, 30,000 steps
@@ -31,7 +33,7 @@ def vehicle():
 
 @pytest.fixture(scope="module")
 def compiled(vehicle):
-    return runner.compiled_step(vehicle, SCENARIO.controller)
+    return library.compiled_step(vehicle, SCENARIO.controller)
 
 
 @pytest.fixture(scope="module")
@@ -41,9 +43,9 @@ def inputs(vehicle):
 
 def test_whole_run_is_far_faster_per_step_than_the_interpreted_loop(vehicle, compiled, inputs):
     short = dataclasses.replace(SCENARIO, t_final=3.0)                # 300 interpreted steps
-    simulate_interpreted(vehicle, composite(), dataclasses.replace(short, t_final=0.05))   # warm up
+    simulate(vehicle, composite(), dataclasses.replace(short, t_final=0.05), backend="interpreted")   # warm up
     start = time.perf_counter()
-    slow = simulate_interpreted(vehicle, composite(), short)
+    slow = simulate(vehicle, composite(), short, backend="interpreted")
     interpreted = (time.perf_counter() - start) / short.n_steps
     compiled.run(inputs, SCENARIO.n_steps)
     whole = min(_timed(lambda: compiled.run(inputs, SCENARIO.n_steps)) for _ in range(3)) / SCENARIO.n_steps
@@ -60,7 +62,7 @@ def _timed(fn):
 @pytest.mark.benchmark(group="one step")
 def test_bench_interpreted_step(benchmark, vehicle):
     s = dataclasses.replace(SCENARIO, t_final=1.0)                    # 100 steps in a Python loop
-    result = benchmark(simulate_interpreted, vehicle, composite(), s)
+    result = benchmark(simulate, vehicle, composite(), s, backend="interpreted")
     assert len(result.t) == s.n_steps and result.fail_code == 0
 
 
@@ -88,7 +90,7 @@ def test_bench_whole_run(benchmark, compiled, inputs):
 @pytest.mark.benchmark(group="batch")
 def test_bench_batch(benchmark, vehicle, compiled):
     unc = np.random.default_rng(0).uniform(0.7, 1.3, size=(20, 2))
-    batch = benchmark(runner.run_batch, vehicle, composite(), SCENARIO, unc=unc, decimate=100)
+    batch = benchmark(run_batch, vehicle, composite(), SCENARIO, unc=unc, decimate=100)
     assert batch.total_steps == 20 * SCENARIO.n_steps
 
 

@@ -1,4 +1,4 @@
-"""Build cache of auvdepth.codegen.build: hits, invalidation, corruption, races, errors."""
+"""Build cache of auvdepth.codegen.compilation: hits, invalidation, corruption, races, errors."""
 
 import ctypes
 import importlib.util
@@ -11,7 +11,7 @@ import time
 import pytest
 from numpy.testing import assert_allclose
 
-from auvdepth.codegen import build as B
+from auvdepth.codegen import compilation as B
 from auvdepth.errors import BuildError
 
 TOY_PATH = pathlib.Path(__file__).with_name("_toy.py")
@@ -95,7 +95,7 @@ CHILD = """
 import importlib.util, os, pathlib, sys, time
 spec = importlib.util.spec_from_file_location("_toy", sys.argv[1])
 toy = importlib.util.module_from_spec(spec); spec.loader.exec_module(toy)
-from auvdepth.codegen.build import build
+from auvdepth.codegen.compilation import build
 go = pathlib.Path(sys.argv[2])
 while not go.exists():
     time.sleep(0.005)

@@ -11,14 +11,17 @@ import math
 
 import numpy as np
 import pytest
+
+from auvdepth.control import gains
 from numpy.testing import assert_allclose, assert_array_equal
 
-from auvdepth.codegen import runner
-from auvdepth.codegen.build import build, validate
-from auvdepth.control import laws
+from auvdepth.codegen import library
+from auvdepth.scripts.simulation.batch import run_batch
+from auvdepth.scripts.simulation.simulate import simulate
+from auvdepth.codegen.compilation import build, validate
 from auvdepth.control.closed_loop import FAIL_CODES, N_Y, OUTPUT_NAMES, closed_loop_step
 from auvdepth.control.reference import composite, constant, uncertain
-from auvdepth.control.simulate import SimSettings, simulate_interpreted, step_inputs
+from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
 from auvdepth.errors import BuildError, InputError
 from auvdepth.model import PARAM_NAMES, STATE_NAMES, default_vehicle_path, load_vehicle
 from auvdepth.scripts import cli
@@ -35,9 +38,9 @@ def vehicle():
 def fresh_root(tmp_path, monkeypatch):
     """An empty build cache and an empty in-process cache."""
     monkeypatch.setenv("AUVDEPTH_BUILD_DIR", str(tmp_path))
-    runner.clear_cache()
+    library.clear_cache()
     yield tmp_path
-    runner.clear_cache()
+    library.clear_cache()
 
 
 def folders(root, prefix="cl_"):
@@ -61,8 +64,8 @@ def assert_same_run(gen, ref):
 
 def test_whole_run_matches_interpreted_composite_300s(vehicle):
     s = SimSettings(controller="backstepping-ndo", t_final=300.0)
-    gen = runner.simulate_generated(vehicle, composite(), s)
-    ref = simulate_interpreted(vehicle, composite(), s)
+    gen = simulate(vehicle, composite(), s)
+    ref = simulate(vehicle, composite(), s, backend="interpreted")
     assert ref.fail_code == 0 and len(ref.t) == 30000
     assert_same_run(gen, ref)
     # the run went somewhere: it tracks the composite reference's cosine part
@@ -78,17 +81,17 @@ def test_whole_run_matches_interpreted_composite_300s(vehicle):
 ])
 def test_short_runs_match_interpreted(vehicle, controller, scenario, changes):
     s = SimSettings(controller=controller, t_final=40.0, **changes)
-    gen = runner.simulate(vehicle, scenario(), s, backend="generated")
-    ref = runner.simulate(vehicle, scenario(), s, backend="interpreted")
+    gen = simulate(vehicle, scenario(), s, backend="generated")
+    ref = simulate(vehicle, scenario(), s, backend="interpreted")
     assert len(ref.t) == -(-s.n_steps // s.decimate)
     assert_same_run(gen, ref)
 
 
-@pytest.mark.parametrize("controller", laws.CONTROLLERS)
+@pytest.mark.parametrize("controller", gains.CONTROLLERS)
 def test_generated_step_matches_casadi_on_random_inputs(vehicle, controller):
     rng = np.random.default_rng(7)
     f = closed_loop_step(vehicle, controller)
-    cs = runner.compiled_step(vehicle, controller)
+    cs = library.compiled_step(vehicle, controller)
     base = step_inputs(vehicle, composite(), SimSettings(controller=controller))
     for _ in range(25):
         x = rng.normal(scale=[5, 5, 20, 0.2, 0.5, 1, 1, 0.2, 0.3, 0.1, 0.2, 0.1])
@@ -111,7 +114,7 @@ def test_run_with_t0_matches_the_shifted_interpreted_steps(vehicle):
     s = SimSettings(t_final=1.0)
     inp = step_inputs(vehicle, composite(), s)
     f = closed_loop_step(vehicle, s.controller)
-    out = runner.compiled_step(vehicle, s.controller).run(inp, 100, decimate=1, t0=49.5)
+    out = library.compiled_step(vehicle, s.controller).run(inp, 100, decimate=1, t0=49.5)
     x, xc = inp["x0"], inp["xc0"]
     fixed = (inp["ref"], inp["gains"], inp["unc"], inp["dist"], inp["p"], inp["opts"])
     for k in range(100):
@@ -128,7 +131,7 @@ def test_run_with_t0_matches_the_shifted_interpreted_steps(vehicle):
 # --------------------------------------------------------------------------- failures
 
 
-X0_NAN = tuple(math.nan if n == "u" else 0.0 for n in STATE_NAMES)
+X0_HUGE = tuple(1e300 if n == "u" else 0.0 for n in STATE_NAMES)   # overflows to inf in the first step
 
 
 @pytest.mark.parametrize("changes, code", [
@@ -137,19 +140,19 @@ X0_NAN = tuple(math.nan if n == "u" else 0.0 for n in STATE_NAMES)
     (dict(pitch_limit_deg=5.0, decimate=3), 2),
     (dict(buoyancy_offset=1e5), 4),
     (dict(buoyancy_offset=1e308), 1),
-    (dict(x0=X0_NAN), 1),
+    (dict(x0=X0_HUGE), 1),
 ])
 def test_failures_are_detected_like_the_interpreted_path(vehicle, changes, code):
     s = SimSettings(t_final=30.0, **changes)
-    gen = runner.simulate_generated(vehicle, composite(), s)
-    ref = simulate_interpreted(vehicle, composite(), s)
+    gen = simulate(vehicle, composite(), s)
+    ref = simulate(vehicle, composite(), s, backend="interpreted")
     assert ref.fail_code == code and code in FAIL_CODES
     assert_same_run(gen, ref)
     # the last row is the failing state, at the end of the failing step k
     k = round(gen.fail_time / s.dt) - 1
     assert gen.t[-1] == gen.fail_time and abs(gen.fail_time - (k + 1) * s.dt) < 1e-9
     inp = step_inputs(vehicle, composite(), s)
-    full = runner.compiled_step(vehicle, s.controller).run(inp, s.n_steps)
+    full = library.compiled_step(vehicle, s.controller).run(inp, s.n_steps)
     assert len(full.t) == k + 2                                      # t_0..t_k, then the failing state
     assert_array_equal(gen.x[-1], full.x[-1])
     assert_array_equal(full.t[:-1], np.arange(k + 1) * s.dt)
@@ -159,7 +162,7 @@ def test_failures_are_detected_like_the_interpreted_path(vehicle, changes, code)
 def test_off_grid_failure_is_covered(vehicle):
     """The decimated depth case above really fails between grid points."""
     s = SimSettings(t_final=30.0, depth_max=0.5, decimate=10)
-    gen = runner.simulate_generated(vehicle, composite(), s)
+    gen = simulate(vehicle, composite(), s)
     assert (round(gen.fail_time / s.dt) - 1) % s.decimate != 0
 
 
@@ -172,16 +175,16 @@ def test_batch_equals_runs_one_by_one_and_counts_the_diverging_run(vehicle):
     p[2, PARAM_NAMES.index("M_qq")] *= 1.5
     x0 = np.zeros((4, 12))
     x0[0, 2], x0[3, 10] = 2.0, 0.05
-    x0[1, 6] = math.nan                                              # diverges at once
+    x0[1, 6] = 1e300                                                # overflows: diverges at once
     unc = np.array([[1.0, 1.0], [1.0, 1.0], [0.7, 1.3], [1.2, 0.8]])
-    batch = runner.run_batch(vehicle, composite(), s, x0=x0, p=p, unc=unc, n_threads=2)
-    assert batch.x.shape == (4, runner._capacity(s.n_steps, s.decimate), 12)
+    batch = run_batch(vehicle, composite(), s, x0=x0, p=p, unc=unc, n_threads=2)
+    assert batch.x.shape == (4, library.capacity(s.n_steps, s.decimate), 12)
     assert batch.y.shape[2] == N_Y
     assert list(batch.fail_code) == [0, 1, 0, 0]
     assert batch.fail_time[1] == s.dt and np.isnan(batch.fail_time[[0, 2, 3]]).all()
     assert list(batch.n_done) == [s.n_steps, 1, s.n_steps, s.n_steps]
     for i in range(4):
-        alone = runner.simulate_generated(vehicle, composite(), batch.settings[i])
+        alone = simulate(vehicle, composite(), batch.settings[i])
         mine = batch.result(i)
         assert (mine.fail_code, len(mine.t)) == (alone.fail_code, int(batch.n_written[i]))
         assert_array_equal(mine.t, alone.t)
@@ -193,17 +196,17 @@ def test_batch_equals_runs_one_by_one_and_counts_the_diverging_run(vehicle):
 
 def test_batch_threads_gains_and_summaries(vehicle):
     s = SimSettings(controller="pid", t_final=15.0)
-    fam = laws.GAIN_NAMES["pid"]
-    gains = [dict(zip(fam, (0.12 * f, 0.002, 0.2, 0.12, 0.02, 0.1, 0.8))) for f in (0.5, 1.0, 2.0)]
-    one = runner.run_batch(vehicle, constant(10.0), s, gains=gains, n_threads=1, stats_from=2.0)
-    two = runner.run_batch(vehicle, constant(10.0), s, gains=np.array([list(g.values()) for g in gains]),
+    fam = gains.GAIN_NAMES["pid"]
+    runs = [dict(zip(fam, (0.12 * f, 0.002, 0.2, 0.12, 0.02, 0.1, 0.8))) for f in (0.5, 1.0, 2.0)]
+    one = run_batch(vehicle, constant(10.0), s, gains=runs, n_threads=1, stats_from=2.0)
+    two = run_batch(vehicle, constant(10.0), s, gains=np.array([list(g.values()) for g in runs]),
                            n_threads=3, stats_from=2.0)
     assert (one.threads, two.threads) == (1, 3)
     for name in ("x", "y", "fail_code", "x_final", "absmax", "rms", "n_stat"):
         assert_array_equal(getattr(one, name), getattr(two, name))
     assert not np.array_equal(one.x[0], one.x[2])                    # the gains reached the runs
     # summaries over every step from t >= 2 s, from the full-resolution rows
-    cs = runner.compiled_step(vehicle, "pid")
+    cs = library.compiled_step(vehicle, "pid")
     for i in range(3):
         full = cs.run(step_inputs(vehicle, constant(10.0), one.settings[i]), s.n_steps)
         rows = np.hstack([full.x, full.y])[full.t >= 2.0]
@@ -218,7 +221,7 @@ def test_batch_threads_gains_and_summaries(vehicle):
 
 def test_batch_without_series_and_stacked_inputs(vehicle):
     s = SimSettings(t_final=5.0)
-    cs = runner.compiled_step(vehicle, s.controller)
+    cs = library.compiled_step(vehicle, s.controller)
     inputs = [step_inputs(vehicle, composite(), dataclasses.replace(s, fq_scale=f)) for f in (0.8, 1.0, 1.2)]
     listed = cs.batch(inputs, s.n_steps, decimate=5)
     stacked = dict(inputs[0], unc=np.array([i["unc"] for i in inputs]))
@@ -234,30 +237,30 @@ def test_batch_without_series_and_stacked_inputs(vehicle):
 def test_batch_input_errors(vehicle):
     s = SimSettings(t_final=1.0)
     with pytest.raises(InputError, match=r"x0 must have shape \(N, 12\)"):
-        runner.run_batch(vehicle, composite(), s, x0=np.zeros((2, 11)))
+        run_batch(vehicle, composite(), s, x0=np.zeros((2, 11)))
     with pytest.raises(InputError, match="runs"):
-        runner.run_batch(vehicle, composite(), s, x0=np.zeros((2, 12)), unc=np.ones((3, 2)))
+        run_batch(vehicle, composite(), s, x0=np.zeros((2, 12)), unc=np.ones((3, 2)))
     with pytest.raises(InputError, match="share controller"):
-        runner.run_batch(vehicle, composite(), [s, dataclasses.replace(s, t_final=2.0)])
+        run_batch(vehicle, composite(), [s, dataclasses.replace(s, t_final=2.0)])
     with pytest.raises(InputError, match="unknown gain"):
-        runner.run_batch(vehicle, composite(), s, gains=[{"Kp": 1.0}])
+        run_batch(vehicle, composite(), s, gains=[{"Kp": 1.0}])
     with pytest.raises(InputError, match="decimate"):
-        runner.simulate_generated(vehicle, composite(), dataclasses.replace(s, decimate=0))
+        simulate(vehicle, composite(), dataclasses.replace(s, decimate=0))
     with pytest.raises(InputError, match="unknown backend"):
-        runner.simulate(vehicle, composite(), s, backend="matlab")
+        simulate(vehicle, composite(), s, backend="matlab")
 
 
 # --------------------------------------------------------------------------- build cache
 
 
 def test_second_call_is_a_cache_hit_and_binds_once(fresh_root, vehicle, monkeypatch):
-    first = runner.compiled_step(vehicle, "pid")
+    first = library.compiled_step(vehicle, "pid")
     assert (first.build_result.rebuilt, first.build_result.reason) == (True, "not built before")
     assert first.build_result.folder.parent == fresh_root
     assert first.build_result.folder.name.startswith("cl_pid-")
     bound = []
-    monkeypatch.setattr(runner, "bind", lambda *a: bound.append(a))
-    second = runner.compiled_step(vehicle, "pid")
+    monkeypatch.setattr(library, "bind", lambda *a: bound.append(a))
+    second = library.compiled_step(vehicle, "pid")
     assert (second.build_result.rebuilt, second.build_result.reason) == (False, "cache hit")
     assert second.build_result.path == first.build_result.path
     assert second._lib is first._lib and bound == []                # argtypes set once per library
@@ -265,34 +268,34 @@ def test_second_call_is_a_cache_hit_and_binds_once(fresh_root, vehicle, monkeypa
 
 def test_runtime_inputs_never_rebuild(fresh_root, vehicle):
     s = SimSettings(controller="pid", t_final=2.0)
-    base = runner.simulate_generated(vehicle, composite(), s)
-    library = runner.compiled_step(vehicle, "pid").build_result.path
-    mtime = library.stat().st_mtime_ns
+    base = simulate(vehicle, composite(), s)
+    lib_path = library.compiled_step(vehicle, "pid").build_result.path
+    mtime = lib_path.stat().st_mtime_ns
     changed = dataclasses.replace(s, gains={"Kz": 0.3}, fq_scale=0.7, gq_scale=1.2, x0=(0,) * 2 + (3.0,) + (0,) * 9,
                                   plant_params={"M_qq": -20.0, "m_m": 6.0}, pitch_torque=1.0, depth_max=50.0)
-    other = runner.simulate_generated(vehicle, uncertain(), changed)
+    other = simulate(vehicle, uncertain(), changed)
     assert not np.array_equal(other.x, base.x)
-    assert folders(fresh_root) == [library.parent.name]
-    assert library.stat().st_mtime_ns == mtime
-    assert runner.compiled_step(vehicle, "pid").build_result.reason == "cache hit"
+    assert folders(fresh_root) == [lib_path.parent.name]
+    assert lib_path.stat().st_mtime_ns == mtime
+    assert library.compiled_step(vehicle, "pid").build_result.reason == "cache hit"
 
 
 def test_changed_vehicle_or_substeps_rebuilds_only_that_library(fresh_root, vehicle, tmp_path_factory):
-    base = runner.compiled_step(vehicle, "pid").build_result
-    heavier = runner.compiled_step(vehicle.replace(I_yy=vehicle["I_yy"] * 1.1), "pid").build_result
+    base = library.compiled_step(vehicle, "pid").build_result
+    heavier = library.compiled_step(vehicle.replace(I_yy=vehicle["I_yy"] * 1.1), "pid").build_result
     assert heavier.rebuilt and heavier.folder != base.folder
     assert validate(base.folder, base.key) is None                  # the old library is untouched
-    sub2 = runner.compiled_step(vehicle, "pid", substeps=2).build_result
+    sub2 = library.compiled_step(vehicle, "pid", substeps=2).build_result
     assert sub2.rebuilt and sub2.folder not in (base.folder, heavier.folder)
     # a copy of the vehicle file: same values -> same library; an edited value -> a new one
     files = tmp_path_factory.mktemp("vehicles")
     text = default_vehicle_path().read_text()
     (files / "same.toml").write_text(text)
-    assert runner.compiled_step(load_vehicle(files / "same.toml"), "pid").build_result.reason == "cache hit"
+    assert library.compiled_step(load_vehicle(files / "same.toml"), "pid").build_result.reason == "cache hit"
     edited = text.replace("I_yy = 3.45 ", "I_yy = 3.6 ", 1)
     assert edited != text
     (files / "edited.toml").write_text(edited)
-    res = runner.compiled_step(load_vehicle(files / "edited.toml"), "pid").build_result
+    res = library.compiled_step(load_vehicle(files / "edited.toml"), "pid").build_result
     assert res.rebuilt and res.reason == "not built before"
     assert len(folders(fresh_root)) == 4
     # the other controllers were never built: one library per controller, on demand
@@ -300,12 +303,12 @@ def test_changed_vehicle_or_substeps_rebuilds_only_that_library(fresh_root, vehi
 
 
 def test_truncated_library_is_detected_and_rebuilt(fresh_root, vehicle):
-    spec = runner.step_spec(vehicle, "los-pid")
+    spec = library.step_spec(vehicle, "los-pid")
     first = build(spec)                                              # built, never loaded
     data = first.path.read_bytes()
     first.path.write_bytes(data[: len(data) // 3])
-    runner.clear_cache()
-    cs = runner.compiled_step(vehicle, "los-pid")
+    library.clear_cache()
+    cs = library.compiled_step(vehicle, "los-pid")
     assert cs.build_result.rebuilt and "manifest hash" in cs.build_result.reason
     assert cs.build_result.path == first.path and cs.build_result.path.read_bytes() == data
     inp = step_inputs(vehicle, composite(), SimSettings(controller="los-pid"))
@@ -319,7 +322,7 @@ def test_truncated_library_is_detected_and_rebuilt(fresh_root, vehicle):
 def test_missing_compiler_is_one_build_error(fresh_root, vehicle, monkeypatch, capsys):
     monkeypatch.setenv("CC", "no-such-cc-auvdepth")
     with pytest.raises(BuildError, match="C compiler 'no-such-cc-auvdepth' not found"):
-        runner.compiled_step(vehicle, "pid")
+        library.compiled_step(vehicle, "pid")
     assert cli.main(["regen", "--controller", "pid"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not found" in err and "Traceback" not in err

@@ -7,11 +7,14 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from auvdepth.control import laws, metrics
+from auvdepth.control import gains, laws
+from auvdepth.scripts.simulation import metrics
 from auvdepth.control import reference as R
 from auvdepth.control.closed_loop import OUTPUT_NAMES, closed_loop_step
 from auvdepth.control.depth_plane import depth_plane_function, depth_plane_terms
-from auvdepth.control.simulate import SimSettings, gain_vector, simulate_interpreted, step_inputs
+from auvdepth.control.gains import gain_vector
+from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
+from auvdepth.scripts.simulation.simulate import simulate
 from auvdepth.errors import InputError
 from auvdepth.model import load_vehicle, mechanisms, plant_ode
 from auvdepth.model.dynamics import IX
@@ -55,7 +58,7 @@ def test_depth_plane_affine_in_x_G(vehicle):
 def test_true_d_matches_6dof_minus_model(vehicle):
     """y's 'd' is q_dot of the 6-DOF plant minus f_q + g_q x_G (eq. 12), computed independently."""
     s = SimSettings(controller="backstepping-ndo", t_final=20.0)
-    r = simulate_interpreted(vehicle, R.constant(10.0), s)
+    r = simulate(vehicle, R.constant(10.0), s, backend="interpreted")
     f, dp = plant_ode(vehicle), depth_plane_function(vehicle)
     for k in range(0, len(r.t), 97):
         x, y = r.x[k], r.y[k]
@@ -145,7 +148,7 @@ def _first_command(vehicle, controller, x, t=0.0, depth=20.0):
     return np.array(y).ravel()
 
 
-@pytest.mark.parametrize("controller", laws.CONTROLLERS)
+@pytest.mark.parametrize("controller", gains.CONTROLLERS)
 def test_sign_convention_vehicle_above_target_dives(vehicle, controller):
     x = np.zeros(12)
     x[IX["u"]] = 1.2
@@ -157,7 +160,7 @@ def test_sign_convention_vehicle_above_target_dives(vehicle, controller):
     y = _first_command(vehicle, controller, x)
     assert y[OUTPUT_NAMES.index("theta_d")] > 0 and y[OUTPUT_NAMES.index("x_G_cmd")] < 0
     # in closed loop it pitches nose-down and dives
-    r = simulate_interpreted(vehicle, R.constant(20.0), SimSettings(controller=controller, t_final=10.0))
+    r = simulate(vehicle, R.constant(20.0), SimSettings(controller=controller, t_final=10.0), backend="interpreted")
     assert r.col("theta")[-1] < -0.2 and r.col("z")[-1] > 1.0 and r.col("w")[-1] > -1
 
 
@@ -180,7 +183,7 @@ def test_ndo_estimate_converges_at_rate_L(vehicle):
 
 def test_ndo_tracks_constant_pitch_torque_in_6dof(vehicle):
     s = SimSettings(controller="backstepping-ndo", t_final=120.0, pitch_torque=2.0)
-    r = simulate_interpreted(vehicle, R.constant(20.0), s)
+    r = simulate(vehicle, R.constant(20.0), s, backend="interpreted")
     late = r.t > 80
     d, d_hat = r.col("d")[late], r.col("d_hat")[late]
     expected = 2.0 / (vehicle["I_yy"] - vehicle["M_qdot"])     # the moment seen through eq. 12
@@ -236,7 +239,7 @@ def test_backstepping_error_decays_at_least_at_lyapunov_rate(vehicle):
 
 
 def test_constant_depth_settles_without_overshoot(vehicle):
-    r = simulate_interpreted(vehicle, R.constant(20.0), SimSettings(t_final=100.0, decimate=5))
+    r = simulate(vehicle, R.constant(20.0), SimSettings(t_final=100.0, decimate=5), backend="interpreted")
     m = metrics.compute_metrics(r)
     assert m["overshoot_m"] < 0.01               # the paper's "no overshoot" (a 0.2 mm offset remains)
     assert m["settling_time_s"] is not None and m["settling_time_s"] < 50
@@ -249,7 +252,7 @@ def test_ndo_removes_steady_state_error_under_model_error(vehicle):
     for ctrl in ("backstepping-ndo", "backstepping"):
         s = SimSettings(controller=ctrl, t_final=120.0, fq_scale=1.35, gq_scale=0.65, pitch_torque=1.0,
                         decimate=5)
-        r = simulate_interpreted(vehicle, R.constant(20.0), s)
+        r = simulate(vehicle, R.constant(20.0), s, backend="interpreted")
         out[ctrl] = abs(metrics.compute_metrics(r)["steady_state_error_m"])
     assert out["backstepping"] > 0.01
     assert out["backstepping-ndo"] < out["backstepping"] / 5
@@ -260,13 +263,13 @@ def test_equal_scaling_cancels_at_equilibrium(vehicle):
     ss = []
     for scale in (1.0, 1.35):
         s = SimSettings(controller="backstepping", t_final=100.0, fq_scale=scale, gq_scale=scale, decimate=5)
-        ss.append(metrics.compute_metrics(simulate_interpreted(vehicle, R.constant(20.0), s))["steady_state_error_m"])
+        ss.append(metrics.compute_metrics(simulate(vehicle, R.constant(20.0), s, backend="interpreted"))["steady_state_error_m"])
     assert abs(ss[0] - ss[1]) < 1e-4
 
 
 def test_actuator_limits_respected(vehicle):
     s = SimSettings(t_final=40.0, x_m_rate_max=0.3)
-    r = simulate_interpreted(vehicle, R.constant(20.0), s)
+    r = simulate(vehicle, R.constant(20.0), s, backend="interpreted")
     x_m = r.col("x_m")
     assert x_m.max() <= vehicle["x_m_max"] + 1e-12 and x_m.min() >= vehicle["x_m_min"] - 1e-12
     assert np.max(np.abs(np.diff(x_m))) <= 0.3 * s.dt + 1e-12
@@ -287,7 +290,7 @@ def test_slow_shifter_limit_cycles_with_paper_gains(vehicle):
     """Seed-notes: slower than ~0.15 m/s the paper's gains limit-cycle; a lower k1 restores stability."""
     def late_error(**kw):
         s = SimSettings(t_final=200.0, x_m_rate_max=0.05, decimate=10, **kw)
-        r = simulate_interpreted(vehicle, R.constant(20.0), s)
+        r = simulate(vehicle, R.constant(20.0), s, backend="interpreted")
         return np.max(np.abs(r.col("e")[r.t > 150]))
     assert late_error() > 0.3
     assert late_error(gains={"k1": 0.5}) < 0.05
@@ -363,9 +366,9 @@ def test_ndo_step_check_only_where_there_is_an_ndo(vehicle):
 def test_vehicle_u0_is_the_law_u0(vehicle):
     v = vehicle.replace(U0=1.1)
     g = step_inputs(v, R.constant(5.0), SimSettings(t_final=1.0))["gains"]
-    assert g[laws.GAIN_NAMES["backstepping"].index("U0")] == 1.1
+    assert g[gains.GAIN_NAMES["backstepping"].index("U0")] == 1.1
     g = step_inputs(v, R.constant(5.0), SimSettings(t_final=1.0, gains={"U0": 1.3}))["gains"]
-    assert g[laws.GAIN_NAMES["backstepping"].index("U0")] == 1.3
+    assert g[gains.GAIN_NAMES["backstepping"].index("U0")] == 1.3
 
 
 def test_reference_times_are_bounded(tmp_path):

@@ -15,10 +15,13 @@ import subprocess
 import numpy as np
 import pytest
 
-from auvdepth.codegen import embed
+from auvdepth.codegen import embed, embed_vectors
+from auvdepth.control.gains import EMBEDDABLE
+from auvdepth.scripts.studies import embed_vectors as recorder
 from auvdepth.control import closed_loop
 from auvdepth.control.reference import PRESETS
-from auvdepth.control.simulate import SimSettings, simulate_interpreted, step_inputs
+from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
+from auvdepth.scripts.simulation.simulate import simulate
 from auvdepth.model import STATE_NAMES, default_vehicle_path, load_vehicle
 from auvdepth.scripts.cli import main
 
@@ -38,11 +41,12 @@ def vehicle():
     return load_vehicle()
 
 
-@pytest.fixture(scope="module", params=embed.CONTROLLERS)
+@pytest.fixture(scope="module", params=EMBEDDABLE)
 def exported(request, tmp_path_factory, vehicle):
     """Export with the C test, compile it (warnings are errors), return (folder, exe, files)."""
     out = tmp_path_factory.mktemp(f"export-{request.param}")
-    files = embed.export_controller(vehicle, out, request.param, with_test=True, test_seconds=SECONDS)
+    vectors = recorder.record_test_vectors(vehicle, request.param, t_final=SECONDS)
+    files = embed.export_controller(vehicle, out, request.param, test_vectors=vectors)
     exe = out / "auvdepth_controller_test"
     proc = subprocess.run([_cc(), *CFLAGS, "-o", str(exe), "auvdepth_controller.c", "auvdepth_controller_test.c",
                            "-lm"], cwd=out, capture_output=True, text=True)
@@ -59,29 +63,29 @@ def _run(exe, vectors, *extra):
 
 def _reference_run(vehicle, controller):
     """The run the vectors must hold, recomputed here from the simulation API."""
-    x0 = tuple(embed.TEST_X0.get(n, 0.0) for n in STATE_NAMES)
-    s = SimSettings(controller=controller, t_final=SECONDS, x0=x0, x_m0=embed.TEST_X_M0)
+    x0 = tuple(recorder.TEST_X0.get(n, 0.0) for n in STATE_NAMES)
+    s = SimSettings(controller=controller, t_final=SECONDS, x0=x0, x_m0=recorder.TEST_X_M0)
     ref = PRESETS["composite"]()
-    return simulate_interpreted(vehicle, ref, s), step_inputs(vehicle, ref, s)
+    return simulate(vehicle, ref, s, backend="interpreted"), step_inputs(vehicle, ref, s)
 
 
 def test_c_controller_agrees_with_python_step_by_step(exported):
     controller, out, exe, _ = exported
-    vec = embed.read_test_vectors(out / "auvdepth_test_vectors.txt")
+    vec = embed_vectors.read_test_vectors(out / "auvdepth_test_vectors.txt")
     proc, max_rel = _run(exe, out / "auvdepth_test_vectors.txt")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert max_rel is not None and max_rel < 1e-12, proc.stdout
     # It replayed every recorded step, and the saturated steps it saw are the recorded ones.
     m = re.search(r"^steps (\d+) \(saturated (\d+)\)", proc.stdout, re.M)
     assert int(m.group(1)) == len(vec.t) == round(SECONDS / 0.01)
-    assert int(m.group(2)) == int(vec.diag[:, embed.DIAG_NAMES.index("saturated")].sum())
+    assert int(m.group(2)) == int(vec.diag[:, embed_vectors.DIAG_NAMES.index("saturated")].sum())
 
 
 def test_c_test_program_fails_on_a_difference(exported, tmp_path):
     """Perturb the largest recorded d_hat (it depends on the carried NDO state) by 1e-9 relative."""
     _, out, exe, _ = exported
-    vec = embed.read_test_vectors(out / "auvdepth_test_vectors.txt")
-    d_hat = vec.diag[:, embed.DIAG_NAMES.index("d_hat")]
+    vec = embed_vectors.read_test_vectors(out / "auvdepth_test_vectors.txt")
+    d_hat = vec.diag[:, embed_vectors.DIAG_NAMES.index("d_hat")]
     step = int(np.argmax(np.abs(d_hat)))
     assert step > 0 and d_hat[step] != 0.0
     lines = (out / "auvdepth_test_vectors.txt").read_text().splitlines()
@@ -89,7 +93,7 @@ def test_c_test_program_fails_on_a_difference(exported, tmp_path):
     k = data[4 + step]              # after: format+steps, config, reference table, initial state
     cols = lines[k].split()
     assert float(cols[0]) == vec.t[step]
-    j = 1 + len(STATE_NAMES) + 1 + embed.DIAG_NAMES.index("d_hat")
+    j = 1 + len(STATE_NAMES) + 1 + embed_vectors.DIAG_NAMES.index("d_hat")
     assert float(cols[j]) == d_hat[step]
     cols[j] = repr(float(d_hat[step]) * (1 + 1e-9))
     lines[k] = " ".join(cols)
@@ -103,21 +107,21 @@ def test_c_test_program_fails_on_a_difference(exported, tmp_path):
 def test_vectors_hold_the_closed_loop_run(exported, vehicle):
     """The recorded inputs/outputs are those of an independent interpreted run; they exercise the limits."""
     controller, out, _, _ = exported
-    vec = embed.read_test_vectors(out / "auvdepth_test_vectors.txt")
+    vec = embed_vectors.read_test_vectors(out / "auvdepth_test_vectors.txt")
     res, inp = _reference_run(vehicle, controller)
     assert vec.controller == controller
     np.testing.assert_array_equal(vec.t, res.t)
     np.testing.assert_array_equal(vec.x, res.x)
     np.testing.assert_array_equal(vec.x_m, res.col("x_m"))
-    for j, n in enumerate(embed.DIAG_NAMES):
+    for j, n in enumerate(embed_vectors.DIAG_NAMES):
         np.testing.assert_array_equal(vec.diag[:, j], res.col(n), err_msg=n)
     np.testing.assert_array_equal(vec.ref, inp["ref"])
     assert vec.F_hat0 == inp["xc0"][0] != 0.0                     # a non-trivial NDO start
     assert vec.x_m0 == inp["xc0"][1] != 0.0
     opts = dict(zip(closed_loop.OPT_NAMES, inp["opts"]))
-    assert [vec.config[n] for n in embed.CONFIG_OPTS] == [opts[n] for n in embed.CONFIG_OPTS]
+    assert [vec.config[n] for n in embed_vectors.CONFIG_OPTS] == [opts[n] for n in embed_vectors.CONFIG_OPTS]
     # Rate limit and travel limit both bind somewhere, and the law is free elsewhere.
-    sat = vec.diag[:, embed.DIAG_NAMES.index("saturated")]
+    sat = vec.diag[:, embed_vectors.DIAG_NAMES.index("saturated")]
     assert 0 < sat.sum() < len(sat)
     rate_step = opts["x_m_rate_max"] * opts["dt"]
     assert np.any(np.isclose(np.abs(np.diff(vec.x_m)), rate_step, rtol=1e-9))
@@ -139,7 +143,7 @@ def test_exported_function_is_the_closed_loop_controller(vehicle):
         xc = np.array(xc).ravel()
     np.testing.assert_allclose(x_m, res.col("x_m"), rtol=1e-12, atol=1e-15)
     diag = np.array(diag)
-    for j, n in enumerate(embed.DIAG_NAMES):
+    for j, n in enumerate(embed_vectors.DIAG_NAMES):
         np.testing.assert_allclose(diag[:, j], res.col(n), rtol=1e-12, atol=1e-15, err_msg=n)
 
 

@@ -6,10 +6,11 @@ import struct
 
 import pytest
 
-from auvdepth.control import experiments as E
+from auvdepth.scripts.studies import claims, report, scenarios
 from auvdepth.control import reference as R
-from auvdepth.control.metrics import METRIC_NAMES
-from auvdepth.control.simulate import SimSettings, simulate_interpreted
+from auvdepth.scripts.simulation.metrics import METRIC_NAMES
+from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.simulation.simulate import simulate
 from auvdepth.model import load_vehicle
 from auvdepth.scripts.cli import main
 
@@ -29,7 +30,7 @@ def results(figures_dir):
 
 
 def _expected_pngs():
-    return [f for sc in E.scenarios() for f in (sc.depth_png, sc.states_png) if f]
+    return [f for sc in scenarios.scenarios() for f in (sc.depth_png, sc.states_png) if f]
 
 
 def test_figure_names_map_to_the_paper():
@@ -50,12 +51,12 @@ def test_all_pngs_written_and_valid(figures_dir):
 
 def test_results_md_one_row_per_run_and_claims(figures_dir):
     md = (figures_dir / "results.md").read_text()
-    runs = E.run_list(quick=True)
+    runs = scenarios.run_list(quick=True)
     metrics_section = md.split("## Metrics of every run")[1].split("## Paper's claims")[0]
     rows = [line for line in metrics_section.splitlines() if line.startswith("| ") and "/" in line.split("|")[1]]
     assert [r.split("|")[1].strip() for r in rows] == [r.id for r in runs]
     assert "## Paper's claims vs this project" in md
-    for title in E.CLAIM_TITLES.values():
+    for title in claims.CLAIM_TITLES.values():
         assert title.replace("|", "\\|") in md
     assert "20 m" in md and "gives no value" in md                  # the constant-depth choice is stated
     assert "dt = 0.01 s" in md
@@ -66,8 +67,8 @@ def test_results_md_numbers_are_the_json_numbers(figures_dir, results):
     for run in results["runs"]:
         line = next(l for l in md.splitlines() if l.startswith(f"| {run['id']} |"))
         cells = [c.strip() for c in line.strip("|").split("|")]
-        heads = [h for _, h in E.TABLE_COLUMNS]
-        for (key, _), cell in zip(E.TABLE_COLUMNS, cells[4:4 + len(heads)]):
+        heads = [h for _, h in report.TABLE_COLUMNS]
+        for (key, _), cell in zip(report.TABLE_COLUMNS, cells[4:4 + len(heads)]):
             v = run["metrics"][key]
             if v is None:
                 assert cell == "n/a"
@@ -81,11 +82,11 @@ def test_json_metrics_equal_an_independent_interpreted_run(results):
     settings = SimSettings(controller=s["controller"], dt=s["dt"], t_final=s["t_final"], substeps=s["substeps"],
                            fq_scale=s["fq_scale"], gq_scale=s["gq_scale"], pitch_torque=s["pitch_torque"],
                            ideal_actuator=s["ideal_actuator"])
-    assert (s["fq_scale"], s["gq_scale"]) == (1 + E.MODEL_ERROR, 1 - E.MODEL_ERROR)
+    assert (s["fq_scale"], s["gq_scale"]) == (1 + scenarios.MODEL_ERROR, 1 - scenarios.MODEL_ERROR)
     ref = R.Reference("uncertain", tuple(tuple(row) for row in run["reference_rows"]))
     assert ref.rows == R.uncertain().rows
-    res = simulate_interpreted(load_vehicle(), ref, settings)
-    from auvdepth.control.metrics import compute_metrics
+    res = simulate(load_vehicle(), ref, settings, backend="interpreted")
+    from auvdepth.scripts.simulation.metrics import compute_metrics
     m = compute_metrics(res)
     for k in METRIC_NAMES:
         if m[k] is None:
@@ -100,13 +101,13 @@ def test_json_claims_are_recomputed_from_json_metrics(results):
         m = by_id[c["run"]]
         if c["claim"] == "ndo":
             other = by_id[c["run"].replace("/backstepping-ndo", "/backstepping")]
-            again = E.claim_ndo(c["run"], m, other)
+            again = claims.claim_ndo(c["run"], m, other)
         elif c["claim"] == "convergence":
-            again = E.claim_convergence(c["run"], m)
+            again = claims.claim_convergence(c["run"], m)
         elif c["claim"] == "pitch":
-            again = E.claim_pitch(c["run"], m)
+            again = claims.claim_pitch(c["run"], m)
         elif c["claim"] == "roll":
-            again = E.claim_roll(c["run"], m)
+            again = claims.claim_roll(c["run"], m)
         else:
             continue
         assert again == c
@@ -120,52 +121,52 @@ def _m(**kw):
 
 
 def test_overshoot_verdict():
-    assert E.claim_no_overshoot("r", _m(overshoot_m=0.5))["verdict"].startswith("differs")
-    assert "0.5 m" in E.claim_no_overshoot("r", _m(overshoot_m=0.5))["verdict"]
-    assert E.claim_no_overshoot("r", _m(overshoot_m=0.002))["verdict"] == "holds"
+    assert claims.claim_no_overshoot("r", _m(overshoot_m=0.5))["verdict"].startswith("differs")
+    assert "0.5 m" in claims.claim_no_overshoot("r", _m(overshoot_m=0.5))["verdict"]
+    assert claims.claim_no_overshoot("r", _m(overshoot_m=0.002))["verdict"] == "holds"
 
 
 def test_convergence_verdict():
-    assert E.claim_convergence("r", _m(settling_time_s=21.0))["holds"]
-    slow = E.claim_convergence("r", _m(settling_time_s=39.6))
+    assert claims.claim_convergence("r", _m(settling_time_s=21.0))["holds"]
+    slow = claims.claim_convergence("r", _m(settling_time_s=39.6))
     assert not slow["holds"] and "39.6 s" in slow["verdict"] and "slower" in slow["verdict"]
-    assert "faster" in E.claim_convergence("r", _m(settling_time_s=5.0))["verdict"]
-    assert E.claim_convergence("r", _m(settling_time_s=None))["verdict"].startswith("differs")
+    assert "faster" in claims.claim_convergence("r", _m(settling_time_s=5.0))["verdict"]
+    assert claims.claim_convergence("r", _m(settling_time_s=None))["verdict"].startswith("differs")
 
 
 def test_pitch_and_roll_verdicts():
-    assert E.claim_pitch("r", _m(max_abs_pitch_deg=69.0))["holds"]
-    assert E.claim_pitch("r", _m(max_abs_pitch_deg=71.0))["verdict"].startswith("differs")
-    assert E.claim_roll("r", _m(max_abs_roll_deg=4.8))["holds"]
-    assert E.claim_roll("r", _m(max_abs_roll_deg=12.0))["verdict"].startswith("differs")
+    assert claims.claim_pitch("r", _m(max_abs_pitch_deg=69.0))["holds"]
+    assert claims.claim_pitch("r", _m(max_abs_pitch_deg=71.0))["verdict"].startswith("differs")
+    assert claims.claim_roll("r", _m(max_abs_roll_deg=4.8))["holds"]
+    assert claims.claim_roll("r", _m(max_abs_roll_deg=12.0))["verdict"].startswith("differs")
 
 
 def test_tracking_verdict():
-    good = E.claim_tracking("r", _m(rms_error_m=0.02), {"los-pid": _m(rms_error_m=1.4), "pid": _m(rms_error_m=1.3)})
+    good = claims.claim_tracking("r", _m(rms_error_m=0.02), {"los-pid": _m(rms_error_m=1.4), "pid": _m(rms_error_m=1.3)})
     assert good["holds"]
-    worse = E.claim_tracking("r", _m(rms_error_m=0.02), {"los-pid": _m(rms_error_m=0.01)})
+    worse = claims.claim_tracking("r", _m(rms_error_m=0.02), {"los-pid": _m(rms_error_m=0.01)})
     assert not worse["holds"] and "los-pid" in worse["verdict"]
-    big = E.claim_tracking("r", _m(rms_error_m=0.5), {"pid": _m(rms_error_m=1.0)})
+    big = claims.claim_tracking("r", _m(rms_error_m=0.5), {"pid": _m(rms_error_m=1.0)})
     assert not big["holds"] and "0.5 m" in big["verdict"]
 
 
 def test_ndo_verdict():
-    assert E.claim_ndo("r", _m(steady_state_error_m=0.0002), _m(steady_state_error_m=0.013))["holds"]
-    partly = E.claim_ndo("r", _m(steady_state_error_m=0.005), _m(steady_state_error_m=0.013))
+    assert claims.claim_ndo("r", _m(steady_state_error_m=0.0002), _m(steady_state_error_m=0.013))["holds"]
+    partly = claims.claim_ndo("r", _m(steady_state_error_m=0.005), _m(steady_state_error_m=0.013))
     assert not partly["holds"] and "2.6-fold" in partly["verdict"]
-    none = E.claim_ndo("r", _m(steady_state_error_m=-0.02), _m(steady_state_error_m=0.013))
+    none = claims.claim_ndo("r", _m(steady_state_error_m=-0.02), _m(steady_state_error_m=0.013))
     assert none["verdict"] == "differs: the NDO does not reduce it"
 
 
 def test_failed_run_never_holds():
     failed = _m(failure="simulation stopped at t = 3.00 s: pitch beyond the pitch limit")
-    for c in (E.claim_no_overshoot("r", failed), E.claim_convergence("r", failed), E.claim_pitch("r", failed),
-              E.claim_ndo("r", failed, _m())):
+    for c in (claims.claim_no_overshoot("r", failed), claims.claim_convergence("r", failed), claims.claim_pitch("r", failed),
+              claims.claim_ndo("r", failed, _m())):
         assert not c["holds"] and "pitch beyond" in c["verdict"]
 
 
 def test_model_error_directions():
-    sc = {s.key: s for s in E.scenarios()}
+    sc = {s.key: s for s in scenarios.scenarios()}
     fig9 = sc["uncertain_model_error"]
     assert fig9.fq_scale > 1 > fig9.gq_scale                         # opposite directions (seed notes)
     assert 0.3 <= fig9.fq_scale - 1 <= 0.4 and 0.3 <= 1 - fig9.gq_scale <= 0.4
@@ -183,7 +184,7 @@ def test_bad_out_is_one_line_exit_2(tmp_path, capsys):
 
 
 def test_faster_than_baselines_verdict_from_numbers():
-    from auvdepth.control.experiments import claim_faster_than_baselines
+    from auvdepth.scripts.studies.claims import claim_faster_than_baselines
     m = {"settling_time_s": 20.0, "failure": None}
     assert claim_faster_than_baselines("r", m, {"pid": {"settling_time_s": 30.0}})["holds"]
     v = claim_faster_than_baselines("r", m, {"pid": {"settling_time_s": 18.0}, "los-pid": {"settling_time_s": 25.0}})

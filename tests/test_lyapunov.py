@@ -10,8 +10,12 @@ import math
 import numpy as np
 import pytest
 
-from auvdepth.control import lyapunov as ly
-from auvdepth.control import reference, simulate
+
+from auvdepth.control import bounds, gain_conditions, lyapunov as ly
+from auvdepth.scripts.studies import lyapunov_run
+from auvdepth.control import reference
+from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.simulation.simulate import simulate
 from auvdepth.errors import InputError
 from auvdepth.model import load_vehicle
 from auvdepth.model.dynamics import IX
@@ -138,9 +142,9 @@ PAPER_GAINS = {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28}
 
 
 def test_given_eps_reproduce_eqs_34_35_37():
-    b = ly.default_bounds()
+    b = bounds.default_bounds()
     for eps in HAND_EPS:
-        gc = ly.analyse(PAPER_GAINS, eps, b)
+        gc = gain_conditions.analyse(PAPER_GAINS, eps, b)
         rho_terms, mu = _paper_terms(PAPER_GAINS, eps, b)
         np.testing.assert_allclose([c.rho_term for c in gc.conditions], rho_terms, rtol=1e-12)
         assert gc.rho == pytest.approx(min(rho_terms), rel=1e-12)
@@ -150,8 +154,8 @@ def test_given_eps_reproduce_eqs_34_35_37():
 
 
 def test_optimised_eps_give_the_tightest_bound():
-    b = ly.default_bounds()
-    best = ly.analyse(PAPER_GAINS, None, b)
+    b = bounds.default_bounds()
+    best = gain_conditions.analyse(PAPER_GAINS, None, b)
     assert best.eps_optimised and best.solver["success"] and best.solver["feasible"]
     assert best.ok and best.ultimate_bound is not None
     # no larger than hand-picked feasible eps ...
@@ -163,7 +167,7 @@ def test_optimised_eps_give_the_tightest_bound():
     rng = np.random.default_rng(7)
     n_feasible = 0
     for _ in range(2000):
-        eps = {k: best.eps[k] * math.exp(rng.uniform(-1.5, 1.5)) for k in ly.EPS_NAMES}
+        eps = {k: best.eps[k] * math.exp(rng.uniform(-1.5, 1.5)) for k in gain_conditions.EPS_NAMES}
         rho_terms, mu = _paper_terms(PAPER_GAINS, eps, b)
         if min(rho_terms) > 0:
             n_feasible += 1
@@ -172,54 +176,54 @@ def test_optimised_eps_give_the_tightest_bound():
 
 
 def test_partly_fixed_eps_stay_fixed():
-    gc = ly.analyse(PAPER_GAINS, {"eps1": 0.3, "eps5": 0.08})
+    gc = gain_conditions.analyse(PAPER_GAINS, {"eps1": 0.3, "eps5": 0.08})
     assert gc.eps["eps1"] == 0.3 and gc.eps["eps5"] == 0.08
     assert gc.solver["success"]
-    assert gc.ultimate_bound >= ly.analyse(PAPER_GAINS).ultimate_bound - 1e-9
+    assert gc.ultimate_bound >= gain_conditions.analyse(PAPER_GAINS).ultimate_bound - 1e-9
 
 
 def test_lowering_k3_below_eps4_dphi_plus_eps5_fails_condition_3():
-    b = ly.default_bounds()
+    b = bounds.default_bounds()
     eps = HAND_EPS[0]
     threshold = eps["eps4"] * b["Delta_phi"] + eps["eps5"]
-    above = ly.check_conditions(dict(PAPER_GAINS, k3=1.1 * threshold), eps, b)[2]
-    below = ly.check_conditions(dict(PAPER_GAINS, k3=0.9 * threshold), eps, b)[2]
+    above = gain_conditions.check_conditions(dict(PAPER_GAINS, k3=1.1 * threshold), eps, b)[2]
+    below = gain_conditions.check_conditions(dict(PAPER_GAINS, k3=0.9 * threshold), eps, b)[2]
     assert above["ok"] and above.margin == pytest.approx(0.1 * threshold, rel=1e-9)
     assert not below["ok"] and below.margin == pytest.approx(-0.1 * threshold, rel=1e-9)
     assert below.rhs == pytest.approx(threshold, rel=1e-12) and "(34.3)" in below.name
-    gc = ly.analyse(dict(PAPER_GAINS, k3=0.9 * threshold), eps, b)
+    gc = gain_conditions.analyse(dict(PAPER_GAINS, k3=0.9 * threshold), eps, b)
     assert gc.rho < 0 and gc.ultimate_bound is None and not gc.ok
 
 
 def test_no_eps_exists_when_k3_L_is_below_a_quarter():
     # Conditions 3 and 4 need eps5 < k3 and 1/(4 eps5) < L: impossible for k3 L < 1/4.
-    conds = ly.check_conditions(dict(PAPER_GAINS, k3=0.04, L=5.0))
+    conds = gain_conditions.check_conditions(dict(PAPER_GAINS, k3=0.04, L=5.0))
     assert [c.ok for c in conds][2:] == [False, False]
-    assert ly.analyse(dict(PAPER_GAINS, k3=0.04)).solver["feasible"] is False
-    assert all(c.ok for c in ly.check_conditions(dict(PAPER_GAINS, k3=0.06, L=5.0)))
+    assert gain_conditions.analyse(dict(PAPER_GAINS, k3=0.04)).solver["feasible"] is False
+    assert all(c.ok for c in gain_conditions.check_conditions(dict(PAPER_GAINS, k3=0.06, L=5.0)))
 
 
 def test_corrected_variant_scales_condition_2():
-    b = dict(ly.default_bounds(), Delta_phi=0.3)
+    b = dict(bounds.default_bounds(), Delta_phi=0.3)
     eps = HAND_EPS[1]
-    printed = ly.check_conditions(PAPER_GAINS, eps, b, "printed")[1]
-    corrected = ly.check_conditions(PAPER_GAINS, eps, b, "corrected")[1]
+    printed = gain_conditions.check_conditions(PAPER_GAINS, eps, b, "printed")[1]
+    corrected = gain_conditions.check_conditions(PAPER_GAINS, eps, b, "corrected")[1]
     assert corrected.rhs == pytest.approx(printed.rhs / (1 - 0.3), rel=1e-12)
     rt, _ = _paper_terms(PAPER_GAINS, eps, b, "corrected")
     assert corrected.rho_term == pytest.approx(rt[1], rel=1e-12)
     # a k2 between the two thresholds passes as printed and fails corrected
     k2 = 0.5 * (printed.rhs + corrected.rhs)
-    assert ly.check_conditions(dict(PAPER_GAINS, k2=k2), eps, b, "printed")[1].ok
-    assert not ly.check_conditions(dict(PAPER_GAINS, k2=k2), eps, b, "corrected")[1].ok
+    assert gain_conditions.check_conditions(dict(PAPER_GAINS, k2=k2), eps, b, "printed")[1].ok
+    assert not gain_conditions.check_conditions(dict(PAPER_GAINS, k2=k2), eps, b, "corrected")[1].ok
 
 
 def test_condition_1_uses_u_min():
-    b = ly.default_bounds()
+    b = bounds.default_bounds()
     eps = HAND_EPS[0]
-    c1 = ly.check_conditions(PAPER_GAINS, eps, b)[0]
+    c1 = gain_conditions.check_conditions(PAPER_GAINS, eps, b)[0]
     assert c1.rhs == pytest.approx((1 / (4 * eps["eps1"]) + eps["eps2"] * b["u_max"] * b["Delta_phi"])
                                    * PAPER_GAINS["U0"] / b["u_min"], rel=1e-12)
-    c1_zero = ly.check_conditions(PAPER_GAINS, eps, dict(b, u_min=0.0))[0]
+    c1_zero = gain_conditions.check_conditions(PAPER_GAINS, eps, dict(b, u_min=0.0))[0]
     assert not c1_zero.ok and c1_zero.as_dict()["rhs"] is None       # u = 0: no k1 satisfies it
 
 
@@ -233,14 +237,14 @@ def test_condition_1_uses_u_min():
     ({"theta_max_deg": 95.0}, "'theta_max_deg'"),
 ])
 def test_bounds_validation_names_the_key(change, needle):
-    b = dict(ly.default_bounds())
+    b = dict(bounds.default_bounds())
     for k, v in change.items():
         if v is None:
             del b[k]
         else:
             b[k] = v
     with pytest.raises(InputError, match=needle.replace("(", r"\(").replace(")", r"\)")):
-        ly.validate_bounds(b, "f.toml")
+        bounds.validate_bounds(b, "f.toml")
 
 
 # ---- CLI ------------------------------------------------------------------------------------
@@ -266,7 +270,7 @@ def test_cli_json_schema(capsys):
     for c in d["conditions"]:
         assert {"name", "lhs", "rhs", "margin", "ok"} <= set(c)
         assert c["ok"] is True and c["margin"] > 0
-    assert set(d["eps"]) == set(ly.EPS_NAMES) and set(d["bounds"]) == set(ly.BOUND_NAMES)
+    assert set(d["eps"]) == set(gain_conditions.EPS_NAMES) and set(d["bounds"]) == set(bounds.BOUND_NAMES)
     assert d["ultimate_bound"] == pytest.approx(math.sqrt(d["mu"] / d["rho"]), rel=1e-12)
 
 
@@ -292,7 +296,7 @@ def test_cli_malformed_bounds_exit_2(capsys, tmp_path, body, needle):
 
 
 def test_cli_bounds_file_roundtrip(capsys, tmp_path):
-    b = dict(ly.default_bounds(), Delta_d=0.5)
+    b = dict(bounds.default_bounds(), Delta_d=0.5)
     f = tmp_path / "b.toml"
     f.write_text("".join(f"{k} = {v!r}\n" for k, v in b.items()))
     code, out, _ = _cli(capsys, "--bounds", str(f), "--json", "--eps", ",".join(f"{k}={v}" for k, v in
@@ -306,9 +310,9 @@ def test_cli_bounds_file_roundtrip(capsys, tmp_path):
 
 @pytest.fixture(scope="module")
 def short_run(vehicle):
-    s = simulate.SimSettings(t_final=40.0)
-    result = simulate.simulate_interpreted(vehicle, reference.constant(20.0), s)
-    return result, ly.check_run(result, vehicle, t_from=30.0)
+    s = SimSettings(t_final=40.0)
+    result = simulate(vehicle, reference.constant(20.0), s, backend="interpreted")
+    return result, lyapunov_run.check_run(result, vehicle, t_from=30.0)
 
 
 def test_run_sups_are_the_measured_sups(short_run):
@@ -346,10 +350,10 @@ def test_run_eq37_margin(short_run):
 
 
 def test_reference_kinks_of_the_composite():
-    kinks = ly.reference_kinks(reference.composite())
+    kinks = lyapunov_run.reference_kinks(reference.composite())
     assert [k["t"] for k in kinks] == [50.0, 100.0]                  # ż_d jumps 0.3 -> -0.2 -> 0
     assert kinks[1]["jumps"] == ["z_d_dot", "z_d_ddot"]
-    assert ly.reference_kinks(reference.constant(5.0)) == []
+    assert lyapunov_run.reference_kinks(reference.constant(5.0)) == []
 
 
 def test_cli_from_run_json(capsys):

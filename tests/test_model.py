@@ -10,7 +10,7 @@ from numpy.testing import assert_allclose
 from auvdepth.model import PARAM_NAMES, STATE_NAMES, load_vehicle, plant_ode, plant_ode_parametric
 from auvdepth.model import mechanisms
 from auvdepth.model.dynamics import IX, dynamics_residual, mass_matrix_and_forcing
-from auvdepth.model.openloop import simulate_open_loop
+from auvdepth.scripts.simulation.open_loop import simulate_open_loop
 from auvdepth.model.trim import level_trim, pitch_range
 
 

@@ -9,8 +9,9 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from auvdepth.control import reference as R
-from auvdepth.control.montecarlo import HYDRO_PARAMS, MonteCarloSpec, draw_samples, run_montecarlo
-from auvdepth.control.simulate import SimSettings, simulate_interpreted
+from auvdepth.scripts.studies.montecarlo import HYDRO_PARAMS, MonteCarloSpec, draw_samples, run_montecarlo
+from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.simulation.simulate import simulate
 from auvdepth.errors import InputError
 from auvdepth.model import PARAM_NAMES, load_vehicle, mechanisms
 
@@ -60,7 +61,7 @@ def test_montecarlo_reproducible_and_matches_single_run(vehicle):
     P, dist, X0 = draw_samples(vehicle, spec)
     one = SimSettings(t_final=80.0, x0=tuple(X0[2]), plant_params=dict(zip(PARAM_NAMES, P[2])),
                       buoyancy_offset=float(dist[2, 1]))
-    r = simulate_interpreted(vehicle, R.constant(10.0), one)
+    r = simulate(vehicle, R.constant(10.0), one, backend="interpreted")
     e = r.col("e")[r.t >= 60.0]
     assert_allclose(a["rms_error"][2], np.sqrt(np.mean(e ** 2)), rtol=1e-9)
 
@@ -105,11 +106,11 @@ def test_non_physical_perturbed_plants_refused(vehicle):
 def test_long_runs_not_refused_by_the_single_run_memory_cap(vehicle):
     """A batch checks its own storage: a run too long to store undecimated (2.3 GB) still runs as a
     statistics-only batch, while the same run alone is refused."""
-    from auvdepth.codegen.runner import run_batch
-    from auvdepth.control.simulate import validate_settings
+    from auvdepth.scripts.simulation.batch import run_batch
+    
     s = SimSettings(t_final=80000.0)
     with pytest.raises(InputError, match="GB of time series"):
-        validate_settings(s)
+        s.check_storage()
     b = run_batch(vehicle, R.constant(10.0), s, n_runs=1, series=False, stats_from=100.0)
     assert b.fail_code[0] == 0 and b.n_done[0] == s.n_steps
     assert b.stat("e", "absmax")[0] < 0.01

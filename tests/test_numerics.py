@@ -7,11 +7,13 @@ from numpy.testing import assert_allclose
 
 from auvdepth.control import reference as R
 from auvdepth.control.closed_loop import OUTPUT_NAMES
-from auvdepth.control.simulate import MAX_RK4_STEP, SimSettings, simulate_interpreted
+from auvdepth.model.integrators import MAX_RK4_STEP
+from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.simulation.simulate import simulate
 from auvdepth.errors import InputError
 from auvdepth.model import load_vehicle, plant_ode
 from auvdepth.model.dynamics import IX
-from auvdepth.model.openloop import simulate_open_loop
+from auvdepth.scripts.simulation.open_loop import simulate_open_loop
 
 
 @pytest.fixture(scope="module")
@@ -21,16 +23,16 @@ def vehicle():
 
 def test_halving_the_rk4_step_changes_the_trajectory_below_1e_7(vehicle):
     """Same control period, RK4 in two sub-steps: pure integration error (stated tolerance 1e-7 m, 1e-6 rad)."""
-    a = simulate_interpreted(vehicle, R.composite(), SimSettings(t_final=60.0))
-    b = simulate_interpreted(vehicle, R.composite(), SimSettings(t_final=60.0, substeps=2))
+    a = simulate(vehicle, R.composite(), SimSettings(t_final=60.0), backend="interpreted")
+    b = simulate(vehicle, R.composite(), SimSettings(t_final=60.0, substeps=2), backend="interpreted")
     assert np.max(np.abs(a.col("z") - b.col("z"))) < 1e-7
     assert np.max(np.abs(a.col("theta") - b.col("theta"))) < 1e-6
 
 
 def test_halving_the_control_period_changes_depth_below_1cm(vehicle):
     """Halving dt also samples the controller twice as often (zero-order hold): stated tolerance 1 cm."""
-    a = simulate_interpreted(vehicle, R.composite(), SimSettings(t_final=60.0))
-    b = simulate_interpreted(vehicle, R.composite(), SimSettings(t_final=60.0, dt=0.005, decimate=2))
+    a = simulate(vehicle, R.composite(), SimSettings(t_final=60.0), backend="interpreted")
+    b = simulate(vehicle, R.composite(), SimSettings(t_final=60.0, dt=0.005, decimate=2), backend="interpreted")
     assert_allclose(a.t, b.t)
     assert np.max(np.abs(a.col("z") - b.col("z"))) < 0.01
 
@@ -73,19 +75,19 @@ def test_accepted_step_is_inside_rk4_stability_region(vehicle):
 
 def test_too_large_dt_refused_with_substep_hint(vehicle):
     with pytest.raises(InputError, match="substeps"):
-        simulate_interpreted(vehicle, R.constant(5.0), SimSettings(dt=0.2, t_final=10.0))
-    r = simulate_interpreted(vehicle, R.constant(5.0), SimSettings(dt=0.1, substeps=2, t_final=10.0))
+        simulate(vehicle, R.constant(5.0), SimSettings(dt=0.2, t_final=10.0), backend="interpreted")
+    r = simulate(vehicle, R.constant(5.0), SimSettings(dt=0.1, substeps=2, t_final=10.0), backend="interpreted")
     assert r.fail_code == 0 and abs(r.t[1] - 0.1) < 1e-12
 
 
 @pytest.mark.parametrize("kw,code,name", [
     (dict(depth_max=3.0), 3, "depth"),
-    (dict(x0=(0, 0, 0, 0, 0, 0, float("nan"), 0, 0, 0, 0, 0)), 1, "NaN"),
+    (dict(x0=(0, 0, 0, 0, 0, 0, 1e300, 0, 0, 0, 0, 0)), 1, "NaN"),
     (dict(buoyancy_offset=400.0), 4, "left the water"),
     (dict(pitch_limit_deg=30.0), 2, "pitch"),
 ])
 def test_envelope_exit_stops_and_reports(vehicle, kw, code, name):
-    r = simulate_interpreted(vehicle, R.constant(20.0), SimSettings(t_final=60.0, **kw))
+    r = simulate(vehicle, R.constant(20.0), SimSettings(t_final=60.0, **kw), backend="interpreted")
     assert r.fail_code == code
     assert r.t[-1] < 60.0 and r.t[-1] == r.fail_time
     msg = r.failure_message()
@@ -96,7 +98,7 @@ def test_envelope_exit_stops_and_reports(vehicle, kw, code, name):
 def test_g_q_guard_keeps_command_finite(vehicle):
     """Near |theta| = 90 deg g_q -> 0 (eq. 12): the guard keeps x_G of eq. 26 finite and flags it."""
     from auvdepth.control.closed_loop import closed_loop_step
-    from auvdepth.control.simulate import step_inputs
+    from auvdepth.scripts.simulation.settings import step_inputs
     s = SimSettings()
     inp = step_inputs(vehicle, R.constant(20.0), s)
     step = closed_loop_step(vehicle, "backstepping-ndo")

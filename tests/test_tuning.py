@@ -2,8 +2,9 @@
 
 import pytest
 
-from auvdepth.control import laws
-from auvdepth.control.tuning import GRIDS, tune_baseline
+from auvdepth.control import gains
+
+from auvdepth.scripts.studies.tuning import GRIDS, tune_baseline
 from auvdepth.model import load_vehicle
 
 
@@ -14,7 +15,7 @@ def test_default_baseline_gains_are_the_grid_optimum(controller):
     for values in GRIDS[controller].values():
         n *= len(values)
     assert res["n_candidates"] == n
-    assert res["best"] == laws.DEFAULT_GAINS[controller]
+    assert res["best"] == gains.DEFAULT_GAINS[controller]
     costs = [r["cost"] for r in res["ranking"]]
     assert costs == sorted(costs) and costs[0] < float("inf")
     assert res["ranking"][0]["overshoot_m"] < 0.05

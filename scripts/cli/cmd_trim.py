@@ -3,8 +3,8 @@
 import dataclasses
 import math
 
-from ..model import load_vehicle
-from ..model.trim import level_trim
+from ...model import load_vehicle
+from ...model.trim import level_trim
 from .common import add_json, add_vehicle, emit_json
 
 

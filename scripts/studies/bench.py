@@ -3,12 +3,12 @@
 :func:`run_bench` times, on the paper's composite scenario (Fig. 7):
 
 1. the interpreted CasADi step in a Python loop
-   (:func:`auvdepth.control.simulate.simulate_interpreted`),
+   (:func:`auvdepth.scripts.simulation.simulate.simulate`, ``backend="interpreted"``),
 2. the generated C step called from the same kind of Python loop
-   (:meth:`auvdepth.codegen.runner.CompiledStep.step`),
-3. the whole run in C (:meth:`~auvdepth.codegen.runner.CompiledStep.run`,
+   (:meth:`auvdepth.codegen.library.CompiledStep.step`),
+3. the whole run in C (:meth:`~auvdepth.codegen.library.CompiledStep.run`,
    300 s = 30,000 steps at dt = 0.01 s),
-4. a batch of runs over all cores (:func:`auvdepth.codegen.runner.run_batch`,
+4. a batch of runs over all cores (:func:`auvdepth.scripts.simulation.batch.run_batch`,
    Monte-Carlo-like: model-error factors drawn per run).
 
 Targets the project reports against (they are not asserted anywhere): the
@@ -23,13 +23,19 @@ import dataclasses
 import platform
 import time
 
+import casadi as ca
 import numpy as np
 
-from ..control.reference import PRESET_T_FINAL, composite
-from ..control.simulate import SimSettings, simulate_interpreted, step_inputs
-from ..errors import InputError, positive_int
-from ..model.parameters import Vehicle
-from .runner import _default_threads, compiled_step, run_batch
+from ...codegen.library import compiled_step, default_threads
+from ...control.closed_loop import FAIL_INDEX, N_REF, OPT_NAMES, closed_loop_step, controller_outputs
+from ...control.gains import N_GAINS
+from ...control.laws import N_XC
+from ...control.reference import PRESET_T_FINAL, composite
+from ...errors import InputError, positive_int
+from ...model.parameters import Vehicle
+from ..simulation.batch import run_batch
+from ..simulation.settings import SimSettings, step_inputs
+from ..simulation.simulate import simulate
 
 __all__ = ["run_bench", "cpu_description", "instruction_counts", "TARGETS"]
 
@@ -60,10 +66,6 @@ def instruction_counts(vehicle: Vehicle, controller: str = "backstepping-ndo") -
         i.e. what constant folding could save), ``controller_only`` (the
         law, actuator and NDO update, without the plant's RK4).
     """
-    import casadi as ca
-
-    from ..control import laws
-    from ..control.closed_loop import closed_loop_step, controller_outputs, N_REF, OPT_NAMES
     f = closed_loop_step(vehicle, controller)
     sym = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
     i_p = f.name_in().index("p")
@@ -71,8 +73,8 @@ def instruction_counts(vehicle: Vehicle, controller: str = "backstepping-ndo") -
     args[i_p] = ca.DM(vehicle.vector())
     baked = ca.Function("baked", [a for k, a in enumerate(sym) if k != i_p],
                         [ca.cse(ca.simplify(ca.vertcat(*f(*args))))])
-    x, xc, t = ca.SX.sym("x", 12), ca.SX.sym("xc", laws.N_XC), ca.SX.sym("t")
-    ref, g = ca.SX.sym("ref", N_REF), ca.SX.sym("g", laws.N_GAINS)
+    x, xc, t = ca.SX.sym("x", 12), ca.SX.sym("xc", N_XC), ca.SX.sym("t")
+    ref, g = ca.SX.sym("ref", N_REF), ca.SX.sym("g", N_GAINS)
     unc, opts = ca.SX.sym("unc", 2), ca.SX.sym("opts", len(OPT_NAMES))
     x_m, xc_next, diag = controller_outputs(controller, x, xc, t, ref, g, unc, opts, vehicle.params)
     ctrl = ca.Function("ctrl", [x, xc, t, ref, g, unc, opts], [ca.cse(ca.vertcat(x_m, xc_next, *diag.values()))])
@@ -97,12 +99,12 @@ def cpu_description() -> str:
                     break
     except OSError:
         pass
-    n = _default_threads()
+    n = default_threads()
     return f"{model}, {n} core{'s' if n != 1 else ''}"
 
 
 def _generated_python_loop(cs, inp, n_steps, dt):
-    """The loop of simulate_interpreted, with the generated step (rows kept as there)."""
+    """The loop of the interpreted path, with the generated step (rows kept as there)."""
     x, xc = inp["x0"].copy(), inp["xc0"].copy()
     fixed = (inp["ref"], inp["gains"], inp["unc"], inp["dist"], inp["p"], inp["opts"])
     ts, xs, ys = [], [], []
@@ -111,7 +113,7 @@ def _generated_python_loop(cs, inp, n_steps, dt):
         x_next, xc_next, y = cs.step(x, xc, t, *fixed)
         ts.append(t), xs.append(x), ys.append(y)
         x, xc = x_next, xc_next
-        if y[-1]:
+        if y[FAIL_INDEX]:
             break
     return len(ts)
 
@@ -160,7 +162,7 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         positive_int(v, name)
     if batch_runs is not None and not 1 <= batch_runs <= MAX_BATCH_RUNS:
         raise InputError(f"--batch-runs must be from 1 to {MAX_BATCH_RUNS}, got {batch_runs}")
-    threads = _default_threads() if n_threads is None else positive_int(n_threads, "--threads")
+    threads = default_threads() if n_threads is None else positive_int(n_threads, "--threads")
     ref = composite()
     settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
     inp = step_inputs(vehicle, ref, settings)
@@ -168,9 +170,9 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     n_loop = min(loop_steps, settings.n_steps)
     short = dataclasses.replace(settings, t_final=n_loop * settings.dt)
 
-    simulate_interpreted(vehicle, ref, dataclasses.replace(short, t_final=10 * settings.dt))  # warm up
+    simulate(vehicle, ref, dataclasses.replace(short, t_final=10 * settings.dt), backend="interpreted")  # warm up
     start = time.perf_counter()
-    simulate_interpreted(vehicle, ref, short)
+    simulate(vehicle, ref, short, backend="interpreted")
     interpreted_us = (time.perf_counter() - start) / short.n_steps * 1e6
 
     _generated_python_loop(cs, inp, 10, settings.dt)

@@ -10,7 +10,7 @@ with one cost fixed before looking at the results:
 
 (a metre of overshoot weighs as much as 100 m s of integrated error).  The
 grid runs through the generated batch function; ``auvdepth tune`` prints the
-ranking, and the chosen gains are the defaults in ``laws.DEFAULT_GAINS``.
+ranking, and the chosen gains are the defaults in ``DEFAULT_GAINS``.
 """
 
 from __future__ import annotations
@@ -19,9 +19,11 @@ import itertools
 
 import numpy as np
 
-from . import laws, metrics
-from .reference import CONSTANT_DEPTH_M, constant
-from .simulate import SimSettings
+from ...control.gains import DEFAULT_GAINS
+from ...control.reference import CONSTANT_DEPTH_M, constant
+from ..simulation import metrics
+from ..simulation.batch import run_batch
+from ..simulation.settings import SimSettings
 
 #: Grids per baseline (gain name -> candidate values).
 GRIDS = {
@@ -59,7 +61,6 @@ def tune_baseline(vehicle, controller: str, grid: dict | None = None, top: int =
     -----
     Runs that fail (envelope exit) get an infinite cost and are counted.
     """
-    from ..codegen.runner import run_batch
     grid = GRIDS[controller] if grid is None else grid
     names = list(grid)
     candidates = [dict(zip(names, vals)) for vals in itertools.product(*(grid[n] for n in names))]
@@ -80,7 +81,7 @@ def tune_baseline(vehicle, controller: str, grid: dict | None = None, top: int =
         rows.append({"gains": cand, "cost": iae + OVERSHOOT_WEIGHT_S * m["overshoot_m"], "iae": iae,
                      "overshoot_m": m["overshoot_m"], "settling_time_s": m["settling_time_s"], "failed": False})
     rows.sort(key=lambda row: row["cost"])
-    best = dict(laws.DEFAULT_GAINS[controller], **rows[0]["gains"])
+    best = dict(DEFAULT_GAINS[controller], **rows[0]["gains"])
     return {"controller": controller, "best": best, "ranking": rows[:top], "n_candidates": len(candidates),
             "n_failed": sum(r["failed"] for r in rows),
             "cost": f"integral |e| dt + {OVERSHOOT_WEIGHT_S:g} s x overshoot, constant {TUNING_DEPTH_M:g} m, "

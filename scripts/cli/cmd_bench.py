@@ -1,8 +1,8 @@
 """``auvdepth bench``: speed of the interpreted, generated-step, whole-run and batch paths, side by side."""
 
-from ..codegen.bench import TARGETS, run_bench
-from ..control.laws import CONTROLLERS
-from ..model import load_vehicle
+from ...control.gains import CONTROLLERS
+from ...model import load_vehicle
+from ..studies.bench import TARGETS, run_bench
 from .common import add_json, add_vehicle, emit_json
 
 #: Keys of the JSON output every consumer may rely on.

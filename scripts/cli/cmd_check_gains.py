@@ -1,11 +1,17 @@
 """``auvdepth check-gains``: the stability conditions of eq. 34, ρ and μ (eq. 35) and the bound of eq. 37.
 
 Exit code 0 when all four conditions of eq. 34 hold, 1 when one fails (a check
-result), 2 for bad input.  The logic is in :mod:`auvdepth.control.lyapunov`.
+result), 2 for bad input.  The logic is in :mod:`auvdepth.control.gain_conditions`
+and :mod:`auvdepth.scripts.studies.lyapunov_run`.
 """
 
 from __future__ import annotations
 
+from ...control.bounds import default_bounds_path, load_bounds
+from ...control.gain_conditions import analyse
+from ...errors import InputError
+from ...model import load_vehicle
+from ..studies.lyapunov_run import DEFAULT_T_FROM, from_run
 from .common import add_json, add_vehicle, emit_json, parse_assignments
 
 
@@ -47,24 +53,21 @@ def add_parser(sub):
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
-    from ..control import lyapunov
-    from ..errors import InputError
     gains = parse_assignments(args.gains)
     eps = parse_assignments(args.eps, what="epsilon")
     run_opts = [n for n in ("t_final", "uncertainty") if getattr(args, n) is not None]
     if args.from_run is None and (run_opts or args.interpreted or args.t_from is not None):
         raise InputError("--t-final, --t-from, --uncertainty and --interpreted apply only with --from-run")
     if args.from_run is not None:
-        from ..model import load_vehicle
-        t_from = lyapunov.DEFAULT_T_FROM if args.t_from is None else args.t_from
-        rc = lyapunov.from_run(args.from_run, load_vehicle(args.vehicle), gains, eps or None, args.variant,
-                               args.t_final, t_from, args.uncertainty,
-                               "interpreted" if args.interpreted else "auto")
+        t_from = DEFAULT_T_FROM if args.t_from is None else args.t_from
+        rc = from_run(args.from_run, load_vehicle(args.vehicle), gains, eps or None, args.variant,
+                      args.t_final, t_from, args.uncertainty,
+                      "interpreted" if args.interpreted else "generated")
         gc, source = rc.gains, f"measured along the run of {args.from_run}, t >= {t_from:g} s"
     else:
-        bounds = lyapunov.load_bounds(args.bounds) if args.bounds else None
-        gc = lyapunov.analyse(gains, eps or None, bounds, args.variant)
-        rc, source = None, args.bounds or f"default, {lyapunov.default_bounds_path()}"
+        bounds = load_bounds(args.bounds) if args.bounds else None
+        gc = analyse(gains, eps or None, bounds, args.variant)
+        rc, source = None, args.bounds or f"default, {default_bounds_path()}"
     if args.json:
         out = rc.as_dict() if rc else gc.as_dict()
         out["bounds_source"] = source

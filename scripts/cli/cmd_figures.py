@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from ..model import load_vehicle
+from ...model import load_vehicle
+from ..studies.figures import reproduce
 from .common import add_json, add_vehicle, emit_json
 
 
@@ -26,12 +27,9 @@ def add_parser(sub):
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
-    from ..control.experiments import reproduce
     vehicle = load_vehicle(args.vehicle)
-    backend = None
-    if args.interpreted:
-        from ..control.simulate import simulate_interpreted as backend
-    rep = reproduce(vehicle, args.out, quick=args.quick, ideal_actuator=args.ideal_actuator, simulate=backend)
+    rep = reproduce(vehicle, args.out, quick=args.quick, ideal_actuator=args.ideal_actuator,
+                    backend="interpreted" if args.interpreted else "generated")
     if args.json:
         emit_json({"files": [str(f) for f in rep.files], **rep.results})
         return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+import warnings
 
 import matplotlib
 
@@ -277,3 +278,50 @@ def plot_open_loop(t, X, U, path, title=""):
         a.set_xlabel("t [s]")
         a.grid(alpha=0.3)
     return _save(fig, path, title)
+
+
+def plot_montecarlo(result: dict, path) -> None:
+    """Error envelope over time and histograms of RMS error and max pitch.
+
+    Parameters
+    ----------
+    result : dict
+        From :func:`run_montecarlo`.
+    path : str or pathlib.Path
+        PNG to write.
+    """
+    s = result["summary"]
+    t, e = result["t"], result["e"]
+    fig, axs = plt.subplots(1, 3, figsize=(15, 4.2), gridspec_kw={"width_ratios": [2, 1, 1]})
+    with warnings.catch_warnings():                     # samples after every run's failure are all NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        lo, med, hi = np.nanpercentile(e, [5, 50, 95], axis=0)
+        worst = np.nanmax(np.abs(e), axis=0)
+    ax = axs[0]
+    window = t >= s["transient_s"]
+    if np.any(np.isfinite(med)):
+        ax.fill_between(t, lo, hi, alpha=0.35, label="5-95 % of runs")
+        ax.plot(t, med, lw=1.2, label="median")
+        ax.plot(t, worst, "k:", lw=0.8, label="max |e| over runs")
+        ax.plot(t, -worst, "k:", lw=0.8)
+        band = np.abs(np.r_[lo[window], hi[window]])
+        lim = np.nanmax(band) if np.any(np.isfinite(band)) else np.nanmax(np.abs(med))
+        ax.set_ylim(-4 * lim - 1e-3, 4 * lim + 1e-3)
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "every run failed at once: no error envelope", ha="center", transform=ax.transAxes)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("depth error e = z - z_d [m]")
+    ax.set_title(f"{s['scenario']}, {s['controller']}: {s['completed']}/{s['runs']} runs completed")
+    ax.grid(alpha=0.3)
+    ok = result["fail_code"] == 0
+    axs[1].hist(100 * result["rms_error"][ok & np.isfinite(result["rms_error"])], bins=30)
+    axs[1].set_xlabel(f"RMS depth error after {s['transient_s']:g} s [cm]")
+    axs[1].set_ylabel("runs")
+    axs[2].hist(result["max_abs_pitch_deg"][ok & np.isfinite(result["max_abs_pitch_deg"])], bins=30)
+    axs[2].set_xlabel("max |pitch| [deg]")
+    for a in axs[1:]:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

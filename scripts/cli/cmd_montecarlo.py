@@ -3,14 +3,18 @@
 import json
 import sys
 
-from ..files import output_folder
-from ..model import load_vehicle
+from ...control import reference
+from ...control.gains import uncertainty_scales
+from ...files import atomic_write_text, output_folder
+from ...model import load_vehicle
+from ..simulation.settings import SimSettings
+from ..studies.montecarlo import MonteCarloSpec, run_montecarlo, text_progress
+from ..studies.plots import plot_montecarlo
 from .common import add_json, add_vehicle, emit_json, parse_assignments
 
 
 def add_parser(sub):
     """Register this subcommand on the argparse subparsers ``sub``."""
-    from ..control.montecarlo import MonteCarloSpec
     d = MonteCarloSpec()
     p = sub.add_parser("montecarlo", help="Monte Carlo robustness study over perturbed plants")
     p.add_argument("-n", type=int, default=d.n, help=f"number of runs (default {d.n})")
@@ -41,9 +45,6 @@ def add_parser(sub):
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
-    from ..control import reference
-    from ..control.montecarlo import MonteCarloSpec, plot_montecarlo, run_montecarlo, text_progress
-    from ..control.simulate import SimSettings, uncertainty_scales
     vehicle = load_vehicle(args.vehicle)
     ref, t_default = reference.resolve(args.scenario)
     fq, gq = uncertainty_scales(args.uncertainty)
@@ -60,7 +61,7 @@ def run(args):
     res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None)
     s = res["summary"]
     stem = f"montecarlo_{ref.name}_{settings.controller}_seed{spec.seed}"
-    (out / f"{stem}.json").write_text(json.dumps(s, indent=2))
+    atomic_write_text(out / f"{stem}.json", json.dumps(s, indent=2))
     plot_montecarlo(res, out / f"{stem}.png")
     s["summary_json"], s["figure_png"] = str(out / f"{stem}.json"), str(out / f"{stem}.png")
     if args.json:

@@ -7,13 +7,15 @@ one line on stderr and exits with code 2; no tracebacks.
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
-from ..errors import AuvdepthError
+from ...errors import AuvdepthError
+from . import (cmd_bench, cmd_check_gains, cmd_export, cmd_figures, cmd_montecarlo, cmd_params, cmd_regen, cmd_sim,
+               cmd_trim, cmd_tune)
 
-#: Subcommand modules (``scripts/cmd_<name>.py``), in help order.
-COMMANDS = ("sim", "params", "trim", "check_gains", "regen", "bench", "figures", "montecarlo", "export", "tune")
+#: Subcommand modules (``scripts/cli/cmd_<name>.py``), in help order.
+COMMANDS = (cmd_sim, cmd_params, cmd_trim, cmd_check_gains, cmd_regen, cmd_bench, cmd_figures, cmd_montecarlo,
+            cmd_export, cmd_tune)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -29,14 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="auvdepth", description="Robust depth control of a hybrid AUV (Tran, Pham, Choi 2021): "
                      "symbolic 6-DOF model, NDO + backstepping, generated C.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
-    for name in COMMANDS:
-        try:
-            mod = importlib.import_module(f".cmd_{name}", __package__)
-        except ModuleNotFoundError as err:
-            if err.name == f"{__package__}.cmd_{name}":
-                continue
-            raise
-        mod.add_parser(sub)
+    for command in COMMANDS:
+        command.add_parser(sub)
     return parser
 
 

@@ -1,6 +1,7 @@
 """``auvdepth tune``: grid-search the baseline controllers' gains on the constant-depth case."""
 
-from ..model import load_vehicle
+from ...model import load_vehicle
+from ..studies.tuning import tune_baseline
 from .common import add_json, add_vehicle, emit_json
 
 
@@ -16,7 +17,6 @@ def add_parser(sub):
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
-    from ..control.tuning import tune_baseline
     vehicle = load_vehicle(args.vehicle)
     out = [tune_baseline(vehicle, c) for c in (args.controller or ["los-pid", "pid"])]
     if args.json:

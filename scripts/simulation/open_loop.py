@@ -1,4 +1,4 @@
-"""Open-loop runs of the 6-DOF plant: RK4 of eq. 1-3 with a prescribed input.
+"""Open-loop runs of the 6-DOF plant: RK4 of eqs. 1-3 with a prescribed input.
 
 Used by the open-loop demo (``auvdepth sim --open-loop``) and by the model
 tests.  The whole run is one CasADi ``mapaccum`` call over an RK4 step, so the
@@ -10,69 +10,19 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
-from .dynamics import plant_ode_parametric
-from .parameters import Vehicle
+from ...errors import InputError
+from ...files import atomic_savetxt
+from ...model.dynamics import STATE_NAMES, STATE_UNITS
+from ...model.integrators import MAX_RK4_STEP, rk4_step_function
+from ...model.schema import PARAM_NAMES
 
-#: Largest RK4 step accepted anywhere (s): RK4 on this plant is stable to about 0.15-0.2 s (its fast
-#: sway/roll modes at high lateral speed; tests/test_numerics.py checks the margin), so 0.05 s is safe.
-MAX_RK4_STEP = 0.05
 #: Most steps of one open-loop run (the states are kept: 96 bytes a step).
 MAX_OPEN_LOOP_STEPS = 10_000_000
+#: The demo's input profile: propeller at n0, counterweight stepped at this time (s).
+DEMO_STEP_TIME_S = 10.0
 
 
-def rk4(f, x, h, substeps=1):
-    """Classical RK4 of ``x_dot = f(x)`` over ``h`` in ``substeps`` equal steps (symbolic or numeric).
-
-    Parameters
-    ----------
-    f : callable
-        Right-hand side, ``f(x) -> x_dot``.
-    x : casadi.SX or casadi.MX or numpy.ndarray
-        State at the start.
-    h : float or casadi.SX
-        Interval length.
-    substeps : int
-        Number of RK4 steps.
-
-    Returns
-    -------
-    Same type as ``x``: the state after ``h``.
-    """
-    k = h / substeps
-    for _ in range(substeps):
-        k1 = f(x)
-        k2 = f(x + k / 2 * k1)
-        k3 = f(x + k / 2 * k2)
-        k4 = f(x + k * k3)
-        x = x + k / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
-
-
-def rk4_step_function(substeps: int = 1) -> ca.Function:
-    """RK4 step of the parametric plant with the input held.
-
-    Parameters
-    ----------
-    substeps : int
-        Sub-steps per call.
-
-    Returns
-    -------
-    casadi.Function
-        ``rk4(x[12], u[2], p, dist[2], h) -> x_next``.
-    """
-    f = plant_ode_parametric()
-    x = ca.SX.sym("x", 12)
-    u = ca.SX.sym("u", 2)
-    p = ca.SX.sym("p", f.size1_in(2))
-    dist = ca.SX.sym("dist", 2)
-    h = ca.SX.sym("h")
-    xn = rk4(lambda s: f(s, u, p, dist), x, h, substeps)
-    return ca.Function("rk4", [x, u, p, dist, h], [xn], ["x", "u", "p", "dist", "h"], ["x_next"])
-
-
-def simulate_open_loop(vehicle: Vehicle, u_of_t, t_final: float, dt: float = 0.01, x0=None,
+def simulate_open_loop(vehicle, u_of_t, t_final: float, dt: float = 0.01, x0=None,
                        dist=(0.0, 0.0), params=None):
     """Integrate the plant with a prescribed input ``u(t) = (x_m, n)``, zero-order hold per step.
 
@@ -108,7 +58,6 @@ def simulate_open_loop(vehicle: Vehicle, u_of_t, t_final: float, dt: float = 0.0
     t = np.arange(n + 1) * dt
     U = np.asarray(u_of_t(t[:-1]), dtype=float).reshape(n, 2)
     p = dict(vehicle.params, **(params or {}))
-    from .parameters import PARAM_NAMES
     pv = np.array([p[k] for k in PARAM_NAMES])
     x0 = np.zeros(12) if x0 is None else np.asarray(x0, dtype=float)
     step = rk4_step_function()
@@ -128,7 +77,31 @@ def write_open_loop_csv(path, t, X, U) -> None:
     t, X, U : numpy.ndarray
         As returned by :func:`simulate_open_loop` (the last input is repeated on the final row).
     """
-    from .dynamics import STATE_NAMES, STATE_UNITS
     header = (["t [s]"] + [f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS)] + ["x_m [m]", "n [rev/s]"])
-    np.savetxt(path, np.column_stack([t, X, np.vstack([U, U[-1]])]), delimiter=",", comments="", fmt="%.10g",
-               header=",".join(header))
+    atomic_savetxt(path, np.column_stack([t, X, np.vstack([U, U[-1]])]), header=",".join(header))
+
+
+def demo_input_profile(vehicle, step_x_m: float):
+    """The open-loop demo's input: propeller at n0, counterweight stepped to ``step_x_m`` at 10 s.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    step_x_m : float
+        Counterweight position after the step, m (inside the travel).
+
+    Returns
+    -------
+    callable
+        ``u_of_t`` for :func:`simulate_open_loop`.
+
+    Raises
+    ------
+    InputError
+        If ``step_x_m`` is outside the travel.
+    """
+    if not (vehicle["x_m_min"] <= step_x_m <= vehicle["x_m_max"]):
+        raise InputError(f"--step-x-m {step_x_m:g} m is outside the travel [{vehicle['x_m_min']:g}, "
+                         f"{vehicle['x_m_max']:g}] m")
+    n0 = vehicle["n0"]
+    return lambda t: np.column_stack([np.where(t >= DEMO_STEP_TIME_S, step_x_m, 0.0), np.full_like(t, n0)])

@@ -1,8 +1,8 @@
 """``auvdepth regen``: build the generated closed-loop libraries and say what was built and why."""
 
-from ..codegen.runner import regen
-from ..control.laws import CONTROLLERS
-from ..model import load_vehicle
+from ...codegen.regen import regen
+from ...control.gains import CONTROLLERS
+from ...model import load_vehicle
 from .common import add_json, add_vehicle, emit_json
 
 

@@ -5,17 +5,21 @@ from __future__ import annotations
 import math
 import sys
 
-import numpy as np
-
-from ..errors import InputError
-from ..files import output_folder
-from ..model import STATE_NAMES, load_vehicle
-from .common import add_json, add_vehicle, emit_json, parse_assignments
+from ...control import reference
+from ...errors import InputError
+from ...files import output_folder
+from ...model import STATE_NAMES, load_vehicle
+from ..simulation import metrics
+from ..simulation.open_loop import DEMO_STEP_TIME_S, demo_input_profile, simulate_open_loop, write_open_loop_csv
+from ..simulation.settings import SimSettings
+from ..simulation.simulate import simulate
+from ..studies.lyapunov_run import eq34_refusal
+from ..studies.plots import plot_depth_response, plot_open_loop, plot_state_response
+from .common import add_json, add_vehicle, emit_json, settings_from_args
 
 
 def add_parser(sub):
     """Register this subcommand on the argparse subparsers ``sub``."""
-    from ..control.simulate import SimSettings
     d = SimSettings()
     p = sub.add_parser("sim", help="simulate a depth scenario in closed loop (the main job)",
                        description="Closed-loop 6-DOF simulation of a depth scenario. SCENARIO is a preset "
@@ -60,27 +64,6 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
-def _settings(args, t_final):
-    from ..control.simulate import SimSettings, uncertainty_scales
-    fq, gq = (1.0, 1.0) if args.uncertainty is None else uncertainty_scales(args.uncertainty)
-    fq = args.fq_scale if args.fq_scale is not None else fq
-    gq = args.gq_scale if args.gq_scale is not None else gq
-    x0 = None
-    if args.x0:
-        try:
-            x0 = tuple(float(v) for v in args.x0.split(","))
-        except ValueError:
-            raise InputError(f"--x0 '{args.x0}' must be 12 comma-separated numbers") from None
-        if len(x0) != 12 or not all(math.isfinite(v) for v in x0):
-            raise InputError(f"--x0 needs 12 finite numbers ({','.join(STATE_NAMES)}), got {len(x0)}")
-    return SimSettings(controller=args.controller, dt=args.dt, t_final=t_final, substeps=args.substeps,
-                       gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq,
-                       pitch_torque=args.pitch_torque, buoyancy_offset=args.buoyancy_offset,
-                       ideal_actuator=args.ideal_actuator, x_m_rate_max=args.rate, x0=x0, x_m0=args.x_m0,
-                       pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max,
-                       decimate=args.decimate)
-
-
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     vehicle = load_vehicle(args.vehicle)
@@ -88,25 +71,19 @@ def run(args):
         return _open_loop(args, vehicle)
     if args.scenario is None:
         raise InputError("give a SCENARIO (constant, composite, uncertain or FILE.toml), or --open-loop")
-    from ..control import metrics, reference
-    from ..control.simulate import simulate_interpreted, validate_settings
     ref, t_default = reference.resolve(args.scenario)
-    s = _settings(args, args.t_final if args.t_final is not None else t_default)
-    validate_settings(s)
+    s = settings_from_args(args, args.t_final if args.t_final is not None else t_default)
     reference.check_below_surface(ref, s.t_final, depth_max=s.depth_max)
-    _warn_gains(s, vehicle, args.force)
+    warning = eq34_refusal(s, vehicle, args.force)
+    if warning:
+        print(f"auvdepth sim: warning: {warning}", file=sys.stderr)
     out = output_folder(args.out)
-    if args.interpreted:
-        result = simulate_interpreted(vehicle, ref, s)
-    else:
-        from ..codegen.runner import simulate
-        result = simulate(vehicle, ref, s)
+    result = simulate(vehicle, ref, s, backend="interpreted" if args.interpreted else "generated")
     stem = f"{ref.name}_{s.controller}"
     csv = out / f"{stem}.csv"
     result.write_csv(csv)
     png = None
     if not args.no_plot:
-        from ..control.plots import plot_depth_response, plot_state_response
         title = f"{ref.name}: {s.controller} ({vehicle.name})"
         png = plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
         plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
@@ -136,35 +113,17 @@ def run(args):
     return 0
 
 
-def _warn_gains(s, vehicle, force):
-    """Refuse (or, with --force, warn) when the gains violate eq. 34 under the default bounds."""
-    from ..control.lyapunov import violated_conditions
-    failed = violated_conditions(s.controller, s.gains, vehicle)
-    if failed:
-        names = "; ".join(f"{c['name']} (margin {c['margin']:.3g})" for c in failed)
-        if not force:
-            raise InputError(f"the gains violate eq. 34: {names}; change the gains or pass --force to run anyway")
-        print(f"auvdepth sim: warning: the gains violate eq. 34: {names}", file=sys.stderr)
-
-
 def _open_loop(args, vehicle):
-    from ..control.plots import plot_open_loop
-    from ..model.openloop import simulate_open_loop, write_open_loop_csv
     out = output_folder(args.out)
     t_final = args.t_final if args.t_final is not None else 60.0
     n0, step = vehicle["n0"], args.step_x_m
-    if not (vehicle["x_m_min"] <= step <= vehicle["x_m_max"]):
-        raise InputError(f"--step-x-m {step:g} m is outside the travel [{vehicle['x_m_min']:g}, "
-                         f"{vehicle['x_m_max']:g}] m")
-    if not (math.isfinite(t_final) and t_final > 0 and math.isfinite(args.dt) and args.dt > 0):
-        raise InputError("--t-final and --dt must be positive numbers of seconds")
-    t, X, U = simulate_open_loop(vehicle, lambda t: np.column_stack([np.where(t >= 10.0, step, 0.0),
-                                                                     np.full_like(t, n0)]), t_final, args.dt)
+    t, X, U = simulate_open_loop(vehicle, demo_input_profile(vehicle, step), t_final, args.dt)
     csv = out / "open_loop.csv"
     write_open_loop_csv(csv, t, X, U)
     png = None if args.no_plot else plot_open_loop(
         t, X, U, out / "open_loop.png",
-        title=f"open loop: propeller at n0 = {n0:g} rev/s, counterweight stepped to {step:g} m at t = 10 s")
+        title=f"open loop: propeller at n0 = {n0:g} rev/s, counterweight stepped to {step:g} m at "
+              f"t = {DEMO_STEP_TIME_S:g} s")
     final = {n: float(v) for n, v in zip(STATE_NAMES, X[-1])}
     if args.json:
         emit_json({"open_loop": True, "t_final_s": t_final, "final_state": final, "timeseries_csv": str(csv),

@@ -31,11 +31,13 @@ import sys
 
 import numpy as np
 
-from ..errors import InputError
-from ..model import mechanisms
-from ..model.parameters import PARAM_NAMES, SCHEMA
-from .closed_loop import FAIL_CODES
-from .simulate import SimSettings
+from ...control.closed_loop import FAIL_CODES
+from ...errors import InputError
+from ...model import mechanisms
+from ...model.dynamics import mass_matrix_min_eigenvalue
+from ...model.schema import PARAM_NAMES, SCHEMA
+from ..simulation.batch import run_batch
+from ..simulation.settings import SimSettings
 
 #: Most runs of one study (the sample matrices alone take ~0.5 kB a run).
 MAX_RUNS = 100_000
@@ -150,7 +152,6 @@ def draw_samples(vehicle, spec: MonteCarloSpec):
     for i in range(n):                                       # ballast re-trimmed for B = W (eqs. 4-8)
         p = dict(zip(PARAM_NAMES, P[i]))
         P[i, col["x_p"]] = min(max(mechanisms.piston_for_neutral_buoyancy(p), 0.0), p["l_c"])
-    from ..model.dynamics import mass_matrix_min_eigenvalue
     bad = [i for i in range(n) if not mass_matrix_min_eigenvalue(
         P[i], (P[i, col["x_m_min"]], P[i, col["x_m_max"]])) > 0]
     if bad:
@@ -196,7 +197,6 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
         ``rms_error``, ``max_abs_error``, ``max_abs_pitch_deg``, ``max_abs_roll_deg``,
         ``fail_code``, ``fail_time`` per run.
     """
-    from ..codegen.runner import run_batch
     P, dist, X0 = draw_samples(vehicle, spec)
     n = spec.n
     decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES))
@@ -243,57 +243,6 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     }
     return {"summary": summary, "t": t_grid, "e": e, "rms_error": rms, "max_abs_error": emax,
             "max_abs_pitch_deg": pitch, "max_abs_roll_deg": roll, "fail_code": fail_code, "fail_time": fail_time}
-
-
-def plot_montecarlo(result: dict, path) -> None:
-    """Error envelope over time and histograms of RMS error and max pitch.
-
-    Parameters
-    ----------
-    result : dict
-        From :func:`run_montecarlo`.
-    path : str or pathlib.Path
-        PNG to write.
-    """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    s = result["summary"]
-    t, e = result["t"], result["e"]
-    fig, axs = plt.subplots(1, 3, figsize=(15, 4.2), gridspec_kw={"width_ratios": [2, 1, 1]})
-    import warnings
-    with warnings.catch_warnings():                     # samples after every run's failure are all NaN
-        warnings.simplefilter("ignore", RuntimeWarning)
-        lo, med, hi = np.nanpercentile(e, [5, 50, 95], axis=0)
-        worst = np.nanmax(np.abs(e), axis=0)
-    ax = axs[0]
-    window = t >= s["transient_s"]
-    if np.any(np.isfinite(med)):
-        ax.fill_between(t, lo, hi, alpha=0.35, label="5-95 % of runs")
-        ax.plot(t, med, lw=1.2, label="median")
-        ax.plot(t, worst, "k:", lw=0.8, label="max |e| over runs")
-        ax.plot(t, -worst, "k:", lw=0.8)
-        band = np.abs(np.r_[lo[window], hi[window]])
-        lim = np.nanmax(band) if np.any(np.isfinite(band)) else np.nanmax(np.abs(med))
-        ax.set_ylim(-4 * lim - 1e-3, 4 * lim + 1e-3)
-        ax.legend(fontsize=8)
-    else:
-        ax.text(0.5, 0.5, "every run failed at once: no error envelope", ha="center", transform=ax.transAxes)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("depth error e = z - z_d [m]")
-    ax.set_title(f"{s['scenario']}, {s['controller']}: {s['completed']}/{s['runs']} runs completed")
-    ax.grid(alpha=0.3)
-    ok = result["fail_code"] == 0
-    axs[1].hist(100 * result["rms_error"][ok & np.isfinite(result["rms_error"])], bins=30)
-    axs[1].set_xlabel(f"RMS depth error after {s['transient_s']:g} s [cm]")
-    axs[1].set_ylabel("runs")
-    axs[2].hist(result["max_abs_pitch_deg"][ok & np.isfinite(result["max_abs_pitch_deg"])], bins=30)
-    axs[2].set_xlabel("max |pitch| [deg]")
-    for a in axs[1:]:
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
 
 
 def text_progress(done: int, total: int) -> None:

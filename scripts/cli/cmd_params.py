@@ -1,8 +1,8 @@
 """``auvdepth params``: print the resolved vehicle parameters, derived ones included."""
 
-from ..model import PARAM_NAMES, load_vehicle
-from ..model.parameters import TABLE_OF
-from ..model.trim import pitch_range
+from ...model import PARAM_NAMES, load_vehicle
+from ...model.schema import TABLE_OF
+from ...model.trim import pitch_range
 from .common import add_json, add_vehicle, emit_json
 
 

@@ -1,7 +1,9 @@
 """``auvdepth export``: the controller alone as standalone C99 (with an optional C test)."""
 
-from ..codegen.embed import CONTROLLERS, export_controller
-from ..model import load_vehicle
+from ...codegen.embed import export_controller
+from ...control.gains import EMBEDDABLE
+from ...model import load_vehicle
+from ..studies.embed_vectors import record_test_vectors
 from .common import add_vehicle
 
 
@@ -10,7 +12,7 @@ def add_parser(sub):
     p = sub.add_parser("export", help="write the depth controller as standalone C99 for a vehicle's computer")
     add_vehicle(p)
     p.add_argument("--out", metavar="DIR", required=True, help="folder to write into (created if missing)")
-    p.add_argument("--controller", choices=CONTROLLERS, default=CONTROLLERS[0],
+    p.add_argument("--controller", choices=EMBEDDABLE, default=EMBEDDABLE[0],
                    help="law to export (default %(default)s)")
     p.add_argument("--with-test", action="store_true",
                    help="also write a C test program and test vectors recorded from the Python/CasADi controller")
@@ -22,8 +24,8 @@ def add_parser(sub):
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
-    files = export_controller(v, args.out, args.controller, with_test=args.with_test,
-                              test_seconds=args.test_seconds)
+    vectors = record_test_vectors(v, args.controller, t_final=args.test_seconds) if args.with_test else None
+    files = export_controller(v, args.out, args.controller, test_vectors=vectors)
     print(f"exported {args.controller} for {v.name} into {files[0].path.parent}:")
     for f in files:
         print(f"  {f.path.name:<28} {f.size:>9} bytes  {f.what}")

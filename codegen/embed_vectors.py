@@ -1,0 +1,154 @@
+"""Test vectors of the exported controller: inputs recorded along a closed-loop run and the outputs there.
+
+The file format the C test program (``embed_test.c``) reads; recording the run
+is a study (``auvdepth.scripts.studies.embed_vectors``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+
+import numpy as np
+
+from ..control.closed_loop import N_REF
+from ..control.gains import GAIN_NAMES as _FAMILY_GAINS
+from ..errors import InputError
+from ..files import atomic_write_text, sha256_file
+from ..model.dynamics import STATE_NAMES
+from ..model.parameters import Vehicle
+
+#: Gains of the exported (backstepping) controller, in gain-vector order.
+GAIN_NAMES = _FAMILY_GAINS["backstepping"]
+#: Diagnostics returned by one step, in order (names of closed_loop.OUTPUT_NAMES).
+DIAG_NAMES = ("z_d", "e", "theta_d", "alpha", "beta", "d_hat", "saturated", "guard")
+#: Entries of ``opts`` (closed_loop.OPT_NAMES) the controller reads; the others
+#: (propeller speed, envelope limits) belong to the simulation.
+CONFIG_OPTS = ("dt", "x_m_rate_max", "use_ndo", "g_q_min")
+#: The controller's model-error factors (``unc``).
+UNC_NAMES = ("fq_scale", "gq_scale")
+#: Fields of the C config struct, in order.
+CONFIG_FIELDS = GAIN_NAMES + CONFIG_OPTS + UNC_NAMES
+#: Version of the test-vector file format.
+VECTORS_FORMAT = 1
+
+
+def _source_sha256(vehicle) -> str:
+    try:
+        return sha256_file(vehicle.source)
+    except OSError:
+        return "(file not readable)"
+
+
+@dataclasses.dataclass
+class TestVectors:
+    """Inputs recorded along a closed-loop run and the controller's outputs there.
+
+    Attributes
+    ----------
+    controller : str
+    config : dict
+        :data:`CONFIG_FIELDS` values of the run.
+    ref : numpy.ndarray
+        Reference table (48).
+    x0 : numpy.ndarray
+        Initial state (12).
+    x_m0 : float
+        Initial counterweight position, m.
+    F_hat0 : float
+        Initial NDO state of the run.
+    t : numpy.ndarray
+        Step times, s (n).
+    x : numpy.ndarray
+        Measured states at ``t``, (n, 12).
+    x_m : numpy.ndarray
+        Applied counterweight position of each step (n), m.
+    diag : numpy.ndarray
+        :data:`DIAG_NAMES` of each step, (n, 8).
+    note : str
+        What was recorded (one line).
+    """
+
+    __test__ = False                       # not a pytest test class
+
+    controller: str
+    config: dict
+    ref: np.ndarray
+    x0: np.ndarray
+    x_m0: float
+    F_hat0: float
+    t: np.ndarray
+    x: np.ndarray
+    x_m: np.ndarray
+    diag: np.ndarray
+    note: str = ""
+
+
+def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -> pathlib.Path:
+    """Write test vectors as the text file the C test program reads.
+
+    Parameters
+    ----------
+    path : path-like
+    vec : TestVectors
+    vehicle : Vehicle, optional
+        Named in the comment header.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Notes
+    -----
+    Comment lines start with ``#``. Then numbers separated by white space:
+    format version, n steps, the :data:`CONFIG_FIELDS` values, the 48
+    reference-table values, x_m0, x0 (12), F_hat0, and n lines
+    ``t x[12] x_m diag[8]``. Numbers are written with Python's shortest
+    round-trip repr, which C's strtod reads back exactly.
+    """
+    path = pathlib.Path(path)
+    r = lambda v: repr(float(v))                                                 # noqa: E731
+    lines = [f"# auvdepth controller test vectors ({vec.controller}): {vec.note}"]
+    if vehicle is not None:
+        lines.append(f"# vehicle: {vehicle.name}; {pathlib.Path(vehicle.source).name} sha256 "
+                     f"{_source_sha256(vehicle)}")
+    lines += [f"# format, steps; config: {' '.join(CONFIG_FIELDS)}; ref[{N_REF}]; x_m0 x0[12] F_hat0",
+              f"# then per step: t {' '.join(STATE_NAMES)} x_m {' '.join(DIAG_NAMES)}",
+              f"{VECTORS_FORMAT} {len(vec.t)}",
+              " ".join(r(vec.config[n]) for n in CONFIG_FIELDS),
+              " ".join(r(v) for v in vec.ref),
+              " ".join(r(v) for v in [vec.x_m0, *vec.x0, vec.F_hat0])]
+    for k in range(len(vec.t)):
+        lines.append(" ".join(r(v) for v in [vec.t[k], *vec.x[k], vec.x_m[k], *vec.diag[k]]))
+    atomic_write_text(path, "\n".join(lines) + "\n")
+    return path
+
+
+def read_test_vectors(path) -> TestVectors:
+    """Read a file written by :func:`write_test_vectors`.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    TestVectors
+        ``controller`` is taken from the first comment line.
+    """
+    path = pathlib.Path(path)
+    text = path.read_text().splitlines()
+    head = text[0]
+    controller = head[head.find("(") + 1:head.find(")")]
+    nums = np.array(" ".join(l for l in text if not l.startswith("#")).split(), dtype=float)
+    fmt, n = int(nums[0]), int(nums[1])
+    if fmt != VECTORS_FORMAT:
+        raise InputError(f"{path}: test-vector format {fmt}, expected {VECTORS_FORMAT}")
+    i = 2
+    nc, nr, nx, nd = len(CONFIG_FIELDS), N_REF, len(STATE_NAMES), len(DIAG_NAMES)
+    config = dict(zip(CONFIG_FIELDS, nums[i:i + nc])); i += nc
+    ref = nums[i:i + nr]; i += nr
+    x_m0, x0, F_hat0 = nums[i], nums[i + 1:i + 1 + nx], nums[i + 1 + nx]; i += nx + 2
+    rows = nums[i:].reshape(n, 1 + nx + 1 + nd)
+    return TestVectors(controller, {k: float(v) for k, v in config.items()}, ref, x0, float(x_m0), float(F_hat0),
+                       rows[:, 0], rows[:, 1:1 + nx], rows[:, 1 + nx], rows[:, 2 + nx:], note=head)

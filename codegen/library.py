@@ -1,0 +1,545 @@
+"""The compiled closed-loop library: one step, whole runs and batches of runs, in generated C.
+
+The CasADi step function of :func:`auvdepth.control.closed_loop.closed_loop_step`
+(control law, actuator limits, NDO update, plant RK4 with the counterweight
+held) is generated to C together with a small hand-written driver
+(``codegen/driver.c``) and compiled into one library per (controller,
+substeps, nominal vehicle parameters) through the cache of
+:mod:`auvdepth.codegen.compilation`:
+
+- the controller's nominal vehicle parameters are baked into the step as
+  constants, so they (and ``substeps``) are part of the cache key;
+- everything else -- plant parameters ``p``, gains, reference table,
+  uncertainty factors, disturbances, options, initial states -- is a runtime
+  input, so changing it never compiles anything (Monte Carlo over plant
+  parameters runs on one library).
+
+The driver loops over the generated step in C, writes the time series into
+caller-provided arrays, stops a run at its first non-zero failure code, and
+spreads batches of runs over POSIX threads.  The binding passes one C struct
+per call (:class:`_RunJob`, :class:`_BatchJob`), whose fields are named as in
+``driver.c``.  Inputs are plain arrays keyed by :data:`INPUT_KEYS`; the
+settings that produce them live above this layer (``auvdepth.scripts.simulation``).
+"""
+
+from __future__ import annotations
+
+import collections
+import ctypes
+import dataclasses
+import json
+import os
+from importlib import resources
+
+import numpy as np
+
+from ..control.closed_loop import OPT_NAMES, OUTPUT_NAMES, closed_loop_step
+from ..errors import InputError, positive_int
+from ..model.dynamics import STATE_NAMES
+from ..model.parameters import Vehicle
+from .compilation import BuildResult, BuildSpec, bind, build, load
+
+#: Keys of a run's input dict, in the order of the C driver's inputs (x0 and xc0 are the
+#: initial state and controller state; the others are the step function's inputs of that name).
+INPUT_KEYS = ("x0", "xc0", "ref", "gains", "unc", "dist", "p", "opts")
+#: Sizes the library reports (auv_sizes): those of the inputs INPUT_KEYS (x0 and xc0 as x, xc), then y.
+SIZE_NAMES = ("x", "xc", "ref", "gains", "unc", "dist", "p", "opts", "y")
+#: The step function's inputs, in order (checked against the CasADi function).
+STEP_INPUTS = ("x", "xc", "t", "ref", "gains", "unc", "dist", "p", "opts")
+#: Slot of dt in the options vector.
+DT_INDEX = OPT_NAMES.index("dt")
+#: Statistics columns of a batch: the states, then the diagnostics.
+STAT_NAMES = STATE_NAMES + OUTPUT_NAMES
+
+#: Compiler flags of the closed-loop libraries: -O3 without fast-math (no
+#: reassociation, no FMA contraction: the same operations as the interpreted
+#: CasADi path, to the bit); hidden visibility lets the generated helpers
+#: (casadi_sq, casadi_fabs, ...) inline instead of going through the PLT,
+#: GCC_HASCLASSVISIBILITY keeps CasADi's API exported. No -march=native: the
+#: build cache does not key on the CPU.
+CFLAGS = ("-O3", "-fPIC", "-shared", "-pthread", "-fvisibility=hidden", "-DGCC_HASCLASSVISIBILITY")
+
+_DBL = ctypes.c_double
+_I64 = ctypes.c_int64
+_I32 = ctypes.c_int32
+_PTR = ctypes.c_void_p
+
+
+class _RunJob(ctypes.Structure):
+    """``auv_job`` of driver.c: one run's inputs, outputs (NULL = not wanted) and outcome."""
+
+    _fields_ = [(key, _PTR) for key in INPUT_KEYS] + [
+        ("t0", _DBL), ("n_steps", _I64), ("decimate", _I64), ("capacity", _I64),
+        ("t_out", _PTR), ("x_out", _PTR), ("xc_out", _PTR), ("y_out", _PTR),
+        ("x_final", _PTR), ("xc_final", _PTR), ("absmax", _PTR), ("sumsq", _PTR), ("n_stat", _PTR),
+        ("stats_from", _DBL), ("n_written", _I64), ("n_done", _I64), ("fail_code", _I32), ("fail_time", _DBL)]
+
+
+class _BatchJob(ctypes.Structure):
+    """``auv_batch_args`` of driver.c: the inputs of every run (with per-run strides) and the outputs."""
+
+    _fields_ = [("n_runs", _I64), ("inputs", _PTR * len(INPUT_KEYS)), ("stride", _I64 * len(INPUT_KEYS)),
+                ("t0", _DBL), ("n_steps", _I64), ("decimate", _I64), ("capacity", _I64),
+                ("x_out", _PTR), ("y_out", _PTR), ("x_final", _PTR), ("absmax", _PTR), ("sumsq", _PTR),
+                ("n_stat", _PTR), ("stats_from", _DBL), ("n_written", _PTR), ("n_done", _PTR),
+                ("fail_code", _PTR), ("fail_time", _PTR), ("next", _I64)]
+
+
+def _driver_source() -> str:
+    return (resources.files("auvdepth.codegen") / "driver.c").read_text()
+
+
+def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
+    """The build specification of one closed-loop library.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The controller's nominal vehicle (its parameters are baked in).
+    controller : str
+        One of :data:`auvdepth.control.gains.CONTROLLERS`.
+    substeps : int
+        RK4 sub-steps per control period.
+
+    Returns
+    -------
+    BuildSpec
+        Named after the step function (``cl_<controller>``): the generated step
+        plus ``driver.c`` behind a preamble of sizes derived from the function;
+        ``extra_key`` holds the nominal parameters (sorted JSON) and substeps.
+    """
+    f = closed_loop_step(vehicle, controller, substeps)       # checks controller and substeps
+    names = tuple(f.name_in())
+    if names != STEP_INPUTS or f.n_out() != 3 or f.numel_in(2) != 1:
+        raise RuntimeError(f"closed_loop_step has inputs {names}; the C driver expects {STEP_INPUTS}")
+    sizes = dict(NX=f.numel_in(0), NXC=f.numel_in(1), NREF=f.numel_in(3), NGAINS=f.numel_in(4),
+                 NUNC=f.numel_in(5), NDIST=f.numel_in(6), NP=f.numel_in(7), NOPTS=f.numel_in(8),
+                 NY=f.numel_out(2), SZ_ARG=f.sz_arg(), SZ_RES=f.sz_res(), SZ_IW=f.sz_iw(),
+                 SZ_W=f.sz_w(), DT_INDEX=DT_INDEX)
+    preamble = [f"/* preamble written by auvdepth.codegen.library for {f.name()} */",
+                f"#define AUV_STEP {f.name()}", f'#define AUV_HEADER "{f.name()}.h"']
+    preamble += [f"#define AUV_{k} {v}" for k, v in sizes.items()]
+    extra_key = json.dumps({"nominal_vehicle": json.dumps(vehicle.params, sort_keys=True),
+                            "substeps": int(substeps)}, sort_keys=True)
+    return BuildSpec(name=f.name(), functions=(f,),
+                     extra_sources=(("driver.c", "\n".join(preamble) + "\n\n" + _driver_source()),),
+                     extra_key=extra_key, cflags=CFLAGS)
+
+
+class _Library:
+    """A loaded closed-loop library with its C functions bound once."""
+
+    def __init__(self, result: BuildResult):
+        lib = load(result)
+        p, d = _PTR, _DBL
+        sizes = bind(lib, "auv_sizes", ctypes.c_int, [p])
+        self.step = bind(lib, "auv_step", ctypes.c_int, [p, p, d, p, p, p, p, p, p, p, p, p])
+        self.run = bind(lib, "auv_run", _I64, [ctypes.POINTER(_RunJob)])
+        self.batch = bind(lib, "auv_batch", ctypes.c_int, [ctypes.POINTER(_BatchJob), ctypes.c_int])
+        out = np.zeros(len(SIZE_NAMES), dtype=np.int64)
+        sizes(out.ctypes.data)
+        self.sizes = dict(zip(SIZE_NAMES, out.tolist()))
+
+
+#: Loaded and bound libraries by resolved path (argtypes are set once, here).
+_LIBRARIES: dict[str, _Library] = {}
+#: Compiled steps by cache key (the process cache of :func:`compiled_step`).
+_COMPILED: dict[str, "CompiledStep"] = {}
+
+
+def clear_cache() -> None:
+    """Forget the in-process cache of :func:`compiled_step`.
+
+    Notes
+    -----
+    Libraries already opened stay mapped (a shared object cannot be safely
+    unloaded); the next :func:`compiled_step` checks the build cache again and
+    binds afresh.
+    """
+    _COMPILED.clear()
+    _LIBRARIES.clear()
+
+
+def _ptr(a) -> int | None:
+    return None if a is None else a.ctypes.data
+
+
+def capacity(n_steps: int, decimate: int) -> int:
+    """Most rows a run of ``n_steps`` keeping every ``decimate``-th row writes: the grid plus the failing-state row."""
+    return -(-n_steps // decimate) + 1
+
+
+def _check_counts(n_steps, decimate) -> tuple[int, int]:
+    return positive_int(n_steps, "n_steps"), positive_int(decimate, "decimate")
+
+
+def default_threads() -> int:
+    """Threads a batch uses by default: the CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+#: Result of :meth:`CompiledStep.run`.
+RunOutput = collections.namedtuple("RunOutput", "t x xc y fail_code fail_time")
+
+
+class CompiledStep:
+    """A compiled closed-loop step, loaded and bound.
+
+    Built by :func:`compiled_step`; do not construct directly.
+
+    Attributes
+    ----------
+    build_result : BuildResult
+        What :func:`auvdepth.codegen.compilation.build` did for this call (path,
+        folder, key, whether it compiled, and why).
+    controller : str
+    substeps : int
+    sizes : dict
+        Lengths of the inputs ``x, xc, ref, gains, unc, dist, p, opts`` and of ``y``.
+    """
+
+    def __init__(self, build_result: BuildResult, controller: str, substeps: int, library: _Library):
+        self.build_result = build_result
+        self.controller = controller
+        self.substeps = substeps
+        self._lib = library
+        self.sizes = dict(library.sizes)
+        self._in = [np.zeros(n) for n in self._in_sizes()]
+        self._out = [np.zeros(self.sizes[k]) for k in ("x", "xc", "y")]
+        self._in_ptr = [a.ctypes.data for a in self._in]
+        self._out_ptr = [a.ctypes.data for a in self._out]
+
+    def _with_result(self, build_result: BuildResult) -> "CompiledStep":
+        return CompiledStep(build_result, self.controller, self.substeps, self._lib)
+
+    def step(self, x, xc, t, ref, gains, unc, dist, p, opts):
+        """One generated step, called from Python.
+
+        Parameters
+        ----------
+        x, xc, t, ref, gains, unc, dist, p, opts : array_like or float
+            The inputs of :func:`auvdepth.control.closed_loop.closed_loop_step`.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(x_next, xc_next, y)``.
+
+        Notes
+        -----
+        The inputs are copied into buffers preallocated once per object and the
+        bound C function is called on them (no argtypes set per call); meant for
+        Python-side loops such as the benchmark "generated step in a Python loop".
+        The buffers make one object unsafe to share between Python threads
+        (each :func:`compiled_step` call returns its own object).
+        """
+        b = self._in
+        b[0][:], b[1][:], b[2][:], b[3][:], b[4][:], b[5][:], b[6][:], b[7][:] = (
+            x, xc, ref, gains, unc, dist, p, opts)
+        ip, op = self._in_ptr, self._out_ptr
+        # auv_step(x, xc, t, ref, gains, unc, dist, p, opts, x_next, xc_next, y): the step's own order
+        self._lib.step(ip[0], ip[1], float(t), ip[2], ip[3], ip[4], ip[5], ip[6], ip[7], op[0], op[1], op[2])
+        return self._out[0].copy(), self._out[1].copy(), self._out[2].copy()
+
+    def _inputs(self, inputs: dict) -> list:
+        arrs = []
+        for key, size in zip(INPUT_KEYS, self._in_sizes()):
+            a = np.ascontiguousarray(inputs[key], dtype=float).ravel()
+            if a.size != size:
+                raise InputError(f"input '{key}' has {a.size} values; the step needs {size}")
+            arrs.append(a)
+        return arrs
+
+    def _in_sizes(self):
+        return tuple(self.sizes[k] for k in SIZE_NAMES[:-1])
+
+    def run(self, inputs: dict, n_steps: int, decimate: int = 1, t0: float = 0.0) -> RunOutput:
+        """One whole run in C.
+
+        Parameters
+        ----------
+        inputs : dict
+            As returned by :func:`auvdepth.scripts.simulation.settings.step_inputs`
+            (``x0, xc0, ref, gains, unc, dist, p, opts``).
+        n_steps : int
+            Number of control periods; step k starts at ``t0 + k dt``.
+        decimate : int
+            Keep the rows of the steps with ``k % decimate == 0``.
+        t0 : float
+            Start time, s.
+
+        Returns
+        -------
+        RunOutput
+            ``(t, x, xc, y, fail_code, fail_time)``: ``t`` (n,), ``x`` (n, 12)
+            the state at ``t``, ``xc`` (n, 4) the controller state, ``y`` (n, N_Y)
+            the diagnostics of the step from ``t``; ``fail_code`` (int, 0 if the
+            run completed) and ``fail_time`` (when the failing state is reached: the end
+            of the failing step; NaN if none).
+
+        Notes
+        -----
+        Rows are those of the interpreted path:
+        the run stops at the first step with a non-zero failure code, and one
+        more row, always written, holds the failing state (at ``fail_time``) in ``x``
+        and ``xc``.
+        """
+        n_steps, decimate = _check_counts(n_steps, decimate)
+        arrs = dict(zip(INPUT_KEYS, self._inputs(inputs)))
+        cap = capacity(n_steps, decimate)
+        t = np.empty(cap)
+        x = np.empty((cap, self.sizes["x"]))
+        xc = np.empty((cap, self.sizes["xc"]))
+        y = np.empty((cap, self.sizes["y"]))
+        job = _RunJob(**{key: _ptr(a) for key, a in arrs.items()}, t0=float(t0), n_steps=n_steps,
+                      decimate=decimate, capacity=cap, t_out=_ptr(t), x_out=_ptr(x), xc_out=_ptr(xc),
+                      y_out=_ptr(y), stats_from=0.0)
+        n = self._lib.run(ctypes.byref(job))
+        # views, not copies (the buffer's capacity includes the row of a failing state)
+        return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(job.fail_code), float(job.fail_time))
+
+    def batch(self, inputs, n_steps: int, decimate: int = 1, n_threads: int | None = None,
+              series: bool = True, stats_from: float = 0.0, t0: float = 0.0) -> "BatchOutput":
+        """Many independent runs in one call, spread over threads.
+
+        Parameters
+        ----------
+        inputs : list of dict or dict
+            Either one :func:`~auvdepth.scripts.simulation.settings.step_inputs` dict per
+            run, or one dict whose entries are 1-D (shared by all runs) or 2-D
+            with one row per run.
+        n_steps : int
+            Control periods per run (the same for all runs).
+        decimate : int
+            Keep every ``decimate``-th row of the time series.
+        n_threads : int, optional
+            Threads; default the CPUs this process may use.
+        series : bool
+            Store the time series (False: only the per-run summaries).
+        stats_from : float
+            Start time of the per-run statistics (``absmax``, ``rms``), s.
+        t0 : float
+            Start time of every run, s.
+
+        Returns
+        -------
+        BatchOutput
+
+        Raises
+        ------
+        InputError
+            If the runs disagree in number or in ``dt``, or an input has the wrong length.
+        """
+        n_steps, decimate = _check_counts(n_steps, decimate)
+        stacked, strides, n_runs = self._stack(inputs)
+        dts = stacked[INPUT_KEYS.index("opts")].reshape(-1, self.sizes["opts"])[:, DT_INDEX]
+        if np.any(dts != dts[0]):
+            raise InputError("all runs of a batch need the same dt (they share one time grid)")
+        dt = float(dts[0])
+        n_threads = default_threads() if n_threads is None else positive_int(n_threads, "n_threads")
+        cap = capacity(n_steps, decimate)
+        nx, ny, ns = self.sizes["x"], self.sizes["y"], self.sizes["x"] + self.sizes["y"]
+        x = np.full((n_runs, cap, nx), np.nan) if series else None
+        y = np.full((n_runs, cap, ny), np.nan) if series else None
+        x_final = np.empty((n_runs, nx))
+        absmax, sumsq, n_stat = np.empty((n_runs, ns)), np.empty((n_runs, ns)), np.empty(n_runs, np.int64)
+        n_written, n_done = np.empty(n_runs, np.int64), np.empty(n_runs, np.int64)
+        fail_code, fail_time = np.empty(n_runs, np.int32), np.empty(n_runs)
+        job = _BatchJob(n_runs=n_runs, inputs=(_PTR * len(INPUT_KEYS))(*(a.ctypes.data for a in stacked)),
+                        stride=(_I64 * len(INPUT_KEYS))(*strides), t0=float(t0), n_steps=n_steps,
+                        decimate=decimate, capacity=cap, x_out=_ptr(x), y_out=_ptr(y), x_final=_ptr(x_final),
+                        absmax=_ptr(absmax), sumsq=_ptr(sumsq), n_stat=_ptr(n_stat), stats_from=float(stats_from),
+                        n_written=_ptr(n_written), n_done=_ptr(n_done), fail_code=_ptr(fail_code),
+                        fail_time=_ptr(fail_time))
+        used = self._lib.batch(ctypes.byref(job), n_threads)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rms = np.sqrt(sumsq / n_stat[:, None])
+        t = t0 + (np.arange(cap) * decimate) * dt
+        return BatchOutput(t=t, x=x, y=y, fail_code=fail_code.astype(int), fail_time=fail_time,
+                           n_written=n_written, n_done=n_done, x_final=x_final, absmax=absmax, rms=rms,
+                           n_stat=n_stat, decimate=decimate, n_steps=n_steps, threads=int(used))
+
+    def _stack(self, inputs):
+        """Contiguous per-input arrays and strides (0 = shared) for the C batch."""
+        sizes = dict(zip(INPUT_KEYS, self._in_sizes()))
+        if isinstance(inputs, dict):
+            n_runs, cols = None, {}
+            for key in INPUT_KEYS:
+                a = np.asarray(inputs[key], dtype=float)
+                if a.ndim == 2:
+                    if n_runs is not None and a.shape[0] != n_runs:
+                        raise InputError(f"input '{key}' has {a.shape[0]} runs, others {n_runs}")
+                    n_runs = a.shape[0]
+                elif a.ndim != 1:
+                    raise InputError(f"input '{key}' must be 1-D (shared) or 2-D (one row per run)")
+                cols[key] = a
+            if n_runs is None:
+                n_runs = 1
+        else:
+            rows = list(inputs)
+            if not rows:
+                raise InputError("a batch needs at least one run")
+            n_runs = len(rows)
+            cols = {key: np.array([np.asarray(r[key], dtype=float).ravel() for r in rows]) for key in INPUT_KEYS}
+            for key, a in cols.items():                 # same values in every run: pass once (stride 0)
+                if a.ndim == 2 and np.array_equal(a, np.broadcast_to(a[0], a.shape)):
+                    cols[key] = a[0]
+        stacked, strides = [], []
+        for key in INPUT_KEYS:
+            a = np.ascontiguousarray(cols[key], dtype=float)
+            if a.shape[-1] != sizes[key]:
+                raise InputError(f"input '{key}' has {a.shape[-1]} values per run; the step needs {sizes[key]}")
+            stacked.append(a)
+            strides.append(sizes[key] if a.ndim == 2 else 0)
+        return stacked, strides, n_runs
+
+
+def compiled_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> CompiledStep:
+    """Build (or reuse), load and bind the closed-loop library of ``controller``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The controller's nominal vehicle (baked into the library).
+    controller : str
+        One of :data:`auvdepth.control.gains.CONTROLLERS`.
+    substeps : int
+        RK4 sub-steps per control period.
+
+    Returns
+    -------
+    CompiledStep
+        Its ``build_result`` tells what this call did (``rebuilt``, ``reason``).
+
+    Raises
+    ------
+    BuildError
+        If the C compiler is missing or the compile fails (one message naming the log).
+    InputError
+        For an unknown controller.
+
+    Notes
+    -----
+    Every call checks the on-disk cache (:func:`auvdepth.codegen.compilation.build`:
+    a missing, truncated or foreign library is rebuilt); the loaded library
+    and its bound functions are kept in-process by cache key, so repeated
+    calls never reload or rebind.
+    """
+    spec = step_spec(vehicle, controller, substeps)
+    result = build(spec)
+    cached = _COMPILED.get(result.key)
+    if cached is not None:
+        return cached._with_result(result)
+    path = str(result.path.resolve())
+    if path not in _LIBRARIES:
+        _LIBRARIES[path] = _Library(result)
+    compiled = CompiledStep(result, controller, int(substeps), _LIBRARIES[path])
+    _COMPILED[result.key] = compiled
+    return compiled
+
+
+@dataclasses.dataclass
+class BatchOutput:
+    """Raw outcome of a batch of runs (:meth:`CompiledStep.batch`).
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Sample grid, shape (n_samples,): ``t[j] = t0 + j decimate dt``. Row
+        ``j < n_written[i]`` of run i is at ``t[j]``, except the last written
+        row of a failed run, which is its failing state at ``fail_time[i]``
+        (``t[j-1] < fail_time[i] <= t[j]``).
+    x : numpy.ndarray or None
+        States, shape (N, n_samples, 12); rows past ``n_written`` are NaN.
+        None when run with ``series=False``.
+    y : numpy.ndarray or None
+        Diagnostics (:data:`~auvdepth.control.closed_loop.OUTPUT_NAMES`),
+        shape (N, n_samples, N_Y), NaN past ``n_written``.
+    fail_code : numpy.ndarray
+        (N,) int: 0 if run i completed, else its
+        :data:`~auvdepth.control.closed_loop.FAIL_CODES` code.
+    fail_time : numpy.ndarray
+        (N,) time at which the failing state is reached (end of the failing step), NaN for completed runs.
+    n_written : numpy.ndarray
+        (N,) rows written per run.
+    n_done : numpy.ndarray
+        (N,) steps taken per run (n_steps, or up to and including the failing one).
+    x_final : numpy.ndarray
+        (N, 12) state after the last step taken (the failing state if failed).
+    absmax, rms : numpy.ndarray
+        (N, 12 + N_Y) max |value| and root mean square of every state and
+        diagnostic (columns :data:`STAT_NAMES`) over every step from
+        ``stats_from`` on, at full resolution (the rows ``decimate = 1``
+        would give: for a failed run, the failing state counts as one more sample).
+    n_stat : numpy.ndarray
+        (N,) steps in the statistics.
+    decimate, n_steps : int
+    threads : int
+        Threads the batch ran on.
+    """
+
+    t: np.ndarray
+    x: np.ndarray | None
+    y: np.ndarray | None
+    fail_code: np.ndarray
+    fail_time: np.ndarray
+    n_written: np.ndarray
+    n_done: np.ndarray
+    x_final: np.ndarray
+    absmax: np.ndarray
+    rms: np.ndarray
+    n_stat: np.ndarray
+    decimate: int
+    n_steps: int
+    threads: int = 1
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs."""
+        return len(self.fail_code)
+
+    @property
+    def total_steps(self) -> int:
+        """Steps computed over all runs."""
+        return int(np.sum(self.n_done))
+
+    def col(self, name: str) -> np.ndarray:
+        """Time series of a state or diagnostic by name.
+
+        Parameters
+        ----------
+        name : str
+            A state (:data:`~auvdepth.model.STATE_NAMES`) or diagnostic
+            (:data:`~auvdepth.control.closed_loop.OUTPUT_NAMES`) name.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N, n_samples), NaN past each run's ``n_written``.
+        """
+        if self.x is None:
+            raise InputError("this batch was run without time series (series=False)")
+        if name in STATE_NAMES:
+            return self.x[:, :, STATE_NAMES.index(name)]
+        return self.y[:, :, OUTPUT_NAMES.index(name)]
+
+    def stat(self, name: str, kind: str = "absmax") -> np.ndarray:
+        """Per-run statistic of a state or diagnostic.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`STAT_NAMES`.
+        kind : {"absmax", "rms"}
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N,).
+        """
+        if kind not in ("absmax", "rms"):
+            raise InputError(f"statistic must be absmax or rms, got {kind!r}")
+        return getattr(self, kind)[:, STAT_NAMES.index(name)]

@@ -1,0 +1,62 @@
+"""Integrators of the 6-DOF plant: classical RK4, symbolic or numeric, and its stable step."""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from .dynamics import plant_ode_parametric
+
+#: Largest RK4 step accepted anywhere (s): RK4 on this plant is stable to about 0.15-0.2 s (its fast
+#: sway/roll modes at high lateral speed; tests/test_numerics.py checks the margin), so 0.05 s is safe.
+MAX_RK4_STEP = 0.05
+
+
+def rk4(f, x, h, substeps=1):
+    """Classical RK4 of ``x_dot = f(x)`` over ``h`` in ``substeps`` equal steps (symbolic or numeric).
+
+    Parameters
+    ----------
+    f : callable
+        Right-hand side, ``f(x) -> x_dot``.
+    x : casadi.SX or casadi.MX or numpy.ndarray
+        State at the start.
+    h : float or casadi.SX
+        Interval length.
+    substeps : int
+        Number of RK4 steps.
+
+    Returns
+    -------
+    Same type as ``x``: the state after ``h``.
+    """
+    k = h / substeps
+    for _ in range(substeps):
+        k1 = f(x)
+        k2 = f(x + k / 2 * k1)
+        k3 = f(x + k / 2 * k2)
+        k4 = f(x + k * k3)
+        x = x + k / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+def rk4_step_function(substeps: int = 1) -> ca.Function:
+    """RK4 step of the parametric plant with the input held.
+
+    Parameters
+    ----------
+    substeps : int
+        Sub-steps per call.
+
+    Returns
+    -------
+    casadi.Function
+        ``rk4(x[12], u[2], p, dist[2], h) -> x_next``.
+    """
+    f = plant_ode_parametric()
+    x = ca.SX.sym("x", 12)
+    u = ca.SX.sym("u", 2)
+    p = ca.SX.sym("p", f.size1_in(2))
+    dist = ca.SX.sym("dist", 2)
+    h = ca.SX.sym("h")
+    xn = rk4(lambda s: f(s, u, p, dist), x, h, substeps)
+    return ca.Function("rk4", [x, u, p, dist, h], [xn], ["x", "u", "p", "dist", "h"], ["x_next"])

@@ -1,0 +1,67 @@
+"""Options shared by several subcommands (thin: parsing only)."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+from ...control.gains import uncertainty_scales
+from ...errors import InputError
+from ...model import STATE_NAMES
+from ..simulation.settings import SimSettings
+
+
+def add_vehicle(p):
+    """Add ``--vehicle FILE``."""
+    p.add_argument("--vehicle", metavar="FILE", default=None,
+                   help="vehicle parameter file (TOML); default: the packaged AUV2000 file")
+
+
+def add_json(p):
+    """Add ``--json``."""
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+
+
+def parse_assignments(items, what="gain") -> dict:
+    """Parse ``["k1=3", "k2=7.5"]`` or ``["k1=3,k2=7.5"]`` into a dict of floats."""
+    out = {}
+    for item in items or []:
+        for part in item.split(","):
+            if not part.strip():
+                continue
+            if "=" not in part:
+                raise InputError(f"{what} '{part}' must look like name=value")
+            k, v = part.split("=", 1)
+            try:
+                out[k.strip()] = float(v)
+            except ValueError:
+                raise InputError(f"{what} {k.strip()} = '{v}' is not a number") from None
+    return out
+
+
+def emit_json(obj) -> None:
+    """Print ``obj`` as indented JSON on stdout."""
+    json.dump(obj, sys.stdout, indent=2, default=float)
+    sys.stdout.write("\n")
+
+
+def settings_from_args(args, t_final) -> SimSettings:
+    """The :class:`SimSettings` of the run options shared by ``sim`` and ``montecarlo`` (validated when built)."""
+    fq, gq = (1.0, 1.0) if args.uncertainty is None else uncertainty_scales(args.uncertainty)
+    fq = args.fq_scale if args.fq_scale is not None else fq
+    gq = args.gq_scale if args.gq_scale is not None else gq
+    x0 = None
+    if args.x0:
+        try:
+            x0 = tuple(float(v) for v in args.x0.split(","))
+        except ValueError:
+            raise InputError(f"--x0 '{args.x0}' must be 12 comma-separated numbers") from None
+        if len(x0) != 12 or not all(math.isfinite(v) for v in x0):
+            raise InputError(f"--x0 needs 12 finite numbers ({','.join(STATE_NAMES)}), got {len(x0)}")
+    return SimSettings(controller=args.controller, dt=args.dt, t_final=t_final, substeps=args.substeps,
+                       gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq,
+                       pitch_torque=args.pitch_torque, buoyancy_offset=args.buoyancy_offset,
+                       ideal_actuator=args.ideal_actuator, x_m_rate_max=args.rate, x0=x0, x_m0=args.x_m0,
+                       pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max,
+                       decimate=args.decimate)

@@ -1,0 +1,72 @@
+"""The time series of one closed-loop run, its CSV and its failure line."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ...control.closed_loop import FAIL_CODES, OUTPUT_NAMES, OUTPUT_UNITS
+from ...control.reference import Reference
+from ...files import atomic_savetxt
+from ...model.dynamics import STATE_NAMES, STATE_UNITS
+from .settings import SimSettings
+
+
+@dataclasses.dataclass
+class SimResult:
+    """Time series of one run.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Sample times, s: ``t[k] = k decimate dt``, the state at ``t[k]`` and the
+        diagnostics of the step from ``t[k]`` (so the last row of a completed
+        run is at t_final - dt).  A failed run has one more row: the failing
+        state at ``fail_time`` with the diagnostics of the step that led to it.
+    x : numpy.ndarray
+        States, shape (n, 12), columns :data:`auvdepth.model.STATE_NAMES`.
+    y : numpy.ndarray
+        Diagnostics, shape (n, N_Y), columns :data:`auvdepth.control.closed_loop.OUTPUT_NAMES`.
+    fail_code : int
+        0 if the run completed; else the code of :data:`FAIL_CODES`.
+    fail_time : float
+        Time at which the failing state is reached (end of the failing step; NaN if none).
+    settings : SimSettings
+    reference : Reference
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    fail_code: int
+    fail_time: float
+    settings: SimSettings
+    reference: Reference
+
+    def col(self, name: str) -> np.ndarray:
+        """A state or diagnostic column by name."""
+        if name in STATE_NAMES:
+            return self.x[:, STATE_NAMES.index(name)]
+        return self.y[:, OUTPUT_NAMES.index(name)]
+
+    def write_csv(self, path) -> None:
+        """Write the time series as CSV; the header names each column and its unit.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+        """
+        header = (["t [s]"] + [f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS)]
+                  + [f"{n} [{OUTPUT_UNITS[n]}]" for n in OUTPUT_NAMES])
+        data = np.column_stack([self.t, self.x, self.y])
+        atomic_savetxt(path, data, header=",".join(header))
+
+    def failure_message(self) -> str | None:
+        """One line describing the failure, or None."""
+        if not self.fail_code:
+            return None
+        last = self.x[-1]
+        state = ", ".join(f"{n}={v:.4g}" for n, v in zip(STATE_NAMES, last))
+        return (f"simulation stopped at t = {self.fail_time:.2f} s: {FAIL_CODES.get(self.fail_code, '?')} "
+                f"(state after the step: {state})")

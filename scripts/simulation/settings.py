@@ -1,0 +1,178 @@
+"""Settings of one closed-loop run, checked when they are built, and the step inputs they give.
+
+:class:`SimSettings` is frozen and validates itself in ``__post_init__``:
+whatever holds one can trust it.  :func:`step_inputs` meets it with the
+vehicle and the reference and gives the numeric inputs of
+:func:`auvdepth.control.closed_loop.closed_loop_step`, which the interpreted
+and the generated paths both consume, so the two agree to rounding.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ...control import closed_loop, laws
+from ...control.gains import check_controller, family, gain_index, gain_vector, run_gains
+from ...control.reference import Reference
+from ...errors import InputError, finite_number, positive_int, positive_seconds
+from ...model.dynamics import STATE_NAMES
+from ...model.integrators import MAX_RK4_STEP
+from ...model.parameters import Vehicle
+from ...model.schema import PARAM_NAMES
+
+#: x_m_rate_max used for the paper's ideal (instantaneous) counterweight.
+IDEAL_RATE = 1e9
+#: Largest time series a single run may store (bytes); see :meth:`SimSettings.check_storage`.
+MAX_STORED_BYTES = 2_000_000_000
+#: Bytes of one stored row: t, the 12 states and the diagnostics.
+ROW_BYTES = (1 + len(STATE_NAMES) + closed_loop.N_Y) * 8
+
+
+@dataclasses.dataclass(frozen=True)
+class SimSettings:
+    """Settings of one closed-loop run (all SI); invalid values raise :class:`InputError` here."""
+
+    controller: str = "backstepping-ndo"
+    """``backstepping-ndo``, ``backstepping`` (no NDO), ``los-pid`` or ``pid``."""
+    dt: float = closed_loop.DEFAULT_DT
+    """Control period and RK4 step, s."""
+    t_final: float = 300.0
+    """Final time, s."""
+    substeps: int = 1
+    """RK4 sub-steps per control period (compile-time for generated code)."""
+    gains: dict = dataclasses.field(default_factory=dict)
+    """Gain overrides by name (see ``gains.GAIN_NAMES``); missing ones take ``gains.DEFAULT_GAINS``."""
+    fq_scale: float = 1.0
+    """The controller's f_q is the nominal one times this (model error, Fig. 9-10)."""
+    gq_scale: float = 1.0
+    """The controller's g_q is the nominal one times this."""
+    pitch_torque: float = 0.0
+    """Constant unmodelled pitch moment on the plant, N m."""
+    buoyancy_offset: float = 0.0
+    """Plant buoyancy minus weight, N."""
+    ideal_actuator: bool = False
+    """Counterweight without rate limit (the paper's actuator)."""
+    x_m_rate_max: float | None = None
+    """Shifter speed, m/s; None = the vehicle file's."""
+    x0: tuple | None = None
+    """Initial 6-DOF state (12); None = all zero (at the surface, at rest; paper Section 4)."""
+    x_m0: float | None = None
+    """Initial counterweight position, m; None: centred, or the nearest end of the travel."""
+    pitch_limit_deg: float = closed_loop.DEFAULT_PITCH_LIMIT_DEG
+    """A run whose |theta| exceeds this stops (J2 of eq. 1 is singular at 90 deg)."""
+    depth_max: float = closed_loop.DEFAULT_DEPTH_MAX
+    """A run deeper than this stops, m."""
+    depth_min: float = closed_loop.DEFAULT_DEPTH_MIN
+    """A run above this (out of the water) stops, m."""
+    g_q_min_frac: float = closed_loop.DEFAULT_G_Q_MIN_FRAC
+    """Guard: |g_q| is kept >= this fraction of W/(I_yy - M_qdot)."""
+    plant_params: dict = dataclasses.field(default_factory=dict)
+    """Plant parameter overrides (the controller keeps the nominal vehicle)."""
+    decimate: int = 1
+    """Keep every ``decimate``-th sample of the time series."""
+
+    def __post_init__(self):
+        check_controller(self.controller)
+        positive_seconds(self.dt, "--dt")
+        positive_seconds(self.t_final, "--t-final")
+        if self.dt > self.t_final:
+            raise InputError(f"--dt {self.dt:g} s is longer than --t-final {self.t_final:g} s")
+        positive_int(self.substeps, "--substeps")
+        # RK4 on this plant is stable to about 0.15-0.2 s (tests/model/test_integrators.py).
+        if self.dt / self.substeps > MAX_RK4_STEP:
+            raise InputError(f"--dt {self.dt:g} s per RK4 step is beyond the stable step of RK4 for this model "
+                             f"(use dt <= {MAX_RK4_STEP:g} s, or --substeps {math.ceil(self.dt / MAX_RK4_STEP)})")
+        pitch = finite_number(self.pitch_limit_deg, "--pitch-limit")
+        if not 0 < pitch < 90:
+            raise InputError(f"--pitch-limit {pitch:g} must be between 0 and 90 deg "
+                             f"(the Euler angles of eq. 1 are singular at 90 deg)")
+        for name in ("pitch_torque", "buoyancy_offset", "depth_max", "depth_min"):
+            finite_number(getattr(self, name), "--" + name.replace("_", "-"))
+        if self.x_m0 is not None:
+            finite_number(self.x_m0, "--x-m0")
+        for name in ("fq_scale", "gq_scale"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise InputError(f"--{name.replace('_', '-')} must be a positive factor, got {v:g}")
+        gains = gain_vector(self.controller, self.gains)             # names and values
+        if self.controller == "backstepping-ndo":
+            L = gains[gain_index(self.controller, "L")]
+            if L * self.dt >= 1.0:
+                raise InputError(f"the NDO gain L = {L:g} with a control period dt = {self.dt:g} s gives L dt = "
+                                 f"{L * self.dt:.3g} >= 1: the discrete NDO (eq. 14, forward Euler) would "
+                                 f"oscillate or diverge; use a smaller L or dt < {1 / L:.3g} s")
+        if self.x_m_rate_max is not None and not (math.isfinite(self.x_m_rate_max) and self.x_m_rate_max > 0):
+            raise InputError(f"--rate must be a positive speed in m/s, got {self.x_m_rate_max:g}")
+        positive_int(self.decimate, "--decimate")
+        if self.x0 is not None:
+            if len(self.x0) != len(STATE_NAMES):
+                raise InputError(f"initial state needs 12 values ({', '.join(STATE_NAMES)}), got {len(self.x0)}")
+            for name, v in zip(STATE_NAMES, self.x0):
+                finite_number(v, f"--x0 {name}")
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control periods."""
+        return int(round(self.t_final / self.dt))
+
+    def check_storage(self) -> None:
+        """Refuse a single run whose stored time series would exceed :data:`MAX_STORED_BYTES`."""
+        stored = self.n_steps // self.decimate * ROW_BYTES
+        if stored > MAX_STORED_BYTES:
+            raise InputError(f"a run of {self.t_final:g} s at dt = {self.dt:g} s would store {stored / 1e9:.3g} GB "
+                             f"of time series; shorten the run or keep every k-th sample (sim --decimate "
+                             f"{math.ceil(stored / MAX_STORED_BYTES) * self.decimate})")
+
+
+def initial_counterweight(vehicle: Vehicle, x_m0: float | None) -> float:
+    """The run's initial x_m: ``x_m0`` inside the travel, or centred (clipped into the travel) when None."""
+    if x_m0 is None:
+        return min(max(0.0, vehicle["x_m_min"]), vehicle["x_m_max"])
+    if vehicle["x_m_min"] <= x_m0 <= vehicle["x_m_max"]:
+        return float(x_m0)
+    raise InputError(f"--x-m0 {x_m0:g} m is outside the counterweight travel "
+                     f"[{vehicle['x_m_min']:g}, {vehicle['x_m_max']:g}] m")
+
+
+def plant_vector(vehicle: Vehicle, overrides: dict) -> np.ndarray:
+    """The plant's parameter vector (PARAM_NAMES order): the vehicle's with ``overrides``."""
+    p = dict(vehicle.params)
+    for k, v in overrides.items():
+        if k not in p:
+            raise InputError(f"unknown plant parameter '{k}'")
+        p[k] = finite_number(v, f"plant parameter {k}")
+    return np.array([p[n] for n in PARAM_NAMES])
+
+
+def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
+    """Numeric inputs of the step function that stay fixed during a run.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle (the controller's model and the plant's default).
+    ref : Reference
+    s : SimSettings
+
+    Returns
+    -------
+    dict
+        ``x0``, ``xc0``, ``ref``, ``gains``, ``unc``, ``dist``, ``p``, ``opts`` as numpy arrays
+        (the keys of :data:`auvdepth.codegen.library.INPUT_KEYS`).
+    """
+    rate = IDEAL_RATE if s.ideal_actuator else s.x_m_rate_max
+    opts = closed_loop.options_vector(vehicle, s.dt, rate, s.pitch_limit_deg, s.depth_max, s.depth_min,
+                                      s.g_q_min_frac)
+    x0 = np.zeros(len(STATE_NAMES)) if s.x0 is None else np.asarray(s.x0, dtype=float)
+    gains = run_gains(vehicle, s.controller, s.gains)
+    xc0 = np.zeros(laws.N_XC)
+    xc0[laws.XC_X_M] = initial_counterweight(vehicle, s.x_m0)
+    if family(s.controller) == "backstepping":
+        L = gains[gain_index(s.controller, "L")]
+        xc0[laws.XC_F_HAT] = laws.ndo_state_for(0.0, x0[STATE_NAMES.index("q")], L)     # d_hat(0) = 0
+    return {"x0": x0, "xc0": xc0, "ref": ref.table(), "gains": gains,
+            "unc": np.array([s.fq_scale, s.gq_scale]), "dist": np.array([s.pitch_torque, s.buoyancy_offset]),
+            "p": plant_vector(vehicle, s.plant_params), "opts": opts}

@@ -1,0 +1,76 @@
+"""Record the exported controller's test vectors along an interpreted closed-loop run."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...codegen.embed_vectors import CONFIG_OPTS, DIAG_NAMES, GAIN_NAMES, UNC_NAMES, TestVectors
+from ...control import closed_loop, laws
+from ...control.gains import EMBEDDABLE, check_controller
+from ...control.reference import PRESETS, Reference
+from ...errors import InputError, SimulationError
+from ...model.dynamics import IX, STATE_NAMES
+from ...model.parameters import Vehicle
+from ..simulation.settings import SimSettings, step_inputs
+from ..simulation.simulate import simulate
+
+#: Start of the recorded test run: a few metres down, moving, pitching (so that
+#: the initial NDO state of auvdepth_init is not trivially 0), counterweight off centre.
+TEST_X0 = {"z": 2.0, "theta": 0.05, "u": 1.0, "w": 0.05, "q": 0.02}
+TEST_X_M0 = 0.01
+
+
+def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", scenario: str = "composite",
+                        t_final: float = 40.0, dt: float = 0.01, x0=None, x_m0: float | None = None) -> TestVectors:
+    """Record controller inputs and outputs along an interpreted closed-loop run.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle (controller model and plant).
+    controller : str
+        ``backstepping-ndo`` or ``backstepping``.
+    scenario : str
+        Reference preset (:data:`auvdepth.control.reference.PRESETS`).
+    t_final, dt : float
+        Duration and control period, s (the vehicle's finite counterweight speed).
+    x0 : sequence of 12 floats, optional
+        Initial state; default :data:`TEST_X0` (other states 0).
+    x_m0 : float, optional
+        Initial counterweight position, m; default :data:`TEST_X_M0`.
+
+    Returns
+    -------
+    TestVectors
+        States x_k and times t_k of the run as the measured inputs; the closed-loop
+        step's own outputs (y columns ``x_m`` and :data:`DIAG_NAMES`) as the
+        expected values.
+
+    Raises
+    ------
+    InputError
+        For an unknown controller or scenario.
+    SimulationError
+        If the run leaves the envelope before ``t_final``.
+    """
+    check_controller(controller, EMBEDDABLE)
+    if scenario not in PRESETS:
+        raise InputError(f"unknown scenario '{scenario}'; choose one of {', '.join(PRESETS)}")
+    ref: Reference = PRESETS[scenario]()
+    if x0 is None:
+        x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES]
+    s = SimSettings(controller=controller, dt=dt, t_final=t_final, x0=tuple(float(v) for v in x0),
+                    x_m0=TEST_X_M0 if x_m0 is None else float(x_m0))
+    inp = step_inputs(vehicle, ref, s)
+    res = simulate(vehicle, ref, s, backend="interpreted")
+    if res.fail_code:
+        raise SimulationError(res.failure_message())
+    config = dict(zip(GAIN_NAMES, inp["gains"]))
+    config.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
+    config.update(zip(UNC_NAMES, inp["unc"]))
+    return TestVectors(controller=controller, config={k: float(v) for k, v in config.items()},
+                       ref=np.asarray(inp["ref"], float), x0=inp["x0"].copy(), x_m0=float(inp["xc0"][laws.XC_X_M]),
+                       F_hat0=float(inp["xc0"][laws.XC_F_HAT]), t=res.t.copy(), x=res.x.copy(), x_m=res.col("x_m").copy(),
+                       diag=np.column_stack([res.col(n) for n in DIAG_NAMES]),
+                       note=f"{scenario} reference, {t_final:g} s at dt = {dt:g} s from z = {s.x0[IX['z']]:g} m, "
+                            f"simulate_interpreted")

@@ -1,0 +1,148 @@
+"""``auvdepth figures``: run every experiment, draw the paper's figures, write the report."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+
+import numpy as np
+
+from ...files import atomic_write_text, output_folder
+from ..simulation.metrics import compute_metrics
+from ..simulation.simulate import simulate
+from .claims import evaluate_claims
+from .plots import plot_depth_response, plot_state_response
+from .report import results_dict, results_markdown
+from .scenarios import CONTROLLER_LABELS, Outcome, run_list
+
+def run_metrics(result) -> dict:
+    """Metrics of one run: :func:`compute_metrics` plus ``surge_90_s`` and ``failure``.
+
+    Parameters
+    ----------
+    result : SimResult
+
+    Returns
+    -------
+    dict
+    """
+    m = compute_metrics(result)
+    u = result.col("u")
+    reached = np.nonzero(u >= 0.9 * u[-1])[0] if len(u) and u[-1] > 0 else []
+    m["surge_90_s"] = float(result.t[reached[0]]) if len(reached) else None
+    m["failure"] = result.failure_message()
+    return m
+
+
+def run_all(vehicle, runs, backend: str = "generated") -> list[Outcome]:
+    """Simulate every run and compute its metrics.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    runs : list of Run
+    backend : {"generated", "interpreted"}
+        As :func:`auvdepth.scripts.simulation.simulate.simulate`.
+
+    Returns
+    -------
+    list of Outcome
+    """
+    out = []
+    for r in runs:
+        res = simulate(vehicle, r.scenario.reference, r.settings, backend=backend)
+        out.append(Outcome(r, res, run_metrics(res)))
+    return out
+
+
+
+
+def make_figures(out, outcomes, vehicle) -> list[pathlib.Path]:
+    """One depth and one state PNG per scenario that has figure names.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        Folder.
+    outcomes : list of Outcome
+    vehicle : Vehicle
+        For the counterweight travel drawn in the state figures.
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
+    files = []
+    for sc in dict.fromkeys(o.run.scenario for o in outcomes):
+        group = [o for o in outcomes if o.run.scenario is sc]
+        results = [o.result for o in group]
+        labels = [CONTROLLER_LABELS.get(o.run.controller, o.run.controller) for o in group]
+        if sc.figs is None:
+            continue
+        cond = sc.condition()
+        what = sc.title + (f"\n{cond}" if sc.disturbed else "")
+        if sc.depth_png:
+            files.append(plot_depth_response(results, labels, out / sc.depth_png,
+                                             title=f"Fig. {sc.figs[0]} equivalent, depth response: {what}"))
+        if sc.states_png:
+            files.append(plot_state_response(results, labels, out / sc.states_png,
+                                             title=f"Fig. {sc.figs[1]} equivalent, state response: {what}",
+                                             travel=(vehicle["x_m_min"], vehicle["x_m_max"])))
+    return files
+
+
+@dataclasses.dataclass
+class Report:
+    """What :func:`reproduce` wrote.
+
+    Attributes
+    ----------
+    files : list of pathlib.Path
+        PNGs, ``results.md`` and ``results.json``.
+    markdown : str
+        The text of ``results.md``.
+    results : dict
+        The content of ``results.json``.
+    outcomes : list of Outcome
+    """
+
+    files: list
+    markdown: str
+    results: dict
+    outcomes: list
+
+
+def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, backend: str = "generated") -> Report:
+    """Run every experiment, draw the figures, write ``results.md`` and ``results.json``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    out : str or pathlib.Path
+        Output folder (created).
+    quick : bool
+        Shorter final times (tests).
+    ideal_actuator : bool
+        Paper's instantaneous counterweight.
+    backend : {"generated", "interpreted"}
+
+    Returns
+    -------
+    Report
+
+    Raises
+    ------
+    InputError
+        If ``out`` exists and is not a folder, or cannot be created.
+    """
+    out = output_folder(out)
+    outcomes = run_all(vehicle, run_list(quick=quick, ideal_actuator=ideal_actuator), backend)
+    claims = evaluate_claims(outcomes)
+    files = make_figures(out, outcomes, vehicle)
+    md = results_markdown(vehicle, outcomes, claims, quick)
+    res = results_dict(vehicle, outcomes, claims, quick)
+    atomic_write_text(out / "results.md", md)
+    atomic_write_text(out / "results.json", json.dumps(res, indent=2, default=float) + "\n")
+    files += [out / "results.md", out / "results.json"]
+    return Report(files, md, res, outcomes)

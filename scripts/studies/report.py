@@ -1,0 +1,201 @@
+"""``results.md`` and ``results.json`` of ``auvdepth figures``: the metrics table, the claims, every choice made."""
+
+from __future__ import annotations
+
+from ...control import reference as reference_mod
+from ...control.gains import DEFAULT_GAINS, GAIN_NAMES, uncertainty_scales
+from ...model.parameters import default_vehicle_path
+from ..simulation.metrics import METRIC_NAMES
+from ..simulation.settings import SimSettings
+from . import tuning
+from .claims import (CLAIM_TITLES, CONVERGENCE_PAPER_S, CONVERGENCE_TOL_S, NDO_FACTOR, OVERSHOOT_TOL_M,
+                     PITCH_LIMIT_DEG, ROLL_BOUND_DEG, TRACK_RMS_M, _fmt)
+from .scenarios import MODEL_ERROR, PITCH_TORQUE_NM, SHALLOW_DEPTH_M
+
+
+#: Metric columns of the results table: (key, header).
+TABLE_COLUMNS = (("settling_time_s", "settling [s]"), ("overshoot_m", "overshoot [m]"),
+                 ("rms_error_m", "RMS e, t≥60 s [m]"), ("max_abs_error_m", "max abs e, t≥60 s [m]"),
+                 ("steady_state_error_m", "steady-state e [m]"), ("max_abs_pitch_deg", "max abs θ [deg]"),
+                 ("max_abs_roll_deg", "max abs φ [deg]"), ("saturation_time_s", "saturated [s]"))
+def _vehicle_rows(vehicle):
+    p, d = vehicle.params, vehicle.derived()
+    return [("mass m (eq. 8)", f"{d['m']:.4g} kg (counterweight m_m {p['m_m']:g} kg)"),
+            ("counterweight travel", f"[{p['x_m_min']:g}, {p['x_m_max']:g}] m"),
+            ("counterweight speed (vehicle file)", f"{p['x_m_rate_max']:g} m/s"),
+            ("U0, n0", f"{p['U0']:g} m/s, {p['n0']:g} rev/s"),
+            ("propeller torque at n0", f"{d['K_prop_n0']:.4g} N m"),
+            ("y_G, z_G (eq. 7)", f"{1000 * d['y_G']:.4g} mm, {1000 * d['z_G']:.4g} mm"),
+            ("I_yy, M_qdot", f"{p['I_yy']:g} kg m², {p['M_qdot']:g} kg m²"),
+            ("Z_uwl, Z_uwf, M_uwl, M_uwf", f"{p['Z_uwl']:g}, {p['Z_uwf']:g} kg/m; {p['M_uwl']:g}, {p['M_uwf']:g} kg"),
+            ("B - W", f"{d['B'] - d['W']:.3g} N")]
+
+
+def _source_name(vehicle):
+    """The vehicle file as a user would name it: the packaged default by its package path."""
+    if vehicle.source.resolve() == default_vehicle_path().resolve():
+        return "model/vehicles/" + vehicle.source.name + " (packaged default)"
+    return str(vehicle.source)
+
+
+def _gains_text():
+    return "; ".join(f"{fam}: " + ", ".join(f"{k} = {v:g}" for k, v in DEFAULT_GAINS[fam].items())
+                     for fam in GAIN_NAMES)
+
+
+def results_dict(vehicle, outcomes, claims, quick=False) -> dict:
+    """Everything ``results.json`` holds.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    outcomes : list of Outcome
+    claims : list of dict
+    quick : bool
+
+    Returns
+    -------
+    dict
+        ``vehicle``, ``choices``, ``runs`` (id, scenario, controller, condition,
+        settings, metrics, figure files) and ``claims``.
+    """
+    runs = []
+    for o in outcomes:
+        s = o.run.settings
+        runs.append({"id": o.run.id, "scenario": o.run.scenario.key, "paper": o.run.scenario.paper,
+                     "controller": o.run.controller, "condition": o.run.scenario.condition(o.run.controller),
+                     "settings": {k: getattr(s, k) for k in ("controller", "dt", "t_final", "substeps",
+                                                              "fq_scale", "gq_scale", "pitch_torque",
+                                                              "ideal_actuator", "x_m_rate_max")},
+                     "reference_rows": [list(r) for r in o.run.scenario.reference.rows],
+                     "metrics": {k: o.metrics[k] for k in METRIC_NAMES + ("surge_90_s", "failure")},
+                     "figures": [f for f in (o.run.scenario.depth_png, o.run.scenario.states_png) if f]})
+    s0 = outcomes[0].run.settings if outcomes else SimSettings()
+    return {"vehicle": {"name": vehicle.name, "source": _source_name(vehicle), **_vehicle_dict(vehicle)},
+            "choices": {"quick": quick, "dt_s": s0.dt, "substeps": s0.substeps,
+                        "ideal_actuator": s0.ideal_actuator, "model_error": MODEL_ERROR,
+                        "pitch_torque_nm": PITCH_TORQUE_NM, "constant_depths_m": [reference_mod.CONSTANT_DEPTH_M, SHALLOW_DEPTH_M],
+                        "gains": DEFAULT_GAINS,
+                        "tolerances": {"overshoot_m": OVERSHOOT_TOL_M, "convergence_s": CONVERGENCE_PAPER_S,
+                                       "convergence_tol_s": CONVERGENCE_TOL_S, "pitch_deg": PITCH_LIMIT_DEG,
+                                       "roll_deg": ROLL_BOUND_DEG, "track_rms_m": TRACK_RMS_M,
+                                       "ndo_factor": NDO_FACTOR}},
+            "runs": runs, "claims": claims}
+
+
+def _vehicle_dict(vehicle):
+    p, d = vehicle.params, vehicle.derived()
+    keys = ("m_m", "x_m_min", "x_m_max", "x_m_rate_max", "U0", "n0", "I_yy", "M_qdot", "Z_uwl")
+    return {**{k: p[k] for k in keys}, "m": d["m"], "y_G": d["y_G"], "z_G": d["z_G"], "K_prop_n0": d["K_prop_n0"]}
+
+
+def _row(cells) -> str:
+    """One Markdown table row; a ``|`` inside a cell is escaped."""
+    return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
+
+
+def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
+    """The text of ``results.md``: choices, the metrics of every run, the claims.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    outcomes : list of Outcome
+    claims : list of dict
+    quick : bool
+
+    Returns
+    -------
+    str
+    """
+    s0 = outcomes[0].run.settings if outcomes else SimSettings()
+    scs = list(dict.fromkeys(o.run.scenario for o in outcomes))
+    first = {}
+    for o in outcomes:
+        first.setdefault(o.run.scenario.key, o.run.settings.t_final)
+    t_finals = ", ".join(f"{k} {v:g} s" for k, v in first.items())
+    actuator = ("ideal (instantaneous, the paper's assumption)" if s0.ideal_actuator else
+                f"the vehicle file's shifter speed {vehicle['x_m_rate_max']:g} m/s and travel "
+                f"[{vehicle['x_m_min']:g}, {vehicle['x_m_max']:g}] m (the paper assumes an ideal actuator)")
+    f = MODEL_ERROR
+    fq, gq = uncertainty_scales(f)
+    L = ["# Reproduction of the paper's Fig. 5-10 (`auvdepth figures`)", ""]
+    if quick:
+        L += ["**Quick mode (`--quick`): shortened final times; numbers are not those of the full runs.**", ""]
+    L += ["## Vehicle and choices", "",
+          f"Vehicle: {vehicle.name} (`{_source_name(vehicle)}`).", "",
+          "| parameter | value |", "|---|---|"]
+    L += [_row(kv) for kv in _vehicle_rows(vehicle)]
+    L += ["",
+          f"- Constant depth of Fig. 5-6: the paper gives no value; **{reference_mod.CONSTANT_DEPTH_M:g} m** is used (the first level of its "
+          f"Fig. 9 reference). A {SHALLOW_DEPTH_M:g} m case is added (fig05b/fig06b): the convergence time "
+          f"depends on the depth, since the vehicle starts at rest (initial state all zero, paper Section 4) "
+          f"and the pitch, hence the descent rate, is bounded by the counterweight travel.",
+          f"- Final times: {t_finals}.",
+          f"- dt = {s0.dt:g} s (control period and RK4 step, {s0.substeps} sub-step(s)); runs in generated C "
+          f"(`auvdepth.codegen.runner.simulate`).",
+          f"- Counterweight actuator: {actuator}.",
+          f"- Gains (none tuned for these figures): {_gains_text()}. Backstepping: the paper's Section 4. "
+          f"The baselines are this project's reconstructions (the paper's comparison controller, Tran et al. "
+          f"2019, is not given in closed form), tuned once by `auvdepth tune` on the constant-depth case "
+          f"({tuning.TUNING_DEPTH_M:g} m, cost: integral |e| dt + {tuning.OVERSHOOT_WEIGHT_S:g} s x overshoot) "
+          f"and then used unchanged everywhere.",
+          f"- Model error (Fig. 9-10): the controller's f_q x {fq:g} and g_q x {gq:g} (the `--uncertainty "
+          f"{f:g}` shorthand of `auvdepth sim`); the plant is nominal. Opposite directions because at an "
+          f"equilibrium f_q + g_q x_G = 0, so scaling both by the same factor gives the same x_G and no "
+          f"steady-state error; the supplementary run `uncertain_same_direction/backstepping` (both x {fq:g}, "
+          f"no NDO, no figure) checks this. The baselines do not use f_q, g_q, so the model error does not "
+          f"affect them.",
+          f"- Disturbance case (fig09b/fig10b): the nominal controller model and a constant unmodelled pitch "
+          f"torque of {PITCH_TORQUE_NM:g} N m on the plant (the lumped disturbance d of eq. 13 that the NDO, "
+          f"eq. 14, estimates). It is run alone, not on top of the model error, so that the two effects are "
+          f"not mixed.",
+          "- Metrics (`auvdepth.control.metrics`): settling time = last exit from the 0.1 m band; overshoot = "
+          "passing the target in the first reference segment; RMS and max |e| for t >= 60 s; steady-state e = "
+          "mean of e over the last 10 % of the run; saturated = time the counterweight command was clipped by "
+          "the travel or speed limit.",
+          f"- Claim tolerances (fixed in advance): overshoot < {OVERSHOOT_TOL_M:g} m; convergence within "
+          f"{CONVERGENCE_TOL_S:g} s of {CONVERGENCE_PAPER_S:g} s; |θ| < {PITCH_LIMIT_DEG:g}°; |φ| < "
+          f"{ROLL_BOUND_DEG:g}°; tracking: RMS e after 60 s < {TRACK_RMS_M:g} m and below every baseline's; "
+          f"NDO: |steady-state e| at least {NDO_FACTOR:g}x smaller with the NDO than without.", ""]
+    L += ["## Figures", "", "| file | paper | scenario | shows |", "|---|---|---|---|"]
+    for sc in scs:
+        if sc.figs is None:
+            continue
+        extra = f" ({sc.variant})" if sc.variant else ""
+        if sc.depth_png:
+            L.append(f"| {sc.depth_png} | Fig. {sc.figs[0]} depth response{extra} | {sc.title} | "
+                     f"depth vs desired, depth error, zooms of the error (t ≥ 60 s; second half of the run "
+                     f"with the steady-state window) |")
+        if sc.states_png:
+            L.append(f"| {sc.states_png} | Fig. {sc.figs[1]} state response{extra} | {sc.title} | "
+                     f"φ, θ, ψ, u, v, w, p, q, r; counterweight command and position; d vs d̂ (NDO runs) |")
+    L += ["", "## Metrics of every run", ""]
+    L.append(_row(["run", "paper", "controller", "model error / disturbance"]
+                  + [h for _, h in TABLE_COLUMNS] + ["failure"]))
+    L.append("|---" * (5 + len(TABLE_COLUMNS)) + "|")
+    for o in outcomes:
+        m = o.metrics
+        L.append(_row([o.run.id, o.run.scenario.paper, o.run.controller, o.run.scenario.condition(o.run.controller)]
+                      + [_fmt(m[k], digits=4) for k, _ in TABLE_COLUMNS] + [m["failure"] or "-"]))
+    L += ["", "## Paper's claims vs this project", "",
+          "Verdicts are computed from the numbers above by `auvdepth.control.experiments.evaluate_claims` "
+          "with the tolerances listed under the choices; the claims about a constant depth are checked on the "
+          "constant-depth runs, tracking on the tracking scenarios against the baselines of the same scenario, "
+          "the NDO claim on each scenario with a model error or disturbance (with vs without the NDO).", "",
+          _row(["claim", "paper says", "holds in", "differs in"]), "|---|---|---|---|"]
+    for key, title in CLAIM_TITLES.items():
+        group = [c for c in claims if c["claim"] == key]
+        if not group:
+            continue
+        held = [c["run"] for c in group if c["holds"]]
+        diff = [c["run"] for c in group if not c["holds"]]
+        L.append(_row([title, group[0]["statement"], f"{len(held)} of {len(group)} runs",
+                       ", ".join(diff) or "-"]))
+    L += ["", _row(["claim", "run", "this project", "verdict"]), "|---|---|---|---|"]
+    for c in claims:
+        L.append(_row([CLAIM_TITLES.get(c["claim"], c["claim"]), c["run"], c["measured"],
+                       "**holds**" if c["holds"] else c["verdict"]]))
+    n_hold = sum(c["holds"] for c in claims)
+    L += ["", f"{n_hold} of {len(claims)} verdicts hold, {len(claims) - n_hold} differ.", ""]
+    return "\n".join(L)
