@@ -7,6 +7,8 @@ the same code.
 
 from __future__ import annotations
 
+import casadi as ca
+
 
 def mass_and_weight(p):
     """Total mass and weight, eq. 8: ``m = m_h + m_m``, ``W = m g``.
@@ -127,5 +129,4 @@ def propeller(p, n):
 
 
 def _fabs(x):
-    import casadi as ca
     return ca.fabs(x)

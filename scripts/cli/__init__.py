@@ -10,8 +10,18 @@ import argparse
 import sys
 
 from ...errors import AuvdepthError
-from . import (cmd_bench, cmd_check_gains, cmd_export, cmd_figures, cmd_montecarlo, cmd_params, cmd_regen, cmd_sim,
-               cmd_trim, cmd_tune)
+from . import (
+    cmd_bench,
+    cmd_check_gains,
+    cmd_export,
+    cmd_figures,
+    cmd_montecarlo,
+    cmd_params,
+    cmd_regen,
+    cmd_sim,
+    cmd_trim,
+    cmd_tune,
+)
 
 #: Subcommand modules (``scripts/cli/cmd_<name>.py``), in help order.
 COMMANDS = (cmd_sim, cmd_params, cmd_trim, cmd_check_gains, cmd_regen, cmd_bench, cmd_figures, cmd_montecarlo,

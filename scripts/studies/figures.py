@@ -16,6 +16,7 @@ from .plots import plot_depth_response, plot_state_response
 from .report import results_dict, results_markdown
 from .scenarios import CONTROLLER_LABELS, Outcome, run_list
 
+
 def run_metrics(result) -> dict:
     """Metrics of one run: :func:`compute_metrics` plus ``surge_90_s`` and ``failure``.
 

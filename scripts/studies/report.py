@@ -8,10 +8,18 @@ from ...model.parameters import default_vehicle_path
 from ..simulation.metrics import METRIC_NAMES
 from ..simulation.settings import SimSettings
 from . import tuning
-from .claims import (CLAIM_TITLES, CONVERGENCE_PAPER_S, CONVERGENCE_TOL_S, NDO_FACTOR, OVERSHOOT_TOL_M,
-                     PITCH_LIMIT_DEG, ROLL_BOUND_DEG, TRACK_RMS_M, _fmt)
+from .claims import (
+    CLAIM_TITLES,
+    CONVERGENCE_PAPER_S,
+    CONVERGENCE_TOL_S,
+    NDO_FACTOR,
+    OVERSHOOT_TOL_M,
+    PITCH_LIMIT_DEG,
+    ROLL_BOUND_DEG,
+    TRACK_RMS_M,
+    _fmt,
+)
 from .scenarios import MODEL_ERROR, PITCH_TORQUE_NM, SHALLOW_DEPTH_M
-
 
 #: Metric columns of the results table: (key, header).
 TABLE_COLUMNS = (("settling_time_s", "settling [s]"), ("overshoot_m", "overshoot [m]"),

@@ -3,22 +3,19 @@
 import casadi as ca
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
-
 from auvdepth.control import reference as R
 from auvdepth.control.closed_loop import OUTPUT_NAMES
+from auvdepth.errors import InputError
+from auvdepth.model import plant_ode
+from auvdepth.model.dynamics import IX
 from auvdepth.model.integrators import MAX_RK4_STEP
+from auvdepth.scripts.simulation.open_loop import simulate_open_loop
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.errors import InputError
-from auvdepth.model import load_vehicle, plant_ode
-from auvdepth.model.dynamics import IX
-from auvdepth.scripts.simulation.open_loop import simulate_open_loop
+from numpy.testing import assert_allclose
 
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
 
 
 def test_halving_the_rk4_step_changes_the_trajectory_below_1e_7(vehicle):

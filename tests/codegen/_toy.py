@@ -6,7 +6,6 @@ so a child ``python -c`` can load it by file path.
 
 import casadi
 import numpy as np
-
 from auvdepth.codegen.compilation import BuildSpec
 
 NAME = "toylib"

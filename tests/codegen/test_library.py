@@ -11,27 +11,23 @@ import math
 
 import numpy as np
 import pytest
-
-from auvdepth.control import gains
-from numpy.testing import assert_allclose, assert_array_equal
-
 from auvdepth.codegen import library
-from auvdepth.scripts.simulation.batch import run_batch
-from auvdepth.scripts.simulation.simulate import simulate
 from auvdepth.codegen.compilation import build, validate
+from auvdepth.control import gains
 from auvdepth.control.closed_loop import FAIL_CODES, N_Y, OUTPUT_NAMES, closed_loop_step
 from auvdepth.control.reference import composite, constant, uncertain
-from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
 from auvdepth.errors import BuildError, InputError
 from auvdepth.model import PARAM_NAMES, STATE_NAMES, default_vehicle_path, load_vehicle
 from auvdepth.scripts import cli
+from auvdepth.scripts.simulation.batch import run_batch
+from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
+from auvdepth.scripts.simulation.simulate import simulate
+from numpy.testing import assert_allclose, assert_array_equal
+
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
 RTOL, ATOL = 1e-10, 1e-12
 
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
 
 
 @pytest.fixture

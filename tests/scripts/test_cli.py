@@ -5,9 +5,10 @@ import subprocess
 import sys
 
 import pytest
-
 from auvdepth.control.closed_loop import OUTPUT_NAMES
 from auvdepth.model import STATE_NAMES
+
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
 
 def auvdepth(*args, cwd=None):

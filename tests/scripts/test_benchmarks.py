@@ -14,21 +14,17 @@ import time
 
 import numpy as np
 import pytest
-
 from auvdepth.codegen import library
+from auvdepth.control.reference import composite
 from auvdepth.scripts.simulation.batch import run_batch
+from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
 from auvdepth.scripts.simulation.simulate import simulate
 from auvdepth.scripts.studies.bench import run_bench
-from auvdepth.control.reference import composite
-from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
-from auvdepth.model import load_vehicle
+
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
 SCENARIO = SimSettings(controller="backstepping-ndo", t_final=300.0)     # composite, 30,000 steps
 
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
 
 
 @pytest.fixture(scope="module")

@@ -5,24 +5,18 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
-
 from auvdepth.control import gains, laws
-from auvdepth.scripts.simulation import metrics
 from auvdepth.control import reference as R
 from auvdepth.control.closed_loop import OUTPUT_NAMES, closed_loop_step
 from auvdepth.control.depth_plane import depth_plane_function, depth_plane_terms
 from auvdepth.control.gains import gain_vector
+from auvdepth.errors import InputError
+from auvdepth.model import mechanisms, plant_ode
+from auvdepth.model.dynamics import IX
+from auvdepth.scripts.simulation import metrics
 from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.errors import InputError
-from auvdepth.model import load_vehicle, mechanisms, plant_ode
-from auvdepth.model.dynamics import IX
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
+from numpy.testing import assert_allclose
 
 
 def _eq11(x, p):

@@ -5,18 +5,11 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
-
-from auvdepth.model import PARAM_NAMES, STATE_NAMES, load_vehicle, plant_ode, plant_ode_parametric
-from auvdepth.model import mechanisms
+from auvdepth.model import PARAM_NAMES, STATE_NAMES, mechanisms, plant_ode, plant_ode_parametric
 from auvdepth.model.dynamics import IX, dynamics_residual, mass_matrix_and_forcing
-from auvdepth.scripts.simulation.open_loop import simulate_open_loop
 from auvdepth.model.trim import level_trim, pitch_range
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
+from auvdepth.scripts.simulation.open_loop import simulate_open_loop
+from numpy.testing import assert_allclose
 
 
 @pytest.fixture(scope="module")

@@ -1,11 +1,11 @@
 """The recorded baseline gains are the optimum of the documented tuning (no hand-picked baselines)."""
 
 import pytest
-
 from auvdepth.control import gains
-
-from auvdepth.scripts.studies.tuning import GRIDS, tune_baseline
 from auvdepth.model import load_vehicle
+from auvdepth.scripts.studies.tuning import GRIDS, tune_baseline
+
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
 
 @pytest.mark.parametrize("controller", ["los-pid", "pid"])

@@ -14,16 +14,17 @@ import subprocess
 
 import numpy as np
 import pytest
-
 from auvdepth.codegen import embed, embed_vectors
-from auvdepth.control.gains import EMBEDDABLE
-from auvdepth.scripts.studies import embed_vectors as recorder
 from auvdepth.control import closed_loop
+from auvdepth.control.gains import EMBEDDABLE
 from auvdepth.control.reference import PRESETS
-from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
-from auvdepth.scripts.simulation.simulate import simulate
 from auvdepth.model import STATE_NAMES, default_vehicle_path, load_vehicle
 from auvdepth.scripts.cli import main
+from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
+from auvdepth.scripts.simulation.simulate import simulate
+from auvdepth.scripts.studies import embed_vectors as recorder
+
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
 SECONDS = 30.0
 CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
@@ -35,10 +36,6 @@ def _cc():
         pytest.fail(f"C compiler {cc!r} not found (set CC)")
     return cc
 
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
 
 
 @pytest.fixture(scope="module", params=EMBEDDABLE)

@@ -6,19 +6,16 @@ import sys
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose, assert_array_equal
-
 from auvdepth.control import reference as R
-from auvdepth.scripts.studies.montecarlo import HYDRO_PARAMS, MonteCarloSpec, draw_samples, run_montecarlo
+from auvdepth.errors import InputError
+from auvdepth.model import PARAM_NAMES, mechanisms
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.errors import InputError
-from auvdepth.model import PARAM_NAMES, load_vehicle, mechanisms
+from auvdepth.scripts.studies.montecarlo import HYDRO_PARAMS, MonteCarloSpec, draw_samples, run_montecarlo
+from numpy.testing import assert_allclose, assert_array_equal
 
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
 
 
 def test_samples_reproducible_and_within_spread(vehicle):
@@ -107,7 +104,7 @@ def test_long_runs_not_refused_by_the_single_run_memory_cap(vehicle):
     """A batch checks its own storage: a run too long to store undecimated (2.3 GB) still runs as a
     statistics-only batch, while the same run alone is refused."""
     from auvdepth.scripts.simulation.batch import run_batch
-    
+
     s = SimSettings(t_final=80000.0)
     with pytest.raises(InputError, match="GB of time series"):
         s.check_storage()

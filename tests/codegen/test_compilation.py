@@ -9,10 +9,11 @@ import sys
 import time
 
 import pytest
-from numpy.testing import assert_allclose
-
 from auvdepth.codegen import compilation as B
 from auvdepth.errors import BuildError
+from numpy.testing import assert_allclose
+
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
 TOY_PATH = pathlib.Path(__file__).with_name("_toy.py")
 

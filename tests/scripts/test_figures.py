@@ -5,14 +5,15 @@ import re
 import struct
 
 import pytest
-
-from auvdepth.scripts.studies import claims, report, scenarios
 from auvdepth.control import reference as R
+from auvdepth.model import load_vehicle
+from auvdepth.scripts.cli import main
 from auvdepth.scripts.simulation.metrics import METRIC_NAMES
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.model import load_vehicle
-from auvdepth.scripts.cli import main
+from auvdepth.scripts.studies import claims, report, scenarios
+
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -9,24 +9,19 @@ import math
 
 import numpy as np
 import pytest
-
-
-from auvdepth.control import bounds, gain_conditions, lyapunov as ly
-from auvdepth.scripts.studies import lyapunov_run
-from auvdepth.control import reference
-from auvdepth.scripts.simulation.settings import SimSettings
-from auvdepth.scripts.simulation.simulate import simulate
+from auvdepth.control import bounds, gain_conditions, reference
+from auvdepth.control import lyapunov as ly
 from auvdepth.errors import InputError
-from auvdepth.model import load_vehicle
 from auvdepth.model.dynamics import IX
 from auvdepth.scripts import cli
+from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.simulation.simulate import simulate
+from auvdepth.scripts.studies import lyapunov_run
+
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
 N_POINTS = 300
 
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
 
 
 @pytest.fixture(scope="module")

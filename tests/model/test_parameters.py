@@ -5,11 +5,10 @@ import subprocess
 import sys
 
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
-
 from auvdepth.errors import VehicleError
 from auvdepth.model import PARAM_NAMES, default_vehicle_path, load_vehicle, parse_vehicle
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 DEFAULT = default_vehicle_path().read_text()
 
