@@ -69,7 +69,7 @@ def finite_number(value, name: str, error=None) -> float:
     try:
         v = float(value)
     except OverflowError:
-        raise error(f"{name} = {value} is too large for a floating-point number") from None
+        raise error(f"{name} is an integer too large for a floating-point number") from None
     if not math.isfinite(v):
         raise error(f"{name} must be a finite number, got {v}")
     return v

@@ -13,6 +13,27 @@ import numpy as np
 
 from .errors import InputError
 
+#: Largest input file (vehicle, reference, bounds) read, bytes: real ones are a few KiB, and a cap
+#: keeps ``--vehicle /dev/zero`` from filling the memory.
+MAX_INPUT_BYTES = 1 << 20
+
+
+def read_capped(path, limit: int = MAX_INPUT_BYTES) -> str:
+    """Read a UTF-8 text file of at most ``limit`` bytes.
+
+    Raises
+    ------
+    ValueError
+        If the file holds more than ``limit`` bytes (only ``limit + 1`` are read).
+    OSError, UnicodeDecodeError
+        As :func:`open` and decoding do.
+    """
+    with open(path, "rb") as handle:
+        data = handle.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"{path}: larger than {limit} bytes")
+    return data.decode("utf-8")
+
 
 def output_folder(path) -> pathlib.Path:
     """Create (if needed) and return a writable output folder.
@@ -61,11 +82,15 @@ def read_toml(path, what: str, error=InputError) -> dict:
     """
     path = pathlib.Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        text = read_capped(path)
     except FileNotFoundError:
         raise error(f"{path}: {what} not found") from None
     except (OSError, UnicodeDecodeError) as err:
         raise error(f"{path}: cannot read the {what} ({err})") from None
+    except ValueError:
+        raise error(f"{path}: the {what} is too large (over {MAX_INPUT_BYTES // 1024} KiB)") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise error(f"{path}: TOML syntax error: {err}") from None
 

@@ -20,7 +20,7 @@ import pathlib
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, finite_number
 from ..files import read_toml
 
 MAX_SEGMENTS = 8
@@ -133,6 +133,10 @@ def uncertain() -> Reference:
                                    (100.0, 30.0, 0.0, -20.0, w, -0.5 * math.pi)))
 
 
+#: Largest magnitude of each segment value: depths (m) past the deepest ocean, rates (m/s) and angular
+#: frequencies (rad/s, 1e3 is past the Nyquist rate of any control period used here) far past what the
+#: vehicle can follow; they keep z_d and its extrema finite and computable (issue 14).
+VALUE_LIMITS = {"depth": 2e4, "mean": 2e4, "amplitude": 2e4, "rate": 100.0, "omega": 1e3, "phase": 1e6}
 _KINDS = {"constant": ("depth",), "ramp": ("depth", "rate"), "cosine": ("mean", "amplitude", "omega", "phase")}
 
 
@@ -184,9 +188,11 @@ def load_reference(path: str | pathlib.Path) -> Reference:
         vals = {}
         for key in ("t_start", *_KINDS[kind]) + (("t_end",) if "t_end" in s else ()):
             v = s.get(key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise InputError(f"{where}: '{key}' must be a finite number, got {v!r}")
-            vals[key] = float(v)
+            vals[key] = finite_number(v, f"{where}: '{key}'")
+            limit = VALUE_LIMITS.get(key)
+            if limit is not None and abs(vals[key]) > limit:
+                raise InputError(f"{where}: '{key}' = {vals[key]:g} is beyond +-{limit:g}; no vehicle follows such "
+                                 f"a reference (check the unit and the exponent)")
         t0 = vals["t_start"]
         for key in ("t_start", "t_end"):
             if key in vals and not 0 <= vals[key] <= MAX_TIME_S:

@@ -14,12 +14,16 @@ import dataclasses
 import difflib
 import math
 import pathlib
+import re
 import tomllib
 from importlib import resources
 
+import numpy as np
+
 from ..errors import VehicleError
+from ..files import MAX_INPUT_BYTES, read_capped
 from . import mechanisms
-from .dynamics import mass_matrix_min_eigenvalue
+from .dynamics import mass_matrix_function, mass_matrix_min_eigenvalue
 from .schema import PARAM_NAMES, SCHEMA, TABLE_OF
 
 _TOP_LEVEL = ("name",)
@@ -36,6 +40,15 @@ _POSITIVE = {
 _NEGATIVE = ("X_uu", "Y_vv", "Z_ww", "M_qq", "N_rr", "K_pp")
 
 DEFAULT_VEHICLE = "auv2000.toml"
+#: Characters a vehicle name may hold (1 to 80 of them).  The name is copied into generated C
+#: (as an escaped string literal) and into comment lines of the test-vector file; this set has no
+#: quote, backslash, '?', '*', '#', control or non-ASCII character, so no name can close a comment,
+#: splice a line, form a trigraph or start a new line there (issue 14).
+NAME_PATTERN = re.compile(r"[A-Za-z0-9 _.,:;()+/-]{1,80}")
+#: Largest magnitude of any parameter (SI).  No physical value comes near it (a ship's mass is 1e8 kg),
+#: and it keeps every product in the model (the mass matrix, the moments, W and B) far from overflow;
+#: values past it are typing errors.
+MAX_MAGNITUDE = 1e12
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,7 +124,7 @@ class Vehicle:
         params = dict(self.params, **{k: float(v) for k, v in changes.items()})
         neutral = self.x_p_neutral and "x_p" not in changes
         if neutral:                                  # the file asks for B = W: re-trim for the new masses
-            params["x_p"] = mechanisms.piston_for_neutral_buoyancy(params)
+            params["x_p"] = _neutral_piston(params)
         _check_physical(params, self.source)
         return dataclasses.replace(self, params=params, x_p_neutral=neutral)
 
@@ -143,9 +156,12 @@ def load_vehicle(path: str | pathlib.Path | None = None) -> Vehicle:
     """
     path = pathlib.Path(path) if path is not None else default_vehicle_path()
     try:
-        text = path.read_text()
+        text = read_capped(path)
     except FileNotFoundError:
         raise VehicleError(f"{path}: vehicle file not found; pass an existing TOML file with --vehicle") from None
+    except ValueError:
+        raise VehicleError(f"{path}: the vehicle file is too large (over {MAX_INPUT_BYTES // 1024} KiB); "
+                           f"a vehicle file is a few KiB of TOML") from None
     except (OSError, UnicodeDecodeError) as err:
         raise VehicleError(f"{path}: cannot read vehicle file ({err})") from None
     return parse_vehicle(text, path)
@@ -176,6 +192,9 @@ def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
         if key in _TOP_LEVEL:
             if not isinstance(value, str):
                 raise VehicleError(f"{path}: 'name' must be a string, got {type(value).__name__}")
+            if not NAME_PATTERN.fullmatch(value):
+                raise VehicleError(f"{path}: 'name' = {value!r} must be 1 to 80 characters among letters, digits, "
+                                   f"space and _ . , : ; ( ) + / - (it is copied into generated C)")
             continue
         if key not in SCHEMA:
             raise VehicleError(f"{path}: unknown table or key '{key}'{_suggest(key, list(SCHEMA) + list(_TOP_LEVEL))}")
@@ -196,9 +215,21 @@ def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
 
     neutral = params["x_p"] == "neutral"
     if neutral:
-        params["x_p"] = mechanisms.piston_for_neutral_buoyancy(params)
+        params["x_p"] = _neutral_piston(params)
     _check_physical(params, path)
-    return Vehicle(name=str(data.get("name", path.stem)), params=params, source=path, x_p_neutral=neutral)
+    name = data.get("name", path.stem)
+    if not NAME_PATTERN.fullmatch(name):           # no name in the file: the file's stem, made safe
+        name = re.sub(r"[^A-Za-z0-9 _.,:;()+/-]", "_", name)[:80] or "vehicle"
+    return Vehicle(name=name, params=params, source=path, x_p_neutral=neutral)
+
+
+def _neutral_piston(params: dict) -> float:
+    """The piston for B = W, or NaN when it cannot be computed (the checks then name the cause)."""
+    try:
+        with np.errstate(all="ignore"):
+            return float(mechanisms.piston_for_neutral_buoyancy(params))
+    except (ZeroDivisionError, OverflowError):
+        return math.nan
 
 
 def _number(path, table, name, v):
@@ -207,9 +238,16 @@ def _number(path, table, name, v):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         extra = ' or the string "neutral"' if name == "x_p" else ""
         raise VehicleError(f"{path}: '{table}.{name}' must be a number{extra}, got {type(v).__name__} {v!r}")
-    v = float(v)
+    try:
+        v = float(v)
+    except OverflowError:
+        raise VehicleError(f"{path}: '{table}.{name}' is an integer too large for a floating-point number; "
+                           f"every parameter must be a finite number of magnitude <= {MAX_MAGNITUDE:g}") from None
     if not math.isfinite(v):
         raise VehicleError(f"{path}: '{table}.{name}' is {v}; every parameter must be a finite number")
+    if abs(v) > MAX_MAGNITUDE:
+        raise VehicleError(f"{path}: '{table}.{name}' = {v:g} is beyond the magnitude {MAX_MAGNITUDE:g} of any "
+                           f"physical value in SI units; check its unit and exponent")
     return v
 
 
@@ -220,6 +258,38 @@ def _suggest(name, candidates):
 
 def _fail(path, name, msg):
     raise VehicleError(f"{path}: '{TABLE_OF.get(name, '')}.{name}' {msg}")
+
+
+#: Derived quantities checked finite at load time, and the parameters they come from (for the message).
+_DERIVED_INPUTS = {
+    "m": ("m_h", "m_m"), "W": ("m_h", "m_m", "g"), "x_G": ("m_h", "l_hx", "m_m", "x_m_min", "x_m_max"),
+    "y_G": ("m_h", "l_hy"), "z_G": ("m_h", "l_hz"), "B": ("rho", "g", "V_fix", "S_c", "x_p"),
+    "x_B": ("l_fix", "x_p"), "y_B": ("V_fix",), "z_B": ("V_fix",), "V_var": ("S_c", "x_p"),
+    "X_prop_n0": ("K_T", "n0"), "K_prop_n0": ("K_Q", "K_T", "n0"),
+}
+
+
+def _check_derived_finite(p: dict, path) -> None:
+    """Refuse a parameter set whose derived quantities (eqs. 4-8) or mass matrix are not finite."""
+    probe = Vehicle(name="probe", params=p, source=pathlib.Path(path))
+    for x_m in (p["x_m_min"], p["x_m_max"]):
+        try:
+            with np.errstate(all="ignore"):
+                derived = probe.derived(x_m)
+        except (ZeroDivisionError, OverflowError):
+            derived = dict.fromkeys(_DERIVED_INPUTS, math.inf)
+        for q, v in derived.items():
+            if not math.isfinite(v):
+                inputs = ", ".join(f"{TABLE_OF[n]}.{n} = {p[n]:g}" for n in _DERIVED_INPUTS.get(q, ()))
+                raise VehicleError(f"{path}: the derived {q} = {v} is not finite (it overflows); check the "
+                                   f"magnitudes of {inputs}")
+    with np.errstate(all="ignore"):
+        finite = all(np.all(np.isfinite(np.array(mass_matrix_function()(x_m, [p[n] for n in PARAM_NAMES]))))
+                     for x_m in (p["x_m_min"], p["x_m_max"]))
+    if not finite:
+        big = sorted(PARAM_NAMES, key=lambda n: -abs(p[n]))[:3]
+        raise VehicleError(f"{path}: the mass matrix is not finite (it overflows); the largest values are "
+                           + ", ".join(f"{TABLE_OF[n]}.{n} = {p[n]:g}" for n in big))
 
 
 def _check_physical(p: dict, path) -> None:
@@ -241,9 +311,14 @@ def _check_physical(p: dict, path) -> None:
     if p["x_m_min"] >= p["x_m_max"]:
         _fail(path, "x_m_min", f"= {p['x_m_min']:g} is not below x_m_max = {p['x_m_max']:g}: "
                                f"the counterweight travel must have x_m_min < x_m_max")
+    _check_derived_finite(p, path)
     # The mass matrix (rigid body + added mass, with the counterweight anywhere in its travel) must be
     # positive definite: M is affine in x_m, so checking both ends of the travel covers it.
-    lam = mass_matrix_min_eigenvalue([p[n] for n in PARAM_NAMES], (p["x_m_min"], p["x_m_max"]))
+    try:
+        with np.errstate(all="ignore"):
+            lam = mass_matrix_min_eigenvalue([p[n] for n in PARAM_NAMES], (p["x_m_min"], p["x_m_max"]))
+    except np.linalg.LinAlgError:
+        lam = math.nan
     if not lam > 0:
         _fail(path, "m_m", f"= {p['m_m']:g} kg with the CG offsets (l_hz = {p['l_hz']:g} m) and travel "
                            f"[{p['x_m_min']:g}, {p['x_m_max']:g}] m gives a mass matrix that is not positive "

@@ -371,3 +371,42 @@ def test_reference_times_are_bounded(tmp_path):
                  'omega = 1\nphase = 0\n')
     with pytest.raises(InputError, match="must be between 0 and"):
         R.load_reference(p)
+
+
+# --- reliability (issue 14): huge numbers in reference files ------------------------------------------
+
+_COSINE = ('[[segment]]\nt_start = 0\nkind = "cosine"\nmean = {mean}\namplitude = {amplitude}\n'
+           'omega = {omega}\nphase = {phase}\n')
+
+
+@pytest.mark.parametrize("field,value", [("omega", "1e308"), ("omega", "-1e308"), ("mean", "1" + "0" * 400),
+                                         ("phase", "1e308"), ("amplitude", "-" + "9" * 400)])
+def test_reference_huge_numbers_are_one_error(tmp_path, field, value):
+    vals = {"mean": "22", "amplitude": "1", "omega": "0.02", "phase": "0", field: value}
+    path = tmp_path / "ref.toml"
+    path.write_text(_COSINE.format(**vals))
+    with pytest.raises(InputError) as err:
+        R.load_reference(path)
+    assert str(path) in str(err.value) and field in str(err.value)
+
+
+def test_reference_cosine_parameters_load_or_raise_input_error(tmp_path):
+    """Any cosine parameters (huge, tiny, integers past the float range) load or raise InputError."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+    num = st.one_of(st.floats(allow_nan=False).map(repr), st.integers(-10**400, 10**400).map(str),
+                    st.sampled_from(["1e308", "-1e308", "1e-320", "0", "1e6", "3.14159"]))
+    path = tmp_path / "cos.toml"
+
+    @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(num, num, num, num)
+    def check(mean, amplitude, omega, phase):
+        path.write_text(_COSINE.format(mean=mean, amplitude=amplitude, omega=omega, phase=phase))
+        try:
+            ref = R.load_reference(path)
+        except InputError as err:
+            assert str(path) in str(err) and "\n" not in str(err)
+        else:
+            assert np.all(np.isfinite(ref.evaluate(np.linspace(0, 600, 50))))
+
+    check()

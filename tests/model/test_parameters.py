@@ -1,5 +1,7 @@
 """Vehicle-file loading and validation: each bad file gives one clear error naming key and file."""
 
+import json
+import math
 import re
 import subprocess
 import sys
@@ -172,3 +174,84 @@ def test_random_text_loads_or_raises_vehicle_error(text):
         parse_vehicle(text, "random.toml")
     except VehicleError:
         pass
+
+
+# --- reliability (issue 14): huge numbers, derived infinities, hostile names, size cap ------------------
+
+_HUGE_INT = "1" + "0" * 400
+
+
+@pytest.mark.parametrize("key,value", [("m_h", _HUGE_INT), ("I_yy", "1e308"), ("m_h", "1e308"),
+                                       ("l_hz", "1e308"), ("x_m_max", "1e308"), ("M_qdot", "-1e308"),
+                                       ("Z_wdot", "-" + _HUGE_INT)])
+def test_huge_values_are_one_error(tmp_path, key, value):
+    msg = _error(_set(DEFAULT, key, value), tmp_path)
+    assert key in msg
+
+
+def test_derived_quantities_checked_finite(tmp_path):
+    """rho g underflows to 0: B = W needs an infinite piston; refused as a non-finite derived quantity."""
+    msg = _error(_set(_set(DEFAULT, "rho", "1e-320"), "g", "1e-10"), tmp_path)
+    assert "not finite" in msg
+    msg = _error(_set(_set(DEFAULT, "rho", "1e-300"), "g", "1e307"), tmp_path)     # the issue's W = inf
+    assert "environment.g" in msg
+
+
+@pytest.mark.parametrize("name", ["a *\\\n/ b", "x */ #define isfinite(x) 1 /*", "trigraph ??/", 'quote "',
+                                  "tab\there", "caf\u00e9", "", "x" * 200, "back\\slash"])
+def test_hostile_names_are_refused(tmp_path, name):
+    text = DEFAULT.replace('name = "', f"name = {json.dumps(name)}\n# was: ", 1)
+    msg = _error(text, tmp_path)
+    assert "name" in msg
+
+
+def test_plain_names_still_load():
+    v = parse_vehicle(DEFAULT.replace('name = "', 'name = "AUV2000 (copy 2), v1.0-b_x:y+z/w"\n# was: "', 1))
+    assert v.name == "AUV2000 (copy 2), v1.0-b_x:y+z/w"
+
+
+def test_vehicle_file_size_is_capped(tmp_path):
+    path = tmp_path / "big.toml"
+    path.write_text(DEFAULT + "#" * (2 << 20))
+    msg = _error(path.read_text(), tmp_path)
+    assert "too large" in msg
+    with pytest.raises(VehicleError, match="too large"):
+        load_vehicle("/dev/zero")
+
+
+_huge = st.one_of(st.integers(min_value=10**300, max_value=10**400).map(str),
+                  st.integers(min_value=10**300, max_value=10**400).map(lambda i: f"-{i}"),
+                  st.floats(min_value=1e200, max_value=1.7e308).map(repr),
+                  st.floats(min_value=1e200, max_value=1.7e308).map(lambda f: repr(-f)),
+                  st.floats(min_value=1e-320, max_value=1e-200).map(repr))
+_PARAM_LINES = [i for i, line in enumerate(_LINES) if " = " in line and not line.startswith(("#", "name"))]
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.sampled_from(_PARAM_LINES), _huge), min_size=1, max_size=3))
+def test_huge_and_tiny_values_load_or_raise_vehicle_error(mutations):
+    """Values near the float range (and integers past it) either load, with every derived quantity finite,
+    or raise VehicleError: never OverflowError, LinAlgError or an inf W."""
+    lines = list(_LINES)
+    for idx, value in mutations:
+        lines[idx] = f"{lines[idx].split(' = ')[0]} = {value}"
+    try:
+        v = parse_vehicle("\n".join(lines), "huge.toml")
+    except VehicleError as err:
+        assert "huge.toml" in str(err) and "\n" not in str(err)
+    else:
+        assert all(math.isfinite(x) for x in v.derived(v["x_m_min"]).values())
+        assert all(math.isfinite(x) for x in v.derived(v["x_m_max"]).values())
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.text(max_size=40))
+def test_any_name_loads_safely_or_raises(name):
+    text = DEFAULT.replace('name = "', f"name = {json.dumps(name)}\n# was: ", 1)
+    try:
+        v = parse_vehicle(text, "named.toml")
+    except VehicleError as err:
+        assert "named.toml" in str(err)
+    else:
+        assert re.fullmatch(r"[A-Za-z0-9 _.,:;()+/-]+", v.name)
+        assert "*/" not in v.name and "??" not in v.name
