@@ -48,6 +48,7 @@ from ..files import atomic_write_text, output_folder
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
+from .c_text import c_string_literal
 from .embed_vectors import (
     CONFIG_FIELDS,
     CONFIG_OPTS,
@@ -195,10 +196,6 @@ def _c_double(v: float) -> str:
     return text if any(c in text for c in ".e") else text + ".0"
 
 
-def _c_string(text: str) -> str:
-    return text.replace("*/", "* /")
-
-
 def _template(name: str) -> str:
     return (resources.files("auvdepth.codegen") / name).read_text()
 
@@ -277,8 +274,8 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "CASADI_VERSION": ca.__version__,
         "CONTROLLER": controller,
         "CONTROLLER_NDO": "1" if controller == "backstepping-ndo" else "0",
-        "VEHICLE_NAME": _c_string(vehicle.name),
-        "VEHICLE_FILE": _c_string(pathlib.Path(vehicle.source).name),
+        "VEHICLE_NAME": c_string_literal(vehicle.name),
+        "VEHICLE_FILE": c_string_literal(pathlib.Path(vehicle.source).name),
         "VEHICLE_SHA256": _source_sha256(vehicle),
         "X_P_NOTE": "; x_p solved for B = W" if vehicle.x_p_neutral else "",
         "PARAM_TABLE": param_lines,

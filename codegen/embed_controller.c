@@ -1,7 +1,7 @@
 /* auvdepth_controller.c -- C API around the CasADi-generated controller period.
  *
  * Written by `auvdepth export` (auvdepth @VERSION@) for @CONTROLLER@ and the
- * vehicle "@VEHICLE_NAME@"; see auvdepth_controller.h.
+ * the vehicle AUVDEPTH_VEHICLE_NAME; see auvdepth_controller.h.
  * Compile this file only: it includes the generated auvdepth_ctrl.inc.
  */
 #include <math.h>
@@ -179,9 +179,13 @@ int auvdepth_step(auvdepth_state *st, const auvdepth_config *cfg, double t,
     res[2] = d;
     if (@STEP@(arg, res, iw, w, 0)) return AUVDEPTH_E_EVAL;
 
+    /* A NaN/inf law output reaches x_m unclipped (closed_loop.controller_outputs); the
+     * diagnostics (theta_d, alpha, beta, ...) are checked too, so none is returned non-finite. */
     if (!isfinite(x_m)) return AUVDEPTH_E_NONFINITE;
     for (i = 0; i < AUVDEPTH_N_XC_; i++)
         if (!isfinite(xc_next[i])) return AUVDEPTH_E_NONFINITE;
+    for (i = 0; i < AUVDEPTH_N_DIAG; i++)
+        if (!isfinite(d[i])) return AUVDEPTH_E_NONFINITE;
     st->F_hat = xc_next[0];
     st->x_m = xc_next[1];
     st->unused[0] = xc_next[2];

@@ -7,9 +7,8 @@
  *
  * Controller: @CONTROLLER@
  *
- * Vehicle (nominal model, compiled in as constants):
- *   @VEHICLE_NAME@
- *   file @VEHICLE_FILE@, sha256 @VEHICLE_SHA256@
+ * Vehicle (nominal model, compiled in as constants): AUVDEPTH_VEHICLE_NAME,
+ *   from the file AUVDEPTH_VEHICLE_FILE (below), sha256 @VEHICLE_SHA256@
  * After editing the vehicle file, run `auvdepth export` again: these files do
  * not read it.  Parameter values (SI units, angles in rad)@X_P_NOTE@:
 @PARAM_TABLE@
@@ -30,6 +29,11 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* The vehicle, as escaped string literals (text from files never appears outside one). */
+#define AUVDEPTH_VEHICLE_NAME   @VEHICLE_NAME@
+#define AUVDEPTH_VEHICLE_FILE   @VEHICLE_FILE@
+#define AUVDEPTH_VEHICLE_SHA256 "@VEHICLE_SHA256@"
 
 /* Sizes. */
 #define AUVDEPTH_NX           @NX@   /* measured state */

@@ -17,6 +17,7 @@ from ..errors import InputError
 from ..files import atomic_write_text, sha256_file
 from ..model.dynamics import STATE_NAMES
 from ..model.parameters import Vehicle
+from .c_text import comment_safe
 
 #: Gains of the exported (backstepping) controller, in gain-vector order.
 GAIN_NAMES = _FAMILY_GAINS["backstepping"]
@@ -108,9 +109,9 @@ def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -
     """
     path = pathlib.Path(path)
     r = lambda v: repr(float(v))                                                 # noqa: E731
-    lines = [f"# auvdepth controller test vectors ({vec.controller}): {vec.note}"]
+    lines = [f"# auvdepth controller test vectors ({vec.controller}): {comment_safe(vec.note)}"]
     if vehicle is not None:
-        lines.append(f"# vehicle: {vehicle.name}; {pathlib.Path(vehicle.source).name} sha256 "
+        lines.append(f"# vehicle: {comment_safe(vehicle.name)}; {comment_safe(pathlib.Path(vehicle.source).name)} sha256 "
                      f"{_source_sha256(vehicle)}")
     lines += [f"# format, steps; config: {' '.join(CONFIG_FIELDS)}; ref[{N_REF}]; x_m0 x0[12] F_hat0",
               f"# then per step: t {' '.join(STATE_NAMES)} x_m {' '.join(DIAG_NAMES)}",

@@ -60,7 +60,13 @@ OUTPUT_UNITS = {"z_d": "m", "z_d_dot": "m/s", "e": "m", "theta_d": "rad", "theta
                 "saturated": "-", "d": "rad/s^2", "fail": "-"}
 #: Failure codes of the ``fail`` output.
 FAIL_CODES = {0: "ok", 1: "NaN or inf in the state", 2: "pitch beyond the pitch limit",
-              3: "depth beyond the depth limit", 4: "vehicle left the water (z above the surface limit)"}
+              3: "depth beyond the depth limit", 4: "vehicle left the water (z above the surface limit)",
+              5: "non-finite control command (NaN or inf in the law's outputs: gains or model far out of range)"}
+#: Failure code of a law output (theta_d, alpha, beta, q_d, x_G_cmd, x_m_cmd, ...) that is NaN or inf:
+#: the travel clipping (fmin/fmax) would otherwise turn a NaN command into a finite, wrong one.
+NONFINITE_COMMAND = 5
+#: Largest finite double: |v| <= DBL_MAX is false exactly for NaN and +-inf.
+DBL_MAX = float(np.finfo(float).max)
 N_Y = len(OUTPUT_NAMES)
 N_REF = MAX_SEGMENTS * ROW
 #: Slot of the failure code in ``y``.
@@ -130,6 +136,7 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
     x_m_prev = xc[laws.XC_X_M]
     step = ca.fmin(ca.fmax(x_m_cmd - x_m_prev, -rate * dt), rate * dt)             # rate limit
     x_m = ca.fmin(ca.fmax(x_m_prev + step, p_nom["x_m_min"]), p_nom["x_m_max"])    # travel limit
+    x_m = ca.if_else(all_finite(x_m_cmd), x_m, x_m_cmd)     # a NaN/inf command stays visible (no clipping)
     saturated = ca.fabs(x_m - x_m_cmd) > 1e-9
     x_G = mechanisms.centre_of_gravity(p_nom, x_m)[0]
     # NDO update with the applied x_G (eq. 14), forward Euler over dt.
@@ -144,8 +151,16 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
     return x_m, ca.vertcat(F_next, x_m, ints), diag
 
 
-def failure_code(x_next, opts):
-    """Failure code (see :data:`FAIL_CODES`) of a state, as an SX expression.
+def all_finite(v):
+    """SX: 1 if every element of ``v`` is finite (|v_i| <= DBL_MAX is false for NaN and +-inf), else 0."""
+    ok = 1
+    for i in range(v.numel()):
+        ok = ca.logic_and(ok, ca.fabs(v[i]) <= DBL_MAX)
+    return ok
+
+
+def failure_code(x_next, opts, command=None):
+    """Failure code (see :data:`FAIL_CODES`) of a state and the law's outputs, as an SX expression.
 
     Parameters
     ----------
@@ -153,17 +168,23 @@ def failure_code(x_next, opts):
         State after the step.
     opts : casadi.SX
         Options vector (pitch_limit, depth_max, depth_min used).
+    command : casadi.SX, optional
+        The law's outputs of the step (:data:`NONFINITE_COMMAND` if one is NaN or inf).
 
     Returns
     -------
     casadi.SX
+        Each element is tested (an overflowing sum would call a finite state non-finite); the
+        envelope checks are separate.
     """
-    finite = ca.fabs(ca.sum1(x_next)) < 1e300         # false for NaN and inf
     z, theta = x_next[IX["z"]], x_next[IX["theta"]]
     code = ca.if_else(z < _opt(opts, "depth_min"), 4, 0)
     code = ca.if_else(z > _opt(opts, "depth_max"), 3, code)
     code = ca.if_else(ca.fabs(theta) > _opt(opts, "pitch_limit"), 2, code)
-    return ca.if_else(finite, code, 1)
+    code = ca.if_else(all_finite(x_next), code, 1)
+    if command is not None:
+        code = ca.if_else(all_finite(command), code, NONFINITE_COMMAND)
+    return code
 
 
 @functools.lru_cache(maxsize=32)
@@ -186,7 +207,8 @@ def _step_cached(vehicle_json, controller, substeps):
     x_next = rk4(f, x, _opt(opts, "dt"), substeps)
     # True d as the controller sees it: q_dot of the 6-DOF plant minus its model (eq. 12).
     d = f(x)[IX["q"]] - diag["f_q"] - diag["g_q"] * diag["x_G"]
-    diag.update(d=d, fail=failure_code(x_next, opts))
+    command = ca.vertcat(*[diag[n] for n in laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd")])
+    diag.update(d=d, fail=failure_code(x_next, opts, command))
     y = ca.vertcat(*[diag[n] for n in OUTPUT_NAMES])
     # Common subexpressions once (the RK4 stages, the law and d share many): about
     # half the instructions, same operations, so the same results to the bit.

@@ -410,3 +410,45 @@ def test_reference_cosine_parameters_load_or_raise_input_error(tmp_path):
             assert np.all(np.isfinite(ref.evaluate(np.linspace(0, 600, 50))))
 
     check()
+
+
+# --- reliability (issue 14): an honest finiteness test and a non-finite command as a failure ------------
+
+def test_failure_code_separates_finite_overflowish_states_from_nan():
+    from auvdepth.control.closed_loop import FAIL_CODES, failure_code
+    x, opts = ca.SX.sym("x", 12), ca.SX.sym("opts", len(closed_loop_opts()))
+    f = ca.Function("fc", [x, opts], [failure_code(x, opts)])
+    o = closed_loop_opts()
+    big = np.zeros(12)
+    big[2] = 1e308                                      # z = 1e308 m: finite, far beyond the depth limit
+    assert int(f(big, o)) == 3
+    big[2], big[6], big[7] = 10.0, 1e308, 1e308         # finite, inside the envelope (sum would overflow)
+    assert int(f(big, o)) == 0
+    for bad in (np.nan, np.inf, -np.inf):
+        x0 = np.zeros(12)
+        x0[6] = bad
+        assert FAIL_CODES[int(f(x0, o))] == FAIL_CODES[1]
+
+
+def closed_loop_opts():
+    from auvdepth.control.closed_loop import options_vector
+    from auvdepth.model import load_vehicle
+    return options_vector(load_vehicle())
+
+
+@pytest.mark.parametrize("controller,gain", [("backstepping-ndo", "k1"), ("backstepping", "k3"),
+                                             ("los-pid", "Kp"), ("pid", "Kp")])
+def test_non_finite_command_is_a_failure_code(vehicle, controller, gain):
+    """A gain of 1e308 makes the law's output inf/NaN: code 5 at the first step, although fmin/fmax
+    clipping would make the applied counterweight finite."""
+    from auvdepth.control.closed_loop import FAIL_CODES, FAIL_INDEX, NONFINITE_COMMAND
+    from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
+    s = SimSettings(controller=controller, t_final=1.0)
+    inp = step_inputs(vehicle, R.constant(20.0), s)
+    inp["gains"][gains.gain_index(controller, gain)] = 1e308
+    inp["x0"][2] = 1.0                                   # a depth error, so the gain multiplies something
+    step = closed_loop_step(vehicle, controller)
+    _, _, y = step(inp["x0"], inp["xc0"], 0.0, inp["ref"], inp["gains"], inp["unc"], inp["dist"], inp["p"],
+                   inp["opts"])
+    assert int(y[FAIL_INDEX]) == NONFINITE_COMMAND
+    assert "command" in FAIL_CODES[NONFINITE_COMMAND]
