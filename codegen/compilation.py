@@ -20,10 +20,12 @@ concurrent build can leave a broken library under the final name.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import dataclasses
 import datetime
 import errno
+import fcntl
 import functools
 import hashlib
 import json
@@ -53,8 +55,15 @@ __all__ = [
 _REPO_BUILD_DIR = pathlib.Path(__file__).resolve().parents[1] / "build"
 _MANIFEST = "manifest.json"
 _LOG = "build.log"
-_LOG_TAIL_LINES = 15
+_LOCK = ".lock"
 _PUBLISH_ATTEMPTS = 5
+#: Age after which an unlocked ``.tmp-*``, ``.failed-*`` or ``.trash-*`` folder is removed at the next
+#: build, s: far longer than any build takes (the largest compiles in under a minute; see MAX_SUBSTEPS).
+STALE_SECONDS = 3600
+#: How CasADi ends every generated .c and .h file: a file that does not end so was cut short (a full
+#: disk or a file size limit: CasADi's writer does not report a failed write).
+_GENERATED_TRAILER = '} /* extern "C" */\n#endif\n'
+
 _LOADED: dict[str, ctypes.CDLL] = {}
 
 
@@ -154,6 +163,15 @@ def _usable(path: pathlib.Path) -> bool:
     return _is_writable(path)
 
 
+def _candidate_roots() -> tuple[list[pathlib.Path], bool]:
+    """Build roots to look in, in order, and whether the first is the explicit ``AUVDEPTH_BUILD_DIR``."""
+    explicit = os.environ.get("AUVDEPTH_BUILD_DIR")
+    if explicit:
+        return [pathlib.Path(explicit).expanduser()], True
+    cache_home = os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache"
+    return [_REPO_BUILD_DIR, pathlib.Path(cache_home).expanduser() / "auvdepth"], False
+
+
 def build_root() -> pathlib.Path:
     """Return the folder that holds all build folders.
 
@@ -174,9 +192,8 @@ def build_root() -> pathlib.Path:
     The fallback from a read-only repository to the cache folder is silent;
     the returned path (and :attr:`BuildResult.folder`) shows which was used.
     """
-    explicit = os.environ.get("AUVDEPTH_BUILD_DIR")
+    (path, *_), explicit = _candidate_roots()
     if explicit:
-        path = pathlib.Path(explicit).expanduser()
         if not _usable(path):
             raise BuildError(
                 f"build directory {str(path)!r} (from AUVDEPTH_BUILD_DIR) is not writable. "
@@ -201,7 +218,7 @@ def build_root() -> pathlib.Path:
 
 def _compiler() -> tuple[str, str]:
     """Resolve ``$CC`` (default ``cc``); return ``(path, first line of --version)``."""
-    name = os.environ.get("CC", "cc")
+    name = os.environ.get("CC") or "cc"            # CC= (empty) means the default, as for make
     path = shutil.which(name)
     if path is None:
         raise BuildError(
@@ -288,12 +305,34 @@ def generate(spec: BuildSpec, folder) -> list[pathlib.Path]:
     cg = casadi.CodeGenerator(f"{spec.name}.c", {"with_header": True})
     for f in spec.functions:
         cg.add(f)
-    cg.generate(str(folder) + os.sep)
-    paths = [folder / f"{spec.name}.c", folder / f"{spec.name}.h"]
+    paths = _write_generated(cg, folder, spec)
+    for path in paths:
+        if not _ends_as_generated(path):
+            raise BuildError(f"writing the generated C {path} was cut short (disk full or a file size limit?); "
+                             f"free some space in {folder.parent}, or point AUVDEPTH_BUILD_DIR elsewhere")
     for fname, text in spec.extra_sources:
         (folder / fname).write_text(text)
         paths.append(folder / fname)
     return paths
+
+
+def _write_generated(cg, folder: pathlib.Path, spec: BuildSpec) -> list[pathlib.Path]:
+    """CasADi writes ``<name>.c`` and ``<name>.h`` (a C++ stream: a failed write goes unreported)."""
+    cg.generate(str(folder) + os.sep)
+    return [folder / f"{spec.name}.c", folder / f"{spec.name}.h"]
+
+
+def _ends_as_generated(path: pathlib.Path) -> bool:
+    """True if ``path`` ends with CasADi's closing lines (see :data:`_GENERATED_TRAILER`)."""
+    trailer = _GENERATED_TRAILER.encode()
+    try:
+        with open(path, "rb") as handle:
+            handle.seek(0, os.SEEK_END)
+            size = handle.tell()
+            handle.seek(max(0, size - len(trailer)))
+            return handle.read() == trailer
+    except OSError:
+        return False
 
 
 def _sha256_file(path: pathlib.Path) -> str:
@@ -322,24 +361,39 @@ def validate(folder, key: str | None = None) -> str | None:
         file)"``).
     """
     folder = pathlib.Path(folder)
+    if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
+        return "the folder's name is taken by a file or a symbolic link"
     if not folder.is_dir():
         return "not built before"
     try:
-        manifest = json.loads((folder / _MANIFEST).read_text())
-        so = folder / manifest["library"]
-        expected_sha = manifest["library_sha256"]
-        found_key = manifest["key"]
+        manifest, so = _read_manifest(folder)
     except FileNotFoundError:
         return "manifest missing (interrupted or foreign folder)"
     except (OSError, ValueError, KeyError, TypeError) as err:
         return f"manifest unreadable ({type(err).__name__}: {err})"
-    if key is not None and found_key != key:
+    if key is not None and manifest["key"] != key:
         return "manifest key does not match the folder's spec"
-    if not so.is_file():
+    if so.is_symlink() or not so.is_file():
         return "library missing"
-    if _sha256_file(so) != expected_sha:
+    if _sha256_file(so) != manifest["library_sha256"]:
         return "library failed its manifest hash (truncated or foreign file)"
     return None
+
+
+def _read_manifest(folder: pathlib.Path) -> tuple[dict, pathlib.Path]:
+    """The manifest and the one library path it may name: ``folder/lib<name>.so``, the file :func:`load` opens.
+
+    Raises
+    ------
+    ValueError
+        If the manifest names any other file (``../x.so``, a sub-folder, another name).
+    """
+    manifest = json.loads((folder / _MANIFEST).read_text())
+    expected = f"lib{manifest['name']}.so"
+    if manifest["library"] != expected or not str(manifest["name"]).isidentifier():
+        raise ValueError(f"the manifest names the library {manifest['library']!r}, not {expected!r}")
+    str(manifest["library_sha256"]), str(manifest["key"])                  # present (KeyError otherwise)
+    return manifest, folder / expected
 
 
 def _compile(spec: BuildSpec, folder: pathlib.Path, sources, cc_path: str) -> pathlib.Path:
@@ -361,10 +415,8 @@ def _compile(spec: BuildSpec, folder: pathlib.Path, sources, cc_path: str) -> pa
     if not ok:
         failed = folder.with_name(folder.name.replace(".tmp-", ".failed-", 1))
         os.rename(folder, failed)
-        tail = "\n".join(output.strip().splitlines()[-_LOG_TAIL_LINES:])
-        raise BuildError(
-            f"compiling {spec.name!r} failed ({status}); full log: {failed / _LOG}\n{tail}"
-        )
+        raise BuildError(f"compiling {spec.name!r} failed ({status}); the compiler's messages are in "
+                         f"{failed / _LOG}")
     return so
 
 
@@ -383,7 +435,10 @@ def _write_manifest(spec, folder, key, so, sources, cc_path, cc_version) -> None
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(),
         "extra_key": spec.extra_key,
     }
-    (folder / _MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+    with open(folder / _MANIFEST, "w") as handle:            # a short write raises (never a partial manifest)
+        handle.write(json.dumps(manifest, indent=2) + "\n")
+        handle.flush()
+        os.fsync(handle.fileno())
 
 
 def _discard(folder: pathlib.Path) -> None:
@@ -393,7 +448,41 @@ def _discard(folder: pathlib.Path) -> None:
         os.rename(folder, trash)
     except FileNotFoundError:
         return
-    shutil.rmtree(trash, ignore_errors=True)
+    if trash.is_symlink() or not trash.is_dir():          # a file or a link squatting the name
+        trash.unlink(missing_ok=True)
+    else:
+        shutil.rmtree(trash, ignore_errors=True)
+
+
+def _lock_folder(folder: pathlib.Path):
+    """Hold an exclusive lock on ``folder/.lock`` while building in it (see :func:`_clean_stale`)."""
+    handle = open(folder / _LOCK, "w")
+    fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    return handle
+
+
+def _clean_stale(root: pathlib.Path) -> None:
+    """Remove ``.tmp-*``, ``.failed-*`` and ``.trash-*`` folders older than :data:`STALE_SECONDS` and unlocked.
+
+    A killed build (SIGKILL, a power cut) leaves its ``.tmp-*`` folder; a failed compile keeps its
+    ``.failed-*`` folder for the log.  A folder whose lock is held belongs to a build still running.
+    """
+    now = datetime.datetime.now().timestamp()
+    try:
+        entries = list(os.scandir(root))
+    except OSError:
+        return
+    for entry in entries:
+        if not entry.name.startswith((".tmp-", ".failed-", ".trash-")):
+            continue
+        try:
+            if entry.is_symlink() or not entry.is_dir() or now - entry.stat().st_mtime < STALE_SECONDS:
+                continue
+            with open(os.path.join(entry.path, _LOCK), "a") as handle:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)      # raises if a live build holds it
+        except OSError:
+            continue
+        shutil.rmtree(entry.path, ignore_errors=True)
 
 
 def build(spec: BuildSpec, root=None, force: bool = False) -> BuildResult:
@@ -429,9 +518,13 @@ def build(spec: BuildSpec, root=None, force: bool = False) -> BuildResult:
     published library is never written in place, so processes that already
     loaded it are unaffected.
     """
-    root = pathlib.Path(root) if root is not None else build_root()
     key = cache_key(spec)
     tag = f"{spec.name}-{key[:16]}"
+    if root is None and not force:                 # a valid library in any root will do, writable or not
+        for candidate in _candidate_roots()[0]:
+            if validate(candidate / tag, key) is None:
+                return BuildResult(candidate / tag / f"lib{spec.name}.so", candidate / tag, key, False, "cache hit")
+    root = pathlib.Path(root) if root is not None else build_root()
     final = root / tag
     result = functools.partial(BuildResult, final / f"lib{spec.name}.so", final, key)
 
@@ -441,14 +534,26 @@ def build(spec: BuildSpec, root=None, force: bool = False) -> BuildResult:
     reason = "forced rebuild (force=True)" if force else problem
     if problem not in (None, "not built before"):
         reason += ": rebuilt"
-
     cc_path, cc_version = _compiler()
+    try:
+        return _build_in(spec, root, final, key, tag, force, reason, result, cc_path, cc_version)
+    except OSError as err:                         # a full disk, a file size limit, a vanished folder
+        raise BuildError(f"cannot write the build of {spec.name!r} in {str(root)!r}: "
+                         f"{err.strerror or err}; free some space there, or point AUVDEPTH_BUILD_DIR "
+                         f"at another folder") from None
+
+
+def _build_in(spec, root, final, key, tag, force, reason, result, cc_path, cc_version) -> BuildResult:
+    """Generate, compile and publish in a locked ``.tmp-*`` folder of ``root`` (see :func:`build`)."""
     try:
         root.mkdir(parents=True, exist_ok=True)
         tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".tmp-{tag}-{os.getpid()}-", dir=root))
     except OSError as err:
         raise BuildError(f"cannot create a build folder in {str(root)!r}: {err}") from err
+    lock = None
     try:
+        lock = _lock_folder(tmp)
+        _clean_stale(root)
         sources = generate(spec, tmp)
         so = _compile(spec, tmp, sources, cc_path)  # renames tmp to .failed-* on error
         _write_manifest(spec, tmp, key, so, sources, cc_path, cc_version)
@@ -457,19 +562,22 @@ def build(spec: BuildSpec, root=None, force: bool = False) -> BuildResult:
                 os.rename(tmp, final)
                 return result(True, reason)
             except OSError as err:
-                if err.errno not in (errno.EEXIST, errno.ENOTEMPTY):
+                if err.errno not in (errno.EEXIST, errno.ENOTEMPTY, errno.ENOTDIR, errno.EISDIR):
                     raise
             if not force and validate(final, key) is None:
                 shutil.rmtree(tmp, ignore_errors=True)
                 return result(True, reason + "; another process published the same "
                               "library first, using its copy")
-            _discard(final)  # invalid (or force): move it aside, then retry
+            _discard(final)  # invalid, a squatting file or link (or force): move it aside, then retry
             force = False  # replace at most once; afterwards defer to a valid copy
         raise BuildError(f"could not publish {final} (concurrent builds kept replacing it)")
     except BaseException:
         if tmp.exists():  # interrupted or failed before publishing: never leave .tmp-*
             shutil.rmtree(tmp, ignore_errors=True)
         raise
+    finally:
+        if lock is not None:
+            lock.close()
 
 
 # --------------------------------------------------------------------------- loading
@@ -488,10 +596,45 @@ def load(result: BuildResult) -> ctypes.CDLL:
     ctypes.CDLL
         The library; no argtypes are set (use :func:`bind`).
     """
-    key = str(pathlib.Path(result.path).resolve())
+    path = pathlib.Path(result.path).resolve()
+    key = str(path)
     if key not in _LOADED:
-        _LOADED[key] = ctypes.CDLL(key)
+        _LOADED[key] = _open_checked(path)
     return _LOADED[key]
+
+
+def _open_checked(path: pathlib.Path) -> ctypes.CDLL:
+    """dlopen the very file whose bytes match the manifest's hash (no swap between check and load).
+
+    The file is opened once; its descriptor is hashed and, where ``/proc/self/fd`` exists, handed
+    to dlopen, so what is loaded is what was hashed.  The descriptor stays open (a library is never
+    unloaded): glibc recognises an already loaded library by its name, so a name such as
+    ``/proc/self/fd/7`` must never come back for another file in this process.
+    """
+    try:
+        manifest, expected = _read_manifest(path.parent)
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise BuildError(f"{path.parent}: the build manifest cannot be read ({err}); run `auvdepth regen`") from None
+    if expected.resolve() != path:
+        raise BuildError(f"{path}: not the library its manifest names; run `auvdepth regen`")
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        digest = hashlib.sha256()
+        with os.fdopen(os.dup(fd), "rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+        if digest.hexdigest() != manifest["library_sha256"]:
+            raise BuildError(f"{path}: the library failed its manifest hash when loaded (replaced after the "
+                             f"check?); run the command again or `auvdepth regen`")
+        by_fd = f"/proc/self/fd/{fd}"
+        if not os.path.exists(by_fd):
+            os.close(fd)
+            return ctypes.CDLL(str(path))
+        return ctypes.CDLL(by_fd)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.close(fd)
+        raise
 
 
 def bind(lib: ctypes.CDLL, name: str, restype, argtypes):

@@ -1,0 +1,153 @@
+"""Issue 14 at the command line: every bad input is one line and exit 2, a failed run one line and exit 1,
+and no failing or interrupted write leaves a file under its final name."""
+
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from auvdepth.model import default_vehicle_path
+
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
+
+DEFAULT = default_vehicle_path().read_text()
+HUGE_INT = "1" + "0" * 400
+
+
+def auvdepth(*args, cwd=None, env=None, fsize=None, timeout=300):
+    def limit():                                   # a "full disk": writes past fsize bytes fail (EFBIG)
+        if fsize is not None:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+    return subprocess.run([sys.executable, "-m", "auvdepth", *args], capture_output=True, text=True, cwd=cwd,
+                          env=dict(os.environ, **(env or {})), preexec_fn=limit, timeout=timeout)
+
+
+def one_line(r, code, *needles):
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == code, (r.returncode, r.stderr[-2000:])
+    assert "Traceback" not in r.stderr and len(lines) == 1, r.stderr[-2000:]
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
+
+
+def no_partial_files(folder):
+    """Nothing but complete outputs: no temporary file is left and no truncated file under a final name."""
+    names = sorted(p.name for p in folder.rglob("*")) if folder.exists() else []
+    assert not [n for n in names if n.endswith(".tmp") or ".tmp-" in n], names
+    return names
+
+
+def _vehicle(tmp_path, key, value):
+    text = "\n".join(f"{key} = {value}" if line.startswith(f"{key} = ") else line for line in DEFAULT.splitlines())
+    path = tmp_path / f"v_{key}.toml"
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.mark.parametrize("key,value", [("m_h", HUGE_INT), ("I_yy", "1e308"), ("l_hz", "1e308"),
+                                       ("x_m_max", "1e308")])
+def test_params_huge_values(tmp_path, key, value):
+    one_line(auvdepth("params", "--vehicle", _vehicle(tmp_path, key, value)), 2, key)
+
+
+def test_vehicle_from_dev_zero_is_refused():
+    one_line(auvdepth("params", "--vehicle", "/dev/zero", timeout=60), 2, "too large")
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["sim", "constant", "--t-final", "1e308"], "--t-final"),
+    (["montecarlo", "-n", "2", "--t-final", "1e308"], "--t-final"),
+    (["export", "--with-test", "--test-seconds", "1e308", "--out", "{tmp}/e"], "--test-seconds"),
+    (["montecarlo", "-n", "2", "--cg-spread-m", "1e308"], "--cg-spread-m"),
+    (["montecarlo", "-n", "2", "--x0-depth-max-m", "1e308"], "--x0-depth-max-m"),
+    (["sim", "constant", "--substeps", "1000"], "--substeps"),
+    (["sim", "constant", "--out", ""], "--out"),
+    (["check-gains", "--gains", "k1=1e308"], "k1"),
+    (["sim", "{tmp}/om.toml"], "omega"),
+])
+def test_one_line_and_exit_2(tmp_path, args, needle):
+    (tmp_path / "om.toml").write_text('[[segment]]\nt_start = 0\nkind = "cosine"\nmean = 22\namplitude = 1\n'
+                                      'omega = 1e308\nphase = 0\n')
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    if args[0] in ("sim", "montecarlo") and "--out" not in args:
+        args += ["--out", str(tmp_path / "o")]
+    one_line(auvdepth(*args, cwd=tmp_path), 2, needle)
+    assert not (tmp_path / "o").exists() or not list((tmp_path / "o").iterdir())   # nothing half-written
+
+
+@pytest.mark.parametrize("args", [["--gains", "k1=1e308"], ["--controller", "los-pid", "--gains", "Kp=1e308"]])
+def test_non_finite_command_fails_the_run(tmp_path, args):
+    r = auvdepth("sim", "constant", "--no-plot", "--out", str(tmp_path), *args)
+    one_line(r, 1, "non-finite control command")
+
+
+def test_negative_numbers_are_option_values(tmp_path):
+    r = auvdepth("sim", "constant", "--pitch-torque", "-1e4", "--t-final", "2", "--no-plot", "--out", str(tmp_path))
+    assert "expected one argument" not in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode in (0, 1), r.stderr
+
+
+def test_empty_cc_means_the_default_compiler(tmp_path):
+    r = auvdepth("sim", "constant", "--t-final", "2", "--no-plot", "--out", str(tmp_path), env={"CC": ""})
+    assert r.returncode == 0, r.stderr
+
+
+def test_a_folder_where_the_csv_goes(tmp_path):
+    (tmp_path / "constant_backstepping-ndo.csv").mkdir()
+    one_line(auvdepth("sim", "constant", "--t-final", "2", "--no-plot", "--out", str(tmp_path)), 2,
+             "constant_backstepping-ndo.csv")
+
+
+@pytest.mark.parametrize("args", [
+    ["sim", "constant", "--t-final", "20"],
+    ["sim", "--open-loop", "--t-final", "20"],
+    ["montecarlo", "-n", "3", "--t-final", "70", "--no-progress"],
+])
+def test_full_disk_is_one_line_and_leaves_no_partial_file(tmp_path, args):
+    """RLIMIT_FSIZE (``ulimit -f``) makes every write past 20 kB fail, as a full disk does."""
+    out = tmp_path / "o"
+    auvdepth("regen", timeout=600)                                  # the libraries exist before the limit
+    r = auvdepth(*args, "--out", str(out), fsize=20_000)
+    one_line(r, 2, str(out))
+    for name in no_partial_files(out):
+        size = (out / name).stat().st_size
+        assert size < 20_000, (name, size)                           # complete files only (none truncated)
+
+
+def test_full_disk_in_figures(tmp_path):
+    out = tmp_path / "f"
+    r = auvdepth("figures", "--quick", "--out", str(out), fsize=30_000, timeout=600)
+    one_line(r, 2, str(out))
+    assert not out.exists() or no_partial_files(out) == []          # published as a set, or not at all
+
+
+def test_full_disk_while_generating_c(tmp_path):
+    build = tmp_path / "build"
+    r = auvdepth("sim", "constant", "--t-final", "2", "--no-plot", "--out", str(tmp_path / "o"),
+                 env={"AUVDEPTH_BUILD_DIR": str(build)}, fsize=50_000)
+    line = one_line(r, 2)
+    assert "write" in line and "syntax" not in line and str(build) in line
+    assert not [p for p in build.iterdir() if not p.name.startswith(".failed-")]   # nothing published
+
+
+def test_sigint_stops_a_long_c_run_quickly_and_keeps_the_rows(tmp_path):
+    out = tmp_path / "o"
+    auvdepth("regen", timeout=600)
+    proc = subprocess.Popen([sys.executable, "-m", "auvdepth", "sim", "constant", "--t-final", "200000",
+                             "--decimate", "100", "--no-plot", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)                                      # imports, then well inside the 2e7-step C run
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    stopped = time.monotonic() - t0
+    assert proc.returncode == 130, err
+    assert stopped < 3.0, stopped                         # ~0.5 s plus writing the rows so far
+    assert "interrupted" in err and "Traceback" not in err
+    csv = out / "constant_backstepping-ndo.csv"
+    rows = csv.read_text().splitlines()
+    assert len(rows) > 10 and "interrupted" in rows[0]    # the rows so far, marked as interrupted
