@@ -24,6 +24,10 @@ class InputError(AuvdepthError):
     """A command-line option, scenario or reference file is invalid."""
 
 
+class OutputError(AuvdepthError):
+    """An output file cannot be written (full disk, a folder in its place, no permission)."""
+
+
 class SimulationError(AuvdepthError):
     """A simulation left the physical envelope or produced NaN/inf."""
 

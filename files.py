@@ -6,12 +6,13 @@ import contextlib
 import hashlib
 import os
 import pathlib
+import shutil
 import tempfile
 import tomllib
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, OutputError
 
 #: Largest input file (vehicle, reference, bounds) read, bytes: real ones are a few KiB, and a cap
 #: keeps ``--vehicle /dev/zero`` from filling the memory.
@@ -52,6 +53,8 @@ def output_folder(path) -> pathlib.Path:
     InputError
         If ``path`` exists and is not a folder, cannot be created, or is not writable.
     """
+    if not str(path).strip():
+        raise InputError("--out is empty; give a folder name (it is created if missing), e.g. --out out")
     out = pathlib.Path(path)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a folder; choose a folder name (it is created if missing)")
@@ -112,17 +115,89 @@ def atomic_writer(path, mode: str = "w"):
     file object
     """
     path = pathlib.Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        raise _output_error(path, err) from None
     try:
         with os.fdopen(fd, mode) as handle:
             yield handle
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(err, OSError):
+            raise _output_error(path, err) from None
         raise
+
+
+def _output_error(path, err: OSError) -> OutputError:
+    """One line for a failed write: what, why, and what to do."""
+    why = err.strerror or str(err)
+    if isinstance(err, IsADirectoryError) or (pathlib.Path(path).is_dir() and not pathlib.Path(path).is_symlink()):
+        why = "a folder of that name is in the way; remove it or choose another --out"
+    elif err.errno in (27, 28, 122):                        # EFBIG, ENOSPC, EDQUOT
+        why += "; free some space or choose another --out"
+    return OutputError(f"cannot write {path}: {why}")
+
+
+@contextlib.contextmanager
+def staged_outputs(out):
+    """Write a set of outputs into a temporary folder beside ``out``, then publish them together.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The output folder (it may exist and hold other files).
+
+    Yields
+    ------
+    pathlib.Path
+        The staging folder: write every file of the set there, under its final name.
+
+    Notes
+    -----
+    Nothing is published unless the whole set was written: a failing or interrupted write leaves
+    the old files (or none).  If ``out`` is missing or empty, the staging folder replaces it in one
+    :func:`os.rename` (the set appears at once); otherwise each staged file replaces its namesake
+    with :func:`os.replace` (each file atomic, all of them already complete).  Other files in
+    ``out`` are kept.
+    """
+    out = pathlib.Path(out)
+    parent = out.resolve().parent
+    try:
+        stage = pathlib.Path(tempfile.mkdtemp(prefix=f".{out.resolve().name}.staging-", dir=parent))
+    except OSError:                                     # the parent is read-only: stage inside out
+        try:
+            stage = pathlib.Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
+        except OSError as err:
+            raise _output_error(out, err) from None
+    try:
+        yield stage
+        _publish(stage, out)
+    except OutputError as err:                          # name the file as the user will look for it
+        raise OutputError(str(err).replace(str(stage), str(out))) from None
+    except OSError as err:
+        raise _output_error(out, err) from None
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _publish(stage: pathlib.Path, out: pathlib.Path) -> None:
+    if stage.parent != out and (not out.exists() or (out.is_dir() and not any(out.iterdir()))):
+        os.chmod(stage, 0o777 & ~_umask())               # mkdtemp made it 0700; a folder as mkdir makes it
+        os.rename(stage, out)
+        return
+    for item in sorted(stage.iterdir()):
+        os.replace(item, out / item.name)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_text(path, text: str) -> None:

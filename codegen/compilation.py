@@ -308,8 +308,9 @@ def generate(spec: BuildSpec, folder) -> list[pathlib.Path]:
     paths = _write_generated(cg, folder, spec)
     for path in paths:
         if not _ends_as_generated(path):
-            raise BuildError(f"writing the generated C {path} was cut short (disk full or a file size limit?); "
-                             f"free some space in {folder.parent}, or point AUVDEPTH_BUILD_DIR elsewhere")
+            raise BuildError(f"could not write the generated C in full ({path.name} was cut short: disk full or "
+                             f"a file size limit?); free some space in {folder.parent}, or point "
+                             f"AUVDEPTH_BUILD_DIR elsewhere")
     for fname, text in spec.extra_sources:
         (folder / fname).write_text(text)
         paths.append(folder / fname)
@@ -415,6 +416,10 @@ def _compile(spec: BuildSpec, folder: pathlib.Path, sources, cc_path: str) -> pa
     if not ok:
         failed = folder.with_name(folder.name.replace(".tmp-", ".failed-", 1))
         os.rename(folder, failed)
+        if any(m in output for m in ("No space left on device", "File size limit exceeded", "Disk quota")):
+            raise BuildError(f"compiling {spec.name!r} failed: the compiler could not write its output (disk "
+                             f"full or a file size limit); free some space in {str(folder.parent)!r} "
+                             f"(log: {failed / _LOG})")
         raise BuildError(f"compiling {spec.name!r} failed ({status}); the compiler's messages are in "
                          f"{failed / _LOG}")
     return so

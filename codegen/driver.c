@@ -53,6 +53,7 @@ typedef struct {
     int64_t n_written, n_done;              /* rows written, steps taken     */
     int32_t fail_code;                      /* 0, a FAIL_CODES code, -1 eval */
     double fail_time;                       /* t of the failing step or NaN  */
+    int64_t k0;                             /* index of the first step: a run in chunks */
 } auv_job;
 
 /* Sizes compiled in: NX, NXC, NREF, NGAINS, NUNC, NDIST, NP, NOPTS, NY. */
@@ -110,12 +111,12 @@ static void run_job(auv_job *j) {
     arg[6] = j->dist; arg[7] = j->p; arg[8] = j->opts;
     res[2] = y;
     for (k = 0; k < j->n_steps; k++) {
-        t = j->t0 + (double)k * dt;
+        t = j->t0 + (double)(j->k0 + k) * dt;   /* step k0 + k: chunks give the same t, to the bit */
         arg[0] = x; arg[1] = xc; res[0] = xn; res[1] = xcn;
         int flag = AUV_STEP(arg, res, iw, w, 0);
         double code = flag ? -1.0 : y[AUV_NY - 1];
         int failed = code != 0.0;
-        if (k % dec == 0 && rows < j->capacity) {          /* the state at t and the step from t */
+        if ((j->k0 + k) % dec == 0 && rows < j->capacity) { /* the state at t and the step from t */
             if (j->t_out) j->t_out[rows] = t;
             if (j->x_out) memcpy(j->x_out + rows * AUV_NX, x, sizeof xa);
             if (j->xc_out) memcpy(j->xc_out + rows * AUV_NXC, xc, sizeof xca);

@@ -43,8 +43,7 @@ from ..control import closed_loop
 from ..control.gains import EMBEDDABLE, N_GAINS, check_controller, run_gains
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
-from ..errors import InputError
-from ..files import atomic_write_text, output_folder
+from ..files import atomic_write_text, output_folder, staged_outputs
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
@@ -428,18 +427,13 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
                             vsha=subs["VEHICLE_SHA256"], test_files=test_files,
                             test_howto=_TEST_HOWTO.format(tol=C_TOLERANCE) if with_test else "")
     files.append(("README.txt", readme, "how to compile and call it"))
-    written = []
-    path = out
-    try:
+    staged = []
+    with staged_outputs(out) as stage:           # the whole set, or nothing (a .c without its .inc is no use)
         for name, text, what in files:
-            path = out / name
-            atomic_write_text(path, text)
-            written.append(ExportedFile(path, path.stat().st_size, what))
+            atomic_write_text(stage / name, text)
+            staged.append((name, (stage / name).stat().st_size, what))
         if with_test:
-            path = out / "auvdepth_test_vectors.txt"
-            write_test_vectors(path, vec, vehicle)
-            written.append(ExportedFile(path, path.stat().st_size,
-                                        f"test vectors ({len(vec.t)} steps: {vec.note})"))
-    except OSError as err:
-        raise InputError(f"--out {out}: cannot write {path.name} ({err.strerror or err})") from None
-    return written
+            write_test_vectors(stage / "auvdepth_test_vectors.txt", vec, vehicle)
+            staged.append(("auvdepth_test_vectors.txt", (stage / "auvdepth_test_vectors.txt").stat().st_size,
+                           f"test vectors ({len(vec.t)} steps: {vec.note})"))
+    return [ExportedFile(out / name, size, what) for name, size, what in staged]

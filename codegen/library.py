@@ -72,7 +72,8 @@ class _RunJob(ctypes.Structure):
         ("t0", _DBL), ("n_steps", _I64), ("decimate", _I64), ("capacity", _I64),
         ("t_out", _PTR), ("x_out", _PTR), ("xc_out", _PTR), ("y_out", _PTR),
         ("x_final", _PTR), ("xc_final", _PTR), ("absmax", _PTR), ("sumsq", _PTR), ("n_stat", _PTR),
-        ("stats_from", _DBL), ("n_written", _I64), ("n_done", _I64), ("fail_code", _I32), ("fail_time", _DBL)]
+        ("stats_from", _DBL), ("n_written", _I64), ("n_done", _I64), ("fail_code", _I32), ("fail_time", _DBL),
+        ("k0", _I64)]
 
 
 class _BatchJob(ctypes.Structure):
@@ -182,7 +183,7 @@ def default_threads() -> int:
 
 
 #: Result of :meth:`CompiledStep.run`.
-RunOutput = collections.namedtuple("RunOutput", "t x xc y fail_code fail_time")
+RunOutput = collections.namedtuple("RunOutput", "t x xc y fail_code fail_time x_final xc_final")
 
 
 class CompiledStep:
@@ -256,7 +257,7 @@ class CompiledStep:
     def _in_sizes(self):
         return tuple(self.sizes[k] for k in SIZE_NAMES[:-1])
 
-    def run(self, inputs: dict, n_steps: int, decimate: int = 1, t0: float = 0.0) -> RunOutput:
+    def run(self, inputs: dict, n_steps: int, decimate: int = 1, t0: float = 0.0, k0: int = 0) -> RunOutput:
         """One whole run in C.
 
         Parameters
@@ -270,11 +271,15 @@ class CompiledStep:
             Keep the rows of the steps with ``k % decimate == 0``.
         t0 : float
             Start time, s.
+        k0 : int
+            Index of the first step (t = t0 + (k0 + k) dt; rows kept where (k0 + k) % decimate == 0):
+            a long run done in chunks, each starting from the previous chunk's ``x_final, xc_final``,
+            gives the rows of one call, to the bit.
 
         Returns
         -------
         RunOutput
-            ``(t, x, xc, y, fail_code, fail_time)``: ``t`` (n,), ``x`` (n, 12)
+            ``(t, x, xc, y, fail_code, fail_time, x_final, xc_final)``: ``t`` (n,), ``x`` (n, 12)
             the state at ``t``, ``xc`` (n, 4) the controller state, ``y`` (n, N_Y)
             the diagnostics of the step from ``t``; ``fail_code`` (int, 0 if the
             run completed) and ``fail_time`` (when the failing state is reached: the end
@@ -294,12 +299,14 @@ class CompiledStep:
         x = np.empty((cap, self.sizes["x"]))
         xc = np.empty((cap, self.sizes["xc"]))
         y = np.empty((cap, self.sizes["y"]))
+        x_final, xc_final = np.empty(self.sizes["x"]), np.empty(self.sizes["xc"])
         job = _RunJob(**{key: _ptr(a) for key, a in arrs.items()}, t0=float(t0), n_steps=n_steps,
                       decimate=decimate, capacity=cap, t_out=_ptr(t), x_out=_ptr(x), xc_out=_ptr(xc),
-                      y_out=_ptr(y), stats_from=0.0)
+                      y_out=_ptr(y), x_final=_ptr(x_final), xc_final=_ptr(xc_final), stats_from=0.0,
+                      k0=int(k0))
         n = self._lib.run(ctypes.byref(job))
         # views, not copies (the buffer's capacity includes the row of a failing state)
-        return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(job.fail_code), float(job.fail_time))
+        return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(job.fail_code), float(job.fail_time), x_final, xc_final)
 
     def batch(self, inputs, n_steps: int, decimate: int = 1, n_threads: int | None = None,
               series: bool = True, stats_from: float = 0.0, t0: float = 0.0) -> "BatchOutput":

@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import InputError, finite_number
 from .bounds import default_bounds, validate_bounds
 from .gains import GAIN_NAMES as _FAMILY_GAINS
-from .gains import family, gain_vector, run_gains
+from .gains import MAX_GAIN, MIN_GAIN, family, gain_vector, out_of_range, run_gains
 
 #: Free constants of Young's inequality in eq. 32.
 EPS_NAMES = ("eps1", "eps2", "eps3", "eps4", "eps5", "eps6")
@@ -42,7 +42,12 @@ def default_eps():
 def _gains(gains) -> dict:
     """Backstepping gains by name, defaults filled in and validated."""
     vec = gain_vector("backstepping-ndo", dict(gains or {}))
-    return dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)])))
+    out = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)])))
+    bad = out_of_range(out)
+    if bad:
+        raise InputError(f"gain(s) {bad} outside the analysed range [{MIN_GAIN:g}, {MAX_GAIN:g}]: "
+                         f"eq. 34's margins overflow there (and no vehicle runs such gains); change them")
+    return out
 
 
 def _eps_partial(eps) -> dict:
@@ -177,8 +182,10 @@ class EpsResult:
     best_min_margin: float
 
 
+# show_eval_warnings: a NaN in an evaluation is ipopt's to handle (it backtracks); CasADi's WARNING
+# lines about it would break the one-line output of the commands.
 _IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
-               "ipopt.max_iter": 500}
+               "ipopt.max_iter": 500, "show_eval_warnings": False}
 
 
 def optimise_eps(gains=None, bounds=None, variant: str = "printed", fixed=None) -> EpsResult:
@@ -382,4 +389,6 @@ def violated_conditions(controller: str, gain_overrides=None, vehicle=None) -> l
         return []
     vec = gain_vector(controller, gain_overrides) if vehicle is None else run_gains(vehicle, controller, gain_overrides)
     gains = dict(zip(GAIN_NAMES, vec))
+    if out_of_range(gains):        # eq. 34 cannot be evaluated: the run decides (failure code 5 if it overflows)
+        return []
     return [c for c in check_conditions(gains, default_eps(), default_bounds()) if not c.ok]

@@ -34,6 +34,19 @@ N_GAINS = 8
 EMBEDDABLE = ("backstepping-ndo", "backstepping")
 
 
+#: The analysed range of a gain (check-gains).  The gains multiply errors of at most about 1e2 (m, rad,
+#: rad/s) in eqs. 18-26: beyond 1e6 the command saturates the counterweight at a micron of error and the
+#: margins of eq. 34 (squares and products of gains) lose every digit, up to overflow (k1 = 1e308 gave
+#: NaN there while the run's law gave inf); below 1e-6 a gain does nothing in a run of any length.
+#: Runs accept any finite gain: their law outputs are checked (failure code 5).
+MIN_GAIN, MAX_GAIN = 1e-6, 1e6
+
+
+def out_of_range(gains: dict) -> list[str]:
+    """``name = value`` of every non-zero gain outside [MIN_GAIN, MAX_GAIN] (see :data:`MAX_GAIN`)."""
+    return [f"{k} = {v:g}" for k, v in gains.items() if v != 0 and not MIN_GAIN <= abs(v) <= MAX_GAIN]
+
+
 def check_controller(controller: str, allowed=CONTROLLERS) -> str:
     """Return ``controller`` if it is one of ``allowed``, else raise :class:`InputError`."""
     if controller not in allowed:

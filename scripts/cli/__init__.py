@@ -7,6 +7,8 @@ one line on stderr and exits with code 2; no tracebacks.
 from __future__ import annotations
 
 import argparse
+import re
+import signal
 import sys
 
 from ...errors import AuvdepthError
@@ -29,7 +31,13 @@ COMMANDS = (cmd_sim, cmd_params, cmd_trim, cmd_check_gains, cmd_regen, cmd_bench
 
 
 class _Parser(argparse.ArgumentParser):
-    """ArgumentParser whose errors are one line and exit code 2."""
+    """ArgumentParser whose errors are one line and exit code 2, and which reads ``-1e4`` as a number."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # argparse's own pattern misses exponents (-1e4 would be taken for an option); no option
+        # of this CLI looks like a number, so every such word is a value.
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^-inf(inity)?$")
 
     def error(self, message):
         """Print the usage error as one line and exit with code 2."""
@@ -61,14 +69,55 @@ def main(argv=None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return int(args.run(args) or 0)
-    except AuvdepthError as err:
-        print(f"auvdepth {args.command}: error: {err}", file=sys.stderr)
-        return 2
-    except BrokenPipeError:                 # e.g. `auvdepth params --json | head`
-        sys.stderr.close()
-        return 0
-    except KeyboardInterrupt:
+    interrupted = False
+    with _signals_end_the_command() as received:
+        try:
+            code = int(args.run(args) or 0)
+        except AuvdepthError as err:
+            print(f"auvdepth {args.command}: error: {err}", file=sys.stderr)
+            code = 2
+        except BrokenPipeError:                 # e.g. `auvdepth params --json | head`
+            sys.stderr.close()
+            return 0
+        except KeyboardInterrupt:
+            interrupted = True
+        except OSError as err:                  # a write this package did not wrap: still one line
+            print(f"auvdepth {args.command}: error: {err.strerror or err}"
+                  + (f": {err.filename}" if err.filename else ""), file=sys.stderr)
+            code = 2
+    if interrupted or received:                 # also when a library swallowed the KeyboardInterrupt
         print(f"auvdepth {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return 128 + (received[0] if received else signal.SIGINT)
+    return code
+
+
+class _signals_end_the_command:
+    """SIGINT and SIGTERM end the command (exit 128 + the signal), however deep they arrive.
+
+    The handler records the signal before raising KeyboardInterrupt, so an interrupt that lands in
+    a callback which swallows exceptions (matplotlib's, a ``__del__``: "Exception ignored in ...")
+    still ends the command with 130, and Python's report of the swallowed exception is silenced.
+    SIGTERM raises it too, so every temporary file is removed on the way out.
+    """
+
+    def __init__(self):
+        self.received = []
+
+    def _handler(self, signum, frame):
+        self.received.append(signum)
+        raise KeyboardInterrupt
+
+    def _unraisable(self, info):
+        if not (info.exc_type and issubclass(info.exc_type, KeyboardInterrupt)):
+            self._previous_hook(info)
+
+    def __enter__(self):
+        self._old = {sig: signal.signal(sig, self._handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+        self._previous_hook, sys.unraisablehook = sys.unraisablehook, self._unraisable
+        return self.received
+
+    def __exit__(self, *exc):
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
+        sys.unraisablehook = self._previous_hook
+        return False

@@ -5,7 +5,7 @@ import sys
 
 from ...control import reference
 from ...control.gains import uncertainty_scales
-from ...files import atomic_write_text, output_folder
+from ...files import atomic_write_text, output_folder, staged_outputs
 from ...model import load_vehicle
 from ..simulation.settings import SimSettings
 from ..studies.montecarlo import MonteCarloSpec, run_montecarlo, text_progress
@@ -61,8 +61,9 @@ def run(args):
     res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None)
     s = res["summary"]
     stem = f"montecarlo_{ref.name}_{settings.controller}_seed{spec.seed}"
-    atomic_write_text(out / f"{stem}.json", json.dumps(s, indent=2))
-    plot_montecarlo(res, out / f"{stem}.png")
+    with staged_outputs(out) as stage:          # the summary and its plot together, or neither
+        atomic_write_text(stage / f"{stem}.json", json.dumps(s, indent=2))
+        plot_montecarlo(res, stage / f"{stem}.png")
     s["summary_json"], s["figure_png"] = str(out / f"{stem}.json"), str(out / f"{stem}.png")
     if args.json:
         emit_json(s)

@@ -11,6 +11,7 @@ from ...files import output_folder
 from ...model import STATE_NAMES, load_vehicle
 from ..simulation import metrics
 from ..simulation.open_loop import DEMO_STEP_TIME_S, demo_input_profile, simulate_open_loop, write_open_loop_csv
+from ..simulation.result import RunInterrupted
 from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
 from ..studies.lyapunov_run import eq34_refusal
@@ -78,9 +79,16 @@ def run(args):
     if warning:
         print(f"auvdepth sim: warning: {warning}", file=sys.stderr)
     out = output_folder(args.out)
-    result = simulate(vehicle, ref, s, backend="interpreted" if args.interpreted else "generated")
     stem = f"{ref.name}_{s.controller}"
     csv = out / f"{stem}.csv"
+    try:
+        result = simulate(vehicle, ref, s, backend="interpreted" if args.interpreted else "generated")
+    except RunInterrupted as stop:               # keep the rows so far, marked as interrupted
+        stop.result.write_csv(csv)
+        end = stop.result.t[-1] if len(stop.result.t) else 0.0
+        print(f"auvdepth sim: interrupted at t = {end:.4g} s of {s.t_final:g} s; the rows so far are in {csv}",
+              file=sys.stderr)
+        return 130
     result.write_csv(csv)
     png = None
     if not args.no_plot:

@@ -203,7 +203,8 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
     stored = n * capacity(s0.n_steps, dec) * (len(STATE_NAMES) + N_Y) * 8 if series else 0
     if stored > MAX_STORED_BYTES:
         raise InputError(f"a batch of {n} runs of {s0.t_final:g} s would store {stored / 1e9:.3g} GB of time series; "
-                         f"use fewer runs per batch, a larger decimation, or series=False")
+                         f"use fewer runs per batch or a larger decimation (auvdepth montecarlo: a smaller -n "
+                         f"or a shorter --t-final)")
     cs = compiled_step(vehicle, s0.controller, s0.substeps)
     out = cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
     return BatchResult(**{f.name: getattr(out, f.name) for f in dataclasses.fields(out)}, settings=runs,

@@ -33,13 +33,52 @@ METRIC_NAMES = ("settling_time_s", "overshoot_m", "rms_error_m", "max_abs_error_
                 "guard_time_s")
 
 
+#: The columns :func:`compute_metrics` reads (kept at every step for a decimated run: 34 bytes a step).
+METRIC_COLUMNS = ("e", "theta", "phi", "saturated", "guard")
+
+
+class FullColumns:
+    """The metric columns of a run at every step, collected in chunks while its stored rows are decimated.
+
+    Parameters
+    ----------
+    reference : Reference
+    settings : SimSettings
+    """
+
+    def __init__(self, reference, settings):
+        self.reference, self.settings = reference, settings
+        self._t, self._cols = [], {n: [] for n in METRIC_COLUMNS}
+        self.t, self._joined = None, {}
+
+    def add(self, t, cols: dict) -> None:
+        """Append rows: ``t`` and each of :data:`METRIC_COLUMNS` (``saturated``, ``guard`` kept as booleans)."""
+        self._t.append(np.array(t, dtype=float))
+        for n in METRIC_COLUMNS:
+            v = np.asarray(cols[n])
+            self._cols[n].append(v > 0.5 if n in ("saturated", "guard") else np.array(v, dtype=float))
+
+    def finish(self) -> "FullColumns":
+        """Join the chunks; return self."""
+        self.t = np.concatenate(self._t) if self._t else np.zeros(0)
+        self._joined = {n: np.concatenate(v) if v else np.zeros(0) for n, v in self._cols.items()}
+        self._t, self._cols = [], {}
+        return self
+
+    def col(self, name: str) -> np.ndarray:
+        """A metric column by name (booleans as 0/1)."""
+        v = self._joined[name]
+        return v.astype(float) if v.dtype == bool else v
+
+
 def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1) -> dict:
     """Metrics of a :class:`auvdepth.control.simulate.SimResult`.
 
     Parameters
     ----------
     result : SimResult
-        The run (any decimation; sums use the sample spacing).
+        The run.  A decimated run carries its metric columns at every step (``result.full``),
+        so ``--decimate`` never changes a metric (issue 14).
     transient_s : float
         Start of the window for RMS and max error, s.
     band_m : float
@@ -50,9 +89,9 @@ def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1) -> d
     dict
         Keys :data:`METRIC_NAMES`; floats, or None where undefined.
     """
+    result = result.full if getattr(result, "full", None) is not None else result   # decimated: every step
     t = result.t
     e = result.col("e")
-    z, z_d = result.col("z"), result.col("z_d")
     dt = float(np.median(np.diff(t))) if len(t) > 1 else result.settings.dt
     out = dict.fromkeys(METRIC_NAMES)
 
@@ -65,8 +104,8 @@ def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1) -> d
     rows = result.reference.rows
     t_seg_end = rows[1][0] if len(rows) > 1 else math.inf
     first = t < t_seg_end
-    direction = np.sign(z_d[0] - z[0]) or 1.0
-    out["overshoot_m"] = float(max(0.0, np.max(direction * (z[first] - z_d[first]))))
+    direction = np.sign(-e[0]) or 1.0                 # e = z - z_d (eq. 16): the same numbers, to the bit
+    out["overshoot_m"] = float(max(0.0, np.max(direction * e[first])))
 
     late = t >= transient_s
     if late.any():

@@ -43,6 +43,10 @@ class SimResult:
     fail_time: float
     settings: SimSettings
     reference: Reference
+    full: object = None
+    """For a decimated run: its metric columns at every step (:class:`.metrics.FullColumns`), else None."""
+    interrupted: bool = False
+    """True if a signal (Ctrl-C, SIGTERM) stopped the run: the rows are those computed so far."""
 
     def col(self, name: str) -> np.ndarray:
         """A state or diagnostic column by name."""
@@ -60,7 +64,12 @@ class SimResult:
         header = (["t [s]"] + [f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS)]
                   + [f"{n} [{OUTPUT_UNITS[n]}]" for n in OUTPUT_NAMES])
         data = np.column_stack([self.t, self.x, self.y])
-        atomic_savetxt(path, data, header=",".join(header))
+        header = ",".join(header)
+        if self.interrupted:
+            end = self.t[-1] if len(self.t) else 0.0
+            header = (f"# interrupted at t = {end:.6g} s of {self.settings.t_final:g} s: the rows computed so far\n"
+                      + header)
+        atomic_savetxt(path, data, header=header)
 
     def failure_message(self) -> str | None:
         """One line describing the failure, or None."""
@@ -70,3 +79,15 @@ class SimResult:
         state = ", ".join(f"{n}={v:.4g}" for n, v in zip(STATE_NAMES, last))
         return (f"simulation stopped at t = {self.fail_time:.2f} s: {FAIL_CODES.get(self.fail_code, '?')} "
                 f"(state after the step: {state})")
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A signal stopped :func:`~auvdepth.scripts.simulation.simulate.simulate`; ``result`` holds the rows so far.
+
+    A KeyboardInterrupt, so code that does not look for it stops as on any Ctrl-C.
+    """
+
+    def __init__(self, result: SimResult):
+        super().__init__("interrupted")
+        self.result = result
+

@@ -27,6 +27,14 @@ from ...model.schema import PARAM_NAMES
 IDEAL_RATE = 1e9
 #: Largest time series a single run may store (bytes); see :meth:`SimSettings.check_storage`.
 MAX_STORED_BYTES = 2_000_000_000
+#: Most control periods of one run (1e10: about 50 days of C at 0.4 us a step): keeps the step count
+#: an exact integer and refuses --t-final 1e308 with one line instead of an overflow.
+MAX_STEPS = 10**10
+#: Most RK4 sub-steps per control period: the generated step grows with each (100 take two minutes to
+#: compile, 1000 exhaust the compiler). For finer integration, use a smaller --dt instead.
+MAX_SUBSTEPS = 16
+#: Bytes a step of a decimated run keeps for its metrics (t, e, theta, phi in float64; saturated, guard).
+METRIC_BYTES = 4 * 8 + 2
 #: Bytes of one stored row: t, the 12 states and the diagnostics.
 ROW_BYTES = (1 + len(STATE_NAMES) + closed_loop.N_Y) * 8
 
@@ -81,6 +89,13 @@ class SimSettings:
         if self.dt > self.t_final:
             raise InputError(f"--dt {self.dt:g} s is longer than --t-final {self.t_final:g} s")
         positive_int(self.substeps, "--substeps")
+        if self.substeps > MAX_SUBSTEPS:
+            raise InputError(f"--substeps {self.substeps} is more than {MAX_SUBSTEPS} (each one grows the generated "
+                             f"code and its compile time); for finer steps use a smaller --dt, e.g. --dt "
+                             f"{self.dt / self.substeps:g} --substeps 1 (the control period shrinks with it)")
+        if self.t_final / self.dt > MAX_STEPS:
+            raise InputError(f"--t-final {self.t_final:g} s at dt = {self.dt:g} s is more than {MAX_STEPS:.0e} "
+                             f"control periods; shorten the run")
         # RK4 on this plant is stable to about 0.15-0.2 s (tests/model/test_integrators.py).
         if self.dt / self.substeps > MAX_RK4_STEP:
             raise InputError(f"--dt {self.dt:g} s per RK4 step is beyond the stable step of RK4 for this model "
@@ -121,6 +136,8 @@ class SimSettings:
     def check_storage(self) -> None:
         """Refuse a single run whose stored time series would exceed :data:`MAX_STORED_BYTES`."""
         stored = self.n_steps // self.decimate * ROW_BYTES
+        if self.decimate > 1:                        # the metric columns at every step (metrics.FullColumns)
+            stored += self.n_steps * METRIC_BYTES
         if stored > MAX_STORED_BYTES:
             raise InputError(f"a run of {self.t_final:g} s at dt = {self.dt:g} s would store {stored / 1e9:.3g} GB "
                              f"of time series; shorten the run or keep every k-th sample (sim --decimate "

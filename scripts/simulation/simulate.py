@@ -9,17 +9,22 @@ in practice they agree to the bit).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import threading
 
 import casadi as ca
 import numpy as np
 
 from ...codegen.library import compiled_step
-from ...control.closed_loop import FAIL_INDEX, N_Y, closed_loop_step
+from ...control.closed_loop import FAIL_INDEX, N_Y, OUTPUT_NAMES, closed_loop_step
 from ...control.reference import Reference
 from ...errors import InputError
+from ...model.dynamics import IX
 from ...model.parameters import Vehicle
-from .result import SimResult
+from .metrics import METRIC_COLUMNS, FullColumns
+from .result import RunInterrupted, SimResult
 from .settings import SimSettings, step_inputs
 
 #: Simulation backends of :func:`simulate`.
@@ -50,6 +55,9 @@ def simulate(vehicle: Vehicle, ref: Reference, settings: SimSettings, backend: s
     ------
     InputError
         For an unknown backend, settings the vehicle cannot take, or a run too large for memory.
+    RunInterrupted
+        On SIGINT or SIGTERM (a KeyboardInterrupt): the run stops within a chunk of
+        :data:`CHUNK_STEPS` steps; its ``result`` holds the rows so far (``interrupted=True``).
     BuildError
         If the generated library cannot be compiled.
     """
@@ -61,11 +69,63 @@ def simulate(vehicle: Vehicle, ref: Reference, settings: SimSettings, backend: s
     return _simulate_interpreted(vehicle, ref, settings)
 
 
+#: Steps of one call of the C driver (divided by the sub-steps): about 30 ms of C, so that a signal
+#: (Ctrl-C, SIGTERM) stops a run within a fraction of a second; the chunks give the rows of one call.
+CHUNK_STEPS = 1 << 16
+
+
+@contextlib.contextmanager
+def _stop_on_signal():
+    """Yield a callable telling whether SIGINT or SIGTERM arrived; the run then stops between chunks.
+
+    Outside the main thread (where handlers cannot be set) it never reports a signal.
+    """
+    hits = []
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+    old = {sig: signal.signal(sig, lambda signum, frame: hits.append(signum)) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield lambda: bool(hits)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _finish(ts, xs, ys, fail, t_fail, s, ref, full, stopped) -> SimResult:
+    t = np.concatenate(ts) if ts else np.zeros(0)
+    x = np.concatenate(xs) if xs else np.zeros((0, 12))
+    y = np.concatenate(ys) if ys else np.zeros((0, N_Y))
+    result = SimResult(t, x, y, fail, t_fail, s, ref, full=full.finish() if full is not None else None,
+                       interrupted=stopped)
+    if stopped:
+        raise RunInterrupted(result)
+    return result
+
+
 def _simulate_generated(vehicle: Vehicle, ref: Reference, s: SimSettings) -> SimResult:
-    """The run in generated C (one call of the driver's whole run)."""
+    """The run in generated C, in chunks of :data:`CHUNK_STEPS` (each chunk starts where the last ended)."""
     inp = step_inputs(vehicle, ref, s)
-    out = compiled_step(vehicle, s.controller, s.substeps).run(inp, s.n_steps, s.decimate)
-    return SimResult(out.t, out.x, out.y, out.fail_code, out.fail_time, s, ref)
+    cs = compiled_step(vehicle, s.controller, s.substeps)
+    chunk = max(1, CHUNK_STEPS // s.substeps)
+    full = FullColumns(ref, s) if s.decimate > 1 else None
+    ts, xs, ys, fail, t_fail, k0 = [], [], [], 0, math.nan, 0
+    x0, xc0 = inp["x0"], inp["xc0"]
+    with _stop_on_signal() as stopped:
+        while k0 < s.n_steps and not fail and not stopped():
+            n = min(chunk, s.n_steps - k0)
+            out = cs.run(dict(inp, x0=x0, xc0=xc0), n, 1 if full is not None else s.decimate, k0=k0)
+            t, x, y = out.t, out.x, out.y
+            if full is not None:                 # every step for the metrics, every decimate-th row kept
+                full.add(t, {n_: (x[:, IX[n_]] if n_ in IX else y[:, OUTPUT_NAMES.index(n_)])
+                             for n_ in METRIC_COLUMNS})
+                keep = (k0 + np.arange(len(t))) % s.decimate == 0
+                keep[-1] |= bool(out.fail_code)  # the failing state's row is always kept
+                t, x, y = t[keep], x[keep], y[keep]
+            ts.append(t), xs.append(x), ys.append(y)
+            fail, t_fail = out.fail_code, out.fail_time
+            x0, xc0, k0 = out.x_final, out.xc_final, k0 + n
+        return _finish(ts, xs, ys, fail, t_fail, s, ref, full, stopped())
 
 
 def _simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> SimResult:
@@ -92,19 +152,34 @@ def _simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> S
     # converting numpy arrays on every call would cost ~4x the evaluation itself.
     fixed = [ca.DM(inp[k]) for k in ("ref", "gains", "unc", "dist", "p", "opts")]
     x, xc = ca.DM(inp["x0"]), ca.DM(inp["xc0"])
-    ts, xs, ys = [], [], []
+    ts, xs, ys, rows = [], [], [], []
     fail, t_fail = 0, math.nan
-    for k in range(n):
-        t = k * s.dt
-        x_next, xc_next, y = step.call([x, xc, ca.DM(t)] + fixed)
-        code = float(y[FAIL_INDEX])
-        if k % s.decimate == 0:
-            ts.append(t), xs.append(x), ys.append(y)
-        if code:                                            # the failing state, at t + dt (see SimResult)
-            fail, t_fail = int(code), t + s.dt
-            ts.append(t_fail), xs.append(x_next), ys.append(y)
-            break
-        x, xc = x_next, xc_next
+    with _stop_on_signal() as stopped:
+        for k in range(n):
+            if stopped():
+                break
+            t = k * s.dt
+            x_next, xc_next, y = step.call([x, xc, ca.DM(t)] + fixed)
+            code = float(y[FAIL_INDEX])
+            if s.decimate > 1:
+                rows.append((t, x, y))
+            if k % s.decimate == 0:
+                ts.append(t), xs.append(x), ys.append(y)
+            if code:                                        # the failing state, at t + dt (see SimResult)
+                fail, t_fail = int(code), t + s.dt
+                ts.append(t_fail), xs.append(x_next), ys.append(y)
+                if s.decimate > 1:
+                    rows.append((t_fail, x_next, y))
+                break
+            x, xc = x_next, xc_next
+        interrupted = stopped()
+    full = None
+    if s.decimate > 1:
+        full = FullColumns(ref, s)
+        if rows:
+            X, Y = (np.array(ca.horzcat(*[r[i] for r in rows])).T for i in (1, 2))
+            full.add([r[0] for r in rows], {n_: (X[:, IX[n_]] if n_ in IX else Y[:, OUTPUT_NAMES.index(n_)])
+                                            for n_ in METRIC_COLUMNS})
     xs = np.array(ca.horzcat(*xs)).T if xs else np.zeros((0, 12))
     ys = np.array(ca.horzcat(*ys)).T if ys else np.zeros((0, N_Y))
-    return SimResult(np.array(ts), xs, ys.reshape(-1, N_Y), fail, t_fail, s, ref)
+    return _finish([np.array(ts)], [xs], [ys.reshape(-1, N_Y)], fail, t_fail, s, ref, full, interrupted)

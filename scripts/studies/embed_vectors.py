@@ -8,7 +8,7 @@ from ...codegen.embed_vectors import CONFIG_OPTS, DIAG_NAMES, GAIN_NAMES, UNC_NA
 from ...control import closed_loop, laws
 from ...control.gains import EMBEDDABLE, check_controller
 from ...control.reference import PRESETS, Reference
-from ...errors import InputError, SimulationError
+from ...errors import InputError, SimulationError, positive_seconds
 from ...model.dynamics import IX, STATE_NAMES
 from ...model.parameters import Vehicle
 from ..simulation.settings import SimSettings, step_inputs
@@ -18,6 +18,8 @@ from ..simulation.simulate import simulate
 #: the initial NDO state of auvdepth_init is not trivially 0), counterweight off centre.
 TEST_X0 = {"z": 2.0, "theta": 0.05, "u": 1.0, "w": 0.05, "q": 0.02}
 TEST_X_M0 = 0.01
+#: Longest recorded run, s (60,000 steps, a vectors file of about 25 MB).
+MAX_TEST_SECONDS = 600.0
 
 
 def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", scenario: str = "composite",
@@ -54,6 +56,9 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
         If the run leaves the envelope before ``t_final``.
     """
     check_controller(controller, EMBEDDABLE)
+    if not (positive_seconds(t_final, "--test-seconds") <= MAX_TEST_SECONDS):
+        raise InputError(f"--test-seconds {t_final:g} is longer than {MAX_TEST_SECONDS:g} s (the vectors file "
+                         f"holds about 400 bytes a step); a shorter run tests the same code")
     if scenario not in PRESETS:
         raise InputError(f"unknown scenario '{scenario}'; choose one of {', '.join(PRESETS)}")
     ref: Reference = PRESETS[scenario]()

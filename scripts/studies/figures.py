@@ -8,7 +8,7 @@ import pathlib
 
 import numpy as np
 
-from ...files import atomic_write_text, output_folder
+from ...files import atomic_write_text, output_folder, staged_outputs
 from ..simulation.metrics import compute_metrics
 from ..simulation.simulate import simulate
 from .claims import evaluate_claims
@@ -140,10 +140,11 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
     out = output_folder(out)
     outcomes = run_all(vehicle, run_list(quick=quick, ideal_actuator=ideal_actuator), backend)
     claims = evaluate_claims(outcomes)
-    files = make_figures(out, outcomes, vehicle)
     md = results_markdown(vehicle, outcomes, claims, quick)
     res = results_dict(vehicle, outcomes, claims, quick)
-    atomic_write_text(out / "results.md", md)
-    atomic_write_text(out / "results.json", json.dumps(res, indent=2, default=float) + "\n")
-    files += [out / "results.md", out / "results.json"]
+    with staged_outputs(out) as stage:           # the figures and the results appear together, or not at all
+        files = make_figures(stage, outcomes, vehicle)
+        atomic_write_text(stage / "results.md", md)
+        atomic_write_text(stage / "results.json", json.dumps(res, indent=2, default=float) + "\n")
+        files = [out / f.name for f in files] + [out / "results.md", out / "results.json"]
     return Report(files, md, res, outcomes)

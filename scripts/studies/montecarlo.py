@@ -37,10 +37,13 @@ from ...model import mechanisms
 from ...model.dynamics import mass_matrix_min_eigenvalue
 from ...model.schema import PARAM_NAMES, SCHEMA
 from ..simulation.batch import run_batch
-from ..simulation.settings import SimSettings
+from ..simulation.settings import MAX_STORED_BYTES, ROW_BYTES, SimSettings
 
 #: Most runs of one study (the sample matrices alone take ~0.5 kB a run).
 MAX_RUNS = 100_000
+#: Largest spreads and initial-state ranges: a CG moved by a metre, a buoyancy error of a tonne, a start
+#: 10 km deep or at 10 m/s are no longer perturbations of this vehicle (and overflow the model).
+SPREAD_LIMITS = {"cg_spread_m": 1.0, "buoyancy_spread_n": 1e4, "x0_depth_max_m": 1e4, "x0_speed_max_ms": 10.0}
 #: Most depth-error samples kept for the envelope plot, over all runs (8 bytes each).
 MAX_STORED_SAMPLES = 20_000_000
 #: Parameters perturbed by ``hydro_spread``.
@@ -107,6 +110,9 @@ class MonteCarloSpec:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"--{name.replace('_', '-')} {v:g} must be a non-negative number")
+            if v > SPREAD_LIMITS.get(name, math.inf):
+                raise InputError(f"--{name.replace('_', '-')} {v:g} is beyond {SPREAD_LIMITS[name]:g}, far outside "
+                                 f"any vehicle (its unit is in the option's name)")
 
 
 def _xi(rng, spec, size):
@@ -199,7 +205,8 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     """
     P, dist, X0 = draw_samples(vehicle, spec)
     n = spec.n
-    decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES))
+    decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES),
+                   math.ceil(min(n, chunk) * (settings.n_steps + 1) * ROW_BYTES / MAX_STORED_BYTES))  # per batch
     e_rows, t_grid = [], None
     rms, emax, pitch, roll = (np.full(n, np.nan) for _ in range(4))
     fail_code, fail_time = np.zeros(n, int), np.full(n, np.nan)

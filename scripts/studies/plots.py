@@ -11,6 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ...files import atomic_writer  # noqa: E402
+
 _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", True), ("psi", "yaw ψ [deg]", True),
                  ("u", "u [m/s]", False), ("v", "v [m/s]", False), ("w", "w [m/s]", False),
                  ("p", "p [deg/s]", True), ("q", "q [deg/s]", True), ("r", "r [deg/s]", True))
@@ -32,8 +34,11 @@ def _save(fig, path, title, rect=None):
     fig.suptitle(title)
     fig.tight_layout(rect=rect)
     path = pathlib.Path(path)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    try:
+        with atomic_writer(path, "wb") as handle:
+            fig.savefig(handle, dpi=90, format="png")
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -323,5 +328,8 @@ def plot_montecarlo(result: dict, path) -> None:
     for a in axs[1:]:
         a.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    try:
+        with atomic_writer(path, "wb") as handle:
+            fig.savefig(handle, dpi=90, format="png")
+    finally:
+        plt.close(fig)

@@ -128,7 +128,7 @@ def test_full_disk_in_figures(tmp_path):
 def test_full_disk_while_generating_c(tmp_path):
     build = tmp_path / "build"
     r = auvdepth("sim", "constant", "--t-final", "2", "--no-plot", "--out", str(tmp_path / "o"),
-                 env={"AUVDEPTH_BUILD_DIR": str(build)}, fsize=50_000)
+                 env={"AUVDEPTH_BUILD_DIR": str(build)}, fsize=30_000)           # the .c is ~50 kB
     line = one_line(r, 2)
     assert "write" in line and "syntax" not in line and str(build) in line
     assert not [p for p in build.iterdir() if not p.name.startswith(".failed-")]   # nothing published
@@ -151,3 +151,49 @@ def test_sigint_stops_a_long_c_run_quickly_and_keeps_the_rows(tmp_path):
     csv = out / "constant_backstepping-ndo.csv"
     rows = csv.read_text().splitlines()
     assert len(rows) > 10 and "interrupted" in rows[0]    # the rows so far, marked as interrupted
+
+
+def test_decimate_does_not_change_the_metrics(vehicle):
+    """The issue's case: --decimate 5000 gave a settling time of 50 s instead of 103.14 s."""
+    from auvdepth.control.reference import composite
+    from auvdepth.scripts.simulation.metrics import compute_metrics
+    from auvdepth.scripts.simulation.settings import SimSettings
+    from auvdepth.scripts.simulation.simulate import CHUNK_STEPS, simulate
+    for backend, t_final in (("generated", 300.0), ("interpreted", 70.0)):
+        full = compute_metrics(simulate(vehicle, composite(), SimSettings(t_final=t_final), backend))
+        for dec in (7, 5000):
+            run = simulate(vehicle, composite(), SimSettings(t_final=t_final, decimate=dec), backend)
+            assert len(run.t) == -(-int(round(t_final / 0.01)) // dec)
+            assert compute_metrics(run) == full, (backend, dec)
+    assert CHUNK_STEPS < 30000 * 3                     # the 300 s run above took several chunks
+
+
+def test_chunked_run_gives_the_rows_of_one_call(vehicle, monkeypatch):
+    from auvdepth.codegen.library import compiled_step
+    from auvdepth.control.reference import composite
+    from auvdepth.scripts.simulation import simulate as S
+    from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
+    s = SimSettings(t_final=100.0, decimate=3)
+    one = compiled_step(vehicle, s.controller).run(step_inputs(vehicle, composite(), s), s.n_steps, 3)
+    monkeypatch.setattr(S, "CHUNK_STEPS", 1001)
+    run = S.simulate(vehicle, composite(), s)
+    assert (run.t == one.t).all() and (run.x == one.x).all() and (run.y == one.y).all()
+
+
+def test_an_interrupt_swallowed_by_a_callback_still_exits_130(monkeypatch, capsys):
+    """Ctrl-C inside a __del__ (as in matplotlib's callbacks) is "Exception ignored"; the command still ends 130."""
+    from auvdepth.scripts import cli
+    from auvdepth.scripts.cli import cmd_params
+
+    class Swallows:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)           # the handler raises inside __del__: swallowed
+            time.sleep(0.05)
+
+    def run(args):
+        Swallows()
+        return 0
+    monkeypatch.setattr(cmd_params, "run", run)
+    assert cli.main(["params"]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Exception ignored" not in err
