@@ -62,7 +62,7 @@ _PUBLISH_ATTEMPTS = 5
 STALE_SECONDS = 3600
 #: How CasADi ends every generated .c and .h file: a file that does not end so was cut short (a full
 #: disk or a file size limit: CasADi's writer does not report a failed write).
-_GENERATED_TRAILER = '} /* extern "C" */\n#endif\n'
+GENERATED_TRAILER = '} /* extern "C" */\n#endif\n'
 
 _LOADED: dict[str, ctypes.CDLL] = {}
 
@@ -324,8 +324,8 @@ def _write_generated(cg, folder: pathlib.Path, spec: BuildSpec) -> list[pathlib.
 
 
 def _ends_as_generated(path: pathlib.Path) -> bool:
-    """True if ``path`` ends with CasADi's closing lines (see :data:`_GENERATED_TRAILER`)."""
-    trailer = _GENERATED_TRAILER.encode()
+    """True if ``path`` ends with CasADi's closing lines (see :data:`GENERATED_TRAILER`)."""
+    trailer = GENERATED_TRAILER.encode()
     try:
         with open(path, "rb") as handle:
             handle.seek(0, os.SEEK_END)

@@ -43,11 +43,13 @@ from ..control import closed_loop
 from ..control.gains import EMBEDDABLE, N_GAINS, check_controller, run_gains
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
+from ..errors import OutputError
 from ..files import atomic_write_text, output_folder, staged_outputs
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
 from .c_text import c_string_literal
+from .compilation import GENERATED_TRAILER
 from .embed_vectors import (
     CONFIG_FIELDS,
     CONFIG_OPTS,
@@ -180,6 +182,9 @@ def _generate(functions) -> tuple[str, str]:
         cg.generate(tmp + os.sep)
         header = pathlib.Path(tmp, f"{_GEN}.h").read_text()
         code = pathlib.Path(tmp, f"{_GEN}.c").read_text()
+    if not (header.endswith(GENERATED_TRAILER) and code.endswith(GENERATED_TRAILER)):
+        raise OutputError(f"could not write the generated controller in full in {tempfile.gettempdir()} (cut "
+                          f"short: disk full or a file size limit?); free some space or set TMPDIR")
     return header, code
 
 

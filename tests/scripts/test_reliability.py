@@ -197,3 +197,29 @@ def test_an_interrupt_swallowed_by_a_callback_still_exits_130(monkeypatch, capsy
     assert cli.main(["params"]) == 130
     err = capsys.readouterr().err
     assert "interrupted" in err and "Exception ignored" not in err
+
+
+def test_full_disk_in_export_leaves_no_partial_set(tmp_path):
+    out = tmp_path / "ctrl"
+    r = auvdepth("export", "--with-test", "--test-seconds", "5", "--out", str(out), fsize=40_000)
+    one_line(r, 2)
+    assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_check_gains_prints_no_casadi_warnings_at_the_range_edge():
+    r = auvdepth("check-gains", "--gains", "k1=1e6,k3=1e-6")
+    assert "WARNING" not in r.stderr and "Traceback" not in r.stderr and r.returncode in (0, 1)
+
+
+def test_guard_still_acts_with_gains_in_range(vehicle):
+    """A nose-down start near the pitch limit with large (in-range) gains: the |g_q| guard reports acting
+    and the command stays finite (no failure code 5)."""
+    from auvdepth.control.reference import constant
+    from auvdepth.scripts.simulation.settings import SimSettings
+    from auvdepth.scripts.simulation.simulate import simulate
+    x0 = [0.0] * 12
+    x0[2], x0[4] = 10.0, 1.5                               # 86 deg nose up: |g_q| at its guard (~84 deg)
+    r = simulate(vehicle, constant(10.0), SimSettings(t_final=1.0, x0=tuple(x0), gains={"k1": 1e5},
+                                                      pitch_limit_deg=89.0))
+    assert r.col("guard")[0] > 0.5
+    assert r.fail_code != 5
