@@ -29,6 +29,7 @@ from __future__ import annotations
 import collections
 import ctypes
 import dataclasses
+import functools
 import json
 import os
 import time
@@ -44,6 +45,7 @@ from ..control.simulate import (MAX_STORED_BYTES, SimResult, SimSettings, simula
 from ..errors import InputError, positive_int
 from ..model.dynamics import STATE_NAMES
 from ..model.parameters import PARAM_NAMES, Vehicle
+from . import simd as lanes_mod
 from .build import BuildResult, BuildSpec, bind, build, load
 
 __all__ = ["CompiledStep", "RunOutput", "BatchResult", "RegenEntry", "INPUT_KEYS", "step_spec",
@@ -188,8 +190,10 @@ class CompiledStep:
         Lengths of the inputs ``x, xc, ref, gains, unc, dist, p, opts`` and of ``y``.
     """
 
-    def __init__(self, build_result: BuildResult, controller: str, substeps: int, library: _Library):
+    def __init__(self, build_result: BuildResult, controller: str, substeps: int, library: _Library,
+                 spec: BuildSpec):
         self.build_result = build_result
+        self._spec = spec
         self.controller = controller
         self.substeps = substeps
         self._lib = library
@@ -200,7 +204,7 @@ class CompiledStep:
         self._out_ptr = [a.ctypes.data for a in self._out]
 
     def _with_result(self, build_result: BuildResult) -> "CompiledStep":
-        return CompiledStep(build_result, self.controller, self.substeps, self._lib)
+        return CompiledStep(build_result, self.controller, self.substeps, self._lib, self._spec)
 
     def step(self, x, xc, t, ref, gains, unc, dist, p, opts):
         """One generated step, called from Python.
@@ -289,7 +293,8 @@ class CompiledStep:
         return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(code[0]), float(tf[0]))
 
     def batch(self, inputs, n_steps: int, decimate: int = 1, n_threads: int | None = None,
-              series: bool = True, stats_from: float = 0.0, t0: float = 0.0) -> "BatchResult":
+              series: bool = True, stats_from: float = 0.0, t0: float = 0.0, simd: bool | None = None,
+              isa: str | None = None, math: str = "libmvec") -> "BatchResult":
         """Many independent runs in one call, spread over threads.
 
         Parameters
@@ -310,11 +315,20 @@ class CompiledStep:
             Start time of the per-run statistics (``absmax``, ``rms``), s.
         t0 : float
             Start time of every run, s.
+        simd : bool, optional
+            Run K runs per SIMD lane group (:mod:`auvdepth.codegen.simd`);
+            default: when the CPU has AVX2 and FMA (:func:`simd_supported`).
+            False: the scalar driver, one run per thread at a time.
+        isa : str, optional
+            With ``simd``: force one of ``auvdepth.codegen.simd.ISA_NAMES`` (clamped to the CPU's best).
+        math : {"libmvec", "exact"}
+            With ``simd``: the lanes' transcendentals (``exact``: bit-identical
+            to the scalar path, slower).
 
         Returns
         -------
         BatchResult
-            With ``settings`` and ``references`` None.
+            With ``settings`` and ``references`` None; ``simd`` tells which path ran.
 
         Raises
         ------
@@ -336,17 +350,26 @@ class CompiledStep:
         absmax, sumsq, n_stat = np.empty((n_runs, ns)), np.empty((n_runs, ns)), np.empty(n_runs, np.int64)
         n_written, n_done = np.empty(n_runs, np.int64), np.empty(n_runs, np.int64)
         fail_code, fail_time = np.empty(n_runs, np.int32), np.empty(n_runs)
-        stride = np.asarray(strides, dtype=np.int64)
-        used = self._lib.batch(n_runs, *(a.ctypes.data for a in stacked), stride.ctypes.data, float(t0), n_steps,
-                        decimate, cap, n_threads, _ptr(x), _ptr(y), x_final.ctypes.data, absmax.ctypes.data,
-                        sumsq.ctypes.data, n_stat.ctypes.data, float(stats_from), n_written.ctypes.data,
-                        n_done.ctypes.data, fail_code.ctypes.data, fail_time.ctypes.data)
+        use_simd = simd_supported() if simd is None else bool(simd)
+        if use_simd:
+            lanes = lanes_mod.lane_library(self._spec.functions[0], self._spec.extra_key, math=math)
+            out = dict(x_out=x, y_out=y, x_final=x_final, absmax=absmax, sumsq=sumsq, n_stat=n_stat,
+                       n_written=n_written, n_done=n_done, fail_code=fail_code, fail_time=fail_time)
+            used = lanes.batch(n_runs, stacked, strides, t0, n_steps, decimate, cap, n_threads, out, stats_from,
+                               isa=isa)
+        else:
+            stride = np.asarray(strides, dtype=np.int64)
+            used = self._lib.batch(n_runs, *(a.ctypes.data for a in stacked), stride.ctypes.data, float(t0),
+                                   n_steps, decimate, cap, n_threads, _ptr(x), _ptr(y), x_final.ctypes.data,
+                                   absmax.ctypes.data, sumsq.ctypes.data, n_stat.ctypes.data, float(stats_from),
+                                   n_written.ctypes.data, n_done.ctypes.data, fail_code.ctypes.data,
+                                   fail_time.ctypes.data)
         with np.errstate(invalid="ignore", divide="ignore"):
             rms = np.sqrt(sumsq / n_stat[:, None])
         t = t0 + (np.arange(cap) * decimate) * dt
         return BatchResult(t=t, x=x, y=y, fail_code=fail_code.astype(int), fail_time=fail_time,
                            n_written=n_written, n_done=n_done, x_final=x_final, absmax=absmax, rms=rms,
-                           n_stat=n_stat, decimate=decimate, n_steps=n_steps, threads=int(used))
+                           n_stat=n_stat, decimate=decimate, n_steps=n_steps, threads=int(used), simd=use_simd)
 
     def _stack(self, inputs):
         """Contiguous per-input arrays and strides (0 = shared) for the C batch."""
@@ -381,6 +404,26 @@ class CompiledStep:
             stacked.append(a)
             strides.append(sizes[key] if a.ndim == 2 else 0)
         return stacked, strides, n_runs
+
+
+@functools.lru_cache(maxsize=None)
+def simd_supported() -> bool:
+    """Whether this CPU runs the lane-batched batch (AVX2 and FMA, or AVX-512), from /proc/cpuinfo.
+
+    Returns
+    -------
+    bool
+        False where the flags cannot be read (then the scalar batch runs).
+    """
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("flags"):
+                    flags = set(line.split(":", 1)[1].split())
+                    return {"avx2", "fma"} <= flags
+    except OSError:
+        pass
+    return False
 
 
 def _default_threads() -> int:
@@ -429,7 +472,7 @@ def compiled_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> Compi
     path = str(result.path.resolve())
     if path not in _LIBRARIES:
         _LIBRARIES[path] = _Library(result)
-    compiled = CompiledStep(result, controller, int(substeps), _LIBRARIES[path])
+    compiled = CompiledStep(result, controller, int(substeps), _LIBRARIES[path], spec)
     _COMPILED[result.key] = compiled
     return compiled
 
@@ -539,6 +582,8 @@ class BatchResult:
     decimate, n_steps : int
     threads : int
         Threads the batch ran on.
+    simd : bool
+        True if the lane-batched SIMD driver ran it (:mod:`auvdepth.codegen.simd`).
     settings : list of SimSettings or None
         Per-run settings (:func:`run_batch`); each reproduces its run alone.
     references : list of Reference or None
@@ -558,6 +603,7 @@ class BatchResult:
     decimate: int
     n_steps: int
     threads: int = 1
+    simd: bool = False
     settings: list | None = None
     references: list | None = None
 
@@ -649,7 +695,7 @@ def _per_run(name, values, n_cols, n_runs):
 
 def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, unc=None, dist=None,
               n_runs: int | None = None, decimate: int | None = None, series: bool = True,
-              stats_from: float = 0.0, n_threads: int | None = None) -> BatchResult:
+              stats_from: float = 0.0, n_threads: int | None = None, simd: bool | None = None) -> BatchResult:
     """N closed-loop runs in one call of the generated code, over all cores.
 
     Each run may differ in its plant parameters, initial state, gains,
@@ -693,6 +739,9 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         Start time of the absmax/rms statistics, s (e.g. after the transient).
     n_threads : int, optional
         Threads; default the CPUs this process may use.
+    simd : bool, optional
+        Lane-batched SIMD runs (default: when the CPU supports them, see
+        :meth:`CompiledStep.batch`); False forces the scalar driver.
 
     Returns
     -------
@@ -777,7 +826,7 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         raise InputError(f"a batch of {n} runs of {s0.t_final:g} s would store {stored / 1e9:.3g} GB of time series; "
                          f"use fewer runs per batch, a larger decimation, or series=False")
     cs = compiled_step(vehicle, s0.controller, s0.substeps)
-    out = cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
+    out = cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)
     out.settings, out.references = runs, run_refs
     return out
 

@@ -1,0 +1,261 @@
+/*
+ * Lane-batched closed-loop batch driver (auvdepth): K runs per SIMD lane group.
+ *
+ * Hand-written; compiled by auvdepth.codegen.simd behind a preamble defining
+ *
+ *   AUV_NIN          inputs of the step function (x, xc, t, ref, gains, ...)
+ *   AUV_NOUT         its outputs (x_next, xc_next, y)
+ *   AUV_IN_SIZES     {numel of each input}, AUV_OUT_SIZES {... of each output}
+ *   AUV_NX, AUV_NXC, AUV_NY   sizes of x, xc and y; AUV_DT_INDEX index of dt
+ *                    in opts (the last input); the failure code is y[AUV_NY-1]
+ *
+ * and including the emitted lane step (lane_step.h: K and auv_lanes_<isa>).
+ * The step's first two inputs are the fed-back states (x -> x_next,
+ * xc -> xc_next), the third the time t; every other input is constant over
+ * a run.  The batch inputs are the step's inputs without t, as in
+ * driver.c's auv_batch, whose outputs (series rows, final states,
+ * statistics, failure codes and times) this driver reproduces run by run:
+ * each lane runs one run with the scalar driver's bookkeeping (the same t_k,
+ * the same rows, the same statistics in the same order), stops it at its
+ * first failure, and takes the next run; lanes left without a run replay a
+ * valid state, so no lane computes on NaN or denormals.
+ */
+#include <math.h>
+#include <pthread.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "lane_step.h"
+
+#define AUV_EXPORT __attribute__((visibility("default")))
+#define AUV_NSTAT (AUV_NX + AUV_NY)
+#define AUV_NB (AUV_NIN - 1) /* batch inputs: the step's inputs without t */
+#define cpu_supports __builtin_cpu_supports
+
+typedef void (*lane_fn)(const double *const *, double *const *);
+
+static const int64_t in_size[AUV_NIN] = AUV_IN_SIZES;
+static const int64_t out_size[AUV_NOUT] = AUV_OUT_SIZES;
+
+/* 2 = avx512, 1 = avx2, 0 = baseline: the best this CPU runs. */
+AUV_EXPORT int auv_lane_isa(void) {
+    __builtin_cpu_init();
+    if (AUV_ISA_AVX512_TEST) return 2;
+    if (AUV_ISA_AVX2_TEST) return 1;
+    return 0;
+}
+
+AUV_EXPORT int auv_lane_count(void) { return K; }
+
+static lane_fn lane_function(int isa) {
+    if (isa == 2) return auv_lanes_avx512;
+    if (isa == 1) return auv_lanes_avx2;
+    return auv_lanes_baseline;
+}
+
+typedef struct {
+    int64_t n_runs;
+    const double *in[AUV_NB];
+    int64_t stride[AUV_NB];
+    double t0;
+    int64_t n_steps, decimate, capacity;
+    double *x_out, *y_out, *x_final, *absmax, *sumsq;
+    int64_t *n_stat;
+    double stats_from;
+    int64_t *n_written, *n_done;
+    int32_t *fail_code;
+    double *fail_time;
+    lane_fn step;
+    int64_t next; /* next run to take (atomic) */
+} lane_batch;
+
+/* One thread's lane group: the step's inputs and outputs as K columns. */
+typedef struct {
+    double *in[AUV_NIN], *out[AUV_NOUT]; /* in[0], in[1] point into cur/alt */
+    double *state[2][2];                 /* [x|xc][current|next]           */
+    double absmax[AUV_NSTAT * K], sumsq[AUV_NSTAT * K];
+    int64_t run[K], k[K], rows[K], n_stat[K];
+} lane_group;
+
+/* Batch input m of the step (m >= 2 skips t). */
+static int step_input(int m) { return m < 2 ? m : m + 1; }
+
+static void load_run(lane_batch *b, lane_group *g, int l, int64_t i) {
+    for (int m = 0; m < AUV_NB; m++) {
+        const double *src = b->in[m] + i * b->stride[m];
+        int s = step_input(m);
+        double *dst = m < 2 ? g->state[m][0] : g->in[s];
+        for (int64_t j = 0; j < in_size[s]; j++) dst[j * K + l] = src[j];
+    }
+}
+
+/* Give lane l the next run, or (none left) keep it replaying its last run's start. */
+static void refill(lane_batch *b, lane_group *g, int l) {
+    int64_t i = __atomic_fetch_add(&b->next, 1, __ATOMIC_RELAXED);
+    int64_t last = g->run[l];
+    g->run[l] = i < b->n_runs ? i : -1;
+    g->k[l] = g->rows[l] = g->n_stat[l] = 0;
+    for (int j = 0; j < AUV_NSTAT; j++) g->absmax[j * K + l] = g->sumsq[j * K + l] = 0.0;
+    load_run(b, g, l, i < b->n_runs ? i : (last >= 0 ? last : 0));
+}
+
+static void put_row(double *dst, const double *src, int n, int l) {
+    for (int j = 0; j < n; j++) dst[j] = src[j * K + l];
+}
+
+/* The same statistics as driver.c's accumulate, in the same order. */
+static void accumulate(lane_group *g, const double *x, const double *y, int l) {
+    for (int j = 0; j < AUV_NSTAT; j++) {
+        double v = j < AUV_NX ? x[j * K + l] : y[(j - AUV_NX) * K + l];
+        double a = fabs(v);
+        if (a > g->absmax[j * K + l]) g->absmax[j * K + l] = a; /* NaN never replaces */
+        g->sumsq[j * K + l] += v * v;
+    }
+}
+
+static void finish(lane_batch *b, lane_group *g, int l, int32_t code, double t_fail) {
+    int64_t i = g->run[l];
+    b->n_written[i] = g->rows[l];
+    b->n_done[i] = g->k[l] + 1;
+    b->fail_code[i] = code;
+    b->fail_time[i] = t_fail;
+    if (b->x_final) put_row(b->x_final + i * AUV_NX, g->state[0][0], AUV_NX, l);
+    if (b->absmax) {
+        put_row(b->absmax + i * AUV_NSTAT, g->absmax, AUV_NSTAT, l);
+        put_row(b->sumsq + i * AUV_NSTAT, g->sumsq, AUV_NSTAT, l);
+        b->n_stat[i] = g->n_stat[l];
+    }
+}
+
+/* Bookkeeping of lane l after a step from t (driver.c's run_job, per lane). */
+static void after_step(lane_batch *b, lane_group *g, int l, double t, double dt) {
+    int64_t i = g->run[l], cap = b->capacity, dec = b->decimate > 0 ? b->decimate : 1;
+    const double *x = g->state[0][0], *xn = g->state[0][1], *y = g->out[2];
+    double code = y[(AUV_NY - 1) * K + l];
+    int failed = code != 0.0;
+    double *xo = b->x_out ? b->x_out + i * cap * AUV_NX : NULL;
+    double *yo = b->y_out ? b->y_out + i * cap * AUV_NY : NULL;
+    if (g->k[l] % dec == 0 && g->rows[l] < cap) {      /* the state at t and the step from t */
+        if (xo) put_row(xo + g->rows[l] * AUV_NX, x, AUV_NX, l);
+        if (yo) put_row(yo + g->rows[l] * AUV_NY, y, AUV_NY, l);
+        g->rows[l]++;
+    }
+    if (failed && g->rows[l] < cap) {                  /* the failing state, at t + dt */
+        if (xo) put_row(xo + g->rows[l] * AUV_NX, xn, AUV_NX, l);
+        if (yo) put_row(yo + g->rows[l] * AUV_NY, y, AUV_NY, l);
+        g->rows[l]++;
+    }
+    if (b->absmax && t >= b->stats_from) {
+        accumulate(g, x, y, l);
+        g->n_stat[l]++;
+        if (failed) {
+            accumulate(g, xn, y, l);
+            g->n_stat[l]++;
+        }
+    }
+    (void)i;
+}
+
+/* Copy lane l's next states over its current ones (after its step). */
+static void advance(lane_group *g, int l) {
+    for (int s = 0; s < 2; s++) {
+        int n = s == 0 ? AUV_NX : AUV_NXC;
+        for (int j = 0; j < n; j++) g->state[s][0][j * K + l] = g->state[s][1][j * K + l];
+    }
+}
+
+static void run_group(lane_batch *b, lane_group *g) {
+    int active = 0;
+    for (int l = 0; l < K; l++) {
+        g->run[l] = -1;
+        refill(b, g, l);
+        active += g->run[l] >= 0;
+    }
+    const double dt = g->in[AUV_NIN - 1][AUV_DT_INDEX * K];  /* one dt per batch */
+    double *t = g->in[2];
+    while (active) {
+        for (int l = 0; l < K; l++) t[l] = b->t0 + (double)g->k[l] * dt;
+        b->step((const double *const *)g->in, g->out);
+        for (int l = 0; l < K; l++) {
+            if (g->run[l] < 0) continue;
+            after_step(b, g, l, t[l], dt);
+            advance(g, l);
+            double code = g->out[2][(AUV_NY - 1) * K + l];
+            if (code != 0.0 || g->k[l] + 1 >= b->n_steps) {
+                finish(b, g, l, (int32_t)code, code != 0.0 ? t[l] + dt : NAN);
+                refill(b, g, l);
+                active -= g->run[l] < 0;
+            } else {
+                g->k[l]++;
+            }
+        }
+    }
+}
+
+static void *lane_worker(void *arg) {
+    lane_batch *b = (lane_batch *)arg;
+    int64_t total = 0;
+    for (int m = 0; m < AUV_NIN; m++) total += in_size[m] * K;
+    for (int m = 0; m < AUV_NOUT; m++) total += out_size[m] * K;
+    total += (AUV_NX + AUV_NXC) * K;                   /* the states' second buffers */
+    double *mem = aligned_alloc(64, ((size_t)total * sizeof(double) + 63) / 64 * 64);
+    if (!mem) return (void *)1;
+    lane_group *g = aligned_alloc(64, (sizeof(lane_group) + 63) / 64 * 64);
+    if (!g) {
+        free(mem);
+        return (void *)1;
+    }
+    double *p = mem;
+    for (int m = 0; m < AUV_NIN; m++) { g->in[m] = p; p += in_size[m] * K; }
+    for (int m = 0; m < AUV_NOUT; m++) { g->out[m] = p; p += out_size[m] * K; }
+    g->state[0][0] = g->in[0]; g->state[1][0] = g->in[1];
+    g->state[0][1] = g->out[0]; g->state[1][1] = g->out[1];
+    (void)p;
+    run_group(b, g);
+    free(g);
+    free(mem);
+    return NULL;
+}
+
+/*
+ * auv_batch of driver.c on lane groups: in[m]/stride[m] are the batch inputs
+ * (x0, xc0, then the step's inputs after t), stride 0 = shared by all runs;
+ * isa selects the lane function (-1 = the best this CPU runs, else
+ * auv_lane_isa's numbering; a level the CPU lacks is clamped to the best it
+ * has).  Returns the threads used, or -1 if a thread could not get memory.
+ */
+AUV_EXPORT int auv_lane_batch(int64_t n_runs, const double *const *in, const int64_t *stride,
+                              double t0, int64_t n_steps, int64_t decimate, int64_t capacity,
+                              int n_threads, double *x_out, double *y_out, double *x_final,
+                              double *absmax, double *sumsq, int64_t *n_stat, double stats_from,
+                              int64_t *n_written, int64_t *n_done, int32_t *fail_code,
+                              double *fail_time, int isa) {
+    lane_batch b;
+    memset(&b, 0, sizeof b);
+    b.n_runs = n_runs;
+    memcpy(b.in, in, sizeof b.in);
+    memcpy(b.stride, stride, sizeof b.stride);
+    b.t0 = t0; b.n_steps = n_steps; b.decimate = decimate; b.capacity = capacity;
+    b.x_out = x_out; b.y_out = y_out; b.x_final = x_final; b.absmax = absmax; b.sumsq = sumsq;
+    b.n_stat = n_stat; b.stats_from = stats_from; b.n_written = n_written; b.n_done = n_done;
+    b.fail_code = fail_code; b.fail_time = fail_time;
+    int best = auv_lane_isa();
+    b.step = lane_function(isa < 0 || isa > best ? best : isa);
+    int64_t groups = (n_runs + K - 1) / K;
+    if (n_threads > groups) n_threads = (int)groups;
+    if (n_threads < 1) n_threads = 1;
+    pthread_t tid[n_threads];
+    int started = 0, failed = 0;
+    for (int i = 1; i < n_threads; i++) { /* the caller is thread 0 */
+        if (pthread_create(&tid[started], NULL, lane_worker, &b) != 0) break;
+        started++;
+    }
+    failed |= lane_worker(&b) != NULL;
+    for (int i = 0; i < started; i++) {
+        void *r;
+        pthread_join(tid[i], &r);
+        failed |= r != NULL;
+    }
+    return failed ? -1 : started + 1;
+}

@@ -1,0 +1,401 @@
+"""A lane-batched closed-loop step, emitted as C from the step's SX algorithm.
+
+The scalar library (:mod:`auvdepth.codegen.runner`) compiles CasADi's own C
+code: one call advances one run.  This module walks the same SX algorithm
+(``Function.instruction_id/input/output/constant``) and writes a function
+that advances ``K`` runs at once, one run per SIMD lane:
+
+- every input and output is stored as a struct of arrays, element ``j`` of
+  lane ``l`` at ``[j * K + l]``;
+- the whole algorithm is the body of one ``#pragma omp simd`` loop over the
+  lanes, each work variable a scalar local, so the compiler keeps every
+  variable in a vector register (or spills it) and issues one vector
+  instruction per SX instruction;
+- the function is written once per instruction set (AVX-512, AVX2, and a
+  baseline x86-64 fallback), each with its own ``target`` attribute; the lane
+  driver (``codegen/lanes.c``) chooses one at run time with
+  ``__builtin_cpu_supports``.
+
+Each SX operation is written with the C semantics of CasADi's generated code
+(comparisons give 0/1, ``if_else_zero(c, x) = c ? x : 0``, ``fmin``/``fmax``
+as glibc's x86-64 ``minsd``/``maxsd`` with the NaN rule of C99), and the
+library is compiled without FMA contraction, so every arithmetic instruction
+rounds exactly as in the scalar step.  Only the transcendentals can differ:
+
+- ``math="libmvec"``: ``sin``, ``cos``, ``atan``, ... are declared
+  ``simd("notinbranch")``, so GCC calls glibc's vector versions
+  (``_ZGVeN8v_sin``, ``_ZGVdN4v_sin``); they are accurate to a few ulps, not
+  bit-identical to the scalar ``sin`` (docs/simd.md has the measured bound);
+- ``math="exact"``: the scalar glibc functions, one lane at a time, wrapped
+  in ``declare simd`` functions; bit-identical to the scalar path and slower.
+
+Sizes are never typed: :func:`lane_spec` derives them from the
+``casadi.Function`` as ``runner.step_spec`` does for the scalar driver.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+from importlib import resources
+
+import casadi as ca
+import numpy as np
+
+from ..control.closed_loop import OPT_NAMES
+from ..errors import InputError
+from .build import BuildSpec, BuildResult, bind, build, load
+
+__all__ = ["MATH_MODES", "ISAS", "DEFAULT_LANES", "emit_lane_step", "lane_spec", "flop_count", "ISA_NAMES",
+           "LaneLibrary", "lane_library"]
+
+#: Transcendental implementations of the lane step (see the module docstring).
+MATH_MODES = ("libmvec", "exact")
+#: Instruction sets a lane library is compiled for, best first: (name, target
+#: attribute, ``__builtin_cpu_supports`` test).  ``baseline`` is plain x86-64
+#: (SSE2), the fallback on any CPU.
+ISAS = (("avx512", "avx512f,avx512dq,avx2,fma", 'cpu_supports("avx512f") && cpu_supports("avx512dq")'),
+        ("avx2", "avx2,fma", 'cpu_supports("avx2") && cpu_supports("fma")'),
+        ("baseline", "", "1"))
+#: Runs per lane group: two AVX-512 vectors of doubles (measured against 4, 8
+#: and 16 in docs/simd.md).
+DEFAULT_LANES = 8
+
+#: Compiler flags of the lane libraries.  -ffp-contract=off: no FMA
+#: contraction, so a*b+c rounds twice as in the scalar step; -fno-math-errno
+#: lets GCC vectorise calls to the math functions (they set no errno then;
+#: values are unchanged); -fopenmp-simd honours ``omp simd`` without OpenMP's
+#: runtime. No -ffast-math.
+CFLAGS = ("-O3", "-fPIC", "-shared", "-pthread", "-fvisibility=hidden", "-fopenmp-simd",
+          "-ffp-contract=off", "-fno-math-errno")
+LIBS = ("-lmvec", "-lm")
+
+_OP = {getattr(ca, k): k[3:] for k in dir(ca) if k.startswith("OP_")}
+
+# C expression of each binary/unary SX operation, as CasADi's code generator
+# writes it (casadi/core/calculus.h), with x, y the operands.  Every select
+# is written as bit masks (auv_pick, auv_keep from _HELPERS): GCC if-converts
+# ternaries for AVX-512 (mask registers) but, for AVX2 and SSE2, threads the
+# chains of comparisons of the reference-segment lookup into branches and
+# then cannot vectorise the loop.
+_EXPR = {
+    "ASSIGN": "{x}", "ADD": "{x}+{y}", "SUB": "{x}-{y}", "MUL": "{x}*{y}", "DIV": "{x}/{y}",
+    "NEG": "-{x}", "TWICE": "2.*{x}", "SQ": "{x}*{x}", "INV": "1./{x}",
+    # comparisons give 1. or 0. as in C; c ? y : 0 is y with its bits kept or cleared
+    "LT": "auv_keep({x}<{y}, 1.)", "LE": "auv_keep({x}<={y}, 1.)", "EQ": "auv_keep({x}=={y}, 1.)",
+    "NE": "auv_keep({x}!={y}, 1.)", "NOT": "auv_keep({x}==0, 1.)",
+    "AND": "auv_keep(({x}!=0) & ({y}!=0), 1.)", "OR": "auv_keep(({x}!=0) | ({y}!=0), 1.)",
+    "IF_ELSE_ZERO": "auv_keep({x}!=0, {y})",
+    "FABS": "fabs({x})", "SQRT": "sqrt({x})", "FLOOR": "floor({x})", "CEIL": "ceil({x})",
+    "COPYSIGN": "copysign({x},{y})",
+    # glibc x86-64 fmin/fmax are minsd/maxsd (the second operand on ties and
+    # signed zeros) plus C99's rule that a NaN operand yields the other one.
+    "FMIN": "auv_pick(({x}<{y}) | ({y}!={y}), {x}, {y})", "FMAX": "auv_pick(({x}>{y}) | ({y}!={y}), {x}, {y})",
+    "SIGN": "auv_pick({x}<0, -1., auv_pick({x}>0, 1., {x}))",
+}
+#: Branch-free selects on the bits of doubles (memcpy is GCC's bit cast; vectorised as such).
+_HELPERS = """#include <stdint.h>
+#include <string.h>
+static inline __attribute__((always_inline)) double auv_keep(int c, double y) {
+    int64_t b; memcpy(&b, &y, 8); b &= -(int64_t)c; memcpy(&y, &b, 8); return y;
+}
+static inline __attribute__((always_inline)) double auv_pick(int c, double x, double y) {
+    int64_t m = -(int64_t)c, bx, by; memcpy(&bx, &x, 8); memcpy(&by, &y, 8);
+    bx = (bx & m) | (by & ~m); memcpy(&x, &bx, 8); return x;
+}"""
+#: Operations computed by a libm function of the same name (vectorised by libmvec).
+_MATH1 = ("SIN", "COS", "TAN", "ASIN", "ACOS", "ATAN", "EXP", "LOG", "SINH", "COSH", "TANH",
+          "ASINH", "ACOSH", "ATANH", "LOG1P", "EXPM1", "ERF")
+_MATH2 = {"POW": "pow", "CONSTPOW": "pow", "ATAN2": "atan2", "FMOD": "fmod", "HYPOT": "hypot"}
+
+
+def _math_name(op: str) -> str:
+    return _MATH2.get(op, op.lower())
+
+
+def _c_double(value: float) -> str:
+    """An exact C literal of a double (hex float; inf and NaN spelled out)."""
+    if value != value:
+        return "(0./0.)"
+    if value in (float("inf"), float("-inf")):
+        return "(1./0.)" if value > 0 else "(-1./0.)"
+    return f"({float(value).hex()})"
+
+
+def _math_functions(f: ca.Function) -> list[str]:
+    names = set()
+    for k in range(f.n_instructions()):
+        op = _OP.get(f.instruction_id(k))
+        if op in _MATH1 or op in _MATH2:
+            names.add(_math_name(op))
+    return sorted(names)
+
+
+def _body(f: ca.Function, fn: dict) -> list[str]:
+    """Statements of the lane loop: one per SX instruction."""
+    lines = []
+    dense_in = [f.sparsity_in(i).row() if f.sparsity_in(i).is_column() else None for i in range(f.n_in())]
+    dense_out = [f.sparsity_out(i) for i in range(f.n_out())]
+    for k in range(f.n_instructions()):
+        op = _OP.get(f.instruction_id(k), str(f.instruction_id(k)))
+        ins, outs = f.instruction_input(k), f.instruction_output(k)
+        if op == "INPUT":
+            i, nz = ins
+            rows = dense_in[i]
+            if rows is None:
+                raise InputError(f"{f.name()}: input {f.name_in(i)} is not a column vector; the lane emitter needs one")
+            lines.append(f"w{outs[0]} = a{i}[{rows[nz]} * K + l];")
+        elif op == "OUTPUT":
+            i, nz = outs
+            lines.append(f"r{i}[{dense_out[i].row()[nz]} * K + l] = w{ins[0]};")
+        elif op == "CONST":
+            lines.append(f"w{outs[0]} = {_c_double(f.instruction_constant(k))};")
+        elif op in _EXPR:
+            x = f"w{ins[0]}"
+            y = f"w{ins[1]}" if len(ins) > 1 else ""
+            lines.append(f"w{outs[0]} = {_EXPR[op].format(x=x, y=y)};")
+        elif op in _MATH1:
+            lines.append(f"w{outs[0]} = {fn[_math_name(op)]}(w{ins[0]});")
+        elif op in _MATH2:
+            lines.append(f"w{outs[0]} = {fn[_math_name(op)]}(w{ins[0]}, w{ins[1]});")
+        else:
+            raise InputError(f"{f.name()}: SX operation OP_{op} has no lane version; "
+                             f"add it to auvdepth.codegen.simd._EXPR")
+    return lines
+
+
+def _declarations(names: list[str], math: str) -> list[str]:
+    """Declarations of the lane loop's math functions ``auv_<name>``.
+
+    ``libmvec``: ``auv_sin`` is glibc's ``sin`` under another C name (an asm
+    label), declared ``simd("notinbranch")`` and ``const``, so GCC calls
+    libmvec's ``_ZGVeN8v_sin``/``_ZGVdN4v_sin``/``_ZGVbN2v_sin`` (the vector
+    name follows the symbol) and, not seeing the builtin ``sin``, does not
+    fuse sin/cos pairs into a scalar ``sincos`` call, which stops vectorisation.
+    ``exact``: ``auv_sin`` is a ``declare simd`` wrapper whose clones call the
+    scalar ``sin`` once per lane.
+    """
+    out = []
+    for name in names:
+        arity = 2 if name in _MATH2.values() else 1
+        if math == "libmvec":
+            params = ", ".join(["double"] * arity)
+            out.append(f'double auv_{name}({params}) __asm__("{name}") '
+                       f'__attribute__((simd("notinbranch"), const));')
+        else:
+            args = ", ".join(f"double a{i}" for i in range(arity))
+            call = ", ".join(f"a{i}" for i in range(arity))
+            out.append(f"#pragma omp declare simd notinbranch\n"
+                       f"static double auv_{name}({args}) {{ return {name}({call}); }}")
+    return out
+
+
+def emit_lane_step(f: ca.Function, lanes: int = DEFAULT_LANES, math: str = "libmvec") -> str:
+    """C source of the lane step of ``f``, once per instruction set.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        An SX function with column-vector inputs and outputs.
+    lanes : int
+        K, runs per call.
+    math : {"libmvec", "exact"}
+        Transcendentals (module docstring).
+
+    Returns
+    -------
+    str
+        Defines ``static void auv_lanes_<isa>(const double *const *arg,
+        double *const *res)`` for each of :data:`ISAS`: ``arg[i]`` holds
+        input i as ``numel_in(i) * K`` doubles (element-major, lane-minor),
+        ``res[i]`` output i likewise.
+    """
+    if math not in MATH_MODES:
+        raise InputError(f"math must be one of {', '.join(MATH_MODES)}, got {math!r}")
+    if not f.is_a("SXFunction"):
+        raise InputError(f"{f.name()} is not an SX function; the lane emitter reads SX instructions")
+    names = _math_functions(f)
+    fn = {n: f"auv_{n}" for n in names}
+    body = _body(f, fn)
+    n_w = f.sz_w()
+    work = [f"double {', '.join(f'w{i}' for i in range(j, min(j + 16, n_w)))};" for j in range(0, n_w, 16)]
+    out = [f"/* lane step of {f.name()}: {f.n_instructions()} SX instructions, K = {lanes}, math = {math} */",
+           f"#define K {lanes}", "#include <math.h>", _HELPERS, *_declarations(names, math), ""]
+    for isa, target, _ in ISAS:
+        attr = f'__attribute__((target("{target}"), noinline)) ' if target else "__attribute__((noinline)) "
+        ins = "".join(f"    const double *restrict a{i} = arg[{i}];\n" for i in range(f.n_in()))
+        res = "".join(f"    double *restrict r{i} = res[{i}];\n" for i in range(f.n_out()))
+        out.append(f"static {attr}void auv_lanes_{isa}(const double *const *arg, double *const *res) {{\n"
+                   f"{ins}{res}#pragma omp simd\n    for (int l = 0; l < K; l++) {{\n"
+                   + "".join(f"        {s}\n" for s in work + body) + "    }\n}\n")
+    return "\n".join(out)
+
+
+def flop_count(f: ca.Function) -> dict:
+    """Floating-point operations of one step, by kind.
+
+    Parameters
+    ----------
+    f : casadi.Function
+
+    Returns
+    -------
+    dict
+        ``arith`` (add, sub, mul, neg, twice, sq), ``div``, ``transcendental``
+        (sin, cos, ...), ``select`` (comparisons, if_else_zero, not, fmin,
+        fmax, fabs: work done by blend and mask instructions), ``moves``
+        (inputs, outputs, constants), ``total`` (all but moves).
+    """
+    kinds = {"arith": 0, "div": 0, "transcendental": 0, "select": 0, "moves": 0}
+    for k in range(f.n_instructions()):
+        op = _OP.get(f.instruction_id(k))
+        if op in ("INPUT", "OUTPUT", "CONST", "ASSIGN"):
+            kinds["moves"] += 1
+        elif op in ("DIV", "INV", "SQRT"):
+            kinds["div"] += 1
+        elif op in _MATH1 or op in _MATH2:
+            kinds["transcendental"] += 1
+        elif op in ("ADD", "SUB", "MUL", "NEG", "TWICE", "SQ"):
+            kinds["arith"] += 1
+        else:
+            kinds["select"] += 1
+    kinds["total"] = sum(v for k, v in kinds.items() if k != "moves")
+    return kinds
+
+
+def _lanes_source() -> str:
+    return (resources.files("auvdepth.codegen") / "lanes.c").read_text()
+
+
+def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = "libmvec") -> BuildSpec:
+    """The build specification of the lane library of a closed-loop step.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        The step ``(x, xc, t, ...) -> (x_next, xc_next, y)`` of
+        :func:`auvdepth.control.closed_loop.closed_loop_step`.
+    key : str
+        What else identifies the step (the scalar spec's ``extra_key``).
+    lanes : int
+        Runs per lane group.
+    math : {"libmvec", "exact"}
+
+    Returns
+    -------
+    BuildSpec
+        ``<name>_lanes``: no CasADi-generated code, the emitted
+        ``lane_step.h`` and ``lanes.c`` behind a preamble of sizes derived
+        from ``f``.
+    """
+    if f.n_out() != 3 or f.numel_in(2) != 1:
+        raise InputError(f"{f.name()}: the lane driver expects (x, xc, t, ...) -> (x_next, xc_next, y)")
+    sizes = lambda n, get: "{" + ", ".join(str(get(i)) for i in range(n)) + "}"   # noqa: E731
+    tests = {isa: test for isa, _, test in ISAS}
+    preamble = [f"/* preamble written by auvdepth.codegen.simd for {f.name()} */",
+                f"#define AUV_NIN {f.n_in()}", f"#define AUV_NOUT {f.n_out()}",
+                f"#define AUV_IN_SIZES {sizes(f.n_in(), f.numel_in)}",
+                f"#define AUV_OUT_SIZES {sizes(f.n_out(), f.numel_out)}",
+                f"#define AUV_NX {f.numel_in(0)}", f"#define AUV_NXC {f.numel_in(1)}",
+                f"#define AUV_NY {f.numel_out(2)}", f"#define AUV_DT_INDEX {OPT_NAMES.index('dt')}",
+                f"#define AUV_ISA_AVX512_TEST ({tests['avx512']})",
+                f"#define AUV_ISA_AVX2_TEST ({tests['avx2']})"]
+    name = f"{f.name()}_lanes"
+    return BuildSpec(name=name, functions=(),
+                     extra_sources=(("lane_step.h", emit_lane_step(f, lanes, math)),
+                                    ("lanes.c", "\n".join(preamble) + "\n\n" + _lanes_source())),
+                     extra_key=json.dumps({"step": key, "lanes": lanes, "math": math}, sort_keys=True),
+                     cflags=CFLAGS, libs=LIBS)
+
+
+#: Names of auv_lane_isa's levels.
+ISA_NAMES = ("baseline", "avx2", "avx512")
+_P, _D, _I64 = ctypes.c_void_p, ctypes.c_double, ctypes.c_int64
+
+
+class LaneLibrary:
+    """A loaded lane library with its C functions bound once (built by :func:`lane_library`).
+
+    Attributes
+    ----------
+    build_result : BuildResult
+    lanes : int
+        Runs per lane group (K).
+    isa : str
+        The best instruction set of this CPU the library runs (:data:`ISA_NAMES`).
+    math : str
+    """
+
+    def __init__(self, result: BuildResult, math: str):
+        lib = load(result)
+        self.build_result, self.math = result, math
+        self.lanes = bind(lib, "auv_lane_count", ctypes.c_int, [])()
+        self.isa = ISA_NAMES[bind(lib, "auv_lane_isa", ctypes.c_int, [])()]
+        self._batch = bind(lib, "auv_lane_batch", ctypes.c_int,
+                           [_I64, _P, _P, _D, _I64, _I64, _I64, ctypes.c_int, _P, _P, _P, _P, _P, _P, _D,
+                            _P, _P, _P, _P, ctypes.c_int])
+
+    def batch(self, n_runs, inputs, strides, t0, n_steps, decimate, capacity, n_threads, out, stats_from,
+              isa=None) -> int:
+        """Call ``auv_lane_batch`` (the arguments of driver.c's ``auv_batch``, inputs as arrays).
+
+        Parameters
+        ----------
+        n_runs : int
+        inputs : sequence of numpy.ndarray
+            Contiguous batch inputs (x0, xc0, then the step's inputs after t).
+        strides : sequence of int
+            Per-run stride of each input in doubles, 0 = shared.
+        t0 : float
+        n_steps, decimate, capacity : int
+        n_threads : int
+        out : dict
+            ``x_out, y_out`` (or None), ``x_final, absmax, sumsq, n_stat,
+            n_written, n_done, fail_code, fail_time`` arrays to fill.
+        stats_from : float
+        isa : str, optional
+            Force one of :data:`ISA_NAMES` (clamped to what the CPU runs).
+
+        Returns
+        -------
+        int
+            Threads used.
+        """
+        ptrs = (ctypes.c_void_p * len(inputs))(*(a.ctypes.data for a in inputs))
+        stride = np.asarray(strides, dtype=np.int64)
+        level = -1 if isa is None else ISA_NAMES.index(isa)
+        ptr = lambda a: None if a is None else a.ctypes.data                      # noqa: E731
+        used = self._batch(n_runs, ptrs, stride.ctypes.data, float(t0), n_steps, decimate, capacity, n_threads,
+                           *(ptr(out[k]) for k in ("x_out", "y_out", "x_final", "absmax", "sumsq", "n_stat")),
+                           float(stats_from),
+                           *(ptr(out[k]) for k in ("n_written", "n_done", "fail_code", "fail_time")), level)
+        if used < 0:
+            raise MemoryError("the lane batch could not allocate its lane buffers")
+        return used
+
+
+_LANE_LIBRARIES: dict[str, LaneLibrary] = {}
+
+
+def lane_library(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = "libmvec") -> LaneLibrary:
+    """Build (or reuse) and load the lane library of a step (:func:`lane_spec`).
+
+    Parameters
+    ----------
+    f, key, lanes, math
+        As for :func:`lane_spec`.
+
+    Returns
+    -------
+    LaneLibrary
+        Kept in-process by cache key.
+
+    Raises
+    ------
+    BuildError
+        If the compile fails.
+    """
+    result = build(lane_spec(f, key, lanes, math))
+    if result.key not in _LANE_LIBRARIES:
+        _LANE_LIBRARIES[result.key] = LaneLibrary(result, math)
+    return _LANE_LIBRARIES[result.key]
