@@ -18,7 +18,7 @@ that advances ``K`` runs at once, one run per SIMD lane:
 
 Each SX operation is written with the C semantics of CasADi's generated code
 (comparisons give 0/1, ``if_else_zero(c, x) = c ? x : 0``, ``fmin``/``fmax``
-as glibc's x86-64 ``minsd``/``maxsd`` with the NaN rule of C99), and the
+as glibc's: the first operand on ties, the other operand of a NaN), and the
 library is compiled without FMA contraction, so every arithmetic instruction
 rounds exactly as in the scalar step.  Only the transcendentals can differ:
 
@@ -88,9 +88,9 @@ _EXPR = {
     "IF_ELSE_ZERO": "auv_keep({x}!=0, {y})",
     "FABS": "fabs({x})", "SQRT": "sqrt({x})", "FLOOR": "floor({x})", "CEIL": "ceil({x})",
     "COPYSIGN": "copysign({x},{y})",
-    # glibc x86-64 fmin/fmax are minsd/maxsd (the second operand on ties and
-    # signed zeros) plus C99's rule that a NaN operand yields the other one.
-    "FMIN": "auv_pick(({x}<{y}) | ({y}!={y}), {x}, {y})", "FMAX": "auv_pick(({x}>{y}) | ({y}!={y}), {x}, {y})",
+    # glibc's fmin/fmax (called by the scalar step): the first operand on ties
+    # (so fmin(-0., 0.) = -0.), and C99's rule that a NaN operand yields the other.
+    "FMIN": "auv_pick(({x}<={y}) | ({y}!={y}), {x}, {y})", "FMAX": "auv_pick(({x}>={y}) | ({y}!={y}), {x}, {y})",
     "SIGN": "auv_pick({x}<0, -1., auv_pick({x}>0, 1., {x}))",
 }
 #: Branch-free selects on the bits of doubles (memcpy is GCC's bit cast; vectorised as such).
@@ -134,6 +134,9 @@ def _math_functions(f: ca.Function) -> list[str]:
 def _body(f: ca.Function, fn: dict) -> list[str]:
     """Statements of the lane loop: one per SX instruction."""
     lines = []
+    for i in range(f.n_out()):                 # structural zeros of an output are written as 0
+        written = set(f.sparsity_out(i).row()) if f.sparsity_out(i).is_column() else set()
+        lines += [f"r{i}[{j} * K + l] = 0.;" for j in range(f.numel_out(i)) if j not in written]
     dense_in = [f.sparsity_in(i).row() if f.sparsity_in(i).is_column() else None for i in range(f.n_in())]
     dense_out = [f.sparsity_out(i) for i in range(f.n_out())]
     for k in range(f.n_instructions()):

@@ -1,0 +1,167 @@
+"""The lane-batched SIMD batch (auvdepth.codegen.simd) against the scalar batch, run by run."""
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from auvdepth.codegen import runner, simd
+from auvdepth.control.reference import composite
+from auvdepth.control.simulate import SimSettings
+from auvdepth.errors import InputError
+from auvdepth.model import load_vehicle
+
+pytestmark = pytest.mark.skipif(not runner.simd_supported(), reason="CPU without AVX2/FMA")
+
+#: Documented bound (docs/simd.md) on the relative state difference, per step,
+#: between libmvec's vector sin/cos (a few ulps) and glibc's scalar ones.
+STATE_REL_BOUND = 1e-9
+N_RUNS = 21          # not a multiple of the lane count: lanes refill and go idle
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    return load_vehicle(None)
+
+
+def _mixed_settings():
+    """Runs that complete and runs that fail at different steps, for different reasons."""
+    base = SimSettings(t_final=40.0)
+    runs = []
+    for i in range(N_RUNS):
+        s = dataclasses.replace(base, fq_scale=1.0 + 0.02 * i, gq_scale=1.0 - 0.01 * i)
+        if i % 5 == 1:
+            s = dataclasses.replace(s, depth_max=2.0 + 0.5 * i)       # fails: depth limit (code 3)
+        elif i % 5 == 3:
+            s = dataclasses.replace(s, pitch_limit_deg=5.0 + i)       # fails: pitch limit (code 2)
+        runs.append(s)
+    return runs
+
+
+@pytest.fixture(scope="module")
+def mixed(vehicle):
+    runs = _mixed_settings()
+    kw = dict(decimate=7, stats_from=3.0, n_threads=2)
+    scalar = runner.run_batch(vehicle, composite(), runs, simd=False, **kw)
+    lanes = runner.run_batch(vehicle, composite(), runs, simd=True, **kw)
+    return scalar, lanes
+
+
+def test_mixed_batch_has_failures_and_completions(mixed):
+    scalar, lanes = mixed
+    assert not scalar.simd and lanes.simd
+    codes = set(scalar.fail_code.tolist())
+    assert {0, 2, 3} <= codes, codes
+    assert len(set(scalar.fail_time[scalar.fail_code != 0].tolist())) > 3   # failures at different times
+
+
+def test_failure_codes_times_and_counts_identical(mixed):
+    scalar, lanes = mixed
+    np.testing.assert_array_equal(lanes.fail_code, scalar.fail_code)
+    np.testing.assert_array_equal(lanes.fail_time, scalar.fail_time)
+    for name in ("n_written", "n_done", "n_stat"):
+        np.testing.assert_array_equal(getattr(lanes, name), getattr(scalar, name))
+
+
+def test_states_within_documented_bound(mixed):
+    scalar, lanes = mixed
+    assert np.array_equal(np.isnan(lanes.x), np.isnan(scalar.x))
+    scale = np.maximum(np.abs(scalar.x), 1.0)               # relative, absolute near zero
+    assert np.nanmax(np.abs(lanes.x - scalar.x) / scale) < STATE_REL_BOUND
+    assert np.nanmax(np.abs(lanes.x_final - scalar.x_final) / np.maximum(np.abs(scalar.x_final), 1.0)) \
+        < STATE_REL_BOUND
+
+
+def test_metrics_within_1e_9(mixed):
+    scalar, lanes = mixed
+    for name in ("absmax", "rms"):
+        a, b = getattr(scalar, name), getattr(lanes, name)
+        assert np.array_equal(np.isnan(a), np.isnan(b))
+        assert np.nanmax(np.abs(a - b) / np.maximum(np.abs(a), 1e-6)) < 1e-9, name
+
+
+def test_exact_math_is_bit_identical(vehicle):
+    """With glibc's scalar sin/cos in the lanes, every output equals the scalar batch to the bit."""
+    runs = _mixed_settings()[:11]
+    cs = runner.compiled_step(vehicle, runs[0].controller)
+    from auvdepth.control.simulate import step_inputs
+    inputs = [step_inputs(vehicle, composite(), s) for s in runs]
+    scalar = cs.batch(inputs, runs[0].n_steps, 5, simd=False, stats_from=1.0)
+    exact = cs.batch(inputs, runs[0].n_steps, 5, simd=True, math="exact", stats_from=1.0)
+    for name in ("x", "y", "x_final", "absmax", "rms", "fail_code", "fail_time", "n_written", "n_stat"):
+        np.testing.assert_array_equal(getattr(exact, name), getattr(scalar, name), err_msg=name)
+
+
+@pytest.mark.parametrize("isa", simd.ISA_NAMES)
+def test_every_instruction_set_agrees(vehicle, isa, mixed):
+    """A forced ISA (clamped to the CPU's best) gives the same failures and states within the bound."""
+    scalar, _ = mixed
+    runs = _mixed_settings()
+    b = runner.compiled_step(vehicle, runs[0].controller)
+    from auvdepth.control.simulate import step_inputs
+    inputs = [step_inputs(vehicle, composite(), s) for s in runs]
+    out = b.batch(inputs, runs[0].n_steps, 7, simd=True, isa=isa, stats_from=3.0, n_threads=1)
+    np.testing.assert_array_equal(out.fail_code, scalar.fail_code)
+    np.testing.assert_array_equal(out.fail_time, scalar.fail_time)
+    assert np.nanmax(np.abs(out.x - scalar.x) / np.maximum(np.abs(scalar.x), 1.0)) < STATE_REL_BOUND
+
+
+def test_fewer_runs_than_lanes_and_nan_start(vehicle):
+    """One run with a NaN initial state fails at its first step, alone in its lane group."""
+    s = SimSettings(t_final=5.0)
+    x0 = np.zeros((3, 12))
+    x0[1, 2] = np.nan
+    a = runner.run_batch(vehicle, composite(), s, x0=x0, simd=False)
+    b = runner.run_batch(vehicle, composite(), s, x0=x0, simd=True)
+    assert a.fail_code.tolist() == [0, 1, 0]
+    np.testing.assert_array_equal(b.fail_code, a.fail_code)
+    np.testing.assert_array_equal(b.fail_time, a.fail_time)
+    np.testing.assert_array_equal(b.n_written, a.n_written)
+
+
+def _toy_step():
+    """A small step with other sizes and every select-like operation, for the emitter alone."""
+    x, xc, t, q = ca.SX.sym("x", 3), ca.SX.sym("xc", 2), ca.SX.sym("t"), ca.SX.sym("q", 5)
+    x_next = ca.vertcat(ca.fmin(x[0], q[0]), ca.fmax(x[1], q[1]), ca.sign(x[2]) + ca.if_else(x[0] < q[2], x[1], 0))
+    y = ca.vertcat(x[0] <= q[3], x[0] == q[4], ca.logic_and(x[0], q[1]), ca.logic_or(x[1], q[2]),
+                   ca.logic_not(x[2]), ca.fabs(x[0]) * t, ca.sin(x[0]) + ca.cos(q[0]), ca.SX(1, 1))
+    return ca.Function("toy", [x, xc, t, q], [x_next, xc + 1, y], ["x", "xc", "t", "opts"],
+                       ["x_next", "xc_next", "y"])
+
+
+def test_emitter_matches_casadi_on_edge_values():
+    """Ties, signed zeros, NaN and inf: each lane's one step equals CasADi's own evaluation, bit for bit."""
+    f = _toy_step()
+    lib = simd.lane_library(f, "toy", math="exact")
+    vals = [0.0, -0.0, 1.0, -1.0, np.nan, np.inf, -np.inf, 2.5]
+    rng = np.random.default_rng(1)
+    n = 40
+    X = rng.choice(vals, size=(n, 3))
+    Q = rng.choice(vals, size=(n, 5))
+    Q[:, 0] = 0.0                                        # opts[dt index] = 0 for all runs: one shared dt
+    n_y = f.numel_out(2)
+    out = dict(x_out=np.empty((n, 2, 3)), y_out=np.empty((n, 2, n_y)), x_final=np.empty((n, 3)),
+               absmax=None, sumsq=None, n_stat=None, n_written=np.empty(n, np.int64),
+               n_done=np.empty(n, np.int64), fail_code=np.empty(n, np.int32), fail_time=np.empty(n))
+    inputs = [np.ascontiguousarray(X), np.zeros(2), np.ascontiguousarray(Q)]
+    lib.batch(n, inputs, [3, 0, 5], 0.0, 1, 1, 2, 1, out, 0.0)
+    for i in range(n):
+        xn, _, y = (np.asarray(v).ravel() for v in f(X[i], np.zeros(2), 0.0, Q[i]))
+        np.testing.assert_array_equal(out["x_final"][i], xn)
+        np.testing.assert_array_equal(np.signbit(out["x_final"][i]), np.signbit(xn))
+        np.testing.assert_array_equal(out["y_out"][i, 0], y)
+
+
+def test_unsupported_operation_is_one_clear_error():
+    x = ca.SX.sym("x")
+    f = ca.Function("bad", [x], [ca.erfinv(x)])
+    with pytest.raises(InputError, match="OP_ERFINV"):
+        simd.emit_lane_step(f)
+
+
+def test_flop_count_adds_up(vehicle):
+    f = runner.step_spec(vehicle, "backstepping-ndo").functions[0]
+    c = simd.flop_count(f)
+    assert c["total"] + c["moves"] == f.n_instructions()
+    assert c["transcendental"] >= 26 and c["div"] > 0
