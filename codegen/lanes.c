@@ -128,12 +128,41 @@ static void finish(lane_batch *b, lane_group *g, int l, int32_t code, double t_f
     }
 }
 
-/* Bookkeeping of lane l after a step from t (driver.c's run_job, per lane). */
-static void after_step(lane_batch *b, lane_group *g, int l, double t, double dt) {
+/* Statistics of every lane whose run is on (live) from t >= stats_from,
+ * vectorised over the lanes; per lane the same operations, in the same order,
+ * as driver.c's accumulate. */
+__attribute__((target_clones("avx512f", "avx2", "default")))
+static void accumulate_lanes(lane_group *g, const double *x, const double *y, const double *on) {
+    for (int j = 0; j < AUV_NSTAT; j++) {
+        const double *v = j < AUV_NX ? x + j * K : y + (j - AUV_NX) * K;
+        double *am = g->absmax + j * K, *sq = g->sumsq + j * K;
+#pragma omp simd
+        for (int l = 0; l < K; l++) {
+            double a = fabs(v[l]);
+            am[l] = (on[l] != 0.0) & (a > am[l]) ? a : am[l];   /* NaN never replaces */
+            sq[l] = on[l] != 0.0 ? sq[l] + v[l] * v[l] : sq[l];
+        }
+    }
+}
+
+/* The next states become the current ones in the live lanes. */
+__attribute__((target_clones("avx512f", "avx2", "default")))
+static void advance_lanes(lane_group *g, const double *live) {
+    for (int s = 0; s < 2; s++) {
+        int n = s == 0 ? AUV_NX : AUV_NXC;
+        double *cur = g->state[s][0];
+        const double *next = g->state[s][1];
+        for (int j = 0; j < n * K; j += K) {
+#pragma omp simd
+            for (int l = 0; l < K; l++) cur[j + l] = live[l] != 0.0 ? next[j + l] : cur[j + l];
+        }
+    }
+}
+
+/* Rows of lane l after its step from t (driver.c's run_job, per lane). */
+static void write_rows(lane_batch *b, lane_group *g, int l, int failed) {
     int64_t i = g->run[l], cap = b->capacity, dec = b->decimate > 0 ? b->decimate : 1;
     const double *x = g->state[0][0], *xn = g->state[0][1], *y = g->out[2];
-    double code = y[(AUV_NY - 1) * K + l];
-    int failed = code != 0.0;
     double *xo = b->x_out ? b->x_out + i * cap * AUV_NX : NULL;
     double *yo = b->y_out ? b->y_out + i * cap * AUV_NY : NULL;
     if (g->k[l] % dec == 0 && g->rows[l] < cap) {      /* the state at t and the step from t */
@@ -146,23 +175,6 @@ static void after_step(lane_batch *b, lane_group *g, int l, double t, double dt)
         if (yo) put_row(yo + g->rows[l] * AUV_NY, y, AUV_NY, l);
         g->rows[l]++;
     }
-    if (b->absmax && t >= b->stats_from) {
-        accumulate(g, x, y, l);
-        g->n_stat[l]++;
-        if (failed) {
-            accumulate(g, xn, y, l);
-            g->n_stat[l]++;
-        }
-    }
-    (void)i;
-}
-
-/* Copy lane l's next states over its current ones (after its step). */
-static void advance(lane_group *g, int l) {
-    for (int s = 0; s < 2; s++) {
-        int n = s == 0 ? AUV_NX : AUV_NXC;
-        for (int j = 0; j < n; j++) g->state[s][0][j * K + l] = g->state[s][1][j * K + l];
-    }
 }
 
 static void run_group(lane_batch *b, lane_group *g) {
@@ -173,17 +185,32 @@ static void run_group(lane_batch *b, lane_group *g) {
         active += g->run[l] >= 0;
     }
     const double dt = g->in[AUV_NIN - 1][AUV_DT_INDEX * K];  /* one dt per batch */
-    double *t = g->in[2];
+    double *t = g->in[2], live[K], on[K];
+    const double *code = g->out[2] + (AUV_NY - 1) * K;
+    const int series = b->x_out || b->y_out;
     while (active) {
-        for (int l = 0; l < K; l++) t[l] = b->t0 + (double)g->k[l] * dt;
-        b->step((const double *const *)g->in, g->out);
         for (int l = 0; l < K; l++) {
-            if (g->run[l] < 0) continue;
-            after_step(b, g, l, t[l], dt);
-            advance(g, l);
-            double code = g->out[2][(AUV_NY - 1) * K + l];
-            if (code != 0.0 || g->k[l] + 1 >= b->n_steps) {
-                finish(b, g, l, (int32_t)code, code != 0.0 ? t[l] + dt : NAN);
+            t[l] = b->t0 + (double)g->k[l] * dt;
+            live[l] = g->run[l] >= 0;
+            on[l] = live[l] != 0.0 && t[l] >= b->stats_from;
+        }
+        b->step((const double *const *)g->in, g->out);
+        if (b->absmax) accumulate_lanes(g, g->state[0][0], g->out[2], on);
+        for (int l = 0; l < K; l++) {
+            if (!live[l]) continue;
+            int failed = code[l] != 0.0;
+            if (series) write_rows(b, g, l, failed);
+            if (failed && b->absmax && on[l]) {           /* the failing state counts once more */
+                g->n_stat[l]++;
+                accumulate(g, g->state[0][1], g->out[2], l);
+            }
+            g->n_stat[l] += on[l] != 0.0;
+        }
+        advance_lanes(g, live);
+        for (int l = 0; l < K; l++) {
+            if (!live[l]) continue;
+            if (code[l] != 0.0 || g->k[l] + 1 >= b->n_steps) {
+                finish(b, g, l, (int32_t)code[l], code[l] != 0.0 ? t[l] + dt : NAN);
                 refill(b, g, l);
                 active -= g->run[l] < 0;
             } else {

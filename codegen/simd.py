@@ -57,8 +57,9 @@ MATH_MODES = ("libmvec", "exact")
 ISAS = (("avx512", "avx512f,avx512dq,avx2,fma", 'cpu_supports("avx512f") && cpu_supports("avx512dq")'),
         ("avx2", "avx2,fma", 'cpu_supports("avx2") && cpu_supports("fma")'),
         ("baseline", "", "1"))
-#: Runs per lane group: two AVX-512 vectors of doubles (measured against 4, 8
-#: and 16 in docs/simd.md).
+#: Runs per lane group: one AVX-512 vector of doubles (two AVX2 vectors).
+#: 16 and 32 lanes measured as fast (docs/simd.md), and 8 leaves fewer lanes
+#: idle at the end of a batch.
 DEFAULT_LANES = 8
 
 #: Compiler flags of the lane libraries.  -ffp-contract=off: no FMA
@@ -378,6 +379,7 @@ class LaneLibrary:
 
 
 _LANE_LIBRARIES: dict[str, LaneLibrary] = {}
+_SPECS: dict[tuple, BuildSpec] = {}
 
 
 def lane_library(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = "libmvec") -> LaneLibrary:
@@ -398,7 +400,10 @@ def lane_library(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str
     BuildError
         If the compile fails.
     """
-    result = build(lane_spec(f, key, lanes, math))
+    spec_key = (f.name(), key, int(lanes), math)
+    if spec_key not in _SPECS:                 # emitting takes ~20 ms; the build cache is checked every call
+        _SPECS[spec_key] = lane_spec(f, key, lanes, math)
+    result = build(_SPECS[spec_key])
     if result.key not in _LANE_LIBRARIES:
         _LANE_LIBRARIES[result.key] = LaneLibrary(result, math)
     return _LANE_LIBRARIES[result.key]

@@ -166,7 +166,7 @@ def draw_samples(vehicle, spec: MonteCarloSpec):
 
 
 def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, transient_s: float = 60.0,
-                   decimate: int = 50, chunk: int = 100, progress=None) -> dict:
+                   decimate: int = 50, chunk: int = 256, progress=None, simd: bool | None = None) -> dict:
     """Run the Monte Carlo study through the generated batch function.
 
     Parameters
@@ -184,9 +184,13 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
         automatically so that at most :data:`MAX_STORED_SAMPLES` error samples
         are kept in memory over all runs.
     chunk : int
-        Runs per batch call (progress is reported between calls).
+        Runs per batch call (progress is reported between calls); a multiple
+        of 2 threads x 8 SIMD lanes, so that few lanes idle at a call's end.
     progress : callable, optional
         ``progress(done, total)`` after each chunk.
+    simd : bool, optional
+        Lane-batched SIMD runs (default: when the CPU supports them); False
+        forces the scalar batch (``--no-simd``).
 
     Returns
     -------
@@ -206,7 +210,7 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     for lo in range(0, n, chunk):
         hi = min(n, lo + chunk)
         b = run_batch(vehicle, ref, settings, x0=X0[lo:hi], p=P[lo:hi], dist=dist[lo:hi], decimate=decimate,
-                      stats_from=transient_s)
+                      stats_from=transient_s, simd=simd)
         t_grid = b.t
         e_rows.append(b.col("e"))
         fail_code[lo:hi], fail_time[lo:hi] = b.fail_code, b.fail_time
