@@ -9,7 +9,9 @@
 3. the whole run in C (:meth:`~auvdepth.codegen.runner.CompiledStep.run`,
    300 s = 30,000 steps at dt = 0.01 s),
 4. a batch of runs over all cores (:func:`auvdepth.codegen.runner.run_batch`,
-   Monte-Carlo-like: model-error factors drawn per run).
+   Monte-Carlo-like: model-error factors drawn per run), scalar, then
+5. the same batch in SIMD lanes (:mod:`auvdepth.codegen.simd`), when the CPU
+   has AVX2: ``simd_speedup`` is its steps per second over the scalar batch's.
 
 Targets the project reports against (they are not asserted anywhere): the
 whole run at least 40x faster per step than the interpreted loop, at most
@@ -29,13 +31,14 @@ from ..control.reference import PRESET_T_FINAL, composite
 from ..control.simulate import SimSettings, simulate_interpreted, step_inputs
 from ..errors import InputError, positive_int
 from ..model.parameters import Vehicle
-from .runner import _default_threads, compiled_step, run_batch
+from .runner import _default_threads, compiled_step, run_batch, simd_supported
+from .simd import DEFAULT_LANES, lane_isa
 
 __all__ = ["run_bench", "cpu_description", "instruction_counts", "TARGETS"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
-           "batch_1000_runs_s_max_on_2_cores": 10.0}
+           "batch_1000_runs_s_max_on_2_cores": 10.0, "simd_speedup_min": 2.5}
 #: Wall time the default batch is sized to stay under, s.
 DEFAULT_BATCH_BUDGET_S = 20.0
 DEFAULT_BATCH_RUNS = 1000
@@ -149,7 +152,10 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         whole_run_step_us), ``batch_runs``, ``batch_steps_per_s``, ``cpu``,
         and ``scenario_ms`` (one 300 s run), ``scenario_steps``,
         ``batch_wall_s``, ``batch_threads``, ``batch_failed``, ``controller``,
-        ``library`` (folder), ``targets``.
+        ``library`` (folder), ``targets``; on a CPU with AVX2 also
+        ``batch_simd_steps_per_s``, ``batch_simd_wall_s``, ``simd_speedup``,
+        ``simd_isa``, ``simd_lanes``, ``simd_same_failures`` and
+        ``simd_max_rel_final_state_diff`` (against the scalar batch's runs).
 
     Raises
     ------
@@ -193,8 +199,9 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     rng = np.random.default_rng(seed)
     unc = rng.uniform(0.7, 1.3, size=(batch_runs, 2))              # model error of Fig. 9-10, per run
     start = time.perf_counter()
-    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads)
+    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads, simd=False)
     batch_wall = time.perf_counter() - start
+    simd = _simd_batch(vehicle, ref, settings, unc, batch_decimate, threads, batch, batch_wall) if simd_supported() else {}
 
     return {
         "interpreted_step_us": interpreted_us,
@@ -215,4 +222,20 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         "targets": dict(TARGETS),
         "python": platform.python_version(),
         "instructions": instruction_counts(vehicle, controller),
+        **simd,
     }
+
+
+def _simd_batch(vehicle, ref, settings, unc, decimate, threads, scalar, scalar_wall) -> dict:
+    """The same batch in SIMD lanes, right after the scalar one (its library compiled untimed)."""
+    run_batch(vehicle, ref, settings, unc=unc[:1], decimate=decimate, n_threads=1, simd=True)
+    start = time.perf_counter()
+    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=decimate, n_threads=threads, simd=True)
+    wall = time.perf_counter() - start
+    scale = np.maximum(np.abs(scalar.x_final), 1.0)
+    return {"batch_simd_steps_per_s": batch.total_steps / wall, "batch_simd_wall_s": wall,
+            "simd_speedup": (batch.total_steps / wall) / (scalar.total_steps / scalar_wall),
+            "simd_isa": lane_isa(), "simd_lanes": DEFAULT_LANES,
+            "simd_same_failures": bool(np.array_equal(batch.fail_code, scalar.fail_code)
+                                       and np.array_equal(batch.fail_time, scalar.fail_time, equal_nan=True)),
+            "simd_max_rel_final_state_diff": float(np.max(np.abs(batch.x_final - scalar.x_final) / scale))}

@@ -29,7 +29,6 @@ from __future__ import annotations
 import collections
 import ctypes
 import dataclasses
-import functools
 import json
 import os
 import time
@@ -406,24 +405,15 @@ class CompiledStep:
         return stacked, strides, n_runs
 
 
-@functools.lru_cache(maxsize=None)
 def simd_supported() -> bool:
-    """Whether this CPU runs the lane-batched batch (AVX2 and FMA, or AVX-512), from /proc/cpuinfo.
+    """Whether this CPU runs the lane-batched batch fast (AVX2 and FMA, or AVX-512).
 
     Returns
     -------
     bool
-        False where the flags cannot be read (then the scalar batch runs).
+        False where the CPU flags cannot be read (then the scalar batch runs).
     """
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("flags"):
-                    flags = set(line.split(":", 1)[1].split())
-                    return {"avx2", "fma"} <= flags
-    except OSError:
-        pass
-    return False
+    return lanes_mod.lane_isa() != "baseline"
 
 
 def _default_threads() -> int:

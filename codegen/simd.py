@@ -36,6 +36,7 @@ Sizes are never typed: :func:`lane_spec` derives them from the
 from __future__ import annotations
 
 import ctypes
+import functools
 import json
 from importlib import resources
 
@@ -47,7 +48,7 @@ from ..errors import InputError
 from .build import BuildSpec, BuildResult, bind, build, load
 
 __all__ = ["MATH_MODES", "ISAS", "DEFAULT_LANES", "emit_lane_step", "lane_spec", "flop_count", "ISA_NAMES",
-           "LaneLibrary", "lane_library"]
+           "LaneLibrary", "lane_library", "lane_isa"]
 
 #: Transcendental implementations of the lane step (see the module docstring).
 MATH_MODES = ("libmvec", "exact")
@@ -315,6 +316,30 @@ def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = 
 #: Names of auv_lane_isa's levels.
 ISA_NAMES = ("baseline", "avx2", "avx512")
 _P, _D, _I64 = ctypes.c_void_p, ctypes.c_double, ctypes.c_int64
+
+
+@functools.lru_cache(maxsize=None)
+def lane_isa() -> str:
+    """The instruction set the lane libraries choose on this CPU (from /proc/cpuinfo).
+
+    Returns
+    -------
+    str
+        One of :data:`ISA_NAMES`, by the tests of :data:`ISAS` (``baseline``
+        where the flags cannot be read).
+    """
+    flags = set()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("flags"):
+                    flags = set(line.split(":", 1)[1].split())
+                    break
+    except OSError:
+        pass
+    if {"avx512f", "avx512dq"} <= flags:
+        return "avx512"
+    return "avx2" if {"avx2", "fma"} <= flags else "baseline"
 
 
 class LaneLibrary:

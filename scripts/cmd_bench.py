@@ -8,6 +8,9 @@ from .common import add_json, add_vehicle, emit_json
 #: Keys of the JSON output every consumer may rely on.
 KEYS = ("interpreted_step_us", "generated_step_us", "whole_run_step_us", "whole_run_speedup",
         "batch_runs", "batch_steps_per_s", "cpu")
+#: Keys of the SIMD batch, present when the CPU has AVX2 (auvdepth.codegen.simd).
+SIMD_KEYS = ("batch_simd_steps_per_s", "simd_speedup", "batch_simd_wall_s", "simd_isa", "simd_lanes",
+             "simd_same_failures", "simd_max_rel_final_state_diff")
 
 
 def add_parser(sub):
@@ -28,8 +31,9 @@ def run(args):
     v = load_vehicle(args.vehicle)
     r = run_bench(v, controller=args.controller, batch_runs=args.batch_runs, n_threads=args.threads)
     if args.json:
+        extra = {k: r[k] for k in SIMD_KEYS if k in r}
         emit_json({**{k: r[k] for k in KEYS}, "scenario_ms": r["scenario_ms"], "batch_wall_s": r["batch_wall_s"],
-                   "batch_threads": r["batch_threads"], "instructions": r["instructions"]})
+                   "batch_threads": r["batch_threads"], "instructions": r["instructions"], **extra})
         return 0
     t = TARGETS
     print(f"closed-loop speed: {r['controller']} on {v.name}, composite scenario (Fig. 7), dt 0.01 s")
@@ -46,6 +50,10 @@ def run(args):
     batch = f"batch: {r['batch_runs']} runs x 300 s, {r['batch_threads']} threads"
     print(f"{batch:44s} {r['batch_wall_s']:9.2f} s  {r['batch_steps_per_s'] / 1e6:6.2f} M steps/s   "
           f"1000 runs <= {t['batch_1000_runs_s_max_on_2_cores']:g} s on 2 cores")
+    if "simd_speedup" in r:
+        simd = f"batch in SIMD lanes ({r['simd_isa']}, {r['simd_lanes']} lanes)"
+        print(f"{simd:44s} {r['batch_simd_wall_s']:9.2f} s  {r['batch_simd_steps_per_s'] / 1e6:6.2f} M steps/s   "
+              f"{r['simd_speedup']:.2f}x the scalar batch (target >= {t['simd_speedup_min']:g}x)")
     n = r["instructions"]
     print(f"step size: {n['step_runtime_plant']} instructions as built (plant parameters at run time), "
           f"{n['step_baked_plant']} with the plant's parameters baked in; controller alone {n['controller_only']}")

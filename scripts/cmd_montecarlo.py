@@ -35,6 +35,8 @@ def add_parser(sub):
     add_vehicle(p)
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (JSON summary and PNG)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--no-simd", action="store_true",
+                   help="scalar batch (default: runs in SIMD lanes when the CPU has AVX2)")
     add_json(p)
     p.set_defaults(run=run)
 
@@ -57,7 +59,8 @@ def run(args):
     spec.validate()
     out = output_folder(args.out)
     show = not args.no_progress and not args.json
-    res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None)
+    res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None,
+                         simd=False if args.no_simd else None)
     s = res["summary"]
     stem = f"montecarlo_{ref.name}_{settings.controller}_seed{spec.seed}"
     (out / f"{stem}.json").write_text(json.dumps(s, indent=2))
