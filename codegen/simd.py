@@ -1,6 +1,6 @@
 """A lane-batched closed-loop step, emitted as C from the step's SX algorithm.
 
-The scalar library (:mod:`auvdepth.codegen.runner`) compiles CasADi's own C
+The scalar library (:mod:`auvdepth.codegen.library`) compiles CasADi's own C
 code: one call advances one run.  This module walks the same SX algorithm
 (``Function.instruction_id/input/output/constant``) and writes a function
 that advances ``K`` runs at once, one run per SIMD lane:
@@ -30,7 +30,7 @@ rounds exactly as in the scalar step.  Only the transcendentals can differ:
   in ``declare simd`` functions; bit-identical to the scalar path and slower.
 
 Sizes are never typed: :func:`lane_spec` derives them from the
-``casadi.Function`` as ``runner.step_spec`` does for the scalar driver.
+``casadi.Function`` as ``library.step_spec`` does for the scalar driver.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ import numpy as np
 
 from ..control.closed_loop import OPT_NAMES
 from ..errors import InputError
-from .build import BuildSpec, BuildResult, bind, build, load
+from .compilation import BuildResult, BuildSpec, bind, build, load
 
 __all__ = ["MATH_MODES", "ISAS", "DEFAULT_LANES", "emit_lane_step", "lane_spec", "flop_count", "ISA_NAMES",
            "LaneLibrary", "lane_library", "lane_isa"]

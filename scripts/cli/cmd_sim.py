@@ -1,0 +1,135 @@
+"""``auvdepth sim``: closed-loop (or open-loop demo) simulation from the command line."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from ...control import reference
+from ...errors import InputError
+from ...files import output_folder
+from ...model import STATE_NAMES, load_vehicle
+from ..simulation import metrics
+from ..simulation.open_loop import DEMO_STEP_TIME_S, demo_input_profile, simulate_open_loop, write_open_loop_csv
+from ..simulation.settings import SimSettings
+from ..simulation.simulate import simulate
+from ..studies.lyapunov_run import eq34_refusal
+from ..studies.plots import plot_depth_response, plot_open_loop, plot_state_response
+from .common import add_json, add_vehicle, emit_json, settings_from_args
+
+
+def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
+    d = SimSettings()
+    p = sub.add_parser("sim", help="simulate a depth scenario in closed loop (the main job)",
+                       description="Closed-loop 6-DOF simulation of a depth scenario. SCENARIO is a preset "
+                       "(constant: 20 m; composite: Fig. 7; uncertain: Fig. 9) or a reference TOML file.")
+    p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
+                   help="constant | composite | uncertain | FILE.toml")
+    p.add_argument("--controller", default=d.controller,
+                   help="backstepping-ndo (default) | backstepping (no NDO) | los-pid | pid")
+    p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
+                   help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28")
+    p.add_argument("--uncertainty", type=float, default=None, metavar="F",
+                   help="model error: controller's f_q x (1+F), g_q x (1-F) (e.g. 0.35)")
+    p.add_argument("--fq-scale", type=float, default=None, help="controller's f_q factor")
+    p.add_argument("--gq-scale", type=float, default=None, help="controller's g_q factor")
+    p.add_argument("--pitch-torque", type=float, default=0.0, metavar="NM",
+                   help="constant unmodelled pitch moment on the plant, N m")
+    p.add_argument("--buoyancy-offset", type=float, default=0.0, metavar="N", help="plant B - W, N")
+    add_vehicle(p)
+    p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario)")
+    p.add_argument("--dt", type=float, default=d.dt, help=f"control period and RK4 step, s (default {d.dt:g})")
+    p.add_argument("--substeps", type=int, default=d.substeps, help="RK4 sub-steps per control period")
+    p.add_argument("--decimate", type=int, default=d.decimate, metavar="K",
+                   help="keep every K-th sample of the time series")
+    p.add_argument("--x0", default=None, metavar="V1,...,V12",
+                   help=f"initial state ({','.join(STATE_NAMES)}), default all zero")
+    p.add_argument("--x-m0", type=float, default=d.x_m0,
+                   help="initial counterweight position, m (default: centred, or the nearest travel end)")
+    p.add_argument("--ideal-actuator", action="store_true", help="instantaneous counterweight (paper)")
+    p.add_argument("--rate", type=float, default=None, help="counterweight speed limit, m/s (default: vehicle file)")
+    p.add_argument("--depth-max", type=float, default=d.depth_max, help=f"stop if deeper than this, m ({d.depth_max:g})")
+    p.add_argument("--pitch-limit", type=float, default=d.pitch_limit_deg,
+                   help=f"stop if |pitch| exceeds this, deg ({d.pitch_limit_deg:g})")
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (CSV and PNG), default ./out")
+    p.add_argument("--no-plot", action="store_true", help="do not write the PNG figure")
+    p.add_argument("--interpreted", action="store_true",
+                   help="use the CasADi-interpreted step (reference path) instead of generated C")
+    p.add_argument("--force", action="store_true", help="run even if the gains violate eq. 34")
+    p.add_argument("--open-loop", action="store_true",
+                   help="open-loop demo: propeller at n0, counterweight stepped to --step-x-m at t = 10 s, 60 s")
+    p.add_argument("--step-x-m", type=float, default=0.1, help="open-loop counterweight step, m")
+    add_json(p)
+    p.set_defaults(run=run)
+
+
+def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
+    vehicle = load_vehicle(args.vehicle)
+    if args.open_loop:
+        return _open_loop(args, vehicle)
+    if args.scenario is None:
+        raise InputError("give a SCENARIO (constant, composite, uncertain or FILE.toml), or --open-loop")
+    ref, t_default = reference.resolve(args.scenario)
+    s = settings_from_args(args, args.t_final if args.t_final is not None else t_default)
+    reference.check_below_surface(ref, s.t_final, depth_max=s.depth_max)
+    warning = eq34_refusal(s, vehicle, args.force)
+    if warning:
+        print(f"auvdepth sim: warning: {warning}", file=sys.stderr)
+    out = output_folder(args.out)
+    result = simulate(vehicle, ref, s, backend="interpreted" if args.interpreted else "generated")
+    stem = f"{ref.name}_{s.controller}"
+    csv = out / f"{stem}.csv"
+    result.write_csv(csv)
+    png = None
+    if not args.no_plot:
+        title = f"{ref.name}: {s.controller} ({vehicle.name})"
+        png = plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
+        plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
+                            travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
+    m = metrics.compute_metrics(result)
+    msg = result.failure_message()
+    if args.json:
+        emit_json({"scenario": ref.name, "controller": s.controller, "vehicle": vehicle.name, "dt_s": s.dt,
+                   "t_final_s": s.t_final,
+                   "metrics": {k: m[k] for k in metrics.SIM_JSON_METRICS},
+                   "extra_metrics": {k: v for k, v in m.items() if k not in metrics.SIM_JSON_METRICS},
+                   "failure": msg, "timeseries_csv": str(csv), "figure_png": str(png) if png else None})
+    else:
+        print(f"{ref.name} with {s.controller} on {vehicle.name}: {s.t_final:g} s at dt = {s.dt:g} s")
+        for k, v in m.items():
+            print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
+        print(f"  time series: {csv}" + (f"\n  figure:      {png}" if png else ""))
+    if m["guard_time_s"]:
+        print(f"auvdepth sim: warning: the |g_q| guard of eq. 26 acted for {m['guard_time_s']:.3g} s "
+              f"(pitch near 90 deg); the command was kept finite", file=sys.stderr)
+    if m["pitch_over_70deg_s"]:
+        print(f"auvdepth sim: warning: |pitch| exceeded 70 deg (the paper's Assumption 3) for "
+              f"{m['pitch_over_70deg_s']:.3g} s", file=sys.stderr)
+    if msg:
+        print(f"auvdepth sim: {msg}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _open_loop(args, vehicle):
+    out = output_folder(args.out)
+    t_final = args.t_final if args.t_final is not None else 60.0
+    n0, step = vehicle["n0"], args.step_x_m
+    t, X, U = simulate_open_loop(vehicle, demo_input_profile(vehicle, step), t_final, args.dt)
+    csv = out / "open_loop.csv"
+    write_open_loop_csv(csv, t, X, U)
+    png = None if args.no_plot else plot_open_loop(
+        t, X, U, out / "open_loop.png",
+        title=f"open loop: propeller at n0 = {n0:g} rev/s, counterweight stepped to {step:g} m at "
+              f"t = {DEMO_STEP_TIME_S:g} s")
+    final = {n: float(v) for n, v in zip(STATE_NAMES, X[-1])}
+    if args.json:
+        emit_json({"open_loop": True, "t_final_s": t_final, "final_state": final, "timeseries_csv": str(csv),
+                   "figure_png": str(png) if png else None})
+    else:
+        print(f"open loop, {t_final:g} s: final depth {final['z']:.3g} m, pitch {math.degrees(final['theta']):.3g} deg, "
+              f"roll {math.degrees(final['phi']):.3g} deg, u {final['u']:.3g} m/s")
+        print(f"  time series: {csv}" + (f"\n  figure:      {png}" if png else ""))
+    return 0
