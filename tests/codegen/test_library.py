@@ -173,7 +173,9 @@ def test_batch_equals_runs_one_by_one_and_counts_the_diverging_run(vehicle):
     x0[0, 2], x0[3, 10] = 2.0, 0.05
     x0[1, 6] = 1e300                                                # overflows: diverges at once
     unc = np.array([[1.0, 1.0], [1.0, 1.0], [0.7, 1.3], [1.2, 0.8]])
-    batch = run_batch(vehicle, composite(), s, x0=x0, p=p, unc=unc, n_threads=2)
+    # the scalar driver is bit-identical to single runs (the SIMD lanes: tests/codegen/test_simd.py)
+    batch = run_batch(vehicle, composite(), s, x0=x0, p=p, unc=unc, n_threads=2, simd=False)
+    assert not batch.simd
     assert batch.x.shape == (4, library.capacity(s.n_steps, s.decimate), 12)
     assert batch.y.shape[2] == N_Y
     assert list(batch.fail_code) == [0, 1, 0, 0]
@@ -194,9 +196,9 @@ def test_batch_threads_gains_and_summaries(vehicle):
     s = SimSettings(controller="pid", t_final=15.0)
     fam = gains.GAIN_NAMES["pid"]
     runs = [dict(zip(fam, (0.12 * f, 0.002, 0.2, 0.12, 0.02, 0.1, 0.8))) for f in (0.5, 1.0, 2.0)]
-    one = run_batch(vehicle, constant(10.0), s, gains=runs, n_threads=1, stats_from=2.0)
+    one = run_batch(vehicle, constant(10.0), s, gains=runs, n_threads=1, stats_from=2.0, simd=False)
     two = run_batch(vehicle, constant(10.0), s, gains=np.array([list(g.values()) for g in runs]),
-                           n_threads=3, stats_from=2.0)
+                    n_threads=3, stats_from=2.0, simd=False)
     assert (one.threads, two.threads) == (1, 3)
     for name in ("x", "y", "fail_code", "x_final", "absmax", "rms", "n_stat"):
         assert_array_equal(getattr(one, name), getattr(two, name))
