@@ -22,6 +22,7 @@
  */
 #include <math.h>
 #include <pthread.h>
+#include <x86intrin.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -285,4 +286,58 @@ AUV_EXPORT int auv_lane_batch(int64_t n_runs, const double *const *in, const int
         failed |= r != NULL;
     }
     return failed ? -1 : started + 1;
+}
+
+AUV_EXPORT uint64_t auv_lane_tsc(void) { return __rdtsc(); }
+
+/*
+ * For measuring the floor: TSC cycles per call of the lane step alone, all K
+ * lanes loaded with run 0 of in/stride, over reps calls on the same inputs.
+ * Returns -1 if out of memory.
+ */
+AUV_EXPORT double auv_lane_time_step(const double *const *in, const int64_t *stride, int isa, int64_t reps) {
+    lane_batch b;
+    memset(&b, 0, sizeof b);
+    b.n_runs = 1;
+    memcpy(b.in, in, sizeof b.in);
+    memcpy(b.stride, stride, sizeof b.stride);
+    int best = auv_lane_isa();
+    lane_fn step = lane_function(isa < 0 || isa > best ? best : isa);
+    int64_t total = 0;
+    for (int m = 0; m < AUV_NIN; m++) total += in_size[m] * K;
+    for (int m = 0; m < AUV_NOUT; m++) total += out_size[m] * K;
+    double *mem = aligned_alloc(64, ((size_t)total * sizeof(double) + 63) / 64 * 64);
+    lane_group *g = aligned_alloc(64, (sizeof(lane_group) + 63) / 64 * 64);
+    if (!mem || !g) { free(mem); free(g); return -1.0; }
+    double *p = mem;
+    for (int m = 0; m < AUV_NIN; m++) { g->in[m] = p; p += in_size[m] * K; }
+    for (int m = 0; m < AUV_NOUT; m++) { g->out[m] = p; p += out_size[m] * K; }
+    g->state[0][0] = g->in[0]; g->state[1][0] = g->in[1];
+    for (int l = 0; l < K; l++) { load_run(&b, g, l, 0); g->in[2][l] = 0.0; }
+    /* Flush denormals to zero while timing: the probes (divisions turned into
+     * multiplications) can make them, and their microcode assists would be
+     * timed instead of the instructions; the real step makes none. */
+    unsigned int csr = _mm_getcsr();
+    _mm_setcsr(csr | 0x8040);
+    step((const double *const *)g->in, g->out);          /* warm up */
+    uint64_t start = __rdtsc();
+    for (int64_t r = 0; r < reps; r++) step((const double *const *)g->in, g->out);
+    double cycles = (double)(__rdtsc() - start) / (double)reps;
+    _mm_setcsr(csr);
+    free(g);
+    free(mem);
+    return cycles;
+}
+
+/* TSC ticks per multiplication of a dependent chain of n scalar multiplications:
+ * 4 core cycles each on Intel cores since Skylake, so this gives the core
+ * clock against the TSC (perf's cycle counter is not available in a VM). */
+AUV_EXPORT double auv_lane_mul_chain(int64_t n) {
+    static volatile double one = 1.0;
+    double x = one, y = one;
+    uint64_t start = __rdtsc();
+    for (int64_t i = 0; i < n; i++) x *= y;
+    double ticks = (double)(__rdtsc() - start) / (double)n;
+    one = x;                                            /* keep the chain */
+    return ticks;
 }

@@ -133,8 +133,8 @@ def _math_functions(f: ca.Function) -> list[str]:
     return sorted(names)
 
 
-def _body(f: ca.Function, fn: dict) -> list[str]:
-    """Statements of the lane loop: one per SX instruction."""
+def _body(f: ca.Function, fn: dict, ablate=frozenset()) -> list[str]:
+    """Statements of the lane loop: one per SX instruction (``ablate``: see :func:`emit_lane_step`)."""
     lines = []
     for i in range(f.n_out()):                 # structural zeros of an output are written as 0
         written = set(f.sparsity_out(i).row()) if f.sparsity_out(i).is_column() else set()
@@ -155,6 +155,10 @@ def _body(f: ca.Function, fn: dict) -> list[str]:
             lines.append(f"r{i}[{dense_out[i].row()[nz]} * K + l] = w{ins[0]};")
         elif op == "CONST":
             lines.append(f"w{outs[0]} = {_c_double(f.instruction_constant(k))};")
+        elif op == "DIV" and "div" in ablate:
+            lines.append(f"w{outs[0]} = w{ins[0]}*w{ins[1]};")
+        elif (op in _MATH1 or op in _MATH2) and "transcendental" in ablate:
+            lines.append(f"w{outs[0]} = w{ins[0]};")
         elif op in _EXPR:
             x = f"w{ins[0]}"
             y = f"w{ins[1]}" if len(ins) > 1 else ""
@@ -195,7 +199,7 @@ def _declarations(names: list[str], math: str) -> list[str]:
     return out
 
 
-def emit_lane_step(f: ca.Function, lanes: int = DEFAULT_LANES, math: str = "libmvec") -> str:
+def emit_lane_step(f: ca.Function, lanes: int = DEFAULT_LANES, math: str = "libmvec", ablate=frozenset()) -> str:
     """C source of the lane step of ``f``, once per instruction set.
 
     Parameters
@@ -206,6 +210,9 @@ def emit_lane_step(f: ca.Function, lanes: int = DEFAULT_LANES, math: str = "libm
         K, runs per call.
     math : {"libmvec", "exact"}
         Transcendentals (module docstring).
+    ablate : set of {"div", "transcendental"}
+        For measuring what bounds the step only (wrong results): each
+        division becomes a multiplication, each transcendental the identity.
 
     Returns
     -------
@@ -221,7 +228,7 @@ def emit_lane_step(f: ca.Function, lanes: int = DEFAULT_LANES, math: str = "libm
         raise InputError(f"{f.name()} is not an SX function; the lane emitter reads SX instructions")
     names = _math_functions(f)
     fn = {n: f"auv_{n}" for n in names}
-    body = _body(f, fn)
+    body = _body(f, fn, frozenset(ablate))
     n_w = f.sz_w()
     work = [f"double {', '.join(f'w{i}' for i in range(j, min(j + 16, n_w)))};" for j in range(0, n_w, 16)]
     out = [f"/* lane step of {f.name()}: {f.n_instructions()} SX instructions, K = {lanes}, math = {math} */",
@@ -272,7 +279,8 @@ def _lanes_source() -> str:
     return (resources.files("auvdepth.codegen") / "lanes.c").read_text()
 
 
-def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = "libmvec") -> BuildSpec:
+def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = "libmvec",
+              ablate=frozenset()) -> BuildSpec:
     """The build specification of the lane library of a closed-loop step.
 
     Parameters
@@ -285,6 +293,8 @@ def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = 
     lanes : int
         Runs per lane group.
     math : {"libmvec", "exact"}
+    ablate : set of str
+        As for :func:`emit_lane_step` (a separately named probe library).
 
     Returns
     -------
@@ -305,9 +315,10 @@ def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = 
                 f"#define AUV_NY {f.numel_out(2)}", f"#define AUV_DT_INDEX {OPT_NAMES.index('dt')}",
                 f"#define AUV_ISA_AVX512_TEST ({tests['avx512']})",
                 f"#define AUV_ISA_AVX2_TEST ({tests['avx2']})"]
-    name = f"{f.name()}_lanes"
+    ablate = frozenset(ablate)
+    name = f"{f.name()}_lanes" + "".join(f"_no_{a}" for a in sorted(ablate))
     return BuildSpec(name=name, functions=(),
-                     extra_sources=(("lane_step.h", emit_lane_step(f, lanes, math)),
+                     extra_sources=(("lane_step.h", emit_lane_step(f, lanes, math, ablate)),
                                     ("lanes.c", "\n".join(preamble) + "\n\n" + _lanes_source())),
                      extra_key=json.dumps({"step": key, "lanes": lanes, "math": math}, sort_keys=True),
                      cflags=CFLAGS, libs=LIBS)
@@ -360,9 +371,36 @@ class LaneLibrary:
         self.build_result, self.math = result, math
         self.lanes = bind(lib, "auv_lane_count", ctypes.c_int, [])()
         self.isa = ISA_NAMES[bind(lib, "auv_lane_isa", ctypes.c_int, [])()]
+        self._time_step = bind(lib, "auv_lane_time_step", _D, [_P, _P, ctypes.c_int, _I64])
+        self._tsc = bind(lib, "auv_lane_tsc", ctypes.c_uint64, [])
+        self._mul_chain = bind(lib, "auv_lane_mul_chain", _D, [_I64])
         self._batch = bind(lib, "auv_lane_batch", ctypes.c_int,
                            [_I64, _P, _P, _D, _I64, _I64, _I64, ctypes.c_int, _P, _P, _P, _P, _P, _P, _D,
                             _P, _P, _P, _P, ctypes.c_int])
+
+    def tsc(self) -> int:
+        """The CPU's time-stamp counter (``__rdtsc``)."""
+        return self._tsc()
+
+    def mul_chain_ticks(self, n: int = 20_000_000) -> float:
+        """TSC ticks per multiplication of a dependent chain (4 core cycles each on Intel since Skylake)."""
+        return min(self._mul_chain(int(n)) for _ in range(5))
+
+    def step_cycles(self, inputs, strides, isa: str | None = None, reps: int = 2000) -> float:
+        """TSC cycles of one lane-step call (K runs), the lanes loaded with the first K runs.
+
+        Parameters
+        ----------
+        inputs, strides
+            As for :meth:`batch` (at least one run).
+        isa : str, optional
+        reps : int
+            Calls timed (the fastest of five rounds counts).
+        """
+        ptrs = (ctypes.c_void_p * len(inputs))(*(a.ctypes.data for a in inputs))
+        stride = np.asarray(strides, dtype=np.int64)
+        level = -1 if isa is None else ISA_NAMES.index(isa)
+        return min(self._time_step(ptrs, stride.ctypes.data, level, int(reps)) for _ in range(5))
 
     def batch(self, n_runs, inputs, strides, t0, n_steps, decimate, capacity, n_threads, out, stats_from,
               isa=None) -> int:
@@ -407,12 +445,13 @@ _LANE_LIBRARIES: dict[str, LaneLibrary] = {}
 _SPECS: dict[tuple, BuildSpec] = {}
 
 
-def lane_library(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = "libmvec") -> LaneLibrary:
+def lane_library(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = "libmvec",
+                 ablate=frozenset()) -> LaneLibrary:
     """Build (or reuse) and load the lane library of a step (:func:`lane_spec`).
 
     Parameters
     ----------
-    f, key, lanes, math
+    f, key, lanes, math, ablate
         As for :func:`lane_spec`.
 
     Returns
@@ -425,9 +464,9 @@ def lane_library(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str
     BuildError
         If the compile fails.
     """
-    spec_key = (f.name(), key, int(lanes), math)
+    spec_key = (f.name(), key, int(lanes), math, frozenset(ablate))
     if spec_key not in _SPECS:                 # emitting takes ~20 ms; the build cache is checked every call
-        _SPECS[spec_key] = lane_spec(f, key, lanes, math)
+        _SPECS[spec_key] = lane_spec(f, key, lanes, math, ablate)
     result = build(_SPECS[spec_key])
     if result.key not in _LANE_LIBRARIES:
         _LANE_LIBRARIES[result.key] = LaneLibrary(result, math)

@@ -3,6 +3,7 @@
 from ...control.gains import CONTROLLERS
 from ...model import load_vehicle
 from ..studies.bench import TARGETS, run_bench
+from ..studies.simd_floor import run_floor
 from .common import add_json, add_vehicle, emit_json
 
 #: Keys of the JSON output every consumer may rely on.
@@ -23,12 +24,17 @@ def add_parser(sub):
     p.add_argument("--threads", type=int, default=None, metavar="N", help="batch threads (default: all cores)")
     p.add_argument("--controller", choices=CONTROLLERS, default="backstepping-ndo",
                    help="controller to time (default backstepping-ndo)")
+    p.add_argument("--floor", action="store_true",
+                   help="instead: the SIMD step's floor (flops, TSC cycles per step, fraction of peak, "
+                        "what bounds it; docs/simd.md)")
     p.set_defaults(run=run)
 
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
+    if args.floor:
+        return _floor(v, args)
     r = run_bench(v, controller=args.controller, batch_runs=args.batch_runs, n_threads=args.threads)
     if args.json:
         extra = {k: r[k] for k in SIMD_KEYS if k in r}
@@ -59,4 +65,34 @@ def run(args):
           f"{n['step_baked_plant']} with the plant's parameters baked in; controller alone {n['controller_only']}")
     if r["batch_failed"]:
         print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
+    return 0
+
+
+def _floor(v, args):
+    """``bench --floor``: print (or emit as JSON) :func:`run_floor`."""
+    r = run_floor(v, controller=args.controller)
+    if args.json:
+        emit_json(r)
+        return 0
+    o = r["ops"]
+    print(f"one closed-loop step ({args.controller}): {o['arith']} add/sub/mul, {o['div']} divisions, "
+          f"{o['transcendental']} sin/cos/..., {o['select']} compares/selects/fabs/fmin/fmax, {o['moves']} moves")
+    print(f"TSC {r['tsc_ghz']:.3f} GHz, core {r['core_ghz']:.3f} GHz (cycles below are core cycles); "
+          f"{r['lanes']} lanes")
+    c = r["cycles_per_lane_step"]
+    print(f"{'lane step alone, cycles per run-step':40s} " + " ".join(f"{isa:>10s}" for isa in c))
+    for probe in next(iter(c.values())):
+        print(f"  {probe:38s} " + " ".join(f"{c[isa][probe]:10.1f}" for isa in c))
+    print(f"{'  arithmetic fraction of peak':40s} " + " ".join(f"{r['arith_fraction_of_peak'][isa]:10.1%}"
+                                                          for isa in c)
+          + "   (peak " + ", ".join(f"{isa} {p}" for isa, p in r["peak_flops_per_cycle"].items())
+          + " flops/cycle without FMA)")
+    for rng, by_isa in r["ulp_differences"].items():
+        for isa, d in by_isa.items():
+            print(f"libmvec vs glibc scalar, {isa}, x in {rng}: " + ", ".join(
+                f"{fn} max {v['max_ulp']:g} ulp ({v['frac_differ']:.1%} differ)" for fn, v in d.items()))
+    print(f"batch in lanes, 1 thread, with bookkeeping: {r['batch_cycles_per_step']:.1f} cycles "
+          f"({r['batch_ns_per_step']:.1f} ns) per run-step")
+    print(f"scalar whole run: {r['scalar_run_cycles_per_step']:.1f} cycles ({r['scalar_run_us_per_step']:.3f} us) "
+          f"per step")
     return 0

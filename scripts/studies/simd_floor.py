@@ -1,0 +1,163 @@
+"""The floor of the closed-loop step in SIMD lanes: flops, cycles, fraction of peak, what bounds it.
+
+:func:`run_floor` measures, in one process and on one thread:
+
+- the operations of one step by kind (:func:`auvdepth.codegen.simd.flop_count`);
+- the time-stamp counter's rate against ``time.perf_counter``, and the core
+  clock against the TSC from a dependent chain of multiplications (4 core
+  cycles each on Intel cores since Skylake): perf's cycle counter is not
+  available in this VM, so core cycles are TSC cycles scaled by that ratio;
+- the core cycles of one lane-step call (K runs, the lane step alone, no
+  bookkeeping) for each instruction set the CPU has, and of two probes in
+  which the transcendentals become the identity, and then the divisions
+  multiplications too (wrong numbers, the same instruction stream otherwise):
+  what each removes is what it costs;
+- a whole batch in lanes and the scalar whole run, per step, for the
+  driver's share.
+
+docs/simd.md reports the numbers and reads them.
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from ...codegen import simd
+from ...codegen.library import compiled_step
+from ...control.reference import PRESET_T_FINAL, composite
+from ...model.parameters import Vehicle
+from ..simulation.settings import SimSettings, step_inputs
+
+__all__ = ["run_floor", "ulp_differences", "PEAK_FLOPS_PER_CYCLE"]
+
+#: Double-precision adds or multiplies per core cycle without FMA, by
+#: instruction set: two vector ports (0 and 5, or the fused 0+1 and 5 for
+#: 512 bits) times the lanes of a vector.  The probe without divisions and
+#: transcendentals exceeds 8 per cycle with AVX-512, so this core has the second 512-bit port.
+PEAK_FLOPS_PER_CYCLE = {"avx2": 8, "avx512": 16, "baseline": 4}
+#: Latency of a dependent double multiplication, core cycles (Skylake to Golden Cove).
+MUL_LATENCY = 4
+#: Probes: the step, without its transcendentals (sin -> identity), and without
+#: its divisions too (x / y -> x * y).  Divisions alone are not probed: x * y
+#: sends angles far out of range and libmvec's sin/cos into their slow
+#: large-argument path, which would be timed instead.
+_PROBES = {"full": (), "no_transcendental": ("transcendental",),
+           "no_div_no_transcendental": ("div", "transcendental")}
+
+
+def _tsc_ghz(lib) -> float:
+    """TSC ticks per ns, over 0.2 s of perf_counter."""
+    t0, c0 = time.perf_counter(), lib.tsc()
+    while time.perf_counter() - t0 < 0.2:
+        pass
+    return (lib.tsc() - c0) / ((time.perf_counter() - t0) * 1e9)
+
+
+def _sin_cos_step() -> ca.Function:
+    """x -> (sin x0, cos x0) as a lane-driver step (x, xc, t, opts) -> (x_next, xc_next, y)."""
+    x, xc, t, opts = ca.SX.sym("x", 2), ca.SX.sym("xc", 1), ca.SX.sym("t"), ca.SX.sym("opts", 1)
+    return ca.Function("sincos_probe", [x, xc, t, opts], [ca.vertcat(ca.sin(x[0]), ca.cos(x[0])), xc, ca.SX(1, 1)])
+
+
+def ulp_differences(n: int = 1_000_000, seed: int = 0) -> dict:
+    """libmvec's vector sin/cos against glibc's scalar ones, in ulps of the scalar result.
+
+    Parameters
+    ----------
+    n : int
+        Arguments per range, uniform in [-pi, pi] (angles) and in [-100, 100].
+    seed : int
+
+    Returns
+    -------
+    dict
+        ``{range: {isa: {"sin": {"max_ulp", "frac_differ"}, "cos": {...}}}}``, both
+        functions evaluated by the lane driver (``math="libmvec"`` against ``math="exact"``).
+    """
+    f = _sin_cos_step()
+    exact = simd.lane_library(f, "ulp-probe", math="exact")
+    vector = simd.lane_library(f, "ulp-probe", math="libmvec")
+    isas = ("avx2", "avx512") if simd.lane_isa() == "avx512" else (simd.lane_isa(),)
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name, half in (("[-pi, pi]", np.pi), ("[-100, 100]", 100.0)):
+        x0 = np.column_stack([rng.uniform(-half, half, n), np.zeros(n)])
+
+        def one_step(lib, isa=None):
+            res = dict(x_out=None, y_out=None, x_final=np.empty((n, 2)), absmax=None, sumsq=None, n_stat=None,
+                       n_written=np.empty(n, np.int64), n_done=np.empty(n, np.int64),
+                       fail_code=np.empty(n, np.int32), fail_time=np.empty(n))
+            lib.batch(n, [x0, np.zeros(1), np.zeros(1)], [2, 0, 0], 0.0, 1, 1, 2, 1, res, 0.0, isa=isa)
+            return res["x_final"]
+
+        ref = one_step(exact)
+        out[name] = {}
+        for isa in isas:
+            ulps = np.abs(one_step(vector, isa) - ref) / np.spacing(np.abs(ref))
+            out[name][isa] = {fn: {"max_ulp": float(ulps[:, j].max()), "frac_differ": float(np.mean(ulps[:, j] > 0))}
+                              for j, fn in enumerate(("sin", "cos"))}
+    return out
+
+
+def run_floor(vehicle: Vehicle, controller: str = "backstepping-ndo", n_runs: int = 64) -> dict:
+    """Measure the floor of the lane step (module docstring).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    controller : str
+    n_runs : int
+        Runs of the single-thread batch (300 s composite each).
+
+    Returns
+    -------
+    dict
+        ``ops`` (flop_count), ``tsc_ghz``, ``core_ghz``, ``lanes``, ``isa``, ``cycles_per_lane_step``
+        ({isa: {probe: core cycles per run-step}}), ``batch_cycles_per_step`` (SIMD batch,
+        one thread, bookkeeping included), ``scalar_run_cycles_per_step``,
+        ``scalar_run_us_per_step``, ``arith_fraction_of_peak`` (per ISA: arithmetic flops per
+        cycle of the full lane step over :data:`PEAK_FLOPS_PER_CYCLE`), ``ulp_differences``
+        (:func:`ulp_differences`).
+    """
+    settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
+    cs = compiled_step(vehicle, controller, settings.substeps)
+    f, key = cs._spec.functions[0], cs._spec.extra_key
+    inputs = step_inputs(vehicle, composite(), settings)
+    stacked, strides, _ = cs._stack([inputs])
+    libs = {name: simd.lane_library(f, key, ablate=frozenset(a)) for name, a in _PROBES.items()}
+    ghz = _tsc_ghz(libs["full"])
+    core_per_tsc = MUL_LATENCY / libs["full"].mul_chain_ticks()     # core cycles per TSC tick
+    isas = ("avx2", "avx512") if simd.lane_isa() == "avx512" else (simd.lane_isa(),)
+    k = libs["full"].lanes
+    cycles = {isa: {name: lib.step_cycles(stacked, strides, isa) / k * core_per_tsc for name, lib in libs.items()}
+              for isa in isas}
+
+    rng = np.random.default_rng(0)
+    batch_inputs = dict(inputs, unc=rng.uniform(0.7, 1.3, size=(n_runs, 2)))
+    cs.batch(batch_inputs, 10, series=False, n_threads=1)
+    best = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        b = cs.batch(batch_inputs, settings.n_steps, series=False, n_threads=1, simd=True)
+        best = min(best, (time.perf_counter() - start) / b.total_steps)
+    run_best = float("inf")
+    for _ in range(5):
+        start = time.perf_counter()
+        cs.run(inputs, settings.n_steps)
+        run_best = min(run_best, (time.perf_counter() - start) / settings.n_steps)
+    ops = simd.flop_count(f)
+    core_ghz = ghz * core_per_tsc
+    for c in cycles.values():
+        c["transcendentals"] = c["full"] - c["no_transcendental"]
+        c["divisions"] = c["no_transcendental"] - c["no_div_no_transcendental"]
+    return {"ops": ops, "tsc_ghz": ghz, "core_ghz": core_ghz, "lanes": k, "isa": simd.lane_isa(),
+            "cycles_per_lane_step": cycles,
+            "batch_cycles_per_step": best * 1e9 * core_ghz, "batch_ns_per_step": best * 1e9,
+            "scalar_run_cycles_per_step": run_best * 1e9 * core_ghz, "scalar_run_us_per_step": run_best * 1e6,
+            "arith_fraction_of_peak": {isa: ops["arith"] / c["full"] / PEAK_FLOPS_PER_CYCLE[isa]
+                                       for isa, c in cycles.items()},
+            "peak_flops_per_cycle": {isa: PEAK_FLOPS_PER_CYCLE[isa] for isa in isas},
+            "ulp_differences": ulp_differences()}
