@@ -1,6 +1,7 @@
 """The lane-batched SIMD batch (codegen.simd, codegen/lanes.c) against the scalar batch, run by run."""
 
 import dataclasses
+import time
 
 import casadi as ca
 import numpy as np
@@ -10,6 +11,7 @@ from auvdepth.control.reference import composite
 from auvdepth.errors import InputError
 from auvdepth.scripts.simulation.batch import run_batch
 from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
+from auvdepth.scripts.studies.simd_floor import ulp_differences
 
 pytestmark = [pytest.mark.compiles,
               pytest.mark.skipif(not library.simd_supported(), reason="CPU without AVX2/FMA")]
@@ -158,3 +160,27 @@ def test_flop_count_adds_up(vehicle):
     c = simd.flop_count(f)
     assert c["total"] + c["moves"] == f.n_instructions()
     assert c["transcendental"] >= 26 and c["div"] > 0
+
+
+def test_libmvec_sin_cos_within_4_ulps_of_glibc():
+    """glibc documents libmvec's sin/cos to 4 ulps; the bound of docs/simd.md rests on it."""
+    d = ulp_differences(n=20_000)
+    for by_isa in d.values():
+        for fns in by_isa.values():
+            for v in fns.values():
+                assert 0 < v["max_ulp"] <= 4 and 0 < v["frac_differ"] < 1
+
+
+def test_lanes_are_faster_than_the_scalar_batch_side_by_side(vehicle):
+    """A ratio measured in one run, one thread each (the target, 2.5x on 2 cores, is reported by bench)."""
+    s = SimSettings(t_final=30.0)
+    cs = library.compiled_step(vehicle, s.controller)
+    inp = dict(step_inputs(vehicle, composite(), s), unc=np.random.default_rng(0).uniform(0.7, 1.3, (32, 2)))
+    cs.batch(inp, 10, simd=True, n_threads=1)
+    walls = {True: [], False: []}
+    for _ in range(3):
+        for lanes in (False, True):
+            start = time.perf_counter()
+            cs.batch(inp, s.n_steps, series=False, simd=lanes, n_threads=1)
+            walls[lanes].append(time.perf_counter() - start)
+    assert min(walls[False]) / min(walls[True]) > 1.5
