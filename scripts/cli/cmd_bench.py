@@ -91,6 +91,10 @@ def _floor(v, args):
         for isa, d in by_isa.items():
             print(f"libmvec vs glibc scalar, {isa}, x in {rng}: " + ", ".join(
                 f"{fn} max {v['max_ulp']:g} ulp ({v['frac_differ']:.1%} differ)" for fn, v in d.items()))
+    a = r["state_agreement"]
+    print(f"lanes vs scalar batch, {a['n_runs']} runs x {a['n_steps']} steps: states within "
+          f"{a['max_rel_state_diff']:.2g} relative, metrics within {a['max_rel_metric_diff']:.2g}, "
+          f"failures {'identical' if a['same_failures'] else 'DIFFER'}")
     print(f"batch in lanes, 1 thread, with bookkeeping: {r['batch_cycles_per_step']:.1f} cycles "
           f"({r['batch_ns_per_step']:.1f} ns) per run-step")
     print(f"scalar whole run: {r['scalar_run_cycles_per_step']:.1f} cycles ({r['scalar_run_us_per_step']:.3f} us) "

@@ -31,7 +31,7 @@ from ...control.reference import PRESET_T_FINAL, composite
 from ...model.parameters import Vehicle
 from ..simulation.settings import SimSettings, step_inputs
 
-__all__ = ["run_floor", "ulp_differences", "PEAK_FLOPS_PER_CYCLE"]
+__all__ = ["run_floor", "ulp_differences", "state_agreement", "PEAK_FLOPS_PER_CYCLE"]
 
 #: Double-precision adds or multiplies per core cycle without FMA, by
 #: instruction set: two vector ports (0 and 5, or the fused 0+1 and 5 for
@@ -102,6 +102,37 @@ def ulp_differences(n: int = 1_000_000, seed: int = 0) -> dict:
     return out
 
 
+def state_agreement(vehicle: Vehicle, n_runs: int = 16, seed: int = 0) -> dict:
+    """Lanes (libmvec) against the scalar batch over every step of 300 s composite runs.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    n_runs : int
+        Runs, with the controller's model error drawn in +-30 % (as bench's batch).
+    seed : int
+
+    Returns
+    -------
+    dict
+        ``max_rel_state_diff`` (max over runs, steps and states of |dx| / max(|x|, 1)),
+        ``max_rel_metric_diff`` (absmax and rms of every state and diagnostic, relative),
+        ``same_failures``, ``n_runs``, ``n_steps``.
+    """
+    settings = SimSettings(t_final=PRESET_T_FINAL["composite"])
+    cs = compiled_step(vehicle, settings.controller, settings.substeps)
+    rng = np.random.default_rng(seed)
+    inputs = dict(step_inputs(vehicle, composite(), settings), unc=rng.uniform(0.7, 1.3, size=(n_runs, 2)))
+    a = cs.batch(inputs, settings.n_steps, stats_from=60.0, simd=False)
+    b = cs.batch(inputs, settings.n_steps, stats_from=60.0, simd=True)
+    metric = max(float(np.nanmax(np.abs(getattr(a, k) - getattr(b, k)) / np.maximum(np.abs(getattr(a, k)), 1e-6)))
+                 for k in ("absmax", "rms"))
+    return {"max_rel_state_diff": float(np.nanmax(np.abs(a.x - b.x) / np.maximum(np.abs(a.x), 1.0))),
+            "max_rel_metric_diff": metric, "n_runs": n_runs, "n_steps": settings.n_steps,
+            "same_failures": bool(np.array_equal(a.fail_code, b.fail_code)
+                                  and np.array_equal(a.fail_time, b.fail_time, equal_nan=True))}
+
+
 def run_floor(vehicle: Vehicle, controller: str = "backstepping-ndo", n_runs: int = 64) -> dict:
     """Measure the floor of the lane step (module docstring).
 
@@ -120,7 +151,7 @@ def run_floor(vehicle: Vehicle, controller: str = "backstepping-ndo", n_runs: in
         one thread, bookkeeping included), ``scalar_run_cycles_per_step``,
         ``scalar_run_us_per_step``, ``arith_fraction_of_peak`` (per ISA: arithmetic flops per
         cycle of the full lane step over :data:`PEAK_FLOPS_PER_CYCLE`), ``ulp_differences``
-        (:func:`ulp_differences`).
+        (:func:`ulp_differences`), ``state_agreement`` (:func:`state_agreement`).
     """
     settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
     cs = compiled_step(vehicle, controller, settings.substeps)
@@ -160,4 +191,4 @@ def run_floor(vehicle: Vehicle, controller: str = "backstepping-ndo", n_runs: in
             "arith_fraction_of_peak": {isa: ops["arith"] / c["full"] / PEAK_FLOPS_PER_CYCLE[isa]
                                        for isa, c in cycles.items()},
             "peak_flops_per_cycle": {isa: PEAK_FLOPS_PER_CYCLE[isa] for isa in isas},
-            "ulp_differences": ulp_differences()}
+            "ulp_differences": ulp_differences(), "state_agreement": state_agreement(vehicle)}

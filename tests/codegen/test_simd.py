@@ -17,8 +17,9 @@ pytestmark = [pytest.mark.compiles,
               pytest.mark.skipif(not library.simd_supported(), reason="CPU without AVX2/FMA")]
 
 #: Documented bound (docs/simd.md) on the relative state difference, per step,
-#: between libmvec's vector sin/cos (a few ulps) and glibc's scalar ones.
-STATE_REL_BOUND = 1e-9
+#: between libmvec's vector sin/cos (up to 3 ulps) and glibc's scalar ones, relative to
+#: max(|x|, 1): measured 2.4e-13 over 16 runs x 30,000 steps (docs/simd.md).
+STATE_REL_BOUND = 1e-11
 N_RUNS = 21          # not a multiple of the lane count: lanes refill and go idle
 
 
