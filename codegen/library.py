@@ -39,6 +39,7 @@ from ..model.dynamics import STATE_NAMES
 from ..model.parameters import Vehicle
 from . import simd as simd_lanes
 from .compilation import BuildResult, BuildSpec, bind, build, load
+from .simd import simd_supported
 
 #: Keys of a run's input dict, in the order of the C driver's inputs (x0 and xc0 are the
 #: initial state and controller state; the others are the step function's inputs of that name).
@@ -172,17 +173,6 @@ def capacity(n_steps: int, decimate: int) -> int:
 
 def _check_counts(n_steps, decimate) -> tuple[int, int]:
     return positive_int(n_steps, "n_steps"), positive_int(decimate, "decimate")
-
-
-def simd_supported() -> bool:
-    """Whether this CPU runs the lane-batched batch fast (AVX2 and FMA, or AVX-512).
-
-    Returns
-    -------
-    bool
-        False where the CPU flags cannot be read (then the scalar batch runs).
-    """
-    return simd_lanes.lane_isa() != "baseline"
 
 
 def default_threads() -> int:

@@ -48,7 +48,8 @@ from ..errors import InputError
 from .compilation import BuildResult, BuildSpec, bind, build, load
 
 __all__ = ["MATH_MODES", "ISAS", "DEFAULT_LANES", "emit_lane_step", "lane_spec", "flop_count", "ISA_NAMES",
-           "LaneLibrary", "lane_library", "lane_isa"]
+           "LaneLibrary", "lane_library", "lane_isa",
+           "simd_supported"]
 
 #: Transcendental implementations of the lane step (see the module docstring).
 MATH_MODES = ("libmvec", "exact")
@@ -351,6 +352,17 @@ def lane_isa() -> str:
     if {"avx512f", "avx512dq"} <= flags:
         return "avx512"
     return "avx2" if {"avx2", "fma"} <= flags else "baseline"
+
+
+def simd_supported() -> bool:
+    """Whether batches run in lanes by default: the CPU has AVX2 and FMA (or AVX-512).
+
+    Returns
+    -------
+    bool
+        False where the CPU flags cannot be read (then the scalar batch runs).
+    """
+    return lane_isa() != "baseline"
 
 
 class LaneLibrary:
