@@ -358,8 +358,10 @@ class CompiledStep:
         n_threads = default_threads() if n_threads is None else positive_int(n_threads, "n_threads")
         cap = capacity(n_steps, decimate)
         nx, ny, ns = self.sizes["x"], self.sizes["y"], self.sizes["x"] + self.sizes["y"]
-        x = np.full((n_runs, cap, nx), np.nan) if series else None
-        y = np.full((n_runs, cap, ny), np.nan) if series else None
+        # empty, not NaN-filled: the C drivers write rows 0..n_written-1 and the tail is set to NaN
+        # below (one pass over the series instead of two; 1000 runs' series are ~150 MB)
+        x = np.empty((n_runs, cap, nx)) if series else None
+        y = np.empty((n_runs, cap, ny)) if series else None
         x_final = np.empty((n_runs, nx))
         absmax, sumsq, n_stat = np.empty((n_runs, ns)), np.empty((n_runs, ns)), np.empty(n_runs, np.int64)
         n_written, n_done = np.empty(n_runs, np.int64), np.empty(n_runs, np.int64)
@@ -379,6 +381,9 @@ class CompiledStep:
                             stats_from=float(stats_from), n_written=_ptr(n_written), n_done=_ptr(n_done),
                             fail_code=_ptr(fail_code), fail_time=_ptr(fail_time))
             used = self._lib.batch(ctypes.byref(job), n_threads)
+        if series:
+            unwritten = np.arange(cap)[None, :] >= n_written[:, None]
+            x[unwritten], y[unwritten] = np.nan, np.nan
         with np.errstate(invalid="ignore", divide="ignore"):
             rms = np.sqrt(sumsq / n_stat[:, None])
         t = t0 + (np.arange(cap) * decimate) * dt
