@@ -7,6 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 from auvdepth.codegen import library, simd
+from auvdepth.control.gains import CONTROLLERS
 from auvdepth.control.reference import composite
 from auvdepth.errors import InputError
 from auvdepth.scripts.simulation.batch import run_batch
@@ -185,3 +186,16 @@ def test_lanes_are_faster_than_the_scalar_batch_side_by_side(vehicle):
             cs.batch(inp, s.n_steps, series=False, simd=lanes, n_threads=1)
             walls[lanes].append(time.perf_counter() - start)
     assert min(walls[False]) / min(walls[True]) > 1.5
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_every_controller_and_substeps_within_the_bound(vehicle, controller):
+    """The emitter is generic: each law (los-pid adds atan) and 2 RK4 sub-steps agree with the scalar batch."""
+    s = SimSettings(controller=controller, t_final=20.0, substeps=2 if controller == "pid" else 1)
+    unc = np.array([[1.0, 1.0], [1.3, 0.7], [0.8, 1.2]])
+    a = run_batch(vehicle, composite(), s, unc=unc, simd=False)
+    b = run_batch(vehicle, composite(), s, unc=unc, simd=True)
+    assert b.simd
+    np.testing.assert_array_equal(b.fail_code, a.fail_code)
+    np.testing.assert_array_equal(b.fail_time, a.fail_time)
+    assert np.nanmax(np.abs(b.x - a.x) / np.maximum(np.abs(a.x), 1.0)) < STATE_REL_BOUND
