@@ -341,3 +341,35 @@ AUV_EXPORT double auv_lane_mul_chain(int64_t n) {
     one = x;                                            /* keep the chain */
     return ticks;
 }
+
+/* Peak of the add/multiply ports: 12 independent chains of a = a*m + c (no
+ * FMA contraction: a multiply and an add) over K lanes, enough in flight to
+ * fill two vector ports through the 4-cycle latencies.  Returns flops per TSC
+ * tick, so the step's fraction of peak needs no core clock. */
+#define AUV_PEAK_BODY                                                          \
+    static volatile double vm = 1.0, vc = 0.0;                                 \
+    double a[12][K], m = vm, c = vc;                                           \
+    for (int j = 0; j < 12; j++)                                               \
+        for (int l = 0; l < K; l++) a[j][l] = 1.0 + j + l;                     \
+    uint64_t start = __rdtsc();                                                \
+    for (int64_t i = 0; i < n; i++)                                            \
+        for (int j = 0; j < 12; j++) {                                         \
+            _Pragma("omp simd")                                                \
+            for (int l = 0; l < K; l++) a[j][l] = a[j][l] * m + c;             \
+        }                                                                      \
+    double ticks = (double)(__rdtsc() - start);                                \
+    double sink = 0.0;                                                         \
+    for (int j = 0; j < 12; j++)                                               \
+        for (int l = 0; l < K; l++) sink += a[j][l];                           \
+    vc = sink * 0.0;                                                           \
+    return 2.0 * 12.0 * K * (double)n / ticks;
+
+static __attribute__((target("avx512f,avx512dq,avx2,fma"), noinline)) double peak_avx512(int64_t n) { AUV_PEAK_BODY }
+static __attribute__((target("avx2,fma"), noinline)) double peak_avx2(int64_t n) { AUV_PEAK_BODY }
+static __attribute__((noinline)) double peak_baseline(int64_t n) { AUV_PEAK_BODY }
+
+AUV_EXPORT double auv_lane_peak(int isa, int64_t n) {
+    int best = auv_lane_isa();
+    if (isa < 0 || isa > best) isa = best;
+    return isa == 2 ? peak_avx512(n) : isa == 1 ? peak_avx2(n) : peak_baseline(n);
+}

@@ -219,6 +219,14 @@ class CompiledStep:
     def _with_result(self, build_result: BuildResult) -> "CompiledStep":
         return CompiledStep(build_result, self.controller, self.substeps, self._lib, self._spec)
 
+    def lanes(self, math: str = "libmvec", ablate=frozenset()) -> "simd_lanes.LaneLibrary":
+        """The lane library of this step (:func:`auvdepth.codegen.simd.lane_library`; built or reused)."""
+        return simd_lanes.lane_library(self._spec.functions[0], self._spec.extra_key, math=math, ablate=ablate)
+
+    def stack(self, inputs) -> tuple:
+        """``(arrays, strides, n_runs)``: batch inputs as the C drivers take them (see :meth:`batch`)."""
+        return self._stack(inputs)
+
     def step(self, x, xc, t, ref, gains, unc, dist, p, opts):
         """One generated step, called from Python.
 
@@ -368,7 +376,7 @@ class CompiledStep:
         fail_code, fail_time = np.empty(n_runs, np.int32), np.empty(n_runs)
         use_simd = simd_supported() if simd is None else bool(simd)
         if use_simd:
-            lanes = simd_lanes.lane_library(self._spec.functions[0], self._spec.extra_key, math=math)
+            lanes = self.lanes(math)
             out = dict(x_out=x, y_out=y, x_final=x_final, absmax=absmax, sumsq=sumsq, n_stat=n_stat,
                        n_written=n_written, n_done=n_done, fail_code=fail_code, fail_time=fail_time)
             used = lanes.batch(n_runs, stacked, strides, t0, n_steps, decimate, cap, n_threads, out, stats_from,

@@ -386,6 +386,7 @@ class LaneLibrary:
         self._time_step = bind(lib, "auv_lane_time_step", _D, [_P, _P, ctypes.c_int, _I64])
         self._tsc = bind(lib, "auv_lane_tsc", ctypes.c_uint64, [])
         self._mul_chain = bind(lib, "auv_lane_mul_chain", _D, [_I64])
+        self._peak = bind(lib, "auv_lane_peak", _D, [ctypes.c_int, _I64])
         self._batch = bind(lib, "auv_lane_batch", ctypes.c_int,
                            [_I64, _P, _P, _D, _I64, _I64, _I64, ctypes.c_int, _P, _P, _P, _P, _P, _P, _D,
                             _P, _P, _P, _P, ctypes.c_int])
@@ -394,11 +395,20 @@ class LaneLibrary:
         """The CPU's time-stamp counter (``__rdtsc``)."""
         return self._tsc()
 
-    def mul_chain_ticks(self, n: int = 20_000_000) -> float:
-        """TSC ticks per multiplication of a dependent chain (4 core cycles each on Intel since Skylake)."""
-        return min(self._mul_chain(int(n)) for _ in range(5))
+    def mul_chain_ticks(self, n: int = 1_000_000, rounds: int = 50) -> float:
+        """TSC ticks per multiplication of a dependent chain (4 core cycles each on Intel since Skylake).
 
-    def step_cycles(self, inputs, strides, isa: str | None = None, reps: int = 2000) -> float:
+        The fastest of many short rounds counts: a round in which the thread was
+        preempted only reads slower.
+        """
+        return min(self._mul_chain(int(n)) for _ in range(rounds))
+
+    def peak_flops_per_tick(self, isa: str | None = None, n: int = 20_000, rounds: int = 50) -> float:
+        """Measured add/multiply peak in flops per TSC tick (independent chains; the fastest round counts)."""
+        level = -1 if isa is None else ISA_NAMES.index(isa)
+        return max(self._peak(level, int(n)) for _ in range(rounds))
+
+    def step_cycles(self, inputs, strides, isa: str | None = None, reps: int = 500, rounds: int = 20) -> float:
         """TSC cycles of one lane-step call (K runs), the lanes loaded with the first K runs.
 
         Parameters
@@ -407,12 +417,14 @@ class LaneLibrary:
             As for :meth:`batch` (at least one run).
         isa : str, optional
         reps : int
-            Calls timed (the fastest of five rounds counts).
+            Calls timed per round.
+        rounds : int
+            Rounds; the fastest counts (a preempted round only reads slower).
         """
         ptrs = (ctypes.c_void_p * len(inputs))(*(a.ctypes.data for a in inputs))
         stride = np.asarray(strides, dtype=np.int64)
         level = -1 if isa is None else ISA_NAMES.index(isa)
-        return min(self._time_step(ptrs, stride.ctypes.data, level, int(reps)) for _ in range(5))
+        return min(self._time_step(ptrs, stride.ctypes.data, level, int(reps)) for _ in range(rounds))
 
     def batch(self, n_runs, inputs, strides, t0, n_steps, decimate, capacity, n_threads, out, stats_from,
               isa=None) -> int:

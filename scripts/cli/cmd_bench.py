@@ -83,10 +83,10 @@ def _floor(v, args):
     print(f"{'lane step alone, cycles per run-step':40s} " + " ".join(f"{isa:>10s}" for isa in c))
     for probe in next(iter(c.values())):
         print(f"  {probe:38s} " + " ".join(f"{c[isa][probe]:10.1f}" for isa in c))
-    print(f"{'  arithmetic fraction of peak':40s} " + " ".join(f"{r['arith_fraction_of_peak'][isa]:10.1%}"
-                                                          for isa in c)
-          + "   (peak " + ", ".join(f"{isa} {p}" for isa, p in r["peak_flops_per_cycle"].items())
-          + " flops/cycle without FMA)")
+    print(f"{'  add/mul peak measured, flops per cycle':40s} "
+          + " ".join(f"{r['peak_flops_per_cycle'][isa]:10.1f}" for isa in c))
+    print(f"{'  arithmetic fraction of that peak':40s} "
+          + " ".join(f"{r['arith_fraction_of_peak'][isa]:10.1%}" for isa in c))
     for rng, by_isa in r["ulp_differences"].items():
         for isa, d in by_isa.items():
             print(f"libmvec vs glibc scalar, {isa}, x in {rng}: " + ", ".join(

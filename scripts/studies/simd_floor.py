@@ -7,7 +7,10 @@
   clock against the TSC from a dependent chain of multiplications (4 core
   cycles each on Intel cores since Skylake): perf's cycle counter is not
   available in this VM, so core cycles are TSC cycles scaled by that ratio;
-- the core cycles of one lane-step call (K runs, the lane step alone, no
+- the add/multiply peak, measured (independent chains of multiply-add over
+  the lanes, flops per TSC tick: so the fraction of peak needs no core clock
+  and includes any AVX-512 clock reduction);
+- the TSC ticks and core cycles of one lane-step call (K runs, the lane step alone, no
   bookkeeping) for each instruction set the CPU has, and of two probes in
   which the transcendentals become the identity, and then the divisions
   multiplications too (wrong numbers, the same instruction stream otherwise):
@@ -27,17 +30,13 @@ import numpy as np
 
 from ...codegen import simd
 from ...codegen.library import compiled_step
+from ...control.closed_loop import closed_loop_step
 from ...control.reference import PRESET_T_FINAL, composite
 from ...model.parameters import Vehicle
 from ..simulation.settings import SimSettings, step_inputs
 
-__all__ = ["run_floor", "ulp_differences", "state_agreement", "PEAK_FLOPS_PER_CYCLE"]
+__all__ = ["run_floor", "ulp_differences", "state_agreement"]
 
-#: Double-precision adds or multiplies per core cycle without FMA, by
-#: instruction set: two vector ports (0 and 5, or the fused 0+1 and 5 for
-#: 512 bits) times the lanes of a vector.  The probe without divisions and
-#: transcendentals exceeds 8 per cycle with AVX-512, so this core has the second 512-bit port.
-PEAK_FLOPS_PER_CYCLE = {"avx2": 8, "avx512": 16, "baseline": 4}
 #: Latency of a dependent double multiplication, core cycles (Skylake to Golden Cove).
 MUL_LATENCY = 4
 #: Probes: the step, without its transcendentals (sin -> identity), and without
@@ -133,39 +132,8 @@ def state_agreement(vehicle: Vehicle, n_runs: int = 16, seed: int = 0) -> dict:
                                   and np.array_equal(a.fail_time, b.fail_time, equal_nan=True))}
 
 
-def run_floor(vehicle: Vehicle, controller: str = "backstepping-ndo", n_runs: int = 64) -> dict:
-    """Measure the floor of the lane step (module docstring).
-
-    Parameters
-    ----------
-    vehicle : Vehicle
-    controller : str
-    n_runs : int
-        Runs of the single-thread batch (300 s composite each).
-
-    Returns
-    -------
-    dict
-        ``ops`` (flop_count), ``tsc_ghz``, ``core_ghz``, ``lanes``, ``isa``, ``cycles_per_lane_step``
-        ({isa: {probe: core cycles per run-step}}), ``batch_cycles_per_step`` (SIMD batch,
-        one thread, bookkeeping included), ``scalar_run_cycles_per_step``,
-        ``scalar_run_us_per_step``, ``arith_fraction_of_peak`` (per ISA: arithmetic flops per
-        cycle of the full lane step over :data:`PEAK_FLOPS_PER_CYCLE`), ``ulp_differences``
-        (:func:`ulp_differences`), ``state_agreement`` (:func:`state_agreement`).
-    """
-    settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
-    cs = compiled_step(vehicle, controller, settings.substeps)
-    f, key = cs._spec.functions[0], cs._spec.extra_key
-    inputs = step_inputs(vehicle, composite(), settings)
-    stacked, strides, _ = cs._stack([inputs])
-    libs = {name: simd.lane_library(f, key, ablate=frozenset(a)) for name, a in _PROBES.items()}
-    ghz = _tsc_ghz(libs["full"])
-    core_per_tsc = MUL_LATENCY / libs["full"].mul_chain_ticks()     # core cycles per TSC tick
-    isas = ("avx2", "avx512") if simd.lane_isa() == "avx512" else (simd.lane_isa(),)
-    k = libs["full"].lanes
-    cycles = {isa: {name: lib.step_cycles(stacked, strides, isa) / k * core_per_tsc for name, lib in libs.items()}
-              for isa in isas}
-
+def _batch_and_run_per_step(cs, inputs, settings, n_runs) -> tuple:
+    """Seconds per run-step of a one-thread lane batch and of the scalar whole run (fastest of a few)."""
     rng = np.random.default_rng(0)
     batch_inputs = dict(inputs, unc=rng.uniform(0.7, 1.3, size=(n_runs, 2)))
     cs.batch(batch_inputs, 10, series=False, n_threads=1)
@@ -179,16 +147,55 @@ def run_floor(vehicle: Vehicle, controller: str = "backstepping-ndo", n_runs: in
         start = time.perf_counter()
         cs.run(inputs, settings.n_steps)
         run_best = min(run_best, (time.perf_counter() - start) / settings.n_steps)
-    ops = simd.flop_count(f)
+    return best, run_best
+
+
+def run_floor(vehicle: Vehicle, controller: str = "backstepping-ndo", n_runs: int = 64) -> dict:
+    """Measure the floor of the lane step (module docstring).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    controller : str
+    n_runs : int
+        Runs of the single-thread batch (300 s composite each).
+
+    Returns
+    -------
+    dict
+        ``ops`` (flop_count), ``tsc_ghz``, ``core_ghz`` (from the multiplication chain),
+        ``lanes``, ``isa``, ``ticks_per_lane_step`` ({isa: {probe: TSC ticks per run-step}}),
+        ``cycles_per_lane_step`` (the same in core cycles), ``peak_flops_per_tick`` and
+        ``peak_flops_per_cycle`` (measured, per ISA), ``arith_fraction_of_peak`` (per ISA: the
+        full step's add/sub/mul per tick over the measured peak), ``batch_ns_per_step`` and
+        ``batch_cycles_per_step`` (SIMD batch, one thread, bookkeeping included),
+        ``scalar_run_us_per_step``, ``scalar_run_cycles_per_step``, ``ulp_differences``
+        (:func:`ulp_differences`), ``state_agreement`` (:func:`state_agreement`).
+    """
+    settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
+    cs = compiled_step(vehicle, controller, settings.substeps)
+    inputs = step_inputs(vehicle, composite(), settings)
+    stacked, strides, _ = cs.stack([inputs])
+    libs = {name: cs.lanes(ablate=frozenset(a)) for name, a in _PROBES.items()}
+    full = libs["full"]
+    ghz = _tsc_ghz(full)
+    isas = ("avx2", "avx512") if simd.lane_isa() == "avx512" else (simd.lane_isa(),)
+    k = full.lanes
+    ticks = {isa: {name: lib.step_cycles(stacked, strides, isa) / k for name, lib in libs.items()} for isa in isas}
+    peak = {isa: full.peak_flops_per_tick(isa) for isa in isas}
+    core_per_tsc = MUL_LATENCY / full.mul_chain_ticks()              # core cycles per TSC tick
+    ops = simd.flop_count(closed_loop_step(vehicle, controller, settings.substeps))
+    batch_s, run_s = _batch_and_run_per_step(cs, inputs, settings, n_runs)
+    for t in ticks.values():
+        t["transcendentals"] = t["full"] - t["no_transcendental"]
+        t["divisions"] = t["no_transcendental"] - t["no_div_no_transcendental"]
     core_ghz = ghz * core_per_tsc
-    for c in cycles.values():
-        c["transcendentals"] = c["full"] - c["no_transcendental"]
-        c["divisions"] = c["no_transcendental"] - c["no_div_no_transcendental"]
     return {"ops": ops, "tsc_ghz": ghz, "core_ghz": core_ghz, "lanes": k, "isa": simd.lane_isa(),
-            "cycles_per_lane_step": cycles,
-            "batch_cycles_per_step": best * 1e9 * core_ghz, "batch_ns_per_step": best * 1e9,
-            "scalar_run_cycles_per_step": run_best * 1e9 * core_ghz, "scalar_run_us_per_step": run_best * 1e6,
-            "arith_fraction_of_peak": {isa: ops["arith"] / c["full"] / PEAK_FLOPS_PER_CYCLE[isa]
-                                       for isa, c in cycles.items()},
-            "peak_flops_per_cycle": {isa: PEAK_FLOPS_PER_CYCLE[isa] for isa in isas},
+            "ticks_per_lane_step": ticks,
+            "cycles_per_lane_step": {isa: {n: v * core_per_tsc for n, v in t.items()} for isa, t in ticks.items()},
+            "peak_flops_per_tick": peak,
+            "peak_flops_per_cycle": {isa: p / core_per_tsc for isa, p in peak.items()},
+            "arith_fraction_of_peak": {isa: ops["arith"] / t["full"] / peak[isa] for isa, t in ticks.items()},
+            "batch_ns_per_step": batch_s * 1e9, "batch_cycles_per_step": batch_s * 1e9 * core_ghz,
+            "scalar_run_us_per_step": run_s * 1e6, "scalar_run_cycles_per_step": run_s * 1e9 * core_ghz,
             "ulp_differences": ulp_differences(), "state_agreement": state_agreement(vehicle)}
