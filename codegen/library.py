@@ -29,12 +29,13 @@ import ctypes
 import dataclasses
 import json
 import os
+import warnings
 from importlib import resources
 
 import numpy as np
 
 from ..control.closed_loop import OPT_NAMES, OUTPUT_NAMES, closed_loop_step
-from ..errors import InputError, positive_int
+from ..errors import BuildError, InputError, positive_int
 from ..model.dynamics import STATE_NAMES
 from ..model.parameters import Vehicle
 from . import simd as simd_lanes
@@ -223,6 +224,17 @@ class CompiledStep:
         """The lane library of this step (:func:`auvdepth.codegen.simd.lane_library`; built or reused)."""
         return simd_lanes.lane_library(self._spec.functions[0], self._spec.extra_key, math=math, ablate=ablate)
 
+    def _lanes_or_none(self, math: str, required: bool):
+        """The lane library; by default (not ``required``) None with a warning if it cannot be built."""
+        try:
+            return self.lanes(math)
+        except BuildError as err:
+            if required:
+                raise
+            warnings.warn(f"the SIMD lane library could not be built, running the scalar batch "
+                          f"(simd=False silences this): {str(err).splitlines()[0]}", RuntimeWarning, stacklevel=3)
+            return None
+
     def stack(self, inputs) -> tuple:
         """``(arrays, strides, n_runs)``: batch inputs as the C drivers take them (see :meth:`batch`)."""
         return self._stack(inputs)
@@ -375,8 +387,9 @@ class CompiledStep:
         n_written, n_done = np.empty(n_runs, np.int64), np.empty(n_runs, np.int64)
         fail_code, fail_time = np.empty(n_runs, np.int32), np.empty(n_runs)
         use_simd = simd_supported() if simd is None else bool(simd)
+        lanes = self._lanes_or_none(math, required=simd is not None) if use_simd else None
+        use_simd = lanes is not None
         if use_simd:
-            lanes = self.lanes(math)
             out = dict(x_out=x, y_out=y, x_final=x_final, absmax=absmax, sumsq=sumsq, n_stat=n_stat,
                        n_written=n_written, n_done=n_done, fail_code=fail_code, fail_time=fail_time)
             used = lanes.batch(n_runs, stacked, strides, t0, n_steps, decimate, cap, n_threads, out, stats_from,

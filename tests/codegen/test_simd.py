@@ -9,7 +9,7 @@ import pytest
 from auvdepth.codegen import library, simd
 from auvdepth.control.gains import CONTROLLERS
 from auvdepth.control.reference import composite
-from auvdepth.errors import InputError
+from auvdepth.errors import BuildError, InputError
 from auvdepth.scripts.simulation.batch import run_batch
 from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
 from auvdepth.scripts.studies.simd_floor import ulp_differences
@@ -199,3 +199,18 @@ def test_every_controller_and_substeps_within_the_bound(vehicle, controller):
     np.testing.assert_array_equal(b.fail_code, a.fail_code)
     np.testing.assert_array_equal(b.fail_time, a.fail_time)
     assert np.nanmax(np.abs(b.x - a.x) / np.maximum(np.abs(a.x), 1.0)) < STATE_REL_BOUND
+
+
+def test_default_falls_back_to_scalar_with_a_warning_when_lanes_cannot_build(vehicle, monkeypatch):
+    """A toolchain without libmvec: the default batch warns and runs scalar; simd=True raises the BuildError."""
+    def broken(*args, **kwargs):
+        raise BuildError("compiling 'cl_x_lanes' failed (exit code 1); full log: /nowhere")
+    cs = library.compiled_step(vehicle, "backstepping-ndo")
+    monkeypatch.setattr(library.CompiledStep, "lanes", broken)
+    s = SimSettings(t_final=1.0)
+    inp = [step_inputs(vehicle, composite(), s)]
+    with pytest.warns(RuntimeWarning, match="scalar batch"):
+        b = cs.batch(inp, s.n_steps)
+    assert not b.simd and b.fail_code.tolist() == [0]
+    with pytest.raises(BuildError):
+        cs.batch(inp, s.n_steps, simd=True)
