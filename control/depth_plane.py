@@ -43,6 +43,9 @@ def depth_plane_terms(x, p):
     M_uwf) u w + (M_uqf - Z_qdot) u q + M_ww w|w| + M_qq q|q| - m z_G w q -
     z_G W sin(theta) + x_B B cos(theta), all over I_yy - M_qdot.
     """
+    # The paper's depth plane has a constant I_yy: with the vehicle file's counterweight-inertia switch on,
+    # the plant's I_yy(x_m) differs from the controller's model, and that difference is part of d.
+    p = dict(p, counterweight_inertia=0.0)
     x_G = ca.SX.sym("x_G")
     q_dot = ca.SX.sym("q_dot")
     # eq. 11 assumptions: u_dot = w_dot = p = v = r = phi = 0 (and the other accelerations drop out)

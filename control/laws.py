@@ -1,4 +1,4 @@
-"""Depth control laws as CasADi expressions: NDO + backstepping (eqs. 14-26) and two baselines.
+"""Depth control laws as CasADi expressions: NDO + backstepping (eqs. 14-26) and three baselines.
 
 Every law maps the measured 6-DOF state, the controller state, the time and
 the reference table to a desired centre-of-gravity position ``x_G`` (the
@@ -16,13 +16,15 @@ import casadi as ca
 
 from ..errors import InputError
 from ..model.dynamics import IX, kinematics
+from . import los_smc
 from .depth_plane import depth_plane_terms
 from .reference import reference_expressions
 
-CONTROLLERS = ("backstepping-ndo", "backstepping", "los-pid", "pid")
+CONTROLLERS = ("backstepping-ndo", "backstepping", "los-smc", "los-pid", "pid")
 #: Gains per law family, in gain-vector order (the vector has N_GAINS slots).
 GAIN_NAMES = {
     "backstepping": ("k1", "k2", "k3", "L", "U0"),
+    "los-smc": los_smc.GAIN_NAMES,
     "los-pid": ("Kp", "Ki", "Kd", "lookahead", "theta_max"),
     "pid": ("Kz", "Kzi", "Kzd", "Kp", "Ki", "Kd", "theta_max"),
 }
@@ -30,6 +32,7 @@ GAIN_NAMES = {
 #: (grid search on the constant 20 m case, see auvdepth.control.tuning and the README).
 DEFAULT_GAINS = {
     "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
+    "los-smc": {"lambda": 0.5, "K": 1.0, "Phi": 1.0, "lookahead": 2.0, "theta_max": 1.2},
     "los-pid": {"Kp": 0.48, "Ki": 0.16, "Kd": 0.1, "lookahead": 2.0, "theta_max": 1.2},
     "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.12, "Ki": 0.04, "Kd": 0.05, "theta_max": 1.1},
 }
@@ -168,6 +171,12 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
         x_G = (-k3 * beta - f_q + q_d_dot - alpha - use_ndo * d_hat) / g_q   # eq. 26
         diag.update(theta_d=theta_d, theta_d_dot=theta_d_dot, alpha=alpha, beta=beta, q_d=q_d, q_d_dot=q_d_dot,
                     d_hat=d_hat)
+        return x_G, ca.vertcat(0, 0), diag
+
+    if fam == "los-smc":                                            # the paper's comparison (reconstruction)
+        s = ca.vertcat(x, t)
+        x_G, smc = los_smc.los_smc_x_G(x, e, s, ca.vertcat(assumed_state_derivative(x), 1), f_q, g_q, gains)
+        diag.update(smc)
         return x_G, ca.vertcat(0, 0), diag
 
     # Baselines (reconstructions, see README): desired pitch, then a PID pitch loop on x_G.

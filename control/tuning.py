@@ -1,7 +1,9 @@
 """Honest tuning of the baseline controllers on the constant-depth case.
 
 The paper compares against Tran et al. (2019), whose law it does not print,
-so the baselines here are reconstructions (:mod:`auvdepth.control.laws`).
+so the baselines here are reconstructions: ``los-smc`` of that law
+(:mod:`auvdepth.control.los_smc`), and this project's ``los-pid`` and ``pid``
+(:mod:`auvdepth.control.laws`).
 To compare fairly they are tuned by a grid search on the case they are
 designed for, the constant-depth dive of Fig. 5 (20 m from rest, 100 s),
 with one cost fixed before looking at the results:
@@ -25,11 +27,15 @@ from .simulate import SimSettings
 
 #: Grids per baseline (gain name -> candidate values).
 GRIDS = {
+    "los-smc": {"lambda": (0.25, 0.5, 1.0, 2.0), "K": (0.25, 0.5, 1.0, 2.0), "Phi": (0.1, 0.3, 1.0),
+                "lookahead": (1.0, 2.0, 3.0, 4.0), "theta_max": (1.0, 1.1, 1.2)},
     "los-pid": {"Kp": (0.12, 0.24, 0.48), "Ki": (0.04, 0.08, 0.16), "Kd": (0.1, 0.2, 0.4),
                 "lookahead": (2.0, 3.0, 4.0, 6.0), "theta_max": (1.0, 1.1, 1.2)},
     "pid": {"Kz": (0.3, 0.5, 0.8), "Kzi": (0.0, 0.001), "Kzd": (0.0, 0.5, 1.0), "Kp": (0.12, 0.24, 0.48),
             "Ki": (0.02, 0.04, 0.08), "Kd": (0.05, 0.1, 0.2), "theta_max": (1.0, 1.1, 1.2)},
 }
+# los-smc: the boundary layer Phi stops at 1 rad/s.  A wider layer is never left in the dive, and the law
+# is then a linear pitch loop, not a sliding-mode one (Phi = 3 costs the same within 0.01 %).
 OVERSHOOT_WEIGHT_S = 100.0
 TUNING_DEPTH_M = CONSTANT_DEPTH_M
 TUNING_T_FINAL_S = 100.0
@@ -42,7 +48,7 @@ def tune_baseline(vehicle, controller: str, grid: dict | None = None, top: int =
     ----------
     vehicle : Vehicle
     controller : str
-        ``los-pid`` or ``pid``.
+        A key of :data:`GRIDS`: ``los-smc``, ``los-pid`` or ``pid``.
     grid : dict, optional
         Gain name -> candidate values (default :data:`GRIDS`); names not in
         the grid keep their default.

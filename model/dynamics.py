@@ -73,6 +73,36 @@ def kinematics(x):
     return ca.vertcat(ca.mtimes(J1, nu1), ca.mtimes(J2, nu2))
 
 
+def counterweight_inertias(p, x_m):
+    """Pitch and yaw inertias about the origin with the counterweight at ``x_m``.
+
+    Parameters
+    ----------
+    p : mapping
+        Parameters by flat name (floats or SX).
+    x_m : float or casadi.SX
+        Counterweight position, m.
+
+    Returns
+    -------
+    tuple
+        ``(I_yy, I_zz)``: the file's values when ``counterweight_inertia`` is 0 (the paper's model: I_yy
+        constant), else ``I_yy + m_m x_m**2`` and ``I_zz + m_m x_m**2`` (parallel axis, the counterweight
+        as a point mass on the x axis; the file's I_yy, I_zz are those at x_m = 0).
+
+    Notes
+    -----
+    The rate term dI_yy/dt q = 2 m_m x_m x_m_dot q, and the shifter's reaction, are left out, as the paper
+    leaves out every x_m_dot term.  A numeric 0 switch returns the file's values untouched, so the default
+    vehicle's expressions (and results) are exactly those without the option.
+    """
+    on = p["counterweight_inertia"]
+    if not isinstance(on, ca.SX) and on == 0:
+        return p["I_yy"], p["I_zz"]
+    extra = on * p["m_m"] * x_m**2
+    return p["I_yy"] + extra, p["I_zz"] + extra
+
+
 def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0)):
     """Residual of the dynamics, eq. 2 (LHS) minus eq. 3 (RHS), all six rows.
 
@@ -118,27 +148,34 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0)):
     cf, sf, ct, st = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th)
     a = ca.fabs
 
+    I_yy, I_zz = counterweight_inertias(p, x_m)
     # eq. 2a-2f, left-hand sides (rigid body)
     lhs = ca.vertcat(
         m * (ud - v * r + w * q - x_G * (q**2 + r**2) + y_G * (pp * q - rd) + z_G * (pp * r + qd)),
         m * (vd - w * pp + uu * r - y_G * (r**2 + pp**2) + z_G * (q * r - pd) + x_G * (q * pp + rd)),
         m * (wd - uu * q + v * pp - z_G * (pp**2 + q**2) + x_G * (r * pp - qd) + y_G * (r * q + pd)),
-        p["I_xx"] * pd + (p["I_zz"] - p["I_yy"]) * q * r
+        p["I_xx"] * pd + (I_zz - I_yy) * q * r
         + m * (y_G * (wd - uu * q + v * pp) - z_G * (vd - w * pp + uu * r)),
-        p["I_yy"] * qd + (p["I_xx"] - p["I_zz"]) * r * pp
+        I_yy * qd + (p["I_xx"] - I_zz) * r * pp
         + m * (z_G * (ud - v * r + w * q) - x_G * (wd - uu * q + v * pp)),
-        p["I_zz"] * rd + (p["I_yy"] - p["I_xx"]) * pp * q
+        I_zz * rd + (I_yy - p["I_xx"]) * pp * q
         + m * (x_G * (vd - w * pp + uu * r) - y_G * (ud - v * r + w * q)))
 
-    Xu, Yv, Zw, Yr, Zq = p["X_udot"], p["Y_vdot"], p["Z_wdot"], p["Y_rdot"], p["Z_qdot"]
+    Xu, Yv, Zw = p["X_udot"], p["Y_vdot"], p["Z_wdot"]
     Mw, Nv, Mq, Nr, Kp = p["M_wdot"], p["N_vdot"], p["M_qdot"], p["N_rdot"], p["K_pdot"]
+    Yrd, Zqd = p["Y_rdot"], p["Z_qdot"]            # the mass matrix's own entries (Y_rdot r_dot, Z_qdot q_dot)
+    # The Munk / added-mass Coriolis terms below are Fossen's C_A(nu) (2011, eq. 6.43), built from the
+    # symmetric part of M_A: Y_rdot pairs with N_vdot and Z_qdot with M_wdot.  For a symmetric file
+    # (Prestero's, the default) (a + a)/2 == a exactly, so nothing changes; for an asymmetric one this
+    # keeps nu' C_A nu = 0 (added mass stores kinetic energy, it does no work).
+    Yr, Zq = (Yrd + Nv) / 2, (Zqd + Mw) / 2
     # eq. 3a-3f, external forces and moments (rudder force/moment zero)
     X = (Xu * ud + Zw * w * q + Zq * q**2 - Yv * v * r - Yr * r**2 + p["X_uu"] * uu * a(uu)
          - (W - B) * st + X_prop)                                                           # 3a
-    Y = (Yv * vd + Yr * rd + Xu * uu * r - Zw * w * pp - Zq * pp * q + p["Y_vv"] * v * a(v)
+    Y = (Yv * vd + Yrd * rd + Xu * uu * r - Zw * w * pp - Zq * pp * q + p["Y_vv"] * v * a(v)
          + p["Y_rr"] * r * a(r) + (p["Y_uvl"] + p["Y_uvf"]) * uu * v + p["Y_urf"] * uu * r
          + (W - B) * ct * sf)                                                               # 3b
-    Z = (Zw * wd + Zq * qd - Xu * uu * q + Yv * v * pp + Yr * r * pp + p["Z_ww"] * w * a(w)
+    Z = (Zw * wd + Zqd * qd - Xu * uu * q + Yv * v * pp + Yr * r * pp + p["Z_ww"] * w * a(w)
          + p["Z_qq"] * q * a(q) + (p["Z_uwl"] + p["Z_uwf"]) * uu * w + p["Z_uqf"] * uu * q
          + (W - B) * ct * cf)                                                               # 3c
     K = (Kp * pd + (Zw - Yv) * w * v + (Zq + Yr) * v * q - (Zq + Yr) * w * r + (Nr - Mq) * q * r
@@ -209,6 +246,10 @@ def mass_matrix_min_eigenvalue(p_vector, x_m_values) -> float:
     """
     import numpy as np
     f = mass_matrix_function()
+    # With the switch off: the counterweight's inertia adds m_m x_m^2 >= 0 on the diagonal, so the affine
+    # part's smallest eigenvalue (at the ends of the travel) bounds the whole travel from below.
+    p_vector = list(p_vector)
+    p_vector[PARAM_NAMES.index("counterweight_inertia")] = 0.0
     worst = float("inf")
     for x_m in x_m_values:
         M = np.array(f(x_m, p_vector))

@@ -24,7 +24,7 @@ from . import mechanisms
 SCHEMA: dict[str, tuple[str, ...]] = {
     "environment": ("rho", "g"),
     "rigid_body": ("m_h", "l_hx", "l_hy", "l_hz", "m_m", "I_xx", "I_yy", "I_zz"),
-    "counterweight": ("x_m_min", "x_m_max", "x_m_rate_max"),
+    "counterweight": ("x_m_min", "x_m_max", "x_m_rate_max", "counterweight_inertia"),
     "ballast": ("V_fix", "l_fix", "S_c", "l_c", "x_p"),
     "drag": ("X_uu", "Y_vv", "Z_ww", "Y_rr", "Z_qq", "M_ww", "N_vv", "M_qq", "N_rr", "K_pp"),
     "added_mass": ("X_udot", "Y_vdot", "Z_wdot", "Y_rdot", "Z_qdot", "M_wdot", "N_vdot",
@@ -40,6 +40,13 @@ PARAM_NAMES: tuple[str, ...] = tuple(n for names in SCHEMA.values() for n in nam
 #: Flat parameter name -> the TOML table it belongs in.
 TABLE_OF = {n: t for t, names in SCHEMA.items() for n in names}
 _TOP_LEVEL = ("name",)
+
+#: Parameters a file may leave out, with their default.  ``counterweight_inertia`` switches on the
+#: counterweight's own contribution to the pitch and yaw inertias, I_yy(x_m) = I_yy + m_m x_m**2 (and
+#: I_zz), as a point mass; 0 (off) is the paper's model, where I_yy is constant.  Absent from older files.
+OPTIONAL = {"counterweight_inertia": 0.0}
+#: Parameters that are switches (0 = off, 1 = on); the file may write them as true / false.
+_SWITCHES = ("counterweight_inertia",)
 
 #: Strictly positive parameters (name -> what it is, for the message).
 _POSITIVE = {
@@ -206,6 +213,8 @@ def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
                 raise VehicleError(f"{path}: unknown key '{key}.{name}'{hint}")
             params[name] = _number(path, key, name, v)
 
+    for name, default in OPTIONAL.items():
+        params.setdefault(name, default)
     missing = [f"{TABLE_OF[n]}.{n}" for n in PARAM_NAMES if n not in params]
     if missing:
         raise VehicleError(f"{path}: missing key(s) {', '.join(missing)}; every parameter must be given "
@@ -221,6 +230,10 @@ def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
 def _number(path, table, name, v):
     if name == "x_p" and v == "neutral":
         return v
+    if name in _SWITCHES:
+        if isinstance(v, bool) or v in (0, 1):
+            return float(v)
+        raise VehicleError(f"{path}: '{table}.{name}' must be true or false (or 1 / 0), got {v!r}")
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         extra = ' or the string "neutral"' if name == "x_p" else ""
         raise VehicleError(f"{path}: '{table}.{name}' must be a number{extra}, got {type(v).__name__} {v!r}")
@@ -261,6 +274,9 @@ def _check_physical(p: dict, path) -> None:
     # The mass matrix (rigid body + added mass, with the counterweight anywhere in its travel) must be
     # positive definite: M is affine in x_m, so checking both ends of the travel covers it.
     from .dynamics import mass_matrix_min_eigenvalue
+    for name in _SWITCHES:
+        if p[name] not in (0.0, 1.0):
+            _fail(path, name, f"= {p[name]:g}: a switch must be 0 (off) or 1 (on)")
     lam = mass_matrix_min_eigenvalue([p[n] for n in PARAM_NAMES], (p["x_m_min"], p["x_m_max"]))
     if not lam > 0:
         _fail(path, "m_m", f"= {p['m_m']:g} kg with the CG offsets (l_hz = {p['l_hz']:g} m) and travel "

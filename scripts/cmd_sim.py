@@ -23,7 +23,8 @@ def add_parser(sub):
     p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
                    help="constant | composite | uncertain | FILE.toml")
     p.add_argument("--controller", default=d.controller,
-                   help="backstepping-ndo (default) | backstepping (no NDO) | los-pid | pid")
+                   help="backstepping-ndo (default) | backstepping (no NDO) | los-smc (LOS + SMC, a "
+                        "reconstruction of Tran et al. 2019) | los-pid | pid")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28")
     p.add_argument("--uncertainty", type=float, default=None, metavar="F",

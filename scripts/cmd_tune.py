@@ -1,14 +1,15 @@
 """``auvdepth tune``: grid-search the baseline controllers' gains on the constant-depth case."""
 
+from ..control.tuning import GRIDS
 from ..model import load_vehicle
 from .common import add_json, add_vehicle, emit_json
 
 
 def add_parser(sub):
     """Register this subcommand on the argparse subparsers ``sub``."""
-    p = sub.add_parser("tune", help="tune the baseline controllers (los-pid, pid) on the constant-depth case")
-    p.add_argument("--controller", action="append", choices=("los-pid", "pid"),
-                   help="baseline to tune (default both)")
+    p = sub.add_parser("tune", help=f"tune the baseline controllers ({', '.join(GRIDS)}) on the constant-depth case")
+    p.add_argument("--controller", action="append", choices=tuple(GRIDS),
+                   help="baseline to tune (default all)")
     add_vehicle(p)
     add_json(p)
     p.set_defaults(run=run)
@@ -18,7 +19,7 @@ def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     from ..control.tuning import tune_baseline
     vehicle = load_vehicle(args.vehicle)
-    out = [tune_baseline(vehicle, c) for c in (args.controller or ["los-pid", "pid"])]
+    out = [tune_baseline(vehicle, c) for c in (args.controller or list(GRIDS))]
     if args.json:
         emit_json(out)
         return 0

@@ -14,7 +14,7 @@ from auvdepth.control.depth_plane import depth_plane_function, depth_plane_terms
 from auvdepth.control.simulate import SimSettings, gain_vector, simulate_interpreted, step_inputs
 from auvdepth.errors import InputError
 from auvdepth.model import load_vehicle, mechanisms, plant_ode
-from auvdepth.model.dynamics import IX
+from auvdepth.model.dynamics import IX, dynamics_residual
 
 
 @pytest.fixture(scope="module")
@@ -46,10 +46,37 @@ def test_depth_plane_derived_equals_eq11(vehicle):
         assert_allclose([fq, gq], [fq11, gq11], rtol=1e-10, atol=1e-12)
 
 
+def _q_dot_depth_plane(x, x_G, p):
+    """q_dot of the depth-plane model (eq. 10 with eq. 11's assumptions), solved numerically from the pitch
+    row of the 6-DOF residual: R is affine in q_dot, so two evaluations give the root."""
+    xa = np.array(x, dtype=float)
+    for name in ("phi", "v", "p", "r"):
+        xa[IX[name]] = 0.0
+    u = [mechanisms.counterweight_for_x_G(p, x_G), 0.0]
+    R0, R1 = (float(dynamics_residual(ca.DM(xa), ca.DM([0, 0, 0, 0, qd, 0]), ca.DM(u), p)[4]) for qd in (0, 1))
+    return -R0 / (R1 - R0)
+
+
 def test_depth_plane_affine_in_x_G(vehicle):
-    x = ca.SX.sym("x", 12)
-    f_q, g_q = depth_plane_terms(x, vehicle.params)
-    assert ca.depends_on(g_q, x[IX["theta"]]) and not ca.depends_on(f_q, x[IX["phi"]])
+    """Eq. 12: the depth-plane q_dot is affine in x_G (zero second difference, and equal to f_q + g_q x_G);
+    the full 6-DOF plant's is not, since x_G also enters its mass matrix (the part that goes into d)."""
+    p = vehicle.params
+    dp, plant = depth_plane_function(vehicle), plant_ode(vehicle)
+    rng = np.random.default_rng(4)
+    h = 0.01                                                      # m of x_G (the travel gives +-0.033 m)
+    worst_plant = 0.0
+    for _ in range(50):
+        x = rng.uniform(-1, 1, 12) * np.array([5, 5, 20, 0.3, 1.0, 3, 0.3, 0.2, 0.3, 0.3, 0.4, 0.3])
+        x[IX["u"]] += 1.2
+        q_dp = [_q_dot_depth_plane(x, k * h, p) for k in (-1, 0, 1)]
+        slope = (q_dp[2] - q_dp[0]) / (2 * h)
+        assert abs(q_dp[0] - 2 * q_dp[1] + q_dp[2]) < 1e-12 * (1 + abs(slope))
+        fq, gq = (float(v) for v in dp(x))
+        assert_allclose(q_dp, [fq + gq * k * h for k in (-1, 0, 1)], rtol=1e-10, atol=1e-12)
+        q_6 = [float(plant(x, [mechanisms.counterweight_for_x_G(p, k * h), 25.0])[IX["q"]]) for k in (-1, 0, 1)]
+        second = abs(q_6[0] - 2 * q_6[1] + q_6[2]) / abs(q_6[2] - q_6[0])
+        worst_plant = max(worst_plant, second)
+    assert worst_plant > 1e-4                                     # the 6-DOF plant is not affine in x_G
 
 
 def test_true_d_matches_6dof_minus_model(vehicle):

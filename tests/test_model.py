@@ -9,7 +9,9 @@ from numpy.testing import assert_allclose
 
 from auvdepth.model import PARAM_NAMES, STATE_NAMES, load_vehicle, plant_ode, plant_ode_parametric
 from auvdepth.model import mechanisms
-from auvdepth.model.dynamics import IX, dynamics_residual, mass_matrix_and_forcing
+from auvdepth.errors import VehicleError
+from auvdepth.model import parse_vehicle
+from auvdepth.model.dynamics import IX, dynamics_residual, mass_matrix_and_forcing, mass_matrix_function
 from auvdepth.model.openloop import simulate_open_loop
 from auvdepth.model.trim import level_trim, pitch_range
 
@@ -244,3 +246,65 @@ def test_loader_rejects_a_mass_matrix_that_is_not_positive_definite(vehicle):
         vehicle.replace(l_hz=0.2)
     from auvdepth.model.dynamics import mass_matrix_min_eigenvalue
     assert mass_matrix_min_eigenvalue(vehicle.vector(), (vehicle["x_m_min"], vehicle["x_m_max"])) > 0
+
+
+def _fossen_C_A(M_A, nu):
+    """Fossen's (2011, eq. 6.43) added-mass Coriolis matrix for a symmetric M_A."""
+    def S(a):
+        return np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    a1 = M_A[:3, :3] @ nu[:3] + M_A[:3, 3:] @ nu[3:]
+    a2 = M_A[3:, :3] @ nu[:3] + M_A[3:, 3:] @ nu[3:]
+    return np.block([[np.zeros((3, 3)), -S(a1)], [-S(a1), -S(a2)]])
+
+
+def test_added_mass_coriolis_is_fossens_from_the_symmetric_part(vehicle):
+    """A file with M_wdot != Z_qdot and N_vdot != Y_rdot: the model's Munk terms (its residual minus the
+    same residual with every added-mass coefficient zero) equal Fossen's C_A(nu) nu built from the
+    symmetric part of M_A, and do no work (nu' C_A nu = 0)."""
+    names = ("X_udot", "Y_vdot", "Z_wdot", "Y_rdot", "Z_qdot", "M_wdot", "N_vdot", "M_qdot", "N_rdot", "K_pdot")
+    asym = vehicle.replace(M_wdot=-3.5, N_vdot=0.8, Z_qdot=-1.2, Y_rdot=2.6, M_qdot=-5.5)
+    p = asym.params
+    A = np.zeros((6, 6))                   # Fossen's M_A = -(the coefficients)
+    A[0, 0], A[1, 1], A[2, 2], A[3, 3], A[4, 4], A[5, 5] = (
+        p["X_udot"], p["Y_vdot"], p["Z_wdot"], p["K_pdot"], p["M_qdot"], p["N_rdot"])
+    A[1, 5], A[5, 1], A[2, 4], A[4, 2] = p["Y_rdot"], p["N_vdot"], p["Z_qdot"], p["M_wdot"]
+    M_A = -(A + A.T) / 2
+    x, u = ca.SX.sym("x", 12), ca.vertcat(0.03, 20.0)
+    no_added = dict(p, **dict.fromkeys(names, 0.0))
+    munk = ca.Function("munk", [x], [dynamics_residual(x, ca.DM.zeros(6), u, p)
+                                     - dynamics_residual(x, ca.DM.zeros(6), u, no_added)])
+    rng = np.random.default_rng(7)
+    worst_unsym = 0.0
+    for _ in range(100):
+        xs = rng.normal(size=12) * 0.5
+        nu = xs[6:]
+        C_A = _fossen_C_A(M_A, nu)
+        assert_allclose(np.array(munk(xs)).ravel(), C_A @ nu, rtol=1e-10, atol=1e-12)
+        assert abs(nu @ C_A @ nu) < 1e-12
+        worst_unsym = max(worst_unsym, np.abs(_fossen_C_A(-A, nu) @ nu - C_A @ nu).max())
+    assert worst_unsym > 1e-2               # the asymmetric M_A would have given other terms
+
+
+def test_counterweight_inertia_option(vehicle):
+    """Off by default (the paper's constant I_yy); on, the mass matrix's pitch and yaw inertias grow by
+    m_m x_m^2 (parallel axis), and the accelerations change."""
+    assert vehicle["counterweight_inertia"] == 0.0
+    on = vehicle.replace(counterweight_inertia=1.0)
+    f = mass_matrix_function()
+    for xm in (-0.2, 0.1, 0.2):
+        M_off, M_on = np.array(f(xm, vehicle.vector())), np.array(f(xm, on.vector()))
+        extra = np.zeros((6, 6))
+        extra[4, 4] = extra[5, 5] = vehicle["m_m"] * xm**2
+        assert_allclose(M_on - M_off, extra, rtol=1e-12, atol=1e-15)
+    assert 0.05 < vehicle["m_m"] * 0.2**2 / vehicle["I_yy"] < 0.07          # about 6 % at the end of travel
+    x = np.zeros(12)
+    x[IX["u"]], x[IX["q"]], x[IX["theta"]] = 1.2, 0.1, -0.3
+    q_off, q_on = (float(plant_ode(v)(x, [0.2, 25.0])[IX["q"]]) for v in (vehicle, on))
+    assert abs(q_on - q_off) > 1e-3 and abs(q_on) < abs(q_off)
+    text = vehicle.source.read_text()
+    assert "counterweight_inertia = false" in text
+    assert parse_vehicle(text.replace("counterweight_inertia = false", "counterweight_inertia = true"))[
+        "counterweight_inertia"] == 1.0
+    assert parse_vehicle(text.replace("counterweight_inertia = false\n", ""))["counterweight_inertia"] == 0.0
+    with pytest.raises(VehicleError, match="counterweight_inertia' must be true or false"):
+        parse_vehicle(text.replace("counterweight_inertia = false", "counterweight_inertia = 2"))
