@@ -38,18 +38,19 @@ import pathlib
 import numpy as np
 
 from ..files import output_folder
-from . import laws, tuning
+from . import laws, los_smc, tuning
 from . import reference as reference_mod
 from .metrics import METRIC_NAMES, compute_metrics
 from .simulate import SimSettings, uncertainty_scales
 
 #: Controllers of every figure: the proposed law with and without the NDO, then the baselines.
 FIGURE_CONTROLLERS = laws.CONTROLLERS
-BASELINES = ("los-pid", "pid")
+BASELINES = ("los-smc", "los-pid", "pid")
 PROPOSED = ("backstepping-ndo", "backstepping")
 CONTROLLER_LABELS = {"backstepping-ndo": "backstepping + NDO (proposed)",
                      "backstepping": "backstepping without NDO",
-                     "los-pid": "LOS + PID (baseline, Tran et al. 2019 style)",
+                     "los-smc": los_smc.LABEL,
+                     "los-pid": "LOS + PID (baseline, this project's reconstruction)",
                      "pid": "cascaded PID (baseline)"}
 
 #: Model error of Fig. 9-10: the controller's f_q x (1 + F), g_q x (1 - F).

@@ -20,6 +20,7 @@ _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", Tru
 #: Line style per controller (the paper draws the proposed law blue, its comparison red).
 CONTROLLER_STYLES = {"backstepping-ndo": dict(color="tab:blue", lw=1.6, zorder=4),
                      "backstepping": dict(color="tab:red", lw=1.3, ls="--", zorder=3),
+                     "los-smc": dict(color="tab:orange", lw=1.2, zorder=3),
                      "los-pid": dict(color="tab:green", lw=1.1, zorder=2),
                      "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=2)}
 #: Most points drawn per line (longer runs are thinned for drawing only).

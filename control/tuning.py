@@ -34,8 +34,10 @@ GRIDS = {
     "pid": {"Kz": (0.3, 0.5, 0.8), "Kzi": (0.0, 0.001), "Kzd": (0.0, 0.5, 1.0), "Kp": (0.12, 0.24, 0.48),
             "Ki": (0.02, 0.04, 0.08), "Kd": (0.05, 0.1, 0.2), "theta_max": (1.0, 1.1, 1.2)},
 }
-# los-smc: the boundary layer Phi stops at 1 rad/s.  A wider layer is never left in the dive, and the law
-# is then a linear pitch loop, not a sliding-mode one (Phi = 3 costs the same within 0.01 %).
+# los-smc: the boundary layer Phi stops at 1 rad/s, a layer of the size of the pitch rates in a dive; wider
+# ones make the law a linear pitch loop by construction (Phi = 3 costs the same within 0.01 %).  Even at the
+# optimum (Phi = 1) |s| stays below 0.6 rad/s in the dive: the cost surface is flat (Phi = 0.1, K = 2 is
+# within 0.2 %), because the dive is limited by the counterweight's pitch authority, not by the gains.
 OVERSHOOT_WEIGHT_S = 100.0
 TUNING_DEPTH_M = CONSTANT_DEPTH_M
 TUNING_T_FINAL_S = 100.0

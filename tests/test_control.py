@@ -401,3 +401,34 @@ def test_reference_times_are_bounded(tmp_path):
                  'omega = 1\nphase = 0\n')
     with pytest.raises(InputError, match="must be between 0 and"):
         R.load_reference(p)
+
+
+def test_los_smc_reaches_the_sliding_law_on_the_depth_plane(vehicle):
+    """LOS + SMC: theta_d = atan(e / Delta) with its rate from eq. 1 (written out here), and on the
+    depth-plane model (d = 0, phi = r = 0) the command gives s_dot = -K sat(s / Phi) exactly."""
+    p = vehicle.params
+    g = gain_vector("los-smc")
+    lam, K, Phi, Delta = g[0], g[1], g[2], g[3]
+    xs, t = ca.SX.sym("x", 12), ca.SX.sym("t")
+    ref = R.composite()
+    x_G, _, dg = laws.law("los-smc", xs, ca.SX.zeros(4), t, ref.table(), g, [1, 1], p, 1e-6, 1)
+    fn = ca.Function("l", [xs, t], [x_G, dg["theta_d"], dg["theta_d_dot"], dg["q_d_dot"], dg["beta"],
+                                    dg["f_q"], dg["g_q"], dg["z_d"], dg["z_d_dot"]])
+    rng = np.random.default_rng(5)
+    n_saturated = 0
+    for _ in range(100):
+        x = np.zeros(12)
+        x[IX["z"]], x[IX["theta"]], x[IX["u"]] = rng.uniform(0, 40), rng.uniform(-0.8, 0.8), rng.uniform(0.5, 1.5)
+        x[IX["w"]], x[IX["q"]] = rng.uniform(-0.2, 0.2), rng.uniform(-0.5, 0.5)
+        ti = rng.uniform(1, 290)
+        xg, th_d, th_d_dot, th_d_ddot, s, fq, gq, z_d, z_d_dot = (float(v) for v in fn(x, ti))
+        e = x[IX["z"]] - z_d
+        z_dot = -x[IX["u"]] * math.sin(x[IX["theta"]]) + x[IX["w"]] * math.cos(x[IX["theta"]])   # eq. 1, phi = 0
+        if abs(math.atan(e / Delta)) < g[4]:
+            assert_allclose(th_d, math.atan(e / Delta), rtol=1e-12)
+            assert_allclose(th_d_dot, (z_dot - z_d_dot) / Delta / (1 + (e / Delta) ** 2), rtol=1e-9, atol=1e-12)
+        assert_allclose(s, x[IX["q"]] - th_d_dot + lam * (x[IX["theta"]] - th_d), rtol=1e-12, atol=1e-12)
+        s_dot = fq + gq * xg - th_d_ddot + lam * (x[IX["q"]] - th_d_dot)
+        assert_allclose(s_dot, -K * max(-1.0, min(1.0, s / Phi)), rtol=1e-9, atol=1e-9)
+        n_saturated += abs(s) > Phi
+    assert n_saturated > 5                                    # both sides of the boundary layer were tested

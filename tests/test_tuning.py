@@ -7,7 +7,7 @@ from auvdepth.control.tuning import GRIDS, tune_baseline
 from auvdepth.model import load_vehicle
 
 
-@pytest.mark.parametrize("controller", ["los-pid", "pid"])
+@pytest.mark.parametrize("controller", sorted(GRIDS))
 def test_default_baseline_gains_are_the_grid_optimum(controller):
     res = tune_baseline(load_vehicle(), controller)
     n = 1
