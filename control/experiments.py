@@ -38,14 +38,16 @@ import pathlib
 import numpy as np
 
 from ..files import output_folder
-from . import laws, los_smc, tuning
+from . import claims_extra, laws, los_smc, tuning
 from . import reference as reference_mod
 from .metrics import METRIC_NAMES, compute_metrics
-from .simulate import SimSettings, uncertainty_scales
+from .simulate import SimSettings, gain_vector, run_gains, uncertainty_scales
 
 #: Controllers of every figure: the proposed law with and without the NDO, then the baselines.
-FIGURE_CONTROLLERS = laws.CONTROLLERS
+FIGURE_CONTROLLERS = tuple(c for c in laws.CONTROLLERS if c not in laws.STUDY_VARIANTS)
 BASELINES = ("los-smc", "los-pid", "pid")
+#: The paper's comparison controller (Tran et al. 2019), reconstructed: the "faster" claim is scored against it.
+COMPARISON = "los-smc"
 PROPOSED = ("backstepping-ndo", "backstepping")
 CONTROLLER_LABELS = {"backstepping-ndo": "backstepping + NDO (proposed)",
                      "backstepping": "backstepping without NDO",
@@ -376,7 +378,7 @@ def claim_convergence(run_id, m):
     return _verdict("convergence", st, run_id, meas, holds, why)
 
 
-def claim_faster_than_baselines(run_id, m, baselines):
+def claim_faster_than_baselines(run_id, m, baselines, claim="faster"):
     """Verdict on "faster convergence than the comparison controller" at a constant depth (Section 4.1.1).
 
     Parameters
@@ -393,15 +395,17 @@ def claim_faster_than_baselines(run_id, m, baselines):
         Holds when the settling time is below every baseline's.
     """
     st = "converges faster than the comparison controller (Section 4.1.1, Fig. 5)"
+    if claim != "faster":
+        st = "converges faster than this project's other baselines (extra rows, not the paper's comparison)"
     if m.get("failure"):
-        return _failed("faster", st, run_id, m)
+        return _failed(claim, st, run_id, m)
     ts = m["settling_time_s"]
     others = {c: b["settling_time_s"] for c, b in baselines.items()}
     meas = f"settling time {_fmt(ts, 's')}; " + "; ".join(f"{c}: {_fmt(v, 's')}" for c, v in others.items())
     if ts is None:
-        return _verdict("faster", st, run_id, meas, False, "does not settle")
+        return _verdict(claim, st, run_id, meas, False, "does not settle")
     slower = [c for c, v in others.items() if v is not None and v <= ts]
-    return _verdict("faster", st, run_id, meas, not slower,
+    return _verdict(claim, st, run_id, meas, not slower,
                     f"{', '.join(slower)} settle{'s' if len(slower) == 1 else ''} as fast or faster")
 
 
@@ -515,12 +519,16 @@ def claim_ndo(run_id, m_ndo, m_no):
     return _verdict("ndo", st, run_id, meas, False, why)
 
 
-def evaluate_claims(outcomes) -> list[dict]:
+def evaluate_claims(outcomes, vehicle=None, studies=None) -> list[dict]:
     """Every claim verdict that the runs allow.
 
     Parameters
     ----------
     outcomes : list of Outcome
+    vehicle : Vehicle, optional
+        For the law's U0 (the vehicle's operating speed); default the gains' default U0.
+    studies : dict, optional
+        The extra studies of :func:`run_studies` (their claims are appended).
 
     Returns
     -------
@@ -545,17 +553,85 @@ def evaluate_claims(outcomes) -> list[dict]:
             if sc.kind == "constant":
                 claims.append(claim_no_overshoot(o.run.id, o.metrics, base))
                 claims.append(claim_convergence(o.run.id, o.metrics))
+                if COMPARISON in base:
+                    claims.append(claim_faster_than_baselines(o.run.id, o.metrics, {COMPARISON: base[COMPARISON]}))
+                others = {c: b for c, b in base.items() if c != COMPARISON}
+                if others:
+                    claims.append(claim_faster_than_baselines(o.run.id, o.metrics, others, "faster_other"))
+            else:
                 if base:
-                    claims.append(claim_faster_than_baselines(o.run.id, o.metrics, base))
-            elif base:
-                claims.append(claim_tracking(o.run.id, o.metrics, base))
+                    claims.append(claim_tracking(o.run.id, o.metrics, base))
+                if c == "backstepping-ndo" and not o.metrics.get("failure"):
+                    claims.append(claims_extra.claim_tracking_convergence(o.run.id, o.result))
+            if c == "backstepping-ndo" and not o.metrics.get("failure"):
+                s = o.run.settings
+                vec = run_gains(vehicle, c, s.gains) if vehicle is not None else gain_vector(c, s.gains)
+                gains = dict(zip(laws.GAIN_NAMES["backstepping"], vec))
+                claims.append(claims_extra.claim_offset(o.run.id, o.result, gains))
             claims.append(claim_pitch(o.run.id, o.metrics))
             claims.append(claim_roll(o.run.id, o.metrics))
         if sc.disturbed and all(c in runs for c in PROPOSED):
             claims.append(claim_ndo(runs["backstepping-ndo"].run.id, runs["backstepping-ndo"].metrics,
                                     runs["backstepping"].metrics))
+            if sc.figs is not None:
+                claims.append(claims_extra.claim_fig10_states(runs["backstepping-ndo"].run.id,
+                                                              runs["backstepping-ndo"].result,
+                                                              runs["backstepping"].result))
+    if studies:
+        claims += studies_claims(studies)
     order = list(CLAIM_TITLES)
     return sorted(claims, key=lambda c: order.index(c["claim"]))            # stable: runs stay in order
+
+
+def run_studies(vehicle, outcomes, quick=False, simulate=None) -> dict:
+    """The studies behind the claims that need runs of their own (issue 12).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    outcomes : list of Outcome
+        The figure runs (the composite backstepping-ndo run gives the roll study).
+    quick : bool
+        Shorter final times.
+    simulate : callable, optional
+        Backend (default: generated C).
+
+    Returns
+    -------
+    dict
+        ``u_vs_U0`` (composite), ``remark3`` (composite), ``counterweight_mass`` (constant 20 m, a sweep
+        of m_m at the same total mass), each with the run id it belongs to.
+    """
+    if simulate is None:
+        from ..codegen.runner import simulate
+    by_id = {o.run.id: o for o in outcomes}
+    sc = {s.key: s for s in scenarios()}
+    comp, const = sc["composite"], sc["constant_20m"]
+    t_comp = comp.t_final_quick if quick else comp.t_final
+    t_const = const.t_final_quick if quick else const.t_final
+    out = {"u_vs_U0": {"run": "composite/backstepping-ndo",
+                       **claims_extra.study_u_vs_U0(vehicle, comp.reference, simulate, t_comp)},
+           "counterweight_mass": {"run": "constant_20m/backstepping-ndo", "m_m_file_kg": vehicle["m_m"],
+                                  "rows": claims_extra.study_counterweight_mass(
+                                      vehicle, const.reference, simulate, t_const)}}
+    o = by_id.get("composite/backstepping-ndo")
+    if o is not None and not o.metrics.get("failure"):
+        out["remark3"] = {"run": o.run.id, **claims_extra.roll_effect(vehicle, o.result)}
+    return out
+
+
+def studies_claims(studies: dict) -> list[dict]:
+    """The verdicts of :func:`run_studies`' studies."""
+    out = []
+    if "u_vs_U0" in studies:
+        out.append(claims_extra.claim_u_vs_U0(studies["u_vs_U0"]["run"], studies["u_vs_U0"]))
+    if "remark3" in studies:
+        r3 = {k: v for k, v in studies["remark3"].items() if k != "run"}
+        out.append(claims_extra.claim_remark3(studies["remark3"]["run"], r3))
+    if "counterweight_mass" in studies:
+        cw = studies["counterweight_mass"]
+        out.append(claims_extra.claim_pitch_vs_counterweight(cw["run"], cw["rows"], cw["m_m_file_kg"]))
+    return out
 
 
 # --------------------------------------------------------------------------- report
@@ -566,9 +642,15 @@ TABLE_COLUMNS = (("settling_time_s", "settling [s]"), ("overshoot_m", "overshoot
                  ("steady_state_error_m", "steady-state e [m]"), ("max_abs_pitch_deg", "max abs θ [deg]"),
                  ("max_abs_roll_deg", "max abs φ [deg]"), ("saturation_time_s", "saturated [s]"))
 CLAIM_TITLES = {"no_overshoot": "No overshoot (constant depth)", "convergence": "≈20 s convergence (constant depth)",
-                "faster": "Faster than the comparison controller (constant depth)",
-                 "pitch": "|θ| < 70°", "roll": "Roll bounded", "tracking": "Ramps and cosine tracked",
-                 "ndo": "NDO removes the steady-state error"}
+                "faster": "Faster than the comparison controller, LOS + SMC (constant depth)",
+                "faster_other": "Faster than the other baselines (extra rows; constant depth)",
+                "tracking_convergence": "≈20 s convergence (tracking: start and each kink)",
+                "offset": "Tracking error converges to zero (residual offset explained)",
+                "pitch": "|θ| < 70°", "pitch_vs_counterweight": "|θ| < 70° across counterweight masses",
+                "roll": "Roll bounded", "remark3": "Remark 3: no roll angle in the laws",
+                "tracking": "Ramps and cosine tracked",
+                "ndo": "NDO removes the steady-state error", "fig10_states": "Fig. 10: states hardly differ without the NDO",
+                "u_vs_U0": "U0 in eq. 18b: smoother, as stable"}
 
 
 def _vehicle_rows(vehicle):
@@ -648,7 +730,7 @@ def _row(cells) -> str:
     return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
 
 
-def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
+def results_markdown(vehicle, outcomes, claims, quick=False, studies=None) -> str:
     """The text of ``results.md``: choices, the metrics of every run, the claims.
 
     Parameters
@@ -711,7 +793,21 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
           f"- Claim tolerances (fixed in advance): overshoot < {OVERSHOOT_TOL_M:g} m; convergence within "
           f"{CONVERGENCE_TOL_S:g} s of {CONVERGENCE_PAPER_S:g} s; |θ| < {PITCH_LIMIT_DEG:g}°; |φ| < "
           f"{ROLL_BOUND_DEG:g}°; tracking: RMS e after 60 s < {TRACK_RMS_M:g} m and below every baseline's; "
-          f"NDO: |steady-state e| at least {NDO_FACTOR:g}x smaller with the NDO than without.", ""]
+          f"NDO: |steady-state e| at least {NDO_FACTOR:g}x smaller with the NDO than without. "
+          f"The comparison controller of the \"faster\" claim is {COMPARISON} "
+          f"({CONTROLLER_LABELS[COMPARISON]}); the other baselines are extra rows.",
+          "- Further tolerances (`auvdepth.control.claims_extra`, fixed in advance): tracking runs converge "
+          f"within {claims_extra.CONVERGENCE_MAX_S:g} s at the start and after each reference kink; "
+          f"|steady-state e| < {1000 * claims_extra.OFFSET_TOL_M:g} mm with the offset predicted by the steady "
+          f"state of eqs. 17, 18b, 22b within {100 * claims_extra.OFFSET_EXPLAINED_REL:g} % (or "
+          f"{1000 * claims_extra.OFFSET_EXPLAINED_ABS_M:g} mm); Fig. 10: max |Δ| of "
+          f"{', '.join(claims_extra.FIG10_STATES)} < {100 * claims_extra.FIG10_FRACTION:g} % of the state's peak; "
+          f"U0 vs u in eq. 18b: lower total variation of θ_d and of the shifter command (t ≥ "
+          f"{claims_extra.SMOOTH_FROM_S:g} s) with U0, every eq. 34 margin > 0 (Δ bounds measured on the run, "
+          f"t ≥ 30 s) and RMS e within {100 * claims_extra.U_TRACKING_REL:g} % of the u variant's; Remark 3: "
+          f"φ = 0 in the law's input changes x_G by < {100 * claims_extra.ROLL_EFFECT_FRACTION:g} % of its peak; "
+          f"|θ| < {claims_extra.PITCH_LIMIT_DEG:g}° for every counterweight mass of the sweep "
+          f"({', '.join(f'{m:g}' for m in claims_extra.COUNTERWEIGHT_MASSES_KG)} kg, same total mass).", ""]
     L += ["## Figures", "", "| file | paper | scenario | shows |", "|---|---|---|---|"]
     for sc in scs:
         if sc.figs is None:
@@ -752,7 +848,33 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
                        "**holds**" if c["holds"] else c["verdict"]]))
     n_hold = sum(c["holds"] for c in claims)
     L += ["", f"{n_hold} of {len(claims)} verdicts hold, {len(claims) - n_hold} differ.", ""]
+    L += _studies_markdown(studies or {})
     return "\n".join(L)
+
+
+def _studies_markdown(studies: dict) -> list[str]:
+    """The tables of the extra studies (U0 vs u in eq. 18b, the counterweight sweep)."""
+    L = []
+    if "u_vs_U0" in studies:
+        st = studies["u_vs_U0"]
+        L += ["## Eq. 18b with U0 (the paper's) or with the measured u (composite)", "",
+              _row(["eq. 18b", "TV θ_d, t ≥ 60 s [rad]", "TV x_m command, t ≥ 60 s [m]", "RMS e [m]",
+                    "eq. 34 margins", "ρ", "μ"]), "|---|---|---|---|---|---|---|"]
+        for key in ("U0", "u"):
+            r = st[key]
+            L.append(_row([key, _fmt(r["tv_theta_d_rad"], digits=4), _fmt(r["tv_x_m_cmd_m"], digits=4),
+                           _fmt(r["rms_error_m"], digits=4), ", ".join(_fmt(m) for m in r["margins"]),
+                           _fmt(r["rho"]), _fmt(r["mu"])]))
+        L += ["", "With u, the e² coefficient of V̇1 is k1 instead of (u/U0) k1: condition 1 is checked with "
+              "U0 = u_min. u is floored at 0.25 U0 so that θ_d is finite from rest.", ""]
+    if "counterweight_mass" in studies:
+        cw = studies["counterweight_mass"]
+        L += ["## Peak pitch vs counterweight mass (constant 20 m, same total mass, y_G and z_G kept)", "",
+              _row(["m_m [kg]", "max |θ| [deg]", "settling [s]"]), "|---|---|---|"]
+        L += [_row([f"{r['m_m_kg']:g}", _fmt(r["max_abs_pitch_deg"], digits=4), _fmt(r["settling_time_s"], digits=4)])
+              for r in cw["rows"]]
+        L.append("")
+    return L
 
 
 # --------------------------------------------------------------------------- figures
@@ -840,10 +962,12 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, s
     """
     out = output_folder(out)
     outcomes = run_all(vehicle, run_list(quick=quick, ideal_actuator=ideal_actuator), simulate)
-    claims = evaluate_claims(outcomes)
+    studies = run_studies(vehicle, outcomes, quick, simulate)
+    claims = evaluate_claims(outcomes, vehicle, studies)
     files = make_figures(out, outcomes, vehicle)
-    md = results_markdown(vehicle, outcomes, claims, quick)
+    md = results_markdown(vehicle, outcomes, claims, quick, studies)
     res = results_dict(vehicle, outcomes, claims, quick)
+    res["studies"] = studies
     (out / "results.md").write_text(md)
     (out / "results.json").write_text(json.dumps(res, indent=2, default=float) + "\n")
     files += [out / "results.md", out / "results.json"]

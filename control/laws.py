@@ -20,7 +20,12 @@ from . import los_smc
 from .depth_plane import depth_plane_terms
 from .reference import reference_expressions
 
-CONTROLLERS = ("backstepping-ndo", "backstepping", "los-smc", "los-pid", "pid")
+CONTROLLERS = ("backstepping-ndo", "backstepping", "los-smc", "los-pid", "pid", "backstepping-ndo-u")
+#: Variants for studies, not for the figures: eq. 18b with the measured surge speed u in place of U0
+#: (the paper chose U0 "for a smoother signal"), floored at this fraction of U0 so that theta_d stays
+#: finite from rest.
+STUDY_VARIANTS = ("backstepping-ndo-u",)
+U_FLOOR_FRAC = 0.25
 #: Gains per law family, in gain-vector order (the vector has N_GAINS slots).
 GAIN_NAMES = {
     "backstepping": ("k1", "k2", "k3", "L", "U0"),
@@ -161,7 +166,8 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
         k1, k2, k3, L, U0 = (gains[i] for i in range(5))
         s = ca.vertcat(x, t)
         s_dot = ca.vertcat(assumed_state_derivative(x), 1)
-        theta_d = (k1 * e - z_d_dot) / U0                           # eq. 18b
+        speed = ca.fmax(u, U_FLOOR_FRAC * U0) if controller == "backstepping-ndo-u" else U0
+        theta_d = (k1 * e - z_d_dot) / speed                        # eq. 18b (U0, or u for the variant)
         alpha = th - theta_d                                        # eq. 18a
         theta_d_dot = ca.jtimes(theta_d, s, s_dot)                  # by AD along the model
         q_d = -k2 * alpha + theta_d_dot + u * e                     # eq. 22b (theta_d_dot, seed-notes)

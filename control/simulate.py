@@ -202,7 +202,7 @@ def validate_settings(s: SimSettings, check_memory: bool = True) -> None:
                                                                                   else ()):
         if not math.isfinite(getattr(s, name)):
             raise InputError(f"--{name.replace('_', '-')} must be a finite number, got {getattr(s, name)}")
-    if s.controller == "backstepping-ndo":
+    if laws.family(s.controller) == "backstepping" and s.controller != "backstepping":       # laws with the NDO
         L = gain_vector(s.controller, s.gains)[laws.GAIN_NAMES["backstepping"].index("L")]
         if L * s.dt >= 1.0:
             raise InputError(f"the NDO gain L = {L:g} with a control period dt = {s.dt:g} s gives L dt = "
