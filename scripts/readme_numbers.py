@@ -1,0 +1,123 @@
+"""The README's generated tables: check-gains, Monte Carlo and the claims, from the commands themselves.
+
+Each table sits in README.md between ``<!-- generated: NAME -->`` and ``<!-- end: NAME -->`` and is the
+rendering of a command's ``--json`` output (or of ``docs/figures/results.json``, which a test keeps equal
+to a fresh ``auvdepth figures`` run).  ``python -m auvdepth.scripts.readme_numbers --write`` rewrites
+the blocks; ``tests/test_results_regression.py`` checks that the README holds exactly these renderings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import pathlib
+import re
+import tempfile
+
+from ..control.experiments import CLAIM_TITLES
+from .cli import main as cli_main
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+README = ROOT / "README.md"
+RESULTS_JSON = ROOT / "docs" / "figures" / "results.json"
+#: The Monte Carlo run of the README (`auvdepth montecarlo -n 1000 --seed 1`).
+MC_ARGS = ("-n", "1000", "--seed", "1")
+
+
+def command_json(args) -> dict:
+    """Run ``auvdepth ARGS --json`` in-process and return its parsed output."""
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = cli_main(list(args) + ["--json"])
+    if code != 0:
+        raise RuntimeError(f"auvdepth {' '.join(args)} exited with {code}")
+    return json.loads(buf.getvalue())
+
+
+def check_gains_table() -> str:
+    """The README's check-gains table: ρ, μ and the bound for the default and the measured bounds."""
+    rows = [("default bounds", command_json(["check-gains"])),
+            ("`--from-run composite` (measured sups, t ≥ 30 s)", command_json(["check-gains", "--from-run", "composite"]))]
+    lines = ["| | ρ | μ | sqrt(μ/ρ) |", "|---|---|---|---|"]
+    lines += [f"| {name} | {d['rho']:.4f} | {d['mu']:.4f} | {d['ultimate_bound']:.3f} |" for name, d in rows]
+    return "\n".join(lines)
+
+
+def montecarlo_table(out_dir) -> str:
+    """The README's Monte Carlo table (percentiles of the composite runs)."""
+    d = command_json(["montecarlo", *MC_ARGS, "--no-progress", "--out", str(out_dir)])
+    lines = [f"With seed 1, {d['completed']} of {d['runs']} runs completed:", "",
+             "| | p5 | p50 | p95 | max |", "|---|---|---|---|---|"]
+    for key, label, fmt in (("rms_error_m", "RMS depth error after 60 s [m]", "{:.4f}"),
+                            ("max_abs_error_m", "max \\|depth error\\| after 60 s [m]", "{:.3f}"),
+                            ("max_abs_pitch_deg", "max \\|pitch\\| [deg]", "{:.1f}")):
+        q = d[key]
+        lines.append(f"| {label} | " + " | ".join(fmt.format(q[p]) for p in ("p5", "p50", "p95", "max")) + " |")
+    return "\n".join(lines)
+
+
+def claims_table(results: dict) -> str:
+    """The README's claims table, one row per claim, from ``results.json``."""
+    n_hold = sum(c["holds"] for c in results["claims"])
+    lines = [f"{len(results['runs'])} runs; {n_hold} of {len(results['claims'])} verdicts hold.", "",
+             "| claim of the paper | holds in | differs in (details in `docs/figures/results.md`) |", "|---|---|---|"]
+    for key, title in CLAIM_TITLES.items():
+        group = [c for c in results["claims"] if c["claim"] == key]
+        if not group:
+            continue
+        held = sum(c["holds"] for c in group)
+        diff = ", ".join(c["run"] for c in group if not c["holds"]) or "-"
+        lines.append(f"| {title.replace('|', chr(92) + '|')} | {held} of {len(group)} | {diff} |")
+    return "\n".join(lines)
+
+
+def render_blocks(out_dir) -> dict:
+    """Every generated block by name."""
+    return {"check-gains": check_gains_table(), "montecarlo": montecarlo_table(out_dir),
+            "claims": claims_table(json.loads(RESULTS_JSON.read_text()))}
+
+
+def block_pattern(name: str) -> re.Pattern:
+    """The README span of block ``name`` (markers included)."""
+    return re.compile(rf"(<!-- generated: {re.escape(name)} -->\n)(.*?)(\n<!-- end: {re.escape(name)} -->)", re.S)
+
+
+def readme_blocks(text: str) -> dict:
+    """The generated blocks currently in the README text, by name."""
+    return {m.group(1): m.group(2) for m in re.finditer(r"<!-- generated: (\S+) -->\n(.*?)\n<!-- end: \1 -->",
+                                                        text, re.S)}
+
+
+def write_readme(blocks: dict, path=README) -> None:
+    """Replace the README's blocks with ``blocks`` (atomically: temp file + os.replace)."""
+    text = pathlib.Path(path).read_text()
+    for name, body in blocks.items():
+        text, n = block_pattern(name).subn(lambda m, b=body: m.group(1) + b + m.group(3), text)
+        if n != 1:
+            raise SystemExit(f"README.md has {n} blocks named '{name}'; add one pair of markers")
+    fd, tmp = tempfile.mkstemp(dir=pathlib.Path(path).parent, prefix=".readme.")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    """``python -m auvdepth.scripts.readme_numbers [--write]``: print (or write) the generated blocks."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--write", action="store_true", help="rewrite the blocks in README.md")
+    args = p.parse_args(argv)
+    with tempfile.TemporaryDirectory() as out:
+        blocks = render_blocks(out)
+    if args.write:
+        write_readme(blocks)
+    else:
+        for name, body in blocks.items():
+            print(f"<!-- generated: {name} -->\n{body}\n<!-- end: {name} -->\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
