@@ -24,9 +24,10 @@ from __future__ import annotations
 import casadi as ca
 
 from ..model.dynamics import IX
+from .gains import GAIN_NAMES as _FAMILY_GAINS
 
 #: Gain names in gain-vector order.
-GAIN_NAMES = ("lambda", "K", "Phi", "lookahead", "theta_max")
+GAIN_NAMES = _FAMILY_GAINS["los-smc"]
 LABEL = "LOS + SMC (a reconstruction of Tran et al. 2019)"
 
 

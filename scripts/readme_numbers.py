@@ -17,8 +17,8 @@ import pathlib
 import re
 import tempfile
 
-from ..control.experiments import CLAIM_TITLES
 from .cli import main as cli_main
+from .studies.claims import CLAIM_TITLES
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"

@@ -1,0 +1,220 @@
+"""Side-by-side speed of the closed-loop paths, measured in one process.
+
+:func:`run_bench` times, on the paper's composite scenario (Fig. 7):
+
+1. the interpreted CasADi step in a Python loop
+   (:func:`auvdepth.scripts.simulation.simulate.simulate`, ``backend="interpreted"``),
+2. the generated C step called from the same kind of Python loop
+   (:meth:`auvdepth.codegen.library.CompiledStep.step`),
+3. the whole run in C (:meth:`~auvdepth.codegen.library.CompiledStep.run`,
+   300 s = 30,000 steps at dt = 0.01 s),
+4. a batch of runs over all cores (:func:`auvdepth.scripts.simulation.batch.run_batch`,
+   Monte-Carlo-like: model-error factors drawn per run).
+
+Targets the project reports against (they are not asserted anywhere): the
+whole run at least 40x faster per step than the interpreted loop, at most
+0.5 us a step, a 300 s scenario in at most 15 ms, and 1,000 runs of 300 s in
+at most 10 s on 2 cores.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import platform
+import time
+
+import casadi as ca
+import numpy as np
+
+from ...codegen.library import compiled_step, default_threads
+from ...control.closed_loop import FAIL_INDEX, N_REF, OPT_NAMES, closed_loop_step, controller_outputs
+from ...control.gains import N_GAINS
+from ...control.laws import N_XC
+from ...control.reference import PRESET_T_FINAL, composite
+from ...errors import InputError, positive_int
+from ...model.parameters import Vehicle
+from ..simulation.batch import run_batch
+from ..simulation.settings import SimSettings, step_inputs
+from ..simulation.simulate import simulate
+
+__all__ = ["run_bench", "cpu_description", "instruction_counts", "TARGETS"]
+
+#: The targets of the project's issue 4 (reported against, never asserted).
+TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
+           "batch_1000_runs_s_max_on_2_cores": 10.0}
+#: Wall time the default batch is sized to stay under, s.
+DEFAULT_BATCH_BUDGET_S = 20.0
+DEFAULT_BATCH_RUNS = 1000
+#: Most runs the bench's batch accepts (its decimated series are kept in memory).
+MAX_BATCH_RUNS = 10_000
+
+
+def instruction_counts(vehicle: Vehicle, controller: str = "backstepping-ndo") -> dict:
+    """Size of the closed-loop step: as built (plant parameters at run time) and with them baked in.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    controller : str
+
+    Returns
+    -------
+    dict
+        ``step_runtime_plant`` (instructions of the generated step, whose
+        plant parameters are a runtime input), ``step_baked_plant`` (the same
+        step with the nominal plant parameters substituted and simplified,
+        i.e. what constant folding could save), ``controller_only`` (the
+        law, actuator and NDO update, without the plant's RK4).
+    """
+    f = closed_loop_step(vehicle, controller)
+    sym = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    i_p = f.name_in().index("p")
+    args = list(sym)
+    args[i_p] = ca.DM(vehicle.vector())
+    baked = ca.Function("baked", [a for k, a in enumerate(sym) if k != i_p],
+                        [ca.cse(ca.simplify(ca.vertcat(*f(*args))))])
+    x, xc, t = ca.SX.sym("x", 12), ca.SX.sym("xc", N_XC), ca.SX.sym("t")
+    ref, g = ca.SX.sym("ref", N_REF), ca.SX.sym("g", N_GAINS)
+    unc, opts = ca.SX.sym("unc", 2), ca.SX.sym("opts", len(OPT_NAMES))
+    x_m, xc_next, diag = controller_outputs(controller, x, xc, t, ref, g, unc, opts, vehicle.params)
+    ctrl = ca.Function("ctrl", [x, xc, t, ref, g, unc, opts], [ca.cse(ca.vertcat(x_m, xc_next, *diag.values()))])
+    return {"step_runtime_plant": f.n_instructions(), "step_baked_plant": baked.n_instructions(),
+            "controller_only": ctrl.n_instructions()}
+
+
+def cpu_description() -> str:
+    """CPU model name (``/proc/cpuinfo``) and the number of cores this process may use.
+
+    Returns
+    -------
+    str
+        E.g. ``"Intel(R) Xeon(R) Processor, 2 cores"``.
+    """
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    n = default_threads()
+    return f"{model}, {n} core{'s' if n != 1 else ''}"
+
+
+def _generated_python_loop(cs, inp, n_steps, dt):
+    """The loop of the interpreted path, with the generated step (rows kept as there)."""
+    x, xc = inp["x0"].copy(), inp["xc0"].copy()
+    fixed = (inp["ref"], inp["gains"], inp["unc"], inp["dist"], inp["p"], inp["opts"])
+    ts, xs, ys = [], [], []
+    for k in range(n_steps):
+        t = k * dt
+        x_next, xc_next, y = cs.step(x, xc, t, *fixed)
+        ts.append(t), xs.append(x), ys.append(y)
+        x, xc = x_next, xc_next
+        if y[FAIL_INDEX]:
+            break
+    return len(ts)
+
+
+def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs: int | None = None,
+              n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
+              batch_decimate: int = 100, seed: int = 0) -> dict:
+    """Measure the four closed-loop paths side by side.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    controller : str
+        Controller to time (default the paper's ``backstepping-ndo``).
+    batch_runs : int, optional
+        Runs of 300 s in the batch. Default 1000, or fewer if 1000 would
+        take longer than about 20 s (estimated from the whole-run time).
+    n_threads : int, optional
+        Threads of the batch; default all cores this process may use.
+    loop_steps : int
+        Steps timed in the two Python loops (the first ``loop_steps`` steps of
+        the scenario).
+    repeats : int
+        Repetitions of the whole run (the fastest counts).
+    batch_decimate : int
+        Decimation of the batch's stored time series.
+    seed : int
+        Seed of the per-run model-error factors of the batch.
+
+    Returns
+    -------
+    dict
+        ``interpreted_step_us``, ``generated_step_us``, ``whole_run_step_us``
+        (us per step), ``whole_run_speedup`` (interpreted_step_us /
+        whole_run_step_us), ``batch_runs``, ``batch_steps_per_s``, ``cpu``,
+        and ``scenario_ms`` (one 300 s run), ``scenario_steps``,
+        ``batch_wall_s``, ``batch_threads``, ``batch_failed``, ``controller``,
+        ``library`` (folder), ``targets``.
+
+    Raises
+    ------
+    InputError
+        For non-positive counts.
+    """
+    for name, v in (("loop_steps", loop_steps), ("repeats", repeats), ("batch_decimate", batch_decimate)):
+        positive_int(v, name)
+    if batch_runs is not None and not 1 <= batch_runs <= MAX_BATCH_RUNS:
+        raise InputError(f"--batch-runs must be from 1 to {MAX_BATCH_RUNS}, got {batch_runs}")
+    threads = default_threads() if n_threads is None else positive_int(n_threads, "--threads")
+    ref = composite()
+    settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
+    inp = step_inputs(vehicle, ref, settings)
+    cs = compiled_step(vehicle, controller, settings.substeps)       # compile (or cache hit) untimed
+    n_loop = min(loop_steps, settings.n_steps)
+    short = dataclasses.replace(settings, t_final=n_loop * settings.dt)
+
+    simulate(vehicle, ref, dataclasses.replace(short, t_final=10 * settings.dt), backend="interpreted")  # warm up
+    start = time.perf_counter()
+    simulate(vehicle, ref, short, backend="interpreted")
+    interpreted_us = (time.perf_counter() - start) / short.n_steps * 1e6
+
+    _generated_python_loop(cs, inp, 10, settings.dt)
+    start = time.perf_counter()
+    done = _generated_python_loop(cs, inp, short.n_steps, settings.dt)
+    generated_us = (time.perf_counter() - start) / done * 1e6
+
+    cs.run(inp, settings.n_steps)
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = cs.run(inp, settings.n_steps)
+        best = min(best, time.perf_counter() - start)
+    whole_us = best / settings.n_steps * 1e6
+
+    if batch_runs is None:
+        estimate = DEFAULT_BATCH_RUNS * settings.n_steps * whole_us * 1e-6 / threads
+        batch_runs = DEFAULT_BATCH_RUNS if estimate <= DEFAULT_BATCH_BUDGET_S else max(
+            1, int(DEFAULT_BATCH_RUNS * DEFAULT_BATCH_BUDGET_S / estimate))
+    rng = np.random.default_rng(seed)
+    unc = rng.uniform(0.7, 1.3, size=(batch_runs, 2))              # model error of Fig. 9-10, per run
+    start = time.perf_counter()
+    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads)
+    batch_wall = time.perf_counter() - start
+
+    return {
+        "interpreted_step_us": interpreted_us,
+        "generated_step_us": generated_us,
+        "whole_run_step_us": whole_us,
+        "whole_run_speedup": interpreted_us / whole_us,
+        "batch_runs": int(batch_runs),
+        "batch_steps_per_s": batch.total_steps / batch_wall,
+        "cpu": cpu_description(),
+        "scenario_ms": best * 1e3,
+        "scenario_steps": settings.n_steps,
+        "scenario_fail_code": out.fail_code,
+        "batch_wall_s": batch_wall,
+        "batch_threads": threads,
+        "batch_failed": int(np.count_nonzero(batch.fail_code)),
+        "controller": controller,
+        "library": str(cs.build_result.folder),
+        "targets": dict(TARGETS),
+        "python": platform.python_version(),
+        "instructions": instruction_counts(vehicle, controller),
+    }
