@@ -3,7 +3,7 @@
 Each table sits in README.md between ``<!-- generated: NAME -->`` and ``<!-- end: NAME -->`` and is the
 rendering of a command's ``--json`` output (or of ``docs/figures/results.json``, which a test keeps equal
 to a fresh ``auvdepth figures`` run).  ``python -m auvdepth.scripts.readme_numbers --write`` rewrites
-the blocks; ``tests/test_results_regression.py`` checks that the README holds exactly these renderings.
+the blocks; ``tests/scripts/test_results_regression.py`` checks that the README holds exactly these renderings.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The paper's remaining claims, scored from the runs (issue 12).
 
-Each ``claim_*`` function returns a verdict dict as :mod:`auvdepth.control.experiments` does
+Each ``claim_*`` function returns a verdict dict as :mod:`auvdepth.scripts.studies.claims` does
 (``claim, statement, run, measured, holds, verdict``), computed from the numbers against the
 tolerances below, which were written down before the runs were looked at:
 

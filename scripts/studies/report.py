@@ -168,7 +168,7 @@ def results_markdown(vehicle, outcomes, claims, quick=False, studies=None) -> st
           f"NDO: |steady-state e| at least {NDO_FACTOR:g}x smaller with the NDO than without. "
           f"The comparison controller of the \"faster\" claim is {COMPARISON} "
           f"({CONTROLLER_LABELS[COMPARISON]}); the other baselines are extra rows.",
-          "- Further tolerances (`auvdepth.control.claims_extra`, fixed in advance): tracking runs converge "
+          "- Further tolerances (`auvdepth.scripts.studies.claims_extra`, fixed in advance): tracking runs converge "
           f"within {claims_extra.CONVERGENCE_MAX_S:g} s at the start and after each reference kink; "
           f"|steady-state e| < {1000 * claims_extra.OFFSET_TOL_M:g} mm with the offset predicted by the steady "
           f"state of eqs. 17, 18b, 22b within {100 * claims_extra.OFFSET_EXPLAINED_REL:g} % (or "
@@ -201,7 +201,7 @@ def results_markdown(vehicle, outcomes, claims, quick=False, studies=None) -> st
         L.append(_row([o.run.id, o.run.scenario.paper, o.run.controller, o.run.scenario.condition(o.run.controller)]
                       + [_fmt(m[k], digits=4) for k, _ in TABLE_COLUMNS] + [m["failure"] or "-"]))
     L += ["", "## Paper's claims vs this project", "",
-          "Verdicts are computed from the numbers above by `auvdepth.control.experiments.evaluate_claims` "
+          "Verdicts are computed from the numbers above by `auvdepth.scripts.studies.claims.evaluate_claims` "
           "with the tolerances listed under the choices; the claims about a constant depth are checked on the "
           "constant-depth runs, tracking on the tracking scenarios against the baselines of the same scenario, "
           "the NDO claim on each scenario with a model error or disturbance (with vs without the NDO).", "",
