@@ -28,7 +28,7 @@ from auvdepth.scripts.studies import scenarios as E
 
 pytestmark = pytest.mark.compiles
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 COMMITTED = ROOT / "docs" / "figures" / "results.json"
 #: Composite RMS: relative tolerance against the committed value (any change of model or law moves it more).
 RMS_RTOL = 1e-6
