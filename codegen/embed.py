@@ -159,7 +159,7 @@ def init_function() -> ca.Function:
     Notes
     -----
     F_hat(0) comes from :func:`auvdepth.control.ndo_state_for`, as in
-    :func:`auvdepth.control.simulate.step_inputs` (the tests check they agree).
+    :func:`auvdepth.scripts.simulation.settings.step_inputs` (the tests check they agree).
     """
     x0 = ca.SX.sym("x0", len(STATE_NAMES))
     x_m0 = ca.SX.sym("x_m0")
@@ -222,12 +222,8 @@ def _defaults(vehicle: Vehicle, controller: str) -> dict:
     return {"fields": vals, "ref": ref.table(), "ref_name": ref.name}
 
 
-def _substitutions(vehicle: Vehicle, controller: str) -> dict:
-    p = vehicle.params
-    width = max(len(n) for n in PARAM_NAMES)
-    param_lines = "\n".join(f" *   {n:<{width}} = {_c_double(p[n])}" for n in PARAM_NAMES)
-    state_order = ", ".join(f"{i}:{n} [{u}]" for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
-
+def _config_declarations() -> dict:
+    """The config struct's fields and the state and diagnostic index macros of the header."""
     fields = []
     for n in CONFIG_FIELDS:
         unit, doc = _FIELD_DOC[n]
@@ -237,7 +233,11 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
                            for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
     diag_defs = "\n".join(f"#define AUVDEPTH_DIAG_{n.upper():<10} {i}  /* {_DIAG_DOC[n]} "
                           f"[{closed_loop.OUTPUT_UNITS[n]}] */" for i, n in enumerate(DIAG_NAMES))
+    return {"CONFIG_FIELDS": "\n".join(fields), "STATE_DEFINES": state_defs, "DIAG_DEFINES": diag_defs}
 
+
+def _config_packing() -> dict:
+    """C that packs the config into the step's gain/opts/unc vectors, and the config check."""
     pack = []
     for i, n in enumerate(GAIN_NAMES):
         pack.append(f"    gains[{i}] = cfg->{n};")
@@ -251,14 +251,17 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
             pack.append(f"    opts[{i}] = 0.0;  /* {n}: simulation only, not read by the controller */")
     for i, n in enumerate(UNC_NAMES):
         pack.append(f"    unc[{i}] = cfg->{n};")
-
     checks = []
     for n in CONFIG_FIELDS:
         if n == "use_ndo":
             checks.append("    if (cfg->use_ndo != 0 && cfg->use_ndo != 1) return AUVDEPTH_E_CONFIG;")
         else:
             checks.append(f"    if (!(isfinite(cfg->{n}) && cfg->{n} > 0.0)) return AUVDEPTH_E_CONFIG;")
+    return {"PACK_INPUTS": "\n".join(pack), "CHECK_CONFIG": "\n".join(checks)}
 
+
+def _config_defaults(vehicle: Vehicle, controller: str) -> dict:
+    """C of auvdepth_config_default (values of :func:`_defaults`) and of the test program's config reader."""
     d = _defaults(vehicle, controller)
     default_lines = []
     for n in CONFIG_FIELDS:
@@ -266,12 +269,20 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         default_lines.append(f"    cfg->{n} = {int(v) if n == 'use_ndo' else _c_double(v)};")
     ref_init = ",\n        ".join(", ".join(_c_double(v) for v in d["ref"][i * ROW:(i + 1) * ROW])
                                   for i in range(MAX_SEGMENTS))
-
     read_cfg = "\n".join(
         f"    if (read_number(f, &v)) return bad_file(path, \"config {n}\");\n"
         f"    cfg.{n} = {'(int)v' if n == 'use_ndo' else 'v'};" for n in CONFIG_FIELDS)
-    diag_names = ", ".join(f'"{n}"' for n in DIAG_NAMES)
+    return {"DEFAULT_CONFIG": "\n".join(default_lines), "DEFAULT_REF": ref_init, "DEFAULT_REF_NAME": d["ref_name"],
+            "READ_CONFIG": read_cfg}
 
+
+def _substitutions(vehicle: Vehicle, controller: str) -> dict:
+    """Every ``@NAME@`` of the C templates."""
+    p = vehicle.params
+    width = max(len(n) for n in PARAM_NAMES)
+    param_lines = "\n".join(f" *   {n:<{width}} = {_c_double(p[n])}" for n in PARAM_NAMES)
+    state_order = ", ".join(f"{i}:{n} [{u}]" for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
+    diag_names = ", ".join(f'"{n}"' for n in DIAG_NAMES)
     return {
         "VERSION": __version__,
         "CASADI_VERSION": ca.__version__,
@@ -283,8 +294,6 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "X_P_NOTE": "; x_p solved for B = W" if vehicle.x_p_neutral else "",
         "PARAM_TABLE": param_lines,
         "STATE_ORDER": state_order,
-        "STATE_DEFINES": state_defs,
-        "DIAG_DEFINES": diag_defs,
         "NX": str(len(STATE_NAMES)),
         "N_DIAG": str(len(DIAG_NAMES)),
         "N_XC": str(N_XC),
@@ -296,19 +305,13 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "REF_UNUSED": _c_double(UNUSED),
         "X_M_MIN": _c_double(p["x_m_min"]),
         "X_M_MAX": _c_double(p["x_m_max"]),
-        "CONFIG_FIELDS": "\n".join(fields),
-        "PACK_INPUTS": "\n".join(pack),
-        "CHECK_CONFIG": "\n".join(checks),
-        "DEFAULT_CONFIG": "\n".join(default_lines),
-        "DEFAULT_REF": ref_init,
-        "DEFAULT_REF_NAME": d["ref_name"],
         "GEN": _GEN,
         "STEP": _STEP,
         "INIT": _INIT,
-        "READ_CONFIG": read_cfg,
         "DIAG_NAMES": diag_names,
         "VECTORS_FORMAT": str(VECTORS_FORMAT),
         "TOLERANCE": repr(C_TOLERANCE),
+        **_config_declarations(), **_config_packing(), **_config_defaults(vehicle, controller),
     }
 
 

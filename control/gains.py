@@ -20,7 +20,7 @@ GAIN_NAMES = {
     "pid": ("Kz", "Kzi", "Kzd", "Kp", "Ki", "Kd", "theta_max"),
 }
 #: Paper's gains (Section 4) and the baseline tuning recorded by ``auvdepth tune``
-#: (grid search on the constant 20 m case, see auvdepth.control.tuning and the README).
+#: (grid search on the constant 20 m case, see auvdepth.scripts.studies.tuning and the README).
 DEFAULT_GAINS = {
     "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
     "los-pid": {"Kp": 0.48, "Ki": 0.16, "Kd": 0.1, "lookahead": 2.0, "theta_max": 1.2},

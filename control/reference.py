@@ -23,7 +23,9 @@ import numpy as np
 from ..errors import InputError
 from ..files import read_toml
 
+#: Rows of a reference table (segments of z_d).
 MAX_SEGMENTS = 8
+#: Values per row: t_start, then c0..c4 of z_d = c0 + c1 t + c2 cos(c3 t + c4).
 ROW = 6
 #: Latest segment time a reference file may give, s (about 115 days).
 MAX_TIME_S = 1e7

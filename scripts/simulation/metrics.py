@@ -34,7 +34,7 @@ METRIC_NAMES = ("settling_time_s", "overshoot_m", "rms_error_m", "max_abs_error_
 
 
 def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1) -> dict:
-    """Metrics of a :class:`auvdepth.control.simulate.SimResult`.
+    """Metrics of a :class:`auvdepth.scripts.simulation.result.SimResult`.
 
     Parameters
     ----------

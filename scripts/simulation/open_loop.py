@@ -10,7 +10,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ...errors import InputError
+from ...errors import InputError, positive_seconds
 from ...files import atomic_savetxt
 from ...model.dynamics import STATE_NAMES, STATE_UNITS
 from ...model.integrators import MAX_RK4_STEP, rk4_step_function
@@ -47,9 +47,7 @@ def simulate_open_loop(vehicle, u_of_t, t_final: float, dt: float = 0.01, x0=Non
     tuple
         ``(t, X, U)``: times (n+1), states (n+1, 12), inputs (n, 2).
     """
-    for name, v in (("t_final", t_final), ("dt", dt)):
-        if not (np.isfinite(v) and v > 0):
-            raise InputError(f"--{name.replace('_', '-')} must be a positive number of seconds, got {v:g}")
+    t_final, dt = positive_seconds(t_final, "--t-final"), positive_seconds(dt, "--dt")
     if dt > MAX_RK4_STEP:
         raise InputError(f"--dt {dt:g} s is beyond the stable step of RK4 for this model (use dt <= {MAX_RK4_STEP:g} s)")
     n = int(round(t_final / dt))

@@ -97,7 +97,7 @@ def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_co
         or all runs if there are none); other runs may leave that scale.
     tail_frac : float
         The steady-state window (last fraction of the run, as in
-        :func:`auvdepth.control.metrics.compute_metrics`), shaded in the second zoom.
+        :func:`auvdepth.scripts.simulation.metrics.compute_metrics`), shaded in the second zoom.
 
     Returns
     -------
@@ -251,7 +251,7 @@ def plot_open_loop(t, X, U, path, title=""):
     Parameters
     ----------
     t, X, U : numpy.ndarray
-        From :func:`auvdepth.model.openloop.simulate_open_loop`.
+        From :func:`auvdepth.scripts.simulation.open_loop.simulate_open_loop`.
     path : str or pathlib.Path
         PNG to write.
     title : str

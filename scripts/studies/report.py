@@ -116,8 +116,14 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
     -------
     str
     """
+    sections = (_choices_section(vehicle, outcomes, quick), _figures_section(outcomes), _metrics_section(outcomes),
+                _claims_section(claims))
+    return "\n".join(line for section in sections for line in section)
+
+
+def _choices_section(vehicle, outcomes, quick) -> list:
+    """Title, the vehicle table and every choice made (lines of Markdown)."""
     s0 = outcomes[0].run.settings if outcomes else SimSettings()
-    scs = list(dict.fromkeys(o.run.scenario for o in outcomes))
     first = {}
     for o in outcomes:
         first.setdefault(o.run.scenario.key, o.run.settings.t_final)
@@ -127,21 +133,21 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
                 f"[{vehicle['x_m_min']:g}, {vehicle['x_m_max']:g}] m (the paper assumes an ideal actuator)")
     f = MODEL_ERROR
     fq, gq = uncertainty_scales(f)
-    L = ["# Reproduction of the paper's Fig. 5-10 (`auvdepth figures`)", ""]
+    lines = ["# Reproduction of the paper's Fig. 5-10 (`auvdepth figures`)", ""]
     if quick:
-        L += ["**Quick mode (`--quick`): shortened final times; numbers are not those of the full runs.**", ""]
-    L += ["## Vehicle and choices", "",
+        lines += ["**Quick mode (`--quick`): shortened final times; numbers are not those of the full runs.**", ""]
+    lines += ["## Vehicle and choices", "",
           f"Vehicle: {vehicle.name} (`{_source_name(vehicle)}`).", "",
           "| parameter | value |", "|---|---|"]
-    L += [_row(kv) for kv in _vehicle_rows(vehicle)]
-    L += ["",
+    lines += [_row(kv) for kv in _vehicle_rows(vehicle)]
+    lines += ["",
           f"- Constant depth of Fig. 5-6: the paper gives no value; **{reference_mod.CONSTANT_DEPTH_M:g} m** is used (the first level of its "
           f"Fig. 9 reference). A {SHALLOW_DEPTH_M:g} m case is added (fig05b/fig06b): the convergence time "
           f"depends on the depth, since the vehicle starts at rest (initial state all zero, paper Section 4) "
           f"and the pitch, hence the descent rate, is bounded by the counterweight travel.",
           f"- Final times: {t_finals}.",
           f"- dt = {s0.dt:g} s (control period and RK4 step, {s0.substeps} sub-step(s)); runs in generated C "
-          f"(`auvdepth.codegen.runner.simulate`).",
+          f"(`auvdepth.scripts.simulation.simulate.simulate`).",
           f"- Counterweight actuator: {actuator}.",
           f"- Gains (none tuned for these figures): {_gains_text()}. Backstepping: the paper's Section 4. "
           f"The baselines are this project's reconstructions (the paper's comparison controller, Tran et al. "
@@ -158,7 +164,7 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
           f"torque of {PITCH_TORQUE_NM:g} N m on the plant (the lumped disturbance d of eq. 13 that the NDO, "
           f"eq. 14, estimates). It is run alone, not on top of the model error, so that the two effects are "
           f"not mixed.",
-          "- Metrics (`auvdepth.control.metrics`): settling time = last exit from the 0.1 m band; overshoot = "
+          "- Metrics (`auvdepth.scripts.simulation.metrics`): settling time = last exit from the 0.1 m band; overshoot = "
           "passing the target in the first reference segment; RMS and max |e| for t >= 60 s; steady-state e = "
           "mean of e over the last 10 % of the run; saturated = time the counterweight command was clipped by "
           "the travel or speed limit.",
@@ -166,28 +172,47 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
           f"{CONVERGENCE_TOL_S:g} s of {CONVERGENCE_PAPER_S:g} s; |θ| < {PITCH_LIMIT_DEG:g}°; |φ| < "
           f"{ROLL_BOUND_DEG:g}°; tracking: RMS e after 60 s < {TRACK_RMS_M:g} m and below every baseline's; "
           f"NDO: |steady-state e| at least {NDO_FACTOR:g}x smaller with the NDO than without.", ""]
-    L += ["## Figures", "", "| file | paper | scenario | shows |", "|---|---|---|---|"]
+    return lines
+
+
+def _figures_section(outcomes) -> list:
+    """The table of figure files."""
+    scs = list(dict.fromkeys(o.run.scenario for o in outcomes))
+    lines = []
+    lines += ["## Figures", "", "| file | paper | scenario | shows |", "|---|---|---|---|"]
     for sc in scs:
         if sc.figs is None:
             continue
         extra = f" ({sc.variant})" if sc.variant else ""
         if sc.depth_png:
-            L.append(f"| {sc.depth_png} | Fig. {sc.figs[0]} depth response{extra} | {sc.title} | "
+            lines.append(f"| {sc.depth_png} | Fig. {sc.figs[0]} depth response{extra} | {sc.title} | "
                      f"depth vs desired, depth error, zooms of the error (t ≥ 60 s; second half of the run "
                      f"with the steady-state window) |")
         if sc.states_png:
-            L.append(f"| {sc.states_png} | Fig. {sc.figs[1]} state response{extra} | {sc.title} | "
+            lines.append(f"| {sc.states_png} | Fig. {sc.figs[1]} state response{extra} | {sc.title} | "
                      f"φ, θ, ψ, u, v, w, p, q, r; counterweight command and position; d vs d̂ (NDO runs) |")
-    L += ["", "## Metrics of every run", ""]
-    L.append(_row(["run", "paper", "controller", "model error / disturbance"]
+    return lines
+
+
+def _metrics_section(outcomes) -> list:
+    """The metrics table of every run."""
+    lines = []
+    lines += ["", "## Metrics of every run", ""]
+    lines.append(_row(["run", "paper", "controller", "model error / disturbance"]
                   + [h for _, h in TABLE_COLUMNS] + ["failure"]))
-    L.append("|---" * (5 + len(TABLE_COLUMNS)) + "|")
+    lines.append("|---" * (5 + len(TABLE_COLUMNS)) + "|")
     for o in outcomes:
         m = o.metrics
-        L.append(_row([o.run.id, o.run.scenario.paper, o.run.controller, o.run.scenario.condition(o.run.controller)]
+        lines.append(_row([o.run.id, o.run.scenario.paper, o.run.controller, o.run.scenario.condition(o.run.controller)]
                       + [_fmt(m[k], digits=4) for k, _ in TABLE_COLUMNS] + [m["failure"] or "-"]))
-    L += ["", "## Paper's claims vs this project", "",
-          "Verdicts are computed from the numbers above by `auvdepth.control.experiments.evaluate_claims` "
+    return lines
+
+
+def _claims_section(claims) -> list:
+    """The claims summary, one row per verdict, and the count."""
+    lines = []
+    lines += ["", "## Paper's claims vs this project", "",
+          "Verdicts are computed from the numbers above by `auvdepth.scripts.studies.claims.evaluate_claims` "
           "with the tolerances listed under the choices; the claims about a constant depth are checked on the "
           "constant-depth runs, tracking on the tracking scenarios against the baselines of the same scenario, "
           "the NDO claim on each scenario with a model error or disturbance (with vs without the NDO).", "",
@@ -198,12 +223,12 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
             continue
         held = [c["run"] for c in group if c["holds"]]
         diff = [c["run"] for c in group if not c["holds"]]
-        L.append(_row([title, group[0]["statement"], f"{len(held)} of {len(group)} runs",
+        lines.append(_row([title, group[0]["statement"], f"{len(held)} of {len(group)} runs",
                        ", ".join(diff) or "-"]))
-    L += ["", _row(["claim", "run", "this project", "verdict"]), "|---|---|---|---|"]
+    lines += ["", _row(["claim", "run", "this project", "verdict"]), "|---|---|---|---|"]
     for c in claims:
-        L.append(_row([CLAIM_TITLES.get(c["claim"], c["claim"]), c["run"], c["measured"],
+        lines.append(_row([CLAIM_TITLES.get(c["claim"], c["claim"]), c["run"], c["measured"],
                        "**holds**" if c["holds"] else c["verdict"]]))
     n_hold = sum(c["holds"] for c in claims)
-    L += ["", f"{n_hold} of {len(claims)} verdicts hold, {len(claims) - n_hold} differ.", ""]
-    return "\n".join(L)
+    lines += ["", f"{n_hold} of {len(claims)} verdicts hold, {len(claims) - n_hold} differ.", ""]
+    return lines

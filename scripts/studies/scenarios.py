@@ -1,8 +1,8 @@
 """The paper's experiments (Fig. 5-10) as plain data: the scenarios and the list of runs.
 
 ``auvdepth figures`` (:func:`reproduce`) runs every case of :func:`run_list`
-through the generated C (:func:`auvdepth.codegen.runner.simulate`), computes
-the metrics of :mod:`auvdepth.control.metrics`, draws one PNG per paper figure
+through the generated C (:func:`auvdepth.scripts.simulation.simulate.simulate`), computes
+the metrics of :mod:`auvdepth.scripts.simulation.metrics`, draws one PNG per paper figure
 (depth response: Fig. 5, 7, 9; state response: Fig. 6, 8, 10) and writes
 ``results.md`` and ``results.json`` with one row per run and, next to them,
 the paper's claims with a verdict computed from the numbers
@@ -159,7 +159,7 @@ class Outcome:
     run : Run
     result : SimResult
     metrics : dict
-        :data:`auvdepth.control.metrics.METRIC_NAMES` plus ``surge_90_s`` (time u
+        :data:`auvdepth.scripts.simulation.metrics.METRIC_NAMES` plus ``surge_90_s`` (time u
         first reaches 90 % of its final value, s) and ``failure`` (text or None).
     """
 

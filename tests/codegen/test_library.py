@@ -1,4 +1,4 @@
-"""Generated closed loop (codegen.runner): agreement with the interpreted CasADi path,
+"""Generated closed loop (codegen.library): agreement with the interpreted CasADi path,
 failure detection, batches, the build cache, and ``auvdepth regen``.
 
 Tests that check (re)build behaviour use ``AUVDEPTH_BUILD_DIR=tmp_path``; the
