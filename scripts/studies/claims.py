@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import math
 
-from .scenarios import BASELINES, PROPOSED, Outcome
+from ...control.gains import GAIN_NAMES, gain_vector, run_gains
+from . import claims_extra
+from .scenarios import BASELINES, COMPARISON, PROPOSED, Outcome
 
 # Tolerances of the claim verdicts (fixed in advance; see results.md).
 #: "No overshoot": overshoot below this, m.
@@ -28,9 +30,15 @@ NDO_FACTOR = 10.0
 
 #: Claim keys and their titles, in the order of the claims table.
 CLAIM_TITLES = {"no_overshoot": "No overshoot (constant depth)", "convergence": "≈20 s convergence (constant depth)",
-                "faster": "Faster than the comparison controller (constant depth)",
-                "pitch": "|θ| < 70°", "roll": "Roll bounded", "tracking": "Ramps and cosine tracked",
-                "ndo": "NDO removes the steady-state error"}
+                "faster": "Faster than the comparison controller, LOS + SMC (constant depth)",
+                "faster_other": "Faster than the other baselines (extra rows; constant depth)",
+                "tracking_convergence": "≈20 s convergence (tracking: start and each kink)",
+                "offset": "Tracking error converges to zero (residual offset explained)",
+                "pitch": "|θ| < 70°", "pitch_vs_counterweight": "|θ| < 70° across counterweight masses",
+                "roll": "Roll bounded", "remark3": "Remark 3: no roll angle in the laws",
+                "tracking": "Ramps and cosine tracked",
+                "ndo": "NDO removes the steady-state error", "fig10_states": "Fig. 10: states hardly differ without the NDO",
+                "u_vs_U0": "U0 in eq. 18b: smoother, as stable"}
 
 
 def _fmt(v, unit="", digits=3):
@@ -108,7 +116,7 @@ def claim_convergence(run_id, m):
     return _verdict("convergence", st, run_id, meas, holds, why)
 
 
-def claim_faster_than_baselines(run_id, m, baselines):
+def claim_faster_than_baselines(run_id, m, baselines, claim="faster"):
     """Verdict on "faster convergence than the comparison controller" at a constant depth (Section 4.1.1).
 
     Parameters
@@ -125,15 +133,17 @@ def claim_faster_than_baselines(run_id, m, baselines):
         Holds when the settling time is below every baseline's.
     """
     st = "converges faster than the comparison controller (Section 4.1.1, Fig. 5)"
+    if claim != "faster":
+        st = "converges faster than this project's other baselines (extra rows, not the paper's comparison)"
     if m.get("failure"):
-        return _failed("faster", st, run_id, m)
+        return _failed(claim, st, run_id, m)
     ts = m["settling_time_s"]
     others = {c: b["settling_time_s"] for c, b in baselines.items()}
     meas = f"settling time {_fmt(ts, 's')}; " + "; ".join(f"{c}: {_fmt(v, 's')}" for c, v in others.items())
     if ts is None:
-        return _verdict("faster", st, run_id, meas, False, "does not settle")
+        return _verdict(claim, st, run_id, meas, False, "does not settle")
     slower = [c for c, v in others.items() if v is not None and v <= ts]
-    return _verdict("faster", st, run_id, meas, not slower,
+    return _verdict(claim, st, run_id, meas, not slower,
                     f"{', '.join(slower)} settle{'s' if len(slower) == 1 else ''} as fast or faster")
 
 
@@ -247,12 +257,16 @@ def claim_ndo(run_id, m_ndo, m_no):
     return _verdict("ndo", st, run_id, meas, False, why)
 
 
-def evaluate_claims(outcomes) -> list[dict]:
+def evaluate_claims(outcomes, vehicle=None, studies=None) -> list[dict]:
     """Every claim verdict that the runs allow.
 
     Parameters
     ----------
     outcomes : list of Outcome
+    vehicle : Vehicle, optional
+        For the law's U0 (the vehicle's operating speed); default the gains' default U0.
+    studies : dict, optional
+        The extra studies of :func:`auvdepth.scripts.studies.figures.run_studies` (their claims are appended).
 
     Returns
     -------
@@ -274,17 +288,41 @@ def evaluate_claims(outcomes) -> list[dict]:
             if c not in runs:
                 continue
             o = runs[c]
-            if sc.kind == "constant":
-                claims.append(claim_no_overshoot(o.run.id, o.metrics, base))
-                claims.append(claim_convergence(o.run.id, o.metrics))
-                if base:
-                    claims.append(claim_faster_than_baselines(o.run.id, o.metrics, base))
-            elif base:
-                claims.append(claim_tracking(o.run.id, o.metrics, base))
-            claims.append(claim_pitch(o.run.id, o.metrics))
-            claims.append(claim_roll(o.run.id, o.metrics))
+            claims += _claims_of_run(sc, c, o, base, vehicle)
         if sc.disturbed and all(c in runs for c in PROPOSED):
             claims.append(claim_ndo(runs["backstepping-ndo"].run.id, runs["backstepping-ndo"].metrics,
                                     runs["backstepping"].metrics))
+            if sc.figs is not None:
+                claims.append(claims_extra.claim_fig10_states(runs["backstepping-ndo"].run.id,
+                                                              runs["backstepping-ndo"].result,
+                                                              runs["backstepping"].result))
+    if studies:
+        claims += claims_extra.studies_claims(studies)
     order = list(CLAIM_TITLES)
     return sorted(claims, key=lambda c: order.index(c["claim"]))            # stable: runs stay in order
+
+
+def _claims_of_run(sc, c, o, base, vehicle) -> list[dict]:
+    """The verdicts on one run of the proposed law (``c``), against the baselines ``base`` of its scenario."""
+    claims = []
+    ok = not o.metrics.get("failure")
+    if sc.kind == "constant":
+        claims.append(claim_no_overshoot(o.run.id, o.metrics, base))
+        claims.append(claim_convergence(o.run.id, o.metrics))
+        if COMPARISON in base:
+            claims.append(claim_faster_than_baselines(o.run.id, o.metrics, {COMPARISON: base[COMPARISON]}))
+        others = {k: b for k, b in base.items() if k != COMPARISON}
+        if others:
+            claims.append(claim_faster_than_baselines(o.run.id, o.metrics, others, "faster_other"))
+    else:
+        if base:
+            claims.append(claim_tracking(o.run.id, o.metrics, base))
+        if c == "backstepping-ndo" and ok:
+            claims.append(claims_extra.claim_tracking_convergence(o.run.id, o.result))
+    if c == "backstepping-ndo" and ok:
+        s = o.run.settings
+        vec = run_gains(vehicle, c, s.gains) if vehicle is not None else gain_vector(c, s.gains)
+        claims.append(claims_extra.claim_offset(o.run.id, o.result, dict(zip(GAIN_NAMES["backstepping"], vec))))
+    claims.append(claim_pitch(o.run.id, o.metrics))
+    claims.append(claim_roll(o.run.id, o.metrics))
+    return claims

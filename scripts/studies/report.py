@@ -7,7 +7,7 @@ from ...control.gains import DEFAULT_GAINS, GAIN_NAMES, uncertainty_scales
 from ...model.parameters import default_vehicle_path
 from ..simulation.metrics import METRIC_NAMES
 from ..simulation.settings import SimSettings
-from . import tuning
+from . import claims_extra, tuning
 from .claims import (
     CLAIM_TITLES,
     CONVERGENCE_PAPER_S,
@@ -19,7 +19,7 @@ from .claims import (
     TRACK_RMS_M,
     _fmt,
 )
-from .scenarios import MODEL_ERROR, PITCH_TORQUE_NM, SHALLOW_DEPTH_M
+from .scenarios import COMPARISON, CONTROLLER_LABELS, MODEL_ERROR, PITCH_TORQUE_NM, SHALLOW_DEPTH_M
 
 #: Metric columns of the results table: (key, header).
 TABLE_COLUMNS = (("settling_time_s", "settling [s]"), ("overshoot_m", "overshoot [m]"),
@@ -102,8 +102,8 @@ def _row(cells) -> str:
     return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
 
 
-def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
-    """The text of ``results.md``: choices, the metrics of every run, the claims.
+def results_markdown(vehicle, outcomes, claims, quick=False, studies=None) -> str:
+    """The text of ``results.md``: choices, the metrics of every run, the claims, the extra studies.
 
     Parameters
     ----------
@@ -111,13 +111,15 @@ def results_markdown(vehicle, outcomes, claims, quick=False) -> str:
     outcomes : list of Outcome
     claims : list of dict
     quick : bool
+    studies : dict, optional
+        From :func:`auvdepth.scripts.studies.figures.run_studies`.
 
     Returns
     -------
     str
     """
-    sections = (_choices_section(vehicle, outcomes, quick), _figures_section(outcomes), _metrics_section(outcomes),
-                _claims_section(claims))
+    sections = (_choices_section(vehicle, outcomes, quick), _extra_tolerances_section(), _figures_section(outcomes),
+                _metrics_section(outcomes), _claims_section(claims), _studies_section(studies or {}))
     return "\n".join(line for section in sections for line in section)
 
 
@@ -231,4 +233,46 @@ def _claims_section(claims) -> list:
                        "**holds**" if c["holds"] else c["verdict"]]))
     n_hold = sum(c["holds"] for c in claims)
     lines += ["", f"{n_hold} of {len(claims)} verdicts hold, {len(claims) - n_hold} differ.", ""]
+    return lines
+
+
+def _extra_tolerances_section() -> list:
+    """The comparison controller and the tolerances of issue 12's claims (lines of Markdown)."""
+    ce = claims_extra
+    return [f"- The comparison controller of the \"faster\" claim is {COMPARISON} ({CONTROLLER_LABELS[COMPARISON]}); "
+            f"the other baselines are extra rows.",
+            "- Further tolerances (`auvdepth.scripts.studies.claims_extra`, fixed in advance): tracking runs converge "
+            f"within {ce.CONVERGENCE_MAX_S:g} s at the start and after each reference kink; |steady-state e| < "
+            f"{1000 * ce.OFFSET_TOL_M:g} mm with the offset predicted by the steady state of eqs. 17, 18b, 22b within "
+            f"{100 * ce.OFFSET_EXPLAINED_REL:g} % (or {1000 * ce.OFFSET_EXPLAINED_ABS_M:g} mm); Fig. 10: max |Δ| of "
+            f"{', '.join(ce.FIG10_STATES)} < {100 * ce.FIG10_FRACTION:g} % of the state's peak; U0 vs u in eq. 18b: "
+            f"lower total variation of θ_d and of the shifter command (t ≥ {ce.SMOOTH_FROM_S:g} s) with U0, every "
+            f"eq. 34 margin > 0 (Δ bounds measured on the run, t ≥ 30 s) and RMS e within "
+            f"{100 * ce.U_TRACKING_REL:g} % of the u variant's; Remark 3: φ = 0 in the law's input changes x_G by < "
+            f"{100 * ce.ROLL_EFFECT_FRACTION:g} % of its peak; |θ| < {ce.PITCH_LIMIT_DEG:g}° for every counterweight "
+            f"mass of the sweep ({', '.join(f'{m:g}' for m in ce.COUNTERWEIGHT_MASSES_KG)} kg, same total mass).", ""]
+
+
+def _studies_section(studies: dict) -> list:
+    """The tables of the extra studies (U0 vs u in eq. 18b, the counterweight sweep)."""
+    lines = []
+    if "u_vs_U0" in studies:
+        st = studies["u_vs_U0"]
+        lines += ["## Eq. 18b with U0 (the paper's) or with the measured u (composite)", "",
+                  _row(["eq. 18b", "TV θ_d, t ≥ 60 s [rad]", "TV x_m command, t ≥ 60 s [m]", "RMS e [m]",
+                        "eq. 34 margins", "ρ", "μ"]), "|---|---|---|---|---|---|---|"]
+        for key in ("U0", "u"):
+            r = st[key]
+            lines.append(_row([key, _fmt(r["tv_theta_d_rad"], digits=4), _fmt(r["tv_x_m_cmd_m"], digits=4),
+                               _fmt(r["rms_error_m"], digits=4), ", ".join(_fmt(m) for m in r["margins"]),
+                               _fmt(r["rho"]), _fmt(r["mu"])]))
+        lines += ["", "With u, the e² coefficient of V̇1 is k1 instead of (u/U0) k1: condition 1 is checked with "
+                  "U0 = u_min. u is floored at 0.25 U0 so that θ_d is finite from rest.", ""]
+    if "counterweight_mass" in studies:
+        cw = studies["counterweight_mass"]
+        lines += ["## Peak pitch vs counterweight mass (constant 20 m, same total mass, y_G and z_G kept)", "",
+                  _row(["m_m [kg]", "max |θ| [deg]", "settling [s]"]), "|---|---|---|"]
+        lines += [_row([f"{r['m_m_kg']:g}", _fmt(r["max_abs_pitch_deg"], digits=4),
+                        _fmt(r["settling_time_s"], digits=4)]) for r in cw["rows"]]
+        lines.append("")
     return lines
