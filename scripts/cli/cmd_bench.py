@@ -3,11 +3,15 @@
 from ...control.gains import CONTROLLERS
 from ...model import load_vehicle
 from ..studies.bench import TARGETS, run_bench
+from ..studies.simd_floor import run_floor
 from .common import add_json, add_vehicle, emit_json
 
 #: Keys of the JSON output every consumer may rely on.
 KEYS = ("interpreted_step_us", "generated_step_us", "whole_run_step_us", "whole_run_speedup",
         "batch_runs", "batch_steps_per_s", "cpu")
+#: Keys of the SIMD batch, present when the CPU has AVX2 (auvdepth.codegen.simd).
+SIMD_KEYS = ("batch_simd_steps_per_s", "simd_speedup", "batch_simd_wall_s", "simd_isa", "simd_lanes",
+             "simd_same_failures", "simd_max_rel_final_state_diff")
 
 
 def add_parser(sub):
@@ -20,16 +24,22 @@ def add_parser(sub):
     p.add_argument("--threads", type=int, default=None, metavar="N", help="batch threads (default: all cores)")
     p.add_argument("--controller", choices=CONTROLLERS, default="backstepping-ndo",
                    help="controller to time (default backstepping-ndo)")
+    p.add_argument("--floor", action="store_true",
+                   help="instead: the SIMD step's floor (flops, TSC cycles per step, fraction of peak, "
+                        "what bounds it; docs/simd.md)")
     p.set_defaults(run=run)
 
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
+    if args.floor:
+        return _floor(v, args)
     r = run_bench(v, controller=args.controller, batch_runs=args.batch_runs, n_threads=args.threads)
     if args.json:
+        extra = {k: r[k] for k in SIMD_KEYS if k in r}
         emit_json({**{k: r[k] for k in KEYS}, "scenario_ms": r["scenario_ms"], "batch_wall_s": r["batch_wall_s"],
-                   "batch_threads": r["batch_threads"], "instructions": r["instructions"]})
+                   "batch_threads": r["batch_threads"], "instructions": r["instructions"], **extra})
         return 0
     t = TARGETS
     print(f"closed-loop speed: {r['controller']} on {v.name}, composite scenario (Fig. 7), dt 0.01 s")
@@ -46,9 +56,47 @@ def run(args):
     batch = f"batch: {r['batch_runs']} runs x 300 s, {r['batch_threads']} threads"
     print(f"{batch:44s} {r['batch_wall_s']:9.2f} s  {r['batch_steps_per_s'] / 1e6:6.2f} M steps/s   "
           f"1000 runs <= {t['batch_1000_runs_s_max_on_2_cores']:g} s on 2 cores")
+    if "simd_speedup" in r:
+        simd = f"batch in SIMD lanes ({r['simd_isa']}, {r['simd_lanes']} lanes)"
+        print(f"{simd:44s} {r['batch_simd_wall_s']:9.2f} s  {r['batch_simd_steps_per_s'] / 1e6:6.2f} M steps/s   "
+              f"{r['simd_speedup']:.2f}x the scalar batch (target >= {t['simd_speedup_min']:g}x)")
     n = r["instructions"]
     print(f"step size: {n['step_runtime_plant']} instructions as built (plant parameters at run time), "
           f"{n['step_baked_plant']} with the plant's parameters baked in; controller alone {n['controller_only']}")
     if r["batch_failed"]:
         print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
+    return 0
+
+
+def _floor(v, args):
+    """``bench --floor``: print (or emit as JSON) :func:`run_floor`."""
+    r = run_floor(v, controller=args.controller)
+    if args.json:
+        emit_json(r)
+        return 0
+    o = r["ops"]
+    print(f"one closed-loop step ({args.controller}): {o['arith']} add/sub/mul, {o['div']} divisions, "
+          f"{o['transcendental']} sin/cos/..., {o['select']} compares/selects/fabs/fmin/fmax, {o['moves']} moves")
+    print(f"TSC {r['tsc_ghz']:.3f} GHz, core {r['core_ghz']:.3f} GHz (cycles below are core cycles); "
+          f"{r['lanes']} lanes")
+    c = r["cycles_per_lane_step"]
+    print(f"{'lane step alone, cycles per run-step':40s} " + " ".join(f"{isa:>10s}" for isa in c))
+    for probe in next(iter(c.values())):
+        print(f"  {probe:38s} " + " ".join(f"{c[isa][probe]:10.1f}" for isa in c))
+    print(f"{'  add/mul peak measured, flops per cycle':40s} "
+          + " ".join(f"{r['peak_flops_per_cycle'][isa]:10.1f}" for isa in c))
+    print(f"{'  arithmetic fraction of that peak':40s} "
+          + " ".join(f"{r['arith_fraction_of_peak'][isa]:10.1%}" for isa in c))
+    for rng, by_isa in r["ulp_differences"].items():
+        for isa, d in by_isa.items():
+            print(f"libmvec vs glibc scalar, {isa}, x in {rng}: " + ", ".join(
+                f"{fn} max {v['max_ulp']:g} ulp ({v['frac_differ']:.1%} differ)" for fn, v in d.items()))
+    a = r["state_agreement"]
+    print(f"lanes vs scalar batch, {a['n_runs']} runs x {a['n_steps']} steps: states within "
+          f"{a['max_rel_state_diff']:.2g} relative, metrics within {a['max_rel_metric_diff']:.2g}, "
+          f"failures {'identical' if a['same_failures'] else 'DIFFER'}")
+    print(f"batch in lanes, 1 thread, with bookkeeping: {r['batch_cycles_per_step']:.1f} cycles "
+          f"({r['batch_ns_per_step']:.1f} ns) per run-step")
+    print(f"scalar whole run: {r['scalar_run_cycles_per_step']:.1f} cycles ({r['scalar_run_us_per_step']:.3f} us) "
+          f"per step")
     return 0

@@ -78,7 +78,7 @@ def _per_run(name, values, n_cols, n_runs):
 
 def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, unc=None, dist=None,
               n_runs: int | None = None, decimate: int | None = None, series: bool = True,
-              stats_from: float = 0.0, n_threads: int | None = None) -> BatchResult:
+              stats_from: float = 0.0, n_threads: int | None = None, simd: bool | None = None) -> BatchResult:
     """N closed-loop runs in one call of the generated code, over all cores.
 
     Each run may differ in its plant parameters, initial state, gains,
@@ -122,6 +122,10 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         Start time of the absmax/rms statistics, s (e.g. after the transient).
     n_threads : int, optional
         Threads; default the CPUs this process may use.
+    simd : bool, optional
+        Runs in SIMD lanes (default: when the CPU supports them, see
+        :meth:`auvdepth.codegen.library.CompiledStep.batch`); False forces the
+        scalar driver.
 
     Returns
     -------
@@ -205,6 +209,6 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         raise InputError(f"a batch of {n} runs of {s0.t_final:g} s would store {stored / 1e9:.3g} GB of time series; "
                          f"use fewer runs per batch, a larger decimation, or series=False")
     cs = compiled_step(vehicle, s0.controller, s0.substeps)
-    out = cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
+    out = cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)
     return BatchResult(**{f.name: getattr(out, f.name) for f in dataclasses.fields(out)}, settings=runs,
                        references=run_refs)
