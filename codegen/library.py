@@ -29,15 +29,18 @@ import ctypes
 import dataclasses
 import json
 import os
+import warnings
 from importlib import resources
 
 import numpy as np
 
 from ..control.closed_loop import OPT_NAMES, OUTPUT_NAMES, closed_loop_step
-from ..errors import InputError, positive_int
+from ..errors import BuildError, InputError, positive_int
 from ..model.dynamics import STATE_NAMES
 from ..model.parameters import Vehicle
+from . import simd as simd_lanes
 from .compilation import BuildResult, BuildSpec, bind, build, load
+from .simd import simd_supported
 
 #: Keys of a run's input dict, in the order of the C driver's inputs (x0 and xc0 are the
 #: initial state and controller state; the others are the step function's inputs of that name).
@@ -202,8 +205,10 @@ class CompiledStep:
         Lengths of the inputs ``x, xc, ref, gains, unc, dist, p, opts`` and of ``y``.
     """
 
-    def __init__(self, build_result: BuildResult, controller: str, substeps: int, library: _Library):
+    def __init__(self, build_result: BuildResult, controller: str, substeps: int, library: _Library,
+                 spec: BuildSpec):
         self.build_result = build_result
+        self._spec = spec
         self.controller = controller
         self.substeps = substeps
         self._lib = library
@@ -214,7 +219,26 @@ class CompiledStep:
         self._out_ptr = [a.ctypes.data for a in self._out]
 
     def _with_result(self, build_result: BuildResult) -> "CompiledStep":
-        return CompiledStep(build_result, self.controller, self.substeps, self._lib)
+        return CompiledStep(build_result, self.controller, self.substeps, self._lib, self._spec)
+
+    def lanes(self, math: str = "libmvec", ablate=frozenset()) -> "simd_lanes.LaneLibrary":
+        """The lane library of this step (:func:`auvdepth.codegen.simd.lane_library`; built or reused)."""
+        return simd_lanes.lane_library(self._spec.functions[0], self._spec.extra_key, math=math, ablate=ablate)
+
+    def _lanes_or_none(self, math: str, required: bool):
+        """The lane library; by default (not ``required``) None with a warning if it cannot be built."""
+        try:
+            return self.lanes(math)
+        except BuildError as err:
+            if required:
+                raise
+            warnings.warn(f"the SIMD lane library could not be built, running the scalar batch "
+                          f"(simd=False silences this): {str(err).splitlines()[0]}", RuntimeWarning, stacklevel=3)
+            return None
+
+    def stack(self, inputs) -> tuple:
+        """``(arrays, strides, n_runs)``: batch inputs as the C drivers take them (see :meth:`batch`)."""
+        return self._stack(inputs)
 
     def step(self, x, xc, t, ref, gains, unc, dist, p, opts):
         """One generated step, called from Python.
@@ -309,7 +333,8 @@ class CompiledStep:
         return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(job.fail_code), float(job.fail_time), x_final, xc_final)
 
     def batch(self, inputs, n_steps: int, decimate: int = 1, n_threads: int | None = None,
-              series: bool = True, stats_from: float = 0.0, t0: float = 0.0) -> "BatchOutput":
+              series: bool = True, stats_from: float = 0.0, t0: float = 0.0, simd: bool | None = None,
+              isa: str | None = None, math: str = "libmvec") -> "BatchOutput":
         """Many independent runs in one call, spread over threads.
 
         Parameters
@@ -330,10 +355,21 @@ class CompiledStep:
             Start time of the per-run statistics (``absmax``, ``rms``), s.
         t0 : float
             Start time of every run, s.
+        simd : bool, optional
+            Run K runs per SIMD lane group (:mod:`auvdepth.codegen.simd`);
+            default: when the CPU has AVX2 and FMA (:func:`simd_supported`).
+            False: the scalar driver, one run per thread at a time.
+        isa : str, optional
+            With ``simd``: force one of :data:`auvdepth.codegen.simd.ISA_NAMES`
+            (clamped to the CPU's best).
+        math : {"libmvec", "exact"}
+            With ``simd``: the lanes' transcendentals (``exact``: bit-identical
+            to the scalar path, and no faster than it).
 
         Returns
         -------
         BatchOutput
+            ``simd`` tells which path ran.
 
         Raises
         ------
@@ -349,25 +385,39 @@ class CompiledStep:
         n_threads = default_threads() if n_threads is None else positive_int(n_threads, "n_threads")
         cap = capacity(n_steps, decimate)
         nx, ny, ns = self.sizes["x"], self.sizes["y"], self.sizes["x"] + self.sizes["y"]
-        x = np.full((n_runs, cap, nx), np.nan) if series else None
-        y = np.full((n_runs, cap, ny), np.nan) if series else None
+        # empty, not NaN-filled: the C drivers write rows 0..n_written-1 and the tail is set to NaN
+        # below (one pass over the series instead of two; 1000 runs' series are ~150 MB)
+        x = np.empty((n_runs, cap, nx)) if series else None
+        y = np.empty((n_runs, cap, ny)) if series else None
         x_final = np.empty((n_runs, nx))
         absmax, sumsq, n_stat = np.empty((n_runs, ns)), np.empty((n_runs, ns)), np.empty(n_runs, np.int64)
         n_written, n_done = np.empty(n_runs, np.int64), np.empty(n_runs, np.int64)
         fail_code, fail_time = np.empty(n_runs, np.int32), np.empty(n_runs)
-        job = _BatchJob(n_runs=n_runs, inputs=(_PTR * len(INPUT_KEYS))(*(a.ctypes.data for a in stacked)),
-                        stride=(_I64 * len(INPUT_KEYS))(*strides), t0=float(t0), n_steps=n_steps,
-                        decimate=decimate, capacity=cap, x_out=_ptr(x), y_out=_ptr(y), x_final=_ptr(x_final),
-                        absmax=_ptr(absmax), sumsq=_ptr(sumsq), n_stat=_ptr(n_stat), stats_from=float(stats_from),
-                        n_written=_ptr(n_written), n_done=_ptr(n_done), fail_code=_ptr(fail_code),
-                        fail_time=_ptr(fail_time))
-        used = self._lib.batch(ctypes.byref(job), n_threads)
+        use_simd = simd_supported() if simd is None else bool(simd)
+        lanes = self._lanes_or_none(math, required=simd is not None) if use_simd else None
+        use_simd = lanes is not None
+        if use_simd:
+            out = dict(x_out=x, y_out=y, x_final=x_final, absmax=absmax, sumsq=sumsq, n_stat=n_stat,
+                       n_written=n_written, n_done=n_done, fail_code=fail_code, fail_time=fail_time)
+            used = lanes.batch(n_runs, stacked, strides, t0, n_steps, decimate, cap, n_threads, out, stats_from,
+                               isa=isa)
+        else:
+            job = _BatchJob(n_runs=n_runs, inputs=(_PTR * len(INPUT_KEYS))(*(a.ctypes.data for a in stacked)),
+                            stride=(_I64 * len(INPUT_KEYS))(*strides), t0=float(t0), n_steps=n_steps,
+                            decimate=decimate, capacity=cap, x_out=_ptr(x), y_out=_ptr(y), x_final=_ptr(x_final),
+                            absmax=_ptr(absmax), sumsq=_ptr(sumsq), n_stat=_ptr(n_stat),
+                            stats_from=float(stats_from), n_written=_ptr(n_written), n_done=_ptr(n_done),
+                            fail_code=_ptr(fail_code), fail_time=_ptr(fail_time))
+            used = self._lib.batch(ctypes.byref(job), n_threads)
+        if series:
+            unwritten = np.arange(cap)[None, :] >= n_written[:, None]
+            x[unwritten], y[unwritten] = np.nan, np.nan
         with np.errstate(invalid="ignore", divide="ignore"):
             rms = np.sqrt(sumsq / n_stat[:, None])
         t = t0 + (np.arange(cap) * decimate) * dt
         return BatchOutput(t=t, x=x, y=y, fail_code=fail_code.astype(int), fail_time=fail_time,
                            n_written=n_written, n_done=n_done, x_final=x_final, absmax=absmax, rms=rms,
-                           n_stat=n_stat, decimate=decimate, n_steps=n_steps, threads=int(used))
+                           n_stat=n_stat, decimate=decimate, n_steps=n_steps, threads=int(used), simd=use_simd)
 
     def _stack(self, inputs):
         """Contiguous per-input arrays and strides (0 = shared) for the C batch."""
@@ -443,7 +493,7 @@ def compiled_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> Compi
     path = str(result.path.resolve())
     if path not in _LIBRARIES:
         _LIBRARIES[path] = _Library(result)
-    compiled = CompiledStep(result, controller, int(substeps), _LIBRARIES[path])
+    compiled = CompiledStep(result, controller, int(substeps), _LIBRARIES[path], spec)
     _COMPILED[result.key] = compiled
     return compiled
 
@@ -486,6 +536,8 @@ class BatchOutput:
     decimate, n_steps : int
     threads : int
         Threads the batch ran on.
+    simd : bool
+        True if the lane-batched SIMD driver ran it (:mod:`auvdepth.codegen.simd`).
     """
 
     t: np.ndarray
@@ -502,6 +554,7 @@ class BatchOutput:
     decimate: int
     n_steps: int
     threads: int = 1
+    simd: bool = False
 
     @property
     def n_runs(self) -> int:

@@ -28,6 +28,13 @@ from .schema import PARAM_NAMES, SCHEMA, TABLE_OF
 
 _TOP_LEVEL = ("name",)
 
+#: Parameters a file may leave out, with their default.  ``counterweight_inertia`` switches on the
+#: counterweight's own contribution to the pitch and yaw inertias, I_yy(x_m) = I_yy + m_m x_m**2 (and
+#: I_zz), as a point mass; 0 (off) is the paper's model, where I_yy is constant.  Absent from older files.
+OPTIONAL = {"counterweight_inertia": 0.0}
+#: Parameters that are switches (0 = off, 1 = on); the file may write them as true / false.
+_SWITCHES = ("counterweight_inertia",)
+
 #: Strictly positive parameters (name -> what it is, for the message).
 _POSITIVE = {
     "rho": "fluid density", "g": "gravity", "m_h": "hull mass", "m_m": "counterweight mass",
@@ -208,6 +215,8 @@ def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
                 raise VehicleError(f"{path}: unknown key '{key}.{name}'{hint}")
             params[name] = _number(path, key, name, v)
 
+    for name, default in OPTIONAL.items():
+        params.setdefault(name, default)
     missing = [f"{TABLE_OF[n]}.{n}" for n in PARAM_NAMES if n not in params]
     if missing:
         raise VehicleError(f"{path}: missing key(s) {', '.join(missing)}; every parameter must be given "
@@ -235,6 +244,10 @@ def _neutral_piston(params: dict) -> float:
 def _number(path, table, name, v):
     if name == "x_p" and v == "neutral":
         return v
+    if name in _SWITCHES:
+        if isinstance(v, bool) or v in (0, 1):
+            return float(v)
+        raise VehicleError(f"{path}: '{table}.{name}' must be true or false (or 1 / 0), got {v!r}")
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         extra = ' or the string "neutral"' if name == "x_p" else ""
         raise VehicleError(f"{path}: '{table}.{name}' must be a number{extra}, got {type(v).__name__} {v!r}")
@@ -314,6 +327,9 @@ def _check_physical(p: dict, path) -> None:
     _check_derived_finite(p, path)
     # The mass matrix (rigid body + added mass, with the counterweight anywhere in its travel) must be
     # positive definite: M is affine in x_m, so checking both ends of the travel covers it.
+    for name in _SWITCHES:
+        if p[name] not in (0.0, 1.0):
+            _fail(path, name, f"= {p[name]:g}: a switch must be 0 (off) or 1 (on)")
     try:
         with np.errstate(all="ignore"):
             lam = mass_matrix_min_eigenvalue([p[n] for n in PARAM_NAMES], (p["x_m_min"], p["x_m_max"]))

@@ -72,7 +72,7 @@ class FullColumns:
 
 
 def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1) -> dict:
-    """Metrics of a :class:`auvdepth.control.simulate.SimResult`.
+    """Metrics of a :class:`auvdepth.scripts.simulation.result.SimResult`.
 
     Parameters
     ----------

@@ -23,6 +23,7 @@ _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", Tru
 #: Line style per controller (the paper draws the proposed law blue, its comparison red).
 CONTROLLER_STYLES = {"backstepping-ndo": dict(color="tab:blue", lw=1.6, zorder=4),
                      "backstepping": dict(color="tab:red", lw=1.3, ls="--", zorder=3),
+                     "los-smc": dict(color="tab:orange", lw=1.2, zorder=3),
                      "los-pid": dict(color="tab:green", lw=1.1, zorder=2),
                      "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=2)}
 #: Most points drawn per line (longer runs are thinned for drawing only).
@@ -102,7 +103,7 @@ def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_co
         or all runs if there are none); other runs may leave that scale.
     tail_frac : float
         The steady-state window (last fraction of the run, as in
-        :func:`auvdepth.control.metrics.compute_metrics`), shaded in the second zoom.
+        :func:`auvdepth.scripts.simulation.metrics.compute_metrics`), shaded in the second zoom.
 
     Returns
     -------
@@ -256,7 +257,7 @@ def plot_open_loop(t, X, U, path, title=""):
     Parameters
     ----------
     t, X, U : numpy.ndarray
-        From :func:`auvdepth.model.openloop.simulate_open_loop`.
+        From :func:`auvdepth.scripts.simulation.open_loop.simulate_open_loop`.
     path : str or pathlib.Path
         PNG to write.
     title : str
