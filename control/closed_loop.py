@@ -159,7 +159,7 @@ def all_finite(v):
     return ok
 
 
-def failure_code(x_next, opts, command=None):
+def failure_code(x_next, opts, command=None, x=None):
     """Failure code (see :data:`FAIL_CODES`) of a state and the law's outputs, as an SX expression.
 
     Parameters
@@ -170,6 +170,9 @@ def failure_code(x_next, opts, command=None):
         Options vector (pitch_limit, depth_max, depth_min used).
     command : casadi.SX, optional
         The law's outputs of the step (:data:`NONFINITE_COMMAND` if one is NaN or inf).
+    x : casadi.SX, optional
+        The state the law was given: if it is already non-finite, the code is 1 (the state is the
+        cause), not :data:`NONFINITE_COMMAND`.
 
     Returns
     -------
@@ -184,6 +187,8 @@ def failure_code(x_next, opts, command=None):
     code = ca.if_else(all_finite(x_next), code, 1)
     if command is not None:
         code = ca.if_else(all_finite(command), code, NONFINITE_COMMAND)
+    if x is not None:
+        code = ca.if_else(all_finite(x), code, 1)
     return code
 
 
@@ -208,7 +213,7 @@ def _step_cached(vehicle_json, controller, substeps):
     # True d as the controller sees it: q_dot of the 6-DOF plant minus its model (eq. 12).
     d = f(x)[IX["q"]] - diag["f_q"] - diag["g_q"] * diag["x_G"]
     command = ca.vertcat(*[diag[n] for n in laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd")])
-    diag.update(d=d, fail=failure_code(x_next, opts, command))
+    diag.update(d=d, fail=failure_code(x_next, opts, command, x))
     y = ca.vertcat(*[diag[n] for n in OUTPUT_NAMES])
     # Common subexpressions once (the RK4 stages, the law and d share many): about
     # half the instructions, same operations, so the same results to the bit.

@@ -223,3 +223,23 @@ def test_guard_still_acts_with_gains_in_range(vehicle):
                                                       pitch_limit_deg=89.0))
     assert r.col("guard")[0] > 0.5
     assert r.fail_code != 5
+
+
+def test_casadi_nan_warnings_are_silenced():
+    """Eq. 34's optimisation with gains whose margins overflow (the range check bypassed): ipopt meets NaN,
+    and CasADi's 'NaN detected' WARNING lines must not reach stderr (they broke the one-line promise)."""
+    code = ("from auvdepth.control import gain_conditions as G\n"
+            "G.out_of_range = lambda g: []\n"
+            "G.analyse({'k1': 1e308})\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert "NaN detected" not in r.stderr and "WARNING" not in r.stderr, r.stderr[-500:]
+
+
+def test_batch_memory_message_names_cli_remedies(vehicle):
+    from auvdepth.control.reference import constant
+    from auvdepth.errors import InputError
+    from auvdepth.scripts.simulation.batch import run_batch
+    from auvdepth.scripts.simulation.settings import SimSettings
+    with pytest.raises(InputError) as err:
+        run_batch(vehicle, constant(10.0), SimSettings(t_final=1e5), n_runs=100)
+    assert "series=False" not in str(err.value) and "-n" in str(err.value)
