@@ -16,6 +16,12 @@ output) and ``manifest.json``. A folder is only trusted if it *validates*
 equals the manifest's. Builds happen in a temporary sibling folder that is
 published with one atomic :func:`os.rename`, so neither an interrupted nor a
 concurrent build can leave a broken library under the final name.
+
+The file that is hashed is the file that is loaded (``lib<name>.so``, opened
+once); a manifest naming any other file is refused.  Valid libraries in a
+read-only root are used; a building folder is locked (``flock`` on ``.lock``),
+and unlocked leftovers older than :data:`STALE_SECONDS` are removed at the
+next build.
 """
 
 from __future__ import annotations

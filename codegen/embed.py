@@ -411,8 +411,10 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     Raises
     ------
     InputError
-        If ``out`` is a file or cannot be created or written, or for a
-        controller that cannot be exported.
+        If ``out`` is a file or cannot be created, or for a controller that cannot be exported.
+    OutputError
+        If a file cannot be written (a full disk, ...): then none of the set is published
+        (:func:`auvdepth.files.staged_outputs`).
     """
     check_controller(controller, EMBEDDABLE)
     out = output_folder(out)

@@ -89,7 +89,7 @@ def run(args):
         end = stop.result.t[-1] if len(stop.result.t) else 0.0
         print(f"auvdepth sim: interrupted at t = {end:.4g} s of {s.t_final:g} s; the rows so far are in {csv}",
               file=sys.stderr)
-        return 130
+        return 128 + stop.signum                 # 130 for Ctrl-C, 143 for SIGTERM
     result.write_csv(csv)
     png = None
     if not args.no_plot:

@@ -87,7 +87,7 @@ class RunInterrupted(KeyboardInterrupt):
     A KeyboardInterrupt, so code that does not look for it stops as on any Ctrl-C.
     """
 
-    def __init__(self, result: SimResult):
+    def __init__(self, result: SimResult, signum: int = 2):
         super().__init__("interrupted")
-        self.result = result
+        self.result, self.signum = result, signum
 

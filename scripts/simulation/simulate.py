@@ -76,17 +76,18 @@ CHUNK_STEPS = 1 << 16
 
 @contextlib.contextmanager
 def _stop_on_signal():
-    """Yield a callable telling whether SIGINT or SIGTERM arrived; the run then stops between chunks.
+    """Yield a callable giving the number of the SIGINT or SIGTERM that arrived (0: none); the run then
+    stops between chunks.
 
     Outside the main thread (where handlers cannot be set) it never reports a signal.
     """
     hits = []
     if threading.current_thread() is not threading.main_thread():
-        yield lambda: False
+        yield lambda: 0
         return
     old = {sig: signal.signal(sig, lambda signum, frame: hits.append(signum)) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield lambda: bool(hits)
+        yield lambda: hits[0] if hits else 0
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
@@ -97,9 +98,9 @@ def _finish(ts, xs, ys, fail, t_fail, s, ref, full, stopped) -> SimResult:
     x = np.concatenate(xs) if xs else np.zeros((0, 12))
     y = np.concatenate(ys) if ys else np.zeros((0, N_Y))
     result = SimResult(t, x, y, fail, t_fail, s, ref, full=full.finish() if full is not None else None,
-                       interrupted=stopped)
+                       interrupted=bool(stopped))
     if stopped:
-        raise RunInterrupted(result)
+        raise RunInterrupted(result, stopped)
     return result
 
 

@@ -134,7 +134,8 @@ def test_full_disk_while_generating_c(tmp_path):
     assert not [p for p in build.iterdir() if not p.name.startswith(".failed-")]   # nothing published
 
 
-def test_sigint_stops_a_long_c_run_quickly_and_keeps_the_rows(tmp_path):
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_sigint_stops_a_long_c_run_quickly_and_keeps_the_rows(tmp_path, sig, code):
     out = tmp_path / "o"
     auvdepth("regen", timeout=600)
     proc = subprocess.Popen([sys.executable, "-m", "auvdepth", "sim", "constant", "--t-final", "200000",
@@ -142,10 +143,10 @@ def test_sigint_stops_a_long_c_run_quickly_and_keeps_the_rows(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(4.0)                                      # imports, then well inside the 2e7-step C run
     t0 = time.monotonic()
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     stopped = time.monotonic() - t0
-    assert proc.returncode == 130, err
+    assert proc.returncode == code, err
     assert stopped < 3.0, stopped                         # ~0.5 s plus writing the rows so far
     assert "interrupted" in err and "Traceback" not in err
     csv = out / "constant_backstepping-ndo.csv"
