@@ -281,7 +281,8 @@ class CompiledStep:
     def _in_sizes(self):
         return tuple(self.sizes[k] for k in SIZE_NAMES[:-1])
 
-    def run(self, inputs: dict, n_steps: int, decimate: int = 1, t0: float = 0.0, k0: int = 0) -> RunOutput:
+    def run(self, inputs: dict, n_steps: int, decimate: int = 1, t0: float = 0.0, k0: int = 0,
+            out=None) -> RunOutput:
         """One whole run in C.
 
         Parameters
@@ -299,6 +300,9 @@ class CompiledStep:
             Index of the first step (t = t0 + (k0 + k) dt; rows kept where (k0 + k) % decimate == 0):
             a long run done in chunks, each starting from the previous chunk's ``x_final, xc_final``,
             gives the rows of one call, to the bit.
+        out : tuple of numpy.ndarray, optional
+            ``(t, x, xc, y)`` C-contiguous float arrays of at least :func:`capacity` rows to write
+            into (a chunk writes into its part of the whole run's arrays: no copy); default new ones.
 
         Returns
         -------
@@ -319,10 +323,15 @@ class CompiledStep:
         n_steps, decimate = _check_counts(n_steps, decimate)
         arrs = dict(zip(INPUT_KEYS, self._inputs(inputs)))
         cap = capacity(n_steps, decimate)
-        t = np.empty(cap)
-        x = np.empty((cap, self.sizes["x"]))
-        xc = np.empty((cap, self.sizes["xc"]))
-        y = np.empty((cap, self.sizes["y"]))
+        if out is None:
+            t, x, xc, y = (np.empty(cap), np.empty((cap, self.sizes["x"])), np.empty((cap, self.sizes["xc"])),
+                           np.empty((cap, self.sizes["y"])))
+        else:
+            t, x, xc, y = out
+            for a, cols in ((t, None), (x, "x"), (xc, "xc"), (y, "y")):
+                if (len(a) < cap or a.dtype != np.float64 or not a.flags.c_contiguous
+                        or (cols and a.shape[1:] != (self.sizes[cols],))):
+                    raise InputError(f"run(out=...): each buffer needs {cap} C-contiguous float rows")
         x_final, xc_final = np.empty(self.sizes["x"]), np.empty(self.sizes["xc"])
         job = _RunJob(**{key: _ptr(a) for key, a in arrs.items()}, t0=float(t0), n_steps=n_steps,
                       decimate=decimate, capacity=cap, t_out=_ptr(t), x_out=_ptr(x), xc_out=_ptr(xc),

@@ -17,7 +17,7 @@ import threading
 import casadi as ca
 import numpy as np
 
-from ...codegen.library import compiled_step
+from ...codegen.library import capacity, compiled_step
 from ...control.closed_loop import FAIL_INDEX, N_Y, OUTPUT_NAMES, closed_loop_step
 from ...control.reference import Reference
 from ...errors import InputError
@@ -94,9 +94,9 @@ def _stop_on_signal():
 
 
 def _finish(ts, xs, ys, fail, t_fail, s, ref, full, stopped) -> SimResult:
-    t = np.concatenate(ts) if ts else np.zeros(0)
-    x = np.concatenate(xs) if xs else np.zeros((0, 12))
-    y = np.concatenate(ys) if ys else np.zeros((0, N_Y))
+    t = ts[0] if len(ts) == 1 else np.concatenate(ts) if ts else np.zeros(0)
+    x = xs[0] if len(xs) == 1 else np.concatenate(xs) if xs else np.zeros((0, 12))
+    y = ys[0] if len(ys) == 1 else np.concatenate(ys) if ys else np.zeros((0, N_Y))
     result = SimResult(t, x, y, fail, t_fail, s, ref, full=full.finish() if full is not None else None,
                        interrupted=bool(stopped))
     if stopped:
@@ -105,28 +105,41 @@ def _finish(ts, xs, ys, fail, t_fail, s, ref, full, stopped) -> SimResult:
 
 
 def _simulate_generated(vehicle: Vehicle, ref: Reference, s: SimSettings) -> SimResult:
-    """The run in generated C, in chunks of :data:`CHUNK_STEPS` (each chunk starts where the last ended)."""
+    """The run in generated C, in chunks of :data:`CHUNK_STEPS` (each chunk starts where the last ended).
+
+    Undecimated, each chunk writes straight into its rows of the whole run's arrays; decimated, into
+    one reused chunk buffer, from which the metric columns and every decimate-th row are taken.
+    """
     inp = step_inputs(vehicle, ref, s)
     cs = compiled_step(vehicle, s.controller, s.substeps)
     chunk = max(1, CHUNK_STEPS // s.substeps)
     full = FullColumns(ref, s) if s.decimate > 1 else None
-    ts, xs, ys, fail, t_fail, k0 = [], [], [], 0, math.nan, 0
+    sizes = [(), (cs.sizes["x"],), (cs.sizes["xc"],), (cs.sizes["y"],)]
+    whole = [np.empty((capacity(s.n_steps, s.decimate), *c)) for c in sizes]
+    scratch = [np.empty((capacity(chunk, 1), *c)) for c in sizes] if full is not None else None
+    rows, fail, t_fail, k0 = 0, 0, math.nan, 0
     x0, xc0 = inp["x0"], inp["xc0"]
     with _stop_on_signal() as stopped:
         while k0 < s.n_steps and not fail and not stopped():
             n = min(chunk, s.n_steps - k0)
-            out = cs.run(dict(inp, x0=x0, xc0=xc0), n, 1 if full is not None else s.decimate, k0=k0)
-            t, x, y = out.t, out.x, out.y
+            buf = scratch if full is not None else [a[rows:] for a in whole]
+            out = cs.run(dict(inp, x0=x0, xc0=xc0), n, 1 if full is not None else s.decimate, k0=k0, out=buf)
             if full is not None:                 # every step for the metrics, every decimate-th row kept
+                t, x, y = out.t, out.x, out.y
                 full.add(t, {n_: (x[:, IX[n_]] if n_ in IX else y[:, OUTPUT_NAMES.index(n_)])
                              for n_ in METRIC_COLUMNS})
-                keep = (k0 + np.arange(len(t))) % s.decimate == 0
-                keep[-1] |= bool(out.fail_code)  # the failing state's row is always kept
-                t, x, y = t[keep], x[keep], y[keep]
-            ts.append(t), xs.append(x), ys.append(y)
+                keep = np.nonzero((k0 + np.arange(len(t))) % s.decimate == 0)[0]
+                if out.fail_code and (not len(keep) or keep[-1] != len(t) - 1):
+                    keep = np.append(keep, len(t) - 1)     # the failing state's row is always kept
+                for a, part in zip(whole, (t, x, out.xc, y)):
+                    a[rows:rows + len(keep)] = part[keep]
+                rows += len(keep)
+            else:
+                rows += len(out.t)
             fail, t_fail = out.fail_code, out.fail_time
             x0, xc0, k0 = out.x_final, out.xc_final, k0 + n
-        return _finish(ts, xs, ys, fail, t_fail, s, ref, full, stopped())
+        return _finish([whole[0][:rows]], [whole[1][:rows]], [whole[3][:rows]], fail, t_fail, s, ref, full,
+                       stopped())
 
 
 def _simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> SimResult:
