@@ -52,7 +52,7 @@ def _changes_since_previous(spec: BuildSpec, result: BuildResult) -> str:
             continue
         try:
             manifest = json.loads((folder / "manifest.json").read_text())
-            previous.append((manifest["created"], json.loads(manifest["extra_key"])))
+            previous.append((str(manifest["created"]), json.loads(manifest["extra_key"])))   # doctored: still a str
         except (OSError, ValueError, KeyError, TypeError):
             continue
     if not previous:
