@@ -89,6 +89,14 @@ def _driver_source() -> str:
     return (resources.files("auvdepth.codegen") / "driver.c").read_text()
 
 
+def _spec_id(vehicle: Vehicle, controller: str, substeps: int) -> str:
+    return json.dumps([vehicle.params, controller, int(substeps)], sort_keys=True)
+
+
+#: Build specifications received from elsewhere (:func:`install_step`), by (nominal vehicle, controller, substeps).
+_SHIPPED: dict[str, BuildSpec] = {}
+
+
 def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
     """The build specification of one closed-loop library.
 
@@ -108,6 +116,9 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
         plus ``driver.c`` behind a preamble of sizes derived from the function;
         ``extra_key`` holds the nominal parameters (sorted JSON) and substeps.
     """
+    shipped = _SHIPPED.get(_spec_id(vehicle, controller, substeps))
+    if shipped is not None:                                   # sent with a task: do not derive it again
+        return shipped
     f = closed_loop_step(vehicle, controller, substeps)       # checks controller and substeps
     names = tuple(f.name_in())
     if names != STEP_INPUTS or f.n_out() != 3 or f.numel_in(2) != 1:
@@ -124,6 +135,20 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
     return BuildSpec(name=f.name(), functions=(f,),
                      extra_sources=(("driver.c", "\n".join(preamble) + "\n\n" + _driver_source()),),
                      extra_key=extra_key, cflags=CFLAGS)
+
+
+def register_spec(vehicle: Vehicle, controller: str, substeps: int, spec: BuildSpec) -> None:
+    """Make :func:`step_spec` (and so :func:`compiled_step`) return ``spec`` for these arguments.
+
+    Used by :mod:`auvdepth.codegen.shipping` for a library received with a task, so a worker
+    builds what the sender built instead of deriving the function again.
+    """
+    _SHIPPED[_spec_id(vehicle, controller, substeps)] = spec
+
+
+def is_registered(vehicle: Vehicle, controller: str, substeps: int) -> bool:
+    """True if :func:`register_spec` was called for these arguments in this process."""
+    return _spec_id(vehicle, controller, substeps) in _SHIPPED
 
 
 class _Library:
@@ -158,6 +183,7 @@ def clear_cache() -> None:
     """
     _COMPILED.clear()
     _LIBRARIES.clear()
+    _SHIPPED.clear()
 
 
 def _ptr(a) -> int | None:

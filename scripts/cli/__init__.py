@@ -19,13 +19,14 @@ from . import (
     cmd_params,
     cmd_regen,
     cmd_sim,
+    cmd_sweep,
     cmd_trim,
     cmd_tune,
 )
 
 #: Subcommand modules (``scripts/cli/cmd_<name>.py``), in help order.
 COMMANDS = (cmd_sim, cmd_params, cmd_trim, cmd_check_gains, cmd_regen, cmd_bench, cmd_figures, cmd_montecarlo,
-            cmd_export, cmd_tune)
+            cmd_sweep, cmd_export, cmd_tune)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -8,9 +8,11 @@ from ...control.gains import uncertainty_scales
 from ...files import atomic_write_text, output_folder
 from ...model import load_vehicle
 from ..simulation.settings import SimSettings
-from ..studies.montecarlo import MonteCarloSpec, run_montecarlo, text_progress
+from ..studies.chunks import format_rows
+from ..studies.cluster import Progress, open_cluster
+from ..studies.montecarlo import MonteCarloSpec, run_montecarlo
 from ..studies.plots import plot_montecarlo
-from .common import add_json, add_vehicle, emit_json, parse_assignments
+from .common import add_cluster, add_json, add_vehicle, emit_json, parse_assignments
 
 
 def add_parser(sub):
@@ -39,6 +41,7 @@ def add_parser(sub):
     add_vehicle(p)
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (JSON summary and PNG)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_cluster(p)
     add_json(p)
     p.set_defaults(run=run)
 
@@ -58,12 +61,20 @@ def run(args):
     spec.validate()
     out = output_folder(args.out)
     show = not args.no_progress and not args.json
-    res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None)
+    with open_cluster(args.cluster) as executor:
+        bar = Progress(spec.n) if show else None
+        try:
+            res = run_montecarlo(vehicle, ref, settings, spec, progress=bar.update if bar else None, executor=executor)
+        finally:
+            if bar:
+                bar.close()
     s = res["summary"]
     stem = f"montecarlo_{ref.name}_{settings.controller}_seed{spec.seed}"
     atomic_write_text(out / f"{stem}.json", json.dumps(s, indent=2))
+    atomic_write_text(out / f"{stem}_runs.csv", format_rows(res["columns"], res["rows"]))
     plot_montecarlo(res, out / f"{stem}.png")
     s["summary_json"], s["figure_png"] = str(out / f"{stem}.json"), str(out / f"{stem}.png")
+    s["runs_csv"] = str(out / f"{stem}_runs.csv")
     if args.json:
         emit_json(s)
         return 0
@@ -77,5 +88,5 @@ def run(args):
             print(f"  {label:40s} p5 {q['p5']:.4g}  p50 {q['p50']:.4g}  p95 {q['p95']:.4g}  max {q['max']:.4g}")
     for f in s["failures"][:5]:
         print(f"  run {f['run']} failed at t = {f['time_s']:.2f} s: {f['reason']}", file=sys.stderr)
-    print(f"  summary: {s['summary_json']}\n  figure:  {s['figure_png']}")
+    print(f"  summary: {s['summary_json']}\n  runs:    {s['runs_csv']}\n  figure:  {s['figure_png']}")
     return 0

@@ -23,6 +23,14 @@ def add_json(p):
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
 
+def add_cluster(p):
+    """Add ``--cluster`` (where the runs execute)."""
+    p.add_argument("--cluster", default="local", metavar="WHERE",
+                   help="local (default: this process, the C batch's threads), local:N (a Dask LocalCluster of N "
+                        "worker processes) or tcp://HOST:PORT (a running Dask scheduler); Dask needs "
+                        "pip install 'auvdepth[cluster]'")
+
+
 def parse_assignments(items, what="gain") -> dict:
     """Parse ``["k1=3", "k2=7.5"]`` or ``["k1=3,k2=7.5"]`` into a dict of floats."""
     out = {}

@@ -1,0 +1,136 @@
+"""Chunks on Dask workers (``--cluster local:N`` or ``tcp://HOST:PORT``); needs the ``cluster`` extra.
+
+Only :func:`auvdepth.scripts.studies.cluster.open_cluster` imports this
+module, and only when a Dask cluster is asked for.
+
+How a study runs here:
+
+- the job (:class:`~auvdepth.scripts.studies.chunks.StudyJob`, with the
+  libraries as serialized CasADi functions and driver source) goes to the
+  cluster once, as the result of a task, so the scheduler can recompute it if
+  the worker holding it dies; each worker fetches it once;
+- each chunk is one task ``fn(job, chunk)``, keyed by the chunk's index; Dask
+  reruns the task of a worker that died (up to ``distributed.scheduler.
+  allowed-failures`` times, default 3) and each chunk's result is taken once,
+  so no run is lost or duplicated;
+- results come back to this process as they complete (the caller writes each
+  to disk at once).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import uuid
+
+from dask.distributed import Client, LocalCluster, as_completed
+
+from ...codegen.library import default_threads
+from ...errors import InputError
+
+#: Seconds to wait for a scheduler or for the first worker.
+CONNECT_TIMEOUT_S = 30
+
+
+def _identity(x):
+    return x
+
+
+class DaskExecutor:
+    """Runs chunks as Dask tasks; a context manager (closing it stops a LocalCluster it started).
+
+    Parameters
+    ----------
+    choice : ClusterChoice
+        ``local-dask`` (start a LocalCluster of ``choice.workers`` processes) or
+        ``scheduler`` (connect to ``choice.address``).
+    """
+
+    def __init__(self, choice):
+        self.choice = choice
+        self.cluster = self.client = None
+        try:
+            if choice.kind == "local-dask":
+                self.cluster = LocalCluster(n_workers=choice.workers, threads_per_worker=1, processes=True,
+                                            dashboard_address=None, silence_logs=logging.ERROR)
+                self.client = Client(self.cluster, timeout=CONNECT_TIMEOUT_S)
+            else:
+                self.client = Client(choice.address, timeout=CONNECT_TIMEOUT_S)
+                self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as err:
+            self.close()
+            raise InputError(f"--cluster {choice.label}: cannot start or reach the Dask cluster ({err}); "
+                             f"check the address and that `dask scheduler` and a `dask worker` run") from None
+        self._futures = []
+
+    @property
+    def n_threads(self):
+        """Batch threads per chunk: the cores split between the workers of a LocalCluster; None on a scheduler's."""
+        if self.choice.kind == "local-dask":
+            return max(1, default_threads() // self.choice.workers)
+        return None
+
+    def workers(self) -> dict:
+        """Worker address -> process id."""
+        return self.client.run(os.getpid)
+
+    def describe(self) -> str:
+        """One line: where chunks run."""
+        n = len(self.client.scheduler_info().get("workers", {}))
+        return f"Dask {self.choice.label}: {n} workers, scheduler {self.client.scheduler.address}"
+
+    def map(self, fn, job, chunks):
+        """Yield ``(chunk, result)`` as chunks complete; on an exception (or Ctrl-C) cancel the rest.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(job, chunk)``, importable by the workers (a module-level function of the package).
+        job : object
+            Picklable; sent once.
+        chunks : sequence of Chunk
+
+        Yields
+        ------
+        tuple
+            ``(chunk, result)``, each chunk once.
+        """
+        token = uuid.uuid4().hex[:8]
+        job_future = self.client.submit(_identity, job, key=f"auvdepth-job-{token}", pure=False)
+        chunk_of = {}
+        for c in chunks:
+            f = self.client.submit(fn, job_future, c, key=f"auvdepth-chunk-{c.index}-{token}", pure=False)
+            chunk_of[f] = c
+        self._futures = [job_future, *chunk_of]
+        try:
+            for f in as_completed(list(chunk_of)):
+                result = f.result()
+                f.release()
+                yield chunk_of[f], result
+        finally:
+            self.cancel()
+
+    def cancel(self) -> None:
+        """Cancel every task still queued or running."""
+        with contextlib.suppress(Exception):
+            self.client.cancel(self._futures, force=True)
+        self._futures = []
+
+    def close(self) -> None:
+        """Close the client and the LocalCluster this executor started."""
+        with contextlib.suppress(Exception):
+            if self.client is not None:
+                self.client.close()
+        with contextlib.suppress(Exception):
+            if self.cluster is not None:
+                self.cluster.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+

@@ -1,0 +1,183 @@
+"""Perturbed plants of a Monte Carlo study: what is perturbed, by how much, and each run's own random stream.
+
+Each run draws, from its own generator seeded by (seed, run index)
+(:func:`run_rng`; the same whichever chunk or machine computes it):
+
+- the hydrodynamic coefficients (drag, added mass, lift; every coefficient
+  independently) as nominal x (1 + hydro_spread xi);
+- the inertias as nominal x (1 + inertia_spread xi), the hull and
+  counterweight masses as nominal x (1 + mass_spread xi), the hull CG
+  (l_hx, l_hz) shifted by cg_spread_m xi; the ballast piston is re-trimmed for
+  B = W for the perturbed mass (as a vehicle is ballasted before a mission)
+  and a residual buoyancy error of buoyancy_spread_n xi newtons is added;
+- the initial state: depth in [0, x0_depth_max_m], pitch within
+  +-x0_pitch_deg, surge speed in [0, x0_speed_max_ms];
+
+where xi is uniform on [-1, 1] (or standard normal, clipped to +-3, with
+``distribution="normal"``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ...errors import InputError
+from ...model import mechanisms
+from ...model.dynamics import mass_matrix_min_eigenvalue
+from ...model.schema import PARAM_NAMES, SCHEMA
+
+#: Most runs of one study (the sample matrices alone take ~0.5 kB a run).
+MAX_RUNS = 100_000
+#: Parameters perturbed by ``hydro_spread``.
+HYDRO_PARAMS = SCHEMA["drag"] + SCHEMA["added_mass"] + SCHEMA["lift"]
+
+
+@dataclasses.dataclass
+class MonteCarloSpec:
+    """What to perturb and how much (defaults in the spirit of the paper's 20-40 % model error).
+
+    Attributes
+    ----------
+    n : int
+        Number of runs.
+    seed : int
+        Seed of the random generator; the same seed gives the same runs.
+    distribution : str
+        ``uniform`` (xi on [-1, 1]) or ``normal`` (xi standard normal, clipped to +-3).
+    hydro_spread : float
+        Relative spread of every drag, added-mass and lift coefficient (0.3 = +-30 %).
+    inertia_spread : float
+        Relative spread of I_xx, I_yy, I_zz.
+    mass_spread : float
+        Relative spread of m_h and m_m (the piston is re-trimmed for B = W).
+    cg_spread_m : float
+        Spread of the hull CG position l_hx and l_hz, m.
+    buoyancy_spread_n : float
+        Residual buoyancy error after ballasting, N.
+    x0_depth_max_m : float
+        Initial depth drawn in [0, this], m.
+    x0_pitch_deg : float
+        Initial pitch drawn in +-this, deg.
+    x0_speed_max_ms : float
+        Initial surge speed drawn in [0, this], m/s.
+    """
+
+    n: int = 500
+    seed: int = 1
+    distribution: str = "uniform"
+    hydro_spread: float = 0.3
+    inertia_spread: float = 0.2
+    mass_spread: float = 0.01
+    cg_spread_m: float = 0.002
+    buoyancy_spread_n: float = 0.5
+    x0_depth_max_m: float = 2.0
+    x0_pitch_deg: float = 5.0
+    x0_speed_max_ms: float = 0.5
+
+    def validate(self) -> None:
+        """Raise :class:`InputError` for a spec no run can use."""
+        if not (isinstance(self.n, int) and 1 <= self.n <= MAX_RUNS):
+            raise InputError(f"-n must be a number of runs from 1 to {MAX_RUNS}, got {self.n}")
+        if not (isinstance(self.seed, int) and self.seed >= 0):
+            raise InputError(f"--seed must be a non-negative integer, got {self.seed}")
+        if not (math.isfinite(self.x0_pitch_deg) and self.x0_pitch_deg < 90):
+            raise InputError(f"--x0-pitch-deg {self.x0_pitch_deg:g} must be below 90 deg")
+        if self.distribution not in ("uniform", "normal"):
+            raise InputError(f"--distribution must be uniform or normal, got {self.distribution!r}")
+        for name in ("hydro_spread", "inertia_spread", "mass_spread"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0 <= v < 1):
+                raise InputError(f"--{name.replace('_', '-')} {v:g} must be a fraction in [0, 1)")
+        for name in ("cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m", "x0_pitch_deg", "x0_speed_max_ms"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise InputError(f"--{name.replace('_', '-')} {v:g} must be a non-negative number")
+
+
+def _xi(rng, spec, size):
+    if spec.distribution == "uniform":
+        return rng.uniform(-1.0, 1.0, size)
+    return np.clip(rng.standard_normal(size), -3.0, 3.0)
+
+
+def run_rng(seed: int, run: int, stream: int = 0) -> np.random.Generator:
+    """The random generator of one run: independent of how many runs there are or how they are chunked.
+
+    Parameters
+    ----------
+    seed : int
+        The study's seed.
+    run : int
+        Run (or plant) index.
+    stream : int
+        Which stream of that run (0: the plant and initial state; others for further draws).
+
+    Returns
+    -------
+    numpy.random.Generator
+        Seeded by ``SeedSequence(seed, spawn_key=(run, stream))``, so run i's draws are the
+        same whether it is computed alone, in a chunk, or on another machine.
+    """
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(run), int(stream))))
+
+
+#: Perturbed parameters in the order each run draws its xi: hydrodynamic, inertias, masses, hull CG.
+PERTURBED = HYDRO_PARAMS + ("I_xx", "I_yy", "I_zz", "m_h", "m_m", "l_hx", "l_hz")
+
+
+def draw_samples(vehicle, spec: MonteCarloSpec, runs=None):
+    """Perturbed plant parameter vectors, buoyancy offsets and initial states.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle.
+    spec : MonteCarloSpec
+    runs : array_like of int, optional
+        Run indices to draw (default ``range(spec.n)``); run i's draws come from its own
+        generator (:func:`run_rng`), so any subset gives the same rows as the full set.
+
+    Raises
+    ------
+    InputError
+        If a perturbed plant is not physical (mass matrix not positive definite).
+
+    Returns
+    -------
+    tuple
+        ``(P, dist, X0)``: (n, len(PARAM_NAMES)) plant parameters,
+        (n, 2) disturbances (pitch torque 0, buoyancy offset), (n, 12) initial states.
+    """
+    spec.validate()
+    runs = np.arange(spec.n) if runs is None else np.asarray(runs, dtype=int).ravel()
+    n = len(runs)
+    nominal = np.array(vehicle.vector())
+    col = {k: i for i, k in enumerate(PARAM_NAMES)}
+    spread = {**{k: spec.hydro_spread for k in HYDRO_PARAMS}, **{k: spec.inertia_spread for k in ("I_xx", "I_yy", "I_zz")},
+              **{k: spec.mass_spread for k in ("m_h", "m_m")}}
+    P = np.tile(nominal, (n, 1))
+    dist, X0 = np.zeros((n, 2)), np.zeros((n, 12))
+    for row, run in enumerate(runs):
+        rng = run_rng(spec.seed, run)
+        xi = _xi(rng, spec, len(PERTURBED) + 1)
+        for name, x in zip(PERTURBED, xi):
+            if name in spread:
+                P[row, col[name]] *= 1 + spread[name] * x
+            else:
+                P[row, col[name]] += spec.cg_spread_m * x
+        dist[row, 1] = spec.buoyancy_spread_n * xi[-1]
+        u = rng.uniform(0.0, 1.0, 3)
+        X0[row, 2] = spec.x0_depth_max_m * u[0]
+        X0[row, 4] = np.radians(spec.x0_pitch_deg) * (2 * u[1] - 1)
+        X0[row, 6] = spec.x0_speed_max_ms * u[2]
+        p = dict(zip(PARAM_NAMES, P[row]))                   # ballast re-trimmed for B = W (eqs. 4-8)
+        P[row, col["x_p"]] = min(max(mechanisms.piston_for_neutral_buoyancy(p), 0.0), p["l_c"])
+    bad = [int(runs[i]) for i in range(n) if not mass_matrix_min_eigenvalue(
+        P[i], (P[i, col["x_m_min"]], P[i, col["x_m_max"]])) > 0]
+    if bad:
+        raise InputError(f"{len(bad)} of {n} perturbed plants have a mass matrix that is not positive definite "
+                         f"(first: run {bad[0]}); reduce --inertia-spread, --mass-spread or --cg-spread-m")
+    return P, dist, X0

@@ -1,0 +1,355 @@
+"""Sweep specifications: grid axes, sampled axes and Monte Carlo plants per cell, read from TOML and validated.
+
+A sweep is a grid of cells (every combination of the ``[grid]`` axes' values);
+each cell runs ``plants_per_cell`` perturbed plants (``[plants]``: the
+spreads of :class:`~auvdepth.scripts.studies.montecarlo.MonteCarloSpec`),
+and each plant draws the ``[sample]`` axes uniformly in ``[low, high]``.
+Plant j (its perturbation, initial state and sampled values) is the same in
+every cell -- common random numbers -- so that two cells differ only by
+their axis values.
+
+An axis is one of :data:`AXES`: the controller, the shifter speed
+``x_m_rate_max``, the model error ``uncertainty`` (f_q x (1 + F), g_q x
+(1 - F)), the disturbances ``pitch_torque`` and ``buoyancy_offset`` (added
+to each plant's residual buoyancy error), or a gain by name (``k1``, ``Kp``,
+...; it must be a gain of every controller in the sweep).
+
+Every way a file can be wrong is one :class:`InputError` naming the file and
+the key (an unknown key names the nearest valid one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import itertools
+import json
+import math
+import numbers
+import pathlib
+
+import numpy as np
+
+from ...control import reference
+from ...control.gains import CONTROLLERS, GAIN_NAMES, family, uncertainty_scales
+from ...errors import AuvdepthError, InputError
+from ...files import read_toml
+from ..simulation.settings import SimSettings
+from .plants import MAX_RUNS, MonteCarloSpec
+
+#: Axes that are not gains (gains are axes by their names, see :data:`GAIN_AXES`).
+SETTING_AXES = ("controller", "x_m_rate_max", "uncertainty", "pitch_torque", "buoyancy_offset")
+#: Every gain name of every controller family.
+GAIN_AXES = tuple(sorted({g for names in GAIN_NAMES.values() for g in names}))
+AXES = SETTING_AXES + GAIN_AXES
+#: Most runs of one sweep.
+MAX_SWEEP_RUNS = 10_000_000
+#: Metrics of a run (columns of the tidy table), the first is the default of the plots.
+METRICS = ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg", "max_abs_roll_deg")
+_TOP = ("name", "scenario", "t_final", "dt", "seed", "plants_per_cell", "chunk_runs", "transient_s",
+        "base", "grid", "sample", "plants", "plot")
+_PLANT_KEYS = tuple(f.name for f in dataclasses.fields(MonteCarloSpec) if f.name not in ("n", "seed"))
+_PLOT_KEYS = ("pairs", "metric")
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep.
+
+    Attributes
+    ----------
+    name : str
+        Name of the sweep (output file names).
+    scenario : str
+        Reference: a preset name or a reference TOML file.
+    t_final : float
+        Final time of every run, s.
+    dt : float
+        Control period, s.
+    seed : int
+        Seed of the plants and sampled axes (the same seed gives the same runs).
+    plants_per_cell : int
+        Perturbed plants per grid cell.
+    chunk_runs : int
+        Runs per chunk of work (a chunk never spans two cells).
+    transient_s : float
+        The depth-error metrics are taken for t >= this.
+    base : dict
+        Values of the axes that are not swept (axis name -> value).
+    grid : dict
+        Grid axes: name -> tuple of values, in file order.
+    sample : dict
+        Sampled axes: name -> (low, high), drawn uniformly per plant.
+    plants : MonteCarloSpec
+        Plant spreads (its ``n`` is ``plants_per_cell``, its ``seed`` the sweep's).
+    pairs : tuple of (str, str)
+        Pairs of grid axes to draw a heatmap of.
+    metric : str
+        Metric of the heatmaps (median over the runs), one of :data:`METRICS`.
+    source : str
+        The file the spec came from.
+    """
+
+    name: str
+    scenario: str
+    t_final: float
+    dt: float
+    seed: int
+    plants_per_cell: int
+    chunk_runs: int
+    transient_s: float
+    base: dict
+    grid: dict
+    sample: dict
+    plants: MonteCarloSpec
+    pairs: tuple
+    metric: str
+    source: str = ""
+
+    @property
+    def cells(self) -> list[dict]:
+        """Axis values of every grid cell (base values included), in grid order (last axis fastest)."""
+        names = list(self.grid)
+        return [{**self.base, **dict(zip(names, combo))} for combo in itertools.product(*self.grid.values())]
+
+    @property
+    def n_cells(self) -> int:
+        """Number of grid cells."""
+        return math.prod(len(v) for v in self.grid.values())
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs: cells x plants per cell."""
+        return self.n_cells * self.plants_per_cell
+
+    @property
+    def controllers(self) -> tuple:
+        """Controllers the sweep runs."""
+        return tuple(self.grid.get("controller", (self.base["controller"],)))
+
+    def fingerprint(self) -> str:
+        """SHA-256 over everything that changes a run's result (not ``chunk_runs``, ``pairs`` or ``source``)."""
+        d = dataclasses.asdict(self)
+        for k in ("source", "pairs", "metric", "name"):
+            d.pop(k)
+        return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _suggest(key, valid):
+    near = difflib.get_close_matches(str(key), list(valid), n=1)
+    return f"; did you mean '{near[0]}'?" if near else f"; valid: {', '.join(valid)}"
+
+
+def _unknown(where, table, valid, path):
+    for key in table:
+        if key not in valid:
+            raise InputError(f"{path}: unknown key '{key}' in {where}{_suggest(key, valid)}")
+
+
+def _number(v, what, path, integer=False):
+    ok = isinstance(v, numbers.Integral) if integer else isinstance(v, numbers.Real)
+    if isinstance(v, bool) or not ok or not math.isfinite(v):
+        kind = "an integer" if integer else "a finite number"
+        raise InputError(f"{path}: {what} must be {kind}, got {v!r}")
+    return int(v) if integer else float(v)
+
+
+def _axis_value(name, v, what, path):
+    if name == "controller":
+        if v not in CONTROLLERS:
+            raise InputError(f"{path}: {what} = {v!r} is not a controller; choose from {', '.join(CONTROLLERS)}")
+        return v
+    return _number(v, what, path)
+
+
+def _grid_values(name, v, path):
+    """A grid axis: a list of values, a table {start, stop, num[, log]} of evenly spaced numbers, or "all" controllers."""
+    what = f"grid.{name}"
+    if name == "controller" and v == "all":
+        return CONTROLLERS
+    if isinstance(v, dict):
+        _unknown(what, v, ("start", "stop", "num", "log"), path)
+        for k in ("start", "stop", "num"):
+            if k not in v:
+                raise InputError(f"{path}: {what} needs start, stop and num (missing '{k}')")
+        a, b = _number(v["start"], f"{what}.start", path), _number(v["stop"], f"{what}.stop", path)
+        num = _number(v["num"], f"{what}.num", path, integer=True)
+        if num < 1:
+            raise InputError(f"{path}: {what}.num must be at least 1, got {num}")
+        log = v.get("log", False)
+        if not isinstance(log, bool):
+            raise InputError(f"{path}: {what}.log must be true or false, got {log!r}")
+        if log and not (a > 0 and b > 0):
+            raise InputError(f"{path}: {what} with log = true needs start and stop > 0")
+        vals = np.geomspace(a, b, num) if log else np.linspace(a, b, num)
+        return tuple(float(x) for x in vals)
+    if not isinstance(v, list) or not v:
+        raise InputError(f"{path}: {what} must be a non-empty list of values or {{start, stop, num}}")
+    vals = tuple(_axis_value(name, x, f"{what}[{i}]", path) for i, x in enumerate(v))
+    if len(set(vals)) != len(vals):
+        raise InputError(f"{path}: {what} lists a value twice")
+    return vals
+
+
+def _sample_range(name, v, path):
+    what = f"sample.{name}"
+    if name == "controller":
+        raise InputError(f"{path}: the controller cannot be sampled; put it in [grid]")
+    if not isinstance(v, dict):
+        raise InputError(f"{path}: {what} must be a table {{low = .., high = ..}}")
+    _unknown(what, v, ("low", "high"), path)
+    if "low" not in v or "high" not in v:
+        raise InputError(f"{path}: {what} needs low and high")
+    lo, hi = _number(v["low"], f"{what}.low", path), _number(v["high"], f"{what}.high", path)
+    if not lo < hi:
+        raise InputError(f"{path}: {what}: low {lo:g} must be below high {hi:g}")
+    return lo, hi
+
+
+def with_axes(settings: SimSettings, values: dict) -> SimSettings:
+    """``settings`` with these axis values applied (validated again by :class:`SimSettings`).
+
+    Parameters
+    ----------
+    settings : SimSettings
+    values : dict
+        Axis name (:data:`AXES`) -> value; gains not of the controller's family are ignored
+        (:func:`load_sweep` refuses them).
+
+    Returns
+    -------
+    SimSettings
+    """
+    change = {}
+    if "controller" in values:
+        change["controller"] = values["controller"]
+    fam = GAIN_NAMES[family(change.get("controller", settings.controller))]
+    gains = {k: float(v) for k, v in values.items() if k in GAIN_AXES and k in fam}
+    if gains:
+        change["gains"] = {**settings.gains, **gains}
+    if "uncertainty" in values:
+        change["fq_scale"], change["gq_scale"] = uncertainty_scales(float(values["uncertainty"]))
+    for k in ("x_m_rate_max", "pitch_torque", "buoyancy_offset"):
+        if k in values:
+            change[k] = float(values[k])
+    return dataclasses.replace(settings, **change) if change else settings
+
+
+def cell_settings(values: dict, t_final: float, dt: float) -> SimSettings:
+    """The settings of a sweep run with these axis values (the controller required), validated."""
+    return with_axes(SimSettings(controller=values["controller"], t_final=t_final, dt=dt), values)
+
+
+def _check_axes(spec_fields, path):
+    """Gain axes must be gains of every controller; every corner of the sweep must be valid settings."""
+    grid, sample, base = spec_fields["grid"], spec_fields["sample"], spec_fields["base"]
+    controllers = grid.get("controller", (base["controller"],))
+    for name in (*grid, *sample, *base):
+        if name in GAIN_AXES:
+            for c in controllers:
+                if name not in GAIN_NAMES[family(c)]:
+                    raise InputError(f"{path}: '{name}' is not a gain of {c} (its gains: "
+                                     f"{', '.join(GAIN_NAMES[family(c)])}); sweep it for one family at a time")
+    sampled_corners = [dict(zip(sample, corner)) for corner in itertools.product(*sample.values())] or [{}]
+    for combo in itertools.product(*grid.values()):
+        cell = {**base, **dict(zip(grid, combo))}
+        for corner in sampled_corners:
+            values = {**cell, **corner}
+            try:
+                cell_settings(values, spec_fields["t_final"], spec_fields["dt"])
+            except AuvdepthError as err:
+                shown = ", ".join(f"{k} = {v}" for k, v in values.items())
+                raise InputError(f"{path}: the run with {shown} is invalid: {err}") from None
+
+
+def load_sweep(path) -> SweepSpec:
+    """Read and validate a sweep file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+
+    Returns
+    -------
+    SweepSpec
+
+    Raises
+    ------
+    InputError
+        For a missing or malformed file, an unknown key (with the nearest valid one), a value
+        of the wrong type or out of range, an axis both gridded and sampled, or too many runs.
+    """
+    path = pathlib.Path(path)
+    doc = read_toml(path, "sweep file")
+    _unknown("the sweep file", doc, _TOP, path)
+    scenario = doc.get("scenario", "composite")
+    if not isinstance(scenario, str):
+        raise InputError(f"{path}: scenario must be a preset name or a reference file path, got {scenario!r}")
+    if scenario not in reference.PRESETS and not pathlib.Path(scenario).is_absolute():
+        candidate = path.parent / scenario
+        scenario = str(candidate) if candidate.is_file() else scenario
+    try:
+        _, t_default = reference.resolve(scenario)
+    except AuvdepthError as err:
+        raise InputError(f"{path}: scenario: {err}") from None
+    f = {"name": doc.get("name", path.stem), "scenario": scenario, "source": str(path)}
+    if not isinstance(f["name"], str) or not f["name"].replace("-", "_").isidentifier():
+        raise InputError(f"{path}: name must be letters, digits, '_' or '-', got {f['name']!r}")
+    f["t_final"] = _number(doc.get("t_final", t_default), "t_final", path)
+    f["dt"] = _number(doc.get("dt", 0.01), "dt", path)
+    f["seed"] = _number(doc.get("seed", 1), "seed", path, integer=True)
+    f["plants_per_cell"] = _number(doc.get("plants_per_cell", 100), "plants_per_cell", path, integer=True)
+    f["chunk_runs"] = _number(doc.get("chunk_runs", 50), "chunk_runs", path, integer=True)
+    f["transient_s"] = _number(doc.get("transient_s", 60.0), "transient_s", path)
+    for k, low in (("seed", 0), ("plants_per_cell", 1), ("chunk_runs", 1), ("transient_s", 0)):
+        if f[k] < low:
+            raise InputError(f"{path}: {k} must be at least {low}, got {f[k]}")
+    for key in ("base", "grid", "sample", "plants", "plot"):
+        if not isinstance(doc.get(key, {}), dict):
+            raise InputError(f"{path}: [{key}] must be a table")
+    base, grid, sample = doc.get("base", {}), doc.get("grid", {}), doc.get("sample", {})
+    for where, table in (("[base]", base), ("[grid]", grid), ("[sample]", sample)):
+        _unknown(where, table, AXES, path)
+    f["base"] = {"controller": "backstepping-ndo"} | {k: _axis_value(k, v, f"base.{k}", path) for k, v in base.items()}
+    f["grid"] = {k: _grid_values(k, v, path) for k, v in grid.items()}
+    f["sample"] = {k: _sample_range(k, v, path) for k, v in sample.items()}
+    both = (set(f["grid"]) & set(f["sample"])) | ((set(f["grid"]) | set(f["sample"])) & (set(base)))
+    if both:
+        raise InputError(f"{path}: '{sorted(both)[0]}' appears in more than one of [base], [grid], [sample]; keep one")
+    plants = doc.get("plants", {})
+    _unknown("[plants]", plants, _PLANT_KEYS, path)
+    kw = {k: (v if k == "distribution" else _number(v, f"plants.{k}", path)) for k, v in plants.items()}
+    f["plants"] = MonteCarloSpec(n=min(f["plants_per_cell"], MAX_RUNS), seed=f["seed"], **kw)
+    try:
+        f["plants"].validate()
+    except InputError as err:
+        raise InputError(f"{path}: [plants]: {err}") from None
+    _check_axes(f, path)
+    f["pairs"], f["metric"] = _plot_table(doc.get("plot", {}), f["grid"], path)
+    spec = SweepSpec(**f)
+    if spec.n_runs > MAX_SWEEP_RUNS:
+        raise InputError(f"{path}: {spec.n_runs} runs is more than {MAX_SWEEP_RUNS}; split the sweep")
+    return spec
+
+
+def _plot_table(plot, grid, path):
+    _unknown("[plot]", plot, _PLOT_KEYS, path)
+    metric = plot.get("metric", METRICS[0])
+    if metric not in METRICS:
+        raise InputError(f"{path}: plot.metric '{metric}' is not a metric{_suggest(metric, METRICS)}")
+    pairs = plot.get("pairs", [])
+    if not isinstance(pairs, list):
+        raise InputError(f"{path}: plot.pairs must be a list of [x_axis, y_axis] pairs")
+    out = []
+    for i, pair in enumerate(pairs):
+        if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(a, str) for a in pair)):
+            raise InputError(f"{path}: plot.pairs[{i}] must be two axis names, got {pair!r}")
+        for a in pair:
+            if a not in grid or a == "controller":
+                valid = [g for g in grid if g != "controller"]
+                raise InputError(f"{path}: plot.pairs[{i}]: '{a}' is not a numeric grid axis{_suggest(a, valid)}")
+        if pair[0] == pair[1]:
+            raise InputError(f"{path}: plot.pairs[{i}] names the same axis twice")
+        out.append(tuple(pair))
+    return tuple(out), metric
