@@ -15,6 +15,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 LAYERS = {"errors": 0, "files": 0, "model": 1, "control": 2, "codegen": 3, "scripts": 4, "__main__": 5}
 #: The comment that allows an import inside a function (an optional heavy dependency).
 OPTIONAL_MARK = "optional dependency"
+#: Modules that import an optional extra at their top (imported only on demand), and that extra's module.
+OPTIONAL_MODULES = {"auvdepth.scripts.studies.dask_cluster": "distributed"}
 
 
 def package_modules() -> dict:
@@ -165,4 +167,6 @@ def test_cycle_finder_finds_a_cycle():
 
 @pytest.mark.parametrize("module", sorted(m for m in MODULES if not m.endswith("__main__")))
 def test_every_module_imports(module):
+    if module in OPTIONAL_MODULES:
+        pytest.importorskip(OPTIONAL_MODULES[module], reason="the `cluster` extra is not installed")
     __import__(module)

@@ -1,6 +1,7 @@
 """``auvdepth bench``: speed of the interpreted, generated-step, whole-run and batch paths, side by side."""
 
 from ...control.gains import CONTROLLERS
+from ...errors import InputError
 from ...model import load_vehicle
 from ..studies.bench import TARGETS, run_bench
 from .common import add_json, add_vehicle, emit_json
@@ -20,16 +21,22 @@ def add_parser(sub):
     p.add_argument("--threads", type=int, default=None, metavar="N", help="batch threads (default: all cores)")
     p.add_argument("--controller", choices=CONTROLLERS, default="backstepping-ndo",
                    help="controller to time (default backstepping-ndo)")
+    p.add_argument("--cluster-workers", type=int, default=2, metavar="N",
+                   help="also run the batch on a Dask LocalCluster of N workers (0: skip; skipped without dask)")
     p.set_defaults(run=run)
 
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
-    r = run_bench(v, controller=args.controller, batch_runs=args.batch_runs, n_threads=args.threads)
+    if args.cluster_workers < 0:
+        raise InputError(f"--cluster-workers must be 0 (skip) or a number of workers, got {args.cluster_workers}")
+    r = run_bench(v, controller=args.controller, batch_runs=args.batch_runs, n_threads=args.threads,
+                  cluster_workers=args.cluster_workers or None)
+    cluster = {k: v for k, v in r.items() if k.startswith("cluster_")}
     if args.json:
         emit_json({**{k: r[k] for k in KEYS}, "scenario_ms": r["scenario_ms"], "batch_wall_s": r["batch_wall_s"],
-                   "batch_threads": r["batch_threads"], "instructions": r["instructions"]})
+                   "batch_threads": r["batch_threads"], "instructions": r["instructions"], **cluster})
         return 0
     t = TARGETS
     print(f"closed-loop speed: {r['controller']} on {v.name}, composite scenario (Fig. 7), dt 0.01 s")
@@ -49,6 +56,12 @@ def run(args):
     n = r["instructions"]
     print(f"step size: {n['step_runtime_plant']} instructions as built (plant parameters at run time), "
           f"{n['step_baked_plant']} with the plant's parameters baked in; controller alone {n['controller_only']}")
+    if cluster:
+        name = f"Dask LocalCluster, {cluster['cluster_workers']} workers"
+        print(f"{name:44s} {cluster['cluster_wall_s']:9.2f} s  {cluster['cluster_steps_per_s'] / 1e6:6.2f} M steps/s   "
+              f"{100 * cluster['cluster_vs_batch']:.0f} % of the batch (target >= 80 %)")
+        print(f"  per task: {cluster['cluster_task_latency_ms']:.1f} ms round trip, {cluster['cluster_noop_tasks_per_s']:.0f} "
+              f"no-op tasks/s; result {cluster['cluster_result_bytes_per_run']:.0f} bytes per run")
     if r["batch_failed"]:
         print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
     return 0

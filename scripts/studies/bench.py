@@ -36,6 +36,7 @@ from ...model.parameters import Vehicle
 from ..simulation.batch import run_batch
 from ..simulation.settings import SimSettings, step_inputs
 from ..simulation.simulate import simulate
+from .bench_cluster import measure_cluster
 
 __all__ = ["run_bench", "cpu_description", "instruction_counts", "TARGETS"]
 
@@ -120,7 +121,7 @@ def _generated_python_loop(cs, inp, n_steps, dt):
 
 def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs: int | None = None,
               n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
-              batch_decimate: int = 100, seed: int = 0) -> dict:
+              batch_decimate: int = 100, seed: int = 0, cluster_workers: int | None = 2) -> dict:
     """Measure the four closed-loop paths side by side.
 
     Parameters
@@ -142,6 +143,9 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         Decimation of the batch's stored time series.
     seed : int
         Seed of the per-run model-error factors of the batch.
+    cluster_workers : int or None
+        Run the same batch right after on a Dask LocalCluster of this many workers
+        (:func:`.bench_cluster.measure_cluster`); None, or dask missing, skips it.
 
     Returns
     -------
@@ -151,7 +155,8 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         whole_run_step_us), ``batch_runs``, ``batch_steps_per_s``, ``cpu``,
         and ``scenario_ms`` (one 300 s run), ``scenario_steps``,
         ``batch_wall_s``, ``batch_threads``, ``batch_failed``, ``controller``,
-        ``library`` (folder), ``targets``.
+        ``library`` (folder), ``targets``; with a cluster, ``cluster_steps_per_s``,
+        ``cluster_vs_batch`` and the other keys of :func:`.bench_cluster.measure_cluster`.
 
     Raises
     ------
@@ -197,8 +202,9 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     start = time.perf_counter()
     batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads)
     batch_wall = time.perf_counter() - start
+    cluster = measure_cluster(vehicle, ref, settings, unc, batch_decimate, cluster_workers) if cluster_workers else None
 
-    return {
+    return {**(cluster or {}),
         "interpreted_step_us": interpreted_us,
         "generated_step_us": generated_us,
         "whole_run_step_us": whole_us,

@@ -62,8 +62,7 @@ def plot_heatmap(cells, spec, x, y, metric, out) -> pathlib.Path:
         norm = mcolors.LogNorm(finite.min(), max(finite.max(), finite.min() * 1.0001))
     n = len(panels)
     fig, axs = plt.subplots(1, n, figsize=(4.2 * n + 1, 4.0), squeeze=False)
-    cmap = matplotlib.colormaps["viridis"].copy()
-    cmap.set_bad("0.75")
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.75")
     im = None
     for ax, k, (xs, ys, value, failed) in zip(axs[0], controllers, panels):
         im = ax.imshow(np.ma.masked_invalid(value), origin="lower", cmap=cmap, norm=norm, aspect="auto")

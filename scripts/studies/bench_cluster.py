@@ -1,0 +1,127 @@
+"""Throughput of a Dask LocalCluster beside the in-process batch, and the per-task costs behind "Scaling on paper".
+
+:func:`measure_cluster` runs the bench's batch again (the same runs, the same
+model-error factors) as chunks on a LocalCluster of N worker processes, each
+chunk a batch on cores / N threads, and reports steps per second over the
+chunks (the cluster's start and the workers' first load of the library are
+not timed: a long sweep pays them once). The in-process batch of the same
+runs is timed alternately with the cluster, half the chunks at a time, so
+that both see the same load of a shared machine. It also times no-op tasks (the
+round trip a chunk costs beyond its runs) and measures the bytes of a
+sweep's per-run result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pickle
+import time
+
+import numpy as np
+
+from ...codegen.shipping import ShippedStep, install_step
+from ...control.reference import Reference
+from ...model.parameters import Vehicle
+from ..simulation.batch import run_batch
+from ..simulation.settings import SimSettings
+from .chunks import StudyJob, make_chunks, run_chunk, ship
+from .cluster import dask_available, open_cluster
+from .plants import MonteCarloSpec
+
+#: Runs per chunk of the cluster bench (about 0.6 s of work per chunk on one core).
+BENCH_CHUNK_RUNS = 50
+#: No-op tasks timed for the per-task overhead.
+NOOP_TASKS = 200
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchJob:
+    """The bench's batch, to be cut into chunks: runs differ only in their model-error factors ``unc``."""
+
+    vehicle: Vehicle
+    ref: Reference
+    settings: SimSettings
+    unc: np.ndarray
+    decimate: int
+    shipped: ShippedStep
+    n_threads: int | None
+
+
+def bench_chunk(job: BenchJob, chunk) -> int:
+    """Run the bench runs ``chunk.lo`` ... ``chunk.hi - 1``; return the steps computed."""
+    install_step(job.shipped)
+    b = run_batch(job.vehicle, job.ref, job.settings, unc=job.unc[chunk.lo:chunk.hi], decimate=job.decimate,
+                  n_threads=job.n_threads)
+    return b.total_steps
+
+
+def noop_chunk(job, chunk) -> int:
+    """A task that does nothing (its round trip is the per-chunk overhead)."""
+    return chunk.index
+
+
+def result_bytes_per_run(vehicle: Vehicle, ref: Reference, settings: SimSettings, runs: int = 4) -> float:
+    """Pickled bytes per run of a chunk's result (the per-run rows a worker sends back)."""
+    short = dataclasses.replace(settings, t_final=min(settings.t_final, 70.0))
+    job = StudyJob(vehicle, ref, ({"controller": short.controller},), (short,), MonteCarloSpec(n=runs), {}, 60.0, 50,
+                   ship(vehicle, [short.controller]))
+    res = run_chunk(job, make_chunks(1, runs, runs)[0])
+    return len(pickle.dumps(res["rows"])) / runs
+
+
+def measure_cluster(vehicle: Vehicle, ref: Reference, settings: SimSettings, unc, decimate: int,
+                    workers: int = 2) -> dict | None:
+    """The bench's batch on a LocalCluster of ``workers`` processes.
+
+    Parameters
+    ----------
+    vehicle, ref, settings
+        As the bench's batch.
+    unc : numpy.ndarray
+        (N, 2) model-error factors of the runs.
+    decimate : int
+    workers : int
+
+    Returns
+    -------
+    dict or None
+        None when dask is not installed; else ``cluster_steps_per_s``, ``cluster_wall_s``,
+        ``cluster_vs_batch`` (over the in-process batch of the same chunks' runs, timed
+        alternately with the cluster: ``cluster_batch_steps_per_s``),
+        ``cluster_workers``, ``cluster_chunks``, ``cluster_chunk_runs``,
+        ``cluster_task_latency_ms`` (median round trip of one no-op task),
+        ``cluster_noop_tasks_per_s`` (no-op tasks completed per second in one map of many),
+        ``cluster_result_bytes_per_run``.
+    """
+    if not dask_available():
+        return None
+    unc = np.asarray(unc, dtype=float)
+    n = len(unc)
+    with open_cluster(f"local:{workers}") as ex:
+        job = BenchJob(vehicle, ref, settings, unc, decimate, ship(vehicle, [settings.controller])[0], ex.n_threads)
+        warm = make_chunks(1, workers, 1)                 # every worker loads the library (not timed)
+        list(ex.map(bench_chunk, dataclasses.replace(job, settings=dataclasses.replace(settings, t_final=1.0)), warm))
+        chunks = make_chunks(1, n, BENCH_CHUNK_RUNS)
+        steps, wall, local_steps, local_wall = 0, 0.0, 0, 0.0
+        for part in (chunks[0::2], chunks[1::2]):          # alternate, so both see the same machine load
+            for c in part:
+                t0 = time.perf_counter()
+                local_steps += run_batch(vehicle, ref, settings, unc=unc[c.lo:c.hi], decimate=decimate).total_steps
+                local_wall += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            steps += sum(r for _, r in ex.map(bench_chunk, job, part))
+            wall += time.perf_counter() - t0
+        noop = make_chunks(1, NOOP_TASKS, 1)
+        t0 = time.perf_counter()
+        list(ex.map(noop_chunk, None, noop))
+        per_task = (time.perf_counter() - t0) / NOOP_TASKS
+        lat = []
+        for c in noop[:20]:
+            t0 = time.perf_counter()
+            ex.client.submit(noop_chunk, None, c, pure=False).result()
+            lat.append(time.perf_counter() - t0)
+    return {"cluster_steps_per_s": steps / wall, "cluster_wall_s": wall, "cluster_workers": workers,
+            "cluster_vs_batch": (steps / wall) / (local_steps / local_wall), "cluster_batch_steps_per_s": local_steps / local_wall,
+            "cluster_chunks": len(chunks), "cluster_chunk_runs": BENCH_CHUNK_RUNS,
+            "cluster_task_latency_ms": float(np.median(lat)) * 1e3, "cluster_noop_tasks_per_s": 1.0 / per_task,
+            "cluster_result_bytes_per_run": result_bytes_per_run(vehicle, ref, settings)}

@@ -1,0 +1,80 @@
+"""Studies on a Dask LocalCluster (issue 15): the same runs as in-process, and nothing lost when a worker dies."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+pytest.importorskip("distributed", reason="dask.distributed is not installed: pip install 'auvdepth[cluster]'")
+
+from auvdepth.scripts.studies import chunks as C  # noqa: E402
+from auvdepth.scripts.studies.cluster import LocalExecutor, open_cluster  # noqa: E402
+from auvdepth.scripts.studies.sweep import run_sweep  # noqa: E402
+from auvdepth.scripts.studies.sweep_spec import load_sweep  # noqa: E402
+
+pytestmark = pytest.mark.compiles
+
+SPEC = """
+name = "kill"
+scenario = "composite"
+t_final = 300
+plants_per_cell = 12
+chunk_runs = 4
+[grid]
+controller = ["backstepping-ndo", "pid"]
+x_m_rate_max = [0.1, 0.5]
+[sample]
+buoyancy_offset = {low = -0.2, high = 0.2}
+"""
+
+
+def mc(tmp_path, cluster):
+    out = tmp_path / cluster.replace(":", "_")
+    r = subprocess.run([sys.executable, "-m", "auvdepth", "montecarlo", "-n", "12", "--seed", "5", "--scenario",
+                        "constant", "--t-final", "65", "--json", "--cluster", cluster, "--out", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    table = open(s.pop("runs_csv")).read()
+    for k in ("summary_json", "figure_png"):
+        s.pop(k)
+    return s, table
+
+
+def test_montecarlo_on_two_workers_equals_in_process(tmp_path):
+    """Same seed: the same summary and the same per-run table, bit for bit (floats written by repr)."""
+    local, local_table = mc(tmp_path, "local")
+    dask2, dask2_table = mc(tmp_path, "local:2")
+    assert local == dask2
+    assert local_table == dask2_table and len(local_table.splitlines()) == 13
+
+
+def test_a_killed_worker_loses_and_duplicates_no_run(vehicle, tmp_path):
+    p = tmp_path / "kill.toml"
+    p.write_text(textwrap.dedent(SPEC))
+    spec = load_sweep(p)
+    reference = run_sweep(vehicle, spec, tmp_path / "local", LocalExecutor())
+    killed = {}
+    with open_cluster("local:2") as ex:
+        before = ex.workers()
+
+        def kill_one_after_the_first_chunk(runs):
+            if not killed:
+                busy = {a: [k for k in keys if "chunk" in str(k)] for a, keys in ex.client.processing().items()}
+                addr = max(busy, key=lambda a: len(busy[a]))
+                killed.update(addr=addr, pid=before[addr], chunks=busy[addr])
+                os.kill(before[addr], signal.SIGKILL)     # its chunks must run again; the nanny starts a new worker
+
+        s = run_sweep(vehicle, spec, tmp_path / "dask", ex, progress=kill_one_after_the_first_chunk)
+        after = ex.workers()
+    assert killed["chunks"], "the killed worker was running no chunk"
+    assert killed["pid"] not in after.values()
+    assert s["runs"] == reference["runs"] == 48 and s["chunks_run"] == 12
+    table = (tmp_path / "dask" / "runs.csv").read_text()
+    assert table == (tmp_path / "local" / "runs.csv").read_text()
+    cols, rows = C.parse_rows(table)
+    assert sorted(r[cols.index("run")] for r in rows) == list(range(48))
