@@ -62,6 +62,9 @@ def run(args):
               f"{100 * cluster['cluster_vs_batch']:.0f} % of the batch (target >= 80 %)")
         print(f"  per task: {cluster['cluster_task_latency_ms']:.1f} ms round trip, {cluster['cluster_noop_tasks_per_s']:.0f} "
               f"no-op tasks/s; result {cluster['cluster_result_bytes_per_run']:.0f} bytes per run")
+        eff = ", ".join(f"{n}: {100 * e:.0f} %" for n, e in cluster["cluster_expected_efficiency"].items())
+        print(f"  expected efficiency of N machines like this one, chunks of {cluster['cluster_chunk_runs']} runs "
+              f"({cluster['cluster_chunk_s']:.2f} s): {eff}")
     if r["batch_failed"]:
         print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
     return 0

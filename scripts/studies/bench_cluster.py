@@ -69,6 +69,35 @@ def result_bytes_per_run(vehicle: Vehicle, ref: Reference, settings: SimSettings
     return len(pickle.dumps(res["rows"])) / runs
 
 
+#: Machine counts of the expected-efficiency table.
+MACHINES = (1, 4, 16, 64, 256, 1024)
+
+
+def expected_efficiency(chunk_s: float, latency_s: float, tasks_per_s: float, machines=MACHINES) -> dict:
+    """Expected parallel efficiency of N worker machines, each like this one, on a long sweep.
+
+    Parameters
+    ----------
+    chunk_s : float
+        Compute time of one chunk on one machine, s.
+    latency_s : float
+        Round trip of one task (counted in full per chunk: pessimistic, since Dask
+        queues the next task on a worker before the last one ends).
+    tasks_per_s : float
+        Tasks the scheduler and client complete per second (measured with no-op tasks).
+    machines : sequence of int
+
+    Returns
+    -------
+    dict
+        N -> efficiency ``chunk_s / (chunk_s + latency_s) * min(1, tasks_per_s * chunk_s / N)``:
+        the per-chunk overhead, then the scheduler's limit (N machines need N / chunk_s tasks
+        a second). A sweep of M chunks also loses ``1 - M / (N ceil(M / N))`` to its last round.
+    """
+    per_chunk = chunk_s / (chunk_s + latency_s)
+    return {int(n): per_chunk * min(1.0, tasks_per_s * chunk_s / n) for n in machines}
+
+
 def measure_cluster(vehicle: Vehicle, ref: Reference, settings: SimSettings, unc, decimate: int,
                     workers: int = 2) -> dict | None:
     """The bench's batch on a LocalCluster of ``workers`` processes.
@@ -91,7 +120,8 @@ def measure_cluster(vehicle: Vehicle, ref: Reference, settings: SimSettings, unc
         ``cluster_workers``, ``cluster_chunks``, ``cluster_chunk_runs``,
         ``cluster_task_latency_ms`` (median round trip of one no-op task),
         ``cluster_noop_tasks_per_s`` (no-op tasks completed per second in one map of many),
-        ``cluster_result_bytes_per_run``.
+        ``cluster_result_bytes_per_run``, ``cluster_chunk_s`` (one chunk of the in-process
+        batch on this machine) and ``cluster_expected_efficiency`` (:func:`expected_efficiency`).
     """
     if not dask_available():
         return None
@@ -120,8 +150,12 @@ def measure_cluster(vehicle: Vehicle, ref: Reference, settings: SimSettings, unc
             t0 = time.perf_counter()
             ex.client.submit(noop_chunk, None, c, pure=False).result()
             lat.append(time.perf_counter() - t0)
+    chunk_s = local_wall / len(chunks)
+    latency = float(np.median(lat))
     return {"cluster_steps_per_s": steps / wall, "cluster_wall_s": wall, "cluster_workers": workers,
+            "cluster_chunk_s": chunk_s,
+            "cluster_expected_efficiency": expected_efficiency(chunk_s, latency, 1.0 / per_task),
             "cluster_vs_batch": (steps / wall) / (local_steps / local_wall), "cluster_batch_steps_per_s": local_steps / local_wall,
             "cluster_chunks": len(chunks), "cluster_chunk_runs": BENCH_CHUNK_RUNS,
-            "cluster_task_latency_ms": float(np.median(lat)) * 1e3, "cluster_noop_tasks_per_s": 1.0 / per_task,
+            "cluster_task_latency_ms": latency * 1e3, "cluster_noop_tasks_per_s": 1.0 / per_task,
             "cluster_result_bytes_per_run": result_bytes_per_run(vehicle, ref, settings)}

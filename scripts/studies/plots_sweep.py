@@ -72,8 +72,8 @@ def plot_heatmap(cells, spec, x, y, metric, out) -> pathlib.Path:
                 if 0 < failed[i, j] and np.isfinite(value[i, j]):
                     text += f"\n{100 * failed[i, j]:.0f}% failed"
                 ax.text(j, i, text, ha="center", va="center", fontsize=6.5, color="w")
-        ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs], fontsize=7)
-        ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys], fontsize=7)
+        ax.set_xticks(range(len(xs)), [f"{v:.3g}" for v in xs], fontsize=7)
+        ax.set_yticks(range(len(ys)), [f"{v:.3g}" for v in ys], fontsize=7)
         ax.set_xlabel(x)
         ax.set_ylabel(y)
         ax.set_title(k, fontsize=9)

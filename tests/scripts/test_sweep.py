@@ -15,6 +15,7 @@ from auvdepth.control import reference as R
 from auvdepth.errors import InputError
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.studies import chunks as C
+from auvdepth.scripts.studies.bench_cluster import expected_efficiency
 from auvdepth.scripts.studies.cluster import LocalExecutor, Progress, open_cluster, parse_cluster
 from auvdepth.scripts.studies.montecarlo import MonteCarloSpec, draw_samples, run_montecarlo
 from auvdepth.scripts.studies.sweep import estimate_cost, run_sweep
@@ -201,8 +202,7 @@ def test_interrupt_keeps_finished_chunks_then_resume_completes(vehicle, tmp_path
 
 
 def test_ctrl_c_on_the_command_line(tmp_path):
-    p = write(tmp_path, SMALL.replace("t_final = 65", "t_final = 300").replace("plants_per_cell = 5", "plants_per_cell = 40")
-              )
+    p = write(tmp_path, SMALL.replace("t_final = 65", "t_final = 300").replace("plants_per_cell = 5", "plants_per_cell = 100"))
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "auvdepth", "sweep", str(p), "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -212,9 +212,10 @@ def test_ctrl_c_on_the_command_line(tmp_path):
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
-    assert "--resume" in err and len(err.strip().splitlines()) == 1
+    assert "--resume" in err and len(err.strip().splitlines()) == 1, err
     kept = len(list((out / "chunks").glob("chunk-*.csv")))
-    assert 1 <= kept < 80
+    assert 1 <= kept < 200 and not (out / "runs.csv").exists()
+    assert not list((out / "chunks").glob(".*"))            # no half-written chunk file left
 
 
 def test_progress_bar_shows_rate_and_eta():
@@ -231,3 +232,9 @@ def test_progress_bar_shows_rate_and_eta():
     bar.update(3)
     assert "7/10 runs" in Sink.text and "runs/s" in Sink.text and "ETA" in Sink.text
     assert open_cluster("local").describe().startswith("in this process")
+
+
+def test_expected_efficiency_model():
+    """Per-chunk overhead first, then the scheduler's limit of tasks per second."""
+    e = expected_efficiency(chunk_s=1.0, latency_s=0.25, tasks_per_s=8.0, machines=(1, 8, 16))
+    assert e[1] == pytest.approx(0.8) and e[8] == pytest.approx(0.8) and e[16] == pytest.approx(0.4)
