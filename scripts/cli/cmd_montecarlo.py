@@ -41,6 +41,8 @@ def add_parser(sub):
     add_vehicle(p)
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (JSON summary and PNG)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--no-simd", action="store_true",
+                   help="scalar batch (default: runs in SIMD lanes when the CPU has AVX2)")
     add_cluster(p)
     add_json(p)
     p.set_defaults(run=run)
@@ -64,7 +66,8 @@ def run(args):
     with open_cluster(args.cluster) as executor:
         bar = Progress(spec.n) if show else None
         try:
-            res = run_montecarlo(vehicle, ref, settings, spec, progress=bar.update if bar else None, executor=executor)
+            res = run_montecarlo(vehicle, ref, settings, spec, progress=bar.update if bar else None,
+                                 simd=False if args.no_simd else None, executor=executor)
         finally:
             if bar:
                 bar.close()

@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from ...codegen.library import simd_supported
 from ...codegen.shipping import ShippedStep, install_step
 from ...control.reference import Reference
 from ...model.parameters import Vehicle
@@ -120,7 +121,8 @@ def measure_cluster(vehicle: Vehicle, ref: Reference, settings: SimSettings, unc
         ``cluster_workers``, ``cluster_chunks``, ``cluster_chunk_runs``,
         ``cluster_task_latency_ms`` (median round trip of one no-op task),
         ``cluster_noop_tasks_per_s`` (no-op tasks completed per second in one map of many),
-        ``cluster_result_bytes_per_run``, ``cluster_chunk_s`` (one chunk of the in-process
+        ``cluster_result_bytes_per_run``, ``cluster_simd`` (both sides ran the default batch path:
+        SIMD lanes when the CPU has them, as ``montecarlo``), ``cluster_chunk_s`` (one chunk of the in-process
         batch on this machine) and ``cluster_expected_efficiency`` (:func:`expected_efficiency`).
     """
     if not dask_available():
@@ -153,7 +155,7 @@ def measure_cluster(vehicle: Vehicle, ref: Reference, settings: SimSettings, unc
     chunk_s = local_wall / len(chunks)
     latency = float(np.median(lat))
     return {"cluster_steps_per_s": steps / wall, "cluster_wall_s": wall, "cluster_workers": workers,
-            "cluster_chunk_s": chunk_s,
+            "cluster_chunk_s": chunk_s, "cluster_simd": simd_supported(),
             "cluster_expected_efficiency": expected_efficiency(chunk_s, latency, 1.0 / per_task),
             "cluster_vs_batch": (steps / wall) / (local_steps / local_wall), "cluster_batch_steps_per_s": local_steps / local_wall,
             "cluster_chunks": len(chunks), "cluster_chunk_runs": BENCH_CHUNK_RUNS,

@@ -11,10 +11,11 @@ import numpy as np
 from ...files import atomic_write_text, output_folder
 from ..simulation.metrics import compute_metrics
 from ..simulation.simulate import simulate
+from . import claims_extra
 from .claims import evaluate_claims
 from .plots import plot_depth_response, plot_state_response
 from .report import results_dict, results_markdown
-from .scenarios import CONTROLLER_LABELS, Outcome, run_list
+from .scenarios import CONTROLLER_LABELS, Outcome, run_list, scenarios
 
 
 def run_metrics(result) -> dict:
@@ -57,6 +58,41 @@ def run_all(vehicle, runs, backend: str = "generated") -> list[Outcome]:
     return out
 
 
+
+
+def run_studies(vehicle, outcomes, quick=False, backend: str = "generated") -> dict:
+    """The studies behind the claims that need runs of their own (issue 12).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    outcomes : list of Outcome
+        The figure runs (the composite backstepping-ndo run gives the roll study).
+    quick : bool
+        Shorter final times.
+    backend : {"generated", "interpreted"}
+
+    Returns
+    -------
+    dict
+        ``u_vs_U0`` (composite), ``counterweight_mass`` (constant 20 m, a sweep of m_m at the same total
+        mass) and ``remark3`` (composite), each with the run id it belongs to.
+    """
+    def sim(v, ref, s):
+        return simulate(v, ref, s, backend=backend)
+    by_id = {o.run.id: o for o in outcomes}
+    sc = {s.key: s for s in scenarios()}
+    comp, const = sc["composite"], sc["constant_20m"]
+    t_comp = comp.t_final_quick if quick else comp.t_final
+    t_const = const.t_final_quick if quick else const.t_final
+    out = {"u_vs_U0": {"run": "composite/backstepping-ndo",
+                       **claims_extra.study_u_vs_U0(vehicle, comp.reference, sim, t_comp)},
+           "counterweight_mass": {"run": "constant_20m/backstepping-ndo", "m_m_file_kg": vehicle["m_m"],
+                                  "rows": claims_extra.study_counterweight_mass(vehicle, const.reference, sim, t_const)}}
+    o = by_id.get("composite/backstepping-ndo")
+    if o is not None and not o.metrics.get("failure"):
+        out["remark3"] = {"run": o.run.id, **claims_extra.roll_effect(vehicle, o.result)}
+    return out
 
 
 def make_figures(out, outcomes, vehicle) -> list[pathlib.Path]:
@@ -139,10 +175,12 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
     """
     out = output_folder(out)
     outcomes = run_all(vehicle, run_list(quick=quick, ideal_actuator=ideal_actuator), backend)
-    claims = evaluate_claims(outcomes)
+    studies = run_studies(vehicle, outcomes, quick, backend)
+    claims = evaluate_claims(outcomes, vehicle, studies)
     files = make_figures(out, outcomes, vehicle)
-    md = results_markdown(vehicle, outcomes, claims, quick)
+    md = results_markdown(vehicle, outcomes, claims, quick, studies)
     res = results_dict(vehicle, outcomes, claims, quick)
+    res["studies"] = studies
     atomic_write_text(out / "results.md", md)
     atomic_write_text(out / "results.json", json.dumps(res, indent=2, default=float) + "\n")
     files += [out / "results.md", out / "results.json"]

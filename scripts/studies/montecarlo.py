@@ -33,7 +33,8 @@ MAX_STORED_SAMPLES = 20_000_000
 
 
 def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, transient_s: float = 60.0,
-                   decimate: int = 50, chunk: int = 100, progress=None, executor=None) -> dict:
+                   decimate: int = 50, chunk: int = 256, progress=None, simd: bool | None = None,
+                   executor=None) -> dict:
     """Run the Monte Carlo study through the generated batch function.
 
     Parameters
@@ -51,11 +52,15 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
         automatically so that at most :data:`MAX_STORED_SAMPLES` error samples
         are kept in memory over all runs.
     chunk : int
-        Runs per batch call (progress is reported between calls).
+        Runs per batch call (progress is reported between calls); a multiple
+        of 2 threads x 8 SIMD lanes, so that few lanes idle at a call's end.
     progress : callable, optional
         ``progress(runs)`` after each chunk, with the chunk's number of runs.
     executor : LocalExecutor or DaskExecutor, optional
         Where the chunks run (:func:`.cluster.open_cluster`); default this process.
+    simd : bool, optional
+        Lane-batched SIMD runs (default: when the CPU supports them); False
+        forces the scalar batch (``--no-simd``).
 
     Returns
     -------
@@ -71,7 +76,8 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     n = spec.n
     decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES))
     job = StudyJob(vehicle, ref, ({"controller": settings.controller},), (settings,), spec, {}, transient_s, decimate,
-                   ship(vehicle, [settings.controller]), keep_error=True, n_threads=executor.n_threads)
+                   ship(vehicle, [settings.controller]), keep_error=True, n_threads=executor.n_threads,
+                   batch_options={"simd": simd})
     draw_samples(vehicle, spec)                  # refuse a non-physical plant before anything runs
     rows, e, t_grid = [None] * n, [None] * n, None
     for c, res in executor.map(run_chunk, job, make_chunks(1, n, chunk)):
