@@ -93,6 +93,10 @@ class LocalExecutor:
         """One line: where chunks run."""
         return f"in this process, {default_threads()} batch threads"
 
+    def chunk_runs(self, n_runs: int, default: int) -> int:
+        """Runs per chunk for a study of ``n_runs``: ``default`` (one process needs no splitting)."""
+        return default
+
     def map(self, fn, job, chunks):
         """Yield ``(chunk, fn(job, chunk))`` for each chunk, in order."""
         for c in chunks:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import uuid
 
@@ -53,7 +54,7 @@ class DaskExecutor:
         try:
             if choice.kind == "local-dask":
                 self.cluster = LocalCluster(n_workers=choice.workers, threads_per_worker=1, processes=True,
-                                            dashboard_address=None, silence_logs=logging.ERROR)
+                                            dashboard_address=":0", silence_logs=logging.ERROR)  # a free port, never 8787
                 self.client = Client(self.cluster, timeout=CONNECT_TIMEOUT_S)
             else:
                 self.client = Client(choice.address, timeout=CONNECT_TIMEOUT_S)
@@ -70,6 +71,11 @@ class DaskExecutor:
         if self.choice.kind == "local-dask":
             return max(1, default_threads() // self.choice.workers)
         return None
+
+    def chunk_runs(self, n_runs: int, default: int) -> int:
+        """Runs per chunk: at most ``default``, small enough for about 4 chunks per worker (a multiple of 16)."""
+        n_workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+        return int(min(default, 16 * max(1, math.ceil(n_runs / (4 * n_workers * 16)))))
 
     def workers(self) -> dict:
         """Worker address -> process id."""

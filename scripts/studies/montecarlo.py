@@ -53,7 +53,8 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
         are kept in memory over all runs.
     chunk : int
         Runs per batch call (progress is reported between calls); a multiple
-        of 2 threads x 8 SIMD lanes, so that few lanes idle at a call's end.
+        of 2 threads x 8 SIMD lanes, so that few lanes idle at a call's end. A Dask
+        executor lowers it to spread the runs over its workers (:meth:`chunk_runs`).
     progress : callable, optional
         ``progress(runs)`` after each chunk, with the chunk's number of runs.
     executor : LocalExecutor or DaskExecutor, optional
@@ -80,7 +81,7 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
                    batch_options={"simd": simd})
     draw_samples(vehicle, spec)                  # refuse a non-physical plant before anything runs
     rows, e, t_grid = [None] * n, [None] * n, None
-    for c, res in executor.map(run_chunk, job, make_chunks(1, n, chunk)):
+    for c, res in executor.map(run_chunk, job, make_chunks(1, n, executor.chunk_runs(n, chunk))):
         rows[c.lo:c.hi], e[c.lo:c.hi], t_grid = res["rows"], list(res["e"]), res["t"]
         if progress:
             progress(c.size)

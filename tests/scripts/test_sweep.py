@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from auvdepth.codegen import library, shipping
 from auvdepth.control import reference as R
+from auvdepth.control.gains import CONTROLLERS
 from auvdepth.errors import InputError
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.studies import chunks as C
@@ -73,7 +74,7 @@ def test_spec_counts_and_every_controller(tmp_path):
     spec = load_sweep(write(tmp_path, SMALL))
     assert spec.n_cells == 4 and spec.n_runs == 20 and spec.controllers == ("backstepping-ndo", "pid")
     packaged = load_sweep(os.path.join(os.path.dirname(C.__file__), "sweeps", "shifter_vs_model_error.toml"))
-    assert packaged.n_cells == 4 * 6 * 5 and packaged.plants_per_cell == 100
+    assert packaged.n_cells == len(CONTROLLERS) * 6 * 5 and packaged.plants_per_cell == 100
     assert packaged.grid["x_m_rate_max"][0] == pytest.approx(0.01) and packaged.grid["x_m_rate_max"][-1] == 0.5
     assert packaged.grid["uncertainty"] == pytest.approx((0.0, 0.1, 0.2, 0.3, 0.4))
 
