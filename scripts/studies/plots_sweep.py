@@ -61,10 +61,14 @@ def plot_heatmap(cells, spec, x, y, metric, out) -> pathlib.Path:
     if finite.size and finite.min() > 0:
         norm = mcolors.LogNorm(finite.min(), max(finite.max(), finite.min() * 1.0001))
     n = len(panels)
-    fig, axs = plt.subplots(1, n, figsize=(4.2 * n + 1, 4.0), squeeze=False)
+    ncols = min(n, 3)
+    nrows = -(-n // ncols)
+    fig, axs = plt.subplots(nrows, ncols, figsize=(4.6 * ncols + 1, 3.9 * nrows), squeeze=False)
+    for ax in axs.flat[n:]:
+        ax.set_visible(False)
     cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.75")
     im = None
-    for ax, k, (xs, ys, value, failed) in zip(axs[0], controllers, panels):
+    for ax, k, (xs, ys, value, failed) in zip(axs.flat, controllers, panels):
         im = ax.imshow(np.ma.masked_invalid(value), origin="lower", cmap=cmap, norm=norm, aspect="auto")
         for i in range(len(ys)):
             for j in range(len(xs)):
@@ -78,7 +82,7 @@ def plot_heatmap(cells, spec, x, y, metric, out) -> pathlib.Path:
         ax.set_ylabel(y)
         ax.set_title(k, fontsize=9)
     if im is not None:
-        fig.colorbar(im, ax=axs[0].tolist(), label=f"median {metric}")
+        fig.colorbar(im, ax=axs.ravel().tolist(), label=f"median {metric}")
     fig.suptitle(f"{spec.name}: median {metric} per cell, {spec.plants_per_cell} plants per cell")
     path = pathlib.Path(out) / f"{metric}_{x}_{y}.png"
     with atomic_writer(path, "wb") as fh:
