@@ -29,8 +29,8 @@ from .chunks import StudyJob, make_chunks, run_chunk, ship
 from .cluster import dask_available, open_cluster
 from .plants import MonteCarloSpec
 
-#: Runs per chunk of the cluster bench (about 0.6 s of work per chunk on one core).
-BENCH_CHUNK_RUNS = 50
+#: Runs per chunk of the cluster bench: a multiple of 2 threads x 8 SIMD lanes, so that no lane idles.
+BENCH_CHUNK_RUNS = 64
 #: No-op tasks timed for the per-task overhead.
 NOOP_TASKS = 200
 

@@ -11,10 +11,14 @@ import pytest
 
 pytest.importorskip("distributed", reason="dask.distributed is not installed: pip install 'auvdepth[cluster]'")
 
+from auvdepth.control import reference as R  # noqa: E402
+from auvdepth.scripts.simulation.settings import SimSettings  # noqa: E402
 from auvdepth.scripts.studies import chunks as C  # noqa: E402
 from auvdepth.scripts.studies.cluster import LocalExecutor, open_cluster  # noqa: E402
+from auvdepth.scripts.studies.montecarlo import MonteCarloSpec, run_montecarlo  # noqa: E402
 from auvdepth.scripts.studies.sweep import run_sweep  # noqa: E402
 from auvdepth.scripts.studies.sweep_spec import load_sweep  # noqa: E402
+from dask.distributed import LocalCluster  # noqa: E402
 
 pytestmark = pytest.mark.compiles
 
@@ -78,3 +82,15 @@ def test_a_killed_worker_loses_and_duplicates_no_run(vehicle, tmp_path):
     assert table == (tmp_path / "local" / "runs.csv").read_text()
     cols, rows = C.parse_rows(table)
     assert sorted(r[cols.index("run")] for r in rows) == list(range(48))
+
+
+def test_an_existing_scheduler_by_address(vehicle):
+    """--cluster tcp://HOST:PORT: connect to a running scheduler (here a LocalCluster started by the test)."""
+    s, spec = SimSettings(t_final=65.0), MonteCarloSpec(n=40, seed=9)
+    local = run_montecarlo(vehicle, R.constant(10.0), s, spec)
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=":0") as cluster:
+        with open_cluster(cluster.scheduler_address) as ex:
+            assert ex.choice.kind == "scheduler" and ex.n_threads is None
+            remote = run_montecarlo(vehicle, R.constant(10.0), s, spec, executor=ex)
+    assert C.format_rows(local["columns"], local["rows"]) == C.format_rows(remote["columns"], remote["rows"])
+    assert local["summary"] == remote["summary"]

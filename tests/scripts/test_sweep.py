@@ -20,7 +20,7 @@ from auvdepth.scripts.studies.bench_cluster import expected_efficiency
 from auvdepth.scripts.studies.cluster import LocalExecutor, Progress, open_cluster, parse_cluster
 from auvdepth.scripts.studies.montecarlo import MonteCarloSpec, draw_samples, run_montecarlo
 from auvdepth.scripts.studies.sweep import estimate_cost, run_sweep
-from auvdepth.scripts.studies.sweep_spec import load_sweep
+from auvdepth.scripts.studies.sweep_spec import cell_settings, load_sweep
 
 pytestmark = pytest.mark.compiles
 
@@ -77,6 +77,14 @@ def test_spec_counts_and_every_controller(tmp_path):
     assert packaged.n_cells == len(CONTROLLERS) * 6 * 5 and packaged.plants_per_cell == 100
     assert packaged.grid["x_m_rate_max"][0] == pytest.approx(0.01) and packaged.grid["x_m_rate_max"][-1] == 0.5
     assert packaged.grid["uncertainty"] == pytest.approx((0.0, 0.1, 0.2, 0.3, 0.4))
+
+
+def test_gain_axes_reach_the_settings(tmp_path):
+    spec = load_sweep(write(tmp_path, SMALL.replace('controller = ["backstepping-ndo", "pid"]', 'controller = ["backstepping-ndo"]')
+                            .replace("x_m_rate_max = [0.1, 0.5]", "k1 = [2.0, 4.0]\nuncertainty = [0.3]")))
+    settings = [cell_settings(c, spec.t_final, spec.dt) for c in spec.cells]
+    assert [s.gains["k1"] for s in settings] == [2.0, 4.0]
+    assert settings[0].fq_scale == pytest.approx(1.3) and settings[0].gq_scale == pytest.approx(0.7)
 
 
 def test_cli_bad_spec_is_one_line_exit_2(tmp_path):
