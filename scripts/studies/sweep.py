@@ -94,8 +94,8 @@ def run_sweep(vehicle: Vehicle, spec: SweepSpec, out, executor, resume: bool = F
     resume : bool
         Continue the sweep in ``out`` (skip the chunks on disk).
     progress : callable, optional
-        ``progress(runs)`` after each chunk; called once first with the runs already on disk
-        (``progress.start_done`` style bars should be built with them instead).
+        ``progress(runs)`` after each chunk run now (a bar counts the chunks already on disk
+        itself, e.g. :class:`.cluster.Progress` with ``done``).
     batch_options : dict, optional
         Further arguments of :func:`run_batch`.
 

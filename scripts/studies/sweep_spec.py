@@ -72,7 +72,8 @@ class SweepSpec:
     plants_per_cell : int
         Perturbed plants per grid cell.
     chunk_runs : int
-        Runs per chunk of work (a chunk never spans two cells).
+        Runs per chunk of work (a chunk never spans two cells); default 64, a multiple of
+        2 threads x 8 SIMD lanes.
     transient_s : float
         The depth-error metrics are taken for t >= this.
     base : dict
@@ -300,7 +301,7 @@ def load_sweep(path) -> SweepSpec:
     f["dt"] = _number(doc.get("dt", 0.01), "dt", path)
     f["seed"] = _number(doc.get("seed", 1), "seed", path, integer=True)
     f["plants_per_cell"] = _number(doc.get("plants_per_cell", 100), "plants_per_cell", path, integer=True)
-    f["chunk_runs"] = _number(doc.get("chunk_runs", 50), "chunk_runs", path, integer=True)
+    f["chunk_runs"] = _number(doc.get("chunk_runs", 64), "chunk_runs", path, integer=True)
     f["transient_s"] = _number(doc.get("transient_s", 60.0), "transient_s", path)
     for k, low in (("seed", 0), ("plants_per_cell", 1), ("chunk_runs", 1), ("transient_s", 0)):
         if f[k] < low:
@@ -320,7 +321,9 @@ def load_sweep(path) -> SweepSpec:
     plants = doc.get("plants", {})
     _unknown("[plants]", plants, _PLANT_KEYS, path)
     kw = {k: (v if k == "distribution" else _number(v, f"plants.{k}", path)) for k, v in plants.items()}
-    f["plants"] = MonteCarloSpec(n=min(f["plants_per_cell"], MAX_RUNS), seed=f["seed"], **kw)
+    if f["plants_per_cell"] > MAX_RUNS:
+        raise InputError(f"{path}: plants_per_cell must be at most {MAX_RUNS}, got {f['plants_per_cell']}")
+    f["plants"] = MonteCarloSpec(n=f["plants_per_cell"], seed=f["seed"], **kw)
     try:
         f["plants"].validate()
     except InputError as err:
