@@ -86,7 +86,9 @@ def main(argv=None) -> int:
             print(f"auvdepth {args.command}: error: {err.strerror or err}"
                   + (f": {err.filename}" if err.filename else ""), file=sys.stderr)
             code = 2
-    if interrupted or received:                 # also when a library swallowed the KeyboardInterrupt
+    # A command that handled the signal itself (sim's rows so far, sweep's --resume hint) returned
+    # 128 + n; otherwise, also when a library swallowed the KeyboardInterrupt, end with it here.
+    if interrupted or (received and code < 128):
         print(f"auvdepth {args.command}: interrupted", file=sys.stderr)
         return 128 + (received[0] if received else signal.SIGINT)
     return code
