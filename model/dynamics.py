@@ -74,7 +74,7 @@ def kinematics(x):
     return ca.vertcat(ca.mtimes(J1, nu1), ca.mtimes(J2, nu2))
 
 
-def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0)):
+def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     """Residual of the dynamics, eq. 2 (LHS) minus eq. 3 (RHS), all six rows.
 
     Parameters
@@ -90,6 +90,10 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0)):
     dist : sequence
         ``(pitch_torque, buoyancy_offset)``: unmodelled pitch moment (N m) added
         to eq. 3e and buoyancy offset (N) added to B.
+    current : tuple, optional
+        ``(nu_c, nu_c_dot)``: the water's linear velocity in the body frame
+        (3) and its rate of change (3); the hydrodynamic terms of eq. 3 then
+        take ``nu_r = nu - nu_c``.  None: still water (the paper's model).
 
     Returns
     -------
@@ -118,6 +122,13 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0)):
     X_prop, K_prop = mechanisms.propeller(p, n)
     cf, sf, ct, st = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th)
     a = ca.fabs
+    # Hydrodynamic (damping, lift, added-mass) terms see the velocity relative to the water,
+    # nu_r = nu - nu_c (Fossen 2011, relative-velocity form); rigid body, hydrostatics and propeller see nu.
+    # Without a current the very same symbols are used, so the expression graph is today's.
+    ur, vr, wr, udr, vdr, wdr = uu, v, w, ud, vd, wd
+    if current is not None:
+        (uc, vc, wc), (ucd, vcd, wcd) = current
+        ur, vr, wr, udr, vdr, wdr = uu - uc, v - vc, w - wc, ud - ucd, vd - vcd, wd - wcd
 
     # eq. 2a-2f, left-hand sides (rigid body)
     lhs = ca.vertcat(
@@ -134,28 +145,28 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0)):
     Xu, Yv, Zw, Yr, Zq = p["X_udot"], p["Y_vdot"], p["Z_wdot"], p["Y_rdot"], p["Z_qdot"]
     Mw, Nv, Mq, Nr, Kp = p["M_wdot"], p["N_vdot"], p["M_qdot"], p["N_rdot"], p["K_pdot"]
     # eq. 3a-3f, external forces and moments (rudder force/moment zero)
-    X = (Xu * ud + Zw * w * q + Zq * q**2 - Yv * v * r - Yr * r**2 + p["X_uu"] * uu * a(uu)
+    X = (Xu * udr + Zw * wr * q + Zq * q**2 - Yv * vr * r - Yr * r**2 + p["X_uu"] * ur * a(ur)
          - (W - B) * st + X_prop)                                                           # 3a
-    Y = (Yv * vd + Yr * rd + Xu * uu * r - Zw * w * pp - Zq * pp * q + p["Y_vv"] * v * a(v)
-         + p["Y_rr"] * r * a(r) + (p["Y_uvl"] + p["Y_uvf"]) * uu * v + p["Y_urf"] * uu * r
+    Y = (Yv * vdr + Yr * rd + Xu * ur * r - Zw * wr * pp - Zq * pp * q + p["Y_vv"] * vr * a(vr)
+         + p["Y_rr"] * r * a(r) + (p["Y_uvl"] + p["Y_uvf"]) * ur * vr + p["Y_urf"] * ur * r
          + (W - B) * ct * sf)                                                               # 3b
-    Z = (Zw * wd + Zq * qd - Xu * uu * q + Yv * v * pp + Yr * r * pp + p["Z_ww"] * w * a(w)
-         + p["Z_qq"] * q * a(q) + (p["Z_uwl"] + p["Z_uwf"]) * uu * w + p["Z_uqf"] * uu * q
+    Z = (Zw * wdr + Zq * qd - Xu * ur * q + Yv * vr * pp + Yr * r * pp + p["Z_ww"] * wr * a(wr)
+         + p["Z_qq"] * q * a(q) + (p["Z_uwl"] + p["Z_uwf"]) * ur * wr + p["Z_uqf"] * ur * q
          + (W - B) * ct * cf)                                                               # 3c
-    K = (Kp * pd + (Zw - Yv) * w * v + (Zq + Yr) * v * q - (Zq + Yr) * w * r + (Nr - Mq) * q * r
+    K = (Kp * pd + (Zw - Yv) * wr * vr + (Zq + Yr) * vr * q - (Zq + Yr) * wr * r + (Nr - Mq) * q * r
          + p["K_pp"] * pp * a(pp) + (y_G * W - y_B * B) * ct * cf - (z_G * W - z_B * B) * ct * sf
          + K_prop)                                                                          # 3d
-    M = (Mw * wd + Mq * qd - (Zw - Xu) * uu * w - Yr * v * pp + (Kp - Nr) * r * pp - Zq * uu * q
-         + p["M_ww"] * w * a(w) + p["M_qq"] * q * a(q) + (p["M_uwl"] + p["M_uwf"]) * uu * w
-         + p["M_uqf"] * uu * q - (z_G * W - z_B * B) * st - (x_G * W - x_B * B) * ct * cf
+    M = (Mw * wdr + Mq * qd - (Zw - Xu) * ur * wr - Yr * vr * pp + (Kp - Nr) * r * pp - Zq * ur * q
+         + p["M_ww"] * wr * a(wr) + p["M_qq"] * q * a(q) + (p["M_uwl"] + p["M_uwf"]) * ur * wr
+         + p["M_uqf"] * ur * q - (z_G * W - z_B * B) * st - (x_G * W - x_B * B) * ct * cf
          + pitch_torque)                                                                    # 3e
-    N = (Nv * vd + Nr * rd - (Xu - Yv) * uu * v + Zq * w * pp - (Kp - Mq) * pp * q + Yr * uu * r
-         + p["N_vv"] * v * a(v) + p["N_rr"] * r * a(r) + (p["N_uvl"] + p["N_uvf"]) * uu * v
-         + p["N_urf"] * uu * r + (x_G * W - x_B * B) * ct * sf + (y_G * W - y_B * B) * st)  # 3f
+    N = (Nv * vdr + Nr * rd - (Xu - Yv) * ur * vr + Zq * wr * pp - (Kp - Mq) * pp * q + Yr * ur * r
+         + p["N_vv"] * vr * a(vr) + p["N_rr"] * r * a(r) + (p["N_uvl"] + p["N_uvf"]) * ur * vr
+         + p["N_urf"] * ur * r + (x_G * W - x_B * B) * ct * sf + (y_G * W - y_B * B) * st)  # 3f
     return lhs - ca.vertcat(X, Y, Z, K, M, N)
 
 
-def mass_matrix_and_forcing(x, u, p, dist=(0.0, 0.0)):
+def mass_matrix_and_forcing(x, u, p, dist=(0.0, 0.0), current=None):
     """Split the residual into ``M(x_G) nu_dot = f(x, u)``.
 
     Parameters
@@ -171,7 +182,7 @@ def mass_matrix_and_forcing(x, u, p, dist=(0.0, 0.0)):
         forces, both SX.
     """
     nu_dot = ca.SX.sym("nu_dot", 6)
-    R = dynamics_residual(x, nu_dot, u, p, dist)
+    R = dynamics_residual(x, nu_dot, u, p, dist, current)
     M = ca.jacobian(R, nu_dot)
     f = -ca.substitute(R, nu_dot, ca.DM.zeros(6))
     return ca.substitute(M, nu_dot, ca.DM.zeros(6)), f
@@ -216,12 +227,12 @@ def mass_matrix_min_eigenvalue(p_vector, x_m_values) -> float:
     return worst
 
 
-def state_derivative(x, u, p, dist=(0.0, 0.0)):
+def state_derivative(x, u, p, dist=(0.0, 0.0), current=None):
     """Right-hand side of the 6-DOF model: eq. 1 and eq. 2 solved for the accelerations.
 
     Parameters
     ----------
-    x, u, p, dist
+    x, u, p, dist, current
         As for :func:`dynamics_residual`.
 
     Returns
@@ -229,8 +240,43 @@ def state_derivative(x, u, p, dist=(0.0, 0.0)):
     casadi.SX
         ``x_dot`` (12).
     """
-    M, f = mass_matrix_and_forcing(x, u, p, dist)
+    M, f = mass_matrix_and_forcing(x, u, p, dist, current)
     return ca.vertcat(kinematics(x), solve_mass_matrix(M, f))
+
+
+def body_current(x, V_c, shear):
+    """The water's velocity in the body frame and its rate, for an earth-frame current.
+
+    Parameters
+    ----------
+    x : casadi.SX
+        State (12).
+    V_c : casadi.SX
+        Earth-frame current (north, east, down; m/s) at the surface, z = 0.
+    shear : casadi.SX
+        Its linear change with depth, d V_c / dz (1/s): the current at depth z
+        is ``V_c + shear z``.
+
+    Returns
+    -------
+    tuple
+        ``(nu_c, nu_c_dot)``, each 3 SX: ``nu_c = J1^T V_c(z)`` (eq. 1's J1)
+        and ``nu_c_dot = -omega x nu_c + J1^T shear z_dot``, the body-frame rate
+        of an irrotational current held constant in time over the step
+        (d/dt J1^T = -S(omega) J1^T).
+    """
+    phi, th, psi = x[3], x[4], x[5]
+    cf, sf, ct, st, cs, ss = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th), ca.cos(psi), ca.sin(psi)
+    J1 = ca.vertcat(
+        ca.horzcat(cs * ct, -ss * cf + cs * st * sf, ss * sf + cs * st * cf),
+        ca.horzcat(ss * ct, cs * cf + ss * st * sf, -cs * sf + ss * st * cf),
+        ca.horzcat(-st, ct * sf, ct * cf))
+    z = x[2]
+    nu_c = ca.mtimes(J1.T, V_c + shear * z)
+    z_dot = ca.mtimes(J1[2, :], x[6:9])
+    omega = x[9:12]
+    nu_c_dot = -ca.cross(omega, nu_c) + ca.mtimes(J1.T, shear * z_dot)
+    return nu_c, nu_c_dot
 
 
 def solve_mass_matrix(M, f):
@@ -327,3 +373,26 @@ def plant_ode_parametric() -> ca.Function:
     return ca.Function("plant_ode_p", [x, u, p_sym, dist],
                        [state_derivative(x, u, p, (dist[0], dist[1]))],
                        ["x", "u", "p", "dist"], ["xdot"])
+
+
+def plant_ode_current() -> ca.Function:
+    """The 6-DOF plant in a current: :func:`plant_ode_parametric` plus the current's inputs.
+
+    Returns
+    -------
+    casadi.Function
+        ``plant_ode_c(x[12], u[2], p, dist[2], V_c[3], shear[3]) -> xdot[12]``; the
+        hydrodynamic terms take the velocity relative to the water (see
+        :func:`body_current`).  With ``V_c = shear = 0`` it gives the still-water
+        plant's numbers (a test checks this to the bit).
+    """
+    x = ca.SX.sym("x", 12)
+    u = ca.SX.sym("u", 2)
+    dist = ca.SX.sym("dist", 2)
+    V_c = ca.SX.sym("V_c", 3)
+    shear = ca.SX.sym("shear", 3)
+    p_sym, p = symbolic_parameters()
+    nu_c, nu_c_dot = body_current(x, V_c, shear)
+    xdot = state_derivative(x, u, p, (dist[0], dist[1]), (ca.vertsplit(nu_c), ca.vertsplit(nu_c_dot)))
+    return ca.Function("plant_ode_c", [x, u, p_sym, dist, V_c, shear], [xdot],
+                       ["x", "u", "p", "dist", "V_c", "shear"], ["xdot"])

@@ -15,7 +15,7 @@ from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
 from ..studies.lyapunov_run import eq34_refusal
 from ..studies.plots import plot_depth_response, plot_open_loop, plot_state_response
-from .common import add_json, add_vehicle, emit_json, settings_from_args
+from .common import add_environment, add_json, add_vehicle, emit_json, settings_from_args
 
 
 def add_parser(sub):
@@ -38,6 +38,7 @@ def add_parser(sub):
                    help="constant unmodelled pitch moment on the plant, N m")
     p.add_argument("--buoyancy-offset", type=float, default=0.0, metavar="N", help="plant B - W, N")
     add_vehicle(p)
+    add_environment(p)
     p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario)")
     p.add_argument("--dt", type=float, default=d.dt, help=f"control period and RK4 step, s (default {d.dt:g})")
     p.add_argument("--substeps", type=int, default=d.substeps, help="RK4 sub-steps per control period")
@@ -92,6 +93,7 @@ def run(args):
     msg = result.failure_message()
     if args.json:
         emit_json({"scenario": ref.name, "controller": s.controller, "vehicle": vehicle.name, "dt_s": s.dt,
+                   **({"environment": s.environment.name, "seed": s.seed} if s.environment else {}),
                    "t_final_s": s.t_final,
                    "metrics": {k: m[k] for k in metrics.SIM_JSON_METRICS},
                    "extra_metrics": {k: v for k, v in m.items() if k not in metrics.SIM_JSON_METRICS},

@@ -9,6 +9,7 @@ import sys
 from ...control.gains import uncertainty_scales
 from ...errors import InputError
 from ...model import STATE_NAMES
+from ..simulation.environment import load_environment
 from ..simulation.settings import SimSettings
 
 
@@ -16,6 +17,14 @@ def add_vehicle(p):
     """Add ``--vehicle FILE``."""
     p.add_argument("--vehicle", metavar="FILE", default=None,
                    help="vehicle parameter file (TOML); default: the packaged AUV2000 file")
+
+
+def add_environment(p):
+    """Add ``--environment NAME|FILE.toml`` and ``--seed N``."""
+    p.add_argument("--environment", metavar="NAME|FILE", default=None,
+                   help="sensors, control period, actuators and current: a preset (realistic, calm) or a TOML "
+                        "file; default: the paper's world (exact state every step, still water)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the environment's noise (default 0)")
 
 
 def add_json(p):
@@ -59,9 +68,10 @@ def settings_from_args(args, t_final) -> SimSettings:
             raise InputError(f"--x0 '{args.x0}' must be 12 comma-separated numbers") from None
         if len(x0) != 12 or not all(math.isfinite(v) for v in x0):
             raise InputError(f"--x0 needs 12 finite numbers ({','.join(STATE_NAMES)}), got {len(x0)}")
+    env = load_environment(args.environment) if getattr(args, "environment", None) else None
     return SimSettings(controller=args.controller, dt=args.dt, t_final=t_final, substeps=args.substeps,
                        gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq,
                        pitch_torque=args.pitch_torque, buoyancy_offset=args.buoyancy_offset,
                        ideal_actuator=args.ideal_actuator, x_m_rate_max=args.rate, x0=x0, x_m0=args.x_m0,
                        pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max,
-                       decimate=args.decimate)
+                       decimate=args.decimate, environment=env, seed=getattr(args, "seed", 0))

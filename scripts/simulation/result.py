@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 
 from ...control.closed_loop import FAIL_CODES, OUTPUT_NAMES, OUTPUT_UNITS
+from ...control.environment_loop import ENV_OUTPUT_UNITS
 from ...control.reference import Reference
 from ...files import atomic_savetxt
 from ...model.dynamics import STATE_NAMES, STATE_UNITS
@@ -34,6 +35,9 @@ class SimResult:
         Time at which the failing state is reached (end of the failing step; NaN if none).
     settings : SimSettings
     reference : Reference
+    output_names : tuple
+        Names of the columns of ``y`` (an environment run has more, see
+        :data:`auvdepth.control.environment_loop.ENV_OUTPUT_NAMES`).
     """
 
     t: np.ndarray
@@ -43,12 +47,13 @@ class SimResult:
     fail_time: float
     settings: SimSettings
     reference: Reference
+    output_names: tuple = OUTPUT_NAMES
 
     def col(self, name: str) -> np.ndarray:
         """A state or diagnostic column by name."""
         if name in STATE_NAMES:
             return self.x[:, STATE_NAMES.index(name)]
-        return self.y[:, OUTPUT_NAMES.index(name)]
+        return self.y[:, self.output_names.index(name)]
 
     def write_csv(self, path) -> None:
         """Write the time series as CSV; the header names each column and its unit.
@@ -58,7 +63,7 @@ class SimResult:
         path : str or pathlib.Path
         """
         header = (["t [s]"] + [f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS)]
-                  + [f"{n} [{OUTPUT_UNITS[n]}]" for n in OUTPUT_NAMES])
+                  + [f"{n} [{OUTPUT_UNITS.get(n) or ENV_OUTPUT_UNITS[n]}]" for n in self.output_names])
         data = np.column_stack([self.t, self.x, self.y])
         atomic_savetxt(path, data, header=",".join(header))
 

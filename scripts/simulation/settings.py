@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 
 import numpy as np
 
@@ -73,6 +74,13 @@ class SimSettings:
     """Plant parameter overrides (the controller keeps the nominal vehicle)."""
     decimate: int = 1
     """Keep every ``decimate``-th sample of the time series."""
+    environment: object = None
+    """An :class:`~.environment.Environment` (sensors, control period, actuators, current), or None for
+    the paper's world (exact state at every step, still water): then nothing below is used."""
+    seed: int = 0
+    """Seed of the environment's random streams (``--seed``)."""
+    run_index: int = 0
+    """Index of this run among the runs of one seed (a Monte Carlo's run number)."""
 
     def __post_init__(self):
         check_controller(self.controller)
@@ -107,6 +115,10 @@ class SimSettings:
         if self.x_m_rate_max is not None and not (math.isfinite(self.x_m_rate_max) and self.x_m_rate_max > 0):
             raise InputError(f"--rate must be a positive speed in m/s, got {self.x_m_rate_max:g}")
         positive_int(self.decimate, "--decimate")
+        for name in ("seed", "run_index"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:
+                raise InputError(f"--{name.replace('_', '-')} must be a non-negative integer, got {v!r}")
         if self.x0 is not None:
             if len(self.x0) != len(STATE_NAMES):
                 raise InputError(f"initial state needs 12 values ({', '.join(STATE_NAMES)}), got {len(self.x0)}")

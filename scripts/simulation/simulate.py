@@ -19,6 +19,7 @@ from ...control.closed_loop import FAIL_INDEX, N_Y, closed_loop_step
 from ...control.reference import Reference
 from ...errors import InputError
 from ...model.parameters import Vehicle
+from .env_simulate import simulate_environment
 from .result import SimResult
 from .settings import SimSettings, step_inputs
 
@@ -56,6 +57,8 @@ def simulate(vehicle: Vehicle, ref: Reference, settings: SimSettings, backend: s
     if backend not in BACKENDS:
         raise InputError(f"unknown backend '{backend}'; choose one of {', '.join(BACKENDS)}")
     settings.check_storage()
+    if settings.environment is not None:                   # sensors, control period, actuators, current
+        return simulate_environment(vehicle, ref, settings, backend)
     if backend == "generated":
         return _simulate_generated(vehicle, ref, settings)
     return _simulate_interpreted(vehicle, ref, settings)

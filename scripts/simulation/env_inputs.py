@@ -1,0 +1,134 @@
+"""The numeric inputs of an environment run, from the settings, the environment and the seed.
+
+:func:`env_step_inputs` meets a :class:`~.settings.SimSettings` that has an
+environment with the vehicle and the reference, checks what depends on the
+plant step h (every period and delay a whole number of steps, the NDO's
+L T_c < 1) and packs the arrays :data:`auvdepth.codegen.env_library.ENV_INPUT_KEYS`
+that the C driver and its interpreted twin both consume.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ...codegen.env_library import GROUPS, N_SENV, RING_STEPS, SENV_OFFSET
+from ...control import closed_loop, laws
+from ...control.environment_loop import ACTUATOR_NAMES, CHANNELS, EOPT_NAMES
+from ...control.gains import gain_index
+from ...control.reference import Reference
+from ...errors import InputError
+from ...model.parameters import Vehicle
+from .settings import IDEAL_RATE, SimSettings, step_inputs
+
+#: Largest seed (seeds and run indices travel as exact doubles).
+MAX_SEED = 2 ** 53 - 1
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorOverrides:
+    """Per-channel values replacing the environment file's (Monte Carlo samples them per run)."""
+
+    bias: tuple | None = None
+    """Bias of each channel (:data:`CHANNELS` order, SI: m, rad, m/s, rad/s), or None."""
+    sigma: tuple | None = None
+    """Noise sigma of each channel (SI), or None."""
+    current: tuple | None = None
+    """Earth-frame mean current (north, east, down), m/s, or None."""
+
+
+def whole_steps(value: float, h: float, what: str, zero_ok: bool = False) -> int:
+    """``value / h`` as an integer, or an InputError saying it is not a whole number of plant steps."""
+    n = round(value / h)
+    if abs(n * h - value) > 1e-9 * max(value, h) or (n < 1 and not zero_ok):
+        raise InputError(f"{what} = {value:g} s is not a whole number of plant steps of {h:g} s (--dt); "
+                         f"use a multiple of {h:g} s")
+    return int(n)
+
+
+def channel_values(env) -> tuple:
+    """``(sigma, bias, resolution)`` per channel (:data:`CHANNELS` order) in SI units."""
+    d, imu, dvl = env.depth_sensor, env.imu, env.dvl
+    rad = math.radians
+    att = (rad(imu["attitude_noise_deg"]), rad(imu["attitude_bias_deg"]), rad(imu["attitude_resolution_deg"]))
+    rate = (rad(imu["rate_noise_deg_s"]), rad(imu["rate_bias_deg_s"]), rad(imu["rate_resolution_deg_s"]))
+    vel = (dvl["noise_m_s"], dvl["bias_m_s"], dvl["resolution_m_s"])
+    per = {"z": (d["noise_m"], d["bias_m"], d["resolution_m"]), "phi": att, "theta": att, "psi": att,
+           "u": vel, "v": vel, "w": vel, "p": rate, "q": rate, "r": rate}
+    return tuple(tuple(per[c][i] for c in CHANNELS) for i in range(3))
+
+
+def _timing(env, h, s: SimSettings, gains):
+    n_ctrl = whole_steps(env.control["period_s"], h, "[control] period_s")
+    sample = [whole_steps(1.0 / getattr(env, g)["rate_hz"], h, f"[{g}] 1 / rate_hz") for g in GROUPS]
+    delay = [whole_steps(getattr(env, g)["delay_s"], h, f"[{g}] delay_s", zero_ok=True) for g in GROUPS]
+    for g, n, every in zip(GROUPS, delay, sample):
+        if n_ctrl + n + every > RING_STEPS:
+            raise InputError(f"[{g}]: control period + delay_s + 1 / rate_hz = {(n_ctrl + n + every) * h:g} s is more "
+                             f"than {RING_STEPS} plant steps of {h:g} s; use a shorter delay, a faster sensor or a "
+                             f"larger --dt")
+    if s.controller == "backstepping-ndo":
+        L = gains[gain_index(s.controller, "L")]
+        T = env.control["period_s"]
+        if L * T >= 1.0:
+            raise InputError(f"the NDO gain L = {L:g} with the control period {T:g} s gives L T = {L * T:.3g} >= 1: "
+                             f"the discrete NDO (eq. 14) would oscillate or diverge; use a smaller L or period")
+    return n_ctrl, sample, delay
+
+
+def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides: SensorOverrides | None = None) -> dict:
+    """The inputs of one environment run (keys :data:`~auvdepth.codegen.env_library.ENV_INPUT_KEYS`).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    ref : Reference
+    s : SimSettings
+        With ``s.environment`` set; ``s.dt`` is the plant step h, the
+        environment's ``[control] period_s`` the control period, ``s.seed`` and
+        ``s.run_index`` name the random streams.
+    overrides : SensorOverrides, optional
+
+    Returns
+    -------
+    dict
+    """
+    env = s.environment
+    if env is None:
+        raise InputError("env_step_inputs needs settings with an environment")
+    if not (0 <= s.seed <= MAX_SEED and 0 <= s.run_index <= MAX_SEED):
+        raise InputError(f"--seed must be an integer in [0, {MAX_SEED}], got {s.seed}")
+    h = s.dt
+    base = step_inputs(vehicle, ref, s)
+    n_ctrl, sample, delay = _timing(env, h, s, base["gains"])
+    sh = env.shifter
+    rate = IDEAL_RATE if s.ideal_actuator else (sh["rate_max_m_s"] if s.x_m_rate_max is None else s.x_m_rate_max)
+    opts = closed_loop.options_vector(vehicle, env.control["period_s"], rate, s.pitch_limit_deg, s.depth_max,
+                                      s.depth_min, s.g_q_min_frac)
+    tau = env.propeller["time_constant_s"]
+    cur = env.current
+    eo = dict(h=h, rate_max=rate, accel_max=sh["accel_max_m_s2"], deadband=sh["deadband_m"],
+              resolution=sh["resolution_m"], t_stuck=sh["stuck_at_s"],
+              prop_alpha=1.0 if tau == 0 else 1.0 - math.exp(-h / tau), n_cmd=vehicle["n0"],
+              shear_north=cur["shear_per_m"][0], shear_east=cur["shear_per_m"][1], shear_down=cur["shear_per_m"][2])
+    sigma, bias, res = channel_values(env)
+    o = overrides or SensorOverrides()
+    sigma = sigma if o.sigma is None else tuple(o.sigma)
+    bias = bias if o.bias is None else tuple(o.bias)
+    phi = math.exp(-env.control["period_s"] / cur["gauss_markov_tau_s"])   # advanced once a control period
+    gm_sigma = cur["gauss_markov_sigma_m_s"]
+    senv = np.zeros(N_SENV)
+    fields = dict(seed=[s.seed], run=[s.run_index], n_ctrl=[n_ctrl], compute_delay=[float(env.control["compute_delay"])],
+                  n_sample=sample, n_delay=delay, sigma=sigma, bias=bias, resolution=res, dropout=[env.dvl["dropout"]],
+                  current=cur["velocity_m_s"] if o.current is None else o.current, gm_phi=[phi] * 3,
+                  gm_gain=[g * math.sqrt(1.0 - phi * phi) for g in gm_sigma], gm_sigma=gm_sigma)
+    for name, values in fields.items():
+        senv[SENV_OFFSET[name]:SENV_OFFSET[name] + len(values)] = values
+    a0 = np.zeros(len(ACTUATOR_NAMES))
+    a0[0] = base["xc0"][laws.XC_X_M]
+    a0[2] = 0.0 if env.propeller["start_from_rest"] else vehicle["n0"]
+    return {"x0": base["x0"], "xc0": base["xc0"], "a0": a0, "ref": base["ref"], "gains": base["gains"],
+            "unc": base["unc"], "dist": base["dist"], "p": base["p"], "opts": opts,
+            "eopts": np.array([eo[n] for n in EOPT_NAMES]), "senv": senv}

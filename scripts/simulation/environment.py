@@ -1,0 +1,176 @@
+"""Environment files: sensors, control period, actuators and current, loaded and validated.
+
+An environment is a TOML file with the sections of :data:`SCHEMA` (every key
+required, units in the key names), or the name of a packaged preset
+(:data:`PRESETS`: ``realistic``, and ``calm``, the paper's world through the
+environment loop).  Every error is one :class:`~auvdepth.errors.InputError`
+line naming the file and the key: syntax, unknown keys (with the nearest
+valid name), missing keys, types, NaN, ranges.  What depends on the plant
+step h (periods and delays must be whole numbers of steps) is checked when
+the run's inputs are built (:mod:`.env_inputs`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import pathlib
+from importlib import resources
+
+from ...errors import InputError
+from ...files import read_toml
+
+#: Packaged presets (``--environment NAME``).
+PRESETS = ("realistic", "calm")
+
+#: Per section: key -> (kind, lower bound, upper bound, what it is). kind: "num" (finite),
+#: "num_inf" (may be inf), "bool", "vec3" (3 finite numbers). Bounds are inclusive; (lo, hi) of
+#: None are open ends; a lower bound written as ">0" is strict.
+SCHEMA = {
+    "depth_sensor": {"rate_hz": ("num", ">0", None, "sample rate"), "noise_m": ("num", 0, None, "noise (1 sigma)"),
+                     "bias_m": ("num", None, None, "constant bias"), "resolution_m": ("num", 0, None, "quantisation step"),
+                     "delay_s": ("num", 0, None, "delay")},
+    "imu": {"rate_hz": ("num", ">0", None, "sample rate"), "delay_s": ("num", 0, None, "delay"),
+            "attitude_noise_deg": ("num", 0, None, "attitude noise (1 sigma)"),
+            "attitude_bias_deg": ("num", -10, 10, "attitude bias"),
+            "attitude_resolution_deg": ("num", 0, None, "attitude quantisation step"),
+            "rate_noise_deg_s": ("num", 0, None, "rate noise (1 sigma)"),
+            "rate_bias_deg_s": ("num", -10, 10, "rate bias"),
+            "rate_resolution_deg_s": ("num", 0, None, "rate quantisation step")},
+    "dvl": {"rate_hz": ("num", ">0", None, "ping rate"), "delay_s": ("num", 0, None, "delay"),
+            "noise_m_s": ("num", 0, None, "noise (1 sigma)"), "bias_m_s": ("num", None, None, "constant bias"),
+            "resolution_m_s": ("num", 0, None, "quantisation step"), "dropout": ("num", 0, 0.99, "dropout probability")},
+    "control": {"period_s": ("num", ">0", None, "control period"), "compute_delay": ("bool", None, None, "compute delay")},
+    "shifter": {"rate_max_m_s": ("num", ">0", None, "speed limit"), "accel_max_m_s2": ("num_inf", ">0", None, "acceleration limit"),
+                "deadband_m": ("num", 0, None, "deadband"), "resolution_m": ("num", 0, None, "position resolution"),
+                "stuck_at_s": ("num_inf", 0, None, "time the shifter sticks")},
+    "propeller": {"time_constant_s": ("num", 0, None, "lag time constant"), "start_from_rest": ("bool", None, None, "start")},
+    "current": {"velocity_m_s": ("vec3", -3, 3, "earth-frame current"),
+                "gauss_markov_sigma_m_s": ("vec3", 0, 3, "Gauss-Markov sigma"),
+                "gauss_markov_tau_s": ("num", ">0", None, "Gauss-Markov correlation time"),
+                "shear_per_m": ("vec3", -1, 1, "linear shear")},
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Environment:
+    """A loaded, validated environment (one attribute per section of :data:`SCHEMA`)."""
+
+    name: str
+    """Preset name or file stem."""
+    depth_sensor: dict
+    """Pressure sensor: rate_hz, noise_m, bias_m, resolution_m, delay_s."""
+    imu: dict
+    """AHRS/IMU: rate_hz, delay_s, attitude (phi, theta, psi) and rate (p, q, r) noise, bias, resolution (deg)."""
+    dvl: dict
+    """DVL (u, v, w over ground): rate_hz, delay_s, noise_m_s, bias_m_s, resolution_m_s, dropout."""
+    control: dict
+    """period_s, compute_delay (the command is applied one period later)."""
+    shifter: dict
+    """rate_max_m_s, accel_max_m_s2 (inf: none), deadband_m, resolution_m, stuck_at_s (inf: never)."""
+    propeller: dict
+    """time_constant_s (0: instantaneous), start_from_rest."""
+    current: dict
+    """velocity_m_s, gauss_markov_sigma_m_s, gauss_markov_tau_s, shear_per_m (earth frame: north, east, down)."""
+    source: str = ""
+    """The file it was read from."""
+
+    def replace(self, section: str, **values) -> "Environment":
+        """A copy with some keys of one section changed (validated like a file)."""
+        if section not in SCHEMA:
+            raise InputError(f"unknown environment section '{section}'{_suggest(section, SCHEMA)}")
+        new = dict(getattr(self, section), **values)
+        data = {s: dict(getattr(self, s)) for s in SCHEMA}
+        data[section] = new
+        return parse_environment(data, self.source or self.name, self.name)
+
+
+def preset_path(name: str) -> pathlib.Path:
+    """Path of a packaged preset."""
+    return pathlib.Path(str(resources.files("auvdepth.scripts.simulation") / "environments" / f"{name}.toml"))
+
+
+def load_environment(spec) -> Environment:
+    """An environment from a preset name or a TOML file.
+
+    Parameters
+    ----------
+    spec : str or pathlib.Path
+        ``realistic``, ``calm`` or the path of a TOML file.
+
+    Returns
+    -------
+    Environment
+
+    Raises
+    ------
+    InputError
+        One line naming the file and what is wrong.
+    """
+    spec = str(spec)
+    if spec in PRESETS:
+        path = preset_path(spec)
+    else:
+        path = pathlib.Path(spec)
+        if path.suffix != ".toml" and not path.exists():
+            raise InputError(f"--environment '{spec}' is neither a preset ({', '.join(PRESETS)}) nor a TOML file")
+    data = read_toml(path, "environment file")
+    return parse_environment(data, str(path), spec if spec in PRESETS else path.stem)
+
+
+def parse_environment(data: dict, where: str, name: str) -> Environment:
+    """Validate a parsed environment document (see :data:`SCHEMA`); raise one InputError line."""
+    for sec in data:
+        if sec not in SCHEMA:
+            raise InputError(f"{where}: unknown section [{sec}]{_suggest(sec, SCHEMA)}")
+        if not isinstance(data[sec], dict):
+            raise InputError(f"{where}: '{sec}' must be a table [{sec}]")
+    missing = [s for s in SCHEMA if s not in data]
+    if missing:
+        raise InputError(f"{where}: missing section(s) {', '.join('[' + s + ']' for s in missing)}; "
+                         f"every section of the environment must be given")
+    out = {}
+    for sec, keys in SCHEMA.items():
+        table = data[sec]
+        for k in table:
+            if k not in keys:
+                raise InputError(f"{where}: unknown key '{sec}.{k}'{_suggest(k, keys)}")
+        absent = [k for k in keys if k not in table]
+        if absent:
+            raise InputError(f"{where}: missing key(s) {', '.join(sec + '.' + k for k in absent)}")
+        out[sec] = {k: _value(where, sec, k, table[k], *spec) for k, spec in keys.items()}
+    return Environment(name=name, source=where, **out)
+
+
+def _value(where, sec, key, v, kind, lo, hi, what):
+    label = f"{where}: '{sec}.{key}' ({what})"
+    if kind == "bool":
+        if not isinstance(v, bool):
+            raise InputError(f"{label} must be true or false, got {v!r}")
+        return v
+    if kind == "vec3":
+        if not (isinstance(v, (list, tuple)) and len(v) == 3):
+            raise InputError(f"{label} must be a list of 3 numbers [north, east, down], got {v!r}")
+        return tuple(_number(label, x, "num", lo, hi) for x in v)
+    return _number(label, v, kind, lo, hi)
+
+
+def _number(label, v, kind, lo, hi):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InputError(f"{label} must be a number, got {type(v).__name__} {v!r}")
+    v = float(v)
+    if math.isnan(v) or (math.isinf(v) and not (kind == "num_inf" and v > 0)):
+        raise InputError(f"{label} is {v}; it must be a finite number" + (" (or inf)" if kind == "num_inf" else ""))
+    if lo == ">0" and not v > 0:
+        raise InputError(f"{label} must be > 0, got {v:g}")
+    if lo not in (None, ">0") and v < lo:
+        raise InputError(f"{label} must be >= {lo:g}, got {v:g}")
+    if hi is not None and v > hi:
+        raise InputError(f"{label} must be <= {hi:g}, got {v:g}")
+    return v
+
+
+def _suggest(name, candidates):
+    close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.5)
+    return f" (did you mean '{close[0]}'?)" if close else f" (valid: {', '.join(candidates)})"
