@@ -82,8 +82,9 @@ def shifter(x_m, v_m, cmd, t, eopts, x_m_min, x_m_max):
     """One plant step of the shifter: grid, deadband, speed and acceleration limits, a stuck fault.
 
     The speed aimed at is the fastest that still stops on the target under the
-    acceleration limit, sign(e) min(rate, sqrt(2 a_max |e|), |e| / h); the
-    speed then changes by at most a_max h.  With a_max = inf, no deadband and
+    acceleration limit (its discrete braking curve), at most the rate limit and
+    |e| / h; the speed then changes by at most a_max h.  At the ends of the
+    travel the shifter stops (speed 0).  With a_max = inf, no deadband and
     no grid this is the rate limit of the paper-setting step.
 
     Returns
@@ -97,7 +98,10 @@ def shifter(x_m, v_m, cmd, t, eopts, x_m_min, x_m_max):
     target = ca.fmin(ca.fmax(target, x_m_min), x_m_max)
     err = target - x_m
     mag = ca.fabs(err)
-    v_aim = ca.sign(err) * ca.fmin(ca.fmin(rate, ca.sqrt(2 * acc * mag)), mag / h)
+    # The fastest speed that can still stop on the target decelerating by acc h per step:
+    # v h + (v - acc h) h + ... = |e|, i.e. v^2 / (2 acc) + v h / 2 = |e| (inf when acc = inf).
+    brake = ca.if_else(acc < 1e300, ca.sqrt(acc * acc * h * h / 4 + 2 * acc * mag) - acc * h / 2, mag / h)
+    v_aim = ca.sign(err) * ca.fmin(ca.fmin(rate, brake), mag / h)
     v_aim = ca.if_else(mag > band, v_aim, 0)                                               # deadband
     v_new = v_m + ca.fmin(ca.fmax(v_aim - v_m, -acc * h), acc * h)
     x_new = x_m + v_new * h
