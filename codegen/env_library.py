@@ -179,7 +179,7 @@ class EnvStep:
         t = np.arange(cap) * decimate * h
         return BatchOutput(t=t, x=x, y=y, fail_code=fail_code.astype(int), fail_time=fail_time, n_written=n_written,
                            n_done=n_done, x_final=x_final, absmax=absmax, rms=rms, n_stat=n_stat, decimate=decimate,
-                           n_steps=n_steps, threads=int(used))
+                           n_steps=n_steps, threads=int(used), output_names=ENV_OUTPUT_NAMES)
 
 
 #: Loaded environment libraries by cache key.

@@ -479,6 +479,8 @@ class BatchOutput:
     decimate, n_steps : int
     threads : int
         Threads the batch ran on.
+    output_names : tuple
+        Names of the columns of ``y`` (an environment batch has more).
     """
 
     t: np.ndarray
@@ -495,6 +497,7 @@ class BatchOutput:
     decimate: int
     n_steps: int
     threads: int = 1
+    output_names: tuple = OUTPUT_NAMES
 
     @property
     def n_runs(self) -> int:
@@ -524,7 +527,7 @@ class BatchOutput:
             raise InputError("this batch was run without time series (series=False)")
         if name in STATE_NAMES:
             return self.x[:, :, STATE_NAMES.index(name)]
-        return self.y[:, :, OUTPUT_NAMES.index(name)]
+        return self.y[:, :, self.output_names.index(name)]
 
     def stat(self, name: str, kind: str = "absmax") -> np.ndarray:
         """Per-run statistic of a state or diagnostic.
@@ -542,4 +545,7 @@ class BatchOutput:
         """
         if kind not in ("absmax", "rms"):
             raise InputError(f"statistic must be absmax or rms, got {kind!r}")
-        return getattr(self, kind)[:, STAT_NAMES.index(name)]
+        names = STATE_NAMES + self.output_names
+        if name not in names:
+            raise InputError(f"unknown statistic column {name!r}")
+        return getattr(self, kind)[:, names.index(name)]

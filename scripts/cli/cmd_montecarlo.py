@@ -7,6 +7,7 @@ from ...control import reference
 from ...control.gains import uncertainty_scales
 from ...files import atomic_write_text, output_folder
 from ...model import load_vehicle
+from ..simulation.environment import load_environment
 from ..simulation.settings import SimSettings
 from ..studies.montecarlo import MonteCarloSpec, run_montecarlo, text_progress
 from ..studies.plots import plot_montecarlo
@@ -33,10 +34,15 @@ def add_parser(sub):
                         ("buoyancy_spread_n", "residual buoyancy error, N"),
                         ("x0_depth_max_m", "initial depth drawn in [0, this], m"),
                         ("x0_pitch_deg", "initial pitch drawn in +-this, deg"),
-                        ("x0_speed_max_ms", "initial surge speed drawn in [0, this], m/s")):
+                        ("x0_speed_max_ms", "initial surge speed drawn in [0, this], m/s"),
+                        ("bias_scale", "with --environment: sensor biases drawn in +-this x the file's"),
+                        ("noise_spread", "with --environment: relative spread of the sensor noise levels"),
+                        ("current_spread_m_s", "with --environment: spread of each mean current component, m/s")):
         p.add_argument("--" + name.replace("_", "-"), type=float, default=getattr(d, name),
                        help=f"{help_} (default {getattr(d, name):g})")
     add_vehicle(p)
+    p.add_argument("--environment", metavar="NAME|FILE", default=None,
+                   help="sensors, control period, actuators and current (preset realistic or calm, or a TOML file)")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (JSON summary and PNG)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     add_json(p)
@@ -50,17 +56,20 @@ def run(args):
     fq, gq = uncertainty_scales(args.uncertainty)
     settings = SimSettings(controller=args.controller,
                            t_final=args.t_final if args.t_final is not None else t_default,
-                           gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq)
+                           gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq,
+                           environment=load_environment(args.environment) if args.environment else None)
     spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
                           **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
                                                            "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",
-                                                           "x0_pitch_deg", "x0_speed_max_ms")})
+                                                           "x0_pitch_deg", "x0_speed_max_ms", "bias_scale",
+                                                           "noise_spread", "current_spread_m_s")})
     spec.validate()
     out = output_folder(args.out)
     show = not args.no_progress and not args.json
     res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None)
     s = res["summary"]
-    stem = f"montecarlo_{ref.name}_{settings.controller}_seed{spec.seed}"
+    env_tag = f"_{settings.environment.name}" if settings.environment else ""
+    stem = f"montecarlo_{ref.name}_{settings.controller}{env_tag}_seed{spec.seed}"
     atomic_write_text(out / f"{stem}.json", json.dumps(s, indent=2))
     plot_montecarlo(res, out / f"{stem}.png")
     s["summary_json"], s["figure_png"] = str(out / f"{stem}.json"), str(out / f"{stem}.png")

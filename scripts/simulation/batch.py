@@ -12,6 +12,7 @@ import dataclasses
 
 import numpy as np
 
+from ...codegen.env_library import compiled_env
 from ...codegen.library import BatchOutput, capacity, compiled_step
 from ...control.closed_loop import N_Y
 from ...control.gains import GAIN_NAMES, family
@@ -19,6 +20,7 @@ from ...errors import InputError, positive_int
 from ...model.dynamics import STATE_NAMES
 from ...model.parameters import Vehicle
 from ...model.schema import PARAM_NAMES
+from .env_inputs import env_step_inputs
 from .result import SimResult
 from .settings import MAX_STORED_BYTES, step_inputs
 
@@ -61,7 +63,7 @@ class BatchResult(BatchOutput):
         s = self.settings[i] if self.settings is not None else None
         r = self.references[i] if self.references is not None else None
         return SimResult(t, self.x[i, :n].copy(), self.y[i, :n].copy(), int(self.fail_code[i]),
-                         float(self.fail_time[i]), s, r)
+                         float(self.fail_time[i]), s, r, output_names=self.output_names)
 
 
 def _per_run(name, values, n_cols, n_runs):
@@ -78,7 +80,7 @@ def _per_run(name, values, n_cols, n_runs):
 
 def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, unc=None, dist=None,
               n_runs: int | None = None, decimate: int | None = None, series: bool = True,
-              stats_from: float = 0.0, n_threads: int | None = None) -> BatchResult:
+              stats_from: float = 0.0, n_threads: int | None = None, sensors=None) -> BatchResult:
     """N closed-loop runs in one call of the generated code, over all cores.
 
     Each run may differ in its plant parameters, initial state, gains,
@@ -122,6 +124,10 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         Start time of the absmax/rms statistics, s (e.g. after the transient).
     n_threads : int, optional
         Threads; default the CPUs this process may use.
+    sensors : sequence of SensorOverrides, optional
+        Per-run sensor biases, noise levels and mean currents, for settings
+        with an environment.  With an environment and one base settings, run i
+        gets ``run_index = i`` (its own random streams).
 
     Returns
     -------
@@ -176,6 +182,8 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
     n = 1 if n is None else n
     if n < 1:
         raise InputError(f"a batch needs at least one run, got n_runs = {n}")
+    if sensors is not None and len(sensors) != n:
+        raise InputError(f"sensors has {len(sensors)} runs, other per-run inputs {n}")
 
     runs, run_refs, inputs = [], [], []
     for i in range(n):
@@ -191,20 +199,30 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
             change["fq_scale"], change["gq_scale"] = unc[i].tolist()
         if dist is not None:
             change["pitch_torque"], change["buoyancy_offset"] = dist[i].tolist()
+        if s.environment is not None and base is None:
+            change["run_index"] = i
         s = dataclasses.replace(s, **change) if change else s
         r = refs[i] if refs is not None else ref
         for what in ("controller", "substeps", "dt", "t_final"):
             if getattr(s, what) != getattr(s0, what):
                 raise InputError(f"run {i} has {what} = {getattr(s, what)!r}, run 0 {getattr(s0, what)!r}; "
                                  f"all runs of a batch share controller, substeps, dt and t_final")
-        runs.append(s), run_refs.append(r), inputs.append(step_inputs(vehicle, r, s))
+        if s.environment is not None:
+            inputs.append(env_step_inputs(vehicle, r, s, sensors[i] if sensors is not None else None))
+        else:
+            inputs.append(step_inputs(vehicle, r, s))
+        runs.append(s), run_refs.append(r)
     dec = s0.decimate if decimate is None else decimate
     dec = positive_int(dec, "decimate")
     stored = n * capacity(s0.n_steps, dec) * (len(STATE_NAMES) + N_Y) * 8 if series else 0
     if stored > MAX_STORED_BYTES:
         raise InputError(f"a batch of {n} runs of {s0.t_final:g} s would store {stored / 1e9:.3g} GB of time series; "
                          f"use fewer runs per batch, a larger decimation, or series=False")
-    cs = compiled_step(vehicle, s0.controller, s0.substeps)
-    out = cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
+    if s0.environment is not None:
+        out = compiled_env(vehicle, s0.controller, s0.substeps).batch(
+            inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
+    else:
+        cs = compiled_step(vehicle, s0.controller, s0.substeps)
+        out = cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
     return BatchResult(**{f.name: getattr(out, f.name) for f in dataclasses.fields(out)}, settings=runs,
                        references=run_refs)

@@ -12,6 +12,14 @@ Each run draws, from one seeded generator (reproducible from its seed):
 - the initial state: depth in [0, x0_depth_max_m], pitch within
   +-x0_pitch_deg, surge speed in [0, x0_speed_max_ms];
 
+- with an environment (``--environment``): each sensor channel's bias as
+  the file's x bias_scale xi, its noise sigma as the file's x (1 +
+  noise_spread xi), each component of the mean current as the file's +
+  current_spread_m_s xi (from a second generator seeded by (seed, 11), so the
+  draws above stay those of a study without an environment); run i's sensor
+  noise and current fluctuations are the streams (seed, i) of
+  :mod:`auvdepth.codegen.noise`;
+
 where xi is uniform on [-1, 1] (or standard normal, clipped to +-3, with
 ``distribution="normal"``).  The controller keeps the nominal model, so the
 plant's model error is what is being tested.  Runs that leave the envelope
@@ -37,6 +45,7 @@ from ...model import mechanisms
 from ...model.dynamics import mass_matrix_min_eigenvalue
 from ...model.schema import PARAM_NAMES, SCHEMA
 from ..simulation.batch import run_batch
+from ..simulation.env_inputs import SensorOverrides, channel_values
 from ..simulation.settings import SimSettings
 
 #: Most runs of one study (the sample matrices alone take ~0.5 kB a run).
@@ -75,6 +84,12 @@ class MonteCarloSpec:
         Initial pitch drawn in +-this, deg.
     x0_speed_max_ms : float
         Initial surge speed drawn in [0, this], m/s.
+    bias_scale : float
+        With an environment: each channel's bias is the file's times this xi.
+    noise_spread : float
+        With an environment: each channel's noise sigma is the file's times (1 + this xi).
+    current_spread_m_s : float
+        With an environment: each mean current component is the file's plus this xi, m/s.
     """
 
     n: int = 500
@@ -88,6 +103,9 @@ class MonteCarloSpec:
     x0_depth_max_m: float = 2.0
     x0_pitch_deg: float = 5.0
     x0_speed_max_ms: float = 0.5
+    bias_scale: float = 1.0
+    noise_spread: float = 0.5
+    current_spread_m_s: float = 0.1
 
     def validate(self) -> None:
         """Raise :class:`InputError` for a spec no run can use."""
@@ -99,11 +117,12 @@ class MonteCarloSpec:
             raise InputError(f"--x0-pitch-deg {self.x0_pitch_deg:g} must be below 90 deg")
         if self.distribution not in ("uniform", "normal"):
             raise InputError(f"--distribution must be uniform or normal, got {self.distribution!r}")
-        for name in ("hydro_spread", "inertia_spread", "mass_spread"):
+        for name in ("hydro_spread", "inertia_spread", "mass_spread", "noise_spread"):
             v = getattr(self, name)
             if not (math.isfinite(v) and 0 <= v < 1):
                 raise InputError(f"--{name.replace('_', '-')} {v:g} must be a fraction in [0, 1)")
-        for name in ("cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m", "x0_pitch_deg", "x0_speed_max_ms"):
+        for name in ("cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m", "x0_pitch_deg", "x0_speed_max_ms",
+                     "bias_scale", "current_spread_m_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"--{name.replace('_', '-')} {v:g} must be a non-negative number")
@@ -166,6 +185,27 @@ def draw_samples(vehicle, spec: MonteCarloSpec):
     return P, dist, X0
 
 
+def draw_sensor_samples(env, spec: MonteCarloSpec) -> list:
+    """Per-run sensor biases, noise levels and mean currents (see the module docstring).
+
+    Parameters
+    ----------
+    env : Environment
+    spec : MonteCarloSpec
+
+    Returns
+    -------
+    list of SensorOverrides
+    """
+    rng = np.random.default_rng([spec.seed, 11])
+    sigma, bias, _ = channel_values(env)
+    n, nc = spec.n, len(sigma)
+    B = np.array(bias) * spec.bias_scale * _xi(rng, spec, (n, nc))
+    S = np.array(sigma) * (1 + spec.noise_spread * _xi(rng, spec, (n, nc)))
+    C = np.array(env.current["velocity_m_s"]) + spec.current_spread_m_s * _xi(rng, spec, (n, 3))
+    return [SensorOverrides(bias=tuple(B[i]), sigma=tuple(S[i]), current=tuple(C[i])) for i in range(n)]
+
+
 def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, transient_s: float = 60.0,
                    decimate: int = 50, chunk: int = 100, progress=None) -> dict:
     """Run the Monte Carlo study through the generated batch function.
@@ -199,14 +239,21 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     """
     P, dist, X0 = draw_samples(vehicle, spec)
     n = spec.n
+    env = settings.environment
+    sensors = draw_sensor_samples(env, spec) if env is not None else None
     decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES))
     e_rows, t_grid = [], None
     rms, emax, pitch, roll = (np.full(n, np.nan) for _ in range(4))
     fail_code, fail_time = np.zeros(n, int), np.full(n, np.nan)
     for lo in range(0, n, chunk):
         hi = min(n, lo + chunk)
-        b = run_batch(vehicle, ref, settings, x0=X0[lo:hi], p=P[lo:hi], dist=dist[lo:hi], decimate=decimate,
-                      stats_from=transient_s)
+        if env is None:
+            b = run_batch(vehicle, ref, settings, x0=X0[lo:hi], p=P[lo:hi], dist=dist[lo:hi], decimate=decimate,
+                          stats_from=transient_s)
+        else:                     # run i: the random streams (seed, i), whatever the chunking
+            runs = [dataclasses.replace(settings, seed=spec.seed, run_index=i) for i in range(lo, hi)]
+            b = run_batch(vehicle, ref, runs, x0=X0[lo:hi], p=P[lo:hi], dist=dist[lo:hi], decimate=decimate,
+                          stats_from=transient_s, sensors=sensors[lo:hi])
         t_grid = b.t
         e_rows.append(b.col("e"))
         fail_code[lo:hi], fail_time[lo:hi] = b.fail_code, b.fail_time
@@ -235,6 +282,7 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     summary = {
         "scenario": ref.name, "controller": settings.controller, "vehicle": vehicle.name,
         "t_final_s": settings.t_final, "dt_s": settings.dt, "transient_s": transient_s,
+        **({"environment": env.name} if env is not None else {}),
         "spec": dataclasses.asdict(spec), "runs": n, "completed": int(ok.sum()), "failed": int((~ok).sum()),
         "failures_by_reason": {FAIL_CODES[c]: int(np.sum(fail_code == c)) for c in sorted(set(fail_code)) if c},
         "failures": failures[:20],
