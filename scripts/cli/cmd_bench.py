@@ -29,7 +29,9 @@ def run(args):
     r = run_bench(v, controller=args.controller, batch_runs=args.batch_runs, n_threads=args.threads)
     if args.json:
         emit_json({**{k: r[k] for k in KEYS}, "scenario_ms": r["scenario_ms"], "batch_wall_s": r["batch_wall_s"],
-                   "batch_threads": r["batch_threads"], "instructions": r["instructions"]})
+                   "batch_threads": r["batch_threads"], "instructions": r["instructions"],
+                   **{k: r[k] for k in ("montecarlo_runs", "montecarlo_s", "montecarlo_env_s", "montecarlo_env_ratio")
+                      if k in r}})
         return 0
     t = TARGETS
     print(f"closed-loop speed: {r['controller']} on {v.name}, composite scenario (Fig. 7), dt 0.01 s")
@@ -46,6 +48,10 @@ def run(args):
     batch = f"batch: {r['batch_runs']} runs x 300 s, {r['batch_threads']} threads"
     print(f"{batch:44s} {r['batch_wall_s']:9.2f} s  {r['batch_steps_per_s'] / 1e6:6.2f} M steps/s   "
           f"1000 runs <= {t['batch_1000_runs_s_max_on_2_cores']:g} s on 2 cores")
+    if "montecarlo_env_ratio" in r:
+        mc = f"montecarlo {r['montecarlo_runs']} runs: plain / realistic"
+        print(f"{mc:44s} {r['montecarlo_s']:6.2f} s / {r['montecarlo_env_s']:.2f} s = "
+              f"{r['montecarlo_env_ratio']:.2f}x   <= {t['environment_montecarlo_ratio_max']:g}x")
     n = r["instructions"]
     print(f"step size: {n['step_runtime_plant']} instructions as built (plant parameters at run time), "
           f"{n['step_baked_plant']} with the plant's parameters baked in; controller alone {n['controller_only']}")

@@ -9,7 +9,11 @@
 3. the whole run in C (:meth:`~auvdepth.codegen.library.CompiledStep.run`,
    300 s = 30,000 steps at dt = 0.01 s),
 4. a batch of runs over all cores (:func:`auvdepth.scripts.simulation.batch.run_batch`,
-   Monte-Carlo-like: model-error factors drawn per run).
+   Monte-Carlo-like: model-error factors drawn per run),
+5. the Monte Carlo study (:func:`~auvdepth.scripts.studies.montecarlo.run_montecarlo`)
+   of the same number of runs without and with the ``realistic`` environment
+   (sensors, 20 Hz control, actuators, current), one after the other: the
+   environment's cost as a ratio (target at most 1.5x).
 
 Targets the project reports against (they are not asserted anywhere): the
 whole run at least 40x faster per step than the interpreted loop, at most
@@ -34,14 +38,16 @@ from ...control.reference import PRESET_T_FINAL, composite
 from ...errors import InputError, positive_int
 from ...model.parameters import Vehicle
 from ..simulation.batch import run_batch
+from ..simulation.environment import load_environment
 from ..simulation.settings import SimSettings, step_inputs
 from ..simulation.simulate import simulate
+from .montecarlo import MonteCarloSpec, run_montecarlo
 
 __all__ = ["run_bench", "cpu_description", "instruction_counts", "TARGETS"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
-           "batch_1000_runs_s_max_on_2_cores": 10.0}
+           "batch_1000_runs_s_max_on_2_cores": 10.0, "environment_montecarlo_ratio_max": 1.5}
 #: Wall time the default batch is sized to stay under, s.
 DEFAULT_BATCH_BUDGET_S = 20.0
 DEFAULT_BATCH_RUNS = 1000
@@ -118,9 +124,24 @@ def _generated_python_loop(cs, inp, n_steps, dt):
     return len(ts)
 
 
+def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
+    """The Monte Carlo study of ``runs`` runs without, then with, the realistic environment: wall times."""
+    spec = MonteCarloSpec(n=runs, seed=seed)
+    env = dataclasses.replace(settings, environment=load_environment("realistic"))
+    for s in (settings, env):                                      # compile (or cache hit) untimed
+        run_montecarlo(vehicle, ref, dataclasses.replace(s, t_final=1.0), dataclasses.replace(spec, n=2))
+    times = []
+    for s in (settings, env):
+        start = time.perf_counter()
+        run_montecarlo(vehicle, ref, s, spec)
+        times.append(time.perf_counter() - start)
+    return {"montecarlo_runs": runs, "montecarlo_s": times[0], "montecarlo_env_s": times[1],
+            "montecarlo_env_ratio": times[1] / times[0]}
+
+
 def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs: int | None = None,
               n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
-              batch_decimate: int = 100, seed: int = 0) -> dict:
+              batch_decimate: int = 100, seed: int = 0, environment_montecarlo: bool = True) -> dict:
     """Measure the four closed-loop paths side by side.
 
     Parameters
@@ -142,6 +163,9 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         Decimation of the batch's stored time series.
     seed : int
         Seed of the per-run model-error factors of the batch.
+    environment_montecarlo : bool
+        Also time the Monte Carlo study with and without the ``realistic``
+        environment (``montecarlo_s``, ``montecarlo_env_s``, ``montecarlo_env_ratio``).
 
     Returns
     -------
@@ -197,8 +221,10 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     start = time.perf_counter()
     batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads)
     batch_wall = time.perf_counter() - start
+    mc = _montecarlo_pair(vehicle, ref, settings, batch_runs, seed) if environment_montecarlo else {}
 
     return {
+        **mc,
         "interpreted_step_us": interpreted_us,
         "generated_step_us": generated_us,
         "whole_run_step_us": whole_us,
