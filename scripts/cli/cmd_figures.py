@@ -19,6 +19,9 @@ def add_parser(sub):
     p.add_argument("--quick", action="store_true", help="shorter final times (for tests; numbers differ)")
     p.add_argument("--ideal-actuator", action="store_true",
                    help="instantaneous counterweight (the paper's) instead of the vehicle file's shifter speed")
+    p.add_argument("--no-robustness", action="store_true",
+                   help="skip the robustness study under the realistic environment (robustness.json/.md/.png; "
+                        "--quick skips it too)")
     p.add_argument("--interpreted", action="store_true",
                    help="use the CasADi-interpreted step (reference path) instead of generated C")
     add_json(p)
@@ -29,7 +32,8 @@ def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     vehicle = load_vehicle(args.vehicle)
     rep = reproduce(vehicle, args.out, quick=args.quick, ideal_actuator=args.ideal_actuator,
-                    backend="interpreted" if args.interpreted else "generated")
+                    backend="interpreted" if args.interpreted else "generated",
+                    robustness=not (args.quick or args.no_robustness))
     if args.json:
         emit_json({"files": [str(f) for f in rep.files], **rep.results})
         return 0

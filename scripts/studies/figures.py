@@ -14,6 +14,7 @@ from ..simulation.simulate import simulate
 from .claims import evaluate_claims
 from .plots import plot_depth_response, plot_state_response
 from .report import results_dict, results_markdown
+from .robustness import run_robustness, write_robustness
 from .scenarios import CONTROLLER_LABELS, Outcome, run_list
 
 
@@ -114,7 +115,8 @@ class Report:
     outcomes: list
 
 
-def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, backend: str = "generated") -> Report:
+def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, backend: str = "generated",
+              robustness: bool = False) -> Report:
     """Run every experiment, draw the figures, write ``results.md`` and ``results.json``.
 
     Parameters
@@ -127,6 +129,10 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
     ideal_actuator : bool
         Paper's instantaneous counterweight.
     backend : {"generated", "interpreted"}
+    robustness : bool
+        Also run the robustness study under the ``realistic`` environment
+        (:mod:`.robustness`; generated batch) and write ``robustness.json``,
+        ``.md`` and ``.png``.  ``results.json`` does not depend on it.
 
     Returns
     -------
@@ -146,4 +152,6 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
     atomic_write_text(out / "results.md", md)
     atomic_write_text(out / "results.json", json.dumps(res, indent=2, default=float) + "\n")
     files += [out / "results.md", out / "results.json"]
+    if robustness:
+        files += write_robustness(run_robustness(vehicle), out)
     return Report(files, md, res, outcomes)

@@ -16,7 +16,7 @@ def auvdepth(*args, cwd=None):
 
 def _sim(tmp_path, name, *extra):
     out = tmp_path / name
-    r = auvdepth("sim", "composite", "--environment", "realistic", "--t-final", "40", "--json", "--no-plot",
+    r = auvdepth("sim", "composite", "--environment", "realistic", "--t-final", "70", "--json", "--no-plot",
                  "--out", str(out), *extra)
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
