@@ -2,7 +2,9 @@
 
 from ...codegen.embed import export_controller
 from ...control.gains import EMBEDDABLE
+from ...errors import InputError
 from ...model import load_vehicle
+from ..simulation.environment import load_environment
 from ..studies.embed_vectors import record_test_vectors
 from .common import add_vehicle
 
@@ -18,13 +20,21 @@ def add_parser(sub):
                    help="also write a C test program and test vectors recorded from the Python/CasADi controller")
     p.add_argument("--test-seconds", type=float, default=40.0, metavar="S",
                    help="length of the recorded closed-loop run for --with-test (default %(default)s s)")
+    p.add_argument("--environment", metavar="NAME|FILE", default=None,
+                   help="record the test vectors from the measurements of an environment run (e.g. realistic): "
+                        "noisy, delayed sensors read once a control period")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the environment's noise (default 0)")
     p.set_defaults(run=run)
 
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
-    vectors = record_test_vectors(v, args.controller, t_final=args.test_seconds) if args.with_test else None
+    env = load_environment(args.environment) if args.environment else None
+    if env is not None and not args.with_test:
+        raise InputError("--environment only changes the recorded test vectors: add --with-test")
+    vectors = record_test_vectors(v, args.controller, t_final=args.test_seconds, environment=env,
+                                  seed=args.seed) if args.with_test else None
     files = export_controller(v, args.out, args.controller, test_vectors=vectors)
     print(f"exported {args.controller} for {v.name} into {files[0].path.parent}:")
     for f in files:

@@ -17,10 +17,11 @@ import numpy as np
 from ...codegen.env_library import GROUPS, N_SENV, RING_STEPS, SENV_OFFSET
 from ...control import closed_loop, laws
 from ...control.environment_loop import ACTUATOR_NAMES, CHANNELS, EOPT_NAMES
-from ...control.gains import gain_index
+from ...control.gains import family, gain_index
 from ...control.reference import Reference
 from ...errors import InputError
 from ...model.parameters import Vehicle
+from .env_sensors import first_reading
 from .settings import IDEAL_RATE, SimSettings, step_inputs
 
 #: Largest seed (seeds and run indices travel as exact doubles).
@@ -126,9 +127,13 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
                   gm_gain=[g * math.sqrt(1.0 - phi * phi) for g in gm_sigma], gm_sigma=gm_sigma)
     for name, values in fields.items():
         senv[SENV_OFFSET[name]:SENV_OFFSET[name] + len(values)] = values
+    xc0 = base["xc0"].copy()
+    if family(s.controller) == "backstepping":          # the NDO starts from what the vehicle measures
+        L = base["gains"][gain_index(s.controller, "L")]
+        xc0[laws.XC_F_HAT] = laws.ndo_state_for(0.0, first_reading(senv, base["x0"])[CHANNELS.index("q")], L)
     a0 = np.zeros(len(ACTUATOR_NAMES))
     a0[0] = base["xc0"][laws.XC_X_M]
     a0[2] = 0.0 if env.propeller["start_from_rest"] else vehicle["n0"]
-    return {"x0": base["x0"], "xc0": base["xc0"], "a0": a0, "ref": base["ref"], "gains": base["gains"],
+    return {"x0": base["x0"], "xc0": xc0, "a0": a0, "ref": base["ref"], "gains": base["gains"],
             "unc": base["unc"], "dist": base["dist"], "p": base["p"], "opts": opts,
             "eopts": np.array([eo[n] for n in EOPT_NAMES]), "senv": senv}

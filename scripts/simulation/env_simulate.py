@@ -17,15 +17,14 @@ import casadi as ca
 import numpy as np
 
 from ...codegen import noise
-from ...codegen.env_library import CHANNEL_GROUP, ENV_INPUT_KEYS, GROUPS, SENV_OFFSET, compiled_env
+from ...codegen.env_library import ENV_INPUT_KEYS, compiled_env
 from ...control.environment_loop import CHANNELS, ENV_OUTPUT_NAMES, EOPT_NAMES, environment_functions
 from ...model.dynamics import IX
 from ...model.parameters import Vehicle
 from .env_inputs import env_step_inputs
+from .env_sensors import Sensors, senv_field
 from .result import SimResult
 from .settings import SimSettings
-
-_DVL = GROUPS.index("dvl")
 
 
 def simulate_environment(vehicle: Vehicle, ref, s: SimSettings, backend: str, overrides=None) -> SimResult:
@@ -39,61 +38,19 @@ def simulate_environment(vehicle: Vehicle, ref, s: SimSettings, backend: str, ov
     return SimResult(t, x, y, code, t_fail, s, ref, output_names=ENV_OUTPUT_NAMES)
 
 
-def _senv(S, name, n=None):
-    o = SENV_OFFSET[name]
-    return S[o] if n is None else S[o:o + n]
-
-
-class _Sensors:
-    """The measured channels as the controller reads them (the twin of env_driver.c: sense)."""
-
-    def __init__(self, S):
-        seed, run = int(_senv(S, "seed")), int(_senv(S, "run"))
-        self.keys = [noise.stream_key(seed, run, c) for c in range(len(CHANNELS))]
-        self.key_drop = noise.stream_key(seed, run, noise.STREAM_DROPOUT)
-        self.every = [int(v) for v in _senv(S, "n_sample", 3)]
-        self.delay = [int(v) for v in _senv(S, "n_delay", 3)]
-        self.sigma, self.bias = [float(v) for v in _senv(S, "sigma", 10)], [float(v) for v in _senv(S, "bias", 10)]
-        self.res = [float(v) for v in _senv(S, "resolution", 10)]
-        self.dropout = float(_senv(S, "dropout"))
-        self.last_j, self.last_checked = [-1] * 3, [-1] * 3
-        self.history = []                              # true channel values of every step (the C ring buffer)
-        self.meas = [0.0] * len(CHANNELS)
-
-    def record(self, x):
-        """Keep the true channel values of this plant step."""
-        self.history.append([x[IX[c]] for c in CHANNELS])
-
-    def read(self, k):
-        """The channels a controller running at step k reads (samples computed when first read)."""
-        for g in range(3):
-            j = max(k - self.delay[g], 0) // self.every[g]
-            i = j
-            if j == self.last_j[g]:
-                continue
-            self.last_j[g] = j
-            if g == _DVL and self.dropout > 0.0:
-                prev = self.last_checked[g]
-                while i > prev and i > 0 and noise.uniform(self.key_drop, i) < self.dropout:
-                    i -= 1
-                self.last_checked[g] = j
-                if i <= prev:
-                    continue
-            x = self.history[i * self.every[g]]
-            for c in range(len(CHANNELS)):
-                if CHANNEL_GROUP[c] != g:
-                    continue
-                v = x[c] + self.bias[c]
-                if self.sigma[c] != 0.0:
-                    v = v + self.sigma[c] * noise.normal(self.keys[c], i)
-                if self.res[c] > 0.0:
-                    v = self.res[c] * math.floor(v / self.res[c] + 0.5)
-                self.meas[c] = v
-        return self.meas
-
-
-def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict):
+def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | None = None):
     """The environment loop in Python around the CasADi functions (the twin of env_driver.c).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    s : SimSettings
+    inp : dict
+        From :func:`.env_inputs.env_step_inputs`.
+    log : list, optional
+        If given, receives ``(t, m, x_m_ctrl, ylaw)`` of every control period: the time, the
+        12 values the law read, the command it computed and its diagnostics (test vectors of
+        the exported controller).
 
     Returns
     -------
@@ -103,13 +60,13 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict):
     ctrl, plant = environment_functions(vehicle, s.controller, s.substeps)
     S = [float(v) for v in inp["senv"]]
     h = float(inp["eopts"][EOPT_NAMES.index("h")])
-    n_ctrl, cdelay = int(_senv(S, "n_ctrl")), _senv(S, "compute_delay") != 0.0
-    seed, run = int(_senv(S, "seed")), int(_senv(S, "run"))
+    n_ctrl, cdelay = int(senv_field(S, "n_ctrl")), senv_field(S, "compute_delay") != 0.0
+    seed, run = int(senv_field(S, "seed")), int(senv_field(S, "run"))
     key_gm = [noise.stream_key(seed, run, noise.STREAM_CURRENT + i) for i in range(3)]
-    gm_sigma, gm_phi, gm_gain = _senv(S, "gm_sigma", 3), _senv(S, "gm_phi", 3), _senv(S, "gm_gain", 3)
-    current = _senv(S, "current", 3)
+    gm_sigma, gm_phi, gm_gain = senv_field(S, "gm_sigma", 3), senv_field(S, "gm_phi", 3), senv_field(S, "gm_gain", 3)
+    current = senv_field(S, "current", 3)
     gm = [gm_sigma[i] * noise.normal(key_gm[i], 0) if gm_sigma[i] != 0.0 else 0.0 for i in range(3)]
-    sensors = _Sensors(S)
+    sensors = Sensors(S)
     d = {k: ca.DM(inp[k]) for k in ENV_INPUT_KEYS}
     x, xc, a = d["x0"], d["xc0"], d["a0"]
     ylaw = ca.DM.zeros(ctrl.numel_out(2))
@@ -131,6 +88,8 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict):
                 m[IX[name]] = meas[c]
             u_new, xc, ylaw = ctrl.call([ca.DM(m), xc, ca.DM(t), d["ref"], d["gains"], d["unc"], d["opts"]])
             u_new = float(u_new)
+            if log is not None:
+                log.append((t, list(m), u_new, [float(v) for v in np.array(ylaw).ravel()]))
             cmd, pending = (pending, u_new) if cdelay else (u_new, pending)
         V = ca.DM([current[i] + gm[i] for i in range(3)])
         x_next, a_next, y = plant.call([x, a, ca.DM(cmd), ylaw, ca.DM(meas), ca.DM(t), d["ref"], d["unc"], d["p"],

@@ -6,11 +6,14 @@ import numpy as np
 
 from ...codegen.embed_vectors import CONFIG_OPTS, DIAG_NAMES, GAIN_NAMES, UNC_NAMES, TestVectors
 from ...control import closed_loop, laws
+from ...control.environment_loop import LAW_Y
 from ...control.gains import EMBEDDABLE, check_controller
 from ...control.reference import PRESETS, Reference
 from ...errors import InputError, SimulationError
 from ...model.dynamics import IX, STATE_NAMES
 from ...model.parameters import Vehicle
+from ..simulation.env_inputs import env_step_inputs
+from ..simulation.env_simulate import interpreted_run
 from ..simulation.settings import SimSettings, step_inputs
 from ..simulation.simulate import simulate
 
@@ -21,7 +24,8 @@ TEST_X_M0 = 0.01
 
 
 def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", scenario: str = "composite",
-                        t_final: float = 40.0, dt: float = 0.01, x0=None, x_m0: float | None = None) -> TestVectors:
+                        t_final: float = 40.0, dt: float = 0.01, x0=None, x_m0: float | None = None,
+                        environment=None, seed: int = 0) -> TestVectors:
     """Record controller inputs and outputs along an interpreted closed-loop run.
 
     Parameters
@@ -38,6 +42,13 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
         Initial state; default :data:`TEST_X0` (other states 0).
     x_m0 : float, optional
         Initial counterweight position, m; default :data:`TEST_X_M0`.
+    environment : Environment, optional
+        Record along an environment run instead (``dt`` is then the plant step):
+        the inputs are the *measurements* the law read once a control period
+        (noisy, biased, delayed, held), ``x0`` the first of them, and the
+        config's ``dt`` the control period.
+    seed : int
+        Seed of the environment's noise.
 
     Returns
     -------
@@ -60,7 +71,9 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
     if x0 is None:
         x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES]
     s = SimSettings(controller=controller, dt=dt, t_final=t_final, x0=tuple(float(v) for v in x0),
-                    x_m0=TEST_X_M0 if x_m0 is None else float(x_m0))
+                    x_m0=TEST_X_M0 if x_m0 is None else float(x_m0), environment=environment, seed=seed)
+    if environment is not None:
+        return _record_environment(vehicle, ref, s, scenario)
     inp = step_inputs(vehicle, ref, s)
     res = simulate(vehicle, ref, s, backend="interpreted")
     if res.fail_code:
@@ -74,3 +87,28 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
                        diag=np.column_stack([res.col(n) for n in DIAG_NAMES]),
                        note=f"{scenario} reference, {t_final:g} s at dt = {dt:g} s from z = {s.x0[IX['z']]:g} m, "
                             f"simulate_interpreted")
+
+
+def _config(inp) -> dict:
+    config = dict(zip(GAIN_NAMES, inp["gains"]))
+    config.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
+    config.update(zip(UNC_NAMES, inp["unc"]))
+    return {k: float(v) for k, v in config.items()}
+
+
+def _record_environment(vehicle, ref, s: SimSettings, scenario: str) -> TestVectors:
+    """Test vectors along an interpreted environment run: the law's measured inputs once a control period."""
+    inp = env_step_inputs(vehicle, ref, s)
+    log = []
+    _, _, _, code, t_fail = interpreted_run(vehicle, s, inp, log)
+    if code:
+        raise SimulationError(f"the environment run for the test vectors stopped at t = {t_fail:.2f} s "
+                              f"({closed_loop.FAIL_CODES[code]})")
+    cols = [LAW_Y.index(n) for n in DIAG_NAMES]
+    t = np.array([row[0] for row in log])
+    m = np.array([row[1] for row in log])
+    return TestVectors(controller=s.controller, config=_config(inp), ref=np.asarray(inp["ref"], float), x0=m[0].copy(),
+                       x_m0=float(inp["xc0"][laws.XC_X_M]), F_hat0=float(inp["xc0"][laws.XC_F_HAT]), t=t, x=m,
+                       x_m=np.array([row[2] for row in log]), diag=np.array([[row[3][i] for i in cols] for row in log]),
+                       note=f"{scenario} reference, {s.t_final:g} s, measurements of environment "
+                            f"'{s.environment.name}' (seed {s.seed}) every {inp['opts'][0]:g} s, interpreted_run")

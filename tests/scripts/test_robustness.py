@@ -8,8 +8,14 @@ from auvdepth.control import reference
 from auvdepth.scripts.simulation.environment import load_environment
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.studies.montecarlo import MonteCarloSpec, draw_sensor_samples, run_montecarlo
-from auvdepth.scripts.studies.robustness import (NOISE_LEVELS_M, SHIFTER_SPEEDS_M_S, RobustnessSpec,
-                                                 robustness_markdown, run_robustness, write_robustness)
+from auvdepth.scripts.studies.robustness import (
+    NOISE_LEVELS_M,
+    SHIFTER_SPEEDS_M_S,
+    RobustnessSpec,
+    robustness_markdown,
+    run_robustness,
+    write_robustness,
+)
 
 pytestmark = pytest.mark.compiles
 
