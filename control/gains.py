@@ -12,10 +12,16 @@ import numpy as np
 
 from ..errors import InputError
 
-CONTROLLERS = ("backstepping-ndo", "backstepping", "los-pid", "pid")
+CONTROLLERS = ("backstepping-ndo", "backstepping", "los-smc", "los-pid", "pid", "backstepping-ndo-u")
+#: Variants for studies, not for the figures: eq. 18b with the measured surge speed u in place of U0
+#: (the paper chose U0 "for a smoother signal"), floored at U_FLOOR_FRAC U0 so that theta_d stays
+#: finite from rest.
+STUDY_VARIANTS = ("backstepping-ndo-u",)
+U_FLOOR_FRAC = 0.25
 #: Gains per law family, in gain-vector order (the vector has N_GAINS slots).
 GAIN_NAMES = {
     "backstepping": ("k1", "k2", "k3", "L", "U0"),
+    "los-smc": ("lambda", "K", "Phi", "lookahead", "theta_max"),     # auvdepth.control.los_smc
     "los-pid": ("Kp", "Ki", "Kd", "lookahead", "theta_max"),
     "pid": ("Kz", "Kzi", "Kzd", "Kp", "Ki", "Kd", "theta_max"),
 }
@@ -23,6 +29,7 @@ GAIN_NAMES = {
 #: (grid search on the constant 20 m case, see auvdepth.scripts.studies.tuning and the README).
 DEFAULT_GAINS = {
     "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
+    "los-smc": {"lambda": 0.5, "K": 1.0, "Phi": 1.0, "lookahead": 2.0, "theta_max": 1.2},
     "los-pid": {"Kp": 0.48, "Ki": 0.16, "Kd": 0.1, "lookahead": 2.0, "theta_max": 1.2},
     "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.12, "Ki": 0.04, "Kd": 0.05, "theta_max": 1.1},
 }

@@ -12,7 +12,7 @@ from auvdepth.control.depth_plane import depth_plane_function, depth_plane_terms
 from auvdepth.control.gains import gain_vector
 from auvdepth.errors import InputError
 from auvdepth.model import mechanisms, plant_ode
-from auvdepth.model.dynamics import IX
+from auvdepth.model.dynamics import IX, dynamics_residual
 from auvdepth.scripts.simulation import metrics
 from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
 from auvdepth.scripts.simulation.simulate import simulate
@@ -43,10 +43,37 @@ def test_depth_plane_derived_equals_eq11(vehicle):
         assert_allclose([fq, gq], [fq11, gq11], rtol=1e-10, atol=1e-12)
 
 
+def _q_dot_depth_plane(x, x_G, p):
+    """q_dot of the depth-plane model (eq. 10 with eq. 11's assumptions), solved numerically from the pitch
+    row of the 6-DOF residual: R is affine in q_dot, so two evaluations give the root."""
+    xa = np.array(x, dtype=float)
+    for name in ("phi", "v", "p", "r"):
+        xa[IX[name]] = 0.0
+    u = [mechanisms.counterweight_for_x_G(p, x_G), 0.0]
+    R0, R1 = (float(dynamics_residual(ca.DM(xa), ca.DM([0, 0, 0, 0, qd, 0]), ca.DM(u), p)[4]) for qd in (0, 1))
+    return -R0 / (R1 - R0)
+
+
 def test_depth_plane_affine_in_x_G(vehicle):
-    x = ca.SX.sym("x", 12)
-    f_q, g_q = depth_plane_terms(x, vehicle.params)
-    assert ca.depends_on(g_q, x[IX["theta"]]) and not ca.depends_on(f_q, x[IX["phi"]])
+    """Eq. 12: the depth-plane q_dot is affine in x_G (zero second difference, and equal to f_q + g_q x_G);
+    the full 6-DOF plant's is not, since x_G also enters its mass matrix (the part that goes into d)."""
+    p = vehicle.params
+    dp, plant = depth_plane_function(vehicle), plant_ode(vehicle)
+    rng = np.random.default_rng(4)
+    h = 0.01                                                      # m of x_G (the travel gives +-0.033 m)
+    worst_plant = 0.0
+    for _ in range(50):
+        x = rng.uniform(-1, 1, 12) * np.array([5, 5, 20, 0.3, 1.0, 3, 0.3, 0.2, 0.3, 0.3, 0.4, 0.3])
+        x[IX["u"]] += 1.2
+        q_dp = [_q_dot_depth_plane(x, k * h, p) for k in (-1, 0, 1)]
+        slope = (q_dp[2] - q_dp[0]) / (2 * h)
+        assert abs(q_dp[0] - 2 * q_dp[1] + q_dp[2]) < 1e-12 * (1 + abs(slope))
+        fq, gq = (float(v) for v in dp(x))
+        assert_allclose(q_dp, [fq + gq * k * h for k in (-1, 0, 1)], rtol=1e-10, atol=1e-12)
+        q_6 = [float(plant(x, [mechanisms.counterweight_for_x_G(p, k * h), 25.0])[IX["q"]]) for k in (-1, 0, 1)]
+        second = abs(q_6[0] - 2 * q_6[1] + q_6[2]) / abs(q_6[2] - q_6[0])
+        worst_plant = max(worst_plant, second)
+    assert worst_plant > 1e-4                                     # the 6-DOF plant is not affine in x_G
 
 
 def test_true_d_matches_6dof_minus_model(vehicle):
@@ -371,3 +398,34 @@ def test_reference_times_are_bounded(tmp_path):
                  'omega = 1\nphase = 0\n')
     with pytest.raises(InputError, match="must be between 0 and"):
         R.load_reference(p)
+
+
+def test_los_smc_reaches_the_sliding_law_on_the_depth_plane(vehicle):
+    """LOS + SMC: theta_d = atan(e / Delta) with its rate from eq. 1 (written out here), and on the
+    depth-plane model (d = 0, phi = r = 0) the command gives s_dot = -K sat(s / Phi) exactly."""
+    p = vehicle.params
+    g = gain_vector("los-smc")
+    lam, K, Phi, Delta = g[0], g[1], g[2], g[3]
+    xs, t = ca.SX.sym("x", 12), ca.SX.sym("t")
+    ref = R.composite()
+    x_G, _, dg = laws.law("los-smc", xs, ca.SX.zeros(4), t, ref.table(), g, [1, 1], p, 1e-6, 1)
+    fn = ca.Function("l", [xs, t], [x_G, dg["theta_d"], dg["theta_d_dot"], dg["q_d_dot"], dg["beta"],
+                                    dg["f_q"], dg["g_q"], dg["z_d"], dg["z_d_dot"]])
+    rng = np.random.default_rng(5)
+    n_saturated = 0
+    for _ in range(100):
+        x = np.zeros(12)
+        x[IX["z"]], x[IX["theta"]], x[IX["u"]] = rng.uniform(0, 40), rng.uniform(-0.8, 0.8), rng.uniform(0.5, 1.5)
+        x[IX["w"]], x[IX["q"]] = rng.uniform(-0.2, 0.2), rng.uniform(-0.5, 0.5)
+        ti = rng.uniform(1, 290)
+        xg, th_d, th_d_dot, th_d_ddot, s, fq, gq, z_d, z_d_dot = (float(v) for v in fn(x, ti))
+        e = x[IX["z"]] - z_d
+        z_dot = -x[IX["u"]] * math.sin(x[IX["theta"]]) + x[IX["w"]] * math.cos(x[IX["theta"]])   # eq. 1, phi = 0
+        if abs(math.atan(e / Delta)) < g[4]:
+            assert_allclose(th_d, math.atan(e / Delta), rtol=1e-12)
+            assert_allclose(th_d_dot, (z_dot - z_d_dot) / Delta / (1 + (e / Delta) ** 2), rtol=1e-9, atol=1e-12)
+        assert_allclose(s, x[IX["q"]] - th_d_dot + lam * (x[IX["theta"]] - th_d), rtol=1e-12, atol=1e-12)
+        s_dot = fq + gq * xg - th_d_ddot + lam * (x[IX["q"]] - th_d_dot)
+        assert_allclose(s_dot, -K * max(-1.0, min(1.0, s / Phi)), rtol=1e-9, atol=1e-9)
+        n_saturated += abs(s) > Phi
+    assert n_saturated > 5                                    # both sides of the boundary layer were tested

@@ -9,6 +9,7 @@ import pytest
 from auvdepth.codegen.env_library import compiled_env
 from auvdepth.control import reference
 from auvdepth.control.environment_loop import environment_functions
+from auvdepth.control.gains import CONTROLLERS
 from auvdepth.scripts.simulation import metrics
 from auvdepth.scripts.simulation.env_inputs import env_step_inputs
 from auvdepth.scripts.simulation.environment import load_environment
@@ -159,7 +160,7 @@ def test_batch_is_the_same_on_any_thread_count_and_chunking(vehicle, composite):
 
 def test_laws_do_not_read_the_unmeasured_position(vehicle):
     """x and y pass through true; no law reads them (if one does, it needs a sensor first)."""
-    for controller in ("backstepping-ndo", "backstepping", "los-pid", "pid"):
+    for controller in CONTROLLERS:
         ctrl, _ = environment_functions(vehicle, controller)
         m = ca.SX.sym("m", 12)
         args = [m] + [ca.SX.sym(f"a{i}", ctrl.size_in(i)) for i in range(1, ctrl.n_in())]

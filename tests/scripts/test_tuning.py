@@ -8,7 +8,7 @@ from auvdepth.scripts.studies.tuning import GRIDS, tune_baseline
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
 
-@pytest.mark.parametrize("controller", ["los-pid", "pid"])
+@pytest.mark.parametrize("controller", sorted(GRIDS))
 def test_default_baseline_gains_are_the_grid_optimum(controller):
     res = tune_baseline(load_vehicle(), controller)
     n = 1
