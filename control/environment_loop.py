@@ -34,7 +34,7 @@ import casadi as ca
 
 from ..errors import positive_int
 from ..model import mechanisms
-from ..model.dynamics import IX, plant_ode_current
+from ..model.dynamics import IX, STATE_NAMES, plant_ode_current
 from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
@@ -193,3 +193,23 @@ def environment_functions(vehicle: Vehicle, controller: str, substeps: int = 1) 
     """
     check_controller(controller)
     return _functions(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps"))
+
+
+def states_read(vehicle: Vehicle, controller: str) -> tuple:
+    """The states a law reads: those its command and its next state depend on (structurally, by AD).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    controller : str
+
+    Returns
+    -------
+    tuple of str
+        Names of :data:`auvdepth.model.STATE_NAMES`, in that order.
+    """
+    ctrl, _ = environment_functions(vehicle, controller)
+    m = ca.SX.sym("m", 12)
+    out = ctrl.call([m] + [ca.SX.sym(f"in{i}", ctrl.size_in(i)) for i in range(1, ctrl.n_in())])
+    J = ca.jacobian(ca.vertcat(out[0], out[1]), m)
+    return tuple(STATE_NAMES[j] for j in range(12) if J[:, j].nnz())

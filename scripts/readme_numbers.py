@@ -1,4 +1,4 @@
-"""The README's generated tables: check-gains, Monte Carlo and the claims, from the commands themselves.
+"""The README's generated tables: check-gains, Monte Carlo, the claims and the robustness study, from the commands.
 
 Each table sits in README.md between ``<!-- generated: NAME -->`` and ``<!-- end: NAME -->`` and is the
 rendering of a command's ``--json`` output (or of ``docs/figures/results.json``, which a test keeps equal
@@ -17,12 +17,24 @@ import pathlib
 import re
 import tempfile
 
+from ..control.environment_loop import states_read
+from ..control.gains import CONTROLLERS
+from ..model import load_vehicle
 from .cli import main as cli_main
 from .studies.claims import CLAIM_TITLES
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
 RESULTS_JSON = ROOT / "docs" / "figures" / "results.json"
+#: The robustness study written by ``auvdepth figures`` (a test recomputes one controller's rows).
+ROBUSTNESS_JSON = ROOT / "docs" / "figures" / "robustness.json"
+#: Columns of the README's robustness table: (sweep, value, heading).
+ROBUSTNESS_COLUMNS = (("factors", "calm", "calm"), ("factors", "depth_sensor", "+ depth sensor"),
+                      ("factors", "imu", "+ IMU"), ("factors", "dvl", "+ DVL"), ("factors", "shifter", "+ shifter"),
+                      ("factors", "current", "+ current"), ("factors", "realistic", "realistic"),
+                      ("depth_noise_m", 0.3, "realistic, depth σ 0.3 m"),
+                      ("shifter_speed_m_s", 0.1, "realistic, shifter 0.1 m/s"),
+                      ("shifter_accel_m_s2", 10.0, "realistic, shifter 10 m/s²"))
 #: The Monte Carlo run of the README (`auvdepth montecarlo -n 1000 --seed 1`).
 MC_ARGS = ("-n", "1000", "--seed", "1")
 
@@ -74,10 +86,34 @@ def claims_table(results: dict) -> str:
     return "\n".join(lines)
 
 
+def robustness_table(res: dict) -> str:
+    """The README's robustness table (RMS depth error after 60 s, m) from ``robustness.json``."""
+    lines = ["| controller | " + " | ".join(h for _, _, h in ROBUSTNESS_COLUMNS) + " |",
+             "|---|" + "---|" * len(ROBUSTNESS_COLUMNS)]
+    for controller, table in res["controllers"].items():
+        cells = []
+        for sweep, value, _ in ROBUSTNESS_COLUMNS:
+            p = next(r for r in table[sweep] if r["value"] == value)
+            cells.append(("-" if p["rms_error_m"] is None else f"{p['rms_error_m']:.3f}")
+                         + (f" ({p['failed']} failed)" if p["failed"] else ""))
+        lines.append(f"| {controller} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def states_read_table() -> str:
+    """The README's table of the states each law reads (:func:`auvdepth.control.environment_loop.states_read`)."""
+    vehicle = load_vehicle()
+    lines = ["  | law | reads |", "  |---|---|"]
+    lines += [f"  | {c} | {', '.join(states_read(vehicle, c))} |" for c in CONTROLLERS]
+    return "\n".join(lines)
+
+
 def render_blocks(out_dir) -> dict:
     """Every generated block by name."""
     return {"check-gains": check_gains_table(), "montecarlo": montecarlo_table(out_dir),
-            "claims": claims_table(json.loads(RESULTS_JSON.read_text()))}
+            "claims": claims_table(json.loads(RESULTS_JSON.read_text())),
+            "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
+            "states-read": states_read_table()}
 
 
 def block_pattern(name: str) -> re.Pattern:

@@ -55,6 +55,8 @@ def run(args):
     n = r["instructions"]
     print(f"step size: {n['step_runtime_plant']} instructions as built (plant parameters at run time), "
           f"{n['step_baked_plant']} with the plant's parameters baked in; controller alone {n['controller_only']}")
+    print(f"environment loop: plant step {n['env_plant_step']} instructions (shifter, propeller, current, "
+          f"diagnostics), law {n['env_controller']} once a control period")
     if r["batch_failed"]:
         print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
     return 0

@@ -32,6 +32,7 @@ import numpy as np
 
 from ...codegen.library import compiled_step, default_threads
 from ...control.closed_loop import FAIL_INDEX, N_REF, OPT_NAMES, closed_loop_step, controller_outputs
+from ...control.environment_loop import environment_functions
 from ...control.gains import N_GAINS
 from ...control.laws import N_XC
 from ...control.reference import PRESET_T_FINAL, composite
@@ -70,7 +71,9 @@ def instruction_counts(vehicle: Vehicle, controller: str = "backstepping-ndo") -
         plant parameters are a runtime input), ``step_baked_plant`` (the same
         step with the nominal plant parameters substituted and simplified,
         i.e. what constant folding could save), ``controller_only`` (the
-        law, actuator and NDO update, without the plant's RK4).
+        law, actuator and NDO update, without the plant's RK4); ``env_plant_step`` and
+        ``env_controller``: the two functions of the environment loop (the plant step with the
+        shifter, propeller, current and diagnostics; the law, run once a control period).
     """
     f = closed_loop_step(vehicle, controller)
     sym = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
@@ -84,8 +87,10 @@ def instruction_counts(vehicle: Vehicle, controller: str = "backstepping-ndo") -
     unc, opts = ca.SX.sym("unc", 2), ca.SX.sym("opts", len(OPT_NAMES))
     x_m, xc_next, diag = controller_outputs(controller, x, xc, t, ref, g, unc, opts, vehicle.params)
     ctrl = ca.Function("ctrl", [x, xc, t, ref, g, unc, opts], [ca.cse(ca.vertcat(x_m, xc_next, *diag.values()))])
+    env_ctrl, env_plant = environment_functions(vehicle, controller)
     return {"step_runtime_plant": f.n_instructions(), "step_baked_plant": baked.n_instructions(),
-            "controller_only": ctrl.n_instructions()}
+            "controller_only": ctrl.n_instructions(), "env_plant_step": env_plant.n_instructions(),
+            "env_controller": env_ctrl.n_instructions()}
 
 
 def cpu_description() -> str:

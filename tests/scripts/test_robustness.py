@@ -1,10 +1,12 @@
 """The robustness study and the Monte Carlo over sensors and currents."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
 from auvdepth.control import reference
+from auvdepth.scripts import readme_numbers
 from auvdepth.scripts.simulation.environment import load_environment
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.studies.montecarlo import MonteCarloSpec, draw_sensor_samples, run_montecarlo
@@ -57,3 +59,15 @@ def test_sensor_samples_follow_the_spec():
     assert np.all(np.abs(z_bias) <= env.depth_sensor["bias_m"]) and np.std(z_bias) > 0.01
     assert np.all(np.abs(z_sigma / env.depth_sensor["noise_m"] - 1) <= 0.5)
     assert np.all(np.abs(cur - env.current["velocity_m_s"]) <= 0.1)
+
+
+def test_committed_robustness_json_is_what_the_code_gives(vehicle):
+    """docs/figures/robustness.json (the README's robustness table): one controller recomputed, to rounding."""
+    committed = json.loads(readme_numbers.ROBUSTNESS_JSON.read_text())
+    fresh = run_robustness(vehicle, RobustnessSpec(controllers=("backstepping-ndo",)))
+    old, new = committed["controllers"]["backstepping-ndo"], fresh["controllers"]["backstepping-ndo"]
+    assert set(old) == set(new)
+    for sweep in old:
+        for a, b in zip(old[sweep], new[sweep], strict=True):
+            assert a["value"] == b["value"] and a["failed"] == b["failed"]
+            assert abs(a["rms_error_m"] - b["rms_error_m"]) <= 1e-9 * a["rms_error_m"], (sweep, a, b)
