@@ -121,6 +121,32 @@ static void sense(const double *S, const uint64_t *keys, uint64_t key_drop, int6
     }
 }
 
+/* The run's stream keys (sensor channels, current) and the current's initial Gauss-Markov state. */
+static void init_streams(const double *S, uint64_t seed, uint64_t run, uint64_t *keys, uint64_t *key_gm,
+                         double *gm) {
+    for (int c = 0; c < AUV_NCH; c++) keys[c] = auv_stream_key(seed, run, (uint64_t)c);
+    for (int i = 0; i < 3; i++) {
+        key_gm[i] = auv_stream_key(seed, run, AUV_STREAM_CURRENT + (uint64_t)i);
+        gm[i] = S[AUV_S_GM_SIGMA + i] != 0.0 ? S[AUV_S_GM_SIGMA + i] * auv_normal(key_gm[i], 0) : 0.0;
+    }
+}
+
+/* The Gauss-Markov current, once a control period: g = phi g + gain normal number `index`. */
+static void advance_current(const double *S, const uint64_t *key_gm, uint64_t index, double *gm) {
+    for (int i = 0; i < 3; i++)
+        if (S[AUV_S_GM_SIGMA + i] != 0.0)
+            gm[i] = S[AUV_S_GM_PHI + i] * gm[i] + S[AUV_S_GM_GAIN + i] * auv_normal(key_gm[i], index);
+}
+
+/* One output row (t, state, diagnostics), if there is room. */
+static void write_row(auv_env_job *j, int64_t *rows, double t, const double *x, const double *y) {
+    if (*rows >= j->capacity) return;
+    if (j->t_out) j->t_out[*rows] = t;
+    if (j->x_out) memcpy(j->x_out + *rows * AUV_NX, x, sizeof(double) * AUV_NX);
+    if (j->y_out) memcpy(j->y_out + *rows * AUV_NY, y, sizeof(double) * AUV_NY);
+    (*rows)++;
+}
+
 static void env_run(auv_env_job *j) {
     double xa[AUV_NX], xb[AUV_NX], xca[AUV_NXC], xcb[AUV_NXC], aa[AUV_NA], ab[AUV_NA];
     double *x = xa, *xn = xb, *xc = xca, *xcn = xcb, *a = aa, *an = ab, *tmp;
@@ -140,11 +166,7 @@ static void env_run(auv_env_job *j) {
     uint64_t keys[AUV_NCH], key_gm[3], key_drop = auv_stream_key(seed, run, AUV_STREAM_DROPOUT);
     int64_t k, rows = 0, n_stat = 0;
 
-    for (int c = 0; c < AUV_NCH; c++) keys[c] = auv_stream_key(seed, run, (uint64_t)c);
-    for (int i = 0; i < 3; i++) {
-        key_gm[i] = auv_stream_key(seed, run, AUV_STREAM_CURRENT + (uint64_t)i);
-        gm[i] = S[AUV_S_GM_SIGMA + i] != 0.0 ? S[AUV_S_GM_SIGMA + i] * auv_normal(key_gm[i], 0) : 0.0;
-    }
+    init_streams(S, seed, run, keys, key_gm, gm);
     memcpy(x, j->in[0], sizeof xa);
     memcpy(xc, j->in[1], sizeof xca);
     memcpy(a, j->in[2], sizeof aa);
@@ -160,10 +182,7 @@ static void env_run(auv_env_job *j) {
         for (int c = 0; c < AUV_NCH; c++) sensors.ring[k % AUV_RING][c] = x[channel_state[c]];
         if (k % n_ctrl == 0) {
             sense(S, keys, key_drop, k, &sensors, meas);
-            for (int i = 0; k > 0 && i < 3; i++)            /* Gauss-Markov current, once a control period */
-                if (S[AUV_S_GM_SIGMA + i] != 0.0)
-                    gm[i] = S[AUV_S_GM_PHI + i] * gm[i] +
-                            S[AUV_S_GM_GAIN + i] * auv_normal(key_gm[i], (uint64_t)(k / n_ctrl));
+            if (k > 0) advance_current(S, key_gm, (uint64_t)(k / n_ctrl), gm);
             memcpy(m, x, sizeof m);
             for (int c = 0; c < AUV_NCH; c++) m[channel_state[c]] = meas[c];
             arg[0] = m; arg[1] = xc; arg[2] = &t; arg[3] = j->in[3]; arg[4] = j->in[4]; arg[5] = j->in[5];
@@ -181,18 +200,8 @@ static void env_run(auv_env_job *j) {
         int flag = AUV_PLANT(arg, res, iw, w, 0);
         double code = flag ? -1.0 : y[AUV_NY - 1];
         int failed = code != 0.0;
-        if (k % dec == 0 && rows < j->capacity) {
-            if (j->t_out) j->t_out[rows] = t;
-            if (j->x_out) memcpy(j->x_out + rows * AUV_NX, x, sizeof xa);
-            if (j->y_out) memcpy(j->y_out + rows * AUV_NY, y, sizeof y);
-            rows++;
-        }
-        if (failed && rows < j->capacity) {
-            if (j->t_out) j->t_out[rows] = t + h;
-            if (j->x_out) memcpy(j->x_out + rows * AUV_NX, xn, sizeof xa);
-            if (j->y_out) memcpy(j->y_out + rows * AUV_NY, y, sizeof y);
-            rows++;
-        }
+        if (k % dec == 0) write_row(j, &rows, t, x, y);          /* the state at t and the step from t */
+        if (failed) write_row(j, &rows, t + h, xn, y);           /* the failing state, at t + h */
         if (j->absmax && t >= j->stats_from) {
             accumulate(absmax, sumsq, x, y);
             n_stat++;

@@ -206,6 +206,17 @@ def draw_sensor_samples(env, spec: MonteCarloSpec) -> list:
     return [SensorOverrides(bias=tuple(B[i]), sigma=tuple(S[i]), current=tuple(C[i])) for i in range(n)]
 
 
+def _chunk(vehicle, ref, settings, spec, rows, samples, decimate, transient_s):
+    """Runs ``rows`` of the study in one batch; with an environment run i has the random streams (seed, i)."""
+    P, dist, X0, sensors = samples
+    if settings.environment is None:
+        return run_batch(vehicle, ref, settings, x0=X0[rows], p=P[rows], dist=dist[rows], decimate=decimate,
+                         stats_from=transient_s)
+    runs = [dataclasses.replace(settings, seed=spec.seed, run_index=i) for i in range(rows.start, rows.stop)]
+    return run_batch(vehicle, ref, runs, x0=X0[rows], p=P[rows], dist=dist[rows], decimate=decimate,
+                     stats_from=transient_s, sensors=sensors[rows])
+
+
 def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, transient_s: float = 60.0,
                    decimate: int = 50, chunk: int = 100, progress=None) -> dict:
     """Run the Monte Carlo study through the generated batch function.
@@ -247,13 +258,7 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     fail_code, fail_time = np.zeros(n, int), np.full(n, np.nan)
     for lo in range(0, n, chunk):
         hi = min(n, lo + chunk)
-        if env is None:
-            b = run_batch(vehicle, ref, settings, x0=X0[lo:hi], p=P[lo:hi], dist=dist[lo:hi], decimate=decimate,
-                          stats_from=transient_s)
-        else:                     # run i: the random streams (seed, i), whatever the chunking
-            runs = [dataclasses.replace(settings, seed=spec.seed, run_index=i) for i in range(lo, hi)]
-            b = run_batch(vehicle, ref, runs, x0=X0[lo:hi], p=P[lo:hi], dist=dist[lo:hi], decimate=decimate,
-                          stats_from=transient_s, sensors=sensors[lo:hi])
+        b = _chunk(vehicle, ref, settings, spec, slice(lo, hi), (P, dist, X0, sensors), decimate, transient_s)
         t_grid = b.t
         e_rows.append(b.col("e"))
         fail_code[lo:hi], fail_time[lo:hi] = b.fail_code, b.fail_time
