@@ -16,6 +16,7 @@ import numbers
 import numpy as np
 
 from ...control import closed_loop, laws
+from ...control.environment_loop import N_ENV_Y
 from ...control.gains import check_controller, family, gain_index, gain_vector, run_gains
 from ...control.reference import Reference
 from ...errors import InputError, finite_number, positive_int, positive_seconds
@@ -30,6 +31,8 @@ IDEAL_RATE = 1e9
 MAX_STORED_BYTES = 2_000_000_000
 #: Bytes of one stored row: t, the 12 states and the diagnostics.
 ROW_BYTES = (1 + len(STATE_NAMES) + closed_loop.N_Y) * 8
+#: The same for a run with an environment (its diagnostics include the measurements).
+ENV_ROW_BYTES = (1 + len(STATE_NAMES) + N_ENV_Y) * 8
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,7 +135,7 @@ class SimSettings:
 
     def check_storage(self) -> None:
         """Refuse a single run whose stored time series would exceed :data:`MAX_STORED_BYTES`."""
-        stored = self.n_steps // self.decimate * ROW_BYTES
+        stored = self.n_steps // self.decimate * (ROW_BYTES if self.environment is None else ENV_ROW_BYTES)
         if stored > MAX_STORED_BYTES:
             raise InputError(f"a run of {self.t_final:g} s at dt = {self.dt:g} s would store {stored / 1e9:.3g} GB "
                              f"of time series; shorten the run or keep every k-th sample (sim --decimate "
