@@ -30,7 +30,8 @@ def run(args):
     if args.json:
         emit_json({**{k: r[k] for k in KEYS}, "scenario_ms": r["scenario_ms"], "batch_wall_s": r["batch_wall_s"],
                    "batch_threads": r["batch_threads"], "instructions": r["instructions"],
-                   **{k: r[k] for k in ("montecarlo_runs", "montecarlo_s", "montecarlo_env_s", "montecarlo_env_ratio")
+                   **{k: r[k] for k in ("montecarlo_runs", "montecarlo_s", "montecarlo_env_s", "montecarlo_cpu_s",
+                                        "montecarlo_env_cpu_s", "montecarlo_env_ratio", "montecarlo_env_wall_ratio")
                       if k in r}})
         return 0
     t = TARGETS
@@ -50,8 +51,10 @@ def run(args):
           f"1000 runs <= {t['batch_1000_runs_s_max_on_2_cores']:g} s on 2 cores")
     if "montecarlo_env_ratio" in r:
         mc = f"montecarlo {r['montecarlo_runs']} runs: plain / realistic"
-        print(f"{mc:44s} {r['montecarlo_s']:6.2f} s / {r['montecarlo_env_s']:.2f} s = "
+        print(f"{mc:44s} CPU {r['montecarlo_cpu_s']:.2f} s / {r['montecarlo_env_cpu_s']:.2f} s = "
               f"{r['montecarlo_env_ratio']:.2f}x   <= {t['environment_montecarlo_ratio_max']:g}x")
+        print(f"{'':44s} wall {r['montecarlo_s']:.2f} s / {r['montecarlo_env_s']:.2f} s = "
+              f"{r['montecarlo_env_wall_ratio']:.2f}x")
     n = r["instructions"]
     print(f"step size: {n['step_runtime_plant']} instructions as built (plant parameters at run time), "
           f"{n['step_baked_plant']} with the plant's parameters baked in; controller alone {n['controller_only']}")

@@ -13,7 +13,8 @@
 5. the Monte Carlo study (:func:`~auvdepth.scripts.studies.montecarlo.run_montecarlo`)
    of the same number of runs without and with the ``realistic`` environment
    (sensors, 20 Hz control, actuators, current), one after the other: the
-   environment's cost as a ratio (target at most 1.5x).
+   environment's cost as the ratio of their CPU times, all threads (target at
+   at most 1.5x), and of their wall times.
 
 Targets the project reports against (they are not asserted anywhere): the
 whole run at least 40x faster per step than the interpreted loop, at most
@@ -130,18 +131,22 @@ def _generated_python_loop(cs, inp, n_steps, dt):
 
 
 def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
-    """The Monte Carlo study of ``runs`` runs without, then with, the realistic environment: wall times."""
+    """The Monte Carlo study of ``runs`` runs without, then with, the realistic environment: CPU and wall times."""
     spec = MonteCarloSpec(n=runs, seed=seed)
     env = dataclasses.replace(settings, environment=load_environment("realistic"))
     for s in (settings, env):                                      # compile (or cache hit) untimed
         run_montecarlo(vehicle, ref, dataclasses.replace(s, t_final=1.0), dataclasses.replace(spec, n=2))
-    times = []
+    wall, cpu = [], []
     for s in (settings, env):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         run_montecarlo(vehicle, ref, s, spec)
-        times.append(time.perf_counter() - start)
-    return {"montecarlo_runs": runs, "montecarlo_s": times[0], "montecarlo_env_s": times[1],
-            "montecarlo_env_ratio": times[1] / times[0]}
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    # The cost is the CPU time of all the batch's threads: on a shared machine the wall time also
+    # counts what the other jobs take, which changes from one study to the next.
+    return {"montecarlo_runs": runs, "montecarlo_s": wall[0], "montecarlo_env_s": wall[1],
+            "montecarlo_cpu_s": cpu[0], "montecarlo_env_cpu_s": cpu[1], "montecarlo_env_ratio": cpu[1] / cpu[0],
+            "montecarlo_env_wall_ratio": wall[1] / wall[0]}
 
 
 def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs: int | None = None,
