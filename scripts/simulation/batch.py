@@ -80,7 +80,8 @@ def _per_run(name, values, n_cols, n_runs):
 
 def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, unc=None, dist=None,
               n_runs: int | None = None, decimate: int | None = None, series: bool = True,
-              stats_from: float = 0.0, n_threads: int | None = None, sensors=None) -> BatchResult:
+              stats_from: float = 0.0, n_threads: int | None = None, simd: bool | None = None,
+              sensors=None) -> BatchResult:
     """N closed-loop runs in one call of the generated code, over all cores.
 
     Each run may differ in its plant parameters, initial state, gains,
@@ -124,6 +125,10 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         Start time of the absmax/rms statistics, s (e.g. after the transient).
     n_threads : int, optional
         Threads; default the CPUs this process may use.
+    simd : bool, optional
+        Runs in SIMD lanes (default: when the CPU supports them, see
+        :meth:`auvdepth.codegen.library.CompiledStep.batch`); False forces the
+        scalar driver.  Environment runs always take the scalar environment driver.
     sensors : sequence of SensorOverrides, optional
         Per-run sensor biases, noise levels and mean currents, for settings
         with an environment.  With an environment and one base settings, run i
@@ -223,6 +228,6 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
             inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
     else:
         cs = compiled_step(vehicle, s0.controller, s0.substeps)
-        out = cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
+        out = cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)
     return BatchResult(**{f.name: getattr(out, f.name) for f in dataclasses.fields(out)}, settings=runs,
                        references=run_refs)

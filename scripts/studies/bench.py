@@ -9,12 +9,15 @@
 3. the whole run in C (:meth:`~auvdepth.codegen.library.CompiledStep.run`,
    300 s = 30,000 steps at dt = 0.01 s),
 4. a batch of runs over all cores (:func:`auvdepth.scripts.simulation.batch.run_batch`,
-   Monte-Carlo-like: model-error factors drawn per run),
-5. the Monte Carlo study (:func:`~auvdepth.scripts.studies.montecarlo.run_montecarlo`)
-   of the same number of runs without and with the ``realistic`` environment
-   (sensors, 20 Hz control, actuators, current), one after the other: the
-   environment's cost as the ratio of their CPU times, all threads (target at
-   at most 1.5x), and of their wall times.
+   Monte-Carlo-like: model-error factors drawn per run), scalar, then
+5. the same batch in SIMD lanes (:mod:`auvdepth.codegen.simd`), when the CPU
+   has AVX2: ``simd_speedup`` is its steps per second over the scalar batch's,
+6. the Monte Carlo study (:func:`~auvdepth.scripts.studies.montecarlo.run_montecarlo`)
+   of the same number of runs without (scalar driver) and with the ``realistic``
+   environment (sensors, 20 Hz control, actuators, current; the environment
+   driver is scalar), one after the other: the environment's cost as the ratio
+   of their CPU times, all threads (target at most 1.5x), and of their wall
+   times; with SIMD lanes, the plain study in lanes too.
 
 Targets the project reports against (they are not asserted anywhere): the
 whole run at least 40x faster per step than the interpreted loop, at most
@@ -31,7 +34,8 @@ import time
 import casadi as ca
 import numpy as np
 
-from ...codegen.library import compiled_step, default_threads
+from ...codegen.library import compiled_step, default_threads, simd_supported
+from ...codegen.simd import DEFAULT_LANES, lane_isa
 from ...control.closed_loop import FAIL_INDEX, N_REF, OPT_NAMES, closed_loop_step, controller_outputs
 from ...control.environment_loop import environment_functions
 from ...control.gains import N_GAINS
@@ -49,7 +53,8 @@ __all__ = ["run_bench", "cpu_description", "instruction_counts", "TARGETS"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
-           "batch_1000_runs_s_max_on_2_cores": 10.0, "environment_montecarlo_ratio_max": 1.5}
+           "batch_1000_runs_s_max_on_2_cores": 10.0, "simd_speedup_min": 2.5,
+           "environment_montecarlo_ratio_max": 1.5}
 #: Wall time the default batch is sized to stay under, s.
 DEFAULT_BATCH_BUDGET_S = 20.0
 DEFAULT_BATCH_RUNS = 1000
@@ -137,16 +142,20 @@ def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
     for s in (settings, env):                                      # compile (or cache hit) untimed
         run_montecarlo(vehicle, ref, dataclasses.replace(s, t_final=1.0), dataclasses.replace(spec, n=2))
     wall, cpu = [], []
-    for s in (settings, env):
+    studies = [(settings, False), (env, None)] + ([(settings, True)] if simd_supported() else [])
+    for s, simd in studies:
         start, start_cpu = time.perf_counter(), time.process_time()
-        run_montecarlo(vehicle, ref, s, spec)
+        run_montecarlo(vehicle, ref, s, spec, simd=simd)
         wall.append(time.perf_counter() - start)
         cpu.append(time.process_time() - start_cpu)
     # The cost is the CPU time of all the batch's threads: on a shared machine the wall time also
     # counts what the other jobs take, which changes from one study to the next.
-    return {"montecarlo_runs": runs, "montecarlo_s": wall[0], "montecarlo_env_s": wall[1],
-            "montecarlo_cpu_s": cpu[0], "montecarlo_env_cpu_s": cpu[1], "montecarlo_env_ratio": cpu[1] / cpu[0],
-            "montecarlo_env_wall_ratio": wall[1] / wall[0]}
+    out = {"montecarlo_runs": runs, "montecarlo_s": wall[0], "montecarlo_env_s": wall[1],
+           "montecarlo_cpu_s": cpu[0], "montecarlo_env_cpu_s": cpu[1], "montecarlo_env_ratio": cpu[1] / cpu[0],
+           "montecarlo_env_wall_ratio": wall[1] / wall[0]}
+    if len(cpu) > 2:
+        out.update(montecarlo_simd_cpu_s=cpu[2], montecarlo_env_vs_simd_ratio=cpu[1] / cpu[2])
+    return out
 
 
 def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs: int | None = None,
@@ -185,7 +194,10 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         whole_run_step_us), ``batch_runs``, ``batch_steps_per_s``, ``cpu``,
         and ``scenario_ms`` (one 300 s run), ``scenario_steps``,
         ``batch_wall_s``, ``batch_threads``, ``batch_failed``, ``controller``,
-        ``library`` (folder), ``targets``.
+        ``library`` (folder), ``targets``; on a CPU with AVX2 also
+        ``batch_simd_steps_per_s``, ``batch_simd_wall_s``, ``simd_speedup``,
+        ``simd_isa``, ``simd_lanes``, ``simd_same_failures`` and
+        ``simd_max_rel_final_state_diff`` (against the scalar batch's runs).
 
     Raises
     ------
@@ -229,8 +241,10 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     rng = np.random.default_rng(seed)
     unc = rng.uniform(0.7, 1.3, size=(batch_runs, 2))              # model error of Fig. 9-10, per run
     start = time.perf_counter()
-    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads)
+    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads, simd=False)
     batch_wall = time.perf_counter() - start
+    simd = _simd_batch(vehicle, ref, settings, unc, batch_decimate, threads, batch, batch_wall) \
+        if simd_supported() else {}
     mc = _montecarlo_pair(vehicle, ref, settings, batch_runs, seed) if environment_montecarlo else {}
 
     return {
@@ -253,4 +267,20 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         "targets": dict(TARGETS),
         "python": platform.python_version(),
         "instructions": instruction_counts(vehicle, controller),
+        **simd,
     }
+
+
+def _simd_batch(vehicle, ref, settings, unc, decimate, threads, scalar, scalar_wall) -> dict:
+    """The same batch in SIMD lanes, right after the scalar one (its library compiled untimed)."""
+    run_batch(vehicle, ref, settings, unc=unc[:1], decimate=decimate, n_threads=1, simd=True)
+    start = time.perf_counter()
+    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=decimate, n_threads=threads, simd=True)
+    wall = time.perf_counter() - start
+    scale = np.maximum(np.abs(scalar.x_final), 1.0)
+    return {"batch_simd_steps_per_s": batch.total_steps / wall, "batch_simd_wall_s": wall,
+            "simd_speedup": (batch.total_steps / wall) / (scalar.total_steps / scalar_wall),
+            "simd_isa": lane_isa(), "simd_lanes": DEFAULT_LANES,
+            "simd_same_failures": bool(np.array_equal(batch.fail_code, scalar.fail_code)
+                                       and np.array_equal(batch.fail_time, scalar.fail_time, equal_nan=True)),
+            "simd_max_rel_final_state_diff": float(np.max(np.abs(batch.x_final - scalar.x_final) / scale))}

@@ -206,19 +206,19 @@ def draw_sensor_samples(env, spec: MonteCarloSpec) -> list:
     return [SensorOverrides(bias=tuple(B[i]), sigma=tuple(S[i]), current=tuple(C[i])) for i in range(n)]
 
 
-def _chunk(vehicle, ref, settings, spec, rows, samples, decimate, transient_s):
+def _chunk(vehicle, ref, settings, spec, rows, samples, decimate, transient_s, simd):
     """Runs ``rows`` of the study in one batch; with an environment run i has the random streams (seed, i)."""
     P, dist, X0, sensors = samples
     if settings.environment is None:
         return run_batch(vehicle, ref, settings, x0=X0[rows], p=P[rows], dist=dist[rows], decimate=decimate,
-                         stats_from=transient_s)
+                         stats_from=transient_s, simd=simd)
     runs = [dataclasses.replace(settings, seed=spec.seed, run_index=i) for i in range(rows.start, rows.stop)]
     return run_batch(vehicle, ref, runs, x0=X0[rows], p=P[rows], dist=dist[rows], decimate=decimate,
                      stats_from=transient_s, sensors=sensors[rows])
 
 
 def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, transient_s: float = 60.0,
-                   decimate: int = 50, chunk: int = 100, progress=None) -> dict:
+                   decimate: int = 50, chunk: int = 256, progress=None, simd: bool | None = None) -> dict:
     """Run the Monte Carlo study through the generated batch function.
 
     Parameters
@@ -236,9 +236,13 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
         automatically so that at most :data:`MAX_STORED_SAMPLES` error samples
         are kept in memory over all runs.
     chunk : int
-        Runs per batch call (progress is reported between calls).
+        Runs per batch call (progress is reported between calls); a multiple
+        of 2 threads x 8 SIMD lanes, so that few lanes idle at a call's end.
     progress : callable, optional
         ``progress(done, total)`` after each chunk.
+    simd : bool, optional
+        Lane-batched SIMD runs (default: when the CPU supports them); False
+        forces the scalar batch (``--no-simd``).
 
     Returns
     -------
@@ -258,7 +262,7 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     fail_code, fail_time = np.zeros(n, int), np.full(n, np.nan)
     for lo in range(0, n, chunk):
         hi = min(n, lo + chunk)
-        b = _chunk(vehicle, ref, settings, spec, slice(lo, hi), (P, dist, X0, sensors), decimate, transient_s)
+        b = _chunk(vehicle, ref, settings, spec, slice(lo, hi), (P, dist, X0, sensors), decimate, transient_s, simd)
         t_grid = b.t
         e_rows.append(b.col("e"))
         fail_code[lo:hi], fail_time[lo:hi] = b.fail_code, b.fail_time
