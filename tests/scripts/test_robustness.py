@@ -52,7 +52,7 @@ def test_montecarlo_over_sensors_is_reproducible_and_chunk_independent(vehicle):
 def test_sensor_samples_follow_the_spec():
     env = load_environment("realistic")
     draws = draw_sensor_samples(env, MonteCarloSpec(n=200, seed=1, bias_scale=1.0, noise_spread=0.5,
-                                                    current_spread_m_s=0.1))
+                                                    current_spread_m_s=0.1), range(200))
     z_bias = np.array([d.bias[0] for d in draws])
     z_sigma = np.array([d.sigma[0] for d in draws])
     cur = np.array([d.current for d in draws])
