@@ -23,10 +23,10 @@ from ...control.closed_loop import FAIL_CODES
 from ..simulation.settings import SimSettings
 from .chunks import StudyJob, make_chunks, run_chunk, ship
 from .cluster import LocalExecutor
-from .plants import HYDRO_PARAMS, MAX_RUNS, PERTURBED, MonteCarloSpec, draw_samples, run_rng
+from .plants import HYDRO_PARAMS, MAX_RUNS, PERTURBED, MonteCarloSpec, draw_samples, draw_sensor_samples, run_rng
 
 __all__ = ["HYDRO_PARAMS", "MAX_RUNS", "MAX_STORED_SAMPLES", "PERTURBED", "MonteCarloSpec", "draw_samples",
-           "run_rng", "run_montecarlo"]
+           "draw_sensor_samples", "run_rng", "run_montecarlo"]
 
 #: Most depth-error samples kept for the envelope plot, over all runs (8 bytes each).
 MAX_STORED_SAMPLES = 20_000_000
@@ -105,6 +105,7 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     summary = {
         "scenario": ref.name, "controller": settings.controller, "vehicle": vehicle.name,
         "t_final_s": settings.t_final, "dt_s": settings.dt, "transient_s": transient_s,
+        **({"environment": settings.environment.name} if settings.environment is not None else {}),
         "spec": dataclasses.asdict(spec), "runs": n, "completed": int(ok.sum()), "failed": int((~ok).sum()),
         "failures_by_reason": {FAIL_CODES[c]: int(np.sum(fail_code == c)) for c in sorted(set(fail_code)) if c},
         "failures": failures[:20],
