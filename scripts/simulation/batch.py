@@ -12,8 +12,9 @@ import dataclasses
 
 import numpy as np
 
+from ...codegen.batch_output import BatchOutput
 from ...codegen.env_library import compiled_env
-from ...codegen.library import BatchOutput, capacity, compiled_step
+from ...codegen.library import capacity, compiled_step
 from ...control.closed_loop import N_Y
 from ...control.gains import GAIN_NAMES, family
 from ...errors import InputError, positive_int
