@@ -46,7 +46,10 @@ def run(args):
     if args.json:
         extra = {k: r[k] for k in SIMD_KEYS if k in r}
         emit_json({**{k: r[k] for k in KEYS}, "scenario_ms": r["scenario_ms"], "batch_wall_s": r["batch_wall_s"],
-                   "batch_threads": r["batch_threads"], "instructions": r["instructions"], **extra, **cluster})
+                   "batch_threads": r["batch_threads"], "instructions": r["instructions"], **extra,
+                   **{k: r[k] for k in ("montecarlo_runs", "montecarlo_s", "montecarlo_env_s", "montecarlo_cpu_s",
+                                        "montecarlo_env_cpu_s", "montecarlo_env_ratio", "montecarlo_env_wall_ratio",
+                                        "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio") if k in r}, **cluster})
         return 0
     t = TARGETS
     print(f"closed-loop speed: {r['controller']} on {v.name}, composite scenario (Fig. 7), dt 0.01 s")
@@ -67,9 +70,20 @@ def run(args):
         simd = f"batch in SIMD lanes ({r['simd_isa']}, {r['simd_lanes']} lanes)"
         print(f"{simd:44s} {r['batch_simd_wall_s']:9.2f} s  {r['batch_simd_steps_per_s'] / 1e6:6.2f} M steps/s   "
               f"{r['simd_speedup']:.2f}x the scalar batch (target >= {t['simd_speedup_min']:g}x)")
+    if "montecarlo_env_ratio" in r:
+        mc = f"montecarlo {r['montecarlo_runs']} runs: scalar / realistic"
+        print(f"{mc:44s} CPU {r['montecarlo_cpu_s']:.2f} s / {r['montecarlo_env_cpu_s']:.2f} s = "
+              f"{r['montecarlo_env_ratio']:.2f}x   <= {t['environment_montecarlo_ratio_max']:g}x")
+        print(f"{'':44s} wall {r['montecarlo_s']:.2f} s / {r['montecarlo_env_s']:.2f} s = "
+              f"{r['montecarlo_env_wall_ratio']:.2f}x")
+        if "montecarlo_env_vs_simd_ratio" in r:
+            print(f"{'':44s} realistic / plain in SIMD lanes: CPU {r['montecarlo_env_vs_simd_ratio']:.2f}x "
+                  f"(the environment driver has no lanes)")
     n = r["instructions"]
     print(f"step size: {n['step_runtime_plant']} instructions as built (plant parameters at run time), "
           f"{n['step_baked_plant']} with the plant's parameters baked in; controller alone {n['controller_only']}")
+    print(f"environment loop: plant step {n['env_plant_step']} instructions (shifter, propeller, current, "
+          f"diagnostics), law {n['env_controller']} once a control period")
     if cluster:
         name = f"Dask LocalCluster, {cluster['cluster_workers']} workers"
         print(f"{name:44s} {cluster['cluster_wall_s']:9.2f} s  {cluster['cluster_steps_per_s'] / 1e6:6.2f} M steps/s   "

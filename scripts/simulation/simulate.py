@@ -23,6 +23,7 @@ from ...control.reference import Reference
 from ...errors import InputError
 from ...model.dynamics import IX
 from ...model.parameters import Vehicle
+from .env_simulate import simulate_environment
 from .metrics import METRIC_COLUMNS, FullColumns
 from .result import RunInterrupted, SimResult
 from .settings import SimSettings, step_inputs
@@ -64,6 +65,8 @@ def simulate(vehicle: Vehicle, ref: Reference, settings: SimSettings, backend: s
     if backend not in BACKENDS:
         raise InputError(f"unknown backend '{backend}'; choose one of {', '.join(BACKENDS)}")
     settings.check_storage()
+    if settings.environment is not None:                   # sensors, control period, actuators, current
+        return simulate_environment(vehicle, ref, settings, backend)
     if backend == "generated":
         return _simulate_generated(vehicle, ref, settings)
     return _simulate_interpreted(vehicle, ref, settings)

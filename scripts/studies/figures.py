@@ -15,6 +15,7 @@ from . import claims_extra
 from .claims import evaluate_claims
 from .plots import plot_depth_response, plot_state_response
 from .report import results_dict, results_markdown
+from .robustness import run_robustness, write_robustness
 from .scenarios import CONTROLLER_LABELS, Outcome, run_list, scenarios
 
 
@@ -150,7 +151,8 @@ class Report:
     outcomes: list
 
 
-def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, backend: str = "generated") -> Report:
+def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, backend: str = "generated",
+              robustness: bool = False) -> Report:
     """Run every experiment, draw the figures, write ``results.md`` and ``results.json``.
 
     Parameters
@@ -163,6 +165,10 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
     ideal_actuator : bool
         Paper's instantaneous counterweight.
     backend : {"generated", "interpreted"}
+    robustness : bool
+        Also run the robustness study under the ``realistic`` environment
+        (:mod:`.robustness`; generated batch) and write ``robustness.json``,
+        ``.md`` and ``.png``.  ``results.json`` does not depend on it.
 
     Returns
     -------
@@ -180,9 +186,13 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
     md = results_markdown(vehicle, outcomes, claims, quick, studies)
     res = results_dict(vehicle, outcomes, claims, quick)
     res["studies"] = studies
+    robust = run_robustness(vehicle) if robustness else None
     with staged_outputs(out) as stage:           # the figures and the results appear together, or not at all
-        files = make_figures(stage, outcomes, vehicle)
+        names = [f.name for f in make_figures(stage, outcomes, vehicle)]
         atomic_write_text(stage / "results.md", md)
         atomic_write_text(stage / "results.json", json.dumps(res, indent=2, default=float) + "\n")
-        files = [out / f.name for f in files] + [out / "results.md", out / "results.json"]
+        names += ["results.md", "results.json"]
+        if robust is not None:
+            names += [f.name for f in write_robustness(robust, stage)]
+    files = [out / name for name in names]
     return Report(files, md, res, outcomes)
