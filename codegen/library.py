@@ -209,7 +209,8 @@ def default_threads() -> int:
 
 
 #: Result of :meth:`CompiledStep.run`.
-RunOutput = collections.namedtuple("RunOutput", "t x xc y fail_code fail_time x_final xc_final")
+#: ``x_final``, ``xc_final``: the state after the last step (None where a driver does not report it).
+RunOutput = collections.namedtuple("RunOutput", "t x xc y fail_code fail_time x_final xc_final", defaults=(None, None))
 
 
 class CompiledStep:
