@@ -80,7 +80,7 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
     saturated = ca.fabs(x_m - x_m_cmd) > 1e-9
     x_G = mechanisms.centre_of_gravity(p_nom, x_m)[0]
     # NDO update with the applied x_G (eq. 14), forward Euler over dt.
-    if laws.family(controller) == "backstepping":
+    if laws.has_ndo(controller):
         L = gains[3]
         F_next = xc[0] + dt * laws.ndo_rate(diag["f_q"], diag["g_q"], x_G, diag["d_hat"], L)
     else:

@@ -44,7 +44,7 @@ from .metrics import METRIC_NAMES, compute_metrics
 from .simulate import SimSettings, uncertainty_scales
 
 #: Controllers of every figure: the proposed law with and without the NDO, then the baselines.
-FIGURE_CONTROLLERS = laws.CONTROLLERS
+FIGURE_CONTROLLERS = tuple(c for c in laws.CONTROLLERS if c != laws.RATE_LAW)   # the paper reproduction
 BASELINES = ("los-pid", "pid")
 PROPOSED = ("backstepping-ndo", "backstepping")
 CONTROLLER_LABELS = {"backstepping-ndo": "backstepping + NDO (proposed)",

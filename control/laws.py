@@ -6,6 +6,11 @@ paper's control, eq. 26); the closed loop (:mod:`auvdepth.control.closed_loop`)
 turns it into a counterweight position with eq. 7, applies the actuator
 limits and feeds the *applied* x_G back to the NDO.
 
+``backstepping-ndo-rate`` is a rate-aware variant of the paper's law for a
+real (slow) counterweight shifter: the same NDO (eq. 14) and eq. 26, with a
+bounded desired pitch and no u e cross term in q_d (see :func:`rate_aware_law`
+and docs/rate_aware_law.md).
+
 Controller state ``xc`` (4): ``F_hat`` (NDO, eq. 14), ``x_m`` applied (m), and
 two integrator states used by the baselines.
 """
@@ -19,12 +24,15 @@ from ..model.dynamics import IX, kinematics
 from .depth_plane import depth_plane_terms
 from .reference import reference_expressions
 
-CONTROLLERS = ("backstepping-ndo", "backstepping", "los-pid", "pid")
+CONTROLLERS = ("backstepping-ndo", "backstepping", "los-pid", "pid", "backstepping-ndo-rate")
+#: The rate-aware law for a real shifter (its own gain family).
+RATE_LAW = "backstepping-ndo-rate"
 #: Gains per law family, in gain-vector order (the vector has N_GAINS slots).
 GAIN_NAMES = {
     "backstepping": ("k1", "k2", "k3", "L", "U0"),
     "los-pid": ("Kp", "Ki", "Kd", "lookahead", "theta_max"),
     "pid": ("Kz", "Kzi", "Kzd", "Kp", "Ki", "Kd", "theta_max"),
+    RATE_LAW: ("k1", "k2", "k3", "L", "theta_max", "u_min"),
 }
 #: Paper's gains (Section 4) and the baseline tuning recorded by ``auvdepth tune``
 #: (grid search on the constant 20 m case, see auvdepth.control.tuning and the README).
@@ -32,9 +40,13 @@ DEFAULT_GAINS = {
     "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
     "los-pid": {"Kp": 0.48, "Ki": 0.16, "Kd": 0.1, "lookahead": 2.0, "theta_max": 1.2},
     "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.12, "Ki": 0.04, "Kd": 0.05, "theta_max": 1.1},
+    # The prototype gain set of issue 10, for a real shifter (see RATE_LAW_DEFAULTS_NOTE).
+    RATE_LAW: {"k1": 0.4, "k2": 0.3, "k3": 2.0, "L": 5.0, "theta_max": 0.5, "u_min": 0.5},
 }
 #: Baseline gains that may be zero (a term switched off); all others must be > 0.
 GAINS_ZERO_OK = frozenset({"Ki", "Kzi", "Kzd", "Kd"})
+#: Per family, further gains that may be zero: L = 0 switches the rate law's NDO off (d_hat = 0).
+FAMILY_ZERO_OK = {RATE_LAW: frozenset({"L"})}
 N_GAINS = 8
 N_XC = 4
 #: Names of the law's diagnostic outputs (same for every law; unused ones are 0).
@@ -50,8 +62,23 @@ def check_controller(controller: str) -> str:
 
 
 def family(controller: str) -> str:
-    """Law family of a controller name (``backstepping-ndo`` -> ``backstepping``)."""
+    """Law family of a controller name (``backstepping-ndo`` -> ``backstepping``).
+
+    The rate-aware law is its own family (its gains differ).
+    """
+    if controller == RATE_LAW:
+        return RATE_LAW
     return "backstepping" if controller.startswith("backstepping") else controller
+
+
+def has_ndo(controller: str) -> bool:
+    """True for the laws that carry the NDO state (eq. 14) and its gain L (gain slot 3)."""
+    return family(controller) in ("backstepping", RATE_LAW)
+
+
+def zero_ok(controller: str, gain: str) -> bool:
+    """True if ``gain`` of ``controller`` may be 0 (a term switched off)."""
+    return gain in GAINS_ZERO_OK or gain in FAMILY_ZERO_OK.get(family(controller), ())
 
 
 def assumed_state_derivative(x):
@@ -154,6 +181,10 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
     diag = dict.fromkeys(LAW_OUTPUTS, zero)
     diag.update(z_d=z_d, z_d_dot=z_d_dot, e=e, f_q=f_q, g_q=g_q, guard=guard)
 
+    if fam == RATE_LAW:
+        x_G, terms = rate_aware_law(x, xc, t, e, z_d_dot, f_q, g_q, gains)
+        diag.update(terms)
+        return x_G, ca.vertcat(0, 0), diag
     if fam == "backstepping":
         k1, k2, k3, L, U0 = (gains[i] for i in range(5))
         s = ca.vertcat(x, t)
@@ -185,3 +216,61 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
     x_G = Kp * alpha + Ki * xc[3] + Kd * q                          # pitch loop -> x_G (nose down for x_G > 0)
     diag.update(theta_d=theta_d, alpha=alpha)
     return x_G, ca.vertcat(depth_int_rate, alpha), diag
+
+
+def rate_theta_d(e, z_d_dot, th, u, w, k1, theta_max, u_min):
+    """Bounded desired pitch of the rate-aware law.
+
+    ``theta_d = theta_max tanh((k1 e - z_d_dot + w cos(theta)) / (max(u, u_min) theta_max))``.
+
+    Notes
+    -----
+    From eq. 1 with phi = 0, ``z_dot = -u sin(theta) + w cos(theta)``; the
+    argument is the small-angle pitch that makes ``e_dot = -k1 e`` (eq. 18b's
+    idea, with the heave term kept and the measured u instead of U0).  The tanh
+    bounds it at theta_max, with slope 1 at 0, so a large error never asks for
+    a full-stroke counterweight step; max(u, u_min) keeps it finite at rest.
+    """
+    return theta_max * ca.tanh((k1 * e - z_d_dot + w * ca.cos(th)) / (ca.fmax(u, u_min) * theta_max))
+
+
+def rate_aware_law(x, xc, t, e, z_d_dot, f_q, g_q, gains):
+    """Desired x_G of ``backstepping-ndo-rate`` (eq. 26 with the NDO, bounded theta_d, no u e term).
+
+    Parameters
+    ----------
+    x, xc, t : casadi.SX
+        Measured state, controller state and time (as for :func:`law`).
+    e, z_d_dot : casadi.SX
+        Depth error (eq. 16) and reference rate.
+    f_q, g_q : casadi.SX
+        The controller's depth-plane model (eq. 12), g_q already guarded.
+    gains : casadi.SX
+        ``k1, k2, k3, L, theta_max, u_min`` (:data:`GAIN_NAMES` of :data:`RATE_LAW`).
+
+    Returns
+    -------
+    tuple
+        ``(x_G, diag)`` with theta_d, theta_d_dot, alpha, beta, q_d, q_d_dot, d_hat.
+
+    Notes
+    -----
+    q_d = -k2 alpha + theta_d_dot (eq. 22b without the u e cross term, which
+    asks for a full-stroke step when e is large); theta_d_dot and q_d_dot by AD
+    along the model (:func:`assumed_state_derivative`), as for the paper's law.
+    L = 0 gives d_hat = 0 (no NDO).
+    """
+    k1, k2, k3, L, theta_max, u_min = (gains[i] for i in range(6))
+    th, u, w, q = x[IX["theta"]], x[IX["u"]], x[IX["w"]], x[IX["q"]]
+    s = ca.vertcat(x, t)
+    s_dot = ca.vertcat(assumed_state_derivative(x), 1)
+    theta_d = rate_theta_d(e, z_d_dot, th, u, w, k1, theta_max, u_min)
+    alpha = th - theta_d                                            # eq. 18a
+    theta_d_dot = ca.jtimes(theta_d, s, s_dot)
+    q_d = -k2 * alpha + theta_d_dot                                 # eq. 22b without u e
+    q_d_dot = ca.jtimes(q_d, s, s_dot)
+    beta = q - q_d                                                  # eq. 22a
+    d_hat = ndo_estimate(xc[0], q, L)                               # eq. 14
+    x_G = (-k3 * beta - f_q + q_d_dot - alpha - d_hat) / g_q        # eq. 26
+    return x_G, dict(theta_d=theta_d, theta_d_dot=theta_d_dot, alpha=alpha, beta=beta, q_d=q_d,
+                     q_d_dot=q_d_dot, d_hat=d_hat)

@@ -33,7 +33,8 @@ class SimSettings:
     Attributes
     ----------
     controller : str
-        ``backstepping-ndo``, ``backstepping`` (no NDO), ``los-pid`` or ``pid``.
+        ``backstepping-ndo``, ``backstepping`` (no NDO), ``los-pid``, ``pid`` or
+        ``backstepping-ndo-rate`` (the rate-aware law; gain L = 0 switches its NDO off).
     dt : float
         Control period and RK4 step, s.
     t_final : float
@@ -141,7 +142,7 @@ def gain_vector(controller: str, overrides: dict | None = None) -> np.ndarray:
     for k, v in (overrides or {}).items():
         if k not in names:
             raise InputError(f"unknown gain '{k}' for controller {controller}; its gains are {', '.join(names)}")
-        lower_ok = 0.0 if k in laws.GAINS_ZERO_OK else None
+        lower_ok = 0.0 if laws.zero_ok(controller, k) else None
         if not (isinstance(v, (int, float)) and math.isfinite(v) and (v > 0 or (lower_ok is not None and v == 0))):
             need = "a non-negative" if lower_ok is not None else "a positive"
             raise InputError(f"gain {k} = {v!r} must be {need} finite number")
@@ -202,7 +203,7 @@ def validate_settings(s: SimSettings, check_memory: bool = True) -> None:
                                                                                   else ()):
         if not math.isfinite(getattr(s, name)):
             raise InputError(f"--{name.replace('_', '-')} must be a finite number, got {getattr(s, name)}")
-    if s.controller == "backstepping-ndo":
+    if s.controller in ("backstepping-ndo", laws.RATE_LAW):
         L = gain_vector(s.controller, s.gains)[laws.GAIN_NAMES["backstepping"].index("L")]
         if L * s.dt >= 1.0:
             raise InputError(f"the NDO gain L = {L:g} with a control period dt = {s.dt:g} s gives L dt = "
@@ -267,7 +268,7 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
     gains = run_gains(vehicle, s.controller, s.gains)
     xc0 = np.zeros(laws.N_XC)
     xc0[1] = x_m0
-    if laws.family(s.controller) == "backstepping":
+    if laws.has_ndo(s.controller):
         L = gains[laws.GAIN_NAMES["backstepping"].index("L")]
         xc0[0] = laws.ndo_state_for(0.0, x0[STATE_NAMES.index("q")], L)     # d_hat(0) = 0
     return {"x0": x0, "xc0": xc0, "ref": ref.table(), "gains": gains,
