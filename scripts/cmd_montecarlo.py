@@ -19,6 +19,8 @@ def add_parser(sub):
     p.add_argument("--controller", default="backstepping-ndo")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]")
     p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario)")
+    p.add_argument("--rate", type=float, default=None, metavar="R",
+                   help="counterweight shifter speed, m/s (default the vehicle file's x_m_rate_max)")
     p.add_argument("--uncertainty", type=float, default=0.0, metavar="F",
                    help="controller's model error on top: f_q x (1+F), g_q x (1-F)")
     p.add_argument("--distribution", default=d.distribution, choices=("uniform", "normal"))
@@ -49,7 +51,7 @@ def run(args):
     fq, gq = uncertainty_scales(args.uncertainty)
     settings = SimSettings(controller=args.controller,
                            t_final=args.t_final if args.t_final is not None else t_default,
-                           gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq)
+                           gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate)
     spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
                           **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
                                                            "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",
