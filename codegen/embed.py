@@ -50,10 +50,10 @@ from ..model.parameters import PARAM_NAMES, Vehicle
 
 __all__ = ["CONTROLLERS", "DIAG_NAMES", "CONFIG_FIELDS", "controller_function", "init_function",
            "TestVectors", "record_test_vectors", "write_test_vectors", "read_test_vectors",
-           "export_controller", "ExportedFile", "C_TOLERANCE", "TEST_X0", "TEST_X_M0"]
+           "export_controller", "ExportedFile", "gain_names", "config_fields", "C_TOLERANCE", "TEST_X0", "TEST_X_M0"]
 
-#: Controllers that can be exported (the backstepping family).
-CONTROLLERS = ("backstepping-ndo", "backstepping")
+#: Controllers that can be exported (the backstepping laws).
+CONTROLLERS = ("backstepping-ndo", "backstepping", laws.RATE_LAW)
 #: Diagnostics returned by one step, in order (names of closed_loop.OUTPUT_NAMES).
 DIAG_NAMES = ("z_d", "e", "theta_d", "alpha", "beta", "d_hat", "saturated", "guard")
 #: Entries of ``opts`` (closed_loop.OPT_NAMES) the controller reads; the others
@@ -62,10 +62,21 @@ DIAG_NAMES = ("z_d", "e", "theta_d", "alpha", "beta", "d_hat", "saturated", "gua
 CONFIG_OPTS = ("dt", "x_m_rate_max", "use_ndo", "g_q_min")
 #: Names of the ``unc`` entries (model-error factors of the controller's f_q, g_q).
 UNC_NAMES = ("fq_scale", "gq_scale")
-#: Gain names of the exported law, in gain-vector order.
+#: Gain names of the paper's exported law, in gain-vector order (see :func:`gain_names`).
 GAIN_NAMES = laws.GAIN_NAMES["backstepping"]
-#: Scalar fields of the C config struct, in order (the reference table follows).
+#: Scalar fields of the C config struct of the paper's law, in order (the reference table follows;
+#: see :func:`config_fields`).
 CONFIG_FIELDS = GAIN_NAMES + CONFIG_OPTS + UNC_NAMES
+
+
+def gain_names(controller: str) -> tuple:
+    """Gain names of an exported controller, in gain-vector order."""
+    return laws.GAIN_NAMES[laws.family(controller)]
+
+
+def config_fields(controller: str) -> tuple:
+    """Scalar fields of the C config struct of ``controller``, in order."""
+    return gain_names(controller) + CONFIG_OPTS + UNC_NAMES
 #: Relative agreement the C test program demands (see the template embed_test.c).
 C_TOLERANCE = 1e-12
 #: Start of the recorded test run: a few metres down, moving, pitching (so that
@@ -83,9 +94,11 @@ _FIELD_DOC = {
     "k3": ("1/s", "pitch-rate error gain (eq. 26)"),
     "L": ("1/s", "NDO gain (eq. 14)"),
     "U0": ("m/s", "operating surge speed in theta_d (eq. 18b)"),
+    "theta_max": ("rad", "bound of the desired pitch (theta_max tanh(...), rate-aware law)"),
+    "u_min": ("m/s", "floor of the surge speed dividing theta_d (rate-aware law)"),
     "dt": ("s", "control period: time between calls of auvdepth_step"),
     "x_m_rate_max": ("m/s", "counterweight speed limit (moves at most x_m_rate_max*dt per step)"),
-    "use_ndo": ("-", "1: feed d_hat into eq. 26; 0: without NDO (ignored by the 'backstepping' export)"),
+    "use_ndo": ("-", "1: feed d_hat into eq. 26; 0: without NDO (ignored by the 'backstepping' export, and by the rate-aware one, whose L = 0 switches the NDO off)"),
     "g_q_min": ("1/(m s^2)", "guard: |g_q| is kept >= g_q_min so eq. 26 stays finite"),
     "fq_scale": ("-", "factor on the model's f_q (1 = nominal; model-error studies, Fig. 9-10)"),
     "gq_scale": ("-", "factor on the model's g_q (1 = nominal)"),
@@ -180,7 +193,7 @@ def init_function() -> ca.Function:
     x0 = ca.SX.sym("x0", len(STATE_NAMES))
     x_m0 = ca.SX.sym("x_m0")
     gains = ca.SX.sym("gains", laws.N_GAINS)
-    L = gains[GAIN_NAMES.index("L")]
+    L = gains[GAIN_NAMES.index("L")]                                  # slot 3 in every exported law
     F_hat0 = laws.ndo_state_for(0.0, x0[IX["q"]], L)                   # d_hat(0) = 0 (eq. 14)
     xc0 = ca.vertcat(F_hat0, x_m0, ca.SX.zeros(laws.N_XC - 2))
     return ca.Function(_INIT, [x0, x_m0, gains], [xc0], ["x0", "x_m0", "gains"], ["xc0"])
@@ -238,7 +251,7 @@ def _file_sha256(path: pathlib.Path) -> str:
 def _defaults(vehicle: Vehicle, controller: str) -> dict:
     """Paper defaults for auvdepth_config_default, from step_inputs (nothing retyped)."""
     inp = step_inputs(vehicle, PRESETS["constant"](), SimSettings(controller=controller))
-    vals = dict(zip(GAIN_NAMES, inp["gains"]))
+    vals = dict(zip(gain_names(controller), inp["gains"]))
     vals.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
     vals.update(zip(UNC_NAMES, inp["unc"]))
     return {"fields": vals, "ref": inp["ref"], "ref_name": PRESETS["constant"]().name}
@@ -250,8 +263,9 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
     param_lines = "\n".join(f" *   {n:<{width}} = {_c_double(p[n])}" for n in PARAM_NAMES)
     state_order = ", ".join(f"{i}:{n} [{u}]" for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
 
+    fields_names = config_fields(controller)
     fields = []
-    for n in CONFIG_FIELDS:
+    for n in fields_names:
         unit, doc = _FIELD_DOC[n]
         ctype = "int   " if n == "use_ndo" else "double"
         fields.append(f"    {ctype} {n};{' ' * (14 - len(n))}/* {doc} [{unit}] */")
@@ -261,9 +275,9 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
                           f"[{closed_loop.OUTPUT_UNITS[n]}] */" for i, n in enumerate(DIAG_NAMES))
 
     pack = []
-    for i, n in enumerate(GAIN_NAMES):
+    for i, n in enumerate(gain_names(controller)):
         pack.append(f"    gains[{i}] = cfg->{n};")
-    for i in range(len(GAIN_NAMES), laws.N_GAINS):
+    for i in range(len(gain_names(controller)), laws.N_GAINS):
         pack.append(f"    gains[{i}] = 0.0;  /* unused slot of the gain vector */")
     for i, n in enumerate(closed_loop.OPT_NAMES):
         if n in CONFIG_OPTS:
@@ -275,15 +289,17 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         pack.append(f"    unc[{i}] = cfg->{n};")
 
     checks = []
-    for n in CONFIG_FIELDS:
+    for n in fields_names:
         if n == "use_ndo":
             checks.append("    if (cfg->use_ndo != 0 && cfg->use_ndo != 1) return AUVDEPTH_E_CONFIG;")
+        elif laws.zero_ok(controller, n):
+            checks.append(f"    if (!(isfinite(cfg->{n}) && cfg->{n} >= 0.0)) return AUVDEPTH_E_CONFIG;")
         else:
             checks.append(f"    if (!(isfinite(cfg->{n}) && cfg->{n} > 0.0)) return AUVDEPTH_E_CONFIG;")
 
     d = _defaults(vehicle, controller)
     default_lines = []
-    for n in CONFIG_FIELDS:
+    for n in fields_names:
         v = d["fields"][n]
         default_lines.append(f"    cfg->{n} = {int(v) if n == 'use_ndo' else _c_double(v)};")
     ref_init = ",\n        ".join(", ".join(_c_double(v) for v in d["ref"][i * ROW:(i + 1) * ROW])
@@ -291,14 +307,14 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
 
     read_cfg = "\n".join(
         f"    if (read_number(f, &v)) return bad_file(path, \"config {n}\");\n"
-        f"    cfg.{n} = {'(int)v' if n == 'use_ndo' else 'v'};" for n in CONFIG_FIELDS)
+        f"    cfg.{n} = {'(int)v' if n == 'use_ndo' else 'v'};" for n in fields_names)
     diag_names = ", ".join(f'"{n}"' for n in DIAG_NAMES)
 
     return {
         "VERSION": __version__,
         "CASADI_VERSION": ca.__version__,
         "CONTROLLER": controller,
-        "CONTROLLER_NDO": "1" if controller == "backstepping-ndo" else "0",
+        "CONTROLLER_NDO": "1" if controller in ("backstepping-ndo", laws.RATE_LAW) else "0",
         "VEHICLE_NAME": _c_string(vehicle.name),
         "VEHICLE_FILE": _c_string(pathlib.Path(vehicle.source).name),
         "VEHICLE_SHA256": _file_sha256(pathlib.Path(vehicle.source)),
@@ -426,7 +442,7 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
     res = simulate_interpreted(vehicle, ref, s)
     if res.fail_code:
         raise SimulationError(res.failure_message())
-    config = dict(zip(GAIN_NAMES, inp["gains"]))
+    config = dict(zip(gain_names(controller), inp["gains"]))
     config.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
     config.update(zip(UNC_NAMES, inp["unc"]))
     return TestVectors(controller=controller, config={k: float(v) for k, v in config.items()},
@@ -465,10 +481,11 @@ def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -
     if vehicle is not None:
         lines.append(f"# vehicle: {vehicle.name}; {pathlib.Path(vehicle.source).name} sha256 "
                      f"{_file_sha256(pathlib.Path(vehicle.source))}")
-    lines += [f"# format, steps; config: {' '.join(CONFIG_FIELDS)}; ref[{closed_loop.N_REF}]; x_m0 x0[12] F_hat0",
+    fields = config_fields(vec.controller)
+    lines += [f"# format, steps; config: {' '.join(fields)}; ref[{closed_loop.N_REF}]; x_m0 x0[12] F_hat0",
               f"# then per step: t {' '.join(STATE_NAMES)} x_m {' '.join(DIAG_NAMES)}",
               f"{_VECTORS_FORMAT} {len(vec.t)}",
-              " ".join(r(vec.config[n]) for n in CONFIG_FIELDS),
+              " ".join(r(vec.config[n]) for n in fields),
               " ".join(r(v) for v in vec.ref),
               " ".join(r(v) for v in [vec.x_m0, *vec.x0, vec.F_hat0])]
     for k in range(len(vec.t)):
@@ -498,8 +515,9 @@ def read_test_vectors(path) -> TestVectors:
     if fmt != _VECTORS_FORMAT:
         raise InputError(f"{path}: test-vector format {fmt}, expected {_VECTORS_FORMAT}")
     i = 2
-    nc, nr, nx, nd = len(CONFIG_FIELDS), closed_loop.N_REF, len(STATE_NAMES), len(DIAG_NAMES)
-    config = dict(zip(CONFIG_FIELDS, nums[i:i + nc])); i += nc
+    fields = config_fields(controller)
+    nc, nr, nx, nd = len(fields), closed_loop.N_REF, len(STATE_NAMES), len(DIAG_NAMES)
+    config = dict(zip(fields, nums[i:i + nc])); i += nc
     ref = nums[i:i + nr]; i += nr
     x_m0, x0, F_hat0 = nums[i], nums[i + 1:i + 1 + nx], nums[i + 1 + nx]; i += nx + 2
     rows = nums[i:].reshape(n, 1 + nx + 1 + nd)

@@ -80,3 +80,30 @@ def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1) -> d
     out["pitch_over_70deg_s"] = float(np.sum(np.abs(result.col("theta")) > math.radians(70)) * dt)
     out["guard_time_s"] = float(np.sum(result.col("guard") > 0.5) * dt)
     return out
+
+
+def rate_limited_fraction(result, rate: float, t_from: float = 150.0) -> float | None:
+    """Fraction of the control steps from ``t_from`` on in which the shifter moved at its rate limit.
+
+    Parameters
+    ----------
+    result : SimResult
+        A run with ``decimate = 1`` (one row per step).
+    rate : float
+        The shifter speed of the run, m/s.
+    t_from : float
+        Start of the window, s (after the transients of the reference's kinks).
+
+    Returns
+    -------
+    float or None
+        None if the window is empty.  A fraction near 1 is the limit cycle of
+        the paper's law on a slow shifter (issue 10); a step counts when the
+        counterweight moved at least 0.999 ``rate dt``.
+    """
+    x_m, t = result.col("x_m"), result.t
+    moved = np.abs(np.diff(x_m))
+    late = t[1:] >= t_from
+    if not late.any():
+        return None
+    return float(np.mean(moved[late] >= 0.999 * rate * result.settings.dt))

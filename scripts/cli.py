@@ -13,7 +13,7 @@ import sys
 from ..errors import AuvdepthError
 
 #: Subcommand modules (``scripts/cmd_<name>.py``), in help order.
-COMMANDS = ("sim", "params", "trim", "modes", "check_gains", "regen", "bench", "figures", "montecarlo", "export", "tune")
+COMMANDS = ("sim", "params", "trim", "modes", "check_gains", "design_gains", "regen", "bench", "figures", "montecarlo", "export", "tune")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,205 @@
+"""Gains of ``backstepping-ndo-rate`` designed for a vehicle and a shifter speed (``auvdepth design-gains``).
+
+The gains that work at one shifter speed fail at another (issue 10: k1 = 0.8
+gives 3.9 cm at 0.05 m/s but 40 cm at 0.02 m/s), so they are chosen per
+vehicle and shifter speed, by optimisation over closed-loop 6-DOF runs through
+the generated batch runner:
+
+- the composite reference (Fig. 7) from rest, 300 s, nominal plant;
+- the constant 20 m dive from rest, 100 s, nominal plant;
+- a small Monte Carlo subset of the composite (perturbed plants and initial
+  states, :mod:`auvdepth.control.montecarlo`, fixed seed).
+
+The cost, fixed before looking at any result (:func:`design_cost`), is the
+tracking error plus penalties that are zero inside the requirements of issue
+10 and grow outside them.  The optimiser is a cross-entropy search in
+log-gain space (no gradient: the cost comes from whole runs with rate and
+travel limits), one batch of candidates per generation, seeded, starting from
+the prototype gain set; the best candidate ever evaluated is kept, so the
+result never costs more than the prototype.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import InputError
+from . import laws, metrics
+from .montecarlo import MonteCarloSpec, draw_samples
+from .reference import CONSTANT_DEPTH_M, composite, constant
+from .simulate import SimSettings
+
+#: Designed gains and their search box (log-uniform for the k's); L and u_min stay at their defaults.
+SEARCH_BOX = {"k1": (0.05, 3.0), "k2": (0.05, 5.0), "k3": (0.2, 10.0), "theta_max": (0.2, 0.6)}
+#: Requirement-like limits the penalties of the cost start from (issue 10).
+DIVE_SETTLE_S, DIVE_OVERSHOOT_M, RATE_LIMITED_MAX = 55.0, 0.1, 0.01
+
+
+@dataclasses.dataclass
+class DesignSettings:
+    """Settings of one gain design.
+
+    Attributes
+    ----------
+    rate : float
+        Shifter speed the gains are designed for, m/s.
+    generations : int
+        Cross-entropy generations (one batch of candidates each).
+    population : int
+        Candidates per generation.
+    elite : int
+        Best candidates that set the next generation's mean and spread.
+    n_montecarlo : int
+        Perturbed plants of the Monte Carlo subset (composite each).
+    seed : int
+        Seed of the search and of the Monte Carlo subset.
+    sigma0 : float
+        Initial spread of the search, in log-gain units.
+    dt : float
+        Control period, s.
+    """
+
+    rate: float = 0.05
+    generations: int = 8
+    population: int = 16
+    elite: int = 4
+    n_montecarlo: int = 6
+    seed: int = 1
+    sigma0: float = 0.5
+    dt: float = 0.01
+
+    def validate(self) -> None:
+        """Raise :class:`InputError` for settings no design can use."""
+        if not (math.isfinite(self.rate) and self.rate > 0):
+            raise InputError(f"--rate must be a positive shifter speed in m/s, got {self.rate:g}")
+        for name in ("generations", "population", "elite", "n_montecarlo"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= (0 if name in ("generations", "n_montecarlo") else 1)):
+                raise InputError(f"--{name.replace('_', '-')} must be a positive integer, got {v!r}")
+        if self.elite > self.population:
+            raise InputError(f"--elite {self.elite} must not exceed --population {self.population}")
+
+
+def design_cost(m: dict) -> float:
+    """Cost of one candidate from its scenario metrics (lower is better).
+
+    ``J = RMS_composite + 0.1 max|e|_composite + mean RMS_MonteCarlo
+    + 10 max(0, rate-limited fraction - 1 %)
+    + 0.05 /s max(0, dive settling - 55 s) + 2 max(0, dive overshoot - 0.1 m)``,
+    and 100 per failed or unsettled run, so a run that leaves the envelope
+    never wins.
+    """
+    c, d, mc = m["composite"], m["dive"], m["montecarlo"]
+    fails = c["failed"] + d["failed"] + mc["failed"] + (d["settling_time_s"] is None)
+    if fails:
+        return 100.0 * fails
+    return (c["rms_error_m"] + 0.1 * c["max_abs_error_m"] + mc["mean_rms_error_m"]
+            + 10 * max(0.0, c["rate_limited_fraction"] - RATE_LIMITED_MAX)
+            + 0.05 * max(0.0, d["settling_time_s"] - DIVE_SETTLE_S)
+            + 2 * max(0.0, d["overshoot_m"] - DIVE_OVERSHOOT_M))
+
+
+def _run_metrics(batch, i, rate) -> dict:
+    r = batch.result(i)
+    m = metrics.compute_metrics(r)
+    return {"failed": int(batch.fail_code[i] != 0), "rms_error_m": m["rms_error_m"],
+            "max_abs_error_m": m["max_abs_error_m"], "settling_time_s": m["settling_time_s"],
+            "overshoot_m": m["overshoot_m"], "max_abs_pitch_deg": m["max_abs_pitch_deg"],
+            "rate_limited_fraction": metrics.rate_limited_fraction(r, rate) if not batch.fail_code[i] else 1.0}
+
+
+def evaluate_candidates(vehicle, gain_sets, ds: DesignSettings, run_batch) -> list[dict]:
+    """Scenario metrics and cost of every gain set, three batches in all.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    gain_sets : list of dict
+        Gains of ``backstepping-ndo-rate`` by name (missing ones: defaults).
+    ds : DesignSettings
+    run_batch : callable
+        :func:`auvdepth.codegen.runner.run_batch` (passed in: control does not import codegen).
+
+    Returns
+    -------
+    list of dict
+        Per gain set: ``gains``, ``composite``, ``dive``, ``montecarlo`` metrics and ``cost``.
+    """
+    n = len(gain_sets)
+    base = SimSettings(controller=laws.RATE_LAW, dt=ds.dt, x_m_rate_max=ds.rate)
+    comp = run_batch(vehicle, composite(), dataclasses.replace(base, t_final=300.0), gains=gain_sets)
+    dive = run_batch(vehicle, constant(CONSTANT_DEPTH_M), dataclasses.replace(base, t_final=100.0),
+                     gains=gain_sets)
+    out = [{"gains": dict(laws.DEFAULT_GAINS[laws.RATE_LAW], **g), "composite": _run_metrics(comp, i, ds.rate),
+            "dive": _run_metrics(dive, i, ds.rate)} for i, g in enumerate(gain_sets)]
+    k = ds.n_montecarlo
+    if k:
+        P, dist, X0 = draw_samples(vehicle, MonteCarloSpec(n=k, seed=ds.seed))
+        mc = run_batch(vehicle, composite(), dataclasses.replace(base, t_final=300.0), series=False,
+                       stats_from=60.0, gains=[g for g in gain_sets for _ in range(k)], p=np.tile(P, (n, 1)),
+                       dist=np.tile(dist, (n, 1)), x0=np.tile(X0, (n, 1)))
+        rms = mc.stat("e", "rms").reshape(n, k)
+        failed = (mc.fail_code != 0).reshape(n, k)
+    for i, o in enumerate(out):
+        o["montecarlo"] = {"runs": k, "failed": int(failed[i].sum()) if k else 0,
+                           "mean_rms_error_m": float(np.mean(rms[i])) if k else 0.0,
+                           "max_rms_error_m": float(np.max(rms[i])) if k else 0.0}
+        o["cost"] = design_cost(o)
+    return out
+
+
+def _to_gains(z) -> dict:
+    """Search vector (log k1, log k2, log k3, theta_max) -> gains, clipped to :data:`SEARCH_BOX`."""
+    g = {}
+    for v, (name, (lo, hi)) in zip(z, SEARCH_BOX.items()):
+        g[name] = float(np.clip(math.exp(v) if name != "theta_max" else v, lo, hi))
+    return g
+
+
+def design_gains(vehicle, ds: DesignSettings, run_batch, progress=None) -> dict:
+    """Choose k1, k2, k3 and theta_max of ``backstepping-ndo-rate`` for ``ds.rate`` by cross-entropy search.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    ds : DesignSettings
+    run_batch : callable
+        :func:`auvdepth.codegen.runner.run_batch`.
+    progress : callable, optional
+        ``progress(generation, best_cost)`` after each generation.
+
+    Returns
+    -------
+    dict
+        ``best`` and ``prototype`` (each as :func:`evaluate_candidates` gives it),
+        ``rate``, ``evaluated`` (number of candidates) and ``settings``.
+    """
+    ds.validate()
+    rng = np.random.default_rng(ds.seed)
+    proto = {k: laws.DEFAULT_GAINS[laws.RATE_LAW][k] for k in SEARCH_BOX}
+    mean = np.array([math.log(proto["k1"]), math.log(proto["k2"]), math.log(proto["k3"]), proto["theta_max"]])
+    sigma = np.array([ds.sigma0] * 3 + [0.1])
+    best = evaluate_candidates(vehicle, [proto], ds, run_batch)[0]
+    prototype, evaluated = best, 1
+    for gen in range(ds.generations):
+        Z = mean + sigma * rng.standard_normal((ds.population, 4))
+        cands = evaluate_candidates(vehicle, [_to_gains(z) for z in Z], ds, run_batch)
+        evaluated += len(cands)
+        order = np.argsort([c["cost"] for c in cands])
+        if cands[order[0]]["cost"] < best["cost"]:
+            best = cands[order[0]]
+        elite = Z[order[: ds.elite]]
+        # Mean moves to the elite; the spread follows it but never collapses below a floor.
+        mean, sigma = elite.mean(axis=0), np.maximum(elite.std(axis=0), np.array([0.05] * 3 + [0.01]))
+        if progress:
+            progress(gen + 1, best["cost"])
+    return {"rate": ds.rate, "best": best, "prototype": prototype, "evaluated": evaluated,
+            "settings": dataclasses.asdict(ds)}
+
+
+def gains_argument(gains: dict) -> str:
+    """Gains in the ``--gains`` format: ``k1=..,k2=..,...``."""
+    return ",".join(f"{k}={v:.4g}" for k, v in gains.items())
