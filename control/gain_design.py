@@ -34,6 +34,8 @@ from .simulate import SimSettings
 
 #: Designed gains and their search box (log-uniform for the k's); L and u_min stay at their defaults.
 SEARCH_BOX = {"k1": (0.05, 3.0), "k2": (0.05, 5.0), "k3": (0.2, 10.0), "theta_max": (0.2, 0.6)}
+#: The single gain set of the prototype in issue 10: the search starts from it and is compared with it.
+PROTOTYPE_GAINS = {"k1": 0.4, "k2": 0.3, "k3": 2.0, "theta_max": 0.5}
 #: Requirement-like limits the penalties of the cost start from (issue 10).
 DIVE_SETTLE_S, DIVE_OVERSHOOT_M, RATE_LIMITED_MAX = 55.0, 0.1, 0.01
 
@@ -44,8 +46,9 @@ class DesignSettings:
 
     Attributes
     ----------
-    rate : float
-        Shifter speed the gains are designed for, m/s.
+    rates : tuple of float
+        Shifter speeds the gains are designed for, m/s; the cost is the mean
+        of the costs at each (one gain set for a range of shifters).
     generations : int
         Cross-entropy generations (one batch of candidates each).
     population : int
@@ -62,8 +65,8 @@ class DesignSettings:
         Control period, s.
     """
 
-    rate: float = 0.05
-    generations: int = 8
+    rates: tuple = (0.05,)
+    generations: int = 10
     population: int = 16
     elite: int = 4
     n_montecarlo: int = 6
@@ -73,8 +76,9 @@ class DesignSettings:
 
     def validate(self) -> None:
         """Raise :class:`InputError` for settings no design can use."""
-        if not (math.isfinite(self.rate) and self.rate > 0):
-            raise InputError(f"--rate must be a positive shifter speed in m/s, got {self.rate:g}")
+        if not self.rates or not all(isinstance(r, (int, float)) and math.isfinite(r) and r > 0
+                                     for r in self.rates):
+            raise InputError(f"--rate must be one or more positive shifter speeds in m/s, got {self.rates!r}")
         for name in ("generations", "population", "elite", "n_montecarlo"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= (0 if name in ("generations", "n_montecarlo") else 1)):
@@ -112,13 +116,33 @@ def _run_metrics(batch, i, rate) -> dict:
 
 
 def evaluate_candidates(vehicle, gain_sets, ds: DesignSettings, run_batch) -> list[dict]:
-    """Scenario metrics and cost of every gain set, three batches in all.
+    """Scenario metrics and cost of every gain set at every speed of ``ds.rates``.
+
+    Returns
+    -------
+    list of dict
+        Per gain set: ``gains``, ``cost`` (mean over the speeds) and ``by_rate``:
+        speed (str) -> the dict of :func:`evaluate_at_rate`.
+    """
+    per_rate = {f"{r:g}": evaluate_at_rate(vehicle, gain_sets, r, ds, run_batch) for r in ds.rates}
+    out = []
+    for i, g in enumerate(gain_sets):
+        by_rate = {k: v[i] for k, v in per_rate.items()}
+        out.append({"gains": dict(laws.DEFAULT_GAINS[laws.RATE_LAW], **g), "by_rate": by_rate,
+                    "cost": float(np.mean([v["cost"] for v in by_rate.values()]))})
+    return out
+
+
+def evaluate_at_rate(vehicle, gain_sets, rate, ds: DesignSettings, run_batch) -> list[dict]:
+    """Scenario metrics and cost of every gain set at one shifter speed, three batches in all.
 
     Parameters
     ----------
     vehicle : Vehicle
     gain_sets : list of dict
         Gains of ``backstepping-ndo-rate`` by name (missing ones: defaults).
+    rate : float
+        Shifter speed, m/s.
     ds : DesignSettings
     run_batch : callable
         :func:`auvdepth.codegen.runner.run_batch` (passed in: control does not import codegen).
@@ -126,15 +150,14 @@ def evaluate_candidates(vehicle, gain_sets, ds: DesignSettings, run_batch) -> li
     Returns
     -------
     list of dict
-        Per gain set: ``gains``, ``composite``, ``dive``, ``montecarlo`` metrics and ``cost``.
+        Per gain set: ``composite``, ``dive``, ``montecarlo`` metrics and ``cost``.
     """
     n = len(gain_sets)
-    base = SimSettings(controller=laws.RATE_LAW, dt=ds.dt, x_m_rate_max=ds.rate)
+    base = SimSettings(controller=laws.RATE_LAW, dt=ds.dt, x_m_rate_max=rate)
     comp = run_batch(vehicle, composite(), dataclasses.replace(base, t_final=300.0), gains=gain_sets)
     dive = run_batch(vehicle, constant(CONSTANT_DEPTH_M), dataclasses.replace(base, t_final=100.0),
                      gains=gain_sets)
-    out = [{"gains": dict(laws.DEFAULT_GAINS[laws.RATE_LAW], **g), "composite": _run_metrics(comp, i, ds.rate),
-            "dive": _run_metrics(dive, i, ds.rate)} for i, g in enumerate(gain_sets)]
+    out = [{"composite": _run_metrics(comp, i, rate), "dive": _run_metrics(dive, i, rate)} for i in range(n)]
     k = ds.n_montecarlo
     if k:
         P, dist, X0 = draw_samples(vehicle, MonteCarloSpec(n=k, seed=ds.seed))
@@ -160,7 +183,7 @@ def _to_gains(z) -> dict:
 
 
 def design_gains(vehicle, ds: DesignSettings, run_batch, progress=None) -> dict:
-    """Choose k1, k2, k3 and theta_max of ``backstepping-ndo-rate`` for ``ds.rate`` by cross-entropy search.
+    """Choose k1, k2, k3 and theta_max of ``backstepping-ndo-rate`` for ``ds.rates`` by cross-entropy search.
 
     Parameters
     ----------
@@ -175,11 +198,11 @@ def design_gains(vehicle, ds: DesignSettings, run_batch, progress=None) -> dict:
     -------
     dict
         ``best`` and ``prototype`` (each as :func:`evaluate_candidates` gives it),
-        ``rate``, ``evaluated`` (number of candidates) and ``settings``.
+        ``rates``, ``evaluated`` (number of candidates) and ``settings``.
     """
     ds.validate()
     rng = np.random.default_rng(ds.seed)
-    proto = {k: laws.DEFAULT_GAINS[laws.RATE_LAW][k] for k in SEARCH_BOX}
+    proto = dict(PROTOTYPE_GAINS)
     mean = np.array([math.log(proto["k1"]), math.log(proto["k2"]), math.log(proto["k3"]), proto["theta_max"]])
     sigma = np.array([ds.sigma0] * 3 + [0.1])
     best = evaluate_candidates(vehicle, [proto], ds, run_batch)[0]
@@ -196,7 +219,7 @@ def design_gains(vehicle, ds: DesignSettings, run_batch, progress=None) -> dict:
         mean, sigma = elite.mean(axis=0), np.maximum(elite.std(axis=0), np.array([0.05] * 3 + [0.01]))
         if progress:
             progress(gen + 1, best["cost"])
-    return {"rate": ds.rate, "best": best, "prototype": prototype, "evaluated": evaluated,
+    return {"rates": list(ds.rates), "best": best, "prototype": prototype, "evaluated": evaluated,
             "settings": dataclasses.asdict(ds)}
 
 

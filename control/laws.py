@@ -40,8 +40,9 @@ DEFAULT_GAINS = {
     "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
     "los-pid": {"Kp": 0.48, "Ki": 0.16, "Kd": 0.1, "lookahead": 2.0, "theta_max": 1.2},
     "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.12, "Ki": 0.04, "Kd": 0.05, "theta_max": 1.1},
-    # The prototype gain set of issue 10, for a real shifter (see RATE_LAW_DEFAULTS_NOTE).
-    RATE_LAW: {"k1": 0.4, "k2": 0.3, "k3": 2.0, "L": 5.0, "theta_max": 0.5, "u_min": 0.5},
+    # Designed for real shifters of 2-5 cm/s: `auvdepth design-gains --rate 0.02,0.05` (seed 1; the search
+    # starts from the prototype set of issue 10, gain_design.PROTOTYPE_GAINS). L and u_min are not designed.
+    RATE_LAW: {"k1": 0.424, "k2": 0.1623, "k3": 3.411, "L": 5.0, "theta_max": 0.5711, "u_min": 0.5},
 }
 #: Baseline gains that may be zero (a term switched off); all others must be > 0.
 GAINS_ZERO_OK = frozenset({"Ki", "Kzi", "Kzd", "Kd"})
