@@ -18,6 +18,12 @@ def add_parser(sub):
         "given. Bounds: the packaged defaults, a TOML file (--bounds), or measured along a 6-DOF run "
         "(--from-run), which also checks eq. 37 at every sample. Exit code 0: all conditions hold; 1: one "
         "fails; 2: bad input.")
+    p.add_argument("--controller", choices=("backstepping-ndo", "backstepping-ndo-rate"), default="backstepping-ndo",
+                   help="backstepping-ndo: eq. 34 (default); backstepping-ndo-rate: conditions R1-R3 of the "
+                   "rate-aware law, its decay rate and the region of attraction under the rate limit "
+                   "(docs/rate_aware_law.md)")
+    p.add_argument("--rate", type=float, default=None, metavar="R",
+                   help="backstepping-ndo-rate: shifter speed of the region, m/s (default the vehicle file's)")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's)")
     p.add_argument("--eps", action="append", metavar="NAME=VALUE[,...]",
@@ -50,6 +56,10 @@ def run(args):
     from ..control import lyapunov
     from ..errors import InputError
     gains = parse_assignments(args.gains)
+    if args.controller == "backstepping-ndo-rate":
+        return _run_rate_law(args, gains)
+    if args.rate is not None:
+        raise InputError("--rate applies only with --controller backstepping-ndo-rate")
     eps = parse_assignments(args.eps, what="epsilon")
     run_opts = [n for n in ("t_final", "uncertainty") if getattr(args, n) is not None]
     if args.from_run is None and (run_opts or args.interpreted or args.t_from is not None):
@@ -74,6 +84,47 @@ def run(args):
         if rc:
             _print_run(rc)
     return 0 if gc.ok else 1
+
+
+def _run_rate_law(args, gains):
+    """check-gains for the rate-aware law (control.lyapunov_rate)."""
+    from ..control import lyapunov, lyapunov_rate
+    from ..errors import InputError
+    from ..model import load_vehicle
+    if args.eps or args.from_run or args.variant != "printed" or args.t_final is not None or args.t_from is not None \
+            or args.uncertainty is not None or args.interpreted:
+        raise InputError("--eps, --from-run, --variant and the run options are for backstepping-ndo; the rate-aware "
+                         "law takes --gains, --rate, --bounds (u_max) and --vehicle")
+    vehicle = load_vehicle(args.vehicle)
+    bounds = lyapunov.load_bounds(args.bounds) if args.bounds else lyapunov.default_bounds()
+    rate = vehicle["x_m_rate_max"] if args.rate is None else args.rate
+    out = lyapunov_rate.check_rate_law(vehicle, gains, rate, bounds["u_max"])
+    if args.json:
+        emit_json(out)
+        return 0 if out["ok"] else 1
+    print(f"{out['controller']}: V = e^2/2 + gamma (alpha^2 + beta^2 + d~^2)/2, gains "
+          + " ".join(f"{k}={v:g}" for k, v in out["gains"].items()) + f"; u_max = {out['u_max']:g} m/s")
+    for c in out["conditions"]:
+        print(f"  {c['name']:<34s} {c['lhs']:10.5g} > {c['rhs']:<10.5g} margin {c['margin']:10.4g}  "
+              f"{'yes' if c['ok'] else 'NO'}")
+    if out["decay_rate"] > 0:
+        print(f"  gamma = {out['gamma']:.5g}: quadratic part of V_dot <= -{out['decay_rate']:.4g} V (proven: V_dot "
+              f"identity checked by AD, Q > 0); the remainder e p_e + gamma (alpha p_alpha + beta delta_q + d~ d_dot) "
+              f"is bounded only on the region below")
+    else:
+        print(f"  gamma = {out['gamma']:.5g}: the quadratic part of V_dot is not negative definite")
+    r = out["region"]
+    if r is None:
+        print("FAILED: " + "; ".join(c["name"] for c in out["conditions"] if not c["ok"]))
+        return 1
+    print(f"region of attraction at z_d = {r['depth']:g} m, u = U0, shifter {r['rate']:g} m/s (estimate: sampled "
+          f"and ipopt minimum, not certified):")
+    print(f"  V <= c = {r['c']:.4g} keeps |x_m_cmd rate| below the limit ({r['binding']} binds at "
+          + ", ".join(f"{k}={v:.3g}" for k, v in r["argmin"].items()) + ")")
+    print(f"  largest reference step inside it: {r['step_m']:.3g} m (theta = q = d~ = 0)")
+    print(f"  V_dot < 0 at {100 * r['vdot_negative_fraction']:.2f} % of {r['n_inside']} sampled points of the set "
+          f"(max {r['vdot_max']:.3g}): measured, not proven")
+    return 0
 
 
 def _print_check(gc, source):

@@ -1,0 +1,388 @@
+"""Stability analysis of ``backstepping-ndo-rate`` by machine (the counterpart of :mod:`.lyapunov`).
+
+The derivation is in ``docs/rate_aware_law.md``; this module builds it and checks it.
+
+1. **V and the V̇ identity** (:func:`rate_law_lyapunov`).  The closed-loop
+   depth-plane system is built from the law as implemented
+   (:func:`auvdepth.control.laws.rate_aware_law` through
+   :func:`auvdepth.control.laws.law`), with the controller's model exact, no
+   saturation, no rate limit and the |g_q| guard vanishing, exactly as
+   :func:`.lyapunov.depth_plane_lyapunov` does for the paper's law.  State
+   ``s = [x (12), t, d~, d]``; ``x_dot`` is
+   :func:`~auvdepth.control.laws.assumed_state_derivative` except
+   ``q_dot = f_q + g_q x_G + d`` (eq. 13); ``d~_dot = d_dot - L d~`` (eq. 15).
+   With one weight gamma > 0,
+
+       V = e²/2 + gamma (α² + β² + d~²)/2,
+
+   V̇ by AD (``casadi.jtimes``) equals the hand-derived
+
+       V̇ = -k1 e² - u e α - gamma (k2 α² + k3 β² + L d~² - β d~)
+           + e p_e + gamma (α p_α + β δ_q + d~ ḋ),
+
+   with p_e = z_dot - z_d_dot + k1 e + u α (what the bounded, small-angle
+   θ_d leaves of eq. 1's z_dot), p_α = (β - k2 α + θ̇_d)(cos φ - 1) - r sin φ,
+   and δ_q = -(∂q_d/∂q) q̇, the part of q̇_d the law drops (θ_d depends on θ
+   through w cos θ, so q_d depends on q; the law takes q̇ = 0 there to keep
+   eq. 26 explicit).  ``tests/test_lyapunov_rate.py`` checks the identity at
+   random states.
+
+2. **Conditions in the role of eq. 34** (:func:`rate_conditions`).  The
+   quadratic part of V̇ is -ξᵀ Q(u) ξ, ξ = (e, α, β, d~); without the u e
+   term of eq. 22b the e-α block has the coupling u/2, so Q(u) ≻ 0 for all
+   0 <= u <= u_max iff
+
+       (R1) k1 > 0,  (R2) 4 gamma k1 k2 > u_max²,  (R3) 4 k3 L > 1,
+
+   (and k2, k3, L > 0).  gamma is chosen to maximise the decay rate
+   λ = λ_min(P^-1/2 Q(u_max) P^-1/2) of V̇_quad <= -λ V (P the matrix of V).
+
+3. **Region of attraction under the rate limit** (:func:`region_of_attraction`).
+   At a constant-depth operating point (u = U0, v = w = r = φ = 0, d and ḋ
+   = 0), the largest c such that on {V <= c} the commanded shifter speed
+   |d x_m_cmd/dt| (by AD along the closed loop) stays below the limit R and
+   the command inside the travel: c = min V subject to |ẋ_m_cmd| >= R (and
+   subject to x_m_cmd at a travel end), by ipopt from several starts.  On
+   that set the rate limit never acts, so the closed loop is the analysed
+   one; V̇ < 0 on it is then checked by sampling.
+
+What is proven and what is measured is said in ``docs/rate_aware_law.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError
+from ..model import mechanisms
+from ..model.dynamics import IX
+from . import laws
+from .reference import MAX_SEGMENTS, ROW, constant
+from .simulate import gain_vector
+
+GAIN_NAMES = laws.GAIN_NAMES[laws.RATE_LAW]
+_IPOPT = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10, "ipopt.max_iter": 300}
+
+
+@dataclasses.dataclass(frozen=True)
+class RateLawLyapunov:
+    """The closed-loop depth-plane system of the rate-aware law and its V (SX).
+
+    Attributes
+    ----------
+    x, t, d_tilde, d, d_dot, gains, gamma, table : casadi.SX
+        Symbols: state (12), time, NDO error, true d and ḋ, the six gains, V's weight, reference table.
+    s, s_dot : casadi.SX
+        ``[x, t, d~, d]`` and its derivative along the closed loop.
+    V, V_dot, V_dot_hand : casadi.SX
+        V, V̇ by AD, and the hand-derived V̇ of the module docstring.
+    terms : dict
+        e, alpha, beta, p_e, p_alpha, delta_q, x_G, x_m_cmd, x_m_cmd_dot, guard.
+    """
+
+    x: ca.SX
+    t: ca.SX
+    d_tilde: ca.SX
+    d: ca.SX
+    d_dot: ca.SX
+    gains: ca.SX
+    gamma: ca.SX
+    table: ca.SX
+    s: ca.SX
+    s_dot: ca.SX
+    V: ca.SX
+    V_dot: ca.SX
+    V_dot_hand: ca.SX
+    terms: dict
+
+    def function(self) -> ca.Function:
+        """``rate_lyapunov(x, t, d_tilde, d, d_dot, gains[6], gamma, table) -> (V, V_dot, V_dot_hand, ...)``."""
+        names = ["V", "V_dot", "V_dot_hand", "x_m_cmd", "x_m_cmd_dot", "e", "alpha", "beta", "guard"]
+        outs = [self.V, self.V_dot, self.V_dot_hand] + [self.terms[n] for n in names[3:]]
+        return ca.Function("rate_lyapunov", [self.x, self.t, self.d_tilde, self.d, self.d_dot, self.gains,
+                                             self.gamma, self.table], outs,
+                           ["x", "t", "d_tilde", "d", "d_dot", "gains", "gamma", "table"], names)
+
+
+def rate_law_lyapunov(params: dict) -> RateLawLyapunov:
+    """Build the closed loop of ``backstepping-ndo-rate``, V, V̇ by AD and the hand-derived V̇.
+
+    Parameters
+    ----------
+    params : dict
+        Vehicle parameters (the controller's model, exact).
+
+    Returns
+    -------
+    RateLawLyapunov
+    """
+    x, t, d_tilde, d, d_dot = (ca.SX.sym(n, k) for n, k in (("x", 12), ("t", 1), ("d_tilde", 1), ("d", 1),
+                                                              ("d_dot", 1)))
+    g = ca.SX.sym("gains", len(GAIN_NAMES))
+    gamma = ca.SX.sym("gamma")
+    table = ca.SX.sym("table", MAX_SEGMENTS * ROW)
+    k1, k2, k3, L = (g[i] for i in range(4))
+    gains = ca.vertcat(g, ca.SX.zeros(laws.N_GAINS - len(GAIN_NAMES)))
+    q = x[IX["q"]]
+    xc = ca.vertcat(laws.ndo_state_for(d - d_tilde, q, L), ca.SX.zeros(laws.N_XC - 1))    # d_hat = d - d~ (eq. 14)
+    x_G, _, diag = laws.law(laws.RATE_LAW, x, xc, t, table, gains, ca.DM([1.0, 1.0]), params, 1e-12, 1)
+    x_dot = laws.assumed_state_derivative(x)
+    q_dot = diag["f_q"] + diag["g_q"] * x_G + d                                    # eq. 13
+    x_dot[IX["q"]] = q_dot
+    s = ca.vertcat(x, t, d_tilde, d)
+    s_dot = ca.vertcat(x_dot, 1, d_dot - L * d_tilde, d_dot)                       # eq. 15
+
+    e, alpha, beta = diag["e"], diag["alpha"], diag["beta"]
+    V = e ** 2 / 2 + gamma * (alpha ** 2 + beta ** 2 + d_tilde ** 2) / 2
+    V_dot = ca.jtimes(V, s, s_dot)
+
+    th, phi, u, v, w, r = (x[IX[n]] for n in ("theta", "phi", "u", "v", "w", "r"))
+    z_dot = -u * ca.sin(th) + v * ca.cos(th) * ca.sin(phi) + w * ca.cos(th) * ca.cos(phi)   # eq. 1
+    p_e = z_dot - diag["z_d_dot"] + k1 * e + u * alpha
+    p_alpha = (beta - k2 * alpha + diag["theta_d_dot"]) * (ca.cos(phi) - 1) - r * ca.sin(phi)
+    delta_q = -ca.jacobian(diag["q_d"], x)[IX["q"]] * q_dot
+    V_dot_hand = (-k1 * e ** 2 - u * e * alpha
+                  - gamma * (k2 * alpha ** 2 + k3 * beta ** 2 + L * d_tilde ** 2 - beta * d_tilde)
+                  + e * p_e + gamma * (alpha * p_alpha + beta * delta_q + d_tilde * d_dot))
+    x_m_cmd = mechanisms.counterweight_for_x_G(params, x_G)                         # eq. 7 inverted
+    terms = dict(e=e, alpha=alpha, beta=beta, p_e=p_e, p_alpha=p_alpha, delta_q=delta_q, x_G=x_G,
+                 x_m_cmd=x_m_cmd, x_m_cmd_dot=ca.jtimes(x_m_cmd, s, s_dot), guard=diag["guard"])
+    return RateLawLyapunov(x, t, d_tilde, d, d_dot, g, gamma, table, s, s_dot, V, V_dot, V_dot_hand, terms)
+
+
+@functools.lru_cache(maxsize=4)
+def _function_cached(params_json):
+    return rate_law_lyapunov(json.loads(params_json)).function()
+
+
+def rate_lyapunov_function(vehicle) -> ca.Function:
+    """:meth:`RateLawLyapunov.function` for a vehicle (cached)."""
+    return _function_cached(json.dumps(vehicle.params, sort_keys=True))
+
+
+# --------------------------------------------------------------------------------------------
+# Conditions (role of eq. 34) and the decay rate
+# --------------------------------------------------------------------------------------------
+
+def quadratic_form(gains: dict, u: float, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(Q, P)``: V̇_quad = -ξᵀ Q ξ and V = ξᵀ P ξ, ξ = (e, α, β, d~)."""
+    k1, k2, k3, L = (gains[n] for n in ("k1", "k2", "k3", "L"))
+    Q = np.array([[k1, u / 2, 0, 0], [u / 2, gamma * k2, 0, 0],
+                  [0, 0, gamma * k3, -gamma / 2], [0, 0, -gamma / 2, gamma * L]])
+    return Q, np.diag([0.5, gamma / 2, gamma / 2, gamma / 2])
+
+
+def decay_rate(gains: dict, u_max: float, gamma: float) -> float:
+    """λ_min(P^-1/2 Q(u) P^-1/2), minimised over u in [0, u_max] (V̇_quad <= -λ V)."""
+    worst = math.inf
+    for u in (0.0, u_max):                     # λ_min is concave in u, so the ends bound it
+        Q, P = quadratic_form(gains, u, gamma)
+        s = np.diag(1 / np.sqrt(np.diag(P)))
+        worst = min(worst, float(np.linalg.eigvalsh(s @ Q @ s)[0]))
+    return worst
+
+
+@dataclasses.dataclass(frozen=True)
+class RateConditions:
+    """The conditions R1-R3 for given gains, the chosen gamma and the decay rate.
+
+    Attributes
+    ----------
+    gains : dict
+    u_max : float
+    conditions : list of dict
+        ``name``, ``lhs``, ``rhs``, ``margin``, ``ok``.
+    gamma : float
+        Weight of V maximising the decay rate.
+    decay_rate : float
+        λ (1/s); V̇_quad <= -λ V on 0 <= u <= u_max.
+    """
+
+    gains: dict
+    u_max: float
+    conditions: list
+    gamma: float
+    decay_rate: float
+
+    @property
+    def ok(self) -> bool:
+        """True when all conditions hold."""
+        return all(c["ok"] for c in self.conditions)
+
+
+def rate_conditions(gains: dict, u_max: float, gamma: float | None = None) -> RateConditions:
+    """Evaluate R1-R3 at a weight gamma, and the decay rate there.
+
+    Parameters
+    ----------
+    gains : dict
+        ``k1, k2, k3, L`` (others ignored).
+    u_max : float
+        Largest surge speed, m/s.
+    gamma : float, optional
+        Weight of V; default 10 times the smallest admissible one,
+        u_max² / (4 k1 k2) (condition R2 only bounds gamma from below: for
+        k1, k2 > 0 some gamma always meets it).
+    """
+    k1, k2, k3, L = (float(gains[n]) for n in ("k1", "k2", "k3", "L"))
+    gamma_min = u_max ** 2 / (4 * k1 * k2) if k1 > 0 and k2 > 0 else math.inf
+    if gamma is None:
+        gamma = 10 * gamma_min if math.isfinite(gamma_min) else 1.0
+
+    def cond(name, lhs, rhs):
+        return {"name": name, "lhs": lhs, "rhs": rhs, "margin": lhs - rhs, "ok": lhs > rhs}
+    conds = [cond("(R1) k1 > 0", k1, 0.0),
+             cond("(R2) gamma > u_max^2 / (4 k1 k2)", float(gamma), gamma_min),
+             cond("(R3) 4 k3 L > 1", 4 * k3 * L, 1.0)]
+    return RateConditions(dict(k1=k1, k2=k2, k3=k3, L=L), u_max, conds, float(gamma),
+                          decay_rate(dict(k1=k1, k2=k2, k3=k3, L=L), u_max, gamma))
+
+
+# --------------------------------------------------------------------------------------------
+# Region of attraction under the rate limit
+# --------------------------------------------------------------------------------------------
+
+def _operating_point(vehicle, depth):
+    """Symbolic state at a constant-depth operating point as a function of ξ_phys = (e, θ, q, d~)."""
+    y = ca.SX.sym("y", 4)
+    x = ca.SX.zeros(12)
+    x[IX["z"]], x[IX["theta"]], x[IX["q"]], x[IX["u"]] = depth + y[0], y[1], y[2], vehicle["U0"]
+    return y, x
+
+
+#: Scales of (e, θ, q, d~) for the random points of :func:`region_of_attraction` (m, rad, rad/s, rad/s²).
+SAMPLE_SCALE = np.array([5.0, 0.5, 0.3, 0.1])
+#: Multiples of the smallest admissible gamma (condition R2) among which the region's gamma is chosen.
+GAMMA_FACTORS = (1.5, 3.0, 10.0, 30.0, 100.0)
+
+
+def _region_functions(vehicle, gains, gamma, depth):
+    f = rate_lyapunov_function(vehicle)
+    g = ca.DM([gains[n] for n in GAIN_NAMES])
+    y, x = _operating_point(vehicle, depth)
+    V, V_dot, _, x_m, x_m_dot = f(x, 0, y[3], 0, 0, g, gamma, ca.DM(constant(depth).table()))[:5]
+    return y, V, V_dot, x_m, x_m_dot
+
+
+def region_of_attraction(vehicle, gains: dict, gamma: float, rate: float, depth: float = 20.0,
+                         n_samples: int = 20000, n_starts: int = 12, seed: int = 1) -> dict:
+    """Largest sublevel set of V on which the commanded shifter speed stays below ``rate``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The controller's nominal model.
+    gains : dict
+        Gains of ``backstepping-ndo-rate`` (all six).
+    gamma : float
+        Weight of V.
+    rate : float
+        Shifter speed limit, m/s.
+    depth : float
+        Constant reference depth of the operating point, m.
+    n_samples : int
+        Random points (e, θ, q, d~), log-uniform in size up to :data:`SAMPLE_SCALE`.
+    n_starts : int
+        ipopt runs, started from the violating samples of smallest V.
+    seed : int
+
+    Returns
+    -------
+    dict
+        ``c`` = min V over the points where |ẋ_m_cmd| >= rate or x_m_cmd is outside the travel
+        (the smaller of the sampled minimum and ipopt's, ``c_sampled`` and ``c_optimised``),
+        ``binding`` (rate or travel) and ``argmin`` (e, θ, q, d~), ``step_m``: the largest
+        reference step (e = step, θ = q = d~ = 0) inside the set, ``vdot_max`` and
+        ``vdot_negative_fraction`` over the samples with 0 < V <= c.
+
+    Notes
+    -----
+    The minimum is searched, not certified: a local solver from many starts
+    gives an upper bound of the true minimum (an estimate of the region, not a
+    proof of it).
+    """
+    if not (math.isfinite(rate) and rate > 0):
+        raise InputError(f"--rate must be a positive shifter speed in m/s, got {rate:g}")
+    y, V, V_dot, x_m, x_m_dot = _region_functions(vehicle, gains, gamma, depth)
+    lo_t, hi_t = vehicle["x_m_min"], vehicle["x_m_max"]
+    mid, half = (hi_t + lo_t) / 2, (hi_t - lo_t) / 2
+    # violation >= 0 where the rate limit or the travel would act
+    viol = ca.fmax(x_m_dot ** 2 - rate ** 2, (x_m - mid) ** 2 - half ** 2)
+    fv = ca.Function("roa_eval", [y], [V, V_dot, viol]).map(n_samples)
+    rng = np.random.default_rng(seed)
+    dirs = rng.standard_normal((4, n_samples))
+    dirs /= np.linalg.norm(dirs, axis=0)
+    Y = dirs * SAMPLE_SCALE[:, None] * np.exp(rng.uniform(math.log(1e-3), 0.0, n_samples))
+    Vs, Vd, Vi = (np.array(a).ravel() for a in fv(Y))
+    bad = Vi >= 0
+    c_s = float(Vs[bad].min()) if bad.any() else math.inf
+    solver = ca.nlpsol("roa", "ipopt", {"x": y, "f": V, "g": viol}, _IPOPT)
+    c_o, arg = math.inf, None
+    for j in np.argsort(np.where(bad, Vs, np.inf))[:n_starts]:
+        if not bad[j]:
+            break
+        sol = solver(x0=Y[:, j], lbg=0.0, ubg=math.inf)
+        if solver.stats()["success"] and float(sol["f"]) < c_o:
+            c_o, arg = float(sol["f"]), np.array(sol["x"]).ravel()
+    if c_s < c_o:
+        arg = Y[:, int(np.argmin(np.where(bad, Vs, np.inf)))]
+    c = min(c_s, c_o)
+    binding = None
+    if arg is not None:
+        xm_fn = ca.Function("roa_xm", [y], [x_m, x_m_dot])
+        xm_v, xmd_v = (float(a) for a in xm_fn(arg))
+        binding = "travel" if abs(xm_v - mid) >= half * (1 - 1e-4) else "rate"
+    inside = (Vs > 0) & (Vs <= c)
+    fstep = ca.Function("roa_step", [y], [V])
+    lo, hi = 0.0, 100.0
+    for _ in range(60):                           # largest reference step inside the set
+        m = (lo + hi) / 2
+        lo, hi = (m, hi) if float(fstep([m, 0, 0, 0])) <= c else (lo, m)
+    return {"rate": rate, "depth": depth, "gamma": gamma, "c": c, "c_sampled": c_s, "c_optimised": c_o,
+            "binding": binding, "argmin": dict(zip(("e", "theta", "q", "d_tilde"), arg.tolist())) if arg is not None
+            else None, "step_m": lo, "n_samples": n_samples, "n_inside": int(inside.sum()),
+            "vdot_max": float(Vd[inside].max()) if inside.any() else None,
+            "vdot_negative_fraction": float(np.mean(Vd[inside] < 0)) if inside.any() else None}
+
+
+def best_region(vehicle, gains: dict, rate: float, u_max: float, **kw) -> dict:
+    """:func:`region_of_attraction` for the gamma among :data:`GAMMA_FACTORS` that admits the largest step."""
+    gmin = u_max ** 2 / (4 * gains["k1"] * gains["k2"])
+    regions = [region_of_attraction(vehicle, gains, f * gmin, rate, **kw) for f in GAMMA_FACTORS]
+    return max(regions, key=lambda r: r["step_m"])
+
+
+def check_rate_law(vehicle, gain_overrides: dict | None, rate: float, u_max: float) -> dict:
+    """Everything ``check-gains --controller backstepping-ndo-rate`` reports.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    gain_overrides : dict, optional
+        On top of the law's defaults.
+    rate : float
+        Shifter speed limit, m/s.
+    u_max : float
+        Largest surge speed of the conditions, m/s.
+
+    Returns
+    -------
+    dict
+        ``gains``, ``conditions`` (at the region's gamma), ``ok``, ``gamma``, ``decay_rate`` (1/s) and
+        ``region`` (:func:`best_region`; None when a condition fails).
+    """
+    vec = gain_vector(laws.RATE_LAW, dict(gain_overrides or {}))
+    gains = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)])))
+    rc = rate_conditions(gains, u_max)
+    region = None
+    if rc.ok:
+        region = best_region(vehicle, gains, rate, u_max)
+        rc = rate_conditions(gains, u_max, region["gamma"])
+    return {"controller": laws.RATE_LAW, "gains": gains, "u_max": u_max, "rate": rate, "conditions": rc.conditions,
+            "ok": rc.ok, "gamma": rc.gamma, "decay_rate": rc.decay_rate, "region": region}
