@@ -63,10 +63,11 @@ from ..errors import InputError
 from ..model import mechanisms
 from ..model.dynamics import IX
 from . import laws
+from .gains import GAIN_NAMES as _FAMILY_GAINS
+from .gains import N_GAINS, RATE_LAW, gain_vector
 from .reference import MAX_SEGMENTS, ROW, constant
-from .simulate import gain_vector
 
-GAIN_NAMES = laws.GAIN_NAMES[laws.RATE_LAW]
+GAIN_NAMES = _FAMILY_GAINS[RATE_LAW]
 _IPOPT = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10, "ipopt.max_iter": 300}
 
 
@@ -128,10 +129,10 @@ def rate_law_lyapunov(params: dict) -> RateLawLyapunov:
     gamma = ca.SX.sym("gamma")
     table = ca.SX.sym("table", MAX_SEGMENTS * ROW)
     k1, k2, k3, L = (g[i] for i in range(4))
-    gains = ca.vertcat(g, ca.SX.zeros(laws.N_GAINS - len(GAIN_NAMES)))
+    gains = ca.vertcat(g, ca.SX.zeros(N_GAINS - len(GAIN_NAMES)))
     q = x[IX["q"]]
-    xc = ca.vertcat(laws.ndo_state_for(d - d_tilde, q, L), ca.SX.zeros(laws.N_XC - 1))    # d_hat = d - d~ (eq. 14)
-    x_G, _, diag = laws.law(laws.RATE_LAW, x, xc, t, table, gains, ca.DM([1.0, 1.0]), params, 1e-12, 1)
+    xc = ca.vertcat(laws.ndo_state_for(d - d_tilde, q, L), ca.SX.zeros(laws.N_XC - 1))   # F_hat: d_hat = d - d~ (eq. 14)
+    x_G, _, diag = laws.law(RATE_LAW, x, xc, t, table, gains, ca.DM([1.0, 1.0]), params, 1e-12, 1)
     x_dot = laws.assumed_state_derivative(x)
     q_dot = diag["f_q"] + diag["g_q"] * x_G + d                                    # eq. 13
     x_dot[IX["q"]] = q_dot
@@ -377,12 +378,12 @@ def check_rate_law(vehicle, gain_overrides: dict | None, rate: float, u_max: flo
         ``gains``, ``conditions`` (at the region's gamma), ``ok``, ``gamma``, ``decay_rate`` (1/s) and
         ``region`` (:func:`best_region`; None when a condition fails).
     """
-    vec = gain_vector(laws.RATE_LAW, dict(gain_overrides or {}))
+    vec = gain_vector(RATE_LAW, dict(gain_overrides or {}))
     gains = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)])))
     rc = rate_conditions(gains, u_max)
     region = None
     if rc.ok:
         region = best_region(vehicle, gains, rate, u_max)
         rc = rate_conditions(gains, u_max, region["gamma"])
-    return {"controller": laws.RATE_LAW, "gains": gains, "u_max": u_max, "rate": rate, "conditions": rc.conditions,
+    return {"controller": RATE_LAW, "gains": gains, "u_max": u_max, "rate": rate, "conditions": rc.conditions,
             "ok": rc.ok, "gamma": rc.gamma, "decay_rate": rc.decay_rate, "region": region}
