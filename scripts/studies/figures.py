@@ -15,6 +15,7 @@ from .claims import evaluate_claims
 from .plots import plot_depth_response, plot_state_response
 from .report import results_dict, results_markdown
 from .scenarios import CONTROLLER_LABELS, Outcome, run_list
+from .shifter_study import SERIES_PNG, SPEED_PNG, plot_series, plot_speed_study, run_study, study_dict, study_markdown
 
 
 def run_metrics(result) -> dict:
@@ -143,6 +144,11 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
     files = make_figures(out, outcomes, vehicle)
     md = results_markdown(vehicle, outcomes, claims, quick)
     res = results_dict(vehicle, outcomes, claims, quick)
+    # The shifter-speed study (issue 10) comes after the reproduction and leaves its entries as they were.
+    study = run_study(vehicle, quick=quick)
+    files += [plot_speed_study(study, out / SPEED_PNG), plot_series(study, vehicle, out / SERIES_PNG)]
+    md = md + "\n" + "\n".join(study_markdown(study))
+    res["shifter_study"] = study_dict(study)
     atomic_write_text(out / "results.md", md)
     atomic_write_text(out / "results.json", json.dumps(res, indent=2, default=float) + "\n")
     files += [out / "results.md", out / "results.json"]

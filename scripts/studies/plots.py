@@ -22,7 +22,8 @@ _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", Tru
 CONTROLLER_STYLES = {"backstepping-ndo": dict(color="tab:blue", lw=1.6, zorder=4),
                      "backstepping": dict(color="tab:red", lw=1.3, ls="--", zorder=3),
                      "los-pid": dict(color="tab:green", lw=1.1, zorder=2),
-                     "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=2)}
+                     "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=2),
+                     "backstepping-ndo-rate": dict(color="tab:orange", lw=1.6, zorder=5)}
 #: Most points drawn per line (longer runs are thinned for drawing only).
 MAX_POINTS = 4000
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ...control import reference as reference_mod
-from ...control.gains import DEFAULT_GAINS, GAIN_NAMES, uncertainty_scales
+from ...control.gains import DEFAULT_GAINS, RATE_LAW, uncertainty_scales
 from ...model.parameters import default_vehicle_path
 from ..simulation.metrics import METRIC_NAMES
 from ..simulation.settings import SimSettings
@@ -46,9 +46,13 @@ def _source_name(vehicle):
     return str(vehicle.source)
 
 
+#: Gain families of the paper reproduction (the rate-aware law belongs to the shifter-speed study).
+PAPER_GAINS = {fam: g for fam, g in DEFAULT_GAINS.items() if fam != RATE_LAW}
+
+
 def _gains_text():
-    return "; ".join(f"{fam}: " + ", ".join(f"{k} = {v:g}" for k, v in DEFAULT_GAINS[fam].items())
-                     for fam in GAIN_NAMES)
+    return "; ".join(f"{fam}: " + ", ".join(f"{k} = {v:g}" for k, v in PAPER_GAINS[fam].items())
+                     for fam in PAPER_GAINS)
 
 
 def results_dict(vehicle, outcomes, claims, quick=False) -> dict:
@@ -83,7 +87,7 @@ def results_dict(vehicle, outcomes, claims, quick=False) -> dict:
             "choices": {"quick": quick, "dt_s": s0.dt, "substeps": s0.substeps,
                         "ideal_actuator": s0.ideal_actuator, "model_error": MODEL_ERROR,
                         "pitch_torque_nm": PITCH_TORQUE_NM, "constant_depths_m": [reference_mod.CONSTANT_DEPTH_M, SHALLOW_DEPTH_M],
-                        "gains": DEFAULT_GAINS,
+                        "gains": PAPER_GAINS,
                         "tolerances": {"overshoot_m": OVERSHOOT_TOL_M, "convergence_s": CONVERGENCE_PAPER_S,
                                        "convergence_tol_s": CONVERGENCE_TOL_S, "pitch_deg": PITCH_LIMIT_DEG,
                                        "roll_deg": ROLL_BOUND_DEG, "track_rms_m": TRACK_RMS_M,
