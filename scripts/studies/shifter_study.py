@@ -22,8 +22,6 @@ from __future__ import annotations
 import dataclasses
 import pathlib
 
-import numpy as np
-
 from ...control.gains import CONTROLLERS, DEFAULT_GAINS, RATE_LAW
 from ...control.reference import CONSTANT_DEPTH_M, composite, constant
 from ..simulation.batch import run_batch
