@@ -22,6 +22,8 @@ from auvdepth.model.dynamics import kinematics
 from auvdepth.scripts.simulation import metrics
 from auvdepth.scripts.simulation.batch import run_batch
 from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.studies.command_filtered import FilteredGains
+from auvdepth.scripts.studies.command_filtered import run as run_command_filtered
 from auvdepth.scripts.studies.gain_design import PROTOTYPE_GAINS, DesignSettings, design_gains, evaluate_candidates
 from auvdepth.scripts.studies.montecarlo import MonteCarloSpec, run_montecarlo
 
@@ -179,3 +181,10 @@ def test_design_gains_cli_output_is_a_gains_argument():
     r = subprocess.run([sys.executable, "-m", "auvdepth", "design-gains", "--rate", "fast"], capture_output=True,
                        text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_command_filtered_alternative_fails_the_dive_requirement(vehicle):
+    """Why it was not chosen (docs/rate_aware_law.md, section 5): too slow and too steep on the 20 m dive."""
+    m = run_command_filtered(vehicle, FilteredGains(), R.constant(20.0), 100.0, 0.05)
+    assert m["settling_time_s"] is None or m["settling_time_s"] > 55.0
+    assert m["max_abs_pitch_deg"] > 35.0
