@@ -28,7 +28,7 @@ from ..simulation.batch import run_batch
 from ..simulation.metrics import compute_metrics, rate_limited_fraction
 from ..simulation.settings import SimSettings
 from .claims import TRACK_RMS_M, _fmt, _verdict
-from .plots import CONTROLLER_STYLES, plt
+from .plots import CONTROLLER_STYLES, _save, plt
 
 #: Shifter speeds of the study, m/s (log-spaced, 0.01-0.5; 0.5 is the vehicle file's).
 SPEEDS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5)
@@ -154,15 +154,6 @@ def plot_series(study: ShifterStudy, vehicle, path) -> pathlib.Path:
     axes[2].set_xlabel("t [s]")
     return _save(fig, path, f"Composite reference with a {REAL_SPEED:g} m/s shifter: the paper's law "
                  f"limit-cycles on the rate limit, {RATE_LAW} does not")
-
-
-def _save(fig, path, title):
-    fig.suptitle(title)
-    fig.tight_layout()
-    path = pathlib.Path(path)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
 
 
 def study_dict(study: ShifterStudy) -> dict:
