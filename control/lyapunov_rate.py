@@ -378,6 +378,8 @@ def check_rate_law(vehicle, gain_overrides: dict | None, rate: float, u_max: flo
         ``gains``, ``conditions`` (at the region's gamma), ``ok``, ``gamma``, ``decay_rate`` (1/s) and
         ``region`` (:func:`best_region`; None when a condition fails).
     """
+    if not (math.isfinite(rate) and rate > 0):
+        raise InputError(f"--rate must be a positive shifter speed in m/s, got {rate:g}")
     vec = gain_vector(RATE_LAW, dict(gain_overrides or {}))
     gains = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)])))
     rc = rate_conditions(gains, u_max)

@@ -89,6 +89,9 @@ def run(args):
         plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
                             travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
     m = metrics.compute_metrics(result)
+    if not s.ideal_actuator and s.decimate == 1:         # one row per step: the limit-cycle measure of issue 10
+        rate = vehicle["x_m_rate_max"] if s.x_m_rate_max is None else s.x_m_rate_max
+        m["rate_limited_fraction_after_150s"] = metrics.rate_limited_fraction(result, rate, 150.0)
     msg = result.failure_message()
     if args.json:
         emit_json({"scenario": ref.name, "controller": s.controller, "vehicle": vehicle.name, "dt_s": s.dt,

@@ -86,3 +86,6 @@ def test_check_gains_cli_rate_law():
     r = subprocess.run([sys.executable, "-m", "auvdepth", "check-gains", "--controller", "backstepping-ndo-rate",
                         "--variant", "corrected"], capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    r = subprocess.run([sys.executable, "-m", "auvdepth", "check-gains", "--controller", "backstepping-ndo-rate",
+                        "--rate", "-1"], capture_output=True, text=True)
+    assert r.returncode == 2 and "--rate" in r.stderr and len(r.stderr.strip().splitlines()) == 1

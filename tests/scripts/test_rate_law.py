@@ -188,3 +188,12 @@ def test_command_filtered_alternative_fails_the_dive_requirement(vehicle):
     m = run_command_filtered(vehicle, FilteredGains(), R.constant(20.0), 100.0, 0.05)
     assert m["settling_time_s"] is None or m["settling_time_s"] > 55.0
     assert m["max_abs_pitch_deg"] > 35.0
+
+
+def test_sim_json_reports_the_rate_limited_fraction(tmp_path):
+    """The limit-cycle measure of the requirements comes out of `auvdepth sim --json` too."""
+    r = subprocess.run([sys.executable, "-m", "auvdepth", "sim", "composite", "--rate", "0.05", "--json", "--no-plot",
+                        "--out", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    frac = json.loads(r.stdout)["extra_metrics"]["rate_limited_fraction_after_150s"]
+    assert frac > 0.5                              # the paper's law on a 0.05 m/s shifter: a limit cycle
