@@ -12,20 +12,28 @@ import numpy as np
 
 from ..errors import InputError
 
-CONTROLLERS = ("backstepping-ndo", "backstepping", "los-pid", "pid", "backstepping-ndo-rate")
+CONTROLLERS = ("backstepping-ndo", "backstepping", "los-smc", "los-pid", "pid", "backstepping-ndo-u",
+               "backstepping-ndo-rate")
 #: The rate-aware law for a real (slow) shifter, issue 10 (its own gain family).
 RATE_LAW = "backstepping-ndo-rate"
+#: Controllers for studies, not for the paper's figures: backstepping-ndo-u is eq. 18b with the measured
+#: surge speed u in place of U0 (the paper chose U0 "for a smoother signal"), floored at U_FLOOR_FRAC U0
+#: so that theta_d stays finite from rest; the rate-aware law has the shifter-speed study.
+STUDY_VARIANTS = ("backstepping-ndo-u", RATE_LAW)
+U_FLOOR_FRAC = 0.25
 #: Gains per law family, in gain-vector order (the vector has N_GAINS slots).
 GAIN_NAMES = {
     "backstepping": ("k1", "k2", "k3", "L", "U0"),
+    "los-smc": ("lambda", "K", "Phi", "lookahead", "theta_max"),     # auvdepth.control.los_smc
     "los-pid": ("Kp", "Ki", "Kd", "lookahead", "theta_max"),
     "pid": ("Kz", "Kzi", "Kzd", "Kp", "Ki", "Kd", "theta_max"),
     RATE_LAW: ("k1", "k2", "k3", "L", "theta_max", "u_min"),
 }
 #: Paper's gains (Section 4) and the baseline tuning recorded by ``auvdepth tune``
-#: (grid search on the constant 20 m case, see auvdepth.control.tuning and the README).
+#: (grid search on the constant 20 m case, see auvdepth.scripts.studies.tuning and the README).
 DEFAULT_GAINS = {
     "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
+    "los-smc": {"lambda": 0.5, "K": 1.0, "Phi": 1.0, "lookahead": 2.0, "theta_max": 1.2},
     "los-pid": {"Kp": 0.48, "Ki": 0.16, "Kd": 0.1, "lookahead": 2.0, "theta_max": 1.2},
     "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.12, "Ki": 0.04, "Kd": 0.05, "theta_max": 1.1},
     # Designed for real shifters of 2-5 cm/s: `auvdepth design-gains --rate 0.02,0.05` (seed 1; the search

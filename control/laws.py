@@ -1,4 +1,4 @@
-"""Depth control laws as CasADi expressions: NDO + backstepping (eqs. 14-26) and two baselines.
+"""Depth control laws as CasADi expressions: NDO + backstepping (eqs. 14-26) and three baselines.
 
 Every law maps the measured 6-DOF state, the controller state, the time and
 the reference table to a desired centre-of-gravity position ``x_G`` (the
@@ -20,8 +20,9 @@ from __future__ import annotations
 import casadi as ca
 
 from ..model.dynamics import IX, kinematics
+from . import los_smc
 from .depth_plane import depth_plane_terms
-from .gains import RATE_LAW, check_controller, family
+from .gains import RATE_LAW, U_FLOOR_FRAC, check_controller, family
 from .reference import reference_expressions
 
 #: Controller state ``xc`` layout: the NDO state F_hat (eq. 14), the applied counterweight
@@ -139,17 +140,28 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
         diag.update(terms)
         return x_G, ca.vertcat(0, 0), diag
     if fam == "backstepping":
-        return _backstepping(x, xc, t, e, z_d_dot, f_q, g_q, gains, use_ndo, diag)
+        return _backstepping(x, xc, t, e, z_d_dot, f_q, g_q, gains, use_ndo, diag,
+                             measured_speed=controller == "backstepping-ndo-u")
+    if fam == "los-smc":                                            # the paper's comparison (reconstruction)
+        s = ca.vertcat(x, t)
+        x_G, smc = los_smc.los_smc_x_G(x, e, s, ca.vertcat(assumed_state_derivative(x), 1), f_q, g_q, gains)
+        diag.update(smc)
+        return x_G, ca.vertcat(0, 0), diag
     return _baseline(fam, x, xc, e, z_d_dot, gains, diag)
 
 
-def _backstepping(x, xc, t, e, z_d_dot, f_q, g_q, gains, use_ndo, diag):
-    """NDO + backstepping (eqs. 14, 16-26); arguments as computed in :func:`law`."""
+def _backstepping(x, xc, t, e, z_d_dot, f_q, g_q, gains, use_ndo, diag, measured_speed=False):
+    """NDO + backstepping (eqs. 14, 16-26); arguments as computed in :func:`law`.
+
+    ``measured_speed``: eq. 18b with the measured u (floored at U_FLOOR_FRAC U0) instead of U0, the
+    ``backstepping-ndo-u`` study variant.
+    """
     th, u, q = x[IX["theta"]], x[IX["u"]], x[IX["q"]]
     k1, k2, k3, L, U0 = (gains[i] for i in range(5))
     s = ca.vertcat(x, t)
     s_dot = ca.vertcat(assumed_state_derivative(x), 1)
-    theta_d = (k1 * e - z_d_dot) / U0                           # eq. 18b
+    speed = ca.fmax(u, U_FLOOR_FRAC * U0) if measured_speed else U0
+    theta_d = (k1 * e - z_d_dot) / speed                        # eq. 18b (U0; u for the variant)
     alpha = th - theta_d                                        # eq. 18a
     theta_d_dot = ca.jtimes(theta_d, s, s_dot)                  # by AD along the model
     q_d = -k2 * alpha + theta_d_dot + u * e                     # eq. 22b (theta_d_dot, seed-notes)

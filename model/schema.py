@@ -10,7 +10,7 @@ from __future__ import annotations
 SCHEMA: dict[str, tuple[str, ...]] = {
     "environment": ("rho", "g"),
     "rigid_body": ("m_h", "l_hx", "l_hy", "l_hz", "m_m", "I_xx", "I_yy", "I_zz"),
-    "counterweight": ("x_m_min", "x_m_max", "x_m_rate_max"),
+    "counterweight": ("x_m_min", "x_m_max", "x_m_rate_max", "counterweight_inertia"),
     "ballast": ("V_fix", "l_fix", "S_c", "l_c", "x_p"),
     "drag": ("X_uu", "Y_vv", "Z_ww", "Y_rr", "Z_qq", "M_ww", "N_vv", "M_qq", "N_rr", "K_pp"),
     "added_mass": ("X_udot", "Y_vdot", "Z_wdot", "Y_rdot", "Z_qdot", "M_wdot", "N_vdot",

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from ...control import closed_loop, laws
-from ...control.gains import RATE_LAW, check_controller, gain_index, gain_vector, has_ndo, run_gains
+from ...control.gains import check_controller, gain_index, gain_vector, has_ndo, run_gains
 from ...control.reference import Reference
 from ...errors import InputError, finite_number, positive_int, positive_seconds
 from ...model.dynamics import STATE_NAMES
@@ -99,7 +99,7 @@ class SimSettings:
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"--{name.replace('_', '-')} must be a positive factor, got {v:g}")
         gains = gain_vector(self.controller, self.gains)             # names and values
-        if self.controller in ("backstepping-ndo", RATE_LAW):
+        if has_ndo(self.controller) and self.controller != "backstepping":   # laws with the NDO
             L = gains[gain_index(self.controller, "L")]
             if L * self.dt >= 1.0:
                 raise InputError(f"the NDO gain L = {L:g} with a control period dt = {self.dt:g} s gives L dt = "

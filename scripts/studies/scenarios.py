@@ -1,8 +1,8 @@
 """The paper's experiments (Fig. 5-10) as plain data: the scenarios and the list of runs.
 
 ``auvdepth figures`` (:func:`reproduce`) runs every case of :func:`run_list`
-through the generated C (:func:`auvdepth.codegen.runner.simulate`), computes
-the metrics of :mod:`auvdepth.control.metrics`, draws one PNG per paper figure
+through the generated C (:func:`auvdepth.scripts.simulation.simulate.simulate`), computes
+the metrics of :mod:`auvdepth.scripts.simulation.metrics`, draws one PNG per paper figure
 (depth response: Fig. 5, 7, 9; state response: Fig. 6, 8, 10) and writes
 ``results.md`` and ``results.json`` with one row per run and, next to them,
 the paper's claims with a verdict computed from the numbers
@@ -32,17 +32,21 @@ from __future__ import annotations
 
 import dataclasses
 
+from ...control import los_smc
 from ...control import reference as reference_mod
-from ...control.gains import CONTROLLERS, RATE_LAW, family, uncertainty_scales
+from ...control.gains import CONTROLLERS, STUDY_VARIANTS, family, uncertainty_scales
 from ..simulation.settings import SimSettings
 
 #: Controllers of every figure: the proposed law with and without the NDO, then the baselines.
-FIGURE_CONTROLLERS = tuple(c for c in CONTROLLERS if c != RATE_LAW)   # the paper reproduction
-BASELINES = ("los-pid", "pid")
+FIGURE_CONTROLLERS = tuple(c for c in CONTROLLERS if c not in STUDY_VARIANTS)
+BASELINES = ("los-smc", "los-pid", "pid")
+#: The paper's comparison controller (Tran et al. 2019), reconstructed: the "faster" claim is scored against it.
+COMPARISON = "los-smc"
 PROPOSED = ("backstepping-ndo", "backstepping")
 CONTROLLER_LABELS = {"backstepping-ndo": "backstepping + NDO (proposed)",
                      "backstepping": "backstepping without NDO",
-                     "los-pid": "LOS + PID (baseline, Tran et al. 2019 style)",
+                     "los-smc": los_smc.LABEL,
+                     "los-pid": "LOS + PID (baseline, this project's reconstruction)",
                      "pid": "cascaded PID (baseline)"}
 
 #: Model error of Fig. 9-10: the controller's f_q x (1 + F), g_q x (1 - F).
@@ -159,7 +163,7 @@ class Outcome:
     run : Run
     result : SimResult
     metrics : dict
-        :data:`auvdepth.control.metrics.METRIC_NAMES` plus ``surge_90_s`` (time u
+        :data:`auvdepth.scripts.simulation.metrics.METRIC_NAMES` plus ``surge_90_s`` (time u
         first reaches 90 % of its final value, s) and ``failure`` (text or None).
     """
 
