@@ -74,10 +74,83 @@ def claims_table(results: dict) -> str:
     return "\n".join(lines)
 
 
+#: Shifter speeds of the README's study table (a subset of the study's), m/s.
+README_SPEEDS = (0.01, 0.02, 0.05, 0.1, 0.5)
+#: The rate-aware law on the command line.
+RATE_SIM = ("--controller", "backstepping-ndo-rate")
+
+
+def shifter_table(results: dict) -> str:
+    """The README's shifter-speed table (composite), from the study in ``results.json``."""
+    rows = results["shifter_study"]["rows"]
+    lines = ["| controller | " + " | ".join(f"{r:g} m/s" for r in README_SPEEDS) + " |",
+             "|---|" + "---|" * len(README_SPEEDS)]
+    for c in dict.fromkeys(r["controller"] for r in rows):
+        cells = []
+        for speed in README_SPEEDS:
+            r = next(x for x in rows if x["scenario"] == "composite" and x["controller"] == c and x["rate_m_s"] == speed)
+            cells.append("stopped" if r["failure"] else
+                         f"{r['rms_error_m']:.2g} / {r['max_abs_error_m']:.2g} m ({100 * r['rate_limited_fraction']:.0f} %)")
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _sim(out_dir, *args) -> dict:
+    return command_json(["sim", *args, *RATE_SIM, "--no-plot", "--out", str(out_dir)])
+
+
+def rate_requirements_table(out_dir) -> str:
+    """The README's table of issue 10's requirements, each measured by its command."""
+    c05, c02 = (_sim(out_dir, "composite", "--rate", r) for r in ("0.05", "0.02"))
+    dive = _sim(out_dir, "constant", "--rate", "0.05")
+    ndo = {k: [_sim(out_dir, "uncertain", "--rate", "0.05", *extra, *no)["metrics"]["steady_state_error_m"]
+               for no in ((), ("--gains", "L=0"))]
+           for k, extra in (("unc", ("--uncertainty", "0.35")), ("torque", ("--pitch-torque", "1")))}
+    mc = command_json(["montecarlo", "-n", "1000", *RATE_SIM, "--rate", "0.05", "--no-progress", "--out", str(out_dir)])
+    m05, m02, md = c05["metrics"], c02["metrics"], dive["metrics"]
+    frac = [d["extra_metrics"]["rate_limited_fraction_after_150s"] for d in (c05, c02)]
+    sim = "`auvdepth sim composite --controller backstepping-ndo-rate --rate 0.05 --json`"
+
+    def ratio(pair):
+        return f"{1000 * abs(pair[0]):.1f} mm with, {1000 * abs(pair[1]):.0f} mm without ({abs(pair[1] / pair[0]):.0f}x)"
+    q = mc["rms_error_m"]
+    lines = ["| requirement | measured | command |", "|---|---|---|",
+             f"| 0.05 m/s: RMS ≤ 0.07 m, max \\|e\\| ≤ 0.4 m | {m05['rms_error_m']:.4f} m, {m05['max_abs_error_m']:.3f} m | {sim} |",
+             f"| 0.02 m/s: RMS ≤ 0.10 m, max \\|e\\| ≤ 0.75 m | {m02['rms_error_m']:.4f} m, {m02['max_abs_error_m']:.3f} m | "
+             f"same with `--rate 0.02` |",
+             f"| no limit cycle: at the rate limit < 1 % of the steps for t ≥ 150 s | {100 * frac[0]:.2g} % at 0.05, "
+             f"{100 * frac[1]:.2g} % at 0.02 m/s | the same commands (`extra_metrics.rate_limited_fraction_after_150s`) |",
+             f"| 20 m dive at 0.05 m/s: settles ≤ 55 s, overshoot ≤ 0.1 m, pitch ≤ 35° | {md['settling_time_s']:.1f} s, "
+             f"{1000 * md['overshoot_m']:.1f} mm (a steady offset, see the docs), {md['max_abs_pitch_deg']:.1f}° | "
+             "`auvdepth sim constant --controller backstepping-ndo-rate --rate 0.05 --json` |",
+             f"| NDO at 0.05 m/s: steady-state error ≥ 10× smaller with it, `--uncertainty 0.35` | {ratio(ndo['unc'])} | "
+             "`auvdepth sim uncertain --controller backstepping-ndo-rate --rate 0.05 --uncertainty 0.35 --json`, "
+             "and with `--gains L=0` |",
+             f"| the same under a 1 N m pitch torque | {ratio(ndo['torque'])} | same with `--pitch-torque 1` instead of "
+             "`--uncertainty 0.35` |",
+             f"| Monte Carlo: 0 failures, p95 RMS ≤ 0.1 m | {mc['completed']} of {mc['runs']} completed; RMS p50 "
+             f"{q['p50']:.4f}, p95 {q['p95']:.4f}, max {q['max']:.4f} m; max \\|e\\| p95 {mc['max_abs_error_m']['p95']:.3f} m; "
+             f"pitch max {mc['max_abs_pitch_deg']['max']:.1f}° | "
+             "`auvdepth montecarlo -n 1000 --controller backstepping-ndo-rate --rate 0.05` |"]
+    return "\n".join(lines)
+
+
+def rate_region_table() -> str:
+    """The README's region-of-attraction table of the rate-aware law (check-gains)."""
+    lines = ["| shifter [m/s] | c | largest reference step inside {V ≤ c} | V̇ < 0 at the samples |", "|---|---|---|---|"]
+    for rate in ("0.5", "0.05", "0.02"):
+        d = command_json(["check-gains", *RATE_SIM, "--rate", rate])
+        r = d["region"]
+        lines.append(f"| {rate} | {r['c']:.3g} | {100 * r['step_m']:.2g} cm | {100 * r['vdot_negative_fraction']:.0f} % |")
+    return "\n".join(lines)
+
+
 def render_blocks(out_dir) -> dict:
     """Every generated block by name."""
+    results = json.loads(RESULTS_JSON.read_text())
     return {"check-gains": check_gains_table(), "montecarlo": montecarlo_table(out_dir),
-            "claims": claims_table(json.loads(RESULTS_JSON.read_text()))}
+            "claims": claims_table(results), "shifter-study": shifter_table(results),
+            "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table()}
 
 
 def block_pattern(name: str) -> re.Pattern:
