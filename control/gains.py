@@ -38,7 +38,7 @@ DEFAULT_GAINS = {
     "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.12, "Ki": 0.04, "Kd": 0.05, "theta_max": 1.1},
     # Designed for real shifters of 2-5 cm/s: `auvdepth design-gains --rate 0.02,0.05` (seed 1; the search
     # starts from the prototype set of issue 10, gain_design.PROTOTYPE_GAINS). L and u_min are not designed.
-    RATE_LAW: {"k1": 0.424, "k2": 0.1623, "k3": 3.411, "L": 5.0, "theta_max": 0.5711, "u_min": 0.5},
+    RATE_LAW: {"k1": 0.4299, "k2": 0.1154, "k3": 2.961, "L": 5.0, "theta_max": 0.5707, "u_min": 0.5},
 }
 #: Baseline gains that may be zero (a term switched off); all others must be > 0.
 GAINS_ZERO_OK = frozenset({"Ki", "Kzi", "Kzd", "Kd"})

@@ -68,8 +68,8 @@ class DesignSettings:
     """
 
     rates: tuple = (0.05,)
-    generations: int = 10
-    population: int = 16
+    generations: int = 14
+    population: int = 20
     elite: int = 4
     n_montecarlo: int = 6
     seed: int = 1
