@@ -36,8 +36,10 @@ DEFAULT_GAINS = {
     "los-smc": {"lambda": 0.5, "K": 1.0, "Phi": 1.0, "lookahead": 2.0, "theta_max": 1.2},
     "los-pid": {"Kp": 0.48, "Ki": 0.16, "Kd": 0.1, "lookahead": 2.0, "theta_max": 1.2},
     "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.12, "Ki": 0.04, "Kd": 0.05, "theta_max": 1.1},
-    # Designed for real shifters of 2-5 cm/s: `auvdepth design-gains --rate 0.02,0.05` (seed 1; the search
-    # starts from the prototype set of issue 10, gain_design.PROTOTYPE_GAINS). L and u_min are not designed.
+    # Designed for real shifters of 2-5 cm/s: `auvdepth design-gains --rate 0.02,0.05` (seed 1, commit a7d2d01; the
+    # search starts from the prototype set of issue 10, gain_design.PROTOTYPE_GAINS). L and u_min are not designed.
+    # The Monte Carlo subset of the cost changed with issue 15's per-run streams; rerun now, the local search
+    # ends at a set of higher cost than these (docs/rate_aware_law.md, section 3).
     RATE_LAW: {"k1": 0.4299, "k2": 0.1154, "k3": 2.961, "L": 5.0, "theta_max": 0.5707, "u_min": 0.5},
 }
 #: Baseline gains that may be zero (a term switched off); all others must be > 0.
