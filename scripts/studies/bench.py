@@ -11,7 +11,13 @@
 4. a batch of runs over all cores (:func:`auvdepth.scripts.simulation.batch.run_batch`,
    Monte-Carlo-like: model-error factors drawn per run), scalar, then
 5. the same batch in SIMD lanes (:mod:`auvdepth.codegen.simd`), when the CPU
-   has AVX2: ``simd_speedup`` is its steps per second over the scalar batch's.
+   has AVX2: ``simd_speedup`` is its steps per second over the scalar batch's,
+6. the Monte Carlo study (:func:`~auvdepth.scripts.studies.montecarlo.run_montecarlo`)
+   of the same number of runs without (scalar driver) and with the ``realistic``
+   environment (sensors, 20 Hz control, actuators, current; the environment
+   driver is scalar), one after the other: the environment's cost as the ratio
+   of their CPU times, all threads (target at most 1.5x), and of their wall
+   times; with SIMD lanes, the plain study in lanes too.
 
 Targets the project reports against (they are not asserted anywhere): the
 whole run at least 40x faster per step than the interpreted loop, at most
@@ -31,21 +37,25 @@ import numpy as np
 from ...codegen.library import compiled_step, default_threads, simd_supported
 from ...codegen.simd import DEFAULT_LANES, lane_isa
 from ...control.closed_loop import FAIL_INDEX, N_REF, OPT_NAMES, closed_loop_step, controller_outputs
+from ...control.environment_loop import environment_functions
 from ...control.gains import N_GAINS
 from ...control.laws import N_XC
 from ...control.reference import PRESET_T_FINAL, composite
 from ...errors import InputError, positive_int
 from ...model.parameters import Vehicle
 from ..simulation.batch import run_batch
+from ..simulation.environment import load_environment
 from ..simulation.settings import SimSettings, step_inputs
 from ..simulation.simulate import simulate
 from .bench_cluster import measure_cluster
+from .montecarlo import MonteCarloSpec, run_montecarlo
 
 __all__ = ["run_bench", "cpu_description", "instruction_counts", "TARGETS"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
-           "batch_1000_runs_s_max_on_2_cores": 10.0, "simd_speedup_min": 2.5}
+           "batch_1000_runs_s_max_on_2_cores": 10.0, "simd_speedup_min": 2.5,
+           "environment_montecarlo_ratio_max": 1.5}
 #: Wall time the default batch is sized to stay under, s.
 DEFAULT_BATCH_BUDGET_S = 20.0
 DEFAULT_BATCH_RUNS = 1000
@@ -68,7 +78,9 @@ def instruction_counts(vehicle: Vehicle, controller: str = "backstepping-ndo") -
         plant parameters are a runtime input), ``step_baked_plant`` (the same
         step with the nominal plant parameters substituted and simplified,
         i.e. what constant folding could save), ``controller_only`` (the
-        law, actuator and NDO update, without the plant's RK4).
+        law, actuator and NDO update, without the plant's RK4); ``env_plant_step`` and
+        ``env_controller``: the two functions of the environment loop (the plant step with the
+        shifter, propeller, current and diagnostics; the law, run once a control period).
     """
     f = closed_loop_step(vehicle, controller)
     sym = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
@@ -82,8 +94,10 @@ def instruction_counts(vehicle: Vehicle, controller: str = "backstepping-ndo") -
     unc, opts = ca.SX.sym("unc", 2), ca.SX.sym("opts", len(OPT_NAMES))
     x_m, xc_next, diag = controller_outputs(controller, x, xc, t, ref, g, unc, opts, vehicle.params)
     ctrl = ca.Function("ctrl", [x, xc, t, ref, g, unc, opts], [ca.cse(ca.vertcat(x_m, xc_next, *diag.values()))])
+    env_ctrl, env_plant = environment_functions(vehicle, controller)
     return {"step_runtime_plant": f.n_instructions(), "step_baked_plant": baked.n_instructions(),
-            "controller_only": ctrl.n_instructions()}
+            "controller_only": ctrl.n_instructions(), "env_plant_step": env_plant.n_instructions(),
+            "env_controller": env_ctrl.n_instructions()}
 
 
 def cpu_description() -> str:
@@ -122,9 +136,33 @@ def _generated_python_loop(cs, inp, n_steps, dt):
     return len(ts)
 
 
+def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
+    """The Monte Carlo study of ``runs`` runs without, then with, the realistic environment: CPU and wall times."""
+    spec = MonteCarloSpec(n=runs, seed=seed)
+    env = dataclasses.replace(settings, environment=load_environment("realistic"))
+    for s in (settings, env):                                      # compile (or cache hit) untimed
+        run_montecarlo(vehicle, ref, dataclasses.replace(s, t_final=1.0), dataclasses.replace(spec, n=2))
+    wall, cpu = [], []
+    studies = [(settings, False), (env, None)] + ([(settings, True)] if simd_supported() else [])
+    for s, simd in studies:
+        start, start_cpu = time.perf_counter(), time.process_time()
+        run_montecarlo(vehicle, ref, s, spec, simd=simd)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    # The cost is the CPU time of all the batch's threads: on a shared machine the wall time also
+    # counts what the other jobs take, which changes from one study to the next.
+    out = {"montecarlo_runs": runs, "montecarlo_s": wall[0], "montecarlo_env_s": wall[1],
+           "montecarlo_cpu_s": cpu[0], "montecarlo_env_cpu_s": cpu[1], "montecarlo_env_ratio": cpu[1] / cpu[0],
+           "montecarlo_env_wall_ratio": wall[1] / wall[0]}
+    if len(cpu) > 2:
+        out.update(montecarlo_simd_cpu_s=cpu[2], montecarlo_env_vs_simd_ratio=cpu[1] / cpu[2])
+    return out
+
+
 def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs: int | None = None,
               n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
-              batch_decimate: int = 100, seed: int = 0, cluster_workers: int | None = 2) -> dict:
+              batch_decimate: int = 100, seed: int = 0, cluster_workers: int | None = 2,
+              environment_montecarlo: bool = True) -> dict:
     """Measure the four closed-loop paths side by side.
 
     Parameters
@@ -149,6 +187,9 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     cluster_workers : int or None
         Run the same batch right after on a Dask LocalCluster of this many workers
         (:func:`.bench_cluster.measure_cluster`); None, or dask missing, skips it.
+    environment_montecarlo : bool
+        Also time the Monte Carlo study with and without the ``realistic``
+        environment (``montecarlo_s``, ``montecarlo_env_s``, ``montecarlo_env_ratio``).
 
     Returns
     -------
@@ -212,8 +253,9 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     simd = _simd_batch(vehicle, ref, settings, unc, batch_decimate, threads, batch, batch_wall) \
         if simd_supported() else {}
     cluster = measure_cluster(vehicle, ref, settings, unc, batch_decimate, cluster_workers) if cluster_workers else None
+    mc = _montecarlo_pair(vehicle, ref, settings, batch_runs, seed) if environment_montecarlo else {}
 
-    return {**(cluster or {}),
+    return {**(cluster or {}), **mc,
         "interpreted_step_us": interpreted_us,
         "generated_step_us": generated_us,
         "whole_run_step_us": whole_us,

@@ -29,7 +29,7 @@ from ...control.reference import Reference
 from ...model.parameters import Vehicle
 from ...model.schema import PARAM_NAMES
 from ..simulation.batch import run_batch
-from .plants import PERTURBED, MonteCarloSpec, draw_samples, run_rng
+from .plants import PERTURBED, MonteCarloSpec, draw_samples, draw_sensor_samples, run_rng
 from .sweep_spec import METRICS, with_axes
 
 #: Columns every run has after the axis and sampled values.
@@ -160,8 +160,13 @@ def run_chunk(job: StudyJob, chunk: Chunk) -> dict:
     drawn = _sampled(job, plants)
     settings = [with_axes(base, row) for row in drawn] if job.sample else [base] * len(plants)
     d = np.array([[s.pitch_torque, s.buoyancy_offset + r] for s, r in zip(settings, dist[:, 1])])
+    sensors = None
+    if base.environment is not None:        # run r: the noise streams (seed, r) and its own sensors
+        runs = chunk.cell * job.plants.n + plants
+        settings = [dataclasses.replace(s, seed=job.plants.seed, run_index=int(r)) for s, r in zip(settings, runs)]
+        sensors = draw_sensor_samples(base.environment, job.plants, plants)
     b = run_batch(job.vehicle, job.ref, settings, x0=X0, p=P, dist=d, decimate=job.decimate,
-                  stats_from=job.transient_s, n_threads=job.n_threads, **job.batch_options)
+                  stats_from=job.transient_s, n_threads=job.n_threads, sensors=sensors, **job.batch_options)
     ok = b.fail_code == 0
     nan = np.where(ok, 1.0, np.nan)
     metrics = [b.stat("e", "rms") * nan, b.stat("e", "absmax") * nan,

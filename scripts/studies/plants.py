@@ -13,6 +13,13 @@ Each run draws, from its own generator seeded by (seed, run index)
 - the initial state: depth in [0, x0_depth_max_m], pitch within
   +-x0_pitch_deg, surge speed in [0, x0_speed_max_ms];
 
+- with an environment (``--environment``), from stream 2 of the run's
+  generator: each sensor channel's bias as the file's x bias_scale xi, its
+  noise sigma as the file's x (1 + noise_spread xi), each component of the
+  mean current as the file's + current_spread_m_s xi
+  (:func:`draw_sensor_samples`); the run's sensor noise and current
+  fluctuations are the streams (seed, run) of :mod:`auvdepth.codegen.noise`;
+
 where xi is uniform on [-1, 1] (or standard normal, clipped to +-3, with
 ``distribution="normal"``).
 """
@@ -28,6 +35,7 @@ from ...errors import InputError
 from ...model import mechanisms
 from ...model.dynamics import mass_matrix_min_eigenvalue
 from ...model.schema import PARAM_NAMES, SCHEMA
+from ..simulation.env_inputs import SensorOverrides, channel_values
 
 #: Most runs of one study (the sample matrices alone take ~0.5 kB a run).
 MAX_RUNS = 100_000
@@ -63,6 +71,12 @@ class MonteCarloSpec:
         Initial pitch drawn in +-this, deg.
     x0_speed_max_ms : float
         Initial surge speed drawn in [0, this], m/s.
+    bias_scale : float
+        With an environment: each channel's bias is the file's times this xi.
+    noise_spread : float
+        With an environment: each channel's noise sigma is the file's times (1 + this xi).
+    current_spread_m_s : float
+        With an environment: each mean current component is the file's plus this xi, m/s.
     """
 
     n: int = 500
@@ -76,6 +90,9 @@ class MonteCarloSpec:
     x0_depth_max_m: float = 2.0
     x0_pitch_deg: float = 5.0
     x0_speed_max_ms: float = 0.5
+    bias_scale: float = 1.0
+    noise_spread: float = 0.5
+    current_spread_m_s: float = 0.1
 
     def validate(self) -> None:
         """Raise :class:`InputError` for a spec no run can use."""
@@ -87,11 +104,12 @@ class MonteCarloSpec:
             raise InputError(f"--x0-pitch-deg {self.x0_pitch_deg:g} must be below 90 deg")
         if self.distribution not in ("uniform", "normal"):
             raise InputError(f"--distribution must be uniform or normal, got {self.distribution!r}")
-        for name in ("hydro_spread", "inertia_spread", "mass_spread"):
+        for name in ("hydro_spread", "inertia_spread", "mass_spread", "noise_spread"):
             v = getattr(self, name)
             if not (math.isfinite(v) and 0 <= v < 1):
                 raise InputError(f"--{name.replace('_', '-')} {v:g} must be a fraction in [0, 1)")
-        for name in ("cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m", "x0_pitch_deg", "x0_speed_max_ms"):
+        for name in ("cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m", "x0_pitch_deg", "x0_speed_max_ms",
+                     "bias_scale", "current_spread_m_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"--{name.replace('_', '-')} {v:g} must be a non-negative number")
@@ -181,3 +199,29 @@ def draw_samples(vehicle, spec: MonteCarloSpec, runs=None):
         raise InputError(f"{len(bad)} of {n} perturbed plants have a mass matrix that is not positive definite "
                          f"(first: run {bad[0]}); reduce --inertia-spread, --mass-spread or --cg-spread-m")
     return P, dist, X0
+
+
+def draw_sensor_samples(env, spec: MonteCarloSpec, runs) -> list:
+    """Per-run sensor biases, noise levels and mean currents (stream 2 of each run's generator).
+
+    Parameters
+    ----------
+    env : Environment
+    spec : MonteCarloSpec
+    runs : iterable of int
+        Run (plant) indices.
+
+    Returns
+    -------
+    list of SensorOverrides
+    """
+    sigma, bias, _ = channel_values(env)
+    out = []
+    for run in runs:
+        rng = run_rng(spec.seed, int(run), stream=2)
+        xi = _xi(rng, spec, 2 * len(sigma) + 3)
+        b = np.array(bias) * spec.bias_scale * xi[:len(sigma)]
+        sd = np.array(sigma) * (1 + spec.noise_spread * xi[len(sigma):2 * len(sigma)])
+        c = np.array(env.current["velocity_m_s"]) + spec.current_spread_m_s * xi[2 * len(sigma):]
+        out.append(SensorOverrides(bias=tuple(b.tolist()), sigma=tuple(sd.tolist()), current=tuple(c.tolist())))
+    return out
