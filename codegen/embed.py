@@ -40,7 +40,7 @@ import casadi as ca
 
 from .. import __version__
 from ..control import closed_loop
-from ..control.gains import EMBEDDABLE, N_GAINS, check_controller, run_gains
+from ..control.gains import EMBEDDABLE, N_GAINS, RATE_LAW, check_controller, run_gains, zero_ok
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
 from ..errors import InputError
@@ -49,7 +49,6 @@ from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
 from .embed_vectors import (
-    CONFIG_FIELDS,
     CONFIG_OPTS,
     DIAG_NAMES,
     GAIN_NAMES,
@@ -57,6 +56,8 @@ from .embed_vectors import (
     VECTORS_FORMAT,
     TestVectors,
     _source_sha256,
+    config_fields,
+    gain_names,
     write_test_vectors,
 )
 
@@ -72,9 +73,12 @@ _FIELD_DOC = {
     "k3": ("1/s", "pitch-rate error gain (eq. 26)"),
     "L": ("1/s", "NDO gain (eq. 14)"),
     "U0": ("m/s", "operating surge speed in theta_d (eq. 18b)"),
+    "theta_max": ("rad", "bound of the desired pitch (theta_max tanh(...), rate-aware law)"),
+    "u_min": ("m/s", "floor of the surge speed dividing theta_d (rate-aware law)"),
     "dt": ("s", "control period: time between calls of auvdepth_step"),
     "x_m_rate_max": ("m/s", "counterweight speed limit (moves at most x_m_rate_max*dt per step)"),
-    "use_ndo": ("-", "1: feed d_hat into eq. 26; 0: without NDO (ignored by the 'backstepping' export)"),
+    "use_ndo": ("-", "1: feed d_hat into eq. 26; 0: without NDO (ignored by the 'backstepping' export, and by the "
+                "rate-aware one, whose L = 0 switches the NDO off)"),
     "g_q_min": ("1/(m s^2)", "guard: |g_q| is kept >= g_q_min so eq. 26 stays finite"),
     "fq_scale": ("-", "factor on the model's f_q (1 = nominal; model-error studies, Fig. 9-10)"),
     "gq_scale": ("-", "factor on the model's g_q (1 = nominal)"),
@@ -164,7 +168,7 @@ def init_function() -> ca.Function:
     x0 = ca.SX.sym("x0", len(STATE_NAMES))
     x_m0 = ca.SX.sym("x_m0")
     gains = ca.SX.sym("gains", N_GAINS)
-    L = gains[GAIN_NAMES.index("L")]
+    L = gains[GAIN_NAMES.index("L")]                                  # slot 3 in every exported law
     F_hat0 = ndo_state_for(0.0, x0[IX["q"]], L)                   # d_hat(0) = 0 (eq. 14)
     xc0 = ca.vertcat(F_hat0, x_m0, ca.SX.zeros(N_XC - 2))
     return ca.Function(_INIT, [x0, x_m0, gains], [xc0], ["x0", "x_m0", "gains"], ["xc0"])
@@ -215,17 +219,17 @@ def _fill(text: str, values: dict) -> str:
 def _defaults(vehicle: Vehicle, controller: str) -> dict:
     """Paper defaults for auvdepth_config_default: the run defaults of a simulation (nothing retyped)."""
     opts = closed_loop.options_vector(vehicle)
-    vals = dict(zip(GAIN_NAMES, run_gains(vehicle, controller)))
+    vals = dict(zip(gain_names(controller), run_gains(vehicle, controller)))
     vals.update({n: opts[closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
     vals.update(zip(UNC_NAMES, closed_loop.NOMINAL_UNC))
     ref = PRESETS["constant"]()
     return {"fields": vals, "ref": ref.table(), "ref_name": ref.name}
 
 
-def _config_declarations() -> dict:
+def _config_declarations(controller: str) -> dict:
     """The config struct's fields and the state and diagnostic index macros of the header."""
     fields = []
-    for n in CONFIG_FIELDS:
+    for n in config_fields(controller):
         unit, doc = _FIELD_DOC[n]
         ctype = "int   " if n == "use_ndo" else "double"
         fields.append(f"    {ctype} {n};{' ' * (14 - len(n))}/* {doc} [{unit}] */")
@@ -236,12 +240,12 @@ def _config_declarations() -> dict:
     return {"CONFIG_FIELDS": "\n".join(fields), "STATE_DEFINES": state_defs, "DIAG_DEFINES": diag_defs}
 
 
-def _config_packing() -> dict:
+def _config_packing(controller: str) -> dict:
     """C that packs the config into the step's gain/opts/unc vectors, and the config check."""
     pack = []
-    for i, n in enumerate(GAIN_NAMES):
+    for i, n in enumerate(gain_names(controller)):
         pack.append(f"    gains[{i}] = cfg->{n};")
-    for i in range(len(GAIN_NAMES), N_GAINS):
+    for i in range(len(gain_names(controller)), N_GAINS):
         pack.append(f"    gains[{i}] = 0.0;  /* unused slot of the gain vector */")
     for i, n in enumerate(closed_loop.OPT_NAMES):
         if n in CONFIG_OPTS:
@@ -252,9 +256,11 @@ def _config_packing() -> dict:
     for i, n in enumerate(UNC_NAMES):
         pack.append(f"    unc[{i}] = cfg->{n};")
     checks = []
-    for n in CONFIG_FIELDS:
+    for n in config_fields(controller):
         if n == "use_ndo":
             checks.append("    if (cfg->use_ndo != 0 && cfg->use_ndo != 1) return AUVDEPTH_E_CONFIG;")
+        elif zero_ok(controller, n):
+            checks.append(f"    if (!(isfinite(cfg->{n}) && cfg->{n} >= 0.0)) return AUVDEPTH_E_CONFIG;")
         else:
             checks.append(f"    if (!(isfinite(cfg->{n}) && cfg->{n} > 0.0)) return AUVDEPTH_E_CONFIG;")
     return {"PACK_INPUTS": "\n".join(pack), "CHECK_CONFIG": "\n".join(checks)}
@@ -264,14 +270,14 @@ def _config_defaults(vehicle: Vehicle, controller: str) -> dict:
     """C of auvdepth_config_default (values of :func:`_defaults`) and of the test program's config reader."""
     d = _defaults(vehicle, controller)
     default_lines = []
-    for n in CONFIG_FIELDS:
+    for n in config_fields(controller):
         v = d["fields"][n]
         default_lines.append(f"    cfg->{n} = {int(v) if n == 'use_ndo' else _c_double(v)};")
     ref_init = ",\n        ".join(", ".join(_c_double(v) for v in d["ref"][i * ROW:(i + 1) * ROW])
                                   for i in range(MAX_SEGMENTS))
     read_cfg = "\n".join(
         f"    if (read_number(f, &v)) return bad_file(path, \"config {n}\");\n"
-        f"    cfg.{n} = {'(int)v' if n == 'use_ndo' else 'v'};" for n in CONFIG_FIELDS)
+        f"    cfg.{n} = {'(int)v' if n == 'use_ndo' else 'v'};" for n in config_fields(controller))
     return {"DEFAULT_CONFIG": "\n".join(default_lines), "DEFAULT_REF": ref_init, "DEFAULT_REF_NAME": d["ref_name"],
             "READ_CONFIG": read_cfg}
 
@@ -287,7 +293,7 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "VERSION": __version__,
         "CASADI_VERSION": ca.__version__,
         "CONTROLLER": controller,
-        "CONTROLLER_NDO": "1" if controller == "backstepping-ndo" else "0",
+        "CONTROLLER_NDO": "1" if controller in ("backstepping-ndo", RATE_LAW) else "0",
         "VEHICLE_NAME": _c_string(vehicle.name),
         "VEHICLE_FILE": _c_string(pathlib.Path(vehicle.source).name),
         "VEHICLE_SHA256": _source_sha256(vehicle),
@@ -311,7 +317,7 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "DIAG_NAMES": diag_names,
         "VECTORS_FORMAT": str(VECTORS_FORMAT),
         "TOLERANCE": repr(C_TOLERANCE),
-        **_config_declarations(), **_config_packing(), **_config_defaults(vehicle, controller),
+        **_config_declarations(controller), **_config_packing(controller), **_config_defaults(vehicle, controller),
     }
 
 
