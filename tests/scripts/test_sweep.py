@@ -211,7 +211,7 @@ def test_interrupt_keeps_finished_chunks_then_resume_completes(vehicle, tmp_path
 
 
 def test_ctrl_c_on_the_command_line(tmp_path):
-    p = write(tmp_path, SMALL.replace("t_final = 65", "t_final = 300").replace("plants_per_cell = 5", "plants_per_cell = 400"))   # lasts long enough to interrupt under load
+    p = write(tmp_path, SMALL.replace("t_final = 65", "t_final = 300").replace("plants_per_cell = 5", "plants_per_cell = 400"))
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "auvdepth", "sweep", str(p), "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
