@@ -13,13 +13,14 @@ import numpy as np
 
 from ..control.closed_loop import N_REF
 from ..control.gains import GAIN_NAMES as _FAMILY_GAINS
+from ..control.gains import family
 from ..errors import InputError
 from ..files import atomic_write_text, sha256_file
 from ..model.dynamics import STATE_NAMES
 from ..model.parameters import Vehicle
 from .c_text import comment_safe
 
-#: Gains of the exported (backstepping) controller, in gain-vector order.
+#: Gains of the paper's exported controller, in gain-vector order (see :func:`gain_names`).
 GAIN_NAMES = _FAMILY_GAINS["backstepping"]
 #: Diagnostics returned by one step, in order (names of closed_loop.OUTPUT_NAMES).
 DIAG_NAMES = ("z_d", "e", "theta_d", "alpha", "beta", "d_hat", "saturated", "guard")
@@ -28,8 +29,18 @@ DIAG_NAMES = ("z_d", "e", "theta_d", "alpha", "beta", "d_hat", "saturated", "gua
 CONFIG_OPTS = ("dt", "x_m_rate_max", "use_ndo", "g_q_min")
 #: The controller's model-error factors (``unc``).
 UNC_NAMES = ("fq_scale", "gq_scale")
-#: Fields of the C config struct, in order.
+#: Fields of the C config struct of the paper's law, in order (see :func:`config_fields`).
 CONFIG_FIELDS = GAIN_NAMES + CONFIG_OPTS + UNC_NAMES
+
+
+def gain_names(controller: str) -> tuple:
+    """Gain names of an exported controller, in gain-vector order."""
+    return _FAMILY_GAINS[family(controller)]
+
+
+def config_fields(controller: str) -> tuple:
+    """Fields of the C config struct of ``controller``, in order."""
+    return gain_names(controller) + CONFIG_OPTS + UNC_NAMES
 #: Version of the test-vector file format.
 VECTORS_FORMAT = 1
 
@@ -113,10 +124,11 @@ def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -
     if vehicle is not None:
         lines.append(f"# vehicle: {comment_safe(vehicle.name)}; {comment_safe(pathlib.Path(vehicle.source).name)} sha256 "
                      f"{_source_sha256(vehicle)}")
-    lines += [f"# format, steps; config: {' '.join(CONFIG_FIELDS)}; ref[{N_REF}]; x_m0 x0[12] F_hat0",
+    fields = config_fields(vec.controller)
+    lines += [f"# format, steps; config: {' '.join(fields)}; ref[{N_REF}]; x_m0 x0[12] F_hat0",
               f"# then per step: t {' '.join(STATE_NAMES)} x_m {' '.join(DIAG_NAMES)}",
               f"{VECTORS_FORMAT} {len(vec.t)}",
-              " ".join(r(vec.config[n]) for n in CONFIG_FIELDS),
+              " ".join(r(vec.config[n]) for n in fields),
               " ".join(r(v) for v in vec.ref),
               " ".join(r(v) for v in [vec.x_m0, *vec.x0, vec.F_hat0])]
     for k in range(len(vec.t)):
@@ -146,8 +158,9 @@ def read_test_vectors(path) -> TestVectors:
     if fmt != VECTORS_FORMAT:
         raise InputError(f"{path}: test-vector format {fmt}, expected {VECTORS_FORMAT}")
     i = 2
-    nc, nr, nx, nd = len(CONFIG_FIELDS), N_REF, len(STATE_NAMES), len(DIAG_NAMES)
-    config = dict(zip(CONFIG_FIELDS, nums[i:i + nc])); i += nc
+    fields = config_fields(controller)
+    nc, nr, nx, nd = len(fields), N_REF, len(STATE_NAMES), len(DIAG_NAMES)
+    config = dict(zip(fields, nums[i:i + nc])); i += nc
     ref = nums[i:i + nr]; i += nr
     x_m0, x0, F_hat0 = nums[i], nums[i + 1:i + 1 + nx], nums[i + 1 + nx]; i += nx + 2
     rows = nums[i:].reshape(n, 1 + nx + 1 + nd)

@@ -37,7 +37,7 @@ from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
 from . import laws
-from .gains import N_GAINS, check_controller, family
+from .gains import N_GAINS, check_controller, has_ndo
 from .reference import MAX_SEGMENTS, ROW
 
 #: opts vector layout: control period and RK4 step (s), shifter speed limit (m/s), 1 to feed
@@ -140,7 +140,7 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
     saturated = ca.fabs(x_m - x_m_cmd) > 1e-9
     x_G = mechanisms.centre_of_gravity(p_nom, x_m)[0]
     # NDO update with the applied x_G (eq. 14), forward Euler over dt.
-    if family(controller) == "backstepping":
+    if has_ndo(controller):
         L = gains[3]
         F_next = xc[laws.XC_F_HAT] + dt * laws.ndo_rate(diag["f_q"], diag["g_q"], x_G, diag["d_hat"], L)
     else:

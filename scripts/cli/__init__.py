@@ -15,8 +15,10 @@ from ...errors import AuvdepthError
 from . import (
     cmd_bench,
     cmd_check_gains,
+    cmd_design_gains,
     cmd_export,
     cmd_figures,
+    cmd_modes,
     cmd_montecarlo,
     cmd_params,
     cmd_regen,
@@ -27,8 +29,8 @@ from . import (
 )
 
 #: Subcommand modules (``scripts/cli/cmd_<name>.py``), in help order.
-COMMANDS = (cmd_sim, cmd_params, cmd_trim, cmd_check_gains, cmd_regen, cmd_bench, cmd_figures, cmd_montecarlo,
-            cmd_sweep, cmd_export, cmd_tune)
+COMMANDS = (cmd_sim, cmd_params, cmd_trim, cmd_modes, cmd_check_gains, cmd_design_gains, cmd_regen, cmd_bench,
+            cmd_figures, cmd_montecarlo, cmd_sweep, cmd_export, cmd_tune)
 
 
 class _Parser(argparse.ArgumentParser):

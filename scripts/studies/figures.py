@@ -17,6 +17,7 @@ from .plots import plot_depth_response, plot_state_response
 from .report import results_dict, results_markdown
 from .robustness import run_robustness, write_robustness
 from .scenarios import CONTROLLER_LABELS, Outcome, run_list, scenarios
+from .shifter_study import SERIES_PNG, SPEED_PNG, plot_series, plot_speed_study, run_study, study_dict, study_markdown
 
 
 def run_metrics(result) -> dict:
@@ -186,9 +187,14 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
     md = results_markdown(vehicle, outcomes, claims, quick, studies)
     res = results_dict(vehicle, outcomes, claims, quick)
     res["studies"] = studies
+    # The shifter-speed study (issue 10) comes after the reproduction and leaves its entries as they were.
+    study = run_study(vehicle, quick=quick)
+    md = md + "\n" + "\n".join(study_markdown(study))
+    res["shifter_study"] = study_dict(study)
     robust = run_robustness(vehicle) if robustness else None
     with staged_outputs(out) as stage:           # the figures and the results appear together, or not at all
         names = [f.name for f in make_figures(stage, outcomes, vehicle)]
+        names += [plot_speed_study(study, stage / SPEED_PNG).name, plot_series(study, vehicle, stage / SERIES_PNG).name]
         atomic_write_text(stage / "results.md", md)
         atomic_write_text(stage / "results.json", json.dumps(res, indent=2, default=float) + "\n")
         names += ["results.md", "results.json"]
