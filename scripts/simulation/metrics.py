@@ -141,7 +141,8 @@ def rate_limited_fraction(result, rate: float, t_from: float = 150.0) -> float |
         counterweight moved at least 0.999 ``rate dt``.
     """
     x_m, t = result.col("x_m"), result.t
-    moved = np.abs(np.diff(x_m))
+    with np.errstate(invalid="ignore"):              # a failed run's last row may be NaN (no warning line)
+        moved = np.abs(np.diff(x_m))
     late = t[1:] >= t_from
     if not late.any():
         return None
