@@ -299,3 +299,43 @@ def resolve(scenario: str) -> tuple[Reference, float]:
                          f"or the path of a reference TOML file")
     ref = load_reference(path)
     return ref, float(ref.t_end if ref.t_end is not None else ref.rows[-1][0] + 100.0)
+
+
+#: A jump of z_d at a segment boundary larger than this is reported (``sim`` warns), m.
+JUMP_WARN_M = 0.01
+
+
+def discontinuities(ref: Reference, t_final: float | None = None) -> dict:
+    """Where z_d jumps and where z_d_dot kinks at the segment boundaries (up to ``t_final``).
+
+    A z_d jump asks the vehicle to be somewhere else at once: the error jumps
+    by as much and the counterweight saturates (the README's first example
+    reference once jumped 10 m this way).  A z_d_dot kink is milder: theta_d
+    (eq. 18b) jumps by the kink over U0.
+
+    Parameters
+    ----------
+    ref : Reference
+    t_final : float, optional
+        Boundaries after this time are ignored.
+
+    Returns
+    -------
+    dict
+        ``jumps``: ``{"t", "z_d_before_m", "z_d_after_m", "jump_m"}`` for each
+        boundary where |jump| > :data:`JUMP_WARN_M`; ``kinks``: ``{"t",
+        "z_d_dot_before_m_s", "z_d_dot_after_m_s"}`` for each boundary where
+        z_d_dot changes (by more than 1e-9 m/s).
+    """
+    jumps, kinks = [], []
+    for row in ref.rows[1:]:
+        ts = row[0]
+        if t_final is not None and ts >= t_final:
+            break
+        (z0, z1), (v0, v1) = ref.evaluate(np.array([np.nextafter(ts, -np.inf), ts]))[:2]
+        if abs(z1 - z0) > JUMP_WARN_M:
+            jumps.append({"t": float(ts), "z_d_before_m": float(z0), "z_d_after_m": float(z1),
+                          "jump_m": float(z1 - z0)})
+        if abs(v1 - v0) > 1e-9:
+            kinks.append({"t": float(ts), "z_d_dot_before_m_s": float(v0), "z_d_dot_after_m_s": float(v1)})
+    return {"jumps": jumps, "kinks": kinks}

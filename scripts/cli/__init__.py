@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ... import __version__
 from ...errors import AuvdepthError
 from . import (
     cmd_bench,
@@ -17,6 +18,7 @@ from . import (
     cmd_figures,
     cmd_montecarlo,
     cmd_params,
+    cmd_plot,
     cmd_regen,
     cmd_sim,
     cmd_trim,
@@ -24,7 +26,7 @@ from . import (
 )
 
 #: Subcommand modules (``scripts/cli/cmd_<name>.py``), in help order.
-COMMANDS = (cmd_sim, cmd_params, cmd_trim, cmd_check_gains, cmd_regen, cmd_bench, cmd_figures, cmd_montecarlo,
+COMMANDS = (cmd_sim, cmd_plot, cmd_params, cmd_trim, cmd_check_gains, cmd_regen, cmd_bench, cmd_figures, cmd_montecarlo,
             cmd_export, cmd_tune)
 
 
@@ -39,7 +41,12 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """Return the top-level parser with every available subcommand registered."""
     parser = _Parser(prog="auvdepth", description="Robust depth control of a hybrid AUV (Tran, Pham, Choi 2021): "
-                     "symbolic 6-DOF model, NDO + backstepping, generated C.")
+                     "symbolic 6-DOF model, NDO + backstepping, generated C.",
+                     epilog="Exit codes: 0 success; 2 bad input (one line says what is wrong); 1 a check failed "
+                     "(check-gains with a condition or the eq. 37 bound violated, a sim that left the envelope, a "
+                     "montecarlo with a failed run unless --allow-failures); 130 "
+                     "interrupted (Ctrl-C).")
+    parser.add_argument("--version", action="version", version=f"auvdepth {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
     for command in COMMANDS:
         command.add_parser(sub)

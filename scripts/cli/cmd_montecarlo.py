@@ -1,31 +1,56 @@
-"""``auvdepth montecarlo``: robustness of a controller to plant perturbations (generated batch)."""
+"""``auvdepth montecarlo``: robustness of a controller to plant perturbations (generated batch).
 
+Writes, under names that carry the scenario, controller, n, seed and a short
+hash of everything else (so different studies never overwrite each other):
+the JSON summary, the plot and the per-run table (``..._runs.csv``), from
+which ``auvdepth sim --from-montecarlo FILE --run K`` reruns any run alone.
+Ctrl-C writes the runs that finished, marked "interrupted: k of n", and exits
+with 130.
+"""
+
+import dataclasses
 import json
+import shlex
 import sys
 
 from ...control import reference
-from ...control.gains import uncertainty_scales
+from ...control.gains import CONTROLLERS, uncertainty_scales
 from ...files import atomic_write_text, output_folder
 from ...model import load_vehicle
+from ..simulation.provenance import jsonable, run_record, settings_hash
 from ..simulation.settings import SimSettings
 from ..studies.montecarlo import MonteCarloSpec, run_montecarlo, text_progress
+from ..studies.montecarlo_records import write_runs_csv
 from ..studies.plots import plot_montecarlo
-from .common import add_json, add_vehicle, emit_json, parse_assignments
+from .common import EXIT_CODES, add_json, add_vehicle, emit_json, parse_assignments
 
 
 def add_parser(sub):
     """Register this subcommand on the argparse subparsers ``sub``."""
     d = MonteCarloSpec()
-    p = sub.add_parser("montecarlo", help="Monte Carlo robustness study over perturbed plants")
+    p = sub.add_parser("montecarlo", help="Monte Carlo robustness study over perturbed plants",
+                       description="Run the closed loop on N plants drawn around the vehicle file (the controller "
+                       "keeps its nominal model); write a JSON summary, a plot and a per-run table, and print "
+                       "the command that reruns the worst run and each failure alone. Ctrl-C keeps the runs that "
+                       f"finished (exit 130). {EXIT_CODES} 1: a run left the envelope (unless --allow-failures).")
     p.add_argument("-n", type=int, default=d.n, help=f"number of runs (default {d.n})")
-    p.add_argument("--seed", type=int, default=d.seed, help="random seed (same seed, same runs)")
-    p.add_argument("--scenario", default="composite", help="constant | composite | uncertain | FILE.toml")
-    p.add_argument("--controller", default="backstepping-ndo")
-    p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]")
-    p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario)")
+    p.add_argument("--seed", type=int, default=d.seed, help=f"random seed; the same seed gives the same runs "
+                   f"(default {d.seed})")
+    p.add_argument("--scenario", default="composite",
+                   help="constant | composite | uncertain | FILE.toml (default composite)")
+    p.add_argument("--controller", default="backstepping-ndo", choices=CONTROLLERS,
+                   help="controller under test (default backstepping-ndo; backstepping is the same law "
+                   "without the NDO; los-pid and pid are the baselines)")
+    p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
+                   help="gain overrides of the controller, e.g. k1=3,k2=7.5 (default: the paper's, or the "
+                   "tuned baseline gains)")
+    p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario: constant "
+                   "100, composite and uncertain 300, a file its last t_end)")
     p.add_argument("--uncertainty", type=float, default=0.0, metavar="F",
-                   help="controller's model error on top: f_q x (1+F), g_q x (1-F)")
-    p.add_argument("--distribution", default=d.distribution, choices=("uniform", "normal"))
+                   help="controller's model error on top: f_q x (1+F), g_q x (1-F) (default 0)")
+    p.add_argument("--distribution", default=d.distribution, choices=("uniform", "normal"),
+                   help=f"of the perturbations: uniform on +-spread, or normal with sd = spread clipped to "
+                   f"+-3 sd (default {d.distribution})")
     for name, help_ in (("hydro_spread", "relative spread of drag, added-mass and lift coefficients"),
                         ("inertia_spread", "relative spread of the inertias"),
                         ("mass_spread", "relative spread of the masses (piston re-trimmed for B = W)"),
@@ -37,7 +62,10 @@ def add_parser(sub):
         p.add_argument("--" + name.replace("_", "-"), type=float, default=getattr(d, name),
                        help=f"{help_} (default {getattr(d, name):g})")
     add_vehicle(p)
-    p.add_argument("--out", default="out", metavar="DIR", help="output folder (JSON summary and PNG)")
+    p.add_argument("--out", default="out", metavar="DIR",
+                   help="output folder (JSON summary, PNG, per-run CSV), default ./out")
+    p.add_argument("--allow-failures", action="store_true",
+                   help="exit 0 even if some runs left the envelope (they are still counted and reported)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     add_json(p)
     p.set_defaults(run=run)
@@ -57,17 +85,43 @@ def run(args):
                                                            "x0_pitch_deg", "x0_speed_max_ms")})
     spec.validate()
     out = output_folder(args.out)
+    record = run_record(vehicle, ref, settings, "generated (batch)", args.scenario)
+    record["spec"] = jsonable(dataclasses.asdict(spec))
+    stem = (f"montecarlo_{ref.name}_{settings.controller}_n{spec.n}_seed{spec.seed}_"
+            f"{settings_hash({**record, 'settings': {**record['settings'], 'spec': record['spec']}})}")
     show = not args.no_progress and not args.json
     res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None)
     s = res["summary"]
-    stem = f"montecarlo_{ref.name}_{settings.controller}_seed{spec.seed}"
-    atomic_write_text(out / f"{stem}.json", json.dumps(s, indent=2))
+    record["status"] = s["status"]
+    runs_csv = write_runs_csv(out / f"{stem}_runs.csv", res, record)
+    s["reproduce"] = {"worst": _rerun(runs_csv, s["worst_run"]),
+                      "failures": {str(f["run"]): _rerun(runs_csv, f["run"]) for f in s["failures"]}}
+    ok = s["failed"] == 0 or args.allow_failures
+    s["verdict"] = ("interrupted" if s["interrupted"] else "pass" if s["failed"] == 0 else
+                    f"{s['failed']} of {s['runs']} runs failed" + (" (allowed)" if args.allow_failures else ""))
+    s["provenance"] = record
+    s["summary_json"], s["figure_png"], s["runs_csv"] = (str(out / f"{stem}.json"), str(out / f"{stem}.png"),
+                                                         str(runs_csv))
+    atomic_write_text(out / f"{stem}.json", json.dumps(s, indent=2, default=float) + "\n")
     plot_montecarlo(res, out / f"{stem}.png")
-    s["summary_json"], s["figure_png"] = str(out / f"{stem}.json"), str(out / f"{stem}.png")
+    code = 130 if s["interrupted"] else 0 if ok else 1
     if args.json:
         emit_json(s)
-        return 0
-    print(f"{s['runs']} runs of {s['scenario']} with {s['controller']} (seed {spec.seed}): "
+        return code
+    _print_summary(s, spec)
+    if s["interrupted"]:
+        print(f"auvdepth montecarlo: interrupted: {s['runs']} of {spec.n} runs done; wrote what finished",
+              file=sys.stderr)
+    return code
+
+
+def _rerun(runs_csv, k):
+    """The command that reruns run ``k`` alone (None for no run)."""
+    return None if k is None else f"auvdepth sim --from-montecarlo {shlex.quote(str(runs_csv))} --run {k}"
+
+
+def _print_summary(s, spec):
+    print(f"{s['runs']} runs of {s['scenario']} with {s['controller']} (seed {spec.seed}, {s['status']}): "
           f"{s['completed']} completed, {s['failed']} failed {s['failures_by_reason'] or ''}")
     for key, label in (("rms_error_m", "RMS depth error after transient [m]"),
                        ("max_abs_error_m", "max |depth error| after transient [m]"),
@@ -75,7 +129,12 @@ def run(args):
         q = s[key]
         if q:
             print(f"  {label:40s} p5 {q['p5']:.4g}  p50 {q['p50']:.4g}  p95 {q['p95']:.4g}  max {q['max']:.4g}")
-    for f in s["failures"][:5]:
-        print(f"  run {f['run']} failed at t = {f['time_s']:.2f} s: {f['reason']}", file=sys.stderr)
-    print(f"  summary: {s['summary_json']}\n  figure:  {s['figure_png']}")
-    return 0
+    if s["reproduce"]["worst"]:
+        print(f"  worst run (largest RMS error), run {s['worst_run']}: {s['reproduce']['worst']}")
+    for f in s["failures"]:
+        print(f"  run {f['run']} failed at t = {f['time_s']:.2f} s: {f['reason']}; rerun: "
+              f"{s['reproduce']['failures'][str(f['run'])]}", file=sys.stderr)
+    if s["failed"] > len(s["failures"]):
+        print(f"  ({s['failed'] - len(s['failures'])} more failures in {s['runs_csv']})", file=sys.stderr)
+    print(f"  verdict: {s['verdict']}")
+    print(f"  summary: {s['summary_json']}\n  figure:  {s['figure_png']}\n  runs:    {s['runs_csv']}")

@@ -1,21 +1,36 @@
-"""``auvdepth sim``: closed-loop (or open-loop demo) simulation from the command line."""
+"""``auvdepth sim``: closed-loop (or open-loop demo) simulation from the command line.
+
+Outputs are named ``<scenario>_<controller>_<hash>`` where the hash is a short
+hash of the full resolved settings, the reference and the vehicle file
+(:func:`~auvdepth.scripts.simulation.provenance.settings_hash`), or ``--name``:
+the same settings rerun overwrite their own files, different ones never do.
+"""
 
 from __future__ import annotations
 
 import math
+import pathlib
 import sys
 
 from ...control import reference
 from ...errors import InputError
 from ...files import output_folder
 from ...model import STATE_NAMES, load_vehicle
+from ...model.parameters import Vehicle
 from ..simulation import metrics
 from ..simulation.open_loop import DEMO_STEP_TIME_S, demo_input_profile, simulate_open_loop, write_open_loop_csv
+from ..simulation.provenance import csv_head, run_record, settings_hash, subtitle, vehicle_record
 from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
 from ..studies.lyapunov_run import eq34_refusal
+from ..studies.montecarlo_records import read_run as read_montecarlo_run
+from ..studies.montecarlo_records import run_settings as montecarlo_run_settings
 from ..studies.plots import plot_depth_response, plot_open_loop, plot_state_response
-from .common import add_json, add_vehicle, emit_json, settings_from_args
+from ..studies.scenarios import MODEL_ERROR
+from .common import EXIT_CODES, add_json, add_vehicle, emit_json, settings_from_args
+
+#: Model error each preset uses unless --uncertainty (or --fq-scale/--gq-scale) is given: Fig. 9 has one.
+PRESET_UNCERTAINTY = {"uncertain": MODEL_ERROR}
 
 
 def add_parser(sub):
@@ -23,15 +38,22 @@ def add_parser(sub):
     d = SimSettings()
     p = sub.add_parser("sim", help="simulate a depth scenario in closed loop (the main job)",
                        description="Closed-loop 6-DOF simulation of a depth scenario. SCENARIO is a preset "
-                       "(constant: 20 m; composite: Fig. 7; uncertain: Fig. 9) or a reference TOML file.")
+                       "(constant: 20 m; composite: Fig. 7; uncertain: Fig. 9, which includes the model error "
+                       f"--uncertainty {MODEL_ERROR:g} unless you give another, --uncertainty 0 for the nominal case) "
+                       "or a reference TOML file. Writes <scenario>_<controller>_<settings hash>.csv/.png (or "
+                       "--name): the settings are recorded in the CSV head, the JSON and the plot. Re-plot saved "
+                       f"runs with `auvdepth plot`. {EXIT_CODES} 1: the run left the envelope.")
     p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
                    help="constant | composite | uncertain | FILE.toml")
     p.add_argument("--controller", default=d.controller,
-                   help="backstepping-ndo (default) | backstepping (no NDO) | los-pid | pid")
+                   help="backstepping-ndo (default: the paper's law with the NDO) | backstepping (the same "
+                   "law without the NDO) | los-pid | pid (the tuned baselines)")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
-                   help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28")
+                   help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's; the "
+                   "baselines' tuned gains; U0 from the vehicle file)")
     p.add_argument("--uncertainty", type=float, default=None, metavar="F",
-                   help="model error: controller's f_q x (1+F), g_q x (1-F) (e.g. 0.35)")
+                   help="model error: controller's f_q x (1+F), g_q x (1-F) (default 0; "
+                   f"{MODEL_ERROR:g} for the uncertain preset)")
     p.add_argument("--fq-scale", type=float, default=None, help="controller's f_q factor")
     p.add_argument("--gq-scale", type=float, default=None, help="controller's g_q factor")
     p.add_argument("--pitch-torque", type=float, default=0.0, metavar="NM",
@@ -53,6 +75,12 @@ def add_parser(sub):
     p.add_argument("--pitch-limit", type=float, default=d.pitch_limit_deg,
                    help=f"stop if |pitch| exceeds this, deg ({d.pitch_limit_deg:g})")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (CSV and PNG), default ./out")
+    p.add_argument("--name", default=None, metavar="STEM",
+                   help="file name stem of the outputs (default <scenario>_<controller>_<settings hash>)")
+    p.add_argument("--from-montecarlo", default=None, metavar="FILE",
+                   help="rerun one run of a Monte Carlo study alone: FILE is its ..._runs.csv; with --run K "
+                   "(scenario, settings and sampled plant from the file)")
+    p.add_argument("--run", dest="run_index", type=int, default=None, metavar="K", help="with --from-montecarlo: the run index")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG figure")
     p.add_argument("--interpreted", action="store_true",
                    help="use the CasADi-interpreted step (reference path) instead of generated C")
@@ -66,51 +94,96 @@ def add_parser(sub):
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
-    vehicle = load_vehicle(args.vehicle)
+    if args.scenario and args.scenario.lower().endswith(".csv"):
+        raise InputError(f"{args.scenario} is a saved run (CSV), not a scenario; re-plot it with "
+                         f"`auvdepth plot {args.scenario}`")
     if args.open_loop:
-        return _open_loop(args, vehicle)
-    if args.scenario is None:
-        raise InputError("give a SCENARIO (constant, composite, uncertain or FILE.toml), or --open-loop")
-    ref, t_default = reference.resolve(args.scenario)
-    s = settings_from_args(args, args.t_final if args.t_final is not None else t_default)
+        return _open_loop(args, load_vehicle(args.vehicle))
+    if (args.from_montecarlo is None) != (args.run_index is None):
+        raise InputError("--from-montecarlo FILE and --run K go together")
+    if args.from_montecarlo is not None:
+        vehicle, ref, s, scenario = _from_montecarlo(args)
+    else:
+        if args.scenario is None:
+            raise InputError("give a SCENARIO (constant, composite, uncertain or FILE.toml), or --open-loop")
+        vehicle = load_vehicle(args.vehicle)
+        ref, t_default = reference.resolve(args.scenario)
+        s = settings_from_args(args, args.t_final if args.t_final is not None else t_default,
+                               PRESET_UNCERTAINTY.get(args.scenario, 0.0))
+        scenario = args.scenario
     reference.check_below_surface(ref, s.t_final, depth_max=s.depth_max)
     warning = eq34_refusal(s, vehicle, args.force)
     if warning:
         print(f"auvdepth sim: warning: {warning}", file=sys.stderr)
+    disc = reference.discontinuities(ref, s.t_final)
+    for j in disc["jumps"]:
+        print(f"auvdepth sim: warning: the reference jumps from z_d = {j['z_d_before_m']:.4g} m to "
+              f"{j['z_d_after_m']:.4g} m at t = {j['t']:g} s (a segment boundary); make the segments meet "
+              f"there", file=sys.stderr)
     out = output_folder(args.out)
-    result = simulate(vehicle, ref, s, backend="interpreted" if args.interpreted else "generated")
-    stem = f"{ref.name}_{s.controller}"
+    backend = "interpreted" if args.interpreted else "generated"
+    record = run_record(vehicle, ref, s, backend, scenario)
+    stem = args.name or f"{ref.name}_{s.controller}_{settings_hash(record)}"
+    result = simulate(vehicle, ref, s, backend=backend)
+    m = metrics.compute_metrics(result)
+    msg = result.failure_message()
+    files = _write_outputs(args, out, stem, result, record, vehicle)
+    if args.json:
+        emit_json({"scenario": ref.name, "controller": s.controller, "vehicle": vehicle.name, "dt_s": s.dt,
+                   "t_final_s": s.t_final, "t_end_s": float(result.t[-1]) if len(result.t) else 0.0,
+                   "verdict": "failed" if msg else "pass",
+                   "metrics": {k: m[k] for k in metrics.SIM_JSON_METRICS},
+                   "extra_metrics": {k: v for k, v in m.items() if k not in metrics.SIM_JSON_METRICS},
+                   "metrics_over": "the part that ran, up to the failure" if msg else "the whole run",
+                   "failure": msg, "reference_discontinuities": disc, "settings": record, **files})
+    else:
+        print(f"{ref.name} with {s.controller} on {vehicle.name}: {s.t_final:g} s at dt = {s.dt:g} s")
+        if msg:
+            print(f"  (the run stopped at t = {result.fail_time:.2f} s: metrics over what ran)")
+        for k, v in m.items():
+            print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
+        print(f"  time series: {files['timeseries_csv']}"
+              + (f"\n  figure:      {files['figure_png']}" if files["figure_png"] else ""))
+    _warn_metrics(m)
+    if msg:
+        print(f"auvdepth sim: {msg}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _from_montecarlo(args):
+    """Vehicle, reference, settings and scenario of one Monte Carlo run (``--from-montecarlo FILE --run K``)."""
+    record, row = read_montecarlo_run(args.from_montecarlo, args.run_index)
+    path = args.vehicle or record["vehicle"]["path"]
+    vehicle = load_vehicle(path)
+    if record["vehicle"]["sha256"] and vehicle_record(vehicle)["sha256"] != record["vehicle"]["sha256"]:
+        raise InputError(f"--from-montecarlo: the vehicle file {path} has changed since the study "
+                         f"(sha256 {record['vehicle']['sha256'][:12]}...); give the study's file with --vehicle")
+    s, ref = montecarlo_run_settings(record, row)
+    return vehicle, ref, s, f"{record['scenario']} (Monte Carlo run {args.run_index})"
+
+
+def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, vehicle: Vehicle) -> dict:
+    """Write the CSV (provenance in its head) and the two PNGs; return their paths for the JSON."""
     csv = out / f"{stem}.csv"
-    result.write_csv(csv)
+    result.write_csv(csv, head=csv_head(record))
     png = None
     if not args.no_plot:
-        title = f"{ref.name}: {s.controller} ({vehicle.name})"
+        s = result.settings
+        title = f"{result.reference.name}: {s.controller} ({vehicle.name})\n{subtitle(record)}"
         png = plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
         plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
                             travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
-    m = metrics.compute_metrics(result)
-    msg = result.failure_message()
-    if args.json:
-        emit_json({"scenario": ref.name, "controller": s.controller, "vehicle": vehicle.name, "dt_s": s.dt,
-                   "t_final_s": s.t_final,
-                   "metrics": {k: m[k] for k in metrics.SIM_JSON_METRICS},
-                   "extra_metrics": {k: v for k, v in m.items() if k not in metrics.SIM_JSON_METRICS},
-                   "failure": msg, "timeseries_csv": str(csv), "figure_png": str(png) if png else None})
-    else:
-        print(f"{ref.name} with {s.controller} on {vehicle.name}: {s.t_final:g} s at dt = {s.dt:g} s")
-        for k, v in m.items():
-            print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
-        print(f"  time series: {csv}" + (f"\n  figure:      {png}" if png else ""))
+    return {"timeseries_csv": str(csv), "figure_png": str(png) if png else None}
+
+
+def _warn_metrics(m: dict) -> None:
     if m["guard_time_s"]:
         print(f"auvdepth sim: warning: the |g_q| guard of eq. 26 acted for {m['guard_time_s']:.3g} s "
               f"(pitch near 90 deg); the command was kept finite", file=sys.stderr)
     if m["pitch_over_70deg_s"]:
         print(f"auvdepth sim: warning: |pitch| exceeded 70 deg (the paper's Assumption 3) for "
               f"{m['pitch_over_70deg_s']:.3g} s", file=sys.stderr)
-    if msg:
-        print(f"auvdepth sim: {msg}", file=sys.stderr)
-        return 1
-    return 0
 
 
 def _open_loop(args, vehicle):

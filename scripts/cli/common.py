@@ -11,6 +11,9 @@ from ...errors import InputError
 from ...model import STATE_NAMES
 from ..simulation.settings import SimSettings
 
+#: The exit codes, as every ``--help`` states them.
+EXIT_CODES = "Exit codes: 0 success; 2 bad input; 1 a check failed;"
+
 
 def add_vehicle(p):
     """Add ``--vehicle FILE``."""
@@ -46,9 +49,15 @@ def emit_json(obj) -> None:
     sys.stdout.write("\n")
 
 
-def settings_from_args(args, t_final) -> SimSettings:
-    """The :class:`SimSettings` of the run options shared by ``sim`` and ``montecarlo`` (validated when built)."""
-    fq, gq = (1.0, 1.0) if args.uncertainty is None else uncertainty_scales(args.uncertainty)
+def settings_from_args(args, t_final, default_uncertainty: float = 0.0) -> SimSettings:
+    """The :class:`SimSettings` of the run options of ``sim`` (validated when built).
+
+    ``default_uncertainty`` is the model error used when neither ``--uncertainty``
+    nor ``--fq-scale``/``--gq-scale`` is given (the ``uncertain`` preset's 0.35).
+    """
+    explicit = args.uncertainty is not None or args.fq_scale is not None or args.gq_scale is not None
+    f = args.uncertainty if args.uncertainty is not None else (0.0 if explicit else default_uncertainty)
+    fq, gq = uncertainty_scales(f)
     fq = args.fq_scale if args.fq_scale is not None else fq
     gq = args.gq_scale if args.gq_scale is not None else gq
     x0 = None

@@ -12,6 +12,10 @@ from ...files import atomic_savetxt
 from ...model.dynamics import STATE_NAMES, STATE_UNITS
 from .settings import SimSettings
 
+#: Column names of a run's CSV (name and unit), in order.
+CSV_COLUMNS = (("t [s]",) + tuple(f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS))
+               + tuple(f"{n} [{OUTPUT_UNITS[n]}]" for n in OUTPUT_NAMES))
+
 
 @dataclasses.dataclass
 class SimResult:
@@ -50,17 +54,19 @@ class SimResult:
             return self.x[:, STATE_NAMES.index(name)]
         return self.y[:, OUTPUT_NAMES.index(name)]
 
-    def write_csv(self, path) -> None:
+    def write_csv(self, path, head: str = "") -> None:
         """Write the time series as CSV; the header names each column and its unit.
 
         Parameters
         ----------
         path : str or pathlib.Path
+        head : str
+            Comment lines (each starting with ``#``) written before the column
+            line, e.g. the run's provenance (:func:`.provenance.csv_head`).
         """
-        header = (["t [s]"] + [f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS)]
-                  + [f"{n} [{OUTPUT_UNITS[n]}]" for n in OUTPUT_NAMES])
         data = np.column_stack([self.t, self.x, self.y])
-        atomic_savetxt(path, data, header=",".join(header))
+        header = ",".join(CSV_COLUMNS)
+        atomic_savetxt(path, data, header=f"{head}\n{header}" if head else header)
 
     def failure_message(self) -> str | None:
         """One line describing the failure, or None."""

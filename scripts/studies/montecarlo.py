@@ -45,6 +45,10 @@ MAX_RUNS = 100_000
 MAX_STORED_SAMPLES = 20_000_000
 #: Parameters perturbed by ``hydro_spread``.
 HYDRO_PARAMS = SCHEMA["drag"] + SCHEMA["added_mass"] + SCHEMA["lift"]
+#: Every plant parameter a run draws (the piston x_p is re-trimmed from the others); the rest stay nominal.
+SAMPLED_PARAMS = HYDRO_PARAMS + ("I_xx", "I_yy", "I_zz", "m_h", "m_m", "l_hx", "l_hz", "x_p")
+#: The initial-state components a run draws (the others are zero).
+SAMPLED_X0 = ("z", "theta", "u")
 
 
 @dataclasses.dataclass
@@ -192,10 +196,17 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     Returns
     -------
     dict
-        ``summary`` (JSON-ready: spec, counts, percentiles) and ``t``,
-        ``e`` (n, n_samples) decimated depth errors (NaN after a failure),
-        ``rms_error``, ``max_abs_error``, ``max_abs_pitch_deg``, ``max_abs_roll_deg``,
-        ``fail_code``, ``fail_time`` per run.
+        ``summary`` (JSON-ready: spec, counts, percentiles, ``interrupted``) and
+        ``t``, ``e`` (k, n_samples) decimated depth errors (NaN after a failure),
+        ``rms_error``, ``max_abs_error``, ``max_abs_pitch_deg``,
+        ``max_abs_roll_deg``, ``fail_code``, ``fail_time`` per run, and the
+        samples ``P``, ``dist``, ``X0`` (every array over the k runs done).
+
+    Notes
+    -----
+    Ctrl-C (KeyboardInterrupt) stops the study after the chunks already
+    finished: the result covers those k runs and ``summary["interrupted"]`` is
+    True, so the caller can still write what finished.
     """
     P, dist, X0 = draw_samples(vehicle, spec)
     n = spec.n
@@ -203,46 +214,62 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     e_rows, t_grid = [], None
     rms, emax, pitch, roll = (np.full(n, np.nan) for _ in range(4))
     fail_code, fail_time = np.zeros(n, int), np.full(n, np.nan)
-    for lo in range(0, n, chunk):
-        hi = min(n, lo + chunk)
-        b = run_batch(vehicle, ref, settings, x0=X0[lo:hi], p=P[lo:hi], dist=dist[lo:hi], decimate=decimate,
-                      stats_from=transient_s)
-        t_grid = b.t
-        e_rows.append(b.col("e"))
-        fail_code[lo:hi], fail_time[lo:hi] = b.fail_code, b.fail_time
-        rms[lo:hi] = b.stat("e", "rms")
-        emax[lo:hi] = b.stat("e", "absmax")
-        th = b.col("theta")
-        ph = b.col("phi")
-        pitch[lo:hi] = np.degrees(np.nanmax(np.abs(th), axis=1))
-        roll[lo:hi] = np.degrees(np.nanmax(np.abs(ph), axis=1))
-        if progress:
-            progress(hi, n)
-    e = np.vstack(e_rows)
+    done, interrupted = 0, False
+    try:
+        for lo in range(0, n, chunk):
+            hi = min(n, lo + chunk)
+            b = run_batch(vehicle, ref, settings, x0=X0[lo:hi], p=P[lo:hi], dist=dist[lo:hi], decimate=decimate,
+                          stats_from=transient_s)
+            fail_code[lo:hi], fail_time[lo:hi] = b.fail_code, b.fail_time
+            rms[lo:hi] = b.stat("e", "rms")
+            emax[lo:hi] = b.stat("e", "absmax")
+            pitch[lo:hi] = np.degrees(np.nanmax(np.abs(b.col("theta")), axis=1))
+            roll[lo:hi] = np.degrees(np.nanmax(np.abs(b.col("phi")), axis=1))
+            t_grid = b.t
+            e_rows.append(b.col("e"))
+            done = hi
+            if progress:
+                progress(hi, n)
+    except KeyboardInterrupt:                       # keep the chunks that finished (see Notes)
+        interrupted = True
+    e = np.vstack(e_rows)[:done] if e_rows else np.zeros((0, 0))
+    res = {"t": t_grid, "e": e, "rms_error": rms[:done], "max_abs_error": emax[:done],
+           "max_abs_pitch_deg": pitch[:done], "max_abs_roll_deg": roll[:done], "fail_code": fail_code[:done],
+           "fail_time": fail_time[:done], "P": P[:done], "dist": dist[:done], "X0": X0[:done]}
+    ok = res["fail_code"] == 0
+    for k in ("rms_error", "max_abs_error", "max_abs_pitch_deg", "max_abs_roll_deg"):
+        res[k][~ok] = np.nan
+    res["summary"] = _summary(vehicle, ref, settings, spec, transient_s, res, interrupted)
+    return res
+
+
+def _pct(a, ok):
+    a = a[ok]
+    if not a.size:
+        return None
+    q = np.percentile(a, [5, 50, 95])
+    return {"p5": float(q[0]), "p50": float(q[1]), "p95": float(q[2]), "max": float(np.max(a))}
+
+
+def _summary(vehicle, ref, settings, spec, transient_s, res, interrupted) -> dict:
+    """The JSON-ready summary of :func:`run_montecarlo` over the runs done."""
+    fail_code, fail_time = res["fail_code"], res["fail_time"]
     ok = fail_code == 0
-    for a in (rms, emax, pitch, roll):
-        a[~ok] = np.nan
-
-    def pct(a):
-        a = a[ok]
-        if not a.size:
-            return None
-        q = np.percentile(a, [5, 50, 95])
-        return {"p5": float(q[0]), "p50": float(q[1]), "p95": float(q[2]), "max": float(np.max(a))}
-
+    done = len(fail_code)
     failures = [{"run": int(i), "code": int(fail_code[i]), "reason": FAIL_CODES[int(fail_code[i])],
                  "time_s": float(fail_time[i])} for i in np.nonzero(~ok)[0]]
-    summary = {
+    worst = int(np.nanargmax(res["rms_error"])) if ok.any() else None
+    status = f"interrupted: {done} of {spec.n}" if interrupted else "complete"
+    return {
         "scenario": ref.name, "controller": settings.controller, "vehicle": vehicle.name,
         "t_final_s": settings.t_final, "dt_s": settings.dt, "transient_s": transient_s,
-        "spec": dataclasses.asdict(spec), "runs": n, "completed": int(ok.sum()), "failed": int((~ok).sum()),
+        "spec": dataclasses.asdict(spec), "runs": done, "completed": int(ok.sum()), "failed": int((~ok).sum()),
+        "interrupted": interrupted, "status": status,
         "failures_by_reason": {FAIL_CODES[c]: int(np.sum(fail_code == c)) for c in sorted(set(fail_code)) if c},
-        "failures": failures[:20],
-        "rms_error_m": pct(rms), "max_abs_error_m": pct(emax), "max_abs_pitch_deg": pct(pitch),
-        "max_abs_roll_deg": pct(roll),
+        "failures": failures[:20], "worst_run": worst,
+        "rms_error_m": _pct(res["rms_error"], ok), "max_abs_error_m": _pct(res["max_abs_error"], ok),
+        "max_abs_pitch_deg": _pct(res["max_abs_pitch_deg"], ok), "max_abs_roll_deg": _pct(res["max_abs_roll_deg"], ok),
     }
-    return {"summary": summary, "t": t_grid, "e": e, "rms_error": rms, "max_abs_error": emax,
-            "max_abs_pitch_deg": pitch, "max_abs_roll_deg": roll, "fail_code": fail_code, "fail_time": fail_time}
 
 
 def text_progress(done: int, total: int) -> None:
