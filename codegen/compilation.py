@@ -31,6 +31,7 @@ import os
 import pathlib
 import shutil
 import subprocess
+import sys
 import tempfile
 
 import casadi
@@ -51,6 +52,10 @@ __all__ = [
 
 #: The repository's own build folder (first choice when writable).
 _REPO_BUILD_DIR = pathlib.Path(__file__).resolve().parents[1] / "build"
+#: Run from a source checkout (editable install or the repository itself): only then is its build/ used.
+#: An installed copy (``pip install .``) would otherwise write into site-packages, where
+#: ``pip uninstall`` leaves the libraries behind; it uses the user cache folder instead.
+_SOURCE_CHECKOUT = (_REPO_BUILD_DIR.parent / "pyproject.toml").is_file()
 _MANIFEST = "manifest.json"
 _LOG = "build.log"
 _LOG_TAIL_LINES = 15
@@ -160,8 +165,9 @@ def build_root() -> pathlib.Path:
     Returns
     -------
     pathlib.Path
-        ``$AUVDEPTH_BUILD_DIR`` if set; otherwise the repository's ``build/``
-        folder if it is (or can be made) writable; otherwise the user cache
+        ``$AUVDEPTH_BUILD_DIR`` if set; otherwise, in a source checkout, the
+        repository's ``build/`` folder if it is (or can be made) writable;
+        otherwise (an installed copy, or a read-only checkout) the user cache
         folder ``$XDG_CACHE_HOME/auvdepth`` (default ``~/.cache/auvdepth``).
 
     Raises
@@ -184,7 +190,7 @@ def build_root() -> pathlib.Path:
                 "the default (the repository's build/ or ~/.cache/auvdepth)."
             )
         return path
-    if _usable(_REPO_BUILD_DIR):
+    if _SOURCE_CHECKOUT and _usable(_REPO_BUILD_DIR):
         return _REPO_BUILD_DIR
     cache_home = os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache"
     path = pathlib.Path(cache_home).expanduser() / "auvdepth"
@@ -396,7 +402,7 @@ def _discard(folder: pathlib.Path) -> None:
     shutil.rmtree(trash, ignore_errors=True)
 
 
-def build(spec: BuildSpec, root=None, force: bool = False) -> BuildResult:
+def build(spec: BuildSpec, root=None, force: bool = False, label: str | None = None) -> BuildResult:
     """Return a valid compiled library for ``spec``, compiling only if needed.
 
     Parameters
@@ -407,6 +413,10 @@ def build(spec: BuildSpec, root=None, force: bool = False) -> BuildResult:
         Build root; default :func:`build_root`.
     force : bool
         Rebuild and replace even if a valid cached library exists.
+    label : str, optional
+        What is built, for the one line printed on stderr when the compiler
+        runs (e.g. ``"cl_backstepping_ndo for AUV2000"``); a compile takes
+        seconds, so the user is told why the command pauses.
 
     Returns
     -------
@@ -443,6 +453,9 @@ def build(spec: BuildSpec, root=None, force: bool = False) -> BuildResult:
         reason += ": rebuilt"
 
     cc_path, cc_version = _compiler()
+    if label:
+        why = "first use" if problem == "not built before" else reason
+        print(f"auvdepth: compiling {label} ({why})...", file=sys.stderr, flush=True)
     try:
         root.mkdir(parents=True, exist_ok=True)
         tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".tmp-{tag}-{os.getpid()}-", dir=root))

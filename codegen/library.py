@@ -429,7 +429,7 @@ def compiled_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> Compi
     calls never reload or rebind.
     """
     spec = step_spec(vehicle, controller, substeps)
-    result = build(spec)
+    result = build(spec, label=f"{spec.name} for {vehicle.name.split(' (')[0]}")
     cached = _COMPILED.get(result.key)
     if cached is not None:
         return cached._with_result(result)

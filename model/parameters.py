@@ -252,9 +252,17 @@ def _check_physical(p: dict, path) -> None:
     # Ballast: the piston must lie inside the cylinder (eq. 4).
     if not 0.0 <= p["x_p"] <= p["l_c"]:
         need = mechanisms.piston_for_neutral_buoyancy(p)
-        _fail(path, "x_p", f"= {p['x_p']:g} m is outside the cylinder [0, l_c = {p['l_c']:g}] m"
-                           + (f" (B = W would need x_p = {need:g} m: change V_fix, S_c or l_c)"
-                              if not 0 <= need <= p["l_c"] else ""))
+        if 0 <= need <= p["l_c"]:
+            _fail(path, "x_p", f"= {p['x_p']:g} m is outside the cylinder [0, l_c = {p['l_c']:g}] m")
+        # B = W out of reach: the usual cause is a changed mass (e.g. m_m edited alone), so say which
+        # total mass the ballast can balance and the m_h that keeps the piston mid-cylinder.
+        lo, hi = sorted(mechanisms.buoyancy(p, x)[0] / p["g"] for x in (0.0, p["l_c"]))
+        m_mid = mechanisms.buoyancy(p, 0.5 * p["l_c"])[0] / p["g"]
+        _fail(path, "x_p", f"= {p['x_p']:g} m: the total mass m = m_h + m_m = {m:.4g} kg cannot be ballasted to "
+                           f"B = W (the piston can balance {lo:.4g} to {hi:.4g} kg; B = W would need x_p = "
+                           f"{need:.4g} m, outside [0, l_c = {p['l_c']:g}] m). If you changed m_m, keep the total "
+                           f"mass by changing m_h by the opposite amount (m_h = {m_mid - p['m_m']:.6g} kg puts the "
+                           f"piston mid-cylinder); else change V_fix, S_c or l_c")
     # The counterweight must be able to reach the level-flight trim position
     # (x_G W = x_B B at theta = 0, eqs. 3e and 7).
     W = m * p["g"]

@@ -1,7 +1,8 @@
 """``auvdepth check-gains``: the stability conditions of eq. 34, ρ and μ (eq. 35) and the bound of eq. 37.
 
-Exit code 0 when all four conditions of eq. 34 hold, 1 when one fails (a check
-result), 2 for bad input.  The logic is in :mod:`auvdepth.control.gain_conditions`
+Exit code 0 when all four conditions of eq. 34 hold (and, with ``--from-run``,
+the bound of eq. 37 holds along the run), 1 when one fails (a check result),
+2 for bad input.  The logic is in :mod:`auvdepth.control.gain_conditions`
 and :mod:`auvdepth.scripts.studies.lyapunov_run`.
 """
 
@@ -22,8 +23,9 @@ def add_parser(sub):
         description="Evaluate conditions (34), rho and mu (35) and the ultimate bound sqrt(mu/rho) (37) for the "
         "backstepping gains. The free eps_1..eps_6 of eq. 32 are chosen by ipopt for the tightest bound unless "
         "given. Bounds: the packaged defaults, a TOML file (--bounds), or measured along a 6-DOF run "
-        "(--from-run), which also checks eq. 37 at every sample. Exit code 0: all conditions hold; 1: one "
-        "fails; 2: bad input.")
+        "(--from-run), which also checks eq. 37 at every sample. Exit codes: 0 success (all conditions hold, and "
+        "with --from-run the eq. 37 bound holds along the run); 2 bad input; 1 a check failed (an eq. 34 condition, "
+        "or the eq. 37 bound from t-from along the run, violated).")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's)")
     p.add_argument("--eps", action="append", metavar="NAME=VALUE[,...]",
@@ -68,15 +70,21 @@ def run(args):
         bounds = load_bounds(args.bounds) if args.bounds else None
         gc = analyse(gains, eps or None, bounds, args.variant)
         rc, source = None, args.bounds or f"default, {default_bounds_path()}"
+    failed = [c.name for c in gc.conditions if not c.ok]
+    if rc is not None and rc.eq37 is not None and not rc.eq37["holds"]:
+        failed.append("eq. 37 along the run")
+    verdict = "pass" if not failed else "failed: " + "; ".join(failed)
     if args.json:
         out = rc.as_dict() if rc else gc.as_dict()
         out["bounds_source"] = source
+        out["verdict"] = verdict
         emit_json(out)
     else:
         _print_check(gc, source)
         if rc:
             _print_run(rc)
-    return 0 if gc.ok else 1
+        print(f"verdict: {verdict}")
+    return 0 if not failed else 1
 
 
 def _print_check(gc, source):

@@ -15,6 +15,11 @@ from ..simulation.settings import SimSettings
 EXIT_CODES = "Exit codes: 0 success; 2 bad input; 1 a check failed;"
 
 
+def stage(command: str, message: str) -> None:
+    """One progress line on stderr (``auvdepth <command>: <message>...``), for work that takes seconds."""
+    print(f"auvdepth {command}: {message}...", file=sys.stderr, flush=True)
+
+
 def add_vehicle(p):
     """Add ``--vehicle FILE``."""
     p.add_argument("--vehicle", metavar="FILE", default=None,

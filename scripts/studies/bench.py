@@ -37,11 +37,31 @@ from ..simulation.batch import run_batch
 from ..simulation.settings import SimSettings, step_inputs
 from ..simulation.simulate import simulate
 
-__all__ = ["run_bench", "cpu_description", "instruction_counts", "TARGETS"]
+__all__ = ["run_bench", "cpu_description", "instruction_counts", "targets_met", "TARGETS"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
            "batch_1000_runs_s_max_on_2_cores": 10.0}
+
+
+def targets_met(r: dict) -> dict:
+    """Each target of :data:`TARGETS` against a :func:`run_bench` result: ``{name: {target, measured, met}}``.
+
+    The batch target is for 1000 runs on 2 cores: a smaller batch is scaled
+    to 1000 runs, and a run on another number of threads to 2 (both linear).
+    """
+    batch_1000 = r["batch_wall_s"] * 1000 / r["batch_runs"] * r["batch_threads"] / 2
+    rows = {"whole_run_speedup": (f">= {TARGETS['whole_run_speedup_min']:g}x", r["whole_run_speedup"],
+                                  r["whole_run_speedup"] >= TARGETS["whole_run_speedup_min"]),
+            "whole_run_step_us": (f"<= {TARGETS['whole_run_step_us_max']:g} us", r["whole_run_step_us"],
+                                  r["whole_run_step_us"] <= TARGETS["whole_run_step_us_max"]),
+            "scenario_ms": (f"<= {TARGETS['scenario_ms_max']:g} ms", r["scenario_ms"],
+                            r["scenario_ms"] <= TARGETS["scenario_ms_max"]),
+            "batch_1000_runs_s_on_2_cores": (f"<= {TARGETS['batch_1000_runs_s_max_on_2_cores']:g} s", batch_1000,
+                                             batch_1000 <= TARGETS["batch_1000_runs_s_max_on_2_cores"])}
+    return {k: {"target": t, "measured": float(v), "met": bool(ok)} for k, (t, v, ok) in rows.items()}
+
+
 #: Wall time the default batch is sized to stay under, s.
 DEFAULT_BATCH_BUDGET_S = 20.0
 DEFAULT_BATCH_RUNS = 1000
@@ -120,7 +140,7 @@ def _generated_python_loop(cs, inp, n_steps, dt):
 
 def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs: int | None = None,
               n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
-              batch_decimate: int = 100, seed: int = 0) -> dict:
+              batch_decimate: int = 100, seed: int = 0, progress=None) -> dict:
     """Measure the four closed-loop paths side by side.
 
     Parameters
@@ -131,6 +151,8 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     batch_runs : int, optional
         Runs of 300 s in the batch. Default 1000, or fewer if 1000 would
         take longer than about 20 s (estimated from the whole-run time).
+    progress : callable, optional
+        ``progress(message)`` before each stage (the CLI prints it on stderr).
     n_threads : int, optional
         Threads of the batch; default all cores this process may use.
     loop_steps : int
@@ -166,10 +188,13 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     ref = composite()
     settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
     inp = step_inputs(vehicle, ref, settings)
+    say = progress or (lambda msg: None)
+    say("compiling or loading the generated library")
     cs = compiled_step(vehicle, controller, settings.substeps)       # compile (or cache hit) untimed
     n_loop = min(loop_steps, settings.n_steps)
     short = dataclasses.replace(settings, t_final=n_loop * settings.dt)
 
+    say(f"timing the interpreted step ({short.n_steps} steps) and the generated step")
     simulate(vehicle, ref, dataclasses.replace(short, t_final=10 * settings.dt), backend="interpreted")  # warm up
     start = time.perf_counter()
     simulate(vehicle, ref, short, backend="interpreted")
@@ -192,6 +217,7 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         estimate = DEFAULT_BATCH_RUNS * settings.n_steps * whole_us * 1e-6 / threads
         batch_runs = DEFAULT_BATCH_RUNS if estimate <= DEFAULT_BATCH_BUDGET_S else max(
             1, int(DEFAULT_BATCH_RUNS * DEFAULT_BATCH_BUDGET_S / estimate))
+    say(f"timing the batch: {batch_runs} runs x {settings.t_final:g} s on {threads} thread(s)")
     rng = np.random.default_rng(seed)
     unc = rng.uniform(0.7, 1.3, size=(batch_runs, 2))              # model error of Fig. 9-10, per run
     start = time.perf_counter()

@@ -354,8 +354,10 @@ def test_reference_kinks_of_the_composite():
 def test_cli_from_run_json(capsys):
     code, out, _ = _cli(capsys, "--from-run", "constant", "--t-final", "35", "--interpreted", "--json")
     d = _strict_json(out)
-    assert code == (0 if all(c["ok"] for c in d["conditions"]) else 1)
     fr = d["from_run"]
+    passed = all(c["ok"] for c in d["conditions"]) and fr["eq37"]["holds"]
+    assert code == (0 if passed else 1)
+    assert d["verdict"] == "pass" if passed else d["verdict"].startswith("failed")
     assert fr["backend"] == "interpreted" and fr["t_from"] == 30.0
     assert all(v is not None and math.isfinite(v) for v in d["bounds"].values())
     assert math.isfinite(fr["eq37"]["worst_margin"])
