@@ -6,6 +6,7 @@ import contextlib
 import hashlib
 import os
 import pathlib
+import shutil
 import tempfile
 import tomllib
 
@@ -129,3 +130,62 @@ def sha256_file(path) -> str:
         for chunk in iter(lambda: handle.read(1 << 20), b""):
             digest.update(chunk)
     return digest.hexdigest()
+
+
+@contextlib.contextmanager
+def publish_folder(path, owned=lambda name: True):
+    """Write a set of files into a temporary folder beside ``path``; on success it replaces ``path`` whole.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The folder the set is published as (``--out``).  A previous set
+        there is replaced as a whole, never mixed with the new one: an
+        interrupted or failing run leaves the old set (or nothing) in place,
+        and at worst a hidden ``.<name>.old-*`` or ``.<name>.tmp-*`` folder
+        beside it.
+    owned : callable
+        ``owned(file_name)`` is True for the files a previous set may hold.
+        A folder holding anything else is refused (so that ``--out .`` never
+        deletes unrelated files).
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary folder to write into.
+
+    Raises
+    ------
+    InputError
+        If ``path`` is a file, holds files that are not part of a set, or its parent is not writable.
+    """
+    path = pathlib.Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"--out {path} exists and is not a folder; choose a folder name (it is created if missing)")
+    if path.is_dir():
+        foreign = sorted(p.name for p in path.iterdir() if not owned(p.name))
+        if foreign:
+            raise InputError(f"--out {path} holds files that are not part of a previous output set "
+                             f"({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}); the set replaces "
+                             f"the folder whole, so choose a new or empty folder")
+    parent = output_folder(path.resolve().parent)
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=parent))
+    try:
+        yield tmp
+        os.chmod(tmp, 0o777 & ~_umask())
+        if path.is_dir():
+            old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=parent))
+            os.replace(path, old / path.name)
+            os.replace(tmp, path)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from ...model import load_vehicle
+from ..studies.claims import CLAIM_TITLES
 from ..studies.figures import reproduce
-from .common import add_json, add_vehicle, emit_json
+from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
 
 
 def add_parser(sub):
@@ -13,10 +14,15 @@ def add_parser(sub):
                        description="Run every scenario of the paper's Fig. 5-10 (constant depth 20 m and 5 m, "
                        "composite, uncertain with model error, uncertain with a pitch torque) with the proposed "
                        "law (with and without NDO) and the baselines; write one PNG per paper figure and "
-                       "results.md / results.json with the metrics of every run and the paper's claims.")
+                       "results.md / results.json with the metrics of every run, the paper's claims and every run's settings. "
+                       "The set is written beside DIR and replaces it whole (a folder holding other files is "
+                       f"refused). {EXIT_CODES} a claim that differs from the paper is a finding, reported, not "
+                       "a failed check (exit 0).")
     p.add_argument("--out", default="figures", metavar="DIR", help="output folder, default ./figures")
     add_vehicle(p)
-    p.add_argument("--quick", action="store_true", help="shorter final times (for tests; numbers differ)")
+    p.add_argument("--quick", action="store_true",
+                   help="shorter final times and no PNGs: results.md and results.json only, in a second or two "
+                   "instead of tens of seconds (drawing dominates); the numbers differ from the full runs")
     p.add_argument("--ideal-actuator", action="store_true",
                    help="instantaneous counterweight (the paper's) instead of the vehicle file's shifter speed")
     p.add_argument("--interpreted", action="store_true",
@@ -29,13 +35,24 @@ def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     vehicle = load_vehicle(args.vehicle)
     rep = reproduce(vehicle, args.out, quick=args.quick, ideal_actuator=args.ideal_actuator,
-                    backend="interpreted" if args.interpreted else "generated")
+                    backend="interpreted" if args.interpreted else "generated", draw=not args.quick,
+                    progress=None if args.json else lambda msg: stage("figures", msg))
+    claims = rep.results["claims"]
+    held = sum(c["holds"] for c in claims)
+    failed = [o.run.id for o in rep.outcomes if o.metrics["failure"]]
+    verdict = f"{held} of {len(claims)} claim verdicts hold" + (f"; runs that failed: {', '.join(failed)}"
+                                                                if failed else "")
     if args.json:
-        emit_json({"files": [str(f) for f in rep.files], **rep.results})
+        emit_json({"files": [str(f) for f in rep.files], "verdict": verdict, **rep.results})
         return 0
-    print(f"auvdepth figures: {len(rep.outcomes)} runs on {vehicle.name}; wrote")
-    for f in rep.files:
-        print(f"  {f}")
-    print()
-    print(rep.markdown[rep.markdown.index("## Metrics"):])
+    print(f"auvdepth figures: {len(rep.outcomes)} runs on {vehicle.name}"
+          + (" (--quick: short runs, no figures)" if args.quick else "") + f"; wrote {len(rep.files)} files to "
+          f"{args.out} (results.md has the full table)")
+    for key, title in CLAIM_TITLES.items():
+        group = [c for c in claims if c["claim"] == key]
+        if group:
+            n = sum(c["holds"] for c in group)
+            differs = ", ".join(c["run"] for c in group if not c["holds"])
+            print(f"  {title}: holds in {n} of {len(group)}" + (f"; differs in {differs}" if differs else ""))
+    print(f"verdict: {verdict}")
     return 0

@@ -16,8 +16,21 @@ EXIT_CODES = "Exit codes: 0 success; 2 bad input; 1 a check failed;"
 
 
 def stage(command: str, message: str) -> None:
-    """One progress line on stderr (``auvdepth <command>: <message>...``), for work that takes seconds."""
-    print(f"auvdepth {command}: {message}...", file=sys.stderr, flush=True)
+    """Progress on stderr (``auvdepth <command>: <message>...``), for work that takes seconds.
+
+    Messages ``"run k of n: ..."`` overwrite each other on a terminal (one
+    updating line) and are reduced to the first and the last elsewhere (logs).
+    """
+    line = f"auvdepth {command}: {message}..."
+    if message.startswith("run "):
+        k, n = message.split(":")[0].split()[1::2]
+        if sys.stderr.isatty():
+            sys.stderr.write("\r" + line[:150] + "\033[K" + ("\n" if k == n else ""))
+            sys.stderr.flush()
+            return
+        if k not in ("1", n):
+            return
+    print(line, file=sys.stderr, flush=True)
 
 
 def add_vehicle(p):

@@ -8,11 +8,13 @@ import pathlib
 
 import numpy as np
 
-from ...files import atomic_write_text, output_folder
+from ...files import atomic_write_text, publish_folder
 from ..simulation.metrics import compute_metrics
+from ..simulation.provenance import run_record
 from ..simulation.simulate import simulate
 from .claims import evaluate_claims
 from .plots import plot_depth_response, plot_state_response
+from .report import _source_name as source_name
 from .report import results_dict, results_markdown
 from .scenarios import CONTROLLER_LABELS, Outcome, run_list
 
@@ -36,7 +38,7 @@ def run_metrics(result) -> dict:
     return m
 
 
-def run_all(vehicle, runs, backend: str = "generated") -> list[Outcome]:
+def run_all(vehicle, runs, backend: str = "generated", progress=None) -> list[Outcome]:
     """Simulate every run and compute its metrics.
 
     Parameters
@@ -45,13 +47,17 @@ def run_all(vehicle, runs, backend: str = "generated") -> list[Outcome]:
     runs : list of Run
     backend : {"generated", "interpreted"}
         As :func:`auvdepth.scripts.simulation.simulate.simulate`.
+    progress : callable, optional
+        ``progress(message)`` before each run.
 
     Returns
     -------
     list of Outcome
     """
     out = []
-    for r in runs:
+    for i, r in enumerate(runs):
+        if progress:
+            progress(f"run {i + 1} of {len(runs)}: {r.id}")
         res = simulate(vehicle, r.scenario.reference, r.settings, backend=backend)
         out.append(Outcome(r, res, run_metrics(res)))
     return out
@@ -114,19 +120,36 @@ class Report:
     outcomes: list
 
 
-def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, backend: str = "generated") -> Report:
-    """Run every experiment, draw the figures, write ``results.md`` and ``results.json``.
+def owned(name: str) -> bool:
+    """True for the names a figures set holds (see :func:`auvdepth.files.publish_folder`)."""
+    return pathlib.PurePath(name).suffix in SET_SUFFIXES
+
+
+#: File types of a figures set: a folder holding only these may be replaced by a new set.
+SET_SUFFIXES = (".png", ".md", ".json", ".csv")
+
+
+def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, backend: str = "generated",
+              draw: bool = True, progress=None) -> Report:
+    """Run every experiment, draw the figures, write ``results.md`` and ``results.json``, as one set.
 
     Parameters
     ----------
     vehicle : Vehicle
     out : str or pathlib.Path
-        Output folder (created).
+        Output folder.  The set is written beside it and then replaces it
+        whole (:func:`auvdepth.files.publish_folder`): a previous set there
+        is never mixed with the new one.
     quick : bool
         Shorter final times (tests).
     ideal_actuator : bool
         Paper's instantaneous counterweight.
     backend : {"generated", "interpreted"}
+    draw : bool
+        Draw the PNGs (drawing takes most of the time: ``figures --quick``
+        skips it).
+    progress : callable, optional
+        ``progress(message)`` before each stage and each run.
 
     Returns
     -------
@@ -135,15 +158,34 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
     Raises
     ------
     InputError
-        If ``out`` exists and is not a folder, or cannot be created.
+        If ``out`` is a file or holds files that are not a figures set.
     """
-    out = output_folder(out)
-    outcomes = run_all(vehicle, run_list(quick=quick, ideal_actuator=ideal_actuator), backend)
-    claims = evaluate_claims(outcomes)
-    files = make_figures(out, outcomes, vehicle)
-    md = results_markdown(vehicle, outcomes, claims, quick)
-    res = results_dict(vehicle, outcomes, claims, quick)
-    atomic_write_text(out / "results.md", md)
-    atomic_write_text(out / "results.json", json.dumps(res, indent=2, default=float) + "\n")
-    files += [out / "results.md", out / "results.json"]
+    out = pathlib.Path(out)
+    say = progress or (lambda msg: None)
+    with publish_folder(out, owned) as tmp:
+        outcomes = run_all(vehicle, run_list(quick=quick, ideal_actuator=ideal_actuator), backend, progress)
+        claims = evaluate_claims(outcomes)
+        if draw:
+            say("drawing the figures")
+        names = [f.name for f in make_figures(tmp, outcomes, vehicle)] if draw else []
+        md = results_markdown(vehicle, outcomes, claims, quick)
+        res = results_dict(vehicle, outcomes, claims, quick)
+        res["provenance"] = provenance(vehicle, outcomes, backend)
+        atomic_write_text(tmp / "results.md", md)
+        atomic_write_text(tmp / "results.json", json.dumps(res, indent=2, default=float) + "\n")
+    files = [out / n for n in names + ["results.md", "results.json"]]
     return Report(files, md, res, outcomes)
+
+
+def provenance(vehicle, outcomes, backend: str) -> dict:
+    """The ``provenance`` block of ``results.json``: version, vehicle file hash, every run's full settings.
+
+    The vehicle is named as in the report (the packaged default by its package
+    path), so the block does not depend on where the package is installed.
+    """
+    first = run_record(vehicle, outcomes[0].run.scenario.reference, outcomes[0].run.settings, backend)
+    veh = dict(first["vehicle"], path=source_name(vehicle))
+    return {"auvdepth_version": first["auvdepth_version"], "vehicle": veh, "backend": backend,
+            "runs": {o.run.id: {k: v for k, v in run_record(vehicle, o.run.scenario.reference, o.run.settings,
+                                                             backend).items()
+                                if k in ("settings", "non_default", "resolved")} for o in outcomes}}
