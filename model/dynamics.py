@@ -98,7 +98,7 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0)):
 
     Notes
     -----
-    Corrections to the printed eq. 3 (shared/reference/seed-notes.md): in 3e
+    Corrections to the printed eq. 3 (docs/reference/seed-notes.md): in 3e
     the v p term is ``-Y_rdot v p`` (printed ``-Y_vdot``) and the lift is
     ``(M_uwl + M_uwf) u w``; the fin lift terms ``Y_uvf u v``, ``Y_urf u r``,
     ``N_uvf u v``, ``N_urf u r`` of Prestero are included in 3b and 3f.

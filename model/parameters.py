@@ -2,7 +2,7 @@
 
 A vehicle file is TOML; its tables only group the values.  The resolved
 parameter set uses the flat canonical names of
-``shared/reference/parameter-names.md`` (SI units).  Loading validates the file
+``docs/reference/parameter-names.md`` (SI units).  Loading validates the file
 completely: a malformed or non-physical file raises :class:`VehicleError`
 naming the key and the file, never a traceback and never a silently wrong
 model.

@@ -1,7 +1,7 @@
 """The vehicle parameter schema: canonical names, their TOML tables, the vector order.
 
 Imports nothing: every other module of the package may use it.  The names are
-those of ``docs/parameter-names.md`` (SI units).
+those of ``docs/reference/parameter-names.md`` (SI units).
 """
 
 from __future__ import annotations

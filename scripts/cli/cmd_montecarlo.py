@@ -95,7 +95,7 @@ def run(args):
     record["status"] = s["status"]
     runs_csv = write_runs_csv(out / f"{stem}_runs.csv", res, record)
     s["reproduce"] = {"worst": _rerun(runs_csv, s["worst_run"]),
-                      "failures": {str(f["run"]): _rerun(runs_csv, f["run"]) for f in s["failures"]}}
+                      "failures": {str(k): _rerun(runs_csv, k) for k in (res["fail_code"] != 0).nonzero()[0]}}
     ok = s["failed"] == 0 or args.allow_failures
     s["verdict"] = ("interrupted" if s["interrupted"] else "pass" if s["failed"] == 0 else
                     f"{s['failed']} of {s['runs']} runs failed" + (" (allowed)" if args.allow_failures else ""))
@@ -134,7 +134,9 @@ def _print_summary(s, spec):
     for f in s["failures"]:
         print(f"  run {f['run']} failed at t = {f['time_s']:.2f} s: {f['reason']}; rerun: "
               f"{s['reproduce']['failures'][str(f['run'])]}", file=sys.stderr)
-    if s["failed"] > len(s["failures"]):
-        print(f"  ({s['failed'] - len(s['failures'])} more failures in {s['runs_csv']})", file=sys.stderr)
+    rest = [k for k in s["reproduce"]["failures"] if int(k) not in {f["run"] for f in s["failures"]}]
+    if rest:
+        print(f"  runs {', '.join(rest)} failed too (reasons and times in {s['runs_csv']}); rerun one with "
+              f"--run K in the same command", file=sys.stderr)
     print(f"  verdict: {s['verdict']}")
     print(f"  summary: {s['summary_json']}\n  figure:  {s['figure_png']}\n  runs:    {s['runs_csv']}")

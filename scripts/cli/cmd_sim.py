@@ -13,6 +13,7 @@ import pathlib
 import sys
 
 from ...control import reference
+from ...control.closed_loop import FAIL_CODES
 from ...errors import InputError
 from ...files import output_folder
 from ...model import STATE_NAMES, load_vehicle
@@ -170,7 +171,10 @@ def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, veh
     png = None
     if not args.no_plot:
         s = result.settings
-        title = f"{result.reference.name}: {s.controller} ({vehicle.name})\n{subtitle(record)}"
+        reason = FAIL_CODES.get(result.fail_code, "")
+        span = (f"stopped at t = {result.fail_time:.2f} s of {s.t_final:g} s ({reason}); metrics over what ran"
+                if result.fail_code else f"{s.t_final:g} s")
+        title = f"{result.reference.name}: {s.controller} ({vehicle.name}), {span}\n{subtitle(record)}"
         png = plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
         plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
                             travel=(vehicle["x_m_min"], vehicle["x_m_max"]))

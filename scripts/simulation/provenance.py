@@ -12,6 +12,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import textwrap
 
 from ... import __version__
 from ...control.gains import GAIN_NAMES, family, run_gains
@@ -127,22 +128,27 @@ def settings_hash(record: dict) -> str:
 
 
 def subtitle(record: dict, width: int = 110) -> str:
-    """One or two lines naming the options that differ from the defaults (for a plot)."""
+    """Lines of at most ``width`` characters naming the options that differ from the defaults (for a plot).
+
+    Long values (a plant-parameter dict, an initial state) are summarised; the
+    CSV head and the JSON keep them whole.
+    """
     nd = record.get("non_default", {})
     parts = [f"{k}={_short(v)}" for k, v in nd.items() if k != "controller"]
     text = "settings: " + (", ".join(parts) if parts else "defaults")
     text += f"; vehicle {record['vehicle']['name']}"
     if record["vehicle"].get("sha256"):
         text += f" ({record['vehicle']['sha256'][:HASH_DIGITS]})"
-    if len(text) <= width:
-        return text
-    cut = text.rfind(", ", 0, width)
-    return text[:cut + 1] + "\n" + text[cut + 2:] if cut > 0 else text
+    return "\n".join(textwrap.wrap(text, width)) if width < len(text) else text
 
 
 def _short(v):
     if isinstance(v, float):
         return f"{v:g}"
+    if isinstance(v, (dict, list)) and len(v) > 4 and not all(isinstance(x, (int, float)) for x in v):
+        return f"({len(v)} values)"
+    if isinstance(v, list) and len(v) > 4:
+        return "[" + ",".join(f"{x:.3g}" for x in v) + "]"
     if isinstance(v, dict):
         return "{" + ",".join(f"{k}={_short(x)}" for k, x in v.items()) + "}"
     if isinstance(v, list):

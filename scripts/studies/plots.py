@@ -11,18 +11,29 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-_STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", True), ("psi", "yaw ψ [deg]", True),
+from ...control.closed_loop import FAIL_CODES  # noqa: E402
+
+_STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", True),
+                 ("psi", "yaw ψ [deg], wrapped to ±180°", True),
                  ("u", "u [m/s]", False), ("v", "v [m/s]", False), ("w", "w [m/s]", False),
                  ("p", "p [deg/s]", True), ("q", "q [deg/s]", True), ("r", "r [deg/s]", True))
 
 
 # --------------------------------------------------------------------------- paper-figure layouts
 
-#: Line style per controller (the paper draws the proposed law blue, its comparison red).
-CONTROLLER_STYLES = {"backstepping-ndo": dict(color="tab:blue", lw=1.6, zorder=4),
-                     "backstepping": dict(color="tab:red", lw=1.3, ls="--", zorder=3),
-                     "los-pid": dict(color="tab:green", lw=1.1, zorder=2),
-                     "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=2)}
+#: Line style per controller (the paper draws the proposed law blue, its comparison red).  The proposed
+#: law is drawn first, wide and translucent, so the thinner lines of the others stay visible on top of it
+#: where they coincide (its "without NDO" variant is dashed on top).
+CONTROLLER_STYLES = {"backstepping-ndo": dict(color="tab:blue", lw=2.6, alpha=0.55, zorder=2),
+                     "backstepping": dict(color="tab:red", lw=1.2, ls="--", zorder=5),
+                     "los-pid": dict(color="tab:green", lw=1.1, zorder=4),
+                     "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=4)}
+#: Styles of further runs with the same controller (``auvdepth plot`` overlays).
+EXTRA_STYLES = (dict(color="tab:orange", lw=1.2, ls="--", zorder=6), dict(color="tab:brown", lw=1.1, ls=":", zorder=6),
+                dict(color="tab:olive", lw=1.1, ls="-.", zorder=6), dict(color="tab:cyan", lw=1.1, zorder=6),
+                dict(color="tab:pink", lw=1.1, ls="--", zorder=6), dict(color="tab:gray", lw=1.1, ls=":", zorder=6))
+#: |pitch| bound of the paper's Assumption 3, deg (drawn and labelled in the state figure).
+PITCH_BOUND_DEG = 70.0
 #: Most points drawn per line (longer runs are thinned for drawing only).
 MAX_POINTS = 4000
 
@@ -37,8 +48,40 @@ def _save(fig, path, title, rect=None):
     return path
 
 
-def _style(result):
-    return dict(CONTROLLER_STYLES.get(result.settings.controller, {}))
+def _style(result, results=()):
+    """Line style of ``result``; a second run of the same controller in ``results`` gets the next extra style."""
+    same = [r for r in results if r.settings.controller == result.settings.controller]
+    k = next((i for i, r in enumerate(same) if r is result), 0)
+    if k == 0:
+        return dict(CONTROLLER_STYLES.get(result.settings.controller, {}))
+    return dict(EXTRA_STYLES[(k - 1) % len(EXTRA_STYLES)])
+
+
+def error_unit(span_m: float) -> tuple[float, str]:
+    """Scale and unit for an error axis spanning ``span_m`` metres: mm below 2 cm, cm below 2 m, else m."""
+    if span_m < 0.02:
+        return 1000.0, "mm"
+    if span_m < 2.0:
+        return 100.0, "cm"
+    return 1.0, "m"
+
+
+def wrap_deg(angle_rad):
+    """An angle in degrees wrapped to [-180, 180), with NaN at each wrap so no line crosses the plot."""
+    d = (np.degrees(np.asarray(angle_rad, dtype=float)) + 180.0) % 360.0 - 180.0
+    jumps = np.nonzero(np.abs(np.diff(d)) > 180.0)[0]
+    return np.insert(d, jumps + 1, np.nan), jumps
+
+
+def mark_failure(ax, result):
+    """A failed run: a vertical line at its failure time, labelled with the reason."""
+    if not result.fail_code:
+        return
+    reason = FAIL_CODES.get(result.fail_code, "?")
+    ax.axvline(result.fail_time, color="k", lw=1.0, ls="-.", zorder=7)
+    ax.annotate(f"{result.settings.controller} stopped at t = {result.fail_time:.1f} s: {reason}",
+                xy=(result.fail_time, 0.98), xycoords=("data", "axes fraction"), ha="right", va="top",
+                fontsize=8, color="k", bbox=dict(boxstyle="round", fc="white", ec="0.6", alpha=0.9), zorder=8)
 
 
 def _thin(result):
@@ -60,13 +103,16 @@ def _robust_limits(values, lo_pct=0.5, hi_pct=99.5, margin=0.25, floor=1e-3):
     return lo - margin * span, hi + margin * span
 
 
-def _zoom_panel(ax, results, labels, scale_runs, start, t_end, scale, unit, title):
+def _zoom_panel(ax, results, labels, scale_runs, start, t_end, title):
+    """Error for t >= start, in the unit that suits the magnitude set by ``scale_runs``."""
+    lo_m, hi_m = _robust_limits([r.col("e")[r.t >= start] for r in scale_runs], floor=5e-5)
+    scale, unit = error_unit(hi_m - lo_m)
     for r, lab in zip(results, labels):
         idx = np.nonzero(r.t >= start)[0]
         idx = idx[:: max(1, -(-len(idx) // MAX_POINTS))]
-        ax.plot(r.t[idx], scale * r.col("e")[idx], label=lab, **_style(r))
+        ax.plot(r.t[idx], scale * r.col("e")[idx], label=lab, **_style(r, results))
     ax.axhline(0, color="k", lw=0.6)
-    lo, hi = _robust_limits([scale * r.col("e")[r.t >= start] for r in scale_runs], floor=0.05)
+    lo, hi = scale * lo_m, scale * hi_m
     ax.set_ylim(lo, hi)
     ax.set_xlim(start, t_end)
     off = [lab.split(" (")[0] for r, lab in zip(results, labels) if not any(r is q for q in scale_runs)
@@ -117,18 +163,20 @@ def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_co
     ax.plot(r0.t[i0], r0.col("z_d")[i0], "k:", lw=2.0, label="desired depth z_d", zorder=5)
     for r, lab in zip(results, labels):
         i = _thin(r)
-        ax.plot(r.t[i], r.col("z")[i], label=lab, **_style(r))
+        ax.plot(r.t[i], r.col("z")[i], label=lab, **_style(r, results))
     ax.invert_yaxis()
     ax.set_ylabel("depth z [m] (positive down)")
     ax.set_xlabel("time t [s]")
     ax.set_title("depth z vs desired z_d")
     ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
+    for r in results:
+        mark_failure(ax, r)
 
     ax = fig.add_subplot(gs[1, :])
     for r, lab in zip(results, labels):
         i = _thin(r)
-        ax.plot(r.t[i], r.col("e")[i], label=lab, **_style(r))
+        ax.plot(r.t[i], r.col("e")[i], label=lab, **_style(r, results))
     ax.axhline(0, color="k", lw=0.6)
     ax.set_ylabel("e = z - z_d [m]")
     ax.set_xlabel("time t [s]")
@@ -141,11 +189,11 @@ def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_co
     scale_runs = [r for r in results if zoom_controllers is None or r.settings.controller in zoom_controllers]
     t_end = max(r.t[-1] for r in results)
     start = zoom_from if t_end > zoom_from else 0.0
-    _zoom_panel(fig.add_subplot(gs[2, 0]), results, labels, scale_runs, start, t_end, 100, "cm",
+    _zoom_panel(fig.add_subplot(gs[2, 0]), results, labels, scale_runs, start, t_end,
                 f"zoom: depth error for t ≥ {start:g} s")
     half = 0.5 * t_end
     ax = fig.add_subplot(gs[2, 1])
-    _zoom_panel(ax, results, labels, scale_runs, half, t_end, 1000, "mm",
+    _zoom_panel(ax, results, labels, scale_runs, half, t_end,
                 f"zoom: second half of the run (shaded: steady-state window, last {100 * tail_frac:g} %)")
     ax.axvspan(t_end - tail_frac * t_end, t_end, color="grey", alpha=0.15, lw=0)
     return _save(fig, path, title)
@@ -191,10 +239,24 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
         for r, lab in zip(results, labels):
             i = _thin(r)
             y = r.col(name)[i]
-            ax.plot(r.t[i], np.degrees(y) if deg else y, label=lab, **_style(r))
+            if name == "psi":
+                y, jumps = wrap_deg(y)
+                tt = np.insert(r.t[i], jumps + 1, np.nan)
+                ax.plot(tt, y, label=lab, **_style(r, results))
+            else:
+                ax.plot(r.t[i], np.degrees(y) if deg else y, label=lab, **_style(r, results))
+        if name == "psi":
+            ax.set_ylim(-180, 180)
+            ax.set_yticks([-180, -90, 0, 90, 180])
         if name == "theta":
-            ax.axhline(70, color="grey", lw=0.8, ls=":")
-            ax.axhline(-70, color="grey", lw=0.8, ls=":")
+            for v in (PITCH_BOUND_DEG, -PITCH_BOUND_DEG):
+                ax.axhline(v, color="grey", lw=0.8, ls=":")
+                ax.annotate(f"{v:+g}° (Assumption 3)", xy=(0.01, v), xycoords=("axes fraction", "data"),
+                            va="bottom" if v > 0 else "top", fontsize=7, color="0.35")
+            ax.set_ylim(min(ax.get_ylim()[0], -PITCH_BOUND_DEG - 8), max(ax.get_ylim()[1], PITCH_BOUND_DEG + 8))
+        if name in ("theta", "phi"):
+            for r in results:
+                mark_failure(ax, r)
         ax.set_ylabel(ylabel)
         ax.set_xlabel("time t [s]")
         ax.grid(alpha=0.3)
@@ -204,7 +266,7 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
     ax = fig.add_subplot(gs[3, :])
     for r, lab in zip(results, labels):
         i = _thin(r)
-        st = _style(r)
+        st = _style(r, results)
         ax.plot(r.t[i], 1000 * r.col("x_m")[i], **st)
         st.update(ls=":", lw=0.9)
         ax.plot(r.t[i], 1000 * r.col("x_m_cmd")[i], **st)
@@ -227,7 +289,7 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
         for r, lab in ndo:
             i = _thin(r)
             line, = ax.plot(r.t[i], r.col("d")[i], color="k", lw=1.0, label=f"true d ({lab})")
-            ax.plot(r.t[i], r.col("d_hat")[i], color=_style(r).get("color"), ls="--", lw=1.2,
+            ax.plot(r.t[i], r.col("d_hat")[i], color=_style(r, results).get("color"), ls="--", lw=1.2,
                     label=f"NDO estimate d̂ ({lab})")
             late = r.t >= d_from
             scale += [r.col("d")[late], r.col("d_hat")[late]]
@@ -281,7 +343,12 @@ def plot_open_loop(t, X, U, path, title=""):
 
 
 def plot_montecarlo(result: dict, path) -> None:
-    """Error envelope over time and histograms of RMS error and max pitch.
+    """Error envelope over time and histograms of RMS error, max |error|, max |pitch| and max |roll|.
+
+    The envelope and the error histograms share one unit (chosen from the
+    magnitude).  Runs that failed count in the envelope up to their failure
+    and are left out after it (the title says how many); the y-limits of the
+    envelope say so when they clip the worst run.
 
     Parameters
     ----------
@@ -291,37 +358,70 @@ def plot_montecarlo(result: dict, path) -> None:
         PNG to write.
     """
     s = result["summary"]
-    t, e = result["t"], result["e"]
-    fig, axs = plt.subplots(1, 3, figsize=(15, 4.2), gridspec_kw={"width_ratios": [2, 1, 1]})
+    fig, axs = plt.subplots(1, 5, figsize=(20, 4.4), gridspec_kw={"width_ratios": [2.4, 1, 1, 1, 1]})
+    ok = result["fail_code"] == 0
+    rms = result["rms_error"][ok & np.isfinite(result["rms_error"])]
+    emax = result["max_abs_error"][ok & np.isfinite(result["max_abs_error"])]
+    lim_m = _envelope_limit(result)
+    scale, unit = error_unit(max(2 * lim_m, float(np.max(emax)) if emax.size else 0.0))
+    _envelope_panel(axs[0], result, scale, unit, lim_m)
+    for ax, data, xlabel in ((axs[1], scale * rms, f"RMS depth error after {s['transient_s']:g} s [{unit}]"),
+                             (axs[2], scale * emax, f"max |depth error| after {s['transient_s']:g} s [{unit}]"),
+                             (axs[3], result["max_abs_pitch_deg"][ok], "max |pitch| [deg]"),
+                             (axs[4], result["max_abs_roll_deg"][ok], "max |roll| [deg]")):
+        data = data[np.isfinite(data)]
+        if data.size:
+            ax.hist(data, bins=30)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("completed runs")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"Monte Carlo: {s['scenario']}, {s['controller']}, {s['runs']} runs (seed {s['spec']['seed']}, "
+                 f"{s['status']}); histograms over the {s['completed']} completed runs")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def _envelope(e):
+    """5 %, 50 %, 95 % and max |e| over the runs at each sample (NaN where every run has failed)."""
     with warnings.catch_warnings():                     # samples after every run's failure are all NaN
         warnings.simplefilter("ignore", RuntimeWarning)
         lo, med, hi = np.nanpercentile(e, [5, 50, 95], axis=0)
         worst = np.nanmax(np.abs(e), axis=0)
-    ax = axs[0]
-    window = t >= s["transient_s"]
-    if np.any(np.isfinite(med)):
-        ax.fill_between(t, lo, hi, alpha=0.35, label="5-95 % of runs")
-        ax.plot(t, med, lw=1.2, label="median")
-        ax.plot(t, worst, "k:", lw=0.8, label="max |e| over runs")
-        ax.plot(t, -worst, "k:", lw=0.8)
-        band = np.abs(np.r_[lo[window], hi[window]])
-        lim = np.nanmax(band) if np.any(np.isfinite(band)) else np.nanmax(np.abs(med))
-        ax.set_ylim(-4 * lim - 1e-3, 4 * lim + 1e-3)
-        ax.legend(fontsize=8)
-    else:
-        ax.text(0.5, 0.5, "every run failed at once: no error envelope", ha="center", transform=ax.transAxes)
+    return lo, med, hi, worst
+
+
+def _envelope_limit(result) -> float:
+    """Half-height of the envelope axis, m: four times the 5-95 % band after the transient."""
+    t, e = result["t"], result["e"]
+    if t is None or not e.size or not np.any(np.isfinite(e)):
+        return 0.0
+    lo, med, hi, _ = _envelope(e)
+    band = np.abs(np.r_[lo[t >= result["summary"]["transient_s"]], hi[t >= result["summary"]["transient_s"]]])
+    lim = np.nanmax(band) if np.any(np.isfinite(band)) else np.nanmax(np.abs(med))
+    return float(4 * lim + 1e-3)
+
+
+def _envelope_panel(ax, result, scale, unit, lim_m):
+    """The 5-95 % band, the median and the worst |e| over the runs, in ``unit``."""
+    s = result["summary"]
+    t, e = result["t"], result["e"]
+    if t is None or not e.size or not np.any(np.isfinite(e)):
+        ax.text(0.5, 0.5, "no run finished a step: no error envelope", ha="center", transform=ax.transAxes)
+        return
+    lo, med, hi, worst = _envelope(scale * e)
+    ax.fill_between(t, lo, hi, alpha=0.35, label="5-95 % of runs")
+    ax.plot(t, med, lw=1.2, label="median")
+    ax.plot(t, worst, "k:", lw=0.8, label="max |e| over runs")
+    ax.plot(t, -worst, "k:", lw=0.8)
+    lim = scale * lim_m
+    ax.set_ylim(-lim, lim)
+    clipped = bool(np.nanmax(worst) > lim)
+    ax.legend(fontsize=8, loc="lower right")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("depth error e = z - z_d [m]")
-    ax.set_title(f"{s['scenario']}, {s['controller']}: {s['completed']}/{s['runs']} runs completed")
+    ax.set_ylabel(f"depth error e = z - z_d [{unit}]")
+    note = (f"; y-limits clip the error (worst |e| {np.nanmax(worst):.3g} {unit}, during the initial dive "
+            f"or a failure)" if clipped else "")
+    failed = (f"\n{s['failed']} failed run(s) count up to their failure only" if s["failed"] else "")
+    ax.set_title(f"error envelope: {s['completed']}/{s['runs']} runs completed{note}{failed}", fontsize=9)
     ax.grid(alpha=0.3)
-    ok = result["fail_code"] == 0
-    axs[1].hist(100 * result["rms_error"][ok & np.isfinite(result["rms_error"])], bins=30)
-    axs[1].set_xlabel(f"RMS depth error after {s['transient_s']:g} s [cm]")
-    axs[1].set_ylabel("runs")
-    axs[2].hist(result["max_abs_pitch_deg"][ok & np.isfinite(result["max_abs_pitch_deg"])], bins=30)
-    axs[2].set_xlabel("max |pitch| [deg]")
-    for a in axs[1:]:
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
