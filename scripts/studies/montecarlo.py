@@ -258,7 +258,8 @@ def _summary(vehicle, ref, settings, spec, transient_s, res, interrupted) -> dic
     done = len(fail_code)
     failures = [{"run": int(i), "code": int(fail_code[i]), "reason": FAIL_CODES[int(fail_code[i])],
                  "time_s": float(fail_time[i])} for i in np.nonzero(~ok)[0]]
-    worst = int(np.nanargmax(res["rms_error"])) if ok.any() else None
+    ranked = np.isfinite(res["rms_error"])                 # completed runs long enough to have an RMS error
+    worst = int(np.nanargmax(res["rms_error"])) if ranked.any() else None
     status = f"interrupted: {done} of {spec.n}" if interrupted else "complete"
     return {
         "scenario": ref.name, "controller": settings.controller, "vehicle": vehicle.name,

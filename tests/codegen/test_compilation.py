@@ -182,3 +182,13 @@ def test_build_root_falls_back_to_user_cache(tmp_path, monkeypatch):
     monkeypatch.setattr(B, "_is_writable", lambda p: p != repo_build and real(p))
     assert B.build_root() == tmp_path / "xdg" / "auvdepth"
     assert (tmp_path / "xdg" / "auvdepth").is_dir()
+
+
+def test_installed_copy_builds_in_the_user_cache(tmp_path, monkeypatch):
+    """``pip install .`` (no pyproject.toml beside the package): the cache goes to $XDG_CACHE_HOME/auvdepth,
+    never into site-packages (issue 13); a source checkout keeps its build/."""
+    monkeypatch.delenv("AUVDEPTH_BUILD_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert B.build_root() == B._REPO_BUILD_DIR
+    monkeypatch.setattr(B, "_SOURCE_CHECKOUT", False)
+    assert B.build_root() == tmp_path / "xdg" / "auvdepth"

@@ -172,3 +172,16 @@ def test_random_text_loads_or_raises_vehicle_error(text):
         parse_vehicle(text, "random.toml")
     except VehicleError:
         pass
+
+
+def test_counterweight_mass_edited_alone_names_the_total_mass(tmp_path):
+    """Editing m_m alone changes the total mass the ballast was sized for: the message says so and gives
+    the m_h that keeps it (issue 13), and that m_h loads."""
+    text = _set(DEFAULT, "m_m", "4.0")
+    msg = _error(text, tmp_path)
+    assert "total mass m = m_h + m_m = 29.48 kg" in msg and "changing m_h by the opposite amount" in msg
+    m_h = float(msg.split("(m_h = ")[1].split(" kg")[0])
+    p = tmp_path / "fixed.toml"
+    p.write_text(_set(text, "m_h", repr(m_h)))
+    v = load_vehicle(p)
+    assert 0 < v["x_p"] < v["l_c"]

@@ -87,7 +87,7 @@ def test_sim_json_and_csv(tmp_path):
                                    "steady_state_error_m", "max_abs_pitch_deg", "max_abs_roll_deg",
                                    "saturation_time_s"}
     assert out["scenario"] == "constant" and out["dt_s"] == 0.01 and out["t_final_s"] == 30.0
-    lines = open(out["timeseries_csv"]).read().splitlines()
+    lines = [ln for ln in open(out["timeseries_csv"]).read().splitlines() if not ln.startswith("#")]
     header = lines[0].split(",")
     assert header[0] == "t [s]" and header[3] == "z [m]" and "x_m [m]" in header and "d_hat [rad/s^2]" in header
     assert len(header) == 1 + len(STATE_NAMES) + len(OUTPUT_NAMES)

@@ -1,5 +1,6 @@
 """``auvdepth figures``: the paper's Fig. 5-10, the results table and the claim verdicts."""
 
+import dataclasses
 import json
 import re
 import struct
@@ -12,6 +13,7 @@ from auvdepth.scripts.simulation.metrics import METRIC_NAMES
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
 from auvdepth.scripts.studies import claims, report, scenarios
+from auvdepth.scripts.studies.figures import reproduce
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
@@ -21,7 +23,9 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 @pytest.fixture(scope="module")
 def figures_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("figures")
-    assert main(["figures", "--out", str(out), "--quick"]) == 0
+    # short runs, figures drawn (the command's --quick draws none, see the last test)
+    rep = reproduce(load_vehicle(), out, quick=True)
+    assert {f.name for f in rep.files} == {f.name for f in out.iterdir()}
     return out
 
 
@@ -191,3 +195,28 @@ def test_faster_than_baselines_verdict_from_numbers():
     v = claim_faster_than_baselines("r", m, {"pid": {"settling_time_s": 18.0}, "los-pid": {"settling_time_s": 25.0}})
     assert not v["holds"] and "pid settles as fast or faster" in v["verdict"]
     assert not claim_faster_than_baselines("r", {"settling_time_s": None, "failure": None}, {})["holds"]
+
+
+def test_figures_replace_the_whole_set_and_record_provenance(tmp_path, capsys):
+    """A previous set is replaced whole (a stale figure disappears); a folder with other files is refused;
+    --quick skips drawing; results.json records every run's full settings (issue 13)."""
+    out = tmp_path / "figs"
+    out.mkdir()
+    (out / "fig99_stale.png").write_bytes(b"old")
+    assert main(["figures", "--out", str(out), "--quick"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["results.json", "results.md"]      # --quick: no PNGs
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]                # nothing left beside
+    printed = capsys.readouterr().out
+    assert "verdict:" in printed and "## Metrics" not in printed
+    res = json.loads((out / "results.json").read_text())
+    prov = res["provenance"]
+    assert set(prov["runs"]) == {r["id"] for r in res["runs"]}
+    first = prov["runs"][res["runs"][0]["id"]]["settings"]
+    assert set(first) == {f.name for f in dataclasses.fields(SimSettings)}
+    assert len(prov["vehicle"]["sha256"]) == 64 and prov["vehicle"]["path"].startswith("model/vehicles/")
+    other = tmp_path / "mixed"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    assert main(["figures", "--out", str(other), "--quick"]) == 2
+    assert "not part of a previous output set" in capsys.readouterr().err
+    assert (other / "notes.txt").read_text() == "mine"

@@ -1,0 +1,119 @@
+"""Monte Carlo per-run records (issue 13): the table, one run rerun alone, failures and Ctrl-C."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from auvdepth.control import reference as R
+from auvdepth.model import PARAM_NAMES
+from auvdepth.scripts.cli import cmd_montecarlo, main
+from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.studies.montecarlo import SAMPLED_PARAMS, MonteCarloSpec, draw_samples, run_montecarlo
+from auvdepth.scripts.studies.montecarlo_records import COLUMNS
+
+pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
+
+
+def _rows(path):
+    return list(csv.DictReader(ln for ln in open(path).read().splitlines() if not ln.startswith("#")))
+
+
+@pytest.fixture(scope="module")
+def failing_study(tmp_path_factory):
+    """A study where some plants are far too heavy or buoyant: some runs fail."""
+    out = tmp_path_factory.mktemp("mc")
+    args = ["montecarlo", "-n", "6", "--seed", "1", "--scenario", "constant", "--t-final", "60",
+            "--buoyancy-spread-n", "300", "--json", "--out", str(out)]
+    return out, args
+
+
+def test_table_rerun_alone_and_failures_exit_1(failing_study, capsys):
+    out, args = failing_study
+    code = main(args)
+    s = json.loads(capsys.readouterr().out)
+    assert s["failed"] >= 1 and code == 1 and s["verdict"].endswith("runs failed")
+    rows = _rows(s["runs_csv"])
+    assert list(rows[0]) == list(COLUMNS) and [int(r["run"]) for r in rows] == list(range(6))
+    P, dist, X0 = draw_samples(*_vehicle_and_spec())
+    for r in rows:                                            # every sampled value, exactly (17 digits)
+        i = int(r["run"])
+        assert [float(r[n]) for n in SAMPLED_PARAMS] == [P[i, PARAM_NAMES.index(n)] for n in SAMPLED_PARAMS]
+        assert float(r["buoyancy_offset"]) == dist[i, 1] and float(r["x0_z"]) == X0[i, 2]
+        assert (r["failure"] == "") == (r["fail_time_s"] == "")
+    failed = [f["run"] for f in s["failures"]]
+    assert sorted(map(int, s["reproduce"]["failures"])) == failed
+    k = failed[0]
+    assert s["reproduce"]["failures"][str(k)].endswith(f"--from-montecarlo {s['runs_csv']} --run {k}")
+    # the failing run, rerun alone: the same failure at the same time
+    assert main(["sim", "--from-montecarlo", s["runs_csv"], "--run", str(k), "--no-plot", "--json",
+                 "--out", str(out)]) == 1
+    one = json.loads(capsys.readouterr().out)
+    assert one["verdict"] == "failed" and abs(one["t_end_s"] - float(rows[k]["fail_time_s"])) < 1e-9
+    assert rows[k]["failure"] in one["failure"]
+    # allowed: exit 0, still counted
+    assert main(args + ["--allow-failures"]) == 0
+    assert json.loads(capsys.readouterr().out)["failed"] == s["failed"]
+
+
+def _vehicle_and_spec():
+    from auvdepth.model import load_vehicle
+    return load_vehicle(), MonteCarloSpec(n=6, seed=1, buoyancy_spread_n=300.0)
+
+
+def test_worst_run_rerun_alone_gives_the_same_metrics(tmp_path, capsys):
+    args = ["montecarlo", "-n", "3", "--seed", "4", "--scenario", "constant", "--t-final", "70", "--json",
+            "--out", str(tmp_path)]
+    assert main(args) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["verdict"] == "pass" and s["provenance"]["spec"]["seed"] == 4
+    assert "_n3_seed4_" in s["runs_csv"] and "_n3_seed4_" in s["summary_json"]
+    k = s["worst_run"]
+    row = _rows(s["runs_csv"])[k]
+    cmd = s["reproduce"]["worst"].split()
+    assert cmd[:2] == ["auvdepth", "sim"]
+    assert main(cmd[1:] + ["--no-plot", "--json", "--out", str(tmp_path)]) == 0
+    one = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(one["metrics"]["rms_error_m"], float(row["rms_error"]), rtol=1e-9)
+    np.testing.assert_allclose(one["metrics"]["max_abs_error_m"], float(row["max_abs_error"]), rtol=1e-9)
+
+
+def test_rerun_refuses_a_changed_vehicle(tmp_path, capsys):
+    assert main(["montecarlo", "-n", "1", "--t-final", "2", "--scenario", "constant", "--json",
+                 "--out", str(tmp_path)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    veh = tmp_path / "v.toml"
+    veh.write_text(open(s["provenance"]["vehicle"]["path"]).read().replace("I_yy = 3.45", "I_yy = 3.5"))
+    assert main(["sim", "--from-montecarlo", s["runs_csv"], "--run", "0", "--vehicle", str(veh)]) == 2
+    assert "has changed since the study" in capsys.readouterr().err
+    assert main(["sim", "--from-montecarlo", s["runs_csv"], "--run", "5"]) == 2
+    assert "--run 5: the table has runs 0 to 0" in capsys.readouterr().err
+
+
+def test_interrupt_keeps_the_finished_chunks(vehicle):
+    calls = []
+
+    def progress(done, total):
+        calls.append(done)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+    res = run_montecarlo(vehicle, R.constant(10.0), SimSettings(t_final=5.0), MonteCarloSpec(n=7, seed=2),
+                         chunk=3, progress=progress)
+    s = res["summary"]
+    # the interrupt came after the second chunk had been stored: 6 of 7 runs
+    assert s["interrupted"] and s["status"] == "interrupted: 6 of 7" and s["runs"] == 6
+    assert res["e"].shape[0] == 6 and len(res["fail_code"]) == 6 and res["P"].shape[0] == 6
+
+
+def test_cli_ctrl_c_writes_what_finished_and_exits_130(tmp_path, capsys, monkeypatch):
+    def progress(done, total):
+        if done >= 100:
+            raise KeyboardInterrupt
+    monkeypatch.setattr(cmd_montecarlo, "text_progress", progress)
+    code = main(["montecarlo", "-n", "150", "--t-final", "2", "--scenario", "constant", "--out", str(tmp_path)])
+    captured = capsys.readouterr()
+    assert code == 130 and "interrupted: 100 of 150" in captured.out
+    summary = json.loads(next(tmp_path.glob("*_n150_seed1_*.json")).read_text())
+    assert summary["status"] == "interrupted: 100 of 150" and summary["verdict"] == "interrupted"
+    assert len(_rows(next(tmp_path.glob("*_runs.csv")))) == 100
+    assert next(tmp_path.glob("*.png")).stat().st_size > 10_000
