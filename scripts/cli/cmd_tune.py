@@ -2,7 +2,7 @@
 
 from ...model import load_vehicle
 from ..studies.tuning import tune_baseline
-from .common import add_json, add_vehicle, emit_json
+from .common import add_json, add_vehicle, emit_json, stage
 
 
 def add_parser(sub):
@@ -18,7 +18,11 @@ def add_parser(sub):
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     vehicle = load_vehicle(args.vehicle)
-    out = [tune_baseline(vehicle, c) for c in (args.controller or ["los-pid", "pid"])]
+    out = []
+    for c in args.controller or ["los-pid", "pid"]:
+        if not args.json:
+            stage("tune", f"grid search of {c} on the constant-depth case (a batch of runs)")
+        out.append(tune_baseline(vehicle, c))
     if args.json:
         emit_json(out)
         return 0

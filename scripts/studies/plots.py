@@ -252,7 +252,7 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
             for v in (PITCH_BOUND_DEG, -PITCH_BOUND_DEG):
                 ax.axhline(v, color="grey", lw=0.8, ls=":")
                 ax.annotate(f"{v:+g}° (Assumption 3)", xy=(0.01, v), xycoords=("axes fraction", "data"),
-                            va="bottom" if v > 0 else "top", fontsize=7, color="0.35")
+                            va="top" if v > 0 else "bottom", fontsize=7, color="0.35")
             ax.set_ylim(min(ax.get_ylim()[0], -PITCH_BOUND_DEG - 8), max(ax.get_ylim()[1], PITCH_BOUND_DEG + 8))
         if name in ("theta", "phi"):
             for r in results:
