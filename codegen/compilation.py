@@ -414,9 +414,7 @@ def build(spec: BuildSpec, root=None, force: bool = False, label: str | None = N
     force : bool
         Rebuild and replace even if a valid cached library exists.
     label : str, optional
-        What is built, for the one line printed on stderr when the compiler
-        runs (e.g. ``"cl_backstepping_ndo for AUV2000"``); a compile takes
-        seconds, so the user is told why the command pauses.
+        What is built (``"cl_backstepping_ndo for AUV2000"``), for the line on stderr while it compiles.
 
     Returns
     -------
@@ -453,9 +451,9 @@ def build(spec: BuildSpec, root=None, force: bool = False, label: str | None = N
         reason += ": rebuilt"
 
     cc_path, cc_version = _compiler()
-    if label:
-        why = "first use" if problem == "not built before" else reason
-        print(f"auvdepth: compiling {label} ({why})...", file=sys.stderr, flush=True)
+    if label:                       # a compile takes seconds: say why the command pauses
+        print(f"auvdepth: compiling {label} ({'first use' if problem == 'not built before' else reason})...",
+              file=sys.stderr, flush=True)
     try:
         root.mkdir(parents=True, exist_ok=True)
         tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".tmp-{tag}-{os.getpid()}-", dir=root))

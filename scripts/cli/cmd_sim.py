@@ -80,7 +80,8 @@ def add_parser(sub):
                    help="file name stem of the outputs (default <scenario>_<controller>_<settings hash>)")
     p.add_argument("--from-montecarlo", default=None, metavar="FILE",
                    help="rerun one run of a Monte Carlo study alone: FILE is its ..._runs.csv; with --run K "
-                   "(scenario, settings and sampled plant from the file)")
+                   "(the scenario, the run settings and the sampled plant come from the file; the run options "
+                   "such as --t-final or --gains are not applied)")
     p.add_argument("--run", dest="run_index", type=int, default=None, metavar="K", help="with --from-montecarlo: the run index")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG figure")
     p.add_argument("--interpreted", action="store_true",
@@ -103,6 +104,8 @@ def run(args):
     if (args.from_montecarlo is None) != (args.run_index is None):
         raise InputError("--from-montecarlo FILE and --run K go together")
     if args.from_montecarlo is not None:
+        if args.scenario is not None:
+            raise InputError(f"--from-montecarlo takes the scenario from the file; drop SCENARIO {args.scenario}")
         vehicle, ref, s, scenario = _from_montecarlo(args)
     else:
         if args.scenario is None:

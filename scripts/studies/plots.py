@@ -199,6 +199,40 @@ def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_co
     return _save(fig, path, title)
 
 
+def _state_panels(fig, gs, results, labels):
+    """The nine state panels (roll, pitch, yaw; u, v, w; p, q, r); returns the legend handles."""
+    handles = None
+    for k, (name, ylabel, deg) in enumerate(_STATE_PANELS):
+        ax = fig.add_subplot(gs[k // 3, k % 3])
+        for r, lab in zip(results, labels):
+            i = _thin(r)
+            y = r.col(name)[i]
+            if name == "psi":
+                y, jumps = wrap_deg(y)
+                tt = np.insert(r.t[i], jumps + 1, np.nan)
+                ax.plot(tt, y, label=lab, **_style(r, results))
+            else:
+                ax.plot(r.t[i], np.degrees(y) if deg else y, label=lab, **_style(r, results))
+        if name == "psi":
+            ax.set_ylim(-180, 180)
+            ax.set_yticks([-180, -90, 0, 90, 180])
+        if name == "theta":
+            for v in (PITCH_BOUND_DEG, -PITCH_BOUND_DEG):
+                ax.axhline(v, color="grey", lw=0.8, ls=":")
+                ax.annotate(f"{v:+g}° (Assumption 3)", xy=(0.01, v), xycoords=("axes fraction", "data"),
+                            va="top" if v > 0 else "bottom", fontsize=7, color="0.35")
+            ax.set_ylim(min(ax.get_ylim()[0], -PITCH_BOUND_DEG - 8), max(ax.get_ylim()[1], PITCH_BOUND_DEG + 8))
+        if name in ("theta", "phi"):
+            for r in results:
+                mark_failure(ax, r)
+        ax.set_ylabel(ylabel)
+        ax.set_xlabel("time t [s]")
+        ax.grid(alpha=0.3)
+        if handles is None:
+            handles = ax.get_legend_handles_labels()
+    return handles
+
+
 def plot_state_response(results, labels, path, title="", show_disturbance=None, travel=None, d_from=5.0):
     """The paper's state-response figure (Fig. 6, 8, 10): nine states, counterweight, and d vs d_hat.
 
@@ -233,35 +267,7 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
     n_rows = 5 if show_disturbance else 4
     fig = plt.figure(figsize=(14, 2.7 * n_rows + 1.2))
     gs = fig.add_gridspec(n_rows, 3)
-    handles = None
-    for k, (name, ylabel, deg) in enumerate(_STATE_PANELS):
-        ax = fig.add_subplot(gs[k // 3, k % 3])
-        for r, lab in zip(results, labels):
-            i = _thin(r)
-            y = r.col(name)[i]
-            if name == "psi":
-                y, jumps = wrap_deg(y)
-                tt = np.insert(r.t[i], jumps + 1, np.nan)
-                ax.plot(tt, y, label=lab, **_style(r, results))
-            else:
-                ax.plot(r.t[i], np.degrees(y) if deg else y, label=lab, **_style(r, results))
-        if name == "psi":
-            ax.set_ylim(-180, 180)
-            ax.set_yticks([-180, -90, 0, 90, 180])
-        if name == "theta":
-            for v in (PITCH_BOUND_DEG, -PITCH_BOUND_DEG):
-                ax.axhline(v, color="grey", lw=0.8, ls=":")
-                ax.annotate(f"{v:+g}° (Assumption 3)", xy=(0.01, v), xycoords=("axes fraction", "data"),
-                            va="top" if v > 0 else "bottom", fontsize=7, color="0.35")
-            ax.set_ylim(min(ax.get_ylim()[0], -PITCH_BOUND_DEG - 8), max(ax.get_ylim()[1], PITCH_BOUND_DEG + 8))
-        if name in ("theta", "phi"):
-            for r in results:
-                mark_failure(ax, r)
-        ax.set_ylabel(ylabel)
-        ax.set_xlabel("time t [s]")
-        ax.grid(alpha=0.3)
-        if handles is None:
-            handles = ax.get_legend_handles_labels()
+    handles = _state_panels(fig, gs, results, labels)
 
     ax = fig.add_subplot(gs[3, :])
     for r, lab in zip(results, labels):
