@@ -48,7 +48,8 @@ def add_parser(sub):
                    help="constant | composite | uncertain | FILE.toml")
     p.add_argument("--controller", default=d.controller,
                    help="backstepping-ndo (default: the paper's law with the NDO) | backstepping (the same "
-                   "law without the NDO) | los-pid | pid (the tuned baselines)")
+                   "law without the NDO) | los-smc (LOS + SMC, a reconstruction of Tran et al. 2019) | los-pid | "
+                   "pid (the tuned baselines)")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's; the "
                    "baselines' tuned gains; U0 from the vehicle file)")

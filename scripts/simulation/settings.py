@@ -98,7 +98,7 @@ class SimSettings:
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"--{name.replace('_', '-')} must be a positive factor, got {v:g}")
         gains = gain_vector(self.controller, self.gains)             # names and values
-        if self.controller == "backstepping-ndo":
+        if family(self.controller) == "backstepping" and self.controller != "backstepping":   # laws with the NDO
             L = gains[gain_index(self.controller, "L")]
             if L * self.dt >= 1.0:
                 raise InputError(f"the NDO gain L = {L:g} with a control period dt = {self.dt:g} s gives L dt = "

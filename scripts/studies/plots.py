@@ -26,12 +26,13 @@ _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", Tru
 #: where they coincide (its "without NDO" variant is dashed on top).
 CONTROLLER_STYLES = {"backstepping-ndo": dict(color="tab:blue", lw=2.6, alpha=0.55, zorder=2),
                      "backstepping": dict(color="tab:red", lw=1.2, ls="--", zorder=5),
+                     "los-smc": dict(color="tab:orange", lw=1.2, zorder=4),
                      "los-pid": dict(color="tab:green", lw=1.1, zorder=4),
                      "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=4)}
 #: Styles of further runs with the same controller (``auvdepth plot`` overlays).
-EXTRA_STYLES = (dict(color="tab:orange", lw=1.2, ls="--", zorder=6), dict(color="tab:brown", lw=1.1, ls=":", zorder=6),
-                dict(color="tab:olive", lw=1.1, ls="-.", zorder=6), dict(color="tab:cyan", lw=1.1, zorder=6),
-                dict(color="tab:pink", lw=1.1, ls="--", zorder=6), dict(color="tab:gray", lw=1.1, ls=":", zorder=6))
+EXTRA_STYLES = (dict(color="tab:brown", lw=1.2, ls="--", zorder=6), dict(color="tab:olive", lw=1.1, ls=":", zorder=6),
+                dict(color="tab:cyan", lw=1.1, ls="-.", zorder=6), dict(color="tab:pink", lw=1.1, zorder=6),
+                dict(color="tab:gray", lw=1.1, ls="--", zorder=6), dict(color="k", lw=1.0, ls=":", zorder=6))
 #: |pitch| bound of the paper's Assumption 3, deg (drawn and labelled in the state figure).
 PITCH_BOUND_DEG = 70.0
 #: Most points drawn per line (longer runs are thinned for drawing only).
