@@ -22,7 +22,7 @@ from ..simulation.settings import SimSettings
 from ..studies.montecarlo import MonteCarloSpec, run_montecarlo, text_progress
 from ..studies.montecarlo_records import write_runs_csv
 from ..studies.plots import plot_montecarlo
-from .common import EXIT_CODES, add_json, add_vehicle, emit_json, parse_assignments
+from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_json, add_vehicle, emit_json, parse_assignments
 
 
 def add_parser(sub):
@@ -46,8 +46,9 @@ def add_parser(sub):
                    "tuned baseline gains)")
     p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario: constant "
                    "100, composite and uncertain 300, a file its last t_end)")
-    p.add_argument("--uncertainty", type=float, default=0.0, metavar="F",
-                   help="controller's model error on top: f_q x (1+F), g_q x (1-F) (default 0)")
+    p.add_argument("--uncertainty", type=float, default=None, metavar="F",
+                   help="controller's model error on top: f_q x (1+F), g_q x (1-F) (default 0; 0.35 for the "
+                   "uncertain scenario, the paper's Fig. 9)")
     p.add_argument("--distribution", default=d.distribution, choices=("uniform", "normal"),
                    help=f"of the perturbations: uniform on +-spread, or normal with sd = spread clipped to "
                    f"+-3 sd (default {d.distribution})")
@@ -75,7 +76,8 @@ def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     vehicle = load_vehicle(args.vehicle)
     ref, t_default = reference.resolve(args.scenario)
-    fq, gq = uncertainty_scales(args.uncertainty)
+    fq, gq = uncertainty_scales(args.uncertainty if args.uncertainty is not None
+                                else PRESET_UNCERTAINTY.get(args.scenario, 0.0))
     settings = SimSettings(controller=args.controller,
                            t_final=args.t_final if args.t_final is not None else t_default,
                            gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq)

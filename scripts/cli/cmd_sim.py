@@ -28,10 +28,7 @@ from ..studies.montecarlo_records import read_run as read_montecarlo_run
 from ..studies.montecarlo_records import run_settings as montecarlo_run_settings
 from ..studies.plots import plot_depth_response, plot_open_loop, plot_state_response
 from ..studies.scenarios import MODEL_ERROR
-from .common import EXIT_CODES, add_json, add_vehicle, emit_json, settings_from_args
-
-#: Model error each preset uses unless --uncertainty (or --fq-scale/--gq-scale) is given: Fig. 9 has one.
-PRESET_UNCERTAINTY = {"uncertain": MODEL_ERROR}
+from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_json, add_vehicle, emit_json, settings_from_args
 
 
 def add_parser(sub):
@@ -142,9 +139,9 @@ def run(args):
                    "metrics_over": "the part that ran, up to the failure" if msg else "the whole run",
                    "failure": msg, "reference_discontinuities": disc, "settings": record, **files})
     else:
-        print(f"{ref.name} with {s.controller} on {vehicle.name}: {s.t_final:g} s at dt = {s.dt:g} s")
-        if msg:
-            print(f"  (the run stopped at t = {result.fail_time:.2f} s: metrics over what ran)")
+        span = (f"stopped at t = {result.fail_time:.2f} s of {s.t_final:g} s (metrics over what ran)" if msg
+                else f"{s.t_final:g} s")
+        print(f"{ref.name} with {s.controller} on {vehicle.name}: {span} at dt = {s.dt:g} s")
         for k, v in m.items():
             print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
         print(f"  time series: {files['timeseries_csv']}"

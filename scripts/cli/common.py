@@ -10,7 +10,10 @@ from ...control.gains import uncertainty_scales
 from ...errors import InputError
 from ...model import STATE_NAMES
 from ..simulation.settings import SimSettings
+from ..studies.scenarios import MODEL_ERROR
 
+#: Model error each preset uses unless --uncertainty (or --fq-scale/--gq-scale) is given: Fig. 9 has one.
+PRESET_UNCERTAINTY = {"uncertain": MODEL_ERROR}
 #: The exit codes, as every ``--help`` states them.
 EXIT_CODES = "Exit codes: 0 success; 2 bad input; 1 a check failed;"
 

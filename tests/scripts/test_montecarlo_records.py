@@ -117,3 +117,11 @@ def test_cli_ctrl_c_writes_what_finished_and_exits_130(tmp_path, capsys, monkeyp
     assert summary["status"] == "interrupted: 100 of 150" and summary["verdict"] == "interrupted"
     assert len(_rows(next(tmp_path.glob("*_runs.csv")))) == 100
     assert next(tmp_path.glob("*.png")).stat().st_size > 10_000
+
+
+def test_uncertain_scenario_has_its_model_error(tmp_path, capsys):
+    for extra, expected in (([], (1.35, 0.65)), (["--uncertainty", "0"], (1.0, 1.0))):
+        assert main(["montecarlo", "-n", "1", "--scenario", "uncertain", "--t-final", "2", "--json",
+                     "--out", str(tmp_path), *extra]) == 0
+        rec = json.loads(capsys.readouterr().out)["provenance"]["settings"]
+        assert (rec["fq_scale"], rec["gq_scale"]) == expected
