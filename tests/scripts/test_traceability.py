@@ -4,6 +4,7 @@ saved runs re-plotted, the uncertain preset's model error, reference jumps repor
 import argparse
 import dataclasses
 import json
+import pathlib
 import subprocess
 import sys
 
@@ -142,8 +143,7 @@ def test_reference_jump_warned_in_one_line_and_listed(auvdepth, tmp_path):
 
 
 def test_readme_example_reference_is_continuous(tmp_path):
-    readme = (provenance.__file__.rsplit("/scripts/", 1)[0] + "/README.md")
-    text = open(readme).read()
+    text = (pathlib.Path(__file__).resolve().parents[2] / "README.md").read_text()
     block = text.split("```toml\n", 1)[1].split("```", 1)[0]
     f = tmp_path / "example.toml"
     f.write_text(block)
