@@ -310,8 +310,10 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
         ax.legend(fontsize=8, loc="upper right")
         ax.grid(alpha=0.3)
 
-    fig.legend(*handles, loc="lower center", ncol=len(results), fontsize=9, frameon=False)
-    return _save(fig, path, title, rect=(0, 0.03, 1, 0.985))
+    ncol = len(results) if len(results) <= 4 else 3         # long labels: five in a row do not fit
+    rows = -(-len(results) // ncol)
+    fig.legend(*handles, loc="lower center", ncol=ncol, fontsize=9, frameon=False)
+    return _save(fig, path, title, rect=(0, 0.01 + 0.02 * rows, 1, 0.985))
 
 
 def plot_open_loop(t, X, U, path, title=""):
