@@ -107,6 +107,8 @@ def run(args):
     atomic_write_text(out / f"{stem}.json", json.dumps(s, indent=2, default=float) + "\n")
     plot_montecarlo(res, out / f"{stem}.png")
     code = 130 if s["interrupted"] else 0 if ok else 1
+    if s["interrupted"] and show:
+        sys.stderr.write("\n")                      # end the progress bar's line
     if args.json:
         emit_json(s)
         return code

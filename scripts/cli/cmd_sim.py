@@ -122,6 +122,9 @@ def run(args):
         print(f"auvdepth sim: warning: the reference jumps from z_d = {j['z_d_before_m']:.4g} m to "
               f"{j['z_d_after_m']:.4g} m at t = {j['t']:g} s (a segment boundary); make the segments meet "
               f"there", file=sys.stderr)
+    if args.name is not None and (not args.name or "/" in args.name or args.name.startswith(".")):
+        raise InputError(f"--name {args.name!r} must be a plain file name stem (no '/', not starting with '.'); "
+                         f"choose the folder with --out")
     out = output_folder(args.out)
     backend = "interpreted" if args.interpreted else "generated"
     record = run_record(vehicle, ref, s, backend, scenario)

@@ -2,11 +2,15 @@
 
 import csv
 import json
+import os
+import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 from auvdepth.control import reference as R
-from auvdepth.model import PARAM_NAMES
+from auvdepth.model import PARAM_NAMES, load_vehicle
 from auvdepth.scripts.cli import cmd_montecarlo, main
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.studies.montecarlo import SAMPLED_PARAMS, MonteCarloSpec, draw_samples, run_montecarlo
@@ -57,7 +61,6 @@ def test_table_rerun_alone_and_failures_exit_1(failing_study, capsys):
 
 
 def _vehicle_and_spec():
-    from auvdepth.model import load_vehicle
     return load_vehicle(), MonteCarloSpec(n=6, seed=1, buoyancy_spread_n=300.0)
 
 
@@ -125,3 +128,23 @@ def test_uncertain_scenario_has_its_model_error(tmp_path, capsys):
                      "--out", str(tmp_path), *extra]) == 0
         rec = json.loads(capsys.readouterr().out)["provenance"]["settings"]
         assert (rec["fq_scale"], rec["gq_scale"]) == expected
+
+
+def test_real_sigint_exits_130_with_the_finished_runs_written(tmp_path):
+    """A real Ctrl-C (SIGINT) while the batch runs: the chunks that finished are written, exit 130."""
+    p = subprocess.Popen([sys.executable, "-m", "auvdepth", "montecarlo", "-n", "5000", "--out", str(tmp_path)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    seen = b""
+    while b" 100/5000 runs" not in seen:                   # the first chunk is done: interrupt the next
+        chunk = os.read(p.stderr.fileno(), 256)
+        assert chunk, seen.decode(errors="replace")
+        seen += chunk
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 130, (out, err)
+    summary = json.loads(next(tmp_path.glob("*_n5000_seed1_*.json")).read_text())
+    k = summary["runs"]
+    assert 100 <= k < 5000 and summary["status"] == f"interrupted: {k} of 5000"
+    assert len(_rows(next(tmp_path.glob("*_runs.csv")))) == k
+    assert f"interrupted: {k} of 5000".encode() in out

@@ -14,8 +14,10 @@ from auvdepth import __version__
 from auvdepth.control import reference as R
 from auvdepth.scripts.cli import build_parser, main
 from auvdepth.scripts.simulation import provenance
-from auvdepth.scripts.simulation.saved_run import read_run
+from auvdepth.scripts.simulation.saved_run import label, read_run
 from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.studies.bench import targets_met
+from auvdepth.scripts.studies.plots import error_unit, wrap_deg
 from numpy.testing import assert_array_equal
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
@@ -103,7 +105,6 @@ def test_csv_head_round_trips_and_plot_overlays(auvdepth, tmp_path):
 
 
 def test_plot_labels_name_what_differs():
-    from auvdepth.scripts.simulation.saved_run import label
     base = {"settings": {"controller": "backstepping-ndo", "dt": 0.01, "pitch_torque": 0.0},
             "reference": {"name": "composite"}, "non_default": {}}
     other = {**base, "settings": {**base["settings"], "pitch_torque": 1.0}, "non_default": {"pitch_torque": 1.0}}
@@ -116,6 +117,7 @@ def test_plot_labels_name_what_differs():
     (["sim", "saved.csv"], ["saved run", "auvdepth plot saved.csv"]),
     (["plot", "/nonexistent/run.csv"], ["saved run not found"]),
     (["sim", "--from-montecarlo", "x_runs.csv"], ["--from-montecarlo FILE and --run K go together"]),
+    (["sim", "constant", "--name", "../up"], ["--name '../up' must be a plain file name stem"]),
 ])
 def test_bad_input_one_line(auvdepth, args, needles):
     r = auvdepth(*args)
@@ -174,7 +176,6 @@ def test_check_gains_from_run_composite_fails_eq37_exit_1(capsys):
 
 
 def test_plot_helpers_units_and_yaw_wrap():
-    from auvdepth.scripts.studies.plots import error_unit, wrap_deg
     assert error_unit(0.004) == (1000.0, "mm") and error_unit(0.3) == (100.0, "cm") and error_unit(12.0) == (1.0, "m")
     y, jumps = wrap_deg(np.radians([170.0, 179.0, 181.0, 190.0, -200.0]))
     assert list(jumps) == [1, 3] and np.isnan(y[2]) and np.isnan(y[5])
@@ -182,7 +183,6 @@ def test_plot_helpers_units_and_yaw_wrap():
 
 
 def test_bench_targets_met_scaled_to_1000_runs_on_2_cores():
-    from auvdepth.scripts.studies.bench import targets_met
     r = {"whole_run_speedup": 50.0, "whole_run_step_us": 0.6, "scenario_ms": 12.0, "batch_wall_s": 3.0,
          "batch_runs": 500, "batch_threads": 2}
     met = targets_met(r)
