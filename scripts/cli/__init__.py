@@ -50,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
     for command in COMMANDS:
         command.add_parser(sub)
+    for p in sub.choices.values():          # every --help states the exit codes (the checks say theirs)
+        if "Exit codes" not in (p.description or "") + (p.epilog or ""):
+            p.epilog = "Exit codes: 0 success; 2 bad input (one line says what is wrong); 130 interrupted."
     return parser
 
 

@@ -160,7 +160,8 @@ def test_version_and_exit_codes_in_help():
     r = subprocess.run([sys.executable, "-m", "auvdepth", "--version"], capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.strip() == f"auvdepth {__version__}"
     assert "Exit codes: 0 success" in " ".join(build_parser().format_help().split())
-    for cmd in ("sim", "plot", "montecarlo", "check-gains", "figures", "bench"):
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for cmd in sub.choices:
         text = help_text(cmd)
         assert "Exit codes: 0 success" in text and "2 bad input" in text, cmd
     mc = help_text("montecarlo")
