@@ -68,6 +68,8 @@ def add_parser(sub):
     p.add_argument("--allow-failures", action="store_true",
                    help="exit 0 even if some runs left the envelope (they are still counted and reported)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--no-simd", action="store_true",
+                   help="scalar batch (default: runs in SIMD lanes when the CPU has AVX2)")
     add_json(p)
     p.set_defaults(run=run)
 
@@ -92,7 +94,8 @@ def run(args):
     stem = (f"montecarlo_{ref.name}_{settings.controller}_n{spec.n}_seed{spec.seed}_"
             f"{settings_hash({**record, 'settings': {**record['settings'], 'spec': record['spec']}})}")
     show = not args.no_progress and not args.json
-    res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None)
+    res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None,
+                         simd=False if args.no_simd else None)
     s = res["summary"]
     record["status"] = s["status"]
     runs_csv = write_runs_csv(out / f"{stem}_runs.csv", res, record)

@@ -9,7 +9,9 @@
 3. the whole run in C (:meth:`~auvdepth.codegen.library.CompiledStep.run`,
    300 s = 30,000 steps at dt = 0.01 s),
 4. a batch of runs over all cores (:func:`auvdepth.scripts.simulation.batch.run_batch`,
-   Monte-Carlo-like: model-error factors drawn per run).
+   Monte-Carlo-like: model-error factors drawn per run), scalar, then
+5. the same batch in SIMD lanes (:mod:`auvdepth.codegen.simd`), when the CPU
+   has AVX2: ``simd_speedup`` is its steps per second over the scalar batch's.
 
 Targets the project reports against (they are not asserted anywhere): the
 whole run at least 40x faster per step than the interpreted loop, at most
@@ -26,7 +28,8 @@ import time
 import casadi as ca
 import numpy as np
 
-from ...codegen.library import compiled_step, default_threads
+from ...codegen.library import compiled_step, default_threads, simd_supported
+from ...codegen.simd import DEFAULT_LANES, lane_isa
 from ...control.closed_loop import FAIL_INDEX, N_REF, OPT_NAMES, closed_loop_step, controller_outputs
 from ...control.gains import N_GAINS
 from ...control.laws import N_XC
@@ -41,7 +44,7 @@ __all__ = ["run_bench", "cpu_description", "instruction_counts", "targets_met", 
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
-           "batch_1000_runs_s_max_on_2_cores": 10.0}
+           "batch_1000_runs_s_max_on_2_cores": 10.0, "simd_speedup_min": 2.5}
 
 
 def targets_met(r: dict) -> dict:
@@ -59,6 +62,9 @@ def targets_met(r: dict) -> dict:
                             r["scenario_ms"] <= TARGETS["scenario_ms_max"]),
             "batch_1000_runs_s_on_2_cores": (f"<= {TARGETS['batch_1000_runs_s_max_on_2_cores']:g} s", batch_1000,
                                              batch_1000 <= TARGETS["batch_1000_runs_s_max_on_2_cores"])}
+    if "simd_speedup" in r:
+        rows["simd_speedup"] = (f">= {TARGETS['simd_speedup_min']:g}x", r["simd_speedup"],
+                                r["simd_speedup"] >= TARGETS["simd_speedup_min"])
     return {k: {"target": t, "measured": float(v), "met": bool(ok)} for k, (t, v, ok) in rows.items()}
 
 
@@ -173,7 +179,10 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         whole_run_step_us), ``batch_runs``, ``batch_steps_per_s``, ``cpu``,
         and ``scenario_ms`` (one 300 s run), ``scenario_steps``,
         ``batch_wall_s``, ``batch_threads``, ``batch_failed``, ``controller``,
-        ``library`` (folder), ``targets``.
+        ``library`` (folder), ``targets``; on a CPU with AVX2 also
+        ``batch_simd_steps_per_s``, ``batch_simd_wall_s``, ``simd_speedup``,
+        ``simd_isa``, ``simd_lanes``, ``simd_same_failures`` and
+        ``simd_max_rel_final_state_diff`` (against the scalar batch's runs).
 
     Raises
     ------
@@ -221,8 +230,12 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     rng = np.random.default_rng(seed)
     unc = rng.uniform(0.7, 1.3, size=(batch_runs, 2))              # model error of Fig. 9-10, per run
     start = time.perf_counter()
-    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads)
+    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads, simd=False)
     batch_wall = time.perf_counter() - start
+    if simd_supported():
+        say("timing the same batch in SIMD lanes")
+    simd = _simd_batch(vehicle, ref, settings, unc, batch_decimate, threads, batch, batch_wall) \
+        if simd_supported() else {}
 
     return {
         "interpreted_step_us": interpreted_us,
@@ -243,4 +256,20 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         "targets": dict(TARGETS),
         "python": platform.python_version(),
         "instructions": instruction_counts(vehicle, controller),
+        **simd,
     }
+
+
+def _simd_batch(vehicle, ref, settings, unc, decimate, threads, scalar, scalar_wall) -> dict:
+    """The same batch in SIMD lanes, right after the scalar one (its library compiled untimed)."""
+    run_batch(vehicle, ref, settings, unc=unc[:1], decimate=decimate, n_threads=1, simd=True)
+    start = time.perf_counter()
+    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=decimate, n_threads=threads, simd=True)
+    wall = time.perf_counter() - start
+    scale = np.maximum(np.abs(scalar.x_final), 1.0)
+    return {"batch_simd_steps_per_s": batch.total_steps / wall, "batch_simd_wall_s": wall,
+            "simd_speedup": (batch.total_steps / wall) / (scalar.total_steps / scalar_wall),
+            "simd_isa": lane_isa(), "simd_lanes": DEFAULT_LANES,
+            "simd_same_failures": bool(np.array_equal(batch.fail_code, scalar.fail_code)
+                                       and np.array_equal(batch.fail_time, scalar.fail_time, equal_nan=True)),
+            "simd_max_rel_final_state_diff": float(np.max(np.abs(batch.x_final - scalar.x_final) / scale))}

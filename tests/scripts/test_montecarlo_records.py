@@ -109,16 +109,19 @@ def test_interrupt_keeps_the_finished_chunks(vehicle):
 
 
 def test_cli_ctrl_c_writes_what_finished_and_exits_130(tmp_path, capsys, monkeypatch):
-    def progress(done, total):
-        if done >= 100:
-            raise KeyboardInterrupt
+    first = []
+
+    def progress(done, total):                  # Ctrl-C right after the first chunk
+        first.append(done)
+        raise KeyboardInterrupt
     monkeypatch.setattr(cmd_montecarlo, "text_progress", progress)
-    code = main(["montecarlo", "-n", "150", "--t-final", "2", "--scenario", "constant", "--out", str(tmp_path)])
+    code = main(["montecarlo", "-n", "600", "--t-final", "2", "--scenario", "constant", "--out", str(tmp_path)])
     captured = capsys.readouterr()
-    assert code == 130 and "interrupted: 100 of 150" in captured.out
-    summary = json.loads(next(tmp_path.glob("*_n150_seed1_*.json")).read_text())
-    assert summary["status"] == "interrupted: 100 of 150" and summary["verdict"] == "interrupted"
-    assert len(_rows(next(tmp_path.glob("*_runs.csv")))) == 100
+    k = first[0]
+    assert 0 < k < 600 and code == 130 and f"interrupted: {k} of 600" in captured.out
+    summary = json.loads(next(tmp_path.glob("*_n600_seed1_*.json")).read_text())
+    assert summary["status"] == f"interrupted: {k} of 600" and summary["verdict"] == "interrupted"
+    assert len(_rows(next(tmp_path.glob("*_runs.csv")))) == k
     assert next(tmp_path.glob("*.png")).stat().st_size > 10_000
 
 
@@ -136,7 +139,7 @@ def test_real_sigint_exits_130_with_the_finished_runs_written(tmp_path):
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen = b""
-    while b" 100/5000 runs" not in seen:                   # the first chunk is done: interrupt the next
+    while b"/5000 runs" not in seen:                       # the first chunk is done: interrupt the next
         chunk = os.read(p.stderr.fileno(), 256)
         assert chunk, seen.decode(errors="replace")
         seen += chunk
@@ -145,6 +148,6 @@ def test_real_sigint_exits_130_with_the_finished_runs_written(tmp_path):
     assert p.returncode == 130, (out, err)
     summary = json.loads(next(tmp_path.glob("*_n5000_seed1_*.json")).read_text())
     k = summary["runs"]
-    assert 100 <= k < 5000 and summary["status"] == f"interrupted: {k} of 5000"
+    assert 0 < k < 5000 and summary["status"] == f"interrupted: {k} of 5000"
     assert len(_rows(next(tmp_path.glob("*_runs.csv")))) == k
     assert f"interrupted: {k} of 5000".encode() in out
