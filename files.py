@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import os
 import pathlib
@@ -162,24 +163,34 @@ def publish_folder(path, owned=lambda name: True):
     path = pathlib.Path(path)
     if path.exists() and not path.is_dir():
         raise InputError(f"--out {path} exists and is not a folder; choose a folder name (it is created if missing)")
-    if path.is_dir():
-        foreign = sorted(p.name for p in path.iterdir() if not owned(p.name))
-        if foreign:
-            raise InputError(f"--out {path} holds files that are not part of a previous output set "
-                             f"({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}); the set replaces "
-                             f"the folder whole, so choose a new or empty folder")
+    try:
+        foreign = sorted(p.name for p in path.iterdir() if not owned(p.name)) if path.is_dir() else []
+    except FileNotFoundError:                   # another process is swapping its set in right now
+        foreign = []
+    if foreign:
+        raise InputError(f"--out {path} holds files that are not part of a previous output set "
+                         f"({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}); the set replaces "
+                         f"the folder whole, so choose a new or empty folder")
     parent = output_folder(path.resolve().parent)
     tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=parent))
     try:
         yield tmp
         os.chmod(tmp, 0o777 & ~_umask())
-        if path.is_dir():
-            old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=parent))
-            os.replace(path, old / path.name)
-            os.replace(tmp, path)
+        old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=parent))
+        try:
+            for _ in range(3):              # another process may publish its set between the two renames
+                if path.is_dir():
+                    os.replace(path, old / f"{path.name}.{len(os.listdir(old))}")
+                try:
+                    os.replace(tmp, path)
+                    break
+                except OSError as err:
+                    if err.errno not in (errno.EEXIST, errno.ENOTEMPTY):
+                        raise
+            else:
+                raise InputError(f"--out {path}: other processes keep publishing into it; run one at a time")
+        finally:
             shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, path)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
