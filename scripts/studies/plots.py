@@ -251,9 +251,8 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
         Add the panel of the true lumped disturbance d (eq. 13) and the NDO
         estimate d_hat (eq. 14); default: when any run is ``backstepping-ndo``.
     travel : tuple of float, optional
-        Counterweight travel limits (m), drawn as grey lines; the command is
-        drawn on a scale of 1.5 times the travel (the law's command can be tens
-        of metres during a dive).
+        Counterweight travel limits (m), drawn as grey lines; the command is drawn on a
+        scale of 1.5 times the travel (the law's command can be tens of metres in a dive).
     d_from : float
         The d panel's scale is set by the samples after this time, s (the
         estimate's initial transient may leave it).
