@@ -19,10 +19,11 @@ from ...files import atomic_write_text, output_folder
 from ...model import load_vehicle
 from ..simulation.provenance import jsonable, run_record, settings_hash
 from ..simulation.settings import SimSettings
-from ..studies.montecarlo import MonteCarloSpec, run_montecarlo, text_progress
+from ..studies.cluster import Progress, open_cluster
+from ..studies.montecarlo import MonteCarloSpec, run_montecarlo
 from ..studies.montecarlo_records import write_runs_csv
 from ..studies.plots import plot_montecarlo
-from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_json, add_vehicle, emit_json, parse_assignments
+from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_cluster, add_json, add_vehicle, emit_json, parse_assignments
 
 
 def add_parser(sub):
@@ -70,6 +71,7 @@ def add_parser(sub):
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--no-simd", action="store_true",
                    help="scalar batch (default: runs in SIMD lanes when the CPU has AVX2)")
+    add_cluster(p)
     add_json(p)
     p.set_defaults(run=run)
 
@@ -94,13 +96,19 @@ def run(args):
     stem = (f"montecarlo_{ref.name}_{settings.controller}_n{spec.n}_seed{spec.seed}_"
             f"{settings_hash({**record, 'settings': {**record['settings'], 'spec': record['spec']}})}")
     show = not args.no_progress and not args.json
-    res = run_montecarlo(vehicle, ref, settings, spec, progress=text_progress if show else None,
-                         simd=False if args.no_simd else None)
+    with open_cluster(args.cluster) as executor:
+        bar = Progress(spec.n) if show else None
+        try:
+            res = run_montecarlo(vehicle, ref, settings, spec, progress=bar.update if bar else None,
+                                 simd=False if args.no_simd else None, executor=executor)
+        finally:
+            if bar:
+                bar.close()
     s = res["summary"]
     record["status"] = s["status"]
     runs_csv = write_runs_csv(out / f"{stem}_runs.csv", res, record)
     s["reproduce"] = {"worst": _rerun(runs_csv, s["worst_run"]),
-                      "failures": {str(k): _rerun(runs_csv, k) for k in (res["fail_code"] != 0).nonzero()[0]}}
+                      "failures": {str(k): _rerun(runs_csv, k) for k in s["failed_runs"]}}
     ok = s["failed"] == 0 or args.allow_failures
     s["verdict"] = ("interrupted" if s["interrupted"] else "pass" if s["failed"] == 0 else
                     f"{s['failed']} of {s['runs']} runs failed" + (" (allowed)" if args.allow_failures else ""))
@@ -110,8 +118,6 @@ def run(args):
     atomic_write_text(out / f"{stem}.json", json.dumps(s, indent=2, default=float) + "\n")
     plot_montecarlo(res, out / f"{stem}.png")
     code = 130 if s["interrupted"] else 0 if ok else 1
-    if s["interrupted"] and show:
-        sys.stderr.write("\n")                      # end the progress bar's line
     if args.json:
         emit_json(s)
         return code

@@ -164,7 +164,7 @@ def _from_montecarlo(args):
     if record["vehicle"]["sha256"] and vehicle_record(vehicle)["sha256"] != record["vehicle"]["sha256"]:
         raise InputError(f"--from-montecarlo: the vehicle file {path} has changed since the study "
                          f"(sha256 {record['vehicle']['sha256'][:12]}...); give the study's file with --vehicle")
-    s, ref = montecarlo_run_settings(record, row)
+    s, ref = montecarlo_run_settings(record, row, vehicle)
     return vehicle, ref, s, f"{record['scenario']} (Monte Carlo run {args.run_index})"
 
 

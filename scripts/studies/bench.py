@@ -39,6 +39,7 @@ from ...model.parameters import Vehicle
 from ..simulation.batch import run_batch
 from ..simulation.settings import SimSettings, step_inputs
 from ..simulation.simulate import simulate
+from .bench_cluster import measure_cluster
 
 __all__ = ["run_bench", "cpu_description", "instruction_counts", "targets_met", "TARGETS"]
 
@@ -146,7 +147,8 @@ def _generated_python_loop(cs, inp, n_steps, dt):
 
 def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs: int | None = None,
               n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
-              batch_decimate: int = 100, seed: int = 0, progress=None) -> dict:
+              batch_decimate: int = 100, seed: int = 0, cluster_workers: int | None = 2,
+              progress=None) -> dict:
     """Measure the four closed-loop paths side by side.
 
     Parameters
@@ -170,6 +172,9 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         Decimation of the batch's stored time series.
     seed : int
         Seed of the per-run model-error factors of the batch.
+    cluster_workers : int or None
+        Run the same batch right after on a Dask LocalCluster of this many workers
+        (:func:`.bench_cluster.measure_cluster`); None, or dask missing, skips it.
 
     Returns
     -------
@@ -182,7 +187,9 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         ``library`` (folder), ``targets``; on a CPU with AVX2 also
         ``batch_simd_steps_per_s``, ``batch_simd_wall_s``, ``simd_speedup``,
         ``simd_isa``, ``simd_lanes``, ``simd_same_failures`` and
-        ``simd_max_rel_final_state_diff`` (against the scalar batch's runs).
+        ``simd_max_rel_final_state_diff`` (against the scalar batch's runs); with a
+        cluster, ``cluster_steps_per_s``, ``cluster_vs_batch`` and the other keys of
+        :func:`.bench_cluster.measure_cluster`.
 
     Raises
     ------
@@ -236,8 +243,9 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         say("timing the same batch in SIMD lanes")
     simd = _simd_batch(vehicle, ref, settings, unc, batch_decimate, threads, batch, batch_wall) \
         if simd_supported() else {}
+    cluster = measure_cluster(vehicle, ref, settings, unc, batch_decimate, cluster_workers) if cluster_workers else None
 
-    return {
+    return {**(cluster or {}),
         "interpreted_step_us": interpreted_us,
         "generated_step_us": generated_us,
         "whole_run_step_us": whole_us,

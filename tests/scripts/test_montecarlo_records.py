@@ -13,8 +13,8 @@ from auvdepth.control import reference as R
 from auvdepth.model import PARAM_NAMES, load_vehicle
 from auvdepth.scripts.cli import cmd_montecarlo, main
 from auvdepth.scripts.simulation.settings import SimSettings
-from auvdepth.scripts.studies.montecarlo import SAMPLED_PARAMS, MonteCarloSpec, draw_samples, run_montecarlo
-from auvdepth.scripts.studies.montecarlo_records import COLUMNS
+from auvdepth.scripts.studies.cluster import Progress
+from auvdepth.scripts.studies.montecarlo import PERTURBED, MonteCarloSpec, draw_samples, run_montecarlo
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
@@ -38,13 +38,13 @@ def test_table_rerun_alone_and_failures_exit_1(failing_study, capsys):
     s = json.loads(capsys.readouterr().out)
     assert s["failed"] >= 1 and code == 1 and s["verdict"].endswith("runs failed")
     rows = _rows(s["runs_csv"])
-    assert list(rows[0]) == list(COLUMNS) and [int(r["run"]) for r in rows] == list(range(6))
+    assert [int(r["run"]) for r in rows] == list(range(6))
     P, dist, X0 = draw_samples(*_vehicle_and_spec())
-    for r in rows:                                            # every sampled value, exactly (17 digits)
+    for r in rows:                                            # every drawn value, exactly (repr floats)
         i = int(r["run"])
-        assert [float(r[n]) for n in SAMPLED_PARAMS] == [P[i, PARAM_NAMES.index(n)] for n in SAMPLED_PARAMS]
-        assert float(r["buoyancy_offset"]) == dist[i, 1] and float(r["x0_z"]) == X0[i, 2]
-        assert (r["failure"] == "") == (r["fail_time_s"] == "")
+        assert [float(r[f"p_{n}"]) for n in PERTURBED] == [P[i, PARAM_NAMES.index(n)] for n in PERTURBED]
+        assert float(r["buoyancy_residual_n"]) == dist[i, 1] and float(r["z0_m"]) == X0[i, 2]
+        assert (r["fail_reason"] == "") == (r["fail_code"] == "0")
     failed = [f["run"] for f in s["failures"]]
     assert sorted(map(int, s["reproduce"]["failures"])) == failed
     k = failed[0]
@@ -54,7 +54,7 @@ def test_table_rerun_alone_and_failures_exit_1(failing_study, capsys):
                  "--out", str(out)]) == 1
     one = json.loads(capsys.readouterr().out)
     assert one["verdict"] == "failed" and abs(one["t_end_s"] - float(rows[k]["fail_time_s"])) < 1e-9
-    assert rows[k]["failure"] in one["failure"]
+    assert rows[k]["fail_reason"] in one["failure"]
     # allowed: exit 0, still counted
     assert main(args + ["--allow-failures"]) == 0
     assert json.loads(capsys.readouterr().out)["failed"] == s["failed"]
@@ -77,8 +77,8 @@ def test_worst_run_rerun_alone_gives_the_same_metrics(tmp_path, capsys):
     assert cmd[:2] == ["auvdepth", "sim"]
     assert main(cmd[1:] + ["--no-plot", "--json", "--out", str(tmp_path)]) == 0
     one = json.loads(capsys.readouterr().out)
-    np.testing.assert_allclose(one["metrics"]["rms_error_m"], float(row["rms_error"]), rtol=1e-9)
-    np.testing.assert_allclose(one["metrics"]["max_abs_error_m"], float(row["max_abs_error"]), rtol=1e-9)
+    np.testing.assert_allclose(one["metrics"]["rms_error_m"], float(row["rms_error_m"]), rtol=1e-9)
+    np.testing.assert_allclose(one["metrics"]["max_abs_error_m"], float(row["max_abs_error_m"]), rtol=1e-9)
 
 
 def test_rerun_refuses_a_changed_vehicle(tmp_path, capsys):
@@ -96,8 +96,8 @@ def test_rerun_refuses_a_changed_vehicle(tmp_path, capsys):
 def test_interrupt_keeps_the_finished_chunks(vehicle):
     calls = []
 
-    def progress(done, total):
-        calls.append(done)
+    def progress(runs):
+        calls.append(runs)
         if len(calls) == 2:
             raise KeyboardInterrupt
     res = run_montecarlo(vehicle, R.constant(10.0), SimSettings(t_final=5.0), MonteCarloSpec(n=7, seed=2),
@@ -105,16 +105,17 @@ def test_interrupt_keeps_the_finished_chunks(vehicle):
     s = res["summary"]
     # the interrupt came after the second chunk had been stored: 6 of 7 runs
     assert s["interrupted"] and s["status"] == "interrupted: 6 of 7" and s["runs"] == 6
-    assert res["e"].shape[0] == 6 and len(res["fail_code"]) == 6 and res["P"].shape[0] == 6
+    assert res["e"].shape[0] == 6 and len(res["rows"]) == 6 and list(res["run"]) == list(range(6))
 
 
 def test_cli_ctrl_c_writes_what_finished_and_exits_130(tmp_path, capsys, monkeypatch):
     first = []
 
-    def progress(done, total):                  # Ctrl-C right after the first chunk
-        first.append(done)
-        raise KeyboardInterrupt
-    monkeypatch.setattr(cmd_montecarlo, "text_progress", progress)
+    class Interrupting(Progress):               # Ctrl-C right after the first chunk
+        def update(self, runs):
+            first.append(runs)
+            raise KeyboardInterrupt
+    monkeypatch.setattr(cmd_montecarlo, "Progress", Interrupting)
     code = main(["montecarlo", "-n", "600", "--t-final", "2", "--scenario", "constant", "--out", str(tmp_path)])
     captured = capsys.readouterr()
     k = first[0]
