@@ -44,7 +44,7 @@ def mc(tmp_path, cluster):
     assert r.returncode == 0, r.stderr
     s = json.loads(r.stdout)
     table = open(s.pop("runs_csv")).read()
-    for k in ("summary_json", "figure_png"):
+    for k in ("summary_json", "figure_png", "reproduce"):         # file paths (the folders differ)
         s.pop(k)
     return s, table
 
@@ -54,7 +54,8 @@ def test_montecarlo_on_two_workers_equals_in_process(tmp_path):
     local, local_table = mc(tmp_path, "local")
     dask2, dask2_table = mc(tmp_path, "local:2")
     assert local == dask2
-    assert local_table == dask2_table and len(local_table.splitlines()) == 13
+    assert local_table == dask2_table
+    assert len([ln for ln in local_table.splitlines() if not ln.startswith("#")]) == 13     # header + 12 runs
 
 
 def test_a_killed_worker_loses_and_duplicates_no_run(vehicle, tmp_path):
