@@ -25,6 +25,9 @@ def add_parser(sub):
                    "instead of tens of seconds (drawing dominates); the numbers differ from the full runs")
     p.add_argument("--ideal-actuator", action="store_true",
                    help="instantaneous counterweight (the paper's) instead of the vehicle file's shifter speed")
+    p.add_argument("--no-robustness", action="store_true",
+                   help="skip the robustness study under the realistic environment (robustness.json/.md/.png; "
+                        "--quick skips it too)")
     p.add_argument("--interpreted", action="store_true",
                    help="use the CasADi-interpreted step (reference path) instead of generated C")
     add_json(p)
@@ -36,6 +39,7 @@ def run(args):
     vehicle = load_vehicle(args.vehicle)
     rep = reproduce(vehicle, args.out, quick=args.quick, ideal_actuator=args.ideal_actuator,
                     backend="interpreted" if args.interpreted else "generated", draw=not args.quick,
+                    robustness=not (args.quick or args.no_robustness),
                     progress=None if args.json else lambda msg: stage("figures", msg))
     claims = rep.results["claims"]
     held = sum(c["holds"] for c in claims)

@@ -28,7 +28,7 @@ from ..studies.montecarlo_records import read_run as read_montecarlo_run
 from ..studies.montecarlo_records import run_settings as montecarlo_run_settings
 from ..studies.plots import plot_depth_response, plot_open_loop, plot_state_response
 from ..studies.scenarios import MODEL_ERROR
-from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_json, add_vehicle, emit_json, settings_from_args
+from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_environment, add_json, add_vehicle, emit_json, settings_from_args
 
 
 def add_parser(sub):
@@ -59,6 +59,7 @@ def add_parser(sub):
                    help="constant unmodelled pitch moment on the plant, N m")
     p.add_argument("--buoyancy-offset", type=float, default=0.0, metavar="N", help="plant B - W, N")
     add_vehicle(p)
+    add_environment(p)
     p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario)")
     p.add_argument("--dt", type=float, default=d.dt, help=f"control period and RK4 step, s (default {d.dt:g})")
     p.add_argument("--substeps", type=int, default=d.substeps, help="RK4 sub-steps per control period")
@@ -135,6 +136,7 @@ def run(args):
     files = _write_outputs(args, out, stem, result, record, vehicle)
     if args.json:
         emit_json({"scenario": ref.name, "controller": s.controller, "vehicle": vehicle.name, "dt_s": s.dt,
+                   **({"environment": s.environment.name, "seed": s.seed} if s.environment else {}),
                    "t_final_s": s.t_final, "t_end_s": float(result.t[-1]) if len(result.t) else 0.0,
                    "verdict": "failed" if msg else "pass",
                    "metrics": {k: m[k] for k in metrics.SIM_JSON_METRICS},

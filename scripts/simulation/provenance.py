@@ -28,13 +28,21 @@ CSV_RECORD_KEY = "auvdepth-run"
 
 
 def jsonable(value):
-    """``value`` as plain JSON types (tuples -> lists, dict keys -> str, non-finite floats -> None)."""
+    """``value`` as plain JSON types.
+
+    Tuples become lists, dict keys str, a dataclass (e.g. an environment) the
+    dict of its fields, and a non-finite float the string ``"inf"``, ``"-inf"``
+    or ``"nan"`` (strict JSON has no such numbers; :func:`.saved_run.settings_from_record`
+    turns them back).
+    """
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, dict):
         return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [jsonable(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
-        return None
+        return repr(value)
     if hasattr(value, "item") and not isinstance(value, (str, bytes)):      # numpy scalars
         return jsonable(value.item())
     return value

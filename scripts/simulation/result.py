@@ -7,14 +7,17 @@ import dataclasses
 import numpy as np
 
 from ...control.closed_loop import FAIL_CODES, OUTPUT_NAMES, OUTPUT_UNITS
+from ...control.environment_loop import ENV_OUTPUT_UNITS
 from ...control.reference import Reference
 from ...files import atomic_savetxt
 from ...model.dynamics import STATE_NAMES, STATE_UNITS
 from .settings import SimSettings
 
-#: Column names of a run's CSV (name and unit), in order.
-CSV_COLUMNS = (("t [s]",) + tuple(f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS))
-               + tuple(f"{n} [{OUTPUT_UNITS[n]}]" for n in OUTPUT_NAMES))
+
+def csv_columns(output_names=OUTPUT_NAMES) -> tuple:
+    """Column names of a run's CSV (name and unit), in order: t, the states, the diagnostics."""
+    return (("t [s]",) + tuple(f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS))
+            + tuple(f"{n} [{OUTPUT_UNITS.get(n) or ENV_OUTPUT_UNITS[n]}]" for n in output_names))
 
 
 @dataclasses.dataclass
@@ -38,6 +41,9 @@ class SimResult:
         Time at which the failing state is reached (end of the failing step; NaN if none).
     settings : SimSettings
     reference : Reference
+    output_names : tuple
+        Names of the columns of ``y`` (an environment run has more, see
+        :data:`auvdepth.control.environment_loop.ENV_OUTPUT_NAMES`).
     """
 
     t: np.ndarray
@@ -47,12 +53,13 @@ class SimResult:
     fail_time: float
     settings: SimSettings
     reference: Reference
+    output_names: tuple = OUTPUT_NAMES
 
     def col(self, name: str) -> np.ndarray:
         """A state or diagnostic column by name."""
         if name in STATE_NAMES:
             return self.x[:, STATE_NAMES.index(name)]
-        return self.y[:, OUTPUT_NAMES.index(name)]
+        return self.y[:, self.output_names.index(name)]
 
     def write_csv(self, path, head: str = "") -> None:
         """Write the time series as CSV; the header names each column and its unit.
@@ -65,7 +72,7 @@ class SimResult:
             line, e.g. the run's provenance (:func:`.provenance.csv_head`).
         """
         data = np.column_stack([self.t, self.x, self.y])
-        header = ",".join(CSV_COLUMNS)
+        header = ",".join(csv_columns(self.output_names))
         atomic_savetxt(path, data, header=f"{head}\n{header}" if head else header)
 
     def failure_message(self) -> str | None:

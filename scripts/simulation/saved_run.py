@@ -14,23 +14,39 @@ import pathlib
 
 import numpy as np
 
-from ...control.closed_loop import FAIL_INDEX
 from ...control.reference import Reference
 from ...errors import InputError
 from ...model.dynamics import STATE_NAMES
+from .environment import SCHEMA as ENV_SCHEMA
+from .environment import parse_environment
 from .provenance import CSV_PREFIX, CSV_RECORD_KEY
-from .result import CSV_COLUMNS, SimResult
+from .result import SimResult, csv_columns
 from .settings import SimSettings
 
 
 def settings_from_record(fields: dict) -> SimSettings:
-    """:class:`SimSettings` from its recorded fields (lists back to tuples; unknown fields refused)."""
+    """:class:`SimSettings` from its recorded fields (lists back to tuples, the environment rebuilt and
+    validated; unknown fields refused)."""
     known = {f.name for f in dataclasses.fields(SimSettings)}
     unknown = set(fields) - known
     if unknown:
         raise InputError(f"the recorded settings have field(s) {sorted(unknown)} this version of auvdepth does not "
                          f"know; re-plot or rerun it with the version that wrote it")
-    return SimSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()})
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()}
+    env = values.get("environment")
+    if isinstance(env, dict):
+        sections = {sec: {k: _number(v) for k, v in env[sec].items()} for sec in ENV_SCHEMA}
+        values["environment"] = parse_environment(sections, env.get("source") or env["name"], env["name"])
+    return SimSettings(**values)
+
+
+def _number(v):
+    """A recorded value: the strings "inf", "-inf", "nan" of :func:`.provenance.jsonable` back to floats."""
+    if isinstance(v, str) and v in ("inf", "-inf", "nan"):
+        return float(v)
+    if isinstance(v, list):
+        return [_number(x) for x in v]
+    return v
 
 
 def read_record(path) -> dict:
@@ -75,7 +91,12 @@ def read_run(path) -> tuple[SimResult, dict]:
     record = read_record(path)
     text = path.read_text()
     lines = [ln for ln in text.splitlines() if not ln.startswith("#")]
-    if not lines or tuple(lines[0].split(",")) != CSV_COLUMNS:
+    names = tuple(c.split(" [")[0] for c in lines[0].split(",")[1 + len(STATE_NAMES):]) if lines else ()
+    try:
+        ok = bool(lines) and tuple(lines[0].split(",")) == csv_columns(names)
+    except KeyError:                                # a diagnostic this version does not know
+        ok = False
+    if not ok:
         raise InputError(f"{path}: the column line is not that of `auvdepth sim` (written by another version?)")
     try:
         data = np.loadtxt(io.StringIO("\n".join(lines[1:])), delimiter=",", ndmin=2)
@@ -85,10 +106,10 @@ def read_run(path) -> tuple[SimResult, dict]:
     if data.shape[0] == 0:
         raise InputError(f"{path}: the saved run has no samples")
     t, x, y = data[:, 0], data[:, 1:1 + n_x], data[:, 1 + n_x:]
-    code = int(y[-1, FAIL_INDEX])
+    code = int(y[-1, names.index("fail")])
     ref = Reference(record["reference"]["name"], tuple(tuple(r) for r in record["reference"]["rows"]))
     settings = settings_from_record(record["settings"])
-    return SimResult(t, x, y, code, float(t[-1]) if code else math.nan, settings, ref), record
+    return SimResult(t, x, y, code, float(t[-1]) if code else math.nan, settings, ref, names), record
 
 
 def label(record: dict, others: list[dict] = ()) -> str:

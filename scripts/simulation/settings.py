@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 
 import numpy as np
 
 from ...control import closed_loop, laws
+from ...control.environment_loop import N_ENV_Y
 from ...control.gains import check_controller, family, gain_index, gain_vector, run_gains
 from ...control.reference import Reference
 from ...errors import InputError, finite_number, positive_int, positive_seconds
@@ -29,6 +31,8 @@ IDEAL_RATE = 1e9
 MAX_STORED_BYTES = 2_000_000_000
 #: Bytes of one stored row: t, the 12 states and the diagnostics.
 ROW_BYTES = (1 + len(STATE_NAMES) + closed_loop.N_Y) * 8
+#: The same for a run with an environment (its diagnostics include the measurements).
+ENV_ROW_BYTES = (1 + len(STATE_NAMES) + N_ENV_Y) * 8
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +77,13 @@ class SimSettings:
     """Plant parameter overrides (the controller keeps the nominal vehicle)."""
     decimate: int = 1
     """Keep every ``decimate``-th sample of the time series."""
+    environment: object = None
+    """An :class:`~.environment.Environment` (sensors, control period, actuators, current), or None for
+    the paper's world (exact state at every step, still water): then nothing below is used."""
+    seed: int = 0
+    """Seed of the environment's random streams (``--seed``)."""
+    run_index: int = 0
+    """Index of this run among the runs of one seed (a Monte Carlo's run number)."""
 
     def __post_init__(self):
         check_controller(self.controller)
@@ -107,6 +118,10 @@ class SimSettings:
         if self.x_m_rate_max is not None and not (math.isfinite(self.x_m_rate_max) and self.x_m_rate_max > 0):
             raise InputError(f"--rate must be a positive speed in m/s, got {self.x_m_rate_max:g}")
         positive_int(self.decimate, "--decimate")
+        for name in ("seed", "run_index"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:
+                raise InputError(f"--{name.replace('_', '-')} must be a non-negative integer, got {v!r}")
         if self.x0 is not None:
             if len(self.x0) != len(STATE_NAMES):
                 raise InputError(f"initial state needs 12 values ({', '.join(STATE_NAMES)}), got {len(self.x0)}")
@@ -120,7 +135,7 @@ class SimSettings:
 
     def check_storage(self) -> None:
         """Refuse a single run whose stored time series would exceed :data:`MAX_STORED_BYTES`."""
-        stored = self.n_steps // self.decimate * ROW_BYTES
+        stored = self.n_steps // self.decimate * (ROW_BYTES if self.environment is None else ENV_ROW_BYTES)
         if stored > MAX_STORED_BYTES:
             raise InputError(f"a run of {self.t_final:g} s at dt = {self.dt:g} s would store {stored / 1e9:.3g} GB "
                              f"of time series; shorten the run or keep every k-th sample (sim --decimate "

@@ -17,6 +17,7 @@ from .claims import evaluate_claims
 from .plots import plot_depth_response, plot_state_response
 from .report import _source_name as source_name
 from .report import results_dict, results_markdown
+from .robustness import run_robustness, write_robustness
 from .scenarios import CONTROLLER_LABELS, Outcome, run_list, scenarios
 
 
@@ -166,7 +167,7 @@ SET_SUFFIXES = (".png", ".md", ".json", ".csv")
 
 
 def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, backend: str = "generated",
-              draw: bool = True, progress=None) -> Report:
+              draw: bool = True, progress=None, robustness: bool = False) -> Report:
     """Run every experiment, draw the figures, write ``results.md`` and ``results.json``, as one set.
 
     Parameters
@@ -186,6 +187,10 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
         skips it).
     progress : callable, optional
         ``progress(message)`` before each stage and each run.
+    robustness : bool
+        Also run the robustness study under the ``realistic`` environment
+        (:mod:`.robustness`; generated batch) and write ``robustness.json``,
+        ``.md`` and ``.png``.  ``results.json`` does not depend on it.
 
     Returns
     -------
@@ -212,7 +217,11 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
         res["provenance"] = provenance(vehicle, outcomes, backend)
         atomic_write_text(tmp / "results.md", md)
         atomic_write_text(tmp / "results.json", json.dumps(res, indent=2, default=float) + "\n")
-    files = [out / n for n in names + ["results.md", "results.json"]]
+        names += ["results.md", "results.json"]
+        if robustness:
+            say("running the robustness study under the realistic environment")
+            names += [f.name for f in write_robustness(run_robustness(vehicle), tmp)]
+    files = [out / n for n in names]
     return Report(files, md, res, outcomes)
 
 

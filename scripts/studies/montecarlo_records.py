@@ -90,8 +90,12 @@ def run_settings(record: dict, row: dict, vehicle):
     InputError
         If the draw does not reproduce the row's plant parameters.
     """
-    spec = MonteCarloSpec(**record["spec"])
     k = int(row["run"])
+    if record["settings"].get("environment"):
+        raise InputError(f"--run {k}: this study ran in an environment, where each run also draws its sensors; "
+                         f"rerunning one such run alone is not supported (rerun the study, or a study without "
+                         f"--environment)")
+    spec = MonteCarloSpec(**record["spec"])
     P, dist, X0 = draw_samples(vehicle, spec, runs=[k])
     drawn = {f"p_{n}": P[0, PARAM_NAMES.index(n)] for n in PERTURBED}
     if any(drawn[c] != row[c] for c in drawn) or dist[0, 1] != row["buoyancy_residual_n"]:
