@@ -179,7 +179,7 @@ def publish_folder(path, owned=lambda name: True):
         old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=parent))
         try:
             for _ in range(3):              # another process may publish its set between the two renames
-                if path.is_dir():
+                with contextlib.suppress(FileNotFoundError):       # gone already: another one moved it
                     os.replace(path, old / f"{path.name}.{len(os.listdir(old))}")
                 try:
                     os.replace(tmp, path)

@@ -20,7 +20,7 @@ def _sim(tmp_path, name, *extra):
                  "--out", str(out), *extra)
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
-    return doc, (out / "composite_backstepping-ndo.csv").read_bytes()
+    return doc, open(doc["timeseries_csv"], "rb").read()       # named with the settings' hash (issue 13)
 
 
 def test_seeded_runs_repeat_differ_and_match_the_interpreted_path(tmp_path):
@@ -33,7 +33,7 @@ def test_seeded_runs_repeat_differ_and_match_the_interpreted_path(tmp_path):
     assert a["environment"] == "realistic" and a["seed"] == 1
     for k, v in a["metrics"].items():
         assert v is None and i["metrics"][k] is None or abs(v - i["metrics"][k]) <= 1e-9 * max(1.0, abs(v)), k
-    header = csv_a.decode().splitlines()[0]
+    header = next(ln for ln in csv_a.decode().splitlines() if not ln.startswith("#"))
     assert "z_meas [m]" in header and "q_meas [rad/s]" in header
 
 
