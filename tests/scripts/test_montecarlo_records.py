@@ -152,3 +152,12 @@ def test_real_sigint_exits_130_with_the_finished_runs_written(tmp_path):
     assert 0 < k < 5000 and summary["status"] == f"interrupted: {k} of 5000"
     assert len(_rows(next(tmp_path.glob("*_runs.csv")))) == k
     assert f"interrupted: {k} of 5000".encode() in out
+
+
+def test_rerun_of_an_environment_study_is_refused(tmp_path, capsys):
+    assert main(["montecarlo", "-n", "1", "--scenario", "constant", "--t-final", "2", "--environment", "calm",
+                 "--json", "--out", str(tmp_path)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert "_calm_n1_seed1_" in s["runs_csv"] and s["provenance"]["settings"]["environment"]["name"] == "calm"
+    assert main(["sim", "--from-montecarlo", s["runs_csv"], "--run", "0"]) == 2
+    assert "draws its sensors" in capsys.readouterr().err

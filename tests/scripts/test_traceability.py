@@ -14,6 +14,7 @@ from auvdepth import __version__
 from auvdepth.control import reference as R
 from auvdepth.scripts.cli import build_parser, main
 from auvdepth.scripts.simulation import provenance
+from auvdepth.scripts.simulation.environment import load_environment
 from auvdepth.scripts.simulation.saved_run import label, read_run
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.studies.bench import targets_met
@@ -189,3 +190,16 @@ def test_bench_targets_met_scaled_to_1000_runs_on_2_cores():
     met = targets_met(r)
     assert met["whole_run_speedup"]["met"] and not met["whole_run_step_us"]["met"] and met["scenario_ms"]["met"]
     assert met["batch_1000_runs_s_on_2_cores"]["measured"] == 6.0 and met["batch_1000_runs_s_on_2_cores"]["met"]
+
+
+def test_environment_run_recorded_and_read_back(auvdepth, tmp_path):
+    r = auvdepth("sim", "constant", "--environment", "realistic", "--seed", "3", "--t-final", "3", "--no-plot",
+                 "--json", "--out", tmp_path)
+    out = json.loads(r.stdout)
+    rec = out["settings"]["settings"]
+    assert rec["seed"] == 3 and rec["environment"]["name"] == "realistic"
+    assert rec["environment"]["shifter"]["stuck_at_s"] == "inf"              # strict JSON: inf as a string
+    res, _ = read_run(out["timeseries_csv"])
+    assert res.settings.environment == dataclasses.replace(load_environment("realistic"),
+                                                           source=res.settings.environment.source)
+    assert res.settings.seed == 3 and "z_meas" in res.output_names
