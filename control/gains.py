@@ -12,11 +12,14 @@ import numpy as np
 
 from ..errors import InputError
 
-CONTROLLERS = ("backstepping-ndo", "backstepping", "los-smc", "los-pid", "pid", "backstepping-ndo-u")
-#: Variants for studies, not for the figures: eq. 18b with the measured surge speed u in place of U0
-#: (the paper chose U0 "for a smoother signal"), floored at U_FLOOR_FRAC U0 so that theta_d stays
-#: finite from rest.
-STUDY_VARIANTS = ("backstepping-ndo-u",)
+CONTROLLERS = ("backstepping-ndo", "backstepping", "los-smc", "los-pid", "pid", "backstepping-ndo-u",
+               "backstepping-ndo-rate")
+#: The rate-aware law for a real (slow) shifter, issue 10 (its own gain family).
+RATE_LAW = "backstepping-ndo-rate"
+#: Controllers for studies, not for the paper's figures: backstepping-ndo-u is eq. 18b with the measured
+#: surge speed u in place of U0 (the paper chose U0 "for a smoother signal"), floored at U_FLOOR_FRAC U0
+#: so that theta_d stays finite from rest; the rate-aware law has the shifter-speed study.
+STUDY_VARIANTS = ("backstepping-ndo-u", RATE_LAW)
 U_FLOOR_FRAC = 0.25
 #: Gains per law family, in gain-vector order (the vector has N_GAINS slots).
 GAIN_NAMES = {
@@ -24,6 +27,7 @@ GAIN_NAMES = {
     "los-smc": ("lambda", "K", "Phi", "lookahead", "theta_max"),     # auvdepth.control.los_smc
     "los-pid": ("Kp", "Ki", "Kd", "lookahead", "theta_max"),
     "pid": ("Kz", "Kzi", "Kzd", "Kp", "Ki", "Kd", "theta_max"),
+    RATE_LAW: ("k1", "k2", "k3", "L", "theta_max", "u_min"),
 }
 #: Paper's gains (Section 4) and the baseline tuning recorded by ``auvdepth tune``
 #: (grid search on the constant 20 m case, see auvdepth.scripts.studies.tuning and the README).
@@ -32,13 +36,20 @@ DEFAULT_GAINS = {
     "los-smc": {"lambda": 0.5, "K": 1.0, "Phi": 1.0, "lookahead": 2.0, "theta_max": 1.2},
     "los-pid": {"Kp": 0.48, "Ki": 0.16, "Kd": 0.1, "lookahead": 2.0, "theta_max": 1.2},
     "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.12, "Ki": 0.04, "Kd": 0.05, "theta_max": 1.1},
+    # Designed for real shifters of 2-5 cm/s: `auvdepth design-gains --rate 0.02,0.05` (seed 1, commit a7d2d01; the
+    # search starts from the prototype set of issue 10, gain_design.PROTOTYPE_GAINS). L and u_min are not designed.
+    # The Monte Carlo subset of the cost changed with issue 15's per-run streams; rerun now, the local search
+    # ends at a set of higher cost than these (docs/rate_aware_law.md, section 3).
+    RATE_LAW: {"k1": 0.4299, "k2": 0.1154, "k3": 2.961, "L": 5.0, "theta_max": 0.5707, "u_min": 0.5},
 }
 #: Baseline gains that may be zero (a term switched off); all others must be > 0.
 GAINS_ZERO_OK = frozenset({"Ki", "Kzi", "Kzd", "Kd"})
+#: Per family, further gains that may be zero: L = 0 switches the rate law's NDO off (d_hat = 0).
+FAMILY_ZERO_OK = {RATE_LAW: frozenset({"L"})}
 #: Slots of the runtime gain vector (the longest family, pid, uses 7; the rest are 0).
 N_GAINS = 8
 #: Controllers the standalone C99 export supports (the backstepping family).
-EMBEDDABLE = ("backstepping-ndo", "backstepping")
+EMBEDDABLE = ("backstepping-ndo", "backstepping", RATE_LAW)
 
 
 def check_controller(controller: str, allowed=CONTROLLERS) -> str:
@@ -49,8 +60,23 @@ def check_controller(controller: str, allowed=CONTROLLERS) -> str:
 
 
 def family(controller: str) -> str:
-    """Law family of a controller name (``backstepping-ndo`` -> ``backstepping``)."""
+    """Law family of a controller name (``backstepping-ndo`` -> ``backstepping``).
+
+    The rate-aware law is its own family (its gains differ).
+    """
+    if controller == RATE_LAW:
+        return RATE_LAW
     return "backstepping" if controller.startswith("backstepping") else controller
+
+
+def has_ndo(controller: str) -> bool:
+    """True for the laws that carry the NDO state (eq. 14) and its gain L (gain slot 3)."""
+    return family(controller) in ("backstepping", RATE_LAW)
+
+
+def zero_ok(controller: str, gain: str) -> bool:
+    """True if ``gain`` of ``controller`` may be 0 (a term switched off)."""
+    return gain in GAINS_ZERO_OK or gain in FAMILY_ZERO_OK.get(family(controller), ())
 
 
 def uncertainty_scales(uncertainty: float) -> tuple[float, float]:
@@ -97,7 +123,7 @@ def gain_vector(controller: str, overrides: dict | None = None) -> np.ndarray:
     for k, v in (overrides or {}).items():
         if k not in names:
             raise InputError(f"unknown gain '{k}' for controller {controller}; its gains are {', '.join(names)}")
-        lower_ok = 0.0 if k in GAINS_ZERO_OK else None
+        lower_ok = 0.0 if zero_ok(controller, k) else None
         if not (isinstance(v, (int, float)) and math.isfinite(v) and (v > 0 or (lower_ok is not None and v == 0))):
             need = "a non-negative" if lower_ok is not None else "a positive"
             raise InputError(f"gain {k} = {v!r} must be {need} finite number")

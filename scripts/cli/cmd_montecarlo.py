@@ -42,12 +42,14 @@ def add_parser(sub):
                    help="constant | composite | uncertain | FILE.toml (default composite)")
     p.add_argument("--controller", default="backstepping-ndo", choices=CONTROLLERS,
                    help="controller under test (default backstepping-ndo; backstepping is the same law "
-                   "without the NDO; los-pid and pid are the baselines)")
+                   "without the NDO; backstepping-ndo-rate the rate-aware law; los-smc, los-pid and pid the baselines)")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides of the controller, e.g. k1=3,k2=7.5 (default: the paper's, or the "
                    "tuned baseline gains)")
     p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario: constant "
                    "100, composite and uncertain 300, a file its last t_end)")
+    p.add_argument("--rate", type=float, default=None, metavar="R",
+                   help="counterweight shifter speed, m/s (default the vehicle file's x_m_rate_max)")
     p.add_argument("--uncertainty", type=float, default=None, metavar="F",
                    help="controller's model error on top: f_q x (1+F), g_q x (1-F) (default 0; 0.35 for the "
                    "uncertain scenario, the paper's Fig. 9)")
@@ -90,7 +92,7 @@ def run(args):
                                 else PRESET_UNCERTAINTY.get(args.scenario, 0.0))
     settings = SimSettings(controller=args.controller,
                            t_final=args.t_final if args.t_final is not None else t_default,
-                           gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq,
+                           gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate,
                            environment=load_environment(args.environment) if args.environment else None)
     spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
                           **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",

@@ -132,6 +132,9 @@ def run(args):
     stem = args.name or f"{ref.name}_{s.controller}_{settings_hash(record)}"
     result = simulate(vehicle, ref, s, backend=backend)
     m = metrics.compute_metrics(result)
+    if not s.ideal_actuator and s.decimate == 1:         # one row per step: the limit-cycle measure of issue 10
+        rate = vehicle["x_m_rate_max"] if s.x_m_rate_max is None else s.x_m_rate_max
+        m["rate_limited_fraction_after_150s"] = metrics.rate_limited_fraction(result, rate, 150.0)
     msg = result.failure_message()
     files = _write_outputs(args, out, stem, result, record, vehicle)
     if args.json:

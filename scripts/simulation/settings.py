@@ -17,7 +17,7 @@ import numpy as np
 
 from ...control import closed_loop, laws
 from ...control.environment_loop import N_ENV_Y
-from ...control.gains import check_controller, family, gain_index, gain_vector, run_gains
+from ...control.gains import check_controller, gain_index, gain_vector, has_ndo, run_gains
 from ...control.reference import Reference
 from ...errors import InputError, finite_number, positive_int, positive_seconds
 from ...model.dynamics import STATE_NAMES
@@ -40,7 +40,8 @@ class SimSettings:
     """Settings of one closed-loop run (all SI); invalid values raise :class:`InputError` here."""
 
     controller: str = "backstepping-ndo"
-    """``backstepping-ndo``, ``backstepping`` (no NDO), ``los-pid`` or ``pid``."""
+    """``backstepping-ndo``, ``backstepping`` (no NDO), ``los-pid``, ``pid`` or ``backstepping-ndo-rate``
+    (the rate-aware law of issue 10; its gain L = 0 switches its NDO off)."""
     dt: float = closed_loop.DEFAULT_DT
     """Control period and RK4 step, s."""
     t_final: float = 300.0
@@ -109,7 +110,7 @@ class SimSettings:
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"--{name.replace('_', '-')} must be a positive factor, got {v:g}")
         gains = gain_vector(self.controller, self.gains)             # names and values
-        if family(self.controller) == "backstepping" and self.controller != "backstepping":   # laws with the NDO
+        if has_ndo(self.controller) and self.controller != "backstepping":   # laws with the NDO
             L = gains[gain_index(self.controller, "L")]
             if L * self.dt >= 1.0:
                 raise InputError(f"the NDO gain L = {L:g} with a control period dt = {self.dt:g} s gives L dt = "
@@ -185,7 +186,7 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
     gains = run_gains(vehicle, s.controller, s.gains)
     xc0 = np.zeros(laws.N_XC)
     xc0[laws.XC_X_M] = initial_counterweight(vehicle, s.x_m0)
-    if family(s.controller) == "backstepping":
+    if has_ndo(s.controller):
         L = gains[gain_index(s.controller, "L")]
         xc0[laws.XC_F_HAT] = laws.ndo_state_for(0.0, x0[STATE_NAMES.index("q")], L)     # d_hat(0) = 0
     return {"x0": x0, "xc0": xc0, "ref": ref.table(), "gains": gains,

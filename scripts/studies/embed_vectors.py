@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...codegen.embed_vectors import CONFIG_OPTS, DIAG_NAMES, GAIN_NAMES, UNC_NAMES, TestVectors
+from ...codegen.embed_vectors import CONFIG_OPTS, DIAG_NAMES, UNC_NAMES, TestVectors, gain_names
 from ...control import closed_loop, laws
 from ...control.environment_loop import LAW_Y
 from ...control.gains import EMBEDDABLE, check_controller
@@ -33,7 +33,7 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
     vehicle : Vehicle
         Nominal vehicle (controller model and plant).
     controller : str
-        ``backstepping-ndo`` or ``backstepping``.
+        ``backstepping-ndo``, ``backstepping`` or ``backstepping-ndo-rate``.
     scenario : str
         Reference preset (:data:`auvdepth.control.reference.PRESETS`).
     t_final, dt : float
@@ -78,10 +78,7 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
     res = simulate(vehicle, ref, s, backend="interpreted")
     if res.fail_code:
         raise SimulationError(res.failure_message())
-    config = dict(zip(GAIN_NAMES, inp["gains"]))
-    config.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
-    config.update(zip(UNC_NAMES, inp["unc"]))
-    return TestVectors(controller=controller, config={k: float(v) for k, v in config.items()},
+    return TestVectors(controller=controller, config=_config(inp, controller),
                        ref=np.asarray(inp["ref"], float), x0=inp["x0"].copy(), x_m0=float(inp["xc0"][laws.XC_X_M]),
                        F_hat0=float(inp["xc0"][laws.XC_F_HAT]), t=res.t.copy(), x=res.x.copy(), x_m=res.col("x_m").copy(),
                        diag=np.column_stack([res.col(n) for n in DIAG_NAMES]),
@@ -89,8 +86,8 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
                             f"simulate_interpreted")
 
 
-def _config(inp) -> dict:
-    config = dict(zip(GAIN_NAMES, inp["gains"]))
+def _config(inp, controller: str) -> dict:
+    config = dict(zip(gain_names(controller), inp["gains"]))
     config.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
     config.update(zip(UNC_NAMES, inp["unc"]))
     return {k: float(v) for k, v in config.items()}
@@ -107,7 +104,7 @@ def _record_environment(vehicle, ref, s: SimSettings, scenario: str) -> TestVect
     cols = [LAW_Y.index(n) for n in DIAG_NAMES]
     t = np.array([row[0] for row in log])
     m = np.array([row[1] for row in log])
-    return TestVectors(controller=s.controller, config=_config(inp), ref=np.asarray(inp["ref"], float), x0=m[0].copy(),
+    return TestVectors(controller=s.controller, config=_config(inp, s.controller), ref=np.asarray(inp["ref"], float), x0=m[0].copy(),
                        x_m0=float(inp["xc0"][laws.XC_X_M]), F_hat0=float(inp["xc0"][laws.XC_F_HAT]), t=t, x=m,
                        x_m=np.array([row[2] for row in log]), diag=np.array([[row[3][i] for i in cols] for row in log]),
                        note=f"{scenario} reference, {s.t_final:g} s, measurements of environment "

@@ -19,6 +19,7 @@ from .report import _source_name as source_name
 from .report import results_dict, results_markdown
 from .robustness import run_robustness, write_robustness
 from .scenarios import CONTROLLER_LABELS, Outcome, run_list, scenarios
+from .shifter_study import SERIES_PNG, SPEED_PNG, plot_series, plot_speed_study, run_study, study_dict, study_markdown
 
 
 def run_metrics(result) -> dict:
@@ -214,6 +215,13 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
         md = results_markdown(vehicle, outcomes, claims, quick, studies)
         res = results_dict(vehicle, outcomes, claims, quick)
         res["studies"] = studies
+        # The shifter-speed study (issue 10) comes after the reproduction and leaves its entries as they were.
+        say("running the shifter-speed study")
+        study = run_study(vehicle, quick=quick)
+        if draw:
+            names += [plot_speed_study(study, tmp / SPEED_PNG).name, plot_series(study, vehicle, tmp / SERIES_PNG).name]
+        md = md + "\n" + "\n".join(study_markdown(study))
+        res["shifter_study"] = study_dict(study)
         res["provenance"] = provenance(vehicle, outcomes, backend)
         atomic_write_text(tmp / "results.md", md)
         atomic_write_text(tmp / "results.json", json.dumps(res, indent=2, default=float) + "\n")

@@ -28,7 +28,8 @@ CONTROLLER_STYLES = {"backstepping-ndo": dict(color="tab:blue", lw=2.6, alpha=0.
                      "backstepping": dict(color="tab:red", lw=1.2, ls="--", zorder=5),
                      "los-smc": dict(color="tab:orange", lw=1.2, zorder=4),
                      "los-pid": dict(color="tab:green", lw=1.1, zorder=4),
-                     "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=4)}
+                     "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=4),
+                     "backstepping-ndo-rate": dict(color="tab:orange", lw=1.6, zorder=5)}
 #: Styles of further runs with the same controller (``auvdepth plot`` overlays).
 EXTRA_STYLES = (dict(color="tab:brown", lw=1.2, ls="--", zorder=6), dict(color="tab:olive", lw=1.1, ls=":", zorder=6),
                 dict(color="tab:cyan", lw=1.1, ls="-.", zorder=6), dict(color="tab:pink", lw=1.1, zorder=6),
