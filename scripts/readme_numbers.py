@@ -121,7 +121,9 @@ def rate_requirements_table(out_dir) -> str:
     dive = _sim(out_dir, "constant", "--rate", "0.05")
     ndo = {k: [_sim(out_dir, "uncertain", "--rate", "0.05", *extra, *no)["metrics"]["steady_state_error_m"]
                for no in ((), ("--gains", "L=0"))]
-           for k, extra in (("unc", ("--uncertainty", "0.35")), ("torque", ("--pitch-torque", "1")))}
+           # the uncertain preset carries the model error 0.35 unless told otherwise (issue 13): the torque case
+           # asks for the nominal model explicitly
+           for k, extra in (("unc", ("--uncertainty", "0.35")), ("torque", ("--pitch-torque", "1", "--uncertainty", "0")))}
     mc = command_json(["montecarlo", "-n", "1000", *RATE_SIM, "--rate", "0.05", "--no-progress", "--out", str(out_dir)])
     m05, m02, md = c05["metrics"], c02["metrics"], dive["metrics"]
     frac = [d["extra_metrics"]["rate_limited_fraction_after_150s"] for d in (c05, c02)]
@@ -142,8 +144,8 @@ def rate_requirements_table(out_dir) -> str:
              f"| NDO at 0.05 m/s: steady-state error ≥ 10× smaller with it, `--uncertainty 0.35` | {ratio(ndo['unc'])} | "
              "`auvdepth sim uncertain --controller backstepping-ndo-rate --rate 0.05 --uncertainty 0.35 --json`, "
              "and with `--gains L=0` |",
-             f"| the same under a 1 N m pitch torque | {ratio(ndo['torque'])} | same with `--pitch-torque 1` instead of "
-             "`--uncertainty 0.35` |",
+             f"| the same under a 1 N m pitch torque | {ratio(ndo['torque'])} | same with `--pitch-torque 1 --uncertainty 0` "
+             "instead of `--uncertainty 0.35` |",
              f"| Monte Carlo: 0 failures, p95 RMS ≤ 0.1 m | {mc['completed']} of {mc['runs']} completed; RMS p50 "
              f"{q['p50']:.4f}, p95 {q['p95']:.4f}, max {q['max']:.4f} m; max \\|e\\| p95 {mc['max_abs_error_m']['p95']:.3f} m; "
              f"pitch max {mc['max_abs_pitch_deg']['max']:.1f}° | "
