@@ -39,20 +39,24 @@ ROBUSTNESS_COLUMNS = (("factors", "calm", "calm"), ("factors", "depth_sensor", "
 MC_ARGS = ("-n", "1000", "--seed", "1")
 
 
-def command_json(args) -> dict:
-    """Run ``auvdepth ARGS --json`` in-process and return its parsed output."""
+def command_json(args, ok_codes=(0,)) -> dict:
+    """Run ``auvdepth ARGS --json`` in-process and return its parsed output.
+
+    ``ok_codes``: the exit codes that are a result, not an error (a failed check exits with 1).
+    """
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         code = cli_main(list(args) + ["--json"])
-    if code != 0:
+    if code not in ok_codes:
         raise RuntimeError(f"auvdepth {' '.join(args)} exited with {code}")
     return json.loads(buf.getvalue())
 
 
 def check_gains_table() -> str:
     """The README's check-gains table: ρ, μ and the bound for the default and the measured bounds."""
+    # --from-run composite exits with 1: eq. 37 is violated along that run (the README says why)
     rows = [("default bounds", command_json(["check-gains"])),
-            ("`--from-run composite` (measured sups, t ≥ 30 s)", command_json(["check-gains", "--from-run", "composite"]))]
+            ("`--from-run composite` (measured sups, t ≥ 30 s)", command_json(["check-gains", "--from-run", "composite"], ok_codes=(0, 1)))]
     lines = ["| | ρ | μ | sqrt(μ/ρ) |", "|---|---|---|---|"]
     lines += [f"| {name} | {d['rho']:.4f} | {d['mu']:.4f} | {d['ultimate_bound']:.3f} |" for name, d in rows]
     return "\n".join(lines)
@@ -117,7 +121,9 @@ def rate_requirements_table(out_dir) -> str:
     dive = _sim(out_dir, "constant", "--rate", "0.05")
     ndo = {k: [_sim(out_dir, "uncertain", "--rate", "0.05", *extra, *no)["metrics"]["steady_state_error_m"]
                for no in ((), ("--gains", "L=0"))]
-           for k, extra in (("unc", ("--uncertainty", "0.35")), ("torque", ("--pitch-torque", "1")))}
+           # the uncertain preset carries the model error 0.35 unless told otherwise (issue 13): the torque case
+           # asks for the nominal model explicitly
+           for k, extra in (("unc", ("--uncertainty", "0.35")), ("torque", ("--pitch-torque", "1", "--uncertainty", "0")))}
     mc = command_json(["montecarlo", "-n", "1000", *RATE_SIM, "--rate", "0.05", "--no-progress", "--out", str(out_dir)])
     m05, m02, md = c05["metrics"], c02["metrics"], dive["metrics"]
     frac = [d["extra_metrics"]["rate_limited_fraction_after_150s"] for d in (c05, c02)]
@@ -138,8 +144,8 @@ def rate_requirements_table(out_dir) -> str:
              f"| NDO at 0.05 m/s: steady-state error ≥ 10× smaller with it, `--uncertainty 0.35` | {ratio(ndo['unc'])} | "
              "`auvdepth sim uncertain --controller backstepping-ndo-rate --rate 0.05 --uncertainty 0.35 --json`, "
              "and with `--gains L=0` |",
-             f"| the same under a 1 N m pitch torque | {ratio(ndo['torque'])} | same with `--pitch-torque 1` instead of "
-             "`--uncertainty 0.35` |",
+             f"| the same under a 1 N m pitch torque | {ratio(ndo['torque'])} | same with `--pitch-torque 1 --uncertainty 0` "
+             "instead of `--uncertainty 0.35` |",
              f"| Monte Carlo: 0 failures, p95 RMS ≤ 0.1 m | {mc['completed']} of {mc['runs']} completed; RMS p50 "
              f"{q['p50']:.4f}, p95 {q['p95']:.4f}, max {q['max']:.4f} m; max \\|e\\| p95 {mc['max_abs_error_m']['p95']:.3f} m; "
              f"pitch max {mc['max_abs_pitch_deg']['max']:.1f}° | "

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ... import __version__
 from ...errors import AuvdepthError
 from . import (
     cmd_bench,
@@ -19,6 +20,7 @@ from . import (
     cmd_modes,
     cmd_montecarlo,
     cmd_params,
+    cmd_plot,
     cmd_regen,
     cmd_sim,
     cmd_sweep,
@@ -27,8 +29,8 @@ from . import (
 )
 
 #: Subcommand modules (``scripts/cli/cmd_<name>.py``), in help order.
-COMMANDS = (cmd_sim, cmd_params, cmd_trim, cmd_modes, cmd_check_gains, cmd_design_gains, cmd_regen, cmd_bench,
-            cmd_figures, cmd_montecarlo, cmd_sweep, cmd_export, cmd_tune)
+COMMANDS = (cmd_sim, cmd_plot, cmd_params, cmd_trim, cmd_modes, cmd_check_gains, cmd_design_gains, cmd_regen,
+            cmd_bench, cmd_figures, cmd_montecarlo, cmd_sweep, cmd_export, cmd_tune)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -42,10 +44,18 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """Return the top-level parser with every available subcommand registered."""
     parser = _Parser(prog="auvdepth", description="Robust depth control of a hybrid AUV (Tran, Pham, Choi 2021): "
-                     "symbolic 6-DOF model, NDO + backstepping, generated C.")
+                     "symbolic 6-DOF model, NDO + backstepping, generated C.",
+                     epilog="Exit codes: 0 success; 2 bad input (one line says what is wrong); 1 a check failed "
+                     "(check-gains with a condition or the eq. 37 bound violated, a sim that left the envelope, a "
+                     "montecarlo with a failed run unless --allow-failures); 130 "
+                     "interrupted (Ctrl-C).")
+    parser.add_argument("--version", action="version", version=f"auvdepth {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
     for command in COMMANDS:
         command.add_parser(sub)
+    for p in sub.choices.values():          # every --help states the exit codes (the checks say theirs)
+        if "Exit codes" not in (p.description or "") + (p.epilog or ""):
+            p.epilog = "Exit codes: 0 success; 2 bad input (one line says what is wrong); 130 interrupted."
     return parser
 
 

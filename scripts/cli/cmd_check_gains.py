@@ -1,7 +1,8 @@
 """``auvdepth check-gains``: the stability conditions of eq. 34, ρ and μ (eq. 35) and the bound of eq. 37.
 
-Exit code 0 when all four conditions of eq. 34 hold, 1 when one fails (a check
-result), 2 for bad input.  The logic is in :mod:`auvdepth.control.gain_conditions`
+Exit code 0 when all four conditions of eq. 34 hold (and, with ``--from-run``,
+the bound of eq. 37 holds along the run), 1 when one fails (a check result),
+2 for bad input.  The logic is in :mod:`auvdepth.control.gain_conditions`
 and :mod:`auvdepth.scripts.studies.lyapunov_run`.
 """
 
@@ -23,8 +24,9 @@ def add_parser(sub):
         description="Evaluate conditions (34), rho and mu (35) and the ultimate bound sqrt(mu/rho) (37) for the "
         "backstepping gains. The free eps_1..eps_6 of eq. 32 are chosen by ipopt for the tightest bound unless "
         "given. Bounds: the packaged defaults, a TOML file (--bounds), or measured along a 6-DOF run "
-        "(--from-run), which also checks eq. 37 at every sample. Exit code 0: all conditions hold; 1: one "
-        "fails; 2: bad input.")
+        "(--from-run), which also checks eq. 37 at every sample. Exit codes: 0 success (all conditions hold, and "
+        "with --from-run the eq. 37 bound holds along the run); 2 bad input; 1 a check failed (an eq. 34 condition, "
+        "or the eq. 37 bound from t-from along the run, violated).")
     p.add_argument("--controller", choices=("backstepping-ndo", "backstepping-ndo-rate"), default="backstepping-ndo",
                    help="backstepping-ndo: eq. 34 (default); backstepping-ndo-rate: conditions R1-R3 of the "
                    "rate-aware law, its decay rate and the region of attraction under the rate limit "
@@ -79,15 +81,21 @@ def run(args):
         bounds = load_bounds(args.bounds) if args.bounds else None
         gc = analyse(gains, eps or None, bounds, args.variant)
         rc, source = None, args.bounds or f"default, {default_bounds_path()}"
+    failed = [c.name for c in gc.conditions if not c.ok]
+    if rc is not None and rc.eq37 is not None and not rc.eq37["holds"]:
+        failed.append("eq. 37 along the run")
+    verdict = "pass" if not failed else "failed: " + "; ".join(failed)
     if args.json:
         out = rc.as_dict() if rc else gc.as_dict()
         out["bounds_source"] = source
+        out["verdict"] = verdict
         emit_json(out)
     else:
         _print_check(gc, source)
         if rc:
             _print_run(rc)
-    return 0 if gc.ok else 1
+        print(f"verdict: {verdict}")
+    return 0 if not failed else 1
 
 
 def _run_rate_law(args, gains):
@@ -101,7 +109,8 @@ def _run_rate_law(args, gains):
     rate = vehicle["x_m_rate_max"] if args.rate is None else args.rate
     out = lyapunov_rate.check_rate_law(vehicle, gains, rate, bounds["u_max"])
     if args.json:
-        emit_json(out)
+        emit_json({**out, "verdict": "pass" if out["ok"] else "failed: " + "; ".join(
+            c["name"] for c in out["conditions"] if not c["ok"])})
         return 0 if out["ok"] else 1
     print(f"{out['controller']}: V = e^2/2 + gamma (alpha^2 + beta^2 + d~^2)/2, gains "
           + " ".join(f"{k}={v:g}" for k, v in out["gains"].items()) + f"; u_max = {out['u_max']:g} m/s")

@@ -50,12 +50,39 @@ from ..simulation.simulate import simulate
 from .bench_cluster import measure_cluster
 from .montecarlo import MonteCarloSpec, run_montecarlo
 
-__all__ = ["run_bench", "cpu_description", "instruction_counts", "TARGETS"]
+__all__ = ["run_bench", "cpu_description", "instruction_counts", "targets_met", "TARGETS"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
            "batch_1000_runs_s_max_on_2_cores": 10.0, "simd_speedup_min": 2.5,
            "environment_montecarlo_ratio_max": 1.5}
+
+
+def targets_met(r: dict) -> dict:
+    """Each target of :data:`TARGETS` against a :func:`run_bench` result: ``{name: {target, measured, met}}``.
+
+    The batch target is for 1000 runs on 2 cores: a smaller batch is scaled
+    to 1000 runs, and a run on another number of threads to 2 (both linear).
+    """
+    batch_1000 = r["batch_wall_s"] * 1000 / r["batch_runs"] * r["batch_threads"] / 2
+    rows = {"whole_run_speedup": (f">= {TARGETS['whole_run_speedup_min']:g}x", r["whole_run_speedup"],
+                                  r["whole_run_speedup"] >= TARGETS["whole_run_speedup_min"]),
+            "whole_run_step_us": (f"<= {TARGETS['whole_run_step_us_max']:g} us", r["whole_run_step_us"],
+                                  r["whole_run_step_us"] <= TARGETS["whole_run_step_us_max"]),
+            "scenario_ms": (f"<= {TARGETS['scenario_ms_max']:g} ms", r["scenario_ms"],
+                            r["scenario_ms"] <= TARGETS["scenario_ms_max"]),
+            "batch_1000_runs_s_on_2_cores": (f"<= {TARGETS['batch_1000_runs_s_max_on_2_cores']:g} s", batch_1000,
+                                             batch_1000 <= TARGETS["batch_1000_runs_s_max_on_2_cores"])}
+    if "simd_speedup" in r:
+        rows["simd_speedup"] = (f">= {TARGETS['simd_speedup_min']:g}x", r["simd_speedup"],
+                                r["simd_speedup"] >= TARGETS["simd_speedup_min"])
+    if "montecarlo_env_ratio" in r:
+        rows["environment_montecarlo_ratio"] = (f"<= {TARGETS['environment_montecarlo_ratio_max']:g}x",
+                                                r["montecarlo_env_ratio"],
+                                                r["montecarlo_env_ratio"] <= TARGETS["environment_montecarlo_ratio_max"])
+    return {k: {"target": t, "measured": float(v), "met": bool(ok)} for k, (t, v, ok) in rows.items()}
+
+
 #: Wall time the default batch is sized to stay under, s.
 DEFAULT_BATCH_BUDGET_S = 20.0
 DEFAULT_BATCH_RUNS = 1000
@@ -162,7 +189,7 @@ def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
 def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs: int | None = None,
               n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
               batch_decimate: int = 100, seed: int = 0, cluster_workers: int | None = 2,
-              environment_montecarlo: bool = True) -> dict:
+              environment_montecarlo: bool = True, progress=None) -> dict:
     """Measure the four closed-loop paths side by side.
 
     Parameters
@@ -173,6 +200,8 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     batch_runs : int, optional
         Runs of 300 s in the batch. Default 1000, or fewer if 1000 would
         take longer than about 20 s (estimated from the whole-run time).
+    progress : callable, optional
+        ``progress(message)`` before each stage (the CLI prints it on stderr).
     n_threads : int, optional
         Threads of the batch; default all cores this process may use.
     loop_steps : int
@@ -219,10 +248,13 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     ref = composite()
     settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
     inp = step_inputs(vehicle, ref, settings)
+    say = progress or (lambda msg: None)
+    say("compiling or loading the generated library")
     cs = compiled_step(vehicle, controller, settings.substeps)       # compile (or cache hit) untimed
     n_loop = min(loop_steps, settings.n_steps)
     short = dataclasses.replace(settings, t_final=n_loop * settings.dt)
 
+    say(f"timing the interpreted step ({short.n_steps} steps) and the generated step")
     simulate(vehicle, ref, dataclasses.replace(short, t_final=10 * settings.dt), backend="interpreted")  # warm up
     start = time.perf_counter()
     simulate(vehicle, ref, short, backend="interpreted")
@@ -245,11 +277,14 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
         estimate = DEFAULT_BATCH_RUNS * settings.n_steps * whole_us * 1e-6 / threads
         batch_runs = DEFAULT_BATCH_RUNS if estimate <= DEFAULT_BATCH_BUDGET_S else max(
             1, int(DEFAULT_BATCH_RUNS * DEFAULT_BATCH_BUDGET_S / estimate))
+    say(f"timing the batch: {batch_runs} runs x {settings.t_final:g} s on {threads} thread(s)")
     rng = np.random.default_rng(seed)
     unc = rng.uniform(0.7, 1.3, size=(batch_runs, 2))              # model error of Fig. 9-10, per run
     start = time.perf_counter()
     batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads, simd=False)
     batch_wall = time.perf_counter() - start
+    if simd_supported():
+        say("timing the same batch in SIMD lanes")
     simd = _simd_batch(vehicle, ref, settings, unc, batch_decimate, threads, batch, batch_wall) \
         if simd_supported() else {}
     cluster = measure_cluster(vehicle, ref, settings, unc, batch_decimate, cluster_workers) if cluster_workers else None

@@ -70,7 +70,15 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
         per-run table, one row per run in run order), ``t``,
         ``e`` (n, n_samples) decimated depth errors (NaN after a failure),
         ``rms_error``, ``max_abs_error``, ``max_abs_pitch_deg``, ``max_abs_roll_deg``,
-        ``fail_code``, ``fail_time`` per run.
+        ``fail_code``, ``fail_time`` per run and ``run`` (the run indices), over
+        the runs done.
+
+    Notes
+    -----
+    Ctrl-C (KeyboardInterrupt) stops the study after the chunks already
+    finished: the result covers those runs and ``summary["interrupted"]`` is
+    True (``summary["status"]`` is "interrupted: k of n"), so the caller can
+    still write what finished.
     """
     spec.validate()
     executor = executor or LocalExecutor()
@@ -81,37 +89,55 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
                    batch_options={"simd": simd})
     draw_samples(vehicle, spec)                  # refuse a non-physical plant before anything runs
     rows, e, t_grid = [None] * n, [None] * n, None
-    for c, res in executor.map(run_chunk, job, make_chunks(1, n, executor.chunk_runs(n, chunk))):
-        rows[c.lo:c.hi], e[c.lo:c.hi], t_grid = res["rows"], list(res["e"]), res["t"]
-        if progress:
-            progress(c.size)
+    interrupted = False
+    try:
+        for c, res in executor.map(run_chunk, job, make_chunks(1, n, executor.chunk_runs(n, chunk))):
+            e[c.lo:c.hi], t_grid = list(res["e"]), res["t"]
+            rows[c.lo:c.hi] = res["rows"]                  # last: a row marks its run as done
+            if progress:
+                progress(c.size)
+    except KeyboardInterrupt:                           # Ctrl-C: keep the chunks that finished (see Notes)
+        interrupted = True
+    done = [i for i in range(n) if rows[i] is not None]
+    rows, e = [rows[i] for i in done], [e[i] for i in done]
     columns = job.columns
     get = {k: np.array([r[columns.index(k)] for r in rows]) for k in
            ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg", "max_abs_roll_deg", "fail_code", "fail_time_s")}
     rms, emax, pitch, roll = (get[k].astype(float) for k in ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg",
                                                               "max_abs_roll_deg"))
     fail_code, fail_time = get["fail_code"].astype(int), get["fail_time_s"].astype(float)
+    res = {"columns": columns, "rows": rows, "t": t_grid, "e": np.vstack(e) if e else np.zeros((0, 0)),
+           "rms_error": rms, "max_abs_error": emax, "max_abs_pitch_deg": pitch, "max_abs_roll_deg": roll,
+           "fail_code": fail_code, "fail_time": fail_time, "run": np.array(done, dtype=int)}
+    res["summary"] = _summary(vehicle, ref, settings, spec, transient_s, res, interrupted)
+    return res
+
+
+def _pct(a, ok):
+    a = a[ok]
+    if not a.size:
+        return None
+    q = np.percentile(a, [5, 50, 95])
+    return {"p5": float(q[0]), "p50": float(q[1]), "p95": float(q[2]), "max": float(np.max(a))}
+
+
+def _summary(vehicle, ref, settings, spec, transient_s, res, interrupted) -> dict:
+    """The JSON-ready summary of :func:`run_montecarlo` over the runs done."""
+    fail_code, fail_time, run = res["fail_code"], res["fail_time"], res["run"]
     ok = fail_code == 0
-
-    def pct(a):
-        a = a[ok]
-        if not a.size:
-            return None
-        q = np.percentile(a, [5, 50, 95])
-        return {"p5": float(q[0]), "p50": float(q[1]), "p95": float(q[2]), "max": float(np.max(a))}
-
-    failures = [{"run": int(i), "code": int(fail_code[i]), "reason": FAIL_CODES[int(fail_code[i])],
+    done = len(fail_code)
+    failures = [{"run": int(run[i]), "code": int(fail_code[i]), "reason": FAIL_CODES[int(fail_code[i])],
                  "time_s": float(fail_time[i])} for i in np.nonzero(~ok)[0]]
-    summary = {
+    ranked = np.isfinite(res["rms_error"])                 # completed runs long enough to have an RMS error
+    worst = int(run[np.nanargmax(res["rms_error"])]) if ranked.any() else None
+    return {
         "scenario": ref.name, "controller": settings.controller, "vehicle": vehicle.name,
         "t_final_s": settings.t_final, "dt_s": settings.dt, "transient_s": transient_s,
         **({"environment": settings.environment.name} if settings.environment is not None else {}),
-        "spec": dataclasses.asdict(spec), "runs": n, "completed": int(ok.sum()), "failed": int((~ok).sum()),
+        "spec": dataclasses.asdict(spec), "runs": done, "completed": int(ok.sum()), "failed": int((~ok).sum()),
+        "interrupted": interrupted, "status": f"interrupted: {done} of {spec.n}" if interrupted else "complete",
         "failures_by_reason": {FAIL_CODES[c]: int(np.sum(fail_code == c)) for c in sorted(set(fail_code)) if c},
-        "failures": failures[:20],
-        "rms_error_m": pct(rms), "max_abs_error_m": pct(emax), "max_abs_pitch_deg": pct(pitch),
-        "max_abs_roll_deg": pct(roll),
+        "failures": failures[:20], "failed_runs": [f["run"] for f in failures], "worst_run": worst,
+        "rms_error_m": _pct(res["rms_error"], ok), "max_abs_error_m": _pct(res["max_abs_error"], ok),
+        "max_abs_pitch_deg": _pct(res["max_abs_pitch_deg"], ok), "max_abs_roll_deg": _pct(res["max_abs_roll_deg"], ok),
     }
-    return {"summary": summary, "columns": columns, "rows": rows, "t": t_grid, "e": np.vstack(e), "rms_error": rms,
-            "max_abs_error": emax, "max_abs_pitch_deg": pitch, "max_abs_roll_deg": roll, "fail_code": fail_code,
-            "fail_time": fail_time}
