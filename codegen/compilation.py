@@ -39,6 +39,7 @@ import os
 import pathlib
 import shutil
 import subprocess
+import sys
 import tempfile
 
 import casadi
@@ -59,6 +60,10 @@ __all__ = [
 
 #: The repository's own build folder (first choice when writable).
 _REPO_BUILD_DIR = pathlib.Path(__file__).resolve().parents[1] / "build"
+#: Run from a source checkout (editable install or the repository itself): only then is its build/ used.
+#: An installed copy (``pip install .``) would otherwise write into site-packages, where
+#: ``pip uninstall`` leaves the libraries behind; it uses the user cache folder instead.
+_SOURCE_CHECKOUT = (_REPO_BUILD_DIR.parent / "pyproject.toml").is_file()
 _MANIFEST = "manifest.json"
 _LOG = "build.log"
 _LOCK = ".lock"
@@ -175,7 +180,8 @@ def _candidate_roots() -> tuple[list[pathlib.Path], bool]:
     if explicit:
         return [pathlib.Path(explicit).expanduser()], True
     cache_home = os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache"
-    return [_REPO_BUILD_DIR, pathlib.Path(cache_home).expanduser() / "auvdepth"], False
+    repo = [_REPO_BUILD_DIR] if _SOURCE_CHECKOUT else []          # an installed copy never uses site-packages
+    return repo + [pathlib.Path(cache_home).expanduser() / "auvdepth"], False
 
 
 def build_root() -> pathlib.Path:
@@ -184,8 +190,9 @@ def build_root() -> pathlib.Path:
     Returns
     -------
     pathlib.Path
-        ``$AUVDEPTH_BUILD_DIR`` if set; otherwise the repository's ``build/``
-        folder if it is (or can be made) writable; otherwise the user cache
+        ``$AUVDEPTH_BUILD_DIR`` if set; otherwise, in a source checkout, the
+        repository's ``build/`` folder if it is (or can be made) writable;
+        otherwise (an installed copy, or a read-only checkout) the user cache
         folder ``$XDG_CACHE_HOME/auvdepth`` (default ``~/.cache/auvdepth``).
 
     Raises
@@ -207,7 +214,7 @@ def build_root() -> pathlib.Path:
                 "the default (the repository's build/ or ~/.cache/auvdepth)."
             )
         return path
-    if _usable(_REPO_BUILD_DIR):
+    if _SOURCE_CHECKOUT and _usable(_REPO_BUILD_DIR):
         return _REPO_BUILD_DIR
     cache_home = os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache"
     path = pathlib.Path(cache_home).expanduser() / "auvdepth"
@@ -496,7 +503,7 @@ def _clean_stale(root: pathlib.Path) -> None:
         shutil.rmtree(entry.path, ignore_errors=True)
 
 
-def build(spec: BuildSpec, root=None, force: bool = False) -> BuildResult:
+def build(spec: BuildSpec, root=None, force: bool = False, label: str | None = None) -> BuildResult:
     """Return a valid compiled library for ``spec``, compiling only if needed.
 
     Parameters
@@ -507,6 +514,8 @@ def build(spec: BuildSpec, root=None, force: bool = False) -> BuildResult:
         Build root; default :func:`build_root`.
     force : bool
         Rebuild and replace even if a valid cached library exists.
+    label : str, optional
+        What is built (``"cl_backstepping_ndo for AUV2000"``), for the line on stderr while it compiles.
 
     Returns
     -------
@@ -546,6 +555,9 @@ def build(spec: BuildSpec, root=None, force: bool = False) -> BuildResult:
     if problem not in (None, "not built before"):
         reason += ": rebuilt"
     cc_path, cc_version = _compiler()
+    if label:                       # a compile takes seconds: say why the command pauses
+        print(f"auvdepth: compiling {label} ({'first use' if problem == 'not built before' else reason})...",
+              file=sys.stderr, flush=True)
     try:
         return _build_in(spec, root, final, key, tag, force, reason, result, cc_path, cc_version)
     except OSError as err:                         # a full disk, a file size limit, a vanished folder

@@ -3,9 +3,9 @@
 from ...control.gains import CONTROLLERS
 from ...errors import InputError
 from ...model import load_vehicle
-from ..studies.bench import TARGETS, run_bench
+from ..studies.bench import run_bench, targets_met
 from ..studies.simd_floor import run_floor
-from .common import add_json, add_vehicle, emit_json
+from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
 
 #: Keys of the JSON output every consumer may rely on.
 KEYS = ("interpreted_step_us", "generated_step_us", "whole_run_step_us", "whole_run_speedup",
@@ -17,7 +17,11 @@ SIMD_KEYS = ("batch_simd_steps_per_s", "simd_speedup", "batch_simd_wall_s", "sim
 
 def add_parser(sub):
     """Register this subcommand on the argparse subparsers ``sub``."""
-    p = sub.add_parser("bench", help="time the interpreted and generated closed loop (steps, whole run, batch)")
+    p = sub.add_parser("bench", help="time the interpreted and generated closed loop (steps, whole run, batch)",
+                       description="Time the interpreted CasADi step, the generated C step, the whole run in C "
+                       "and the batch, side by side in one process, and say for each target whether it is met "
+                       f"(times are of this machine, now: compare the ratios). {EXIT_CODES} a target not met "
+                       "is reported, not an error (exit 0).")
     add_vehicle(p)
     add_json(p)
     p.add_argument("--batch-runs", type=int, default=None, metavar="N",
@@ -41,39 +45,42 @@ def run(args):
     if args.cluster_workers < 0:
         raise InputError(f"--cluster-workers must be 0 (skip) or a number of workers, got {args.cluster_workers}")
     r = run_bench(v, controller=args.controller, batch_runs=args.batch_runs, n_threads=args.threads,
-                  cluster_workers=args.cluster_workers or None)
+                  cluster_workers=args.cluster_workers or None, progress=lambda msg: stage("bench", msg))
     cluster = {k: v for k, v in r.items() if k.startswith("cluster_")}
+    met = targets_met(r)
+    verdict = "all targets met" if all(m["met"] for m in met.values()) else "not met: " + ", ".join(
+        k for k, m in met.items() if not m["met"])
     if args.json:
         extra = {k: r[k] for k in SIMD_KEYS if k in r}
         emit_json({**{k: r[k] for k in KEYS}, "scenario_ms": r["scenario_ms"], "batch_wall_s": r["batch_wall_s"],
                    "batch_threads": r["batch_threads"], "instructions": r["instructions"], **extra,
                    **{k: r[k] for k in ("montecarlo_runs", "montecarlo_s", "montecarlo_env_s", "montecarlo_cpu_s",
                                         "montecarlo_env_cpu_s", "montecarlo_env_ratio", "montecarlo_env_wall_ratio",
-                                        "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio") if k in r}, **cluster})
+                                        "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio") if k in r}, **cluster,
+                   "targets": met, "verdict": verdict})
         return 0
-    t = TARGETS
     print(f"closed-loop speed: {r['controller']} on {v.name}, composite scenario (Fig. 7), dt 0.01 s")
     print(f"cpu: {r['cpu']}")
     print(f"{'path':44s} {'per step':>12s} {'speedup':>9s}   target")
     rows = [("interpreted CasADi step, Python loop", r["interpreted_step_us"], ""),
             ("generated C step, Python loop", r["generated_step_us"], ""),
             (f"whole run in C ({r['scenario_steps']} steps)", r["whole_run_step_us"],
-             f">= {t['whole_run_speedup_min']:g}x, <= {t['whole_run_step_us_max']:g} us")]
+             f"{_met(met, 'whole_run_speedup')}, {_met(met, 'whole_run_step_us')}")]
     for name, us, target in rows:
         print(f"{name:44s} {us:9.3f} us {r['interpreted_step_us'] / us:8.1f}x   {target}")
-    print(f"{'300 s scenario compute time':44s} {r['scenario_ms']:9.2f} ms {'':9s}   "
-          f"<= {t['scenario_ms_max']:g} ms")
+    print(f"{'300 s scenario compute time':44s} {r['scenario_ms']:9.2f} ms {'':9s}   {_met(met, 'scenario_ms')}")
     batch = f"batch: {r['batch_runs']} runs x 300 s, {r['batch_threads']} threads"
+    b = met["batch_1000_runs_s_on_2_cores"]
     print(f"{batch:44s} {r['batch_wall_s']:9.2f} s  {r['batch_steps_per_s'] / 1e6:6.2f} M steps/s   "
-          f"1000 runs <= {t['batch_1000_runs_s_max_on_2_cores']:g} s on 2 cores")
+          f"1000 runs on 2 cores {b['target']}: {b['measured']:.3g} s (scaled), {'met' if b['met'] else 'NOT MET'}")
     if "simd_speedup" in r:
         simd = f"batch in SIMD lanes ({r['simd_isa']}, {r['simd_lanes']} lanes)"
         print(f"{simd:44s} {r['batch_simd_wall_s']:9.2f} s  {r['batch_simd_steps_per_s'] / 1e6:6.2f} M steps/s   "
-              f"{r['simd_speedup']:.2f}x the scalar batch (target >= {t['simd_speedup_min']:g}x)")
+              f"{r['simd_speedup']:.2f}x the scalar batch ({_met(met, 'simd_speedup')})")
     if "montecarlo_env_ratio" in r:
         mc = f"montecarlo {r['montecarlo_runs']} runs: scalar / realistic"
         print(f"{mc:44s} CPU {r['montecarlo_cpu_s']:.2f} s / {r['montecarlo_env_cpu_s']:.2f} s = "
-              f"{r['montecarlo_env_ratio']:.2f}x   <= {t['environment_montecarlo_ratio_max']:g}x")
+              f"{r['montecarlo_env_ratio']:.2f}x   {_met(met, 'environment_montecarlo_ratio')}")
         print(f"{'':44s} wall {r['montecarlo_s']:.2f} s / {r['montecarlo_env_s']:.2f} s = "
               f"{r['montecarlo_env_wall_ratio']:.2f}x")
         if "montecarlo_env_vs_simd_ratio" in r:
@@ -95,7 +102,13 @@ def run(args):
               f"({cluster['cluster_chunk_s']:.2f} s): {eff}")
     if r["batch_failed"]:
         print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
+    print(f"verdict: {verdict}")
     return 0
+
+
+def _met(met, key):
+    m = met[key]
+    return f"{m['target']} {'met' if m['met'] else 'NOT MET'}"
 
 
 def _floor(v, args):
