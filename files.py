@@ -286,6 +286,9 @@ def publish_folder(path, owned=lambda name: True):
                 raise InputError(f"--out {path}: other processes keep publishing into it; run one at a time")
         finally:
             shutil.rmtree(old, ignore_errors=True)
+    except OutputError as err:                  # name the file as the user will look for it
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise OutputError(str(err).replace(str(tmp), str(path))) from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -98,8 +98,8 @@ def test_empty_cc_means_the_default_compiler(tmp_path):
 
 def test_a_folder_where_the_csv_goes(tmp_path):
     (tmp_path / "constant_backstepping-ndo.csv").mkdir()
-    one_line(auvdepth("sim", "constant", "--t-final", "2", "--no-plot", "--out", str(tmp_path)), 2,
-             "constant_backstepping-ndo.csv")
+    one_line(auvdepth("sim", "constant", "--t-final", "2", "--no-plot", "--out", str(tmp_path),
+                      "--name", "constant_backstepping-ndo"), 2, "constant_backstepping-ndo.csv")
 
 
 @pytest.mark.parametrize("args", [
@@ -121,7 +121,9 @@ def test_full_disk_is_one_line_and_leaves_no_partial_file(tmp_path, args):
 def test_full_disk_in_figures(tmp_path):
     out = tmp_path / "f"
     r = auvdepth("figures", "--quick", "--out", str(out), fsize=30_000, timeout=600)
-    one_line(r, 2, str(out))
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    last = r.stderr.strip().splitlines()[-1]                        # after the progress lines: one error line
+    assert "error: cannot write" in last and str(out / "results.json") in last, last
     assert not out.exists() or no_partial_files(out) == []          # published as a set, or not at all
 
 
@@ -129,7 +131,9 @@ def test_full_disk_while_generating_c(tmp_path):
     build = tmp_path / "build"
     r = auvdepth("sim", "constant", "--t-final", "2", "--no-plot", "--out", str(tmp_path / "o"),
                  env={"AUVDEPTH_BUILD_DIR": str(build)}, fsize=30_000)           # the .c is ~50 kB
-    line = one_line(r, 2)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    line = r.stderr.strip().splitlines()[-1]                 # after the "compiling ..." note: one error line
+    assert "error:" in line
     assert "write" in line and "syntax" not in line and str(build) in line
     assert not [p for p in build.iterdir() if not p.name.startswith(".failed-")]   # nothing published
 
@@ -139,7 +143,7 @@ def test_sigint_stops_a_long_c_run_quickly_and_keeps_the_rows(tmp_path, sig, cod
     out = tmp_path / "o"
     auvdepth("regen", timeout=600)
     proc = subprocess.Popen([sys.executable, "-m", "auvdepth", "sim", "constant", "--t-final", "200000",
-                             "--decimate", "100", "--no-plot", "--out", str(out)],
+                             "--decimate", "100", "--no-plot", "--out", str(out), "--name", "long"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(4.0)                                      # imports, then well inside the 2e7-step C run
     t0 = time.monotonic()
@@ -149,7 +153,7 @@ def test_sigint_stops_a_long_c_run_quickly_and_keeps_the_rows(tmp_path, sig, cod
     assert proc.returncode == code, err
     assert stopped < 3.0, stopped                         # ~0.5 s plus writing the rows so far
     assert "interrupted" in err and "Traceback" not in err
-    csv = out / "constant_backstepping-ndo.csv"
+    csv = out / "long.csv"
     rows = csv.read_text().splitlines()
     assert len(rows) > 10 and "interrupted" in rows[0]    # the rows so far, marked as interrupted
 
