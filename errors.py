@@ -24,6 +24,10 @@ class InputError(AuvdepthError):
     """A command-line option, scenario or reference file is invalid."""
 
 
+class OutputError(AuvdepthError):
+    """An output file cannot be written (full disk, a folder in its place, no permission)."""
+
+
 class SimulationError(AuvdepthError):
     """A simulation left the physical envelope or produced NaN/inf."""
 
@@ -69,7 +73,7 @@ def finite_number(value, name: str, error=None) -> float:
     try:
         v = float(value)
     except OverflowError:
-        raise error(f"{name} = {value} is too large for a floating-point number") from None
+        raise error(f"{name} is an integer too large for a floating-point number") from None
     if not math.isfinite(v):
         raise error(f"{name} must be a finite number, got {v}")
     return v

@@ -13,7 +13,28 @@ import tomllib
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, OutputError
+
+#: Largest input file (vehicle, reference, bounds) read, bytes: real ones are a few KiB, and a cap
+#: keeps ``--vehicle /dev/zero`` from filling the memory.
+MAX_INPUT_BYTES = 1 << 20
+
+
+def read_capped(path, limit: int = MAX_INPUT_BYTES) -> str:
+    """Read a UTF-8 text file of at most ``limit`` bytes.
+
+    Raises
+    ------
+    ValueError
+        If the file holds more than ``limit`` bytes (only ``limit + 1`` are read).
+    OSError, UnicodeDecodeError
+        As :func:`open` and decoding do.
+    """
+    with open(path, "rb") as handle:
+        data = handle.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"{path}: larger than {limit} bytes")
+    return data.decode("utf-8")
 
 
 def output_folder(path) -> pathlib.Path:
@@ -33,6 +54,8 @@ def output_folder(path) -> pathlib.Path:
     InputError
         If ``path`` exists and is not a folder, cannot be created, or is not writable.
     """
+    if not str(path).strip():
+        raise InputError("--out is empty; give a folder name (it is created if missing), e.g. --out out")
     out = pathlib.Path(path)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a folder; choose a folder name (it is created if missing)")
@@ -63,11 +86,15 @@ def read_toml(path, what: str, error=InputError) -> dict:
     """
     path = pathlib.Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        text = read_capped(path)
     except FileNotFoundError:
         raise error(f"{path}: {what} not found") from None
     except (OSError, UnicodeDecodeError) as err:
         raise error(f"{path}: cannot read the {what} ({err})") from None
+    except ValueError:
+        raise error(f"{path}: the {what} is too large (over {MAX_INPUT_BYTES // 1024} KiB)") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise error(f"{path}: TOML syntax error: {err}") from None
 
@@ -89,17 +116,85 @@ def atomic_writer(path, mode: str = "w"):
     file object
     """
     path = pathlib.Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        raise _output_error(path, err) from None
     try:
         with os.fdopen(fd, mode) as handle:
             yield handle
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(err, OSError):
+            raise _output_error(path, err) from None
         raise
+
+
+def _output_error(path, err: OSError) -> OutputError:
+    """One line for a failed write: what, why, and what to do."""
+    why = err.strerror or str(err)
+    if isinstance(err, IsADirectoryError) or (pathlib.Path(path).is_dir() and not pathlib.Path(path).is_symlink()):
+        why = "a folder of that name is in the way; remove it or choose another --out"
+    elif err.errno in (27, 28, 122):                        # EFBIG, ENOSPC, EDQUOT
+        why += "; free some space or choose another --out"
+    return OutputError(f"cannot write {path}: {why}")
+
+
+@contextlib.contextmanager
+def staged_outputs(out):
+    """Write a set of outputs into a temporary folder beside ``out``, then publish them together.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The output folder (it may exist and hold other files).
+
+    Yields
+    ------
+    pathlib.Path
+        The staging folder: write every file of the set there, under its final name.
+
+    Notes
+    -----
+    Nothing is published unless the whole set was written: a failing or interrupted write leaves
+    the old files (or none).  If ``out`` is missing or empty, the staging folder replaces it in one
+    :func:`os.rename` (the set appears at once); otherwise each staged file replaces its namesake
+    with :func:`os.replace` (each file atomic, all of them already complete).  Other files in
+    ``out`` are kept.
+    """
+    out = pathlib.Path(out)
+    parent = out.resolve().parent
+    try:
+        stage = pathlib.Path(tempfile.mkdtemp(prefix=f".{out.resolve().name}.staging-", dir=parent))
+    except OSError:                                     # the parent is read-only: stage inside out
+        try:
+            stage = pathlib.Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
+        except OSError as err:
+            raise _output_error(out, err) from None
+    try:
+        yield stage
+        _publish(stage, out)
+    except OutputError as err:                          # name the file as the user will look for it
+        raise OutputError(str(err).replace(str(stage), str(out))) from None
+    except OSError as err:
+        raise _output_error(out, err) from None
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _publish(stage: pathlib.Path, out: pathlib.Path) -> None:
+    if stage.parent != out and (not out.exists() or (out.is_dir() and not any(out.iterdir()))):
+        os.chmod(stage, 0o777 & ~_umask())               # mkdtemp made it 0700; a folder as mkdir makes it
+        os.rename(stage, out)
+        return
+    for item in sorted(stage.iterdir()):
+        os.replace(item, out / item.name)
+
+
 
 
 def atomic_write_text(path, text: str) -> None:
@@ -191,6 +286,9 @@ def publish_folder(path, owned=lambda name: True):
                 raise InputError(f"--out {path}: other processes keep publishing into it; run one at a time")
         finally:
             shutil.rmtree(old, ignore_errors=True)
+    except OutputError as err:                  # name the file as the user will look for it
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise OutputError(str(err).replace(str(tmp), str(path))) from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -43,11 +43,13 @@ from ..control import closed_loop
 from ..control.gains import EMBEDDABLE, N_GAINS, RATE_LAW, check_controller, run_gains, zero_ok
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
-from ..errors import InputError
-from ..files import atomic_write_text, output_folder
+from ..errors import OutputError
+from ..files import atomic_write_text, output_folder, staged_outputs
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
+from .c_text import c_string_literal
+from .compilation import GENERATED_TRAILER
 from .embed_vectors import (
     CONFIG_OPTS,
     DIAG_NAMES,
@@ -184,6 +186,9 @@ def _generate(functions) -> tuple[str, str]:
         cg.generate(tmp + os.sep)
         header = pathlib.Path(tmp, f"{_GEN}.h").read_text()
         code = pathlib.Path(tmp, f"{_GEN}.c").read_text()
+    if not (header.endswith(GENERATED_TRAILER) and code.endswith(GENERATED_TRAILER)):
+        raise OutputError(f"could not write the generated controller in full in {tempfile.gettempdir()} (cut "
+                          f"short: disk full or a file size limit?); free some space or set TMPDIR")
     return header, code
 
 
@@ -197,10 +202,6 @@ def _c_double(v: float) -> str:
         raise ValueError(f"non-finite constant {v!r}")
     text = repr(v)
     return text if any(c in text for c in ".e") else text + ".0"
-
-
-def _c_string(text: str) -> str:
-    return text.replace("*/", "* /")
 
 
 def _template(name: str) -> str:
@@ -294,8 +295,8 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "CASADI_VERSION": ca.__version__,
         "CONTROLLER": controller,
         "CONTROLLER_NDO": "1" if controller in ("backstepping-ndo", RATE_LAW) else "0",
-        "VEHICLE_NAME": _c_string(vehicle.name),
-        "VEHICLE_FILE": _c_string(pathlib.Path(vehicle.source).name),
+        "VEHICLE_NAME": c_string_literal(vehicle.name),
+        "VEHICLE_FILE": c_string_literal(pathlib.Path(vehicle.source).name),
         "VEHICLE_SHA256": _source_sha256(vehicle),
         "X_P_NOTE": "; x_p solved for B = W" if vehicle.x_p_neutral else "",
         "PARAM_TABLE": param_lines,
@@ -416,8 +417,10 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     Raises
     ------
     InputError
-        If ``out`` is a file or cannot be created or written, or for a
-        controller that cannot be exported.
+        If ``out`` is a file or cannot be created, or for a controller that cannot be exported.
+    OutputError
+        If a file cannot be written (a full disk, ...): then none of the set is published
+        (:func:`auvdepth.files.staged_outputs`).
     """
     check_controller(controller, EMBEDDABLE)
     out = output_folder(out)
@@ -440,18 +443,13 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
                             vsha=subs["VEHICLE_SHA256"], test_files=test_files,
                             test_howto=_TEST_HOWTO.format(tol=C_TOLERANCE) if with_test else "")
     files.append(("README.txt", readme, "how to compile and call it"))
-    written = []
-    path = out
-    try:
+    staged = []
+    with staged_outputs(out) as stage:           # the whole set, or nothing (a .c without its .inc is no use)
         for name, text, what in files:
-            path = out / name
-            atomic_write_text(path, text)
-            written.append(ExportedFile(path, path.stat().st_size, what))
+            atomic_write_text(stage / name, text)
+            staged.append((name, (stage / name).stat().st_size, what))
         if with_test:
-            path = out / "auvdepth_test_vectors.txt"
-            write_test_vectors(path, vec, vehicle)
-            written.append(ExportedFile(path, path.stat().st_size,
-                                        f"test vectors ({len(vec.t)} steps: {vec.note})"))
-    except OSError as err:
-        raise InputError(f"--out {out}: cannot write {path.name} ({err.strerror or err})") from None
-    return written
+            write_test_vectors(stage / "auvdepth_test_vectors.txt", vec, vehicle)
+            staged.append(("auvdepth_test_vectors.txt", (stage / "auvdepth_test_vectors.txt").stat().st_size,
+                           f"test vectors ({len(vec.t)} steps: {vec.note})"))
+    return [ExportedFile(out / name, size, what) for name, size, what in staged]

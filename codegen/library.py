@@ -72,7 +72,8 @@ class _RunJob(ctypes.Structure):
         ("t0", _DBL), ("n_steps", _I64), ("decimate", _I64), ("capacity", _I64),
         ("t_out", _PTR), ("x_out", _PTR), ("xc_out", _PTR), ("y_out", _PTR),
         ("x_final", _PTR), ("xc_final", _PTR), ("absmax", _PTR), ("sumsq", _PTR), ("n_stat", _PTR),
-        ("stats_from", _DBL), ("n_written", _I64), ("n_done", _I64), ("fail_code", _I32), ("fail_time", _DBL)]
+        ("stats_from", _DBL), ("n_written", _I64), ("n_done", _I64), ("fail_code", _I32), ("fail_time", _DBL),
+        ("k0", _I64)]
 
 
 class _BatchJob(ctypes.Structure):
@@ -208,7 +209,8 @@ def default_threads() -> int:
 
 
 #: Result of :meth:`CompiledStep.run`.
-RunOutput = collections.namedtuple("RunOutput", "t x xc y fail_code fail_time")
+#: ``x_final``, ``xc_final``: the state after the last step (None where a driver does not report it).
+RunOutput = collections.namedtuple("RunOutput", "t x xc y fail_code fail_time x_final xc_final", defaults=(None, None))
 
 
 class CompiledStep:
@@ -303,7 +305,8 @@ class CompiledStep:
     def _in_sizes(self):
         return tuple(self.sizes[k] for k in SIZE_NAMES[:-1])
 
-    def run(self, inputs: dict, n_steps: int, decimate: int = 1, t0: float = 0.0) -> RunOutput:
+    def run(self, inputs: dict, n_steps: int, decimate: int = 1, t0: float = 0.0, k0: int = 0,
+            out=None) -> RunOutput:
         """One whole run in C.
 
         Parameters
@@ -317,11 +320,18 @@ class CompiledStep:
             Keep the rows of the steps with ``k % decimate == 0``.
         t0 : float
             Start time, s.
+        k0 : int
+            Index of the first step (t = t0 + (k0 + k) dt; rows kept where (k0 + k) % decimate == 0):
+            a long run done in chunks, each starting from the previous chunk's ``x_final, xc_final``,
+            gives the rows of one call, to the bit.
+        out : tuple of numpy.ndarray, optional
+            ``(t, x, xc, y)`` C-contiguous float arrays of at least :func:`capacity` rows to write
+            into (a chunk writes into its part of the whole run's arrays: no copy); default new ones.
 
         Returns
         -------
         RunOutput
-            ``(t, x, xc, y, fail_code, fail_time)``: ``t`` (n,), ``x`` (n, 12)
+            ``(t, x, xc, y, fail_code, fail_time, x_final, xc_final)``: ``t`` (n,), ``x`` (n, 12)
             the state at ``t``, ``xc`` (n, 4) the controller state, ``y`` (n, N_Y)
             the diagnostics of the step from ``t``; ``fail_code`` (int, 0 if the
             run completed) and ``fail_time`` (when the failing state is reached: the end
@@ -337,16 +347,23 @@ class CompiledStep:
         n_steps, decimate = _check_counts(n_steps, decimate)
         arrs = dict(zip(INPUT_KEYS, self._inputs(inputs)))
         cap = capacity(n_steps, decimate)
-        t = np.empty(cap)
-        x = np.empty((cap, self.sizes["x"]))
-        xc = np.empty((cap, self.sizes["xc"]))
-        y = np.empty((cap, self.sizes["y"]))
+        if out is None:
+            t, x, xc, y = (np.empty(cap), np.empty((cap, self.sizes["x"])), np.empty((cap, self.sizes["xc"])),
+                           np.empty((cap, self.sizes["y"])))
+        else:
+            t, x, xc, y = out
+            for a, cols in ((t, None), (x, "x"), (xc, "xc"), (y, "y")):
+                if (len(a) < cap or a.dtype != np.float64 or not a.flags.c_contiguous
+                        or (cols and a.shape[1:] != (self.sizes[cols],))):
+                    raise InputError(f"run(out=...): each buffer needs {cap} C-contiguous float rows")
+        x_final, xc_final = np.empty(self.sizes["x"]), np.empty(self.sizes["xc"])
         job = _RunJob(**{key: _ptr(a) for key, a in arrs.items()}, t0=float(t0), n_steps=n_steps,
                       decimate=decimate, capacity=cap, t_out=_ptr(t), x_out=_ptr(x), xc_out=_ptr(xc),
-                      y_out=_ptr(y), stats_from=0.0)
+                      y_out=_ptr(y), x_final=_ptr(x_final), xc_final=_ptr(xc_final), stats_from=0.0,
+                      k0=int(k0))
         n = self._lib.run(ctypes.byref(job))
         # views, not copies (the buffer's capacity includes the row of a failing state)
-        return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(job.fail_code), float(job.fail_time))
+        return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(job.fail_code), float(job.fail_time), x_final, xc_final)
 
     def batch(self, inputs, n_steps: int, decimate: int = 1, n_threads: int | None = None,
               series: bool = True, stats_from: float = 0.0, t0: float = 0.0, simd: bool | None = None,

@@ -15,7 +15,7 @@ import sys
 
 from ...control import reference
 from ...control.gains import CONTROLLERS, uncertainty_scales
-from ...files import atomic_write_text, output_folder
+from ...files import atomic_write_text, output_folder, staged_outputs
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, run_record, settings_hash
@@ -117,7 +117,7 @@ def run(args):
                 bar.close()
     s = res["summary"]
     record["status"] = s["status"]
-    runs_csv = write_runs_csv(out / f"{stem}_runs.csv", res, record)
+    runs_csv = out / f"{stem}_runs.csv"
     s["reproduce"] = {"worst": _rerun(runs_csv, s["worst_run"]),
                       "failures": {str(k): _rerun(runs_csv, k) for k in s["failed_runs"]}}
     ok = s["failed"] == 0 or args.allow_failures
@@ -126,8 +126,10 @@ def run(args):
     s["provenance"] = record
     s["summary_json"], s["figure_png"], s["runs_csv"] = (str(out / f"{stem}.json"), str(out / f"{stem}.png"),
                                                          str(runs_csv))
-    atomic_write_text(out / f"{stem}.json", json.dumps(s, indent=2, default=float) + "\n")
-    plot_montecarlo(res, out / f"{stem}.png")
+    with staged_outputs(out) as stage:          # the summary, the runs and the plot together, or none
+        write_runs_csv(stage / runs_csv.name, res, record)
+        atomic_write_text(stage / f"{stem}.json", json.dumps(s, indent=2, default=float) + "\n")
+        plot_montecarlo(res, stage / f"{stem}.png")
     code = 130 if s["interrupted"] else 0 if ok else 1
     if args.json:
         emit_json(s)

@@ -21,6 +21,7 @@ from ...model.parameters import Vehicle
 from ..simulation import metrics
 from ..simulation.open_loop import DEMO_STEP_TIME_S, demo_input_profile, simulate_open_loop, write_open_loop_csv
 from ..simulation.provenance import csv_head, run_record, settings_hash, subtitle, vehicle_record
+from ..simulation.result import RunInterrupted
 from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
 from ..studies.lyapunov_run import eq34_refusal
@@ -130,7 +131,15 @@ def run(args):
     backend = "interpreted" if args.interpreted else "generated"
     record = run_record(vehicle, ref, s, backend, scenario)
     stem = args.name or f"{ref.name}_{s.controller}_{settings_hash(record)}"
-    result = simulate(vehicle, ref, s, backend=backend)
+    try:
+        result = simulate(vehicle, ref, s, backend=backend)
+    except RunInterrupted as stop:               # keep the rows so far, marked as interrupted
+        csv = out / f"{stem}.csv"
+        stop.result.write_csv(csv, head=csv_head(record))
+        end = stop.result.t[-1] if len(stop.result.t) else 0.0
+        print(f"auvdepth sim: interrupted at t = {end:.4g} s of {s.t_final:g} s; the rows so far are in {csv}",
+              file=sys.stderr)
+        return 128 + stop.signum                 # 130 for Ctrl-C, 143 for SIGTERM
     m = metrics.compute_metrics(result)
     if not s.ideal_actuator and s.decimate == 1:         # one row per step: the limit-cycle measure of issue 10
         rate = vehicle["x_m_rate_max"] if s.x_m_rate_max is None else s.x_m_rate_max

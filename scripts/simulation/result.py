@@ -54,6 +54,10 @@ class SimResult:
     settings: SimSettings
     reference: Reference
     output_names: tuple = OUTPUT_NAMES
+    full: object = None
+    """For a decimated run: its metric columns at every step (:class:`.metrics.FullColumns`), else None."""
+    interrupted: bool = False
+    """True if a signal (Ctrl-C, SIGTERM) stopped the run: the rows are those computed so far."""
 
     def col(self, name: str) -> np.ndarray:
         """A state or diagnostic column by name."""
@@ -73,6 +77,10 @@ class SimResult:
         """
         data = np.column_stack([self.t, self.x, self.y])
         header = ",".join(csv_columns(self.output_names))
+        if self.interrupted:                 # the rows so far: say so on the first line
+            end = self.t[-1] if len(self.t) else 0.0
+            head = (f"# interrupted at t = {end:.6g} s of {self.settings.t_final:g} s: the rows computed so far"
+                    + (f"\n{head}" if head else ""))
         atomic_savetxt(path, data, header=f"{head}\n{header}" if head else header)
 
     def failure_message(self) -> str | None:
@@ -83,3 +91,15 @@ class SimResult:
         state = ", ".join(f"{n}={v:.4g}" for n, v in zip(STATE_NAMES, last))
         return (f"simulation stopped at t = {self.fail_time:.2f} s: {FAIL_CODES.get(self.fail_code, '?')} "
                 f"(state after the step: {state})")
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A signal stopped :func:`~auvdepth.scripts.simulation.simulate.simulate`; ``result`` holds the rows so far.
+
+    A KeyboardInterrupt, so code that does not look for it stops as on any Ctrl-C.
+    """
+
+    def __init__(self, result: SimResult, signum: int = 2):
+        super().__init__("interrupted")
+        self.result, self.signum = result, signum
+

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from ...control.closed_loop import FAIL_CODES
-from ..simulation.settings import SimSettings
+from ..simulation.settings import MAX_STORED_BYTES, ROW_BYTES, SimSettings
 from .chunks import StudyJob, make_chunks, run_chunk, ship
 from .cluster import LocalExecutor
 from .plants import HYDRO_PARAMS, MAX_RUNS, PERTURBED, MonteCarloSpec, draw_samples, draw_sensor_samples, run_rng
@@ -83,7 +83,8 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     spec.validate()
     executor = executor or LocalExecutor()
     n = spec.n
-    decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES))
+    decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES),
+                   math.ceil(min(n, chunk) * (settings.n_steps + 1) * ROW_BYTES / MAX_STORED_BYTES))  # per batch
     job = StudyJob(vehicle, ref, ({"controller": settings.controller},), (settings,), spec, {}, transient_s, decimate,
                    ship(vehicle, [settings.controller]), keep_error=True, n_threads=executor.n_threads,
                    batch_options={"simd": simd})

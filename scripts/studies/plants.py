@@ -43,6 +43,11 @@ MAX_RUNS = 100_000
 HYDRO_PARAMS = SCHEMA["drag"] + SCHEMA["added_mass"] + SCHEMA["lift"]
 
 
+#: Largest spreads and initial-state ranges: a CG moved by a metre, a buoyancy error of a tonne, a start
+#: 10 km deep or at 10 m/s are no longer perturbations of this vehicle (and overflow the model).
+SPREAD_LIMITS = {"cg_spread_m": 1.0, "buoyancy_spread_n": 1e4, "x0_depth_max_m": 1e4, "x0_speed_max_ms": 10.0}
+
+
 @dataclasses.dataclass
 class MonteCarloSpec:
     """What to perturb and how much (defaults in the spirit of the paper's 20-40 % model error).
@@ -113,6 +118,9 @@ class MonteCarloSpec:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"--{name.replace('_', '-')} {v:g} must be a non-negative number")
+            if v > SPREAD_LIMITS.get(name, math.inf):
+                raise InputError(f"--{name.replace('_', '-')} {v:g} is beyond {SPREAD_LIMITS[name]:g}, far outside "
+                                 f"any vehicle (its unit is in the option's name)")
 
 
 def _xi(rng, spec, size):

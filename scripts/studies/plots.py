@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ...control.closed_loop import FAIL_CODES  # noqa: E402
+from ...files import atomic_writer  # noqa: E402
 
 _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", True),
                  ("psi", "yaw ψ [deg], wrapped to ±180°", True),
@@ -45,8 +46,11 @@ def _save(fig, path, title, rect=None):
     fig.suptitle(title)
     fig.tight_layout(rect=rect)
     path = pathlib.Path(path)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    try:
+        with atomic_writer(path, "wb") as handle:
+            fig.savefig(handle, dpi=90, format="png")
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -387,8 +391,11 @@ def plot_montecarlo(result: dict, path) -> None:
     fig.suptitle(f"Monte Carlo: {s['scenario']}, {s['controller']}, {s['runs']} runs (seed {s['spec']['seed']}, "
                  f"{s['status']}); histograms over the {s['completed']} completed runs")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    try:
+        with atomic_writer(path, "wb") as handle:
+            fig.savefig(handle, dpi=90, format="png")
+    finally:
+        plt.close(fig)
 
 
 def _envelope(e):
