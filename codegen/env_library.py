@@ -25,8 +25,9 @@ from ..errors import InputError, positive_int
 from ..model.dynamics import IX
 from ..model.parameters import Vehicle
 from .batch_output import BatchOutput
-from .compilation import BuildResult, BuildSpec, bind, build, load
+from .compilation import BuildResult, BuildSpec, build
 from .library import CFLAGS, RunOutput, capacity, default_threads
+from .loading import bind, load
 
 #: Inputs of one environment run, in the order of the driver's ``in[]``.
 ENV_INPUT_KEYS = ("x0", "xc0", "a0", "ref", "gains", "unc", "dist", "p", "opts", "eopts", "senv")

@@ -38,7 +38,8 @@ from ..errors import BuildError, InputError, positive_int
 from ..model.parameters import Vehicle
 from . import simd as simd_lanes
 from .batch_output import BatchOutput
-from .compilation import BuildResult, BuildSpec, bind, build, load
+from .compilation import BuildResult, BuildSpec, build
+from .loading import bind, load
 from .simd import simd_supported
 
 #: Keys of a run's input dict, in the order of the C driver's inputs (x0 and xc0 are the

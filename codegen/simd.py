@@ -45,7 +45,8 @@ import numpy as np
 
 from ..control.closed_loop import OPT_NAMES
 from ..errors import InputError
-from .compilation import BuildResult, BuildSpec, bind, build, load
+from .compilation import BuildResult, BuildSpec, build
+from .loading import bind, load
 
 __all__ = ["MATH_MODES", "ISAS", "DEFAULT_LANES", "emit_lane_step", "lane_spec", "flop_count", "ISA_NAMES",
            "LaneLibrary", "lane_library", "lane_isa",

@@ -389,6 +389,8 @@ def violated_conditions(controller: str, gain_overrides=None, vehicle=None) -> l
         return []
     vec = gain_vector(controller, gain_overrides) if vehicle is None else run_gains(vehicle, controller, gain_overrides)
     gains = dict(zip(GAIN_NAMES, vec))
-    if out_of_range(gains):        # eq. 34 cannot be evaluated: the run decides (failure code 5 if it overflows)
-        return []
+    bad = out_of_range(gains)
+    if bad:                        # eq. 34 cannot be evaluated there: reported as a failed condition
+        name = f"gains in the analysed range [{MIN_GAIN:g}, {MAX_GAIN:g}] ({', '.join(bad)})"
+        return [Condition(name, math.nan, math.nan, math.nan, False, math.nan)]
     return [c for c in check_conditions(gains, default_eps(), default_bounds()) if not c.ok]

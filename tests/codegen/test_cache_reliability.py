@@ -11,6 +11,7 @@ import time
 
 import pytest
 from auvdepth.codegen import compilation as B
+from auvdepth.codegen import loading
 from auvdepth.errors import BuildError
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
@@ -49,16 +50,16 @@ def test_manifest_pointing_elsewhere_is_refused_and_rebuilt(root, tmp_path):
     assert B.validate(folder, first.key) is not None
     again = B.build(toy.toy_spec())
     assert again.rebuilt
-    fn = B.bind(B.load(again), "toy_sum", ctypes.c_double, [ctypes.c_double])
+    fn = loading.bind(loading.load(again), "toy_sum", ctypes.c_double, [ctypes.c_double])
     assert fn(0.5) != 12345.0
 
 
 def test_load_checks_the_hash_of_the_file_it_opens(root, tmp_path):
     first = B.build(toy.toy_spec())
-    B._LOADED.clear()
+    loading._LOADED.clear()
     shutil.copy(_foreign_library(tmp_path), first.path)                 # swapped after validation
     with pytest.raises(BuildError, match="hash"):
-        B.load(first)
+        loading.load(first)
 
 
 @pytest.mark.parametrize("kind", ["file", "symlink-to-file", "symlink-to-dir"])

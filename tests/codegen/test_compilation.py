@@ -10,6 +10,7 @@ import time
 
 import pytest
 from auvdepth.codegen import compilation as B
+from auvdepth.codegen import loading
 from auvdepth.errors import BuildError
 from numpy.testing import assert_allclose
 
@@ -35,7 +36,7 @@ def root(tmp_path, monkeypatch):
 
 
 def toy_sum(result, a):
-    fn = B.bind(B.load(result), "toy_sum", ctypes.c_double, [ctypes.c_double])
+    fn = loading.bind(loading.load(result), "toy_sum", ctypes.c_double, [ctypes.c_double])
     return fn(a)
 
 
@@ -56,7 +57,7 @@ def test_second_build_is_a_cache_hit_and_computes(root):
     for name in ("toylib.c", "toylib.h", "driver.c", "build.log", "manifest.json"):
         assert (second.folder / name).is_file(), name
     assert_allclose(toy_sum(second, 0.7), toy.expected_sum(0.7), rtol=1e-12)
-    assert B.load(second) is B.load(first)  # loaded once per process
+    assert loading.load(second) is loading.load(first)  # loaded once per process
 
 
 def test_changed_extra_key_builds_a_new_folder(root):

@@ -79,10 +79,16 @@ def test_one_line_and_exit_2(tmp_path, args, needle):
     assert not (tmp_path / "o").exists() or not list((tmp_path / "o").iterdir())   # nothing half-written
 
 
-@pytest.mark.parametrize("args", [["--gains", "k1=1e308"], ["--controller", "los-pid", "--gains", "Kp=1e308"]])
+@pytest.mark.parametrize("args", [["--gains", "k1=1e308", "--force"], ["--controller", "los-pid", "--gains", "Kp=1e308"]])
 def test_non_finite_command_fails_the_run(tmp_path, args):
     r = auvdepth("sim", "constant", "--no-plot", "--out", str(tmp_path), *args)
-    one_line(r, 1, "non-finite control command")
+    assert r.returncode == 1 and "non-finite control command" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("gain", ["k1=1e308", "k1=1e7"])
+def test_gains_outside_the_analysed_range_are_refused_without_force(tmp_path, gain):
+    r = auvdepth("sim", "constant", "--no-plot", "--out", str(tmp_path), "--gains", gain)
+    one_line(r, 2, "analysed range")
 
 
 def test_negative_numbers_are_option_values(tmp_path):
