@@ -256,16 +256,40 @@ def mass_matrix_min_eigenvalue(p_vector, x_m_values) -> float:
     float
         Positive for a physical vehicle (positive definite mass matrix).
     """
-    f = mass_matrix_function()
+    p_vector = np.asarray(p_vector, dtype=float)
+    x_m = np.asarray(list(x_m_values), dtype=float)
+    return float(_min_eigenvalues(np.tile(p_vector, (len(x_m), 1)), x_m).min())
+
+
+def mass_matrix_min_eigenvalues(P) -> np.ndarray:
+    """:func:`mass_matrix_min_eigenvalue` of many parameter vectors at once, over each one's travel.
+
+    Parameters
+    ----------
+    P : array_like
+        (n, len(PARAM_NAMES)) parameter vectors; each is checked at its own x_m_min and x_m_max.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) smallest eigenvalue of the symmetric part of M per vector (one mapped CasADi call).
+    """
+    P = np.atleast_2d(np.asarray(P, dtype=float))
+    ends = P[:, [PARAM_NAMES.index("x_m_min"), PARAM_NAMES.index("x_m_max")]]
+    lows = _min_eigenvalues(np.repeat(P, 2, axis=0), ends.ravel())
+    return lows.reshape(-1, 2).min(axis=1)
+
+
+def _min_eigenvalues(P: np.ndarray, x_m: np.ndarray) -> np.ndarray:
+    """Smallest eigenvalue of sym(M(x_m[i], P[i])) for every i, in one mapped evaluation."""
+    P = P.copy()
     # With the switch off: the counterweight's inertia adds m_m x_m^2 >= 0 on the diagonal, so the affine
     # part's smallest eigenvalue (at the ends of the travel) bounds the whole travel from below.
-    p_vector = list(p_vector)
-    p_vector[PARAM_NAMES.index("counterweight_inertia")] = 0.0
-    worst = float("inf")
-    for x_m in x_m_values:
-        M = np.array(f(x_m, p_vector))
-        worst = min(worst, float(np.linalg.eigvalsh((M + M.T) / 2).min()))
-    return worst
+    P[:, PARAM_NAMES.index("counterweight_inertia")] = 0.0
+    n = len(x_m)
+    M = np.array(mass_matrix_function().map(n)(x_m[None, :], P.T))        # (6, 6 n): the n matrices side by side
+    M = M.reshape(6, n, 6).transpose(1, 0, 2)
+    return np.linalg.eigvalsh((M + M.transpose(0, 2, 1)) / 2)[:, 0]
 
 
 def state_derivative(x, u, p, dist=(0.0, 0.0), current=None):

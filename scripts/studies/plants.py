@@ -33,7 +33,7 @@ import numpy as np
 
 from ...errors import InputError
 from ...model import mechanisms
-from ...model.dynamics import mass_matrix_min_eigenvalue
+from ...model.dynamics import mass_matrix_min_eigenvalues
 from ...model.schema import PARAM_NAMES, SCHEMA
 from ..simulation.env_inputs import SensorOverrides, channel_values
 
@@ -201,8 +201,7 @@ def draw_samples(vehicle, spec: MonteCarloSpec, runs=None):
         X0[row, 6] = spec.x0_speed_max_ms * u[2]
         p = dict(zip(PARAM_NAMES, P[row]))                   # ballast re-trimmed for B = W (eqs. 4-8)
         P[row, col["x_p"]] = min(max(mechanisms.piston_for_neutral_buoyancy(p), 0.0), p["l_c"])
-    bad = [int(runs[i]) for i in range(n) if not mass_matrix_min_eigenvalue(
-        P[i], (P[i, col["x_m_min"]], P[i, col["x_m_max"]])) > 0]
+    bad = [int(r) for r, low in zip(runs, mass_matrix_min_eigenvalues(P)) if not low > 0]
     if bad:
         raise InputError(f"{len(bad)} of {n} perturbed plants have a mass matrix that is not positive definite "
                          f"(first: run {bad[0]}); reduce --inertia-spread, --mass-spread or --cg-spread-m")
