@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import ctypes
 import json
-from importlib import resources
 
 import numpy as np
 
@@ -26,8 +25,9 @@ from ..model.dynamics import IX
 from ..model.parameters import Vehicle
 from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
-from .library import CFLAGS, RunOutput, capacity, default_threads
+from .library import CFLAGS, RunOutput, capacity, default_threads, input_arrays
 from .loading import bind, load
+from .sources import THREADS_HEADER, package_source
 
 #: Inputs of one environment run, in the order of the driver's ``in[]``.
 ENV_INPUT_KEYS = ("x0", "xc0", "a0", "ref", "gains", "unc", "dist", "p", "opts", "eopts", "senv")
@@ -75,10 +75,6 @@ class _EnvBatch(ctypes.Structure):
                 ("n_written", _PTR), ("n_done", _PTR), ("fail_code", _PTR), ("fail_time", _PTR), ("next", _I64)]
 
 
-def _source(name: str) -> str:
-    return (resources.files("auvdepth.codegen") / name).read_text()
-
-
 def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
     """The build specification of one environment library (named ``env_<controller>``)."""
     ctrl, plant = environment_functions(vehicle, controller, substeps)
@@ -100,8 +96,8 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
     extra_key = json.dumps({"nominal_vehicle": json.dumps(vehicle.params, sort_keys=True),
                             "substeps": int(substeps)}, sort_keys=True)
     return BuildSpec(name=name, functions=(ctrl, plant),
-                     extra_sources=(("noise.h", _source("noise.h")),
-                                    ("env_driver.c", "\n".join(pre) + "\n\n" + _source("env_driver.c"))),
+                     extra_sources=(("noise.h", package_source("noise.h")), (THREADS_HEADER, package_source(THREADS_HEADER)),
+                                    ("env_driver.c", "\n".join(pre) + "\n\n" + package_source("env_driver.c"))),
                      extra_key=extra_key, cflags=ENV_CFLAGS)
 
 
@@ -122,13 +118,7 @@ class EnvStep:
         self.sizes = dict(zip(ENV_SIZE_NAMES, out.tolist()))
 
     def _arrays(self, inputs: dict) -> list:
-        arrs = []
-        for key, size in zip(ENV_INPUT_KEYS, self._in_sizes()):
-            a = np.ascontiguousarray(inputs[key], dtype=float).ravel()
-            if a.size != size:
-                raise InputError(f"input '{key}' has {a.size} values; the environment loop needs {size}")
-            arrs.append(a)
-        return arrs
+        return input_arrays(inputs, ENV_INPUT_KEYS, self._in_sizes(), "the environment loop")
 
     def _in_sizes(self):
         return tuple(self.sizes[k] for k in ENV_SIZE_NAMES[:-1])

@@ -29,7 +29,6 @@ import ctypes
 import json
 import os
 import warnings
-from importlib import resources
 
 import numpy as np
 
@@ -41,6 +40,7 @@ from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
 from .loading import bind, load
 from .simd import simd_supported
+from .sources import THREADS_HEADER, package_source
 
 #: Keys of a run's input dict, in the order of the C driver's inputs (x0 and xc0 are the
 #: initial state and controller state; the others are the step function's inputs of that name).
@@ -87,10 +87,6 @@ class _BatchJob(ctypes.Structure):
                 ("fail_code", _PTR), ("fail_time", _PTR), ("next", _I64)]
 
 
-def _driver_source() -> str:
-    return (resources.files("auvdepth.codegen") / "driver.c").read_text()
-
-
 def _spec_id(vehicle: Vehicle, controller: str, substeps: int) -> str:
     return json.dumps([vehicle.params, controller, int(substeps)], sort_keys=True)
 
@@ -135,7 +131,8 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
     extra_key = json.dumps({"nominal_vehicle": json.dumps(vehicle.params, sort_keys=True),
                             "substeps": int(substeps)}, sort_keys=True)
     return BuildSpec(name=f.name(), functions=(f,),
-                     extra_sources=(("driver.c", "\n".join(preamble) + "\n\n" + _driver_source()),),
+                     extra_sources=((THREADS_HEADER, package_source(THREADS_HEADER)),
+                                    ("driver.c", "\n".join(preamble) + "\n\n" + package_source("driver.c"))),
                      extra_key=extra_key, cflags=CFLAGS)
 
 
@@ -207,6 +204,17 @@ def default_threads() -> int:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         return os.cpu_count() or 1
+
+
+def input_arrays(inputs: dict, keys, sizes, what: str) -> list:
+    """Each of ``inputs[key]`` as a contiguous float vector of its library's size (one :class:`InputError` if not)."""
+    arrs = []
+    for key, size in zip(keys, sizes):
+        a = np.ascontiguousarray(inputs[key], dtype=float).ravel()
+        if a.size != size:
+            raise InputError(f"input '{key}' has {a.size} values; {what} needs {size}")
+        arrs.append(a)
+    return arrs
 
 
 #: Result of :meth:`CompiledStep.run`.
@@ -295,13 +303,7 @@ class CompiledStep:
         return self._out[0].copy(), self._out[1].copy(), self._out[2].copy()
 
     def _inputs(self, inputs: dict) -> list:
-        arrs = []
-        for key, size in zip(INPUT_KEYS, self._in_sizes()):
-            a = np.ascontiguousarray(inputs[key], dtype=float).ravel()
-            if a.size != size:
-                raise InputError(f"input '{key}' has {a.size} values; the step needs {size}")
-            arrs.append(a)
-        return arrs
+        return input_arrays(inputs, INPUT_KEYS, self._in_sizes(), "the step")
 
     def _in_sizes(self):
         return tuple(self.sizes[k] for k in SIZE_NAMES[:-1])
