@@ -27,7 +27,7 @@
  * batch spreads them over POSIX threads.
  */
 #include <math.h>
-#include <pthread.h>
+#include "auv_threads.h"
 #include <stdint.h>
 #include <string.h>
 
@@ -230,16 +230,7 @@ static void *batch_worker(void *arg) {
  * fail_code/fail_time one value.  Returns the number of threads used.
  */
 AUV_EXPORT int auv_batch(auv_batch_args *b, int n_threads) {
+    int failed;
     b->next = 0;
-    if (n_threads > b->n_runs) n_threads = (int)b->n_runs;
-    if (n_threads < 1) n_threads = 1;
-    pthread_t tid[n_threads];
-    int started = 0;
-    for (int i = 1; i < n_threads; i++) {  /* the caller is thread 0 */
-        if (pthread_create(&tid[started], NULL, batch_worker, b) != 0) break;
-        started++;
-    }
-    batch_worker(b);
-    for (int i = 0; i < started; i++) pthread_join(tid[i], NULL);
-    return started + 1;
+    return auv_run_threads(batch_worker, b, n_threads, b->n_runs, &failed);
 }

@@ -31,7 +31,7 @@
  * Rows and statistics are written as by driver.c.
  */
 #include <math.h>
-#include <pthread.h>
+#include "auv_threads.h"
 #include <stdint.h>
 #include <string.h>
 
@@ -274,16 +274,7 @@ static void *env_worker(void *arg) {
 }
 
 AUV_EXPORT int auv_env_batch(auv_env_batch_args *b, int n_threads) {
+    int failed;
     b->next = 0;
-    if (n_threads > b->n_runs) n_threads = (int)b->n_runs;
-    if (n_threads < 1) n_threads = 1;
-    pthread_t tid[n_threads];
-    int started = 0;
-    for (int i = 1; i < n_threads; i++) {
-        if (pthread_create(&tid[started], NULL, env_worker, b) != 0) break;
-        started++;
-    }
-    env_worker(b);
-    for (int i = 0; i < started; i++) pthread_join(tid[i], NULL);
-    return started + 1;
+    return auv_run_threads(env_worker, b, n_threads, b->n_runs, &failed);
 }

@@ -21,7 +21,7 @@
  * valid state, so no lane computes on NaN or denormals.
  */
 #include <math.h>
-#include <pthread.h>
+#include "auv_threads.h"
 #include <x86intrin.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -270,22 +270,9 @@ AUV_EXPORT int auv_lane_batch(int64_t n_runs, const double *const *in, const int
     b.fail_code = fail_code; b.fail_time = fail_time;
     int best = auv_lane_isa();
     b.step = lane_function(isa < 0 || isa > best ? best : isa);
-    int64_t groups = (n_runs + K - 1) / K;
-    if (n_threads > groups) n_threads = (int)groups;
-    if (n_threads < 1) n_threads = 1;
-    pthread_t tid[n_threads];
-    int started = 0, failed = 0;
-    for (int i = 1; i < n_threads; i++) { /* the caller is thread 0 */
-        if (pthread_create(&tid[started], NULL, lane_worker, &b) != 0) break;
-        started++;
-    }
-    failed |= lane_worker(&b) != NULL;
-    for (int i = 0; i < started; i++) {
-        void *r;
-        pthread_join(tid[i], &r);
-        failed |= r != NULL;
-    }
-    return failed ? -1 : started + 1;
+    int failed;
+    int used = auv_run_threads(lane_worker, &b, n_threads, (n_runs + K - 1) / K, &failed);
+    return failed ? -1 : used;
 }
 
 AUV_EXPORT uint64_t auv_lane_tsc(void) { return __rdtsc(); }

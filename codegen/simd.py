@@ -38,7 +38,6 @@ from __future__ import annotations
 import ctypes
 import functools
 import json
-from importlib import resources
 
 import casadi as ca
 import numpy as np
@@ -47,6 +46,7 @@ from ..control.closed_loop import OPT_NAMES
 from ..errors import InputError
 from .compilation import BuildResult, BuildSpec, build
 from .loading import bind, load
+from .sources import THREADS_HEADER, package_source
 
 __all__ = ["MATH_MODES", "ISAS", "DEFAULT_LANES", "emit_lane_step", "lane_spec", "flop_count", "ISA_NAMES",
            "LaneLibrary", "lane_library", "lane_isa",
@@ -277,10 +277,6 @@ def flop_count(f: ca.Function) -> dict:
     return kinds
 
 
-def _lanes_source() -> str:
-    return (resources.files("auvdepth.codegen") / "lanes.c").read_text()
-
-
 def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = "libmvec",
               ablate=frozenset()) -> BuildSpec:
     """The build specification of the lane library of a closed-loop step.
@@ -321,7 +317,8 @@ def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = 
     name = f"{f.name()}_lanes" + "".join(f"_no_{a}" for a in sorted(ablate))
     return BuildSpec(name=name, functions=(),
                      extra_sources=(("lane_step.h", emit_lane_step(f, lanes, math, ablate)),
-                                    ("lanes.c", "\n".join(preamble) + "\n\n" + _lanes_source())),
+                                    (THREADS_HEADER, package_source(THREADS_HEADER)),
+                                    ("lanes.c", "\n".join(preamble) + "\n\n" + package_source("lanes.c"))),
                      extra_key=json.dumps({"step": key, "lanes": lanes, "math": math}, sort_keys=True),
                      cflags=CFLAGS, libs=LIBS)
 

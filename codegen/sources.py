@@ -1,0 +1,13 @@
+"""The hand-written C of this package (drivers and headers), read where a build spec needs it."""
+
+from __future__ import annotations
+
+from importlib import resources
+
+#: The header every batch driver includes (its thread pool), shipped beside the driver.
+THREADS_HEADER = "auv_threads.h"
+
+
+def package_source(name: str) -> str:
+    """The text of a hand-written C file of ``auvdepth.codegen`` (e.g. ``driver.c``, ``auv_threads.h``)."""
+    return (resources.files("auvdepth.codegen") / name).read_text()
