@@ -7,8 +7,10 @@ import errno
 import hashlib
 import os
 import pathlib
+import random
 import shutil
 import tempfile
+import time
 import tomllib
 
 import numpy as np
@@ -228,6 +230,10 @@ def sha256_file(path) -> str:
     return digest.hexdigest()
 
 
+#: Tries of the swap in :func:`publish_folder` while other processes publish into the same folder.
+PUBLISH_ATTEMPTS = 30
+
+
 @contextlib.contextmanager
 def publish_folder(path, owned=lambda name: True):
     """Write a set of files into a temporary folder beside ``path``; on success it replaces ``path`` whole.
@@ -273,7 +279,7 @@ def publish_folder(path, owned=lambda name: True):
         os.chmod(tmp, 0o777 & ~_umask())
         old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=parent))
         try:
-            for _ in range(3):              # another process may publish its set between the two renames
+            for attempt in range(PUBLISH_ATTEMPTS):  # another process may publish between the two renames
                 with contextlib.suppress(FileNotFoundError):       # gone already: another one moved it
                     os.replace(path, old / f"{path.name}.{len(os.listdir(old))}")
                 try:
@@ -282,6 +288,7 @@ def publish_folder(path, owned=lambda name: True):
                 except OSError as err:
                     if err.errno not in (errno.EEXIST, errno.ENOTEMPTY):
                         raise
+                time.sleep(random.uniform(0, 0.001 * 2 ** min(attempt, 6)))   # back off, out of step
             else:
                 raise InputError(f"--out {path}: other processes keep publishing into it; run one at a time")
         finally:
