@@ -20,7 +20,7 @@ Exported files (see :func:`export_controller`):
 - with ``with_test``: ``auvdepth_controller_test.c`` and
   ``auvdepth_test_vectors.txt`` (inputs recorded along a closed-loop run and
   the Python/CasADi controller's outputs), recorded by
-  :func:`auvdepth.scripts.studies.embed_vectors.record_test_vectors`.
+  :func:`auvdepth.scripts.studies.design.embed_vectors.record_test_vectors`.
 
 The vehicle's nominal parameters are compiled in as constants; gains,
 reference, time step, rate limit and g_q guard stay runtime inputs.
@@ -407,7 +407,7 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
         ``backstepping-ndo`` (default) or ``backstepping``.
     test_vectors : TestVectors, optional
         Also write the C test program and these vectors (recorded along a
-        closed-loop run by :func:`auvdepth.scripts.studies.embed_vectors.record_test_vectors`).
+        closed-loop run by :func:`auvdepth.scripts.studies.design.embed_vectors.record_test_vectors`).
 
     Returns
     -------

@@ -1,7 +1,7 @@
 """Test vectors of the exported controller: inputs recorded along a closed-loop run and the outputs there.
 
 The file format the C test program (``embed_test.c``) reads; recording the run
-is a study (``auvdepth.scripts.studies.embed_vectors``).
+is a study (``auvdepth.scripts.studies.design.embed_vectors``).
 """
 
 from __future__ import annotations

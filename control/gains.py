@@ -30,7 +30,7 @@ GAIN_NAMES = {
     RATE_LAW: ("k1", "k2", "k3", "L", "theta_max", "u_min"),
 }
 #: Paper's gains (Section 4) and the baseline tuning recorded by ``auvdepth tune``
-#: (grid search on the constant 20 m case, see auvdepth.scripts.studies.tuning and the README).
+#: (grid search on the constant 20 m case, see auvdepth.scripts.studies.design.tuning and the README).
 DEFAULT_GAINS = {
     "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
     "los-smc": {"lambda": 0.5, "K": 1.0, "Phi": 1.0, "lookahead": 2.0, "theta_max": 1.2},

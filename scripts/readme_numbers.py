@@ -21,7 +21,7 @@ from ..control.environment_loop import states_read
 from ..control.gains import CONTROLLERS
 from ..model import load_vehicle
 from .cli import main as cli_main
-from .studies.claims import CLAIM_TITLES
+from .studies.paper.claims import CLAIM_TITLES
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"

@@ -16,7 +16,7 @@ LAYERS = {"errors": 0, "files": 0, "model": 1, "control": 2, "codegen": 3, "scri
 #: The comment that allows an import inside a function (an optional heavy dependency).
 OPTIONAL_MARK = "optional dependency"
 #: Modules that import an optional extra at their top (imported only on demand), and that extra's module.
-OPTIONAL_MODULES = {"auvdepth.scripts.studies.dask_cluster": "distributed"}
+OPTIONAL_MODULES = {"auvdepth.scripts.studies.robustness.dask_cluster": "distributed"}
 
 
 def package_modules() -> dict:

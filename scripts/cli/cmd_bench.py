@@ -3,8 +3,8 @@
 from ...control.gains import CONTROLLERS
 from ...errors import InputError
 from ...model import load_vehicle
-from ..studies.bench import run_bench, targets_met
-from ..studies.simd_floor import run_floor
+from ..studies.speed.bench import run_bench, targets_met
+from ..studies.speed.simd_floor import run_floor
 from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
 
 #: Keys of the JSON output every consumer may rely on.

@@ -3,7 +3,7 @@
 Exit code 0 when all four conditions of eq. 34 hold (and, with ``--from-run``,
 the bound of eq. 37 holds along the run), 1 when one fails (a check result),
 2 for bad input.  The logic is in :mod:`auvdepth.control.gain_conditions`
-and :mod:`auvdepth.scripts.studies.lyapunov_run`.
+and :mod:`auvdepth.scripts.studies.paper.lyapunov_run`.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from ...control.bounds import default_bounds, default_bounds_path, load_bounds
 from ...control.gain_conditions import analyse
 from ...errors import InputError
 from ...model import load_vehicle
-from ..studies.lyapunov_run import DEFAULT_T_FROM, from_run
+from ..studies.paper.lyapunov_run import DEFAULT_T_FROM, from_run
 from .common import add_json, add_vehicle, emit_json, parse_assignments
 
 

@@ -4,7 +4,7 @@ import sys
 
 from ...errors import InputError
 from ...model import load_vehicle
-from ..studies.gain_design import DesignSettings, design_gains, gains_argument
+from ..studies.design.gain_design import DesignSettings, design_gains, gains_argument
 from .common import add_json, add_vehicle, emit_json
 
 

@@ -5,7 +5,7 @@ from ...control.gains import EMBEDDABLE
 from ...errors import InputError
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
-from ..studies.embed_vectors import record_test_vectors
+from ..studies.design.embed_vectors import record_test_vectors
 from .common import add_vehicle
 
 

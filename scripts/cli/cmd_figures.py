@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from ...model import load_vehicle
-from ..studies.claims import CLAIM_TITLES
-from ..studies.figures import reproduce
+from ..studies.paper.claims import CLAIM_TITLES
+from ..studies.paper.figures import reproduce
 from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
 
 

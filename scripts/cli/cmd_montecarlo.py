@@ -20,10 +20,10 @@ from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, run_record, settings_hash
 from ..simulation.settings import SimSettings
-from ..studies.cluster import Progress, open_cluster
-from ..studies.montecarlo import MonteCarloSpec, run_montecarlo
-from ..studies.montecarlo_records import write_runs_csv
-from ..studies.plots import plot_montecarlo
+from ..studies.paper.plots import plot_montecarlo
+from ..studies.robustness.cluster import Progress, open_cluster
+from ..studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo
+from ..studies.robustness.montecarlo_records import write_runs_csv
 from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_cluster, add_json, add_vehicle, emit_json, parse_assignments
 
 

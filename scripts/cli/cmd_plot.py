@@ -7,7 +7,7 @@ import pathlib
 from ...errors import InputError
 from ...files import output_folder
 from ..simulation.saved_run import label, read_run
-from ..studies.plots import plot_depth_response, plot_state_response
+from ..studies.paper.plots import plot_depth_response, plot_state_response
 from .common import EXIT_CODES
 
 

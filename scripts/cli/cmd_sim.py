@@ -24,11 +24,11 @@ from ..simulation.provenance import csv_head, run_record, settings_hash, subtitl
 from ..simulation.result import RunInterrupted
 from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
-from ..studies.lyapunov_run import eq34_refusal
-from ..studies.montecarlo_records import read_run as read_montecarlo_run
-from ..studies.montecarlo_records import run_settings as montecarlo_run_settings
-from ..studies.plots import plot_depth_response, plot_open_loop, plot_state_response
-from ..studies.scenarios import MODEL_ERROR
+from ..studies.paper.lyapunov_run import eq34_refusal
+from ..studies.paper.plots import plot_depth_response, plot_open_loop, plot_state_response
+from ..studies.paper.scenarios import MODEL_ERROR
+from ..studies.robustness.montecarlo_records import read_run as read_montecarlo_run
+from ..studies.robustness.montecarlo_records import run_settings as montecarlo_run_settings
 from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_environment, add_json, add_vehicle, emit_json, settings_from_args
 
 

@@ -5,17 +5,17 @@ import pathlib
 import sys
 
 from ...model import load_vehicle
-from ..studies.chunks import make_chunks
-from ..studies.cluster import Progress, open_cluster
-from ..studies.sweep import estimate_cost, run_sweep
-from ..studies.sweep_spec import load_sweep
+from ..studies.robustness.chunks import make_chunks
+from ..studies.robustness.cluster import Progress, open_cluster
+from ..studies.robustness.sweep import estimate_cost, run_sweep
+from ..studies.robustness.sweep_spec import load_sweep
 from .common import add_cluster, add_json, add_vehicle, emit_json
 
 
 def add_parser(sub):
     """Register this subcommand on the argparse subparsers ``sub``."""
     p = sub.add_parser("sweep", help="grid and sampled axes x perturbed plants per cell, on this machine or on Dask")
-    p.add_argument("spec", metavar="SPEC.toml", help="sweep file (see scripts/studies/sweeps/*.toml)")
+    p.add_argument("spec", metavar="SPEC.toml", help="sweep file (see scripts/studies/robustness/sweeps/*.toml)")
     add_cluster(p)
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default out/sweep_<name>)")
     p.add_argument("--resume", action="store_true", help="continue the sweep in --out, skipping the chunks on disk")

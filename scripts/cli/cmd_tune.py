@@ -1,7 +1,7 @@
 """``auvdepth tune``: grid-search the baseline controllers' gains on the constant-depth case."""
 
 from ...model import load_vehicle
-from ..studies.tuning import GRIDS, tune_baseline
+from ..studies.design.tuning import GRIDS, tune_baseline
 from .common import add_json, add_vehicle, emit_json, stage
 
 

@@ -11,7 +11,7 @@ from ...errors import InputError
 from ...model import STATE_NAMES
 from ..simulation.environment import load_environment
 from ..simulation.settings import SimSettings
-from ..studies.scenarios import MODEL_ERROR
+from ..studies.paper.scenarios import MODEL_ERROR
 
 #: Model error each preset uses unless --uncertainty (or --fq-scale/--gq-scale) is given: Fig. 9 has one.
 PRESET_UNCERTAINTY = {"uncertain": MODEL_ERROR}

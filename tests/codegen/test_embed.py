@@ -22,7 +22,7 @@ from auvdepth.model import STATE_NAMES, default_vehicle_path, load_vehicle
 from auvdepth.scripts.cli import main
 from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.scripts.studies import embed_vectors as recorder
+from auvdepth.scripts.studies.design import embed_vectors as recorder
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 

@@ -10,7 +10,7 @@ import pytest
 from auvdepth.codegen import embed, embed_vectors
 from auvdepth.model import STATE_NAMES
 from auvdepth.scripts.simulation.environment import load_environment
-from auvdepth.scripts.studies import embed_vectors as recorder
+from auvdepth.scripts.studies.design import embed_vectors as recorder
 
 pytestmark = pytest.mark.compiles
 

@@ -13,7 +13,7 @@ import pytest
 from auvdepth.codegen import embed, embed_vectors
 from auvdepth.codegen.c_text import c_string_literal
 from auvdepth.model import default_vehicle_path, load_vehicle
-from auvdepth.scripts.studies import embed_vectors as recorder
+from auvdepth.scripts.studies.design import embed_vectors as recorder
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 

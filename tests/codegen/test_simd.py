@@ -12,7 +12,7 @@ from auvdepth.control.reference import composite
 from auvdepth.errors import BuildError, InputError
 from auvdepth.scripts.simulation.batch import run_batch
 from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
-from auvdepth.scripts.studies.simd_floor import ulp_differences
+from auvdepth.scripts.studies.speed.simd_floor import ulp_differences
 
 pytestmark = [pytest.mark.compiles,
               pytest.mark.skipif(not library.simd_supported(), reason="CPU without AVX2/FMA")]

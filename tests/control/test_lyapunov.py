@@ -16,7 +16,7 @@ from auvdepth.model.dynamics import IX
 from auvdepth.scripts import cli
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.scripts.studies import lyapunov_run
+from auvdepth.scripts.studies.paper import lyapunov_run
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 

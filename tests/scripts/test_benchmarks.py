@@ -19,7 +19,7 @@ from auvdepth.control.reference import composite
 from auvdepth.scripts.simulation.batch import run_batch
 from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.scripts.studies.bench import run_bench
+from auvdepth.scripts.studies.speed.bench import run_bench
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 

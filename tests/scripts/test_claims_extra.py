@@ -5,7 +5,7 @@ import math
 import numpy as np
 from auvdepth.control import reference as R
 from auvdepth.model import load_vehicle
-from auvdepth.scripts.studies import claims_extra as C
+from auvdepth.scripts.studies.paper import claims_extra as C
 from numpy.testing import assert_allclose
 
 

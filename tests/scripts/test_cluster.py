@@ -13,11 +13,11 @@ pytest.importorskip("distributed", reason="dask.distributed is not installed: pi
 
 from auvdepth.control import reference as R  # noqa: E402
 from auvdepth.scripts.simulation.settings import SimSettings  # noqa: E402
-from auvdepth.scripts.studies import chunks as C  # noqa: E402
-from auvdepth.scripts.studies.cluster import LocalExecutor, open_cluster  # noqa: E402
-from auvdepth.scripts.studies.montecarlo import MonteCarloSpec, run_montecarlo  # noqa: E402
-from auvdepth.scripts.studies.sweep import run_sweep  # noqa: E402
-from auvdepth.scripts.studies.sweep_spec import load_sweep  # noqa: E402
+from auvdepth.scripts.studies.robustness import chunks as C  # noqa: E402
+from auvdepth.scripts.studies.robustness.cluster import LocalExecutor, open_cluster  # noqa: E402
+from auvdepth.scripts.studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo  # noqa: E402
+from auvdepth.scripts.studies.robustness.sweep import run_sweep  # noqa: E402
+from auvdepth.scripts.studies.robustness.sweep_spec import load_sweep  # noqa: E402
 from dask.distributed import LocalCluster  # noqa: E402
 
 pytestmark = pytest.mark.compiles

@@ -12,8 +12,8 @@ from auvdepth.scripts.cli import main
 from auvdepth.scripts.simulation.metrics import METRIC_NAMES
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.scripts.studies import claims, report, scenarios
-from auvdepth.scripts.studies.figures import reproduce
+from auvdepth.scripts.studies.paper import claims, report, scenarios
+from auvdepth.scripts.studies.paper.figures import reproduce
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
@@ -189,7 +189,7 @@ def test_bad_out_is_one_line_exit_2(tmp_path, capsys):
 
 
 def test_faster_than_baselines_verdict_from_numbers():
-    from auvdepth.scripts.studies.claims import claim_faster_than_baselines
+    from auvdepth.scripts.studies.paper.claims import claim_faster_than_baselines
     m = {"settling_time_s": 20.0, "failure": None}
     assert claim_faster_than_baselines("r", m, {"pid": {"settling_time_s": 30.0}})["holds"]
     v = claim_faster_than_baselines("r", m, {"pid": {"settling_time_s": 18.0}, "los-pid": {"settling_time_s": 25.0}})

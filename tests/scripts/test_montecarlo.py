@@ -11,7 +11,7 @@ from auvdepth.errors import InputError
 from auvdepth.model import PARAM_NAMES, mechanisms
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.scripts.studies.montecarlo import HYDRO_PARAMS, MonteCarloSpec, draw_samples, run_montecarlo
+from auvdepth.scripts.studies.robustness.montecarlo import HYDRO_PARAMS, MonteCarloSpec, draw_samples, run_montecarlo
 from numpy.testing import assert_allclose, assert_array_equal
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)

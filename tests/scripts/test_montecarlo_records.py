@@ -13,8 +13,8 @@ from auvdepth.control import reference as R
 from auvdepth.model import PARAM_NAMES, load_vehicle
 from auvdepth.scripts.cli import cmd_montecarlo, main
 from auvdepth.scripts.simulation.settings import SimSettings
-from auvdepth.scripts.studies.cluster import Progress
-from auvdepth.scripts.studies.montecarlo import PERTURBED, MonteCarloSpec, draw_samples, run_montecarlo
+from auvdepth.scripts.studies.robustness.cluster import Progress
+from auvdepth.scripts.studies.robustness.montecarlo import PERTURBED, MonteCarloSpec, draw_samples, run_montecarlo
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 

@@ -22,10 +22,10 @@ from auvdepth.model.dynamics import kinematics
 from auvdepth.scripts.simulation import metrics
 from auvdepth.scripts.simulation.batch import run_batch
 from auvdepth.scripts.simulation.settings import SimSettings
-from auvdepth.scripts.studies.command_filtered import FilteredGains
-from auvdepth.scripts.studies.command_filtered import run as run_command_filtered
-from auvdepth.scripts.studies.gain_design import PROTOTYPE_GAINS, DesignSettings, design_gains, evaluate_candidates
-from auvdepth.scripts.studies.montecarlo import MonteCarloSpec, run_montecarlo
+from auvdepth.scripts.studies.design.command_filtered import FilteredGains
+from auvdepth.scripts.studies.design.command_filtered import run as run_command_filtered
+from auvdepth.scripts.studies.design.gain_design import PROTOTYPE_GAINS, DesignSettings, design_gains, evaluate_candidates
+from auvdepth.scripts.studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 LAW = RATE_LAW

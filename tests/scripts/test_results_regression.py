@@ -24,7 +24,7 @@ from auvdepth.scripts.cli import main
 from auvdepth.scripts.simulation.metrics import compute_metrics
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.scripts.studies import scenarios as E
+from auvdepth.scripts.studies.paper import scenarios as E
 
 pytestmark = pytest.mark.compiles
 

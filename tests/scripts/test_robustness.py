@@ -9,8 +9,8 @@ from auvdepth.control import reference
 from auvdepth.scripts import readme_numbers
 from auvdepth.scripts.simulation.environment import load_environment
 from auvdepth.scripts.simulation.settings import SimSettings
-from auvdepth.scripts.studies.montecarlo import MonteCarloSpec, draw_sensor_samples, run_montecarlo
-from auvdepth.scripts.studies.robustness import (
+from auvdepth.scripts.studies.robustness.montecarlo import MonteCarloSpec, draw_sensor_samples, run_montecarlo
+from auvdepth.scripts.studies.robustness.robustness import (
     NOISE_LEVELS_M,
     SHIFTER_SPEEDS_M_S,
     RobustnessSpec,

@@ -2,7 +2,7 @@
 
 import pytest
 from auvdepth.control.gains import CONTROLLERS, RATE_LAW
-from auvdepth.scripts.studies import shifter_study as S
+from auvdepth.scripts.studies.paper import shifter_study as S
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 

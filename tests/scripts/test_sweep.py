@@ -15,12 +15,12 @@ from auvdepth.control import reference as R
 from auvdepth.control.gains import CONTROLLERS
 from auvdepth.errors import InputError
 from auvdepth.scripts.simulation.settings import SimSettings
-from auvdepth.scripts.studies import chunks as C
-from auvdepth.scripts.studies.bench_cluster import expected_efficiency
-from auvdepth.scripts.studies.cluster import LocalExecutor, Progress, open_cluster, parse_cluster
-from auvdepth.scripts.studies.montecarlo import MonteCarloSpec, draw_samples, run_montecarlo
-from auvdepth.scripts.studies.sweep import estimate_cost, run_sweep
-from auvdepth.scripts.studies.sweep_spec import cell_settings, load_sweep
+from auvdepth.scripts.studies.robustness import chunks as C
+from auvdepth.scripts.studies.robustness.cluster import LocalExecutor, Progress, open_cluster, parse_cluster
+from auvdepth.scripts.studies.robustness.montecarlo import MonteCarloSpec, draw_samples, run_montecarlo
+from auvdepth.scripts.studies.robustness.sweep import estimate_cost, run_sweep
+from auvdepth.scripts.studies.robustness.sweep_spec import cell_settings, load_sweep
+from auvdepth.scripts.studies.speed.bench_cluster import expected_efficiency
 
 pytestmark = pytest.mark.compiles
 
@@ -108,7 +108,7 @@ def test_parse_cluster():
 def test_without_dask_local_works_and_local_n_says_how_to_install():
     code = ("import sys; sys.modules['distributed'] = None; sys.modules['dask'] = None\n"
             "from auvdepth.scripts.cli import main\n"
-            "from auvdepth.scripts.studies.cluster import open_cluster, dask_available\n"
+            "from auvdepth.scripts.studies.robustness.cluster import open_cluster, dask_available\n"
             "assert not dask_available() and open_cluster('local').n_threads is None\n"
             "try:\n    open_cluster('local:2')\nexcept Exception as e:\n    print(type(e).__name__, e)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

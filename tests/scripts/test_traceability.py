@@ -17,8 +17,8 @@ from auvdepth.scripts.simulation import provenance
 from auvdepth.scripts.simulation.environment import load_environment
 from auvdepth.scripts.simulation.saved_run import label, read_run
 from auvdepth.scripts.simulation.settings import SimSettings
-from auvdepth.scripts.studies.bench import targets_met
-from auvdepth.scripts.studies.plots import error_unit, wrap_deg
+from auvdepth.scripts.studies.paper.plots import error_unit, wrap_deg
+from auvdepth.scripts.studies.speed.bench import targets_met
 from numpy.testing import assert_array_equal
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)

@@ -3,7 +3,7 @@
 import pytest
 from auvdepth.control import gains
 from auvdepth.model import load_vehicle
-from auvdepth.scripts.studies.tuning import GRIDS, tune_baseline
+from auvdepth.scripts.studies.design.tuning import GRIDS, tune_baseline
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 

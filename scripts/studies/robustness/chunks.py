@@ -5,7 +5,7 @@ settings, ``plants`` perturbed plants per cell, sampled axes, and the
 compiled libraries it needs as text (:class:`~auvdepth.codegen.shipping.ShippedStep`).
 Run ``r = cell * plants + j`` is plant j in that cell. A :class:`Chunk` is a
 range of plants of one cell; :func:`run_chunk` draws its plants from
-per-run generators (:func:`~auvdepth.scripts.studies.montecarlo.run_rng`),
+per-run generators (:func:`~auvdepth.scripts.studies.robustness.montecarlo.run_rng`),
 runs them through :func:`~auvdepth.scripts.simulation.batch.run_batch` and
 returns one row per run. Nothing in a run's inputs depends on which chunk
 holds it or where the chunk runs, and the batch computes each run alone, so
@@ -23,12 +23,12 @@ import io
 
 import numpy as np
 
-from ...codegen.shipping import ShippedStep, install_step, ship_step
-from ...control.closed_loop import FAIL_CODES
-from ...control.reference import Reference
-from ...model.parameters import Vehicle
-from ...model.schema import PARAM_NAMES
-from ..simulation.batch import run_batch
+from ....codegen.shipping import ShippedStep, install_step, ship_step
+from ....control.closed_loop import FAIL_CODES
+from ....control.reference import Reference
+from ....model.parameters import Vehicle
+from ....model.schema import PARAM_NAMES
+from ...simulation.batch import run_batch
 from .plants import PERTURBED, MonteCarloSpec, draw_samples, draw_sensor_samples, run_rng
 from .sweep_spec import METRICS, with_axes
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ...control.gains import GAIN_NAMES, gain_vector, run_gains
+from ....control.gains import GAIN_NAMES, gain_vector, run_gains
 from . import claims_extra
 from .scenarios import BASELINES, COMPARISON, PROPOSED, Outcome
 
@@ -266,7 +266,7 @@ def evaluate_claims(outcomes, vehicle=None, studies=None) -> list[dict]:
     vehicle : Vehicle, optional
         For the law's U0 (the vehicle's operating speed); default the gains' default U0.
     studies : dict, optional
-        The extra studies of :func:`auvdepth.scripts.studies.figures.run_studies` (their claims are appended).
+        The extra studies of :func:`auvdepth.scripts.studies.paper.figures.run_studies` (their claims are appended).
 
     Returns
     -------

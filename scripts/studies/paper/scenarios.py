@@ -32,10 +32,10 @@ from __future__ import annotations
 
 import dataclasses
 
-from ...control import los_smc
-from ...control import reference as reference_mod
-from ...control.gains import CONTROLLERS, STUDY_VARIANTS, family, uncertainty_scales
-from ..simulation.settings import SimSettings
+from ....control import los_smc
+from ....control import reference as reference_mod
+from ....control.gains import CONTROLLERS, STUDY_VARIANTS, family, uncertainty_scales
+from ...simulation.settings import SimSettings
 
 #: Controllers of every figure: the proposed law with and without the NDO, then the baselines.
 FIGURE_CONTROLLERS = tuple(c for c in CONTROLLERS if c not in STUDY_VARIANTS)

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from ...control import reference as reference_mod
-from ...control.gains import DEFAULT_GAINS, RATE_LAW, uncertainty_scales
-from ...model.parameters import default_vehicle_path
-from ..simulation.metrics import METRIC_NAMES
-from ..simulation.settings import SimSettings
-from . import claims_extra, tuning
+from ....control import reference as reference_mod
+from ....control.gains import DEFAULT_GAINS, RATE_LAW, uncertainty_scales
+from ....model.parameters import default_vehicle_path
+from ...simulation.metrics import METRIC_NAMES
+from ...simulation.settings import SimSettings
+from ..design import tuning
+from . import claims_extra
 from .claims import (
     CLAIM_TITLES,
     CONVERGENCE_PAPER_S,
@@ -116,7 +117,7 @@ def results_markdown(vehicle, outcomes, claims, quick=False, studies=None) -> st
     claims : list of dict
     quick : bool
     studies : dict, optional
-        From :func:`auvdepth.scripts.studies.figures.run_studies`.
+        From :func:`auvdepth.scripts.studies.paper.figures.run_studies`.
 
     Returns
     -------
@@ -218,7 +219,7 @@ def _claims_section(claims) -> list:
     """The claims summary, one row per verdict, and the count."""
     lines = []
     lines += ["", "## Paper's claims vs this project", "",
-          "Verdicts are computed from the numbers above by `auvdepth.scripts.studies.claims.evaluate_claims` "
+          "Verdicts are computed from the numbers above by `auvdepth.scripts.studies.paper.claims.evaluate_claims` "
           "with the tolerances listed under the choices; the claims about a constant depth are checked on the "
           "constant-depth runs, tracking on the tracking scenarios against the baselines of the same scenario, "
           "the NDO claim on each scenario with a model error or disturbance (with vs without the NDO).", "",
@@ -245,7 +246,7 @@ def _extra_tolerances_section() -> list:
     ce = claims_extra
     return [f"- The comparison controller of the \"faster\" claim is {COMPARISON} ({CONTROLLER_LABELS[COMPARISON]}); "
             f"the other baselines are extra rows.",
-            "- Further tolerances (`auvdepth.scripts.studies.claims_extra`, fixed in advance): tracking runs converge "
+            "- Further tolerances (`auvdepth.scripts.studies.paper.claims_extra`, fixed in advance): tracking runs converge "
             f"within {ce.CONVERGENCE_MAX_S:g} s at the start and after each reference kink; |steady-state e| < "
             f"{1000 * ce.OFFSET_TOL_M:g} mm with the offset predicted by the steady state of eqs. 17, 18b, 22b within "
             f"{100 * ce.OFFSET_EXPLAINED_REL:g} % (or {1000 * ce.OFFSET_EXPLAINED_ABS_M:g} mm); Fig. 10: max |Δ| of "

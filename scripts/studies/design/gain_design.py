@@ -26,13 +26,13 @@ import math
 
 import numpy as np
 
-from ...control.gains import DEFAULT_GAINS, RATE_LAW
-from ...control.reference import CONSTANT_DEPTH_M, composite, constant
-from ...errors import InputError
-from ..simulation import metrics
-from ..simulation.batch import run_batch
-from ..simulation.settings import SimSettings
-from .plants import MonteCarloSpec, draw_samples
+from ....control.gains import DEFAULT_GAINS, RATE_LAW
+from ....control.reference import CONSTANT_DEPTH_M, composite, constant
+from ....errors import InputError
+from ...simulation import metrics
+from ...simulation.batch import run_batch
+from ...simulation.settings import SimSettings
+from ..robustness.plants import MonteCarloSpec, draw_samples
 
 #: Designed gains and their search box (log-uniform for the k's); L and u_min stay at their defaults.
 SEARCH_BOX = {"k1": (0.05, 3.0), "k2": (0.05, 5.0), "k3": (0.2, 10.0), "theta_max": (0.2, 0.6)}

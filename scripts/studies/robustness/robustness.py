@@ -29,12 +29,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ...control.gains import CONTROLLERS  # noqa: E402
-from ...control.reference import PRESET_T_FINAL, composite  # noqa: E402
-from ...files import atomic_write_text  # noqa: E402
-from ..simulation.batch import run_batch  # noqa: E402
-from ..simulation.environment import SCHEMA, load_environment  # noqa: E402
-from ..simulation.settings import SimSettings  # noqa: E402
+from ....control.gains import CONTROLLERS  # noqa: E402
+from ....control.reference import PRESET_T_FINAL, composite  # noqa: E402
+from ....files import atomic_write_text  # noqa: E402
+from ...simulation.batch import run_batch  # noqa: E402
+from ...simulation.environment import SCHEMA, load_environment  # noqa: E402
+from ...simulation.settings import SimSettings  # noqa: E402
 
 #: Depth-sensor noise levels swept (1 sigma, m): from a perfect sensor to 0.3 % of 100 m full scale.
 NOISE_LEVELS_M = (0.0, 0.01, 0.03, 0.1, 0.3)

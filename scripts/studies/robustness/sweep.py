@@ -24,12 +24,12 @@ import time
 
 import numpy as np
 
-from ...codegen.library import compiled_step, default_threads
-from ...control import reference
-from ...errors import InputError
-from ...files import atomic_write_text, output_folder
-from ...model.parameters import Vehicle
-from ..simulation.settings import step_inputs
+from ....codegen.library import compiled_step, default_threads
+from ....control import reference
+from ....errors import InputError
+from ....files import atomic_write_text, output_folder
+from ....model.parameters import Vehicle
+from ...simulation.settings import step_inputs
 from .chunks import StudyJob, format_rows, make_chunks, parse_rows, run_chunk, ship
 from .plots_sweep import plot_heatmap
 from .sweep_spec import METRICS, SweepSpec, cell_settings

@@ -11,8 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ...control.closed_loop import FAIL_CODES  # noqa: E402
-from ...files import atomic_writer  # noqa: E402
+from ....control.closed_loop import FAIL_CODES  # noqa: E402
+from ....files import atomic_writer  # noqa: E402
 
 _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", True),
                  ("psi", "yaw ψ [deg], wrapped to ±180°", True),

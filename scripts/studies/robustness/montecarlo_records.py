@@ -15,12 +15,12 @@ from __future__ import annotations
 import json
 import pathlib
 
-from ...control.reference import Reference
-from ...errors import InputError
-from ...files import atomic_write_text
-from ...model.schema import PARAM_NAMES
-from ..simulation.provenance import CSV_PREFIX, CSV_RECORD_KEY
-from ..simulation.saved_run import settings_from_record
+from ....control.reference import Reference
+from ....errors import InputError
+from ....files import atomic_write_text
+from ....model.schema import PARAM_NAMES
+from ...simulation.provenance import CSV_PREFIX, CSV_RECORD_KEY
+from ...simulation.saved_run import settings_from_record
 from .chunks import format_rows, parse_rows
 from .plants import PERTURBED, MonteCarloSpec, draw_samples
 

@@ -11,7 +11,7 @@ import matplotlib.colors as mcolors  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ...files import atomic_writer  # noqa: E402
+from ....files import atomic_writer  # noqa: E402
 
 
 def heatmap_grid(cells, x, y, metric, controller=None):
@@ -20,7 +20,7 @@ def heatmap_grid(cells, x, y, metric, controller=None):
     Parameters
     ----------
     cells : list of dict
-        :func:`auvdepth.scripts.studies.sweep.cell_summary`.
+        :func:`auvdepth.scripts.studies.robustness.sweep.cell_summary`.
     x, y : str
         Grid axes.
     metric : str

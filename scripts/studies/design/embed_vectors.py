@@ -4,18 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...codegen.embed_vectors import CONFIG_OPTS, DIAG_NAMES, UNC_NAMES, TestVectors, gain_names
-from ...control import closed_loop, laws
-from ...control.environment_loop import LAW_Y
-from ...control.gains import EMBEDDABLE, check_controller
-from ...control.reference import PRESETS, Reference
-from ...errors import InputError, SimulationError, positive_seconds
-from ...model.dynamics import IX, STATE_NAMES
-from ...model.parameters import Vehicle
-from ..simulation.env_inputs import env_step_inputs
-from ..simulation.env_simulate import interpreted_run
-from ..simulation.settings import SimSettings, step_inputs
-from ..simulation.simulate import simulate
+from ....codegen.embed_vectors import CONFIG_OPTS, DIAG_NAMES, UNC_NAMES, TestVectors, gain_names
+from ....control import closed_loop, laws
+from ....control.environment_loop import LAW_Y
+from ....control.gains import EMBEDDABLE, check_controller
+from ....control.reference import PRESETS, Reference
+from ....errors import InputError, SimulationError, positive_seconds
+from ....model.dynamics import IX, STATE_NAMES
+from ....model.parameters import Vehicle
+from ...simulation.env_inputs import env_step_inputs
+from ...simulation.env_simulate import interpreted_run
+from ...simulation.settings import SimSettings, step_inputs
+from ...simulation.simulate import simulate
 
 #: Start of the recorded test run: a few metres down, moving, pitching (so that
 #: the initial NDO state of auvdepth_init is not trivially 0), counterweight off centre.

@@ -2,7 +2,7 @@
 
 A sweep is a grid of cells (every combination of the ``[grid]`` axes' values);
 each cell runs ``plants_per_cell`` perturbed plants (``[plants]``: the
-spreads of :class:`~auvdepth.scripts.studies.montecarlo.MonteCarloSpec`),
+spreads of :class:`~auvdepth.scripts.studies.robustness.montecarlo.MonteCarloSpec`),
 and each plant draws the ``[sample]`` axes uniformly in ``[low, high]``.
 Plant j (its perturbation, initial state and sampled values) is the same in
 every cell -- common random numbers -- so that two cells differ only by
@@ -31,11 +31,11 @@ import pathlib
 
 import numpy as np
 
-from ...control import reference
-from ...control.gains import CONTROLLERS, GAIN_NAMES, family, uncertainty_scales
-from ...errors import AuvdepthError, InputError
-from ...files import read_toml
-from ..simulation.settings import SimSettings
+from ....control import reference
+from ....control.gains import CONTROLLERS, GAIN_NAMES, family, uncertainty_scales
+from ....errors import AuvdepthError, InputError
+from ....files import read_toml
+from ...simulation.settings import SimSettings
 from .plants import MAX_RUNS, MonteCarloSpec
 
 #: Axes that are not gains (gains are axes by their names, see :data:`GAIN_AXES`).

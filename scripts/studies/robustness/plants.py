@@ -31,11 +31,11 @@ import math
 
 import numpy as np
 
-from ...errors import InputError
-from ...model import mechanisms
-from ...model.dynamics import mass_matrix_min_eigenvalues
-from ...model.schema import PARAM_NAMES, SCHEMA
-from ..simulation.env_inputs import SensorOverrides, channel_values
+from ....errors import InputError
+from ....model import mechanisms
+from ....model.dynamics import mass_matrix_min_eigenvalues
+from ....model.schema import PARAM_NAMES, SCHEMA
+from ...simulation.env_inputs import SensorOverrides, channel_values
 
 #: Most runs of one study (the sample matrices alone take ~0.5 kB a run).
 MAX_RUNS = 100_000

@@ -19,8 +19,8 @@ import math
 
 import numpy as np
 
-from ...control.closed_loop import FAIL_CODES
-from ..simulation.settings import MAX_STORED_BYTES, ROW_BYTES, SimSettings
+from ....control.closed_loop import FAIL_CODES
+from ...simulation.settings import MAX_STORED_BYTES, ROW_BYTES, SimSettings
 from .chunks import StudyJob, make_chunks, run_chunk, ship
 from .cluster import LocalExecutor
 from .plants import HYDRO_PARAMS, MAX_RUNS, PERTURBED, MonteCarloSpec, draw_samples, draw_sensor_samples, run_rng

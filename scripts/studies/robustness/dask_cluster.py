@@ -1,11 +1,11 @@
 """Chunks on Dask workers (``--cluster local:N`` or ``tcp://HOST:PORT``); needs the ``cluster`` extra.
 
-Only :func:`auvdepth.scripts.studies.cluster.open_cluster` imports this
+Only :func:`auvdepth.scripts.studies.robustness.cluster.open_cluster` imports this
 module, and only when a Dask cluster is asked for.
 
 How a study runs here:
 
-- the job (:class:`~auvdepth.scripts.studies.chunks.StudyJob`, with the
+- the job (:class:`~auvdepth.scripts.studies.robustness.chunks.StudyJob`, with the
   libraries as serialized CasADi functions and driver source) goes to the
   cluster once, as the result of a task, so the scheduler can recompute it if
   the worker holding it dies; each worker fetches it once;
@@ -27,8 +27,8 @@ import uuid
 
 from dask.distributed import Client, LocalCluster, as_completed
 
-from ...codegen.library import default_threads
-from ...errors import InputError
+from ....codegen.library import default_threads
+from ....errors import InputError
 
 #: Seconds to wait for a scheduler or for the first worker.
 CONNECT_TIMEOUT_S = 30

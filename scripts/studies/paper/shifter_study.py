@@ -22,11 +22,11 @@ from __future__ import annotations
 import dataclasses
 import pathlib
 
-from ...control.gains import CONTROLLERS, DEFAULT_GAINS, RATE_LAW
-from ...control.reference import CONSTANT_DEPTH_M, composite, constant
-from ..simulation.batch import run_batch
-from ..simulation.metrics import compute_metrics, rate_limited_fraction
-from ..simulation.settings import SimSettings
+from ....control.gains import CONTROLLERS, DEFAULT_GAINS, RATE_LAW
+from ....control.reference import CONSTANT_DEPTH_M, composite, constant
+from ...simulation.batch import run_batch
+from ...simulation.metrics import compute_metrics, rate_limited_fraction
+from ...simulation.settings import SimSettings
 from .claims import TRACK_RMS_M, _fmt, _verdict
 from .plots import CONTROLLER_STYLES, _save, plt
 

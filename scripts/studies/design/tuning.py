@@ -21,11 +21,11 @@ import itertools
 
 import numpy as np
 
-from ...control.gains import DEFAULT_GAINS
-from ...control.reference import CONSTANT_DEPTH_M, constant
-from ..simulation import metrics
-from ..simulation.batch import run_batch
-from ..simulation.settings import SimSettings
+from ....control.gains import DEFAULT_GAINS
+from ....control.reference import CONSTANT_DEPTH_M, constant
+from ...simulation import metrics
+from ...simulation.batch import run_batch
+from ...simulation.settings import SimSettings
 
 #: Grids per baseline (gain name -> candidate values).
 GRIDS = {

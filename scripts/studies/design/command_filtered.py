@@ -6,7 +6,7 @@ filters and three compensation states), and it lost to ``backstepping-ndo-rate``
 on the issue's requirements (docs/rate_aware_law.md, section 5).  It is kept so
 that the comparison can be rerun::
 
-    python -m auvdepth.scripts.studies.command_filtered
+    python -m auvdepth.scripts.studies.design.command_filtered
 
 The design, with the same NDO (eq. 14) and the same structure as eq. 26:
 
@@ -29,12 +29,12 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
-from ...control import laws
-from ...control.depth_plane import depth_plane_terms
-from ...control.reference import composite, constant, reference_expressions
-from ...model import load_vehicle, mechanisms
-from ...model.dynamics import IX, plant_ode_parametric
-from ...model.integrators import rk4
+from ....control import laws
+from ....control.depth_plane import depth_plane_terms
+from ....control.reference import composite, constant, reference_expressions
+from ....model import load_vehicle, mechanisms
+from ....model.dynamics import IX, plant_ode_parametric
+from ....model.integrators import rk4
 
 
 @dataclasses.dataclass

@@ -19,15 +19,15 @@ import time
 
 import numpy as np
 
-from ...codegen.library import simd_supported
-from ...codegen.shipping import ShippedStep, install_step
-from ...control.reference import Reference
-from ...model.parameters import Vehicle
-from ..simulation.batch import run_batch
-from ..simulation.settings import SimSettings
-from .chunks import StudyJob, make_chunks, run_chunk, ship
-from .cluster import dask_available, open_cluster
-from .plants import MonteCarloSpec
+from ....codegen.library import simd_supported
+from ....codegen.shipping import ShippedStep, install_step
+from ....control.reference import Reference
+from ....model.parameters import Vehicle
+from ...simulation.batch import run_batch
+from ...simulation.settings import SimSettings
+from ..robustness.chunks import StudyJob, make_chunks, run_chunk, ship
+from ..robustness.cluster import dask_available, open_cluster
+from ..robustness.plants import MonteCarloSpec
 
 #: Runs per chunk of the cluster bench: a multiple of 2 threads x 8 SIMD lanes, so that no lane idles.
 BENCH_CHUNK_RUNS = 64

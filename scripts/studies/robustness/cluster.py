@@ -24,8 +24,8 @@ import re
 import sys
 import time
 
-from ...codegen.library import default_threads
-from ...errors import InputError
+from ....codegen.library import default_threads
+from ....errors import InputError
 
 #: Most worker processes of ``local:N``.
 MAX_LOCAL_WORKERS = 256

@@ -8,16 +8,16 @@ import pathlib
 
 import numpy as np
 
-from ...files import atomic_write_text, publish_folder
-from ..simulation.metrics import compute_metrics
-from ..simulation.provenance import run_record
-from ..simulation.simulate import simulate
+from ....files import atomic_write_text, publish_folder
+from ...simulation.metrics import compute_metrics
+from ...simulation.provenance import run_record
+from ...simulation.simulate import simulate
+from ..robustness.robustness import run_robustness, write_robustness
 from . import claims_extra
 from .claims import evaluate_claims
 from .plots import plot_depth_response, plot_state_response
 from .report import _source_name as source_name
 from .report import results_dict, results_markdown
-from .robustness import run_robustness, write_robustness
 from .scenarios import CONTROLLER_LABELS, Outcome, run_list, scenarios
 from .shifter_study import SERIES_PNG, SPEED_PNG, plot_series, plot_speed_study, run_study, study_dict, study_markdown
 

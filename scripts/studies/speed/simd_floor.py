@@ -28,12 +28,12 @@ import time
 import casadi as ca
 import numpy as np
 
-from ...codegen import simd
-from ...codegen.library import compiled_step
-from ...control.closed_loop import closed_loop_step
-from ...control.reference import PRESET_T_FINAL, composite
-from ...model.parameters import Vehicle
-from ..simulation.settings import SimSettings, step_inputs
+from ....codegen import simd
+from ....codegen.library import compiled_step
+from ....control.closed_loop import closed_loop_step
+from ....control.reference import PRESET_T_FINAL, composite
+from ....model.parameters import Vehicle
+from ...simulation.settings import SimSettings, step_inputs
 
 __all__ = ["run_floor", "ulp_differences", "state_agreement"]
 

@@ -12,7 +12,7 @@
    Monte-Carlo-like: model-error factors drawn per run), scalar, then
 5. the same batch in SIMD lanes (:mod:`auvdepth.codegen.simd`), when the CPU
    has AVX2: ``simd_speedup`` is its steps per second over the scalar batch's,
-6. the Monte Carlo study (:func:`~auvdepth.scripts.studies.montecarlo.run_montecarlo`)
+6. the Monte Carlo study (:func:`~auvdepth.scripts.studies.robustness.montecarlo.run_montecarlo`)
    of the same number of runs without (scalar driver) and with the ``realistic``
    environment (sensors, 20 Hz control, actuators, current; the environment
    driver is scalar), one after the other: the environment's cost as the ratio
@@ -34,21 +34,21 @@ import time
 import casadi as ca
 import numpy as np
 
-from ...codegen.library import compiled_step, default_threads, simd_supported
-from ...codegen.simd import DEFAULT_LANES, lane_isa
-from ...control.closed_loop import FAIL_INDEX, N_REF, OPT_NAMES, closed_loop_step, controller_outputs
-from ...control.environment_loop import environment_functions
-from ...control.gains import N_GAINS
-from ...control.laws import N_XC
-from ...control.reference import PRESET_T_FINAL, composite
-from ...errors import InputError, positive_int
-from ...model.parameters import Vehicle
-from ..simulation.batch import run_batch
-from ..simulation.environment import load_environment
-from ..simulation.settings import SimSettings, step_inputs
-from ..simulation.simulate import simulate
+from ....codegen.library import compiled_step, default_threads, simd_supported
+from ....codegen.simd import DEFAULT_LANES, lane_isa
+from ....control.closed_loop import FAIL_INDEX, N_REF, OPT_NAMES, closed_loop_step, controller_outputs
+from ....control.environment_loop import environment_functions
+from ....control.gains import N_GAINS
+from ....control.laws import N_XC
+from ....control.reference import PRESET_T_FINAL, composite
+from ....errors import InputError, positive_int
+from ....model.parameters import Vehicle
+from ...simulation.batch import run_batch
+from ...simulation.environment import load_environment
+from ...simulation.settings import SimSettings, step_inputs
+from ...simulation.simulate import simulate
+from ..robustness.montecarlo import MonteCarloSpec, run_montecarlo
 from .bench_cluster import measure_cluster
-from .montecarlo import MonteCarloSpec, run_montecarlo
 
 __all__ = ["run_bench", "cpu_description", "instruction_counts", "targets_met", "TARGETS"]
 

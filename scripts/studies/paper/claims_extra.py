@@ -1,6 +1,6 @@
 """The paper's remaining claims, scored from the runs (issue 12).
 
-Each ``claim_*`` function returns a verdict dict as :mod:`auvdepth.scripts.studies.claims` does
+Each ``claim_*`` function returns a verdict dict as :mod:`auvdepth.scripts.studies.paper.claims` does
 (``claim, statement, run, measured, holds, verdict``), computed from the numbers against the
 tolerances below, which were written down before the runs were looked at:
 
@@ -25,11 +25,11 @@ import math
 import casadi as ca
 import numpy as np
 
-from ...control import gain_conditions, laws
-from ...control.gains import GAIN_NAMES, run_gains
-from ...model.dynamics import IX
-from ..simulation.metrics import compute_metrics
-from ..simulation.settings import SimSettings
+from ....control import gain_conditions, laws
+from ....control.gains import GAIN_NAMES, run_gains
+from ....model.dynamics import IX
+from ...simulation.metrics import compute_metrics
+from ...simulation.settings import SimSettings
 from .lyapunov_run import measure_bounds
 
 #: Settling band and the "about 20 s" bound for the tracking runs (s).
@@ -285,7 +285,7 @@ def claim_pitch_vs_counterweight(run_id, rows, m_m_file: float) -> dict:
 
 
 def studies_claims(studies: dict) -> list[dict]:
-    """The verdicts of the studies of :func:`auvdepth.scripts.studies.figures.run_studies`."""
+    """The verdicts of the studies of :func:`auvdepth.scripts.studies.paper.figures.run_studies`."""
     out = []
     if "u_vs_U0" in studies:
         out.append(claim_u_vs_U0(studies["u_vs_U0"]["run"], studies["u_vs_U0"]))

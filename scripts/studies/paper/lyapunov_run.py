@@ -13,14 +13,14 @@ import math
 
 import numpy as np
 
-from ...control.bounds import BOUND_NAMES
-from ...control.gain_conditions import GAIN_NAMES, GainCheck, _finite_or_none, _gains, analyse, violated_conditions
-from ...control.gains import run_gains, uncertainty_scales
-from ...control.reference import resolve
-from ...errors import InputError, SimulationError
-from ...model import load_vehicle
-from ..simulation.settings import SimSettings
-from ..simulation.simulate import simulate
+from ....control.bounds import BOUND_NAMES
+from ....control.gain_conditions import GAIN_NAMES, GainCheck, _finite_or_none, _gains, analyse, violated_conditions
+from ....control.gains import run_gains, uncertainty_scales
+from ....control.reference import resolve
+from ....errors import InputError, SimulationError
+from ....model import load_vehicle
+from ...simulation.settings import SimSettings
+from ...simulation.simulate import simulate
 
 #: Default start of the measuring window of :func:`from_run`, s (u starts at 0; see docs/lyapunov.md).
 DEFAULT_T_FROM = 30.0
