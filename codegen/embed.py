@@ -40,9 +40,10 @@ import casadi as ca
 
 from .. import __version__
 from ..control import closed_loop
-from ..control.gains import EMBEDDABLE, N_GAINS, RATE_LAW, check_controller, run_gains, zero_ok
+from ..control.gains import N_GAINS, check_controller, controllers, run_gains, zero_ok
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
+from ..control.registry import LAWS
 from ..errors import OutputError
 from ..files import atomic_write_text, output_folder, staged_outputs
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
@@ -132,7 +133,7 @@ def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") 
     Built from :func:`auvdepth.control.closed_loop.controller_outputs`, so it is
     the controller of the closed-loop step function by construction.
     """
-    check_controller(controller, EMBEDDABLE)
+    check_controller(controller, controllers("embed"))
     x = ca.SX.sym("x", len(STATE_NAMES))
     xc = ca.SX.sym("xc", N_XC)
     t = ca.SX.sym("t")
@@ -294,7 +295,7 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "VERSION": __version__,
         "CASADI_VERSION": ca.__version__,
         "CONTROLLER": controller,
-        "CONTROLLER_NDO": "1" if controller in ("backstepping-ndo", RATE_LAW) else "0",
+        "CONTROLLER_NDO": "1" if LAWS.get(controller).uses_ndo else "0",
         "VEHICLE_NAME": c_string_literal(vehicle.name),
         "VEHICLE_FILE": c_string_literal(pathlib.Path(vehicle.source).name),
         "VEHICLE_SHA256": _source_sha256(vehicle),
@@ -422,7 +423,7 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
         If a file cannot be written (a full disk, ...): then none of the set is published
         (:func:`auvdepth.files.staged_outputs`).
     """
-    check_controller(controller, EMBEDDABLE)
+    check_controller(controller, controllers("embed"))
     out = output_folder(out)
     step, init = controller_function(vehicle, controller), init_function()
     header, code = _generate([step, init])

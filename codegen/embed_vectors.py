@@ -13,7 +13,7 @@ import numpy as np
 
 from ..control.closed_loop import N_REF
 from ..control.gains import GAIN_NAMES as _FAMILY_GAINS
-from ..control.gains import family
+from ..control.registry import LAWS
 from ..errors import InputError
 from ..files import atomic_write_text, sha256_file
 from ..model.dynamics import STATE_NAMES
@@ -35,7 +35,7 @@ CONFIG_FIELDS = GAIN_NAMES + CONFIG_OPTS + UNC_NAMES
 
 def gain_names(controller: str) -> tuple:
     """Gain names of an exported controller, in gain-vector order."""
-    return _FAMILY_GAINS[family(controller)]
+    return LAWS.get(controller).gain_names
 
 
 def config_fields(controller: str) -> tuple:

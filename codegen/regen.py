@@ -6,7 +6,8 @@ import dataclasses
 import json
 import time
 
-from ..control.gains import CONTROLLERS, check_controller
+from ..control.gains import check_controller
+from ..control.gains import controllers as registered_controllers
 from ..errors import positive_int
 from ..model.parameters import Vehicle
 from .compilation import BuildResult, BuildSpec, build
@@ -99,7 +100,7 @@ def regen(vehicle: Vehicle, controllers=None, substeps: int = 1, force: bool = F
     BuildError
         If a compile fails.
     """
-    controllers = [check_controller(c) for c in controllers] if controllers else list(CONTROLLERS)
+    controllers = [check_controller(c) for c in controllers] if controllers else list(registered_controllers())
     positive_int(substeps, "--substeps")                 # all checked before anything is built
     entries = []
     for c in controllers:

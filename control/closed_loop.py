@@ -37,8 +37,9 @@ from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
 from . import laws
-from .gains import N_GAINS, check_controller, has_ndo
+from .gains import N_GAINS, check_controller
 from .reference import MAX_SEGMENTS, ROW
+from .registry import LAWS
 
 #: opts vector layout: control period and RK4 step (s), shifter speed limit (m/s), 1 to feed
 #: d_hat into eq. 26, propeller speed (rev/s), the envelope (pitch limit in rad, depth limits
@@ -127,9 +128,10 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
         ``(x_m_applied, xc_next, diag)`` where diag holds :data:`OUTPUT_NAMES`
         except ``d`` and ``fail``.
     """
+    spec = LAWS.get(controller)
     dt, rate, use_ndo = _opt(opts, "dt"), _opt(opts, "x_m_rate_max"), _opt(opts, "use_ndo")
-    if controller == "backstepping":
-        use_ndo = 0                                      # the paper's "without NDO" case
+    if not spec.uses_ndo:
+        use_ndo = 0                                      # e.g. the paper's "without NDO" case
     x_G_cmd, int_rates, diag = laws.law(controller, x, xc, t, ref, gains, unc, p_nom, _opt(opts, "g_q_min"),
                                         use_ndo)
     x_m_cmd = mechanisms.counterweight_for_x_G(p_nom, x_G_cmd)                    # eq. 7 inverted
@@ -140,8 +142,8 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
     saturated = ca.fabs(x_m - x_m_cmd) > 1e-9
     x_G = mechanisms.centre_of_gravity(p_nom, x_m)[0]
     # NDO update with the applied x_G (eq. 14), forward Euler over dt.
-    if has_ndo(controller):
-        L = gains[3]
+    if spec.carries_ndo:
+        L = gains[spec.gain_index("L")]
         F_next = xc[laws.XC_F_HAT] + dt * laws.ndo_rate(diag["f_q"], diag["g_q"], x_G, diag["d_hat"], L)
     else:
         F_next = xc[laws.XC_F_HAT]

@@ -195,8 +195,8 @@ def environment_functions(vehicle: Vehicle, controller: str, substeps: int = 1) 
     return _functions(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps"))
 
 
-def states_read(vehicle: Vehicle, controller: str) -> tuple:
-    """The states a law reads: those its command and its next state depend on (structurally, by AD).
+def inputs_read(vehicle: Vehicle, controller: str) -> dict:
+    """What a law reads: the entries of each input its command and its next state depend on (by AD).
 
     Parameters
     ----------
@@ -205,11 +205,32 @@ def states_read(vehicle: Vehicle, controller: str) -> tuple:
 
     Returns
     -------
-    tuple of str
-        Names of :data:`auvdepth.model.STATE_NAMES`, in that order.
+    dict
+        Input name of ``env_ctrl`` (``m``, ``xc``, ``t``, ``ref``, ``gains``, ``unc``, ``opts``) -> the
+        indices read, in order (structurally: an entry whose Jacobian column has no non-zero).
     """
     ctrl, _ = environment_functions(vehicle, controller)
-    m = ca.SX.sym("m", 12)
-    out = ctrl.call([m] + [ca.SX.sym(f"in{i}", ctrl.size_in(i)) for i in range(1, ctrl.n_in())])
-    J = ca.jacobian(ca.vertcat(out[0], out[1]), m)
-    return tuple(STATE_NAMES[j] for j in range(12) if J[:, j].nnz())
+    symbols = [ca.SX.sym(ctrl.name_in(i), ctrl.size_in(i)) for i in range(ctrl.n_in())]
+    out = ctrl.call(symbols)
+    command = ca.vertcat(out[0], out[1])
+    read = {}
+    for i, sym in enumerate(symbols):
+        J = ca.jacobian(command, sym)
+        read[ctrl.name_in(i)] = tuple(j for j in range(sym.numel()) if J[:, j].nnz())
+    return read
+
+
+def states_read(vehicle: Vehicle, controller: str) -> tuple:
+    """The states a law reads: those its command and its next state depend on (structurally, by AD).
+
+    Returns
+    -------
+    tuple of str
+        Names of :data:`auvdepth.model.STATE_NAMES`, in that order (see :func:`inputs_read`).
+    """
+    return tuple(STATE_NAMES[j] for j in inputs_read(vehicle, controller)["m"])
+
+
+def reads_model_error(vehicle: Vehicle, controller: str) -> bool:
+    """True if the law's command or next state depends on the model error (``unc``: its f_q, g_q scales), by AD."""
+    return bool(inputs_read(vehicle, controller)["unc"])

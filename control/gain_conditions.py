@@ -17,7 +17,8 @@ import numpy as np
 from ..errors import InputError, finite_number
 from .bounds import default_bounds, validate_bounds
 from .gains import GAIN_NAMES as _FAMILY_GAINS
-from .gains import MAX_GAIN, MIN_GAIN, family, gain_vector, out_of_range, run_gains
+from .gains import MAX_GAIN, MIN_GAIN, gain_vector, out_of_range, run_gains
+from .registry import LAWS
 
 #: Free constants of Young's inequality in eq. 32.
 EPS_NAMES = ("eps1", "eps2", "eps3", "eps4", "eps5", "eps6")
@@ -385,7 +386,7 @@ def violated_conditions(controller: str, gain_overrides=None, vehicle=None) -> l
     list of Condition
         The failed conditions (empty when all hold).
     """
-    if family(controller) != "backstepping":
+    if "eq34" not in LAWS.get(controller).supports:
         return []
     vec = gain_vector(controller, gain_overrides) if vehicle is None else run_gains(vehicle, controller, gain_overrides)
     gains = dict(zip(GAIN_NAMES, vec))

@@ -1,7 +1,8 @@
-"""Controller names, gains and their defaults, gain vectors, the law's U0 and the model-error shorthand.
+"""Gain vectors, the law's U0 and the model-error shorthand, from the registered laws.
 
-One place for what a run's controller is and which numbers it takes; the laws
-(:mod:`.laws`) read their gains from the vector built here.
+Each law (:data:`auvdepth.control.registry.LAWS`, registered by :mod:`.laws`)
+states its gains; this module turns names and overrides into the gain vector
+the laws read.
 """
 
 from __future__ import annotations
@@ -11,53 +12,31 @@ import math
 import numpy as np
 
 from ..errors import InputError
+from .laws import RATE_LAW, U_FLOOR_FRAC
+from .registry import LAWS, MAX_GAIN, MIN_GAIN, Law
 
-CONTROLLERS = ("backstepping-ndo", "backstepping", "los-smc", "los-pid", "pid", "backstepping-ndo-u",
-               "backstepping-ndo-rate")
-#: The rate-aware law for a real (slow) shifter, issue 10 (its own gain family).
-RATE_LAW = "backstepping-ndo-rate"
-#: Controllers for studies, not for the paper's figures: backstepping-ndo-u is eq. 18b with the measured
-#: surge speed u in place of U0 (the paper chose U0 "for a smoother signal"), floored at U_FLOOR_FRAC U0
-#: so that theta_d stays finite from rest; the rate-aware law has the shifter-speed study.
-STUDY_VARIANTS = ("backstepping-ndo-u", RATE_LAW)
-U_FLOOR_FRAC = 0.25
-#: Gains per law family, in gain-vector order (the vector has N_GAINS slots).
-GAIN_NAMES = {
-    "backstepping": ("k1", "k2", "k3", "L", "U0"),
-    "los-smc": ("lambda", "K", "Phi", "lookahead", "theta_max"),     # auvdepth.control.los_smc
-    "los-pid": ("Kp", "Ki", "Kd", "lookahead", "theta_max"),
-    "pid": ("Kz", "Kzi", "Kzd", "Kp", "Ki", "Kd", "theta_max"),
-    RATE_LAW: ("k1", "k2", "k3", "L", "theta_max", "u_min"),
-}
-#: Paper's gains (Section 4) and the baseline tuning recorded by ``auvdepth tune``
-#: (grid search on the constant 20 m case, see auvdepth.scripts.studies.design.tuning and the README).
-DEFAULT_GAINS = {
-    "backstepping": {"k1": 3.0, "k2": 7.5, "k3": 0.15, "L": 5.0, "U0": 1.28},
-    "los-smc": {"lambda": 0.5, "K": 1.0, "Phi": 1.0, "lookahead": 2.0, "theta_max": 1.2},
-    "los-pid": {"Kp": 0.48, "Ki": 0.16, "Kd": 0.1, "lookahead": 2.0, "theta_max": 1.2},
-    "pid": {"Kz": 0.5, "Kzi": 0.0, "Kzd": 0.5, "Kp": 0.12, "Ki": 0.04, "Kd": 0.05, "theta_max": 1.1},
-    # Designed for real shifters of 2-5 cm/s: `auvdepth design-gains --rate 0.02,0.05` (seed 1, commit a7d2d01; the
-    # search starts from the prototype set of issue 10, gain_design.PROTOTYPE_GAINS). L and u_min are not designed.
-    # The Monte Carlo subset of the cost changed with issue 15's per-run streams; rerun now, the local search
-    # ends at a set of higher cost than these (docs/rate_aware_law.md, section 3).
-    RATE_LAW: {"k1": 0.4299, "k2": 0.1154, "k3": 2.961, "L": 5.0, "theta_max": 0.5707, "u_min": 0.5},
-}
-#: Baseline gains that may be zero (a term switched off); all others must be > 0.
-GAINS_ZERO_OK = frozenset({"Ki", "Kzi", "Kzd", "Kd"})
-#: Per family, further gains that may be zero: L = 0 switches the rate law's NDO off (d_hat = 0).
-FAMILY_ZERO_OK = {RATE_LAW: frozenset({"L"})}
-#: Slots of the runtime gain vector (the longest family, pid, uses 7; the rest are 0).
+__all__ = ["CONTROLLERS", "DEFAULT_GAINS", "EMBEDDABLE", "GAIN_NAMES", "MAX_GAIN", "MIN_GAIN", "N_GAINS", "RATE_LAW",
+           "STUDY_VARIANTS", "U_FLOOR_FRAC", "check_controller", "controllers", "gain_index", "gain_vector",
+           "has_ndo", "out_of_range", "run_gains", "uncertainty_scales", "zero_ok"]
+
+#: The built-in laws' names, in registration order (a snapshot; ask :data:`LAWS` for laws registered later).
+CONTROLLERS = LAWS.names()
+#: Controllers for studies, not for the paper's figures.
+STUDY_VARIANTS = LAWS.names(lambda law: "paper-figures" not in law.supports)
+#: Gains per law family, in gain-vector order, and their defaults (views of the registered laws, by family).
+#: The first law registered of a family stands for it.  Code that has a controller asks ``LAWS.get(name)``.
+_FIRST_OF_FAMILY = {law.family: law for law in reversed(tuple(LAWS))}
+GAIN_NAMES = {fam: _FIRST_OF_FAMILY[fam].gain_names for fam in dict.fromkeys(law.family for law in LAWS)}
+DEFAULT_GAINS = {fam: _FIRST_OF_FAMILY[fam].defaults for fam in GAIN_NAMES}
+#: Slots of the runtime gain vector (the longest law, pid, uses 7; the rest are 0).
 N_GAINS = 8
 #: Controllers the standalone C99 export supports (the backstepping family).
-EMBEDDABLE = ("backstepping-ndo", "backstepping", RATE_LAW)
+EMBEDDABLE = LAWS.names(lambda law: "embed" in law.supports)
 
 
-#: The analysed range of a gain (check-gains).  The gains multiply errors of at most about 1e2 (m, rad,
-#: rad/s) in eqs. 18-26: beyond 1e6 the command saturates the counterweight at a micron of error and the
-#: margins of eq. 34 (squares and products of gains) lose every digit, up to overflow (k1 = 1e308 gave
-#: NaN there while the run's law gave inf); below 1e-6 a gain does nothing in a run of any length.
-#: Runs accept any finite gain: their law outputs are checked (failure code 5).
-MIN_GAIN, MAX_GAIN = 1e-6, 1e6
+def controllers(supporting: str | None = None) -> tuple[str, ...]:
+    """Names of the registered laws, optionally only those that support ``supporting`` (:data:`SUPPORTS`)."""
+    return LAWS.names(None if supporting is None else (lambda law: supporting in law.supports))
 
 
 def out_of_range(gains: dict) -> list[str]:
@@ -65,31 +44,28 @@ def out_of_range(gains: dict) -> list[str]:
     return [f"{k} = {v:g}" for k, v in gains.items() if v != 0 and not MIN_GAIN <= abs(v) <= MAX_GAIN]
 
 
-def check_controller(controller: str, allowed=CONTROLLERS) -> str:
-    """Return ``controller`` if it is one of ``allowed``, else raise :class:`InputError`."""
+def check_controller(controller: str, allowed=None) -> str:
+    """Return ``controller`` if it is registered (and one of ``allowed``), else raise :class:`InputError`."""
+    if allowed is None:
+        return LAWS.get(controller).name
     if controller not in allowed:
         raise InputError(f"unknown controller '{controller}'; choose one of {', '.join(allowed)}")
     return controller
 
 
-def family(controller: str) -> str:
-    """Law family of a controller name (``backstepping-ndo`` -> ``backstepping``).
-
-    The rate-aware law is its own family (its gains differ).
-    """
-    if controller == RATE_LAW:
-        return RATE_LAW
-    return "backstepping" if controller.startswith("backstepping") else controller
+def law_of(controller: str) -> Law:
+    """The registered law called ``controller`` (an unknown name raises :class:`InputError`)."""
+    return LAWS.get(controller)
 
 
 def has_ndo(controller: str) -> bool:
-    """True for the laws that carry the NDO state (eq. 14) and its gain L (gain slot 3)."""
-    return family(controller) in ("backstepping", RATE_LAW)
+    """True for the laws that carry the NDO state (eq. 14) and its gain L."""
+    return LAWS.get(controller).carries_ndo
 
 
 def zero_ok(controller: str, gain: str) -> bool:
     """True if ``gain`` of ``controller`` may be 0 (a term switched off)."""
-    return gain in GAINS_ZERO_OK or gain in FAMILY_ZERO_OK.get(family(controller), ())
+    return LAWS.get(controller).gain(gain).zero_ok
 
 
 def uncertainty_scales(uncertainty: float) -> tuple[float, float]:
@@ -130,13 +106,11 @@ def gain_vector(controller: str, overrides: dict | None = None) -> np.ndarray:
     numpy.ndarray
         Length :data:`N_GAINS`, the family's gains first in :data:`GAIN_NAMES` order.
     """
-    fam = family(controller)
-    names = GAIN_NAMES[fam]
-    vals = dict(DEFAULT_GAINS[fam])
+    spec = LAWS.get(controller)
+    names = spec.gain_names
+    vals = spec.defaults
     for k, v in (overrides or {}).items():
-        if k not in names:
-            raise InputError(f"unknown gain '{k}' for controller {controller}; its gains are {', '.join(names)}")
-        lower_ok = 0.0 if zero_ok(controller, k) else None
+        lower_ok = 0.0 if spec.gain(k).zero_ok else None
         if not (isinstance(v, (int, float)) and math.isfinite(v) and (v > 0 or (lower_ok is not None and v == 0))):
             need = "a non-negative" if lower_ok is not None else "a positive"
             raise InputError(f"gain {k} = {v!r} must be {need} finite number")
@@ -162,11 +136,12 @@ def run_gains(vehicle, controller: str, overrides: dict | None = None) -> np.nda
         speed unless a ``U0`` override is given.
     """
     gains = dict(overrides or {})
-    if family(controller) == "backstepping":
-        gains.setdefault("U0", vehicle["U0"])
+    for g in LAWS.get(controller).gains:
+        if g.vehicle_default is not None:
+            gains.setdefault(g.name, vehicle[g.vehicle_default])
     return gain_vector(controller, gains)
 
 
 def gain_index(controller: str, name: str) -> int:
     """Slot of gain ``name`` in the gain vector of ``controller``."""
-    return GAIN_NAMES[family(controller)].index(name)
+    return LAWS.get(controller).gain_index(name)

@@ -17,13 +17,22 @@ two integrator states used by the baselines.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+
 import casadi as ca
 
 from ..model.dynamics import IX, kinematics
 from . import los_smc
 from .depth_plane import depth_plane_terms
-from .gains import RATE_LAW, U_FLOOR_FRAC, check_controller, family
 from .reference import reference_expressions
+from .registry import LAWS, Gain, Law
+
+#: The rate-aware law for a real (slow) shifter, issue 10 (its own gain family).
+RATE_LAW = "backstepping-ndo-rate"
+#: backstepping-ndo-u (eq. 18b with the measured surge speed u in place of U0; the paper chose U0 "for a
+#: smoother signal") floors u at U_FLOOR_FRAC U0 so that theta_d stays finite from rest.
+U_FLOOR_FRAC = 0.25
 
 #: Controller state ``xc`` layout: the NDO state F_hat (eq. 14), the applied counterweight
 #: position x_m (m, the rate limiter's memory), and two integrator states of the baselines.
@@ -91,6 +100,29 @@ def guard_g_q(g_q, g_q_min):
     return ca.if_else(active, -g_q_min, g_q), active
 
 
+@dataclasses.dataclass(frozen=True)
+class LawInputs:
+    """What a law's builder (:attr:`auvdepth.control.registry.Law.build`) is given, as computed in :func:`law`."""
+
+    #: Measured 6-DOF state (12).
+    x: ca.SX
+    #: Controller state (:data:`N_XC`): F_hat, applied x_m, two integrators.
+    xc: ca.SX
+    #: Time, s.
+    t: ca.SX
+    #: Depth error z - z_d (eq. 16).
+    e: ca.SX
+    #: Reference rate z_d_dot.
+    z_d_dot: ca.SX
+    #: The controller's depth-plane model (eq. 12, with the model error applied); g_q already guarded.
+    f_q: ca.SX
+    g_q: ca.SX
+    #: Gain vector (the law's gains first, in :attr:`Law.gain_names` order).
+    gains: ca.SX
+    #: 1 to feed d_hat into eq. 26, 0 for the paper's "without NDO" case.
+    use_ndo: ca.SX
+
+
 def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
     """Desired x_G of a depth law, and its diagnostics.
 
@@ -124,7 +156,7 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
     tuple
         ``(x_G_cmd, integrator_rates (2), diag dict with LAW_OUTPUTS)``.
     """
-    fam = family(check_controller(controller))
+    spec = LAWS.get(controller)
     z = x[IX["z"]]
     z_d, z_d_dot, _, _ = reference_expressions(t, table)
     e = z - z_d                                                     # eq. 16
@@ -135,27 +167,20 @@ def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
     diag = dict.fromkeys(LAW_OUTPUTS, zero)
     diag.update(z_d=z_d, z_d_dot=z_d_dot, e=e, f_q=f_q, g_q=g_q, guard=guard)
 
-    if fam == RATE_LAW:
-        x_G, terms = rate_aware_law(x, xc, t, e, z_d_dot, f_q, g_q, gains)
-        diag.update(terms)
-        return x_G, ca.vertcat(0, 0), diag
-    if fam == "backstepping":
-        return _backstepping(x, xc, t, e, z_d_dot, f_q, g_q, gains, use_ndo, diag,
-                             measured_speed=controller == "backstepping-ndo-u")
-    if fam == "los-smc":                                            # the paper's comparison (reconstruction)
-        s = ca.vertcat(x, t)
-        x_G, smc = los_smc.los_smc_x_G(x, e, s, ca.vertcat(assumed_state_derivative(x), 1), f_q, g_q, gains)
-        diag.update(smc)
-        return x_G, ca.vertcat(0, 0), diag
-    return _baseline(fam, x, xc, e, z_d_dot, gains, diag)
+    inputs = LawInputs(x=x, xc=xc, t=t, e=e, z_d_dot=z_d_dot, f_q=f_q, g_q=g_q, gains=gains, use_ndo=use_ndo)
+    x_G, integrator_rates, terms = spec.build(inputs)
+    diag.update(terms)
+    return x_G, integrator_rates, diag
 
 
-def _backstepping(x, xc, t, e, z_d_dot, f_q, g_q, gains, use_ndo, diag, measured_speed=False):
-    """NDO + backstepping (eqs. 14, 16-26); arguments as computed in :func:`law`.
+def _backstepping(inputs: LawInputs, measured_speed=False):
+    """NDO + backstepping (eqs. 14, 16-26).
 
     ``measured_speed``: eq. 18b with the measured u (floored at U_FLOOR_FRAC U0) instead of U0, the
     ``backstepping-ndo-u`` study variant.
     """
+    x, xc, t, e, z_d_dot, f_q, g_q, gains, use_ndo = (inputs.x, inputs.xc, inputs.t, inputs.e, inputs.z_d_dot,
+                                                      inputs.f_q, inputs.g_q, inputs.gains, inputs.use_ndo)
     th, u, q = x[IX["theta"]], x[IX["u"]], x[IX["q"]]
     k1, k2, k3, L, U0 = (gains[i] for i in range(5))
     s = ca.vertcat(x, t)
@@ -169,29 +194,50 @@ def _backstepping(x, xc, t, e, z_d_dot, f_q, g_q, gains, use_ndo, diag, measured
     beta = q - q_d                                              # eq. 22a
     d_hat = ndo_estimate(xc[XC_F_HAT], q, L)                    # eq. 14
     x_G = (-k3 * beta - f_q + q_d_dot - alpha - use_ndo * d_hat) / g_q   # eq. 26
-    diag.update(theta_d=theta_d, theta_d_dot=theta_d_dot, alpha=alpha, beta=beta, q_d=q_d, q_d_dot=q_d_dot,
-                d_hat=d_hat)
-    return x_G, ca.vertcat(0, 0), diag
+    terms = dict(theta_d=theta_d, theta_d_dot=theta_d_dot, alpha=alpha, beta=beta, q_d=q_d, q_d_dot=q_d_dot,
+                 d_hat=d_hat)
+    return x_G, ca.vertcat(0, 0), terms
 
 
-def _baseline(fam, x, xc, e, z_d_dot, gains, diag):
-    """Baselines (reconstructions, see README): desired pitch, then a PID pitch loop on x_G."""
-    th, q = x[IX["theta"]], x[IX["q"]]
-    integrator = xc[XC_INTEGRATORS]
-    if fam == "los-pid":
-        Kp, Ki, Kd, lookahead, th_max = (gains[i] for i in range(5))
-        theta_d = ca.atan(e / lookahead)                            # vertical-plane line of sight
-        depth_int_rate = ca.SX(0)
-    else:                                                           # pid
-        Kz, Kzi, Kzd, Kp, Ki, Kd, th_max = (gains[i] for i in range(7))
-        e_dot = kinematics(x)[IX["z"]] - z_d_dot
-        theta_d = Kz * e + Kzi * integrator[0] + Kzd * e_dot        # depth loop -> desired pitch
-        depth_int_rate = e
+def _los_smc(inputs: LawInputs):
+    """The paper's comparison (reconstruction, :mod:`.los_smc`)."""
+    x, s = inputs.x, ca.vertcat(inputs.x, inputs.t)
+    x_G, smc = los_smc.los_smc_x_G(x, inputs.e, s, ca.vertcat(assumed_state_derivative(x), 1), inputs.f_q,
+                                   inputs.g_q, inputs.gains)
+    return x_G, ca.vertcat(0, 0), smc
+
+
+def _pitch_loop(inputs: LawInputs, theta_d, th_max, Kp, Ki, Kd, depth_int_rate):
+    """The baselines' pitch loop: theta_d clipped to +-th_max, then a PID on x_G."""
+    th, q = inputs.x[IX["theta"]], inputs.x[IX["q"]]
+    integrator = inputs.xc[XC_INTEGRATORS]
     theta_d = ca.fmin(ca.fmax(theta_d, -th_max), th_max)
     alpha = th - theta_d
     x_G = Kp * alpha + Ki * integrator[1] + Kd * q                  # pitch loop -> x_G (nose down for x_G > 0)
-    diag.update(theta_d=theta_d, alpha=alpha)
-    return x_G, ca.vertcat(depth_int_rate, alpha), diag
+    return x_G, ca.vertcat(depth_int_rate, alpha), dict(theta_d=theta_d, alpha=alpha)
+
+
+def _los_pid(inputs: LawInputs):
+    """LOS + PID baseline (reconstruction, see README): line-of-sight pitch, PID pitch loop."""
+    Kp, Ki, Kd, lookahead, th_max = (inputs.gains[i] for i in range(5))
+    theta_d = ca.atan(inputs.e / lookahead)                         # vertical-plane line of sight
+    return _pitch_loop(inputs, theta_d, th_max, Kp, Ki, Kd, ca.SX(0))
+
+
+def _pid(inputs: LawInputs):
+    """Cascaded PID baseline: depth loop -> desired pitch, PID pitch loop."""
+    Kz, Kzi, Kzd, Kp, Ki, Kd, th_max = (inputs.gains[i] for i in range(7))
+    e = inputs.e
+    e_dot = kinematics(inputs.x)[IX["z"]] - inputs.z_d_dot
+    theta_d = Kz * e + Kzi * inputs.xc[XC_INTEGRATORS][0] + Kzd * e_dot
+    return _pitch_loop(inputs, theta_d, th_max, Kp, Ki, Kd, e)
+
+
+def _rate_aware(inputs: LawInputs):
+    """Builder of ``backstepping-ndo-rate`` (:func:`rate_aware_law`)."""
+    x_G, terms = rate_aware_law(inputs.x, inputs.xc, inputs.t, inputs.e, inputs.z_d_dot, inputs.f_q, inputs.g_q,
+                                inputs.gains)
+    return x_G, ca.vertcat(0, 0), terms
 
 
 def rate_theta_d(e, z_d_dot, th, u, w, k1, theta_max, u_min):
@@ -250,3 +296,50 @@ def rate_aware_law(x, xc, t, e, z_d_dot, f_q, g_q, gains):
     x_G = (-k3 * beta - f_q + q_d_dot - alpha - d_hat) / g_q        # eq. 26
     return x_G, dict(theta_d=theta_d, theta_d_dot=theta_d_dot, alpha=alpha, beta=beta, q_d=q_d,
                      q_d_dot=q_d_dot, d_hat=d_hat)
+
+
+#: The NDO gain (eq. 14) of every law that carries the observer.
+_L = Gain("L", 5.0, "1/s")
+#: The paper's gains (Section 4); U0 is the vehicle file's operating speed in a run.
+_BACKSTEPPING = (Gain("k1", 3.0, "1/s"), Gain("k2", 7.5, "1/s"), Gain("k3", 0.15, "1/s"), _L,
+                 Gain("U0", 1.28, "m/s", vehicle_default="U0"))
+_PAPER_LAW = frozenset({"embed", "eq34", "paper-figures"})
+# Plot styles: the paper draws the proposed law blue, its comparison red.  The proposed law is drawn first,
+# wide and translucent, so the thinner lines of the others stay visible on top of it where they coincide
+# (its "without NDO" variant is dashed on top).
+LAWS.register(Law("backstepping-ndo", "backstepping + NDO (proposed)", "backstepping", _BACKSTEPPING, _backstepping,
+                  carries_ndo=True, uses_ndo=True, ndo_from_measurement=True, supports=_PAPER_LAW,
+                  style=dict(color="tab:blue", lw=2.6, alpha=0.55, zorder=2)))
+# The paper's "without NDO" case: the observer still runs (its state is recorded), d_hat is not fed back.
+LAWS.register(Law("backstepping", "backstepping without NDO", "backstepping", _BACKSTEPPING, _backstepping,
+                  carries_ndo=True, ndo_from_measurement=True, supports=_PAPER_LAW,
+                  style=dict(color="tab:red", lw=1.2, ls="--", zorder=5)))
+# Baselines: the tuning recorded by `auvdepth tune` (grid search on the constant 20 m case,
+# auvdepth.scripts.studies.design.tuning and the README); los-smc as in auvdepth.control.los_smc.
+LAWS.register(Law("los-smc", los_smc.LABEL, "los-smc",
+                  (Gain("lambda", 0.5, "1/s"), Gain("K", 1.0, "rad/s^2"), Gain("Phi", 1.0, "rad/s"),
+                   Gain("lookahead", 2.0, "m"), Gain("theta_max", 1.2, "rad")), _los_smc,
+                  supports=frozenset({"paper-figures"}), style=dict(color="tab:orange", lw=1.2, zorder=4)))
+LAWS.register(Law("los-pid", "LOS + PID (baseline, this project's reconstruction)", "los-pid",
+                  (Gain("Kp", 0.48, "m/rad"), Gain("Ki", 0.16, "m/(rad s)", zero_ok=True),
+                   Gain("Kd", 0.1, "m s/rad", zero_ok=True), Gain("lookahead", 2.0, "m"), Gain("theta_max", 1.2, "rad")),
+                  _los_pid, supports=frozenset({"paper-figures"}), style=dict(color="tab:green", lw=1.1, zorder=4)))
+LAWS.register(Law("pid", "cascaded PID (baseline)", "pid",
+                  (Gain("Kz", 0.5, "rad/m"), Gain("Kzi", 0.0, "rad/(m s)", zero_ok=True),
+                   Gain("Kzd", 0.5, "rad s/m", zero_ok=True), Gain("Kp", 0.12, "m/rad"),
+                   Gain("Ki", 0.04, "m/(rad s)", zero_ok=True), Gain("Kd", 0.05, "m s/rad", zero_ok=True),
+                   Gain("theta_max", 1.1, "rad")),
+                  _pid, supports=frozenset({"paper-figures"}), style=dict(color="tab:purple", lw=1.1, ls="-.", zorder=4)))
+# Study variants (not in the paper's figures); their names are their labels, as before.
+LAWS.register(Law("backstepping-ndo-u", "backstepping-ndo-u", "backstepping", _BACKSTEPPING,
+                  functools.partial(_backstepping, measured_speed=True), carries_ndo=True, uses_ndo=True,
+                  ndo_from_measurement=True, supports=frozenset({"eq34"})))
+# Designed for real shifters of 2-5 cm/s: `auvdepth design-gains --rate 0.02,0.05` (seed 1, commit a7d2d01; the
+# search starts from the prototype set of issue 10, gain_design.PROTOTYPE_GAINS). L and u_min are not designed.
+# The Monte Carlo subset of the cost changed with issue 15's per-run streams; rerun now, the local search
+# ends at a set of higher cost than these (docs/rate_aware_law.md, section 3).  L = 0 switches the NDO off.
+LAWS.register(Law(RATE_LAW, RATE_LAW, RATE_LAW,
+                  (Gain("k1", 0.4299, "1/s"), Gain("k2", 0.1154, "1/s"), Gain("k3", 2.961, "1/s"),
+                   Gain("L", 5.0, "1/s", zero_ok=True), Gain("theta_max", 0.5707, "rad"), Gain("u_min", 0.5, "m/s")),
+                  _rate_aware, carries_ndo=True, uses_ndo=True, supports=frozenset({"embed", "rate-lyapunov"}),
+                  style=dict(color="tab:orange", lw=1.6, zorder=5)))

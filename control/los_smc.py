@@ -24,10 +24,9 @@ from __future__ import annotations
 import casadi as ca
 
 from ..model.dynamics import IX
-from .gains import GAIN_NAMES as _FAMILY_GAINS
 
-#: Gain names in gain-vector order.
-GAIN_NAMES = _FAMILY_GAINS["los-smc"]
+#: Gain names in gain-vector order (the law's registration, auvdepth.control.laws, gives their defaults).
+GAIN_NAMES = ("lambda", "K", "Phi", "lookahead", "theta_max")
 LABEL = "LOS + SMC (a reconstruction of Tran et al. 2019)"
 
 

@@ -1,11 +1,10 @@
 """``auvdepth bench``: speed of the interpreted, generated-step, whole-run and batch paths, side by side."""
 
-from ...control.gains import CONTROLLERS
 from ...errors import InputError
 from ...model import load_vehicle
 from ..studies.speed.bench import run_bench, targets_met
 from ..studies.speed.simd_floor import run_floor
-from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
+from .common import EXIT_CODES, add_json, add_vehicle, controller_choices, emit_json, stage
 
 #: Keys of the JSON output every consumer may rely on.
 KEYS = ("interpreted_step_us", "generated_step_us", "whole_run_step_us", "whole_run_speedup",
@@ -27,7 +26,7 @@ def add_parser(sub):
     p.add_argument("--batch-runs", type=int, default=None, metavar="N",
                    help="runs of 300 s in the batch (default 1000, fewer if that would take over ~20 s)")
     p.add_argument("--threads", type=int, default=None, metavar="N", help="batch threads (default: all cores)")
-    p.add_argument("--controller", choices=CONTROLLERS, default="backstepping-ndo",
+    p.add_argument("--controller", choices=controller_choices(), default="backstepping-ndo",
                    help="controller to time (default backstepping-ndo)")
     p.add_argument("--cluster-workers", type=int, default=2, metavar="N",
                    help="also run the batch on a Dask LocalCluster of N workers (0: skip; skipped without dask)")

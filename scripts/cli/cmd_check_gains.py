@@ -11,10 +11,11 @@ from __future__ import annotations
 from ...control import lyapunov_rate
 from ...control.bounds import default_bounds, default_bounds_path, load_bounds
 from ...control.gain_conditions import analyse
+from ...control.registry import LAWS
 from ...errors import InputError
 from ...model import load_vehicle
 from ..studies.paper.lyapunov_run import DEFAULT_T_FROM, from_run
-from .common import add_json, add_vehicle, emit_json, parse_assignments
+from .common import add_json, add_vehicle, controller_choices, emit_json, parse_assignments
 
 
 def add_parser(sub):
@@ -27,7 +28,7 @@ def add_parser(sub):
         "(--from-run), which also checks eq. 37 at every sample. Exit codes: 0 success (all conditions hold, and "
         "with --from-run the eq. 37 bound holds along the run); 2 bad input; 1 a check failed (an eq. 34 condition, "
         "or the eq. 37 bound from t-from along the run, violated).")
-    p.add_argument("--controller", choices=("backstepping-ndo", "backstepping-ndo-rate"), default="backstepping-ndo",
+    p.add_argument("--controller", choices=("backstepping-ndo", *controller_choices("rate-lyapunov")), default="backstepping-ndo",
                    help="backstepping-ndo: eq. 34 (default); backstepping-ndo-rate: conditions R1-R3 of the "
                    "rate-aware law, its decay rate and the region of attraction under the rate limit "
                    "(docs/rate_aware_law.md)")
@@ -63,7 +64,7 @@ def add_parser(sub):
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     gains = parse_assignments(args.gains)
-    if args.controller == "backstepping-ndo-rate":
+    if "rate-lyapunov" in LAWS.get(args.controller).supports:
         return _run_rate_law(args, gains)
     if args.rate is not None:
         raise InputError("--rate applies only with --controller backstepping-ndo-rate")

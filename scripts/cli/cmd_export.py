@@ -1,12 +1,11 @@
 """``auvdepth export``: the controller alone as standalone C99 (with an optional C test)."""
 
 from ...codegen.embed import export_controller
-from ...control.gains import EMBEDDABLE
 from ...errors import InputError
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..studies.design.embed_vectors import record_test_vectors
-from .common import add_vehicle
+from .common import add_vehicle, controller_choices
 
 
 def add_parser(sub):
@@ -14,7 +13,7 @@ def add_parser(sub):
     p = sub.add_parser("export", help="write the depth controller as standalone C99 for a vehicle's computer")
     add_vehicle(p)
     p.add_argument("--out", metavar="DIR", required=True, help="folder to write into (created if missing)")
-    p.add_argument("--controller", choices=EMBEDDABLE, default=EMBEDDABLE[0],
+    p.add_argument("--controller", choices=controller_choices("embed"), default=controller_choices("embed")[0],
                    help="law to export (default %(default)s)")
     p.add_argument("--with-test", action="store_true",
                    help="also write a C test program and test vectors recorded from the Python/CasADi controller")

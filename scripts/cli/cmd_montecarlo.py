@@ -14,7 +14,7 @@ import shlex
 import sys
 
 from ...control import reference
-from ...control.gains import CONTROLLERS, uncertainty_scales
+from ...control.gains import uncertainty_scales
 from ...files import atomic_write_text, output_folder, staged_outputs
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
@@ -24,7 +24,7 @@ from ..studies.paper.plots import plot_montecarlo
 from ..studies.robustness.cluster import Progress, open_cluster
 from ..studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo
 from ..studies.robustness.montecarlo_records import write_runs_csv
-from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_cluster, add_json, add_vehicle, emit_json, parse_assignments
+from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_cluster, add_json, add_vehicle, controller_choices, emit_json, parse_assignments
 
 
 def add_parser(sub):
@@ -40,7 +40,7 @@ def add_parser(sub):
                    f"(default {d.seed})")
     p.add_argument("--scenario", default="composite",
                    help="constant | composite | uncertain | FILE.toml (default composite)")
-    p.add_argument("--controller", default="backstepping-ndo", choices=CONTROLLERS,
+    p.add_argument("--controller", default="backstepping-ndo", choices=controller_choices(),
                    help="controller under test (default backstepping-ndo; backstepping is the same law "
                    "without the NDO; backstepping-ndo-rate the rate-aware law; los-smc, los-pid and pid the baselines)")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",

@@ -1,9 +1,8 @@
 """``auvdepth regen``: build the generated closed-loop libraries and say what was built and why."""
 
 from ...codegen.regen import regen
-from ...control.gains import CONTROLLERS
 from ...model import load_vehicle
-from .common import add_json, add_vehicle, emit_json
+from .common import add_json, add_vehicle, controller_choices, emit_json
 
 
 def add_parser(sub):
@@ -11,8 +10,8 @@ def add_parser(sub):
     p = sub.add_parser("regen", help="generate and compile the closed-loop C libraries (only what changed)")
     add_vehicle(p)
     add_json(p)
-    p.add_argument("--controller", nargs="+", choices=CONTROLLERS, default=None, metavar="C",
-                   help=f"controllers to build (default all: {', '.join(CONTROLLERS)})")
+    p.add_argument("--controller", nargs="+", choices=controller_choices(), default=None, metavar="C",
+                   help=f"controllers to build (default all: {', '.join(controller_choices())})")
     p.add_argument("--substeps", type=int, default=1, metavar="N", help="RK4 sub-steps per control period (default 1)")
     p.add_argument("--force", action="store_true", help="recompile even if the cached library is valid")
     p.set_defaults(run=run)

@@ -29,7 +29,7 @@ from ..studies.paper.plots import plot_depth_response, plot_open_loop, plot_stat
 from ..studies.paper.scenarios import MODEL_ERROR
 from ..studies.robustness.montecarlo_records import read_run as read_montecarlo_run
 from ..studies.robustness.montecarlo_records import run_settings as montecarlo_run_settings
-from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_environment, add_json, add_vehicle, emit_json, settings_from_args
+from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_environment, add_json, add_vehicle, controller_help, emit_json, settings_from_args
 
 
 def add_parser(sub):
@@ -45,9 +45,7 @@ def add_parser(sub):
     p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
                    help="constant | composite | uncertain | FILE.toml")
     p.add_argument("--controller", default=d.controller,
-                   help="backstepping-ndo (default: the paper's law with the NDO) | backstepping (the same "
-                   "law without the NDO) | los-smc (LOS + SMC, a reconstruction of Tran et al. 2019) | los-pid | "
-                   "pid (the tuned baselines)")
+                   help=f"one of: {controller_help()} (default {d.controller})")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's; the "
                    "baselines' tuned gains; U0 from the vehicle file)")

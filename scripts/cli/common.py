@@ -7,6 +7,7 @@ import math
 import sys
 
 from ...control.gains import uncertainty_scales
+from ...control.registry import LAWS
 from ...errors import InputError
 from ...model import STATE_NAMES
 from ..simulation.environment import load_environment
@@ -18,6 +19,17 @@ PRESET_UNCERTAINTY = {"uncertain": MODEL_ERROR}
 #: The exit codes, as every ``--help`` states them.
 EXIT_CODES = "Exit codes: 0 success; 2 bad input; 1 a check failed;"
 
+
+
+def controller_help(supporting: str | None = None) -> str:
+    """``--controller`` help: every registered law (or those supporting ``supporting``), with its label."""
+    laws = [law for law in LAWS if supporting is None or supporting in law.supports]
+    return " | ".join(law.name if law.label == law.name else f"{law.name} ({law.label})" for law in laws)
+
+
+def controller_choices(supporting: str | None = None) -> tuple[str, ...]:
+    """Names of the registered laws (or of those supporting ``supporting``), for ``choices=``."""
+    return LAWS.names(None if supporting is None else (lambda law: supporting in law.supports))
 
 def stage(command: str, message: str) -> None:
     """Progress on stderr (``auvdepth <command>: <message>...``), for work that takes seconds.

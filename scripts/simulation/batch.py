@@ -16,7 +16,7 @@ from ...codegen.batch_output import BatchOutput
 from ...codegen.env_library import compiled_env
 from ...codegen.library import capacity, compiled_step
 from ...control.closed_loop import N_Y
-from ...control.gains import GAIN_NAMES, family
+from ...control.registry import LAWS
 from ...errors import InputError, positive_int
 from ...model.dynamics import STATE_NAMES
 from ...model.parameters import Vehicle
@@ -173,7 +173,7 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
     unc, n = _per_run("unc", unc, 2, n)
     dist, n = _per_run("dist", dist, 2, n)
     s0 = base[0] if base is not None else settings
-    fam_names = GAIN_NAMES[family(s0.controller)]
+    fam_names = LAWS.get(s0.controller).gain_names
     if gains is not None and not (len(gains) and isinstance(gains[0], dict)):
         gains, n = _per_run("gains", gains, len(fam_names), n)
         gains = [dict(zip(fam_names, row.tolist())) for row in gains]

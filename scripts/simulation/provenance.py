@@ -15,7 +15,8 @@ import math
 import textwrap
 
 from ... import __version__
-from ...control.gains import GAIN_NAMES, family, run_gains
+from ...control.gains import run_gains
+from ...control.registry import LAWS
 from ...files import sha256_file
 from .settings import IDEAL_RATE, SimSettings, initial_counterweight
 
@@ -91,7 +92,7 @@ def resolved(vehicle, settings: SimSettings) -> dict:
         the vehicle's U0 included), ``shifter_speed_m_s`` (``inf`` recorded as
         None for the ideal actuator), ``x_m0_m``, ``x_m_travel_m``.
     """
-    names = GAIN_NAMES[family(settings.controller)]
+    names = LAWS.get(settings.controller).gain_names
     gains = run_gains(vehicle, settings.controller, settings.gains)
     rate = settings.x_m_rate_max if settings.x_m_rate_max is not None else vehicle["x_m_rate_max"]
     return {"gains": {n: float(g) for n, g in zip(names, gains)},

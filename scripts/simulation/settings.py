@@ -19,6 +19,7 @@ from ...control import closed_loop, laws
 from ...control.environment_loop import N_ENV_Y
 from ...control.gains import check_controller, gain_index, gain_vector, has_ndo, run_gains
 from ...control.reference import Reference
+from ...control.registry import LAWS
 from ...errors import InputError, finite_number, positive_int, positive_seconds
 from ...model.dynamics import STATE_NAMES
 from ...model.integrators import MAX_RK4_STEP
@@ -125,7 +126,7 @@ class SimSettings:
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"--{name.replace('_', '-')} must be a positive factor, got {v:g}")
         gains = gain_vector(self.controller, self.gains)             # names and values
-        if has_ndo(self.controller) and self.controller != "backstepping":   # laws with the NDO
+        if LAWS.get(self.controller).uses_ndo:              # laws that feed the NDO back
             L = gains[gain_index(self.controller, "L")]
             if L * self.dt >= 1.0:
                 raise InputError(f"the NDO gain L = {L:g} with a control period dt = {self.dt:g} s gives L dt = "

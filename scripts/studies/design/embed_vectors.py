@@ -7,7 +7,7 @@ import numpy as np
 from ....codegen.embed_vectors import CONFIG_OPTS, DIAG_NAMES, UNC_NAMES, TestVectors, gain_names
 from ....control import closed_loop, laws
 from ....control.environment_loop import LAW_Y
-from ....control.gains import EMBEDDABLE, check_controller
+from ....control.gains import check_controller, controllers
 from ....control.reference import PRESETS, Reference
 from ....errors import InputError, SimulationError, positive_seconds
 from ....model.dynamics import IX, STATE_NAMES
@@ -66,7 +66,7 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
     SimulationError
         If the run leaves the envelope before ``t_final``.
     """
-    check_controller(controller, EMBEDDABLE)
+    check_controller(controller, controllers("embed"))
     if not (positive_seconds(t_final, "--test-seconds") <= MAX_TEST_SECONDS):
         raise InputError(f"--test-seconds {t_final:g} is longer than {MAX_TEST_SECONDS:g} s (the vectors file "
                          f"holds about 400 bytes a step); a shorter run tests the same code")

@@ -8,6 +8,7 @@ import pathlib
 
 import numpy as np
 
+from ....control.registry import LAWS
 from ....files import atomic_write_text, publish_folder
 from ...simulation.metrics import compute_metrics
 from ...simulation.provenance import run_record
@@ -18,7 +19,7 @@ from .claims import evaluate_claims
 from .plots import plot_depth_response, plot_state_response
 from .report import _source_name as source_name
 from .report import results_dict, results_markdown
-from .scenarios import CONTROLLER_LABELS, Outcome, run_list, scenarios
+from .scenarios import Outcome, run_list, scenarios
 from .shifter_study import SERIES_PNG, SPEED_PNG, plot_series, plot_speed_study, run_study, study_dict, study_markdown
 
 
@@ -122,7 +123,7 @@ def make_figures(out, outcomes, vehicle) -> list[pathlib.Path]:
     for sc in dict.fromkeys(o.run.scenario for o in outcomes):
         group = [o for o in outcomes if o.run.scenario is sc]
         results = [o.result for o in group]
-        labels = [CONTROLLER_LABELS.get(o.run.controller, o.run.controller) for o in group]
+        labels = [LAWS.get(o.run.controller).label for o in group]
         if sc.figs is None:
             continue
         cond = sc.condition()

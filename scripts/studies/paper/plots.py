@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ....control.closed_loop import FAIL_CODES  # noqa: E402
+from ....control.registry import LAWS  # noqa: E402
 from ....files import atomic_writer  # noqa: E402
 
 _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", True),
@@ -22,15 +23,6 @@ _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", Tru
 
 # --------------------------------------------------------------------------- paper-figure layouts
 
-#: Line style per controller (the paper draws the proposed law blue, its comparison red).  The proposed
-#: law is drawn first, wide and translucent, so the thinner lines of the others stay visible on top of it
-#: where they coincide (its "without NDO" variant is dashed on top).
-CONTROLLER_STYLES = {"backstepping-ndo": dict(color="tab:blue", lw=2.6, alpha=0.55, zorder=2),
-                     "backstepping": dict(color="tab:red", lw=1.2, ls="--", zorder=5),
-                     "los-smc": dict(color="tab:orange", lw=1.2, zorder=4),
-                     "los-pid": dict(color="tab:green", lw=1.1, zorder=4),
-                     "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=4),
-                     "backstepping-ndo-rate": dict(color="tab:orange", lw=1.6, zorder=5)}
 #: Styles of further runs with the same controller (``auvdepth plot`` overlays).
 EXTRA_STYLES = (dict(color="tab:brown", lw=1.2, ls="--", zorder=6), dict(color="tab:olive", lw=1.1, ls=":", zorder=6),
                 dict(color="tab:cyan", lw=1.1, ls="-.", zorder=6), dict(color="tab:pink", lw=1.1, zorder=6),
@@ -39,6 +31,11 @@ EXTRA_STYLES = (dict(color="tab:brown", lw=1.2, ls="--", zorder=6), dict(color="
 PITCH_BOUND_DEG = 70.0
 #: Most points drawn per line (longer runs are thinned for drawing only).
 MAX_POINTS = 4000
+
+
+def controller_style(controller: str) -> dict:
+    """Line style of a controller: its law's (:attr:`auvdepth.control.registry.Law.style`), a copy."""
+    return dict(LAWS.get(controller).style)
 
 
 def _save(fig, path, title, rect=None):
@@ -59,7 +56,7 @@ def _style(result, results=()):
     same = [r for r in results if r.settings.controller == result.settings.controller]
     k = next((i for i, r in enumerate(same) if r is result), 0)
     if k == 0:
-        return dict(CONTROLLER_STYLES.get(result.settings.controller, {}))
+        return controller_style(result.settings.controller)
     return dict(EXTRA_STYLES[(k - 1) % len(EXTRA_STYLES)])
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ....control import reference as reference_mod
 from ....control.gains import DEFAULT_GAINS, RATE_LAW, uncertainty_scales
+from ....control.registry import LAWS
 from ....model.parameters import default_vehicle_path
 from ...simulation.metrics import METRIC_NAMES
 from ...simulation.settings import SimSettings
@@ -20,7 +21,7 @@ from .claims import (
     TRACK_RMS_M,
     _fmt,
 )
-from .scenarios import COMPARISON, CONTROLLER_LABELS, MODEL_ERROR, PITCH_TORQUE_NM, SHALLOW_DEPTH_M
+from .scenarios import COMPARISON, MODEL_ERROR, PITCH_TORQUE_NM, SHALLOW_DEPTH_M
 
 #: Metric columns of the results table: (key, header).
 TABLE_COLUMNS = (("settling_time_s", "settling [s]"), ("overshoot_m", "overshoot [m]"),
@@ -76,7 +77,7 @@ def results_dict(vehicle, outcomes, claims, quick=False) -> dict:
     for o in outcomes:
         s = o.run.settings
         runs.append({"id": o.run.id, "scenario": o.run.scenario.key, "paper": o.run.scenario.paper,
-                     "controller": o.run.controller, "condition": o.run.scenario.condition(o.run.controller),
+                     "controller": o.run.controller, "condition": o.run.scenario.condition(o.run.controller, vehicle),
                      "settings": {k: getattr(s, k) for k in ("controller", "dt", "t_final", "substeps",
                                                               "fq_scale", "gq_scale", "pitch_torque",
                                                               "ideal_actuator", "x_m_rate_max")},
@@ -124,7 +125,7 @@ def results_markdown(vehicle, outcomes, claims, quick=False, studies=None) -> st
     str
     """
     sections = (_choices_section(vehicle, outcomes, quick), _extra_tolerances_section(), _figures_section(outcomes),
-                _metrics_section(outcomes), _claims_section(claims), _studies_section(studies or {}))
+                _metrics_section(vehicle, outcomes), _claims_section(claims), _studies_section(studies or {}))
     return "\n".join(line for section in sections for line in section)
 
 
@@ -201,7 +202,7 @@ def _figures_section(outcomes) -> list:
     return lines
 
 
-def _metrics_section(outcomes) -> list:
+def _metrics_section(vehicle, outcomes) -> list:
     """The metrics table of every run."""
     lines = []
     lines += ["", "## Metrics of every run", ""]
@@ -210,7 +211,7 @@ def _metrics_section(outcomes) -> list:
     lines.append("|---" * (5 + len(TABLE_COLUMNS)) + "|")
     for o in outcomes:
         m = o.metrics
-        lines.append(_row([o.run.id, o.run.scenario.paper, o.run.controller, o.run.scenario.condition(o.run.controller)]
+        lines.append(_row([o.run.id, o.run.scenario.paper, o.run.controller, o.run.scenario.condition(o.run.controller, vehicle)]
                       + [_fmt(m[k], digits=4) for k, _ in TABLE_COLUMNS] + [m["failure"] or "-"]))
     return lines
 
@@ -244,7 +245,7 @@ def _claims_section(claims) -> list:
 def _extra_tolerances_section() -> list:
     """The comparison controller and the tolerances of issue 12's claims (lines of Markdown)."""
     ce = claims_extra
-    return [f"- The comparison controller of the \"faster\" claim is {COMPARISON} ({CONTROLLER_LABELS[COMPARISON]}); "
+    return [f"- The comparison controller of the \"faster\" claim is {COMPARISON} ({LAWS.get(COMPARISON).label}); "
             f"the other baselines are extra rows.",
             "- Further tolerances (`auvdepth.scripts.studies.paper.claims_extra`, fixed in advance): tracking runs converge "
             f"within {ce.CONVERGENCE_MAX_S:g} s at the start and after each reference kink; |steady-state e| < "

@@ -32,22 +32,19 @@ from __future__ import annotations
 
 import dataclasses
 
-from ....control import los_smc
 from ....control import reference as reference_mod
-from ....control.gains import CONTROLLERS, STUDY_VARIANTS, family, uncertainty_scales
+from ....control.environment_loop import reads_model_error
+from ....control.gains import controllers, uncertainty_scales
+from ....model import load_vehicle
+from ....model.parameters import Vehicle
 from ...simulation.settings import SimSettings
 
 #: Controllers of every figure: the proposed law with and without the NDO, then the baselines.
-FIGURE_CONTROLLERS = tuple(c for c in CONTROLLERS if c not in STUDY_VARIANTS)
+FIGURE_CONTROLLERS = controllers("paper-figures")
 BASELINES = ("los-smc", "los-pid", "pid")
 #: The paper's comparison controller (Tran et al. 2019), reconstructed: the "faster" claim is scored against it.
 COMPARISON = "los-smc"
 PROPOSED = ("backstepping-ndo", "backstepping")
-CONTROLLER_LABELS = {"backstepping-ndo": "backstepping + NDO (proposed)",
-                     "backstepping": "backstepping without NDO",
-                     "los-smc": los_smc.LABEL,
-                     "los-pid": "LOS + PID (baseline, this project's reconstruction)",
-                     "pid": "cascaded PID (baseline)"}
 
 #: Model error of Fig. 9-10: the controller's f_q x (1 + F), g_q x (1 - F).
 MODEL_ERROR = 0.35
@@ -112,14 +109,17 @@ class Scenario:
         """True with a model error or an unmodelled torque."""
         return (self.fq_scale, self.gq_scale) != (1.0, 1.0) or self.pitch_torque != 0.0
 
-    def condition(self, controller: str | None = None) -> str:
+    def condition(self, controller: str | None = None, vehicle: Vehicle | None = None) -> str:
         """Model error / disturbance, as text.
 
         Parameters
         ----------
         controller : str, optional
-            With a baseline, the model error is marked as unused (the baselines
-            do not use f_q, g_q).
+            With a law that does not read the model error (its command and next state do not
+            depend on the f_q, g_q scales, by AD: the PID baselines), the model error is marked
+            as unused.
+        vehicle : Vehicle, optional
+            The controller's model the dependence is derived on (default: the packaged vehicle).
 
         Returns
         -------
@@ -127,7 +127,7 @@ class Scenario:
         """
         parts = []
         if (self.fq_scale, self.gq_scale) != (1.0, 1.0):
-            unused = controller is not None and family(controller) != "backstepping"
+            unused = controller is not None and not reads_model_error(vehicle or load_vehicle(), controller)
             parts.append(f"controller's f_q x {self.fq_scale:g}, g_q x {self.gq_scale:g}"
                          + (" (not used by this law)" if unused else ""))
         if self.pitch_torque:

@@ -28,7 +28,7 @@ from ...simulation.batch import run_batch
 from ...simulation.metrics import compute_metrics, rate_limited_fraction
 from ...simulation.settings import SimSettings
 from .claims import TRACK_RMS_M, _fmt, _verdict
-from .plots import CONTROLLER_STYLES, _save, plt
+from .plots import _save, controller_style, plt
 
 #: Shifter speeds of the study, m/s (log-spaced, 0.01-0.5; 0.5 is the vehicle file's).
 SPEEDS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5)
@@ -118,7 +118,7 @@ def plot_speed_study(study: ShifterStudy, path) -> pathlib.Path:
                 pts = [(r["rate_m_s"], r[metric]) for r in study.rows if r["scenario"] == key and
                        r["controller"] == c and r[metric] is not None and not r["failure"]]
                 if pts:
-                    style = dict(CONTROLLER_STYLES.get(c, {}), marker="o", ms=4)
+                    style = dict(controller_style(c), marker="o", ms=4)
                     ax.plot(*zip(*pts), label=c, **style)
             ax.set_xscale("log")
             ax.set_yscale("log")
@@ -138,7 +138,7 @@ def plot_series(study: ShifterStudy, vehicle, path) -> pathlib.Path:
     """Depth, depth error and counterweight at :data:`REAL_SPEED`, the paper's law against the rate-aware one."""
     fig, axes = plt.subplots(3, 1, figsize=(12, 9), sharex=True)
     for c, res in study.series.items():
-        style = dict(CONTROLLER_STYLES.get(c, {}))
+        style = controller_style(c)
         axes[0].plot(res.t, res.col("z"), label=c, **style)
         axes[1].plot(res.t, res.col("e"), label=c, **style)
         axes[2].plot(res.t, 1000 * res.col("x_m"), label=c, **style)

@@ -32,7 +32,8 @@ import pathlib
 import numpy as np
 
 from ....control import reference
-from ....control.gains import CONTROLLERS, GAIN_NAMES, family, uncertainty_scales
+from ....control.gains import uncertainty_scales
+from ....control.registry import LAWS
 from ....errors import AuvdepthError, InputError
 from ....files import read_toml
 from ...simulation.settings import SimSettings
@@ -41,7 +42,7 @@ from .plants import MAX_RUNS, MonteCarloSpec
 #: Axes that are not gains (gains are axes by their names, see :data:`GAIN_AXES`).
 SETTING_AXES = ("controller", "x_m_rate_max", "uncertainty", "pitch_torque", "buoyancy_offset")
 #: Every gain name of every controller family.
-GAIN_AXES = tuple(sorted({g for names in GAIN_NAMES.values() for g in names}))
+GAIN_AXES = tuple(sorted({g for law in LAWS for g in law.gain_names}))
 AXES = SETTING_AXES + GAIN_AXES
 #: Most runs of one sweep.
 MAX_SWEEP_RUNS = 10_000_000
@@ -158,8 +159,8 @@ def _number(v, what, path, integer=False):
 
 def _axis_value(name, v, what, path):
     if name == "controller":
-        if v not in CONTROLLERS:
-            raise InputError(f"{path}: {what} = {v!r} is not a controller; choose from {', '.join(CONTROLLERS)}")
+        if not isinstance(v, str) or v not in LAWS:
+            raise InputError(f"{path}: {what} = {v!r} is not a controller; choose from {', '.join(LAWS.names())}")
         return v
     return _number(v, what, path)
 
@@ -168,7 +169,7 @@ def _grid_values(name, v, path):
     """A grid axis: a list of values, a table {start, stop, num[, log]} of evenly spaced numbers, or "all" controllers."""
     what = f"grid.{name}"
     if name == "controller" and v == "all":
-        return CONTROLLERS
+        return LAWS.names()
     if isinstance(v, dict):
         _unknown(what, v, ("start", "stop", "num", "log"), path)
         for k in ("start", "stop", "num"):
@@ -225,7 +226,7 @@ def with_axes(settings: SimSettings, values: dict) -> SimSettings:
     change = {}
     if "controller" in values:
         change["controller"] = values["controller"]
-    fam = GAIN_NAMES[family(change.get("controller", settings.controller))]
+    fam = LAWS.get(change.get("controller", settings.controller)).gain_names
     gains = {k: float(v) for k, v in values.items() if k in GAIN_AXES and k in fam}
     if gains:
         change["gains"] = {**settings.gains, **gains}
@@ -249,9 +250,9 @@ def _check_axes(spec_fields, path):
     for name in (*grid, *sample, *base):
         if name in GAIN_AXES:
             for c in controllers:
-                if name not in GAIN_NAMES[family(c)]:
+                if name not in LAWS.get(c).gain_names:
                     raise InputError(f"{path}: '{name}' is not a gain of {c} (its gains: "
-                                     f"{', '.join(GAIN_NAMES[family(c)])}); sweep it for one family at a time")
+                                     f"{', '.join(LAWS.get(c).gain_names)}); sweep it for one family at a time")
     sampled_corners = [dict(zip(sample, corner)) for corner in itertools.product(*sample.values())] or [{}]
     for combo in itertools.product(*grid.values()):
         cell = {**base, **dict(zip(grid, combo))}
