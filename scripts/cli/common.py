@@ -24,7 +24,7 @@ EXIT_CODES = "Exit codes: 0 success; 2 bad input; 1 a check failed;"
 def controller_help(supporting: str | None = None) -> str:
     """``--controller`` help: every registered law (or those supporting ``supporting``), with its label."""
     laws = [law for law in LAWS if supporting is None or supporting in law.supports]
-    return " | ".join(law.name if law.label == law.name else f"{law.name} ({law.label})" for law in laws)
+    return "; ".join(law.name if law.label == law.name else f"{law.name}: {law.label}" for law in laws)
 
 
 def controller_choices(supporting: str | None = None) -> tuple[str, ...]:
