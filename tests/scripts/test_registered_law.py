@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 from auvdepth.codegen import library
 from auvdepth.control import laws
-from auvdepth.control.closed_loop import OUTPUT_NAMES
 from auvdepth.control.environment_loop import reads_model_error, states_read
 from auvdepth.control.reference import constant
 from auvdepth.control.registry import LAWS, Gain, Law, Registry
