@@ -64,8 +64,8 @@ def has_ndo(controller: str) -> bool:
 
 
 def zero_ok(controller: str, gain: str) -> bool:
-    """True if ``gain`` of ``controller`` may be 0 (a term switched off)."""
-    return LAWS.get(controller).gain(gain).zero_ok
+    """True if ``gain`` of ``controller`` may be 0 (a term switched off); False for a name that is not its gain."""
+    return any(g.name == gain and g.zero_ok for g in LAWS.get(controller).gains)
 
 
 def uncertainty_scales(uncertainty: float) -> tuple[float, float]:
