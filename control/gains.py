@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import InputError
 from .laws import RATE_LAW, U_FLOOR_FRAC
-from .registry import LAWS, MAX_GAIN, MIN_GAIN, Law
+from .registry import LAWS, MAX_GAIN, MIN_GAIN, N_GAINS
 
 __all__ = ["CONTROLLERS", "DEFAULT_GAINS", "EMBEDDABLE", "GAIN_NAMES", "MAX_GAIN", "MIN_GAIN", "N_GAINS", "RATE_LAW",
            "STUDY_VARIANTS", "U_FLOOR_FRAC", "check_controller", "controllers", "gain_index", "gain_vector",
@@ -28,8 +28,6 @@ STUDY_VARIANTS = LAWS.names(lambda law: "paper-figures" not in law.supports)
 _FIRST_OF_FAMILY = {law.family: law for law in reversed(tuple(LAWS))}
 GAIN_NAMES = {fam: _FIRST_OF_FAMILY[fam].gain_names for fam in dict.fromkeys(law.family for law in LAWS)}
 DEFAULT_GAINS = {fam: _FIRST_OF_FAMILY[fam].defaults for fam in GAIN_NAMES}
-#: Slots of the runtime gain vector (the longest law, pid, uses 7; the rest are 0).
-N_GAINS = 8
 #: Controllers the standalone C99 export supports (the backstepping family).
 EMBEDDABLE = LAWS.names(lambda law: "embed" in law.supports)
 
@@ -51,11 +49,6 @@ def check_controller(controller: str, allowed=None) -> str:
     if controller not in allowed:
         raise InputError(f"unknown controller '{controller}'; choose one of {', '.join(allowed)}")
     return controller
-
-
-def law_of(controller: str) -> Law:
-    """The registered law called ``controller`` (an unknown name raises :class:`InputError`)."""
-    return LAWS.get(controller)
 
 
 def has_ndo(controller: str) -> bool:

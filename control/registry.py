@@ -27,6 +27,8 @@ T = TypeVar("T")
 #: NaN there while the run's law gave inf); below 1e-6 a gain does nothing in a run of any length.
 #: Runs accept any finite gain: their law outputs are checked (failure code 5).
 MIN_GAIN, MAX_GAIN = 1e-6, 1e6
+#: Slots of the runtime gain vector (the longest built-in law, pid, uses 7): a law has at most this many gains.
+N_GAINS = 8
 
 
 class Registry(Generic[T]):
@@ -134,6 +136,8 @@ class Law:
             raise ValueError(f"law {self.name}: unknown supports {sorted(unknown)}; known: {', '.join(SUPPORTS)}")
         if self.uses_ndo and not self.carries_ndo:
             raise ValueError(f"law {self.name}: uses_ndo needs carries_ndo")
+        if len(self.gains) > N_GAINS:
+            raise ValueError(f"law {self.name}: {len(self.gains)} gains, the gain vector has {N_GAINS} slots")
         if self.carries_ndo and "L" not in self.gain_names:
             raise ValueError(f"law {self.name}: carries_ndo needs a gain named L")
 
