@@ -45,12 +45,12 @@ import casadi
 from ..errors import BuildError
 
 __all__ = [
-    "BuildSpec",
     "BuildResult",
+    "BuildSpec",
+    "build",
     "build_root",
     "cache_key",
     "generate",
-    "build",
     "validate",
 ]
 
@@ -176,7 +176,7 @@ def _candidate_roots() -> tuple[list[pathlib.Path], bool]:
         return [pathlib.Path(explicit).expanduser()], True
     cache_home = os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache"
     repo = [_REPO_BUILD_DIR] if _SOURCE_CHECKOUT else []          # an installed copy never uses site-packages
-    return repo + [pathlib.Path(cache_home).expanduser() / "auvdepth"], False
+    return [*repo, pathlib.Path(cache_home).expanduser() / "auvdepth"], False
 
 
 def build_root() -> pathlib.Path:
@@ -237,7 +237,7 @@ def _compiler() -> tuple[str, str]:
     return path, _compiler_version(path)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _compiler_version(path: str) -> str:
     try:
         proc = subprocess.run(
@@ -445,7 +445,7 @@ def _write_manifest(spec, folder, key, so, sources, cc_path, cc_version) -> None
         "sources": [p.name for p in sources],
         "library": so.name,
         "library_sha256": _sha256_file(so),
-        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(),
+        "created": datetime.datetime.now(datetime.UTC).isoformat(),
         "extra_key": spec.extra_key,
     }
     with open(folder / _MANIFEST, "w") as handle:            # a short write raises (never a partial manifest)
@@ -469,7 +469,7 @@ def _discard(folder: pathlib.Path) -> None:
 
 def _lock_folder(folder: pathlib.Path):
     """Hold an exclusive lock on ``folder/.lock`` while building in it (see :func:`_clean_stale`)."""
-    handle = open(folder / _LOCK, "w")
+    handle = open(folder / _LOCK, "w")          # noqa: SIM115 -- the caller holds the lock past this function
     fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     return handle
 

@@ -146,7 +146,7 @@ def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") 
     f = ca.Function(_STEP, [x, xc, t, ref, gains, unc, opts],
                     [x_m, xc_next, ca.vertcat(*[diag[n] for n in DIAG_NAMES])],
                     ["x", "xc", "t", "ref", "gains", "unc", "opts"], ["x_m", "xc_next", "diag"])
-    used = [n for n, dep in zip(closed_loop.OPT_NAMES, f.which_depends("opts", ["x_m", "xc_next", "diag"], 1, False))
+    used = [n for n, dep in zip(closed_loop.OPT_NAMES, f.which_depends("opts", ["x_m", "xc_next", "diag"], 1, False), strict=True)
             if dep]
     stray = [n for n in used if n not in CONFIG_OPTS]
     if stray:
@@ -221,9 +221,9 @@ def _fill(text: str, values: dict) -> str:
 def _defaults(vehicle: Vehicle, controller: str) -> dict:
     """Paper defaults for auvdepth_config_default: the run defaults of a simulation (nothing retyped)."""
     opts = closed_loop.options_vector(vehicle)
-    vals = dict(zip(gain_names(controller), run_gains(vehicle, controller)))
+    vals = dict(zip(gain_names(controller), run_gains(vehicle, controller), strict=False))
     vals.update({n: opts[closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
-    vals.update(zip(UNC_NAMES, closed_loop.NOMINAL_UNC))
+    vals.update(zip(UNC_NAMES, closed_loop.NOMINAL_UNC, strict=True))
     ref = PRESETS["constant"]()
     return {"fields": vals, "ref": ref.table(), "ref_name": ref.name}
 
@@ -236,7 +236,7 @@ def _config_declarations(controller: str) -> dict:
         ctype = "int   " if n == "use_ndo" else "double"
         fields.append(f"    {ctype} {n};{' ' * (14 - len(n))}/* {doc} [{unit}] */")
     state_defs = "\n".join(f"#define AUVDEPTH_IX_{n.upper():<6} {i}  /* {n} [{u}] */"
-                           for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
+                           for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)))
     diag_defs = "\n".join(f"#define AUVDEPTH_DIAG_{n.upper():<10} {i}  /* {_DIAG_DOC[n]} "
                           f"[{closed_loop.OUTPUT_UNITS[n]}] */" for i, n in enumerate(DIAG_NAMES))
     return {"CONFIG_FIELDS": "\n".join(fields), "STATE_DEFINES": state_defs, "DIAG_DEFINES": diag_defs}
@@ -289,7 +289,7 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
     p = vehicle.params
     width = max(len(n) for n in PARAM_NAMES)
     param_lines = "\n".join(f" *   {n:<{width}} = {_c_double(p[n])}" for n in PARAM_NAMES)
-    state_order = ", ".join(f"{i}:{n} [{u}]" for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS)))
+    state_order = ", ".join(f"{i}:{n} [{u}]" for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)))
     diag_names = ", ".join(f'"{n}"' for n in DIAG_NAMES)
     return {
         "VERSION": __version__,

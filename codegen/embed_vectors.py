@@ -119,7 +119,7 @@ def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -
     round-trip repr, which C's strtod reads back exactly.
     """
     path = pathlib.Path(path)
-    r = lambda v: repr(float(v))                                                 # noqa: E731
+    r = lambda v: repr(float(v))
     lines = [f"# auvdepth controller test vectors ({vec.controller}): {comment_safe(vec.note)}"]
     if vehicle is not None:
         lines.append(f"# vehicle: {comment_safe(vehicle.name)}; {comment_safe(pathlib.Path(vehicle.source).name)} sha256 "
@@ -160,7 +160,7 @@ def read_test_vectors(path) -> TestVectors:
     i = 2
     fields = config_fields(controller)
     nc, nr, nx, nd = len(fields), N_REF, len(STATE_NAMES), len(DIAG_NAMES)
-    config = dict(zip(fields, nums[i:i + nc])); i += nc
+    config = dict(zip(fields, nums[i:i + nc], strict=True)); i += nc
     ref = nums[i:i + nr]; i += nr
     x_m0, x0, F_hat0 = nums[i], nums[i + 1:i + 1 + nx], nums[i + 1 + nx]; i += nx + 2
     rows = nums[i:].reshape(n, 1 + nx + 1 + nd)

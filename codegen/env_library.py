@@ -51,7 +51,7 @@ N_SENV = _o
 RING_STEPS = 1024
 #: The environment library's flags: those of the paper-setting step, and no FMA contraction
 #: anywhere, so the generator and the sensors do the IEEE operations of their Python twin.
-ENV_CFLAGS = CFLAGS + ("-ffp-contract=off",)
+ENV_CFLAGS = (*CFLAGS, "-ffp-contract=off")
 
 _DBL, _I64, _I32, _PTR = ctypes.c_double, ctypes.c_int64, ctypes.c_int32, ctypes.c_void_p
 _N_IN = len(ENV_INPUT_KEYS)
@@ -115,7 +115,7 @@ class EnvStep:
         self.uniform = bind(lib, "auv_env_uniform", _DBL, [ctypes.c_uint64] * 4)
         out = np.zeros(len(ENV_SIZE_NAMES), dtype=np.int64)
         sizes(out.ctypes.data)
-        self.sizes = dict(zip(ENV_SIZE_NAMES, out.tolist()))
+        self.sizes = dict(zip(ENV_SIZE_NAMES, out.tolist(), strict=True))
 
     def _arrays(self, inputs: dict) -> list:
         return input_arrays(inputs, ENV_INPUT_KEYS, self._in_sizes(), "the environment loop")
@@ -159,7 +159,7 @@ class EnvStep:
         absmax, sumsq, n_stat = np.empty((n_runs, nx + ny)), np.empty((n_runs, nx + ny)), np.empty(n_runs, np.int64)
         n_written, n_done = np.empty(n_runs, np.int64), np.empty(n_runs, np.int64)
         fail_code, fail_time = np.empty(n_runs, np.int32), np.empty(n_runs)
-        ptr = lambda a: None if a is None else a.ctypes.data                                  # noqa: E731
+        ptr = lambda a: None if a is None else a.ctypes.data
         job = _EnvBatch(n_runs=n_runs, inputs=(_PTR * _N_IN)(*(a.ctypes.data for a in stacked)),
                         stride=(_I64 * _N_IN)(*strides), t0=0.0, n_steps=n_steps, decimate=decimate, capacity=cap,
                         x_out=ptr(x), y_out=ptr(y), x_final=ptr(x_final), absmax=ptr(absmax), sumsq=ptr(sumsq),

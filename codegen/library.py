@@ -162,13 +162,13 @@ class _Library:
         self.batch = bind(lib, "auv_batch", ctypes.c_int, [ctypes.POINTER(_BatchJob), ctypes.c_int])
         out = np.zeros(len(SIZE_NAMES), dtype=np.int64)
         sizes(out.ctypes.data)
-        self.sizes = dict(zip(SIZE_NAMES, out.tolist()))
+        self.sizes = dict(zip(SIZE_NAMES, out.tolist(), strict=True))
 
 
 #: Loaded and bound libraries by resolved path (argtypes are set once, here).
 _LIBRARIES: dict[str, _Library] = {}
 #: Compiled steps by cache key (the process cache of :func:`compiled_step`).
-_COMPILED: dict[str, "CompiledStep"] = {}
+_COMPILED: dict[str, CompiledStep] = {}
 
 
 def clear_cache() -> None:
@@ -209,7 +209,7 @@ def default_threads() -> int:
 def input_arrays(inputs: dict, keys, sizes, what: str) -> list:
     """Each of ``inputs[key]`` as a contiguous float vector of its library's size (one :class:`InputError` if not)."""
     arrs = []
-    for key, size in zip(keys, sizes):
+    for key, size in zip(keys, sizes, strict=True):
         a = np.ascontiguousarray(inputs[key], dtype=float).ravel()
         if a.size != size:
             raise InputError(f"input '{key}' has {a.size} values; {what} needs {size}")
@@ -251,10 +251,10 @@ class CompiledStep:
         self._in_ptr = [a.ctypes.data for a in self._in]
         self._out_ptr = [a.ctypes.data for a in self._out]
 
-    def _with_result(self, build_result: BuildResult) -> "CompiledStep":
+    def _with_result(self, build_result: BuildResult) -> CompiledStep:
         return CompiledStep(build_result, self.controller, self.substeps, self._lib, self._spec)
 
-    def lanes(self, math: str = "libmvec", ablate=frozenset()) -> "simd_lanes.LaneLibrary":
+    def lanes(self, math: str = "libmvec", ablate=frozenset()) -> simd_lanes.LaneLibrary:
         """The lane library of this step (:func:`auvdepth.codegen.simd.lane_library`; built or reused)."""
         return simd_lanes.lane_library(self._spec.functions[0], self._spec.extra_key, math=math, ablate=ablate)
 
@@ -348,7 +348,7 @@ class CompiledStep:
         and ``xc``.
         """
         n_steps, decimate = _check_counts(n_steps, decimate)
-        arrs = dict(zip(INPUT_KEYS, self._inputs(inputs)))
+        arrs = dict(zip(INPUT_KEYS, self._inputs(inputs), strict=True))
         cap = capacity(n_steps, decimate)
         if out is None:
             t, x, xc, y = (np.empty(cap), np.empty((cap, self.sizes["x"])), np.empty((cap, self.sizes["xc"])),
@@ -370,7 +370,7 @@ class CompiledStep:
 
     def batch(self, inputs, n_steps: int, decimate: int = 1, n_threads: int | None = None,
               series: bool = True, stats_from: float = 0.0, t0: float = 0.0, simd: bool | None = None,
-              isa: str | None = None, math: str = "libmvec") -> "BatchOutput":
+              isa: str | None = None, math: str = "libmvec") -> BatchOutput:
         """Many independent runs in one call, spread over threads.
 
         Parameters
@@ -457,7 +457,7 @@ class CompiledStep:
 
     def _stack(self, inputs):
         """Contiguous per-input arrays and strides (0 = shared) for the C batch."""
-        sizes = dict(zip(INPUT_KEYS, self._in_sizes()))
+        sizes = dict(zip(INPUT_KEYS, self._in_sizes(), strict=True))
         if isinstance(inputs, dict):
             n_runs, cols = None, {}
             for key in INPUT_KEYS:

@@ -48,9 +48,19 @@ from .compilation import BuildResult, BuildSpec, build
 from .loading import bind, load
 from .sources import THREADS_HEADER, package_source
 
-__all__ = ["MATH_MODES", "ISAS", "DEFAULT_LANES", "emit_lane_step", "lane_spec", "flop_count", "ISA_NAMES",
-           "LaneLibrary", "lane_library", "lane_isa",
-           "simd_supported"]
+__all__ = [
+    "DEFAULT_LANES",
+    "ISAS",
+    "ISA_NAMES",
+    "MATH_MODES",
+    "LaneLibrary",
+    "emit_lane_step",
+    "flop_count",
+    "lane_isa",
+    "lane_library",
+    "lane_spec",
+    "simd_supported",
+]
 
 #: Transcendental implementations of the lane step (see the module docstring).
 MATH_MODES = ("libmvec", "exact")
@@ -303,7 +313,7 @@ def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = 
     """
     if f.n_out() != 3 or f.numel_in(2) != 1:
         raise InputError(f"{f.name()}: the lane driver expects (x, xc, t, ...) -> (x_next, xc_next, y)")
-    sizes = lambda n, get: "{" + ", ".join(str(get(i)) for i in range(n)) + "}"   # noqa: E731
+    sizes = lambda n, get: "{" + ", ".join(str(get(i)) for i in range(n)) + "}"
     tests = {isa: test for isa, _, test in ISAS}
     preamble = [f"/* preamble written by auvdepth.codegen.simd for {f.name()} */",
                 f"#define AUV_NIN {f.n_in()}", f"#define AUV_NOUT {f.n_out()}",
@@ -328,7 +338,7 @@ ISA_NAMES = ("baseline", "avx2", "avx512")
 _P, _D, _I64 = ctypes.c_void_p, ctypes.c_double, ctypes.c_int64
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def lane_isa() -> str:
     """The instruction set the lane libraries choose on this CPU (from /proc/cpuinfo).
 
@@ -453,7 +463,7 @@ class LaneLibrary:
         ptrs = (ctypes.c_void_p * len(inputs))(*(a.ctypes.data for a in inputs))
         stride = np.asarray(strides, dtype=np.int64)
         level = -1 if isa is None else ISA_NAMES.index(isa)
-        ptr = lambda a: None if a is None else a.ctypes.data                      # noqa: E731
+        ptr = lambda a: None if a is None else a.ctypes.data
         used = self._batch(n_runs, ptrs, stride.ctypes.data, float(t0), n_steps, decimate, capacity, n_threads,
                            *(ptr(out[k]) for k in ("x_out", "y_out", "x_final", "absmax", "sumsq", "n_stat")),
                            float(stats_from),

@@ -14,5 +14,17 @@ from .gains import CONTROLLERS, DEFAULT_GAINS
 from .reference import PRESETS, Reference, load_reference
 from .registry import LAWS, Gain, Law, Registry
 
-__all__ = ["FAIL_CODES", "OUTPUT_NAMES", "closed_loop_step", "CONTROLLERS", "DEFAULT_GAINS", "PRESETS",
-           "Reference", "load_reference", "LAWS", "Gain", "Law", "Registry"]
+__all__ = [
+    "CONTROLLERS",
+    "DEFAULT_GAINS",
+    "FAIL_CODES",
+    "LAWS",
+    "OUTPUT_NAMES",
+    "PRESETS",
+    "Gain",
+    "Law",
+    "Reference",
+    "Registry",
+    "closed_loop_step",
+    "load_reference",
+]

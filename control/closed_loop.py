@@ -54,7 +54,7 @@ DEFAULT_G_Q_MIN_FRAC = 0.1
 #: ``unc`` of an exact controller model: (fq_scale, gq_scale).
 NOMINAL_UNC = (1.0, 1.0)
 #: Diagnostic outputs ``y`` (after the law's, the actuator's and the failure code).
-OUTPUT_NAMES = laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "x_m", "x_G", "saturated", "d", "fail")
+OUTPUT_NAMES = (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_cmd", "x_m", "x_G", "saturated", "d", "fail")
 OUTPUT_UNITS = {"z_d": "m", "z_d_dot": "m/s", "e": "m", "theta_d": "rad", "theta_d_dot": "rad/s", "alpha": "rad", "beta": "rad/s",
                 "q_d": "rad/s", "q_d_dot": "rad/s^2", "f_q": "rad/s^2", "g_q": "1/(m s^2)",
                 "d_hat": "rad/s^2", "guard": "-", "x_G_cmd": "m", "x_m_cmd": "m", "x_m": "m", "x_G": "m",
@@ -210,11 +210,11 @@ def _step_cached(vehicle_json, controller, substeps):
     x_m, xc_next, diag = controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom)
     plant = plant_ode_parametric()
     u = ca.vertcat(x_m, _opt(opts, "n_prop"))
-    f = lambda s: plant(s, u, p, dist)                                           # noqa: E731
+    f = lambda s: plant(s, u, p, dist)
     x_next = rk4(f, x, _opt(opts, "dt"), substeps)
     # True d as the controller sees it: q_dot of the 6-DOF plant minus its model (eq. 12).
     d = f(x)[IX["q"]] - diag["f_q"] - diag["g_q"] * diag["x_G"]
-    command = ca.vertcat(*[diag[n] for n in laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd")])
+    command = ca.vertcat(*[diag[n] for n in (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_cmd")])
     diag.update(d=d, fail=failure_code(x_next, opts, command, x))
     y = ca.vertcat(*[diag[n] for n in OUTPUT_NAMES])
     # Common subexpressions once (the RK4 stages, the law and d share many): about

@@ -47,15 +47,15 @@ from .reference import reference_expressions
 CHANNELS = ("z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 N_CH = len(CHANNELS)
 #: Outputs of env_ctrl's ``ylaw``: the law's diagnostics and the command's.
-LAW_Y = laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "saturated")
+LAW_Y = (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_cmd", "saturated")
 #: Diagnostics ``y`` of an environment run (the names of closed_loop.OUTPUT_NAMES first, fail last).
-ENV_OUTPUT_NAMES = (closed_loop.OUTPUT_NAMES[:-1]
-                    + ("e_meas", "x_m_ctrl", "v_m", "n", "current_north", "current_east", "current_down")
-                    + tuple(f"{c}_meas" for c in CHANNELS) + ("fail",))
+ENV_OUTPUT_NAMES = (*closed_loop.OUTPUT_NAMES[:-1],
+                    "e_meas", "x_m_ctrl", "v_m", "n", "current_north", "current_east", "current_down",
+                    *(f"{c}_meas" for c in CHANNELS), "fail")
 ENV_OUTPUT_UNITS = dict(closed_loop.OUTPUT_UNITS, e_meas="m", x_m_ctrl="m", v_m="m/s", n="rev/s",
                         current_north="m/s", current_east="m/s", current_down="m/s",
                         **{f"{c}_meas": u for c, u in zip(CHANNELS, ("m", "rad", "rad", "rad", "m/s", "m/s", "m/s",
-                                                                    "rad/s", "rad/s", "rad/s"))})
+                                                                    "rad/s", "rad/s", "rad/s"), strict=True)})
 N_ENV_Y = len(ENV_OUTPUT_NAMES)
 #: Actuator state ``a``: shifter position (m), shifter speed (m/s), propeller speed (rev/s).
 ACTUATOR_NAMES = ("x_m", "v_m", "n")
@@ -143,7 +143,7 @@ def _functions(vehicle_json, controller, substeps):
     shear = ca.vertcat(*[_eopt(eopts, k) for k in ("shear_north", "shear_east", "shear_down")])
     plant = plant_ode_current()
     u = ca.vertcat(x_m, n)
-    f = lambda s: plant(s, u, p, dist, V_c, shear)                                        # noqa: E731
+    f = lambda s: plant(s, u, p, dist, V_c, shear)
     x_next = rk4(f, x, _eopt(eopts, "h"), substeps)
     y = _outputs(x, x_next, t, ref, unc, opts, p_nom, f, ylaw_in, meas, cmd, (x_m, v_m, n), V_c, shear)
     x_next, a_next, y = ca.cse([x_next, ca.vertcat(x_m, v_m, n), y])

@@ -43,7 +43,7 @@ def default_eps():
 def _gains(gains) -> dict:
     """Backstepping gains by name, defaults filled in and validated."""
     vec = gain_vector("backstepping-ndo", dict(gains or {}))
-    out = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)])))
+    out = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)]), strict=True))
     bad = out_of_range(out)
     if bad:
         raise InputError(f"gain(s) {bad} outside the analysed range [{MIN_GAIN:g}, {MAX_GAIN:g}]: "
@@ -150,7 +150,7 @@ def _check_variant(variant):
 def _evaluate(g, eps, b, variant):
     forms, mu, _ = _condition_terms(g, [eps[k] for k in EPS_NAMES], b, variant)
     out = []
-    for name, (gain, coef, thr) in zip(condition_names(variant), forms):
+    for name, (gain, coef, thr) in zip(condition_names(variant), forms, strict=True):
         rho_term = coef * gain - thr
         rhs = thr / coef if coef > 0 else math.inf
         out.append(Condition(name, float(gain), float(rhs), float(gain - rhs), bool(rho_term > 0), float(rho_term)))
@@ -232,7 +232,7 @@ def optimise_eps(gains=None, bounds=None, variant: str = "printed", fixed=None) 
     cons = rho_terms - r
 
     nlp1 = ca.nlpsol("eps_phase1", "ipopt", {"x": z, "f": -r, "g": cons}, _IPOPT_OPTS)
-    sol1 = nlp1(x0=y0 + [0.0], lbx=lby + [-ca.inf], ubx=uby + [ca.inf], lbg=0, ubg=ca.inf)
+    sol1 = nlp1(x0=[*y0, 0.0], lbx=[*lby, -ca.inf], ubx=[*uby, ca.inf], lbg=0, ubg=ca.inf)
     st1 = nlp1.stats()
     z1 = np.array(sol1["x"]).ravel()
     best = float(np.min(np.array(ca.Function("rt", [y], [rho_terms])(z1[:-1])).ravel()))
@@ -243,7 +243,7 @@ def optimise_eps(gains=None, bounds=None, variant: str = "printed", fixed=None) 
     if float(mu_f(z1[:-1])) <= 0:                 # all Δ zero: μ = 0 for every ε, the bound is 0 anyway
         return EpsResult(eps1, bool(st1["success"]), st1["return_status"], True, best)
     nlp2 = ca.nlpsol("eps_phase2", "ipopt", {"x": z, "f": ca.log(mu) - ca.log(r), "g": cons}, _IPOPT_OPTS)
-    sol2 = nlp2(x0=list(z1[:-1]) + [best / 2], lbx=lby + [1e-9], ubx=uby + [ca.inf], lbg=0, ubg=ca.inf)
+    sol2 = nlp2(x0=[*list(z1[:-1]), best / 2], lbx=[*lby, 1e-09], ubx=[*uby, ca.inf], lbg=0, ubg=ca.inf)
     st2 = nlp2.stats()
     z2 = np.array(sol2["x"]).ravel()
     eps2 = {k: fixed.get(k, float(math.exp(z2[i]))) for i, k in enumerate(EPS_NAMES)}
@@ -389,7 +389,7 @@ def violated_conditions(controller: str, gain_overrides=None, vehicle=None) -> l
     if "eq34" not in LAWS.get(controller).supports:
         return []
     vec = gain_vector(controller, gain_overrides) if vehicle is None else run_gains(vehicle, controller, gain_overrides)
-    gains = dict(zip(GAIN_NAMES, vec))
+    gains = dict(zip(GAIN_NAMES, vec, strict=False))
     bad = out_of_range(gains)
     if bad:                        # eq. 34 cannot be evaluated there: reported as a failed condition
         name = f"gains in the analysed range [{MIN_GAIN:g}, {MAX_GAIN:g}] ({', '.join(bad)})"

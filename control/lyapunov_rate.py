@@ -337,7 +337,7 @@ def region_of_attraction(vehicle, gains: dict, gamma: float, rate: float, depth:
     binding = None
     if arg is not None:
         xm_fn = ca.Function("roa_xm", [y], [x_m, x_m_dot])
-        xm_v, xmd_v = (float(a) for a in xm_fn(arg))
+        xm_v, _xmd_v = (float(a) for a in xm_fn(arg))
         binding = "travel" if abs(xm_v - mid) >= half * (1 - 1e-4) else "rate"
     inside = (Vs > 0) & (Vs <= c)
     fstep = ca.Function("roa_step", [y], [V])
@@ -346,7 +346,7 @@ def region_of_attraction(vehicle, gains: dict, gamma: float, rate: float, depth:
         m = (lo + hi) / 2
         lo, hi = (m, hi) if float(fstep([m, 0, 0, 0])) <= c else (lo, m)
     return {"rate": rate, "depth": depth, "gamma": gamma, "c": c, "c_sampled": c_s, "c_optimised": c_o,
-            "binding": binding, "argmin": dict(zip(("e", "theta", "q", "d_tilde"), arg.tolist())) if arg is not None
+            "binding": binding, "argmin": dict(zip(("e", "theta", "q", "d_tilde"), arg.tolist(), strict=True)) if arg is not None
             else None, "step_m": lo, "n_samples": n_samples, "n_inside": int(inside.sum()),
             "vdot_max": float(Vd[inside].max()) if inside.any() else None,
             "vdot_negative_fraction": float(np.mean(Vd[inside] < 0)) if inside.any() else None}
@@ -381,7 +381,7 @@ def check_rate_law(vehicle, gain_overrides: dict | None, rate: float, u_max: flo
     if not (math.isfinite(rate) and rate > 0):
         raise InputError(f"--rate must be a positive shifter speed in m/s, got {rate:g}")
     vec = gain_vector(RATE_LAW, dict(gain_overrides or {}))
-    gains = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)])))
+    gains = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)]), strict=True))
     rc = rate_conditions(gains, u_max)
     region = None
     if rc.ok:

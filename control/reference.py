@@ -227,9 +227,9 @@ def load_reference(path: str | pathlib.Path) -> Reference:
 def _extremum_candidates(ref: Reference, t_final: float) -> np.ndarray:
     """Times at which z_d can reach its extremes on [0, t_final] (see check_below_surface)."""
     starts = [r[0] for r in ref.rows if r[0] <= t_final]
-    ends = starts[1:] + [t_final]
+    ends = [*starts[1:], t_final]
     out = []
-    for (t0, _c0, _c1, c2, c3, c4), t1 in zip(ref.rows, ends):
+    for (t0, _c0, _c1, c2, c3, c4), t1 in zip(ref.rows, ends, strict=True):
         # the next piece starts at t1: approach it from below
         pts = [t0, np.nextafter(t1, t0) if t1 > t0 else t0, *np.linspace(t0, t1, 2000, endpoint=False)]
         if c2 != 0 and c3 != 0:

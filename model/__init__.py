@@ -16,6 +16,16 @@ from .parameters import (
                        parse_vehicle,
 )
 
-__all__ = ["PARAM_NAMES", "Vehicle", "default_vehicle_path", "load_vehicle", "parse_vehicle",
-           "DISTURBANCE_NAMES", "INPUT_NAMES", "STATE_NAMES", "STATE_UNITS", "plant_ode",
-           "plant_ode_parametric"]
+__all__ = [
+    "DISTURBANCE_NAMES",
+    "INPUT_NAMES",
+    "PARAM_NAMES",
+    "STATE_NAMES",
+    "STATE_UNITS",
+    "Vehicle",
+    "default_vehicle_path",
+    "load_vehicle",
+    "parse_vehicle",
+    "plant_ode",
+    "plant_ode_parametric",
+]

@@ -96,7 +96,7 @@ class Linearisation:
     def as_dict(self) -> dict:
         """JSON-ready form (complex numbers as re/im pairs)."""
         return {"speed": self.speed, "x_m_trim": self.x_m_trim, "n_trim": self.n_trim,
-                "x_trim": dict(zip(STATE_NAMES, self.x_trim.tolist())),
+                "x_trim": dict(zip(STATE_NAMES, self.x_trim.tolist(), strict=True)),
                 "modes": [{"name": m.name, "re": m.eigenvalue.real, "im": m.eigenvalue.imag,
                            "unstable": m.unstable, "period_s": m.period_s,
                            "eigenvector": {k: {"magnitude": a, "phase_deg": ph} for k, (a, ph) in
@@ -153,4 +153,4 @@ def linearise(vehicle: Vehicle, speed: float | None = None) -> Linearisation:
     return Linearisation(tr.speed, x0, tr.x_m, tr.n, A, B.ravel(), tuple(modes))
 
 
-__all__ = ["Mode", "Linearisation", "linearise"]
+__all__ = ["Linearisation", "Mode", "linearise"]

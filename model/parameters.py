@@ -104,14 +104,14 @@ class Vehicle:
             propeller thrust and torque at ``n0``.
         """
         p = self.params
-        out = dict(zip(("m", "W"), mechanisms.mass_and_weight(p)))
-        out.update(zip(("x_G", "y_G", "z_G"), mechanisms.centre_of_gravity(p, x_m)))
-        out.update(zip(("B", "x_B", "y_B", "z_B", "V_var"), mechanisms.buoyancy(p, p["x_p"])))
+        out = dict(zip(("m", "W"), mechanisms.mass_and_weight(p), strict=True))
+        out.update(zip(("x_G", "y_G", "z_G"), mechanisms.centre_of_gravity(p, x_m), strict=True))
+        out.update(zip(("B", "x_B", "y_B", "z_B", "V_var"), mechanisms.buoyancy(p, p["x_p"]), strict=True))
         thrust, torque = mechanisms.propeller(p, p["n0"])
         out["X_prop_n0"], out["K_prop_n0"] = thrust, torque
         return {k: float(v) for k, v in out.items()}
 
-    def replace(self, **changes: float) -> "Vehicle":
+    def replace(self, **changes: float) -> Vehicle:
         """Return a copy with some parameters changed (validated again).
 
         Parameters

@@ -176,4 +176,4 @@ def pitch_range(vehicle: Vehicle, speed: float | None = None) -> dict:
             "residual": max(r1, r2)}
 
 
-__all__ = ["LevelTrim", "level_trim", "steady_pitch", "pitch_range"]
+__all__ = ["LevelTrim", "level_trim", "pitch_range", "steady_pitch"]

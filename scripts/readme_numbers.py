@@ -46,7 +46,7 @@ def command_json(args, ok_codes=(0,)) -> dict:
     """
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        code = cli_main(list(args) + ["--json"])
+        code = cli_main([*list(args), "--json"])
     if code not in ok_codes:
         raise RuntimeError(f"auvdepth {' '.join(args)} exited with {code}")
     return json.loads(buf.getvalue())

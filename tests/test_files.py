@@ -24,10 +24,9 @@ def test_a_new_set_replaces_the_old_one_whole(tmp_path):
 def test_a_failing_run_leaves_the_old_set(tmp_path):
     out = tmp_path / "set"
     _write_set(out, ["a.txt"], "old")
-    with pytest.raises(RuntimeError):
-        with publish_folder(out, owned=lambda n: n.endswith(".txt")) as tmp:
-            (tmp / "a.txt").write_text("half")
-            raise RuntimeError("interrupted")
+    with pytest.raises(RuntimeError), publish_folder(out, owned=lambda n: n.endswith(".txt")) as tmp:
+        (tmp / "a.txt").write_text("half")
+        raise RuntimeError("interrupted")
     assert {p.name: p.read_text() for p in out.iterdir()} == {"a.txt": "old"}
     assert [p.name for p in tmp_path.iterdir()] == ["set"]
 
@@ -48,7 +47,7 @@ def test_concurrent_publishers_leave_one_whole_set(tmp_path):
     def publish(k):
         try:
             _write_set(out, [f"{k}.txt", "common.txt"], str(k))
-        except Exception as err:                # noqa: BLE001 -- collected and checked below
+        except Exception as err:
             errors.append(err)
     threads = [threading.Thread(target=publish, args=(k,)) for k in range(6)]
     for t in threads:

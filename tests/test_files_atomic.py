@@ -29,9 +29,8 @@ class _FailingHalfway:
 def test_a_write_failing_halfway_leaves_no_file(tmp_path):
     path = tmp_path / "run.csv"
     data = np.arange(3000.0).reshape(-1, 3)
-    with pytest.raises(OutputError) as err:
-        with atomic_writer(path) as handle:
-            np.savetxt(_FailingHalfway(handle, 5000), data, delimiter=",", fmt="%.10g")
+    with pytest.raises(OutputError) as err, atomic_writer(path) as handle:
+        np.savetxt(_FailingHalfway(handle, 5000), data, delimiter=",", fmt="%.10g")
     assert "No space left" in str(err.value) and str(path) in str(err.value)
     assert list(tmp_path.iterdir()) == []                     # nothing under the final name, no temporary
 
@@ -54,12 +53,11 @@ def test_a_folder_in_the_way_is_one_output_error(tmp_path):
 
 def test_a_set_is_published_whole_or_not_at_all(tmp_path):
     out = tmp_path / "figs"
-    with pytest.raises(OutputError):
-        with staged_outputs(out) as stage:
-            (stage / "a.png").write_text("a")
-            with atomic_writer(stage / "b.png") as handle:
-                handle.write("b")
-                raise OSError(errno.ENOSPC, "No space left on device")
+    with pytest.raises(OutputError), staged_outputs(out) as stage:
+        (stage / "a.png").write_text("a")
+        with atomic_writer(stage / "b.png") as handle:
+            handle.write("b")
+            raise OSError(errno.ENOSPC, "No space left on device")
     assert not out.exists() and list(tmp_path.iterdir()) == []
     with staged_outputs(out) as stage:
         (stage / "a.png").write_text("a")

@@ -33,7 +33,7 @@ def run(args):
     records = [rec for _, rec in loaded]
     labels = [label(rec, [o for o in records if o is not rec]) for rec in records]
     if len(set(labels)) < len(labels):              # identical settings: tell the lines apart by file
-        labels = [f"{lab} ({pathlib.Path(p).stem})" for lab, p in zip(labels, args.runs)]
+        labels = [f"{lab} ({pathlib.Path(p).stem})" for lab, p in zip(labels, args.runs, strict=True)]
     first = pathlib.Path(args.runs[0])
     if args.out is None:
         out = first.with_name(first.stem + ("" if len(results) == 1 else "_overlay") + ".png")

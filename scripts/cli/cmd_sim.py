@@ -217,7 +217,7 @@ def _open_loop(args, vehicle):
         t, X, U, out / "open_loop.png",
         title=f"open loop: propeller at n0 = {n0:g} rev/s, counterweight stepped to {step:g} m at "
               f"t = {DEMO_STEP_TIME_S:g} s")
-    final = {n: float(v) for n, v in zip(STATE_NAMES, X[-1])}
+    final = {n: float(v) for n, v in zip(STATE_NAMES, X[-1], strict=True)}
     if args.json:
         emit_json({"open_loop": True, "t_final_s": t_final, "final_state": final, "timeseries_csv": str(csv),
                    "figure_png": str(png) if png else None})

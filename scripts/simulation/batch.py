@@ -176,7 +176,7 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
     fam_names = LAWS.get(s0.controller).gain_names
     if gains is not None and not (len(gains) and isinstance(gains[0], dict)):
         gains, n = _per_run("gains", gains, len(fam_names), n)
-        gains = [dict(zip(fam_names, row.tolist())) for row in gains]
+        gains = [dict(zip(fam_names, row.tolist(), strict=True)) for row in gains]
     elif gains is not None:
         if n is not None and len(gains) != n:
             raise InputError(f"gains has {len(gains)} runs, other per-run inputs {n}")
@@ -198,7 +198,7 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         if x0 is not None:
             change["x0"] = tuple(x0[i].tolist())
         if p is not None:
-            change["plant_params"] = dict(zip(PARAM_NAMES, p[i].tolist()))
+            change["plant_params"] = dict(zip(PARAM_NAMES, p[i].tolist(), strict=True))
         if gains is not None:
             change["gains"] = dict(s.gains, **gains[i])
         if unc is not None:

@@ -66,7 +66,7 @@ def _timing(env, h, s: SimSettings, gains):
     n_ctrl = whole_steps(env.control["period_s"], h, "[control] period_s")
     sample = [whole_steps(1.0 / getattr(env, g)["rate_hz"], h, f"[{g}] 1 / rate_hz") for g in GROUPS]
     delay = [whole_steps(getattr(env, g)["delay_s"], h, f"[{g}] delay_s", zero_ok=True) for g in GROUPS]
-    for g, n, every in zip(GROUPS, delay, sample):
+    for g, n, every in zip(GROUPS, delay, sample, strict=True):
         if n_ctrl + n + every > RING_STEPS:
             raise InputError(f"[{g}]: control period + delay_s + 1 / rate_hz = {(n_ctrl + n + every) * h:g} s is more "
                              f"than {RING_STEPS} plant steps of {h:g} s; use a shorter delay, a faster sensor or a "

@@ -76,7 +76,7 @@ class Environment:
     source: str = ""
     """The file it was read from."""
 
-    def replace(self, section: str, **values) -> "Environment":
+    def replace(self, section: str, **values) -> Environment:
         """A copy with some keys of one section changed (validated like a file)."""
         if section not in SCHEMA:
             raise InputError(f"unknown environment section '{section}'{_suggest(section, SCHEMA)}")

@@ -58,7 +58,7 @@ class FullColumns:
             v = np.asarray(cols[n])
             self._cols[n].append(v > 0.5 if n in ("saturated", "guard") else np.array(v, dtype=float))
 
-    def finish(self) -> "FullColumns":
+    def finish(self) -> FullColumns:
         """Join the chunks; return self."""
         self.t = np.concatenate(self._t) if self._t else np.zeros(0)
         self._joined = {n: np.concatenate(v) if v else np.zeros(0) for n, v in self._cols.items()}

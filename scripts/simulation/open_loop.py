@@ -50,7 +50,7 @@ def simulate_open_loop(vehicle, u_of_t, t_final: float, dt: float = 0.01, x0=Non
     t_final, dt = positive_seconds(t_final, "--t-final"), positive_seconds(dt, "--dt")
     if dt > MAX_RK4_STEP:
         raise InputError(f"--dt {dt:g} s is beyond the stable step of RK4 for this model (use dt <= {MAX_RK4_STEP:g} s)")
-    n = int(round(t_final / dt))
+    n = round(t_final / dt)
     if not 1 <= n <= MAX_OPEN_LOOP_STEPS:
         raise InputError(f"--t-final {t_final:g} s at --dt {dt:g} s is {n} steps; use 1 to {MAX_OPEN_LOOP_STEPS} steps")
     t = np.arange(n + 1) * dt
@@ -75,7 +75,7 @@ def write_open_loop_csv(path, t, X, U) -> None:
     t, X, U : numpy.ndarray
         As returned by :func:`simulate_open_loop` (the last input is repeated on the final row).
     """
-    header = (["t [s]"] + [f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS)] + ["x_m [m]", "n [rev/s]"])
+    header = (["t [s]"] + [f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS, strict=True)] + ["x_m [m]", "n [rev/s]"])
     atomic_savetxt(path, np.column_stack([t, X, np.vstack([U, U[-1]])]), header=",".join(header))
 
 

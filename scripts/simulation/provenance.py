@@ -95,7 +95,7 @@ def resolved(vehicle, settings: SimSettings) -> dict:
     names = LAWS.get(settings.controller).gain_names
     gains = run_gains(vehicle, settings.controller, settings.gains)
     rate = settings.x_m_rate_max if settings.x_m_rate_max is not None else vehicle["x_m_rate_max"]
-    return {"gains": {n: float(g) for n, g in zip(names, gains)},
+    return {"gains": {n: float(g) for n, g in zip(names, gains, strict=False)},
             "shifter_speed_m_s": None if settings.ideal_actuator else float(rate),
             "ideal_actuator_rate_m_s": IDEAL_RATE if settings.ideal_actuator else None,
             "x_m0_m": initial_counterweight(vehicle, settings.x_m0),

@@ -16,8 +16,8 @@ from .settings import SimSettings
 
 def csv_columns(output_names=OUTPUT_NAMES) -> tuple:
     """Column names of a run's CSV (name and unit), in order: t, the states, the diagnostics."""
-    return (("t [s]",) + tuple(f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS))
-            + tuple(f"{n} [{OUTPUT_UNITS.get(n) or ENV_OUTPUT_UNITS[n]}]" for n in output_names))
+    return ("t [s]", *(f"{n} [{u}]" for n, u in zip(STATE_NAMES, STATE_UNITS, strict=True)),
+            *(f"{n} [{OUTPUT_UNITS.get(n) or ENV_OUTPUT_UNITS[n]}]" for n in output_names))
 
 
 @dataclasses.dataclass
@@ -88,7 +88,7 @@ class SimResult:
         if not self.fail_code:
             return None
         last = self.x[-1]
-        state = ", ".join(f"{n}={v:.4g}" for n, v in zip(STATE_NAMES, last))
+        state = ", ".join(f"{n}={v:.4g}" for n, v in zip(STATE_NAMES, last, strict=True))
         return (f"simulation stopped at t = {self.fail_time:.2f} s: {FAIL_CODES.get(self.fail_code, '?')} "
                 f"(state after the step: {state})")
 

@@ -142,13 +142,13 @@ class SimSettings:
         if self.x0 is not None:
             if len(self.x0) != len(STATE_NAMES):
                 raise InputError(f"initial state needs 12 values ({', '.join(STATE_NAMES)}), got {len(self.x0)}")
-            for name, v in zip(STATE_NAMES, self.x0):
+            for name, v in zip(STATE_NAMES, self.x0, strict=True):
                 finite_number(v, f"--x0 {name}")
 
     @property
     def n_steps(self) -> int:
         """Number of control periods."""
-        return int(round(self.t_final / self.dt))
+        return round(self.t_final / self.dt)
 
     def check_storage(self) -> None:
         """Refuse a single run whose stored time series would exceed :data:`MAX_STORED_BYTES`."""

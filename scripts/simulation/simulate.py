@@ -134,7 +134,7 @@ def _simulate_generated(vehicle: Vehicle, ref: Reference, s: SimSettings) -> Sim
                 keep = np.nonzero((k0 + np.arange(len(t))) % s.decimate == 0)[0]
                 if out.fail_code and (not len(keep) or keep[-1] != len(t) - 1):
                     keep = np.append(keep, len(t) - 1)     # the failing state's row is always kept
-                for a, part in zip(whole, (t, x, out.xc, y)):
+                for a, part in zip(whole, (t, x, out.xc, y), strict=True):
                     a[rows:rows + len(keep)] = part[keep]
                 rows += len(keep)
             else:
@@ -176,7 +176,7 @@ def _simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> S
             if stopped():
                 break
             t = k * s.dt
-            x_next, xc_next, y = step.call([x, xc, ca.DM(t)] + fixed)
+            x_next, xc_next, y = step.call([x, xc, ca.DM(t), *fixed])
             code = float(y[FAIL_INDEX])
             if s.decimate > 1:
                 rows.append((t, x, y))

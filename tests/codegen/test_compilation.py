@@ -118,7 +118,7 @@ def test_two_processes_building_at_once_both_succeed(root):
     time.sleep(1.0)  # let both import casadi, then release them together
     go.touch()
     outs = [p.communicate(timeout=120) for p in procs]
-    for p, (out, err) in zip(procs, outs):
+    for p, (_out, err) in zip(procs, outs, strict=True):
         assert p.returncode == 0, err
     paths = {out.split()[1] for out, _ in outs}
     assert len(paths) == 1

@@ -67,7 +67,7 @@ def _reference_run(vehicle, controller):
 
 
 def test_c_controller_agrees_with_python_step_by_step(exported):
-    controller, out, exe, _ = exported
+    _controller, out, exe, _ = exported
     vec = embed_vectors.read_test_vectors(out / "auvdepth_test_vectors.txt")
     proc, max_rel = _run(exe, out / "auvdepth_test_vectors.txt")
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -115,7 +115,7 @@ def test_vectors_hold_the_closed_loop_run(exported, vehicle):
     np.testing.assert_array_equal(vec.ref, inp["ref"])
     assert vec.F_hat0 == inp["xc0"][0] != 0.0                     # a non-trivial NDO start
     assert vec.x_m0 == inp["xc0"][1] != 0.0
-    opts = dict(zip(closed_loop.OPT_NAMES, inp["opts"]))
+    opts = dict(zip(closed_loop.OPT_NAMES, inp["opts"], strict=True))
     assert [vec.config[n] for n in embed_vectors.CONFIG_OPTS] == [opts[n] for n in embed_vectors.CONFIG_OPTS]
     # Rate limit and travel limit both bind somewhere, and the law is free elsewhere.
     sat = vec.diag[:, embed_vectors.DIAG_NAMES.index("saturated")]
@@ -145,7 +145,7 @@ def test_exported_function_is_the_closed_loop_controller(vehicle):
 
 
 def test_exported_files_need_no_casadi_or_python(exported):
-    _, out, _, files = exported
+    _, _out, _, files = exported
     names = {f.path.name for f in files}
     assert {"auvdepth_controller.h", "auvdepth_controller.c", "auvdepth_ctrl.h", "auvdepth_ctrl.inc",
             "auvdepth_controller_test.c", "auvdepth_test_vectors.txt", "README.txt"} == names

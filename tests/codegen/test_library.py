@@ -101,7 +101,7 @@ def test_generated_step_matches_casadi_on_random_inputs(vehicle, controller):
         args = (x, xc, t, base["ref"], gains, unc, dist, p, base["opts"])
         expected = [np.array(v).ravel() for v in f(*args)]
         got = cs.step(*args)
-        for e, g in zip(expected, got):
+        for e, g in zip(expected, got, strict=True):
             assert_allclose(g, e, rtol=RTOL, atol=ATOL)
 
 
@@ -195,7 +195,7 @@ def test_batch_equals_runs_one_by_one_and_counts_the_diverging_run(vehicle):
 def test_batch_threads_gains_and_summaries(vehicle):
     s = SimSettings(controller="pid", t_final=15.0)
     fam = gains.GAIN_NAMES["pid"]
-    runs = [dict(zip(fam, (0.12 * f, 0.002, 0.2, 0.12, 0.02, 0.1, 0.8))) for f in (0.5, 1.0, 2.0)]
+    runs = [dict(zip(fam, (0.12 * f, 0.002, 0.2, 0.12, 0.02, 0.1, 0.8), strict=False)) for f in (0.5, 1.0, 2.0)]
     one = run_batch(vehicle, constant(10.0), s, gains=runs, n_threads=1, stats_from=2.0, simd=False)
     two = run_batch(vehicle, constant(10.0), s, gains=np.array([list(g.values()) for g in runs]),
                     n_threads=3, stats_from=2.0, simd=False)

@@ -19,7 +19,7 @@ def test_c_and_python_draw_the_same_bits(env_lib):
     cases = [(0, 0, 0), (1, 0, 3), (2**40 + 7, 999, 13), (12345, 2**31, 10)]
     for seed, run, stream in cases:
         key = noise.stream_key(seed, run, stream)
-        for counter in list(range(300)) + [2**33 + 5]:
+        for counter in [*list(range(300)), 2 ** 33 + 5]:
             assert env_lib.normal(seed, run, stream, counter) == noise.normal(key, counter)
             assert env_lib.uniform(seed, run, stream, counter) == noise.uniform(key, counter)
 

@@ -44,7 +44,7 @@ def samples(vehicle):
     f = ly.lyapunov_function(vehicle).map(n)
     out = f(x.T, t[None, :], d_tilde[None, :], d[None, :], d_dot[None, :], gains.T,
             np.tile(ref.table()[:, None], (1, n)))
-    res = {k: np.array(v).ravel() for k, v in zip(f.name_out(), out)}
+    res = {k: np.array(v).ravel() for k, v in zip(f.name_out(), out, strict=True)}
 
     # The paper's quantities, eqs. 16-22, typed here.
     z, th, phi = x[:, IX["z"]], x[:, IX["theta"]], x[:, IX["phi"]]

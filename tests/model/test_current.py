@@ -23,7 +23,7 @@ def _integrate(f, x0, u, p, V, shear, T=40.0, h=0.01):
     xs = ca.SX.sym("x", 12)
     step = ca.Function("s", [xs], [rk4(lambda s: f(s, u, p, np.zeros(2), V, shear), xs, h)])
     x, out = ca.DM(x0), [np.array(x0)]
-    for _ in range(int(round(T / h))):
+    for _ in range(round(T / h)):
         x = step(x)
         out.append(np.array(x).ravel())
     return np.array(out)

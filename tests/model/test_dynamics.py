@@ -38,7 +38,7 @@ def test_neutral_buoyancy_at_rest_stays_at_rest(no_roll_offset):
     xm = _x_m_balanced(v)
     xdot = np.array(plant_ode(v)(np.zeros(12), [xm, 0.0])).ravel()
     assert_allclose(xdot, 0.0, atol=1e-12)
-    t, X, _ = simulate_open_loop(v, lambda t: np.column_stack([np.full_like(t, xm), 0 * t]), 60.0, 0.05)
+    _t, X, _ = simulate_open_loop(v, lambda t: np.column_stack([np.full_like(t, xm), 0 * t]), 60.0, 0.05)
     assert np.max(np.abs(X[-1])) < 1e-9
 
 
@@ -65,7 +65,7 @@ def test_steady_speed_matches_thrust_balance(vehicle):
     n = v["n0"]
     X_prop, _ = mechanisms.propeller(v.params, n)
     u_pred = math.sqrt(X_prop / -v["X_uu"])
-    t, X, _ = simulate_open_loop(v, lambda t: np.column_stack([np.full_like(t, trim.x_m), np.full_like(t, n)]),
+    _t, X, _ = simulate_open_loop(v, lambda t: np.column_stack([np.full_like(t, trim.x_m), np.full_like(t, n)]),
                                  200.0, 0.05)
     assert abs(X[-1, IX["u"]] - u_pred) < 2e-3
     assert abs(u_pred - v["U0"]) < 1e-3            # the propeller is calibrated to U0 at n0

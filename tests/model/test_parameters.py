@@ -1,5 +1,6 @@
 """Vehicle-file loading and validation: each bad file gives one clear error naming key and file."""
 
+import contextlib
 import json
 import math
 import re
@@ -170,10 +171,8 @@ def test_mutated_files_load_or_raise_vehicle_error(mutations):
 @settings(max_examples=100, deadline=None)
 @given(st.text(max_size=300))
 def test_random_text_loads_or_raises_vehicle_error(text):
-    try:
+    with contextlib.suppress(VehicleError):
         parse_vehicle(text, "random.toml")
-    except VehicleError:
-        pass
 
 
 def test_counterweight_mass_edited_alone_names_the_total_mass(tmp_path):

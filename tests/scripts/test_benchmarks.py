@@ -69,7 +69,7 @@ def test_bench_generated_step(benchmark, compiled, inputs):
     def loop():
         x, xc = inputs["x0"], inputs["xc0"]
         for k in range(100):
-            x, xc, y = compiled.step(x, xc, k * SCENARIO.dt, *fixed)
+            x, xc, _y = compiled.step(x, xc, k * SCENARIO.dt, *fixed)
         return x
 
     x = benchmark(loop)

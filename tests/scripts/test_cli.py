@@ -1,6 +1,7 @@
 """The command line: bad input is one line on stderr and exit code 2; good input gives the documented JSON."""
 
 import json
+import pathlib
 import subprocess
 import sys
 
@@ -87,7 +88,7 @@ def test_sim_json_and_csv(tmp_path):
                                    "steady_state_error_m", "max_abs_pitch_deg", "max_abs_roll_deg",
                                    "saturation_time_s"}
     assert out["scenario"] == "constant" and out["dt_s"] == 0.01 and out["t_final_s"] == 30.0
-    lines = [ln for ln in open(out["timeseries_csv"]).read().splitlines() if not ln.startswith("#")]
+    lines = [ln for ln in pathlib.Path(out["timeseries_csv"]).read_text().splitlines() if not ln.startswith("#")]
     header = lines[0].split(",")
     assert header[0] == "t [s]" and header[3] == "z [m]" and "x_m [m]" in header and "d_hat [rad/s^2]" in header
     assert len(header) == 1 + len(STATE_NAMES) + len(OUTPUT_NAMES)
@@ -104,7 +105,7 @@ def test_open_loop_demo(tmp_path):
     out = json.loads(r.stdout)
     assert out["t_final_s"] == 60.0
     assert out["final_state"]["z"] > 5 and out["final_state"]["theta"] < -0.2   # counterweight forward: dives
-    png = open(out["figure_png"], "rb").read()
+    png = pathlib.Path(out["figure_png"]).read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 
 

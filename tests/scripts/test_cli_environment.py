@@ -32,7 +32,7 @@ def test_seeded_runs_repeat_differ_and_match_the_interpreted_path(tmp_path):
     assert a["metrics"]["rms_error_m"] != c["metrics"]["rms_error_m"]
     assert a["environment"] == "realistic" and a["seed"] == 1
     for k, v in a["metrics"].items():
-        assert v is None and i["metrics"][k] is None or abs(v - i["metrics"][k]) <= 1e-9 * max(1.0, abs(v)), k
+        assert (v is None and i["metrics"][k] is None) or abs(v - i["metrics"][k]) <= 1e-9 * max(1.0, abs(v)), k
     header = next(ln for ln in csv_a.decode().splitlines() if not ln.startswith("#"))
     assert "z_meas [m]" in header and "q_meas [rad/s]" in header
 

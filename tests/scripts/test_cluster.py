@@ -2,6 +2,7 @@
 
 import json
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -11,14 +12,14 @@ import pytest
 
 pytest.importorskip("distributed", reason="dask.distributed is not installed: pip install 'auvdepth[cluster]'")
 
-from auvdepth.control import reference as R  # noqa: E402
-from auvdepth.scripts.simulation.settings import SimSettings  # noqa: E402
-from auvdepth.scripts.studies.robustness import chunks as C  # noqa: E402
-from auvdepth.scripts.studies.robustness.cluster import LocalExecutor, open_cluster  # noqa: E402
-from auvdepth.scripts.studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo  # noqa: E402
-from auvdepth.scripts.studies.robustness.sweep import run_sweep  # noqa: E402
-from auvdepth.scripts.studies.robustness.sweep_spec import load_sweep  # noqa: E402
-from dask.distributed import LocalCluster  # noqa: E402
+from auvdepth.control import reference as R
+from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.studies.robustness import chunks as C
+from auvdepth.scripts.studies.robustness.cluster import LocalExecutor, open_cluster
+from auvdepth.scripts.studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo
+from auvdepth.scripts.studies.robustness.sweep import run_sweep
+from auvdepth.scripts.studies.robustness.sweep_spec import load_sweep
+from dask.distributed import LocalCluster
 
 pytestmark = pytest.mark.compiles
 
@@ -43,7 +44,7 @@ def mc(tmp_path, cluster):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     s = json.loads(r.stdout)
-    table = open(s.pop("runs_csv")).read()
+    table = pathlib.Path(s.pop("runs_csv")).read_text()
     for k in ("summary_json", "figure_png", "reproduce"):         # file paths (the folders differ)
         s.pop(k)
     return s, table
@@ -89,9 +90,8 @@ def test_an_existing_scheduler_by_address(vehicle):
     """--cluster tcp://HOST:PORT: connect to a running scheduler (here a LocalCluster started by the test)."""
     s, spec = SimSettings(t_final=65.0), MonteCarloSpec(n=40, seed=9)
     local = run_montecarlo(vehicle, R.constant(10.0), s, spec)
-    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=":0") as cluster:
-        with open_cluster(cluster.scheduler_address) as ex:
-            assert ex.choice.kind == "scheduler" and ex.n_threads is None
-            remote = run_montecarlo(vehicle, R.constant(10.0), s, spec, executor=ex)
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=":0") as cluster, open_cluster(cluster.scheduler_address) as ex:
+        assert ex.choice.kind == "scheduler" and ex.n_threads is None
+        remote = run_montecarlo(vehicle, R.constant(10.0), s, spec, executor=ex)
     assert C.format_rows(local["columns"], local["rows"]) == C.format_rows(remote["columns"], remote["rows"])
     assert local["summary"] == remote["summary"]

@@ -73,7 +73,7 @@ def test_results_md_numbers_are_the_json_numbers(figures_dir, results):
         line = next(l for l in md.splitlines() if l.startswith(f"| {run['id']} |"))
         cells = [c.strip() for c in line.strip("|").split("|")]
         heads = [h for _, h in report.TABLE_COLUMNS]
-        for (key, _), cell in zip(report.TABLE_COLUMNS, cells[4:4 + len(heads)]):
+        for (key, _), cell in zip(report.TABLE_COLUMNS, cells[4:4 + len(heads)], strict=True):
             v = run["metrics"][key]
             if v is None:
                 assert cell == "n/a"

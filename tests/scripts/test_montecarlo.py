@@ -1,6 +1,7 @@
 """Monte Carlo: reproducible from its seed, perturbs what it says, counts failures (issues 5, 6)."""
 
 import json
+import pathlib
 import subprocess
 import sys
 
@@ -36,7 +37,7 @@ def test_samples_reproducible_and_within_spread(vehicle):
     # the piston is re-trimmed: B = W for every perturbed plant whose piston stays in the cylinder
     inside = 0
     for row in P1[:40]:
-        p = dict(zip(PARAM_NAMES, row))
+        p = dict(zip(PARAM_NAMES, row, strict=True))
         B = mechanisms.buoyancy(p, p["x_p"])[0]
         W = mechanisms.mass_and_weight(p)[1]
         if 0 < p["x_p"] < p["l_c"]:
@@ -56,7 +57,7 @@ def test_montecarlo_reproducible_and_matches_single_run(vehicle):
     assert a["summary"] == b["summary"]
     # run 2 redone alone, interpreted: same RMS error after the transient
     P, dist, X0 = draw_samples(vehicle, spec)
-    one = SimSettings(t_final=80.0, x0=tuple(X0[2]), plant_params=dict(zip(PARAM_NAMES, P[2])),
+    one = SimSettings(t_final=80.0, x0=tuple(X0[2]), plant_params=dict(zip(PARAM_NAMES, P[2], strict=True)),
                       buoyancy_offset=float(dist[2, 1]))
     r = simulate(vehicle, R.constant(10.0), one, backend="interpreted")
     e = r.col("e")[r.t >= 60.0]
@@ -88,8 +89,8 @@ def test_cli_json_and_files(tmp_path):
     assert s["runs"] == 4 and s["spec"]["seed"] == 5
     assert set(s["rms_error_m"]) == {"p5", "p50", "p95", "max"}
     assert s["rms_error_m"]["p5"] <= s["rms_error_m"]["p50"] <= s["rms_error_m"]["p95"] <= s["rms_error_m"]["max"]
-    assert json.loads(open(s["summary_json"]).read())["runs"] == 4
-    assert open(s["figure_png"], "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+    assert json.loads(pathlib.Path(s["summary_json"]).read_text())["runs"] == 4
+    assert pathlib.Path(s["figure_png"]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     bad = subprocess.run([sys.executable, "-m", "auvdepth", "montecarlo", "-n", "0", "--out", str(tmp_path)],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1

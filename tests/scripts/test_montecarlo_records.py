@@ -3,6 +3,7 @@
 import csv
 import json
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -56,7 +57,7 @@ def test_table_rerun_alone_and_failures_exit_1(failing_study, capsys):
     assert one["verdict"] == "failed" and abs(one["t_end_s"] - float(rows[k]["fail_time_s"])) < 1e-9
     assert rows[k]["fail_reason"] in one["failure"]
     # allowed: exit 0, still counted
-    assert main(args + ["--allow-failures"]) == 0
+    assert main([*args, "--allow-failures"]) == 0
     assert json.loads(capsys.readouterr().out)["failed"] == s["failed"]
 
 
@@ -75,7 +76,7 @@ def test_worst_run_rerun_alone_gives_the_same_metrics(tmp_path, capsys):
     row = _rows(s["runs_csv"])[k]
     cmd = s["reproduce"]["worst"].split()
     assert cmd[:2] == ["auvdepth", "sim"]
-    assert main(cmd[1:] + ["--no-plot", "--json", "--out", str(tmp_path)]) == 0
+    assert main([*cmd[1:], "--no-plot", "--json", "--out", str(tmp_path)]) == 0
     one = json.loads(capsys.readouterr().out)
     np.testing.assert_allclose(one["metrics"]["rms_error_m"], float(row["rms_error_m"]), rtol=1e-9)
     np.testing.assert_allclose(one["metrics"]["max_abs_error_m"], float(row["max_abs_error_m"]), rtol=1e-9)
@@ -86,7 +87,7 @@ def test_rerun_refuses_a_changed_vehicle(tmp_path, capsys):
                  "--out", str(tmp_path)]) == 0
     s = json.loads(capsys.readouterr().out)
     veh = tmp_path / "v.toml"
-    veh.write_text(open(s["provenance"]["vehicle"]["path"]).read().replace("I_yy = 3.45", "I_yy = 3.5"))
+    veh.write_text(pathlib.Path(s["provenance"]["vehicle"]["path"]).read_text().replace("I_yy = 3.45", "I_yy = 3.5"))
     assert main(["sim", "--from-montecarlo", s["runs_csv"], "--run", "0", "--vehicle", str(veh)]) == 2
     assert "has changed since the study" in capsys.readouterr().err
     assert main(["sim", "--from-montecarlo", s["runs_csv"], "--run", "5"]) == 2

@@ -36,7 +36,7 @@ def test_halving_the_control_period_changes_depth_below_1cm(vehicle):
 
 def test_rk4_matches_cvodes_on_open_loop_plant(vehicle):
     n0, x_m, t_step, t_final = vehicle["n0"], 0.1, 10.0, 60.0
-    t, X, _ = simulate_open_loop(
+    _t, X, _ = simulate_open_loop(
         vehicle, lambda t: np.column_stack([np.where(t >= t_step, x_m, 0.0), np.full_like(t, n0)]), t_final, 0.01)
     f = plant_ode(vehicle)
     x, u = ca.MX.sym("x", 12), ca.MX.sym("u", 2)
@@ -46,7 +46,7 @@ def test_rk4_matches_cvodes_on_open_loop_plant(vehicle):
     seg2 = ca.integrator("I2", "cvodes", dae, 0.0, t_final - t_step, opts)
     x10 = seg1(x0=np.zeros(12), p=[0.0, n0])["xf"]
     x60 = np.array(seg2(x0=x10, p=[x_m, n0])["xf"]).ravel()
-    k10 = int(round(t_step / 0.01))
+    k10 = round(t_step / 0.01)
     assert_allclose(X[k10], np.array(x10).ravel(), atol=1e-8)
     assert_allclose(X[-1], x60, rtol=1e-6, atol=1e-7)
     assert X[-1, IX["z"]] > 5                       # the step really made it dive

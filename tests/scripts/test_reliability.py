@@ -174,7 +174,7 @@ def test_decimate_does_not_change_the_metrics(vehicle):
         full = compute_metrics(simulate(vehicle, composite(), SimSettings(t_final=t_final), backend))
         for dec in (7, 5000):
             run = simulate(vehicle, composite(), SimSettings(t_final=t_final, decimate=dec), backend)
-            assert len(run.t) == -(-int(round(t_final / 0.01)) // dec)
+            assert len(run.t) == -(-round(t_final / 0.01) // dec)
             assert compute_metrics(run) == full, (backend, dec)
     assert CHUNK_STEPS < 30000 * 3                     # the 300 s run above took several chunks
 

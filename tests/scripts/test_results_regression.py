@@ -74,7 +74,7 @@ def _same(a, b, path="results"):
             _same(a[k], b[k], f"{path}.{k}")
     elif isinstance(a, list):
         assert isinstance(b, list) and len(a) == len(b), f"{path}: lengths differ"
-        for i, (x, y) in enumerate(zip(a, b)):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
             _same(x, y, f"{path}[{i}]")
     elif isinstance(a, float) and isinstance(b, (int, float)) and not isinstance(b, bool):
         assert math.isclose(a, b, rel_tol=FLOAT_RTOL, abs_tol=1e-15) or (math.isnan(a) and math.isnan(b)), \

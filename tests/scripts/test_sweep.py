@@ -2,6 +2,7 @@
 
 import json
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -188,7 +189,7 @@ def test_sweep_heatmap_and_cost_estimate(vehicle, tmp_path):
                                                     "[grid.uncertainty]\nstart = 0\nstop = 0.3\nnum = 2\n")
                             .replace("pairs = []", 'pairs = [["x_m_rate_max", "uncertainty"]]')))
     s = run_sweep(vehicle, spec, tmp_path / "out", LocalExecutor())
-    assert len(s["figures"]) == 1 and open(s["figures"][0], "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+    assert len(s["figures"]) == 1 and pathlib.Path(s["figures"][0]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     est = estimate_cost(vehicle, spec, repeats=1)
     assert est["runs"] == 40 and est["steps"] == 40 * 6500 and set(est["step_us"]) == {"backstepping-ndo", "pid"}
     assert est["cpu_s"] == pytest.approx(sum(20 * 6500 * us * 1e-6 for us in est["step_us"].values()))

@@ -112,7 +112,7 @@ def run(vehicle, g: FilteredGains, ref, t_final: float, rate: float, dt: float =
     """One run from rest: RMS and max |e| (t >= 60 s), settling (0.1 m band), overshoot, max pitch, rate-limited share."""
     f = step_function(vehicle, g)
     x, c, table = ca.DM.zeros(12), ca.DM.zeros(9), ca.DM(ref.table())
-    n = int(round(t_final / dt))
+    n = round(t_final / dt)
     e, x_m, th = np.zeros(n), np.zeros(n), np.zeros(n)
     for k in range(n):
         x, c, ek, xmk, thk = f(x, c, k * dt, table, dt, rate)

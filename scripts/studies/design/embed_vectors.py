@@ -92,9 +92,9 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
 
 
 def _config(inp, controller: str) -> dict:
-    config = dict(zip(gain_names(controller), inp["gains"]))
+    config = dict(zip(gain_names(controller), inp["gains"], strict=False))
     config.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
-    config.update(zip(UNC_NAMES, inp["unc"]))
+    config.update(zip(UNC_NAMES, inp["unc"], strict=True))
     return {k: float(v) for k, v in config.items()}
 
 

@@ -177,7 +177,7 @@ def evaluate_at_rate(vehicle, gain_sets, rate, ds: DesignSettings) -> list[dict]
 def _to_gains(z) -> dict:
     """Search vector (log k1, log k2, log k3, theta_max) -> gains, clipped to :data:`SEARCH_BOX`."""
     g = {}
-    for v, (name, (lo, hi)) in zip(z, SEARCH_BOX.items()):
+    for v, (name, (lo, hi)) in zip(z, SEARCH_BOX.items(), strict=True):
         g[name] = float(np.clip(math.exp(v) if name != "theta_max" else v, lo, hi))
     return g
 

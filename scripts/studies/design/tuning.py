@@ -71,7 +71,7 @@ def tune_baseline(vehicle, controller: str, grid: dict | None = None, top: int =
     """
     grid = GRIDS[controller] if grid is None else grid
     names = list(grid)
-    candidates = [dict(zip(names, vals)) for vals in itertools.product(*(grid[n] for n in names))]
+    candidates = [dict(zip(names, vals, strict=True)) for vals in itertools.product(*(grid[n] for n in names))]
     base = SimSettings(controller=controller, t_final=TUNING_T_FINAL_S, decimate=10)
     ref = constant(TUNING_DEPTH_M)
     batch = run_batch(vehicle, ref, base, gains=candidates)

@@ -250,10 +250,7 @@ def claim_ndo(run_id, m_ndo, m_no):
     ratio = b / a if a > 0 else math.inf
     if ratio >= NDO_FACTOR:
         return _verdict("ndo", st, run_id, meas + f" ({_fmt(ratio)}x smaller)", True)
-    if ratio > 1:
-        why = f"the NDO reduces it only {_fmt(ratio)}-fold (criterion: {NDO_FACTOR:g}-fold)"
-    else:
-        why = "the NDO does not reduce it"
+    why = f"the NDO reduces it only {_fmt(ratio)}-fold (criterion: {NDO_FACTOR:g}-fold)" if ratio > 1 else "the NDO does not reduce it"
     return _verdict("ndo", st, run_id, meas, False, why)
 
 
@@ -281,7 +278,7 @@ def evaluate_claims(outcomes, vehicle=None, studies=None) -> list[dict]:
     for o in outcomes:
         by_sc.setdefault(o.run.scenario.key, {})[o.run.controller] = o
     claims = []
-    for key, runs in by_sc.items():
+    for _key, runs in by_sc.items():
         sc = next(iter(runs.values())).run.scenario
         base = {c: runs[c].metrics for c in BASELINES if c in runs}
         for c in PROPOSED:
@@ -322,7 +319,7 @@ def _claims_of_run(sc, c, o, base, vehicle) -> list[dict]:
     if c == "backstepping-ndo" and ok:
         s = o.run.settings
         vec = run_gains(vehicle, c, s.gains) if vehicle is not None else gain_vector(c, s.gains)
-        claims.append(claims_extra.claim_offset(o.run.id, o.result, dict(zip(GAIN_NAMES["backstepping"], vec))))
+        claims.append(claims_extra.claim_offset(o.run.id, o.result, dict(zip(GAIN_NAMES["backstepping"], vec, strict=False))))
     claims.append(claim_pitch(o.run.id, o.metrics))
     claims.append(claim_roll(o.run.id, o.metrics))
     return claims

@@ -20,6 +20,7 @@ tolerances below, which were written down before the runs were looked at:
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import casadi as ca
@@ -79,7 +80,7 @@ def segment_convergence(result, band: float = BAND_M) -> list[dict]:
     t, e = result.t, np.abs(result.col("e"))
     starts = [row[0] for row in result.reference.rows] + [math.inf]
     out = []
-    for t0, t1 in zip(starts[:-1], starts[1:]):
+    for t0, t1 in itertools.pairwise(starts):
         win = (t >= t0) & (t < t1)
         if not win.any():
             break
@@ -173,7 +174,7 @@ def eq34_margins(vehicle, result, speed_in_eq18b: str = "U0") -> dict:
     checked with U0 = u_min (its factor u_min/U0 becomes 1).
     """
     b = measure_bounds(result)
-    g = dict(zip(GAIN_NAMES["backstepping"], run_gains(vehicle, result.settings.controller)[:5]))
+    g = dict(zip(GAIN_NAMES["backstepping"], run_gains(vehicle, result.settings.controller)[:5], strict=True))
     if speed_in_eq18b == "u":
         g["U0"] = b["u_min"]
     check = gain_conditions.analyse(g, bounds=b)

@@ -162,7 +162,7 @@ def reference_kinks(ref) -> list:
     for row in ref.rows[1:]:
         ts = row[0]
         left, right = ref.evaluate(np.array([ts - 1e-9, ts]))[:3].T
-        jumps = [n for n, a, b in zip(names, left, right) if abs(a - b) > 1e-6 * (1 + abs(b))]
+        jumps = [n for n, a, b in zip(names, left, right, strict=True) if abs(a - b) > 1e-6 * (1 + abs(b))]
         if jumps:
             out.append({"t": float(ts), "jumps": jumps})
     return out
@@ -179,7 +179,7 @@ def _eq37_margins(t, omega, win, all_hold, rho, bound):
     out = {"omega0": float(omega[iw[0]]), "max_omega": float(np.max(omega[iw])),
            "worst_margin": float(margin[k]), "worst_margin_t": float(t[iw[k]]),
            "violated_fraction": float(np.mean(margin < 0)), "holds": bool(np.all(margin >= 0)),
-           "n_window": int(len(iw)), "n_assumptions_hold": int(hold.sum()),
+           "n_window": len(iw), "n_assumptions_hold": int(hold.sum()),
            "worst_margin_assumptions_hold": float(np.min(margin[hold])) if hold.any() else None,
            "holds_where_assumptions_hold": bool(np.all(margin[hold] >= 0)) if hold.any() else None}
     # Restarted: on every maximal interval of the window where all assumptions hold, Ω(0) := Ω(start).
@@ -187,12 +187,12 @@ def _eq37_margins(t, omega, win, all_hold, rho, bound):
     edges = np.diff(np.concatenate([[0], ok.astype(int), [0]]))
     starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
     worst, worst_t = math.inf, math.nan
-    for a, b in zip(starts, ends):
+    for a, b in zip(starts, ends, strict=True):
         m = omega[a] * np.exp(-rho * (t[a:b] - t[a])) + bound - omega[a:b]
         j = int(np.argmin(m))
         if m[j] < worst:
             worst, worst_t = float(m[j]), float(t[a + j])
-    out["restarted"] = {"n_intervals": int(len(starts)), "worst_margin": worst if starts.size else None,
+    out["restarted"] = {"n_intervals": len(starts), "worst_margin": worst if starts.size else None,
                         "worst_margin_t": worst_t if starts.size else None,
                         "holds": bool(worst >= 0) if starts.size else None}
     return out
@@ -248,7 +248,7 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     if result.settings.decimate != 1:
         raise InputError("check_run needs an undecimated run (finite differences of d and q_d)")
     if gains is None:
-        gains = dict(zip(GAIN_NAMES, run_gains(vehicle, result.settings.controller, result.settings.gains)[:5]))
+        gains = dict(zip(GAIN_NAMES, run_gains(vehicle, result.settings.controller, result.settings.gains)[:5], strict=True))
     bounds = measure_bounds(result, t_from)
     gc = analyse(gains, eps, bounds, variant)
 

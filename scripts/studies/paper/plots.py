@@ -8,12 +8,12 @@ import warnings
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from ....control.closed_loop import FAIL_CODES  # noqa: E402
-from ....control.registry import LAWS  # noqa: E402
-from ....files import atomic_writer  # noqa: E402
+from ....control.closed_loop import FAIL_CODES
+from ....control.registry import LAWS
+from ....files import atomic_writer
 
 _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", True),
                  ("psi", "yaw ψ [deg], wrapped to ±180°", True),
@@ -110,7 +110,7 @@ def _zoom_panel(ax, results, labels, scale_runs, start, t_end, title):
     """Error for t >= start, in the unit that suits the magnitude set by ``scale_runs``."""
     lo_m, hi_m = _robust_limits([r.col("e")[r.t >= start] for r in scale_runs], floor=5e-5)
     scale, unit = error_unit(hi_m - lo_m)
-    for r, lab in zip(results, labels):
+    for r, lab in zip(results, labels, strict=True):
         idx = np.nonzero(r.t >= start)[0]
         idx = idx[:: max(1, -(-len(idx) // MAX_POINTS))]
         ax.plot(r.t[idx], scale * r.col("e")[idx], label=lab, **_style(r, results))
@@ -118,7 +118,7 @@ def _zoom_panel(ax, results, labels, scale_runs, start, t_end, title):
     lo, hi = scale * lo_m, scale * hi_m
     ax.set_ylim(lo, hi)
     ax.set_xlim(start, t_end)
-    off = [lab.split(" (")[0] for r, lab in zip(results, labels) if not any(r is q for q in scale_runs)
+    off = [lab.split(" (")[0] for r, lab in zip(results, labels, strict=True) if not any(r is q for q in scale_runs)
            and np.any(np.abs(scale * r.col("e")[r.t >= start] - (lo + hi) / 2) > (hi - lo) / 2)]
     ax.set_title(title + (f"\noff scale: {', '.join(off)}" if off else ""), fontsize=9)
     ax.set_ylabel(f"e = z - z_d [{unit}]")
@@ -164,7 +164,7 @@ def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_co
     r0 = results[0]
     i0 = _thin(r0)
     ax.plot(r0.t[i0], r0.col("z_d")[i0], "k:", lw=2.0, label="desired depth z_d", zorder=5)
-    for r, lab in zip(results, labels):
+    for r, lab in zip(results, labels, strict=True):
         i = _thin(r)
         ax.plot(r.t[i], r.col("z")[i], label=lab, **_style(r, results))
     ax.invert_yaxis()
@@ -177,7 +177,7 @@ def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_co
         mark_failure(ax, r)
 
     ax = fig.add_subplot(gs[1, :])
-    for r, lab in zip(results, labels):
+    for r, lab in zip(results, labels, strict=True):
         i = _thin(r)
         ax.plot(r.t[i], r.col("e")[i], label=lab, **_style(r, results))
     ax.axhline(0, color="k", lw=0.6)
@@ -207,7 +207,7 @@ def _state_panels(fig, gs, results, labels):
     handles = None
     for k, (name, ylabel, deg) in enumerate(_STATE_PANELS):
         ax = fig.add_subplot(gs[k // 3, k % 3])
-        for r, lab in zip(results, labels):
+        for r, lab in zip(results, labels, strict=True):
             i = _thin(r)
             y = r.col(name)[i]
             if name == "psi":
@@ -272,7 +272,7 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
     handles = _state_panels(fig, gs, results, labels)
 
     ax = fig.add_subplot(gs[3, :])
-    for r, lab in zip(results, labels):
+    for r in results:
         i = _thin(r)
         st = _style(r, results)
         ax.plot(r.t[i], 1000 * r.col("x_m")[i], **st)
@@ -292,11 +292,11 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
 
     if show_disturbance:
         ax = fig.add_subplot(gs[4, :])
-        ndo = [(r, lab) for r, lab in zip(results, labels) if r.settings.controller == "backstepping-ndo"]
+        ndo = [(r, lab) for r, lab in zip(results, labels, strict=True) if r.settings.controller == "backstepping-ndo"]
         scale = []
         for r, lab in ndo:
             i = _thin(r)
-            line, = ax.plot(r.t[i], r.col("d")[i], color="k", lw=1.0, label=f"true d ({lab})")
+            _line, = ax.plot(r.t[i], r.col("d")[i], color="k", lw=1.0, label=f"true d ({lab})")
             ax.plot(r.t[i], r.col("d_hat")[i], color=_style(r, results).get("color"), ls="--", lw=1.2,
                     label=f"NDO estimate d̂ ({lab})")
             late = r.t >= d_from

@@ -82,7 +82,7 @@ def results_dict(vehicle, outcomes, claims, quick=False) -> dict:
                                                               "fq_scale", "gq_scale", "pitch_torque",
                                                               "ideal_actuator", "x_m_rate_max")},
                      "reference_rows": [list(r) for r in o.run.scenario.reference.rows],
-                     "metrics": {k: o.metrics[k] for k in METRIC_NAMES + ("surge_90_s", "failure")},
+                     "metrics": {k: o.metrics[k] for k in (*METRIC_NAMES, "surge_90_s", "failure")},
                      "figures": [f for f in (o.run.scenario.depth_png, o.run.scenario.states_png) if f]})
     s0 = outcomes[0].run.settings if outcomes else SimSettings()
     return {"vehicle": {"name": vehicle.name, "source": _source_name(vehicle), **_vehicle_dict(vehicle)},

@@ -70,7 +70,7 @@ def run_study(vehicle, quick: bool = False) -> ShifterStudy:
     """Run every controller at every speed on both scenarios (generated batch)."""
     speeds = SPEEDS_QUICK if quick else SPEEDS
     if REAL_SPEED not in speeds:
-        speeds = tuple(sorted(speeds + (REAL_SPEED,)))
+        speeds = tuple(sorted((*speeds, REAL_SPEED)))
     rows, series = [], {}
     for key, (make_ref, t_final, _) in STUDY_SCENARIOS.items():
         for c in CONTROLLERS:
@@ -119,7 +119,7 @@ def plot_speed_study(study: ShifterStudy, path) -> pathlib.Path:
                        r["controller"] == c and r[metric] is not None and not r["failure"]]
                 if pts:
                     style = dict(controller_style(c), marker="o", ms=4)
-                    ax.plot(*zip(*pts), label=c, **style)
+                    ax.plot(*zip(*pts, strict=True), label=c, **style)
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.axvline(REAL_SPEED, color="0.6", lw=0.8, ls=":")
@@ -147,7 +147,7 @@ def plot_series(study: ShifterStudy, vehicle, path) -> pathlib.Path:
     axes[0].invert_yaxis()
     for v in (vehicle["x_m_min"], vehicle["x_m_max"]):
         axes[2].axhline(1000 * v, color="0.5", lw=0.8, ls=":")
-    for ax, lab in zip(axes, ("depth z [m]", "depth error e [m]", "counterweight x_m [mm]")):
+    for ax, lab in zip(axes, ("depth z [m]", "depth error e [m]", "counterweight x_m [mm]"), strict=True):
         ax.set_ylabel(lab)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")
@@ -192,4 +192,4 @@ def study_markdown(study: ShifterStudy) -> list[str]:
     for cl in study.claims:
         L.append(f"| {cl['statement']} | {cl['run']} | {cl['measured']} | "
                  f"{'**holds**' if cl['holds'] else cl['verdict']} |")
-    return L + [""]
+    return [*L, ""]

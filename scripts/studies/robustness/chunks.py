@@ -33,8 +33,8 @@ from .plants import PERTURBED, MonteCarloSpec, draw_samples, draw_sensor_samples
 from .sweep_spec import METRICS, with_axes
 
 #: Columns every run has after the axis and sampled values.
-PLANT_COLUMNS = ("z0_m", "theta0_deg", "u0_ms", "buoyancy_residual_n") + tuple(f"p_{k}" for k in PERTURBED)
-RESULT_COLUMNS = METRICS + ("fail_code", "fail_reason", "fail_time_s")
+PLANT_COLUMNS = ("z0_m", "theta0_deg", "u0_ms", "buoyancy_residual_n", *(f"p_{k}" for k in PERTURBED))
+RESULT_COLUMNS = (*METRICS, "fail_code", "fail_reason", "fail_time_s")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,7 +94,7 @@ class StudyJob:
     @property
     def columns(self) -> tuple:
         """Columns of the tidy per-run table."""
-        return ("run", "cell", "plant") + self.axis_names + tuple(self.sample) + PLANT_COLUMNS + RESULT_COLUMNS
+        return ("run", "cell", "plant", *self.axis_names, *self.sample, *PLANT_COLUMNS, *RESULT_COLUMNS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -159,11 +159,11 @@ def run_chunk(job: StudyJob, chunk: Chunk) -> dict:
     P, dist, X0 = draw_samples(job.vehicle, job.plants, runs=plants)
     drawn = _sampled(job, plants)
     settings = [with_axes(base, row) for row in drawn] if job.sample else [base] * len(plants)
-    d = np.array([[s.pitch_torque, s.buoyancy_offset + r] for s, r in zip(settings, dist[:, 1])])
+    d = np.array([[s.pitch_torque, s.buoyancy_offset + r] for s, r in zip(settings, dist[:, 1], strict=True)])
     sensors = None
     if base.environment is not None:        # run r: the noise streams (seed, r) and its own sensors
         runs = chunk.cell * job.plants.n + plants
-        settings = [dataclasses.replace(s, seed=job.plants.seed, run_index=int(r)) for s, r in zip(settings, runs)]
+        settings = [dataclasses.replace(s, seed=job.plants.seed, run_index=int(r)) for s, r in zip(settings, runs, strict=True)]
         sensors = draw_sensor_samples(base.environment, job.plants, plants)
     b = run_batch(job.vehicle, job.ref, settings, x0=X0, p=P, dist=d, decimate=job.decimate,
                   stats_from=job.transient_s, n_threads=job.n_threads, sensors=sensors, **job.batch_options)
@@ -192,7 +192,7 @@ def _sampled(job: StudyJob, plants) -> list[dict]:
     out = []
     for j in plants:
         u = run_rng(job.plants.seed, int(j), stream=1).uniform(0.0, 1.0, len(job.sample))
-        out.append({k: lo + (hi - lo) * float(x) for (k, (lo, hi)), x in zip(job.sample.items(), u)})
+        out.append({k: lo + (hi - lo) * float(x) for (k, (lo, hi)), x in zip(job.sample.items(), u, strict=True)})
     return out
 
 

@@ -25,8 +25,17 @@ from .chunks import StudyJob, make_chunks, run_chunk, ship
 from .cluster import LocalExecutor
 from .plants import HYDRO_PARAMS, MAX_RUNS, PERTURBED, MonteCarloSpec, draw_samples, draw_sensor_samples, run_rng
 
-__all__ = ["HYDRO_PARAMS", "MAX_RUNS", "MAX_STORED_SAMPLES", "PERTURBED", "MonteCarloSpec", "draw_samples",
-           "draw_sensor_samples", "run_rng", "run_montecarlo"]
+__all__ = [
+    "HYDRO_PARAMS",
+    "MAX_RUNS",
+    "MAX_STORED_SAMPLES",
+    "PERTURBED",
+    "MonteCarloSpec",
+    "draw_samples",
+    "draw_sensor_samples",
+    "run_montecarlo",
+    "run_rng",
+]
 
 #: Most depth-error samples kept for the envelope plot, over all runs (8 bytes each).
 MAX_STORED_SAMPLES = 20_000_000

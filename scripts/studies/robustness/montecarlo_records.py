@@ -74,7 +74,7 @@ def read_run(path, k: int) -> tuple[dict, dict]:
         runs = [r[columns.index("run")] for r in rows]
         raise InputError(f"--run {k}: the table has runs {min(runs)} to {max(runs)}" if runs
                          else f"--run {k}: the table has no runs")
-    return record, dict(zip(columns, found[0]))
+    return record, dict(zip(columns, found[0], strict=True))
 
 
 def run_settings(record: dict, row: dict, vehicle):
@@ -102,7 +102,7 @@ def run_settings(record: dict, row: dict, vehicle):
         raise InputError(f"--run {k}: the plant drawn again from seed {spec.seed} differs from the table's row; "
                          f"the table was edited, or written by another version of auvdepth")
     base = record["settings"]
-    plant = {n: float(P[0, PARAM_NAMES.index(n)]) for n in PERTURBED + ("x_p",)}
+    plant = {n: float(P[0, PARAM_NAMES.index(n)]) for n in (*PERTURBED, "x_p")}
     fields = dict(base, plant_params=plant, x0=[float(v) for v in X0[0]],
                   buoyancy_offset=float(base["buoyancy_offset"] + dist[0, 1]))
     ref = Reference(record["reference"]["name"], tuple(tuple(r) for r in record["reference"]["rows"]))

@@ -151,7 +151,7 @@ def run_rng(seed: int, run: int, stream: int = 0) -> np.random.Generator:
 
 
 #: Perturbed parameters in the order each run draws its xi: hydrodynamic, inertias, masses, hull CG.
-PERTURBED = HYDRO_PARAMS + ("I_xx", "I_yy", "I_zz", "m_h", "m_m", "l_hx", "l_hz")
+PERTURBED = (*HYDRO_PARAMS, "I_xx", "I_yy", "I_zz", "m_h", "m_m", "l_hx", "l_hz")
 
 
 def draw_samples(vehicle, spec: MonteCarloSpec, runs=None):
@@ -189,7 +189,7 @@ def draw_samples(vehicle, spec: MonteCarloSpec, runs=None):
     for row, run in enumerate(runs):
         rng = run_rng(spec.seed, run)
         xi = _xi(rng, spec, len(PERTURBED) + 1)
-        for name, x in zip(PERTURBED, xi):
+        for name, x in zip(PERTURBED, xi, strict=True):
             if name in spread:
                 P[row, col[name]] *= 1 + spread[name] * x
             else:
@@ -199,9 +199,9 @@ def draw_samples(vehicle, spec: MonteCarloSpec, runs=None):
         X0[row, 2] = spec.x0_depth_max_m * u[0]
         X0[row, 4] = np.radians(spec.x0_pitch_deg) * (2 * u[1] - 1)
         X0[row, 6] = spec.x0_speed_max_ms * u[2]
-        p = dict(zip(PARAM_NAMES, P[row]))                   # ballast re-trimmed for B = W (eqs. 4-8)
+        p = dict(zip(PARAM_NAMES, P[row], strict=True))                   # ballast re-trimmed for B = W (eqs. 4-8)
         P[row, col["x_p"]] = min(max(mechanisms.piston_for_neutral_buoyancy(p), 0.0), p["l_c"])
-    bad = [int(r) for r, low in zip(runs, mass_matrix_min_eigenvalues(P)) if not low > 0]
+    bad = [int(r) for r, low in zip(runs, mass_matrix_min_eigenvalues(P), strict=True) if not low > 0]
     if bad:
         raise InputError(f"{len(bad)} of {n} perturbed plants have a mass matrix that is not positive definite "
                          f"(first: run {bad[0]}); reduce --inertia-spread, --mass-spread or --cg-spread-m")

@@ -7,11 +7,11 @@ import pathlib
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.colors as mcolors  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.colors as mcolors
+import matplotlib.pyplot as plt
+import numpy as np
 
-from ....files import atomic_writer  # noqa: E402
+from ....files import atomic_writer
 
 
 def heatmap_grid(cells, x, y, metric, controller=None):
@@ -68,12 +68,12 @@ def plot_heatmap(cells, spec, x, y, metric, out) -> pathlib.Path:
         ax.set_visible(False)
     cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.75")
     im = None
-    for ax, k, (xs, ys, value, failed) in zip(axs.flat, controllers, panels):
+    for ax, k, (xs, ys, value, failed) in zip(axs.flat, controllers, panels, strict=False):
         im = ax.imshow(np.ma.masked_invalid(value), origin="lower", cmap=cmap, norm=norm, aspect="auto")
         for i in range(len(ys)):
             for j in range(len(xs)):
                 text = f"{value[i, j]:.3g}" if np.isfinite(value[i, j]) else "all failed"
-                if 0 < failed[i, j] and np.isfinite(value[i, j]):
+                if failed[i, j] > 0 and np.isfinite(value[i, j]):
                     text += f"\n{100 * failed[i, j]:.0f}% failed"
                 ax.text(j, i, text, ha="center", va="center", fontsize=6.5, color="w")
         ax.set_xticks(range(len(xs)), [f"{v:.3g}" for v in xs], fontsize=7)

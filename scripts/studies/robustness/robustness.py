@@ -26,15 +26,15 @@ import math
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from ....control.gains import CONTROLLERS  # noqa: E402
-from ....control.reference import PRESET_T_FINAL, composite  # noqa: E402
-from ....files import atomic_write_text  # noqa: E402
-from ...simulation.batch import run_batch  # noqa: E402
-from ...simulation.environment import SCHEMA, load_environment  # noqa: E402
-from ...simulation.settings import SimSettings  # noqa: E402
+from ....control.gains import CONTROLLERS
+from ....control.reference import PRESET_T_FINAL, composite
+from ....files import atomic_write_text
+from ...simulation.batch import run_batch
+from ...simulation.environment import SCHEMA, load_environment
+from ...simulation.settings import SimSettings
 
 #: Depth-sensor noise levels swept (1 sigma, m): from a perfect sensor to 0.3 % of 100 m full scale.
 NOISE_LEVELS_M = (0.0, 0.01, 0.03, 0.1, 0.3)
@@ -93,7 +93,7 @@ def run_robustness(vehicle, spec: RobustnessSpec = RobustnessSpec()) -> dict:
         rms = b.stat("e", "rms").reshape(len(cases), spec.seeds)
         failed = (b.fail_code != 0).reshape(len(cases), spec.seeds)
         table = {}
-        for (sweep, value, _), r, f in zip(cases, rms, failed):
+        for (sweep, value, _), r, f in zip(cases, rms, failed, strict=True):
             ok = r[~f]
             value = "inf" if value == math.inf else value                    # JSON has no inf
             table.setdefault(sweep, []).append({"value": value, "failed": int(f.sum()),
@@ -118,7 +118,7 @@ def robustness_markdown(res: dict) -> str:
               "shifter_speed_m_s": "Shifter speed [m/s] (rest `realistic`)",
               "shifter_accel_m_s2": "Shifter acceleration limit [m/s^2] (rest `realistic`)"}
     for sweep, title in titles.items():
-        lines += [f"## {title}", "", "| " + " | ".join(["value"] + ctl) + " |", "|" + "---|" * (len(ctl) + 1)]
+        lines += [f"## {title}", "", "| " + " | ".join(["value", *ctl]) + " |", "|" + "---|" * (len(ctl) + 1)]
         for i, row in enumerate(res["controllers"][ctl[0]][sweep]):
             cells = [_fmt(row["value"])]
             for c in ctl:
@@ -135,7 +135,7 @@ def plot_robustness(res: dict, path) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
     for ax, (sweep, label) in zip(axes, (("depth_noise_m", "depth-sensor noise σ [m]"),
                                          ("shifter_speed_m_s", "shifter speed [m/s]"),
-                                         ("shifter_accel_m_s2", "shifter acceleration [m/s²] (inf at right)"))):
+                                         ("shifter_accel_m_s2", "shifter acceleration [m/s²] (inf at right)")), strict=True):
         for c, table in res["controllers"].items():
             pts = table[sweep]
             x = np.array([math.inf if p["value"] == "inf" else p["value"] for p in pts], dtype=float)

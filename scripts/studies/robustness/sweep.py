@@ -69,7 +69,7 @@ def prepare_folder(out, spec: SweepSpec, job: StudyJob, chunks, resume: bool) ->
         try:
             old = json.loads(path.read_text())
         except (OSError, ValueError) as err:
-            raise InputError(f"{path}: unreadable sweep manifest ({err}); remove the folder or choose another --out")
+            raise InputError(f"{path}: unreadable sweep manifest ({err}); remove the folder or choose another --out") from err
         if not resume:
             raise InputError(f"--out {out} already holds a sweep; add --resume to continue it, or choose another --out")
         if old.get("fingerprint") != manifest["fingerprint"] or old.get("chunk_runs") != spec.chunk_runs:
@@ -157,7 +157,7 @@ def cell_summary(columns, rows, spec: SweepSpec, job: StudyJob) -> list[dict]:
         d["failures_by_reason"] = {k: reasons.count(k) for k in sorted(set(reasons))}
         for m in METRICS:
             a = np.array([r[columns.index(m)] for r in cell_rows], dtype=float)[ok]
-            q = np.percentile(a, [5, 50, 95]).tolist() + [float(a.max())] if a.size else [float("nan")] * 4
+            q = [*np.percentile(a, [5, 50, 95]).tolist(), float(a.max())] if a.size else [float("nan")] * 4
             d.update({f"{m}_p5": q[0], f"{m}_p50": q[1], f"{m}_p95": q[2], f"{m}_max": q[3]})
         out.append(d)
     return out
@@ -211,7 +211,7 @@ def estimate_cost(vehicle: Vehicle, spec: SweepSpec, repeats: int = 3) -> dict:
             cs.run(inp, s.n_steps, decimate=SWEEP_DECIMATE)
             best = min(best, time.perf_counter() - t0)
         step_us[c] = best / s.n_steps * 1e6
-    n_steps = int(round(spec.t_final / spec.dt))
+    n_steps = round(spec.t_final / spec.dt)
     cpu = sum(spec.plants_per_cell * n_steps * step_us[c["controller"]] * 1e-6 for c in cells)
     return {"runs": spec.n_runs, "cells": spec.n_cells, "plants_per_cell": spec.plants_per_cell,
             "chunks": len(make_chunks(spec.n_cells, spec.plants_per_cell, spec.chunk_runs)),

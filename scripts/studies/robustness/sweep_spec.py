@@ -113,7 +113,7 @@ class SweepSpec:
     def cells(self) -> list[dict]:
         """Axis values of every grid cell (base values included), in grid order (last axis fastest)."""
         names = list(self.grid)
-        return [{**self.base, **dict(zip(names, combo))} for combo in itertools.product(*self.grid.values())]
+        return [{**self.base, **dict(zip(names, combo, strict=True))} for combo in itertools.product(*self.grid.values())]
 
     @property
     def n_cells(self) -> int:
@@ -253,9 +253,9 @@ def _check_axes(spec_fields, path):
                 if name not in LAWS.get(c).gain_names:
                     raise InputError(f"{path}: '{name}' is not a gain of {c} (its gains: "
                                      f"{', '.join(LAWS.get(c).gain_names)}); sweep it for one family at a time")
-    sampled_corners = [dict(zip(sample, corner)) for corner in itertools.product(*sample.values())] or [{}]
+    sampled_corners = [dict(zip(sample, corner, strict=True)) for corner in itertools.product(*sample.values())] or [{}]
     for combo in itertools.product(*grid.values()):
-        cell = {**base, **dict(zip(grid, combo))}
+        cell = {**base, **dict(zip(grid, combo, strict=True))}
         for corner in sampled_corners:
             values = {**cell, **corner}
             try:

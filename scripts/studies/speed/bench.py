@@ -50,7 +50,7 @@ from ...simulation.simulate import simulate
 from ..robustness.montecarlo import MonteCarloSpec, run_montecarlo
 from .bench_cluster import measure_cluster
 
-__all__ = ["run_bench", "cpu_description", "instruction_counts", "targets_met", "TARGETS"]
+__all__ = ["TARGETS", "cpu_description", "instruction_counts", "run_bench", "targets_met"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,

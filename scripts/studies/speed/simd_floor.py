@@ -35,7 +35,7 @@ from ....control.reference import PRESET_T_FINAL, composite
 from ....model.parameters import Vehicle
 from ...simulation.settings import SimSettings, step_inputs
 
-__all__ = ["run_floor", "ulp_differences", "state_agreement"]
+__all__ = ["run_floor", "state_agreement", "ulp_differences"]
 
 #: Latency of a dependent double multiplication, core cycles (Skylake to Golden Cove).
 MUL_LATENCY = 4
@@ -85,7 +85,7 @@ def ulp_differences(n: int = 1_000_000, seed: int = 0) -> dict:
     for name, half in (("[-pi, pi]", np.pi), ("[-100, 100]", 100.0)):
         x0 = np.column_stack([rng.uniform(-half, half, n), np.zeros(n)])
 
-        def one_step(lib, isa=None):
+        def one_step(lib, isa=None, x0=x0):
             res = dict(x_out=None, y_out=None, x_final=np.empty((n, 2)), absmax=None, sumsq=None, n_stat=None,
                        n_written=np.empty(n, np.int64), n_done=np.empty(n, np.int64),
                        fail_code=np.empty(n, np.int32), fail_time=np.empty(n))
