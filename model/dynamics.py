@@ -109,21 +109,16 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
 
     Parameters
     ----------
-    x : casadi.SX
-        State (12).
-    nu_dot : casadi.SX
-        Body accelerations ``[u_dot, v_dot, w_dot, p_dot, q_dot, r_dot]``.
-    u : casadi.SX
-        Input ``[x_m, n]``.
+    x, nu_dot, u : casadi.SX
+        State (12); body accelerations ``[u_dot, v_dot, w_dot, p_dot, q_dot, r_dot]``; input ``[x_m, n]``.
     p : mapping
         Parameters by flat name (floats or SX).
     dist : sequence
         ``(pitch_torque, buoyancy_offset)``: unmodelled pitch moment (N m) added
         to eq. 3e and buoyancy offset (N) added to B.
     current : tuple, optional
-        ``(nu_c, nu_c_dot)``: the water's linear velocity in the body frame
-        (3) and its rate of change (3); the hydrodynamic terms of eq. 3 then
-        take ``nu_r = nu - nu_c``.  None: still water (the paper's model).
+        ``(nu_c, nu_c_dot)``: the water's body-frame linear velocity (3) and its rate (3); the
+        hydrodynamic terms of eq. 3 then take ``nu_r = nu - nu_c``.  None: still water (the paper's).
 
     Returns
     -------
@@ -151,28 +146,58 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     B = B + buoyancy_offset
     X_prop, K_prop = mechanisms.propeller(p, n)
     cf, sf, ct, st = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th)
-    a = ca.fabs
     # Hydrodynamic (damping, lift, added-mass) terms see the velocity relative to the water,
     # nu_r = nu - nu_c (Fossen 2011, relative-velocity form); rigid body, hydrostatics and propeller see nu.
     # Without a current the very same symbols are used, so the expression graph is today's.
-    ur, vr, wr, udr, vdr, wdr = uu, v, w, ud, vd, wd
+    relative = (uu, v, w, ud, vd, wd)
     if current is not None:
         (uc, vc, wc), (ucd, vcd, wcd) = current
-        ur, vr, wr, udr, vdr, wdr = uu - uc, v - vc, w - wc, ud - ucd, vd - vcd, wd - wcd
+        relative = (uu - uc, v - vc, w - wc, ud - ucd, vd - vcd, wd - wcd)
 
     I_yy, I_zz = counterweight_inertias(p, x_m)
-    # eq. 2a-2f, left-hand sides (rigid body)
-    lhs = ca.vertcat(
+    lhs = _rigid_body(m, (x_G, y_G, z_G), (p["I_xx"], I_yy, I_zz), (uu, v, w, pp, q, r), (ud, vd, wd, pd, qd, rd))
+    hX, hY, hZ, hK, hM, hN = _hydrodynamic(p, relative, (pp, q, r, pd, qd, rd))
+    # eq. 3a-3f: the hydrodynamic terms, then hydrostatics, propeller and disturbance (rudder force/moment zero)
+    X = hX - (W - B) * st + X_prop                                                                  # 3a
+    Y = hY + (W - B) * ct * sf                                                                      # 3b
+    Z = hZ + (W - B) * ct * cf                                                                      # 3c
+    K = hK + (y_G * W - y_B * B) * ct * cf - (z_G * W - z_B * B) * ct * sf + K_prop                 # 3d
+    M = hM - (z_G * W - z_B * B) * st - (x_G * W - x_B * B) * ct * cf + pitch_torque                # 3e
+    N = hN + (x_G * W - x_B * B) * ct * sf + (y_G * W - y_B * B) * st                               # 3f
+    return lhs - ca.vertcat(X, Y, Z, K, M, N)
+
+
+def _rigid_body(m, cog, inertia, nu, nu_dot):
+    """Eq. 2a-2f, the left-hand sides: rigid-body mass, Coriolis and centre-of-gravity terms.
+
+    ``cog`` is ``(x_G, y_G, z_G)`` (eq. 7), ``inertia`` ``(I_xx, I_yy, I_zz)``, ``nu`` the body
+    velocities ``(u, v, w, p, q, r)`` and ``nu_dot`` their rates.
+    """
+    x_G, y_G, z_G = cog
+    I_xx, I_yy, I_zz = inertia
+    uu, v, w, pp, q, r = nu
+    ud, vd, wd, pd, qd, rd = nu_dot
+    return ca.vertcat(
         m * (ud - v * r + w * q - x_G * (q**2 + r**2) + y_G * (pp * q - rd) + z_G * (pp * r + qd)),
         m * (vd - w * pp + uu * r - y_G * (r**2 + pp**2) + z_G * (q * r - pd) + x_G * (q * pp + rd)),
         m * (wd - uu * q + v * pp - z_G * (pp**2 + q**2) + x_G * (r * pp - qd) + y_G * (r * q + pd)),
-        p["I_xx"] * pd + (I_zz - I_yy) * q * r
+        I_xx * pd + (I_zz - I_yy) * q * r
         + m * (y_G * (wd - uu * q + v * pp) - z_G * (vd - w * pp + uu * r)),
-        I_yy * qd + (p["I_xx"] - I_zz) * r * pp
+        I_yy * qd + (I_xx - I_zz) * r * pp
         + m * (z_G * (ud - v * r + w * q) - x_G * (wd - uu * q + v * pp)),
-        I_zz * rd + (I_yy - p["I_xx"]) * pp * q
+        I_zz * rd + (I_yy - I_xx) * pp * q
         + m * (x_G * (vd - w * pp + uu * r) - y_G * (ud - v * r + w * q)))
 
+
+def _hydrodynamic(p, relative, rates):
+    """The hydrodynamic (damping, lift, added-mass) parts of eq. 3a-3f, each row's leading terms.
+
+    ``relative`` is ``(u_r, v_r, w_r, u_r_dot, v_r_dot, w_r_dot)``, the linear velocity relative
+    to the water and its rate; ``rates`` ``(p, q, r, p_dot, q_dot, r_dot)``.
+    """
+    ur, vr, wr, udr, vdr, wdr = relative
+    pp, q, r, pd, qd, rd = rates
+    a = ca.fabs
     Xu, Yv, Zw = p["X_udot"], p["Y_vdot"], p["Z_wdot"]
     Mw, Nv, Mq, Nr, Kp = p["M_wdot"], p["N_vdot"], p["M_qdot"], p["N_rdot"], p["K_pdot"]
     Yrd, Zqd = p["Y_rdot"], p["Z_qdot"]            # the mass matrix's own entries (Y_rdot r_dot, Z_qdot q_dot)
@@ -181,26 +206,20 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     # (Prestero's, the default) (a + a)/2 == a exactly, so nothing changes; for an asymmetric one this
     # keeps nu' C_A nu = 0 (added mass stores kinetic energy, it does no work).
     Yr, Zq = (Yrd + Nv) / 2, (Zqd + Mw) / 2
-    # eq. 3a-3f, external forces and moments (rudder force/moment zero)
-    X = (Xu * udr + Zw * wr * q + Zq * q**2 - Yv * vr * r - Yr * r**2 + p["X_uu"] * ur * a(ur)
-         - (W - B) * st + X_prop)                                                           # 3a
+    X = Xu * udr + Zw * wr * q + Zq * q**2 - Yv * vr * r - Yr * r**2 + p["X_uu"] * ur * a(ur)      # 3a
     Y = (Yv * vdr + Yrd * rd + Xu * ur * r - Zw * wr * pp - Zq * pp * q + p["Y_vv"] * vr * a(vr)
-         + p["Y_rr"] * r * a(r) + (p["Y_uvl"] + p["Y_uvf"]) * ur * vr + p["Y_urf"] * ur * r
-         + (W - B) * ct * sf)                                                               # 3b
+         + p["Y_rr"] * r * a(r) + (p["Y_uvl"] + p["Y_uvf"]) * ur * vr + p["Y_urf"] * ur * r)       # 3b
     Z = (Zw * wdr + Zqd * qd - Xu * ur * q + Yv * vr * pp + Yr * r * pp + p["Z_ww"] * wr * a(wr)
-         + p["Z_qq"] * q * a(q) + (p["Z_uwl"] + p["Z_uwf"]) * ur * wr + p["Z_uqf"] * ur * q
-         + (W - B) * ct * cf)                                                               # 3c
+         + p["Z_qq"] * q * a(q) + (p["Z_uwl"] + p["Z_uwf"]) * ur * wr + p["Z_uqf"] * ur * q)       # 3c
     K = (Kp * pd + (Zw - Yv) * wr * vr + (Zq + Yr) * vr * q - (Zq + Yr) * wr * r + (Nr - Mq) * q * r
-         + p["K_pp"] * pp * a(pp) + (y_G * W - y_B * B) * ct * cf - (z_G * W - z_B * B) * ct * sf
-         + K_prop)                                                                          # 3d
+         + p["K_pp"] * pp * a(pp))                                                                 # 3d
     M = (Mw * wdr + Mq * qd - (Zw - Xu) * ur * wr - Yr * vr * pp + (Kp - Nr) * r * pp - Zq * ur * q
          + p["M_ww"] * wr * a(wr) + p["M_qq"] * q * a(q) + (p["M_uwl"] + p["M_uwf"]) * ur * wr
-         + p["M_uqf"] * ur * q - (z_G * W - z_B * B) * st - (x_G * W - x_B * B) * ct * cf
-         + pitch_torque)                                                                    # 3e
+         + p["M_uqf"] * ur * q)                                                                    # 3e
     N = (Nv * vdr + Nr * rd - (Xu - Yv) * ur * vr + Zq * wr * pp - (Kp - Mq) * pp * q + Yr * ur * r
          + p["N_vv"] * vr * a(vr) + p["N_rr"] * r * a(r) + (p["N_uvl"] + p["N_uvf"]) * ur * vr
-         + p["N_urf"] * ur * r + (x_G * W - x_B * B) * ct * sf + (y_G * W - y_B * B) * st)  # 3f
-    return lhs - ca.vertcat(X, Y, Z, K, M, N)
+         + p["N_urf"] * ur * r)                                                                    # 3f
+    return X, Y, Z, K, M, N
 
 
 def mass_matrix_and_forcing(x, u, p, dist=(0.0, 0.0), current=None):

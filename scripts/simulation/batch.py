@@ -4,6 +4,11 @@
 with per-run plant parameters, initial states, gains, model error and
 disturbances), turns them into step inputs and hands them to the compiled
 library's batch (:meth:`auvdepth.codegen.library.CompiledStep.batch`).
+
+Every run's inputs come from :func:`.settings.step_inputs` of its own settings,
+so a batch run and the same run done alone are the same computation (equal to
+the last bit). Inputs equal in every run are passed once. Threads take the next
+run when free, so early failures do not leave cores idle.
 """
 
 from __future__ import annotations
@@ -79,100 +84,28 @@ def _per_run(name, values, n_cols, n_runs):
     return a, a.shape[0]
 
 
-def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, unc=None, dist=None,
-              n_runs: int | None = None, decimate: int | None = None, series: bool = True,
-              stats_from: float = 0.0, n_threads: int | None = None, simd: bool | None = None,
-              sensors=None) -> BatchResult:
-    """N closed-loop runs in one call of the generated code, over all cores.
+@dataclasses.dataclass(frozen=True)
+class _Overrides:
+    """A batch's per-run overrides, validated: N rows each, or None where the settings decide."""
 
-    Each run may differ in its plant parameters, initial state, gains,
-    uncertainty factors, disturbances, reference and settings; only the
-    controller, ``substeps``, ``dt`` and ``t_final`` are common (one library,
-    one time grid). Each run stops at its own first failure and the batch
-    goes on with the others.
+    x0: np.ndarray | None
+    """(N, 12) initial states."""
+    p: np.ndarray | None
+    """(N, len(PARAM_NAMES)) plant parameter vectors."""
+    gains: list | None
+    """One dict of gain overrides per run."""
+    unc: np.ndarray | None
+    """(N, 2) ``(fq_scale, gq_scale)``."""
+    dist: np.ndarray | None
+    """(N, 2) ``(pitch_torque, buoyancy_offset)``."""
 
-    Parameters
-    ----------
-    vehicle : Vehicle
-        Nominal vehicle: the controllers' model (baked into the one library)
-        and the plants' default parameters.
-    ref : Reference or sequence of Reference
-        One reference for all runs, or one per run.
-    settings : SimSettings or sequence of SimSettings
-        Base settings for every run, or one per run.
-    x0 : array_like, optional
-        (N, 12) initial states (replacing ``settings.x0``; the NDO state is
-        initialised from it as in a single run).
-    p : array_like, optional
-        (N, len(PARAM_NAMES)) plant parameter vectors in
-        :data:`~auvdepth.model.PARAM_NAMES` order (replacing the vehicle's
-        and ``settings.plant_params``). The controller keeps the nominal model.
-    gains : array_like or sequence of dict, optional
-        (N, k) gains in ``laws.GAIN_NAMES[family]`` order, or one dict of gain
-        overrides per run (merged on ``settings.gains``).
-    unc : array_like, optional
-        (N, 2) ``(fq_scale, gq_scale)``, the controller's model error.
-    dist : array_like, optional
-        (N, 2) ``(pitch_torque, buoyancy_offset)``, N m and N.
-    n_runs : int, optional
-        Number of runs when nothing else sets it (identical runs).
-    decimate : int, optional
-        Keep every ``decimate``-th row (default ``settings.decimate``).
-    series : bool
-        Store the time series; False keeps only the per-run summaries
-        (fail code and time, final state, absmax/rms), e.g. for large Monte
-        Carlo batches (1000 runs x 30,000 steps x 31 columns is 7 GB).
-    stats_from : float
-        Start time of the absmax/rms statistics, s (e.g. after the transient).
-    n_threads : int, optional
-        Threads; default the CPUs this process may use.
-    simd : bool, optional
-        Runs in SIMD lanes (default: when the CPU supports them, see
-        :meth:`auvdepth.codegen.library.CompiledStep.batch`); False forces the
-        scalar driver.  Environment runs always take the scalar environment driver.
-    sensors : sequence of SensorOverrides, optional
-        Per-run sensor biases, noise levels and mean currents, for settings
-        with an environment.  With an environment and one base settings, run i
-        gets ``run_index = i`` (its own random streams).
 
-    Returns
-    -------
-    BatchResult
-        ``t`` (n_samples,), ``x`` (N, n_samples, 12), ``y`` (N, n_samples, N_Y),
-        ``fail_code`` (N,), ``fail_time`` (N,), ``n_written`` (N,), and the
-        summaries; ``settings[i]`` reproduces run i alone with
-        :func:`simulate` (``result(i)`` gives it as a SimResult).
-
-    Raises
-    ------
-    InputError
-        For inconsistent shapes, runs that differ in controller, substeps, dt
-        or t_final, or invalid settings or gains.
-    BuildError
-        If the library cannot be compiled.
-
-    Notes
-    -----
-    Every run's inputs come from :func:`.settings.step_inputs`
-    of its own settings, so a batch run and the same run done alone are the
-    same computation (equal to the last bit). Inputs equal in every run are
-    passed once. Threads take the next run when free, so early failures do
-    not leave cores idle.
-    """
-    base = list(settings) if isinstance(settings, (list, tuple)) else None
-    n = len(base) if base is not None else None
-    if base is not None and not base:
-        raise InputError("a batch needs at least one run")
-    refs = list(ref) if isinstance(ref, (list, tuple)) else None
-    if refs is not None:
-        if n is not None and len(refs) != n:
-            raise InputError(f"{len(refs)} references for {n} runs")
-        n = len(refs)
+def _overrides(s0, n, *, x0, p, gains, unc, dist) -> tuple[_Overrides, int | None]:
+    """Validate the per-run overrides against each other; return them and the run count they set (or None)."""
     x0, n = _per_run("x0", x0, len(STATE_NAMES), n)
     p, n = _per_run("p", p, len(PARAM_NAMES), n)
     unc, n = _per_run("unc", unc, 2, n)
     dist, n = _per_run("dist", dist, 2, n)
-    s0 = base[0] if base is not None else settings
     fam_names = LAWS.get(s0.controller).gain_names
     if gains is not None and not (len(gains) and isinstance(gains[0], dict)):
         gains, n = _per_run("gains", gains, len(fam_names), n)
@@ -181,6 +114,11 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         if n is not None and len(gains) != n:
             raise InputError(f"gains has {len(gains)} runs, other per-run inputs {n}")
         n = len(gains)
+    return _Overrides(x0=x0, p=p, gains=gains, unc=unc, dist=dist), n
+
+
+def _run_count(n, n_runs, sensors) -> int:
+    """The batch's run count: the per-run inputs' (``n``), ``n_runs`` when given (they must agree), else 1."""
     if n_runs is not None:
         if n is not None and n != n_runs:
             raise InputError(f"n_runs = {n_runs} but the per-run inputs have {n} runs")
@@ -190,41 +128,126 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         raise InputError(f"a batch needs at least one run, got n_runs = {n}")
     if sensors is not None and len(sensors) != n:
         raise InputError(f"sensors has {len(sensors)} runs, other per-run inputs {n}")
+    return n
 
-    runs, run_refs, inputs = [], [], []
-    for i in range(n):
-        s = base[i] if base is not None else settings
-        change = {}
-        if x0 is not None:
-            change["x0"] = tuple(x0[i].tolist())
-        if p is not None:
-            change["plant_params"] = dict(zip(PARAM_NAMES, p[i].tolist(), strict=True))
-        if gains is not None:
-            change["gains"] = dict(s.gains, **gains[i])
-        if unc is not None:
-            change["fq_scale"], change["gq_scale"] = unc[i].tolist()
-        if dist is not None:
-            change["pitch_torque"], change["buoyancy_offset"] = dist[i].tolist()
-        if s.environment is not None and base is None:
-            change["run_index"] = i
-        s = dataclasses.replace(s, **change) if change else s
-        r = refs[i] if refs is not None else ref
-        for what in ("controller", "substeps", "dt", "t_final"):
-            if getattr(s, what) != getattr(s0, what):
-                raise InputError(f"run {i} has {what} = {getattr(s, what)!r}, run 0 {getattr(s0, what)!r}; "
-                                 f"all runs of a batch share controller, substeps, dt and t_final")
-        if s.environment is not None:
-            inputs.append(env_step_inputs(vehicle, r, s, sensors[i] if sensors is not None else None))
-        else:
-            inputs.append(step_inputs(vehicle, r, s))
-        runs.append(s), run_refs.append(r)
-    dec = s0.decimate if decimate is None else decimate
-    dec = positive_int(dec, "decimate")
+
+def _run_settings(s, i: int, over: _Overrides, numbered: bool):
+    """Settings of run ``i``: ``s`` with its row of each override (``numbered``: run_index = i with an environment)."""
+    change = {}
+    if over.x0 is not None:
+        change["x0"] = tuple(over.x0[i].tolist())
+    if over.p is not None:
+        change["plant_params"] = dict(zip(PARAM_NAMES, over.p[i].tolist(), strict=True))
+    if over.gains is not None:
+        change["gains"] = dict(s.gains, **over.gains[i])
+    if over.unc is not None:
+        change["fq_scale"], change["gq_scale"] = over.unc[i].tolist()
+    if over.dist is not None:
+        change["pitch_torque"], change["buoyancy_offset"] = over.dist[i].tolist()
+    if s.environment is not None and numbered:
+        change["run_index"] = i
+    return dataclasses.replace(s, **change) if change else s
+
+
+def _check_shared(s, s0, i: int) -> None:
+    """Refuse run ``i`` when it differs from run 0 in what one library and one time grid fix."""
+    for what in ("controller", "substeps", "dt", "t_final"):
+        if getattr(s, what) != getattr(s0, what):
+            raise InputError(f"run {i} has {what} = {getattr(s, what)!r}, run 0 {getattr(s0, what)!r}; "
+                             f"all runs of a batch share controller, substeps, dt and t_final")
+
+
+def _check_storage(n: int, s0, dec: int, series: bool) -> None:
+    """Refuse a batch whose time series would not fit in memory."""
     stored = n * capacity(s0.n_steps, dec) * (len(STATE_NAMES) + N_Y) * 8 if series else 0
     if stored > MAX_STORED_BYTES:
         raise InputError(f"a batch of {n} runs of {s0.t_final:g} s would store {stored / 1e9:.3g} GB of time series; "
                          f"use fewer runs per batch or a larger decimation (auvdepth montecarlo: a smaller -n "
                          f"or a shorter --t-final)")
+
+
+def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, unc=None, dist=None,
+              n_runs: int | None = None, decimate: int | None = None, series: bool = True,
+              stats_from: float = 0.0, n_threads: int | None = None, simd: bool | None = None,
+              sensors=None) -> BatchResult:
+    """N closed-loop runs in one call of the generated code, over all cores.
+
+    Each run may differ in its plant parameters, initial state, gains, uncertainty factors,
+    disturbances, reference and settings; only the controller, ``substeps``, ``dt`` and
+    ``t_final`` are common (one library, one time grid). Each run stops at its own first
+    failure and the batch goes on with the others (see the module docstring).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle: the controllers' model (baked into the one library) and the plants' defaults.
+    ref : Reference or sequence of Reference
+        One reference for all runs, or one per run.
+    settings : SimSettings or sequence of SimSettings
+        Base settings for every run, or one per run.
+    x0, p, unc, dist : array_like, optional
+        Per-run rows replacing the settings': (N, 12) initial states (the NDO state starts from
+        them as in a single run); (N, len(PARAM_NAMES)) plant parameters in
+        :data:`~auvdepth.model.PARAM_NAMES` order (the controller keeps the nominal model);
+        (N, 2) ``(fq_scale, gq_scale)``, the controller's model error; (N, 2)
+        ``(pitch_torque, buoyancy_offset)`` in N m and N.
+    gains : array_like or sequence of dict, optional
+        (N, k) gains in the law's gain order, or one dict of overrides per run (merged on ``settings.gains``).
+    n_runs : int, optional
+        Number of runs when nothing else sets it (identical runs).
+    decimate : int, optional
+        Keep every ``decimate``-th row (default ``settings.decimate``).
+    series : bool
+        Store the time series; False keeps only the per-run summaries (1000 runs x 30,000
+        steps x 31 columns would be 7 GB).
+    stats_from : float
+        Start time of the absmax/rms statistics, s (e.g. after the transient).
+    n_threads : int, optional
+        Threads; default the CPUs this process may use.
+    simd : bool, optional
+        SIMD lanes (default: when the CPU has them, see :meth:`~auvdepth.codegen.library.CompiledStep.batch`);
+        False forces the scalar driver. Environment runs always take the scalar environment driver.
+    sensors : sequence of SensorOverrides, optional
+        Per-run sensor biases, noise levels and mean currents, for settings with an environment.
+        With an environment and one base settings, run i gets ``run_index = i``.
+
+    Returns
+    -------
+    BatchResult
+        ``t``, ``x`` (N, n_samples, 12), ``y`` (N, n_samples, N_Y), ``fail_code``, ``fail_time``,
+        ``n_written`` (N,) and the summaries; ``result(i)`` is run i as :func:`simulate` gives it.
+
+    Raises
+    ------
+    InputError
+        Inconsistent shapes, runs that differ in controller, substeps, dt or t_final, bad settings or gains.
+    BuildError
+        If the library cannot be compiled.
+    """
+    base = list(settings) if isinstance(settings, (list, tuple)) else None
+    if base is not None and not base:
+        raise InputError("a batch needs at least one run")
+    refs = list(ref) if isinstance(ref, (list, tuple)) else None
+    n = len(base) if base is not None else None
+    if refs is not None:
+        if n is not None and len(refs) != n:
+            raise InputError(f"{len(refs)} references for {n} runs")
+        n = len(refs)
+    s0 = base[0] if base is not None else settings
+    over, n = _overrides(s0, n, x0=x0, p=p, gains=gains, unc=unc, dist=dist)
+    n = _run_count(n, n_runs, sensors)
+    runs, run_refs, inputs = [], [], []
+    for i in range(n):
+        s = _run_settings(base[i] if base is not None else settings, i, over, numbered=base is None)
+        _check_shared(s, s0, i)
+        r = refs[i] if refs is not None else ref
+        if s.environment is not None:
+            inputs.append(env_step_inputs(vehicle, r, s, sensors[i] if sensors is not None else None))
+        else:
+            inputs.append(step_inputs(vehicle, r, s))
+        runs.append(s), run_refs.append(r)
+    dec = positive_int(s0.decimate if decimate is None else decimate, "decimate")
+    _check_storage(n, s0, dec, series)
     if s0.environment is not None:
         out = compiled_env(vehicle, s0.controller, s0.substeps).batch(
             inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)

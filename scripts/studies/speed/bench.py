@@ -23,6 +23,18 @@ Targets the project reports against (they are not asserted anywhere): the
 whole run at least 40x faster per step than the interpreted loop, at most
 0.5 us a step, a 300 s scenario in at most 15 ms, and 1,000 runs of 300 s in
 at most 10 s on 2 cores.
+
+The result's keys: ``interpreted_step_us``, ``generated_step_us``, ``whole_run_step_us``
+(us per step), ``whole_run_speedup`` (interpreted_step_us / whole_run_step_us),
+``batch_runs``, ``batch_steps_per_s``, ``cpu``, ``scenario_ms`` (one 300 s run),
+``scenario_steps``, ``scenario_fail_code``, ``batch_wall_s``, ``batch_threads``,
+``batch_failed``, ``controller``, ``library`` (folder), ``targets``, ``python``,
+``instructions``; on a CPU with AVX2 also ``batch_simd_steps_per_s``,
+``batch_simd_wall_s``, ``simd_speedup``, ``simd_isa``, ``simd_lanes``,
+``simd_same_failures`` and ``simd_max_rel_final_state_diff`` (against the scalar
+batch's runs); with a cluster, ``cluster_steps_per_s``, ``cluster_vs_batch`` and the
+other keys of :func:`.bench_cluster.measure_cluster`; with the environment Monte
+Carlo, ``montecarlo_s``, ``montecarlo_env_s``, ``montecarlo_env_ratio``.
 """
 
 from __future__ import annotations
@@ -190,7 +202,7 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
               n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
               batch_decimate: int = 100, seed: int = 0, cluster_workers: int | None = 2,
               environment_montecarlo: bool = True, progress=None) -> dict:
-    """Measure the four closed-loop paths side by side.
+    """Measure the closed-loop paths side by side (the module docstring lists them and the result's keys).
 
     Parameters
     ----------
@@ -198,42 +210,27 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     controller : str
         Controller to time (default the paper's ``backstepping-ndo``).
     batch_runs : int, optional
-        Runs of 300 s in the batch. Default 1000, or fewer if 1000 would
-        take longer than about 20 s (estimated from the whole-run time).
-    progress : callable, optional
-        ``progress(message)`` before each stage (the CLI prints it on stderr).
+        Runs of 300 s in the batch. Default 1000, or fewer if 1000 would take longer than
+        about 20 s (estimated from the whole-run time).
     n_threads : int, optional
         Threads of the batch; default all cores this process may use.
-    loop_steps : int
-        Steps timed in the two Python loops (the first ``loop_steps`` steps of
-        the scenario).
-    repeats : int
-        Repetitions of the whole run (the fastest counts).
-    batch_decimate : int
-        Decimation of the batch's stored time series.
-    seed : int
-        Seed of the per-run model-error factors of the batch.
+    loop_steps, repeats : int
+        Steps timed in the two Python loops (the scenario's first); repetitions of the whole
+        run (the fastest counts).
+    batch_decimate, seed : int
+        Decimation of the batch's stored time series; seed of its per-run model-error factors.
     cluster_workers : int or None
         Run the same batch right after on a Dask LocalCluster of this many workers
         (:func:`.bench_cluster.measure_cluster`); None, or dask missing, skips it.
     environment_montecarlo : bool
-        Also time the Monte Carlo study with and without the ``realistic``
-        environment (``montecarlo_s``, ``montecarlo_env_s``, ``montecarlo_env_ratio``).
+        Also time the Monte Carlo study with and without the ``realistic`` environment.
+    progress : callable, optional
+        ``progress(message)`` before each stage (the CLI prints it on stderr).
 
     Returns
     -------
     dict
-        ``interpreted_step_us``, ``generated_step_us``, ``whole_run_step_us``
-        (us per step), ``whole_run_speedup`` (interpreted_step_us /
-        whole_run_step_us), ``batch_runs``, ``batch_steps_per_s``, ``cpu``,
-        and ``scenario_ms`` (one 300 s run), ``scenario_steps``,
-        ``batch_wall_s``, ``batch_threads``, ``batch_failed``, ``controller``,
-        ``library`` (folder), ``targets``; on a CPU with AVX2 also
-        ``batch_simd_steps_per_s``, ``batch_simd_wall_s``, ``simd_speedup``,
-        ``simd_isa``, ``simd_lanes``, ``simd_same_failures`` and
-        ``simd_max_rel_final_state_diff`` (against the scalar batch's runs); with a
-        cluster, ``cluster_steps_per_s``, ``cluster_vs_batch`` and the other keys of
-        :func:`.bench_cluster.measure_cluster`.
+        The measurements, by the names of the module docstring.
 
     Raises
     ------
@@ -251,66 +248,68 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     say = progress or (lambda msg: None)
     say("compiling or loading the generated library")
     cs = compiled_step(vehicle, controller, settings.substeps)       # compile (or cache hit) untimed
-    n_loop = min(loop_steps, settings.n_steps)
-    short = dataclasses.replace(settings, t_final=n_loop * settings.dt)
-
+    short = dataclasses.replace(settings, t_final=min(loop_steps, settings.n_steps) * settings.dt)
     say(f"timing the interpreted step ({short.n_steps} steps) and the generated step")
-    simulate(vehicle, ref, dataclasses.replace(short, t_final=10 * settings.dt), backend="interpreted")  # warm up
-    start = time.perf_counter()
-    simulate(vehicle, ref, short, backend="interpreted")
-    interpreted_us = (time.perf_counter() - start) / short.n_steps * 1e6
-
-    _generated_python_loop(cs, inp, 10, settings.dt)
-    start = time.perf_counter()
-    done = _generated_python_loop(cs, inp, short.n_steps, settings.dt)
-    generated_us = (time.perf_counter() - start) / done * 1e6
-
-    cs.run(inp, settings.n_steps)
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = cs.run(inp, settings.n_steps)
-        best = min(best, time.perf_counter() - start)
-    whole_us = best / settings.n_steps * 1e6
-
+    single = _time_single_run(vehicle, ref, short, cs, inp, n_steps=settings.n_steps, repeats=repeats)
     if batch_runs is None:
-        estimate = DEFAULT_BATCH_RUNS * settings.n_steps * whole_us * 1e-6 / threads
-        batch_runs = DEFAULT_BATCH_RUNS if estimate <= DEFAULT_BATCH_BUDGET_S else max(
-            1, int(DEFAULT_BATCH_RUNS * DEFAULT_BATCH_BUDGET_S / estimate))
-    say(f"timing the batch: {batch_runs} runs x {settings.t_final:g} s on {threads} thread(s)")
+        batch_runs = _default_batch_runs(settings.n_steps, single["whole_run_step_us"], threads)
+    batches = _time_batches(vehicle, ref, settings, say, runs=batch_runs, threads=threads, decimate=batch_decimate,
+                            seed=seed, cluster_workers=cluster_workers, environment_montecarlo=environment_montecarlo)
+    return {**single, **batches, "cpu": cpu_description(), "controller": controller,
+            "library": str(cs.build_result.folder), "targets": dict(TARGETS),
+            "python": platform.python_version(), "instructions": instruction_counts(vehicle, controller)}
+
+
+def _time_batches(vehicle, ref, settings, say, *, runs, threads, decimate, seed, cluster_workers,
+                  environment_montecarlo) -> dict:
+    """The batch of ``runs`` (model error per run), scalar, then in SIMD lanes, on a cluster and as Monte Carlo."""
+    say(f"timing the batch: {runs} runs x {settings.t_final:g} s on {threads} thread(s)")
     rng = np.random.default_rng(seed)
-    unc = rng.uniform(0.7, 1.3, size=(batch_runs, 2))              # model error of Fig. 9-10, per run
+    unc = rng.uniform(0.7, 1.3, size=(runs, 2))              # model error of Fig. 9-10, per run
     start = time.perf_counter()
-    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=batch_decimate, n_threads=threads, simd=False)
+    batch = run_batch(vehicle, ref, settings, unc=unc, decimate=decimate, n_threads=threads, simd=False)
     batch_wall = time.perf_counter() - start
     if simd_supported():
         say("timing the same batch in SIMD lanes")
-    simd = _simd_batch(vehicle, ref, settings, unc, batch_decimate, threads, batch, batch_wall) \
+    simd = _simd_batch(vehicle, ref, settings, unc, decimate, threads, batch, batch_wall) \
         if simd_supported() else {}
-    cluster = measure_cluster(vehicle, ref, settings, unc, batch_decimate, cluster_workers) if cluster_workers else None
-    mc = _montecarlo_pair(vehicle, ref, settings, batch_runs, seed) if environment_montecarlo else {}
-
+    cluster = measure_cluster(vehicle, ref, settings, unc, decimate, cluster_workers) if cluster_workers else None
+    mc = _montecarlo_pair(vehicle, ref, settings, runs, seed) if environment_montecarlo else {}
     return {**(cluster or {}), **mc,
-        "interpreted_step_us": interpreted_us,
-        "generated_step_us": generated_us,
-        "whole_run_step_us": whole_us,
-        "whole_run_speedup": interpreted_us / whole_us,
-        "batch_runs": int(batch_runs),
-        "batch_steps_per_s": batch.total_steps / batch_wall,
-        "cpu": cpu_description(),
-        "scenario_ms": best * 1e3,
-        "scenario_steps": settings.n_steps,
-        "scenario_fail_code": out.fail_code,
-        "batch_wall_s": batch_wall,
-        "batch_threads": threads,
-        "batch_failed": int(np.count_nonzero(batch.fail_code)),
-        "controller": controller,
-        "library": str(cs.build_result.folder),
-        "targets": dict(TARGETS),
-        "python": platform.python_version(),
-        "instructions": instruction_counts(vehicle, controller),
-        **simd,
-    }
+            "batch_runs": int(runs), "batch_steps_per_s": batch.total_steps / batch_wall,
+            "batch_wall_s": batch_wall, "batch_threads": threads,
+            "batch_failed": int(np.count_nonzero(batch.fail_code)), **simd}
+
+
+def _time_single_run(vehicle, ref, short, cs, inp, *, n_steps: int, repeats: int) -> dict:
+    """One run's paths: the interpreted and the generated step in a Python loop over ``short``, then the
+    whole scenario of ``n_steps`` in C, the fastest of ``repeats`` after one untimed."""
+    simulate(vehicle, ref, dataclasses.replace(short, t_final=10 * short.dt), backend="interpreted")  # warm up
+    start = time.perf_counter()
+    simulate(vehicle, ref, short, backend="interpreted")
+    interpreted_us = (time.perf_counter() - start) / short.n_steps * 1e6
+    _generated_python_loop(cs, inp, 10, short.dt)
+    start = time.perf_counter()
+    done = _generated_python_loop(cs, inp, short.n_steps, short.dt)
+    generated_us = (time.perf_counter() - start) / done * 1e6
+    cs.run(inp, n_steps)
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = cs.run(inp, n_steps)
+        best = min(best, time.perf_counter() - start)
+    whole_us = best / n_steps * 1e6
+    return {"interpreted_step_us": interpreted_us, "generated_step_us": generated_us, "whole_run_step_us": whole_us,
+            "whole_run_speedup": interpreted_us / whole_us, "scenario_ms": best * 1e3, "scenario_steps": n_steps,
+            "scenario_fail_code": out.fail_code}
+
+
+def _default_batch_runs(n_steps: int, whole_us: float, threads: int) -> int:
+    """DEFAULT_BATCH_RUNS, or fewer when they would take longer than DEFAULT_BATCH_BUDGET_S at ``whole_us``."""
+    estimate = DEFAULT_BATCH_RUNS * n_steps * whole_us * 1e-6 / threads
+    if estimate <= DEFAULT_BATCH_BUDGET_S:
+        return DEFAULT_BATCH_RUNS
+    return max(1, int(DEFAULT_BATCH_RUNS * DEFAULT_BATCH_BUDGET_S / estimate))
 
 
 def _simd_batch(vehicle, ref, settings, unc, decimate, threads, scalar, scalar_wall) -> dict:
