@@ -139,7 +139,6 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     ud, vd, wd, pd, qd, rd = (nu_dot[i] for i in range(6))
     x_m, n = u[0], u[1]
     pitch_torque, buoyancy_offset = dist
-
     m, W = mechanisms.mass_and_weight(p)
     x_G, y_G, z_G = mechanisms.centre_of_gravity(p, x_m)                      # eq. 7
     B, x_B, y_B, z_B, _ = mechanisms.buoyancy(p, p["x_p"])                     # eqs. 4-6
