@@ -4,6 +4,14 @@ What ``auvdepth check-gains --from-run`` reports: the bounds of Assumptions
 1-5 measured on a run (:func:`measure_bounds`), the conditions of eq. 34
 evaluated with them, and the bound of eq. 37 checked sample by sample, also
 restarted on each interval where every assumption holds (:func:`check_run`).
+
+What to expect (composite scenario, paper's gains): the conditions hold,
+but after each ż_d kink θ_d jumps by Δż_d/U0, the law asks for far more
+than the counterweight's travel, and ‖Ω‖ grows to several times its
+value at t_from while saturated, so eq. 37 from t_from fails there; the
+restarted form holds.  The ultimate bound itself (a fraction of a metre
+to metres on ‖Ω‖) is orders of magnitude above the centimetre-level
+tracking error: it is a valid but loose bound.
 """
 
 from __future__ import annotations
@@ -207,10 +215,8 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     result : SimResult
         A ``backstepping-ndo`` run, not decimated.
     vehicle : Vehicle
-    gains : mapping, optional
-        Default: the run's gains.
-    eps : mapping, optional
-        Fixed ε (others optimised).
+    gains, eps : mapping, optional
+        Default: the run's gains; fixed ε (others optimised).
     variant : str
     t_from : float
         Window start, s.
@@ -234,14 +240,6 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     before it, e.g. u < u_min while the vehicle accelerates from rest).
     Because a violation invalidates eq. 37 from then on, the check is also
     reported restarted on each interval where all assumptions hold.
-
-    What to expect (composite scenario, paper's gains): the conditions hold,
-    but after each ż_d kink θ_d jumps by Δż_d/U0, the law asks for far more
-    than the counterweight's travel, and ‖Ω‖ grows to several times its
-    value at t_from while saturated, so eq. 37 from t_from fails there; the
-    restarted form holds.  The ultimate bound itself (a fraction of a metre
-    to metres on ‖Ω‖) is orders of magnitude above the centimetre-level
-    tracking error: it is a valid but loose bound.
     """
     if result.settings.controller != "backstepping-ndo":
         raise InputError("the Lyapunov analysis is for the backstepping-ndo controller")
@@ -256,12 +254,26 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     win = t >= t_from
     c = result.col
     omega = np.sqrt(c("e") ** 2 + c("alpha") ** 2 + c("beta") ** 2 + (c("d") - c("d_hat")) ** 2)   # ‖Ω‖
-
-    terms = _sample_terms(result)
     kinks = [k for k in reference_kinks(result.reference) if k["t"] <= t[-1]]
     at_kink = np.zeros_like(t, dtype=bool)
     for k in kinks:
         at_kink[int(np.searchsorted(t, k["t"] - 1e-9))] = True
+    all_hold, assumptions = _assumptions(result, bounds, at_kink, win)
+    eq37 = None
+    if gc.ultimate_bound is not None:
+        eq37 = _eq37_margins(t, omega, win, all_hold, gc.rho, gc.ultimate_bound)
+    return RunCheck(result.reference.name, float(result.settings.t_final), float(t_from), backend, gc, eq37,
+                    assumptions, kinks, _q_d_dot_error(result, at_kink, win), result.failure_message())
+
+
+def _assumptions(result, bounds: dict, at_kink, win) -> tuple[np.ndarray, list]:
+    """Where each assumption of eqs. 34-37 fails along the run (see :func:`check_run`).
+
+    Returns the samples where all hold and, per assumption, the fractions of the run and of
+    the window ``win`` where it fails.
+    """
+    c = result.col
+    terms = _sample_terms(result)
     checks = {
         "law's x_G applied (not saturated): eq. 26 in V3_dot": c("saturated") > 0.5,
         "|g_q| guard inactive (eq. 26 as designed)": c("guard") > 0.5,
@@ -272,28 +284,25 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     }
     for k in ("Delta_v", "Delta_w", "Delta_r", "Delta_phi", "Delta_zd", "Delta_theta_d_dot", "Delta_d"):
         checks[f"{MEASURED[k].replace('sup ', '', 1)} <= {k}"] = terms[k] > bounds[k]
-    all_hold = np.ones_like(t, dtype=bool)
+    all_hold = np.ones_like(result.t, dtype=bool)
     assumptions = []
     for name, bad in checks.items():
         bad = np.nan_to_num(bad, nan=0).astype(bool)
         all_hold &= ~bad
         assumptions.append({"name": name, "fraction_run": float(bad.mean()),
                             "fraction_window": float(bad[win].mean())})
+    return all_hold, assumptions
 
-    eq37 = None
-    if gc.ultimate_bound is not None:
-        eq37 = _eq37_margins(t, omega, win, all_hold, gc.rho, gc.ultimate_bound)
 
-    # q_d_dot used in eq. 26 against the finite-difference derivative of the recorded q_d
-    # (steps across a reference kink excluded: q_d jumps there).
-    q_d = c("q_d")
+def _q_d_dot_error(result, at_kink, win) -> float:
+    """Largest gap, on the window, between q_d_dot used in eq. 26 and the finite-difference
+    derivative of the recorded q_d (steps across a reference kink excluded: q_d jumps there)."""
+    t, q_d = result.t, result.col("q_d")
     q_err = np.full_like(q_d, np.nan)
-    q_err[:-1] = np.abs(np.diff(q_d) / np.diff(t) - c("q_d_dot")[:-1])
+    q_err[:-1] = np.abs(np.diff(q_d) / np.diff(t) - result.col("q_d_dot")[:-1])
     q_err[np.nonzero(at_kink)[0] - 1] = np.nan
     ok_w = win & np.isfinite(q_err)
-    q_err_sup = float(np.max(q_err[ok_w])) if ok_w.any() else math.nan
-    return RunCheck(result.reference.name, float(result.settings.t_final), float(t_from), backend, gc, eq37,
-                    assumptions, kinks, q_err_sup, result.failure_message())
+    return float(np.max(q_err[ok_w])) if ok_w.any() else math.nan
 
 
 def from_run(scenario: str, vehicle=None, gains=None, eps=None, variant: str = "printed", t_final=None,
