@@ -176,52 +176,65 @@ def load_reference(path: str | pathlib.Path) -> Reference:
         raise InputError(f"{path}: unknown key(s) {sorted(extra)}; a reference file holds only [[segment]] tables")
     if len(segs) > MAX_SEGMENTS:
         raise InputError(f"{path}: {len(segs)} segments; at most {MAX_SEGMENTS} are supported")
-    rows = []
-    for i, s in enumerate(segs):
+    rows, vals = [], {}
+    for i, seg in enumerate(segs):
         where = f"{path}: segment {i + 1}"
-        kind = s.get("kind")
-        if not isinstance(kind, str) or kind not in _KINDS:
-            raise InputError(f"{where}: kind must be one of {', '.join(_KINDS)}, got {kind!r}")
-        allowed = {"t_start", "t_end", "kind", *_KINDS[kind]}
-        extra = set(s) - allowed
-        if extra:
-            raise InputError(f"{where}: unknown key(s) {sorted(extra)} for a {kind} segment "
-                             f"(it takes {', '.join(_KINDS[kind])})")
-        vals = {}
-        for key in ("t_start", *_KINDS[kind]) + (("t_end",) if "t_end" in s else ()):
-            v = s.get(key)
-            vals[key] = finite_number(v, f"{where}: '{key}'")
-            limit = VALUE_LIMITS.get(key)
-            if limit is not None and abs(vals[key]) > limit:
-                raise InputError(f"{where}: '{key}' = {vals[key]:g} is beyond +-{limit:g}; no vehicle follows such "
-                                 f"a reference (check the unit and the exponent)")
+        vals = _segment_values(seg, where)
         t0 = vals["t_start"]
-        for key in ("t_start", "t_end"):
-            if key in vals and not 0 <= vals[key] <= MAX_TIME_S:
-                raise InputError(f"{where}: '{key}' = {vals[key]:g} s must be between 0 and {MAX_TIME_S:g} s")
         if i == 0 and t0 != 0.0:
             raise InputError(f"{where}: the first segment must start at t_start = 0, not {t0:g}")
         if i > 0:
-            prev_end = segs[i - 1].get("t_end")
-            if prev_end is None:
-                raise InputError(f"{path}: segment {i} has no t_end; only the last segment may be open-ended")
-            if t0 > prev_end:
-                raise InputError(f"{where}: gap between t = {prev_end:g} and t_start = {t0:g} s; "
-                                 f"make t_start equal the previous segment's t_end")
-            if t0 < prev_end:
-                raise InputError(f"{where}: overlaps the previous segment (t_start = {t0:g} < its t_end "
-                                 f"= {prev_end:g} s); make t_start equal the previous t_end")
+            _check_joint(segs[i - 1].get("t_end"), t0, f"{path}: segment {i}", where)
         if "t_end" in vals and vals["t_end"] <= t0:
             raise InputError(f"{where}: t_end = {vals['t_end']:g} must be after t_start = {t0:g}")
-        if kind == "constant":
-            rows.append((t0, vals["depth"], 0.0, 0.0, 0.0, 0.0))
-        elif kind == "ramp":
-            rows.append((t0, vals["depth"] - vals["rate"] * t0, vals["rate"], 0.0, 0.0, 0.0))
-        else:
-            rows.append((t0, vals["mean"], 0.0, vals["amplitude"], vals["omega"], vals["phase"]))
+        rows.append(_segment_row(seg["kind"], vals))
     ref = Reference(path.stem, tuple(rows), vals.get("t_end"))
     check_below_surface(ref, t_final=ref.t_end or max(r[0] for r in rows) + 600.0, where=str(path))
     return ref
+
+
+def _segment_values(seg: dict, where: str) -> dict:
+    """The numbers of one ``[[segment]]`` by key, each checked (kind, keys, finiteness, limits, times)."""
+    kind = seg.get("kind")
+    if not isinstance(kind, str) or kind not in _KINDS:
+        raise InputError(f"{where}: kind must be one of {', '.join(_KINDS)}, got {kind!r}")
+    extra = set(seg) - {"t_start", "t_end", "kind", *_KINDS[kind]}
+    if extra:
+        raise InputError(f"{where}: unknown key(s) {sorted(extra)} for a {kind} segment "
+                         f"(it takes {', '.join(_KINDS[kind])})")
+    vals = {}
+    for key in ("t_start", *_KINDS[kind], *(("t_end",) if "t_end" in seg else ())):
+        vals[key] = finite_number(seg.get(key), f"{where}: '{key}'")
+        limit = VALUE_LIMITS.get(key)
+        if limit is not None and abs(vals[key]) > limit:
+            raise InputError(f"{where}: '{key}' = {vals[key]:g} is beyond +-{limit:g}; no vehicle follows such "
+                             f"a reference (check the unit and the exponent)")
+    for key in ("t_start", "t_end"):
+        if key in vals and not 0 <= vals[key] <= MAX_TIME_S:
+            raise InputError(f"{where}: '{key}' = {vals[key]:g} s must be between 0 and {MAX_TIME_S:g} s")
+    return vals
+
+
+def _check_joint(prev_end, t0: float, previous: str, where: str) -> None:
+    """Refuse a gap or an overlap between the previous segment (ending at ``prev_end``) and this one."""
+    if prev_end is None:
+        raise InputError(f"{previous} has no t_end; only the last segment may be open-ended")
+    if t0 > prev_end:
+        raise InputError(f"{where}: gap between t = {prev_end:g} and t_start = {t0:g} s; "
+                         f"make t_start equal the previous segment's t_end")
+    if t0 < prev_end:
+        raise InputError(f"{where}: overlaps the previous segment (t_start = {t0:g} < its t_end "
+                         f"= {prev_end:g} s); make t_start equal the previous t_end")
+
+
+def _segment_row(kind: str, vals: dict) -> tuple:
+    """The reference-table row of a segment: ``(t_start, c0, c1, c2, c3, c4)`` (see :class:`Reference`)."""
+    t0 = vals["t_start"]
+    if kind == "constant":
+        return (t0, vals["depth"], 0.0, 0.0, 0.0, 0.0)
+    if kind == "ramp":
+        return (t0, vals["depth"] - vals["rate"] * t0, vals["rate"], 0.0, 0.0, 0.0)
+    return (t0, vals["mean"], 0.0, vals["amplitude"], vals["omega"], vals["phase"])
 
 
 def _extremum_candidates(ref: Reference, t_final: float) -> np.ndarray:

@@ -194,26 +194,7 @@ def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
     except tomllib.TOMLDecodeError as err:
         raise VehicleError(f"{path}: TOML syntax error: {err}") from None
 
-    params: dict[str, float] = {}
-    for key, value in data.items():
-        if key in _TOP_LEVEL:
-            if not isinstance(value, str):
-                raise VehicleError(f"{path}: 'name' must be a string, got {type(value).__name__}")
-            if not NAME_PATTERN.fullmatch(value):
-                raise VehicleError(f"{path}: 'name' = {value!r} must be 1 to 80 characters among letters, digits, "
-                                   f"space and _ . , : ; ( ) + / - (it is copied into generated C)")
-            continue
-        if key not in SCHEMA:
-            raise VehicleError(f"{path}: unknown table or key '{key}'{_suggest(key, list(SCHEMA) + list(_TOP_LEVEL))}")
-        if not isinstance(value, dict):
-            raise VehicleError(f"{path}: '{key}' must be a table [{key}] of parameters")
-        for name, v in value.items():
-            if name not in SCHEMA[key]:
-                where = TABLE_OF.get(name)
-                hint = (f"; '{name}' belongs in table [{where}]" if where
-                        else _suggest(name, SCHEMA[key]))
-                raise VehicleError(f"{path}: unknown key '{key}.{name}'{hint}")
-            params[name] = _number(path, key, name, v)
+    params = _read_tables(data, path)
 
     for name, default in OPTIONAL.items():
         params.setdefault(name, default)
@@ -230,6 +211,36 @@ def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
     if not NAME_PATTERN.fullmatch(name):           # no name in the file: the file's stem, made safe
         name = re.sub(r"[^A-Za-z0-9 _.,:;()+/-]", "_", name)[:80] or "vehicle"
     return Vehicle(name=name, params=params, source=path, x_p_neutral=neutral)
+
+
+def _read_tables(data: dict, path) -> dict:
+    """The parameters of a parsed vehicle file by flat name (tables and keys checked, values numbers)."""
+    params: dict[str, float] = {}
+    for key, value in data.items():
+        if key in _TOP_LEVEL:
+            _check_name(value, path)
+            continue
+        if key not in SCHEMA:
+            raise VehicleError(f"{path}: unknown table or key '{key}'{_suggest(key, list(SCHEMA) + list(_TOP_LEVEL))}")
+        if not isinstance(value, dict):
+            raise VehicleError(f"{path}: '{key}' must be a table [{key}] of parameters")
+        for name, v in value.items():
+            if name not in SCHEMA[key]:
+                where = TABLE_OF.get(name)
+                hint = (f"; '{name}' belongs in table [{where}]" if where
+                        else _suggest(name, SCHEMA[key]))
+                raise VehicleError(f"{path}: unknown key '{key}.{name}'{hint}")
+            params[name] = _number(path, key, name, v)
+    return params
+
+
+def _check_name(value, path) -> None:
+    """Refuse a vehicle ``name`` that is not a short plain string (it is copied into generated C)."""
+    if not isinstance(value, str):
+        raise VehicleError(f"{path}: 'name' must be a string, got {type(value).__name__}")
+    if not NAME_PATTERN.fullmatch(value):
+        raise VehicleError(f"{path}: 'name' = {value!r} must be 1 to 80 characters among letters, digits, "
+                           f"space and _ . , : ; ( ) + / - (it is copied into generated C)")
 
 
 def _neutral_piston(params: dict) -> float:
@@ -307,6 +318,18 @@ def _check_derived_finite(p: dict, path) -> None:
 
 def _check_physical(p: dict, path) -> None:
     """Reject non-physical parameter sets (see :func:`load_vehicle`)."""
+    _check_signs(p, path)
+    _check_derived_finite(p, path)
+    for name in _SWITCHES:
+        if p[name] not in (0.0, 1.0):
+            _fail(path, name, f"= {p[name]:g}: a switch must be 0 (off) or 1 (on)")
+    _check_mass_matrix_definite(p, path)
+    _check_ballast(p, path)
+    _check_trim_reachable(p, path)
+
+
+def _check_signs(p: dict, path) -> None:
+    """Positive sizes, dissipative damping, positive total inertias and masses, an ordered travel."""
     for name, what in _POSITIVE.items():
         if p[name] <= 0:
             _fail(path, name, f"= {p[name]:g}: the {what} must be > 0")
@@ -324,12 +347,11 @@ def _check_physical(p: dict, path) -> None:
     if p["x_m_min"] >= p["x_m_max"]:
         _fail(path, "x_m_min", f"= {p['x_m_min']:g} is not below x_m_max = {p['x_m_max']:g}: "
                                f"the counterweight travel must have x_m_min < x_m_max")
-    _check_derived_finite(p, path)
-    # The mass matrix (rigid body + added mass, with the counterweight anywhere in its travel) must be
-    # positive definite: M is affine in x_m, so checking both ends of the travel covers it.
-    for name in _SWITCHES:
-        if p[name] not in (0.0, 1.0):
-            _fail(path, name, f"= {p[name]:g}: a switch must be 0 (off) or 1 (on)")
+
+
+def _check_mass_matrix_definite(p: dict, path) -> None:
+    """The mass matrix (rigid body + added mass, with the counterweight anywhere in its travel) must be
+    positive definite: M is affine in x_m, so checking both ends of the travel covers it."""
     try:
         with np.errstate(all="ignore"):
             lam = mass_matrix_min_eigenvalue([p[n] for n in PARAM_NAMES], (p["x_m_min"], p["x_m_max"]))
@@ -340,22 +362,31 @@ def _check_physical(p: dict, path) -> None:
                            f"[{p['x_m_min']:g}, {p['x_m_max']:g}] m gives a mass matrix that is not positive "
                            f"definite (smallest eigenvalue {lam:.3g}): reduce the CG offsets, the counterweight's "
                            f"mass or travel, or raise the inertias")
-    # Ballast: the piston must lie inside the cylinder (eq. 4).
-    if not 0.0 <= p["x_p"] <= p["l_c"]:
-        need = mechanisms.piston_for_neutral_buoyancy(p)
-        if 0 <= need <= p["l_c"]:
-            _fail(path, "x_p", f"= {p['x_p']:g} m is outside the cylinder [0, l_c = {p['l_c']:g}] m")
-        # B = W out of reach: the usual cause is a changed mass (e.g. m_m edited alone), so say which
-        # total mass the ballast can balance and the m_h that keeps the piston mid-cylinder.
-        lo, hi = sorted(mechanisms.buoyancy(p, x)[0] / p["g"] for x in (0.0, p["l_c"]))
-        m_mid = mechanisms.buoyancy(p, 0.5 * p["l_c"])[0] / p["g"]
-        _fail(path, "x_p", f"= {p['x_p']:g} m: the total mass m = m_h + m_m = {m:.4g} kg cannot be ballasted to "
-                           f"B = W (the piston can balance {lo:.4g} to {hi:.4g} kg; B = W would need x_p = "
-                           f"{need:.4g} m, outside [0, l_c = {p['l_c']:g}] m). If you changed m_m, keep the total "
-                           f"mass by changing m_h by the opposite amount (m_h = {m_mid - p['m_m']:.6g} kg puts the "
-                           f"piston mid-cylinder); else change V_fix, S_c or l_c")
-    # The counterweight must be able to reach the level-flight trim position
-    # (x_G W = x_B B at theta = 0, eqs. 3e and 7).
+
+
+def _check_ballast(p: dict, path) -> None:
+    """Ballast: the piston must lie inside the cylinder (eq. 4)."""
+    if 0.0 <= p["x_p"] <= p["l_c"]:
+        return
+    m = p["m_h"] + p["m_m"]
+    need = mechanisms.piston_for_neutral_buoyancy(p)
+    if 0 <= need <= p["l_c"]:
+        _fail(path, "x_p", f"= {p['x_p']:g} m is outside the cylinder [0, l_c = {p['l_c']:g}] m")
+    # B = W out of reach: the usual cause is a changed mass (e.g. m_m edited alone), so say which
+    # total mass the ballast can balance and the m_h that keeps the piston mid-cylinder.
+    lo, hi = sorted(mechanisms.buoyancy(p, x)[0] / p["g"] for x in (0.0, p["l_c"]))
+    m_mid = mechanisms.buoyancy(p, 0.5 * p["l_c"])[0] / p["g"]
+    _fail(path, "x_p", f"= {p['x_p']:g} m: the total mass m = m_h + m_m = {m:.4g} kg cannot be ballasted to "
+                       f"B = W (the piston can balance {lo:.4g} to {hi:.4g} kg; B = W would need x_p = "
+                       f"{need:.4g} m, outside [0, l_c = {p['l_c']:g}] m). If you changed m_m, keep the total "
+                       f"mass by changing m_h by the opposite amount (m_h = {m_mid - p['m_m']:.6g} kg puts the "
+                       f"piston mid-cylinder); else change V_fix, S_c or l_c")
+
+
+def _check_trim_reachable(p: dict, path) -> None:
+    """The counterweight must be able to reach the level-flight trim position
+    (x_G W = x_B B at theta = 0, eqs. 3e and 7)."""
+    m = p["m_h"] + p["m_m"]
     W = m * p["g"]
     B, x_B, *_ = mechanisms.buoyancy(p, p["x_p"])
     x_m_trim = (m * x_B * B / W - p["m_h"] * p["l_hx"]) / p["m_m"]
