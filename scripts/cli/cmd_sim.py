@@ -99,32 +99,8 @@ def run(args):
                          f"`auvdepth plot {args.scenario}`")
     if args.open_loop:
         return _open_loop(args, load_vehicle(args.vehicle))
-    if (args.from_montecarlo is None) != (args.run_index is None):
-        raise InputError("--from-montecarlo FILE and --run K go together")
-    if args.from_montecarlo is not None:
-        if args.scenario is not None:
-            raise InputError(f"--from-montecarlo takes the scenario from the file; drop SCENARIO {args.scenario}")
-        vehicle, ref, s, scenario = _from_montecarlo(args)
-    else:
-        if args.scenario is None:
-            raise InputError("give a SCENARIO (constant, composite, uncertain or FILE.toml), or --open-loop")
-        vehicle = load_vehicle(args.vehicle)
-        ref, t_default = reference.resolve(args.scenario)
-        s = settings_from_args(args, args.t_final if args.t_final is not None else t_default,
-                               PRESET_UNCERTAINTY.get(args.scenario, 0.0))
-        scenario = args.scenario
-    reference.check_below_surface(ref, s.t_final, depth_max=s.depth_max)
-    warning = eq34_refusal(s, vehicle, args.force)
-    if warning:
-        print(f"auvdepth sim: warning: {warning}", file=sys.stderr)
-    disc = reference.discontinuities(ref, s.t_final)
-    for j in disc["jumps"]:
-        print(f"auvdepth sim: warning: the reference jumps from z_d = {j['z_d_before_m']:.4g} m to "
-              f"{j['z_d_after_m']:.4g} m at t = {j['t']:g} s (a segment boundary); make the segments meet "
-              f"there", file=sys.stderr)
-    if args.name is not None and (not args.name or "/" in args.name or args.name.startswith(".")):
-        raise InputError(f"--name {args.name!r} must be a plain file name stem (no '/', not starting with '.'); "
-                         f"choose the folder with --out")
+    vehicle, ref, s, scenario = _run_inputs(args)
+    disc = _check_and_warn(args, vehicle, ref, s)
     out = output_folder(args.out)
     backend = "interpreted" if args.interpreted else "generated"
     record = run_record(vehicle, ref, s, backend, scenario)
@@ -154,18 +130,58 @@ def run(args):
                    "metrics_over": "the part that ran, up to the failure" if msg else "the whole run",
                    "failure": msg, "reference_discontinuities": disc, "settings": record, **files})
     else:
-        span = (f"stopped at t = {result.fail_time:.2f} s of {s.t_final:g} s (metrics over what ran)" if msg
-                else f"{s.t_final:g} s")
-        print(f"{ref.name} with {s.controller} on {vehicle.name}: {span} at dt = {s.dt:g} s")
-        for k, v in m.items():
-            print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
-        print(f"  time series: {files['timeseries_csv']}"
-              + (f"\n  figure:      {files['figure_png']}" if files["figure_png"] else ""))
+        _print_summary(ref, s, vehicle, result, m, files)
     _warn_metrics(m)
     if msg:
         print(f"auvdepth sim: {msg}", file=sys.stderr)
         return 1
     return 0
+
+
+def _run_inputs(args):
+    """Vehicle, reference, settings and scenario name of the run: from a Monte Carlo file or from SCENARIO."""
+    if (args.from_montecarlo is None) != (args.run_index is None):
+        raise InputError("--from-montecarlo FILE and --run K go together")
+    if args.from_montecarlo is not None:
+        if args.scenario is not None:
+            raise InputError(f"--from-montecarlo takes the scenario from the file; drop SCENARIO {args.scenario}")
+        return _from_montecarlo(args)
+    if args.scenario is None:
+        raise InputError("give a SCENARIO (constant, composite, uncertain or FILE.toml), or --open-loop")
+    vehicle = load_vehicle(args.vehicle)
+    ref, t_default = reference.resolve(args.scenario)
+    s = settings_from_args(args, args.t_final if args.t_final is not None else t_default,
+                           PRESET_UNCERTAINTY.get(args.scenario, 0.0))
+    return vehicle, ref, s, args.scenario
+
+
+def _check_and_warn(args, vehicle, ref, s) -> dict:
+    """Refuse what cannot run, warn about what runs but is suspect; return the reference's discontinuities."""
+    reference.check_below_surface(ref, s.t_final, depth_max=s.depth_max)
+    warning = eq34_refusal(s, vehicle, args.force)
+    if warning:
+        print(f"auvdepth sim: warning: {warning}", file=sys.stderr)
+    disc = reference.discontinuities(ref, s.t_final)
+    for j in disc["jumps"]:
+        print(f"auvdepth sim: warning: the reference jumps from z_d = {j['z_d_before_m']:.4g} m to "
+              f"{j['z_d_after_m']:.4g} m at t = {j['t']:g} s (a segment boundary); make the segments meet "
+              f"there", file=sys.stderr)
+    if args.name is not None and (not args.name or "/" in args.name or args.name.startswith(".")):
+        raise InputError(f"--name {args.name!r} must be a plain file name stem (no '/', not starting with '.'); "
+                         f"choose the folder with --out")
+    return disc
+
+
+def _print_summary(ref, s, vehicle, result, m: dict, files: dict) -> None:
+    """The run's summary for a reader: what ran, the metrics, where the files are."""
+    msg = result.failure_message()
+    span = (f"stopped at t = {result.fail_time:.2f} s of {s.t_final:g} s (metrics over what ran)" if msg
+            else f"{s.t_final:g} s")
+    print(f"{ref.name} with {s.controller} on {vehicle.name}: {span} at dt = {s.dt:g} s")
+    for k, v in m.items():
+        print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
+    print(f"  time series: {files['timeseries_csv']}"
+          + (f"\n  figure:      {files['figure_png']}" if files["figure_png"] else ""))
 
 
 def _from_montecarlo(args):

@@ -97,6 +97,13 @@ class SimSettings:
 
     def __post_init__(self):
         check_controller(self.controller)
+        self._check_time_grid()
+        self._check_plant_and_model_error()
+        self._check_ndo_period()
+        self._check_run_numbering()
+
+    def _check_time_grid(self):
+        """dt, t_final and substeps: positive, not too many steps, RK4 stable."""
         positive_seconds(self.dt, "--dt")
         positive_seconds(self.t_final, "--t-final")
         if self.dt > self.t_final:
@@ -113,6 +120,9 @@ class SimSettings:
         if self.dt / self.substeps > MAX_RK4_STEP:
             raise InputError(f"--dt {self.dt:g} s per RK4 step is beyond the stable step of RK4 for this model "
                              f"(use dt <= {MAX_RK4_STEP:g} s, or --substeps {math.ceil(self.dt / MAX_RK4_STEP)})")
+
+    def _check_plant_and_model_error(self):
+        """Pitch limit, disturbances, depth limits, x_m0 and the model-error factors: finite and in range."""
         pitch = finite_number(self.pitch_limit_deg, "--pitch-limit")
         if not 0 < pitch < 90:
             raise InputError(f"--pitch-limit {pitch:g} must be between 0 and 90 deg "
@@ -125,6 +135,9 @@ class SimSettings:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"--{name.replace('_', '-')} must be a positive factor, got {v:g}")
+
+    def _check_ndo_period(self):
+        """The gains (names and values) and, for a law that feeds the NDO back, L dt < 1."""
         gains = gain_vector(self.controller, self.gains)             # names and values
         if LAWS.get(self.controller).uses_ndo:              # laws that feed the NDO back
             L = gains[gain_index(self.controller, "L")]
@@ -134,6 +147,9 @@ class SimSettings:
                                  f"oscillate or diverge; use a smaller L or dt < {1 / L:.3g} s")
         if self.x_m_rate_max is not None and not (math.isfinite(self.x_m_rate_max) and self.x_m_rate_max > 0):
             raise InputError(f"--rate must be a positive speed in m/s, got {self.x_m_rate_max:g}")
+
+    def _check_run_numbering(self):
+        """decimate, seed and run_index: non-negative integers; x0: 12 finite values."""
         positive_int(self.decimate, "--decimate")
         for name in ("seed", "run_index"):
             v = getattr(self, name)
