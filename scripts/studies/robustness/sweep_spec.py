@@ -285,28 +285,11 @@ def load_sweep(path) -> SweepSpec:
     path = pathlib.Path(path)
     doc = read_toml(path, "sweep file")
     _unknown("the sweep file", doc, _TOP, path)
-    scenario = doc.get("scenario", "composite")
-    if not isinstance(scenario, str):
-        raise InputError(f"{path}: scenario must be a preset name or a reference file path, got {scenario!r}")
-    if scenario not in reference.PRESETS and not pathlib.Path(scenario).is_absolute():
-        candidate = path.parent / scenario
-        scenario = str(candidate) if candidate.is_file() else scenario
-    try:
-        _, t_default = reference.resolve(scenario)
-    except AuvdepthError as err:
-        raise InputError(f"{path}: scenario: {err}") from None
+    scenario, t_default = _scenario(doc.get("scenario", "composite"), path)
     f = {"name": doc.get("name", path.stem), "scenario": scenario, "source": str(path)}
     if not isinstance(f["name"], str) or not f["name"].replace("-", "_").isidentifier():
         raise InputError(f"{path}: name must be letters, digits, '_' or '-', got {f['name']!r}")
-    f["t_final"] = _number(doc.get("t_final", t_default), "t_final", path)
-    f["dt"] = _number(doc.get("dt", 0.01), "dt", path)
-    f["seed"] = _number(doc.get("seed", 1), "seed", path, integer=True)
-    f["plants_per_cell"] = _number(doc.get("plants_per_cell", 100), "plants_per_cell", path, integer=True)
-    f["chunk_runs"] = _number(doc.get("chunk_runs", 64), "chunk_runs", path, integer=True)
-    f["transient_s"] = _number(doc.get("transient_s", 60.0), "transient_s", path)
-    for k, low in (("seed", 0), ("plants_per_cell", 1), ("chunk_runs", 1), ("transient_s", 0)):
-        if f[k] < low:
-            raise InputError(f"{path}: {k} must be at least {low}, got {f[k]}")
+    f |= _run_numbers(doc, t_default, path)
     for key in ("base", "grid", "sample", "plants", "plot"):
         if not isinstance(doc.get(key, {}), dict):
             raise InputError(f"{path}: [{key}] must be a table")
@@ -319,21 +302,54 @@ def load_sweep(path) -> SweepSpec:
     both = (set(f["grid"]) & set(f["sample"])) | ((set(f["grid"]) | set(f["sample"])) & (set(base)))
     if both:
         raise InputError(f"{path}: '{sorted(both)[0]}' appears in more than one of [base], [grid], [sample]; keep one")
-    plants = doc.get("plants", {})
-    _unknown("[plants]", plants, _PLANT_KEYS, path)
-    kw = {k: (v if k == "distribution" else _number(v, f"plants.{k}", path)) for k, v in plants.items()}
-    if f["plants_per_cell"] > MAX_RUNS:
-        raise InputError(f"{path}: plants_per_cell must be at most {MAX_RUNS}, got {f['plants_per_cell']}")
-    f["plants"] = MonteCarloSpec(n=f["plants_per_cell"], seed=f["seed"], **kw)
-    try:
-        f["plants"].validate()
-    except InputError as err:
-        raise InputError(f"{path}: [plants]: {err}") from None
+    f["plants"] = _plants(doc.get("plants", {}), f["plants_per_cell"], f["seed"], path)
     _check_axes(f, path)
     f["pairs"], f["metric"] = _plot_table(doc.get("plot", {}), f["grid"], path)
     spec = SweepSpec(**f)
     if spec.n_runs > MAX_SWEEP_RUNS:
         raise InputError(f"{path}: {spec.n_runs} runs is more than {MAX_SWEEP_RUNS}; split the sweep")
+    return spec
+
+
+def _scenario(scenario, path) -> tuple[str, float]:
+    """The sweep's scenario (a preset, or a reference file relative to the sweep file) and its default t_final."""
+    if not isinstance(scenario, str):
+        raise InputError(f"{path}: scenario must be a preset name or a reference file path, got {scenario!r}")
+    if scenario not in reference.PRESETS and not pathlib.Path(scenario).is_absolute():
+        candidate = path.parent / scenario
+        scenario = str(candidate) if candidate.is_file() else scenario
+    try:
+        _, t_default = reference.resolve(scenario)
+    except AuvdepthError as err:
+        raise InputError(f"{path}: scenario: {err}") from None
+    return scenario, t_default
+
+
+def _run_numbers(doc: dict, t_default: float, path) -> dict:
+    """t_final, dt, seed, plants_per_cell, chunk_runs and transient_s of a sweep file, with defaults, checked."""
+    f = {"t_final": _number(doc.get("t_final", t_default), "t_final", path),
+         "dt": _number(doc.get("dt", 0.01), "dt", path),
+         "seed": _number(doc.get("seed", 1), "seed", path, integer=True),
+         "plants_per_cell": _number(doc.get("plants_per_cell", 100), "plants_per_cell", path, integer=True),
+         "chunk_runs": _number(doc.get("chunk_runs", 64), "chunk_runs", path, integer=True),
+         "transient_s": _number(doc.get("transient_s", 60.0), "transient_s", path)}
+    for k, low in (("seed", 0), ("plants_per_cell", 1), ("chunk_runs", 1), ("transient_s", 0)):
+        if f[k] < low:
+            raise InputError(f"{path}: {k} must be at least {low}, got {f[k]}")
+    return f
+
+
+def _plants(plants: dict, per_cell: int, seed: int, path) -> MonteCarloSpec:
+    """The ``[plants]`` table: the Monte Carlo spec of each cell's plants."""
+    _unknown("[plants]", plants, _PLANT_KEYS, path)
+    kw = {k: (v if k == "distribution" else _number(v, f"plants.{k}", path)) for k, v in plants.items()}
+    if per_cell > MAX_RUNS:
+        raise InputError(f"{path}: plants_per_cell must be at most {MAX_RUNS}, got {per_cell}")
+    spec = MonteCarloSpec(n=per_cell, seed=seed, **kw)
+    try:
+        spec.validate()
+    except InputError as err:
+        raise InputError(f"{path}: [plants]: {err}") from None
     return spec
 
 
