@@ -9,6 +9,22 @@ Every run's inputs come from :func:`.settings.step_inputs` of its own settings,
 so a batch run and the same run done alone are the same computation (equal to
 the last bit). Inputs equal in every run are passed once. Threads take the next
 run when free, so early failures do not leave cores idle.
+
+Per-run overrides of :func:`run_batch` (each replaces the settings' value in its run):
+
+- ``x0``: (N, 12) initial states (the NDO state starts from them as in a single run);
+- ``p``: (N, len(PARAM_NAMES)) plant parameters in :data:`~auvdepth.model.PARAM_NAMES` order
+  (the controller keeps the nominal model);
+- ``gains``: (N, k) gains in the law's gain order, or one dict of overrides per run (merged
+  on ``settings.gains``);
+- ``unc``: (N, 2) ``(fq_scale, gq_scale)``, the controller's model error;
+- ``dist``: (N, 2) ``(pitch_torque, buoyancy_offset)`` in N m and N;
+- ``sensors``: per-run sensor biases, noise levels and mean currents (SensorOverrides), for
+  settings with an environment. With an environment and one base settings, run i gets
+  ``run_index = i`` (its own random streams).
+
+Time series: 1000 runs x 30,000 steps x 31 columns would be 7 GB, hence ``series=False``
+for large Monte Carlo batches (only the per-run summaries are kept).
 """
 
 from __future__ import annotations
@@ -117,6 +133,27 @@ def _overrides(s0, n, *, x0, p, gains, unc, dist) -> tuple[_Overrides, int | Non
     return _Overrides(x0=x0, p=p, gains=gains, unc=unc, dist=dist), n
 
 
+def _execute(vehicle, s0, inputs: list, dec: int, *, n_threads, series, stats_from, simd) -> BatchOutput:
+    """Run the batch in the library of ``s0``: the environment driver with an environment, else the step's."""
+    if s0.environment is not None:
+        return compiled_env(vehicle, s0.controller, s0.substeps).batch(
+            inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
+    cs = compiled_step(vehicle, s0.controller, s0.substeps)
+    return cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)
+
+
+def _listed_runs(base, refs) -> int | None:
+    """Runs set by a list of settings and/or a list of references (they must agree), or None."""
+    if base is not None and not base:
+        raise InputError("a batch needs at least one run")
+    n = len(base) if base is not None else None
+    if refs is not None:
+        if n is not None and len(refs) != n:
+            raise InputError(f"{len(refs)} references for {n} runs")
+        n = len(refs)
+    return n
+
+
 def _run_count(n, n_runs, sensors) -> int:
     """The batch's run count: the per-run inputs' (``n``), ``n_runs`` when given (they must agree), else 1."""
     if n_runs is not None:
@@ -172,10 +209,8 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
               sensors=None) -> BatchResult:
     """N closed-loop runs in one call of the generated code, over all cores.
 
-    Each run may differ in its plant parameters, initial state, gains, uncertainty factors,
-    disturbances, reference and settings; only the controller, ``substeps``, ``dt`` and
-    ``t_final`` are common (one library, one time grid). Each run stops at its own first
-    failure and the batch goes on with the others (see the module docstring).
+    Runs may differ in all but the controller, ``substeps``, ``dt`` and ``t_final`` (one library,
+    one time grid); each stops at its own first failure, the others go on (module docstring).
 
     Parameters
     ----------
@@ -185,31 +220,16 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         One reference for all runs, or one per run.
     settings : SimSettings or sequence of SimSettings
         Base settings for every run, or one per run.
-    x0, p, unc, dist : array_like, optional
-        Per-run rows replacing the settings': (N, 12) initial states (the NDO state starts from
-        them as in a single run); (N, len(PARAM_NAMES)) plant parameters in
-        :data:`~auvdepth.model.PARAM_NAMES` order (the controller keeps the nominal model);
-        (N, 2) ``(fq_scale, gq_scale)``, the controller's model error; (N, 2)
-        ``(pitch_torque, buoyancy_offset)`` in N m and N.
-    gains : array_like or sequence of dict, optional
-        (N, k) gains in the law's gain order, or one dict of overrides per run (merged on ``settings.gains``).
-    n_runs : int, optional
-        Number of runs when nothing else sets it (identical runs).
-    decimate : int, optional
-        Keep every ``decimate``-th row (default ``settings.decimate``).
-    series : bool
-        Store the time series; False keeps only the per-run summaries (1000 runs x 30,000
-        steps x 31 columns would be 7 GB).
-    stats_from : float
-        Start time of the absmax/rms statistics, s (e.g. after the transient).
-    n_threads : int, optional
-        Threads; default the CPUs this process may use.
-    simd : bool, optional
-        SIMD lanes (default: when the CPU has them, see :meth:`~auvdepth.codegen.library.CompiledStep.batch`);
-        False forces the scalar driver. Environment runs always take the scalar environment driver.
-    sensors : sequence of SensorOverrides, optional
-        Per-run sensor biases, noise levels and mean currents, for settings with an environment.
-        With an environment and one base settings, run i gets ``run_index = i``.
+    x0, p, gains, unc, dist, sensors : optional
+        Per-run overrides of the settings (module docstring).
+    n_runs, decimate : int, optional
+        Number of runs when nothing else sets it (identical runs); keep every ``decimate``-th row
+        (default ``settings.decimate``).
+    series, stats_from, n_threads, simd : optional
+        Store the time series (False: only the per-run summaries); start time of the absmax/rms
+        statistics, s; threads (default the CPUs this process may use); SIMD lanes (default when
+        the CPU has them; False forces the scalar driver; environment runs always take the scalar
+        environment driver).
 
     Returns
     -------
@@ -219,22 +239,14 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
 
     Raises
     ------
-    InputError
-        Inconsistent shapes, runs that differ in controller, substeps, dt or t_final, bad settings or gains.
-    BuildError
-        If the library cannot be compiled.
+    InputError, BuildError
+        Inconsistent shapes, runs that differ in controller, substeps, dt or t_final, bad settings
+        or gains; a library that cannot be compiled.
     """
     base = list(settings) if isinstance(settings, (list, tuple)) else None
-    if base is not None and not base:
-        raise InputError("a batch needs at least one run")
     refs = list(ref) if isinstance(ref, (list, tuple)) else None
-    n = len(base) if base is not None else None
-    if refs is not None:
-        if n is not None and len(refs) != n:
-            raise InputError(f"{len(refs)} references for {n} runs")
-        n = len(refs)
-    s0 = base[0] if base is not None else settings
-    over, n = _overrides(s0, n, x0=x0, p=p, gains=gains, unc=unc, dist=dist)
+    s0 = base[0] if base else settings
+    over, n = _overrides(s0, _listed_runs(base, refs), x0=x0, p=p, gains=gains, unc=unc, dist=dist)
     n = _run_count(n, n_runs, sensors)
     runs, run_refs, inputs = [], [], []
     for i in range(n):
@@ -248,11 +260,6 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         runs.append(s), run_refs.append(r)
     dec = positive_int(s0.decimate if decimate is None else decimate, "decimate")
     _check_storage(n, s0, dec, series)
-    if s0.environment is not None:
-        out = compiled_env(vehicle, s0.controller, s0.substeps).batch(
-            inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
-    else:
-        cs = compiled_step(vehicle, s0.controller, s0.substeps)
-        out = cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)
+    out = _execute(vehicle, s0, inputs, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)
     return BatchResult(**{f.name: getattr(out, f.name) for f in dataclasses.fields(out)}, settings=runs,
                        references=run_refs)

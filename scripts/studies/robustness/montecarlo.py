@@ -98,29 +98,41 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
                    ship(vehicle, [settings.controller]), keep_error=True, n_threads=executor.n_threads,
                    batch_options={"simd": simd})
     draw_samples(vehicle, spec)                  # refuse a non-physical plant before anything runs
+    rows, e, t_grid, interrupted = _run_chunks(executor, job, make_chunks(1, n, executor.chunk_runs(n, chunk)), progress)
+    res = _per_run_results(job.columns, rows, e, t_grid)
+    res["summary"] = _summary(vehicle, ref, settings, spec, transient_s, res, interrupted)
+    return res
+
+
+def _run_chunks(executor, job, chunks, progress):
+    """Run the chunks; return the rows and error series by run (None where not done), the time grid and
+    whether Ctrl-C stopped it (the chunks that finished are kept)."""
+    n = job.plants.n
     rows, e, t_grid = [None] * n, [None] * n, None
     interrupted = False
     try:
-        for c, res in executor.map(run_chunk, job, make_chunks(1, n, executor.chunk_runs(n, chunk))):
+        for c, res in executor.map(run_chunk, job, chunks):
             e[c.lo:c.hi], t_grid = list(res["e"]), res["t"]
             rows[c.lo:c.hi] = res["rows"]                  # last: a row marks its run as done
             if progress:
                 progress(c.size)
-    except KeyboardInterrupt:                           # Ctrl-C: keep the chunks that finished (see Notes)
+    except KeyboardInterrupt:                           # Ctrl-C: keep the chunks that finished
         interrupted = True
-    done = [i for i in range(n) if rows[i] is not None]
+    return rows, e, t_grid, interrupted
+
+
+def _per_run_results(columns, rows, e, t_grid) -> dict:
+    """The runs done, as the per-run table and arrays of :func:`run_montecarlo` (without the summary)."""
+    done = [i for i in range(len(rows)) if rows[i] is not None]
     rows, e = [rows[i] for i in done], [e[i] for i in done]
-    columns = job.columns
     get = {k: np.array([r[columns.index(k)] for r in rows]) for k in
            ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg", "max_abs_roll_deg", "fail_code", "fail_time_s")}
     rms, emax, pitch, roll = (get[k].astype(float) for k in ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg",
                                                               "max_abs_roll_deg"))
     fail_code, fail_time = get["fail_code"].astype(int), get["fail_time_s"].astype(float)
-    res = {"columns": columns, "rows": rows, "t": t_grid, "e": np.vstack(e) if e else np.zeros((0, 0)),
-           "rms_error": rms, "max_abs_error": emax, "max_abs_pitch_deg": pitch, "max_abs_roll_deg": roll,
-           "fail_code": fail_code, "fail_time": fail_time, "run": np.array(done, dtype=int)}
-    res["summary"] = _summary(vehicle, ref, settings, spec, transient_s, res, interrupted)
-    return res
+    return {"columns": columns, "rows": rows, "t": t_grid, "e": np.vstack(e) if e else np.zeros((0, 0)),
+            "rms_error": rms, "max_abs_error": emax, "max_abs_pitch_deg": pitch, "max_abs_roll_deg": roll,
+            "fail_code": fail_code, "fail_time": fail_time, "run": np.array(done, dtype=int)}
 
 
 def _pct(a, ok):
