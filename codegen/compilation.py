@@ -505,10 +505,8 @@ def build(spec: BuildSpec, root=None, force: bool = False, label: str | None = N
     ----------
     spec : BuildSpec
         What to build.
-    root : path-like, optional
-        Build root; default :func:`build_root`.
-    force : bool
-        Rebuild and replace even if a valid cached library exists.
+    root, force : path-like, optional; bool
+        Build root (default :func:`build_root`); rebuild and replace even if a valid cached library exists.
     label : str, optional
         What is built (``"cl_backstepping_ndo for AUV2000"``), for the line on stderr while it compiles.
 

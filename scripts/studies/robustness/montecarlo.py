@@ -48,11 +48,10 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
 
     Parameters
     ----------
-    vehicle : Vehicle
-        Nominal vehicle (the controller's model).
-    ref : Reference
+    vehicle, ref : Vehicle, Reference
+        Nominal vehicle (the controller's model); the reference.
     settings : SimSettings
-        Base settings (controller, gains, dt, t_final, model error of the controller, ...).
+        Base settings (controller, gains, dt, t_final, the controller's model error, ...).
     spec : MonteCarloSpec
     transient_s : float
         RMS and max depth error are taken for t >= this.
@@ -65,7 +64,7 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
         of 2 threads x 8 SIMD lanes, so that few lanes idle at a call's end. A Dask
         executor lowers it to spread the runs over its workers (:meth:`chunk_runs`).
     progress : callable, optional
-        ``progress(runs)`` after each chunk, with the chunk's number of runs.
+        ``progress(runs)`` after each chunk (its number of runs).
     executor : LocalExecutor or DaskExecutor, optional
         Where the chunks run (:func:`.cluster.open_cluster`); default this process.
     simd : bool, optional
