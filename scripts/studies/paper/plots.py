@@ -160,31 +160,8 @@ def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_co
     """
     fig = plt.figure(figsize=(12, 10.5))
     gs = fig.add_gridspec(3, 2, height_ratios=[2.2, 1.1, 1.3])
-    ax = fig.add_subplot(gs[0, :])
-    r0 = results[0]
-    i0 = _thin(r0)
-    ax.plot(r0.t[i0], r0.col("z_d")[i0], "k:", lw=2.0, label="desired depth z_d", zorder=5)
-    for r, lab in zip(results, labels, strict=True):
-        i = _thin(r)
-        ax.plot(r.t[i], r.col("z")[i], label=lab, **_style(r, results))
-    ax.invert_yaxis()
-    ax.set_ylabel("depth z [m] (positive down)")
-    ax.set_xlabel("time t [s]")
-    ax.set_title("depth z vs desired z_d")
-    ax.legend(fontsize=8, loc="best")
-    ax.grid(alpha=0.3)
-    for r in results:
-        mark_failure(ax, r)
-
-    ax = fig.add_subplot(gs[1, :])
-    for r, lab in zip(results, labels, strict=True):
-        i = _thin(r)
-        ax.plot(r.t[i], r.col("e")[i], label=lab, **_style(r, results))
-    ax.axhline(0, color="k", lw=0.6)
-    ax.set_ylabel("e = z - z_d [m]")
-    ax.set_xlabel("time t [s]")
-    ax.set_title("depth error", fontsize=10)
-    ax.grid(alpha=0.3)
+    _depth_panel(fig.add_subplot(gs[0, :]), results, labels)
+    _error_panel(fig.add_subplot(gs[1, :]), results, labels)
 
     if zoom_controllers is None:
         zoom_controllers = [c for c in ("backstepping-ndo", "backstepping")
@@ -200,6 +177,36 @@ def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_co
                 f"zoom: second half of the run (shaded: steady-state window, last {100 * tail_frac:g} %)")
     ax.axvspan(t_end - tail_frac * t_end, t_end, color="grey", alpha=0.15, lw=0)
     return _save(fig, path, title)
+
+
+def _depth_panel(ax, results, labels) -> None:
+    """Depth z of every run against the desired depth z_d (of the first run), failures marked."""
+    r0 = results[0]
+    i0 = _thin(r0)
+    ax.plot(r0.t[i0], r0.col("z_d")[i0], "k:", lw=2.0, label="desired depth z_d", zorder=5)
+    for r, lab in zip(results, labels, strict=True):
+        i = _thin(r)
+        ax.plot(r.t[i], r.col("z")[i], label=lab, **_style(r, results))
+    ax.invert_yaxis()
+    ax.set_ylabel("depth z [m] (positive down)")
+    ax.set_xlabel("time t [s]")
+    ax.set_title("depth z vs desired z_d")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    for r in results:
+        mark_failure(ax, r)
+
+
+def _error_panel(ax, results, labels) -> None:
+    """The depth error e = z - z_d of every run."""
+    for r, lab in zip(results, labels, strict=True):
+        i = _thin(r)
+        ax.plot(r.t[i], r.col("e")[i], label=lab, **_style(r, results))
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_ylabel("e = z - z_d [m]")
+    ax.set_xlabel("time t [s]")
+    ax.set_title("depth error", fontsize=10)
+    ax.grid(alpha=0.3)
 
 
 def _state_panels(fig, gs, results, labels):
@@ -271,7 +278,18 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
     gs = fig.add_gridspec(n_rows, 3)
     handles = _state_panels(fig, gs, results, labels)
 
-    ax = fig.add_subplot(gs[3, :])
+    _counterweight_panel(fig.add_subplot(gs[3, :]), results, travel)
+    if show_disturbance:
+        _disturbance_panel(fig.add_subplot(gs[4, :]), results, labels, d_from)
+
+    ncol = len(results) if len(results) <= 4 else 3         # long labels: five in a row do not fit
+    rows = -(-len(results) // ncol)
+    fig.legend(*handles, loc="lower center", ncol=ncol, fontsize=9, frameon=False)
+    return _save(fig, path, title, rect=(0, 0.01 + 0.02 * rows, 1, 0.985))
+
+
+def _counterweight_panel(ax, results, travel) -> None:
+    """Applied and commanded counterweight position, on a scale of 1.5 times the ``travel`` (when given)."""
     for r in results:
         i = _thin(r)
         st = _style(r, results)
@@ -290,31 +308,27 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
                  "not shown); grey dashed: travel limits", fontsize=9)
     ax.grid(alpha=0.3)
 
-    if show_disturbance:
-        ax = fig.add_subplot(gs[4, :])
-        ndo = [(r, lab) for r, lab in zip(results, labels, strict=True) if r.settings.controller == "backstepping-ndo"]
-        scale = []
-        for r, lab in ndo:
-            i = _thin(r)
-            _line, = ax.plot(r.t[i], r.col("d")[i], color="k", lw=1.0, label=f"true d ({lab})")
-            ax.plot(r.t[i], r.col("d_hat")[i], color=_style(r, results).get("color"), ls="--", lw=1.2,
-                    label=f"NDO estimate d̂ ({lab})")
-            late = r.t >= d_from
-            scale += [r.col("d")[late], r.col("d_hat")[late]]
-        lo, hi = _robust_limits(scale, lo_pct=0.1, hi_pct=99.9, margin=0.15, floor=1e-3)
-        ax.set_ylim(lo, hi)
-        clipped = any(np.any((r.col(c) < lo) | (r.col(c) > hi)) for r, _ in ndo for c in ("d", "d_hat"))
-        ax.set_title("lumped disturbance d of eq. 13 and NDO estimate d̂ (eq. 14)"
-                     + (f"; scale set by t ≥ {d_from:g} s, earlier peaks clipped" if clipped else ""), fontsize=9)
-        ax.set_ylabel("d, d̂ [rad/s²]")
-        ax.set_xlabel("time t [s]")
-        ax.legend(fontsize=8, loc="upper right")
-        ax.grid(alpha=0.3)
 
-    ncol = len(results) if len(results) <= 4 else 3         # long labels: five in a row do not fit
-    rows = -(-len(results) // ncol)
-    fig.legend(*handles, loc="lower center", ncol=ncol, fontsize=9, frameon=False)
-    return _save(fig, path, title, rect=(0, 0.01 + 0.02 * rows, 1, 0.985))
+def _disturbance_panel(ax, results, labels, d_from: float) -> None:
+    """True lumped disturbance d (eq. 13) and the NDO estimate d_hat (eq. 14) of the backstepping-ndo runs."""
+    ndo = [(r, lab) for r, lab in zip(results, labels, strict=True) if r.settings.controller == "backstepping-ndo"]
+    scale = []
+    for r, lab in ndo:
+        i = _thin(r)
+        ax.plot(r.t[i], r.col("d")[i], color="k", lw=1.0, label=f"true d ({lab})")
+        ax.plot(r.t[i], r.col("d_hat")[i], color=_style(r, results).get("color"), ls="--", lw=1.2,
+                label=f"NDO estimate d̂ ({lab})")
+        late = r.t >= d_from
+        scale += [r.col("d")[late], r.col("d_hat")[late]]
+    lo, hi = _robust_limits(scale, lo_pct=0.1, hi_pct=99.9, margin=0.15, floor=1e-3)
+    ax.set_ylim(lo, hi)
+    clipped = any(np.any((r.col(c) < lo) | (r.col(c) > hi)) for r, _ in ndo for c in ("d", "d_hat"))
+    ax.set_title("lumped disturbance d of eq. 13 and NDO estimate d̂ (eq. 14)"
+                 + (f"; scale set by t ≥ {d_from:g} s, earlier peaks clipped" if clipped else ""), fontsize=9)
+    ax.set_ylabel("d, d̂ [rad/s²]")
+    ax.set_xlabel("time t [s]")
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(alpha=0.3)
 
 
 def plot_open_loop(t, X, U, path, title=""):
