@@ -58,6 +58,16 @@ def run(args):
                                         "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio") if k in r}, **cluster,
                    "targets": met, "verdict": verdict})
         return 0
+    _print_paths(r, v, met)
+    _print_studies(r, met, cluster)
+    if r["batch_failed"]:
+        print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
+    print(f"verdict: {verdict}")
+    return 0
+
+
+def _print_paths(r: dict, v, met: dict) -> None:
+    """The table of the closed-loop paths: per-step times and speedups, the batch and the SIMD lanes."""
     print(f"closed-loop speed: {r['controller']} on {v.name}, composite scenario (Fig. 7), dt 0.01 s")
     print(f"cpu: {r['cpu']}")
     print(f"{'path':44s} {'per step':>12s} {'speedup':>9s}   target")
@@ -76,6 +86,10 @@ def run(args):
         simd = f"batch in SIMD lanes ({r['simd_isa']}, {r['simd_lanes']} lanes)"
         print(f"{simd:44s} {r['batch_simd_wall_s']:9.2f} s  {r['batch_simd_steps_per_s'] / 1e6:6.2f} M steps/s   "
               f"{r['simd_speedup']:.2f}x the scalar batch ({_met(met, 'simd_speedup')})")
+
+
+def _print_studies(r: dict, met: dict, cluster: dict) -> None:
+    """The Monte Carlo pair, the step's instruction counts and the Dask cluster, when measured."""
     if "montecarlo_env_ratio" in r:
         mc = f"montecarlo {r['montecarlo_runs']} runs: scalar / realistic"
         print(f"{mc:44s} CPU {r['montecarlo_cpu_s']:.2f} s / {r['montecarlo_env_cpu_s']:.2f} s = "
@@ -99,10 +113,6 @@ def run(args):
         eff = ", ".join(f"{n}: {100 * e:.0f} %" for n, e in cluster["cluster_expected_efficiency"].items())
         print(f"  expected efficiency of N machines like this one, chunks of {cluster['cluster_chunk_runs']} runs "
               f"({cluster['cluster_chunk_s']:.2f} s): {eff}")
-    if r["batch_failed"]:
-        print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
-    print(f"verdict: {verdict}")
-    return 0
 
 
 def _met(met, key):
