@@ -262,6 +262,22 @@ def publish_folder(path, owned=lambda name: True):
         If ``path`` is a file, holds files that are not part of a set, or its parent is not writable.
     """
     path = pathlib.Path(path)
+    _check_replaceable(path, owned)
+    parent = output_folder(path.resolve().parent)
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=parent))
+    try:
+        yield tmp
+        os.chmod(tmp, 0o777 & ~_umask())
+        _swap_in(tmp, path, parent)
+    except OutputError as err:                  # name the file as the user will look for it
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise OutputError(str(err).replace(str(tmp), str(path))) from None
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+def _check_replaceable(path: pathlib.Path, owned) -> None:
+    """Refuse an ``--out`` that is a file or holds files no previous set wrote (see :func:`publish_folder`)."""
     if path.exists() and not path.is_dir():
         raise InputError(f"--out {path} exists and is not a folder; choose a folder name (it is created if missing)")
     try:
@@ -272,33 +288,27 @@ def publish_folder(path, owned=lambda name: True):
         raise InputError(f"--out {path} holds files that are not part of a previous output set "
                          f"({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}); the set replaces "
                          f"the folder whole, so choose a new or empty folder")
-    parent = output_folder(path.resolve().parent)
-    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=parent))
+
+
+def _swap_in(tmp: pathlib.Path, path: pathlib.Path, parent: pathlib.Path) -> None:
+    """Replace ``path`` by the finished ``tmp``: the old set moved aside, then ``tmp`` renamed into place."""
+    old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=parent))
     try:
-        yield tmp
-        os.chmod(tmp, 0o777 & ~_umask())
-        old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=parent))
-        try:
-            for attempt in range(PUBLISH_ATTEMPTS):  # another process may publish between the two renames
-                with contextlib.suppress(FileNotFoundError):       # gone already: another one moved it
-                    os.replace(path, old / f"{path.name}.{len(os.listdir(old))}")
-                try:
-                    os.replace(tmp, path)
-                    break
-                except OSError as err:
-                    if err.errno not in (errno.EEXIST, errno.ENOTEMPTY):
-                        raise
-                time.sleep(random.uniform(0, 0.001 * 2 ** min(attempt, 6)))   # back off, out of step
-            else:
-                raise InputError(f"--out {path}: other processes keep publishing into it; run one at a time")
-        finally:
-            shutil.rmtree(old, ignore_errors=True)
-    except OutputError as err:                  # name the file as the user will look for it
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise OutputError(str(err).replace(str(tmp), str(path))) from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        for attempt in range(PUBLISH_ATTEMPTS):  # another process may publish between the two renames
+            with contextlib.suppress(FileNotFoundError):       # gone already: another one moved it
+                os.replace(path, old / f"{path.name}.{len(os.listdir(old))}")
+            try:
+                os.replace(tmp, path)
+                break
+            except OSError as err:
+                if err.errno not in (errno.EEXIST, errno.ENOTEMPTY):
+                    raise
+            time.sleep(random.uniform(0, 0.001 * 2 ** min(attempt, 6)))   # back off, out of step
+        else:
+            raise InputError(f"--out {path}: other processes keep publishing into it; run one at a time")
+    finally:
+        shutil.rmtree(old, ignore_errors=True)
+
 
 
 def _umask() -> int:

@@ -143,17 +143,8 @@ def measure_cluster(vehicle: Vehicle, ref: Reference, settings: SimSettings, unc
             t0 = time.perf_counter()
             steps += sum(r for _, r in ex.map(bench_chunk, job, part))
             wall += time.perf_counter() - t0
-        noop = make_chunks(1, NOOP_TASKS, 1)
-        t0 = time.perf_counter()
-        list(ex.map(noop_chunk, None, noop))
-        per_task = (time.perf_counter() - t0) / NOOP_TASKS
-        lat = []
-        for c in noop[:20]:
-            t0 = time.perf_counter()
-            ex.client.submit(noop_chunk, None, c, pure=False).result()
-            lat.append(time.perf_counter() - t0)
+        per_task, latency = _task_overhead(ex)
     chunk_s = local_wall / len(chunks)
-    latency = float(np.median(lat))
     return {"cluster_steps_per_s": steps / wall, "cluster_wall_s": wall, "cluster_workers": workers,
             "cluster_chunk_s": chunk_s, "cluster_simd": simd_supported(),
             "cluster_expected_efficiency": expected_efficiency(chunk_s, latency, 1.0 / per_task),
@@ -161,3 +152,17 @@ def measure_cluster(vehicle: Vehicle, ref: Reference, settings: SimSettings, unc
             "cluster_chunks": len(chunks), "cluster_chunk_runs": BENCH_CHUNK_RUNS,
             "cluster_task_latency_ms": latency * 1e3, "cluster_noop_tasks_per_s": 1.0 / per_task,
             "cluster_result_bytes_per_run": result_bytes_per_run(vehicle, ref, settings)}
+
+def _task_overhead(ex) -> tuple[float, float]:
+    """Seconds per no-op task in one map of many, and the median round trip of one no-op task, s."""
+    noop = make_chunks(1, NOOP_TASKS, 1)
+    t0 = time.perf_counter()
+    list(ex.map(noop_chunk, None, noop))
+    per_task = (time.perf_counter() - t0) / NOOP_TASKS
+    lat = []
+    for c in noop[:20]:
+        t0 = time.perf_counter()
+        ex.client.submit(noop_chunk, None, c, pure=False).result()
+        lat.append(time.perf_counter() - t0)
+    return per_task, float(np.median(lat))
+
