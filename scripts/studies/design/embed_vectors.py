@@ -40,10 +40,9 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
         Reference preset (:data:`auvdepth.control.reference.PRESETS`).
     t_final, dt : float
         Duration and control period, s (the vehicle's finite counterweight speed).
-    x0 : sequence of 12 floats, optional
-        Initial state; default :data:`TEST_X0` (other states 0).
-    x_m0 : float, optional
-        Initial counterweight position, m; default :data:`TEST_X_M0`.
+    x0, x_m0 : optional
+        Initial state (12 floats; default :data:`TEST_X0`, other states 0) and counterweight
+        position, m (default :data:`TEST_X_M0`).
     environment : Environment, optional
         Record along an environment run instead (``dt`` is then the plant step):
         the inputs are the *measurements* the law read once a control period
@@ -73,12 +72,17 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
     if scenario not in PRESETS:
         raise InputError(f"unknown scenario '{scenario}'; choose one of {', '.join(PRESETS)}")
     ref: Reference = PRESETS[scenario]()
-    if x0 is None:
-        x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES]
+    x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES] if x0 is None else x0
     s = SimSettings(controller=controller, dt=dt, t_final=t_final, x0=tuple(float(v) for v in x0),
                     x_m0=TEST_X_M0 if x_m0 is None else float(x_m0), environment=environment, seed=seed)
     if environment is not None:
         return _record_environment(vehicle, ref, s, scenario)
+    return _record_scalar(vehicle, ref, s, scenario)
+
+
+def _record_scalar(vehicle: Vehicle, ref: Reference, s: SimSettings, scenario: str) -> TestVectors:
+    """The vectors along an interpreted run in the paper's world (exact state at every step)."""
+    controller, t_final, dt = s.controller, s.t_final, s.dt
     inp = step_inputs(vehicle, ref, s)
     res = simulate(vehicle, ref, s, backend="interpreted")
     if res.fail_code:
