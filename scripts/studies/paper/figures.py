@@ -179,10 +179,8 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
         Output folder.  The set is written beside it and then replaces it
         whole (:func:`auvdepth.files.publish_folder`): a previous set there
         is never mixed with the new one.
-    quick : bool
-        Shorter final times (tests).
-    ideal_actuator : bool
-        Paper's instantaneous counterweight.
+    quick, ideal_actuator : bool
+        Shorter final times (tests); the paper's instantaneous counterweight.
     backend : {"generated", "interpreted"}
     draw : bool
         Draw the PNGs (drawing takes most of the time: ``figures --quick``
@@ -218,11 +216,9 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
         res["studies"] = studies
         # The shifter-speed study (issue 10) comes after the reproduction and leaves its entries as they were.
         say("running the shifter-speed study")
-        study = run_study(vehicle, quick=quick)
-        if draw:
-            names += [plot_speed_study(study, tmp / SPEED_PNG).name, plot_series(study, vehicle, tmp / SERIES_PNG).name]
-        md = md + "\n" + "\n".join(study_markdown(study))
-        res["shifter_study"] = study_dict(study)
+        study_names, study_md, res["shifter_study"] = _shifter_study(vehicle, tmp, quick, draw)
+        names += study_names
+        md = md + "\n" + study_md
         res["provenance"] = provenance(vehicle, outcomes, backend)
         atomic_write_text(tmp / "results.md", md)
         atomic_write_text(tmp / "results.json", json.dumps(res, indent=2, default=float) + "\n")
@@ -232,6 +228,15 @@ def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, b
             names += [f.name for f in write_robustness(run_robustness(vehicle), tmp)]
     files = [out / n for n in names]
     return Report(files, md, res, outcomes)
+
+
+def _shifter_study(vehicle, tmp, quick: bool, draw: bool) -> tuple[list, str, dict]:
+    """The shifter-speed study: its figures' names (drawn into ``tmp`` when ``draw``), markdown and JSON entry."""
+    study = run_study(vehicle, quick=quick)
+    names = []
+    if draw:
+        names = [plot_speed_study(study, tmp / SPEED_PNG).name, plot_series(study, vehicle, tmp / SERIES_PNG).name]
+    return names, "\n".join(study_markdown(study)), study_dict(study)
 
 
 def provenance(vehicle, outcomes, backend: str) -> dict:
