@@ -38,13 +38,34 @@ def simulate_environment(vehicle: Vehicle, ref, s: SimSettings, backend: str, ov
     return SimResult(t, x, y, code, t_fail, s, ref, output_names=ENV_OUTPUT_NAMES)
 
 
+class _Current:
+    """The water current of a run: the mean plus a Gauss-Markov state per axis (env_driver.c's
+    init_streams and advance_current), g = phi g + gain normal, once a control period."""
+
+    def __init__(self, S: list):
+        seed, run = int(senv_field(S, "seed")), int(senv_field(S, "run"))
+        self.keys = [noise.stream_key(seed, run, noise.STREAM_CURRENT + i) for i in range(3)]
+        self.sigma, self.phi = senv_field(S, "gm_sigma", 3), senv_field(S, "gm_phi", 3)
+        self.gain, self.mean = senv_field(S, "gm_gain", 3), senv_field(S, "current", 3)
+        self.g = [self.sigma[i] * noise.normal(self.keys[i], 0) if self.sigma[i] != 0.0 else 0.0 for i in range(3)]
+
+    def advance(self, index: int) -> None:
+        """The Gauss-Markov step with normal number ``index`` (the control period's)."""
+        for i in range(3):
+            if self.sigma[i] != 0.0:
+                self.g[i] = self.phi[i] * self.g[i] + self.gain[i] * noise.normal(self.keys[i], index)
+
+    def velocity(self) -> list:
+        """The current's velocity now, m/s (north, east, down)."""
+        return [self.mean[i] + self.g[i] for i in range(3)]
+
+
 def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | None = None):
     """The environment loop in Python around the CasADi functions (the twin of env_driver.c).
 
     Parameters
     ----------
-    vehicle : Vehicle
-    s : SimSettings
+    vehicle, s : Vehicle, SimSettings
     inp : dict
         From :func:`.env_inputs.env_step_inputs`.
     log : list, optional
@@ -61,28 +82,22 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
     S = [float(v) for v in inp["senv"]]
     h = float(inp["eopts"][EOPT_NAMES.index("h")])
     n_ctrl, cdelay = int(senv_field(S, "n_ctrl")), senv_field(S, "compute_delay") != 0.0
-    seed, run = int(senv_field(S, "seed")), int(senv_field(S, "run"))
-    key_gm = [noise.stream_key(seed, run, noise.STREAM_CURRENT + i) for i in range(3)]
-    gm_sigma, gm_phi, gm_gain = senv_field(S, "gm_sigma", 3), senv_field(S, "gm_phi", 3), senv_field(S, "gm_gain", 3)
-    current = senv_field(S, "current", 3)
-    gm = [gm_sigma[i] * noise.normal(key_gm[i], 0) if gm_sigma[i] != 0.0 else 0.0 for i in range(3)]
+    current = _Current(S)
     sensors = Sensors(S)
     d = {k: ca.DM(inp[k]) for k in ENV_INPUT_KEYS}
     x, xc, a = d["x0"], d["xc0"], d["a0"]
     ylaw = ca.DM.zeros(ctrl.numel_out(2))
     cmd = pending = float(inp["a0"][0])
     meas = [0.0] * len(CHANNELS)
-    ts, xs, ys = [], [], []
-    code, t_fail = 0, math.nan
+    ts, xs, ys, code, t_fail = [], [], [], 0, math.nan
     for k in range(s.n_steps):
         t = k * h
         xv = [float(v) for v in np.array(x).ravel()]
         sensors.record(xv)
         if k % n_ctrl == 0:
             meas = list(sensors.read(k))
-            for i in range(3):                              # the Gauss-Markov current, once a control period
-                if k > 0 and gm_sigma[i] != 0.0:
-                    gm[i] = gm_phi[i] * gm[i] + gm_gain[i] * noise.normal(key_gm[i], k // n_ctrl)
+            if k > 0:
+                current.advance(k // n_ctrl)
             m = list(xv)
             for c, name in enumerate(CHANNELS):
                 m[IX[name]] = meas[c]
@@ -91,7 +106,7 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
             if log is not None:
                 log.append((t, list(m), u_new, [float(v) for v in np.array(ylaw).ravel()]))
             cmd, pending = (pending, u_new) if cdelay else (u_new, pending)
-        V = ca.DM([current[i] + gm[i] for i in range(3)])
+        V = ca.DM(current.velocity())
         x_next, a_next, y = plant.call([x, a, ca.DM(cmd), ylaw, ca.DM(meas), ca.DM(t), d["ref"], d["unc"], d["p"],
                                         d["dist"], V, d["opts"], d["eopts"]])
         fail = float(y[len(ENV_OUTPUT_NAMES) - 1])
