@@ -32,29 +32,16 @@
 #include <string.h>
 
 #include AUV_HEADER
+#include "auv_run.h"
 
-#define AUV_NSTAT (AUV_NX + AUV_NY)
 /* The library is compiled with -fvisibility=hidden (so the generated helpers
  * such as casadi_sq are inlined instead of called through the PLT); only the
  * driver's entry points and CasADi's own API are exported. */
 #define AUV_EXPORT __attribute__((visibility("default")))
 #define AUV_MAX1(n) ((n) > 0 ? (n) : 1)
-
-/* One run: inputs, where to write, and what happened. */
-typedef struct {
-    const double *x0, *xc0, *ref, *gains, *unc, *dist, *p, *opts;
-    double t0;
-    int64_t n_steps, decimate, capacity;
-    double *t_out, *x_out, *xc_out, *y_out; /* capacity rows each, or NULL   */
-    double *x_final, *xc_final;             /* NX / NXC values, or NULL      */
-    double *absmax, *sumsq;                 /* NSTAT values each, or NULL    */
-    int64_t *n_stat;                        /* steps in the statistics       */
-    double stats_from;                      /* accumulate for t_k >= this    */
-    int64_t n_written, n_done;              /* rows written, steps taken     */
-    int32_t fail_code;                      /* 0, a FAIL_CODES code, -1 eval */
-    double fail_time;                       /* t of the failing step or NaN  */
-    int64_t k0;                             /* index of the first step: a run in chunks */
-} auv_job;
+/* A run's inputs (auv_job.in, auv_batch_args.in): x0, xc0, ref, gains, unc, dist, p, opts. */
+#define AUV_N_IN 8
+enum { IN_X0, IN_XC0, IN_REF, IN_GAINS, IN_UNC, IN_DIST, IN_P, IN_OPTS };
 
 /* Sizes compiled in: NX, NXC, NREF, NGAINS, NUNC, NDIST, NP, NOPTS, NY. */
 AUV_EXPORT int auv_sizes(int64_t *out) {
@@ -62,6 +49,14 @@ AUV_EXPORT int auv_sizes(int64_t *out) {
                           AUV_NDIST, AUV_NP, AUV_NOPTS, AUV_NY};
     memcpy(out, s, sizeof s);
     return 9;
+}
+
+/* sizeof of each struct of auv_run.h, for the test that checks the ctypes mirrors against it. */
+AUV_EXPORT int auv_struct_sizes(int64_t *out) {
+    const int64_t s[6] = {sizeof(auv_grid), sizeof(auv_run_out), sizeof(auv_outcome), sizeof(auv_job),
+                          sizeof(auv_batch_out), sizeof(auv_batch_args)};
+    memcpy(out, s, sizeof s);
+    return 6;
 }
 
 /* One step, for calling from Python; returns the generated function's flag. */
@@ -79,15 +74,14 @@ AUV_EXPORT int auv_step(const double *x, const double *xc, double t, const doubl
     return AUV_STEP(arg, res, iw, w, 0);
 }
 
-/* Statistics in locals: the outputs of neighbouring runs may share a cache
- * line, so they are written once at the end of a run (no false sharing). */
-static void accumulate(double *absmax, double *sumsq, const double *x, const double *y) {
-    for (int i = 0; i < AUV_NSTAT; i++) {
-        double v = i < AUV_NX ? x[i] : y[i - AUV_NX];
-        double a = fabs(v);
-        if (a > absmax[i]) absmax[i] = a;   /* NaN never replaces */
-        sumsq[i] += v * v;
-    }
+/* One output row (t, state, controller state, diagnostics), if there is room. */
+static void write_row(auv_job *j, int64_t *rows, double t, const double *x, const double *xc, const double *y) {
+    if (*rows >= j->grid.capacity) return;
+    if (j->out.t_out) j->out.t_out[*rows] = t;
+    if (j->out.x_out) memcpy(j->out.x_out + *rows * AUV_NX, x, sizeof(double) * AUV_NX);
+    if (j->out.xc_out) memcpy(j->out.xc_out + *rows * AUV_NXC, xc, sizeof(double) * AUV_NXC);
+    if (j->out.y_out) memcpy(j->out.y_out + *rows * AUV_NY, y, sizeof(double) * AUV_NY);
+    (*rows)++;
 }
 
 static void run_job(auv_job *j) {
@@ -97,65 +91,48 @@ static void run_job(auv_job *j) {
     casadi_real *res[AUV_MAX1(AUV_SZ_RES)];
     casadi_int iw[AUV_MAX1(AUV_SZ_IW)];
     casadi_real w[AUV_MAX1(AUV_SZ_W)];
-    const double dt = j->opts[AUV_DT_INDEX];
-    const int64_t dec = j->decimate > 0 ? j->decimate : 1;
+    const double *const *in = j->in;
+    const auv_grid *g = &j->grid;
+    const double dt = in[IN_OPTS][AUV_DT_INDEX];
+    const int64_t dec = g->decimate > 0 ? g->decimate : 1;
     double t, absmax[AUV_NSTAT], sumsq[AUV_NSTAT];
     int64_t k, rows = 0, n_stat = 0;
 
-    memcpy(x, j->x0, sizeof xa);
-    memcpy(xc, j->xc0, sizeof xca);
+    memcpy(x, in[IN_X0], sizeof xa);
+    memcpy(xc, in[IN_XC0], sizeof xca);
     for (int i = 0; i < AUV_NSTAT; i++) absmax[i] = sumsq[i] = 0.0;
-    j->fail_code = 0;
-    j->fail_time = NAN;
-    arg[2] = &t; arg[3] = j->ref; arg[4] = j->gains; arg[5] = j->unc;
-    arg[6] = j->dist; arg[7] = j->p; arg[8] = j->opts;
+    j->outcome.fail_code = 0;
+    j->outcome.fail_time = NAN;
+    arg[2] = &t; arg[3] = in[IN_REF]; arg[4] = in[IN_GAINS]; arg[5] = in[IN_UNC];
+    arg[6] = in[IN_DIST]; arg[7] = in[IN_P]; arg[8] = in[IN_OPTS];
     res[2] = y;
-    for (k = 0; k < j->n_steps; k++) {
-        t = j->t0 + (double)(j->k0 + k) * dt;   /* step k0 + k: chunks give the same t, to the bit */
+    for (k = 0; k < g->n_steps; k++) {
+        t = g->t0 + (double)(g->k0 + k) * dt;   /* step k0 + k: chunks give the same t, to the bit */
         arg[0] = x; arg[1] = xc; res[0] = xn; res[1] = xcn;
         int flag = AUV_STEP(arg, res, iw, w, 0);
         double code = flag ? -1.0 : y[AUV_NY - 1];
         int failed = code != 0.0;
-        if ((j->k0 + k) % dec == 0 && rows < j->capacity) { /* the state at t and the step from t */
-            if (j->t_out) j->t_out[rows] = t;
-            if (j->x_out) memcpy(j->x_out + rows * AUV_NX, x, sizeof xa);
-            if (j->xc_out) memcpy(j->xc_out + rows * AUV_NXC, xc, sizeof xca);
-            if (j->y_out) memcpy(j->y_out + rows * AUV_NY, y, sizeof y);
-            rows++;
-        }
-        if (failed && rows < j->capacity) {                /* the failing state, at t + dt */
-            if (j->t_out) j->t_out[rows] = t + dt;
-            if (j->x_out) memcpy(j->x_out + rows * AUV_NX, xn, sizeof xa);
-            if (j->xc_out) memcpy(j->xc_out + rows * AUV_NXC, xcn, sizeof xca);
-            if (j->y_out) memcpy(j->y_out + rows * AUV_NY, y, sizeof y);
-            rows++;
-        }
-        if (j->absmax && t >= j->stats_from) {
-            accumulate(absmax, sumsq, x, y);
+        if ((g->k0 + k) % dec == 0) write_row(j, &rows, t, x, xc, y);   /* the state at t and the step from t */
+        if (failed) write_row(j, &rows, t + dt, xn, xcn, y);             /* the failing state, at t + dt */
+        if (j->out.absmax && t >= g->stats_from) {
+            auv_accumulate(absmax, sumsq, x, y);
             n_stat++;
             if (failed) {
-                accumulate(absmax, sumsq, xn, y);
+                auv_accumulate(absmax, sumsq, xn, y);
                 n_stat++;
             }
         }
         tmp = x; x = xn; xn = tmp;
         tmp = xc; xc = xcn; xcn = tmp;
         if (failed) {
-            j->fail_code = (int32_t)code;
-            j->fail_time = t + dt;
+            j->outcome.fail_code = (int32_t)code;
+            j->outcome.fail_time = t + dt;
             k++;
             break;
         }
     }
-    j->n_written = rows;
-    j->n_done = k;
-    if (j->x_final) memcpy(j->x_final, x, sizeof xa);
-    if (j->xc_final) memcpy(j->xc_final, xc, sizeof xca);
-    if (j->absmax) {
-        memcpy(j->absmax, absmax, sizeof absmax);
-        memcpy(j->sumsq, sumsq, sizeof sumsq);
-        *j->n_stat = n_stat;
-    }
+    auv_end_run(j, rows, k, x, absmax, sumsq, n_stat);
+    if (j->out.xc_final) memcpy(j->out.xc_final, xc, sizeof xca);
 }
 
 /*
@@ -169,51 +146,22 @@ static void run_job(auv_job *j) {
  */
 AUV_EXPORT int64_t auv_run(auv_job *j) {
     run_job(j);
-    return j->n_written;
+    return j->outcome.n_written;
 }
 
-/* Batch: inputs in[0..7] = x0, xc0, ref, gains, unc, dist, p, opts, each
- * with a per-run stride in doubles (0 = the same values for every run). */
-typedef struct {
-    int64_t n_runs;
-    const double *in[8];
-    int64_t stride[8];
-    double t0;
-    int64_t n_steps, decimate, capacity;
-    double *x_out, *y_out, *x_final, *absmax, *sumsq;
-    int64_t *n_stat;
-    double stats_from;
-    int64_t *n_written, *n_done;
-    int32_t *fail_code;
-    double *fail_time;
-    int64_t next;  /* next run to take (atomic) */
-} auv_batch_args;
-
 static void batch_one(auv_batch_args *b, int64_t i) {
-    const double *in[8];
-    for (int m = 0; m < 8; m++) in[m] = b->in[m] + i * b->stride[m];
-    int64_t cap = b->capacity;
-    auv_job j = {in[0], in[1], in[2], in[3], in[4], in[5], in[6], in[7],
-                 b->t0, b->n_steps, b->decimate, cap,
-                 NULL,
-                 b->x_out ? b->x_out + i * cap * AUV_NX : NULL, NULL,
-                 b->y_out ? b->y_out + i * cap * AUV_NY : NULL,
-                 b->x_final ? b->x_final + i * AUV_NX : NULL, NULL,
-                 b->absmax ? b->absmax + i * AUV_NSTAT : NULL,
-                 b->absmax ? b->sumsq + i * AUV_NSTAT : NULL,
-                 b->absmax ? b->n_stat + i : NULL, b->stats_from,
-                 0, 0, 0, NAN};
+    const double *in[AUV_N_IN];
+    auv_run_inputs(b, i, AUV_N_IN, in);
+    auv_job j = {in, b->grid, auv_run_part(b, i), {0, 0, 0, NAN}};
+    j.grid.k0 = 0;
     run_job(&j);
-    b->n_written[i] = j.n_written;
-    b->n_done[i] = j.n_done;
-    b->fail_code[i] = j.fail_code;
-    b->fail_time[i] = j.fail_time;
+    auv_store_outcome(b, i, &j.outcome);
 }
 
 static void *batch_worker(void *arg) {
     auv_batch_args *b = (auv_batch_args *)arg;
     for (;;) {
-        int64_t i = __atomic_fetch_add(&b->next, 1, __ATOMIC_RELAXED);
+        int64_t i = auv_next_run(b);
         if (i >= b->n_runs) break;
         batch_one(b, i);
     }

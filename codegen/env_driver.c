@@ -28,7 +28,8 @@
  *   4. the plant step: shifter, propeller, RK4 in the current
  *      V_c = current + Gauss-Markov state, which advances once a control
  *      period (g = phi g + gain normal; phi = exp(-T / tau)).
- * Rows and statistics are written as by driver.c.
+ * Rows and statistics are written as by driver.c (auv_run.h); this driver keeps no controller-state
+ * rows (auv_run_out.xc_out, xc_final are not written) and starts at step 0 (grid.k0 is not read).
  */
 #include <math.h>
 #include "auv_threads.h"
@@ -37,29 +38,17 @@
 
 #include "noise.h"
 #include AUV_HEADER
+#include "auv_run.h"
 
-#define AUV_NSTAT (AUV_NX + AUV_NY)
 #define AUV_EXPORT __attribute__((visibility("default")))
 #define AUV_MAX1(n) ((n) > 0 ? (n) : 1)
 #define AUV_RING AUV_RING_STEPS
+/* A run's inputs (auv_job.in, auv_batch_args.in): x0, xc0, a0, ref, gains, unc, dist, p, opts, eopts, senv. */
 #define AUV_N_IN 11
+enum { IN_X0, IN_XC0, IN_A0, IN_REF, IN_GAINS, IN_UNC, IN_DIST, IN_P, IN_OPTS, IN_EOPTS, IN_SENV };
 
 static const int channel_state[AUV_NCH] = AUV_CHANNEL_STATE;
 static const int channel_group[AUV_NCH] = AUV_CHANNEL_GROUP;
-
-/* Inputs: x0, xc0, a0, ref, gains, unc, dist, p, opts, eopts, senv. */
-typedef struct {
-    const double *in[AUV_N_IN];
-    double t0;
-    int64_t n_steps, decimate, capacity;
-    double *t_out, *x_out, *y_out;          /* capacity rows each, or NULL */
-    double *x_final, *absmax, *sumsq;       /* or NULL */
-    int64_t *n_stat;
-    double stats_from;
-    int64_t n_written, n_done;
-    int32_t fail_code;
-    double fail_time;
-} auv_env_job;
 
 AUV_EXPORT int auv_env_sizes(int64_t *out) {
     const int64_t s[12] = {AUV_NX, AUV_NXC, AUV_NA, AUV_NREF, AUV_NGAINS, AUV_NUNC, AUV_NDIST,
@@ -74,15 +63,6 @@ AUV_EXPORT double auv_env_normal(uint64_t seed, uint64_t run, uint64_t stream, u
 }
 AUV_EXPORT double auv_env_uniform(uint64_t seed, uint64_t run, uint64_t stream, uint64_t counter) {
     return auv_uniform(auv_stream_key(seed, run, stream), counter);
-}
-
-static void accumulate(double *absmax, double *sumsq, const double *x, const double *y) {
-    for (int i = 0; i < AUV_NSTAT; i++) {
-        double v = i < AUV_NX ? x[i] : y[i - AUV_NX];
-        double a = fabs(v);
-        if (a > absmax[i]) absmax[i] = a;
-        sumsq[i] += v * v;
-    }
 }
 
 /* Sensor state of a run: the true channel values of the last AUV_RING plant steps, and per group
@@ -139,15 +119,15 @@ static void advance_current(const double *S, const uint64_t *key_gm, uint64_t in
 }
 
 /* One output row (t, state, diagnostics), if there is room. */
-static void write_row(auv_env_job *j, int64_t *rows, double t, const double *x, const double *y) {
-    if (*rows >= j->capacity) return;
-    if (j->t_out) j->t_out[*rows] = t;
-    if (j->x_out) memcpy(j->x_out + *rows * AUV_NX, x, sizeof(double) * AUV_NX);
-    if (j->y_out) memcpy(j->y_out + *rows * AUV_NY, y, sizeof(double) * AUV_NY);
+static void write_row(auv_job *j, int64_t *rows, double t, const double *x, const double *y) {
+    if (*rows >= j->grid.capacity) return;
+    if (j->out.t_out) j->out.t_out[*rows] = t;
+    if (j->out.x_out) memcpy(j->out.x_out + *rows * AUV_NX, x, sizeof(double) * AUV_NX);
+    if (j->out.y_out) memcpy(j->out.y_out + *rows * AUV_NY, y, sizeof(double) * AUV_NY);
     (*rows)++;
 }
 
-static void env_run(auv_env_job *j) {
+static void env_run(auv_job *j) {
     double xa[AUV_NX], xb[AUV_NX], xca[AUV_NXC], xcb[AUV_NXC], aa[AUV_NA], ab[AUV_NA];
     double *x = xa, *xn = xb, *xc = xca, *xcn = xcb, *a = aa, *an = ab, *tmp;
     double y[AUV_NY], ylaw[AUV_NLAW], meas[AUV_NCH], m[AUV_NX], V[3], gm[3], t, u_new, cmd, pending;
@@ -157,9 +137,10 @@ static void env_run(auv_env_job *j) {
     casadi_real *res[AUV_MAX1(AUV_SZ_RES)];
     casadi_int iw[AUV_MAX1(AUV_SZ_IW)];
     casadi_real w[AUV_MAX1(AUV_SZ_W)];
-    const double *S = j->in[10];
-    const double h = j->in[9][AUV_EOPT_H];
-    const int64_t dec = j->decimate > 0 ? j->decimate : 1;
+    const double *const *in = j->in;
+    const double *S = in[IN_SENV];
+    const double h = in[IN_EOPTS][AUV_EOPT_H];
+    const int64_t dec = j->grid.decimate > 0 ? j->grid.decimate : 1;
     const int64_t n_ctrl = (int64_t)S[AUV_S_N_CTRL];
     const int cdelay = S[AUV_S_COMPUTE_DELAY] != 0.0;
     const uint64_t seed = (uint64_t)S[AUV_S_SEED], run = (uint64_t)S[AUV_S_RUN];
@@ -167,113 +148,79 @@ static void env_run(auv_env_job *j) {
     int64_t k, rows = 0, n_stat = 0;
 
     init_streams(S, seed, run, keys, key_gm, gm);
-    memcpy(x, j->in[0], sizeof xa);
-    memcpy(xc, j->in[1], sizeof xca);
-    memcpy(a, j->in[2], sizeof aa);
+    memcpy(x, in[IN_X0], sizeof xa);
+    memcpy(xc, in[IN_XC0], sizeof xca);
+    memcpy(a, in[IN_A0], sizeof aa);
     memset(ylaw, 0, sizeof ylaw);
     memset(meas, 0, sizeof meas);
     for (int g = 0; g < 3; g++) sensors.last_j[g] = sensors.last_checked[g] = -1;
     cmd = pending = a[0];
     for (int i = 0; i < AUV_NSTAT; i++) absmax[i] = sumsq[i] = 0.0;
-    j->fail_code = 0;
-    j->fail_time = NAN;
-    for (k = 0; k < j->n_steps; k++) {
-        t = j->t0 + (double)k * h;
+    j->outcome.fail_code = 0;
+    j->outcome.fail_time = NAN;
+    for (k = 0; k < j->grid.n_steps; k++) {
+        t = j->grid.t0 + (double)k * h;
         for (int c = 0; c < AUV_NCH; c++) sensors.ring[k % AUV_RING][c] = x[channel_state[c]];
         if (k % n_ctrl == 0) {
             sense(S, keys, key_drop, k, &sensors, meas);
             if (k > 0) advance_current(S, key_gm, (uint64_t)(k / n_ctrl), gm);
             memcpy(m, x, sizeof m);
             for (int c = 0; c < AUV_NCH; c++) m[channel_state[c]] = meas[c];
-            arg[0] = m; arg[1] = xc; arg[2] = &t; arg[3] = j->in[3]; arg[4] = j->in[4]; arg[5] = j->in[5];
-            arg[6] = j->in[8];
+            arg[0] = m; arg[1] = xc; arg[2] = &t; arg[3] = in[IN_REF]; arg[4] = in[IN_GAINS]; arg[5] = in[IN_UNC];
+            arg[6] = in[IN_OPTS];
             res[0] = &u_new; res[1] = xcn; res[2] = ylaw;
-            if (AUV_CTRL(arg, res, iw, w, 0)) { j->fail_code = -1; break; }
+            if (AUV_CTRL(arg, res, iw, w, 0)) { j->outcome.fail_code = -1; break; }
             tmp = xc; xc = xcn; xcn = tmp;
             if (cdelay) { cmd = pending; pending = u_new; } else { cmd = u_new; }
         }
         for (int i = 0; i < 3; i++) V[i] = S[AUV_S_CURRENT + i] + gm[i];
-        arg[0] = x; arg[1] = a; arg[2] = &cmd; arg[3] = ylaw; arg[4] = meas; arg[5] = &t; arg[6] = j->in[3];
-        arg[7] = j->in[5]; arg[8] = j->in[7]; arg[9] = j->in[6]; arg[10] = V; arg[11] = j->in[8];
-        arg[12] = j->in[9];
+        arg[0] = x; arg[1] = a; arg[2] = &cmd; arg[3] = ylaw; arg[4] = meas; arg[5] = &t; arg[6] = in[IN_REF];
+        arg[7] = in[IN_UNC]; arg[8] = in[IN_P]; arg[9] = in[IN_DIST]; arg[10] = V; arg[11] = in[IN_OPTS];
+        arg[12] = in[IN_EOPTS];
         res[0] = xn; res[1] = an; res[2] = y;
         int flag = AUV_PLANT(arg, res, iw, w, 0);
         double code = flag ? -1.0 : y[AUV_NY - 1];
         int failed = code != 0.0;
         if (k % dec == 0) write_row(j, &rows, t, x, y);          /* the state at t and the step from t */
         if (failed) write_row(j, &rows, t + h, xn, y);           /* the failing state, at t + h */
-        if (j->absmax && t >= j->stats_from) {
-            accumulate(absmax, sumsq, x, y);
+        if (j->out.absmax && t >= j->grid.stats_from) {
+            auv_accumulate(absmax, sumsq, x, y);
             n_stat++;
-            if (failed) { accumulate(absmax, sumsq, xn, y); n_stat++; }
+            if (failed) { auv_accumulate(absmax, sumsq, xn, y); n_stat++; }
         }
         tmp = x; x = xn; xn = tmp;
         tmp = a; a = an; an = tmp;
         if (failed) {
-            j->fail_code = (int32_t)code;
-            j->fail_time = t + h;
+            j->outcome.fail_code = (int32_t)code;
+            j->outcome.fail_time = t + h;
             k++;
             break;
         }
     }
-    j->n_written = rows;
-    j->n_done = k;
-    if (j->x_final) memcpy(j->x_final, x, sizeof xa);
-    if (j->absmax) {
-        memcpy(j->absmax, absmax, sizeof absmax);
-        memcpy(j->sumsq, sumsq, sizeof sumsq);
-        *j->n_stat = n_stat;
-    }
+    auv_end_run(j, rows, k, x, absmax, sumsq, n_stat);
 }
 
-AUV_EXPORT int64_t auv_env_run(auv_env_job *j) {
+AUV_EXPORT int64_t auv_env_run(auv_job *j) {
     env_run(j);
-    return j->n_written;
+    return j->outcome.n_written;
 }
-
-/* Batch: in[m] + i * stride[m] are run i's inputs (stride 0: shared). */
-typedef struct {
-    int64_t n_runs;
-    const double *in[AUV_N_IN];
-    int64_t stride[AUV_N_IN];
-    double t0;
-    int64_t n_steps, decimate, capacity;
-    double *x_out, *y_out, *x_final, *absmax, *sumsq;
-    int64_t *n_stat;
-    double stats_from;
-    int64_t *n_written, *n_done;
-    int32_t *fail_code;
-    double *fail_time;
-    int64_t next;
-} auv_env_batch_args;
 
 static void *env_worker(void *arg) {
-    auv_env_batch_args *b = (auv_env_batch_args *)arg;
+    auv_batch_args *b = (auv_batch_args *)arg;
     for (;;) {
-        int64_t i = __atomic_fetch_add(&b->next, 1, __ATOMIC_RELAXED);
+        int64_t i = auv_next_run(b);
         if (i >= b->n_runs) break;
-        int64_t cap = b->capacity;
-        auv_env_job j;
-        memset(&j, 0, sizeof j);
-        for (int m = 0; m < AUV_N_IN; m++) j.in[m] = b->in[m] + i * b->stride[m];
-        j.t0 = b->t0; j.n_steps = b->n_steps; j.decimate = b->decimate; j.capacity = cap;
-        j.x_out = b->x_out ? b->x_out + i * cap * AUV_NX : NULL;
-        j.y_out = b->y_out ? b->y_out + i * cap * AUV_NY : NULL;
-        j.x_final = b->x_final ? b->x_final + i * AUV_NX : NULL;
-        j.absmax = b->absmax ? b->absmax + i * AUV_NSTAT : NULL;
-        j.sumsq = b->absmax ? b->sumsq + i * AUV_NSTAT : NULL;
-        j.n_stat = b->absmax ? b->n_stat + i : NULL;
-        j.stats_from = b->stats_from;
+        const double *in[AUV_N_IN];
+        auv_run_inputs(b, i, AUV_N_IN, in);
+        auv_job j = {in, b->grid, auv_run_part(b, i), {0, 0, 0, NAN}};
+        j.grid.k0 = 0;
         env_run(&j);
-        b->n_written[i] = j.n_written;
-        b->n_done[i] = j.n_done;
-        b->fail_code[i] = j.fail_code;
-        b->fail_time[i] = j.fail_time;
+        auv_store_outcome(b, i, &j.outcome);
     }
     return NULL;
 }
 
-AUV_EXPORT int auv_env_batch(auv_env_batch_args *b, int n_threads) {
+AUV_EXPORT int auv_env_batch(auv_batch_args *b, int n_threads) {
     int failed;
     b->next = 0;
     return auv_run_threads(env_worker, b, n_threads, b->n_runs, &failed);

@@ -27,7 +27,8 @@ from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
 from .library import CFLAGS, RunOutput, capacity, default_threads, input_arrays
 from .loading import bind, load
-from .sources import THREADS_HEADER, package_source
+from .run_structs import BatchArgs, BatchArrays, Grid, Job, job
+from .sources import RUN_HEADER, THREADS_HEADER, package_source
 
 #: Inputs of one environment run, in the order of the driver's ``in[]``.
 ENV_INPUT_KEYS = ("x0", "xc0", "a0", "ref", "gains", "unc", "dist", "p", "opts", "eopts", "senv")
@@ -53,26 +54,7 @@ RING_STEPS = 1024
 #: anywhere, so the generator and the sensors do the IEEE operations of their Python twin.
 ENV_CFLAGS = (*CFLAGS, "-ffp-contract=off")
 
-_DBL, _I64, _I32, _PTR = ctypes.c_double, ctypes.c_int64, ctypes.c_int32, ctypes.c_void_p
-_N_IN = len(ENV_INPUT_KEYS)
-
-
-class _EnvJob(ctypes.Structure):
-    """``auv_env_job`` of env_driver.c."""
-
-    _fields_ = [("inputs", _PTR * _N_IN), ("t0", _DBL), ("n_steps", _I64), ("decimate", _I64), ("capacity", _I64),
-                ("t_out", _PTR), ("x_out", _PTR), ("y_out", _PTR), ("x_final", _PTR), ("absmax", _PTR),
-                ("sumsq", _PTR), ("n_stat", _PTR), ("stats_from", _DBL), ("n_written", _I64), ("n_done", _I64),
-                ("fail_code", _I32), ("fail_time", _DBL)]
-
-
-class _EnvBatch(ctypes.Structure):
-    """``auv_env_batch_args`` of env_driver.c."""
-
-    _fields_ = [("n_runs", _I64), ("inputs", _PTR * _N_IN), ("stride", _I64 * _N_IN), ("t0", _DBL),
-                ("n_steps", _I64), ("decimate", _I64), ("capacity", _I64), ("x_out", _PTR), ("y_out", _PTR),
-                ("x_final", _PTR), ("absmax", _PTR), ("sumsq", _PTR), ("n_stat", _PTR), ("stats_from", _DBL),
-                ("n_written", _PTR), ("n_done", _PTR), ("fail_code", _PTR), ("fail_time", _PTR), ("next", _I64)]
+_DBL, _I64, _PTR = ctypes.c_double, ctypes.c_int64, ctypes.c_void_p
 
 
 def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
@@ -97,6 +79,7 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
                             "substeps": int(substeps)}, sort_keys=True)
     return BuildSpec(name=name, functions=(ctrl, plant),
                      extra_sources=(("noise.h", package_source("noise.h")), (THREADS_HEADER, package_source(THREADS_HEADER)),
+                                    (RUN_HEADER, package_source(RUN_HEADER)),
                                     ("env_driver.c", "\n".join(pre) + "\n\n" + package_source("env_driver.c"))),
                      extra_key=extra_key, cflags=ENV_CFLAGS)
 
@@ -109,8 +92,8 @@ class EnvStep:
         self.controller = controller
         lib = load(result)
         sizes = bind(lib, "auv_env_sizes", ctypes.c_int, [_PTR])
-        self._run = bind(lib, "auv_env_run", _I64, [ctypes.POINTER(_EnvJob)])
-        self._batch = bind(lib, "auv_env_batch", ctypes.c_int, [ctypes.POINTER(_EnvBatch), ctypes.c_int])
+        self._run = bind(lib, "auv_env_run", _I64, [ctypes.POINTER(Job)])
+        self._batch = bind(lib, "auv_env_batch", ctypes.c_int, [ctypes.POINTER(BatchArgs), ctypes.c_int])
         self.normal = bind(lib, "auv_env_normal", _DBL, [ctypes.c_uint64] * 4)
         self.uniform = bind(lib, "auv_env_uniform", _DBL, [ctypes.c_uint64] * 4)
         out = np.zeros(len(ENV_SIZE_NAMES), dtype=np.int64)
@@ -129,10 +112,10 @@ class EnvStep:
         arrs = self._arrays(inputs)
         cap = capacity(n_steps, decimate)
         t, x, y = np.empty(cap), np.empty((cap, self.sizes["x"])), np.empty((cap, self.sizes["y"]))
-        job = _EnvJob(inputs=(_PTR * _N_IN)(*(a.ctypes.data for a in arrs)), t0=0.0, n_steps=n_steps,
-                      decimate=decimate, capacity=cap, t_out=t.ctypes.data, x_out=x.ctypes.data, y_out=y.ctypes.data)
-        n = self._run(ctypes.byref(job))
-        return RunOutput(t[:n], x[:n], None, y[:n], int(job.fail_code), float(job.fail_time))
+        grid = Grid(t0=0.0, n_steps=n_steps, decimate=decimate, capacity=cap, stats_from=0.0, k0=0)
+        j = job(arrs, grid, t_out=t, x_out=x, y_out=y)
+        n = self._run(ctypes.byref(j))
+        return RunOutput(t[:n], x[:n], None, y[:n], int(j.outcome.fail_code), float(j.outcome.fail_time))
 
     def batch(self, inputs: list, n_steps: int, decimate: int = 1, n_threads: int | None = None,
               series: bool = True, stats_from: float = 0.0) -> BatchOutput:
@@ -151,27 +134,12 @@ class EnvStep:
                 stacked.append(np.ascontiguousarray(col)), strides.append(size)
         h = float(stacked[ENV_INPUT_KEYS.index("eopts")].reshape(-1, self.sizes["eopts"])[0, EOPT_NAMES.index("h")])
         n_threads = default_threads() if n_threads is None else positive_int(n_threads, "n_threads")
-        cap = capacity(n_steps, decimate)
-        nx, ny = self.sizes["x"], self.sizes["y"]
-        x = np.full((n_runs, cap, nx), np.nan) if series else None
-        y = np.full((n_runs, cap, ny), np.nan) if series else None
-        x_final = np.empty((n_runs, nx))
-        absmax, sumsq, n_stat = np.empty((n_runs, nx + ny)), np.empty((n_runs, nx + ny)), np.empty(n_runs, np.int64)
-        n_written, n_done = np.empty(n_runs, np.int64), np.empty(n_runs, np.int64)
-        fail_code, fail_time = np.empty(n_runs, np.int32), np.empty(n_runs)
-        ptr = lambda a: None if a is None else a.ctypes.data
-        job = _EnvBatch(n_runs=n_runs, inputs=(_PTR * _N_IN)(*(a.ctypes.data for a in stacked)),
-                        stride=(_I64 * _N_IN)(*strides), t0=0.0, n_steps=n_steps, decimate=decimate, capacity=cap,
-                        x_out=ptr(x), y_out=ptr(y), x_final=ptr(x_final), absmax=ptr(absmax), sumsq=ptr(sumsq),
-                        n_stat=ptr(n_stat), stats_from=float(stats_from), n_written=ptr(n_written),
-                        n_done=ptr(n_done), fail_code=ptr(fail_code), fail_time=ptr(fail_time))
-        used = self._batch(ctypes.byref(job), n_threads)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            rms = np.sqrt(sumsq / n_stat[:, None])
-        t = np.arange(cap) * decimate * h
-        return BatchOutput(t=t, x=x, y=y, fail_code=fail_code.astype(int), fail_time=fail_time, n_written=n_written,
-                           n_done=n_done, x_final=x_final, absmax=absmax, rms=rms, n_stat=n_stat, decimate=decimate,
-                           n_steps=n_steps, threads=int(used), output_names=ENV_OUTPUT_NAMES)
+        grid = Grid(t0=0.0, n_steps=n_steps, decimate=decimate, capacity=capacity(n_steps, decimate),
+                    stats_from=float(stats_from), k0=0)
+        arrays = BatchArrays.allocate(n_runs, grid.capacity, self.sizes["x"], self.sizes["y"], series)
+        used = self._batch(ctypes.byref(arrays.args(stacked, strides, grid)), n_threads)
+        t = np.arange(grid.capacity) * decimate * h
+        return arrays.output(t, grid, used, output_names=ENV_OUTPUT_NAMES)
 
 
 #: Loaded environment libraries by cache key.

@@ -28,9 +28,9 @@
 #include <string.h>
 
 #include "lane_step.h"
+#include "auv_run.h"
 
 #define AUV_EXPORT __attribute__((visibility("default")))
-#define AUV_NSTAT (AUV_NX + AUV_NY)
 #define AUV_NB (AUV_NIN - 1) /* batch inputs: the step's inputs without t */
 #define cpu_supports __builtin_cpu_supports
 
@@ -55,20 +55,10 @@ static lane_fn lane_function(int isa) {
     return auv_lanes_baseline;
 }
 
+/* A lane batch: driver.c's batch arguments and the lane function of the chosen ISA. */
 typedef struct {
-    int64_t n_runs;
-    const double *in[AUV_NB];
-    int64_t stride[AUV_NB];
-    double t0;
-    int64_t n_steps, decimate, capacity;
-    double *x_out, *y_out, *x_final, *absmax, *sumsq;
-    int64_t *n_stat;
-    double stats_from;
-    int64_t *n_written, *n_done;
-    int32_t *fail_code;
-    double *fail_time;
+    auv_batch_args *args;
     lane_fn step;
-    int64_t next; /* next run to take (atomic) */
 } lane_batch;
 
 /* One thread's lane group: the step's inputs and outputs as K columns. */
@@ -82,7 +72,7 @@ typedef struct {
 /* Batch input m of the step (m >= 2 skips t). */
 static int step_input(int m) { return m < 2 ? m : m + 1; }
 
-static void load_run(lane_batch *b, lane_group *g, int l, int64_t i) {
+static void load_run(const auv_batch_args *b, lane_group *g, int l, int64_t i) {
     for (int m = 0; m < AUV_NB; m++) {
         const double *src = b->in[m] + i * b->stride[m];
         int s = step_input(m);
@@ -92,8 +82,8 @@ static void load_run(lane_batch *b, lane_group *g, int l, int64_t i) {
 }
 
 /* Give lane l the next run, or (none left) keep it replaying its last run's start. */
-static void refill(lane_batch *b, lane_group *g, int l) {
-    int64_t i = __atomic_fetch_add(&b->next, 1, __ATOMIC_RELAXED);
+static void refill(auv_batch_args *b, lane_group *g, int l) {
+    int64_t i = auv_next_run(b);
     int64_t last = g->run[l];
     g->run[l] = i < b->n_runs ? i : -1;
     g->k[l] = g->rows[l] = g->n_stat[l] = 0;
@@ -115,17 +105,17 @@ static void accumulate(lane_group *g, const double *x, const double *y, int l) {
     }
 }
 
-static void finish(lane_batch *b, lane_group *g, int l, int32_t code, double t_fail) {
+/* The end of lane l's run: its outcome and, from the lane's columns, its final state and statistics. */
+static void finish(auv_batch_args *b, lane_group *g, int l, int32_t code, double t_fail) {
     int64_t i = g->run[l];
-    b->n_written[i] = g->rows[l];
-    b->n_done[i] = g->k[l] + 1;
-    b->fail_code[i] = code;
-    b->fail_time[i] = t_fail;
-    if (b->x_final) put_row(b->x_final + i * AUV_NX, g->state[0][0], AUV_NX, l);
-    if (b->absmax) {
-        put_row(b->absmax + i * AUV_NSTAT, g->absmax, AUV_NSTAT, l);
-        put_row(b->sumsq + i * AUV_NSTAT, g->sumsq, AUV_NSTAT, l);
-        b->n_stat[i] = g->n_stat[l];
+    const auv_outcome o = {g->rows[l], g->k[l] + 1, code, t_fail};
+    const auv_run_out out = auv_run_part(b, i);
+    auv_store_outcome(b, i, &o);
+    if (out.x_final) put_row(out.x_final, g->state[0][0], AUV_NX, l);
+    if (out.absmax) {
+        put_row(out.absmax, g->absmax, AUV_NSTAT, l);
+        put_row(out.sumsq, g->sumsq, AUV_NSTAT, l);
+        *out.n_stat = g->n_stat[l];
     }
 }
 
@@ -161,11 +151,11 @@ static void advance_lanes(lane_group *g, const double *live) {
 }
 
 /* Rows of lane l after its step from t (driver.c's run_job, per lane). */
-static void write_rows(lane_batch *b, lane_group *g, int l, int failed) {
-    int64_t i = g->run[l], cap = b->capacity, dec = b->decimate > 0 ? b->decimate : 1;
+static void write_rows(const auv_batch_args *b, lane_group *g, int l, int failed) {
+    int64_t cap = b->grid.capacity, dec = b->grid.decimate > 0 ? b->grid.decimate : 1;
     const double *x = g->state[0][0], *xn = g->state[0][1], *y = g->out[2];
-    double *xo = b->x_out ? b->x_out + i * cap * AUV_NX : NULL;
-    double *yo = b->y_out ? b->y_out + i * cap * AUV_NY : NULL;
+    const auv_run_out out = auv_run_part(b, g->run[l]);
+    double *xo = out.x_out, *yo = out.y_out;
     if (g->k[l] % dec == 0 && g->rows[l] < cap) {      /* the state at t and the step from t */
         if (xo) put_row(xo + g->rows[l] * AUV_NX, x, AUV_NX, l);
         if (yo) put_row(yo + g->rows[l] * AUV_NY, y, AUV_NY, l);
@@ -178,7 +168,7 @@ static void write_rows(lane_batch *b, lane_group *g, int l, int failed) {
     }
 }
 
-static void run_group(lane_batch *b, lane_group *g) {
+static void run_group(auv_batch_args *b, lane_fn step, lane_group *g) {
     int active = 0;
     for (int l = 0; l < K; l++) {
         g->run[l] = -1;
@@ -188,20 +178,20 @@ static void run_group(lane_batch *b, lane_group *g) {
     const double dt = g->in[AUV_NIN - 1][AUV_DT_INDEX * K];  /* one dt per batch */
     double *t = g->in[2], live[K], on[K];
     const double *code = g->out[2] + (AUV_NY - 1) * K;
-    const int series = b->x_out || b->y_out;
+    const int series = b->out.x_out || b->out.y_out;
     while (active) {
         for (int l = 0; l < K; l++) {
-            t[l] = b->t0 + (double)g->k[l] * dt;
+            t[l] = b->grid.t0 + (double)g->k[l] * dt;
             live[l] = g->run[l] >= 0;
-            on[l] = live[l] != 0.0 && t[l] >= b->stats_from;
+            on[l] = live[l] != 0.0 && t[l] >= b->grid.stats_from;
         }
-        b->step((const double *const *)g->in, g->out);
-        if (b->absmax) accumulate_lanes(g, g->state[0][0], g->out[2], on);
+        step((const double *const *)g->in, g->out);
+        if (b->out.absmax) accumulate_lanes(g, g->state[0][0], g->out[2], on);
         for (int l = 0; l < K; l++) {
             if (!live[l]) continue;
             int failed = code[l] != 0.0;
             if (series) write_rows(b, g, l, failed);
-            if (failed && b->absmax && on[l]) {           /* the failing state counts once more */
+            if (failed && b->out.absmax && on[l]) {           /* the failing state counts once more */
                 g->n_stat[l]++;
                 accumulate(g, g->state[0][1], g->out[2], l);
             }
@@ -210,7 +200,7 @@ static void run_group(lane_batch *b, lane_group *g) {
         advance_lanes(g, live);
         for (int l = 0; l < K; l++) {
             if (!live[l]) continue;
-            if (code[l] != 0.0 || g->k[l] + 1 >= b->n_steps) {
+            if (code[l] != 0.0 || g->k[l] + 1 >= b->grid.n_steps) {
                 finish(b, g, l, (int32_t)code[l], code[l] != 0.0 ? t[l] + dt : NAN);
                 refill(b, g, l);
                 active -= g->run[l] < 0;
@@ -240,38 +230,25 @@ static void *lane_worker(void *arg) {
     g->state[0][0] = g->in[0]; g->state[1][0] = g->in[1];
     g->state[0][1] = g->out[0]; g->state[1][1] = g->out[1];
     (void)p;
-    run_group(b, g);
+    run_group(b->args, b->step, g);
     free(g);
     free(mem);
     return NULL;
 }
 
 /*
- * auv_batch of driver.c on lane groups: in[m]/stride[m] are the batch inputs
+ * auv_batch of driver.c on lane groups: b->in[m]/b->stride[m] are the batch inputs
  * (x0, xc0, then the step's inputs after t), stride 0 = shared by all runs;
  * isa selects the lane function (-1 = the best this CPU runs, else
  * auv_lane_isa's numbering; a level the CPU lacks is clamped to the best it
  * has).  Returns the threads used, or -1 if a thread could not get memory.
  */
-AUV_EXPORT int auv_lane_batch(int64_t n_runs, const double *const *in, const int64_t *stride,
-                              double t0, int64_t n_steps, int64_t decimate, int64_t capacity,
-                              int n_threads, double *x_out, double *y_out, double *x_final,
-                              double *absmax, double *sumsq, int64_t *n_stat, double stats_from,
-                              int64_t *n_written, int64_t *n_done, int32_t *fail_code,
-                              double *fail_time, int isa) {
-    lane_batch b;
-    memset(&b, 0, sizeof b);
-    b.n_runs = n_runs;
-    memcpy(b.in, in, sizeof b.in);
-    memcpy(b.stride, stride, sizeof b.stride);
-    b.t0 = t0; b.n_steps = n_steps; b.decimate = decimate; b.capacity = capacity;
-    b.x_out = x_out; b.y_out = y_out; b.x_final = x_final; b.absmax = absmax; b.sumsq = sumsq;
-    b.n_stat = n_stat; b.stats_from = stats_from; b.n_written = n_written; b.n_done = n_done;
-    b.fail_code = fail_code; b.fail_time = fail_time;
+AUV_EXPORT int auv_lane_batch(auv_batch_args *b, int n_threads, int isa) {
     int best = auv_lane_isa();
-    b.step = lane_function(isa < 0 || isa > best ? best : isa);
+    lane_batch lb = {b, lane_function(isa < 0 || isa > best ? best : isa)};
     int failed;
-    int used = auv_run_threads(lane_worker, &b, n_threads, (n_runs + K - 1) / K, &failed);
+    b->next = 0;
+    int used = auv_run_threads(lane_worker, &lb, n_threads, (b->n_runs + K - 1) / K, &failed);
     return failed ? -1 : used;
 }
 
@@ -283,11 +260,11 @@ AUV_EXPORT uint64_t auv_lane_tsc(void) { return __rdtsc(); }
  * Returns -1 if out of memory.
  */
 AUV_EXPORT double auv_lane_time_step(const double *const *in, const int64_t *stride, int isa, int64_t reps) {
-    lane_batch b;
+    auv_batch_args b;
     memset(&b, 0, sizeof b);
     b.n_runs = 1;
-    memcpy(b.in, in, sizeof b.in);
-    memcpy(b.stride, stride, sizeof b.stride);
+    b.in = in;
+    b.stride = stride;
     int best = auv_lane_isa();
     lane_fn step = lane_function(isa < 0 || isa > best ? best : isa);
     int64_t total = 0;

@@ -17,8 +17,8 @@ substeps, nominal vehicle parameters) through the cache of
 The driver loops over the generated step in C, writes the time series into
 caller-provided arrays, stops a run at its first non-zero failure code, and
 spreads batches of runs over POSIX threads.  The binding passes one C struct
-per call (:class:`_RunJob`, :class:`_BatchJob`), whose fields are named as in
-``driver.c``.  Inputs are plain arrays keyed by :data:`INPUT_KEYS`; the
+per call (:class:`~.run_structs.Job`, :class:`~.run_structs.BatchArgs`), declared once for
+every driver in ``auv_run.h``.  Inputs are plain arrays keyed by :data:`INPUT_KEYS`; the
 settings that produce them live above this layer (``auvdepth.scripts.simulation``).
 """
 
@@ -39,8 +39,9 @@ from . import simd as simd_lanes
 from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
 from .loading import bind, load
+from .run_structs import BatchArgs, BatchArrays, Grid, Job, job
 from .simd import simd_supported
-from .sources import THREADS_HEADER, package_source
+from .sources import RUN_HEADER, THREADS_HEADER, package_source
 
 #: Keys of a run's input dict, in the order of the C driver's inputs (x0 and xc0 are the
 #: initial state and controller state; the others are the step function's inputs of that name).
@@ -62,29 +63,7 @@ CFLAGS = ("-O3", "-fPIC", "-shared", "-pthread", "-fvisibility=hidden", "-DGCC_H
 
 _DBL = ctypes.c_double
 _I64 = ctypes.c_int64
-_I32 = ctypes.c_int32
 _PTR = ctypes.c_void_p
-
-
-class _RunJob(ctypes.Structure):
-    """``auv_job`` of driver.c: one run's inputs, outputs (NULL = not wanted) and outcome."""
-
-    _fields_ = [(key, _PTR) for key in INPUT_KEYS] + [
-        ("t0", _DBL), ("n_steps", _I64), ("decimate", _I64), ("capacity", _I64),
-        ("t_out", _PTR), ("x_out", _PTR), ("xc_out", _PTR), ("y_out", _PTR),
-        ("x_final", _PTR), ("xc_final", _PTR), ("absmax", _PTR), ("sumsq", _PTR), ("n_stat", _PTR),
-        ("stats_from", _DBL), ("n_written", _I64), ("n_done", _I64), ("fail_code", _I32), ("fail_time", _DBL),
-        ("k0", _I64)]
-
-
-class _BatchJob(ctypes.Structure):
-    """``auv_batch_args`` of driver.c: the inputs of every run (with per-run strides) and the outputs."""
-
-    _fields_ = [("n_runs", _I64), ("inputs", _PTR * len(INPUT_KEYS)), ("stride", _I64 * len(INPUT_KEYS)),
-                ("t0", _DBL), ("n_steps", _I64), ("decimate", _I64), ("capacity", _I64),
-                ("x_out", _PTR), ("y_out", _PTR), ("x_final", _PTR), ("absmax", _PTR), ("sumsq", _PTR),
-                ("n_stat", _PTR), ("stats_from", _DBL), ("n_written", _PTR), ("n_done", _PTR),
-                ("fail_code", _PTR), ("fail_time", _PTR), ("next", _I64)]
 
 
 def _spec_id(vehicle: Vehicle, controller: str, substeps: int) -> str:
@@ -132,6 +111,7 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
                             "substeps": int(substeps)}, sort_keys=True)
     return BuildSpec(name=f.name(), functions=(f,),
                      extra_sources=((THREADS_HEADER, package_source(THREADS_HEADER)),
+                                    (RUN_HEADER, package_source(RUN_HEADER)),
                                     ("driver.c", "\n".join(preamble) + "\n\n" + package_source("driver.c"))),
                      extra_key=extra_key, cflags=CFLAGS)
 
@@ -158,8 +138,9 @@ class _Library:
         p, d = _PTR, _DBL
         sizes = bind(lib, "auv_sizes", ctypes.c_int, [p])
         self.step = bind(lib, "auv_step", ctypes.c_int, [p, p, d, p, p, p, p, p, p, p, p, p])
-        self.run = bind(lib, "auv_run", _I64, [ctypes.POINTER(_RunJob)])
-        self.batch = bind(lib, "auv_batch", ctypes.c_int, [ctypes.POINTER(_BatchJob), ctypes.c_int])
+        self.run = bind(lib, "auv_run", _I64, [ctypes.POINTER(Job)])
+        self.batch = bind(lib, "auv_batch", ctypes.c_int, [ctypes.POINTER(BatchArgs), ctypes.c_int])
+        self.struct_sizes = bind(lib, "auv_struct_sizes", ctypes.c_int, [p])
         out = np.zeros(len(SIZE_NAMES), dtype=np.int64)
         sizes(out.ctypes.data)
         self.sizes = dict(zip(SIZE_NAMES, out.tolist(), strict=True))
@@ -183,10 +164,6 @@ def clear_cache() -> None:
     _COMPILED.clear()
     _LIBRARIES.clear()
     _SHIPPED.clear()
-
-
-def _ptr(a) -> int | None:
-    return None if a is None else a.ctypes.data
 
 
 def capacity(n_steps: int, decimate: int) -> int:
@@ -360,13 +337,13 @@ class CompiledStep:
                         or (cols and a.shape[1:] != (self.sizes[cols],))):
                     raise InputError(f"run(out=...): each buffer needs {cap} C-contiguous float rows")
         x_final, xc_final = np.empty(self.sizes["x"]), np.empty(self.sizes["xc"])
-        job = _RunJob(**{key: _ptr(a) for key, a in arrs.items()}, t0=float(t0), n_steps=n_steps,
-                      decimate=decimate, capacity=cap, t_out=_ptr(t), x_out=_ptr(x), xc_out=_ptr(xc),
-                      y_out=_ptr(y), x_final=_ptr(x_final), xc_final=_ptr(xc_final), stats_from=0.0,
-                      k0=int(k0))
-        n = self._lib.run(ctypes.byref(job))
+        grid = Grid(t0=float(t0), n_steps=n_steps, decimate=decimate, capacity=cap, stats_from=0.0, k0=int(k0))
+        j = job([arrs[key] for key in INPUT_KEYS], grid, t_out=t, x_out=x, xc_out=xc, y_out=y, x_final=x_final,
+                xc_final=xc_final)
+        n = self._lib.run(ctypes.byref(j))
         # views, not copies (the buffer's capacity includes the row of a failing state)
-        return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(job.fail_code), float(job.fail_time), x_final, xc_final)
+        return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(j.outcome.fail_code), float(j.outcome.fail_time),
+                         x_final, xc_final)
 
     def batch(self, inputs, n_steps: int, decimate: int = 1, n_threads: int | None = None,
               series: bool = True, stats_from: float = 0.0, t0: float = 0.0, simd: bool | None = None,
@@ -417,43 +394,16 @@ class CompiledStep:
         dts = stacked[INPUT_KEYS.index("opts")].reshape(-1, self.sizes["opts"])[:, DT_INDEX]
         if np.any(dts != dts[0]):
             raise InputError("all runs of a batch need the same dt (they share one time grid)")
-        dt = float(dts[0])
         n_threads = default_threads() if n_threads is None else positive_int(n_threads, "n_threads")
-        cap = capacity(n_steps, decimate)
-        nx, ny, ns = self.sizes["x"], self.sizes["y"], self.sizes["x"] + self.sizes["y"]
-        # empty, not NaN-filled: the C drivers write rows 0..n_written-1 and the tail is set to NaN
-        # below (one pass over the series instead of two; 1000 runs' series are ~150 MB)
-        x = np.empty((n_runs, cap, nx)) if series else None
-        y = np.empty((n_runs, cap, ny)) if series else None
-        x_final = np.empty((n_runs, nx))
-        absmax, sumsq, n_stat = np.empty((n_runs, ns)), np.empty((n_runs, ns)), np.empty(n_runs, np.int64)
-        n_written, n_done = np.empty(n_runs, np.int64), np.empty(n_runs, np.int64)
-        fail_code, fail_time = np.empty(n_runs, np.int32), np.empty(n_runs)
+        grid = Grid(t0=float(t0), n_steps=n_steps, decimate=decimate, capacity=capacity(n_steps, decimate),
+                    stats_from=float(stats_from), k0=0)
+        arrays = BatchArrays.allocate(n_runs, grid.capacity, self.sizes["x"], self.sizes["y"], series)
+        args = arrays.args(stacked, strides, grid)
         use_simd = simd_supported() if simd is None else bool(simd)
         lanes = self._lanes_or_none(math, required=simd is not None) if use_simd else None
-        use_simd = lanes is not None
-        if use_simd:
-            out = dict(x_out=x, y_out=y, x_final=x_final, absmax=absmax, sumsq=sumsq, n_stat=n_stat,
-                       n_written=n_written, n_done=n_done, fail_code=fail_code, fail_time=fail_time)
-            used = lanes.batch(n_runs, stacked, strides, t0, n_steps, decimate, cap, n_threads, out, stats_from,
-                               isa=isa)
-        else:
-            job = _BatchJob(n_runs=n_runs, inputs=(_PTR * len(INPUT_KEYS))(*(a.ctypes.data for a in stacked)),
-                            stride=(_I64 * len(INPUT_KEYS))(*strides), t0=float(t0), n_steps=n_steps,
-                            decimate=decimate, capacity=cap, x_out=_ptr(x), y_out=_ptr(y), x_final=_ptr(x_final),
-                            absmax=_ptr(absmax), sumsq=_ptr(sumsq), n_stat=_ptr(n_stat),
-                            stats_from=float(stats_from), n_written=_ptr(n_written), n_done=_ptr(n_done),
-                            fail_code=_ptr(fail_code), fail_time=_ptr(fail_time))
-            used = self._lib.batch(ctypes.byref(job), n_threads)
-        if series:
-            unwritten = np.arange(cap)[None, :] >= n_written[:, None]
-            x[unwritten], y[unwritten] = np.nan, np.nan
-        with np.errstate(invalid="ignore", divide="ignore"):
-            rms = np.sqrt(sumsq / n_stat[:, None])
-        t = t0 + (np.arange(cap) * decimate) * dt
-        return BatchOutput(t=t, x=x, y=y, fail_code=fail_code.astype(int), fail_time=fail_time,
-                           n_written=n_written, n_done=n_done, x_final=x_final, absmax=absmax, rms=rms,
-                           n_stat=n_stat, decimate=decimate, n_steps=n_steps, threads=int(used), simd=use_simd)
+        used = lanes.batch(args, n_threads, isa=isa) if lanes is not None else self._lib.batch(ctypes.byref(args), n_threads)
+        t = t0 + (np.arange(grid.capacity) * decimate) * float(dts[0])
+        return arrays.output(t, grid, used, simd=lanes is not None)
 
     def _stack(self, inputs):
         """Contiguous per-input arrays and strides (0 = shared) for the C batch."""

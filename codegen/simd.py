@@ -46,7 +46,8 @@ from ..control.closed_loop import OPT_NAMES
 from ..errors import InputError
 from .compilation import BuildResult, BuildSpec, build
 from .loading import bind, load
-from .sources import THREADS_HEADER, package_source
+from .run_structs import BatchArgs
+from .sources import RUN_HEADER, THREADS_HEADER, package_source
 
 __all__ = [
     "DEFAULT_LANES",
@@ -328,6 +329,7 @@ def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = 
     return BuildSpec(name=name, functions=(),
                      extra_sources=(("lane_step.h", emit_lane_step(f, lanes, math, ablate)),
                                     (THREADS_HEADER, package_source(THREADS_HEADER)),
+                                    (RUN_HEADER, package_source(RUN_HEADER)),
                                     ("lanes.c", "\n".join(preamble) + "\n\n" + package_source("lanes.c"))),
                      extra_key=json.dumps({"step": key, "lanes": lanes, "math": math}, sort_keys=True),
                      cflags=CFLAGS, libs=LIBS)
@@ -395,9 +397,7 @@ class LaneLibrary:
         self._tsc = bind(lib, "auv_lane_tsc", ctypes.c_uint64, [])
         self._mul_chain = bind(lib, "auv_lane_mul_chain", _D, [_I64])
         self._peak = bind(lib, "auv_lane_peak", _D, [ctypes.c_int, _I64])
-        self._batch = bind(lib, "auv_lane_batch", ctypes.c_int,
-                           [_I64, _P, _P, _D, _I64, _I64, _I64, ctypes.c_int, _P, _P, _P, _P, _P, _P, _D,
-                            _P, _P, _P, _P, ctypes.c_int])
+        self._batch = bind(lib, "auv_lane_batch", ctypes.c_int, [ctypes.POINTER(BatchArgs), ctypes.c_int, ctypes.c_int])
 
     def tsc(self) -> int:
         """The CPU's time-stamp counter (``__rdtsc``)."""
@@ -434,24 +434,15 @@ class LaneLibrary:
         level = -1 if isa is None else ISA_NAMES.index(isa)
         return min(self._time_step(ptrs, stride.ctypes.data, level, int(reps)) for _ in range(rounds))
 
-    def batch(self, n_runs, inputs, strides, t0, n_steps, decimate, capacity, n_threads, out, stats_from,
-              isa=None) -> int:
-        """Call ``auv_lane_batch`` (the arguments of driver.c's ``auv_batch``, inputs as arrays).
+    def batch(self, args: BatchArgs, n_threads: int, isa: str | None = None) -> int:
+        """Call ``auv_lane_batch``: driver.c's ``auv_batch`` on lane groups, the same arguments.
 
         Parameters
         ----------
-        n_runs : int
-        inputs : sequence of numpy.ndarray
-            Contiguous batch inputs (x0, xc0, then the step's inputs after t).
-        strides : sequence of int
-            Per-run stride of each input in doubles, 0 = shared.
-        t0 : float
-        n_steps, decimate, capacity : int
+        args : BatchArgs
+            The batch (:meth:`~.run_structs.BatchArrays.args`): inputs x0, xc0, then the step's
+            inputs after t, their strides, the grid and the output arrays.
         n_threads : int
-        out : dict
-            ``x_out, y_out`` (or None), ``x_final, absmax, sumsq, n_stat,
-            n_written, n_done, fail_code, fail_time`` arrays to fill.
-        stats_from : float
         isa : str, optional
             Force one of :data:`ISA_NAMES` (clamped to what the CPU runs).
 
@@ -460,14 +451,8 @@ class LaneLibrary:
         int
             Threads used.
         """
-        ptrs = (ctypes.c_void_p * len(inputs))(*(a.ctypes.data for a in inputs))
-        stride = np.asarray(strides, dtype=np.int64)
         level = -1 if isa is None else ISA_NAMES.index(isa)
-        ptr = lambda a: None if a is None else a.ctypes.data
-        used = self._batch(n_runs, ptrs, stride.ctypes.data, float(t0), n_steps, decimate, capacity, n_threads,
-                           *(ptr(out[k]) for k in ("x_out", "y_out", "x_final", "absmax", "sumsq", "n_stat")),
-                           float(stats_from),
-                           *(ptr(out[k]) for k in ("n_written", "n_done", "fail_code", "fail_time")), level)
+        used = self._batch(ctypes.byref(args), n_threads, level)
         if used < 0:
             raise MemoryError("the lane batch could not allocate its lane buffers")
         return used

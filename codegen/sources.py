@@ -6,6 +6,8 @@ from importlib import resources
 
 #: The header every batch driver includes (its thread pool), shipped beside the driver.
 THREADS_HEADER = "auv_threads.h"
+#: The header declaring the run and batch structs of every driver (mirrored by :mod:`.run_structs`).
+RUN_HEADER = "auv_run.h"
 
 
 def package_source(name: str) -> str:

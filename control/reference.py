@@ -242,7 +242,7 @@ def _extremum_candidates(ref: Reference, t_final: float) -> np.ndarray:
     starts = [r[0] for r in ref.rows if r[0] <= t_final]
     ends = [*starts[1:], t_final]
     out = []
-    for (t0, _c0, _c1, c2, c3, c4), t1 in zip(ref.rows, ends, strict=True):
+    for (t0, _c0, _c1, c2, c3, c4), t1 in zip(ref.rows, ends, strict=False):   # rows after t_final: none
         # the next piece starts at t1: approach it from below
         pts = [t0, np.nextafter(t1, t0) if t1 > t0 else t0, *np.linspace(t0, t1, 2000, endpoint=False)]
         if c2 != 0 and c3 != 0:

@@ -7,6 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 from auvdepth.codegen import library, simd
+from auvdepth.codegen.run_structs import BatchArrays, Grid
 from auvdepth.control.gains import CONTROLLERS
 from auvdepth.control.reference import composite
 from auvdepth.errors import BuildError, InputError
@@ -137,17 +138,15 @@ def test_emitter_matches_casadi_on_edge_values():
     X = rng.choice(vals, size=(n, 3))
     Q = rng.choice(vals, size=(n, 5))
     Q[:, 0] = 0.0                                        # opts[dt index] = 0 for all runs: one shared dt
-    n_y = f.numel_out(2)
-    out = dict(x_out=np.empty((n, 2, 3)), y_out=np.empty((n, 2, n_y)), x_final=np.empty((n, 3)),
-               absmax=None, sumsq=None, n_stat=None, n_written=np.empty(n, np.int64),
-               n_done=np.empty(n, np.int64), fail_code=np.empty(n, np.int32), fail_time=np.empty(n))
+    grid = Grid(t0=0.0, n_steps=1, decimate=1, capacity=2, stats_from=0.0, k0=0)
+    out = BatchArrays.allocate(n, grid.capacity, nx=3, ny=f.numel_out(2), series=True)
     inputs = [np.ascontiguousarray(X), np.zeros(2), np.ascontiguousarray(Q)]
-    lib.batch(n, inputs, [3, 0, 5], 0.0, 1, 1, 2, 1, out, 0.0)
+    lib.batch(out.args(inputs, [3, 0, 5], grid), n_threads=1)
     for i in range(n):
         xn, _, y = (np.asarray(v).ravel() for v in f(X[i], np.zeros(2), 0.0, Q[i]))
-        np.testing.assert_array_equal(out["x_final"][i], xn)
-        np.testing.assert_array_equal(np.signbit(out["x_final"][i]), np.signbit(xn))
-        np.testing.assert_array_equal(out["y_out"][i, 0], y)
+        np.testing.assert_array_equal(out.x_final[i], xn)
+        np.testing.assert_array_equal(np.signbit(out.x_final[i]), np.signbit(xn))
+        np.testing.assert_array_equal(out.y[i, 0], y)
 
 
 def test_unsupported_operation_is_one_clear_error():

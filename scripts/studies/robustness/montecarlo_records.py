@@ -74,6 +74,9 @@ def read_run(path, k: int) -> tuple[dict, dict]:
         runs = [r[columns.index("run")] for r in rows]
         raise InputError(f"--run {k}: the table has runs {min(runs)} to {max(runs)}" if runs
                          else f"--run {k}: the table has no runs")
+    if len(found[0]) != len(columns):
+        raise InputError(f"--run {k}: its row has {len(found[0])} values for the table's {len(columns)} columns; "
+                         f"the table was edited or cut, re-run the study")
     return record, dict(zip(columns, found[0], strict=True))
 
 

@@ -189,7 +189,7 @@ def draw_samples(vehicle, spec: MonteCarloSpec, runs=None):
     for row, run in enumerate(runs):
         rng = run_rng(spec.seed, run)
         xi = _xi(rng, spec, len(PERTURBED) + 1)
-        for name, x in zip(PERTURBED, xi, strict=True):
+        for name, x in zip(PERTURBED, xi[:-1], strict=True):      # the last draw is the buoyancy offset
             if name in spread:
                 P[row, col[name]] *= 1 + spread[name] * x
             else:

@@ -30,6 +30,7 @@ import numpy as np
 
 from ....codegen import simd
 from ....codegen.library import compiled_step
+from ....codegen.run_structs import BatchArrays, Grid
 from ....control.closed_loop import closed_loop_step
 from ....control.reference import PRESET_T_FINAL, composite
 from ....model.parameters import Vehicle
@@ -86,11 +87,10 @@ def ulp_differences(n: int = 1_000_000, seed: int = 0) -> dict:
         x0 = np.column_stack([rng.uniform(-half, half, n), np.zeros(n)])
 
         def one_step(lib, isa=None, x0=x0):
-            res = dict(x_out=None, y_out=None, x_final=np.empty((n, 2)), absmax=None, sumsq=None, n_stat=None,
-                       n_written=np.empty(n, np.int64), n_done=np.empty(n, np.int64),
-                       fail_code=np.empty(n, np.int32), fail_time=np.empty(n))
-            lib.batch(n, [x0, np.zeros(1), np.zeros(1)], [2, 0, 0], 0.0, 1, 1, 2, 1, res, 0.0, isa=isa)
-            return res["x_final"]
+            grid = Grid(t0=0.0, n_steps=1, decimate=1, capacity=2, stats_from=0.0, k0=0)
+            res = BatchArrays.allocate(n, grid.capacity, nx=2, ny=1, series=False)
+            lib.batch(res.args([x0, np.zeros(1), np.zeros(1)], [2, 0, 0], grid), n_threads=1, isa=isa)
+            return res.x_final
 
         ref = one_step(exact)
         out[name] = {}
