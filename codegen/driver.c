@@ -59,18 +59,16 @@ AUV_EXPORT int auv_struct_sizes(int64_t *out) {
     return 6;
 }
 
-/* One step, for calling from Python; returns the generated function's flag. */
-AUV_EXPORT int auv_step(const double *x, const double *xc, double t, const double *ref,
-             const double *gains, const double *unc, const double *dist,
-             const double *p, const double *opts, double *x_next,
-             double *xc_next, double *y) {
+/* One step, for calling from Python: in = x, xc, ref, gains, unc, dist, p, opts (a run's inputs with the
+ * states in place of x0, xc0), out = x_next, xc_next, y.  Returns the generated function's flag. */
+AUV_EXPORT int auv_step(const double *const *in, double t, double *const *out) {
     const casadi_real *arg[AUV_MAX1(AUV_SZ_ARG)];
     casadi_real *res[AUV_MAX1(AUV_SZ_RES)];
     casadi_int iw[AUV_MAX1(AUV_SZ_IW)];
     casadi_real w[AUV_MAX1(AUV_SZ_W)];
-    arg[0] = x; arg[1] = xc; arg[2] = &t; arg[3] = ref; arg[4] = gains;
-    arg[5] = unc; arg[6] = dist; arg[7] = p; arg[8] = opts;
-    res[0] = x_next; res[1] = xc_next; res[2] = y;
+    arg[0] = in[IN_X0]; arg[1] = in[IN_XC0]; arg[2] = &t; arg[3] = in[IN_REF]; arg[4] = in[IN_GAINS];
+    arg[5] = in[IN_UNC]; arg[6] = in[IN_DIST]; arg[7] = in[IN_P]; arg[8] = in[IN_OPTS];
+    res[0] = out[0]; res[1] = out[1]; res[2] = out[2];
     return AUV_STEP(arg, res, iw, w, 0);
 }
 

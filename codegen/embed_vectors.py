@@ -164,5 +164,6 @@ def read_test_vectors(path) -> TestVectors:
     ref = nums[i:i + nr]; i += nr
     x_m0, x0, F_hat0 = nums[i], nums[i + 1:i + 1 + nx], nums[i + 1 + nx]; i += nx + 2
     rows = nums[i:].reshape(n, 1 + nx + 1 + nd)
-    return TestVectors(controller, {k: float(v) for k, v in config.items()}, ref, x0, float(x_m0), float(F_hat0),
-                       rows[:, 0], rows[:, 1:1 + nx], rows[:, 1 + nx], rows[:, 2 + nx:], note=head)
+    return TestVectors(controller=controller, config={k: float(v) for k, v in config.items()}, ref=ref, x0=x0, x_m0=float(x_m0),
+                       F_hat0=float(F_hat0),
+                       t=rows[:, 0], x=rows[:, 1:1 + nx], x_m=rows[:, 1 + nx], diag=rows[:, 2 + nx:], note=head)

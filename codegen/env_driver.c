@@ -7,6 +7,9 @@
  *   AUV_PLANT(x, a, x_m_ctrl, ylaw, meas, t, ref, unc, p, dist, V_c, opts, eopts)
  *                                                        -> (x_next, a_next, y)
  *
+ * wired by name: the preamble gives the slot of each input and output (AUV_PLANT_IN_V_C, ...),
+ * taken from the functions' own names, so reordering them in Python cannot mis-wire this loop.
+ *
  * Hand-written; auvdepth.codegen.env_library prepends a preamble with the
  * function names, the sizes (AUV_NX ...), the layout of the sensor/noise
  * vector senv (AUV_S_*), the channel -> state index and group tables, and
@@ -166,18 +169,21 @@ static void env_run(auv_job *j) {
             if (k > 0) advance_current(S, key_gm, (uint64_t)(k / n_ctrl), gm);
             memcpy(m, x, sizeof m);
             for (int c = 0; c < AUV_NCH; c++) m[channel_state[c]] = meas[c];
-            arg[0] = m; arg[1] = xc; arg[2] = &t; arg[3] = in[IN_REF]; arg[4] = in[IN_GAINS]; arg[5] = in[IN_UNC];
-            arg[6] = in[IN_OPTS];
-            res[0] = &u_new; res[1] = xcn; res[2] = ylaw;
+            arg[AUV_CTRL_IN_M] = m; arg[AUV_CTRL_IN_XC] = xc; arg[AUV_CTRL_IN_T] = &t;
+            arg[AUV_CTRL_IN_REF] = in[IN_REF]; arg[AUV_CTRL_IN_GAINS] = in[IN_GAINS];
+            arg[AUV_CTRL_IN_UNC] = in[IN_UNC]; arg[AUV_CTRL_IN_OPTS] = in[IN_OPTS];
+            res[AUV_CTRL_OUT_X_M_CTRL] = &u_new; res[AUV_CTRL_OUT_XC_NEXT] = xcn; res[AUV_CTRL_OUT_YLAW] = ylaw;
             if (AUV_CTRL(arg, res, iw, w, 0)) { j->outcome.fail_code = -1; break; }
             tmp = xc; xc = xcn; xcn = tmp;
             if (cdelay) { cmd = pending; pending = u_new; } else { cmd = u_new; }
         }
         for (int i = 0; i < 3; i++) V[i] = S[AUV_S_CURRENT + i] + gm[i];
-        arg[0] = x; arg[1] = a; arg[2] = &cmd; arg[3] = ylaw; arg[4] = meas; arg[5] = &t; arg[6] = in[IN_REF];
-        arg[7] = in[IN_UNC]; arg[8] = in[IN_P]; arg[9] = in[IN_DIST]; arg[10] = V; arg[11] = in[IN_OPTS];
-        arg[12] = in[IN_EOPTS];
-        res[0] = xn; res[1] = an; res[2] = y;
+        arg[AUV_PLANT_IN_X] = x; arg[AUV_PLANT_IN_A] = a; arg[AUV_PLANT_IN_X_M_CTRL] = &cmd;
+        arg[AUV_PLANT_IN_YLAW] = ylaw; arg[AUV_PLANT_IN_MEAS] = meas; arg[AUV_PLANT_IN_T] = &t;
+        arg[AUV_PLANT_IN_REF] = in[IN_REF]; arg[AUV_PLANT_IN_UNC] = in[IN_UNC]; arg[AUV_PLANT_IN_P] = in[IN_P];
+        arg[AUV_PLANT_IN_DIST] = in[IN_DIST]; arg[AUV_PLANT_IN_V_C] = V; arg[AUV_PLANT_IN_OPTS] = in[IN_OPTS];
+        arg[AUV_PLANT_IN_EOPTS] = in[IN_EOPTS];
+        res[AUV_PLANT_OUT_X_NEXT] = xn; res[AUV_PLANT_OUT_A_NEXT] = an; res[AUV_PLANT_OUT_Y] = y;
         int flag = AUV_PLANT(arg, res, iw, w, 0);
         double code = flag ? -1.0 : y[AUV_NY - 1];
         int failed = code != 0.0;

@@ -61,17 +61,21 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
     """The build specification of one environment library (named ``env_<controller>``)."""
     ctrl, plant = environment_functions(vehicle, controller, substeps)
     name = "env_" + controller.replace("-", "_")
-    sizes = dict(NX=12, NXC=ctrl.numel_in(1), NA=plant.numel_in(1), NREF=plant.numel_in(6), NGAINS=ctrl.numel_in(4),
-                 NUNC=plant.numel_in(7), NDIST=plant.numel_in(9), NP=plant.numel_in(8), NOPTS=plant.numel_in(11),
-                 NEOPTS=plant.numel_in(12), NSENV=N_SENV, NY=plant.numel_out(2), NLAW=len(LAW_Y), NCH=len(CHANNELS),
+    sizes = dict(NX=12, NXC=ctrl.numel_in("xc"), NA=plant.numel_in("a"), NREF=plant.numel_in("ref"),
+                 NGAINS=ctrl.numel_in("gains"), NUNC=plant.numel_in("unc"), NDIST=plant.numel_in("dist"),
+                 NP=plant.numel_in("p"), NOPTS=plant.numel_in("opts"), NEOPTS=plant.numel_in("eopts"), NSENV=N_SENV,
+                 NY=plant.numel_out("y"), NLAW=len(LAW_Y), NCH=len(CHANNELS),
                  SZ_ARG=max(ctrl.sz_arg(), plant.sz_arg()), SZ_RES=max(ctrl.sz_res(), plant.sz_res()),
                  SZ_IW=max(ctrl.sz_iw(), plant.sz_iw()), SZ_W=max(ctrl.sz_w(), plant.sz_w()),
                  RING_STEPS=RING_STEPS, EOPT_H=EOPT_NAMES.index("h"), GROUP_DVL=GROUPS.index("dvl"))
-    if plant.numel_out(2) != len(ENV_OUTPUT_NAMES):
+    if plant.numel_out("y") != len(ENV_OUTPUT_NAMES):
         raise RuntimeError("env_plant's y does not match ENV_OUTPUT_NAMES")
     pre = [f"/* preamble written by auvdepth.codegen.env_library for {name} */",
            f"#define AUV_CTRL {ctrl.name()}", f"#define AUV_PLANT {plant.name()}", f'#define AUV_HEADER "{name}.h"']
     pre += [f"#define AUV_{k} {v}" for k, v in sizes.items()]
+    # The slot of each named input and output of the two functions: the driver wires them by name.
+    pre += [f"#define AUV_{role}_{kind}_{n.upper()} {i}" for role, fn in (("CTRL", ctrl), ("PLANT", plant))
+            for kind, names in (("IN", fn.name_in()), ("OUT", fn.name_out())) for i, n in enumerate(names)]
     pre += [f"#define AUV_S_{k.upper()} {v}" for k, v in SENV_OFFSET.items()]
     pre.append("#define AUV_CHANNEL_STATE {" + ", ".join(str(IX[c]) for c in CHANNELS) + "}")
     pre.append("#define AUV_CHANNEL_GROUP {" + ", ".join(map(str, CHANNEL_GROUP)) + "}")

@@ -39,7 +39,7 @@ from . import simd as simd_lanes
 from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
 from .loading import bind, load
-from .run_structs import BatchArgs, BatchArrays, Grid, Job, job
+from .run_structs import BatchArgs, BatchArrays, Grid, Job, job, pointer_array
 from .simd import simd_supported
 from .sources import RUN_HEADER, THREADS_HEADER, package_source
 
@@ -48,8 +48,9 @@ from .sources import RUN_HEADER, THREADS_HEADER, package_source
 INPUT_KEYS = ("x0", "xc0", "ref", "gains", "unc", "dist", "p", "opts")
 #: Sizes the library reports (auv_sizes): those of the inputs INPUT_KEYS (x0 and xc0 as x, xc), then y.
 SIZE_NAMES = ("x", "xc", "ref", "gains", "unc", "dist", "p", "opts", "y")
-#: The step function's inputs, in order (checked against the CasADi function).
+#: The step function's inputs and outputs, in order (checked against the CasADi function's names).
 STEP_INPUTS = ("x", "xc", "t", "ref", "gains", "unc", "dist", "p", "opts")
+STEP_OUTPUTS = ("x_next", "xc_next", "y")
 #: Slot of dt in the options vector.
 DT_INDEX = OPT_NAMES.index("dt")
 
@@ -98,12 +99,11 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
         return shipped
     f = closed_loop_step(vehicle, controller, substeps)       # checks controller and substeps
     names = tuple(f.name_in())
-    if names != STEP_INPUTS or f.n_out() != 3 or f.numel_in(2) != 1:
+    if names != STEP_INPUTS or tuple(f.name_out()) != STEP_OUTPUTS or f.numel_in("t") != 1:
         raise RuntimeError(f"closed_loop_step has inputs {names}; the C driver expects {STEP_INPUTS}")
-    sizes = dict(NX=f.numel_in(0), NXC=f.numel_in(1), NREF=f.numel_in(3), NGAINS=f.numel_in(4),
-                 NUNC=f.numel_in(5), NDIST=f.numel_in(6), NP=f.numel_in(7), NOPTS=f.numel_in(8),
-                 NY=f.numel_out(2), SZ_ARG=f.sz_arg(), SZ_RES=f.sz_res(), SZ_IW=f.sz_iw(),
-                 SZ_W=f.sz_w(), DT_INDEX=DT_INDEX)
+    sizes = {f"N{k.upper()}": f.numel_in(k) for k in STEP_INPUTS if k != "t"}
+    sizes.update(NY=f.numel_out("y"), SZ_ARG=f.sz_arg(), SZ_RES=f.sz_res(), SZ_IW=f.sz_iw(), SZ_W=f.sz_w(),
+                 DT_INDEX=DT_INDEX)
     preamble = [f"/* preamble written by auvdepth.codegen.library for {f.name()} */",
                 f"#define AUV_STEP {f.name()}", f'#define AUV_HEADER "{f.name()}.h"']
     preamble += [f"#define AUV_{k} {v}" for k, v in sizes.items()]
@@ -137,7 +137,7 @@ class _Library:
         lib = load(result)
         p, d = _PTR, _DBL
         sizes = bind(lib, "auv_sizes", ctypes.c_int, [p])
-        self.step = bind(lib, "auv_step", ctypes.c_int, [p, p, d, p, p, p, p, p, p, p, p, p])
+        self.step = bind(lib, "auv_step", ctypes.c_int, [p, d, p])
         self.run = bind(lib, "auv_run", _I64, [ctypes.POINTER(Job)])
         self.batch = bind(lib, "auv_batch", ctypes.c_int, [ctypes.POINTER(BatchArgs), ctypes.c_int])
         self.struct_sizes = bind(lib, "auv_struct_sizes", ctypes.c_int, [p])
@@ -225,8 +225,8 @@ class CompiledStep:
         self.sizes = dict(library.sizes)
         self._in = [np.zeros(n) for n in self._in_sizes()]
         self._out = [np.zeros(self.sizes[k]) for k in ("x", "xc", "y")]
-        self._in_ptr = [a.ctypes.data for a in self._in]
-        self._out_ptr = [a.ctypes.data for a in self._out]
+        self._in_ptr = pointer_array(self._in)
+        self._out_ptr = pointer_array(self._out)
 
     def _with_result(self, build_result: BuildResult) -> CompiledStep:
         return CompiledStep(build_result, self.controller, self.substeps, self._lib, self._spec)
@@ -250,13 +250,18 @@ class CompiledStep:
         """``(arrays, strides, n_runs)``: batch inputs as the C drivers take them (see :meth:`batch`)."""
         return self._stack(inputs)
 
-    def step(self, x, xc, t, ref, gains, unc, dist, p, opts):
+    def step(self, x, xc, t, fixed):
         """One generated step, called from Python.
 
         Parameters
         ----------
-        x, xc, t, ref, gains, unc, dist, p, opts : array_like or float
-            The inputs of :func:`auvdepth.control.closed_loop.closed_loop_step`.
+        x, xc : array_like
+            State and controller state.
+        t : float
+            Time, s.
+        fixed : mapping
+            The step's other inputs by name (``ref, gains, unc, dist, p, opts``, as in
+            :data:`STEP_INPUTS`); a :func:`~auvdepth.scripts.simulation.settings.step_inputs` dict will do.
 
         Returns
         -------
@@ -271,12 +276,10 @@ class CompiledStep:
         The buffers make one object unsafe to share between Python threads
         (each :func:`compiled_step` call returns its own object).
         """
-        b = self._in
+        b = self._in                                   # x, xc, then INPUT_KEYS[2:] (unrolled: a hot loop)
         b[0][:], b[1][:], b[2][:], b[3][:], b[4][:], b[5][:], b[6][:], b[7][:] = (
-            x, xc, ref, gains, unc, dist, p, opts)
-        ip, op = self._in_ptr, self._out_ptr
-        # auv_step(x, xc, t, ref, gains, unc, dist, p, opts, x_next, xc_next, y): the step's own order
-        self._lib.step(ip[0], ip[1], float(t), ip[2], ip[3], ip[4], ip[5], ip[6], ip[7], op[0], op[1], op[2])
+            x, xc, fixed["ref"], fixed["gains"], fixed["unc"], fixed["dist"], fixed["p"], fixed["opts"])
+        self._lib.step(self._in_ptr, float(t), self._out_ptr)     # auv_step(in, t, out): driver.c
         return self._out[0].copy(), self._out[1].copy(), self._out[2].copy()
 
     def _inputs(self, inputs: dict) -> list:
@@ -342,8 +345,8 @@ class CompiledStep:
                 xc_final=xc_final)
         n = self._lib.run(ctypes.byref(j))
         # views, not copies (the buffer's capacity includes the row of a failing state)
-        return RunOutput(t[:n], x[:n], xc[:n], y[:n], int(j.outcome.fail_code), float(j.outcome.fail_time),
-                         x_final, xc_final)
+        return RunOutput(t=t[:n], x=x[:n], xc=xc[:n], y=y[:n], fail_code=int(j.outcome.fail_code), fail_time=float(j.outcome.fail_time),
+                         x_final=x_final, xc_final=xc_final)
 
     def batch(self, inputs, n_steps: int, decimate: int = 1, n_threads: int | None = None,
               series: bool = True, stats_from: float = 0.0, t0: float = 0.0, simd: bool | None = None,

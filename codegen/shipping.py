@@ -81,9 +81,9 @@ def ship_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> ShippedSt
     ShippedStep
     """
     spec = step_spec(vehicle, controller, substeps)
-    return ShippedStep(vehicle, controller, int(substeps), cache_key(spec), spec.name,
-                       tuple(f.serialize() for f in spec.functions), spec.extra_sources, spec.extra_key,
-                       spec.cflags, spec.libs)
+    return ShippedStep(vehicle=vehicle, controller=controller, substeps=int(substeps), key=cache_key(spec), name=spec.name,
+                       functions=tuple(f.serialize() for f in spec.functions), extra_sources=spec.extra_sources, extra_key=spec.extra_key,
+                       cflags=spec.cflags, libs=spec.libs)
 
 
 def install_step(shipped: ShippedStep) -> CompiledStep:

@@ -27,6 +27,7 @@ the random numbers and the timing:
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 
@@ -145,7 +146,8 @@ def _functions(vehicle_json, controller, substeps):
     u = ca.vertcat(x_m, n)
     f = lambda s: plant(s, u, p, dist, V_c, shear)
     x_next = rk4(f, x, _eopt(eopts, "h"), substeps)
-    y = _outputs(x, x_next, t, ref, unc, opts, p_nom, f, ylaw_in, meas, cmd, (x_m, v_m, n), V_c, shear)
+    y = _outputs(_PlantStep(x=x, x_next=x_next, t=t, ref=ref, unc=unc, opts=opts, ylaw=ylaw_in, meas=meas, cmd=cmd,
+                            actuators=(x_m, v_m, n), V_c=V_c, shear=shear), p_nom, f)
     x_next, a_next, y = ca.cse([x_next, ca.vertcat(x_m, v_m, n), y])
     plant_f = ca.Function("env_plant_" + name,
                           [x, a, cmd, ylaw_in, meas, t, ref, unc, p, dist, V_c, opts, eopts], [x_next, a_next, y],
@@ -154,10 +156,42 @@ def _functions(vehicle_json, controller, substeps):
     return ctrl, plant_f
 
 
-def _outputs(x, x_next, t, ref, unc, opts, p_nom, f, ylaw, meas, cmd, actuators, V_c, shear):
-    """The diagnostics ``y`` (:data:`ENV_OUTPUT_NAMES`) of one plant step."""
+@dataclasses.dataclass(frozen=True)
+class _PlantStep:
+    """The symbols of one plant step that its diagnostics are made of."""
+
+    x: ca.SX
+    """State at the start of the step (12)."""
+    x_next: ca.SX
+    """State at its end."""
+    t: ca.SX
+    """Time, s."""
+    ref: ca.SX
+    """Reference table."""
+    unc: ca.SX
+    """The controller's model-error factors ``(fq_scale, gq_scale)``."""
+    opts: ca.SX
+    """The closed loop's options (closed_loop.OPT_NAMES)."""
+    ylaw: ca.SX
+    """The law's diagnostics of the last control period (:data:`LAW_Y`)."""
+    meas: ca.SX
+    """The readings the law got (:data:`CHANNELS`)."""
+    cmd: ca.SX
+    """The counterweight command applied."""
+    actuators: tuple
+    """``(x_m, v_m, n)`` after the step: shifter position and speed, propeller speed."""
+    V_c: ca.SX
+    """Current at the surface, m/s (north, east, down)."""
+    shear: ca.SX
+    """Its change with depth, 1/s."""
+
+
+def _outputs(step: _PlantStep, p_nom, f):
+    """The diagnostics ``y`` (:data:`ENV_OUTPUT_NAMES`) of one plant step (``f``: the plant's ODE)."""
+    x, x_next, t, ref, unc, opts = step.x, step.x_next, step.t, step.ref, step.unc, step.opts
+    ylaw, meas, cmd, V_c, shear = step.ylaw, step.meas, step.cmd, step.V_c, step.shear
     out = {name: ylaw[i] for i, name in enumerate(LAW_Y)}
-    x_m, v_m, n = actuators
+    x_m, v_m, n = step.actuators
     z_d, z_d_dot, _, _ = reference_expressions(t, ref)
     x_G = mechanisms.centre_of_gravity(p_nom, x_m)[0]
     # True d as in the paper-setting step (eq. 12), at the true state with the controller's model.

@@ -333,7 +333,8 @@ def analyse(gains=None, eps=None, bounds=None, variant: str = "printed") -> Gain
     conds, mu = _evaluate(g, e, b, variant)
     rho = min(c.rho_term for c in conds)                                               # eq. 35
     bound = math.sqrt(mu / rho) if rho > 0 else None                                   # eq. 37
-    return GainCheck(conds, g, e, b, variant, rho, mu, bound, solver is not None, solver)
+    return GainCheck(conditions=conds, gains=g, eps=e, bounds=b, variant=variant, rho=rho, mu=mu, ultimate_bound=bound,
+                     eps_optimised=solver is not None, solver=solver)
 
 
 def check_conditions(gains=None, eps=None, bounds=None, variant: str = "printed") -> list:

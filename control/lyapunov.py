@@ -138,8 +138,8 @@ def depth_plane_lyapunov(params: dict) -> DepthPlaneLyapunov:
     missing = -k2 * alpha ** 2 * (cphi - 1)          # dropped from p_alpha (eq. 23): -k2 α² cos φ is exact
     terms = dict(e=e, alpha=alpha, beta=beta, theta_d=diag["theta_d"], theta_d_dot=theta_d_dot, q_d=diag["q_d"],
                  x_G=x_G, f_q=diag["f_q"], g_q=diag["g_q"], guard=diag["guard"], p_d=p_d)
-    return DepthPlaneLyapunov(x, t, d_tilde, d, d_dot, g, table, s, s_dot,
-                              dict(V1=V1, V2=V2, V3=V3, V4=V4), V4_dot, V4_dot_eq30, missing, terms)
+    return DepthPlaneLyapunov(x=x, t=t, d_tilde=d_tilde, d=d, d_dot=d_dot, gains=g, table=table, s=s, s_dot=s_dot,
+                              V=dict(V1=V1, V2=V2, V3=V3, V4=V4), V4_dot=V4_dot, V4_dot_eq30=V4_dot_eq30, missing_term=missing, terms=terms)
 
 
 @functools.lru_cache(maxsize=8)

@@ -154,7 +154,8 @@ def rate_law_lyapunov(params: dict) -> RateLawLyapunov:
     x_m_cmd = mechanisms.counterweight_for_x_G(params, x_G)                         # eq. 7 inverted
     terms = dict(e=e, alpha=alpha, beta=beta, p_e=p_e, p_alpha=p_alpha, delta_q=delta_q, x_G=x_G,
                  x_m_cmd=x_m_cmd, x_m_cmd_dot=ca.jtimes(x_m_cmd, s, s_dot), guard=diag["guard"])
-    return RateLawLyapunov(x, t, d_tilde, d, d_dot, g, gamma, table, s, s_dot, V, V_dot, V_dot_hand, terms)
+    return RateLawLyapunov(x=x, t=t, d_tilde=d_tilde, d=d, d_dot=d_dot, gains=g, gamma=gamma, table=table, s=s, s_dot=s_dot, V=V,
+                           V_dot=V_dot, V_dot_hand=V_dot_hand, terms=terms)
 
 
 @functools.lru_cache(maxsize=4)

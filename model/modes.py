@@ -150,7 +150,7 @@ def linearise(vehicle: Vehicle, speed: float | None = None) -> Linearisation:
             continue
         modes.append(_named_mode(lam[i], vecs[:, i]))
     modes.sort(key=lambda m: -m.eigenvalue.real)
-    return Linearisation(tr.speed, x0, tr.x_m, tr.n, A, B.ravel(), tuple(modes))
+    return Linearisation(speed=tr.speed, x_trim=x0, x_m_trim=tr.x_m, n_trim=tr.n, A=A, B=B.ravel(), modes=tuple(modes))
 
 
 __all__ = ["Linearisation", "Mode", "linearise"]

@@ -84,8 +84,8 @@ class BatchResult(BatchOutput):
             t[-1] = self.fail_time[i]
         s = self.settings[i] if self.settings is not None else None
         r = self.references[i] if self.references is not None else None
-        return SimResult(t, self.x[i, :n].copy(), self.y[i, :n].copy(), int(self.fail_code[i]),
-                         float(self.fail_time[i]), s, r, output_names=self.output_names)
+        return SimResult(t=t, x=self.x[i, :n].copy(), y=self.y[i, :n].copy(), fail_code=int(self.fail_code[i]),
+                         fail_time=float(self.fail_time[i]), settings=s, reference=r, output_names=self.output_names)
 
 
 def _per_run(name, values, n_cols, n_runs):

@@ -35,7 +35,7 @@ def simulate_environment(vehicle: Vehicle, ref, s: SimSettings, backend: str, ov
         t, x, y, code, t_fail = out.t, out.x, out.y, out.fail_code, out.fail_time
     else:
         t, x, y, code, t_fail = interpreted_run(vehicle, s, inp)
-    return SimResult(t, x, y, code, t_fail, s, ref, output_names=ENV_OUTPUT_NAMES)
+    return SimResult(t=t, x=x, y=y, fail_code=code, fail_time=t_fail, settings=s, reference=ref, output_names=ENV_OUTPUT_NAMES)
 
 
 class _Current:
@@ -101,14 +101,16 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
             m = list(xv)
             for c, name in enumerate(CHANNELS):
                 m[IX[name]] = meas[c]
-            u_new, xc, ylaw = ctrl.call([ca.DM(m), xc, ca.DM(t), d["ref"], d["gains"], d["unc"], d["opts"]])
-            u_new = float(u_new)
+            law = ctrl.call({"m": ca.DM(m), "xc": xc, "t": ca.DM(t), "ref": d["ref"], "gains": d["gains"],
+                             "unc": d["unc"], "opts": d["opts"]})
+            u_new, xc, ylaw = float(law["x_m_ctrl"]), law["xc_next"], law["ylaw"]
             if log is not None:
                 log.append((t, list(m), u_new, [float(v) for v in np.array(ylaw).ravel()]))
             cmd, pending = (pending, u_new) if cdelay else (u_new, pending)
         V = ca.DM(current.velocity())
-        x_next, a_next, y = plant.call([x, a, ca.DM(cmd), ylaw, ca.DM(meas), ca.DM(t), d["ref"], d["unc"], d["p"],
-                                        d["dist"], V, d["opts"], d["eopts"]])
+        step = plant.call({"x": x, "a": a, "x_m_ctrl": ca.DM(cmd), "ylaw": ylaw, "meas": ca.DM(meas), "t": ca.DM(t),
+                           "V_c": V, **{k: d[k] for k in ("ref", "unc", "p", "dist", "opts", "eopts")}})
+        x_next, a_next, y = step["x_next"], step["a_next"], step["y"]
         fail = float(y[len(ENV_OUTPUT_NAMES) - 1])
         if k % s.decimate == 0:
             ts.append(t), xs.append(x), ys.append(y)

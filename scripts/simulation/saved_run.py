@@ -109,7 +109,8 @@ def read_run(path) -> tuple[SimResult, dict]:
     code = int(y[-1, names.index("fail")])
     ref = Reference(record["reference"]["name"], tuple(tuple(r) for r in record["reference"]["rows"]))
     settings = settings_from_record(record["settings"])
-    return SimResult(t, x, y, code, float(t[-1]) if code else math.nan, settings, ref, names), record
+    return SimResult(t=t, x=x, y=y, fail_code=code, fail_time=float(t[-1]) if code else math.nan, settings=settings, reference=ref,
+                     output_names=names), record
 
 
 def label(record: dict, others: list[dict] = ()) -> str:

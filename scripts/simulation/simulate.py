@@ -100,7 +100,8 @@ def _finish(ts, xs, ys, fail, t_fail, s, ref, full, stopped) -> SimResult:
     t = ts[0] if len(ts) == 1 else np.concatenate(ts) if ts else np.zeros(0)
     x = xs[0] if len(xs) == 1 else np.concatenate(xs) if xs else np.zeros((0, 12))
     y = ys[0] if len(ys) == 1 else np.concatenate(ys) if ys else np.zeros((0, N_Y))
-    result = SimResult(t, x, y, fail, t_fail, s, ref, full=full.finish() if full is not None else None,
+    result = SimResult(t=t, x=x, y=y, fail_code=fail, fail_time=t_fail, settings=s, reference=ref,
+                       full=full.finish() if full is not None else None,
                        interrupted=bool(stopped))
     if stopped:
         raise RunInterrupted(result, stopped)

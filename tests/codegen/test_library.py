@@ -100,7 +100,7 @@ def test_generated_step_matches_casadi_on_random_inputs(vehicle, controller):
         p = base["p"] * rng.uniform(0.9, 1.1, size=base["p"].size)
         args = (x, xc, t, base["ref"], gains, unc, dist, p, base["opts"])
         expected = [np.array(v).ravel() for v in f(*args)]
-        got = cs.step(*args)
+        got = cs.step(x, xc, t, dict(zip(library.STEP_INPUTS[3:], args[3:], strict=True)))
         for e, g in zip(expected, got, strict=True):
             assert_allclose(g, e, rtol=RTOL, atol=ATOL)
 
@@ -312,8 +312,7 @@ def test_truncated_library_is_detected_and_rebuilt(fresh_root, vehicle):
     inp = step_inputs(vehicle, composite(), SimSettings(controller="los-pid"))
     expected = closed_loop_step(vehicle, "los-pid")(inp["x0"], inp["xc0"], 1.0, inp["ref"], inp["gains"],
                                                      inp["unc"], inp["dist"], inp["p"], inp["opts"])
-    got = cs.step(inp["x0"], inp["xc0"], 1.0, inp["ref"], inp["gains"], inp["unc"], inp["dist"], inp["p"],
-                  inp["opts"])
+    got = cs.step(inp["x0"], inp["xc0"], 1.0, inp)
     assert_allclose(got[0], np.array(expected[0]).ravel(), rtol=RTOL, atol=ATOL)
 
 

@@ -64,12 +64,10 @@ def test_bench_interpreted_step(benchmark, vehicle):
 
 @pytest.mark.benchmark(group="one step")
 def test_bench_generated_step(benchmark, compiled, inputs):
-    fixed = (inputs["ref"], inputs["gains"], inputs["unc"], inputs["dist"], inputs["p"], inputs["opts"])
-
     def loop():
         x, xc = inputs["x0"], inputs["xc0"]
         for k in range(100):
-            x, xc, _y = compiled.step(x, xc, k * SCENARIO.dt, *fixed)
+            x, xc, _y = compiled.step(x, xc, k * SCENARIO.dt, inputs)
         return x
 
     x = benchmark(loop)

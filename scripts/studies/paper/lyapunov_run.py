@@ -262,8 +262,10 @@ def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
     eq37 = None
     if gc.ultimate_bound is not None:
         eq37 = _eq37_margins(t, omega, win, all_hold, gc.rho, gc.ultimate_bound)
-    return RunCheck(result.reference.name, float(result.settings.t_final), float(t_from), backend, gc, eq37,
-                    assumptions, kinks, _q_d_dot_error(result, at_kink, win), result.failure_message())
+    return RunCheck(scenario=result.reference.name, t_final=float(result.settings.t_final), t_from=float(t_from), backend=backend,
+                    gains=gc, eq37=eq37,
+                    assumptions=assumptions, reference_kinks=kinks, q_d_dot_error=_q_d_dot_error(result, at_kink, win),
+                                                                                                 failure=result.failure_message())
 
 
 def _assumptions(result, bounds: dict, at_kink, win) -> tuple[np.ndarray, list]:

@@ -93,8 +93,9 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     n = spec.n
     decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES),
                    math.ceil(min(n, chunk) * (settings.n_steps + 1) * ROW_BYTES / MAX_STORED_BYTES))  # per batch
-    job = StudyJob(vehicle, ref, ({"controller": settings.controller},), (settings,), spec, {}, transient_s, decimate,
-                   ship(vehicle, [settings.controller]), keep_error=True, n_threads=executor.n_threads,
+    job = StudyJob(vehicle=vehicle, ref=ref, cells=({"controller": settings.controller},), settings=(settings,), plants=spec, sample={},
+                   transient_s=transient_s, decimate=decimate,
+                   shipped=ship(vehicle, [settings.controller]), keep_error=True, n_threads=executor.n_threads,
                    batch_options={"simd": simd})
     draw_samples(vehicle, spec)                  # refuse a non-physical plant before anything runs
     rows, e, t_grid, interrupted = _run_chunks(executor, job, make_chunks(1, n, executor.chunk_runs(n, chunk)), progress)

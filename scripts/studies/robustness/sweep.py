@@ -44,8 +44,9 @@ def sweep_job(vehicle: Vehicle, spec: SweepSpec, n_threads=None, batch_options=N
     ref, _ = reference.resolve(spec.scenario)
     cells = tuple(spec.cells)
     settings = tuple(cell_settings(c, spec.t_final, spec.dt) for c in cells)
-    return StudyJob(vehicle, ref, cells, settings, spec.plants, dict(spec.sample), spec.transient_s, SWEEP_DECIMATE,
-                    ship(vehicle, spec.controllers), n_threads=n_threads, batch_options=dict(batch_options or {}))
+    return StudyJob(vehicle=vehicle, ref=ref, cells=cells, settings=settings, plants=spec.plants, sample=dict(spec.sample),
+                    transient_s=spec.transient_s, decimate=SWEEP_DECIMATE,
+                    shipped=ship(vehicle, spec.controllers), n_threads=n_threads, batch_options=dict(batch_options or {}))
 
 
 def _chunk_path(out: pathlib.Path, index: int) -> pathlib.Path:

@@ -163,11 +163,10 @@ def cpu_description() -> str:
 def _generated_python_loop(cs, inp, n_steps, dt):
     """The loop of the interpreted path, with the generated step (rows kept as there)."""
     x, xc = inp["x0"].copy(), inp["xc0"].copy()
-    fixed = (inp["ref"], inp["gains"], inp["unc"], inp["dist"], inp["p"], inp["opts"])
     ts, xs, ys = [], [], []
     for k in range(n_steps):
         t = k * dt
-        x_next, xc_next, y = cs.step(x, xc, t, *fixed)
+        x_next, xc_next, y = cs.step(x, xc, t, inp)
         ts.append(t), xs.append(x), ys.append(y)
         x, xc = x_next, xc_next
         if y[FAIL_INDEX]:

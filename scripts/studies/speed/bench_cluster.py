@@ -64,8 +64,9 @@ def noop_chunk(job, chunk) -> int:
 def result_bytes_per_run(vehicle: Vehicle, ref: Reference, settings: SimSettings, runs: int = 4) -> float:
     """Pickled bytes per run of a chunk's result (the per-run rows a worker sends back)."""
     short = dataclasses.replace(settings, t_final=min(settings.t_final, 70.0))
-    job = StudyJob(vehicle, ref, ({"controller": short.controller},), (short,), MonteCarloSpec(n=runs), {}, 60.0, 50,
-                   ship(vehicle, [short.controller]))
+    job = StudyJob(vehicle=vehicle, ref=ref, cells=({"controller": short.controller},), settings=(short,), plants=MonteCarloSpec(n=runs),
+                   sample={}, transient_s=60.0, decimate=50,
+                   shipped=ship(vehicle, [short.controller]))
     res = run_chunk(job, make_chunks(1, runs, runs)[0])
     return len(pickle.dumps(res["rows"])) / runs
 
@@ -130,7 +131,8 @@ def measure_cluster(vehicle: Vehicle, ref: Reference, settings: SimSettings, unc
     unc = np.asarray(unc, dtype=float)
     n = len(unc)
     with open_cluster(f"local:{workers}") as ex:
-        job = BenchJob(vehicle, ref, settings, unc, decimate, ship(vehicle, [settings.controller])[0], ex.n_threads)
+        job = BenchJob(vehicle=vehicle, ref=ref, settings=settings, unc=unc, decimate=decimate, shipped=ship(vehicle,
+                       [settings.controller])[0], n_threads=ex.n_threads)
         warm = make_chunks(1, workers, 1)                 # every worker loads the library (not timed)
         list(ex.map(bench_chunk, dataclasses.replace(job, settings=dataclasses.replace(settings, t_final=1.0)), warm))
         chunks = make_chunks(1, n, BENCH_CHUNK_RUNS)
