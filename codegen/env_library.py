@@ -19,8 +19,9 @@ import json
 
 import numpy as np
 
-from ..control.environment_loop import CHANNELS, ENV_OUTPUT_NAMES, EOPT_NAMES, LAW_Y, environment_functions
+from ..control.environment_loop import CHANNELS, ENV_OUTPUT_NAMES, EOPTS, LAW_Y, environment_functions
 from ..errors import InputError, positive_int
+from ..layout import Layout
 from ..model.dynamics import IX
 from ..model.parameters import Vehicle
 from .batch_output import BatchOutput
@@ -41,12 +42,9 @@ CHANNEL_GROUP = (0, 1, 1, 1, 2, 2, 2, 1, 1, 1)
 SENV_FIELDS = (("seed", 1), ("run", 1), ("n_ctrl", 1), ("compute_delay", 1), ("n_sample", 3), ("n_delay", 3),
                ("sigma", len(CHANNELS)), ("bias", len(CHANNELS)), ("resolution", len(CHANNELS)), ("dropout", 1),
                ("current", 3), ("gm_phi", 3), ("gm_gain", 3), ("gm_sigma", 3))
-SENV_OFFSET = {}
-_o = 0
-for _name, _n in SENV_FIELDS:
-    SENV_OFFSET[_name] = _o
-    _o += _n
-N_SENV = _o
+#: The fields of ``senv``, read and written by name (``SENV.view(senv).n_ctrl``, ``SENV.pack(values)``).
+SENV = Layout("senv", SENV_FIELDS)
+N_SENV = SENV.size
 #: Plant steps of true channel values the driver keeps (its ring buffer): a reading reaches back at
 #: most a control period plus a sensor's delay plus its sample period.
 RING_STEPS = 1024
@@ -67,7 +65,7 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
                  NY=plant.numel_out("y"), NLAW=len(LAW_Y), NCH=len(CHANNELS),
                  SZ_ARG=max(ctrl.sz_arg(), plant.sz_arg()), SZ_RES=max(ctrl.sz_res(), plant.sz_res()),
                  SZ_IW=max(ctrl.sz_iw(), plant.sz_iw()), SZ_W=max(ctrl.sz_w(), plant.sz_w()),
-                 RING_STEPS=RING_STEPS, EOPT_H=EOPT_NAMES.index("h"), GROUP_DVL=GROUPS.index("dvl"))
+                 RING_STEPS=RING_STEPS, EOPT_H=EOPTS.offset["h"], GROUP_DVL=GROUPS.index("dvl"))
     if plant.numel_out("y") != len(ENV_OUTPUT_NAMES):
         raise RuntimeError("env_plant's y does not match ENV_OUTPUT_NAMES")
     pre = [f"/* preamble written by auvdepth.codegen.env_library for {name} */",
@@ -76,7 +74,7 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
     # The slot of each named input and output of the two functions: the driver wires them by name.
     pre += [f"#define AUV_{role}_{kind}_{n.upper()} {i}" for role, fn in (("CTRL", ctrl), ("PLANT", plant))
             for kind, names in (("IN", fn.name_in()), ("OUT", fn.name_out())) for i, n in enumerate(names)]
-    pre += [f"#define AUV_S_{k.upper()} {v}" for k, v in SENV_OFFSET.items()]
+    pre += [f"#define AUV_S_{k.upper()} {v}" for k, v in SENV.offset.items()]
     pre.append("#define AUV_CHANNEL_STATE {" + ", ".join(str(IX[c]) for c in CHANNELS) + "}")
     pre.append("#define AUV_CHANNEL_GROUP {" + ", ".join(map(str, CHANNEL_GROUP)) + "}")
     extra_key = json.dumps({"nominal_vehicle": json.dumps(vehicle.params, sort_keys=True),
@@ -136,7 +134,7 @@ class EnvStep:
                 stacked.append(np.ascontiguousarray(col[0])), strides.append(0)
             else:
                 stacked.append(np.ascontiguousarray(col)), strides.append(size)
-        h = float(stacked[ENV_INPUT_KEYS.index("eopts")].reshape(-1, self.sizes["eopts"])[0, EOPT_NAMES.index("h")])
+        h = float(EOPTS.view(stacked[ENV_INPUT_KEYS.index("eopts")].reshape(-1, self.sizes["eopts"])[0]).h)
         n_threads = default_threads() if n_threads is None else positive_int(n_threads, "n_threads")
         grid = Grid(t0=0.0, n_steps=n_steps, decimate=decimate, capacity=capacity(n_steps, decimate),
                     stats_from=float(stats_from), k0=0)

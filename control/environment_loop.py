@@ -34,6 +34,7 @@ import json
 import casadi as ca
 
 from ..errors import positive_int
+from ..layout import Layout
 from ..model import mechanisms
 from ..model.dynamics import IX, STATE_NAMES, plant_ode_current
 from ..model.integrators import rk4
@@ -67,8 +68,8 @@ EOPT_NAMES = ("h", "rate_max", "accel_max", "deadband", "resolution", "t_stuck",
               "shear_north", "shear_east", "shear_down")
 
 
-def _eopt(eopts, name):
-    return eopts[EOPT_NAMES.index(name)]
+#: The fields of ``eopts`` (read by name: ``EOPTS.view(eopts).h``).
+EOPTS = Layout("eopts", EOPT_NAMES)
 
 
 def measured_state(x_true, meas):
@@ -93,8 +94,8 @@ def shifter(x_m, v_m, cmd, t, eopts, x_m_min, x_m_max):
     tuple
         ``(x_m_next, v_m_next)``.
     """
-    h, res, band = _eopt(eopts, "h"), _eopt(eopts, "resolution"), _eopt(eopts, "deadband")
-    rate, acc = _eopt(eopts, "rate_max"), _eopt(eopts, "accel_max")
+    eo = EOPTS.view(eopts)
+    h, res, band, rate, acc = eo.h, eo.resolution, eo.deadband, eo.rate_max, eo.accel_max
     target = ca.if_else(res > 0, res * ca.floor(cmd / ca.fmax(res, 1e-300) + 0.5), cmd)    # position grid
     target = ca.fmin(ca.fmax(target, x_m_min), x_m_max)
     err = target - x_m
@@ -108,7 +109,7 @@ def shifter(x_m, v_m, cmd, t, eopts, x_m_min, x_m_max):
     x_new = x_m + v_new * h
     clipped = ca.fmin(ca.fmax(x_new, x_m_min), x_m_max)
     v_new = ca.if_else(clipped == x_new, v_new, 0)
-    stuck = t >= _eopt(eopts, "t_stuck")
+    stuck = t >= eo.t_stuck
     return ca.if_else(stuck, x_m, clipped), ca.if_else(stuck, 0, v_new)
 
 
@@ -138,14 +139,15 @@ def _functions(vehicle_json, controller, substeps):
     p = ca.SX.sym("p", len(PARAM_NAMES))
     dist = ca.SX.sym("dist", 2)
     V_c = ca.SX.sym("V_c", 3)
-    eopts = ca.SX.sym("eopts", len(EOPT_NAMES))
+    eopts = ca.SX.sym("eopts", EOPTS.size)
+    eo = EOPTS.view(eopts)
     x_m, v_m = shifter(a[0], a[1], cmd, t, eopts, p_nom["x_m_min"], p_nom["x_m_max"])
-    n = a[2] + _eopt(eopts, "prop_alpha") * (_eopt(eopts, "n_cmd") - a[2])     # first-order lag, exact over h
-    shear = ca.vertcat(*[_eopt(eopts, k) for k in ("shear_north", "shear_east", "shear_down")])
+    n = a[2] + eo.prop_alpha * (eo.n_cmd - a[2])     # first-order lag, exact over h
+    shear = ca.vertcat(eo.shear_north, eo.shear_east, eo.shear_down)
     plant = plant_ode_current()
     u = ca.vertcat(x_m, n)
     f = lambda s: plant(s, u, p, dist, V_c, shear)
-    x_next = rk4(f, x, _eopt(eopts, "h"), substeps)
+    x_next = rk4(f, x, eo.h, substeps)
     y = _outputs(_PlantStep(x=x, x_next=x_next, t=t, ref=ref, unc=unc, opts=opts, ylaw=ylaw_in, meas=meas, cmd=cmd,
                             actuators=(x_m, v_m, n), V_c=V_c, shear=shear), p_nom, f)
     x_next, a_next, y = ca.cse([x_next, ca.vertcat(x_m, v_m, n), y])

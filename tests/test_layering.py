@@ -17,7 +17,7 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 #: Layer of each top-level part of the package; a module may import its own layer and those below.
-LAYERS = {"errors": 0, "files": 0, "model": 1, "control": 2, "codegen": 3, "scripts": 4, "__main__": 5}
+LAYERS = {"errors": 0, "files": 0, "layout": 0, "model": 1, "control": 2, "codegen": 3, "scripts": 4, "__main__": 5}
 #: The imports allowed inside a function: an optional heavy dependency, imported only when asked for.
 #: Module -> the modules it may import there (package modules by full name, others by top-level name).
 OPTIONAL_IMPORTS = {

@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from ...codegen.env_library import GROUPS, N_SENV, RING_STEPS, SENV_OFFSET
+from ...codegen.env_library import GROUPS, RING_STEPS, SENV
 from ...control import closed_loop, laws
-from ...control.environment_loop import ACTUATOR_NAMES, CHANNELS, EOPT_NAMES
+from ...control.environment_loop import ACTUATOR_NAMES, CHANNELS, EOPTS
 from ...control.gains import gain_index
 from ...control.reference import Reference
 from ...control.registry import LAWS
@@ -121,13 +121,10 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
     bias = bias if o.bias is None else tuple(o.bias)
     phi = math.exp(-env.control["period_s"] / cur["gauss_markov_tau_s"])   # advanced once a control period
     gm_sigma = cur["gauss_markov_sigma_m_s"]
-    senv = np.zeros(N_SENV)
-    fields = dict(seed=[s.seed], run=[s.run_index], n_ctrl=[n_ctrl], compute_delay=[float(env.control["compute_delay"])],
-                  n_sample=sample, n_delay=delay, sigma=sigma, bias=bias, resolution=res, dropout=[env.dvl["dropout"]],
-                  current=cur["velocity_m_s"] if o.current is None else o.current, gm_phi=[phi] * 3,
-                  gm_gain=[g * math.sqrt(1.0 - phi * phi) for g in gm_sigma], gm_sigma=gm_sigma)
-    for name, values in fields.items():
-        senv[SENV_OFFSET[name]:SENV_OFFSET[name] + len(values)] = values
+    senv = SENV.pack(dict(seed=s.seed, run=s.run_index, n_ctrl=n_ctrl, compute_delay=float(env.control["compute_delay"]),
+                          n_sample=sample, n_delay=delay, sigma=sigma, bias=bias, resolution=res,
+                          dropout=env.dvl["dropout"], current=cur["velocity_m_s"] if o.current is None else o.current,
+                          gm_phi=[phi] * 3, gm_gain=[g * math.sqrt(1.0 - phi * phi) for g in gm_sigma], gm_sigma=gm_sigma))
     xc0 = base["xc0"].copy()
     if LAWS.get(s.controller).ndo_from_measurement:    # the NDO starts from what the vehicle measures
         L = base["gains"][gain_index(s.controller, "L")]
@@ -137,4 +134,4 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
     a0[2] = 0.0 if env.propeller["start_from_rest"] else vehicle["n0"]
     return {"x0": base["x0"], "xc0": xc0, "a0": a0, "ref": base["ref"], "gains": base["gains"],
             "unc": base["unc"], "dist": base["dist"], "p": base["p"], "opts": opts,
-            "eopts": np.array([eo[n] for n in EOPT_NAMES]), "senv": senv}
+            "eopts": EOPTS.pack(eo), "senv": senv}

@@ -12,17 +12,11 @@ from __future__ import annotations
 import math
 
 from ...codegen import noise
-from ...codegen.env_library import CHANNEL_GROUP, GROUPS, SENV_OFFSET
+from ...codegen.env_library import CHANNEL_GROUP, GROUPS, SENV
 from ...control.environment_loop import CHANNELS
 from ...model.dynamics import IX
 
 _DVL = GROUPS.index("dvl")
-
-
-def senv_field(S, name, n=None):
-    """Field ``name`` of a ``senv`` vector (one value, or ``n``)."""
-    o = SENV_OFFSET[name]
-    return S[o] if n is None else S[o:o + n]
 
 
 class Sensors:
@@ -32,14 +26,15 @@ class Sensors:
     """
 
     def __init__(self, S):
-        seed, run = int(senv_field(S, "seed")), int(senv_field(S, "run"))
+        sv = SENV.view(S)
+        seed, run = int(sv.seed), int(sv.run)
         self.keys = [noise.stream_key(seed, run, c) for c in range(len(CHANNELS))]
         self.key_drop = noise.stream_key(seed, run, noise.STREAM_DROPOUT)
-        self.every = [int(v) for v in senv_field(S, "n_sample", 3)]
-        self.delay = [int(v) for v in senv_field(S, "n_delay", 3)]
-        self.sigma, self.bias = [float(v) for v in senv_field(S, "sigma", 10)], [float(v) for v in senv_field(S, "bias", 10)]
-        self.res = [float(v) for v in senv_field(S, "resolution", 10)]
-        self.dropout = float(senv_field(S, "dropout"))
+        self.every = [int(v) for v in sv.n_sample]
+        self.delay = [int(v) for v in sv.n_delay]
+        self.sigma, self.bias = [float(v) for v in sv.sigma], [float(v) for v in sv.bias]
+        self.res = [float(v) for v in sv.resolution]
+        self.dropout = float(sv.dropout)
         self.last_j, self.last_checked = [-1] * 3, [-1] * 3
         self.history = []                              # true channel values of every step (the C ring buffer)
         self.meas = [0.0] * len(CHANNELS)

@@ -17,12 +17,12 @@ import casadi as ca
 import numpy as np
 
 from ...codegen import noise
-from ...codegen.env_library import ENV_INPUT_KEYS, compiled_env
-from ...control.environment_loop import CHANNELS, ENV_OUTPUT_NAMES, EOPT_NAMES, environment_functions
+from ...codegen.env_library import ENV_INPUT_KEYS, SENV, compiled_env
+from ...control.environment_loop import CHANNELS, ENV_OUTPUT_NAMES, EOPTS, environment_functions
 from ...model.dynamics import IX
 from ...model.parameters import Vehicle
 from .env_inputs import env_step_inputs
-from .env_sensors import Sensors, senv_field
+from .env_sensors import Sensors
 from .result import SimResult
 from .settings import SimSettings
 
@@ -43,10 +43,10 @@ class _Current:
     init_streams and advance_current), g = phi g + gain normal, once a control period."""
 
     def __init__(self, S: list):
-        seed, run = int(senv_field(S, "seed")), int(senv_field(S, "run"))
+        sv = SENV.view(S)
+        seed, run = int(sv.seed), int(sv.run)
         self.keys = [noise.stream_key(seed, run, noise.STREAM_CURRENT + i) for i in range(3)]
-        self.sigma, self.phi = senv_field(S, "gm_sigma", 3), senv_field(S, "gm_phi", 3)
-        self.gain, self.mean = senv_field(S, "gm_gain", 3), senv_field(S, "current", 3)
+        self.sigma, self.phi, self.gain, self.mean = sv.gm_sigma, sv.gm_phi, sv.gm_gain, sv.current
         self.g = [self.sigma[i] * noise.normal(self.keys[i], 0) if self.sigma[i] != 0.0 else 0.0 for i in range(3)]
 
     def advance(self, index: int) -> None:
@@ -80,8 +80,9 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
     """
     ctrl, plant = environment_functions(vehicle, s.controller, s.substeps)
     S = [float(v) for v in inp["senv"]]
-    h = float(inp["eopts"][EOPT_NAMES.index("h")])
-    n_ctrl, cdelay = int(senv_field(S, "n_ctrl")), senv_field(S, "compute_delay") != 0.0
+    h = float(EOPTS.view(inp["eopts"]).h)
+    sv = SENV.view(S)
+    n_ctrl, cdelay = int(sv.n_ctrl), sv.compute_delay != 0.0
     current = _Current(S)
     sensors = Sensors(S)
     d = {k: ca.DM(inp[k]) for k in ENV_INPUT_KEYS}
