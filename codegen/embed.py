@@ -222,7 +222,7 @@ def _defaults(vehicle: Vehicle, controller: str) -> dict:
     """Paper defaults for auvdepth_config_default: the run defaults of a simulation (nothing retyped)."""
     opts = closed_loop.options_vector(vehicle)
     vals = dict(zip(gain_names(controller), run_gains(vehicle, controller), strict=False))
-    vals.update({n: opts[closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
+    vals.update({n: closed_loop.OPTS.view(opts)[n] for n in CONFIG_OPTS})
     vals.update(zip(UNC_NAMES, closed_loop.NOMINAL_UNC, strict=True))
     ref = PRESETS["constant"]()
     return {"fields": vals, "ref": ref.table(), "ref_name": ref.name}

@@ -32,7 +32,7 @@ import warnings
 
 import numpy as np
 
-from ..control.closed_loop import OPT_NAMES, closed_loop_step
+from ..control.closed_loop import OPTS, closed_loop_step
 from ..errors import BuildError, InputError, positive_int
 from ..model.parameters import Vehicle
 from . import simd as simd_lanes
@@ -52,7 +52,7 @@ SIZE_NAMES = ("x", "xc", "ref", "gains", "unc", "dist", "p", "opts", "y")
 STEP_INPUTS = ("x", "xc", "t", "ref", "gains", "unc", "dist", "p", "opts")
 STEP_OUTPUTS = ("x_next", "xc_next", "y")
 #: Slot of dt in the options vector.
-DT_INDEX = OPT_NAMES.index("dt")
+DT_INDEX = OPTS.offset["dt"]
 
 #: Compiler flags of the closed-loop libraries: -O3 without fast-math (no
 #: reassociation, no FMA contraction: the same operations as the interpreted

@@ -42,7 +42,7 @@ import json
 import casadi as ca
 import numpy as np
 
-from ..control.closed_loop import OPT_NAMES
+from ..control.closed_loop import OPTS
 from ..errors import InputError
 from .compilation import BuildResult, BuildSpec, build
 from .loading import bind, load
@@ -321,7 +321,7 @@ def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = 
                 f"#define AUV_IN_SIZES {sizes(f.n_in(), f.numel_in)}",
                 f"#define AUV_OUT_SIZES {sizes(f.n_out(), f.numel_out)}",
                 f"#define AUV_NX {f.numel_in(0)}", f"#define AUV_NXC {f.numel_in(1)}",
-                f"#define AUV_NY {f.numel_out(2)}", f"#define AUV_DT_INDEX {OPT_NAMES.index('dt')}",
+                f"#define AUV_NY {f.numel_out(2)}", f"#define AUV_DT_INDEX {OPTS.offset['dt']}",
                 f"#define AUV_ISA_AVX512_TEST ({tests['avx512']})",
                 f"#define AUV_ISA_AVX2_TEST ({tests['avx2']})"]
     ablate = frozenset(ablate)

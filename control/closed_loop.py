@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import positive_int
+from ..layout import Layout
 from ..model import mechanisms
 from ..model.dynamics import IX, plant_ode_parametric
 from ..model.integrators import rk4
@@ -45,6 +46,8 @@ from .registry import LAWS
 #: d_hat into eq. 26, propeller speed (rev/s), the envelope (pitch limit in rad, depth limits
 #: in m) and the |g_q| guard (1/(m s^2)).
 OPT_NAMES = ("dt", "x_m_rate_max", "use_ndo", "n_prop", "pitch_limit", "depth_max", "depth_min", "g_q_min")
+#: The fields of ``opts``, read and packed by name (:class:`auvdepth.layout.Layout`).
+OPTS = Layout("opts", OPT_NAMES)
 #: Defaults of a run's options (``auvdepth sim`` and the exported controller's config).
 DEFAULT_DT = 0.01
 DEFAULT_PITCH_LIMIT_DEG = 80.0
@@ -75,8 +78,8 @@ FAIL_INDEX = OUTPUT_NAMES.index("fail")
 
 
 def _opt(opts, name: str):
-    """Entry ``name`` of an options vector (layout :data:`OPT_NAMES`)."""
-    return opts[OPT_NAMES.index(name)]
+    """Entry ``name`` of an options vector (layout :data:`OPTS`)."""
+    return OPTS.view(opts)[name]
 
 
 def options_vector(vehicle: Vehicle, dt: float = DEFAULT_DT, x_m_rate_max: float | None = None,
@@ -107,7 +110,7 @@ def options_vector(vehicle: Vehicle, dt: float = DEFAULT_DT, x_m_rate_max: float
                 use_ndo=1.0, n_prop=vehicle["n0"], pitch_limit=math.radians(pitch_limit_deg),
                 depth_max=depth_max, depth_min=depth_min,
                 g_q_min=g_q_min_frac * W / (vehicle["I_yy"] - vehicle["M_qdot"]))
-    return np.array([opts[n] for n in OPT_NAMES], dtype=float)
+    return OPTS.pack(opts)
 
 
 def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):

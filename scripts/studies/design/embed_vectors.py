@@ -97,7 +97,7 @@ def _record_scalar(vehicle: Vehicle, ref: Reference, s: SimSettings, scenario: s
 
 def _config(inp, controller: str) -> dict:
     config = dict(zip(gain_names(controller), inp["gains"], strict=False))
-    config.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
+    config.update({n: closed_loop.OPTS.view(inp["opts"])[n] for n in CONFIG_OPTS})
     config.update(zip(UNC_NAMES, inp["unc"], strict=True))
     return {k: float(v) for k, v in config.items()}
 
