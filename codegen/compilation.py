@@ -433,7 +433,8 @@ def _compile(spec: BuildSpec, folder: pathlib.Path, sources, cc_path: str) -> pa
     return so
 
 
-def _write_manifest(spec, folder, key, so, sources, cc_path, cc_version) -> None:
+def _write_manifest(spec, folder, key, so, sources, compiler: tuple[str, str]) -> None:
+    cc_path, cc_version = compiler
     manifest = {
         "name": spec.name,
         "key": key,
@@ -547,20 +548,38 @@ def build(spec: BuildSpec, root=None, force: bool = False, label: str | None = N
     reason = "forced rebuild (force=True)" if force else problem
     if problem not in (None, "not built before"):
         reason += ": rebuilt"
-    cc_path, cc_version = _compiler()
+    compiler = _compiler()
     if label:                       # a compile takes seconds: say why the command pauses
         print(f"auvdepth: compiling {label} ({'first use' if problem == 'not built before' else reason})...",
               file=sys.stderr, flush=True)
     try:
-        return _build_in(spec, root, final, key, tag, force, reason, result, cc_path, cc_version)
+        return _build_in(spec, root, _Target(final=final, key=key, tag=tag, reason=reason, result=result),
+                         force, compiler)
     except OSError as err:                         # a full disk, a file size limit, a vanished folder
         raise BuildError(f"cannot write the build of {spec.name!r} in {str(root)!r}: "
                          f"{err.strerror or err}; free some space there, or point AUVDEPTH_BUILD_DIR "
                          f"at another folder") from None
 
 
-def _build_in(spec, root, final, key, tag, force, reason, result, cc_path, cc_version) -> BuildResult:
+@dataclasses.dataclass(frozen=True)
+class _Target:
+    """Where one build is published and what it reports (see :func:`build`)."""
+
+    final: pathlib.Path
+    """The published folder, ``root/<name>-<key16>``."""
+    key: str
+    """The cache key."""
+    tag: str
+    """``<name>-<key16>``, the folder's name."""
+    reason: str
+    """Why it is (re)built."""
+    result: functools.partial
+    """``result(rebuilt, reason)``: the :class:`BuildResult` of this library."""
+
+
+def _build_in(spec, root, target: _Target, force: bool, compiler: tuple[str, str]) -> BuildResult:
     """Generate, compile and publish in a locked ``.tmp-*`` folder of ``root`` (see :func:`build`)."""
+    final, key, tag, reason, result = target.final, target.key, target.tag, target.reason, target.result
     try:
         root.mkdir(parents=True, exist_ok=True)
         tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".tmp-{tag}-{os.getpid()}-", dir=root))
@@ -571,8 +590,8 @@ def _build_in(spec, root, final, key, tag, force, reason, result, cc_path, cc_ve
         lock = _lock_folder(tmp)
         _clean_stale(root)
         sources = generate(spec, tmp)
-        so = _compile(spec, tmp, sources, cc_path)  # renames tmp to .failed-* on error
-        _write_manifest(spec, tmp, key, so, sources, cc_path, cc_version)
+        so = _compile(spec, tmp, sources, compiler[0])  # renames tmp to .failed-* on error
+        _write_manifest(spec, tmp, key, so, sources, compiler)
         for _ in range(_PUBLISH_ATTEMPTS):
             try:
                 os.rename(tmp, final)

@@ -348,7 +348,7 @@ class CompiledStep:
         return RunOutput(t=t[:n], x=x[:n], xc=xc[:n], y=y[:n], fail_code=int(j.outcome.fail_code), fail_time=float(j.outcome.fail_time),
                          x_final=x_final, xc_final=xc_final)
 
-    def batch(self, inputs, n_steps: int, decimate: int = 1, n_threads: int | None = None,
+    def batch(self, inputs, n_steps: int, decimate: int = 1, *, n_threads: int | None = None,
               series: bool = True, stats_from: float = 0.0, t0: float = 0.0, simd: bool | None = None,
               isa: str | None = None, math: str = "libmvec") -> BatchOutput:
         """Many independent runs in one call, spread over threads.

@@ -99,12 +99,7 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
             meas = list(sensors.read(k))
             if k > 0:
                 current.advance(k // n_ctrl)
-            m = list(xv)
-            for c, name in enumerate(CHANNELS):
-                m[IX[name]] = meas[c]
-            law = ctrl.call({"m": ca.DM(m), "xc": xc, "t": ca.DM(t), "ref": d["ref"], "gains": d["gains"],
-                             "unc": d["unc"], "opts": d["opts"]})
-            u_new, xc, ylaw = float(law["x_m_ctrl"]), law["xc_next"], law["ylaw"]
+            m, u_new, xc, ylaw = _call_law(ctrl, xv, meas, xc, t, d)
             if log is not None:
                 log.append((t, list(m), u_new, [float(v) for v in np.array(ylaw).ravel()]))
             cmd, pending = (pending, u_new) if cdelay else (u_new, pending)
@@ -123,3 +118,14 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
     X = np.array(ca.horzcat(*xs)).T
     Y = np.array(ca.horzcat(*ys)).T.reshape(-1, len(ENV_OUTPUT_NAMES))
     return np.array(ts), X, Y, code, t_fail
+
+
+def _call_law(ctrl, xv: list, meas: list, xc, t: float, d: dict):
+    """One control period's law (env_ctrl, called by name) on the state with the read channels in place:
+    that state, the command, the next controller state and the law's diagnostics."""
+    m = list(xv)
+    for c, name in enumerate(CHANNELS):
+        m[IX[name]] = meas[c]
+    law = ctrl.call({"m": ca.DM(m), "xc": xc, "t": ca.DM(t), "ref": d["ref"], "gains": d["gains"],
+                     "unc": d["unc"], "opts": d["opts"]})
+    return m, float(law["x_m_ctrl"]), law["xc_next"], law["ylaw"]

@@ -22,7 +22,7 @@ MAX_OPEN_LOOP_STEPS = 10_000_000
 DEMO_STEP_TIME_S = 10.0
 
 
-def simulate_open_loop(vehicle, u_of_t, t_final: float, dt: float = 0.01, x0=None,
+def simulate_open_loop(vehicle, u_of_t, t_final: float, dt: float = 0.01, *, x0=None,
                        dist=(0.0, 0.0), params=None):
     """Integrate the plant with a prescribed input ``u(t) = (x_m, n)``, zero-order hold per step.
 

@@ -25,7 +25,7 @@ TEST_X_M0 = 0.01
 MAX_TEST_SECONDS = 600.0
 
 
-def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", scenario: str = "composite",
+def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", *, scenario: str = "composite",
                         t_final: float = 40.0, dt: float = 0.01, x0=None, x_m0: float | None = None,
                         environment=None, seed: int = 0) -> TestVectors:
     """Record controller inputs and outputs along an interpreted closed-loop run.

@@ -168,7 +168,7 @@ def owned(name: str) -> bool:
 SET_SUFFIXES = (".png", ".md", ".json", ".csv")
 
 
-def reproduce(vehicle, out, quick: bool = False, ideal_actuator: bool = False, backend: str = "generated",
+def reproduce(vehicle, out, *, quick: bool = False, ideal_actuator: bool = False, backend: str = "generated",
               draw: bool = True, progress=None, robustness: bool = False) -> Report:
     """Run every experiment, draw the figures, write ``results.md`` and ``results.json``, as one set.
 

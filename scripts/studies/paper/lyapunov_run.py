@@ -206,7 +206,7 @@ def _eq37_margins(t, omega, win, all_hold, rho, bound):
     return out
 
 
-def check_run(result, vehicle, gains=None, eps=None, variant: str = "printed",
+def check_run(result, vehicle, *, gains=None, eps=None, variant: str = "printed",
               t_from: float = DEFAULT_T_FROM, backend: str = "interpreted") -> RunCheck:
     """Measure the bounds along a run, evaluate eqs. 34-35 with them, and check eq. 37 at every sample.
 

@@ -126,7 +126,7 @@ def _zoom_panel(ax, results, labels, scale_runs, start, t_end, title):
     ax.grid(alpha=0.3)
 
 
-def plot_depth_response(results, labels, path, title="", zoom_from=60.0, zoom_controllers=None, tail_frac=0.1):
+def plot_depth_response(results, labels, path, *, title="", zoom_from=60.0, zoom_controllers=None, tail_frac=0.1):
     """The paper's depth-response figure (Fig. 5, 7, 9): depth vs desired, error, and two zooms of the error.
 
     Parameters
@@ -243,7 +243,7 @@ def _state_panels(fig, gs, results, labels):
     return handles
 
 
-def plot_state_response(results, labels, path, title="", show_disturbance=None, travel=None, d_from=5.0):
+def plot_state_response(results, labels, path, *, title="", show_disturbance=None, travel=None, d_from=5.0):
     """The paper's state-response figure (Fig. 6, 8, 10): nine states, counterweight, and d vs d_hat.
 
     Parameters

@@ -41,7 +41,7 @@ __all__ = [
 MAX_STORED_SAMPLES = 20_000_000
 
 
-def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, transient_s: float = 60.0,
+def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, *, transient_s: float = 60.0,
                    decimate: int = 50, chunk: int = 256, progress=None, simd: bool | None = None,
                    executor=None) -> dict:
     """Run the Monte Carlo study through the generated batch function.
@@ -89,12 +89,11 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     still write what finished.
     """
     spec.validate()
-    executor = executor or LocalExecutor()
-    n = spec.n
+    executor, n = executor or LocalExecutor(), spec.n
     decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES),
                    math.ceil(min(n, chunk) * (settings.n_steps + 1) * ROW_BYTES / MAX_STORED_BYTES))  # per batch
-    job = StudyJob(vehicle=vehicle, ref=ref, cells=({"controller": settings.controller},), settings=(settings,), plants=spec, sample={},
-                   transient_s=transient_s, decimate=decimate,
+    job = StudyJob(vehicle=vehicle, ref=ref, cells=({"controller": settings.controller},), settings=(settings,),
+                   plants=spec, sample={}, transient_s=transient_s, decimate=decimate,
                    shipped=ship(vehicle, [settings.controller]), keep_error=True, n_threads=executor.n_threads,
                    batch_options={"simd": simd})
     draw_samples(vehicle, spec)                  # refuse a non-physical plant before anything runs

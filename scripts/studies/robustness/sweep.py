@@ -80,7 +80,7 @@ def prepare_folder(out, spec: SweepSpec, job: StudyJob, chunks, resume: bool) ->
     return [c for c in chunks if not _chunk_path(out, c.index).exists()]
 
 
-def run_sweep(vehicle: Vehicle, spec: SweepSpec, out, executor, resume: bool = False, progress=None,
+def run_sweep(vehicle: Vehicle, spec: SweepSpec, out, executor, *, resume: bool = False, progress=None,
               batch_options=None) -> dict:
     """Run every chunk not yet on disk, then write the table, the cell summary and the plots.
 

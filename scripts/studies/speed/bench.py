@@ -197,7 +197,7 @@ def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
     return out
 
 
-def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs: int | None = None,
+def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_runs: int | None = None,
               n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
               batch_decimate: int = 100, seed: int = 0, cluster_workers: int | None = 2,
               environment_montecarlo: bool = True, progress=None) -> dict:
