@@ -1,6 +1,7 @@
 """``sim --environment``: reproducible by seed, generated = interpreted, bad environments are one line."""
 
 import json
+import pathlib
 import subprocess
 import sys
 
@@ -20,7 +21,7 @@ def _sim(tmp_path, name, *extra):
                  "--out", str(out), *extra)
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
-    return doc, open(doc["timeseries_csv"], "rb").read()       # named with the settings' hash (issue 13)
+    return doc, pathlib.Path(doc["timeseries_csv"]).read_bytes()       # named with the settings' hash (issue 13)
 
 
 def test_seeded_runs_repeat_differ_and_match_the_interpreted_path(tmp_path):

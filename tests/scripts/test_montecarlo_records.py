@@ -21,7 +21,7 @@ pytestmark = pytest.mark.compiles          # compiles C (generated code or the C
 
 
 def _rows(path):
-    return list(csv.DictReader(ln for ln in open(path).read().splitlines() if not ln.startswith("#")))
+    return list(csv.DictReader(ln for ln in pathlib.Path(path).read_text().splitlines() if not ln.startswith("#")))
 
 
 @pytest.fixture(scope="module")

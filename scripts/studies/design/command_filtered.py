@@ -69,7 +69,7 @@ class FilteredGains:
     wn_q: float = 7.335
 
 
-def _filter(x_c, xd_c, command, magnitude, rate, wn, dt, zeta=0.9):
+def _filter(x_c, xd_c, command, *, magnitude, rate, wn, dt, zeta=0.9):
     """Farrell's magnitude- and rate-limited second-order command filter, one forward-Euler step."""
     command = ca.fmin(ca.fmax(command, -magnitude), magnitude)
     v = ca.fmin(ca.fmax(wn / (2 * zeta) * (command - x_c), -rate), rate)
@@ -95,8 +95,8 @@ def step_function(vehicle, g: FilteredGains) -> ca.Function:
     x_m = x_m_prev + ca.fmin(ca.fmax(x_m_cmd - x_m_prev, -rate * dt), rate * dt)
     x_m = ca.fmin(ca.fmax(x_m, p["x_m_min"]), p["x_m_max"])
     x_G = mechanisms.centre_of_gravity(p, x_m)[0]
-    th_c1, thd_c1 = _filter(th_c, thd_c, th_0, g.theta_max, g.q_max, g.wn_theta, dt)
-    q_c1, qd_c1 = _filter(q_c, qd_c, q_0, g.q_max, g.q_dot_max, g.wn_q, dt)
+    th_c1, thd_c1 = _filter(th_c, thd_c, th_0, magnitude=g.theta_max, rate=g.q_max, wn=g.wn_theta, dt=dt)
+    q_c1, qd_c1 = _filter(q_c, qd_c, q_0, magnitude=g.q_max, rate=g.q_dot_max, wn=g.wn_q, dt=dt)
     xi = ca.vertcat(xi1 + dt * (-g.k1 * xi1 - u * (th_c - th_0) - u * xi2),
                     xi2 + dt * (-g.k2 * xi2 + (q_c - q_0) + xi3),
                     xi3 + dt * (-g.k3 * xi3 + g_q * (x_G - x_G0)))

@@ -147,7 +147,7 @@ def claim_faster_than_baselines(run_id, m, baselines, claim="faster"):
                     f"{', '.join(slower)} settle{'s' if len(slower) == 1 else ''} as fast or faster")
 
 
-def _claim_max_below(claim, statement, run_id, m, key, label, bound):
+def _claim_max_below(claim, statement, run_id, m, *, key, label, bound):
     """Verdict that the run's metric ``key`` (a maximum, in degrees) stays below ``bound``."""
     if m.get("failure"):
         return _failed(claim, statement, run_id, m)
@@ -170,7 +170,7 @@ def claim_pitch(run_id, m):
         Holds when ``max_abs_pitch_deg`` < :data:`PITCH_LIMIT_DEG`.
     """
     return _claim_max_below("pitch", f"|θ| < {PITCH_LIMIT_DEG:g}° (Fig. 6, Assumption 3)", run_id, m,
-                            "max_abs_pitch_deg", "|θ|", PITCH_LIMIT_DEG)
+                            key="max_abs_pitch_deg", label="|θ|", bound=PITCH_LIMIT_DEG)
 
 
 def claim_roll(run_id, m):
@@ -187,7 +187,7 @@ def claim_roll(run_id, m):
         Holds when ``max_abs_roll_deg`` < :data:`ROLL_BOUND_DEG`.
     """
     return _claim_max_below("roll", f"roll bounded near zero (|φ| < {ROLL_BOUND_DEG:g}°) despite the propeller "
-                            f"torque (Fig. 6, 8)", run_id, m, "max_abs_roll_deg", "|φ|", ROLL_BOUND_DEG)
+                            f"torque (Fig. 6, 8)", run_id, m, key="max_abs_roll_deg", label="|φ|", bound=ROLL_BOUND_DEG)
 
 
 def claim_tracking(run_id, m, baselines):

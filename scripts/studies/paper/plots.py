@@ -106,7 +106,7 @@ def _robust_limits(values, lo_pct=0.5, hi_pct=99.5, margin=0.25, floor=1e-3):
     return lo - margin * span, hi + margin * span
 
 
-def _zoom_panel(ax, results, labels, scale_runs, start, t_end, title):
+def _zoom_panel(ax, results, labels, scale_runs, *, start, t_end, title):
     """Error for t >= start, in the unit that suits the magnitude set by ``scale_runs``."""
     lo_m, hi_m = _robust_limits([r.col("e")[r.t >= start] for r in scale_runs], floor=5e-5)
     scale, unit = error_unit(hi_m - lo_m)
@@ -169,12 +169,12 @@ def plot_depth_response(results, labels, path, *, title="", zoom_from=60.0, zoom
     scale_runs = [r for r in results if zoom_controllers is None or r.settings.controller in zoom_controllers]
     t_end = max(r.t[-1] for r in results)
     start = zoom_from if t_end > zoom_from else 0.0
-    _zoom_panel(fig.add_subplot(gs[2, 0]), results, labels, scale_runs, start, t_end,
-                f"zoom: depth error for t ≥ {start:g} s")
+    _zoom_panel(fig.add_subplot(gs[2, 0]), results, labels, scale_runs, start=start, t_end=t_end,
+                title=f"zoom: depth error for t ≥ {start:g} s")
     half = 0.5 * t_end
     ax = fig.add_subplot(gs[2, 1])
-    _zoom_panel(ax, results, labels, scale_runs, half, t_end,
-                f"zoom: second half of the run (shaded: steady-state window, last {100 * tail_frac:g} %)")
+    _zoom_panel(ax, results, labels, scale_runs, start=half, t_end=t_end,
+                title=f"zoom: second half of the run (shaded: steady-state window, last {100 * tail_frac:g} %)")
     ax.axvspan(t_end - tail_frac * t_end, t_end, color="grey", alpha=0.15, lw=0)
     return _save(fig, path, title)
 

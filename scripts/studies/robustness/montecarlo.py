@@ -99,7 +99,7 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, *,
     draw_samples(vehicle, spec)                  # refuse a non-physical plant before anything runs
     rows, e, t_grid, interrupted = _run_chunks(executor, job, make_chunks(1, n, executor.chunk_runs(n, chunk)), progress)
     res = _per_run_results(job.columns, rows, e, t_grid)
-    res["summary"] = _summary(vehicle, ref, settings, spec, transient_s, res, interrupted)
+    res["summary"] = _summary(vehicle, ref, settings, spec, transient_s=transient_s, res=res, interrupted=interrupted)
     return res
 
 
@@ -142,7 +142,7 @@ def _pct(a, ok):
     return {"p5": float(q[0]), "p50": float(q[1]), "p95": float(q[2]), "max": float(np.max(a))}
 
 
-def _summary(vehicle, ref, settings, spec, transient_s, res, interrupted) -> dict:
+def _summary(vehicle, ref, settings, spec, *, transient_s, res, interrupted) -> dict:
     """The JSON-ready summary of :func:`run_montecarlo` over the runs done."""
     fail_code, fail_time, run = res["fail_code"], res["fail_time"], res["run"]
     ok = fail_code == 0

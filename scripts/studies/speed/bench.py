@@ -270,7 +270,7 @@ def _time_batches(vehicle, ref, settings, say, *, runs, threads, decimate, seed,
     batch_wall = time.perf_counter() - start
     if simd_supported():
         say("timing the same batch in SIMD lanes")
-    simd = _simd_batch(vehicle, ref, settings, unc, decimate, threads, batch, batch_wall) \
+    simd = _simd_batch(vehicle, ref, settings, unc=unc, decimate=decimate, threads=threads, scalar=batch, scalar_wall=batch_wall) \
         if simd_supported() else {}
     cluster = measure_cluster(vehicle, ref, settings, unc, decimate, cluster_workers) if cluster_workers else None
     mc = _montecarlo_pair(vehicle, ref, settings, runs, seed) if environment_montecarlo else {}
@@ -311,7 +311,7 @@ def _default_batch_runs(n_steps: int, whole_us: float, threads: int) -> int:
     return max(1, int(DEFAULT_BATCH_RUNS * DEFAULT_BATCH_BUDGET_S / estimate))
 
 
-def _simd_batch(vehicle, ref, settings, unc, decimate, threads, scalar, scalar_wall) -> dict:
+def _simd_batch(vehicle, ref, settings, *, unc, decimate, threads, scalar, scalar_wall) -> dict:
     """The same batch in SIMD lanes, right after the scalar one (its library compiled untimed)."""
     run_batch(vehicle, ref, settings, unc=unc[:1], decimate=decimate, n_threads=1, simd=True)
     start = time.perf_counter()
