@@ -3,6 +3,7 @@
  * period, real actuators and a current, around two generated CasADi
  * functions (auvdepth.control.environment_loop):
  *
+ *   AUV_EST(meas, mean, fresh, xe, first, epar)          -> (m_hat, xe_next)
  *   AUV_CTRL(m, xc, t, ref, gains, unc, opts)            -> (x_m_ctrl, xc_next, ylaw)
  *   AUV_PLANT(x, a, x_m_ctrl, ylaw, meas, t, ref, unc, p, dist, V_c, opts, eopts)
  *                                                        -> (x_next, a_next, y)
@@ -18,10 +19,12 @@
  *   1. each sensor group (depth, IMU, DVL) takes sample i at step
  *      i n_sample: true state + bias (+ sigma * normal number i), rounded
  *      to its resolution; a DVL ping i > 0 is lost with probability
- *      `dropout` (the last good value is held); between samples the value
- *      is held;
+ *      `dropout` (no new measurement: the last good value stays in meas,
+ *      and fresh tells the estimator nothing arrived); between samples
+ *      the value is held;
  *   2. every n_ctrl steps the controller reads each channel n_delay steps
- *      late (before that, sample 0) and runs; with a compute delay its
+ *      late (before that, sample 0), the estimator (auvdepth.control.estimators)
+ *      turns the readings into the values the law reads, and the law runs; with a compute delay its
  *      command is applied one control period later; the readings are the
  *      *_meas outputs, held between control steps;
  *   3. (see sense(): samples are computed when read, with the same values);
@@ -92,31 +95,49 @@ typedef struct {
     int64_t last_j[3], last_checked[3];
 } auv_sensors;
 
+/* Sample i of channel c (period `every` plant steps): the true value at step i every, plus the bias
+ * and sigma times normal number i, rounded to the resolution. */
+static double sample_value(const double *S, const uint64_t *keys, const auv_sensors *z, int c, int64_t i,
+                           int64_t every) {
+    double v = z->ring[(i * every) % AUV_RING][c] + S[AUV_S_BIAS + c];
+    double sigma = S[AUV_S_SIGMA + c], res = S[AUV_S_RESOLUTION + c];
+    if (sigma != 0.0) v = v + sigma * auv_normal(keys[c], (uint64_t)i);
+    if (res > 0.0) v = res * floor(v / res + 0.5);
+    return v;
+}
+
 /* The sample a reader at step k gets: index j = max(k - n_delay, 0) / n_sample of its group, or for
  * the DVL the last good ping at or before j.  Samples are computed only when read (lazily): the value
  * of sample i is a pure function of the true state at step i n_sample and of the random numbers
- * number i, so this equals sampling at every step and holding, and costs a fraction of it. */
+ * number i, so this equals sampling at every step and holding, and costs a fraction of it.
+ * fresh[g] = 1 if group g gave a new sample (a lost DVL ping gives none; a DVL with dropout 1 is
+ * absent).  mean: the IMU channels averaged over their AUV_S_IMU_AVERAGE newest samples (oldest
+ * first), the others as meas. */
 static void sense(const double *S, const uint64_t *keys, uint64_t key_drop, int64_t k, auv_sensors *z,
-                  double *meas) {
+                  double *meas, double *mean, double *fresh) {
     for (int g = 0; g < 3; g++) {
         int64_t every = (int64_t)S[AUV_S_N_SAMPLE + g], kd = k - (int64_t)S[AUV_S_N_DELAY + g];
         int64_t j = (kd > 0 ? kd : 0) / every, i = j;
+        fresh[g] = 0.0;
         if (j == z->last_j[g]) continue;
+        if (g == AUV_GROUP_DVL && S[AUV_S_DROPOUT] >= 1.0) continue;          /* no DVL */
         z->last_j[g] = j;
         if (g == AUV_GROUP_DVL && S[AUV_S_DROPOUT] > 0.0) {
             int64_t prev = z->last_checked[g];
             while (i > prev && i > 0 && auv_uniform(key_drop, (uint64_t)i) < S[AUV_S_DROPOUT]) i--;
             z->last_checked[g] = j;
-            if (i <= prev) continue;                    /* every new ping lost: hold the last good value */
+            if (i <= prev) continue;                    /* every new ping lost: no new measurement */
         }
-        const double *x = z->ring[(i * every) % AUV_RING];
+        fresh[g] = 1.0;
+        int64_t n_avg = g == AUV_GROUP_IMU ? (int64_t)S[AUV_S_IMU_AVERAGE] : 1, i0 = i - n_avg + 1;
+        if (i0 < 0) i0 = 0;
         for (int c = 0; c < AUV_NCH; c++) {
             if (channel_group[c] != g) continue;
-            double v = x[c] + S[AUV_S_BIAS + c];
-            double sigma = S[AUV_S_SIGMA + c], res = S[AUV_S_RESOLUTION + c];
-            if (sigma != 0.0) v = v + sigma * auv_normal(keys[c], (uint64_t)i);
-            if (res > 0.0) v = res * floor(v / res + 0.5);
-            meas[c] = v;
+            meas[c] = sample_value(S, keys, z, c, i, every);
+            if (n_avg <= 1) { mean[c] = meas[c]; continue; }
+            double sum = 0.0;
+            for (int64_t l = i0; l <= i; l++) sum += l == i ? meas[c] : sample_value(S, keys, z, c, l, every);
+            mean[c] = sum / (double)(i - i0 + 1);
         }
     }
 }
@@ -151,6 +172,7 @@ static void env_run(auv_env_job *j) {
     double xa[AUV_NX], xb[AUV_NX], xca[AUV_NXC], xcb[AUV_NXC], aa[AUV_NA], ab[AUV_NA];
     double *x = xa, *xn = xb, *xc = xca, *xcn = xcb, *a = aa, *an = ab, *tmp;
     double y[AUV_NY], ylaw[AUV_NLAW], meas[AUV_NCH], m[AUV_NX], V[3], gm[3], t, u_new, cmd, pending;
+    double mean[AUV_NCH], fresh[3], xe[AUV_MAX1(AUV_NXE)], xe_next[AUV_MAX1(AUV_NXE)], m_hat[AUV_NCH], first;
     auv_sensors sensors;
     double absmax[AUV_NSTAT], sumsq[AUV_NSTAT];
     const casadi_real *arg[AUV_MAX1(AUV_SZ_ARG)];
@@ -172,6 +194,8 @@ static void env_run(auv_env_job *j) {
     memcpy(a, j->in[2], sizeof aa);
     memset(ylaw, 0, sizeof ylaw);
     memset(meas, 0, sizeof meas);
+    memset(mean, 0, sizeof mean);
+    memset(xe, 0, sizeof xe);
     for (int g = 0; g < 3; g++) sensors.last_j[g] = sensors.last_checked[g] = -1;
     cmd = pending = a[0];
     for (int i = 0; i < AUV_NSTAT; i++) absmax[i] = sumsq[i] = 0.0;
@@ -181,10 +205,15 @@ static void env_run(auv_env_job *j) {
         t = j->t0 + (double)k * h;
         for (int c = 0; c < AUV_NCH; c++) sensors.ring[k % AUV_RING][c] = x[channel_state[c]];
         if (k % n_ctrl == 0) {
-            sense(S, keys, key_drop, k, &sensors, meas);
+            sense(S, keys, key_drop, k, &sensors, meas, mean, fresh);
             if (k > 0) advance_current(S, key_gm, (uint64_t)(k / n_ctrl), gm);
+            first = k == 0 ? 1.0 : 0.0;                      /* the estimator: readings -> m_hat */
+            arg[0] = meas; arg[1] = mean; arg[2] = fresh; arg[3] = xe; arg[4] = &first; arg[5] = S + AUV_S_EST;
+            res[0] = m_hat; res[1] = xe_next;
+            if (AUV_EST(arg, res, iw, w, 0)) { j->fail_code = -1; break; }
+            memcpy(xe, xe_next, sizeof xe);
             memcpy(m, x, sizeof m);
-            for (int c = 0; c < AUV_NCH; c++) m[channel_state[c]] = meas[c];
+            for (int c = 0; c < AUV_NCH; c++) m[channel_state[c]] = m_hat[c];
             arg[0] = m; arg[1] = xc; arg[2] = &t; arg[3] = j->in[3]; arg[4] = j->in[4]; arg[5] = j->in[5];
             arg[6] = j->in[8];
             res[0] = &u_new; res[1] = xcn; res[2] = ylaw;

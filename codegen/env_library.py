@@ -20,6 +20,7 @@ import json
 import numpy as np
 
 from ..control.environment_loop import CHANNELS, ENV_OUTPUT_NAMES, EOPT_NAMES, LAW_Y, environment_functions
+from ..control.estimators import N_EPAR, N_XE, estimator_function
 from ..errors import InputError, positive_int
 from ..model.dynamics import IX
 from ..model.parameters import Vehicle
@@ -39,7 +40,8 @@ CHANNEL_GROUP = (0, 1, 1, 1, 2, 2, 2, 1, 1, 1)
 #: ``senv`` layout: (name, length).  seed and run are integers stored exactly as doubles (< 2^53).
 SENV_FIELDS = (("seed", 1), ("run", 1), ("n_ctrl", 1), ("compute_delay", 1), ("n_sample", 3), ("n_delay", 3),
                ("sigma", len(CHANNELS)), ("bias", len(CHANNELS)), ("resolution", len(CHANNELS)), ("dropout", 1),
-               ("current", 3), ("gm_phi", 3), ("gm_gain", 3), ("gm_sigma", 3))
+               ("current", 3), ("gm_phi", 3), ("gm_gain", 3), ("gm_sigma", 3),
+               ("imu_average", 1), ("est", N_EPAR))
 SENV_OFFSET = {}
 _o = 0
 for _name, _n in SENV_FIELDS:
@@ -75,27 +77,36 @@ class _EnvBatch(ctypes.Structure):
                 ("n_written", _PTR), ("n_done", _PTR), ("fail_code", _PTR), ("fail_time", _PTR), ("next", _I64)]
 
 
-def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
-    """The build specification of one environment library (named ``env_<controller>``)."""
+def env_library_name(controller: str, estimator: str = "none") -> str:
+    """The name of an environment library: ``env_<controller>``, ``_est_<estimator>`` appended unless none."""
+    return "env_" + controller.replace("-", "_") + ("" if estimator == "none" else "_est_" + estimator)
+
+
+def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none") -> BuildSpec:
+    """The build specification of one environment library (named by :func:`env_library_name`)."""
     ctrl, plant = environment_functions(vehicle, controller, substeps)
-    name = "env_" + controller.replace("-", "_")
+    est = estimator_function(estimator)
+    name = env_library_name(controller, estimator)
+    fns = (est, ctrl, plant)
     sizes = dict(NX=12, NXC=ctrl.numel_in(1), NA=plant.numel_in(1), NREF=plant.numel_in(6), NGAINS=ctrl.numel_in(4),
                  NUNC=plant.numel_in(7), NDIST=plant.numel_in(9), NP=plant.numel_in(8), NOPTS=plant.numel_in(11),
                  NEOPTS=plant.numel_in(12), NSENV=N_SENV, NY=plant.numel_out(2), NLAW=len(LAW_Y), NCH=len(CHANNELS),
-                 SZ_ARG=max(ctrl.sz_arg(), plant.sz_arg()), SZ_RES=max(ctrl.sz_res(), plant.sz_res()),
-                 SZ_IW=max(ctrl.sz_iw(), plant.sz_iw()), SZ_W=max(ctrl.sz_w(), plant.sz_w()),
-                 RING_STEPS=RING_STEPS, EOPT_H=EOPT_NAMES.index("h"), GROUP_DVL=GROUPS.index("dvl"))
+                 NXE=N_XE, SZ_ARG=max(f.sz_arg() for f in fns), SZ_RES=max(f.sz_res() for f in fns),
+                 SZ_IW=max(f.sz_iw() for f in fns), SZ_W=max(f.sz_w() for f in fns),
+                 RING_STEPS=RING_STEPS, EOPT_H=EOPT_NAMES.index("h"), GROUP_DVL=GROUPS.index("dvl"),
+                 GROUP_IMU=GROUPS.index("imu"))
     if plant.numel_out(2) != len(ENV_OUTPUT_NAMES):
         raise RuntimeError("env_plant's y does not match ENV_OUTPUT_NAMES")
     pre = [f"/* preamble written by auvdepth.codegen.env_library for {name} */",
-           f"#define AUV_CTRL {ctrl.name()}", f"#define AUV_PLANT {plant.name()}", f'#define AUV_HEADER "{name}.h"']
+           f"#define AUV_EST {est.name()}", f"#define AUV_CTRL {ctrl.name()}", f"#define AUV_PLANT {plant.name()}",
+           f'#define AUV_HEADER "{name}.h"']
     pre += [f"#define AUV_{k} {v}" for k, v in sizes.items()]
     pre += [f"#define AUV_S_{k.upper()} {v}" for k, v in SENV_OFFSET.items()]
     pre.append("#define AUV_CHANNEL_STATE {" + ", ".join(str(IX[c]) for c in CHANNELS) + "}")
     pre.append("#define AUV_CHANNEL_GROUP {" + ", ".join(map(str, CHANNEL_GROUP)) + "}")
     extra_key = json.dumps({"nominal_vehicle": json.dumps(vehicle.params, sort_keys=True),
                             "substeps": int(substeps)}, sort_keys=True)
-    return BuildSpec(name=name, functions=(ctrl, plant),
+    return BuildSpec(name=name, functions=fns,
                      extra_sources=(("noise.h", package_source("noise.h")), (THREADS_HEADER, package_source(THREADS_HEADER)),
                                     ("env_driver.c", "\n".join(pre) + "\n\n" + package_source("env_driver.c"))),
                      extra_key=extra_key, cflags=ENV_CFLAGS)
@@ -104,9 +115,9 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
 class EnvStep:
     """A compiled environment loop, loaded and bound (from :func:`compiled_env`)."""
 
-    def __init__(self, result: BuildResult, controller: str):
+    def __init__(self, result: BuildResult, controller: str, estimator: str = "none"):
         self.build_result = result
-        self.controller = controller
+        self.controller, self.estimator = controller, estimator
         lib = load(result)
         sizes = bind(lib, "auv_env_sizes", ctypes.c_int, [_PTR])
         self._run = bind(lib, "auv_env_run", _I64, [ctypes.POINTER(_EnvJob)])
@@ -118,6 +129,10 @@ class EnvStep:
         self.sizes = dict(zip(ENV_SIZE_NAMES, out.tolist()))
 
     def _arrays(self, inputs: dict) -> list:
+        est = inputs.get("estimator", "none")
+        if est != self.estimator:            # senv carries that estimator's tuning: refuse, never mix
+            raise InputError(f"the inputs are for the estimator '{est}' but this environment library runs "
+                             f"'{self.estimator}'; build it with compiled_env(..., estimator='{est}')")
         return input_arrays(inputs, ENV_INPUT_KEYS, self._in_sizes(), "the environment loop")
 
     def _in_sizes(self):
@@ -178,9 +193,9 @@ class EnvStep:
 _LOADED: dict[str, EnvStep] = {}
 
 
-def compiled_env(vehicle: Vehicle, controller: str, substeps: int = 1) -> EnvStep:
-    """Build (or reuse), load and bind the environment library of ``controller``."""
-    result = build(env_spec(vehicle, controller, substeps))
+def compiled_env(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none") -> EnvStep:
+    """Build (or reuse), load and bind the environment library of ``controller`` with ``estimator``."""
+    result = build(env_spec(vehicle, controller, substeps, estimator))
     if result.key not in _LOADED:
-        _LOADED[result.key] = EnvStep(result, controller)
+        _LOADED[result.key] = EnvStep(result, controller, estimator)
     return _LOADED[result.key]

@@ -49,16 +49,26 @@ N_CH = len(CHANNELS)
 #: Outputs of env_ctrl's ``ylaw``: the law's diagnostics and the command's.
 LAW_Y = laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "saturated")
 #: Diagnostics ``y`` of an environment run (the names of closed_loop.OUTPUT_NAMES first, fail last).
+#: Chatter diagnostics of one plant step, made so that a batch's sum of squares (its ``sumsq`` statistic)
+#: gives the chatter metrics without the series: sqrt|dx_m| (sum: the travel, m), 1 on a reversal of the
+#: shifter's direction, 1 on a step at >= AT_RATE_SHARE of the speed limit from AT_RATE_FROM_S on.
+CHATTER_Y = ("shifter_travel_root", "shifter_reversal", "shifter_at_rate")
+#: A step is "at rate" when the shifter moved at least this share of its speed limit times h.
+AT_RATE_SHARE = 0.9
+#: ... counted from this time on (after the reference's kinks), s.
+AT_RATE_FROM_S = 150.0
 ENV_OUTPUT_NAMES = (closed_loop.OUTPUT_NAMES[:-1]
                     + ("e_meas", "x_m_ctrl", "v_m", "n", "current_north", "current_east", "current_down")
-                    + tuple(f"{c}_meas" for c in CHANNELS) + ("fail",))
+                    + tuple(f"{c}_meas" for c in CHANNELS) + CHATTER_Y + ("fail",))
 ENV_OUTPUT_UNITS = dict(closed_loop.OUTPUT_UNITS, e_meas="m", x_m_ctrl="m", v_m="m/s", n="rev/s",
+                        shifter_travel_root="m^0.5", shifter_reversal="1", shifter_at_rate="1",
                         current_north="m/s", current_east="m/s", current_down="m/s",
                         **{f"{c}_meas": u for c, u in zip(CHANNELS, ("m", "rad", "rad", "rad", "m/s", "m/s", "m/s",
                                                                     "rad/s", "rad/s", "rad/s"))})
 N_ENV_Y = len(ENV_OUTPUT_NAMES)
-#: Actuator state ``a``: shifter position (m), shifter speed (m/s), propeller speed (rev/s).
-ACTUATOR_NAMES = ("x_m", "v_m", "n")
+#: Actuator state ``a``: shifter position (m), shifter speed (m/s), propeller speed (rev/s), direction of
+#: the shifter's last move (+1, -1; 0 before the first; it counts the reversals).
+ACTUATOR_NAMES = ("x_m", "v_m", "n", "x_m_direction")
 #: ``eopts`` layout: plant step h (s); shifter speed (m/s) and acceleration (m/s^2) limits,
 #: deadband and position resolution (m), time it sticks (s, inf = never); the propeller's lag
 #: factor 1 - exp(-h / tau) and commanded speed (rev/s); the current's shear d V_c / dz (1/s, 3).
@@ -145,8 +155,9 @@ def _functions(vehicle_json, controller, substeps):
     u = ca.vertcat(x_m, n)
     f = lambda s: plant(s, u, p, dist, V_c, shear)                                        # noqa: E731
     x_next = rk4(f, x, _eopt(eopts, "h"), substeps)
-    y = _outputs(x, x_next, t, ref, unc, opts, p_nom, f, ylaw_in, meas, cmd, (x_m, v_m, n), V_c, shear)
-    x_next, a_next, y = ca.cse([x_next, ca.vertcat(x_m, v_m, n), y])
+    direction, chatter = shifter_chatter(a[0], x_m, a[3], t, eopts)
+    y = _outputs(x, x_next, t, ref, unc, opts, p_nom, f, ylaw_in, meas, cmd, (x_m, v_m, n), V_c, shear, chatter)
+    x_next, a_next, y = ca.cse([x_next, ca.vertcat(x_m, v_m, n, direction), y])
     plant_f = ca.Function("env_plant_" + name,
                           [x, a, cmd, ylaw_in, meas, t, ref, unc, p, dist, V_c, opts, eopts], [x_next, a_next, y],
                           ["x", "a", "x_m_ctrl", "ylaw", "meas", "t", "ref", "unc", "p", "dist", "V_c", "opts",
@@ -154,9 +165,27 @@ def _functions(vehicle_json, controller, substeps):
     return ctrl, plant_f
 
 
-def _outputs(x, x_next, t, ref, unc, opts, p_nom, f, ylaw, meas, cmd, actuators, V_c, shear):
+def shifter_chatter(x_m_prev, x_m, direction_prev, t, eopts) -> tuple:
+    """The chatter diagnostics (:data:`CHATTER_Y`) of one shifter step and the direction of its last move.
+
+    Returns
+    -------
+    tuple
+        ``(direction, {name: value})``.
+    """
+    dx = x_m - x_m_prev
+    direction = ca.if_else(dx > 0, 1, ca.if_else(dx < 0, -1, direction_prev))
+    at_rate = ca.logic_and(ca.fabs(dx) >= AT_RATE_SHARE * _eopt(eopts, "rate_max") * _eopt(eopts, "h"),
+                           t >= AT_RATE_FROM_S)
+    return direction, {"shifter_travel_root": ca.sqrt(ca.fabs(dx)),
+                       "shifter_reversal": ca.if_else(dx * direction_prev < 0, 1, 0),
+                       "shifter_at_rate": ca.if_else(at_rate, 1, 0)}
+
+
+def _outputs(x, x_next, t, ref, unc, opts, p_nom, f, ylaw, meas, cmd, actuators, V_c, shear, chatter):
     """The diagnostics ``y`` (:data:`ENV_OUTPUT_NAMES`) of one plant step."""
     out = {name: ylaw[i] for i, name in enumerate(LAW_Y)}
+    out.update(chatter)
     x_m, v_m, n = actuators
     z_d, z_d_dot, _, _ = reference_expressions(t, ref)
     x_G = mechanisms.centre_of_gravity(p_nom, x_m)[0]

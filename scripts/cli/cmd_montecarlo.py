@@ -24,7 +24,7 @@ from ..studies.cluster import Progress, open_cluster
 from ..studies.montecarlo import MonteCarloSpec, run_montecarlo
 from ..studies.montecarlo_records import write_runs_csv
 from ..studies.plots import plot_montecarlo
-from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_cluster, add_json, add_vehicle, emit_json, parse_assignments
+from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_cluster, add_estimator, add_json, add_vehicle, emit_json, parse_assignments
 
 
 def add_parser(sub):
@@ -71,7 +71,9 @@ def add_parser(sub):
                        help=f"{help_} (default {getattr(d, name):g})")
     add_vehicle(p)
     p.add_argument("--environment", metavar="NAME|FILE", default=None,
-                   help="sensors, control period, actuators and current (preset realistic or calm, or a TOML file)")
+                   help="sensors, control period, actuators and current (preset realistic, realistic-no-dvl or "
+                        "calm, or a TOML file)")
+    add_estimator(p)
     p.add_argument("--out", default="out", metavar="DIR",
                    help="output folder (JSON summary, PNG, per-run CSV), default ./out")
     p.add_argument("--allow-failures", action="store_true",
@@ -93,7 +95,8 @@ def run(args):
     settings = SimSettings(controller=args.controller,
                            t_final=args.t_final if args.t_final is not None else t_default,
                            gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate,
-                           environment=load_environment(args.environment) if args.environment else None)
+                           environment=load_environment(args.environment) if args.environment else None,
+                           estimator=args.estimator)
     spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
                           **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
                                                            "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",

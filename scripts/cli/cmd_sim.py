@@ -140,15 +140,16 @@ def run(args):
         print(f"auvdepth sim: interrupted at t = {end:.4g} s of {s.t_final:g} s; the rows so far are in {csv}",
               file=sys.stderr)
         return 128 + stop.signum                 # 130 for Ctrl-C, 143 for SIGTERM
-    m = metrics.compute_metrics(result)
+    rate = None if s.ideal_actuator else (metrics.shifter_rate(s) or vehicle["x_m_rate_max"])
+    m = metrics.compute_metrics(result, rate=rate)
     if not s.ideal_actuator and s.decimate == 1:         # one row per step: the limit-cycle measure of issue 10
-        rate = vehicle["x_m_rate_max"] if s.x_m_rate_max is None else s.x_m_rate_max
         m["rate_limited_fraction_after_150s"] = metrics.rate_limited_fraction(result, rate, 150.0)
     msg = result.failure_message()
     files = _write_outputs(args, out, stem, result, record, vehicle)
     if args.json:
         emit_json({"scenario": ref.name, "controller": s.controller, "vehicle": vehicle.name, "dt_s": s.dt,
-                   **({"environment": s.environment.name, "seed": s.seed} if s.environment else {}),
+                   **({"environment": s.environment.name, "seed": s.seed, "estimator": s.estimator_used}
+                      if s.environment else {}),
                    "t_final_s": s.t_final, "t_end_s": float(result.t[-1]) if len(result.t) else 0.0,
                    "verdict": "failed" if msg else "pass",
                    "metrics": {k: m[k] for k in metrics.SIM_JSON_METRICS},

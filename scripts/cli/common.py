@@ -6,6 +6,7 @@ import json
 import math
 import sys
 
+from ...control.estimators import DEFAULT_ESTIMATOR, ESTIMATORS
 from ...control.gains import uncertainty_scales
 from ...errors import InputError
 from ...model import STATE_NAMES
@@ -46,9 +47,18 @@ def add_vehicle(p):
 def add_environment(p):
     """Add ``--environment NAME|FILE.toml`` and ``--seed N``."""
     p.add_argument("--environment", metavar="NAME|FILE", default=None,
-                   help="sensors, control period, actuators and current: a preset (realistic, calm) or a TOML "
+                   help="sensors, control period, actuators and current: a preset (realistic, realistic-no-dvl, calm) or a TOML "
                         "file; default: the paper's world (exact state every step, still water)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the environment's noise (default 0)")
+    add_estimator(p)
+
+
+def add_estimator(p):
+    """Add ``--estimator none|NAME`` (the state estimator between the sensors and the law)."""
+    p.add_argument("--estimator", metavar="NAME", default=None, choices=tuple(ESTIMATORS),
+                   help="with --environment: the state estimator between the sensors and the law: "
+                        + "; ".join(f"{k}: {e.description}" for k, e in ESTIMATORS.items())
+                        + f" (default: {DEFAULT_ESTIMATOR}, none under calm)")
 
 
 def add_json(p):
@@ -112,4 +122,5 @@ def settings_from_args(args, t_final, default_uncertainty: float = 0.0) -> SimSe
                        pitch_torque=args.pitch_torque, buoyancy_offset=args.buoyancy_offset,
                        ideal_actuator=args.ideal_actuator, x_m_rate_max=args.rate, x0=x0, x_m0=args.x_m0,
                        pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max,
-                       decimate=args.decimate, environment=env, seed=getattr(args, "seed", 0))
+                       decimate=args.decimate, environment=env, seed=getattr(args, "seed", 0),
+                       estimator=getattr(args, "estimator", None))

@@ -226,7 +226,7 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
                          f"use fewer runs per batch or a larger decimation (auvdepth montecarlo: a smaller -n "
                          f"or a shorter --t-final)")
     if s0.environment is not None:
-        out = compiled_env(vehicle, s0.controller, s0.substeps).batch(
+        out = compiled_env(vehicle, s0.controller, s0.substeps, s0.estimator_used).batch(
             inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
     else:
         cs = compiled_step(vehicle, s0.controller, s0.substeps)

@@ -17,6 +17,7 @@ import numpy as np
 from ...codegen.env_library import GROUPS, N_SENV, RING_STEPS, SENV_OFFSET
 from ...control import closed_loop, laws
 from ...control.environment_loop import ACTUATOR_NAMES, CHANNELS, EOPT_NAMES
+from ...control.estimators import EST_PARAM_NAMES, SensorModel, estimator_parameters, imu_average_count
 from ...control.gains import family, gain_index
 from ...control.reference import Reference
 from ...errors import InputError
@@ -61,12 +62,31 @@ def channel_values(env) -> tuple:
     return tuple(tuple(per[c][i] for c in CHANNELS) for i in range(3))
 
 
+def sensor_model(env) -> SensorModel:
+    """What an estimator is tuned on: the environment file's nominal rates, delays, noise and resolution."""
+    sigma, _, res = channel_values(env)
+    return SensorModel(period=env.control["period_s"], rate_hz=tuple(getattr(env, g)["rate_hz"] for g in GROUPS),
+                       delay_s=tuple(getattr(env, g)["delay_s"] for g in GROUPS),
+                       sigma=dict(zip(CHANNELS, sigma, strict=True)), resolution=dict(zip(CHANNELS, res, strict=True)),
+                       dvl_dropout=env.dvl["dropout"])
+
+
+def estimator_fields(env, vehicle: Vehicle, estimator: str) -> dict:
+    """The ``senv`` fields ``imu_average`` and ``est`` of a run's estimator (zeros and 1 for none)."""
+    if estimator == "none":
+        return {"imu_average": [1.0], "est": [0.0] * len(EST_PARAM_NAMES)}
+    model = sensor_model(env)
+    par = estimator_parameters(model, vehicle["U0"])
+    return {"imu_average": [float(imu_average_count(model))], "est": [par[n] for n in EST_PARAM_NAMES]}
+
+
 def _timing(env, h, s: SimSettings, gains):
     n_ctrl = whole_steps(env.control["period_s"], h, "[control] period_s")
     sample = [whole_steps(1.0 / getattr(env, g)["rate_hz"], h, f"[{g}] 1 / rate_hz") for g in GROUPS]
     delay = [whole_steps(getattr(env, g)["delay_s"], h, f"[{g}] delay_s", zero_ok=True) for g in GROUPS]
-    for g, n, every in zip(GROUPS, delay, sample):
-        if n_ctrl + n + every > RING_STEPS:
+    n_avg = imu_average_count(sensor_model(env)) if s.estimator_used != "none" else 1
+    for g, n, every in zip(GROUPS, delay, sample, strict=True):
+        if n_ctrl + n + every * (n_avg if g == "imu" else 1) > RING_STEPS:
             raise InputError(f"[{g}]: control period + delay_s + 1 / rate_hz = {(n_ctrl + n + every) * h:g} s is more "
                              f"than {RING_STEPS} plant steps of {h:g} s; use a shorter delay, a faster sensor or a "
                              f"larger --dt")
@@ -125,15 +145,16 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
                   n_sample=sample, n_delay=delay, sigma=sigma, bias=bias, resolution=res, dropout=[env.dvl["dropout"]],
                   current=cur["velocity_m_s"] if o.current is None else o.current, gm_phi=[phi] * 3,
                   gm_gain=[g * math.sqrt(1.0 - phi * phi) for g in gm_sigma], gm_sigma=gm_sigma)
+    fields.update(estimator_fields(env, vehicle, s.estimator_used))
     for name, values in fields.items():
         senv[SENV_OFFSET[name]:SENV_OFFSET[name] + len(values)] = values
     xc0 = base["xc0"].copy()
     if family(s.controller) == "backstepping":          # the NDO starts from what the vehicle measures
         L = base["gains"][gain_index(s.controller, "L")]
-        xc0[laws.XC_F_HAT] = laws.ndo_state_for(0.0, first_reading(senv, base["x0"])[CHANNELS.index("q")], L)
+        xc0[laws.XC_F_HAT] = laws.ndo_state_for(0.0, first_reading(senv, base["x0"], s.estimator_used)[CHANNELS.index("q")], L)
     a0 = np.zeros(len(ACTUATOR_NAMES))
     a0[0] = base["xc0"][laws.XC_X_M]
     a0[2] = 0.0 if env.propeller["start_from_rest"] else vehicle["n0"]
     return {"x0": base["x0"], "xc0": xc0, "a0": a0, "ref": base["ref"], "gains": base["gains"],
             "unc": base["unc"], "dist": base["dist"], "p": base["p"], "opts": opts,
-            "eopts": np.array([eo[n] for n in EOPT_NAMES]), "senv": senv}
+            "eopts": np.array([eo[n] for n in EOPT_NAMES]), "senv": senv, "estimator": s.estimator_used}

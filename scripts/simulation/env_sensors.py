@@ -11,12 +11,16 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
+import numpy as np
+
 from ...codegen import noise
 from ...codegen.env_library import CHANNEL_GROUP, GROUPS, SENV_OFFSET
 from ...control.environment_loop import CHANNELS
+from ...control.estimators import N_EPAR, N_XE, estimator_function
 from ...model.dynamics import IX
 
-_DVL = GROUPS.index("dvl")
+_DVL, _IMU = GROUPS.index("dvl"), GROUPS.index("imu")
 
 
 def senv_field(S, name, n=None):
@@ -43,17 +47,33 @@ class Sensors:
         self.last_j, self.last_checked = [-1] * 3, [-1] * 3
         self.history = []                              # true channel values of every step (the C ring buffer)
         self.meas = [0.0] * len(CHANNELS)
+        self.mean = [0.0] * len(CHANNELS)
+        self.fresh = [0.0] * 3
+        self.imu_average = int(senv_field(S, "imu_average"))
 
     def record(self, x):
         """Keep the true channel values of this plant step."""
         self.history.append([x[IX[c]] for c in CHANNELS])
 
+    def _sample(self, c, i, every):
+        v = self.history[i * every][c] + self.bias[c]
+        if self.sigma[c] != 0.0:
+            v = v + self.sigma[c] * noise.normal(self.keys[c], i)
+        if self.res[c] > 0.0:
+            v = self.res[c] * math.floor(v / self.res[c] + 0.5)
+        return v
+
     def read(self, k):
-        """The channels a controller running at step k reads (samples computed when first read)."""
+        """The channels a controller running at step k reads (samples computed when first read).
+
+        Also sets :attr:`mean` (the IMU channels averaged over their ``imu_average`` newest samples,
+        oldest first) and :attr:`fresh` (per group, 1.0 if a new sample arrived, else 0.0).
+        """
         for g in range(3):
             j = max(k - self.delay[g], 0) // self.every[g]
             i = j
-            if j == self.last_j[g]:
+            self.fresh[g] = 0.0
+            if j == self.last_j[g] or (g == _DVL and self.dropout >= 1.0):
                 continue
             self.last_j[g] = j
             if g == _DVL and self.dropout > 0.0:
@@ -63,21 +83,35 @@ class Sensors:
                 self.last_checked[g] = j
                 if i <= prev:
                     continue
-            x = self.history[i * self.every[g]]
+            self.fresh[g] = 1.0
+            n_avg = self.imu_average if g == _IMU else 1
+            i0 = max(i - n_avg + 1, 0)
             for c in range(len(CHANNELS)):
                 if CHANNEL_GROUP[c] != g:
                     continue
-                v = x[c] + self.bias[c]
-                if self.sigma[c] != 0.0:
-                    v = v + self.sigma[c] * noise.normal(self.keys[c], i)
-                if self.res[c] > 0.0:
-                    v = self.res[c] * math.floor(v / self.res[c] + 0.5)
-                self.meas[c] = v
+                self.meas[c] = self._sample(c, i, self.every[g])
+                if n_avg <= 1:
+                    self.mean[c] = self.meas[c]
+                    continue
+                total = 0.0
+                for ll in range(i0, i + 1):
+                    total += self.meas[c] if ll == i else self._sample(c, ll, self.every[g])
+                self.mean[c] = total / float(i - i0 + 1)
         return self.meas
 
 
-def first_reading(S, x0) -> list:
-    """The channels a controller reads at step 0 from the initial state ``x0`` (it initialises its NDO on them)."""
+def estimate(est: ca.Function, sensors: Sensors, xe, k: int, S) -> tuple:
+    """The estimator's call at step k on what ``sensors`` last read: ``(m_hat, xe_next)`` as lists."""
+    o = SENV_OFFSET["est"]
+    m_hat, xe_next = est.call([ca.DM(sensors.meas), ca.DM(sensors.mean), ca.DM(sensors.fresh), ca.DM(xe),
+                               ca.DM(1.0 if k == 0 else 0.0), ca.DM(list(S[o:o + N_EPAR]))])
+    return [float(v) for v in np.array(m_hat).ravel()], [float(v) for v in np.array(xe_next).ravel()]
+
+
+def first_reading(S, x0, estimator: str = "none") -> list:
+    """The channels the law reads at step 0 from the initial state ``x0`` (it initialises its NDO on them):
+    the readings through the run's estimator."""
     sensors = Sensors(S)
     sensors.record([float(v) for v in x0])
-    return list(sensors.read(0))
+    sensors.read(0)
+    return estimate(estimator_function(estimator), sensors, [0.0] * N_XE, 0, S)[0]

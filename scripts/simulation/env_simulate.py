@@ -19,10 +19,11 @@ import numpy as np
 from ...codegen import noise
 from ...codegen.env_library import ENV_INPUT_KEYS, compiled_env
 from ...control.environment_loop import CHANNELS, ENV_OUTPUT_NAMES, EOPT_NAMES, environment_functions
+from ...control.estimators import N_XE, estimator_function
 from ...model.dynamics import IX
 from ...model.parameters import Vehicle
 from .env_inputs import env_step_inputs
-from .env_sensors import Sensors, senv_field
+from .env_sensors import Sensors, estimate, senv_field
 from .result import SimResult
 from .settings import SimSettings
 
@@ -31,7 +32,7 @@ def simulate_environment(vehicle: Vehicle, ref, s: SimSettings, backend: str, ov
     """One environment run on ``backend`` ("generated" or "interpreted"); rows as :func:`.simulate.simulate`."""
     inp = env_step_inputs(vehicle, ref, s, overrides)
     if backend == "generated":
-        out = compiled_env(vehicle, s.controller, s.substeps).run(inp, s.n_steps, s.decimate)
+        out = compiled_env(vehicle, s.controller, s.substeps, s.estimator_used).run(inp, s.n_steps, s.decimate)
         t, x, y, code, t_fail = out.t, out.x, out.y, out.fail_code, out.fail_time
     else:
         t, x, y, code, t_fail = interpreted_run(vehicle, s, inp)
@@ -58,6 +59,8 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
         ``(t, x, y, fail_code, fail_time)`` as the C run's.
     """
     ctrl, plant = environment_functions(vehicle, s.controller, s.substeps)
+    est = estimator_function(inp.get("estimator", s.estimator_used))
+    xe = [0.0] * N_XE
     S = [float(v) for v in inp["senv"]]
     h = float(inp["eopts"][EOPT_NAMES.index("h")])
     n_ctrl, cdelay = int(senv_field(S, "n_ctrl")), senv_field(S, "compute_delay") != 0.0
@@ -83,13 +86,15 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
             for i in range(3):                              # the Gauss-Markov current, once a control period
                 if k > 0 and gm_sigma[i] != 0.0:
                     gm[i] = gm_phi[i] * gm[i] + gm_gain[i] * noise.normal(key_gm[i], k // n_ctrl)
+            m_hat, xe = estimate(est, sensors, xe, k, S)
             m = list(xv)
             for c, name in enumerate(CHANNELS):
-                m[IX[name]] = meas[c]
+                m[IX[name]] = m_hat[c]
             u_new, xc, ylaw = ctrl.call([ca.DM(m), xc, ca.DM(t), d["ref"], d["gains"], d["unc"], d["opts"]])
             u_new = float(u_new)
             if log is not None:
-                log.append((t, list(m), u_new, [float(v) for v in np.array(ylaw).ravel()]))
+                log.append((t, list(m), u_new, [float(v) for v in np.array(ylaw).ravel()],
+                            (list(meas), list(sensors.mean), list(sensors.fresh))))
             cmd, pending = (pending, u_new) if cdelay else (u_new, pending)
         V = ca.DM([current[i] + gm[i] for i in range(3)])
         x_next, a_next, y = plant.call([x, a, ca.DM(cmd), ylaw, ca.DM(meas), ca.DM(t), d["ref"], d["unc"], d["p"],

@@ -22,7 +22,7 @@ from ...errors import InputError
 from ...files import read_toml
 
 #: Packaged presets (``--environment NAME``).
-PRESETS = ("realistic", "calm")
+PRESETS = ("realistic", "realistic-no-dvl", "calm")
 
 #: Per section: key -> (kind, lower bound, upper bound, what it is). kind: "num" (finite),
 #: "num_inf" (may be inf), "bool", "vec3" (3 finite numbers). Bounds are inclusive; (lo, hi) of
@@ -40,7 +40,7 @@ SCHEMA = {
             "rate_resolution_deg_s": ("num", 0, None, "rate quantisation step")},
     "dvl": {"rate_hz": ("num", ">0", None, "ping rate"), "delay_s": ("num", 0, None, "delay"),
             "noise_m_s": ("num", 0, None, "noise (1 sigma)"), "bias_m_s": ("num", None, None, "constant bias"),
-            "resolution_m_s": ("num", 0, None, "quantisation step"), "dropout": ("num", 0, 0.99, "dropout probability")},
+            "resolution_m_s": ("num", 0, None, "quantisation step"), "dropout": ("num", 0, 1, "dropout probability (1: no DVL)")},
     "control": {"period_s": ("num", ">0", None, "control period"), "compute_delay": ("bool", None, None, "compute delay")},
     "shifter": {"rate_max_m_s": ("num", ">0", None, "speed limit"), "accel_max_m_s2": ("num_inf", ">0", None, "acceleration limit"),
                 "deadband_m": ("num", 0, None, "deadband"), "resolution_m": ("num", 0, None, "position resolution"),
@@ -64,7 +64,8 @@ class Environment:
     imu: dict
     """AHRS/IMU: rate_hz, delay_s, attitude (phi, theta, psi) and rate (p, q, r) noise, bias, resolution (deg)."""
     dvl: dict
-    """DVL (u, v, w over ground): rate_hz, delay_s, noise_m_s, bias_m_s, resolution_m_s, dropout."""
+    """DVL (u, v, w over ground): rate_hz, delay_s, noise_m_s, bias_m_s, resolution_m_s, dropout (1: no DVL,
+    i.e. never a bottom lock: the law reads 0 without an estimator, the estimator runs DVL-free)."""
     control: dict
     """period_s, compute_delay (the command is applied one period later)."""
     shifter: dict

@@ -17,6 +17,12 @@ Definitions (also in the README):
   the travel or rate limit.
 - ``pitch_over_70deg_s``: total time |theta| > 70 deg (the paper's Assumption 3).
 - ``guard_time_s``: total time the |g_q| guard of eq. 26 was active.
+- chatter of the shifter (issue 20; :data:`CHATTER_NAMES`), per plant step dx_m = x_m(t + h) - x_m(t):
+  ``shifter_travel_m_per_min`` (sum of |dx_m| for t >= ``transient_s``, per minute of that window),
+  ``shifter_reversals_per_min`` (moves opposite to the shifter's previous move, same window) and
+  ``at_rate_fraction_after_150s`` (share of the steps from 150 s on with |dx_m| >= 0.9 x the speed
+  limit x h; None without a known speed limit).  A batch gets the same numbers from the environment
+  loop's sums (:func:`chatter_from_stats`); the tests hold the two ways together.
 """
 
 from __future__ import annotations
@@ -24,6 +30,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from ...control.environment_loop import AT_RATE_FROM_S, AT_RATE_SHARE
 
 #: The metrics of the ``sim --json`` interface (``"metrics"``); the others go to ``"extra_metrics"``.
 SIM_JSON_METRICS = ("settling_time_s", "overshoot_m", "rms_error_m", "max_abs_error_m", "steady_state_error_m",
@@ -33,8 +41,12 @@ METRIC_NAMES = ("settling_time_s", "overshoot_m", "rms_error_m", "max_abs_error_
                 "guard_time_s")
 
 
-#: The columns :func:`compute_metrics` reads (kept at every step for a decimated run: 34 bytes a step).
-METRIC_COLUMNS = ("e", "theta", "phi", "saturated", "guard")
+#: The chatter metrics (issue 20), in every metrics block (sim, Monte Carlo and sweep tables, figures).
+CHATTER_NAMES = ("shifter_travel_m_per_min", "shifter_reversals_per_min", "at_rate_fraction_after_150s")
+METRIC_NAMES = METRIC_NAMES + CHATTER_NAMES
+
+#: The columns :func:`compute_metrics` reads (kept at every step for a decimated run: 42 bytes a step).
+METRIC_COLUMNS = ("e", "theta", "phi", "saturated", "guard", "x_m")
 
 
 class FullColumns:
@@ -71,7 +83,7 @@ class FullColumns:
         return v.astype(float) if v.dtype == bool else v
 
 
-def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1) -> dict:
+def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1, rate: float | None = None) -> dict:
     """Metrics of a :class:`auvdepth.scripts.simulation.result.SimResult`.
 
     Parameters
@@ -83,6 +95,9 @@ def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1) -> d
         Start of the window for RMS and max error, s.
     band_m : float
         Settling band, m.
+    rate : float, optional
+        The shifter's speed limit, m/s (default: the run's ``--rate``, else its environment's; the
+        at-rate fraction is None when neither is known).
 
     Returns
     -------
@@ -118,7 +133,66 @@ def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1) -> d
     out["saturation_time_s"] = float(np.sum(result.col("saturated") > 0.5) * dt)
     out["pitch_over_70deg_s"] = float(np.sum(np.abs(result.col("theta")) > math.radians(70)) * dt)
     out["guard_time_s"] = float(np.sum(result.col("guard") > 0.5) * dt)
+    rate = shifter_rate(result.settings) if rate is None else rate
+    out.update(chatter_metrics(t, result.col("x_m"), result.settings.dt, rate, transient_s))
     return out
+
+
+def shifter_rate(settings) -> float | None:
+    """The speed limit of a run's shifter if the settings name it (``--rate``, else the environment's), else None."""
+    if settings.ideal_actuator:
+        return None
+    if settings.x_m_rate_max is not None:
+        return float(settings.x_m_rate_max)
+    env = settings.environment
+    return float(env.shifter["rate_max_m_s"]) if env is not None else None
+
+
+def chatter_metrics(t, x_m, h: float, rate: float | None, transient_s: float = 60.0) -> dict:
+    """The chatter metrics (:data:`CHATTER_NAMES`) of a series with one row per plant step ``h``.
+
+    Row k holds the shifter's position after the step from ``t[k]``; the move of step k is
+    ``x_m[k] - x_m[k - 1]`` (k >= 1).  Decimated rows (spacing > h) give None.
+    """
+    out = dict.fromkeys(CHATTER_NAMES)
+    x_m, t = np.asarray(x_m, float), np.asarray(t, float)
+    if len(t) < 2 or np.median(np.diff(t)) > 1.5 * h:
+        return out
+    with np.errstate(invalid="ignore"):              # a failed run's last row may be NaN
+        dx = np.diff(x_m)
+        sign = np.sign(dx)
+    last = np.maximum.accumulate(np.where(sign != 0, np.arange(len(sign)), -1))   # index of the last move
+    prev_dir = np.concatenate(([0.0], np.where(last >= 0, sign[np.maximum(last, 0)], 0.0)[:-1]))
+    reversal = sign * prev_dir < 0
+    win = t[1:] >= transient_s
+    if win.any():
+        minutes = np.sum(win) * h / 60.0
+        out["shifter_travel_m_per_min"] = float(np.sum(np.abs(dx[win])) / minutes)
+        out["shifter_reversals_per_min"] = float(np.sum(reversal[win]) / minutes)
+    late = t[1:] >= AT_RATE_FROM_S
+    if rate is not None and late.any():
+        out["at_rate_fraction_after_150s"] = float(np.mean(np.abs(dx[late]) >= AT_RATE_SHARE * rate * h))
+    return out
+
+
+def chatter_from_stats(batch, h: float, stats_from: float) -> dict:
+    """The chatter metrics of each run of an environment batch from its sums (:data:`CHATTER_Y` columns).
+
+    ``sumsq`` of sqrt|dx_m| is the travel, of the 0/1 columns the counts, over the steps from
+    ``stats_from`` on (``n_stat`` of them).  Returns arrays (NaN where the batch has no such columns).
+    """
+    n = len(batch.n_stat)
+    names = getattr(batch, "output_names", ())
+    if "shifter_travel_root" not in names:
+        return {k: np.full(n, np.nan) for k in CHATTER_NAMES}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sums = {c: batch.rms[:, 12 + names.index(c)] ** 2 * batch.n_stat
+                for c in ("shifter_travel_root", "shifter_reversal", "shifter_at_rate")}
+        minutes = batch.n_stat * h / 60.0
+        late = batch.n_stat - max(0, round((AT_RATE_FROM_S - stats_from) / h))
+        return {"shifter_travel_m_per_min": sums["shifter_travel_root"] / minutes,
+                "shifter_reversals_per_min": sums["shifter_reversal"] / minutes,
+                "at_rate_fraction_after_150s": np.where(late > 0, sums["shifter_at_rate"] / np.maximum(late, 1), np.nan)}
 
 
 def rate_limited_fraction(result, rate: float, t_from: float = 150.0) -> float | None:

@@ -17,6 +17,7 @@ import numpy as np
 
 from ...control import closed_loop, laws
 from ...control.environment_loop import N_ENV_Y
+from ...control.estimators import check_estimator, resolve_estimator
 from ...control.gains import check_controller, gain_index, gain_vector, has_ndo, run_gains
 from ...control.reference import Reference
 from ...errors import InputError, finite_number, positive_int, positive_seconds
@@ -93,6 +94,9 @@ class SimSettings:
     """Seed of the environment's random streams (``--seed``)."""
     run_index: int = 0
     """Index of this run among the runs of one seed (a Monte Carlo's run number)."""
+    estimator: str | None = None
+    """State estimator between the sensors and the law (``--estimator``, :mod:`auvdepth.control.estimators`);
+    None: the default for the environment (``complementary``; ``none`` under ``calm``)."""
 
     def __post_init__(self):
         check_controller(self.controller)
@@ -134,6 +138,8 @@ class SimSettings:
         if self.x_m_rate_max is not None and not (math.isfinite(self.x_m_rate_max) and self.x_m_rate_max > 0):
             raise InputError(f"--rate must be a positive speed in m/s, got {self.x_m_rate_max:g}")
         positive_int(self.decimate, "--decimate")
+        if self.estimator is not None:
+            check_estimator(self.estimator)
         for name in ("seed", "run_index"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:
@@ -143,6 +149,11 @@ class SimSettings:
                 raise InputError(f"initial state needs 12 values ({', '.join(STATE_NAMES)}), got {len(self.x0)}")
             for name, v in zip(STATE_NAMES, self.x0):
                 finite_number(v, f"--x0 {name}")
+
+    @property
+    def estimator_used(self) -> str:
+        """The estimator of this run (:func:`~auvdepth.control.estimators.resolve_estimator`)."""
+        return resolve_estimator(self.estimator, self.environment)
 
     @property
     def n_steps(self) -> int:

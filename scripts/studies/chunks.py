@@ -29,6 +29,7 @@ from ...control.reference import Reference
 from ...model.parameters import Vehicle
 from ...model.schema import PARAM_NAMES
 from ..simulation.batch import run_batch
+from ..simulation.metrics import CHATTER_NAMES, chatter_from_stats
 from .plants import PERTURBED, MonteCarloSpec, draw_samples, draw_sensor_samples, run_rng
 from .sweep_spec import METRICS, with_axes
 
@@ -172,6 +173,8 @@ def run_chunk(job: StudyJob, chunk: Chunk) -> dict:
     metrics = [b.stat("e", "rms") * nan, b.stat("e", "absmax") * nan,
                np.degrees(np.nanmax(np.abs(b.col("theta")), axis=1)) * nan,
                np.degrees(np.nanmax(np.abs(b.col("phi")), axis=1)) * nan]
+    chatter = chatter_from_stats(b, base.dt, job.transient_s)          # NaN without an environment
+    metrics += [chatter[k] * nan for k in CHATTER_NAMES]
     col = [PARAM_NAMES.index(k) for k in PERTURBED]
     rows = []
     for i, j in enumerate(plants):

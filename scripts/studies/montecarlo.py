@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from ...control.closed_loop import FAIL_CODES
+from ..simulation.metrics import CHATTER_NAMES
 from ..simulation.settings import MAX_STORED_BYTES, ROW_BYTES, SimSettings
 from .chunks import StudyJob, make_chunks, run_chunk, ship
 from .cluster import LocalExecutor
@@ -109,7 +110,8 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, tr
     fail_code, fail_time = get["fail_code"].astype(int), get["fail_time_s"].astype(float)
     res = {"columns": columns, "rows": rows, "t": t_grid, "e": np.vstack(e) if e else np.zeros((0, 0)),
            "rms_error": rms, "max_abs_error": emax, "max_abs_pitch_deg": pitch, "max_abs_roll_deg": roll,
-           "fail_code": fail_code, "fail_time": fail_time, "run": np.array(done, dtype=int)}
+           "fail_code": fail_code, "fail_time": fail_time, "run": np.array(done, dtype=int),
+           **{k: np.array([r[columns.index(k)] for r in rows], dtype=float) for k in CHATTER_NAMES}}
     res["summary"] = _summary(vehicle, ref, settings, spec, transient_s, res, interrupted)
     return res
 
@@ -141,4 +143,5 @@ def _summary(vehicle, ref, settings, spec, transient_s, res, interrupted) -> dic
         "failures": failures[:20], "failed_runs": [f["run"] for f in failures], "worst_run": worst,
         "rms_error_m": _pct(res["rms_error"], ok), "max_abs_error_m": _pct(res["max_abs_error"], ok),
         "max_abs_pitch_deg": _pct(res["max_abs_pitch_deg"], ok), "max_abs_roll_deg": _pct(res["max_abs_roll_deg"], ok),
+        **{k: _pct(res[k], ok & np.isfinite(res[k])) for k in CHATTER_NAMES},
     }

@@ -35,6 +35,7 @@ from ...control import reference
 from ...control.gains import CONTROLLERS, GAIN_NAMES, family, uncertainty_scales
 from ...errors import AuvdepthError, InputError
 from ...files import read_toml
+from ..simulation.metrics import CHATTER_NAMES
 from ..simulation.settings import SimSettings
 from .plants import MAX_RUNS, MonteCarloSpec
 
@@ -46,7 +47,7 @@ AXES = SETTING_AXES + GAIN_AXES
 #: Most runs of one sweep.
 MAX_SWEEP_RUNS = 10_000_000
 #: Metrics of a run (columns of the tidy table), the first is the default of the plots.
-METRICS = ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg", "max_abs_roll_deg")
+METRICS = ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg", "max_abs_roll_deg") + CHATTER_NAMES
 _TOP = ("name", "scenario", "t_final", "dt", "seed", "plants_per_cell", "chunk_runs", "transient_s",
         "base", "grid", "sample", "plants", "plot")
 _PLANT_KEYS = tuple(f.name for f in dataclasses.fields(MonteCarloSpec) if f.name not in ("n", "seed"))

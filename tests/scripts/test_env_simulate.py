@@ -146,7 +146,7 @@ def test_batch_is_the_same_on_any_thread_count_and_chunking(vehicle, composite):
     env = _env("realistic")
     runs = [SimSettings(t_final=20.0, environment=env, seed=9, run_index=i) for i in range(6)]
     inputs = [env_step_inputs(vehicle, composite, s) for s in runs]
-    lib = compiled_env(vehicle, "backstepping-ndo")
+    lib = compiled_env(vehicle, "backstepping-ndo", estimator=runs[0].estimator_used)
     one = lib.batch(inputs, runs[0].n_steps, n_threads=1)
     two = lib.batch(inputs, runs[0].n_steps, n_threads=2)
     part = lib.batch(inputs[3:5], runs[0].n_steps, n_threads=2)

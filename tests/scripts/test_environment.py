@@ -43,7 +43,7 @@ def test_realistic_values_have_a_source_comment():
     (lambda t: t.replace("rate_hz = 10.0", "rate_hz = 0"), ["'depth_sensor.rate_hz'", "must be > 0"]),
     (lambda t: t.replace("noise_m = 0.01", "noise_m = -0.01"), ["'depth_sensor.noise_m'", "must be >= 0"]),
     (lambda t: t.replace("noise_m = 0.01", "noise_m = nan"), ["'depth_sensor.noise_m'", "finite"]),
-    (lambda t: t.replace("dropout = 0.05", "dropout = 1.0"), ["'dvl.dropout'", "<= 0.99"]),
+    (lambda t: t.replace("dropout = 0.05", "dropout = 1.5"), ["'dvl.dropout'", "<= 1"]),
     (lambda t: t.replace("compute_delay = true", "compute_delay = 1"), ["'control.compute_delay'", "true or false"]),
     (lambda t: t.replace("velocity_m_s = [0.2, 0.1, 0.0]", "velocity_m_s = [0.2, 0.1]"), ["'current.velocity_m_s'", "3 numbers"]),
     (lambda t: t.replace("period_s = 0.05", "period_s = 0.05\nperiod_s = 1"), ["TOML syntax error"]),
