@@ -43,13 +43,15 @@ from ..control import closed_loop
 from ..control.gains import EMBEDDABLE, N_GAINS, RATE_LAW, check_controller, run_gains, zero_ok
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
-from ..errors import OutputError
+from ..errors import InputError, OutputError
 from ..files import atomic_write_text, output_folder, staged_outputs
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
 from .c_text import c_string_literal
 from .compilation import GENERATED_TRAILER
+from .embed_estimator import EmbeddedEstimator, export_function
+from .embed_estimator import substitutions as estimator_substitutions
 from .embed_vectors import (
     CONFIG_OPTS,
     DIAG_NAMES,
@@ -394,7 +396,8 @@ Test against the Python/CasADi controller
 
 
 def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo",
-                      test_vectors: TestVectors | None = None) -> list[ExportedFile]:
+                      test_vectors: TestVectors | None = None,
+                      estimator: EmbeddedEstimator | None = None) -> list[ExportedFile]:
     """Write the controller as standalone C99 into a folder.
 
     Parameters
@@ -408,6 +411,9 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     test_vectors : TestVectors, optional
         Also write the C test program and these vectors (recorded along a
         closed-loop run by :func:`auvdepth.scripts.studies.embed_vectors.record_test_vectors`).
+    estimator : EmbeddedEstimator, optional
+        Also export this state estimator (``auvdepth_estimate``, :mod:`.embed_estimator`);
+        required when the vectors carry sensor readings.
 
     Returns
     -------
@@ -423,10 +429,13 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
         (:func:`auvdepth.files.staged_outputs`).
     """
     check_controller(controller, EMBEDDABLE)
+    if test_vectors is not None and (test_vectors.readings is not None) != (estimator is not None):
+        raise InputError("test vectors with sensor readings need the estimator they were recorded with, and "
+                         "an estimator needs vectors with readings")
     out = output_folder(out)
     step, init = controller_function(vehicle, controller), init_function()
-    header, code = _generate([step, init])
-    subs = _substitutions(vehicle, controller)
+    header, code = _generate([step, init] + ([export_function(estimator)] if estimator is not None else []))
+    subs = {**_substitutions(vehicle, controller), **estimator_substitutions(estimator)}
     files = [("auvdepth_controller.h", _fill(_template("embed_controller.h"), subs), "C API (include this)"),
              ("auvdepth_controller.c", _fill(_template("embed_controller.c"), subs), "C wrapper (compile this)"),
              (f"{_GEN}.h", header, "CasADi-generated header"),

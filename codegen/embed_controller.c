@@ -195,3 +195,4 @@ int auvdepth_step(auvdepth_state *st, const auvdepth_config *cfg, double t,
         for (i = 0; i < AUVDEPTH_N_DIAG; i++) diag[i] = d[i];
     return AUVDEPTH_OK;
 }
+@EST_CODE@

@@ -114,6 +114,7 @@ int auvdepth_step(auvdepth_state *st, const auvdepth_config *cfg, double t,
                   const double x[AUVDEPTH_NX], double *x_m_cmd,
                   double diag[AUVDEPTH_N_DIAG]);
 
+@EST_HEADER@
 /* Text of a return code. */
 const char *auvdepth_strerror(int code);
 

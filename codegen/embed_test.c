@@ -27,9 +27,10 @@
 
 #include "auvdepth_controller.h"
 
-#define N_OUT (2 + AUVDEPTH_N_DIAG)   /* F_hat(0), x_m, diagnostics */
+#define N_OUT (2 + AUVDEPTH_N_DIAG + @N_EST_OUT@)   /* F_hat(0), x_m, diagnostics[, estimated channels] */
 
-static const char *const out_names[N_OUT] = {"F_hat(0)", "x_m", @DIAG_NAMES@};
+static const char *const out_names[N_OUT] = {"F_hat(0)", "x_m", @DIAG_NAMES@@EST_OUT_NAMES@};
+@EST_TEST_TABLE@
 
 /* Next number of the file, skipping white space and '#' comment lines.
  * Returns 0 on success. */
@@ -88,7 +89,7 @@ int main(int argc, char **argv)
     long k, n_steps, n_sat = 0;
     int i, j, rc;
     FILE *f = fopen(path, "r");
-
+@EST_TEST_DECL@
     if (f == NULL) return bad_file(path, "the file");
     if (read_number(f, &v) || v != @VECTORS_FORMAT@) return bad_file(path, "format version @VECTORS_FORMAT@");
     if (read_number(f, &v) || v < 1) return bad_file(path, "the number of steps");
@@ -102,7 +103,7 @@ int main(int argc, char **argv)
     if (read_number(f, &F_hat0)) return bad_file(path, "F_hat0");
 
     for (j = 0; j < N_OUT; j++) err[j] = peak[j] = 0.0;
-    rc = auvdepth_init(&st, &cfg, x0, x_m0);
+@EST_TEST_INIT@    rc = auvdepth_init(&st, &cfg, x0, x_m0);
     if (rc != AUVDEPTH_OK) return api_fail("auvdepth_init failed", rc);
     compare(0, st.F_hat, F_hat0, err, peak);
     if (st.x_m != x_m0) return api_fail("auvdepth_init did not set x_m to x_m0", 0);
@@ -111,7 +112,7 @@ int main(int argc, char **argv)
         if (read_number(f, &t)) return bad_file(path, "a step's time");
         for (i = 0; i < AUVDEPTH_NX; i++)
             if (read_number(f, &x[i])) return bad_file(path, "a step's state");
-        rc = auvdepth_step(&st, &cfg, t, x, &x_m_cmd, diag);
+@EST_TEST_STEP@        rc = auvdepth_step(&st, &cfg, t, x, &x_m_cmd, diag);
         if (rc != AUVDEPTH_OK) return api_fail("auvdepth_step failed", rc);
         if (st.x_m != x_m_cmd) return api_fail("the state does not hold the applied x_m", 0);
         if (read_number(f, &want)) return bad_file(path, "a step's x_m");

@@ -43,6 +43,10 @@ def config_fields(controller: str) -> tuple:
     return gain_names(controller) + CONFIG_OPTS + UNC_NAMES
 #: Version of the test-vector file format.
 VECTORS_FORMAT = 1
+#: ... and with the sensor readings of an exported estimator.
+VECTORS_FORMAT_READINGS = 2
+#: Readings per step in format 2: meas (10), mean (10), fresh (3) (codegen/embed_estimator.py).
+N_READINGS = 23
 
 
 def _source_sha256(vehicle) -> str:
@@ -79,6 +83,8 @@ class TestVectors:
         :data:`DIAG_NAMES` of each step, (n, 8).
     note : str
         What was recorded (one line).
+    readings : numpy.ndarray or None
+        Sensor readings of each step (format 2), see the field.
     """
 
     __test__ = False                       # not a pytest test class
@@ -94,6 +100,9 @@ class TestVectors:
     x_m: np.ndarray
     diag: np.ndarray
     note: str = ""
+    readings: np.ndarray | None = None
+    """With an exported estimator: the sensor readings of each step, (n, 23): meas[10], mean[10], fresh[3]
+    (``x`` is then the estimator's output, the law's input); None without."""
 
 
 def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -> pathlib.Path:
@@ -125,14 +134,17 @@ def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -
         lines.append(f"# vehicle: {comment_safe(vehicle.name)}; {comment_safe(pathlib.Path(vehicle.source).name)} sha256 "
                      f"{_source_sha256(vehicle)}")
     fields = config_fields(vec.controller)
+    with_readings = vec.readings is not None
     lines += [f"# format, steps; config: {' '.join(fields)}; ref[{N_REF}]; x_m0 x0[12] F_hat0",
-              f"# then per step: t {' '.join(STATE_NAMES)} x_m {' '.join(DIAG_NAMES)}",
-              f"{VECTORS_FORMAT} {len(vec.t)}",
+              f"# then per step: t {' '.join(STATE_NAMES)}{' readings[23]' if with_readings else ''} x_m "
+              f"{' '.join(DIAG_NAMES)}",
+              f"{VECTORS_FORMAT_READINGS if with_readings else VECTORS_FORMAT} {len(vec.t)}",
               " ".join(r(vec.config[n]) for n in fields),
               " ".join(r(v) for v in vec.ref),
               " ".join(r(v) for v in [vec.x_m0, *vec.x0, vec.F_hat0])]
     for k in range(len(vec.t)):
-        lines.append(" ".join(r(v) for v in [vec.t[k], *vec.x[k], vec.x_m[k], *vec.diag[k]]))
+        extra = list(vec.readings[k]) if with_readings else []
+        lines.append(" ".join(r(v) for v in [vec.t[k], *vec.x[k], *extra, vec.x_m[k], *vec.diag[k]]))
     atomic_write_text(path, "\n".join(lines) + "\n")
     return path
 
@@ -155,14 +167,16 @@ def read_test_vectors(path) -> TestVectors:
     controller = head[head.find("(") + 1:head.find(")")]
     nums = np.array(" ".join(l for l in text if not l.startswith("#")).split(), dtype=float)
     fmt, n = int(nums[0]), int(nums[1])
-    if fmt != VECTORS_FORMAT:
-        raise InputError(f"{path}: test-vector format {fmt}, expected {VECTORS_FORMAT}")
+    if fmt not in (VECTORS_FORMAT, VECTORS_FORMAT_READINGS):
+        raise InputError(f"{path}: test-vector format {fmt}, expected {VECTORS_FORMAT} or {VECTORS_FORMAT_READINGS}")
+    nrd = N_READINGS if fmt == VECTORS_FORMAT_READINGS else 0
     i = 2
     fields = config_fields(controller)
     nc, nr, nx, nd = len(fields), N_REF, len(STATE_NAMES), len(DIAG_NAMES)
     config = dict(zip(fields, nums[i:i + nc])); i += nc
     ref = nums[i:i + nr]; i += nr
     x_m0, x0, F_hat0 = nums[i], nums[i + 1:i + 1 + nx], nums[i + 1 + nx]; i += nx + 2
-    rows = nums[i:].reshape(n, 1 + nx + 1 + nd)
+    rows = nums[i:].reshape(n, 1 + nx + nrd + 1 + nd)
     return TestVectors(controller, {k: float(v) for k, v in config.items()}, ref, x0, float(x_m0), float(F_hat0),
-                       rows[:, 0], rows[:, 1:1 + nx], rows[:, 1 + nx], rows[:, 2 + nx:], note=head)
+                       rows[:, 0], rows[:, 1:1 + nx], rows[:, 1 + nx + nrd], rows[:, 2 + nx + nrd:], note=head,
+                       readings=rows[:, 1 + nx:1 + nx + nrd] if nrd else None)

@@ -5,8 +5,8 @@ from ...control.gains import EMBEDDABLE
 from ...errors import InputError
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
-from ..studies.embed_vectors import record_test_vectors
-from .common import add_vehicle
+from ..studies.embed_vectors import embedded_estimator, record_test_vectors
+from .common import add_estimator, add_vehicle
 
 
 def add_parser(sub):
@@ -24,6 +24,7 @@ def add_parser(sub):
                    help="record the test vectors from the measurements of an environment run (e.g. realistic): "
                         "noisy, delayed sensors read once a control period")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the environment's noise (default 0)")
+    add_estimator(p)
     p.set_defaults(run=run)
 
 
@@ -31,12 +32,16 @@ def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
     env = load_environment(args.environment) if args.environment else None
-    if env is not None and not args.with_test:
-        raise InputError("--environment only changes the recorded test vectors: add --with-test")
-    vectors = record_test_vectors(v, args.controller, t_final=args.test_seconds, environment=env,
-                                  seed=args.seed) if args.with_test else None
-    files = export_controller(v, args.out, args.controller, test_vectors=vectors)
-    print(f"exported {args.controller} for {v.name} into {files[0].path.parent}:")
+    if args.estimator is not None and env is None:
+        raise InputError("--estimator is tuned on the sensors of an environment: add --environment NAME|FILE")
+    estimator = embedded_estimator(v, env, args.estimator)
+    if env is not None and estimator is None and not args.with_test:
+        raise InputError("--environment without an estimator only changes the recorded test vectors: add --with-test")
+    vectors = record_test_vectors(v, args.controller, t_final=args.test_seconds, environment=env, seed=args.seed,
+                                  estimator=args.estimator) if args.with_test else None
+    files = export_controller(v, args.out, args.controller, test_vectors=vectors, estimator=estimator)
+    with_est = f" with the estimator {estimator.name} (tuned for {env.name})" if estimator else ""
+    print(f"exported {args.controller}{with_est} for {v.name} into {files[0].path.parent}:")
     for f in files:
         print(f"  {f.path.name:<28} {f.size:>9} bytes  {f.what}")
     print("the vehicle's parameters are compiled in: run `auvdepth export` again after editing the vehicle file")

@@ -18,7 +18,7 @@ from ...codegen.env_library import GROUPS, N_SENV, RING_STEPS, SENV_OFFSET
 from ...control import closed_loop, laws
 from ...control.environment_loop import ACTUATOR_NAMES, CHANNELS, EOPT_NAMES
 from ...control.estimators import EST_PARAM_NAMES, SensorModel, estimator_parameters, imu_average_count
-from ...control.gains import family, gain_index
+from ...control.gains import gain_index, has_ndo
 from ...control.reference import Reference
 from ...errors import InputError
 from ...model.parameters import Vehicle
@@ -90,7 +90,7 @@ def _timing(env, h, s: SimSettings, gains):
             raise InputError(f"[{g}]: control period + delay_s + 1 / rate_hz = {(n_ctrl + n + every) * h:g} s is more "
                              f"than {RING_STEPS} plant steps of {h:g} s; use a shorter delay, a faster sensor or a "
                              f"larger --dt")
-    if s.controller == "backstepping-ndo":
+    if has_ndo(s.controller) and s.controller != "backstepping":      # the laws that run the NDO
         L = gains[gain_index(s.controller, "L")]
         T = env.control["period_s"]
         if L * T >= 1.0:
@@ -149,7 +149,7 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
     for name, values in fields.items():
         senv[SENV_OFFSET[name]:SENV_OFFSET[name] + len(values)] = values
     xc0 = base["xc0"].copy()
-    if family(s.controller) == "backstepping":          # the NDO starts from what the vehicle measures
+    if has_ndo(s.controller):          # the NDO starts from what the law reads (issue 20: the rate law too)
         L = base["gains"][gain_index(s.controller, "L")]
         xc0[laws.XC_F_HAT] = laws.ndo_state_for(0.0, first_reading(senv, base["x0"], s.estimator_used)[CHANNELS.index("q")], L)
     a0 = np.zeros(len(ACTUATOR_NAMES))

@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...codegen.embed_estimator import EmbeddedEstimator
 from ...codegen.embed_vectors import CONFIG_OPTS, DIAG_NAMES, UNC_NAMES, TestVectors, gain_names
 from ...control import closed_loop, laws
 from ...control.environment_loop import LAW_Y
+from ...control.estimators import EST_PARAM_NAMES, estimator_parameters, resolve_estimator
 from ...control.gains import EMBEDDABLE, check_controller
 from ...control.reference import PRESETS, Reference
 from ...errors import InputError, SimulationError, positive_seconds
 from ...model.dynamics import IX, STATE_NAMES
 from ...model.parameters import Vehicle
-from ..simulation.env_inputs import env_step_inputs
+from ..simulation.env_inputs import env_step_inputs, sensor_model
 from ..simulation.env_simulate import interpreted_run
 from ..simulation.settings import SimSettings, step_inputs
 from ..simulation.simulate import simulate
@@ -27,7 +29,7 @@ MAX_TEST_SECONDS = 600.0
 
 def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", scenario: str = "composite",
                         t_final: float = 40.0, dt: float = 0.01, x0=None, x_m0: float | None = None,
-                        environment=None, seed: int = 0) -> TestVectors:
+                        environment=None, seed: int = 0, estimator: str | None = None) -> TestVectors:
     """Record controller inputs and outputs along an interpreted closed-loop run.
 
     Parameters
@@ -51,6 +53,10 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
         config's ``dt`` the control period.
     seed : int
         Seed of the environment's noise.
+    estimator : str, optional
+        With an environment: the estimator between its sensors and the law (default: the
+        environment's, :func:`~auvdepth.control.estimators.resolve_estimator`); unless none,
+        the vectors carry the readings it was fed (``readings``).
 
     Returns
     -------
@@ -76,7 +82,8 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
     if x0 is None:
         x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES]
     s = SimSettings(controller=controller, dt=dt, t_final=t_final, x0=tuple(float(v) for v in x0),
-                    x_m0=TEST_X_M0 if x_m0 is None else float(x_m0), environment=environment, seed=seed)
+                    x_m0=TEST_X_M0 if x_m0 is None else float(x_m0), environment=environment, seed=seed,
+                    estimator=estimator if environment is not None else None)
     if environment is not None:
         return _record_environment(vehicle, ref, s, scenario)
     inp = step_inputs(vehicle, ref, s)
@@ -109,8 +116,22 @@ def _record_environment(vehicle, ref, s: SimSettings, scenario: str) -> TestVect
     cols = [LAW_Y.index(n) for n in DIAG_NAMES]
     t = np.array([row[0] for row in log])
     m = np.array([row[1] for row in log])
+    readings = (np.array([[*row[4][0], *row[4][1], *row[4][2]] for row in log])
+                if s.estimator_used != "none" else None)
     return TestVectors(controller=s.controller, config=_config(inp, s.controller), ref=np.asarray(inp["ref"], float), x0=m[0].copy(),
                        x_m0=float(inp["xc0"][laws.XC_X_M]), F_hat0=float(inp["xc0"][laws.XC_F_HAT]), t=t, x=m,
                        x_m=np.array([row[2] for row in log]), diag=np.array([[row[3][i] for i in cols] for row in log]),
+                       readings=readings,
                        note=f"{scenario} reference, {s.t_final:g} s, measurements of environment "
-                            f"'{s.environment.name}' (seed {s.seed}) every {inp['opts'][0]:g} s, interpreted_run")
+                            f"'{s.environment.name}' (seed {s.seed}) every {inp['opts'][0]:g} s, estimator "
+                            f"{s.estimator_used}, interpreted_run")
+
+
+def embedded_estimator(vehicle: Vehicle, environment, estimator: str | None = None) -> EmbeddedEstimator | None:
+    """The estimator an export carries for ``environment`` (its default unless named), tuned on its sensors;
+    None for ``none`` or without an environment."""
+    name = resolve_estimator(estimator, environment)
+    if environment is None or name == "none":
+        return None
+    par = estimator_parameters(sensor_model(environment), vehicle["U0"])
+    return EmbeddedEstimator(name, tuple(par[n] for n in EST_PARAM_NAMES), environment.name)
