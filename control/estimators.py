@@ -87,7 +87,8 @@ def _complementary(meas, mean, fresh, xe, first, epar):
       z_dot = -u sin(theta) + v cos(theta) sin(phi) + w cos(theta) cos(phi), corrected by each
       depth sample (steady-state Kalman gains of a double integrator, omega_0), with the DVL's w
       blended in per ping received (``alpha_dvl``); u, v from the DVL, or the model's U0 without one.
-    Delayed readings are compared with the estimate propagated back by their delay (first order).
+    Delayed attitude readings are compared with the estimate propagated back by their delay (first
+    order); the depth reading as it is (``delay_depth`` = 0, see :func:`estimator_parameters`).
     """
     s = {n: xe[i] for i, n in enumerate(EST_STATE_NAMES)}
     m = {c: mean[i] for i, c in enumerate(CHANNELS)}
@@ -105,6 +106,8 @@ def _complementary(meas, mean, fresh, xe, first, epar):
     theta = theta + imu * a_att * (m["theta"] - (theta - d_att * theta_dot))
     rates = {c: s[c] + imu * a_rate * (m[c] - s[c]) for c in ("p", "q", "r")}
     z = s["z"] + T * z_dot
+    # delay_depth is 0 by default: propagating the estimate back by the sensor's delay cost RMS
+    # (0.0738 -> 0.0689 m without, seeds 1-5, realistic, 0.05 m/s; docs/guide/estimator.md)
     innovation = raw["z"] - (z - _p(epar, "delay_depth") * z_dot)
     z = z + depth * _p(epar, "l_z") * innovation
     w = s["w"] + depth * _p(epar, "l_w") * innovation / (cth * cphi)
@@ -211,7 +214,9 @@ def estimator_parameters(model: SensorModel, u_model: float) -> dict:
       density q_a = :data:`HEAVE_ACCEL_DENSITY`, measured with R = sigma_z^2 / f_z:
       omega_0 = (q_a / R)^(1/4), l_z = sqrt(2) omega_0 / f_z, l_w = omega_0^2 / f_z;
     - DVL: w as a random walk of density q_a measured at f (1 - dropout) pings per s with noise
-      sigma_w: tau_w = sqrt(R_w / q_a), gain 1 / (tau_w f (1 - dropout)) per ping received.
+      sigma_w: tau_w = sqrt(R_w / q_a), gain 1 / (tau_w f (1 - dropout)) per ping received;
+    - delays: the attitude is compared with the estimate propagated back by the IMU's delay plus
+      the averaging's lag; the depth is not (delay_depth = 0: measured better without).
     """
     f_z, f_imu, f_dvl = model.rate_hz
     s = {c: _effective_sigma(model.sigma[c], model.resolution[c]) for c in CHANNELS}
@@ -231,5 +236,5 @@ def estimator_parameters(model: SensorModel, u_model: float) -> dict:
         alpha_dvl = 0.0
     return dict(T=model.period, alpha_attitude=min(1.0, T_imu / tau_att), alpha_rate=T_imu / (tau_q + T_imu),
                 l_z=math.sqrt(2.0) * omega_0 / f_z, l_w=omega_0 ** 2 / f_z, alpha_dvl=alpha_dvl,
-                delay_depth=model.delay_s[0], delay_attitude=model.delay_s[1] + avg_lag,
+                delay_depth=0.0, delay_attitude=model.delay_s[1] + avg_lag,
                 dvl_present=1.0 if present else 0.0, u_model=u_model)

@@ -56,7 +56,9 @@ def run(args):
                    "batch_threads": r["batch_threads"], "instructions": r["instructions"], **extra,
                    **{k: r[k] for k in ("montecarlo_runs", "montecarlo_s", "montecarlo_env_s", "montecarlo_cpu_s",
                                         "montecarlo_env_cpu_s", "montecarlo_env_ratio", "montecarlo_env_wall_ratio",
-                                        "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio") if k in r}, **cluster,
+                                        "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio",
+                                        "montecarlo_env_raw_cpu_s", "montecarlo_estimator",
+                                        "montecarlo_estimator_ratio") if k in r}, **cluster,
                    "targets": met, "verdict": verdict})
         return 0
     print(f"closed-loop speed: {r['controller']} on {v.name}, composite scenario (Fig. 7), dt 0.01 s")
@@ -83,6 +85,8 @@ def run(args):
               f"{r['montecarlo_env_ratio']:.2f}x   {_met(met, 'environment_montecarlo_ratio')}")
         print(f"{'':44s} wall {r['montecarlo_s']:.2f} s / {r['montecarlo_env_s']:.2f} s = "
               f"{r['montecarlo_env_wall_ratio']:.2f}x")
+        print(f"{'':44s} estimator {r['montecarlo_estimator']} / none: CPU {r['montecarlo_env_cpu_s']:.2f} s / "
+              f"{r['montecarlo_env_raw_cpu_s']:.2f} s = {r['montecarlo_estimator_ratio']:.2f}x")
         if "montecarlo_env_vs_simd_ratio" in r:
             print(f"{'':44s} realistic / plain in SIMD lanes: CPU {r['montecarlo_env_vs_simd_ratio']:.2f}x "
                   f"(the environment driver has no lanes)")

@@ -4,7 +4,8 @@ import sys
 
 from ...errors import InputError
 from ...model import load_vehicle
-from ..studies.gain_design import DesignSettings, design_gains, gains_argument
+from ..simulation.environment import load_environment
+from ..studies.gain_design import DesignSettings, design_gains, gains_argument, slowest_rate
 from .common import add_json, add_vehicle, emit_json
 
 
@@ -20,6 +21,14 @@ def add_parser(sub):
     p.add_argument("--montecarlo", type=int, default=d.n_montecarlo, metavar="N",
                    help=f"perturbed plants in the Monte Carlo subset (default {d.n_montecarlo})")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the search and of the Monte Carlo subset")
+    p.add_argument("--environment", metavar="NAME|FILE", default=None,
+                   help="design on the vehicle as it is: sensors, timing, actuators and the estimator in the loop "
+                        "(a preset or TOML file); the composite runs on the seeds of --env-seeds for every candidate")
+    p.add_argument("--env-seeds", default="1,2,3", metavar="S1,S2,..",
+                   help="noise seeds of the composite runs with --environment (default %(default)s)")
+    p.add_argument("--min-rate", action="store_true",
+                   help="also report the slowest shifter speed at which the designed gains hold (every seed RMS "
+                        "<= 0.10 m, max |e| <= 0.90 m, at the speed limit <= 30 %% of the time after 150 s)")
     add_vehicle(p)
     add_json(p)
     p.set_defaults(run=run)
@@ -27,8 +36,19 @@ def add_parser(sub):
 
 def _line(name, m):
     keys = [k for k in ("rms_error_m", "max_abs_error_m", "settling_time_s", "overshoot_m", "max_abs_pitch_deg",
-                        "rate_limited_fraction", "mean_rms_error_m", "max_rms_error_m", "failed") if k in m]
+                        "rate_limited_fraction", "at_rate_fraction_after_150s", "shifter_travel_m_per_min",
+                        "mean_rms_error_m", "max_rms_error_m", "failed") if k in m and m[k] is not None]
     return f"  {name:<11}" + ", ".join(f"{k} {m[k]:.4g}" if isinstance(m[k], float) else f"{k} {m[k]}" for k in keys)
+
+
+def _seeds(text: str) -> tuple:
+    try:
+        seeds = tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise InputError(f"--env-seeds '{text}' must be comma-separated integers, e.g. 1,2,3") from None
+    if not seeds or min(seeds) < 0:
+        raise InputError(f"--env-seeds '{text}' must name at least one non-negative seed, e.g. 1,2,3")
+    return seeds
 
 
 def _rates(text: str) -> tuple:
@@ -41,10 +61,13 @@ def _rates(text: str) -> tuple:
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     vehicle = load_vehicle(args.vehicle)
+    env = load_environment(args.environment) if args.environment else None
     ds = DesignSettings(rates=_rates(args.rate), generations=args.generations, population=args.population,
-                        n_montecarlo=args.montecarlo, seed=args.seed)
+                        n_montecarlo=args.montecarlo, seed=args.seed, environment=env, env_seeds=_seeds(args.env_seeds))
     show = None if args.json else (lambda g, c: print(f"generation {g}: best cost {c:.5g}", file=sys.stderr))
     res = design_gains(vehicle, ds, progress=show)
+    if args.min_rate:
+        res["min_rate"] = slowest_rate(vehicle, res["best"]["gains"], ds)
     if args.json:
         res["gains_argument"] = gains_argument(res["best"]["gains"])
         emit_json(res)
@@ -59,4 +82,9 @@ def run(args):
             print(f" at {rate} m/s: cost {m['cost']:.5g}")
             for scen in ("composite", "dive", "montecarlo"):
                 print(_line(scen, m[scen]))
+    if args.min_rate:
+        mr = res["min_rate"]
+        steps = ", ".join(f"{r['rate_m_s']:g} {'holds' if r['holds'] else 'fails'}" for r in mr["ladder"])
+        slowest = f"{mr['min_rate_m_s']:g} m/s" if mr["min_rate_m_s"] is not None else "none of the speeds tried"
+        print(f"slowest shifter speed that holds: {slowest} ({steps})")
     return 0

@@ -164,13 +164,15 @@ def _generated_python_loop(cs, inp, n_steps, dt):
 
 
 def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
-    """The Monte Carlo study of ``runs`` runs without, then with, the realistic environment: CPU and wall times."""
+    """The Monte Carlo study of ``runs`` runs without, then with, the realistic environment (its default
+    estimator), then that environment without an estimator: CPU and wall times, and their ratios."""
     spec = MonteCarloSpec(n=runs, seed=seed)
     env = dataclasses.replace(settings, environment=load_environment("realistic"))
-    for s in (settings, env):                                      # compile (or cache hit) untimed
+    raw = dataclasses.replace(env, estimator="none")               # the same sensors, no estimator (issue 20)
+    for s in (settings, env, raw):                                 # compile (or cache hit) untimed
         run_montecarlo(vehicle, ref, dataclasses.replace(s, t_final=1.0), dataclasses.replace(spec, n=2))
     wall, cpu = [], []
-    studies = [(settings, False), (env, None)] + ([(settings, True)] if simd_supported() else [])
+    studies = [(settings, False), (env, None), (raw, None)] + ([(settings, True)] if simd_supported() else [])
     for s, simd in studies:
         start, start_cpu = time.perf_counter(), time.process_time()
         run_montecarlo(vehicle, ref, s, spec, simd=simd)
@@ -180,9 +182,10 @@ def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
     # counts what the other jobs take, which changes from one study to the next.
     out = {"montecarlo_runs": runs, "montecarlo_s": wall[0], "montecarlo_env_s": wall[1],
            "montecarlo_cpu_s": cpu[0], "montecarlo_env_cpu_s": cpu[1], "montecarlo_env_ratio": cpu[1] / cpu[0],
-           "montecarlo_env_wall_ratio": wall[1] / wall[0]}
-    if len(cpu) > 2:
-        out.update(montecarlo_simd_cpu_s=cpu[2], montecarlo_env_vs_simd_ratio=cpu[1] / cpu[2])
+           "montecarlo_env_wall_ratio": wall[1] / wall[0], "montecarlo_env_raw_cpu_s": cpu[2],
+           "montecarlo_estimator": env.estimator_used, "montecarlo_estimator_ratio": cpu[1] / cpu[2]}
+    if len(cpu) > 3:
+        out.update(montecarlo_simd_cpu_s=cpu[3], montecarlo_env_vs_simd_ratio=cpu[1] / cpu[3])
     return out
 
 

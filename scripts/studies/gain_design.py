@@ -64,7 +64,7 @@ class DesignSettings:
     sigma0 : float
         Initial spread of the search, in log-gain units.
     dt : float
-        Control period, s.
+        Control period, s (without an environment; with one, the plant step).
     """
 
     rates: tuple = (0.05,)
@@ -75,6 +75,12 @@ class DesignSettings:
     seed: int = 1
     sigma0: float = 0.5
     dt: float = 0.01
+    environment: object = None
+    """With an environment (``--environment``): the sensors, timing, actuators and estimator in the
+    loop (issue 20); the composite runs once per seed of ``env_seeds``, the same seeds for every
+    candidate, so the comparison is fair."""
+    env_seeds: tuple = (1, 2, 3)
+    """Noise seeds of the composite runs with an environment."""
 
     def validate(self) -> None:
         """Raise :class:`InputError` for settings no design can use."""
@@ -108,13 +114,70 @@ def design_cost(m: dict) -> float:
             + 2 * max(0.0, d["overshoot_m"] - DIVE_OVERSHOOT_M))
 
 
+#: With an environment the chatter limits of issue 20 replace the rate-limited fraction's: at the speed
+#: limit (>= 90 %) at most 5 % of the steps from 150 s, and at most 0.4 m/min of shifter travel.
+AT_RATE_MAX, TRAVEL_MAX = 0.05, 0.4
+
+
+def environment_cost(m: dict) -> float:
+    """:func:`design_cost` with the environment's chatter terms: ``10 max(0, at-rate - 5 %)
+    + 0.25 min/m max(0, travel - 0.4 m/min)`` instead of the rate-limited fraction's."""
+    c = m["composite"]
+    base = design_cost(dict(m, composite=dict(c, rate_limited_fraction=0.0)))
+    if base >= 100.0:
+        return base
+    return (base + 10 * max(0.0, c["at_rate_fraction_after_150s"] - AT_RATE_MAX)
+            + 0.25 * max(0.0, c["shifter_travel_m_per_min"] - TRAVEL_MAX))
+
+
 def _run_metrics(batch, i, rate) -> dict:
     r = batch.result(i)
-    m = metrics.compute_metrics(r)
-    return {"failed": int(batch.fail_code[i] != 0), "rms_error_m": m["rms_error_m"],
+    m = metrics.compute_metrics(r, rate=rate)
+    failed = batch.fail_code[i] != 0
+    return {"failed": int(failed), "rms_error_m": m["rms_error_m"],
             "max_abs_error_m": m["max_abs_error_m"], "settling_time_s": m["settling_time_s"],
             "overshoot_m": m["overshoot_m"], "max_abs_pitch_deg": m["max_abs_pitch_deg"],
-            "rate_limited_fraction": metrics.rate_limited_fraction(r, rate) if not batch.fail_code[i] else 1.0}
+            "rate_limited_fraction": metrics.rate_limited_fraction(r, rate) if not failed else 1.0,
+            **{k: (m[k] if not failed else 1.0) for k in metrics.CHATTER_NAMES}}
+
+
+def _seed_mean(rows: list[dict]) -> dict:
+    """Metrics over the seeds of one candidate: the mean, the worst for max |e| and failures summed."""
+    out = {k: float(np.mean([r[k] for r in rows])) for k in rows[0] if k not in ("failed", "max_abs_error_m",
+                                                                                 "settling_time_s")}
+    out["failed"] = sum(r["failed"] for r in rows)
+    out["max_abs_error_m"] = max(r["max_abs_error_m"] for r in rows)
+    out["max_rms_error_m"] = max(r["rms_error_m"] for r in rows)
+    out["settling_time_s"] = rows[0]["settling_time_s"]
+    return out
+
+
+def _evaluate_environment(vehicle, gain_sets, rate, ds: DesignSettings) -> list[dict]:
+    """:func:`evaluate_at_rate` with the environment in the loop (fixed seeds for every candidate)."""
+    n, seeds = len(gain_sets), tuple(ds.env_seeds)
+    base = SimSettings(controller=RATE_LAW, dt=ds.dt, x_m_rate_max=rate, environment=ds.environment,
+                       t_final=300.0)
+    runs = [dataclasses.replace(base, gains=g, seed=sd) for g in gain_sets for sd in seeds]
+    comp = run_batch(vehicle, composite(), runs)
+    dive = run_batch(vehicle, constant(CONSTANT_DEPTH_M),
+                     [dataclasses.replace(base, t_final=100.0, gains=g, seed=seeds[0]) for g in gain_sets])
+    out = []
+    for i in range(n):
+        rows = [_run_metrics(comp, i * len(seeds) + j, rate) for j in range(len(seeds))]
+        out.append({"composite": _seed_mean(rows), "dive": _run_metrics(dive, i, rate)})
+    k = ds.n_montecarlo
+    if k:
+        P, dist, X0 = draw_samples(vehicle, MonteCarloSpec(n=k, seed=ds.seed))
+        mc_runs = [dataclasses.replace(base, gains=g, seed=ds.seed, run_index=j) for g in gain_sets for j in range(k)]
+        mc = run_batch(vehicle, composite(), mc_runs, series=False, stats_from=60.0, p=np.tile(P, (n, 1)),
+                       dist=np.tile(dist, (n, 1)), x0=np.tile(X0, (n, 1)))
+        rms, failed = mc.stat("e", "rms").reshape(n, k), (mc.fail_code != 0).reshape(n, k)
+    for i, o in enumerate(out):
+        o["montecarlo"] = {"runs": k, "failed": int(failed[i].sum()) if k else 0,
+                           "mean_rms_error_m": float(np.mean(rms[i])) if k else 0.0,
+                           "max_rms_error_m": float(np.max(rms[i])) if k else 0.0}
+        o["cost"] = environment_cost(o)
+    return out
 
 
 def evaluate_candidates(vehicle, gain_sets, ds: DesignSettings) -> list[dict]:
@@ -152,6 +215,8 @@ def evaluate_at_rate(vehicle, gain_sets, rate, ds: DesignSettings) -> list[dict]
     list of dict
         Per gain set: ``composite``, ``dive``, ``montecarlo`` metrics and ``cost``.
     """
+    if ds.environment is not None:
+        return _evaluate_environment(vehicle, gain_sets, rate, ds)
     n = len(gain_sets)
     base = SimSettings(controller=RATE_LAW, dt=ds.dt, x_m_rate_max=rate)
     comp = run_batch(vehicle, composite(), dataclasses.replace(base, t_final=300.0), gains=gain_sets)
@@ -218,7 +283,45 @@ def design_gains(vehicle, ds: DesignSettings, progress=None) -> dict:
         if progress:
             progress(gen + 1, best["cost"])
     return {"rates": list(ds.rates), "best": best, "prototype": prototype, "evaluated": evaluated,
-            "settings": dataclasses.asdict(ds)}
+            "settings": dict(dataclasses.asdict(dataclasses.replace(ds, environment=None)),
+                             environment=ds.environment.name if ds.environment is not None else None)}
+
+
+#: Shifter speeds ``--min-rate`` tries, fastest first (m/s).
+MIN_RATE_LADDER = (0.05, 0.04, 0.03, 0.025, 0.02, 0.015, 0.01)
+#: What "holds" means for ``--min-rate``: issue 20's requirements at 0.02 m/s, on every seed.
+HOLD_RMS_M, HOLD_MAX_M, HOLD_AT_RATE = 0.10, 0.90, 0.30
+
+
+def holds(composite_metrics: dict) -> bool:
+    """Whether a candidate's composite runs meet :data:`HOLD_RMS_M` (worst seed), :data:`HOLD_MAX_M` and
+    :data:`HOLD_AT_RATE`, none failing."""
+    c = composite_metrics
+    worst_rms = c.get("max_rms_error_m", c["rms_error_m"])
+    at_rate = c.get("at_rate_fraction_after_150s")
+    return (not c["failed"] and worst_rms <= HOLD_RMS_M and c["max_abs_error_m"] <= HOLD_MAX_M
+            and (at_rate is None or at_rate <= HOLD_AT_RATE))
+
+
+def slowest_rate(vehicle, gains: dict, ds: DesignSettings) -> dict:
+    """The slowest speed of :data:`MIN_RATE_LADDER` down to which ``gains`` hold (:func:`holds`), and each step.
+
+    Returns
+    -------
+    dict
+        ``min_rate_m_s`` (None if not even the fastest holds) and ``ladder``: per speed tried, the
+        composite metrics and whether it holds; the ladder stops at the first speed that does not.
+    """
+    quick = dataclasses.replace(ds, n_montecarlo=0)
+    ladder, slowest = [], None
+    for rate in MIN_RATE_LADDER:
+        c = evaluate_at_rate(vehicle, [gains], rate, quick)[0]["composite"]
+        ok = holds(c)
+        ladder.append({"rate_m_s": rate, "holds": ok, **c})
+        if not ok:
+            break
+        slowest = rate
+    return {"min_rate_m_s": slowest, "ladder": ladder}
 
 
 def gains_argument(gains: dict) -> str:
