@@ -89,7 +89,8 @@ def resolved(vehicle, settings: SimSettings) -> dict:
     dict
         ``gains`` (every gain of the controller's family, by name, defaults and
         the vehicle's U0 included), ``shifter_speed_m_s`` (``inf`` recorded as
-        None for the ideal actuator), ``x_m0_m``, ``x_m_travel_m``.
+        None for the ideal actuator), ``x_m0_m``, ``x_m_travel_m``, and with an
+        environment the ``estimator`` the run used.
     """
     names = GAIN_NAMES[family(settings.controller)]
     gains = run_gains(vehicle, settings.controller, settings.gains)
@@ -98,7 +99,8 @@ def resolved(vehicle, settings: SimSettings) -> dict:
             "shifter_speed_m_s": None if settings.ideal_actuator else float(rate),
             "ideal_actuator_rate_m_s": IDEAL_RATE if settings.ideal_actuator else None,
             "x_m0_m": initial_counterweight(vehicle, settings.x_m0),
-            "x_m_travel_m": [vehicle["x_m_min"], vehicle["x_m_max"]]}
+            "x_m_travel_m": [vehicle["x_m_min"], vehicle["x_m_max"]],
+            **({"estimator": settings.estimator_used} if settings.environment is not None else {})}
 
 
 def run_record(vehicle, ref, settings: SimSettings, backend: str = "generated", scenario: str | None = None) -> dict:

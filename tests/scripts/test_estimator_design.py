@@ -8,7 +8,7 @@ import pytest
 from auvdepth.control import reference
 from auvdepth.scripts.simulation.environment import load_environment
 from auvdepth.scripts.simulation.settings import SimSettings
-from auvdepth.scripts.studies import gain_design
+from auvdepth.scripts.studies import gain_design, slow_shifter_plants
 from auvdepth.scripts.studies.bench import _montecarlo_pair
 
 pytestmark = pytest.mark.compiles
@@ -63,3 +63,11 @@ def test_bench_measures_the_estimator_side_by_side(vehicle):
     out = _montecarlo_pair(vehicle, reference.resolve("composite")[0], SimSettings(t_final=5.0), 2, 1)
     assert out["montecarlo_estimator"] == "complementary"
     assert out["montecarlo_estimator_ratio"] == out["montecarlo_env_cpu_s"] / out["montecarlo_env_raw_cpu_s"]
+
+
+def test_growth_rate_of_the_nominal_plant_is_the_modes_one(vehicle):
+    """The pitch/heave growth rate the slow-shifter analysis ranks plants by: +0.330 1/s for AUV2000
+    (docs/rate_aware_law.md, `auvdepth modes`); another plant, another rate."""
+    nominal = slow_shifter_plants.growth_rate(vehicle, {})
+    assert nominal == pytest.approx(0.330, abs=0.001)
+    assert slow_shifter_plants.growth_rate(vehicle, {"M_ww": 1.5 * vehicle["M_ww"]}) != nominal
