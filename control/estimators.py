@@ -37,6 +37,7 @@ from collections.abc import Callable
 import casadi as ca
 
 from ..errors import InputError
+from .registry import Registry
 
 #: Measured channels, in the driver's order (the same tuple as environment_loop.CHANNELS).
 CHANNELS = ("z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
@@ -135,12 +136,12 @@ class Estimator:
     """One line for ``--help`` and the docs."""
 
 
-#: The estimators (``--estimator``); the C driver and the twin call whichever the run names.
-ESTIMATORS = {
-    "none": Estimator("none", _none, "the law reads the newest raw readings"),
-    "complementary": Estimator("complementary", _complementary,
-                               "complementary attitude filter + rate low-pass + depth/heave observer, DVL blended"),
-}
+#: The estimators (``--estimator``), a :class:`~.registry.Registry` like the laws'; the C driver and the
+#: twin call whichever the run names.
+ESTIMATORS: Registry[Estimator] = Registry("estimator")
+ESTIMATORS.register(Estimator("none", _none, "the law reads the newest raw readings"))
+ESTIMATORS.register(Estimator("complementary", _complementary,
+                              "complementary attitude filter + rate low-pass + depth/heave observer, DVL blended"))
 #: The estimator of a run with an environment when none is named; ``calm`` (the paper's world) keeps none.
 DEFAULT_ESTIMATOR = "complementary"
 
@@ -148,7 +149,7 @@ DEFAULT_ESTIMATOR = "complementary"
 def check_estimator(name: str) -> str:
     """``name`` if registered, else one InputError line listing the registered ones."""
     if name not in ESTIMATORS:
-        raise InputError(f"--estimator '{name}' is unknown; use one of {', '.join(ESTIMATORS)}")
+        raise InputError(f"--estimator '{name}' is unknown; use one of {', '.join(ESTIMATORS.names())}")
     return name
 
 
@@ -164,7 +165,7 @@ def resolve_estimator(name: str | None, environment) -> str:
 @functools.lru_cache(maxsize=8)
 def estimator_function(name: str) -> ca.Function:
     """The CasADi function ``env_est_<name>`` of a registered estimator."""
-    est = ESTIMATORS[check_estimator(name)]
+    est = ESTIMATORS.get(check_estimator(name))
     meas, mean = ca.SX.sym("meas", N_CH), ca.SX.sym("mean", N_CH)
     fresh, xe, first, epar = ca.SX.sym("fresh", 3), ca.SX.sym("xe", N_XE), ca.SX.sym("first"), ca.SX.sym("epar", N_EPAR)
     m_hat, xe_next = est.equations(meas, mean, fresh, xe, first, epar)

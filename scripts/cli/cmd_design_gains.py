@@ -5,7 +5,7 @@ import sys
 from ...errors import InputError
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
-from ..studies.gain_design import DesignSettings, design_gains, gains_argument, slowest_rate
+from ..studies.design.gain_design import DesignSettings, design_gains, gains_argument, slowest_rate
 from .common import add_json, add_vehicle, emit_json
 
 

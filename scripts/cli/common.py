@@ -8,17 +8,29 @@ import sys
 
 from ...control.estimators import DEFAULT_ESTIMATOR, ESTIMATORS
 from ...control.gains import uncertainty_scales
+from ...control.registry import LAWS
 from ...errors import InputError
 from ...model import STATE_NAMES
 from ..simulation.environment import load_environment
 from ..simulation.settings import SimSettings
-from ..studies.scenarios import MODEL_ERROR
+from ..studies.paper.scenarios import MODEL_ERROR
 
 #: Model error each preset uses unless --uncertainty (or --fq-scale/--gq-scale) is given: Fig. 9 has one.
 PRESET_UNCERTAINTY = {"uncertain": MODEL_ERROR}
 #: The exit codes, as every ``--help`` states them.
 EXIT_CODES = "Exit codes: 0 success; 2 bad input; 1 a check failed;"
 
+
+
+def controller_help(supporting: str | None = None) -> str:
+    """``--controller`` help: every registered law (or those supporting ``supporting``), with its label."""
+    laws = [law for law in LAWS if supporting is None or supporting in law.supports]
+    return "; ".join(law.name if law.label == law.name else f"{law.name}: {law.label}" for law in laws)
+
+
+def controller_choices(supporting: str | None = None) -> tuple[str, ...]:
+    """Names of the registered laws (or of those supporting ``supporting``), for ``choices=``."""
+    return LAWS.names(None if supporting is None else (lambda law: supporting in law.supports))
 
 def stage(command: str, message: str) -> None:
     """Progress on stderr (``auvdepth <command>: <message>...``), for work that takes seconds.
@@ -55,9 +67,9 @@ def add_environment(p):
 
 def add_estimator(p):
     """Add ``--estimator none|NAME`` (the state estimator between the sensors and the law)."""
-    p.add_argument("--estimator", metavar="NAME", default=None, choices=tuple(ESTIMATORS),
+    p.add_argument("--estimator", metavar="NAME", default=None, choices=ESTIMATORS.names(),
                    help="with --environment: the state estimator between the sensors and the law: "
-                        + "; ".join(f"{k}: {e.description}" for k, e in ESTIMATORS.items())
+                        + "; ".join(f"{e.name}: {e.description}" for e in ESTIMATORS)
                         + f" (default: {DEFAULT_ESTIMATOR}, none under calm)")
 
 

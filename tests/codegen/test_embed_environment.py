@@ -11,7 +11,7 @@ from auvdepth.codegen import embed, embed_vectors
 from auvdepth.control.gains import EMBEDDABLE
 from auvdepth.model import STATE_NAMES
 from auvdepth.scripts.simulation.environment import load_environment
-from auvdepth.scripts.studies import embed_vectors as recorder
+from auvdepth.scripts.studies.design import embed_vectors as recorder
 
 pytestmark = pytest.mark.compiles
 

@@ -8,8 +8,9 @@ import pytest
 from auvdepth.control import reference
 from auvdepth.scripts.simulation.environment import load_environment
 from auvdepth.scripts.simulation.settings import SimSettings
-from auvdepth.scripts.studies import gain_design, slow_shifter_plants
-from auvdepth.scripts.studies.bench import _montecarlo_pair
+from auvdepth.scripts.studies.design import gain_design
+from auvdepth.scripts.studies.robustness import slow_shifter_plants
+from auvdepth.scripts.studies.speed.bench import _montecarlo_pair
 
 pytestmark = pytest.mark.compiles
 

@@ -5,7 +5,7 @@ import pathlib
 import pytest
 from auvdepth.model import load_vehicle
 from auvdepth.scripts.simulation.environment import load_environment
-from auvdepth.scripts.studies.estimator_study import markdown_row, seed_table
+from auvdepth.scripts.studies.robustness.estimator_study import markdown_row, seed_table
 
 pytestmark = [pytest.mark.compiles, pytest.mark.slow]
 
