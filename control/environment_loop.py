@@ -57,6 +57,9 @@ CHATTER_Y = ("shifter_travel_root", "shifter_reversal", "shifter_at_rate")
 AT_RATE_SHARE = 0.9
 #: ... counted from this time on (after the reference's kinks), s.
 AT_RATE_FROM_S = 150.0
+#: A step moves the shifter (for its direction and the reversals) when |dx_m| exceeds this, m: a micron,
+#: below any real shifter's resolution, above the rounding dither of a law's continuous command.
+MOVE_MIN_M = 1e-6
 ENV_OUTPUT_NAMES = (closed_loop.OUTPUT_NAMES[:-1]
                     + ("e_meas", "x_m_ctrl", "v_m", "n", "current_north", "current_east", "current_down")
                     + tuple(f"{c}_meas" for c in CHANNELS) + CHATTER_Y + ("fail",))
@@ -174,11 +177,11 @@ def shifter_chatter(x_m_prev, x_m, direction_prev, t, eopts) -> tuple:
         ``(direction, {name: value})``.
     """
     dx = x_m - x_m_prev
-    direction = ca.if_else(dx > 0, 1, ca.if_else(dx < 0, -1, direction_prev))
+    direction = ca.if_else(dx > MOVE_MIN_M, 1, ca.if_else(dx < -MOVE_MIN_M, -1, direction_prev))
     at_rate = ca.logic_and(ca.fabs(dx) >= AT_RATE_SHARE * _eopt(eopts, "rate_max") * _eopt(eopts, "h"),
                            t >= AT_RATE_FROM_S)
     return direction, {"shifter_travel_root": ca.sqrt(ca.fabs(dx)),
-                       "shifter_reversal": ca.if_else(dx * direction_prev < 0, 1, 0),
+                       "shifter_reversal": ca.if_else(ca.logic_and(ca.fabs(dx) > MOVE_MIN_M, dx * direction_prev < 0), 1, 0),
                        "shifter_at_rate": ca.if_else(at_rate, 1, 0)}
 
 

@@ -209,10 +209,10 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
             change["run_index"] = i
         s = dataclasses.replace(s, **change) if change else s
         r = refs[i] if refs is not None else ref
-        for what in ("controller", "substeps", "dt", "t_final"):
+        for what in ("controller", "substeps", "dt", "t_final", "estimator_used"):
             if getattr(s, what) != getattr(s0, what):
                 raise InputError(f"run {i} has {what} = {getattr(s, what)!r}, run 0 {getattr(s0, what)!r}; "
-                                 f"all runs of a batch share controller, substeps, dt and t_final")
+                                 f"all runs of a batch share controller, substeps, dt, t_final and estimator")
         if s.environment is not None:
             inputs.append(env_step_inputs(vehicle, r, s, sensors[i] if sensors is not None else None))
         else:

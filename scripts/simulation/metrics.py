@@ -19,7 +19,8 @@ Definitions (also in the README):
 - ``guard_time_s``: total time the |g_q| guard of eq. 26 was active.
 - chatter of the shifter (issue 20; :data:`CHATTER_NAMES`), per plant step dx_m = x_m(t + h) - x_m(t):
   ``shifter_travel_m_per_min`` (sum of |dx_m| for t >= ``transient_s``, per minute of that window),
-  ``shifter_reversals_per_min`` (moves opposite to the shifter's previous move, same window) and
+  ``shifter_reversals_per_min`` (moves of more than a micron opposite to the shifter's previous
+  such move, same window) and
   ``at_rate_fraction_after_150s`` (share of the steps from 150 s on with |dx_m| >= 0.9 x the speed
   limit x h; None without a known speed limit).  A batch gets the same numbers from the environment
   loop's sums (:func:`chatter_from_stats`); the tests hold the two ways together.
@@ -31,7 +32,7 @@ import math
 
 import numpy as np
 
-from ...control.environment_loop import AT_RATE_FROM_S, AT_RATE_SHARE
+from ...control.environment_loop import AT_RATE_FROM_S, AT_RATE_SHARE, MOVE_MIN_M
 
 #: The metrics of the ``sim --json`` interface (``"metrics"``); the others go to ``"extra_metrics"``.
 SIM_JSON_METRICS = ("settling_time_s", "overshoot_m", "rms_error_m", "max_abs_error_m", "steady_state_error_m",
@@ -160,7 +161,7 @@ def chatter_metrics(t, x_m, h: float, rate: float | None, transient_s: float = 6
         return out
     with np.errstate(invalid="ignore"):              # a failed run's last row may be NaN
         dx = np.diff(x_m)
-        sign = np.sign(dx)
+        sign = np.where(dx > MOVE_MIN_M, 1.0, np.where(dx < -MOVE_MIN_M, -1.0, 0.0))
     last = np.maximum.accumulate(np.where(sign != 0, np.arange(len(sign)), -1))   # index of the last move
     prev_dir = np.concatenate(([0.0], np.where(last >= 0, sign[np.maximum(last, 0)], 0.0)[:-1]))
     reversal = sign * prev_dir < 0

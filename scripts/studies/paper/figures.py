@@ -10,7 +10,7 @@ import numpy as np
 
 from ....control.registry import LAWS
 from ....files import atomic_write_text, publish_folder
-from ...simulation.metrics import compute_metrics
+from ...simulation.metrics import compute_metrics, shifter_rate
 from ...simulation.provenance import run_record
 from ...simulation.simulate import simulate
 from ..robustness.robustness import run_robustness, write_robustness
@@ -23,18 +23,20 @@ from .scenarios import Outcome, run_list, scenarios
 from .shifter_study import SERIES_PNG, SPEED_PNG, plot_series, plot_speed_study, run_study, study_dict, study_markdown
 
 
-def run_metrics(result) -> dict:
+def run_metrics(result, rate: float | None = None) -> dict:
     """Metrics of one run: :func:`compute_metrics` plus ``surge_90_s`` and ``failure``.
 
     Parameters
     ----------
     result : SimResult
+    rate : float, optional
+        The shifter's speed limit, m/s (for the at-rate fraction; default the run's own, if it names one).
 
     Returns
     -------
     dict
     """
-    m = compute_metrics(result)
+    m = compute_metrics(result, rate=rate)
     u = result.col("u")
     reached = np.nonzero(u >= 0.9 * u[-1])[0] if len(u) and u[-1] > 0 else []
     m["surge_90_s"] = float(result.t[reached[0]]) if len(reached) else None
@@ -63,7 +65,8 @@ def run_all(vehicle, runs, backend: str = "generated", progress=None) -> list[Ou
         if progress:
             progress(f"run {i + 1} of {len(runs)}: {r.id}")
         res = simulate(vehicle, r.scenario.reference, r.settings, backend=backend)
-        out.append(Outcome(r, res, run_metrics(res)))
+        rate = None if res.settings.ideal_actuator else (shifter_rate(res.settings) or vehicle["x_m_rate_max"])
+        out.append(Outcome(r, res, run_metrics(res, rate)))
     return out
 
 

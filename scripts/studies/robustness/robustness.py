@@ -13,7 +13,8 @@ everything else at run time) and reports the RMS depth error after 60 s:
 
 Every point is the mean over ``seeds`` runs (run indices 0..seeds-1 of seed
 ``seed``); a run that leaves the envelope is reported as failed, never
-averaged in.  ``auvdepth figures`` writes the result as ``robustness.json``,
+averaged in.  Every case but ``calm`` runs the default state estimator
+(issue 20: :mod:`auvdepth.control.estimators`) between the sensors and the law.  ``auvdepth figures`` writes the result as ``robustness.json``,
 ``robustness.md`` and ``robustness.png``.
 """
 
@@ -29,6 +30,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ....control.estimators import DEFAULT_ESTIMATOR  # noqa: E402
 from ....control.gains import CONTROLLERS  # noqa: E402
 from ....control.reference import PRESET_T_FINAL, composite  # noqa: E402
 from ....files import atomic_write_text  # noqa: E402
@@ -73,6 +75,21 @@ def _cases(real, calm) -> list:
     return cases
 
 
+def _estimator(sweep, value) -> str:
+    """The estimator of a case (issue 20): none in the paper's world (calm), the default everywhere else."""
+    return "none" if (sweep, value) == ("factors", "calm") else DEFAULT_ESTIMATOR
+
+
+def _grouped_batch(vehicle, ref, runs, stats_from):
+    """RMS error and failure of each run, in run order, one batch per estimator (a library runs one)."""
+    rms, failed = np.full(len(runs), np.nan), np.zeros(len(runs), dtype=bool)
+    for est in dict.fromkeys(s.estimator_used for s in runs):
+        idx = [i for i, s in enumerate(runs) if s.estimator_used == est]
+        b = run_batch(vehicle, ref, [runs[i] for i in idx], series=False, stats_from=stats_from)
+        rms[idx], failed[idx] = b.stat("e", "rms"), b.fail_code != 0
+    return rms, failed
+
+
 def run_robustness(vehicle, spec: RobustnessSpec = RobustnessSpec()) -> dict:
     """Run the study (see the module docstring); return a JSON-ready dict.
 
@@ -88,10 +105,10 @@ def run_robustness(vehicle, spec: RobustnessSpec = RobustnessSpec()) -> dict:
            "controllers": {}}
     for controller in spec.controllers:
         runs = [SimSettings(controller=controller, t_final=spec.t_final, environment=env, seed=spec.seed,
-                            run_index=k) for _, _, env in cases for k in range(spec.seeds)]
-        b = run_batch(vehicle, ref, runs, series=False, stats_from=spec.transient_s)
-        rms = b.stat("e", "rms").reshape(len(cases), spec.seeds)
-        failed = (b.fail_code != 0).reshape(len(cases), spec.seeds)
+                            run_index=k, estimator=_estimator(sweep, value))
+                for sweep, value, env in cases for k in range(spec.seeds)]
+        rms, failed = _grouped_batch(vehicle, ref, runs, spec.transient_s)
+        rms, failed = rms.reshape(len(cases), spec.seeds), failed.reshape(len(cases), spec.seeds)
         table = {}
         for (sweep, value, _), r, f in zip(cases, rms, failed):
             ok = r[~f]
