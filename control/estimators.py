@@ -107,8 +107,8 @@ def _complementary(meas, mean, fresh, xe, first, epar):
     theta = theta + imu * a_att * (m["theta"] - (theta - d_att * theta_dot))
     rates = {c: s[c] + imu * a_rate * (m[c] - s[c]) for c in ("p", "q", "r")}
     z = s["z"] + T * z_dot
-    # delay_depth is 0 by default: propagating the estimate back by the sensor's delay cost RMS
-    # (0.0738 -> 0.0689 m without, seeds 1-5, realistic, 0.05 m/s; docs/guide/estimator.md)
+    # delay_depth is 0 by default: propagating the estimate back by the sensor's delay cost RMS in
+    # development runs (realistic, 0.05 m/s; docs/guide/estimator.md)
     innovation = raw["z"] - (z - _p(epar, "delay_depth") * z_dot)
     z = z + depth * _p(epar, "l_z") * innovation
     w = s["w"] + depth * _p(epar, "l_w") * innovation / (cth * cphi)
