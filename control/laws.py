@@ -342,4 +342,5 @@ LAWS.register(Law(RATE_LAW, RATE_LAW, RATE_LAW,
                   (Gain("k1", 0.4299, "1/s"), Gain("k2", 0.1154, "1/s"), Gain("k3", 2.961, "1/s"),
                    Gain("L", 5.0, "1/s", zero_ok=True), Gain("theta_max", 0.5707, "rad"), Gain("u_min", 0.5, "m/s")),
                   _rate_aware, carries_ndo=True, uses_ndo=True, supports=frozenset({"embed", "rate-lyapunov"}),
+                  ndo_from_measurement=True,     # issue 20: else the exported C (init from what it reads) differs
                   style=dict(color="tab:orange", lw=1.6, zorder=5)))

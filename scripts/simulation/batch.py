@@ -136,7 +136,7 @@ def _overrides(s0, n, *, x0, p, gains, unc, dist) -> tuple[_Overrides, int | Non
 def _execute(vehicle, s0, inputs: list, dec: int, *, n_threads, series, stats_from, simd) -> BatchOutput:
     """Run the batch in the library of ``s0``: the environment driver with an environment, else the step's."""
     if s0.environment is not None:
-        return compiled_env(vehicle, s0.controller, s0.substeps).batch(
+        return compiled_env(vehicle, s0.controller, s0.substeps, s0.estimator_used).batch(
             inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
     cs = compiled_step(vehicle, s0.controller, s0.substeps)
     return cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)
@@ -188,10 +188,10 @@ def _run_settings(s, i: int, over: _Overrides, numbered: bool):
 
 def _check_shared(s, s0, i: int) -> None:
     """Refuse run ``i`` when it differs from run 0 in what one library and one time grid fix."""
-    for what in ("controller", "substeps", "dt", "t_final"):
+    for what in ("controller", "substeps", "dt", "t_final", "estimator_used"):
         if getattr(s, what) != getattr(s0, what):
             raise InputError(f"run {i} has {what} = {getattr(s, what)!r}, run 0 {getattr(s0, what)!r}; "
-                             f"all runs of a batch share controller, substeps, dt and t_final")
+                             f"all runs of a batch share controller, substeps, dt, t_final and estimator")
 
 
 def _check_storage(n: int, s0, dec: int, series: bool) -> None:

@@ -19,10 +19,11 @@ import numpy as np
 from ...codegen import noise
 from ...codegen.env_library import ENV_INPUT_KEYS, SENV, compiled_env
 from ...control.environment_loop import CHANNELS, ENV_OUTPUT_NAMES, EOPTS, environment_functions
+from ...control.estimators import N_XE, estimator_function
 from ...model.dynamics import IX
 from ...model.parameters import Vehicle
 from .env_inputs import env_step_inputs
-from .env_sensors import Sensors
+from .env_sensors import Sensors, estimate
 from .result import SimResult
 from .settings import SimSettings
 
@@ -31,7 +32,7 @@ def simulate_environment(vehicle: Vehicle, ref, s: SimSettings, backend: str, ov
     """One environment run on ``backend`` ("generated" or "interpreted"); rows as :func:`.simulate.simulate`."""
     inp = env_step_inputs(vehicle, ref, s, overrides)
     if backend == "generated":
-        out = compiled_env(vehicle, s.controller, s.substeps).run(inp, s.n_steps, s.decimate)
+        out = compiled_env(vehicle, s.controller, s.substeps, s.estimator_used).run(inp, s.n_steps, s.decimate)
         t, x, y, code, t_fail = out.t, out.x, out.y, out.fail_code, out.fail_time
     else:
         t, x, y, code, t_fail = interpreted_run(vehicle, s, inp)
@@ -79,6 +80,7 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
         ``(t, x, y, fail_code, fail_time)`` as the C run's.
     """
     ctrl, plant = environment_functions(vehicle, s.controller, s.substeps)
+    est, xe = estimator_function(inp.get("estimator", s.estimator_used)), [0.0] * N_XE
     S = [float(v) for v in inp["senv"]]
     h = float(EOPTS.view(inp["eopts"]).h)
     sv = SENV.view(S)
@@ -87,9 +89,8 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
     sensors = Sensors(S)
     d = {k: ca.DM(inp[k]) for k in ENV_INPUT_KEYS}
     x, xc, a = d["x0"], d["xc0"], d["a0"]
-    ylaw = ca.DM.zeros(ctrl.numel_out(2))
+    ylaw, meas = ca.DM.zeros(ctrl.numel_out("ylaw")), [0.0] * len(CHANNELS)
     cmd = pending = float(inp["a0"][0])
-    meas = [0.0] * len(CHANNELS)
     ts, xs, ys, code, t_fail = [], [], [], 0, math.nan
     for k in range(s.n_steps):
         t = k * h
@@ -99,9 +100,11 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
             meas = list(sensors.read(k))
             if k > 0:
                 current.advance(k // n_ctrl)
-            m, u_new, xc, ylaw = _call_law(ctrl, xv, meas, xc, t, d)
+            m_hat, xe = estimate(est, sensors, xe, k, S)
+            m, u_new, xc, ylaw = _call_law(ctrl, xv, m_hat, xc, t, d)
             if log is not None:
-                log.append((t, list(m), u_new, [float(v) for v in np.array(ylaw).ravel()]))
+                log.append((t, list(m), u_new, [float(v) for v in np.array(ylaw).ravel()],
+                            (list(meas), list(sensors.mean), list(sensors.fresh))))
             cmd, pending = (pending, u_new) if cdelay else (u_new, pending)
         V = ca.DM(current.velocity())
         step = plant.call({"x": x, "a": a, "x_m_ctrl": ca.DM(cmd), "ylaw": ylaw, "meas": ca.DM(meas), "t": ca.DM(t),
