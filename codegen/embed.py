@@ -445,20 +445,30 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     if with_test:
         files.append(("auvdepth_controller_test.c", _fill(_template("embed_test.c"), subs),
                       "C test program"))
+    files.append(("README.txt", _readme(vehicle, controller, subs["VEHICLE_SHA256"], with_test),
+                  "how to compile and call it"))
+    return _publish(out, files, vec, vehicle)
+
+
+def _readme(vehicle: Vehicle, controller: str, vehicle_sha: str, with_test: bool) -> str:
+    """The exported folder's README.txt."""
     test_files = ("  auvdepth_controller_test.c  test program (see below)\n"
                   "  auvdepth_test_vectors.txt   recorded inputs and expected outputs\n") if with_test else ""
     title = f"auvdepth depth controller ({controller}) -- standalone C99"
-    readme = _README.format(title=title, underline="=" * len(title), version=__version__, casadi=ca.__version__,
-                            vehicle=vehicle.name, vfile=pathlib.Path(vehicle.source).name,
-                            vsha=subs["VEHICLE_SHA256"], test_files=test_files,
-                            test_howto=_TEST_HOWTO.format(tol=C_TOLERANCE) if with_test else "")
-    files.append(("README.txt", readme, "how to compile and call it"))
+    return _README.format(title=title, underline="=" * len(title), version=__version__, casadi=ca.__version__,
+                          vehicle=vehicle.name, vfile=pathlib.Path(vehicle.source).name,
+                          vsha=vehicle_sha, test_files=test_files,
+                          test_howto=_TEST_HOWTO.format(tol=C_TOLERANCE) if with_test else "")
+
+
+def _publish(out, files: list, vec: TestVectors | None, vehicle: Vehicle) -> list[ExportedFile]:
+    """Write ``files`` (and the test vectors ``vec``, when given) into ``out`` as one set, or nothing."""
     staged = []
     with staged_outputs(out) as stage:           # the whole set, or nothing (a .c without its .inc is no use)
         for name, text, what in files:
             atomic_write_text(stage / name, text)
             staged.append((name, (stage / name).stat().st_size, what))
-        if with_test:
+        if vec is not None:
             write_test_vectors(stage / "auvdepth_test_vectors.txt", vec, vehicle)
             staged.append(("auvdepth_test_vectors.txt", (stage / "auvdepth_test_vectors.txt").stat().st_size,
                            f"test vectors ({len(vec.t)} steps: {vec.note})"))
