@@ -6,13 +6,14 @@ inside a function (except an optional dependency marked as such) fails.
 """
 
 import ast
+import importlib.util
 import pathlib
 
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 #: Layer of each top-level part of the package; a module may import its own layer and those below.
-LAYERS = {"errors": 0, "files": 0, "model": 1, "control": 2, "codegen": 3, "scripts": 4, "__main__": 5}
+LAYERS = {"errors": 0, "files": 0, "lazy": 0, "model": 1, "control": 2, "codegen": 3, "scripts": 4, "__main__": 5}
 #: The comment that allows an import inside a function (an optional heavy dependency).
 OPTIONAL_MARK = "optional dependency"
 #: Modules that import an optional extra at their top (imported only on demand), and that extra's module.
@@ -73,12 +74,23 @@ def import_edges() -> list[tuple]:
                 line = lines[node.lineno - 1]
                 targets = _resolve(module, path, node) or ([None] if inside else [])
                 edges += [(module, t, node.lineno, inside, line) for t in targets]
+            elif _is_lazy_call(node):               # lazy_module("..studies.plots", __package__): an import too
+                package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+                target = importlib.util.resolve_name(node.args[0].value, package)
+                edges.append((module, target, node.lineno, False, lines[node.lineno - 1]))
     return edges
+
+
+def _is_lazy_call(node: ast.AST) -> bool:
+    """``lazy_module("<constant>", ...)`` (auvdepth.lazy): the module is loaded on first use."""
+    return (isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "lazy_module"
+            and bool(node.args) and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str))
 
 
 def layer(module: str) -> int:
     parts = module.split(".")
-    return LAYERS[parts[1]] if len(parts) > 1 else 0
+    # the package itself is the public API (issue 26): it fronts every layer, lazily
+    return LAYERS[parts[1]] if len(parts) > 1 else LAYERS["__main__"]
 
 
 EDGES = import_edges()
@@ -91,11 +103,13 @@ def test_the_walk_sees_the_whole_package():
     pairs = {(a, b) for a, b, *_ in EDGES}
     assert ("auvdepth.control.closed_loop", "auvdepth.model.dynamics") in pairs
     assert ("auvdepth.scripts.simulation.simulate", "auvdepth.codegen.library") in pairs
+    assert ("auvdepth.scripts.cli.cmd_sim", "auvdepth.scripts.studies.plots") in pairs      # a lazy_module call
 
 
 def test_no_import_goes_up_a_layer():
     up = [f"{a}:{line} imports {b} ({layer(a)} -> {layer(b)})" for a, b, line, _, _ in EDGES
-          if b is not None and layer(b) > layer(a)]
+          if b is not None and b != "auvdepth" and layer(b) > layer(a)]
+    # (``from ... import __version__`` reads the package, which Python imports before any module of it)
     assert not up, "\n".join(up)
 
 

@@ -7,32 +7,60 @@ one line on stderr and exits with code 2; no tracebacks.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib
 import re
 import signal
 import sys
 
 from ... import __version__
 from ...errors import AuvdepthError
-from . import (
-    cmd_bench,
-    cmd_check_gains,
-    cmd_design_gains,
-    cmd_export,
-    cmd_figures,
-    cmd_modes,
-    cmd_montecarlo,
-    cmd_params,
-    cmd_plot,
-    cmd_regen,
-    cmd_sim,
-    cmd_sweep,
-    cmd_trim,
-    cmd_tune,
+
+
+@dataclasses.dataclass(frozen=True)
+class CommandSpec:
+    """What the top-level parser knows of a subcommand without importing it.
+
+    The module ``auvdepth.scripts.cli.cmd_<name>`` (``-`` read as ``_``) defines the options
+    (``add_parser``) and the run; it is imported only when its command runs, so ``auvdepth --help`` and
+    ``auvdepth --version`` do not load CasADi or matplotlib (issue 26).
+    """
+
+    #: the word on the command line
+    name: str
+    #: the one-line help of ``auvdepth --help`` (tests check it equals the one the module registers)
+    help: str
+
+    @property
+    def module(self) -> str:
+        """Dotted name of the module that defines the subcommand."""
+        return f"{__name__}.cmd_{self.name.replace('-', '_')}"
+
+
+#: Subcommands, in help order.
+COMMANDS = (
+    CommandSpec("sim", "simulate a depth scenario in closed loop (the main job)"),
+    CommandSpec("plot", "re-plot saved runs (CSV from `auvdepth sim`), one or several overlaid"),
+    CommandSpec("params", "print the vehicle's resolved parameters (flat canonical names, SI)"),
+    CommandSpec("trim", "level-flight trim at a speed (propeller, counterweight, pitch, roll, y_G, piston)"),
+    CommandSpec("modes", "modes of the 6-DOF model linearised by AD at level trim (counterweight held)"),
+    CommandSpec("check-gains", "check the stability conditions (eq. 34), rho, mu and the bound sqrt(mu/rho) (eq. 37)"),
+    CommandSpec("design-gains", "choose the gains of backstepping-ndo-rate for a shifter speed "
+                "(optimisation over composite, 20 m dive and a Monte Carlo subset, in generated C)"),
+    CommandSpec("regen", "generate and compile the closed-loop C libraries (only what changed)"),
+    CommandSpec("bench", "time the interpreted and generated closed loop (steps, whole run, batch)"),
+    CommandSpec("figures", "reproduce the paper's Fig. 5-10 (PNG) and write the results table"),
+    CommandSpec("montecarlo", "Monte Carlo robustness study over perturbed plants"),
+    CommandSpec("sweep", "grid and sampled axes x perturbed plants per cell, on this machine or on Dask"),
+    CommandSpec("export", "write the depth controller as standalone C99 for a vehicle's computer"),
+    CommandSpec("tune", "tune the baseline controllers (los-smc, los-pid, pid) on the constant-depth case"),
 )
 
-#: Subcommand modules (``scripts/cli/cmd_<name>.py``), in help order.
-COMMANDS = (cmd_sim, cmd_plot, cmd_params, cmd_trim, cmd_modes, cmd_check_gains, cmd_design_gains, cmd_regen,
-            cmd_bench, cmd_figures, cmd_montecarlo, cmd_sweep, cmd_export, cmd_tune)
+
+def command_module(name: str):
+    """Import and return the module of subcommand ``name`` (the only place a command module is loaded)."""
+    spec = next(c for c in COMMANDS if c.name == name)
+    return importlib.import_module(spec.module)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,8 +77,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Return the top-level parser with every available subcommand registered."""
+def build_parser(commands=None) -> argparse.ArgumentParser:
+    """Return the top-level parser.
+
+    Parameters
+    ----------
+    commands : collection of str, optional
+        The subcommands to register in full (their modules are imported); the others appear with
+        their one-line help only. Default: every subcommand in full (for tests and docs).
+    """
     parser = _Parser(prog="auvdepth", description="Robust depth control of a hybrid AUV (Tran, Pham, Choi 2021): "
                      "symbolic 6-DOF model, NDO + backstepping, generated C.",
                      epilog="Exit codes: 0 success; 2 bad input (one line says what is wrong); 1 a check failed "
@@ -59,8 +94,11 @@ def build_parser() -> argparse.ArgumentParser:
                      "interrupted (Ctrl-C).")
     parser.add_argument("--version", action="version", version=f"auvdepth {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
-    for command in COMMANDS:
-        command.add_parser(sub)
+    for spec in COMMANDS:
+        if commands is None or spec.name in commands:
+            command_module(spec.name).add_parser(sub)
+        else:
+            sub.add_parser(spec.name, help=spec.help)
     for p in sub.choices.values():          # every --help states the exit codes (the checks say theirs)
         if "Exit codes" not in (p.description or "") + (p.epilog or ""):
             p.epilog = "Exit codes: 0 success; 2 bad input (one line says what is wrong); 130 interrupted."
@@ -80,7 +118,8 @@ def main(argv=None) -> int:
     int
         Exit code: 0 success, 1 a check failed (e.g. ``check-gains``), 2 bad input.
     """
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_command_words(argv))
     args = parser.parse_args(argv)
     interrupted = False
     with _signals_end_the_command() as received:
@@ -104,6 +143,13 @@ def main(argv=None) -> int:
         print(f"auvdepth {args.command}: interrupted", file=sys.stderr)
         return 128 + (received[0] if received else signal.SIGINT)
     return code
+
+
+def _command_words(argv) -> tuple:
+    """The subcommand named in ``argv`` (the first word that is not an option), as a 0- or 1-tuple."""
+    # the top-level parser has no option that takes a value, so the first plain word is the command
+    word = next((a for a in argv if not a.startswith("-")), None)
+    return (word,) if any(c.name == word for c in COMMANDS) else ()
 
 
 class _signals_end_the_command:

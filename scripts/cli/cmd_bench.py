@@ -5,6 +5,7 @@ from ...errors import InputError
 from ...model import load_vehicle
 from ..studies.bench import run_bench, targets_met
 from ..studies.simd_floor import run_floor
+from ..studies.startup import measure_startup
 from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
 
 #: Keys of the JSON output every consumer may rely on.
@@ -34,11 +35,16 @@ def add_parser(sub):
     p.add_argument("--floor", action="store_true",
                    help="instead: the SIMD step's floor (flops, TSC cycles per step, fraction of peak, "
                         "what bounds it; docs/simd.md)")
+    p.add_argument("--startup", action="store_true",
+                   help="instead: start-up of the command line as ratios to `import numpy` and `import casadi` "
+                        "(--version, --help, a cached sim constant --no-plot --t-final 10; about 10 s)")
     p.set_defaults(run=run)
 
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
+    if args.startup:
+        return _startup(args)
     v = load_vehicle(args.vehicle)
     if args.floor:
         return _floor(v, args)
@@ -142,4 +148,19 @@ def _floor(v, args):
           f"({r['batch_ns_per_step']:.1f} ns) per run-step")
     print(f"scalar whole run: {r['scalar_run_cycles_per_step']:.1f} cycles ({r['scalar_run_us_per_step']:.3f} us) "
           f"per step")
+    return 0
+
+
+def _startup(args):
+    """``bench --startup``: print (or emit as JSON) :func:`measure_startup`."""
+    stage("bench", "start-up: 5 interleaved rounds of 5 fresh interpreters (about 10 s)")
+    r = measure_startup(repeats=5)
+    if args.json:
+        emit_json({**r, "verdict": "all targets met" if all(t["met"] for t in r["targets"].values()) else "not met"})
+        return 0
+    print(f"start-up, best of {r['repeats']} interleaved rounds (fresh interpreters):")
+    for name, sec in r["seconds"].items():
+        print(f"  {name:8s} {1000 * sec:7.0f} ms")
+    for key, t in r["targets"].items():
+        print(f"  {key:18s} {t['ratio']:5.2f}x (target <= {t['limit']:g}x) {'met' if t['met'] else 'NOT MET'}")
     return 0

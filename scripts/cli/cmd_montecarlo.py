@@ -16,6 +16,7 @@ import sys
 from ...control import reference
 from ...control.gains import CONTROLLERS, uncertainty_scales
 from ...files import atomic_write_text, output_folder, staged_outputs
+from ...lazy import lazy_module
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, run_record, settings_hash
@@ -23,8 +24,10 @@ from ..simulation.settings import SimSettings
 from ..studies.cluster import Progress, open_cluster
 from ..studies.montecarlo import MonteCarloSpec, run_montecarlo
 from ..studies.montecarlo_records import write_runs_csv
-from ..studies.plots import plot_montecarlo
 from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_cluster, add_json, add_vehicle, emit_json, parse_assignments
+
+#: matplotlib loads only when the figure is drawn
+plots = lazy_module("..studies.plots", __package__)
 
 
 def add_parser(sub):
@@ -129,7 +132,7 @@ def run(args):
     with staged_outputs(out) as stage:          # the summary, the runs and the plot together, or none
         write_runs_csv(stage / runs_csv.name, res, record)
         atomic_write_text(stage / f"{stem}.json", json.dumps(s, indent=2, default=float) + "\n")
-        plot_montecarlo(res, stage / f"{stem}.png")
+        plots.plot_montecarlo(res, stage / f"{stem}.png")
     code = 130 if s["interrupted"] else 0 if ok else 1
     if args.json:
         emit_json(s)

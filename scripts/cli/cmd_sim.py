@@ -16,6 +16,7 @@ from ...control import reference
 from ...control.closed_loop import FAIL_CODES
 from ...errors import InputError
 from ...files import output_folder
+from ...lazy import lazy_module
 from ...model import STATE_NAMES, load_vehicle
 from ...model.parameters import Vehicle
 from ..simulation import metrics
@@ -25,11 +26,13 @@ from ..simulation.result import RunInterrupted
 from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
 from ..studies.lyapunov_run import eq34_refusal
-from ..studies.montecarlo_records import read_run as read_montecarlo_run
-from ..studies.montecarlo_records import run_settings as montecarlo_run_settings
-from ..studies.plots import plot_depth_response, plot_open_loop, plot_state_response
 from ..studies.scenarios import MODEL_ERROR
 from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_environment, add_json, add_vehicle, emit_json, settings_from_args
+
+#: matplotlib loads only when a figure is drawn (not with --no-plot or --json runs that skip it)
+plots = lazy_module("..studies.plots", __package__)
+#: needed only by --from-montecarlo (it brings the sweep and chunk machinery)
+montecarlo_records = lazy_module("..studies.montecarlo_records", __package__)
 
 
 def add_parser(sub):
@@ -172,13 +175,13 @@ def run(args):
 
 def _from_montecarlo(args):
     """Vehicle, reference, settings and scenario of one Monte Carlo run (``--from-montecarlo FILE --run K``)."""
-    record, row = read_montecarlo_run(args.from_montecarlo, args.run_index)
+    record, row = montecarlo_records.read_run(args.from_montecarlo, args.run_index)
     path = args.vehicle or record["vehicle"]["path"]
     vehicle = load_vehicle(path)
     if record["vehicle"]["sha256"] and vehicle_record(vehicle)["sha256"] != record["vehicle"]["sha256"]:
         raise InputError(f"--from-montecarlo: the vehicle file {path} has changed since the study "
                          f"(sha256 {record['vehicle']['sha256'][:12]}...); give the study's file with --vehicle")
-    s, ref = montecarlo_run_settings(record, row, vehicle)
+    s, ref = montecarlo_records.run_settings(record, row, vehicle)
     return vehicle, ref, s, f"{record['scenario']} (Monte Carlo run {args.run_index})"
 
 
@@ -193,8 +196,8 @@ def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, veh
         span = (f"stopped at t = {result.fail_time:.2f} s of {s.t_final:g} s ({reason}); metrics over what ran"
                 if result.fail_code else f"{s.t_final:g} s")
         title = f"{result.reference.name}: {s.controller} ({vehicle.name}), {span}\n{subtitle(record)}"
-        png = plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
-        plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
+        png = plots.plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
+        plots.plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
                             travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
     return {"timeseries_csv": str(csv), "figure_png": str(png) if png else None}
 
@@ -215,7 +218,7 @@ def _open_loop(args, vehicle):
     t, X, U = simulate_open_loop(vehicle, demo_input_profile(vehicle, step), t_final, args.dt)
     csv = out / "open_loop.csv"
     write_open_loop_csv(csv, t, X, U)
-    png = None if args.no_plot else plot_open_loop(
+    png = None if args.no_plot else plots.plot_open_loop(
         t, X, U, out / "open_loop.png",
         title=f"open loop: propeller at n0 = {n0:g} rev/s, counterweight stepped to {step:g} m at "
               f"t = {DEMO_STEP_TIME_S:g} s")

@@ -1,0 +1,71 @@
+"""Start-up (issue 26): a command imports only its own modules, matplotlib only when it draws.
+
+The speed targets are ratios measured side by side in one run (no absolute time is asserted):
+``auvdepth --version``/``--help`` within 1.5x ``python -c "import numpy"``, a cached
+``sim constant --no-plot --t-final 10`` within 3x ``python -c "import casadi"``.
+"""
+
+import argparse
+import json
+import subprocess
+import sys
+
+import pytest
+from auvdepth.lazy import lazy_module
+from auvdepth.scripts.cli import COMMANDS, build_parser
+from auvdepth.scripts.studies.startup import STARTUP_TARGETS, measure_startup
+
+
+def _modules_after(code: str) -> set:
+    """The heavy modules loaded after running ``code`` in a fresh interpreter."""
+    probe = code + "\nimport json, sys\nprint(json.dumps(sorted(m for m in ('matplotlib', 'casadi', 'numpy')" \
+                   " if m in sys.modules)))"
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return set(json.loads(r.stdout.splitlines()[-1]))
+
+
+def test_the_cli_and_the_package_import_neither_matplotlib_nor_casadi():
+    assert _modules_after("import auvdepth.scripts.cli") == set()
+    assert _modules_after("import auvdepth") == set()
+
+
+def test_version_and_help_load_no_command_module():
+    code = ("from auvdepth.scripts.cli import main\nimport contextlib, io\n"
+            "for a in (['--version'], ['--help']):\n"
+            "    with contextlib.suppress(SystemExit), contextlib.redirect_stdout(io.StringIO()):\n        main(a)")
+    assert _modules_after(code) == set()
+
+
+def test_sim_without_a_plot_does_not_import_matplotlib_and_with_one_does(tmp_path):
+    run = "from auvdepth.scripts.cli import main\nmain(['sim', 'constant', '--t-final', '1', '--out', {out!r}{extra}])"
+    assert _modules_after(run.format(out=str(tmp_path), extra=", '--no-plot'")) == {"casadi", "numpy"}
+    assert "matplotlib" in _modules_after(run.format(out=str(tmp_path), extra=""))
+    assert (tmp_path / next(p.name for p in tmp_path.glob("constant_*.png"))).stat().st_size > 0
+
+
+def test_each_command_spec_names_the_help_its_module_registers():
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    registered = {c.dest: c.help for c in sub._choices_actions}
+    assert list(registered) == [c.name for c in COMMANDS]
+    assert registered == {c.name: c.help for c in COMMANDS}
+
+
+def test_a_lazy_module_runs_its_code_on_first_use(tmp_path, monkeypatch):
+    (tmp_path / "lazy_probe_mod.py").write_text("import sys\nsys.lazy_probe_ran = True\nVALUE = 3\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delattr(sys, "lazy_probe_ran", raising=False)
+    mod = lazy_module("lazy_probe_mod")
+    try:
+        assert not hasattr(sys, "lazy_probe_ran")
+        assert mod.VALUE == 3 and sys.lazy_probe_ran
+    finally:
+        sys.modules.pop("lazy_probe_mod", None)
+
+
+def test_startup_ratios_meet_the_targets():
+    r = measure_startup(repeats=5)
+    assert set(r["seconds"]) == {"numpy", "casadi", "version", "help", "sim"}
+    for name, base, limit in STARTUP_TARGETS:
+        t = r["targets"][f"{name}_vs_{base}"]
+        assert t["ratio"] == pytest.approx(r["seconds"][name] / r["seconds"][base])
+        assert t["ratio"] <= limit, f"{name}: {t['ratio']:.2f}x {base} (target {limit}x): {r['seconds']}"
