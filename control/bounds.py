@@ -27,6 +27,21 @@ DEFAULT_BOUNDS_FILE = "bounds_default.toml"
 
 
 
+#: Bound -> (unit, meaning), for the file-formats reference; a test checks every name has one.
+BOUND_INFO = {
+    "Delta_v": ("m/s", "Assumption 5: sup |v cos(theta) sin(phi)|"),
+    "Delta_w": ("m/s", "Assumption 5: sup |w cos(theta) cos(phi)|"),
+    "Delta_r": ("rad/s", "Assumption 5: sup |r sin(phi)|"),
+    "Delta_phi": ("-", "Remark 2: sup |cos(phi) - 1| (at most 2); enters condition 2 of eq. 34"),
+    "Delta_zd": ("m/s", "Assumption 2: sup |z_d_dot|"),
+    "Delta_theta_d_dot": ("rad/s", "Assumption 2: sup |theta_d_dot|"),
+    "Delta_d": ("rad/s³", "Assumption 1: sup |d_dot|"),
+    "u_max": ("m/s", "Assumption 4: largest surge speed; enters eq. 34"),
+    "u_min": ("m/s", "Assumption 4: smallest surge speed (at most u_max); enters condition 1 of eq. 34"),
+    "theta_max_deg": ("deg", "Assumption 3: largest |pitch|, in (0, 90)"),
+}
+
+
 def validate_bounds(values, where: str = "bounds") -> dict:
     """Check a bounds mapping and return it as a dict of floats in :data:`BOUND_NAMES` order.
 

@@ -93,6 +93,24 @@ class Reference:
     rows: tuple
     t_end: float | None = None
 
+    @classmethod
+    def from_segments(cls, name: str, segments) -> Reference:
+        """A reference from segments written as in a reference file (see :func:`load_reference`).
+
+        Parameters
+        ----------
+        name : str
+            Name of the reference (it names the outputs of a run).
+        segments : sequence of dict
+            ``{"t_start": 0, "kind": "ramp", "depth": 0, "rate": 0.2}`` ...: the ``[[segment]]`` tables.
+
+        Returns
+        -------
+        Reference
+            Checked as a file is (gaps, overlaps, z_d above the surface: :class:`InputError`).
+        """
+        return reference_from_document({"segment": [dict(x) for x in segments]}, name, name)
+
     def table(self) -> np.ndarray:
         """Flattened table for the generated code (unused rows never reached)."""
         tab = np.zeros((MAX_SEGMENTS, ROW))
@@ -140,6 +158,20 @@ def uncertain() -> Reference:
 #: vehicle can follow; they keep z_d and its extrema finite and computable (issue 14).
 VALUE_LIMITS = {"depth": 2e4, "mean": 2e4, "amplitude": 2e4, "rate": 100.0, "omega": 1e3, "phase": 1e6}
 _KINDS = {"constant": ("depth",), "ramp": ("depth", "rate"), "cosine": ("mean", "amplitude", "omega", "phase")}
+#: Segment key -> (type, unit, meaning), for the file-formats reference (a test checks every key has one).
+SEGMENT_INFO = {
+    "t_start": ("number", "s", "start of the segment (0 for the first; the previous segment's t_end after)"),
+    "t_end": ("number", "s", "end of the segment; optional on the last one (then open-ended)"),
+    "kind": ("string", "-", "constant | ramp | cosine"),
+    "depth": ("number", "m", "constant: the depth; ramp: the depth at t_start (positive down, z_d >= 0)"),
+    "rate": ("number", "m/s", "ramp: dz_d/dt (positive: diving)"),
+    "mean": ("number", "m", "cosine: z_d = mean + amplitude cos(omega t + phase), t absolute"),
+    "amplitude": ("number", "m", "cosine: amplitude"),
+    "omega": ("number", "rad/s", "cosine: angular frequency"),
+    "phase": ("number", "rad", "cosine: phase at t = 0"),
+}
+#: Default final time of a reference file whose last segment is open-ended: its start + this, s.
+OPEN_END_S = 100.0
 
 
 def load_reference(path: str | pathlib.Path) -> Reference:
@@ -167,7 +199,15 @@ def load_reference(path: str | pathlib.Path) -> Reference:
         surface (z_d < 0).
     """
     path = pathlib.Path(path)
-    data = read_toml(path, "reference file")
+    return reference_from_document(read_toml(path, "reference file"), str(path), path.stem)
+
+
+def reference_from_document(data: dict, where: str, name: str) -> Reference:
+    """The :class:`Reference` of a parsed reference document (``{"segment": [...]}``), checked.
+
+    ``where`` names the source in the messages, ``name`` is the reference's name.
+    """
+    path = where
     segs = data.get("segment")
     if not isinstance(segs, list) or not segs or not all(isinstance(x, dict) for x in segs):
         raise InputError(f"{path}: no [[segment]] tables; each segment needs t_start, kind and its values")
@@ -219,8 +259,8 @@ def load_reference(path: str | pathlib.Path) -> Reference:
             rows.append((t0, vals["depth"] - vals["rate"] * t0, vals["rate"], 0.0, 0.0, 0.0))
         else:
             rows.append((t0, vals["mean"], 0.0, vals["amplitude"], vals["omega"], vals["phase"]))
-    ref = Reference(path.stem, tuple(rows), vals.get("t_end"))
-    check_below_surface(ref, t_final=ref.t_end or max(r[0] for r in rows) + 600.0, where=str(path))
+    ref = Reference(name, tuple(rows), vals.get("t_end"))
+    check_below_surface(ref, t_final=ref.t_end or max(r[0] for r in rows) + 600.0, where=path)
     return ref
 
 
@@ -307,7 +347,7 @@ def resolve(scenario: str) -> tuple[Reference, float]:
         raise InputError(f"unknown scenario '{scenario}': use one of {', '.join(PRESETS)} "
                          f"or the path of a reference TOML file")
     ref = load_reference(path)
-    return ref, float(ref.t_end if ref.t_end is not None else ref.rows[-1][0] + 100.0)
+    return ref, float(ref.t_end if ref.t_end is not None else ref.rows[-1][0] + OPEN_END_S)
 
 
 #: A jump of z_d at a segment boundary larger than this is reported (``sim`` warns), m.

@@ -1,9 +1,10 @@
-"""The README's generated tables: check-gains, Monte Carlo, the claims and the robustness study, from the commands.
+"""The generated tables of the README and the docs pages: check-gains, Monte Carlo, the claims, the robustness study.
 
-Each table sits in README.md between ``<!-- generated: NAME -->`` and ``<!-- end: NAME -->`` and is the
-rendering of a command's ``--json`` output (or of ``docs/figures/results.json``, which a test keeps equal
-to a fresh ``auvdepth figures`` run).  ``python -m auvdepth.scripts.readme_numbers --write`` rewrites
-the blocks; ``tests/scripts/test_results_regression.py`` checks that the README holds exactly these renderings.
+Each table sits in one page (README.md, docs/*.md or docs/guide/*.md) between ``<!-- generated: NAME -->`` and
+``<!-- end: NAME -->`` and is the rendering of a command's ``--json`` output (or of ``docs/figures/results.json``,
+which a test keeps equal to a fresh ``auvdepth figures`` run).  ``python -m auvdepth.scripts.readme_numbers
+--write`` rewrites the blocks where they are; ``tests/scripts/test_results_regression.py`` checks that the pages
+hold exactly these renderings.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ from .studies.claims import CLAIM_TITLES
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
+#: The pages that may hold generated blocks (each block in exactly one of them).
+DOC_PAGES = (README, *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "docs" / "guide").glob("*.md")))
 RESULTS_JSON = ROOT / "docs" / "figures" / "results.json"
 #: The robustness study written by ``auvdepth figures`` (a test recomputes one controller's rows).
 ROBUSTNESS_JSON = ROOT / "docs" / "figures" / "robustness.json"
@@ -206,13 +209,34 @@ def readme_blocks(text: str) -> dict:
                                                         text, re.S)}
 
 
+def page_blocks() -> dict:
+    """Every generated block of the pages, by name: ``(page path, body)``; a name in two places is an error."""
+    found = {}
+    for page in DOC_PAGES:
+        for name, body in readme_blocks(page.read_text()).items():
+            if name in found:
+                raise SystemExit(f"generated block '{name}' is in {found[name][0]} and {page}; keep one")
+            found[name] = (page, body)
+    return found
+
+
+def write_blocks(blocks: dict) -> None:
+    """Replace each block of ``blocks`` in the page that holds it (atomically: temp file + os.replace)."""
+    where = page_blocks()
+    missing = set(blocks) - set(where)
+    if missing:
+        raise SystemExit(f"no page holds the generated block(s) {sorted(missing)}; add a pair of markers")
+    for page in {where[name][0] for name in blocks}:
+        write_readme({n: b for n, b in blocks.items() if where[n][0] == page}, page)
+
+
 def write_readme(blocks: dict, path=README) -> None:
-    """Replace the README's blocks with ``blocks`` (atomically: temp file + os.replace)."""
+    """Replace the blocks of page ``path`` with ``blocks`` (atomically: temp file + os.replace)."""
     text = pathlib.Path(path).read_text()
     for name, body in blocks.items():
         text, n = block_pattern(name).subn(lambda m, b=body: m.group(1) + b + m.group(3), text)
         if n != 1:
-            raise SystemExit(f"README.md has {n} blocks named '{name}'; add one pair of markers")
+            raise SystemExit(f"{path} has {n} blocks named '{name}'; add one pair of markers")
     fd, tmp = tempfile.mkstemp(dir=pathlib.Path(path).parent, prefix=".readme.")
     with os.fdopen(fd, "w") as f:
         f.write(text)
@@ -222,12 +246,12 @@ def write_readme(blocks: dict, path=README) -> None:
 def main(argv=None) -> int:
     """``python -m auvdepth.scripts.readme_numbers [--write]``: print (or write) the generated blocks."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--write", action="store_true", help="rewrite the blocks in README.md")
+    p.add_argument("--write", action="store_true", help="rewrite the blocks in the pages that hold them")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as out:
         blocks = render_blocks(out)
     if args.write:
-        write_readme(blocks)
+        write_blocks(blocks)
     else:
         for name, body in blocks.items():
             print(f"<!-- generated: {name} -->\n{body}\n<!-- end: {name} -->\n")

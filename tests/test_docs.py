@@ -1,10 +1,19 @@
-"""The README's quick start is what CI runs, and its links resolve inside the repository (issue 13)."""
+"""The README is the front door (issues 13, 26): its quick start is what CI runs, it stays short, it has a
+task index and a row per command, and every relative link of the README and the docs pages resolves."""
 
 import pathlib
 import re
 
+from auvdepth.scripts.cli import COMMANDS
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+#: Every page of the docs written by hand or generated (docs/figures/*.md are written by `auvdepth figures`).
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "docs" / "guide").glob("*.md"))]
+#: The tasks of the README's index, each with its guide page.
+TASKS = {"Reproduce the paper": "reproduce-the-paper", "Use my vehicle": "my-vehicle", "Use my reference": "my-reference",
+         "Use my shifter": "my-shifter", "Use my sensors": "my-sensors", "Robustness": "robustness",
+         "Put it on hardware": "hardware", "Check stability": "stability"}
 
 
 def quick_start_lines():
@@ -21,11 +30,43 @@ def test_quick_start_lines_use_a_venv_and_ci_runs_the_second_verbatim():
     assert ci[-1] == lines[1]
 
 
-def test_links_stay_inside_the_repository():
+def test_the_readme_is_short_and_indexes_every_task():
+    assert len(README.splitlines()) <= 300
+    index = README.split("## What do you want to do?", 1)[1].split("\n## ", 1)[0]
+    for task, page in TASKS.items():
+        entry = next(e for e in index.split("\n- ") if e.startswith(f"**{task}"))
+        assert "`auvdepth " in entry, task                             # a command ...
+        assert f"](docs/guide/{page}.md)" in entry, task                # ... and its guide page
+
+
+def test_the_commands_table_has_one_row_per_command():
+    section = README.split("## Commands", 1)[1].split("\n## ", 1)[0]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| `auvdepth ")]
+    assert [r.split("`")[1].split()[1] for r in rows] == [c.name for c in COMMANDS] + ["--version"]
+    assert all(len(r) < 200 for r in rows)                             # the options live in --help and the guide
+
+
+def test_links_stay_inside_the_repository_and_resolve():
     assert "shared/reference" not in README
     vehicle = (ROOT / "model" / "vehicles" / "auv2000.toml").read_text()
     assert "shared/reference" not in vehicle and "docs/reference/remus100-prestero.md" in vehicle
-    for target in re.findall(r"\]\(((?:docs|model|control|codegen|scripts)/[^)#]+)\)", README):
-        assert (ROOT / target).exists(), target
+    checked = 0
+    for page in PAGES:
+        text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+            if "://" in target:
+                continue
+            assert (page.parent / target).resolve().exists(), f"{page.relative_to(ROOT)}: {target}"
+            checked += 1
+    assert checked > 50
     table = (ROOT / "docs" / "reference" / "remus100-prestero.md").read_text()
     assert "Prestero (2001)" in table and "| M_q\\|q\\| | -188 |" in table
+
+
+def test_anchors_of_links_between_pages_exist():
+    def anchors(path):
+        heads = re.findall(r"(?m)^#+ (.*)$", path.read_text())
+        return {re.sub(r"[^\w\- ]", "", h.lower()).strip().replace(" ", "-") for h in heads}
+    for page in PAGES:
+        for target, anchor in re.findall(r"\]\(([^)#\s]*\.md)#([^)]+)\)", page.read_text()):
+            assert anchor in anchors((page.parent / target).resolve()), f"{page.name}: {target}#{anchor}"

@@ -4,6 +4,7 @@ from ...control.gains import CONTROLLERS
 from ...errors import InputError
 from ...model import load_vehicle
 from ..studies.bench import run_bench, targets_met
+from ..studies.output_cost import measure_write_cost
 from ..studies.simd_floor import run_floor
 from ..studies.startup import measure_startup
 from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
@@ -38,6 +39,9 @@ def add_parser(sub):
     p.add_argument("--startup", action="store_true",
                    help="instead: start-up of the command line as ratios to `import numpy` and `import casadi` "
                         "(--version, --help, a cached sim constant --no-plot --t-final 10; about 10 s)")
+    p.add_argument("--outputs", action="store_true",
+                   help="instead: the cost of writing a 10,000 s sim by default, with --decimate 100 and with "
+                        "--full-output (about a minute; the last writes a 420 MB CSV in a temporary folder)")
     p.set_defaults(run=run)
 
 
@@ -45,6 +49,8 @@ def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     if args.startup:
         return _startup(args)
+    if args.outputs:
+        return _outputs(args)
     v = load_vehicle(args.vehicle)
     if args.floor:
         return _floor(v, args)
@@ -163,4 +169,18 @@ def _startup(args):
         print(f"  {name:8s} {1000 * sec:7.0f} ms")
     for key, t in r["targets"].items():
         print(f"  {key:18s} {t['ratio']:5.2f}x (target <= {t['limit']:g}x) {'met' if t['met'] else 'NOT MET'}")
+    return 0
+
+
+def _outputs(args):
+    """``bench --outputs``: print (or emit as JSON) :func:`measure_write_cost`."""
+    stage("bench", "output cost: three 10,000 s sims, the last writing every row (about a minute)")
+    r = measure_write_cost()
+    if args.json:
+        emit_json({**r, "verdict": "all targets met" if r["met"] else "not met"})
+        return 0
+    print("sim constant --t-final 10000 --no-plot (10^6 steps), fresh interpreters:")
+    for name, sec in r["seconds"].items():
+        print(f"  {name:14s} {sec:7.2f} s  CSV {r['csv_bytes'][name] / 1e6:8.2f} MB")
+    print(f"  default / decimate_100: {r['ratio']:.2f}x (target <= {r['limit']:g}x) {'met' if r['met'] else 'NOT MET'}")
     return 0

@@ -22,12 +22,12 @@ from ...model.parameters import Vehicle
 from ..simulation import metrics
 from ..simulation.open_loop import DEMO_STEP_TIME_S, demo_input_profile, simulate_open_loop, write_open_loop_csv
 from ..simulation.provenance import csv_head, run_record, settings_hash, subtitle, vehicle_record
-from ..simulation.result import RunInterrupted
+from ..simulation.result import DEFAULT_CSV_BYTES, RunInterrupted, csv_every
 from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
 from ..studies.lyapunov_run import eq34_refusal
 from ..studies.scenarios import MODEL_ERROR
-from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_environment, add_json, add_vehicle, emit_json, settings_from_args
+from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_environment, add_json, add_vehicle, emit_json, settings_from_args, warn_if_folder_large
 
 #: matplotlib loads only when a figure is drawn (not with --no-plot or --json runs that skip it)
 plots = lazy_module("..studies.plots", __package__)
@@ -68,7 +68,11 @@ def add_parser(sub):
     p.add_argument("--dt", type=float, default=d.dt, help=f"control period and RK4 step, s (default {d.dt:g})")
     p.add_argument("--substeps", type=int, default=d.substeps, help="RK4 sub-steps per control period")
     p.add_argument("--decimate", type=int, default=d.decimate, metavar="K",
-                   help="keep every K-th sample of the time series")
+                   help="simulate storing every K-th step (the metrics still see every step)")
+    p.add_argument("--full-output", action="store_true",
+                   help="write every stored row to the CSV (default: a CSV that would pass "
+                        f"{DEFAULT_CSV_BYTES / 1e6:g} MB keeps every k-th row, the smallest k that fits; the metrics "
+                        "are computed over every step either way)")
     p.add_argument("--x0", default=None, metavar="V1,...,V12",
                    help=f"initial state ({','.join(STATE_NAMES)}), default all zero")
     p.add_argument("--x-m0", type=float, default=d.x_m0,
@@ -164,7 +168,9 @@ def run(args):
         print(f"{ref.name} with {s.controller} on {vehicle.name}: {span} at dt = {s.dt:g} s")
         for k, v in m.items():
             print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
+        every = files["timeseries_every"]
         print(f"  time series: {files['timeseries_csv']}"
+              + (f" (1 row in {every}; --full-output for all)" if every > 1 else "")
               + (f"\n  figure:      {files['figure_png']}" if files["figure_png"] else ""))
     _warn_metrics(m)
     if msg:
@@ -188,7 +194,8 @@ def _from_montecarlo(args):
 def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, vehicle: Vehicle) -> dict:
     """Write the CSV (provenance in its head) and the two PNGs; return their paths for the JSON."""
     csv = out / f"{stem}.csv"
-    result.write_csv(csv, head=csv_head(record))
+    every = csv_every(result, args.full_output)
+    result.write_csv(csv, head=csv_head(record), every=every)
     png = None
     if not args.no_plot:
         s = result.settings
@@ -199,7 +206,8 @@ def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, veh
         png = plots.plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
         plots.plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
                             travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
-    return {"timeseries_csv": str(csv), "figure_png": str(png) if png else None}
+    warn_if_folder_large("sim", out)
+    return {"timeseries_csv": str(csv), "timeseries_every": every, "figure_png": str(png) if png else None}
 
 
 def _warn_metrics(m: dict) -> None:

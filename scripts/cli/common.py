@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 
 from ...control.gains import uncertainty_scales
@@ -35,6 +36,30 @@ def stage(command: str, message: str) -> None:
         if k not in ("1", n):
             return
     print(line, file=sys.stderr, flush=True)
+
+
+#: Size of an output folder past which ``sim`` warns (issue 26): results pile up unseen.
+LARGE_FOLDER_BYTES = 1 << 30
+
+
+def folder_bytes(folder) -> int:
+    """Total size of the files under ``folder`` (symbolic links not followed), bytes."""
+    total = 0
+    for root, _dirs, files in os.walk(folder):
+        for name in files:
+            try:
+                total += os.lstat(os.path.join(root, name)).st_size
+            except OSError:                    # removed meanwhile (another process publishing)
+                continue
+    return total
+
+
+def warn_if_folder_large(command: str, folder, limit: int = LARGE_FOLDER_BYTES) -> None:
+    """One warning line on stderr if ``folder`` holds more than ``limit`` bytes."""
+    size = folder_bytes(folder)
+    if size > limit:
+        print(f"auvdepth {command}: warning: {folder} holds {size / 2**30:.1f} GiB of outputs; delete the runs you "
+              f"no longer need or choose another folder with --out", file=sys.stderr)
 
 
 def add_vehicle(p):

@@ -20,6 +20,25 @@ def csv_columns(output_names=OUTPUT_NAMES) -> tuple:
             + tuple(f"{n} [{OUTPUT_UNITS.get(n) or ENV_OUTPUT_UNITS[n]}]" for n in output_names))
 
 
+#: Bytes of numbers a sim CSV holds at most by default (issue 26: a 300 s run's file <= 2 MB, the head aside):
+#: a longer run's file keeps every k-th row, the smallest k that fits; ``--full-output`` keeps them all.
+DEFAULT_CSV_BYTES = 1_800_000
+#: Widest number ``%.10g`` writes, with its comma: "-1.234567891e-05,".
+CSV_VALUE_BYTES = 17
+
+
+def output_every(n_rows: int, n_columns: int, full_output: bool = False, max_bytes: int = DEFAULT_CSV_BYTES) -> int:
+    """The row stride of a CSV of ``n_rows`` x ``n_columns``: 1 if it fits in ``max_bytes`` (or full output)."""
+    max_rows = max(1, max_bytes // (CSV_VALUE_BYTES * n_columns))
+    return 1 if full_output or n_rows <= max_rows else -(-n_rows // max_rows)
+
+
+def output_rows(n_rows: int, every: int) -> np.ndarray:
+    """Indices of the rows written with stride ``every``: 0, every, 2 every, ... and always the last."""
+    rows = np.arange(0, n_rows, every)
+    return rows if not n_rows or rows[-1] == n_rows - 1 else np.append(rows, n_rows - 1)
+
+
 @dataclasses.dataclass
 class SimResult:
     """Time series of one run.
@@ -65,7 +84,7 @@ class SimResult:
             return self.x[:, STATE_NAMES.index(name)]
         return self.y[:, self.output_names.index(name)]
 
-    def write_csv(self, path, head: str = "") -> None:
+    def write_csv(self, path, head: str = "", every: int = 1) -> None:
         """Write the time series as CSV; the header names each column and its unit.
 
         Parameters
@@ -74,9 +93,16 @@ class SimResult:
         head : str
             Comment lines (each starting with ``#``) written before the column
             line, e.g. the run's provenance (:func:`.provenance.csv_head`).
+        every : int
+            Write every ``every``-th stored row and the last one (the end, or the failing state); a
+            comment line says so. The metrics are not affected: they are computed from the run itself.
         """
-        data = np.column_stack([self.t, self.x, self.y])
+        rows = output_rows(len(self.t), every)
+        data = np.column_stack([self.t[rows], self.x[rows], self.y[rows]])
         header = ",".join(csv_columns(self.output_names))
+        if every > 1:
+            head = (f"# rows: 1 in {every} of the run's {len(self.t)}, and the last; the metrics were computed "
+                    f"over every step; `auvdepth sim --full-output` writes every row" + (f"\n{head}" if head else ""))
         if self.interrupted:                 # the rows so far: say so on the first line
             end = self.t[-1] if len(self.t) else 0.0
             head = (f"# interrupted at t = {end:.6g} s of {self.settings.t_final:g} s: the rows computed so far"
@@ -103,3 +129,8 @@ class RunInterrupted(KeyboardInterrupt):
         super().__init__("interrupted")
         self.result, self.signum = result, signum
 
+
+
+def csv_every(result: SimResult, full_output: bool = False) -> int:
+    """The row stride of ``result``'s CSV by default (see :func:`output_every`)."""
+    return output_every(len(result.t), 1 + result.x.shape[1] + result.y.shape[1], full_output)

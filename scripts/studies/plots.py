@@ -441,3 +441,29 @@ def _envelope_panel(ax, result, scale, unit, lim_m):
     failed = (f"\n{s['failed']} failed run(s) count up to their failure only" if s["failed"] else "")
     ax.set_title(f"error envelope: {s['completed']}/{s['runs']} runs completed{note}{failed}", fontsize=9)
     ax.grid(alpha=0.3)
+
+
+def plot_run(result, path, label: str | None = None, title: str = "") -> pathlib.Path:
+    """Draw one run: the depth figure at ``path`` and the state figure beside it (``<stem>_states.png``).
+
+    Parameters
+    ----------
+    result : SimResult
+        A run of :func:`auvdepth.simulate`.
+    path : str or pathlib.Path
+        The depth figure's file (PNG).
+    label : str, optional
+        Legend entry (default: the controller).
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        The depth figure's path.
+    """
+    path = pathlib.Path(path)
+    labels = [label or result.settings.controller]
+    plot_depth_response([result], labels, path, title=title)
+    plot_state_response([result], labels, path.with_name(f"{path.stem}_states.png"), title=title)
+    return path

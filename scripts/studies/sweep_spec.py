@@ -49,6 +49,27 @@ MAX_SWEEP_RUNS = 10_000_000
 METRICS = ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg", "max_abs_roll_deg")
 _TOP = ("name", "scenario", "t_final", "dt", "seed", "plants_per_cell", "chunk_runs", "transient_s",
         "base", "grid", "sample", "plants", "plot")
+#: Top-level keys that have a default, and the default (``t_final``: the scenario's; ``name``: the file's stem).
+TOP_DEFAULTS = {"scenario": "composite", "dt": 0.01, "seed": 1, "plants_per_cell": 100, "chunk_runs": 64,
+                "transient_s": 60.0}
+#: Smallest value of the top-level numbers the loader checks itself (dt and t_final: the run's settings check them).
+TOP_MINIMA = {"seed": 0, "plants_per_cell": 1, "chunk_runs": 1, "transient_s": 0}
+#: Top-level key -> (type, unit, meaning), for the file-formats reference (a test checks each of ``_TOP`` has one).
+TOP_INFO = {
+    "name": ("string", "-", "name of the sweep (output folder out/sweep_<name>); default: the file's stem"),
+    "scenario": ("string", "-", "preset (constant, composite, uncertain) or a reference file"),
+    "t_final": ("number", "s", "final time of every run; default: the scenario's"),
+    "dt": ("number", "s", "control period and RK4 step"),
+    "seed": ("integer", "-", "seed of the plants' draws (plant j is the same in every cell)"),
+    "plants_per_cell": ("integer", "-", "perturbed plants run in each cell"),
+    "chunk_runs": ("integer", "-", "runs per task (a chunk never spans two cells)"),
+    "transient_s": ("number", "s", "the metrics skip t < transient_s"),
+    "base": ("table", "-", "settings of every run before the axes: any axis name with one value"),
+    "grid": ("table", "-", "grid axes: NAME = [values] | {start, stop, num, log} | \"all\" (controller)"),
+    "sample": ("table", "-", "sampled axes: NAME = {low, high}, drawn uniformly per plant"),
+    "plants": ("table", "-", "spreads of the perturbed plants (the montecarlo options, below)"),
+    "plot": ("table", "-", "heatmaps: pairs = [[AXIS, AXIS], ...], metric = one of the run metrics"),
+}
 _PLANT_KEYS = tuple(f.name for f in dataclasses.fields(MonteCarloSpec) if f.name not in ("n", "seed"))
 _PLOT_KEYS = ("pairs", "metric")
 
@@ -284,7 +305,7 @@ def load_sweep(path) -> SweepSpec:
     path = pathlib.Path(path)
     doc = read_toml(path, "sweep file")
     _unknown("the sweep file", doc, _TOP, path)
-    scenario = doc.get("scenario", "composite")
+    scenario = doc.get("scenario", TOP_DEFAULTS["scenario"])
     if not isinstance(scenario, str):
         raise InputError(f"{path}: scenario must be a preset name or a reference file path, got {scenario!r}")
     if scenario not in reference.PRESETS and not pathlib.Path(scenario).is_absolute():
@@ -298,12 +319,12 @@ def load_sweep(path) -> SweepSpec:
     if not isinstance(f["name"], str) or not f["name"].replace("-", "_").isidentifier():
         raise InputError(f"{path}: name must be letters, digits, '_' or '-', got {f['name']!r}")
     f["t_final"] = _number(doc.get("t_final", t_default), "t_final", path)
-    f["dt"] = _number(doc.get("dt", 0.01), "dt", path)
-    f["seed"] = _number(doc.get("seed", 1), "seed", path, integer=True)
-    f["plants_per_cell"] = _number(doc.get("plants_per_cell", 100), "plants_per_cell", path, integer=True)
-    f["chunk_runs"] = _number(doc.get("chunk_runs", 64), "chunk_runs", path, integer=True)
-    f["transient_s"] = _number(doc.get("transient_s", 60.0), "transient_s", path)
-    for k, low in (("seed", 0), ("plants_per_cell", 1), ("chunk_runs", 1), ("transient_s", 0)):
+    f["dt"] = _number(doc.get("dt", TOP_DEFAULTS["dt"]), "dt", path)
+    f["seed"] = _number(doc.get("seed", TOP_DEFAULTS["seed"]), "seed", path, integer=True)
+    f["plants_per_cell"] = _number(doc.get("plants_per_cell", TOP_DEFAULTS["plants_per_cell"]), "plants_per_cell", path, integer=True)
+    f["chunk_runs"] = _number(doc.get("chunk_runs", TOP_DEFAULTS["chunk_runs"]), "chunk_runs", path, integer=True)
+    f["transient_s"] = _number(doc.get("transient_s", TOP_DEFAULTS["transient_s"]), "transient_s", path)
+    for k, low in TOP_MINIMA.items():
         if f[k] < low:
             raise InputError(f"{path}: {k} must be at least {low}, got {f[k]}")
     for key in ("base", "grid", "sample", "plants", "plot"):

@@ -4,7 +4,7 @@
   ``docs/figures/results.json``, and backstepping beats every baseline on it;
 - the committed ``docs/figures/results.json`` equals a fresh ``auvdepth figures`` run (floats to
   FLOAT_RTOL, so that another platform's libm cannot fail it; everything else exactly);
-- the README's generated tables (check-gains, Monte Carlo, claims) are exactly the renderings of their
+- the generated tables of the README and docs pages (check-gains, Monte Carlo, claims) are exactly the renderings of their
   commands' output (``python -m auvdepth.scripts.readme_numbers --write`` rewrites them).
 
 The fresh figures run takes about 10 s and the Monte Carlo run of the README (1000 runs) about 10-25 s on
@@ -98,9 +98,9 @@ def test_same_catches_a_changed_number(committed):
 
 @pytest.mark.slow_results
 def test_readme_generated_tables_are_the_commands_output(tmp_path):
-    text = readme_numbers.README.read_text()
-    in_readme = readme_numbers.readme_blocks(text)
+    in_pages = readme_numbers.page_blocks()
     rendered = readme_numbers.render_blocks(tmp_path)
-    assert set(rendered) <= set(in_readme), "README lacks a generated block"
+    assert set(rendered) <= set(in_pages), "no page holds a generated block"
     for name, body in rendered.items():
-        assert in_readme[name] == body, f"README block '{name}' is stale: run python -m auvdepth.scripts.readme_numbers --write"
+        page, text = in_pages[name]
+        assert text == body, f"{page}: block '{name}' is stale: run python -m auvdepth.scripts.readme_numbers --write"

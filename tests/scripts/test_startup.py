@@ -13,6 +13,7 @@ import sys
 import pytest
 from auvdepth.lazy import lazy_module
 from auvdepth.scripts.cli import COMMANDS, build_parser
+from auvdepth.scripts.studies.output_cost import WRITE_RATIO_TARGET, measure_write_cost
 from auvdepth.scripts.studies.startup import STARTUP_TARGETS, measure_startup
 
 
@@ -69,3 +70,11 @@ def test_startup_ratios_meet_the_targets():
         t = r["targets"][f"{name}_vs_{base}"]
         assert t["ratio"] == pytest.approx(r["seconds"][name] / r["seconds"][base])
         assert t["ratio"] <= limit, f"{name}: {t['ratio']:.2f}x {base} (target {limit}x): {r['seconds']}"
+
+
+@pytest.mark.slow
+def test_writing_a_long_run_costs_little_more_than_decimating_it():
+    r = measure_write_cost(full_output=False)
+    assert r["csv_bytes"]["default"] <= 2_000_000 < 100 * r["csv_bytes"]["decimate_100"]
+    assert r["ratio"] == pytest.approx(r["seconds"]["default"] / r["seconds"]["decimate_100"])
+    assert r["ratio"] <= WRITE_RATIO_TARGET, r

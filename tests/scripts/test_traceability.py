@@ -145,8 +145,8 @@ def test_reference_jump_warned_in_one_line_and_listed(auvdepth, tmp_path):
     assert [(k["t"], k["z_d_dot_after_m_s"]) for k in d["kinks"]] == [(10.0, 0.1)]
 
 
-def test_readme_example_reference_is_continuous(tmp_path):
-    text = (pathlib.Path(__file__).resolve().parents[2] / "README.md").read_text()
+def test_guide_example_reference_is_continuous(tmp_path):
+    text = (pathlib.Path(__file__).resolve().parents[2] / "docs" / "guide" / "my-reference.md").read_text()
     block = text.split("```toml\n", 1)[1].split("```", 1)[0]
     f = tmp_path / "example.toml"
     f.write_text(block)
