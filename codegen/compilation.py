@@ -550,9 +550,10 @@ def build(spec: BuildSpec, root=None, force: bool = False, label: str | None = N
     if problem not in (None, "not built before"):
         reason += ": rebuilt"
     cc_path, cc_version = _compiler()
-    if label:                       # a compile takes seconds: say why the command pauses
-        print(f"auvdepth: compiling {label} ({'first use' if problem == 'not built before' else reason})...",
-              file=sys.stderr, flush=True)
+    # every compile takes seconds: say why the command pauses (issue 26: the lane library too)
+    print(f"auvdepth: compiling {label or spec.name} "
+          f"({'not built before with these settings' if problem == 'not built before' else reason})...",
+          file=sys.stderr, flush=True)
     try:
         return _build_in(spec, root, final, key, tag, force, reason, result, cc_path, cc_version)
     except OSError as err:                         # a full disk, a file size limit, a vanished folder

@@ -193,3 +193,13 @@ def test_installed_copy_builds_in_the_user_cache(tmp_path, monkeypatch):
     assert B.build_root() == B._REPO_BUILD_DIR
     monkeypatch.setattr(B, "_SOURCE_CHECKOUT", False)
     assert B.build_root() == tmp_path / "xdg" / "auvdepth"
+
+
+def test_every_compile_prints_a_notice_and_a_cache_hit_none(tmp_path, capsys):
+    """Issue 26: a compile without a label (e.g. the SIMD lane library) still says why the command pauses."""
+    spec = toy.toy_spec(extra_key="notice")
+    B.build(spec, root=tmp_path)
+    err = capsys.readouterr().err
+    assert err == f"auvdepth: compiling {spec.name} (not built before with these settings)...\n"
+    B.build(spec, root=tmp_path)
+    assert capsys.readouterr().err == ""

@@ -332,19 +332,31 @@ def test_missing_compiler_is_one_build_error(fresh_root, vehicle, monkeypatch, c
 def test_regen_command_reports_what_it_built_and_why(fresh_root, tmp_path_factory, capsys):
     assert cli.main(["regen", "--controller", "pid", "los-pid", "--json"]) == 0
     first = json.loads(capsys.readouterr().out)["libraries"]
+    vehicle_file = default_vehicle_path()
     assert [(e["controller"], e["function"], e["rebuilt"], e["reason"]) for e in first] == [
-        ("pid", "cl_pid", True, "not built before"), ("los-pid", "cl_los_pid", True, "not built before")]
+        ("pid", "cl_pid", True, f"not built before (no earlier build of cl_pid for {vehicle_file})"),
+        ("los-pid", "cl_los_pid", True, f"not built before (no earlier build of cl_los_pid for {vehicle_file})")]
     assert all(e["folder"].startswith(str(fresh_root)) for e in first)
 
     assert cli.main(["regen", "--controller", "pid"]) == 0
     out = capsys.readouterr().out
     assert "cache hit" in out and first[0]["folder"] in out
 
-    edited = tmp_path_factory.mktemp("veh") / "heavy.toml"
-    edited.write_text(default_vehicle_path().read_text().replace("I_yy = 3.45 ", "I_yy = 3.6 ", 1))
+    folder = tmp_path_factory.mktemp("veh")
+    edited, other = folder / "mine.toml", folder / "other.toml"
+    text = default_vehicle_path().read_text()
+    edited.write_text(text.replace("I_yy = 3.45 ", "I_yy = 3.5 ", 1))
     assert cli.main(["regen", "--vehicle", str(edited), "--controller", "pid", "--json"]) == 0
     (entry,) = json.loads(capsys.readouterr().out)["libraries"]
-    assert entry["rebuilt"] and "I_yy 3.45 -> 3.6" in entry["reason"]
+    assert entry["rebuilt"] and f"no earlier build of cl_pid for {edited}" in entry["reason"]
+    # another vehicle built in between is not what the next rebuild of mine.toml replaces (issue 26)
+    other.write_text(text.replace("I_xx = 0.177 ", "I_xx = 0.2 ", 1))
+    assert cli.main(["regen", "--vehicle", str(other), "--controller", "pid"]) == 0
+    capsys.readouterr()
+    edited.write_text(text.replace("I_yy = 3.45 ", "I_yy = 3.6 ", 1))
+    assert cli.main(["regen", "--vehicle", str(edited), "--controller", "pid", "--json"]) == 0
+    (entry,) = json.loads(capsys.readouterr().out)["libraries"]
+    assert entry["rebuilt"] and entry["reason"].endswith("(changed since the build it replaces: I_yy 3.5 -> 3.6)")
     assert entry["folder"] != first[0]["folder"]
 
     assert cli.main(["regen", "--controller", "pid", "--substeps", "0"]) == 2
