@@ -9,6 +9,8 @@ from ..studies.simd_floor import run_floor
 from ..studies.startup import measure_startup
 from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
 
+#: Runs of the batch in ``bench --quick``.
+QUICK_BATCH_RUNS = 100
 #: Keys of the JSON output every consumer may rely on.
 KEYS = ("interpreted_step_us", "generated_step_us", "whole_run_step_us", "whole_run_speedup",
         "batch_runs", "batch_steps_per_s", "cpu")
@@ -33,6 +35,9 @@ def add_parser(sub):
                    help="controller to time (default backstepping-ndo)")
     p.add_argument("--cluster-workers", type=int, default=2, metavar="N",
                    help="also run the batch on a Dask LocalCluster of N workers (0: skip; skipped without dask)")
+    p.add_argument("--quick", action="store_true",
+                   help="a short bench (about 20 s): 100 batch runs, fewer timed steps, no Dask cluster; the "
+                        "ratios are noisier")
     p.add_argument("--floor", action="store_true",
                    help="instead: the SIMD step's floor (flops, TSC cycles per step, fraction of peak, "
                         "what bounds it; docs/simd.md)")
@@ -56,8 +61,12 @@ def run(args):
         return _floor(v, args)
     if args.cluster_workers < 0:
         raise InputError(f"--cluster-workers must be 0 (skip) or a number of workers, got {args.cluster_workers}")
-    r = run_bench(v, controller=args.controller, batch_runs=args.batch_runs, n_threads=args.threads,
-                  cluster_workers=args.cluster_workers or None, progress=lambda msg: stage("bench", msg))
+    quick = {"batch_runs": args.batch_runs or QUICK_BATCH_RUNS, "loop_steps": 500, "repeats": 2,
+             "cluster_workers": None} if args.quick else {}
+    stage("bench", f"{'a quick bench, about 20 s' if args.quick else 'the full bench takes 1 to 3 minutes (--quick: about 20 s)'}")
+    r = run_bench(v, **({"controller": args.controller, "batch_runs": args.batch_runs, "n_threads": args.threads,
+                         "cluster_workers": args.cluster_workers or None} | quick),
+                  progress=lambda msg: stage("bench", msg))
     cluster = {k: v for k, v in r.items() if k.startswith("cluster_")}
     met = targets_met(r)
     verdict = "all targets met" if all(m["met"] for m in met.values()) else "not met: " + ", ".join(

@@ -28,7 +28,12 @@ def add_parser(sub):
 def _line(name, m):
     keys = [k for k in ("rms_error_m", "max_abs_error_m", "settling_time_s", "overshoot_m", "max_abs_pitch_deg",
                         "rate_limited_fraction", "mean_rms_error_m", "max_rms_error_m", "failed") if k in m]
-    return f"  {name:<11}" + ", ".join(f"{k} {m[k]:.4g}" if isinstance(m[k], float) else f"{k} {m[k]}" for k in keys)
+    return f"  {name:<11}" + ", ".join(f"{k} {_value(m[k])}" for k in keys)
+
+
+def _value(v) -> str:
+    """A metric for people: a number, or "n/a" where the run gives none (e.g. a settling time never reached)."""
+    return "n/a" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
 def _rates(text: str) -> tuple:

@@ -7,6 +7,9 @@ from ..studies.claims import CLAIM_TITLES
 from ..studies.figures import reproduce
 from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
 
+#: What the summary of ``figures --quick`` says of itself (issue 26).
+QUICK_NOTE = "--quick: short runs, not the paper's results; run without --quick for those"
+
 
 def add_parser(sub):
     """Register this subcommand on the argparse subparsers ``sub``."""
@@ -46,6 +49,8 @@ def run(args):
     failed = [o.run.id for o in rep.outcomes if o.metrics["failure"]]
     verdict = f"{held} of {len(claims)} claim verdicts hold" + (f"; runs that failed: {', '.join(failed)}"
                                                                 if failed else "")
+    if args.quick:                  # the short runs score the claims too, but they are not the paper's results
+        verdict += f" ({QUICK_NOTE})"
     if args.json:
         emit_json({"files": [str(f) for f in rep.files], "verdict": verdict, **rep.results})
         return 0

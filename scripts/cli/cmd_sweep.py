@@ -1,6 +1,5 @@
 """``auvdepth sweep SPEC.toml``: a grid of cells x Monte Carlo plants per cell, chunk by chunk, resumable."""
 
-import json
 import pathlib
 import sys
 
@@ -70,5 +69,5 @@ def run(args):
     print(f"  runs:    {s['runs_csv']}\n  cells:   {s['cells_csv']}")
     for f in s["figures"]:
         print(f"  figure:  {f}")
-    print(f"  summary: {json.dumps(str(out / 'summary.json'))}")
+    print(f"  summary: {out / 'summary.json'}")
     return 0

@@ -175,15 +175,27 @@ class Progress:
         return f"[{'#' * k}{'.' * (width - k)}] {self.done}/{self.total} runs  {rate:.1f} runs/s  ETA {eta_s}"
 
     def update(self, runs: int) -> None:
-        """Count ``runs`` more runs done and redraw."""
-        self.done += runs
+        """Count ``runs`` more runs done and redraw (a terminal), or write one line per tenth done (a log)."""
+        before, self.done = self.done, self.done + runs
+        if not self.interactive:            # no \r in a log file: one line at each tenth of the study
+            tenth = max(1, self.total // 10)
+            if self.done >= self.total or before // tenth != self.done // tenth:
+                self.stream.write(self.line() + "\n")
+                self.stream.flush()
+            return
         self.stream.write("\r" + self.line())
         if self.done >= self.total:
             self.stream.write("\n")
         self.stream.flush()
 
+    @property
+    def interactive(self) -> bool:
+        """True on a terminal (one updating line), False in a log or a pipe."""
+        isatty = getattr(self.stream, "isatty", None)
+        return bool(isatty and isatty())
+
     def close(self) -> None:
         """End the line if the bar did not reach the end (an interrupted study)."""
-        if self.done < self.total:
+        if self.done < self.total and self.interactive:
             self.stream.write("\n")
             self.stream.flush()

@@ -208,6 +208,8 @@ def test_figures_replace_the_whole_set_and_record_provenance(tmp_path, capsys):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]                # nothing left beside
     printed = capsys.readouterr().out
     assert "verdict:" in printed and "## Metrics" not in printed
+    verdict = next(ln for ln in printed.splitlines() if ln.startswith("verdict:"))
+    assert verdict.endswith("(--quick: short runs, not the paper's results; run without --quick for those)")
     res = json.loads((out / "results.json").read_text())
     prov = res["provenance"]
     assert set(prov["runs"]) == {r["id"] for r in res["runs"]}

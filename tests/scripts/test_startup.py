@@ -12,7 +12,7 @@ import sys
 
 import pytest
 from auvdepth.lazy import lazy_module
-from auvdepth.scripts.cli import COMMANDS, build_parser
+from auvdepth.scripts.cli import COMMANDS, build_parser, cmd_bench, main
 from auvdepth.scripts.studies.output_cost import WRITE_RATIO_TARGET, measure_write_cost
 from auvdepth.scripts.studies.startup import STARTUP_TARGETS, measure_startup
 
@@ -78,3 +78,23 @@ def test_writing_a_long_run_costs_little_more_than_decimating_it():
     assert r["csv_bytes"]["default"] <= 2_000_000 < 100 * r["csv_bytes"]["decimate_100"]
     assert r["ratio"] == pytest.approx(r["seconds"]["default"] / r["seconds"]["decimate_100"])
     assert r["ratio"] <= WRITE_RATIO_TARGET, r
+
+
+def test_bench_states_its_duration_first_and_quick_shortens_it(monkeypatch, capsys):
+    seen = {}
+
+    def fake_bench(vehicle, **kwargs):
+        seen.update(kwargs)
+        raise SystemExit(0)                       # the arguments are what this test is about
+
+    monkeypatch.setattr(cmd_bench, "run_bench", fake_bench)
+    for argv in (["bench"], ["bench", "--quick"]):
+        seen.clear()
+        with pytest.raises(SystemExit):
+            main(argv)
+        first = capsys.readouterr().err.splitlines()[0]
+        if argv == ["bench"]:
+            assert "takes 1 to 3 minutes (--quick: about 20 s)" in first and seen["batch_runs"] is None
+        else:
+            assert "about 20 s" in first and seen["batch_runs"] == cmd_bench.QUICK_BATCH_RUNS
+            assert seen["cluster_workers"] is None and seen["loop_steps"] < 2000

@@ -1,5 +1,6 @@
 """Sweeps (issue 15) without Dask: the spec's validation, per-run streams, resume, Ctrl-C, shipped libraries."""
 
+import io
 import json
 import os
 import signal
@@ -241,6 +242,22 @@ def test_progress_bar_shows_rate_and_eta():
     bar.update(3)
     assert "7/10 runs" in Sink.text and "runs/s" in Sink.text and "ETA" in Sink.text
     assert open_cluster("local").describe().startswith("in this process")
+
+
+def test_progress_in_a_log_is_one_line_per_tenth_without_carriage_returns():
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    log, term = io.StringIO(), Terminal()
+    for stream in (log, term):
+        bar = Progress(100, stream=stream)
+        for _ in range(100):
+            bar.update(1)
+        bar.close()
+    assert "\r" not in log.getvalue() and len(log.getvalue().splitlines()) == 10
+    assert log.getvalue().splitlines()[-1].startswith("[" + "#" * 30 + "] 100/100 runs")
+    assert term.getvalue().count("\r") == 100 and term.getvalue().endswith("\n")
 
 
 def test_expected_efficiency_model():
