@@ -27,7 +27,17 @@ from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
 from ..studies.lyapunov_run import eq34_refusal
 from ..studies.scenarios import MODEL_ERROR
-from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_environment, add_json, add_vehicle, emit_json, settings_from_args, warn_if_folder_large
+from .common import (
+    EXIT_CODES,
+    PRESET_UNCERTAINTY,
+    add_environment,
+    add_json,
+    add_vehicle,
+    controllers_help,
+    emit_json,
+    settings_from_args,
+    warn_if_folder_large,
+)
 
 #: matplotlib loads only when a figure is drawn (not with --no-plot or --json runs that skip it)
 plots = lazy_module("..studies.plots", __package__)
@@ -47,10 +57,7 @@ def add_parser(sub):
                        f"runs with `auvdepth plot`. {EXIT_CODES} 1: the run left the envelope.")
     p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
                    help="constant | composite | uncertain | FILE.toml")
-    p.add_argument("--controller", default=d.controller,
-                   help="backstepping-ndo (default: the paper's law with the NDO) | backstepping (the same "
-                   "law without the NDO) | los-smc (LOS + SMC, a reconstruction of Tran et al. 2019) | los-pid | "
-                   "pid (the tuned baselines)")
+    p.add_argument("--controller", default=d.controller, help=controllers_help(d.controller))
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's; the "
                    "baselines' tuned gains; U0 from the vehicle file)")

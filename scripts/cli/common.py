@@ -7,9 +7,10 @@ import math
 import os
 import sys
 
-from ...control.gains import uncertainty_scales
+from ...control.gains import CONTROLLERS, uncertainty_scales
 from ...errors import InputError
 from ...model import STATE_NAMES
+from ..simulation.environment import PRESETS as ENVIRONMENT_PRESETS
 from ..simulation.environment import load_environment
 from ..simulation.settings import SimSettings
 from ..studies.scenarios import MODEL_ERROR
@@ -68,10 +69,25 @@ def add_vehicle(p):
                    help="vehicle parameter file (TOML); default: the packaged AUV2000 file")
 
 
+#: What each law is, for ``--help`` (the list itself is :data:`~auvdepth.control.gains.CONTROLLERS`).
+CONTROLLER_NOTES = {
+    "backstepping-ndo": "the paper's law with the NDO", "backstepping": "the same law without the NDO",
+    "los-smc": "LOS + SMC, a reconstruction of Tran et al. 2019", "los-pid": "a tuned baseline",
+    "pid": "a tuned baseline", "backstepping-ndo-u": "eq. 18b with the measured u",
+    "backstepping-ndo-rate": "the rate-aware law, for a real (slow) shifter",
+}
+
+
+def controllers_help(default: str | None = "backstepping-ndo") -> str:
+    """Every controller, each with its note: ``a (note) | b (note) | ...``; the default marked."""
+    return " | ".join(f"{c} ({'default: ' if c == default else ''}{CONTROLLER_NOTES.get(c, 'see the guide')})"
+                      for c in CONTROLLERS)
+
+
 def add_environment(p):
     """Add ``--environment NAME|FILE.toml`` and ``--seed N``."""
     p.add_argument("--environment", metavar="NAME|FILE", default=None,
-                   help="sensors, control period, actuators and current: a preset (realistic, calm) or a TOML "
+                   help=f"sensors, control period, actuators and current: a preset ({', '.join(ENVIRONMENT_PRESETS)}) or a TOML "
                         "file; default: the paper's world (exact state every step, still water)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the environment's noise (default 0)")
 

@@ -11,8 +11,10 @@ import subprocess
 import sys
 
 import pytest
+from auvdepth.control.gains import CONTROLLERS
 from auvdepth.lazy import lazy_module
 from auvdepth.scripts.cli import COMMANDS, build_parser, cmd_bench, main
+from auvdepth.scripts.simulation.environment import PRESETS
 from auvdepth.scripts.studies.output_cost import WRITE_RATIO_TARGET, measure_write_cost
 from auvdepth.scripts.studies.startup import STARTUP_TARGETS, measure_startup
 
@@ -98,3 +100,11 @@ def test_bench_states_its_duration_first_and_quick_shortens_it(monkeypatch, caps
         else:
             assert "about 20 s" in first and seen["batch_runs"] == cmd_bench.QUICK_BATCH_RUNS
             assert seen["cluster_workers"] is None and seen["loop_steps"] < 2000
+
+
+def test_sim_help_lists_every_controller_and_environment_preset(capsys):
+    with pytest.raises(SystemExit):
+        main(["sim", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert all(f"{c} (" in text for c in CONTROLLERS) and "backstepping-ndo-rate (the rate-aware law" in text
+    assert f"a preset ({', '.join(PRESETS)})" in text
