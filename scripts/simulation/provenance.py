@@ -12,6 +12,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import pathlib
 import textwrap
 
 from ... import __version__
@@ -144,9 +145,10 @@ def subtitle(record: dict, width: int = 110) -> str:
     nd = record.get("non_default", {})
     parts = [f"{k}={_short(v)}" for k, v in nd.items() if k != "controller"]
     text = "settings: " + (", ".join(parts) if parts else "defaults")
-    text += f"; vehicle {record['vehicle']['name']}"
+    # the title names the vehicle; here its file, with a hash that cannot be taken for the run's (issue 26)
+    text += f"; vehicle file {pathlib.PurePath(record['vehicle']['path']).name}"
     if record["vehicle"].get("sha256"):
-        text += f" ({record['vehicle']['sha256'][:HASH_DIGITS]})"
+        text += f" (sha256 {record['vehicle']['sha256'][:12]}...)"
     return "\n".join(textwrap.wrap(text, width)) if width < len(text) else text
 
 

@@ -117,7 +117,8 @@ def label(record: dict, others: list[dict] = ()) -> str:
     s = record["settings"]
     parts = [s["controller"]]
     differing = [k for k in s if k != "controller" and any(o["settings"].get(k) != s[k] for o in others)]
-    for k in differing or [k for k in record.get("non_default", {}) if k != "controller"]:
+    # in an overlay only what differs between the runs (issue 26); a run alone shows what it changed
+    for k in differing if others else [k for k in record.get("non_default", {}) if k != "controller"]:
         v = s[k]
         parts.append(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}")
     if any(o["reference"] != record["reference"] for o in others):

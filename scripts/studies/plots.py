@@ -10,9 +10,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from ...control.closed_loop import FAIL_CODES  # noqa: E402
 from ...files import atomic_writer  # noqa: E402
+from .styles import EXTRA_STYLES, LAW_STYLES, line_style  # noqa: E402
 
 _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", True),
                  ("psi", "yaw ψ [deg], wrapped to ±180°", True),
@@ -25,18 +27,11 @@ _STATE_PANELS = (("phi", "roll φ [deg]", True), ("theta", "pitch θ [deg]", Tru
 #: Line style per controller (the paper draws the proposed law blue, its comparison red).  The proposed
 #: law is drawn first, wide and translucent, so the thinner lines of the others stay visible on top of it
 #: where they coincide (its "without NDO" variant is dashed on top).
-CONTROLLER_STYLES = {"backstepping-ndo": dict(color="tab:blue", lw=2.6, alpha=0.55, zorder=2),
-                     "backstepping": dict(color="tab:red", lw=1.2, ls="--", zorder=5),
-                     "los-smc": dict(color="tab:orange", lw=1.2, zorder=4),
-                     "los-pid": dict(color="tab:green", lw=1.1, zorder=4),
-                     "pid": dict(color="tab:purple", lw=1.1, ls="-.", zorder=4),
-                     "backstepping-ndo-rate": dict(color="tab:orange", lw=1.6, zorder=5)}
-#: Styles of further runs with the same controller (``auvdepth plot`` overlays).
-EXTRA_STYLES = (dict(color="tab:brown", lw=1.2, ls="--", zorder=6), dict(color="tab:olive", lw=1.1, ls=":", zorder=6),
-                dict(color="tab:cyan", lw=1.1, ls="-.", zorder=6), dict(color="tab:pink", lw=1.1, zorder=6),
-                dict(color="tab:gray", lw=1.1, ls="--", zorder=6), dict(color="k", lw=1.0, ls=":", zorder=6))
+#: One style per law (issue 26): see :mod:`.styles`.
+CONTROLLER_STYLES = {law: line_style(law) for law in LAW_STYLES}
 #: |pitch| bound of the paper's Assumption 3, deg (drawn and labelled in the state figure).
 PITCH_BOUND_DEG = 70.0
+
 #: Most points drawn per line (longer runs are thinned for drawing only).
 MAX_POINTS = 4000
 
@@ -59,8 +54,13 @@ def _style(result, results=()):
     same = [r for r in results if r.settings.controller == result.settings.controller]
     k = next((i for i, r in enumerate(same) if r is result), 0)
     if k == 0:
-        return dict(CONTROLLER_STYLES.get(result.settings.controller, {}))
+        return line_style(result.settings.controller)
     return dict(EXTRA_STYLES[(k - 1) % len(EXTRA_STYLES)])
+
+
+def has_ndo(result) -> bool:
+    """True if the run's law estimated d (an NDO law with L != 0: its d̂ is not zero throughout)."""
+    return "d_hat" in result.output_names and bool(np.any(result.col("d_hat") != 0))
 
 
 def error_unit(span_m: float) -> tuple[float, str]:
@@ -254,7 +254,7 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
         Figure title.
     show_disturbance : bool, optional
         Add the panel of the true lumped disturbance d (eq. 13) and the NDO
-        estimate d_hat (eq. 14); default: when any run is ``backstepping-ndo``.
+        estimate d_hat (eq. 14); default: when any run has an NDO (:func:`has_ndo`).
     travel : tuple of float, optional
         Counterweight travel limits (m), drawn as grey lines; the command is drawn on a
         scale of 1.5 times the travel (the law's command can be tens of metres in a dive).
@@ -268,7 +268,7 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
         The written file.
     """
     if show_disturbance is None:
-        show_disturbance = any(r.settings.controller == "backstepping-ndo" for r in results)
+        show_disturbance = any(has_ndo(r) for r in results)
     n_rows = 5 if show_disturbance else 4
     fig = plt.figure(figsize=(14, 2.7 * n_rows + 1.2))
     gs = fig.add_gridspec(n_rows, 3)
@@ -295,13 +295,13 @@ def plot_state_response(results, labels, path, title="", show_disturbance=None, 
 
     if show_disturbance:
         ax = fig.add_subplot(gs[4, :])
-        ndo = [(r, lab) for r, lab in zip(results, labels) if r.settings.controller == "backstepping-ndo"]
+        ndo = [(r, lab) for r, lab in zip(results, labels, strict=True) if has_ndo(r)]
         scale = []
-        for r, lab in ndo:
+        for r, lab in ndo:                  # each run's d and d̂ in its colour (issue 26: every run, not the first)
             i = _thin(r)
-            line, = ax.plot(r.t[i], r.col("d")[i], color="k", lw=1.0, label=f"true d ({lab})")
-            ax.plot(r.t[i], r.col("d_hat")[i], color=_style(r, results).get("color"), ls="--", lw=1.2,
-                    label=f"NDO estimate d̂ ({lab})")
+            color = _style(r, results).get("color")
+            ax.plot(r.t[i], r.col("d")[i], color=color, lw=0.9, alpha=0.8, label=f"true d ({lab})")
+            ax.plot(r.t[i], r.col("d_hat")[i], color=color, ls="--", lw=1.3, label=f"NDO estimate d̂ ({lab})")
             late = r.t >= d_from
             scale += [r.col("d")[late], r.col("d_hat")[late]]
         lo, hi = _robust_limits(scale, lo_pct=0.1, hi_pct=99.9, margin=0.15, floor=1e-3)
@@ -371,7 +371,10 @@ def plot_montecarlo(result: dict, path) -> None:
         PNG to write.
     """
     s = result["summary"]
-    fig, axs = plt.subplots(1, 5, figsize=(20, 4.4), gridspec_kw={"width_ratios": [2.4, 1, 1, 1, 1]})
+    # the envelope across the top, the four histograms below: readable at 1080 x 720 px (issue 26)
+    fig = plt.figure(figsize=(12, 8))
+    grid = fig.add_gridspec(2, 4, height_ratios=[1.2, 1])
+    axs = [fig.add_subplot(grid[0, :])] + [fig.add_subplot(grid[1, k]) for k in range(4)]
     ok = result["fail_code"] == 0
     rms = result["rms_error"][ok & np.isfinite(result["rms_error"])]
     emax = result["max_abs_error"][ok & np.isfinite(result["max_abs_error"])]
@@ -385,11 +388,12 @@ def plot_montecarlo(result: dict, path) -> None:
         data = data[np.isfinite(data)]
         if data.size:
             ax.hist(data, bins=30)
-        ax.set_xlabel(xlabel)
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))         # counts of runs: whole numbers
+        ax.set_xlabel(xlabel, fontsize=9)
         ax.set_ylabel("completed runs")
         ax.grid(alpha=0.3)
     fig.suptitle(f"Monte Carlo: {s['scenario']}, {s['controller']}, {s['runs']} runs (seed {s['spec']['seed']}, "
-                 f"{s['status']}); histograms over the {s['completed']} completed runs")
+                 f"{s['status']})\nhistograms over the {s['completed']} completed runs")
     fig.tight_layout()
     try:
         with atomic_writer(path, "wb") as handle:

@@ -47,6 +47,23 @@ def heatmap_grid(cells, x, y, metric, controller=None):
     return xs, ys, value, failed
 
 
+#: Axis labels with their units (issue 26); a gain keeps its name.
+AXIS_LABELS = {"x_m_rate_max": "shifter speed x_m_rate_max [m/s]", "uncertainty": "model error F [-]",
+               "pitch_torque": "pitch torque [N m]", "buoyancy_offset": "buoyancy offset B - W [N]",
+               "controller": "controller"}
+#: Metric labels with their units.
+METRIC_LABELS = {"rms_error_m": "RMS depth error [m]", "max_abs_error_m": "max |depth error| [m]",
+                 "max_abs_pitch_deg": "max |pitch| [deg]", "max_abs_roll_deg": "max |roll| [deg]"}
+
+
+def _text_colour(image, value) -> str:
+    """Black on light cells, white on dark ones (relative luminance of the cell's colour); black on grey."""
+    if not np.isfinite(value):
+        return "k"
+    r, g, b, _ = image.cmap(image.norm(value))
+    return "k" if 0.2126 * r + 0.7152 * g + 0.0722 * b > 0.45 else "w"
+
+
 def plot_heatmap(cells, spec, x, y, metric, out) -> pathlib.Path:
     """Write ``<metric>_<x>_<y>.png`` into ``out``; return its path.
 
@@ -75,15 +92,15 @@ def plot_heatmap(cells, spec, x, y, metric, out) -> pathlib.Path:
                 text = f"{value[i, j]:.3g}" if np.isfinite(value[i, j]) else "all failed"
                 if 0 < failed[i, j] and np.isfinite(value[i, j]):
                     text += f"\n{100 * failed[i, j]:.0f}% failed"
-                ax.text(j, i, text, ha="center", va="center", fontsize=6.5, color="w")
+                ax.text(j, i, text, ha="center", va="center", fontsize=6.5, color=_text_colour(im, value[i, j]))
         ax.set_xticks(range(len(xs)), [f"{v:.3g}" for v in xs], fontsize=7)
         ax.set_yticks(range(len(ys)), [f"{v:.3g}" for v in ys], fontsize=7)
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
+        ax.set_xlabel(AXIS_LABELS.get(x, x))
+        ax.set_ylabel(AXIS_LABELS.get(y, y))
         ax.set_title(k, fontsize=9)
     if im is not None:
-        fig.colorbar(im, ax=axs.ravel().tolist(), label=f"median {metric}")
-    fig.suptitle(f"{spec.name}: median {metric} per cell, {spec.plants_per_cell} plants per cell")
+        fig.colorbar(im, ax=axs.ravel().tolist(), label=f"median {METRIC_LABELS.get(metric, metric)}")
+    fig.suptitle(f"{spec.name}: median {METRIC_LABELS.get(metric, metric)} per cell, {spec.plants_per_cell} plants per cell")
     path = pathlib.Path(out) / f"{metric}_{x}_{y}.png"
     with atomic_writer(path, "wb") as fh:
         fig.savefig(fh, format="png", dpi=90)

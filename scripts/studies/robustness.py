@@ -35,6 +35,7 @@ from ...files import atomic_write_text  # noqa: E402
 from ..simulation.batch import run_batch  # noqa: E402
 from ..simulation.environment import SCHEMA, load_environment  # noqa: E402
 from ..simulation.settings import SimSettings  # noqa: E402
+from .styles import line_style  # noqa: E402
 
 #: Depth-sensor noise levels swept (1 sigma, m): from a perfect sensor to 0.3 % of 100 m full scale.
 NOISE_LEVELS_M = (0.0, 0.01, 0.03, 0.1, 0.3)
@@ -141,7 +142,8 @@ def plot_robustness(res: dict, path) -> None:
             x = np.array([math.inf if p["value"] == "inf" else p["value"] for p in pts], dtype=float)
             x[np.isinf(x)] = 2 * np.max(x[np.isfinite(x)])
             y = np.array([np.nan if p["rms_error_m"] is None else p["rms_error_m"] for p in pts])
-            ax.plot(x, y, "o-", label=c)
+            style = line_style(c)                  # the law's colour and line of every figure (issue 26)
+            ax.plot(x, y, marker="o", ms=4, color=style["color"], ls=style.get("ls", "-"), lw=1.2, label=c)
         ax.set_xscale("symlog", linthresh=0.01) if sweep == "depth_noise_m" else ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(label)
