@@ -188,6 +188,18 @@ def states_read_table() -> str:
     return "\n".join(lines)
 
 
+#: The sweep of the guide's dry-run line.
+SWEEP_EXAMPLE = "scripts/studies/sweeps/shifter_vs_model_error.toml"
+
+
+def sweep_dry_run_block() -> str:
+    """The guide's ``sweep --dry-run`` line: cells, runs, chunks and steps of the packaged example."""
+    d = command_json(["sweep", str(ROOT / SWEEP_EXAMPLE), "--dry-run"])
+    return "\n".join(["```", f"$ auvdepth sweep {SWEEP_EXAMPLE} --dry-run",
+                      f"{pathlib.Path(SWEEP_EXAMPLE).stem}: {d['cells']} cells x {d['plants_per_cell']} plants = "
+                      f"{d['runs']} runs in {d['chunks']} chunks, at most {d['steps']:.2g} steps", "```"])
+
+
 def render_blocks(out_dir) -> dict:
     """Every generated block by name."""
     results = json.loads(RESULTS_JSON.read_text())
@@ -195,7 +207,7 @@ def render_blocks(out_dir) -> dict:
             "claims": claims_table(results), "shifter-study": shifter_table(results),
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
-            "states-read": states_read_table()}
+            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block()}
 
 
 def block_pattern(name: str) -> re.Pattern:

@@ -4,6 +4,7 @@ task index and a row per command, and every relative link of the README and the 
 import pathlib
 import re
 
+from auvdepth.scripts import readme_numbers
 from auvdepth.scripts.cli import COMMANDS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -70,3 +71,7 @@ def test_anchors_of_links_between_pages_exist():
     for page in PAGES:
         for target, anchor in re.findall(r"\]\(([^)#\s]*\.md)#([^)]+)\)", page.read_text()):
             assert anchor in anchors((page.parent / target).resolve()), f"{page.name}: {target}#{anchor}"
+
+
+def test_the_guides_sweep_dry_run_line_is_current():
+    assert readme_numbers.page_blocks()["sweep-dry-run"][1] == readme_numbers.sweep_dry_run_block()
