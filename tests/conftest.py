@@ -8,3 +8,57 @@ from auvdepth.model import load_vehicle
 def vehicle():
     """The packaged default vehicle (AUV2000), loaded once."""
     return load_vehicle()
+
+
+#: The slowest tests (over ~5 s each on the shared 2-core machine; ``pytest --durations=70``), marked ``slow``
+#: here in one place (issue 26): ``pytest -m 'not slow'`` is the development subset, ``pytest`` the whole suite.
+#: An entry is a test's node id without its parameters; a whole module is its path.
+SLOW = (
+    "tests/scripts/test_cluster.py",                       # the cluster tests: Dask workers
+    "tests/scripts/test_results_regression.py::test_committed_results_json_equals_a_fresh_figures_run",
+    "tests/scripts/test_results_regression.py::test_readme_generated_tables_are_the_commands_output",
+    "tests/codegen/test_library.py::test_changed_vehicle_or_substeps_rebuilds_only_that_library",
+    "tests/codegen/test_library.py::test_regen_command_reports_what_it_built_and_why",
+    "tests/codegen/test_library.py::test_truncated_library_is_detected_and_rebuilt",
+    "tests/codegen/test_simd.py::test_every_controller_and_substeps_within_the_bound",
+    "tests/codegen/test_simd.py::test_exact_math_is_bit_identical",
+    "tests/control/test_laws.py::test_actuator_limits_respected",
+    "tests/control/test_laws.py::test_equal_scaling_cancels_at_equilibrium",
+    "tests/control/test_laws.py::test_ndo_tracks_constant_pitch_torque_in_6dof",
+    "tests/control/test_laws.py::test_slow_shifter_limit_cycles_with_paper_gains",
+    "tests/control/test_lyapunov_rate.py::test_check_gains_cli_rate_law",
+    "tests/model/test_current.py::test_uniform_current_only_shifts_the_earth_frame_drift",
+    "tests/scripts/test_cli.py::test_open_loop_demo",
+    "tests/scripts/test_cli_environment.py::test_seeded_runs_repeat_differ_and_match_the_interpreted_path",
+    "tests/scripts/test_montecarlo.py::test_cli_json_and_files",
+    "tests/scripts/test_montecarlo.py::test_long_runs_not_refused_by_the_single_run_memory_cap",
+    "tests/scripts/test_montecarlo_records.py::test_real_sigint_exits_130_with_the_finished_runs_written",
+    "tests/scripts/test_rate_law.py::test_montecarlo_1000_at_005",
+    "tests/scripts/test_reliability.py::test_full_disk_in_figures",
+    "tests/scripts/test_reliability.py::test_sigint_stops_a_long_c_run_quickly_and_keeps_the_rows",
+    "tests/scripts/test_robustness.py::test_committed_robustness_json_is_what_the_code_gives",
+    "tests/scripts/test_shifter_study.py::test_figures_are_written",
+    "tests/scripts/test_startup.py::test_startup_ratios_meet_the_targets",
+    "tests/scripts/test_sweep.py::test_shipped_library_is_built_by_a_worker_without_the_senders_files",
+    "tests/scripts/test_tuning.py::test_default_baseline_gains_are_the_grid_optimum",
+    "tests/test_examples.py::test_custom_reference",
+)
+#: Fixtures whose setup is the fresh figures run: every test that uses them is slow.
+SLOW_FIXTURES = ("figures_dir",)
+
+
+@pytest.hookimpl(tryfirst=True)             # before -m and -k deselect: the stale check sees every test
+def pytest_collection_modifyitems(config, items):
+    """Mark :data:`SLOW` and the users of :data:`SLOW_FIXTURES` ``slow``; refuse a stale entry of a collected file."""
+    seen = set()
+    for item in items:
+        node = item.nodeid.split("[", 1)[0]
+        path = node.split("::", 1)[0]
+        hit = next((s for s in SLOW if s in (node, path)), None)
+        if hit or any(f in getattr(item, "fixturenames", ()) for f in SLOW_FIXTURES):
+            item.add_marker(pytest.mark.slow)
+        seen.add(hit)
+    collected_files = {item.nodeid.split("::", 1)[0] for item in items}
+    stale = [s for s in SLOW if "::" in s and s.split("::", 1)[0] in collected_files and s not in seen]
+    if stale:
+        raise pytest.UsageError(f"tests/conftest.py SLOW names tests that do not exist: {stale}")

@@ -25,7 +25,7 @@ def package_modules() -> dict:
     modules = {}
     for path in ROOT.rglob("*.py"):
         rel = path.relative_to(ROOT)
-        if rel.parts[0] in ("tests", "build", "docs") or rel.parts[0].startswith("."):
+        if rel.parts[0] in ("tests", "build", "docs", "examples") or rel.parts[0].startswith("."):
             continue
         parts = ["auvdepth", *rel.with_suffix("").parts]
         if parts[-1] == "__init__":

@@ -3,7 +3,7 @@
 from ...control.gains import CONTROLLERS
 from ...errors import InputError
 from ...model import load_vehicle
-from ..studies.bench import run_bench, targets_met
+from ..studies.bench import check_batch_runs, run_bench, targets_met
 from ..studies.output_cost import measure_write_cost
 from ..studies.simd_floor import run_floor
 from ..studies.startup import measure_startup
@@ -61,6 +61,7 @@ def run(args):
         return _floor(v, args)
     if args.cluster_workers < 0:
         raise InputError(f"--cluster-workers must be 0 (skip) or a number of workers, got {args.cluster_workers}")
+    check_batch_runs(args.batch_runs)              # bad input: one line, before the duration notice
     quick = {"batch_runs": args.batch_runs or QUICK_BATCH_RUNS, "loop_steps": 500, "repeats": 2,
              "cluster_workers": None} if args.quick else {}
     stage("bench", f"{'a quick bench, about 20 s' if args.quick else 'the full bench takes 1 to 3 minutes (--quick: about 20 s)'}")

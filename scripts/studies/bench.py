@@ -90,6 +90,12 @@ DEFAULT_BATCH_RUNS = 1000
 MAX_BATCH_RUNS = 10_000
 
 
+def check_batch_runs(batch_runs: int | None) -> None:
+    """Raise :class:`InputError` unless ``batch_runs`` is None (automatic) or 1 to :data:`MAX_BATCH_RUNS`."""
+    if batch_runs is not None and not 1 <= batch_runs <= MAX_BATCH_RUNS:
+        raise InputError(f"--batch-runs must be from 1 to {MAX_BATCH_RUNS}, got {batch_runs}")
+
+
 def instruction_counts(vehicle: Vehicle, controller: str = "backstepping-ndo") -> dict:
     """Size of the closed-loop step: as built (plant parameters at run time) and with them baked in.
 
@@ -242,8 +248,7 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     """
     for name, v in (("loop_steps", loop_steps), ("repeats", repeats), ("batch_decimate", batch_decimate)):
         positive_int(v, name)
-    if batch_runs is not None and not 1 <= batch_runs <= MAX_BATCH_RUNS:
-        raise InputError(f"--batch-runs must be from 1 to {MAX_BATCH_RUNS}, got {batch_runs}")
+    check_batch_runs(batch_runs)
     threads = default_threads() if n_threads is None else positive_int(n_threads, "--threads")
     ref = composite()
     settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
