@@ -30,40 +30,65 @@ import importlib
 
 __version__ = "0.1.0"
 
-#: Public name -> (module, attribute): what ``auvdepth.<name>`` is.
+#: Public name -> the module that defines it (loaded when the name is first used).
 API = {
-    "load_vehicle": ("auvdepth.model.parameters", "load_vehicle"),
-    "Vehicle": ("auvdepth.model.parameters", "Vehicle"),
-    "Reference": ("auvdepth.control.reference", "Reference"),
-    "load_reference": ("auvdepth.control.reference", "load_reference"),
-    "resolve_reference": ("auvdepth.control.reference", "resolve"),
-    "SimSettings": ("auvdepth.scripts.simulation.settings", "SimSettings"),
-    "simulate": ("auvdepth.scripts.simulation.simulate", "simulate"),
-    "SimResult": ("auvdepth.scripts.simulation.result", "SimResult"),
-    "compute_metrics": ("auvdepth.scripts.simulation.metrics", "compute_metrics"),
-    "load_environment": ("auvdepth.scripts.simulation.environment", "load_environment"),
-    "MonteCarloSpec": ("auvdepth.scripts.studies.plants", "MonteCarloSpec"),
-    "run_montecarlo": ("auvdepth.scripts.studies.montecarlo", "run_montecarlo"),
-    "DesignSettings": ("auvdepth.scripts.studies.gain_design", "DesignSettings"),
-    "design_gains": ("auvdepth.scripts.studies.gain_design", "design_gains"),
-    "plot_run": ("auvdepth.scripts.studies.plots", "plot_run"),
-    "read_run": ("auvdepth.scripts.simulation.saved_run", "read_run"),
+    "load_vehicle": "auvdepth.model.parameters", "Vehicle": "auvdepth.model.parameters",
+    "Reference": "auvdepth.control.reference", "load_reference": "auvdepth.control.reference",
+    "resolve_reference": "auvdepth.control.reference", "LAWS": "auvdepth.control.registry",
+    "SimSettings": "auvdepth.scripts.simulation.settings", "simulate": "auvdepth.scripts.simulation.simulate",
+    "SimResult": "auvdepth.scripts.simulation.result", "compute_metrics": "auvdepth.scripts.simulation.metrics",
+    "load_environment": "auvdepth.scripts.simulation.environment", "read_run": "auvdepth.scripts.simulation.saved_run",
+    "MonteCarloSpec": "auvdepth.scripts.studies.robustness.plants",
+    "run_montecarlo": "auvdepth.scripts.studies.robustness.montecarlo",
+    "DesignSettings": "auvdepth.scripts.studies.design.gain_design",
+    "design_gains": "auvdepth.scripts.studies.design.gain_design", "plot_run": "auvdepth.scripts.studies.paper.plots",
 }
+#: A public name that is not its module's attribute of the same name.
+_RENAMED = {"resolve_reference": "resolve"}
 
 __all__ = ["__version__", "controllers", *API]
 
 
+def _module(name: str):
+    """Import the module of public name ``name`` (each a literal name: the layering test reads them)."""
+    match API[name]:
+        case "auvdepth.model.parameters":
+            return importlib.import_module("auvdepth.model.parameters")
+        case "auvdepth.control.reference":
+            return importlib.import_module("auvdepth.control.reference")
+        case "auvdepth.control.registry":
+            return importlib.import_module("auvdepth.control.registry")
+        case "auvdepth.scripts.simulation.settings":
+            return importlib.import_module("auvdepth.scripts.simulation.settings")
+        case "auvdepth.scripts.simulation.simulate":
+            return importlib.import_module("auvdepth.scripts.simulation.simulate")
+        case "auvdepth.scripts.simulation.result":
+            return importlib.import_module("auvdepth.scripts.simulation.result")
+        case "auvdepth.scripts.simulation.metrics":
+            return importlib.import_module("auvdepth.scripts.simulation.metrics")
+        case "auvdepth.scripts.simulation.environment":
+            return importlib.import_module("auvdepth.scripts.simulation.environment")
+        case "auvdepth.scripts.simulation.saved_run":
+            return importlib.import_module("auvdepth.scripts.simulation.saved_run")
+        case "auvdepth.scripts.studies.robustness.plants":
+            return importlib.import_module("auvdepth.scripts.studies.robustness.plants")
+        case "auvdepth.scripts.studies.robustness.montecarlo":
+            return importlib.import_module("auvdepth.scripts.studies.robustness.montecarlo")
+        case "auvdepth.scripts.studies.design.gain_design":
+            return importlib.import_module("auvdepth.scripts.studies.design.gain_design")
+    return importlib.import_module("auvdepth.scripts.studies.paper.plots")
+
+
 def controllers() -> tuple:
-    """The names of the depth controllers (``--controller``), in the command line's order."""
-    return importlib.import_module("auvdepth.control.gains").CONTROLLERS
+    """The names of the registered depth laws (``--controller``), in the command line's order."""
+    return tuple(law.name for law in __getattr__("LAWS"))
 
 
 def __getattr__(name: str):
     """Load a public name of :data:`API` on first use (PEP 562)."""
     if name not in API:
         raise AttributeError(f"module 'auvdepth' has no attribute {name!r}")
-    module, attribute = API[name]
-    value = getattr(importlib.import_module(module), attribute)
+    value = getattr(_module(name), _RENAMED.get(name, name))
     globals()[name] = value                  # later lookups skip __getattr__
     return value
 

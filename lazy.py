@@ -1,6 +1,6 @@
 """Modules loaded on first use, so that a command imports only what it runs (issue 26).
 
-``plots = lazy_module("..studies.plots", __package__)`` at a module's top binds ``plots`` at once, but
+``plots = lazy_module("..studies.paper.plots", __package__)`` at a module's top binds ``plots`` at once, but
 the module's code (and matplotlib, which it imports) runs only when an attribute of ``plots`` is first
 read, that is, when something is drawn. ``tests/test_layering.py`` reads these calls as imports.
 """

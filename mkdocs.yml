@@ -20,6 +20,7 @@ nav:
       - Hardware (export): guide/hardware.md
       - Stability (check-gains): guide/stability.md
       - Python API: guide/python-api.md
+      - Add a law (the registry): guide/registry.md
   - Commands: commands.md
   - File formats: file-formats.md
   - Results: results.md

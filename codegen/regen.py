@@ -8,7 +8,8 @@ import json
 import pathlib
 import time
 
-from ..control.gains import CONTROLLERS, check_controller
+from ..control.gains import check_controller
+from ..control.gains import controllers as registered_controllers
 from ..errors import positive_int
 from ..files import atomic_write_text
 from ..model.parameters import Vehicle
@@ -104,7 +105,7 @@ def regen(vehicle: Vehicle, controllers=None, substeps: int = 1, force: bool = F
     BuildError
         If a compile fails.
     """
-    controllers = [check_controller(c) for c in controllers] if controllers else list(CONTROLLERS)
+    controllers = [check_controller(c) for c in controllers] if controllers else list(registered_controllers())
     positive_int(substeps, "--substeps")                 # all checked before anything is built
     entries, history, root = [], None, None
     for c in controllers:

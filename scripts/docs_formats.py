@@ -22,7 +22,7 @@ from ..files import atomic_write_text, read_toml
 from ..model import parameters
 from ..model.schema import PARAM_INFO, SCHEMA
 from .simulation import environment
-from .studies import plants, sweep_spec
+from .studies.robustness import plants, sweep_spec
 
 PAGE = pathlib.Path(__file__).resolve().parent.parent / "docs" / "file-formats.md"
 #: Units spelled by the end of an environment key's name (longest first).
@@ -153,7 +153,7 @@ def sweep_section() -> str:
     axes = ", ".join(f"`{a}`" for a in sweep_spec.SETTING_AXES)
     return "\n".join([
         "## Sweep file", "",
-        "A TOML file (`auvdepth sweep FILE.toml`); see `scripts/studies/sweeps/shifter_vs_model_error.toml`.", "",
+        "A TOML file (`auvdepth sweep FILE.toml`); see `scripts/studies/robustness/sweeps/shifter_vs_model_error.toml`.", "",
         _table(("key", "type", "unit", "default", "range", "meaning"), top), "",
         "### Axes (`[base]`, `[grid]`, `[sample]`)", "",
         f"An axis is one of {axes}, or a gain by name ({', '.join(f'`{g}`' for g in sweep_spec.GAIN_AXES)}; it must "

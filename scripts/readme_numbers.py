@@ -22,7 +22,7 @@ from ..control.environment_loop import states_read
 from ..control.gains import CONTROLLERS
 from ..model import load_vehicle
 from .cli import main as cli_main
-from .studies.claims import CLAIM_TITLES
+from .studies.paper.claims import CLAIM_TITLES
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -189,7 +189,7 @@ def states_read_table() -> str:
 
 
 #: The sweep of the guide's dry-run line.
-SWEEP_EXAMPLE = "scripts/studies/sweeps/shifter_vs_model_error.toml"
+SWEEP_EXAMPLE = "scripts/studies/robustness/sweeps/shifter_vs_model_error.toml"
 
 
 def sweep_dry_run_block() -> str:

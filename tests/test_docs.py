@@ -54,6 +54,7 @@ def test_links_stay_inside_the_repository_and_resolve():
     checked = 0
     for page in PAGES:
         text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)
+        text = re.sub(r"(?<!\[)`[^`\n]*`(?!\])", "", text)            # inline code, not a link's text
         for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
             if "://" in target:
                 continue

@@ -6,7 +6,7 @@ from auvdepth.control import bounds, reference
 from auvdepth.model.schema import PARAM_INFO, PARAM_NAMES
 from auvdepth.scripts import docs_formats
 from auvdepth.scripts.simulation import environment
-from auvdepth.scripts.studies import plants, sweep_spec
+from auvdepth.scripts.studies.robustness import plants, sweep_spec
 
 
 def test_the_committed_page_is_the_generators_output():

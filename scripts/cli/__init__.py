@@ -8,59 +8,69 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
 import re
 import signal
 import sys
+import types
 
 from ... import __version__
 from ...errors import AuvdepthError
+from ...lazy import lazy_module
 
 
 @dataclasses.dataclass(frozen=True)
 class CommandSpec:
-    """What the top-level parser knows of a subcommand without importing it.
+    """What the top-level parser knows of a subcommand without loading it.
 
-    The module ``auvdepth.scripts.cli.cmd_<name>`` (``-`` read as ``_``) defines the options
-    (``add_parser``) and the run; it is imported only when its command runs, so ``auvdepth --help`` and
-    ``auvdepth --version`` do not load CasADi or matplotlib (issue 26).
+    ``module`` is ``auvdepth.scripts.cli.cmd_<name>`` as a lazy module (:func:`auvdepth.lazy.lazy_module`): it
+    defines the options (``add_parser``) and the run, and its code (CasADi, the studies) runs only when its
+    command is parsed, so ``auvdepth --help`` and ``auvdepth --version`` load neither CasADi nor matplotlib
+    (issue 26).
     """
 
     #: the word on the command line
     name: str
-    #: the one-line help of ``auvdepth --help`` (tests check it equals the one the module registers)
+    #: the module that defines the subcommand, loaded on first use
+    module: types.ModuleType
+    #: the one-line help of ``auvdepth --help`` (a test checks it equals the one the module registers)
     help: str
-
-    @property
-    def module(self) -> str:
-        """Dotted name of the module that defines the subcommand."""
-        return f"{__name__}.cmd_{self.name.replace('-', '_')}"
 
 
 #: Subcommands, in help order.
 COMMANDS = (
-    CommandSpec("sim", "simulate a depth scenario in closed loop (the main job)"),
-    CommandSpec("plot", "re-plot saved runs (CSV from `auvdepth sim`), one or several overlaid"),
-    CommandSpec("params", "print the vehicle's resolved parameters (flat canonical names, SI)"),
-    CommandSpec("trim", "level-flight trim at a speed (propeller, counterweight, pitch, roll, y_G, piston)"),
-    CommandSpec("modes", "modes of the 6-DOF model linearised by AD at level trim (counterweight held)"),
-    CommandSpec("check-gains", "check the stability conditions (eq. 34), rho, mu and the bound sqrt(mu/rho) (eq. 37)"),
-    CommandSpec("design-gains", "choose the gains of backstepping-ndo-rate for a shifter speed "
+    CommandSpec("sim", lazy_module(".cmd_sim", __name__), "simulate a depth scenario in closed loop (the main job)"),
+    CommandSpec("plot", lazy_module(".cmd_plot", __name__),
+                "re-plot saved runs (CSV from `auvdepth sim`), one or several overlaid"),
+    CommandSpec("params", lazy_module(".cmd_params", __name__),
+                "print the vehicle's resolved parameters (flat canonical names, SI)"),
+    CommandSpec("trim", lazy_module(".cmd_trim", __name__),
+                "level-flight trim at a speed (propeller, counterweight, pitch, roll, y_G, piston)"),
+    CommandSpec("modes", lazy_module(".cmd_modes", __name__),
+                "modes of the 6-DOF model linearised by AD at level trim (counterweight held)"),
+    CommandSpec("check-gains", lazy_module(".cmd_check_gains", __name__),
+                "check the stability conditions (eq. 34), rho, mu and the bound sqrt(mu/rho) (eq. 37)"),
+    CommandSpec("design-gains", lazy_module(".cmd_design_gains", __name__),
+                "choose the gains of backstepping-ndo-rate for a shifter speed "
                 "(optimisation over composite, 20 m dive and a Monte Carlo subset, in generated C)"),
-    CommandSpec("regen", "generate and compile the closed-loop C libraries (only what changed)"),
-    CommandSpec("bench", "time the interpreted and generated closed loop (steps, whole run, batch)"),
-    CommandSpec("figures", "reproduce the paper's Fig. 5-10 (PNG) and write the results table"),
-    CommandSpec("montecarlo", "Monte Carlo robustness study over perturbed plants"),
-    CommandSpec("sweep", "grid and sampled axes x perturbed plants per cell, on this machine or on Dask"),
-    CommandSpec("export", "write the depth controller as standalone C99 for a vehicle's computer"),
-    CommandSpec("tune", "tune the baseline controllers (los-smc, los-pid, pid) on the constant-depth case"),
+    CommandSpec("regen", lazy_module(".cmd_regen", __name__),
+                "generate and compile the closed-loop C libraries (only what changed)"),
+    CommandSpec("bench", lazy_module(".cmd_bench", __name__),
+                "time the interpreted and generated closed loop (steps, whole run, batch)"),
+    CommandSpec("figures", lazy_module(".cmd_figures", __name__),
+                "reproduce the paper's Fig. 5-10 (PNG) and write the results table"),
+    CommandSpec("montecarlo", lazy_module(".cmd_montecarlo", __name__), "Monte Carlo robustness study over perturbed plants"),
+    CommandSpec("sweep", lazy_module(".cmd_sweep", __name__),
+                "grid and sampled axes x perturbed plants per cell, on this machine or on Dask"),
+    CommandSpec("export", lazy_module(".cmd_export", __name__),
+                "write the depth controller as standalone C99 for a vehicle's computer"),
+    CommandSpec("tune", lazy_module(".cmd_tune", __name__),
+                "tune the baseline controllers (los-smc, los-pid, pid) on the constant-depth case"),
 )
 
 
-def command_module(name: str):
-    """Import and return the module of subcommand ``name`` (the only place a command module is loaded)."""
-    spec = next(c for c in COMMANDS if c.name == name)
-    return importlib.import_module(spec.module)
+def command_module(name: str) -> types.ModuleType:
+    """The module of subcommand ``name`` (loaded when first used)."""
+    return next(c for c in COMMANDS if c.name == name).module
 
 
 class _Parser(argparse.ArgumentParser):

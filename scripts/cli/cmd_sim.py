@@ -25,24 +25,24 @@ from ..simulation.provenance import csv_head, run_record, settings_hash, subtitl
 from ..simulation.result import DEFAULT_CSV_BYTES, RunInterrupted, csv_every
 from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
-from ..studies.lyapunov_run import eq34_refusal
-from ..studies.scenarios import MODEL_ERROR
+from ..studies.paper.lyapunov_run import eq34_refusal
+from ..studies.paper.scenarios import MODEL_ERROR
 from .common import (
     EXIT_CODES,
     PRESET_UNCERTAINTY,
     add_environment,
     add_json,
     add_vehicle,
-    controllers_help,
+    controller_help,
     emit_json,
     settings_from_args,
     warn_if_folder_large,
 )
 
 #: matplotlib loads only when a figure is drawn (not with --no-plot or --json runs that skip it)
-plots = lazy_module("..studies.plots", __package__)
+plots = lazy_module("..studies.paper.plots", __package__)
 #: needed only by --from-montecarlo (it brings the sweep and chunk machinery)
-montecarlo_records = lazy_module("..studies.montecarlo_records", __package__)
+montecarlo_records = lazy_module("..studies.robustness.montecarlo_records", __package__)
 
 
 def add_parser(sub):
@@ -57,7 +57,8 @@ def add_parser(sub):
                        f"runs with `auvdepth plot`. {EXIT_CODES} 1: the run left the envelope.")
     p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO",
                    help="constant | composite | uncertain | FILE.toml")
-    p.add_argument("--controller", default=d.controller, help=controllers_help(d.controller))
+    p.add_argument("--controller", default=d.controller,
+                   help=f"one of: {controller_help()} (default {d.controller})")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's; the "
                    "baselines' tuned gains; U0 from the vehicle file)")

@@ -7,19 +7,31 @@ import math
 import os
 import sys
 
-from ...control.gains import CONTROLLERS, uncertainty_scales
+from ...control.gains import uncertainty_scales
+from ...control.registry import LAWS
 from ...errors import InputError
 from ...model import STATE_NAMES
 from ..simulation.environment import PRESETS as ENVIRONMENT_PRESETS
 from ..simulation.environment import load_environment
 from ..simulation.settings import SimSettings
-from ..studies.scenarios import MODEL_ERROR
+from ..studies.paper.scenarios import MODEL_ERROR
 
 #: Model error each preset uses unless --uncertainty (or --fq-scale/--gq-scale) is given: Fig. 9 has one.
 PRESET_UNCERTAINTY = {"uncertain": MODEL_ERROR}
 #: The exit codes, as every ``--help`` states them.
 EXIT_CODES = "Exit codes: 0 success; 2 bad input; 1 a check failed;"
 
+
+
+def controller_help(supporting: str | None = None) -> str:
+    """``--controller`` help: every registered law (or those supporting ``supporting``), with its label."""
+    laws = [law for law in LAWS if supporting is None or supporting in law.supports]
+    return "; ".join(law.name if law.label == law.name else f"{law.name}: {law.label}" for law in laws)
+
+
+def controller_choices(supporting: str | None = None) -> tuple[str, ...]:
+    """Names of the registered laws (or of those supporting ``supporting``), for ``choices=``."""
+    return LAWS.names(None if supporting is None else (lambda law: supporting in law.supports))
 
 def stage(command: str, message: str) -> None:
     """Progress on stderr (``auvdepth <command>: <message>...``), for work that takes seconds.
@@ -67,21 +79,6 @@ def add_vehicle(p):
     """Add ``--vehicle FILE``."""
     p.add_argument("--vehicle", metavar="FILE", default=None,
                    help="vehicle parameter file (TOML); default: the packaged AUV2000 file")
-
-
-#: What each law is, for ``--help`` (the list itself is :data:`~auvdepth.control.gains.CONTROLLERS`).
-CONTROLLER_NOTES = {
-    "backstepping-ndo": "the paper's law with the NDO", "backstepping": "the same law without the NDO",
-    "los-smc": "LOS + SMC, a reconstruction of Tran et al. 2019", "los-pid": "a tuned baseline",
-    "pid": "a tuned baseline", "backstepping-ndo-u": "eq. 18b with the measured u",
-    "backstepping-ndo-rate": "the rate-aware law, for a real (slow) shifter",
-}
-
-
-def controllers_help(default: str | None = "backstepping-ndo") -> str:
-    """Every controller, each with its note: ``a (note) | b (note) | ...``; the default marked."""
-    return " | ".join(f"{c} ({'default: ' if c == default else ''}{CONTROLLER_NOTES.get(c, 'see the guide')})"
-                      for c in CONTROLLERS)
 
 
 def add_environment(p):

@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 from auvdepth.control import reference
 from auvdepth.control.gains import CONTROLLERS
+from auvdepth.control.registry import LAWS
 from auvdepth.scripts.simulation.saved_run import label
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.scripts.studies import plots, plots_sweep, robustness
-from auvdepth.scripts.studies.montecarlo import run_montecarlo
-from auvdepth.scripts.studies.plants import MonteCarloSpec
-from auvdepth.scripts.studies.styles import LAW_STYLES, law_label, missing_styles
+from auvdepth.scripts.studies.paper import plots
+from auvdepth.scripts.studies.robustness import plots_sweep, robustness
+from auvdepth.scripts.studies.robustness.montecarlo import run_montecarlo
+from auvdepth.scripts.studies.robustness.plants import MonteCarloSpec
 
 pytestmark = pytest.mark.compiles
 
@@ -27,10 +28,10 @@ def figures(monkeypatch):
 
 
 def test_every_law_has_its_own_colour():
-    assert missing_styles() == []
-    colours = [mcolors.to_hex(s["color"]) for s in LAW_STYLES.values()]
+    colours = [mcolors.to_hex(law.style["color"]) for law in LAWS]            # every law has one
     assert len(set(colours)) == len(colours) == len(CONTROLLERS)
-    assert law_label("los-smc") == "LOS + SMC" and plots.CONTROLLER_STYLES["los-smc"]["color"] == LAW_STYLES["los-smc"]["color"]
+    assert not {mcolors.to_hex(s["color"]) for s in plots.EXTRA_STYLES} & set(colours)   # overlays' extra runs too
+    assert plots.controller_style("los-smc")["color"] == LAWS.get("los-smc").style["color"]
 
 
 def test_the_robustness_figure_draws_each_law_in_its_colour(tmp_path, figures):
@@ -40,7 +41,7 @@ def test_the_robustness_figure_draws_each_law_in_its_colour(tmp_path, figures):
     robustness.plot_robustness(res, tmp_path / "r.png")
     (fig,) = figures
     drawn = {ln.get_label(): mcolors.to_hex(ln.get_color()) for ln in fig.axes[0].lines if not ln.get_label().startswith("_")}
-    assert drawn == {c: mcolors.to_hex(LAW_STYLES[c]["color"]) for c in res["controllers"]}
+    assert drawn == {c: mcolors.to_hex(LAWS.get(c).style["color"]) for c in res["controllers"]}
 
 
 def test_overlay_labels_show_only_what_differs():
@@ -60,7 +61,7 @@ def test_the_disturbance_panel_shows_every_ndo_run(tmp_path, vehicle, figures):
     d_axis = next(ax for ax in figures[0].axes if ax.get_ylabel().startswith("d, d̂"))
     labels = [ln.get_label() for ln in d_axis.lines]
     assert labels == ["true d (paper)", "NDO estimate d̂ (paper)", "true d (rate)", "NDO estimate d̂ (rate)"]
-    assert {mcolors.to_hex(ln.get_color()) for ln in d_axis.lines[2:]} == {mcolors.to_hex(LAW_STYLES["backstepping-ndo-rate"]["color"])}
+    assert {mcolors.to_hex(ln.get_color()) for ln in d_axis.lines[2:]} == {mcolors.to_hex(LAWS.get("backstepping-ndo-rate").style["color"])}
 
 
 def test_the_monte_carlo_figure_is_readable_with_whole_counts(tmp_path, vehicle, figures):

@@ -15,8 +15,8 @@ from auvdepth.control.gains import CONTROLLERS
 from auvdepth.lazy import lazy_module
 from auvdepth.scripts.cli import COMMANDS, build_parser, cmd_bench, main
 from auvdepth.scripts.simulation.environment import PRESETS
-from auvdepth.scripts.studies.output_cost import WRITE_RATIO_TARGET, measure_write_cost
-from auvdepth.scripts.studies.startup import STARTUP_TARGETS, measure_startup
+from auvdepth.scripts.studies.speed.output_cost import WRITE_RATIO_TARGET, measure_write_cost
+from auvdepth.scripts.studies.speed.startup import STARTUP_TARGETS, measure_startup
 
 
 def _modules_after(code: str) -> set:
@@ -106,5 +106,6 @@ def test_sim_help_lists_every_controller_and_environment_preset(capsys):
     with pytest.raises(SystemExit):
         main(["sim", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert all(f"{c} (" in text for c in CONTROLLERS) and "backstepping-ndo-rate (the rate-aware law" in text
+    listed = text.split("--controller CONTROLLER", 2)[2].split(" --gains")[0]
+    assert all(c in listed for c in CONTROLLERS) and "backstepping-ndo-rate" in listed
     assert f"a preset ({', '.join(PRESETS)})" in text

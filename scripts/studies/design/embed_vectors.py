@@ -1,0 +1,116 @@
+"""Record the exported controller's test vectors along an interpreted closed-loop run."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ....codegen.embed_vectors import CONFIG_OPTS, DIAG_NAMES, UNC_NAMES, TestVectors, gain_names
+from ....control import closed_loop, laws
+from ....control.environment_loop import LAW_Y
+from ....control.gains import check_controller, controllers
+from ....control.reference import PRESETS, Reference
+from ....errors import InputError, SimulationError, positive_seconds
+from ....model.dynamics import IX, STATE_NAMES
+from ....model.parameters import Vehicle
+from ...simulation.env_inputs import env_step_inputs
+from ...simulation.env_simulate import interpreted_run
+from ...simulation.settings import SimSettings, step_inputs
+from ...simulation.simulate import simulate
+
+#: Start of the recorded test run: a few metres down, moving, pitching (so that
+#: the initial NDO state of auvdepth_init is not trivially 0), counterweight off centre.
+TEST_X0 = {"z": 2.0, "theta": 0.05, "u": 1.0, "w": 0.05, "q": 0.02}
+TEST_X_M0 = 0.01
+#: Longest recorded run, s (60,000 steps, a vectors file of about 25 MB).
+MAX_TEST_SECONDS = 600.0
+
+
+def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", scenario: str = "composite",
+                        t_final: float = 40.0, dt: float = 0.01, x0=None, x_m0: float | None = None,
+                        environment=None, seed: int = 0) -> TestVectors:
+    """Record controller inputs and outputs along an interpreted closed-loop run.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal vehicle (controller model and plant).
+    controller : str
+        ``backstepping-ndo``, ``backstepping`` or ``backstepping-ndo-rate``.
+    scenario : str
+        Reference preset (:data:`auvdepth.control.reference.PRESETS`).
+    t_final, dt : float
+        Duration and control period, s (the vehicle's finite counterweight speed).
+    x0 : sequence of 12 floats, optional
+        Initial state; default :data:`TEST_X0` (other states 0).
+    x_m0 : float, optional
+        Initial counterweight position, m; default :data:`TEST_X_M0`.
+    environment : Environment, optional
+        Record along an environment run instead (``dt`` is then the plant step):
+        the inputs are the *measurements* the law read once a control period
+        (noisy, biased, delayed, held), ``x0`` the first of them, and the
+        config's ``dt`` the control period.
+    seed : int
+        Seed of the environment's noise.
+
+    Returns
+    -------
+    TestVectors
+        States x_k and times t_k of the run as the measured inputs; the closed-loop
+        step's own outputs (y columns ``x_m`` and :data:`DIAG_NAMES`) as the
+        expected values.
+
+    Raises
+    ------
+    InputError
+        For an unknown controller or scenario.
+    SimulationError
+        If the run leaves the envelope before ``t_final``.
+    """
+    check_controller(controller, controllers("embed"))
+    if not (positive_seconds(t_final, "--test-seconds") <= MAX_TEST_SECONDS):
+        raise InputError(f"--test-seconds {t_final:g} is longer than {MAX_TEST_SECONDS:g} s (the vectors file "
+                         f"holds about 400 bytes a step); a shorter run tests the same code")
+    if scenario not in PRESETS:
+        raise InputError(f"unknown scenario '{scenario}'; choose one of {', '.join(PRESETS)}")
+    ref: Reference = PRESETS[scenario]()
+    if x0 is None:
+        x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES]
+    s = SimSettings(controller=controller, dt=dt, t_final=t_final, x0=tuple(float(v) for v in x0),
+                    x_m0=TEST_X_M0 if x_m0 is None else float(x_m0), environment=environment, seed=seed)
+    if environment is not None:
+        return _record_environment(vehicle, ref, s, scenario)
+    inp = step_inputs(vehicle, ref, s)
+    res = simulate(vehicle, ref, s, backend="interpreted")
+    if res.fail_code:
+        raise SimulationError(res.failure_message())
+    return TestVectors(controller=controller, config=_config(inp, controller),
+                       ref=np.asarray(inp["ref"], float), x0=inp["x0"].copy(), x_m0=float(inp["xc0"][laws.XC_X_M]),
+                       F_hat0=float(inp["xc0"][laws.XC_F_HAT]), t=res.t.copy(), x=res.x.copy(), x_m=res.col("x_m").copy(),
+                       diag=np.column_stack([res.col(n) for n in DIAG_NAMES]),
+                       note=f"{scenario} reference, {t_final:g} s at dt = {dt:g} s from z = {s.x0[IX['z']]:g} m, "
+                            f"simulate_interpreted")
+
+
+def _config(inp, controller: str) -> dict:
+    config = dict(zip(gain_names(controller), inp["gains"]))
+    config.update({n: inp["opts"][closed_loop.OPT_NAMES.index(n)] for n in CONFIG_OPTS})
+    config.update(zip(UNC_NAMES, inp["unc"]))
+    return {k: float(v) for k, v in config.items()}
+
+
+def _record_environment(vehicle, ref, s: SimSettings, scenario: str) -> TestVectors:
+    """Test vectors along an interpreted environment run: the law's measured inputs once a control period."""
+    inp = env_step_inputs(vehicle, ref, s)
+    log = []
+    _, _, _, code, t_fail = interpreted_run(vehicle, s, inp, log)
+    if code:
+        raise SimulationError(f"the environment run for the test vectors stopped at t = {t_fail:.2f} s "
+                              f"({closed_loop.FAIL_CODES[code]})")
+    cols = [LAW_Y.index(n) for n in DIAG_NAMES]
+    t = np.array([row[0] for row in log])
+    m = np.array([row[1] for row in log])
+    return TestVectors(controller=s.controller, config=_config(inp, s.controller), ref=np.asarray(inp["ref"], float), x0=m[0].copy(),
+                       x_m0=float(inp["xc0"][laws.XC_X_M]), F_hat0=float(inp["xc0"][laws.XC_F_HAT]), t=t, x=m,
+                       x_m=np.array([row[2] for row in log]), diag=np.array([[row[3][i] for i in cols] for row in log]),
+                       note=f"{scenario} reference, {s.t_final:g} s, measurements of environment "
+                            f"'{s.environment.name}' (seed {s.seed}) every {inp['opts'][0]:g} s, interpreted_run")
