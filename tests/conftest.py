@@ -42,6 +42,8 @@ SLOW = (
     "tests/scripts/test_sweep.py::test_shipped_library_is_built_by_a_worker_without_the_senders_files",
     "tests/scripts/test_tuning.py::test_default_baseline_gains_are_the_grid_optimum",
     "tests/test_examples.py::test_custom_reference",
+    "tests/scripts/test_benchmarks.py::test_bench_command_numbers",
+    "tests/scripts/test_registered_law.py::test_scalar_batch_and_simd_lanes_run_it",
 )
 #: Fixtures whose setup is the fresh figures run: every test that uses them is slow.
 SLOW_FIXTURES = ("figures_dir",)
