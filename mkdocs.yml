@@ -16,6 +16,7 @@ nav:
       - My reference: guide/my-reference.md
       - My shifter (design gains): guide/my-shifter.md
       - My sensors (environment): guide/my-sensors.md
+      - The state estimator: guide/estimator.md
       - Robustness (Monte Carlo, sweeps, clusters): guide/robustness.md
       - Hardware (export): guide/hardware.md
       - Stability (check-gains): guide/stability.md

@@ -7,6 +7,7 @@ import math
 import os
 import sys
 
+from ...control.estimators import DEFAULT_ESTIMATOR, ESTIMATORS
 from ...control.gains import uncertainty_scales
 from ...control.registry import LAWS
 from ...errors import InputError
@@ -87,6 +88,15 @@ def add_environment(p):
                    help=f"sensors, control period, actuators and current: a preset ({', '.join(ENVIRONMENT_PRESETS)}) or a TOML "
                         "file; default: the paper's world (exact state every step, still water)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the environment's noise (default 0)")
+    add_estimator(p)
+
+
+def add_estimator(p):
+    """Add ``--estimator none|NAME`` (the state estimator between the sensors and the law)."""
+    p.add_argument("--estimator", metavar="NAME", default=None, choices=ESTIMATORS.names(),
+                   help="with --environment: the state estimator between the sensors and the law: "
+                        + "; ".join(f"{e.name}: {e.description}" for e in ESTIMATORS)
+                        + f" (default: {DEFAULT_ESTIMATOR}, none under calm)")
 
 
 def add_json(p):
@@ -150,4 +160,5 @@ def settings_from_args(args, t_final, default_uncertainty: float = 0.0) -> SimSe
                        pitch_torque=args.pitch_torque, buoyancy_offset=args.buoyancy_offset,
                        ideal_actuator=args.ideal_actuator, x_m_rate_max=args.rate, x0=x0, x_m0=args.x_m0,
                        pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max,
-                       decimate=args.decimate, environment=env, seed=getattr(args, "seed", 0))
+                       decimate=args.decimate, environment=env, seed=getattr(args, "seed", 0),
+                       estimator=getattr(args, "estimator", None))
