@@ -1,5 +1,7 @@
 """Shared fixtures of the test suite."""
 
+import pathlib
+
 import pytest
 from auvdepth.model import load_vehicle
 
@@ -61,6 +63,9 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.slow)
         seen.add(hit)
     collected_files = {item.nodeid.split("::", 1)[0] for item in items}
-    stale = [s for s in SLOW if "::" in s and s.split("::", 1)[0] in collected_files and s not in seen]
+    # a file named with a test id on the command line is collected in part: its entries cannot be judged
+    partial = {pathlib.Path(a.split("::", 1)[0]).resolve() for a in config.args if "::" in a}
+    stale = [s for s in SLOW if "::" in s and s.split("::", 1)[0] in collected_files and s not in seen
+             and (config.rootpath / s.split("::", 1)[0]).resolve() not in partial]
     if stale:
         raise pytest.UsageError(f"tests/conftest.py SLOW names tests that do not exist: {stale}")
