@@ -3,7 +3,10 @@ task index and a row per command, and every relative link of the README and the 
 
 import pathlib
 import re
+import subprocess
+import sys
 
+import pytest
 from auvdepth.scripts import readme_numbers
 from auvdepth.scripts.cli import COMMANDS
 
@@ -76,3 +79,12 @@ def test_anchors_of_links_between_pages_exist():
 
 def test_the_guides_sweep_dry_run_line_is_current():
     assert readme_numbers.page_blocks()["sweep-dry-run"][1] == readme_numbers.sweep_dry_run_block()
+
+
+@pytest.mark.compiles
+def test_the_readmes_python_example_runs(tmp_path):
+    block = README.split("```python\n", 1)[1].split("```", 1)[0]
+    r = subprocess.run([sys.executable, "-c", block], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert 0 <= float(r.stdout.split()[-1]) < 0.05                  # the RMS depth error it prints, m
+    assert (tmp_path / "dive.png").stat().st_size > 10_000 and (tmp_path / "dive_states.png").exists()
