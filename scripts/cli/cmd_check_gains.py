@@ -8,9 +8,10 @@ and :mod:`auvdepth.scripts.studies.lyapunov_run`.
 
 from __future__ import annotations
 
-from ...control import lyapunov_rate
+from ...control import region_check
 from ...control.bounds import default_bounds, default_bounds_path, load_bounds
 from ...control.gain_conditions import analyse
+from ...control.region import Envelope
 from ...errors import InputError
 from ...model import load_vehicle
 from ..studies.lyapunov_run import DEFAULT_T_FROM, from_run
@@ -33,6 +34,9 @@ def add_parser(sub):
                    "(docs/rate_aware_law.md)")
     p.add_argument("--rate", type=float, default=None, metavar="R",
                    help="backstepping-ndo-rate: shifter speed of the region, m/s (default the vehicle file's)")
+    p.add_argument("--envelope", choices=("frozen", "bounds"), default="frozen",
+                   help="backstepping-ndo-rate: u and w of the certified region: frozen at u = U0, w = 0 (default), "
+                   "or free parameters over the bounds file's u_min..u_max (widened to U0) and |w| <= Delta_w")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's)")
     p.add_argument("--eps", action="append", metavar="NAME=VALUE[,...]",
@@ -107,7 +111,9 @@ def _run_rate_law(args, gains):
     vehicle = load_vehicle(args.vehicle)
     bounds = load_bounds(args.bounds) if args.bounds else default_bounds()
     rate = vehicle["x_m_rate_max"] if args.rate is None else args.rate
-    out = lyapunov_rate.check_rate_law(vehicle, gains, rate, bounds["u_max"])
+    envelope = Envelope.frozen(vehicle["U0"]) if args.envelope == "frozen" else Envelope.from_bounds(bounds,
+                                                                                                       vehicle["U0"])
+    out = region_check.check_rate_law(vehicle, gains, rate, bounds["u_max"], envelope)
     if args.json:
         emit_json({**out, "verdict": "pass" if out["ok"] else "failed: " + "; ".join(
             c["name"] for c in out["conditions"] if not c["ok"])})
@@ -127,14 +133,27 @@ def _run_rate_law(args, gains):
     if r is None:
         print("FAILED: " + "; ".join(c["name"] for c in out["conditions"] if not c["ok"]))
         return 1
-    print(f"region of attraction at z_d = {r['depth']:g} m, u = U0, shifter {r['rate']:g} m/s (estimate: sampled "
-          f"and ipopt minimum, not certified):")
-    print(f"  V <= c = {r['c']:.4g} keeps |x_m_cmd rate| below the limit ({r['binding']} binds at "
-          + ", ".join(f"{k}={v:.3g}" for k, v in r["argmin"].items()) + ")")
-    print(f"  largest reference step inside it: {r['step_m']:.3g} m (theta = q = d~ = 0)")
-    print(f"  V_dot < 0 at {100 * r['vdot_negative_fraction']:.2f} % of {r['n_inside']} sampled points of the set "
-          f"(max {r['vdot_max']:.3g}): measured, not proven")
+    _print_region(r, out["envelope"])
     return 0
+
+
+def _print_region(r, env):
+    """The certified and the sampled region (check-gains, rate-aware law)."""
+    cert = r["certificate"]
+    print(f"region of attraction at z_d = {r['depth']:g} m, shifter {r['rate']:g} m/s, u in [{env['u_lo']:g}, "
+          f"{env['u_hi']:g}] m/s, |w| <= {env['w_max']:g} m/s (reduced model, u and w constant):")
+    print(f"  certified: c_cert = {r['c_cert']:.4g} ({cert['binding']} binds; tolerance {100 * cert['tolerance']:g} %, "
+          f"{'converged' if cert['converged'] else 'NOT converged: time budget'}, {cert['seconds']:.0f} s): every point "
+          f"with V < c_cert keeps |x_m_cmd rate| below the limit and the command inside the travel")
+    print(f"  sampled estimate: c_estimate = {r['c_estimate']:.4g} (violation at "
+          + ", ".join(f"{k}={v:.3g}" for k, v in r["argmin"].items()) + f"); gap {r['gap']:.3g}, "
+          f"c_cert / c_estimate = {r['ratio']:.2f}")
+    print(f"  largest reference step inside the certified set: {r['step_m']:.3g} m (theta = q = d~ = 0); "
+          f"inside the estimate: {r['step_estimate_m']:.3g} m")
+    if r["check"] is not None:
+        print(f"  V_dot < 0 at {100 * r['vdot_negative_fraction']:.2f} % of {r['n_inside']} random points with "
+              f"V < c_cert (max {r['vdot_max']:.3g}; max |x_m_cmd rate| / limit {r['check']['max_rate_use']:.3f}): "
+              "V_dot < 0 is sampled, not proven")
 
 
 def _print_check(gc, source):

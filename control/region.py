@@ -1,0 +1,386 @@
+"""A certified region of attraction of ``backstepping-ndo-rate`` under the shifter's rate limit.
+
+The reduced model (``docs/rate_aware_law.md`` §4, ``docs/guide/stability.md``)
+is the closed-loop depth plane of :func:`.lyapunov_rate.rate_law_lyapunov`
+at a constant reference depth, with v = r = φ = 0 and d = ḋ = 0, and the
+surge and heave speeds u, w **free parameters** in an :class:`Envelope`
+(each constant in time: u̇ = ẇ = 0 in V̇ and in ẋ_m,cmd).  The state is
+y = (e, θ, q, d̃).
+
+:func:`certify` proves a level ``c_cert``: at every (y, u, w) of the envelope
+with V < c_cert,
+
+- the commanded shifter speed obeys |ẋ_m,cmd| < R and the command lies
+  inside the travel (so the rate limiter and the travel stop never act and
+  the closed loop is the analysed one), and
+- V̇ < 0, except inside the small ball V < ``ball`` around the origin where
+  the heave term w cos θ of θ_d leaves a residual p_e ≠ 0.
+
+Method: best-first branch-and-bound over boxes of (y, u, w).  On each box,
+V, V̇, ẋ_m,cmd/R and the travel use are enclosed by interval arithmetic over
+the law's CasADi expression graph (:mod:`.interval`: the natural enclosure
+intersected with the mean-value form on the AD Jacobian).  A box is settled
+when every constraint holds on it, or when V ≥ an actual violating point's V
+there.  ``c_cert`` is the smallest lower bound of V over the boxes not
+settled; each point below it was proven good.  The search box of y is
+chosen to contain the sublevel set (its faces count as violations), so the
+connected component of {V < c_cert} that contains the origin is inside it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError
+from ..model.dynamics import IX
+from . import laws
+from .interval import MeanValueForm
+from .lyapunov_rate import GAIN_NAMES, rate_lyapunov_function
+from .reference import constant
+
+#: Names of the branch-and-bound coordinates: the state y, then the parameters.
+COORDINATES = ("e", "theta", "q", "d_tilde", "u", "w")
+
+
+@dataclasses.dataclass(frozen=True)
+class Envelope:
+    """Ranges of the parameters the reduced model leaves free (constant in time).
+
+    Attributes
+    ----------
+    u_lo, u_hi : float
+        Surge speed range, m/s.
+    w_max : float
+        Largest heave speed |w|, m/s.
+    """
+
+    u_lo: float
+    u_hi: float
+    w_max: float
+
+    @classmethod
+    def from_bounds(cls, bounds: dict, U0: float) -> Envelope:
+        """u in [u_min, u_max] of a bounds file widened to contain U0; |w| <= Delta_w."""
+        return cls(min(bounds["u_min"], U0), max(bounds["u_max"], U0), bounds["Delta_w"])
+
+    @classmethod
+    def frozen(cls, U0: float) -> Envelope:
+        """u = U0, w = 0: the operating point of :func:`.lyapunov_rate.region_of_attraction`."""
+        return cls(U0, U0, 0.0)
+
+    def as_dict(self) -> dict:
+        """JSON-ready."""
+        return dataclasses.asdict(self)
+
+
+def region_function(vehicle, gains: dict, gamma: float, rate: float, depth: float = 20.0,
+                    to_state: np.ndarray | None = None) -> ca.Function:
+    """``region(z[6]) -> [V, V_dot, x_m_cmd_dot / R, (x_m_cmd - mid) / half_travel]`` (SX).
+
+    z = (η, u, w) with y = (e, θ, q, d̃) = ``to_state`` η (identity by default; :func:`ellipsoid_map`);
+    depth + e is the depth, v = r = φ = 0, d = ḋ = 0.
+    The rate and travel constraints hold where the last two entries lie in (−1, 1).
+    """
+    f = rate_lyapunov_function(vehicle)
+    z = ca.SX.sym("z", 6)
+    y = equilibrium(gains, z[4], z[5]) + ca.mtimes(ca.DM(np.eye(4) if to_state is None else to_state), z[:4])
+    x = ca.SX.zeros(12)
+    x[IX["z"]], x[IX["theta"]], x[IX["q"]], x[IX["u"]], x[IX["w"]] = depth + y[0], y[1], y[2], z[4], z[5]
+    g = ca.DM([gains[n] for n in GAIN_NAMES])
+    V, V_dot, _, x_m, x_m_dot = f(x, 0, y[3], 0, 0, g, gamma, ca.DM(constant(depth).table()))[:5]
+    lo_t, hi_t = vehicle["x_m_min"], vehicle["x_m_max"]
+    mid, half = (hi_t + lo_t) / 2, (hi_t - lo_t) / 2
+    return ca.Function("region", [z], [ca.vertcat(V, V_dot, x_m_dot / rate, (x_m - mid) / half)],
+                       ["z"], ["values"])
+
+
+def violates(values: np.ndarray, ball: float) -> np.ndarray:
+    """Points (columns of ``region``'s output) where the rate or travel limit acts or V̇ >= 0 outside the ball."""
+    V, V_dot, rate_use, travel_use = values
+    return (np.abs(rate_use) >= 1) | (np.abs(travel_use) >= 1) | ((V_dot >= 0) & (ball <= V))
+
+
+def equilibrium(gains: dict, u, w, iterations: int = 4):
+    """y* = (0, θ*, 0, 0): θ* = θ_d(e = 0, θ*, u, w), by a few fixed-point steps (contraction ≈ |w|/u).
+
+    The error origin moves with w (θ_d holds the heave term w cos θ); centring the boxes there
+    keeps the sublevel sets inside the search box for every w.  Any explicit y* is rigorous (it
+    only places the boxes); a few steps make it near-exact.
+    """
+    theta = ca.SX(0)
+    for _ in range(iterations):
+        theta = laws.rate_theta_d(0, 0, theta, u, w, gains["k1"], gains["theta_max"], gains["u_min"])
+    return ca.vertcat(0, theta, 0, 0)
+
+
+def ellipsoid_map(vehicle, gains: dict, gamma: float, depth: float = 20.0) -> np.ndarray:
+    """M with y = M η, in which V = |η|²/2 + O(|η|³) at u = U0, w = 0: the sublevel sets are near-balls.
+
+    M = J⁻¹ diag(1, γ^-½, γ^-½, γ^-½), J = ∂(e, α, β, d̃)/∂y at the origin (by AD).  Boxes in η
+    fit the skewed ellipsoid {V < c} of y far better than boxes in y.
+    """
+    f = rate_lyapunov_function(vehicle)
+    y = ca.SX.sym("y", 4)
+    x = ca.SX.zeros(12)
+    x[IX["z"]], x[IX["theta"]], x[IX["q"]], x[IX["u"]] = depth + y[0], y[1], y[2], vehicle["U0"]
+    g = ca.DM([gains[n] for n in GAIN_NAMES])
+    out = f(x, 0, y[3], 0, 0, g, gamma, ca.DM(constant(depth).table()))
+    xi = ca.vertcat(out[5], out[6], out[7], y[3])
+    J = np.array(ca.Function("xi_jac", [y], [ca.jacobian(xi, y)])(np.zeros(4)))
+    return np.linalg.solve(J, np.diag([1.0] + [gamma ** -0.5] * 3))
+
+
+def search_box(c_hint: float, envelope: Envelope, margin: float = 1.5):
+    """Box of (η, u, w): |η_i| <= margin √(2 c_hint), u and w over the envelope.
+
+    It holds {V < margin² c_hint} where V ≈ |η|²/2; the branch-and-bound treats its faces as
+    violations, so a box too small shows as ``binding = "search box"``, never as a wrong answer.
+    """
+    half = np.full(4, margin * math.sqrt(2 * c_hint))
+    lo = np.concatenate([-half, [envelope.u_lo, -envelope.w_max]])
+    hi = np.concatenate([half, [envelope.u_hi, envelope.w_max]])
+    return lo, hi
+
+
+@dataclasses.dataclass
+class Certificate:
+    """The result of :func:`certify`.
+
+    Attributes
+    ----------
+    c_cert : float
+        Proven level: at every (y, u, w) of the envelope with V < c_cert the commanded shifter
+        speed is below the limit and the command inside the travel (and, with ``vdot_proven``,
+        V̇ < 0 unless V < ``ball``).
+    c_upper : float
+        Smallest V at a violating point found (an upper bound of the true level).
+    ball : float or None
+        With ``vdot_proven``: V̇ < 0 is proven for ball <= V < c_cert.
+    vdot_proven : bool
+        Whether V̇ < 0 was part of the proof (else it is sampled: :func:`.region_estimate.check_inside`).
+    binding : str
+        What limits c_cert: ``rate``, ``travel``, ``V_dot``, ``search box`` or ``budget``.
+    tolerance : float
+        Relative gap (c_upper - c_cert) / c_upper at which the search stops.
+    gap : float
+        The final relative gap.
+    converged : bool
+        True when the gap reached ``tolerance`` (not stopped by the time or box budget).
+    n_boxes, n_evaluated : int
+        Boxes left open at the end, boxes enclosed in all.
+    seconds : float
+    envelope : Envelope
+    box_lo, box_hi : list
+        The search box of (e, θ, q, d̃, u, w).
+    """
+
+    c_cert: float
+    c_upper: float
+    ball: float | None
+    vdot_proven: bool
+    binding: str
+    tolerance: float
+    gap: float
+    converged: bool
+    n_boxes: int
+    n_evaluated: int
+    seconds: float
+    envelope: Envelope
+    box_lo: list
+    box_hi: list
+
+    def as_dict(self) -> dict:
+        """JSON-ready, with ``method``."""
+        out = dataclasses.asdict(self)
+        out["method"] = ("interval branch-and-bound over boxes of (eta, u, w), y = y*(u, w) + M eta: natural and "
+                         "mean-value enclosures of V, the commanded shifter speed and travel"
+                         + (" and V_dot" if self.vdot_proven else "") + " (control/interval.py, control/region.py)")
+        return out
+
+
+def _enclose(form, lo, hi):
+    """Enclosures (4, n) of ``region``'s outputs on the boxes, and of its Jacobian (for the split)."""
+    ((vlo, vhi),), (jac,) = form.with_jacobian(lo, hi)
+    return vlo, vhi, jac
+
+
+def _split(lo, hi, smear):
+    """Bisect every box across the coordinate of the largest smear |∂F/∂x_i| width_i."""
+    k = np.argmax(smear, axis=0)
+    n = lo.shape[1]
+    mid = 0.5 * (lo[k, np.arange(n)] + hi[k, np.arange(n)])
+    lo2, hi2 = np.concatenate([lo, lo], axis=1), np.concatenate([hi, hi], axis=1)
+    hi2[k, np.arange(n)] = mid
+    lo2[k, n + np.arange(n)] = mid
+    return lo2, hi2
+
+
+def _settled_good(vlo, vhi, ball):
+    """Boxes on which every constraint is proven (rate, travel, and V̇ < 0 unless inside the ball)."""
+    vdot_ok = (vhi[1] < 0) | (vhi[0] < ball)
+    return (vlo[2] > -1) & (vhi[2] < 1) & (vlo[3] > -1) & (vhi[3] < 1) & vdot_ok
+
+
+def _binding(vlo, vhi, ball, on_face):
+    if on_face:
+        return "search box"
+    if not ((vlo[2] > -1) & (vhi[2] < 1)):
+        return "rate"
+    if not ((vlo[3] > -1) & (vhi[3] < 1)):
+        return "travel"
+    return "V_dot" if vhi[0] >= ball else "rate"
+
+
+def _smear(jlo, jhi, lo, hi, scale):
+    """max over outputs of |J_ki| (hi_i - lo_i) / scale_k, per coordinate (6, n)."""
+    width = hi - lo
+    m = len(scale)
+    mag = np.maximum(np.abs(jlo), np.abs(jhi))                  # (6 m, n): entry i m + k is ∂F_k/∂z_i
+    out = np.zeros_like(lo)
+    for i in range(6):
+        out[i] = np.max(mag[i * m:(i + 1) * m] / scale[:, None], axis=0) * width[i]
+    return np.nan_to_num(out, nan=np.inf)
+
+
+class _OpenBoxes:
+    """The boxes not settled yet: bounds, V's lower bound, whether on a face of the search box, smear."""
+
+    def __init__(self):
+        self.lo, self.hi, self.v = np.zeros((6, 0)), np.zeros((6, 0)), np.zeros(0)
+        self.face, self.smear = np.zeros(0, dtype=bool), np.zeros((6, 0))
+
+    def _select(self, idx):
+        self.lo, self.hi, self.v, self.face, self.smear = (a[..., idx] for a in (self.lo, self.hi, self.v,
+                                                                                  self.face, self.smear))
+
+    def add(self, lo, hi, v, face, smear, c_upper):
+        """Add boxes and drop every box whose V lower bound reached ``c_upper``."""
+        self.lo, self.hi = np.concatenate([self.lo, lo], axis=1), np.concatenate([self.hi, hi], axis=1)
+        self.v, self.face = np.concatenate([self.v, v]), np.concatenate([self.face, face])
+        self.smear = np.concatenate([self.smear, smear], axis=1)
+        self._select(self.v < c_upper)
+
+    def pop_lowest(self, n):
+        """Remove and return (lo, hi, face, smear) of the n boxes of lowest V lower bound."""
+        order = np.argsort(self.v)
+        take = order[:n]
+        out = (self.lo[:, take], self.hi[:, take], self.face[take], self.smear[:, take])
+        self._select(order[n:])
+        return out
+
+
+def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope, c_hint: float,
+            depth: float = 20.0, tolerance: float = 0.1, ball_fraction: float = 1e-3, batch: int = 4096,
+            time_budget: float = 50.0, max_boxes: int = 2_000_000, progress=sys.stderr,
+            prove_vdot: bool = False, slices: tuple = (1, 1)) -> Certificate:
+    """Prove a level c_cert of V below which no point of the envelope meets the rate limit or travel end.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    gains : dict
+        All six gains of ``backstepping-ndo-rate``.
+    gamma : float
+        Weight of V.
+    rate : float
+        Shifter speed limit R, m/s.
+    envelope : Envelope
+    c_hint : float
+        V at a known violating point (the sampled estimate): sizes the search box and starts the upper bound.
+    depth : float
+        Reference depth of the operating point, m.
+    tolerance : float
+        Stop when (c_upper - c_cert) / c_upper <= tolerance.
+    ball_fraction : float
+        With ``prove_vdot``: V̇ < 0 is claimed only for V >= ball_fraction · c_hint.
+    batch : int
+        Boxes split per round.
+    time_budget : float
+        Seconds; the search then stops with the bound it has (``converged`` False).
+    max_boxes : int
+        Open boxes at most (memory); as ``time_budget``.
+    progress : file or None
+        Where a progress line per second goes.
+    prove_vdot : bool
+        Also prove V̇ < 0 on the boxes (slow: near the origin V̇'s enclosure needs very small boxes;
+        ``docs/guide/stability.md``).
+    slices : (int, int)
+        Initial cuts of u and w.
+
+    Returns
+    -------
+    Certificate
+    """
+    if not (math.isfinite(c_hint) and c_hint > 0):
+        raise InputError(f"the certificate needs a positive level hint, got {c_hint:g}")
+    t0 = time.perf_counter()
+    fn = region_function(vehicle, gains, gamma, rate, depth, ellipsoid_map(vehicle, gains, gamma, depth))
+    form, point = MeanValueForm(fn), fn.map(batch * 2)
+    box_lo, box_hi = search_box(c_hint, envelope)
+    # without prove_vdot the ball is everything: V̇ is neither proven nor counted as a violation
+    ball = ball_fraction * c_hint if prove_vdot else math.inf
+    scale = np.array([c_hint, max(c_hint * 0.05, 1e-12) if prove_vdot else math.inf, 1.0, 1.0])
+    lo, hi = _param_slices(box_lo, box_hi, slices)
+    face = np.ones(lo.shape[1], dtype=bool)
+    boxes, c_upper, n_eval, last_print = _OpenBoxes(), float(c_hint), 0, -math.inf
+    while True:
+        vlo, vhi, jac = _enclose(form, lo, hi)
+        n_eval += lo.shape[1]
+        c_upper = min(c_upper, _point_upper(point, lo, hi, ball, batch * 2))
+        keep = ~(_settled_good(vlo, vhi, ball) & ~face) & (vlo[0] < c_upper)
+        boxes.add(lo[:, keep], hi[:, keep], vlo[0, keep], face[keep], _smear(*jac, lo, hi, scale)[:, keep], c_upper)
+        c_cert = min(float(boxes.v.min()), c_upper) if boxes.v.size else c_upper
+        gap = (c_upper - c_cert) / c_upper
+        now = time.perf_counter() - t0
+        stop = gap <= tolerance or now > time_budget or boxes.v.size > max_boxes or not boxes.v.size
+        if progress is not None and (now - last_print > 2.0 or stop):
+            print(f"  certificate, shifter {rate:g} m/s: c_cert in [{c_cert:.4g}, {c_upper:.4g}], gap "
+                  f"{100 * gap:.1f} %, {boxes.v.size} open boxes, {n_eval} enclosed, {now:.1f} s",
+                  file=progress, flush=True)
+            last_print = now
+        if stop:
+            break
+        lo, hi, face, smear = boxes.pop_lowest(batch)
+        lo, hi = _split(lo, hi, smear)
+        face = np.concatenate([face, face]) & np.any((lo[:4] <= box_lo[:4, None]) | (hi[:4] >= box_hi[:4, None]),
+                                                     axis=0)
+    binding = "budget"
+    if gap <= tolerance and boxes.v.size:
+        j = int(np.argmin(boxes.v))
+        wlo, whi, _ = _enclose(form, boxes.lo[:, j:j + 1], boxes.hi[:, j:j + 1])
+        binding = _binding(wlo[:, 0], whi[:, 0], ball, bool(boxes.face[j]))
+    return Certificate(float(c_cert), float(c_upper), float(ball) if prove_vdot else None, prove_vdot, binding,
+                       tolerance, float(gap), bool(gap <= tolerance), int(boxes.v.size), int(n_eval),
+                       time.perf_counter() - t0, envelope, box_lo.tolist(), box_hi.tolist())
+
+
+def _param_slices(box_lo, box_hi, slices):
+    """The search box cut into slices[0] × slices[1] boxes along u and w (widths zero: one slice)."""
+    edges = [np.linspace(box_lo[4 + i], box_hi[4 + i], (slices[i] if box_hi[4 + i] > box_lo[4 + i] else 1) + 1)
+             for i in range(2)]
+    cells = [(a, b, c, d) for a, b in zip(edges[0][:-1], edges[0][1:], strict=True)
+             for c, d in zip(edges[1][:-1], edges[1][1:], strict=True)]
+    lo = np.array([np.concatenate([box_lo[:4], [a, c]]) for a, _, c, _ in cells]).T
+    hi = np.array([np.concatenate([box_hi[:4], [b, d]]) for _, b, _, d in cells]).T
+    return lo, hi
+
+
+def _point_upper(point, lo, hi, ball, n_map):
+    """Smallest V at a box centre that violates (pointwise, in floating point): an upper bound of the level."""
+    mid = 0.5 * (lo + hi)
+    best = math.inf
+    for s in range(0, mid.shape[1], n_map):
+        chunk = mid[:, s:s + n_map]
+        pad = n_map - chunk.shape[1]
+        full = np.pad(chunk, ((0, 0), (0, pad)), mode="edge") if pad else chunk
+        vals = np.array(point(full))[:, : chunk.shape[1]]
+        bad = violates(vals, ball)
+        if bad.any():
+            best = min(best, float(vals[0, bad].min()))
+    return best
