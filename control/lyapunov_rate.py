@@ -37,14 +37,14 @@ The derivation is in ``docs/rate_aware_law.md``; this module builds it and check
    (and k2, k3, L > 0).  gamma is chosen to maximise the decay rate
    λ = λ_min(P^-1/2 Q(u_max) P^-1/2) of V̇_quad <= -λ V (P the matrix of V).
 
-3. **Region of attraction under the rate limit** (:func:`region_of_attraction`).
-   At a constant-depth operating point (u = U0, v = w = r = φ = 0, d and ḋ
-   = 0), the largest c such that on {V <= c} the commanded shifter speed
-   |d x_m_cmd/dt| (by AD along the closed loop) stays below the limit R and
-   the command inside the travel: c = min V subject to |ẋ_m_cmd| >= R (and
-   subject to x_m_cmd at a travel end), by ipopt from several starts.  On
-   that set the rate limit never acts, so the closed loop is the analysed
-   one; V̇ < 0 on it is then checked by sampling.
+3. **Region of attraction under the rate limit**: the level c of V below
+   which the commanded shifter speed |d x_m_cmd/dt| (by AD along the closed
+   loop) stays below the limit R and the command inside the travel, so that
+   the rate limiter never acts there.  Certified by interval
+   branch-and-bound in :mod:`.region` (``c_cert``, a proven lower bound of
+   the true level); estimated by a ray scan and ipopt in
+   :mod:`.region_estimate` (``c_estimate``, an upper bound); reported by
+   :func:`.region_check.check_rate_law`.
 
 What is proven and what is measured is said in ``docs/rate_aware_law.md``.
 """
@@ -59,16 +59,14 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
 from ..model import mechanisms
 from ..model.dynamics import IX
 from . import laws
 from .gains import GAIN_NAMES as _FAMILY_GAINS
-from .gains import N_GAINS, RATE_LAW, gain_vector
-from .reference import MAX_SEGMENTS, ROW, constant
+from .gains import N_GAINS, RATE_LAW
+from .reference import MAX_SEGMENTS, ROW
 
 GAIN_NAMES = _FAMILY_GAINS[RATE_LAW]
-_IPOPT = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10, "ipopt.max_iter": 300}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -249,143 +247,5 @@ def rate_conditions(gains: dict, u_max: float, gamma: float | None = None) -> Ra
 # Region of attraction under the rate limit
 # --------------------------------------------------------------------------------------------
 
-def _operating_point(vehicle, depth):
-    """Symbolic state at a constant-depth operating point as a function of ξ_phys = (e, θ, q, d~)."""
-    y = ca.SX.sym("y", 4)
-    x = ca.SX.zeros(12)
-    x[IX["z"]], x[IX["theta"]], x[IX["q"]], x[IX["u"]] = depth + y[0], y[1], y[2], vehicle["U0"]
-    return y, x
-
-
-#: Scales of (e, θ, q, d~) for the random points of :func:`region_of_attraction` (m, rad, rad/s, rad/s²).
-SAMPLE_SCALE = np.array([5.0, 0.5, 0.3, 0.1])
 #: Multiples of the smallest admissible gamma (condition R2) among which the region's gamma is chosen.
 GAMMA_FACTORS = (1.5, 3.0, 10.0, 30.0, 100.0)
-
-
-def _region_functions(vehicle, gains, gamma, depth):
-    f = rate_lyapunov_function(vehicle)
-    g = ca.DM([gains[n] for n in GAIN_NAMES])
-    y, x = _operating_point(vehicle, depth)
-    V, V_dot, _, x_m, x_m_dot = f(x, 0, y[3], 0, 0, g, gamma, ca.DM(constant(depth).table()))[:5]
-    return y, V, V_dot, x_m, x_m_dot
-
-
-def region_of_attraction(vehicle, gains: dict, gamma: float, rate: float, depth: float = 20.0,
-                         n_samples: int = 20000, n_starts: int = 12, seed: int = 1) -> dict:
-    """Largest sublevel set of V on which the commanded shifter speed stays below ``rate``.
-
-    Parameters
-    ----------
-    vehicle : Vehicle
-        The controller's nominal model.
-    gains : dict
-        Gains of ``backstepping-ndo-rate`` (all six).
-    gamma : float
-        Weight of V.
-    rate : float
-        Shifter speed limit, m/s.
-    depth : float
-        Constant reference depth of the operating point, m.
-    n_samples : int
-        Random points (e, θ, q, d~), log-uniform in size up to :data:`SAMPLE_SCALE`.
-    n_starts : int
-        ipopt runs, started from the violating samples of smallest V.
-    seed : int
-
-    Returns
-    -------
-    dict
-        ``c`` = min V over the points where |ẋ_m_cmd| >= rate or x_m_cmd is outside the travel
-        (the smaller of the sampled minimum and ipopt's, ``c_sampled`` and ``c_optimised``),
-        ``binding`` (rate or travel) and ``argmin`` (e, θ, q, d~), ``step_m``: the largest
-        reference step (e = step, θ = q = d~ = 0) inside the set, ``vdot_max`` and
-        ``vdot_negative_fraction`` over the samples with 0 < V <= c.
-
-    Notes
-    -----
-    The minimum is searched, not certified: a local solver from many starts
-    gives an upper bound of the true minimum (an estimate of the region, not a
-    proof of it).
-    """
-    if not (math.isfinite(rate) and rate > 0):
-        raise InputError(f"--rate must be a positive shifter speed in m/s, got {rate:g}")
-    y, V, V_dot, x_m, x_m_dot = _region_functions(vehicle, gains, gamma, depth)
-    lo_t, hi_t = vehicle["x_m_min"], vehicle["x_m_max"]
-    mid, half = (hi_t + lo_t) / 2, (hi_t - lo_t) / 2
-    # violation >= 0 where the rate limit or the travel would act
-    viol = ca.fmax(x_m_dot ** 2 - rate ** 2, (x_m - mid) ** 2 - half ** 2)
-    fv = ca.Function("roa_eval", [y], [V, V_dot, viol]).map(n_samples)
-    rng = np.random.default_rng(seed)
-    dirs = rng.standard_normal((4, n_samples))
-    dirs /= np.linalg.norm(dirs, axis=0)
-    Y = dirs * SAMPLE_SCALE[:, None] * np.exp(rng.uniform(math.log(1e-3), 0.0, n_samples))
-    Vs, Vd, Vi = (np.array(a).ravel() for a in fv(Y))
-    bad = Vi >= 0
-    c_s = float(Vs[bad].min()) if bad.any() else math.inf
-    solver = ca.nlpsol("roa", "ipopt", {"x": y, "f": V, "g": viol}, _IPOPT)
-    c_o, arg = math.inf, None
-    for j in np.argsort(np.where(bad, Vs, np.inf))[:n_starts]:
-        if not bad[j]:
-            break
-        sol = solver(x0=Y[:, j], lbg=0.0, ubg=math.inf)
-        if solver.stats()["success"] and float(sol["f"]) < c_o:
-            c_o, arg = float(sol["f"]), np.array(sol["x"]).ravel()
-    if c_s < c_o:
-        arg = Y[:, int(np.argmin(np.where(bad, Vs, np.inf)))]
-    c = min(c_s, c_o)
-    binding = None
-    if arg is not None:
-        xm_fn = ca.Function("roa_xm", [y], [x_m, x_m_dot])
-        xm_v, xmd_v = (float(a) for a in xm_fn(arg))
-        binding = "travel" if abs(xm_v - mid) >= half * (1 - 1e-4) else "rate"
-    inside = (Vs > 0) & (Vs <= c)
-    fstep = ca.Function("roa_step", [y], [V])
-    lo, hi = 0.0, 100.0
-    for _ in range(60):                           # largest reference step inside the set
-        m = (lo + hi) / 2
-        lo, hi = (m, hi) if float(fstep([m, 0, 0, 0])) <= c else (lo, m)
-    return {"rate": rate, "depth": depth, "gamma": gamma, "c": c, "c_sampled": c_s, "c_optimised": c_o,
-            "binding": binding, "argmin": dict(zip(("e", "theta", "q", "d_tilde"), arg.tolist())) if arg is not None
-            else None, "step_m": lo, "n_samples": n_samples, "n_inside": int(inside.sum()),
-            "vdot_max": float(Vd[inside].max()) if inside.any() else None,
-            "vdot_negative_fraction": float(np.mean(Vd[inside] < 0)) if inside.any() else None}
-
-
-def best_region(vehicle, gains: dict, rate: float, u_max: float, **kw) -> dict:
-    """:func:`region_of_attraction` for the gamma among :data:`GAMMA_FACTORS` that admits the largest step."""
-    gmin = u_max ** 2 / (4 * gains["k1"] * gains["k2"])
-    regions = [region_of_attraction(vehicle, gains, f * gmin, rate, **kw) for f in GAMMA_FACTORS]
-    return max(regions, key=lambda r: r["step_m"])
-
-
-def check_rate_law(vehicle, gain_overrides: dict | None, rate: float, u_max: float) -> dict:
-    """Everything ``check-gains --controller backstepping-ndo-rate`` reports.
-
-    Parameters
-    ----------
-    vehicle : Vehicle
-    gain_overrides : dict, optional
-        On top of the law's defaults.
-    rate : float
-        Shifter speed limit, m/s.
-    u_max : float
-        Largest surge speed of the conditions, m/s.
-
-    Returns
-    -------
-    dict
-        ``gains``, ``conditions`` (at the region's gamma), ``ok``, ``gamma``, ``decay_rate`` (1/s) and
-        ``region`` (:func:`best_region`; None when a condition fails).
-    """
-    if not (math.isfinite(rate) and rate > 0):
-        raise InputError(f"--rate must be a positive shifter speed in m/s, got {rate:g}")
-    vec = gain_vector(RATE_LAW, dict(gain_overrides or {}))
-    gains = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)])))
-    rc = rate_conditions(gains, u_max)
-    region = None
-    if rc.ok:
-        region = best_region(vehicle, gains, rate, u_max)
-        rc = rate_conditions(gains, u_max, region["gamma"])
-    return {"controller": RATE_LAW, "gains": gains, "u_max": u_max, "rate": rate, "conditions": rc.conditions,
-            "ok": rc.ok, "gamma": rc.gamma, "decay_rate": rc.decay_rate, "region": region}

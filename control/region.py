@@ -335,7 +335,7 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
         c_upper = min(c_upper, _point_upper(point, lo, hi, ball, batch * 2))
         keep = ~(_settled_good(vlo, vhi, ball) & ~face) & (vlo[0] < c_upper)
         boxes.add(lo[:, keep], hi[:, keep], vlo[0, keep], face[keep], _smear(*jac, lo, hi, scale)[:, keep], c_upper)
-        c_cert = min(float(boxes.v.min()), c_upper) if boxes.v.size else c_upper
+        c_cert = max(min(float(boxes.v.min()), c_upper) if boxes.v.size else c_upper, 0.0)   # V >= 0
         gap = (c_upper - c_cert) / c_upper
         now = time.perf_counter() - t0
         stop = gap <= tolerance or now > time_budget or boxes.v.size > max_boxes or not boxes.v.size

@@ -1,5 +1,6 @@
 """Stability analysis of backstepping-ndo-rate: the V_dot identity by AD, conditions R1-R3, the region under the rate limit."""
 
+import json
 import subprocess
 import sys
 
@@ -64,22 +65,21 @@ def test_conditions_and_decay_rate():
     assert [c["ok"] for c in bad.conditions] == [True, True, False] and bad.decay_rate < 0
 
 
-def test_region_shrinks_with_the_shifter_speed_and_vdot_is_negative_on_it(vehicle):
-    gmin = 1.25 ** 2 / (4 * GAINS["k1"] * GAINS["k2"])
-    regions = [lr.region_of_attraction(vehicle, GAINS, 30 * gmin, r, n_samples=5000) for r in (0.5, 0.05, 0.02)]
-    steps = [r["step_m"] for r in regions]
-    assert steps[0] > steps[1] > steps[2] > 0
-    for r in regions:
-        assert r["vdot_negative_fraction"] == 1.0
-        # the binding point really sits on the rate limit (or the travel end)
-        assert r["binding"] in ("rate", "travel")
-
-
-def test_check_gains_cli_rate_law():
+@pytest.mark.slow
+def test_check_gains_cli_rate_law_reports_certified_and_sampled_levels():
     r = subprocess.run([sys.executable, "-m", "auvdepth", "check-gains", "--controller", "backstepping-ndo-rate",
-                        "--rate", "0.05"], capture_output=True, text=True)
+                        "--rate", "0.05", "--json"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert "(R3) 4 k3 L > 1" in r.stdout and "largest reference step" in r.stdout
+    out = json.loads(r.stdout)
+    reg = out["region"]
+    assert 0 < reg["c_cert"] < reg["c_estimate"]
+    assert reg["gap"] == pytest.approx(reg["c_estimate"] - reg["c_cert"])
+    assert reg["ratio"] == pytest.approx(reg["c_cert"] / reg["c_estimate"]) and reg["ratio"] > 0.5
+    assert "branch-and-bound" in reg["certificate"]["method"] and reg["certificate"]["tolerance"] == 0.1
+    assert reg["c"] == reg["c_cert"] and reg["step_m"] < reg["step_estimate_m"]
+    # issue 22: the violating point at V = 0.081 lies above the certified level
+    assert reg["c_cert"] < 0.081
+    assert "certificate, shifter 0.05 m/s: c_cert in" in r.stderr        # progress on stderr
     r = subprocess.run([sys.executable, "-m", "auvdepth", "check-gains", "--controller", "backstepping-ndo-rate",
                         "--gains", "k3=0.04"], capture_output=True, text=True)
     assert r.returncode == 1 and "FAILED" in r.stdout
