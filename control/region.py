@@ -71,7 +71,7 @@ class Envelope:
 
     @classmethod
     def frozen(cls, U0: float) -> Envelope:
-        """u = U0, w = 0: the operating point of :func:`.lyapunov_rate.region_of_attraction`."""
+        """u = U0, w = 0: the constant-depth operating point of the earlier (frozen) analysis."""
         return cls(U0, U0, 0.0)
 
     def as_dict(self) -> dict:
