@@ -16,10 +16,23 @@ that law, and its text could not be found, so this is a reconstruction from thos
 
 ``theta_d_dot`` and ``theta_d_ddot`` are derivatives along the model by AD (the kinematics of eq. 1 and
 u_dot = v_dot = w_dot = 0), as for the backstepping law.  The law has no disturbance observer: inside
-the boundary layer a constant d leaves s = -Phi d / K, hence a steady pitch error and a depth offset.
+the boundary layer, with the law's x_G, q_dot = f_q + g_q x_G + d = theta_d_ddot - lambda q_tilde
+- (K/Phi) s + d, so s_dot = -(K/Phi) s + d and a constant d leaves s_ss = +Phi d / K, hence a steady
+pitch error and a depth offset (``tests/control/test_los_smc_notes.py`` checks the sign).
+
+What the defaults make of it (say it wherever a verdict compares with the paper's "Tran 2019"):
+
+- with K = Phi = 1 the law stays inside its boundary layer (|s| < Phi) after the transient, where
+  ``-K sat(s/Phi) = -(K/Phi) s``: it is then a feedback-linearised PD pitch loop, not a sliding mode;
+- the LOS guidance has no path-angle feed-forward (theta_d = atan(e/Delta) is zero at e = 0), so on a
+  ramp z_d_dot the vehicle needs a pitch of asin(z_d_dot/u) that only an error can ask for: it lags by
+  about Delta tan(asin(z_d_dot/u)), 0.5 m for a 0.3 m/s ramp at u = 1.28 m/s and Delta = 2 m, by
+  construction (:func:`ramp_lag`).
 """
 
 from __future__ import annotations
+
+import math
 
 import casadi as ca
 
@@ -68,3 +81,12 @@ def los_smc_x_G(x, e, s_vec, s_dot, f_q, g_q, gains):
     x_G = (-f_q + theta_d_ddot - lam * q_tilde - K * sat(s / Phi)) / g_q
     return x_G, {"theta_d": theta_d, "theta_d_dot": theta_d_dot, "alpha": theta_tilde, "beta": s,
                  "q_d": theta_d_dot, "q_d_dot": theta_d_ddot}
+
+
+def ramp_lag(z_d_dot: float, u: float, lookahead: float) -> float:
+    """Steady depth lag of the LOS guidance on a ramp, m: Delta tan(asin(z_d_dot / u)).
+
+    Without path-angle feed-forward, theta_d = atan(e / Delta) must itself supply the pitch
+    asin(z_d_dot / u) that descends at z_d_dot (eq. 1 with w = 0), so e settles at this value.
+    """
+    return lookahead * math.tan(math.asin(z_d_dot / u))

@@ -45,6 +45,8 @@ from .lyapunov_rate import GAIN_NAMES, rate_lyapunov_function
 from .reference import constant
 
 #: Names of the branch-and-bound coordinates: the state y, then the parameters.
+#: Default budget of :func:`certify`: boxes enclosed (about 35 s on the development machine).
+MAX_ENCLOSED = 140_000
 COORDINATES = ("e", "theta", "q", "d_tilde", "u", "w")
 
 
@@ -277,7 +279,8 @@ class _OpenBoxes:
 
 def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope, c_hint: float,
             depth: float = 20.0, tolerance: float = 0.1, ball_fraction: float = 1e-3, batch: int = 4096,
-            time_budget: float = 50.0, max_boxes: int = 2_000_000, progress=sys.stderr,
+            max_enclosed: int = MAX_ENCLOSED, time_budget: float = 300.0, max_boxes: int = 2_000_000,
+            progress=sys.stderr,
             prove_vdot: bool = False, slices: tuple = (1, 1)) -> Certificate:
     """Prove a level c_cert of V below which no point of the envelope meets the rate limit or travel end.
 
@@ -301,8 +304,12 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
         With ``prove_vdot``: V̇ < 0 is claimed only for V >= ball_fraction · c_hint.
     batch : int
         Boxes split per round.
+    max_enclosed : int
+        Boxes enclosed at most: the budget of the search, which then stops with the bound it has
+        (``converged`` False).  A count, not a time, so that the result does not depend on the
+        machine's load.
     time_budget : float
-        Seconds; the search then stops with the bound it has (``converged`` False).
+        Wall-clock seconds at most (a safety net; as ``max_enclosed``).
     max_boxes : int
         Open boxes at most (memory); as ``time_budget``.
     progress : file or None
@@ -338,7 +345,8 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
         c_cert = max(min(float(boxes.v.min()), c_upper) if boxes.v.size else c_upper, 0.0)   # V >= 0
         gap = (c_upper - c_cert) / c_upper
         now = time.perf_counter() - t0
-        stop = gap <= tolerance or now > time_budget or boxes.v.size > max_boxes or not boxes.v.size
+        stop = (gap <= tolerance or n_eval >= max_enclosed or now > time_budget or boxes.v.size > max_boxes
+                or not boxes.v.size)
         if progress is not None and (now - last_print > 2.0 or stop):
             print(f"  certificate, shifter {rate:g} m/s: c_cert in [{c_cert:.4g}, {c_upper:.4g}], gap "
                   f"{100 * gap:.1f} %, {boxes.v.size} open boxes, {n_eval} enclosed, {now:.1f} s",

@@ -18,11 +18,11 @@ import numpy as np
 from ..errors import InputError
 from .gains import RATE_LAW, gain_vector
 from .lyapunov_rate import GAIN_NAMES, GAMMA_FACTORS, rate_conditions
-from .region import Envelope, certify, ellipsoid_map, equilibrium, region_function
+from .region import MAX_ENCLOSED, Envelope, certify, ellipsoid_map, equilibrium, region_function
 from .region_estimate import check_inside, sampled_level
 
 #: Random points of the in-command check of the certificate (the test suite uses 10⁶).
-N_CHECK = 100_000
+N_CHECK = 50_000
 
 
 def largest_step(fn_identity: ca.Function, U0: float, c: float) -> float:
@@ -55,8 +55,8 @@ def _choose_gamma(vehicle, gains, rate, u_max, envelope):
     return best[0]
 
 
-def certified_region(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope, time_budget: float = 40.0,
-                     n_check: int = N_CHECK, progress=sys.stderr) -> dict:
+def certified_region(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
+                     max_enclosed: int = MAX_ENCLOSED, n_check: int = N_CHECK, progress=sys.stderr) -> dict:
     """The sampled estimate, the certificate and its check at one γ and shifter speed.
 
     Returns
@@ -77,7 +77,7 @@ def certified_region(vehicle, gains: dict, gamma: float, rate: float, envelope: 
         print(f"  sampled estimate, shifter {rate:g} m/s: c_estimate = {est['c_estimate']:.4g} "
               f"({est['n_points']} points, ipopt {'lowered it' if est['c_refined'] else 'found nothing lower'})",
               file=progress, flush=True)
-    cert = certify(vehicle, gains, gamma, rate, envelope, est["c_estimate"], time_budget=time_budget,
+    cert = certify(vehicle, gains, gamma, rate, envelope, est["c_estimate"], max_enclosed=max_enclosed,
                    progress=progress)
     check = check_inside(fn, envelope, cert.c_cert, 0.0, n_points=n_check) if cert.c_cert > 0 else None
     step_fn = region_function(vehicle, gains, gamma, rate)
@@ -95,7 +95,7 @@ def certified_region(vehicle, gains: dict, gamma: float, rate: float, envelope: 
 
 
 def check_rate_law(vehicle, gain_overrides: dict | None, rate: float, u_max: float, envelope: Envelope | None = None,
-                   time_budget: float = 40.0, progress=sys.stderr) -> dict:
+                   max_enclosed: int = MAX_ENCLOSED, progress=sys.stderr) -> dict:
     """Everything ``check-gains --controller backstepping-ndo-rate`` reports.
 
     Parameters
@@ -109,8 +109,8 @@ def check_rate_law(vehicle, gain_overrides: dict | None, rate: float, u_max: flo
         Largest surge speed of the conditions, m/s.
     envelope : Envelope, optional
         u, w of the reduced model; default :meth:`Envelope.frozen` (u = U0, w = 0).
-    time_budget : float
-        Seconds for the certificate's branch-and-bound.
+    max_enclosed : int
+        Budget of the certificate's branch-and-bound (boxes).
     progress : file or None
 
     Returns
@@ -128,7 +128,7 @@ def check_rate_law(vehicle, gain_overrides: dict | None, rate: float, u_max: flo
     region = None
     if rc.ok:
         gamma = _choose_gamma(vehicle, gains, rate, u_max, envelope)
-        region = certified_region(vehicle, gains, gamma, rate, envelope, time_budget, progress=progress)
+        region = certified_region(vehicle, gains, gamma, rate, envelope, max_enclosed, progress=progress)
         rc = rate_conditions(gains, u_max, gamma)
     return {"controller": RATE_LAW, "gains": gains, "u_max": u_max, "rate": rate, "conditions": rc.conditions,
             "ok": rc.ok, "gamma": rc.gamma, "decay_rate": rc.decay_rate, "envelope": envelope.as_dict(),

@@ -177,9 +177,11 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     Mw, Nv, Mq, Nr, Kp = p["M_wdot"], p["N_vdot"], p["M_qdot"], p["N_rdot"], p["K_pdot"]
     Yrd, Zqd = p["Y_rdot"], p["Z_qdot"]            # the mass matrix's own entries (Y_rdot r_dot, Z_qdot q_dot)
     # The Munk / added-mass Coriolis terms below are Fossen's C_A(nu) (2011, eq. 6.43), built from the
-    # symmetric part of M_A: Y_rdot pairs with N_vdot and Z_qdot with M_wdot.  For a symmetric file
-    # (Prestero's, the default) (a + a)/2 == a exactly, so nothing changes; for an asymmetric one this
-    # keeps nu' C_A nu = 0 (added mass stores kinetic energy, it does no work).
+    # symmetric part of M_A: Y_rdot pairs with N_vdot and Z_qdot with M_wdot.  The reason is Kirchhoff's:
+    # the fluid's kinetic energy T_A = nu' M_A nu / 2 sees only sym(M_A) (the skew part cancels in the
+    # quadratic form), and C_A comes from T_A, so only sym(M_A) may enter it.  (Skew-symmetry of C_A is
+    # not the reason: Fossen's formula is skew for an asymmetric M_A too.)  For a symmetric file
+    # (Prestero's, the default) (a + a)/2 == a exactly, so nothing changes.
     Yr, Zq = (Yrd + Nv) / 2, (Zqd + Mw) / 2
     # eq. 3a-3f, external forces and moments (rudder force/moment zero)
     X = (Xu * udr + Zw * wr * q + Zq * q**2 - Yv * vr * r - Yr * r**2 + p["X_uu"] * ur * a(ur)
@@ -327,8 +329,11 @@ def body_current(x, V_c, shear):
     tuple
         ``(nu_c, nu_c_dot)``, each 3 SX: ``nu_c = J1^T V_c(z)`` (eq. 1's J1)
         and ``nu_c_dot = -omega x nu_c + J1^T shear z_dot``, the body-frame rate
-        of an irrotational current held constant in time over the step
-        (d/dt J1^T = -S(omega) J1^T).
+        of a current constant in time over the step (d/dt J1^T = -S(omega) J1^T);
+        with shear != 0 the current is not irrotational (its vorticity is the
+        shear), and only its transport term is kept: the vorticity's effect
+        on the hull (a moment from the velocity gradient along the body) is
+        not modelled.
     """
     phi, th, psi = x[3], x[4], x[5]
     cf, sf, ct, st, cs, ss = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th), ca.cos(psi), ca.sin(psi)
