@@ -139,6 +139,7 @@ def run(args):
               file=sys.stderr)
         return 128 + stop.signum                 # 130 for Ctrl-C, 143 for SIGTERM
     m = metrics.compute_metrics(result)
+    m.update(metrics.tail_oscillation(result) if len(result.t) > 1 else {})   # offset or limit cycle (issue 22)
     if not s.ideal_actuator and s.decimate == 1:         # one row per step: the limit-cycle measure of issue 10
         rate = vehicle["x_m_rate_max"] if s.x_m_rate_max is None else s.x_m_rate_max
         m["rate_limited_fraction_after_150s"] = metrics.rate_limited_fraction(result, rate, 150.0)

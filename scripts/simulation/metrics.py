@@ -121,6 +121,27 @@ def compute_metrics(result, transient_s: float = 60.0, band_m: float = 0.1) -> d
     return out
 
 
+def tail_oscillation(result, window_s: float = 30.0, tol_m: float = 0.01) -> dict:
+    """Tell a steady offset from an oscillation: e over the last ``window_s`` seconds of a run.
+
+    A mean alone cannot: a limit cycle's mean is some value between its swings (issue 22: the
+    rate-aware law without the NDO swings between -2.7 and +2.1 m, mean 0.38 m).
+
+    Returns
+    -------
+    dict
+        ``tail_mean_m``, ``tail_peak_to_peak_m``, ``tail_amplitude_m`` (half the peak-to-peak) and
+        ``tail_kind``: ``"oscillation"`` when the amplitude exceeds both |mean| and ``tol_m``,
+        else ``"offset"``.
+    """
+    result = result.full if getattr(result, "full", None) is not None else result
+    t, e = result.t, result.col("e")
+    tail = t >= t[-1] - window_s
+    mean, p2p = float(np.mean(e[tail])), float(np.ptp(e[tail]))
+    kind = "oscillation" if p2p / 2 > max(abs(mean), tol_m) else "offset"
+    return {"tail_mean_m": mean, "tail_peak_to_peak_m": p2p, "tail_amplitude_m": p2p / 2, "tail_kind": kind}
+
+
 def rate_limited_fraction(result, rate: float, t_from: float = 150.0) -> float | None:
     """Fraction of the control steps from ``t_from`` on in which the shifter moved at its rate limit.
 

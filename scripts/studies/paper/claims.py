@@ -247,6 +247,10 @@ def claim_ndo(run_id, m_ndo, m_no):
     a, b = abs(m_ndo["steady_state_error_m"]), abs(m_no["steady_state_error_m"])
     meas = (f"steady-state e with NDO {_fmt(m_ndo['steady_state_error_m'], 'm')}, "
             f"without {_fmt(m_no['steady_state_error_m'], 'm')}")
+    if m_no.get("tail_kind") == "oscillation":          # a limit cycle's mean is not an offset (issue 22)
+        return _verdict("ndo", st, run_id, meas + f"; without the NDO the last 30 s are a limit cycle of amplitude "
+                        f"{_fmt(m_no['tail_amplitude_m'], 'm')} (mean {_fmt(m_no['tail_mean_m'], 'm')}), not an offset",
+                        False, "without the NDO the error oscillates: the claim compares an offset with a limit cycle")
     ratio = b / a if a > 0 else math.inf
     if ratio >= NDO_FACTOR:
         return _verdict("ndo", st, run_id, meas + f" ({_fmt(ratio)}x smaller)", True)
