@@ -19,6 +19,10 @@ def add_parser(sub):
     p.add_argument("--population", type=int, default=d.population, help=f"candidates per generation (default {d.population})")
     p.add_argument("--montecarlo", type=int, default=d.n_montecarlo, metavar="N",
                    help=f"perturbed plants in the Monte Carlo subset (default {d.n_montecarlo})")
+    p.add_argument("--min-step", type=float, default=None, metavar="METRES",
+                   help="require gains whose certified region of attraction (check-gains) holds a reference step "
+                   "of at least METRES at every rate; the cheapest candidates are certified in cost order; exit 1 "
+                   "when none of them does")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the search and of the Monte Carlo subset")
     add_vehicle(p)
     add_json(p)
@@ -42,14 +46,19 @@ def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     vehicle = load_vehicle(args.vehicle)
     ds = DesignSettings(rates=_rates(args.rate), generations=args.generations, population=args.population,
-                        n_montecarlo=args.montecarlo, seed=args.seed)
+                        n_montecarlo=args.montecarlo, seed=args.seed, min_step=args.min_step)
     show = None if args.json else (lambda g, c: print(f"generation {g}: best cost {c:.5g}", file=sys.stderr))
     res = design_gains(vehicle, ds, progress=show)
+    code = 0 if res.get("min_step_met", True) else 1
     if args.json:
         res["gains_argument"] = gains_argument(res["best"]["gains"])
         emit_json(res)
-        return 0
+        return code
     best, proto = res["best"], res["prototype"]
+    if "min_step_met" in res:
+        steps = ", ".join(f"{v:.3g} m at {k} m/s" for k, v in res["certified_step_m"].items())
+        print(("certified step " if code == 0 else f"NO candidate of the {len(res['verified'])} cheapest certifies "
+               f"{args.min_step:g} m; the best certified ") + steps, file=sys.stderr)
     print(f"--gains {gains_argument(best['gains'])}")
     print(f"cost {best['cost']:.5g} (prototype {proto['cost']:.5g}), shifter {', '.join(map(str, res['rates']))} m/s, "
           f"{res['evaluated']} candidates, vehicle {vehicle.name}")
@@ -59,4 +68,4 @@ def run(args):
             print(f" at {rate} m/s: cost {m['cost']:.5g}")
             for scen in ("composite", "dive", "montecarlo"):
                 print(_line(scen, m[scen]))
-    return 0
+    return code

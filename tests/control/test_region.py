@@ -1,6 +1,9 @@
 """The certified region level of backstepping-ndo-rate: below every violation a dense scan finds, checked on 10⁶ points."""
 
+import json
 import math
+import subprocess
+import sys
 
 import casadi as ca
 import numpy as np
@@ -123,3 +126,16 @@ def test_envelope_from_bounds_holds_U0():
     env = rg.Envelope.from_bounds({"u_min": 1.05, "u_max": 1.25, "Delta_w": 0.12}, 1.28)
     assert (env.u_lo, env.u_hi, env.w_max) == (1.05, 1.28, 0.12)
     assert rg.Envelope.frozen(1.28).as_dict() == {"u_lo": 1.28, "u_hi": 1.28, "w_max": 0.0}
+
+
+@pytest.mark.slow
+def test_design_gains_min_step_uses_the_certified_step(tmp_path):
+    """--min-step: the chosen gains certify the step (exit 0); a step no candidate certifies is exit 1, one line."""
+    base = [sys.executable, "-m", "auvdepth", "design-gains", "--rate", "0.05", "--generations", "0", "--population", "4",
+            "--montecarlo", "0"]
+    r = subprocess.run([*base, "--min-step", "0.02", "--json"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["min_step_met"] and out["certified_step_m"]["0.05"] >= 0.02
+    r = subprocess.run([*base, "--min-step", "1.0"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 1 and "NO candidate of the 1 cheapest certifies 1 m" in r.stderr

@@ -26,8 +26,10 @@ import math
 
 import numpy as np
 
+from ....control.bounds import default_bounds
 from ....control.gains import DEFAULT_GAINS, RATE_LAW
 from ....control.reference import CONSTANT_DEPTH_M, composite, constant
+from ....control.region_check import check_rate_law
 from ....errors import InputError
 from ...simulation import metrics
 from ...simulation.batch import run_batch
@@ -65,6 +67,15 @@ class DesignSettings:
         Initial spread of the search, in log-gain units.
     dt : float
         Control period, s.
+    min_step : float or None
+        With a value: the chosen gains must certify this reference step (m) at every rate: the
+        certified region of ``check-gains`` (``control/region_check.py``) holds a step of at least
+        this size.  Checked on the cheapest candidates in cost order after the search (a certificate
+        costs tens of seconds, too much for every candidate).
+    n_verify : int
+        How many of the cheapest distinct candidates are certified at most.
+    verify_boxes : int
+        Branch-and-bound budget of each certificate (boxes enclosed).
     """
 
     rates: tuple = (0.05,)
@@ -75,6 +86,9 @@ class DesignSettings:
     seed: int = 1
     sigma0: float = 0.5
     dt: float = 0.01
+    min_step: float | None = None
+    n_verify: int = 5
+    verify_boxes: int = 60_000
 
     def validate(self) -> None:
         """Raise :class:`InputError` for settings no design can use."""
@@ -87,6 +101,8 @@ class DesignSettings:
                 raise InputError(f"--{name.replace('_', '-')} must be a positive integer, got {v!r}")
         if self.elite > self.population:
             raise InputError(f"--elite {self.elite} must not exceed --population {self.population}")
+        if self.min_step is not None and not (math.isfinite(self.min_step) and self.min_step > 0):
+            raise InputError(f"--min-step must be a positive reference step in metres, got {self.min_step:g}")
 
 
 def design_cost(m: dict) -> float:
@@ -204,11 +220,12 @@ def design_gains(vehicle, ds: DesignSettings, progress=None) -> dict:
     mean = np.array([math.log(proto["k1"]), math.log(proto["k2"]), math.log(proto["k3"]), proto["theta_max"]])
     sigma = np.array([ds.sigma0] * 3 + [0.1])
     best = evaluate_candidates(vehicle, [proto], ds)[0]
-    prototype, evaluated = best, 1
+    prototype, evaluated, pool = best, 1, [best]
     for gen in range(ds.generations):
         Z = mean + sigma * rng.standard_normal((ds.population, 4))
         cands = evaluate_candidates(vehicle, [_to_gains(z) for z in Z], ds)
         evaluated += len(cands)
+        pool += cands
         order = np.argsort([c["cost"] for c in cands])
         if cands[order[0]]["cost"] < best["cost"]:
             best = cands[order[0]]
@@ -217,8 +234,47 @@ def design_gains(vehicle, ds: DesignSettings, progress=None) -> dict:
         mean, sigma = elite.mean(axis=0), np.maximum(elite.std(axis=0), np.array([0.05] * 3 + [0.01]))
         if progress:
             progress(gen + 1, best["cost"])
-    return {"rates": list(ds.rates), "best": best, "prototype": prototype, "evaluated": evaluated,
-            "settings": dataclasses.asdict(ds)}
+    out = {"rates": list(ds.rates), "best": best, "prototype": prototype, "evaluated": evaluated,
+           "settings": dataclasses.asdict(ds)}
+    if ds.min_step is not None:
+        out.update(certified_choice(vehicle, pool, ds))
+    return out
+
+
+def certified_steps(vehicle, gains: dict, ds: DesignSettings) -> dict:
+    """The certified reference step (m) of ``gains`` at each rate of ``ds`` (``check-gains``'s ``step_m``)."""
+    steps = {}
+    for rate in ds.rates:
+        out = check_rate_law(vehicle, gains, rate, default_bounds()["u_max"], max_enclosed=ds.verify_boxes,
+                             progress=None)
+        steps[str(rate)] = out["region"]["step_m"] if out["region"] else 0.0
+    return steps
+
+
+def certified_choice(vehicle, pool: list, ds: DesignSettings) -> dict:
+    """The cheapest of the ``ds.n_verify`` cheapest distinct candidates whose certified step is >= ``ds.min_step``.
+
+    Returns
+    -------
+    dict
+        ``best`` (replaced by the certified candidate when one is found), ``min_step_met``,
+        ``certified_step_m`` (per rate, of the chosen candidate or of the best tried) and ``verified``
+        (cost and certified steps of each candidate tried).
+    """
+    tried, seen = [], set()
+    for cand in sorted(pool, key=lambda c: c["cost"]):
+        key = tuple(round(v, 6) for v in cand["gains"].values())
+        if key in seen:
+            continue
+        seen.add(key)
+        steps = certified_steps(vehicle, cand["gains"], ds)
+        tried.append({"gains": cand["gains"], "cost": cand["cost"], "certified_step_m": steps})
+        if min(steps.values()) >= ds.min_step:
+            return {"best": cand, "min_step_met": True, "certified_step_m": steps, "verified": tried}
+        if len(tried) >= ds.n_verify:
+            break
+    top = max(tried, key=lambda t: min(t["certified_step_m"].values()))
+    return {"min_step_met": False, "certified_step_m": top["certified_step_m"], "verified": tried}
 
 
 def gains_argument(gains: dict) -> str:
