@@ -7,7 +7,10 @@ import numpy as np
 import pytest
 from auvdepth.control import los_smc
 from auvdepth.control.laws import assumed_state_derivative
+from auvdepth.control.reference import composite
 from auvdepth.model import STATE_NAMES
+from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.simulation.simulate import simulate
 
 IX = {n: i for i, n in enumerate(STATE_NAMES)}
 
@@ -46,3 +49,9 @@ def test_ramp_lag_of_the_los_guidance():
     e = np.linspace(0, 2, 2_000_001)
     e_eq = e[np.argmin(np.abs(1.28 * np.sin(np.arctan(e / 2.0)) - 0.3))]   # u sin(theta_d(e)) = z_d_dot
     assert lag == pytest.approx(e_eq, abs=2e-6) and lag == pytest.approx(0.48, abs=0.01)
+
+
+def test_default_gains_keep_los_smc_inside_its_boundary_layer(vehicle):
+    """K = Phi = 1: |s| < Phi over the whole composite run, so sat(s/Phi) = s/Phi: a feedback-linearised PD loop."""
+    result = simulate(vehicle, composite(), SimSettings(controller="los-smc", t_final=300.0), backend="generated")
+    assert np.max(np.abs(result.col("beta"))) < 1.0

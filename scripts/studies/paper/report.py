@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ....control import los_smc
 from ....control import reference as reference_mod
 from ....control.gains import DEFAULT_GAINS, RATE_LAW, uncertainty_scales
 from ....control.registry import LAWS
@@ -247,6 +248,12 @@ def _extra_tolerances_section() -> list:
     ce = claims_extra
     return [f"- The comparison controller of the \"faster\" claim is {COMPARISON} ({LAWS.get(COMPARISON).label}); "
             f"the other baselines are extra rows.",
+            "- Caveat on every verdict that uses los-smc: with K = Φ = 1 it stays inside its boundary layer, where it "
+            "is a feedback-linearised PD pitch loop, not a sliding mode (steady offset s = +Φd/K); its LOS guidance "
+            "has no path-angle feed-forward, so it lags a 0.3 m/s ramp by Δ tan(asin(ż_d/u)) = "
+            f"{los_smc.ramp_lag(0.3, 1.28, 2.0):.2f} m by construction (u = 1.28 m/s, Δ = 2 m; "
+            "`auvdepth.control.los_smc.ramp_lag`). The verdicts compare with this reconstruction, not with Tran et "
+            "al. 2019 itself.",
             "- Further tolerances (`auvdepth.scripts.studies.paper.claims_extra`, fixed in advance): tracking runs converge "
             f"within {ce.CONVERGENCE_MAX_S:g} s at the start and after each reference kink; |steady-state e| < "
             f"{1000 * ce.OFFSET_TOL_M:g} mm with the offset predicted by the steady state of eqs. 17, 18b, 22b within "
