@@ -277,6 +277,36 @@ class _OpenBoxes:
         return out
 
 
+def _search(form, point, box_lo, box_hi, c_hint, ball, scale, slices, limits, rate, progress):
+    """The branch-and-bound loop of :func:`certify`: ``(open boxes, c_cert, c_upper, gap, boxes enclosed)``."""
+    t0 = time.perf_counter()
+    lo, hi = _param_slices(box_lo, box_hi, slices)
+    face = np.ones(lo.shape[1], dtype=bool)
+    boxes, c_upper, n_eval, last_print = _OpenBoxes(), float(c_hint), 0, -math.inf
+    while True:
+        vlo, vhi, jac = _enclose(form, lo, hi)
+        n_eval += lo.shape[1]
+        c_upper = min(c_upper, _point_upper(point, lo, hi, ball, limits["batch"] * 2))
+        keep = ~(_settled_good(vlo, vhi, ball) & ~face) & (vlo[0] < c_upper)
+        boxes.add(lo[:, keep], hi[:, keep], vlo[0, keep], face[keep], _smear(*jac, lo, hi, scale)[:, keep], c_upper)
+        c_cert = max(min(float(boxes.v.min()), c_upper) if boxes.v.size else c_upper, 0.0)   # V >= 0
+        gap = (c_upper - c_cert) / c_upper
+        now = time.perf_counter() - t0
+        stop = (gap <= limits["tolerance"] or n_eval >= limits["max_enclosed"] or now > limits["time_budget"]
+                or boxes.v.size > limits["max_boxes"] or not boxes.v.size)
+        if progress is not None and (now - last_print > 2.0 or stop):
+            print(f"  certificate, shifter {rate:g} m/s: c_cert in [{c_cert:.4g}, {c_upper:.4g}], gap "
+                  f"{100 * gap:.1f} %, {boxes.v.size} open boxes, {n_eval} enclosed, {now:.1f} s",
+                  file=progress, flush=True)
+            last_print = now
+        if stop:
+            return boxes, c_cert, c_upper, gap, n_eval
+        lo, hi, face, smear = boxes.pop_lowest(limits["batch"])
+        lo, hi = _split(lo, hi, smear)
+        face = np.concatenate([face, face]) & np.any((lo[:4] <= box_lo[:4, None]) | (hi[:4] >= box_hi[:4, None]),
+                                                     axis=0)
+
+
 def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope, c_hint: float,
             depth: float = 20.0, tolerance: float = 0.1, ball_fraction: float = 1e-3, batch: int = 4096,
             max_enclosed: int = MAX_ENCLOSED, time_budget: float = 300.0, max_boxes: int = 2_000_000,
@@ -302,21 +332,14 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
         Stop when (c_upper - c_cert) / c_upper <= tolerance.
     ball_fraction : float
         With ``prove_vdot``: V̇ < 0 is claimed only for V >= ball_fraction · c_hint.
-    batch : int
-        Boxes split per round.
-    max_enclosed : int
-        Boxes enclosed at most: the budget of the search, which then stops with the bound it has
-        (``converged`` False).  A count, not a time, so that the result does not depend on the
-        machine's load.
-    time_budget : float
-        Wall-clock seconds at most (a safety net; as ``max_enclosed``).
-    max_boxes : int
-        Open boxes at most (memory); as ``time_budget``.
+    batch, max_enclosed, time_budget, max_boxes : int, int, float, int
+        Boxes split per round; the budget in boxes enclosed (a count, so that the result does not
+        depend on the machine's load); wall-clock seconds and open boxes at most (safety nets).  A
+        search stopped by them keeps its bound (``converged`` False).
     progress : file or None
-        Where a progress line per second goes.
+        Where a progress line every 2 s goes.
     prove_vdot : bool
-        Also prove V̇ < 0 on the boxes (slow: near the origin V̇'s enclosure needs very small boxes;
-        ``docs/guide/stability.md``).
+        Also prove V̇ < 0 on the boxes (slow: near the origin V̇'s enclosure needs very small boxes).
     slices : (int, int)
         Initial cuts of u and w.
 
@@ -326,38 +349,16 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
     """
     if not (math.isfinite(c_hint) and c_hint > 0):
         raise InputError(f"the certificate needs a positive level hint, got {c_hint:g}")
-    t0 = time.perf_counter()
-    fn = region_function(vehicle, gains, gamma, rate, depth, ellipsoid_map(vehicle, gains, gamma, depth))
+    t0, fn = time.perf_counter(), region_function(vehicle, gains, gamma, rate, depth, ellipsoid_map(vehicle, gains, gamma, depth))
     form, point = MeanValueForm(fn), fn.map(batch * 2)
     box_lo, box_hi = search_box(c_hint, envelope)
     # without prove_vdot the ball is everything: V̇ is neither proven nor counted as a violation
     ball = ball_fraction * c_hint if prove_vdot else math.inf
     scale = np.array([c_hint, max(c_hint * 0.05, 1e-12) if prove_vdot else math.inf, 1.0, 1.0])
-    lo, hi = _param_slices(box_lo, box_hi, slices)
-    face = np.ones(lo.shape[1], dtype=bool)
-    boxes, c_upper, n_eval, last_print = _OpenBoxes(), float(c_hint), 0, -math.inf
-    while True:
-        vlo, vhi, jac = _enclose(form, lo, hi)
-        n_eval += lo.shape[1]
-        c_upper = min(c_upper, _point_upper(point, lo, hi, ball, batch * 2))
-        keep = ~(_settled_good(vlo, vhi, ball) & ~face) & (vlo[0] < c_upper)
-        boxes.add(lo[:, keep], hi[:, keep], vlo[0, keep], face[keep], _smear(*jac, lo, hi, scale)[:, keep], c_upper)
-        c_cert = max(min(float(boxes.v.min()), c_upper) if boxes.v.size else c_upper, 0.0)   # V >= 0
-        gap = (c_upper - c_cert) / c_upper
-        now = time.perf_counter() - t0
-        stop = (gap <= tolerance or n_eval >= max_enclosed or now > time_budget or boxes.v.size > max_boxes
-                or not boxes.v.size)
-        if progress is not None and (now - last_print > 2.0 or stop):
-            print(f"  certificate, shifter {rate:g} m/s: c_cert in [{c_cert:.4g}, {c_upper:.4g}], gap "
-                  f"{100 * gap:.1f} %, {boxes.v.size} open boxes, {n_eval} enclosed, {now:.1f} s",
-                  file=progress, flush=True)
-            last_print = now
-        if stop:
-            break
-        lo, hi, face, smear = boxes.pop_lowest(batch)
-        lo, hi = _split(lo, hi, smear)
-        face = np.concatenate([face, face]) & np.any((lo[:4] <= box_lo[:4, None]) | (hi[:4] >= box_hi[:4, None]),
-                                                     axis=0)
+    boxes, c_cert, c_upper, gap, n_eval = _search(form, point, box_lo, box_hi, c_hint, ball, scale, slices,
+                                                  dict(tolerance=tolerance, batch=batch, max_enclosed=max_enclosed,
+                                                       time_budget=time_budget, max_boxes=max_boxes),
+                                                  rate, progress)
     binding = "budget"
     if gap <= tolerance and boxes.v.size:
         j = int(np.argmin(boxes.v))
