@@ -159,7 +159,7 @@ def run(args):
                 else f"{s.t_final:g} s")
         print(f"{ref.name} with {s.controller} on {vehicle.name}: {span} at dt = {s.dt:g} s")
         for k, v in m.items():
-            print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
+            print(f"  {k:22s} {'n/a' if v is None else v if isinstance(v, str) else f'{v:.4g}'}")
         print(f"  time series: {files['timeseries_csv']}"
               + (f"\n  figure:      {files['figure_png']}" if files["figure_png"] else ""))
     _warn_metrics(m)
