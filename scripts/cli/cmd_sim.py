@@ -157,6 +157,7 @@ def run(args):
         return 128 + stop.signum                 # 130 for Ctrl-C, 143 for SIGTERM
     rate = None if s.ideal_actuator else (metrics.shifter_rate(s) or vehicle["x_m_rate_max"])
     m = metrics.compute_metrics(result, rate=rate)
+    m.update(metrics.tail_oscillation(result) if len(result.t) > 1 else {})   # offset or limit cycle (issue 22)
     if not s.ideal_actuator and s.decimate == 1:         # one row per step: the limit-cycle measure of issue 10
         m["rate_limited_fraction_after_150s"] = metrics.rate_limited_fraction(result, rate, 150.0)
     msg = result.failure_message()
@@ -176,7 +177,7 @@ def run(args):
                 else f"{s.t_final:g} s")
         print(f"{ref.name} with {s.controller} on {vehicle.name}: {span} at dt = {s.dt:g} s")
         for k, v in m.items():
-            print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
+            print(f"  {k:22s} {'n/a' if v is None else v if isinstance(v, str) else f'{v:.4g}'}")
         every = files["timeseries_every"]
         print(f"  time series: {files['timeseries_csv']}"
               + (f" (1 row in {every}; --full-output for all)" if every > 1 else "")
