@@ -122,7 +122,7 @@ def rate_requirements_table(out_dir) -> str:
     """The README's table of issue 10's requirements, each measured by its command."""
     c05, c02 = (_sim(out_dir, "composite", "--rate", r) for r in ("0.05", "0.02"))
     dive = _sim(out_dir, "constant", "--rate", "0.05")
-    ndo = {k: [_sim(out_dir, "uncertain", "--rate", "0.05", *extra, *no)["metrics"]["steady_state_error_m"]
+    ndo = {k: [_sim(out_dir, "uncertain", "--rate", "0.05", *extra, *no)
                for no in ((), ("--gains", "L=0"))]
            # the uncertain preset carries the model error 0.35 unless told otherwise (issue 13): the torque case
            # asks for the nominal model explicitly
@@ -133,7 +133,17 @@ def rate_requirements_table(out_dir) -> str:
     sim = "`auvdepth sim composite --controller backstepping-ndo-rate --rate 0.05 --json`"
 
     def ratio(pair):
-        return f"{1000 * abs(pair[0]):.1f} mm with, {1000 * abs(pair[1]):.0f} mm without ({abs(pair[1] / pair[0]):.0f}x)"
+        """With the NDO and without it: an offset is a number, a limit cycle is said to be one (issue 22)."""
+        cells = []
+        for label, run in zip(("with", "without"), pair, strict=True):
+            tail = run["extra_metrics"]
+            if tail["tail_kind"] == "oscillation":
+                cells.append(f"{label}: a limit cycle of amplitude {tail['tail_amplitude_m']:.2f} m (mean "
+                             f"{tail['tail_mean_m']:+.2f} m, RMS {run['metrics']['rms_error_m']:.2f} m)")
+            else:
+                cells.append(f"{label}: converges, offset {1000 * abs(run['metrics']['steady_state_error_m']):.1f} mm")
+        return "; ".join(cells)
+
     q = mc["rms_error_m"]
     lines = ["| requirement | measured | command |", "|---|---|---|",
              f"| 0.05 m/s: RMS ≤ 0.07 m, max \\|e\\| ≤ 0.4 m | {m05['rms_error_m']:.4f} m, {m05['max_abs_error_m']:.3f} m | {sim} |",
@@ -144,7 +154,8 @@ def rate_requirements_table(out_dir) -> str:
              f"| 20 m dive at 0.05 m/s: settles ≤ 55 s, overshoot ≤ 0.1 m, pitch ≤ 35° | {md['settling_time_s']:.1f} s, "
              f"{1000 * md['overshoot_m']:.1f} mm (a steady offset, see the docs), {md['max_abs_pitch_deg']:.1f}° | "
              "`auvdepth sim constant --controller backstepping-ndo-rate --rate 0.05 --json` |",
-             f"| NDO at 0.05 m/s: steady-state error ≥ 10× smaller with it, `--uncertainty 0.35` | {ratio(ndo['unc'])} | "
+             "| NDO at 0.05 m/s, `--uncertainty 0.35`: with it the error converges; without it (L = 0) it does not "
+             f"(`extra_metrics.tail_kind`) | {ratio(ndo['unc'])} | "
              "`auvdepth sim uncertain --controller backstepping-ndo-rate --rate 0.05 --uncertainty 0.35 --json`, "
              "and with `--gains L=0` |",
              f"| the same under a 1 N m pitch torque | {ratio(ndo['torque'])} | same with `--pitch-torque 1 --uncertainty 0` "
