@@ -549,9 +549,10 @@ def build(spec: BuildSpec, root=None, force: bool = False, label: str | None = N
     if problem not in (None, "not built before"):
         reason += ": rebuilt"
     compiler = _compiler()
-    if label:                       # a compile takes seconds: say why the command pauses
-        print(f"auvdepth: compiling {label} ({'first use' if problem == 'not built before' else reason})...",
-              file=sys.stderr, flush=True)
+    # every compile takes seconds: say why the command pauses (issue 26: the lane library too)
+    print(f"auvdepth: compiling {label or spec.name} "
+          f"({'not built before with these settings' if problem == 'not built before' else reason})...",
+          file=sys.stderr, flush=True)
     try:
         return _build_in(spec, root, _Target(final=final, key=key, tag=tag, reason=reason, result=result),
                          force, compiler)

@@ -20,6 +20,10 @@ def add_parser(sub):
     p.add_argument("--population", type=int, default=d.population, help=f"candidates per generation (default {d.population})")
     p.add_argument("--montecarlo", type=int, default=d.n_montecarlo, metavar="N",
                    help=f"perturbed plants in the Monte Carlo subset (default {d.n_montecarlo})")
+    p.add_argument("--min-step", type=float, default=None, metavar="METRES",
+                   help="require gains whose certified region of attraction (check-gains) holds a reference step "
+                   "of at least METRES at every rate; the cheapest candidates are certified in cost order; exit 1 "
+                   "when none of them does")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the search and of the Monte Carlo subset")
     p.add_argument("--environment", metavar="NAME|FILE", default=None,
                    help="design on the vehicle as it is: sensors, timing, actuators and the estimator in the loop "
@@ -37,8 +41,13 @@ def add_parser(sub):
 def _line(name, m):
     keys = [k for k in ("rms_error_m", "max_abs_error_m", "settling_time_s", "overshoot_m", "max_abs_pitch_deg",
                         "rate_limited_fraction", "at_rate_fraction_after_150s", "shifter_travel_m_per_min",
-                        "mean_rms_error_m", "max_rms_error_m", "failed") if k in m and m[k] is not None]
-    return f"  {name:<11}" + ", ".join(f"{k} {m[k]:.4g}" if isinstance(m[k], float) else f"{k} {m[k]}" for k in keys)
+                        "mean_rms_error_m", "max_rms_error_m", "failed") if k in m]
+    return f"  {name:<11}" + ", ".join(f"{k} {_value(m[k])}" for k in keys)
+
+
+def _value(v) -> str:
+    """A metric for people: a number, or "n/a" where the run gives none (e.g. a settling time never reached)."""
+    return "n/a" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
 def _seeds(text: str) -> tuple:
@@ -63,16 +72,22 @@ def run(args):
     vehicle = load_vehicle(args.vehicle)
     env = load_environment(args.environment) if args.environment else None
     ds = DesignSettings(rates=_rates(args.rate), generations=args.generations, population=args.population,
-                        n_montecarlo=args.montecarlo, seed=args.seed, environment=env, env_seeds=_seeds(args.env_seeds))
+                        n_montecarlo=args.montecarlo, seed=args.seed, environment=env, env_seeds=_seeds(args.env_seeds),
+                        min_step=args.min_step)
     show = None if args.json else (lambda g, c: print(f"generation {g}: best cost {c:.5g}", file=sys.stderr))
     res = design_gains(vehicle, ds, progress=show)
     if args.min_rate:
         res["min_rate"] = slowest_rate(vehicle, res["best"]["gains"], ds)
+    code = 0 if res.get("min_step_met", True) else 1
     if args.json:
         res["gains_argument"] = gains_argument(res["best"]["gains"])
         emit_json(res)
-        return 0
+        return code
     best, proto = res["best"], res["prototype"]
+    if "min_step_met" in res:
+        steps = ", ".join(f"{v:.3g} m at {k} m/s" for k, v in res["certified_step_m"].items())
+        print(("certified step " if code == 0 else f"NO candidate of the {len(res['verified'])} cheapest certifies "
+               f"{args.min_step:g} m; the best certified ") + steps, file=sys.stderr)
     print(f"--gains {gains_argument(best['gains'])}")
     print(f"cost {best['cost']:.5g} (prototype {proto['cost']:.5g}), shifter {', '.join(map(str, res['rates']))} m/s, "
           f"{res['evaluated']} candidates, vehicle {vehicle.name}")
@@ -87,4 +102,4 @@ def run(args):
         steps = ", ".join(f"{r['rate_m_s']:g} {'holds' if r['holds'] else 'fails'}" for r in mr["ladder"])
         slowest = f"{mr['min_rate_m_s']:g} m/s" if mr["min_rate_m_s"] is not None else "none of the speeds tried"
         print(f"slowest shifter speed that holds: {slowest} ({steps})")
-    return 0
+    return code

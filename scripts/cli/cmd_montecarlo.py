@@ -16,11 +16,11 @@ import sys
 from ...control import reference
 from ...control.gains import uncertainty_scales
 from ...files import atomic_write_text, output_folder, staged_outputs
+from ...lazy import lazy_module
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, run_record, settings_hash
 from ..simulation.settings import SimSettings
-from ..studies.paper.plots import plot_montecarlo
 from ..studies.robustness.cluster import Progress, open_cluster
 from ..studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo
 from ..studies.robustness.montecarlo_records import write_runs_csv
@@ -35,6 +35,9 @@ from .common import (
     emit_json,
     parse_assignments,
 )
+
+#: matplotlib loads only when the figure is drawn
+plots = lazy_module("..studies.paper.plots", __package__)
 
 
 def add_parser(sub):
@@ -142,7 +145,7 @@ def run(args):
     with staged_outputs(out) as stage:          # the summary, the runs and the plot together, or none
         write_runs_csv(stage / runs_csv.name, res, record)
         atomic_write_text(stage / f"{stem}.json", json.dumps(s, indent=2, default=float) + "\n")
-        plot_montecarlo(res, stage / f"{stem}.png")
+        plots.plot_montecarlo(res, stage / f"{stem}.png")
     code = 130 if s["interrupted"] else 0 if ok else 1
     if args.json:
         emit_json(s)
