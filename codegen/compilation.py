@@ -541,7 +541,6 @@ def build(spec: BuildSpec, root=None, force: bool = False, label: str | None = N
     root = pathlib.Path(root) if root is not None else build_root()
     final = root / tag
     result = functools.partial(BuildResult, final / f"lib{spec.name}.so", final, key)
-
     problem = validate(final, key)
     if problem is None and not force:
         return result(False, "cache hit")

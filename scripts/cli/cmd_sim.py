@@ -90,6 +90,14 @@ def add_parser(sub):
     p.add_argument("--depth-max", type=float, default=d.depth_max, help=f"stop if deeper than this, m ({d.depth_max:g})")
     p.add_argument("--pitch-limit", type=float, default=d.pitch_limit_deg,
                    help=f"stop if |pitch| exceeds this, deg ({d.pitch_limit_deg:g})")
+    _add_output_and_mode_options(p)
+    add_json(p)
+    p.set_defaults(run=run)
+
+
+
+def _add_output_and_mode_options(p):
+    """sim's outputs (folder, name, figure) and its other modes (a Monte Carlo run, interpreted, open loop)."""
     p.add_argument("--out", default="out", metavar="DIR", help="output folder (CSV and PNG), default ./out")
     p.add_argument("--name", default=None, metavar="STEM",
                    help="file name stem of the outputs (default <scenario>_<controller>_<settings hash>)")
@@ -105,8 +113,6 @@ def add_parser(sub):
     p.add_argument("--open-loop", action="store_true",
                    help="open-loop demo: propeller at n0, counterweight stepped to --step-x-m at t = 10 s, 60 s")
     p.add_argument("--step-x-m", type=float, default=0.1, help="open-loop counterweight step, m")
-    add_json(p)
-    p.set_defaults(run=run)
 
 
 def run(args):
