@@ -15,6 +15,7 @@ from ... import __version__
 from ...errors import AuvdepthError
 from . import (
     cmd_bench,
+    cmd_bound,
     cmd_check_gains,
     cmd_design_gains,
     cmd_export,
@@ -32,7 +33,7 @@ from . import (
 
 #: Subcommand modules (``scripts/cli/cmd_<name>.py``), in help order.
 COMMANDS = (cmd_sim, cmd_plot, cmd_params, cmd_trim, cmd_modes, cmd_check_gains, cmd_design_gains, cmd_regen,
-            cmd_bench, cmd_figures, cmd_montecarlo, cmd_sweep, cmd_export, cmd_tune)
+            cmd_bench, cmd_bound, cmd_figures, cmd_montecarlo, cmd_sweep, cmd_export, cmd_tune)
 
 
 class _Parser(argparse.ArgumentParser):

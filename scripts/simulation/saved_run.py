@@ -113,9 +113,10 @@ def read_run(path) -> tuple[SimResult, dict]:
 
 
 def label(record: dict, others: list[dict] = ()) -> str:
-    """Legend label of a saved run: its controller plus the settings that differ from the other runs'."""
+    """Legend label of a saved run: its controller (or the record's own ``label``, e.g. ``auvdepth bound``'s) plus
+    the settings that differ from the other runs'."""
     s = record["settings"]
-    parts = [s["controller"]]
+    parts = [record.get("label") or s["controller"]]
     differing = [k for k in s if k != "controller" and any(o["settings"].get(k) != s[k] for o in others)]
     for k in differing or [k for k in record.get("non_default", {}) if k != "controller"]:
         v = s[k]

@@ -1,0 +1,115 @@
+"""``auvdepth bound``: the optimal-control bound of a scenario at a shifter speed, verified by replay."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+from ...control import reference
+from ...control.optimal_bound import BoundGrid
+from ...errors import InputError
+from ...files import output_folder
+from ...model import load_vehicle
+from ..simulation.provenance import CSV_PREFIX, CSV_RECORD_KEY, run_record, settings_hash
+from ..studies.optimal.bound import REPLAY_TOLERANCE, RHO_STEPS, solve_bound
+from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
+
+#: Most shooting intervals accepted (memory and solve time grow with them; 3000 is 300 s at 0.1 s).
+MAX_INTERVALS = 3000
+
+
+def add_parser(sub):
+    """Register this subcommand on the argparse subparsers ``sub``."""
+    g = BoundGrid(300.0)
+    p = sub.add_parser("bound", help="the optimal-control bound: the least RMS error any controller can reach",
+                       description="Solve the whole-horizon optimal-control problem of depth tracking on the 6-DOF "
+                       "model (direct multiple shooting, RK4, ipopt), warm-started from the rate-aware law's run; "
+                       "replay the optimum on the full model at the sim's dt with a time-varying LQR correction; "
+                       "write the replay as a saved run (`auvdepth plot` overlays it). Takes one to several "
+                       f"minutes per speed at the default grid. {EXIT_CODES} 1: ipopt did not converge or the "
+                       f"replay's RMS differs from the optimum's by more than {100 * REPLAY_TOLERANCE:g} %.")
+    p.add_argument("scenario", metavar="SCENARIO", help="constant | composite | uncertain | FILE.toml")
+    p.add_argument("--rate", type=float, required=True, metavar="R", help="shifter speed limit, m/s")
+    p.add_argument("--interval", type=float, default=g.interval_s, metavar="DT",
+                   help=f"shooting interval: the shifter speed is constant on each, s (default {g.interval_s:g}; "
+                   "0.1 lowers the bound by 1-5 %% at several times the solve time)")
+    p.add_argument("--rk4-step", type=float, default=g.rk4_step_s, metavar="H",
+                   help=f"RK4 step inside an interval, s (default {g.rk4_step_s:g}; at most 0.1)")
+    p.add_argument("--t-final", type=float, default=None, help="horizon, s (default per scenario)")
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder, default ./out")
+    add_vehicle(p)
+    add_json(p)
+    p.set_defaults(run=run)
+
+
+def _grid(args, t_final: float) -> BoundGrid:
+    """The grid of the options, checked (one line on bad input)."""
+    for name, v in (("--rate", args.rate), ("--interval", args.interval), ("--rk4-step", args.rk4_step),
+                    ("--t-final", t_final)):
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"{name} must be a positive number, got {v:g}")
+    if args.rk4_step > 0.1 + 1e-12:
+        raise InputError(f"--rk4-step {args.rk4_step:g} s is too long: RK4 on this model is unstable at "
+                         f"0.5-1 s and the roll mode is nearly undamped; use at most 0.1 s")
+    grid = BoundGrid(t_final, args.interval, args.rk4_step)
+    try:
+        grid.check()
+    except ValueError as err:
+        raise InputError(f"--interval/--rk4-step/--t-final: {err}") from None
+    if grid.n_intervals > MAX_INTERVALS:
+        raise InputError(f"{grid.n_intervals} shooting intervals are more than {MAX_INTERVALS}; use a longer "
+                         f"--interval or a shorter --t-final")
+    if t_final <= grid.metrics_from_s:
+        raise InputError(f"--t-final {t_final:g} s ends before the scored window starts ({grid.metrics_from_s:g} s)")
+    return grid
+
+
+def run(args):
+    """Run this subcommand with the parsed ``args``; return the exit code."""
+    vehicle = load_vehicle(args.vehicle)
+    ref, t_default = reference.resolve(args.scenario)
+    grid = _grid(args, args.t_final if args.t_final is not None else t_default)
+    reference.check_below_surface(ref, grid.t_final)
+    out = output_folder(args.out)
+    stage("bound", f"solving {grid.n_intervals} intervals at {args.rate:g} m/s (rho = "
+          f"{', then '.join(f'{r:g}' for r in RHO_STEPS)})")
+    result = solve_bound(vehicle, ref, args.rate, grid)
+    run_ = result.replay.run
+    record = run_record(vehicle, ref, run_.settings, "bound replay", args.scenario)
+    record["label"] = f"optimal bound ({args.rate:g} m/s)"
+    record["bound"] = result.summary()
+    csv = out / f"{ref.name}_bound_{settings_hash(record)}.csv"
+    head = "\n".join(CSV_PREFIX + line for line in (
+        f"auvdepth {record['auvdepth_version']} optimal-control bound of {args.scenario} at {args.rate:g} m/s "
+        f"(stabilised replay of the optimum on the full model; the settings' controller is the warm start's)",
+        f"{CSV_RECORD_KEY}: " + json.dumps(record, separators=(",", ":"))))
+    run_.write_csv(csv, head=head)
+    summary = result.summary()
+    if args.json:
+        emit_json({"scenario": ref.name, "vehicle": vehicle.name, **summary, "timeseries_csv": str(csv)})
+    else:
+        _print(ref.name, result, summary, csv)
+    if not result.verified:
+        why = ("ipopt: " + ", ".join(result.status)) if not result.converged else (
+            f"the replay's RMS differs by {100 * result.replay_disagreement:.3g} % (> {100 * REPLAY_TOLERANCE:g} %)")
+        print(f"auvdepth bound: the bound FAILED verification: {why}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _print(name, result, summary, csv) -> None:
+    g, rp = result.grid, result.replay
+    print(f"optimal-control bound, {name} at {result.rate:g} m/s, horizon {g.t_final:g} s: shooting interval "
+          f"{g.interval_s:g} s ({g.n_intervals} intervals), RK4 step {g.rk4_step_s:g} s")
+    print(f"  ipopt                  {', '.join(result.status)} ({'+'.join(map(str, result.iterations))} iterations, "
+          f"{result.solve_s:.1f} s)")
+    print(f"  RMS e, t >= {g.metrics_from_s:g} s       {1000 * result.rms_m:.4g} mm")
+    print(f"  max |e|, t >= {g.metrics_from_s:g} s     {1000 * result.max_abs_m:.4g} mm")
+    print(f"  regularisation share   {summary['regularisation_share']:.2e} of the objective")
+    print(f"  rate-aware law         {1000 * result.law_rms_m:.4g} mm RMS ({summary['law_over_bound']:.3g}x the bound)")
+    print(f"  replay (dt {rp.run.settings.dt:g} s)      RMS {1000 * rp.rms_m:.4g} mm, max |e| {1000 * rp.max_abs_m:.4g} mm; "
+          f"differs by {100 * result.replay_disagreement:.3g} %; correction at most {100 * rp.max_correction_frac:.3g} % "
+          f"of the rate, x_m within {1e6 * rp.max_x_m_deviation_m:.3g} um of the optimum")
+    print(f"  verdict                {'verified' if result.verified else 'FAILED'}")
+    print(f"  time series: {csv}")

@@ -1,0 +1,1 @@
+"""The optimal-control bound of depth tracking (issue 23): solve, replay, report."""
