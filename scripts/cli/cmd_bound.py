@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 
@@ -11,8 +10,7 @@ from ...control.optimal_bound import BoundGrid
 from ...errors import InputError
 from ...files import output_folder
 from ...model import load_vehicle
-from ..simulation.provenance import CSV_PREFIX, CSV_RECORD_KEY, run_record, settings_hash
-from ..studies.optimal.bound import REPLAY_TOLERANCE, RHO_STEPS, solve_bound
+from ..studies.optimal.bound import REPLAY_FLOOR_M, REPLAY_TOLERANCE, RHO_STEPS, solve_bound, write_bound_run
 from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
 
 #: Most shooting intervals accepted (memory and solve time grow with them; 3000 is 300 s at 0.1 s).
@@ -28,7 +26,8 @@ def add_parser(sub):
                        "replay the optimum on the full model at the sim's dt with a time-varying LQR correction; "
                        "write the replay as a saved run (`auvdepth plot` overlays it). Takes one to several "
                        f"minutes per speed at the default grid. {EXIT_CODES} 1: ipopt did not converge or the "
-                       f"replay's RMS differs from the optimum's by more than {100 * REPLAY_TOLERANCE:g} %.")
+                       f"replay's RMS differs from the optimum's by more than {100 * REPLAY_TOLERANCE:g} % "
+                       f"(and {1e6 * REPLAY_FLOOR_M:g} um).")
     p.add_argument("scenario", metavar="SCENARIO", help="constant | composite | uncertain | FILE.toml")
     p.add_argument("--rate", type=float, required=True, metavar="R", help="shifter speed limit, m/s")
     p.add_argument("--interval", type=float, default=g.interval_s, metavar="DT",
@@ -75,16 +74,7 @@ def run(args):
     stage("bound", f"solving {grid.n_intervals} intervals at {args.rate:g} m/s (rho = "
           f"{', then '.join(f'{r:g}' for r in RHO_STEPS)})")
     result = solve_bound(vehicle, ref, args.rate, grid)
-    run_ = result.replay.run
-    record = run_record(vehicle, ref, run_.settings, "bound replay", args.scenario)
-    record["label"] = f"optimal bound ({args.rate:g} m/s)"
-    record["bound"] = result.summary()
-    csv = out / f"{ref.name}_bound_{settings_hash(record)}.csv"
-    head = "\n".join(CSV_PREFIX + line for line in (
-        f"auvdepth {record['auvdepth_version']} optimal-control bound of {args.scenario} at {args.rate:g} m/s "
-        f"(stabilised replay of the optimum on the full model; the settings' controller is the warm start's)",
-        f"{CSV_RECORD_KEY}: " + json.dumps(record, separators=(",", ":"))))
-    run_.write_csv(csv, head=head)
+    csv = write_bound_run(out / f"{ref.name}_bound_{args.rate:g}.csv", result, vehicle, ref, args.scenario)
     summary = result.summary()
     if args.json:
         emit_json({"scenario": ref.name, "vehicle": vehicle.name, **summary, "timeseries_csv": str(csv)})
@@ -92,7 +82,8 @@ def run(args):
         _print(ref.name, result, summary, csv)
     if not result.verified:
         why = ("ipopt: " + ", ".join(result.status)) if not result.converged else (
-            f"the replay's RMS differs by {100 * result.replay_disagreement:.3g} % (> {100 * REPLAY_TOLERANCE:g} %)")
+            f"the replay's RMS differs by {100 * result.replay_disagreement:.3g} % (> {100 * REPLAY_TOLERANCE:g} % "
+            f"and > {1e6 * REPLAY_FLOOR_M:g} um)")
         print(f"auvdepth bound: the bound FAILED verification: {why}", file=sys.stderr)
         return 1
     return 0

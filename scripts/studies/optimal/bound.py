@@ -10,6 +10,7 @@ reported as failed if ipopt did not converge or the replay's RMS differs from th
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 
 import casadi as ca
@@ -21,19 +22,24 @@ from ....control.reference import Reference
 from ....model.dynamics import IX
 from ....model.parameters import Vehicle
 from ...simulation.metrics import compute_metrics
+from ...simulation.provenance import CSV_PREFIX, CSV_RECORD_KEY, run_record
 from ...simulation.settings import SimSettings, initial_counterweight
 from ...simulation.simulate import simulate
 from .replay import ReplayResult, stabilised_replay
 
 #: The regularisation continuation of the prototype (started at 1e-6, ipopt stalled at 0.02 m/s).
 RHO_STEPS = (1e-4, 1e-6)
-#: Largest relative difference of the replay's RMS from the optimum's for a verified bound.
+#: Largest relative difference of the replay's RMS from the optimum's for a verified bound...
 REPLAY_TOLERANCE = 0.01
+#: ...or absolute, m: below a micron the RMS of a bound is integration noise (the 20 m dive's optimum
+#: arrives within the unscored 60 s and holds: its RMS is ~0.2 um, its replay's ~0.3 um).
+REPLAY_FLOOR_M = 1e-6
 #: ipopt's iteration limit per continuation step.
 MAX_ITER = 3000
 #: The ipopt options of the bound (mumps, exact Hessian; tolerances on the objective in mm^2).
 IPOPT_OPTIONS = {"linear_solver": "mumps", "hessian_approximation": "exact", "tol": 1e-8,
-                 "acceptable_tol": 1e-6, "max_iter": MAX_ITER, "print_level": 0, "mu_strategy": "adaptive"}
+                 "acceptable_tol": 1e-6, "max_iter": MAX_ITER, "print_level": 0, "mu_strategy": "adaptive",
+                 "sb": "yes"}
 #: Further options of the continuation's later steps: start from the previous solution and its multipliers.
 WARM_OPTIONS = {"warm_start_init_point": "yes", "mu_init": 1e-6, "warm_start_bound_push": 1e-9,
                 "warm_start_mult_bound_push": 1e-9, "warm_start_slack_bound_push": 1e-9}
@@ -93,8 +99,9 @@ class BoundResult:
 
     @property
     def verified(self) -> bool:
-        """Converged, and the replay agrees within :data:`REPLAY_TOLERANCE`."""
-        return self.converged and self.replay_disagreement <= REPLAY_TOLERANCE
+        """Converged, and the replay agrees within :data:`REPLAY_TOLERANCE` (or :data:`REPLAY_FLOOR_M`)."""
+        close = abs(self.replay.rms_on_grid_m - self.rms_m) <= REPLAY_FLOOR_M
+        return self.converged and (self.replay_disagreement <= REPLAY_TOLERANCE or close)
 
     def summary(self) -> dict:
         """JSON-ready summary (no time series)."""
@@ -173,3 +180,22 @@ def solve_bound(vehicle: Vehicle, ref: Reference, rate: float, grid: BoundGrid, 
                        iterations=iterations, solve_s=wall, t=np.arange(grid.n_intervals + 1) * grid.interval_s,
                        nodes=nodes, v_m=v_m, t_points=t_pts, z_points=states[:, IS["z"]], e_points=e,
                        law_rms_m=float(compute_metrics(run, grid.metrics_from_s)["rms_error_m"]), replay=replay)
+
+
+def write_bound_run(path, result: BoundResult, vehicle: Vehicle, ref: Reference, scenario: str):
+    """Write the bound's replay as a saved run (the CSV of ``sim``; ``auvdepth plot`` overlays it).
+
+    The record is ``sim``'s (:func:`~auvdepth.scripts.simulation.provenance.run_record`) of the replay's
+    settings (their controller is the warm start's law), plus ``label`` (the legend of ``plot``) and
+    ``bound`` (:meth:`BoundResult.summary`). Returns the path.
+    """
+    run = result.replay.run
+    record = run_record(vehicle, ref, run.settings, "bound replay", scenario)
+    record["label"] = f"optimal bound ({result.rate:g} m/s)"
+    record["bound"] = result.summary()
+    head = "\n".join(CSV_PREFIX + line for line in (
+        f"auvdepth {record['auvdepth_version']} optimal-control bound of {scenario} at {result.rate:g} m/s "
+        f"(stabilised replay of the optimum on the full model; the settings' controller is the warm start's)",
+        f"{CSV_RECORD_KEY}: " + json.dumps(record, separators=(",", ":"))))
+    run.write_csv(path, head=head)
+    return path

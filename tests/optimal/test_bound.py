@@ -1,0 +1,122 @@
+"""The optimal-control bound (issue 23): its grid and shooting map, the command's input checks, and (slow) the
+bound itself: verified by its replay, near the prototype's figures, and beaten by no registered causal law."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from auvdepth.control.gains import CONTROLLERS
+from auvdepth.control.optimal_bound import FULL_SLOTS, IS, N_S, BoundGrid, interval_function
+from auvdepth.control.reference import composite
+from auvdepth.model.integrators import rk4_step_function
+from auvdepth.scripts.simulation.metrics import compute_metrics
+from auvdepth.scripts.simulation.saved_run import label, read_run
+from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.simulation.simulate import simulate
+from auvdepth.scripts.studies.optimal.bound import REPLAY_TOLERANCE, solve_bound, write_bound_run
+
+#: The prototype's composite bound (issue 23's table): RMS and max |e| for t >= 60 s, m.
+PROTOTYPE = {0.5: (0.59e-3, 19e-3), 0.05: (1.51e-3, 36e-3)}
+
+
+def auvdepth(*args):
+    return subprocess.run([sys.executable, "-m", "auvdepth", *args], capture_output=True, text=True)
+
+
+def test_grid_weights_integrate_the_window():
+    grid = BoundGrid(300.0)
+    assert (grid.n_intervals, grid.substeps) == (600, 5)
+    w, t = grid.weights(), grid.sample_times()
+    assert w.sum() == pytest.approx(1.0, rel=1e-12)            # a mean over the window
+    assert np.all(w[t < 60.0 - 1e-9] == 0) and np.all(w[t >= 60.0] > 0)
+    with pytest.raises(ValueError, match="whole number"):
+        BoundGrid(300.0, 0.35, 0.1).check()
+
+
+def test_shooting_map_matches_the_full_model(vehicle):
+    """The reduced 10-state interval map (x, y, psi dropped, x_m a state) against 5 RK4 steps of the full
+    12-state plant with x_m held: equal when v_m = 0 (x, y, psi do not feed back)."""
+    grid = BoundGrid(300.0)
+    f = interval_function(vehicle, grid)
+    rng = np.random.default_rng(3)
+    s = np.zeros(N_S)
+    s[:] = rng.normal(scale=0.05, size=N_S)
+    s[IS["u"]], s[IS["z"]], s[IS["x_m"]] = 1.2, 10.0, 0.03
+    s_next = np.array(f(s, 0.0, np.zeros(5), np.zeros(5))[0]).ravel()
+    step = rk4_step_function()
+    x = np.zeros(12)
+    x[list(FULL_SLOTS)] = s[:-1]
+    x[0], x[1], x[5] = 5.0, -3.0, 0.7                             # x, y, psi: no effect on the rest
+    for _ in range(5):
+        x = np.array(step(x, [s[IS["x_m"]], vehicle["n0"]], vehicle.vector(), [0, 0], 0.1)).ravel()
+    np.testing.assert_allclose(s_next[:-1], x[list(FULL_SLOTS)], rtol=1e-10, atol=1e-12)
+    assert s_next[-1] == s[-1]
+    moved = np.array(f(s, 0.01, np.zeros(5), np.zeros(5))[0]).ravel()
+    assert moved[-1] == pytest.approx(s[-1] + 0.01 * 0.5, abs=1e-15)    # x_m_dot = v_m, exactly
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["bound", "composite", "--rate", "-1"], "--rate must be a positive number"),
+    (["bound", "composite", "--rate", "0.05", "--rk4-step", "0.5"], "--rk4-step 0.5 s is too long"),
+    (["bound", "composite", "--rate", "0.05", "--interval", "0.35"], "not a whole number of steps"),
+    (["bound", "composite", "--rate", "0.05", "--t-final", "50"], "ends before the scored window"),
+    (["bound", "nowhere", "--rate", "0.05"], "unknown scenario 'nowhere'"),
+    (["bound", "composite"], "--rate"),
+])
+def test_bad_input_is_one_line(args, needle):
+    r = auvdepth(*args)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr, r.stderr
+
+
+_SOLVED = {}
+
+
+def _bound(vehicle, rate):
+    """The composite bound at ``rate``, solved once for the module (minutes each)."""
+    if rate not in _SOLVED:
+        _SOLVED[rate] = solve_bound(vehicle, composite(), rate, BoundGrid(300.0))
+    return _SOLVED[rate]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rate", sorted(PROTOTYPE))
+def test_bound_is_verified_by_its_replay(vehicle, rate):
+    b = _bound(vehicle, rate)
+    assert b.converged, b.status
+    assert b.replay_disagreement <= REPLAY_TOLERANCE, b.summary()
+    assert b.replay.max_correction_frac < 0.01                   # the optimum is (nearly) feasible as it is
+    assert b.regularisation_share < 0.01
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rate", sorted(PROTOTYPE))
+def test_bound_near_the_prototype(vehicle, rate):
+    rms, max_abs = PROTOTYPE[rate]
+    b = _bound(vehicle, rate)
+    assert b.replay.rms_m == pytest.approx(rms, rel=0.10)
+    assert b.replay.max_abs_m == pytest.approx(max_abs, rel=0.10)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rate", sorted(PROTOTYPE))
+def test_no_causal_law_beats_the_bound(vehicle, rate):
+    b = _bound(vehicle, rate)
+    for controller in CONTROLLERS:
+        run = simulate(vehicle, composite(), SimSettings(controller=controller, t_final=300.0, x_m_rate_max=rate))
+        rms = compute_metrics(run)["rms_error_m"]
+        if run.fail_code:
+            continue                                             # a run that left the envelope beats nothing
+        assert rms > b.replay.rms_m, (controller, rms, b.replay.rms_m)
+
+
+@pytest.mark.slow
+def test_bound_saved_run_reads_back_for_plot(vehicle, tmp_path):
+    b = _bound(vehicle, 0.05)
+    path = write_bound_run(tmp_path / "bound.csv", b, vehicle, composite(), "composite")
+    run, record = read_run(path)
+    assert label(record).startswith("optimal bound (0.05 m/s)")
+    assert record["bound"]["verdict"] == "verified"
+    assert compute_metrics(run)["rms_error_m"] == pytest.approx(b.replay.rms_m, rel=1e-6)
