@@ -11,6 +11,7 @@ from ...errors import InputError
 from ...files import output_folder
 from ...model import load_vehicle
 from ..studies.optimal.bound import REPLAY_FLOOR_M, REPLAY_TOLERANCE, RHO_STEPS, solve_bound, write_bound_run
+from ..studies.optimal.compare import decompose, law_rows
 from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
 
 #: Most shooting intervals accepted (memory and solve time grow with them; 3000 is 300 s at 0.1 s).
@@ -29,7 +30,10 @@ def add_parser(sub):
                        f"replay's RMS differs from the optimum's by more than {100 * REPLAY_TOLERANCE:g} % "
                        f"(and {1e6 * REPLAY_FLOOR_M:g} um).")
     p.add_argument("scenario", metavar="SCENARIO", help="constant | composite | uncertain | FILE.toml")
-    p.add_argument("--rate", type=float, required=True, metavar="R", help="shifter speed limit, m/s")
+    p.add_argument("--rate", required=True, metavar="R[,R...]", help="shifter speed limit(s), m/s (one bound each)")
+    p.add_argument("--compare", action="store_true",
+                   help="also run every law at each speed (default gains, nominal plant): RMS, ratio to the bound "
+                   "and where the squared error lies (kinks and smooth parts)")
     p.add_argument("--interval", type=float, default=g.interval_s, metavar="DT",
                    help=f"shooting interval: the shifter speed is constant on each, s (default {g.interval_s:g}; "
                    "0.1 lowers the bound by 1-5 %% at several times the solve time)")
@@ -42,10 +46,20 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
+def _rates(text: str) -> list[float]:
+    """The speeds of ``--rate`` (comma-separated, positive)."""
+    try:
+        rates = [float(r) for r in text.split(",") if r.strip()]
+    except ValueError:
+        raise InputError(f"--rate '{text}' must be speeds in m/s, e.g. 0.05 or 0.02,0.05") from None
+    if not rates or not all(math.isfinite(r) and r > 0 for r in rates):
+        raise InputError(f"--rate must be a positive number (or a list), got '{text}'")
+    return rates
+
+
 def _grid(args, t_final: float) -> BoundGrid:
     """The grid of the options, checked (one line on bad input)."""
-    for name, v in (("--rate", args.rate), ("--interval", args.interval), ("--rk4-step", args.rk4_step),
-                    ("--t-final", t_final)):
+    for name, v in (("--interval", args.interval), ("--rk4-step", args.rk4_step), ("--t-final", t_final)):
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"{name} must be a positive number, got {v:g}")
     if args.rk4_step > 0.1 + 1e-12:
@@ -66,27 +80,36 @@ def _grid(args, t_final: float) -> BoundGrid:
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
+    rates = _rates(args.rate)
     vehicle = load_vehicle(args.vehicle)
     ref, t_default = reference.resolve(args.scenario)
     grid = _grid(args, args.t_final if args.t_final is not None else t_default)
     reference.check_below_surface(ref, grid.t_final)
     out = output_folder(args.out)
-    stage("bound", f"solving {grid.n_intervals} intervals at {args.rate:g} m/s (rho = "
-          f"{', then '.join(f'{r:g}' for r in RHO_STEPS)})")
-    result = solve_bound(vehicle, ref, args.rate, grid)
-    csv = write_bound_run(out / f"{ref.name}_bound_{args.rate:g}.csv", result, vehicle, ref, args.scenario)
-    summary = result.summary()
+    entries, failed = [], []
+    for rate in rates:
+        stage("bound", f"solving {grid.n_intervals} intervals at {rate:g} m/s (rho = "
+              f"{', then '.join(f'{r:g}' for r in RHO_STEPS)})")
+        result = solve_bound(vehicle, ref, rate, grid)
+        csv = write_bound_run(out / f"{ref.name}_bound_{rate:g}.csv", result, vehicle, ref, args.scenario)
+        rp = result.replay.run
+        entry = {**result.summary(), "parts": decompose(rp.t, rp.col("e"), ref.name), "timeseries_csv": str(csv)}
+        if args.compare:
+            stage("bound", f"running every law at {rate:g} m/s")
+            entry["laws"] = law_rows(vehicle, ref, rate, grid.t_final, result.replay.rms_m, entry["parts"])
+        entries.append(entry)
+        if not args.json:
+            _print(ref.name, result, entry, csv)
+        if not result.verified:
+            failed.append((rate, result))
     if args.json:
-        emit_json({"scenario": ref.name, "vehicle": vehicle.name, **summary, "timeseries_csv": str(csv)})
-    else:
-        _print(ref.name, result, summary, csv)
-    if not result.verified:
+        emit_json({"scenario": ref.name, "vehicle": vehicle.name, "bounds": entries})
+    for rate, result in failed:
         why = ("ipopt: " + ", ".join(result.status)) if not result.converged else (
             f"the replay's RMS differs by {100 * result.replay_disagreement:.3g} % (> {100 * REPLAY_TOLERANCE:g} % "
             f"and > {1e6 * REPLAY_FLOOR_M:g} um)")
-        print(f"auvdepth bound: the bound FAILED verification: {why}", file=sys.stderr)
-        return 1
-    return 0
+        print(f"auvdepth bound: the bound at {rate:g} m/s FAILED verification: {why}", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def _print(name, result, summary, csv) -> None:
@@ -98,9 +121,17 @@ def _print(name, result, summary, csv) -> None:
     print(f"  RMS e, t >= {g.metrics_from_s:g} s       {1000 * result.rms_m:.4g} mm")
     print(f"  max |e|, t >= {g.metrics_from_s:g} s     {1000 * result.max_abs_m:.4g} mm")
     print(f"  regularisation share   {summary['regularisation_share']:.2e} of the objective")
-    print(f"  rate-aware law         {1000 * result.law_rms_m:.4g} mm RMS ({summary['law_over_bound']:.3g}x the bound)")
+    ratio = summary["law_over_bound"]
+    print(f"  rate-aware law         {1000 * result.law_rms_m:.4g} mm RMS "
+          + (f"({ratio:.3g}x the bound)" if result.rms_m > REPLAY_FLOOR_M else "(the bound is ~0: no ratio)"))
     print(f"  replay (dt {rp.run.settings.dt:g} s)      RMS {1000 * rp.rms_m:.4g} mm, max |e| {1000 * rp.max_abs_m:.4g} mm; "
           f"differs by {100 * result.replay_disagreement:.3g} %; correction at most {100 * rp.max_correction_frac:.3g} % "
           f"of the rate, x_m within {1e6 * rp.max_x_m_deviation_m:.3g} um of the optimum")
     print(f"  verdict                {'verified' if result.verified else 'FAILED'}")
+    print("  int e^2 by part        " + ", ".join(f"{k} {100 * (v['share'] or 0):.3g} %" for k, v in summary["parts"].items()))
+    for row in summary.get("laws", []):
+        ratio = "n/a (bound ~ 0)" if row["ratio_to_bound"] is None else f"{row['ratio_to_bound']:.3g}x"
+        shares = ", ".join(f"{k} {100 * (v['share'] or 0):.3g} %" for k, v in row["parts"].items())
+        print(f"    {row['controller']:<22} " + ("stopped" if row["failure"] else
+              f"RMS {1000 * row['rms_error_m']:.4g} mm, {ratio}; {shares}"))
     print(f"  time series: {csv}")

@@ -15,6 +15,7 @@ from auvdepth.scripts.simulation.saved_run import label, read_run
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
 from auvdepth.scripts.studies.optimal.bound import REPLAY_TOLERANCE, solve_bound, write_bound_run
+from auvdepth.scripts.studies.optimal.compare import decompose
 
 #: The prototype's composite bound (issue 23's table): RMS and max |e| for t >= 60 s, m.
 PROTOTYPE = {0.5: (0.59e-3, 19e-3), 0.05: (1.51e-3, 36e-3)}
@@ -120,3 +121,18 @@ def test_bound_saved_run_reads_back_for_plot(vehicle, tmp_path):
     assert label(record).startswith("optimal bound (0.05 m/s)")
     assert record["bound"]["verdict"] == "verified"
     assert compute_metrics(run)["rms_error_m"] == pytest.approx(b.replay.rms_m, rel=1e-6)
+
+
+def test_decomposition_splits_the_window():
+    t = np.arange(0.0, 300.0, 0.01)
+    e = np.where((t >= 95) & (t < 110), 0.02, 0.001)
+    parts = decompose(t, e, "composite")
+    assert sum(p["share"] for p in parts.values()) == pytest.approx(1.0, rel=1e-12)
+    assert parts["kink_100"]["integral_m2s"] == pytest.approx(0.02 ** 2 * 15, rel=1e-3)
+    assert parts["kink_100"]["share"] > 0.9
+    assert list(decompose(t, e, "constant")) == ["window"]
+
+
+def test_rate_list_is_checked():
+    r = auvdepth("bound", "composite", "--rate", "0.05,abc")
+    assert r.returncode == 2 and "--rate '0.05,abc' must be speeds" in r.stderr

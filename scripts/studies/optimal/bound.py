@@ -112,7 +112,7 @@ class BoundResult:
                          "t_final_s": self.grid.t_final, "metrics_from_s": self.grid.metrics_from_s,
                          "n_intervals": self.grid.n_intervals},
                 "rate_aware_law_rms_error_m": self.law_rms_m,
-                "law_over_bound": self.law_rms_m / self.rms_m if self.rms_m > 0 else None,
+                "law_over_bound": self.law_rms_m / self.rms_m if self.rms_m > REPLAY_FLOOR_M else None,
                 "replay": self.replay.summary(), "replay_disagreement": self.replay_disagreement,
                 "verdict": "verified" if self.verified else "failed"}
 
