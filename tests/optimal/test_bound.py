@@ -6,9 +6,9 @@ import sys
 
 import numpy as np
 import pytest
-from auvdepth.control.gains import CONTROLLERS
 from auvdepth.control.optimal_bound import FULL_SLOTS, IS, N_S, BoundGrid, interval_function
 from auvdepth.control.reference import composite
+from auvdepth.control.registry import LAWS
 from auvdepth.model.integrators import rk4_step_function
 from auvdepth.scripts.simulation.metrics import compute_metrics
 from auvdepth.scripts.simulation.saved_run import label, read_run
@@ -105,7 +105,8 @@ def test_bound_near_the_prototype(vehicle, rate):
 @pytest.mark.parametrize("rate", sorted(PROTOTYPE))
 def test_no_causal_law_beats_the_bound(vehicle, rate):
     b = _bound(vehicle, rate)
-    for controller in CONTROLLERS:
+    assert len(LAWS) >= 7
+    for controller in LAWS.names():
         run = simulate(vehicle, composite(), SimSettings(controller=controller, t_final=300.0, x_m_rate_max=rate))
         rms = compute_metrics(run)["rms_error_m"]
         if run.fail_code:

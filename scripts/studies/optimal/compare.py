@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ....control.gains import CONTROLLERS
+from ....control.registry import LAWS
 from ...simulation.metrics import compute_metrics
 from ...simulation.settings import SimSettings
 from ...simulation.simulate import simulate
@@ -53,10 +53,13 @@ def decompose(t: np.ndarray, e: np.ndarray, reference_name: str, from_s: float =
 
 
 def law_rows(vehicle, ref, rate: float, t_final: float, bound_rms: float, bound_parts: dict,
-             controllers=CONTROLLERS) -> list[dict]:
-    """Each law's RMS, ratio to the bound and decomposition at one shifter speed (default gains, nominal plant)."""
+             controllers=None) -> list[dict]:
+    """Each law's RMS, ratio to the bound and decomposition at one shifter speed (default gains, nominal plant).
+
+    ``controllers`` defaults to every law registered (:data:`auvdepth.control.registry.LAWS`) at call time.
+    """
     rows = []
-    for c in controllers:
+    for c in controllers or LAWS.names():
         run = simulate(vehicle, ref, SimSettings(controller=c, t_final=t_final, x_m_rate_max=rate))
         m = compute_metrics(run)
         parts = decompose(run.t, run.col("e"), ref.name)
