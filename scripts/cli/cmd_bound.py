@@ -124,8 +124,9 @@ def _print(name, result, summary, csv) -> None:
     ratio = summary["law_over_bound"]
     print(f"  rate-aware law         {1000 * result.law_rms_m:.4g} mm RMS "
           + (f"({ratio:.3g}x the bound)" if result.rms_m > REPLAY_FLOOR_M else "(the bound is ~0: no ratio)"))
+    floor = " (within the 1 um floor)" if abs(rp.rms_on_grid_m - result.rms_m) <= REPLAY_FLOOR_M else ""
     print(f"  replay (dt {rp.run.settings.dt:g} s)      RMS {1000 * rp.rms_m:.4g} mm, max |e| {1000 * rp.max_abs_m:.4g} mm; "
-          f"differs by {100 * result.replay_disagreement:.3g} %; correction at most {100 * rp.max_correction_frac:.3g} % "
+          f"differs by {100 * result.replay_disagreement:.3g} %{floor}; correction at most {100 * rp.max_correction_frac:.3g} % "
           f"of the rate, x_m within {1e6 * rp.max_x_m_deviation_m:.3g} um of the optimum")
     print(f"  verdict                {'verified' if result.verified else 'FAILED'}")
     print("  int e^2 by part        " + ", ".join(f"{k} {100 * (v['share'] or 0):.3g} %" for k, v in summary["parts"].items()))
