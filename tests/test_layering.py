@@ -17,16 +17,23 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 #: Layer of each top-level part of the package; a module may import its own layer and those below.
-LAYERS = {"errors": 0, "files": 0, "model": 1, "control": 2, "codegen": 3, "scripts": 4, "__main__": 5}
+LAYERS = {"errors": 0, "files": 0, "lazy": 0, "model": 1, "control": 2, "codegen": 3, "scripts": 4, "__main__": 5}
 #: The imports allowed inside a function: an optional heavy dependency, imported only when asked for.
 #: Module -> the modules it may import there (package modules by full name, others by top-level name).
 OPTIONAL_IMPORTS = {
     "auvdepth.scripts.studies.robustness.cluster": frozenset({"auvdepth.scripts.studies.robustness.dask_cluster"}),
+    # the public API (issue 26): each name's module is imported when the name is first used (PEP 562)
+    "auvdepth": frozenset({"auvdepth.model.parameters", "auvdepth.control.reference", "auvdepth.control.registry",
+                           "auvdepth.scripts.simulation.settings", "auvdepth.scripts.simulation.simulate",
+                           "auvdepth.scripts.simulation.result", "auvdepth.scripts.simulation.metrics",
+                           "auvdepth.scripts.simulation.environment", "auvdepth.scripts.simulation.saved_run",
+                           "auvdepth.scripts.studies.robustness.plants", "auvdepth.scripts.studies.robustness.montecarlo",
+                           "auvdepth.scripts.studies.design.gain_design", "auvdepth.scripts.studies.paper.plots"}),
 }
 #: Modules that import an optional extra at their top (imported only on demand), and that extra's module.
 OPTIONAL_MODULES = {"auvdepth.scripts.studies.robustness.dask_cluster": "distributed"}
-#: Calls that import a module named by their first argument.
-DYNAMIC_IMPORTS = ("import_module", "__import__")
+#: Calls that import a module named by their first argument (``lazy_module``, auvdepth.lazy: on first use).
+DYNAMIC_IMPORTS = ("import_module", "__import__", "lazy_module")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,7 +53,7 @@ def package_sources(root: pathlib.Path = ROOT) -> dict:
     modules = {}
     for path in root.rglob("*.py"):
         rel = path.relative_to(root)
-        if rel.parts[0] in ("tests", "build", "docs") or rel.parts[0].startswith("."):
+        if rel.parts[0] in ("tests", "build", "docs", "examples") or rel.parts[0].startswith("."):
             continue
         parts = ["auvdepth", *rel.with_suffix("").parts]
         if parts[-1] == "__init__":
@@ -111,12 +118,14 @@ def module_edges(module: str, is_init: bool, text: str, modules) -> list:
 
 def layer(module: str) -> int:
     parts = module.split(".")
-    return LAYERS[parts[1]] if len(parts) > 1 else 0
+    # the package itself is the public API (issue 26): it fronts every layer, lazily
+    return LAYERS[parts[1]] if len(parts) > 1 else LAYERS["__main__"]
 
 
 def upward(edges) -> list:
+    # ``from ... import __version__`` reads the package itself, which Python imports before any module of it
     return [f"{e.importer}:{e.line} imports {e.target} ({layer(e.importer)} -> {layer(e.target)})"
-            for e in edges if e.internal and e.target is not None and layer(e.target) > layer(e.importer)]
+            for e in edges if e.internal and e.target not in (None, "auvdepth") and layer(e.target) > layer(e.importer)]
 
 
 def non_literal(edges) -> list:
@@ -166,7 +175,9 @@ def graph_of(edges) -> dict:
     """Importer -> package modules imported (every edge kept, a package ``__init__``'s included)."""
     graph = {}
     for e in edges:
-        if e.internal and e.target is not None and e.target != e.importer:
+        # ``from ... import __version__`` (the package itself, whose API loads its modules on first use,
+        # issue 26) is not an edge of the data flow
+        if e.internal and e.target not in (None, e.importer, "auvdepth"):
             graph.setdefault(e.importer, set()).add(e.target)
     return graph
 
@@ -194,6 +205,7 @@ def test_the_walk_sees_the_whole_package():
     assert ("auvdepth.control.closed_loop", "auvdepth.model.dynamics") in pairs
     assert ("auvdepth.scripts.simulation.simulate", "auvdepth.codegen.library") in pairs
     assert ("auvdepth.control", "auvdepth.control.closed_loop") in pairs         # a package __init__'s edge
+    assert ("auvdepth.scripts.cli.cmd_sim", "auvdepth.scripts.studies.paper.plots") in pairs      # a lazy_module call
 
 
 def test_no_import_goes_up_a_layer():

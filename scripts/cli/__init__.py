@@ -7,33 +7,70 @@ one line on stderr and exits with code 2; no tracebacks.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import re
 import signal
 import sys
+import types
 
 from ... import __version__
 from ...errors import AuvdepthError
-from . import (
-    cmd_bench,
-    cmd_bound,
-    cmd_check_gains,
-    cmd_design_gains,
-    cmd_export,
-    cmd_figures,
-    cmd_modes,
-    cmd_montecarlo,
-    cmd_params,
-    cmd_plot,
-    cmd_regen,
-    cmd_sim,
-    cmd_sweep,
-    cmd_trim,
-    cmd_tune,
+from ...lazy import lazy_module
+
+
+@dataclasses.dataclass(frozen=True)
+class CommandSpec:
+    """What the top-level parser knows of a subcommand without loading it.
+
+    ``module`` is ``auvdepth.scripts.cli.cmd_<name>`` as a lazy module (:func:`auvdepth.lazy.lazy_module`): it
+    defines the options (``add_parser``) and the run, and its code (CasADi, the studies) runs only when its
+    command is parsed, so ``auvdepth --help`` and ``auvdepth --version`` load neither CasADi nor matplotlib
+    (issue 26).
+    """
+
+    #: the word on the command line
+    name: str
+    #: the module that defines the subcommand, loaded on first use
+    module: types.ModuleType
+    #: the one-line help of ``auvdepth --help`` (a test checks it equals the one the module registers)
+    help: str
+
+
+#: Subcommands, in help order.
+COMMANDS = (
+    CommandSpec("sim", lazy_module(".cmd_sim", __name__), "simulate a depth scenario in closed loop (the main job)"),
+    CommandSpec("plot", lazy_module(".cmd_plot", __name__),
+                "re-plot saved runs (CSV from `auvdepth sim`), one or several overlaid"),
+    CommandSpec("params", lazy_module(".cmd_params", __name__),
+                "print the vehicle's resolved parameters (flat canonical names, SI)"),
+    CommandSpec("trim", lazy_module(".cmd_trim", __name__),
+                "level-flight trim at a speed (propeller, counterweight, pitch, roll, y_G, piston)"),
+    CommandSpec("modes", lazy_module(".cmd_modes", __name__),
+                "modes of the 6-DOF model linearised by AD at level trim (counterweight held)"),
+    CommandSpec("check-gains", lazy_module(".cmd_check_gains", __name__),
+                "check the stability conditions (eq. 34), rho, mu and the bound sqrt(mu/rho) (eq. 37)"),
+    CommandSpec("design-gains", lazy_module(".cmd_design_gains", __name__),
+                "choose the gains of backstepping-ndo-rate for a shifter speed "
+                "(optimisation over composite, 20 m dive and a Monte Carlo subset, in generated C)"),
+    CommandSpec("regen", lazy_module(".cmd_regen", __name__),
+                "generate and compile the closed-loop C libraries (only what changed)"),
+    CommandSpec("bench", lazy_module(".cmd_bench", __name__),
+                "time the interpreted and generated closed loop (steps, whole run, batch)"),
+    CommandSpec("figures", lazy_module(".cmd_figures", __name__),
+                "reproduce the paper's Fig. 5-10 (PNG) and write the results table"),
+    CommandSpec("montecarlo", lazy_module(".cmd_montecarlo", __name__), "Monte Carlo robustness study over perturbed plants"),
+    CommandSpec("sweep", lazy_module(".cmd_sweep", __name__),
+                "grid and sampled axes x perturbed plants per cell, on this machine or on Dask"),
+    CommandSpec("export", lazy_module(".cmd_export", __name__),
+                "write the depth controller as standalone C99 for a vehicle's computer"),
+    CommandSpec("tune", lazy_module(".cmd_tune", __name__),
+                "tune the baseline controllers (los-smc, los-pid, pid) on the constant-depth case"),
 )
 
-#: Subcommand modules (``scripts/cli/cmd_<name>.py``), in help order.
-COMMANDS = (cmd_sim, cmd_plot, cmd_params, cmd_trim, cmd_modes, cmd_check_gains, cmd_design_gains, cmd_regen,
-            cmd_bench, cmd_bound, cmd_figures, cmd_montecarlo, cmd_sweep, cmd_export, cmd_tune)
+
+def command_module(name: str) -> types.ModuleType:
+    """The module of subcommand ``name`` (loaded when first used)."""
+    return next(c for c in COMMANDS if c.name == name).module
 
 
 class _Parser(argparse.ArgumentParser):
@@ -50,8 +87,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Return the top-level parser with every available subcommand registered."""
+def build_parser(commands=None) -> argparse.ArgumentParser:
+    """Return the top-level parser.
+
+    Parameters
+    ----------
+    commands : collection of str, optional
+        The subcommands to register in full (their modules are imported); the others appear with
+        their one-line help only. Default: every subcommand in full (for tests and docs).
+    """
     parser = _Parser(prog="auvdepth", description="Robust depth control of a hybrid AUV (Tran, Pham, Choi 2021): "
                      "symbolic 6-DOF model, NDO + backstepping, generated C.",
                      epilog="Exit codes: 0 success; 2 bad input (one line says what is wrong); 1 a check failed "
@@ -60,8 +104,11 @@ def build_parser() -> argparse.ArgumentParser:
                      "interrupted (Ctrl-C).")
     parser.add_argument("--version", action="version", version=f"auvdepth {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
-    for command in COMMANDS:
-        command.add_parser(sub)
+    for spec in COMMANDS:
+        if commands is None or spec.name in commands:
+            command_module(spec.name).add_parser(sub)
+        else:
+            sub.add_parser(spec.name, help=spec.help)
     for p in sub.choices.values():          # every --help states the exit codes (the checks say theirs)
         if "Exit codes" not in (p.description or "") + (p.epilog or ""):
             p.epilog = "Exit codes: 0 success; 2 bad input (one line says what is wrong); 130 interrupted."
@@ -81,7 +128,8 @@ def main(argv=None) -> int:
     int
         Exit code: 0 success, 1 a check failed (e.g. ``check-gains``), 2 bad input.
     """
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_command_words(argv))
     args = parser.parse_args(argv)
     interrupted = False
     with _signals_end_the_command() as received:
@@ -105,6 +153,13 @@ def main(argv=None) -> int:
         print(f"auvdepth {args.command}: interrupted", file=sys.stderr)
         return 128 + (received[0] if received else signal.SIGINT)
     return code
+
+
+def _command_words(argv) -> tuple:
+    """The subcommand named in ``argv`` (the first word that is not an option), as a 0- or 1-tuple."""
+    # the top-level parser has no option that takes a value, so the first plain word is the command
+    word = next((a for a in argv if not a.startswith("-")), None)
+    return (word,) if any(c.name == word for c in COMMANDS) else ()
 
 
 class _signals_end_the_command:

@@ -2,10 +2,14 @@
 
 from ...errors import InputError
 from ...model import load_vehicle
-from ..studies.speed.bench import run_bench, targets_met
+from ..studies.speed.bench import check_batch_runs, run_bench, targets_met
+from ..studies.speed.output_cost import measure_write_cost
 from ..studies.speed.simd_floor import run_floor
+from ..studies.speed.startup import measure_startup
 from .common import EXIT_CODES, add_json, add_vehicle, controller_choices, emit_json, stage
 
+#: Runs of the batch in ``bench --quick``.
+QUICK_BATCH_RUNS = 100
 #: Keys of the JSON output every consumer may rely on.
 KEYS = ("interpreted_step_us", "generated_step_us", "whole_run_step_us", "whole_run_speedup",
         "batch_runs", "batch_steps_per_s", "cpu")
@@ -30,21 +34,39 @@ def add_parser(sub):
                    help="controller to time (default backstepping-ndo)")
     p.add_argument("--cluster-workers", type=int, default=2, metavar="N",
                    help="also run the batch on a Dask LocalCluster of N workers (0: skip; skipped without dask)")
+    p.add_argument("--quick", action="store_true",
+                   help="a short bench (about 20 s): 100 batch runs, fewer timed steps, no Dask cluster; the "
+                        "ratios are noisier")
     p.add_argument("--floor", action="store_true",
                    help="instead: the SIMD step's floor (flops, TSC cycles per step, fraction of peak, "
                         "what bounds it; docs/simd.md)")
+    p.add_argument("--startup", action="store_true",
+                   help="instead: start-up of the command line as ratios to `import numpy` and `import casadi` "
+                        "(--version, --help, a cached sim constant --no-plot --t-final 10; about 10 s)")
+    p.add_argument("--outputs", action="store_true",
+                   help="instead: the cost of writing a 10,000 s sim by default, with --decimate 100 and with "
+                        "--full-output (about a minute; the last writes a 420 MB CSV in a temporary folder)")
     p.set_defaults(run=run)
 
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
+    if args.startup:
+        return _startup(args)
+    if args.outputs:
+        return _outputs(args)
     v = load_vehicle(args.vehicle)
     if args.floor:
         return _floor(v, args)
     if args.cluster_workers < 0:
         raise InputError(f"--cluster-workers must be 0 (skip) or a number of workers, got {args.cluster_workers}")
-    r = run_bench(v, controller=args.controller, batch_runs=args.batch_runs, n_threads=args.threads,
-                  cluster_workers=args.cluster_workers or None, progress=lambda msg: stage("bench", msg))
+    check_batch_runs(args.batch_runs)              # bad input: one line, before the duration notice
+    quick = {"batch_runs": args.batch_runs or QUICK_BATCH_RUNS, "loop_steps": 500, "repeats": 2,
+             "cluster_workers": None} if args.quick else {}
+    stage("bench", f"{'a quick bench, about 20 s' if args.quick else 'the full bench takes 1 to 3 minutes (--quick: about 20 s)'}")
+    r = run_bench(v, **({"controller": args.controller, "batch_runs": args.batch_runs, "n_threads": args.threads,
+                         "cluster_workers": args.cluster_workers or None} | quick),
+                  progress=lambda msg: stage("bench", msg))
     cluster = {k: v for k, v in r.items() if k.startswith("cluster_")}
     met = targets_met(r)
     verdict = "all targets met" if all(m["met"] for m in met.values()) else "not met: " + ", ".join(
@@ -55,7 +77,9 @@ def run(args):
                    "batch_threads": r["batch_threads"], "instructions": r["instructions"], **extra,
                    **{k: r[k] for k in ("montecarlo_runs", "montecarlo_s", "montecarlo_env_s", "montecarlo_cpu_s",
                                         "montecarlo_env_cpu_s", "montecarlo_env_ratio", "montecarlo_env_wall_ratio",
-                                        "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio") if k in r}, **cluster,
+                                        "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio",
+                                        "montecarlo_env_raw_cpu_s", "montecarlo_estimator",
+                                        "montecarlo_estimator_ratio") if k in r}, **cluster,
                    "targets": met, "verdict": verdict})
         return 0
     print(f"closed-loop speed: {r['controller']} on {v.name}, composite scenario (Fig. 7), dt 0.01 s")
@@ -82,6 +106,8 @@ def run(args):
               f"{r['montecarlo_env_ratio']:.2f}x   {_met(met, 'environment_montecarlo_ratio')}")
         print(f"{'':44s} wall {r['montecarlo_s']:.2f} s / {r['montecarlo_env_s']:.2f} s = "
               f"{r['montecarlo_env_wall_ratio']:.2f}x")
+        print(f"{'':44s} estimator {r['montecarlo_estimator']} / none: CPU {r['montecarlo_env_cpu_s']:.2f} s / "
+              f"{r['montecarlo_env_raw_cpu_s']:.2f} s = {r['montecarlo_estimator_ratio']:.2f}x")
         if "montecarlo_env_vs_simd_ratio" in r:
             print(f"{'':44s} realistic / plain in SIMD lanes: CPU {r['montecarlo_env_vs_simd_ratio']:.2f}x "
                   f"(the environment driver has no lanes)")
@@ -141,4 +167,33 @@ def _floor(v, args):
           f"({r['batch_ns_per_step']:.1f} ns) per run-step")
     print(f"scalar whole run: {r['scalar_run_cycles_per_step']:.1f} cycles ({r['scalar_run_us_per_step']:.3f} us) "
           f"per step")
+    return 0
+
+
+def _startup(args):
+    """``bench --startup``: print (or emit as JSON) :func:`measure_startup`."""
+    stage("bench", "start-up: 5 interleaved rounds of 5 fresh interpreters (about 10 s)")
+    r = measure_startup(repeats=5)
+    if args.json:
+        emit_json({**r, "verdict": "all targets met" if all(t["met"] for t in r["targets"].values()) else "not met"})
+        return 0
+    print(f"start-up, best of {r['repeats']} interleaved rounds (fresh interpreters):")
+    for name, sec in r["seconds"].items():
+        print(f"  {name:8s} {1000 * sec:7.0f} ms")
+    for key, t in r["targets"].items():
+        print(f"  {key:18s} {t['ratio']:5.2f}x (target <= {t['limit']:g}x) {'met' if t['met'] else 'NOT MET'}")
+    return 0
+
+
+def _outputs(args):
+    """``bench --outputs``: print (or emit as JSON) :func:`measure_write_cost`."""
+    stage("bench", "output cost: three 10,000 s sims, the last writing every row (about a minute)")
+    r = measure_write_cost()
+    if args.json:
+        emit_json({**r, "verdict": "all targets met" if r["met"] else "not met"})
+        return 0
+    print("sim constant --t-final 10000 --no-plot (10^6 steps), fresh interpreters:")
+    for name, sec in r["seconds"].items():
+        print(f"  {name:14s} {sec:7.2f} s  CSV {r['csv_bytes'][name] / 1e6:8.2f} MB")
+    print(f"  default / decimate_100: {r['ratio']:.2f}x (target <= {r['limit']:g}x) {'met' if r['met'] else 'NOT MET'}")
     return 0

@@ -16,20 +16,33 @@ from ...control import reference
 from ...control.closed_loop import FAIL_CODES
 from ...errors import InputError
 from ...files import output_folder
+from ...lazy import lazy_module
 from ...model import STATE_NAMES, load_vehicle
 from ...model.parameters import Vehicle
 from ..simulation import metrics
 from ..simulation.open_loop import DEMO_STEP_TIME_S, demo_input_profile, simulate_open_loop, write_open_loop_csv
 from ..simulation.provenance import csv_head, run_record, settings_hash, subtitle, vehicle_record
-from ..simulation.result import RunInterrupted
+from ..simulation.result import DEFAULT_CSV_BYTES, RunInterrupted, csv_every
 from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
 from ..studies.paper.lyapunov_run import eq34_refusal
-from ..studies.paper.plots import plot_depth_response, plot_open_loop, plot_state_response
 from ..studies.paper.scenarios import MODEL_ERROR
-from ..studies.robustness.montecarlo_records import read_run as read_montecarlo_run
-from ..studies.robustness.montecarlo_records import run_settings as montecarlo_run_settings
-from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_environment, add_json, add_vehicle, controller_help, emit_json, settings_from_args
+from .common import (
+    EXIT_CODES,
+    PRESET_UNCERTAINTY,
+    add_environment,
+    add_json,
+    add_vehicle,
+    controller_help,
+    emit_json,
+    settings_from_args,
+    warn_if_folder_large,
+)
+
+#: matplotlib loads only when a figure is drawn (not with --no-plot or --json runs that skip it)
+plots = lazy_module("..studies.paper.plots", __package__)
+#: needed only by --from-montecarlo (it brings the sweep and chunk machinery)
+montecarlo_records = lazy_module("..studies.robustness.montecarlo_records", __package__)
 
 
 def add_parser(sub):
@@ -63,7 +76,11 @@ def add_parser(sub):
     p.add_argument("--dt", type=float, default=d.dt, help=f"control period and RK4 step, s (default {d.dt:g})")
     p.add_argument("--substeps", type=int, default=d.substeps, help="RK4 sub-steps per control period")
     p.add_argument("--decimate", type=int, default=d.decimate, metavar="K",
-                   help="keep every K-th sample of the time series")
+                   help="simulate storing every K-th step (the metrics still see every step)")
+    p.add_argument("--full-output", action="store_true",
+                   help="write every stored row to the CSV (default: a CSV that would pass "
+                        f"{DEFAULT_CSV_BYTES / 1e6:g} MB keeps every k-th row, the smallest k that fits; the metrics "
+                        "are computed over every step either way)")
     p.add_argument("--x0", default=None, metavar="V1,...,V12",
                    help=f"initial state ({','.join(STATE_NAMES)}), default all zero")
     p.add_argument("--x-m0", type=float, default=d.x_m0,
@@ -138,15 +155,17 @@ def run(args):
         print(f"auvdepth sim: interrupted at t = {end:.4g} s of {s.t_final:g} s; the rows so far are in {csv}",
               file=sys.stderr)
         return 128 + stop.signum                 # 130 for Ctrl-C, 143 for SIGTERM
-    m = metrics.compute_metrics(result)
+    rate = None if s.ideal_actuator else (metrics.shifter_rate(s) or vehicle["x_m_rate_max"])
+    m = metrics.compute_metrics(result, rate=rate)
+    m.update(metrics.tail_oscillation(result) if len(result.t) > 1 else {})   # offset or limit cycle (issue 22)
     if not s.ideal_actuator and s.decimate == 1:         # one row per step: the limit-cycle measure of issue 10
-        rate = vehicle["x_m_rate_max"] if s.x_m_rate_max is None else s.x_m_rate_max
         m["rate_limited_fraction_after_150s"] = metrics.rate_limited_fraction(result, rate, 150.0)
     msg = result.failure_message()
     files = _write_outputs(args, out, stem, result, record, vehicle)
     if args.json:
         emit_json({"scenario": ref.name, "controller": s.controller, "vehicle": vehicle.name, "dt_s": s.dt,
-                   **({"environment": s.environment.name, "seed": s.seed} if s.environment else {}),
+                   **({"environment": s.environment.name, "seed": s.seed, "estimator": s.estimator_used}
+                      if s.environment else {}),
                    "t_final_s": s.t_final, "t_end_s": float(result.t[-1]) if len(result.t) else 0.0,
                    "verdict": "failed" if msg else "pass",
                    "metrics": {k: m[k] for k in metrics.SIM_JSON_METRICS},
@@ -158,8 +177,10 @@ def run(args):
                 else f"{s.t_final:g} s")
         print(f"{ref.name} with {s.controller} on {vehicle.name}: {span} at dt = {s.dt:g} s")
         for k, v in m.items():
-            print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
+            print(f"  {k:22s} {'n/a' if v is None else v if isinstance(v, str) else f'{v:.4g}'}")
+        every = files["timeseries_every"]
         print(f"  time series: {files['timeseries_csv']}"
+              + (f" (1 row in {every}; --full-output for all)" if every > 1 else "")
               + (f"\n  figure:      {files['figure_png']}" if files["figure_png"] else ""))
     _warn_metrics(m)
     if msg:
@@ -170,20 +191,21 @@ def run(args):
 
 def _from_montecarlo(args):
     """Vehicle, reference, settings and scenario of one Monte Carlo run (``--from-montecarlo FILE --run K``)."""
-    record, row = read_montecarlo_run(args.from_montecarlo, args.run_index)
+    record, row = montecarlo_records.read_run(args.from_montecarlo, args.run_index)
     path = args.vehicle or record["vehicle"]["path"]
     vehicle = load_vehicle(path)
     if record["vehicle"]["sha256"] and vehicle_record(vehicle)["sha256"] != record["vehicle"]["sha256"]:
         raise InputError(f"--from-montecarlo: the vehicle file {path} has changed since the study "
                          f"(sha256 {record['vehicle']['sha256'][:12]}...); give the study's file with --vehicle")
-    s, ref = montecarlo_run_settings(record, row, vehicle)
+    s, ref = montecarlo_records.run_settings(record, row, vehicle)
     return vehicle, ref, s, f"{record['scenario']} (Monte Carlo run {args.run_index})"
 
 
 def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, vehicle: Vehicle) -> dict:
     """Write the CSV (provenance in its head) and the two PNGs; return their paths for the JSON."""
     csv = out / f"{stem}.csv"
-    result.write_csv(csv, head=csv_head(record))
+    every = csv_every(result, args.full_output)
+    result.write_csv(csv, head=csv_head(record), every=every)
     png = None
     if not args.no_plot:
         s = result.settings
@@ -191,10 +213,11 @@ def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, veh
         span = (f"stopped at t = {result.fail_time:.2f} s of {s.t_final:g} s ({reason}); metrics over what ran"
                 if result.fail_code else f"{s.t_final:g} s")
         title = f"{result.reference.name}: {s.controller} ({vehicle.name}), {span}\n{subtitle(record)}"
-        png = plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
-        plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
+        png = plots.plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
+        plots.plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
                             travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
-    return {"timeseries_csv": str(csv), "figure_png": str(png) if png else None}
+    warn_if_folder_large("sim", out)
+    return {"timeseries_csv": str(csv), "timeseries_every": every, "figure_png": str(png) if png else None}
 
 
 def _warn_metrics(m: dict) -> None:
@@ -213,7 +236,7 @@ def _open_loop(args, vehicle):
     t, X, U = simulate_open_loop(vehicle, demo_input_profile(vehicle, step), t_final, args.dt)
     csv = out / "open_loop.csv"
     write_open_loop_csv(csv, t, X, U)
-    png = None if args.no_plot else plot_open_loop(
+    png = None if args.no_plot else plots.plot_open_loop(
         t, X, U, out / "open_loop.png",
         title=f"open loop: propeller at n0 = {n0:g} rev/s, counterweight stepped to {step:g} m at "
               f"t = {DEMO_STEP_TIME_S:g} s")

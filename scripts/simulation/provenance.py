@@ -12,6 +12,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import pathlib
 import textwrap
 
 from ... import __version__
@@ -90,7 +91,8 @@ def resolved(vehicle, settings: SimSettings) -> dict:
     dict
         ``gains`` (every gain of the controller's family, by name, defaults and
         the vehicle's U0 included), ``shifter_speed_m_s`` (``inf`` recorded as
-        None for the ideal actuator), ``x_m0_m``, ``x_m_travel_m``.
+        None for the ideal actuator), ``x_m0_m``, ``x_m_travel_m``, and with an
+        environment the ``estimator`` the run used.
     """
     names = LAWS.get(settings.controller).gain_names
     gains = run_gains(vehicle, settings.controller, settings.gains)
@@ -99,7 +101,8 @@ def resolved(vehicle, settings: SimSettings) -> dict:
             "shifter_speed_m_s": None if settings.ideal_actuator else float(rate),
             "ideal_actuator_rate_m_s": IDEAL_RATE if settings.ideal_actuator else None,
             "x_m0_m": initial_counterweight(vehicle, settings.x_m0),
-            "x_m_travel_m": [vehicle["x_m_min"], vehicle["x_m_max"]]}
+            "x_m_travel_m": [vehicle["x_m_min"], vehicle["x_m_max"]],
+            **({"estimator": settings.estimator_used} if settings.environment is not None else {})}
 
 
 def run_record(vehicle, ref, settings: SimSettings, backend: str = "generated", scenario: str | None = None) -> dict:
@@ -145,9 +148,10 @@ def subtitle(record: dict, width: int = 110) -> str:
     nd = record.get("non_default", {})
     parts = [f"{k}={_short(v)}" for k, v in nd.items() if k != "controller"]
     text = "settings: " + (", ".join(parts) if parts else "defaults")
-    text += f"; vehicle {record['vehicle']['name']}"
+    # the title names the vehicle; here its file, with a hash that cannot be taken for the run's (issue 26)
+    text += f"; vehicle file {pathlib.PurePath(record['vehicle']['path']).name}"
     if record["vehicle"].get("sha256"):
-        text += f" ({record['vehicle']['sha256'][:HASH_DIGITS]})"
+        text += f" (sha256 {record['vehicle']['sha256'][:12]}...)"
     return "\n".join(textwrap.wrap(text, width)) if width < len(text) else text
 
 

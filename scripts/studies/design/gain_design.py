@@ -26,8 +26,10 @@ import math
 
 import numpy as np
 
+from ....control.bounds import default_bounds
 from ....control.gains import DEFAULT_GAINS, RATE_LAW
 from ....control.reference import CONSTANT_DEPTH_M, composite, constant
+from ....control.region_check import check_rate_law
 from ....errors import InputError
 from ...simulation import metrics
 from ...simulation.batch import run_batch
@@ -64,7 +66,16 @@ class DesignSettings:
     sigma0 : float
         Initial spread of the search, in log-gain units.
     dt : float
-        Control period, s.
+        Control period, s (without an environment; with one, the plant step).
+    min_step : float or None
+        With a value: the chosen gains must certify this reference step (m) at every rate: the
+        certified region of ``check-gains`` (``control/region_check.py``) holds a step of at least
+        this size.  Checked on the cheapest candidates in cost order after the search (a certificate
+        costs tens of seconds, too much for every candidate).
+    n_verify : int
+        How many of the cheapest distinct candidates are certified at most.
+    verify_boxes : int
+        Branch-and-bound budget of each certificate (boxes enclosed).
     """
 
     rates: tuple = (0.05,)
@@ -75,6 +86,15 @@ class DesignSettings:
     seed: int = 1
     sigma0: float = 0.5
     dt: float = 0.01
+    min_step: float | None = None
+    n_verify: int = 5
+    verify_boxes: int = 60_000
+    environment: object = None
+    """With an environment (``--environment``): the sensors, timing, actuators and estimator in the
+    loop (issue 20); the composite runs once per seed of ``env_seeds``, the same seeds for every
+    candidate, so the comparison is fair."""
+    env_seeds: tuple = (1, 2, 3)
+    """Noise seeds of the composite runs with an environment."""
 
     def validate(self) -> None:
         """Raise :class:`InputError` for settings no design can use."""
@@ -87,6 +107,8 @@ class DesignSettings:
                 raise InputError(f"--{name.replace('_', '-')} must be a positive integer, got {v!r}")
         if self.elite > self.population:
             raise InputError(f"--elite {self.elite} must not exceed --population {self.population}")
+        if self.min_step is not None and not (math.isfinite(self.min_step) and self.min_step > 0):
+            raise InputError(f"--min-step must be a positive reference step in metres, got {self.min_step:g}")
 
 
 def design_cost(m: dict) -> float:
@@ -108,13 +130,70 @@ def design_cost(m: dict) -> float:
             + 2 * max(0.0, d["overshoot_m"] - DIVE_OVERSHOOT_M))
 
 
+#: With an environment the chatter limits of issue 20 replace the rate-limited fraction's: at the speed
+#: limit (>= 90 %) at most 5 % of the steps from 150 s, and at most 0.4 m/min of shifter travel.
+AT_RATE_MAX, TRAVEL_MAX = 0.05, 0.4
+
+
+def environment_cost(m: dict) -> float:
+    """:func:`design_cost` with the environment's chatter terms: ``10 max(0, at-rate - 5 %)
+    + 0.25 min/m max(0, travel - 0.4 m/min)`` instead of the rate-limited fraction's."""
+    c = m["composite"]
+    base = design_cost(dict(m, composite=dict(c, rate_limited_fraction=0.0)))
+    if base >= 100.0:
+        return base
+    return (base + 10 * max(0.0, c["at_rate_fraction_after_150s"] - AT_RATE_MAX)
+            + 0.25 * max(0.0, c["shifter_travel_m_per_min"] - TRAVEL_MAX))
+
+
 def _run_metrics(batch, i, rate) -> dict:
     r = batch.result(i)
-    m = metrics.compute_metrics(r)
-    return {"failed": int(batch.fail_code[i] != 0), "rms_error_m": m["rms_error_m"],
+    m = metrics.compute_metrics(r, rate=rate)
+    failed = batch.fail_code[i] != 0
+    return {"failed": int(failed), "rms_error_m": m["rms_error_m"],
             "max_abs_error_m": m["max_abs_error_m"], "settling_time_s": m["settling_time_s"],
             "overshoot_m": m["overshoot_m"], "max_abs_pitch_deg": m["max_abs_pitch_deg"],
-            "rate_limited_fraction": metrics.rate_limited_fraction(r, rate) if not batch.fail_code[i] else 1.0}
+            "rate_limited_fraction": metrics.rate_limited_fraction(r, rate) if not failed else 1.0,
+            **{k: (m[k] if not failed else 1.0) for k in metrics.CHATTER_NAMES}}
+
+
+def _seed_mean(rows: list[dict]) -> dict:
+    """Metrics over the seeds of one candidate: the mean, the worst for max |e| and failures summed."""
+    out = {k: float(np.mean([r[k] for r in rows])) for k in rows[0] if k not in ("failed", "max_abs_error_m",
+                                                                                 "settling_time_s")}
+    out["failed"] = sum(r["failed"] for r in rows)
+    out["max_abs_error_m"] = max(r["max_abs_error_m"] for r in rows)
+    out["max_rms_error_m"] = max(r["rms_error_m"] for r in rows)
+    out["settling_time_s"] = rows[0]["settling_time_s"]
+    return out
+
+
+def _evaluate_environment(vehicle, gain_sets, rate, ds: DesignSettings) -> list[dict]:
+    """:func:`evaluate_at_rate` with the environment in the loop (fixed seeds for every candidate)."""
+    n, seeds = len(gain_sets), tuple(ds.env_seeds)
+    base = SimSettings(controller=RATE_LAW, dt=ds.dt, x_m_rate_max=rate, environment=ds.environment,
+                       t_final=300.0)
+    runs = [dataclasses.replace(base, gains=g, seed=sd) for g in gain_sets for sd in seeds]
+    comp = run_batch(vehicle, composite(), runs)
+    dive = run_batch(vehicle, constant(CONSTANT_DEPTH_M),
+                     [dataclasses.replace(base, t_final=100.0, gains=g, seed=seeds[0]) for g in gain_sets])
+    out = []
+    for i in range(n):
+        rows = [_run_metrics(comp, i * len(seeds) + j, rate) for j in range(len(seeds))]
+        out.append({"composite": _seed_mean(rows), "dive": _run_metrics(dive, i, rate)})
+    k = ds.n_montecarlo
+    if k:
+        P, dist, X0 = draw_samples(vehicle, MonteCarloSpec(n=k, seed=ds.seed))
+        mc_runs = [dataclasses.replace(base, gains=g, seed=ds.seed, run_index=j) for g in gain_sets for j in range(k)]
+        mc = run_batch(vehicle, composite(), mc_runs, series=False, stats_from=60.0, p=np.tile(P, (n, 1)),
+                       dist=np.tile(dist, (n, 1)), x0=np.tile(X0, (n, 1)))
+        rms, failed = mc.stat("e", "rms").reshape(n, k), (mc.fail_code != 0).reshape(n, k)
+    for i, o in enumerate(out):
+        o["montecarlo"] = {"runs": k, "failed": int(failed[i].sum()) if k else 0,
+                           "mean_rms_error_m": float(np.mean(rms[i])) if k else 0.0,
+                           "max_rms_error_m": float(np.max(rms[i])) if k else 0.0}
+        o["cost"] = environment_cost(o)
+    return out
 
 
 def evaluate_candidates(vehicle, gain_sets, ds: DesignSettings) -> list[dict]:
@@ -152,6 +231,8 @@ def evaluate_at_rate(vehicle, gain_sets, rate, ds: DesignSettings) -> list[dict]
     list of dict
         Per gain set: ``composite``, ``dive``, ``montecarlo`` metrics and ``cost``.
     """
+    if ds.environment is not None:
+        return _evaluate_environment(vehicle, gain_sets, rate, ds)
     n = len(gain_sets)
     base = SimSettings(controller=RATE_LAW, dt=ds.dt, x_m_rate_max=rate)
     comp = run_batch(vehicle, composite(), dataclasses.replace(base, t_final=300.0), gains=gain_sets)
@@ -204,11 +285,12 @@ def design_gains(vehicle, ds: DesignSettings, progress=None) -> dict:
     mean = np.array([math.log(proto["k1"]), math.log(proto["k2"]), math.log(proto["k3"]), proto["theta_max"]])
     sigma = np.array([ds.sigma0] * 3 + [0.1])
     best = evaluate_candidates(vehicle, [proto], ds)[0]
-    prototype, evaluated = best, 1
+    prototype, evaluated, pool = best, 1, [best]
     for gen in range(ds.generations):
         Z = mean + sigma * rng.standard_normal((ds.population, 4))
         cands = evaluate_candidates(vehicle, [_to_gains(z) for z in Z], ds)
         evaluated += len(cands)
+        pool += cands
         order = np.argsort([c["cost"] for c in cands])
         if cands[order[0]]["cost"] < best["cost"]:
             best = cands[order[0]]
@@ -217,8 +299,85 @@ def design_gains(vehicle, ds: DesignSettings, progress=None) -> dict:
         mean, sigma = elite.mean(axis=0), np.maximum(elite.std(axis=0), np.array([0.05] * 3 + [0.01]))
         if progress:
             progress(gen + 1, best["cost"])
-    return {"rates": list(ds.rates), "best": best, "prototype": prototype, "evaluated": evaluated,
-            "settings": dataclasses.asdict(ds)}
+    out = {"rates": list(ds.rates), "best": best, "prototype": prototype, "evaluated": evaluated,
+           "settings": dict(dataclasses.asdict(dataclasses.replace(ds, environment=None)),
+                            environment=ds.environment.name if ds.environment is not None else None)}
+    if ds.min_step is not None:
+        out.update(certified_choice(vehicle, pool, ds))
+    return out
+
+
+def certified_steps(vehicle, gains: dict, ds: DesignSettings) -> dict:
+    """The certified reference step (m) of ``gains`` at each rate of ``ds`` (``check-gains``'s ``step_m``)."""
+    steps = {}
+    for rate in ds.rates:
+        out = check_rate_law(vehicle, gains, rate, default_bounds()["u_max"], max_enclosed=ds.verify_boxes,
+                             progress=None)
+        steps[str(rate)] = out["region"]["step_m"] if out["region"] else 0.0
+    return steps
+
+
+def certified_choice(vehicle, pool: list, ds: DesignSettings) -> dict:
+    """The cheapest of the ``ds.n_verify`` cheapest distinct candidates whose certified step is >= ``ds.min_step``.
+
+    Returns
+    -------
+    dict
+        ``best`` (replaced by the certified candidate when one is found), ``min_step_met``,
+        ``certified_step_m`` (per rate, of the chosen candidate or of the best tried) and ``verified``
+        (cost and certified steps of each candidate tried).
+    """
+    tried, seen = [], set()
+    for cand in sorted(pool, key=lambda c: c["cost"]):
+        key = tuple(round(v, 6) for v in cand["gains"].values())
+        if key in seen:
+            continue
+        seen.add(key)
+        steps = certified_steps(vehicle, cand["gains"], ds)
+        tried.append({"gains": cand["gains"], "cost": cand["cost"], "certified_step_m": steps})
+        if min(steps.values()) >= ds.min_step:
+            return {"best": cand, "min_step_met": True, "certified_step_m": steps, "verified": tried}
+        if len(tried) >= ds.n_verify:
+            break
+    top = max(tried, key=lambda t: min(t["certified_step_m"].values()))
+    return {"min_step_met": False, "certified_step_m": top["certified_step_m"], "verified": tried}
+
+
+#: Shifter speeds ``--min-rate`` tries, fastest first (m/s).
+MIN_RATE_LADDER = (0.05, 0.04, 0.03, 0.025, 0.02, 0.015, 0.01)
+#: What "holds" means for ``--min-rate``: issue 20's requirements at 0.02 m/s, on every seed.
+HOLD_RMS_M, HOLD_MAX_M, HOLD_AT_RATE = 0.10, 0.90, 0.30
+
+
+def holds(composite_metrics: dict) -> bool:
+    """Whether a candidate's composite runs meet :data:`HOLD_RMS_M` (worst seed), :data:`HOLD_MAX_M` and
+    :data:`HOLD_AT_RATE`, none failing."""
+    c = composite_metrics
+    worst_rms = c.get("max_rms_error_m", c["rms_error_m"])
+    at_rate = c.get("at_rate_fraction_after_150s")
+    return (not c["failed"] and worst_rms <= HOLD_RMS_M and c["max_abs_error_m"] <= HOLD_MAX_M
+            and (at_rate is None or at_rate <= HOLD_AT_RATE))
+
+
+def slowest_rate(vehicle, gains: dict, ds: DesignSettings) -> dict:
+    """The slowest speed of :data:`MIN_RATE_LADDER` down to which ``gains`` hold (:func:`holds`), and each step.
+
+    Returns
+    -------
+    dict
+        ``min_rate_m_s`` (None if not even the fastest holds) and ``ladder``: per speed tried, the
+        composite metrics and whether it holds; the ladder stops at the first speed that does not.
+    """
+    quick = dataclasses.replace(ds, n_montecarlo=0)
+    ladder, slowest = [], None
+    for rate in MIN_RATE_LADDER:
+        c = evaluate_at_rate(vehicle, [gains], rate, quick)[0]["composite"]
+        ok = holds(c)
+        ladder.append({"rate_m_s": rate, "holds": ok, **c})
+        if not ok:
+            break
+        slowest = rate
+    return {"min_rate_m_s": slowest, "ladder": ladder}
 
 
 def gains_argument(gains: dict) -> str:

@@ -90,6 +90,12 @@ DEFAULT_BATCH_RUNS = 1000
 MAX_BATCH_RUNS = 10_000
 
 
+def check_batch_runs(batch_runs: int | None) -> None:
+    """Raise :class:`InputError` unless ``batch_runs`` is None (automatic) or 1 to :data:`MAX_BATCH_RUNS`."""
+    if batch_runs is not None and not 1 <= batch_runs <= MAX_BATCH_RUNS:
+        raise InputError(f"--batch-runs must be from 1 to {MAX_BATCH_RUNS}, got {batch_runs}")
+
+
 def instruction_counts(vehicle: Vehicle, controller: str = "backstepping-ndo") -> dict:
     """Size of the closed-loop step: as built (plant parameters at run time) and with them baked in.
 
@@ -164,13 +170,15 @@ def _generated_python_loop(cs, inp, n_steps, dt):
 
 
 def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
-    """The Monte Carlo study of ``runs`` runs without, then with, the realistic environment: CPU and wall times."""
+    """The Monte Carlo study of ``runs`` runs without, then with, the realistic environment (its default
+    estimator), then that environment without an estimator: CPU and wall times, and their ratios."""
     spec = MonteCarloSpec(n=runs, seed=seed)
     env = dataclasses.replace(settings, environment=load_environment("realistic"))
-    for s in (settings, env):                                      # compile (or cache hit) untimed
+    raw = dataclasses.replace(env, estimator="none")               # the same sensors, no estimator (issue 20)
+    for s in (settings, env, raw):                                 # compile (or cache hit) untimed
         run_montecarlo(vehicle, ref, dataclasses.replace(s, t_final=1.0), dataclasses.replace(spec, n=2))
     wall, cpu = [], []
-    studies = [(settings, False), (env, None)] + ([(settings, True)] if simd_supported() else [])
+    studies = [(settings, False), (env, None), (raw, None)] + ([(settings, True)] if simd_supported() else [])
     for s, simd in studies:
         start, start_cpu = time.perf_counter(), time.process_time()
         run_montecarlo(vehicle, ref, s, spec, simd=simd)
@@ -180,9 +188,10 @@ def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
     # counts what the other jobs take, which changes from one study to the next.
     out = {"montecarlo_runs": runs, "montecarlo_s": wall[0], "montecarlo_env_s": wall[1],
            "montecarlo_cpu_s": cpu[0], "montecarlo_env_cpu_s": cpu[1], "montecarlo_env_ratio": cpu[1] / cpu[0],
-           "montecarlo_env_wall_ratio": wall[1] / wall[0]}
-    if len(cpu) > 2:
-        out.update(montecarlo_simd_cpu_s=cpu[2], montecarlo_env_vs_simd_ratio=cpu[1] / cpu[2])
+           "montecarlo_env_wall_ratio": wall[1] / wall[0], "montecarlo_env_raw_cpu_s": cpu[2],
+           "montecarlo_estimator": env.estimator_used, "montecarlo_estimator_ratio": cpu[1] / cpu[2]}
+    if len(cpu) > 3:
+        out.update(montecarlo_simd_cpu_s=cpu[3], montecarlo_env_vs_simd_ratio=cpu[1] / cpu[3])
     return out
 
 
@@ -242,8 +251,7 @@ def run_bench(vehicle: Vehicle, controller: str = "backstepping-ndo", batch_runs
     """
     for name, v in (("loop_steps", loop_steps), ("repeats", repeats), ("batch_decimate", batch_decimate)):
         positive_int(v, name)
-    if batch_runs is not None and not 1 <= batch_runs <= MAX_BATCH_RUNS:
-        raise InputError(f"--batch-runs must be from 1 to {MAX_BATCH_RUNS}, got {batch_runs}")
+    check_batch_runs(batch_runs)
     threads = default_threads() if n_threads is None else positive_int(n_threads, "--threads")
     ref = composite()
     settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
