@@ -56,6 +56,8 @@ COMMANDS = (
                 "generate and compile the closed-loop C libraries (only what changed)"),
     CommandSpec("bench", lazy_module(".cmd_bench", __name__),
                 "time the interpreted and generated closed loop (steps, whole run, batch)"),
+    CommandSpec("bound", lazy_module(".cmd_bound", __name__),
+                "the optimal-control bound: the least RMS error any controller can reach"),
     CommandSpec("figures", lazy_module(".cmd_figures", __name__),
                 "reproduce the paper's Fig. 5-10 (PNG) and write the results table"),
     CommandSpec("montecarlo", lazy_module(".cmd_montecarlo", __name__), "Monte Carlo robustness study over perturbed plants"),
