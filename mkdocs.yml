@@ -22,6 +22,8 @@ nav:
       - Stability (check-gains): guide/stability.md
       - Python API: guide/python-api.md
       - Add a law (the registry): guide/registry.md
+      - The optimal-control bound: guide/optimal-bound.md
+      - Named interfaces, the C drivers' layout, lint: guide/interfaces.md
   - Commands: commands.md
   - File formats: file-formats.md
   - Results: results.md
