@@ -40,6 +40,8 @@ import casadi as ca
 
 from .. import __version__
 from ..control import closed_loop
+from ..control.config_doc import CONFIG_DOC as _FIELD_DOC
+from ..control.config_doc import DIAG_DOC as _DIAG_DOC
 from ..control.gains import EMBEDDABLE, N_GAINS, RATE_LAW, check_controller, run_gains, zero_ok
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
@@ -69,34 +71,6 @@ C_TOLERANCE = 1e-12
 _GEN = "auvdepth_ctrl"                     # generated file family and symbol prefix
 _STEP = f"{_GEN}_step"
 _INIT = f"{_GEN}_init"
-_FIELD_DOC = {
-    "k1": ("1/s", "depth error gain (eq. 18b)"),
-    "k2": ("1/s", "pitch error gain (eq. 22b)"),
-    "k3": ("1/s", "pitch-rate error gain (eq. 26)"),
-    "L": ("1/s", "NDO gain (eq. 14)"),
-    "U0": ("m/s", "operating surge speed in theta_d (eq. 18b)"),
-    "theta_max": ("rad", "bound of the desired pitch (theta_max tanh(...), rate-aware law)"),
-    "u_min": ("m/s", "floor of the surge speed dividing theta_d (rate-aware law)"),
-    "dt": ("s", "control period: time between calls of auvdepth_step"),
-    "x_m_rate_max": ("m/s", "counterweight speed limit (moves at most x_m_rate_max*dt per step)"),
-    "use_ndo": ("-", "1: feed d_hat into eq. 26; 0: without NDO (ignored by the 'backstepping' export, and by the "
-                "rate-aware one, whose L = 0 switches the NDO off)"),
-    "g_q_min": ("1/(m s^2)", "guard: |g_q| is kept >= g_q_min so eq. 26 stays finite"),
-    "fq_scale": ("-", "factor on the model's f_q (1 = nominal; model-error studies, Fig. 9-10)"),
-    "gq_scale": ("-", "factor on the model's g_q (1 = nominal)"),
-}
-_DIAG_DOC = {
-    "z_d": "desired depth (reference table at t)",
-    "e": "depth error z - z_d (eq. 16)",
-    "theta_d": "virtual pitch command (eq. 18b)",
-    "alpha": "pitch error theta - theta_d (eq. 18a)",
-    "beta": "pitch-rate error q - q_d (eq. 22a)",
-    "d_hat": "NDO disturbance estimate F_hat + L q (eq. 14)",
-    "saturated": "1 if the travel or rate limit changed the command of eqs. 26 and 7",
-    "guard": "1 if the |g_q| guard was active",
-}
-
-
 # --------------------------------------------------------------------------- CasADi functions
 
 

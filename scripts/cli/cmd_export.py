@@ -1,21 +1,41 @@
-"""``auvdepth export``: the controller alone as standalone C99 (with an optional C test)."""
+"""``auvdepth export``: the controller alone as standalone C99 (with an optional C test), or an FMI 2.0 FMU."""
 
+import datetime
+import os
+import pathlib
+
+from ... import __version__
 from ...codegen.embed import export_controller
+from ...codegen.fmu import export_fmu
+from ...control import reference
+from ...control.cosim_autopilot import autopilot_block
+from ...control.cosim_plant import plant_block
 from ...control.gains import EMBEDDABLE
 from ...errors import InputError
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
+from ..simulation.provenance import jsonable, vehicle_record
 from ..studies.embed_vectors import record_test_vectors
 from .common import add_vehicle
+
+#: What ``--fmu`` exports.
+FMU_KINDS = ("plant", "autopilot")
 
 
 def add_parser(sub):
     """Register this subcommand on the argparse subparsers ``sub``."""
-    p = sub.add_parser("export", help="write the depth controller as standalone C99 for a vehicle's computer")
+    p = sub.add_parser("export", help="write the depth controller as standalone C99 for a vehicle's computer, or "
+                       "the plant or the autopilot as an FMI 2.0 co-simulation FMU (--fmu)")
     add_vehicle(p)
     p.add_argument("--out", metavar="DIR", required=True, help="folder to write into (created if missing)")
     p.add_argument("--controller", choices=EMBEDDABLE, default=EMBEDDABLE[0],
                    help="law to export (default %(default)s)")
+    p.add_argument("--fmu", choices=FMU_KINDS, default=None,
+                   help="write an FMI 2.0 co-simulation FMU instead: the 6-DOF plant, or the autopilot (--controller, "
+                        "its NDO and shifter limits); see docs/guide/fmu.md")
+    p.add_argument("--scenario", default="constant", metavar="SCENARIO",
+                   help="with --fmu autopilot: the reference table the FMU's parameters start with (constant, "
+                        "composite, uncertain or FILE.toml; default %(default)s)")
     p.add_argument("--with-test", action="store_true",
                    help="also write a C test program and test vectors recorded from the Python/CasADi controller")
     p.add_argument("--test-seconds", type=float, default=40.0, metavar="S",
@@ -27,9 +47,50 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
+def generation_time(paths) -> datetime.datetime:
+    """generationDateAndTime of an FMU: ``$SOURCE_DATE_EPOCH`` if set, else the newest input file's modification time.
+
+    The inputs' times are part of their provenance (the vehicle file, a reference file): the same files
+    give the same time, so the same FMU, byte for byte.
+    """
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch:
+        try:
+            seconds = int(epoch)
+        except ValueError:
+            raise InputError(f"SOURCE_DATE_EPOCH={epoch!r} must be whole seconds since 1970") from None
+    else:
+        seconds = int(max(pathlib.Path(p).stat().st_mtime for p in paths))
+    return datetime.datetime.fromtimestamp(seconds, tz=datetime.UTC)
+
+
+def _run_fmu(args, vehicle):
+    inputs = [vehicle.source]
+    record = {"auvdepth_version": __version__, "fmu": args.fmu, "vehicle": vehicle_record(vehicle)}
+    if args.fmu == "plant":
+        block = plant_block(vehicle)
+    else:
+        ref, _ = reference.resolve(args.scenario)
+        if pathlib.Path(args.scenario).is_file():
+            inputs.append(args.scenario)
+        block = autopilot_block(vehicle, args.controller, ref)
+        record.update(controller=args.controller, reference={"name": ref.name, "rows": jsonable(ref.rows)})
+    when = generation_time(inputs)
+    record["generation_time"] = when.strftime("%Y-%m-%dT%H:%M:%SZ")
+    fmu = export_fmu(block, args.out, record, when)
+    print(f"exported the {args.fmu} FMU ({block.name}, FMI 2.0 co-simulation) for {vehicle.name}: {fmu.path} "
+          f"({fmu.size} bytes, {len(block.variables)} variables, internal step {block.step_variable} = "
+          f"{block.variable(block.step_variable).start:g} s)")
+    return 0
+
+
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
+    if args.fmu is not None:
+        if args.with_test or args.environment:
+            raise InputError("--with-test and --environment belong to the C99 export; drop them with --fmu")
+        return _run_fmu(args, v)
     env = load_environment(args.environment) if args.environment else None
     if env is not None and not args.with_test:
         raise InputError("--environment only changes the recorded test vectors: add --with-test")

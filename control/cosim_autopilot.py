@@ -1,0 +1,172 @@
+"""The autopilot as a co-simulation block: an exportable law, its NDO and the shifter limits (issue 27).
+
+Once a control period ``dt`` (a fixed parameter) the block reads the measured
+channels (:data:`.environment_loop.CHANNELS`, named as the plant's outputs)
+and runs :func:`.closed_loop.controller_outputs` -- the very law, eq. 7
+inverted, rate and travel limits, and NDO update (eq. 14) of the closed-loop
+simulation and of the C99 export -- on them.  Its outputs depend on the
+inputs of the same instant (direct feedthrough, as a sampled controller that
+computes its command when it reads its sensors): a master sets the inputs at
+t_k, reads ``x_m_cmd`` and feeds it to the plant for [t_k, t_k + dt]; the
+step from t_k then advances the controller state.  With ``compute_delay`` = 1
+``x_m_cmd`` is the command computed one period earlier (an environment's
+``compute_delay``).
+
+The internal state ``s`` is the controller state ``xc`` (F_hat, applied x_m,
+two unused slots) and the command computed last.  An estimator, once the
+package has one, goes between the inputs and the law (it would read the same
+channels and add its own state to ``s``).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
+from ..model.parameters import Vehicle
+from . import closed_loop, laws
+from .config_doc import CONFIG_DOC, DIAG_DOC
+from .cosim import Block, Symbols, Variable, functions, output_column
+from .environment_loop import CHANNELS
+from .gains import EMBEDDABLE, GAIN_NAMES, N_GAINS, check_controller, family, has_ndo, run_gains
+from .reference import MAX_SEGMENTS, ROW, UNUSED, Reference
+
+#: Model identifier of the autopilot FMU.
+AUTOPILOT_ID = "auvdepth_autopilot"
+#: Diagnostics output by the block (``closed_loop.OUTPUT_NAMES``; x_m_cmd there is ``x_m_law`` here).
+DIAGNOSTICS = (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_law", "saturated")
+#: Internal state: xc (laws.N_XC), then the command computed last.
+AUTOPILOT_STATE = ("F_hat", "x_m_applied", "integrator_1", "integrator_2", "x_m_last")
+_REF_FIELDS = ("t_start", "c0", "c1", "c2", "c3", "c4")
+_REF_DOC = {"t_start": ("s", "start time of segment"), "c0": ("m", "z_d = c0 + c1 t + c2 cos(c3 t + c4): c0"),
+            "c1": ("m/s", "c1"), "c2": ("m", "c2"), "c3": ("rad/s", "c3"), "c4": ("rad", "c4")}
+
+
+def reference_names() -> tuple:
+    """Names of the reference-table parameters, row by row (``ref1_t_start``, ``ref1_c0``, ...)."""
+    return tuple(f"ref{i + 1}_{f}" for i in range(MAX_SEGMENTS) for f in _REF_FIELDS)
+
+
+def _inputs() -> list:
+    units = dict(zip(STATE_NAMES, STATE_UNITS, strict=True))
+    out = [Variable(c, "input", "continuous", units[c], f"measured {c} (connect the plant output {c})", 0.0)
+           for c in CHANNELS]
+    out.append(Variable("depth_setpoint", "input", "continuous", "m",
+                        "desired depth when use_reference_table = 0 (held: z_d_dot = 0)", 0.0))
+    return out
+
+
+def _unit(name: str) -> str:
+    unit = closed_loop.OUTPUT_UNITS[name]
+    return "1" if unit == "-" else unit.replace("^", "").replace(" ", ".")
+
+
+def _outputs() -> list:
+    out = [Variable("x_m_cmd", "output", "discrete", "m", "counterweight position command (drives the plant "
+                    "input x_m_cmd)"),
+           Variable("n_cmd", "output", "discrete", "rev/s", "propeller speed command (drives the plant input n_cmd)")]
+    for n in DIAGNOSTICS:
+        src = "x_m_cmd" if n == "x_m_law" else n
+        out.append(Variable(n, "output", "discrete", _unit(src), DIAG_DOC[src]))
+    out.append(Variable("command_fail", "output", "discrete", "1", "5 if a law output is NaN or inf, else 0",
+                        type="Integer"))
+    return out
+
+
+def _cfg(name: str, start: float, variability: str = "tunable", type_: str = "Real") -> Variable:
+    unit, doc = CONFIG_DOC[name]
+    return Variable(name, "parameter", variability, "1" if unit == "-" else unit.replace("^", "").replace(" ", "."),
+                    doc.replace("auvdepth_step", "fmi2DoStep"), float(start), type=type_)
+
+
+def _parameters(vehicle: Vehicle, controller: str, reference: Reference) -> list:
+    names = GAIN_NAMES[family(controller)]
+    gains = run_gains(vehicle, controller)
+    out = [_cfg(n, g) for n, g in zip(names, gains, strict=False)]
+    opts = dict(zip(closed_loop.OPT_NAMES, closed_loop.options_vector(vehicle), strict=True))
+    out += [_cfg("dt", opts["dt"], "fixed"), _cfg("x_m_rate_max", opts["x_m_rate_max"]),
+            _cfg("use_ndo", 1.0, type_="Boolean"), _cfg("g_q_min", opts["g_q_min"]),
+            _cfg("fq_scale", 1.0), _cfg("gq_scale", 1.0)]
+    travel = (vehicle["x_m_min"], vehicle["x_m_max"])
+    out += [Variable("n_prop", "parameter", "tunable", "rev/s", "propeller speed commanded (n_cmd)", vehicle["n0"]),
+            Variable("x_m0", "parameter", "fixed", "m", "counterweight position at the start",
+                     min(max(0.0, travel[0]), travel[1])),
+            Variable("compute_delay", "parameter", "fixed", "1", "1: x_m_cmd is the command computed one period "
+                     "earlier", 0.0, type="Boolean"),
+            Variable("use_reference_table", "parameter", "tunable", "1", "1: z_d from the table ref*_; 0: from "
+                     "the input depth_setpoint", 1.0, type="Boolean")]
+    table = reference.table()
+    for name, value in zip(reference_names(), table, strict=True):
+        field = name.split("_", 1)[1]
+        unit, doc = _REF_DOC[field]
+        out.append(Variable(name, "parameter", "tunable", unit, f"reference {doc} {name[3]} "
+                            f"({reference.name}; unused rows start at 1e300)", float(value)))
+    return out
+
+
+def autopilot_variables(vehicle: Vehicle, controller: str, reference: Reference) -> tuple:
+    """Every variable of the autopilot block."""
+    return tuple(_inputs() + _outputs() + _parameters(vehicle, controller, reference))
+
+
+def _reference_table(sym: Symbols) -> ca.SX:
+    """The table the law reads: the parameters, or one constant row at depth_setpoint."""
+    setpoint = [0.0] * (MAX_SEGMENTS * ROW)
+    for i in range(1, MAX_SEGMENTS):
+        setpoint[i * ROW] = UNUSED
+    setpoint[1] = sym["depth_setpoint"]
+    table = sym.stack(reference_names())
+    return ca.vertcat(*[ca.if_else(sym["use_reference_table"], table[k], setpoint[k]) for k in range(len(setpoint))])
+
+
+def _law(controller, vehicle, m, xc, t, ref, gains, unc, opts):
+    """:func:`.closed_loop.controller_outputs` on expressions (the law differentiates along a symbolic state)."""
+    args = [ca.SX.sym(n, e.numel()) for n, e in zip(("m", "xc", "t", "ref", "gains", "unc", "opts"),
+                                                     (m, xc, t, ref, gains, unc, opts), strict=True)]
+    x_m, xc_next, diag = closed_loop.controller_outputs(controller, *args, vehicle.params)
+    names = sorted(diag)
+    f = ca.Function("law", args, [x_m, xc_next, *[diag[n] for n in names]])
+    out = f(m, xc, t, ref, gains, unc, opts)
+    return out[0], out[1], dict(zip(names, out[2:], strict=True))
+
+
+def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference) -> Block:
+    """The autopilot block of ``controller`` with ``vehicle`` as its model (baked in, as in every export).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The controller's nominal model (its parameters are constants of the law).
+    controller : str
+        One of :data:`.gains.EMBEDDABLE`.
+    reference : Reference
+        Start values of the reference-table parameters.
+    """
+    check_controller(controller, EMBEDDABLE)
+    variables = autopilot_variables(vehicle, controller, reference)
+    sym = Symbols(variables)
+    s = ca.SX.sym("s", len(AUTOPILOT_STATE))
+    t = ca.SX.sym("t")
+    m = [0.0] * len(STATE_NAMES)                           # x, y: read by no law (states_read)
+    for c in CHANNELS:
+        m[IX[c]] = sym[c]
+    names = GAIN_NAMES[family(controller)]
+    gains = ca.vertcat(sym.stack(names), ca.SX.zeros(N_GAINS - len(names)))
+    opts = dict.fromkeys(closed_loop.OPT_NAMES, 0.0)
+    opts.update(dt=sym["dt"], x_m_rate_max=sym["x_m_rate_max"], use_ndo=sym["use_ndo"], n_prop=sym["n_prop"],
+                g_q_min=sym["g_q_min"])
+    x_m, xc_next, diag = _law(controller, vehicle, ca.vertcat(*m), s[:laws.N_XC], t, _reference_table(sym), gains,
+                              sym.stack(("fq_scale", "gq_scale")), ca.vertcat(*[opts[k] for k in closed_loop.OPT_NAMES]))
+    values = {n: diag[n] for n in DIAGNOSTICS if n != "x_m_law"}
+    command = ca.vertcat(*[diag[n] for n in (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_cmd")])
+    values.update(x_m_cmd=ca.if_else(sym["compute_delay"], s[laws.N_XC], x_m), n_cmd=sym["n_prop"],
+                  x_m_law=diag["x_m_cmd"], command_fail=ca.if_else(closed_loop.all_finite(command), 0,
+                                                                   closed_loop.NONFINITE_COMMAND))
+    s_next = ca.cse(ca.vertcat(xc_next, x_m))
+    L = sym["L"] if has_ndo(controller) else 0.0
+    F_hat0 = laws.ndo_state_for(0.0, sym["q"], L) if has_ndo(controller) else 0.0   # d_hat(0) = 0 (eq. 14)
+    s0 = ca.vertcat(F_hat0, sym["x_m0"], 0.0, 0.0, sym["x_m0"])
+    y = ca.cse(output_column(variables, values))
+    init, step, outputs = functions(AUTOPILOT_ID, sym, s, t, s0, s_next, y)
+    return Block(AUTOPILOT_ID, f"auvdepth depth autopilot {controller} (NDO + law, eqs. 14-26) for {vehicle.name}",
+                 variables, init, step, outputs, "dt", AUTOPILOT_STATE)
