@@ -86,8 +86,9 @@ def value_references(block: Block) -> dict:
 
 
 def guid(block: Block) -> str:
-    """A GUID from what the FMU computes: its variables and its serialized CasADi functions."""
+    """A GUID from what the FMU is: its description, its variables and its serialized CasADi functions."""
     h = hashlib.sha256(__version__.encode())
+    h.update(block.description.encode("utf-8", errors="surrogateescape"))
     h.update(json.dumps([dataclasses.astuple(v) for v in block.variables], default=repr).encode())
     for f in (block.init, block.step, block.outputs):
         h.update(f.serialize().encode())
