@@ -19,6 +19,7 @@ from ...files import output_folder
 from ...model import STATE_NAMES, load_vehicle
 from ...model.parameters import Vehicle
 from ..simulation import metrics
+from ..simulation.mcap_log import write_mcap
 from ..simulation.open_loop import DEMO_STEP_TIME_S, demo_input_profile, simulate_open_loop, write_open_loop_csv
 from ..simulation.provenance import csv_head, run_record, settings_hash, subtitle, vehicle_record
 from ..simulation.result import RunInterrupted
@@ -84,6 +85,9 @@ def add_parser(sub):
                    "such as --t-final or --gains are not applied)")
     p.add_argument("--run", dest="run_index", type=int, default=None, metavar="K", help="with --from-montecarlo: the run index")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG figure")
+    p.add_argument("--log", choices=("csv", "mcap"), default="csv",
+                   help="mcap: also write the run as <stem>.mcap (ROS-named JSON channels, for Foxglove or ROS 2 "
+                   "tools; needs pip install mcap); default: the CSV only")
     p.add_argument("--interpreted", action="store_true",
                    help="use the CasADi-interpreted step (reference path) instead of generated C")
     p.add_argument("--force", action="store_true", help="run even if the gains violate eq. 34")
@@ -162,6 +166,7 @@ def run(args):
         for k, v in m.items():
             print(f"  {k:22s} {'n/a' if v is None else f'{v:.4g}'}")
         print(f"  time series: {files['timeseries_csv']}"
+              + (f"\n  MCAP log:    {files['log_mcap']}" if "log_mcap" in files else "")
               + (f"\n  figure:      {files['figure_png']}" if files["figure_png"] else ""))
     _warn_metrics(m)
     if msg:
@@ -186,6 +191,10 @@ def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, veh
     """Write the CSV (provenance in its head) and the two PNGs; return their paths for the JSON."""
     csv = out / f"{stem}.csv"
     result.write_csv(csv, head=csv_head(record))
+    log = None
+    if args.log == "mcap":
+        log = out / f"{stem}.mcap"
+        write_mcap(result, log, record)
     png = None
     if not args.no_plot:
         s = result.settings
@@ -196,7 +205,8 @@ def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, veh
         png = plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
         plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
                             travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
-    return {"timeseries_csv": str(csv), "figure_png": str(png) if png else None}
+    return {"timeseries_csv": str(csv), "figure_png": str(png) if png else None,
+            **({"log_mcap": str(log)} if log else {})}
 
 
 def _warn_metrics(m: dict) -> None:
