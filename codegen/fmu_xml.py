@@ -68,10 +68,17 @@ def _variables(block: Block, refs: dict) -> ET.Element:
 def _structure(block: Block) -> ET.Element:
     ms = ET.Element("ModelStructure")
     outputs = [str(i + 1) for i, v in enumerate(block.variables) if v.causality == "output"]
-    for tag in ("Outputs", "InitialUnknowns"):
-        group = ET.SubElement(ms, tag)
-        for index in outputs:
-            ET.SubElement(group, "Unknown", index=index)
+    inputs = [str(i + 1) for i, v in enumerate(block.variables) if v.causality == "input"]
+    # Direct feedthrough: the autopilot's outputs at t depend on its inputs at t, the plant's on none
+    # (so a master sees no algebraic loop between them).
+    depends = {"dependencies": " ".join(inputs), "dependenciesKind": " ".join(["dependent"] * len(inputs))} \
+        if block.feedthrough else {"dependencies": ""}
+    group = ET.SubElement(ms, "Outputs")
+    for index in outputs:
+        ET.SubElement(group, "Unknown", index=index, **depends)
+    group = ET.SubElement(ms, "InitialUnknowns")
+    for index in outputs:
+        ET.SubElement(group, "Unknown", index=index)
     return ms
 
 

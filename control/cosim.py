@@ -78,6 +78,8 @@ class Block:
     """Name of the parameter that holds the internal step (s)."""
     state_names: tuple
     """Names of the internal state's entries (what a saved FMU state holds)."""
+    feedthrough: bool = True
+    """True if the outputs at t depend on the inputs at t (the autopilot); False if only on the state (the plant)."""
 
     def __post_init__(self):
         names = [v.name for v in self.variables]

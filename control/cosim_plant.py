@@ -149,4 +149,5 @@ def plant_block(vehicle: Vehicle) -> Block:
                   fail=closed_loop.failure_code(x, ca.vertcat(*[opts[k] for k in closed_loop.OPT_NAMES])))
     init, step, outputs = functions(PLANT_ID, sym, s, t, s0, s_next, output_column(variables, values))
     return Block(PLANT_ID, f"6-DOF hybrid AUV {vehicle.name}: moving counterweight, ballast, propeller, current "
-                 f"(auvdepth, RK4 at the fixed step h)", variables, init, step, outputs, "h", PLANT_STATE)
+                 f"(auvdepth, RK4 at the fixed step h)", variables, init, step, outputs, "h", PLANT_STATE,
+                 feedthrough=False)

@@ -92,6 +92,12 @@ def test_connect_by_name_closes_the_loop(fmus):
         for n in ("x_m_cmd", "n_cmd"):
             assert pilot[n].get("causality") == "output" and plant[n].get("causality") == "input"
             assert plant[n][0].get("unit") == pilot[n][0].get("unit")
+    # no algebraic loop: the plant's outputs depend on no input at the same instant, the autopilot's on its inputs
+    assert {u.get("dependencies") for u in _xml(fmus["plant"]).find("ModelStructure/Outputs")} == {""}
+    pilot_inputs = [i + 1 for i, sv in enumerate(_xml(fmus[LAWS[0]]).iter("ScalarVariable"))
+                    if sv.get("causality") == "input"]
+    for unknown in _xml(fmus[LAWS[0]]).find("ModelStructure/Outputs"):
+        assert [int(i) for i in unknown.get("dependencies").split()] == pilot_inputs
 
 
 def test_value_references_are_stable(fmus, vehicle):

@@ -1,5 +1,10 @@
 """Issue 27: the plant FMU and the autopilot FMU, connected by name, reproduce ``auvdepth sim`` to 1e-9 m in depth."""
 
+import contextlib
+import io
+import pathlib
+import re
+
 import numpy as np
 import pytest
 from auvdepth.control.environment_loop import CHANNELS
@@ -93,3 +98,24 @@ def test_same_master_reproduces_an_environment_run(fmus, vehicle):
     print(f"environment realistic: max |dz| = {dz:.3g} m over {t[len(z_sim) - 1]:g} s")
     assert len(z_sim) >= 5999 and dz <= TOLERANCE_M
     assert np.abs(run.col("z_meas") - run.col("z")).max() > 0.01          # the sensors were really noisy
+
+
+def test_the_guide_fmpy_example_runs_and_agrees(fmus, vehicle, tmp_path):
+    """docs/guide/fmu.md's FMPy master, run as written (on the first 10 s), gives the simulation's depth."""
+    guide = (pathlib.Path(__file__).resolve().parents[2] / "docs" / "guide" / "fmu.md").read_text()
+    code = re.search(r"## In FMPy.*?```python\n(.*?)```", guide, re.S).group(1)
+    folder = tmp_path / "fmus"
+    folder.mkdir()
+    for name in ("plant", "backstepping-ndo"):
+        target = "auvdepth_plant.fmu" if name == "plant" else "auvdepth_autopilot.fmu"
+        (folder / target).write_bytes(fmus[name].read_bytes())
+    code = code.replace('"fmus/', f'"{folder}/').replace("range(30000)", "range(1000)")
+    scope = {}
+    with contextlib.redirect_stdout(io.StringIO()) as printed:
+        exec(compile(code, "docs/guide/fmu.md", "exec"), scope)
+    z = float(printed.getvalue().strip().strip("[]"))
+    run = simulate(vehicle, PRESETS["composite"](), SimSettings(t_final=10.01))
+    assert abs(z - run.col("z")[1000]) <= TOLERANCE_M and z > 1.0
+    for fmu in (scope["plant"], scope["pilot"]):
+        fmu.terminate()
+        fmu.freeInstance()
