@@ -33,9 +33,9 @@ def add_parser(sub):
     p.add_argument("--fmu", choices=FMU_KINDS, default=None,
                    help="write an FMI 2.0 co-simulation FMU instead: the 6-DOF plant, or the autopilot (--controller, "
                         "its NDO and shifter limits); see docs/guide/fmu.md")
-    p.add_argument("--scenario", default="constant", metavar="SCENARIO",
+    p.add_argument("--scenario", default=None, metavar="SCENARIO",
                    help="with --fmu autopilot: the reference table the FMU's parameters start with (constant, "
-                        "composite, uncertain or FILE.toml; default %(default)s)")
+                        "composite, uncertain or FILE.toml; default constant)")
     p.add_argument("--with-test", action="store_true",
                    help="also write a C test program and test vectors recorded from the Python/CasADi controller")
     p.add_argument("--test-seconds", type=float, default=40.0, metavar="S",
@@ -68,11 +68,14 @@ def _run_fmu(args, vehicle):
     inputs = [vehicle.source]
     record = {"auvdepth_version": __version__, "fmu": args.fmu, "vehicle": vehicle_record(vehicle)}
     if args.fmu == "plant":
+        if args.scenario is not None:
+            raise InputError("--scenario sets the autopilot's reference table; the plant FMU has none: drop it")
         block = plant_block(vehicle)
     else:
-        ref, _ = reference.resolve(args.scenario)
-        if pathlib.Path(args.scenario).is_file():
-            inputs.append(args.scenario)
+        scenario = args.scenario or "constant"
+        ref, _ = reference.resolve(scenario)
+        if pathlib.Path(scenario).is_file():
+            inputs.append(scenario)
         block = autopilot_block(vehicle, args.controller, ref)
         record.update(controller=args.controller, reference={"name": ref.name, "rows": jsonable(ref.rows)})
     when = generation_time(inputs)
@@ -87,6 +90,8 @@ def _run_fmu(args, vehicle):
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
+    if args.fmu is None and args.scenario is not None:
+        raise InputError("--scenario belongs to --fmu autopilot (the C99 export starts from z_d = 20 m; set cfg.ref)")
     if args.fmu is not None:
         if args.with_test or args.environment:
             raise InputError("--with-test and --environment belong to the C99 export; drop them with --fmu")

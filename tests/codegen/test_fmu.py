@@ -1,5 +1,6 @@
 """Issue 27: the FMI 2.0 co-simulation FMUs -- valid, stable, connectable by name, and strict about misuse."""
 
+import contextlib
 import ctypes
 import dataclasses
 import datetime
@@ -138,6 +139,17 @@ def test_bad_source_date_epoch_is_one_line(tmp_path, monkeypatch, capsys):
     assert main(["export", "--out", str(tmp_path), "--fmu", "plant"]) == 2
     err = capsys.readouterr().err
     assert "SOURCE_DATE_EPOCH" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("args", [["--fmu", "plant", "--scenario", "composite"], ["--scenario", "composite"],
+                                  ["--fmu", "plant", "--with-test"], ["--fmu", "autopilot", "--scenario", "nowhere.toml"],
+                                  ["--fmu", "autopilot", "--controller", "pid"]])
+def test_bad_export_options_are_one_line(tmp_path, args, capsys):
+    with pytest.raises(SystemExit) if "pid" in args else contextlib.nullcontext():
+        assert main(["export", "--out", str(tmp_path), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() and "Traceback" not in err and len(err.strip().splitlines()) <= 2
+    assert not list(tmp_path.glob("*.fmu"))
 
 
 def test_file_text_reaches_the_xml_only_escaped(tmp_path, vehicle):
