@@ -140,9 +140,10 @@ def run(args):
     except RunInterrupted as stop:               # keep the rows so far, marked as interrupted
         csv = out / f"{stem}.csv"
         stop.result.write_csv(csv, head=csv_head(record))
+        also = _write_log(args, out, stem, stop.result, record)
         end = stop.result.t[-1] if len(stop.result.t) else 0.0
-        print(f"auvdepth sim: interrupted at t = {end:.4g} s of {s.t_final:g} s; the rows so far are in {csv}",
-              file=sys.stderr)
+        print(f"auvdepth sim: interrupted at t = {end:.4g} s of {s.t_final:g} s; the rows so far are in {csv}"
+              + (" (and its .mcap)" if also else ""), file=sys.stderr)
         return 128 + stop.signum                 # 130 for Ctrl-C, 143 for SIGTERM
     m = metrics.compute_metrics(result)
     if not s.ideal_actuator and s.decimate == 1:         # one row per step: the limit-cycle measure of issue 10
@@ -191,10 +192,7 @@ def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, veh
     """Write the CSV (provenance in its head) and the two PNGs; return their paths for the JSON."""
     csv = out / f"{stem}.csv"
     result.write_csv(csv, head=csv_head(record))
-    log = None
-    if args.log == "mcap":
-        log = out / f"{stem}.mcap"
-        write_mcap(result, log, record)
+    log = _write_log(args, out, stem, result, record)
     png = None
     if not args.no_plot:
         s = result.settings
@@ -207,6 +205,15 @@ def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, veh
                             travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
     return {"timeseries_csv": str(csv), "figure_png": str(png) if png else None,
             **({"log_mcap": str(log)} if log else {})}
+
+
+def _write_log(args, out: pathlib.Path, stem: str, result, record: dict) -> pathlib.Path | None:
+    """With ``--log mcap``: the run as ``<stem>.mcap`` beside the CSV (:mod:`..simulation.mcap_log`); its path."""
+    if args.log != "mcap":
+        return None
+    path = out / f"{stem}.mcap"
+    write_mcap(result, path, record)
+    return path
 
 
 def _warn_metrics(m: dict) -> None:

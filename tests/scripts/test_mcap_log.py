@@ -2,6 +2,10 @@
 
 import json
 import math
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -85,3 +89,20 @@ def test_quaternion_of_zero_and_of_a_pitch():
     assert quaternion(0.0, 0.0, 0.0) == (0.0, 0.0, 0.0, 1.0)
     x, y, z, w = quaternion(0.0, 0.5, 0.0)
     assert (x, z) == (0.0, 0.0) and math.isclose(y, math.sin(0.25)) and math.isclose(w, math.cos(0.25))
+
+
+def test_an_interrupted_run_keeps_its_rows_in_the_mcap_too(tmp_path):
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "auvdepth", "sim", "constant", "--t-final", "200000",
+                             "--decimate", "10000", "--no-plot", "--out", str(out), "--name", "long", "--log", "mcap"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)                                      # imports (and a compile), then inside the C run
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "(and its .mcap)" in err, err
+    cols, _ = _csv(out / "long.csv")
+    with open(out / "long.mcap", "rb") as handle:
+        reader = mcap_reader.make_reader(handle)
+        depth = [json.loads(m.data)["pose"]["position"]["z"] for _, c, m in reader.iter_messages(topics=["/pose"])]
+    assert len(depth) == len(cols["t"]) >= 1
+    _same(depth, cols["z"])
