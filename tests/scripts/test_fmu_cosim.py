@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 from auvdepth.control.environment_loop import CHANNELS
-from auvdepth.control.reference import PRESETS
+from auvdepth.control.reference import PRESETS, constant
 from auvdepth.scripts.cli import main
 from auvdepth.scripts.simulation.environment import load_environment
 from auvdepth.scripts.simulation.settings import SimSettings
@@ -119,3 +119,18 @@ def test_the_guide_fmpy_example_runs_and_agrees(fmus, vehicle, tmp_path):
     for fmu in (scope["plant"], scope["pilot"]):
         fmu.terminate()
         fmu.freeInstance()
+
+
+def test_depth_setpoint_input_instead_of_the_table(fmus, vehicle):
+    """use_reference_table = false: z_d is the input depth_setpoint (the run of a constant reference at that depth)."""
+    def setup(plant, pv, pilot, av):
+        pilot.setBoolean(refs(av, ["use_reference_table"]), [False])
+
+    def exchange(k, plant, pv, pilot, av):
+        pilot.setReal(refs(av, ["depth_setpoint"]), [7.5])
+        if k == 100:
+            assert pilot.getReal(refs(av, ["z_d"])) == [7.5]
+
+    _, z = cosim(fmus["plant"], fmus["backstepping-ndo"], 60.0, 0.01, setup=setup, exchange=exchange)
+    run = simulate(vehicle, constant(7.5), SimSettings(t_final=60.0))
+    assert np.abs(z[:-1] - run.col("z")[1:]).max() <= TOLERANCE_M and abs(z[-1] - 7.5) < 0.5
