@@ -5,6 +5,9 @@ import ctypes
 import dataclasses
 import datetime
 import json
+import os
+import shlex
+import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
 
@@ -270,3 +273,17 @@ def test_blocks_build_for_every_exportable_law(vehicle):
         block = autopilot_block(vehicle, law, PRESETS["composite"]())
         assert block.outputs.numel_out(0) == len(block.names("output"))
         assert np.isfinite(np.array(block.init(block.start_vector()))).all()
+
+
+def test_sources_rebuild_the_shipped_binary(fmus, tmp_path):
+    """sources/README.txt's compile line, run on the unzipped sources, gives the very binary of the FMU."""
+    with zipfile.ZipFile(fmus["plant"]) as zf:
+        zf.extractall(tmp_path)
+    src = tmp_path / "sources"
+    line = next(x.strip() for x in (src / "README.txt").read_text().splitlines() if x.strip().startswith("cc "))
+    argv = shlex.split(line.replace("*.c", " ".join(sorted(p.name for p in src.glob("*.c")))))
+    argv[0] = os.environ.get("CC") or "cc"                 # the compiler the build cache used
+    subprocess.run(argv, cwd=src, check=True, capture_output=True)
+    assert (src / "auvdepth_plant.so").read_bytes() == (tmp_path / "binaries/linux64/auvdepth_plant.so").read_bytes()
+    strict = ["cc", "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-c", "fmu_fmi2.c", "-o", "w.o"]
+    assert subprocess.run(strict, cwd=src, capture_output=True, text=True).returncode == 0      # the wrapper is clean C99
