@@ -20,7 +20,7 @@ Exported files (see :func:`export_controller`):
 - with ``with_test``: ``auvdepth_controller_test.c`` and
   ``auvdepth_test_vectors.txt`` (inputs recorded along a closed-loop run and
   the Python/CasADi controller's outputs), recorded by
-  :func:`auvdepth.scripts.studies.embed_vectors.record_test_vectors`.
+  :func:`auvdepth.scripts.studies.design.embed_vectors.record_test_vectors`.
 
 The vehicle's nominal parameters are compiled in as constants; gains,
 reference, time step, rate limit and g_q guard stay runtime inputs.
@@ -42,9 +42,10 @@ from .. import __version__
 from ..control import closed_loop
 from ..control.config_doc import CONFIG_DOC as _FIELD_DOC
 from ..control.config_doc import DIAG_DOC as _DIAG_DOC
-from ..control.gains import EMBEDDABLE, N_GAINS, RATE_LAW, check_controller, run_gains, zero_ok
+from ..control.gains import N_GAINS, check_controller, controllers, run_gains, zero_ok
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
+from ..control.registry import LAWS
 from ..errors import OutputError
 from ..files import atomic_write_text, output_folder, staged_outputs
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
@@ -106,7 +107,7 @@ def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") 
     Built from :func:`auvdepth.control.closed_loop.controller_outputs`, so it is
     the controller of the closed-loop step function by construction.
     """
-    check_controller(controller, EMBEDDABLE)
+    check_controller(controller, controllers("embed"))
     x = ca.SX.sym("x", len(STATE_NAMES))
     xc = ca.SX.sym("xc", N_XC)
     t = ca.SX.sym("t")
@@ -268,7 +269,7 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "VERSION": __version__,
         "CASADI_VERSION": ca.__version__,
         "CONTROLLER": controller,
-        "CONTROLLER_NDO": "1" if controller in ("backstepping-ndo", RATE_LAW) else "0",
+        "CONTROLLER_NDO": "1" if LAWS.get(controller).uses_ndo else "0",
         "VEHICLE_NAME": c_string_literal(vehicle.name),
         "VEHICLE_FILE": c_string_literal(pathlib.Path(vehicle.source).name),
         "VEHICLE_SHA256": _source_sha256(vehicle),
@@ -381,7 +382,7 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
         ``backstepping-ndo`` (default) or ``backstepping``.
     test_vectors : TestVectors, optional
         Also write the C test program and these vectors (recorded along a
-        closed-loop run by :func:`auvdepth.scripts.studies.embed_vectors.record_test_vectors`).
+        closed-loop run by :func:`auvdepth.scripts.studies.design.embed_vectors.record_test_vectors`).
 
     Returns
     -------
@@ -396,7 +397,7 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
         If a file cannot be written (a full disk, ...): then none of the set is published
         (:func:`auvdepth.files.staged_outputs`).
     """
-    check_controller(controller, EMBEDDABLE)
+    check_controller(controller, controllers("embed"))
     out = output_folder(out)
     step, init = controller_function(vehicle, controller), init_function()
     header, code = _generate([step, init])

@@ -1,4 +1,4 @@
-"""The autopilot as a co-simulation block: an exportable law, its NDO and the shifter limits (issue 27).
+"""The autopilot as a co-simulation block: a registered exportable law, its NDO and the shifter limits (issue 27).
 
 Once a control period ``dt`` (a fixed parameter) the block reads the measured
 channels (:data:`.environment_loop.CHANNELS`, named as the plant's outputs)
@@ -28,8 +28,9 @@ from . import closed_loop, laws
 from .config_doc import CONFIG_DOC, DIAG_DOC
 from .cosim import Block, Symbols, Variable, functions, output_column
 from .environment_loop import CHANNELS
-from .gains import EMBEDDABLE, GAIN_NAMES, N_GAINS, check_controller, family, has_ndo, run_gains
+from .gains import check_controller, controllers, run_gains
 from .reference import MAX_SEGMENTS, ROW, UNUSED, Reference
+from .registry import LAWS, N_GAINS
 
 #: Model identifier of the autopilot FMU.
 AUTOPILOT_ID = "auvdepth_autopilot"
@@ -57,8 +58,7 @@ def _inputs() -> list:
 
 
 def _unit(name: str) -> str:
-    unit = closed_loop.OUTPUT_UNITS[name]
-    return "1" if unit == "-" else unit.replace("^", "").replace(" ", ".")
+    return _fmi_unit(closed_loop.OUTPUT_UNITS[name])
 
 
 def _outputs() -> list:
@@ -73,16 +73,27 @@ def _outputs() -> list:
     return out
 
 
+def _fmi_unit(unit: str) -> str:
+    return "1" if unit == "-" else unit.replace("^", "").replace(" ", ".")
+
+
 def _cfg(name: str, start: float, variability: str = "tunable", type_: str = "Real") -> Variable:
     unit, doc = CONFIG_DOC[name]
-    return Variable(name, "parameter", variability, "1" if unit == "-" else unit.replace("^", "").replace(" ", "."),
-                    doc.replace("auvdepth_step", "fmi2DoStep"), float(start), type=type_)
+    return Variable(name, "parameter", variability, _fmi_unit(unit), doc.replace("auvdepth_step", "fmi2DoStep"),
+                    float(start), type=type_)
+
+
+def _gains(vehicle: Vehicle, controller: str) -> list:
+    """The law's gains as tunable parameters (units from the registry; words from CONFIG_DOC where it has them)."""
+    law = LAWS.get(controller)
+    values = run_gains(vehicle, controller)
+    return [Variable(g.name, "parameter", "tunable", _fmi_unit(g.unit),
+                     CONFIG_DOC.get(g.name, (g.unit, f"gain {g.name} of {law.label}"))[1], float(v))
+            for g, v in zip(law.gains, values, strict=False)]
 
 
 def _parameters(vehicle: Vehicle, controller: str, reference: Reference) -> list:
-    names = GAIN_NAMES[family(controller)]
-    gains = run_gains(vehicle, controller)
-    out = [_cfg(n, g) for n, g in zip(names, gains, strict=False)]
+    out = _gains(vehicle, controller)
     opts = dict(zip(closed_loop.OPT_NAMES, closed_loop.options_vector(vehicle), strict=True))
     out += [_cfg("dt", opts["dt"], "fixed"), _cfg("x_m_rate_max", opts["x_m_rate_max"]),
             _cfg("use_ndo", 1.0, type_="Boolean"), _cfg("g_q_min", opts["g_q_min"]),
@@ -138,11 +149,12 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference) -> 
     vehicle : Vehicle
         The controller's nominal model (its parameters are constants of the law).
     controller : str
-        One of :data:`.gains.EMBEDDABLE`.
+        A registered law that supports ``embed`` (:data:`.registry.LAWS`).
     reference : Reference
         Start values of the reference-table parameters.
     """
-    check_controller(controller, EMBEDDABLE)
+    check_controller(controller, controllers("embed"))
+    law = LAWS.get(controller)
     variables = autopilot_variables(vehicle, controller, reference)
     sym = Symbols(variables)
     s = ca.SX.sym("s", len(AUTOPILOT_STATE))
@@ -150,8 +162,7 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference) -> 
     m = [0.0] * len(STATE_NAMES)                           # x, y: read by no law (states_read)
     for c in CHANNELS:
         m[IX[c]] = sym[c]
-    names = GAIN_NAMES[family(controller)]
-    gains = ca.vertcat(sym.stack(names), ca.SX.zeros(N_GAINS - len(names)))
+    gains = ca.vertcat(sym.stack(law.gain_names), ca.SX.zeros(N_GAINS - len(law.gains)))
     opts = dict.fromkeys(closed_loop.OPT_NAMES, 0.0)
     opts.update(dt=sym["dt"], x_m_rate_max=sym["x_m_rate_max"], use_ndo=sym["use_ndo"], n_prop=sym["n_prop"],
                 g_q_min=sym["g_q_min"])
@@ -163,8 +174,7 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference) -> 
                   x_m_law=diag["x_m_cmd"], command_fail=ca.if_else(closed_loop.all_finite(command), 0,
                                                                    closed_loop.NONFINITE_COMMAND))
     s_next = ca.cse(ca.vertcat(xc_next, x_m))
-    L = sym["L"] if has_ndo(controller) else 0.0
-    F_hat0 = laws.ndo_state_for(0.0, sym["q"], L) if has_ndo(controller) else 0.0   # d_hat(0) = 0 (eq. 14)
+    F_hat0 = laws.ndo_state_for(0.0, sym["q"], sym["L"]) if law.carries_ndo else 0.0   # d_hat(0) = 0 (eq. 14)
     s0 = ca.vertcat(F_hat0, sym["x_m0"], 0.0, 0.0, sym["x_m0"])
     y = ca.cse(output_column(variables, values))
     init, step, outputs = functions(AUTOPILOT_ID, sym, s, t, s0, s_next, y)

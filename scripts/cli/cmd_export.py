@@ -10,13 +10,12 @@ from ...codegen.fmu import export_fmu
 from ...control import reference
 from ...control.cosim_autopilot import autopilot_block
 from ...control.cosim_plant import plant_block
-from ...control.gains import EMBEDDABLE
 from ...errors import InputError
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, vehicle_record
-from ..studies.embed_vectors import record_test_vectors
-from .common import add_vehicle
+from ..studies.design.embed_vectors import record_test_vectors
+from .common import add_vehicle, controller_choices
 
 #: What ``--fmu`` exports.
 FMU_KINDS = ("plant", "autopilot")
@@ -28,7 +27,7 @@ def add_parser(sub):
                        "the plant or the autopilot as an FMI 2.0 co-simulation FMU (--fmu)")
     add_vehicle(p)
     p.add_argument("--out", metavar="DIR", required=True, help="folder to write into (created if missing)")
-    p.add_argument("--controller", choices=EMBEDDABLE, default=EMBEDDABLE[0],
+    p.add_argument("--controller", choices=controller_choices("embed"), default=controller_choices("embed")[0],
                    help="law to export (default %(default)s)")
     p.add_argument("--fmu", choices=FMU_KINDS, default=None,
                    help="write an FMI 2.0 co-simulation FMU instead: the 6-DOF plant, or the autopilot (--controller, "

@@ -5,18 +5,24 @@ import ctypes
 import dataclasses
 import datetime
 import json
+import math
 import os
 import shlex
 import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
 
+import casadi as ca
 import numpy as np
 import pytest
 from auvdepth.codegen import fmu as fmu_export
+from auvdepth.control import registry
 from auvdepth.control.cosim_autopilot import autopilot_block
 from auvdepth.control.cosim_plant import plant_block
+from auvdepth.control.gains import controllers
 from auvdepth.control.reference import PRESETS
+from auvdepth.control.registry import Gain, Law
+from auvdepth.model.dynamics import IX
 from auvdepth.scripts.cli import main
 
 from ..fmu_master import links, load, refs
@@ -268,8 +274,7 @@ def test_two_fmus_share_a_process_and_connect(fmus):
 
 
 def test_blocks_build_for_every_exportable_law(vehicle):
-    from auvdepth.control.gains import EMBEDDABLE
-    for law in EMBEDDABLE:
+    for law in controllers("embed"):
         block = autopilot_block(vehicle, law, PRESETS["composite"]())
         assert block.outputs.numel_out(0) == len(block.names("output"))
         assert np.isfinite(np.array(block.init(block.start_vector()))).all()
@@ -287,3 +292,33 @@ def test_sources_rebuild_the_shipped_binary(fmus, tmp_path):
     assert (src / "auvdepth_plant.so").read_bytes() == (tmp_path / "binaries/linux64/auvdepth_plant.so").read_bytes()
     strict = ["cc", "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-c", "fmu_fmi2.c", "-o", "w.o"]
     assert subprocess.run(strict, cwd=src, capture_output=True, text=True).returncode == 0      # the wrapper is clean C99
+
+
+def _pd_law(inputs):
+    """A law registered by this test: x_G = Kp (theta - theta_d) with theta_d = -Kz e (no NDO)."""
+    theta_d = -inputs.gains[1] * inputs.e
+    return inputs.gains[0] * (inputs.x[IX["theta"]] - theta_d), ca.vertcat(0, 0), {"theta_d": theta_d}
+
+
+@pytest.fixture
+def registered_law():
+    law = Law("test-fmu-pd", "PD of the FMU test", "test", (Gain("Kp", 0.5, "m/rad"), Gain("Kz", 0.1, "rad/m")),
+              _pd_law, supports=frozenset({"embed"}))
+    registry.LAWS.register(law)
+    yield law.name
+    registry.LAWS.unregister(law.name)
+
+
+def test_a_registered_exportable_law_becomes_an_autopilot_fmu(registered_law, vehicle, tmp_path):
+    """Nothing outside this test knows the law: its gains become parameters by name, with the registry's units."""
+    block = autopilot_block(vehicle, registered_law, PRESETS["constant"]())
+    kp = block.variable("Kp")
+    assert (kp.unit, kp.causality, kp.variability, kp.start) == ("m/rad", "parameter", "tunable", 0.5)
+    v = np.array(block.start_vector())
+    names = [x.name for x in block.variables]
+    v[names.index("z")], v[names.index("theta")] = 18.0, 0.1          # 2 m above the 20 m target
+    s0 = block.init(v)
+    y = dict(zip(block.names("output"), np.array(block.outputs(s0, v, 0.0)).ravel(), strict=True))
+    assert math.isclose(y["theta_d"], -0.1 * (18.0 - 20.0)) and math.isclose(y["x_G_cmd"], 0.5 * (0.1 - 0.2))
+    when = datetime.datetime(2024, 1, 1, tzinfo=datetime.UTC)
+    assert validate_fmu(str(fmu_export.export_fmu(block, tmp_path, {"law": registered_law}, when).path)) == []
