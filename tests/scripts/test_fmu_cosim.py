@@ -86,9 +86,10 @@ def _environment_setup(env, h):
 
 
 def test_same_master_reproduces_an_environment_run(fmus, vehicle):
-    """`sim composite --environment realistic`: sensors replayed from the run, actuators and current in the FMUs."""
+    """`sim composite --environment realistic --estimator none`: sensors replayed from the run, actuators and
+    current in the FMUs (the autopilot FMU carries no estimator yet: the law reads the raw readings)."""
     env, h = load_environment("realistic"), 0.01
-    run = simulate(vehicle, PRESETS["composite"](), SimSettings(t_final=300.0, environment=env))
+    run = simulate(vehicle, PRESETS["composite"](), SimSettings(t_final=300.0, environment=env, estimator="none"))
     period = env.control["period_s"]
     t, z = cosim(fmus["plant"], fmus["backstepping-ndo"], 300.0, period, setup=_environment_setup(env, h),
                  exchange=_environment_exchange(run, env, h))
