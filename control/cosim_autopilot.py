@@ -28,6 +28,7 @@ from . import closed_loop, laws
 from .config_doc import CONFIG_DOC, DIAG_DOC
 from .cosim import Block, Symbols, Variable, functions, output_column
 from .environment_loop import CHANNELS
+from .estimators import EST_PARAM_NAMES, EST_STATE_NAMES, GROUPS, N_XE, check_estimator, estimator_function
 from .gains import check_controller, controllers, run_gains
 from .reference import MAX_SEGMENTS, ROW, UNUSED, Reference
 from .registry import LAWS, N_GAINS
@@ -115,9 +116,24 @@ def _parameters(vehicle: Vehicle, controller: str, reference: Reference) -> list
     return out
 
 
-def autopilot_variables(vehicle: Vehicle, controller: str, reference: Reference) -> tuple:
-    """Every variable of the autopilot block."""
-    return tuple(_inputs() + _outputs() + _parameters(vehicle, controller, reference))
+def _estimator_variables(epar) -> list:
+    """With an estimator: the IMU means and the fresh flags it reads, its estimates, its tuning."""
+    units = dict(zip(STATE_NAMES, STATE_UNITS, strict=True))
+    out = [Variable(f"{c}_mean", "input", "continuous", units[c], f"{c} averaged over the samples of the last "
+                    "control period (the estimator's IMU mean; the newest reading for other sensors)", 0.0)
+           for c in CHANNELS]
+    out += [Variable(f"fresh_{g}", "input", "discrete", "1", f"1 if the {g} gave a new sample since the last "
+                     "control period, else 0", 1.0) for g in GROUPS]
+    out += [Variable(f"{c}_hat", "output", "discrete", units[c], f"estimate of {c} the law reads") for c in CHANNELS]
+    out += [Variable(f"est_{n}", "parameter", "tunable", "1", f"estimator tuning {n} (control.estimators)", float(v))
+            for n, v in zip(EST_PARAM_NAMES, epar, strict=True)]
+    return out
+
+
+def autopilot_variables(vehicle: Vehicle, controller: str, reference: Reference, epar=None) -> tuple:
+    """Every variable of the autopilot block (with ``epar``, an estimator's too)."""
+    extra = _estimator_variables(epar) if epar is not None else []
+    return tuple(_inputs() + _outputs() + _parameters(vehicle, controller, reference) + extra)
 
 
 def _reference_table(sym: Symbols) -> ca.SX:
@@ -141,7 +157,19 @@ def _law(controller, vehicle, m, xc, t, ref, gains, unc, opts):
     return out[0], out[1], dict(zip(names, out[2:], strict=True))
 
 
-def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference) -> Block:
+def _estimate(sym: Symbols, estimator: str, xe, first):
+    """The channels the law reads: the inputs, or the estimator's ``(m_hat, xe_next)`` on them."""
+    raw = sym.stack(CHANNELS)
+    if estimator == "none":
+        return raw, ca.SX.zeros(0)
+    est = estimator_function(estimator)
+    m_hat, xe_next = est(raw, sym.stack([f"{c}_mean" for c in CHANNELS]), sym.stack([f"fresh_{g}" for g in GROUPS]),
+                         xe, first, sym.stack([f"est_{n}" for n in EST_PARAM_NAMES]))
+    return m_hat, xe_next
+
+
+def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, estimator: str = "none",
+                    epar=None) -> Block:
     """The autopilot block of ``controller`` with ``vehicle`` as its model (baked in, as in every export).
 
     Parameters
@@ -152,16 +180,28 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference) -> 
         A registered law that supports ``embed`` (:data:`.registry.LAWS`).
     reference : Reference
         Start values of the reference-table parameters.
+    estimator : str
+        A registered estimator (:data:`.estimators.ESTIMATORS`) between the inputs and the law; ``none``:
+        the law reads the inputs.
+    epar : sequence, optional
+        The estimator's tuning (:data:`.estimators.EST_PARAM_NAMES`), start values of its parameters.
     """
     check_controller(controller, controllers("embed"))
+    check_estimator(estimator)
     law = LAWS.get(controller)
-    variables = autopilot_variables(vehicle, controller, reference)
+    if (estimator == "none") != (epar is None):
+        raise ValueError("an estimator needs its tuning epar, and 'none' takes none")
+    variables = autopilot_variables(vehicle, controller, reference, epar)
     sym = Symbols(variables)
-    s = ca.SX.sym("s", len(AUTOPILOT_STATE))
+    n_est = 0 if estimator == "none" else N_XE + 1
+    state_names = AUTOPILOT_STATE + (() if estimator == "none" else (*EST_STATE_NAMES, "first"))
+    s = ca.SX.sym("s", len(AUTOPILOT_STATE) + n_est)
     t = ca.SX.sym("t")
+    xe, first = (s[len(AUTOPILOT_STATE):len(AUTOPILOT_STATE) + N_XE], s[-1]) if n_est else (None, None)
+    m_hat, xe_next = _estimate(sym, estimator, xe, first)
     m = [0.0] * len(STATE_NAMES)                           # x, y: read by no law (states_read)
-    for c in CHANNELS:
-        m[IX[c]] = sym[c]
+    for i, c in enumerate(CHANNELS):
+        m[IX[c]] = m_hat[i]
     gains = ca.vertcat(sym.stack(law.gain_names), ca.SX.zeros(N_GAINS - len(law.gains)))
     opts = dict.fromkeys(closed_loop.OPT_NAMES, 0.0)
     opts.update(dt=sym["dt"], x_m_rate_max=sym["x_m_rate_max"], use_ndo=sym["use_ndo"], n_prop=sym["n_prop"],
@@ -173,10 +213,16 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference) -> 
     values.update(x_m_cmd=ca.if_else(sym["compute_delay"], s[laws.N_XC], x_m), n_cmd=sym["n_prop"],
                   x_m_law=diag["x_m_cmd"], command_fail=ca.if_else(closed_loop.all_finite(command), 0,
                                                                    closed_loop.NONFINITE_COMMAND))
-    s_next = ca.cse(ca.vertcat(xc_next, x_m))
-    F_hat0 = laws.ndo_state_for(0.0, sym["q"], sym["L"]) if law.carries_ndo else 0.0   # d_hat(0) = 0 (eq. 14)
-    s0 = ca.vertcat(F_hat0, sym["x_m0"], 0.0, 0.0, sym["x_m0"])
+    values.update({f"{c}_hat": m_hat[i] for i, c in enumerate(CHANNELS)})
+    s_next = ca.cse(ca.vertcat(xc_next, x_m, xe_next, ca.SX.zeros(n_est and 1)))     # first = 0 after a step
+    # The NDO starts with d_hat(0) = 0 (eq. 14) on the q the law reads first: through the estimator's first call.
+    q0 = ca.substitute(m_hat[CHANNELS.index("q")], ca.vertcat(xe, first), ca.vertcat(ca.SX.zeros(N_XE), 1)) \
+        if n_est else sym["q"]
+    F_hat0 = laws.ndo_state_for(0.0, q0, sym["L"]) if law.carries_ndo else 0.0
+    s0 = ca.vertcat(F_hat0, sym["x_m0"], 0.0, 0.0, sym["x_m0"], ca.SX.zeros(N_XE if n_est else 0),
+                    ca.SX.ones(n_est and 1))
     y = ca.cse(output_column(variables, values))
     init, step, outputs = functions(AUTOPILOT_ID, sym, s, t, s0, s_next, y)
-    return Block(AUTOPILOT_ID, f"auvdepth depth autopilot {controller} (NDO + law, eqs. 14-26) for {vehicle.name}",
-                 variables, init, step, outputs, "dt", AUTOPILOT_STATE)
+    with_est = "" if estimator == "none" else f", estimator {estimator}"
+    return Block(AUTOPILOT_ID, f"auvdepth depth autopilot {controller} (NDO + law, eqs. 14-26{with_est}) for "
+                 f"{vehicle.name}", variables, init, step, outputs, "dt", state_names)

@@ -76,8 +76,16 @@ def _run_fmu(args, vehicle):
         ref, _ = reference.resolve(scenario)
         if pathlib.Path(scenario).is_file():
             inputs.append(scenario)
-        block = autopilot_block(vehicle, args.controller, ref)
-        record.update(controller=args.controller, reference={"name": ref.name, "rows": jsonable(ref.rows)})
+        env = load_environment(args.environment) if args.environment else None
+        if args.estimator is not None and env is None:
+            raise InputError("--estimator is tuned on the sensors of an environment: add --environment NAME|FILE")
+        estimator = embedded_estimator(vehicle, env, args.estimator)
+        if env is not None and pathlib.Path(env.source).is_file():
+            inputs.append(env.source)
+        block = autopilot_block(vehicle, args.controller, ref, *((estimator.name, estimator.epar) if estimator else ()))
+        record.update(controller=args.controller, reference={"name": ref.name, "rows": jsonable(ref.rows)},
+                      estimator=estimator.name if estimator else "none",
+                      **({"environment": env.name} if env is not None else {}))
     when = generation_time(inputs)
     record["generation_time"] = when.strftime("%Y-%m-%dT%H:%M:%SZ")
     fmu = export_fmu(block, args.out, record, when)
@@ -93,11 +101,11 @@ def run(args):
     if args.fmu is None and args.scenario is not None:
         raise InputError("--scenario belongs to --fmu autopilot (the C99 export starts from z_d = 20 m; set cfg.ref)")
     if args.fmu is not None:
-        if args.with_test or args.environment:
-            raise InputError("--with-test and --environment belong to the C99 export; drop them with --fmu")
-        if args.estimator is not None:
-            raise InputError("the autopilot FMU carries no estimator yet (its law reads the measured channels); "
-                             "drop --estimator with --fmu")
+        if args.with_test:
+            raise InputError("--with-test belongs to the C99 export; drop it with --fmu")
+        if args.fmu == "plant" and (args.environment or args.estimator):
+            raise InputError("--environment and --estimator tune the autopilot FMU; the plant FMU takes its "
+                             "shifter, propeller and current as parameters by name (docs/guide/fmu.md)")
         return _run_fmu(args, v)
     env = load_environment(args.environment) if args.environment else None
     if args.estimator is not None and env is None:

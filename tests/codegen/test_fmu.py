@@ -151,9 +151,10 @@ def test_bad_source_date_epoch_is_one_line(tmp_path, monkeypatch, capsys):
 
 
 @pytest.mark.parametrize("args", [["--fmu", "plant", "--scenario", "composite"], ["--scenario", "composite"],
-                                  ["--fmu", "plant", "--with-test"], ["--fmu", "autopilot", "--scenario", "nowhere.toml"],
+                                  ["--fmu", "autopilot", "--with-test"], ["--fmu", "autopilot", "--scenario", "nowhere.toml"],
                                   ["--fmu", "autopilot", "--controller", "pid"],
-                                  ["--fmu", "autopilot", "--estimator", "complementary"]])
+                                  ["--fmu", "autopilot", "--estimator", "complementary"],
+                                  ["--fmu", "plant", "--environment", "realistic"]])
 def test_bad_export_options_are_one_line(tmp_path, args, capsys):
     with pytest.raises(SystemExit) if "pid" in args else contextlib.nullcontext():
         assert main(["export", "--out", str(tmp_path), *args]) == 2

@@ -7,10 +7,13 @@ import re
 
 import numpy as np
 import pytest
-from auvdepth.control.environment_loop import CHANNELS
+from auvdepth.control.environment_loop import CHANNELS, ENV_OUTPUT_NAMES
 from auvdepth.control.reference import PRESETS, constant
 from auvdepth.scripts.cli import main
+from auvdepth.scripts.simulation.env_inputs import env_step_inputs
+from auvdepth.scripts.simulation.env_simulate import interpreted_run
 from auvdepth.scripts.simulation.environment import load_environment
+from auvdepth.scripts.simulation.result import SimResult
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
 
@@ -135,3 +138,37 @@ def test_depth_setpoint_input_instead_of_the_table(fmus, vehicle):
     _, z = cosim(fmus["plant"], fmus["backstepping-ndo"], 60.0, 0.01, setup=setup, exchange=exchange)
     run = simulate(vehicle, constant(7.5), SimSettings(t_final=60.0))
     assert np.abs(z[:-1] - run.col("z")[1:]).max() <= TOLERANCE_M and abs(z[-1] - 7.5) < 0.5
+
+
+def test_autopilot_fmu_with_the_estimator_reproduces_an_environment_run(tmp_path, vehicle):
+    """`--environment realistic` (its default estimator, complementary) on 30 s: the FMU's estimator and law
+    fed the run's readings, IMU means and fresh flags (logged by the interpreted twin of the C driver)."""
+    assert main(["export", "--out", str(tmp_path), "--fmu", "autopilot", "--environment", "realistic",
+                 "--scenario", "composite"]) == 0
+    env, h = load_environment("realistic"), 0.01
+    s = SimSettings(t_final=30.0, environment=env)
+    assert s.estimator_used == "complementary"
+    log = []
+    t_run, x_run, y_run, code, _ = interpreted_run(vehicle, s, env_step_inputs(vehicle, PRESETS["composite"](), s),
+                                                   log)
+    assert code == 0
+    run = SimResult(t_run, x_run, y_run, 0, float("nan"), s, PRESETS["composite"](), output_names=ENV_OUTPUT_NAMES)
+    current = _environment_exchange(run, env, h)
+
+    def exchange(j, plant, pv, pilot, av):
+        current(j, plant, pv, pilot, av)
+        meas, mean, fresh = log[j][4]
+        pilot.setReal(refs(av, CHANNELS), meas)
+        pilot.setReal(refs(av, [f"{c}_mean" for c in CHANNELS]), mean)
+        pilot.setReal(refs(av, ["fresh_depth_sensor", "fresh_imu", "fresh_dvl"]), [float(f) for f in fresh])
+
+    plant_fmu = tmp_path / "plant"
+    assert main(["export", "--out", str(plant_fmu), "--fmu", "plant"]) == 0
+    period = env.control["period_s"]
+    _, z = cosim(plant_fmu / "auvdepth_plant.fmu", tmp_path / "auvdepth_autopilot.fmu", 30.0, period,
+                 setup=_environment_setup(env, h), exchange=exchange)
+    n = round(period / h)
+    z_sim = run.col("z")[n::n]
+    dz = np.abs(z[:len(z_sim)] - z_sim).max()
+    print(f"environment realistic with the complementary estimator: max |dz| = {dz:.3g} m over 30 s")
+    assert len(z_sim) >= 599 and dz <= TOLERANCE_M
