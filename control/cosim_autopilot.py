@@ -20,6 +20,8 @@ channels and add its own state to ``s``).
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
@@ -130,10 +132,15 @@ def _estimator_variables(epar) -> list:
     return out
 
 
-def autopilot_variables(vehicle: Vehicle, controller: str, reference: Reference, epar=None) -> tuple:
-    """Every variable of the autopilot block (with ``epar``, an estimator's too)."""
+def autopilot_variables(vehicle: Vehicle, controller: str, reference: Reference, epar=None, starts=None) -> tuple:
+    """Every variable of the autopilot block (with ``epar``, an estimator's too; ``starts``: start values by name)."""
     extra = _estimator_variables(epar) if epar is not None else []
-    return tuple(_inputs() + _outputs() + _parameters(vehicle, controller, reference) + extra)
+    variables = _inputs() + _outputs() + _parameters(vehicle, controller, reference) + extra
+    starts = dict(starts or {})
+    unknown = set(starts) - {v.name for v in variables if v.start is not None}
+    if unknown:
+        raise ValueError(f"no parameter or input {sorted(unknown)} to give a start value")
+    return tuple(dataclasses.replace(v, start=float(starts[v.name])) if v.name in starts else v for v in variables)
 
 
 def _reference_table(sym: Symbols) -> ca.SX:
@@ -169,7 +176,7 @@ def _estimate(sym: Symbols, estimator: str, xe, first):
 
 
 def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, estimator: str = "none",
-                    epar=None) -> Block:
+                    epar=None, starts=None) -> Block:
     """The autopilot block of ``controller`` with ``vehicle`` as its model (baked in, as in every export).
 
     Parameters
@@ -185,13 +192,15 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, est
         the law reads the inputs.
     epar : sequence, optional
         The estimator's tuning (:data:`.estimators.EST_PARAM_NAMES`), start values of its parameters.
+    starts : dict, optional
+        Other start values by name (an environment's control period ``dt``, ``x_m_rate_max``, ``compute_delay``).
     """
     check_controller(controller, controllers("embed"))
     check_estimator(estimator)
     law = LAWS.get(controller)
     if (estimator == "none") != (epar is None):
         raise ValueError("an estimator needs its tuning epar, and 'none' takes none")
-    variables = autopilot_variables(vehicle, controller, reference, epar)
+    variables = autopilot_variables(vehicle, controller, reference, epar, starts)
     sym = Symbols(variables)
     n_est = 0 if estimator == "none" else N_XE + 1
     state_names = AUTOPILOT_STATE + (() if estimator == "none" else (*EST_STATE_NAMES, "first"))

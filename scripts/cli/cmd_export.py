@@ -82,7 +82,10 @@ def _run_fmu(args, vehicle):
         estimator = embedded_estimator(vehicle, env, args.estimator)
         if env is not None and pathlib.Path(env.source).is_file():
             inputs.append(env.source)
-        block = autopilot_block(vehicle, args.controller, ref, *((estimator.name, estimator.epar) if estimator else ()))
+        starts = {} if env is None else {"dt": env.control["period_s"], "x_m_rate_max": env.shifter["rate_max_m_s"],
+                                         "compute_delay": float(env.control["compute_delay"])}
+        block = autopilot_block(vehicle, args.controller, ref, *((estimator.name, estimator.epar) if estimator else
+                                                                 ("none", None)), starts=starts)
         record.update(controller=args.controller, reference={"name": ref.name, "rows": jsonable(ref.rows)},
                       estimator=estimator.name if estimator else "none",
                       **({"environment": env.name} if env is not None else {}))

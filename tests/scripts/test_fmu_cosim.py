@@ -17,7 +17,7 @@ from auvdepth.scripts.simulation.result import SimResult
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
 
-from ..fmu_master import cosim, refs
+from ..fmu_master import cosim, fmpy, refs
 
 pytestmark = pytest.mark.compiles
 
@@ -146,6 +146,8 @@ def test_autopilot_fmu_with_the_estimator_reproduces_an_environment_run(tmp_path
     assert main(["export", "--out", str(tmp_path), "--fmu", "autopilot", "--environment", "realistic",
                  "--scenario", "composite"]) == 0
     env, h = load_environment("realistic"), 0.01
+    starts = {v.name: v.start for v in fmpy.read_model_description(str(tmp_path / "auvdepth_autopilot.fmu")).modelVariables}
+    assert (float(starts["dt"]), starts["compute_delay"], float(starts["x_m_rate_max"])) == (0.05, "true", 0.5)
     s = SimSettings(t_final=30.0, environment=env)
     assert s.estimator_used == "complementary"
     log = []
