@@ -32,6 +32,7 @@
 #include <string.h>
 
 #include AUV_HEADER
+#include "auv_failure.h"
 
 #define AUV_NSTAT (AUV_NX + AUV_NY)
 /* The library is compiled with -fvisibility=hidden (so the generated helpers
@@ -114,7 +115,7 @@ static void run_job(auv_job *j) {
         t = j->t0 + (double)(j->k0 + k) * dt;   /* step k0 + k: chunks give the same t, to the bit */
         arg[0] = x; arg[1] = xc; res[0] = xn; res[1] = xcn;
         int flag = AUV_STEP(arg, res, iw, w, 0);
-        double code = flag ? -1.0 : y[AUV_NY - 1];
+        double code = auv_step_failure(flag, y);
         int failed = code != 0.0;
         if ((j->k0 + k) % dec == 0 && rows < j->capacity) { /* the state at t and the step from t */
             if (j->t_out) j->t_out[rows] = t;

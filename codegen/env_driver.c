@@ -37,6 +37,7 @@
 
 #include "noise.h"
 #include AUV_HEADER
+#include "auv_failure.h"
 
 #define AUV_NSTAT (AUV_NX + AUV_NY)
 #define AUV_EXPORT __attribute__((visibility("default")))
@@ -188,7 +189,7 @@ static void env_run(auv_env_job *j) {
             arg[0] = m; arg[1] = xc; arg[2] = &t; arg[3] = j->in[3]; arg[4] = j->in[4]; arg[5] = j->in[5];
             arg[6] = j->in[8];
             res[0] = &u_new; res[1] = xcn; res[2] = ylaw;
-            if (AUV_CTRL(arg, res, iw, w, 0)) { j->fail_code = -1; break; }
+            if (AUV_CTRL(arg, res, iw, w, 0)) { j->fail_code = (int32_t)AUV_FAIL_EVAL; break; }
             tmp = xc; xc = xcn; xcn = tmp;
             if (cdelay) { cmd = pending; pending = u_new; } else { cmd = u_new; }
         }
@@ -198,7 +199,7 @@ static void env_run(auv_env_job *j) {
         arg[12] = j->in[9];
         res[0] = xn; res[1] = an; res[2] = y;
         int flag = AUV_PLANT(arg, res, iw, w, 0);
-        double code = flag ? -1.0 : y[AUV_NY - 1];
+        double code = auv_step_failure(flag, y);
         int failed = code != 0.0;
         if (k % dec == 0) write_row(j, &rows, t, x, y);          /* the state at t and the step from t */
         if (failed) write_row(j, &rows, t + h, xn, y);           /* the failing state, at t + h */

@@ -27,7 +27,7 @@ from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
 from .library import CFLAGS, RunOutput, capacity, default_threads, input_arrays
 from .loading import bind, load
-from .sources import THREADS_HEADER, package_source
+from .sources import FAILURE_HEADER, THREADS_HEADER, package_source
 
 #: Inputs of one environment run, in the order of the driver's ``in[]``.
 ENV_INPUT_KEYS = ("x0", "xc0", "a0", "ref", "gains", "unc", "dist", "p", "opts", "eopts", "senv")
@@ -97,6 +97,7 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
                             "substeps": int(substeps)}, sort_keys=True)
     return BuildSpec(name=name, functions=(ctrl, plant),
                      extra_sources=(("noise.h", package_source("noise.h")), (THREADS_HEADER, package_source(THREADS_HEADER)),
+                                    (FAILURE_HEADER, package_source(FAILURE_HEADER)),
                                     ("env_driver.c", "\n".join(pre) + "\n\n" + package_source("env_driver.c"))),
                      extra_key=extra_key, cflags=ENV_CFLAGS)
 

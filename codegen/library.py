@@ -40,7 +40,7 @@ from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
 from .loading import bind, load
 from .simd import simd_supported
-from .sources import THREADS_HEADER, package_source
+from .sources import FAILURE_HEADER, THREADS_HEADER, package_source
 
 #: Keys of a run's input dict, in the order of the C driver's inputs (x0 and xc0 are the
 #: initial state and controller state; the others are the step function's inputs of that name).
@@ -132,6 +132,7 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
                             "substeps": int(substeps)}, sort_keys=True)
     return BuildSpec(name=f.name(), functions=(f,),
                      extra_sources=((THREADS_HEADER, package_source(THREADS_HEADER)),
+                                    (FAILURE_HEADER, package_source(FAILURE_HEADER)),
                                     ("driver.c", "\n".join(preamble) + "\n\n" + package_source("driver.c"))),
                      extra_key=extra_key, cflags=CFLAGS)
 

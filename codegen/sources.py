@@ -6,6 +6,8 @@ from importlib import resources
 
 #: The header every batch driver includes (its thread pool), shipped beside the driver.
 THREADS_HEADER = "auv_threads.h"
+#: How both drivers read a step's failure code (the checks are symbolic: control.closed_loop.failure_code).
+FAILURE_HEADER = "auv_failure.h"
 
 
 def package_source(name: str) -> str:

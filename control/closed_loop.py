@@ -59,12 +59,19 @@ OUTPUT_UNITS = {"z_d": "m", "z_d_dot": "m/s", "e": "m", "theta_d": "rad", "theta
                 "d_hat": "rad/s^2", "guard": "-", "x_G_cmd": "m", "x_m_cmd": "m", "x_m": "m", "x_G": "m",
                 "saturated": "-", "d": "rad/s^2", "fail": "-"}
 #: Failure codes of the ``fail`` output.
-FAIL_CODES = {0: "ok", 1: "NaN or inf in the state", 2: "pitch beyond the pitch limit",
+FAIL_CODES = {-1: "the generated step function reported an evaluation error", 0: "ok", 1: "NaN or inf in the state",
+              2: "pitch beyond the pitch limit",
               3: "depth beyond the depth limit", 4: "vehicle left the water (z above the surface limit)",
-              5: "non-finite control command (NaN or inf in the law's outputs: gains or model far out of range)"}
+              5: "non-finite control command (NaN or inf in the law's outputs: gains or model far out of range)",
+              6: "non-finite measurement (NaN or inf in what the law read: sensor noise, bias or resolution far "
+                 "out of range)"}
 #: Failure code of a law output (theta_d, alpha, beta, q_d, x_G_cmd, x_m_cmd, ...) that is NaN or inf:
 #: the travel clipping (fmin/fmax) would otherwise turn a NaN command into a finite, wrong one.
 NONFINITE_COMMAND = 5
+#: The law's outputs that :func:`failure_code` checks for NaN/inf (both loops).
+COMMAND_OUTPUTS = (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_cmd")
+#: Failure code of a measurement the law read that is NaN or inf (environment runs).
+NONFINITE_MEASUREMENT = 6
 #: Largest finite double: |v| <= DBL_MAX is false exactly for NaN and +-inf.
 DBL_MAX = float(np.finfo(float).max)
 N_Y = len(OUTPUT_NAMES)
@@ -159,20 +166,28 @@ def all_finite(v):
     return ok
 
 
-def failure_code(x_next, opts, command=None, x=None):
-    """Failure code (see :data:`FAIL_CODES`) of a state and the law's outputs, as an SX expression.
+def failure_code(x, x_next, command, measured, opts):
+    """Failure code (see :data:`FAIL_CODES`) of one step, as an SX expression: the one definition.
+
+    Every closed loop (the paper-setting step here, the environment loop's plant step in
+    :mod:`.environment_loop`) calls this with all of its arguments, so a check added here holds in
+    every driver (``codegen/driver.c``, ``codegen/env_driver.c``) and in their interpreted twins.
 
     Parameters
     ----------
+    x : casadi.SX
+        The state at the start of the step: if it is already non-finite, the code is 1 (the state is
+        the cause), whatever else is wrong.
     x_next : casadi.SX
         State after the step.
+    command : casadi.SX
+        The law's outputs of the step (:data:`NONFINITE_COMMAND` if one is NaN or inf): the travel
+        and rate clipping downstream would otherwise turn a NaN command into a finite, wrong one.
+    measured : casadi.SX
+        What the law read in place of the state: the measurements of an environment run
+        (:data:`NONFINITE_MEASUREMENT` if one is NaN or inf), ``x`` itself in the paper's loop.
     opts : casadi.SX
         Options vector (pitch_limit, depth_max, depth_min used).
-    command : casadi.SX, optional
-        The law's outputs of the step (:data:`NONFINITE_COMMAND` if one is NaN or inf).
-    x : casadi.SX, optional
-        The state the law was given: if it is already non-finite, the code is 1 (the state is the
-        cause), not :data:`NONFINITE_COMMAND`.
 
     Returns
     -------
@@ -185,11 +200,14 @@ def failure_code(x_next, opts, command=None, x=None):
     code = ca.if_else(z > _opt(opts, "depth_max"), 3, code)
     code = ca.if_else(ca.fabs(theta) > _opt(opts, "pitch_limit"), 2, code)
     code = ca.if_else(all_finite(x_next), code, 1)
-    if command is not None:
-        code = ca.if_else(all_finite(command), code, NONFINITE_COMMAND)
-    if x is not None:
-        code = ca.if_else(all_finite(x), code, 1)
-    return code
+    code = ca.if_else(all_finite(command), code, NONFINITE_COMMAND)
+    code = ca.if_else(all_finite(measured), code, NONFINITE_MEASUREMENT)
+    return ca.if_else(all_finite(x), code, 1)
+
+
+def state_failure_code(x_next, opts):
+    """:func:`failure_code` of a state alone (no law ran: the open loop, a test of the envelope)."""
+    return failure_code(x_next, x_next, ca.DM.zeros(1), ca.DM.zeros(1), opts)
 
 
 @functools.lru_cache(maxsize=32)
@@ -212,8 +230,8 @@ def _step_cached(vehicle_json, controller, substeps):
     x_next = rk4(f, x, _opt(opts, "dt"), substeps)
     # True d as the controller sees it: q_dot of the 6-DOF plant minus its model (eq. 12).
     d = f(x)[IX["q"]] - diag["f_q"] - diag["g_q"] * diag["x_G"]
-    command = ca.vertcat(*[diag[n] for n in laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd")])
-    diag.update(d=d, fail=failure_code(x_next, opts, command, x))
+    command = ca.vertcat(*[diag[n] for n in COMMAND_OUTPUTS])
+    diag.update(d=d, fail=failure_code(x, x_next, command, x, opts))
     y = ca.vertcat(*[diag[n] for n in OUTPUT_NAMES])
     # Common subexpressions once (the RK4 stages, the law and d share many): about
     # half the instructions, same operations, so the same results to the bit.

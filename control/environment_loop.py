@@ -167,7 +167,9 @@ def _outputs(x, x_next, t, ref, unc, opts, p_nom, f, ylaw, meas, cmd, actuators,
     V_here = V_c + shear * x[IX["z"]]
     out.update(e_meas=out["e"], e=x[IX["z"]] - z_d, z_d=z_d, z_d_dot=z_d_dot, x_m=x_m, x_G=x_G, d=d,
                x_m_ctrl=cmd, v_m=v_m, n=n, current_north=V_here[0], current_east=V_here[1],
-               current_down=V_here[2], fail=closed_loop.failure_code(x_next, opts))
+               current_down=V_here[2])
+    command = ca.vertcat(*[ylaw[LAW_Y.index(nm)] for nm in closed_loop.COMMAND_OUTPUTS], cmd)
+    out["fail"] = closed_loop.failure_code(x, x_next, command, meas, opts)
     for k, c in enumerate(CHANNELS):
         out[f"{c}_meas"] = meas[k]
     return ca.vertcat(*[out[nm] for nm in ENV_OUTPUT_NAMES])

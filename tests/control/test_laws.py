@@ -473,9 +473,9 @@ def test_reference_cosine_parameters_load_or_raise_input_error(tmp_path):
 # --- reliability (issue 14): an honest finiteness test and a non-finite command as a failure ------------
 
 def test_failure_code_separates_finite_overflowish_states_from_nan():
-    from auvdepth.control.closed_loop import FAIL_CODES, failure_code
+    from auvdepth.control.closed_loop import FAIL_CODES, state_failure_code
     x, opts = ca.SX.sym("x", 12), ca.SX.sym("opts", len(closed_loop_opts()))
-    f = ca.Function("fc", [x, opts], [failure_code(x, opts)])
+    f = ca.Function("fc", [x, opts], [state_failure_code(x, opts)])
     o = closed_loop_opts()
     big = np.zeros(12)
     big[2] = 1e308                                      # z = 1e308 m: finite, far beyond the depth limit
