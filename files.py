@@ -8,7 +8,9 @@ import hashlib
 import os
 import pathlib
 import random
+import re
 import shutil
+import stat
 import tempfile
 import time
 import tomllib
@@ -22,21 +24,124 @@ from .errors import InputError, OutputError
 MAX_INPUT_BYTES = 1 << 20
 
 
+#: Largest table read back (a saved run's CSV, a Monte Carlo table, a sweep chunk), bytes: a
+#: 300 s run at dt = 0.01 s is ~20 MiB of CSV.
+MAX_TABLE_BYTES = 256 << 20
+#: Deepest nesting of arrays and inline tables in a TOML input: the files of this package nest 2
+#: deep; the cap keeps a crafted file from exhausting the parser's recursion.
+MAX_TOML_DEPTH = 32
+
+
+class NotRegularFile(OSError):
+    """The input is a FIFO, a device, a folder or a socket: refused before any byte is read."""
+
+
+_KINDS = ((stat.S_ISFIFO, "FIFO (named pipe)"), (stat.S_ISCHR, "character device"), (stat.S_ISBLK, "block device"),
+          (stat.S_ISDIR, "folder"), (stat.S_ISSOCK, "socket"))
+
+
+def open_regular(path, limit: int | None = MAX_INPUT_BYTES):
+    """Open a regular file for reading (binary), refusing anything else before reading a byte.
+
+    The open does not block (``O_NONBLOCK``: a FIFO with no writer would otherwise wait forever);
+    the file's kind and size come from ``fstat`` of the opened descriptor, so a file swapped in
+    between a check and the open cannot slip through.
+
+    Raises
+    ------
+    NotRegularFile
+        For a FIFO, a device, a folder, a socket.
+    ValueError
+        If ``limit`` is given and the file is larger.
+    OSError
+        As :func:`os.open` does (FileNotFoundError, PermissionError, ...).
+    """
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = next((k for test, k in _KINDS if test(st.st_mode)), "special file")
+            raise NotRegularFile(errno.EINVAL, f"a {kind}, not a regular file", str(path))
+        if limit is not None and st.st_size > limit:
+            raise ValueError(f"{path}: larger than {limit} bytes")
+        os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
 def read_capped(path, limit: int = MAX_INPUT_BYTES) -> str:
-    """Read a UTF-8 text file of at most ``limit`` bytes.
+    """Read a regular UTF-8 text file of at most ``limit`` bytes (see :func:`open_regular`).
 
     Raises
     ------
     ValueError
         If the file holds more than ``limit`` bytes (only ``limit + 1`` are read).
-    OSError, UnicodeDecodeError
-        As :func:`open` and decoding do.
+    NotRegularFile, OSError, UnicodeDecodeError
+        As :func:`open_regular` and decoding do.
     """
-    with open(path, "rb") as handle:
-        data = handle.read(limit + 1)
+    with open_regular(path, limit) as handle:
+        data = handle.read(limit + 1)          # the file may grow after fstat
     if len(data) > limit:
         raise ValueError(f"{path}: larger than {limit} bytes")
     return data.decode("utf-8")
+
+
+def read_input(path, what: str, error=InputError, limit: int = MAX_INPUT_BYTES, hint: str = "") -> str:
+    """The text of an input file; every way reading it can fail is one ``error`` line naming the file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    what : str
+        What the file is, for messages (e.g. ``"reference file"``).
+    error : type
+        Exception class to raise (an :class:`auvdepth.errors.AuvdepthError`).
+    limit : int
+        Largest size read, bytes.
+    hint : str
+        Appended to the "not found" message (e.g. which option names the file).
+    """
+    try:
+        return read_capped(path, limit)
+    except FileNotFoundError:
+        raise error(f"{path}: {what} not found{hint}") from None
+    except NotRegularFile as err:
+        raise error(f"{path}: the {what} is {err.strerror}; give the path of a file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        why = err.strerror if isinstance(err, OSError) and err.strerror else err
+        raise error(f"{path}: cannot read the {what} ({why})") from None
+    except ValueError:
+        raise error(f"{path}: the {what} is too large (over {limit // 1024} KiB)") from None
+
+
+#: Strings and comments of a TOML text (their brackets do not nest).
+_TOML_OPAQUE = re.compile(r'"""(?:\\.|[^\\])*?"""' r"|'''.*?'''" r'|"(?:\\.|[^"\\\n])*"' r"|'[^'\n]*'" r"|#[^\n]*",
+                          re.DOTALL)
+
+
+def toml_depth(text: str) -> int:
+    """Deepest nesting of ``[`` / ``{`` in a TOML text, outside strings and comments (an upper bound:
+    a table header ``[[a]]`` counts 2)."""
+    depth = deepest = 0
+    for m in re.finditer(r"[\[\]{}]", _TOML_OPAQUE.sub("", text)):
+        depth = depth + 1 if m.group() in "[{" else max(depth - 1, 0)
+        deepest = max(deepest, depth)
+    return deepest
+
+
+def parse_toml(text: str, where, error=InputError) -> dict:
+    """Parse TOML text: the one parser of every TOML input (syntax errors and deep nesting are one line)."""
+    if toml_depth(text) > MAX_TOML_DEPTH:
+        raise error(f"{where}: arrays or tables nested deeper than {MAX_TOML_DEPTH} levels; the files of "
+                    f"auvdepth nest at most 2 deep")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise error(f"{where}: TOML syntax error: {err}") from None
+    except RecursionError:                               # nesting the scan above missed: still one line
+        raise error(f"{where}: arrays or tables nested too deep") from None
 
 
 def output_folder(path) -> pathlib.Path:
@@ -87,18 +192,7 @@ def read_toml(path, what: str, error=InputError) -> dict:
         The parsed document.
     """
     path = pathlib.Path(path)
-    try:
-        text = read_capped(path)
-    except FileNotFoundError:
-        raise error(f"{path}: {what} not found") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise error(f"{path}: cannot read the {what} ({err})") from None
-    except ValueError:
-        raise error(f"{path}: the {what} is too large (over {MAX_INPUT_BYTES // 1024} KiB)") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise error(f"{path}: TOML syntax error: {err}") from None
+    return parse_toml(read_input(path, what, error), path, error)
 
 
 @contextlib.contextmanager

@@ -15,13 +15,12 @@ import difflib
 import math
 import pathlib
 import re
-import tomllib
 from importlib import resources
 
 import numpy as np
 
 from ..errors import VehicleError
-from ..files import MAX_INPUT_BYTES, read_capped
+from ..files import parse_toml, read_input
 from . import mechanisms
 from .dynamics import mass_matrix_function, mass_matrix_min_eigenvalue
 from .schema import PARAM_NAMES, SCHEMA, TABLE_OF
@@ -162,15 +161,7 @@ def load_vehicle(path: str | pathlib.Path | None = None) -> Vehicle:
         The message names the key and the file.
     """
     path = pathlib.Path(path) if path is not None else default_vehicle_path()
-    try:
-        text = read_capped(path)
-    except FileNotFoundError:
-        raise VehicleError(f"{path}: vehicle file not found; pass an existing TOML file with --vehicle") from None
-    except ValueError:
-        raise VehicleError(f"{path}: the vehicle file is too large (over {MAX_INPUT_BYTES // 1024} KiB); "
-                           f"a vehicle file is a few KiB of TOML") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise VehicleError(f"{path}: cannot read vehicle file ({err})") from None
+    text = read_input(path, "vehicle file", VehicleError, hint="; pass an existing TOML file with --vehicle")
     return parse_vehicle(text, path)
 
 
@@ -189,10 +180,7 @@ def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
     Vehicle
     """
     path = pathlib.Path(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise VehicleError(f"{path}: TOML syntax error: {err}") from None
+    data = parse_toml(text, path, VehicleError)
 
     params: dict[str, float] = {}
     for key, value in data.items():

@@ -16,6 +16,7 @@ import numpy as np
 
 from ...control.reference import Reference
 from ...errors import InputError
+from ...files import MAX_TABLE_BYTES, NotRegularFile, open_regular, read_input
 from ...model.dynamics import STATE_NAMES
 from .environment import SCHEMA as ENV_SCHEMA
 from .environment import parse_environment
@@ -59,17 +60,28 @@ def read_record(path) -> dict:
     """
     path = pathlib.Path(path)
     try:
-        with open(path) as handle:
-            for line in handle:
-                if not line.startswith("#"):
-                    break
-                body = line[len(CSV_PREFIX):].strip()
-                if body.startswith(CSV_RECORD_KEY + ":"):
-                    return json.loads(body[len(CSV_RECORD_KEY) + 1:])
+        with open_regular(path, MAX_TABLE_BYTES) as raw:
+            return _record_in(io.TextIOWrapper(raw, encoding="utf-8"), path)
     except FileNotFoundError:
         raise InputError(f"{path}: saved run not found") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise InputError(f"{path}: cannot read the saved run ({err})") from None
+    except NotRegularFile as err:
+        raise InputError(f"{path}: the saved run is {err.strerror}; give the path of a CSV file") from None
+    except ValueError as err:
+        if isinstance(err, (UnicodeDecodeError, json.JSONDecodeError)):
+            raise InputError(f"{path}: cannot read the saved run ({err})") from None
+        raise InputError(f"{path}: the saved run is too large (over {MAX_TABLE_BYTES >> 20} MiB)") from None
+    except (OSError, RecursionError) as err:
+        raise InputError(f"{path}: cannot read the saved run ({getattr(err, 'strerror', None) or err})") from None
+
+
+def _record_in(lines, path) -> dict:
+    """The record in the ``#`` lines at the head of ``lines`` (an iterable of text lines)."""
+    for line in lines:
+        if not line.startswith("#"):
+            break
+        body = line[len(CSV_PREFIX):].strip()
+        if body.startswith(CSV_RECORD_KEY + ":"):
+            return json.loads(body[len(CSV_RECORD_KEY) + 1:])
     raise InputError(f"{path}: no '# {CSV_RECORD_KEY}:' line at its head; only CSV files written by "
                      f"`auvdepth sim` (this version or later) can be re-plotted")
 
@@ -88,8 +100,8 @@ def read_run(path) -> tuple[SimResult, dict]:
         ``(SimResult, record)``; the failure code and time come from the last row's ``fail`` column.
     """
     path = pathlib.Path(path)
+    text = read_input(path, "saved run", InputError, MAX_TABLE_BYTES)
     record = read_record(path)
-    text = path.read_text()
     lines = [ln for ln in text.splitlines() if not ln.startswith("#")]
     names = tuple(c.split(" [")[0] for c in lines[0].split(",")[1 + len(STATE_NAMES):]) if lines else ()
     try:

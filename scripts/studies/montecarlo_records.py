@@ -17,7 +17,7 @@ import pathlib
 
 from ...control.reference import Reference
 from ...errors import InputError
-from ...files import atomic_write_text
+from ...files import MAX_TABLE_BYTES, atomic_write_text, read_input
 from ...model.schema import PARAM_NAMES
 from ..simulation.provenance import CSV_PREFIX, CSV_RECORD_KEY
 from ..simulation.saved_run import settings_from_record
@@ -56,12 +56,7 @@ def read_run(path, k: int) -> tuple[dict, dict]:
         If the file is not such a table or has no run ``k``.
     """
     path = pathlib.Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError(f"--from-montecarlo {path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"--from-montecarlo {path}: cannot read it ({err})") from None
+    text = read_input(path, "Monte Carlo run table", InputError, MAX_TABLE_BYTES, hint=" (--from-montecarlo)")
     lines = text.splitlines()
     head = [ln for ln in lines if ln.startswith(CSV_PREFIX + CSV_RECORD_KEY + ":")]
     if not head:

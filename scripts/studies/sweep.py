@@ -27,7 +27,7 @@ import numpy as np
 from ...codegen.library import compiled_step, default_threads
 from ...control import reference
 from ...errors import InputError
-from ...files import atomic_write_text, output_folder
+from ...files import MAX_TABLE_BYTES, atomic_write_text, output_folder, read_input
 from ...model.parameters import Vehicle
 from ..simulation.settings import step_inputs
 from .chunks import StudyJob, format_rows, make_chunks, parse_rows, run_chunk, ship
@@ -67,9 +67,11 @@ def prepare_folder(out, spec: SweepSpec, job: StudyJob, chunks, resume: bool) ->
     path = out / _MANIFEST
     if path.exists():
         try:
-            old = json.loads(path.read_text())
-        except (OSError, ValueError) as err:
-            raise InputError(f"{path}: unreadable sweep manifest ({err}); remove the folder or choose another --out")
+            old = json.loads(read_input(path, "sweep manifest"))
+            if not isinstance(old, dict):
+                raise ValueError("not a JSON object")
+        except (InputError, ValueError, RecursionError) as err:
+            raise InputError(f"{path}: unreadable sweep manifest ({err}); remove the folder or choose another --out") from None
         if not resume:
             raise InputError(f"--out {out} already holds a sweep; add --resume to continue it, or choose another --out")
         if old.get("fingerprint") != manifest["fingerprint"] or old.get("chunk_runs") != spec.chunk_runs:
@@ -134,9 +136,11 @@ def read_runs(out, chunks) -> tuple[list, list]:
     for c in chunks:
         path = _chunk_path(pathlib.Path(out), c.index)
         try:
-            cols, r = parse_rows(path.read_text())
-        except FileNotFoundError:
-            raise InputError(f"{path} is missing: the sweep is not complete; rerun with --resume") from None
+            cols, r = parse_rows(read_input(path, "sweep chunk", InputError, MAX_TABLE_BYTES))
+        except InputError:
+            if not path.exists():
+                raise InputError(f"{path} is missing: the sweep is not complete; rerun with --resume") from None
+            raise
         columns = columns or cols
         rows += r
     return columns, rows

@@ -228,7 +228,7 @@ def test_vehicle_file_size_is_capped(tmp_path):
     msg = _error(path.read_text(), tmp_path)
     assert "too large" in msg
     with pytest.raises(VehicleError, match="too large"):
-        load_vehicle("/dev/zero")
+        load_vehicle(path)
 
 
 _huge = st.one_of(st.integers(min_value=10**300, max_value=10**400).map(str),

@@ -55,7 +55,7 @@ def test_params_huge_values(tmp_path, key, value):
 
 
 def test_vehicle_from_dev_zero_is_refused():
-    one_line(auvdepth("params", "--vehicle", "/dev/zero", timeout=60), 2, "too large")
+    one_line(auvdepth("params", "--vehicle", "/dev/zero", timeout=60), 2, "character device, not a regular file")
 
 
 @pytest.mark.parametrize("args,needle", [
