@@ -42,7 +42,11 @@ class SensorOverrides:
 
 def whole_steps(value: float, h: float, what: str, zero_ok: bool = False) -> int:
     """``value / h`` as an integer, or an InputError saying it is not a whole number of plant steps."""
-    n = round(value / h)
+    steps = value / h
+    if not steps <= RING_STEPS * 1e3:                      # inf, NaN or far beyond what a run can hold
+        raise InputError(f"{what} = {value:g} s is {steps:g} plant steps of {h:g} s (--dt); a run holds "
+                         f"periods and delays of at most {RING_STEPS} steps")
+    n = round(steps)
     if abs(n * h - value) > 1e-9 * max(value, h) or (n < 1 and not zero_ok):
         raise InputError(f"{what} = {value:g} s is not a whole number of plant steps of {h:g} s (--dt); "
                          f"use a multiple of {h:g} s")

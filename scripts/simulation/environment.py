@@ -25,32 +25,39 @@ from ...files import read_toml
 PRESETS = ("realistic", "calm")
 
 #: Per section: key -> (kind, lower bound, upper bound, what it is). kind: "num" (finite),
-#: "num_inf" (may be inf), "bool", "vec3" (3 finite numbers). Bounds are inclusive; (lo, hi) of
-#: None are open ends; a lower bound written as ">0" is strict.
+#: "num_inf" (may be +inf: "none"/"never"; finite values are bounded), "step" (0 = none, or a
+#: quantisation step >= STEP_MIN_FRACTION * upper bound), "bool", "vec3" (3 finite numbers). Bounds
+#: are inclusive; a lower bound written as ">0" is strict.  Every number is bounded (issue 25): what
+#: the run derives from it (steps per period, value / step, exp(-h / tau)) stays representable; what
+#: depends on the plant step is checked with the run (:mod:`.env_inputs`).
 SCHEMA = {
-    "depth_sensor": {"rate_hz": ("num", ">0", None, "sample rate"), "noise_m": ("num", 0, None, "noise (1 sigma)"),
-                     "bias_m": ("num", None, None, "constant bias"), "resolution_m": ("num", 0, None, "quantisation step"),
-                     "delay_s": ("num", 0, None, "delay")},
-    "imu": {"rate_hz": ("num", ">0", None, "sample rate"), "delay_s": ("num", 0, None, "delay"),
-            "attitude_noise_deg": ("num", 0, None, "attitude noise (1 sigma)"),
+    "depth_sensor": {"rate_hz": ("num", 1e-6, 1e6, "sample rate"), "noise_m": ("num", 0, 1e4, "noise (1 sigma)"),
+                     "bias_m": ("num", -1e4, 1e4, "constant bias"), "resolution_m": ("step", 0, 1e3, "quantisation step"),
+                     "delay_s": ("num", 0, 3600, "delay")},
+    "imu": {"rate_hz": ("num", 1e-6, 1e6, "sample rate"), "delay_s": ("num", 0, 3600, "delay"),
+            "attitude_noise_deg": ("num", 0, 360, "attitude noise (1 sigma)"),
             "attitude_bias_deg": ("num", -10, 10, "attitude bias"),
-            "attitude_resolution_deg": ("num", 0, None, "attitude quantisation step"),
-            "rate_noise_deg_s": ("num", 0, None, "rate noise (1 sigma)"),
+            "attitude_resolution_deg": ("step", 0, 90, "attitude quantisation step"),
+            "rate_noise_deg_s": ("num", 0, 1e4, "rate noise (1 sigma)"),
             "rate_bias_deg_s": ("num", -10, 10, "rate bias"),
-            "rate_resolution_deg_s": ("num", 0, None, "rate quantisation step")},
-    "dvl": {"rate_hz": ("num", ">0", None, "ping rate"), "delay_s": ("num", 0, None, "delay"),
-            "noise_m_s": ("num", 0, None, "noise (1 sigma)"), "bias_m_s": ("num", None, None, "constant bias"),
-            "resolution_m_s": ("num", 0, None, "quantisation step"), "dropout": ("num", 0, 0.99, "dropout probability")},
-    "control": {"period_s": ("num", ">0", None, "control period"), "compute_delay": ("bool", None, None, "compute delay")},
-    "shifter": {"rate_max_m_s": ("num", ">0", None, "speed limit"), "accel_max_m_s2": ("num_inf", ">0", None, "acceleration limit"),
-                "deadband_m": ("num", 0, None, "deadband"), "resolution_m": ("num", 0, None, "position resolution"),
+            "rate_resolution_deg_s": ("step", 0, 1e3, "rate quantisation step")},
+    "dvl": {"rate_hz": ("num", 1e-6, 1e6, "ping rate"), "delay_s": ("num", 0, 3600, "delay"),
+            "noise_m_s": ("num", 0, 100, "noise (1 sigma)"), "bias_m_s": ("num", -100, 100, "constant bias"),
+            "resolution_m_s": ("step", 0, 100, "quantisation step"), "dropout": ("num", 0, 0.99, "dropout probability")},
+    "control": {"period_s": ("num", ">0", 3600, "control period"), "compute_delay": ("bool", None, None, "compute delay")},
+    "shifter": {"rate_max_m_s": ("num", 1e-9, 100, "speed limit"),
+                "accel_max_m_s2": ("num_inf", 1e-9, 1e6, "acceleration limit"),
+                "deadband_m": ("num", 0, 1, "deadband"), "resolution_m": ("step", 0, 1, "position resolution"),
                 "stuck_at_s": ("num_inf", 0, None, "time the shifter sticks")},
-    "propeller": {"time_constant_s": ("num", 0, None, "lag time constant"), "start_from_rest": ("bool", None, None, "start")},
+    "propeller": {"time_constant_s": ("num", 0, 1e6, "lag time constant"), "start_from_rest": ("bool", None, None, "start")},
     "current": {"velocity_m_s": ("vec3", -3, 3, "earth-frame current"),
                 "gauss_markov_sigma_m_s": ("vec3", 0, 3, "Gauss-Markov sigma"),
-                "gauss_markov_tau_s": ("num", ">0", None, "Gauss-Markov correlation time"),
+                "gauss_markov_tau_s": ("num", 1e-6, 1e9, "Gauss-Markov correlation time"),
                 "shear_per_m": ("vec3", -1, 1, "linear shear")},
 }
+#: A quantisation step ("step" kind) is 0 (none) or at least this fraction of its upper bound: finer
+#: steps make value / step overflow or lose every digit (v / 1e-320 is inf).
+STEP_MIN_FRACTION = 1e-12
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,28 +154,43 @@ def _value(where, sec, key, v, kind, lo, hi, what):
     label = f"{where}: '{sec}.{key}' ({what})"
     if kind == "bool":
         if not isinstance(v, bool):
-            raise InputError(f"{label} must be true or false, got {v!r}")
+            raise InputError(f"{label} must be true or false, got {_short(v)}")
         return v
     if kind == "vec3":
         if not (isinstance(v, (list, tuple)) and len(v) == 3):
-            raise InputError(f"{label} must be a list of 3 numbers [north, east, down], got {v!r}")
+            raise InputError(f"{label} must be a list of 3 numbers [north, east, down], got {_short(v)}")
         return tuple(_number(label, x, "num", lo, hi) for x in v)
     return _number(label, v, kind, lo, hi)
 
 
 def _number(label, v, kind, lo, hi):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(f"{label} must be a number, got {type(v).__name__} {v!r}")
-    v = float(v)
+        raise InputError(f"{label} must be a number, got {type(v).__name__} {_short(v)}")
+    try:
+        v = float(v)
+    except OverflowError:                                   # a 400-digit integer
+        raise InputError(f"{label} is an integer of {len(str(abs(v)))} digits; it must be a number in "
+                         f"[{lo if lo != '>0' else 0:g}, {hi:g}]") from None
     if math.isnan(v) or (math.isinf(v) and not (kind == "num_inf" and v > 0)):
         raise InputError(f"{label} is {v}; it must be a finite number" + (" (or inf)" if kind == "num_inf" else ""))
+    if math.isinf(v):
+        return v
     if lo == ">0" and not v > 0:
         raise InputError(f"{label} must be > 0, got {v:g}")
     if lo not in (None, ">0") and v < lo:
         raise InputError(f"{label} must be >= {lo:g}, got {v:g}")
     if hi is not None and v > hi:
-        raise InputError(f"{label} must be <= {hi:g}, got {v:g}")
+        raise InputError(f"{label} must be <= {hi:g}" + (" (or inf)" if kind == "num_inf" else "") + f", got {v:g}")
+    if kind == "step" and 0 < v < STEP_MIN_FRACTION * hi:
+        raise InputError(f"{label} = {v:g} is too fine to represent; use 0 (none) or at least "
+                         f"{STEP_MIN_FRACTION * hi:g}")
     return v
+
+
+def _short(v, limit=60):
+    """``repr(v)`` cut to ``limit`` characters and stripped of control characters (for messages)."""
+    text = "".join(c if c.isprintable() else "?" for c in repr(v))
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def _suggest(name, candidates):

@@ -40,7 +40,7 @@ def test_realistic_values_have_a_source_comment():
     (lambda t: t.replace("[dvl]", "[dvll]"), ["unknown section [dvll]", "dvl"]),
     (lambda t: t.replace("bias_m = 0.05", ""), ["missing key(s) depth_sensor.bias_m"]),
     (lambda t: t.replace("rate_hz = 10.0", 'rate_hz = "fast"'), ["'depth_sensor.rate_hz'", "must be a number"]),
-    (lambda t: t.replace("rate_hz = 10.0", "rate_hz = 0"), ["'depth_sensor.rate_hz'", "must be > 0"]),
+    (lambda t: t.replace("rate_hz = 10.0", "rate_hz = 0"), ["'depth_sensor.rate_hz'", "must be >= 1e-06"]),
     (lambda t: t.replace("noise_m = 0.01", "noise_m = -0.01"), ["'depth_sensor.noise_m'", "must be >= 0"]),
     (lambda t: t.replace("noise_m = 0.01", "noise_m = nan"), ["'depth_sensor.noise_m'", "finite"]),
     (lambda t: t.replace("dropout = 0.05", "dropout = 1.0"), ["'dvl.dropout'", "<= 0.99"]),
