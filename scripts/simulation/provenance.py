@@ -12,10 +12,14 @@ import dataclasses
 import hashlib
 import json
 import math
+import re
+import sys
 import textwrap
 
 from ... import __version__
 from ...control.gains import GAIN_NAMES, family, run_gains
+from ...control.reference import MAX_SEGMENTS, ROW
+from ...errors import InputError
 from ...files import sha256_file
 from .settings import IDEAL_RATE, SimSettings, initial_counterweight
 
@@ -166,9 +170,126 @@ def _short(v):
 
 def csv_head(record: dict) -> str:
     """Comment lines for the head of a run's CSV: a readable summary and the whole record as one JSON line."""
+    check_record(record)                        # the writer keeps the schema the readers check
     lines = [f"auvdepth {record['auvdepth_version']} run of {record['scenario']} "
              f"with {record['settings']['controller']} ({record['backend']})",
              f"vehicle: {record['vehicle']['path']} sha256 {record['vehicle']['sha256']}",
              subtitle(record, width=10_000),
              f"{CSV_RECORD_KEY}: " + json.dumps(record, separators=(",", ":"))]
-    return "\n".join(CSV_PREFIX + line for line in lines)
+    # Paths and names may hold newlines: escaped, so that no line of the head can be forged (JSON
+    # escapes them itself).
+    return "\n".join(CSV_PREFIX + printable(line) for line in lines)
+
+
+# --- the record's schema: one definition, used by the writer (run_record) and the readers -------------
+
+#: Top-level keys of a run's record and their JSON types.
+RECORD_KEYS = {"auvdepth_version": str, "scenario": str, "reference": dict, "vehicle": dict, "backend": str,
+               "settings": dict, "non_default": dict, "resolved": dict}
+#: Backends a record may name.
+BACKENDS = ("generated", "interpreted")
+#: Largest magnitude of a recorded number: finite (JSON's 1e999 reads as inf, a 4000-digit integer
+#: cannot become a float).
+RECORD_NUMBER_MAX = sys.float_info.max
+#: Deepest nesting of a recorded value (an environment section's vector is 3 deep).
+RECORD_DEPTH_MAX = 4
+
+
+class RecordError(InputError):
+    """A record that does not follow :data:`RECORD_KEYS` and the settings' fields (one line)."""
+
+
+def _json_type(annotation: str):
+    """The JSON type(s) a :class:`SimSettings` field of this annotation is recorded as."""
+    number = (int, float, str)                                   # str: "inf", "-inf", "nan" (jsonable)
+    base = {"str": (str,), "float": number, "int": (int,), "bool": (bool,), "dict": (dict,), "tuple": (list,),
+            "object": (dict,)}
+    types = ()
+    for part in str(annotation).replace(" ", "").split("|"):
+        types += base.get(part, ()) + ((type(None),) if part in ("None", "object") else ())
+    return types
+
+
+def _check_value(v, where, depth=0):
+    """Numbers finite-or-recorded-non-finite and bounded, strings short and printable, nesting shallow."""
+    if depth > RECORD_DEPTH_MAX:
+        raise RecordError(f"{where} is nested too deep")
+    if isinstance(v, bool) or v is None:
+        return
+    if isinstance(v, (int, float)):
+        if not abs(v) <= RECORD_NUMBER_MAX:
+            raise RecordError(f"{where} = {_cut(v)} is beyond +-{RECORD_NUMBER_MAX:g}")
+    elif isinstance(v, str):
+        if len(v) > 4096:
+            raise RecordError(f"{where} is a string of {len(v)} characters")
+    elif isinstance(v, list):
+        for i, x in enumerate(v[:10_000]):
+            _check_value(x, f"{where}[{i}]", depth + 1)
+        if len(v) > 10_000:
+            raise RecordError(f"{where} has {len(v)} entries")
+    elif isinstance(v, dict):
+        for k, x in v.items():
+            _check_value(x, f"{where}.{printable(k, 40)}", depth + 1)
+    else:
+        raise RecordError(f"{where} has the type {type(v).__name__}")
+
+
+def _cut(v, limit=40):
+    text = printable(str(v) if not isinstance(v, int) or v.bit_length() < 200 else f"a {v.bit_length()}-bit integer")
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def check_record(record) -> dict:
+    """Check a record read back against the schema :func:`run_record` writes; return it.
+
+    Every top-level key of :data:`RECORD_KEYS` with its type; the reference's name and rows (up to
+    ``MAX_SEGMENTS`` rows of six numbers); the vehicle's name, path and SHA-256 (64 hex digits or
+    null); every settings field with the JSON type of its :class:`SimSettings` annotation (the same
+    fields the writer records); numbers bounded and values shallow.  The settings' own checks
+    (ranges, the environment) run when :class:`SimSettings` is built from them.
+
+    Raises
+    ------
+    RecordError
+        One line naming the key.
+    """
+    if not isinstance(record, dict):
+        raise RecordError(f"the record is a JSON {type(record).__name__}, not an object")
+    for key, kind in RECORD_KEYS.items():
+        if not isinstance(record.get(key), kind):
+            raise RecordError(f"the record's '{key}' is missing or not a JSON {kind.__name__}")
+        _check_value(record[key], key)
+    ref = record["reference"]
+    rows = ref.get("rows")
+    if not isinstance(ref.get("name"), str) or not isinstance(rows, list) or not 0 < len(rows) <= MAX_SEGMENTS:
+        raise RecordError("the record's reference needs a name and 1 to 8 rows")
+    for row in rows:
+        if not (isinstance(row, list) and len(row) == ROW
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in row)):
+            raise RecordError(f"the record's reference rows must be lists of {ROW} finite numbers")
+    veh = record["vehicle"]
+    sha = veh.get("sha256")
+    if not (isinstance(veh.get("name"), str) and isinstance(veh.get("path"), str)
+            and (sha is None or (isinstance(sha, str) and re.fullmatch(r"[0-9a-f]{64}", sha)))):
+        raise RecordError("the record's vehicle needs a name, a path and a SHA-256 (64 hex digits or null)")
+    if record["backend"] not in BACKENDS:
+        raise RecordError(f"the record's backend must be one of {', '.join(BACKENDS)}")
+    fields = {f.name: f for f in dataclasses.fields(SimSettings)}
+    for name, value in record["settings"].items():
+        if name not in fields:
+            raise RecordError(f"the recorded settings have the field '{printable(name, 40)}' this version of "
+                              f"auvdepth does not know; re-plot or rerun it with the version that wrote it")
+        if not isinstance(value, _json_type(fields[name].type)) or isinstance(value, bool) != (fields[name].type == "bool"):
+            raise RecordError(f"the recorded setting '{name}' = {_cut(value)} is not of the type {fields[name].type}")
+    return record
+
+
+def printable(text, limit: int | None = None) -> str:
+    """``text`` with every control character (newline, ESC, ...) escaped, cut to ``limit`` characters:
+    what a file or path name may hold, made safe for one line of a CSV head or an error message."""
+    text = str(text)
+    if limit is not None and len(text) > limit:
+        text = text[:limit] + f"... ({len(text)} characters)"
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
