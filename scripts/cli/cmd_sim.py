@@ -20,13 +20,14 @@ from ...model import STATE_NAMES, load_vehicle
 from ...model.parameters import Vehicle
 from ..simulation import metrics
 from ..simulation.open_loop import DEMO_STEP_TIME_S, demo_input_profile, simulate_open_loop, write_open_loop_csv
-from ..simulation.provenance import csv_head, run_record, settings_hash, subtitle, vehicle_record
+from ..simulation.provenance import csv_head, run_record, settings_hash, subtitle
 from ..simulation.result import RunInterrupted
 from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
 from ..studies.lyapunov_run import eq34_refusal
 from ..studies.montecarlo_records import read_run as read_montecarlo_run
 from ..studies.montecarlo_records import run_settings as montecarlo_run_settings
+from ..studies.montecarlo_records import study_vehicle
 from ..studies.plots import plot_depth_response, plot_open_loop, plot_state_response
 from ..studies.scenarios import MODEL_ERROR
 from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_environment, add_json, add_vehicle, emit_json, settings_from_args
@@ -173,11 +174,7 @@ def run(args):
 def _from_montecarlo(args):
     """Vehicle, reference, settings and scenario of one Monte Carlo run (``--from-montecarlo FILE --run K``)."""
     record, row = read_montecarlo_run(args.from_montecarlo, args.run_index)
-    path = args.vehicle or record["vehicle"]["path"]
-    vehicle = load_vehicle(path)
-    if record["vehicle"]["sha256"] and vehicle_record(vehicle)["sha256"] != record["vehicle"]["sha256"]:
-        raise InputError(f"--from-montecarlo: the vehicle file {path} has changed since the study "
-                         f"(sha256 {record['vehicle']['sha256'][:12]}...); give the study's file with --vehicle")
+    vehicle = study_vehicle(record, args.vehicle)               # hashed before it is parsed or used
     s, ref = montecarlo_run_settings(record, row, vehicle)
     return vehicle, ref, s, f"{record['scenario']} (Monte Carlo run {args.run_index})"
 

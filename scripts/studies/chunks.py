@@ -172,19 +172,24 @@ def run_chunk(job: StudyJob, chunk: Chunk) -> dict:
     metrics = [b.stat("e", "rms") * nan, b.stat("e", "absmax") * nan,
                np.degrees(np.nanmax(np.abs(b.col("theta")), axis=1)) * nan,
                np.degrees(np.nanmax(np.abs(b.col("phi")), axis=1)) * nan]
-    col = [PARAM_NAMES.index(k) for k in PERTURBED]
     rows = []
     for i, j in enumerate(plants):
         run = chunk.cell * job.plants.n + int(j)
         code = int(b.fail_code[i])
-        plant = [X0[i, 2], np.degrees(X0[i, 4]), X0[i, 6], dist[i, 1], *P[i, col]]
+        plant = plant_columns(X0[i], dist[i], P[i])
         rows.append((run, chunk.cell, int(j), *values.values(), *(drawn[i].values() if job.sample else ()),
-                     *(float(v) for v in plant), *(float(m[i]) for m in metrics), code, FAIL_CODES[code] if code else "",
+                     *plant, *(float(m[i]) for m in metrics), code, FAIL_CODES[code] if code else "",
                      float(b.fail_time[i])))
     out = {"chunk": chunk.index, "rows": rows, "steps": b.total_steps}
     if job.keep_error:
         out["e"], out["t"] = b.col("e").copy(), b.t
     return out
+
+
+def plant_columns(x0, dist, p) -> list:
+    """The drawn values of one run, as the table's :data:`PLANT_COLUMNS` hold them: the one definition the
+    writer (:func:`run_chunk`) and the rerun's check against the row (``sim --from-montecarlo``) share."""
+    return [float(v) for v in (x0[2], np.degrees(x0[4]), x0[6], dist[1], *(p[PARAM_NAMES.index(k)] for k in PERTURBED))]
 
 
 def _sampled(job: StudyJob, plants) -> list[dict]:

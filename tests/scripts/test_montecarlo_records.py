@@ -88,7 +88,7 @@ def test_rerun_refuses_a_changed_vehicle(tmp_path, capsys):
     veh = tmp_path / "v.toml"
     veh.write_text(open(s["provenance"]["vehicle"]["path"]).read().replace("I_yy = 3.45", "I_yy = 3.5"))
     assert main(["sim", "--from-montecarlo", s["runs_csv"], "--run", "0", "--vehicle", str(veh)]) == 2
-    assert "has changed since the study" in capsys.readouterr().err
+    assert "is not the study's (sha256" in capsys.readouterr().err
     assert main(["sim", "--from-montecarlo", s["runs_csv"], "--run", "5"]) == 2
     assert "--run 5: the table has runs 0 to 0" in capsys.readouterr().err
 
