@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import pathlib
+import sys
 import time
 
 import numpy as np
@@ -27,15 +28,14 @@ import numpy as np
 from ...codegen.library import compiled_step, default_threads
 from ...control import reference
 from ...errors import InputError
-from ...files import MAX_TABLE_BYTES, atomic_write_text, output_folder, read_input
+from ...files import atomic_write_text, output_folder, read_input
 from ...model.parameters import Vehicle
 from ..simulation.settings import step_inputs
-from .chunks import StudyJob, format_rows, make_chunks, parse_rows, run_chunk, ship
+from .chunk_files import check_chunk, chunk_path, chunk_text
+from .chunks import StudyJob, format_rows, make_chunks, run_chunk, ship
 from .plots_sweep import plot_heatmap
-from .sweep_spec import METRICS, SweepSpec, cell_settings
+from .sweep_spec import METRICS, SWEEP_DECIMATE, SweepSpec, cell_settings
 
-#: Decimation of the stored series of a sweep run (max |pitch| and |roll| come from it).
-SWEEP_DECIMATE = 50
 _MANIFEST = "manifest.json"
 
 
@@ -46,10 +46,6 @@ def sweep_job(vehicle: Vehicle, spec: SweepSpec, n_threads=None, batch_options=N
     settings = tuple(cell_settings(c, spec.t_final, spec.dt) for c in cells)
     return StudyJob(vehicle, ref, cells, settings, spec.plants, dict(spec.sample), spec.transient_s, SWEEP_DECIMATE,
                     ship(vehicle, spec.controllers), n_threads=n_threads, batch_options=dict(batch_options or {}))
-
-
-def _chunk_path(out: pathlib.Path, index: int) -> pathlib.Path:
-    return out / "chunks" / f"chunk-{index:06d}.csv"
 
 
 def prepare_folder(out, spec: SweepSpec, job: StudyJob, chunks, resume: bool) -> list:
@@ -78,7 +74,17 @@ def prepare_folder(out, spec: SweepSpec, job: StudyJob, chunks, resume: bool) ->
             raise InputError(f"--out {out} holds a different sweep (another spec, seed or chunk size); "
                              f"choose another --out to start this one")
     atomic_write_text(path, json.dumps(manifest, indent=2))
-    return [c for c in chunks if not _chunk_path(out, c.index).exists()]
+    todo = []
+    for c in chunks:                           # nothing on disk is trusted: each chunk is checked whole
+        where = chunk_path(out, c.index)
+        if not (where.exists() or where.is_symlink()):
+            todo.append(c)
+            continue
+        rows, why = check_chunk(where, manifest["fingerprint"], c, spec.plants_per_cell, job.columns)
+        if rows is None:
+            print(f"auvdepth sweep: {where}: {why}; recomputing it", file=sys.stderr)
+            todo.append(c)
+    return todo
 
 
 def run_sweep(vehicle: Vehicle, spec: SweepSpec, out, executor, resume: bool = False, progress=None,
@@ -118,7 +124,8 @@ def run_sweep(vehicle: Vehicle, spec: SweepSpec, out, executor, resume: bool = F
     todo = prepare_folder(out, spec, job, chunks, resume)
     start, steps = time.perf_counter(), 0
     for c, res in executor.map(run_chunk, job, todo):
-        atomic_write_text(_chunk_path(out, c.index), format_rows(job.columns, res["rows"]))
+        atomic_write_text(chunk_path(out, c.index),
+                          chunk_text(spec.fingerprint(), c, spec.plants_per_cell, job.columns, res["rows"]))
         steps += res["steps"]
         if progress:
             progress(c.size)
@@ -130,20 +137,18 @@ def run_sweep(vehicle: Vehicle, spec: SweepSpec, out, executor, resume: bool = F
     return summary
 
 
-def read_runs(out, chunks) -> tuple[list, list]:
-    """The per-run table from the chunk files, in run order: ``(columns, rows)``."""
-    columns, rows = None, []
+def read_runs(out, chunks, spec: SweepSpec, columns) -> tuple[list, list]:
+    """The per-run table from the chunk files, in run order: ``(columns, rows)``; each chunk checked again."""
+    rows = []
     for c in chunks:
-        path = _chunk_path(pathlib.Path(out), c.index)
-        try:
-            cols, r = parse_rows(read_input(path, "sweep chunk", InputError, MAX_TABLE_BYTES))
-        except InputError:
-            if not path.exists():
-                raise InputError(f"{path} is missing: the sweep is not complete; rerun with --resume") from None
-            raise
-        columns = columns or cols
+        path = chunk_path(pathlib.Path(out), c.index)
+        if not path.exists():
+            raise InputError(f"{path} is missing: the sweep is not complete; rerun with --resume")
+        r, why = check_chunk(path, spec.fingerprint(), c, spec.plants_per_cell, columns)
+        if r is None:
+            raise InputError(f"{path}: {why}; rerun with --resume to recompute it")
         rows += r
-    return columns, rows
+    return list(columns), rows
 
 
 def cell_summary(columns, rows, spec: SweepSpec, job: StudyJob) -> list[dict]:
@@ -170,7 +175,7 @@ def cell_summary(columns, rows, spec: SweepSpec, job: StudyJob) -> list[dict]:
 def finish(out, spec: SweepSpec, job: StudyJob, chunks) -> dict:
     """Join the chunk files into ``runs.csv``; write ``cells.csv`` and the heatmaps; return the summary."""
     out = pathlib.Path(out)
-    columns, rows = read_runs(out, chunks)
+    columns, rows = read_runs(out, chunks, spec, job.columns)
     atomic_write_text(out / "runs.csv", format_rows(columns, rows))
     cells = cell_summary(columns, rows, spec, job)
     cell_cols = list(cells[0].keys() - {"failures_by_reason"})

@@ -35,7 +35,8 @@ from ...control import reference
 from ...control.gains import CONTROLLERS, GAIN_NAMES, family, uncertainty_scales
 from ...errors import AuvdepthError, InputError
 from ...files import read_toml
-from ..simulation.settings import SimSettings
+from ..simulation.provenance import printable
+from ..simulation.settings import ENV_ROW_BYTES, MAX_STEPS, MAX_STORED_BYTES, SimSettings
 from .plants import MAX_RUNS, MonteCarloSpec
 
 #: Axes that are not gains (gains are axes by their names, see :data:`GAIN_AXES`).
@@ -45,6 +46,12 @@ GAIN_AXES = tuple(sorted({g for names in GAIN_NAMES.values() for g in names}))
 AXES = SETTING_AXES + GAIN_AXES
 #: Most runs of one sweep.
 MAX_SWEEP_RUNS = 10_000_000
+#: Most values of one grid axis (its {start, stop, num} is refused before any value is made).
+MAX_AXIS_VALUES = 10_000
+#: Most plant steps of one sweep, all runs together (about 5 CPU-days at 0.4 us a step).
+MAX_SWEEP_STEPS = 10**12
+#: Decimation of the stored series of a sweep run (max |pitch| and |roll| come from it).
+SWEEP_DECIMATE = 50
 #: Metrics of a run (columns of the tidy table), the first is the default of the plots.
 METRICS = ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg", "max_abs_roll_deg")
 _TOP = ("name", "scenario", "t_final", "dt", "seed", "plants_per_cell", "chunk_runs", "transient_s",
@@ -150,8 +157,12 @@ def _unknown(where, table, valid, path):
 
 def _number(v, what, path, integer=False):
     ok = isinstance(v, numbers.Integral) if integer else isinstance(v, numbers.Real)
-    if isinstance(v, bool) or not ok or not math.isfinite(v):
-        kind = "an integer" if integer else "a finite number"
+    kind = "an integer" if integer else "a finite number"
+    if isinstance(v, bool) or not ok:
+        raise InputError(f"{path}: {what} must be {kind}, got {printable(repr(v), 60)}")
+    if isinstance(v, int) and abs(v) > 2 ** 53:       # a 400-digit integer: no float, no exact seed
+        raise InputError(f"{path}: {what} must be {kind} of at most 2^53 in magnitude, got {len(str(abs(v)))} digits")
+    if not math.isfinite(v):
         raise InputError(f"{path}: {what} must be {kind}, got {v!r}")
     return int(v) if integer else float(v)
 
@@ -176,8 +187,8 @@ def _grid_values(name, v, path):
                 raise InputError(f"{path}: {what} needs start, stop and num (missing '{k}')")
         a, b = _number(v["start"], f"{what}.start", path), _number(v["stop"], f"{what}.stop", path)
         num = _number(v["num"], f"{what}.num", path, integer=True)
-        if num < 1:
-            raise InputError(f"{path}: {what}.num must be at least 1, got {num}")
+        if not 1 <= num <= MAX_AXIS_VALUES:
+            raise InputError(f"{path}: {what}.num must be from 1 to {MAX_AXIS_VALUES}, got {num}")
         log = v.get("log", False)
         if not isinstance(log, bool):
             raise InputError(f"{path}: {what}.log must be true or false, got {log!r}")
@@ -185,8 +196,9 @@ def _grid_values(name, v, path):
             raise InputError(f"{path}: {what} with log = true needs start and stop > 0")
         vals = np.geomspace(a, b, num) if log else np.linspace(a, b, num)
         return tuple(float(x) for x in vals)
-    if not isinstance(v, list) or not v:
-        raise InputError(f"{path}: {what} must be a non-empty list of values or {{start, stop, num}}")
+    if not isinstance(v, list) or not v or len(v) > MAX_AXIS_VALUES:
+        raise InputError(f"{path}: {what} must be a non-empty list of at most {MAX_AXIS_VALUES} values or "
+                         f"{{start, stop, num}}")
     vals = tuple(_axis_value(name, x, f"{what}[{i}]", path) for i, x in enumerate(v))
     if len(set(vals)) != len(vals):
         raise InputError(f"{path}: {what} lists a value twice")
@@ -253,8 +265,12 @@ def _check_axes(spec_fields, path):
                     raise InputError(f"{path}: '{name}' is not a gain of {c} (its gains: "
                                      f"{', '.join(GAIN_NAMES[family(c)])}); sweep it for one family at a time")
     sampled_corners = [dict(zip(sample, corner)) for corner in itertools.product(*sample.values())] or [{}]
-    for combo in itertools.product(*grid.values()):
-        cell = {**base, **dict(zip(grid, combo))}
+    # Each axis value is checked with the others at their first values (the settings' checks are per
+    # field; the gain names per controller are checked above): sum, not product, of the axis lengths.
+    first = {k: v[0] for k, v in grid.items()}
+    cells = [first] + [{**first, k: x} for k, values in grid.items() for x in values[1:]]
+    for combo in cells:
+        cell = {**base, **combo}
         for corner in sampled_corners:
             values = {**cell, **corner}
             try:
@@ -262,6 +278,26 @@ def _check_axes(spec_fields, path):
             except AuvdepthError as err:
                 shown = ", ".join(f"{k} = {v}" for k, v in values.items())
                 raise InputError(f"{path}: the run with {shown} is invalid: {err}") from None
+
+
+def _check_size(f, path):
+    """Bound the runs, the steps and a chunk's stored series from the axis sizes, before any run is checked."""
+    n_cells = math.prod(len(v) for v in f["grid"].values())
+    n_runs = n_cells * f["plants_per_cell"]
+    if n_runs > MAX_SWEEP_RUNS:
+        raise InputError(f"{path}: {n_runs:.3g} runs ({n_cells} cells x {f['plants_per_cell']} plants) is more than "
+                         f"{MAX_SWEEP_RUNS}; split the sweep")
+    if not f["dt"] > 0 or not f["t_final"] > 0:
+        raise InputError(f"{path}: t_final and dt must be > 0 s")
+    steps = f["t_final"] / f["dt"]
+    if steps > MAX_STEPS or n_runs * steps > MAX_SWEEP_STEPS:
+        raise InputError(f"{path}: {n_runs} runs of {steps:.3g} steps (t_final / dt) is {n_runs * steps:.3g} steps, "
+                         f"more than {MAX_SWEEP_STEPS:.0e}; use fewer runs, a shorter t_final or a larger dt")
+    stored = min(f["chunk_runs"], f["plants_per_cell"]) * (steps / SWEEP_DECIMATE + 2) * ENV_ROW_BYTES
+    if stored > MAX_STORED_BYTES:
+        raise InputError(f"{path}: a chunk of {f['chunk_runs']} runs of {steps:.3g} steps would store "
+                         f"{stored / 1e9:.3g} GB of time series; use a smaller chunk_runs, a shorter t_final or a "
+                         f"larger dt")
 
 
 def load_sweep(path) -> SweepSpec:
@@ -328,6 +364,7 @@ def load_sweep(path) -> SweepSpec:
         f["plants"].validate()
     except InputError as err:
         raise InputError(f"{path}: [plants]: {err}") from None
+    _check_size(f, path)
     _check_axes(f, path)
     f["pairs"], f["metric"] = _plot_table(doc.get("plot", {}), f["grid"], path)
     spec = SweepSpec(**f)
