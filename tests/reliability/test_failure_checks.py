@@ -14,6 +14,7 @@ import pytest
 from auvdepth.codegen.env_library import SENV_OFFSET, compiled_env
 from auvdepth.control import reference
 from auvdepth.control.closed_loop import FAIL_CODES, NONFINITE_MEASUREMENT
+from auvdepth.errors import InputError
 from auvdepth.scripts.cli import main
 from auvdepth.scripts.simulation.env_inputs import env_step_inputs
 from auvdepth.scripts.simulation.env_simulate import interpreted_run
@@ -50,10 +51,20 @@ def test_non_finite_command_stops_both_loops(vehicle, constant, loop, backend):
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_huge_sensor_noise_stops_the_environment_loop(vehicle, constant, backend):
-    env = load_environment("calm").replace("depth_sensor", noise_m=1e308)
-    r = simulate(vehicle, constant, _settings("environment", env), backend=backend)
-    assert r.fail_code != 0 and "non-finite" in FAIL_CODES[r.fail_code], (backend, r.fail_code)
-    assert r.fail_time <= 0.02          # at the first reading, not after a silent "pass"
+    """sigma = 1e308 (refused by the loader since class 2, so put into the driver's inputs here): the run
+    stops at the first reading, not after a silent pass."""
+    s = _settings("environment")
+    inp = env_step_inputs(vehicle, constant, s)
+    for c in range(10):
+        inp["senv"][SENV_OFFSET["sigma"] + c] = 1e308
+    code, t_fail = _run_inputs(vehicle, constant, backend, inp, s)
+    assert code != 0 and "non-finite" in FAIL_CODES[code], (backend, code)
+    assert t_fail <= 0.02
+
+
+def test_the_loader_refuses_the_noise_itself():
+    with pytest.raises(InputError, match="noise_m"):
+        load_environment("calm").replace("depth_sensor", noise_m=1e308)
 
 
 def _run_inputs(vehicle, constant, backend, inp, s):
@@ -87,8 +98,7 @@ def test_envelope_checks_hold_in_both_loops(vehicle, constant, loop, backend):
 
 
 def test_generated_and_interpreted_fail_alike(vehicle, constant):
-    env = load_environment("calm").replace("depth_sensor", noise_m=1e308)
-    s = _settings("environment", env)
+    s = _settings("environment", gains={"k1": 1e308})
     a, b = simulate(vehicle, constant, s), simulate(vehicle, constant, s, backend="interpreted")
     assert (a.fail_code, a.fail_time, a.t.shape) == (b.fail_code, b.fail_time, b.t.shape)
 

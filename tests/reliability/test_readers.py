@@ -17,8 +17,8 @@ from auvdepth.errors import AuvdepthError
 from auvdepth.model import load_vehicle
 from auvdepth.scripts.simulation.environment import load_environment
 from auvdepth.scripts.simulation.saved_run import read_record, read_run
-from auvdepth.scripts.studies import montecarlo_records
-from auvdepth.scripts.studies.sweep_spec import load_sweep
+from auvdepth.scripts.studies.robustness import montecarlo_records
+from auvdepth.scripts.studies.robustness.sweep_spec import load_sweep
 
 TOML_READERS = {"vehicle": load_vehicle, "reference": load_reference, "environment": load_environment,
                 "sweep": load_sweep, "bounds": load_bounds}

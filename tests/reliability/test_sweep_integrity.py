@@ -12,9 +12,9 @@ import time
 
 import pytest
 from auvdepth.errors import InputError
-from auvdepth.scripts.studies.cluster import LocalExecutor
-from auvdepth.scripts.studies.sweep import run_sweep
-from auvdepth.scripts.studies.sweep_spec import load_sweep
+from auvdepth.scripts.studies.robustness.cluster import LocalExecutor
+from auvdepth.scripts.studies.robustness.sweep import run_sweep
+from auvdepth.scripts.studies.robustness.sweep_spec import load_sweep
 
 pytestmark = pytest.mark.compiles
 
