@@ -89,3 +89,14 @@ def positive_seconds(value, name: str) -> float:
         if math.isfinite(v) and v > 0:
             return v
     raise InputError(f"{name} must be a positive number of seconds, got {value!r}")
+
+
+def printable(text, limit: int | None = None) -> str:
+    """``text`` with every control character (newline, ESC, ...) escaped, cut to ``limit`` characters:
+    what a file or path name may hold, made safe for one line of a CSV head or an error message."""
+    text = str(text)
+    if limit is not None and len(text) > limit:
+        text = text[:limit] + f"... ({len(text)} characters)"
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)

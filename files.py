@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import errno
 import hashlib
 import os
@@ -217,6 +218,7 @@ def atomic_writer(path, mode: str = "w"):
     except OSError as err:
         raise _output_error(path, err) from None
     try:
+        os.fchmod(fd, 0o666 & ~_umask())           # mkstemp's 0600 -> what open() would give (0644 at umask 022)
         with os.fdopen(fd, mode) as handle:
             yield handle
             handle.flush()
@@ -287,8 +289,24 @@ def _publish(stage: pathlib.Path, out: pathlib.Path) -> None:
         os.chmod(stage, 0o777 & ~_umask())               # mkdtemp made it 0700; a folder as mkdir makes it
         os.rename(stage, out)
         return
-    for item in sorted(stage.iterdir()):
-        os.replace(item, out / item.name)
+    backup = pathlib.Path(tempfile.mkdtemp(prefix=".replaced-", dir=stage))
+    items = [item for item in sorted(stage.iterdir()) if item != backup]
+    for item in items:                          # the old files kept (hard links) until the set is in
+        if (out / item.name).is_file():
+            os.link(out / item.name, backup / item.name)
+    done = []
+    try:
+        for item in items:
+            os.replace(item, out / item.name)
+            done.append(item.name)
+    except BaseException:                       # interrupted halfway: the old set back, never a mix
+        for name in done:
+            with contextlib.suppress(OSError):
+                if (backup / name).exists():
+                    os.replace(backup / name, out / name)
+                else:
+                    os.unlink(out / name)
+        raise
 
 
 
@@ -326,6 +344,66 @@ def sha256_file(path) -> str:
 
 #: Tries of the swap in :func:`publish_folder` while other processes publish into the same folder.
 PUBLISH_ATTEMPTS = 30
+#: ``renameat2`` flag: swap two paths atomically (Linux 3.15+, most local file systems).
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(a, b) -> None:
+    """Swap the paths ``a`` and ``b`` in one system call (``renameat2(RENAME_EXCHANGE)``).
+
+    Raises
+    ------
+    OSError
+        ENOSYS if the C library has no renameat2, EINVAL if the file system cannot exchange.
+    """
+    func = getattr(ctypes.CDLL(None, use_errno=True), "renameat2", None)
+    if func is None:
+        raise OSError(errno.ENOSYS, "renameat2 is not available")
+    if func(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) != 0:
+        err = ctypes.get_errno()
+        raise OSError(err, os.strerror(err), str(a), None, str(b))
+
+
+def _swap_in(tmp: pathlib.Path, path: pathlib.Path, parent: pathlib.Path) -> None:
+    """Put the folder ``tmp`` at ``path`` so that ``path`` holds the old set or the new one at every instant.
+
+    With an existing ``path``, one ``renameat2(RENAME_EXCHANGE)`` swaps them (``tmp`` then holds the old
+    set and is removed by the caller).  Where the file system cannot exchange, the old folder is moved
+    aside and the new one renamed in; an interrupt between the two puts the old one back.  A missing
+    ``path`` is one :func:`os.rename`.
+    """
+    for attempt in range(PUBLISH_ATTEMPTS):    # another process may publish into the same folder meanwhile
+        try:
+            if path.is_dir():
+                try:
+                    _exchange(tmp, path)
+                    return
+                except OSError as err:
+                    if err.errno not in (errno.ENOSYS, errno.EINVAL, errno.EPERM, errno.ENOTSUP):
+                        raise
+                _two_renames(tmp, path, parent)
+            else:
+                os.rename(tmp, path)
+            return
+        except OSError as err:
+            if err.errno not in (errno.EEXIST, errno.ENOTEMPTY, errno.ENOENT):
+                raise
+        time.sleep(random.uniform(0, 0.001 * 2 ** min(attempt, 6)))     # back off, out of step
+    raise InputError(f"--out {path}: other processes keep publishing into it; run one at a time")
+
+
+def _two_renames(tmp: pathlib.Path, path: pathlib.Path, parent: pathlib.Path) -> None:
+    """The fallback of :func:`_swap_in`: old aside, new in; on any exception in between, old back."""
+    old = parent / f".{path.name}.old-{os.getpid()}-{random.randrange(1 << 30)}"
+    os.rename(path, old)
+    try:
+        os.rename(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.rename(old, path)
+        raise
+    os.rename(old, tmp)                         # the caller removes tmp: now the old set
 
 
 @contextlib.contextmanager
@@ -335,15 +413,14 @@ def publish_folder(path, owned=lambda name: True):
     Parameters
     ----------
     path : str or pathlib.Path
-        The folder the set is published as (``--out``).  A previous set
-        there is replaced as a whole, never mixed with the new one: an
-        interrupted or failing run leaves the old set (or nothing) in place,
-        and at worst a hidden ``.<name>.old-*`` or ``.<name>.tmp-*`` folder
-        beside it.
+        The folder the set is published as (``--out``).  A previous set there is replaced as a
+        whole, never mixed with the new one, and at every instant ``path`` holds the old set or the
+        new one (:func:`_swap_in`): an interrupted or failing run leaves the old set (or nothing).
+        A symbolic link is followed: the set is published in the folder it points to, and the link
+        stays (``figures --out LINK`` replaces the set the link shows).
     owned : callable
-        ``owned(file_name)`` is True for the files a previous set may hold.
-        A folder holding anything else is refused (so that ``--out .`` never
-        deletes unrelated files).
+        ``owned(file_name)`` is True for the files a previous set may hold.  A folder holding
+        anything else is refused (so that ``--out .`` never deletes unrelated files).
 
     Yields
     ------
@@ -353,11 +430,28 @@ def publish_folder(path, owned=lambda name: True):
     Raises
     ------
     InputError
-        If ``path`` is a file, holds files that are not part of a set, or its parent is not writable.
+        Before any work: if ``path`` is a file, holds files that are not part of a set, or it or
+        its parent is not writable.
     """
-    path = pathlib.Path(path)
+    path = pathlib.Path(os.path.realpath(path)) if pathlib.Path(path).is_symlink() else pathlib.Path(path)
+    _check_publishable(path, owned)
+    parent = output_folder(path.resolve().parent)
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=parent))
+    try:
+        yield tmp
+        os.chmod(tmp, 0o777 & ~_umask())
+        _swap_in(tmp, path, parent)
+    except OutputError as err:                  # name the file as the user will look for it
+        raise OutputError(str(err).replace(str(tmp), str(path))) from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)  # the new set if not published, else the old one
+
+
+def _check_publishable(path: pathlib.Path, owned) -> None:
     if path.exists() and not path.is_dir():
         raise InputError(f"--out {path} exists and is not a folder; choose a folder name (it is created if missing)")
+    if path.is_dir() and not os.access(path, os.W_OK | os.X_OK):
+        raise InputError(f"--out {path}: the folder is not writable; choose another with --out")
     try:
         foreign = sorted(p.name for p in path.iterdir() if not owned(p.name)) if path.is_dir() else []
     except FileNotFoundError:                   # another process is swapping its set in right now
@@ -366,33 +460,6 @@ def publish_folder(path, owned=lambda name: True):
         raise InputError(f"--out {path} holds files that are not part of a previous output set "
                          f"({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}); the set replaces "
                          f"the folder whole, so choose a new or empty folder")
-    parent = output_folder(path.resolve().parent)
-    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=parent))
-    try:
-        yield tmp
-        os.chmod(tmp, 0o777 & ~_umask())
-        old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=parent))
-        try:
-            for attempt in range(PUBLISH_ATTEMPTS):  # another process may publish between the two renames
-                with contextlib.suppress(FileNotFoundError):       # gone already: another one moved it
-                    os.replace(path, old / f"{path.name}.{len(os.listdir(old))}")
-                try:
-                    os.replace(tmp, path)
-                    break
-                except OSError as err:
-                    if err.errno not in (errno.EEXIST, errno.ENOTEMPTY):
-                        raise
-                time.sleep(random.uniform(0, 0.001 * 2 ** min(attempt, 6)))   # back off, out of step
-            else:
-                raise InputError(f"--out {path}: other processes keep publishing into it; run one at a time")
-        finally:
-            shutil.rmtree(old, ignore_errors=True)
-    except OutputError as err:                  # name the file as the user will look for it
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise OutputError(str(err).replace(str(tmp), str(path))) from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 def _umask() -> int:

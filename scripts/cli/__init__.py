@@ -12,7 +12,7 @@ import signal
 import sys
 
 from ... import __version__
-from ...errors import AuvdepthError
+from ...errors import AuvdepthError, printable
 from . import (
     cmd_bench,
     cmd_check_gains,
@@ -35,6 +35,10 @@ COMMANDS = (cmd_sim, cmd_plot, cmd_params, cmd_trim, cmd_modes, cmd_check_gains,
             cmd_bench, cmd_figures, cmd_montecarlo, cmd_sweep, cmd_export, cmd_tune)
 
 
+#: Longest error line printed (a longer message is cut, and says how long it was).
+MAX_ERROR_CHARS = 1000
+
+
 class _Parser(argparse.ArgumentParser):
     """ArgumentParser whose errors are one line and exit code 2, and which reads ``-1e4`` as a number."""
 
@@ -46,7 +50,7 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message):
         """Print the usage error as one line and exit with code 2."""
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: error: {printable(message, MAX_ERROR_CHARS)} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -86,8 +90,8 @@ def main(argv=None) -> int:
     with _signals_end_the_command() as received:
         try:
             code = int(args.run(args) or 0)
-        except AuvdepthError as err:
-            print(f"auvdepth {args.command}: error: {err}", file=sys.stderr)
+        except AuvdepthError as err:            # file-supplied names may hold ESC, newlines, 100 kB: one line
+            print(f"auvdepth {args.command}: error: {printable(err, MAX_ERROR_CHARS)}", file=sys.stderr)
             code = 2
         except BrokenPipeError:                 # e.g. `auvdepth params --json | head`
             sys.stderr.close()
@@ -95,13 +99,16 @@ def main(argv=None) -> int:
         except KeyboardInterrupt:
             interrupted = True
         except OSError as err:                  # a write this package did not wrap: still one line
-            print(f"auvdepth {args.command}: error: {err.strerror or err}"
-                  + (f": {err.filename}" if err.filename else ""), file=sys.stderr)
+            print(f"auvdepth {args.command}: error: {printable(err.strerror or err, MAX_ERROR_CHARS)}"
+                  + (f": {printable(err.filename, 300)}" if err.filename else ""), file=sys.stderr)
             code = 2
     # A command that handled the signal itself (sim's rows so far, sweep's --resume hint) returned
     # 128 + n; otherwise, also when a library swallowed the KeyboardInterrupt, end with it here.
-    if interrupted or (received and code < 128):
-        print(f"auvdepth {args.command}: interrupted", file=sys.stderr)
+    # The exit code of a signal is 128 + the signal that arrived (130 Ctrl-C, 143 SIGTERM), also when
+    # the command caught the interrupt and returned its own 128 + n (montecarlo, sweep: "130").
+    if interrupted or received:
+        if interrupted or code < 128:
+            print(f"auvdepth {args.command}: interrupted", file=sys.stderr)
         return 128 + (received[0] if received else signal.SIGINT)
     return code
 

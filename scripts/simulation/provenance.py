@@ -20,7 +20,7 @@ from ... import __version__
 from ...control.gains import run_gains
 from ...control.reference import MAX_SEGMENTS, ROW
 from ...control.registry import LAWS
-from ...errors import InputError
+from ...errors import InputError, printable
 from ...files import sha256_file
 from .settings import IDEAL_RATE, SimSettings, initial_counterweight
 
@@ -283,14 +283,3 @@ def check_record(record) -> dict:
         if not isinstance(value, _json_type(fields[name].type)) or isinstance(value, bool) != (fields[name].type == "bool"):
             raise RecordError(f"the recorded setting '{name}' = {_cut(value)} is not of the type {fields[name].type}")
     return record
-
-
-def printable(text, limit: int | None = None) -> str:
-    """``text`` with every control character (newline, ESC, ...) escaped, cut to ``limit`` characters:
-    what a file or path name may hold, made safe for one line of a CSV head or an error message."""
-    text = str(text)
-    if limit is not None and len(text) > limit:
-        text = text[:limit] + f"... ({len(text)} characters)"
-    if text.isprintable():
-        return text
-    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
