@@ -32,7 +32,7 @@ class SimulationError(AuvdepthError):
     """A simulation left the physical envelope or produced NaN/inf."""
 
 
-def positive_int(value, name: str) -> int:
+def positive_int(value, name: str, maximum: int | None = None) -> int:
     """Return ``value`` as an int if it is a positive integer, else raise :class:`InputError`.
 
     Parameters
@@ -41,13 +41,17 @@ def positive_int(value, name: str) -> int:
         Python or numpy integer (not bool).
     name : str
         The option as the user wrote it, for the message (e.g. ``"--substeps"``).
+    maximum : int, optional
+        The largest value accepted (a 400-digit integer is refused in one line, not deep inside).
 
     Returns
     -------
     int
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise InputError(f"{name} must be a positive integer, got {value!r}")
+        raise InputError(f"{name} must be a positive integer, got {printable(repr(value), 60)}")
+    if maximum is not None and value > maximum:
+        raise InputError(f"{name} must be at most {maximum}, got {printable(str(value), 40)}")
     return int(value)
 
 
@@ -76,6 +80,15 @@ def finite_number(value, name: str, error=None) -> float:
         raise error(f"{name} is an integer too large for a floating-point number") from None
     if not math.isfinite(v):
         raise error(f"{name} must be a finite number, got {v}")
+    return v
+
+
+def bounded_number(value, name: str, lo: float, hi: float, unit: str = "") -> float:
+    """:func:`finite_number` within ``[lo, hi]``: a value a computation downstream can represent (a speed
+    of 1e308 m/s overflows a braking curve, 1e-300 underflows a region's radius to 0)."""
+    v = finite_number(value, name)
+    if not lo <= v <= hi:
+        raise InputError(f"{name} must be from {lo:g} to {hi:g}{' ' + unit if unit else ''}, got {v:g}")
     return v
 
 

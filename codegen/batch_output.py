@@ -124,4 +124,6 @@ class BatchOutput:
         names = STATE_NAMES + self.output_names
         if name not in names:
             raise InputError(f"unknown statistic column {name!r}")
-        return getattr(self, kind)[:, names.index(name)]
+        values = getattr(self, kind)[:, names.index(name)]
+        # A run with no step in the statistics (t_final within stats_from) has none: NaN, not absmax's 0.
+        return np.where(np.asarray(self.n_stat).reshape(-1) > 0, values, np.nan)

@@ -49,6 +49,12 @@ OPT_NAMES = ("dt", "x_m_rate_max", "use_ndo", "n_prop", "pitch_limit", "depth_ma
 DEFAULT_DT = 0.01
 DEFAULT_PITCH_LIMIT_DEG = 80.0
 DEFAULT_DEPTH_MAX = 100.0
+#: Most RK4 sub-steps per control period: the generated step grows with each (100 take two minutes to
+#: compile, 1000 exhaust the compiler). For finer integration, use a smaller dt instead.
+MAX_SUBSTEPS = 16
+#: The shifter speeds a run or an analysis accepts, m/s (``--rate``, a sweep's x_m_rate_max): beyond them
+#: the rate limit, the braking curve and the rate law's region over- or underflow.
+SHIFTER_SPEED_RANGE = (1e-6, 100.0)
 DEFAULT_DEPTH_MIN = -0.1
 DEFAULT_G_Q_MIN_FRAC = 0.1
 #: ``unc`` of an exact controller model: (fq_scale, gq_scale).
@@ -265,4 +271,4 @@ def closed_loop_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> ca
         -> (x_next[12], xc_next[4], y[N_Y])``.
     """
     check_controller(controller)
-    return _step_cached(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps"))
+    return _step_cached(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps", MAX_SUBSTEPS))

@@ -39,6 +39,7 @@ from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
 from . import closed_loop, laws
+from .closed_loop import MAX_SUBSTEPS
 from .depth_plane import depth_plane_terms
 from .gains import N_GAINS, check_controller
 from .reference import reference_expressions
@@ -194,7 +195,7 @@ def environment_functions(vehicle: Vehicle, controller: str, substeps: int = 1) 
         See the module docstring.
     """
     check_controller(controller)
-    return _functions(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps"))
+    return _functions(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps", MAX_SUBSTEPS))
 
 
 def inputs_read(vehicle: Vehicle, controller: str) -> dict:

@@ -58,8 +58,8 @@ def _eps_partial(eps) -> dict:
         if k not in EPS_NAMES:
             raise InputError(f"unknown epsilon '{k}'; the names are {', '.join(EPS_NAMES)}")
         v = finite_number(v, f"epsilon {k}")
-        if v <= 0:
-            raise InputError(f"epsilon {k} = {v!r} must be a positive finite number")
+        if not EPS_RANGE[0] <= v <= EPS_RANGE[1]:             # the optimiser's range; eps1 = 1e308 gave the bound inf
+            raise InputError(f"epsilon {k} = {v!r} must be from {EPS_RANGE[0]:g} to {EPS_RANGE[1]:g}")
         out[k] = v
     return out
 
@@ -283,7 +283,8 @@ class GainCheck:
     @property
     def ok(self) -> bool:
         """All four conditions of eq. 34 hold."""
-        return all(c.ok for c in self.conditions)
+        # A bound that is not a finite number bounds nothing: not a pass (eq. 37).
+        return all(c.ok for c in self.conditions) and self.ultimate_bound is not None and math.isfinite(self.ultimate_bound)
 
     def as_dict(self) -> dict:
         """JSON-ready: ``conditions, eps, bounds, rho, mu, ultimate_bound`` plus gains, variant, solver."""

@@ -59,10 +59,11 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
+from ..errors import bounded_number
 from ..model import mechanisms
 from ..model.dynamics import IX
 from . import laws
+from .closed_loop import SHIFTER_SPEED_RANGE
 from .gains import GAIN_NAMES as _FAMILY_GAINS
 from .gains import N_GAINS, RATE_LAW, gain_vector
 from .reference import MAX_SEGMENTS, ROW, constant
@@ -308,8 +309,7 @@ def region_of_attraction(vehicle, gains: dict, gamma: float, rate: float, depth:
     gives an upper bound of the true minimum (an estimate of the region, not a
     proof of it).
     """
-    if not (math.isfinite(rate) and rate > 0):
-        raise InputError(f"--rate must be a positive shifter speed in m/s, got {rate:g}")
+    rate = bounded_number(rate, "--rate (a positive shifter speed)", *SHIFTER_SPEED_RANGE, "m/s")
     y, V, V_dot, x_m, x_m_dot = _region_functions(vehicle, gains, gamma, depth)
     lo_t, hi_t = vehicle["x_m_min"], vehicle["x_m_max"]
     mid, half = (hi_t + lo_t) / 2, (hi_t - lo_t) / 2
@@ -378,8 +378,7 @@ def check_rate_law(vehicle, gain_overrides: dict | None, rate: float, u_max: flo
         ``gains``, ``conditions`` (at the region's gamma), ``ok``, ``gamma``, ``decay_rate`` (1/s) and
         ``region`` (:func:`best_region`; None when a condition fails).
     """
-    if not (math.isfinite(rate) and rate > 0):
-        raise InputError(f"--rate must be a positive shifter speed in m/s, got {rate:g}")
+    rate = bounded_number(rate, "--rate (a positive shifter speed)", *SHIFTER_SPEED_RANGE, "m/s")
     vec = gain_vector(RATE_LAW, dict(gain_overrides or {}))
     gains = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)])))
     rc = rate_conditions(gains, u_max)

@@ -20,6 +20,7 @@ from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, run_record, settings_hash
 from ..simulation.settings import SimSettings
+from ..studies.paper.lyapunov_run import eq34_refusal
 from ..studies.paper.plots import plot_montecarlo
 from ..studies.robustness.cluster import Progress, open_cluster
 from ..studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo
@@ -74,6 +75,7 @@ def add_parser(sub):
                    help="sensors, control period, actuators and current (preset realistic or calm, or a TOML file)")
     p.add_argument("--out", default="out", metavar="DIR",
                    help="output folder (JSON summary, PNG, per-run CSV), default ./out")
+    p.add_argument("--force", action="store_true", help="run even if the gains violate eq. 34 (as sim --force)")
     p.add_argument("--allow-failures", action="store_true",
                    help="exit 0 even if some runs left the envelope (they are still counted and reported)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -94,6 +96,9 @@ def run(args):
                            t_final=args.t_final if args.t_final is not None else t_default,
                            gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate,
                            environment=load_environment(args.environment) if args.environment else None)
+    warning = eq34_refusal(settings, vehicle, args.force)       # as sim: refused unless --force
+    if warning:
+        print(f"auvdepth montecarlo: warning: {warning}", file=sys.stderr)
     spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
                           **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
                                                            "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",

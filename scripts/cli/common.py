@@ -8,7 +8,7 @@ import sys
 
 from ...control.gains import uncertainty_scales
 from ...control.registry import LAWS
-from ...errors import InputError
+from ...errors import InputError, printable
 from ...model import STATE_NAMES
 from ..simulation.environment import load_environment
 from ..simulation.settings import SimSettings
@@ -86,6 +86,8 @@ def parse_assignments(items, what="gain") -> dict:
             if "=" not in part:
                 raise InputError(f"{what} '{part}' must look like name=value")
             k, v = part.split("=", 1)
+            if k.strip() in out:                 # k1=3,k1=4 was taken as k1=4 silently
+                raise InputError(f"{what} {printable(k.strip(), 40)} is given twice; give each {what} once")
             try:
                 out[k.strip()] = float(v)
             except ValueError:

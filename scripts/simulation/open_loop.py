@@ -50,7 +50,11 @@ def simulate_open_loop(vehicle, u_of_t, t_final: float, dt: float = 0.01, x0=Non
     t_final, dt = positive_seconds(t_final, "--t-final"), positive_seconds(dt, "--dt")
     if dt > MAX_RK4_STEP:
         raise InputError(f"--dt {dt:g} s is beyond the stable step of RK4 for this model (use dt <= {MAX_RK4_STEP:g} s)")
-    n = int(round(t_final / dt))
+    steps = t_final / dt
+    if not steps <= MAX_OPEN_LOOP_STEPS:          # 1e308 / 0.01 is inf: refuse before rounding it
+        raise InputError(f"--t-final {t_final:g} s at --dt {dt:g} s is {steps:.3g} steps; use 1 to "
+                         f"{MAX_OPEN_LOOP_STEPS} steps")
+    n = int(round(steps))
     if not 1 <= n <= MAX_OPEN_LOOP_STEPS:
         raise InputError(f"--t-final {t_final:g} s at --dt {dt:g} s is {n} steps; use 1 to {MAX_OPEN_LOOP_STEPS} steps")
     t = np.arange(n + 1) * dt

@@ -20,7 +20,7 @@ from ...control.environment_loop import N_ENV_Y
 from ...control.gains import check_controller, gain_index, gain_vector, has_ndo, run_gains
 from ...control.reference import Reference
 from ...control.registry import LAWS
-from ...errors import InputError, finite_number, positive_int, positive_seconds
+from ...errors import InputError, bounded_number, finite_number, positive_int, positive_seconds
 from ...model.dynamics import STATE_NAMES
 from ...model.integrators import MAX_RK4_STEP
 from ...model.parameters import Vehicle
@@ -33,9 +33,8 @@ MAX_STORED_BYTES = 2_000_000_000
 #: Most control periods of one run (1e10: about 50 days of C at 0.4 us a step): keeps the step count
 #: an exact integer and refuses --t-final 1e308 with one line instead of an overflow.
 MAX_STEPS = 10**10
-#: Most RK4 sub-steps per control period: the generated step grows with each (100 take two minutes to
-#: compile, 1000 exhaust the compiler). For finer integration, use a smaller --dt instead.
-MAX_SUBSTEPS = 16
+#: Most RK4 sub-steps per control period (one definition, in the step function's module).
+MAX_SUBSTEPS = closed_loop.MAX_SUBSTEPS
 #: Bytes a step of a decimated run keeps for its metrics (t, e, theta, phi in float64; saturated, guard).
 METRIC_BYTES = 4 * 8 + 2
 #: Bytes of one stored row: t, the 12 states and the diagnostics.
@@ -132,9 +131,11 @@ class SimSettings:
                 raise InputError(f"the NDO gain L = {L:g} with a control period dt = {self.dt:g} s gives L dt = "
                                  f"{L * self.dt:.3g} >= 1: the discrete NDO (eq. 14, forward Euler) would "
                                  f"oscillate or diverge; use a smaller L or dt < {1 / L:.3g} s")
-        if self.x_m_rate_max is not None and not (math.isfinite(self.x_m_rate_max) and self.x_m_rate_max > 0):
-            raise InputError(f"--rate must be a positive speed in m/s, got {self.x_m_rate_max:g}")
+        if self.x_m_rate_max is not None:
+            bounded_number(self.x_m_rate_max, "--rate (a positive speed)", *closed_loop.SHIFTER_SPEED_RANGE, "m/s")
         positive_int(self.decimate, "--decimate")
+        if self.decimate > MAX_STEPS:                # a 20-digit --decimate overflowed the C driver's int64 after the run
+            raise InputError(f"--decimate {self.decimate} is more than {MAX_STEPS:.0e} (the most steps of a run)")
         for name in ("seed", "run_index"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:

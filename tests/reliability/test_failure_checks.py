@@ -112,7 +112,7 @@ def test_cli_environment_run_with_huge_gain_exits_1(tmp_path, capsys):
 
 
 def test_montecarlo_under_an_environment_reports_the_failures(tmp_path, capsys):
-    code = main(["montecarlo", "-n", "2", "--t-final", "1", "--gains", "k1=1e308", "--environment", "calm",
+    code = main(["montecarlo", "-n", "2", "--t-final", "1", "--gains", "k1=1e308", "--force", "--environment", "calm",
                  "--json", "--no-progress", "--out", str(tmp_path)])
     out = capsys.readouterr()
     assert code == 1, out.err

@@ -25,7 +25,7 @@ import sys
 import time
 
 from ....codegen.library import default_threads
-from ....errors import InputError
+from ....errors import InputError, printable
 
 #: Most worker processes of ``local:N``.
 MAX_LOCAL_WORKERS = 256
@@ -67,10 +67,14 @@ def parse_cluster(text: str) -> ClusterChoice:
         if not 1 <= n <= MAX_LOCAL_WORKERS:
             raise InputError(f"--cluster {text}: the number of workers must be from 1 to {MAX_LOCAL_WORKERS}")
         return ClusterChoice("local-dask", n)
-    if re.fullmatch(r"(tcp|tls)://[A-Za-z0-9_.\-\[\]:]+:\d+", text):
+    m = re.fullmatch(r"tcp://([A-Za-z0-9_.\-]+|\[[0-9A-Fa-f:.]+\]):(\d{1,5})", text)
+    if m and 1 <= int(m.group(2)) <= 65535:
         return ClusterChoice("scheduler", 0, text)
-    raise InputError(f"--cluster {text!r} must be local, local:N (N worker processes) or tcp://HOST:PORT "
-                     f"(a running Dask scheduler)")
+    if text.startswith("tls://"):                # Dask's TLS needs certificates this CLI does not take
+        raise InputError(f"--cluster {printable(text, 100)}: tls:// needs a TLS configuration this command does "
+                         f"not take; reach the scheduler over tcp:// (e.g. through an SSH tunnel)")
+    raise InputError(f"--cluster {printable(text, 100)!r} must be local, local:N (N worker processes) or "
+                     f"tcp://HOST:PORT with a port from 1 to 65535 (a running Dask scheduler; an IPv6 host in [])")
 
 
 class LocalExecutor:

@@ -139,6 +139,8 @@ def _summary(vehicle, ref, settings, spec, transient_s, res, interrupted) -> dic
         "interrupted": interrupted, "status": f"interrupted: {done} of {spec.n}" if interrupted else "complete",
         "failures_by_reason": {FAIL_CODES[c]: int(np.sum(fail_code == c)) for c in sorted(set(fail_code)) if c},
         "failures": failures[:20], "failed_runs": [f["run"] for f in failures], "worst_run": worst,
+        **({"metrics_note": f"t_final {settings.t_final:g} s is within the transient ({transient_s:g} s): no depth-"
+                            f"error metrics"} if settings.t_final <= transient_s else {}),
         "rms_error_m": _pct(res["rms_error"], ok), "max_abs_error_m": _pct(res["max_abs_error"], ok),
         "max_abs_pitch_deg": _pct(res["max_abs_pitch_deg"], ok), "max_abs_roll_deg": _pct(res["max_abs_roll_deg"], ok),
     }
