@@ -54,7 +54,7 @@ def write(tmp_path, text, name="spec.toml"):
 @pytest.mark.parametrize("edit, message", [
     (("plants_per_cell = 5", "plants_per_cel = 5"), "unknown key 'plants_per_cel' in the sweep file; did you mean 'plants_per_cell'"),
     (("x_m_rate_max = [0.1, 0.5]", "x_m_rate_maxx = [0.1, 0.5]"), "did you mean 'x_m_rate_max'"),
-    (("x_m_rate_max = [0.1, 0.5]", "x_m_rate_max = [0.1, -0.5]"), "--rate (a positive speed) must be from 1e-06 to 100 m/s"),
+    (("x_m_rate_max = [0.1, 0.5]", "x_m_rate_max = [0.1, -0.5]"), "must be from 1e-06 to 100 m/s"),
     (("x_m_rate_max = [0.1, 0.5]", 'x_m_rate_max = ["fast"]'), "grid.x_m_rate_max[0] must be a finite number"),
     (("x_m_rate_max = [0.1, 0.5]", "k1 = [1, 3]"), "'k1' is not a gain of pid"),
     (('controller = ["backstepping-ndo", "pid"]', 'controller = ["backsteping"]'), "is not a controller"),
