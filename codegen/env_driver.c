@@ -42,6 +42,10 @@
 #define AUV_NSTAT (AUV_NX + AUV_NY)
 #define AUV_EXPORT __attribute__((visibility("default")))
 #define AUV_MAX1(n) ((n) > 0 ? (n) : 1)
+
+/* What this library is (the step's name and the SHA-256 of its serialized CasADi functions, from the
+ * preamble): the loader compares it with what it asked for, so a swapped library is refused. */
+AUV_EXPORT const char *auv_identity(void) { return AUV_IDENTITY; }
 #define AUV_RING AUV_RING_STEPS
 #define AUV_N_IN 11
 

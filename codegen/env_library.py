@@ -26,7 +26,7 @@ from ..model.parameters import Vehicle
 from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
 from .library import CFLAGS, RunOutput, capacity, default_threads, input_arrays
-from .loading import bind, load
+from .loading import bind, check_identity, identity, load
 from .sources import FAILURE_HEADER, THREADS_HEADER, package_source
 
 #: Inputs of one environment run, in the order of the driver's ``in[]``.
@@ -93,6 +93,7 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec:
     pre += [f"#define AUV_S_{k.upper()} {v}" for k, v in SENV_OFFSET.items()]
     pre.append("#define AUV_CHANNEL_STATE {" + ", ".join(str(IX[c]) for c in CHANNELS) + "}")
     pre.append("#define AUV_CHANNEL_GROUP {" + ", ".join(map(str, CHANNEL_GROUP)) + "}")
+    pre.append(f'#define AUV_IDENTITY "{identity(name, (ctrl, plant))}"')         # checked at load
     extra_key = json.dumps({"nominal_vehicle": json.dumps(vehicle.params, sort_keys=True),
                             "substeps": int(substeps)}, sort_keys=True)
     return BuildSpec(name=name, functions=(ctrl, plant),
@@ -181,7 +182,9 @@ _LOADED: dict[str, EnvStep] = {}
 
 def compiled_env(vehicle: Vehicle, controller: str, substeps: int = 1) -> EnvStep:
     """Build (or reuse), load and bind the environment library of ``controller``."""
-    result = build(env_spec(vehicle, controller, substeps))
+    spec = env_spec(vehicle, controller, substeps)
+    result = build(spec)
     if result.key not in _LOADED:
+        check_identity(load(result), identity(spec.name, spec.functions), result.path)   # before binding
         _LOADED[result.key] = EnvStep(result, controller)
     return _LOADED[result.key]

@@ -38,7 +38,7 @@ from ..model.parameters import Vehicle
 from . import simd as simd_lanes
 from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
-from .loading import bind, load
+from .loading import bind, check_identity, identity, load
 from .simd import simd_supported
 from .sources import FAILURE_HEADER, THREADS_HEADER, package_source
 
@@ -128,6 +128,7 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
     preamble = [f"/* preamble written by auvdepth.codegen.library for {f.name()} */",
                 f"#define AUV_STEP {f.name()}", f'#define AUV_HEADER "{f.name()}.h"']
     preamble += [f"#define AUV_{k} {v}" for k, v in sizes.items()]
+    preamble.append(f'#define AUV_IDENTITY "{identity(f.name(), (f,))}"')       # checked at load
     extra_key = json.dumps({"nominal_vehicle": json.dumps(vehicle.params, sort_keys=True),
                             "substeps": int(substeps)}, sort_keys=True)
     return BuildSpec(name=f.name(), functions=(f,),
@@ -154,8 +155,9 @@ def is_registered(vehicle: Vehicle, controller: str, substeps: int) -> bool:
 class _Library:
     """A loaded closed-loop library with its C functions bound once."""
 
-    def __init__(self, result: BuildResult):
-        lib = load(result)
+    def __init__(self, result: BuildResult, expected_identity: str):
+        lib = self.lib = load(result)
+        check_identity(lib, expected_identity, result.path)      # before any other symbol is looked up
         p, d = _PTR, _DBL
         sizes = bind(lib, "auv_sizes", ctypes.c_int, [p])
         self.step = bind(lib, "auv_step", ctypes.c_int, [p, p, d, p, p, p, p, p, p, p, p, p])
@@ -528,8 +530,10 @@ def compiled_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> Compi
     if cached is not None:
         return cached._with_result(result)
     path = str(result.path.resolve())
+    expected = identity(spec.name, spec.functions)
     if path not in _LIBRARIES:
-        _LIBRARIES[path] = _Library(result)
+        _LIBRARIES[path] = _Library(result, expected)
     compiled = CompiledStep(result, controller, int(substeps), _LIBRARIES[path], spec)
+    compiled.identity = expected
     _COMPILED[result.key] = compiled
     return compiled

@@ -102,3 +102,31 @@ def bind(lib: ctypes.CDLL, name: str, restype, argtypes):
     if fn.restype is not restype or list(fn.argtypes or ()) != argtypes:
         fn.restype, fn.argtypes = restype, argtypes
     return fn
+
+
+def identity(name: str, functions) -> str:
+    """What a library must report it is: its step function's name and the SHA-256 of the serialized
+    CasADi functions it was generated from (compiled in as the constant ``AUV_IDENTITY``)."""
+    digest = hashlib.sha256()
+    for f in functions:
+        digest.update(f.serialize().encode())
+    return f"{name} sha256:{digest.hexdigest()}"
+
+
+def check_identity(lib: ctypes.CDLL, expected: str, path) -> None:
+    """Refuse a loaded library whose compiled-in identity is not ``expected`` (a library swapped in
+    with a re-hashed manifest passes the cache's own checks, not this one).
+
+    Raises
+    ------
+    BuildError
+        One line naming what the library reports and what was asked for.
+    """
+    try:
+        fn = bind(lib, "auv_identity", ctypes.c_char_p, [])
+        got = (fn() or b"").decode("ascii", "replace")
+    except AttributeError:
+        got = "nothing (no auv_identity)"
+    if got != expected:
+        raise BuildError(f"{path}: the library reports it is {got[:80]}, not {expected[:80]}: the build cache "
+                         f"was tampered with or is stale; delete its folder or run `auvdepth regen`")
