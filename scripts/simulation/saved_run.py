@@ -16,7 +16,8 @@ import warnings
 
 import numpy as np
 
-from ...control.closed_loop import FAIL_CODES
+from ...control.closed_loop import FAIL_CODES, OUTPUT_NAMES
+from ...control.environment_loop import ENV_OUTPUT_NAMES
 from ...control.reference import Reference
 from ...errors import InputError
 from ...files import MAX_TABLE_BYTES, NotRegularFile, open_regular
@@ -150,7 +151,8 @@ def _rows(lines, column_line, path):
     """The column names and the rows (streamed from ``lines``: numpy reads them in chunks)."""
     names = tuple(c.split(" [")[0] for c in column_line.split(",")[1 + len(STATE_NAMES):]) if column_line else ()
     try:
-        ok = bool(column_line) and tuple(column_line.split(",")) == csv_columns(names) and "fail" in names
+        ok = (bool(column_line) and tuple(column_line.split(",")) == csv_columns(names)
+              and names in (OUTPUT_NAMES, ENV_OUTPUT_NAMES))        # every column a plot reads
     except KeyError:                                # a diagnostic this version does not know
         ok = False
     if not ok:

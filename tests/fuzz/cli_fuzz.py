@@ -39,7 +39,7 @@ MAX_ERROR_CHARS = 2000
 CASE_TIMEOUT = 60
 
 NUMBERS = ["0", "-1", "1", "2", "0.05", "0.5", "3", "1e308", "-1e308", "1e-320", "1e-310", "inf", "-inf", "nan",
-           "9" * 400, "abc", "", "1e9", "99999999999999999999", "0x10", "1_000", "-0", "1e-9", "5000"]
+           "9" * 400, "abc", "", "1e9", "99999999999999999999", "0x10", "1_000", "-0", "1e-9", "50"]
 STRINGS = ["\x1b[31mred\x1b[0m", "a\nb", "x" * 3000, "ü", "../../etc", "/dev/zero", "-", "k1", " "]
 CONTROLLERS = ["backstepping-ndo", "backstepping", "los-smc", "los-pid", "pid", "backstepping-ndo-u",
                "backstepping-ndo-rate"]

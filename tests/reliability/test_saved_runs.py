@@ -117,6 +117,16 @@ def test_missing_column_is_one_line(tmp_path, capsys, saved):
     assert code == 2 and len(err.splitlines()) == 1
 
 
+def test_a_diagnostic_column_removed_everywhere_is_refused(tmp_path, capsys, saved):
+    """Header and rows consistent, but a column the plots read (x_m) is gone: one line, not a ValueError."""
+    lines = saved.splitlines()
+    i = next(i for i, ln in enumerate(lines) if not ln.startswith("#"))
+    j = lines[i].split(",").index("x_m [m]")
+    lines[i:] = [",".join(c for k, c in enumerate(ln.split(",")) if k != j) for ln in lines[i:]]
+    code, err = _plot(tmp_path, capsys, "\n".join(lines) + "\n")
+    assert code == 2 and "column line" in err and len(err.splitlines()) == 1, err
+
+
 def test_many_rows_are_streamed_and_capped(tmp_path, monkeypatch, capsys, saved):
     from auvdepth.scripts.simulation import saved_run
     monkeypatch.setattr(saved_run, "MAX_TABLE_BYTES", len(saved) + 100)
