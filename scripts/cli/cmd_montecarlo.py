@@ -25,7 +25,17 @@ from ..studies.paper.plots import plot_montecarlo
 from ..studies.robustness.cluster import Progress, open_cluster
 from ..studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo
 from ..studies.robustness.montecarlo_records import write_runs_csv
-from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_cluster, add_json, add_vehicle, controller_choices, emit_json, parse_assignments
+from .common import (
+    EXIT_CODES,
+    PRESET_UNCERTAINTY,
+    add_cluster,
+    add_estimator,
+    add_json,
+    add_vehicle,
+    controller_choices,
+    emit_json,
+    parse_assignments,
+)
 
 
 def add_parser(sub):
@@ -72,7 +82,9 @@ def add_parser(sub):
                        help=f"{help_} (default {getattr(d, name):g})")
     add_vehicle(p)
     p.add_argument("--environment", metavar="NAME|FILE", default=None,
-                   help="sensors, control period, actuators and current (preset realistic or calm, or a TOML file)")
+                   help="sensors, control period, actuators and current (preset realistic, realistic-no-dvl or "
+                        "calm, or a TOML file)")
+    add_estimator(p)
     p.add_argument("--out", default="out", metavar="DIR",
                    help="output folder (JSON summary, PNG, per-run CSV), default ./out")
     p.add_argument("--force", action="store_true", help="run even if the gains violate eq. 34 (as sim --force)")
@@ -95,7 +107,8 @@ def run(args):
     settings = SimSettings(controller=args.controller,
                            t_final=args.t_final if args.t_final is not None else t_default,
                            gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate,
-                           environment=load_environment(args.environment) if args.environment else None)
+                           environment=load_environment(args.environment) if args.environment else None,
+                           estimator=args.estimator)
     warning = eq34_refusal(settings, vehicle, args.force)       # as sim: refused unless --force
     if warning:
         print(f"auvdepth montecarlo: warning: {warning}", file=sys.stderr)

@@ -22,7 +22,7 @@ from ...errors import InputError
 from ...files import read_toml
 
 #: Packaged presets (``--environment NAME``).
-PRESETS = ("realistic", "calm")
+PRESETS = ("realistic", "realistic-no-dvl", "calm")
 
 #: Per section: key -> (kind, lower bound, upper bound, what it is). kind: "num" (finite),
 #: "num_inf" (may be +inf: "none"/"never"; finite values are bounded), "step" (0 = none, or a
@@ -43,7 +43,7 @@ SCHEMA = {
             "rate_resolution_deg_s": ("step", 0, 1e3, "rate quantisation step")},
     "dvl": {"rate_hz": ("num", 1e-6, 1e6, "ping rate"), "delay_s": ("num", 0, 3600, "delay"),
             "noise_m_s": ("num", 0, 100, "noise (1 sigma)"), "bias_m_s": ("num", -100, 100, "constant bias"),
-            "resolution_m_s": ("step", 0, 100, "quantisation step"), "dropout": ("num", 0, 0.99, "dropout probability")},
+            "resolution_m_s": ("step", 0, 100, "quantisation step"), "dropout": ("num", 0, 1, "dropout probability (1: no DVL)")},
     "control": {"period_s": ("num", ">0", 3600, "control period"), "compute_delay": ("bool", None, None, "compute delay")},
     "shifter": {"rate_max_m_s": ("num", 1e-9, 100, "speed limit"),
                 "accel_max_m_s2": ("num_inf", 1e-9, 1e6, "acceleration limit"),
@@ -71,7 +71,8 @@ class Environment:
     imu: dict
     """AHRS/IMU: rate_hz, delay_s, attitude (phi, theta, psi) and rate (p, q, r) noise, bias, resolution (deg)."""
     dvl: dict
-    """DVL (u, v, w over ground): rate_hz, delay_s, noise_m_s, bias_m_s, resolution_m_s, dropout."""
+    """DVL (u, v, w over ground): rate_hz, delay_s, noise_m_s, bias_m_s, resolution_m_s, dropout (1: no DVL,
+    i.e. never a bottom lock: the law reads 0 without an estimator, the estimator runs DVL-free)."""
     control: dict
     """period_s, compute_delay (the command is applied one period later)."""
     shifter: dict

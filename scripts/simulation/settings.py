@@ -17,6 +17,7 @@ import numpy as np
 
 from ...control import closed_loop, laws
 from ...control.environment_loop import N_ENV_Y
+from ...control.estimators import check_estimator, resolve_estimator
 from ...control.gains import check_controller, gain_index, gain_vector, has_ndo, run_gains
 from ...control.reference import Reference
 from ...control.registry import LAWS
@@ -93,6 +94,9 @@ class SimSettings:
     """Seed of the environment's random streams (``--seed``)."""
     run_index: int = 0
     """Index of this run among the runs of one seed (a Monte Carlo's run number)."""
+    estimator: str | None = None
+    """State estimator between the sensors and the law (``--estimator``, :mod:`auvdepth.control.estimators`);
+    None: the default for the environment (``complementary``; ``none`` under ``calm``)."""
 
     def __post_init__(self):
         check_controller(self.controller)
@@ -136,6 +140,8 @@ class SimSettings:
         positive_int(self.decimate, "--decimate")
         if self.decimate > MAX_STEPS:                # a 20-digit --decimate overflowed the C driver's int64 after the run
             raise InputError(f"--decimate {self.decimate} is more than {MAX_STEPS:.0e} (the most steps of a run)")
+        if self.estimator is not None:
+            check_estimator(self.estimator)
         for name in ("seed", "run_index"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 0:
@@ -145,6 +151,11 @@ class SimSettings:
                 raise InputError(f"initial state needs 12 values ({', '.join(STATE_NAMES)}), got {len(self.x0)}")
             for name, v in zip(STATE_NAMES, self.x0):
                 finite_number(v, f"--x0 {name}")
+
+    @property
+    def estimator_used(self) -> str:
+        """The estimator of this run (:func:`~auvdepth.control.estimators.resolve_estimator`)."""
+        return resolve_estimator(self.estimator, self.environment)
 
     @property
     def n_steps(self) -> int:

@@ -36,6 +36,7 @@ from ....control.gains import uncertainty_scales
 from ....control.registry import LAWS
 from ....errors import AuvdepthError, InputError
 from ....files import read_toml
+from ...simulation.metrics import CHATTER_NAMES
 from ...simulation.provenance import printable
 from ...simulation.settings import ENV_ROW_BYTES, MAX_STEPS, MAX_STORED_BYTES, SimSettings
 from .plants import MAX_RUNS, MonteCarloSpec
@@ -54,7 +55,7 @@ MAX_SWEEP_STEPS = 10**12
 #: Decimation of the stored series of a sweep run (max |pitch| and |roll| come from it).
 SWEEP_DECIMATE = 50
 #: Metrics of a run (columns of the tidy table), the first is the default of the plots.
-METRICS = ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg", "max_abs_roll_deg")
+METRICS = ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg", "max_abs_roll_deg") + CHATTER_NAMES
 _TOP = ("name", "scenario", "t_final", "dt", "seed", "plants_per_cell", "chunk_runs", "transient_s",
         "base", "grid", "sample", "plants", "plot")
 _PLANT_KEYS = tuple(f.name for f in dataclasses.fields(MonteCarloSpec) if f.name not in ("n", "seed"))
