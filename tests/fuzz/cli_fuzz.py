@@ -436,6 +436,8 @@ def fuzz(n: int = 1500, seed: int = 25, workdir=None, progress=None) -> list[Out
             folder.mkdir()
             draw = rng.choices(draws, weights)[0]
             outcomes.append(run_main(draw(rng, folder, seeds)))
+            if outcomes[-1].code in (130, 143):     # no case signals itself: the fuzzer was asked to stop
+                raise KeyboardInterrupt
             if progress:
                 progress(k, outcomes[-1])
         return outcomes
