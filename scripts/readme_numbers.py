@@ -1,9 +1,10 @@
-"""The README's generated tables: check-gains, Monte Carlo, the claims and the robustness study, from the commands.
+"""The generated tables of the README and the docs pages: check-gains, Monte Carlo, the claims, the robustness study.
 
-Each table sits in README.md between ``<!-- generated: NAME -->`` and ``<!-- end: NAME -->`` and is the
-rendering of a command's ``--json`` output (or of ``docs/figures/results.json``, which a test keeps equal
-to a fresh ``auvdepth figures`` run).  ``python -m auvdepth.scripts.readme_numbers --write`` rewrites
-the blocks; ``tests/scripts/test_results_regression.py`` checks that the README holds exactly these renderings.
+Each table sits in one page (README.md, docs/*.md or docs/guide/*.md) between ``<!-- generated: NAME -->`` and
+``<!-- end: NAME -->`` and is the rendering of a command's ``--json`` output (or of ``docs/figures/results.json``,
+which a test keeps equal to a fresh ``auvdepth figures`` run).  ``python -m auvdepth.scripts.readme_numbers
+--write`` rewrites the blocks where they are; ``tests/scripts/test_results_regression.py`` checks that the pages
+hold exactly these renderings.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ from .studies.paper.claims import CLAIM_TITLES
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
+#: The pages that may hold generated blocks (each block in exactly one of them).
+DOC_PAGES = (README, *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "docs" / "guide").glob("*.md")))
 RESULTS_JSON = ROOT / "docs" / "figures" / "results.json"
 #: The robustness study written by ``auvdepth figures`` (a test recomputes one controller's rows).
 ROBUSTNESS_JSON = ROOT / "docs" / "figures" / "robustness.json"
@@ -119,7 +122,7 @@ def rate_requirements_table(out_dir) -> str:
     """The README's table of issue 10's requirements, each measured by its command."""
     c05, c02 = (_sim(out_dir, "composite", "--rate", r) for r in ("0.05", "0.02"))
     dive = _sim(out_dir, "constant", "--rate", "0.05")
-    ndo = {k: [_sim(out_dir, "uncertain", "--rate", "0.05", *extra, *no)["metrics"]["steady_state_error_m"]
+    ndo = {k: [_sim(out_dir, "uncertain", "--rate", "0.05", *extra, *no)
                for no in ((), ("--gains", "L=0"))]
            # the uncertain preset carries the model error 0.35 unless told otherwise (issue 13): the torque case
            # asks for the nominal model explicitly
@@ -130,7 +133,17 @@ def rate_requirements_table(out_dir) -> str:
     sim = "`auvdepth sim composite --controller backstepping-ndo-rate --rate 0.05 --json`"
 
     def ratio(pair):
-        return f"{1000 * abs(pair[0]):.1f} mm with, {1000 * abs(pair[1]):.0f} mm without ({abs(pair[1] / pair[0]):.0f}x)"
+        """With the NDO and without it: an offset is a number, a limit cycle is said to be one (issue 22)."""
+        cells = []
+        for label, run in zip(("with", "without"), pair, strict=True):
+            tail = run["extra_metrics"]
+            if tail["tail_kind"] == "oscillation":
+                cells.append(f"{label}: a limit cycle of amplitude {tail['tail_amplitude_m']:.2f} m (mean "
+                             f"{tail['tail_mean_m']:+.2f} m, RMS {run['metrics']['rms_error_m']:.2f} m)")
+            else:
+                cells.append(f"{label}: converges, offset {1000 * abs(run['metrics']['steady_state_error_m']):.1f} mm")
+        return "; ".join(cells)
+
     q = mc["rms_error_m"]
     lines = ["| requirement | measured | command |", "|---|---|---|",
              f"| 0.05 m/s: RMS ≤ 0.07 m, max \\|e\\| ≤ 0.4 m | {m05['rms_error_m']:.4f} m, {m05['max_abs_error_m']:.3f} m | {sim} |",
@@ -141,7 +154,8 @@ def rate_requirements_table(out_dir) -> str:
              f"| 20 m dive at 0.05 m/s: settles ≤ 55 s, overshoot ≤ 0.1 m, pitch ≤ 35° | {md['settling_time_s']:.1f} s, "
              f"{1000 * md['overshoot_m']:.1f} mm (a steady offset, see the docs), {md['max_abs_pitch_deg']:.1f}° | "
              "`auvdepth sim constant --controller backstepping-ndo-rate --rate 0.05 --json` |",
-             f"| NDO at 0.05 m/s: steady-state error ≥ 10× smaller with it, `--uncertainty 0.35` | {ratio(ndo['unc'])} | "
+             "| NDO at 0.05 m/s, `--uncertainty 0.35`: with it the error converges; without it (L = 0) it does not "
+             f"(`extra_metrics.tail_kind`) | {ratio(ndo['unc'])} | "
              "`auvdepth sim uncertain --controller backstepping-ndo-rate --rate 0.05 --uncertainty 0.35 --json`, "
              "and with `--gains L=0` |",
              f"| the same under a 1 N m pitch torque | {ratio(ndo['torque'])} | same with `--pitch-torque 1 --uncertainty 0` "
@@ -154,12 +168,14 @@ def rate_requirements_table(out_dir) -> str:
 
 
 def rate_region_table() -> str:
-    """The README's region-of-attraction table of the rate-aware law (check-gains)."""
-    lines = ["| shifter [m/s] | c | largest reference step inside {V ≤ c} | V̇ < 0 at the samples |", "|---|---|---|---|"]
+    """The region table of the rate-aware law (check-gains): the certified level beside the sampled one."""
+    lines = ["| shifter [m/s] | c_cert (proven) | c_estimate (sampled) | ratio | certified step | step inside the estimate |"
+             " V̇ < 0 at the samples |", "|---|---|---|---|---|---|---|"]
     for rate in ("0.5", "0.05", "0.02"):
-        d = command_json(["check-gains", *RATE_SIM, "--rate", rate])
-        r = d["region"]
-        lines.append(f"| {rate} | {r['c']:.3g} | {100 * r['step_m']:.2g} cm | {100 * r['vdot_negative_fraction']:.0f} % |")
+        r = command_json(["check-gains", *RATE_SIM, "--rate", rate])["region"]
+        lines.append(f"| {rate} | {r['c_cert']:.3g} | {r['c_estimate']:.3g} | {r['ratio']:.2f} | "
+                     f"{100 * r['step_m']:.2g} cm | {100 * r['step_estimate_m']:.2g} cm | "
+                     f"{100 * r['vdot_negative_fraction']:.0f} % |")
     return "\n".join(lines)
 
 
@@ -185,6 +201,18 @@ def states_read_table() -> str:
     return "\n".join(lines)
 
 
+#: The sweep of the guide's dry-run line.
+SWEEP_EXAMPLE = "scripts/studies/robustness/sweeps/shifter_vs_model_error.toml"
+
+
+def sweep_dry_run_block() -> str:
+    """The guide's ``sweep --dry-run`` line: cells, runs, chunks and steps of the packaged example."""
+    d = command_json(["sweep", str(ROOT / SWEEP_EXAMPLE), "--dry-run"])
+    return "\n".join(["```", f"$ auvdepth sweep {SWEEP_EXAMPLE} --dry-run",
+                      f"{pathlib.Path(SWEEP_EXAMPLE).stem}: {d['cells']} cells x {d['plants_per_cell']} plants = "
+                      f"{d['runs']} runs in {d['chunks']} chunks, at most {d['steps']:.2g} steps", "```"])
+
+
 def render_blocks(out_dir) -> dict:
     """Every generated block by name."""
     results = json.loads(RESULTS_JSON.read_text())
@@ -192,7 +220,7 @@ def render_blocks(out_dir) -> dict:
             "claims": claims_table(results), "shifter-study": shifter_table(results),
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
-            "states-read": states_read_table()}
+            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block()}
 
 
 def block_pattern(name: str) -> re.Pattern:
@@ -206,13 +234,34 @@ def readme_blocks(text: str) -> dict:
                                                         text, re.S)}
 
 
+def page_blocks() -> dict:
+    """Every generated block of the pages, by name: ``(page path, body)``; a name in two places is an error."""
+    found = {}
+    for page in DOC_PAGES:
+        for name, body in readme_blocks(page.read_text()).items():
+            if name in found:
+                raise SystemExit(f"generated block '{name}' is in {found[name][0]} and {page}; keep one")
+            found[name] = (page, body)
+    return found
+
+
+def write_blocks(blocks: dict) -> None:
+    """Replace each block of ``blocks`` in the page that holds it (atomically: temp file + os.replace)."""
+    where = page_blocks()
+    missing = set(blocks) - set(where)
+    if missing:
+        raise SystemExit(f"no page holds the generated block(s) {sorted(missing)}; add a pair of markers")
+    for page in {where[name][0] for name in blocks}:
+        write_readme({n: b for n, b in blocks.items() if where[n][0] == page}, page)
+
+
 def write_readme(blocks: dict, path=README) -> None:
-    """Replace the README's blocks with ``blocks`` (atomically: temp file + os.replace)."""
+    """Replace the blocks of page ``path`` with ``blocks`` (atomically: temp file + os.replace)."""
     text = pathlib.Path(path).read_text()
     for name, body in blocks.items():
         text, n = block_pattern(name).subn(lambda m, b=body: m.group(1) + b + m.group(3), text)
         if n != 1:
-            raise SystemExit(f"README.md has {n} blocks named '{name}'; add one pair of markers")
+            raise SystemExit(f"{path} has {n} blocks named '{name}'; add one pair of markers")
     fd, tmp = tempfile.mkstemp(dir=pathlib.Path(path).parent, prefix=".readme.")
     with os.fdopen(fd, "w") as f:
         f.write(text)
@@ -222,12 +271,12 @@ def write_readme(blocks: dict, path=README) -> None:
 def main(argv=None) -> int:
     """``python -m auvdepth.scripts.readme_numbers [--write]``: print (or write) the generated blocks."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--write", action="store_true", help="rewrite the blocks in README.md")
+    p.add_argument("--write", action="store_true", help="rewrite the blocks in the pages that hold them")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as out:
         blocks = render_blocks(out)
     if args.write:
-        write_readme(blocks)
+        write_blocks(blocks)
     else:
         for name, body in blocks.items():
             print(f"<!-- generated: {name} -->\n{body}\n<!-- end: {name} -->\n")

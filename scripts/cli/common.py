@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 
 from ...control.estimators import DEFAULT_ESTIMATOR, ESTIMATORS
@@ -11,6 +12,7 @@ from ...control.gains import uncertainty_scales
 from ...control.registry import LAWS
 from ...errors import InputError, printable
 from ...model import STATE_NAMES
+from ..simulation.environment import PRESETS as ENVIRONMENT_PRESETS
 from ..simulation.environment import load_environment
 from ..simulation.settings import SimSettings
 from ..studies.paper.scenarios import MODEL_ERROR
@@ -50,6 +52,30 @@ def stage(command: str, message: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
+#: Size of an output folder past which ``sim`` warns (issue 26): results pile up unseen.
+LARGE_FOLDER_BYTES = 1 << 30
+
+
+def folder_bytes(folder) -> int:
+    """Total size of the files under ``folder`` (symbolic links not followed), bytes."""
+    total = 0
+    for root, _dirs, files in os.walk(folder):
+        for name in files:
+            try:
+                total += os.lstat(os.path.join(root, name)).st_size
+            except OSError:                    # removed meanwhile (another process publishing)
+                continue
+    return total
+
+
+def warn_if_folder_large(command: str, folder, limit: int = LARGE_FOLDER_BYTES) -> None:
+    """One warning line on stderr if ``folder`` holds more than ``limit`` bytes."""
+    size = folder_bytes(folder)
+    if size > limit:
+        print(f"auvdepth {command}: warning: {folder} holds {size / 2**30:.1f} GiB of outputs; delete the runs you "
+              f"no longer need or choose another folder with --out", file=sys.stderr)
+
+
 def add_vehicle(p):
     """Add ``--vehicle FILE``."""
     p.add_argument("--vehicle", metavar="FILE", default=None,
@@ -59,7 +85,7 @@ def add_vehicle(p):
 def add_environment(p):
     """Add ``--environment NAME|FILE.toml`` and ``--seed N``."""
     p.add_argument("--environment", metavar="NAME|FILE", default=None,
-                   help="sensors, control period, actuators and current: a preset (realistic, realistic-no-dvl, calm) or a TOML "
+                   help=f"sensors, control period, actuators and current: a preset ({', '.join(ENVIRONMENT_PRESETS)}) or a TOML "
                         "file; default: the paper's world (exact state every step, still water)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the environment's noise (default 0)")
     add_estimator(p)
