@@ -140,7 +140,7 @@ def test_exit_code_is_128_plus_the_signal_received(monkeypatch, returned):
         return 99
 
     parser = cli.build_parser()
-    monkeypatch.setattr(cli, "build_parser", lambda: parser)
+    monkeypatch.setattr(cli, "build_parser", lambda *a: parser)
     args = parser.parse_args(["params"])
     monkeypatch.setattr(parser, "parse_args", lambda argv=None: args)
     monkeypatch.setattr(args, "run", run)
