@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pathlib
 
-from ...errors import InputError
+from ...errors import InputError, printable
 from ...files import output_folder
 from ..simulation.saved_run import label, read_run
 from ..studies.paper.plots import plot_depth_response, plot_state_response
@@ -43,7 +43,8 @@ def run(args):
             raise InputError(f"--out {out}: give a .png file name")
         output_folder(out.parent)
     names = sorted({rec["reference"]["name"] for rec in records})
-    title = f"{', '.join(names)}: " + ("; ".join(labels) if len(results) == 1 else f"{len(results)} saved runs")
+    title = printable(f"{', '.join(names)}: " + ("; ".join(labels) if len(results) == 1 else f"{len(results)} saved runs"),
+                      300)                              # names from files: no control characters in a figure
     depth = plot_depth_response(results, labels, out, title=title)
     print(f"  figure:      {depth}")
     if not args.no_states:

@@ -14,7 +14,7 @@ import sys
 
 from ...control import reference
 from ...control.closed_loop import FAIL_CODES
-from ...errors import InputError
+from ...errors import InputError, printable
 from ...files import output_folder
 from ...lazy import lazy_module
 from ...model import STATE_NAMES, load_vehicle
@@ -208,7 +208,7 @@ def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, veh
         reason = FAIL_CODES.get(result.fail_code, "")
         span = (f"stopped at t = {result.fail_time:.2f} s of {s.t_final:g} s ({reason}); metrics over what ran"
                 if result.fail_code else f"{s.t_final:g} s")
-        title = f"{result.reference.name}: {s.controller} ({vehicle.name}), {span}\n{subtitle(record)}"
+        title = f"{printable(result.reference.name, 80)}: {s.controller} ({printable(vehicle.name, 80)}), {span}\n{subtitle(record)}"
         png = plots.plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
         plots.plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
                             travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
