@@ -342,7 +342,7 @@ def case_cheap_failures(rng, f, s):
 
 def case_parser(rng, f, s):
     """Plain argument-parser abuse of any command."""
-    cmd = rng.choice(["sim", "plot", "params", "trim", "modes", "check-gains", "montecarlo", "sweep", "export",
+    cmd = rng.choice(["sim", "plot", "params", "trim", "modes", "check-gains", "montecarlo", "sweep", "export", "bound",
                       "nope", "--version", "-h"])
     extra = rng.sample(["--bogus", "--json", "--t-final", "--out", "-n", rng.choice(STRINGS), "--help"],
                        rng.randrange(0, 3))
