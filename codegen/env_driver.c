@@ -40,10 +40,15 @@
 
 #include "noise.h"
 #include AUV_HEADER
+#include "auv_failure.h"
 
 #define AUV_NSTAT (AUV_NX + AUV_NY)
 #define AUV_EXPORT __attribute__((visibility("default")))
 #define AUV_MAX1(n) ((n) > 0 ? (n) : 1)
+
+/* What this library is (the step's name and the SHA-256 of its serialized CasADi functions, from the
+ * preamble): the loader compares it with what it asked for, so a swapped library is refused. */
+AUV_EXPORT const char *auv_identity(void) { return AUV_IDENTITY; }
 #define AUV_RING AUV_RING_STEPS
 #define AUV_N_IN 11
 
@@ -210,14 +215,14 @@ static void env_run(auv_env_job *j) {
             first = k == 0 ? 1.0 : 0.0;                      /* the estimator: readings -> m_hat */
             arg[0] = meas; arg[1] = mean; arg[2] = fresh; arg[3] = xe; arg[4] = &first; arg[5] = S + AUV_S_EST;
             res[0] = m_hat; res[1] = xe_next;
-            if (AUV_EST(arg, res, iw, w, 0)) { j->fail_code = -1; break; }
+            if (AUV_EST(arg, res, iw, w, 0)) { j->fail_code = (int32_t)AUV_FAIL_EVAL; break; }
             memcpy(xe, xe_next, sizeof xe);
             memcpy(m, x, sizeof m);
             for (int c = 0; c < AUV_NCH; c++) m[channel_state[c]] = m_hat[c];
             arg[0] = m; arg[1] = xc; arg[2] = &t; arg[3] = j->in[3]; arg[4] = j->in[4]; arg[5] = j->in[5];
             arg[6] = j->in[8];
             res[0] = &u_new; res[1] = xcn; res[2] = ylaw;
-            if (AUV_CTRL(arg, res, iw, w, 0)) { j->fail_code = -1; break; }
+            if (AUV_CTRL(arg, res, iw, w, 0)) { j->fail_code = (int32_t)AUV_FAIL_EVAL; break; }
             tmp = xc; xc = xcn; xcn = tmp;
             if (cdelay) { cmd = pending; pending = u_new; } else { cmd = u_new; }
         }
@@ -227,7 +232,7 @@ static void env_run(auv_env_job *j) {
         arg[12] = j->in[9];
         res[0] = xn; res[1] = an; res[2] = y;
         int flag = AUV_PLANT(arg, res, iw, w, 0);
-        double code = flag ? -1.0 : y[AUV_NY - 1];
+        double code = auv_step_failure(flag, y);
         int failed = code != 0.0;
         if (k % dec == 0) write_row(j, &rows, t, x, y);          /* the state at t and the step from t */
         if (failed) write_row(j, &rows, t + h, xn, y);           /* the failing state, at t + h */

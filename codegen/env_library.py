@@ -27,8 +27,8 @@ from ..model.parameters import Vehicle
 from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
 from .library import CFLAGS, RunOutput, capacity, default_threads, input_arrays
-from .loading import bind, load
-from .sources import THREADS_HEADER, package_source
+from .loading import bind, check_identity, identity, load
+from .sources import FAILURE_HEADER, THREADS_HEADER, package_source
 
 #: Inputs of one environment run, in the order of the driver's ``in[]``.
 ENV_INPUT_KEYS = ("x0", "xc0", "a0", "ref", "gains", "unc", "dist", "p", "opts", "eopts", "senv")
@@ -104,10 +104,12 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: st
     pre += [f"#define AUV_S_{k.upper()} {v}" for k, v in SENV_OFFSET.items()]
     pre.append("#define AUV_CHANNEL_STATE {" + ", ".join(str(IX[c]) for c in CHANNELS) + "}")
     pre.append("#define AUV_CHANNEL_GROUP {" + ", ".join(map(str, CHANNEL_GROUP)) + "}")
+    pre.append(f'#define AUV_IDENTITY "{identity(name, fns)}"')         # checked at load
     extra_key = json.dumps({"nominal_vehicle": json.dumps(vehicle.params, sort_keys=True),
                             "substeps": int(substeps)}, sort_keys=True)
     return BuildSpec(name=name, functions=fns,
                      extra_sources=(("noise.h", package_source("noise.h")), (THREADS_HEADER, package_source(THREADS_HEADER)),
+                                    (FAILURE_HEADER, package_source(FAILURE_HEADER)),
                                     ("env_driver.c", "\n".join(pre) + "\n\n" + package_source("env_driver.c"))),
                      extra_key=extra_key, cflags=ENV_CFLAGS)
 
@@ -195,7 +197,9 @@ _LOADED: dict[str, EnvStep] = {}
 
 def compiled_env(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none") -> EnvStep:
     """Build (or reuse), load and bind the environment library of ``controller`` with ``estimator``."""
-    result = build(env_spec(vehicle, controller, substeps, estimator))
+    spec = env_spec(vehicle, controller, substeps, estimator)
+    result = build(spec)
     if result.key not in _LOADED:
+        check_identity(load(result), identity(spec.name, spec.functions), result.path)   # before binding
         _LOADED[result.key] = EnvStep(result, controller, estimator)
     return _LOADED[result.key]

@@ -38,9 +38,9 @@ from ..model.parameters import Vehicle
 from . import simd as simd_lanes
 from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
-from .loading import bind, load
+from .loading import bind, check_identity, identity, load
 from .simd import simd_supported
-from .sources import THREADS_HEADER, package_source
+from .sources import FAILURE_HEADER, THREADS_HEADER, package_source
 
 #: Keys of a run's input dict, in the order of the C driver's inputs (x0 and xc0 are the
 #: initial state and controller state; the others are the step function's inputs of that name).
@@ -128,10 +128,12 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
     preamble = [f"/* preamble written by auvdepth.codegen.library for {f.name()} */",
                 f"#define AUV_STEP {f.name()}", f'#define AUV_HEADER "{f.name()}.h"']
     preamble += [f"#define AUV_{k} {v}" for k, v in sizes.items()]
+    preamble.append(f'#define AUV_IDENTITY "{identity(f.name(), (f,))}"')       # checked at load
     extra_key = json.dumps({"nominal_vehicle": json.dumps(vehicle.params, sort_keys=True),
                             "substeps": int(substeps)}, sort_keys=True)
     return BuildSpec(name=f.name(), functions=(f,),
                      extra_sources=((THREADS_HEADER, package_source(THREADS_HEADER)),
+                                    (FAILURE_HEADER, package_source(FAILURE_HEADER)),
                                     ("driver.c", "\n".join(preamble) + "\n\n" + package_source("driver.c"))),
                      extra_key=extra_key, cflags=CFLAGS)
 
@@ -153,8 +155,9 @@ def is_registered(vehicle: Vehicle, controller: str, substeps: int) -> bool:
 class _Library:
     """A loaded closed-loop library with its C functions bound once."""
 
-    def __init__(self, result: BuildResult):
-        lib = load(result)
+    def __init__(self, result: BuildResult, expected_identity: str):
+        lib = self.lib = load(result)
+        check_identity(lib, expected_identity, result.path)      # before any other symbol is looked up
         p, d = _PTR, _DBL
         sizes = bind(lib, "auv_sizes", ctypes.c_int, [p])
         self.step = bind(lib, "auv_step", ctypes.c_int, [p, p, d, p, p, p, p, p, p, p, p, p])
@@ -527,8 +530,10 @@ def compiled_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> Compi
     if cached is not None:
         return cached._with_result(result)
     path = str(result.path.resolve())
+    expected = identity(spec.name, spec.functions)
     if path not in _LIBRARIES:
-        _LIBRARIES[path] = _Library(result)
+        _LIBRARIES[path] = _Library(result, expected)
     compiled = CompiledStep(result, controller, int(substeps), _LIBRARIES[path], spec)
+    compiled.identity = expected
     _COMPILED[result.key] = compiled
     return compiled

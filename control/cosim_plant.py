@@ -146,7 +146,8 @@ def plant_block(vehicle: Vehicle) -> Block:
     opts.update(pitch_limit=sym["pitch_limit"], depth_max=sym["depth_max"], depth_min=sym["depth_min"])
     values = {c: x[i] for i, c in enumerate(STATE_NAMES)}
     values.update(depth=x[IX["z"]], x_m=a[0], v_m=a[1], n=a[2], x_G=mechanisms.centre_of_gravity(p, a[0])[0],
-                  fail=closed_loop.failure_code(x, ca.vertcat(*[opts[k] for k in closed_loop.OPT_NAMES])))
+                  fail=closed_loop.failure_code(x, x, ca.SX.zeros(1), x,        # the state's own code: no law here
+                                                ca.vertcat(*[opts[k] for k in closed_loop.OPT_NAMES])))
     init, step, outputs = functions(PLANT_ID, sym, s, t, s0, s_next, output_column(variables, values))
     return Block(PLANT_ID, f"6-DOF hybrid AUV {vehicle.name}: moving counterweight, ballast, propeller, current "
                  f"(auvdepth, RK4 at the fixed step h)", variables, init, step, outputs, "h", PLANT_STATE,

@@ -39,6 +39,7 @@ from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
 from . import closed_loop, laws
+from .closed_loop import MAX_SUBSTEPS
 from .depth_plane import depth_plane_terms
 from .gains import N_GAINS, check_controller
 from .reference import reference_expressions
@@ -199,7 +200,9 @@ def _outputs(x, x_next, t, ref, unc, opts, p_nom, f, ylaw, meas, cmd, actuators,
     V_here = V_c + shear * x[IX["z"]]
     out.update(e_meas=out["e"], e=x[IX["z"]] - z_d, z_d=z_d, z_d_dot=z_d_dot, x_m=x_m, x_G=x_G, d=d,
                x_m_ctrl=cmd, v_m=v_m, n=n, current_north=V_here[0], current_east=V_here[1],
-               current_down=V_here[2], fail=closed_loop.failure_code(x_next, opts))
+               current_down=V_here[2])
+    command = ca.vertcat(*[ylaw[LAW_Y.index(nm)] for nm in closed_loop.COMMAND_OUTPUTS], cmd)
+    out["fail"] = closed_loop.failure_code(x, x_next, command, meas, opts)
     for k, c in enumerate(CHANNELS):
         out[f"{c}_meas"] = meas[k]
     return ca.vertcat(*[out[nm] for nm in ENV_OUTPUT_NAMES])
@@ -224,7 +227,7 @@ def environment_functions(vehicle: Vehicle, controller: str, substeps: int = 1) 
         See the module docstring.
     """
     check_controller(controller)
-    return _functions(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps"))
+    return _functions(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps", MAX_SUBSTEPS))
 
 
 def inputs_read(vehicle: Vehicle, controller: str) -> dict:

@@ -333,7 +333,8 @@ LAWS.register(Law("pid", "cascaded PID (baseline)", "pid",
 # Study variants (not in the paper's figures); their names are their labels, as before.
 LAWS.register(Law("backstepping-ndo-u", "backstepping-ndo-u", "backstepping", _BACKSTEPPING,
                   functools.partial(_backstepping, measured_speed=True), carries_ndo=True, uses_ndo=True,
-                  ndo_from_measurement=True, supports=frozenset({"eq34"})))
+                  ndo_from_measurement=True, supports=frozenset({"eq34"}),
+                  style=dict(color="tab:gray", lw=1.1, ls=":", zorder=4)))
 # Designed for real shifters of 2-5 cm/s: `auvdepth design-gains --rate 0.02,0.05` (seed 1, commit a7d2d01; the
 # search starts from the prototype set of issue 10, gain_design.PROTOTYPE_GAINS). L and u_min are not designed.
 # The Monte Carlo subset of the cost changed with issue 15's per-run streams; rerun now, the local search
@@ -343,4 +344,5 @@ LAWS.register(Law(RATE_LAW, RATE_LAW, RATE_LAW,
                    Gain("L", 5.0, "1/s", zero_ok=True), Gain("theta_max", 0.5707, "rad"), Gain("u_min", 0.5, "m/s")),
                   _rate_aware, carries_ndo=True, uses_ndo=True, supports=frozenset({"embed", "rate-lyapunov"}),
                   ndo_from_measurement=True,     # issue 20: else the exported C (init from what it reads) differs
-                  style=dict(color="tab:orange", lw=1.6, zorder=5)))
+                  # its own colour: los-smc is orange (issue 26: one colour per law in every figure)
+                  style=dict(color="tab:cyan", lw=1.6, zorder=5)))

@@ -16,11 +16,12 @@ import sys
 from ...control import reference
 from ...control.gains import uncertainty_scales
 from ...files import atomic_write_text, output_folder, staged_outputs
+from ...lazy import lazy_module
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, run_record, settings_hash
 from ..simulation.settings import SimSettings
-from ..studies.paper.plots import plot_montecarlo
+from ..studies.paper.lyapunov_run import eq34_refusal
 from ..studies.robustness.cluster import Progress, open_cluster
 from ..studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo
 from ..studies.robustness.montecarlo_records import write_runs_csv
@@ -35,6 +36,9 @@ from .common import (
     emit_json,
     parse_assignments,
 )
+
+#: matplotlib loads only when the figure is drawn
+plots = lazy_module("..studies.paper.plots", __package__)
 
 
 def add_parser(sub):
@@ -86,6 +90,7 @@ def add_parser(sub):
     add_estimator(p)
     p.add_argument("--out", default="out", metavar="DIR",
                    help="output folder (JSON summary, PNG, per-run CSV), default ./out")
+    p.add_argument("--force", action="store_true", help="run even if the gains violate eq. 34 (as sim --force)")
     p.add_argument("--allow-failures", action="store_true",
                    help="exit 0 even if some runs left the envelope (they are still counted and reported)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -107,6 +112,9 @@ def run(args):
                            gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate,
                            environment=load_environment(args.environment) if args.environment else None,
                            estimator=args.estimator)
+    warning = eq34_refusal(settings, vehicle, args.force)       # as sim: refused unless --force
+    if warning:
+        print(f"auvdepth montecarlo: warning: {warning}", file=sys.stderr)
     spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
                           **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
                                                            "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",
@@ -142,7 +150,7 @@ def run(args):
     with staged_outputs(out) as stage:          # the summary, the runs and the plot together, or none
         write_runs_csv(stage / runs_csv.name, res, record)
         atomic_write_text(stage / f"{stem}.json", json.dumps(s, indent=2, default=float) + "\n")
-        plot_montecarlo(res, stage / f"{stem}.png")
+        plots.plot_montecarlo(res, stage / f"{stem}.png")
     code = 130 if s["interrupted"] else 0 if ok else 1
     if args.json:
         emit_json(s)

@@ -33,7 +33,7 @@ from ...errors import InputError
 from ...files import atomic_writer
 from ...model.dynamics import STATE_NAMES
 from .provenance import CSV_RECORD_KEY
-from .result import SimResult
+from .result import SimResult, output_rows
 
 #: Frames of the pose (earth, north-east-down) and of the twist (body).
 EARTH_FRAME, BODY_FRAME = "ned", "base_link"
@@ -111,7 +111,7 @@ def _finite(value):
     return value if math.isfinite(value) else None
 
 
-def write_mcap(result: SimResult, path, record: dict) -> int:
+def write_mcap(result: SimResult, path, record: dict, every: int = 1) -> int:
     """Write ``result`` as an MCAP file at ``path``; return the number of messages.
 
     Parameters
@@ -120,6 +120,8 @@ def write_mcap(result: SimResult, path, record: dict) -> int:
     path : path-like
     record : dict
         The run's provenance (:func:`.provenance.run_record`): the metadata record ``auvdepth-run``.
+    every : int
+        Write the rows the CSV writes (:meth:`.result.SimResult.write_csv`): every ``every``-th and the last.
 
     Raises
     ------
@@ -133,9 +135,10 @@ def write_mcap(result: SimResult, path, record: dict) -> int:
     except ImportError:
         raise InputError("sim --log mcap needs the mcap package: pip install mcap (or pip install "
                          "'auvdepth[test]')") from None
-    columns = {n: result.x[:, i] for i, n in enumerate(STATE_NAMES)}
-    columns.update({n: result.y[:, i] for i, n in enumerate(result.output_names)})
-    stamps = np.rint(np.asarray(result.t) * 1e9).astype(np.int64)
+    rows = output_rows(len(result.t), every)
+    columns = {n: result.x[rows, i] for i, n in enumerate(STATE_NAMES)}
+    columns.update({n: result.y[rows, i] for i, n in enumerate(result.output_names)})
+    stamps = np.rint(np.asarray(result.t)[rows] * 1e9).astype(np.int64)
     channels = _channels(result)
     count = 0
     with atomic_writer(path, "wb") as handle:

@@ -33,6 +33,7 @@ import numpy as np  # noqa: E402
 from ....control.estimators import DEFAULT_ESTIMATOR  # noqa: E402
 from ....control.gains import CONTROLLERS  # noqa: E402
 from ....control.reference import PRESET_T_FINAL, composite  # noqa: E402
+from ....control.registry import LAWS  # noqa: E402
 from ....files import atomic_write_text  # noqa: E402
 from ...simulation.batch import run_batch  # noqa: E402
 from ...simulation.environment import SCHEMA, load_environment  # noqa: E402
@@ -158,7 +159,8 @@ def plot_robustness(res: dict, path) -> None:
             x = np.array([math.inf if p["value"] == "inf" else p["value"] for p in pts], dtype=float)
             x[np.isinf(x)] = 2 * np.max(x[np.isfinite(x)])
             y = np.array([np.nan if p["rms_error_m"] is None else p["rms_error_m"] for p in pts])
-            ax.plot(x, y, "o-", label=c)
+            style = LAWS.get(c).style              # the law's colour and line of every figure (issue 26)
+            ax.plot(x, y, marker="o", ms=4, color=style.get("color"), ls=style.get("ls", "-"), lw=1.2, label=c)
         ax.set_xscale("symlog", linthresh=0.01) if sweep == "depth_noise_m" else ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(label)

@@ -37,7 +37,8 @@ from ....control.registry import LAWS
 from ....errors import AuvdepthError, InputError
 from ....files import read_toml
 from ...simulation.metrics import CHATTER_NAMES
-from ...simulation.settings import SimSettings
+from ...simulation.provenance import printable
+from ...simulation.settings import ENV_ROW_BYTES, MAX_STEPS, MAX_STORED_BYTES, SimSettings
 from .plants import MAX_RUNS, MonteCarloSpec
 
 #: Axes that are not gains (gains are axes by their names, see :data:`GAIN_AXES`).
@@ -47,10 +48,37 @@ GAIN_AXES = tuple(sorted({g for law in LAWS for g in law.gain_names}))
 AXES = SETTING_AXES + GAIN_AXES
 #: Most runs of one sweep.
 MAX_SWEEP_RUNS = 10_000_000
+#: Most values of one grid axis (its {start, stop, num} is refused before any value is made).
+MAX_AXIS_VALUES = 10_000
+#: Most plant steps of one sweep, all runs together (about 5 CPU-days at 0.4 us a step).
+MAX_SWEEP_STEPS = 10**12
+#: Decimation of the stored series of a sweep run (max |pitch| and |roll| come from it).
+SWEEP_DECIMATE = 50
 #: Metrics of a run (columns of the tidy table), the first is the default of the plots.
 METRICS = ("rms_error_m", "max_abs_error_m", "max_abs_pitch_deg", "max_abs_roll_deg") + CHATTER_NAMES
 _TOP = ("name", "scenario", "t_final", "dt", "seed", "plants_per_cell", "chunk_runs", "transient_s",
         "base", "grid", "sample", "plants", "plot")
+#: Top-level keys that have a default, and the default (``t_final``: the scenario's; ``name``: the file's stem).
+TOP_DEFAULTS = {"scenario": "composite", "dt": 0.01, "seed": 1, "plants_per_cell": 100, "chunk_runs": 64,
+                "transient_s": 60.0}
+#: Smallest value of the top-level numbers the loader checks itself (dt and t_final: the run's settings check them).
+TOP_MINIMA = {"seed": 0, "plants_per_cell": 1, "chunk_runs": 1, "transient_s": 0}
+#: Top-level key -> (type, unit, meaning), for the file-formats reference (a test checks each of ``_TOP`` has one).
+TOP_INFO = {
+    "name": ("string", "-", "name of the sweep (output folder out/sweep_<name>); default: the file's stem"),
+    "scenario": ("string", "-", "preset (constant, composite, uncertain) or a reference file"),
+    "t_final": ("number", "s", "final time of every run; default: the scenario's"),
+    "dt": ("number", "s", "control period and RK4 step"),
+    "seed": ("integer", "-", "seed of the plants' draws (plant j is the same in every cell)"),
+    "plants_per_cell": ("integer", "-", "perturbed plants run in each cell"),
+    "chunk_runs": ("integer", "-", "runs per task (a chunk never spans two cells)"),
+    "transient_s": ("number", "s", "the metrics skip t < transient_s"),
+    "base": ("table", "-", "settings of every run before the axes: any axis name with one value"),
+    "grid": ("table", "-", "grid axes: NAME = [values] | {start, stop, num, log} | \"all\" (controller)"),
+    "sample": ("table", "-", "sampled axes: NAME = {low, high}, drawn uniformly per plant"),
+    "plants": ("table", "-", "spreads of the perturbed plants (the montecarlo options, below)"),
+    "plot": ("table", "-", "heatmaps: pairs = [[AXIS, AXIS], ...], metric = one of the run metrics"),
+}
 _PLANT_KEYS = tuple(f.name for f in dataclasses.fields(MonteCarloSpec) if f.name not in ("n", "seed"))
 _PLOT_KEYS = ("pairs", "metric")
 
@@ -152,8 +180,12 @@ def _unknown(where, table, valid, path):
 
 def _number(v, what, path, integer=False):
     ok = isinstance(v, numbers.Integral) if integer else isinstance(v, numbers.Real)
-    if isinstance(v, bool) or not ok or not math.isfinite(v):
-        kind = "an integer" if integer else "a finite number"
+    kind = "an integer" if integer else "a finite number"
+    if isinstance(v, bool) or not ok:
+        raise InputError(f"{path}: {what} must be {kind}, got {printable(repr(v), 60)}")
+    if isinstance(v, int) and abs(v) > 2 ** 53:       # a 400-digit integer: no float, no exact seed
+        raise InputError(f"{path}: {what} must be {kind} of at most 2^53 in magnitude, got {len(str(abs(v)))} digits")
+    if not math.isfinite(v):
         raise InputError(f"{path}: {what} must be {kind}, got {v!r}")
     return int(v) if integer else float(v)
 
@@ -178,8 +210,8 @@ def _grid_values(name, v, path):
                 raise InputError(f"{path}: {what} needs start, stop and num (missing '{k}')")
         a, b = _number(v["start"], f"{what}.start", path), _number(v["stop"], f"{what}.stop", path)
         num = _number(v["num"], f"{what}.num", path, integer=True)
-        if num < 1:
-            raise InputError(f"{path}: {what}.num must be at least 1, got {num}")
+        if not 1 <= num <= MAX_AXIS_VALUES:
+            raise InputError(f"{path}: {what}.num must be from 1 to {MAX_AXIS_VALUES}, got {num}")
         log = v.get("log", False)
         if not isinstance(log, bool):
             raise InputError(f"{path}: {what}.log must be true or false, got {log!r}")
@@ -187,8 +219,9 @@ def _grid_values(name, v, path):
             raise InputError(f"{path}: {what} with log = true needs start and stop > 0")
         vals = np.geomspace(a, b, num) if log else np.linspace(a, b, num)
         return tuple(float(x) for x in vals)
-    if not isinstance(v, list) or not v:
-        raise InputError(f"{path}: {what} must be a non-empty list of values or {{start, stop, num}}")
+    if not isinstance(v, list) or not v or len(v) > MAX_AXIS_VALUES:
+        raise InputError(f"{path}: {what} must be a non-empty list of at most {MAX_AXIS_VALUES} values or "
+                         f"{{start, stop, num}}")
     vals = tuple(_axis_value(name, x, f"{what}[{i}]", path) for i, x in enumerate(v))
     if len(set(vals)) != len(vals):
         raise InputError(f"{path}: {what} lists a value twice")
@@ -255,8 +288,12 @@ def _check_axes(spec_fields, path):
                     raise InputError(f"{path}: '{name}' is not a gain of {c} (its gains: "
                                      f"{', '.join(LAWS.get(c).gain_names)}); sweep it for one family at a time")
     sampled_corners = [dict(zip(sample, corner)) for corner in itertools.product(*sample.values())] or [{}]
-    for combo in itertools.product(*grid.values()):
-        cell = {**base, **dict(zip(grid, combo))}
+    # Each axis value is checked with the others at their first values (the settings' checks are per
+    # field; the gain names per controller are checked above): sum, not product, of the axis lengths.
+    first = {k: v[0] for k, v in grid.items()}
+    cells = [first] + [{**first, k: x} for k, values in grid.items() for x in values[1:]]
+    for combo in cells:
+        cell = {**base, **combo}
         for corner in sampled_corners:
             values = {**cell, **corner}
             try:
@@ -264,6 +301,26 @@ def _check_axes(spec_fields, path):
             except AuvdepthError as err:
                 shown = ", ".join(f"{k} = {v}" for k, v in values.items())
                 raise InputError(f"{path}: the run with {shown} is invalid: {err}") from None
+
+
+def _check_size(f, path):
+    """Bound the runs, the steps and a chunk's stored series from the axis sizes, before any run is checked."""
+    n_cells = math.prod(len(v) for v in f["grid"].values())
+    n_runs = n_cells * f["plants_per_cell"]
+    if n_runs > MAX_SWEEP_RUNS:
+        raise InputError(f"{path}: {n_runs:.3g} runs ({n_cells} cells x {f['plants_per_cell']} plants) is more than "
+                         f"{MAX_SWEEP_RUNS}; split the sweep")
+    if not f["dt"] > 0 or not f["t_final"] > 0:
+        raise InputError(f"{path}: t_final and dt must be > 0 s")
+    steps = f["t_final"] / f["dt"]
+    if steps > MAX_STEPS or n_runs * steps > MAX_SWEEP_STEPS:
+        raise InputError(f"{path}: {n_runs} runs of {steps:.3g} steps (t_final / dt) is {n_runs * steps:.3g} steps, "
+                         f"more than {MAX_SWEEP_STEPS:.0e}; use fewer runs, a shorter t_final or a larger dt")
+    stored = min(f["chunk_runs"], f["plants_per_cell"]) * (steps / SWEEP_DECIMATE + 2) * ENV_ROW_BYTES
+    if stored > MAX_STORED_BYTES:
+        raise InputError(f"{path}: a chunk of {f['chunk_runs']} runs of {steps:.3g} steps would store "
+                         f"{stored / 1e9:.3g} GB of time series; use a smaller chunk_runs, a shorter t_final or a "
+                         f"larger dt")
 
 
 def load_sweep(path) -> SweepSpec:
@@ -286,7 +343,7 @@ def load_sweep(path) -> SweepSpec:
     path = pathlib.Path(path)
     doc = read_toml(path, "sweep file")
     _unknown("the sweep file", doc, _TOP, path)
-    scenario = doc.get("scenario", "composite")
+    scenario = doc.get("scenario", TOP_DEFAULTS["scenario"])
     if not isinstance(scenario, str):
         raise InputError(f"{path}: scenario must be a preset name or a reference file path, got {scenario!r}")
     if scenario not in reference.PRESETS and not pathlib.Path(scenario).is_absolute():
@@ -300,12 +357,12 @@ def load_sweep(path) -> SweepSpec:
     if not isinstance(f["name"], str) or not f["name"].replace("-", "_").isidentifier():
         raise InputError(f"{path}: name must be letters, digits, '_' or '-', got {f['name']!r}")
     f["t_final"] = _number(doc.get("t_final", t_default), "t_final", path)
-    f["dt"] = _number(doc.get("dt", 0.01), "dt", path)
-    f["seed"] = _number(doc.get("seed", 1), "seed", path, integer=True)
-    f["plants_per_cell"] = _number(doc.get("plants_per_cell", 100), "plants_per_cell", path, integer=True)
-    f["chunk_runs"] = _number(doc.get("chunk_runs", 64), "chunk_runs", path, integer=True)
-    f["transient_s"] = _number(doc.get("transient_s", 60.0), "transient_s", path)
-    for k, low in (("seed", 0), ("plants_per_cell", 1), ("chunk_runs", 1), ("transient_s", 0)):
+    f["dt"] = _number(doc.get("dt", TOP_DEFAULTS["dt"]), "dt", path)
+    f["seed"] = _number(doc.get("seed", TOP_DEFAULTS["seed"]), "seed", path, integer=True)
+    f["plants_per_cell"] = _number(doc.get("plants_per_cell", TOP_DEFAULTS["plants_per_cell"]), "plants_per_cell", path, integer=True)
+    f["chunk_runs"] = _number(doc.get("chunk_runs", TOP_DEFAULTS["chunk_runs"]), "chunk_runs", path, integer=True)
+    f["transient_s"] = _number(doc.get("transient_s", TOP_DEFAULTS["transient_s"]), "transient_s", path)
+    for k, low in TOP_MINIMA.items():
         if f[k] < low:
             raise InputError(f"{path}: {k} must be at least {low}, got {f[k]}")
     for key in ("base", "grid", "sample", "plants", "plot"):
@@ -330,6 +387,7 @@ def load_sweep(path) -> SweepSpec:
         f["plants"].validate()
     except InputError as err:
         raise InputError(f"{path}: [plants]: {err}") from None
+    _check_size(f, path)
     _check_axes(f, path)
     f["pairs"], f["metric"] = _plot_table(doc.get("plot", {}), f["grid"], path)
     spec = SweepSpec(**f)
