@@ -19,6 +19,7 @@ nav:
       - The state estimator: guide/estimator.md
       - Robustness (Monte Carlo, sweeps, clusters): guide/robustness.md
       - Hardware (export): guide/hardware.md
+      - FMUs and MCAP logs (Simulink, OpenModelica, FMPy, Foxglove): guide/fmu.md
       - Stability (check-gains): guide/stability.md
       - Python API: guide/python-api.md
       - Add a law (the registry): guide/registry.md
