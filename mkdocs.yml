@@ -23,6 +23,8 @@ nav:
       - Stability (check-gains): guide/stability.md
       - Python API: guide/python-api.md
       - Add a law (the registry): guide/registry.md
+      - The optimal-control bound: guide/optimal-bound.md
+      - Reliability (hostile input, the fuzzer): guide/reliability.md
   - Commands: commands.md
   - File formats: file-formats.md
   - Results: results.md
