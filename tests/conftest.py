@@ -28,7 +28,7 @@ SLOW = (
     "tests/control/test_laws.py::test_equal_scaling_cancels_at_equilibrium",
     "tests/control/test_laws.py::test_ndo_tracks_constant_pitch_torque_in_6dof",
     "tests/control/test_laws.py::test_slow_shifter_limit_cycles_with_paper_gains",
-    "tests/control/test_lyapunov_rate.py::test_check_gains_cli_rate_law",
+    "tests/control/test_lyapunov_rate.py::test_check_gains_cli_rate_law_reports_certified_and_sampled_levels",
     "tests/model/test_current.py::test_uniform_current_only_shifts_the_earth_frame_drift",
     "tests/scripts/test_cli.py::test_open_loop_demo",
     "tests/scripts/test_cli_environment.py::test_seeded_runs_repeat_differ_and_match_the_interpreted_path",
