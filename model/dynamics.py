@@ -11,8 +11,9 @@ constant).  The depth-plane model of ``auvdepth.control.depth_plane`` takes the
 pitch row of the same residual.
 
 State ``x`` (12): x, y, z (earth frame, z down), phi, theta, psi, u, v, w, p, q, r
-(body frame).  Input ``u`` (2): counterweight position x_m (m), propeller
-speed n (rev/s).
+(body frame).  Input ``u`` (3): counterweight position x_m (m), propeller
+speed n (rev/s), rudder angle delta_r (rad); a 2-vector ``u`` is the paper's
+model, rudder at zero (exactly: the rudder terms are then not in the graph).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from .schema import PARAM_NAMES
 
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
-INPUT_NAMES = ("x_m", "n")
+INPUT_NAMES = ("x_m", "n", "delta_r")
 #: Disturbances the plant accepts beyond the paper's model: an unmodelled
 #: constant pitch moment (N m) and a buoyancy offset B - W (N).
 DISTURBANCE_NAMES = ("pitch_torque", "buoyancy_offset")
@@ -104,6 +105,36 @@ def counterweight_inertias(p, x_m):
     return p["I_yy"] + extra, p["I_zz"] + extra
 
 
+def rudder_angle(u):
+    """The rudder angle of an input vector: ``u[2]``, or exactly 0 for the paper's 2-vector ``(x_m, n)``."""
+    size = u.numel() if hasattr(u, "numel") else len(u)
+    return u[2] if size > 2 else 0
+
+
+def rudder_force_moment(p, u_r, delta_r):
+    """The rudder's side force and yaw moment (eqs. 3b, 3f: Y_rud, N_rud), Prestero's fin lift.
+
+    Parameters
+    ----------
+    p : mapping
+        Parameters (``Y_uudr``, ``N_uudr``).
+    u_r : casadi.SX
+        Surge speed relative to the water, m/s.
+    delta_r : casadi.SX or 0
+        Rudder angle, rad (positive: tail force to starboard, bow to port).
+
+    Returns
+    -------
+    tuple
+        ``(Y_rud, N_rud) = (Y_uudr u_r^2 delta_r, N_uudr u_r^2 delta_r)``; a numeric 0 angle gives
+        numeric zeros, so the paper's expressions (rudder at zero) are left untouched.
+    """
+    if not isinstance(delta_r, ca.SX) and delta_r == 0:
+        return 0, 0
+    lift = u_r * u_r * delta_r
+    return p["Y_uudr"] * lift, p["N_uudr"] * lift
+
+
 def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     """Residual of the dynamics, eq. 2 (LHS) minus eq. 3 (RHS), all six rows.
 
@@ -114,7 +145,7 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     nu_dot : casadi.SX
         Body accelerations ``[u_dot, v_dot, w_dot, p_dot, q_dot, r_dot]``.
     u : casadi.SX
-        Input ``[x_m, n]``.
+        Input ``[x_m, n, delta_r]`` (or ``[x_m, n]``: rudder at zero, the paper's model).
     p : mapping
         Parameters by flat name (floats or SX).
     dist : sequence
@@ -135,7 +166,8 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     Corrections to the printed eq. 3 (docs/reference/seed-notes.md): in 3e
     the v p term is ``-Y_rdot v p`` (printed ``-Y_vdot``) and the lift is
     ``(M_uwl + M_uwf) u w``; the fin lift terms ``Y_uvf u v``, ``Y_urf u r``,
-    ``N_uvf u v``, ``N_urf u r`` of Prestero are included in 3b and 3f.
+    ``N_uvf u v``, ``N_urf u r`` of Prestero are included in 3b and 3f, and so are the
+    rudder's Y_rud, N_rud (:func:`rudder_force_moment`), which the paper sets to zero.
     The Munk/added-mass cross terms are written with the added-mass
     coefficients as the paper does (X_wq = Z_wdot, ...).
     """
@@ -143,6 +175,7 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     phi, th = x[3], x[4]
     ud, vd, wd, pd, qd, rd = (nu_dot[i] for i in range(6))
     x_m, n = u[0], u[1]
+    delta_r = rudder_angle(u)
     pitch_torque, buoyancy_offset = dist
 
     m, W = mechanisms.mass_and_weight(p)
@@ -181,12 +214,13 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     # (Prestero's, the default) (a + a)/2 == a exactly, so nothing changes; for an asymmetric one this
     # keeps nu' C_A nu = 0 (added mass stores kinetic energy, it does no work).
     Yr, Zq = (Yrd + Nv) / 2, (Zqd + Mw) / 2
-    # eq. 3a-3f, external forces and moments (rudder force/moment zero)
+    # eq. 3a-3f, external forces and moments; the rudder's Y_rud, N_rud (3b, 3f) as Prestero's fin lift
+    Y_rud, N_rud = rudder_force_moment(p, ur, delta_r)
     X = (Xu * udr + Zw * wr * q + Zq * q**2 - Yv * vr * r - Yr * r**2 + p["X_uu"] * ur * a(ur)
          - (W - B) * st + X_prop)                                                           # 3a
     Y = (Yv * vdr + Yrd * rd + Xu * ur * r - Zw * wr * pp - Zq * pp * q + p["Y_vv"] * vr * a(vr)
          + p["Y_rr"] * r * a(r) + (p["Y_uvl"] + p["Y_uvf"]) * ur * vr + p["Y_urf"] * ur * r
-         + (W - B) * ct * sf)                                                               # 3b
+         + (W - B) * ct * sf + Y_rud)                                                       # 3b
     Z = (Zw * wdr + Zqd * qd - Xu * ur * q + Yv * vr * pp + Yr * r * pp + p["Z_ww"] * wr * a(wr)
          + p["Z_qq"] * q * a(q) + (p["Z_uwl"] + p["Z_uwf"]) * ur * wr + p["Z_uqf"] * ur * q
          + (W - B) * ct * cf)                                                               # 3c
@@ -199,7 +233,8 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
          + pitch_torque)                                                                    # 3e
     N = (Nv * vdr + Nr * rd - (Xu - Yv) * ur * vr + Zq * wr * pp - (Kp - Mq) * pp * q + Yr * ur * r
          + p["N_vv"] * vr * a(vr) + p["N_rr"] * r * a(r) + (p["N_uvl"] + p["N_uvf"]) * ur * vr
-         + p["N_urf"] * ur * r + (x_G * W - x_B * B) * ct * sf + (y_G * W - y_B * B) * st)  # 3f
+         + p["N_urf"] * ur * r + (x_G * W - x_B * B) * ct * sf + (y_G * W - y_B * B) * st
+         + N_rud)                                                                           # 3f
     return lhs - ca.vertcat(X, Y, Z, K, M, N)
 
 
@@ -410,7 +445,7 @@ def plant_ode(vehicle) -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``plant_ode(x[12], u[2]) -> xdot[12]``; names and order are fixed
+        ``plant_ode(x[12], u[2]) -> xdot[12]`` (the paper's two inputs, rudder at zero); names and order are fixed
         (``x``: x, y, z, phi, theta, psi, u, v, w, p, q, r; ``u``: x_m in m,
         n in rev/s).
     """
@@ -426,13 +461,13 @@ def plant_ode_parametric() -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``plant_ode_p(x[12], u[2], p[n_params], dist[2]) -> xdot[12]`` with
+        ``plant_ode_p(x[12], u[3], p[n_params], dist[2]) -> xdot[12]`` with ``u`` = (x_m, n, delta_r),
         ``p`` in :data:`auvdepth.model.parameters.PARAM_NAMES` order and
         ``dist`` = (pitch_torque, buoyancy_offset).  Used by the generated
         closed loop, so that Monte Carlo over plant parameters never recompiles.
     """
     x = ca.SX.sym("x", 12)
-    u = ca.SX.sym("u", 2)
+    u = ca.SX.sym("u", 3)
     dist = ca.SX.sym("dist", 2)
     p_sym, p = symbolic_parameters()
     return ca.Function("plant_ode_p", [x, u, p_sym, dist],
@@ -446,13 +481,13 @@ def plant_ode_current() -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``plant_ode_c(x[12], u[2], p, dist[2], V_c[3], shear[3]) -> xdot[12]``; the
+        ``plant_ode_c(x[12], u[3], p, dist[2], V_c[3], shear[3]) -> xdot[12]``; the
         hydrodynamic terms take the velocity relative to the water (see
         :func:`body_current`).  With ``V_c = shear = 0`` it gives the still-water
         plant's numbers (a test checks this to the bit).
     """
     x = ca.SX.sym("x", 12)
-    u = ca.SX.sym("u", 2)
+    u = ca.SX.sym("u", 3)
     dist = ca.SX.sym("dist", 2)
     V_c = ca.SX.sym("V_c", 3)
     shear = ca.SX.sym("shear", 3)

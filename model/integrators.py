@@ -50,7 +50,7 @@ def rk4_step_function(substeps: int = 1) -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``rk4(x[12], u[2], p, dist[2], h) -> x_next``.
+        ``rk4(x[12], u[2], p, dist[2], h) -> x_next``; ``u`` = (x_m, n), rudder at zero.
     """
     f = plant_ode_parametric()
     x = ca.SX.sym("x", 12)
@@ -58,5 +58,6 @@ def rk4_step_function(substeps: int = 1) -> ca.Function:
     p = ca.SX.sym("p", f.size1_in(2))
     dist = ca.SX.sym("dist", 2)
     h = ca.SX.sym("h")
-    xn = rk4(lambda s: f(s, u, p, dist), x, h, substeps)
+    u_plant = ca.vertcat(u, 0)                            # the rudder at zero (the paper's open loop)
+    xn = rk4(lambda s: f(s, u_plant, p, dist), x, h, substeps)
     return ca.Function("rk4", [x, u, p, dist, h], [xn], ["x", "u", "p", "dist", "h"], ["x_next"])

@@ -103,16 +103,36 @@ class Linearisation:
                                            m.components.items()}} for m in self.modes]}
 
 
-def _named_mode(lam: complex, vec: np.ndarray) -> Mode:
+def _named_mode(lam: complex, vec: np.ndarray, names=STATE_NAMES, neutral=NEUTRAL_STATES) -> Mode:
     """Scale ``vec`` to unit largest component with phase 0 and name it by its dominant states."""
-    dynamic = [i for i, n in enumerate(STATE_NAMES) if n not in NEUTRAL_STATES]
+    dynamic = [i for i, n in enumerate(names) if n not in neutral]
     k = max(dynamic, key=lambda i: abs(vec[i]))
     v = vec / vec[k]
-    comps = {STATE_NAMES[i]: (float(abs(v[i])), float(math.degrees(np.angle(v[i]))))
+    comps = {names[i]: (float(abs(v[i])), float(math.degrees(np.angle(v[i]))))
              for i in np.argsort(-np.abs(v)) if abs(v[i]) >= COMPONENT_FLOOR}
     # Named by the states that feed back (a mode's position drift can dwarf its velocities).
-    dominant = [n for n, (a, _) in comps.items() if a >= 0.3 and n not in NEUTRAL_STATES][:3]
+    dominant = [n for n, (a, _) in comps.items() if a >= 0.3 and n not in neutral][:3]
     return Mode(complex(lam), comps, "/".join(dominant))
+
+
+def modes_of(A: np.ndarray, names=STATE_NAMES, neutral=NEUTRAL_STATES) -> tuple:
+    """The modes of a linear system x_dot = A x, named by ``names``; zero eigenvalues of ``neutral`` states left out.
+
+    Returns
+    -------
+    tuple of Mode
+        One member of each complex pair, sorted by decreasing real part.
+    """
+    lam, vecs = np.linalg.eig(A)
+    modes = []
+    for i in range(len(lam)):
+        if abs(lam[i]) < 1e-9 and names[int(np.argmax(np.abs(vecs[:, i])))] in neutral:
+            continue
+        if lam[i].imag < -1e-12:                       # one member of each complex pair
+            continue
+        modes.append(_named_mode(lam[i], vecs[:, i], names, neutral))
+    modes.sort(key=lambda m: -m.eigenvalue.real)
+    return tuple(modes)
 
 
 def linearise(vehicle: Vehicle, speed: float | None = None) -> Linearisation:
@@ -141,16 +161,7 @@ def linearise(vehicle: Vehicle, speed: float | None = None) -> Linearisation:
     x0 = np.zeros(12)
     x0[IX["u"]], x0[IX["w"]], x0[IX["theta"]], x0[IX["phi"]] = tr.speed, tr.w, tr.theta, tr.phi
     A, B = (np.array(m) for m in jac(x0, tr.x_m))
-    lam, vecs = np.linalg.eig(A)
-    modes = []
-    for i in range(12):
-        if abs(lam[i]) < 1e-9 and np.argmax(np.abs(vecs[:, i])) in [IX[n] for n in NEUTRAL_STATES]:
-            continue
-        if lam[i].imag < -1e-12:                       # one member of each complex pair
-            continue
-        modes.append(_named_mode(lam[i], vecs[:, i]))
-    modes.sort(key=lambda m: -m.eigenvalue.real)
-    return Linearisation(tr.speed, x0, tr.x_m, tr.n, A, B.ravel(), tuple(modes))
+    return Linearisation(tr.speed, x0, tr.x_m, tr.n, A, B.ravel(), modes_of(A))
 
 
-__all__ = ["Mode", "Linearisation", "linearise"]
+__all__ = ["Linearisation", "Mode", "linearise", "modes_of"]

@@ -31,7 +31,9 @@ _TOP_LEVEL = ("name",)
 #: Parameters a file may leave out, with their default.  ``counterweight_inertia`` switches on the
 #: counterweight's own contribution to the pitch and yaw inertias, I_yy(x_m) = I_yy + m_m x_m**2 (and
 #: I_zz), as a point mass; 0 (off) is the paper's model, where I_yy is constant.  Absent from older files.
-OPTIONAL = {"counterweight_inertia": 0.0}
+#: A file without a [rudder] table has no rudder (zero lift, zero travel): the paper's model.
+OPTIONAL = {"counterweight_inertia": 0.0, "Y_uudr": 0.0, "N_uudr": 0.0, "delta_r_max": 0.0,
+            "delta_r_rate_max": 1.0}
 #: Parameters that are switches (0 = off, 1 = on); the file may write them as true / false.
 _SWITCHES = ("counterweight_inertia",)
 
@@ -41,7 +43,7 @@ _POSITIVE = {
     "I_xx": "roll inertia", "I_yy": "pitch inertia", "I_zz": "yaw inertia",
     "x_m_rate_max": "counterweight speed limit", "V_fix": "fixed volume",
     "S_c": "cylinder cross-section", "l_c": "cylinder length", "U0": "operating speed",
-    "n0": "propeller speed", "K_T": "thrust coefficient",
+    "n0": "propeller speed", "K_T": "thrust coefficient", "delta_r_rate_max": "rudder rate limit",
 }
 #: Damping coefficients that must be negative for the hull to be dissipative.
 _NEGATIVE = ("X_uu", "Y_vv", "Z_ww", "M_qq", "N_rr", "K_pp")
@@ -305,6 +307,17 @@ def _check_derived_finite(p: dict, path) -> None:
                            + ", ".join(f"{TABLE_OF[n]}.{n} = {p[n]:g}" for n in big))
 
 
+def _check_rudder(p: dict, path) -> None:
+    """The rudder's travel is a half-angle in [0, 45 deg]; its lift and moment coefficients have Prestero's signs."""
+    if not 0.0 <= p["delta_r_max"] <= math.radians(45.0):
+        _fail(path, "delta_r_max", f"= {p['delta_r_max']:g} rad: the rudder travel must be in [0, 0.785] rad "
+                                   f"(0 to 45 deg; REMUS-class fins stall past about 25 deg)")
+    if p["Y_uudr"] < 0 or p["N_uudr"] > 0:
+        _fail(path, "N_uudr" if p["N_uudr"] > 0 else "Y_uudr",
+              f": Y_uudr = {p['Y_uudr']:g}, N_uudr = {p['N_uudr']:g}: a tail rudder has Y_uudr >= 0 and "
+              f"N_uudr <= 0 (Prestero: 9.64, -6.15); flip both signs if your file uses the opposite convention")
+
+
 def _check_physical(p: dict, path) -> None:
     """Reject non-physical parameter sets (see :func:`load_vehicle`)."""
     for name, what in _POSITIVE.items():
@@ -324,6 +337,7 @@ def _check_physical(p: dict, path) -> None:
     if p["x_m_min"] >= p["x_m_max"]:
         _fail(path, "x_m_min", f"= {p['x_m_min']:g} is not below x_m_max = {p['x_m_max']:g}: "
                                f"the counterweight travel must have x_m_min < x_m_max")
+    _check_rudder(p, path)
     _check_derived_finite(p, path)
     # The mass matrix (rigid body + added mass, with the counterweight anywhere in its travel) must be
     # positive definite: M is affine in x_m, so checking both ends of the travel covers it.

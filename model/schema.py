@@ -18,6 +18,7 @@ SCHEMA: dict[str, tuple[str, ...]] = {
     "lift": ("Z_uwl", "Z_uwf", "Z_uqf", "M_uwl", "M_uwf", "M_uqf",
              "Y_uvl", "Y_uvf", "Y_urf", "N_uvl", "N_uvf", "N_urf"),
     "propeller": ("U0", "n0", "K_T", "K_Q"),
+    "rudder": ("Y_uudr", "N_uudr", "delta_r_max", "delta_r_rate_max"),
 }
 
 #: Flat parameter names in vector order (the order of the runtime parameter vector).

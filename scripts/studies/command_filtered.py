@@ -103,7 +103,7 @@ def step_function(vehicle, g: FilteredGains) -> ca.Function:
     F_next = F_hat + dt * laws.ndo_rate(f_q, g_q, x_G, d_hat, g.L)
     plant = plant_ode_parametric()
     params = ca.DM(vehicle.vector())
-    x_next = rk4(lambda s: plant(s, ca.vertcat(x_m, p["n0"]), params, ca.DM([0.0, 0.0])), x, dt, 1)
+    x_next = rk4(lambda s: plant(s, ca.vertcat(x_m, p["n0"], 0), params, ca.DM([0.0, 0.0])), x, dt, 1)
     c_next = ca.vertcat(F_next, x_m, th_c1, thd_c1, q_c1, qd_c1, xi)
     return ca.Function("cfb_step", [x, c, t, table, dt, rate], [x_next, c_next, e, x_m, x[IX["theta"]]])
 

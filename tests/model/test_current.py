@@ -12,7 +12,7 @@ def test_zero_current_is_bit_identical(vehicle):
     rng = np.random.default_rng(0)
     for _ in range(200):
         x = rng.normal(size=12) * 0.5
-        u = np.array([rng.uniform(-0.2, 0.2), 25.0])
+        u = np.array([rng.uniform(-0.2, 0.2), 25.0, rng.uniform(-0.26, 0.26)])
         dist = rng.normal(size=2)
         a = np.array(f0(x, u, p, dist)).ravel()
         b = np.array(f1(x, u, p, dist, np.zeros(3), np.zeros(3))).ravel()
@@ -33,7 +33,7 @@ def test_uniform_current_only_shifts_the_earth_frame_drift(vehicle):
     """Same motion relative to the water; positions differ by V_c t."""
     f = plant_ode_current()
     p = np.array(vehicle.vector())
-    u = np.array([0.05, vehicle["n0"]])                       # counterweight forward: pitching down
+    u = np.array([0.05, vehicle["n0"], 0.0])                     # counterweight forward: pitching down
     V = np.array([0.3, -0.2, 0.05])
     still = _integrate(f, np.zeros(12), u, p, np.zeros(3), np.zeros(3))
     x0 = np.zeros(12)
@@ -54,7 +54,7 @@ def test_a_current_changes_the_hydrodynamics(vehicle):
     p = np.array(vehicle.vector())
     x = np.zeros(12)
     x[6] = 1.0
-    u = np.array([0.0, vehicle["n0"]])
+    u = np.array([0.0, vehicle["n0"], 0.0])
     a = np.array(f(x, u, p, np.zeros(2), np.zeros(3), np.zeros(3))).ravel()
     b = np.array(f(x, u, p, np.zeros(2), np.array([0.5, 0, 0]), np.zeros(3))).ravel()
     assert b[6] > a[6] + 0.01                                 # less drag through the water: accelerates more

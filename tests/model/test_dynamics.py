@@ -150,7 +150,7 @@ def test_parametric_plant_equals_baked(vehicle):
         xs = rng.normal(size=12) * 0.3
         xs[IX["u"]] += 1.2
         us = [rng.uniform(-0.2, 0.2), 25.0]
-        assert_allclose(np.array(fp(xs, us, vehicle.vector(), [0, 0])), np.array(f(xs, us)), rtol=1e-12,
+        assert_allclose(np.array(fp(xs, [*us, 0.0], vehicle.vector(), [0, 0])), np.array(f(xs, us)), rtol=1e-12,
                         atol=1e-14)
     assert fp.size1_in(2) == len(PARAM_NAMES)
 
@@ -159,9 +159,9 @@ def test_buoyancy_offset_and_pitch_torque_act_on_plant(no_roll_offset):
     v = no_roll_offset
     fp = plant_ode_parametric()
     xm = _x_m_balanced(v)
-    xd0 = np.array(fp(np.zeros(12), [xm, 0], v.vector(), [0, 0])).ravel()
-    xd_b = np.array(fp(np.zeros(12), [xm, 0], v.vector(), [0, 5.0])).ravel()
-    xd_m = np.array(fp(np.zeros(12), [xm, 0], v.vector(), [2.0, 0])).ravel()
+    xd0 = np.array(fp(np.zeros(12), [xm, 0, 0], v.vector(), [0, 0])).ravel()
+    xd_b = np.array(fp(np.zeros(12), [xm, 0, 0], v.vector(), [0, 5.0])).ravel()
+    xd_m = np.array(fp(np.zeros(12), [xm, 0, 0], v.vector(), [2.0, 0])).ravel()
     assert xd_b[IX["w"]] < -1e-3 and abs(xd0[IX["w"]]) < 1e-12     # positive buoyancy: rises (z down)
     assert xd_m[IX["q"]] > 1e-3                                    # nose-up moment
 
