@@ -41,6 +41,7 @@ import casadi as ca
 from .. import __version__
 from ..control import closed_loop
 from ..control.gains import EMBEDDABLE, N_GAINS, RATE_LAW, check_controller, run_gains, zero_ok
+from ..control.heading import HEADING_OPTS
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
 from ..errors import OutputError
@@ -140,7 +141,9 @@ def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") 
     gains = ca.SX.sym("gains", N_GAINS)
     unc = ca.SX.sym("unc", len(UNC_NAMES))
     opts = ca.SX.sym("opts", len(closed_loop.OPT_NAMES))
-    x_m, xc_next, diag = closed_loop.controller_outputs(controller, x, xc, t, ref, gains, unc, opts,
+    # The export is the depth law: the heading autopilot's entries are 0 (off) in its graph.
+    depth_only = ca.vertcat(*[0 if n in HEADING_OPTS else opts[i] for i, n in enumerate(closed_loop.OPT_NAMES)])
+    x_m, xc_next, diag = closed_loop.controller_outputs(controller, x, xc, t, ref, gains, unc, depth_only,
                                                         vehicle.params)
     f = ca.Function(_STEP, [x, xc, t, ref, gains, unc, opts],
                     [x_m, xc_next, ca.vertcat(*[diag[n] for n in DIAG_NAMES])],

@@ -9,6 +9,7 @@
 - the actuator saturates the command at the travel limits and moves at most
   ``x_m_rate_max * dt`` per step (``opts``; a huge rate is the paper's ideal
   actuator);
+- the heading autopilot (:mod:`.heading`, off unless ``opts`` heading_on = 1) sets the rudder;
 - the NDO (eq. 14) is advanced over dt by forward Euler with the *applied* x_G;
 - the 6-DOF plant (:func:`auvdepth.model.plant_ode_parametric`, parameters
   ``p`` at run time) is integrated by RK4 over dt with the counterweight held
@@ -36,14 +37,15 @@ from ..model.dynamics import IX, plant_ode_parametric
 from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
-from . import laws
+from . import heading, laws
 from .gains import N_GAINS, check_controller, has_ndo
 from .reference import MAX_SEGMENTS, ROW
 
 #: opts vector layout: control period and RK4 step (s), shifter speed limit (m/s), 1 to feed
 #: d_hat into eq. 26, propeller speed (rev/s), the envelope (pitch limit in rad, depth limits
-#: in m) and the |g_q| guard (1/(m s^2)).
-OPT_NAMES = ("dt", "x_m_rate_max", "use_ndo", "n_prop", "pitch_limit", "depth_max", "depth_min", "g_q_min")
+#: in m) and the |g_q| guard (1/(m s^2)); then the heading autopilot's (heading.HEADING_OPTS).
+OPT_NAMES = ("dt", "x_m_rate_max", "use_ndo", "n_prop", "pitch_limit", "depth_max", "depth_min",
+             "g_q_min") + heading.HEADING_OPTS
 #: Defaults of a run's options (``auvdepth sim`` and the exported controller's config).
 DEFAULT_DT = 0.01
 DEFAULT_PITCH_LIMIT_DEG = 80.0
@@ -53,11 +55,12 @@ DEFAULT_G_Q_MIN_FRAC = 0.1
 #: ``unc`` of an exact controller model: (fq_scale, gq_scale).
 NOMINAL_UNC = (1.0, 1.0)
 #: Diagnostic outputs ``y`` (after the law's, the actuator's and the failure code).
-OUTPUT_NAMES = laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "x_m", "x_G", "saturated", "d", "fail")
+OUTPUT_NAMES = (laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "x_m", "x_G", "saturated") + heading.HEADING_OUTPUTS
+                + ("d", "fail"))
 OUTPUT_UNITS = {"z_d": "m", "z_d_dot": "m/s", "e": "m", "theta_d": "rad", "theta_d_dot": "rad/s", "alpha": "rad", "beta": "rad/s",
                 "q_d": "rad/s", "q_d_dot": "rad/s^2", "f_q": "rad/s^2", "g_q": "1/(m s^2)",
                 "d_hat": "rad/s^2", "guard": "-", "x_G_cmd": "m", "x_m_cmd": "m", "x_m": "m", "x_G": "m",
-                "saturated": "-", "d": "rad/s^2", "fail": "-"}
+                "saturated": "-", "d": "rad/s^2", "fail": "-", **heading.HEADING_UNITS}
 #: Failure codes of the ``fail`` output.
 FAIL_CODES = {0: "ok", 1: "NaN or inf in the state", 2: "pitch beyond the pitch limit",
               3: "depth beyond the depth limit", 4: "vehicle left the water (z above the surface limit)",
@@ -80,7 +83,8 @@ def _opt(opts, name: str):
 
 def options_vector(vehicle: Vehicle, dt: float = DEFAULT_DT, x_m_rate_max: float | None = None,
                    pitch_limit_deg: float = DEFAULT_PITCH_LIMIT_DEG, depth_max: float = DEFAULT_DEPTH_MAX,
-                   depth_min: float = DEFAULT_DEPTH_MIN, g_q_min_frac: float = DEFAULT_G_Q_MIN_FRAC) -> np.ndarray:
+                   depth_min: float = DEFAULT_DEPTH_MIN, g_q_min_frac: float = DEFAULT_G_Q_MIN_FRAC,
+                   heading_opts: dict | None = None) -> np.ndarray:
     """The ``opts`` input of the step (layout :data:`OPT_NAMES`).
 
     Parameters
@@ -96,6 +100,8 @@ def options_vector(vehicle: Vehicle, dt: float = DEFAULT_DT, x_m_rate_max: float
         The envelope: a run stops beyond it.
     g_q_min_frac : float
         The guard keeps |g_q| >= this fraction of W/(I_yy - M_qdot) (|theta| ~ 84 deg at 0.1).
+    heading_opts : dict, optional
+        The autopilot's entries (:meth:`.heading.HeadingGains.opts`); default off (rudder at zero).
 
     Returns
     -------
@@ -106,6 +112,7 @@ def options_vector(vehicle: Vehicle, dt: float = DEFAULT_DT, x_m_rate_max: float
                 use_ndo=1.0, n_prop=vehicle["n0"], pitch_limit=math.radians(pitch_limit_deg),
                 depth_max=depth_max, depth_min=depth_min,
                 g_q_min=g_q_min_frac * W / (vehicle["I_yy"] - vehicle["M_qdot"]))
+    opts.update(heading.HEADING_OFF if heading_opts is None else heading_opts)
     return np.array([opts[n] for n in OPT_NAMES], dtype=float)
 
 
@@ -125,7 +132,7 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
     -------
     tuple
         ``(x_m_applied, xc_next, diag)`` where diag holds :data:`OUTPUT_NAMES`
-        except ``d`` and ``fail``.
+        except ``d`` and ``fail``; the applied rudder angle is ``diag["delta_r"]``.
     """
     dt, rate, use_ndo = _opt(opts, "dt"), _opt(opts, "x_m_rate_max"), _opt(opts, "use_ndo")
     if controller == "backstepping":
@@ -147,8 +154,9 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
         F_next = xc[laws.XC_F_HAT]
     # Baseline integrators: conditional integration (frozen while saturated: anti-windup).
     ints = xc[laws.XC_INTEGRATORS] + ca.if_else(saturated, 0, 1) * dt * int_rates
-    diag.update(x_G_cmd=x_G_cmd, x_m_cmd=x_m_cmd, x_m=x_m, x_G=x_G, saturated=saturated)
-    return x_m, ca.vertcat(F_next, x_m, ints), diag
+    _, rudder_next, rudder_diag = heading.heading_rudder(x, xc, lambda n: _opt(opts, n), dt, p_nom)
+    diag.update(x_G_cmd=x_G_cmd, x_m_cmd=x_m_cmd, x_m=x_m, x_G=x_G, saturated=saturated, **rudder_diag)
+    return x_m, ca.vertcat(F_next, x_m, ints, *rudder_next), diag
 
 
 def all_finite(v):
@@ -207,12 +215,12 @@ def _step_cached(vehicle_json, controller, substeps):
 
     x_m, xc_next, diag = controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom)
     plant = plant_ode_parametric()
-    u = ca.vertcat(x_m, _opt(opts, "n_prop"))
+    u = ca.vertcat(x_m, _opt(opts, "n_prop"), diag["delta_r"])
     f = lambda s: plant(s, u, p, dist)                                           # noqa: E731
     x_next = rk4(f, x, _opt(opts, "dt"), substeps)
     # True d as the controller sees it: q_dot of the 6-DOF plant minus its model (eq. 12).
     d = f(x)[IX["q"]] - diag["f_q"] - diag["g_q"] * diag["x_G"]
-    command = ca.vertcat(*[diag[n] for n in laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd")])
+    command = ca.vertcat(*[diag[n] for n in laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "delta_r_cmd")])
     diag.update(d=d, fail=failure_code(x_next, opts, command, x))
     y = ca.vertcat(*[diag[n] for n in OUTPUT_NAMES])
     # Common subexpressions once (the RK4 stages, the law and d share many): about
@@ -241,8 +249,8 @@ def closed_loop_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> ca
     Returns
     -------
     casadi.Function
-        ``(x[12], xc[4], t, ref[48], gains[8], unc[2], dist[2], p[n_params], opts[8])
-        -> (x_next[12], xc_next[4], y[N_Y])``.
+        ``(x[12], xc[N_XC], t, ref[48], gains[8], unc[2], dist[2], p[n_params], opts[len(OPT_NAMES)])
+        -> (x_next[12], xc_next[N_XC], y[N_Y])``.
     """
     check_controller(controller)
     return _step_cached(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps"))

@@ -38,7 +38,7 @@ from ..model.dynamics import IX, STATE_NAMES, plant_ode_current
 from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
-from . import closed_loop, laws
+from . import closed_loop, heading, laws
 from .depth_plane import depth_plane_terms
 from .gains import N_GAINS, check_controller
 from .reference import reference_expressions
@@ -46,8 +46,9 @@ from .reference import reference_expressions
 #: Measured channels, in the driver's order: depth sensor, AHRS attitude, IMU rates, DVL velocities.
 CHANNELS = ("z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 N_CH = len(CHANNELS)
-#: Outputs of env_ctrl's ``ylaw``: the law's diagnostics and the command's.
-LAW_Y = laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "saturated")
+#: Outputs of env_ctrl's ``ylaw``: the law's diagnostics and the command's, then the heading
+#: autopilot's (its ``delta_r`` is the rudder angle the plant holds over the control period).
+LAW_Y = laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "saturated") + heading.HEADING_OUTPUTS
 #: Diagnostics ``y`` of an environment run (the names of closed_loop.OUTPUT_NAMES first, fail last).
 ENV_OUTPUT_NAMES = (closed_loop.OUTPUT_NAMES[:-1]
                     + ("e_meas", "x_m_ctrl", "v_m", "n", "current_north", "current_east", "current_down")
@@ -142,7 +143,7 @@ def _functions(vehicle_json, controller, substeps):
     n = a[2] + _eopt(eopts, "prop_alpha") * (_eopt(eopts, "n_cmd") - a[2])     # first-order lag, exact over h
     shear = ca.vertcat(*[_eopt(eopts, k) for k in ("shear_north", "shear_east", "shear_down")])
     plant = plant_ode_current()
-    u = ca.vertcat(x_m, n)
+    u = ca.vertcat(x_m, n, ylaw_in[LAW_Y.index("delta_r")])        # the rudder held over the control period
     f = lambda s: plant(s, u, p, dist, V_c, shear)                                        # noqa: E731
     x_next = rk4(f, x, _eopt(eopts, "h"), substeps)
     y = _outputs(x, x_next, t, ref, unc, opts, p_nom, f, ylaw_in, meas, cmd, (x_m, v_m, n), V_c, shear)

@@ -11,8 +11,9 @@ real (slow) counterweight shifter: the same NDO (eq. 14) and eq. 26, with a
 bounded desired pitch and no u e cross term in q_d (see :func:`rate_aware_law`
 and docs/rate_aware_law.md).
 
-Controller state ``xc`` (4): ``F_hat`` (NDO, eq. 14), ``x_m`` applied (m), and
-two integrator states used by the baselines.
+Controller state ``xc`` (6): ``F_hat`` (NDO, eq. 14), ``x_m`` applied (m),
+two integrator states used by the baselines, and the heading autopilot's two
+(:mod:`.heading`: the applied rudder angle and the integrated heading error).
 """
 
 from __future__ import annotations
@@ -26,9 +27,10 @@ from .gains import RATE_LAW, U_FLOOR_FRAC, check_controller, family
 from .reference import reference_expressions
 
 #: Controller state ``xc`` layout: the NDO state F_hat (eq. 14), the applied counterweight
-#: position x_m (m, the rate limiter's memory), and two integrator states of the baselines.
+#: position x_m (m, the rate limiter's memory), and two integrator states of the baselines;
+#: slots 4 and 5 are the heading autopilot's (heading.XC_DELTA_R, heading.XC_PSI_INT).
 XC_F_HAT, XC_X_M, XC_INTEGRATORS = 0, 1, slice(2, 4)
-N_XC = 4          # slots of xc (see XC_*)
+N_XC = 6          # slots of xc (see XC_*)
 #: Names of the law's diagnostic outputs (same for every law; unused ones are 0).
 LAW_OUTPUTS = ("z_d", "z_d_dot", "e", "theta_d", "theta_d_dot", "alpha", "beta", "q_d", "q_d_dot",
                "f_q", "g_q", "d_hat", "guard")

@@ -15,6 +15,7 @@ import sys
 
 from ...control import reference
 from ...control.gains import CONTROLLERS, uncertainty_scales
+from ...control.heading import CIRCLE_FLIGHT, STUDY_FLIGHT, STUDY_HEADING_DEG
 from ...files import atomic_write_text, output_folder, staged_outputs
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
@@ -48,6 +49,9 @@ def add_parser(sub):
                    "tuned baseline gains)")
     p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario: constant "
                    "100, composite and uncertain 300, a file its last t_end)")
+    p.add_argument("--circle", action="store_true",
+                   help="fly with the rudder at zero, as the paper (a steady turn); default: straight, heading 0 deg "
+                        "held by the rudder autopilot")
     p.add_argument("--rate", type=float, default=None, metavar="R",
                    help="counterweight shifter speed, m/s (default the vehicle file's x_m_rate_max)")
     p.add_argument("--uncertainty", type=float, default=None, metavar="F",
@@ -93,7 +97,8 @@ def run(args):
     settings = SimSettings(controller=args.controller,
                            t_final=args.t_final if args.t_final is not None else t_default,
                            gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate,
-                           environment=load_environment(args.environment) if args.environment else None)
+                           environment=load_environment(args.environment) if args.environment else None,
+                           heading_deg=None if args.circle else STUDY_HEADING_DEG)
     spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
                           **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
                                                            "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",
@@ -121,6 +126,7 @@ def run(args):
     s["reproduce"] = {"worst": _rerun(runs_csv, s["worst_run"]),
                       "failures": {str(k): _rerun(runs_csv, k) for k in s["failed_runs"]}}
     ok = s["failed"] == 0 or args.allow_failures
+    s["flight"] = CIRCLE_FLIGHT if settings.heading_deg is None else STUDY_FLIGHT
     s["verdict"] = ("interrupted" if s["interrupted"] else "pass" if s["failed"] == 0 else
                     f"{s['failed']} of {s['runs']} runs failed" + (" (allowed)" if args.allow_failures else ""))
     s["provenance"] = record
@@ -164,5 +170,6 @@ def _print_summary(s, spec):
     if rest:
         print(f"  runs {', '.join(rest)} failed too (reasons and times in {s['runs_csv']}); rerun one with "
               f"--run K in the same command", file=sys.stderr)
+    print(f"  flight: {s['flight']}")
     print(f"  verdict: {s['verdict']}")
     print(f"  summary: {s['summary_json']}\n  figure:  {s['figure_png']}\n  runs:    {s['runs_csv']}")

@@ -71,6 +71,9 @@ def add_parser(sub):
     p.add_argument("--x-m0", type=float, default=d.x_m0,
                    help="initial counterweight position, m (default: centred, or the nearest travel end)")
     p.add_argument("--ideal-actuator", action="store_true", help="instantaneous counterweight (paper)")
+    p.add_argument("--heading", type=float, default=None, metavar="DEG",
+                   help="hold this heading with the rudder autopilot, deg (default: no autopilot, rudder at zero "
+                        "as in the paper: the vehicle turns in a circle)")
     p.add_argument("--rate", type=float, default=None, help="counterweight speed limit, m/s (default: vehicle file)")
     p.add_argument("--depth-max", type=float, default=d.depth_max, help=f"stop if deeper than this, m ({d.depth_max:g})")
     p.add_argument("--pitch-limit", type=float, default=d.pitch_limit_deg,

@@ -112,4 +112,5 @@ def settings_from_args(args, t_final, default_uncertainty: float = 0.0) -> SimSe
                        pitch_torque=args.pitch_torque, buoyancy_offset=args.buoyancy_offset,
                        ideal_actuator=args.ideal_actuator, x_m_rate_max=args.rate, x0=x0, x_m0=args.x_m0,
                        pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max,
-                       decimate=args.decimate, environment=env, seed=getattr(args, "seed", 0))
+                       decimate=args.decimate, environment=env, seed=getattr(args, "seed", 0),
+                       heading_deg=getattr(args, "heading", None))

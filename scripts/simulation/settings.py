@@ -15,7 +15,7 @@ import numbers
 
 import numpy as np
 
-from ...control import closed_loop, laws
+from ...control import closed_loop, heading, laws
 from ...control.environment_loop import N_ENV_Y
 from ...control.gains import check_controller, gain_index, gain_vector, has_ndo, run_gains
 from ...control.reference import Reference
@@ -93,6 +93,11 @@ class SimSettings:
     """Seed of the environment's random streams (``--seed``)."""
     run_index: int = 0
     """Index of this run among the runs of one seed (a Monte Carlo's run number)."""
+    heading_deg: float | None = None
+    """Heading the autopilot holds on the rudder, deg (``--heading``); None: no autopilot, the rudder at
+    zero (the paper's vehicle, which settles into a steady turn)."""
+    heading_gains: dict = dataclasses.field(default_factory=dict)
+    """Overrides of the autopilot's gains by name (K_psi, K_r, K_psi_i; :class:`~auvdepth.control.heading.HeadingGains`)."""
 
     def __post_init__(self):
         check_controller(self.controller)
@@ -120,6 +125,8 @@ class SimSettings:
             finite_number(getattr(self, name), "--" + name.replace("_", "-"))
         if self.x_m0 is not None:
             finite_number(self.x_m0, "--x-m0")
+        if self.heading_deg is not None:
+            finite_number(self.heading_deg, "--heading")
         for name in ("fq_scale", "gq_scale"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -160,6 +167,13 @@ class SimSettings:
                              f"{math.ceil(stored / MAX_STORED_BYTES) * self.decimate})")
 
 
+def heading_options(s: SimSettings) -> dict:
+    """The autopilot's opts entries of a run: off, or on holding ``s.heading_deg``."""
+    if s.heading_deg is None:
+        return dict(heading.HEADING_OFF)
+    return heading.heading_gains(s.heading_gains).opts(heading.degrees_to_psi_d(s.heading_deg))
+
+
 def initial_counterweight(vehicle: Vehicle, x_m0: float | None) -> float:
     """The run's initial x_m: ``x_m0`` inside the travel, or centred (clipped into the travel) when None."""
     if x_m0 is None:
@@ -198,7 +212,7 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
     """
     rate = IDEAL_RATE if s.ideal_actuator else s.x_m_rate_max
     opts = closed_loop.options_vector(vehicle, s.dt, rate, s.pitch_limit_deg, s.depth_max, s.depth_min,
-                                      s.g_q_min_frac)
+                                      s.g_q_min_frac, heading_options(s))
     x0 = np.zeros(len(STATE_NAMES)) if s.x0 is None else np.asarray(s.x0, dtype=float)
     gains = run_gains(vehicle, s.controller, s.gains)
     xc0 = np.zeros(laws.N_XC)

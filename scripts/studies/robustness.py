@@ -30,6 +30,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ...control.gains import CONTROLLERS  # noqa: E402
+from ...control.heading import STUDY_FLIGHT, STUDY_HEADING_DEG  # noqa: E402
 from ...control.reference import PRESET_T_FINAL, composite  # noqa: E402
 from ...files import atomic_write_text  # noqa: E402
 from ..simulation.batch import run_batch  # noqa: E402
@@ -84,11 +85,12 @@ def run_robustness(vehicle, spec: RobustnessSpec = RobustnessSpec()) -> dict:
     """
     ref = composite()
     cases = _cases(load_environment("realistic"), load_environment("calm"))
-    out = {"spec": {**dataclasses.asdict(spec), "scenario": ref.name, "tracks_below_m": TRACKS_M},
+    out = {"spec": {**dataclasses.asdict(spec), "scenario": ref.name, "tracks_below_m": TRACKS_M,
+                    "flight": STUDY_FLIGHT},
            "controllers": {}}
     for controller in spec.controllers:
         runs = [SimSettings(controller=controller, t_final=spec.t_final, environment=env, seed=spec.seed,
-                            run_index=k) for _, _, env in cases for k in range(spec.seeds)]
+                            run_index=k, heading_deg=STUDY_HEADING_DEG) for _, _, env in cases for k in range(spec.seeds)]
         b = run_batch(vehicle, ref, runs, series=False, stats_from=spec.transient_s)
         rms = b.stat("e", "rms").reshape(len(cases), spec.seeds)
         failed = (b.fail_code != 0).reshape(len(cases), spec.seeds)

@@ -33,6 +33,7 @@ import numpy as np
 
 from ...control import reference
 from ...control.gains import CONTROLLERS, GAIN_NAMES, family, uncertainty_scales
+from ...control.heading import STUDY_HEADING_DEG
 from ...errors import AuvdepthError, InputError
 from ...files import read_toml
 from ..simulation.settings import SimSettings
@@ -239,7 +240,8 @@ def with_axes(settings: SimSettings, values: dict) -> SimSettings:
 
 def cell_settings(values: dict, t_final: float, dt: float) -> SimSettings:
     """The settings of a sweep run with these axis values (the controller required), validated."""
-    return with_axes(SimSettings(controller=values["controller"], t_final=t_final, dt=dt), values)
+    return with_axes(SimSettings(controller=values["controller"], t_final=t_final, dt=dt,
+                                 heading_deg=STUDY_HEADING_DEG), values)       # a vehicle study: straight flight
 
 
 def _check_axes(spec_fields, path):

@@ -89,16 +89,17 @@ def test_generated_step_matches_casadi_on_random_inputs(vehicle, controller):
     f = closed_loop_step(vehicle, controller)
     cs = library.compiled_step(vehicle, controller)
     base = step_inputs(vehicle, composite(), SimSettings(controller=controller))
-    for _ in range(25):
+    steering = step_inputs(vehicle, composite(), SimSettings(controller=controller, heading_deg=30.0))["opts"]
+    for k in range(25):
         x = rng.normal(scale=[5, 5, 20, 0.2, 0.5, 1, 1, 0.2, 0.3, 0.1, 0.2, 0.1])
         x[6] = abs(x[6]) + 0.2
-        xc = rng.normal(scale=[1, 0.1, 5, 0.5], size=4)
+        xc = rng.normal(scale=[1, 0.1, 5, 0.5, 0.1, 0.5], size=6)      # the last two: rudder, heading integral
         t = rng.uniform(0, 300)
         gains = base["gains"] * rng.uniform(0.5, 2.0, size=base["gains"].size)
         unc = rng.uniform(0.6, 1.4, size=2)
         dist = rng.normal(scale=[3, 5], size=2)
         p = base["p"] * rng.uniform(0.9, 1.1, size=base["p"].size)
-        args = (x, xc, t, base["ref"], gains, unc, dist, p, base["opts"])
+        args = (x, xc, t, base["ref"], gains, unc, dist, p, steering if k % 2 else base["opts"])
         expected = [np.array(v).ravel() for v in f(*args)]
         got = cs.step(*args)
         for e, g in zip(expected, got):

@@ -217,7 +217,7 @@ def _depth_plane_closed_loop(vehicle, e0, t_final=30.0, dt=0.005):
     p = vehicle.params
     g = gain_vector("backstepping-ndo")
     ref = R.constant(10.0).table()
-    xs, xcs, t = ca.SX.sym("x", 12), ca.SX.sym("xc", 4), ca.SX.sym("t")
+    xs, xcs, t = ca.SX.sym("x", 12), ca.SX.sym("xc", laws.N_XC), ca.SX.sym("t")
     x_G, _, dg = laws.law("backstepping-ndo", xs, xcs, t, ref, g, [1, 1], p, 1e-6, 1)
     f_q, g_q = depth_plane_terms(xs, p)
     law_fn = ca.Function("law", [xs, xcs, t], [x_G, f_q, g_q, dg["d_hat"], dg["e"], dg["alpha"], dg["beta"]])
