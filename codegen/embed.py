@@ -44,6 +44,7 @@ from ..control.gains import EMBEDDABLE, N_GAINS, RATE_LAW, check_controller, run
 from ..control.heading import HEADING_OPTS
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
+from ..control.supervisor import ENVELOPE_OPTS
 from ..errors import OutputError
 from ..files import atomic_write_text, output_folder, staged_outputs
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
@@ -141,8 +142,10 @@ def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") 
     gains = ca.SX.sym("gains", N_GAINS)
     unc = ca.SX.sym("unc", len(UNC_NAMES))
     opts = ca.SX.sym("opts", len(closed_loop.OPT_NAMES))
-    # The export is the depth law: the heading autopilot's entries are 0 (off) in its graph.
-    depth_only = ca.vertcat(*[0 if n in HEADING_OPTS else opts[i] for i, n in enumerate(closed_loop.OPT_NAMES)])
+    # The export is the depth law: the heading autopilot's and the envelope supervisor's entries are 0 (off)
+    # in its graph (their C config fields are not written yet).
+    off = HEADING_OPTS + ENVELOPE_OPTS
+    depth_only = ca.vertcat(*[0 if n in off else opts[i] for i, n in enumerate(closed_loop.OPT_NAMES)])
     x_m, xc_next, diag = closed_loop.controller_outputs(controller, x, xc, t, ref, gains, unc, depth_only,
                                                         vehicle.params)
     f = ca.Function(_STEP, [x, xc, t, ref, gains, unc, opts],

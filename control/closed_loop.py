@@ -37,15 +37,16 @@ from ..model.dynamics import IX, plant_ode_parametric
 from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
-from . import heading, laws
+from . import heading, laws, supervisor
 from .gains import N_GAINS, check_controller, has_ndo
 from .reference import MAX_SEGMENTS, ROW
 
 #: opts vector layout: control period and RK4 step (s), shifter speed limit (m/s), 1 to feed
 #: d_hat into eq. 26, propeller speed (rev/s), the envelope (pitch limit in rad, depth limits
-#: in m) and the |g_q| guard (1/(m s^2)); then the heading autopilot's (heading.HEADING_OPTS).
+#: in m) and the |g_q| guard (1/(m s^2)); then the heading autopilot's (heading.HEADING_OPTS) and the
+#: depth envelope's supervisor's (supervisor.ENVELOPE_OPTS).
 OPT_NAMES = ("dt", "x_m_rate_max", "use_ndo", "n_prop", "pitch_limit", "depth_max", "depth_min",
-             "g_q_min") + heading.HEADING_OPTS
+             "g_q_min") + heading.HEADING_OPTS + supervisor.ENVELOPE_OPTS
 #: Defaults of a run's options (``auvdepth sim`` and the exported controller's config).
 DEFAULT_DT = 0.01
 DEFAULT_PITCH_LIMIT_DEG = 80.0
@@ -56,14 +57,15 @@ DEFAULT_G_Q_MIN_FRAC = 0.1
 NOMINAL_UNC = (1.0, 1.0)
 #: Diagnostic outputs ``y`` (after the law's, the actuator's and the failure code).
 OUTPUT_NAMES = (laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "x_m", "x_G", "saturated") + heading.HEADING_OUTPUTS
-                + ("d", "fail"))
+                + supervisor.SUPERVISOR_OUTPUTS + ("d", "fail"))
 OUTPUT_UNITS = {"z_d": "m", "z_d_dot": "m/s", "e": "m", "theta_d": "rad", "theta_d_dot": "rad/s", "alpha": "rad", "beta": "rad/s",
                 "q_d": "rad/s", "q_d_dot": "rad/s^2", "f_q": "rad/s^2", "g_q": "1/(m s^2)",
                 "d_hat": "rad/s^2", "guard": "-", "x_G_cmd": "m", "x_m_cmd": "m", "x_m": "m", "x_G": "m",
-                "saturated": "-", "d": "rad/s^2", "fail": "-", **heading.HEADING_UNITS}
+                "saturated": "-", "d": "rad/s^2", "fail": "-", **heading.HEADING_UNITS,
+                **supervisor.SUPERVISOR_UNITS}
 #: Failure codes of the ``fail`` output.
 FAIL_CODES = {0: "ok", 1: "NaN or inf in the state", 2: "pitch beyond the pitch limit",
-              3: "depth beyond the depth limit", 4: "vehicle left the water (z above the surface limit)",
+              3: "depth beyond the depth limit", 4: "broached: the vehicle left the water (z above the surface limit)",
               5: "non-finite control command (NaN or inf in the law's outputs: gains or model far out of range)"}
 #: Failure code of a law output (theta_d, alpha, beta, q_d, x_G_cmd, x_m_cmd, ...) that is NaN or inf:
 #: the travel clipping (fmin/fmax) would otherwise turn a NaN command into a finite, wrong one.
@@ -84,7 +86,7 @@ def _opt(opts, name: str):
 def options_vector(vehicle: Vehicle, dt: float = DEFAULT_DT, x_m_rate_max: float | None = None,
                    pitch_limit_deg: float = DEFAULT_PITCH_LIMIT_DEG, depth_max: float = DEFAULT_DEPTH_MAX,
                    depth_min: float = DEFAULT_DEPTH_MIN, g_q_min_frac: float = DEFAULT_G_Q_MIN_FRAC,
-                   heading_opts: dict | None = None) -> np.ndarray:
+                   heading_opts: dict | None = None, envelope: dict | None = None) -> np.ndarray:
     """The ``opts`` input of the step (layout :data:`OPT_NAMES`).
 
     Parameters
@@ -102,6 +104,8 @@ def options_vector(vehicle: Vehicle, dt: float = DEFAULT_DT, x_m_rate_max: float
         The guard keeps |g_q| >= this fraction of W/(I_yy - M_qdot) (|theta| ~ 84 deg at 0.1).
     heading_opts : dict, optional
         The autopilot's entries (:meth:`.heading.HeadingGains.opts`); default off (rudder at zero).
+    envelope : dict, optional
+        The supervisor's entries (:func:`.supervisor.envelope_opts`); default off.
 
     Returns
     -------
@@ -113,6 +117,7 @@ def options_vector(vehicle: Vehicle, dt: float = DEFAULT_DT, x_m_rate_max: float
                 depth_max=depth_max, depth_min=depth_min,
                 g_q_min=g_q_min_frac * W / (vehicle["I_yy"] - vehicle["M_qdot"]))
     opts.update(heading.HEADING_OFF if heading_opts is None else heading_opts)
+    opts.update(supervisor.ENVELOPE_OFF if envelope is None else envelope)
     return np.array([opts[n] for n in OPT_NAMES], dtype=float)
 
 
@@ -141,6 +146,7 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
                                         use_ndo)
     x_m_cmd = mechanisms.counterweight_for_x_G(p_nom, x_G_cmd)                    # eq. 7 inverted
     x_m_prev = xc[laws.XC_X_M]
+    x_m_cmd, acted = supervisor.supervise(x, x_m_cmd, x_m_prev, rate, lambda n: _opt(opts, n), p_nom)
     step = ca.fmin(ca.fmax(x_m_cmd - x_m_prev, -rate * dt), rate * dt)             # rate limit
     x_m = ca.fmin(ca.fmax(x_m_prev + step, p_nom["x_m_min"]), p_nom["x_m_max"])    # travel limit
     x_m = ca.if_else(all_finite(x_m_cmd), x_m, x_m_cmd)     # a NaN/inf command stays visible (no clipping)
@@ -155,7 +161,8 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
     # Baseline integrators: conditional integration (frozen while saturated: anti-windup).
     ints = xc[laws.XC_INTEGRATORS] + ca.if_else(saturated, 0, 1) * dt * int_rates
     _, rudder_next, rudder_diag = heading.heading_rudder(x, xc, lambda n: _opt(opts, n), dt, p_nom)
-    diag.update(x_G_cmd=x_G_cmd, x_m_cmd=x_m_cmd, x_m=x_m, x_G=x_G, saturated=saturated, **rudder_diag)
+    diag.update(x_G_cmd=x_G_cmd, x_m_cmd=x_m_cmd, x_m=x_m, x_G=x_G, saturated=saturated, supervisor=acted,
+                **rudder_diag)
     return x_m, ca.vertcat(F_next, x_m, ints, *rudder_next), diag
 
 

@@ -38,7 +38,7 @@ from ..model.dynamics import IX, STATE_NAMES, plant_ode_current
 from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
-from . import closed_loop, heading, laws
+from . import closed_loop, heading, laws, supervisor
 from .depth_plane import depth_plane_terms
 from .gains import N_GAINS, check_controller
 from .reference import reference_expressions
@@ -48,7 +48,8 @@ CHANNELS = ("z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 N_CH = len(CHANNELS)
 #: Outputs of env_ctrl's ``ylaw``: the law's diagnostics and the command's, then the heading
 #: autopilot's (its ``delta_r`` is the rudder angle the plant holds over the control period).
-LAW_Y = laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "saturated") + heading.HEADING_OUTPUTS
+LAW_Y = (laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "saturated") + heading.HEADING_OUTPUTS
+         + supervisor.SUPERVISOR_OUTPUTS)
 #: Diagnostics ``y`` of an environment run (the names of closed_loop.OUTPUT_NAMES first, fail last).
 ENV_OUTPUT_NAMES = (closed_loop.OUTPUT_NAMES[:-1]
                     + ("e_meas", "x_m_ctrl", "v_m", "n", "current_north", "current_east", "current_down")

@@ -244,7 +244,8 @@ def _extremum_candidates(ref: Reference, t_final: float) -> np.ndarray:
     return np.unique(np.array(out))
 
 
-def check_below_surface(ref: Reference, t_final: float, where: str = "", depth_max: float | None = None) -> None:
+def check_below_surface(ref: Reference, t_final: float, where: str = "", depth_max: float | None = None,
+                        z_min: float | None = None) -> None:
     """Raise :class:`InputError` if z_d < 0 (above the surface) or z_d > depth_max anywhere on [0, t_final].
 
     Parameters
@@ -260,6 +261,8 @@ def check_below_surface(ref: Reference, t_final: float, where: str = "", depth_m
         Name for the message.
     depth_max : float, optional
         Deepest allowed target, m (the simulation's depth limit).
+    z_min : float, optional
+        Shallowest allowed target, m (the depth envelope's surface margin, ``--z-min``).
     """
     t = _extremum_candidates(ref, t_final)
     z = ref.evaluate(t)[0]
@@ -267,6 +270,10 @@ def check_below_surface(ref: Reference, t_final: float, where: str = "", depth_m
         k = int(np.argmax(z < 0))
         raise InputError(f"{where or ref.name}: desired depth z_d = {z[k]:.3g} m at t = {t[k]:g} s is above "
                          f"the surface; depth targets must be below it (z_d >= 0, z positive down)")
+    if z_min is not None and np.any(z < z_min):
+        k = int(np.argmax(z < z_min))
+        raise InputError(f"{where or ref.name}: desired depth z_d = {z[k]:.3g} m at t = {t[k]:g} s is shallower than "
+                         f"the envelope's z_min = {z_min:g} m (the surface margin); keep z_d >= z_min or lower --z-min")
     if depth_max is not None and np.any(z > depth_max):
         k = int(np.argmax(z > depth_max))
         raise InputError(f"{where or ref.name}: desired depth z_d = {z[k]:.3g} m at t = {t[k]:g} s is deeper "

@@ -16,6 +16,7 @@ import sys
 from ...control import reference
 from ...control.gains import CONTROLLERS, uncertainty_scales
 from ...control.heading import CIRCLE_FLIGHT, STUDY_FLIGHT, STUDY_HEADING_DEG
+from ...control.supervisor import DEFAULT_Z_MIN
 from ...files import atomic_write_text, output_folder, staged_outputs
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
@@ -25,7 +26,16 @@ from ..studies.cluster import Progress, open_cluster
 from ..studies.montecarlo import MonteCarloSpec, run_montecarlo
 from ..studies.montecarlo_records import write_runs_csv
 from ..studies.plots import plot_montecarlo
-from .common import EXIT_CODES, PRESET_UNCERTAINTY, add_cluster, add_json, add_vehicle, emit_json, parse_assignments
+from .common import (
+    EXIT_CODES,
+    PRESET_UNCERTAINTY,
+    add_cluster,
+    add_json,
+    add_vehicle,
+    emit_json,
+    envelope_from_args,
+    parse_assignments,
+)
 
 
 def add_parser(sub):
@@ -49,6 +59,10 @@ def add_parser(sub):
                    "tuned baseline gains)")
     p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario: constant "
                    "100, composite and uncertain 300, a file its last t_end)")
+    p.add_argument("--z-min", type=float, default=None, metavar="M",
+                   help="depth envelope's surface margin, m: the supervisor levels each run before it rises above it "
+                        f"(default: none; {DEFAULT_Z_MIN:g} m with --z-max alone)")
+    p.add_argument("--z-max", type=float, default=None, metavar="M", help="depth envelope's deepest depth, m")
     p.add_argument("--circle", action="store_true",
                    help="fly with the rudder at zero, as the paper (a steady turn); default: straight, heading 0 deg "
                         "held by the rudder autopilot")
@@ -98,7 +112,8 @@ def run(args):
                            t_final=args.t_final if args.t_final is not None else t_default,
                            gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate,
                            environment=load_environment(args.environment) if args.environment else None,
-                           heading_deg=None if args.circle else STUDY_HEADING_DEG)
+                           heading_deg=None if args.circle else STUDY_HEADING_DEG, envelope=envelope_from_args(args))
+    reference.check_below_surface(ref, settings.t_final, z_min=settings.envelope[0] if settings.envelope else None)
     spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
                           **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
                                                            "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",

@@ -8,12 +8,15 @@ the same settings rerun overwrite their own files, different ones never do.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import pathlib
 import sys
 
 from ...control import reference
 from ...control.closed_loop import FAIL_CODES
+from ...control.shaper import shape_reference, shaper_limits
+from ...control.supervisor import DEFAULT_Z_MIN
 from ...errors import InputError
 from ...files import output_folder
 from ...model import STATE_NAMES, load_vehicle
@@ -71,6 +74,15 @@ def add_parser(sub):
     p.add_argument("--x-m0", type=float, default=d.x_m0,
                    help="initial counterweight position, m (default: centred, or the nearest travel end)")
     p.add_argument("--ideal-actuator", action="store_true", help="instantaneous counterweight (paper)")
+    p.add_argument("--z-min", type=float, default=None, metavar="M",
+                   help=f"depth envelope's surface margin, m: a supervisor levels the vehicle before it rises above "
+                        f"it, and a reference shallower is refused (default: no supervisor; with --z-max alone "
+                        f"{DEFAULT_Z_MIN:g} m)")
+    p.add_argument("--z-max", type=float, default=None, metavar="M",
+                   help="depth envelope's deepest depth, m (default with --z-min: --depth-max)")
+    p.add_argument("--shape-reference", action="store_true",
+                   help="fly a shaped reference: z_d within the sink-rate limit U0 sin(theta_max) and an acceleration "
+                        "limit from the shifter speed (limits printed and recorded)")
     p.add_argument("--heading", type=float, default=None, metavar="DEG",
                    help="hold this heading with the rudder autopilot, deg (default: no autopilot, rudder at zero "
                         "as in the paper: the vehicle turns in a circle)")
@@ -118,7 +130,9 @@ def run(args):
         s = settings_from_args(args, args.t_final if args.t_final is not None else t_default,
                                PRESET_UNCERTAINTY.get(args.scenario, 0.0))
         scenario = args.scenario
-    reference.check_below_surface(ref, s.t_final, depth_max=s.depth_max)
+    ref, shaper = _shaped(args, vehicle, ref, s)
+    z_min, z_max = s.envelope if s.envelope else (None, s.depth_max)
+    reference.check_below_surface(ref, s.t_final, depth_max=min(z_max, s.depth_max), z_min=z_min)
     warning = eq34_refusal(s, vehicle, args.force)
     if warning:
         print(f"auvdepth sim: warning: {warning}", file=sys.stderr)
@@ -133,6 +147,8 @@ def run(args):
     out = output_folder(args.out)
     backend = "interpreted" if args.interpreted else "generated"
     record = run_record(vehicle, ref, s, backend, scenario)
+    if shaper:
+        record["shaper"] = shaper
     stem = args.name or f"{ref.name}_{s.controller}_{settings_hash(record)}"
     try:
         result = simulate(vehicle, ref, s, backend=backend)
@@ -171,6 +187,18 @@ def run(args):
         print(f"auvdepth sim: {msg}", file=sys.stderr)
         return 1
     return 0
+
+
+def _shaped(args, vehicle, ref, s):
+    """``--shape-reference``: the shaped reference and its limits (printed; recorded in the provenance)."""
+    if not getattr(args, "shape_reference", False):
+        return ref, None
+    rate = vehicle["x_m_rate_max"] if s.x_m_rate_max is None else s.x_m_rate_max
+    lim = shaper_limits(vehicle, rate)
+    z0 = float(s.x0[STATE_NAMES.index("z")]) if s.x0 else 0.0
+    shaped = shape_reference(ref, lim, z0)
+    print(f"auvdepth sim: {lim.describe()}", file=sys.stderr)
+    return shaped, {**dataclasses.asdict(lim), "raw_reference": [list(r) for r in ref.rows]}
 
 
 def _from_montecarlo(args):

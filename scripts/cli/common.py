@@ -6,7 +6,9 @@ import json
 import math
 import sys
 
+from ...control.closed_loop import DEFAULT_DEPTH_MAX
 from ...control.gains import uncertainty_scales
+from ...control.supervisor import DEFAULT_Z_MIN
 from ...errors import InputError
 from ...model import STATE_NAMES
 from ..simulation.environment import load_environment
@@ -87,6 +89,15 @@ def emit_json(obj) -> None:
     sys.stdout.write("\n")
 
 
+def envelope_from_args(args) -> tuple | None:
+    """``(z_min, z_max)`` of ``--z-min``/``--z-max`` (either one turns the supervisor on), or None."""
+    z_min, z_max = getattr(args, "z_min", None), getattr(args, "z_max", None)
+    if z_min is None and z_max is None:
+        return None
+    deepest = getattr(args, "depth_max", DEFAULT_DEPTH_MAX)
+    return (DEFAULT_Z_MIN if z_min is None else z_min, deepest if z_max is None else z_max)
+
+
 def settings_from_args(args, t_final, default_uncertainty: float = 0.0) -> SimSettings:
     """The :class:`SimSettings` of the run options of ``sim`` (validated when built).
 
@@ -113,4 +124,4 @@ def settings_from_args(args, t_final, default_uncertainty: float = 0.0) -> SimSe
                        ideal_actuator=args.ideal_actuator, x_m_rate_max=args.rate, x0=x0, x_m0=args.x_m0,
                        pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max,
                        decimate=args.decimate, environment=env, seed=getattr(args, "seed", 0),
-                       heading_deg=getattr(args, "heading", None))
+                       heading_deg=getattr(args, "heading", None), envelope=envelope_from_args(args))

@@ -22,7 +22,7 @@ from ...control.reference import Reference
 from ...errors import InputError
 from ...model.parameters import Vehicle
 from .env_sensors import first_reading
-from .settings import IDEAL_RATE, SimSettings, heading_options, step_inputs
+from .settings import IDEAL_RATE, SimSettings, envelope_options, heading_options, step_inputs
 
 #: Largest seed (seeds and run indices travel as exact doubles).
 MAX_SEED = 2 ** 53 - 1
@@ -107,7 +107,8 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
     sh = env.shifter
     rate = IDEAL_RATE if s.ideal_actuator else (sh["rate_max_m_s"] if s.x_m_rate_max is None else s.x_m_rate_max)
     opts = closed_loop.options_vector(vehicle, env.control["period_s"], rate, s.pitch_limit_deg, s.depth_max,
-                                      s.depth_min, s.g_q_min_frac, heading_options(s))
+                                      s.depth_min, s.g_q_min_frac, heading_options(s),
+                                      envelope_options(s))
     tau = env.propeller["time_constant_s"]
     cur = env.current
     eo = dict(h=h, rate_max=rate, accel_max=sh["accel_max_m_s2"], deadband=sh["deadband_m"],

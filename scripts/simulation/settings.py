@@ -15,7 +15,7 @@ import numbers
 
 import numpy as np
 
-from ...control import closed_loop, heading, laws
+from ...control import closed_loop, heading, laws, supervisor
 from ...control.environment_loop import N_ENV_Y
 from ...control.gains import check_controller, gain_index, gain_vector, has_ndo, run_gains
 from ...control.reference import Reference
@@ -96,6 +96,9 @@ class SimSettings:
     heading_deg: float | None = None
     """Heading the autopilot holds on the rudder, deg (``--heading``); None: no autopilot, the rudder at
     zero (the paper's vehicle, which settles into a steady turn)."""
+    envelope: tuple | None = None
+    """The depth envelope ``(z_min, z_max)`` in m (``--z-min``, ``--z-max``): the supervisor levels the vehicle
+    before it leaves it, and a reference outside it is refused; None: no supervisor (the paper's runs)."""
     heading_gains: dict = dataclasses.field(default_factory=dict)
     """Overrides of the autopilot's gains by name (K_psi, K_r, K_psi_i; :class:`~auvdepth.control.heading.HeadingGains`)."""
 
@@ -127,6 +130,8 @@ class SimSettings:
             finite_number(self.x_m0, "--x-m0")
         if self.heading_deg is not None:
             finite_number(self.heading_deg, "--heading")
+        if self.envelope is not None:
+            supervisor.envelope_opts(*self.envelope)                   # checks 0 <= z_min < z_max
         for name in ("fq_scale", "gq_scale"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -174,6 +179,11 @@ def heading_options(s: SimSettings) -> dict:
     return heading.heading_gains(s.heading_gains).opts(heading.degrees_to_psi_d(s.heading_deg))
 
 
+def envelope_options(s: SimSettings) -> dict | None:
+    """The supervisor's opts entries of a run (None: off)."""
+    return None if s.envelope is None else supervisor.envelope_opts(*s.envelope)
+
+
 def initial_counterweight(vehicle: Vehicle, x_m0: float | None) -> float:
     """The run's initial x_m: ``x_m0`` inside the travel, or centred (clipped into the travel) when None."""
     if x_m0 is None:
@@ -212,7 +222,7 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
     """
     rate = IDEAL_RATE if s.ideal_actuator else s.x_m_rate_max
     opts = closed_loop.options_vector(vehicle, s.dt, rate, s.pitch_limit_deg, s.depth_max, s.depth_min,
-                                      s.g_q_min_frac, heading_options(s))
+                                      s.g_q_min_frac, heading_options(s), envelope_options(s))
     x0 = np.zeros(len(STATE_NAMES)) if s.x0 is None else np.asarray(s.x0, dtype=float)
     gains = run_gains(vehicle, s.controller, s.gains)
     xc0 = np.zeros(laws.N_XC)

@@ -25,6 +25,7 @@ import pathlib
 from ...control.gains import CONTROLLERS, DEFAULT_GAINS, RATE_LAW
 from ...control.heading import STUDY_FLIGHT, STUDY_HEADING_DEG
 from ...control.reference import CONSTANT_DEPTH_M, composite, constant
+from ...control.shaper import shape_reference, shaper_limits
 from ..simulation.batch import run_batch
 from ..simulation.metrics import compute_metrics, rate_limited_fraction
 from ..simulation.settings import SimSettings
@@ -75,13 +76,14 @@ def run_study(vehicle, quick: bool = False) -> ShifterStudy:
     rows, series = [], {}
     for key, (make_ref, t_final, _) in STUDY_SCENARIOS.items():
         for c in CONTROLLERS:
-            runs = [SimSettings(controller=c, t_final=t_final, x_m_rate_max=r, heading_deg=STUDY_HEADING_DEG)
-                    for r in speeds]
-            b = run_batch(vehicle, make_ref(), runs)
-            for i, r in enumerate(speeds):
-                res = b.result(i)
+            for r in speeds:
+                # a vehicle study: straight flight and the reference shaped for this shifter (issue 21)
+                ref = shape_reference(make_ref(), shaper_limits(vehicle, r), 0.0)
+                s = SimSettings(controller=c, t_final=t_final, x_m_rate_max=r, heading_deg=STUDY_HEADING_DEG)
+                res = run_batch(vehicle, ref, [s]).result(0)
                 m = compute_metrics(res)
                 rows.append({"scenario": key, "controller": c, "rate_m_s": r, "flight": STUDY_FLIGHT,
+                             "reference": "shaped (control/shaper.py)",
                              "failure": res.failure_message(),
                              **{k: m[k] for k in ("rms_error_m", "max_abs_error_m", "settling_time_s",
                                                   "overshoot_m", "max_abs_pitch_deg")},

@@ -1,0 +1,140 @@
+"""Issue 21's requirements, measured: straight flight, shaped-reference overshoots, no broach.
+
+Run ``python -m auvdepth.scripts.studies.straight_safe [--seeds N] [--dives N] [--json]``; the numbers of
+docs/guide/straight-and-safe.md come from it.  Every run is a generated batch (the C paths).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+
+import numpy as np
+
+from ...control.gains import RATE_LAW
+from ...control.reference import Reference, composite
+from ...control.shaper import shape_reference, shaper_limits
+from ...model import load_vehicle
+from ...model.dynamics import IX
+from ..simulation.batch import run_batch
+from ..simulation.environment import load_environment
+from ..simulation.settings import SimSettings
+from .plants import MonteCarloSpec, draw_samples, draw_sensor_samples
+
+#: Straight flight: |r| and |psi - psi_d| bounds from this time on (s).
+STRAIGHT_FROM_S = 30.0
+#: The dive-and-return: 1 m start, 50 m target, back to the shallowest allowed depth z_min.
+DIVE_DEPTH_M, DIVE_START_M, DIVE_RETURN_S, DIVE_T_FINAL_S, Z_MIN_M = 50.0, 1.0, 200.0, 450.0, 0.5
+
+
+def _rows(*segments) -> Reference:
+    """A reference of (t_start, depth at t_start, rate) segments."""
+    return Reference("custom", tuple((float(t), float(z - v * t), float(v), 0.0, 0.0, 0.0) for t, z, v in segments))
+
+
+def straight_flight(vehicle, seeds: int, rate: float = 0.05) -> dict:
+    """Composite under ``realistic`` at ``rate``, seeds 1..N, autopilot on and off: worst |r|, |psi - psi_d|."""
+    env = load_environment("realistic")
+    out = {}
+    for label, heading in (("autopilot", 0.0), ("rudder at zero", None)):
+        runs = [SimSettings(controller=RATE_LAW, t_final=300.0, x_m_rate_max=rate, environment=env, seed=k,
+                            heading_deg=heading) for k in range(1, seeds + 1)]
+        b = run_batch(vehicle, composite(), runs)
+        worst_r = worst_psi = 0.0
+        for i in range(len(runs)):
+            res = b.result(i)
+            k = res.t >= STRAIGHT_FROM_S
+            worst_r = max(worst_r, float(np.abs(res.x[k, IX["r"]]).max()))
+            err = np.angle(np.exp(1j * res.x[k, IX["psi"]]))
+            worst_psi = max(worst_psi, float(np.degrees(np.abs(err)).max()))
+        out[label] = {"max_abs_r_rad_s": worst_r, "max_abs_psi_err_deg": worst_psi if heading is not None else None,
+                      "failed": int((b.fail_code != 0).sum())}
+    return out
+
+
+def _overshoot(b, final: float, window: tuple, direction: float) -> np.ndarray:
+    """Per run: how far z went past ``final`` (in ``direction``) in the time window, m (0 if never)."""
+    z = b.col("z")
+    k = (b.t >= window[0]) & (b.t < window[1])
+    return np.nanmax(np.maximum(direction * (z[:, k] - final), 0), axis=1)
+
+
+def overshoots(vehicle, seeds: int, rate: float = 0.02) -> dict:
+    """Raw against shaped reference: the composite's 0.3 m/s ramp, a 0.5 m/s ramp, a 2 m step (realistic)."""
+    lim = shaper_limits(vehicle, rate)
+    env = load_environment("realistic")
+    # name: (reference, environment, final depth, window of the overshoot, direction, t_final); from rest at 0 m
+    cases = {"composite 0.3 m/s ramp (peak 20 m at t = 50 s)": (composite(), None, 20.0, (50, 100), 1.0, 300.0),
+             "0.5 m/s ramp 0 -> 20 m": (_rows((0, 0, 0.5), (40, 20, 0)), None, 20.0, (40, 200), 1.0, 200.0),
+             "2 m step 0 -> 2 m, realistic": (_rows((0, 2, 0),), env, 2.0, (0, 200), 1.0, 200.0)}
+    out = {"limits": dataclasses.asdict(lim), "shifter_m_s": rate}
+    for name, (ref, e, final, window, direction, t_final) in cases.items():
+        row = {}
+        for label, r in (("raw", ref), ("shaped", shape_reference(ref, lim, 0.0))):
+            n = seeds if e is not None else 1
+            runs = [SimSettings(controller=RATE_LAW, t_final=t_final, x_m_rate_max=rate, environment=e, seed=k,
+                                heading_deg=0.0) for k in range(1, n + 1)]
+            b = run_batch(vehicle, r, runs, series=True)
+            o = _overshoot(b, final, window, direction)
+            k = (b.t >= window[0]) & (b.t < window[1])
+            own = np.nanmax(b.col("e")[:, k] * direction, axis=1)        # past the flown reference itself
+            peak = float(np.nanmax(direction * b.col("z_d")[0, k]) - direction * final)
+            row[label] = {"mean_m": float(o.mean()), "max_m": float(o.max()), "runs": n,
+                          "past_own_reference_max_m": float(own.max()), "reference_peak_minus_final_m": peak,
+                          "failed": int((b.fail_code != 0).sum())}
+        out[name] = row
+    return out
+
+
+def dive_and_return(vehicle, n: int, rate: float = 0.02, shaped: bool = True, supervised: bool = True) -> dict:
+    """n runs under ``realistic`` with plant spreads, 1 m -> 50 m -> z_min, supervisor on: broaches, its actions."""
+    env = load_environment("realistic")
+    ref = _rows((0, DIVE_DEPTH_M, 0), (DIVE_RETURN_S, Z_MIN_M, 0))
+    lim = shaper_limits(vehicle, rate)
+    if shaped:
+        ref = shape_reference(ref, lim, DIVE_START_M)
+    spec = MonteCarloSpec(n=n, seed=1)
+    P, dist, X0 = draw_samples(vehicle, spec, runs=np.arange(n))
+    X0[:, IX["z"]] = DIVE_START_M
+    base = SimSettings(controller=RATE_LAW, t_final=DIVE_T_FINAL_S, x_m_rate_max=rate, environment=env, seed=1,
+                       heading_deg=0.0, envelope=(Z_MIN_M, 100.0) if supervised else None)
+    runs = [dataclasses.replace(base, run_index=i) for i in range(n)]
+    d = np.column_stack([np.zeros(n), dist[:, 1]])
+    b = run_batch(vehicle, ref, runs, x0=X0, p=P, dist=d, series=False,
+                  sensors=draw_sensor_samples(env, spec, np.arange(n)))
+    acted = b.stat("supervisor", "absmax") > 0
+    share = b.stat("supervisor", "rms") ** 2                    # the flag is 0 or +-1: rms^2 = time share
+    return {"runs": n, "shaped": shaped, "supervised": supervised, "broached": int((b.fail_code == 4).sum()),
+            "other_failures": int(((b.fail_code != 0) & (b.fail_code != 4)).sum()),
+            "runs_where_supervisor_acted": int(acted.sum()),
+            "supervisor_time_s_mean": float(share.mean() * DIVE_T_FINAL_S),
+            "z_min_m": Z_MIN_M, "limits": dataclasses.asdict(lim)}
+
+
+def main(argv=None) -> int:
+    """Print the measurements (``--json``: one JSON object)."""
+    p = argparse.ArgumentParser(prog="python -m auvdepth.scripts.studies.straight_safe")
+    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--dives", type=int, default=100)
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--only", choices=("straight", "overshoot", "dive"), default=None)
+    args = p.parse_args(argv)
+    v = load_vehicle()
+    res = {}
+    if args.only in (None, "straight"):
+        res["straight_flight"] = straight_flight(v, args.seeds)
+    if args.only in (None, "overshoot"):
+        res["overshoots"] = overshoots(v, args.seeds)
+    if args.only in (None, "dive"):
+        res["dive_and_return"] = {f"{'shaped' if sh else 'raw'}, {'supervised' if sup else 'no supervisor'}":
+                                  dive_and_return(v, args.dives, shaped=sh, supervised=sup)
+                                  for sh in (True, False) for sup in (True, False)}
+    json.dump(res, sys.stdout, indent=1)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
