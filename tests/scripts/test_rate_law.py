@@ -48,7 +48,7 @@ def test_theta_d_is_bounded_and_q_d_has_no_u_e_term(vehicle):
     for e, u in ((500.0, 1.2), (-500.0, 1.2), (0.01, 1.2), (0.01, 0.0)):
         x = np.zeros(12)
         x[IX["z"]], x[IX["u"]], x[IX["theta"]] = 20.0 + e, u, 0.1
-        _, theta_d, q_d, theta_d_dot, _, alpha = (float(v) for v in f(x, np.zeros(4), 0.0, table, g))
+        _, theta_d, q_d, theta_d_dot, _, alpha = (float(v) for v in f(x, np.zeros(laws.N_XC), 0.0, table, g))
         assert abs(theta_d) <= th_max * (1 + 1e-12)
         expected = th_max * math.tanh((k1 * e + 0.0) / (max(u, g[5]) * th_max))          # w = 0
         assert theta_d == pytest.approx(expected, rel=1e-12, abs=1e-15)
@@ -72,9 +72,9 @@ def test_theta_d_dot_is_the_derivative_along_the_kinematics(vehicle):
         xd = np.zeros(12)
         xd[:6] = np.array(kin(x)).ravel()
         h = 1e-6
-        th_p = float(f(x + h * xd, np.zeros(4), t + h, table, g)[1])
-        th_m = float(f(x - h * xd, np.zeros(4), t - h, table, g)[1])
-        assert float(f(x, np.zeros(4), t, table, g)[3]) == pytest.approx((th_p - th_m) / (2 * h), rel=1e-5, abs=1e-8)
+        th_p = float(f(x + h * xd, np.zeros(laws.N_XC), t + h, table, g)[1])
+        th_m = float(f(x - h * xd, np.zeros(laws.N_XC), t - h, table, g)[1])
+        assert float(f(x, np.zeros(laws.N_XC), t, table, g)[3]) == pytest.approx((th_p - th_m) / (2 * h), rel=1e-5, abs=1e-8)
 
 
 def test_L_zero_switches_the_ndo_off_and_only_for_this_law(vehicle):
