@@ -33,6 +33,7 @@ from ..errors import InputError
 from ..model.dynamics import IX, STATE_NAMES, state_derivative
 from ..model.modes import linearise, modes_of
 from ..model.parameters import Vehicle
+from .registry import Registry
 
 #: opts entries of the autopilot: on/off switch, desired heading (rad), the PID gains
 #: (rad rudder per rad of heading error, per rad/s of yaw rate, per rad s of integrated error).
@@ -178,3 +179,32 @@ def closed_loop_modes(vehicle: Vehicle, gains: HeadingGains | None = None, speed
     A[:12, 12] = b * g.K_psi_i
     A[12, IX["psi"]] = 1.0                                  # d/dt int psi = psi (psi_d = 0 at trim)
     return lin, modes_of(A, CLOSED_LOOP_STATES, ("x", "y", "z"))
+
+
+@dataclasses.dataclass(frozen=True)
+class HeadingLaw:
+    """A heading law: its name, what it is, and its rudder function (the signature of :func:`heading_rudder`).
+
+    Attributes
+    ----------
+    name : str
+    description : str
+    rudder : callable
+        ``rudder(m, xc, opt, dt, p_nom) -> (delta_r, (delta_r_next, psi_int_next), diag)``.
+    gains : type
+        Its gains' dataclass (with an ``opts(psi_d, on)`` method).
+    """
+
+    name: str
+    description: str
+    rudder: object
+    gains: type
+
+
+#: The heading laws, registered like the depth laws (control/registry.py).
+HEADING_LAWS: Registry[HeadingLaw] = Registry("heading law")
+HEADING_LAWS.register(HeadingLaw("pid-yaw-damping", "PID on the heading error with yaw-rate damping, rate- and "
+                                 "travel-limited rudder (chosen by measurement: docs/guide/straight-and-safe.md)",
+                                 heading_rudder, HeadingGains))
+#: The law every generated path flies.
+DEFAULT_HEADING_LAW = "pid-yaw-damping"

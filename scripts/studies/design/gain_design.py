@@ -1,0 +1,226 @@
+"""Gains of ``backstepping-ndo-rate`` designed for a vehicle and a shifter speed (``auvdepth design-gains``).
+
+The gains that work at one shifter speed fail at another (issue 10: k1 = 0.8
+gives 3.9 cm at 0.05 m/s but 40 cm at 0.02 m/s), so they are chosen per
+vehicle and shifter speed, by optimisation over closed-loop 6-DOF runs through
+the generated batch runner:
+
+- the composite reference (Fig. 7) from rest, 300 s, nominal plant;
+- the constant 20 m dive from rest, 100 s, nominal plant;
+- a small Monte Carlo subset of the composite (perturbed plants and initial
+  states, :mod:`auvdepth.control.montecarlo`, fixed seed).
+
+The cost, fixed before looking at any result (:func:`design_cost`), is the
+tracking error plus penalties that are zero inside the requirements of issue
+10 and grow outside them.  The optimiser is a cross-entropy search in
+log-gain space (no gradient: the cost comes from whole runs with rate and
+travel limits), one batch of candidates per generation, seeded, starting from
+the prototype gain set; the best candidate ever evaluated is kept, so the
+result never costs more than the prototype.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ....control.gains import DEFAULT_GAINS, RATE_LAW
+from ....control.reference import CONSTANT_DEPTH_M, composite, constant
+from ....errors import InputError
+from ...simulation import metrics
+from ...simulation.batch import run_batch
+from ...simulation.settings import SimSettings
+from ..robustness.plants import MonteCarloSpec, draw_samples
+
+#: Designed gains and their search box (log-uniform for the k's); L and u_min stay at their defaults.
+SEARCH_BOX = {"k1": (0.05, 3.0), "k2": (0.05, 5.0), "k3": (0.2, 10.0), "theta_max": (0.2, 0.6)}
+#: The single gain set of the prototype in issue 10: the search starts from it and is compared with it.
+PROTOTYPE_GAINS = {"k1": 0.4, "k2": 0.3, "k3": 2.0, "theta_max": 0.5}
+#: Requirement-like limits the penalties of the cost start from (issue 10).
+DIVE_SETTLE_S, DIVE_OVERSHOOT_M, RATE_LIMITED_MAX = 55.0, 0.1, 0.01
+
+
+@dataclasses.dataclass
+class DesignSettings:
+    """Settings of one gain design.
+
+    Attributes
+    ----------
+    rates : tuple of float
+        Shifter speeds the gains are designed for, m/s; the cost is the mean
+        of the costs at each (one gain set for a range of shifters).
+    generations : int
+        Cross-entropy generations (one batch of candidates each).
+    population : int
+        Candidates per generation.
+    elite : int
+        Best candidates that set the next generation's mean and spread.
+    n_montecarlo : int
+        Perturbed plants of the Monte Carlo subset (composite each).
+    seed : int
+        Seed of the search and of the Monte Carlo subset.
+    sigma0 : float
+        Initial spread of the search, in log-gain units.
+    dt : float
+        Control period, s.
+    """
+
+    rates: tuple = (0.05,)
+    generations: int = 14
+    population: int = 20
+    elite: int = 4
+    n_montecarlo: int = 6
+    seed: int = 1
+    sigma0: float = 0.5
+    dt: float = 0.01
+
+    def validate(self) -> None:
+        """Raise :class:`InputError` for settings no design can use."""
+        if not self.rates or not all(isinstance(r, (int, float)) and math.isfinite(r) and r > 0
+                                     for r in self.rates):
+            raise InputError(f"--rate must be one or more positive shifter speeds in m/s, got {self.rates!r}")
+        for name in ("generations", "population", "elite", "n_montecarlo"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= (0 if name in ("generations", "n_montecarlo") else 1)):
+                raise InputError(f"--{name.replace('_', '-')} must be a positive integer, got {v!r}")
+        if self.elite > self.population:
+            raise InputError(f"--elite {self.elite} must not exceed --population {self.population}")
+
+
+def design_cost(m: dict) -> float:
+    """Cost of one candidate from its scenario metrics (lower is better).
+
+    ``J = RMS_composite + 0.1 max|e|_composite + mean RMS_MonteCarlo
+    + 10 max(0, rate-limited fraction - 1 %)
+    + 0.05 /s max(0, dive settling - 55 s) + 2 max(0, dive overshoot - 0.1 m)``,
+    and 100 per failed or unsettled run, so a run that leaves the envelope
+    never wins.
+    """
+    c, d, mc = m["composite"], m["dive"], m["montecarlo"]
+    fails = c["failed"] + d["failed"] + mc["failed"] + (d["settling_time_s"] is None)
+    if fails:
+        return 100.0 * fails
+    return (c["rms_error_m"] + 0.1 * c["max_abs_error_m"] + mc["mean_rms_error_m"]
+            + 10 * max(0.0, c["rate_limited_fraction"] - RATE_LIMITED_MAX)
+            + 0.05 * max(0.0, d["settling_time_s"] - DIVE_SETTLE_S)
+            + 2 * max(0.0, d["overshoot_m"] - DIVE_OVERSHOOT_M))
+
+
+def _run_metrics(batch, i, rate) -> dict:
+    r = batch.result(i)
+    m = metrics.compute_metrics(r)
+    return {"failed": int(batch.fail_code[i] != 0), "rms_error_m": m["rms_error_m"],
+            "max_abs_error_m": m["max_abs_error_m"], "settling_time_s": m["settling_time_s"],
+            "overshoot_m": m["overshoot_m"], "max_abs_pitch_deg": m["max_abs_pitch_deg"],
+            "rate_limited_fraction": metrics.rate_limited_fraction(r, rate) if not batch.fail_code[i] else 1.0}
+
+
+def evaluate_candidates(vehicle, gain_sets, ds: DesignSettings) -> list[dict]:
+    """Scenario metrics and cost of every gain set at every speed of ``ds.rates``.
+
+    Returns
+    -------
+    list of dict
+        Per gain set: ``gains``, ``cost`` (mean over the speeds) and ``by_rate``:
+        speed (str) -> the dict of :func:`evaluate_at_rate`.
+    """
+    per_rate = {f"{r:g}": evaluate_at_rate(vehicle, gain_sets, r, ds) for r in ds.rates}
+    out = []
+    for i, g in enumerate(gain_sets):
+        by_rate = {k: v[i] for k, v in per_rate.items()}
+        out.append({"gains": dict(DEFAULT_GAINS[RATE_LAW], **g), "by_rate": by_rate,
+                    "cost": float(np.mean([v["cost"] for v in by_rate.values()]))})
+    return out
+
+
+def evaluate_at_rate(vehicle, gain_sets, rate, ds: DesignSettings) -> list[dict]:
+    """Scenario metrics and cost of every gain set at one shifter speed, three batches in all.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    gain_sets : list of dict
+        Gains of ``backstepping-ndo-rate`` by name (missing ones: defaults).
+    rate : float
+        Shifter speed, m/s.
+    ds : DesignSettings
+
+    Returns
+    -------
+    list of dict
+        Per gain set: ``composite``, ``dive``, ``montecarlo`` metrics and ``cost``.
+    """
+    n = len(gain_sets)
+    base = SimSettings(controller=RATE_LAW, dt=ds.dt, x_m_rate_max=rate)
+    comp = run_batch(vehicle, composite(), dataclasses.replace(base, t_final=300.0), gains=gain_sets)
+    dive = run_batch(vehicle, constant(CONSTANT_DEPTH_M), dataclasses.replace(base, t_final=100.0),
+                     gains=gain_sets)
+    out = [{"composite": _run_metrics(comp, i, rate), "dive": _run_metrics(dive, i, rate)} for i in range(n)]
+    k = ds.n_montecarlo
+    if k:
+        P, dist, X0 = draw_samples(vehicle, MonteCarloSpec(n=k, seed=ds.seed))
+        mc = run_batch(vehicle, composite(), dataclasses.replace(base, t_final=300.0), series=False,
+                       stats_from=60.0, gains=[g for g in gain_sets for _ in range(k)], p=np.tile(P, (n, 1)),
+                       dist=np.tile(dist, (n, 1)), x0=np.tile(X0, (n, 1)))
+        rms = mc.stat("e", "rms").reshape(n, k)
+        failed = (mc.fail_code != 0).reshape(n, k)
+    for i, o in enumerate(out):
+        o["montecarlo"] = {"runs": k, "failed": int(failed[i].sum()) if k else 0,
+                           "mean_rms_error_m": float(np.mean(rms[i])) if k else 0.0,
+                           "max_rms_error_m": float(np.max(rms[i])) if k else 0.0}
+        o["cost"] = design_cost(o)
+    return out
+
+
+def _to_gains(z) -> dict:
+    """Search vector (log k1, log k2, log k3, theta_max) -> gains, clipped to :data:`SEARCH_BOX`."""
+    g = {}
+    for v, (name, (lo, hi)) in zip(z, SEARCH_BOX.items()):
+        g[name] = float(np.clip(math.exp(v) if name != "theta_max" else v, lo, hi))
+    return g
+
+
+def design_gains(vehicle, ds: DesignSettings, progress=None) -> dict:
+    """Choose k1, k2, k3 and theta_max of ``backstepping-ndo-rate`` for ``ds.rates`` by cross-entropy search.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    ds : DesignSettings
+    progress : callable, optional
+        ``progress(generation, best_cost)`` after each generation.
+
+    Returns
+    -------
+    dict
+        ``best`` and ``prototype`` (each as :func:`evaluate_candidates` gives it),
+        ``rates``, ``evaluated`` (number of candidates) and ``settings``.
+    """
+    ds.validate()
+    rng = np.random.default_rng(ds.seed)
+    proto = dict(PROTOTYPE_GAINS)
+    mean = np.array([math.log(proto["k1"]), math.log(proto["k2"]), math.log(proto["k3"]), proto["theta_max"]])
+    sigma = np.array([ds.sigma0] * 3 + [0.1])
+    best = evaluate_candidates(vehicle, [proto], ds)[0]
+    prototype, evaluated = best, 1
+    for gen in range(ds.generations):
+        Z = mean + sigma * rng.standard_normal((ds.population, 4))
+        cands = evaluate_candidates(vehicle, [_to_gains(z) for z in Z], ds)
+        evaluated += len(cands)
+        order = np.argsort([c["cost"] for c in cands])
+        if cands[order[0]]["cost"] < best["cost"]:
+            best = cands[order[0]]
+        elite = Z[order[: ds.elite]]
+        # Mean moves to the elite; the spread follows it but never collapses below a floor.
+        mean, sigma = elite.mean(axis=0), np.maximum(elite.std(axis=0), np.array([0.05] * 3 + [0.01]))
+        if progress:
+            progress(gen + 1, best["cost"])
+    return {"rates": list(ds.rates), "best": best, "prototype": prototype, "evaluated": evaluated,
+            "settings": dataclasses.asdict(ds)}
+
+
+def gains_argument(gains: dict) -> str:
+    """Gains in the ``--gains`` format: ``k1=..,k2=..,...``."""
+    return ",".join(f"{k}={v:.4g}" for k, v in gains.items())
