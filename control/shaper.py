@@ -36,7 +36,7 @@ from .reference import MAX_SEGMENTS, Reference
 ROA_FRACTION = 0.1
 #: Share of the sink-rate limit U0 sin(theta_max) the shaped reference cruises at: at theta_max itself the
 #: rate-aware law's bounded pitch saturates and, with a slow shifter, limit-cycles (measured).
-SINK_FRACTION = 0.5
+SINK_FRACTION = 1.0
 #: Counterweight offset used to measure the steady pitch per metre of travel near level, m.
 _PITCH_PROBE_M = 0.02
 
@@ -165,6 +165,8 @@ def _join(out: list, prev: tuple, nxt: tuple, lim: ShaperLimits, name: str) -> l
         return [*out, *curve, _line(t_end, z_r, 0.0)]
     if abs(v_r - v_l) < 1e-12:
         return [*out, nxt]
+    if nxt[3] != 0:
+        return _into_cosine(out, nxt, t_k, z_l, v_l, lim, name)
     T = math.pi * abs(v_r - v_l) / (2 * lim.a_max)
     if out[-1][0] > t_k - T / 2:
         raise InputError(f"{name}: the segment before t = {t_k:g} s is shorter than the {T / 2:.3g} s its "
@@ -175,3 +177,29 @@ def _join(out: list, prev: tuple, nxt: tuple, lim: ShaperLimits, name: str) -> l
     # a cosine keeps its own expression, which the blend meets in value and slope up to its curvature)
     tail = (t_k + T / 2, *nxt[1:])
     return [*out, blend, tail]
+
+
+def _into_cosine(out: list, nxt: tuple, t_k: float, z_l: float, v_l: float, lim: ShaperLimits, name: str) -> list:
+    """A ramp's blend into a cosine segment, ending on the cosine in value and slope.
+
+    The blend joins the ramp to the cosine's tangent at the blend's end t_e; the two lines meet at the
+    blend's centre, and t_e follows from the velocity change (a fixed point, found in a few iterations
+    because the cosine bends slowly over a blend).  The acceleration then steps to the cosine's own.
+    """
+    t_e = t_k
+    for _ in range(50):
+        z2, v2 = _value(nxt, t_e)
+        T = math.pi * abs(v2 - v_l) / (2 * lim.a_max)
+        if T < 1e-9:
+            return [*out, (t_e, *nxt[1:])]
+        centre = (z2 - v2 * t_e - z_l + v_l * t_k) / (v_l - v2)
+        t_new = centre + T / 2
+        if abs(t_new - t_e) < 1e-10:
+            break
+        t_e = t_new
+    t_a = t_e - T
+    if out[-1][0] > t_a:
+        raise InputError(f"{name}: the segment before t = {t_k:g} s is too short for its {T:.3g} s velocity "
+                         f"blend at {lim.a_max:.3g} m/s^2; lengthen it or use a faster shifter")
+    blend = _blend_row(t_a, _value(out[-1], t_a)[0], v_l, v2, T)
+    return [*out, blend, (t_e, *nxt[1:])]

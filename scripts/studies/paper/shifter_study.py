@@ -26,6 +26,7 @@ from ....control.gains import CONTROLLERS, DEFAULT_GAINS, RATE_LAW
 from ....control.heading import STUDY_FLIGHT, STUDY_HEADING_DEG
 from ....control.reference import CONSTANT_DEPTH_M, composite, constant
 from ....control.shaper import shape_reference, shaper_limits
+from ....errors import InputError
 from ...simulation.batch import run_batch
 from ...simulation.metrics import compute_metrics, rate_limited_fraction
 from ...simulation.settings import SimSettings
@@ -78,12 +79,12 @@ def run_study(vehicle, quick: bool = False) -> ShifterStudy:
         for c in CONTROLLERS:
             for r in speeds:
                 # a vehicle study: straight flight and the reference shaped for this shifter (issue 21)
-                ref = shape_reference(make_ref(), shaper_limits(vehicle, r), 0.0)
+                ref, how = _study_reference(vehicle, make_ref(), r)
                 s = SimSettings(controller=c, t_final=t_final, x_m_rate_max=r, heading_deg=STUDY_HEADING_DEG)
                 res = run_batch(vehicle, ref, [s]).result(0)
                 m = compute_metrics(res)
                 rows.append({"scenario": key, "controller": c, "rate_m_s": r, "flight": STUDY_FLIGHT,
-                             "reference": "shaped (control/shaper.py)",
+                             "reference": how,
                              "failure": res.failure_message(),
                              **{k: m[k] for k in ("rms_error_m", "max_abs_error_m", "settling_time_s",
                                                   "overshoot_m", "max_abs_pitch_deg")},
@@ -95,6 +96,15 @@ def run_study(vehicle, quick: bool = False) -> ShifterStudy:
               if row["scenario"] == "composite" and row["controller"] in ("backstepping-ndo", RATE_LAW)
               and row["rate_m_s"] in (0.02, REAL_SPEED)]
     return ShifterStudy(speeds, rows, series, claims)
+
+
+def _study_reference(vehicle, ref, rate: float):
+    """The study's reference at this shifter speed: shaped (control/shaper.py), or the raw one, said so, where
+    the shaper's blends do not fit between the segments (a very slow shifter)."""
+    try:
+        return shape_reference(ref, shaper_limits(vehicle, rate), 0.0), "shaped (control/shaper.py)"
+    except InputError as err:
+        return ref, f"raw: {err}"
 
 
 def claim_real_shifter(row) -> dict:
