@@ -213,8 +213,14 @@ def inputs_read(vehicle: Vehicle, controller: str) -> dict:
     """
     ctrl, _ = environment_functions(vehicle, controller)
     symbols = [ca.SX.sym(ctrl.name_in(i), ctrl.size_in(i)) for i in range(ctrl.n_in())]
-    out = ctrl.call(symbols)
-    command = ca.vertcat(out[0], out[1])
+    # The depth law's reads: the heading autopilot and the envelope supervisor off (constant 0 switches,
+    # which CasADi folds away) and the law's own slots of the next state.
+    args = list(symbols)
+    off = heading.HEADING_OPTS + supervisor.ENVELOPE_OPTS
+    args[ctrl.index_in("opts")] = ca.vertcat(*[0 if n in off else symbols[ctrl.index_in("opts")][k]
+                                               for k, n in enumerate(closed_loop.OPT_NAMES)])
+    out = ctrl.call(args)
+    command = ca.vertcat(out[0], out[1][:heading.XC_DELTA_R])
     read = {}
     for i, sym in enumerate(symbols):
         J = ca.jacobian(command, sym)

@@ -88,6 +88,8 @@ def supervise(m, x_m_cmd, x_m_prev, rate, opt, p_nom):
         ``(x_m_cmd, flag)``.
     """
     on = opt("envelope_on")
+    if isinstance(on, ca.SX) and on.is_zero():          # switched off as a constant (the export, states_read)
+        return x_m_cmd, ca.SX(0)
     z = m[IX["z"]]
     z_dot = kinematics(m)[IX["z"]]
     x_level = level_counterweight(p_nom)
