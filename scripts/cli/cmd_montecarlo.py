@@ -30,6 +30,7 @@ from .common import (
     EXIT_CODES,
     PRESET_UNCERTAINTY,
     add_cluster,
+    add_estimator,
     add_json,
     add_vehicle,
     controller_choices,
@@ -90,7 +91,9 @@ def add_parser(sub):
                        help=f"{help_} (default {getattr(d, name):g})")
     add_vehicle(p)
     p.add_argument("--environment", metavar="NAME|FILE", default=None,
-                   help="sensors, control period, actuators and current (preset realistic or calm, or a TOML file)")
+                   help="sensors, control period, actuators and current (preset realistic, realistic-no-dvl or "
+                        "calm, or a TOML file)")
+    add_estimator(p)
     p.add_argument("--out", default="out", metavar="DIR",
                    help="output folder (JSON summary, PNG, per-run CSV), default ./out")
     p.add_argument("--allow-failures", action="store_true",
@@ -113,7 +116,8 @@ def run(args):
                            t_final=args.t_final if args.t_final is not None else t_default,
                            gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate,
                            environment=load_environment(args.environment) if args.environment else None,
-                           heading_deg=None if args.circle else STUDY_HEADING_DEG, envelope=envelope_from_args(args))
+                           heading_deg=None if args.circle else STUDY_HEADING_DEG, envelope=envelope_from_args(args),
+                           estimator=args.estimator)
     reference.check_below_surface(ref, settings.t_final, z_min=settings.envelope[0] if settings.envelope else None)
     spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
                           **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
