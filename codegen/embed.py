@@ -43,9 +43,11 @@ from ..control import closed_loop
 from ..control.config_doc import CONFIG_DOC as _FIELD_DOC
 from ..control.config_doc import DIAG_DOC as _DIAG_DOC
 from ..control.gains import N_GAINS, check_controller, controllers, run_gains, zero_ok
+from ..control.heading import HEADING_OPTS
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
 from ..control.registry import LAWS
+from ..control.supervisor import ENVELOPE_OPTS
 from ..errors import InputError, OutputError
 from ..files import atomic_write_text, output_folder, staged_outputs
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
@@ -117,7 +119,11 @@ def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") 
     gains = ca.SX.sym("gains", N_GAINS)
     unc = ca.SX.sym("unc", len(UNC_NAMES))
     opts = ca.SX.sym("opts", len(closed_loop.OPT_NAMES))
-    x_m, xc_next, diag = closed_loop.controller_outputs(controller, x, xc, t, ref, gains, unc, opts,
+    # The export is the depth law: the heading autopilot's and the envelope supervisor's entries are 0 (off)
+    # in its graph (their C config fields are not written yet).
+    off = HEADING_OPTS + ENVELOPE_OPTS
+    depth_only = ca.vertcat(*[0 if n in off else opts[i] for i, n in enumerate(closed_loop.OPT_NAMES)])
+    x_m, xc_next, diag = closed_loop.controller_outputs(controller, x, xc, t, ref, gains, unc, depth_only,
                                                         vehicle.params)
     f = ca.Function(_STEP, [x, xc, t, ref, gains, unc, opts],
                     [x_m, xc_next, ca.vertcat(*[diag[n] for n in DIAG_NAMES])],

@@ -38,7 +38,7 @@ from ..model.dynamics import IX, STATE_NAMES, plant_ode_current
 from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
-from . import closed_loop, laws
+from . import closed_loop, heading, laws, supervisor
 from .closed_loop import MAX_SUBSTEPS
 from .depth_plane import depth_plane_terms
 from .gains import N_GAINS, check_controller
@@ -47,8 +47,10 @@ from .reference import reference_expressions
 #: Measured channels, in the driver's order: depth sensor, AHRS attitude, IMU rates, DVL velocities.
 CHANNELS = ("z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 N_CH = len(CHANNELS)
-#: Outputs of env_ctrl's ``ylaw``: the law's diagnostics and the command's.
-LAW_Y = laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "saturated")
+#: Outputs of env_ctrl's ``ylaw``: the law's diagnostics and the command's, then the heading
+#: autopilot's (its ``delta_r`` is the rudder angle the plant holds over the control period).
+LAW_Y = (laws.LAW_OUTPUTS + ("x_G_cmd", "x_m_cmd", "saturated") + heading.HEADING_OUTPUTS
+         + supervisor.SUPERVISOR_OUTPUTS)
 #: Diagnostics ``y`` of an environment run (the names of closed_loop.OUTPUT_NAMES first, fail last).
 #: Chatter diagnostics of one plant step, made so that a batch's sum of squares (its ``sumsq`` statistic)
 #: gives the chatter metrics without the series: sqrt|dx_m| (sum: the travel, m), 1 on a reversal of the
@@ -156,7 +158,7 @@ def _functions(vehicle_json, controller, substeps):
     n = a[2] + _eopt(eopts, "prop_alpha") * (_eopt(eopts, "n_cmd") - a[2])     # first-order lag, exact over h
     shear = ca.vertcat(*[_eopt(eopts, k) for k in ("shear_north", "shear_east", "shear_down")])
     plant = plant_ode_current()
-    u = ca.vertcat(x_m, n)
+    u = ca.vertcat(x_m, n, ylaw_in[LAW_Y.index("delta_r")])        # the rudder held over the control period
     f = lambda s: plant(s, u, p, dist, V_c, shear)                                        # noqa: E731
     x_next = rk4(f, x, _eopt(eopts, "h"), substeps)
     direction, chatter = shifter_chatter(a[0], x_m, a[3], t, eopts)
@@ -246,8 +248,14 @@ def inputs_read(vehicle: Vehicle, controller: str) -> dict:
     """
     ctrl, _ = environment_functions(vehicle, controller)
     symbols = [ca.SX.sym(ctrl.name_in(i), ctrl.size_in(i)) for i in range(ctrl.n_in())]
-    out = ctrl.call(symbols)
-    command = ca.vertcat(out[0], out[1])
+    # The depth law's reads: the heading autopilot and the envelope supervisor off (constant 0 switches,
+    # which CasADi folds away) and the law's own slots of the next state.
+    args = list(symbols)
+    off = heading.HEADING_OPTS + supervisor.ENVELOPE_OPTS
+    args[ctrl.index_in("opts")] = ca.vertcat(*[0 if n in off else symbols[ctrl.index_in("opts")][k]
+                                               for k, n in enumerate(closed_loop.OPT_NAMES)])
+    out = ctrl.call(args)
+    command = ca.vertcat(out[0], out[1][:heading.XC_DELTA_R])
     read = {}
     for i, sym in enumerate(symbols):
         J = ca.jacobian(command, sym)

@@ -15,7 +15,7 @@ import numbers
 
 import numpy as np
 
-from ...control import closed_loop, laws
+from ...control import closed_loop, heading, laws, supervisor
 from ...control.environment_loop import N_ENV_Y
 from ...control.estimators import check_estimator, resolve_estimator
 from ...control.gains import check_controller, gain_index, gain_vector, has_ndo, run_gains
@@ -94,6 +94,14 @@ class SimSettings:
     """Seed of the environment's random streams (``--seed``)."""
     run_index: int = 0
     """Index of this run among the runs of one seed (a Monte Carlo's run number)."""
+    heading_deg: float | None = None
+    """Heading the autopilot holds on the rudder, deg (``--heading``); None: no autopilot, the rudder at
+    zero (the paper's vehicle, which settles into a steady turn)."""
+    envelope: tuple | None = None
+    """The depth envelope ``(z_min, z_max)`` in m (``--z-min``, ``--z-max``): the supervisor levels the vehicle
+    before it leaves it, and a reference outside it is refused; None: no supervisor (the paper's runs)."""
+    heading_gains: dict = dataclasses.field(default_factory=dict)
+    """Overrides of the autopilot's gains by name (K_psi, K_r, K_psi_i; :class:`~auvdepth.control.heading.HeadingGains`)."""
     estimator: str | None = None
     """State estimator between the sensors and the law (``--estimator``, :mod:`auvdepth.control.estimators`);
     None: the default for the environment (``complementary``; ``none`` under ``calm``)."""
@@ -124,6 +132,10 @@ class SimSettings:
             finite_number(getattr(self, name), "--" + name.replace("_", "-"))
         if self.x_m0 is not None:
             finite_number(self.x_m0, "--x-m0")
+        if self.heading_deg is not None:
+            finite_number(self.heading_deg, "--heading")
+        if self.envelope is not None:
+            supervisor.envelope_opts(*self.envelope)                   # checks 0 <= z_min < z_max
         for name in ("fq_scale", "gq_scale"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -173,6 +185,18 @@ class SimSettings:
                              f"{math.ceil(stored / MAX_STORED_BYTES) * self.decimate})")
 
 
+def heading_options(s: SimSettings) -> dict:
+    """The autopilot's opts entries of a run: off, or on holding ``s.heading_deg``."""
+    if s.heading_deg is None:
+        return dict(heading.HEADING_OFF)
+    return heading.heading_gains(s.heading_gains).opts(heading.degrees_to_psi_d(s.heading_deg))
+
+
+def envelope_options(s: SimSettings) -> dict | None:
+    """The supervisor's opts entries of a run (None: off)."""
+    return None if s.envelope is None else supervisor.envelope_opts(*s.envelope)
+
+
 def initial_counterweight(vehicle: Vehicle, x_m0: float | None) -> float:
     """The run's initial x_m: ``x_m0`` inside the travel, or centred (clipped into the travel) when None."""
     if x_m0 is None:
@@ -211,7 +235,7 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
     """
     rate = IDEAL_RATE if s.ideal_actuator else s.x_m_rate_max
     opts = closed_loop.options_vector(vehicle, s.dt, rate, s.pitch_limit_deg, s.depth_max, s.depth_min,
-                                      s.g_q_min_frac)
+                                      s.g_q_min_frac, heading_options(s), envelope_options(s))
     x0 = np.zeros(len(STATE_NAMES)) if s.x0 is None else np.asarray(s.x0, dtype=float)
     gains = run_gains(vehicle, s.controller, s.gains)
     xc0 = np.zeros(laws.N_XC)

@@ -32,6 +32,7 @@ import numpy as np  # noqa: E402
 
 from ....control.estimators import DEFAULT_ESTIMATOR  # noqa: E402
 from ....control.gains import CONTROLLERS  # noqa: E402
+from ....control.heading import STUDY_FLIGHT, STUDY_HEADING_DEG  # noqa: E402
 from ....control.reference import PRESET_T_FINAL, composite  # noqa: E402
 from ....control.registry import LAWS  # noqa: E402
 from ....files import atomic_write_text  # noqa: E402
@@ -102,11 +103,12 @@ def run_robustness(vehicle, spec: RobustnessSpec = RobustnessSpec()) -> dict:
     """
     ref = composite()
     cases = _cases(load_environment("realistic"), load_environment("calm"))
-    out = {"spec": {**dataclasses.asdict(spec), "scenario": ref.name, "tracks_below_m": TRACKS_M},
+    out = {"spec": {**dataclasses.asdict(spec), "scenario": ref.name, "tracks_below_m": TRACKS_M,
+                    "flight": STUDY_FLIGHT},
            "controllers": {}}
     for controller in spec.controllers:
         runs = [SimSettings(controller=controller, t_final=spec.t_final, environment=env, seed=spec.seed,
-                            run_index=k, estimator=_estimator(sweep, value))
+                            run_index=k, estimator=_estimator(sweep, value), heading_deg=STUDY_HEADING_DEG)
                 for sweep, value, env in cases for k in range(spec.seeds)]
         rms, failed = _grouped_batch(vehicle, ref, runs, spec.transient_s)
         rms, failed = rms.reshape(len(cases), spec.seeds), failed.reshape(len(cases), spec.seeds)

@@ -33,6 +33,7 @@ import numpy as np
 
 from ....control import reference
 from ....control.gains import uncertainty_scales
+from ....control.heading import STUDY_HEADING_DEG
 from ....control.registry import LAWS
 from ....errors import AuvdepthError, InputError
 from ....files import read_toml
@@ -274,7 +275,8 @@ def with_axes(settings: SimSettings, values: dict) -> SimSettings:
 
 def cell_settings(values: dict, t_final: float, dt: float) -> SimSettings:
     """The settings of a sweep run with these axis values (the controller required), validated."""
-    return with_axes(SimSettings(controller=values["controller"], t_final=t_final, dt=dt), values)
+    return with_axes(SimSettings(controller=values["controller"], t_final=t_final, dt=dt,
+                                 heading_deg=STUDY_HEADING_DEG), values)       # a vehicle study: straight flight
 
 
 def _check_axes(spec_fields, path):
