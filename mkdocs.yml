@@ -17,6 +17,7 @@ nav:
       - My shifter (design gains): guide/my-shifter.md
       - My sensors (environment): guide/my-sensors.md
       - The state estimator: guide/estimator.md
+      - Straight and safe flight: guide/straight-and-safe.md
       - Robustness (Monte Carlo, sweeps, clusters): guide/robustness.md
       - Hardware (export): guide/hardware.md
       - FMUs and MCAP logs (Simulink, OpenModelica, FMPy, Foxglove): guide/fmu.md
