@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import errno
 import hashlib
 import os
 import pathlib
 import random
+import re
 import shutil
+import stat
 import tempfile
 import time
 import tomllib
@@ -22,21 +25,124 @@ from .errors import InputError, OutputError
 MAX_INPUT_BYTES = 1 << 20
 
 
+#: Largest table read back (a saved run's CSV, a Monte Carlo table, a sweep chunk), bytes: a
+#: 300 s run at dt = 0.01 s is ~20 MiB of CSV.
+MAX_TABLE_BYTES = 256 << 20
+#: Deepest nesting of arrays and inline tables in a TOML input: the files of this package nest 2
+#: deep; the cap keeps a crafted file from exhausting the parser's recursion.
+MAX_TOML_DEPTH = 32
+
+
+class NotRegularFile(OSError):
+    """The input is a FIFO, a device, a folder or a socket: refused before any byte is read."""
+
+
+_KINDS = ((stat.S_ISFIFO, "FIFO (named pipe)"), (stat.S_ISCHR, "character device"), (stat.S_ISBLK, "block device"),
+          (stat.S_ISDIR, "folder"), (stat.S_ISSOCK, "socket"))
+
+
+def open_regular(path, limit: int | None = MAX_INPUT_BYTES):
+    """Open a regular file for reading (binary), refusing anything else before reading a byte.
+
+    The open does not block (``O_NONBLOCK``: a FIFO with no writer would otherwise wait forever);
+    the file's kind and size come from ``fstat`` of the opened descriptor, so a file swapped in
+    between a check and the open cannot slip through.
+
+    Raises
+    ------
+    NotRegularFile
+        For a FIFO, a device, a folder, a socket.
+    ValueError
+        If ``limit`` is given and the file is larger.
+    OSError
+        As :func:`os.open` does (FileNotFoundError, PermissionError, ...).
+    """
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = next((k for test, k in _KINDS if test(st.st_mode)), "special file")
+            raise NotRegularFile(errno.EINVAL, f"a {kind}, not a regular file", str(path))
+        if limit is not None and st.st_size > limit:
+            raise ValueError(f"{path}: larger than {limit} bytes")
+        os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
 def read_capped(path, limit: int = MAX_INPUT_BYTES) -> str:
-    """Read a UTF-8 text file of at most ``limit`` bytes.
+    """Read a regular UTF-8 text file of at most ``limit`` bytes (see :func:`open_regular`).
 
     Raises
     ------
     ValueError
         If the file holds more than ``limit`` bytes (only ``limit + 1`` are read).
-    OSError, UnicodeDecodeError
-        As :func:`open` and decoding do.
+    NotRegularFile, OSError, UnicodeDecodeError
+        As :func:`open_regular` and decoding do.
     """
-    with open(path, "rb") as handle:
-        data = handle.read(limit + 1)
+    with open_regular(path, limit) as handle:
+        data = handle.read(limit + 1)          # the file may grow after fstat
     if len(data) > limit:
         raise ValueError(f"{path}: larger than {limit} bytes")
     return data.decode("utf-8")
+
+
+def read_input(path, what: str, error=InputError, limit: int = MAX_INPUT_BYTES, hint: str = "") -> str:
+    """The text of an input file; every way reading it can fail is one ``error`` line naming the file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    what : str
+        What the file is, for messages (e.g. ``"reference file"``).
+    error : type
+        Exception class to raise (an :class:`auvdepth.errors.AuvdepthError`).
+    limit : int
+        Largest size read, bytes.
+    hint : str
+        Appended to the "not found" message (e.g. which option names the file).
+    """
+    try:
+        return read_capped(path, limit)
+    except FileNotFoundError:
+        raise error(f"{path}: {what} not found{hint}") from None
+    except NotRegularFile as err:
+        raise error(f"{path}: the {what} is {err.strerror}; give the path of a file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        why = err.strerror if isinstance(err, OSError) and err.strerror else err
+        raise error(f"{path}: cannot read the {what} ({why})") from None
+    except ValueError:
+        raise error(f"{path}: the {what} is too large (over {limit // 1024} KiB)") from None
+
+
+#: Strings and comments of a TOML text (their brackets do not nest).
+_TOML_OPAQUE = re.compile(r'"""(?:\\.|[^\\])*?"""' r"|'''.*?'''" r'|"(?:\\.|[^"\\\n])*"' r"|'[^'\n]*'" r"|#[^\n]*",
+                          re.DOTALL)
+
+
+def toml_depth(text: str) -> int:
+    """Deepest nesting of ``[`` / ``{`` in a TOML text, outside strings and comments (an upper bound:
+    a table header ``[[a]]`` counts 2)."""
+    depth = deepest = 0
+    for m in re.finditer(r"[\[\]{}]", _TOML_OPAQUE.sub("", text)):
+        depth = depth + 1 if m.group() in "[{" else max(depth - 1, 0)
+        deepest = max(deepest, depth)
+    return deepest
+
+
+def parse_toml(text: str, where, error=InputError) -> dict:
+    """Parse TOML text: the one parser of every TOML input (syntax errors and deep nesting are one line)."""
+    if toml_depth(text) > MAX_TOML_DEPTH:
+        raise error(f"{where}: arrays or tables nested deeper than {MAX_TOML_DEPTH} levels; the files of "
+                    f"auvdepth nest at most 2 deep")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise error(f"{where}: TOML syntax error: {err}") from None
+    except RecursionError:                               # nesting the scan above missed: still one line
+        raise error(f"{where}: arrays or tables nested too deep") from None
 
 
 def output_folder(path) -> pathlib.Path:
@@ -87,18 +193,7 @@ def read_toml(path, what: str, error=InputError) -> dict:
         The parsed document.
     """
     path = pathlib.Path(path)
-    try:
-        text = read_capped(path)
-    except FileNotFoundError:
-        raise error(f"{path}: {what} not found") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise error(f"{path}: cannot read the {what} ({err})") from None
-    except ValueError:
-        raise error(f"{path}: the {what} is too large (over {MAX_INPUT_BYTES // 1024} KiB)") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise error(f"{path}: TOML syntax error: {err}") from None
+    return parse_toml(read_input(path, what, error), path, error)
 
 
 @contextlib.contextmanager
@@ -123,6 +218,7 @@ def atomic_writer(path, mode: str = "w"):
     except OSError as err:
         raise _output_error(path, err) from None
     try:
+        os.fchmod(fd, 0o666 & ~_umask())           # mkstemp's 0600 -> what open() would give (0644 at umask 022)
         with os.fdopen(fd, mode) as handle:
             yield handle
             handle.flush()
@@ -193,8 +289,24 @@ def _publish(stage: pathlib.Path, out: pathlib.Path) -> None:
         os.chmod(stage, 0o777 & ~_umask())               # mkdtemp made it 0700; a folder as mkdir makes it
         os.rename(stage, out)
         return
-    for item in sorted(stage.iterdir()):
-        os.replace(item, out / item.name)
+    backup = pathlib.Path(tempfile.mkdtemp(prefix=".replaced-", dir=stage))
+    items = [item for item in sorted(stage.iterdir()) if item != backup]
+    for item in items:                          # the old files kept (hard links) until the set is in
+        if (out / item.name).is_file():
+            os.link(out / item.name, backup / item.name)
+    done = []
+    try:
+        for item in items:
+            os.replace(item, out / item.name)
+            done.append(item.name)
+    except BaseException:                       # interrupted halfway: the old set back, never a mix
+        for name in done:
+            with contextlib.suppress(OSError):
+                if (backup / name).exists():
+                    os.replace(backup / name, out / name)
+                else:
+                    os.unlink(out / name)
+        raise
 
 
 
@@ -247,6 +359,66 @@ def sha256_file(path) -> str:
 
 #: Tries of the swap in :func:`publish_folder` while other processes publish into the same folder.
 PUBLISH_ATTEMPTS = 30
+#: ``renameat2`` flag: swap two paths atomically (Linux 3.15+, most local file systems).
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(a, b) -> None:
+    """Swap the paths ``a`` and ``b`` in one system call (``renameat2(RENAME_EXCHANGE)``).
+
+    Raises
+    ------
+    OSError
+        ENOSYS if the C library has no renameat2, EINVAL if the file system cannot exchange.
+    """
+    func = getattr(ctypes.CDLL(None, use_errno=True), "renameat2", None)
+    if func is None:
+        raise OSError(errno.ENOSYS, "renameat2 is not available")
+    if func(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) != 0:
+        err = ctypes.get_errno()
+        raise OSError(err, os.strerror(err), str(a), None, str(b))
+
+
+def _swap_in(tmp: pathlib.Path, path: pathlib.Path, parent: pathlib.Path) -> None:
+    """Put the folder ``tmp`` at ``path`` so that ``path`` holds the old set or the new one at every instant.
+
+    With an existing ``path``, one ``renameat2(RENAME_EXCHANGE)`` swaps them (``tmp`` then holds the old
+    set and is removed by the caller).  Where the file system cannot exchange, the old folder is moved
+    aside and the new one renamed in; an interrupt between the two puts the old one back.  A missing
+    ``path`` is one :func:`os.rename`.
+    """
+    for attempt in range(PUBLISH_ATTEMPTS):    # another process may publish into the same folder meanwhile
+        try:
+            if path.is_dir():
+                try:
+                    _exchange(tmp, path)
+                    return
+                except OSError as err:
+                    if err.errno not in (errno.ENOSYS, errno.EINVAL, errno.EPERM, errno.ENOTSUP):
+                        raise
+                _two_renames(tmp, path, parent)
+            else:
+                os.rename(tmp, path)
+            return
+        except OSError as err:
+            if err.errno not in (errno.EEXIST, errno.ENOTEMPTY, errno.ENOENT):
+                raise
+        time.sleep(random.uniform(0, 0.001 * 2 ** min(attempt, 6)))     # back off, out of step
+    raise InputError(f"--out {path}: other processes keep publishing into it; run one at a time")
+
+
+def _two_renames(tmp: pathlib.Path, path: pathlib.Path, parent: pathlib.Path) -> None:
+    """The fallback of :func:`_swap_in`: old aside, new in; on any exception in between, old back."""
+    old = parent / f".{path.name}.old-{os.getpid()}-{random.randrange(1 << 30)}"
+    os.rename(path, old)
+    try:
+        os.rename(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.rename(old, path)
+        raise
+    os.rename(old, tmp)                         # the caller removes tmp: now the old set
 
 
 @contextlib.contextmanager
@@ -256,15 +428,14 @@ def publish_folder(path, owned=lambda name: True):
     Parameters
     ----------
     path : str or pathlib.Path
-        The folder the set is published as (``--out``).  A previous set
-        there is replaced as a whole, never mixed with the new one: an
-        interrupted or failing run leaves the old set (or nothing) in place,
-        and at worst a hidden ``.<name>.old-*`` or ``.<name>.tmp-*`` folder
-        beside it.
+        The folder the set is published as (``--out``).  A previous set there is replaced as a
+        whole, never mixed with the new one, and at every instant ``path`` holds the old set or the
+        new one (:func:`_swap_in`): an interrupted or failing run leaves the old set (or nothing).
+        A symbolic link is followed: the set is published in the folder it points to, and the link
+        stays (``figures --out LINK`` replaces the set the link shows).
     owned : callable
-        ``owned(file_name)`` is True for the files a previous set may hold.
-        A folder holding anything else is refused (so that ``--out .`` never
-        deletes unrelated files).
+        ``owned(file_name)`` is True for the files a previous set may hold.  A folder holding
+        anything else is refused (so that ``--out .`` never deletes unrelated files).
 
     Yields
     ------
@@ -274,10 +445,11 @@ def publish_folder(path, owned=lambda name: True):
     Raises
     ------
     InputError
-        If ``path`` is a file, holds files that are not part of a set, or its parent is not writable.
+        Before any work: if ``path`` is a file, holds files that are not part of a set, or it or
+        its parent is not writable.
     """
-    path = pathlib.Path(path)
-    _check_replaceable(path, owned)
+    path = pathlib.Path(os.path.realpath(path)) if pathlib.Path(path).is_symlink() else pathlib.Path(path)
+    _check_publishable(path, owned)
     parent = output_folder(path.resolve().parent)
     tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=parent))
     try:
@@ -285,16 +457,16 @@ def publish_folder(path, owned=lambda name: True):
         os.chmod(tmp, 0o777 & ~_umask())
         _swap_in(tmp, path, parent)
     except OutputError as err:                  # name the file as the user will look for it
-        shutil.rmtree(tmp, ignore_errors=True)
         raise OutputError(str(err).replace(str(tmp), str(path))) from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)  # the new set if not published, else the old one
 
-def _check_replaceable(path: pathlib.Path, owned) -> None:
-    """Refuse an ``--out`` that is a file or holds files no previous set wrote (see :func:`publish_folder`)."""
+
+def _check_publishable(path: pathlib.Path, owned) -> None:
     if path.exists() and not path.is_dir():
         raise InputError(f"--out {path} exists and is not a folder; choose a folder name (it is created if missing)")
+    if path.is_dir() and not os.access(path, os.W_OK | os.X_OK):
+        raise InputError(f"--out {path}: the folder is not writable; choose another with --out")
     try:
         foreign = sorted(p.name for p in path.iterdir() if not owned(p.name)) if path.is_dir() else []
     except FileNotFoundError:                   # another process is swapping its set in right now
@@ -303,27 +475,6 @@ def _check_replaceable(path: pathlib.Path, owned) -> None:
         raise InputError(f"--out {path} holds files that are not part of a previous output set "
                          f"({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}); the set replaces "
                          f"the folder whole, so choose a new or empty folder")
-
-
-def _swap_in(tmp: pathlib.Path, path: pathlib.Path, parent: pathlib.Path) -> None:
-    """Replace ``path`` by the finished ``tmp``: the old set moved aside, then ``tmp`` renamed into place."""
-    old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=parent))
-    try:
-        for attempt in range(PUBLISH_ATTEMPTS):  # another process may publish between the two renames
-            with contextlib.suppress(FileNotFoundError):       # gone already: another one moved it
-                os.replace(path, old / f"{path.name}.{len(os.listdir(old))}")
-            try:
-                os.replace(tmp, path)
-                break
-            except OSError as err:
-                if err.errno not in (errno.EEXIST, errno.ENOTEMPTY):
-                    raise
-            time.sleep(random.uniform(0, 0.001 * 2 ** min(attempt, 6)))   # back off, out of step
-        else:
-            raise InputError(f"--out {path}: other processes keep publishing into it; run one at a time")
-    finally:
-        shutil.rmtree(old, ignore_errors=True)
-
 
 
 def _umask() -> int:

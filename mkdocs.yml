@@ -17,13 +17,16 @@ nav:
       - My shifter (design gains): guide/my-shifter.md
       - My sensors (environment): guide/my-sensors.md
       - The state estimator: guide/estimator.md
+      - Straight and safe flight: guide/straight-and-safe.md
       - Robustness (Monte Carlo, sweeps, clusters): guide/robustness.md
       - Hardware (export): guide/hardware.md
+      - FMUs and MCAP logs (Simulink, OpenModelica, FMPy, Foxglove): guide/fmu.md
       - Stability (check-gains): guide/stability.md
       - Python API: guide/python-api.md
       - Add a law (the registry): guide/registry.md
       - The optimal-control bound: guide/optimal-bound.md
       - Named interfaces, the C drivers' layout, lint: guide/interfaces.md
+      - Reliability (hostile input, the fuzzer): guide/reliability.md
   - Commands: commands.md
   - File formats: file-formats.md
   - Results: results.md

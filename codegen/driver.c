@@ -33,12 +33,17 @@
 
 #include AUV_HEADER
 #include "auv_run.h"
+#include "auv_failure.h"
 
 /* The library is compiled with -fvisibility=hidden (so the generated helpers
  * such as casadi_sq are inlined instead of called through the PLT); only the
  * driver's entry points and CasADi's own API are exported. */
 #define AUV_EXPORT __attribute__((visibility("default")))
 #define AUV_MAX1(n) ((n) > 0 ? (n) : 1)
+
+/* What this library is (the step's name and the SHA-256 of its serialized CasADi functions, from the
+ * preamble): the loader compares it with what it asked for, so a swapped library is refused. */
+AUV_EXPORT const char *auv_identity(void) { return AUV_IDENTITY; }
 /* A run's inputs (auv_job.in, auv_batch_args.in): x0, xc0, ref, gains, unc, dist, p, opts. */
 #define AUV_N_IN 8
 enum { IN_X0, IN_XC0, IN_REF, IN_GAINS, IN_UNC, IN_DIST, IN_P, IN_OPTS };
@@ -108,7 +113,7 @@ static void run_job(auv_job *j) {
         t = g->t0 + (double)(g->k0 + k) * dt;   /* step k0 + k: chunks give the same t, to the bit */
         arg[0] = x; arg[1] = xc; res[0] = xn; res[1] = xcn;
         int flag = AUV_STEP(arg, res, iw, w, 0);
-        double code = flag ? -1.0 : y[AUV_NY - 1];
+        double code = auv_step_failure(flag, y);
         int failed = code != 0.0;
         if ((g->k0 + k) % dec == 0) write_row(j, &rows, t, x, xc, y);   /* the state at t and the step from t */
         if (failed) write_row(j, &rows, t + dt, xn, xcn, y);             /* the failing state, at t + dt */

@@ -40,10 +40,14 @@ import casadi as ca
 
 from .. import __version__
 from ..control import closed_loop
+from ..control.config_doc import CONFIG_DOC as _FIELD_DOC
+from ..control.config_doc import DIAG_DOC as _DIAG_DOC
 from ..control.gains import N_GAINS, check_controller, controllers, run_gains, zero_ok
+from ..control.heading import HEADING_OPTS
 from ..control.laws import N_XC, ndo_state_for
 from ..control.reference import MAX_SEGMENTS, PRESETS, ROW, UNUSED
 from ..control.registry import LAWS
+from ..control.supervisor import ENVELOPE_OPTS
 from ..errors import InputError, OutputError
 from ..files import atomic_write_text, output_folder, staged_outputs
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
@@ -72,34 +76,6 @@ C_TOLERANCE = 1e-12
 _GEN = "auvdepth_ctrl"                     # generated file family and symbol prefix
 _STEP = f"{_GEN}_step"
 _INIT = f"{_GEN}_init"
-_FIELD_DOC = {
-    "k1": ("1/s", "depth error gain (eq. 18b)"),
-    "k2": ("1/s", "pitch error gain (eq. 22b)"),
-    "k3": ("1/s", "pitch-rate error gain (eq. 26)"),
-    "L": ("1/s", "NDO gain (eq. 14)"),
-    "U0": ("m/s", "operating surge speed in theta_d (eq. 18b)"),
-    "theta_max": ("rad", "bound of the desired pitch (theta_max tanh(...), rate-aware law)"),
-    "u_min": ("m/s", "floor of the surge speed dividing theta_d (rate-aware law)"),
-    "dt": ("s", "control period: time between calls of auvdepth_step"),
-    "x_m_rate_max": ("m/s", "counterweight speed limit (moves at most x_m_rate_max*dt per step)"),
-    "use_ndo": ("-", "1: feed d_hat into eq. 26; 0: without NDO (ignored by the 'backstepping' export, and by the "
-                "rate-aware one, whose L = 0 switches the NDO off)"),
-    "g_q_min": ("1/(m s^2)", "guard: |g_q| is kept >= g_q_min so eq. 26 stays finite"),
-    "fq_scale": ("-", "factor on the model's f_q (1 = nominal; model-error studies, Fig. 9-10)"),
-    "gq_scale": ("-", "factor on the model's g_q (1 = nominal)"),
-}
-_DIAG_DOC = {
-    "z_d": "desired depth (reference table at t)",
-    "e": "depth error z - z_d (eq. 16)",
-    "theta_d": "virtual pitch command (eq. 18b)",
-    "alpha": "pitch error theta - theta_d (eq. 18a)",
-    "beta": "pitch-rate error q - q_d (eq. 22a)",
-    "d_hat": "NDO disturbance estimate F_hat + L q (eq. 14)",
-    "saturated": "1 if the travel or rate limit changed the command of eqs. 26 and 7",
-    "guard": "1 if the |g_q| guard was active",
-}
-
-
 # --------------------------------------------------------------------------- CasADi functions
 
 
@@ -143,7 +119,11 @@ def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") 
     gains = ca.SX.sym("gains", N_GAINS)
     unc = ca.SX.sym("unc", len(UNC_NAMES))
     opts = ca.SX.sym("opts", len(closed_loop.OPT_NAMES))
-    x_m, xc_next, diag = closed_loop.controller_outputs(controller, x, xc, t, ref, gains, unc, opts,
+    # The export is the depth law: the heading autopilot's and the envelope supervisor's entries are 0 (off)
+    # in its graph (their C config fields are not written yet).
+    off = HEADING_OPTS + ENVELOPE_OPTS
+    depth_only = ca.vertcat(*[0 if n in off else opts[i] for i, n in enumerate(closed_loop.OPT_NAMES)])
+    x_m, xc_next, diag = closed_loop.controller_outputs(controller, x, xc, t, ref, gains, unc, depth_only,
                                                         vehicle.params)
     f = ca.Function(_STEP, [x, xc, t, ref, gains, unc, opts],
                     [x_m, xc_next, ca.vertcat(*[diag[n] for n in DIAG_NAMES])],

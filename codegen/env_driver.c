@@ -45,9 +45,14 @@
 #include "noise.h"
 #include AUV_HEADER
 #include "auv_run.h"
+#include "auv_failure.h"
 
 #define AUV_EXPORT __attribute__((visibility("default")))
 #define AUV_MAX1(n) ((n) > 0 ? (n) : 1)
+
+/* What this library is (the step's name and the SHA-256 of its serialized CasADi functions, from the
+ * preamble): the loader compares it with what it asked for, so a swapped library is refused. */
+AUV_EXPORT const char *auv_identity(void) { return AUV_IDENTITY; }
 #define AUV_RING AUV_RING_STEPS
 /* A run's inputs (auv_job.in, auv_batch_args.in): x0, xc0, a0, ref, gains, unc, dist, p, opts, eopts, senv. */
 #define AUV_N_IN 11
@@ -195,7 +200,7 @@ static void env_run(auv_job *j) {
             arg[AUV_EST_IN_MEAS] = meas; arg[AUV_EST_IN_MEAN] = mean; arg[AUV_EST_IN_FRESH] = fresh;
             arg[AUV_EST_IN_XE] = xe; arg[AUV_EST_IN_FIRST] = &first; arg[AUV_EST_IN_EPAR] = S + AUV_S_EST;
             res[AUV_EST_OUT_M_HAT] = m_hat; res[AUV_EST_OUT_XE_NEXT] = xe_next;
-            if (AUV_EST(arg, res, iw, w, 0)) { j->outcome.fail_code = -1; break; }
+            if (AUV_EST(arg, res, iw, w, 0)) { j->outcome.fail_code = (int32_t)AUV_FAIL_EVAL; break; }
             memcpy(xe, xe_next, sizeof xe);
             memcpy(m, x, sizeof m);
             for (int c = 0; c < AUV_NCH; c++) m[channel_state[c]] = m_hat[c];
@@ -203,7 +208,7 @@ static void env_run(auv_job *j) {
             arg[AUV_CTRL_IN_REF] = in[IN_REF]; arg[AUV_CTRL_IN_GAINS] = in[IN_GAINS];
             arg[AUV_CTRL_IN_UNC] = in[IN_UNC]; arg[AUV_CTRL_IN_OPTS] = in[IN_OPTS];
             res[AUV_CTRL_OUT_X_M_CTRL] = &u_new; res[AUV_CTRL_OUT_XC_NEXT] = xcn; res[AUV_CTRL_OUT_YLAW] = ylaw;
-            if (AUV_CTRL(arg, res, iw, w, 0)) { j->outcome.fail_code = -1; break; }
+            if (AUV_CTRL(arg, res, iw, w, 0)) { j->outcome.fail_code = (int32_t)AUV_FAIL_EVAL; break; }
             tmp = xc; xc = xcn; xcn = tmp;
             if (cdelay) { cmd = pending; pending = u_new; } else { cmd = u_new; }
         }
@@ -215,7 +220,7 @@ static void env_run(auv_job *j) {
         arg[AUV_PLANT_IN_EOPTS] = in[IN_EOPTS];
         res[AUV_PLANT_OUT_X_NEXT] = xn; res[AUV_PLANT_OUT_A_NEXT] = an; res[AUV_PLANT_OUT_Y] = y;
         int flag = AUV_PLANT(arg, res, iw, w, 0);
-        double code = flag ? -1.0 : y[AUV_NY - 1];
+        double code = auv_step_failure(flag, y);
         int failed = code != 0.0;
         if (k % dec == 0) write_row(j, &rows, t, x, y);          /* the state at t and the step from t */
         if (failed) write_row(j, &rows, t + h, xn, y);           /* the failing state, at t + h */

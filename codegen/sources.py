@@ -8,6 +8,8 @@ from importlib import resources
 THREADS_HEADER = "auv_threads.h"
 #: The header declaring the run and batch structs of every driver (mirrored by :mod:`.run_structs`).
 RUN_HEADER = "auv_run.h"
+#: How both drivers read a step's failure code (the checks are symbolic: control.closed_loop.failure_code).
+FAILURE_HEADER = "auv_failure.h"
 
 
 def package_source(name: str) -> str:

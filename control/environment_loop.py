@@ -40,7 +40,8 @@ from ..model.dynamics import IX, STATE_NAMES, plant_ode_current
 from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
-from . import closed_loop, laws
+from . import closed_loop, heading, laws, supervisor
+from .closed_loop import MAX_SUBSTEPS
 from .depth_plane import depth_plane_terms
 from .gains import N_GAINS, check_controller
 from .reference import reference_expressions
@@ -48,8 +49,10 @@ from .reference import reference_expressions
 #: Measured channels, in the driver's order: depth sensor, AHRS attitude, IMU rates, DVL velocities.
 CHANNELS = ("z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 N_CH = len(CHANNELS)
-#: Outputs of env_ctrl's ``ylaw``: the law's diagnostics and the command's.
-LAW_Y = (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_cmd", "saturated")
+#: Outputs of env_ctrl's ``ylaw``: the law's diagnostics and the command's, then the heading
+#: autopilot's (its ``delta_r`` is the rudder angle the plant holds over the control period).
+LAW_Y = (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_cmd", "saturated", *heading.HEADING_OUTPUTS,
+         *supervisor.SUPERVISOR_OUTPUTS)
 #: Diagnostics ``y`` of an environment run (the names of closed_loop.OUTPUT_NAMES first, fail last).
 #: Chatter diagnostics of one plant step, made so that a batch's sum of squares (its ``sumsq`` statistic)
 #: gives the chatter metrics without the series: sqrt|dx_m| (sum: the travel, m), 1 on a reversal of the
@@ -158,7 +161,7 @@ def _functions(vehicle_json, controller, substeps):
     n = a[2] + eo.prop_alpha * (eo.n_cmd - a[2])     # first-order lag, exact over h
     shear = ca.vertcat(eo.shear_north, eo.shear_east, eo.shear_down)
     plant = plant_ode_current()
-    u = ca.vertcat(x_m, n)
+    u = ca.vertcat(x_m, n, ylaw_in[LAW_Y.index("delta_r")])        # the rudder held over the control period
     f = lambda s: plant(s, u, p, dist, V_c, shear)
     x_next = rk4(f, x, eo.h, substeps)
     direction, chatter = shifter_chatter(a[0], x_m, a[3], t, eopts)
@@ -237,7 +240,9 @@ def _outputs(step: _PlantStep, p_nom, f):
     V_here = V_c + shear * x[IX["z"]]
     out.update(e_meas=out["e"], e=x[IX["z"]] - z_d, z_d=z_d, z_d_dot=z_d_dot, x_m=x_m, x_G=x_G, d=d,
                x_m_ctrl=cmd, v_m=v_m, n=n, current_north=V_here[0], current_east=V_here[1],
-               current_down=V_here[2], fail=closed_loop.failure_code(x_next, opts))
+               current_down=V_here[2])
+    command = ca.vertcat(*[ylaw[LAW_Y.index(nm)] for nm in closed_loop.COMMAND_OUTPUTS], cmd)
+    out["fail"] = closed_loop.failure_code(x, x_next, command, meas, opts)
     for k, c in enumerate(CHANNELS):
         out[f"{c}_meas"] = meas[k]
     return ca.vertcat(*[out[nm] for nm in ENV_OUTPUT_NAMES])
@@ -262,7 +267,7 @@ def environment_functions(vehicle: Vehicle, controller: str, substeps: int = 1) 
         See the module docstring.
     """
     check_controller(controller)
-    return _functions(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps"))
+    return _functions(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps", MAX_SUBSTEPS))
 
 
 def inputs_read(vehicle: Vehicle, controller: str) -> dict:
@@ -281,8 +286,14 @@ def inputs_read(vehicle: Vehicle, controller: str) -> dict:
     """
     ctrl, _ = environment_functions(vehicle, controller)
     symbols = [ca.SX.sym(ctrl.name_in(i), ctrl.size_in(i)) for i in range(ctrl.n_in())]
-    out = ctrl.call(symbols)
-    command = ca.vertcat(out[0], out[1])
+    # The depth law's reads: the heading autopilot and the envelope supervisor off (constant 0 switches,
+    # which CasADi folds away) and the law's own slots of the next state.
+    args = list(symbols)
+    off = heading.HEADING_OPTS + supervisor.ENVELOPE_OPTS
+    args[ctrl.index_in("opts")] = ca.vertcat(*[0 if n in off else symbols[ctrl.index_in("opts")][k]
+                                               for k, n in enumerate(closed_loop.OPT_NAMES)])
+    out = ctrl.call(args)
+    command = ca.vertcat(out[0], out[1][:heading.XC_DELTA_R])
     read = {}
     for i, sym in enumerate(symbols):
         J = ca.jacobian(command, sym)

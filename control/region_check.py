@@ -15,7 +15,8 @@ import sys
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, bounded_number
+from .closed_loop import SHIFTER_SPEED_RANGE
 from .gains import RATE_LAW, gain_vector
 from .lyapunov_rate import GAIN_NAMES, GAMMA_FACTORS, rate_conditions
 from .region import MAX_ENCLOSED, Envelope, certify, ellipsoid_map, equilibrium, region_function
@@ -119,8 +120,7 @@ def check_rate_law(vehicle, gain_overrides: dict | None, rate: float, u_max: flo
         ``gains``, ``conditions`` (at the region's gamma), ``ok``, ``gamma``, ``decay_rate`` (1/s),
         ``envelope`` and ``region`` (:func:`certified_region`; None when a condition fails).
     """
-    if not (math.isfinite(rate) and rate > 0):
-        raise InputError(f"--rate must be a positive shifter speed in m/s, got {rate:g}")
+    rate = bounded_number(rate, "--rate (a positive shifter speed)", *SHIFTER_SPEED_RANGE, "m/s")
     vec = gain_vector(RATE_LAW, dict(gain_overrides or {}))
     gains = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)]), strict=True))
     envelope = envelope or Envelope.frozen(vehicle["U0"])

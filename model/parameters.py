@@ -15,13 +15,12 @@ import difflib
 import math
 import pathlib
 import re
-import tomllib
 from importlib import resources
 
 import numpy as np
 
 from ..errors import VehicleError
-from ..files import MAX_INPUT_BYTES, read_capped
+from ..files import parse_toml, read_input
 from . import mechanisms
 from .dynamics import mass_matrix_function, mass_matrix_min_eigenvalue
 from .schema import PARAM_NAMES, SCHEMA, TABLE_OF
@@ -31,7 +30,9 @@ _TOP_LEVEL = ("name",)
 #: Parameters a file may leave out, with their default.  ``counterweight_inertia`` switches on the
 #: counterweight's own contribution to the pitch and yaw inertias, I_yy(x_m) = I_yy + m_m x_m**2 (and
 #: I_zz), as a point mass; 0 (off) is the paper's model, where I_yy is constant.  Absent from older files.
-OPTIONAL = {"counterweight_inertia": 0.0}
+#: A file without a [rudder] table has no rudder (zero lift, zero travel): the paper's model.
+OPTIONAL = {"counterweight_inertia": 0.0, "Y_uudr": 0.0, "N_uudr": 0.0, "delta_r_max": 0.0,
+            "delta_r_rate_max": 1.0}
 #: Parameters that are switches (0 = off, 1 = on); the file may write them as true / false.
 _SWITCHES = ("counterweight_inertia",)
 
@@ -41,7 +42,7 @@ _POSITIVE = {
     "I_xx": "roll inertia", "I_yy": "pitch inertia", "I_zz": "yaw inertia",
     "x_m_rate_max": "counterweight speed limit", "V_fix": "fixed volume",
     "S_c": "cylinder cross-section", "l_c": "cylinder length", "U0": "operating speed",
-    "n0": "propeller speed", "K_T": "thrust coefficient",
+    "n0": "propeller speed", "K_T": "thrust coefficient", "delta_r_rate_max": "rudder rate limit",
 }
 #: Damping coefficients that must be negative for the hull to be dissipative.
 _NEGATIVE = ("X_uu", "Y_vv", "Z_ww", "M_qq", "N_rr", "K_pp")
@@ -162,15 +163,7 @@ def load_vehicle(path: str | pathlib.Path | None = None) -> Vehicle:
         The message names the key and the file.
     """
     path = pathlib.Path(path) if path is not None else default_vehicle_path()
-    try:
-        text = read_capped(path)
-    except FileNotFoundError:
-        raise VehicleError(f"{path}: vehicle file not found; pass an existing TOML file with --vehicle") from None
-    except ValueError:
-        raise VehicleError(f"{path}: the vehicle file is too large (over {MAX_INPUT_BYTES // 1024} KiB); "
-                           f"a vehicle file is a few KiB of TOML") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise VehicleError(f"{path}: cannot read vehicle file ({err})") from None
+    text = read_input(path, "vehicle file", VehicleError, hint="; pass an existing TOML file with --vehicle")
     return parse_vehicle(text, path)
 
 
@@ -189,10 +182,7 @@ def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
     Vehicle
     """
     path = pathlib.Path(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise VehicleError(f"{path}: TOML syntax error: {err}") from None
+    data = parse_toml(text, path, VehicleError)
 
     params = _read_tables(data, path)
 
@@ -316,9 +306,21 @@ def _check_derived_finite(p: dict, path) -> None:
                            + ", ".join(f"{TABLE_OF[n]}.{n} = {p[n]:g}" for n in big))
 
 
+def _check_rudder(p: dict, path) -> None:
+    """The rudder's travel is a half-angle in [0, 45 deg]; its lift and moment coefficients have Prestero's signs."""
+    if not 0.0 <= p["delta_r_max"] <= math.radians(45.0):
+        _fail(path, "delta_r_max", f"= {p['delta_r_max']:g} rad: the rudder travel must be in [0, 0.785] rad "
+                                   f"(0 to 45 deg; REMUS-class fins stall past about 25 deg)")
+    if p["Y_uudr"] < 0 or p["N_uudr"] > 0:
+        _fail(path, "N_uudr" if p["N_uudr"] > 0 else "Y_uudr",
+              f": Y_uudr = {p['Y_uudr']:g}, N_uudr = {p['N_uudr']:g}: a tail rudder has Y_uudr >= 0 and "
+              f"N_uudr <= 0 (Prestero: 9.64, -6.15); flip both signs if your file uses the opposite convention")
+
+
 def _check_physical(p: dict, path) -> None:
     """Reject non-physical parameter sets (see :func:`load_vehicle`)."""
     _check_signs(p, path)
+    _check_rudder(p, path)
     _check_derived_finite(p, path)
     for name in _SWITCHES:
         if p[name] not in (0.0, 1.0):

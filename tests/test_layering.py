@@ -23,6 +23,7 @@ LAYERS = {"errors": 0, "files": 0, "layout": 0, "lazy": 0, "model": 1, "control"
 #: Module -> the modules it may import there (package modules by full name, others by top-level name).
 OPTIONAL_IMPORTS = {
     "auvdepth.scripts.studies.robustness.cluster": frozenset({"auvdepth.scripts.studies.robustness.dask_cluster"}),
+    "auvdepth.scripts.simulation.mcap_log": frozenset({"mcap"}),          # sim --log mcap (issue 27)
     # the public API (issue 26): each name's module is imported when the name is first used (PEP 562)
     "auvdepth": frozenset({"auvdepth.model.parameters", "auvdepth.control.reference", "auvdepth.control.registry",
                            "auvdepth.scripts.simulation.settings", "auvdepth.scripts.simulation.simulate",

@@ -1,20 +1,40 @@
-"""``auvdepth export``: the controller alone as standalone C99 (with an optional C test)."""
+"""``auvdepth export``: the controller alone as standalone C99 (with an optional C test), or an FMI 2.0 FMU."""
 
+import datetime
+import os
+import pathlib
+
+from ... import __version__
 from ...codegen.embed import export_controller
+from ...codegen.fmu import export_fmu
+from ...control import reference
+from ...control.cosim_autopilot import autopilot_block
+from ...control.cosim_plant import plant_block
 from ...errors import InputError
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
+from ..simulation.provenance import jsonable, vehicle_record
 from ..studies.design.embed_vectors import embedded_estimator, record_test_vectors
 from .common import add_estimator, add_vehicle, controller_choices
+
+#: What ``--fmu`` exports.
+FMU_KINDS = ("plant", "autopilot")
 
 
 def add_parser(sub):
     """Register this subcommand on the argparse subparsers ``sub``."""
-    p = sub.add_parser("export", help="write the depth controller as standalone C99 for a vehicle's computer")
+    p = sub.add_parser("export", help="write the depth controller as standalone C99 for a vehicle's computer, or "
+                       "the plant or the autopilot as an FMI 2.0 co-simulation FMU (--fmu)")
     add_vehicle(p)
     p.add_argument("--out", metavar="DIR", required=True, help="folder to write into (created if missing)")
     p.add_argument("--controller", choices=controller_choices("embed"), default=controller_choices("embed")[0],
                    help="law to export (default %(default)s)")
+    p.add_argument("--fmu", choices=FMU_KINDS, default=None,
+                   help="write an FMI 2.0 co-simulation FMU instead: the 6-DOF plant, or the autopilot (--controller, "
+                        "its NDO and shifter limits); see docs/guide/fmu.md")
+    p.add_argument("--scenario", default=None, metavar="SCENARIO",
+                   help="with --fmu autopilot: the reference table the FMU's parameters start with (constant, "
+                        "composite, uncertain or FILE.toml; default constant)")
     p.add_argument("--with-test", action="store_true",
                    help="also write a C test program and test vectors recorded from the Python/CasADi controller")
     p.add_argument("--test-seconds", type=float, default=40.0, metavar="S",
@@ -27,9 +47,69 @@ def add_parser(sub):
     p.set_defaults(run=run)
 
 
+def generation_time(paths) -> datetime.datetime:
+    """generationDateAndTime of an FMU: ``$SOURCE_DATE_EPOCH`` if set, else the newest input file's modification time.
+
+    The inputs' times are part of their provenance (the vehicle file, a reference file): the same files
+    give the same time, so the same FMU, byte for byte.
+    """
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch:
+        try:
+            seconds = int(epoch)
+        except ValueError:
+            raise InputError(f"SOURCE_DATE_EPOCH={epoch!r} must be whole seconds since 1970") from None
+    else:
+        seconds = int(max(pathlib.Path(p).stat().st_mtime for p in paths))
+    return datetime.datetime.fromtimestamp(seconds, tz=datetime.UTC)
+
+
+def _run_fmu(args, vehicle):
+    inputs = [vehicle.source]
+    record = {"auvdepth_version": __version__, "fmu": args.fmu, "vehicle": vehicle_record(vehicle)}
+    if args.fmu == "plant":
+        if args.scenario is not None:
+            raise InputError("--scenario sets the autopilot's reference table; the plant FMU has none: drop it")
+        block = plant_block(vehicle)
+    else:
+        scenario = args.scenario or "constant"
+        ref, _ = reference.resolve(scenario)
+        if pathlib.Path(scenario).is_file():
+            inputs.append(scenario)
+        env = load_environment(args.environment) if args.environment else None
+        if args.estimator is not None and env is None:
+            raise InputError("--estimator is tuned on the sensors of an environment: add --environment NAME|FILE")
+        estimator = embedded_estimator(vehicle, env, args.estimator)
+        if env is not None and pathlib.Path(env.source).is_file():
+            inputs.append(env.source)
+        starts = {} if env is None else {"dt": env.control["period_s"], "x_m_rate_max": env.shifter["rate_max_m_s"],
+                                         "compute_delay": float(env.control["compute_delay"])}
+        block = autopilot_block(vehicle, args.controller, ref, *((estimator.name, estimator.epar) if estimator else
+                                                                 ("none", None)), starts=starts)
+        record.update(controller=args.controller, reference={"name": ref.name, "rows": jsonable(ref.rows)},
+                      estimator=estimator.name if estimator else "none",
+                      **({"environment": env.name} if env is not None else {}))
+    when = generation_time(inputs)
+    record["generation_time"] = when.strftime("%Y-%m-%dT%H:%M:%SZ")
+    fmu = export_fmu(block, args.out, record, when)
+    print(f"exported the {args.fmu} FMU ({block.name}, FMI 2.0 co-simulation) for {vehicle.name}: {fmu.path} "
+          f"({fmu.size} bytes, {len(block.variables)} variables, internal step {block.step_variable} = "
+          f"{block.variable(block.step_variable).start:g} s)")
+    return 0
+
+
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
+    if args.fmu is None and args.scenario is not None:
+        raise InputError("--scenario belongs to --fmu autopilot (the C99 export starts from z_d = 20 m; set cfg.ref)")
+    if args.fmu is not None:
+        if args.with_test:
+            raise InputError("--with-test belongs to the C99 export; drop it with --fmu")
+        if args.fmu == "plant" and (args.environment or args.estimator):
+            raise InputError("--environment and --estimator tune the autopilot FMU; the plant FMU takes its "
+                             "shifter, propeller and current as parameters by name (docs/guide/fmu.md)")
+        return _run_fmu(args, v)
     env = load_environment(args.environment) if args.environment else None
     if args.estimator is not None and env is None:
         raise InputError("--estimator is tuned on the sensors of an environment: add --environment NAME|FILE")

@@ -15,12 +15,15 @@ import sys
 
 from ...control import reference
 from ...control.gains import uncertainty_scales
+from ...control.heading import CIRCLE_FLIGHT, STUDY_FLIGHT, STUDY_HEADING_DEG
+from ...control.supervisor import DEFAULT_Z_MIN
 from ...files import atomic_write_text, output_folder, staged_outputs
 from ...lazy import lazy_module
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, run_record, settings_hash
 from ..simulation.settings import SimSettings
+from ..studies.paper.lyapunov_run import eq34_refusal
 from ..studies.robustness.cluster import Progress, open_cluster
 from ..studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo
 from ..studies.robustness.montecarlo_records import write_runs_csv
@@ -33,6 +36,7 @@ from .common import (
     add_vehicle,
     controller_choices,
     emit_json,
+    envelope_from_args,
     parse_assignments,
 )
 
@@ -61,11 +65,40 @@ def add_parser(sub):
                    "tuned baseline gains)")
     p.add_argument("--t-final", type=float, default=None, help="final time, s (default per scenario: constant "
                    "100, composite and uncertain 300, a file its last t_end)")
+    p.add_argument("--z-min", type=float, default=None, metavar="M",
+                   help="depth envelope's surface margin, m: the supervisor levels each run before it rises above it "
+                        f"(default: none; {DEFAULT_Z_MIN:g} m with --z-max alone)")
+    p.add_argument("--z-max", type=float, default=None, metavar="M", help="depth envelope's deepest depth, m")
+    p.add_argument("--circle", action="store_true",
+                   help="fly with the rudder at zero, as the paper (a steady turn); default: straight, heading 0 deg "
+                        "held by the rudder autopilot")
     p.add_argument("--rate", type=float, default=None, metavar="R",
                    help="counterweight shifter speed, m/s (default the vehicle file's x_m_rate_max)")
     p.add_argument("--uncertainty", type=float, default=None, metavar="F",
                    help="controller's model error on top: f_q x (1+F), g_q x (1-F) (default 0; 0.35 for the "
                    "uncertain scenario, the paper's Fig. 9)")
+    _add_spreads(p, d)
+    add_vehicle(p)
+    p.add_argument("--environment", metavar="NAME|FILE", default=None,
+                   help="sensors, control period, actuators and current (preset realistic, realistic-no-dvl or "
+                        "calm, or a TOML file)")
+    add_estimator(p)
+    p.add_argument("--out", default="out", metavar="DIR",
+                   help="output folder (JSON summary, PNG, per-run CSV), default ./out")
+    p.add_argument("--force", action="store_true", help="run even if the gains violate eq. 34 (as sim --force)")
+    p.add_argument("--allow-failures", action="store_true",
+                   help="exit 0 even if some runs left the envelope (they are still counted and reported)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--no-simd", action="store_true",
+                   help="scalar batch (default: runs in SIMD lanes when the CPU has AVX2)")
+    add_cluster(p)
+    add_json(p)
+    p.set_defaults(run=run)
+
+
+
+def _add_spreads(p, d) -> None:
+    """The perturbations' options: their distribution and each spread (defaults from ``d``, a MonteCarloSpec)."""
     p.add_argument("--distribution", default=d.distribution, choices=("uniform", "normal"),
                    help=f"of the perturbations: uniform on +-spread, or normal with sd = spread clipped to "
                    f"+-3 sd (default {d.distribution})")
@@ -82,21 +115,6 @@ def add_parser(sub):
                         ("current_spread_m_s", "with --environment: spread of each mean current component, m/s")):
         p.add_argument("--" + name.replace("_", "-"), type=float, default=getattr(d, name),
                        help=f"{help_} (default {getattr(d, name):g})")
-    add_vehicle(p)
-    p.add_argument("--environment", metavar="NAME|FILE", default=None,
-                   help="sensors, control period, actuators and current (preset realistic, realistic-no-dvl or "
-                        "calm, or a TOML file)")
-    add_estimator(p)
-    p.add_argument("--out", default="out", metavar="DIR",
-                   help="output folder (JSON summary, PNG, per-run CSV), default ./out")
-    p.add_argument("--allow-failures", action="store_true",
-                   help="exit 0 even if some runs left the envelope (they are still counted and reported)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    p.add_argument("--no-simd", action="store_true",
-                   help="scalar batch (default: runs in SIMD lanes when the CPU has AVX2)")
-    add_cluster(p)
-    add_json(p)
-    p.set_defaults(run=run)
 
 
 def run(args):
@@ -109,13 +127,13 @@ def run(args):
                            t_final=args.t_final if args.t_final is not None else t_default,
                            gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate,
                            environment=load_environment(args.environment) if args.environment else None,
+                           heading_deg=None if args.circle else STUDY_HEADING_DEG, envelope=envelope_from_args(args),
                            estimator=args.estimator)
-    spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
-                          **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
-                                                           "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",
-                                                           "x0_pitch_deg", "x0_speed_max_ms", "bias_scale",
-                                                           "noise_spread", "current_spread_m_s")})
-    spec.validate()
+    warning = eq34_refusal(settings, vehicle, args.force)       # as sim: refused unless --force
+    if warning:
+        print(f"auvdepth montecarlo: warning: {warning}", file=sys.stderr)
+    reference.check_below_surface(ref, settings.t_final, z_min=settings.envelope[0] if settings.envelope else None)
+    spec = _spec(args)
     out = output_folder(args.out)
     record = run_record(vehicle, ref, settings, "generated (batch)", args.scenario)
     record["spec"] = jsonable(dataclasses.asdict(spec))
@@ -137,6 +155,7 @@ def run(args):
     s["reproduce"] = {"worst": _rerun(runs_csv, s["worst_run"]),
                       "failures": {str(k): _rerun(runs_csv, k) for k in s["failed_runs"]}}
     ok = s["failed"] == 0 or args.allow_failures
+    s["flight"] = CIRCLE_FLIGHT if settings.heading_deg is None else STUDY_FLIGHT
     s["verdict"] = ("interrupted" if s["interrupted"] else "pass" if s["failed"] == 0 else
                     f"{s['failed']} of {s['runs']} runs failed" + (" (allowed)" if args.allow_failures else ""))
     s["provenance"] = record
@@ -156,6 +175,17 @@ def run(args):
               file=sys.stderr)
     return code
 
+
+
+def _spec(args) -> MonteCarloSpec:
+    """The study's spreads, run count and seed from the command line, validated."""
+    spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
+                          **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
+                                                           "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",
+                                                           "x0_pitch_deg", "x0_speed_max_ms", "bias_scale",
+                                                           "noise_spread", "current_spread_m_s")})
+    spec.validate()
+    return spec
 
 def _rerun(runs_csv, k):
     """The command that reruns run ``k`` alone (None for no run)."""
@@ -180,5 +210,6 @@ def _print_summary(s, spec):
     if rest:
         print(f"  runs {', '.join(rest)} failed too (reasons and times in {s['runs_csv']}); rerun one with "
               f"--run K in the same command", file=sys.stderr)
+    print(f"  flight: {s['flight']}")
     print(f"  verdict: {s['verdict']}")
     print(f"  summary: {s['summary_json']}\n  figure:  {s['figure_png']}\n  runs:    {s['runs_csv']}")

@@ -8,20 +8,24 @@ the same settings rerun overwrite their own files, different ones never do.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import pathlib
 import sys
 
 from ...control import reference
 from ...control.closed_loop import FAIL_CODES
-from ...errors import InputError
+from ...control.shaper import shape_reference, shaper_limits
+from ...control.supervisor import DEFAULT_Z_MIN
+from ...errors import InputError, printable
 from ...files import output_folder
 from ...lazy import lazy_module
 from ...model import STATE_NAMES, load_vehicle
 from ...model.parameters import Vehicle
 from ..simulation import metrics
+from ..simulation.mcap_log import write_mcap
 from ..simulation.open_loop import DEMO_STEP_TIME_S, demo_input_profile, simulate_open_loop, write_open_loop_csv
-from ..simulation.provenance import csv_head, run_record, settings_hash, subtitle, vehicle_record
+from ..simulation.provenance import csv_head, run_record, settings_hash, subtitle
 from ..simulation.result import DEFAULT_CSV_BYTES, RunInterrupted, csv_every
 from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
@@ -86,6 +90,18 @@ def add_parser(sub):
     p.add_argument("--x-m0", type=float, default=d.x_m0,
                    help="initial counterweight position, m (default: centred, or the nearest travel end)")
     p.add_argument("--ideal-actuator", action="store_true", help="instantaneous counterweight (paper)")
+    p.add_argument("--z-min", type=float, default=None, metavar="M",
+                   help=f"depth envelope's surface margin, m: a supervisor levels the vehicle before it rises above "
+                        f"it, and a reference shallower is refused (default: no supervisor; with --z-max alone "
+                        f"{DEFAULT_Z_MIN:g} m)")
+    p.add_argument("--z-max", type=float, default=None, metavar="M",
+                   help="depth envelope's deepest depth, m (default with --z-min: --depth-max)")
+    p.add_argument("--shape-reference", action="store_true",
+                   help="fly a shaped reference: z_d within the sink-rate limit U0 sin(theta_max) and an acceleration "
+                        "limit from the shifter speed (limits printed and recorded)")
+    p.add_argument("--heading", type=float, default=None, metavar="DEG",
+                   help="hold this heading with the rudder autopilot, deg (default: no autopilot, rudder at zero "
+                        "as in the paper: the vehicle turns in a circle)")
     p.add_argument("--rate", type=float, default=None, help="counterweight speed limit, m/s (default: vehicle file)")
     p.add_argument("--depth-max", type=float, default=d.depth_max, help=f"stop if deeper than this, m ({d.depth_max:g})")
     p.add_argument("--pitch-limit", type=float, default=d.pitch_limit_deg,
@@ -107,6 +123,9 @@ def _add_output_and_mode_options(p):
                    "such as --t-final or --gains are not applied)")
     p.add_argument("--run", dest="run_index", type=int, default=None, metavar="K", help="with --from-montecarlo: the run index")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG figure")
+    p.add_argument("--log", choices=("csv", "mcap"), default="csv",
+                   help="mcap: also write the run as <stem>.mcap (ROS-named JSON channels, for Foxglove or ROS 2 "
+                   "tools; needs pip install mcap); default: the CSV only")
     p.add_argument("--interpreted", action="store_true",
                    help="use the CasADi-interpreted step (reference path) instead of generated C")
     p.add_argument("--force", action="store_true", help="run even if the gains violate eq. 34")
@@ -123,19 +142,23 @@ def run(args):
     if args.open_loop:
         return _open_loop(args, load_vehicle(args.vehicle))
     vehicle, ref, s, scenario = _run_inputs(args)
+    ref, shaper = _shaped(args, vehicle, ref, s)
     disc = _check_and_warn(args, vehicle, ref, s)
     out = output_folder(args.out)
     backend = "interpreted" if args.interpreted else "generated"
     record = run_record(vehicle, ref, s, backend, scenario)
+    if shaper:
+        record["shaper"] = shaper
     stem = args.name or f"{ref.name}_{s.controller}_{settings_hash(record)}"
     try:
         result = simulate(vehicle, ref, s, backend=backend)
     except RunInterrupted as stop:               # keep the rows so far, marked as interrupted
         csv = out / f"{stem}.csv"
         stop.result.write_csv(csv, head=csv_head(record))
+        also = _write_log(args, out, stem, stop.result, record)
         end = stop.result.t[-1] if len(stop.result.t) else 0.0
-        print(f"auvdepth sim: interrupted at t = {end:.4g} s of {s.t_final:g} s; the rows so far are in {csv}",
-              file=sys.stderr)
+        print(f"auvdepth sim: interrupted at t = {end:.4g} s of {s.t_final:g} s; the rows so far are in {csv}"
+              + (" (and its .mcap)" if also else ""), file=sys.stderr)
         return 128 + stop.signum                 # 130 for Ctrl-C, 143 for SIGTERM
     rate = None if s.ideal_actuator else (metrics.shifter_rate(s) or vehicle["x_m_rate_max"])
     m = metrics.compute_metrics(result, rate=rate)
@@ -182,7 +205,8 @@ def _run_inputs(args):
 
 def _check_and_warn(args, vehicle, ref, s) -> dict:
     """Refuse what cannot run, warn about what runs but is suspect; return the reference's discontinuities."""
-    reference.check_below_surface(ref, s.t_final, depth_max=s.depth_max)
+    z_min, z_max = s.envelope if s.envelope else (None, s.depth_max)
+    reference.check_below_surface(ref, s.t_final, depth_max=min(z_max, s.depth_max), z_min=z_min)
     warning = eq34_refusal(s, vehicle, args.force)
     if warning:
         print(f"auvdepth sim: warning: {warning}", file=sys.stderr)
@@ -208,17 +232,26 @@ def _print_summary(ref, s, vehicle, result, m: dict, files: dict) -> None:
     every = files["timeseries_every"]
     print(f"  time series: {files['timeseries_csv']}"
           + (f" (1 row in {every}; --full-output for all)" if every > 1 else "")
+          + (f"\n  MCAP log:    {files['log_mcap']}" if "log_mcap" in files else "")
           + (f"\n  figure:      {files['figure_png']}" if files["figure_png"] else ""))
+
+
+def _shaped(args, vehicle, ref, s):
+    """``--shape-reference``: the shaped reference and its limits (printed; recorded in the provenance)."""
+    if not getattr(args, "shape_reference", False):
+        return ref, None
+    rate = vehicle["x_m_rate_max"] if s.x_m_rate_max is None else s.x_m_rate_max
+    lim = shaper_limits(vehicle, rate)
+    z0 = float(s.x0[STATE_NAMES.index("z")]) if s.x0 else 0.0
+    shaped = shape_reference(ref, lim, z0)
+    print(f"auvdepth sim: {lim.describe()}", file=sys.stderr)
+    return shaped, {**dataclasses.asdict(lim), "raw_reference": [list(r) for r in ref.rows]}
 
 
 def _from_montecarlo(args):
     """Vehicle, reference, settings and scenario of one Monte Carlo run (``--from-montecarlo FILE --run K``)."""
     record, row = montecarlo_records.read_run(args.from_montecarlo, args.run_index)
-    path = args.vehicle or record["vehicle"]["path"]
-    vehicle = load_vehicle(path)
-    if record["vehicle"]["sha256"] and vehicle_record(vehicle)["sha256"] != record["vehicle"]["sha256"]:
-        raise InputError(f"--from-montecarlo: the vehicle file {path} has changed since the study "
-                         f"(sha256 {record['vehicle']['sha256'][:12]}...); give the study's file with --vehicle")
+    vehicle = montecarlo_records.study_vehicle(record, args.vehicle)   # hashed before it is parsed or used
     s, ref = montecarlo_records.run_settings(record, row, vehicle)
     return vehicle, ref, s, f"{record['scenario']} (Monte Carlo run {args.run_index})"
 
@@ -228,18 +261,29 @@ def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, veh
     csv = out / f"{stem}.csv"
     every = csv_every(result, args.full_output)
     result.write_csv(csv, head=csv_head(record), every=every)
+    log = _write_log(args, out, stem, result, record, every)
     png = None
     if not args.no_plot:
         s = result.settings
         reason = FAIL_CODES.get(result.fail_code, "")
         span = (f"stopped at t = {result.fail_time:.2f} s of {s.t_final:g} s ({reason}); metrics over what ran"
                 if result.fail_code else f"{s.t_final:g} s")
-        title = f"{result.reference.name}: {s.controller} ({vehicle.name}), {span}\n{subtitle(record)}"
+        title = f"{printable(result.reference.name, 80)}: {s.controller} ({printable(vehicle.name, 80)}), {span}\n{subtitle(record)}"
         png = plots.plot_depth_response([result], [s.controller], out / f"{stem}.png", title=title)
         plots.plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
                             travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
     warn_if_folder_large("sim", out)
-    return {"timeseries_csv": str(csv), "timeseries_every": every, "figure_png": str(png) if png else None}
+    return {"timeseries_csv": str(csv), "timeseries_every": every, "figure_png": str(png) if png else None,
+            **({"log_mcap": str(log)} if log else {})}
+
+
+def _write_log(args, out: pathlib.Path, stem: str, result, record: dict, every: int = 1) -> pathlib.Path | None:
+    """With ``--log mcap``: the run as ``<stem>.mcap`` beside the CSV, the same rows (:mod:`..simulation.mcap_log`)."""
+    if args.log != "mcap":
+        return None
+    path = out / f"{stem}.mcap"
+    write_mcap(result, path, record, every)
+    return path
 
 
 def _warn_metrics(m: dict) -> None:

@@ -7,10 +7,12 @@ import math
 import os
 import sys
 
+from ...control.closed_loop import DEFAULT_DEPTH_MAX
 from ...control.estimators import DEFAULT_ESTIMATOR, ESTIMATORS
 from ...control.gains import uncertainty_scales
 from ...control.registry import LAWS
-from ...errors import InputError
+from ...control.supervisor import DEFAULT_Z_MIN
+from ...errors import InputError, printable
 from ...model import STATE_NAMES
 from ..simulation.environment import PRESETS as ENVIRONMENT_PRESETS
 from ..simulation.environment import load_environment
@@ -122,6 +124,8 @@ def parse_assignments(items, what="gain") -> dict:
             if "=" not in part:
                 raise InputError(f"{what} '{part}' must look like name=value")
             k, v = part.split("=", 1)
+            if k.strip() in out:                 # k1=3,k1=4 was taken as k1=4 silently
+                raise InputError(f"{what} {printable(k.strip(), 40)} is given twice; give each {what} once")
             try:
                 out[k.strip()] = float(v)
             except ValueError:
@@ -133,6 +137,15 @@ def emit_json(obj) -> None:
     """Print ``obj`` as indented JSON on stdout."""
     json.dump(obj, sys.stdout, indent=2, default=float)
     sys.stdout.write("\n")
+
+
+def envelope_from_args(args) -> tuple | None:
+    """``(z_min, z_max)`` of ``--z-min``/``--z-max`` (either one turns the supervisor on), or None."""
+    z_min, z_max = getattr(args, "z_min", None), getattr(args, "z_max", None)
+    if z_min is None and z_max is None:
+        return None
+    deepest = getattr(args, "depth_max", DEFAULT_DEPTH_MAX)
+    return (DEFAULT_Z_MIN if z_min is None else z_min, deepest if z_max is None else z_max)
 
 
 def settings_from_args(args, t_final, default_uncertainty: float = 0.0) -> SimSettings:
@@ -161,4 +174,5 @@ def settings_from_args(args, t_final, default_uncertainty: float = 0.0) -> SimSe
                        ideal_actuator=args.ideal_actuator, x_m_rate_max=args.rate, x0=x0, x_m0=args.x_m0,
                        pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max,
                        decimate=args.decimate, environment=env, seed=getattr(args, "seed", 0),
+                       heading_deg=getattr(args, "heading", None), envelope=envelope_from_args(args),
                        estimator=getattr(args, "estimator", None))

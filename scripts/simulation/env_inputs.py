@@ -24,7 +24,7 @@ from ...control.registry import LAWS
 from ...errors import InputError
 from ...model.parameters import Vehicle
 from .env_sensors import first_reading
-from .settings import IDEAL_RATE, SimSettings, step_inputs
+from .settings import IDEAL_RATE, SimSettings, envelope_options, heading_options, step_inputs
 
 #: Largest seed (seeds and run indices travel as exact doubles).
 MAX_SEED = 2 ** 53 - 1
@@ -44,7 +44,11 @@ class SensorOverrides:
 
 def whole_steps(value: float, h: float, what: str, zero_ok: bool = False) -> int:
     """``value / h`` as an integer, or an InputError saying it is not a whole number of plant steps."""
-    n = round(value / h)
+    steps = value / h
+    if not steps <= RING_STEPS * 1e3:                      # inf, NaN or far beyond what a run can hold
+        raise InputError(f"{what} = {value:g} s is {steps:g} plant steps of {h:g} s (--dt); a run holds "
+                         f"periods and delays of at most {RING_STEPS} steps")
+    n = round(steps)
     if abs(n * h - value) > 1e-9 * max(value, h) or (n < 1 and not zero_ok):
         raise InputError(f"{what} = {value:g} s is not a whole number of plant steps of {h:g} s (--dt); "
                          f"use a multiple of {h:g} s")
@@ -128,7 +132,8 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
     sh = env.shifter
     rate = IDEAL_RATE if s.ideal_actuator else (sh["rate_max_m_s"] if s.x_m_rate_max is None else s.x_m_rate_max)
     opts = closed_loop.options_vector(vehicle, env.control["period_s"], rate, s.pitch_limit_deg, s.depth_max,
-                                      s.depth_min, s.g_q_min_frac)
+                                      s.depth_min, s.g_q_min_frac, heading_options(s),
+                                      envelope_options(s))
     tau = env.propeller["time_constant_s"]
     cur = env.current
     eo = dict(h=h, rate_max=rate, accel_max=sh["accel_max_m_s2"], deadband=sh["deadband_m"],

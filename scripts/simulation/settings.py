@@ -15,13 +15,13 @@ import numbers
 
 import numpy as np
 
-from ...control import closed_loop, laws
+from ...control import closed_loop, heading, laws, supervisor
 from ...control.environment_loop import N_ENV_Y
 from ...control.estimators import check_estimator, resolve_estimator
 from ...control.gains import check_controller, gain_index, gain_vector, has_ndo, run_gains
 from ...control.reference import Reference
 from ...control.registry import LAWS
-from ...errors import InputError, finite_number, positive_int, positive_seconds
+from ...errors import InputError, bounded_number, finite_number, positive_int, positive_seconds
 from ...model.dynamics import STATE_NAMES
 from ...model.integrators import MAX_RK4_STEP
 from ...model.parameters import Vehicle
@@ -34,9 +34,8 @@ MAX_STORED_BYTES = 2_000_000_000
 #: Most control periods of one run (1e10: about 50 days of C at 0.4 us a step): keeps the step count
 #: an exact integer and refuses --t-final 1e308 with one line instead of an overflow.
 MAX_STEPS = 10**10
-#: Most RK4 sub-steps per control period: the generated step grows with each (100 take two minutes to
-#: compile, 1000 exhaust the compiler). For finer integration, use a smaller --dt instead.
-MAX_SUBSTEPS = 16
+#: Most RK4 sub-steps per control period (one definition, in the step function's module).
+MAX_SUBSTEPS = closed_loop.MAX_SUBSTEPS
 #: Bytes a step of a decimated run keeps for its metrics (t, e, theta, phi in float64; saturated, guard).
 METRIC_BYTES = 4 * 8 + 2
 #: Bytes of one stored row: t, the 12 states and the diagnostics.
@@ -95,6 +94,14 @@ class SimSettings:
     """Seed of the environment's random streams (``--seed``)."""
     run_index: int = 0
     """Index of this run among the runs of one seed (a Monte Carlo's run number)."""
+    heading_deg: float | None = None
+    """Heading the autopilot holds on the rudder, deg (``--heading``); None: no autopilot, the rudder at
+    zero (the paper's vehicle, which settles into a steady turn)."""
+    envelope: tuple | None = None
+    """The depth envelope ``(z_min, z_max)`` in m (``--z-min``, ``--z-max``): the supervisor levels the vehicle
+    before it leaves it, and a reference outside it is refused; None: no supervisor (the paper's runs)."""
+    heading_gains: dict = dataclasses.field(default_factory=dict)
+    """Overrides of the autopilot's gains by name (K_psi, K_r, K_psi_i; :class:`~auvdepth.control.heading.HeadingGains`)."""
     estimator: str | None = None
     """State estimator between the sensors and the law (``--estimator``, :mod:`auvdepth.control.estimators`);
     None: the default for the environment (``complementary``; ``none`` under ``calm``)."""
@@ -135,6 +142,10 @@ class SimSettings:
             finite_number(getattr(self, name), "--" + name.replace("_", "-"))
         if self.x_m0 is not None:
             finite_number(self.x_m0, "--x-m0")
+        if self.heading_deg is not None:
+            finite_number(self.heading_deg, "--heading")
+        if self.envelope is not None:
+            supervisor.envelope_opts(*self.envelope)                   # checks 0 <= z_min < z_max
         for name in ("fq_scale", "gq_scale"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -149,12 +160,14 @@ class SimSettings:
                 raise InputError(f"the NDO gain L = {L:g} with a control period dt = {self.dt:g} s gives L dt = "
                                  f"{L * self.dt:.3g} >= 1: the discrete NDO (eq. 14, forward Euler) would "
                                  f"oscillate or diverge; use a smaller L or dt < {1 / L:.3g} s")
-        if self.x_m_rate_max is not None and not (math.isfinite(self.x_m_rate_max) and self.x_m_rate_max > 0):
-            raise InputError(f"--rate must be a positive speed in m/s, got {self.x_m_rate_max:g}")
+        if self.x_m_rate_max is not None:
+            bounded_number(self.x_m_rate_max, "--rate (a positive speed)", *closed_loop.SHIFTER_SPEED_RANGE, "m/s")
 
     def _check_run_numbering(self):
         """decimate, seed and run_index: non-negative integers; x0: 12 finite values."""
         positive_int(self.decimate, "--decimate")
+        if self.decimate > MAX_STEPS:                # a 20-digit --decimate overflowed the C driver's int64 after the run
+            raise InputError(f"--decimate {self.decimate} is more than {MAX_STEPS:.0e} (the most steps of a run)")
         if self.estimator is not None:
             check_estimator(self.estimator)
         for name in ("seed", "run_index"):
@@ -186,6 +199,18 @@ class SimSettings:
             raise InputError(f"a run of {self.t_final:g} s at dt = {self.dt:g} s would store {stored / 1e9:.3g} GB "
                              f"of time series; shorten the run or keep every k-th sample (sim --decimate "
                              f"{math.ceil(stored / MAX_STORED_BYTES) * self.decimate})")
+
+
+def heading_options(s: SimSettings) -> dict:
+    """The autopilot's opts entries of a run: off, or on holding ``s.heading_deg``."""
+    if s.heading_deg is None:
+        return dict(heading.HEADING_OFF)
+    return heading.heading_gains(s.heading_gains).opts(heading.degrees_to_psi_d(s.heading_deg))
+
+
+def envelope_options(s: SimSettings) -> dict | None:
+    """The supervisor's opts entries of a run (None: off)."""
+    return None if s.envelope is None else supervisor.envelope_opts(*s.envelope)
 
 
 def initial_counterweight(vehicle: Vehicle, x_m0: float | None) -> float:
@@ -226,7 +251,7 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
     """
     rate = IDEAL_RATE if s.ideal_actuator else s.x_m_rate_max
     opts = closed_loop.options_vector(vehicle, s.dt, rate, s.pitch_limit_deg, s.depth_max, s.depth_min,
-                                      s.g_q_min_frac)
+                                      s.g_q_min_frac, heading_options(s), envelope_options(s))
     x0 = np.zeros(len(STATE_NAMES)) if s.x0 is None else np.asarray(s.x0, dtype=float)
     gains = run_gains(vehicle, s.controller, s.gains)
     xc0 = np.zeros(laws.N_XC)

@@ -217,14 +217,14 @@ def _depth_plane_closed_loop(vehicle, e0, t_final=30.0, dt=0.005):
     p = vehicle.params
     g = gain_vector("backstepping-ndo")
     ref = R.constant(10.0).table()
-    xs, xcs, t = ca.SX.sym("x", 12), ca.SX.sym("xc", 4), ca.SX.sym("t")
+    xs, xcs, t = ca.SX.sym("x", 12), ca.SX.sym("xc", laws.N_XC), ca.SX.sym("t")
     x_G, _, dg = laws.law("backstepping-ndo", xs, xcs, t, ref, g, [1, 1], p, 1e-6, 1)
     f_q, g_q = depth_plane_terms(xs, p)
     law_fn = ca.Function("law", [xs, xcs, t], [x_G, f_q, g_q, dg["d_hat"], dg["e"], dg["alpha"], dg["beta"]])
     s = ca.SX.sym("s", 4)                       # z, theta, q, F_hat
     x = ca.SX.zeros(12)
     x[IX["z"]], x[IX["theta"]], x[IX["q"]], x[IX["u"]] = s[0], s[1], s[2], g[4]
-    x_G, f_q, g_q, d_hat, e, alpha, beta = law_fn(x, ca.vertcat(s[3], 0, 0, 0), t)
+    x_G, f_q, g_q, d_hat, e, alpha, beta = law_fn(x, ca.vertcat(s[3], ca.SX.zeros(laws.N_XC - 1)), t)
     q_dot = f_q + g_q * x_G
     rhs = ca.vertcat(-g[4] * ca.sin(s[1]), s[2], q_dot, laws.ndo_rate(f_q, g_q, x_G, d_hat, g[3]))
     omega = ca.vertcat(e, alpha, beta, -d_hat)      # d = 0: d_tilde = -d_hat
@@ -473,9 +473,9 @@ def test_reference_cosine_parameters_load_or_raise_input_error(tmp_path):
 # --- reliability (issue 14): an honest finiteness test and a non-finite command as a failure ------------
 
 def test_failure_code_separates_finite_overflowish_states_from_nan():
-    from auvdepth.control.closed_loop import FAIL_CODES, failure_code
+    from auvdepth.control.closed_loop import FAIL_CODES, state_failure_code
     x, opts = ca.SX.sym("x", 12), ca.SX.sym("opts", len(closed_loop_opts()))
-    f = ca.Function("fc", [x, opts], [failure_code(x, opts)])
+    f = ca.Function("fc", [x, opts], [state_failure_code(x, opts)])
     o = closed_loop_opts()
     big = np.zeros(12)
     big[2] = 1e308                                      # z = 1e308 m: finite, far beyond the depth limit
