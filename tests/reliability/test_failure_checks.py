@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from auvdepth.codegen.env_library import SENV_OFFSET, compiled_env
+from auvdepth.codegen.env_library import SENV, compiled_env
 from auvdepth.control import reference
 from auvdepth.control.closed_loop import FAIL_CODES, NONFINITE_MEASUREMENT
 from auvdepth.errors import InputError
@@ -56,7 +56,7 @@ def test_huge_sensor_noise_stops_the_environment_loop(vehicle, constant, backend
     s = _settings("environment")
     inp = env_step_inputs(vehicle, constant, s)
     for c in range(10):
-        inp["senv"][SENV_OFFSET["sigma"] + c] = 1e308
+        inp["senv"][SENV.offset["sigma"] + c] = 1e308
     code, t_fail = _run_inputs(vehicle, constant, backend, inp, s)
     assert code != 0 and "non-finite" in FAIL_CODES[code], (backend, code)
     assert t_fail <= 0.02
@@ -80,7 +80,7 @@ def test_non_finite_measurement_is_its_own_code(vehicle, constant, backend):
     give) is code 6 in both drivers; a NaN initial state stays code 1 (the state is the cause)."""
     s = _settings("environment")
     inp = env_step_inputs(vehicle, constant, s)
-    inp["senv"][SENV_OFFSET["bias"]] = math.inf                   # the depth channel
+    inp["senv"][SENV.offset["bias"]] = math.inf                   # the depth channel
     assert _run_inputs(vehicle, constant, backend, inp, s) == (NONFINITE_MEASUREMENT, 0.01)
     inp = env_step_inputs(vehicle, constant, s)
     inp["x0"][6] = math.nan
