@@ -40,7 +40,9 @@ AUTOPILOT_ID = "auvdepth_autopilot"
 #: Diagnostics output by the block (``closed_loop.OUTPUT_NAMES``; x_m_cmd there is ``x_m_law`` here).
 DIAGNOSTICS = (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_law", "saturated")
 #: Internal state: xc (laws.N_XC), then the command computed last.
-AUTOPILOT_STATE = ("F_hat", "x_m_applied", "integrator_1", "integrator_2", "x_m_last")
+XC_NAMES = ("F_hat", "x_m_applied", "integrator_1", "integrator_2", "delta_r_applied", "psi_integral")
+assert len(XC_NAMES) == laws.N_XC, "name every slot of the controller state (laws.XC_*, heading.XC_*)"
+AUTOPILOT_STATE = (*XC_NAMES, "x_m_last")
 _REF_FIELDS = ("t_start", "c0", "c1", "c2", "c3", "c4")
 _REF_DOC = {"t_start": ("s", "start time of segment"), "c0": ("m", "z_d = c0 + c1 t + c2 cos(c3 t + c4): c0"),
             "c1": ("m/s", "c1"), "c2": ("m", "c2"), "c3": ("rad/s", "c3"), "c4": ("rad", "c4")}
@@ -228,7 +230,7 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, est
     q0 = ca.substitute(m_hat[CHANNELS.index("q")], ca.vertcat(xe, first), ca.vertcat(ca.SX.zeros(N_XE), 1)) \
         if n_est else sym["q"]
     F_hat0 = laws.ndo_state_for(0.0, q0, sym["L"]) if law.carries_ndo else 0.0
-    s0 = ca.vertcat(F_hat0, sym["x_m0"], 0.0, 0.0, sym["x_m0"], ca.SX.zeros(N_XE if n_est else 0),
+    s0 = ca.vertcat(F_hat0, sym["x_m0"], ca.SX.zeros(laws.N_XC - 2), sym["x_m0"], ca.SX.zeros(N_XE if n_est else 0),
                     ca.SX.ones(n_est and 1))
     y = ca.cse(output_column(variables, values))
     init, step, outputs = functions(AUTOPILOT_ID, sym, s, t, s0, s_next, y)

@@ -47,9 +47,11 @@ _STATE_DOC = {"x": "north position", "y": "east position", "z": "depth (down)", 
 
 
 def _inputs() -> list:
-    """The plant's inputs (a rudder input goes here once the plant has one)."""
+    """The plant's inputs: the actuator commands, the current and the disturbances."""
     out = [Variable("x_m_cmd", "input", "continuous", "m", "counterweight position command", 0.0),
-           Variable("n_cmd", "input", "continuous", "rev/s", "propeller speed command", 0.0)]
+           Variable("n_cmd", "input", "continuous", "rev/s", "propeller speed command", 0.0),
+           Variable("delta_r_cmd", "input", "continuous", "rad", "rudder angle command, clipped to "
+                    "±delta_r_max (eqs. 3b, 3f; 0 = the paper's rudder)", 0.0)]
     out += [Variable(f"current_{a}", "input", "continuous", "m/s", f"water current at the surface, {a} "
                      "(earth frame)", 0.0) for a in CURRENT_AXES]
     out += [Variable("pitch_torque", "input", "continuous", "N.m", "unmodelled pitch moment on the hull", 0.0),
@@ -137,7 +139,8 @@ def plant_block(vehicle: Vehicle) -> Block:
     V_c = sym.stack([f"current_{c}" for c in CURRENT_AXES])
     shear = sym.stack([f"shear_{c}" for c in CURRENT_AXES])
     p_vec = sym.stack(PARAM_NAMES)
-    u = ca.vertcat(x_m, n)
+    delta_r = ca.fmin(ca.fmax(sym["delta_r_cmd"], -p["delta_r_max"]), p["delta_r_max"])
+    u = ca.vertcat(x_m, n, delta_r)
     x_next = rk4(lambda xs: ode(xs, u, p_vec, dist, V_c, shear), x, sym["h"], 1)
     s_next = ca.cse(ca.vertcat(x_next, x_m, v_m, n))
     s0 = ca.vertcat(sym.stack([f"x0_{c}" for c in STATE_NAMES]), sym["x_m0"], 0,

@@ -66,4 +66,8 @@ PARAM_INFO: dict[str, tuple[str, str]] = {
     "U0": ("m/s", "operating speed (the law's U0 of eq. 18b)"), "n0": ("rev/s", "propeller speed that holds U0"),
     "K_T": ("N/(rev/s)²", "propeller thrust coefficient: X_prop = K_T n|n|"),
     "K_Q": ("N m/(rev/s)²", "propeller torque coefficient: K_prop = K_Q n|n|"),
+    "Y_uudr": ("kg/(m rad)", "rudder side force per u² δ_r: Y_rud = Y_uudr u_r² δ_r (eq. 3b, Prestero)"),
+    "N_uudr": ("kg/rad", "rudder yaw moment per u² δ_r: N_rud = N_uudr u_r² δ_r (eq. 3f, Prestero)"),
+    "delta_r_max": ("rad", "rudder travel, ± (the heading autopilot's limit)"),
+    "delta_r_rate_max": ("rad/s", "rudder servo rate limit"),
 }

@@ -53,7 +53,7 @@ def test_two_fmus_reproduce_sim_composite(fmus, vehicle, law, capsys):
 
 def test_agreement_at_the_csv_precision_of_the_cli(fmus, tmp_path):
     """The CLI's own output: `auvdepth sim composite` (its CSV holds 10 digits) over 30 s."""
-    assert main(["sim", "composite", "--t-final", "30", "--out", str(tmp_path), "--name", "run", "--no-plot"]) == 0
+    assert main(["sim", "composite", "--t-final", "30", "--out", str(tmp_path), "--name", "run", "--no-plot", "--full-output"]) == 0
     data = np.genfromtxt(tmp_path / "run.csv", delimiter=",", comments="#", skip_header=0)
     data = data[~np.isnan(data).any(axis=1)]
     _, z = cosim(fmus["plant"], fmus["backstepping-ndo"], 30.0, 0.01)
