@@ -103,6 +103,8 @@ def _env_range(kind, lo, hi) -> str:
     high = f"≤ {hi:g}" if hi is not None else ""
     rng = ", ".join(x for x in (low, high) if x) or "finite"
     rng = rng + (", or inf" if kind == "num_inf" else "")
+    if kind == "step":
+        rng = f"0 (none), or {environment.STEP_MIN_FRACTION:g} × {hi:g} to {hi:g}"
     return ("each of 3: " + rng) if kind == "vec3" else rng
 
 
@@ -118,7 +120,8 @@ def environment_section() -> str:
     for section, keys in environment.SCHEMA.items():
         rows = []
         for key, (kind, lo, hi, meaning) in keys.items():
-            kind_name = {"num": "number", "num_inf": "number", "bool": "bool", "vec3": "3 numbers (N, E, D)"}[kind]
+            kind_name = {"num": "number", "num_inf": "number", "step": "number", "bool": "bool",
+                         "vec3": "3 numbers (N, E, D)"}[kind]
             rows.append((f"`{key}`", kind_name, _env_unit(key), "required", _env_range(kind, lo, hi), meaning,
                          *(_fmt(presets[n][section][key]) for n in environment.PRESETS)))
         out += [f"### `[{section}]`", "", _table(header, rows), ""]

@@ -64,7 +64,8 @@ COMMANDS = (
     CommandSpec("sweep", lazy_module(".cmd_sweep", __name__),
                 "grid and sampled axes x perturbed plants per cell, on this machine or on Dask"),
     CommandSpec("export", lazy_module(".cmd_export", __name__),
-                "write the depth controller as standalone C99 for a vehicle's computer"),
+                "write the depth controller as standalone C99 for a vehicle's computer, or the plant or the autopilot "
+                "as an FMI 2.0 co-simulation FMU (--fmu)"),
     CommandSpec("tune", lazy_module(".cmd_tune", __name__),
                 "tune the baseline controllers (los-smc, los-pid, pid) on the constant-depth case"),
 )

@@ -79,7 +79,7 @@ def test_out_is_a_file(tmp_path):
 
 
 def test_sim_json_and_csv(tmp_path):
-    r = auvdepth("sim", "constant", "--t-final", "30", "--interpreted", "--json", "--no-plot", "--out", str(tmp_path))
+    r = auvdepth("sim", "constant", "--t-final", "30", "--interpreted", "--json", "--no-plot", "--full-output", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert {"scenario", "controller", "vehicle", "dt_s", "t_final_s", "metrics", "timeseries_csv"} <= set(out)
