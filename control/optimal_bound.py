@@ -99,7 +99,7 @@ def shooting_rate(vehicle: Vehicle) -> ca.Function:
     plant = plant_ode_parametric()
     s = ca.SX.sym("s", N_S)
     v_m = ca.SX.sym("v_m")
-    u = ca.vertcat(s[IS["x_m"]], vehicle["n0"])
+    u = ca.vertcat(s[IS["x_m"]], vehicle["n0"], 0.0)            # rudder at zero, as the paper flew
     xdot = plant(full_state(s), u, vehicle.vector(), ca.DM.zeros(2))
     s_dot = ca.vertcat(*[xdot[slot] for slot in FULL_SLOTS], v_m)
     return ca.Function("shooting_rate", [s, v_m], [s_dot], ["s", "v_m"], ["s_dot"])

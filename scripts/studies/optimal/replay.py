@@ -85,7 +85,7 @@ def _stepper(vehicle: Vehicle, dt: float, steps: int) -> ca.Function:
     """``period(x12, x_m_mid[steps]) -> X (12 x steps)``: RK4 at dt with x_m held per step."""
     plant = plant_ode_parametric()
     x, x_m = ca.SX.sym("x", 12), ca.SX.sym("x_m")
-    u = ca.vertcat(x_m, vehicle["n0"])
+    u = ca.vertcat(x_m, vehicle["n0"], 0.0)                # rudder at zero, as the paper flew
     x_next = rk4(lambda s: plant(s, u, vehicle.vector(), ca.DM.zeros(2)), x, dt)
     return ca.Function("step", [x, x_m], [x_next]).mapaccum(steps)
 
