@@ -43,6 +43,7 @@ import tempfile
 import casadi
 
 from ..errors import BuildError
+from .compiler import compiler
 
 __all__ = [
     "BuildResult",
@@ -221,34 +222,6 @@ def build_root() -> pathlib.Path:
     return path
 
 
-# --------------------------------------------------------------------------- compiler
-
-
-def _compiler() -> tuple[str, str]:
-    """Resolve ``$CC`` (default ``cc``); return ``(path, first line of --version)``."""
-    name = os.environ.get("CC") or "cc"            # CC= (empty) means the default, as for make
-    path = shutil.which(name)
-    if path is None:
-        raise BuildError(
-            f"C compiler {name!r} not found on PATH. Install one (e.g. apt-get install gcc) "
-            f"or point CC at it: CC=/usr/bin/gcc auvdepth ..."
-        )
-    path = os.path.realpath(path)
-    return path, _compiler_version(path)
-
-
-@functools.cache
-def _compiler_version(path: str) -> str:
-    try:
-        proc = subprocess.run(
-            [path, "--version"], capture_output=True, text=True, timeout=30, check=False
-        )
-    except (OSError, subprocess.SubprocessError) as err:
-        raise BuildError(f"C compiler {path!r} could not be run: {err}") from err
-    lines = (proc.stdout or proc.stderr).splitlines()
-    return lines[0].strip() if lines else ""
-
-
 # --------------------------------------------------------------------------- phases
 
 
@@ -273,7 +246,7 @@ def cache_key(spec: BuildSpec) -> str:
     BuildError
         If the C compiler cannot be found.
     """
-    cc_path, cc_version = _compiler()
+    cc_path, cc_version = compiler()
     h = hashlib.sha256()
 
     def part(text: str) -> None:
@@ -547,14 +520,14 @@ def build(spec: BuildSpec, root=None, force: bool = False, label: str | None = N
     reason = "forced rebuild (force=True)" if force else problem
     if problem not in (None, "not built before"):
         reason += ": rebuilt"
-    compiler = _compiler()
+    cc = compiler()
     # every compile takes seconds: say why the command pauses (issue 26: the lane library too)
     print(f"auvdepth: compiling {label or spec.name} "
           f"({'not built before with these settings' if problem == 'not built before' else reason})...",
           file=sys.stderr, flush=True)
     try:
         return _build_in(spec, root, _Target(final=final, key=key, tag=tag, reason=reason, result=result),
-                         force, compiler)
+                         force, cc)
     except OSError as err:                         # a full disk, a file size limit, a vanished folder
         raise BuildError(f"cannot write the build of {spec.name!r} in {str(root)!r}: "
                          f"{err.strerror or err}; free some space there, or point AUVDEPTH_BUILD_DIR "
