@@ -125,39 +125,61 @@ class LawInputs:
     use_ndo: ca.SX
 
 
-def law(controller, x, xc, t, table, gains, unc, p, g_q_min, use_ndo):
-    """Desired x_G of a depth law, and its diagnostics.
+@dataclasses.dataclass(frozen=True)
+class LawCall:
+    """What a depth law is evaluated on (:func:`law`): the signals, the reference and the controller's model.
 
-    Parameters
+    Attributes
     ----------
-    controller : str
-        One of :data:`auvdepth.control.gains.CONTROLLERS`.
     x : casadi.SX
         Measured 6-DOF state (12).
     xc : casadi.SX
-        Controller state (4): F_hat, applied x_m, integrator 1, integrator 2.
+        Controller state (:data:`N_XC`): F_hat, applied x_m, two integrators, the heading slots.
     t : casadi.SX
         Time, s.
     table : casadi.SX
         Reference table (see :mod:`auvdepth.control.reference`).
     gains : casadi.SX
-        Gain vector (:data:`auvdepth.control.gains.N_GAINS` slots, names in
-        :data:`auvdepth.control.gains.GAIN_NAMES`).
+        Gain vector (:data:`auvdepth.control.gains.N_GAINS` slots, the law's names first).
     unc : casadi.SX
-        ``(fq_scale, gq_scale)``: the controller's f_q and g_q are the nominal
-        ones times these (model uncertainty, Fig. 9-10).
+        ``(fq_scale, gq_scale)``: the controller's f_q and g_q are the nominal ones times these (model
+        uncertainty, Fig. 9-10).
     p : mapping
         Nominal vehicle parameters (the controller's model).
     g_q_min : casadi.SX
         Guard on |g_q|.
     use_ndo : casadi.SX
         1 to feed d_hat into eq. 26, 0 for the paper's "without NDO" case.
+    """
+
+    x: object
+    xc: object
+    t: object
+    table: object
+    gains: object
+    unc: object
+    p: object
+    g_q_min: object = 1e-12
+    use_ndo: object = 1
+
+
+def law(controller, call: LawCall):
+    """Desired x_G of a depth law, and its diagnostics.
+
+    Parameters
+    ----------
+    controller : str
+        A registered law (:data:`.registry.LAWS`).
+    call : LawCall
+        The signals, reference and model it is evaluated on.
 
     Returns
     -------
     tuple
         ``(x_G_cmd, integrator_rates (2), diag dict with LAW_OUTPUTS)``.
     """
+    x, xc, t, table, gains, unc, p, g_q_min, use_ndo = (call.x, call.xc, call.t, call.table, call.gains, call.unc,
+                                                         call.p, call.g_q_min, call.use_ndo)
     spec = LAWS.get(controller)
     z = x[IX["z"]]
     z_d, z_d_dot, _, _ = reference_expressions(t, table)

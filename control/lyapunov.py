@@ -113,7 +113,7 @@ def depth_plane_lyapunov(params: dict) -> DepthPlaneLyapunov:
     q = x[IX["q"]]
     d_hat = d - d_tilde                                                # d~ = d - d_hat (eq. 15)
     xc = ca.vertcat(laws.ndo_state_for(d_hat, q, L), ca.SX.zeros(laws.N_XC - 1))   # F_hat (eq. 14)
-    x_G, _, diag = laws.law("backstepping-ndo", x, xc, t, table, gains, ca.DM([1.0, 1.0]), params, 1e-12, 1)
+    x_G, _, diag = laws.law("backstepping-ndo", laws.LawCall(x, xc, t, table, gains, ca.DM([1.0, 1.0]), params))
 
     x_dot = laws.assumed_state_derivative(x)
     x_dot[IX["q"]] = diag["f_q"] + diag["g_q"] * x_G + d              # eq. 13

@@ -130,7 +130,7 @@ def rate_law_lyapunov(params: dict) -> RateLawLyapunov:
     gains = ca.vertcat(g, ca.SX.zeros(N_GAINS - len(GAIN_NAMES)))
     q = x[IX["q"]]
     xc = ca.vertcat(laws.ndo_state_for(d - d_tilde, q, L), ca.SX.zeros(laws.N_XC - 1))   # F_hat: d_hat = d - d~ (eq. 14)
-    x_G, _, diag = laws.law(RATE_LAW, x, xc, t, table, gains, ca.DM([1.0, 1.0]), params, 1e-12, 1)
+    x_G, _, diag = laws.law(RATE_LAW, laws.LawCall(x, xc, t, table, gains, ca.DM([1.0, 1.0]), params))
     x_dot = laws.assumed_state_derivative(x)
     q_dot = diag["f_q"] + diag["g_q"] * x_G + d                                    # eq. 13
     x_dot[IX["q"]] = q_dot

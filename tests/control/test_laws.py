@@ -218,7 +218,7 @@ def _depth_plane_closed_loop(vehicle, e0, t_final=30.0, dt=0.005):
     g = gain_vector("backstepping-ndo")
     ref = R.constant(10.0).table()
     xs, xcs, t = ca.SX.sym("x", 12), ca.SX.sym("xc", laws.N_XC), ca.SX.sym("t")
-    x_G, _, dg = laws.law("backstepping-ndo", xs, xcs, t, ref, g, [1, 1], p, 1e-6, 1)
+    x_G, _, dg = laws.law("backstepping-ndo", laws.LawCall(xs, xcs, t, ref, g, [1, 1], p, g_q_min=1e-6))
     f_q, g_q = depth_plane_terms(xs, p)
     law_fn = ca.Function("law", [xs, xcs, t], [x_G, f_q, g_q, dg["d_hat"], dg["e"], dg["alpha"], dg["beta"]])
     s = ca.SX.sym("s", 4)                       # z, theta, q, F_hat
@@ -408,7 +408,7 @@ def test_los_smc_reaches_the_sliding_law_on_the_depth_plane(vehicle):
     lam, K, Phi, Delta = g[0], g[1], g[2], g[3]
     xs, t = ca.SX.sym("x", 12), ca.SX.sym("t")
     ref = R.composite()
-    x_G, _, dg = laws.law("los-smc", xs, ca.SX.zeros(4), t, ref.table(), g, [1, 1], p, 1e-6, 1)
+    x_G, _, dg = laws.law("los-smc", laws.LawCall(xs, ca.SX.zeros(4), t, ref.table(), g, [1, 1], p, g_q_min=1e-6))
     fn = ca.Function("l", [xs, t], [x_G, dg["theta_d"], dg["theta_d_dot"], dg["q_d_dot"], dg["beta"],
                                     dg["f_q"], dg["g_q"], dg["z_d"], dg["z_d_dot"]])
     rng = np.random.default_rng(5)

@@ -35,7 +35,7 @@ IX = {n: i for i, n in enumerate(STATE_NAMES)}
 def _law_fn(vehicle):
     x, xc, t = ca.SX.sym("x", 12), ca.SX.sym("xc", laws.N_XC), ca.SX.sym("t")
     table, gains = ca.SX.sym("ref", 48), ca.SX.sym("g", N_GAINS)
-    x_G, _, diag = laws.law(LAW, x, xc, t, table, gains, ca.DM([1, 1]), vehicle.params, 1e-12, 1)
+    x_G, _, diag = laws.law(LAW, laws.LawCall(x, xc, t, table, gains, ca.DM([1, 1]), vehicle.params))
     return ca.Function("f", [x, xc, t, table, gains], [x_G, diag["theta_d"], diag["q_d"], diag["theta_d_dot"],
                                                        diag["d_hat"], diag["alpha"]])
 

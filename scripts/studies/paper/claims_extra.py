@@ -220,8 +220,8 @@ def roll_effect(vehicle, result, every: int = 10) -> dict:
     xs, xcs, t = ca.SX.sym("x", 12), ca.SX.sym("xc", 4), ca.SX.sym("t")
     W = vehicle.derived()["W"]
     g_q_min = s.g_q_min_frac * W / (vehicle["I_yy"] - vehicle["M_qdot"])
-    x_G, _, d = laws.law(s.controller, xs, xcs, t, result.reference.table(), g, [s.fq_scale, s.gq_scale],
-                         vehicle.params, g_q_min, 1)
+    x_G, _, d = laws.law(s.controller, laws.LawCall(x=xs, xc=xcs, t=t, table=result.reference.table(), gains=g,
+                                                    unc=[s.fq_scale, s.gq_scale], p=vehicle.params, g_q_min=g_q_min))
     f = ca.Function("law", [xs, xcs, t], [ca.vertcat(d["theta_d_dot"], d["q_d_dot"], x_G)])
     k = np.arange(0, len(result.t), every)
     X = result.x[k].copy()
