@@ -192,7 +192,7 @@ def csv_head(record: dict) -> str:
 RECORD_KEYS = {"auvdepth_version": str, "scenario": str, "reference": dict, "vehicle": dict, "backend": str,
                "settings": dict, "non_default": dict, "resolved": dict}
 #: Backends a record may name.
-BACKENDS = ("generated", "interpreted", "generated (batch)")
+BACKENDS = ("generated", "interpreted", "generated (batch)", "bound replay")   # the last: `auvdepth bound`'s replay
 #: Largest magnitude of a recorded number: finite (JSON's 1e999 reads as inf, a 4000-digit integer
 #: cannot become a float).
 RECORD_NUMBER_MAX = sys.float_info.max

@@ -1,6 +1,7 @@
 """The optimal-control bound (issue 23): its grid and shooting map, the command's input checks, and (slow) the
 bound itself: verified by its replay, near the prototype's figures, and beaten by no registered causal law."""
 
+import json
 import subprocess
 import sys
 
@@ -11,6 +12,7 @@ from auvdepth.control.reference import composite
 from auvdepth.control.registry import LAWS
 from auvdepth.model.integrators import rk4_step_function
 from auvdepth.scripts.simulation.metrics import compute_metrics
+from auvdepth.scripts.simulation.provenance import CSV_PREFIX, CSV_RECORD_KEY, run_record
 from auvdepth.scripts.simulation.saved_run import label, read_run
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
@@ -137,3 +139,13 @@ def test_decomposition_splits_the_window():
 def test_rate_list_is_checked():
     r = auvdepth("bound", "composite", "--rate", "0.05,abc")
     assert r.returncode == 2 and "--rate '0.05,abc' must be speeds" in r.stderr
+
+
+def test_a_bound_record_passes_the_saved_run_schema(vehicle, tmp_path):
+    """The record write_bound_run writes (backend "bound replay", its label and summary) reads back."""
+    run = simulate(vehicle, composite(), SimSettings(t_final=2.0))
+    record = run_record(vehicle, composite(), run.settings, "bound replay", "composite")
+    record.update(label="optimal bound (0.05 m/s)", bound={"verdict": "verified"})
+    run.write_csv(tmp_path / "b.csv", head=CSV_PREFIX + f"{CSV_RECORD_KEY}: " + json.dumps(record))
+    _, back = read_run(tmp_path / "b.csv")
+    assert label(back).startswith("optimal bound (0.05 m/s)") and back["bound"]["verdict"] == "verified"
