@@ -406,8 +406,8 @@ def _compile(spec: BuildSpec, folder: pathlib.Path, sources, cc_path: str) -> pa
     return so
 
 
-def _write_manifest(spec, folder, key, so, sources, compiler: tuple[str, str]) -> None:
-    cc_path, cc_version = compiler
+def _write_manifest(spec, folder, key, so, sources, cc: tuple[str, str]) -> None:
+    cc_path, cc_version = cc
     manifest = {
         "name": spec.name,
         "key": key,
@@ -550,7 +550,7 @@ class _Target:
     """``result(rebuilt, reason)``: the :class:`BuildResult` of this library."""
 
 
-def _build_in(spec, root, target: _Target, force: bool, compiler: tuple[str, str]) -> BuildResult:
+def _build_in(spec, root, target: _Target, force: bool, cc: tuple[str, str]) -> BuildResult:
     """Generate, compile and publish in a locked ``.tmp-*`` folder of ``root`` (see :func:`build`)."""
     final, key, tag, reason, result = target.final, target.key, target.tag, target.reason, target.result
     try:
@@ -563,8 +563,8 @@ def _build_in(spec, root, target: _Target, force: bool, compiler: tuple[str, str
         lock = _lock_folder(tmp)
         _clean_stale(root)
         sources = generate(spec, tmp)
-        so = _compile(spec, tmp, sources, compiler[0])  # renames tmp to .failed-* on error
-        _write_manifest(spec, tmp, key, so, sources, compiler)
+        so = _compile(spec, tmp, sources, cc[0])  # renames tmp to .failed-* on error
+        _write_manifest(spec, tmp, key, so, sources, cc)
         for _ in range(_PUBLISH_ATTEMPTS):
             try:
                 os.rename(tmp, final)
