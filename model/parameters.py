@@ -23,7 +23,7 @@ from ..errors import VehicleError
 from ..files import parse_toml, read_input
 from . import mechanisms
 from .dynamics import mass_matrix_function, mass_matrix_min_eigenvalue
-from .schema import PARAM_NAMES, SCHEMA, TABLE_OF
+from .schema import ENVELOPE_INFO, PARAM_NAMES, SCHEMA, TABLE_OF
 
 _TOP_LEVEL = ("name",)
 
@@ -75,12 +75,15 @@ class Vehicle:
         The file the vehicle was loaded from.
     x_p_neutral : bool
         True when the file asked for the piston to be solved for B = W.
+    envelope : tuple or None
+        ``(z_min, z_max)`` of the file's optional ``[envelope]`` table, m (None: no envelope).
     """
 
     name: str
     params: dict
     source: pathlib.Path
     x_p_neutral: bool = False
+    envelope: tuple | None = None
 
     def __getitem__(self, key: str) -> float:
         return self.params[key]
@@ -200,7 +203,39 @@ def parse_vehicle(text: str, path: str | pathlib.Path = "<string>") -> Vehicle:
     name = data.get("name", path.stem)
     if not NAME_PATTERN.fullmatch(name):           # no name in the file: the file's stem, made safe
         name = re.sub(r"[^A-Za-z0-9 _.,:;()+/-]", "_", name)[:80] or "vehicle"
-    return Vehicle(name=name, params=params, source=path, x_p_neutral=neutral)
+    return Vehicle(name=name, params=params, source=path, x_p_neutral=neutral,
+                   envelope=read_envelope(data.get(ENVELOPE_TABLE), path))
+
+
+#: The optional table of the depth envelope (:data:`~auvdepth.model.schema.ENVELOPE_INFO`).
+ENVELOPE_TABLE = "envelope"
+
+
+def read_envelope(table, path) -> tuple | None:
+    """``(z_min, z_max)`` of an ``[envelope]`` table, m, checked; None without one.
+
+    ``z_max`` is given, or follows from ``bottom_depth - min_altitude``; 0 <= z_min < z_max.
+    """
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise VehicleError(f"{path}: '{ENVELOPE_TABLE}' must be a table [{ENVELOPE_TABLE}] with z_min and z_max "
+                           f"(or bottom_depth and min_altitude)")
+    for name in table:
+        if name not in ENVELOPE_INFO:
+            raise VehicleError(f"{path}: unknown key '{ENVELOPE_TABLE}.{name}'{_suggest(name, ENVELOPE_INFO)}")
+    v = {n: _number(path, ENVELOPE_TABLE, n, x) for n, x in table.items()}
+    bottom = ("bottom_depth" in v, "min_altitude" in v)
+    if "z_min" not in v or ("z_max" in v) == any(bottom) or any(bottom) != all(bottom):
+        raise VehicleError(f"{path}: [{ENVELOPE_TABLE}] needs z_min and either z_max or both bottom_depth and "
+                           f"min_altitude (m), e.g. z_min = 0.5 and z_max = 60")
+    z_max = v["z_max"] if "z_max" in v else v["bottom_depth"] - v["min_altitude"]
+    if "min_altitude" in v and v["min_altitude"] < 0:
+        _fail(path, "min_altitude", f"= {v['min_altitude']:g} m: the altitude over the bottom must be >= 0")
+    if not 0 <= v["z_min"] < z_max:
+        raise VehicleError(f"{path}: [{ENVELOPE_TABLE}] gives z_min = {v['z_min']:g} m and z_max = {z_max:g} m: "
+                           f"need 0 <= z_min < z_max (z positive down)")
+    return (v["z_min"], z_max)
 
 
 def _read_tables(data: dict, path) -> dict:
@@ -210,8 +245,10 @@ def _read_tables(data: dict, path) -> dict:
         if key in _TOP_LEVEL:
             _check_name(value, path)
             continue
+        if key == ENVELOPE_TABLE:                    # not model parameters: read_envelope
+            continue
         if key not in SCHEMA:
-            raise VehicleError(f"{path}: unknown table or key '{key}'{_suggest(key, list(SCHEMA) + list(_TOP_LEVEL))}")
+            raise VehicleError(f"{path}: unknown table or key '{key}'{_suggest(key, [*SCHEMA, *_TOP_LEVEL, ENVELOPE_TABLE])}")
         if not isinstance(value, dict):
             raise VehicleError(f"{path}: '{key}' must be a table [{key}] of parameters")
         for name, v in value.items():

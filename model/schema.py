@@ -71,3 +71,13 @@ PARAM_INFO: dict[str, tuple[str, str]] = {
     "delta_r_max": ("rad", "rudder travel, ± (the heading autopilot's limit)"),
     "delta_r_rate_max": ("rad/s", "rudder servo rate limit"),
 }
+
+#: The optional ``[envelope]`` table: the depth envelope the supervisor keeps the vehicle in
+#: (control/supervisor.py).  Not model parameters (not in the runtime vector): key -> (unit, meaning).
+#: Give ``z_max``, or ``bottom_depth`` with ``min_altitude`` (z_max = bottom_depth - min_altitude), not both.
+ENVELOPE_INFO: dict[str, tuple[str, str]] = {
+    "z_min": ("m", "shallowest allowed depth (surface margin; `--z-min` overrides it)"),
+    "z_max": ("m", "deepest allowed depth (`--z-max` overrides it)"),
+    "bottom_depth": ("m", "depth of the bottom: with `min_altitude`, z_max = bottom_depth - min_altitude"),
+    "min_altitude": ("m", "least altitude over the bottom (with `bottom_depth`)"),
+}

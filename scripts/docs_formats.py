@@ -20,7 +20,7 @@ from ..control import bounds as bounds_module
 from ..control import reference
 from ..files import atomic_write_text, read_toml
 from ..model import parameters
-from ..model.schema import PARAM_INFO, SCHEMA
+from ..model.schema import ENVELOPE_INFO, PARAM_INFO, SCHEMA
 from .simulation import environment
 from .studies.robustness import plants, sweep_spec
 
@@ -68,7 +68,18 @@ def vehicle_section() -> str:
                 rng = "> 0" if n in parameters._POSITIVE else "< 0" if n in parameters._NEGATIVE else "finite"
             rows.append((f"`{n}`", kind, unit, _fmt(default[table][n]), rng, meaning))
         out += [f"### `[{table}]`", "", _table(("key", "type", "unit", "default", "range", "meaning"), rows), ""]
-    return "\n".join(out)
+    return "\n".join([*out, *envelope_section()])
+
+
+def envelope_section() -> list:
+    """The vehicle file's optional ``[envelope]`` table (:func:`auvdepth.model.parameters.read_envelope`)."""
+    rows = [(f"`{n}`", "number", unit, "none", "≥ 0", meaning) for n, (unit, meaning) in ENVELOPE_INFO.items()]
+    return [f"### `[{parameters.ENVELOPE_TABLE}]` (optional)", "",
+            "The depth envelope the supervisor keeps the vehicle in (docs/guide/straight-and-safe.md). Without "
+            "this table there is no envelope unless `--z-min`/`--z-max` give one; with it, the supervisor is on "
+            "in every run of this vehicle, and `--z-min`/`--z-max` override its bounds one by one. Give "
+            "`z_min` and either `z_max` or both `bottom_depth` and `min_altitude`; 0 ≤ z_min < z_max.", "",
+            _table(("key", "type", "unit", "default", "range", "meaning"), rows), ""]
 
 
 def reference_section() -> str:

@@ -127,7 +127,7 @@ def run(args):
                            t_final=args.t_final if args.t_final is not None else t_default,
                            gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate,
                            environment=load_environment(args.environment) if args.environment else None,
-                           heading_deg=None if args.circle else STUDY_HEADING_DEG, envelope=envelope_from_args(args),
+                           heading_deg=None if args.circle else STUDY_HEADING_DEG, envelope=envelope_from_args(args, vehicle),
                            estimator=args.estimator)
     warning = eq34_refusal(settings, vehicle, args.force)       # as sim: refused unless --force
     if warning:

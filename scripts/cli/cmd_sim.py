@@ -199,7 +199,7 @@ def _run_inputs(args):
     vehicle = load_vehicle(args.vehicle)
     ref, t_default = reference.resolve(args.scenario)
     s = settings_from_args(args, args.t_final if args.t_final is not None else t_default,
-                           PRESET_UNCERTAINTY.get(args.scenario, 0.0))
+                           PRESET_UNCERTAINTY.get(args.scenario, 0.0), vehicle)
     return vehicle, ref, s, args.scenario
 
 

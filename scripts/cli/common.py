@@ -139,17 +139,24 @@ def emit_json(obj) -> None:
     sys.stdout.write("\n")
 
 
-def envelope_from_args(args) -> tuple | None:
-    """``(z_min, z_max)`` of ``--z-min``/``--z-max`` (either one turns the supervisor on), or None."""
+def envelope_from_args(args, vehicle=None) -> tuple | None:
+    """``(z_min, z_max)`` of the run, or None (no supervisor).
+
+    The vehicle file's ``[envelope]`` table, if any, with ``--z-min``/``--z-max`` overriding each bound;
+    without the table, either option turns the supervisor on (the other bound: 0.5 m or --depth-max).
+    """
     z_min, z_max = getattr(args, "z_min", None), getattr(args, "z_max", None)
+    from_file = getattr(vehicle, "envelope", None)
     if z_min is None and z_max is None:
-        return None
-    deepest = getattr(args, "depth_max", DEFAULT_DEPTH_MAX)
-    return (DEFAULT_Z_MIN if z_min is None else z_min, deepest if z_max is None else z_max)
+        return from_file
+    shallowest, deepest = from_file or (DEFAULT_Z_MIN, getattr(args, "depth_max", DEFAULT_DEPTH_MAX))
+    return (shallowest if z_min is None else z_min, deepest if z_max is None else z_max)
 
 
-def settings_from_args(args, t_final, default_uncertainty: float = 0.0) -> SimSettings:
+def settings_from_args(args, t_final, default_uncertainty: float = 0.0, vehicle=None) -> SimSettings:
     """The :class:`SimSettings` of the run options of ``sim`` (validated when built).
+
+    ``vehicle``: its file's ``[envelope]`` is the run's unless ``--z-min``/``--z-max`` override it.
 
     ``default_uncertainty`` is the model error used when neither ``--uncertainty``
     nor ``--fq-scale``/``--gq-scale`` is given (the ``uncertain`` preset's 0.35).
@@ -174,5 +181,5 @@ def settings_from_args(args, t_final, default_uncertainty: float = 0.0) -> SimSe
                        ideal_actuator=args.ideal_actuator, x_m_rate_max=args.rate, x0=x0, x_m0=args.x_m0,
                        pitch_limit_deg=args.pitch_limit, depth_max=args.depth_max,
                        decimate=args.decimate, environment=env, seed=getattr(args, "seed", 0),
-                       heading_deg=getattr(args, "heading", None), envelope=envelope_from_args(args),
+                       heading_deg=getattr(args, "heading", None), envelope=envelope_from_args(args, vehicle),
                        estimator=getattr(args, "estimator", None))
