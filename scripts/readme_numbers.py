@@ -23,6 +23,7 @@ from ..control.gains import CONTROLLERS
 from ..model import load_vehicle
 from .cli import main as cli_main
 from .studies.paper.claims import CLAIM_TITLES
+from .studies.robustness import straight_safe
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -220,7 +221,8 @@ def render_blocks(out_dir) -> dict:
             "claims": claims_table(results), "shifter-study": shifter_table(results),
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
-            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block()}
+            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(),
+            "straight-shifter": straight_safe.shifter_table_markdown(straight_safe.shifter_table(load_vehicle()))}
 
 
 def block_pattern(name: str) -> re.Pattern:

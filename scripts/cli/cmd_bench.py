@@ -14,6 +14,9 @@ QUICK_BATCH_RUNS = 100
 KEYS = ("interpreted_step_us", "generated_step_us", "whole_run_step_us", "whole_run_speedup",
         "batch_runs", "batch_steps_per_s", "cpu")
 #: Keys of the SIMD batch, present when the CPU has AVX2 (auvdepth.codegen.simd).
+#: The cost of issue 21's straight and safe flight (the whole run with them on against off).
+SAFE_FLIGHT_KEYS = ("safe_flight_off_step_us", "safe_flight_on_step_us", "safe_flight_supervised_step_us",
+                    "safe_flight_ratio", "safe_flight_supervised_ratio")
 SIMD_KEYS = ("batch_simd_steps_per_s", "simd_speedup", "batch_simd_wall_s", "simd_isa", "simd_lanes",
              "simd_same_failures", "simd_max_rel_final_state_diff")
 
@@ -80,6 +83,7 @@ def run(args):
                                         "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio",
                                         "montecarlo_env_raw_cpu_s", "montecarlo_estimator",
                                         "montecarlo_estimator_ratio") if k in r}, **cluster,
+                   **{k: r[k] for k in SAFE_FLIGHT_KEYS},
                    "targets": met, "verdict": verdict})
         return 0
     _print_paths(r, v, met)
@@ -101,6 +105,8 @@ def _print_paths(r: dict, v, met: dict) -> None:
              f"{_met(met, 'whole_run_speedup')}, {_met(met, 'whole_run_step_us')}")]
     for name, us, target in rows:
         print(f"{name:44s} {us:9.3f} us {r['interpreted_step_us'] / us:8.1f}x   {target}")
+    print(f"{'whole run, autopilot + shaper on':44s} {r['safe_flight_on_step_us']:9.3f} us "
+          f"{r['safe_flight_ratio']:8.2f}x off; + supervisor {r['safe_flight_supervised_ratio']:.2f}x off")
     print(f"{'300 s scenario compute time':44s} {r['scenario_ms']:9.2f} ms {'':9s}   {_met(met, 'scenario_ms')}")
     batch = f"batch: {r['batch_runs']} runs x 300 s, {r['batch_threads']} threads"
     b = met["batch_1000_runs_s_on_2_cores"]

@@ -16,10 +16,12 @@ import numpy as np
 import pytest
 from auvdepth.codegen import library
 from auvdepth.control.reference import composite
+from auvdepth.control.shaper import shape_reference, shaper_limits
+from auvdepth.model.dynamics import IX
 from auvdepth.scripts.simulation.batch import run_batch
 from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.scripts.studies.speed.bench import run_bench
+from auvdepth.scripts.studies.speed.bench import run_bench, safe_flight_costs
 
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
@@ -93,3 +95,23 @@ def test_bench_command_numbers(vehicle, compiled):
     r = run_bench(vehicle, batch_runs=10, loop_steps=300, repeats=2)
     assert r["whole_run_speedup"] == pytest.approx(r["interpreted_step_us"] / r["whole_run_step_us"])
     assert r["batch_runs"] == 10 and r["batch_steps_per_s"] > 0
+
+
+@pytest.mark.benchmark(group="whole run (300 s)")
+def test_bench_whole_run_straight_shaped(benchmark, vehicle, compiled):
+    """The whole run with the heading autopilot and the reference shaper on (compare with test_bench_whole_run)."""
+    from_rest = shape_reference(composite(), shaper_limits(vehicle, vehicle["x_m_rate_max"]))
+    inp = step_inputs(vehicle, from_rest, dataclasses.replace(SCENARIO, heading_deg=0.0))
+    out = benchmark(compiled.run, inp, SCENARIO.n_steps)
+    psi = out.x[SCENARIO.n_steps // 10:, IX["psi"]]
+    assert out.fail_code == 0 and np.abs(np.angle(np.exp(1j * psi))).max() < np.radians(2)
+
+
+def test_safe_flight_costs_are_measured_side_by_side(vehicle, compiled, inputs):
+    r = safe_flight_costs(vehicle, composite(), SCENARIO, compiled, n_steps=SCENARIO.n_steps, repeats=5)
+    assert r["safe_flight_ratio"] == pytest.approx(r["safe_flight_on_step_us"] / r["safe_flight_off_step_us"])
+    assert r["safe_flight_supervised_ratio"] == pytest.approx(r["safe_flight_supervised_step_us"]
+                                                             / r["safe_flight_off_step_us"])
+    # the same generated step in all three (switched by opts), fastest of 5 interleaved runs each: a wide
+    # margin for a shared machine, never an absolute time
+    assert 0.1 < r["safe_flight_ratio"] < 10.0 and 0.1 < r["safe_flight_supervised_ratio"] < 10.0

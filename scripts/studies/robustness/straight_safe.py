@@ -27,6 +27,8 @@ from .plants import MonteCarloSpec, draw_samples, draw_sensor_samples
 STRAIGHT_FROM_S = 30.0
 #: The dive-and-return: 1 m start, 50 m target, back to the shallowest allowed depth z_min.
 DIVE_DEPTH_M, DIVE_START_M, DIVE_RETURN_S, DIVE_T_FINAL_S, Z_MIN_M = 50.0, 1.0, 200.0, 450.0, 0.5
+#: Gain overrides of the dive-and-return's rate law (empty: the registered defaults).
+DIVE_GAINS: dict = {}
 
 
 def _rows(*segments) -> Reference:
@@ -52,6 +54,50 @@ def straight_flight(vehicle, seeds: int, rate: float = 0.05) -> dict:
         out[label] = {"max_abs_r_rad_s": worst_r, "max_abs_psi_err_deg": worst_psi if heading is not None else None,
                       "failed": int((b.fail_code != 0).sum())}
     return out
+
+
+#: The shifter requirement table in straight flight: the shifter speeds and the seeds of the realistic rows.
+TABLE_RATES, TABLE_SEEDS = (0.05, 0.02), 10
+#: The error statistics start after the initial dive, as `sim`'s metrics do (metrics.compute_metrics), s.
+TRANSIENT_S = 60.0
+
+
+def shifter_table(vehicle, seeds: int = TABLE_SEEDS) -> list:
+    """The composite at 0.05 and 0.02 m/s, perfect and realistic sensors, in the circle and straight.
+
+    Each row: ``rate``, ``sensors``, then per flight (``circle``: rudder at zero, the paper's;
+    ``straight``: heading 0 held) the RMS and max |e| (mean and worst over seeds 1..N under
+    ``realistic``; the one run with perfect sensors), from t = 60 s as `sim` reports them, and the runs that
+    failed.
+    """
+    rows = []
+    for rate in TABLE_RATES:
+        for sensors, env, n in (("perfect", None, 1), (f"realistic, seeds 1-{seeds}", load_environment("realistic"),
+                                                      seeds)):
+            row = {"rate_m_s": rate, "sensors": sensors}
+            for flight, heading in (("circle", None), ("straight", 0.0)):
+                runs = [SimSettings(controller=RATE_LAW, t_final=300.0, x_m_rate_max=rate, environment=env, seed=k,
+                                    heading_deg=heading) for k in range(1, n + 1)]
+                b = run_batch(vehicle, composite(), runs, series=False, stats_from=TRANSIENT_S)
+                rms, peak = b.stat("e", "rms"), b.stat("e", "absmax")
+                row[flight] = {"rms_mean_m": float(rms.mean()), "rms_worst_m": float(rms.max()),
+                               "max_abs_mean_m": float(peak.mean()), "max_abs_worst_m": float(peak.max()),
+                               "failed": int((b.fail_code != 0).sum())}
+            rows.append(row)
+    return rows
+
+
+def shifter_table_markdown(rows: list) -> str:
+    """The generated table of docs/guide/straight-and-safe.md (block ``straight-shifter``)."""
+    def cell(c, n):
+        text = (f"{c['rms_mean_m']:.4f} m, {c['max_abs_mean_m']:.3f} m" if n == 1 else
+                f"{c['rms_mean_m']:.4f} ({c['rms_worst_m']:.4f}) m, {c['max_abs_mean_m']:.3f} ({c['max_abs_worst_m']:.3f}) m")
+        return text + (f", {c['failed']} failed" if c["failed"] else "")
+    lines = ["| shifter | sensors | circle (rudder at zero) | straight (heading 0) |", "|---|---|---|---|"]
+    for r in rows:
+        n = 1 if r["sensors"] == "perfect" else 2
+        lines.append(f"| {r['rate_m_s']:g} m/s | {r['sensors']} | {cell(r['circle'], n)} | {cell(r['straight'], n)} |")
+    return "\n".join(lines)
 
 
 def _overshoot(b, final: float, window: tuple, direction: float) -> np.ndarray:
@@ -88,7 +134,8 @@ def overshoots(vehicle, seeds: int, rate: float = 0.02) -> dict:
     return out
 
 
-def dive_and_return(vehicle, n: int, rate: float = 0.02, shaped: bool = True, supervised: bool = True) -> dict:
+def dive_and_return(vehicle, n: int, rate: float = 0.02, shaped: bool = True, supervised: bool = True,
+                    gains: dict | None = None) -> dict:
     """n runs under ``realistic`` with plant spreads, 1 m -> 50 m -> z_min, supervisor on: broaches, its actions."""
     env = load_environment("realistic")
     ref = _rows((0, DIVE_DEPTH_M, 0), (DIVE_RETURN_S, Z_MIN_M, 0))
@@ -99,7 +146,8 @@ def dive_and_return(vehicle, n: int, rate: float = 0.02, shaped: bool = True, su
     P, dist, X0 = draw_samples(vehicle, spec, runs=np.arange(n))
     X0[:, IX["z"]] = DIVE_START_M
     base = SimSettings(controller=RATE_LAW, t_final=DIVE_T_FINAL_S, x_m_rate_max=rate, environment=env, seed=1,
-                       heading_deg=0.0, envelope=(Z_MIN_M, 100.0) if supervised else None)
+                       heading_deg=0.0, envelope=(Z_MIN_M, 100.0) if supervised else None,
+                       gains=dict(DIVE_GAINS if gains is None else gains))
     runs = [dataclasses.replace(base, run_index=i) for i in range(n)]
     d = np.column_stack([np.zeros(n), dist[:, 1]])
     b = run_batch(vehicle, ref, runs, x0=X0, p=P, dist=d, series=False,
@@ -119,7 +167,7 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--dives", type=int, default=100)
     p.add_argument("--json", action="store_true")
-    p.add_argument("--only", choices=("straight", "overshoot", "dive"), default=None)
+    p.add_argument("--only", choices=("straight", "overshoot", "dive", "table"), default=None)
     args = p.parse_args(argv)
     v = load_vehicle()
     res = {}
@@ -127,6 +175,8 @@ def main(argv=None) -> int:
         res["straight_flight"] = straight_flight(v, args.seeds)
     if args.only in (None, "overshoot"):
         res["overshoots"] = overshoots(v, args.seeds)
+    if args.only in (None, "table"):
+        res["shifter_table"] = shifter_table(v)
     if args.only in (None, "dive"):
         res["dive_and_return"] = {f"{'shaped' if sh else 'raw'}, {'supervised' if sup else 'no supervisor'}":
                                   dive_and_return(v, args.dives, shaped=sh, supervised=sup)

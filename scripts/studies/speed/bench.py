@@ -34,7 +34,9 @@ The result's keys: ``interpreted_step_us``, ``generated_step_us``, ``whole_run_s
 ``simd_same_failures`` and ``simd_max_rel_final_state_diff`` (against the scalar
 batch's runs); with a cluster, ``cluster_steps_per_s``, ``cluster_vs_batch`` and the
 other keys of :func:`.bench_cluster.measure_cluster`; with the environment Monte
-Carlo, ``montecarlo_s``, ``montecarlo_env_s``, ``montecarlo_env_ratio``.
+Carlo, ``montecarlo_s``, ``montecarlo_env_s``, ``montecarlo_env_ratio``; and the cost of issue 21's
+straight and safe flight, :func:`safe_flight_costs` (``safe_flight_ratio``: the whole run with the heading
+autopilot and the reference shaper on over off; ``safe_flight_supervised_ratio``: with the supervisor too).
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from ....control.environment_loop import environment_functions
 from ....control.gains import N_GAINS
 from ....control.laws import N_XC
 from ....control.reference import PRESET_T_FINAL, composite
+from ....control.shaper import shape_reference, shaper_limits
 from ....errors import InputError, positive_int
 from ....model.parameters import Vehicle
 from ...simulation.batch import run_batch
@@ -258,6 +261,8 @@ def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_r
     short = dataclasses.replace(settings, t_final=min(loop_steps, settings.n_steps) * settings.dt)
     say(f"timing the interpreted step ({short.n_steps} steps) and the generated step")
     single = _time_single_run(vehicle, ref, short, cs, inp, n_steps=settings.n_steps, repeats=repeats)
+    say("timing the whole run with the heading autopilot, the reference shaper and the supervisor on and off")
+    single.update(safe_flight_costs(vehicle, ref, settings, cs, n_steps=settings.n_steps, repeats=repeats))
     if batch_runs is None:
         batch_runs = _default_batch_runs(settings.n_steps, single["whole_run_step_us"], threads)
     batches = _time_batches(vehicle, ref, settings, say, runs=batch_runs, threads=threads, decimate=batch_decimate,
@@ -309,6 +314,33 @@ def _time_single_run(vehicle, ref, short, cs, inp, *, n_steps: int, repeats: int
     return {"interpreted_step_us": interpreted_us, "generated_step_us": generated_us, "whole_run_step_us": whole_us,
             "whole_run_speedup": interpreted_us / whole_us, "scenario_ms": best * 1e3, "scenario_steps": n_steps,
             "scenario_fail_code": out.fail_code}
+
+
+def safe_flight_costs(vehicle, ref, settings, cs, *, n_steps: int, repeats: int) -> dict:
+    """The whole run in C with issue 21's additions off, with the heading autopilot and the reference shaper
+    on, and with the depth envelope's supervisor on as well, timed in turn (fastest of ``repeats`` each).
+
+    The autopilot and the supervisor are switched by ``opts`` in the one library, so the three runs call the
+    same generated step; the shaper changes only the reference table.  Keys ``safe_flight_off_step_us``,
+    ``safe_flight_on_step_us``, ``safe_flight_supervised_step_us`` (us per step) and the ratios
+    ``safe_flight_ratio`` (autopilot and shaper on / off) and ``safe_flight_supervised_ratio``.
+    """
+    shaped = shape_reference(ref, shaper_limits(vehicle, settings.x_m_rate_max or vehicle["x_m_rate_max"]))
+    on = dataclasses.replace(settings, heading_deg=0.0)
+    cases = {"off": step_inputs(vehicle, ref, settings), "on": step_inputs(vehicle, shaped, on),
+             "supervised": step_inputs(vehicle, shaped, dataclasses.replace(on, envelope=(0.0, settings.depth_max)))}
+    best = dict.fromkeys(cases, float("inf"))
+    for inp in cases.values():
+        cs.run(inp, n_steps)                                       # warm, untimed
+    for _ in range(repeats):
+        for name, inp in cases.items():                            # interleaved: the machine's load hits all
+            start = time.perf_counter()
+            cs.run(inp, n_steps)
+            best[name] = min(best[name], time.perf_counter() - start)
+    us = {name: t / n_steps * 1e6 for name, t in best.items()}
+    return {"safe_flight_off_step_us": us["off"], "safe_flight_on_step_us": us["on"],
+            "safe_flight_supervised_step_us": us["supervised"], "safe_flight_ratio": us["on"] / us["off"],
+            "safe_flight_supervised_ratio": us["supervised"] / us["off"]}
 
 
 def _default_batch_runs(n_steps: int, whole_us: float, threads: int) -> int:
