@@ -87,11 +87,14 @@ class Reference:
         One tuple of six floats per segment, ``t_start`` increasing from 0.
     t_end : float or None
         End of the last segment when a file gives one (the default final time), s.
+    heading_deg : float or None
+        The file's ``heading`` (deg): the heading autopilot holds it unless ``--heading`` is given.
     """
 
     name: str
     rows: tuple
     t_end: float | None = None
+    heading_deg: float | None = None
 
     @classmethod
     def from_segments(cls, name: str, segments) -> Reference:
@@ -170,6 +173,11 @@ SEGMENT_INFO = {
     "omega": ("number", "rad/s", "cosine: angular frequency"),
     "phase": ("number", "rad", "cosine: phase at t = 0"),
 }
+#: Top-level keys of a reference file besides its segments -> (type, unit, meaning), for the formats page.
+FILE_INFO = {"heading": ("number", "deg", "compass heading the rudder autopilot holds over the whole run "
+                                          "(0 = north, clockwise); `--heading` overrides it")}
+#: Largest |heading| a file may give, deg.
+HEADING_LIMIT_DEG = 360.0
 #: Default final time of a reference file whose last segment is open-ended: its start + this, s.
 OPEN_END_S = 100.0
 
@@ -211,9 +219,16 @@ def reference_from_document(data: dict, where: str, name: str) -> Reference:
     segs = data.get("segment")
     if not isinstance(segs, list) or not segs or not all(isinstance(x, dict) for x in segs):
         raise InputError(f"{path}: no [[segment]] tables; each segment needs t_start, kind and its values")
-    extra = set(data) - {"segment"}
+    extra = set(data) - {"segment", *FILE_INFO}
     if extra:
-        raise InputError(f"{path}: unknown key(s) {sorted(extra)}; a reference file holds only [[segment]] tables")
+        raise InputError(f"{path}: unknown key(s) {sorted(extra)}; a reference file holds [[segment]] tables "
+                         f"and optionally {', '.join(FILE_INFO)}")
+    heading = None
+    if "heading" in data:
+        heading = finite_number(data["heading"], f"{path}: 'heading'")
+        if abs(heading) > HEADING_LIMIT_DEG:
+            raise InputError(f"{path}: 'heading' = {heading:g} deg is beyond +-{HEADING_LIMIT_DEG:g}; give a "
+                             f"compass heading in degrees, e.g. heading = 90 for east")
     if len(segs) > MAX_SEGMENTS:
         raise InputError(f"{path}: {len(segs)} segments; at most {MAX_SEGMENTS} are supported")
     rows, vals = [], {}
@@ -228,7 +243,7 @@ def reference_from_document(data: dict, where: str, name: str) -> Reference:
         if "t_end" in vals and vals["t_end"] <= t0:
             raise InputError(f"{where}: t_end = {vals['t_end']:g} must be after t_start = {t0:g}")
         rows.append(_segment_row(seg["kind"], vals))
-    ref = Reference(name, tuple(rows), vals.get("t_end"))
+    ref = Reference(name, tuple(rows), vals.get("t_end"), heading)
     check_below_surface(ref, t_final=ref.t_end or max(r[0] for r in rows) + 600.0, where=path)
     return ref
 

@@ -56,29 +56,34 @@ class ShaperLimits:
         Pitch bound behind v_max, rad.
     x_m_rate_max : float
         Shifter speed behind a_max, m/s.
+    roa_fraction : float
+        The share of the shifter-limited vertical acceleration a_max is (:data:`ROA_FRACTION` by default).
     """
 
     v_max: float
     a_max: float
     theta_max: float
     x_m_rate_max: float
+    roa_fraction: float = ROA_FRACTION
 
     def describe(self) -> str:
         """One line for the console and the provenance."""
         return (f"reference shaper: |z_d_dot| <= {self.v_max:.3g} m/s (U0 sin {math.degrees(self.theta_max):.1f} deg), "
-                f"|z_d_ddot| <= {self.a_max:.3g} m/s^2 ({ROA_FRACTION:g} of what a {self.x_m_rate_max:g} m/s "
+                f"|z_d_ddot| <= {self.a_max:.3g} m/s^2 ({self.roa_fraction:g} of what a {self.x_m_rate_max:g} m/s "
                 f"shifter gives near level)")
 
 
-def shaper_limits(vehicle: Vehicle, x_m_rate_max: float, theta_max: float | None = None) -> ShaperLimits:
-    """The shaper's limits for a vehicle and a shifter speed (see the module docstring)."""
+def shaper_limits(vehicle: Vehicle, x_m_rate_max: float, theta_max: float | None = None,
+                  roa_fraction: float = ROA_FRACTION) -> ShaperLimits:
+    """The shaper's limits for a vehicle and a shifter speed (see the module docstring; ``roa_fraction``
+    replaces :data:`ROA_FRACTION`)."""
     theta = DEFAULT_GAINS[RATE_LAW]["theta_max"] if theta_max is None else theta_max
     U0 = vehicle["U0"]
     level, _ = steady_pitch(vehicle, 0.0)
     probe, _ = steady_pitch(vehicle, _PITCH_PROBE_M)
     pitch_per_m = abs(probe - level) / _PITCH_PROBE_M
-    return ShaperLimits(v_max=SINK_FRACTION * U0 * math.sin(theta), a_max=ROA_FRACTION * U0 * pitch_per_m * x_m_rate_max,
-                        theta_max=theta, x_m_rate_max=x_m_rate_max)
+    return ShaperLimits(v_max=SINK_FRACTION * U0 * math.sin(theta), a_max=roa_fraction * U0 * pitch_per_m * x_m_rate_max,
+                        theta_max=theta, x_m_rate_max=x_m_rate_max, roa_fraction=roa_fraction)
 
 
 def _blend_row(t_a: float, z_a: float, v0: float, v1: float, T: float) -> tuple:

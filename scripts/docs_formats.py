@@ -100,7 +100,12 @@ def reference_section() -> str:
         "takes `t_start`, `kind` and the keys of its kind.", "",
         "The run's default final time (`--t-final` overrides it) is the last segment's `t_end` or, if the "
         f"last segment is open-ended, its `t_start` + {reference.OPEN_END_S:g} s.", "",
-        _table(("key", "type", "unit", "default", "range", "meaning (kinds)"), rows), ""])
+        _table(("key", "type", "unit", "default", "range", "meaning (kinds)"), rows), "",
+        "Besides its segments, a reference file may give, at the top level:", "",
+        _table(("key", "type", "unit", "default", "range", "meaning"),
+               [(f"`{k}`", kind, unit, "none (the rudder at zero, unless `--heading`)",
+                 f"|value| ≤ {reference.HEADING_LIMIT_DEG:g}", meaning)
+                for k, (kind, unit, meaning) in reference.FILE_INFO.items()]), ""])
 
 
 def _env_unit(key: str) -> str:

@@ -200,6 +200,8 @@ def _run_inputs(args):
     ref, t_default = reference.resolve(args.scenario)
     s = settings_from_args(args, args.t_final if args.t_final is not None else t_default,
                            PRESET_UNCERTAINTY.get(args.scenario, 0.0), vehicle)
+    if s.heading_deg is None and ref.heading_deg is not None:       # the file's heading; --heading overrides it
+        s = dataclasses.replace(s, heading_deg=ref.heading_deg)
     return vehicle, ref, s, args.scenario
 
 
