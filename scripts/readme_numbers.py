@@ -222,7 +222,8 @@ def render_blocks(out_dir) -> dict:
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
             "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(),
-            "straight-shifter": straight_safe.shifter_table_markdown(straight_safe.shifter_table(load_vehicle()))}
+            "straight-shifter": straight_safe.shifter_table_markdown(straight_safe.shifter_table(load_vehicle())),
+            "straight-dive": straight_safe.dive_table_markdown(straight_safe.dive_studies(load_vehicle(), 1000))}
 
 
 def block_pattern(name: str) -> re.Pattern:

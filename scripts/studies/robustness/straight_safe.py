@@ -15,7 +15,7 @@ import numpy as np
 
 from ....control.gains import RATE_LAW
 from ....control.reference import Reference, composite
-from ....control.shaper import shape_reference, shaper_limits
+from ....control.shaper import ROA_FRACTION, shape_reference, shaper_limits
 from ....model import load_vehicle
 from ....model.dynamics import IX
 from ...simulation.batch import run_batch
@@ -27,8 +27,11 @@ from .plants import MonteCarloSpec, draw_samples, draw_sensor_samples
 STRAIGHT_FROM_S = 30.0
 #: The dive-and-return: 1 m start, 50 m target, back to the shallowest allowed depth z_min.
 DIVE_DEPTH_M, DIVE_START_M, DIVE_RETURN_S, DIVE_T_FINAL_S, Z_MIN_M = 50.0, 1.0, 200.0, 450.0, 0.5
-#: Gain overrides of the dive-and-return's rate law (empty: the registered defaults).
-DIVE_GAINS: dict = {}
+#: The dive-and-return's rate law and shaper (measured choices, docs/guide/straight-and-safe.md): with the
+#: registered NDO gain L = 5 and the shaper's default acceleration share 0.1, a big dive drives some perturbed
+#: plants under realistic sensors into a +-30 deg pitch limit cycle at 0.02 m/s (52 of 1000 broached); L = 1
+#: (a slower disturbance estimate) and half the acceleration keep them out of it.
+DIVE_GAINS, DIVE_ROA_FRACTION = {"L": 1.0}, 0.05
 
 
 def _rows(*segments) -> Reference:
@@ -135,11 +138,14 @@ def overshoots(vehicle, seeds: int, rate: float = 0.02) -> dict:
 
 
 def dive_and_return(vehicle, n: int, rate: float = 0.02, shaped: bool = True, supervised: bool = True,
-                    gains: dict | None = None) -> dict:
-    """n runs under ``realistic`` with plant spreads, 1 m -> 50 m -> z_min, supervisor on: broaches, its actions."""
+                    gains: dict | None = None, roa_fraction: float = DIVE_ROA_FRACTION) -> dict:
+    """n runs under ``realistic`` with plant spreads, 1 m -> 50 m -> z_min, supervisor on: broaches, its actions.
+
+    ``gains`` (default :data:`DIVE_GAINS`) override the rate law's; ``roa_fraction`` is the shaper's.
+    """
     env = load_environment("realistic")
     ref = _rows((0, DIVE_DEPTH_M, 0), (DIVE_RETURN_S, Z_MIN_M, 0))
-    lim = shaper_limits(vehicle, rate)
+    lim = shaper_limits(vehicle, rate, roa_fraction=roa_fraction)
     if shaped:
         ref = shape_reference(ref, lim, DIVE_START_M)
     spec = MonteCarloSpec(n=n, seed=1)
@@ -158,7 +164,31 @@ def dive_and_return(vehicle, n: int, rate: float = 0.02, shaped: bool = True, su
             "other_failures": int(((b.fail_code != 0) & (b.fail_code != 4)).sum()),
             "runs_where_supervisor_acted": int(acted.sum()),
             "supervisor_time_s_mean": float(share.mean() * DIVE_T_FINAL_S),
-            "z_min_m": Z_MIN_M, "limits": dataclasses.asdict(lim)}
+            "z_min_m": Z_MIN_M, "limits": dataclasses.asdict(lim), "gains": base.gains}
+
+
+def dive_studies(vehicle, n: int) -> dict:
+    """The dive-and-return of n runs: shaped or raw, with and without the supervisor, with the study's gains and
+    shaper; then with the registered gains and the shaper's default share (the state before issue 21's fix)."""
+    out = {f"{'shaped' if sh else 'raw'}, {'supervised' if sup else 'no supervisor'}":
+           dive_and_return(vehicle, n, shaped=sh, supervised=sup) for sh in (True, False) for sup in (True, False)}
+    out["registered gains, shaper share 0.1, supervised"] = dive_and_return(vehicle, n, gains={},
+                                                                             roa_fraction=ROA_FRACTION)
+    return out
+
+
+def dive_table_markdown(studies: dict) -> str:
+    """The generated table of docs/guide/straight-and-safe.md (block ``straight-dive``)."""
+    lines = ["| reference | supervisor | rate law gains | shaper share | broached | other failures | runs where it "
+             "acted | mean time acting |", "|---|---|---|---|---|---|---|---|"]
+    for r in studies.values():
+        gains = ", ".join(f"{k} = {v:g}" for k, v in r["gains"].items()) or "registered"
+        acted = (f"{r['runs_where_supervisor_acted']} | {r['supervisor_time_s_mean']:.1f} s" if r["supervised"]
+                 else "– | –")
+        lines.append(f"| {'shaped' if r['shaped'] else 'raw'} | {'on' if r['supervised'] else 'off'} | {gains} | "
+                     f"{r['limits']['roa_fraction']:g} | **{r['broached']}** of {r['runs']} | {r['other_failures']} | "
+                     f"{acted} |")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
@@ -178,9 +208,7 @@ def main(argv=None) -> int:
     if args.only in (None, "table"):
         res["shifter_table"] = shifter_table(v)
     if args.only in (None, "dive"):
-        res["dive_and_return"] = {f"{'shaped' if sh else 'raw'}, {'supervised' if sup else 'no supervisor'}":
-                                  dive_and_return(v, args.dives, shaped=sh, supervised=sup)
-                                  for sh in (True, False) for sup in (True, False)}
+        res["dive_and_return"] = dive_studies(v, args.dives)
     json.dump(res, sys.stdout, indent=1)
     print()
     return 0
