@@ -5,7 +5,7 @@
  *
  *   AUV_EST(meas, mean, fresh, xe, first, epar)          -> (m_hat, xe_next)
  *   AUV_CTRL(m, xc, t, ref, gains, unc, opts)            -> (x_m_ctrl, xc_next, ylaw)
- *   AUV_PLANT(x, a, x_m_ctrl, ylaw, meas, t, ref, unc, p, dist, V_c, opts, eopts)
+ *   AUV_PLANT(x, a, x_m_ctrl, ylaw, meas, t, ref, unc, p, dist, V_c, opts, eopts, sea)
  *                                                        -> (x_next, a_next, y)
  *
  * wired by name: the preamble gives the slot of each input and output (AUV_PLANT_IN_V_C, ...),
@@ -33,7 +33,9 @@
  *   3. (see sense(): samples are computed when read, with the same values);
  *   4. the plant step: shifter, propeller, RK4 in the current
  *      V_c = current + Gauss-Markov state, which advances once a control
- *      period (g = phi g + gain normal; phi = exp(-T / tau)).
+ *      period (g = phi g + gain normal; phi = exp(-T / tau)), and in the sea `sea` drawn once a run
+ *      (init_sea: each wave component's frequency uniform in its bin, its phase uniform in [0, 2 pi);
+ *      the plant computes the orbital velocities at every RK4 stage).
  * Rows and statistics are written as by driver.c (auv_run.h); this driver keeps no controller-state
  * rows (auv_run_out.xc_out, xc_final are not written) and starts at step 0 (grid.k0 is not read).
  */
@@ -140,6 +142,27 @@ static void init_streams(const double *S, uint64_t seed, uint64_t run, uint64_t 
     }
 }
 
+/* The sea of a run (auvdepth.model.waves.orbital_kinematics' table): the direction, then per component
+ * the amplitude, the frequency lo + (hi - lo) u (u uniform number 2 i of the waves' stream) and the phase
+ * 2 pi u (number 2 i + 1).  Without waves (AUV_NWAVES 0) only the direction, which the plant does not read. */
+static void init_sea(const double *S, double *sea) {
+    const uint64_t key = auv_stream_key((uint64_t)S[AUV_S_SEED], (uint64_t)S[AUV_S_RUN], AUV_STREAM_WAVES);
+    sea[0] = S[AUV_S_WAVE_DIRECTION];
+    sea[1] = S[AUV_S_WAVE_DIRECTION + 1];
+    for (int i = 0; i < AUV_NWAVES; i++) {
+        double lo = S[AUV_S_WAVE_LOW + i], hi = S[AUV_S_WAVE_HIGH + i];
+        sea[2 + i] = S[AUV_S_WAVE_AMPLITUDE + i];
+        sea[2 + AUV_NWAVES + i] = lo + (hi - lo) * auv_uniform(key, 2 * (uint64_t)i);
+        sea[2 + 2 * AUV_NWAVES + i] = 6.283185307179586 * auv_uniform(key, 2 * (uint64_t)i + 1);
+    }
+}
+
+/* The sea init_sea draws for senv, for the tests that compare it with its Python twin. */
+AUV_EXPORT int auv_env_sea(const double *senv, double *out) {
+    init_sea(senv, out);
+    return AUV_NSEA;
+}
+
 /* The Gauss-Markov current, once a control period: g = phi g + gain normal number `index`. */
 static void advance_current(const double *S, const uint64_t *key_gm, uint64_t index, double *gm) {
     for (int i = 0; i < 3; i++)
@@ -161,6 +184,7 @@ static void env_run(auv_job *j) {
     double *x = xa, *xn = xb, *xc = xca, *xcn = xcb, *a = aa, *an = ab, *tmp;
     double y[AUV_NY], ylaw[AUV_NLAW], meas[AUV_NCH], m[AUV_NX], V[3], gm[3], t, u_new, cmd, pending;
     double mean[AUV_NCH], fresh[3], xe[AUV_MAX1(AUV_NXE)], xe_next[AUV_MAX1(AUV_NXE)], m_hat[AUV_NCH], first;
+    double sea[AUV_NSEA];
     auv_sensors sensors;
     double absmax[AUV_NSTAT], sumsq[AUV_NSTAT];
     const casadi_real *arg[AUV_MAX1(AUV_SZ_ARG)];
@@ -178,6 +202,7 @@ static void env_run(auv_job *j) {
     int64_t k, rows = 0, n_stat = 0;
 
     init_streams(S, seed, run, keys, key_gm, gm);
+    init_sea(S, sea);
     memcpy(x, in[IN_X0], sizeof xa);
     memcpy(xc, in[IN_XC0], sizeof xca);
     memcpy(a, in[IN_A0], sizeof aa);
@@ -217,7 +242,7 @@ static void env_run(auv_job *j) {
         arg[AUV_PLANT_IN_YLAW] = ylaw; arg[AUV_PLANT_IN_MEAS] = meas; arg[AUV_PLANT_IN_T] = &t;
         arg[AUV_PLANT_IN_REF] = in[IN_REF]; arg[AUV_PLANT_IN_UNC] = in[IN_UNC]; arg[AUV_PLANT_IN_P] = in[IN_P];
         arg[AUV_PLANT_IN_DIST] = in[IN_DIST]; arg[AUV_PLANT_IN_V_C] = V; arg[AUV_PLANT_IN_OPTS] = in[IN_OPTS];
-        arg[AUV_PLANT_IN_EOPTS] = in[IN_EOPTS];
+        arg[AUV_PLANT_IN_EOPTS] = in[IN_EOPTS]; arg[AUV_PLANT_IN_SEA] = sea;
         res[AUV_PLANT_OUT_X_NEXT] = xn; res[AUV_PLANT_OUT_A_NEXT] = an; res[AUV_PLANT_OUT_Y] = y;
         int flag = AUV_PLANT(arg, res, iw, w, 0);
         double code = auv_step_failure(flag, y);

@@ -25,6 +25,7 @@ from ..errors import InputError, positive_int
 from ..layout import Layout
 from ..model.dynamics import IX
 from ..model.parameters import Vehicle
+from ..model.waves import WAVE_COMPONENTS, wave_table_size
 from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
 from .library import CFLAGS, RunOutput, capacity, default_threads, input_arrays
@@ -43,7 +44,12 @@ CHANNEL_GROUP = (0, 1, 1, 1, 2, 2, 2, 1, 1, 1)
 SENV_FIELDS = (("seed", 1), ("run", 1), ("n_ctrl", 1), ("compute_delay", 1), ("n_sample", 3), ("n_delay", 3),
                ("sigma", len(CHANNELS)), ("bias", len(CHANNELS)), ("resolution", len(CHANNELS)), ("dropout", 1),
                ("current", 3), ("gm_phi", 3), ("gm_gain", 3), ("gm_sigma", 3),
-               ("imu_average", 1), ("est", N_EPAR))
+               ("imu_average", 1), ("est", N_EPAR),
+               ("waves", 1), ("wave_direction", 2), ("wave_amplitude", WAVE_COMPONENTS),
+               ("wave_low", WAVE_COMPONENTS), ("wave_high", WAVE_COMPONENTS))
+#: The waves' fields: the components the run's library has (0 or WAVE_COMPONENTS), the direction the
+#: waves travel to (cos, sin), each component's amplitude (m) and frequency bin (rad/s); the driver
+#: draws each one's frequency in its bin and its phase (init_sea in env_driver.c).
 #: The fields of ``senv``, read and written by name (``SENV.view(senv).n_ctrl``, ``SENV.pack(values)``).
 SENV = Layout("senv", SENV_FIELDS)
 N_SENV = SENV.size
@@ -57,16 +63,19 @@ ENV_CFLAGS = (*CFLAGS, "-ffp-contract=off")
 _DBL, _I64, _PTR = ctypes.c_double, ctypes.c_int64, ctypes.c_void_p
 
 
-def env_library_name(controller: str, estimator: str = "none") -> str:
-    """The name of an environment library: ``env_<controller>``, ``_est_<estimator>`` appended unless none."""
-    return "env_" + controller.replace("-", "_") + ("" if estimator == "none" else "_est_" + estimator)
+def env_library_name(controller: str, estimator: str = "none", n_waves: int = 0) -> str:
+    """The name of an environment library: ``env_<controller>``, ``_est_<estimator>`` appended unless none,
+    ``_waves`` with waves."""
+    return ("env_" + controller.replace("-", "_") + ("" if estimator == "none" else "_est_" + estimator)
+            + ("_waves" if n_waves else ""))
 
 
-def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none") -> BuildSpec:
+def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none",
+             n_waves: int = 0) -> BuildSpec:
     """The build specification of one environment library (named by :func:`env_library_name`)."""
-    ctrl, plant = environment_functions(vehicle, controller, substeps)
+    ctrl, plant = environment_functions(vehicle, controller, substeps, n_waves)
     est = estimator_function(estimator)
-    name = env_library_name(controller, estimator)
+    name = env_library_name(controller, estimator, n_waves)
     fns = (est, ctrl, plant)
     sizes = dict(NX=12, NXC=ctrl.numel_in("xc"), NA=plant.numel_in("a"), NREF=plant.numel_in("ref"),
                  NGAINS=ctrl.numel_in("gains"), NUNC=plant.numel_in("unc"), NDIST=plant.numel_in("dist"),
@@ -75,7 +84,7 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: st
                  NXE=N_XE, SZ_ARG=max(f.sz_arg() for f in fns), SZ_RES=max(f.sz_res() for f in fns),
                  SZ_IW=max(f.sz_iw() for f in fns), SZ_W=max(f.sz_w() for f in fns),
                  RING_STEPS=RING_STEPS, EOPT_H=EOPTS.offset["h"], GROUP_DVL=GROUPS.index("dvl"),
-                 GROUP_IMU=GROUPS.index("imu"))
+                 GROUP_IMU=GROUPS.index("imu"), NWAVES=n_waves, NSEA=plant.numel_in("sea"))
     if plant.numel_out("y") != len(ENV_OUTPUT_NAMES):
         raise RuntimeError("env_plant's y does not match ENV_OUTPUT_NAMES")
     pre = [f"/* preamble written by auvdepth.codegen.env_library for {name} */",
@@ -90,7 +99,7 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: st
     pre.append("#define AUV_CHANNEL_GROUP {" + ", ".join(map(str, CHANNEL_GROUP)) + "}")
     pre.append(f'#define AUV_IDENTITY "{identity(name, fns)}"')         # checked at load
     extra_key = json.dumps({"nominal_vehicle": json.dumps(vehicle.params, sort_keys=True),
-                            "substeps": int(substeps)}, sort_keys=True)
+                            "substeps": int(substeps), "n_waves": int(n_waves)}, sort_keys=True)
     return BuildSpec(name=name, functions=fns,
                      extra_sources=(("noise.h", package_source("noise.h")), (THREADS_HEADER, package_source(THREADS_HEADER)),
                                     (RUN_HEADER, package_source(RUN_HEADER)),
@@ -102,15 +111,16 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: st
 class EnvStep:
     """A compiled environment loop, loaded and bound (from :func:`compiled_env`)."""
 
-    def __init__(self, result: BuildResult, controller: str, estimator: str = "none"):
+    def __init__(self, result: BuildResult, controller: str, estimator: str = "none", n_waves: int = 0):
         self.build_result = result
-        self.controller, self.estimator = controller, estimator
+        self.controller, self.estimator, self.n_waves = controller, estimator, n_waves
         lib = load(result)
         sizes = bind(lib, "auv_env_sizes", ctypes.c_int, [_PTR])
         self._run = bind(lib, "auv_env_run", _I64, [ctypes.POINTER(Job)])
         self._batch = bind(lib, "auv_env_batch", ctypes.c_int, [ctypes.POINTER(BatchArgs), ctypes.c_int])
         self.normal = bind(lib, "auv_env_normal", _DBL, [ctypes.c_uint64] * 4)
         self.uniform = bind(lib, "auv_env_uniform", _DBL, [ctypes.c_uint64] * 4)
+        self._sea = bind(lib, "auv_env_sea", ctypes.c_int, [_PTR, _PTR])
         out = np.zeros(len(ENV_SIZE_NAMES), dtype=np.int64)
         sizes(out.ctypes.data)
         self.sizes = dict(zip(ENV_SIZE_NAMES, out.tolist(), strict=True))
@@ -120,7 +130,19 @@ class EnvStep:
         if est != self.estimator:            # senv carries that estimator's tuning: refuse, never mix
             raise InputError(f"the inputs are for the estimator '{est}' but this environment library runs "
                              f"'{self.estimator}'; build it with compiled_env(..., estimator='{est}')")
+        waves = int(SENV.view(inputs["senv"]).waves)
+        if waves != self.n_waves:            # a sea on a library without one (or the reverse): refuse
+            raise InputError(f"the inputs have {waves} wave components but this environment library has "
+                             f"{self.n_waves}; build it with compiled_env(..., n_waves={waves})")
         return input_arrays(inputs, ENV_INPUT_KEYS, self._in_sizes(), "the environment loop")
+
+    def sea(self, senv) -> np.ndarray:
+        """The sea table the C driver draws for a run's ``senv`` (its init_sea; the tests compare it with
+        the Python twin's)."""
+        senv = np.ascontiguousarray(senv, dtype=float)
+        out = np.zeros(wave_table_size(self.n_waves))
+        self._sea(senv.ctypes.data, out.ctypes.data)
+        return out
 
     def _in_sizes(self):
         return tuple(self.sizes[k] for k in ENV_SIZE_NAMES[:-1])
@@ -165,11 +187,13 @@ class EnvStep:
 _LOADED: dict[str, EnvStep] = {}
 
 
-def compiled_env(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none") -> EnvStep:
-    """Build (or reuse), load and bind the environment library of ``controller`` with ``estimator``."""
-    spec = env_spec(vehicle, controller, substeps, estimator)
+def compiled_env(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none",
+                 n_waves: int = 0) -> EnvStep:
+    """Build (or reuse), load and bind the environment library of ``controller`` with ``estimator`` (and
+    ``n_waves`` wave components: 0 or :data:`~auvdepth.model.waves.WAVE_COMPONENTS`)."""
+    spec = env_spec(vehicle, controller, substeps, estimator, n_waves)
     result = build(spec)
     if result.key not in _LOADED:
         check_identity(load(result), identity(spec.name, spec.functions), result.path)   # before binding
-        _LOADED[result.key] = EnvStep(result, controller, estimator)
+        _LOADED[result.key] = EnvStep(result, controller, estimator, n_waves)
     return _LOADED[result.key]

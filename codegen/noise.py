@@ -31,9 +31,11 @@ import math
 MASK = (1 << 64) - 1
 GOLDEN = 0x9E3779B97F4A7C15
 #: Streams of one run (the C twin uses the same numbers): sensor channels 0..9 in
-#: :data:`CHANNELS` order, the DVL dropout, then the three Gauss-Markov current components.
+#: :data:`CHANNELS` order, the DVL dropout, then the three Gauss-Markov current components (11-13), then
+#: the waves' frequencies and phases (counter 2 i: component i's frequency in its bin, 2 i + 1: its phase).
 STREAM_DROPOUT = 10
 STREAM_CURRENT = 11
+STREAM_WAVES = 14
 #: Attempts of the polar method per deviate (each succeeds with probability pi/4).
 POLAR_ATTEMPTS = 64
 LN2 = 0.6931471805599453

@@ -14,11 +14,13 @@ the random numbers and the timing:
     travel limit) and the NDO (eq. 14) fed the commanded x_G.  ``x_m_ctrl`` is
     the command sent to the shifter.
 
-``env_plant(x, a, x_m_ctrl, ylaw, meas, t, ref, unc, p, dist, V_c, opts, eopts) -> (x_next, a_next, y)``
+``env_plant(x, a, x_m_ctrl, ylaw, meas, t, ref, unc, p, dist, V_c, opts, eopts, sea) -> (x_next, a_next, y)``
     once per plant step ``h``: the shifter (command on its position grid,
     deadband, speed and acceleration limits, stuck from ``t_stuck``), the
     propeller's first-order lag, and RK4 of the 6-DOF plant in the current
-    (:func:`auvdepth.model.dynamics.plant_ode_current`).  ``a`` = (x_m, v_m, n)
+    (:func:`auvdepth.model.dynamics.plant_ode_current`) and, in a library built with waves, the sea
+    ``sea`` (:func:`auvdepth.model.waves.orbital_kinematics`; the driver draws its frequencies and
+    phases, and without waves ``sea`` is 2 unused numbers).  ``a`` = (x_m, v_m, n)
     is the actuators' state.  ``y`` carries :data:`ENV_OUTPUT_NAMES`: the
     law's diagnostics held from the last control period, with ``e`` the
     *true* depth error (the law's own, measured one is ``e_meas``), the
@@ -37,9 +39,10 @@ from ..errors import positive_int
 from ..layout import Layout
 from ..model import mechanisms
 from ..model.dynamics import IX, STATE_NAMES, plant_ode_current
-from ..model.integrators import rk4
+from ..model.integrators import rk4, rk4_timed
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
+from ..model.waves import orbital_kinematics, wave_table_size
 from . import closed_loop, heading, laws, supervisor
 from .closed_loop import MAX_SUBSTEPS
 from .depth_plane import depth_plane_terms
@@ -130,7 +133,7 @@ def shifter(x_m, v_m, cmd, t, eopts, x_m_min, x_m_max):
 
 
 @functools.lru_cache(maxsize=16)
-def _functions(vehicle_json, controller, substeps):
+def _functions(vehicle_json, controller, substeps, n_waves):
     p_nom = json.loads(vehicle_json)
     opts = ca.SX.sym("opts", len(closed_loop.OPT_NAMES))
     ref = ca.SX.sym("ref", closed_loop.N_REF)
@@ -160,18 +163,27 @@ def _functions(vehicle_json, controller, substeps):
     x_m, v_m = shifter(a[0], a[1], cmd, t, eopts, p_nom["x_m_min"], p_nom["x_m_max"])
     n = a[2] + eo.prop_alpha * (eo.n_cmd - a[2])     # first-order lag, exact over h
     shear = ca.vertcat(eo.shear_north, eo.shear_east, eo.shear_down)
-    plant = plant_ode_current()
+    sea = ca.SX.sym("sea", wave_table_size(n_waves))
+    plant = plant_ode_current(n_waves)
     u = ca.vertcat(x_m, n, ylaw_in[LAW_Y.index("delta_r")])        # the rudder held over the control period
-    f = lambda s: plant(s, u, p, dist, V_c, shear)
-    x_next = rk4(f, x, eo.h, substeps)
+    if n_waves:
+        f = lambda s, tau: plant(s, u, p, dist, V_c, shear, tau, sea)
+        x_next = rk4_timed(f, x, t, eo.h, substeps)
+        V_c_here = V_c + ca.vertcat(*orbital_kinematics(x[0:3], ca.SX.zeros(3), t, sea, p[PARAM_NAMES.index("g")],
+                                                        n_waves)[0])
+        f_start = lambda s: f(s, t)
+    else:
+        f = lambda s: plant(s, u, p, dist, V_c, shear)
+        x_next = rk4(f, x, eo.h, substeps)
+        V_c_here, f_start = V_c, f
     direction, chatter = shifter_chatter(a[0], x_m, a[3], t, eopts)
     y = _outputs(_PlantStep(x=x, x_next=x_next, t=t, ref=ref, unc=unc, opts=opts, ylaw=ylaw_in, meas=meas, cmd=cmd,
-                            actuators=(x_m, v_m, n), V_c=V_c, shear=shear, chatter=chatter), p_nom, f)
+                            actuators=(x_m, v_m, n), V_c=V_c_here, shear=shear, chatter=chatter), p_nom, f_start)
     x_next, a_next, y = ca.cse([x_next, ca.vertcat(x_m, v_m, n, direction), y])
-    plant_f = ca.Function("env_plant_" + name,
-                          [x, a, cmd, ylaw_in, meas, t, ref, unc, p, dist, V_c, opts, eopts], [x_next, a_next, y],
+    plant_f = ca.Function("env_plant_" + name + ("_waves" if n_waves else ""),
+                          [x, a, cmd, ylaw_in, meas, t, ref, unc, p, dist, V_c, opts, eopts, sea], [x_next, a_next, y],
                           ["x", "a", "x_m_ctrl", "ylaw", "meas", "t", "ref", "unc", "p", "dist", "V_c", "opts",
-                           "eopts"], ["x_next", "a_next", "y"])
+                           "eopts", "sea"], ["x_next", "a_next", "y"])
     return ctrl, plant_f
 
 
@@ -217,7 +229,7 @@ class _PlantStep:
     actuators: tuple
     """``(x_m, v_m, n)`` after the step: shifter position and speed, propeller speed."""
     V_c: ca.SX
-    """Current at the surface, m/s (north, east, down)."""
+    """Current at the surface, m/s (north, east, down), plus the waves' orbital velocity at the vehicle."""
     shear: ca.SX
     """Its change with depth, 1/s."""
     chatter: dict
@@ -248,7 +260,7 @@ def _outputs(step: _PlantStep, p_nom, f):
     return ca.vertcat(*[out[nm] for nm in ENV_OUTPUT_NAMES])
 
 
-def environment_functions(vehicle: Vehicle, controller: str, substeps: int = 1) -> tuple:
+def environment_functions(vehicle: Vehicle, controller: str, substeps: int = 1, n_waves: int = 0) -> tuple:
     """The two CasADi functions of the environment loop, ``(env_ctrl, env_plant)``.
 
     Parameters
@@ -260,6 +272,8 @@ def environment_functions(vehicle: Vehicle, controller: str, substeps: int = 1) 
         One of :data:`auvdepth.control.gains.CONTROLLERS`.
     substeps : int
         RK4 sub-steps per plant step h.
+    n_waves : int
+        Wave components of the plant (0: no waves; the plant's ``sea`` input is then unused).
 
     Returns
     -------
@@ -267,7 +281,8 @@ def environment_functions(vehicle: Vehicle, controller: str, substeps: int = 1) 
         See the module docstring.
     """
     check_controller(controller)
-    return _functions(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps", MAX_SUBSTEPS))
+    return _functions(json.dumps(vehicle.params, sort_keys=True), controller,
+                      positive_int(substeps, "--substeps", MAX_SUBSTEPS), int(n_waves))
 
 
 def inputs_read(vehicle: Vehicle, controller: str) -> dict:

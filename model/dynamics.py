@@ -23,8 +23,9 @@ import functools
 import casadi as ca
 import numpy as np
 
-from . import mechanisms
+from . import mechanisms, waves
 from .schema import PARAM_NAMES
+from .water import body_current, body_to_earth, body_water, froude_krylov
 
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
@@ -149,6 +150,8 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     current : tuple, optional
         ``(nu_c, nu_c_dot)``: the water's body-frame linear velocity (3) and its rate (3); the
         hydrodynamic terms of eq. 3 then take ``nu_r = nu - nu_c``.  None: still water (the paper's).
+        ``(nu_c, nu_c_dot, a_w)`` adds the Froude-Krylov force of a sea whose water accelerates by
+        ``a_w`` (body frame, 3): :func:`froude_krylov`.
 
     Returns
     -------
@@ -175,13 +178,8 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     B = B + buoyancy_offset
     X_prop, K_prop = mechanisms.propeller(p, n)
     cf, sf, ct, st = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th)
-    # Hydrodynamic (damping, lift, added-mass) terms see the velocity relative to the water,
-    # nu_r = nu - nu_c (Fossen 2011, relative-velocity form); rigid body, hydrostatics and propeller see nu.
-    # Without a current the very same symbols are used, so the expression graph is today's.
-    relative = (uu, v, w, ud, vd, wd)
-    if current is not None:
-        (uc, vc, wc), (ucd, vcd, wcd) = current
-        relative = (uu - uc, v - vc, w - wc, ud - ucd, vd - vcd, wd - wcd)
+    relative = _relative_to_water((uu, v, w), (ud, vd, wd), current)
+    fk = None if current is None or len(current) < 3 else froude_krylov(p, (x_B, y_B, z_B), current[2])
     I_yy, I_zz = counterweight_inertias(p, x_m)
     lhs = _rigid_body(m, (x_G, y_G, z_G), (p["I_xx"], I_yy, I_zz), (uu, v, w, pp, q, r), (ud, vd, wd, pd, qd, rd))
     hX, hY, hZ, hK, hM, hN = _hydrodynamic(p, relative, (pp, q, r, pd, qd, rd))
@@ -194,7 +192,22 @@ def dynamics_residual(x, nu_dot, u, p, dist=(0.0, 0.0), current=None):
     K = hK + (y_G * W - y_B * B) * ct * cf - (z_G * W - z_B * B) * ct * sf + K_prop                 # 3d
     M = hM - (z_G * W - z_B * B) * st - (x_G * W - x_B * B) * ct * cf + pitch_torque                # 3e
     N = hN + (x_G * W - x_B * B) * ct * sf + (y_G * W - y_B * B) * st + N_rud                       # 3f
-    return lhs - ca.vertcat(X, Y, Z, K, M, N)
+    rhs = ca.vertcat(X, Y, Z, K, M, N)
+    return lhs - (rhs if fk is None else rhs + fk)
+
+
+def _relative_to_water(nu1, nu1_dot, current):
+    """``(u_r, v_r, w_r, u_r_dot, v_r_dot, w_r_dot)``: the linear velocity relative to the water and its rate.
+
+    Hydrodynamic (damping, lift, added-mass) terms see the velocity relative to the water,
+    nu_r = nu - nu_c (Fossen 2011, relative-velocity form); rigid body, hydrostatics and propeller see nu.
+    Without a current the very same symbols are used, so the expression graph is the still-water one.
+    """
+    if current is None:
+        return (*nu1, *nu1_dot)
+    (uc, vc, wc), (ucd, vcd, wcd) = current[:2]
+    (uu, v, w), (ud, vd, wd) = nu1, nu1_dot
+    return (uu - uc, v - vc, w - wc, ud - ucd, vd - vcd, wd - wcd)
 
 
 def _rigid_body(m, cog, inertia, nu, nu_dot):
@@ -360,44 +373,6 @@ def state_derivative(x, u, p, dist=(0.0, 0.0), current=None):
     return ca.vertcat(kinematics(x), solve_mass_matrix(M, f))
 
 
-def body_current(x, V_c, shear):
-    """The water's velocity in the body frame and its rate, for an earth-frame current.
-
-    Parameters
-    ----------
-    x : casadi.SX
-        State (12).
-    V_c : casadi.SX
-        Earth-frame current (north, east, down; m/s) at the surface, z = 0.
-    shear : casadi.SX
-        Its linear change with depth, d V_c / dz (1/s): the current at depth z
-        is ``V_c + shear z``.
-
-    Returns
-    -------
-    tuple
-        ``(nu_c, nu_c_dot)``, each 3 SX: ``nu_c = J1^T V_c(z)`` (eq. 1's J1)
-        and ``nu_c_dot = -omega x nu_c + J1^T shear z_dot``, the body-frame rate
-        of a current constant in time over the step (d/dt J1^T = -S(omega) J1^T);
-        with shear != 0 the current is not irrotational (its vorticity is the
-        shear), and only its transport term is kept: the vorticity's effect
-        on the hull (a moment from the velocity gradient along the body) is
-        not modelled.
-    """
-    phi, th, psi = x[3], x[4], x[5]
-    cf, sf, ct, st, cs, ss = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th), ca.cos(psi), ca.sin(psi)
-    J1 = ca.vertcat(
-        ca.horzcat(cs * ct, -ss * cf + cs * st * sf, ss * sf + cs * st * cf),
-        ca.horzcat(ss * ct, cs * cf + ss * st * sf, -cs * sf + ss * st * cf),
-        ca.horzcat(-st, ct * sf, ct * cf))
-    z = x[2]
-    nu_c = ca.mtimes(J1.T, V_c + shear * z)
-    z_dot = ca.mtimes(J1[2, :], x[6:9])
-    omega = x[9:12]
-    nu_c_dot = -ca.cross(omega, nu_c) + ca.mtimes(J1.T, shear * z_dot)
-    return nu_c, nu_c_dot
-
-
 def solve_mass_matrix(M, f):
     """Solve ``M nu_dot = f`` symbolically by Gaussian elimination on M's sparsity, without pivoting.
 
@@ -494,8 +469,13 @@ def plant_ode_parametric() -> ca.Function:
                        ["x", "u", "p", "dist"], ["xdot"])
 
 
-def plant_ode_current() -> ca.Function:
+def plant_ode_current(n_waves: int = 0) -> ca.Function:
     """The 6-DOF plant in a current: :func:`plant_ode_parametric` plus the current's inputs.
+
+    Parameters
+    ----------
+    n_waves : int
+        Wave components (:mod:`.waves`); 0: no waves, and the function is exactly the one without them.
 
     Returns
     -------
@@ -503,7 +483,10 @@ def plant_ode_current() -> ca.Function:
         ``plant_ode_c(x[12], u[3], p, dist[2], V_c[3], shear[3]) -> xdot[12]``; the
         hydrodynamic terms take the velocity relative to the water (see
         :func:`body_current`).  With ``V_c = shear = 0`` it gives the still-water
-        plant's numbers (a test checks this to the bit).
+        plant's numbers (a test checks this to the bit).  With waves, ``plant_ode_w`` takes two more
+        inputs, ``t`` (s) and ``sea`` (the table of :func:`auvdepth.model.waves.orbital_kinematics`), and
+        adds the orbital velocity to the current, its rate to nu_c_dot and the Froude-Krylov force
+        (:func:`body_water`).
     """
     x = ca.SX.sym("x", 12)
     u = ca.SX.sym("u", 3)
@@ -511,7 +494,16 @@ def plant_ode_current() -> ca.Function:
     V_c = ca.SX.sym("V_c", 3)
     shear = ca.SX.sym("shear", 3)
     p_sym, p = symbolic_parameters()
-    nu_c, nu_c_dot = body_current(x, V_c, shear)
-    xdot = state_derivative(x, u, p, (dist[0], dist[1]), (ca.vertsplit(nu_c), ca.vertsplit(nu_c_dot)))
-    return ca.Function("plant_ode_c", [x, u, p_sym, dist, V_c, shear], [xdot],
-                       ["x", "u", "p", "dist", "V_c", "shear"], ["xdot"])
+    if n_waves == 0:
+        nu_c, nu_c_dot = body_current(x, V_c, shear)
+        xdot = state_derivative(x, u, p, (dist[0], dist[1]), (ca.vertsplit(nu_c), ca.vertsplit(nu_c_dot)))
+        return ca.Function("plant_ode_c", [x, u, p_sym, dist, V_c, shear], [xdot],
+                           ["x", "u", "p", "dist", "V_c", "shear"], ["xdot"])
+    t = ca.SX.sym("t")
+    sea = ca.SX.sym("sea", waves.wave_table_size(n_waves))
+    position_rate = ca.mtimes(body_to_earth(x), x[6:9])                       # eq. 1
+    kin = waves.orbital_kinematics(x[0:3], position_rate, t, sea, p["g"], n_waves)
+    water = [ca.vertsplit(v) for v in body_water(x, V_c, shear, kin)]
+    xdot = state_derivative(x, u, p, (dist[0], dist[1]), tuple(water))
+    return ca.Function("plant_ode_w", [x, u, p_sym, dist, V_c, shear, t, sea], [xdot],
+                       ["x", "u", "p", "dist", "V_c", "shear", "t", "sea"], ["xdot"])

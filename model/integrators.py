@@ -39,6 +39,23 @@ def rk4(f, x, h, substeps=1):
     return x
 
 
+def rk4_timed(f, x, t, h, substeps=1):
+    """Classical RK4 of ``x_dot = f(x, t)`` over ``[t, t + h]`` in ``substeps`` equal steps.
+
+    As :func:`rk4`, for a right-hand side that depends on time (waves): the stages are taken at
+    ``t``, ``t + k / 2`` (twice) and ``t + k``, ``k = h / substeps``.
+    """
+    k = h / substeps
+    for i in range(substeps):
+        t0 = t + i * k
+        k1 = f(x, t0)
+        k2 = f(x + k / 2 * k1, t0 + k / 2)
+        k3 = f(x + k / 2 * k2, t0 + k / 2)
+        k4 = f(x + k * k3, t0 + k)
+        x = x + k / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
 def rk4_step_function(substeps: int = 1) -> ca.Function:
     """RK4 step of the parametric plant with the input held.
 

@@ -112,19 +112,24 @@ def environment_section() -> str:
     """The environment file: one table per section of its schema, with the presets' values."""
     presets = {name: read_toml(environment.preset_path(name), "environment file") for name in environment.PRESETS}
     out = ["## Environment file", "",
-           "A TOML file (`--environment FILE`) with every section and every key below (none may be left out; "
-           "the unit is in the key's name). The presets' values are given for reference: "
+           "A TOML file (`--environment FILE`) with every section and every key below (none may be left out, "
+           "except a whole optional section, which then has the default values; the unit is in the key's "
+           "name). The presets' values are given for reference: "
            + ", ".join(f"`{n}` (`scripts/simulation/environments/{n}.toml`)" for n in environment.PRESETS)
-           + ". Periods and delays must be whole numbers of `--dt` steps.", ""]
+           + ". Periods and delays must be whole numbers of `--dt` steps. A sea steeper than "
+           f"H_s / wavelength = 1/{1 / environment.MAX_STEEPNESS:g} (the wavelength at T_p) is refused.", ""]
     header = ("key", "type", "unit", "default", "range", "meaning", *environment.PRESETS)
     for section, keys in environment.SCHEMA.items():
         rows = []
+        optional = environment.OPTIONAL_SECTIONS.get(section)
         for key, (kind, lo, hi, meaning) in keys.items():
             kind_name = {"num": "number", "num_inf": "number", "step": "number", "bool": "bool",
                          "vec3": "3 numbers (N, E, D)"}[kind]
-            rows.append((f"`{key}`", kind_name, _env_unit(key), "required", _env_range(kind, lo, hi), meaning,
-                         *(_fmt(presets[n][section][key]) for n in environment.PRESETS)))
-        out += [f"### `[{section}]`", "", _table(header, rows), ""]
+            default = "required" if optional is None else _fmt(optional[key])
+            rows.append((f"`{key}`", kind_name, _env_unit(key), default, _env_range(kind, lo, hi), meaning,
+                         *(_fmt(presets[n].get(section, optional or {}).get(key, "-")) for n in environment.PRESETS)))
+        title = f"### `[{section}]`" + (" (optional: left out, these defaults)" if optional is not None else "")
+        out += [title, "", _table(header, rows), ""]
     return "\n".join(out)
 
 

@@ -34,7 +34,7 @@ import dataclasses
 import numpy as np
 
 from ...codegen.batch_output import BatchOutput
-from ...codegen.env_library import compiled_env
+from ...codegen.env_library import SENV, compiled_env
 from ...codegen.library import capacity, compiled_step
 from ...control.closed_loop import N_Y
 from ...control.registry import LAWS
@@ -136,7 +136,8 @@ def _overrides(s0, n, *, x0, p, gains, unc, dist) -> tuple[_Overrides, int | Non
 def _execute(vehicle, s0, inputs: list, dec: int, *, n_threads, series, stats_from, simd) -> BatchOutput:
     """Run the batch in the library of ``s0``: the environment driver with an environment, else the step's."""
     if s0.environment is not None:
-        return compiled_env(vehicle, s0.controller, s0.substeps, s0.estimator_used).batch(
+        return compiled_env(vehicle, s0.controller, s0.substeps, s0.estimator_used,
+                            int(SENV.view(inputs[0]["senv"]).waves)).batch(
             inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
     cs = compiled_step(vehicle, s0.controller, s0.substeps)
     return cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)

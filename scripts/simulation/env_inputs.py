@@ -23,6 +23,7 @@ from ...control.reference import Reference
 from ...control.registry import LAWS
 from ...errors import InputError
 from ...model.parameters import Vehicle
+from ...model.waves import WAVE_COMPONENTS, spectral_bins
 from .env_sensors import first_reading
 from .settings import IDEAL_RATE, SimSettings, envelope_options, heading_options, step_inputs
 
@@ -83,6 +84,18 @@ def estimator_fields(env, vehicle: Vehicle, estimator: str) -> dict:
     model = sensor_model(env)
     par = estimator_parameters(model, vehicle["U0"])
     return {"imu_average": [float(imu_average_count(model))], "est": [par[n] for n in EST_PARAM_NAMES]}
+
+
+def wave_fields(env) -> dict:
+    """The ``senv`` fields of the waves (:data:`~auvdepth.codegen.env_library.SENV_FIELDS`): the JONSWAP sea's
+    equal-energy bins (:func:`auvdepth.model.waves.spectral_bins`), or none (``waves`` 0) in a calm sea."""
+    w = env.waves
+    n = WAVE_COMPONENTS
+    on = w["significant_height_m"] > 0
+    low, high, amplitude = spectral_bins(w["significant_height_m"], w["peak_period_s"], w["peak_enhancement"], n)
+    to = math.radians(w["from_deg"] + 180.0)                   # the direction they travel to
+    return {"waves": float(n if on else 0), "wave_direction": [math.cos(to), math.sin(to)],
+            "wave_amplitude": amplitude if on else np.zeros(n), "wave_low": low, "wave_high": high}
 
 
 def _timing(env, h, s: SimSettings, gains):
@@ -150,7 +163,7 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
                           n_sample=sample, n_delay=delay, sigma=sigma, bias=bias, resolution=res,
                           dropout=env.dvl["dropout"], current=cur["velocity_m_s"] if o.current is None else o.current,
                           gm_phi=[phi] * 3, gm_gain=[g * math.sqrt(1.0 - phi * phi) for g in gm_sigma], gm_sigma=gm_sigma,
-                          **estimator_fields(env, vehicle, s.estimator_used)))
+                          **estimator_fields(env, vehicle, s.estimator_used), **wave_fields(env)))
     xc0 = base["xc0"].copy()
     if LAWS.get(s.controller).ndo_from_measurement:    # the NDO starts from what the law reads
         L = base["gains"][gain_index(s.controller, "L")]

@@ -22,6 +22,7 @@ from ...control.environment_loop import CHANNELS, ENV_OUTPUT_NAMES, EOPTS, envir
 from ...control.estimators import N_XE, estimator_function
 from ...model.dynamics import IX
 from ...model.parameters import Vehicle
+from ...model.waves import TWO_PI
 from .env_inputs import env_step_inputs
 from .env_sensors import Sensors, estimate
 from .result import SimResult
@@ -32,7 +33,8 @@ def simulate_environment(vehicle: Vehicle, ref, s: SimSettings, backend: str, ov
     """One environment run on ``backend`` ("generated" or "interpreted"); rows as :func:`.simulate.simulate`."""
     inp = env_step_inputs(vehicle, ref, s, overrides)
     if backend == "generated":
-        out = compiled_env(vehicle, s.controller, s.substeps, s.estimator_used).run(inp, s.n_steps, s.decimate)
+        out = compiled_env(vehicle, s.controller, s.substeps, s.estimator_used,
+                           int(SENV.view(inp["senv"]).waves)).run(inp, s.n_steps, s.decimate)
         t, x, y, code, t_fail = out.t, out.x, out.y, out.fail_code, out.fail_time
     else:
         t, x, y, code, t_fail = interpreted_run(vehicle, s, inp)
@@ -61,6 +63,19 @@ class _Current:
         return [self.mean[i] + self.g[i] for i in range(3)]
 
 
+def sea_table(S) -> list:
+    """The sea of a run (env_driver.c's init_sea): the direction, then per component the amplitude, the
+    frequency ``lo + (hi - lo) u`` (uniform number 2 i of the waves' stream) and the phase ``2 pi u``
+    (number 2 i + 1)."""
+    sv = SENV.view(S)
+    n = int(sv.waves)
+    key = noise.stream_key(int(sv.seed), int(sv.run), noise.STREAM_WAVES)
+    lo, hi = sv.wave_low, sv.wave_high
+    freq = [lo[i] + (hi[i] - lo[i]) * noise.uniform(key, 2 * i) for i in range(n)]
+    phase = [TWO_PI * noise.uniform(key, 2 * i + 1) for i in range(n)]
+    return [*sv.wave_direction, *sv.wave_amplitude[:n], *freq, *phase]
+
+
 def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | None = None):
     """The environment loop in Python around the CasADi functions (the twin of env_driver.c).
 
@@ -79,9 +94,9 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
     tuple
         ``(t, x, y, fail_code, fail_time)`` as the C run's.
     """
-    ctrl, plant = environment_functions(vehicle, s.controller, s.substeps)
-    est, xe = estimator_function(inp.get("estimator", s.estimator_used)), [0.0] * N_XE
     S = [float(v) for v in inp["senv"]]
+    ctrl, plant = environment_functions(vehicle, s.controller, s.substeps, int(SENV.view(S).waves))
+    est, xe, sea = estimator_function(inp.get("estimator", s.estimator_used)), [0.0] * N_XE, ca.DM(sea_table(S))
     h = float(EOPTS.view(inp["eopts"]).h)
     sv = SENV.view(S)
     n_ctrl, cdelay = int(sv.n_ctrl), sv.compute_delay != 0.0
@@ -108,7 +123,7 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
             cmd, pending = (pending, u_new) if cdelay else (u_new, pending)
         V = ca.DM(current.velocity())
         step = plant.call({"x": x, "a": a, "x_m_ctrl": ca.DM(cmd), "ylaw": ylaw, "meas": ca.DM(meas), "t": ca.DM(t),
-                           "V_c": V, **{k: d[k] for k in ("ref", "unc", "p", "dist", "opts", "eopts")}})
+                           "V_c": V, "sea": sea, **{k: d[k] for k in ("ref", "unc", "p", "dist", "opts", "eopts")}})
         x_next, a_next, y = step["x_next"], step["a_next"], step["y"]
         fail = float(y[len(ENV_OUTPUT_NAMES) - 1])
         if k % s.decimate == 0:

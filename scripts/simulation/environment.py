@@ -1,9 +1,9 @@
-"""Environment files: sensors, control period, actuators and current, loaded and validated.
+"""Environment files: sensors, control period, actuators, current and waves, loaded and validated.
 
 An environment is a TOML file with the sections of :data:`SCHEMA` (every key
-required, units in the key names), or the name of a packaged preset
-(:data:`PRESETS`: ``realistic``, and ``calm``, the paper's world through the
-environment loop).  Every error is one :class:`~auvdepth.errors.InputError`
+required, units in the key names; the ``[waves]`` section may be left out: calm sea), or the name of a
+packaged preset (:data:`PRESETS`: ``realistic``, ``realistic-waves`` (``realistic`` in a sea state),
+and ``calm``, the paper's world through the environment loop).  Every error is one :class:`~auvdepth.errors.InputError`
 line naming the file and the key: syntax, unknown keys (with the nearest
 valid name), missing keys, types, NaN, ranges.  What depends on the plant
 step h (periods and delays must be whole numbers of steps) is checked when
@@ -22,7 +22,7 @@ from ...errors import InputError
 from ...files import read_toml
 
 #: Packaged presets (``--environment NAME``).
-PRESETS = ("realistic", "realistic-no-dvl", "calm")
+PRESETS = ("realistic", "realistic-waves", "realistic-no-dvl", "calm")
 
 #: Per section: key -> (kind, lower bound, upper bound, what it is). kind: "num" (finite),
 #: "num_inf" (may be +inf: "none"/"never"; finite values are bounded), "step" (0 = none, or a
@@ -54,7 +54,18 @@ SCHEMA = {
                 "gauss_markov_sigma_m_s": ("vec3", 0, 3, "Gauss-Markov sigma"),
                 "gauss_markov_tau_s": ("num", 1e-6, 1e9, "Gauss-Markov correlation time"),
                 "shear_per_m": ("vec3", -1, 1, "linear shear")},
+    # JONSWAP (auvdepth.model.waves): H_s up to sea state 7 (9 m), gamma within DNV-RP-C205's range of
+    # the spectrum; a sea steeper than MAX_STEEPNESS is refused (_check_steepness).
+    "waves": {"significant_height_m": ("num", 0, 9, "significant wave height H_s (0: no waves)"),
+              "peak_period_s": ("num", 2, 25, "peak period T_p"),
+              "from_deg": ("num", -360, 360, "direction the waves come from (0: north, 90: east)"),
+              "peak_enhancement": ("num", 1, 7, "JONSWAP peak enhancement gamma (1: Pierson-Moskowitz)")},
 }
+#: Sections a file may leave out, and what they are then (no waves).
+OPTIONAL_SECTIONS = {"waves": {"significant_height_m": 0.0, "peak_period_s": 6.0, "from_deg": 0.0,
+                               "peak_enhancement": 3.3}}
+#: Steepest sea accepted: H_s / lambda_p <= 1 / 7 (the breaking limit of a regular wave), lambda_p = g T_p^2 / 2 pi.
+MAX_STEEPNESS = 1.0 / 7.0
 #: A quantisation step ("step" kind) is 0 (none) or at least this fraction of its upper bound: finer
 #: steps make value / step overflow or lose every digit (v / 1e-320 is inf).
 STEP_MIN_FRACTION = 1e-12
@@ -81,6 +92,8 @@ class Environment:
     """time_constant_s (0: instantaneous), start_from_rest."""
     current: dict
     """velocity_m_s, gauss_markov_sigma_m_s, gauss_markov_tau_s, shear_per_m (earth frame: north, east, down)."""
+    waves: dict = dataclasses.field(default_factory=lambda: dict(OPTIONAL_SECTIONS["waves"]))
+    """significant_height_m (0: no waves), peak_period_s, from_deg, peak_enhancement (JONSWAP)."""
     source: str = ""
     """The file it was read from."""
 
@@ -134,6 +147,7 @@ def parse_environment(data: dict, where: str, name: str) -> Environment:
             raise InputError(f"{where}: unknown section [{sec}]{_suggest(sec, SCHEMA)}")
         if not isinstance(data[sec], dict):
             raise InputError(f"{where}: '{sec}' must be a table [{sec}]")
+    data = {**{s: dict(v) for s, v in OPTIONAL_SECTIONS.items()}, **data}
     missing = [s for s in SCHEMA if s not in data]
     if missing:
         raise InputError(f"{where}: missing section(s) {', '.join('[' + s + ']' for s in missing)}; "
@@ -148,7 +162,18 @@ def parse_environment(data: dict, where: str, name: str) -> Environment:
         if absent:
             raise InputError(f"{where}: missing key(s) {', '.join(sec + '.' + k for k in absent)}")
         out[sec] = {k: _value(where, sec, k, table[k], *spec) for k, spec in keys.items()}
+    _check_steepness(where, out["waves"])
     return Environment(name=name, source=where, **out)
+
+
+def _check_steepness(where, waves):
+    """H_s / lambda_p at most :data:`MAX_STEEPNESS` (a steeper sea breaks; linear waves do not hold)."""
+    hs, tp = waves["significant_height_m"], waves["peak_period_s"]
+    wavelength = 9.81 * tp * tp / (2 * math.pi)
+    if hs > MAX_STEEPNESS * wavelength:
+        raise InputError(f"{where}: [waves] significant_height_m = {hs:g} m with peak_period_s = {tp:g} s is "
+                         f"steeper than H_s / wavelength = 1/7 (breaking); use a longer period (at least "
+                         f"{math.sqrt(2 * math.pi * hs / (MAX_STEEPNESS * 9.81)):.3g} s) or a lower H_s")
 
 
 def _value(where, sec, key, v, kind, lo, hi, what):

@@ -8,7 +8,7 @@ import pytest
 from auvdepth.control import reference
 from auvdepth.errors import InputError
 from auvdepth.scripts.simulation.env_inputs import env_step_inputs
-from auvdepth.scripts.simulation.environment import PRESETS, SCHEMA, load_environment, preset_path
+from auvdepth.scripts.simulation.environment import OPTIONAL_SECTIONS, PRESETS, SCHEMA, load_environment, preset_path
 from auvdepth.scripts.simulation.settings import SimSettings
 
 
@@ -99,4 +99,4 @@ def test_seed_must_be_a_non_negative_integer():
 def test_schema_matches_the_preset_files():
     for name in PRESETS:
         data = tomllib.loads(pathlib.Path(preset_path(name)).read_text())
-        assert set(data) == set(SCHEMA)
+        assert set(SCHEMA) - set(OPTIONAL_SECTIONS) <= set(data) <= set(SCHEMA)
