@@ -22,8 +22,8 @@ from ...control.reference import Reference
 from ...errors import InputError
 from ...files import MAX_TABLE_BYTES, NotRegularFile, open_regular
 from ...model.dynamics import STATE_NAMES
+from .environment import OPTIONAL_SECTIONS, parse_environment
 from .environment import SCHEMA as ENV_SCHEMA
-from .environment import parse_environment
 from .provenance import CSV_PREFIX, CSV_RECORD_KEY, RecordError, check_record, printable
 from .result import SimResult, csv_columns
 from .settings import SimSettings
@@ -44,9 +44,10 @@ def settings_from_record(fields: dict) -> SimSettings:
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()}
     env = values.get("environment")
     if isinstance(env, dict):
-        if not all(isinstance(env.get(sec), dict) for sec in ENV_SCHEMA) or not isinstance(env.get("name"), str):
-            raise InputError(f"the recorded environment needs a name and the sections {', '.join(ENV_SCHEMA)}")
-        sections = {sec: {k: _number(v) for k, v in env[sec].items()} for sec in ENV_SCHEMA}
+        needed = [sec for sec in ENV_SCHEMA if sec not in OPTIONAL_SECTIONS]      # a record without waves: calm sea
+        if not all(isinstance(env.get(sec), dict) for sec in needed) or not isinstance(env.get("name"), str):
+            raise InputError(f"the recorded environment needs a name and the sections {', '.join(needed)}")
+        sections = {sec: {k: _number(v) for k, v in env[sec].items()} for sec in ENV_SCHEMA if sec in env}
         values["environment"] = parse_environment(sections, env.get("source") or env["name"], env["name"])
     return SimSettings(**values)
 

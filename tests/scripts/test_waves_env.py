@@ -15,6 +15,8 @@ from auvdepth.model.waves import WAVE_COMPONENTS, spectral_bins
 from auvdepth.scripts.simulation.env_inputs import env_step_inputs
 from auvdepth.scripts.simulation.env_simulate import sea_table
 from auvdepth.scripts.simulation.environment import SCHEMA, load_environment, preset_path
+from auvdepth.scripts.simulation.provenance import jsonable
+from auvdepth.scripts.simulation.saved_run import settings_from_record
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
 
@@ -121,3 +123,11 @@ def test_bad_waves_file_exits_2_in_one_line(tmp_path):
                         "5", "--no-plot", "--out", str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
     assert "unknown key 'waves.significant_height_cm'" in r.stderr
+
+
+def test_recorded_settings_read_back_with_and_without_waves(vehicle):
+    """A record keeps the sea; one written before waves existed (no 'waves' section) reads as a calm sea."""
+    fields = jsonable(_settings(vehicle))
+    assert settings_from_record(fields).environment.waves == load_environment("realistic-waves").waves
+    del fields["environment"]["waves"]
+    assert settings_from_record(fields).environment.waves["significant_height_m"] == 0.0
