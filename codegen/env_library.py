@@ -25,7 +25,7 @@ from ..errors import InputError, positive_int
 from ..layout import Layout
 from ..model.dynamics import IX
 from ..model.parameters import Vehicle
-from ..model.waves import WAVE_COMPONENTS, wave_table_size
+from ..model.waves import MAX_WAVE_COMPONENTS, wave_table_size
 from .batch_output import BatchOutput
 from .compilation import BuildResult, BuildSpec, build
 from .library import CFLAGS, RunOutput, capacity, default_threads, input_arrays
@@ -45,11 +45,12 @@ SENV_FIELDS = (("seed", 1), ("run", 1), ("n_ctrl", 1), ("compute_delay", 1), ("n
                ("sigma", len(CHANNELS)), ("bias", len(CHANNELS)), ("resolution", len(CHANNELS)), ("dropout", 1),
                ("current", 3), ("gm_phi", 3), ("gm_gain", 3), ("gm_sigma", 3),
                ("imu_average", 1), ("est", N_EPAR),
-               ("waves", 1), ("wave_direction", 2), ("wave_amplitude", WAVE_COMPONENTS),
-               ("wave_low", WAVE_COMPONENTS), ("wave_high", WAVE_COMPONENTS))
-#: The waves' fields: the components the run's library has (0 or WAVE_COMPONENTS), the direction the
-#: waves travel to (cos, sin), each component's amplitude (m) and frequency bin (rad/s); the driver
-#: draws each one's frequency in its bin and its phase (init_sea in env_driver.c).
+               ("waves", 1), ("wave_direction", 2), ("wave_amplitude", MAX_WAVE_COMPONENTS),
+               ("wave_low", MAX_WAVE_COMPONENTS), ("wave_high", MAX_WAVE_COMPONENTS))
+#: The waves' fields: the components the run's library has (0: calm sea; at most MAX_WAVE_COMPONENTS), the
+#: direction the waves travel to (cos, sin), each component's amplitude (m) and frequency bin (rad/s), the
+#: first ``waves`` entries used; the driver draws each one's frequency in its bin and its phase (init_sea
+#: in env_driver.c).
 #: The fields of ``senv``, read and written by name (``SENV.view(senv).n_ctrl``, ``SENV.pack(values)``).
 SENV = Layout("senv", SENV_FIELDS)
 N_SENV = SENV.size
@@ -190,7 +191,7 @@ _LOADED: dict[str, EnvStep] = {}
 def compiled_env(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none",
                  n_waves: int = 0) -> EnvStep:
     """Build (or reuse), load and bind the environment library of ``controller`` with ``estimator`` (and
-    ``n_waves`` wave components: 0 or :data:`~auvdepth.model.waves.WAVE_COMPONENTS`)."""
+    ``n_waves`` wave components: 0, a calm sea, to :data:`~auvdepth.model.waves.MAX_WAVE_COMPONENTS`)."""
     spec = env_spec(vehicle, controller, substeps, estimator, n_waves)
     result = build(spec)
     if result.key not in _LOADED:

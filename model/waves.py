@@ -29,11 +29,14 @@ import math
 import casadi as ca
 import numpy as np
 
-#: Components of a sea.  32 equal-energy components: each carries 1/32 of the variance (3 %); the
-#: elevation is close to Gaussian (the sum of 32 independent equal cosines: kurtosis 3 - 3/(2 n) = 2.95);
-#: the cost (exp, sin, cos per component per RK4 stage) is measured in docs/guide/waves.md, as is the
-#: depth error's change from 16 to 32 to 64 components.
+#: Components of a sea, by default (the environment file's ``[waves] components``).  32 equal-energy
+#: components: each carries 1/32 of the variance (3 %); the elevation is close to Gaussian (the sum of 32
+#: independent equal cosines: kurtosis 3 - 3/(2 n) = 2.95); the cost (exp, sin, cos per component per
+#: RK4 stage) and the depth error's change from 16 to 32 to 64 components are measured in
+#: docs/guide/waves.md.
 WAVE_COMPONENTS = 32
+#: Most components a sea may have (the environment driver's inputs hold this many).
+MAX_WAVE_COMPONENTS = 64
 #: The components carry the spectrum's energy between these two quantiles: below the lower one are
 #: long waves of almost no energy; above the upper one (1 %) waves shorter than about 5 m at T_p = 6 s,
 #: three vehicle lengths and less, which decay within 2 m to below 10 % and which a point model of the

@@ -124,7 +124,7 @@ def environment_section() -> str:
         optional = environment.OPTIONAL_SECTIONS.get(section)
         for key, (kind, lo, hi, meaning) in keys.items():
             kind_name = {"num": "number", "num_inf": "number", "step": "number", "bool": "bool",
-                         "vec3": "3 numbers (N, E, D)"}[kind]
+                         "vec3": "3 numbers (N, E, D)", "count": "integer"}[kind]
             default = "required" if optional is None else _fmt(optional[key])
             rows.append((f"`{key}`", kind_name, _env_unit(key), default, _env_range(kind, lo, hi), meaning,
                          *(_fmt(presets[n].get(section, optional or {}).get(key, "-")) for n in environment.PRESETS)))

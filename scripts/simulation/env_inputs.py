@@ -23,7 +23,7 @@ from ...control.reference import Reference
 from ...control.registry import LAWS
 from ...errors import InputError
 from ...model.parameters import Vehicle
-from ...model.waves import WAVE_COMPONENTS, spectral_bins
+from ...model.waves import MAX_WAVE_COMPONENTS, spectral_bins
 from .env_sensors import first_reading
 from .settings import IDEAL_RATE, SimSettings, envelope_options, heading_options, step_inputs
 
@@ -90,12 +90,12 @@ def wave_fields(env) -> dict:
     """The ``senv`` fields of the waves (:data:`~auvdepth.codegen.env_library.SENV_FIELDS`): the JONSWAP sea's
     equal-energy bins (:func:`auvdepth.model.waves.spectral_bins`), or none (``waves`` 0) in a calm sea."""
     w = env.waves
-    n = WAVE_COMPONENTS
-    on = w["significant_height_m"] > 0
-    low, high, amplitude = spectral_bins(w["significant_height_m"], w["peak_period_s"], w["peak_enhancement"], n)
+    n = int(w["components"]) if w["significant_height_m"] > 0 else 0
+    bins = spectral_bins(w["significant_height_m"], w["peak_period_s"], w["peak_enhancement"], max(n, 1))
+    low, high, amplitude = (np.pad(b[:n], (0, MAX_WAVE_COMPONENTS - n)) for b in bins)
     to = math.radians(w["from_deg"] + 180.0)                   # the direction they travel to
-    return {"waves": float(n if on else 0), "wave_direction": [math.cos(to), math.sin(to)],
-            "wave_amplitude": amplitude if on else np.zeros(n), "wave_low": low, "wave_high": high}
+    return {"waves": float(n), "wave_direction": [math.cos(to), math.sin(to)],
+            "wave_amplitude": amplitude, "wave_low": low, "wave_high": high}
 
 
 def _timing(env, h, s: SimSettings, gains):

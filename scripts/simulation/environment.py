@@ -20,13 +20,14 @@ from importlib import resources
 
 from ...errors import InputError
 from ...files import read_toml
+from ...model.waves import MAX_WAVE_COMPONENTS, WAVE_COMPONENTS
 
 #: Packaged presets (``--environment NAME``).
 PRESETS = ("realistic", "realistic-waves", "realistic-no-dvl", "calm")
 
 #: Per section: key -> (kind, lower bound, upper bound, what it is). kind: "num" (finite),
 #: "num_inf" (may be +inf: "none"/"never"; finite values are bounded), "step" (0 = none, or a
-#: quantisation step >= STEP_MIN_FRACTION * upper bound), "bool", "vec3" (3 finite numbers). Bounds
+#: quantisation step >= STEP_MIN_FRACTION * upper bound), "bool", "vec3" (3 finite numbers), "count" (a whole number). Bounds
 #: are inclusive; a lower bound written as ">0" is strict.  Every number is bounded (issue 25): what
 #: the run derives from it (steps per period, value / step, exp(-h / tau)) stays representable; what
 #: depends on the plant step is checked with the run (:mod:`.env_inputs`).
@@ -59,11 +60,12 @@ SCHEMA = {
     "waves": {"significant_height_m": ("num", 0, 9, "significant wave height H_s (0: no waves)"),
               "peak_period_s": ("num", 2, 25, "peak period T_p"),
               "from_deg": ("num", -360, 360, "direction the waves come from (0: north, 90: east)"),
-              "peak_enhancement": ("num", 1, 7, "JONSWAP peak enhancement gamma (1: Pierson-Moskowitz)")},
+              "peak_enhancement": ("num", 1, 7, "JONSWAP peak enhancement gamma (1: Pierson-Moskowitz)"),
+              "components": ("count", 1, MAX_WAVE_COMPONENTS, "spectral components (equal-energy bins)")},
 }
 #: Sections a file may leave out, and what they are then (no waves).
 OPTIONAL_SECTIONS = {"waves": {"significant_height_m": 0.0, "peak_period_s": 6.0, "from_deg": 0.0,
-                               "peak_enhancement": 3.3}}
+                               "peak_enhancement": 3.3, "components": WAVE_COMPONENTS}}
 #: Steepest sea accepted: H_s / lambda_p <= 1 / 7 (the breaking limit of a regular wave), lambda_p = g T_p^2 / 2 pi.
 MAX_STEEPNESS = 1.0 / 7.0
 #: A quantisation step ("step" kind) is 0 (none) or at least this fraction of its upper bound: finer
@@ -181,6 +183,10 @@ def _value(where, sec, key, v, kind, lo, hi, what):
     if kind == "bool":
         if not isinstance(v, bool):
             raise InputError(f"{label} must be true or false, got {_short(v)}")
+        return v
+    if kind == "count":
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise InputError(f"{label} must be a whole number from {lo} to {hi}, got {_short(v)}")
         return v
     if kind == "vec3":
         if not (isinstance(v, (list, tuple)) and len(v) == 3):

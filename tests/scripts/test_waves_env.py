@@ -50,7 +50,7 @@ def test_c_and_python_draw_the_same_sea(vehicle, wave_lib):
     assert not np.array_equal(tables[1], tables[2])                  # another run, another sea
     sv = SENV.view(senv)
     freq = tables[0][2 + WAVE_COMPONENTS:2 + 2 * WAVE_COMPONENTS]
-    assert np.all(freq >= sv.wave_low) and np.all(freq < sv.wave_high)
+    assert np.all(freq >= sv.wave_low[:WAVE_COMPONENTS]) and np.all(freq < sv.wave_high[:WAVE_COMPONENTS])
     phase = tables[0][2 + 2 * WAVE_COMPONENTS:]
     assert np.all((phase >= 0) & (phase < 2 * np.pi))
 
@@ -86,7 +86,8 @@ def test_realistic_waves_is_realistic_in_a_sea():
     for section in SCHEMA:
         if section != "waves":
             assert getattr(wavy, section) == getattr(base, section), section
-    assert wavy.waves == {"significant_height_m": 0.5, "peak_period_s": 6.0, "from_deg": 0.0, "peak_enhancement": 3.3}
+    assert wavy.waves == {"significant_height_m": 0.5, "peak_period_s": 6.0, "from_deg": 0.0, "peak_enhancement": 3.3,
+                          "components": WAVE_COMPONENTS}
     assert base.waves["significant_height_m"] == 0.0                 # no [waves]: a calm sea
 
 
@@ -95,11 +96,17 @@ def test_the_run_gets_the_spectrum_bins_and_the_direction(vehicle):
     sv = SENV.view(senv)
     low, high, amplitude = spectral_bins(0.5, 6.0, 3.3)
     assert int(sv.waves) == WAVE_COMPONENTS
-    assert np.array_equal(sv.wave_low, low) and np.array_equal(sv.wave_high, high)
-    assert np.array_equal(sv.wave_amplitude, amplitude)
+    n = WAVE_COMPONENTS
+    assert np.array_equal(sv.wave_low[:n], low) and np.array_equal(sv.wave_high[:n], high)
+    assert np.array_equal(sv.wave_amplitude[:n], amplitude)
     assert sv.wave_direction[0] == pytest.approx(-1.0) and abs(sv.wave_direction[1]) < 1e-15   # from N: to S
     calm = SENV.view(env_step_inputs(vehicle, HOLD, _settings(vehicle, "realistic"))["senv"])
     assert int(calm.waves) == 0 and not np.any(calm.wave_amplitude)
+    few = SENV.view(env_step_inputs(vehicle, HOLD, dataclasses.replace(
+        _settings(vehicle), environment=load_environment("realistic-waves").replace("waves", components=5)))["senv"])
+    low5, _, amplitude5 = spectral_bins(0.5, 6.0, 3.3, 5)
+    assert int(few.waves) == 5 and np.array_equal(few.wave_low[:5], low5) and not np.any(few.wave_low[5:])
+    assert np.array_equal(few.wave_amplitude[:5], amplitude5)
 
 
 @pytest.mark.parametrize("values,needle", [
@@ -108,6 +115,8 @@ def test_the_run_gets_the_spectrum_bins_and_the_direction(vehicle):
     ({"peak_enhancement": 12.0}, "must be <= 7"),
     ({"significant_height_m": 3.0, "peak_period_s": 3.0}, "steeper than H_s / wavelength = 1/7"),
     ({"from_deg": float("nan")}, "must be a finite number"),
+    ({"components": 32.5}, "'waves.components' (spectral components (equal-energy bins)) must be a whole number from 1 to 64"),
+    ({"components": 0}, "must be a whole number from 1 to 64"),
 ])
 def test_bad_waves_are_refused_in_one_line(values, needle):
     with pytest.raises(InputError) as err:
