@@ -18,6 +18,7 @@ nav:
       - My sensors (environment): guide/my-sensors.md
       - The state estimator: guide/estimator.md
       - Straight and safe flight: guide/straight-and-safe.md
+      - Waves: guide/waves.md
       - Robustness (Monte Carlo, sweeps, clusters): guide/robustness.md
       - Hardware (export): guide/hardware.md
       - FMUs and MCAP logs (Simulink, OpenModelica, FMPy, Foxglove): guide/fmu.md

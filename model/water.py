@@ -94,7 +94,7 @@ def froude_krylov(p, centre, a_w):
     The undisturbed pressure field of a sea whose water accelerates by ``a_w`` pushes on the hull with
     the displaced water's mass times ``a_w`` (Morison's inertia term, its C_M = 1 + C_a split into
     this and the added mass, which sees the relative acceleration; Faltinsen 1990, sec. 7.1).  A body
-    short against the waves (1.6 m against 56 m at T_p = 6 s) takes it at one point, its centre of
+    short against the waves (1.3 m against 56 m at T_p = 6 s) takes it at one point, its centre of
     buoyancy.
 
     Parameters

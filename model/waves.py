@@ -38,9 +38,9 @@ WAVE_COMPONENTS = 32
 #: Most components a sea may have (the environment driver's inputs hold this many).
 MAX_WAVE_COMPONENTS = 64
 #: The components carry the spectrum's energy between these two quantiles: below the lower one are
-#: long waves of almost no energy; above the upper one (1 %) waves shorter than about 5 m at T_p = 6 s,
-#: three vehicle lengths and less, which decay within 2 m to below 10 % and which a point model of the
-#: hull would overstate (it does not average them along the body).
+#: long waves of almost no energy; above the upper one (1 %) waves shorter than about 6 m at T_p = 6 s,
+#: under five lengths of the 1.3 m hull, whose orbits shrink to 14 % at 2 m, and which a point model of
+#: the hull would overstate (it does not average them along the body).
 ENERGY_QUANTILES = (0.005, 0.99)
 #: JONSWAP spectral widths below and above the peak (DNV-RP-C205, sec. 3.5.5).
 SIGMA_BELOW, SIGMA_ABOVE = 0.07, 0.09

@@ -23,6 +23,7 @@ from ..control.gains import CONTROLLERS
 from ..model import load_vehicle
 from .cli import main as cli_main
 from .studies.paper.claims import CLAIM_TITLES
+from .studies.robustness import waves_hold
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -220,7 +221,13 @@ def render_blocks(out_dir) -> dict:
             "claims": claims_table(results), "shifter-study": shifter_table(results),
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
-            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block()}
+            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(), **waves_blocks()}
+
+
+def waves_blocks() -> dict:
+    """docs/guide/waves.md's two tables, rendered from ``docs/figures/waves.json`` (:mod:`.studies.robustness.waves_hold`)."""
+    res = json.loads(waves_hold.WAVES_JSON.read_text())
+    return {"waves-hold": waves_hold.render_table(res), "wave-components": waves_hold.render_components(res)}
 
 
 def block_pattern(name: str) -> re.Pattern:

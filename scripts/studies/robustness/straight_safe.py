@@ -1,7 +1,8 @@
-"""Issue 21's requirements, measured: straight flight, shaped-reference overshoots, no broach.
+"""Issue 21's requirements, measured: straight flight, shaped-reference overshoots, no broach, waves.
 
 Run ``python -m auvdepth.scripts.studies.robustness.straight_safe [--seeds N] [--dives N] [--json]``; the numbers of
-docs/guide/straight-and-safe.md come from it.  Every run is a generated batch (the C paths).
+docs/guide/straight-and-safe.md come from it, those of docs/guide/waves.md from ``--only waves`` (:mod:`.waves_hold`).
+Every run is a generated batch (the C paths).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from ....model.dynamics import IX
 from ...simulation.batch import run_batch
 from ...simulation.environment import load_environment
 from ...simulation.settings import SimSettings
+from . import waves_hold
 from .plants import MonteCarloSpec, draw_samples, draw_sensor_samples
 
 #: Straight flight: |r| and |psi - psi_d| bounds from this time on (s).
@@ -113,13 +115,26 @@ def dive_and_return(vehicle, n: int, rate: float = 0.02, shaped: bool = True, su
             "z_min_m": Z_MIN_M, "limits": dataclasses.asdict(lim)}
 
 
+def waves(vehicle, seeds: int, write: bool, components: bool) -> dict:
+    """Holding 5 m and 2 m in waves (:mod:`.waves_hold`); ``write``: into docs/figures/waves.json;
+    ``components``: also the study of the number of wave components."""
+    res = waves_hold.measure(vehicle, seeds)
+    if components:
+        res["components_study"] = waves_hold.components_study(vehicle, min(seeds, waves_hold.COMPONENT_SEEDS))
+    if write:
+        waves_hold.write_json(res)
+    return res
+
+
 def main(argv=None) -> int:
     """Print the measurements (``--json``: one JSON object)."""
     p = argparse.ArgumentParser(prog="python -m auvdepth.scripts.studies.robustness.straight_safe")
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--dives", type=int, default=100)
     p.add_argument("--json", action="store_true")
-    p.add_argument("--only", choices=("straight", "overshoot", "dive"), default=None)
+    p.add_argument("--only", choices=("straight", "overshoot", "dive", "waves"), default=None)
+    p.add_argument("--write", action="store_true", help="with --only waves: write docs/figures/waves.json")
+    p.add_argument("--wave-components", action="store_true", help="with --only waves: also vary the components")
     args = p.parse_args(argv)
     v = load_vehicle()
     res = {}
@@ -131,6 +146,8 @@ def main(argv=None) -> int:
         res["dive_and_return"] = {f"{'shaped' if sh else 'raw'}, {'supervised' if sup else 'no supervisor'}":
                                   dive_and_return(v, args.dives, shaped=sh, supervised=sup)
                                   for sh in (True, False) for sup in (True, False)}
+    if args.only in (None, "waves"):
+        res["waves"] = waves(v, args.seeds, args.write, args.wave_components)
     json.dump(res, sys.stdout, indent=1)
     print()
     return 0
