@@ -19,6 +19,7 @@ from ....control.reference import Reference, composite
 from ....control.shaper import shape_reference, shaper_limits
 from ....model import load_vehicle
 from ....model.dynamics import IX
+from ...readme_numbers import waves_blocks, write_blocks
 from ...simulation.batch import run_batch
 from ...simulation.environment import load_environment
 from ...simulation.settings import SimSettings
@@ -116,13 +117,14 @@ def dive_and_return(vehicle, n: int, rate: float = 0.02, shaped: bool = True, su
 
 
 def waves(vehicle, seeds: int, write: bool, components: bool) -> dict:
-    """Holding 5 m and 2 m in waves (:mod:`.waves_hold`); ``write``: into docs/figures/waves.json;
-    ``components``: also the study of the number of wave components."""
+    """Holding 5 m and 2 m in waves (:mod:`.waves_hold`); ``write``: into docs/figures/waves.json and the
+    tables of docs/guide/waves.md; ``components``: also the study of the number of wave components."""
     res = waves_hold.measure(vehicle, seeds)
     if components:
         res["components_study"] = waves_hold.components_study(vehicle, min(seeds, waves_hold.COMPONENT_SEEDS))
     if write:
         waves_hold.write_json(res)
+        write_blocks(waves_blocks())                   # docs/guide/waves.md's tables, from the file just written
     return res
 
 
@@ -133,7 +135,7 @@ def main(argv=None) -> int:
     p.add_argument("--dives", type=int, default=100)
     p.add_argument("--json", action="store_true")
     p.add_argument("--only", choices=("straight", "overshoot", "dive", "waves"), default=None)
-    p.add_argument("--write", action="store_true", help="with --only waves: write docs/figures/waves.json")
+    p.add_argument("--write", action="store_true", help="with --only waves: write docs/figures/waves.json and docs/guide/waves.md's tables")
     p.add_argument("--wave-components", action="store_true", help="with --only waves: also vary the components")
     args = p.parse_args(argv)
     v = load_vehicle()

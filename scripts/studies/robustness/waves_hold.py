@@ -5,8 +5,9 @@ Each case is a generated batch of seeds 1..N (the C environment driver): the rat
 :data:`T_FINAL_S`; the statistics are taken from :data:`STATS_FROM_S` on, over every plant step.  A run
 *broaches* when it stops with failure code 4 (above the depth limit); its *clearance* is its least depth
 below the instantaneous wave surface, ``z + eta(x, y, t)`` (z down, eta up; from the run's own sea,
-every 0.1 s).  ``python -m auvdepth.scripts.studies.robustness.straight_safe --only waves --write`` writes
-``docs/figures/waves.json``; the table of docs/guide/waves.md is its rendering (:func:`render_table`).
+every 0.1 s).  ``python -m auvdepth.scripts.studies.robustness.straight_safe --only waves --write
+--wave-components`` writes ``docs/figures/waves.json``; the tables of docs/guide/waves.md are its rendering
+(:func:`render_table`, :func:`render_components`).
 """
 
 from __future__ import annotations
