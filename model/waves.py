@@ -17,7 +17,7 @@ Discretisation (:func:`spectral_bins`): ``WAVE_COMPONENTS`` bins of equal energy
 the spectrum's energy; each component has the same amplitude ``a = sqrt(2 m0_bin)`` and a frequency drawn
 uniformly in its bin, per run, with a uniform phase (the draws are counter-based, ``codegen/noise``, in
 the environment driver).  Why this and not equal frequency steps: equal steps repeat the sea after
-2 pi / d_omega (about 100 s with 30 components over the JONSWAP band), shorter than a run; random
+2 pi / d_omega (about 80 s with 30 components over the band at T_p = 6 s), shorter than a run; random
 frequencies within the bins never repeat, and equal energy puts the components where the variance is
 (around the peak), so few of them carry the spectrum.
 """

@@ -104,7 +104,7 @@ def measure(vehicle, seeds: int) -> dict:
                and c["environment"] == REQUIREMENT["environment"])
     met = max(req["rms_m"]) <= REQUIREMENT["rms_max_m"] and req["broached"] == 0 and req["other_failures"] == 0
     return {"command": f"python -m auvdepth.scripts.studies.robustness.straight_safe --only waves --seeds {seeds} "
-                       "--write", "controller": RATE_LAW, "shifter_m_s": SHIFTER_M_S, "t_final_s": T_FINAL_S,
+                       "--write --wave-components", "controller": RATE_LAW, "shifter_m_s": SHIFTER_M_S, "t_final_s": T_FINAL_S,
             "stats_from_s": STATS_FROM_S, "requirement": REQUIREMENT, "requirement_met": bool(met), "cases": cases}
 
 
