@@ -16,6 +16,7 @@ CONFIG_DOC = {
     "U0": ("m/s", "operating surge speed in theta_d (eq. 18b)"),
     "theta_max": ("rad", "bound of the desired pitch (theta_max tanh(...), rate-aware law)"),
     "u_min": ("m/s", "floor of the surge speed dividing theta_d (rate-aware law)"),
+    "T_preview": ("s", "preview window of the reference's sink rate in theta_d (rate-aware law)"),
     "dt": ("s", "control period: time between calls of auvdepth_step"),
     "x_m_rate_max": ("m/s", "counterweight speed limit (moves at most x_m_rate_max*dt per step)"),
     "use_ndo": ("-", "1: feed d_hat into eq. 26; 0: without NDO (ignored by the 'backstepping' export, and by the "

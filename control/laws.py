@@ -8,7 +8,8 @@ limits and feeds the *applied* x_G back to the NDO.
 
 ``backstepping-ndo-rate`` is a rate-aware variant of the paper's law for a
 real (slow) counterweight shifter: the same NDO (eq. 14) and eq. 26, with a
-bounded desired pitch and no u e cross term in q_d (see :func:`rate_aware_law`
+bounded desired pitch about the reference's previewed path angle, and a q_d
+without the u e cross term (see :func:`rate_aware_law`, :func:`rate_theta_d`
 and docs/rate_aware_law.md).
 
 Controller state ``xc`` (6): ``F_hat`` (NDO, eq. 14), ``x_m`` applied (m),
@@ -26,7 +27,7 @@ import casadi as ca
 from ..model.dynamics import IX, kinematics
 from . import los_smc
 from .depth_plane import depth_plane_terms
-from .reference import reference_expressions
+from .reference import reference_depth, reference_expressions
 from .registry import LAWS, Gain, Law
 
 #: The rate-aware law for a real (slow) shifter, issue 10 (its own gain family).
@@ -34,6 +35,9 @@ RATE_LAW = "backstepping-ndo-rate"
 #: backstepping-ndo-u (eq. 18b with the measured surge speed u in place of U0; the paper chose U0 "for a
 #: smoother signal") floors u at U_FLOOR_FRAC U0 so that theta_d stays finite from rest.
 U_FLOOR_FRAC = 0.25
+#: The rate-aware law's feed-forward of the reference's path angle is clipped at this fraction of theta_max
+#: (its desired pitch stays below theta_max, and the feedback keeps some room on both sides).
+FF_FRACTION = 0.9
 
 #: Controller state ``xc`` layout: the NDO state F_hat (eq. 14), the applied counterweight
 #: position x_m (m, the rate limiter's memory), and two integrator states of the baselines;
@@ -123,6 +127,8 @@ class LawInputs:
     gains: ca.SX
     #: 1 to feed d_hat into eq. 26, 0 for the paper's "without NDO" case.
     use_ndo: ca.SX
+    #: Reference table (:mod:`auvdepth.control.reference`): a law with preview reads z_d ahead from it.
+    table: ca.SX
 
 
 @dataclasses.dataclass(frozen=True)
@@ -191,7 +197,8 @@ def law(controller, call: LawCall):
     diag = dict.fromkeys(LAW_OUTPUTS, zero)
     diag.update(z_d=z_d, z_d_dot=z_d_dot, e=e, f_q=f_q, g_q=g_q, guard=guard)
 
-    inputs = LawInputs(x=x, xc=xc, t=t, e=e, z_d_dot=z_d_dot, f_q=f_q, g_q=g_q, gains=gains, use_ndo=use_ndo)
+    inputs = LawInputs(x=x, xc=xc, t=t, e=e, z_d_dot=z_d_dot, f_q=f_q, g_q=g_q, gains=gains, use_ndo=use_ndo,
+                       table=table)
     x_G, integrator_rates, terms = spec.build(inputs)
     diag.update(terms)
     return x_G, integrator_rates, diag
@@ -259,40 +266,85 @@ def _pid(inputs: LawInputs):
 
 def _rate_aware(inputs: LawInputs):
     """Builder of ``backstepping-ndo-rate`` (:func:`rate_aware_law`)."""
-    x_G, terms = rate_aware_law(inputs.x, inputs.xc, inputs.t, inputs.e, inputs.z_d_dot, inputs.f_q, inputs.g_q,
+    sink_rate = previewed_sink_rate(inputs.t, inputs.table, inputs.gains[RATE_PREVIEW_SLOT])
+    x_G, terms = rate_aware_law(inputs.x, inputs.xc, inputs.t, inputs.e, sink_rate, inputs.f_q, inputs.g_q,
                                 inputs.gains)
     return x_G, ca.vertcat(0, 0), terms
 
 
-def rate_theta_d(e, z_d_dot, th, u, w, k1, theta_max, u_min):
-    """Bounded desired pitch of the rate-aware law.
+def previewed_sink_rate(t, table, preview_s):
+    """The reference's mean sink rate over the preview window: ``(z_d(t + T/2) - z_d(t - T/2)) / T``.
 
-    ``theta_d = theta_max tanh((k1 e - z_d_dot + w cos(theta)) / (max(u, u_min) theta_max))``.
+    The rate-aware law's feed-forward (:func:`rate_theta_d`).  On a smooth reference it is z_d_dot to
+    O(T^2 z_d_dddot) (on the composite's cosine a relative 1 - sinc(omega T / 2) = 1.5e-3 at T = 12 s); a
+    kink of z_d (a step of z_d_dot) becomes a ramp over [t_k - T/2, t_k + T/2], so the pitch starts to turn
+    T/2 before the kink, as the optimal-control bound does (docs/guide/optimal-bound.md), instead of
+    stepping at it.  The depth plan is known in advance on a mission: the table is an input of every
+    generated step, so the law reads it ahead.
+    """
+    return (reference_depth(t + preview_s / 2, table) - reference_depth(t - preview_s / 2, table)) / preview_s
+
+
+def rate_theta_d(e, z_d_dot, th, u, w, k1, theta_max, u_min):
+    """Desired pitch of the rate-aware law: the reference's path angle plus a bounded feedback.
+
+    With ``u_eff = max(u, u_min)``, the path angle ``theta_ff = asin(clip(-z_d_dot / u_eff, +-sin(0.9
+    theta_max)))``, ``r = theta_ff / theta_max`` and the small-angle feedback ``a = (k1 e + w cos(theta)) /
+    (u_eff cos(theta_ff))``::
+
+        theta_d = theta_max tanh(atanh(r) + a / (theta_max (1 - r^2)))
+
+    Parameters
+    ----------
+    e, z_d_dot : casadi.SX or float
+        Depth error (eq. 16) and the sink rate to fly (the law passes the previewed one,
+        :func:`previewed_sink_rate`).
+    th, u, w : casadi.SX or float
+        Measured pitch, surge and heave speeds.
+    k1, theta_max, u_min : casadi.SX or float
+        Gains.
 
     Notes
     -----
-    From eq. 1 with phi = 0, ``z_dot = -u sin(theta) + w cos(theta)``; the
-    argument is the small-angle pitch that makes ``e_dot = -k1 e`` (eq. 18b's
-    idea, with the heave term kept and the measured u instead of U0).  The tanh
-    bounds it at theta_max, with slope 1 at 0, so a large error never asks for
-    a full-stroke counterweight step; max(u, u_min) keeps it finite at rest.
+    From eq. 1 with phi = 0, ``z_dot = -u sin(theta) + w cos(theta)``; ``e_dot = -k1 e`` asks for
+    ``u sin(theta_d) = k1 e - z_d_dot + w cos(theta)`` (eq. 18b's idea, with the heave term kept and the
+    measured u instead of U0; max(u, u_min) keeps it finite at rest).  theta_ff flies the reference's sink
+    rate exactly; a is the angle that makes ``e_dot = -k1 e`` about it (``sin(theta_ff + a) = sin(theta_ff) +
+    a cos(theta_ff) + O(a^2)``).  The tanh, taken in the atanh coordinate of theta_ff, keeps theta_d inside
+    +-theta_max, equals theta_ff at a = 0 and has slope 1 in a there: a large error never asks for a
+    full-stroke counterweight step.
+
+    Before issue 23 theta_d was ``theta_max tanh((k1 e - z_d_dot + w cos(theta)) / (u_eff theta_max))``: the
+    feed-forward inside the tanh was compressed, and on the composite's cosine (a path angle of 0.25 rad)
+    the pitch fell 19 mrad short, a lag of 5.5 cm (docs/rate_aware_law.md, section 5).  At z_d_dot = 0
+    (theta_ff = r = 0) the expression is that one, operation by operation (CasADi folds the constants), so
+    the Lyapunov analysis and the certified region of the constant-depth reference (section 4) hold as before.
     """
-    return theta_max * ca.tanh((k1 * e - z_d_dot + w * ca.cos(th)) / (ca.fmax(u, u_min) * theta_max))
+    u_eff = ca.fmax(u, u_min)
+    # the path angle of the reference, kept strictly inside the pitch bound (atanh below)
+    sin_ff_max = ca.sin(FF_FRACTION * theta_max)
+    theta_ff = ca.asin(ca.fmin(ca.fmax(-z_d_dot / u_eff, -sin_ff_max), sin_ff_max))
+    ratio = theta_ff / theta_max
+    # written so that at z_d_dot = 0 the graph is issue 10's operation by operation (a test checks the region's)
+    return theta_max * ca.tanh(ca.atanh(ratio) + (k1 * e + w * ca.cos(th))
+                               / (u_eff * ca.cos(theta_ff) * theta_max * (1 - ratio ** 2)))
 
 
 def rate_aware_law(x, xc, t, e, z_d_dot, f_q, g_q, gains):
-    """Desired x_G of ``backstepping-ndo-rate`` (eq. 26 with the NDO, bounded theta_d, no u e term).
+    """Desired x_G of ``backstepping-ndo-rate`` (eq. 26 with the NDO, bounded theta_d, Euler-consistent q_d).
 
     Parameters
     ----------
     x, xc, t : casadi.SX
         Measured state, controller state and time (as for :func:`law`).
     e, z_d_dot : casadi.SX
-        Depth error (eq. 16) and reference rate.
+        Depth error (eq. 16) and the sink rate the feed-forward flies (the law passes the previewed mean,
+        :func:`previewed_sink_rate`; a function of t, so theta_d_dot carries its rate).
     f_q, g_q : casadi.SX
         The controller's depth-plane model (eq. 12), g_q already guarded.
     gains : casadi.SX
-        ``k1, k2, k3, L, theta_max, u_min`` (:data:`auvdepth.control.gains.GAIN_NAMES` of ``RATE_LAW``).
+        ``k1, k2, k3, L, theta_max, u_min, T_preview`` (:data:`auvdepth.control.gains.GAIN_NAMES` of
+        ``RATE_LAW``; T_preview is used by the caller).
 
     Returns
     -------
@@ -301,8 +353,12 @@ def rate_aware_law(x, xc, t, e, z_d_dot, f_q, g_q, gains):
 
     Notes
     -----
-    q_d = -k2 alpha + theta_d_dot (eq. 22b without the u e cross term, which
-    asks for a full-stroke step when e is large); theta_d_dot and q_d_dot by AD
+    q_d = (-k2 alpha + theta_d_dot + r sin(phi)) / cos(phi): eq. 22b without the
+    u e cross term (which asks for a full-stroke step when e is large), written
+    so that theta_dot = q cos(phi) - r sin(phi) (eq. 1) gives alpha_dot = -k2 alpha
+    + beta cos(phi) exactly in the slow turn the vehicle flies without a heading
+    loop (issue 23: the old q_d = -k2 alpha + theta_d_dot left a pitch offset
+    -r sin(phi)/k2, 5.5 mm on the 20 m dive).  theta_d_dot and q_d_dot by AD
     along the model (:func:`assumed_state_derivative`), as for the paper's law.
     L = 0 gives d_hat = 0 (no NDO).
     """
@@ -313,7 +369,8 @@ def rate_aware_law(x, xc, t, e, z_d_dot, f_q, g_q, gains):
     theta_d = rate_theta_d(e, z_d_dot, th, u, w, k1, theta_max, u_min)
     alpha = th - theta_d                                            # eq. 18a
     theta_d_dot = ca.jtimes(theta_d, s, s_dot)
-    q_d = -k2 * alpha + theta_d_dot                                 # eq. 22b without u e
+    phi, r = x[IX["phi"]], x[IX["r"]]
+    q_d = (-k2 * alpha + theta_d_dot + r * ca.sin(phi)) / ca.cos(phi)     # eq. 22b without u e, Euler-consistent
     q_d_dot = ca.jtimes(q_d, s, s_dot)
     beta = q - q_d                                                  # eq. 22a
     d_hat = ndo_estimate(xc[XC_F_HAT], q, L)                               # eq. 14
@@ -363,10 +420,14 @@ LAWS.register(Law("backstepping-ndo-u", "backstepping-ndo-u", "backstepping", _B
 # search starts from the prototype set of issue 10, gain_design.PROTOTYPE_GAINS). L and u_min are not designed.
 # The Monte Carlo subset of the cost changed with issue 15's per-run streams; rerun now, the local search
 # ends at a set of higher cost than these (docs/rate_aware_law.md, section 3).  L = 0 switches the NDO off.
-LAWS.register(Law(RATE_LAW, RATE_LAW, RATE_LAW,
-                  (Gain("k1", 0.4299, "1/s"), Gain("k2", 0.1154, "1/s"), Gain("k3", 2.961, "1/s"),
-                   Gain("L", 5.0, "1/s", zero_ok=True), Gain("theta_max", 0.5707, "rad"), Gain("u_min", 0.5, "m/s")),
-                  _rate_aware, carries_ndo=True, uses_ndo=True, supports=frozenset({"embed", "rate-lyapunov"}),
+# T_preview (issue 23) is not designed either: chosen by measurement over 0.01-0.5 m/s (docs/rate_aware_law.md).
+_RATE_GAINS = (Gain("k1", 0.4299, "1/s"), Gain("k2", 0.1154, "1/s"), Gain("k3", 2.961, "1/s"),
+               Gain("L", 5.0, "1/s", zero_ok=True), Gain("theta_max", 0.5707, "rad"), Gain("u_min", 0.5, "m/s"),
+               Gain("T_preview", 12.0, "s"))
+#: Slot of the rate-aware law's preview window in its gain vector.
+RATE_PREVIEW_SLOT = [g.name for g in _RATE_GAINS].index("T_preview")
+LAWS.register(Law(RATE_LAW, RATE_LAW, RATE_LAW, _RATE_GAINS, _rate_aware, carries_ndo=True, uses_ndo=True,
+                  supports=frozenset({"embed", "rate-lyapunov"}),
                   ndo_from_measurement=True,     # issue 20: else the exported C (init from what it reads) differs
                   # its own colour: los-smc is orange (issue 26: one colour per law in every figure)
                   style=dict(color="tab:cyan", lw=1.6, zorder=5)))

@@ -21,7 +21,7 @@ The derivation is in ``docs/rate_aware_law.md``; this module builds it and check
            + e p_e + gamma (α p_α + β δ_q + d~ ḋ),
 
    with p_e = z_dot - z_d_dot + k1 e + u α (what the bounded, small-angle
-   θ_d leaves of eq. 1's z_dot), p_α = (β - k2 α + θ̇_d)(cos φ - 1) - r sin φ,
+   θ_d leaves of eq. 1's z_dot, and the preview's v_ff - z_d_dot), p_α = β (cos φ - 1),
    and δ_q = -(∂q_d/∂q) q̇, the part of q̇_d the law drops (θ_d depends on θ
    through w cos θ, so q_d depends on q; the law takes q̇ = 0 there to keep
    eq. 26 explicit).  ``tests/test_lyapunov_rate.py`` checks the identity at
@@ -141,10 +141,10 @@ def rate_law_lyapunov(params: dict) -> RateLawLyapunov:
     V = e ** 2 / 2 + gamma * (alpha ** 2 + beta ** 2 + d_tilde ** 2) / 2
     V_dot = ca.jtimes(V, s, s_dot)
 
-    th, phi, u, v, w, r = (x[IX[n]] for n in ("theta", "phi", "u", "v", "w", "r"))
+    th, phi, u, v, w = (x[IX[n]] for n in ("theta", "phi", "u", "v", "w"))
     z_dot = -u * ca.sin(th) + v * ca.cos(th) * ca.sin(phi) + w * ca.cos(th) * ca.cos(phi)   # eq. 1
     p_e = z_dot - diag["z_d_dot"] + k1 * e + u * alpha
-    p_alpha = (beta - k2 * alpha + diag["theta_d_dot"]) * (ca.cos(phi) - 1) - r * ca.sin(phi)
+    p_alpha = beta * (ca.cos(phi) - 1)      # q_d divides by cos(phi) and adds r sin(phi): theta_dot = q cos(phi) - r sin(phi)
     delta_q = -ca.jacobian(diag["q_d"], x)[IX["q"]] * q_dot
     V_dot_hand = (-k1 * e ** 2 - u * e * alpha
                   - gamma * (k2 * alpha ** 2 + k3 * beta ** 2 + L * d_tilde ** 2 - beta * d_tilde)

@@ -48,6 +48,14 @@ def reference_expressions(t, table):
     tuple
         ``(z_d, z_d_dot, z_d_ddot, z_d_dddot)``.
     """
+    derivs = [reference_depth(t, table)]
+    for _ in range(3):
+        derivs.append(ca.jacobian(derivs[-1], t))
+    return tuple(derivs)
+
+
+def reference_depth(t, table):
+    """z_d at ``t`` (any SX expression: a time ahead or behind, for a law's preview), as an SX expression."""
     # Select the active row's coefficients first (cheap comparisons), then evaluate one cosine:
     # the generated loop pays for one cos per step, not one per segment.
     coef = [table[k] for k in range(1, ROW)]
@@ -55,11 +63,7 @@ def reference_expressions(t, table):
         active = t >= table[i * ROW]
         coef = [ca.if_else(active, table[i * ROW + k], c) for k, c in enumerate(coef, start=1)]
     c0, c1, c2, c3, c4 = coef
-    z_d = c0 + c1 * t + c2 * ca.cos(c3 * t + c4)
-    derivs = [z_d]
-    for _ in range(3):
-        derivs.append(ca.jacobian(derivs[-1], t))
-    return tuple(derivs)
+    return c0 + c1 * t + c2 * ca.cos(c3 * t + c4)
 
 
 def reference_function() -> ca.Function:
