@@ -19,7 +19,7 @@ import re
 import tempfile
 
 from ..control.environment_loop import states_read
-from ..control.gains import CONTROLLERS
+from ..control.gains import CONTROLLERS, RATE_LAW
 from ..model import load_vehicle
 from .cli import main as cli_main
 from .studies.paper.claims import CLAIM_TITLES
@@ -111,6 +111,22 @@ def shifter_table(results: dict) -> str:
             cells.append("stopped" if r["failure"] else
                          f"{r['rms_error_m']:.2g} / {r['max_abs_error_m']:.2g} m ({100 * r['rate_limited_fraction']:.0f} %)")
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def bound_ratio_table(results: dict) -> str:
+    """The optimal-control bound and the rate-aware law's ratio to it per speed, from the study in ``results.json``."""
+    study = results["bound_study"]
+    speeds = study["speeds_m_s"]
+    lines = ["| | " + " | ".join(f"{r:g} m/s" for r in speeds) + " |", "|---|" + "---|" * len(speeds)]
+    for key, what in (("composite", "composite"), ("dive20", "20 m dive")):
+        bounds = {b["rate_m_s"]: b for b in study["bounds"] if b["scenario"] == key}
+        rows = {r["rate_m_s"]: r for r in study["rows"] if r["scenario"] == key and r["controller"] == RATE_LAW}
+        lines.append(f"| {what}: bound RMS | " + " | ".join(
+            "no record" if "missing" in bounds[r] else f"{1000 * bounds[r]['bound_rms_m']:.3g} mm" for r in speeds) + " |")
+        lines.append(f"| {what}: {RATE_LAW} | " + " | ".join(
+            f"{1000 * rows[r]['rms_error_m']:.3g} mm" + ("" if rows[r]["ratio_to_bound"] is None else
+                                                         f" (**{rows[r]['ratio_to_bound']:.3g}×**)") for r in speeds) + " |")
     return "\n".join(lines)
 
 
@@ -218,6 +234,7 @@ def render_blocks(out_dir) -> dict:
     results = json.loads(RESULTS_JSON.read_text())
     return {"check-gains": check_gains_table(), "montecarlo": montecarlo_table(out_dir),
             "claims": claims_table(results), "shifter-study": shifter_table(results),
+            "bound-ratio": bound_ratio_table(results),
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
             "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block()}

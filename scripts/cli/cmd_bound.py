@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import pathlib
 import sys
 
 from ...control import reference
@@ -10,8 +11,10 @@ from ...control.optimal_bound import BoundGrid
 from ...errors import InputError
 from ...files import output_folder
 from ...model import load_vehicle
+from ..simulation.settings import initial_counterweight
 from ..studies.optimal.bound import REPLAY_FLOOR_M, REPLAY_TOLERANCE, RHO_STEPS, solve_bound, write_bound_run
 from ..studies.optimal.compare import decompose, law_rows
+from ..studies.optimal.records import StaleRecord, load_records, merge_records, problem_fingerprint, record_entry
 from .common import EXIT_CODES, add_json, add_vehicle, emit_json, stage
 
 #: Most shooting intervals accepted (memory and solve time grow with them; 3000 is 300 s at 0.1 s).
@@ -41,6 +44,10 @@ def add_parser(sub):
                    help=f"RK4 step inside an interval, s (default {g.rk4_step_s:g}; at most 0.1)")
     p.add_argument("--t-final", type=float, default=None, help="horizon, s (default per scenario)")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder, default ./out")
+    p.add_argument("--record", default=None, metavar="FILE",
+                   help="also add each verified bound to this record file (JSON, entries of the same reference "
+                   "and speed replaced, written after each speed); scripts/studies/optimal/bound_record.json is "
+                   "the one the shifter-speed study and `figures` read")
     add_vehicle(p)
     add_json(p)
     p.set_defaults(run=run)
@@ -78,6 +85,17 @@ def _grid(args, t_final: float) -> BoundGrid:
     return grid
 
 
+def _check_record(path) -> None:
+    """Refuse a --record file that could not be merged into, before any solve (one line)."""
+    if not pathlib.Path(path).resolve().parent.is_dir():
+        raise InputError(f"--record {path}: its folder does not exist; create it or name a file in an existing one")
+    try:
+        load_records(path)
+    except (StaleRecord, ValueError, KeyError, TypeError, AttributeError) as err:
+        raise InputError(f"--record {path}: not a bound record ({str(err).splitlines()[0][:200]}); name a new "
+                         f"file or a record written by --record") from None
+
+
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     rates = _rates(args.rate)
@@ -86,6 +104,8 @@ def run(args):
     grid = _grid(args, args.t_final if args.t_final is not None else t_default)
     reference.check_below_surface(ref, grid.t_final)
     out = output_folder(args.out)
+    if args.record is not None:
+        _check_record(args.record)
     entries, failed = [], []
     for rate in rates:
         stage("bound", f"solving {grid.n_intervals} intervals at {rate:g} m/s (rho = "
@@ -98,6 +118,9 @@ def run(args):
             stage("bound", f"running every law at {rate:g} m/s")
             entry["laws"] = law_rows(vehicle, ref, rate, grid.t_final, result.replay.rms_m, entry["parts"])
         entries.append(entry)
+        if args.record is not None and result.verified:
+            fingerprint = problem_fingerprint(vehicle, ref, rate, grid, initial_counterweight(vehicle, None))
+            merge_records(args.record, [record_entry(result, entry["parts"], ref.name, fingerprint)])
         if not args.json:
             _print(ref.name, result, entry, csv)
         if not result.verified:

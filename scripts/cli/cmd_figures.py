@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ...control.gains import RATE_LAW
 from ...model import load_vehicle
 from ..studies.paper.claims import CLAIM_TITLES
 from ..studies.paper.figures import reproduce
@@ -63,5 +64,20 @@ def run(args):
             n = sum(c["holds"] for c in group)
             differs = ", ".join(c["run"] for c in group if not c["holds"])
             print(f"  {title}: holds in {n} of {len(group)}" + (f"; differs in {differs}" if differs else ""))
+    print(bound_ratio_line(rep.results.get("bound_study")))
     print(f"verdict: {verdict}")
     return 0
+
+
+def bound_ratio_line(study: dict | None) -> str:
+    """The rate-aware law's RMS as a ratio to the optimal-control bound on the composite, at every speed."""
+    if not study:
+        return "  optimal-control bound: not compared"
+    rows = {r["rate_m_s"]: r for r in study["rows"] if r["scenario"] == "composite" and r["controller"] == RATE_LAW}
+    missing = {b["rate_m_s"]: b["missing"] for b in study["bounds"] if b["scenario"] == "composite" and "missing" in b}
+    cells = []
+    for rate in study["speeds_m_s"]:
+        ratio = rows[rate]["ratio_to_bound"] if rate in rows else None
+        cells.append(f"{rate:g} m/s " + (f"{ratio:.3g}x" if ratio is not None else
+                                         "no bound record" if rate in missing else "no ratio"))
+    return f"  {RATE_LAW} / optimal-control bound (composite RMS, {study['record']}): " + ", ".join(cells)

@@ -13,6 +13,7 @@ from ....files import atomic_write_text, publish_folder
 from ...simulation.metrics import compute_metrics, shifter_rate
 from ...simulation.provenance import run_record
 from ...simulation.simulate import simulate
+from ..optimal.bound_study import BOUND_PNG, bound_study_dict, bound_study_markdown, plot_bound_study, run_bound_study
 from ..robustness.robustness import run_robustness, write_robustness
 from . import claims_extra
 from .claims import evaluate_claims
@@ -217,11 +218,13 @@ def reproduce(vehicle, out, *, quick: bool = False, ideal_actuator: bool = False
         md = results_markdown(vehicle, outcomes, claims, quick, studies)
         res = results_dict(vehicle, outcomes, claims, quick)
         res["studies"] = studies
-        # The shifter-speed study (issue 10) comes after the reproduction and leaves its entries as they were.
-        say("running the shifter-speed study")
-        study_names, study_md, res["shifter_study"] = _shifter_study(vehicle, tmp, quick, draw)
-        names += study_names
-        md = md + "\n" + study_md
+        # The shifter-speed study (issue 10) and every law against the recorded optimal-control bounds (issue 23)
+        # come after the reproduction and leave its entries as they were.
+        for key, what, study in (("shifter_study", "the shifter-speed study", _shifter_study),
+                                 ("bound_study", "every law against the recorded bounds", _bound_study)):
+            say(f"running {what}")
+            study_names, study_md, res[key] = study(vehicle, tmp, quick, draw)
+            names, md = names + study_names, md + "\n" + study_md
         res["provenance"] = provenance(vehicle, outcomes, backend)
         atomic_write_text(tmp / "results.md", md)
         atomic_write_text(tmp / "results.json", json.dumps(res, indent=2, default=float) + "\n")
@@ -240,6 +243,13 @@ def _shifter_study(vehicle, tmp, quick: bool, draw: bool) -> tuple[list, str, di
     if draw:
         names = [plot_speed_study(study, tmp / SPEED_PNG).name, plot_series(study, vehicle, tmp / SERIES_PNG).name]
     return names, "\n".join(study_markdown(study)), study_dict(study)
+
+
+def _bound_study(vehicle, tmp, quick: bool, draw: bool) -> tuple[list, str, dict]:
+    """Every law against the recorded bounds: the figure's name (drawn when ``draw``), markdown and JSON entry."""
+    study = run_bound_study(vehicle, quick=quick)
+    names = [plot_bound_study(study, tmp / BOUND_PNG).name] if draw else []
+    return names, "\n".join(bound_study_markdown(study)), bound_study_dict(study)
 
 
 def provenance(vehicle, outcomes, backend: str) -> dict:
