@@ -23,7 +23,7 @@ from ..control.gains import CONTROLLERS, RATE_LAW
 from ..model import load_vehicle
 from .cli import main as cli_main
 from .studies.paper.claims import CLAIM_TITLES
-from .studies.robustness import straight_safe, waves_hold
+from .studies.robustness import safe_flight, waves_hold
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -239,8 +239,8 @@ def render_blocks(out_dir) -> dict:
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
             "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(), **waves_blocks(),
-            "straight-shifter": straight_safe.shifter_table_markdown(straight_safe.shifter_table(load_vehicle())),
-            "straight-dive": straight_safe.dive_table_markdown(straight_safe.dive_studies(load_vehicle(), 1000))}
+            "straight-shifter": safe_flight.shifter_table_markdown(safe_flight.shifter_table(load_vehicle())),
+            "straight-dive": safe_flight.dive_table_markdown(safe_flight.dive_studies(load_vehicle(), 1000))}
 
 
 def waves_blocks() -> dict:
