@@ -25,8 +25,8 @@ from .plants import MonteCarloSpec, draw_samples, draw_sensor_samples
 DIVE_DEPTH_M, DIVE_START_M, DIVE_RETURN_S, DIVE_T_FINAL_S, Z_MIN_M = 50.0, 1.0, 200.0, 450.0, 0.5
 #: The dive-and-return's rate law and shaper (measured choices, docs/guide/straight-and-safe.md): with the
 #: registered NDO gain L = 5 and the shaper's default acceleration share 0.1, a big dive drives some perturbed
-#: plants under realistic sensors into a +-30 deg pitch limit cycle at 0.02 m/s (52 of 1000 broached); L = 1
-#: (a slower disturbance estimate) and half the acceleration keep them out of it.
+#: plants under realistic sensors into a +-30 deg pitch limit cycle at 0.02 m/s (the last row of the guide's
+#: table); L = 1 (a slower disturbance estimate) and half the acceleration keep them out of it.
 DIVE_GAINS, DIVE_ROA_FRACTION = {"L": 1.0}, 0.05
 
 

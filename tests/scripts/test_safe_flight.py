@@ -1,0 +1,31 @@
+"""Issue 21's dive-and-return and straight shifter table (scripts/studies/robustness/safe_flight.py)."""
+
+from __future__ import annotations
+
+import pytest
+from auvdepth.scripts.studies.robustness import safe_flight
+
+pytestmark = pytest.mark.compiles
+
+
+@pytest.fixture(scope="module")
+def dives(vehicle):
+    return {sup: safe_flight.dive_and_return(vehicle, 4, supervised=sup) for sup in (True, False)}
+
+
+def test_the_dive_counts_what_the_supervisor_did(dives):
+    on, off = dives[True], dives[False]
+    assert on["runs"] == off["runs"] == 4
+    assert 1 <= on["runs_where_supervisor_acted"] <= 4 and on["supervisor_time_s_mean"] > 0
+    assert off["runs_where_supervisor_acted"] == 0 and off["supervisor_time_s_mean"] == 0
+    assert on["gains"] == safe_flight.DIVE_GAINS
+    assert on["limits"]["roa_fraction"] == safe_flight.DIVE_ROA_FRACTION
+    assert on["broached"] == 0 and on["other_failures"] == 0
+
+
+def test_the_dive_table_renders_each_study(dives):
+    text = safe_flight.dive_table_markdown({"a": dives[True], "b": dives[False]})
+    rows = text.splitlines()[2:]
+    assert len(rows) == 2
+    assert rows[0].startswith("| shaped | on | L = 1 | 0.05 | **0** of 4 |")
+    assert rows[1].startswith("| shaped | off |") and rows[1].endswith("| – | – |")
