@@ -128,6 +128,6 @@ def dive_table_markdown(studies: dict) -> str:
         acted = (f"{r['runs_where_supervisor_acted']} | {r['supervisor_time_s_mean']:.1f} s" if r["supervised"]
                  else "– | –")
         lines.append(f"| {'shaped' if r['shaped'] else 'raw'} | {'on' if r['supervised'] else 'off'} | {gains} | "
-                     f"{r['limits']['roa_fraction']:g} | **{r['broached']}** of {r['runs']} | {r['other_failures']} | "
+                     f"{r['limits']['roa_fraction'] if r['shaped'] else '–'} | **{r['broached']}** of {r['runs']} | {r['other_failures']} | "
                      f"{acted} |")
     return "\n".join(lines)
