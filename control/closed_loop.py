@@ -161,7 +161,8 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
     if not spec.uses_ndo:
         use_ndo = 0                                      # e.g. the paper's "without NDO" case
     x_G_cmd, int_rates, diag = laws.law(controller, laws.LawCall(x=x, xc=xc, t=t, table=ref, gains=gains, unc=unc,
-                                                                 p=p_nom, g_q_min=_opt(opts, "g_q_min"), use_ndo=use_ndo))
+                                                                 p=p_nom, g_q_min=_opt(opts, "g_q_min"), use_ndo=use_ndo,
+                                                                 dt=dt, x_m_rate_max=rate))
     x_m_cmd = mechanisms.counterweight_for_x_G(p_nom, x_G_cmd)                    # eq. 7 inverted
     x_m_prev = xc[laws.XC_X_M]
     x_m_cmd, acted = supervisor.supervise(x, x_m_cmd, x_m_prev, rate, lambda n: _opt(opts, n), p_nom)

@@ -23,8 +23,9 @@ import functools
 
 import casadi as ca
 
+from ..model import mechanisms
 from ..model.dynamics import IX, kinematics
-from . import los_smc
+from . import los_smc, nmpc
 from .depth_plane import depth_plane_terms
 from .reference import reference_expressions
 from .registry import LAWS, Gain, Law
@@ -123,6 +124,13 @@ class LawInputs:
     gains: ca.SX
     #: 1 to feed d_hat into eq. 26, 0 for the paper's "without NDO" case.
     use_ndo: ca.SX
+    #: Reference table (the preview of a law that looks ahead, :mod:`.nmpc`).
+    table: ca.SX = None
+    #: Control period (s) and shifter speed limit (m/s) of the run, for a law that plans the shifter's motion.
+    dt: ca.SX = None
+    x_m_rate_max: ca.SX = None
+    #: The controller's vehicle parameters (its model).
+    p: object = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,6 +158,9 @@ class LawCall:
         Guard on |g_q|.
     use_ndo : casadi.SX
         1 to feed d_hat into eq. 26, 0 for the paper's "without NDO" case.
+    dt, x_m_rate_max : casadi.SX
+        Control period (s) and shifter speed limit (m/s): the ``opts`` of the run (a law that plans the
+        shifter's motion reads them; the defaults are ``auvdepth sim``'s).
     """
 
     x: object
@@ -161,6 +172,8 @@ class LawCall:
     p: object
     g_q_min: object = 1e-12
     use_ndo: object = 1
+    dt: object = 0.01
+    x_m_rate_max: object = 0.5
 
 
 def law(controller, call: LawCall):
@@ -191,7 +204,8 @@ def law(controller, call: LawCall):
     diag = dict.fromkeys(LAW_OUTPUTS, zero)
     diag.update(z_d=z_d, z_d_dot=z_d_dot, e=e, f_q=f_q, g_q=g_q, guard=guard)
 
-    inputs = LawInputs(x=x, xc=xc, t=t, e=e, z_d_dot=z_d_dot, f_q=f_q, g_q=g_q, gains=gains, use_ndo=use_ndo)
+    inputs = LawInputs(x=x, xc=xc, t=t, e=e, z_d_dot=z_d_dot, f_q=f_q, g_q=g_q, gains=gains, use_ndo=use_ndo,
+                       table=table, dt=call.dt, x_m_rate_max=call.x_m_rate_max, p=p)
     x_G, integrator_rates, terms = spec.build(inputs)
     diag.update(terms)
     return x_G, integrator_rates, diag
@@ -370,3 +384,28 @@ LAWS.register(Law(RATE_LAW, RATE_LAW, RATE_LAW,
                   ndo_from_measurement=True,     # issue 20: else the exported C (init from what it reads) differs
                   # its own colour: los-smc is orange (issue 26: one colour per law in every figure)
                   style=dict(color="tab:cyan", lw=1.6, zorder=5)))
+
+
+def _nmpc(inputs: LawInputs):
+    """Builder of ``nmpc`` (:mod:`.nmpc`): the plan's first rate, the NDO's d_hat as its disturbance."""
+    x, xc, p = inputs.x, inputs.xc, inputs.p
+    L, rho, w_terminal = (inputs.gains[i] for i in range(3))
+    x_m_prev = xc[XC_X_M]
+    d_hat = ndo_estimate(xc[XC_F_HAT], x[IX["q"]], L)                       # eq. 14
+    # d_hat is the disturbance of eq. 12; the prediction model already holds what eq. 12 leaves out.
+    x_G_prev = mechanisms.centre_of_gravity(p, x_m_prev)[0]
+    model_rest = nmpc.model_q_dot(x, x_m_prev, p) - inputs.f_q - inputs.g_q * x_G_prev
+    x_G, _ = nmpc.nmpc_x_G(x, x_m_prev, inputs.t, inputs.table, inputs.use_ndo * (d_hat - model_rest),
+                           inputs.x_m_rate_max, inputs.dt, (rho, w_terminal), p)
+    return x_G, ca.vertcat(0, 0), dict(d_hat=d_hat)
+
+
+# Causal NMPC with reference preview (issue 23, :mod:`.nmpc`): rho weights the shifter rate (s^2: m^2 of
+# depth error per (m/s)^2; below ~10 the plan oscillates on the composite, 30 measured best of 1e-4..100 at
+# 0.05 m/s), w_terminal the horizon's last node.  Horizon, intervals and iterations are
+# the module's constants (they fix the generated code's size and time).
+NMPC_LAW = "nmpc"
+LAWS.register(Law(NMPC_LAW, "NMPC with reference preview", "nmpc",
+                  (_L, Gain("rho", 30.0, "s^2", zero_ok=True), Gain("w_terminal", 5.0, "-", zero_ok=True)),
+                  _nmpc, carries_ndo=True, uses_ndo=True, ndo_from_measurement=True,
+                  style=dict(color="tab:brown", lw=1.4, zorder=5)))

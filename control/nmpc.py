@@ -1,0 +1,292 @@
+"""Causal nonlinear MPC of the depth (issue 23's ``nmpc`` law): reference preview, shifter rate and travel.
+
+One SX graph, no solver call, a fixed amount of work per control period (so a deterministic worst case):
+
+1. **Prediction model**: the project's 6-DOF equations (:func:`auvdepth.model.dynamics.state_derivative`)
+   restricted to the vertical plane, state :data:`PREDICTION_STATES` = (z, theta, u, w, q, x_m) with
+   ``x_m_dot = v_m``; phi, v, p, r held at 0 and x, y, psi absent (no other rate depends on them).  RK4,
+   one step per interval of :data:`INTERVAL_S` (without the nearly undamped roll mode at 4.9 rad/s an
+   RK4 step of 0.5 s is stable: the pitch/heave modes are below 1 rad/s).
+2. **Disturbance**: the NDO's d_hat (eq. 14) is the disturbance of the depth-plane model (eq. 12); the
+   prediction model already contains what eq. 12 leaves out at the current state, so only the rest,
+   ``d_hat - (q_dot_model - f_q - g_q x_G)``, is added to q_dot, held constant over the horizon.
+   Nothing of the plant's future enters.
+3. **Reference preview**: z_d at the horizon's nodes, from the run's reference table at ``t + k DT``
+   (:func:`auvdepth.control.reference.reference_function`).
+4. **Gauss-Newton passes**: :data:`GN_PASSES` passes, each a nonlinear rollout from the measured state
+   under the current plan, and the condensed QP in the normalised rate sequence ``nu = v_m / R``:
+   the depth's sensitivity to the plan is the interval map linearised at the present state by AD (its
+   Markov parameters), the speed limit ``|nu_k| <= 1`` is an exact box, solved by
+   :data:`QP_ITERATIONS` primal-dual active-set steps (one unrolled Cholesky factorisation each), and
+   the travel (the shifter's limits and a trust region of :data:`TRUST_TRAVEL_M` around the present
+   position) is a penalty on the nodes beyond it.  The first pass starts from the plan that holds the
+   shifter.
+5. **Command**: the plan's first rate over this control period, ``x_m = x_m_prev + dt R nu_0``,
+   returned as x_G (eq. 7); the closed loop's rate and travel limits then act on a command that
+   already respects them.
+
+Cost (per node k = 1..N): ``(z_k - z_ref,k)^2 + rho v_{k-1}^2``, plus ``w_terminal`` times the last
+node's error (holds the unstable pitch/heave mode at the horizon's end); ``z_ref`` is the previewed
+reference limited to a glide path from the present depth (:func:`reachable_reference`).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..model import mechanisms
+from ..model.dynamics import IX, state_derivative
+from ..model.integrators import rk4
+from .reference import reference_function
+
+#: The prediction model's state.
+PREDICTION_STATES = ("z", "theta", "u", "w", "q", "x_m")
+#: Its index by name.
+IP = {n: i for i, n in enumerate(PREDICTION_STATES)}
+N_P = len(PREDICTION_STATES)
+#: Intervals of the horizon (N) and their length (DT): 10 s, longer than the optimum's 5-6.5 s anticipation.
+HORIZON_STEPS = 20
+INTERVAL_S = 0.5
+#: Gauss-Newton passes (rollout, sensitivity, QP) per control period.
+GN_PASSES = 2
+#: Active-set steps per QP.
+QP_ITERATIONS = 4
+#: The reference the plan tracks stays within REACH_M + k DT U_GLIDE of the present depth (m, m/s):
+#: about a 15 deg glide at 1.3 m/s (:func:`reachable_reference`).
+REACH_M, U_GLIDE = 0.5, 0.33
+#: The plan moves the shifter at most this far from where it is (m): the trust region of the Gauss-Newton
+#: passes, whose first linearisation (the shifter held) is poor far from it (the optimum of the composite
+#: stays within +-6 cm of travel, issue 23).
+TRUST_TRAVEL_M = 0.08
+#: Weight of the travel beyond the trust region (m^2 of depth error per m^2 of travel).
+TRAVEL_WEIGHT = 100.0
+
+
+def prediction_step(p) -> ca.Function:
+    """One interval of the prediction model: ``(s, v_m, delta_q, x_m_low, x_m_high) -> s_next`` (RK4 over DT).
+
+    Parameters
+    ----------
+    p : mapping
+        The controller's (nominal) vehicle parameters; the propeller at n0.
+
+    Returns
+    -------
+    casadi.Function
+        ``s`` (:data:`PREDICTION_STATES`), ``v_m`` (m/s, constant over the interval), ``delta_q`` (rad/s^2,
+        added to q_dot), and the travel the counterweight acts within (a plan beyond it moves the
+        counterweight no further, as the shifter's end stops do).
+    """
+    s, v_m, delta_q = ca.SX.sym("s", N_P), ca.SX.sym("v_m"), ca.SX.sym("delta_q")
+    low, high = ca.SX.sym("x_m_low"), ca.SX.sym("x_m_high")
+
+    def rates(s_):
+        x_m = ca.fmin(ca.fmax(s_[IP["x_m"]], low), high)
+        xdot = state_derivative(full_state(s_), ca.vertcat(x_m, p["n0"], 0), p)
+        return ca.vertcat(*[xdot[IX[n]] for n in PREDICTION_STATES[:-1]], v_m) + delta_q * _unit(IP["q"])
+
+    return ca.Function("nmpc_interval", [s, v_m, delta_q, low, high], [rk4(rates, s, INTERVAL_S)],
+                       ["s", "v_m", "delta_q", "x_m_low", "x_m_high"], ["s_next"])
+
+
+def _unit(i):
+    e = ca.DM.zeros(N_P)
+    e[i] = 1
+    return e
+
+
+def full_state(s):
+    """The 6-DOF state (12) of a prediction state: the longitudinal entries, the others 0."""
+    x = ca.SX.zeros(12)
+    for n in PREDICTION_STATES[:-1]:
+        x[IX[n]] = s[IP[n]]
+    return x
+
+
+def model_q_dot(x, x_m, p):
+    """q_dot of the prediction model at the measured state restricted to the vertical plane."""
+    s = ca.vertcat(*[x[IX[n]] for n in PREDICTION_STATES[:-1]], x_m)
+    return state_derivative(full_state(s), ca.vertcat(x_m, p["n0"], 0), p)[IX["q"]]
+
+
+def _rollout(step, s0, v_m, delta_q, travel):
+    """Predicted depths z_1..z_N of the plan ``v_m`` (N, m/s) from ``s0`` (the nonlinear model)."""
+    z, s = [], s0
+    for k in range(HORIZON_STEPS):
+        s = step(s, v_m[k], delta_q, *travel)
+        z.append(s[IP["z"]])
+    return ca.vertcat(*z)
+
+
+def markov_sensitivity(step, s0, delta_q, rate, travel):
+    """dz_k/dnu_j (N x N, lower-triangular Toeplitz): the interval map linearised at the present state by AD.
+
+    ``nu = v_m / R``.  One Jacobian (A, B of one interval) instead of one per interval along the rollout:
+    the rollout itself stays nonlinear, the linearisation only sets the direction of each pass, and the
+    generated code is about 20 times smaller.
+    """
+    s, v, d = ca.SX.sym("s", N_P), ca.SX.sym("v"), ca.SX.sym("d")
+    low, high = ca.SX.sym("low"), ca.SX.sym("high")
+    jac = ca.Function("nmpc_jac", [s, v, d, low, high], [ca.jacobian(step(s, v, d, low, high), ca.vertcat(s, v))])
+    J = jac(s0, 0, delta_q, *travel)
+    A, col = J[:, :N_P], J[:, N_P] * rate
+    h = []
+    for _ in range(HORIZON_STEPS):
+        h.append(col[IP["z"]])                          # h_i = e_z' A^i B R
+        col = ca.mtimes(A, col)
+    return ca.vertcat(*[ca.horzcat(*[h[k - j] if k >= j else ca.SX(0) for j in range(HORIZON_STEPS)])
+                        for k in range(HORIZON_STEPS)])
+
+
+def cholesky_solve(K, b):
+    """``K^-1 b`` for a symmetric positive definite ``K`` (SX, n x n), by an unrolled Cholesky factorisation."""
+    n = K.shape[0]
+    Lf = [[ca.SX(0)] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            acc = K[i, j] - sum((Lf[i][m] * Lf[j][m] for m in range(j)), ca.SX(0))
+            Lf[i][j] = ca.sqrt(acc) if i == j else acc / Lf[j][j]
+    y = [None] * n
+    for i in range(n):
+        y[i] = (b[i] - sum((Lf[i][m] * y[m] for m in range(i)), ca.SX(0))) / Lf[i][i]
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = (y[i] - sum((Lf[m][i] * x[m] for m in range(i + 1, n)), ca.SX(0))) / Lf[i][i]
+    return ca.vertcat(*x)
+
+
+def box_qp(P, q, lower, upper, nu0, iterations):
+    """``min 1/2 nu' P nu + q' nu`` s.t. ``lower <= nu <= upper``: a fixed number of primal-dual active-set steps.
+
+    The primal-dual active-set method (Hintermueller, Ito, Kunisch 2003): from the multipliers mu and the
+    plan, predict the bounds that are active, solve the equality-constrained QP on the others (one
+    Cholesky factorisation of the masked Hessian), set mu = -(P nu + q) on the active bounds.  Exact
+    once the active set repeats; the result is clipped to the box whatever the iteration count.
+
+    Parameters
+    ----------
+    P, q : casadi.SX
+        Hessian (N x N, positive definite) and gradient.
+    lower, upper : casadi.SX
+        The box (N).
+    nu0 : casadi.SX
+        Starting plan (N).
+    iterations : int
+        Active-set steps (:data:`QP_ITERATIONS` in the law).
+
+    Returns
+    -------
+    casadi.SX
+        The plan (N).
+    """
+    n = P.shape[0]
+    c = ca.trace(P) / n                                 # the multipliers' scale against the plan's
+    nu, mu = nu0, ca.SX.zeros(n)
+    for _ in range(iterations):
+        at_upper = mu + c * (nu - upper) > 0
+        at_lower = mu + c * (nu - lower) < 0
+        fixed = ca.fmax(at_upper, at_lower)
+        free = 1 - fixed
+        value = ca.if_else(at_upper, upper, ca.if_else(at_lower, lower, 0))
+        K = ca.diag(free) @ P @ ca.diag(free) + ca.diag(fixed)
+        rhs = fixed * value + free * (-q - ca.mtimes(P, fixed * value))
+        nu = cholesky_solve(K, rhs)
+        mu = fixed * -(ca.mtimes(P, nu) + q)
+    return ca.fmin(ca.fmax(nu, lower), upper)
+
+
+def _travel_terms(nu, x_m_prev, rate, x_m_low, x_m_high):
+    """Hessian and gradient (at nu' = 0) of the travel penalty, linearised at the plan ``nu``.
+
+    x_m at node k is ``x_m_prev + R DT sum_{j<=k} nu_j``; the nodes beyond [x_m_low, x_m_high] under
+    ``nu`` are pulled back with weight :data:`TRAVEL_WEIGHT`.
+    """
+    n = HORIZON_STEPS
+    Jt = rate * INTERVAL_S * ca.DM(np.tril(np.ones((n, n))))
+    x_m = x_m_prev + ca.mtimes(Jt, nu)
+    excess = x_m - ca.fmin(ca.fmax(x_m, x_m_low), x_m_high)
+    MJ = ca.diag(ca.fabs(excess) > 0) @ Jt
+    return (TRAVEL_WEIGHT * ca.mtimes(Jt.T, MJ),
+            TRAVEL_WEIGHT * ca.mtimes(MJ.T, excess - ca.mtimes(Jt, nu)))
+
+
+def nmpc_plan(x, x_m_prev, t, table, d_hat_rest, rate, weights, p, passes=None, iterations=None):
+    """The plan of shifter rates (N, m/s) from the measured state.
+
+    Parameters
+    ----------
+    x : casadi.SX
+        Measured 6-DOF state (12).
+    x_m_prev : casadi.SX
+        Applied counterweight position, m.
+    t, table : casadi.SX
+        Time and reference table (the preview).
+    d_hat_rest : casadi.SX
+        The disturbance estimate the prediction model adds to q_dot, rad/s^2.
+    rate : casadi.SX
+        Shifter speed limit R, m/s.
+    weights : tuple
+        ``(rho, w_terminal)``: rate weight (s^2) and the terminal node's extra weight.
+    p : mapping
+        The controller's vehicle parameters (travel limits, the model).
+    passes, iterations : int, optional
+        Gauss-Newton passes and active-set steps (default :data:`GN_PASSES`, :data:`QP_ITERATIONS`).
+
+    Returns
+    -------
+    tuple
+        ``(v_m plan (N), predicted z at the nodes (N))``; the prediction is the last pass's rollout (before
+        its QP).
+    """
+    rho, w_terminal = weights
+    step = prediction_step(p)
+    s0 = ca.vertcat(*[x[IX[n]] for n in PREDICTION_STATES[:-1]], x_m_prev)
+    z_d_of = reference_function()
+    z_d = ca.vertcat(*[z_d_of(t + (k + 1) * INTERVAL_S, table)[0] for k in range(HORIZON_STEPS)])
+    z_ref = reachable_reference(x[IX["z"]], z_d)
+    x_m_low = ca.fmin(ca.fmax(p["x_m_min"], x_m_prev - TRUST_TRAVEL_M), x_m_prev)
+    x_m_high = ca.fmax(ca.fmin(p["x_m_max"], x_m_prev + TRUST_TRAVEL_M), x_m_prev)
+    travel = (x_m_low, x_m_high)
+    S = markov_sensitivity(step, s0, d_hat_rest, rate, travel)
+    W = ca.diag(ca.DM.ones(HORIZON_STEPS) + w_terminal * _last(HORIZON_STEPS))
+    P_depth = ca.mtimes(S.T, W @ S) + rho * rate**2 * ca.DM.eye(HORIZON_STEPS)
+    ones = ca.DM.ones(HORIZON_STEPS)
+    nu = ca.SX.zeros(HORIZON_STEPS)
+    for _ in range(GN_PASSES if passes is None else passes):
+        z_pred = _rollout(step, s0, rate * nu, d_hat_rest, travel)
+        H_travel, g_travel = _travel_terms(nu, x_m_prev, rate, x_m_low, x_m_high)
+        # e(nu') ~ e(nu) + S (nu' - nu): the gradient at nu' = 0 of the linearised cost.
+        q = ca.mtimes(S.T, W @ (z_pred - z_ref - ca.mtimes(S, nu))) + g_travel
+        nu = box_qp(P_depth + H_travel, q, -ones, ones, nu, QP_ITERATIONS if iterations is None else iterations)
+    return rate * nu, z_pred
+
+
+def reachable_reference(z, z_d):
+    """The previewed reference, limited to a glide path from the current depth.
+
+    Within REACH_M + k DT U_GLIDE of the present depth z at node k: a large error (a start from the
+    surface, a reference step) asks for a dive at a moderate glide angle, not for whatever pitch makes the
+    quadratic cost smallest; a small error (the tracking this law is for) is untouched.
+    """
+    reach = REACH_M + U_GLIDE * INTERVAL_S * ca.DM(np.arange(1, HORIZON_STEPS + 1))
+    return z + ca.fmin(ca.fmax(z_d - z, -reach), reach)
+
+
+def _last(n):
+    e = ca.DM.zeros(n)
+    e[n - 1] = 1
+    return e
+
+
+def nmpc_x_G(x, x_m_prev, t, table, d_hat_rest, rate, dt, weights, p):
+    """Desired x_G of the ``nmpc`` law: the plan's first rate over this control period (eq. 7).
+
+    Returns
+    -------
+    tuple
+        ``(x_G, v_m_0)``.
+    """
+    plan, _ = nmpc_plan(x, x_m_prev, t, table, d_hat_rest, rate, weights, p)
+    x_m_cmd = x_m_prev + dt * plan[0]
+    return mechanisms.centre_of_gravity(p, x_m_cmd)[0], plan[0]
