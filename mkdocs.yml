@@ -25,6 +25,7 @@ nav:
       - Python API: guide/python-api.md
       - Add a law (the registry): guide/registry.md
       - The optimal-control bound: guide/optimal-bound.md
+      - NMPC with reference preview: guide/nmpc.md
       - Named interfaces, the C drivers' layout, lint: guide/interfaces.md
       - Reliability (hostile input, the fuzzer): guide/reliability.md
   - Commands: commands.md

@@ -3,6 +3,7 @@
 from ...errors import InputError
 from ...model import load_vehicle
 from ..studies.speed.bench import check_batch_runs, run_bench, targets_met
+from ..studies.speed.bench_nmpc import measure_nmpc_solve
 from ..studies.speed.output_cost import measure_write_cost
 from ..studies.speed.simd_floor import run_floor
 from ..studies.speed.startup import measure_startup
@@ -37,6 +38,9 @@ def add_parser(sub):
     p.add_argument("--quick", action="store_true",
                    help="a short bench (about 20 s): 100 batch runs, fewer timed steps, no Dask cluster; the "
                         "ratios are noisier")
+    p.add_argument("--no-nmpc", action="store_true",
+                   help="skip the nmpc law's worst solve time per 20 Hz control period (its library compiles "
+                        "once, minutes on a loaded machine; then the composite run is timed step by step)")
     p.add_argument("--floor", action="store_true",
                    help="instead: the SIMD step's floor (flops, TSC cycles per step, fraction of peak, "
                         "what bounds it; docs/simd.md)")
@@ -67,6 +71,10 @@ def run(args):
     r = run_bench(v, **({"controller": args.controller, "batch_runs": args.batch_runs, "n_threads": args.threads,
                          "cluster_workers": args.cluster_workers or None} | quick),
                   progress=lambda msg: stage("bench", msg))
+    if not args.no_nmpc:
+        stage("bench", "timing the nmpc law step by step (composite)")
+        r.update(measure_nmpc_solve(v, t_final=60.0 if args.quick else None))
+    nmpc = {k: v for k, v in r.items() if k.startswith("nmpc_")}
     cluster = {k: v for k, v in r.items() if k.startswith("cluster_")}
     met = targets_met(r)
     verdict = "all targets met" if all(m["met"] for m in met.values()) else "not met: " + ", ".join(
@@ -79,11 +87,15 @@ def run(args):
                                         "montecarlo_env_cpu_s", "montecarlo_env_ratio", "montecarlo_env_wall_ratio",
                                         "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio",
                                         "montecarlo_env_raw_cpu_s", "montecarlo_estimator",
-                                        "montecarlo_estimator_ratio") if k in r}, **cluster,
+                                        "montecarlo_estimator_ratio") if k in r}, **cluster, **nmpc,
                    "targets": met, "verdict": verdict})
         return 0
     _print_paths(r, v, met)
     _print_studies(r, met, cluster)
+    if nmpc:
+        print(f"nmpc solve per control period: worst {nmpc['nmpc_solve_worst_ms']:.3f} ms = "
+              f"{100 * nmpc['nmpc_solve_worst_period_ratio']:.2f} % of {1e3 * nmpc['nmpc_control_period_s']:.0f} ms "
+              f"(median {nmpc['nmpc_solve_median_ms']:.3f} ms, {nmpc['nmpc_steps_timed']} steps; target < 25 %)")
     if r["batch_failed"]:
         print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
     print(f"verdict: {verdict}")

@@ -117,7 +117,7 @@ def test_sim_help_lists_every_registered_law():
     text = re.sub(r"-\s+", "-", " ".join(out.getvalue().split()))       # argparse wraps lines at hyphens
     for name in LAWS.names():
         assert name in text, name
-    assert len(LAWS.names()) == 8 and TEST_LAW.label in text
+    assert len(LAWS.names()) == 9 and TEST_LAW.label in text
 
 
 def test_sim_command_runs_it(tmp_path):
