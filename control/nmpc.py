@@ -25,7 +25,7 @@ One SX graph, no solver call, a fixed amount of work per control period (so a de
    returned as x_G (eq. 7); the closed loop's rate and travel limits then act on a command that
    already respects them.
 
-Cost (per node k = 1..N): ``(z_k - z_ref,k)^2 + rho v_{k-1}^2``, plus ``w_terminal`` times the last
+Cost (per node k = 1..N): ``(z_k - z_ref,k)^2 + rho v_{k-1}^2 + rho_change (v_{k-1} - v_{k-2})^2``, plus ``w_terminal`` times the last
 node's error (holds the unstable pitch/heave mode at the horizon's end); ``z_ref`` is the previewed
 reference limited to a glide path from the present depth (:func:`reachable_reference`).
 """
@@ -227,7 +227,8 @@ def nmpc_plan(x, x_m_prev, t, table, d_hat_rest, rate, weights, p, passes=None, 
     rate : casadi.SX
         Shifter speed limit R, m/s.
     weights : tuple
-        ``(rho, w_terminal)``: rate weight (s^2) and the terminal node's extra weight.
+        ``(rho, w_terminal, rho_change)``: rate weight (s^2), the terminal node's extra weight, and the
+        weight of the rate's changes within the plan (s^2).
     p : mapping
         The controller's vehicle parameters (travel limits, the model).
     passes, iterations : int, optional
@@ -239,7 +240,7 @@ def nmpc_plan(x, x_m_prev, t, table, d_hat_rest, rate, weights, p, passes=None, 
         ``(v_m plan (N), predicted z at the nodes (N))``; the prediction is the last pass's rollout (before
         its QP).
     """
-    rho, w_terminal = weights
+    rho, w_terminal, rho_change = weights
     step = prediction_step(p)
     s0 = ca.vertcat(*[x[IX[n]] for n in PREDICTION_STATES[:-1]], x_m_prev)
     z_d_of = reference_function()
@@ -250,7 +251,8 @@ def nmpc_plan(x, x_m_prev, t, table, d_hat_rest, rate, weights, p, passes=None, 
     travel = (x_m_low, x_m_high)
     S = markov_sensitivity(step, s0, d_hat_rest, rate, travel)
     W = ca.diag(ca.DM.ones(HORIZON_STEPS) + w_terminal * _last(HORIZON_STEPS))
-    P_depth = ca.mtimes(S.T, W @ S) + rho * rate**2 * ca.DM.eye(HORIZON_STEPS)
+    change = ca.DM(np.eye(HORIZON_STEPS)[1:] - np.eye(HORIZON_STEPS)[:-1])        # v_k - v_{k-1}
+    P_depth = ca.mtimes(S.T, W @ S) + rate**2 * (rho * ca.DM.eye(HORIZON_STEPS) + rho_change * change.T @ change)
     ones = ca.DM.ones(HORIZON_STEPS)
     nu = ca.SX.zeros(HORIZON_STEPS)
     for _ in range(GN_PASSES if passes is None else passes):
