@@ -95,7 +95,8 @@ def run(args):
     if nmpc:
         print(f"nmpc solve per control period: worst {nmpc['nmpc_solve_worst_ms']:.3f} ms = "
               f"{100 * nmpc['nmpc_solve_worst_period_ratio']:.2f} % of {1e3 * nmpc['nmpc_control_period_s']:.0f} ms "
-              f"(median {nmpc['nmpc_solve_median_ms']:.3f} ms, {nmpc['nmpc_steps_timed']} steps; target < 25 %)")
+              f"(median {nmpc['nmpc_solve_median_ms']:.3f} ms, CPU worst "
+              f"{100 * nmpc['nmpc_solve_cpu_worst_period_ratio']:.2f} %, {nmpc['nmpc_steps_timed']} steps; target < 25 %)")
     if r["batch_failed"]:
         print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
     print(f"verdict: {verdict}")

@@ -11,7 +11,8 @@ else ran at that moment; no test fails on it.
 Keys: ``nmpc_solve_worst_ms``, ``nmpc_solve_median_ms``, ``nmpc_solve_p999_ms`` (the 99.9th
 percentile: the worst without the rare preemption of a loaded machine), and the same over
 :data:`CONTROL_PERIOD_S` as ``nmpc_solve_worst_period_ratio``, ``nmpc_solve_median_period_ratio`` and
-``nmpc_solve_p999_period_ratio``; ``nmpc_steps_timed``,
+``nmpc_solve_p999_period_ratio``; ``nmpc_solve_cpu_worst_ms`` and ``nmpc_solve_cpu_worst_period_ratio``:
+the worst of the same steps timed again on this thread's CPU clock (no preemption counted); ``nmpc_steps_timed``,
 ``nmpc_shifter_speed_m_s``, ``nmpc_control_period_s``.
 """
 
@@ -34,14 +35,18 @@ __all__ = ["CONTROL_PERIOD_S", "measure_nmpc_solve"]
 CONTROL_PERIOD_S = 0.05
 
 
-def step_times(cs, inp, n_steps: int, dt: float) -> np.ndarray:
-    """Wall time (s) of each of ``n_steps`` generated steps of a run, called one by one."""
+def step_times(cs, inp, n_steps: int, dt: float, clock=time.perf_counter) -> np.ndarray:
+    """Time (s) of each of ``n_steps`` generated steps of a run, called one by one, on ``clock``.
+
+    ``time.perf_counter`` (wall) counts a preemption by another process; ``time.thread_time`` (this
+    thread's CPU) does not: the solve's own cost.
+    """
     x, xc = inp["x0"].copy(), inp["xc0"].copy()
     times = []
     for k in range(n_steps):
-        start = time.perf_counter()
+        start = clock()
         x, xc, y = cs.step(x, xc, k * dt, inp)
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
         if y[FAIL_INDEX]:
             break
     return np.array(times)
@@ -70,9 +75,11 @@ def measure_nmpc_solve(vehicle: Vehicle, *, rate: float = 0.05, t_final: float |
     cs = compiled_step(vehicle, NMPC_LAW, settings.substeps)
     step_times(cs, inp, 10, settings.dt)                                   # warm up
     times = step_times(cs, inp, settings.n_steps, settings.dt)
+    cpu_worst = float(step_times(cs, inp, settings.n_steps, settings.dt, time.thread_time).max())
     worst, median, p999 = float(times.max()), float(np.median(times)), float(np.quantile(times, 0.999))
     return {"nmpc_solve_worst_ms": worst * 1e3, "nmpc_solve_median_ms": median * 1e3,
             "nmpc_solve_p999_ms": p999 * 1e3, "nmpc_solve_p999_period_ratio": p999 / CONTROL_PERIOD_S,
+            "nmpc_solve_cpu_worst_ms": cpu_worst * 1e3, "nmpc_solve_cpu_worst_period_ratio": cpu_worst / CONTROL_PERIOD_S,
             "nmpc_solve_worst_period_ratio": worst / CONTROL_PERIOD_S,
             "nmpc_solve_median_period_ratio": median / CONTROL_PERIOD_S, "nmpc_steps_timed": int(times.size),
             "nmpc_shifter_speed_m_s": rate, "nmpc_control_period_s": CONTROL_PERIOD_S}
