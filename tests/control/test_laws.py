@@ -173,13 +173,15 @@ def _first_command(vehicle, controller, x, t=0.0, depth=20.0):
 def test_sign_convention_vehicle_above_target_dives(vehicle, controller):
     x = np.zeros(12)
     x[IX["u"]] = 1.2
+    # nmpc plans the shifter's motion directly: it has no desired pitch (its theta_d output stays 0)
+    has_theta_d = controller != laws.NMPC_LAW
     y = _first_command(vehicle, controller, x)
-    assert y[OUTPUT_NAMES.index("theta_d")] < 0          # nose down wanted (theta positive nose up)
+    assert y[OUTPUT_NAMES.index("theta_d")] < 0 or not has_theta_d   # nose down wanted (theta positive nose up)
     assert y[OUTPUT_NAMES.index("x_G_cmd")] > 0          # counterweight forward
     # below the target: the opposite
     x[IX["z"]] = 40.0
     y = _first_command(vehicle, controller, x)
-    assert y[OUTPUT_NAMES.index("theta_d")] > 0 and y[OUTPUT_NAMES.index("x_G_cmd")] < 0
+    assert (y[OUTPUT_NAMES.index("theta_d")] > 0 or not has_theta_d) and y[OUTPUT_NAMES.index("x_G_cmd")] < 0
     # in closed loop it pitches nose-down and dives
     r = simulate(vehicle, R.constant(20.0), SimSettings(controller=controller, t_final=10.0), backend="interpreted")
     assert r.col("theta")[-1] < -0.2 and r.col("z")[-1] > 1.0 and r.col("w")[-1] > -1
