@@ -26,7 +26,7 @@ from ..simulation import metrics
 from ..simulation.mcap_log import write_mcap
 from ..simulation.open_loop import DEMO_STEP_TIME_S, demo_input_profile, simulate_open_loop, write_open_loop_csv
 from ..simulation.provenance import csv_head, run_record, settings_hash, subtitle
-from ..simulation.result import DEFAULT_CSV_BYTES, RunInterrupted, csv_every
+from ..simulation.result import DEFAULT_CSV_BYTES, RunInterrupted, csv_every, stored_every
 from ..simulation.settings import SimSettings
 from ..simulation.simulate import simulate
 from ..studies.paper.lyapunov_run import eq34_refusal
@@ -150,8 +150,10 @@ def run(args):
     if shaper:
         record["shaper"] = shaper
     stem = args.name or f"{ref.name}_{s.controller}_{settings_hash(record)}"
+    stride = stored_every(s, args.full_output)  # a long run keeps only the rows its CSV writes (issue 26)
     try:
-        result = simulate(vehicle, ref, s, backend=backend)
+        result = simulate(vehicle, ref, dataclasses.replace(s, decimate=stride) if stride > 1 else s, backend=backend,
+                          keep_last=stride > 1)
     except RunInterrupted as stop:               # keep the rows so far, marked as interrupted
         csv = out / f"{stem}.csv"
         stop.result.write_csv(csv, head=csv_head(record))
@@ -163,7 +165,7 @@ def run(args):
     rate = None if s.ideal_actuator else (metrics.shifter_rate(s) or vehicle["x_m_rate_max"])
     m = metrics.compute_metrics(result, rate=rate)
     m.update(metrics.tail_oscillation(result) if len(result.t) > 1 else {})   # offset or limit cycle (issue 22)
-    if not s.ideal_actuator and s.decimate == 1:         # one row per step: the limit-cycle measure of issue 10
+    if not s.ideal_actuator:                             # every step (result.full if decimated): issue 10's measure
         m["rate_limited_fraction_after_150s"] = metrics.rate_limited_fraction(result, rate, 150.0)
     msg = result.failure_message()
     files = _write_outputs(args, out, stem, result, record, vehicle)
@@ -273,6 +275,7 @@ def _write_outputs(args, out: pathlib.Path, stem: str, result, record: dict, veh
         plots.plot_state_response([result], [s.controller], out / f"{stem}_states.png", title=title,
                             travel=(vehicle["x_m_min"], vehicle["x_m_max"]))
     warn_if_folder_large("sim", out)
+    every *= result.settings.decimate if result.last_kept else 1      # rows of the run, not of the stored ones
     return {"timeseries_csv": str(csv), "timeseries_every": every, "figure_png": str(png) if png else None,
             **({"log_mcap": str(log)} if log else {})}
 

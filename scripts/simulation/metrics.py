@@ -223,7 +223,7 @@ def rate_limited_fraction(result, rate: float, t_from: float = 150.0) -> float |
     Parameters
     ----------
     result : SimResult
-        A run with ``decimate = 1`` (one row per step).
+        A run with ``decimate = 1`` (one row per step), or a decimated one (its metric columns at every step).
     rate : float
         The shifter speed of the run, m/s.
     t_from : float
@@ -236,6 +236,7 @@ def rate_limited_fraction(result, rate: float, t_from: float = 150.0) -> float |
         the paper's law on a slow shifter (issue 10); a step counts when the
         counterweight moved at least 0.999 ``rate dt``.
     """
+    result = result.full if getattr(result, "full", None) is not None else result   # decimated: every step
     x_m, t = result.col("x_m"), result.t
     with np.errstate(invalid="ignore"):              # a failed run's last row may be NaN (no warning line)
         moved = np.abs(np.diff(x_m))

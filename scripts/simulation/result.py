@@ -77,6 +77,9 @@ class SimResult:
     """For a decimated run: its metric columns at every step (:class:`.metrics.FullColumns`), else None."""
     interrupted: bool = False
     """True if a signal (Ctrl-C, SIGTERM) stopped the run: the rows are those computed so far."""
+    last_kept: bool = False
+    """A decimated run that also kept its last step's row (``simulate(keep_last=True)``): stored at its
+    CSV's stride, so its CSV head counts the rows against every step of the run."""
 
     def col(self, name: str) -> np.ndarray:
         """A state or diagnostic column by name."""
@@ -100,8 +103,9 @@ class SimResult:
         rows = output_rows(len(self.t), every)
         data = np.column_stack([self.t[rows], self.x[rows], self.y[rows]])
         header = ",".join(csv_columns(self.output_names))
-        if every > 1:
-            head = (f"# rows: 1 in {every} of the run's {len(self.t)}, and the last; the metrics were computed "
+        stride, of = (every * self.settings.decimate, len(self.full.t)) if self.last_kept else (every, len(self.t))
+        if stride > 1:
+            head = (f"# rows: 1 in {stride} of the run's {of}, and the last; the metrics were computed "
                     f"over every step; `auvdepth sim --full-output` writes every row" + (f"\n{head}" if head else ""))
         if self.interrupted:                 # the rows so far: say so on the first line
             end = self.t[-1] if len(self.t) else 0.0
@@ -129,6 +133,16 @@ class RunInterrupted(KeyboardInterrupt):
         super().__init__("interrupted")
         self.result, self.signum = result, signum
 
+
+
+def stored_every(settings: SimSettings, full_output: bool = False) -> int:
+    """The stride ``sim`` stores a run with: its default CSV's (:func:`output_every` of every step), so that a
+    long run keeps only the rows it writes (issue 26; its metrics still see every step through
+    ``SimResult.full``).  1 with ``--full-output``, an explicit ``--decimate`` or an environment (whose driver
+    keeps no metric columns of its own)."""
+    if full_output or settings.decimate != 1 or settings.environment is not None:
+        return 1
+    return output_every(settings.n_steps, 1 + len(STATE_NAMES) + len(OUTPUT_NAMES))
 
 
 def csv_every(result: SimResult, full_output: bool = False) -> int:

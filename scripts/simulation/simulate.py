@@ -32,7 +32,8 @@ from .settings import SimSettings, step_inputs
 BACKENDS = ("generated", "interpreted")
 
 
-def simulate(vehicle: Vehicle, ref: Reference, settings: SimSettings, backend: str = "generated") -> SimResult:
+def simulate(vehicle: Vehicle, ref: Reference, settings: SimSettings, backend: str = "generated", *,
+             keep_last: bool = False) -> SimResult:
     """Run the closed loop on the chosen backend.
 
     Parameters
@@ -44,6 +45,9 @@ def simulate(vehicle: Vehicle, ref: Reference, settings: SimSettings, backend: s
     ref : Reference
     settings : SimSettings
     backend : {"generated", "interpreted"}
+    keep_last : bool
+        A decimated run without an environment also keeps the row of its last step (as a decimated
+        CSV does): how ``sim`` stores a long run at its CSV's stride (``result.last_kept``).
 
     Returns
     -------
@@ -68,8 +72,8 @@ def simulate(vehicle: Vehicle, ref: Reference, settings: SimSettings, backend: s
     if settings.environment is not None:                   # sensors, control period, actuators, current
         return simulate_environment(vehicle, ref, settings, backend)
     if backend == "generated":
-        return _simulate_generated(vehicle, ref, settings)
-    return _simulate_interpreted(vehicle, ref, settings)
+        return _simulate_generated(vehicle, ref, settings, keep_last)
+    return _simulate_interpreted(vehicle, ref, settings, keep_last)
 
 
 #: Steps of one call of the C driver (divided by the sub-steps): about 30 ms of C, so that a signal
@@ -96,19 +100,19 @@ def _stop_on_signal():
             signal.signal(sig, handler)
 
 
-def _finish(ts, xs, ys, fail, t_fail, s, ref, full, stopped) -> SimResult:
+def _finish(ts, xs, ys, fail, t_fail, s, ref, full, stopped, keep_last=False) -> SimResult:
     t = ts[0] if len(ts) == 1 else np.concatenate(ts) if ts else np.zeros(0)
     x = xs[0] if len(xs) == 1 else np.concatenate(xs) if xs else np.zeros((0, 12))
     y = ys[0] if len(ys) == 1 else np.concatenate(ys) if ys else np.zeros((0, N_Y))
     result = SimResult(t=t, x=x, y=y, fail_code=fail, fail_time=t_fail, settings=s, reference=ref,
                        full=full.finish() if full is not None else None,
-                       interrupted=bool(stopped))
+                       interrupted=bool(stopped), last_kept=keep_last and full is not None)
     if stopped:
         raise RunInterrupted(result, stopped)
     return result
 
 
-def _simulate_generated(vehicle: Vehicle, ref: Reference, s: SimSettings) -> SimResult:
+def _simulate_generated(vehicle: Vehicle, ref: Reference, s: SimSettings, keep_last: bool = False) -> SimResult:
     """The run in generated C, in chunks of :data:`CHUNK_STEPS` (each chunk starts where the last ended).
 
     Undecimated, each chunk writes straight into its rows of the whole run's arrays; decimated, into
@@ -133,8 +137,9 @@ def _simulate_generated(vehicle: Vehicle, ref: Reference, s: SimSettings) -> Sim
                 full.add(t, {n_: (x[:, IX[n_]] if n_ in IX else y[:, OUTPUT_NAMES.index(n_)])
                              for n_ in METRIC_COLUMNS})
                 keep = np.nonzero((k0 + np.arange(len(t))) % s.decimate == 0)[0]
-                if out.fail_code and (not len(keep) or keep[-1] != len(t) - 1):
-                    keep = np.append(keep, len(t) - 1)     # the failing state's row is always kept
+                last = out.fail_code or (keep_last and k0 + n == s.n_steps)
+                if last and (not len(keep) or keep[-1] != len(t) - 1):
+                    keep = np.append(keep, len(t) - 1)     # the failing state's row (and the last, if asked)
                 for a, part in zip(whole, (t, x, out.xc, y), strict=True):
                     a[rows:rows + len(keep)] = part[keep]
                 rows += len(keep)
@@ -143,10 +148,10 @@ def _simulate_generated(vehicle: Vehicle, ref: Reference, s: SimSettings) -> Sim
             fail, t_fail = out.fail_code, out.fail_time
             x0, xc0, k0 = out.x_final, out.xc_final, k0 + n
         return _finish([whole[0][:rows]], [whole[1][:rows]], [whole[3][:rows]], fail, t_fail, s, ref, full,
-                       stopped())
+                       stopped(), keep_last)
 
 
-def _simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> SimResult:
+def _simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings, keep_last: bool = False) -> SimResult:
     """Run the closed loop by calling the CasADi step function from a Python loop.
 
     The reference path for checking the generated code (about 25 us a step; ``auvdepth bench``).
@@ -181,7 +186,7 @@ def _simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> S
             code = float(y[FAIL_INDEX])
             if s.decimate > 1:
                 rows.append((t, x, y))
-            if k % s.decimate == 0:
+            if k % s.decimate == 0 or (keep_last and k == n - 1):
                 ts.append(t), xs.append(x), ys.append(y)
             if code:                                        # the failing state, at t + dt (see SimResult)
                 fail, t_fail = int(code), t + s.dt
@@ -200,4 +205,4 @@ def _simulate_interpreted(vehicle: Vehicle, ref: Reference, s: SimSettings) -> S
                                             for n_ in METRIC_COLUMNS})
     xs = np.array(ca.horzcat(*xs)).T if xs else np.zeros((0, 12))
     ys = np.array(ca.horzcat(*ys)).T if ys else np.zeros((0, N_Y))
-    return _finish([np.array(ts)], [xs], [ys.reshape(-1, N_Y)], fail, t_fail, s, ref, full, interrupted)
+    return _finish([np.array(ts)], [xs], [ys.reshape(-1, N_Y)], fail, t_fail, s, ref, full, interrupted, keep_last)

@@ -64,3 +64,31 @@ def test_the_row_stride_fits_the_budget_and_keeps_the_last_row():
     k = output_every(30_000, 40, max_bytes=1_800_000)
     assert -(-30_000 // k) * 40 * 17 <= 1_800_000 < -(-30_000 // (k - 1)) * 40 * 17
     assert output_rows(10, 4).tolist() == [0, 4, 8, 9] and output_rows(9, 4).tolist() == [0, 4, 8]
+
+
+
+def test_a_long_default_run_is_stored_at_the_csv_stride_with_every_step_in_its_metrics(monkeypatch, tmp_path, capsys):
+    """Issue 26: writing a 10,000 s run must cost at most 1.5x its --decimate 100 twin, so the default run is
+    stored decimated at the source (the CSV's stride, the last row kept) while its metrics, the at-rate
+    fraction included, still come from every step: the same numbers as the --full-output run."""
+    from auvdepth.scripts.cli import cmd_sim, main
+    seen, real = [], cmd_sim.simulate
+
+    def spy(vehicle, ref, settings, backend="generated", **kw):
+        seen.append(settings.decimate)
+        return real(vehicle, ref, settings, backend, **kw)
+
+    monkeypatch.setattr(cmd_sim, "simulate", spy)
+    out = {}
+    for name, extra in (("short", ()), ("full", ("--full-output",))):
+        assert main(["sim", "constant", "--t-final", "400", "--no-plot", "--json", "--out", str(tmp_path),
+                     "--name", name, *extra]) == 0
+        out[name] = json.loads(capsys.readouterr().out)
+    k = out["short"]["timeseries_every"]
+    assert seen == [k, 1] and k > 1                            # the default run stored 1 row in k at the source
+    assert out["short"]["metrics"] == out["full"]["metrics"]
+    assert out["short"]["extra_metrics"] == out["full"]["extra_metrics"]
+    assert out["full"]["extra_metrics"]["rate_limited_fraction_after_150s"] is not None
+    small, big = data_rows(tmp_path / "short.csv"), data_rows(tmp_path / "full.csv")
+    assert small == big[::k] + ([big[-1]] if (len(big) - 1) % k else [])
+    assert f"# rows: 1 in {k} of the run's {len(big)}, and the last" in (tmp_path / "short.csv").read_text()[:300]
