@@ -156,6 +156,11 @@ static void write_row(auv_job *j, int64_t *rows, double t, const double *x, cons
     (*rows)++;
 }
 
+/* Set from another thread (auv_env_stop, when a signal arrives): a run stops before its next step, its
+ * rows so far kept, as the plain driver's chunked runs stop between chunks.  One flag for the library. */
+static int stop_requested;
+AUV_EXPORT void auv_env_stop(int on) { __atomic_store_n(&stop_requested, on, __ATOMIC_RELAXED); }
+
 static void env_run(auv_job *j) {
     double xa[AUV_NX], xb[AUV_NX], xca[AUV_NXC], xcb[AUV_NXC], aa[AUV_NA], ab[AUV_NA];
     double *x = xa, *xn = xb, *xc = xca, *xcn = xcb, *a = aa, *an = ab, *tmp;
@@ -191,6 +196,7 @@ static void env_run(auv_job *j) {
     j->outcome.fail_code = 0;
     j->outcome.fail_time = NAN;
     for (k = 0; k < j->grid.n_steps; k++) {
+        if (__atomic_load_n(&stop_requested, __ATOMIC_RELAXED)) break;
         t = j->grid.t0 + (double)k * h;
         for (int c = 0; c < AUV_NCH; c++) sensors.ring[k % AUV_RING][c] = x[channel_state[c]];
         if (k % n_ctrl == 0) {

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import threading
 
 import numpy as np
 
@@ -38,6 +39,8 @@ ENV_INPUT_KEYS = ("x0", "xc0", "a0", "ref", "gains", "unc", "dist", "p", "opts",
 ENV_SIZE_NAMES = ("x", "xc", "a0", "ref", "gains", "unc", "dist", "p", "opts", "eopts", "senv", "y")
 #: Sensor groups and the group of each channel (:data:`CHANNELS`): one rate and one delay per group.
 GROUPS = ("depth_sensor", "imu", "dvl")
+#: Seconds between two looks at a stoppable run's ``stop`` (:meth:`EnvStep.run`).
+STOP_POLL_S = 0.02
 CHANNEL_GROUP = (0, 1, 1, 1, 2, 2, 2, 1, 1, 1)
 #: ``senv`` layout: (name, length).  seed and run are integers stored exactly as doubles (< 2^53).
 SENV_FIELDS = (("seed", 1), ("run", 1), ("n_ctrl", 1), ("compute_delay", 1), ("n_sample", 3), ("n_delay", 3),
@@ -108,6 +111,7 @@ class EnvStep:
         lib = load(result)
         sizes = bind(lib, "auv_env_sizes", ctypes.c_int, [_PTR])
         self._run = bind(lib, "auv_env_run", _I64, [ctypes.POINTER(Job)])
+        self._stop = bind(lib, "auv_env_stop", None, [ctypes.c_int])
         self._batch = bind(lib, "auv_env_batch", ctypes.c_int, [ctypes.POINTER(BatchArgs), ctypes.c_int])
         self.normal = bind(lib, "auv_env_normal", _DBL, [ctypes.c_uint64] * 4)
         self.uniform = bind(lib, "auv_env_uniform", _DBL, [ctypes.c_uint64] * 4)
@@ -125,16 +129,38 @@ class EnvStep:
     def _in_sizes(self):
         return tuple(self.sizes[k] for k in ENV_SIZE_NAMES[:-1])
 
-    def run(self, inputs: dict, n_steps: int, decimate: int = 1) -> RunOutput:
-        """One whole run in C: rows as :meth:`auvdepth.codegen.library.CompiledStep.run` (``xc`` is None)."""
+    def run(self, inputs: dict, n_steps: int, decimate: int = 1, stop=None) -> RunOutput:
+        """One whole run in C: rows as :meth:`auvdepth.codegen.library.CompiledStep.run` (``xc`` is None).
+
+        ``stop``: a callable polled every :data:`STOP_POLL_S` while the run goes on (in a thread of its own,
+        so that this thread takes the signals); once it returns true the run ends before its next step,
+        with the rows so far (``fail_code`` 0, fewer steps than ``n_steps``).
+        """
         n_steps, decimate = positive_int(n_steps, "n_steps"), positive_int(decimate, "decimate")
         arrs = self._arrays(inputs)
         cap = capacity(n_steps, decimate)
         t, x, y = np.empty(cap), np.empty((cap, self.sizes["x"])), np.empty((cap, self.sizes["y"]))
         grid = Grid(t0=0.0, n_steps=n_steps, decimate=decimate, capacity=cap, stats_from=0.0, k0=0)
         j = job(arrs, grid, t_out=t, x_out=x, y_out=y)
-        n = self._run(ctypes.byref(j))
+        n = self._run(ctypes.byref(j)) if stop is None else self._run_stoppable(j, stop)
         return RunOutput(t[:n], x[:n], None, y[:n], int(j.outcome.fail_code), float(j.outcome.fail_time))
+
+    def _run_stoppable(self, j, stop) -> int:
+        """``auv_env_run`` in a worker thread (ctypes releases the GIL) while this one polls ``stop``."""
+        rows = []
+        worker = threading.Thread(target=lambda: rows.append(self._run(ctypes.byref(j))), daemon=True)
+        self._stop(0)
+        worker.start()
+        try:
+            while worker.is_alive():
+                worker.join(STOP_POLL_S)
+                if stop():
+                    self._stop(1)               # the driver ends before its next step
+        finally:
+            self._stop(1)                       # an exception here (e.g. a second Ctrl-C): end the run too
+            worker.join()
+            self._stop(0)
+        return rows[0]
 
     def batch(self, inputs: list, n_steps: int, decimate: int = 1, n_threads: int | None = None,
               series: bool = True, stats_from: float = 0.0) -> BatchOutput:

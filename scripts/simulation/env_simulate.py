@@ -28,15 +28,20 @@ from .result import SimResult
 from .settings import SimSettings
 
 
-def simulate_environment(vehicle: Vehicle, ref, s: SimSettings, backend: str, overrides=None) -> SimResult:
-    """One environment run on ``backend`` ("generated" or "interpreted"); rows as :func:`.simulate.simulate`."""
+def simulate_environment(vehicle: Vehicle, ref, s: SimSettings, backend: str, overrides=None, stop=None) -> SimResult:
+    """One environment run on ``backend`` ("generated" or "interpreted"); rows as :func:`.simulate.simulate`.
+
+    ``stop``: a callable; once it returns true (a signal arrived) the run ends before its next step and the
+    result holds the rows so far, ``interrupted`` set.
+    """
     inp = env_step_inputs(vehicle, ref, s, overrides)
     if backend == "generated":
-        out = compiled_env(vehicle, s.controller, s.substeps, s.estimator_used).run(inp, s.n_steps, s.decimate)
+        out = compiled_env(vehicle, s.controller, s.substeps, s.estimator_used).run(inp, s.n_steps, s.decimate, stop)
         t, x, y, code, t_fail = out.t, out.x, out.y, out.fail_code, out.fail_time
     else:
-        t, x, y, code, t_fail = interpreted_run(vehicle, s, inp)
-    return SimResult(t=t, x=x, y=y, fail_code=code, fail_time=t_fail, settings=s, reference=ref, output_names=ENV_OUTPUT_NAMES)
+        t, x, y, code, t_fail = interpreted_run(vehicle, s, inp, stop=stop)
+    return SimResult(t=t, x=x, y=y, fail_code=code, fail_time=t_fail, settings=s, reference=ref,
+                     output_names=ENV_OUTPUT_NAMES, interrupted=bool(stop is not None and stop()))
 
 
 class _Current:
@@ -61,7 +66,7 @@ class _Current:
         return [self.mean[i] + self.g[i] for i in range(3)]
 
 
-def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | None = None):
+def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | None = None, stop=None):
     """The environment loop in Python around the CasADi functions (the twin of env_driver.c).
 
     Parameters
@@ -73,6 +78,8 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
         If given, receives ``(t, m, x_m_ctrl, ylaw)`` of every control period: the time, the
         12 values the law read, the command it computed and its diagnostics (test vectors of
         the exported controller).
+    stop : callable, optional
+        Looked at before each step: once true, the run ends with the rows so far.
 
     Returns
     -------
@@ -93,6 +100,8 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
     cmd = pending = float(inp["a0"][0])
     ts, xs, ys, code, t_fail = [], [], [], 0, math.nan
     for k in range(s.n_steps):
+        if stop is not None and stop():
+            break
         t = k * h
         xv = [float(v) for v in np.array(x).ravel()]
         sensors.record(xv)
@@ -118,7 +127,7 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
             ts.append(t_fail), xs.append(x_next), ys.append(y)
             break
         x, a = x_next, a_next
-    X = np.array(ca.horzcat(*xs)).T
+    X = np.array(ca.horzcat(*xs)).T.reshape(-1, len(IX))
     Y = np.array(ca.horzcat(*ys)).T.reshape(-1, len(ENV_OUTPUT_NAMES))
     return np.array(ts), X, Y, code, t_fail
 

@@ -70,7 +70,12 @@ def simulate(vehicle: Vehicle, ref: Reference, settings: SimSettings, backend: s
         raise InputError(f"unknown backend '{backend}'; choose one of {', '.join(BACKENDS)}")
     settings.check_storage()
     if settings.environment is not None:                   # sensors, control period, actuators, current
-        return simulate_environment(vehicle, ref, settings, backend)
+        with _stop_on_signal() as stopped:
+            result = simulate_environment(vehicle, ref, settings, backend, stop=stopped)
+            signum = stopped()
+        if signum:
+            raise RunInterrupted(result, signum)
+        return result
     if backend == "generated":
         return _simulate_generated(vehicle, ref, settings, keep_last)
     return _simulate_interpreted(vehicle, ref, settings, keep_last)
