@@ -52,7 +52,7 @@ def test_a_signal_stops_an_environment_run_and_keeps_its_rows(vehicle, backend, 
     r = stop.value.result
     assert stop.value.signum == signal.SIGTERM and r.interrupted
     assert stopped < 1.0, stopped
-    assert 2 < len(r.t) and r.t[-1] < t_final / 2 and r.output_names[-1] == "fail"
+    assert len(r.t) > 2 and r.t[-1] < t_final / 2 and r.output_names[-1] == "fail"
     assert (r.t[1:] - r.t[:-1] > 0).all() and r.fail_code == 0
 
 
