@@ -85,6 +85,18 @@ def estimator_fields(env, vehicle: Vehicle, estimator: str) -> dict:
     return {"imu_average": [float(imu_average_count(model))], "est": [par[n] for n in EST_PARAM_NAMES]}
 
 
+def within_run(env, t_final: float) -> None:
+    """Refuse a control period, sample period (1 / rate_hz) or delay longer than the run (issue 25 class 2): a
+    law run once, or a sensor whose first reading comes after the end, is not the run the file describes."""
+    spans = [("[control] period_s", env.control["period_s"])]
+    for g in GROUPS:
+        spans += [(f"[{g}] 1 / rate_hz", 1.0 / getattr(env, g)["rate_hz"]), (f"[{g}] delay_s", getattr(env, g)["delay_s"])]
+    for what, seconds in spans:
+        if seconds > t_final:
+            raise InputError(f"{what} = {seconds:g} s is longer than the run (--t-final {t_final:g} s); use a "
+                             f"longer --t-final or a shorter period or delay")
+
+
 def _timing(env, h, s: SimSettings, gains):
     n_ctrl = whole_steps(env.control["period_s"], h, "[control] period_s")
     sample = [whole_steps(1.0 / getattr(env, g)["rate_hz"], h, f"[{g}] 1 / rate_hz") for g in GROUPS]
@@ -95,6 +107,7 @@ def _timing(env, h, s: SimSettings, gains):
             raise InputError(f"[{g}]: control period + delay_s + 1 / rate_hz = {(n_ctrl + n + every) * h:g} s is more "
                              f"than {RING_STEPS} plant steps of {h:g} s; use a shorter delay, a faster sensor or a "
                              f"larger --dt")
+    within_run(env, s.t_final)                          # against dt above, against the run's length here
     if LAWS.get(s.controller).uses_ndo:
         L = gains[gain_index(s.controller, "L")]
         T = env.control["period_s"]

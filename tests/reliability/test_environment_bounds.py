@@ -89,3 +89,27 @@ def test_realistic_values_still_load(tmp_path):
     env = load_environment(_edited(tmp_path, "shifter", "stuck_at_s", "1e308"))
     assert env.shifter["stuck_at_s"] == 1e308
     assert load_environment("realistic").name == "realistic"
+
+
+#: Periods and delays within every bound of the loader and the ring, but longer than a 1 s run (a 2 s control
+#: period with a law without the NDO, whose discrete observer would refuse it first).
+LONGER_THAN_THE_RUN = {"control period 2 s": ("control", "period_s", "2.0"),
+                       "DVL every 2 s": ("dvl", "rate_hz", "0.5"),
+                       "depth delay 2 s": ("depth_sensor", "delay_s", "2.0")}
+
+
+@pytest.mark.parametrize("case", sorted(LONGER_THAN_THE_RUN))
+def test_periods_and_delays_longer_than_the_run_are_refused(tmp_path, capsys, case):
+    """Issue 25 class 2: periods are bounded against t_final too, not only against dt: a law run once, or a
+    sensor whose first reading comes after the end, is not the run the file describes."""
+    section, key, value = LONGER_THAN_THE_RUN[case]
+    path = _edited(tmp_path, section, key, value)
+    law = ["--controller", "backstepping"]
+    for argv in (["sim", "constant", "--no-plot", "--out", str(tmp_path / "o")],
+                 ["montecarlo", "-n", "2", "--no-progress", "--out", str(tmp_path / "mc")]):
+        code = main([*argv, *law, "--environment", str(path), "--t-final", "1"])
+        err = _one_line(capsys, code)
+        assert key in err and "--t-final" in err, err
+    assert main(["sim", "constant", "--no-plot", "--json", "--out", str(tmp_path / "o"), *law, "--environment",
+                 str(path), "--t-final", "2.5"]) == 0                    # the same file, a run long enough
+    capsys.readouterr()
