@@ -69,6 +69,7 @@ from .embed_vectors import (
     gain_names,
     write_test_vectors,
 )
+from .loading import identity
 
 #: Relative agreement the C test program demands (see the template embed_test.c).
 C_TOLERANCE = 1e-12
@@ -415,8 +416,14 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
                          "an estimator needs vectors with readings")
     out = output_folder(out)
     step, init = controller_function(vehicle, controller), init_function()
-    header, code = _generate([step, init] + ([export_function(estimator)] if estimator is not None else []))
-    subs = {**_substitutions(vehicle, controller), **estimator_substitutions(estimator)}
+    functions = [step, init] + ([export_function(estimator)] if estimator is not None else [])
+    header, code = _generate(functions)
+    ident = identity(controller, functions)
+    tag = f"0x{ident.split('sha256:', 1)[1][:8]}UL"
+    code += f"\n/* added by auvdepth export: the identity tag auvdepth_controller.c checks */\n" \
+            f"#define AUVDEPTH_INC_IDENTITY_TAG {tag}\n"
+    subs = {**_substitutions(vehicle, controller), **estimator_substitutions(estimator), "IDENTITY": ident,
+            "IDENTITY_TAG": tag}
     files = [("auvdepth_controller.h", _fill(_template("embed_controller.h"), subs), "C API (include this)"),
              ("auvdepth_controller.c", _fill(_template("embed_controller.c"), subs), "C wrapper (compile this)"),
              (f"{_GEN}.h", header, "CasADi-generated header"),

@@ -10,6 +10,10 @@
 #include "auvdepth_controller.h"
 #include "@GEN@.h"
 
+#if AUVDEPTH_IDENTITY_TAG != @IDENTITY_TAG@
+#error "auvdepth_controller.h belongs to another export (AUVDEPTH_IDENTITY differs): use the files of one export together"
+#endif
+
 /* The generated code: one SX function per period, plain C on doubles.
  *
  * CasADi gives every generated function the signature
@@ -27,6 +31,11 @@
 #if defined(__GNUC__)
 #pragma GCC diagnostic pop
 #endif
+#if !defined(AUVDEPTH_INC_IDENTITY_TAG) || AUVDEPTH_INC_IDENTITY_TAG != @IDENTITY_TAG@
+#error "@GEN@.inc belongs to another export: use the files of one export together"
+#endif
+
+const char *auvdepth_identity(void) { return "@IDENTITY@"; }
 
 /* Work memory, sized at compile time from the generated header (a size of 0
  * becomes 1: C has no zero-length arrays); auvdepth_init checks the sizes the

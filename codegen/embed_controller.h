@@ -35,6 +35,12 @@ extern "C" {
 #define AUVDEPTH_VEHICLE_FILE   @VEHICLE_FILE@
 #define AUVDEPTH_VEHICLE_SHA256 "@VEHICLE_SHA256@"
 
+/* What this export was generated from: the controller and the SHA-256 of its serialized CasADi functions,
+ * as auvdepth_identity() reports it.  The tag is the hash's first 32 bits: auvdepth_controller.c checks it
+ * at compile time, so a header or a generated .inc of another export beside it does not compile. */
+#define AUVDEPTH_IDENTITY     "@IDENTITY@"
+#define AUVDEPTH_IDENTITY_TAG @IDENTITY_TAG@
+
 /* Sizes. */
 #define AUVDEPTH_NX           @NX@   /* measured state */
 #define AUVDEPTH_N_DIAG       @N_DIAG@   /* diagnostics of one step */
@@ -117,6 +123,9 @@ int auvdepth_step(auvdepth_state *st, const auvdepth_config *cfg, double t,
 @EST_HEADER@
 /* Text of a return code. */
 const char *auvdepth_strerror(int code);
+
+/* What the compiled controller is (AUVDEPTH_IDENTITY of the export it was compiled from). */
+const char *auvdepth_identity(void);
 
 #ifdef __cplusplus
 } /* extern "C" */

@@ -8,6 +8,7 @@
  *   AUV_IN_SIZES     {numel of each input}, AUV_OUT_SIZES {... of each output}
  *   AUV_NX, AUV_NXC, AUV_NY   sizes of x, xc and y; AUV_DT_INDEX index of dt
  *                    in opts (the last input); the failure code is y[AUV_NY-1]
+ *   AUV_IDENTITY     what auv_identity() reports (codegen.loading.identity)
  *
  * and including the emitted lane step (lane_step.h: K and auv_lanes_<isa>).
  * The step's first two inputs are the fed-back states (x -> x_next,
@@ -48,6 +49,9 @@ AUV_EXPORT int auv_lane_isa(void) {
 }
 
 AUV_EXPORT int auv_lane_count(void) { return K; }
+
+/* What this library is: its step's name and the SHA-256 of the serialized step (checked at load). */
+AUV_EXPORT const char *auv_identity(void) { return AUV_IDENTITY; }
 
 static lane_fn lane_function(int isa) {
     if (isa == 2) return auv_lanes_avx512;

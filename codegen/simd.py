@@ -45,7 +45,7 @@ import numpy as np
 from ..control.closed_loop import OPTS
 from ..errors import InputError
 from .compilation import BuildResult, BuildSpec, build
-from .loading import bind, load
+from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs
 from .sources import RUN_HEADER, THREADS_HEADER, package_source
 
@@ -326,6 +326,7 @@ def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = 
                 f"#define AUV_ISA_AVX2_TEST ({tests['avx2']})"]
     ablate = frozenset(ablate)
     name = f"{f.name()}_lanes" + "".join(f"_no_{a}" for a in sorted(ablate))
+    preamble.append(f'#define AUV_IDENTITY "{identity(name, [f])}"')          # checked at load
     return BuildSpec(name=name, functions=(),
                      extra_sources=(("lane_step.h", emit_lane_step(f, lanes, math, ablate)),
                                     (THREADS_HEADER, package_source(THREADS_HEADER)),
@@ -486,5 +487,7 @@ def lane_library(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str
         _SPECS[spec_key] = lane_spec(f, key, lanes, math, ablate)
     result = build(_SPECS[spec_key])
     if result.key not in _LANE_LIBRARIES:
+        name = _SPECS[spec_key].name
+        check_identity(load(result), identity(name, [f]), result.path)             # before binding
         _LANE_LIBRARIES[result.key] = LaneLibrary(result, math)
     return _LANE_LIBRARIES[result.key]
