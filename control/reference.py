@@ -120,8 +120,10 @@ class Reference:
 
     def evaluate(self, t) -> np.ndarray:
         """Evaluate ``(z_d, z_d_dot, z_d_ddot, z_d_dddot)`` at times ``t`` (array), shape (4, len(t))."""
-        f = reference_function().map(np.size(t))
-        return np.array(ca.vertcat(*f(np.atleast_1d(t)[None, :], self.table()))).reshape(4, -1)
+        # A row of times is evaluated column by column by CasADi itself: the same values as map(len(t)),
+        # whose construction grows faster than linearly (14 s for 300,001 times, against 1 s here).
+        t = ca.DM(np.atleast_1d(np.asarray(t, dtype=float))[None, :])
+        return np.array(ca.vertcat(*reference_function()(t, self.table()))).reshape(4, -1)
 
 
 def constant(depth: float, name: str = "constant") -> Reference:

@@ -46,6 +46,8 @@ SLOW = (
     "tests/test_examples.py::test_custom_reference",
     "tests/scripts/test_benchmarks.py::test_bench_command_numbers",
     "tests/scripts/test_registered_law.py::test_scalar_batch_and_simd_lanes_run_it",
+    # a figures --quick run (about 40 s idle, 2 min at load 13); its refusal half is a fast test beside it
+    "tests/scripts/test_figures.py::test_figures_replace_the_whole_set_and_record_provenance",
 )
 #: Fixtures whose setup is the fresh figures run: every test that uses them is slow.
 SLOW_FIXTURES = ("figures_dir",)

@@ -216,6 +216,12 @@ def test_figures_replace_the_whole_set_and_record_provenance(tmp_path, capsys):
     first = prov["runs"][res["runs"][0]["id"]]["settings"]
     assert set(first) == {f.name for f in dataclasses.fields(SimSettings)}
     assert len(prov["vehicle"]["sha256"]) == 64 and prov["vehicle"]["path"].startswith("model/vehicles/")
+
+
+def test_figures_refuse_a_folder_with_other_files_before_any_run(tmp_path, capsys, monkeypatch):
+    """The refusal half of the test above, apart from its --quick run (slow): refused before anything runs."""
+    monkeypatch.setattr("auvdepth.scripts.studies.paper.figures.run_all",
+                        lambda *a, **k: pytest.fail("the runs started before the folder was checked"))
     other = tmp_path / "mixed"
     other.mkdir()
     (other / "notes.txt").write_text("mine")
