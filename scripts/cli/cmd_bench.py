@@ -3,11 +3,15 @@
 from ...errors import InputError
 from ...model import load_vehicle
 from ..studies.speed.bench import check_batch_runs, run_bench, targets_met
+from ..studies.speed.bench_command import print_command_breakdown
 from ..studies.speed.output_cost import measure_write_cost
 from ..studies.speed.simd_floor import run_floor
 from ..studies.speed.startup import measure_startup
 from .common import EXIT_CODES, add_json, add_vehicle, controller_choices, emit_json, stage
 
+#: Key prefixes of issue 24's measurements (:mod:`..studies.speed.bench_command`), all in the JSON.
+COMMAND_PREFIXES = ("thread_", "montecarlo_command_", "montecarlo_batch_s", "montecarlo_wall_over_batch",
+                    "cluster_command_", "cluster_start_s", "cluster_wall_over_inprocess", "load_after")
 #: Runs of the batch in ``bench --quick``.
 QUICK_BATCH_RUNS = 100
 #: Keys of the JSON output every consumer may rely on.
@@ -67,7 +71,7 @@ def run(args):
     r = run_bench(v, **({"controller": args.controller, "batch_runs": args.batch_runs, "n_threads": args.threads,
                          "cluster_workers": args.cluster_workers or None} | quick),
                   progress=lambda msg: stage("bench", msg))
-    cluster = {k: v for k, v in r.items() if k.startswith("cluster_")}
+    cluster = {k: v for k, v in r.items() if k.startswith("cluster_") and not k.startswith(COMMAND_PREFIXES)}
     met = targets_met(r)
     verdict = "all targets met" if all(m["met"] for m in met.values()) else "not met: " + ", ".join(
         k for k, m in met.items() if not m["met"])
@@ -80,10 +84,12 @@ def run(args):
                                         "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio",
                                         "montecarlo_env_raw_cpu_s", "montecarlo_estimator",
                                         "montecarlo_estimator_ratio") if k in r}, **cluster,
+                   **{k: v for k, v in r.items() if k.startswith(COMMAND_PREFIXES)},
                    "targets": met, "verdict": verdict})
         return 0
     _print_paths(r, v, met)
     _print_studies(r, met, cluster)
+    print_command_breakdown(r, met)
     if r["batch_failed"]:
         print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
     print(f"verdict: {verdict}")

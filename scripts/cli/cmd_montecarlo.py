@@ -20,6 +20,7 @@ from ...control.supervisor import DEFAULT_Z_MIN
 from ...files import atomic_write_text, output_folder, staged_outputs
 from ...lazy import lazy_module
 from ...model import load_vehicle
+from .. import phases
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, run_record, settings_hash
 from ..simulation.settings import SimSettings
@@ -89,6 +90,7 @@ def add_parser(sub):
     p.add_argument("--allow-failures", action="store_true",
                    help="exit 0 even if some runs left the envelope (they are still counted and reported)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--no-plot", action="store_true", help="write the summary and the per-run table, no figure")
     p.add_argument("--no-simd", action="store_true",
                    help="scalar batch (default: runs in SIMD lanes when the CPU has AVX2)")
     add_cluster(p)
@@ -119,6 +121,16 @@ def _add_spreads(p, d) -> None:
 
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
+    phases.enter()                               # bench's breakdown: start-up ends here
+    with phases.phase("cluster start"):          # a LocalCluster starts in the background meanwhile
+        executor = open_cluster(args.cluster)
+    with executor:
+        code = _run(args, executor)
+    phases.write_if_asked()
+    return code
+
+
+def _run(args, executor):
     vehicle = load_vehicle(args.vehicle)
     ref, t_default = reference.resolve(args.scenario)
     fq, gq = uncertainty_scales(args.uncertainty if args.uncertainty is not None
@@ -141,14 +153,13 @@ def run(args):
     stem = (f"montecarlo_{ref.name}_{settings.controller}{env_tag}_n{spec.n}_seed{spec.seed}_"
             f"{settings_hash({**record, 'settings': {**record['settings'], 'spec': record['spec']}})}")
     show = not args.no_progress and not args.json
-    with open_cluster(args.cluster) as executor:
-        bar = Progress(spec.n) if show else None
-        try:
-            res = run_montecarlo(vehicle, ref, settings, spec, progress=bar.update if bar else None,
-                                 simd=False if args.no_simd else None, executor=executor)
-        finally:
-            if bar:
-                bar.close()
+    bar = Progress(spec.n) if show else None
+    try:
+        res = run_montecarlo(vehicle, ref, settings, spec, progress=bar.update if bar else None,
+                             simd=False if args.no_simd else None, executor=executor)
+    finally:
+        if bar:
+            bar.close()
     s = res["summary"]
     record["status"] = s["status"]
     runs_csv = out / f"{stem}_runs.csv"
@@ -159,12 +170,16 @@ def run(args):
     s["verdict"] = ("interrupted" if s["interrupted"] else "pass" if s["failed"] == 0 else
                     f"{s['failed']} of {s['runs']} runs failed" + (" (allowed)" if args.allow_failures else ""))
     s["provenance"] = record
-    s["summary_json"], s["figure_png"], s["runs_csv"] = (str(out / f"{stem}.json"), str(out / f"{stem}.png"),
+    s["summary_json"], s["figure_png"], s["runs_csv"] = (str(out / f"{stem}.json"),
+                                                         None if args.no_plot else str(out / f"{stem}.png"),
                                                          str(runs_csv))
     with staged_outputs(out) as stage:          # the summary, the runs and the plot together, or none
-        write_runs_csv(stage / runs_csv.name, res, record)
-        atomic_write_text(stage / f"{stem}.json", json.dumps(s, indent=2, default=float) + "\n")
-        plots.plot_montecarlo(res, stage / f"{stem}.png")
+        with phases.phase("writing"):
+            write_runs_csv(stage / runs_csv.name, res, record)
+            atomic_write_text(stage / f"{stem}.json", json.dumps(s, indent=2, default=float) + "\n")
+        if not args.no_plot:
+            with phases.phase("plotting"):
+                plots.plot_montecarlo(res, stage / f"{stem}.png")
     code = 130 if s["interrupted"] else 0 if ok else 1
     if args.json:
         emit_json(s)
@@ -212,4 +227,5 @@ def _print_summary(s, spec):
               f"--run K in the same command", file=sys.stderr)
     print(f"  flight: {s['flight']}")
     print(f"  verdict: {s['verdict']}")
-    print(f"  summary: {s['summary_json']}\n  figure:  {s['figure_png']}\n  runs:    {s['runs_csv']}")
+    print(f"  summary: {s['summary_json']}" + (f"\n  figure:  {s['figure_png']}" if s["figure_png"] else "")
+          + f"\n  runs:    {s['runs_csv']}")

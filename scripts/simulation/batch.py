@@ -42,6 +42,7 @@ from ...errors import InputError, positive_int
 from ...model.dynamics import STATE_NAMES
 from ...model.parameters import Vehicle
 from ...model.schema import PARAM_NAMES
+from ..phases import phase
 from .env_inputs import env_step_inputs
 from .result import SimResult
 from .settings import MAX_STORED_BYTES, step_inputs
@@ -249,17 +250,20 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
     over, n = _overrides(s0, _listed_runs(base, refs), x0=x0, p=p, gains=gains, unc=unc, dist=dist)
     n = _run_count(n, n_runs, sensors)
     runs, run_refs, inputs = [], [], []
-    for i in range(n):
-        s = _run_settings(base[i] if base is not None else settings, i, over, numbered=base is None)
-        _check_shared(s, s0, i)
-        r = refs[i] if refs is not None else ref
-        if s.environment is not None:
-            inputs.append(env_step_inputs(vehicle, r, s, sensors[i] if sensors is not None else None))
-        else:
-            inputs.append(step_inputs(vehicle, r, s))
-        runs.append(s), run_refs.append(r)
+    with phase("batch inputs"):                     # the Python side of a batch (bench's command breakdown)
+        for i in range(n):
+            s = _run_settings(base[i] if base is not None else settings, i, over, numbered=base is None)
+            _check_shared(s, s0, i)
+            r = refs[i] if refs is not None else ref
+            if s.environment is not None:
+                inputs.append(env_step_inputs(vehicle, r, s, sensors[i] if sensors is not None else None))
+            else:
+                inputs.append(step_inputs(vehicle, r, s))
+            runs.append(s), run_refs.append(r)
     dec = positive_int(s0.decimate if decimate is None else decimate, "decimate")
     _check_storage(n, s0, dec, series)
-    out = _execute(vehicle, s0, inputs, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)
+    with phase("batch"):                            # the C batch itself
+        out = _execute(vehicle, s0, inputs, dec, n_threads=n_threads, series=series, stats_from=stats_from,
+                       simd=simd)
     return BatchResult(**{f.name: getattr(out, f.name) for f in dataclasses.fields(out)}, settings=runs,
                        references=run_refs)

@@ -28,6 +28,7 @@ from ....control.closed_loop import FAIL_CODES
 from ....control.reference import Reference
 from ....model.parameters import Vehicle
 from ....model.schema import PARAM_NAMES
+from ...phases import phase
 from ...simulation.batch import run_batch
 from ...simulation.metrics import CHATTER_NAMES, chatter_from_stats
 from .plants import PERTURBED, MonteCarloSpec, draw_samples, draw_sensor_samples, run_rng
@@ -157,17 +158,27 @@ def run_chunk(job: StudyJob, chunk: Chunk) -> dict:
         if s.controller == base.controller:
             install_step(s)
     plants = np.arange(chunk.lo, chunk.hi)
-    P, dist, X0 = draw_samples(job.vehicle, job.plants, runs=plants)
-    drawn = _sampled(job, plants)
-    settings = [with_axes(base, row) for row in drawn] if job.sample else [base] * len(plants)
-    d = np.array([[s.pitch_torque, s.buoyancy_offset + r] for s, r in zip(settings, dist[:, 1], strict=True)])
-    sensors = None
-    if base.environment is not None:        # run r: the noise streams (seed, r) and its own sensors
-        runs = chunk.cell * job.plants.n + plants
-        settings = [dataclasses.replace(s, seed=job.plants.seed, run_index=int(r)) for s, r in zip(settings, runs, strict=True)]
-        sensors = draw_sensor_samples(base.environment, job.plants, plants)
+    with phase("drawing"):
+        P, dist, X0 = draw_samples(job.vehicle, job.plants, runs=plants)
+        drawn = _sampled(job, plants)
+        settings = [with_axes(base, row) for row in drawn] if job.sample else [base] * len(plants)
+        d = np.array([[s.pitch_torque, s.buoyancy_offset + r] for s, r in zip(settings, dist[:, 1], strict=True)])
+        sensors = None
+        if base.environment is not None:        # run r: the noise streams (seed, r) and its own sensors
+            runs = chunk.cell * job.plants.n + plants
+            settings = [dataclasses.replace(s, seed=job.plants.seed, run_index=int(r))
+                        for s, r in zip(settings, runs, strict=True)]
+            sensors = draw_sensor_samples(base.environment, job.plants, plants)
     b = run_batch(job.vehicle, job.ref, settings, x0=X0, p=P, dist=d, decimate=job.decimate,
                   stats_from=job.transient_s, n_threads=job.n_threads, sensors=sensors, **job.batch_options)
+    with phase("per-run results"):
+        return _chunk_rows(job, chunk, b, values, plants, (P, dist, X0, drawn))
+
+
+def _chunk_rows(job: StudyJob, chunk: Chunk, b, values: dict, plants, draws) -> dict:
+    """A chunk's result from its batch ``b``: one row per run (:func:`run_chunk`)."""
+    P, dist, X0, drawn = draws
+    base = job.settings[chunk.cell]
     ok = b.fail_code == 0
     nan = np.where(ok, 1.0, np.nan)
     metrics = [b.stat("e", "rms") * nan, b.stat("e", "absmax") * nan,

@@ -23,12 +23,15 @@ import contextlib
 import logging
 import math
 import os
+import threading
 import uuid
 
 from dask.distributed import Client, LocalCluster, as_completed
 
 from ....codegen.library import default_threads
 from ....errors import InputError
+from ...phases import phase
+from . import chunks
 
 #: Seconds to wait for a scheduler or for the first worker.
 CONNECT_TIMEOUT_S = 30
@@ -36,6 +39,12 @@ CONNECT_TIMEOUT_S = 30
 
 def _identity(x):
     return x
+
+
+def _warm() -> str:
+    """Run on each worker as soon as it is up: unpickling it imports this module, and with it what a chunk
+    runs (:mod:`.chunks`: CasADi, numpy, the batch), while the client prepares the study."""
+    return chunks.__name__
 
 
 class DaskExecutor:
@@ -50,20 +59,49 @@ class DaskExecutor:
 
     def __init__(self, choice):
         self.choice = choice
-        self.cluster = self.client = None
+        self.cluster = self._client = None
+        self._futures, self._error = [], None
+        if choice.kind == "local-dask":          # started beside the command's own start (issue 24): see below
+            self._starting = threading.Thread(target=self._start_local, name="auvdepth-cluster-start", daemon=True)
+            self._starting.start()
+            return
+        self._starting = None
         try:
-            if choice.kind == "local-dask":
-                self.cluster = LocalCluster(n_workers=choice.workers, threads_per_worker=1, processes=True,
-                                            dashboard_address=":0", silence_logs=logging.ERROR)  # a free port, never 8787
-                self.client = Client(self.cluster, timeout=CONNECT_TIMEOUT_S)
-            else:
-                self.client = Client(choice.address, timeout=CONNECT_TIMEOUT_S)
-                self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+            self._client = Client(choice.address, timeout=CONNECT_TIMEOUT_S)
+            self._client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError) as err:
             self.close()
-            raise InputError(f"--cluster {choice.label}: cannot start or reach the Dask cluster ({err}); "
-                             f"check the address and that `dask scheduler` and a `dask worker` run") from None
-        self._futures = []
+            raise self._unreachable(err) from None
+
+    def _unreachable(self, err) -> InputError:
+        return InputError(f"--cluster {self.choice.label}: cannot start or reach the Dask cluster ({err}); "
+                          f"check the address and that `dask scheduler` and a `dask worker` run")
+
+    def _start_local(self) -> None:
+        """Start the LocalCluster and warm its workers, in a thread of its own: the command meanwhile loads the
+        vehicle, checks the build cache and draws the plants, so the start costs only what is left of it when
+        the first chunk is sent (``bench``'s ``cluster_start_s``). The workers import the chunk runner (CasADi,
+        numpy, the package) while this process works."""
+        try:
+            self.cluster = LocalCluster(n_workers=self.choice.workers, threads_per_worker=1, processes=True,
+                                        dashboard_address=":0", silence_logs=logging.ERROR)  # a free port, never 8787
+            self._client = Client(self.cluster, timeout=CONNECT_TIMEOUT_S)
+            self._client.run(_warm)
+        except Exception as err:                 # reported, as one line, where the cluster is first used
+            self._error = err
+
+    @property
+    def client(self):
+        """The Dask client, once the cluster is up (waits for a LocalCluster still starting)."""
+        if self._starting is not None:
+            with phase("cluster start"):         # what is left of the start when the cluster is first used
+                self._starting.join()
+            self._starting = None
+            if self._error is not None:
+                err, self._error = self._error, None
+                self.close()
+                raise self._unreachable(err)
+        return self._client
 
     @property
     def n_threads(self):
@@ -124,10 +162,13 @@ class DaskExecutor:
         self._futures = []
 
     def close(self) -> None:
-        """Close the client and the LocalCluster this executor started."""
+        """Close the client and the LocalCluster this executor started (after its start, if still starting)."""
+        if self._starting is not None:
+            self._starting.join()
+            self._starting = None
         with contextlib.suppress(Exception):
-            if self.client is not None:
-                self.client.close()
+            if self._client is not None:
+                self._client.close()
         with contextlib.suppress(Exception):
             if self.cluster is not None:
                 self.cluster.close()

@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from ....control.closed_loop import FAIL_CODES
+from ...phases import phase
 from ...simulation.metrics import CHATTER_NAMES
 from ...simulation.settings import MAX_STORED_BYTES, ROW_BYTES, SimSettings
 from .chunks import StudyJob, make_chunks, run_chunk, ship
@@ -93,11 +94,14 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, *,
     executor, n = executor or LocalExecutor(), spec.n
     decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES),
                    math.ceil(min(n, chunk) * (settings.n_steps + 1) * ROW_BYTES / MAX_STORED_BYTES))  # per batch
+    with phase("compile check"):                 # build, or find in the cache, the libraries it ships
+        shipped = ship(vehicle, [settings.controller])
     job = StudyJob(vehicle=vehicle, ref=ref, cells=({"controller": settings.controller},), settings=(settings,),
                    plants=spec, sample={}, transient_s=transient_s, decimate=decimate,
-                   shipped=ship(vehicle, [settings.controller]), keep_error=True, n_threads=executor.n_threads,
+                   shipped=shipped, keep_error=True, n_threads=executor.n_threads,
                    batch_options={"simd": simd})
-    draw_samples(vehicle, spec)                  # refuse a non-physical plant before anything runs
+    with phase("drawing"):
+        draw_samples(vehicle, spec)              # refuse a non-physical plant before anything runs
     rows, e, t_grid, interrupted = _run_chunks(executor, job, make_chunks(1, n, executor.chunk_runs(n, chunk)), progress)
     res = _per_run_results(job.columns, rows, e, t_grid)
     res["summary"] = _summary(vehicle, ref, settings, spec, transient_s=transient_s, res=res, interrupted=interrupted)

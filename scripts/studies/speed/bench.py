@@ -61,13 +61,14 @@ from ...simulation.settings import SimSettings, step_inputs
 from ...simulation.simulate import simulate
 from ..robustness.montecarlo import MonteCarloSpec, run_montecarlo
 from .bench_cluster import measure_cluster
+from .bench_command import COMMAND_TARGETS, command_breakdown, command_targets
 
 __all__ = ["TARGETS", "cpu_description", "instruction_counts", "run_bench", "targets_met"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
            "batch_1000_runs_s_max_on_2_cores": 10.0, "simd_speedup_min": 2.5,
-           "environment_montecarlo_ratio_max": 1.5}
+           "environment_montecarlo_ratio_max": 1.5, **COMMAND_TARGETS}
 
 
 def targets_met(r: dict) -> dict:
@@ -92,6 +93,7 @@ def targets_met(r: dict) -> dict:
         rows["environment_montecarlo_ratio"] = (f"<= {TARGETS['environment_montecarlo_ratio_max']:g}x",
                                                 r["montecarlo_env_ratio"],
                                                 r["montecarlo_env_ratio"] <= TARGETS["environment_montecarlo_ratio_max"])
+    rows.update(command_targets(r))
     return {k: {"target": t, "measured": float(v), "met": bool(ok)} for k, (t, v, ok) in rows.items()}
 
 
@@ -262,7 +264,9 @@ def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_r
         batch_runs = _default_batch_runs(settings.n_steps, single["whole_run_step_us"], threads)
     batches = _time_batches(vehicle, ref, settings, say, runs=batch_runs, threads=threads, decimate=batch_decimate,
                             seed=seed, cluster_workers=cluster_workers, environment_montecarlo=environment_montecarlo)
-    return {**single, **batches, "cpu": cpu_description(), "controller": controller,
+    command = command_breakdown(vehicle, ref, settings, say, quick=batch_runs < DEFAULT_BATCH_RUNS,
+                                cluster=bool(cluster_workers), threads=threads)
+    return {**single, **batches, **command, "cpu": cpu_description(), "controller": controller,
             "library": str(cs.build_result.folder), "targets": dict(TARGETS),
             "python": platform.python_version(), "instructions": instruction_counts(vehicle, controller)}
 
