@@ -229,7 +229,8 @@ def plant_vector(vehicle: Vehicle, overrides: dict) -> np.ndarray:
     for k, v in overrides.items():
         if k not in p:
             raise InputError(f"unknown plant parameter '{k}'")
-        p[k] = finite_number(v, f"plant parameter {k}")
+        # a float that is finite needs no more (a batch's 1000 runs x 51 values: half of step_inputs' time)
+        p[k] = v if type(v) is float and math.isfinite(v) else finite_number(v, f"plant parameter {k}")
     return np.array([p[n] for n in PARAM_NAMES])
 
 

@@ -68,6 +68,10 @@ class StudyJob:
         Batch threads per chunk (None: the worker's cores).
     batch_options : dict
         Further keyword arguments of :func:`run_batch` (e.g. ``simd``).
+    plant_draws : tuple or None
+        ``(P, dist, X0)`` of every plant, drawn once by the study (:func:`.plants.draw_samples` over all
+        ``plants.n``; each run from its own generator, so a chunk's slice equals its own draw); None: each
+        chunk draws its plants.
     """
 
     vehicle: Vehicle
@@ -82,6 +86,7 @@ class StudyJob:
     keep_error: bool = False
     n_threads: int | None = None
     batch_options: dict = dataclasses.field(default_factory=dict)
+    plant_draws: tuple | None = None
 
     @property
     def n_runs(self) -> int:
@@ -159,7 +164,10 @@ def run_chunk(job: StudyJob, chunk: Chunk) -> dict:
             install_step(s)
     plants = np.arange(chunk.lo, chunk.hi)
     with phase("drawing"):
-        P, dist, X0 = draw_samples(job.vehicle, job.plants, runs=plants)
+        if job.plant_draws is not None:         # drawn once for the whole study
+            P, dist, X0 = (a[chunk.lo:chunk.hi] for a in job.plant_draws)
+        else:
+            P, dist, X0 = draw_samples(job.vehicle, job.plants, runs=plants)
         drawn = _sampled(job, plants)
         settings = [with_axes(base, row) for row in drawn] if job.sample else [base] * len(plants)
         d = np.array([[s.pitch_torque, s.buoyancy_offset + r] for s, r in zip(settings, dist[:, 1], strict=True)])

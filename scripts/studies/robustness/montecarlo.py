@@ -94,14 +94,14 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, *,
     executor, n = executor or LocalExecutor(), spec.n
     decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES),
                    math.ceil(min(n, chunk) * (settings.n_steps + 1) * ROW_BYTES / MAX_STORED_BYTES))  # per batch
+    with phase("drawing"):                       # refuse a non-physical plant before anything runs; the
+        draws = draw_samples(vehicle, spec)      # chunks take their slices (the same rows as their own draws)
     with phase("compile check"):                 # build, or find in the cache, the libraries it ships
         shipped = ship(vehicle, [settings.controller])
     job = StudyJob(vehicle=vehicle, ref=ref, cells=({"controller": settings.controller},), settings=(settings,),
                    plants=spec, sample={}, transient_s=transient_s, decimate=decimate,
                    shipped=shipped, keep_error=True, n_threads=executor.n_threads,
-                   batch_options={"simd": simd})
-    with phase("drawing"):
-        draw_samples(vehicle, spec)              # refuse a non-physical plant before anything runs
+                   batch_options={"simd": simd}, plant_draws=draws)
     rows, e, t_grid, interrupted = _run_chunks(executor, job, make_chunks(1, n, executor.chunk_runs(n, chunk)), progress)
     res = _per_run_results(job.columns, rows, e, t_grid)
     res["summary"] = _summary(vehicle, ref, settings, spec, transient_s=transient_s, res=res, interrupted=interrupted)
