@@ -32,6 +32,7 @@ nav:
   - Results: results.md
   - Analysis: analysis.md
   - Internals: internals.md
+  - The whole command around its kernel: command-speed.md
   - Derivations:
       - Lyapunov analysis: lyapunov.md
       - The rate-aware law: rate_aware_law.md
