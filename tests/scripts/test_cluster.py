@@ -95,3 +95,22 @@ def test_an_existing_scheduler_by_address(vehicle):
         remote = run_montecarlo(vehicle, R.constant(10.0), s, spec, executor=ex)
     assert C.format_rows(local["columns"], local["rows"]) == C.format_rows(remote["columns"], remote["rows"])
     assert local["summary"] == remote["summary"]
+
+
+def test_the_local_cluster_starts_beside_the_command_and_its_workers_are_warmed():
+    """Issue 24: open_cluster returns while the LocalCluster starts in a thread of its own; once up, every
+    worker has imported what a chunk runs before any chunk is sent, and one cluster serves every map."""
+    with open_cluster("local:2") as ex:
+        starting = ex._starting
+        assert starting is not None                       # returned before waiting for the start
+        loaded = ex.client.run(lambda: "auvdepth.scripts.studies.robustness.chunks" in sys.modules)
+        assert starting is not None and not starting.is_alive() and ex._starting is None
+        assert list(loaded.values()) == [True, True]
+        pids = ex.workers()
+        for _ in range(2):                                # two maps, one cluster: the same worker processes
+            done = [c.index for c, _ in ex.map(_index, None, C.make_chunks(1, 4, 1))]
+            assert sorted(done) == [0, 1, 2, 3] and ex.workers() == pids
+
+
+def _index(job, chunk):
+    return chunk.index
