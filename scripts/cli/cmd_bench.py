@@ -12,6 +12,8 @@ from .common import EXIT_CODES, add_json, add_vehicle, controller_choices, emit_
 #: Key prefixes of issue 24's measurements (:mod:`..studies.speed.bench_command`), all in the JSON.
 COMMAND_PREFIXES = ("thread_", "montecarlo_command_", "montecarlo_batch_s", "montecarlo_wall_over_batch",
                     "cluster_command_", "cluster_start_s", "cluster_wall_over_inprocess", "load_after")
+#: Runs of the ``montecarlo`` command taken apart in ``bench --quick`` (1000 in the full bench).
+QUICK_COMMAND_RUNS = 200
 #: Runs of the batch in ``bench --quick``.
 QUICK_BATCH_RUNS = 100
 #: Keys of the JSON output every consumer may rely on.
@@ -66,7 +68,7 @@ def run(args):
         raise InputError(f"--cluster-workers must be 0 (skip) or a number of workers, got {args.cluster_workers}")
     check_batch_runs(args.batch_runs)              # bad input: one line, before the duration notice
     quick = {"batch_runs": args.batch_runs or QUICK_BATCH_RUNS, "loop_steps": 500, "repeats": 2,
-             "cluster_workers": None} if args.quick else {}
+             "cluster_workers": None, "command_runs": QUICK_COMMAND_RUNS} if args.quick else {}
     stage("bench", f"{'a quick bench, about 20 s' if args.quick else 'the full bench takes 1 to 3 minutes (--quick: about 20 s)'}")
     r = run_bench(v, **({"controller": args.controller, "batch_runs": args.batch_runs, "n_threads": args.threads,
                          "cluster_workers": args.cluster_workers or None} | quick),

@@ -211,7 +211,7 @@ def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
 def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_runs: int | None = None,
               n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
               batch_decimate: int = 100, seed: int = 0, cluster_workers: int | None = 2,
-              environment_montecarlo: bool = True, progress=None) -> dict:
+              environment_montecarlo: bool = True, command_runs: int = 1000, progress=None) -> dict:
     """Measure the closed-loop paths side by side (the module docstring lists them and the result's keys).
 
     Parameters
@@ -234,6 +234,9 @@ def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_r
         (:func:`.bench_cluster.measure_cluster`); None, or dask missing, skips it.
     environment_montecarlo : bool
         Also time the Monte Carlo study with and without the ``realistic`` environment.
+    command_runs : int
+        Runs of the ``montecarlo`` command taken apart (:func:`.bench_command.command_breakdown`; with
+        ``cluster_workers`` and 1000 or more, also 4000 runs in-process and on the cluster).
     progress : callable, optional
         ``progress(message)`` before each stage (the CLI prints it on stderr).
 
@@ -264,8 +267,8 @@ def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_r
         batch_runs = _default_batch_runs(settings.n_steps, single["whole_run_step_us"], threads)
     batches = _time_batches(vehicle, ref, settings, say, runs=batch_runs, threads=threads, decimate=batch_decimate,
                             seed=seed, cluster_workers=cluster_workers, environment_montecarlo=environment_montecarlo)
-    command = command_breakdown(vehicle, ref, settings, say, quick=batch_runs < DEFAULT_BATCH_RUNS,
-                                cluster=bool(cluster_workers), threads=threads)
+    command = command_breakdown(vehicle, ref, settings, say, runs=command_runs, cluster=bool(cluster_workers),
+                                threads=threads)
     return {**single, **batches, **command, "cpu": cpu_description(), "controller": controller,
             "library": str(cs.build_result.folder), "targets": dict(TARGETS),
             "python": platform.python_version(), "instructions": instruction_counts(vehicle, controller)}

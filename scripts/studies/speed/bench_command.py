@@ -137,16 +137,16 @@ def measure_montecarlo_command(runs: int = 1000, cluster_runs: int | None = 4000
     return res
 
 
-def command_breakdown(vehicle, ref, settings, say, *, quick: bool, cluster: bool, threads: int) -> dict:
+def command_breakdown(vehicle, ref, settings, say, *, runs: int, cluster: bool, threads: int) -> dict:
     """The bench's part of issue 24: the lane batch on 1 and 2 threads (with 2 or more cores and SIMD lanes),
-    then ``montecarlo`` taken apart (1000 runs, and 4000 in-process and on a LocalCluster of 2 with
-    ``cluster``; ``quick``: 200 runs, no cluster)."""
+    then ``montecarlo -n runs`` taken apart, and with ``cluster`` (and ``runs`` >= 1000: not ``bench
+    --quick``) 4000 runs in-process and on a LocalCluster of 2."""
+    quick = runs < 1000
     out = {}
     if threads >= 2 and simd_supported():
         say(f"timing the lane batch alone on 1 and 2 threads ({THREAD_RUNS} runs, interleaved)")
         unc = np.random.default_rng(0).uniform(0.7, 1.3, size=(THREAD_RUNS, 2))
         out.update(measure_threads(vehicle, ref, settings, unc, rounds=2 if quick else 3))
-    runs = 200 if quick else 1000
     say(f"timing `montecarlo -n {runs} --no-plot` in a fresh interpreter, by phase"
         + ("" if quick or not cluster else ", then -n 4000 in-process and on --cluster local:2"))
     extra = ("--vehicle", str(vehicle.source), "--controller", settings.controller)
