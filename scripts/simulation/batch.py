@@ -211,8 +211,8 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
               sensors=None) -> BatchResult:
     """N closed-loop runs in one call of the generated code, over all cores.
 
-    Runs may differ in all but the controller, ``substeps``, ``dt`` and ``t_final`` (one library,
-    one time grid); each stops at its own first failure, the others go on (module docstring).
+    Runs may differ in all but the controller, ``substeps``, ``dt`` and ``t_final`` (one library, one time
+    grid); each stops at its own first failure, the others go on (module docstring).
 
     Parameters
     ----------
@@ -228,10 +228,9 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         Number of runs when nothing else sets it (identical runs); keep every ``decimate``-th row
         (default ``settings.decimate``).
     series, stats_from, n_threads, simd : optional
-        Store the time series (False: only the per-run summaries); start time of the absmax/rms
-        statistics, s; threads (default the CPUs this process may use); SIMD lanes (default when
-        the CPU has them; False forces the scalar driver; environment runs always take the scalar
-        environment driver).
+        Store the time series (False: only the per-run summaries); start time of the absmax/rms statistics,
+        s; threads (default the CPUs this process may use); SIMD lanes (default when the CPU has them; False
+        forces the scalar driver; environment runs always take the scalar environment driver).
 
     Returns
     -------
@@ -242,15 +241,14 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
     Raises
     ------
     InputError, BuildError
-        Inconsistent shapes, runs that differ in controller, substeps, dt or t_final, bad settings
-        or gains; a library that cannot be compiled.
+        Inconsistent shapes, runs that differ in controller, substeps, dt or t_final, bad settings or gains;
+        a library that cannot be compiled.
     """
     base = list(settings) if isinstance(settings, (list, tuple)) else None
     refs = list(ref) if isinstance(ref, (list, tuple)) else None
     s0 = base[0] if base else settings
     over, n = _overrides(s0, _listed_runs(base, refs), x0=x0, p=p, gains=gains, unc=unc, dist=dist)
-    n = _run_count(n, n_runs, sensors)
-    runs, run_refs, inputs = [], [], []
+    n, (runs, run_refs, inputs) = _run_count(n, n_runs, sensors), ([], [], [])
     with phase("batch inputs"):                     # the Python side of a batch (bench's command breakdown)
         for i in range(n):
             s = _run_settings(base[i] if base is not None else settings, i, over, numbered=base is None)
@@ -264,7 +262,6 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
     dec = positive_int(s0.decimate if decimate is None else decimate, "decimate")
     _check_storage(n, s0, dec, series)
     with phase("batch"):                            # the C batch itself
-        out = _execute(vehicle, s0, inputs, dec, n_threads=n_threads, series=series, stats_from=stats_from,
-                       simd=simd)
+        out = _execute(vehicle, s0, inputs, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)
     return BatchResult(**{f.name: getattr(out, f.name) for f in dataclasses.fields(out)}, settings=runs,
                        references=run_refs)

@@ -90,9 +90,8 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
     inp : dict
         From :func:`.env_inputs.env_step_inputs`.
     log : list, optional
-        If given, receives ``(t, m, x_m_ctrl, ylaw)`` of every control period: the time, the
-        12 values the law read, the command it computed and its diagnostics (test vectors of
-        the exported controller).
+        If given, receives ``(t, m, x_m_ctrl, ylaw)`` of every control period: the time, the 12 values the
+        law read, the command it computed and its diagnostics (test vectors of the exported controller).
     stop : callable, optional
         Looked at before each step: once true, the run ends with the rows so far.
 
@@ -104,18 +103,15 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
     S = [float(v) for v in inp["senv"]]
     ctrl, plant = environment_functions(vehicle, s.controller, s.substeps, int(SENV.view(S).waves))
     est, xe, sea = estimator_function(inp.get("estimator", s.estimator_used)), [0.0] * N_XE, ca.DM(sea_table(S))
-    h = float(EOPTS.view(inp["eopts"]).h)
-    sv = SENV.view(S)
+    h, sv = float(EOPTS.view(inp["eopts"]).h), SENV.view(S)
     n_ctrl, cdelay = int(sv.n_ctrl), sv.compute_delay != 0.0
-    current = _Current(S)
-    sensors = Sensors(S)
+    current, sensors = _Current(S), Sensors(S)
     d = {k: ca.DM(inp[k]) for k in ENV_INPUT_KEYS}
     x, xc, a = d["x0"], d["xc0"], d["a0"]
-    ylaw, meas = ca.DM.zeros(ctrl.numel_out("ylaw")), [0.0] * len(CHANNELS)
-    cmd = pending = float(inp["a0"][0])
-    ts, xs, ys, code, t_fail = [], [], [], 0, math.nan
+    ylaw, meas, cmd = ca.DM.zeros(ctrl.numel_out("ylaw")), [0.0] * len(CHANNELS), float(inp["a0"][0])
+    pending, (ts, xs, ys, code, t_fail) = cmd, ([], [], [], 0, math.nan)
     for k in range(s.n_steps):
-        if stop is not None and stop():
+        if stop is not None and stop():          # a signal: the rows so far
             break
         t = k * h
         xv = [float(v) for v in np.array(x).ravel()]

@@ -58,13 +58,11 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, *,
     transient_s : float
         RMS and max depth error are taken for t >= this.
     decimate : int
-        Decimation of the stored time series (for the error envelope); raised
-        automatically so that at most :data:`MAX_STORED_SAMPLES` error samples
-        are kept in memory over all runs.
+        Decimation of the stored time series (for the error envelope); raised automatically so that at
+        most :data:`MAX_STORED_SAMPLES` error samples are kept in memory over all runs.
     chunk : int
-        Runs per batch call (progress is reported between calls); a multiple
-        of 2 threads x 8 SIMD lanes, so that few lanes idle at a call's end. A Dask
-        executor lowers it to spread the runs over its workers (:meth:`chunk_runs`).
+        Runs per batch call (progress is reported between calls); a multiple of 2 threads x 8 SIMD lanes,
+        so that few lanes idle at a call's end. A Dask executor lowers it (:meth:`chunk_runs`).
     progress : callable, optional
         ``progress(runs)`` after each chunk (its number of runs).
     executor : LocalExecutor or DaskExecutor, optional
@@ -85,27 +83,25 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, *,
 
     Notes
     -----
-    Ctrl-C (KeyboardInterrupt) stops the study after the chunks already
-    finished: the result covers those runs and ``summary["interrupted"]`` is
-    True (``summary["status"]`` is "interrupted: k of n"), so the caller can
-    still write what finished.
+    Ctrl-C (KeyboardInterrupt) stops the study after the chunks already finished: the result covers
+    those runs and ``summary["interrupted"]`` is True (``summary["status"]`` is "interrupted: k of n"),
+    so the caller can still write what finished.
     """
     spec.validate()
     executor, n = executor or LocalExecutor(), spec.n
     decimate = max(int(decimate), math.ceil(n * settings.n_steps / MAX_STORED_SAMPLES),
                    math.ceil(min(n, chunk) * (settings.n_steps + 1) * ROW_BYTES / MAX_STORED_BYTES))  # per batch
-    with phase("drawing"):                       # refuse a non-physical plant before anything runs; the
-        draws = draw_samples(vehicle, spec)      # chunks take their slices (the same rows as their own draws)
+    with phase("drawing"):                       # refuse a non-physical plant before anything runs; the chunks
+        draws = draw_samples(vehicle, spec)      # take their slices (the same rows as their own draws)
     with phase("compile check"):                 # build, or find in the cache, the libraries it ships
         shipped = ship(vehicle, [settings.controller])
     job = StudyJob(vehicle=vehicle, ref=ref, cells=({"controller": settings.controller},), settings=(settings,),
-                   plants=spec, sample={}, transient_s=transient_s, decimate=decimate,
-                   shipped=shipped, keep_error=True, n_threads=executor.n_threads,
-                   batch_options={"simd": simd}, plant_draws=draws)
+                   plants=spec, sample={}, transient_s=transient_s, decimate=decimate, shipped=shipped,
+                   keep_error=True, n_threads=executor.n_threads, batch_options={"simd": simd}, plant_draws=draws)
     rows, e, t_grid, interrupted = _run_chunks(executor, job, make_chunks(1, n, executor.chunk_runs(n, chunk)), progress)
     res = _per_run_results(job.columns, rows, e, t_grid)
-    res["summary"] = _summary(vehicle, ref, settings, spec, transient_s=transient_s, res=res, interrupted=interrupted)
-    return res
+    return {**res, "summary": _summary(vehicle, ref, settings, spec, transient_s=transient_s, res=res,
+                                       interrupted=interrupted)}
 
 
 def _run_chunks(executor, job, chunks, progress):

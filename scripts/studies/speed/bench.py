@@ -220,23 +220,19 @@ def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_r
     controller : str
         Controller to time (default the paper's ``backstepping-ndo``).
     batch_runs : int, optional
-        Runs of 300 s in the batch. Default 1000, or fewer if 1000 would take longer than
-        about 20 s (estimated from the whole-run time).
+        Runs of 300 s in the batch. Default 1000, or fewer if 1000 would take longer than about 20 s.
     n_threads : int, optional
         Threads of the batch; default all cores this process may use.
     loop_steps, repeats : int
-        Steps timed in the two Python loops (the scenario's first); repetitions of the whole
-        run (the fastest counts).
+        Steps timed in the two Python loops; repetitions of the whole run (the fastest counts).
     batch_decimate, seed : int
         Decimation of the batch's stored time series; seed of its per-run model-error factors.
     cluster_workers : int or None
-        Run the same batch right after on a Dask LocalCluster of this many workers
-        (:func:`.bench_cluster.measure_cluster`); None, or dask missing, skips it.
+        Also on a Dask LocalCluster of this many workers (:func:`.bench_cluster.measure_cluster`); None skips it.
     environment_montecarlo : bool
         Also time the Monte Carlo study with and without the ``realistic`` environment.
     command_runs : int
-        Runs of the ``montecarlo`` command taken apart (:func:`.bench_command.command_breakdown`; with
-        ``cluster_workers`` and 1000 or more, also 4000 runs in-process and on the cluster).
+        Runs of the ``montecarlo`` command taken apart (:func:`.bench_command.command_breakdown`).
     progress : callable, optional
         ``progress(message)`` before each stage (the CLI prints it on stderr).
 
