@@ -46,6 +46,8 @@ SLOW = (
     "tests/test_examples.py::test_custom_reference",
     "tests/scripts/test_benchmarks.py::test_bench_command_numbers",
     "tests/scripts/test_registered_law.py::test_scalar_batch_and_simd_lanes_run_it",
+    # builds two lane libraries afresh; the same check on the cached library is a fast test beside it
+    "tests/reliability/test_cache_identity.py::test_a_swapped_lane_library_is_refused",
     # a figures --quick run (about 40 s idle, 2 min at load 13); its refusal half is a fast test beside it
     "tests/scripts/test_figures.py::test_figures_replace_the_whole_set_and_record_provenance",
 )

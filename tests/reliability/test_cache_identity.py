@@ -51,8 +51,22 @@ def test_both_drivers_report_their_identity(vehicle):
     assert fn().decode().startswith("env_pid sha256:")
 
 
+def test_the_lane_library_reports_its_identity_and_a_mismatch_is_refused(vehicle, monkeypatch):
+    """The fast half of the test below, on the cached library: it reports its step's identity, and a
+    library that reports anything else than what was asked for is refused before binding."""
+    f = closed_loop_step(vehicle, "pid")
+    lanes = library.compiled_step(vehicle, "pid").lanes()
+    fn = loading.bind(loading.load(lanes.build_result), "auv_identity", ctypes.c_char_p, [])
+    assert fn().decode() == loading.identity("cl_pid_lanes", [f])
+    monkeypatch.setattr(simd, "_LANE_LIBRARIES", {})
+    monkeypatch.setattr(simd, "identity", lambda name, fns: f"{name} sha256:{'0' * 64}")
+    with pytest.raises(BuildError, match="reports"):
+        library.compiled_step(vehicle, "pid").lanes()
+
+
 def test_a_swapped_lane_library_is_refused(vehicle, tmp_path, monkeypatch):
-    """The SIMD lane library reports its identity too (issue 25 class 12, left by the last session)."""
+    """The SIMD lane library reports its identity too (issue 25 class 12, left by the last session); a
+    library swapped in with a re-hashed manifest is refused (slow: two lane libraries built afresh)."""
     _fresh(monkeypatch, tmp_path)
     monkeypatch.setattr(simd, "_LANE_LIBRARIES", {})
     monkeypatch.setattr(simd, "_SPECS", {})

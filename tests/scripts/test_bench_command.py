@@ -52,7 +52,7 @@ def test_the_lane_batch_on_one_and_two_threads(vehicle):
     assert r["thread_runs"] == 16 and len(r["thread_load"]) == 2
     assert r["thread_efficiency"] == pytest.approx(r["thread_ns_per_run_step_1"] / r["thread_ns_per_run_step_2"])
     assert 0.2 < r["thread_cpu_efficiency"] < 5 and 0 < r["thread_cpu_share"] <= 1.05
-    assert r["thread_openblas_cpu_s"] >= 0
+    assert r["thread_openblas_cpu_s"] >= 0 and -0.5 < r["thread_output_writes_share"] < 0.5
     met = bench_command.command_targets(r)["thread_efficiency"]
     assert met[2] == (r["thread_efficiency"] >= 1 / 1.3)
 

@@ -17,6 +17,8 @@ process's clocks can tell apart on a shared machine:
 - ``thread_cpu_share``: CPU time of the 2-thread batch over 2 x its wall time: below 1 when the threads
   waited for a core (other jobs on the machine, or a pool that leaves a thread idle);
 - ``thread_openblas_cpu_s``: CPU time of this process's other threads (OpenBLAS's) during that batch;
+- ``thread_output_writes_share``: the share of a run-step's CPU time (1 thread) that writing the decimated
+  series costs (against the same batch without it);
 - ``thread_load``: the 1-minute load average, before and after.
 """
 
@@ -72,26 +74,26 @@ def measure_threads(vehicle, ref, settings, unc, decimate: int = 100, rounds: in
     inputs = [step_inputs(vehicle, ref, dataclasses.replace(settings, fq_scale=float(f), gq_scale=float(g)))
               for f, g in unc]
     cs.batch(inputs[:1], settings.n_steps, decimate, n_threads=1, simd=True)      # load, untimed
-    best = {1: (np.inf, np.inf), 2: (np.inf, np.inf)}
+    best = {1: (np.inf, np.inf), 2: (np.inf, np.inf), "no series": (np.inf, np.inf)}
     other_cpu, load = np.inf, [os.getloadavg()[0]]
     main = threading.get_native_id()
     for _ in range(rounds):
-        for n in (1, 2):
+        for n in (1, 2, "no series"):             # the last: 1 thread without the decimated series
             before = _thread_cpu()
             start, cpu = time.perf_counter(), time.process_time()
-            out = cs.batch(inputs, settings.n_steps, decimate, n_threads=n, simd=True)
+            out = cs.batch(inputs, settings.n_steps, decimate, n_threads=2 if n == 2 else 1, simd=True,
+                           series=n != "no series")
             wall, cpu = time.perf_counter() - start, time.process_time() - cpu
             after = _thread_cpu()
             steps = int(np.sum(out.n_done))
-            if wall / steps < best[n][0]:
-                best[n] = (wall / steps, cpu / steps)
+            best[n] = min(best[n], (wall / steps, cpu / steps))
             if n == 2:
                 other_cpu = min(other_cpu, sum(after[t] - before.get(t, 0.0) for t in after if t != main))
     load.append(os.getloadavg()[0])
     (w1, c1), (w2, c2) = best[1], best[2]
-    eff = w1 / (2 * w2)
-    return {"thread_efficiency": eff, "thread_cpu_efficiency": c1 / c2, "thread_cpu_share": c2 / (2 * w2),
+    return {"thread_efficiency": w1 / (2 * w2), "thread_cpu_efficiency": c1 / c2, "thread_cpu_share": c2 / (2 * w2),
             "thread_ns_per_run_step_1": w1 * 1e9, "thread_ns_per_run_step_2": 2 * w2 * 1e9,
+            "thread_output_writes_share": 1 - best["no series"][1] / c1,
             "thread_openblas_cpu_s": float(other_cpu), "thread_load": load, "thread_runs": len(inputs),
             "thread_efficiency_measurable": max(load) <= QUIET_LOAD}
 
@@ -188,7 +190,8 @@ def print_command_breakdown(r: dict, met: dict) -> None:
               + ("" if r["thread_efficiency_measurable"] else f" (above {QUIET_LOAD:g}: the other jobs' share, not ours)"))
         print(f"  CPU per run-step, 1 / 2 threads: {100 * r['thread_cpu_efficiency']:.0f} % (the threads do not slow "
               f"each other if ~100 %); CPU share of the 2-thread batch {100 * r['thread_cpu_share']:.0f} % of 2 cores; "
-              f"other threads (OpenBLAS) {r['thread_openblas_cpu_s']:.2f} s CPU")
+              f"other threads (OpenBLAS) {r['thread_openblas_cpu_s']:.2f} s CPU; the series' writes "
+              f"{100 * r['thread_output_writes_share']:.0f} % of a run-step")
     if "montecarlo_wall_over_batch" in r:
         parts = ", ".join(f"{k} {v:.2f}" for k, v in r["montecarlo_command_phases_s"].items() if v)
         print(f"montecarlo -n {r['montecarlo_command_runs']} --no-plot: wall {r['montecarlo_command_wall_s']:.2f} s = "
