@@ -61,13 +61,14 @@ from ...simulation.settings import SimSettings, step_inputs
 from ...simulation.simulate import simulate
 from ..robustness.montecarlo import MonteCarloSpec, run_montecarlo
 from .bench_cluster import measure_cluster
+from .bench_command import COMMAND_TARGETS, command_breakdown, command_targets
 
 __all__ = ["TARGETS", "cpu_description", "instruction_counts", "run_bench", "targets_met"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
            "batch_1000_runs_s_max_on_2_cores": 10.0, "simd_speedup_min": 2.5,
-           "environment_montecarlo_ratio_max": 1.5}
+           "environment_montecarlo_ratio_max": 1.5, **COMMAND_TARGETS}
 
 
 def targets_met(r: dict) -> dict:
@@ -92,6 +93,7 @@ def targets_met(r: dict) -> dict:
         rows["environment_montecarlo_ratio"] = (f"<= {TARGETS['environment_montecarlo_ratio_max']:g}x",
                                                 r["montecarlo_env_ratio"],
                                                 r["montecarlo_env_ratio"] <= TARGETS["environment_montecarlo_ratio_max"])
+    rows.update(command_targets(r))
     return {k: {"target": t, "measured": float(v), "met": bool(ok)} for k, (t, v, ok) in rows.items()}
 
 
@@ -209,7 +211,7 @@ def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
 def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_runs: int | None = None,
               n_threads: int | None = None, loop_steps: int = 2000, repeats: int = 5,
               batch_decimate: int = 100, seed: int = 0, cluster_workers: int | None = 2,
-              environment_montecarlo: bool = True, progress=None) -> dict:
+              environment_montecarlo: bool = True, command_runs: int = 1000, progress=None) -> dict:
     """Measure the closed-loop paths side by side (the module docstring lists them and the result's keys).
 
     Parameters
@@ -218,20 +220,19 @@ def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_r
     controller : str
         Controller to time (default the paper's ``backstepping-ndo``).
     batch_runs : int, optional
-        Runs of 300 s in the batch. Default 1000, or fewer if 1000 would take longer than
-        about 20 s (estimated from the whole-run time).
+        Runs of 300 s in the batch. Default 1000, or fewer if 1000 would take longer than about 20 s.
     n_threads : int, optional
         Threads of the batch; default all cores this process may use.
     loop_steps, repeats : int
-        Steps timed in the two Python loops (the scenario's first); repetitions of the whole
-        run (the fastest counts).
+        Steps timed in the two Python loops; repetitions of the whole run (the fastest counts).
     batch_decimate, seed : int
         Decimation of the batch's stored time series; seed of its per-run model-error factors.
     cluster_workers : int or None
-        Run the same batch right after on a Dask LocalCluster of this many workers
-        (:func:`.bench_cluster.measure_cluster`); None, or dask missing, skips it.
+        Also on a Dask LocalCluster of this many workers (:func:`.bench_cluster.measure_cluster`); None skips it.
     environment_montecarlo : bool
         Also time the Monte Carlo study with and without the ``realistic`` environment.
+    command_runs : int
+        Runs of the ``montecarlo`` command taken apart (:func:`.bench_command.command_breakdown`).
     progress : callable, optional
         ``progress(message)`` before each stage (the CLI prints it on stderr).
 
@@ -262,7 +263,9 @@ def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_r
         batch_runs = _default_batch_runs(settings.n_steps, single["whole_run_step_us"], threads)
     batches = _time_batches(vehicle, ref, settings, say, runs=batch_runs, threads=threads, decimate=batch_decimate,
                             seed=seed, cluster_workers=cluster_workers, environment_montecarlo=environment_montecarlo)
-    return {**single, **batches, "cpu": cpu_description(), "controller": controller,
+    command = command_breakdown(vehicle, ref, settings, say, runs=command_runs, cluster=bool(cluster_workers),
+                                threads=threads)
+    return {**single, **batches, **command, "cpu": cpu_description(), "controller": controller,
             "library": str(cs.build_result.folder), "targets": dict(TARGETS),
             "python": platform.python_version(), "instructions": instruction_counts(vehicle, controller)}
 
