@@ -101,8 +101,13 @@ class RateLawLyapunov:
     terms: dict
 
     def function(self) -> ca.Function:
-        """``rate_lyapunov(x, t, d_tilde, d, d_dot, gains[6], gamma, table) -> (V, V_dot, V_dot_hand, ...)``."""
-        names = ["V", "V_dot", "V_dot_hand", "x_m_cmd", "x_m_cmd_dot", "e", "alpha", "beta", "guard"]
+        """``rate_lyapunov(x, t, d_tilde, d, d_dot, gains[6], gamma, table) -> (V, V_dot, V_dot_hand, ...)``.
+
+        ``V_dot_residual`` is V̇_hand + ξᵀQ(u)ξ, the terms of V̇ beyond its quadratic part, built from
+        p_e, p_α, δ_q and ḋ directly (no cancellation of large terms), so that an interval enclosure of it
+        is tight: the certificate (:mod:`.region`) bounds V̇ <= -λ V + V_dot_residual.
+        """
+        names = ["V", "V_dot", "V_dot_hand", "x_m_cmd", "x_m_cmd_dot", "e", "alpha", "beta", "guard", "V_dot_residual"]
         outs = [self.V, self.V_dot, self.V_dot_hand] + [self.terms[n] for n in names[3:]]
         return ca.Function("rate_lyapunov", [self.x, self.t, self.d_tilde, self.d, self.d_dot, self.gains,
                                              self.gamma, self.table], outs,
@@ -146,12 +151,13 @@ def rate_law_lyapunov(params: dict) -> RateLawLyapunov:
     p_e = z_dot - diag["z_d_dot"] + k1 * e + u * alpha
     p_alpha = (beta - k2 * alpha + diag["theta_d_dot"]) * (ca.cos(phi) - 1) - r * ca.sin(phi)
     delta_q = -ca.jacobian(diag["q_d"], x)[IX["q"]] * q_dot
+    residual = e * p_e + gamma * (alpha * p_alpha + beta * delta_q + d_tilde * d_dot)
     V_dot_hand = (-k1 * e ** 2 - u * e * alpha
-                  - gamma * (k2 * alpha ** 2 + k3 * beta ** 2 + L * d_tilde ** 2 - beta * d_tilde)
-                  + e * p_e + gamma * (alpha * p_alpha + beta * delta_q + d_tilde * d_dot))
+                  - gamma * (k2 * alpha ** 2 + k3 * beta ** 2 + L * d_tilde ** 2 - beta * d_tilde) + residual)
     x_m_cmd = mechanisms.counterweight_for_x_G(params, x_G)                         # eq. 7 inverted
     terms = dict(e=e, alpha=alpha, beta=beta, p_e=p_e, p_alpha=p_alpha, delta_q=delta_q, x_G=x_G,
-                 x_m_cmd=x_m_cmd, x_m_cmd_dot=ca.jtimes(x_m_cmd, s, s_dot), guard=diag["guard"])
+                 x_m_cmd=x_m_cmd, x_m_cmd_dot=ca.jtimes(x_m_cmd, s, s_dot), guard=diag["guard"],
+                 V_dot_residual=residual)
     return RateLawLyapunov(x=x, t=t, d_tilde=d_tilde, d=d, d_dot=d_dot, gains=g, gamma=gamma, table=table, s=s, s_dot=s_dot, V=V,
                            V_dot=V_dot, V_dot_hand=V_dot_hand, terms=terms)
 
@@ -178,10 +184,10 @@ def quadratic_form(gains: dict, u: float, gamma: float) -> tuple[np.ndarray, np.
     return Q, np.diag([0.5, gamma / 2, gamma / 2, gamma / 2])
 
 
-def decay_rate(gains: dict, u_max: float, gamma: float) -> float:
-    """λ_min(P^-1/2 Q(u) P^-1/2), minimised over u in [0, u_max] (V̇_quad <= -λ V)."""
+def decay_rate(gains: dict, u_max: float, gamma: float, u_min: float = 0.0) -> float:
+    """λ_min(P^-1/2 Q(u) P^-1/2), minimised over u in [u_min, u_max] (V̇_quad <= -λ V there)."""
     worst = math.inf
-    for u in (0.0, u_max):                     # λ_min is concave in u, so the ends bound it
+    for u in (u_min, u_max):                   # Q(u) is affine in u, so λ_min is concave: the ends bound it
         Q, P = quadratic_form(gains, u, gamma)
         s = np.diag(1 / np.sqrt(np.diag(P)))
         worst = min(worst, float(np.linalg.eigvalsh(s @ Q @ s)[0]))

@@ -40,13 +40,15 @@ import numpy as np
 from ..errors import InputError
 from ..model.dynamics import IX
 from . import laws
-from .interval import MeanValueForm
-from .lyapunov_rate import GAIN_NAMES, rate_lyapunov_function
+from .interval import IntervalFunction, MeanValueForm
+from .lyapunov_rate import GAIN_NAMES, decay_rate, rate_lyapunov_function
 from .reference import constant
 
-#: Names of the branch-and-bound coordinates: the state y, then the parameters.
 #: Default budget of :func:`certify`: boxes enclosed (about 35 s on the development machine).
 MAX_ENCLOSED = 140_000
+#: c_ball / c_hint: V̇ < 0 is proven for c_ball <= V < c_cert (inside, the heave term moves the equilibrium).
+BALL_FRACTION = 1e-2
+#: Names of the branch-and-bound coordinates: the state y, then the parameters.
 COORDINATES = ("e", "theta", "q", "d_tilde", "u", "w")
 
 
@@ -83,11 +85,15 @@ class Envelope:
 
 def region_function(vehicle, gains: dict, gamma: float, rate: float, depth: float = 20.0,
                     to_state: np.ndarray | None = None) -> ca.Function:
-    """``region(z[6]) -> [V, V_dot, x_m_cmd_dot / R, (x_m_cmd - mid) / half_travel]`` (SX).
+    """``region(z[6]) -> [V, V_dot, x_m_cmd_dot / R, (x_m_cmd - mid) / half_travel, residual, guard, ζ (4)]`` (SX).
 
-    z = (η, u, w) with y = (e, θ, q, d̃) = ``to_state`` η (identity by default; :func:`ellipsoid_map`);
-    depth + e is the depth, v = r = φ = 0, d = ḋ = 0.
-    The rate and travel constraints hold where the last two entries lie in (−1, 1).
+    z = (η, u, w) with y = (e, θ, q, d̃) = y*(u, w) + ``to_state`` η (identity by default;
+    :func:`ellipsoid_map`); depth + e is the depth, v = r = φ = 0, d = ḋ = 0.
+    The rate and travel constraints hold where entries 2 and 3 lie in (−1, 1).  V_dot is V̇ by AD;
+    ``residual`` is V̇ + ξᵀQ(u)ξ built from its terms (:class:`.lyapunov_rate.RateLawLyapunov`),
+    so V̇ <= -λ V + residual with λ = :func:`.lyapunov_rate.decay_rate` over the u range;
+    ``guard`` is 1 where the |g_q| guard of eq. 26 acts (the identity then fails), else 0;
+    ζ = (e, √γ α, √γ β, √γ d̃), so that V = |ζ|²/2 exactly.
     """
     f = rate_lyapunov_function(vehicle)
     z = ca.SX.sym("z", 6)
@@ -95,16 +101,28 @@ def region_function(vehicle, gains: dict, gamma: float, rate: float, depth: floa
     x = ca.SX.zeros(12)
     x[IX["z"]], x[IX["theta"]], x[IX["q"]], x[IX["u"]], x[IX["w"]] = depth + y[0], y[1], y[2], z[4], z[5]
     g = ca.DM([gains[n] for n in GAIN_NAMES])
-    V, V_dot, _, x_m, x_m_dot = f(x, 0, y[3], 0, 0, g, gamma, ca.DM(constant(depth).table()))[:5]
+    out = f(x, 0, y[3], 0, 0, g, gamma, ca.DM(constant(depth).table()))
+    V, V_dot, x_m, x_m_dot, e, alpha, beta, guard, residual = (out[i] for i in (0, 1, 3, 4, 5, 6, 7, 8, 9))
     lo_t, hi_t = vehicle["x_m_min"], vehicle["x_m_max"]
     mid, half = (hi_t + lo_t) / 2, (hi_t - lo_t) / 2
-    return ca.Function("region", [z], [ca.vertcat(V, V_dot, x_m_dot / rate, (x_m - mid) / half)],
-                       ["z"], ["values"])
+    zeta = ca.vertcat(e, math.sqrt(gamma) * ca.vertcat(alpha, beta, y[3]))
+    return ca.Function("region", [z], [ca.vertcat(V, V_dot, x_m_dot / rate, (x_m - mid) / half, residual, guard,
+                                                  zeta)], ["z"], ["values"])
+
+
+def bound_function(fn: ca.Function) -> ca.Function:
+    """``(ζ (4), residual, rate use, travel use)`` of ``region``: what the branch-and-bound encloses.
+
+    V is enclosed as |ζ|²/2 from the enclosures of ζ: ζ ≈ η, so its mean-value enclosure is tight
+    where V's own (a sum of squares that all vanish at the origin) is not.
+    """
+    z = ca.SX.sym("z", 6)
+    return ca.Function("region_bounds", [z], [fn(z)[[6, 7, 8, 9, 4, 2, 3]]])
 
 
 def violates(values: np.ndarray, ball: float) -> np.ndarray:
     """Points (columns of ``region``'s output) where the rate or travel limit acts or V̇ >= 0 outside the ball."""
-    V, V_dot, rate_use, travel_use = values
+    V, V_dot, rate_use, travel_use = values[:4]
     return (np.abs(rate_use) >= 1) | (np.abs(travel_use) >= 1) | ((V_dot >= 0) & (ball <= V))
 
 
@@ -158,14 +176,16 @@ class Certificate:
     ----------
     c_cert : float
         Proven level: at every (y, u, w) of the envelope with V < c_cert the commanded shifter
-        speed is below the limit and the command inside the travel (and, with ``vdot_proven``,
-        V̇ < 0 unless V < ``ball``).
+        speed is below the limit and the command inside the travel, and (with ``vdot_proven``)
+        V̇ < 0 unless V < ``c_ball``.
     c_upper : float
         Smallest V at a violating point found (an upper bound of the true level).
-    ball : float or None
-        With ``vdot_proven``: V̇ < 0 is proven for ball <= V < c_cert.
+    c_ball : float or None
+        With ``vdot_proven``: V̇ < 0 is proven for c_ball <= V < c_cert.
     vdot_proven : bool
-        Whether V̇ < 0 was part of the proof (else it is sampled: :func:`.region_estimate.check_inside`).
+        Whether V̇ < 0 was part of the proof (else it is only sampled: :func:`.region_estimate.check_inside`).
+    decay_rate : float
+        λ of V̇ <= -λ V + residual on the envelope's u range (:func:`.lyapunov_rate.decay_rate`).
     binding : str
         What limits c_cert: ``rate``, ``travel``, ``V_dot``, ``search box`` or ``budget``.
     tolerance : float
@@ -179,13 +199,14 @@ class Certificate:
     seconds : float
     envelope : Envelope
     box_lo, box_hi : list
-        The search box of (e, θ, q, d̃, u, w).
+        The search box of (η, u, w).
     """
 
     c_cert: float
     c_upper: float
-    ball: float | None
+    c_ball: float | None
     vdot_proven: bool
+    decay_rate: float
     binding: str
     tolerance: float
     gap: float
@@ -202,14 +223,27 @@ class Certificate:
         out = dataclasses.asdict(self)
         out["method"] = ("interval branch-and-bound over boxes of (eta, u, w), y = y*(u, w) + M eta: natural and "
                          "mean-value enclosures of V, the commanded shifter speed and travel"
-                         + (" and V_dot" if self.vdot_proven else "") + " (control/interval.py, control/region.py)")
+                         + (" and of the residual of V_dot <= -lambda V + residual" if self.vdot_proven else "")
+                         + " (control/interval.py, control/region.py)")
         return out
 
 
 def _enclose(form, lo, hi):
-    """Enclosures (4, n) of ``region``'s outputs on the boxes, and of its Jacobian (for the split)."""
-    ((vlo, vhi),), (jac,) = form.with_jacobian(lo, hi)
-    return vlo, vhi, jac
+    """Enclosures (4, n) of (V, residual, rate use, travel use) on the boxes, and the Jacobian (for the split).
+
+    V = |ζ|²/2 from the enclosures of ζ; the Jacobian's V row is bounded by Σ_k |ζ_k| |∂ζ_k/∂z_i|.
+    """
+    ((zlo, zhi),), ((jlo, jhi),) = form.with_jacobian(lo, hi)
+    mig = np.where((zlo[:4] > 0) | (zhi[:4] < 0), np.minimum(np.abs(zlo[:4]), np.abs(zhi[:4])), 0.0)
+    mag = np.maximum(np.abs(zlo[:4]), np.abs(zhi[:4]))
+    v_lo = np.nextafter(0.5 * np.sum(np.nextafter(mig * mig, -np.inf), axis=0) * (1 - 1e-15), -np.inf)
+    v_hi = np.nextafter(0.5 * np.sum(np.nextafter(mag * mag, np.inf), axis=0) * (1 + 1e-15), np.inf)
+    vlo, vhi = np.vstack([v_lo, zlo[4:]]), np.vstack([v_hi, zhi[4:]])
+    m = zlo.shape[0]
+    jmag = np.maximum(np.abs(jlo), np.abs(jhi)).reshape(6, m, -1)          # entry i m + k: ∂o_k/∂z_i
+    jv = np.einsum("ikn,kn->in", jmag[:, :4], mag)[:, None]
+    jac = np.concatenate([jv, jmag[:, 4:]], axis=1).reshape(6 * 4, -1)
+    return vlo, vhi, (-jac, jac)
 
 
 def _split(lo, hi, smear):
@@ -223,30 +257,32 @@ def _split(lo, hi, smear):
     return lo2, hi2
 
 
-def _settled_good(vlo, vhi, ball):
-    """Boxes on which every constraint is proven (rate, travel, and V̇ < 0 unless inside the ball)."""
-    vdot_ok = (vhi[1] < 0) | (vhi[0] < ball)
-    return (vlo[2] > -1) & (vhi[2] < 1) & (vlo[3] > -1) & (vhi[3] < 1) & vdot_ok
+def _proven(vlo, vhi, ball, decay):
+    """(4, n): V (never "proven"), V̇ < 0 (by V̇ <= -λ V + residual, or inside the ball), rate, travel."""
+    # λ V_lo rounded down: V_lo >= 0, and the product's rounding error is below one ulp
+    vdot_ok = (vhi[1] < np.nextafter(decay * np.maximum(vlo[0], 0.0), -np.inf)) | (vhi[0] < ball)
+    return np.vstack([np.zeros_like(vdot_ok), vdot_ok, (vlo[2] > -1) & (vhi[2] < 1), (vlo[3] > -1) & (vhi[3] < 1)])
 
 
-def _binding(vlo, vhi, ball, on_face):
+def _binding(proven, vhi, ball, on_face):
     if on_face:
         return "search box"
-    if not ((vlo[2] > -1) & (vhi[2] < 1)):
+    if not proven[2]:
         return "rate"
-    if not ((vlo[3] > -1) & (vhi[3] < 1)):
+    if not proven[3]:
         return "travel"
     return "V_dot" if vhi[0] >= ball else "rate"
 
 
-def _smear(jlo, jhi, lo, hi, scale):
-    """max over outputs of |J_ki| (hi_i - lo_i) / scale_k, per coordinate (6, n)."""
+def _smear(jlo, jhi, lo, hi, scale, active):
+    """max over the outputs not yet proven of |J_ki| (hi_i - lo_i) / scale_k, per coordinate (6, n)."""
     width = hi - lo
     m = len(scale)
     mag = np.maximum(np.abs(jlo), np.abs(jhi))                  # (6 m, n): entry i m + k is ∂F_k/∂z_i
+    weight = active / scale[:, None]
     out = np.zeros_like(lo)
     for i in range(6):
-        out[i] = np.max(mag[i * m:(i + 1) * m] / scale[:, None], axis=0) * width[i]
+        out[i] = np.max(mag[i * m:(i + 1) * m] * weight, axis=0) * width[i]
     return np.nan_to_num(out, nan=np.inf)
 
 
@@ -277,18 +313,23 @@ class _OpenBoxes:
         return out
 
 
-def _search(form, point, box_lo, box_hi, c_hint, ball, scale, slices, limits, rate, progress):
+def _search(form, point, box, c_hint, proof, limits, rate, progress):
     """The branch-and-bound loop of :func:`certify`: ``(open boxes, c_cert, c_upper, gap, boxes enclosed)``."""
     t0 = time.perf_counter()
-    lo, hi = _param_slices(box_lo, box_hi, slices)
+    (box_lo, box_hi), ball, decay = box, proof["ball"], proof["decay"]
+    lo, hi = _param_slices(box_lo, box_hi, limits["slices"])
     face = np.ones(lo.shape[1], dtype=bool)
     boxes, c_upper, n_eval, last_print = _OpenBoxes(), float(c_hint), 0, -math.inf
     while True:
         vlo, vhi, jac = _enclose(form, lo, hi)
         n_eval += lo.shape[1]
         c_upper = min(c_upper, _point_upper(point, lo, hi, ball, limits["batch"] * 2))
-        keep = ~(_settled_good(vlo, vhi, ball) & ~face) & (vlo[0] < c_upper)
-        boxes.add(lo[:, keep], hi[:, keep], vlo[0, keep], face[keep], _smear(*jac, lo, hi, scale)[:, keep], c_upper)
+        proven = _proven(vlo, vhi, ball, decay)
+        keep = ~(proven[1:].all(axis=0) & ~face) & (vlo[0] < c_upper)
+        active = ~proven
+        active[1] &= vlo[0] >= ball            # a box reaching into the ball: shrink it (V), not V̇'s enclosure
+        smear = _smear(*jac, lo, hi, proof["scale"], active)
+        boxes.add(lo[:, keep], hi[:, keep], vlo[0, keep], face[keep], smear[:, keep], c_upper)
         c_cert = max(min(float(boxes.v.min()), c_upper) if boxes.v.size else c_upper, 0.0)   # V >= 0
         gap = (c_upper - c_cert) / c_upper
         now = time.perf_counter() - t0
@@ -307,11 +348,19 @@ def _search(form, point, box_lo, box_hi, c_hint, ball, scale, slices, limits, ra
                                                      axis=0)
 
 
+def _check_guard(fn, box_lo, box_hi):
+    """Refuse a search box on which the |g_q| guard of eq. 26 may act (the V̇ identity would not hold)."""
+    z = ca.SX.sym("z", 6)
+    (g_lo, g_hi), = IntervalFunction(ca.Function("guard", [z], [fn(z)[5]]))(box_lo, box_hi)
+    if g_hi[0] > 0:
+        raise InputError("the |g_q| guard of eq. 26 may act inside the certificate's search box: the analysis "
+                         "needs g_q bounded away from zero there (a smaller level hint or a narrower envelope)")
+
+
 def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope, c_hint: float,
-            depth: float = 20.0, tolerance: float = 0.1, ball_fraction: float = 1e-3, batch: int = 4096,
+            depth: float = 20.0, tolerance: float = 0.1, ball_fraction: float = BALL_FRACTION, batch: int = 4096,
             max_enclosed: int = MAX_ENCLOSED, time_budget: float = 300.0, max_boxes: int = 2_000_000,
-            progress=sys.stderr,
-            prove_vdot: bool = False, slices: tuple = (1, 1)) -> Certificate:
+            progress=sys.stderr, prove_vdot: bool = True, slices: tuple = (1, 1)) -> Certificate:
     """Prove a level c_cert of V below which no point of the envelope meets the rate limit or travel end.
 
     Parameters
@@ -331,7 +380,7 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
     tolerance : float
         Stop when (c_upper - c_cert) / c_upper <= tolerance.
     ball_fraction : float
-        With ``prove_vdot``: V̇ < 0 is claimed only for V >= ball_fraction · c_hint.
+        With ``prove_vdot``: V̇ < 0 is proven for V >= c_ball = ball_fraction · c_hint.
     batch, max_enclosed, time_budget, max_boxes : int, int, float, int
         Boxes split per round; the budget in boxes enclosed (a count, so that the result does not
         depend on the machine's load); wall-clock seconds and open boxes at most (safety nets).  A
@@ -339,7 +388,7 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
     progress : file or None
         Where a progress line every 2 s goes.
     prove_vdot : bool
-        Also prove V̇ < 0 on the boxes (slow: near the origin V̇'s enclosure needs very small boxes).
+        Also prove V̇ < 0 (outside the ball), from V̇ <= -λ V + residual with the residual enclosed.
     slices : (int, int)
         Initial cuts of u and w.
 
@@ -350,22 +399,24 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
     if not (math.isfinite(c_hint) and c_hint > 0):
         raise InputError(f"the certificate needs a positive level hint, got {c_hint:g}")
     t0, fn = time.perf_counter(), region_function(vehicle, gains, gamma, rate, depth, ellipsoid_map(vehicle, gains, gamma, depth))
-    form, point = MeanValueForm(fn), fn.map(batch * 2)
+    form, point = MeanValueForm(bound_function(fn)), fn.map(batch * 2)
     box_lo, box_hi = search_box(c_hint, envelope)
+    _check_guard(fn, box_lo, box_hi)
+    decay = decay_rate(gains, envelope.u_hi, gamma, envelope.u_lo) * (1 - 1e-9)
     # without prove_vdot the ball is everything: V̇ is neither proven nor counted as a violation
     ball = ball_fraction * c_hint if prove_vdot else math.inf
-    scale = np.array([c_hint, max(c_hint * 0.05, 1e-12) if prove_vdot else math.inf, 1.0, 1.0])
-    boxes, c_cert, c_upper, gap, n_eval = _search(form, point, box_lo, box_hi, c_hint, ball, scale, slices,
-                                                  dict(tolerance=tolerance, batch=batch, max_enclosed=max_enclosed,
-                                                       time_budget=time_budget, max_boxes=max_boxes),
-                                                  rate, progress)
+    proof = dict(ball=ball, decay=decay, scale=np.array([c_hint, max(decay * c_hint, 1e-12), 1.0, 1.0]))
+    boxes, c_cert, c_upper, gap, n_eval = _search(
+        form, point, (box_lo, box_hi), c_hint, proof,
+        dict(tolerance=tolerance, batch=batch, max_enclosed=max_enclosed, time_budget=time_budget,
+             max_boxes=max_boxes, slices=slices), rate, progress)
     binding = "budget"
     if gap <= tolerance and boxes.v.size:
         j = int(np.argmin(boxes.v))
         wlo, whi, _ = _enclose(form, boxes.lo[:, j:j + 1], boxes.hi[:, j:j + 1])
-        binding = _binding(wlo[:, 0], whi[:, 0], ball, bool(boxes.face[j]))
-    return Certificate(float(c_cert), float(c_upper), float(ball) if prove_vdot else None, prove_vdot, binding,
-                       tolerance, float(gap), bool(gap <= tolerance), int(boxes.v.size), int(n_eval),
+        binding = _binding(_proven(wlo, whi, ball, decay)[:, 0], whi[:, 0], ball, bool(boxes.face[j]))
+    return Certificate(float(c_cert), float(c_upper), float(ball) if prove_vdot else None, prove_vdot, float(decay),
+                       binding, tolerance, float(gap), bool(gap <= tolerance), int(boxes.v.size), int(n_eval),
                        time.perf_counter() - t0, envelope, box_lo.tolist(), box_hi.tolist())
 
 

@@ -63,7 +63,8 @@ def certified_region(vehicle, gains: dict, gamma: float, rate: float, envelope: 
     Returns
     -------
     dict
-        ``c`` (= ``c_cert``), ``c_cert``, ``c_estimate`` (and ``c_scan``, ``c_refined``), ``gap``
+        ``c`` (= ``c_cert``), ``c_cert``, ``c_ball`` (V̇ < 0 is proven for c_ball <= V < c_cert),
+        ``vdot_proven``, ``c_estimate`` (and ``c_scan``, ``c_refined``), ``gap``
         (c_estimate − c_cert), ``ratio`` (c_cert / c_estimate), ``certificate`` (method,
         tolerance, ...), ``step_m`` (certified) and ``step_estimate_m``, ``binding``, ``argmin`` (the
         violating point of the estimate), ``check`` (random points in V < c_cert), and the
@@ -80,10 +81,12 @@ def certified_region(vehicle, gains: dict, gamma: float, rate: float, envelope: 
               file=progress, flush=True)
     cert = certify(vehicle, gains, gamma, rate, envelope, est["c_estimate"], max_enclosed=max_enclosed,
                    progress=progress)
-    check = check_inside(fn, envelope, cert.c_cert, 0.0, n_points=n_check) if cert.c_cert > 0 else None
+    ball = cert.c_ball or 0.0
+    check = check_inside(fn, envelope, cert.c_cert, ball, n_points=n_check) if cert.c_cert > 0 else None
     step_fn = region_function(vehicle, gains, gamma, rate)
     vals = est["values"]
-    return {"rate": rate, "depth": 20.0, "gamma": gamma, "c": cert.c_cert, "c_cert": cert.c_cert,
+    return {"rate": rate, "depth": 20.0, "gamma": gamma, "c": cert.c_cert, "c_cert": cert.c_cert, "c_ball": cert.c_ball,
+            "vdot_proven": cert.vdot_proven,
             "c_estimate": est["c_estimate"], "c_scan": est["c_scan"], "c_refined": est["c_refined"],
             "gap": est["c_estimate"] - cert.c_cert, "ratio": cert.c_cert / est["c_estimate"],
             "certificate": cert.as_dict(), "binding": "rate" if abs(vals[2]) >= 1 else "travel",

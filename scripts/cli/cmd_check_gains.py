@@ -127,7 +127,7 @@ def _run_rate_law(args, gains):
     if out["decay_rate"] > 0:
         print(f"  gamma = {out['gamma']:.5g}: quadratic part of V_dot <= -{out['decay_rate']:.4g} V (proven: V_dot "
               f"identity checked by AD, Q > 0); the remainder e p_e + gamma (alpha p_alpha + beta delta_q + d~ d_dot) "
-              f"is bounded only on the region below")
+              f"is enclosed by interval arithmetic on the region below")
     else:
         print(f"  gamma = {out['gamma']:.5g}: the quadratic part of V_dot is not negative definite")
     r = out["region"]
@@ -144,17 +144,19 @@ def _print_region(r, env):
     print(f"region of attraction at z_d = {r['depth']:g} m, shifter {r['rate']:g} m/s, u in [{env['u_lo']:g}, "
           f"{env['u_hi']:g}] m/s, |w| <= {env['w_max']:g} m/s (reduced model, u and w constant):")
     print(f"  certified: c_cert = {r['c_cert']:.4g} ({cert['binding']} binds; tolerance {100 * cert['tolerance']:g} %, "
-          f"{'converged' if cert['converged'] else 'NOT converged: time budget'}, {cert['seconds']:.0f} s): every point "
-          f"with V < c_cert keeps |x_m_cmd rate| below the limit and the command inside the travel")
+          f"{'converged' if cert['converged'] else 'NOT converged: box budget'}, {cert['seconds']:.0f} s): every point "
+          f"with V < c_cert keeps |x_m_cmd rate| below the limit and the command inside the travel"
+          + (f", and V_dot < 0 there unless V < c_ball = {r['c_ball']:.3g} (proven: V_dot <= -{cert['decay_rate']:.4g} V "
+             f"+ residual, the residual enclosed)" if r["vdot_proven"] else ""))
     print(f"  sampled estimate: c_estimate = {r['c_estimate']:.4g} (violation at "
           + ", ".join(f"{k}={v:.3g}" for k, v in r["argmin"].items()) + f"); gap {r['gap']:.3g}, "
           f"c_cert / c_estimate = {r['ratio']:.2f}")
     print(f"  largest reference step inside the certified set: {r['step_m']:.3g} m (theta = q = d~ = 0); "
           f"inside the estimate: {r['step_estimate_m']:.3g} m")
     if r["check"] is not None:
-        print(f"  V_dot < 0 at {100 * r['vdot_negative_fraction']:.2f} % of {r['n_inside']} random points with "
-              f"V < c_cert (max {r['vdot_max']:.3g}; max |x_m_cmd rate| / limit {r['check']['max_rate_use']:.3f}): "
-              "V_dot < 0 is sampled, not proven")
+        print(f"  independent check: {r['n_inside']} random points with V < c_cert, V_dot < 0 at "
+              f"{100 * r['vdot_negative_fraction']:.2f} % of them outside the ball (max {r['vdot_max']:.3g}); max "
+              f"|x_m_cmd rate| / limit {r['check']['max_rate_use']:.3f}")
 
 
 def _print_check(gc, source):

@@ -77,6 +77,7 @@ def test_check_gains_cli_rate_law_reports_certified_and_sampled_levels():
     assert reg["ratio"] == pytest.approx(reg["c_cert"] / reg["c_estimate"]) and reg["ratio"] > 0.5
     assert "branch-and-bound" in reg["certificate"]["method"] and reg["certificate"]["tolerance"] == 0.1
     assert reg["c"] == reg["c_cert"] and reg["step_m"] < reg["step_estimate_m"]
+    assert reg["vdot_proven"] and 0 < reg["c_ball"] < reg["c_cert"] / 50 and reg["certificate"]["decay_rate"] > 0
     # issue 22: the violating point at V = 0.081 lies above the certified level
     assert reg["c_cert"] < 0.081
     assert "certificate, shifter 0.05 m/s: c_cert in" in r.stderr        # progress on stderr

@@ -139,3 +139,55 @@ def test_design_gains_min_step_uses_the_certified_step(tmp_path):
     assert out["min_step_met"] and out["certified_step_m"]["0.05"] >= 0.02
     r = subprocess.run([*base, "--min-step", "1.0"], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 1 and "NO candidate of the 1 cheapest certifies 1 m" in r.stderr
+
+
+def test_vdot_bound_of_the_certificate_holds_pointwise_over_the_envelope(vehicle):
+    """V_dot (by AD) = -xi'Q(u)xi + residual at random (eta, u, w), and so V_dot <= -lambda V + residual.
+
+    The certificate proves V_dot < 0 from this bound with the residual enclosed; a wrong residual
+    (here: without its delta_q term, or with the sign of the quadratic part flipped) breaks the identity.
+    """
+    gamma = GAMMA[0.05]
+    fn = rg.region_function(vehicle, GAINS, gamma, 0.05, 20.0, rg.ellipsoid_map(vehicle, GAINS, gamma))
+    rng = np.random.default_rng(3)
+    n = 2000
+    d = rng.standard_normal((4, n))
+    z = np.vstack([d / np.linalg.norm(d, axis=0) * rng.uniform(0, 0.5, n), rng.uniform(1.05, 1.28, n),
+                   rng.uniform(-0.12, 0.12, n)])
+    vals = np.array(fn.map(n)(z))
+    V, V_dot, residual, guard, zeta = vals[0], vals[1], vals[4], vals[5], vals[6:10]
+    xi = zeta / np.array([1.0, math.sqrt(gamma), math.sqrt(gamma), math.sqrt(gamma)])[:, None]
+    quad = np.array([xi[:, j] @ lr.quadratic_form(GAINS, z[4, j], gamma)[0] @ xi[:, j] for j in range(n)])
+    assert np.all(guard == 0)
+    np.testing.assert_allclose(V, 0.5 * np.sum(zeta ** 2, axis=0), rtol=1e-12)
+    np.testing.assert_allclose(V_dot, -quad + residual, rtol=1e-9, atol=1e-12)
+    assert np.max(np.abs(V_dot + quad)) > 1e-4            # the residual is not zero: it carries w and p_e
+    lam = lr.decay_rate(GAINS, 1.28, gamma, 1.05)
+    assert np.all(V_dot <= -lam * V + residual + 1e-12)
+
+
+@pytest.mark.slow
+def test_vdot_is_proven_outside_the_stated_ball(vehicle):
+    """The certificate proves V_dot < 0 for c_ball <= V < c_cert, checked at 2*10^5 points of that shell."""
+    gamma = GAMMA[0.05]
+    cert = rg.certify(vehicle, GAINS, gamma, 0.05, rg.Envelope.frozen(vehicle["U0"]), 0.0805, progress=None)
+    assert cert.vdot_proven and cert.converged and 0 < cert.c_ball < cert.c_cert / 50
+    assert "V_dot" in cert.as_dict()["method"]
+    fn = rg.region_function(vehicle, GAINS, gamma, 0.05, 20.0, rg.ellipsoid_map(vehicle, GAINS, gamma))
+    check = rest.check_inside(fn, rg.Envelope.frozen(vehicle["U0"]), cert.c_cert, cert.c_ball, n_points=200_000,
+                              seed=9)
+    assert check["n_violations"] == 0 and check["max_vdot_outside_ball"] < 0
+
+
+@pytest.mark.slow
+def test_without_decay_nothing_is_proven_but_the_rate_part_alone_would_be(vehicle):
+    """gamma just above condition R2's bound at u_max = 1.25 leaves the quadratic part indefinite at U0 = 1.28
+    (decay < 0): the V_dot proof must then fail everywhere outside the ball, while the rate part alone
+    certifies a positive level at the same gamma."""
+    gamma = 1.02 * GAMMA_MIN
+    env = rg.Envelope.frozen(vehicle["U0"])
+    with_vdot = rg.certify(vehicle, GAINS, gamma, 0.5, env, 0.1036, max_enclosed=8000, progress=None)
+    rate_only = rg.certify(vehicle, GAINS, gamma, 0.5, env, 0.1036, max_enclosed=8000, progress=None,
+                           prove_vdot=False)
+    assert with_vdot.decay_rate < 0 and with_vdot.c_cert <= with_vdot.c_ball
+    assert rate_only.c_cert > 0.01 and rate_only.c_ball is None and not rate_only.vdot_proven
