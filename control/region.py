@@ -351,8 +351,8 @@ def _search(form, point, box, c_hint, proof, limits, rate, progress):
 def _check_guard(fn, box_lo, box_hi):
     """Refuse a search box on which the |g_q| guard of eq. 26 may act (the V̇ identity would not hold)."""
     z = ca.SX.sym("z", 6)
-    (g_lo, g_hi), = IntervalFunction(ca.Function("guard", [z], [fn(z)[5]]))(box_lo, box_hi)
-    if g_hi[0] > 0:
+    (_, g_hi), = IntervalFunction(ca.Function("guard", [z], [fn(z)[5]]))(box_lo, box_hi)
+    if np.any(g_hi > 0):
         raise InputError("the |g_q| guard of eq. 26 may act inside the certificate's search box: the analysis "
                          "needs g_q bounded away from zero there (a smaller level hint or a narrower envelope)")
 
