@@ -385,3 +385,53 @@ class MeanValueForm:
                 lo, hi = _add((lo, hi), _mul((jlo[rows], jhi[rows]), (dx[0][i], dx[1][i])))
             out.append((np.maximum(lo, nat[k][0]), np.minimum(hi, nat[k][1])))
         return out, jac
+
+
+class SecondOrderForm:
+    """The mean-value form with a mean-value enclosure of the Jacobian (a second-order form).
+
+    F(X) ⊂ F(m) + J*(X)·(X − m), with J*(X) = J(m) + H(X)·(X − m) ∩ J(X) the
+    Jacobian enclosed by :class:`MeanValueForm` (H the AD Hessian), intersected
+    with the natural enclosure.  Where the Jacobian's own enclosure suffers
+    from cancelling terms (as the first-order form's does for a function that
+    is a small difference of large ones), this one's error is set by the true
+    Jacobian at the centre plus the Hessian times the width.  About three times
+    the cost of :class:`MeanValueForm`.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        SX function of one dense column input ``x``, outputs dense columns.
+    """
+
+    def __init__(self, f: ca.Function):
+        if not f.is_a("SXFunction"):
+            f = f.expand()
+        x = f.sx_in(0)
+        outs = f.call([x])
+        self.n_out = len(outs)
+        self.n_x = f.numel_in(0)
+        self.natural = IntervalFunction(f)
+        jac = [ca.reshape(ca.densify(ca.jacobian(o, x)), -1, 1) for o in outs]
+        self.jacobian = MeanValueForm(ca.Function(f.name() + "_jac", [x], jac))
+
+    def __call__(self, x_lo, x_hi):
+        """``[(lo, hi), ...]`` per output, shape ``(numel, n_boxes)``."""
+        x_lo, x_hi = np.asarray(x_lo, float), np.asarray(x_hi, float)
+        if x_lo.ndim == 1:
+            x_lo, x_hi = x_lo[:, None], x_hi[:, None]
+        mid = np.clip(0.5 * (x_lo + x_hi), x_lo, x_hi)
+        nat = self.natural(x_lo, x_hi)
+        at_mid = self.natural(mid, mid)
+        jac = self.jacobian(x_lo, x_hi)
+        dx = (_down(x_lo - mid), _up(x_hi - mid))
+        out = []
+        for k in range(self.n_out):
+            lo, hi = at_mid[k]
+            jlo, jhi = jac[k]
+            n_o = lo.shape[0]
+            for i in range(self.n_x):
+                rows = slice(i * n_o, (i + 1) * n_o)
+                lo, hi = _add((lo, hi), _mul((jlo[rows], jhi[rows]), (dx[0][i], dx[1][i])))
+            out.append((np.maximum(lo, nat[k][0]), np.minimum(hi, nat[k][1])))
+        return out

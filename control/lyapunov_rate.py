@@ -104,8 +104,9 @@ class RateLawLyapunov:
         """``rate_lyapunov(x, t, d_tilde, d, d_dot, gains[6], gamma, table) -> (V, V_dot, V_dot_hand, ...)``.
 
         ``V_dot_residual`` is V̇_hand + ξᵀQ(u)ξ, the terms of V̇ beyond its quadratic part, built from
-        p_e, p_α, δ_q and ḋ directly (no cancellation of large terms), so that an interval enclosure of it
-        is tight: the certificate (:mod:`.region`) bounds V̇ <= -λ V + V_dot_residual.
+        p_e, p_α, δ_q and ḋ directly, with q̇ = -k3 β + q̇_d - α + d̃ (eq. 26 in eq. 13) inside δ_q, so that
+        no two large terms cancel and an interval enclosure of it is tight: the certificate
+        (:mod:`.region`) bounds V̇ <= -λ V + V_dot_residual.
         """
         names = ["V", "V_dot", "V_dot_hand", "x_m_cmd", "x_m_cmd_dot", "e", "alpha", "beta", "guard", "V_dot_residual"]
         outs = [self.V, self.V_dot, self.V_dot_hand] + [self.terms[n] for n in names[3:]]
@@ -151,7 +152,11 @@ def rate_law_lyapunov(params: dict) -> RateLawLyapunov:
     p_e = z_dot - diag["z_d_dot"] + k1 * e + u * alpha
     p_alpha = (beta - k2 * alpha + diag["theta_d_dot"]) * (ca.cos(phi) - 1) - r * ca.sin(phi)
     delta_q = -ca.jacobian(diag["q_d"], x)[IX["q"]] * q_dot
-    residual = e * p_e + gamma * (alpha * p_alpha + beta * delta_q + d_tilde * d_dot)
+    # eq. 26 in eq. 13 (same f_q, g_q, no guard): q_dot = -k3 beta + q_d_dot - alpha + d~.  Used in the residual,
+    # because f_q + g_q x_G cancels two large terms, which an interval enclosure of it cannot see.
+    q_dot_structural = -k3 * diag["beta"] + diag["q_d_dot"] - diag["alpha"] + d_tilde
+    delta_q_structural = -ca.jacobian(diag["q_d"], x)[IX["q"]] * q_dot_structural
+    residual = e * p_e + gamma * (alpha * p_alpha + beta * delta_q_structural + d_tilde * d_dot)
     V_dot_hand = (-k1 * e ** 2 - u * e * alpha
                   - gamma * (k2 * alpha ** 2 + k3 * beta ** 2 + L * d_tilde ** 2 - beta * d_tilde) + residual)
     x_m_cmd = mechanisms.counterweight_for_x_G(params, x_G)                         # eq. 7 inverted

@@ -40,7 +40,7 @@ import numpy as np
 from ..errors import InputError
 from ..model.dynamics import IX
 from . import laws
-from .interval import IntervalFunction, MeanValueForm
+from .interval import IntervalFunction, MeanValueForm, SecondOrderForm
 from .lyapunov_rate import GAIN_NAMES, decay_rate, rate_lyapunov_function
 from .reference import constant
 
@@ -69,9 +69,9 @@ class Envelope:
     w_max: float
 
     @classmethod
-    def from_bounds(cls, bounds: dict, U0: float) -> Envelope:
-        """u in [u_min, u_max] of a bounds file widened to contain U0; |w| <= Delta_w."""
-        return cls(min(bounds["u_min"], U0), max(bounds["u_max"], U0), bounds["Delta_w"])
+    def from_bounds(cls, bounds: dict, U0: float, heave: bool = True) -> Envelope:
+        """u in [u_min, u_max] of a bounds file widened to contain U0; |w| <= Delta_w (w = 0 without ``heave``)."""
+        return cls(min(bounds["u_min"], U0), max(bounds["u_max"], U0), bounds["Delta_w"] if heave else 0.0)
 
     @classmethod
     def frozen(cls, U0: float) -> Envelope:
@@ -325,6 +325,11 @@ def _search(form, point, box, c_hint, proof, limits, rate, progress):
         n_eval += lo.shape[1]
         c_upper = min(c_upper, _point_upper(point, lo, hi, ball, limits["batch"] * 2))
         proven = _proven(vlo, vhi, ball, decay)
+        retry = ~proven[1] & (vlo[0] >= ball) & (vlo[0] < c_upper)
+        if retry.any():                          # the second-order form, only where the first-order one failed
+            (_, r_hi), = proof["second_order"](lo[:, retry], hi[:, retry])
+            vhi[1, retry] = np.minimum(vhi[1, retry], r_hi[0])
+            proven = _proven(vlo, vhi, ball, decay)
         keep = ~(proven[1:].all(axis=0) & ~face) & (vlo[0] < c_upper)
         active = ~proven
         active[1] &= vlo[0] >= ball            # a box reaching into the ball: shrink it (V), not V̇'s enclosure
@@ -405,7 +410,9 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
     decay = decay_rate(gains, envelope.u_hi, gamma, envelope.u_lo) * (1 - 1e-9)
     # without prove_vdot the ball is everything: V̇ is neither proven nor counted as a violation
     ball = ball_fraction * c_hint if prove_vdot else math.inf
-    proof = dict(ball=ball, decay=decay, scale=np.array([c_hint, max(decay * c_hint, 1e-12), 1.0, 1.0]))
+    z = ca.SX.sym("z", 6)
+    proof = dict(ball=ball, decay=decay, scale=np.array([c_hint, max(decay * c_hint, 1e-12), 1.0, 1.0]),
+                 second_order=SecondOrderForm(ca.Function("residual", [z], [fn(z)[4]])))
     boxes, c_cert, c_upper, gap, n_eval = _search(
         form, point, (box_lo, box_hi), c_hint, proof,
         dict(tolerance=tolerance, batch=batch, max_enclosed=max_enclosed, time_budget=time_budget,

@@ -26,6 +26,11 @@ from .region_estimate import check_inside, sampled_level
 N_CHECK = 50_000
 
 
+def budget_for(envelope: Envelope) -> int:
+    """Boxes of the certificate: :data:`.region.MAX_ENCLOSED`, twice that with u free (one more dimension)."""
+    return MAX_ENCLOSED * (2 if envelope.u_hi > envelope.u_lo else 1)
+
+
 def largest_step(fn_identity: ca.Function, U0: float, c: float) -> float:
     """Largest reference step s (e = s, θ = q = d̃ = 0, u = U0, w = 0) with V < c, by bisection."""
     lo, hi = 0.0, 100.0

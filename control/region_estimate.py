@@ -117,8 +117,11 @@ def sampled_level(fn: ca.Function, envelope: Envelope, ball: float, n_rays: int 
 
 
 def check_inside(fn: ca.Function, envelope: Envelope, c: float, ball: float, n_points: int = 1_000_000,
-                 seed: int = 7, chunk: int = 100_000) -> dict:
+                 seed: int = 7, chunk: int = 100_000, evaluate=None) -> dict:
     """Sample (η, u, w) with V < c (rejection from the ball |η| < 1.5 √(2c)) and count violations.
+
+    ``evaluate(z) -> values`` replaces ``fn.map(chunk)`` (the compiled function of
+    :mod:`auvdepth.codegen.region_sweep` in ``figures``' 10⁷-point sweep); the points are the same.
 
     Returns
     -------
@@ -127,7 +130,7 @@ def check_inside(fn: ca.Function, envelope: Envelope, c: float, ball: float, n_p
         ``max_rate_use`` (max |ẋ_m,cmd|/R), ``max_vdot_outside_ball``.
     """
     rng = np.random.default_rng(seed)
-    mapped = fn.map(chunk)
+    mapped = evaluate or fn.map(chunk)
     r_max = 1.5 * math.sqrt(2 * c)
     n_in = n_bad = 0
     max_rate, max_vdot = 0.0, -math.inf

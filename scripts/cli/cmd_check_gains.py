@@ -35,9 +35,10 @@ def add_parser(sub):
                    "(docs/rate_aware_law.md)")
     p.add_argument("--rate", type=float, default=None, metavar="R",
                    help="backstepping-ndo-rate: shifter speed of the region, m/s (default the vehicle file's)")
-    p.add_argument("--envelope", choices=("frozen", "bounds"), default="frozen",
-                   help="backstepping-ndo-rate: u and w of the certified region: frozen at u = U0, w = 0 (default), "
-                   "or free parameters over the bounds file's u_min..u_max (widened to U0) and |w| <= Delta_w")
+    p.add_argument("--envelope", choices=("frozen", "surge", "bounds"), default="frozen",
+                   help="backstepping-ndo-rate: u and w of the certified region: frozen at u = U0, w = 0 (default); "
+                   "surge: u a free parameter over the bounds file's u_min..u_max (widened to U0), w = 0 (about "
+                   "twice the boxes); bounds: also |w| <= Delta_w (does not converge: docs/guide/stability.md)")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's)")
     p.add_argument("--eps", action="append", metavar="NAME=VALUE[,...]",
@@ -112,9 +113,10 @@ def _run_rate_law(args, gains):
     vehicle = load_vehicle(args.vehicle)
     bounds = load_bounds(args.bounds) if args.bounds else default_bounds()
     rate = vehicle["x_m_rate_max"] if args.rate is None else args.rate
-    envelope = Envelope.frozen(vehicle["U0"]) if args.envelope == "frozen" else Envelope.from_bounds(bounds,
-                                                                                                       vehicle["U0"])
-    out = region_check.check_rate_law(vehicle, gains, rate, bounds["u_max"], envelope)
+    envelope = {"frozen": Envelope.frozen(vehicle["U0"]), "surge": Envelope.from_bounds(bounds, vehicle["U0"], heave=False),
+                "bounds": Envelope.from_bounds(bounds, vehicle["U0"])}[args.envelope]
+    out = region_check.check_rate_law(vehicle, gains, rate, bounds["u_max"], envelope,
+                                      region_check.budget_for(envelope))
     if args.json:
         emit_json({**out, "verdict": "pass" if out["ok"] else "failed: " + "; ".join(
             c["name"] for c in out["conditions"] if not c["ok"])})

@@ -100,6 +100,23 @@ def test_mean_value_form_is_tight_on_small_boxes():
     assert np.all((hi - lo).ravel() <= (nhi - nlo).ravel())
 
 
+def test_second_order_form_encloses_and_beats_the_mean_value_form_on_a_cancelling_function():
+    """f = (x0 + x1)^3 - x0^3 - 3 x0^2 x1 (= 3 x0 x1^2 + x1^3, a small difference of large terms): on random
+    boxes around (2, 0.01) both forms enclose 400 sampled values; the second-order one is about twice as tight."""
+    v = ca.SX.sym("v", 2)
+    f = ca.Function("f", [v], [(v[0] + v[1]) ** 3 - v[0] ** 3 - 3 * v[0] ** 2 * v[1]])
+    first, second = iv.MeanValueForm(f), iv.SecondOrderForm(f)
+    rng = np.random.default_rng(4)
+    centre = np.array([2.0, 0.01])[:, None] + rng.uniform(-0.01, 0.01, (2, 50))
+    half = rng.uniform(1e-3, 4e-3, (2, 50))
+    ((lo1, hi1),), ((lo2, hi2),) = first(centre - half, centre + half), second(centre - half, centre + half)
+    pts = centre[:, :, None] + half[:, :, None] * rng.uniform(-1, 1, (2, 50, 400))
+    vals = 3 * pts[0] * pts[1] ** 2 + pts[1] ** 3
+    assert np.all(lo2[0][:, None] <= vals) and np.all(vals <= hi2[0][:, None])
+    assert np.all(lo1[0][:, None] <= vals) and np.all(vals <= hi1[0][:, None])
+    assert np.median((hi1 - lo1) / (hi2 - lo2)) > 1.8 and np.all(hi2 - lo2 <= hi1 - lo1)
+
+
 def test_outward_rounding_contains_the_exact_real_result():
     """0.1 + 0.2 and 0.1 × 3 as doubles: the exact rational result lies inside the enclosure."""
     F = iv.IntervalFunction(ca.Function("f", [x, y], [ca.vertcat(x + y, x * y, x / y)]))

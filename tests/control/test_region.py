@@ -8,6 +8,7 @@ import sys
 import casadi as ca
 import numpy as np
 import pytest
+from auvdepth.codegen.region_sweep import CompiledRegion
 from auvdepth.control import lyapunov_rate as lr
 from auvdepth.control import region as rg
 from auvdepth.control import region_check as rc
@@ -191,3 +192,17 @@ def test_without_decay_nothing_is_proven_but_the_rate_part_alone_would_be(vehicl
                            prove_vdot=False)
     assert with_vdot.decay_rate < 0 and with_vdot.c_cert <= with_vdot.c_ball
     assert rate_only.c_cert > 0.01 and rate_only.c_ball is None and not rate_only.vdot_proven
+
+
+def test_compiled_region_sweep_gives_the_virtual_machines_values_and_check(vehicle):
+    """figures' 10^7-point sweep runs the region function compiled: same values, same check on the same points."""
+    gamma = GAMMA[0.05]
+    fn = rg.region_function(vehicle, GAINS, gamma, 0.05, 20.0, rg.ellipsoid_map(vehicle, GAINS, gamma))
+    compiled = CompiledRegion(fn)
+    z = np.random.default_rng(2).uniform(-0.3, 0.3, (6, 5000))
+    z[4], z[5] = np.linspace(1.05, 1.28, 5000), np.linspace(-0.12, 0.12, 5000)
+    np.testing.assert_allclose(compiled(z), np.array(fn.map(5000)(z)), rtol=1e-12, atol=1e-15)
+    env = rg.Envelope.frozen(vehicle["U0"])
+    a = rest.check_inside(fn, env, 0.0656, 8e-4, n_points=20_000, seed=7, chunk=10_000)
+    b = rest.check_inside(fn, env, 0.0656, 8e-4, n_points=20_000, seed=7, chunk=10_000, evaluate=compiled)
+    assert a == b and a["max_rate_use"] > 0.5
