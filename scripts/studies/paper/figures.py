@@ -17,6 +17,7 @@ from ..robustness.robustness import run_robustness, write_robustness
 from . import claims_extra
 from .claims import evaluate_claims
 from .plots import plot_depth_response, plot_state_response
+from .region_sweep import region_sweep_markdown, run_region_sweep
 from .report import _source_name as source_name
 from .report import results_dict, results_markdown
 from .scenarios import Outcome, run_list, scenarios
@@ -222,6 +223,9 @@ def reproduce(vehicle, out, *, quick: bool = False, ideal_actuator: bool = False
         study_names, study_md, res["shifter_study"] = _shifter_study(vehicle, tmp, quick, draw)
         names += study_names
         md = md + "\n" + study_md
+        say("checking the certified region of the rate-aware law on 10^7 points per speed")
+        res["region_sweep"] = run_region_sweep(vehicle, quick)
+        md = md + "\n".join(region_sweep_markdown(res["region_sweep"])) + "\n"
         res["provenance"] = provenance(vehicle, outcomes, backend)
         atomic_write_text(tmp / "results.md", md)
         atomic_write_text(tmp / "results.json", json.dumps(res, indent=2, default=float) + "\n")
