@@ -169,13 +169,12 @@ def rate_requirements_table(out_dir) -> str:
 
 def rate_region_table() -> str:
     """The region table of the rate-aware law (check-gains): the certified level beside the sampled one."""
-    lines = ["| shifter [m/s] | c_cert (proven) | c_estimate (sampled) | ratio | certified step | step inside the estimate |"
-             " V̇ < 0 at the samples |", "|---|---|---|---|---|---|---|"]
+    lines = ["| shifter [m/s] | c_cert (proven) | V̇ < 0 proven for V ≥ c_ball | c_estimate (sampled) | ratio | "
+             "certified step | step inside the estimate |", "|---|---|---|---|---|---|---|"]
     for rate in ("0.5", "0.05", "0.02"):
         r = command_json(["check-gains", *RATE_SIM, "--rate", rate])["region"]
-        lines.append(f"| {rate} | {r['c_cert']:.3g} | {r['c_estimate']:.3g} | {r['ratio']:.2f} | "
-                     f"{100 * r['step_m']:.2g} cm | {100 * r['step_estimate_m']:.2g} cm | "
-                     f"{100 * r['vdot_negative_fraction']:.0f} % |")
+        lines.append(f"| {rate} | {r['c_cert']:.3g} | {r['c_ball']:.2g} | {r['c_estimate']:.3g} | {r['ratio']:.2f} | "
+                     f"{100 * r['step_m']:.2g} cm | {100 * r['step_estimate_m']:.2g} cm |")
     return "\n".join(lines)
 
 

@@ -104,3 +104,13 @@ def test_readme_generated_tables_are_the_commands_output(tmp_path):
     for name, body in rendered.items():
         page, text = in_pages[name]
         assert text == body, f"{page}: block '{name}' is stale: run python -m auvdepth.scripts.readme_numbers --write"
+
+
+def test_committed_region_sweep_checks_ten_million_points_per_speed_without_a_violation(committed):
+    """Issue 22: figures' independent check of the certified region (10^7 points per speed, compiled)."""
+    sweep = committed["region_sweep"]
+    assert not sweep["skipped"] and sweep["n_points"] == 10_000_000 and set(sweep["rates"]) == {"0.05", "0.02"}
+    for r in sweep["rates"].values():
+        assert r["n_points"] == 10_000_000 and r["n_violations"] == 0 and r["converged"]
+        assert 0 < r["c_ball"] < r["c_cert"] < r["c_estimate"]
+        assert 0.8 < r["max_rate_use"] < 1 and r["max_vdot_outside_ball"] < 0
