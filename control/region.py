@@ -387,19 +387,14 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
     ball_fraction : float
         With ``prove_vdot``: V̇ < 0 is proven for V >= c_ball = ball_fraction · c_hint.
     batch, max_enclosed, time_budget, max_boxes : int, int, float, int
-        Boxes split per round; the budget in boxes enclosed (a count, so that the result does not
-        depend on the machine's load); wall-clock seconds and open boxes at most (safety nets).  A
-        search stopped by them keeps its bound (``converged`` False).
+        Boxes split per round; the budget in boxes enclosed (a count: the result does not depend on
+        the load); wall-clock seconds and open boxes at most.  A stopped search keeps its bound.
     progress : file or None
         Where a progress line every 2 s goes.
     prove_vdot : bool
         Also prove V̇ < 0 (outside the ball), from V̇ <= -λ V + residual with the residual enclosed.
     slices : (int, int)
         Initial cuts of u and w.
-
-    Returns
-    -------
-    Certificate
     """
     if not (math.isfinite(c_hint) and c_hint > 0):
         raise InputError(f"the certificate needs a positive level hint, got {c_hint:g}")

@@ -219,16 +219,13 @@ def reproduce(vehicle, out, *, quick: bool = False, ideal_actuator: bool = False
         md = results_markdown(vehicle, outcomes, claims, quick, studies)
         res = results_dict(vehicle, outcomes, claims, quick)
         res["studies"] = studies
-        # The shifter-speed study (issue 10) and every law against the recorded optimal-control bounds (issue 23)
-        # come after the reproduction and leave its entries as they were.
+        # The shifter speeds (issue 10), the optimal-control bounds (23), the region check (22): after, apart.
         for key, what, study in (("shifter_study", "the shifter-speed study", _shifter_study),
-                                 ("bound_study", "every law against the recorded bounds", _bound_study)):
+                                 ("bound_study", "every law against the recorded bounds", _bound_study),
+                                 ("region_sweep", "the certified region's check on 10^7 points per speed", _region_sweep)):
             say(f"running {what}")
             study_names, study_md, res[key] = study(vehicle, tmp, quick, draw)
             names, md = names + study_names, md + "\n" + study_md
-        say("checking the certified region of the rate-aware law on 10^7 points per speed")
-        res["region_sweep"] = run_region_sweep(vehicle, quick)
-        md = md + "\n".join(region_sweep_markdown(res["region_sweep"])) + "\n"
         res["provenance"] = provenance(vehicle, outcomes, backend)
         atomic_write_text(tmp / "results.md", md)
         atomic_write_text(tmp / "results.json", json.dumps(res, indent=2, default=float) + "\n")
@@ -254,6 +251,12 @@ def _bound_study(vehicle, tmp, quick: bool, draw: bool) -> tuple[list, str, dict
     study = run_bound_study(vehicle, quick=quick)
     names = [plot_bound_study(study, tmp / BOUND_PNG).name] if draw else []
     return names, "\n".join(bound_study_markdown(study)), bound_study_dict(study)
+
+
+def _region_sweep(vehicle, tmp, quick: bool, draw: bool) -> tuple[list, str, dict]:
+    """The certified region's independent check (issue 22): no figure, its markdown and JSON entry."""
+    sweep = run_region_sweep(vehicle, quick)
+    return [], "\n".join(region_sweep_markdown(sweep)), sweep
 
 
 def provenance(vehicle, outcomes, backend: str) -> dict:

@@ -57,9 +57,9 @@ def run_region_sweep(vehicle, quick: bool = False) -> dict:
 
 def region_sweep_markdown(sweep: dict) -> list:
     """The lines of ``results.md`` for the sweep."""
-    lines = ["", "## Independent check of the certified region (rate-aware law, issue 22)", ""]
+    lines = ["## Independent check of the certified region (rate-aware law, issue 22)", ""]
     if sweep["skipped"]:
-        return [*lines, "Skipped in `--quick` (the certificates take about half a minute per speed)."]
+        return [*lines, "Skipped in `--quick` (the certificates take about half a minute per speed).", ""]
     lines += [f"{sweep['n_points']:,} random points with V < c_cert per shifter speed (seed {sweep['seed']}), each "
               "evaluated pointwise on the reduced model (u = U0, w = 0): the commanded shifter speed below the "
               "limit, the command inside the travel, V̇ < 0 unless V < c_ball. Certificate of `auvdepth "
@@ -69,4 +69,4 @@ def region_sweep_markdown(sweep: dict) -> list:
     for rate, r in sweep["rates"].items():
         lines.append(f"| {rate} | {r['c_cert']:.4g} | {r['c_ball']:.3g} | {r['n_points']:,} | {r['n_violations']} | "
                      f"{r['max_rate_use']:.4f} | {r['max_vdot_outside_ball']:.3g} |")
-    return lines
+    return [*lines, ""]
