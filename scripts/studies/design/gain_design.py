@@ -29,6 +29,7 @@ import numpy as np
 from ....control.bounds import default_bounds
 from ....control.gains import DEFAULT_GAINS, RATE_LAW
 from ....control.reference import CONSTANT_DEPTH_M, composite, constant
+from ....control.region import MAX_ENCLOSED
 from ....control.region_check import check_rate_law
 from ....errors import InputError
 from ...simulation import metrics
@@ -75,7 +76,8 @@ class DesignSettings:
     n_verify : int
         How many of the cheapest distinct candidates are certified at most.
     verify_boxes : int
-        Branch-and-bound budget of each certificate (boxes enclosed).
+        Branch-and-bound budget of each certificate (boxes enclosed): check-gains' (with V̇ < 0 proven, a
+        smaller budget leaves the boxes at the ball open and certifies almost nothing).
     """
 
     rates: tuple = (0.05,)
@@ -88,7 +90,7 @@ class DesignSettings:
     dt: float = 0.01
     min_step: float | None = None
     n_verify: int = 5
-    verify_boxes: int = 60_000
+    verify_boxes: int = MAX_ENCLOSED
     environment: object = None
     """With an environment (``--environment``): the sensors, timing, actuators and estimator in the
     loop (issue 20); the composite runs once per seed of ``env_seeds``, the same seeds for every
