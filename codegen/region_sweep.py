@@ -2,9 +2,9 @@
 
 ``auvdepth figures`` checks a certificate (:mod:`auvdepth.control.region`) on
 10⁷ random points per shifter speed, ten times the test suite's 10⁶; the
-CasADi virtual machine evaluates about 70,000 points a second, so the sweep
-runs the same SX function compiled (:mod:`.compilation`, generate / build /
-load).  A small C loop calls the generated function once per point; numpy draws
+CasADi virtual machine evaluates about 40,000 points a second here (10⁵ in
+2.5 s), so the sweep runs the same SX function compiled (:mod:`.compilation`,
+generate / build / load), 20 times as fast.  A small C loop calls the generated function once per point; numpy draws
 the points, exactly as :func:`auvdepth.control.region_estimate.check_inside`
 does, so the two paths are cross-checked on the same points
 (``tests/control/test_region.py``).
