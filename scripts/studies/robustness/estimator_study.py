@@ -53,18 +53,45 @@ def seed_table(vehicle, environment, rate: float, seeds, estimator: str | None =
             "per_seed": per, "summary": summary}
 
 
-#: Edited copies of the environment that show what limits the estimator (``--variant``).
-VARIANTS = ("as-is", "noise-off", "no-depth-bias")
+#: Edited copies of the environment that show what limits the estimator (``--variant``): each removes one
+#: cause, so a row against ``as-is`` is what that cause costs.  They are analyses, never presets.
+VARIANTS = ("as-is", "noise-off", "no-depth-bias", "no-gyro-bias", "no-biases", "no-turbulence",
+            "no-compute-delay", "perfect-sensors")
+
+
+def _noise_off(env):
+    return (env.replace("depth_sensor", noise_m=0.0)
+            .replace("imu", attitude_noise_deg=0.0, rate_noise_deg_s=0.0).replace("dvl", noise_m_s=0.0))
+
+
+def _biases_off(env):
+    return (env.replace("depth_sensor", bias_m=0.0)
+            .replace("imu", attitude_bias_deg=0.0, rate_bias_deg_s=0.0).replace("dvl", bias_m_s=0.0))
+
+
+def _perfect_sensors(env):
+    """No noise, bias, quantisation, delay or lost ping (the current, actuators and control period kept)."""
+    return (_biases_off(_noise_off(env)).replace("depth_sensor", resolution_m=0.0, delay_s=0.0)
+            .replace("imu", attitude_resolution_deg=0.0, rate_resolution_deg_s=0.0, delay_s=0.0)
+            .replace("dvl", resolution_m_s=0.0, delay_s=0.0, dropout=0.0 if env.dvl["dropout"] < 1.0 else 1.0))
+
+
+_EDITS = {"as-is": lambda e: e, "noise-off": _noise_off,
+          "no-depth-bias": lambda e: e.replace("depth_sensor", bias_m=0.0),
+          "no-gyro-bias": lambda e: e.replace("imu", rate_bias_deg_s=0.0),
+          "no-biases": _biases_off,
+          "no-turbulence": lambda e: e.replace("current", gauss_markov_sigma_m_s=[0.0, 0.0, 0.0]),
+          "no-compute-delay": lambda e: e.replace("control", compute_delay=False),
+          "perfect-sensors": _perfect_sensors}
 
 
 def environment_variant(environment, variant: str):
-    """``environment`` as it is, with every noise level 0 (biases kept), or without the depth sensor's bias."""
-    if variant == "noise-off":
-        return (environment.replace("depth_sensor", noise_m=0.0)
-                .replace("imu", attitude_noise_deg=0.0, rate_noise_deg_s=0.0).replace("dvl", noise_m_s=0.0))
-    if variant == "no-depth-bias":
-        return environment.replace("depth_sensor", bias_m=0.0)
-    return environment
+    """``environment`` with one cause removed (:data:`VARIANTS`): every noise level 0 (biases kept), the depth
+    sensor's bias 0, the gyro's bias 0, every bias 0, the current's turbulence 0, the command applied at once
+    instead of one period later, or perfect sensors."""
+    if variant not in _EDITS:
+        raise ValueError(f"unknown variant {variant!r}; use one of {', '.join(VARIANTS)}")
+    return _EDITS[variant](environment)
 
 
 def _line(t: dict) -> str:
@@ -85,6 +112,20 @@ def markdown_row(t: dict) -> str:
             f"{pair('shifter_travel_m_per_min', '.2f')} | {pair('shifter_reversals_per_min', '.0f')} |")
 
 
+def variant_row(t: dict, variant: str) -> str:
+    """The row of the guide's "what limits it" table: one variant of the environment, mean (worst seed)."""
+    s = t["summary"]
+    pair = lambda k, fmt, scale=1.0: f"{format(scale * s[k]['mean'], fmt)} ({format(scale * s[k]['worst'], fmt)})"
+    return (f"| {variant} | {pair('rms_error_m', '.3f')} | {pair('max_abs_error_m', '.2f')} | "
+            f"{pair('at_rate_fraction_after_150s', '.2g', 100.0)} % | {pair('shifter_travel_m_per_min', '.2f')} |")
+
+
+def variant_table(vehicle, environment, rate: float, seeds, estimator: str | None = None, gains=None) -> list[str]:
+    """:func:`variant_row` of every :data:`VARIANTS` entry (the estimator of ``estimator``, default for the environment)."""
+    return [variant_row(seed_table(vehicle, environment_variant(environment, v), rate, seeds, estimator, gains), v)
+            for v in VARIANTS]
+
+
 def main(argv=None) -> int:
     """Command line: print one line per estimator (or ``--json``)."""
     p = argparse.ArgumentParser(prog="python -m auvdepth.scripts.studies.robustness.estimator_study", description=__doc__)
@@ -94,13 +135,19 @@ def main(argv=None) -> int:
     p.add_argument("--estimator", action="append", choices=ESTIMATORS.names(),
                    help="estimator(s) to compare (repeat; default: the environment's default and none)")
     p.add_argument("--gains", default="", help="gain overrides k1=..,k2=..")
-    p.add_argument("--variant", choices=VARIANTS, default="as-is",
-                   help="the environment as it is, with all noise off (biases kept), or without the depth bias")
+    p.add_argument("--variant", choices=(*VARIANTS, "all"), default="as-is",
+                   help="the environment as it is or with one cause removed (see environment_variant); all: the "
+                        "guide's table of every variant with the first estimator")
     p.add_argument("--json", action="store_true")
     p.add_argument("--markdown", action="store_true", help="the rows of the guide's table")
     args = p.parse_args(argv)
-    vehicle, env = load_vehicle(), environment_variant(load_environment(args.environment), args.variant)
+    vehicle, env = load_vehicle(), load_environment(args.environment)
     gains = {k: float(v) for k, v in (kv.split("=") for kv in args.gains.split(",") if kv)}
+    if args.variant == "all":
+        print("\n".join(variant_table(vehicle, env, args.rate, range(1, args.seeds + 1),
+                                      (args.estimator or [None])[0], gains)))
+        return 0
+    env = environment_variant(env, args.variant)
     tables = [seed_table(vehicle, env, args.rate, range(1, args.seeds + 1), e, gains)
               for e in (args.estimator or [None, "none"])]
     fmt = markdown_row if args.markdown else _line
