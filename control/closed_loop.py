@@ -38,7 +38,7 @@ from ..model.dynamics import IX, plant_ode_parametric
 from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
-from . import heading, laws, supervisor
+from . import chatter, heading, laws, supervisor
 from .gains import N_GAINS, check_controller
 from .reference import MAX_SEGMENTS, ROW
 from .registry import LAWS
@@ -67,12 +67,12 @@ DEFAULT_G_Q_MIN_FRAC = 0.1
 NOMINAL_UNC = (1.0, 1.0)
 #: Diagnostic outputs ``y`` (after the law's, the actuator's and the failure code).
 OUTPUT_NAMES = (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_cmd", "x_m", "x_G", "saturated", *heading.HEADING_OUTPUTS,
-                *supervisor.SUPERVISOR_OUTPUTS, "d", "fail")
+                *supervisor.SUPERVISOR_OUTPUTS, *chatter.CHATTER_Y, "d", "fail")
 OUTPUT_UNITS = {"z_d": "m", "z_d_dot": "m/s", "e": "m", "theta_d": "rad", "theta_d_dot": "rad/s", "alpha": "rad", "beta": "rad/s",
                 "q_d": "rad/s", "q_d_dot": "rad/s^2", "f_q": "rad/s^2", "g_q": "1/(m s^2)",
                 "d_hat": "rad/s^2", "guard": "-", "x_G_cmd": "m", "x_m_cmd": "m", "x_m": "m", "x_G": "m",
                 "saturated": "-", "d": "rad/s^2", "fail": "-", **heading.HEADING_UNITS,
-                **supervisor.SUPERVISOR_UNITS}
+                **supervisor.SUPERVISOR_UNITS, **chatter.CHATTER_UNITS}
 #: Failure codes of the ``fail`` output.
 FAIL_CODES = {-1: "the generated step function reported an evaluation error", 0: "ok", 1: "NaN or inf in the state",
               2: "pitch beyond the pitch limit",
@@ -90,6 +90,10 @@ NONFINITE_MEASUREMENT = 6
 #: Largest finite double: |v| <= DBL_MAX is false exactly for NaN and +-inf.
 DBL_MAX = float(np.finfo(float).max)
 N_Y = len(OUTPUT_NAMES)
+#: The step's controller state: the law's xc (laws.N_XC), then the direction of the shifter's last move
+#: (it counts the reversals, :mod:`.chatter`); the law never reads it.
+XC_X_M_DIRECTION = laws.N_XC
+N_XC_STEP = laws.N_XC + 1
 N_REF = MAX_SEGMENTS * ROW
 #: Slot of the failure code in ``y``.
 FAIL_INDEX = OUTPUT_NAMES.index("fail")
@@ -241,7 +245,7 @@ def state_failure_code(x_next, opts):
 def _step_cached(vehicle_json, controller, substeps):
     p_nom = json.loads(vehicle_json)
     x = ca.SX.sym("x", 12)
-    xc = ca.SX.sym("xc", laws.N_XC)
+    xc = ca.SX.sym("xc", N_XC_STEP)
     t = ca.SX.sym("t")
     ref = ca.SX.sym("ref", N_REF)
     gains = ca.SX.sym("gains", N_GAINS)
@@ -250,7 +254,11 @@ def _step_cached(vehicle_json, controller, substeps):
     p = ca.SX.sym("p", len(PARAM_NAMES))
     opts = ca.SX.sym("opts", len(OPT_NAMES))
 
-    x_m, xc_next, diag = controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom)
+    x_m, xc_next, diag = controller_outputs(controller, x, xc[:laws.N_XC], t, ref, gains, unc, opts, p_nom)
+    direction, moves = chatter.shifter_chatter(xc[laws.XC_X_M], x_m, xc[XC_X_M_DIRECTION], t,
+                                               _opt(opts, "x_m_rate_max"), _opt(opts, "dt"))
+    diag.update(moves)
+    xc_next = ca.vertcat(xc_next, direction)
     plant = plant_ode_parametric()
     u = ca.vertcat(x_m, _opt(opts, "n_prop"), diag["delta_r"])
     f = lambda s: plant(s, u, p, dist)
@@ -286,8 +294,8 @@ def closed_loop_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> ca
     Returns
     -------
     casadi.Function
-        ``(x[12], xc[N_XC], t, ref[48], gains[8], unc[2], dist[2], p[n_params], opts[len(OPT_NAMES)])
-        -> (x_next[12], xc_next[N_XC], y[N_Y])``.
+        ``(x[12], xc[N_XC_STEP], t, ref[48], gains[8], unc[2], dist[2], p[n_params], opts[len(OPT_NAMES)])
+        -> (x_next[12], xc_next[N_XC_STEP], y[N_Y])``.
     """
     check_controller(controller)
     return _step_cached(json.dumps(vehicle.params, sort_keys=True), controller, positive_int(substeps, "--substeps", MAX_SUBSTEPS))

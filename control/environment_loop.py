@@ -41,6 +41,7 @@ from ..model.integrators import rk4
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
 from . import closed_loop, heading, laws, supervisor
+from .chatter import shifter_chatter
 from .closed_loop import MAX_SUBSTEPS
 from .depth_plane import depth_plane_terms
 from .gains import N_GAINS, check_controller
@@ -54,22 +55,10 @@ N_CH = len(CHANNELS)
 LAW_Y = (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_cmd", "saturated", *heading.HEADING_OUTPUTS,
          *supervisor.SUPERVISOR_OUTPUTS)
 #: Diagnostics ``y`` of an environment run (the names of closed_loop.OUTPUT_NAMES first, fail last).
-#: Chatter diagnostics of one plant step, made so that a batch's sum of squares (its ``sumsq`` statistic)
-#: gives the chatter metrics without the series: sqrt|dx_m| (sum: the travel, m), 1 on a reversal of the
-#: shifter's direction, 1 on a step at >= AT_RATE_SHARE of the speed limit from AT_RATE_FROM_S on.
-CHATTER_Y = ("shifter_travel_root", "shifter_reversal", "shifter_at_rate")
-#: A step is "at rate" when the shifter moved at least this share of its speed limit times h.
-AT_RATE_SHARE = 0.9
-#: ... counted from this time on (after the reference's kinks), s.
-AT_RATE_FROM_S = 150.0
-#: A step moves the shifter (for its direction and the reversals) when |dx_m| exceeds this, m: a micron,
-#: below any real shifter's resolution, above the rounding dither of a law's continuous command.
-MOVE_MIN_M = 1e-6
 ENV_OUTPUT_NAMES = (*closed_loop.OUTPUT_NAMES[:-1],
                     "e_meas", "x_m_ctrl", "v_m", "n", "current_north", "current_east", "current_down",
-                    *(f"{c}_meas" for c in CHANNELS), *CHATTER_Y, "fail")
+                    *(f"{c}_meas" for c in CHANNELS), "fail")
 ENV_OUTPUT_UNITS = dict(closed_loop.OUTPUT_UNITS, e_meas="m", x_m_ctrl="m", v_m="m/s", n="rev/s",
-                        shifter_travel_root="m^0.5", shifter_reversal="1", shifter_at_rate="1",
                         current_north="m/s", current_east="m/s", current_down="m/s",
                         **{f"{c}_meas": u for c, u in zip(CHANNELS, ("m", "rad", "rad", "rad", "m/s", "m/s", "m/s",
                                                                     "rad/s", "rad/s", "rad/s"), strict=True)})
@@ -164,7 +153,7 @@ def _functions(vehicle_json, controller, substeps):
     u = ca.vertcat(x_m, n, ylaw_in[LAW_Y.index("delta_r")])        # the rudder held over the control period
     f = lambda s: plant(s, u, p, dist, V_c, shear)
     x_next = rk4(f, x, eo.h, substeps)
-    direction, chatter = shifter_chatter(a[0], x_m, a[3], t, eopts)
+    direction, chatter = shifter_chatter(a[0], x_m, a[3], t, eo.rate_max, eo.h)
     y = _outputs(_PlantStep(x=x, x_next=x_next, t=t, ref=ref, unc=unc, opts=opts, ylaw=ylaw_in, meas=meas, cmd=cmd,
                             actuators=(x_m, v_m, n), V_c=V_c, shear=shear, chatter=chatter), p_nom, f)
     x_next, a_next, y = ca.cse([x_next, ca.vertcat(x_m, v_m, n, direction), y])
@@ -173,23 +162,6 @@ def _functions(vehicle_json, controller, substeps):
                           ["x", "a", "x_m_ctrl", "ylaw", "meas", "t", "ref", "unc", "p", "dist", "V_c", "opts",
                            "eopts"], ["x_next", "a_next", "y"])
     return ctrl, plant_f
-
-
-def shifter_chatter(x_m_prev, x_m, direction_prev, t, eopts) -> tuple:
-    """The chatter diagnostics (:data:`CHATTER_Y`) of one shifter step and the direction of its last move.
-
-    Returns
-    -------
-    tuple
-        ``(direction, {name: value})``.
-    """
-    eo = EOPTS.view(eopts)
-    dx = x_m - x_m_prev
-    direction = ca.if_else(dx > MOVE_MIN_M, 1, ca.if_else(dx < -MOVE_MIN_M, -1, direction_prev))
-    at_rate = ca.logic_and(ca.fabs(dx) >= AT_RATE_SHARE * eo.rate_max * eo.h, t >= AT_RATE_FROM_S)
-    return direction, {"shifter_travel_root": ca.sqrt(ca.fabs(dx)),
-                       "shifter_reversal": ca.if_else(ca.logic_and(ca.fabs(dx) > MOVE_MIN_M, dx * direction_prev < 0), 1, 0),
-                       "shifter_at_rate": ca.if_else(at_rate, 1, 0)}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -151,7 +151,7 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
                           dropout=env.dvl["dropout"], current=cur["velocity_m_s"] if o.current is None else o.current,
                           gm_phi=[phi] * 3, gm_gain=[g * math.sqrt(1.0 - phi * phi) for g in gm_sigma], gm_sigma=gm_sigma,
                           **estimator_fields(env, vehicle, s.estimator_used)))
-    xc0 = base["xc0"].copy()
+    xc0 = base["xc0"][:laws.N_XC].copy()           # the environment's shifter keeps its own direction
     if LAWS.get(s.controller).ndo_from_measurement:    # the NDO starts from what the law reads
         L = base["gains"][gain_index(s.controller, "L")]
         xc0[laws.XC_F_HAT] = laws.ndo_state_for(0.0, first_reading(senv, base["x0"], s.estimator_used)[CHANNELS.index("q")], L)

@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from ...control.environment_loop import AT_RATE_FROM_S, AT_RATE_SHARE, MOVE_MIN_M
+from ...control.chatter import AT_RATE_FROM_S, AT_RATE_SHARE, MOVE_MIN_M
 
 #: The metrics of the ``sim --json`` interface (``"metrics"``); the others go to ``"extra_metrics"``.
 SIM_JSON_METRICS = ("settling_time_s", "overshoot_m", "rms_error_m", "max_abs_error_m", "steady_state_error_m",
@@ -198,7 +198,7 @@ def chatter_metrics(t, x_m, h: float, rate: float | None, transient_s: float = 6
 
 
 def chatter_from_stats(batch, h: float, stats_from: float) -> dict:
-    """The chatter metrics of each run of an environment batch from its sums (:data:`CHATTER_Y` columns).
+    """The chatter metrics of each run of a batch from its sums (``control.chatter.CHATTER_Y`` columns).
 
     ``sumsq`` of sqrt|dx_m| is the travel, of the 0/1 columns the counts, over the steps from
     ``stats_from`` on (``n_stat`` of them).  Returns arrays (NaN where the batch has no such columns).

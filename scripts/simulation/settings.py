@@ -254,7 +254,7 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
                                       s.g_q_min_frac, heading_options(s), envelope_options(s))
     x0 = np.zeros(len(STATE_NAMES)) if s.x0 is None else np.asarray(s.x0, dtype=float)
     gains = run_gains(vehicle, s.controller, s.gains)
-    xc0 = np.zeros(laws.N_XC)
+    xc0 = np.zeros(closed_loop.N_XC_STEP)          # the law's slots, then the chatter count's direction (0)
     xc0[laws.XC_X_M] = initial_counterweight(vehicle, s.x_m0)
     if has_ndo(s.controller):
         L = gains[gain_index(s.controller, "L")]

@@ -131,7 +131,7 @@ def test_exported_function_is_the_closed_loop_controller(vehicle):
     res, inp = _reference_run(vehicle, controller)
     f = embed.controller_function(vehicle, controller)
     xc0 = np.array(embed.init_function()(inp["x0"], inp["xc0"][1], inp["gains"])).ravel()
-    np.testing.assert_array_equal(xc0, inp["xc0"])
+    np.testing.assert_array_equal(xc0, inp["xc0"][:closed_loop.XC_X_M_DIRECTION])   # the law's slots
     xc = xc0
     x_m, diag = [], []
     for k in range(len(res.t)):

@@ -173,7 +173,7 @@ def run_chunk(job: StudyJob, chunk: Chunk) -> dict:
     metrics = [b.stat("e", "rms") * nan, b.stat("e", "absmax") * nan,
                np.degrees(np.nanmax(np.abs(b.col("theta")), axis=1)) * nan,
                np.degrees(np.nanmax(np.abs(b.col("phi")), axis=1)) * nan]
-    chatter = chatter_from_stats(b, base.dt, job.transient_s)          # NaN without an environment
+    chatter = chatter_from_stats(b, base.dt, job.transient_s)
     metrics += [chatter[k] * nan for k in CHATTER_NAMES]
     rows = []
     for i, j in enumerate(plants):
