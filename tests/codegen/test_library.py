@@ -94,6 +94,7 @@ def test_generated_step_matches_casadi_on_random_inputs(vehicle, controller):
         x = rng.normal(scale=[5, 5, 20, 0.2, 0.5, 1, 1, 0.2, 0.3, 0.1, 0.2, 0.1])
         x[6] = abs(x[6]) + 0.2
         xc = rng.normal(scale=[1, 0.1, 5, 0.5, 0.1, 0.5], size=6)      # the last two: rudder, heading integral
+        xc = np.append(xc, rng.choice([-1.0, 0.0, 1.0]))               # then the chatter count's direction
         t = rng.uniform(0, 300)
         gains = base["gains"] * rng.uniform(0.5, 2.0, size=base["gains"].size)
         unc = rng.uniform(0.6, 1.4, size=2)

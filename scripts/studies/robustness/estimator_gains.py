@@ -36,16 +36,44 @@ TRAVEL_MAX, AT_RATE_MAX = 0.4, 0.05
 WIDE, NARROW = 0.8, 0.4
 
 
-def _evaluate(vehicle, environment, rate, gains: dict, seeds) -> dict:
-    s = seed_table(vehicle, environment, rate, seeds, None, gains)["summary"]
-    return {"gains": {k: round(v, 4) for k, v in gains.items()}, "failed": s["failed"],
-            **{k: [s[k]["mean"], s[k]["worst"]] for k in s if k != "failed"}}
+#: Issue 20's requirements a candidate is ranked by: (case, metric, mean or worst seed, limit).  The cases are
+#: (environment, shifter speed); the RMS at 0.05 m/s is the ranking's tie-break, not a limit (its 0.060 m is
+#: below what the depth sensor's bias allows, see the guide).
+REQUIREMENTS = ((("realistic", 0.05), "shifter_travel_m_per_min", "worst", TRAVEL_MAX),
+                (("realistic", 0.05), "at_rate_fraction_after_150s", "worst", AT_RATE_MAX),
+                (("realistic", 0.05), "max_abs_error_m", "worst", 0.40),
+                (("realistic", 0.05), "rms_error_m", "worst", 0.07),
+                (("realistic", 0.02), "rms_error_m", "worst", 0.10),
+                (("realistic", 0.02), "max_abs_error_m", "worst", 0.90),
+                (("realistic", 0.02), "at_rate_fraction_after_150s", "worst", 0.30),
+                (("realistic-no-dvl", 0.05), "rms_error_m", "mean", 0.08))
+CASES = tuple(dict.fromkeys(r[0] for r in REQUIREMENTS))
+
+
+def _evaluate(vehicle, environments: dict, gains: dict, seeds) -> dict:
+    out = {"gains": {k: round(v, 4) for k, v in gains.items()}, "cases": {}}
+    for env_name, rate in CASES:
+        s = seed_table(vehicle, environments[env_name], rate, seeds, None, gains)["summary"]
+        out["cases"][f"{env_name} {rate:g}"] = {"failed": s["failed"], **{k: [s[k]["mean"], s[k]["worst"]]
+                                                                            for k in s if k != "failed"}}
+    misses = [(case, metric, which, limit) for case, metric, which, limit in REQUIREMENTS
+              if _value(out, case, metric, which) > limit]
+    failed = sum(c["failed"] for c in out["cases"].values())
+    out["missed"] = [f"{c[0]} {c[1]:g}: {m} ({w}) > {lim:g}" for (c, m, w, lim) in misses]
+    # rank: failures, then requirements missed, then how far, then the RMS at 0.05 m/s
+    out["rank"] = [failed, len(misses), sum(_value(out, c, m, w) / lim - 1.0 for c, m, w, lim in misses),
+                   _value(out, ("realistic", 0.05), "rms_error_m", "mean")]
+    return out
+
+
+def _value(candidate: dict, case, metric: str, which: str) -> float:
+    return candidate["cases"][f"{case[0]} {case[1]:g}"][metric][0 if which == "mean" else 1]
 
 
 def within_limits(c: dict) -> bool:
-    """No failure, and travel and at-rate within the chatter limits on every seed (their worst)."""
-    return (c["failed"] == 0 and c["shifter_travel_m_per_min"][1] <= TRAVEL_MAX
-            and c["at_rate_fraction_after_150s"][1] <= AT_RATE_MAX)
+    """No failure, and travel and at-rate at 0.05 m/s within the chatter limits on every seed (their worst)."""
+    return c["rank"][0] == 0 and not any(("shifter_travel" in m or "at_rate" in m) and "0.05" in m
+                                         for m in c["missed"])
 
 
 def _draw(rng, centre: dict, half_width: float) -> dict:
@@ -54,20 +82,20 @@ def _draw(rng, centre: dict, half_width: float) -> dict:
     return g
 
 
-def search(vehicle, environment, rate: float, candidates: int, seed: int, eval_seeds: int) -> dict:
+def search(vehicle, candidates: int, seed: int, eval_seeds: int) -> dict:
     """The two rounds of the search (see the module docstring); ``candidates`` per round."""
     rng, seeds = np.random.default_rng(seed), range(1, eval_seeds + 1)
+    environments = {name: load_environment(name) for name, _ in CASES}
     default = {k: DEFAULT_GAINS[RATE_LAW][k] for k in SEARCHED}
-    evaluated = [_evaluate(vehicle, environment, rate, default, seeds)]
-    evaluated += [_evaluate(vehicle, environment, rate, _draw(rng, default, WIDE), seeds) for _ in range(candidates)]
-    feasible = [c for c in evaluated if within_limits(c)]
-    centre = min(feasible, key=lambda c: c["rms_error_m"][0])["gains"] if feasible else default
-    evaluated += [_evaluate(vehicle, environment, rate, _draw(rng, centre, NARROW), seeds) for _ in range(candidates)]
-    ok = sorted((c for c in evaluated if within_limits(c)), key=lambda c: c["rms_error_m"][0])
-    unfailed = [c for c in evaluated if c["failed"] == 0]
-    return {"environment": environment.name, "rate_m_s": rate, "eval_seeds": eval_seeds, "seed": seed,
-            "evaluated": len(evaluated), "default": evaluated[0], "within_limits": ok[:5],
-            "n_within_limits": len(ok), "lowest_rms_any_chatter": min(unfailed, key=lambda c: c["rms_error_m"][0])}
+    evaluated = [_evaluate(vehicle, environments, default, seeds)]
+    evaluated += [_evaluate(vehicle, environments, _draw(rng, default, WIDE), seeds) for _ in range(candidates)]
+    centre = min(evaluated, key=lambda c: c["rank"])["gains"]
+    evaluated += [_evaluate(vehicle, environments, _draw(rng, centre, NARROW), seeds) for _ in range(candidates)]
+    ranked = sorted(evaluated, key=lambda c: c["rank"])
+    unfailed = [c for c in evaluated if c["rank"][0] == 0]
+    return {"eval_seeds": eval_seeds, "seed": seed, "evaluated": len(evaluated), "default": evaluated[0],
+            "best": ranked[:5], "n_within_chatter_limits": sum(within_limits(c) for c in evaluated),
+            "lowest_rms_any_chatter": min(unfailed, key=lambda c: c["rank"][3])}
 
 
 def gains_argument(gains: dict) -> str:
@@ -76,38 +104,33 @@ def gains_argument(gains: dict) -> str:
 
 
 def _row(label: str, c: dict) -> str:
-    pair = lambda k, fmt, scale=1.0: f"{format(scale * c[k][0], fmt)} ({format(scale * c[k][1], fmt)})"
+    m = c["cases"]["realistic 0.05"]
+    pair = lambda k, fmt, scale=1.0: f"{format(scale * m[k][0], fmt)} ({format(scale * m[k][1], fmt)})"
     return (f"| {label} | {gains_argument(c['gains'])} | {pair('rms_error_m', '.3f')} | "
             f"{pair('max_abs_error_m', '.2f')} | {pair('at_rate_fraction_after_150s', '.2g', 100.0)} % | "
-            f"{pair('shifter_travel_m_per_min', '.2f')} |")
+            f"{pair('shifter_travel_m_per_min', '.2f')} | {len(c['missed'])} of {len(REQUIREMENTS)} |")
 
 
 def markdown(res: dict) -> str:
-    """The guide's table: the defaults, the best candidate within the limits, and the lowest RMS at any chatter."""
-    rows = [_row("defaults", res["default"])]
-    if res["within_limits"]:
-        rows.append(_row("best within the chatter limits", res["within_limits"][0]))
-    rows.append(_row("lowest RMS at any chatter", res["lowest_rms_any_chatter"]))
-    return "\n".join(rows)
+    """The guide's table: the defaults, the best-ranked candidate and the lowest RMS at 0.05 m/s at any chatter."""
+    return "\n".join([_row("defaults", res["default"]), _row("best ranked", res["best"][0]),
+                      _row("lowest RMS at any chatter", res["lowest_rms_any_chatter"])])
 
 
 def main(argv=None) -> int:
     """Command line: the table (or ``--json``)."""
     p = argparse.ArgumentParser(prog="python -m auvdepth.scripts.studies.robustness.estimator_gains",
                                 description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--environment", default="realistic")
-    p.add_argument("--rate", type=float, default=0.05, help="shifter speed, m/s")
     p.add_argument("--candidates", type=int, default=150, help="candidates per round (default 150)")
     p.add_argument("--seed", type=int, default=1, help="seed of the draws")
     p.add_argument("--eval-seeds", type=int, default=5, help="noise seeds 1..N per candidate (default 5)")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    res = search(load_vehicle(), load_environment(args.environment), args.rate, args.candidates, args.seed,
-                 args.eval_seeds)
+    res = search(load_vehicle(), args.candidates, args.seed, args.eval_seeds)
     print(json.dumps(res, indent=1) if args.json else
-          f"{res['evaluated']} candidates, {res['n_within_limits']} within the chatter limits "
-          f"(travel <= {TRAVEL_MAX} m/min, at rate <= {AT_RATE_MAX:.0%}; worst of seeds 1-{args.eval_seeds})\n"
-          + markdown(res))
+          f"{res['evaluated']} candidates, {res['n_within_chatter_limits']} within the chatter limits at 0.05 m/s "
+          f"(travel <= {TRAVEL_MAX} m/min, at rate <= {AT_RATE_MAX:.0%}; worst of seeds 1-{args.eval_seeds}); "
+          f"the best misses: {'; '.join(res['best'][0]['missed']) or 'none'}\n" + markdown(res))
     return 0
 
 
