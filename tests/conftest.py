@@ -46,6 +46,7 @@ SLOW = (
     "tests/test_examples.py::test_custom_reference",
     "tests/scripts/test_benchmarks.py::test_bench_command_numbers",
     "tests/scripts/test_registered_law.py::test_scalar_batch_and_simd_lanes_run_it",
+    "tests/scripts/test_estimator_docs.py",                # reruns the estimator guide's tables (minutes)
 )
 #: Fixtures whose setup is the fresh figures run: every test that uses them is slow.
 SLOW_FIXTURES = ("figures_dir",)

@@ -1,12 +1,13 @@
-"""Gains of the rate law searched with the sensors and the estimator in the loop, for issue 20's chatter limits.
+"""Gains of the rate law searched with the sensors and the estimator in the loop, against issue 20's requirements.
 
-``python -m auvdepth.scripts.studies.robustness.estimator_gains --environment realistic --rate 0.05``
-draws candidate gain sets of ``backstepping-ndo-rate`` (k1, k2, k3, the NDO gain L and theta_max)
-log-uniformly around the defaults, runs each on the composite reference through the environment batch
-on the same noise seeds 1..``--eval-seeds`` (estimator on), then draws a second, narrower round around
-the best candidate that meets the chatter limits (shifter travel <= 0.4 m/min and at the speed limit
-<= 5 % of the steps after 150 s, on every seed).  It prints the defaults, the best candidates within
-the limits, and the lowest mean RMS found at any chatter: the sampled front between RMS and travel.
+``python -m auvdepth.scripts.studies.robustness.estimator_gains`` draws candidate gain sets of
+``backstepping-ndo-rate`` (k1, k2, k3, the NDO gain L and theta_max) log-uniformly around the defaults
+and runs each on the composite reference through the environment batch, estimator on, on the same noise
+seeds 1..``--eval-seeds``, in the cases of :data:`REQUIREMENTS` (``realistic`` at 0.05 and 0.02 m/s,
+``realistic-no-dvl`` at 0.05 m/s).  A candidate is ranked by its failures, then by how far it misses the
+requirements in all (the relative excesses summed), then by its mean RMS at 0.05 m/s.  A second,
+narrower round is drawn around the best of the first.  It prints the defaults, the best-ranked candidate,
+and the lowest mean RMS at 0.05 m/s found at any chatter: the sampled front between RMS and travel.
 
 Unlike ``auvdepth design-gains`` (which keeps L at its default), it searches L: the NDO's
 d_hat = F_hat + L q feeds the gyro's noise to the law through L, and lowering L is what brings the
@@ -60,8 +61,9 @@ def _evaluate(vehicle, environments: dict, gains: dict, seeds) -> dict:
               if _value(out, case, metric, which) > limit]
     failed = sum(c["failed"] for c in out["cases"].values())
     out["missed"] = [f"{c[0]} {c[1]:g}: {m} ({w}) > {lim:g}" for (c, m, w, lim) in misses]
-    # rank: failures, then requirements missed, then how far, then the RMS at 0.05 m/s
-    out["rank"] = [failed, len(misses), sum(_value(out, c, m, w) / lim - 1.0 for c, m, w, lim in misses),
+    # rank: failures, then how far past the requirements in all (relative excess, summed), then the RMS at
+    # 0.05 m/s; a count of requirements missed would prefer missing three by far to four by a hair
+    out["rank"] = [failed, sum(_value(out, c, m, w) / lim - 1.0 for c, m, w, lim in misses),
                    _value(out, ("realistic", 0.05), "rms_error_m", "mean")]
     return out
 
@@ -95,7 +97,7 @@ def search(vehicle, candidates: int, seed: int, eval_seeds: int) -> dict:
     unfailed = [c for c in evaluated if c["rank"][0] == 0]
     return {"eval_seeds": eval_seeds, "seed": seed, "evaluated": len(evaluated), "default": evaluated[0],
             "best": ranked[:5], "n_within_chatter_limits": sum(within_limits(c) for c in evaluated),
-            "lowest_rms_any_chatter": min(unfailed, key=lambda c: c["rank"][3])}
+            "lowest_rms_any_chatter": min(unfailed, key=lambda c: c["rank"][2])}
 
 
 def gains_argument(gains: dict) -> str:

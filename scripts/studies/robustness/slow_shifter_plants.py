@@ -120,7 +120,8 @@ def analyse(path, rms_max: float = 0.15) -> dict:
     min_speed = np.array([needed.get(i, np.nan) for i in idx])
     rate = base.x_m_rate_max
     return {"runs": len(runs), "affected": int(bad.sum()), "fraction_affected": float(bad.mean()),
-            "rms_max_m": rms_max, "rate_m_s": rate, "environment": record["settings"].get("environment"),
+            "rms_max_m": rms_max, "rate_m_s": rate,
+            "environment": (record["settings"].get("environment") or {}).get("name"), "spec": record["spec"],
             "growth_affected_1_s": _stats(growth[bad]), "growth_held_1_s": _stats(growth[~bad]),
             "min_speed_m_s": {f"{r:g}": int(np.sum(min_speed == r)) for r in SPEED_LADDER}
             | {"none of the ladder": int(np.sum(np.isnan(min_speed)))},
