@@ -16,11 +16,7 @@ from numpy.testing import assert_allclose
 pytestmark = pytest.mark.compiles          # compiles C (generated code or the C driver)
 
 
-@pytest.mark.parametrize("simd", [False, True])
-def test_plain_batch_sums_give_the_series_chatter(vehicle, simd):
-    """Without an environment, the batch's sums equal the metrics computed from each run's series."""
-    ref = R.composite()
-    runs = [SimSettings(controller="backstepping-ndo-rate", t_final=200.0, x_m_rate_max=r) for r in (0.01, 0.05, 0.5)]
+def _check_sums_against_series(vehicle, ref, runs, simd) -> dict:
     b = run_batch(vehicle, ref, runs, series=False, stats_from=60.0, simd=simd)
     sums = metrics.chatter_from_stats(b, runs[0].dt, 60.0)
     for i, s in enumerate(runs):
@@ -29,8 +25,19 @@ def test_plain_batch_sums_give_the_series_chatter(vehicle, simd):
         for k in metrics.CHATTER_NAMES:
             assert np.isfinite(sums[k][i])
             assert_allclose(sums[k][i], series[k], rtol=1e-6, atol=1e-12)   # sums of sqrt|dx|^2 against sums of |dx|
-    # a 1 cm/s shifter is at its limit part of the time, a 0.5 m/s one never: the count is not a constant
-    assert sums["at_rate_fraction_after_150s"][0] > 0.0 == sums["at_rate_fraction_after_150s"][2]
+    return sums
+
+
+@pytest.mark.parametrize("simd", [False, True])
+def test_plain_batch_sums_give_the_series_chatter(vehicle, simd):
+    """Without an environment, the batch's sums equal the metrics computed from each run's series."""
+    ref = R.composite()
+    rate_law = [SimSettings(controller="backstepping-ndo-rate", t_final=200.0, x_m_rate_max=r) for r in (0.01, 0.05, 0.5)]
+    sums = _check_sums_against_series(vehicle, ref, rate_law, simd)
+    assert sums["at_rate_fraction_after_150s"][2] == 0.0 and sums["shifter_reversals_per_min"][1] > 0.0
+    # the paper's law on a 2 cm/s shifter is at its limit most of the time (issue 10): the count is not a constant
+    paper = _check_sums_against_series(vehicle, ref, [SimSettings(t_final=200.0, x_m_rate_max=0.02)], simd)
+    assert paper["at_rate_fraction_after_150s"][0] > 0.1
 
 
 def test_montecarlo_without_environment_has_chatter_columns(vehicle):
