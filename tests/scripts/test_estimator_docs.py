@@ -41,3 +41,16 @@ def test_guide_gain_rows_are_reproduced():
         label, gains = (c.strip() for c in row.split("|")[1:3])
         g = {k: float(v) for k, v in (kv.split("=") for kv in gains.split(","))}
         assert eg._row(label, eg._evaluate(vehicle, environments, g, range(1, 6))) == row
+
+
+def test_guide_designed_gain_rows_are_reproduced():
+    """The designed set on seeds 1-20 (estimator_study --gains ... --markdown)."""
+    rows = [ln for ln in GUIDE.read_text().splitlines() if ln.startswith("| designed gains: ")]
+    assert len(rows) == 3
+    best = next(ln for ln in GUIDE.read_text().splitlines() if ln.startswith("| best ranked |"))
+    gains = {k: float(v) for k, v in (kv.split("=") for kv in best.split("|")[2].strip().split(","))}
+    vehicle = load_vehicle()
+    for row in rows:
+        env_name, rate, estimator = (c.strip() for c in row.split("|")[1].removeprefix(" designed gains: ").split(","))
+        table = seed_table(vehicle, load_environment(env_name), float(rate.split()[0]), range(1, 21), estimator, gains)
+        assert markdown_row(table, "designed gains: ") == row

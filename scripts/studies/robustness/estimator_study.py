@@ -103,11 +103,12 @@ def _line(t: dict) -> str:
             f"failed {s['failed']}  [mean (worst seed)]")
 
 
-def markdown_row(t: dict) -> str:
-    """The row of ``docs/guide/estimator.md``'s table for one seed table (the test compares them)."""
+def markdown_row(t: dict, prefix: str = "") -> str:
+    """The row of ``docs/guide/estimator.md``'s table for one seed table (the test compares them); ``prefix``
+    goes before the row's label (``designed gains: `` for the designed set's rows)."""
     s = t["summary"]
     pair = lambda k, fmt, scale=1.0: f"{format(scale * s[k]['mean'], fmt)} ({format(scale * s[k]['worst'], fmt)})"
-    return (f"| {t['environment']}, {t['rate_m_s']:g} m/s, {t['estimator']} | {pair('rms_error_m', '.3f')} | "
+    return (f"| {prefix}{t['environment']}, {t['rate_m_s']:g} m/s, {t['estimator']} | {pair('rms_error_m', '.3f')} | "
             f"{pair('max_abs_error_m', '.2f')} | {pair('at_rate_fraction_after_150s', '.2g', 100.0)} % | "
             f"{pair('shifter_travel_m_per_min', '.2f')} | {pair('shifter_reversals_per_min', '.0f')} |")
 
@@ -150,7 +151,8 @@ def main(argv=None) -> int:
     env = environment_variant(env, args.variant)
     tables = [seed_table(vehicle, env, args.rate, range(1, args.seeds + 1), e, gains)
               for e in (args.estimator or [None, "none"])]
-    fmt = markdown_row if args.markdown else _line
+    prefix = "designed gains: " if args.gains and args.markdown else ""
+    fmt = (lambda t: markdown_row(t, prefix)) if args.markdown else _line
     print(json.dumps(tables) if args.json else "\n".join(fmt(t) for t in tables))
     return 0
 
