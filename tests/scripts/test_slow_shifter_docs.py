@@ -30,9 +30,10 @@ def test_analysis_counts_add_up():
 
 @pytest.mark.parametrize("k", [0, 1, 2])
 def test_growth_rate_and_authority_are_the_plants(k):
-    """Plant k (the first affected ones, and a held one) linearised again gives the analysis' numbers."""
+    """Plant k (the first affected ones, and a held one, with a growth rate) linearised again gives the
+    analysis' numbers; a plant without a level trim gives NaN as the analysis says."""
     vehicle = load_vehicle()
-    plants = ANALYSIS["per_plant"]
+    plants = [p for p in ANALYSIS["per_plant"] if math.isfinite(p["growth_1_s"])]
     pick = [*[p for p in plants if not p["held"]][:2], next(p for p in plants if p["held"])]
     plant = pick[k]
     P, _, _ = draw_samples(vehicle, MonteCarloSpec(**ANALYSIS["spec"]), runs=[plant["run"]])
@@ -41,6 +42,9 @@ def test_growth_rate_and_authority_are_the_plants(k):
     assert sigma == pytest.approx(plant["growth_1_s"], rel=1e-9)
     assert modulus == pytest.approx(plant["modulus_1_s"], rel=1e-9)
     assert beta == pytest.approx(plant["beta_rad_s_per_m"], rel=1e-9)
+    no_trim = next(p for p in ANALYSIS["per_plant"] if not math.isfinite(p["growth_1_s"]))
+    P, _, _ = draw_samples(vehicle, MonteCarloSpec(**ANALYSIS["spec"]), runs=[no_trim["run"]])
+    assert math.isnan(ssp.mode_authority(vehicle, {n: float(P[0, PARAM_NAMES.index(n)]) for n in PERTURBED})[0])
 
 
 def test_holdable_amplitude_is_the_real_mode_bound():

@@ -158,7 +158,7 @@ def markdown(res: dict) -> str:
     their pitch/heave mode (median, p95) and the amplitude of it the study's shifter catches (median)."""
     plants, n, rate = res["per_plant"], res["runs"], res["rate_m_s"]
     head = ("| slowest shifter that holds [m/s] | plants | held at this speed or slower | growth rate "
-            f"lambda [1/s], median (p95) | amplitude a {rate:g} m/s shifter catches, |beta| R / lambda^2 [deg] |\n"
+            f"σ [1/s], median (p95) | amplitude a {rate:g} m/s shifter catches, \\|β\\| R / \\|λ\\|² [deg], median |\n"
             "|---|---|---|---|---|")
     rows, cumulative = [head], 0
     for r in SPEED_LADDER:
