@@ -52,7 +52,7 @@ CASES = tuple(dict.fromkeys(r[0] for r in REQUIREMENTS))
 
 
 def _evaluate(vehicle, environments: dict, gains: dict, seeds) -> dict:
-    out = {"gains": {k: round(v, 4) for k, v in gains.items()}, "cases": {}}
+    out = {"gains": dict(gains), "cases": {}}
     for env_name, rate in CASES:
         s = seed_table(vehicle, environments[env_name], rate, seeds, None, gains)["summary"]
         out["cases"][f"{env_name} {rate:g}"] = {"failed": s["failed"], **{k: [s[k]["mean"], s[k]["worst"]]
@@ -79,9 +79,10 @@ def within_limits(c: dict) -> bool:
 
 
 def _draw(rng, centre: dict, half_width: float) -> dict:
+    """A candidate, rounded to the 4 decimals it is printed with (so a printed set reruns to its row)."""
     g = {k: float(centre[k] * np.exp(rng.uniform(-half_width, half_width))) for k in SEARCHED}
     g["theta_max"] = min(g["theta_max"], THETA_MAX_CAP)
-    return g
+    return {k: round(v, 4) for k, v in g.items()}
 
 
 def search(vehicle, candidates: int, seed: int, eval_seeds: int) -> dict:
