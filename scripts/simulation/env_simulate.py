@@ -29,16 +29,21 @@ from .result import SimResult
 from .settings import SimSettings
 
 
-def simulate_environment(vehicle: Vehicle, ref, s: SimSettings, backend: str, overrides=None) -> SimResult:
-    """One environment run on ``backend`` ("generated" or "interpreted"); rows as :func:`.simulate.simulate`."""
+def simulate_environment(vehicle: Vehicle, ref, s: SimSettings, backend: str, overrides=None, stop=None) -> SimResult:
+    """One environment run on ``backend`` ("generated" or "interpreted"); rows as :func:`.simulate.simulate`.
+
+    ``stop``: a callable; once it returns true (a signal arrived) the run ends before its next step and the
+    result holds the rows so far, ``interrupted`` set.
+    """
     inp = env_step_inputs(vehicle, ref, s, overrides)
     if backend == "generated":
         out = compiled_env(vehicle, s.controller, s.substeps, s.estimator_used,
-                           int(SENV.view(inp["senv"]).waves)).run(inp, s.n_steps, s.decimate)
+                           int(SENV.view(inp["senv"]).waves)).run(inp, s.n_steps, s.decimate, stop)
         t, x, y, code, t_fail = out.t, out.x, out.y, out.fail_code, out.fail_time
     else:
-        t, x, y, code, t_fail = interpreted_run(vehicle, s, inp)
-    return SimResult(t=t, x=x, y=y, fail_code=code, fail_time=t_fail, settings=s, reference=ref, output_names=ENV_OUTPUT_NAMES)
+        t, x, y, code, t_fail = interpreted_run(vehicle, s, inp, stop=stop)
+    return SimResult(t=t, x=x, y=y, fail_code=code, fail_time=t_fail, settings=s, reference=ref,
+                     output_names=ENV_OUTPUT_NAMES, interrupted=bool(stop is not None and stop()))
 
 
 class _Current:
@@ -76,7 +81,7 @@ def sea_table(S) -> list:
     return [*sv.wave_direction, *sv.wave_amplitude[:n], *freq, *phase]
 
 
-def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | None = None):
+def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | None = None, stop=None):
     """The environment loop in Python around the CasADi functions (the twin of env_driver.c).
 
     Parameters
@@ -85,9 +90,10 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
     inp : dict
         From :func:`.env_inputs.env_step_inputs`.
     log : list, optional
-        If given, receives ``(t, m, x_m_ctrl, ylaw)`` of every control period: the time, the
-        12 values the law read, the command it computed and its diagnostics (test vectors of
-        the exported controller).
+        If given, receives ``(t, m, x_m_ctrl, ylaw)`` of every control period: the time, the 12 values the
+        law read, the command it computed and its diagnostics (test vectors of the exported controller).
+    stop : callable, optional
+        Looked at before each step: once true, the run ends with the rows so far.
 
     Returns
     -------
@@ -97,17 +103,16 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
     S = [float(v) for v in inp["senv"]]
     ctrl, plant = environment_functions(vehicle, s.controller, s.substeps, int(SENV.view(S).waves))
     est, xe, sea = estimator_function(inp.get("estimator", s.estimator_used)), [0.0] * N_XE, ca.DM(sea_table(S))
-    h = float(EOPTS.view(inp["eopts"]).h)
-    sv = SENV.view(S)
+    h, sv = float(EOPTS.view(inp["eopts"]).h), SENV.view(S)
     n_ctrl, cdelay = int(sv.n_ctrl), sv.compute_delay != 0.0
-    current = _Current(S)
-    sensors = Sensors(S)
+    current, sensors = _Current(S), Sensors(S)
     d = {k: ca.DM(inp[k]) for k in ENV_INPUT_KEYS}
     x, xc, a = d["x0"], d["xc0"], d["a0"]
-    ylaw, meas = ca.DM.zeros(ctrl.numel_out("ylaw")), [0.0] * len(CHANNELS)
-    cmd = pending = float(inp["a0"][0])
-    ts, xs, ys, code, t_fail = [], [], [], 0, math.nan
+    ylaw, meas, cmd = ca.DM.zeros(ctrl.numel_out("ylaw")), [0.0] * len(CHANNELS), float(inp["a0"][0])
+    pending, (ts, xs, ys, code, t_fail) = cmd, ([], [], [], 0, math.nan)
     for k in range(s.n_steps):
+        if stop is not None and stop():          # a signal: the rows so far
+            break
         t = k * h
         xv = [float(v) for v in np.array(x).ravel()]
         sensors.record(xv)
@@ -133,7 +138,7 @@ def interpreted_run(vehicle: Vehicle, s: SimSettings, inp: dict, log: list | Non
             ts.append(t_fail), xs.append(x_next), ys.append(y)
             break
         x, a = x_next, a_next
-    X = np.array(ca.horzcat(*xs)).T
+    X = np.array(ca.horzcat(*xs)).T.reshape(-1, len(IX))
     Y = np.array(ca.horzcat(*ys)).T.reshape(-1, len(ENV_OUTPUT_NAMES))
     return np.array(ts), X, Y, code, t_fail
 
