@@ -48,6 +48,7 @@ SLOW = (
     "tests/test_examples.py::test_custom_reference",
     "tests/scripts/test_benchmarks.py::test_bench_command_numbers",
     "tests/scripts/test_registered_law.py::test_scalar_batch_and_simd_lanes_run_it",
+    "tests/scripts/test_estimator_docs.py",                # reruns the estimator guide's tables (minutes)
     "tests/optimal/test_bound_record.py::test_resolving_the_cheap_entry_gives_the_record",
     # builds two lane libraries afresh; the same check on the cached library is a fast test beside it
     "tests/reliability/test_cache_identity.py::test_a_swapped_lane_library_is_refused",
