@@ -26,6 +26,7 @@ nav:
       - Python API: guide/python-api.md
       - Add a law (the registry): guide/registry.md
       - The optimal-control bound: guide/optimal-bound.md
+      - NMPC with reference preview: guide/nmpc.md
       - Named interfaces, the C drivers' layout, lint: guide/interfaces.md
       - Reliability (hostile input, the fuzzer): guide/reliability.md
   - Commands: commands.md
@@ -33,6 +34,7 @@ nav:
   - Results: results.md
   - Analysis: analysis.md
   - Internals: internals.md
+  - The whole command around its kernel: command-speed.md
   - Derivations:
       - Lyapunov analysis: lyapunov.md
       - The rate-aware law: rate_aware_law.md

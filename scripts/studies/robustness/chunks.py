@@ -28,6 +28,7 @@ from ....control.closed_loop import FAIL_CODES
 from ....control.reference import Reference
 from ....model.parameters import Vehicle
 from ....model.schema import PARAM_NAMES
+from ...phases import phase
 from ...simulation.batch import run_batch
 from ...simulation.metrics import CHATTER_NAMES, chatter_from_stats
 from .plants import PERTURBED, MonteCarloSpec, draw_samples, draw_sensor_samples, run_rng
@@ -67,6 +68,10 @@ class StudyJob:
         Batch threads per chunk (None: the worker's cores).
     batch_options : dict
         Further keyword arguments of :func:`run_batch` (e.g. ``simd``).
+    plant_draws : tuple or None
+        ``(P, dist, X0)`` of every plant, drawn once by the study (:func:`.plants.draw_samples` over all
+        ``plants.n``; each run from its own generator, so a chunk's slice equals its own draw); None: each
+        chunk draws its plants.
     """
 
     vehicle: Vehicle
@@ -81,6 +86,7 @@ class StudyJob:
     keep_error: bool = False
     n_threads: int | None = None
     batch_options: dict = dataclasses.field(default_factory=dict)
+    plant_draws: tuple | None = None
 
     @property
     def n_runs(self) -> int:
@@ -157,23 +163,36 @@ def run_chunk(job: StudyJob, chunk: Chunk) -> dict:
         if s.controller == base.controller:
             install_step(s)
     plants = np.arange(chunk.lo, chunk.hi)
-    P, dist, X0 = draw_samples(job.vehicle, job.plants, runs=plants)
-    drawn = _sampled(job, plants)
-    settings = [with_axes(base, row) for row in drawn] if job.sample else [base] * len(plants)
-    d = np.array([[s.pitch_torque, s.buoyancy_offset + r] for s, r in zip(settings, dist[:, 1], strict=True)])
-    sensors = None
-    if base.environment is not None:        # run r: the noise streams (seed, r) and its own sensors
-        runs = chunk.cell * job.plants.n + plants
-        settings = [dataclasses.replace(s, seed=job.plants.seed, run_index=int(r)) for s, r in zip(settings, runs, strict=True)]
-        sensors = draw_sensor_samples(base.environment, job.plants, plants)
+    with phase("drawing"):
+        if job.plant_draws is not None:         # drawn once for the whole study
+            P, dist, X0 = (a[chunk.lo:chunk.hi] for a in job.plant_draws)
+        else:
+            P, dist, X0 = draw_samples(job.vehicle, job.plants, runs=plants)
+        drawn = _sampled(job, plants)
+        settings = [with_axes(base, row) for row in drawn] if job.sample else [base] * len(plants)
+        d = np.array([[s.pitch_torque, s.buoyancy_offset + r] for s, r in zip(settings, dist[:, 1], strict=True)])
+        sensors = None
+        if base.environment is not None:        # run r: the noise streams (seed, r) and its own sensors
+            runs = chunk.cell * job.plants.n + plants
+            settings = [dataclasses.replace(s, seed=job.plants.seed, run_index=int(r))
+                        for s, r in zip(settings, runs, strict=True)]
+            sensors = draw_sensor_samples(base.environment, job.plants, plants)
     b = run_batch(job.vehicle, job.ref, settings, x0=X0, p=P, dist=d, decimate=job.decimate,
                   stats_from=job.transient_s, n_threads=job.n_threads, sensors=sensors, **job.batch_options)
+    with phase("per-run results"):
+        return _chunk_rows(job, chunk, b, values, plants, (P, dist, X0, drawn))
+
+
+def _chunk_rows(job: StudyJob, chunk: Chunk, b, values: dict, plants, draws) -> dict:
+    """A chunk's result from its batch ``b``: one row per run (:func:`run_chunk`)."""
+    P, dist, X0, drawn = draws
+    base = job.settings[chunk.cell]
     ok = b.fail_code == 0
     nan = np.where(ok, 1.0, np.nan)
     metrics = [b.stat("e", "rms") * nan, b.stat("e", "absmax") * nan,
                np.degrees(np.nanmax(np.abs(b.col("theta")), axis=1)) * nan,
                np.degrees(np.nanmax(np.abs(b.col("phi")), axis=1)) * nan]
-    chatter = chatter_from_stats(b, base.dt, job.transient_s)          # NaN without an environment
+    chatter = chatter_from_stats(b, base.dt, job.transient_s)
     metrics += [chatter[k] * nan for k in CHATTER_NAMES]
     rows = []
     for i, j in enumerate(plants):
