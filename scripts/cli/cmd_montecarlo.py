@@ -68,8 +68,9 @@ def add_parser(sub):
                    "100, composite and uncertain 300, a file its last t_end)")
     p.add_argument("--z-min", type=float, default=None, metavar="M",
                    help="depth envelope's surface margin, m: the supervisor levels each run before it rises above it "
-                        f"(default: none; {DEFAULT_Z_MIN:g} m with --z-max alone)")
-    p.add_argument("--z-max", type=float, default=None, metavar="M", help="depth envelope's deepest depth, m")
+                        f"(default: the vehicle file's [envelope], else none; {DEFAULT_Z_MIN:g} m with --z-max alone)")
+    p.add_argument("--z-max", type=float, default=None, metavar="M", help="depth envelope's deepest depth, m "
+                   "(default: the vehicle file's [envelope])")
     p.add_argument("--circle", action="store_true",
                    help="fly with the rudder at zero, as the paper (a steady turn); default: straight, heading 0 deg "
                         "held by the rudder autopilot")

@@ -92,10 +92,11 @@ def add_parser(sub):
     p.add_argument("--ideal-actuator", action="store_true", help="instantaneous counterweight (paper)")
     p.add_argument("--z-min", type=float, default=None, metavar="M",
                    help=f"depth envelope's surface margin, m: a supervisor levels the vehicle before it rises above "
-                        f"it, and a reference shallower is refused (default: no supervisor; with --z-max alone "
-                        f"{DEFAULT_Z_MIN:g} m)")
+                        f"it, and a reference shallower is refused (default: the vehicle file's [envelope] z_min, else no "
+                        f"supervisor; with --z-max alone {DEFAULT_Z_MIN:g} m)")
     p.add_argument("--z-max", type=float, default=None, metavar="M",
-                   help="depth envelope's deepest depth, m (default with --z-min: --depth-max)")
+                   help="depth envelope's deepest depth, m (default: the vehicle file's [envelope]; with --z-min "
+                        "alone: --depth-max)")
     p.add_argument("--shape-reference", action="store_true",
                    help="fly a shaped reference: z_d within the sink-rate limit U0 sin(theta_max) and an acceleration "
                         "limit from the shifter speed (limits printed and recorded)")
