@@ -62,11 +62,15 @@ def env_library_name(controller: str, estimator: str = "none") -> str:
     return "env_" + controller.replace("-", "_") + ("" if estimator == "none" else "_est_" + estimator)
 
 
-def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none") -> BuildSpec:
-    """The build specification of one environment library (named by :func:`env_library_name`)."""
+def env_preamble(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none") -> tuple:
+    """``(functions, lines, extra_key)``: the three functions of an environment library, the C preamble
+    that wires them by name (sizes, senv layout, channel tables, slots) and what else keys its build.
+
+    The scalar driver (:func:`env_spec`) and the lanes (:mod:`.env_lanes`) read the same preamble.
+    """
     ctrl, plant = environment_functions(vehicle, controller, substeps)
     est = estimator_function(estimator)
-    name = env_library_name(controller, estimator)
+    env_library_name(controller, estimator)
     fns = (est, ctrl, plant)
     sizes = dict(NX=12, NXC=ctrl.numel_in("xc"), NA=plant.numel_in("a"), NREF=plant.numel_in("ref"),
                  NGAINS=ctrl.numel_in("gains"), NUNC=plant.numel_in("unc"), NDIST=plant.numel_in("dist"),
@@ -78,25 +82,55 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: st
                  GROUP_IMU=GROUPS.index("imu"))
     if plant.numel_out("y") != len(ENV_OUTPUT_NAMES):
         raise RuntimeError("env_plant's y does not match ENV_OUTPUT_NAMES")
-    pre = [f"/* preamble written by auvdepth.codegen.env_library for {name} */",
-           f"#define AUV_EST {est.name()}", f"#define AUV_CTRL {ctrl.name()}", f"#define AUV_PLANT {plant.name()}",
-           f'#define AUV_HEADER "{name}.h"']
-    pre += [f"#define AUV_{k} {v}" for k, v in sizes.items()]
+    pre = [f"#define AUV_{k} {v}" for k, v in sizes.items()]
     # The slot of each named input and output of the three functions: the driver wires them by name.
-    pre += [f"#define AUV_{role}_{kind}_{n.upper()} {i}" for role, fn in (("EST", est), ("CTRL", ctrl), ("PLANT", plant))
+    roles = (("EST", est), ("CTRL", ctrl), ("PLANT", plant))
+    pre += [f"#define AUV_{role}_{kind}_{n.upper()} {i}" for role, fn in roles
             for kind, names in (("IN", fn.name_in()), ("OUT", fn.name_out())) for i, n in enumerate(names)]
+    pre += [f"#define AUV_{role}_N_{kind} {len(names)}" for role, fn in roles
+            for kind, names in (("IN", fn.name_in()), ("OUT", fn.name_out()))]
     pre += [f"#define AUV_S_{k.upper()} {v}" for k, v in SENV.offset.items()]
     pre.append("#define AUV_CHANNEL_STATE {" + ", ".join(str(IX[c]) for c in CHANNELS) + "}")
     pre.append("#define AUV_CHANNEL_GROUP {" + ", ".join(map(str, CHANNEL_GROUP)) + "}")
-    pre.append(f'#define AUV_IDENTITY "{identity(name, fns)}"')         # checked at load
     extra_key = json.dumps({"nominal_vehicle": json.dumps(vehicle.params, sort_keys=True),
                             "substeps": int(substeps)}, sort_keys=True)
+    return fns, pre, extra_key
+
+
+def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none") -> BuildSpec:
+    """The build specification of one environment library (named by :func:`env_library_name`)."""
+    fns, lines, extra_key = env_preamble(vehicle, controller, substeps, estimator)
+    est, ctrl, plant = fns
+    name = env_library_name(controller, estimator)
+    pre = [f"/* preamble written by auvdepth.codegen.env_library for {name} */",
+           f"#define AUV_EST {est.name()}", f"#define AUV_CTRL {ctrl.name()}", f"#define AUV_PLANT {plant.name()}",
+           f'#define AUV_HEADER "{name}.h"', *lines]
+    pre.append(f'#define AUV_IDENTITY "{identity(name, fns)}"')         # checked at load
     return BuildSpec(name=name, functions=fns,
                      extra_sources=(("noise.h", package_source("noise.h")), (THREADS_HEADER, package_source(THREADS_HEADER)),
                                     (RUN_HEADER, package_source(RUN_HEADER)),
                                     (FAILURE_HEADER, package_source(FAILURE_HEADER)),
                                     ("env_driver.c", "\n".join(pre) + "\n\n" + package_source("env_driver.c"))),
                      extra_key=extra_key, cflags=ENV_CFLAGS)
+
+
+def stack_env_inputs(inputs: list, arrays, in_sizes) -> tuple:
+    """``(stacked, strides, h)``: a batch's per-run input arrays (``arrays(run)``, driver order) as the C
+    batch takes them (an input equal in every run passed once, stride 0), and the plant step h of run 0."""
+    if not inputs:
+        raise InputError("a batch needs at least one run")
+    per_run = [arrays(r) for r in inputs]
+    stacked, strides = [], []
+    for m, size in enumerate(in_sizes):
+        col = np.array([r[m] for r in per_run])
+        if np.array_equal(col, np.broadcast_to(col[0], col.shape)):
+            stacked.append(np.ascontiguousarray(col[0])), strides.append(0)
+        else:
+            stacked.append(np.ascontiguousarray(col)), strides.append(size)
+    eopts = stacked[ENV_INPUT_KEYS.index("eopts")].reshape(-1, in_sizes[ENV_INPUT_KEYS.index("eopts")])
+    if np.any(eopts[:, EOPTS.offset["h"]] != eopts[0, EOPTS.offset["h"]]):
+        raise InputError("all runs of a batch need the same plant step h (--dt): they share one time grid")
+    return stacked, strides, float(EOPTS.view(eopts[0]).h)
 
 
 class EnvStep:
@@ -137,28 +171,23 @@ class EnvStep:
         return RunOutput(t[:n], x[:n], None, y[:n], int(j.outcome.fail_code), float(j.outcome.fail_time))
 
     def batch(self, inputs: list, n_steps: int, decimate: int = 1, n_threads: int | None = None,
-              series: bool = True, stats_from: float = 0.0) -> BatchOutput:
-        """Many runs over threads (one dict of inputs per run); outputs as :class:`~.library.BatchOutput`."""
+              series: bool = True, stats_from: float = 0.0, lanes=None, isa: str | None = None) -> BatchOutput:
+        """Many runs over threads (one dict of inputs per run); outputs as :class:`~.library.BatchOutput`.
+
+        ``lanes``: an :class:`~.env_lanes.EnvLaneLibrary` of this loop to run the batch in SIMD lanes
+        (the same outputs within the lanes' bounds; ``isa`` forces one of its instruction sets), or
+        None for this scalar driver.
+        """
         n_steps, decimate = positive_int(n_steps, "n_steps"), positive_int(decimate, "decimate")
-        if not inputs:
-            raise InputError("a batch needs at least one run")
-        n_runs = len(inputs)
-        per_run = [self._arrays(r) for r in inputs]
-        stacked, strides = [], []
-        for m, size in enumerate(self._in_sizes()):
-            col = np.array([r[m] for r in per_run])
-            if np.array_equal(col, np.broadcast_to(col[0], col.shape)):
-                stacked.append(np.ascontiguousarray(col[0])), strides.append(0)
-            else:
-                stacked.append(np.ascontiguousarray(col)), strides.append(size)
-        h = float(EOPTS.view(stacked[ENV_INPUT_KEYS.index("eopts")].reshape(-1, self.sizes["eopts"])[0]).h)
+        stacked, strides, h = stack_env_inputs(inputs, self._arrays, self._in_sizes())
         n_threads = default_threads() if n_threads is None else positive_int(n_threads, "n_threads")
         grid = Grid(t0=0.0, n_steps=n_steps, decimate=decimate, capacity=capacity(n_steps, decimate),
                     stats_from=float(stats_from), k0=0)
-        arrays = BatchArrays.allocate(n_runs, grid.capacity, self.sizes["x"], self.sizes["y"], series)
-        used = self._batch(ctypes.byref(arrays.args(stacked, strides, grid)), n_threads)
+        arrays = BatchArrays.allocate(len(inputs), grid.capacity, self.sizes["x"], self.sizes["y"], series)
+        args = arrays.args(stacked, strides, grid)
+        used = lanes.batch(args, n_threads, isa) if lanes is not None else self._batch(ctypes.byref(args), n_threads)
         t = np.arange(grid.capacity) * decimate * h
-        return arrays.output(t, grid, used, output_names=ENV_OUTPUT_NAMES)
+        return arrays.output(t, grid, used, simd=lanes is not None, output_names=ENV_OUTPUT_NAMES)
 
 
 #: Loaded environment libraries by cache key.

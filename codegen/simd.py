@@ -55,6 +55,7 @@ __all__ = [
     "ISA_NAMES",
     "MATH_MODES",
     "LaneLibrary",
+    "emit_lane_functions",
     "emit_lane_step",
     "flop_count",
     "lane_isa",
@@ -235,25 +236,54 @@ def emit_lane_step(f: ca.Function, lanes: int = DEFAULT_LANES, math: str = "libm
         input i as ``numel_in(i) * K`` doubles (element-major, lane-minor),
         ``res[i]`` output i likewise.
     """
+    return emit_lane_functions({"auv_lanes": f}, lanes, math, ablate)
+
+
+def emit_lane_functions(functions: dict, lanes: int = DEFAULT_LANES, math: str = "libmvec",
+                        ablate=frozenset()) -> str:
+    """C source of the lane versions of several functions, sharing one header (K, helpers, math).
+
+    Parameters
+    ----------
+    functions : dict
+        C name prefix -> SX function: each gets ``static void <prefix>_<isa>(arg, res)`` per
+        instruction set, as :func:`emit_lane_step` writes ``auv_lanes_<isa>``.
+    lanes, math, ablate
+        As for :func:`emit_lane_step`.
+
+    Returns
+    -------
+    str
+    """
     if math not in MATH_MODES:
         raise InputError(f"math must be one of {', '.join(MATH_MODES)}, got {math!r}")
-    if not f.is_a("SXFunction"):
-        raise InputError(f"{f.name()} is not an SX function; the lane emitter reads SX instructions")
-    names = _math_functions(f)
+    for f in functions.values():
+        if not f.is_a("SXFunction"):
+            raise InputError(f"{f.name()} is not an SX function; the lane emitter reads SX instructions")
+    names = sorted(set().union(*(_math_functions(f) for f in functions.values())))
     fn = {n: f"auv_{n}" for n in names}
-    body = _body(f, fn, frozenset(ablate))
+    heads = [f"/* lane step of {f.name()}: {f.n_instructions()} SX instructions, K = {lanes}, math = {math} */"
+             for f in functions.values()]
+    out = [*heads, f"#define K {lanes}", "#include <math.h>", _HELPERS, *_declarations(names, math), ""]
+    for prefix, f in functions.items():
+        out += _lane_function(f, prefix, fn, frozenset(ablate))
+    return "\n".join(out)
+
+
+def _lane_function(f: ca.Function, prefix: str, fn: dict, ablate: frozenset) -> list[str]:
+    """``<prefix>_<isa>`` of ``f`` for each of :data:`ISAS` (the body of :func:`emit_lane_functions`)."""
+    body = _body(f, fn, ablate)
     n_w = f.sz_w()
     work = [f"double {', '.join(f'w{i}' for i in range(j, min(j + 16, n_w)))};" for j in range(0, n_w, 16)]
-    out = [f"/* lane step of {f.name()}: {f.n_instructions()} SX instructions, K = {lanes}, math = {math} */",
-           f"#define K {lanes}", "#include <math.h>", _HELPERS, *_declarations(names, math), ""]
+    out = []
     for isa, target, _ in ISAS:
         attr = f'__attribute__((target("{target}"), noinline)) ' if target else "__attribute__((noinline)) "
         ins = "".join(f"    const double *restrict a{i} = arg[{i}];\n" for i in range(f.n_in()))
         res = "".join(f"    double *restrict r{i} = res[{i}];\n" for i in range(f.n_out()))
-        out.append(f"static {attr}void auv_lanes_{isa}(const double *const *arg, double *const *res) {{\n"
+        out.append(f"static {attr}void {prefix}_{isa}(const double *const *arg, double *const *res) {{\n"
                    f"{ins}{res}#pragma omp simd\n    for (int l = 0; l < K; l++) {{\n"
                    + "".join(f"        {s}\n" for s in work + body) + "    }\n}\n")
-    return "\n".join(out)
+    return out
 
 
 def flop_count(f: ca.Function) -> dict:

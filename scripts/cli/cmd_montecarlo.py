@@ -90,7 +90,7 @@ def add_parser(sub):
                    help="exit 0 even if some runs left the envelope (they are still counted and reported)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--no-simd", action="store_true",
-                   help="scalar batch (default: runs in SIMD lanes when the CPU has AVX2)")
+                   help="scalar batch (default: runs in SIMD lanes when the CPU has AVX2, with --environment too)")
     add_cluster(p)
     add_json(p)
     p.set_defaults(run=run)

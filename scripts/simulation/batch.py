@@ -34,6 +34,7 @@ import dataclasses
 import numpy as np
 
 from ...codegen.batch_output import BatchOutput
+from ...codegen.env_lanes import env_lanes_for
 from ...codegen.env_library import compiled_env
 from ...codegen.library import capacity, compiled_step
 from ...control.closed_loop import N_Y
@@ -134,10 +135,12 @@ def _overrides(s0, n, *, x0, p, gains, unc, dist) -> tuple[_Overrides, int | Non
 
 
 def _execute(vehicle, s0, inputs: list, dec: int, *, n_threads, series, stats_from, simd) -> BatchOutput:
-    """Run the batch in the library of ``s0``: the environment driver with an environment, else the step's."""
+    """Run the batch in the library of ``s0``: the environment driver with an environment, else the step's;
+    each in SIMD lanes unless ``simd`` is False or the CPU has none (:func:`~auvdepth.codegen.simd.simd_supported`)."""
     if s0.environment is not None:
+        lanes = env_lanes_for(vehicle, s0.controller, s0.substeps, s0.estimator_used, simd)
         return compiled_env(vehicle, s0.controller, s0.substeps, s0.estimator_used).batch(
-            inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from)
+            inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, lanes=lanes)
     cs = compiled_step(vehicle, s0.controller, s0.substeps)
     return cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)
 
@@ -228,8 +231,8 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
     series, stats_from, n_threads, simd : optional
         Store the time series (False: only the per-run summaries); start time of the absmax/rms
         statistics, s; threads (default the CPUs this process may use); SIMD lanes (default when
-        the CPU has them; False forces the scalar driver; environment runs always take the scalar
-        environment driver).
+        the CPU has them; False forces the scalar driver; with an environment, the lanes of the
+        environment driver, :mod:`auvdepth.codegen.env_lanes`, or its scalar driver).
 
     Returns
     -------

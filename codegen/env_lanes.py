@@ -1,0 +1,191 @@
+"""The environment loop in SIMD lanes: ``codegen/env_lanes.c`` around the emitted lane functions.
+
+The scalar environment library (:mod:`.env_library`) compiles CasADi's C code of the estimator,
+the law and the plant step, and ``env_driver.c`` runs one run per thread.  This library emits the
+same three SX functions as lane functions with the emitter of the plain lanes
+(:func:`auvdepth.codegen.simd.emit_lane_functions`) and runs K runs per lane group in
+``env_lanes.c``: the sensors (rates, delays, quantisation, dropouts, the IMU average), the
+counter-based noise (``noise_lanes.h``: the numbers of ``noise.h``, vectorised, bit for bit), the
+estimator, the supervisor and heading autopilot inside the law, the actuators and the current, with
+per-lane masks where the lanes' control steps differ.
+
+It takes the batch arguments of the scalar driver (``auv_env_batch``) and writes the same outputs.
+Arithmetic rounds as in the scalar library (no FMA contraction, no reassociation); only the
+transcendentals differ with ``math="libmvec"`` (a few ulps, as in the plain lanes), and
+``math="exact"`` calls glibc's scalar functions per lane: bit-identical to the scalar driver.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import warnings
+
+import numpy as np
+
+from ..errors import BuildError, InputError
+from ..model.parameters import Vehicle
+from .compilation import BuildResult, BuildSpec, build
+from .env_library import env_library_name, env_preamble
+from .loading import bind, check_identity, identity, load
+from .run_structs import BatchArgs
+from .simd import CFLAGS as LANE_CFLAGS
+from .simd import DEFAULT_LANES, ISA_NAMES, ISAS, LIBS, MATH_MODES, emit_lane_functions, simd_supported
+from .sources import RUN_HEADER, THREADS_HEADER, package_source
+
+__all__ = ["EnvLaneLibrary", "env_lane_library", "env_lane_spec", "env_lanes_for"]
+
+#: The lane functions' C names, by the role of the function (env_preamble's order: est, ctrl, plant).
+LANE_PREFIXES = ("auv_est_lanes", "auv_ctrl_lanes", "auv_plant_lanes")
+#: What auv_env_lane_time times (its ``which``): the three lane functions, and K x 10 normal numbers.
+TIMED = ("estimator", "law", "plant", "normals")
+_P, _D, _I64 = ctypes.c_void_p, ctypes.c_double, ctypes.c_int64
+#: The plain lanes' flags and -fno-trapping-math: without it GCC keeps floor() a libm call (the
+#: shifter's position grid and the sensors' resolution round with it), which stops the
+#: vectorisation of the whole plant step; with it floor is vroundpd/vrndscalepd, the same values.
+#: The flag is about floating-point exception traps, which nothing here enables; it allows no
+#: reassociation or contraction (math="exact" stays bit-identical to the scalar driver: a test).
+ENV_LANE_CFLAGS = (*LANE_CFLAGS, "-fno-trapping-math")
+
+
+def _targets() -> list[str]:
+    """The preamble's ``AUV_TARGET_<ISA>`` attributes and ``AUV_ISA_<ISA>_TEST`` checks, from :data:`ISAS`."""
+    out = []
+    for isa, target, test in ISAS:
+        attr = f'__attribute__((target("{target}")))' if target else ""
+        out += [f"#define AUV_TARGET_{isa.upper()} {attr}", f"#define AUV_ISA_{isa.upper()}_TEST ({test})"]
+    return out
+
+
+def env_lane_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none",
+                  lanes: int = DEFAULT_LANES, math: str = "libmvec") -> BuildSpec:
+    """The build specification of the lane library of one environment loop.
+
+    Returns
+    -------
+    BuildSpec
+        ``<env library name>_lanes``: no CasADi-generated code; the emitted ``env_lane_step.h``,
+        ``noise.h``, ``noise_lanes.h`` and ``env_lanes.c`` behind env_library's preamble.
+    """
+    fns, lines, key = env_preamble(vehicle, controller, substeps, estimator)
+    name = env_library_name(controller, estimator) + "_lanes"
+    pre = [f"/* preamble written by auvdepth.codegen.env_lanes for {name} */", *lines, *_targets(),
+           f'#define AUV_IDENTITY "{identity(name, fns)}"']
+    step = emit_lane_functions(dict(zip(LANE_PREFIXES, fns, strict=True)), lanes, math)
+    return BuildSpec(name=name, functions=(),
+                     extra_sources=(("env_lane_step.h", step), ("noise.h", package_source("noise.h")),
+                                    ("noise_lanes.h", package_source("noise_lanes.h")),
+                                    (THREADS_HEADER, package_source(THREADS_HEADER)),
+                                    (RUN_HEADER, package_source(RUN_HEADER)),
+                                    ("env_lanes.c", "\n".join(pre) + "\n\n" + package_source("env_lanes.c"))),
+                     extra_key=json.dumps({"env": key, "lanes": lanes, "math": math}, sort_keys=True),
+                     cflags=ENV_LANE_CFLAGS, libs=LIBS)
+
+
+class EnvLaneLibrary:
+    """A loaded environment lane library with its C functions bound (built by :func:`env_lane_library`).
+
+    Attributes
+    ----------
+    build_result : BuildResult
+    lanes : int
+        Runs per lane group (K).
+    isa : str
+        The best instruction set of this CPU the library runs (:data:`~.simd.ISA_NAMES`).
+    math : str
+    """
+
+    def __init__(self, result: BuildResult, math: str):
+        lib = load(result)
+        self.build_result, self.math = result, math
+        self.lanes = bind(lib, "auv_env_lane_count", ctypes.c_int, [])()
+        self.isa = ISA_NAMES[bind(lib, "auv_env_lane_isa", ctypes.c_int, [])()]
+        self._batch = bind(lib, "auv_env_lane_batch", ctypes.c_int, [ctypes.POINTER(BatchArgs), ctypes.c_int,
+                                                                    ctypes.c_int])
+        self._normals = bind(lib, "auv_env_lane_normals", ctypes.c_int, [_I64, _P, _P, _P, ctypes.c_int])
+        self._time = bind(lib, "auv_env_lane_time", _D, [ctypes.POINTER(BatchArgs), ctypes.c_int, ctypes.c_int, _I64])
+
+    @staticmethod
+    def _level(isa: str | None) -> int:
+        return -1 if isa is None else ISA_NAMES.index(isa)
+
+    def batch(self, args: BatchArgs, n_threads: int, isa: str | None = None) -> int:
+        """``auv_env_lane_batch``: the scalar driver's ``auv_env_batch`` on lane groups; threads used."""
+        used = self._batch(ctypes.byref(args), int(n_threads), self._level(isa))
+        if used < 0:
+            raise MemoryError("the environment lane batch could not allocate its lane buffers")
+        return used
+
+    def normals(self, keys, counters, isa: str | None = None) -> np.ndarray:
+        """The vectorised generator: ``auv_normal(keys[i], counters[i])`` for every i (for the tests)."""
+        keys = np.ascontiguousarray(keys, dtype=np.uint64)
+        counters = np.ascontiguousarray(counters, dtype=np.uint64)
+        z = np.empty(len(keys))
+        if self._normals(len(keys), keys.ctypes.data, counters.ctypes.data, z.ctypes.data, self._level(isa)):
+            raise MemoryError("the vectorised generator could not allocate its scratch")
+        return z
+
+    def ticks(self, args: BatchArgs, which: str, isa: str | None = None, reps: int = 500, rounds: int = 20) -> float:
+        """TSC ticks of one call of a lane function alone (:data:`TIMED`), all K lanes on run 0 of ``args``;
+        the fastest of ``rounds`` (a preempted round only reads slower)."""
+        level, code = self._level(isa), TIMED.index(which)
+        best = min(self._time(ctypes.byref(args), level, code, int(reps)) for _ in range(rounds))
+        if best < 0:
+            raise MemoryError("the environment lane timer could not allocate its lane buffers")
+        return best
+
+
+_LOADED: dict[str, EnvLaneLibrary] = {}
+_SPECS: dict[tuple, BuildSpec] = {}
+
+
+def env_lane_library(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none",
+                     math: str = "libmvec") -> EnvLaneLibrary:
+    """Build (or reuse) and load the environment lane library (:func:`env_lane_spec`).
+
+    Raises
+    ------
+    InputError
+        For an unknown ``math``.
+    BuildError
+        If the compile fails.
+    """
+    if math not in MATH_MODES:
+        raise InputError(f"math must be one of {', '.join(MATH_MODES)}, got {math!r}")
+    spec_key = (json.dumps(vehicle.params, sort_keys=True), controller, int(substeps), estimator, math)
+    if spec_key not in _SPECS:                       # emitting takes ~50 ms; the build cache is checked every call
+        _SPECS[spec_key] = env_lane_spec(vehicle, controller, substeps, estimator, math=math)
+    spec = _SPECS[spec_key]
+    result = build(spec)
+    if result.key not in _LOADED:
+        fns, _, _ = env_preamble(vehicle, controller, substeps, estimator)
+        check_identity(load(result), identity(spec.name, fns), result.path)
+        _LOADED[result.key] = EnvLaneLibrary(result, math)
+    return _LOADED[result.key]
+
+
+def env_lanes_for(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none",
+                  simd: bool | None = None, math: str = "libmvec") -> EnvLaneLibrary | None:
+    """The lane library an environment batch runs in, as the plain batch chooses its lanes.
+
+    Parameters
+    ----------
+    simd : bool, optional
+        None (default): the lanes where the CPU has AVX2 and FMA (:func:`~.simd.simd_supported`), and
+        the scalar driver, with a warning, if they cannot be built; True: the lanes (a failed build
+        raises); False: None, the scalar environment driver.
+
+    Returns
+    -------
+    EnvLaneLibrary or None
+    """
+    if simd is False or (simd is None and not simd_supported()):
+        return None
+    try:
+        return env_lane_library(vehicle, controller, substeps, estimator, math)
+    except BuildError as err:
+        if simd:
+            raise
+        warnings.warn(f"the environment lane library could not be built, running the scalar environment driver "
+                      f"(simd=False silences this): {str(err).splitlines()[0]}", RuntimeWarning, stacklevel=2)
+        return None

@@ -1,0 +1,109 @@
+/*
+ * The counter-based random numbers of noise.h, many at once (auvdepth): the same IEEE operations in
+ * the same order for each number, written as loops over arrays that GCC vectorises, so every value is
+ * bit-identical to auv_normal's (tests/codegen/test_env_lanes.py checks it).
+ *
+ * The functions are always_inline and carry no target: inlined into a driver function compiled for
+ * AVX-512, AVX2 or baseline x86-64 (env_lanes.c), their loops are vectorised for that instruction set.
+ * What differs from noise.h is only how the same values are reached without branches or libm calls:
+ * - frexp is read from the bits of s (s in (0, 1) is a normal double: s >= 2^-104);
+ * - the 53-bit integer h >> 11 becomes a double in two exact 32-bit halves, and frexp's exponent
+ *   through the same 2^52 trick (AVX2 has no 64-bit integer conversion);
+ * - Marsaglia's rejection loop runs attempt by attempt over all the numbers still without a pair,
+ *   each keeping its first accepted pair (the scalar loop's).
+ */
+#ifndef AUV_NOISE_LANES_H
+#define AUV_NOISE_LANES_H
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "noise.h"
+
+#define AUV_INLINE static inline __attribute__((always_inline))
+
+AUV_INLINE double auv_bits_double(uint64_t b) { double d; memcpy(&d, &b, 8); return d; }
+AUV_INLINE uint64_t auv_double_bits(double d) { uint64_t b; memcpy(&b, &d, 8); return b; }
+
+/* (double)v for v < 2^53, exactly: each half through the 2^52 exponent trick. */
+AUV_INLINE double auv_u53_double(uint64_t v) {
+    double hi = auv_bits_double((v >> 32) | 0x4330000000000000ULL) - 0x1p52;
+    double lo = auv_bits_double((v & 0xffffffffULL) | 0x4330000000000000ULL) - 0x1p52;
+    return hi * 4294967296.0 + lo;
+}
+
+/* auv_log_unit of noise.h for a normal double s > 0, frexp read from the bits. */
+AUV_INLINE double auv_log_unit_bits(double s) {
+    uint64_t b = auv_double_bits(s);
+    int64_t e = (int64_t)((b >> 52) & 0x7ff) - 1022;
+    double m = auv_bits_double((b & 0x000fffffffffffffULL) | 0x3fe0000000000000ULL);
+    int64_t low = m < 0.7071067811865476;
+    m = low ? m * 2.0 : m;
+    e = e - low;
+    double r = (m - 1.0) / (m + 1.0);
+    double r2 = r * r;
+    double acc = 1.0 / (double)(2 * AUV_LOG_TERMS - 1);
+    for (int k = AUV_LOG_TERMS - 2; k >= 0; k--) acc = acc * r2 + 1.0 / (double)(2 * k + 1);
+    double ed = auv_bits_double((uint64_t)(e + 1024) | 0x4330000000000000ULL) - 0x1p52 - 1024.0;  /* (double)e */
+    return ed * 0.6931471805599453 + 2.0 * r * acc;
+}
+
+/* Scratch of auv_normals for n numbers: 3 n doubles and n indices. */
+typedef struct {
+    double *s, *tu, *ts;
+    int64_t *pend;
+} auv_normal_scratch;
+
+/* Attempt a of Marsaglia's polar method for number `counter` of stream `key`: u1, and s (noise.h). */
+AUV_INLINE double auv_polar_u1(uint64_t key, uint64_t counter, uint64_t a, double *s) {
+    uint64_t base = counter * 2 * AUV_POLAR_ATTEMPTS;
+    double u1 = auv_u53_double(auv_h(key, base + 2 * a) >> 11) * 0x1p-52 - 1.0;
+    double u2 = auv_u53_double(auv_h(key, base + 2 * a + 1) >> 11) * 0x1p-52 - 1.0;
+    *s = u1 * u1 + u2 * u2;
+    return u1;
+}
+
+/*
+ * z[i] = auv_normal(key[i], counter[i]) for i < n.  Attempt 0 of every number in one vector loop,
+ * then the numbers whose pair was rejected (about 21 %) again, attempt by attempt, gathered into a
+ * shrinking list: on average 1.27 attempts a number, as the scalar loop, and not the slowest
+ * number's count for every lane of a vector.  s[i] < 0 marks a number still without a pair.
+ */
+AUV_INLINE void auv_normals(int64_t n, const uint64_t *key, const uint64_t *counter, double *z,
+                            const auv_normal_scratch *w) {
+    double *restrict s = w->s, *restrict tu = w->tu, *restrict ts = w->ts;
+    int64_t *restrict pend = w->pend;
+#pragma omp simd
+    for (int64_t i = 0; i < n; i++) {
+        double ss, u1 = auv_polar_u1(key[i], counter[i], 0, &ss);
+        z[i] = u1;
+        s[i] = (ss > 0.0) & (ss < 1.0) ? ss : -1.0;
+    }
+    int64_t n_pend = 0;
+    for (int64_t i = 0; i < n; i++) {
+        pend[n_pend] = i;
+        n_pend += s[i] < 0.0;
+    }
+    for (uint64_t a = 1; a < AUV_POLAR_ATTEMPTS && n_pend > 0; a++) {
+#pragma omp simd
+        for (int64_t q = 0; q < n_pend; q++) {
+            double ss;
+            tu[q] = auv_polar_u1(key[pend[q]], counter[pend[q]], a, &ss);
+            ts[q] = ss;
+        }
+        int64_t kept = 0;
+        for (int64_t q = 0; q < n_pend; q++) {
+            int64_t i = pend[q];
+            if (ts[q] > 0.0 && ts[q] < 1.0) { z[i] = tu[q]; s[i] = ts[q]; } else { pend[kept++] = i; }
+        }
+        n_pend = kept;
+    }
+#pragma omp simd
+    for (int64_t i = 0; i < n; i++) {
+        double si = s[i] > 0.0 ? s[i] : 0.5;
+        double v = z[i] * sqrt(-2.0 * auv_log_unit_bits(si) / si);
+        z[i] = s[i] > 0.0 ? v : 0.0;                /* no pair in AUV_POLAR_ATTEMPTS: 0, as noise.h */
+    }
+}
+
+#endif

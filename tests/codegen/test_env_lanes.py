@@ -1,0 +1,145 @@
+"""The environment driver in SIMD lanes (codegen/env_lanes.c) against the scalar environment driver, run by run."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from auvdepth.codegen import simd
+from auvdepth.codegen.env_lanes import env_lane_library, env_lanes_for
+from auvdepth.codegen.env_library import SENV, compiled_env, env_library_name
+from auvdepth.codegen.noise import normal, stream_key
+from auvdepth.control.reference import composite
+from auvdepth.scripts.simulation.batch import run_batch
+from auvdepth.scripts.simulation.env_inputs import env_step_inputs
+from auvdepth.scripts.simulation.environment import load_environment
+from auvdepth.scripts.simulation.settings import SimSettings
+
+pytestmark = [pytest.mark.compiles,
+              pytest.mark.skipif(not simd.simd_supported(), reason="CPU without AVX2/FMA")]
+
+#: The plain lanes' documented bounds (docs/simd.md): states relative to max(|x|, 1), metrics relative.
+STATE_REL_BOUND = 1e-11
+METRIC_REL_BOUND = 1e-9
+ESTIMATOR = "complementary"
+N_RUNS = 13                 # not a multiple of the lane count: lanes refill and go idle
+ISAS = ("avx2", "avx512") if simd.lane_isa() == "avx512" else (simd.lane_isa(),)
+
+
+def _env(**sections):
+    env = load_environment("realistic")
+    for section, values in sections.items():
+        env = env.replace(section, **values)
+    return env
+
+
+#: Environments whose lanes sample at different instants: other sensor rates and delays, another
+#: control period (n_ctrl per lane), DVL dropouts from none to most pings, a stuck shifter.
+ENVIRONMENTS = (_env(),
+                _env(imu={"rate_hz": 50.0, "delay_s": 0.02}, depth_sensor={"rate_hz": 20.0},
+                     dvl={"rate_hz": 2.0, "dropout": 0.4}),
+                _env(control={"period_s": 0.02, "compute_delay": False}, dvl={"dropout": 0.0}),
+                _env(imu={"rate_hz": 25.0}, dvl={"dropout": 0.9}, shifter={"stuck_at_s": 12.0}))
+
+
+def _mixed_runs():
+    """Runs over the environments, seeds and options that complete, and runs that fail at different steps."""
+    runs = []
+    for i in range(N_RUNS):
+        s = SimSettings(t_final=30.0, environment=ENVIRONMENTS[i % len(ENVIRONMENTS)], estimator=ESTIMATOR,
+                        seed=1 + i % 3, run_index=i, fq_scale=1.0 + 0.02 * i)
+        if i % 4 == 0:
+            s = dataclasses.replace(s, envelope=(0.5, 100.0), heading_deg=10.0 * i)   # supervisor, autopilot
+        if i % 5 == 1:
+            s = dataclasses.replace(s, depth_max=3.0 + 0.4 * i)                      # fails: depth limit
+        elif i % 5 == 3:
+            s = dataclasses.replace(s, pitch_limit_deg=4.0 + 0.5 * i)                # fails: pitch limit
+        runs.append(s)
+    return runs
+
+
+def _batch(vehicle, lanes=None, isa=None, decimate=3):
+    runs = _mixed_runs()
+    inputs = [env_step_inputs(vehicle, composite(), s) for s in runs]
+    env = compiled_env(vehicle, runs[0].controller, runs[0].substeps, ESTIMATOR)
+    return env.batch(inputs, runs[0].n_steps, decimate, n_threads=2, stats_from=2.0, lanes=lanes, isa=isa)
+
+
+@pytest.fixture(scope="module")
+def scalar(vehicle):
+    return _batch(vehicle)
+
+
+@pytest.fixture(scope="module")
+def lanes(vehicle):
+    return _batch(vehicle, env_lane_library(vehicle, "backstepping-ndo", 1, ESTIMATOR))
+
+
+def _same_outcomes(a, b):
+    np.testing.assert_array_equal(a.fail_code, b.fail_code)
+    np.testing.assert_array_equal(a.fail_time, b.fail_time)
+    for name in ("n_written", "n_done", "n_stat"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_the_mixed_batch_fails_completes_and_samples_at_different_instants(vehicle, scalar):
+    codes = set(scalar.fail_code.tolist())
+    assert 0 in codes and len(codes - {0}) >= 2, codes                       # completions and two kinds of failure
+    assert len(set(scalar.fail_time[scalar.fail_code != 0].tolist())) >= 3   # failures at different steps
+    senv = [SENV.view(env_step_inputs(vehicle, composite(), s)["senv"]) for s in _mixed_runs()[:4]]
+    assert len({float(v.n_ctrl) for v in senv}) == 2
+    assert len({tuple(v.n_sample) for v in senv}) == 3 and len({float(v.dropout) for v in senv}) == 4
+
+
+def test_vector_normals_are_the_scalar_generator_bit_for_bit(vehicle):
+    lib = env_lane_library(vehicle, "backstepping-ndo", 1, ESTIMATOR)
+    scalar = compiled_env(vehicle, "backstepping-ndo", 1, ESTIMATOR)
+    rng = np.random.default_rng(4)
+    n = 3001                                                 # not a multiple of a vector
+    runs, streams = rng.integers(0, 50, n), rng.integers(0, 14, n)
+    counters = np.concatenate([np.arange(1000), rng.integers(0, 2 ** 40, n - 1000)]).astype(np.uint64)
+    keys = np.array([stream_key(7, int(r), int(c)) for r, c in zip(runs, streams, strict=True)], dtype=np.uint64)
+    expected = np.array([scalar.normal(7, int(r), int(c), int(k))
+                         for r, c, k in zip(runs, streams, counters, strict=True)])
+    assert np.array_equal(expected[:50], [normal(int(k), int(c)) for k, c in zip(keys[:50], counters[:50],
+                                                                                   strict=True)])
+    for isa in (*ISAS, "baseline"):
+        assert np.array_equal(lib.normals(keys, counters, isa), expected), isa
+
+
+@pytest.mark.parametrize("isa", ISAS)
+def test_exact_math_is_the_scalar_driver_bit_for_bit(vehicle, scalar, isa):
+    out = _batch(vehicle, env_lane_library(vehicle, "backstepping-ndo", 1, ESTIMATOR, math="exact"), isa)
+    assert out.simd and not scalar.simd
+    _same_outcomes(out, scalar)
+    for name in ("x", "y", "x_final", "absmax", "rms"):
+        assert np.array_equal(getattr(out, name), getattr(scalar, name), equal_nan=True), name
+
+
+def test_libmvec_lanes_within_the_plain_lanes_bounds(scalar, lanes):
+    _same_outcomes(lanes, scalar)
+    assert np.array_equal(np.isnan(lanes.x), np.isnan(scalar.x))
+    assert np.nanmax(np.abs(lanes.x - scalar.x) / np.maximum(np.abs(scalar.x), 1.0)) < STATE_REL_BOUND
+    assert np.max(np.abs(lanes.x_final - scalar.x_final) / np.maximum(np.abs(scalar.x_final), 1.0)) < STATE_REL_BOUND
+    for name in ("absmax", "rms"):
+        a, b = getattr(scalar, name), getattr(lanes, name)
+        assert np.array_equal(np.isnan(a), np.isnan(b))
+        assert np.nanmax(np.abs(a - b) / np.maximum(np.abs(a), 1e-6)) < METRIC_REL_BOUND, name
+
+
+def test_run_batch_takes_the_lanes_by_default_with_an_environment(vehicle, scalar):
+    runs = _mixed_runs()[:5]
+    default = run_batch(vehicle, composite(), runs, decimate=3, stats_from=2.0)
+    forced = run_batch(vehicle, composite(), runs, decimate=3, stats_from=2.0, simd=False)
+    assert default.simd and not forced.simd
+    _same_outcomes(forced, default)
+    assert np.array_equal(forced.x, scalar.x[:5], equal_nan=True)          # the scalar driver, unchanged
+    assert np.nanmax(np.abs(default.x - forced.x) / np.maximum(np.abs(forced.x), 1.0)) < STATE_REL_BOUND
+
+
+def test_no_lanes_when_asked_or_without_avx2(vehicle, monkeypatch):
+    assert env_lanes_for(vehicle, "backstepping-ndo", 1, ESTIMATOR, simd=False) is None
+    monkeypatch.setattr("auvdepth.codegen.env_lanes.simd_supported", lambda: False)
+    assert env_lanes_for(vehicle, "backstepping-ndo", 1, ESTIMATOR) is None
+    lib = env_lanes_for(vehicle, "backstepping-ndo", 1, ESTIMATOR, simd=True)
+    assert lib.lanes == simd.DEFAULT_LANES
+    assert lib.build_result.folder.name.startswith(env_library_name("backstepping-ndo", ESTIMATOR) + "_lanes")
