@@ -48,7 +48,7 @@ static const int channel_group[AUV_NCH] = AUV_CHANNEL_GROUP;
 typedef void (*lane_fn)(const double *const *, double *const *);
 
 #ifdef AUV_ENV_PROFILE                 /* development only: TSC ticks by part of the loop */
-static uint64_t prof_ticks[10], prof_last;
+static uint64_t prof_ticks[11], prof_last;
 #define PROF(i) do { uint64_t now_ = __rdtsc(); prof_ticks[i] += now_ - prof_last; prof_last = now_; } while (0)
 AUV_EXPORT void auv_env_lane_profile(uint64_t *out) { memcpy(out, prof_ticks, sizeof prof_ticks); }
 #else
@@ -93,6 +93,7 @@ typedef struct {
     double gm_on[K];                 /* the lane advances its current at this control step */
     double absmax[AUV_NSTAT * K], sumsq[AUV_NSTAT * K];
     int64_t run[K], k[K], rows[K], n_stat[K], n_ctrl[K], cdelay[K];
+    int64_t ctrl_in[K], ctrl_index[K];  /* steps to the lane's next control step (k % n_ctrl), and k / n_ctrl there */
     int64_t last_j[K][3], last_checked[K][3];
     sensor_plan plan[3];
     uint64_t keys[AUV_NCH * K], key_gm[3 * K], key_drop[K], gm_counter[K];
@@ -162,7 +163,7 @@ static void start_run(const auv_batch_args *b, env_group *g, int l, int64_t i) {
     for (int j = 0; j < AUV_NCH; j++) g->meas[j * K + l] = g->mean[j * K + l] = 0.0;
     for (int j = 0; j < AUV_NXE; j++) g->xe[j * K + l] = 0.0;
     g->cmd[l] = g->pending[l] = g->a[l];
-    g->k[l] = g->rows[l] = g->n_stat[l] = 0;
+    g->k[l] = g->rows[l] = g->n_stat[l] = g->ctrl_in[l] = g->ctrl_index[l] = 0;
     for (int j = 0; j < AUV_NSTAT; j++) g->absmax[j * K + l] = g->sumsq[j * K + l] = 0.0;
 }
 
@@ -173,15 +174,21 @@ static void refill(auv_batch_args *b, env_group *g, int l) {
     start_run(b, g, l, i < b->n_runs ? i : (last >= 0 ? last : 0));
 }
 
+/* a / b for 0 <= a, 1 <= b: through doubles below 2^40 (a / b = q + r / b with r / b <= 1 - 1 / b is
+ * rounded to below q + 1, so the truncation is q; a pipelined division, where idiv r64 is not). */
+static inline __attribute__((always_inline)) int64_t whole_quotient(int64_t a, int64_t b) {
+    return a < ((int64_t)1 << 40) ? (int64_t)((double)a / (double)b) : a / b;
+}
+
 /* The integer half of env_driver.c's sense() for lane l at its control step: which sample of each
  * group, fresh, the DVL's dropouts (last_j, last_checked as there). */
-static void plan_sense(env_group *g, int l) {
+static inline __attribute__((always_inline)) void plan_sense(env_group *g, int l) {
     const double *S = g->S[l];
     const int64_t k = g->k[l];
     for (int gr = 0; gr < 3; gr++) {
         sensor_plan *pl = &g->plan[gr];
         int64_t every = (int64_t)S[AUV_S_N_SAMPLE + gr], kd = k - (int64_t)S[AUV_S_N_DELAY + gr];
-        int64_t j = (kd > 0 ? kd : 0) / every, i = j;
+        int64_t j = whole_quotient(kd > 0 ? kd : 0, every), i = j;
         g->fresh[gr * K + l] = 0.0;
         if (j == g->last_j[l][gr]) continue;
         if (gr == AUV_GROUP_DVL && S[AUV_S_DROPOUT] >= 1.0) continue;          /* no DVL */
@@ -309,7 +316,7 @@ static inline __attribute__((always_inline)) void sense_lanes(env_group *g) {
         g->gm_on[l] = g->cm[l] != 0.0 && g->k[l] > 0;
         if (g->cm[l] == 0.0) continue;
         plan_sense(g, l);
-        g->gm_counter[l] = (uint64_t)(g->k[l] / g->n_ctrl[l]);
+        g->gm_counter[l] = (uint64_t)g->ctrl_index[l];                /* k / n_ctrl */
         any_gm |= g->gm_on[l] != 0.0;
     }
     int64_t start[3], n_max[3];
@@ -450,6 +457,8 @@ static inline __attribute__((always_inline)) int after_step(auv_batch_args *b, e
             ended += g->run[l] < 0;
         } else {
             g->k[l]++;
+            g->ctrl_index[l] += g->ctrl_in[l] == 0;
+            g->ctrl_in[l] = g->ctrl_in[l] == 0 ? g->n_ctrl[l] - 1 : g->ctrl_in[l] - 1;
         }
     }
     return ended;
@@ -463,6 +472,7 @@ static inline __attribute__((always_inline)) void run_group(auv_batch_args *b, e
         refill(b, g, l);
         active += g->run[l] >= 0;
     }
+    PROF(10);
     while (active) {
         int any = 0;
         for (int l = 0; l < K; l++) {
@@ -470,7 +480,7 @@ static inline __attribute__((always_inline)) void run_group(auv_batch_args *b, e
             g->t[l] = b->grid.t0 + (double)g->k[l] * h;
             g->live[l] = g->run[l] >= 0;
             g->on[l] = g->live[l] != 0.0 && g->t[l] >= b->grid.stats_from;
-            g->cm[l] = g->live[l] != 0.0 && g->k[l] % g->n_ctrl[l] == 0;
+            g->cm[l] = g->live[l] != 0.0 && g->ctrl_in[l] == 0;             /* k % n_ctrl == 0 */
             any |= g->cm[l] != 0.0;
             if (g->live[l] == 0.0) continue;
             double *row = g->ring + (g->k[l] & (AUV_RING_STEPS - 1)) * AUV_NCH * K + l;
