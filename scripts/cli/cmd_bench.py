@@ -3,6 +3,7 @@
 from ...errors import InputError
 from ...model import load_vehicle
 from ..studies.speed.bench import check_batch_runs, run_bench, targets_met
+from ..studies.speed.bench_env import ENV_LANE_KEYS
 from ..studies.speed.output_cost import measure_write_cost
 from ..studies.speed.simd_floor import run_floor
 from ..studies.speed.startup import measure_startup
@@ -80,6 +81,7 @@ def run(args):
                                         "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio",
                                         "montecarlo_env_raw_cpu_s", "montecarlo_estimator",
                                         "montecarlo_estimator_ratio") if k in r}, **cluster,
+                   **{k: r[k] for k in ENV_LANE_KEYS if k in r},
                    "targets": met, "verdict": verdict})
         return 0
     _print_paths(r, v, met)
@@ -123,8 +125,13 @@ def _print_studies(r: dict, met: dict, cluster: dict) -> None:
         print(f"{'':44s} estimator {r['montecarlo_estimator']} / none: CPU {r['montecarlo_env_cpu_s']:.2f} s / "
               f"{r['montecarlo_env_raw_cpu_s']:.2f} s = {r['montecarlo_estimator_ratio']:.2f}x")
         if "montecarlo_env_vs_simd_ratio" in r:
-            print(f"{'':44s} realistic / plain in SIMD lanes: CPU {r['montecarlo_env_vs_simd_ratio']:.2f}x "
-                  f"(the environment driver has no lanes)")
+            print(f"{'':44s} realistic, scalar driver / plain in SIMD lanes: CPU "
+                  f"{r['montecarlo_env_vs_simd_ratio']:.2f}x")
+    if "env_simd_speedup" in r:
+        env = f"montecarlo {r['env_lanes_runs']} runs, realistic in lanes"
+        print(f"{env:44s} {r['env_simd_ns_per_run_step']:.0f} ns CPU per run-step: "
+              f"{r['env_simd_speedup']:.2f}x its scalar driver ({_met(met, 'env_simd_speedup')}), "
+              f"{r['env_simd_vs_plain_simd']:.2f}x plain SIMD ({_met(met, 'env_simd_vs_plain_simd')})")
     n = r["instructions"]
     print(f"step size: {n['step_runtime_plant']} instructions as built (plant parameters at run time), "
           f"{n['step_baked_plant']} with the plant's parameters baked in; controller alone {n['controller_only']}")

@@ -13,6 +13,8 @@ from auvdepth.scripts.simulation.batch import run_batch
 from auvdepth.scripts.simulation.env_inputs import env_step_inputs
 from auvdepth.scripts.simulation.environment import load_environment
 from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.studies.speed.bench import targets_met
+from auvdepth.scripts.studies.speed.bench_env import ENV_LANE_KEYS, measure_env_lanes
 
 pytestmark = [pytest.mark.compiles,
               pytest.mark.skipif(not simd.simd_supported(), reason="CPU without AVX2/FMA")]
@@ -143,3 +145,17 @@ def test_no_lanes_when_asked_or_without_avx2(vehicle, monkeypatch):
     lib = env_lanes_for(vehicle, "backstepping-ndo", 1, ESTIMATOR, simd=True)
     assert lib.lanes == simd.DEFAULT_LANES
     assert lib.build_result.folder.name.startswith(env_library_name("backstepping-ndo", ESTIMATOR) + "_lanes")
+
+
+def test_bench_reports_the_environment_lanes_as_ratios(vehicle):
+    r = measure_env_lanes(vehicle, composite(), SimSettings(t_final=20.0), runs=5, seed=2)
+    assert set(r) == set(ENV_LANE_KEYS)
+    assert r["env_lanes_runs"] == 5 and r["env_lanes_estimator"] == ESTIMATOR
+    assert r["env_simd_speedup"] == pytest.approx(r["env_scalar_ns_per_run_step"] / r["env_simd_ns_per_run_step"])
+    assert r["env_simd_vs_plain_simd"] == pytest.approx(r["env_simd_ns_per_run_step"] / r["plain_simd_ns_per_run_step"])
+    assert r["env_simd_speedup"] > 0 and r["env_simd_vs_plain_simd"] > 0      # ratios only: the machine is shared
+    assert r["env_simd_same_failures"] and r["env_simd_max_rel_metric_diff"] < METRIC_REL_BOUND
+    met = targets_met({"whole_run_speedup": 1.0, "whole_run_step_us": 1.0, "scenario_ms": 1.0, "batch_wall_s": 1.0,
+                       "batch_runs": 1, "batch_threads": 2, **r})
+    assert met["env_simd_speedup"]["target"] == ">= 3x" and met["env_simd_vs_plain_simd"]["target"] == "<= 1.5x"
+    assert met["env_simd_speedup"]["met"] == (r["env_simd_speedup"] >= 3.0)

@@ -14,10 +14,12 @@
    has AVX2: ``simd_speedup`` is its steps per second over the scalar batch's,
 6. the Monte Carlo study (:func:`~auvdepth.scripts.studies.robustness.montecarlo.run_montecarlo`)
    of the same number of runs without (scalar driver) and with the ``realistic``
-   environment (sensors, 20 Hz control, actuators, current; the environment
-   driver is scalar), one after the other: the environment's cost as the ratio
+   environment (sensors, 20 Hz control, actuators, current) on the scalar
+   environment driver, one after the other: the environment's cost as the ratio
    of their CPU times, all threads (target at most 1.5x), and of their wall
-   times; with SIMD lanes, the plain study in lanes too.
+   times; with SIMD lanes, the plain study in lanes too;
+7. the environment Monte Carlo in SIMD lanes, estimator and supervisor on, beside
+   its scalar driver and the plain SIMD Monte Carlo (:mod:`.bench_env`).
 
 Targets the project reports against (they are not asserted anywhere): the
 whole run at least 40x faster per step than the interpreted loop, at most
@@ -34,7 +36,8 @@ The result's keys: ``interpreted_step_us``, ``generated_step_us``, ``whole_run_s
 ``simd_same_failures`` and ``simd_max_rel_final_state_diff`` (against the scalar
 batch's runs); with a cluster, ``cluster_steps_per_s``, ``cluster_vs_batch`` and the
 other keys of :func:`.bench_cluster.measure_cluster`; with the environment Monte
-Carlo, ``montecarlo_s``, ``montecarlo_env_s``, ``montecarlo_env_ratio``.
+Carlo, ``montecarlo_s``, ``montecarlo_env_s``, ``montecarlo_env_ratio``, and with SIMD
+lanes :data:`.bench_env.ENV_LANE_KEYS` (``env_simd_speedup``, ``env_simd_vs_plain_simd``, ...).
 """
 
 from __future__ import annotations
@@ -61,13 +64,14 @@ from ...simulation.settings import SimSettings, step_inputs
 from ...simulation.simulate import simulate
 from ..robustness.montecarlo import MonteCarloSpec, run_montecarlo
 from .bench_cluster import measure_cluster
+from .bench_env import ENV_LANE_TARGETS, measure_env_lanes
 
 __all__ = ["TARGETS", "cpu_description", "instruction_counts", "run_bench", "targets_met"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
            "batch_1000_runs_s_max_on_2_cores": 10.0, "simd_speedup_min": 2.5,
-           "environment_montecarlo_ratio_max": 1.5}
+           "environment_montecarlo_ratio_max": 1.5, **ENV_LANE_TARGETS}
 
 
 def targets_met(r: dict) -> dict:
@@ -92,6 +96,11 @@ def targets_met(r: dict) -> dict:
         rows["environment_montecarlo_ratio"] = (f"<= {TARGETS['environment_montecarlo_ratio_max']:g}x",
                                                 r["montecarlo_env_ratio"],
                                                 r["montecarlo_env_ratio"] <= TARGETS["environment_montecarlo_ratio_max"])
+    if "env_simd_speedup" in r:
+        rows["env_simd_speedup"] = (f">= {TARGETS['env_simd_speedup_min']:g}x", r["env_simd_speedup"],
+                                    r["env_simd_speedup"] >= TARGETS["env_simd_speedup_min"])
+        rows["env_simd_vs_plain_simd"] = (f"<= {TARGETS['env_simd_vs_plain_simd_max']:g}x", r["env_simd_vs_plain_simd"],
+                                          r["env_simd_vs_plain_simd"] <= TARGETS["env_simd_vs_plain_simd_max"])
     return {k: {"target": t, "measured": float(v), "met": bool(ok)} for k, (t, v, ok) in rows.items()}
 
 
@@ -189,7 +198,8 @@ def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
     for s in (settings, env, raw):                                 # compile (or cache hit) untimed
         run_montecarlo(vehicle, ref, dataclasses.replace(s, t_final=1.0), dataclasses.replace(spec, n=2))
     wall, cpu = [], []
-    studies = [(settings, False), (env, None), (raw, None)] + ([(settings, True)] if simd_supported() else [])
+    # the environment on its scalar driver (its lanes: bench_env.measure_env_lanes)
+    studies = [(settings, False), (env, False), (raw, False)] + ([(settings, True)] if simd_supported() else [])
     for s, simd in studies:
         start, start_cpu = time.perf_counter(), time.process_time()
         run_montecarlo(vehicle, ref, s, spec, simd=simd)
@@ -282,7 +292,8 @@ def _time_batches(vehicle, ref, settings, say, *, runs, threads, decimate, seed,
         if simd_supported() else {}
     cluster = measure_cluster(vehicle, ref, settings, unc, decimate, cluster_workers) if cluster_workers else None
     mc = _montecarlo_pair(vehicle, ref, settings, runs, seed) if environment_montecarlo else {}
-    return {**(cluster or {}), **mc,
+    env_lanes = measure_env_lanes(vehicle, ref, settings, runs, seed) if environment_montecarlo else {}
+    return {**(cluster or {}), **mc, **env_lanes,
             "batch_runs": int(runs), "batch_steps_per_s": batch.total_steps / batch_wall,
             "batch_wall_s": batch_wall, "batch_threads": threads,
             "batch_failed": int(np.count_nonzero(batch.fail_code)), **simd}
