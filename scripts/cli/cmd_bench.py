@@ -184,7 +184,26 @@ def _floor(v, args):
           f"({r['batch_ns_per_step']:.1f} ns) per run-step")
     print(f"scalar whole run: {r['scalar_run_cycles_per_step']:.1f} cycles ({r['scalar_run_us_per_step']:.3f} us) "
           f"per step")
+    _print_env_floor(r["environment"], r["core_ghz"] / r["tsc_ghz"])
     return 0
+
+
+def _print_env_floor(e: dict, core_per_tick: float) -> None:
+    """The environment lanes' part of ``bench --floor`` (:func:`run_env_floor`), in core cycles per run-step."""
+    t, c = e["ticks_per_run_step"], e["ticks_per_call"]
+    print(f"environment lanes ({e['isa']}, realistic, estimator {e['estimator']}, supervisor on), core cycles per "
+          f"run-step:")
+    parts = (("plant step", c["plant"]), (f"law / {e['n_ctrl']}", c["law"] / e["n_ctrl"]),
+             (f"estimator / {e['n_ctrl']}", c["estimator"] / e["n_ctrl"]),
+             (f"noise: {e['normals_per_run_step']:.2f} normals x {c['normal'] * core_per_tick:.1f}", t["noise"]),
+             ("driver (sensors, masks, statistics)", t["driver"]), ("whole lane batch, 1 thread", t["batch"]),
+             ("plain lane step alone", t["plain_lane_step"]), ("plain lane batch, 1 thread", t["plain_batch"]))
+    for name, ticks in parts:
+        print(f"  {name:38s} {ticks * core_per_tick:10.1f}")
+    a = e["agreement"]
+    print(f"  environment batch / plain batch: {e['batch_over_plain_batch']:.2f}x; lanes vs scalar environment "
+          f"driver, {a['n_runs']} runs x {a['n_steps']} steps: states within {a['max_rel_state_diff']:.2g}, "
+          f"metrics within {a['max_rel_metric_diff']:.2g}, failures {'identical' if a['same_failures'] else 'DIFFER'}")
 
 
 def _startup(args):

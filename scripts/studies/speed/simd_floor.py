@@ -16,7 +16,8 @@
   multiplications too (wrong numbers, the same instruction stream otherwise):
   what each removes is what it costs;
 - a whole batch in lanes and the scalar whole run, per step, for the
-  driver's share.
+  driver's share;
+- the environment loop in lanes, part by part (:func:`.simd_floor_env.run_env_floor`).
 
 docs/simd.md reports the numbers and reads them.
 """
@@ -35,6 +36,7 @@ from ....control.closed_loop import closed_loop_step
 from ....control.reference import PRESET_T_FINAL, composite
 from ....model.parameters import Vehicle
 from ...simulation.settings import SimSettings, step_inputs
+from .simd_floor_env import run_env_floor
 
 __all__ = ["run_floor", "state_agreement", "ulp_differences"]
 
@@ -170,7 +172,8 @@ def run_floor(vehicle: Vehicle, controller: str = "backstepping-ndo", n_runs: in
         full step's add/sub/mul per tick over the measured peak), ``batch_ns_per_step`` and
         ``batch_cycles_per_step`` (SIMD batch, one thread, bookkeeping included),
         ``scalar_run_us_per_step``, ``scalar_run_cycles_per_step``, ``ulp_differences``
-        (:func:`ulp_differences`), ``state_agreement`` (:func:`state_agreement`).
+        (:func:`ulp_differences`), ``state_agreement`` (:func:`state_agreement`), ``environment``
+        (:func:`.simd_floor_env.run_env_floor`).
     """
     settings = SimSettings(controller=controller, t_final=PRESET_T_FINAL["composite"])
     cs = compiled_step(vehicle, controller, settings.substeps)
@@ -198,4 +201,5 @@ def run_floor(vehicle: Vehicle, controller: str = "backstepping-ndo", n_runs: in
             "arith_fraction_of_peak": {isa: ops["arith"] / t["full"] / peak[isa] for isa, t in ticks.items()},
             "batch_ns_per_step": batch_s * 1e9, "batch_cycles_per_step": batch_s * 1e9 * core_ghz,
             "scalar_run_us_per_step": run_s * 1e6, "scalar_run_cycles_per_step": run_s * 1e9 * core_ghz,
-            "ulp_differences": ulp_differences(), "state_agreement": state_agreement(vehicle)}
+            "ulp_differences": ulp_differences(), "state_agreement": state_agreement(vehicle),
+            "environment": run_env_floor(vehicle, ghz, controller)}
