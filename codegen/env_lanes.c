@@ -67,8 +67,9 @@ AUV_EXPORT int auv_env_lane_count(void) { return K; }
 
 /* The samples and random numbers of one control step, element q of a block of K at [q0 + l]. */
 typedef struct {
-    double *base, *sigma, *res, *z, *value;    /* true value + bias, noise, resolution, normal, sample */
+    double *base, *z, *value;                  /* true value + bias, normal number, sample */
     uint64_t *key, *counter;
+    int *channel;                              /* the channel of each block of K samples */
     auv_normal_scratch scratch;
     int64_t n, cap;
 } requests;
@@ -219,17 +220,15 @@ static inline __attribute__((always_inline)) int64_t request_group(env_group *g,
     const int64_t start = r->n;
     for (int c = 0; c < AUV_NCH; c++) {
         if (channel_group[c] != gr) continue;
-        const double *bias = g->senv + (AUV_S_BIAS + c) * K, *sigma = g->senv + (AUV_S_SIGMA + c) * K;
-        const double *res = g->senv + (AUV_S_RESOLUTION + c) * K;
+        const double *bias = g->senv + (AUV_S_BIAS + c) * K;
         for (int64_t o = 0; o < n_max; o++) {
             const int64_t q0 = r->n;
+            r->channel[q0 / K] = c;
 #pragma omp simd
             for (int l = 0; l < K; l++) {
                 int64_t i = pl->i0[l] + (o < pl->n[l] ? o : pl->n[l] - 1);
                 int64_t slot = (i * pl->every[l]) & (AUV_RING_STEPS - 1);
                 r->base[q0 + l] = g->ring[(slot * AUV_NCH + c) * K + l] + bias[l];
-                r->sigma[q0 + l] = sigma[l];
-                r->res[q0 + l] = res[l];
                 r->key[q0 + l] = g->keys[c * K + l];
                 r->counter[q0 + l] = (uint64_t)i;
             }
@@ -289,16 +288,21 @@ static inline __attribute__((always_inline)) void finish_current(env_group *g, i
 }
 
 /* Every requested sample's value: sample_value's operations on the normal numbers of all requests. */
-static inline __attribute__((always_inline)) void compute_samples(requests *r, int64_t n_samples) {
+static inline __attribute__((always_inline)) void compute_samples(env_group *g, int64_t n_samples) {
+    requests *r = &g->rq;
     auv_normals(r->n, r->key, r->counter, r->z, &r->scratch);
-    double *restrict value = r->value;
-    const double *restrict base = r->base, *restrict sigma = r->sigma, *restrict res = r->res, *restrict z = r->z;
+    for (int64_t q0 = 0; q0 < n_samples; q0 += K) {
+        const int c = r->channel[q0 / K];
+        const double *restrict sigma = g->senv + (AUV_S_SIGMA + c) * K, *restrict res = g->senv + (AUV_S_RESOLUTION + c) * K;
+        const double *restrict base = r->base + q0, *restrict z = r->z + q0;
+        double *restrict value = r->value + q0;
 #pragma omp simd
-    for (int64_t q = 0; q < n_samples; q++) {
-        double v = base[q], noisy = v + sigma[q] * z[q];
-        v = sigma[q] != 0.0 ? noisy : v;
-        double rounded = res[q] * floor(v / res[q] + 0.5);
-        value[q] = res[q] > 0.0 ? rounded : v;
+        for (int l = 0; l < K; l++) {
+            double v = base[l], noisy = v + sigma[l] * z[l];
+            v = sigma[l] != 0.0 ? noisy : v;
+            double rounded = res[l] * floor(v / res[l] + 0.5);
+            value[l] = res[l] > 0.0 ? rounded : v;
+        }
     }
 }
 
@@ -330,7 +334,7 @@ static inline __attribute__((always_inline)) void sense_lanes(env_group *g) {
     }
     const int64_t n_samples = g->rq.n, gm_start = any_gm ? request_current(g) : 0;
     PROF(8);
-    compute_samples(&g->rq, n_samples);
+    compute_samples(g, n_samples);
     PROF(9);
     for (int gr = 0; gr < 3; gr++)
         if (n_max[gr]) finish_group(g, gr, start[gr], n_max[gr]);
@@ -417,20 +421,35 @@ static void finish_run(auv_batch_args *b, env_group *g, int l, int32_t code, dou
     }
 }
 
-/* The lanes' bookkeeping after a plant step: statistics, rows, failures, the next step or run. */
-static inline __attribute__((always_inline)) int after_step(auv_batch_args *b, env_group *g) {
-    const double *code = g->y + (AUV_NY - 1) * K, *on = g->on, *live = g->live;
-    if (b->out.absmax)
-        for (int j = 0; j < AUV_NSTAT; j++) {
-            const double *v = j < AUV_NX ? g->x + j * K : g->y + (j - AUV_NX) * K;
-            double *am = g->absmax + j * K, *sq = g->sumsq + j * K;
+/* The statistics of x and y of every lane whose run is on (auv_accumulate's operations, per lane). */
+static inline __attribute__((always_inline)) void accumulate_lanes(env_group *g, const double *on) {
+    int all_on = 1;
+    for (int l = 0; l < K; l++) all_on &= on[l] != 0.0;
+    for (int j = 0; j < AUV_NSTAT; j++) {
+        const double *v = j < AUV_NX ? g->x + j * K : g->y + (j - AUV_NX) * K;
+        double *am = g->absmax + j * K, *sq = g->sumsq + j * K;
+        if (all_on) {                                            /* the common case: no masks */
 #pragma omp simd
             for (int l = 0; l < K; l++) {
                 double a = fabs(v[l]);
-                am[l] = (on[l] != 0.0) & (a > am[l]) ? a : am[l];   /* NaN never replaces */
-                sq[l] = on[l] != 0.0 ? sq[l] + v[l] * v[l] : sq[l];
+                am[l] = a > am[l] ? a : am[l];                   /* NaN never replaces */
+                sq[l] = sq[l] + v[l] * v[l];
             }
+            continue;
         }
+#pragma omp simd
+        for (int l = 0; l < K; l++) {
+            double a = fabs(v[l]);
+            am[l] = (on[l] != 0.0) & (a > am[l]) ? a : am[l];
+            sq[l] = on[l] != 0.0 ? sq[l] + v[l] * v[l] : sq[l];
+        }
+    }
+}
+
+/* The lanes' bookkeeping after a plant step: statistics, rows, failures, the next step or run. */
+static inline __attribute__((always_inline)) int after_step(auv_batch_args *b, env_group *g) {
+    const double *code = g->y + (AUV_NY - 1) * K, *on = g->on, *live = g->live;
+    if (b->out.absmax) accumulate_lanes(g, on);
     const int series = b->out.x_out || b->out.y_out;
     for (int l = 0; l < K; l++) {
         if (live[l] == 0.0) continue;
@@ -464,6 +483,24 @@ static inline __attribute__((always_inline)) int after_step(auv_batch_args *b, e
     return ended;
 }
 
+/* The true channels of this step into the ring, at each lane's slot k (all at once when the lanes are at
+ * one step).  Every slot a run reads (steps <= k, at most AUV_RING_STEPS back) was written by that run. */
+static inline __attribute__((always_inline)) void record_channels(env_group *g, int aligned) {
+    if (aligned) {
+        double *row = g->ring + (g->k[0] & (AUV_RING_STEPS - 1)) * AUV_NCH * K;
+        for (int c = 0; c < AUV_NCH; c++) {
+            const double *src = g->x + channel_state[c] * K;
+#pragma omp simd
+            for (int l = 0; l < K; l++) row[c * K + l] = src[l];
+        }
+        return;
+    }
+    for (int l = 0; l < K; l++) {
+        double *row = g->ring + (g->k[l] & (AUV_RING_STEPS - 1)) * AUV_NCH * K + l;
+        for (int c = 0; c < AUV_NCH; c++) row[c * K] = g->x[channel_state[c] * K + l];
+    }
+}
+
 /* The group's loop: every lane's step k, its control step where due, the plant, the bookkeeping. */
 static inline __attribute__((always_inline)) void run_group(auv_batch_args *b, env_group *g, const env_fns *fn) {
     int active = 0;
@@ -474,7 +511,7 @@ static inline __attribute__((always_inline)) void run_group(auv_batch_args *b, e
     }
     PROF(10);
     while (active) {
-        int any = 0;
+        int any = 0, aligned = 1;
         for (int l = 0; l < K; l++) {
             double h = g->eopts[AUV_EOPT_H * K + l];
             g->t[l] = b->grid.t0 + (double)g->k[l] * h;
@@ -482,10 +519,9 @@ static inline __attribute__((always_inline)) void run_group(auv_batch_args *b, e
             g->on[l] = g->live[l] != 0.0 && g->t[l] >= b->grid.stats_from;
             g->cm[l] = g->live[l] != 0.0 && g->ctrl_in[l] == 0;             /* k % n_ctrl == 0 */
             any |= g->cm[l] != 0.0;
-            if (g->live[l] == 0.0) continue;
-            double *row = g->ring + (g->k[l] & (AUV_RING_STEPS - 1)) * AUV_NCH * K + l;
-            for (int c = 0; c < AUV_NCH; c++) row[c * K] = g->x[channel_state[c] * K + l];
+            aligned &= g->k[l] == g->k[0];
         }
+        record_channels(g, aligned);
         PROF(0);
         if (any) control_step(g, fn);
         PROF(1);
@@ -529,16 +565,18 @@ static env_group *new_group(const auv_batch_args *b) {
     if (!g) return NULL;
     memset(g, 0, sizeof *g);
     g->ring = calloc((size_t)K * AUV_RING_STEPS * AUV_NCH, sizeof(double));
-    double *d = malloc(sizeof(double) * (size_t)cap * 8);
+    double *d = malloc(sizeof(double) * (size_t)cap * 6);
     uint64_t *u = malloc(sizeof(uint64_t) * (size_t)cap * 2);
     int64_t *ix = malloc(sizeof(int64_t) * (size_t)cap);
     if (!g->ring || !d || !u || !ix) { free(g->ring); free(d); free(u); free(ix); free(g); return NULL; }
     requests *r = &g->rq;
     r->cap = cap;
-    r->base = d; r->sigma = d + cap; r->res = d + 2 * cap; r->z = d + 3 * cap; r->value = d + 4 * cap;
-    r->scratch.s = d + 5 * cap; r->scratch.tu = d + 6 * cap; r->scratch.ts = d + 7 * cap;
+    r->base = d; r->z = d + cap; r->value = d + 2 * cap;
+    r->scratch.s = d + 3 * cap; r->scratch.tu = d + 4 * cap; r->scratch.ts = d + 5 * cap;
     r->key = u; r->counter = u + cap;
     r->scratch.pend = ix;
+    r->channel = malloc(sizeof(int) * (size_t)(cap / K + 1));
+    if (!r->channel) { free(g->ring); free(d); free(u); free(ix); free(g); return NULL; }
     wire(g);
     return g;
 }
@@ -547,6 +585,7 @@ static void free_group(env_group *g) {
     free(g->rq.base);
     free(g->rq.key);
     free(g->rq.scratch.pend);
+    free(g->rq.channel);
     free(g->ring);
     free(g);
 }
