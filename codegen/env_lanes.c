@@ -92,6 +92,7 @@ typedef struct {
     double ylaw[AUV_NLAW * K], ylaw_new[AUV_NLAW * K], y[AUV_NY * K];
     double t[K], first[K], u_new[K], cmd[K], pending[K], gm[3 * K], V[3 * K], cm[K], live[K], on[K];
     double gm_on[K];                 /* the lane advances its current at this control step */
+    double sea[AUV_NSEA * K];        /* each run's sea (init_sea), drawn at its start */
     double absmax[AUV_NSTAT * K], sumsq[AUV_NSTAT * K];
     int64_t run[K], k[K], rows[K], n_stat[K], n_ctrl[K], cdelay[K];
     int64_t ctrl_in[K], ctrl_index[K];  /* steps to the lane's next control step (k % n_ctrl), and k / n_ctrl there */
@@ -128,7 +129,7 @@ static void wire(env_group *g) {
     g->plant_arg[AUV_PLANT_IN_REF] = g->ref; g->plant_arg[AUV_PLANT_IN_UNC] = g->unc;
     g->plant_arg[AUV_PLANT_IN_P] = g->p; g->plant_arg[AUV_PLANT_IN_DIST] = g->dist;
     g->plant_arg[AUV_PLANT_IN_V_C] = g->V; g->plant_arg[AUV_PLANT_IN_OPTS] = g->opts;
-    g->plant_arg[AUV_PLANT_IN_EOPTS] = g->eopts;
+    g->plant_arg[AUV_PLANT_IN_EOPTS] = g->eopts; g->plant_arg[AUV_PLANT_IN_SEA] = g->sea;
     g->plant_res[AUV_PLANT_OUT_X_NEXT] = g->xn; g->plant_res[AUV_PLANT_OUT_A_NEXT] = g->an;
     g->plant_res[AUV_PLANT_OUT_Y] = g->y;
 }
@@ -137,6 +138,21 @@ static void wire(env_group *g) {
 static double *lane_input(env_group *g, int m) {
     double *dst[AUV_N_IN] = {g->x, g->xc, g->a, g->ref, g->gains, g->unc, g->dist, g->p, g->opts, g->eopts, g->senv};
     return dst[m];
+}
+
+/* env_driver.c's init_sea into lane l's column: the direction, then per component the amplitude, the
+ * frequency lo + (hi - lo) u (uniform number 2 i of the waves' stream) and the phase 2 pi u (2 i + 1). */
+static void init_sea_lane(const double *S, env_group *g, int l) {
+    const uint64_t key = auv_stream_key((uint64_t)S[AUV_S_SEED], (uint64_t)S[AUV_S_RUN], AUV_STREAM_WAVES);
+    double *sea = g->sea + l;
+    sea[0] = S[AUV_S_WAVE_DIRECTION];
+    sea[K] = S[AUV_S_WAVE_DIRECTION + 1];
+    for (int i = 0; i < AUV_NWAVES; i++) {
+        double lo = S[AUV_S_WAVE_LOW + i], hi = S[AUV_S_WAVE_HIGH + i];
+        sea[(2 + i) * K] = S[AUV_S_WAVE_AMPLITUDE + i];
+        sea[(2 + AUV_NWAVES + i) * K] = lo + (hi - lo) * auv_uniform(key, 2 * (uint64_t)i);
+        sea[(2 + 2 * AUV_NWAVES + i) * K] = 6.283185307179586 * auv_uniform(key, 2 * (uint64_t)i + 1);
+    }
 }
 
 /* Lane l starts run i (env_driver.c's env_run before its loop). */
@@ -149,6 +165,7 @@ static void start_run(const auv_batch_args *b, env_group *g, int l, int64_t i) {
     const double *S = b->in[IN_SENV] + i * b->stride[IN_SENV];
     const uint64_t seed = (uint64_t)S[AUV_S_SEED], run = (uint64_t)S[AUV_S_RUN];
     g->S[l] = S;
+    init_sea_lane(S, g, l);
     g->n_ctrl[l] = (int64_t)S[AUV_S_N_CTRL];
     g->cdelay[l] = S[AUV_S_COMPUTE_DELAY] != 0.0;
     for (int c = 0; c < AUV_NCH; c++) g->keys[c * K + l] = auv_stream_key(seed, run, (uint64_t)c);

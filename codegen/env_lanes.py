@@ -6,7 +6,8 @@ same three SX functions as lane functions with the emitter of the plain lanes
 (:func:`auvdepth.codegen.simd.emit_lane_functions`) and runs K runs per lane group in
 ``env_lanes.c``: the sensors (rates, delays, quantisation, dropouts, the IMU average), the
 counter-based noise (``noise_lanes.h``: the numbers of ``noise.h``, vectorised, bit for bit), the
-estimator, the supervisor and heading autopilot inside the law, the actuators and the current, with
+estimator, the supervisor and heading autopilot inside the law, the actuators, the current and the
+waves (each run's sea drawn at its start, as ``env_driver.c``'s ``init_sea``), with
 per-lane masks where the lanes' control steps differ.
 
 It takes the batch arguments of the scalar driver (``auv_env_batch``) and writes the same outputs.
@@ -58,7 +59,7 @@ def _targets() -> list[str]:
 
 
 def env_lane_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none",
-                  lanes: int = DEFAULT_LANES, math: str = "libmvec") -> BuildSpec:
+                  lanes: int = DEFAULT_LANES, math: str = "libmvec", n_waves: int = 0) -> BuildSpec:
     """The build specification of the lane library of one environment loop.
 
     Returns
@@ -67,8 +68,8 @@ def env_lane_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimato
         ``<env library name>_lanes``: no CasADi-generated code; the emitted ``env_lane_step.h``,
         ``noise.h``, ``noise_lanes.h`` and ``env_lanes.c`` behind env_library's preamble.
     """
-    fns, lines, key = env_preamble(vehicle, controller, substeps, estimator)
-    name = env_library_name(controller, estimator) + "_lanes"
+    fns, lines, key = env_preamble(vehicle, controller, substeps, estimator, n_waves)
+    name = env_library_name(controller, estimator, n_waves) + "_lanes"
     pre = [f"/* preamble written by auvdepth.codegen.env_lanes for {name} */", *lines, *_targets(),
            f'#define AUV_IDENTITY "{identity(name, fns)}"']
     step = emit_lane_functions(dict(zip(LANE_PREFIXES, fns, strict=True)), lanes, math)
@@ -140,8 +141,9 @@ _SPECS: dict[tuple, BuildSpec] = {}
 
 
 def env_lane_library(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none",
-                     math: str = "libmvec") -> EnvLaneLibrary:
-    """Build (or reuse) and load the environment lane library (:func:`env_lane_spec`).
+                     math: str = "libmvec", n_waves: int = 0) -> EnvLaneLibrary:
+    """Build (or reuse) and load the environment lane library (:func:`env_lane_spec`; ``n_waves`` wave
+    components, as :func:`~.env_library.compiled_env`).
 
     Raises
     ------
@@ -152,20 +154,20 @@ def env_lane_library(vehicle: Vehicle, controller: str, substeps: int = 1, estim
     """
     if math not in MATH_MODES:
         raise InputError(f"math must be one of {', '.join(MATH_MODES)}, got {math!r}")
-    spec_key = (json.dumps(vehicle.params, sort_keys=True), controller, int(substeps), estimator, math)
+    spec_key = (json.dumps(vehicle.params, sort_keys=True), controller, int(substeps), estimator, math, int(n_waves))
     if spec_key not in _SPECS:                       # emitting takes ~50 ms; the build cache is checked every call
-        _SPECS[spec_key] = env_lane_spec(vehicle, controller, substeps, estimator, math=math)
+        _SPECS[spec_key] = env_lane_spec(vehicle, controller, substeps, estimator, math=math, n_waves=n_waves)
     spec = _SPECS[spec_key]
     result = build(spec)
     if result.key not in _LOADED:
-        fns, _, _ = env_preamble(vehicle, controller, substeps, estimator)
+        fns, _, _ = env_preamble(vehicle, controller, substeps, estimator, n_waves)
         check_identity(load(result), identity(spec.name, fns), result.path)
         _LOADED[result.key] = EnvLaneLibrary(result, math)
     return _LOADED[result.key]
 
 
 def env_lanes_for(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: str = "none",
-                  simd: bool | None = None, math: str = "libmvec") -> EnvLaneLibrary | None:
+                  simd: bool | None = None, math: str = "libmvec", n_waves: int = 0) -> EnvLaneLibrary | None:
     """The lane library an environment batch runs in, as the plain batch chooses its lanes.
 
     Parameters
@@ -182,7 +184,7 @@ def env_lanes_for(vehicle: Vehicle, controller: str, substeps: int = 1, estimato
     if simd is False or (simd is None and not simd_supported()):
         return None
     try:
-        return env_lane_library(vehicle, controller, substeps, estimator, math)
+        return env_lane_library(vehicle, controller, substeps, estimator, math, n_waves)
     except BuildError as err:
         if simd:
             raise

@@ -35,7 +35,7 @@ import numpy as np
 
 from ...codegen.batch_output import BatchOutput
 from ...codegen.env_lanes import env_lanes_for
-from ...codegen.env_library import compiled_env
+from ...codegen.env_library import SENV, compiled_env
 from ...codegen.library import capacity, compiled_step
 from ...control.closed_loop import N_Y
 from ...control.registry import LAWS
@@ -138,8 +138,9 @@ def _execute(vehicle, s0, inputs: list, dec: int, *, n_threads, series, stats_fr
     """Run the batch in the library of ``s0``: the environment driver with an environment, else the step's;
     each in SIMD lanes unless ``simd`` is False or the CPU has none (:func:`~auvdepth.codegen.simd.simd_supported`)."""
     if s0.environment is not None:
-        lanes = env_lanes_for(vehicle, s0.controller, s0.substeps, s0.estimator_used, simd)
-        return compiled_env(vehicle, s0.controller, s0.substeps, s0.estimator_used).batch(
+        n_waves = int(SENV.view(inputs[0]["senv"]).waves)
+        lanes = env_lanes_for(vehicle, s0.controller, s0.substeps, s0.estimator_used, simd, n_waves=n_waves)
+        return compiled_env(vehicle, s0.controller, s0.substeps, s0.estimator_used, n_waves).batch(
             inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, lanes=lanes)
     cs = compiled_step(vehicle, s0.controller, s0.substeps)
     return cs.batch(inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)

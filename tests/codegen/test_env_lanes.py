@@ -159,3 +159,23 @@ def test_bench_reports_the_environment_lanes_as_ratios(vehicle):
                        "batch_runs": 1, "batch_threads": 2, **r})
     assert met["env_simd_speedup"]["target"] == ">= 3x" and met["env_simd_vs_plain_simd"]["target"] == "<= 1.5x"
     assert met["env_simd_speedup"]["met"] == (r["env_simd_speedup"] >= 3.0)
+
+
+def test_waves_in_lanes_exact_and_within_bounds(vehicle):
+    env = load_environment("realistic-waves")
+    base = SimSettings(t_final=15.0, environment=env, estimator=ESTIMATOR, seed=5)
+    runs = [dataclasses.replace(base, run_index=i, **({} if i % 3 else {"depth_max": 4.0 + i})) for i in range(9)]
+    inputs = [env_step_inputs(vehicle, composite(), s) for s in runs]
+    n_waves = int(SENV.view(inputs[0]["senv"]).waves)
+    assert n_waves > 0
+    scalar_env = compiled_env(vehicle, "backstepping-ndo", 1, ESTIMATOR, n_waves)
+    scalar = scalar_env.batch(inputs, runs[0].n_steps, 4, n_threads=2)
+    assert set(scalar.fail_code.tolist()) - {0}                                   # some runs fail
+    exact = scalar_env.batch(inputs, runs[0].n_steps, 4, n_threads=2,
+                             lanes=env_lane_library(vehicle, "backstepping-ndo", 1, ESTIMATOR, "exact", n_waves))
+    _same_outcomes(exact, scalar)
+    assert np.array_equal(exact.x, scalar.x, equal_nan=True) and np.array_equal(exact.y, scalar.y, equal_nan=True)
+    fast = run_batch(vehicle, composite(), runs, decimate=4)
+    assert fast.simd
+    _same_outcomes(fast, scalar)
+    assert np.nanmax(np.abs(fast.x - scalar.x) / np.maximum(np.abs(scalar.x), 1.0)) < STATE_REL_BOUND
