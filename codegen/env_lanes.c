@@ -12,10 +12,10 @@
  * - a lane's control period comes at its own steps (k % n_ctrl == 0, n_ctrl per run): where any lane
  *   of the group is at one, the estimator and the law run in all K lanes and only the lanes at a
  *   control step take their results (a mask per lane), so a lane's values never depend on another's;
- * - the sensors of the lanes at a control step are read as sense() reads them: the integer
- *   bookkeeping (which sample, delays, DVL dropouts, the IMU average's samples) per lane, then every
- *   sample and Gauss-Markov number of those lanes at once through noise_lanes.h (bit-identical to
- *   noise.h), then meas and mean per lane, summed in sense()'s order;
+ * - the sensors of the lanes at a control step are read as sense() reads them (env_lane_sensors.h):
+ *   the integer bookkeeping (which sample, delays, DVL dropouts, the IMU average's samples) per lane,
+ *   then every sample and Gauss-Markov number of those lanes at once through noise_lanes.h
+ *   (bit-identical to noise.h), then meas and mean per lane, summed in sense()'s order;
  * - the plant step runs in all K lanes at every step, then rows, statistics, failures and the end of
  *   a run per lane as lanes.c does them (the same rows, statistics, codes and times as env_driver.c).
  * The whole group loop is compiled once per instruction set (its body is always_inline into three
@@ -47,13 +47,6 @@ static const int channel_group[AUV_NCH] = AUV_CHANNEL_GROUP;
 
 typedef void (*lane_fn)(const double *const *, double *const *);
 
-#ifdef AUV_ENV_PROFILE                 /* development only: TSC ticks by part of the loop */
-static uint64_t prof_ticks[11], prof_last;
-#define PROF(i) do { uint64_t now_ = __rdtsc(); prof_ticks[i] += now_ - prof_last; prof_last = now_; } while (0)
-AUV_EXPORT void auv_env_lane_profile(uint64_t *out) { memcpy(out, prof_ticks, sizeof prof_ticks); }
-#else
-#define PROF(i) ((void)0)
-#endif
 
 /* 2 = avx512, 1 = avx2, 0 = baseline: the best this CPU runs (lanes.c's numbering). */
 AUV_EXPORT int auv_env_lane_isa(void) {
@@ -192,180 +185,12 @@ static void refill(auv_batch_args *b, env_group *g, int l) {
     start_run(b, g, l, i < b->n_runs ? i : (last >= 0 ? last : 0));
 }
 
-/* a / b for 0 <= a, 1 <= b: through doubles below 2^40 (a / b = q + r / b with r / b <= 1 - 1 / b is
- * rounded to below q + 1, so the truncation is q; a pipelined division, where idiv r64 is not). */
-static inline __attribute__((always_inline)) int64_t whole_quotient(int64_t a, int64_t b) {
-    return a < ((int64_t)1 << 40) ? (int64_t)((double)a / (double)b) : a / b;
-}
-
-/* The integer half of env_driver.c's sense() for lane l at its control step: which sample of each
- * group, fresh, the DVL's dropouts (last_j, last_checked as there). */
-static inline __attribute__((always_inline)) void plan_sense(env_group *g, int l) {
-    const double *S = g->S[l];
-    const int64_t k = g->k[l];
-    for (int gr = 0; gr < 3; gr++) {
-        sensor_plan *pl = &g->plan[gr];
-        int64_t every = (int64_t)S[AUV_S_N_SAMPLE + gr], kd = k - (int64_t)S[AUV_S_N_DELAY + gr];
-        int64_t j = whole_quotient(kd > 0 ? kd : 0, every), i = j;
-        g->fresh[gr * K + l] = 0.0;
-        if (j == g->last_j[l][gr]) continue;
-        if (gr == AUV_GROUP_DVL && S[AUV_S_DROPOUT] >= 1.0) continue;          /* no DVL */
-        g->last_j[l][gr] = j;
-        if (gr == AUV_GROUP_DVL && S[AUV_S_DROPOUT] > 0.0) {
-            int64_t prev = g->last_checked[l][gr];
-            while (i > prev && i > 0 && auv_uniform(g->key_drop[l], (uint64_t)i) < S[AUV_S_DROPOUT]) i--;
-            g->last_checked[l][gr] = j;
-            if (i <= prev) continue;                    /* every new ping lost: no new measurement */
-        }
-        g->fresh[gr * K + l] = 1.0;
-        int64_t n_avg = gr == AUV_GROUP_IMU ? (int64_t)S[AUV_S_IMU_AVERAGE] : 1, i0 = i - n_avg + 1;
-        if (i0 < 0 || n_avg <= 1) i0 = n_avg <= 1 ? i : 0;
-        pl->on[l] = 1;
-        pl->avg[l] = n_avg > 1;
-        pl->i0[l] = i0;
-        pl->n[l] = i - i0 + 1;
-        pl->n_real[l] = (double)(i - i0 + 1);
-        pl->every[l] = every;
-    }
-}
-
-/* The requests of group gr's channels: for channel c and o < n_max, block (c, o) holds sample
- * i0 + o of every lane (lanes with fewer samples repeat their last; lanes off read slot 0). */
-static inline __attribute__((always_inline)) int64_t request_group(env_group *g, int gr, int64_t n_max) {
-    requests *r = &g->rq;
-    const sensor_plan *pl = &g->plan[gr];
-    const int64_t start = r->n;
-    for (int c = 0; c < AUV_NCH; c++) {
-        if (channel_group[c] != gr) continue;
-        const double *bias = g->senv + (AUV_S_BIAS + c) * K;
-        for (int64_t o = 0; o < n_max; o++) {
-            const int64_t q0 = r->n;
-            r->channel[q0 / K] = c;
-#pragma omp simd
-            for (int l = 0; l < K; l++) {
-                int64_t i = pl->i0[l] + (o < pl->n[l] ? o : pl->n[l] - 1);
-                int64_t slot = (i * pl->every[l]) & (AUV_RING_STEPS - 1);
-                r->base[q0 + l] = g->ring[(slot * AUV_NCH + c) * K + l] + bias[l];
-                r->key[q0 + l] = g->keys[c * K + l];
-                r->counter[q0 + l] = (uint64_t)i;
-            }
-            r->n += K;
-        }
-    }
-    return start;
-}
-
-/* meas and mean of group gr's channels in the lanes it gave a sample, from the computed samples:
- * meas is sample i, mean the sum of samples i0..i in that order (as sense() adds them) over n. */
-static inline __attribute__((always_inline)) void finish_group(env_group *g, int gr, int64_t start, int64_t n_max) {
-    const sensor_plan *pl = &g->plan[gr];
-    const double *v = g->rq.value + start;
-    for (int c = 0; c < AUV_NCH; c++) {
-        if (channel_group[c] != gr) continue;
-#pragma omp simd
-        for (int l = 0; l < K; l++) {
-            double meas = v[(pl->n[l] - 1) * K + l], sum = 0.0;
-            for (int64_t o = 0; o < n_max; o++) sum = o < pl->n[l] ? sum + v[o * K + l] : sum;
-            double mean = pl->avg[l] ? sum / pl->n_real[l] : meas;
-            g->meas[c * K + l] = pl->on[l] ? meas : g->meas[c * K + l];
-            g->mean[c * K + l] = pl->on[l] ? mean : g->mean[c * K + l];
-        }
-        v += n_max * K;
-    }
-}
-
-/* The Gauss-Markov numbers of the lanes at a control step k > 0 (number k / n_ctrl of each axis). */
-static inline __attribute__((always_inline)) int64_t request_current(env_group *g) {
-    requests *r = &g->rq;
-    const int64_t start = r->n;
-    for (int j = 0; j < 3; j++) {
-        const int64_t q0 = r->n;
-#pragma omp simd
-        for (int l = 0; l < K; l++) {
-            r->key[q0 + l] = g->key_gm[j * K + l];
-            r->counter[q0 + l] = g->gm_counter[l];
-        }
-        r->n += K;
-    }
-    return start;
-}
-
-/* g = phi g + gain normal, where the lane advances and the axis has a fluctuation (advance_current). */
-static inline __attribute__((always_inline)) void finish_current(env_group *g, int64_t start) {
-    for (int j = 0; j < 3; j++) {
-        const double *z = g->rq.z + start + j * K, *phi = g->senv + (AUV_S_GM_PHI + j) * K;
-        const double *gain = g->senv + (AUV_S_GM_GAIN + j) * K, *sigma = g->senv + (AUV_S_GM_SIGMA + j) * K;
-        double *gm = g->gm + j * K;
-#pragma omp simd
-        for (int l = 0; l < K; l++) {
-            double next = phi[l] * gm[l] + gain[l] * z[l];
-            gm[l] = (g->gm_on[l] != 0.0) & (sigma[l] != 0.0) ? next : gm[l];
-        }
-    }
-}
-
-/* Every requested sample's value: sample_value's operations on the normal numbers of all requests. */
-static inline __attribute__((always_inline)) void compute_samples(env_group *g, int64_t n_samples) {
-    requests *r = &g->rq;
-    auv_normals(r->n, r->key, r->counter, r->z, &r->scratch);
-    for (int64_t q0 = 0; q0 < n_samples; q0 += K) {
-        const int c = r->channel[q0 / K];
-        const double *restrict sigma = g->senv + (AUV_S_SIGMA + c) * K, *restrict res = g->senv + (AUV_S_RESOLUTION + c) * K;
-        const double *restrict base = r->base + q0, *restrict z = r->z + q0;
-        double *restrict value = r->value + q0;
-#pragma omp simd
-        for (int l = 0; l < K; l++) {
-            double v = base[l], noisy = v + sigma[l] * z[l];
-            v = sigma[l] != 0.0 ? noisy : v;
-            double rounded = res[l] * floor(v / res[l] + 0.5);
-            value[l] = res[l] > 0.0 ? rounded : v;
-        }
-    }
-}
-
-/* The sensors and the current of the lanes at a control step (cm): sense() and advance_current(). */
-static inline __attribute__((always_inline)) void sense_lanes(env_group *g) {
-    int any_gm = 0;
-    for (int gr = 0; gr < 3; gr++)
-        for (int l = 0; l < K; l++) {
-            sensor_plan *pl = &g->plan[gr];
-            pl->on[l] = pl->avg[l] = pl->i0[l] = 0;
-            pl->n[l] = pl->every[l] = 1;
-            pl->n_real[l] = 1.0;
-        }
-    for (int l = 0; l < K; l++) {
-        g->gm_on[l] = g->cm[l] != 0.0 && g->k[l] > 0;
-        if (g->cm[l] == 0.0) continue;
-        plan_sense(g, l);
-        g->gm_counter[l] = (uint64_t)g->ctrl_index[l];                /* k / n_ctrl */
-        any_gm |= g->gm_on[l] != 0.0;
-    }
-    int64_t start[3], n_max[3];
-    PROF(7);
-    g->rq.n = 0;
-    for (int gr = 0; gr < 3; gr++) {
-        n_max[gr] = 0;
-        for (int l = 0; l < K; l++)
-            if (g->plan[gr].on[l] && g->plan[gr].n[l] > n_max[gr]) n_max[gr] = g->plan[gr].n[l];
-        start[gr] = request_group(g, gr, n_max[gr]);
-    }
-    const int64_t n_samples = g->rq.n, gm_start = any_gm ? request_current(g) : 0;
-    PROF(8);
-    compute_samples(g, n_samples);
-    PROF(9);
-    for (int gr = 0; gr < 3; gr++)
-        if (n_max[gr]) finish_group(g, gr, start[gr], n_max[gr]);
-    if (any_gm) finish_current(g, gm_start);
-    for (int l = 0; l < K; l++) g->first[l] = g->k[l] == 0 ? 1.0 : 0.0;
-}
+#include "env_lane_sensors.h"
 
 /* The control step of the lanes at one (cm): sensors, current, estimator, law (env_driver.c's order). */
 static inline __attribute__((always_inline)) void control_step(env_group *g, const env_fns *fn) {
-    PROF(0);
     sense_lanes(g);
-    PROF(4);
     fn->est(g->est_arg, g->est_res);
-    PROF(5);
     memcpy(g->m, g->x, sizeof g->m);
     for (int c = 0; c < AUV_NCH; c++) {
         double *dst = g->m + channel_state[c] * K;
@@ -374,7 +199,6 @@ static inline __attribute__((always_inline)) void control_step(env_group *g, con
         for (int l = 0; l < K; l++) dst[l] = src[l];
     }
     fn->ctrl(g->ctrl_arg, g->ctrl_res);
-    PROF(6);
     const double *cm = g->cm;
     for (int j = 0; j < AUV_NXE * K; j += K) {
 #pragma omp simd
@@ -526,7 +350,6 @@ static inline __attribute__((always_inline)) void run_group(auv_batch_args *b, e
         refill(b, g, l);
         active += g->run[l] >= 0;
     }
-    PROF(10);
     while (active) {
         int any = 0, aligned = 1;
         for (int l = 0; l < K; l++) {
@@ -539,17 +362,13 @@ static inline __attribute__((always_inline)) void run_group(auv_batch_args *b, e
             aligned &= g->k[l] == g->k[0];
         }
         record_channels(g, aligned);
-        PROF(0);
         if (any) control_step(g, fn);
-        PROF(1);
         for (int j = 0; j < 3; j++) {
 #pragma omp simd
             for (int l = 0; l < K; l++) g->V[j * K + l] = g->senv[(AUV_S_CURRENT + j) * K + l] + g->gm[j * K + l];
         }
         fn->plant(g->plant_arg, g->plant_res);
-        PROF(2);
         active -= after_step(b, g);
-        PROF(3);
     }
 }
 

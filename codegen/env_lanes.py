@@ -66,7 +66,8 @@ def env_lane_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimato
     -------
     BuildSpec
         ``<env library name>_lanes``: no CasADi-generated code; the emitted ``env_lane_step.h``,
-        ``noise.h``, ``noise_lanes.h`` and ``env_lanes.c`` behind env_library's preamble.
+        ``noise.h``, ``noise_lanes.h``, ``env_lane_sensors.h`` and ``env_lanes.c`` behind env_library's
+        preamble.
     """
     fns, lines, key = env_preamble(vehicle, controller, substeps, estimator, n_waves)
     name = env_library_name(controller, estimator, n_waves) + "_lanes"
@@ -76,6 +77,7 @@ def env_lane_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimato
     return BuildSpec(name=name, functions=(),
                      extra_sources=(("env_lane_step.h", step), ("noise.h", package_source("noise.h")),
                                     ("noise_lanes.h", package_source("noise_lanes.h")),
+                                    ("env_lane_sensors.h", package_source("env_lane_sensors.h")),
                                     (THREADS_HEADER, package_source(THREADS_HEADER)),
                                     (RUN_HEADER, package_source(RUN_HEADER)),
                                     ("env_lanes.c", "\n".join(pre) + "\n\n" + package_source("env_lanes.c"))),

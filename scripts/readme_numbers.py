@@ -31,6 +31,8 @@ DOC_PAGES = (README, *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "doc
 RESULTS_JSON = ROOT / "docs" / "figures" / "results.json"
 #: The robustness study written by ``auvdepth figures`` (a test recomputes one controller's rows).
 ROBUSTNESS_JSON = ROOT / "docs" / "figures" / "robustness.json"
+#: The stored output of ``auvdepth bench --json`` (times vary from run to run: the table renders this file).
+BENCH_JSON = ROOT / "docs" / "figures" / "bench.json"
 #: Columns of the README's robustness table: (sweep, value, heading).
 ROBUSTNESS_COLUMNS = (("factors", "calm", "calm"), ("factors", "depth_sensor", "+ depth sensor"),
                       ("factors", "imu", "+ IMU"), ("factors", "dvl", "+ DVL"), ("factors", "shifter", "+ shifter"),
@@ -213,6 +215,27 @@ def sweep_dry_run_block() -> str:
                       f"{d['runs']} runs in {d['chunks']} chunks, at most {d['steps']:.2g} steps", "```"])
 
 
+#: What each target of ``bench`` measures, for the speed table (a target not named here shows its key).
+SPEED_LABELS = {"whole_run_speedup": "whole run in C over the interpreted step, per step",
+                "whole_run_step_us": "whole run in C, us per step", "scenario_ms": "one 300 s scenario, ms",
+                "batch_1000_runs_s_on_2_cores": "1000 runs x 300 s on 2 cores, s",
+                "simd_speedup": "batch in SIMD lanes over the scalar batch",
+                "environment_montecarlo_ratio": "Monte Carlo, realistic (scalar driver) over plain (scalar), CPU",
+                "env_simd_speedup": "Monte Carlo, realistic + estimator + supervisor: lanes over its scalar driver",
+                "env_simd_vs_plain_simd": "the same in lanes over the plain SIMD Monte Carlo, CPU per run-step"}
+
+
+def speed_table(bench: dict) -> str:
+    """The speed table: every target of a stored ``auvdepth bench --json`` with what was measured."""
+    lines = [f"`auvdepth bench --json > docs/figures/bench.json` on {bench.get('cpu', 'this machine')}: "
+             f"ratios measured side by side in one run.", "",
+             "| measure | target | measured | met |", "|---|---|---|---|"]
+    for key, t in bench["targets"].items():
+        lines.append(f"| {SPEED_LABELS.get(key, key)} | {t['target']} | {t['measured']:.3g} | "
+                     f"{'yes' if t['met'] else '**no**'} |")
+    return "\n".join(lines)
+
+
 def render_blocks(out_dir) -> dict:
     """Every generated block by name."""
     results = json.loads(RESULTS_JSON.read_text())
@@ -220,7 +243,8 @@ def render_blocks(out_dir) -> dict:
             "claims": claims_table(results), "shifter-study": shifter_table(results),
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
-            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block()}
+            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(),
+            "speed": speed_table(json.loads(BENCH_JSON.read_text()))}
 
 
 def block_pattern(name: str) -> re.Pattern:

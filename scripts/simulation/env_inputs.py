@@ -10,6 +10,7 @@ that the C driver and its interpreted twin both consume.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -90,10 +91,23 @@ def wave_fields(env) -> dict:
     """The ``senv`` fields of the waves (:data:`~auvdepth.codegen.env_library.SENV_FIELDS`): the JONSWAP sea's
     equal-energy bins (:func:`auvdepth.model.waves.spectral_bins`), or none (``waves`` 0) in a calm sea."""
     w = env.waves
-    n = int(w["components"]) if w["significant_height_m"] > 0 else 0
-    bins = spectral_bins(w["significant_height_m"], w["peak_period_s"], w["peak_enhancement"], max(n, 1))
-    low, high, amplitude = (np.pad(b[:n], (0, MAX_WAVE_COMPONENTS - n)) for b in bins)
-    to = math.radians(w["from_deg"] + 180.0)                   # the direction they travel to
+    return _wave_fields(w["significant_height_m"], w["peak_period_s"], w["peak_enhancement"], int(w["components"]),
+                        w["from_deg"])
+
+
+@functools.lru_cache(maxsize=64)
+def _wave_fields(height, period, enhancement, components, from_deg) -> dict:
+    """:func:`wave_fields` of one sea, computed once (every run of a Monte Carlo asks for the same sea;
+    the arrays are read only)."""
+    n = components if height > 0 else 0
+    if n:
+        low, high, amplitude = (np.pad(b[:n], (0, MAX_WAVE_COMPONENTS - n))
+                                for b in spectral_bins(height, period, enhancement, n))
+    else:
+        low = high = amplitude = np.zeros(MAX_WAVE_COMPONENTS)
+    for a in (low, high, amplitude):
+        a.flags.writeable = False
+    to = math.radians(from_deg + 180.0)                        # the direction they travel to
     return {"waves": float(n), "wave_direction": [math.cos(to), math.sin(to)],
             "wave_amplitude": amplitude, "wave_low": low, "wave_high": high}
 
