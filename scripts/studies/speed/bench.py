@@ -196,7 +196,7 @@ def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
     env = dataclasses.replace(settings, environment=load_environment("realistic"))
     raw = dataclasses.replace(env, estimator="none")               # the same sensors, no estimator (issue 20)
     for s in (settings, env, raw):                                 # compile (or cache hit) untimed
-        run_montecarlo(vehicle, ref, dataclasses.replace(s, t_final=1.0), dataclasses.replace(spec, n=2))
+        run_montecarlo(vehicle, ref, dataclasses.replace(s, t_final=1.0), dataclasses.replace(spec, n=2), simd=False)
     wall, cpu = [], []
     # the environment on its scalar driver (its lanes: bench_env.measure_env_lanes)
     studies = [(settings, False), (env, False), (raw, False)] + ([(settings, True)] if simd_supported() else [])
