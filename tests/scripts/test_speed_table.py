@@ -1,5 +1,7 @@
 """The generated speed table renders a stored `auvdepth bench --json`: every target, met or not."""
 
+import json
+
 from auvdepth.scripts import readme_numbers
 
 
@@ -15,3 +17,8 @@ def test_speed_table_has_a_row_per_target_and_marks_the_misses():
     assert rows[0] == f"| {readme_numbers.SPEED_LABELS['env_simd_speedup']} | >= 3x | 3.9 | yes |"
     assert rows[1].endswith("| <= 1.5x | 1.83 | **no** |")
     assert rows[2].startswith("| a_new_target |")
+
+
+def test_the_pages_speed_table_is_the_stored_bench_run():
+    page, body = readme_numbers.page_blocks()["speed"]
+    assert body == readme_numbers.speed_table(json.loads(readme_numbers.BENCH_JSON.read_text())), page
