@@ -5,9 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 from auvdepth.codegen import simd
-from auvdepth.codegen.env_lanes import env_lane_library, env_lanes_for
-from auvdepth.codegen.env_library import SENV, compiled_env, env_library_name
+from auvdepth.codegen.env_lanes import LANE_PREFIXES, env_lane_library, env_lanes_for
+from auvdepth.codegen.env_library import SENV, compiled_env, env_library_name, env_preamble
 from auvdepth.codegen.noise import normal, stream_key
+from auvdepth.control.gains import CONTROLLERS
 from auvdepth.control.reference import composite
 from auvdepth.scripts.simulation.batch import run_batch
 from auvdepth.scripts.simulation.env_inputs import env_step_inputs
@@ -179,3 +180,23 @@ def test_waves_in_lanes_exact_and_within_bounds(vehicle):
     assert fast.simd
     _same_outcomes(fast, scalar)
     assert np.nanmax(np.abs(fast.x - scalar.x) / np.maximum(np.abs(scalar.x), 1.0)) < STATE_REL_BOUND
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_every_law_emits_in_lanes(vehicle, controller):
+    """Every registered law's environment loop has a lane version (an SX operation without one is an error)."""
+    fns, _, _ = env_preamble(vehicle, controller, 1, ESTIMATOR)
+    text = simd.emit_lane_functions(dict(zip(LANE_PREFIXES, fns, strict=True)))
+    assert all(f"{prefix}_{isa}(" in text for prefix in LANE_PREFIXES for isa, _, _ in simd.ISAS)
+
+
+def test_another_law_in_lanes_within_the_bounds(vehicle):
+    controller = "backstepping-ndo-rate"
+    base = SimSettings(controller=controller, t_final=10.0, environment=ENVIRONMENTS[1], estimator=ESTIMATOR,
+                       envelope=(0.5, 100.0), heading_deg=20.0)
+    runs = [dataclasses.replace(base, run_index=i, fq_scale=0.8 + 0.05 * i) for i in range(9)]
+    scalar = run_batch(vehicle, composite(), runs, decimate=2, simd=False)
+    lanes = run_batch(vehicle, composite(), runs, decimate=2)
+    assert lanes.simd and not scalar.simd
+    _same_outcomes(lanes, scalar)
+    assert np.nanmax(np.abs(lanes.x - scalar.x) / np.maximum(np.abs(scalar.x), 1.0)) < STATE_REL_BOUND
