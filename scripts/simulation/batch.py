@@ -134,12 +134,14 @@ def _overrides(s0, n, *, x0, p, gains, unc, dist) -> tuple[_Overrides, int | Non
     return _Overrides(x0=x0, p=p, gains=gains, unc=unc, dist=dist), n
 
 
-def _execute(vehicle, s0, inputs: list, dec: int, *, n_threads, series, stats_from, simd) -> BatchOutput:
-    """Run the batch in the library of ``s0``: the environment driver with an environment, else the step's;
-    each in SIMD lanes unless ``simd`` is False or the CPU has none (:func:`~auvdepth.codegen.simd.simd_supported`)."""
+def _execute(vehicle, s0, inputs: list, dec: int, *, n_threads, series, stats_from, simd, env_simd) -> BatchOutput:
+    """Run the batch in the library of ``s0``: the environment driver with an environment (in its lanes as
+    ``simd``, or when None as ``env_simd``, :func:`~auvdepth.codegen.env_lanes.env_lanes_for` reads them), else
+    the step's (in SIMD lanes unless ``simd`` is False or the CPU has none)."""
     if s0.environment is not None:
         n_waves = int(SENV.view(inputs[0]["senv"]).waves)
-        lanes = env_lanes_for(vehicle, s0.controller, s0.substeps, s0.estimator_used, simd, n_waves=n_waves)
+        choice = env_simd if simd is None else simd
+        lanes = env_lanes_for(vehicle, s0.controller, s0.substeps, s0.estimator_used, choice, n_waves=n_waves)
         return compiled_env(vehicle, s0.controller, s0.substeps, s0.estimator_used, n_waves).batch(
             inputs, s0.n_steps, dec, n_threads=n_threads, series=series, stats_from=stats_from, lanes=lanes)
     cs = compiled_step(vehicle, s0.controller, s0.substeps)
@@ -210,7 +212,7 @@ def _check_storage(n: int, s0, dec: int, series: bool) -> None:
 def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, unc=None, dist=None,
               n_runs: int | None = None, decimate: int | None = None, series: bool = True,
               stats_from: float = 0.0, n_threads: int | None = None, simd: bool | None = None,
-              sensors=None) -> BatchResult:
+              sensors=None, env_simd: bool | None = False) -> BatchResult:
     """N closed-loop runs in one call of the generated code, over all cores.
 
     Runs may differ in all but the controller, ``substeps``, ``dt`` and ``t_final`` (one library,
@@ -232,8 +234,13 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
     series, stats_from, n_threads, simd : optional
         Store the time series (False: only the per-run summaries); start time of the absmax/rms
         statistics, s; threads (default the CPUs this process may use); SIMD lanes (default when
-        the CPU has them; False forces the scalar driver; with an environment, the lanes of the
-        environment driver, :mod:`auvdepth.codegen.env_lanes`, or its scalar driver).
+        the CPU has them; False forces the scalar driver; True with an environment: the lanes of the
+        environment driver, :mod:`auvdepth.codegen.env_lanes`; None with an environment: as ``env_simd``).
+    env_simd : bool or None
+        With an environment and ``simd`` None: False (default) the scalar environment driver, so the
+        studies that commit their numbers keep them to the bit; None its lanes where the CPU has them
+        (``montecarlo`` and ``sweep``; their rounding differs by libmvec's ulps, and a law that amplifies
+        them, with quantised sensors, can drift from the scalar run: docs/simd.md); True its lanes.
 
     Returns
     -------
@@ -264,6 +271,7 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         runs.append(s), run_refs.append(r)
     dec = positive_int(s0.decimate if decimate is None else decimate, "decimate")
     _check_storage(n, s0, dec, series)
-    out = _execute(vehicle, s0, inputs, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd)
+    out = _execute(vehicle, s0, inputs, dec, n_threads=n_threads, series=series, stats_from=stats_from, simd=simd,
+                   env_simd=env_simd)
     return BatchResult(**{f.name: getattr(out, f.name) for f in dataclasses.fields(out)}, settings=runs,
                        references=run_refs)

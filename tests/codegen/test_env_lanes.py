@@ -1,6 +1,7 @@
 """The environment driver in SIMD lanes (codegen/env_lanes.c) against the scalar environment driver, run by run."""
 
 import dataclasses
+import pathlib
 
 import numpy as np
 import pytest
@@ -14,6 +15,9 @@ from auvdepth.scripts.simulation.batch import run_batch
 from auvdepth.scripts.simulation.env_inputs import env_step_inputs
 from auvdepth.scripts.simulation.environment import load_environment
 from auvdepth.scripts.simulation.settings import SimSettings
+from auvdepth.scripts.studies.robustness import sweep
+from auvdepth.scripts.studies.robustness.montecarlo import MonteCarloSpec, run_montecarlo
+from auvdepth.scripts.studies.robustness.sweep_spec import load_sweep
 from auvdepth.scripts.studies.speed.bench import targets_met
 from auvdepth.scripts.studies.speed.bench_env import ENV_LANE_KEYS, measure_env_lanes
 
@@ -129,14 +133,24 @@ def test_libmvec_lanes_within_the_plain_lanes_bounds(scalar, lanes):
         assert np.nanmax(np.abs(a - b) / np.maximum(np.abs(a), 1e-6)) < METRIC_REL_BOUND, name
 
 
-def test_run_batch_takes_the_lanes_by_default_with_an_environment(vehicle, scalar):
+def test_montecarlo_and_sweep_take_the_lanes_run_batch_the_scalar_driver_by_default(vehicle, scalar):
     runs = _mixed_runs()[:5]
-    default = run_batch(vehicle, composite(), runs, decimate=3, stats_from=2.0)
-    forced = run_batch(vehicle, composite(), runs, decimate=3, stats_from=2.0, simd=False)
-    assert default.simd and not forced.simd
-    _same_outcomes(forced, default)
-    assert np.array_equal(forced.x, scalar.x[:5], equal_nan=True)          # the scalar driver, unchanged
-    assert np.nanmax(np.abs(default.x - forced.x) / np.maximum(np.abs(forced.x), 1.0)) < STATE_REL_BOUND
+    kw = dict(decimate=3, stats_from=2.0)
+    default = run_batch(vehicle, composite(), runs, **kw)                    # the committed studies' numbers
+    lanes = run_batch(vehicle, composite(), runs, env_simd=None, **kw)       # montecarlo's and sweep's choice
+    forced = run_batch(vehicle, composite(), runs, simd=False, env_simd=None, **kw)
+    assert lanes.simd and not default.simd and not forced.simd
+    assert np.array_equal(default.x, scalar.x[:5], equal_nan=True)          # the scalar driver, unchanged
+    assert np.array_equal(forced.x, scalar.x[:5], equal_nan=True)
+    _same_outcomes(lanes, default)
+    assert np.nanmax(np.abs(lanes.x - default.x) / np.maximum(np.abs(default.x), 1.0)) < STATE_REL_BOUND
+    spec = MonteCarloSpec(n=3, seed=1)
+    s = SimSettings(t_final=65.0, environment=ENVIRONMENTS[0], estimator=ESTIMATOR)      # past the 60 s transient
+    mc_lanes, mc_scalar = run_montecarlo(vehicle, composite(), s, spec), run_montecarlo(vehicle, composite(), s, spec,
+                                                                                        simd=False)
+    assert np.nanmax(np.abs(mc_lanes["rms_error"] - mc_scalar["rms_error"]) / mc_scalar["rms_error"]) < METRIC_REL_BOUND
+    packaged = load_sweep(pathlib.Path(sweep.__file__).parent / "sweeps" / "shifter_vs_model_error.toml")
+    assert sweep.sweep_job(vehicle, packaged).batch_options == {"env_simd": None}
 
 
 def test_no_lanes_when_asked_or_without_avx2(vehicle, monkeypatch):
@@ -176,7 +190,7 @@ def test_waves_in_lanes_exact_and_within_bounds(vehicle):
                              lanes=env_lane_library(vehicle, "backstepping-ndo", 1, ESTIMATOR, "exact", n_waves))
     _same_outcomes(exact, scalar)
     assert np.array_equal(exact.x, scalar.x, equal_nan=True) and np.array_equal(exact.y, scalar.y, equal_nan=True)
-    fast = run_batch(vehicle, composite(), runs, decimate=4)
+    fast = run_batch(vehicle, composite(), runs, decimate=4, env_simd=None)
     assert fast.simd
     _same_outcomes(fast, scalar)
     assert np.nanmax(np.abs(fast.x - scalar.x) / np.maximum(np.abs(scalar.x), 1.0)) < STATE_REL_BOUND
@@ -196,7 +210,7 @@ def test_another_law_in_lanes_within_the_bounds(vehicle):
                        envelope=(0.5, 100.0), heading_deg=20.0)
     runs = [dataclasses.replace(base, run_index=i, fq_scale=0.8 + 0.05 * i) for i in range(9)]
     scalar = run_batch(vehicle, composite(), runs, decimate=2, simd=False)
-    lanes = run_batch(vehicle, composite(), runs, decimate=2)
+    lanes = run_batch(vehicle, composite(), runs, decimate=2, env_simd=None)
     assert lanes.simd and not scalar.simd
     _same_outcomes(lanes, scalar)
     assert np.nanmax(np.abs(lanes.x - scalar.x) / np.maximum(np.abs(scalar.x), 1.0)) < STATE_REL_BOUND

@@ -69,8 +69,8 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, *,
     executor : LocalExecutor or DaskExecutor, optional
         Where the chunks run (:func:`.cluster.open_cluster`); default this process.
     simd : bool, optional
-        Lane-batched SIMD runs (default: when the CPU supports them); False
-        forces the scalar batch (``--no-simd``).
+        Lane-batched SIMD runs, with an environment too (default: when the CPU supports them); False
+        forces the scalar batch and the scalar environment driver (``--no-simd``).
 
     Returns
     -------
@@ -96,7 +96,7 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, *,
     job = StudyJob(vehicle=vehicle, ref=ref, cells=({"controller": settings.controller},), settings=(settings,),
                    plants=spec, sample={}, transient_s=transient_s, decimate=decimate,
                    shipped=ship(vehicle, [settings.controller]), keep_error=True, n_threads=executor.n_threads,
-                   batch_options={"simd": simd})
+                   batch_options={"simd": simd, "env_simd": None})       # with an environment: its lanes too
     draw_samples(vehicle, spec)                  # refuse a non-physical plant before anything runs
     rows, e, t_grid, interrupted = _run_chunks(executor, job, make_chunks(1, n, executor.chunk_runs(n, chunk)), progress)
     res = _per_run_results(job.columns, rows, e, t_grid)

@@ -46,7 +46,8 @@ def sweep_job(vehicle: Vehicle, spec: SweepSpec, n_threads=None, batch_options=N
     settings = tuple(cell_settings(c, spec.t_final, spec.dt) for c in cells)
     return StudyJob(vehicle=vehicle, ref=ref, cells=cells, settings=settings, plants=spec.plants, sample=dict(spec.sample),
                     transient_s=spec.transient_s, decimate=SWEEP_DECIMATE,
-                    shipped=ship(vehicle, spec.controllers), n_threads=n_threads, batch_options=dict(batch_options or {}))
+                    shipped=ship(vehicle, spec.controllers), n_threads=n_threads,
+                    batch_options={"env_simd": None, **(batch_options or {})})   # with an environment: its lanes too
 
 
 def prepare_folder(out, spec: SweepSpec, job: StudyJob, chunks, resume: bool) -> list:
