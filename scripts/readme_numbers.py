@@ -239,7 +239,10 @@ SPEED_LABELS = {"whole_run_speedup": "whole run in C over the interpreted step, 
                 "simd_speedup": "batch in SIMD lanes over the scalar batch",
                 "environment_montecarlo_ratio": "Monte Carlo, realistic (scalar driver) over plain (scalar), CPU",
                 "env_simd_speedup": "Monte Carlo, realistic + estimator + supervisor: lanes over its scalar driver",
-                "env_simd_vs_plain_simd": "the same in lanes over the plain SIMD Monte Carlo, CPU per run-step"}
+                "env_simd_vs_plain_simd": "the same in lanes over the plain SIMD Monte Carlo, CPU per run-step",
+                "thread_efficiency": "lane batch on 2 threads against 1, parallel efficiency",
+                "montecarlo_wall_over_batch": "`montecarlo -n 1000 --no-plot` wall time over its batch",
+                "cluster_wall_over_inprocess": "`montecarlo -n 4000 --cluster local:2` over in-process, wall"}
 
 
 def speed_table(bench: dict) -> str:
