@@ -29,6 +29,8 @@ SLOW = (
     "tests/control/test_laws.py::test_ndo_tracks_constant_pitch_torque_in_6dof",
     "tests/control/test_laws.py::test_slow_shifter_limit_cycles_with_paper_gains",
     "tests/control/test_lyapunov_rate.py::test_check_gains_cli_rate_law_reports_certified_and_sampled_levels",
+    "tests/control/test_region.py::test_vdot_is_proven_outside_the_stated_ball",
+    "tests/control/test_region.py::test_without_decay_nothing_is_proven_but_the_rate_part_alone_would_be",
     "tests/model/test_current.py::test_uniform_current_only_shifts_the_earth_frame_drift",
     "tests/scripts/test_cli.py::test_open_loop_demo",
     "tests/scripts/test_cli_environment.py::test_seeded_runs_repeat_differ_and_match_the_interpreted_path",
@@ -46,6 +48,7 @@ SLOW = (
     "tests/test_examples.py::test_custom_reference",
     "tests/scripts/test_benchmarks.py::test_bench_command_numbers",
     "tests/scripts/test_registered_law.py::test_scalar_batch_and_simd_lanes_run_it",
+    "tests/scripts/test_estimator_docs.py",                # reruns the estimator guide's tables (minutes)
     "tests/optimal/test_bound_record.py::test_resolving_the_cheap_entry_gives_the_record",
     # builds two lane libraries afresh; the same check on the cached library is a fast test beside it
     "tests/reliability/test_cache_identity.py::test_a_swapped_lane_library_is_refused",

@@ -5,6 +5,7 @@ from ...model import load_vehicle
 from ..studies.speed.bench import check_batch_runs, run_bench, targets_met
 from ..studies.speed.bench_command import print_command_breakdown
 from ..studies.speed.bench_env import ENV_LANE_KEYS
+from ..studies.speed.bench_nmpc import measure_nmpc_solve
 from ..studies.speed.output_cost import measure_write_cost
 from ..studies.speed.simd_floor import run_floor
 from ..studies.speed.startup import measure_startup
@@ -44,6 +45,9 @@ def add_parser(sub):
     p.add_argument("--quick", action="store_true",
                    help="a short bench (about 20 s): 100 batch runs, fewer timed steps, no Dask cluster; the "
                         "ratios are noisier")
+    p.add_argument("--no-nmpc", action="store_true",
+                   help="skip the nmpc law's worst solve time per 20 Hz control period (its library compiles "
+                        "once, minutes on a loaded machine; then the composite run is timed step by step)")
     p.add_argument("--floor", action="store_true",
                    help="instead: the SIMD step's floor (flops, TSC cycles per step, fraction of peak, "
                         "what bounds it; docs/simd.md)")
@@ -74,6 +78,8 @@ def run(args):
     r = run_bench(v, **({"controller": args.controller, "batch_runs": args.batch_runs, "n_threads": args.threads,
                          "cluster_workers": args.cluster_workers or None} | quick),
                   progress=lambda msg: stage("bench", msg))
+    nmpc = _nmpc_solve(args, v)
+    r.update(nmpc)
     cluster = {k: v for k, v in r.items() if k.startswith("cluster_") and not k.startswith(COMMAND_PREFIXES)}
     met = targets_met(r)
     verdict = "all targets met" if all(m["met"] for m in met.values()) else "not met: " + ", ".join(
@@ -86,7 +92,7 @@ def run(args):
                                         "montecarlo_env_cpu_s", "montecarlo_env_ratio", "montecarlo_env_wall_ratio",
                                         "montecarlo_simd_cpu_s", "montecarlo_env_vs_simd_ratio",
                                         "montecarlo_env_raw_cpu_s", "montecarlo_estimator",
-                                        "montecarlo_estimator_ratio") if k in r}, **cluster,
+                                        "montecarlo_estimator_ratio") if k in r}, **cluster, **nmpc,
                    **{k: v for k, v in r.items() if k.startswith(COMMAND_PREFIXES)},
                    **{k: r[k] for k in ENV_LANE_KEYS if k in r},
                    "targets": met, "verdict": verdict})
@@ -94,10 +100,28 @@ def run(args):
     _print_paths(r, v, met)
     _print_studies(r, met, cluster)
     print_command_breakdown(r, met)
+    _print_nmpc(nmpc)
     if r["batch_failed"]:
         print(f"  ({r['batch_failed']} of the batch's runs stopped at a failure)")
     print(f"verdict: {verdict}")
     return 0
+
+
+def _nmpc_solve(args, v) -> dict:
+    """The nmpc law's solve time per control period (issue 23), unless ``--no-nmpc``."""
+    if args.no_nmpc:
+        return {}
+    stage("bench", "timing the nmpc law step by step (composite)")
+    return measure_nmpc_solve(v, t_final=60.0 if args.quick else None)
+
+
+def _print_nmpc(nmpc: dict) -> None:
+    """One line: the nmpc law's worst and median solve time as shares of the 20 Hz period."""
+    if nmpc:
+        print(f"nmpc solve per control period: worst {nmpc['nmpc_solve_worst_ms']:.3f} ms = "
+              f"{100 * nmpc['nmpc_solve_worst_period_ratio']:.2f} % of {1e3 * nmpc['nmpc_control_period_s']:.0f} ms "
+              f"(median {nmpc['nmpc_solve_median_ms']:.3f} ms, CPU worst "
+              f"{100 * nmpc['nmpc_solve_cpu_worst_period_ratio']:.2f} %, {nmpc['nmpc_steps_timed']} steps; target < 25 %)")
 
 
 def _print_paths(r: dict, v, met: dict) -> None:

@@ -1,0 +1,141 @@
+"""Gains of the rate law searched with the sensors and the estimator in the loop, against issue 20's requirements.
+
+``python -m auvdepth.scripts.studies.robustness.estimator_gains`` draws candidate gain sets of
+``backstepping-ndo-rate`` (k1, k2, k3, the NDO gain L and theta_max) log-uniformly around the defaults
+and runs each on the composite reference through the environment batch, estimator on, on the same noise
+seeds 1..``--eval-seeds``, in the cases of :data:`REQUIREMENTS` (``realistic`` at 0.05 and 0.02 m/s,
+``realistic-no-dvl`` at 0.05 m/s).  A candidate is ranked by its failures, then by how far it misses the
+requirements in all (the relative excesses summed), then by its mean RMS at 0.05 m/s.  A second,
+narrower round is drawn around the best of the first.  It prints the defaults, the best-ranked candidate,
+and the lowest mean RMS at 0.05 m/s found at any chatter: the sampled front between RMS and travel.
+
+Unlike ``auvdepth design-gains`` (which keeps L at its default), it searches L: the NDO's
+d_hat = F_hat + L q feeds the gyro's noise to the law through L, and lowering L is what brings the
+travel under the limit.  The numbers of ``docs/guide/estimator.md`` ("Gains designed with the estimator
+in the loop") come from it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from ....control.gains import DEFAULT_GAINS, RATE_LAW
+from ....model import load_vehicle
+from ...simulation.environment import load_environment
+from .estimator_study import seed_table
+
+#: The searched gains; u_min stays at its default.
+SEARCHED = ("k1", "k2", "k3", "L", "theta_max")
+#: Upper limit of theta_max in the search, rad (the pitch limit of the law's command, 46 deg).
+THETA_MAX_CAP = 0.8
+#: The chatter limits of issue 20 at 0.05 m/s.
+TRAVEL_MAX, AT_RATE_MAX = 0.4, 0.05
+#: Half-width of the log-uniform draws of the two rounds.
+WIDE, NARROW = 0.8, 0.4
+
+
+#: Issue 20's requirements a candidate is ranked by: (case, metric, mean or worst seed, limit).  The cases are
+#: (environment, shifter speed); the RMS at 0.05 m/s is the ranking's tie-break, not a limit (its 0.060 m is
+#: below what the depth sensor's bias allows, see the guide).
+REQUIREMENTS = ((("realistic", 0.05), "shifter_travel_m_per_min", "worst", TRAVEL_MAX),
+                (("realistic", 0.05), "at_rate_fraction_after_150s", "worst", AT_RATE_MAX),
+                (("realistic", 0.05), "max_abs_error_m", "worst", 0.40),
+                (("realistic", 0.05), "rms_error_m", "worst", 0.07),
+                (("realistic", 0.02), "rms_error_m", "worst", 0.10),
+                (("realistic", 0.02), "max_abs_error_m", "worst", 0.90),
+                (("realistic", 0.02), "at_rate_fraction_after_150s", "worst", 0.30),
+                (("realistic-no-dvl", 0.05), "rms_error_m", "mean", 0.08))
+CASES = tuple(dict.fromkeys(r[0] for r in REQUIREMENTS))
+
+
+def _evaluate(vehicle, environments: dict, gains: dict, seeds) -> dict:
+    out = {"gains": dict(gains), "cases": {}}
+    for env_name, rate in CASES:
+        s = seed_table(vehicle, environments[env_name], rate, seeds, None, gains)["summary"]
+        out["cases"][f"{env_name} {rate:g}"] = {"failed": s["failed"], **{k: [s[k]["mean"], s[k]["worst"]]
+                                                                            for k in s if k != "failed"}}
+    misses = [(case, metric, which, limit) for case, metric, which, limit in REQUIREMENTS
+              if _value(out, case, metric, which) > limit]
+    failed = sum(c["failed"] for c in out["cases"].values())
+    out["missed"] = [f"{c[0]} {c[1]:g}: {m} ({w}) > {lim:g}" for (c, m, w, lim) in misses]
+    # rank: failures, then how far past the requirements in all (relative excess, summed), then the RMS at
+    # 0.05 m/s; a count of requirements missed would prefer missing three by far to four by a hair
+    out["rank"] = [failed, sum(_value(out, c, m, w) / lim - 1.0 for c, m, w, lim in misses),
+                   _value(out, ("realistic", 0.05), "rms_error_m", "mean")]
+    return out
+
+
+def _value(candidate: dict, case, metric: str, which: str) -> float:
+    return candidate["cases"][f"{case[0]} {case[1]:g}"][metric][0 if which == "mean" else 1]
+
+
+def within_limits(c: dict) -> bool:
+    """No failure, and travel and at-rate at 0.05 m/s within the chatter limits on every seed (their worst)."""
+    return c["rank"][0] == 0 and not any(("shifter_travel" in m or "at_rate" in m) and "0.05" in m
+                                         for m in c["missed"])
+
+
+def _draw(rng, centre: dict, half_width: float) -> dict:
+    """A candidate, rounded to the 4 decimals it is printed with (so a printed set reruns to its row)."""
+    g = {k: float(centre[k] * np.exp(rng.uniform(-half_width, half_width))) for k in SEARCHED}
+    g["theta_max"] = min(g["theta_max"], THETA_MAX_CAP)
+    return {k: round(v, 4) for k, v in g.items()}
+
+
+def search(vehicle, candidates: int, seed: int, eval_seeds: int) -> dict:
+    """The two rounds of the search (see the module docstring); ``candidates`` per round."""
+    rng, seeds = np.random.default_rng(seed), range(1, eval_seeds + 1)
+    environments = {name: load_environment(name) for name, _ in CASES}
+    default = {k: DEFAULT_GAINS[RATE_LAW][k] for k in SEARCHED}
+    evaluated = [_evaluate(vehicle, environments, default, seeds)]
+    evaluated += [_evaluate(vehicle, environments, _draw(rng, default, WIDE), seeds) for _ in range(candidates)]
+    centre = min(evaluated, key=lambda c: c["rank"])["gains"]
+    evaluated += [_evaluate(vehicle, environments, _draw(rng, centre, NARROW), seeds) for _ in range(candidates)]
+    ranked = sorted(evaluated, key=lambda c: c["rank"])
+    unfailed = [c for c in evaluated if c["rank"][0] == 0]
+    return {"eval_seeds": eval_seeds, "seed": seed, "evaluated": len(evaluated), "default": evaluated[0],
+            "best": ranked[:5], "n_within_chatter_limits": sum(within_limits(c) for c in evaluated),
+            "lowest_rms_any_chatter": min(unfailed, key=lambda c: c["rank"][2])}
+
+
+def gains_argument(gains: dict) -> str:
+    """``k1=..,k2=..`` for ``estimator_study --gains``."""
+    return ",".join(f"{k}={v:g}" for k, v in gains.items())
+
+
+def _row(label: str, c: dict) -> str:
+    m = c["cases"]["realistic 0.05"]
+    pair = lambda k, fmt, scale=1.0: f"{format(scale * m[k][0], fmt)} ({format(scale * m[k][1], fmt)})"
+    return (f"| {label} | {gains_argument(c['gains'])} | {pair('rms_error_m', '.3f')} | "
+            f"{pair('max_abs_error_m', '.2f')} | {pair('at_rate_fraction_after_150s', '.2g', 100.0)} % | "
+            f"{pair('shifter_travel_m_per_min', '.2f')} | {len(c['missed'])} of {len(REQUIREMENTS)} |")
+
+
+def markdown(res: dict) -> str:
+    """The guide's table: the defaults, the best-ranked candidate and the lowest RMS at 0.05 m/s at any chatter."""
+    return "\n".join([_row("defaults", res["default"]), _row("best ranked", res["best"][0]),
+                      _row("lowest RMS at any chatter", res["lowest_rms_any_chatter"])])
+
+
+def main(argv=None) -> int:
+    """Command line: the table (or ``--json``)."""
+    p = argparse.ArgumentParser(prog="python -m auvdepth.scripts.studies.robustness.estimator_gains",
+                                description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--candidates", type=int, default=150, help="candidates per round (default 150)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the draws")
+    p.add_argument("--eval-seeds", type=int, default=5, help="noise seeds 1..N per candidate (default 5)")
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    res = search(load_vehicle(), args.candidates, args.seed, args.eval_seeds)
+    print(json.dumps(res, indent=1) if args.json else
+          f"{res['evaluated']} candidates, {res['n_within_chatter_limits']} within the chatter limits at 0.05 m/s "
+          f"(travel <= {TRAVEL_MAX} m/min, at rate <= {AT_RATE_MAX:.0%}; worst of seeds 1-{args.eval_seeds}); "
+          f"the best misses: {'; '.join(res['best'][0]['missed']) or 'none'}\n" + markdown(res))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
