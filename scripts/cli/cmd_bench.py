@@ -4,6 +4,7 @@ from ...errors import InputError
 from ...model import load_vehicle
 from ..studies.speed.bench import check_batch_runs, run_bench, targets_met
 from ..studies.speed.bench_command import print_command_breakdown
+from ..studies.speed.bench_env import ENV_LANE_KEYS
 from ..studies.speed.bench_nmpc import measure_nmpc_solve
 from ..studies.speed.output_cost import measure_write_cost
 from ..studies.speed.simd_floor import run_floor
@@ -97,6 +98,7 @@ def run(args):
                                         "montecarlo_estimator_ratio") if k in r}, **cluster, **nmpc,
                    **{k: v for k, v in r.items() if k.startswith(COMMAND_PREFIXES)},
                    **{k: r[k] for k in SAFE_FLIGHT_KEYS},
+                   **{k: r[k] for k in ENV_LANE_KEYS if k in r},
                    "targets": met, "verdict": verdict})
         return 0
     _print_paths(r, v, met)
@@ -161,8 +163,13 @@ def _print_studies(r: dict, met: dict, cluster: dict) -> None:
         print(f"{'':44s} estimator {r['montecarlo_estimator']} / none: CPU {r['montecarlo_env_cpu_s']:.2f} s / "
               f"{r['montecarlo_env_raw_cpu_s']:.2f} s = {r['montecarlo_estimator_ratio']:.2f}x")
         if "montecarlo_env_vs_simd_ratio" in r:
-            print(f"{'':44s} realistic / plain in SIMD lanes: CPU {r['montecarlo_env_vs_simd_ratio']:.2f}x "
-                  f"(the environment driver has no lanes)")
+            print(f"{'':44s} realistic, scalar driver / plain in SIMD lanes: CPU "
+                  f"{r['montecarlo_env_vs_simd_ratio']:.2f}x")
+    if "env_simd_speedup" in r:
+        env = f"montecarlo {r['env_lanes_runs']} runs, realistic in lanes"
+        print(f"{env:44s} {r['env_simd_ns_per_run_step']:.0f} ns CPU per run-step: "
+              f"{r['env_simd_speedup']:.2f}x its scalar driver ({_met(met, 'env_simd_speedup')}), "
+              f"{r['env_simd_vs_plain_simd']:.2f}x plain SIMD ({_met(met, 'env_simd_vs_plain_simd')})")
     n = r["instructions"]
     print(f"step size: {n['step_runtime_plant']} instructions as built (plant parameters at run time), "
           f"{n['step_baked_plant']} with the plant's parameters baked in; controller alone {n['controller_only']}")
@@ -215,7 +222,26 @@ def _floor(v, args):
           f"({r['batch_ns_per_step']:.1f} ns) per run-step")
     print(f"scalar whole run: {r['scalar_run_cycles_per_step']:.1f} cycles ({r['scalar_run_us_per_step']:.3f} us) "
           f"per step")
+    _print_env_floor(r["environment"], r["core_ghz"] / r["tsc_ghz"])
     return 0
+
+
+def _print_env_floor(e: dict, core_per_tick: float) -> None:
+    """The environment lanes' part of ``bench --floor`` (:func:`run_env_floor`), in core cycles per run-step."""
+    t, c = e["ticks_per_run_step"], e["ticks_per_call"]
+    print(f"environment lanes ({e['isa']}, realistic, estimator {e['estimator']}, supervisor on), core cycles per "
+          f"run-step:")
+    parts = (("plant step", c["plant"]), (f"law / {e['n_ctrl']}", c["law"] / e["n_ctrl"]),
+             (f"estimator / {e['n_ctrl']}", c["estimator"] / e["n_ctrl"]),
+             (f"noise: {e['normals_per_run_step']:.2f} normals x {c['normal'] * core_per_tick:.1f}", t["noise"]),
+             ("driver (sensors, masks, statistics)", t["driver"]), ("whole lane batch, 1 thread", t["batch"]),
+             ("plain lane step alone", t["plain_lane_step"]), ("plain lane batch, 1 thread", t["plain_batch"]))
+    for name, ticks in parts:
+        print(f"  {name:38s} {ticks * core_per_tick:10.1f}")
+    a = e["agreement"]
+    print(f"  environment batch / plain batch: {e['batch_over_plain_batch']:.2f}x; lanes vs scalar environment "
+          f"driver, {a['n_runs']} runs x {a['n_steps']} steps: states within {a['max_rel_state_diff']:.2g}, "
+          f"metrics within {a['max_rel_metric_diff']:.2g}, failures {'identical' if a['same_failures'] else 'DIFFER'}")
 
 
 def _startup(args):

@@ -68,8 +68,8 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, *,
     executor : LocalExecutor or DaskExecutor, optional
         Where the chunks run (:func:`.cluster.open_cluster`); default this process.
     simd : bool, optional
-        Lane-batched SIMD runs (default: when the CPU supports them); False
-        forces the scalar batch (``--no-simd``).
+        Lane-batched SIMD runs, with an environment too (default: when the CPU supports them); False
+        forces the scalar batch and the scalar environment driver (``--no-simd``).
 
     Returns
     -------
@@ -97,7 +97,8 @@ def run_montecarlo(vehicle, ref, settings: SimSettings, spec: MonteCarloSpec, *,
         shipped = ship(vehicle, [settings.controller])
     job = StudyJob(vehicle=vehicle, ref=ref, cells=({"controller": settings.controller},), settings=(settings,),
                    plants=spec, sample={}, transient_s=transient_s, decimate=decimate, shipped=shipped,
-                   keep_error=True, n_threads=executor.n_threads, batch_options={"simd": simd}, plant_draws=draws)
+                   keep_error=True, n_threads=executor.n_threads, plant_draws=draws,
+                   batch_options={"simd": simd, "env_simd": None})       # with an environment: its lanes too
     rows, e, t_grid, interrupted = _run_chunks(executor, job, make_chunks(1, n, executor.chunk_runs(n, chunk)), progress)
     res = _per_run_results(job.columns, rows, e, t_grid)
     return {**res, "summary": _summary(vehicle, ref, settings, spec, transient_s=transient_s, res=res,
