@@ -467,4 +467,4 @@ LAWS.register(Law(NMPC_LAW, "NMPC with reference preview", "nmpc",
                   (_L, Gain("rho", 30.0, "s^2", zero_ok=True), Gain("w_terminal", 5.0, "-", zero_ok=True),
                    Gain("rho_change", 0.0, "s^2", zero_ok=True)),
                   _nmpc, carries_ndo=True, uses_ndo=True, ndo_from_measurement=True,
-                  style=dict(color="tab:brown", lw=1.4, zorder=5)))
+                  style=dict(color="darkgoldenrod", lw=1.4, zorder=5)))

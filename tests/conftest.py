@@ -54,6 +54,10 @@ SLOW = (
     "tests/reliability/test_cache_identity.py::test_a_swapped_lane_library_is_refused",
     # a figures --quick run (about 40 s idle, 2 min at load 13); its refusal half is a fast test beside it
     "tests/scripts/test_figures.py::test_figures_replace_the_whole_set_and_record_provenance",
+    # runs every registered law on the composite at each recorded speed (nmpc's first build is ~2 min)
+    "tests/optimal/test_bound_record.py::test_no_registered_law_beats_the_recorded_bound",
+    # 32-component seas in lanes, exact and libmvec (about 40 s); the other lane tests stay in the subset
+    "tests/codegen/test_env_lanes.py::test_waves_in_lanes_exact_and_within_bounds",
 )
 #: Fixtures whose setup is the fresh figures run: every test that uses them is slow.
 SLOW_FIXTURES = ("figures_dir",)
