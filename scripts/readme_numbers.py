@@ -33,7 +33,7 @@ RESULTS_JSON = ROOT / "docs" / "figures" / "results.json"
 #: The robustness study written by ``auvdepth figures`` (a test recomputes one controller's rows).
 ROBUSTNESS_JSON = ROOT / "docs" / "figures" / "robustness.json"
 #: The stored output of ``auvdepth bench --json`` (times vary from run to run: the table renders this file).
-BENCH_JSON = ROOT / "docs" / "figures" / "bench.json"
+BENCH_JSON = ROOT / "docs" / "data" / "bench.json"
 #: Columns of the README's robustness table: (sweep, value, heading).
 ROBUSTNESS_COLUMNS = (("factors", "calm", "calm"), ("factors", "depth_sensor", "+ depth sensor"),
                       ("factors", "imu", "+ IMU"), ("factors", "dvl", "+ DVL"), ("factors", "shifter", "+ shifter"),
@@ -246,7 +246,7 @@ SPEED_LABELS = {"whole_run_speedup": "whole run in C over the interpreted step, 
 
 def speed_table(bench: dict) -> str:
     """The speed table: every target of a stored ``auvdepth bench --json`` with what was measured."""
-    lines = [f"`auvdepth bench --json > docs/figures/bench.json` on {bench.get('cpu', 'this machine')}: "
+    lines = [f"`auvdepth bench --json > docs/data/bench.json` on {bench.get('cpu', 'this machine')}: "
              f"ratios measured side by side in one run.", "",
              "| measure | target | measured | met |", "|---|---|---|---|"]
     for key, t in bench["targets"].items():
@@ -270,7 +270,7 @@ def render_blocks(out_dir) -> dict:
 
 
 def waves_blocks() -> dict:
-    """docs/guide/waves.md's two tables, rendered from ``docs/figures/waves.json`` (:mod:`.studies.robustness.waves_hold`)."""
+    """docs/guide/waves.md's two tables, rendered from ``docs/data/waves.json`` (:mod:`.studies.robustness.waves_hold`)."""
     res = json.loads(waves_hold.WAVES_JSON.read_text())
     return {"waves-hold": waves_hold.render_table(res), "wave-components": waves_hold.render_components(res)}
 

@@ -1,4 +1,4 @@
-"""The waves requirement's table: the guide holds the rendering of docs/figures/waves.json, whose numbers
+"""The waves requirement's table: the guide holds the rendering of docs/data/waves.json, whose numbers
 the study gives (seed 1 of the 5 m case recomputed), and the components study's crest statistic."""
 
 import json

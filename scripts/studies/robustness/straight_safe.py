@@ -84,7 +84,7 @@ def overshoots(vehicle, seeds: int, rate: float = 0.02) -> dict:
 
 
 def waves(vehicle, seeds: int, write: bool, components: bool) -> dict:
-    """Holding 5 m and 2 m in waves (:mod:`.waves_hold`); ``write``: into docs/figures/waves.json and the
+    """Holding 5 m and 2 m in waves (:mod:`.waves_hold`); ``write``: into docs/data/waves.json and the
     tables of docs/guide/waves.md; ``components``: also the study of the number of wave components."""
     res = waves_hold.measure(vehicle, seeds)
     if components:
@@ -102,7 +102,7 @@ def main(argv=None) -> int:
     p.add_argument("--dives", type=int, default=100)
     p.add_argument("--json", action="store_true")
     p.add_argument("--only", choices=("straight", "overshoot", "dive", "table", "waves"), default=None)
-    p.add_argument("--write", action="store_true", help="with --only waves: write docs/figures/waves.json and docs/guide/waves.md's tables")
+    p.add_argument("--write", action="store_true", help="with --only waves: write docs/data/waves.json and docs/guide/waves.md's tables")
     p.add_argument("--wave-components", action="store_true", help="with --only waves: also vary the components")
     args = p.parse_args(argv)
     v = load_vehicle()

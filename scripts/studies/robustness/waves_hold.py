@@ -6,7 +6,7 @@ Each case is a generated batch of seeds 1..N (the C environment driver): the rat
 *broaches* when it stops with failure code 4 (above the depth limit); its *clearance* is its least depth
 below the instantaneous wave surface, ``z + eta(x, y, t)`` (z down, eta up; from the run's own sea,
 every 0.1 s).  ``python -m auvdepth.scripts.studies.robustness.straight_safe --only waves --write
---wave-components`` writes ``docs/figures/waves.json``; the tables of docs/guide/waves.md are its rendering
+--wave-components`` writes ``docs/data/waves.json``; the tables of docs/guide/waves.md are its rendering
 (:func:`render_table`, :func:`render_components`).
 """
 
@@ -33,7 +33,7 @@ from ...simulation.environment import load_environment
 from ...simulation.settings import SimSettings
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]
-WAVES_JSON = ROOT / "docs" / "figures" / "waves.json"
+WAVES_JSON = ROOT / "docs" / "data" / "waves.json"
 #: The cases: hold depth (m) x environment; the shifter speed (m/s); the run's length and the statistics' start (s).
 HOLD_DEPTHS_M, ENVIRONMENTS, SHIFTER_M_S = (5.0, 2.0), ("realistic-waves", "realistic"), 0.05
 T_FINAL_S, STATS_FROM_S = 300.0, 30.0
