@@ -168,7 +168,8 @@ def rate_requirements_table(out_dir) -> str:
              f"| no limit cycle: at the rate limit < 1 % of the steps for t ≥ 150 s | {100 * frac[0]:.2g} % at 0.05, "
              f"{100 * frac[1]:.2g} % at 0.02 m/s | the same commands (`extra_metrics.rate_limited_fraction_after_150s`) |",
              f"| 20 m dive at 0.05 m/s: settles ≤ 55 s, overshoot ≤ 0.1 m, pitch ≤ 35° | {md['settling_time_s']:.1f} s, "
-             f"{1000 * md['overshoot_m']:.1f} mm (a steady offset, see the docs), {md['max_abs_pitch_deg']:.1f}° | "
+             f"{1000 * md['overshoot_m']:.1f} mm" + (" (a steady offset, see the docs)" if md["overshoot_m"] > 1e-3 else "")
+             + f", {md['max_abs_pitch_deg']:.1f}° | "
              "`auvdepth sim constant --controller backstepping-ndo-rate --rate 0.05 --json` |",
              "| NDO at 0.05 m/s, `--uncertainty 0.35`: with it the error converges; without it (L = 0) it does not "
              f"(`extra_metrics.tail_kind`) | {ratio(ndo['unc'])} | "

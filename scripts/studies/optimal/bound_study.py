@@ -139,7 +139,7 @@ def plot_bound_study(study: BoundStudy, path) -> pathlib.Path:
     axes[0].set_title("composite: RMS")
     axes[1].set_ylabel("law RMS / bound RMS")
     axes[1].set_title("composite: ratio to the bound")
-    axes[2].set_title("20 m dive: RMS (the bound is ~0: plotted at 0.1 um)")
+    axes[2].set_title("20 m dive: RMS (the bound is ~0.2 µm: no ratio)")
     axes[0].legend(fontsize=7)
     return _save(fig, path, "Every law against the optimal-control bound (raw reference, nominal plant, "
                  "default gains; the bounds from the committed record)")
