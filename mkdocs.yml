@@ -18,6 +18,7 @@ nav:
       - My sensors (environment): guide/my-sensors.md
       - The state estimator: guide/estimator.md
       - Straight and safe flight: guide/straight-and-safe.md
+      - Waves: guide/waves.md
       - Robustness (Monte Carlo, sweeps, clusters): guide/robustness.md
       - Hardware (export): guide/hardware.md
       - FMUs and MCAP logs (Simulink, OpenModelica, FMPy, Foxglove): guide/fmu.md
@@ -25,6 +26,7 @@ nav:
       - Python API: guide/python-api.md
       - Add a law (the registry): guide/registry.md
       - The optimal-control bound: guide/optimal-bound.md
+      - NMPC with reference preview: guide/nmpc.md
       - Named interfaces, the C drivers' layout, lint: guide/interfaces.md
       - Reliability (hostile input, the fuzzer): guide/reliability.md
   - Commands: commands.md
@@ -32,6 +34,7 @@ nav:
   - Results: results.md
   - Analysis: analysis.md
   - Internals: internals.md
+  - The whole command around its kernel: command-speed.md
   - Derivations:
       - Lyapunov analysis: lyapunov.md
       - The rate-aware law: rate_aware_law.md
