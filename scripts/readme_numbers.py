@@ -23,7 +23,7 @@ from ..control.gains import CONTROLLERS, RATE_LAW
 from ..model import load_vehicle
 from .cli import main as cli_main
 from .studies.paper.claims import CLAIM_TITLES
-from .studies.robustness import waves_hold
+from .studies.robustness import safe_flight, waves_hold
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -187,13 +187,12 @@ def rate_requirements_table(out_dir) -> str:
 
 def rate_region_table() -> str:
     """The region table of the rate-aware law (check-gains): the certified level beside the sampled one."""
-    lines = ["| shifter [m/s] | c_cert (proven) | c_estimate (sampled) | ratio | certified step | step inside the estimate |"
-             " V̇ < 0 at the samples |", "|---|---|---|---|---|---|---|"]
+    lines = ["| shifter [m/s] | c_cert (proven) | V̇ < 0 proven for V ≥ c_ball | c_estimate (sampled) | ratio | "
+             "certified step | step inside the estimate |", "|---|---|---|---|---|---|---|"]
     for rate in ("0.5", "0.05", "0.02"):
         r = command_json(["check-gains", *RATE_SIM, "--rate", rate])["region"]
-        lines.append(f"| {rate} | {r['c_cert']:.3g} | {r['c_estimate']:.3g} | {r['ratio']:.2f} | "
-                     f"{100 * r['step_m']:.2g} cm | {100 * r['step_estimate_m']:.2g} cm | "
-                     f"{100 * r['vdot_negative_fraction']:.0f} % |")
+        lines.append(f"| {rate} | {r['c_cert']:.3g} | {r['c_ball']:.2g} | {r['c_estimate']:.3g} | {r['ratio']:.2f} | "
+                     f"{100 * r['step_m']:.2g} cm | {100 * r['step_estimate_m']:.2g} cm |")
     return "\n".join(lines)
 
 
@@ -239,7 +238,9 @@ def render_blocks(out_dir) -> dict:
             "bound-ratio": bound_ratio_table(results),
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
-            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(), **waves_blocks()}
+            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(), **waves_blocks(),
+            "straight-shifter": safe_flight.shifter_table_markdown(safe_flight.shifter_table(load_vehicle())),
+            "straight-dive": safe_flight.dive_table_markdown(safe_flight.dive_studies(load_vehicle(), 1000))}
 
 
 def waves_blocks() -> dict:

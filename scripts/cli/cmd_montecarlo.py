@@ -68,8 +68,9 @@ def add_parser(sub):
                    "100, composite and uncertain 300, a file its last t_end)")
     p.add_argument("--z-min", type=float, default=None, metavar="M",
                    help="depth envelope's surface margin, m: the supervisor levels each run before it rises above it "
-                        f"(default: none; {DEFAULT_Z_MIN:g} m with --z-max alone)")
-    p.add_argument("--z-max", type=float, default=None, metavar="M", help="depth envelope's deepest depth, m")
+                        f"(default: the vehicle file's [envelope], else none; {DEFAULT_Z_MIN:g} m with --z-max alone)")
+    p.add_argument("--z-max", type=float, default=None, metavar="M", help="depth envelope's deepest depth, m "
+                   "(default: the vehicle file's [envelope])")
     p.add_argument("--circle", action="store_true",
                    help="fly with the rudder at zero, as the paper (a steady turn); default: straight, heading 0 deg "
                         "held by the rudder autopilot")
@@ -139,7 +140,7 @@ def _run(args, executor):
                            t_final=args.t_final if args.t_final is not None else t_default,
                            gains=parse_assignments(args.gains), fq_scale=fq, gq_scale=gq, x_m_rate_max=args.rate,
                            environment=load_environment(args.environment) if args.environment else None,
-                           heading_deg=None if args.circle else STUDY_HEADING_DEG, envelope=envelope_from_args(args),
+                           heading_deg=None if args.circle else STUDY_HEADING_DEG, envelope=envelope_from_args(args, vehicle),
                            estimator=args.estimator)
     warning = eq34_refusal(settings, vehicle, args.force)       # as sim: refused unless --force
     if warning:

@@ -1,4 +1,5 @@
-"""Issue 21's requirements, measured: straight flight, shaped-reference overshoots, no broach, waves.
+"""Issue 21's requirements, measured: straight flight, shaped-reference overshoots, no broach, the tables of
+:mod:`.safe_flight`, the waves.
 
 Run ``python -m auvdepth.scripts.studies.robustness.straight_safe [--seeds N] [--dives N] [--json]``; the numbers of
 docs/guide/straight-and-safe.md come from it, those of docs/guide/waves.md from ``--only waves`` (:mod:`.waves_hold`).
@@ -15,7 +16,7 @@ import sys
 import numpy as np
 
 from ....control.gains import RATE_LAW
-from ....control.reference import Reference, composite
+from ....control.reference import composite
 from ....control.shaper import shape_reference, shaper_limits
 from ....model import load_vehicle
 from ....model.dynamics import IX
@@ -24,19 +25,10 @@ from ...simulation.batch import run_batch
 from ...simulation.environment import load_environment
 from ...simulation.settings import SimSettings
 from . import waves_hold
-from .plants import MonteCarloSpec, draw_samples, draw_sensor_samples
+from .safe_flight import dive_studies, segment_rows, shifter_table
 
 #: Straight flight: |r| and |psi - psi_d| bounds from this time on (s).
 STRAIGHT_FROM_S = 30.0
-#: The dive-and-return: 1 m start, 50 m target, back to the shallowest allowed depth z_min.
-DIVE_DEPTH_M, DIVE_START_M, DIVE_RETURN_S, DIVE_T_FINAL_S, Z_MIN_M = 50.0, 1.0, 200.0, 450.0, 0.5
-
-
-def _rows(*segments) -> Reference:
-    """A reference of (t_start, depth at t_start, rate) segments."""
-    return Reference("custom", tuple((float(t), float(z - v * t), float(v), 0.0, 0.0, 0.0) for t, z, v in segments))
-
-
 def straight_flight(vehicle, seeds: int, rate: float = 0.05) -> dict:
     """Composite under ``realistic`` at ``rate``, seeds 1..N, autopilot on and off: worst |r|, |psi - psi_d|."""
     env = load_environment("realistic")
@@ -70,8 +62,8 @@ def overshoots(vehicle, seeds: int, rate: float = 0.02) -> dict:
     env = load_environment("realistic")
     # name: (reference, environment, final depth, window of the overshoot, direction, t_final); from rest at 0 m
     cases = {"composite 0.3 m/s ramp (peak 20 m at t = 50 s)": (composite(), None, 20.0, (50, 100), 1.0, 300.0),
-             "0.5 m/s ramp 0 -> 20 m": (_rows((0, 0, 0.5), (40, 20, 0)), None, 20.0, (40, 200), 1.0, 200.0),
-             "2 m step 0 -> 2 m, realistic": (_rows((0, 2, 0),), env, 2.0, (0, 200), 1.0, 200.0)}
+             "0.5 m/s ramp 0 -> 20 m": (segment_rows((0, 0, 0.5), (40, 20, 0)), None, 20.0, (40, 200), 1.0, 200.0),
+             "2 m step 0 -> 2 m, realistic": (segment_rows((0, 2, 0),), env, 2.0, (0, 200), 1.0, 200.0)}
     out = {"limits": dataclasses.asdict(lim), "shifter_m_s": rate}
     for name, (ref, e, final, window, direction, t_final) in cases.items():
         row = {}
@@ -89,31 +81,6 @@ def overshoots(vehicle, seeds: int, rate: float = 0.02) -> dict:
                           "failed": int((b.fail_code != 0).sum())}
         out[name] = row
     return out
-
-
-def dive_and_return(vehicle, n: int, rate: float = 0.02, shaped: bool = True, supervised: bool = True) -> dict:
-    """n runs under ``realistic`` with plant spreads, 1 m -> 50 m -> z_min, supervisor on: broaches, its actions."""
-    env = load_environment("realistic")
-    ref = _rows((0, DIVE_DEPTH_M, 0), (DIVE_RETURN_S, Z_MIN_M, 0))
-    lim = shaper_limits(vehicle, rate)
-    if shaped:
-        ref = shape_reference(ref, lim, DIVE_START_M)
-    spec = MonteCarloSpec(n=n, seed=1)
-    P, dist, X0 = draw_samples(vehicle, spec, runs=np.arange(n))
-    X0[:, IX["z"]] = DIVE_START_M
-    base = SimSettings(controller=RATE_LAW, t_final=DIVE_T_FINAL_S, x_m_rate_max=rate, environment=env, seed=1,
-                       heading_deg=0.0, envelope=(Z_MIN_M, 100.0) if supervised else None)
-    runs = [dataclasses.replace(base, run_index=i) for i in range(n)]
-    d = np.column_stack([np.zeros(n), dist[:, 1]])
-    b = run_batch(vehicle, ref, runs, x0=X0, p=P, dist=d, series=False,
-                  sensors=draw_sensor_samples(env, spec, np.arange(n)))
-    acted = b.stat("supervisor", "absmax") > 0
-    share = b.stat("supervisor", "rms") ** 2                    # the flag is 0 or +-1: rms^2 = time share
-    return {"runs": n, "shaped": shaped, "supervised": supervised, "broached": int((b.fail_code == 4).sum()),
-            "other_failures": int(((b.fail_code != 0) & (b.fail_code != 4)).sum()),
-            "runs_where_supervisor_acted": int(acted.sum()),
-            "supervisor_time_s_mean": float(share.mean() * DIVE_T_FINAL_S),
-            "z_min_m": Z_MIN_M, "limits": dataclasses.asdict(lim)}
 
 
 def waves(vehicle, seeds: int, write: bool, components: bool) -> dict:
@@ -134,7 +101,7 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--dives", type=int, default=100)
     p.add_argument("--json", action="store_true")
-    p.add_argument("--only", choices=("straight", "overshoot", "dive", "waves"), default=None)
+    p.add_argument("--only", choices=("straight", "overshoot", "dive", "table", "waves"), default=None)
     p.add_argument("--write", action="store_true", help="with --only waves: write docs/figures/waves.json and docs/guide/waves.md's tables")
     p.add_argument("--wave-components", action="store_true", help="with --only waves: also vary the components")
     args = p.parse_args(argv)
@@ -144,10 +111,10 @@ def main(argv=None) -> int:
         res["straight_flight"] = straight_flight(v, args.seeds)
     if args.only in (None, "overshoot"):
         res["overshoots"] = overshoots(v, args.seeds)
+    if args.only in (None, "table"):
+        res["shifter_table"] = shifter_table(v)
     if args.only in (None, "dive"):
-        res["dive_and_return"] = {f"{'shaped' if sh else 'raw'}, {'supervised' if sup else 'no supervisor'}":
-                                  dive_and_return(v, args.dives, shaped=sh, supervised=sup)
-                                  for sh in (True, False) for sup in (True, False)}
+        res["dive_and_return"] = dive_studies(v, args.dives)
     if args.only in (None, "waves"):
         res["waves"] = waves(v, args.seeds, args.write, args.wave_components)
     json.dump(res, sys.stdout, indent=1)
