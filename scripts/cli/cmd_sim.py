@@ -49,6 +49,23 @@ plots = lazy_module("..studies.paper.plots", __package__)
 montecarlo_records = lazy_module("..studies.robustness.montecarlo_records", __package__)
 
 
+def _add_safe_flight_options(p):
+    """The depth envelope, the reference shaper and the heading autopilot (issue 21)."""
+    p.add_argument("--z-min", type=float, default=None, metavar="M",
+                   help=f"depth envelope's surface margin, m: a supervisor levels the vehicle before it rises above "
+                        f"it, and a reference shallower is refused (default: the vehicle file's [envelope] z_min, else no "
+                        f"supervisor; with --z-max alone {DEFAULT_Z_MIN:g} m)")
+    p.add_argument("--z-max", type=float, default=None, metavar="M",
+                   help="depth envelope's deepest depth, m (default: the vehicle file's [envelope]; with --z-min "
+                        "alone: --depth-max)")
+    p.add_argument("--shape-reference", action="store_true",
+                   help="fly a shaped reference: z_d within the sink-rate limit U0 sin(theta_max) and an acceleration "
+                        "limit from the shifter speed (limits printed and recorded)")
+    p.add_argument("--heading", type=float, default=None, metavar="DEG",
+                   help="hold this heading with the rudder autopilot, deg (default: no autopilot, rudder at zero "
+                        "as in the paper: the vehicle turns in a circle)")
+
+
 def add_parser(sub):
     """Register this subcommand on the argparse subparsers ``sub``."""
     d = SimSettings()
@@ -90,19 +107,7 @@ def add_parser(sub):
     p.add_argument("--x-m0", type=float, default=d.x_m0,
                    help="initial counterweight position, m (default: centred, or the nearest travel end)")
     p.add_argument("--ideal-actuator", action="store_true", help="instantaneous counterweight (paper)")
-    p.add_argument("--z-min", type=float, default=None, metavar="M",
-                   help=f"depth envelope's surface margin, m: a supervisor levels the vehicle before it rises above "
-                        f"it, and a reference shallower is refused (default: the vehicle file's [envelope] z_min, else no "
-                        f"supervisor; with --z-max alone {DEFAULT_Z_MIN:g} m)")
-    p.add_argument("--z-max", type=float, default=None, metavar="M",
-                   help="depth envelope's deepest depth, m (default: the vehicle file's [envelope]; with --z-min "
-                        "alone: --depth-max)")
-    p.add_argument("--shape-reference", action="store_true",
-                   help="fly a shaped reference: z_d within the sink-rate limit U0 sin(theta_max) and an acceleration "
-                        "limit from the shifter speed (limits printed and recorded)")
-    p.add_argument("--heading", type=float, default=None, metavar="DEG",
-                   help="hold this heading with the rudder autopilot, deg (default: no autopilot, rudder at zero "
-                        "as in the paper: the vehicle turns in a circle)")
+    _add_safe_flight_options(p)
     p.add_argument("--rate", type=float, default=None, help="counterweight speed limit, m/s (default: vehicle file)")
     p.add_argument("--depth-max", type=float, default=d.depth_max, help=f"stop if deeper than this, m ({d.depth_max:g})")
     p.add_argument("--pitch-limit", type=float, default=d.pitch_limit_deg,

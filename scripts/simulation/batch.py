@@ -210,6 +210,22 @@ def _check_storage(n: int, s0, dec: int, series: bool) -> None:
                          f"or a shorter --t-final)")
 
 
+def _batch_inputs(vehicle, ref, refs, settings, base, over, n: int, sensors):
+    """Each run's settings, reference and generated-code inputs (environment runs take their drawn sensors)."""
+    s0 = base[0] if base else settings
+    runs, run_refs, inputs = [], [], []
+    for i in range(n):
+        s = _run_settings(base[i] if base is not None else settings, i, over, numbered=base is None)
+        _check_shared(s, s0, i)
+        r = refs[i] if refs is not None else ref
+        if s.environment is not None:
+            inputs.append(env_step_inputs(vehicle, r, s, sensors[i] if sensors is not None else None))
+        else:
+            inputs.append(step_inputs(vehicle, r, s))
+        runs.append(s), run_refs.append(r)
+    return runs, run_refs, inputs
+
+
 def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, unc=None, dist=None,
               n_runs: int | None = None, decimate: int | None = None, series: bool = True,
               stats_from: float = 0.0, n_threads: int | None = None, simd: bool | None = None,
@@ -259,17 +275,9 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
     refs = list(ref) if isinstance(ref, (list, tuple)) else None
     s0 = base[0] if base else settings
     over, n = _overrides(s0, _listed_runs(base, refs), x0=x0, p=p, gains=gains, unc=unc, dist=dist)
-    n, (runs, run_refs, inputs) = _run_count(n, n_runs, sensors), ([], [], [])
+    n = _run_count(n, n_runs, sensors)
     with phase("batch inputs"):                     # the Python side of a batch (bench's command breakdown)
-        for i in range(n):
-            s = _run_settings(base[i] if base is not None else settings, i, over, numbered=base is None)
-            _check_shared(s, s0, i)
-            r = refs[i] if refs is not None else ref
-            if s.environment is not None:
-                inputs.append(env_step_inputs(vehicle, r, s, sensors[i] if sensors is not None else None))
-            else:
-                inputs.append(step_inputs(vehicle, r, s))
-            runs.append(s), run_refs.append(r)
+        runs, run_refs, inputs = _batch_inputs(vehicle, ref, refs, settings, base, over, n, sensors)
     dec = positive_int(s0.decimate if decimate is None else decimate, "decimate")
     _check_storage(n, s0, dec, series)
     with phase("batch"):                            # the C batch itself

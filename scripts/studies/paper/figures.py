@@ -188,8 +188,7 @@ def reproduce(vehicle, out, *, quick: bool = False, ideal_actuator: bool = False
         Shorter final times (tests); the paper's instantaneous counterweight.
     backend : {"generated", "interpreted"}
     draw : bool
-        Draw the PNGs (drawing takes most of the time: ``figures --quick``
-        skips it).
+        Draw the PNGs (most of the time: ``figures --quick`` skips it).
     progress : callable, optional
         ``progress(message)`` before each stage and each run.
     robustness : bool
@@ -213,8 +212,7 @@ def reproduce(vehicle, out, *, quick: bool = False, ideal_actuator: bool = False
         say("running the studies")
         studies = run_studies(vehicle, outcomes, quick, backend)
         claims = evaluate_claims(outcomes, vehicle, studies)
-        if draw:
-            say("drawing the figures")
+        say("drawing the figures" if draw else "skipping the figures")
         names = [f.name for f in make_figures(tmp, outcomes, vehicle)] if draw else []
         md = results_markdown(vehicle, outcomes, claims, quick, studies)
         res = results_dict(vehicle, outcomes, claims, quick)

@@ -233,13 +233,12 @@ def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_r
     controller : str
         Controller to time (default the paper's ``backstepping-ndo``).
     batch_runs : int, optional
-        Runs of 300 s in the batch. Default 1000, or fewer if 1000 would take longer than about 20 s.
+        Runs of 300 s in the batch (default 1000, or fewer if that would take over about 20 s).
     n_threads : int, optional
-        Threads of the batch; default all cores this process may use.
-    loop_steps, repeats : int
-        Steps timed in the two Python loops; repetitions of the whole run (the fastest counts).
-    batch_decimate, seed : int
-        Decimation of the batch's stored time series; seed of its per-run model-error factors.
+        Threads of the batch (default all cores this process may use).
+    loop_steps, repeats, batch_decimate, seed : int
+        Steps timed in the two Python loops; repetitions of the whole run (the fastest counts); decimation
+        of the batch's stored time series; seed of its per-run model-error factors.
     cluster_workers : int or None
         Also on a Dask LocalCluster of this many workers (:func:`.bench_cluster.measure_cluster`); None skips it.
     environment_montecarlo : bool
@@ -252,12 +251,7 @@ def run_bench(vehicle: Vehicle, *, controller: str = "backstepping-ndo", batch_r
     Returns
     -------
     dict
-        The measurements, by the names of the module docstring.
-
-    Raises
-    ------
-    InputError
-        For non-positive counts.
+        The measurements, by the names of the module docstring (InputError for non-positive counts).
     """
     for name, v in (("loop_steps", loop_steps), ("repeats", repeats), ("batch_decimate", batch_decimate)):
         positive_int(v, name)
