@@ -335,6 +335,23 @@ class IntervalFunction:
         return out
 
 
+def _mean_value(at_mid, jac, dx, nat, n_x: int) -> list:
+    """F(m) + J(X)·(X − m) per output, intersected with the natural enclosure ``nat`` (outward rounded).
+
+    ``jac[k]`` holds output k's Jacobian column-major, ``n_x`` blocks of the output's rows; ``dx`` the
+    enclosure of X − m per input.
+    """
+    out = []
+    for k, (lo, hi) in enumerate(at_mid):
+        jlo, jhi = jac[k]
+        n_o = lo.shape[0]
+        for i in range(n_x):
+            rows = slice(i * n_o, (i + 1) * n_o)
+            lo, hi = _add((lo, hi), _mul((jlo[rows], jhi[rows]), (dx[0][i], dx[1][i])))
+        out.append((np.maximum(lo, nat[k][0]), np.minimum(hi, nat[k][1])))
+    return out
+
+
 class MeanValueForm:
     """The mean-value enclosure of an SX function in its first input, intersected with the natural one.
 
@@ -375,15 +392,7 @@ class MeanValueForm:
         if x_lo.ndim == 1:
             x_lo, x_hi, mid = x_lo[:, None], x_hi[:, None], mid[:, None]
         dx = (_down(x_lo - mid), _up(x_hi - mid))
-        out = []
-        for k in range(self.n_out):
-            lo, hi = at_mid[k]
-            jlo, jhi = jac[k]
-            n_o = lo.shape[0]
-            for i in range(self.n_x):
-                rows = slice(i * n_o, (i + 1) * n_o)
-                lo, hi = _add((lo, hi), _mul((jlo[rows], jhi[rows]), (dx[0][i], dx[1][i])))
-            out.append((np.maximum(lo, nat[k][0]), np.minimum(hi, nat[k][1])))
+        out = _mean_value(at_mid, jac, dx, nat, self.n_x)
         return out, jac
 
 
@@ -425,13 +434,5 @@ class SecondOrderForm:
         at_mid = self.natural(mid, mid)
         jac = self.jacobian(x_lo, x_hi)
         dx = (_down(x_lo - mid), _up(x_hi - mid))
-        out = []
-        for k in range(self.n_out):
-            lo, hi = at_mid[k]
-            jlo, jhi = jac[k]
-            n_o = lo.shape[0]
-            for i in range(self.n_x):
-                rows = slice(i * n_o, (i + 1) * n_o)
-                lo, hi = _add((lo, hi), _mul((jlo[rows], jhi[rows]), (dx[0][i], dx[1][i])))
-            out.append((np.maximum(lo, nat[k][0]), np.minimum(hi, nat[k][1])))
+        out = _mean_value(at_mid, jac, dx, nat, self.n_x)
         return out
