@@ -129,7 +129,8 @@ def test_full_disk_in_figures(tmp_path):
     r = auvdepth("figures", "--quick", "--out", str(out), fsize=30_000, timeout=600)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
     last = r.stderr.strip().splitlines()[-1]                        # after the progress lines: one error line
-    assert "error: cannot write" in last and str(out / "results.json") in last, last
+    # the first file of the set past the limit is named (results.md, about 30 kB in --quick, or results.json)
+    assert "error: cannot write" in last and any(str(out / name) in last for name in ("results.md", "results.json")), last
     assert not out.exists() or no_partial_files(out) == []          # published as a set, or not at all
 
 
