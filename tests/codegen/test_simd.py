@@ -22,6 +22,9 @@ pytestmark = [pytest.mark.compiles,
 #: between libmvec's vector sin/cos (up to 3 ulps) and glibc's scalar ones, relative to
 #: max(|x|, 1): measured 2.4e-13 over 16 runs x 30,000 steps (docs/simd.md).
 STATE_REL_BOUND = 1e-11
+#: nmpc's fixed-iteration solver (Gauss-Newton passes, active-set steps on the shifter-rate QP) amplifies those
+#: ulps: 6.4e-11 measured over its 3 runs x 2000 steps (a clean-clone CI run); its own bound, 100x the others'.
+NMPC_STATE_REL_BOUND = 1e-9
 N_RUNS = 21          # not a multiple of the lane count: lanes refill and go idle
 
 
@@ -197,7 +200,8 @@ def test_every_controller_and_substeps_within_the_bound(vehicle, controller):
     assert b.simd
     np.testing.assert_array_equal(b.fail_code, a.fail_code)
     np.testing.assert_array_equal(b.fail_time, a.fail_time)
-    assert np.nanmax(np.abs(b.x - a.x) / np.maximum(np.abs(a.x), 1.0)) < STATE_REL_BOUND
+    bound = NMPC_STATE_REL_BOUND if controller == "nmpc" else STATE_REL_BOUND
+    assert np.nanmax(np.abs(b.x - a.x) / np.maximum(np.abs(a.x), 1.0)) < bound
 
 
 def test_default_falls_back_to_scalar_with_a_warning_when_lanes_cannot_build(vehicle, monkeypatch):
