@@ -184,7 +184,8 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
     # Baseline integrators: conditional integration (frozen while saturated: anti-windup).
     ints = xc[laws.XC_INTEGRATORS] + ca.if_else(saturated, 0, 1) * dt * int_rates
     autopilot = heading.HEADING_LAWS.get(heading.DEFAULT_HEADING_LAW).rudder
-    _, rudder_next, rudder_diag = autopilot(x, xc, lambda n: _opt(opts, n), dt, p_nom)
+    rudder_opt = heading.scheduled_options(lambda n: _opt(opts, n), t)    # psi_d(t): a heading per segment
+    _, rudder_next, rudder_diag = autopilot(x, xc, rudder_opt, dt, p_nom)
     diag.update(x_G_cmd=x_G_cmd, x_m_cmd=x_m_cmd, x_m=x_m, x_G=x_G, saturated=saturated, supervisor=acted,
                 **rudder_diag)
     return x_m, ca.vertcat(F_next, x_m, ints, *rudder_next), diag

@@ -33,17 +33,26 @@ from ..errors import InputError
 from ..model.dynamics import IX, STATE_NAMES, state_derivative
 from ..model.modes import linearise, modes_of
 from ..model.parameters import Vehicle
+from .reference import MAX_SEGMENTS, UNUSED
 from .registry import Registry
 
+#: opts entries of the heading schedule: the start time (s) and heading (rad) of reference segments 2, 3, ...
+#: that give one (segment 1's heading is psi_d); unused ones start at reference.UNUSED (never).
+SEGMENT_HEADING_OPTS = tuple(n for i in range(2, MAX_SEGMENTS + 1) for n in (f"t_psi_{i}", f"psi_d_{i}"))
 #: opts entries of the autopilot: on/off switch, desired heading (rad), the PID gains
-#: (rad rudder per rad of heading error, per rad/s of yaw rate, per rad s of integrated error).
-HEADING_OPTS = ("heading_on", "psi_d", "K_psi", "K_r", "K_psi_i")
+#: (rad rudder per rad of heading error, per rad/s of yaw rate, per rad s of integrated error), the turn rate of
+#: the heading command between segments (rad/s; 0: a step) and the later segments' headings.
+HEADING_OPTS = ("heading_on", "psi_d", "K_psi", "K_r", "K_psi_i", "turn_rate", *SEGMENT_HEADING_OPTS)
 #: Diagnostic outputs of the autopilot (appended to the closed loop's).
 HEADING_OUTPUTS = ("psi_err", "delta_r_cmd", "delta_r")
 HEADING_UNITS = {"psi_err": "rad", "delta_r_cmd": "rad", "delta_r": "rad"}
 #: Slots of the controller state ``xc`` the autopilot owns: the applied rudder angle (the rate
 #: limiter's memory) and the integrated heading error.
 XC_DELTA_R, XC_PSI_INT = 4, 5
+
+
+#: Default turn rate of the heading command between segments, rad/s (see :class:`HeadingGains`).
+TURN_RATE = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,16 +68,30 @@ class HeadingGains:
     K_psi_i : float
         Rudder per integrated heading error, rad/(rad s): removes the steady offset of the
         propeller torque's roll and the current.
+    turn_rate : float
+        Rate of the heading command when a reference segment changes the heading, rad/s (0: a step).
+        Chosen by measurement (docs/guide/straight-and-safe.md, "A heading per segment").
     """
 
     K_psi: float = 4.0
     K_r: float = 8.0
     K_psi_i: float = 0.1
+    turn_rate: float = TURN_RATE
 
-    def opts(self, psi_d: float, on: bool = True) -> dict:
-        """The ``opts`` entries (:data:`HEADING_OPTS`) of this autopilot holding ``psi_d`` (rad)."""
+    def opts(self, psi_d: float, on: bool = True, schedule=()) -> dict:
+        """The ``opts`` entries (:data:`HEADING_OPTS`) of this autopilot holding ``psi_d`` (rad).
+
+        ``schedule``: ``(t_start, psi_d)`` pairs (s, rad) of the later headings, in time order (at most
+        ``MAX_SEGMENTS - 1``); the last one is held after its start.
+        """
+        pairs = [(float(t), float(v)) for t, v in schedule]
+        if len(pairs) > MAX_SEGMENTS - 1:
+            raise InputError(f"{len(pairs) + 1} headings in a schedule; at most {MAX_SEGMENTS} are supported")
+        last = pairs[-1][1] if pairs else float(psi_d)
+        pairs += [(UNUSED, last)] * (MAX_SEGMENTS - 1 - len(pairs))
+        flat = [v for pair in pairs for v in pair]
         return {"heading_on": 1.0 if on else 0.0, "psi_d": float(psi_d), "K_psi": self.K_psi, "K_r": self.K_r,
-                "K_psi_i": self.K_psi_i}
+                "K_psi_i": self.K_psi_i, "turn_rate": self.turn_rate, **dict(zip(SEGMENT_HEADING_OPTS, flat, strict=True))}
 
 
 #: The heading the vehicle studies (shifter-speed study, robustness, sweeps, Monte Carlo) hold: they fly
@@ -98,6 +121,33 @@ def heading_gains(overrides: dict | None = None) -> HeadingGains:
 def smallest_signed_angle(a):
     """``a`` wrapped to (-pi, pi] (Fossen's ssa), as an SX expression."""
     return ca.atan2(ca.sin(a), ca.cos(a))
+
+
+def scheduled_heading(t, opt):
+    """psi_d(t) of a reference with a heading per segment, as an SX expression.
+
+    Heading i holds from its start ``t_psi_i`` (opts; the first, ``psi_d``, from t = 0).  At each start the
+    command turns from the previous heading to the new one the short way round (smallest signed angle) at
+    ``turn_rate`` rad/s, or steps when it is 0.  A heading that starts before the previous turn ended turns
+    from the previous target (the command jumps to it first).
+    """
+    rate = opt("turn_rate")
+    psi_prev = opt("psi_d")
+    psi_d = psi_prev
+    for i in range(2, MAX_SEGMENTS + 1):
+        t_start, psi_i = opt(f"t_psi_{i}"), opt(f"psi_d_{i}")
+        turn = smallest_signed_angle(psi_i - psi_prev)
+        reach = rate * ca.fmax(t - t_start, 0)
+        turn = ca.if_else(rate > 0, ca.fmin(ca.fmax(turn, -reach), reach), turn)
+        psi_d = ca.if_else(t >= t_start, psi_prev + turn, psi_d)
+        psi_prev = psi_i
+    return psi_d
+
+
+def scheduled_options(opt, t):
+    """``opt`` (``opt(name)`` -> opts entry) with ``psi_d`` replaced by :func:`scheduled_heading`'s psi_d(t)."""
+    psi_d = scheduled_heading(t, opt)
+    return lambda name: psi_d if name == "psi_d" else opt(name)
 
 
 def heading_rudder(m, xc, opt, dt, p_nom):

@@ -92,13 +92,19 @@ class Reference:
     t_end : float or None
         End of the last segment when a file gives one (the default final time), s.
     heading_deg : float or None
-        The file's ``heading`` (deg): the heading autopilot holds it unless ``--heading`` is given.
+        The file's ``heading`` (deg), or its first segment's: the heading autopilot holds it unless
+        ``--heading`` is given.
+    headings : tuple or None
+        ``(t_start, heading_deg)`` of every segment when a segment gives a ``heading`` (a segment without one
+        keeps the previous segment's): the autopilot turns to each at its start (``turn_rate`` of
+        :class:`auvdepth.control.heading.HeadingGains`).  None: one heading (``heading_deg``) for the run.
     """
 
     name: str
     rows: tuple
     t_end: float | None = None
     heading_deg: float | None = None
+    headings: tuple | None = None
 
     @classmethod
     def from_segments(cls, name: str, segments) -> Reference:
@@ -131,6 +137,14 @@ class Reference:
         # whose construction grows faster than linearly (14 s for 300,001 times, against 1 s here).
         t = ca.DM(np.atleast_1d(np.asarray(t, dtype=float))[None, :])
         return np.array(ca.vertcat(*reference_function()(t, self.table()))).reshape(4, -1)
+
+
+def reference_from_record(record: dict) -> Reference:
+    """The :class:`Reference` of a run record's ``reference`` entry (name, rows, and headings when it has them)."""
+    headings = record.get("headings")
+    headings = tuple((float(t), float(h)) for t, h in headings) if headings else None
+    return Reference(record["name"], tuple(tuple(r) for r in record["rows"]),
+                     heading_deg=headings[0][1] if headings else None, headings=headings)
 
 
 def constant(depth: float, name: str = "constant") -> Reference:
@@ -178,7 +192,13 @@ SEGMENT_INFO = {
     "amplitude": ("number", "m", "cosine: amplitude"),
     "omega": ("number", "rad/s", "cosine: angular frequency"),
     "phase": ("number", "rad", "cosine: phase at t = 0"),
+    "heading": ("number", "deg", "optional, any kind: compass heading the rudder autopilot turns to at t_start "
+                                 "(0 = north, clockwise; the short way round: a step of the command unless the "
+                                 "autopilot's turn_rate is set); later segments without one keep it; `--heading` "
+                                 "overrides every segment"),
 }
+#: Optional segment keys -> what a segment without one gets (the formats page's default column).
+SEGMENT_DEFAULTS = {"heading": "the previous segment's (the file's `heading` for the first)"}
 #: Top-level keys of a reference file besides its segments -> (type, unit, meaning), for the formats page.
 FILE_INFO = {"heading": ("number", "deg", "compass heading the rudder autopilot holds over the whole run "
                                           "(0 = north, clockwise); `--heading` overrides it")}
@@ -229,12 +249,7 @@ def reference_from_document(data: dict, where: str, name: str) -> Reference:
     if extra:
         raise InputError(f"{path}: unknown key(s) {sorted(extra)}; a reference file holds [[segment]] tables "
                          f"and optionally {', '.join(FILE_INFO)}")
-    heading = None
-    if "heading" in data:
-        heading = finite_number(data["heading"], f"{path}: 'heading'")
-        if abs(heading) > HEADING_LIMIT_DEG:
-            raise InputError(f"{path}: 'heading' = {heading:g} deg is beyond +-{HEADING_LIMIT_DEG:g}; give a "
-                             f"compass heading in degrees, e.g. heading = 90 for east")
+    heading = _heading(data, path)
     if len(segs) > MAX_SEGMENTS:
         raise InputError(f"{path}: {len(segs)} segments; at most {MAX_SEGMENTS} are supported")
     rows, vals = [], {}
@@ -249,9 +264,39 @@ def reference_from_document(data: dict, where: str, name: str) -> Reference:
         if "t_end" in vals and vals["t_end"] <= t0:
             raise InputError(f"{where}: t_end = {vals['t_end']:g} must be after t_start = {t0:g}")
         rows.append(_segment_row(seg["kind"], vals))
-    ref = Reference(name, tuple(rows), vals.get("t_end"), heading)
+    heading, headings = _segment_headings(heading, [_heading(seg, f"{path}: segment {i + 1}") for i, seg in enumerate(segs)],
+                                          [r[0] for r in rows], path)
+    ref = Reference(name, tuple(rows), vals.get("t_end"), heading, headings)
     check_below_surface(ref, t_final=ref.t_end or max(r[0] for r in rows) + 600.0, where=path)
     return ref
+
+
+def _heading(table: dict, where: str) -> float | None:
+    """The ``heading`` of a file or a segment (deg), checked; None if it gives none."""
+    if "heading" not in table:
+        return None
+    heading = finite_number(table["heading"], f"{where}: 'heading'")
+    if abs(heading) > HEADING_LIMIT_DEG:
+        raise InputError(f"{where}: 'heading' = {heading:g} deg is beyond +-{HEADING_LIMIT_DEG:g}; give a "
+                         f"compass heading in degrees, e.g. heading = 90 for east")
+    return heading
+
+
+def _segment_headings(file_heading, given: list, starts: list, path: str) -> tuple:
+    """``(heading_deg, headings)`` of a reference: the first segment's heading, and the per-segment
+    ``(t_start, heading)`` pairs when a segment gives one (None otherwise); a segment without one keeps the
+    previous one's (the file's ``heading`` for the first)."""
+    if all(h is None for h in given):
+        return file_heading, None
+    current, out = file_heading, []
+    for i, (h, t0) in enumerate(zip(given, starts, strict=True)):
+        current = current if h is None else h
+        if current is None:
+            first = next(k for k, g in enumerate(given) if g is not None)
+            raise InputError(f"{path}: segment {first + 1} gives a heading but segment {i + 1} before it has none; "
+                             f"give the first segment a heading, or the file a top-level heading = DEG")
+        out.append((t0, current))
+    return out[0][1], tuple(out)
 
 
 def _segment_values(seg: dict, where: str) -> dict:
@@ -259,7 +304,7 @@ def _segment_values(seg: dict, where: str) -> dict:
     kind = seg.get("kind")
     if not isinstance(kind, str) or kind not in _KINDS:
         raise InputError(f"{where}: kind must be one of {', '.join(_KINDS)}, got {kind!r}")
-    extra = set(seg) - {"t_start", "t_end", "kind", *_KINDS[kind]}
+    extra = set(seg) - {"t_start", "t_end", "kind", "heading", *_KINDS[kind]}
     if extra:
         raise InputError(f"{where}: unknown key(s) {sorted(extra)} for a {kind} segment "
                          f"(it takes {', '.join(_KINDS[kind])})")

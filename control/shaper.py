@@ -155,7 +155,7 @@ def shape_reference(ref: Reference, lim: ShaperLimits, z0: float | None = None) 
     if len(out) > MAX_SEGMENTS:
         raise InputError(f"{ref.name}: the shaped reference needs {len(out)} segments, more than {MAX_SEGMENTS}; "
                          f"give fewer steps and kinks")
-    return Reference(f"{ref.name}-shaped", tuple(out))
+    return Reference(f"{ref.name}-shaped", tuple(out), heading_deg=ref.heading_deg, headings=ref.headings)
 
 
 def _join(out: list, prev: tuple, nxt: tuple, lim: ShaperLimits, name: str) -> list:

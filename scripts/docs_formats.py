@@ -87,9 +87,11 @@ def reference_section() -> str:
     rows = []
     for key, (kind, unit, meaning) in reference.SEGMENT_INFO.items():
         limit = reference.VALUE_LIMITS.get(key)
+        limit = reference.HEADING_LIMIT_DEG if key == "heading" else limit
         rng = (f"0 to {reference.MAX_TIME_S:g}" if key in ("t_start", "t_end") else
                f"|value| ≤ {limit:g}" if limit else " \\| ".join(reference._KINDS) if key == "kind" else "finite")
-        default = "the last segment: open-ended" if key == "t_end" else "required"
+        default = ("the last segment: open-ended" if key == "t_end" else
+                   reference.SEGMENT_DEFAULTS.get(key, "required"))
         uses = ", ".join(k for k, keys in reference._KINDS.items() if key in keys) or "every kind"
         rows.append((f"`{key}`", kind, unit, default, rng.replace(" \\| ", ", "), f"{meaning} ({uses})"))
     return "\n".join([

@@ -23,7 +23,7 @@ from ..control.gains import CONTROLLERS, RATE_LAW
 from ..model import load_vehicle
 from .cli import main as cli_main
 from .studies.paper.claims import CLAIM_TITLES
-from .studies.robustness import safe_flight, waves_hold
+from .studies.robustness import safe_flight, turns, waves_hold
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -264,10 +264,15 @@ def render_blocks(out_dir) -> dict:
             "bound-ratio": bound_ratio_table(results),
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
-            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(), **waves_blocks(),
+            "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(), **waves_blocks(), **turns_blocks(),
             "straight-shifter": safe_flight.shifter_table_markdown(safe_flight.shifter_table(load_vehicle())),
             "straight-dive": safe_flight.dive_table_markdown(safe_flight.dive_studies(load_vehicle(), 1000)),
             "speed": speed_table(json.loads(BENCH_JSON.read_text()))}
+
+
+def turns_blocks() -> dict:
+    """docs/guide/straight-and-safe.md's turn table, rendered from ``docs/data/turns.json`` (:mod:`.studies.robustness.turns`)."""
+    return {"straight-turns": turns.render_table(json.loads(turns.TURNS_JSON.read_text()))}
 
 
 def waves_blocks() -> dict:

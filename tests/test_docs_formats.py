@@ -17,7 +17,7 @@ def test_the_committed_page_is_the_generators_output():
 def test_every_key_the_loaders_accept_has_its_unit_and_meaning():
     assert set(PARAM_INFO) == set(PARAM_NAMES)
     assert set(bounds.BOUND_INFO) == set(bounds.BOUND_NAMES)
-    assert set(reference.SEGMENT_INFO) == {"t_start", "t_end", "kind", *(k for ks in reference._KINDS.values() for k in ks)}
+    assert set(reference.SEGMENT_INFO) == {"t_start", "t_end", "kind", "heading", *(k for ks in reference._KINDS.values() for k in ks)}
     assert set(sweep_spec.TOP_INFO) == set(sweep_spec._TOP)
     docs = docs_formats._field_docs(plants.MonteCarloSpec)
     assert {f.name for f in dataclasses.fields(plants.MonteCarloSpec)} <= set(docs)

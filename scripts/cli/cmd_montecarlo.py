@@ -110,7 +110,9 @@ def _add_spreads(p, d) -> None:
                         ("mass_spread", "relative spread of the masses (piston re-trimmed for B = W)"),
                         ("cg_spread_m", "spread of the hull CG position, m"),
                         ("buoyancy_spread_n", "residual buoyancy error, N"),
-                        ("x0_depth_max_m", "initial depth drawn in [0, this], m"),
+                        ("x0_depth_min_m", "initial depth drawn in [this, --x0-depth-max-m], m; with an envelope "
+                         "(--z-min, the vehicle file) at least its z_min: every start inside it"),
+                        ("x0_depth_max_m", "initial depth drawn in [--x0-depth-min-m, this], m"),
                         ("x0_pitch_deg", "initial pitch drawn in +-this, deg"),
                         ("x0_speed_max_ms", "initial surge speed drawn in [0, this], m/s"),
                         ("bias_scale", "with --environment: sensor biases drawn in +-this x the file's"),
@@ -146,7 +148,7 @@ def _run(args, executor):
     if warning:
         print(f"auvdepth montecarlo: warning: {warning}", file=sys.stderr)
     reference.check_below_surface(ref, settings.t_final, z_min=settings.envelope[0] if settings.envelope else None)
-    spec = _spec(args)
+    spec = _spec(args, settings.envelope)
     out = output_folder(args.out)
     record = run_record(vehicle, ref, settings, "generated (batch)", args.scenario)
     record["spec"] = jsonable(dataclasses.asdict(spec))
@@ -193,13 +195,20 @@ def _run(args, executor):
 
 
 
-def _spec(args) -> MonteCarloSpec:
-    """The study's spreads, run count and seed from the command line, validated."""
+def _spec(args, envelope=None) -> MonteCarloSpec:
+    """The study's spreads, run count and seed from the command line, validated.
+
+    With an ``envelope`` (z_min, z_max) the start depths are drawn inside it: no shallower than z_min (a start
+    above the surface margin is a broach the supervisor cannot prevent: the shifter needs seconds to pitch down).
+    """
     spec = MonteCarloSpec(n=args.n, seed=args.seed, distribution=args.distribution,
                           **{k: getattr(args, k) for k in ("hydro_spread", "inertia_spread", "mass_spread",
-                                                           "cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m",
-                                                           "x0_pitch_deg", "x0_speed_max_ms", "bias_scale",
-                                                           "noise_spread", "current_spread_m_s")})
+                                                           "cg_spread_m", "buoyancy_spread_n", "x0_depth_min_m",
+                                                           "x0_depth_max_m", "x0_pitch_deg", "x0_speed_max_ms",
+                                                           "bias_scale", "noise_spread", "current_spread_m_s")})
+    if envelope is not None and spec.x0_depth_min_m < envelope[0]:
+        spec = dataclasses.replace(spec, x0_depth_min_m=float(envelope[0]),
+                                   x0_depth_max_m=max(spec.x0_depth_max_m, float(envelope[0])))
     spec.validate()
     return spec
 

@@ -210,6 +210,8 @@ def _run_inputs(args):
                            PRESET_UNCERTAINTY.get(args.scenario, 0.0), vehicle)
     if s.heading_deg is None and ref.heading_deg is not None:       # the file's heading; --heading overrides it
         s = dataclasses.replace(s, heading_deg=ref.heading_deg)
+    elif s.heading_deg is not None and ref.headings:                # --heading: one heading, not the segments'
+        ref = dataclasses.replace(ref, headings=None)
     return vehicle, ref, s, args.scenario
 
 

@@ -172,7 +172,7 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
     sh = env.shifter
     rate = IDEAL_RATE if s.ideal_actuator else (sh["rate_max_m_s"] if s.x_m_rate_max is None else s.x_m_rate_max)
     opts = closed_loop.options_vector(vehicle, env.control["period_s"], rate, s.pitch_limit_deg, s.depth_max,
-                                      s.depth_min, s.g_q_min_frac, heading_options(s),
+                                      s.depth_min, s.g_q_min_frac, heading_options(s, ref),
                                       envelope_options(s))
     tau = env.propeller["time_constant_s"]
     cur = env.current

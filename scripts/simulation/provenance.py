@@ -129,7 +129,8 @@ def run_record(vehicle, ref, settings: SimSettings, backend: str = "generated", 
         field of :class:`SimSettings`), ``non_default`` and ``resolved``.
     """
     return {"auvdepth_version": __version__, "scenario": scenario or ref.name,
-            "reference": {"name": ref.name, "rows": jsonable(ref.rows)},
+            "reference": {"name": ref.name, "rows": jsonable(ref.rows),
+                          **({"headings": jsonable(ref.headings)} if ref.headings else {})},
             "vehicle": vehicle_record(vehicle), "backend": backend,
             "settings": settings_record(settings), "non_default": non_default(settings),
             "resolved": resolved(vehicle, settings)}

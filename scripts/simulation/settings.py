@@ -201,11 +201,20 @@ class SimSettings:
                              f"{math.ceil(stored / MAX_STORED_BYTES) * self.decimate})")
 
 
-def heading_options(s: SimSettings) -> dict:
-    """The autopilot's opts entries of a run: off, or on holding ``s.heading_deg``."""
+def heading_options(s: SimSettings, ref: Reference | None = None) -> dict:
+    """The autopilot's opts entries of a run: off, or on holding ``s.heading_deg``.
+
+    When the autopilot is on and ``ref`` has a heading per segment (``ref.headings``), it follows them
+    instead (``sim --heading`` drops them from the reference: the command line overrides the file).
+    """
     if s.heading_deg is None:
         return dict(heading.HEADING_OFF)
-    return heading.heading_gains(s.heading_gains).opts(heading.degrees_to_psi_d(s.heading_deg))
+    gains = heading.heading_gains(s.heading_gains)
+    if ref is not None and ref.headings:
+        (_, first), *later = ref.headings
+        return gains.opts(heading.degrees_to_psi_d(first),
+                          schedule=[(t0, heading.degrees_to_psi_d(h)) for t0, h in later])
+    return gains.opts(heading.degrees_to_psi_d(s.heading_deg))
 
 
 def envelope_options(s: SimSettings) -> dict | None:
@@ -252,7 +261,7 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
     """
     rate = IDEAL_RATE if s.ideal_actuator else s.x_m_rate_max
     opts = closed_loop.options_vector(vehicle, s.dt, rate, s.pitch_limit_deg, s.depth_max, s.depth_min,
-                                      s.g_q_min_frac, heading_options(s), envelope_options(s))
+                                      s.g_q_min_frac, heading_options(s, ref), envelope_options(s))
     x0 = np.zeros(len(STATE_NAMES)) if s.x0 is None else np.asarray(s.x0, dtype=float)
     gains = run_gains(vehicle, s.controller, s.gains)
     xc0 = np.zeros(closed_loop.N_XC_STEP)          # the law's slots, then the chatter count's direction (0)

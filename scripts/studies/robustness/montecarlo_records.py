@@ -18,7 +18,7 @@ import hashlib
 import json
 import pathlib
 
-from ....control.reference import Reference
+from ....control.reference import reference_from_record
 from ....errors import InputError
 from ....files import MAX_TABLE_BYTES, atomic_write_text, read_input
 from ....model.parameters import parse_vehicle
@@ -165,5 +165,5 @@ def run_settings(record: dict, row: dict, vehicle):
     plant = {n: float(P[0, PARAM_NAMES.index(n)]) for n in (*PERTURBED, "x_p")}
     fields = dict(base, plant_params=plant, x0=[float(v) for v in X0[0]],
                   buoyancy_offset=float(base["buoyancy_offset"] + dist[0, 1]))
-    ref = Reference(record["reference"]["name"], tuple(tuple(r) for r in record["reference"]["rows"]))
+    ref = reference_from_record(record["reference"])
     return settings_from_record(fields), ref

@@ -45,7 +45,7 @@ HYDRO_PARAMS = SCHEMA["drag"] + SCHEMA["added_mass"] + SCHEMA["lift"]
 
 #: Largest spreads and initial-state ranges: a CG moved by a metre, a buoyancy error of a tonne, a start
 #: 10 km deep or at 10 m/s are no longer perturbations of this vehicle (and overflow the model).
-SPREAD_LIMITS = {"cg_spread_m": 1.0, "buoyancy_spread_n": 1e4, "x0_depth_max_m": 1e4, "x0_speed_max_ms": 10.0}
+SPREAD_LIMITS = {"cg_spread_m": 1.0, "buoyancy_spread_n": 1e4, "x0_depth_min_m": 1e4, "x0_depth_max_m": 1e4, "x0_speed_max_ms": 10.0}
 
 
 @dataclasses.dataclass
@@ -70,8 +70,12 @@ class MonteCarloSpec:
         Spread of the hull CG position l_hx and l_hz, m.
     buoyancy_spread_n : float
         Residual buoyancy error after ballasting, N.
+    x0_depth_min_m : float
+        Initial depth drawn in [this, x0_depth_max_m], m.  ``montecarlo`` raises it to the envelope's z_min
+        when a supervisor is on: a start shallower than the surface margin is outside the envelope (issue 21:
+        the two broaches of 1000 runs at 0.02 m/s started 2.5 and 4.2 cm deep, pitched up).
     x0_depth_max_m : float
-        Initial depth drawn in [0, this], m.
+        Initial depth drawn in [x0_depth_min_m, this], m.
     x0_pitch_deg : float
         Initial pitch drawn in +-this, deg.
     x0_speed_max_ms : float
@@ -92,6 +96,7 @@ class MonteCarloSpec:
     mass_spread: float = 0.01
     cg_spread_m: float = 0.002
     buoyancy_spread_n: float = 0.5
+    x0_depth_min_m: float = 0.0
     x0_depth_max_m: float = 2.0
     x0_pitch_deg: float = 5.0
     x0_speed_max_ms: float = 0.5
@@ -113,7 +118,7 @@ class MonteCarloSpec:
             v = getattr(self, name)
             if not (math.isfinite(v) and 0 <= v < 1):
                 raise InputError(f"--{name.replace('_', '-')} {v:g} must be a fraction in [0, 1)")
-        for name in ("cg_spread_m", "buoyancy_spread_n", "x0_depth_max_m", "x0_pitch_deg", "x0_speed_max_ms",
+        for name in ("cg_spread_m", "buoyancy_spread_n", "x0_depth_min_m", "x0_depth_max_m", "x0_pitch_deg", "x0_speed_max_ms",
                      "bias_scale", "current_spread_m_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -121,6 +126,9 @@ class MonteCarloSpec:
             if v > SPREAD_LIMITS.get(name, math.inf):
                 raise InputError(f"--{name.replace('_', '-')} {v:g} is beyond {SPREAD_LIMITS[name]:g}, far outside "
                                  f"any vehicle (its unit is in the option's name)")
+        if not self.x0_depth_min_m <= self.x0_depth_max_m:
+            raise InputError(f"--x0-depth-min-m {self.x0_depth_min_m:g} is deeper than --x0-depth-max-m "
+                             f"{self.x0_depth_max_m:g}; the start depth is drawn between the two")
 
 
 def _xi(rng, spec, size):
@@ -196,7 +204,7 @@ def draw_samples(vehicle, spec: MonteCarloSpec, runs=None):
                 P[row, col[name]] += spec.cg_spread_m * x
         dist[row, 1] = spec.buoyancy_spread_n * xi[-1]
         u = rng.uniform(0.0, 1.0, 3)
-        X0[row, 2] = spec.x0_depth_max_m * u[0]
+        X0[row, 2] = spec.x0_depth_min_m + (spec.x0_depth_max_m - spec.x0_depth_min_m) * u[0]
         X0[row, 4] = np.radians(spec.x0_pitch_deg) * (2 * u[1] - 1)
         X0[row, 6] = spec.x0_speed_max_ms * u[2]
         p = dict(zip(PARAM_NAMES, P[row], strict=True))                   # ballast re-trimmed for B = W (eqs. 4-8)

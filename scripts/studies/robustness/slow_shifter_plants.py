@@ -31,7 +31,7 @@ import pathlib
 
 import numpy as np
 
-from ....control.reference import Reference
+from ....control.reference import Reference, reference_from_record
 from ....errors import AuvdepthError
 from ....files import atomic_write_text
 from ....model import load_vehicle
@@ -133,7 +133,7 @@ def analyse(path, rms_max: float = 0.15) -> dict:
 
 def base_reference(record) -> Reference:
     """The study's reference from its record."""
-    return Reference(record["reference"]["name"], tuple(tuple(r) for r in record["reference"]["rows"]))
+    return reference_from_record(record["reference"])
 
 
 def _stats(a) -> dict:

@@ -20,11 +20,11 @@ from ....control.reference import composite
 from ....control.shaper import shape_reference, shaper_limits
 from ....model import load_vehicle
 from ....model.dynamics import IX
-from ...readme_numbers import waves_blocks, write_blocks
+from ...readme_numbers import turns_blocks, waves_blocks, write_blocks
 from ...simulation.batch import run_batch
 from ...simulation.environment import load_environment
 from ...simulation.settings import SimSettings
-from . import waves_hold
+from . import turns, waves_hold
 from .safe_flight import dive_studies, segment_rows, shifter_table
 
 #: Straight flight: |r| and |psi - psi_d| bounds from this time on (s).
@@ -95,14 +95,25 @@ def waves(vehicle, seeds: int, write: bool, components: bool) -> dict:
     return res
 
 
+def turn_study(vehicle, seeds: int, write: bool) -> dict:
+    """The heading command between segments (:mod:`.turns`); ``write``: into docs/data/turns.json and the
+    guide's table."""
+    res = turns.measure(vehicle, seeds)
+    if write:
+        turns.write_json(res)
+        write_blocks(turns_blocks())                   # the guide's table, from the file just written
+    return res
+
+
 def main(argv=None) -> int:
     """Print the measurements (``--json``: one JSON object)."""
     p = argparse.ArgumentParser(prog="python -m auvdepth.scripts.studies.robustness.straight_safe")
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--dives", type=int, default=100)
     p.add_argument("--json", action="store_true")
-    p.add_argument("--only", choices=("straight", "overshoot", "dive", "table", "waves"), default=None)
-    p.add_argument("--write", action="store_true", help="with --only waves: write docs/data/waves.json and docs/guide/waves.md's tables")
+    p.add_argument("--only", choices=("straight", "overshoot", "dive", "table", "waves", "turns"), default=None)
+    p.add_argument("--write", action="store_true", help="with --only waves (turns): write docs/data/waves.json (turns.json) and the "
+                   "guide's tables")
     p.add_argument("--wave-components", action="store_true", help="with --only waves: also vary the components")
     args = p.parse_args(argv)
     v = load_vehicle()
@@ -115,6 +126,8 @@ def main(argv=None) -> int:
         res["shifter_table"] = shifter_table(v)
     if args.only in (None, "dive"):
         res["dive_and_return"] = dive_studies(v, args.dives)
+    if args.only in (None, "turns"):
+        res["turns"] = turn_study(v, min(args.seeds, turns.SEEDS), args.write)
     if args.only in (None, "waves"):
         res["waves"] = waves(v, args.seeds, args.write, args.wave_components)
     json.dump(res, sys.stdout, indent=1)
