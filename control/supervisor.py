@@ -11,7 +11,7 @@ shifter went to the level-trim position now:
 
 with ``rise = min(z_dot, z_dot - u q t_stop)`` (the pitch keeps swinging at q while the shifter travels)
 
-and if ``z_stop < z_min`` it forbids any counterweight command nose-up of level
+and if ``z_stop < z_min - band`` (``envelope_band_m``, :data:`DEFAULT_BAND_M`) it forbids any counterweight command nose-up of level
 (``x_m_cmd >= x_m_level``): it pitches down.  Mirrored below ``z_max`` (sinking, it
 forbids nose-down of level: it pitches up).  Its output ``supervisor`` is +1 while it holds
 the vehicle off the surface, -1 off the bottom limit, 0 otherwise, so a run records when it
@@ -32,28 +32,36 @@ from ..model import mechanisms
 from ..model.dynamics import IX, kinematics
 
 #: opts entries of the supervisor: on/off, the envelope (m, z down) and the prediction's margin (s).
-ENVELOPE_OPTS = ("envelope_on", "z_min", "z_max", "envelope_margin_s", "envelope_push")
+ENVELOPE_OPTS = ("envelope_on", "z_min", "z_max", "envelope_margin_s", "envelope_push", "envelope_band_m")
 #: Surface margin of ``--z-max`` given alone, m (about 2.5 hull diameters of the REMUS 100 class).
 DEFAULT_Z_MIN = 0.5
 #: Default margin added to the shifter's travel time, s.
 DEFAULT_MARGIN_S = 2.0
 #: Share of the travel beyond level the supervisor pushes the counterweight to (0: level, 1: the end).
 DEFAULT_PUSH = 0.0
+#: Depth band the predicted stop may pass the envelope by before the supervisor acts, m.  Holding a target at
+#: z_min itself (the dive-and-return's), the sensors' noise makes the vehicle "rise past z_min" by centimetres
+#: all the time: with no band the supervisor acted in every run and chattered on and off at the hold, and that
+#: bang-bang on a slow shifter pumped one run of 1000 out of the water; 0.1 m measured (straight-and-safe.md).
+DEFAULT_BAND_M = 0.1
 #: Diagnostic output: +1 holding off the surface, -1 off z_max, 0 not acting.
 SUPERVISOR_OUTPUTS = ("supervisor",)
 SUPERVISOR_UNITS = {"supervisor": "-"}
 #: Default opts of a run: the supervisor off (the paper's runs).
 ENVELOPE_OFF = {"envelope_on": 0.0, "z_min": 0.0, "z_max": 0.0, "envelope_margin_s": DEFAULT_MARGIN_S,
-                "envelope_push": 0.0}
+                "envelope_push": 0.0, "envelope_band_m": DEFAULT_BAND_M}
 
 
-def envelope_opts(z_min: float, z_max: float, margin_s: float = DEFAULT_MARGIN_S, push: float = DEFAULT_PUSH) -> dict:
+def envelope_opts(z_min: float, z_max: float, margin_s: float = DEFAULT_MARGIN_S, push: float = DEFAULT_PUSH,
+                  band_m: float = DEFAULT_BAND_M) -> dict:
     """The opts entries of a supervisor keeping the vehicle in [z_min, z_max] (m, z positive down)."""
+    if not (np.isfinite(band_m) and band_m >= 0):
+        raise InputError(f"depth envelope band {band_m!r} m: need a finite band >= 0")
     if not (np.isfinite(z_min) and np.isfinite(z_max) and 0 <= z_min < z_max):
         raise InputError(f"depth envelope [{z_min:g}, {z_max:g}] m: need 0 <= z_min < z_max (z positive down), "
                          f"e.g. --z-min 0.5 --z-max 60")
     return {"envelope_on": 1.0, "z_min": float(z_min), "z_max": float(z_max), "envelope_margin_s": float(margin_s),
-            "envelope_push": float(push)}
+            "envelope_push": float(push), "envelope_band_m": float(band_m)}
 
 
 def level_counterweight(p_nom) -> float:
@@ -99,8 +107,9 @@ def supervise(m, x_m_cmd, x_m_prev, rate, opt, p_nom):
     z_dot_ahead = z_dot - m[IX["u"]] * m[IX["q"]] * t_stop
     rise = ca.fmin(z_dot, z_dot_ahead)
     sink = ca.fmax(z_dot, z_dot_ahead)
-    shallow = ca.logic_and(on, ca.logic_and(rise < 0, z + 0.5 * rise * t_stop < opt("z_min")))
-    deep = ca.logic_and(on, ca.logic_and(sink > 0, z + 0.5 * sink * t_stop > opt("z_max")))
+    band = opt("envelope_band_m")
+    shallow = ca.logic_and(on, ca.logic_and(rise < 0, z + 0.5 * rise * t_stop < opt("z_min") - band))
+    deep = ca.logic_and(on, ca.logic_and(sink > 0, z + 0.5 * sink * t_stop > opt("z_max") + band))
     push = opt("envelope_push")
     nose_down = x_level + push * (p_nom["x_m_max"] - x_level)
     nose_up = x_level + push * (p_nom["x_m_min"] - x_level)

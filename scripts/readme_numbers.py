@@ -265,9 +265,20 @@ def render_blocks(out_dir) -> dict:
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
             "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(), **waves_blocks(), **turns_blocks(),
+            **straight_blocks(), **overshoot_blocks(),
             "straight-shifter": safe_flight.shifter_table_markdown(safe_flight.shifter_table(load_vehicle())),
             "straight-dive": safe_flight.dive_table_markdown(safe_flight.dive_studies(load_vehicle(), 1000)),
             "speed": speed_table(json.loads(BENCH_JSON.read_text()))}
+
+
+def overshoot_blocks() -> dict:
+    """docs/guide/straight-and-safe.md's shaped-reference table, from ``docs/data/overshoots.json``."""
+    return {"straight-overshoot": safe_flight.overshoots_markdown(json.loads(safe_flight.OVERSHOOTS_JSON.read_text()))}
+
+
+def straight_blocks() -> dict:
+    """docs/guide/straight-and-safe.md's straight-flight table, from ``docs/data/straight_flight.json``."""
+    return {"straight-flight": safe_flight.straight_markdown(json.loads(safe_flight.STRAIGHT_JSON.read_text()))}
 
 
 def turns_blocks() -> dict:

@@ -99,7 +99,8 @@ class SimSettings:
     zero (the paper's vehicle, which settles into a steady turn)."""
     envelope: tuple | None = None
     """The depth envelope ``(z_min, z_max)`` in m (``--z-min``, ``--z-max``): the supervisor levels the vehicle
-    before it leaves it, and a reference outside it is refused; None: no supervisor (the paper's runs)."""
+    before it leaves it, and a reference outside it is refused; None: no supervisor (the paper's runs).  It may
+    go on with the supervisor's margin (s), push and band (m) (:func:`~auvdepth.control.supervisor.envelope_opts`)."""
     heading_gains: dict = dataclasses.field(default_factory=dict)
     """Overrides of the autopilot's gains by name (K_psi, K_r, K_psi_i; :class:`~auvdepth.control.heading.HeadingGains`)."""
     estimator: str | None = None

@@ -1,0 +1,36 @@
+"""The heading command between segments (issue 21): the guide holds the rendering of docs/data/turns.json,
+whose seed-1 numbers the study gives, and the default turn rate is the measured choice."""
+
+import json
+
+import numpy as np
+import pytest
+from auvdepth.control.heading import HeadingGains
+from auvdepth.scripts import readme_numbers
+from auvdepth.scripts.studies.robustness import turns
+
+
+@pytest.fixture(scope="module")
+def committed():
+    return json.loads(turns.TURNS_JSON.read_text())
+
+
+def test_the_guide_holds_the_rendering_of_turns_json(committed):
+    page, text = readme_numbers.page_blocks()["straight-turns"]
+    assert page.name == "straight-and-safe.md"
+    assert text == readme_numbers.turns_blocks()["straight-turns"], "run straight_safe --only turns --write"
+    assert [c["turn_rate_deg_s"] for c in committed["cases"]] == list(turns.TURN_RATES_DEG_S)
+
+
+def test_the_default_is_the_command_that_overshoots_least(committed):
+    best = min(committed["cases"], key=lambda c: c["overshoot_deg"]["max"])
+    assert np.degrees(HeadingGains().turn_rate) == best["turn_rate_deg_s"] == 0.0
+    assert all(c["failed"] == 0 for c in committed["cases"])
+
+
+@pytest.mark.compiles
+def test_seed_1_is_what_the_study_gives(vehicle, committed):
+    again = turns.measure(vehicle, 1)
+    for new, old in zip(again["cases"], committed["cases"], strict=True):
+        for key, value in old["seed_1"].items():
+            assert new["seed_1"][key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
