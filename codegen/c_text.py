@@ -10,6 +10,7 @@ guard, and the one that covers file names.
 
 from __future__ import annotations
 
+import math
 import string
 
 #: Characters copied as they are: letters, digits, space and punctuation that means nothing
@@ -41,3 +42,21 @@ def c_string_literal(text: str) -> str:
 def comment_safe(text: str) -> str:
     """``text`` for a ``#`` comment line of a data file: the same escaping, without the quotes (one line)."""
     return c_string_literal(text)[1:-1]
+
+
+def c_double(v: float) -> str:
+    """A C double literal of the number ``v`` that round-trips exactly (Python's shortest repr).
+
+    Numbers from files (a vehicle's parameters, an envelope's bounds) reach generated C only so: as the
+    literal of a finite float, never as the file's text.
+
+    Raises
+    ------
+    ValueError
+        For NaN or an infinity (no C99 literal).
+    """
+    v = float(v)
+    if not math.isfinite(v):
+        raise ValueError(f"non-finite constant {v!r}")
+    text = repr(v)
+    return text if any(c in text for c in ".e") else text + ".0"

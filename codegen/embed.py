@@ -29,7 +29,6 @@ reference, time step, rate limit and g_q guard stay runtime inputs.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import pathlib
 import re
@@ -53,20 +52,24 @@ from ..files import atomic_write_text, output_folder, staged_outputs
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
 from ..model.parameters import Vehicle
 from ..model.schema import PARAM_NAMES
+from .c_text import c_double as _c_double
 from .c_text import c_string_literal
 from .compilation import GENERATED_TRAILER
 from .embed_estimator import EmbeddedEstimator, export_function
 from .embed_estimator import substitutions as estimator_substitutions
+from .embed_parts import INT_FIELDS, NO_PARTS, ExportParts, config_check, readme_text
+from .embed_parts import substitutions as part_substitutions
 from .embed_vectors import (
     CONFIG_OPTS,
-    DIAG_NAMES,
     GAIN_NAMES,
     UNC_NAMES,
     VECTORS_FORMAT,
     TestVectors,
     _source_sha256,
     config_fields,
+    diag_names,
     gain_names,
+    part_opts,
     write_test_vectors,
 )
 from .loading import identity
@@ -80,7 +83,7 @@ _INIT = f"{_GEN}_init"
 # --------------------------------------------------------------------------- CasADi functions
 
 
-def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") -> ca.Function:
+def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo", parts=()) -> ca.Function:
     """One controller period as a CasADi SX function (the function that is exported).
 
     Parameters
@@ -89,15 +92,19 @@ def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") 
         Nominal vehicle; its parameters are baked in as constants.
     controller : str
         ``backstepping-ndo`` or ``backstepping`` (eq. 26 without d_hat).
+    parts : sequence of str
+        Optional parts in the graph (:data:`.embed_vectors.PARTS`: ``heading``, ``envelope``); the
+        ``opts`` entries of the others are 0 (off) in it.
 
     Returns
     -------
     casadi.Function
-        ``auvdepth_ctrl_step(x[12], xc[4], t, ref[48], gains[8], unc[2], opts[8])
-        -> (x_m, xc_next[4], diag[8])``: the counterweight position to apply
-        (m; eq. 26, eq. 7 inverted, rate and travel limits), the next
+        ``auvdepth_ctrl_step(x[12], xc[6], t, ref[48], gains[8], unc[2], opts)
+        -> (x_m, xc_next[6], diag)``: the counterweight position to apply
+        (m; eq. 26, eq. 7 inverted, the supervisor, rate and travel limits), the next
         controller state (F_hat advanced by eq. 14, applied x_m, two unused
-        integrator slots) and :data:`DIAG_NAMES`.
+        integrator slots, the autopilot's rudder angle and heading integral) and
+        :func:`.embed_vectors.diag_names` of ``parts``.
 
     Raises
     ------
@@ -120,18 +127,17 @@ def controller_function(vehicle: Vehicle, controller: str = "backstepping-ndo") 
     gains = ca.SX.sym("gains", N_GAINS)
     unc = ca.SX.sym("unc", len(UNC_NAMES))
     opts = ca.SX.sym("opts", len(closed_loop.OPT_NAMES))
-    # The export is the depth law: the heading autopilot's and the envelope supervisor's entries are 0 (off)
-    # in its graph (their C config fields are not written yet).
-    off = HEADING_OPTS + ENVELOPE_OPTS
+    # The parts not exported have their entries 0 (off) in the graph: without parts, the depth law alone.
+    off = tuple(n for n in HEADING_OPTS + ENVELOPE_OPTS if n not in part_opts(parts))
     depth_only = ca.vertcat(*[0 if n in off else opts[i] for i, n in enumerate(closed_loop.OPT_NAMES)])
     x_m, xc_next, diag = closed_loop.controller_outputs(controller, x, xc, t, ref, gains, unc, depth_only,
                                                         vehicle.params)
     f = ca.Function(_STEP, [x, xc, t, ref, gains, unc, opts],
-                    [x_m, xc_next, ca.vertcat(*[diag[n] for n in DIAG_NAMES])],
+                    [x_m, xc_next, ca.vertcat(*[diag[n] for n in diag_names(parts)])],
                     ["x", "xc", "t", "ref", "gains", "unc", "opts"], ["x_m", "xc_next", "diag"])
     used = [n for n, dep in zip(closed_loop.OPT_NAMES, f.which_depends("opts", ["x_m", "xc_next", "diag"], 1, False), strict=True)
             if dep]
-    stray = [n for n in used if n not in CONFIG_OPTS]
+    stray = [n for n in used if n not in CONFIG_OPTS + part_opts(parts)]
     if stray:
         raise RuntimeError(f"the controller reads opts {stray}, which the C config does not carry")
     return f
@@ -179,15 +185,6 @@ def _generate(functions) -> tuple[str, str]:
 # --------------------------------------------------------------------------- C text
 
 
-def _c_double(v: float) -> str:
-    """A C double literal that round-trips exactly."""
-    v = float(v)
-    if not math.isfinite(v):
-        raise ValueError(f"non-finite constant {v!r}")
-    text = repr(v)
-    return text if any(c in text for c in ".e") else text + ".0"
-
-
 def _template(name: str) -> str:
     return (resources.files("auvdepth.codegen") / name).read_text()
 
@@ -201,48 +198,52 @@ def _fill(text: str, values: dict) -> str:
     return text
 
 
-def _defaults(vehicle: Vehicle, controller: str) -> dict:
-    """Paper defaults for auvdepth_config_default: the run defaults of a simulation (nothing retyped)."""
-    opts = closed_loop.options_vector(vehicle)
+def _defaults(vehicle: Vehicle, controller: str, parts: ExportParts) -> dict:
+    """Paper defaults for auvdepth_config_default: the run defaults of a simulation (nothing retyped), and the
+    parts' values of the export."""
+    opts = closed_loop.options_vector(vehicle, heading_opts=parts.heading_opts(), envelope=parts.envelope_opts())
     vals = dict(zip(gain_names(controller), run_gains(vehicle, controller), strict=False))
-    vals.update({n: closed_loop.OPTS.view(opts)[n] for n in CONFIG_OPTS})
+    vals.update({n: closed_loop.OPTS.view(opts)[n] for n in CONFIG_OPTS + part_opts(parts.names)})
     vals.update(zip(UNC_NAMES, closed_loop.NOMINAL_UNC, strict=True))
     ref = PRESETS["constant"]()
     return {"fields": vals, "ref": ref.table(), "ref_name": ref.name}
 
 
-def _config_declarations(controller: str) -> dict:
+def _config_declarations(controller: str, parts: tuple) -> dict:
     """The config struct's fields and the state and diagnostic index macros of the header."""
     fields = []
-    for n in config_fields(controller):
+    for n in config_fields(controller, parts):
         unit, doc = _FIELD_DOC[n]
-        ctype = "int   " if n == "use_ndo" else "double"
+        ctype = "int   " if n in INT_FIELDS else "double"
         fields.append(f"    {ctype} {n};{' ' * (14 - len(n))}/* {doc} [{unit}] */")
     state_defs = "\n".join(f"#define AUVDEPTH_IX_{n.upper():<6} {i}  /* {n} [{u}] */"
                            for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)))
     diag_defs = "\n".join(f"#define AUVDEPTH_DIAG_{n.upper():<10} {i}  /* {_DIAG_DOC[n]} "
-                          f"[{closed_loop.OUTPUT_UNITS[n]}] */" for i, n in enumerate(DIAG_NAMES))
+                          f"[{closed_loop.OUTPUT_UNITS[n]}] */" for i, n in enumerate(diag_names(parts)))
     return {"CONFIG_FIELDS": "\n".join(fields), "STATE_DEFINES": state_defs, "DIAG_DEFINES": diag_defs}
 
 
-def _config_packing(controller: str) -> dict:
+def _config_packing(controller: str, parts: tuple) -> dict:
     """C that packs the config into the step's gain/opts/unc vectors, and the config check."""
+    packed = CONFIG_OPTS + part_opts(parts)
     pack = []
     for i, n in enumerate(gain_names(controller)):
         pack.append(f"    gains[{i}] = cfg->{n};")
     for i in range(len(gain_names(controller)), N_GAINS):
         pack.append(f"    gains[{i}] = 0.0;  /* unused slot of the gain vector */")
     for i, n in enumerate(closed_loop.OPT_NAMES):
-        if n in CONFIG_OPTS:
-            cast = "(double)" if n == "use_ndo" else ""
+        if n in packed:
+            cast = "(double)" if n in INT_FIELDS else ""
             pack.append(f"    opts[{i}] = {cast}cfg->{n};")
         else:
             pack.append(f"    opts[{i}] = 0.0;  /* {n}: simulation only, not read by the controller */")
     for i, n in enumerate(UNC_NAMES):
         pack.append(f"    unc[{i}] = cfg->{n};")
     checks = []
-    for n in config_fields(controller):
-        if n == "use_ndo":
+    for n in config_fields(controller, parts):
+        if config_check(n) is not None:
+            checks.append(config_check(n))
+        elif n == "use_ndo":
             checks.append("    if (cfg->use_ndo != 0 && cfg->use_ndo != 1) return AUVDEPTH_E_CONFIG;")
         elif zero_ok(controller, n):
             checks.append(f"    if (!(isfinite(cfg->{n}) && cfg->{n} >= 0.0)) return AUVDEPTH_E_CONFIG;")
@@ -251,29 +252,30 @@ def _config_packing(controller: str) -> dict:
     return {"PACK_INPUTS": "\n".join(pack), "CHECK_CONFIG": "\n".join(checks)}
 
 
-def _config_defaults(vehicle: Vehicle, controller: str) -> dict:
+def _config_defaults(vehicle: Vehicle, controller: str, parts: ExportParts) -> dict:
     """C of auvdepth_config_default (values of :func:`_defaults`) and of the test program's config reader."""
-    d = _defaults(vehicle, controller)
+    d = _defaults(vehicle, controller, parts)
+    fields = config_fields(controller, parts.names)
     default_lines = []
-    for n in config_fields(controller):
+    for n in fields:
         v = d["fields"][n]
-        default_lines.append(f"    cfg->{n} = {int(v) if n == 'use_ndo' else _c_double(v)};")
+        default_lines.append(f"    cfg->{n} = {int(v) if n in INT_FIELDS else _c_double(v)};")
     ref_init = ",\n        ".join(", ".join(_c_double(v) for v in d["ref"][i * ROW:(i + 1) * ROW])
                                   for i in range(MAX_SEGMENTS))
     read_cfg = "\n".join(
         f"    if (read_number(f, &v)) return bad_file(path, \"config {n}\");\n"
-        f"    cfg.{n} = {'(int)v' if n == 'use_ndo' else 'v'};" for n in config_fields(controller))
+        f"    cfg.{n} = {'(int)v' if n in INT_FIELDS else 'v'};" for n in fields)
     return {"DEFAULT_CONFIG": "\n".join(default_lines), "DEFAULT_REF": ref_init, "DEFAULT_REF_NAME": d["ref_name"],
             "READ_CONFIG": read_cfg}
 
 
-def _substitutions(vehicle: Vehicle, controller: str) -> dict:
+def _substitutions(vehicle: Vehicle, controller: str, parts: ExportParts = NO_PARTS) -> dict:
     """Every ``@NAME@`` of the C templates."""
     p = vehicle.params
     width = max(len(n) for n in PARAM_NAMES)
     param_lines = "\n".join(f" *   {n:<{width}} = {_c_double(p[n])}" for n in PARAM_NAMES)
     state_order = ", ".join(f"{i}:{n} [{u}]" for i, (n, u) in enumerate(zip(STATE_NAMES, STATE_UNITS, strict=True)))
-    diag_names = ", ".join(f'"{n}"' for n in DIAG_NAMES)
+    diag_list = ", ".join(f'"{n}"' for n in diag_names(parts.names))
     return {
         "VERSION": __version__,
         "CASADI_VERSION": ca.__version__,
@@ -286,7 +288,7 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "PARAM_TABLE": param_lines,
         "STATE_ORDER": state_order,
         "NX": str(len(STATE_NAMES)),
-        "N_DIAG": str(len(DIAG_NAMES)),
+        "N_DIAG": str(len(diag_names(parts.names))),
         "N_XC": str(N_XC),
         "N_GAINS": str(N_GAINS),
         "N_OPTS": str(len(closed_loop.OPT_NAMES)),
@@ -299,10 +301,11 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "GEN": _GEN,
         "STEP": _STEP,
         "INIT": _INIT,
-        "DIAG_NAMES": diag_names,
+        "DIAG_NAMES": diag_list,
         "VECTORS_FORMAT": str(VECTORS_FORMAT),
         "TOLERANCE": repr(C_TOLERANCE),
-        **_config_declarations(controller), **_config_packing(controller), **_config_defaults(vehicle, controller),
+        **_config_declarations(controller, parts.names), **_config_packing(controller, parts.names),
+        **_config_defaults(vehicle, controller, parts), **part_substitutions(vehicle, parts),
     }
 
 
@@ -364,7 +367,7 @@ Call, once per control period dt
       int rc = auvdepth_step(&st, &cfg, k * cfg.dt, x, &x_m_cmd, diag);
       /* drive the counterweight to x_m_cmd (m); rc != 0: see auvdepth_strerror(rc) */
   }}
-{test_howto}"""
+{parts_howto}{test_howto}"""
 
 _TEST_HOWTO = """
 Test against the Python/CasADi controller
@@ -379,7 +382,8 @@ Test against the Python/CasADi controller
 
 def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo",
                       test_vectors: TestVectors | None = None,
-                      estimator: EmbeddedEstimator | None = None) -> list[ExportedFile]:
+                      estimator: EmbeddedEstimator | None = None,
+                      parts: ExportParts = NO_PARTS) -> list[ExportedFile]:
     """Write the controller as standalone C99 into a folder.
 
     Parameters
@@ -396,6 +400,9 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     estimator : EmbeddedEstimator, optional
         Also export this state estimator (``auvdepth_estimate``, :mod:`.embed_estimator`);
         required when the vectors carry sensor readings.
+    parts : ExportParts, optional
+        The heading autopilot and the envelope's supervisor, with the values the config starts
+        with (:mod:`.embed_parts`); default neither (the files are those of the depth law alone).
 
     Returns
     -------
@@ -414,15 +421,18 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     if test_vectors is not None and (test_vectors.readings is not None) != (estimator is not None):
         raise InputError("test vectors with sensor readings need the estimator they were recorded with, and "
                          "an estimator needs vectors with readings")
+    if test_vectors is not None and tuple(test_vectors.parts) != parts.names:
+        raise InputError(f"the test vectors were recorded with the parts {list(test_vectors.parts)}, the export "
+                         f"has {list(parts.names)}: record them with the same --heading and envelope")
     out = output_folder(out)
-    step, init = controller_function(vehicle, controller), init_function()
+    step, init = controller_function(vehicle, controller, parts.names), init_function()
     functions = [step, init] + ([export_function(estimator)] if estimator is not None else [])
     header, code = _generate(functions)
     ident = identity(controller, functions)
     tag = f"0x{ident.split('sha256:', 1)[1][:8]}UL"
     code += f"\n/* added by auvdepth export: the identity tag auvdepth_controller.c checks */\n" \
             f"#define AUVDEPTH_INC_IDENTITY_TAG {tag}\n"
-    subs = {**_substitutions(vehicle, controller), **estimator_substitutions(estimator), "IDENTITY": ident,
+    subs = {**_substitutions(vehicle, controller, parts), **estimator_substitutions(estimator), "IDENTITY": ident,
             "IDENTITY_TAG": tag}
     files = [("auvdepth_controller.h", _fill(_template("embed_controller.h"), subs), "C API (include this)"),
              ("auvdepth_controller.c", _fill(_template("embed_controller.c"), subs), "C wrapper (compile this)"),
@@ -432,19 +442,19 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     if with_test:
         files.append(("auvdepth_controller_test.c", _fill(_template("embed_test.c"), subs),
                       "C test program"))
-    files.append(("README.txt", _readme(vehicle, controller, subs["VEHICLE_SHA256"], with_test),
+    files.append(("README.txt", _readme(vehicle, controller, subs["VEHICLE_SHA256"], with_test, parts),
                   "how to compile and call it"))
     return _publish(out, files, vec, vehicle)
 
 
-def _readme(vehicle: Vehicle, controller: str, vehicle_sha: str, with_test: bool) -> str:
+def _readme(vehicle: Vehicle, controller: str, vehicle_sha: str, with_test: bool, parts: ExportParts) -> str:
     """The exported folder's README.txt."""
     test_files = ("  auvdepth_controller_test.c  test program (see below)\n"
                   "  auvdepth_test_vectors.txt   recorded inputs and expected outputs\n") if with_test else ""
     title = f"auvdepth depth controller ({controller}) -- standalone C99"
     return _README.format(title=title, underline="=" * len(title), version=__version__, casadi=ca.__version__,
                           vehicle=vehicle.name, vfile=pathlib.Path(vehicle.source).name,
-                          vsha=vehicle_sha, test_files=test_files,
+                          vsha=vehicle_sha, test_files=test_files, parts_howto=readme_text(parts),
                           test_howto=_TEST_HOWTO.format(tol=C_TOLERANCE) if with_test else "")
 
 

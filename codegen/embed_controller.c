@@ -143,7 +143,7 @@ int auvdepth_init(auvdepth_state *st, const auvdepth_config *cfg,
     st->x_m = xc0[1];
     st->unused[0] = xc0[2];
     st->unused[1] = xc0[3];
-    st->ready = 1;
+@PART_INIT@    st->ready = 1;
     return AUVDEPTH_OK;
 }
 
@@ -174,7 +174,7 @@ int auvdepth_step(auvdepth_state *st, const auvdepth_config *cfg, double t,
     xc[1] = st->x_m;
     xc[2] = st->unused[0];
     xc[3] = st->unused[1];
-    for (i = 0; i < AUVDEPTH_SZ_ARG_; i++) arg[i] = NULL;
+@PART_XC@    for (i = 0; i < AUVDEPTH_SZ_ARG_; i++) arg[i] = NULL;
     for (i = 0; i < AUVDEPTH_SZ_RES_; i++) res[i] = NULL;
     arg[0] = x;
     arg[1] = xc;
@@ -199,7 +199,7 @@ int auvdepth_step(auvdepth_state *st, const auvdepth_config *cfg, double t,
     st->x_m = xc_next[1];
     st->unused[0] = xc_next[2];
     st->unused[1] = xc_next[3];
-    *x_m_cmd = x_m;
+@PART_UPDATE@    *x_m_cmd = x_m;
     if (diag != NULL)
         for (i = 0; i < AUVDEPTH_N_DIAG; i++) diag[i] = d[i];
     return AUVDEPTH_OK;

@@ -61,7 +61,7 @@ extern "C" {
 #define AUVDEPTH_X_M_MAX (@X_M_MAX@)
 /* 1 if d_hat enters eq. 26 (backstepping-ndo), 0 for the 'backstepping' export. */
 #define AUVDEPTH_WITH_NDO @CONTROLLER_NDO@
-
+@PART_HEADER@
 /* Return codes. */
 #define AUVDEPTH_OK           0
 #define AUVDEPTH_E_ARG       -1  /* NULL pointer, or state not set up by auvdepth_init */
@@ -90,7 +90,7 @@ typedef struct {
     double F_hat;      /* NDO state of eq. 14 (d_hat = F_hat + L q), rad/s^2 */
     double x_m;        /* counterweight position applied at the last step, m */
     double unused[2];  /* integrator slots of the baseline laws; 0 for backstepping */
-    int ready;         /* nonzero once auvdepth_init succeeded */
+@PART_STATE@    int ready;         /* nonzero once auvdepth_init succeeded */
 } auvdepth_state;
 
 /* Fill cfg with the paper's gains (Section 4), the vehicle's counterweight

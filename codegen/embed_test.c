@@ -89,7 +89,7 @@ int main(int argc, char **argv)
     long k, n_steps, n_sat = 0;
     int i, j, rc;
     FILE *f = fopen(path, "r");
-@EST_TEST_DECL@
+@PART_TEST_DECL@@EST_TEST_DECL@
     if (f == NULL) return bad_file(path, "the file");
     if (read_number(f, &v) || v != @VECTORS_FORMAT@) return bad_file(path, "format version @VECTORS_FORMAT@");
     if (read_number(f, &v) || v < 1) return bad_file(path, "the number of steps");
@@ -122,7 +122,7 @@ int main(int argc, char **argv)
             compare(2 + j, diag[j], want, err, peak);
         }
         n_sat += diag[AUVDEPTH_DIAG_SATURATED] != 0.0;
-    }
+@PART_TEST_STEP@    }
     if (!read_number(f, &v)) return bad_file(path, "the end (more numbers than steps)");
     fclose(f);
 
@@ -146,7 +146,7 @@ int main(int argc, char **argv)
         printf("%-10s %12.3e %12.3e %12.3e\n", out_names[j], err[j], peak[j], rel);
     }
     printf("max_rel_diff %.6e\n", worst);
-    if (!(worst <= tol)) {
+@PART_TEST_END@    if (!(worst <= tol)) {
         printf("FAIL: beyond the tolerance %.3g\n", tol);
         return 1;
     }

@@ -13,7 +13,9 @@ import numpy as np
 
 from ..control.closed_loop import N_REF
 from ..control.gains import GAIN_NAMES as _FAMILY_GAINS
+from ..control.heading import HEADING_OPTS, HEADING_OUTPUTS
 from ..control.registry import LAWS
+from ..control.supervisor import ENVELOPE_OPTS, SUPERVISOR_OUTPUTS
 from ..errors import InputError
 from ..files import atomic_write_text, sha256_file
 from ..model.dynamics import STATE_NAMES
@@ -33,14 +35,41 @@ UNC_NAMES = ("fq_scale", "gq_scale")
 CONFIG_FIELDS = GAIN_NAMES + CONFIG_OPTS + UNC_NAMES
 
 
+#: Optional parts of an export (issue 21), in their order: the heading autopilot on the rudder
+#: (:mod:`auvdepth.control.heading`) and the depth envelope's supervisor (:mod:`auvdepth.control.supervisor`).
+PARTS = ("heading", "envelope")
+#: The ``opts`` entries each part adds to the config struct (after :data:`CONFIG_FIELDS`), and its diagnostics
+#: (after :data:`DIAG_NAMES`).
+PART_OPTS = {"heading": HEADING_OPTS, "envelope": ENVELOPE_OPTS}
+PART_DIAG = {"heading": HEADING_OUTPUTS, "envelope": SUPERVISOR_OUTPUTS}
+
+
+def check_parts(parts) -> tuple:
+    """``parts`` as a tuple in :data:`PARTS` order; an unknown part is refused."""
+    unknown = [p for p in parts if p not in PARTS]
+    if unknown:
+        raise ValueError(f"unknown export part(s) {unknown} (valid: {', '.join(PARTS)})")
+    return tuple(p for p in PARTS if p in parts)
+
+
 def gain_names(controller: str) -> tuple:
     """Gain names of an exported controller, in gain-vector order."""
     return LAWS.get(controller).gain_names
 
 
-def config_fields(controller: str) -> tuple:
-    """Fields of the C config struct of ``controller``, in order."""
-    return gain_names(controller) + CONFIG_OPTS + UNC_NAMES
+def part_opts(parts=()) -> tuple:
+    """The ``opts`` entries the exported ``parts`` read (those the export's config carries beyond :data:`CONFIG_OPTS`)."""
+    return tuple(n for p in check_parts(parts) for n in PART_OPTS[p])
+
+
+def config_fields(controller: str, parts=()) -> tuple:
+    """Fields of the C config struct of ``controller`` (with the optional ``parts``), in order."""
+    return gain_names(controller) + CONFIG_OPTS + UNC_NAMES + part_opts(parts)
+
+
+def diag_names(parts=()) -> tuple:
+    """Diagnostics of one exported step with ``parts``, in order: :data:`DIAG_NAMES`, then the parts'."""
+    return DIAG_NAMES + tuple(n for p in check_parts(parts) for n in PART_DIAG[p])
 #: Version of the test-vector file format.
 VECTORS_FORMAT = 1
 #: ... and with the sensor readings of an exported estimator.
@@ -103,6 +132,9 @@ class TestVectors:
     readings: np.ndarray | None = None
     """With an exported estimator: the sensor readings of each step, (n, 23): meas[10], mean[10], fresh[3]
     (``x`` is then the estimator's output, the law's input); None without."""
+    parts: tuple = ()
+    """The optional parts (:data:`PARTS`) the run flew: ``config`` then has their fields and ``diag`` their
+    columns (:func:`config_fields`, :func:`diag_names`)."""
 
 
 def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -> pathlib.Path:
@@ -124,20 +156,23 @@ def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -
     Comment lines start with ``#``. Then numbers separated by white space:
     format version, n steps, the :data:`CONFIG_FIELDS` values, the 48
     reference-table values, x_m0, x0 (12), F_hat0, and n lines
-    ``t x[12] x_m diag[8]``. Numbers are written with Python's shortest
+    ``t x[12] x_m diag[8]`` (with ``parts``: their config fields and diagnostics appended, and the parts
+    named after the controller in the first line, ``(backstepping-ndo +heading +envelope)``). Numbers are written with Python's shortest
     round-trip repr, which C's strtod reads back exactly.
     """
     path = pathlib.Path(path)
     r = lambda v: repr(float(v))
-    lines = [f"# auvdepth controller test vectors ({vec.controller}): {comment_safe(vec.note)}"]
+    parts = check_parts(vec.parts)
+    title = " ".join((vec.controller, *(f"+{p}" for p in parts)))
+    lines = [f"# auvdepth controller test vectors ({title}): {comment_safe(vec.note)}"]
     if vehicle is not None:
         lines.append(f"# vehicle: {comment_safe(vehicle.name)}; {comment_safe(pathlib.Path(vehicle.source).name)} sha256 "
                      f"{_source_sha256(vehicle)}")
-    fields = config_fields(vec.controller)
+    fields = config_fields(vec.controller, parts)
     with_readings = vec.readings is not None
     lines += [f"# format, steps; config: {' '.join(fields)}; ref[{N_REF}]; x_m0 x0[12] F_hat0",
               f"# then per step: t {' '.join(STATE_NAMES)}{' readings[23]' if with_readings else ''} x_m "
-              f"{' '.join(DIAG_NAMES)}",
+              f"{' '.join(diag_names(parts))}",
               f"{VECTORS_FORMAT_READINGS if with_readings else VECTORS_FORMAT} {len(vec.t)}",
               " ".join(r(vec.config[n]) for n in fields),
               " ".join(r(v) for v in vec.ref),
@@ -164,15 +199,16 @@ def read_test_vectors(path) -> TestVectors:
     path = pathlib.Path(path)
     text = path.read_text().splitlines()
     head = text[0]
-    controller = head[head.find("(") + 1:head.find(")")]
+    controller, *tags = head[head.find("(") + 1:head.find(")")].split(" +")
+    parts = check_parts(tags)
     nums = np.array(" ".join(l for l in text if not l.startswith("#")).split(), dtype=float)
     fmt, n = int(nums[0]), int(nums[1])
     if fmt not in (VECTORS_FORMAT, VECTORS_FORMAT_READINGS):
         raise InputError(f"{path}: test-vector format {fmt}, expected {VECTORS_FORMAT} or {VECTORS_FORMAT_READINGS}")
     nrd = N_READINGS if fmt == VECTORS_FORMAT_READINGS else 0
     i = 2
-    fields = config_fields(controller)
-    nc, nr, nx, nd = len(fields), N_REF, len(STATE_NAMES), len(DIAG_NAMES)
+    fields = config_fields(controller, parts)
+    nc, nr, nx, nd = len(fields), N_REF, len(STATE_NAMES), len(diag_names(parts))
     config = dict(zip(fields, nums[i:i + nc], strict=True)); i += nc
     ref = nums[i:i + nr]; i += nr
     x_m0, x0, F_hat0 = nums[i], nums[i + 1:i + 1 + nx], nums[i + 1 + nx]; i += nx + 2
@@ -180,4 +216,4 @@ def read_test_vectors(path) -> TestVectors:
     return TestVectors(controller=controller, config={k: float(v) for k, v in config.items()}, ref=ref, x0=x0,
                        x_m0=float(x_m0), F_hat0=float(F_hat0), t=rows[:, 0], x=rows[:, 1:1 + nx],
                        x_m=rows[:, 1 + nx + nrd], diag=rows[:, 2 + nx + nrd:], note=head,
-                       readings=rows[:, 1 + nx:1 + nx + nrd] if nrd else None)
+                       readings=rows[:, 1 + nx:1 + nx + nrd] if nrd else None, parts=parts)

@@ -24,6 +24,17 @@ CONFIG_DOC = {
     "g_q_min": ("1/(m s^2)", "guard: |g_q| is kept >= g_q_min so eq. 26 stays finite"),
     "fq_scale": ("-", "factor on the model's f_q (1 = nominal; model-error studies, Fig. 9-10)"),
     "gq_scale": ("-", "factor on the model's g_q (1 = nominal)"),
+    # The heading autopilot (control/heading.py) and the depth envelope's supervisor (control/supervisor.py).
+    "heading_on": ("-", "1: the heading autopilot sets the rudder; 0: rudder held at 0 (the paper's vehicle)"),
+    "psi_d": ("rad", "heading to hold (0 = north, clockwise positive, as x[AUVDEPTH_IX_PSI])"),
+    "K_psi": ("rad/rad", "rudder per heading error ssa(psi - psi_d)"),
+    "K_r": ("rad/(rad/s)", "rudder per yaw rate r (the damping that stabilises the sway/yaw mode)"),
+    "K_psi_i": ("rad/(rad s)", "rudder per integrated heading error (frozen while the rudder is limited)"),
+    "envelope_on": ("-", "1: the supervisor keeps the vehicle in [z_min, z_max]; 0: it never acts"),
+    "z_min": ("m", "envelope's shallowest depth (surface margin, z positive down)"),
+    "z_max": ("m", "envelope's deepest depth (> z_min)"),
+    "envelope_margin_s": ("s", "margin added to the shifter's travel time to level in the supervisor's prediction"),
+    "envelope_push": ("-", "share of the travel beyond level the supervisor drives to (0: level, 1: the end)"),
 }
 #: Diagnostic name -> meaning (units: ``closed_loop.OUTPUT_UNITS``).
 DIAG_DOC = {
@@ -43,4 +54,8 @@ DIAG_DOC = {
     "guard": "1 if the |g_q| guard was active",
     "x_G_cmd": "desired centre of gravity x (eq. 26)",
     "x_m_cmd": "counterweight command of eq. 7 inverted, before the rate and travel limits",
+    "psi_err": "heading error ssa(psi - psi_d) of the autopilot",
+    "delta_r_cmd": "the autopilot's rudder command, before the rudder's rate and travel limits",
+    "delta_r": "rudder angle to apply (rate- and travel-limited; eqs. 3b, 3f)",
+    "supervisor": "+1 while the supervisor holds the vehicle off the surface (z_min), -1 off z_max, 0 not acting",
 }

@@ -6,6 +6,7 @@ import pathlib
 
 from ... import __version__
 from ...codegen.embed import export_controller
+from ...codegen.embed_parts import ExportParts
 from ...codegen.fmu import export_fmu
 from ...control import reference
 from ...control.cosim_autopilot import autopilot_block
@@ -15,7 +16,7 @@ from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, vehicle_record
 from ..studies.design.embed_vectors import embedded_estimator, record_test_vectors
-from .common import add_estimator, add_vehicle, controller_choices
+from .common import add_estimator, add_vehicle, controller_choices, envelope_from_args
 
 #: What ``--fmu`` exports.
 FMU_KINDS = ("plant", "autopilot")
@@ -44,7 +45,36 @@ def add_parser(sub):
                         "noisy, delayed sensors read once a control period")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the environment's noise (default 0)")
     add_estimator(p)
+    _add_part_options(p)
     p.set_defaults(run=run)
+
+
+def _add_part_options(p):
+    """The heading autopilot and the depth envelope's supervisor in the export (issue 21)."""
+    p.add_argument("--heading", type=float, default=None, metavar="DEG",
+                   help="also export the heading autopilot on the rudder, holding this heading by default (deg; "
+                        "cfg.psi_d in rad at run time); default: no autopilot in the export")
+    p.add_argument("--z-min", type=float, default=None, metavar="M",
+                   help="also export the depth envelope's supervisor, with this surface margin by default, m (default: "
+                        "the vehicle file's [envelope], else no supervisor; with --z-max alone 0.5 m)")
+    p.add_argument("--z-max", type=float, default=None, metavar="M",
+                   help="the supervisor's deepest depth by default, m (default: the vehicle file's [envelope]; with "
+                        "--z-min alone 100 m)")
+
+
+def export_parts(args, vehicle) -> ExportParts:
+    """The optional parts of a C99 export or an autopilot FMU: ``--heading`` and the envelope (``--z-min``,
+    ``--z-max``, the vehicle file's ``[envelope]``)."""
+    return ExportParts(heading_deg=args.heading, envelope=envelope_from_args(args, vehicle))
+
+
+def _parts_note(parts: ExportParts) -> str:
+    notes = []
+    if parts.heading_deg is not None:
+        notes.append(f"the heading autopilot (psi_d = {parts.heading_deg:g} deg)")
+    if parts.envelope is not None:
+        notes.append(f"the envelope's supervisor ([{parts.envelope[0]:g}, {parts.envelope[1]:g}] m)")
+    return f" with {' and '.join(notes)}" if notes else ""
 
 
 def generation_time(paths) -> datetime.datetime:
@@ -116,11 +146,12 @@ def run(args):
     estimator = embedded_estimator(v, env, args.estimator)
     if env is not None and estimator is None and not args.with_test:
         raise InputError("--environment without an estimator only changes the recorded test vectors: add --with-test")
+    parts = export_parts(args, v)
     vectors = record_test_vectors(v, args.controller, t_final=args.test_seconds, environment=env, seed=args.seed,
-                                  estimator=args.estimator) if args.with_test else None
-    files = export_controller(v, args.out, args.controller, test_vectors=vectors, estimator=estimator)
+                                  estimator=args.estimator, parts=parts) if args.with_test else None
+    files = export_controller(v, args.out, args.controller, test_vectors=vectors, estimator=estimator, parts=parts)
     with_est = f" with the estimator {estimator.name} (tuned for {env.name})" if estimator else ""
-    print(f"exported {args.controller}{with_est} for {v.name} into {files[0].path.parent}:")
+    print(f"exported {args.controller}{with_est}{_parts_note(parts)} for {v.name} into {files[0].path.parent}:")
     for f in files:
         print(f"  {f.path.name:<28} {f.size:>9} bytes  {f.what}")
     print("the vehicle's parameters are compiled in: run `auvdepth export` again after editing the vehicle file")

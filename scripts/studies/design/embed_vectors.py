@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ....codegen.embed_estimator import EmbeddedEstimator
-from ....codegen.embed_vectors import CONFIG_OPTS, DIAG_NAMES, UNC_NAMES, TestVectors, gain_names
+from ....codegen.embed_parts import NO_PARTS, ExportParts
+from ....codegen.embed_vectors import UNC_NAMES, TestVectors, config_fields, diag_names, gain_names
 from ....control import closed_loop, laws
 from ....control.environment_loop import LAW_Y
 from ....control.estimators import EST_PARAM_NAMES, estimator_parameters, resolve_estimator
@@ -27,9 +28,10 @@ TEST_X_M0 = 0.01
 MAX_TEST_SECONDS = 600.0
 
 
-def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", *, scenario: str = "composite",
+def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", *, scenario: str | Reference = "composite",
                         t_final: float = 40.0, dt: float = 0.01, x0=None, x_m0: float | None = None,
-                        environment=None, seed: int = 0, estimator: str | None = None) -> TestVectors:
+                        environment=None, seed: int = 0, estimator: str | None = None,
+                        parts: ExportParts = NO_PARTS, x_m_rate_max: float | None = None) -> TestVectors:
     """Record controller inputs and outputs along an interpreted closed-loop run.
 
     Parameters
@@ -38,8 +40,8 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
         Nominal vehicle (controller model and plant).
     controller : str
         ``backstepping-ndo``, ``backstepping`` or ``backstepping-ndo-rate``.
-    scenario : str
-        Reference preset (:data:`auvdepth.control.reference.PRESETS`).
+    scenario : str or Reference
+        Reference preset (:data:`auvdepth.control.reference.PRESETS`), or a reference table.
     t_final, dt : float
         Duration and control period, s (the vehicle's finite counterweight speed).
     x0, x_m0 : optional
@@ -56,6 +58,11 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
         With an environment: the estimator between its sensors and the law (default: the
         environment's, :func:`~auvdepth.control.estimators.resolve_estimator`); unless none,
         the vectors carry the readings it was fed (``readings``).
+    parts : ExportParts
+        The heading autopilot and the envelope's supervisor the run flies (their config fields and
+        diagnostics are recorded; :mod:`auvdepth.codegen.embed_parts`); default neither.
+    x_m_rate_max : float, optional
+        Shifter speed limit of the run, m/s (default: the vehicle file's).
 
     Returns
     -------
@@ -75,13 +82,17 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
     if not (positive_seconds(t_final, "--test-seconds") <= MAX_TEST_SECONDS):
         raise InputError(f"--test-seconds {t_final:g} is longer than {MAX_TEST_SECONDS:g} s (the vectors file "
                          f"holds about 400 bytes a step); a shorter run tests the same code")
-    if scenario not in PRESETS:
+    if isinstance(scenario, Reference):
+        ref, scenario = scenario, scenario.name
+    elif scenario in PRESETS:
+        ref = PRESETS[scenario]()
+    else:
         raise InputError(f"unknown scenario '{scenario}'; choose one of {', '.join(PRESETS)}")
-    ref: Reference = PRESETS[scenario]()
     x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES] if x0 is None else x0
     s = SimSettings(controller=controller, dt=dt, t_final=t_final, x0=tuple(float(v) for v in x0),
                     x_m0=TEST_X_M0 if x_m0 is None else float(x_m0), environment=environment, seed=seed,
-                    estimator=estimator if environment is not None else None)
+                    estimator=estimator if environment is not None else None, heading_deg=parts.heading_deg,
+                    envelope=parts.envelope, heading_gains=dict(parts.heading_gains), x_m_rate_max=x_m_rate_max)
     if environment is not None:
         return _record_environment(vehicle, ref, s, scenario)
     return _record_scalar(vehicle, ref, s, scenario)
@@ -94,19 +105,25 @@ def _record_scalar(vehicle: Vehicle, ref: Reference, s: SimSettings, scenario: s
     res = simulate(vehicle, ref, s, backend="interpreted")
     if res.fail_code:
         raise SimulationError(res.failure_message())
-    return TestVectors(controller=controller, config=_config(inp, controller),
+    names = _parts_of(s)
+    return TestVectors(controller=controller, config=_config(inp, controller, names), parts=names,
                        ref=np.asarray(inp["ref"], float), x0=inp["x0"].copy(), x_m0=float(inp["xc0"][laws.XC_X_M]),
                        F_hat0=float(inp["xc0"][laws.XC_F_HAT]), t=res.t.copy(), x=res.x.copy(), x_m=res.col("x_m").copy(),
-                       diag=np.column_stack([res.col(n) for n in DIAG_NAMES]),
+                       diag=np.column_stack([res.col(n) for n in diag_names(names)]),
                        note=f"{scenario} reference, {t_final:g} s at dt = {dt:g} s from z = {s.x0[IX['z']]:g} m, "
                             f"simulate_interpreted")
 
 
-def _config(inp, controller: str) -> dict:
-    config = dict(zip(gain_names(controller), inp["gains"], strict=False))
-    config.update({n: closed_loop.OPTS.view(inp["opts"])[n] for n in CONFIG_OPTS})
-    config.update(zip(UNC_NAMES, inp["unc"], strict=True))
-    return {k: float(v) for k, v in config.items()}
+def _parts_of(s: SimSettings) -> tuple:
+    return ExportParts(s.heading_deg, s.envelope, dict(s.heading_gains)).names
+
+
+def _config(inp, controller: str, parts: tuple) -> dict:
+    """The config the run had, by field name (:func:`auvdepth.codegen.embed_vectors.config_fields`)."""
+    values = dict(zip(gain_names(controller), inp["gains"], strict=False))
+    values.update(zip(closed_loop.OPT_NAMES, inp["opts"], strict=True))
+    values.update(zip(UNC_NAMES, inp["unc"], strict=True))
+    return {k: float(values[k]) for k in config_fields(controller, parts)}
 
 
 def _record_environment(vehicle, ref, s: SimSettings, scenario: str) -> TestVectors:
@@ -117,12 +134,14 @@ def _record_environment(vehicle, ref, s: SimSettings, scenario: str) -> TestVect
     if code:
         raise SimulationError(f"the environment run for the test vectors stopped at t = {t_fail:.2f} s "
                               f"({closed_loop.FAIL_CODES[code]})")
-    cols = [LAW_Y.index(n) for n in DIAG_NAMES]
+    names = _parts_of(s)
+    cols = [LAW_Y.index(n) for n in diag_names(names)]
     t = np.array([row[0] for row in log])
     m = np.array([row[1] for row in log])
     readings = (np.array([[*row[4][0], *row[4][1], *row[4][2]] for row in log])
                 if s.estimator_used != "none" else None)
-    return TestVectors(controller=s.controller, config=_config(inp, s.controller), ref=np.asarray(inp["ref"], float), x0=m[0].copy(),
+    return TestVectors(controller=s.controller, config=_config(inp, s.controller, names), parts=names,
+                       ref=np.asarray(inp["ref"], float), x0=m[0].copy(),
                        x_m0=float(inp["xc0"][laws.XC_X_M]), F_hat0=float(inp["xc0"][laws.XC_F_HAT]), t=t, x=m,
                        x_m=np.array([row[2] for row in log]), diag=np.array([[row[3][i] for i in cols] for row in log]),
                        readings=readings,
