@@ -103,7 +103,8 @@ _HEADING_HEADER = """
  *   x[AUVDEPTH_IX_R] = yaw rate (rad/s, body z down), from the AHRS and the gyro, in the same x the depth law
  *   reads (auvdepth_estimate, where exported, writes its estimates of psi and r there).
  * Read it: after an AUVDEPTH_OK step, st.delta_r (equal to diag[AUVDEPTH_DIAG_DELTA_R]) is the rudder angle to
- *   apply, rad (positive turns the bow to port: Prestero's signs, N_uudr < 0).  cfg.heading_on = 0 holds it at 0. */
+ *   apply, rad (positive turns the bow to port: Prestero's signs, N_uudr < 0).  cfg.heading_on = 0 holds it at 0.
+ * Its config: heading_on 0 or 1, psi_d any finite value, K_psi, K_r and K_psi_i finite and >= 0. */
 #define AUVDEPTH_WITH_HEADING 1
 #define AUVDEPTH_DELTA_R_MAX ({delta_max})
 #define AUVDEPTH_DELTA_R_RATE_MAX ({delta_rate})
@@ -117,7 +118,8 @@ _ENVELOPE_HEADER = """
  * cfg.z_max: it pitches up.  It reads z, the attitude and the body velocities of x.
  * Record: diag[AUVDEPTH_DIAG_SUPERVISOR] is +1 while it holds the vehicle off the surface, -1 off z_max, 0 not
  * acting; st.supervisor_steps counts the steps it acted and st.supervisor_last_t is the t of the last one
- * (-1 before the first).  cfg.envelope_on = 0 switches it off. */
+ * (-1 before the first).  cfg.envelope_on = 0 switches it off.
+ * Its config: envelope_on 0 or 1, 0 <= z_min < z_max, envelope_margin_s >= 0, 0 <= envelope_push <= 1. */
 #define AUVDEPTH_WITH_ENVELOPE 1
 #define AUVDEPTH_X_M_LEVEL ({x_level})
 """
@@ -165,10 +167,16 @@ def _test_program(names: tuple) -> dict:
                            "        n_rudder += diag[AUVDEPTH_DIAG_DELTA_R] != 0.0;\n" if heading else "") +
                           ("        if (diag[AUVDEPTH_DIAG_SUPERVISOR] != 0.0) {\n            n_acted++;\n"
                            "            t_acted = t;\n        }\n" if envelope else ""),
-        "PART_TEST_END": ("    printf(\"rudder nonzero in %ld steps\\n\", n_rudder);\n" if heading else "") +
+        "PART_TEST_END": ("    printf(\"rudder nonzero in %ld steps\\n\", n_rudder);\n"
+                          "    bad = cfg;\n    bad.K_r = -1.0;\n"
+                          "    if ((rc = auvdepth_config_check(&bad)) != AUVDEPTH_E_CONFIG)\n"
+                          "        return api_fail(\"a negative K_r was not refused\", rc);\n" if heading else "") +
                          ("    printf(\"supervisor acted in %ld steps, the last at t = %.2f s\\n\", n_acted, t_acted);\n"
                           "    if (st.supervisor_steps != n_acted || st.supervisor_last_t != t_acted)\n"
                           "        return api_fail(\"the state's supervisor record differs from its flags\", 0);\n"
+                          "    bad = cfg;\n    bad.z_max = bad.z_min;\n"
+                          "    if ((rc = auvdepth_config_check(&bad)) != AUVDEPTH_E_CONFIG)\n"
+                          "        return api_fail(\"an empty envelope (z_max = z_min) was not refused\", rc);\n"
                           if envelope else ""),
     }
 
