@@ -26,7 +26,7 @@ import casadi as ca
 
 from ..model.dynamics import IX, STATE_NAMES, STATE_UNITS
 from ..model.parameters import Vehicle
-from . import closed_loop, laws
+from . import closed_loop, heading, laws, supervisor
 from .config_doc import CONFIG_DOC, DIAG_DOC
 from .cosim import Block, Symbols, Variable, functions, output_column
 from .environment_loop import CHANNELS
@@ -134,9 +134,28 @@ def _estimator_variables(epar) -> list:
     return out
 
 
-def autopilot_variables(vehicle: Vehicle, controller: str, reference: Reference, epar=None, starts=None) -> tuple:
-    """Every variable of the autopilot block (with ``epar``, an estimator's too; ``starts``: start values by name)."""
-    extra = _estimator_variables(epar) if epar is not None else []
+def _part_variables(heading_opts: dict | None, envelope: dict | None) -> list:
+    """With the heading autopilot or the envelope's supervisor (issue 21): their outputs and parameters."""
+    out = []
+    if heading_opts is not None:
+        out += [Variable("delta_r_cmd", "output", "discrete", "rad", "rudder angle command (drives the plant input "
+                         "delta_r_cmd): " + DIAG_DOC["delta_r"]),
+                Variable("delta_r_law", "output", "discrete", "rad", DIAG_DOC["delta_r_cmd"]),
+                Variable("psi_err", "output", "discrete", "rad", DIAG_DOC["psi_err"])]
+        out += [_cfg(n, heading_opts[n], type_="Boolean" if n == "heading_on" else "Real")
+                for n in heading.HEADING_OPTS]
+    if envelope is not None:
+        out.append(Variable("supervisor", "output", "discrete", "1", DIAG_DOC["supervisor"], type="Integer"))
+        out += [_cfg(n, envelope[n], type_="Boolean" if n == "envelope_on" else "Real")
+                for n in supervisor.ENVELOPE_OPTS]
+    return out
+
+
+def autopilot_variables(vehicle: Vehicle, controller: str, reference: Reference, epar=None, starts=None,
+                        heading_opts: dict | None = None, envelope: dict | None = None) -> tuple:
+    """Every variable of the autopilot block (with ``epar``, an estimator's too; with ``heading_opts`` and
+    ``envelope``, the autopilot's and the supervisor's; ``starts``: start values by name)."""
+    extra = (_estimator_variables(epar) if epar is not None else []) + _part_variables(heading_opts, envelope)
     variables = _inputs() + _outputs() + _parameters(vehicle, controller, reference) + extra
     starts = dict(starts or {})
     unknown = set(starts) - {v.name for v in variables if v.start is not None}
@@ -178,7 +197,7 @@ def _estimate(sym: Symbols, estimator: str, xe, first):
 
 
 def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, estimator: str = "none",
-                    epar=None, starts=None) -> Block:
+                    epar=None, starts=None, heading_opts: dict | None = None, envelope: dict | None = None) -> Block:
     """The autopilot block of ``controller`` with ``vehicle`` as its model (baked in, as in every export).
 
     Parameters
@@ -196,13 +215,18 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, est
         The estimator's tuning (:data:`.estimators.EST_PARAM_NAMES`), start values of its parameters.
     starts : dict, optional
         Other start values by name (an environment's control period ``dt``, ``x_m_rate_max``, ``compute_delay``).
+    heading_opts, envelope : dict, optional
+        Also carry the heading autopilot (:data:`.heading.HEADING_OPTS`, the rudder command output
+        ``delta_r_cmd`` drives the plant's input of that name) and the envelope's supervisor
+        (:data:`.supervisor.ENVELOPE_OPTS`, the output ``supervisor`` flags each period it acted), as
+        tunable parameters starting at these values; without them both are off in the graph.
     """
     check_controller(controller, controllers("embed"))
     check_estimator(estimator)
     law = LAWS.get(controller)
     if (estimator == "none") != (epar is None):
         raise ValueError("an estimator needs its tuning epar, and 'none' takes none")
-    variables = autopilot_variables(vehicle, controller, reference, epar, starts)
+    variables = autopilot_variables(vehicle, controller, reference, epar, starts, heading_opts, envelope)
     sym = Symbols(variables)
     n_est = 0 if estimator == "none" else N_XE + 1
     state_names = AUTOPILOT_STATE + (() if estimator == "none" else (*EST_STATE_NAMES, "first"))
@@ -217,6 +241,8 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, est
     opts = dict.fromkeys(closed_loop.OPT_NAMES, 0.0)
     opts.update(dt=sym["dt"], x_m_rate_max=sym["x_m_rate_max"], use_ndo=sym["use_ndo"], n_prop=sym["n_prop"],
                 g_q_min=sym["g_q_min"])
+    opts.update({n: sym[n] for n in (heading.HEADING_OPTS if heading_opts is not None else ())})
+    opts.update({n: sym[n] for n in (supervisor.ENVELOPE_OPTS if envelope is not None else ())})
     x_m, xc_next, diag = _law(controller, vehicle, ca.vertcat(*m), s[:laws.N_XC], t, _reference_table(sym), gains,
                               sym.stack(("fq_scale", "gq_scale")), ca.vertcat(*[opts[k] for k in closed_loop.OPT_NAMES]))
     values = {n: diag[n] for n in DIAGNOSTICS if n != "x_m_law"}
@@ -225,6 +251,8 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, est
                   x_m_law=diag["x_m_cmd"], command_fail=ca.if_else(closed_loop.all_finite(command), 0,
                                                                    closed_loop.NONFINITE_COMMAND))
     values.update({f"{c}_hat": m_hat[i] for i, c in enumerate(CHANNELS)})
+    values.update(delta_r_cmd=diag["delta_r"], delta_r_law=diag["delta_r_cmd"], psi_err=diag["psi_err"],
+                  supervisor=diag["supervisor"])
     s_next = ca.cse(ca.vertcat(xc_next, x_m, xe_next, ca.SX.zeros(n_est and 1)))     # first = 0 after a step
     # The NDO starts with d_hat(0) = 0 (eq. 14) on the q the law reads first: through the estimator's first call.
     q0 = ca.substitute(m_hat[CHANNELS.index("q")], ca.vertcat(xe, first), ca.vertcat(ca.SX.zeros(N_XE), 1)) \

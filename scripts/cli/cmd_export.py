@@ -114,10 +114,14 @@ def _run_fmu(args, vehicle):
             inputs.append(env.source)
         starts = {} if env is None else {"dt": env.control["period_s"], "x_m_rate_max": env.shifter["rate_max_m_s"],
                                          "compute_delay": float(env.control["compute_delay"])}
+        parts = export_parts(args, vehicle)
         block = autopilot_block(vehicle, args.controller, ref, *((estimator.name, estimator.epar) if estimator else
-                                                                 ("none", None)), starts=starts)
+                                                                 ("none", None)), starts=starts,
+                                heading_opts=parts.heading_opts(), envelope=parts.envelope_opts())
         record.update(controller=args.controller, reference={"name": ref.name, "rows": jsonable(ref.rows)},
                       estimator=estimator.name if estimator else "none",
+                      **({"heading_deg": parts.heading_deg} if parts.heading_deg is not None else {}),
+                      **({"envelope": list(parts.envelope)} if parts.envelope is not None else {}),
                       **({"environment": env.name} if env is not None else {}))
     when = generation_time(inputs)
     record["generation_time"] = when.strftime("%Y-%m-%dT%H:%M:%SZ")
@@ -139,6 +143,9 @@ def run(args):
         if args.fmu == "plant" and (args.environment or args.estimator):
             raise InputError("--environment and --estimator tune the autopilot FMU; the plant FMU takes its "
                              "shifter, propeller and current as parameters by name (docs/guide/fmu.md)")
+        if args.fmu == "plant" and (args.heading, args.z_min, args.z_max) != (None, None, None):
+            raise InputError("--heading, --z-min and --z-max add the autopilot's heading loop and supervisor; the "
+                             "plant FMU has neither (its rudder is the input delta_r_cmd): drop them")
         return _run_fmu(args, v)
     env = load_environment(args.environment) if args.environment else None
     if args.estimator is not None and env is None:
