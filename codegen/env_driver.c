@@ -181,6 +181,30 @@ static void write_row(auv_job *j, int64_t *rows, double t, const double *x, cons
 
 /* Set from another thread (auv_env_stop, when a signal arrives): a run stops before its next step, its
  * rows so far kept, as the plain driver's chunked runs stop between chunks.  One flag for the library. */
+/* The channels the law reads at step 0 of a run (its m_hat: the readings through the estimator,
+ * first = 1), from the run's senv and initial state x0: env_run's first control step, alone.  The
+ * inputs build it to start an NDO from what the law reads (env_sensors.first_reading is its
+ * interpreted twin).  Returns 0, or 1 if the estimator failed to evaluate. */
+AUV_EXPORT int auv_env_first_reading(const double *S, const double *x0, double *m_hat) {
+    double meas[AUV_NCH] = {0}, mean[AUV_NCH] = {0}, fresh[3], xe[AUV_MAX1(AUV_NXE)] = {0};
+    double xe_next[AUV_MAX1(AUV_NXE)], first = 1.0, gm[3];
+    auv_sensors sensors;                               /* step 0 reads only the ring's slot 0 */
+    const casadi_real *arg[AUV_MAX1(AUV_SZ_ARG)];
+    casadi_real *res[AUV_MAX1(AUV_SZ_RES)];
+    casadi_int iw[AUV_MAX1(AUV_SZ_IW)];
+    casadi_real w[AUV_MAX1(AUV_SZ_W)];
+    const uint64_t seed = (uint64_t)S[AUV_S_SEED], run = (uint64_t)S[AUV_S_RUN];
+    uint64_t keys[AUV_NCH], key_gm[3];
+    init_streams(S, seed, run, keys, key_gm, gm);
+    for (int g = 0; g < 3; g++) sensors.last_j[g] = sensors.last_checked[g] = -1;
+    for (int c = 0; c < AUV_NCH; c++) sensors.ring[0][c] = x0[channel_state[c]];
+    sense(S, keys, auv_stream_key(seed, run, AUV_STREAM_DROPOUT), 0, &sensors, meas, mean, fresh);
+    arg[AUV_EST_IN_MEAS] = meas; arg[AUV_EST_IN_MEAN] = mean; arg[AUV_EST_IN_FRESH] = fresh;
+    arg[AUV_EST_IN_XE] = xe; arg[AUV_EST_IN_FIRST] = &first; arg[AUV_EST_IN_EPAR] = S + AUV_S_EST;
+    res[AUV_EST_OUT_M_HAT] = m_hat; res[AUV_EST_OUT_XE_NEXT] = xe_next;
+    return AUV_EST(arg, res, iw, w, 0) != 0;
+}
+
 static int stop_requested;
 AUV_EXPORT void auv_env_stop(int on) { __atomic_store_n(&stop_requested, on, __ATOMIC_RELAXED); }
 

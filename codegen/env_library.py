@@ -161,6 +161,7 @@ class EnvStep:
         self.normal = bind(lib, "auv_env_normal", _DBL, [ctypes.c_uint64] * 4)
         self.uniform = bind(lib, "auv_env_uniform", _DBL, [ctypes.c_uint64] * 4)
         self._sea = bind(lib, "auv_env_sea", ctypes.c_int, [_PTR, _PTR])
+        self._first_reading = bind(lib, "auv_env_first_reading", ctypes.c_int, [_PTR, _PTR, _PTR])
         out = np.zeros(len(ENV_SIZE_NAMES), dtype=np.int64)
         sizes(out.ctypes.data)
         self.sizes = dict(zip(ENV_SIZE_NAMES, out.tolist(), strict=True))
@@ -183,6 +184,20 @@ class EnvStep:
         out = np.zeros(wave_table_size(self.n_waves))
         self._sea(senv.ctypes.data, out.ctypes.data)
         return out
+
+    def first_reading(self, senv, x0) -> np.ndarray:
+        """The channels the law reads at step 0 of a run (:data:`CHANNELS` order): the driver's first
+        readings through the estimator (``auv_env_first_reading``; the interpreted twin is
+        :func:`auvdepth.scripts.simulation.env_sensors.first_reading`)."""
+        senv = np.ascontiguousarray(senv, dtype=float)
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        if senv.shape != (N_SENV,) or x0.shape != (self.sizes["x"],):
+            raise InputError(f"first_reading needs senv of {N_SENV} values and x0 of {self.sizes['x']}, "
+                             f"got {senv.shape} and {x0.shape}")
+        m_hat = np.empty(len(CHANNELS))
+        if self._first_reading(senv.ctypes.data, x0.ctypes.data, m_hat.ctypes.data):
+            raise InputError("the estimator could not evaluate the first readings of this run")
+        return m_hat
 
     def _in_sizes(self):
         return tuple(self.sizes[k] for k in ENV_SIZE_NAMES[:-1])

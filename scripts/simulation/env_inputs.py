@@ -144,7 +144,8 @@ def _timing(env, h, s: SimSettings, gains):
     return n_ctrl, sample, delay
 
 
-def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides: SensorOverrides | None = None) -> dict:
+def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides: SensorOverrides | None = None,
+                    reader=None) -> dict:
     """The inputs of one environment run (keys :data:`~auvdepth.codegen.env_library.ENV_INPUT_KEYS`).
 
     Parameters
@@ -156,6 +157,11 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
         environment's ``[control] period_s`` the control period, ``s.seed`` and
         ``s.run_index`` name the random streams.
     overrides : SensorOverrides, optional
+    reader : callable, optional
+        ``reader(senv, x0)``: the channels the law reads at step 0, which an NDO read from the
+        measurement starts on (a compiled library's
+        :meth:`~auvdepth.codegen.env_library.EnvStep.first_reading`, what a batch passes: ~5 us a run);
+        default the interpreted twin :func:`.env_sensors.first_reading` (~0.4 ms a run).
 
     Returns
     -------
@@ -194,7 +200,8 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
     xc0 = base["xc0"][:laws.N_XC].copy()           # the environment's shifter keeps its own direction
     if LAWS.get(s.controller).ndo_from_measurement:    # the NDO starts from what the law reads
         L = base["gains"][gain_index(s.controller, "L")]
-        xc0[laws.XC_F_HAT] = laws.ndo_state_for(0.0, first_reading(senv, base["x0"], s.estimator_used)[CHANNELS.index("q")], L)
+        read = reader(senv, base["x0"]) if reader is not None else first_reading(senv, base["x0"], s.estimator_used)
+        xc0[laws.XC_F_HAT] = laws.ndo_state_for(0.0, float(read[CHANNELS.index("q")]), L)
     a0 = np.zeros(len(ACTUATOR_NAMES))
     a0[0] = base["xc0"][laws.XC_X_M]
     a0[2] = 0.0 if env.propeller["start_from_rest"] else vehicle["n0"]
