@@ -69,13 +69,24 @@ from ..robustness.montecarlo import MonteCarloSpec, run_montecarlo
 from .bench_cluster import measure_cluster
 from .bench_command import COMMAND_TARGETS, command_breakdown, command_targets
 from .bench_env import ENV_LANE_TARGETS, measure_env_lanes
+from .targets import target_rows
 
-__all__ = ["TARGETS", "cpu_description", "instruction_counts", "run_bench", "targets_met"]
+__all__ = ["TARGETS", "TARGET_ROWS", "cpu_description", "instruction_counts", "run_bench", "targets_met"]
 
 #: The targets of the project's issue 4 (reported against, never asserted).
 TARGETS = {"whole_run_speedup_min": 40.0, "whole_run_step_us_max": 0.5, "scenario_ms_max": 15.0,
            "batch_1000_runs_s_max_on_2_cores": 10.0, "simd_speedup_min": 2.5,
            "environment_montecarlo_ratio_max": 1.5, **COMMAND_TARGETS, **ENV_LANE_TARGETS}
+#: The rows of :func:`targets_met` (:func:`.targets.target_rows`): name, measured key, direction, limit, its text.
+TARGET_ROWS = (("whole_run_speedup", "whole_run_speedup", ">=", "whole_run_speedup_min", "{:g}x"),
+               ("whole_run_step_us", "whole_run_step_us", "<=", "whole_run_step_us_max", "{:g} us"),
+               ("scenario_ms", "scenario_ms", "<=", "scenario_ms_max", "{:g} ms"),
+               ("batch_1000_runs_s_on_2_cores", "batch_1000_runs_s_on_2_cores", "<=", "batch_1000_runs_s_max_on_2_cores",
+                "{:g} s"),
+               ("simd_speedup", "simd_speedup", ">=", "simd_speedup_min", "{:g}x"),
+               ("environment_montecarlo_ratio", "montecarlo_env_ratio", "<=", "environment_montecarlo_ratio_max", "{:g}x"),
+               ("env_simd_speedup", "env_simd_speedup", ">=", "env_simd_speedup_min", "{:g}x"),
+               ("env_simd_vs_plain_simd", "env_simd_vs_plain_simd", "<=", "env_simd_vs_plain_simd_max", "{:g}x"))
 
 
 def targets_met(r: dict) -> dict:
@@ -85,26 +96,7 @@ def targets_met(r: dict) -> dict:
     to 1000 runs, and a run on another number of threads to 2 (both linear).
     """
     batch_1000 = r["batch_wall_s"] * 1000 / r["batch_runs"] * r["batch_threads"] / 2
-    rows = {"whole_run_speedup": (f">= {TARGETS['whole_run_speedup_min']:g}x", r["whole_run_speedup"],
-                                  r["whole_run_speedup"] >= TARGETS["whole_run_speedup_min"]),
-            "whole_run_step_us": (f"<= {TARGETS['whole_run_step_us_max']:g} us", r["whole_run_step_us"],
-                                  r["whole_run_step_us"] <= TARGETS["whole_run_step_us_max"]),
-            "scenario_ms": (f"<= {TARGETS['scenario_ms_max']:g} ms", r["scenario_ms"],
-                            r["scenario_ms"] <= TARGETS["scenario_ms_max"]),
-            "batch_1000_runs_s_on_2_cores": (f"<= {TARGETS['batch_1000_runs_s_max_on_2_cores']:g} s", batch_1000,
-                                             batch_1000 <= TARGETS["batch_1000_runs_s_max_on_2_cores"])}
-    if "simd_speedup" in r:
-        rows["simd_speedup"] = (f">= {TARGETS['simd_speedup_min']:g}x", r["simd_speedup"],
-                                r["simd_speedup"] >= TARGETS["simd_speedup_min"])
-    if "montecarlo_env_ratio" in r:
-        rows["environment_montecarlo_ratio"] = (f"<= {TARGETS['environment_montecarlo_ratio_max']:g}x",
-                                                r["montecarlo_env_ratio"],
-                                                r["montecarlo_env_ratio"] <= TARGETS["environment_montecarlo_ratio_max"])
-    if "env_simd_speedup" in r:
-        rows["env_simd_speedup"] = (f">= {TARGETS['env_simd_speedup_min']:g}x", r["env_simd_speedup"],
-                                    r["env_simd_speedup"] >= TARGETS["env_simd_speedup_min"])
-        rows["env_simd_vs_plain_simd"] = (f"<= {TARGETS['env_simd_vs_plain_simd_max']:g}x", r["env_simd_vs_plain_simd"],
-                                          r["env_simd_vs_plain_simd"] <= TARGETS["env_simd_vs_plain_simd_max"])
+    rows = target_rows({**r, "batch_1000_runs_s_on_2_cores": batch_1000}, TARGET_ROWS, TARGETS)
     rows.update(command_targets(r))
     return {k: {"target": t, "measured": float(v), "met": bool(ok)} for k, (t, v, ok) in rows.items()}
 

@@ -39,8 +39,9 @@ from ....codegen.library import compiled_step, simd_supported
 from ...phases import PHASES, PHASES_ENV
 from ...simulation.settings import step_inputs
 from ..robustness.cluster import dask_available
+from .targets import target_rows
 
-__all__ = ["COMMAND_TARGETS", "command_breakdown", "command_targets", "measure_montecarlo_command",
+__all__ = ["COMMAND_TARGETS", "COMMAND_TARGET_ROWS", "command_breakdown", "command_targets", "measure_montecarlo_command",
            "measure_threads", "print_command_breakdown"]
 
 #: Issue 24's targets (reported against, never asserted): the 2-thread lane batch's parallel efficiency
@@ -48,6 +49,12 @@ __all__ = ["COMMAND_TARGETS", "command_breakdown", "command_targets", "measure_m
 #: batch, ``montecarlo -n 4000 --cluster local:2``'s wall time over the in-process one.
 COMMAND_TARGETS = {"thread_efficiency_min": 1 / 1.3, "montecarlo_wall_over_batch_max": 1.5,
                    "cluster_wall_over_inprocess_max": 1.25}
+#: Their rows (:func:`.targets.target_rows`): name, measured key, direction, limit, its text.
+COMMAND_TARGET_ROWS = (("thread_efficiency", "thread_efficiency", ">=", "thread_efficiency_min", "{:.2f}"),
+                       ("montecarlo_wall_over_batch", "montecarlo_wall_over_batch", "<=", "montecarlo_wall_over_batch_max",
+                        "{:g}x"),
+                       ("cluster_wall_over_inprocess", "cluster_wall_over_inprocess", "<=",
+                        "cluster_wall_over_inprocess_max", "{:g}x"))
 #: Runs of the batch :func:`measure_threads` times (16 lane groups of 8: both threads always busy).
 THREAD_RUNS = 128
 #: The 1-minute load average above which a 2-core machine's 2-thread timing says more about the other jobs.
@@ -159,20 +166,7 @@ def command_breakdown(vehicle, ref, settings, say, *, runs: int, cluster: bool, 
 
 def command_targets(r: dict) -> dict:
     """The rows of :data:`COMMAND_TARGETS` that ``r`` measured: ``{name: (target, measured, met)}``."""
-    t = COMMAND_TARGETS
-    rows = {}
-    if "thread_efficiency" in r:
-        rows["thread_efficiency"] = (f">= {t['thread_efficiency_min']:.2f}", r["thread_efficiency"],
-                                     r["thread_efficiency"] >= t["thread_efficiency_min"])
-    if "montecarlo_wall_over_batch" in r:
-        rows["montecarlo_wall_over_batch"] = (f"<= {t['montecarlo_wall_over_batch_max']:g}x",
-                                              r["montecarlo_wall_over_batch"],
-                                              r["montecarlo_wall_over_batch"] <= t["montecarlo_wall_over_batch_max"])
-    if "cluster_wall_over_inprocess" in r:
-        rows["cluster_wall_over_inprocess"] = (f"<= {t['cluster_wall_over_inprocess_max']:g}x",
-                                               r["cluster_wall_over_inprocess"],
-                                               r["cluster_wall_over_inprocess"] <= t["cluster_wall_over_inprocess_max"])
-    return rows
+    return target_rows(r, COMMAND_TARGET_ROWS, COMMAND_TARGETS)
 
 
 def _met(met: dict, key: str) -> str:
