@@ -256,6 +256,37 @@ def speed_table(bench: dict) -> str:
     return "\n".join(lines)
 
 
+#: The README's short speed table (block ``speed-summary``): the targets of issue 24 and the headline speedups,
+#: by the name ``bench``'s targets have, with a label of their own.
+README_SPEED_ROWS = (("whole_run_speedup", "one run in C against the interpreted step"),
+                     ("simd_speedup", "a batch in SIMD lanes against the scalar batch"),
+                     ("env_simd_speedup", "environment Monte Carlo in lanes against its scalar driver"),
+                     ("env_simd_vs_plain_simd", "environment Monte Carlo in lanes against the plain one, CPU per run-step"),
+                     ("thread_efficiency", "lane batch on 2 threads, parallel efficiency"),
+                     ("montecarlo_wall_over_batch", "`montecarlo -n 1000 --no-plot` against its batch, wall"),
+                     ("cluster_wall_over_inprocess", "`montecarlo -n 4000 --cluster local:2` against in-process, wall"))
+
+
+def readme_speed_table(bench: dict) -> str:
+    """The README's speed table: :data:`README_SPEED_ROWS` of a stored ``auvdepth bench --json`` (a row its run
+    did not measure is left out), the machine and its load, and where the whole table is."""
+    load = f", load average {bench['load_after']:.1f} at its end" if "load_after" in bench else ""
+    lines = [f"From `auvdepth bench --json` (docs/data/bench.json) on {bench.get('cpu', 'this machine')}{load}; "
+             f"every target: [docs/simd.md](docs/simd.md).", "",
+             "| | measured | target | met |", "|---|---|---|---|"]
+    for key, label in README_SPEED_ROWS:
+        t = bench["targets"].get(key)
+        if t:
+            lines.append(f"| {label} | {t['measured']:.3g} | {t['target']} | {'yes' if t['met'] else '**no**'} |")
+    return "\n".join(lines)
+
+
+def speed_blocks() -> dict:
+    """The two speed tables, rendered from the stored bench run: docs/simd.md's and the README's."""
+    bench = json.loads(BENCH_JSON.read_text())
+    return {"speed": speed_table(bench), "speed-summary": readme_speed_table(bench)}
+
+
 def render_blocks(out_dir) -> dict:
     """Every generated block by name."""
     results = json.loads(RESULTS_JSON.read_text())
@@ -267,7 +298,7 @@ def render_blocks(out_dir) -> dict:
             "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(), **waves_blocks(),
             "straight-shifter": safe_flight.shifter_table_markdown(safe_flight.shifter_table(load_vehicle())),
             "straight-dive": safe_flight.dive_table_markdown(safe_flight.dive_studies(load_vehicle(), 1000)),
-            "speed": speed_table(json.loads(BENCH_JSON.read_text()))}
+            **speed_blocks()}
 
 
 def waves_blocks() -> dict:
