@@ -20,18 +20,17 @@ from __future__ import annotations
 
 import ctypes
 import json
-import warnings
 
 import numpy as np
 
-from ..errors import BuildError, InputError
+from ..errors import InputError
 from ..model.parameters import Vehicle
 from .compilation import BuildResult, BuildSpec, build
 from .env_library import env_library_name, env_preamble
 from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs
 from .simd import CFLAGS as LANE_CFLAGS
-from .simd import DEFAULT_LANES, ISA_NAMES, ISAS, LIBS, MATH_MODES, emit_lane_functions, simd_supported
+from .simd import DEFAULT_LANES, ISAS, LIBS, MATH_MODES, LoadedLanes, emit_lane_functions, isa_level, lanes_or_scalar, simd_supported
 from .sources import RUN_HEADER, THREADS_HEADER, package_source
 
 __all__ = ["EnvLaneLibrary", "env_lane_library", "env_lane_spec", "env_lanes_for"]
@@ -85,53 +84,32 @@ def env_lane_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimato
                      cflags=ENV_LANE_CFLAGS, libs=LIBS)
 
 
-class EnvLaneLibrary:
-    """A loaded environment lane library with its C functions bound (built by :func:`env_lane_library`).
+class EnvLaneLibrary(LoadedLanes):
+    """A loaded environment lane library (built by :func:`env_lane_library`): the lane batch of
+    :class:`~.simd.LoadedLanes` (``auv_env_lane_batch``, the scalar driver's ``auv_env_batch`` on lane
+    groups), the vectorised generator and the floor's timer."""
 
-    Attributes
-    ----------
-    build_result : BuildResult
-    lanes : int
-        Runs per lane group (K).
-    isa : str
-        The best instruction set of this CPU the library runs (:data:`~.simd.ISA_NAMES`).
-    math : str
-    """
+    prefix = "auv_env_lane"
 
     def __init__(self, result: BuildResult, math: str):
-        lib = load(result)
-        self.build_result, self.math = result, math
-        self.lanes = bind(lib, "auv_env_lane_count", ctypes.c_int, [])()
-        self.isa = ISA_NAMES[bind(lib, "auv_env_lane_isa", ctypes.c_int, [])()]
-        self._batch = bind(lib, "auv_env_lane_batch", ctypes.c_int, [ctypes.POINTER(BatchArgs), ctypes.c_int,
-                                                                    ctypes.c_int])
-        self._normals = bind(lib, "auv_env_lane_normals", ctypes.c_int, [_I64, _P, _P, _P, ctypes.c_int])
-        self._time = bind(lib, "auv_env_lane_time", _D, [ctypes.POINTER(BatchArgs), ctypes.c_int, ctypes.c_int, _I64])
-
-    @staticmethod
-    def _level(isa: str | None) -> int:
-        return -1 if isa is None else ISA_NAMES.index(isa)
-
-    def batch(self, args: BatchArgs, n_threads: int, isa: str | None = None) -> int:
-        """``auv_env_lane_batch``: the scalar driver's ``auv_env_batch`` on lane groups; threads used."""
-        used = self._batch(ctypes.byref(args), int(n_threads), self._level(isa))
-        if used < 0:
-            raise MemoryError("the environment lane batch could not allocate its lane buffers")
-        return used
+        super().__init__(result, math)
+        self._normals = bind(self._lib, "auv_env_lane_normals", ctypes.c_int, [_I64, _P, _P, _P, ctypes.c_int])
+        self._time = bind(self._lib, "auv_env_lane_time", _D, [ctypes.POINTER(BatchArgs), ctypes.c_int,
+                                                                ctypes.c_int, _I64])
 
     def normals(self, keys, counters, isa: str | None = None) -> np.ndarray:
         """The vectorised generator: ``auv_normal(keys[i], counters[i])`` for every i (for the tests)."""
         keys = np.ascontiguousarray(keys, dtype=np.uint64)
         counters = np.ascontiguousarray(counters, dtype=np.uint64)
         z = np.empty(len(keys))
-        if self._normals(len(keys), keys.ctypes.data, counters.ctypes.data, z.ctypes.data, self._level(isa)):
+        if self._normals(len(keys), keys.ctypes.data, counters.ctypes.data, z.ctypes.data, isa_level(isa)):
             raise MemoryError("the vectorised generator could not allocate its scratch")
         return z
 
     def ticks(self, args: BatchArgs, which: str, isa: str | None = None, reps: int = 500, rounds: int = 20) -> float:
         """TSC ticks of one call of a lane function alone (:data:`TIMED`), all K lanes on run 0 of ``args``;
         the fastest of ``rounds`` (a preempted round only reads slower)."""
-        level, code = self._level(isa), TIMED.index(which)
+        level, code = isa_level(isa), TIMED.index(which)
         best = min(self._time(ctypes.byref(args), level, code, int(reps)) for _ in range(rounds))
         if best < 0:
             raise MemoryError("the environment lane timer could not allocate its lane buffers")
@@ -185,11 +163,5 @@ def env_lanes_for(vehicle: Vehicle, controller: str, substeps: int = 1, estimato
     """
     if simd is False or (simd is None and not simd_supported()):
         return None
-    try:
-        return env_lane_library(vehicle, controller, substeps, estimator, math, n_waves)
-    except BuildError as err:
-        if simd:
-            raise
-        warnings.warn(f"the environment lane library could not be built, running the scalar environment driver "
-                      f"(simd=False silences this): {str(err).splitlines()[0]}", RuntimeWarning, stacklevel=2)
-        return None
+    return lanes_or_scalar(lambda: env_lane_library(vehicle, controller, substeps, estimator, math, n_waves),
+                           bool(simd), "environment", "scalar environment driver")

@@ -28,12 +28,11 @@ import collections
 import ctypes
 import json
 import os
-import warnings
 
 import numpy as np
 
 from ..control.closed_loop import OPTS, closed_loop_step
-from ..errors import BuildError, InputError, positive_int
+from ..errors import InputError, positive_int
 from ..model.parameters import Vehicle
 from . import simd as simd_lanes
 from .batch_output import BatchOutput
@@ -238,17 +237,6 @@ class CompiledStep:
         """The lane library of this step (:func:`auvdepth.codegen.simd.lane_library`; built or reused)."""
         return simd_lanes.lane_library(self._spec.functions[0], self._spec.extra_key, math=math, ablate=ablate)
 
-    def _lanes_or_none(self, math: str, required: bool):
-        """The lane library; by default (not ``required``) None with a warning if it cannot be built."""
-        try:
-            return self.lanes(math)
-        except BuildError as err:
-            if required:
-                raise
-            warnings.warn(f"the SIMD lane library could not be built, running the scalar batch "
-                          f"(simd=False silences this): {str(err).splitlines()[0]}", RuntimeWarning, stacklevel=3)
-            return None
-
     def stack(self, inputs) -> tuple:
         """``(arrays, strides, n_runs)``: batch inputs as the C drivers take them (see :meth:`batch`)."""
         return self._stack(inputs)
@@ -406,7 +394,8 @@ class CompiledStep:
         arrays = BatchArrays.allocate(n_runs, grid.capacity, self.sizes["x"], self.sizes["y"], series)
         args = arrays.args(stacked, strides, grid)
         use_simd = simd_supported() if simd is None else bool(simd)
-        lanes = self._lanes_or_none(math, required=simd is not None) if use_simd else None
+        lanes = (simd_lanes.lanes_or_scalar(lambda: self.lanes(math), simd is not None, "SIMD", "scalar batch")
+                 if use_simd else None)
         used = lanes.batch(args, n_threads, isa=isa) if lanes is not None else self._lib.batch(ctypes.byref(args), n_threads)
         t = t0 + (np.arange(grid.capacity) * decimate) * float(dts[0])
         return arrays.output(t, grid, used, simd=lanes is not None)

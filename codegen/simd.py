@@ -38,12 +38,13 @@ from __future__ import annotations
 import ctypes
 import functools
 import json
+import warnings
 
 import casadi as ca
 import numpy as np
 
 from ..control.closed_loop import OPTS
-from ..errors import InputError
+from ..errors import BuildError, InputError
 from .compilation import BuildResult, BuildSpec, build
 from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs
@@ -55,12 +56,15 @@ __all__ = [
     "ISA_NAMES",
     "MATH_MODES",
     "LaneLibrary",
+    "LoadedLanes",
     "emit_lane_functions",
     "emit_lane_step",
     "flop_count",
+    "isa_level",
     "lane_isa",
     "lane_library",
     "lane_spec",
+    "lanes_or_scalar",
     "simd_supported",
 ]
 
@@ -406,8 +410,34 @@ def simd_supported() -> bool:
     return lane_isa() != "baseline"
 
 
-class LaneLibrary:
-    """A loaded lane library with its C functions bound once (built by :func:`lane_library`).
+def isa_level(isa: str | None) -> int:
+    """The C drivers' number of an instruction set (:data:`ISA_NAMES`' index); None: -1, the best the CPU runs."""
+    return -1 if isa is None else ISA_NAMES.index(isa)
+
+
+def lanes_or_scalar(build_lanes, required: bool, lanes: str, scalar: str):
+    """``build_lanes()``, the lane library a batch runs in, or, when it cannot be built and the lanes were
+    not ``required``, None with one warning naming the library (``lanes``) and the scalar driver the batch
+    runs instead (``scalar``).
+
+    Raises
+    ------
+    BuildError
+        If the build fails and ``required``.
+    """
+    try:
+        return build_lanes()
+    except BuildError as err:
+        if required:
+            raise
+        warnings.warn(f"the {lanes} lane library could not be built, running the {scalar} "
+                      f"(simd=False silences this): {str(err).splitlines()[0]}", RuntimeWarning, stacklevel=3)
+        return None
+
+
+class LoadedLanes:
+    """A loaded lane library with its C functions bound once: the parts every lane driver exports
+    (``<prefix>_count``, ``<prefix>_isa``, ``<prefix>_batch``).
 
     Attributes
     ----------
@@ -419,16 +449,50 @@ class LaneLibrary:
     math : str
     """
 
+    #: The C drivers' name prefix (``auv_lane`` for lanes.c).
+    prefix = "auv_lane"
+
     def __init__(self, result: BuildResult, math: str):
-        lib = load(result)
+        self._lib = lib = load(result)
         self.build_result, self.math = result, math
-        self.lanes = bind(lib, "auv_lane_count", ctypes.c_int, [])()
-        self.isa = ISA_NAMES[bind(lib, "auv_lane_isa", ctypes.c_int, [])()]
+        self.lanes = bind(lib, f"{self.prefix}_count", ctypes.c_int, [])()
+        self.isa = ISA_NAMES[bind(lib, f"{self.prefix}_isa", ctypes.c_int, [])()]
+        self._batch = bind(lib, f"{self.prefix}_batch", ctypes.c_int,
+                           [ctypes.POINTER(BatchArgs), ctypes.c_int, ctypes.c_int])
+
+    def batch(self, args: BatchArgs, n_threads: int, isa: str | None = None) -> int:
+        """Call ``<prefix>_batch``: the scalar driver's batch on lane groups, the same arguments.
+
+        Parameters
+        ----------
+        args : BatchArgs
+            The batch (:meth:`~.run_structs.BatchArrays.args`): the driver's inputs, their strides,
+            the grid and the output arrays.
+        n_threads : int
+        isa : str, optional
+            Force one of :data:`ISA_NAMES` (clamped to what the CPU runs).
+
+        Returns
+        -------
+        int
+            Threads used.
+        """
+        used = self._batch(ctypes.byref(args), int(n_threads), isa_level(isa))
+        if used < 0:
+            raise MemoryError("the lane batch could not allocate its lane buffers")
+        return used
+
+
+class LaneLibrary(LoadedLanes):
+    """The lane library of a closed-loop step (built by :func:`lane_library`), and its timers."""
+
+    def __init__(self, result: BuildResult, math: str):
+        super().__init__(result, math)
+        lib = self._lib
         self._time_step = bind(lib, "auv_lane_time_step", _D, [_P, _P, ctypes.c_int, _I64])
         self._tsc = bind(lib, "auv_lane_tsc", ctypes.c_uint64, [])
         self._mul_chain = bind(lib, "auv_lane_mul_chain", _D, [_I64])
         self._peak = bind(lib, "auv_lane_peak", _D, [ctypes.c_int, _I64])
-        self._batch = bind(lib, "auv_lane_batch", ctypes.c_int, [ctypes.POINTER(BatchArgs), ctypes.c_int, ctypes.c_int])
 
     def tsc(self) -> int:
         """The CPU's time-stamp counter (``__rdtsc``)."""
@@ -444,8 +508,7 @@ class LaneLibrary:
 
     def peak_flops_per_tick(self, isa: str | None = None, n: int = 20_000, rounds: int = 50) -> float:
         """Measured add/multiply peak in flops per TSC tick (independent chains; the fastest round counts)."""
-        level = -1 if isa is None else ISA_NAMES.index(isa)
-        return max(self._peak(level, int(n)) for _ in range(rounds))
+        return max(self._peak(isa_level(isa), int(n)) for _ in range(rounds))
 
     def step_cycles(self, inputs, strides, isa: str | None = None, reps: int = 500, rounds: int = 20) -> float:
         """TSC cycles of one lane-step call (K runs), the lanes loaded with the first K runs.
@@ -462,31 +525,7 @@ class LaneLibrary:
         """
         ptrs = (ctypes.c_void_p * len(inputs))(*(a.ctypes.data for a in inputs))
         stride = np.asarray(strides, dtype=np.int64)
-        level = -1 if isa is None else ISA_NAMES.index(isa)
-        return min(self._time_step(ptrs, stride.ctypes.data, level, int(reps)) for _ in range(rounds))
-
-    def batch(self, args: BatchArgs, n_threads: int, isa: str | None = None) -> int:
-        """Call ``auv_lane_batch``: driver.c's ``auv_batch`` on lane groups, the same arguments.
-
-        Parameters
-        ----------
-        args : BatchArgs
-            The batch (:meth:`~.run_structs.BatchArrays.args`): inputs x0, xc0, then the step's
-            inputs after t, their strides, the grid and the output arrays.
-        n_threads : int
-        isa : str, optional
-            Force one of :data:`ISA_NAMES` (clamped to what the CPU runs).
-
-        Returns
-        -------
-        int
-            Threads used.
-        """
-        level = -1 if isa is None else ISA_NAMES.index(isa)
-        used = self._batch(ctypes.byref(args), n_threads, level)
-        if used < 0:
-            raise MemoryError("the lane batch could not allocate its lane buffers")
-        return used
+        return min(self._time_step(ptrs, stride.ctypes.data, isa_level(isa), int(reps)) for _ in range(rounds))
 
 
 _LANE_LIBRARIES: dict[str, LaneLibrary] = {}
