@@ -34,7 +34,7 @@
  *   4. the plant step: shifter, propeller, RK4 in the current
  *      V_c = current + Gauss-Markov state, which advances once a control
  *      period (g = phi g + gain normal; phi = exp(-T / tau)), and in the sea `sea` drawn once a run
- *      (init_sea: each wave component's frequency uniform in its bin, its phase uniform in [0, 2 pi);
+ *      (auv_init_sea in auv_sea.h: each wave component's frequency uniform in its bin, its phase uniform in [0, 2 pi);
  *      the plant computes the orbital velocities at every RK4 stage).
  * Rows and statistics are written as by driver.c (auv_run.h); this driver keeps no controller-state
  * rows (auv_run_out.xc_out, xc_final are not written) and starts at step 0 (grid.k0 is not read).
@@ -48,6 +48,7 @@
 #include AUV_HEADER
 #include "auv_run.h"
 #include "auv_failure.h"
+#include "auv_sea.h"
 
 #define AUV_EXPORT __attribute__((visibility("default")))
 #define AUV_MAX1(n) ((n) > 0 ? (n) : 1)
@@ -142,24 +143,9 @@ static void init_streams(const double *S, uint64_t seed, uint64_t run, uint64_t 
     }
 }
 
-/* The sea of a run (auvdepth.model.waves.orbital_kinematics' table): the direction, then per component
- * the amplitude, the frequency lo + (hi - lo) u (u uniform number 2 i of the waves' stream) and the phase
- * 2 pi u (number 2 i + 1).  Without waves (AUV_NWAVES 0) only the direction, which the plant does not read. */
-static void init_sea(const double *S, double *sea) {
-    const uint64_t key = auv_stream_key((uint64_t)S[AUV_S_SEED], (uint64_t)S[AUV_S_RUN], AUV_STREAM_WAVES);
-    sea[0] = S[AUV_S_WAVE_DIRECTION];
-    sea[1] = S[AUV_S_WAVE_DIRECTION + 1];
-    for (int i = 0; i < AUV_NWAVES; i++) {
-        double lo = S[AUV_S_WAVE_LOW + i], hi = S[AUV_S_WAVE_HIGH + i];
-        sea[2 + i] = S[AUV_S_WAVE_AMPLITUDE + i];
-        sea[2 + AUV_NWAVES + i] = lo + (hi - lo) * auv_uniform(key, 2 * (uint64_t)i);
-        sea[2 + 2 * AUV_NWAVES + i] = 6.283185307179586 * auv_uniform(key, 2 * (uint64_t)i + 1);
-    }
-}
-
-/* The sea init_sea draws for senv, for the tests that compare it with its Python twin. */
+/* The sea auv_init_sea draws for senv, for the tests that compare it with its Python twin. */
 AUV_EXPORT int auv_env_sea(const double *senv, double *out) {
-    init_sea(senv, out);
+    auv_init_sea(senv, out, 1);
     return AUV_NSEA;
 }
 
@@ -231,7 +217,7 @@ static void env_run(auv_job *j) {
     int64_t k, rows = 0, n_stat = 0;
 
     init_streams(S, seed, run, keys, key_gm, gm);
-    init_sea(S, sea);
+    auv_init_sea(S, sea, 1);
     memcpy(x, in[IN_X0], sizeof xa);
     memcpy(xc, in[IN_XC0], sizeof xca);
     memcpy(a, in[IN_A0], sizeof aa);

@@ -31,6 +31,7 @@
 #include "noise_lanes.h"
 #include "env_lane_step.h"
 #include "auv_run.h"
+#include "auv_sea.h"
 
 #define AUV_EXPORT __attribute__((visibility("default")))
 #define AUV_MAX1(n) ((n) > 0 ? (n) : 1)
@@ -85,7 +86,7 @@ typedef struct {
     double ylaw[AUV_NLAW * K], ylaw_new[AUV_NLAW * K], y[AUV_NY * K];
     double t[K], first[K], u_new[K], cmd[K], pending[K], gm[3 * K], V[3 * K], cm[K], live[K], on[K];
     double gm_on[K];                 /* the lane advances its current at this control step */
-    double sea[AUV_NSEA * K];        /* each run's sea (init_sea), drawn at its start */
+    double sea[AUV_NSEA * K];        /* each run's sea (auv_init_sea), drawn at its start */
     double absmax[AUV_NSTAT * K], sumsq[AUV_NSTAT * K];
     int64_t run[K], k[K], rows[K], n_stat[K], n_ctrl[K], cdelay[K];
     int64_t ctrl_in[K], ctrl_index[K];  /* steps to the lane's next control step (k % n_ctrl), and k / n_ctrl there */
@@ -133,21 +134,6 @@ static double *lane_input(env_group *g, int m) {
     return dst[m];
 }
 
-/* env_driver.c's init_sea into lane l's column: the direction, then per component the amplitude, the
- * frequency lo + (hi - lo) u (uniform number 2 i of the waves' stream) and the phase 2 pi u (2 i + 1). */
-static void init_sea_lane(const double *S, env_group *g, int l) {
-    const uint64_t key = auv_stream_key((uint64_t)S[AUV_S_SEED], (uint64_t)S[AUV_S_RUN], AUV_STREAM_WAVES);
-    double *sea = g->sea + l;
-    sea[0] = S[AUV_S_WAVE_DIRECTION];
-    sea[K] = S[AUV_S_WAVE_DIRECTION + 1];
-    for (int i = 0; i < AUV_NWAVES; i++) {
-        double lo = S[AUV_S_WAVE_LOW + i], hi = S[AUV_S_WAVE_HIGH + i];
-        sea[(2 + i) * K] = S[AUV_S_WAVE_AMPLITUDE + i];
-        sea[(2 + AUV_NWAVES + i) * K] = lo + (hi - lo) * auv_uniform(key, 2 * (uint64_t)i);
-        sea[(2 + 2 * AUV_NWAVES + i) * K] = 6.283185307179586 * auv_uniform(key, 2 * (uint64_t)i + 1);
-    }
-}
-
 /* Lane l starts run i (env_driver.c's env_run before its loop). */
 static void start_run(const auv_batch_args *b, env_group *g, int l, int64_t i) {
     for (int m = 0; m < AUV_N_IN; m++) {
@@ -158,7 +144,7 @@ static void start_run(const auv_batch_args *b, env_group *g, int l, int64_t i) {
     const double *S = b->in[IN_SENV] + i * b->stride[IN_SENV];
     const uint64_t seed = (uint64_t)S[AUV_S_SEED], run = (uint64_t)S[AUV_S_RUN];
     g->S[l] = S;
-    init_sea_lane(S, g, l);
+    auv_init_sea(S, g->sea + l, K);                  /* the run's sea, into lane l's column */
     g->n_ctrl[l] = (int64_t)S[AUV_S_N_CTRL];
     g->cdelay[l] = S[AUV_S_COMPUTE_DELAY] != 0.0;
     for (int c = 0; c < AUV_NCH; c++) g->keys[c * K + l] = auv_stream_key(seed, run, (uint64_t)c);
@@ -185,6 +171,15 @@ static void refill(auv_batch_args *b, env_group *g, int l) {
     start_run(b, g, l, i < b->n_runs ? i : (last >= 0 ? last : 0));
 }
 
+/* dst = src in the lanes whose mask is on (n values of K lanes each): a lane keeps its own values where
+ * its run is not at this step's event (a control step, a live run). */
+static inline __attribute__((always_inline)) void take_where(double *dst, const double *src, int n, const double *mask) {
+    for (int j = 0; j < n * K; j += K) {
+#pragma omp simd
+        for (int l = 0; l < K; l++) dst[j + l] = mask[l] != 0.0 ? src[j + l] : dst[j + l];
+    }
+}
+
 #include "env_lane_sensors.h"
 
 /* The control step of the lanes at one (cm): sensors, current, estimator, law (env_driver.c's order). */
@@ -200,18 +195,9 @@ static inline __attribute__((always_inline)) void control_step(env_group *g, con
     }
     fn->ctrl(g->ctrl_arg, g->ctrl_res);
     const double *cm = g->cm;
-    for (int j = 0; j < AUV_NXE * K; j += K) {
-#pragma omp simd
-        for (int l = 0; l < K; l++) g->xe[j + l] = cm[l] != 0.0 ? g->xe_next[j + l] : g->xe[j + l];
-    }
-    for (int j = 0; j < AUV_NXC * K; j += K) {
-#pragma omp simd
-        for (int l = 0; l < K; l++) g->xc[j + l] = cm[l] != 0.0 ? g->xcn[j + l] : g->xc[j + l];
-    }
-    for (int j = 0; j < AUV_NLAW * K; j += K) {
-#pragma omp simd
-        for (int l = 0; l < K; l++) g->ylaw[j + l] = cm[l] != 0.0 ? g->ylaw_new[j + l] : g->ylaw[j + l];
-    }
+    take_where(g->xe, g->xe_next, AUV_NXE, cm);
+    take_where(g->xc, g->xcn, AUV_NXC, cm);
+    take_where(g->ylaw, g->ylaw_new, AUV_NLAW, cm);
     for (int l = 0; l < K; l++) {
         if (cm[l] == 0.0) continue;
         if (g->cdelay[l]) { g->cmd[l] = g->pending[l]; g->pending[l] = g->u_new[l]; } else { g->cmd[l] = g->u_new[l]; }
@@ -299,14 +285,8 @@ static inline __attribute__((always_inline)) int after_step(auv_batch_args *b, e
         if (failed && b->out.absmax && on[l] != 0.0) { g->n_stat[l]++; accumulate_one(g, g->xn, g->y, l); }
         g->n_stat[l] += on[l] != 0.0;
     }
-    for (int j = 0; j < AUV_NX * K; j += K) {
-#pragma omp simd
-        for (int l = 0; l < K; l++) g->x[j + l] = live[l] != 0.0 ? g->xn[j + l] : g->x[j + l];
-    }
-    for (int j = 0; j < AUV_NA * K; j += K) {
-#pragma omp simd
-        for (int l = 0; l < K; l++) g->a[j + l] = live[l] != 0.0 ? g->an[j + l] : g->a[j + l];
-    }
+    take_where(g->x, g->xn, AUV_NX, live);
+    take_where(g->a, g->an, AUV_NA, live);
     int ended = 0;
     for (int l = 0; l < K; l++) {
         if (live[l] == 0.0) continue;

@@ -7,7 +7,7 @@ same three SX functions as lane functions with the emitter of the plain lanes
 ``env_lanes.c``: the sensors (rates, delays, quantisation, dropouts, the IMU average), the
 counter-based noise (``noise_lanes.h``: the numbers of ``noise.h``, vectorised, bit for bit), the
 estimator, the supervisor and heading autopilot inside the law, the actuators, the current and the
-waves (each run's sea drawn at its start, as ``env_driver.c``'s ``init_sea``), with
+waves (each run's sea drawn at its start, by ``auv_sea.h``, as in ``env_driver.c``), with
 per-lane masks where the lanes' control steps differ.
 
 It takes the batch arguments of the scalar driver (``auv_env_batch``) and writes the same outputs.
@@ -31,7 +31,7 @@ from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs
 from .simd import CFLAGS as LANE_CFLAGS
 from .simd import DEFAULT_LANES, ISAS, LIBS, MATH_MODES, LoadedLanes, emit_lane_functions, isa_level, lanes_or_scalar, simd_supported
-from .sources import RUN_HEADER, THREADS_HEADER, package_source
+from .sources import RUN_HEADER, SEA_HEADER, THREADS_HEADER, package_source
 
 __all__ = ["EnvLaneLibrary", "env_lane_library", "env_lane_spec", "env_lanes_for"]
 
@@ -79,6 +79,7 @@ def env_lane_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimato
                                     ("env_lane_sensors.h", package_source("env_lane_sensors.h")),
                                     (THREADS_HEADER, package_source(THREADS_HEADER)),
                                     (RUN_HEADER, package_source(RUN_HEADER)),
+                                    (SEA_HEADER, package_source(SEA_HEADER)),
                                     ("env_lanes.c", "\n".join(pre) + "\n\n" + package_source("env_lanes.c"))),
                      extra_key=json.dumps({"env": key, "lanes": lanes, "math": math}, sort_keys=True),
                      cflags=ENV_LANE_CFLAGS, libs=LIBS)

@@ -32,7 +32,7 @@ from .compilation import BuildResult, BuildSpec, build
 from .library import CFLAGS, RunOutput, capacity, default_threads, input_arrays
 from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs, BatchArrays, Grid, Job, job
-from .sources import FAILURE_HEADER, RUN_HEADER, THREADS_HEADER, package_source
+from .sources import FAILURE_HEADER, RUN_HEADER, SEA_HEADER, THREADS_HEADER, package_source
 
 #: Inputs of one environment run, in the order of the driver's ``in[]``.
 ENV_INPUT_KEYS = ("x0", "xc0", "a0", "ref", "gains", "unc", "dist", "p", "opts", "eopts", "senv")
@@ -52,7 +52,7 @@ SENV_FIELDS = (("seed", 1), ("run", 1), ("n_ctrl", 1), ("compute_delay", 1), ("n
                ("wave_low", MAX_WAVE_COMPONENTS), ("wave_high", MAX_WAVE_COMPONENTS))
 #: The waves' fields: the components the run's library has (0: calm sea; at most MAX_WAVE_COMPONENTS), the
 #: direction the waves travel to (cos, sin), each component's amplitude (m) and frequency bin (rad/s), the
-#: first ``waves`` entries used; the driver draws each one's frequency in its bin and its phase (init_sea
+#: first ``waves`` entries used; the driver draws each one's frequency in its bin and its phase (auv_init_sea
 #: in env_driver.c).
 #: The fields of ``senv``, read and written by name (``SENV.view(senv).n_ctrl``, ``SENV.pack(values)``).
 SENV = Layout("senv", SENV_FIELDS)
@@ -123,6 +123,7 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: st
                      extra_sources=(("noise.h", package_source("noise.h")), (THREADS_HEADER, package_source(THREADS_HEADER)),
                                     (RUN_HEADER, package_source(RUN_HEADER)),
                                     (FAILURE_HEADER, package_source(FAILURE_HEADER)),
+                                    (SEA_HEADER, package_source(SEA_HEADER)),
                                     ("env_driver.c", "\n".join(pre) + "\n\n" + package_source("env_driver.c"))),
                      extra_key=extra_key, cflags=ENV_CFLAGS)
 
@@ -178,7 +179,7 @@ class EnvStep:
         return input_arrays(inputs, ENV_INPUT_KEYS, self._in_sizes(), "the environment loop")
 
     def sea(self, senv) -> np.ndarray:
-        """The sea table the C driver draws for a run's ``senv`` (its init_sea; the tests compare it with
+        """The sea table the C driver draws for a run's ``senv`` (auv_init_sea; the tests compare it with
         the Python twin's)."""
         senv = np.ascontiguousarray(senv, dtype=float)
         out = np.zeros(wave_table_size(self.n_waves))

@@ -10,6 +10,8 @@ THREADS_HEADER = "auv_threads.h"
 RUN_HEADER = "auv_run.h"
 #: How both drivers read a step's failure code (the checks are symbolic: control.closed_loop.failure_code).
 FAILURE_HEADER = "auv_failure.h"
+#: How both environment drivers draw a run's sea at its start.
+SEA_HEADER = "auv_sea.h"
 
 
 def package_source(name: str) -> str:

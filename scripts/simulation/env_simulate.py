@@ -69,7 +69,7 @@ class _Current:
 
 
 def sea_table(S) -> list:
-    """The sea of a run (env_driver.c's init_sea): the direction, then per component the amplitude, the
+    """The sea of a run (auv_init_sea in codegen/auv_sea.h): the direction, then per component the amplitude, the
     frequency ``lo + (hi - lo) u`` (uniform number 2 i of the waves' stream) and the phase ``2 pi u``
     (number 2 i + 1)."""
     sv = SENV.view(S)
