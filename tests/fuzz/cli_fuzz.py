@@ -325,6 +325,10 @@ def case_export(rng, f, s):
     if rng.random() < 0.3:
         args += ["--with-test", "--test-seconds", _num(rng, ["0.1"])]
         _environment(rng, f, s, args)
+    if rng.random() < 0.3:                                # issue 21: the autopilot and the supervisor
+        args += ["--heading", _num(rng, ["30", "-90"])]
+    if rng.random() < 0.3:
+        args += [rng.choice(["--z-min", "--z-max"]), _num(rng, ["0.5", "60"])]
     _vehicle(rng, f, s, args)
     return args
 
