@@ -191,3 +191,24 @@ def test_cli_export_refuses_a_bad_part_in_one_line(tmp_path, capsys, argv, words
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0]
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("parts", [ExportParts(heading_deg=-45.0), ExportParts(envelope=(0.5, 100.0))],
+                         ids=["heading-only", "envelope-only"])
+def test_one_part_alone_compiles_and_agrees(tmp_path, vehicle, parts):
+    """Each part alone: its fields only (the other part's are absent), warnings as errors, within 1e-12."""
+    x0, ref = _near_surface()
+    vec = recorder.record_test_vectors(vehicle, "backstepping-ndo-rate", scenario=ref, t_final=20.0, x0=x0,
+                                       parts=parts, x_m_rate_max=RATE)
+    embed.export_controller(vehicle, tmp_path, "backstepping-ndo-rate", test_vectors=vec, parts=parts)
+    header = (tmp_path / "auvdepth_controller.h").read_text()
+    assert ("AUVDEPTH_WITH_HEADING" in header) == (parts.heading_deg is not None)
+    assert ("AUVDEPTH_WITH_ENVELOPE" in header) == (parts.envelope is not None)
+    proc, max_rel = _run(_compile(tmp_path), tmp_path / "auvdepth_test_vectors.txt")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert max_rel <= TOLERANCE
+    if parts.envelope is not None:
+        assert (_column(vec, "supervisor") != 0).any()
+        assert "delta_r" not in embed_vectors.diag_names(vec.parts)
+    else:
+        assert np.abs(_column(vec, "delta_r")).max() > 0.1 and "supervisor" not in embed_vectors.diag_names(vec.parts)
