@@ -15,7 +15,7 @@ from ...errors import InputError
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, vehicle_record
-from ..studies.design.embed_vectors import embedded_estimator, record_test_vectors
+from ..studies.design.embed_vectors import NEAR_SURFACE_RATE_M_S, embedded_estimator, near_surface, record_test_vectors
 from .common import add_estimator, add_vehicle, controller_choices, envelope_from_args
 
 #: What ``--fmu`` exports.
@@ -132,6 +132,18 @@ def _run_fmu(args, vehicle):
     return 0
 
 
+def _test_vectors(args, vehicle, env, parts: ExportParts):
+    """The recorded run of ``--with-test``: the composite from 2 m, or, with the envelope's supervisor, the
+    near-surface run above its z_min, where the supervisor acts (so the C test compares it acting)."""
+    where = {}
+    if parts.envelope is not None:
+        ref, x0 = near_surface(parts.envelope[0])
+        rate = None if env is not None else min(NEAR_SURFACE_RATE_M_S, vehicle["x_m_rate_max"])
+        where = {"scenario": ref, "x0": x0, "x_m_rate_max": rate}
+    return record_test_vectors(vehicle, args.controller, t_final=args.test_seconds, environment=env, seed=args.seed,
+                               estimator=args.estimator, parts=parts, **where)
+
+
 def run(args):
     """Run this subcommand with the parsed ``args``; return the exit code."""
     v = load_vehicle(args.vehicle)
@@ -154,8 +166,7 @@ def run(args):
     if env is not None and estimator is None and not args.with_test:
         raise InputError("--environment without an estimator only changes the recorded test vectors: add --with-test")
     parts = export_parts(args, v)
-    vectors = record_test_vectors(v, args.controller, t_final=args.test_seconds, environment=env, seed=args.seed,
-                                  estimator=args.estimator, parts=parts) if args.with_test else None
+    vectors = _test_vectors(args, v, env, parts) if args.with_test else None
     files = export_controller(v, args.out, args.controller, test_vectors=vectors, estimator=estimator, parts=parts)
     with_est = f" with the estimator {estimator.name} (tuned for {env.name})" if estimator else ""
     print(f"exported {args.controller}{with_est}{_parts_note(parts)} for {v.name} into {files[0].path.parent}:")

@@ -17,7 +17,6 @@ from auvdepth.codegen import embed, embed_vectors
 from auvdepth.codegen.embed_parts import NO_PARTS, ExportParts
 from auvdepth.control import closed_loop, heading, supervisor
 from auvdepth.control.gains import EMBEDDABLE
-from auvdepth.control.reference import Reference
 from auvdepth.model import STATE_NAMES, default_vehicle_path, load_vehicle
 from auvdepth.scripts.cli import main
 from auvdepth.scripts.simulation.environment import load_environment
@@ -36,10 +35,11 @@ TOLERANCE = embed.C_TOLERANCE
 
 
 def _near_surface():
-    x0 = [recorder.TEST_X0.get(n, 0.0) for n in STATE_NAMES]
-    x0[STATE_NAMES.index("z")] = 4.0
-    ref = Reference("near-surface", ((0.0, 4.0, -0.3, 0.0, 0.0, 0.0), (3.5 / 0.3, 0.5, 0.0, 0.0, 0.0, 0.0)))
-    return tuple(x0), ref
+    """From 4 m the reference climbs at 0.3 m/s to the envelope's z_min = 0.5 m (the run `export --with-test`
+    records with the supervisor)."""
+    ref, x0 = recorder.near_surface(0.5)
+    assert x0[STATE_NAMES.index("z")] == 4.0 and ref.rows[0][2] == -0.3 and ref.rows[1][1] == 0.5
+    return x0, ref
 
 
 def _compile(folder):
@@ -212,3 +212,16 @@ def test_one_part_alone_compiles_and_agrees(tmp_path, vehicle, parts):
         assert "delta_r" not in embed_vectors.diag_names(vec.parts)
     else:
         assert np.abs(_column(vec, "delta_r")).max() > 0.1 and "supervisor" not in embed_vectors.diag_names(vec.parts)
+
+
+def test_cli_with_test_records_a_run_where_the_supervisor_acts(tmp_path, capsys):
+    """`export --z-min --with-test`: the recorded run is the near-surface one, so the C test sees the supervisor act."""
+    out = tmp_path / "out"
+    assert main(["export", "--out", str(out), "--z-min", "0.5", "--with-test", "--test-seconds", "30"]) == 0
+    assert "near-surface reference" in capsys.readouterr().out
+    vec = embed_vectors.read_test_vectors(out / "auvdepth_test_vectors.txt")
+    assert vec.parts == ("envelope",) and vec.config["x_m_rate_max"] == RATE
+    proc, max_rel = _run(_compile(out), out / "auvdepth_test_vectors.txt")
+    assert proc.returncode == 0 and max_rel <= TOLERANCE, proc.stdout
+    acted = int(re.search(r"^supervisor acted in (\d+) steps", proc.stdout, re.M).group(1))
+    assert acted == int((_column(vec, "supervisor") != 0).sum()) > 0

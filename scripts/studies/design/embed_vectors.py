@@ -26,6 +26,21 @@ TEST_X0 = {"z": 2.0, "theta": 0.05, "u": 1.0, "w": 0.05, "q": 0.02}
 TEST_X_M0 = 0.01
 #: Longest recorded run, s (60,000 steps, a vectors file of about 25 MB).
 MAX_TEST_SECONDS = 600.0
+#: The run recorded for an export with the envelope's supervisor, so that it acts: from NEAR_SURFACE_DEPTH_M below
+#: z_min the reference climbs at NEAR_SURFACE_RISE_M_S to z_min and holds it, on a shifter of at most
+#: NEAR_SURFACE_RATE_M_S (the supervisor levels the vehicle before it passes z_min; measured for every exportable
+#: law, tests/codegen/test_embed_parts.py).
+NEAR_SURFACE_DEPTH_M, NEAR_SURFACE_RISE_M_S, NEAR_SURFACE_RATE_M_S = 3.5, 0.3, 0.1
+
+
+def near_surface(z_min: float) -> tuple:
+    """``(reference, x0)`` of the near-surface run above an envelope's ``z_min`` (see :data:`NEAR_SURFACE_DEPTH_M`)."""
+    start = z_min + NEAR_SURFACE_DEPTH_M
+    ref = Reference("near-surface", ((0.0, start, -NEAR_SURFACE_RISE_M_S, 0.0, 0.0, 0.0),
+                                     (NEAR_SURFACE_DEPTH_M / NEAR_SURFACE_RISE_M_S, z_min, 0.0, 0.0, 0.0, 0.0)))
+    x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES]
+    x0[IX["z"]] = start
+    return ref, tuple(x0)
 
 
 def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", *, scenario: str | Reference = "composite",
