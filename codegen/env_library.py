@@ -32,7 +32,7 @@ from .compilation import BuildResult, BuildSpec, build
 from .library import CFLAGS, RunOutput, capacity, default_threads, input_arrays
 from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs, BatchArrays, Grid, Job, job
-from .sources import FAILURE_HEADER, RUN_HEADER, THREADS_HEADER, package_source
+from .sources import FAILURE_HEADER, RUN_HEADER, SEA_HEADER, THREADS_HEADER, package_source
 
 #: Inputs of one environment run, in the order of the driver's ``in[]``.
 ENV_INPUT_KEYS = ("x0", "xc0", "a0", "ref", "gains", "unc", "dist", "p", "opts", "eopts", "senv")
@@ -52,7 +52,7 @@ SENV_FIELDS = (("seed", 1), ("run", 1), ("n_ctrl", 1), ("compute_delay", 1), ("n
                ("wave_low", MAX_WAVE_COMPONENTS), ("wave_high", MAX_WAVE_COMPONENTS))
 #: The waves' fields: the components the run's library has (0: calm sea; at most MAX_WAVE_COMPONENTS), the
 #: direction the waves travel to (cos, sin), each component's amplitude (m) and frequency bin (rad/s), the
-#: first ``waves`` entries used; the driver draws each one's frequency in its bin and its phase (init_sea
+#: first ``waves`` entries used; the driver draws each one's frequency in its bin and its phase (auv_init_sea
 #: in env_driver.c).
 #: The fields of ``senv``, read and written by name (``SENV.view(senv).n_ctrl``, ``SENV.pack(values)``).
 SENV = Layout("senv", SENV_FIELDS)
@@ -123,6 +123,7 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: st
                      extra_sources=(("noise.h", package_source("noise.h")), (THREADS_HEADER, package_source(THREADS_HEADER)),
                                     (RUN_HEADER, package_source(RUN_HEADER)),
                                     (FAILURE_HEADER, package_source(FAILURE_HEADER)),
+                                    (SEA_HEADER, package_source(SEA_HEADER)),
                                     ("env_driver.c", "\n".join(pre) + "\n\n" + package_source("env_driver.c"))),
                      extra_key=extra_key, cflags=ENV_CFLAGS)
 
@@ -161,6 +162,7 @@ class EnvStep:
         self.normal = bind(lib, "auv_env_normal", _DBL, [ctypes.c_uint64] * 4)
         self.uniform = bind(lib, "auv_env_uniform", _DBL, [ctypes.c_uint64] * 4)
         self._sea = bind(lib, "auv_env_sea", ctypes.c_int, [_PTR, _PTR])
+        self._first_reading = bind(lib, "auv_env_first_reading", ctypes.c_int, [_PTR, _PTR, _PTR])
         out = np.zeros(len(ENV_SIZE_NAMES), dtype=np.int64)
         sizes(out.ctypes.data)
         self.sizes = dict(zip(ENV_SIZE_NAMES, out.tolist(), strict=True))
@@ -177,12 +179,26 @@ class EnvStep:
         return input_arrays(inputs, ENV_INPUT_KEYS, self._in_sizes(), "the environment loop")
 
     def sea(self, senv) -> np.ndarray:
-        """The sea table the C driver draws for a run's ``senv`` (its init_sea; the tests compare it with
+        """The sea table the C driver draws for a run's ``senv`` (auv_init_sea; the tests compare it with
         the Python twin's)."""
         senv = np.ascontiguousarray(senv, dtype=float)
         out = np.zeros(wave_table_size(self.n_waves))
         self._sea(senv.ctypes.data, out.ctypes.data)
         return out
+
+    def first_reading(self, senv, x0) -> np.ndarray:
+        """The channels the law reads at step 0 of a run (:data:`CHANNELS` order): the driver's first
+        readings through the estimator (``auv_env_first_reading``; the interpreted twin is
+        :func:`auvdepth.scripts.simulation.env_sensors.first_reading`)."""
+        senv = np.ascontiguousarray(senv, dtype=float)
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        if senv.shape != (N_SENV,) or x0.shape != (self.sizes["x"],):
+            raise InputError(f"first_reading needs senv of {N_SENV} values and x0 of {self.sizes['x']}, "
+                             f"got {senv.shape} and {x0.shape}")
+        m_hat = np.empty(len(CHANNELS))
+        if self._first_reading(senv.ctypes.data, x0.ctypes.data, m_hat.ctypes.data):
+            raise InputError("the estimator could not evaluate the first readings of this run")
+        return m_hat
 
     def _in_sizes(self):
         return tuple(self.sizes[k] for k in ENV_SIZE_NAMES[:-1])
