@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from ..control.heading import DEFAULT_HEADING_LAW, HEADING_LAWS, degrees_to_psi_d, heading_gains
+from ..control.heading import DEFAULT_HEADING_LAW, HEADING_LAWS, SEGMENT_HEADING_OPTS, degrees_to_psi_d, heading_gains
 from ..control.supervisor import envelope_opts, level_counterweight
 from ..errors import InputError
 from .c_text import c_double as _c_double
@@ -39,6 +39,11 @@ _CHECKS = {
     "z_max": "!(isfinite(cfg->{f}) && cfg->{f} > cfg->z_min)",
     "envelope_margin_s": "!(isfinite(cfg->{f}) && cfg->{f} >= 0.0)",
     "envelope_push": "!(isfinite(cfg->{f}) && cfg->{f} >= 0.0 && cfg->{f} <= 1.0)",
+    "envelope_band_m": "!(isfinite(cfg->{f}) && cfg->{f} >= 0.0)",
+    "turn_rate": "!(isfinite(cfg->{f}) && cfg->{f} >= 0.0)",
+    # the later headings of a reference (t_psi_i: start time, s; unused ones 1e300; psi_d_i: heading, rad)
+    **{n: "!(isfinite(cfg->{f}) && cfg->{f} >= 0.0)" if n.startswith("t_psi_") else "!isfinite(cfg->{f})"
+       for n in SEGMENT_HEADING_OPTS},
 }
 
 

@@ -7,6 +7,8 @@ these words.
 
 from __future__ import annotations
 
+from .reference import MAX_SEGMENTS
+
 #: Setting name -> (unit, meaning): the gains of every exportable law, then the controller options.
 CONFIG_DOC = {
     "k1": ("1/s", "depth error gain (eq. 18b)"),
@@ -35,6 +37,11 @@ CONFIG_DOC = {
     "z_max": ("m", "envelope's deepest depth (> z_min)"),
     "envelope_margin_s": ("s", "margin added to the shifter's travel time to level in the supervisor's prediction"),
     "envelope_push": ("-", "share of the travel beyond level the supervisor drives to (0: level, 1: the end)"),
+    "envelope_band_m": ("m", "how far the predicted stop may pass z_min (or z_max) before the supervisor acts"),
+    "turn_rate": ("rad/s", "rate at which psi_d turns to a later heading of the reference (0: a step)"),
+    # A reference's later headings (heading.SEGMENT_HEADING_OPTS): start time and heading of each.
+    **{f"t_psi_{i}": ("s", f"time heading {i} of the reference starts (1e300: unused)") for i in range(2, MAX_SEGMENTS + 1)},
+    **{f"psi_d_{i}": ("rad", f"heading {i} of the reference, held from t_psi_{i}") for i in range(2, MAX_SEGMENTS + 1)},
 }
 #: Diagnostic name -> meaning (units: ``closed_loop.OUTPUT_UNITS``).
 DIAG_DOC = {

@@ -185,6 +185,38 @@ def shifter_table(vehicle, seeds: int = TABLE_SEEDS) -> list:
     return rows
 
 
+def _current(env, velocity=(0.0, 0.0, 0.0), sigma=(0.0, 0.0, 0.0), shear=(0.0, 0.0, 0.0)):
+    """``env`` with its current replaced (the Gauss-Markov time constant kept)."""
+    return dataclasses.replace(env, current={**env.current, "velocity_m_s": velocity, "gauss_markov_sigma_m_s": sigma,
+                                             "shear_per_m": shear})
+
+
+def straight_causes(vehicle, seeds: int = 5, rate: float = 0.02) -> dict:
+    """Why straight flight is worse than the circle under ``realistic`` at ``rate``: the composite's RMS |e| from
+    60 s (mean and worst of seeds 1..N) in the circle and on headings, with the current taken apart, and with a
+    softer autopilot (less gyro noise into the rudder)."""
+    env = load_environment("realistic")
+    c = env.current
+    parts = {"realistic": env, "no current": _current(env),
+             "mean current only": _current(env, c["velocity_m_s"]),
+             "horizontal fluctuation only": _current(env, sigma=(*c["gauss_markov_sigma_m_s"][:2], 0.0)),
+             "vertical fluctuation only": _current(env, sigma=(0.0, 0.0, c["gauss_markov_sigma_m_s"][2]))}
+    flights = {"circle": (None, {}), "heading 0": (0.0, {}), "heading 180": (180.0, {}),
+               "heading 0, K_psi 1, K_r 2": (0.0, {"K_psi": 1.0, "K_r": 2.0})}
+    out = {}
+    for part, e in parts.items():
+        for flight, (heading, hg) in flights.items():
+            if flight.startswith("heading 0, K") and part not in ("realistic", "no current"):
+                continue
+            runs = [SimSettings(controller=RATE_LAW, t_final=300.0, x_m_rate_max=rate, environment=e, seed=k,
+                                heading_deg=heading, heading_gains=hg) for k in range(1, seeds + 1)]
+            b = run_batch(vehicle, composite(), runs, series=False, stats_from=TRANSIENT_S)
+            rms, u = b.stat("e", "rms"), b.stat("u", "rms")
+            out[f"{part}, {flight}"] = {"rms_mean_m": float(rms.mean()), "rms_worst_m": float(rms.max()),
+                                        "u_rms_mean_m_s": float(u.mean()), "failed": int((b.fail_code != 0).sum())}
+    return out
+
+
 def shifter_table_markdown(rows: list) -> str:
     """The generated table of docs/guide/straight-and-safe.md (block ``straight-shifter``)."""
     def cell(c, n):

@@ -20,6 +20,7 @@ from .safe_flight import (
     dive_table_markdown,
     overshoots,
     shifter_table,
+    straight_causes,
     straight_flight,
     write_overshoots_json,
     write_straight_json,
@@ -54,7 +55,7 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--dives", type=int, default=100)
     p.add_argument("--json", action="store_true")
-    p.add_argument("--only", choices=("straight", "overshoot", "dive", "table", "waves", "turns"), default=None)
+    p.add_argument("--only", choices=("straight", "overshoot", "dive", "table", "waves", "turns", "causes"), default=None)
     p.add_argument("--write", action="store_true",
                    help="with --only waves, turns, straight or overshoot: write docs/data/waves.json, turns.json, "
                    "straight_flight.json or overshoots.json and the guide's tables; with --only dive: its table")
@@ -74,6 +75,8 @@ def main(argv=None) -> int:
             write_blocks(overshoot_blocks())           # the guide's table, from the file just written
     if args.only in (None, "table"):
         res["shifter_table"] = shifter_table(v)
+    if args.only == "causes":                          # why straight is worse than the circle (not in the default set)
+        res["straight_causes"] = straight_causes(v, min(args.seeds, 5))
     if args.only in (None, "dive"):
         res["dive_and_return"] = dive_studies(v, args.dives)
         if args.write:
