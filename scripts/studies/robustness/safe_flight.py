@@ -33,7 +33,7 @@ DIVE_DEPTH_M, DIVE_START_M, DIVE_RETURN_S, DIVE_T_FINAL_S, Z_MIN_M = 50.0, 1.0, 
 #: row of the guide's table).  The study flies issue 20's sensor-designed gains of the rate law (helper h20g's
 #: RATE_ESTIMATED_GAINS, designed under `realistic` with the estimator on; given here explicitly until they are
 #: the law's defaults under an environment) and half the acceleration.
-DIVE_GAINS = {"k1": 0.1518, "k2": 0.1465, "k3": 1.5153, "L": 3.5348, "theta_max": 0.6458}
+DIVE_GAINS = {"k1": 0.1731, "k2": 0.1117, "k3": 1.4465, "L": 3.3676, "theta_max": 0.7179}
 DIVE_ROA_FRACTION = 0.05
 #: The last session's stopgap gains (a slower disturbance estimate), measured beside them.
 STOPGAP_GAINS = {"L": 1.0}

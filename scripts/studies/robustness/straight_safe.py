@@ -20,6 +20,7 @@ from .safe_flight import (
     dive_table_markdown,
     overshoots,
     shifter_table,
+    shifter_table_markdown,
     straight_causes,
     straight_flight,
     write_overshoots_json,
@@ -58,7 +59,7 @@ def main(argv=None) -> int:
     p.add_argument("--only", choices=("straight", "overshoot", "dive", "table", "waves", "turns", "causes"), default=None)
     p.add_argument("--write", action="store_true",
                    help="with --only waves, turns, straight or overshoot: write docs/data/waves.json, turns.json, "
-                   "straight_flight.json or overshoots.json and the guide's tables; with --only dive: its table")
+                   "straight_flight.json or overshoots.json and the guide's tables; with --only dive or table: its table")
     p.add_argument("--wave-components", action="store_true", help="with --only waves: also vary the components")
     args = p.parse_args(argv)
     v = load_vehicle()
@@ -75,6 +76,8 @@ def main(argv=None) -> int:
             write_blocks(overshoot_blocks())           # the guide's table, from the file just written
     if args.only in (None, "table"):
         res["shifter_table"] = shifter_table(v)
+        if args.write:
+            write_blocks({"straight-shifter": shifter_table_markdown(res["shifter_table"])})
     if args.only == "causes":                          # why straight is worse than the circle (not in the default set)
         res["straight_causes"] = straight_causes(v, min(args.seeds, 5))
     if args.only in (None, "dive"):
