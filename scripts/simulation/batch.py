@@ -244,7 +244,7 @@ def _batch_inputs(vehicle, ref, refs, settings, base, over, n: int, sensors):
 def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, unc=None, dist=None,
               n_runs: int | None = None, decimate: int | None = None, series: bool = True,
               stats_from: float = 0.0, n_threads: int | None = None, simd: bool | None = None,
-              sensors=None, env_simd: bool | None = False) -> BatchResult:
+              sensors=None, env_simd: bool | None = None) -> BatchResult:
     """N closed-loop runs in one call of the generated code, over all cores.
 
     Runs may differ in all but the controller, ``substeps``, ``dt`` and ``t_final`` (one library, one time
@@ -269,10 +269,11 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         the CPU has them; False forces the scalar driver; True with an environment: the lanes of the
         environment driver, :mod:`auvdepth.codegen.env_lanes`; None with an environment: as ``env_simd``).
     env_simd : bool or None
-        With an environment and ``simd`` None: False (default) the scalar environment driver, so the
-        studies that commit their numbers keep them to the bit; None its lanes where the CPU has them
-        (``montecarlo`` and ``sweep``; their rounding differs by libmvec's ulps, and a law that amplifies
-        them, with quantised sensors, can drift from the scalar run: docs/simd.md); True its lanes.
+        With an environment and ``simd`` None: None (default) the environment driver's lanes where the CPU
+        has them (:func:`~auvdepth.codegen.env_lanes.env_lanes_for`), for every study; False the scalar
+        environment driver, whose bits do not depend on the CPU's vector width (a study that commits
+        per-run digits of a law that amplifies libmvec's ulps under quantised sensors asks for it:
+        docs/simd.md); True the lanes, a failed build raising.
 
     Returns
     -------

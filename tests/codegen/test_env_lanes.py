@@ -133,17 +133,17 @@ def test_libmvec_lanes_within_the_plain_lanes_bounds(scalar, lanes):
         assert np.nanmax(np.abs(a - b) / np.maximum(np.abs(a), 1e-6)) < METRIC_REL_BOUND, name
 
 
-def test_montecarlo_and_sweep_take_the_lanes_run_batch_the_scalar_driver_by_default(vehicle, scalar):
+def test_every_study_takes_the_lanes_by_default_and_the_scalar_driver_when_asked(vehicle, scalar):
     runs = _mixed_runs()[:5]
     kw = dict(decimate=3, stats_from=2.0)
-    default = run_batch(vehicle, composite(), runs, **kw)                    # the committed studies' numbers
-    lanes = run_batch(vehicle, composite(), runs, env_simd=None, **kw)       # montecarlo's and sweep's choice
-    forced = run_batch(vehicle, composite(), runs, simd=False, env_simd=None, **kw)
-    assert lanes.simd and not default.simd and not forced.simd
-    assert np.array_equal(default.x, scalar.x[:5], equal_nan=True)          # the scalar driver, unchanged
+    default = run_batch(vehicle, composite(), runs, **kw)                    # every study's environment path
+    asked = run_batch(vehicle, composite(), runs, env_simd=False, **kw)      # the scalar driver's bits
+    forced = run_batch(vehicle, composite(), runs, simd=False, env_simd=None, **kw)      # montecarlo --no-simd
+    assert default.simd and not asked.simd and not forced.simd
+    assert np.array_equal(asked.x, scalar.x[:5], equal_nan=True)            # the scalar driver, unchanged
     assert np.array_equal(forced.x, scalar.x[:5], equal_nan=True)
-    _same_outcomes(lanes, default)
-    assert np.nanmax(np.abs(lanes.x - default.x) / np.maximum(np.abs(default.x), 1.0)) < STATE_REL_BOUND
+    _same_outcomes(default, asked)
+    assert np.nanmax(np.abs(default.x - asked.x) / np.maximum(np.abs(asked.x), 1.0)) < STATE_REL_BOUND
     spec = MonteCarloSpec(n=3, seed=1)
     s = SimSettings(t_final=65.0, environment=ENVIRONMENTS[0], estimator=ESTIMATOR)      # past the 60 s transient
     mc_lanes, mc_scalar = run_montecarlo(vehicle, composite(), s, spec), run_montecarlo(vehicle, composite(), s, spec,

@@ -170,7 +170,7 @@ def test_batch_sums_give_the_series_chatter_metrics(vehicle, composite):
     """Two ways of one number: the environment batch's sums and the series of the same run."""
     s = SimSettings(controller="backstepping-ndo-rate", t_final=200.0, environment=load_environment("realistic"),
                     seed=4, x_m_rate_max=0.05)
-    b = run_batch(vehicle, composite, [s], stats_from=60.0, series=False)
+    b = run_batch(vehicle, composite, [s], stats_from=60.0, series=False, env_simd=False)   # simulate's driver
     from_stats = metrics.chatter_from_stats(b, s.dt, 60.0)
     from_series = metrics.compute_metrics(simulate(vehicle, composite, s))
     for k in metrics.CHATTER_NAMES:
