@@ -54,7 +54,11 @@ class Layout:
             raise InputError(f"{self.name}: no value for {', '.join(missing)}")
         out = np.zeros(self.size)
         for f, n in self.fields:
-            v = np.ravel(np.asarray(values[f], dtype=float))
+            v = values[f]
+            if n == 1 and isinstance(v, (int, float)):    # a number: no array made (a batch packs per run)
+                out[self.offset[f]] = v
+                continue
+            v = np.ravel(np.asarray(v, dtype=float))
             if v.size != n:
                 raise InputError(f"{self.name}.{f} needs {n} value(s), got {v.size}")
             out[self.offset[f]:self.offset[f] + n] = v
