@@ -272,7 +272,7 @@ def readme_speed_table(bench: dict) -> str:
     did not measure is left out), the machine and its load, and where the whole table is."""
     load = f", load average {bench['load_after']:.1f} at its end" if "load_after" in bench else ""
     lines = [f"From `auvdepth bench --json` (docs/data/bench.json) on {bench.get('cpu', 'this machine')}{load}; "
-             f"every target: [docs/simd.md](docs/simd.md).", "",
+             f"every target: `docs/simd.md`.", "",
              "| | measured | target | met |", "|---|---|---|---|"]
     for key, label in README_SPEED_ROWS:
         t = bench["targets"].get(key)
