@@ -25,7 +25,7 @@ import numpy as np
 
 from . import mechanisms, waves
 from .schema import PARAM_NAMES
-from .water import body_current, body_to_earth, body_water, froude_krylov
+from .water import body_current, body_to_earth, body_water, euler_rotations, froude_krylov
 
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
@@ -61,18 +61,8 @@ def kinematics(x):
     casadi.SX
         ``[x_dot, y_dot, z_dot, phi_dot, theta_dot, psi_dot]`` = ``[J1 nu1; J2 nu2]``.
     """
-    phi, th, psi = x[3], x[4], x[5]
     nu1, nu2 = x[6:9], x[9:12]
-    cf, sf, ct, st, cs, ss = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th), ca.cos(psi), ca.sin(psi)
-    J1 = ca.vertcat(
-        ca.horzcat(cs * ct, -ss * cf + cs * st * sf, ss * sf + cs * st * cf),
-        ca.horzcat(ss * ct, cs * cf + ss * st * sf, -cs * sf + ss * st * cf),
-        ca.horzcat(-st, ct * sf, ct * cf))
-    sec = 1 / ct                                   # one division, not four (J2 has 1/cos(theta) in four places)
-    J2 = ca.vertcat(
-        ca.horzcat(1, sf * st * sec, cf * st * sec),
-        ca.horzcat(0, cf, -sf),
-        ca.horzcat(0, sf * sec, cf * sec))
+    J1, J2 = euler_rotations(x)
     return ca.vertcat(ca.mtimes(J1, nu1), ca.mtimes(J2, nu2))
 
 

@@ -11,17 +11,32 @@ import casadi as ca
 
 from . import mechanisms
 
-__all__ = ["body_current", "body_to_earth", "body_water", "froude_krylov"]
+__all__ = ["body_current", "body_to_earth", "body_water", "euler_rotations", "froude_krylov"]
+
+
+def euler_rotations(x):
+    """Eq. 1's rotations of a state's Euler angles: ``(J1, J2)``, body to earth frame.
+
+    The one place they are written: :func:`body_to_earth` and ``dynamics.kinematics`` take them from
+    here (a graph only holds what its outputs use, so J1 alone does not carry J2's terms).
+    """
+    phi, th, psi = x[3], x[4], x[5]
+    cf, sf, ct, st, cs, ss = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th), ca.cos(psi), ca.sin(psi)
+    J1 = ca.vertcat(
+        ca.horzcat(cs * ct, -ss * cf + cs * st * sf, ss * sf + cs * st * cf),
+        ca.horzcat(ss * ct, cs * cf + ss * st * sf, -cs * sf + ss * st * cf),
+        ca.horzcat(-st, ct * sf, ct * cf))
+    sec = 1 / ct                                   # one division, not four (J2 has 1/cos(theta) in four places)
+    J2 = ca.vertcat(
+        ca.horzcat(1, sf * st * sec, cf * st * sec),
+        ca.horzcat(0, cf, -sf),
+        ca.horzcat(0, sf * sec, cf * sec))
+    return J1, J2
 
 
 def body_to_earth(x):
     """Eq. 1's rotation J1 (body to earth frame) of a state's Euler angles."""
-    phi, th, psi = x[3], x[4], x[5]
-    cf, sf, ct, st, cs, ss = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th), ca.cos(psi), ca.sin(psi)
-    return ca.vertcat(
-        ca.horzcat(cs * ct, -ss * cf + cs * st * sf, ss * sf + cs * st * cf),
-        ca.horzcat(ss * ct, cs * cf + ss * st * sf, -cs * sf + ss * st * cf),
-        ca.horzcat(-st, ct * sf, ct * cf))
+    return euler_rotations(x)[0]
 
 
 def body_current(x, V_c, shear):
@@ -48,12 +63,7 @@ def body_current(x, V_c, shear):
         on the hull (a moment from the velocity gradient along the body) is
         not modelled.
     """
-    phi, th, psi = x[3], x[4], x[5]
-    cf, sf, ct, st, cs, ss = ca.cos(phi), ca.sin(phi), ca.cos(th), ca.sin(th), ca.cos(psi), ca.sin(psi)
-    J1 = ca.vertcat(
-        ca.horzcat(cs * ct, -ss * cf + cs * st * sf, ss * sf + cs * st * cf),
-        ca.horzcat(ss * ct, cs * cf + ss * st * sf, -cs * sf + ss * st * cf),
-        ca.horzcat(-st, ct * sf, ct * cf))
+    J1 = body_to_earth(x)
     z = x[2]
     nu_c = ca.mtimes(J1.T, V_c + shear * z)
     z_dot = ca.mtimes(J1[2, :], x[6:9])
