@@ -13,13 +13,13 @@ import argparse
 import contextlib
 import io
 import json
-import os
 import pathlib
 import re
 import tempfile
 
 from ..control.environment_loop import states_read
 from ..control.gains import CONTROLLERS, RATE_LAW
+from ..files import atomic_write_text
 from ..model import load_vehicle
 from .cli import main as cli_main
 from .studies.paper.claims import CLAIM_TITLES
@@ -299,7 +299,7 @@ def page_blocks() -> dict:
 
 
 def write_blocks(blocks: dict) -> None:
-    """Replace each block of ``blocks`` in the page that holds it (atomically: temp file + os.replace)."""
+    """Replace each block of ``blocks`` in the page that holds it (atomically, :func:`auvdepth.files.atomic_write_text`)."""
     where = page_blocks()
     missing = set(blocks) - set(where)
     if missing:
@@ -309,16 +309,13 @@ def write_blocks(blocks: dict) -> None:
 
 
 def write_readme(blocks: dict, path=README) -> None:
-    """Replace the blocks of page ``path`` with ``blocks`` (atomically: temp file + os.replace)."""
+    """Replace the blocks of page ``path`` with ``blocks`` (atomically, :func:`auvdepth.files.atomic_write_text`)."""
     text = pathlib.Path(path).read_text()
     for name, body in blocks.items():
         text, n = block_pattern(name).subn(lambda m, b=body: m.group(1) + b + m.group(3), text)
         if n != 1:
             raise SystemExit(f"{path} has {n} blocks named '{name}'; add one pair of markers")
-    fd, tmp = tempfile.mkstemp(dir=pathlib.Path(path).parent, prefix=".readme.")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
+    atomic_write_text(path, text)
 
 
 def main(argv=None) -> int:

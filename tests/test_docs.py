@@ -1,6 +1,7 @@
 """The README is the front door (issues 13, 26): its quick start is what CI runs, it stays short, it has a
 task index and a row per command, and every relative link of the README and the docs pages resolves."""
 
+import os
 import pathlib
 import re
 import subprocess
@@ -88,3 +89,21 @@ def test_the_readmes_python_example_runs(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     assert 0 <= float(r.stdout.split()[-1]) < 0.05                  # the RMS depth error it prints, m
     assert (tmp_path / "dive.png").stat().st_size > 10_000 and (tmp_path / "dive_states.png").exists()
+
+
+def test_writing_a_generated_block_keeps_the_page_readable_and_the_rest_of_it(tmp_path):
+    """write_readme replaces one block atomically through auvdepth.files: the page keeps open()'s mode (a bare
+    mkstemp made it 0600), the text around the block is kept, and no temp file is left beside it."""
+    page = tmp_path / "page.md"
+    page.write_text("head\n<!-- generated: demo -->\nold\n<!-- end: demo -->\ntail\n")
+    page.chmod(0o644)
+    readme_numbers.write_readme({"demo": "new"}, page)
+    assert page.read_text() == "head\n<!-- generated: demo -->\nnew\n<!-- end: demo -->\ntail\n"
+    assert page.stat().st_mode & 0o777 == 0o666 & ~_umask()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["page.md"]
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
