@@ -51,17 +51,23 @@ def write_runs_csv(path, res: dict, record: dict) -> pathlib.Path:
     return pathlib.Path(path)
 
 
-def read_run(path, k: int) -> tuple[dict, dict]:
-    """Run ``k`` of a per-run table: the study's record (checked) and the run's row (column -> value).
+def read_table(path, option: str = "--from-montecarlo") -> tuple[dict, list, list]:
+    """A per-run table written by :func:`write_runs_csv`: the study's record (checked), its columns and rows.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    option : str
+        The option or argument that named the file, for the messages.
 
     Raises
     ------
     InputError
-        If the file is not such a table (one line saying why) or has no run ``k``.
+        If the file is not such a table, or was edited (one line saying why).
     """
     path = pathlib.Path(path)
-    where = f"--from-montecarlo {path}"
-    text = read_input(path, "Monte Carlo run table", InputError, MAX_TABLE_BYTES, hint=" (--from-montecarlo)")
+    where = f"{option} {path}"
+    text = read_input(path, "Monte Carlo run table", InputError, MAX_TABLE_BYTES, hint=f" ({option})")
     lines = text.splitlines()
     head = [ln for ln in lines if ln.startswith(CSV_PREFIX + CSV_RECORD_KEY + ":")]
     if len(head) != 1:
@@ -77,9 +83,21 @@ def read_run(path, k: int) -> tuple[dict, dict]:
     if missing or any(len(r) != len(columns) for r in rows):
         raise InputError(f"{where}: " + (f"no column {missing[0]!r}" if missing else "a row of the wrong width")
                          + "; the table was edited, or written by another version of auvdepth")
+    return record, columns, rows
+
+
+def read_run(path, k: int) -> tuple[dict, dict]:
+    """Run ``k`` of a per-run table: the study's record (checked) and the run's row (column -> value).
+
+    Raises
+    ------
+    InputError
+        If the file is not such a table (one line saying why, :func:`read_table`) or has no run ``k``.
+    """
+    record, columns, rows = read_table(path)
     runs = [r[columns.index("run")] for r in rows]
     if not all(isinstance(r, int) and not isinstance(r, bool) for r in runs):
-        raise InputError(f"{where}: the 'run' column must hold run numbers")
+        raise InputError(f"--from-montecarlo {pathlib.Path(path)}: the 'run' column must hold run numbers")
     found = [r for r in rows if r[columns.index("run")] == k]
     if not found:
         raise InputError(f"--run {k}: the table has runs {min(runs)} to {max(runs)}" if runs

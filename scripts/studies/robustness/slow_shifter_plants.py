@@ -27,12 +27,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import pathlib
+import sys
 
 import numpy as np
 
 from ....control.reference import Reference
-from ....errors import AuvdepthError
+from ....errors import AuvdepthError, printable
 from ....files import atomic_write_text
 from ....model import load_vehicle
 from ....model.dynamics import IX
@@ -40,8 +40,7 @@ from ....model.modes import linearise
 from ....model.schema import PARAM_NAMES
 from ...simulation.batch import run_batch
 from ...simulation.saved_run import settings_from_record
-from .chunks import parse_rows
-from .montecarlo_records import CSV_PREFIX, CSV_RECORD_KEY
+from .montecarlo_records import read_table
 from .plants import MonteCarloSpec, draw_samples
 
 #: Shifter speeds tried for each plant over the requirement, m/s.
@@ -83,16 +82,9 @@ def holdable_amplitude_deg(modulus: float, beta: float, rate: float) -> float:
     return float(np.degrees(beta * rate / modulus ** 2)) if modulus > 0 else float("inf")
 
 
-def _table(path):
-    lines = pathlib.Path(path).read_text().splitlines()
-    record = json.loads(next(ln for ln in lines if ln.startswith(CSV_PREFIX + CSV_RECORD_KEY + ":")).split(":", 1)[1])
-    columns, rows = parse_rows("\n".join(ln for ln in lines if not ln.startswith("#")))
-    return record, columns, rows
-
-
 def analyse(path, rms_max: float = 0.15) -> dict:
     """The analysis of one Monte Carlo table (see the module docstring)."""
-    record, columns, rows = _table(path)
+    record, columns, rows = read_table(path, "runs_csv")
     vehicle = load_vehicle(record["vehicle"]["path"])
     col = {c: np.array([r[columns.index(c)] for r in rows]) for c in ("run", "rms_error_m", "fail_code")}
     bad = (col["fail_code"] != 0) | ~(col["rms_error_m"].astype(float) <= rms_max)
@@ -187,7 +179,11 @@ def main(argv=None) -> int:
     p.add_argument("--markdown", action="store_true", help="print the guide's table instead of JSON")
     p.add_argument("--out", help="also write the whole analysis (per plant) to this JSON file")
     args = p.parse_args(argv)
-    res = analyse(args.runs_csv, args.rms_max)
+    try:
+        res = analyse(args.runs_csv, args.rms_max)
+    except AuvdepthError as err:                 # a file that is not a Monte Carlo table: one line, exit 2
+        print(f"{p.prog}: error: {printable(err, 300)}", file=sys.stderr)
+        return 2
     if args.out:
         atomic_write_text(args.out, json.dumps(res, indent=1) + "\n")
     if args.markdown:
