@@ -148,6 +148,23 @@ def orbital_kinematics(position, position_rate, t, table, g, n: int) -> tuple:
             [u_h_local * cb, u_h_local * sb, w_d_local])
 
 
+#: Gravity where a sea is checked without a vehicle (the environment file's steepness), m/s^2: the default
+#: vehicle's ``g`` (model/vehicles/auv2000.toml; a test holds them equal).
+STANDARD_GRAVITY = 9.81
+
+
+def deep_water_wavelength(period, g=STANDARD_GRAVITY):
+    """The deep-water wavelength of a wave of ``period`` s, m: 2 pi / k with k = omega^2 / g (the dispersion
+    relation of :func:`orbital_kinematics`)."""
+    omega = 2 * math.pi / period
+    return 2 * math.pi * g / (omega * omega)
+
+
+def deep_water_period(wavelength, g=STANDARD_GRAVITY):
+    """The period of a deep-water wave ``wavelength`` m long, s (the inverse of :func:`deep_water_wavelength`)."""
+    return math.sqrt(2 * math.pi * wavelength / g)
+
+
 def wave_table_size(n: int) -> int:
     """Length of a sea's table (:func:`orbital_kinematics`): direction (2) and 3 values per component."""
     return 2 + 3 * n

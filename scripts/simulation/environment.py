@@ -20,7 +20,7 @@ from importlib import resources
 
 from ...errors import InputError
 from ...files import read_toml
-from ...model.waves import MAX_WAVE_COMPONENTS, WAVE_COMPONENTS
+from ...model.waves import MAX_WAVE_COMPONENTS, WAVE_COMPONENTS, deep_water_period, deep_water_wavelength
 
 #: Packaged presets (``--environment NAME``).
 PRESETS = ("realistic", "realistic-waves", "realistic-no-dvl", "calm")
@@ -171,11 +171,10 @@ def parse_environment(data: dict, where: str, name: str) -> Environment:
 def _check_steepness(where, waves):
     """H_s / lambda_p at most :data:`MAX_STEEPNESS` (a steeper sea breaks; linear waves do not hold)."""
     hs, tp = waves["significant_height_m"], waves["peak_period_s"]
-    wavelength = 9.81 * tp * tp / (2 * math.pi)
-    if hs > MAX_STEEPNESS * wavelength:
+    if hs > MAX_STEEPNESS * deep_water_wavelength(tp):
         raise InputError(f"{where}: [waves] significant_height_m = {hs:g} m with peak_period_s = {tp:g} s is "
                          f"steeper than H_s / wavelength = 1/7 (breaking); use a longer period (at least "
-                         f"{math.sqrt(2 * math.pi * hs / (MAX_STEEPNESS * 9.81)):.3g} s) or a lower H_s")
+                         f"{deep_water_period(hs / MAX_STEEPNESS):.3g} s) or a lower H_s")
 
 
 def _value(where, sec, key, v, kind, lo, hi, what):

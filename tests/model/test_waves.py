@@ -6,7 +6,7 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
-from auvdepth.model import mechanisms, waves
+from auvdepth.model import load_vehicle, mechanisms, waves
 from auvdepth.model.dynamics import IX, dynamics_residual, plant_ode_current
 from auvdepth.model.schema import PARAM_NAMES
 from auvdepth.model.water import froude_krylov
@@ -148,3 +148,19 @@ def test_a_calm_sea_gives_the_plant_without_waves_to_the_bit(vehicle):
         a = np.array(calm(x, u, p, [0, 0], V_c, shear)).ravel()
         b = np.array(wavy(x, u, p, [0, 0], V_c, shear, 17.0, sea)).ravel()
         assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("period", [3.0, 6.0, 12.0])
+def test_deep_water_wavelength_is_the_period_in_space_of_the_orbital_kinematics(period):
+    """The steepness check's wavelength (environment file) and the plant's k = omega^2 / g are one relation:
+    one wavelength down-wave the orbital velocity repeats, half a wavelength reverses it."""
+    length = waves.deep_water_wavelength(period)
+    table = [1.0, 0.0, 0.5, 2 * math.pi / period, 0.3]                       # one component travelling north
+    at = lambda x: np.array(ca.evalf(ca.vertcat(*waves.orbital_kinematics(
+        ca.DM([x, 0.0, 1.0]), ca.DM.zeros(3), 0.7, ca.DM(table), waves.STANDARD_GRAVITY, 1)[0]))).ravel()
+    assert np.allclose(at(length), at(0.0), atol=1e-12) and np.allclose(at(length / 2), -at(0.0), atol=1e-12)
+    assert waves.deep_water_period(length) == pytest.approx(period, rel=1e-14)
+
+
+def test_standard_gravity_is_the_default_vehicles():
+    assert load_vehicle().params["g"] == waves.STANDARD_GRAVITY
