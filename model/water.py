@@ -61,14 +61,9 @@ def body_current(x, V_c, shear):
         with shear != 0 the current is not irrotational (its vorticity is the
         shear), and only its transport term is kept: the vorticity's effect
         on the hull (a moment from the velocity gradient along the body) is
-        not modelled.
+        not modelled.  It is :func:`body_water` in a calm sea (written once: the graph is the same).
     """
-    J1 = body_to_earth(x)
-    z = x[2]
-    nu_c = ca.mtimes(J1.T, V_c + shear * z)
-    z_dot = ca.mtimes(J1[2, :], x[6:9])
-    omega = x[9:12]
-    nu_c_dot = -ca.cross(omega, nu_c) + ca.mtimes(J1.T, shear * z_dot)
+    nu_c, nu_c_dot, _ = body_water(x, V_c, shear, ([0, 0, 0], [0, 0, 0], [0, 0, 0]))
     return nu_c, nu_c_dot
 
 
