@@ -28,15 +28,13 @@ def rk4(f, x, h, substeps=1):
     Returns
     -------
     Same type as ``x``: the state after ``h``.
+
+    Notes
+    -----
+    :func:`rk4_timed` with a right-hand side that ignores time: the stages are written once (a symbolic
+    graph keeps only what the state needs, so the stage times leave no trace in it).
     """
-    k = h / substeps
-    for _ in range(substeps):
-        k1 = f(x)
-        k2 = f(x + k / 2 * k1)
-        k3 = f(x + k / 2 * k2)
-        k4 = f(x + k * k3)
-        x = x + k / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
+    return rk4_timed(lambda s, _t: f(s), x, 0.0, h, substeps)
 
 
 def rk4_timed(f, x, t, h, substeps=1):
