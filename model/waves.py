@@ -4,8 +4,8 @@ The sea is long-crested (one direction) and linear (Airy), in deep water, as a s
 
     eta(x, y, t) = sum_i a_i cos(theta_i),   theta_i = k_i (x cos beta + y sin beta) - omega_i t + eps_i,
 
-with ``k_i = omega_i^2 / g`` (deep water: the water depth is more than half the longest wavelength,
-56 m at T_p = 6 s) and ``beta`` the direction the waves travel to (north = 0, east = 90 deg, the
+with ``k_i = omega_i^2 / g`` (deep water: the water depth is more than half the longest component's
+wavelength, 111 m at T_p = 6 s, so 56 m) and ``beta`` the direction the waves travel to (north = 0, east = 90 deg, the
 earth frame of eq. 1, z down).  A water particle at depth z moves with
 
     V_N + i V_E = sum a_i omega_i e^(-k_i z) cos(theta_i) (cos beta + i sin beta),
@@ -39,7 +39,7 @@ WAVE_COMPONENTS = 32
 MAX_WAVE_COMPONENTS = 64
 #: The components carry the spectrum's energy between these two quantiles: below the lower one are
 #: long waves of almost no energy; above the upper one (1 %) waves shorter than about 6 m at T_p = 6 s,
-#: under five lengths of the 1.3 m hull, whose orbits shrink to 14 % at 2 m, and which a point model of
+#: under five lengths of the 1.3 m hull, whose orbits shrink to 13 % at 2 m, and which a point model of
 #: the hull would overstate (it does not average them along the body).
 ENERGY_QUANTILES = (0.005, 0.99)
 #: JONSWAP spectral widths below and above the peak (DNV-RP-C205, sec. 3.5.5).

@@ -2,6 +2,7 @@
 depth and its rates (analytic against AD), the Froude-Krylov force, and the plant without waves untouched."""
 
 import math
+import pathlib
 
 import casadi as ca
 import numpy as np
@@ -164,3 +165,24 @@ def test_deep_water_wavelength_is_the_period_in_space_of_the_orbital_kinematics(
 
 def test_standard_gravity_is_the_default_vehicles():
     assert load_vehicle().params["g"] == waves.STANDARD_GRAVITY
+
+
+def test_the_waves_pages_derived_numbers_are_the_models():
+    """docs/guide/waves.md's numbers about the sea at T_p = 6 s (band, wavelengths, depth decay, encounter
+    frequency, hull length against the waves) computed from model/waves.py: the page says each as printed."""
+    page = " ".join((pathlib.Path(__file__).resolve().parents[2] / "docs" / "guide" / "waves.md").read_text().split())
+    lo, hi, _ = waves.spectral_bins(0.5, 6.0)
+    w_lo, w_hi, w_p = lo[0], hi[-1], 2 * math.pi / 6.0
+    k = lambda w: w * w / waves.STANDARD_GRAVITY
+    u0, hull = load_vehicle().params["U0"], 1.3
+    longest = waves.deep_water_wavelength(2 * math.pi / w_lo)
+    stated = [f"{w_lo:.2f} to {w_hi:.2g} rad/s at T_p = 6 s",
+              f"about {round(2 * math.pi / ((w_hi - w_lo) / 30), -1):.0f} s with 30 components",
+              f"shorter than about {waves.deep_water_wavelength(2 * math.pi / w_hi):.0f} m",
+              f"{math.exp(-2 * k(w_hi)) * 100:.0f} % at 2 m and {math.exp(-5 * k(w_hi)) * 100:.1f} % at 5 m",
+              f"is {longest:.0f} m long at T_p = 6 s, so deeper than {longest / 2:.0f} m",
+              f"the peak's is {waves.deep_water_wavelength(6.0):.0f} m",
+              f"{k(w_p) * u0 / w_p * 100:.0f} % above ω at the peak",
+              f"k L is {k(w_p) * hull:.2f} at the peak, up to {k(w_hi) * hull:.1f} for the shortest"]
+    missing = [phrase for phrase in stated if phrase not in page]
+    assert not missing, f"docs/guide/waves.md does not say (any more): {missing}"
