@@ -107,3 +107,14 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def test_every_module_of_the_packages_is_in_the_internals_layout():
+    """docs/internals.md's layout names each Python module of model/, control/, codegen/ and scripts/ (top level):
+    a module added without a line there is a part of the code a developer would not find."""
+    root = pathlib.Path(readme_numbers.__file__).resolve().parents[1]
+    layout = (root / "docs" / "internals.md").read_text()
+    modules = [p for folder in ("model", "control", "codegen", "scripts") for p in sorted((root / folder).glob("*.py"))
+               if p.name != "__init__.py"]
+    missing = [f"{p.parent.name}/{p.name}" for p in modules if not re.search(rf"\b{re.escape(p.name)}\b", layout)]
+    assert not missing, f"add a line for each to docs/internals.md's layout: {missing}"
