@@ -189,13 +189,20 @@ def _evaluate_environment(vehicle, gain_sets, rate, ds: DesignSettings) -> list[
         mc_runs = [dataclasses.replace(base, gains=g, seed=ds.seed, run_index=j) for g in gain_sets for j in range(k)]
         mc = run_batch(vehicle, composite(), mc_runs, series=False, stats_from=60.0, p=np.tile(P, (n, 1)),
                        dist=np.tile(dist, (n, 1)), x0=np.tile(X0, (n, 1)))
-        rms, failed = mc.stat("e", "rms").reshape(n, k), (mc.fail_code != 0).reshape(n, k)
-    for i, o in enumerate(out):
-        o["montecarlo"] = {"runs": k, "failed": int(failed[i].sum()) if k else 0,
-                           "mean_rms_error_m": float(np.mean(rms[i])) if k else 0.0,
-                           "max_rms_error_m": float(np.max(rms[i])) if k else 0.0}
+    for o, summary in zip(out, _montecarlo_summaries(mc if k else None, n, k), strict=True):
+        o["montecarlo"] = summary
         o["cost"] = environment_cost(o)
     return out
+
+
+def _montecarlo_summaries(mc, n: int, k: int) -> list[dict]:
+    """Per gain set, the Monte Carlo of its ``k`` runs (rows ``i k .. i k + k - 1`` of ``mc``; None when k = 0):
+    runs, failures, mean and worst RMS error."""
+    if not k:
+        return [{"runs": 0, "failed": 0, "mean_rms_error_m": 0.0, "max_rms_error_m": 0.0} for _ in range(n)]
+    rms, failed = mc.stat("e", "rms").reshape(n, k), (mc.fail_code != 0).reshape(n, k)
+    return [{"runs": k, "failed": int(failed[i].sum()), "mean_rms_error_m": float(np.mean(rms[i])),
+             "max_rms_error_m": float(np.max(rms[i]))} for i in range(n)]
 
 
 def evaluate_candidates(vehicle, gain_sets, ds: DesignSettings) -> list[dict]:
@@ -247,12 +254,8 @@ def evaluate_at_rate(vehicle, gain_sets, rate, ds: DesignSettings) -> list[dict]
         mc = run_batch(vehicle, composite(), dataclasses.replace(base, t_final=300.0), series=False,
                        stats_from=60.0, gains=[g for g in gain_sets for _ in range(k)], p=np.tile(P, (n, 1)),
                        dist=np.tile(dist, (n, 1)), x0=np.tile(X0, (n, 1)))
-        rms = mc.stat("e", "rms").reshape(n, k)
-        failed = (mc.fail_code != 0).reshape(n, k)
-    for i, o in enumerate(out):
-        o["montecarlo"] = {"runs": k, "failed": int(failed[i].sum()) if k else 0,
-                           "mean_rms_error_m": float(np.mean(rms[i])) if k else 0.0,
-                           "max_rms_error_m": float(np.max(rms[i])) if k else 0.0}
+    for o, summary in zip(out, _montecarlo_summaries(mc if k else None, n, k), strict=True):
+        o["montecarlo"] = summary
         o["cost"] = design_cost(o)
     return out
 
