@@ -6,6 +6,7 @@ import contextlib
 import ctypes
 import errno
 import hashlib
+import json
 import os
 import pathlib
 import random
@@ -315,6 +316,15 @@ def atomic_write_text(path, text: str) -> None:
     """Write ``text`` to ``path`` atomically (see :func:`atomic_writer`)."""
     with atomic_writer(path) as handle:
         handle.write(text)
+
+
+def atomic_write_json(path, obj, indent: int = 2, **dumps) -> None:
+    """Write ``obj`` as JSON (``json.dumps(obj, indent=indent, **dumps)`` and a newline) to ``path`` atomically.
+
+    The one writer of the package's JSON outputs (results, studies, records, summaries): each keeps its
+    own indent and ``default``, so their bytes are what they were.
+    """
+    atomic_write_text(path, json.dumps(obj, indent=indent, **dumps) + "\n")
 
 
 #: Rows formatted at once by :func:`atomic_savetxt` (a few MB of text per chunk).

@@ -9,7 +9,6 @@ with 130.
 """
 
 import dataclasses
-import json
 import shlex
 import sys
 
@@ -17,7 +16,7 @@ from ...control import reference
 from ...control.gains import uncertainty_scales
 from ...control.heading import CIRCLE_FLIGHT, STUDY_FLIGHT, STUDY_HEADING_DEG
 from ...control.supervisor import DEFAULT_Z_MIN
-from ...files import atomic_write_text, output_folder, staged_outputs
+from ...files import atomic_write_json, output_folder, staged_outputs
 from ...lazy import lazy_module
 from ...model import load_vehicle
 from .. import phases
@@ -177,7 +176,7 @@ def _run(args, executor):
     with staged_outputs(out) as stage:          # the summary, the runs and the plot together, or none
         with phases.phase("writing"):
             write_runs_csv(stage / runs_csv.name, res, record)
-            atomic_write_text(stage / f"{stem}.json", json.dumps(s, indent=2, default=float) + "\n")
+            atomic_write_json(stage / f"{stem}.json", s, default=float)
         if not args.no_plot:
             with phases.phase("plotting"):
                 plots.plot_montecarlo(res, stage / f"{stem}.png")

@@ -1,7 +1,9 @@
 """Issue 25 classes 10, 11, 13: publishing is all-or-nothing at every instruction, files get the umask's
 mode, a signal's exit code is 128 + the signal everywhere, and ``--out LINK`` follows the link."""
 
+import json
 import os
+import pathlib
 import signal
 import stat
 import time
@@ -9,7 +11,7 @@ import time
 import pytest
 from auvdepth import files
 from auvdepth.errors import InputError
-from auvdepth.files import atomic_write_text, publish_folder, staged_outputs
+from auvdepth.files import atomic_write_json, atomic_write_text, publish_folder, staged_outputs
 
 OLD = {"a.txt": "old a", "b.txt": "old b"}
 NEW = {"a.txt": "new a", "b.txt": "new b", "c.txt": "new c"}
@@ -145,3 +147,16 @@ def test_exit_code_is_128_plus_the_signal_received(monkeypatch, returned):
     monkeypatch.setattr(parser, "parse_args", lambda argv=None: args)
     monkeypatch.setattr(args, "run", run)
     assert cli.main(["params"]) == (143 if returned != 2 else 2)
+
+
+def test_the_json_writer_gives_the_bytes_the_committed_records_have(tmp_path):
+    """atomic_write_json writes what the studies wrote by hand (indent, default, a final newline): rewriting the
+    committed bound record and waves study through it gives their bytes."""
+    root = pathlib.Path(__file__).resolve().parents[2]
+    for committed, indent, extra in ((root / "scripts" / "studies" / "optimal" / "bound_record.json", 1, {"default": float}),
+                                     (root / "docs" / "data" / "waves.json", 1, {}),
+                                     (root / "docs" / "figures" / "results.json", 2, {"default": float})):
+        out = tmp_path / committed.name
+        atomic_write_json(out, json.loads(committed.read_text()), indent=indent, **extra)
+        assert out.read_bytes() == committed.read_bytes(), committed.name
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bound_record.json", "results.json", "waves.json"]

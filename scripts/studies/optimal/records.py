@@ -19,7 +19,7 @@ import pathlib
 
 from ....control.optimal_bound import BoundGrid, interval_function
 from ....control.reference import Reference
-from ....files import atomic_write_text, read_input
+from ....files import atomic_write_json, read_input
 from ....model.parameters import Vehicle
 
 #: The committed record of the study and ``figures``.
@@ -81,9 +81,8 @@ def merge_records(path, entries: list[dict]) -> None:
     keep = {_key(e): e for e in load_records(path)}
     keep.update({_key(e): e for e in entries})
     records = [keep[k] for k in sorted(keep)]
-    text = json.dumps({"schema": SCHEMA, "commands": list(RECORD_COMMANDS), "records": records}, indent=1,
+    atomic_write_json(path, {"schema": SCHEMA, "commands": list(RECORD_COMMANDS), "records": records}, indent=1,
                       default=float)
-    atomic_write_text(path, text + "\n")
 
 
 def find_record(records: list[dict], reference_name: str, rate: float, t_final: float) -> dict | None:

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import pathlib
 
 import numpy as np
 
 from ....control.registry import LAWS
-from ....files import atomic_write_text, publish_folder
+from ....files import atomic_write_json, atomic_write_text, publish_folder
 from ...simulation.metrics import compute_metrics, shifter_rate
 from ...simulation.provenance import run_record
 from ...simulation.simulate import simulate
@@ -226,7 +225,7 @@ def reproduce(vehicle, out, *, quick: bool = False, ideal_actuator: bool = False
             names, md = names + study_names, md + "\n" + study_md
         res["provenance"] = provenance(vehicle, outcomes, backend)
         atomic_write_text(tmp / "results.md", md)
-        atomic_write_text(tmp / "results.json", json.dumps(res, indent=2, default=float) + "\n")
+        atomic_write_json(tmp / "results.json", res, default=float)
         names += ["results.md", "results.json"]
         if robustness:
             say("running the robustness study under the realistic environment")

@@ -21,7 +21,6 @@ averaged in.  Every case but ``calm`` runs the default state estimator
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 
 import matplotlib
@@ -35,7 +34,7 @@ from ....control.gains import CONTROLLERS
 from ....control.heading import STUDY_FLIGHT, STUDY_HEADING_DEG
 from ....control.reference import PRESET_T_FINAL, composite
 from ....control.registry import LAWS
-from ....files import atomic_write_text
+from ....files import atomic_write_json, atomic_write_text
 from ...simulation.batch import run_batch
 from ...simulation.environment import SCHEMA, load_environment
 from ...simulation.settings import SimSettings
@@ -179,7 +178,7 @@ def plot_robustness(res: dict, path) -> None:
 def write_robustness(res: dict, out) -> list:
     """Write ``robustness.json``, ``robustness.md`` and ``robustness.png`` into ``out``; return the paths."""
     files = [out / "robustness.json", out / "robustness.md", out / "robustness.png"]
-    atomic_write_text(files[0], json.dumps(res, indent=2, default=float) + "\n")
+    atomic_write_json(files[0], res, default=float)
     atomic_write_text(files[1], robustness_markdown(res))
     tmp = out / ".robustness.tmp.png"
     plot_robustness(res, tmp)

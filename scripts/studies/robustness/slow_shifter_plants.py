@@ -33,7 +33,7 @@ import numpy as np
 
 from ....control.reference import Reference
 from ....errors import AuvdepthError, printable
-from ....files import atomic_write_text
+from ....files import atomic_write_json
 from ....model import load_vehicle
 from ....model.dynamics import IX
 from ....model.modes import linearise
@@ -185,7 +185,7 @@ def main(argv=None) -> int:
         print(f"{p.prog}: error: {printable(err, 300)}", file=sys.stderr)
         return 2
     if args.out:
-        atomic_write_text(args.out, json.dumps(res, indent=1) + "\n")
+        atomic_write_json(args.out, res, indent=1)
     if args.markdown:
         print(markdown(res))
         return 0

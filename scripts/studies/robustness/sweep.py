@@ -28,7 +28,7 @@ import numpy as np
 from ....codegen.library import compiled_step, default_threads
 from ....control import reference
 from ....errors import InputError
-from ....files import atomic_write_text, output_folder, read_input
+from ....files import atomic_write_json, atomic_write_text, output_folder, read_input
 from ....model.parameters import Vehicle
 from ...simulation.settings import step_inputs
 from .chunk_files import check_chunk, chunk_path, chunk_text
@@ -75,7 +75,7 @@ def prepare_folder(out, spec: SweepSpec, job: StudyJob, chunks, resume: bool) ->
         if old.get("fingerprint") != manifest["fingerprint"] or old.get("chunk_runs") != spec.chunk_runs:
             raise InputError(f"--out {out} holds a different sweep (another spec, seed or chunk size); "
                              f"choose another --out to start this one")
-    atomic_write_text(path, json.dumps(manifest, indent=2))
+    atomic_write_json(path, manifest)
     todo = []
     for c in chunks:                           # nothing on disk is trusted: each chunk is checked whole
         where = chunk_path(out, c.index)
@@ -135,7 +135,7 @@ def run_sweep(vehicle: Vehicle, spec: SweepSpec, out, executor, *, resume: bool 
     summary = finish(out, spec, job, chunks)
     summary.update(chunks_run=len(todo), chunks_skipped=len(chunks) - len(todo), wall_s=wall, steps=steps,
                    steps_per_s=steps / wall if wall > 0 and steps else None, cluster=executor.choice.label)
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
+    atomic_write_json(out / "summary.json", summary, default=float)
     return summary
 
 

@@ -13,7 +13,6 @@ every 0.1 s).  ``python -m auvdepth.scripts.studies.robustness.straight_safe --o
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import pathlib
 import time
@@ -23,7 +22,7 @@ import numpy as np
 from ....control.environment_loop import environment_functions
 from ....control.gains import RATE_LAW
 from ....control.reference import Reference
-from ....files import atomic_write_text
+from ....files import atomic_write_json
 from ....model.dynamics import IX
 from ....model.waves import elevation
 from ...simulation.batch import run_batch
@@ -168,4 +167,4 @@ def render_components(res: dict) -> str:
 
 def write_json(res: dict, path=WAVES_JSON) -> None:
     """``waves.json``, atomically."""
-    atomic_write_text(path, json.dumps(res, indent=1) + "\n")
+    atomic_write_json(path, res, indent=1)
