@@ -1,6 +1,7 @@
 """The README is the front door (issues 13, 26): its quick start is what CI runs, it stays short, it has a
 task index and a row per command, and every relative link of the README and the docs pages resolves."""
 
+import json
 import os
 import pathlib
 import re
@@ -118,3 +119,25 @@ def test_every_module_of_the_packages_is_in_the_internals_layout():
                if p.name != "__init__.py"]
     missing = [f"{p.parent.name}/{p.name}" for p in modules if not re.search(rf"\b{re.escape(p.name)}\b", layout)]
     assert not missing, f"add a line for each to docs/internals.md's layout: {missing}"
+
+
+def test_the_shifter_studys_prose_in_results_md_is_the_json():
+    """docs/results.md's sentences about the shifter-speed study and the bound say what results.json holds
+    (the tables are generated blocks; these numbers are prose beside them)."""
+    root = pathlib.Path(readme_numbers.__file__).resolve().parents[1]
+    page = " ".join((root / "docs" / "results.md").read_text().split())
+    res = json.loads((root / "docs" / "figures" / "results.json").read_text())
+    rows = [r for r in res["shifter_study"]["rows"] if r["scenario"] == "composite"]
+    at = lambda law, speed: next(r for r in rows if r["controller"] == law and r["rate_m_s"] == speed)
+    smc = [r["rms_error_m"] for r in rows if r["controller"] == "los-smc"]
+    ratios = [r["ratio_to_bound"] for r in res["bound_study"]["rows"]
+              if r["scenario"] == "composite" and r["controller"] == "backstepping-ndo-rate"]
+    slow = at("backstepping-ndo-rate", 0.01)
+    stated = [f"the cosine by {min(smc):.2f}–{max(smc):.2f} m RMS at every speed",
+              f"tracks better: {100 * at('backstepping-ndo', 0.5)['rms_error_m']:.1f} cm against "
+              f"{100 * at('backstepping-ndo-rate', 0.5)['rms_error_m']:.1f} cm at 0.5 m/s",
+              f"all the time ({slow['rms_error_m']:.2f} m RMS;",
+              f"the rate-aware law is {min(ratios):.0f}–{max(ratios):.0f}× the bound on the composite"]
+    assert slow["rate_limited_fraction"] > 0.995                      # "at the rate limit all the time"
+    missing = [s for s in stated if s not in page]
+    assert not missing, f"docs/results.md does not say what results.json holds: {missing}"
