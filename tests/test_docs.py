@@ -141,3 +141,38 @@ def test_the_shifter_studys_prose_in_results_md_is_the_json():
     assert slow["rate_limited_fraction"] > 0.995                      # "at the rate limit all the time"
     missing = [s for s in stated if s not in page]
     assert not missing, f"docs/results.md does not say what results.json holds: {missing}"
+
+
+def test_the_robustness_observations_in_results_md_are_the_json():
+    """docs/results.md's bullets under the robustness table state robustness.json's numbers (cm to 0.1, m to 0.01)."""
+    root = pathlib.Path(readme_numbers.__file__).resolve().parents[1]
+    page = " ".join((root / "docs" / "results.md").read_text().split())
+    res = json.loads((root / "docs" / "figures" / "robustness.json").read_text())["controllers"]
+    rms = lambda law, sweep, value: next(r["rms_error_m"] for r in res[law][sweep] if r["value"] == value)
+    cm = lambda law, sweep, value: f"{100 * rms(law, sweep, value):.1f}"
+    m = lambda law, sweep, value: f"{rms(law, sweep, value):.2f}"
+    ndo, rate, f = "backstepping-ndo", "backstepping-ndo-rate", "factors"
+    paper_laws = ("backstepping-ndo", "backstepping", "backstepping-ndo-u")
+    slow = [rms(c, "shifter_speed_m_s", 0.05) for c in paper_laws]
+    baselines = [r["rms_error_m"] for c in ("pid", "los-pid") for r in res[c][f]]
+    depth = {cm(c, f, "depth_sensor") for c in (*paper_laws, rate)}
+    failed = {c: next(r["failed"] for r in res[c][f] if r["value"] == "realistic") for c in res}
+    stated = [f"backstepping-ndo {cm(ndo, f, 'calm')} → {cm(ndo, f, 'imu')} cm; the DVL alone: {cm(ndo, f, 'dvl')} cm",
+              f"The depth sensor alone: {depth.pop()} cm, for every backstepping law (nmpc {cm('nmpc', f, 'depth_sensor')} cm)",
+              f"Its section alone gives {cm(ndo, f, 'shifter')} cm, and all of `realistic` {cm(ndo, f, 'realistic')} cm; "
+              f"with an unlimited shifter acceleration {cm(ndo, 'shifter_accel_m_s2', 'inf')} cm",
+              f"keeps {cm(rate, f, 'shifter')} cm with the shifter section and {cm(rate, f, 'realistic')} cm under",
+              f"({m(rate, 'shifter_accel_m_s2', 1.0)} m at 1 m/s², {m(rate, 'shifter_accel_m_s2', 0.5)} m at 0.5 m/s²)",
+              f"reach {min(slow):.2f}–{max(slow):.2f} m, the rate-aware law {cm(rate, 'shifter_speed_m_s', 0.05)} cm",
+              f"({cm(ndo, 'depth_noise_m', 0.0)} cm without noise, {cm(ndo, 'depth_noise_m', 0.3)} cm at σ 0.3 m",
+              f"({cm(rate, 'depth_noise_m', 0.0)} → {cm(rate, 'depth_noise_m', 0.3)} cm)",
+              f"({m('los-smc', f, 'calm')} → {m('los-smc', f, 'current')} m with the current alone)",
+              f"does not notice it ({cm(ndo, f, 'current')} cm)", f"without the NDO, {cm('backstepping', f, 'current')} cm",
+              f"nmpc goes from {cm('nmpc', f, 'calm')} to {cm('nmpc', f, 'current')} cm",
+              f"stay at {min(baselines):.2f}–{max(baselines):.2f} m in every section"]
+    assert not depth                                                   # one value for every backstepping law
+    assert rms(rate, "shifter_accel_m_s2", 2.0) < 0.1 < rms(rate, "shifter_accel_m_s2", 1.0)    # "down to 2 m/s²"
+    assert rms(ndo, "depth_noise_m", 0.3) < rms(ndo, "depth_noise_m", 0.0)                       # noise lowers it
+    assert failed.pop("nmpc") == 1 and not any(failed.values())       # "one of nmpc's three runs stops"
+    missing = [s for s in stated if s not in page]
+    assert not missing, f"docs/results.md does not say what robustness.json holds: {missing}"
