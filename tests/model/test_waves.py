@@ -1,6 +1,7 @@
 """Linear waves: the JONSWAP spectrum's variance, the equal-energy bins, the orbital velocity's decay with
 depth and its rates (analytic against AD), the Froude-Krylov force, and the plant without waves untouched."""
 
+import json
 import math
 import pathlib
 
@@ -186,3 +187,20 @@ def test_the_waves_pages_derived_numbers_are_the_models():
               f"k L is {k(w_p) * hull:.2f} at the peak, up to {k(w_hi) * hull:.1f} for the shortest"]
     missing = [phrase for phrase in stated if phrase not in page]
     assert not missing, f"docs/guide/waves.md does not say (any more): {missing}"
+
+
+def test_the_waves_pages_choice_of_32_components_states_the_committed_study():
+    """The prose beside the generated components table (docs/guide/waves.md) says what docs/data/waves.json holds:
+    the crest-tail shares of 8, 16 and 32 components and the plant's cost with 32 and 64."""
+    root = pathlib.Path(__file__).resolve().parents[2]
+    page = " ".join((root / "docs" / "guide" / "waves.md").read_text().split())
+    study = json.loads((root / "docs" / "data" / "waves.json").read_text())["components_study"]
+    row = {r["components"]: r for r in study["rows"]}
+    calm = study["plant_instructions_without_waves"]
+    words = {0.5: "half", 0.8: "four fifths", 0.9: "nine tenths"}
+    shares = [words[round(row[n]["crest_tail_ratio"], 1)] for n in (8, 16, 32)]
+    stated = [f"{shares[0]} of it with 8 components, {shares[1]} with 16, {shares[2]} with 32",
+              f"at {row[32]['plant_instructions'] / calm:.1f} times the plant step's cost without waves",
+              f"for {row[64]['plant_instructions'] / row[32]['plant_instructions']:.1f} times more"]
+    missing = [s for s in stated if s not in page]
+    assert not missing, f"docs/guide/waves.md does not say what waves.json holds: {missing}"
