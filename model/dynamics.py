@@ -258,7 +258,7 @@ def _hydrodynamic(p, relative, rates):
 
 
 def mass_matrix_and_forcing(x, u, p, dist=(0.0, 0.0), current=None):
-    """Split the residual into ``M(x_G) nu_dot = f(x, u)``.
+    """Split the residual of eqs. 2-3 into ``M(x_G) nu_dot = f(x, u)`` (M: eq. 2's accelerations, by AD).
 
     Parameters
     ----------

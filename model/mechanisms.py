@@ -109,7 +109,7 @@ def piston_for_neutral_buoyancy(p):
 
 
 def propeller(p, n):
-    """Propeller thrust and roll torque at speed ``n`` (rev/s).
+    """Propeller thrust and roll torque at speed ``n`` (rev/s): X_prop of eq. 3a and K_prop of eq. 3d.
 
     Parameters
     ----------
