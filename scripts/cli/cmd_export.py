@@ -6,6 +6,7 @@ import pathlib
 
 from ... import __version__
 from ...codegen.embed import export_controller
+from ...codegen.embed_parts import ExportParts
 from ...codegen.fmu import export_fmu
 from ...control import reference
 from ...control.cosim_autopilot import autopilot_block
@@ -14,8 +15,8 @@ from ...errors import InputError
 from ...model import load_vehicle
 from ..simulation.environment import load_environment
 from ..simulation.provenance import jsonable, vehicle_record
-from ..studies.design.embed_vectors import embedded_estimator, record_test_vectors
-from .common import add_estimator, add_vehicle, controller_choices
+from ..studies.design.embed_vectors import NEAR_SURFACE_RATE_M_S, embedded_estimator, near_surface, record_test_vectors
+from .common import add_estimator, add_vehicle, controller_choices, envelope_from_args
 
 #: What ``--fmu`` exports.
 FMU_KINDS = ("plant", "autopilot")
@@ -44,7 +45,36 @@ def add_parser(sub):
                         "noisy, delayed sensors read once a control period")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the environment's noise (default 0)")
     add_estimator(p)
+    _add_part_options(p)
     p.set_defaults(run=run)
+
+
+def _add_part_options(p):
+    """The heading autopilot and the depth envelope's supervisor in the export (issue 21)."""
+    p.add_argument("--heading", type=float, default=None, metavar="DEG",
+                   help="also export the heading autopilot on the rudder, holding this heading by default (deg; "
+                        "cfg.psi_d in rad at run time); default: no autopilot in the export")
+    p.add_argument("--z-min", type=float, default=None, metavar="M",
+                   help="also export the depth envelope's supervisor, with this surface margin by default, m (default: "
+                        "the vehicle file's [envelope], else no supervisor; with --z-max alone 0.5 m)")
+    p.add_argument("--z-max", type=float, default=None, metavar="M",
+                   help="the supervisor's deepest depth by default, m (default: the vehicle file's [envelope]; with "
+                        "--z-min alone 100 m)")
+
+
+def export_parts(args, vehicle) -> ExportParts:
+    """The optional parts of a C99 export or an autopilot FMU: ``--heading`` and the envelope (``--z-min``,
+    ``--z-max``, the vehicle file's ``[envelope]``)."""
+    return ExportParts(heading_deg=args.heading, envelope=envelope_from_args(args, vehicle))
+
+
+def _parts_note(parts: ExportParts) -> str:
+    notes = []
+    if parts.heading_deg is not None:
+        notes.append(f"the heading autopilot (psi_d = {parts.heading_deg:g} deg)")
+    if parts.envelope is not None:
+        notes.append(f"the envelope's supervisor ([{parts.envelope[0]:g}, {parts.envelope[1]:g}] m)")
+    return f" with {' and '.join(notes)}" if notes else ""
 
 
 def generation_time(paths) -> datetime.datetime:
@@ -84,10 +114,14 @@ def _run_fmu(args, vehicle):
             inputs.append(env.source)
         starts = {} if env is None else {"dt": env.control["period_s"], "x_m_rate_max": env.shifter["rate_max_m_s"],
                                          "compute_delay": float(env.control["compute_delay"])}
+        parts = export_parts(args, vehicle)
         block = autopilot_block(vehicle, args.controller, ref, *((estimator.name, estimator.epar) if estimator else
-                                                                 ("none", None)), starts=starts)
+                                                                 ("none", None)), starts=starts,
+                                heading_opts=parts.heading_opts(), envelope=parts.envelope_opts())
         record.update(controller=args.controller, reference={"name": ref.name, "rows": jsonable(ref.rows)},
                       estimator=estimator.name if estimator else "none",
+                      **({"heading_deg": parts.heading_deg} if parts.heading_deg is not None else {}),
+                      **({"envelope": list(parts.envelope)} if parts.envelope is not None else {}),
                       **({"environment": env.name} if env is not None else {}))
     when = generation_time(inputs)
     record["generation_time"] = when.strftime("%Y-%m-%dT%H:%M:%SZ")
@@ -96,6 +130,18 @@ def _run_fmu(args, vehicle):
           f"({fmu.size} bytes, {len(block.variables)} variables, internal step {block.step_variable} = "
           f"{block.variable(block.step_variable).start:g} s)")
     return 0
+
+
+def _test_vectors(args, vehicle, env, parts: ExportParts):
+    """The recorded run of ``--with-test``: the composite from 2 m, or, with the envelope's supervisor, the
+    near-surface run above its z_min, where the supervisor acts (so the C test compares it acting)."""
+    where = {}
+    if parts.envelope is not None:
+        ref, x0 = near_surface(parts.envelope[0])
+        rate = None if env is not None else min(NEAR_SURFACE_RATE_M_S, vehicle["x_m_rate_max"])
+        where = {"scenario": ref, "x0": x0, "x_m_rate_max": rate}
+    return record_test_vectors(vehicle, args.controller, t_final=args.test_seconds, environment=env, seed=args.seed,
+                               estimator=args.estimator, parts=parts, **where)
 
 
 def run(args):
@@ -109,6 +155,9 @@ def run(args):
         if args.fmu == "plant" and (args.environment or args.estimator):
             raise InputError("--environment and --estimator tune the autopilot FMU; the plant FMU takes its "
                              "shifter, propeller and current as parameters by name (docs/guide/fmu.md)")
+        if args.fmu == "plant" and (args.heading, args.z_min, args.z_max) != (None, None, None):
+            raise InputError("--heading, --z-min and --z-max add the autopilot's heading loop and supervisor; the "
+                             "plant FMU has neither (its rudder is the input delta_r_cmd): drop them")
         return _run_fmu(args, v)
     env = load_environment(args.environment) if args.environment else None
     if args.estimator is not None and env is None:
@@ -116,11 +165,11 @@ def run(args):
     estimator = embedded_estimator(v, env, args.estimator)
     if env is not None and estimator is None and not args.with_test:
         raise InputError("--environment without an estimator only changes the recorded test vectors: add --with-test")
-    vectors = record_test_vectors(v, args.controller, t_final=args.test_seconds, environment=env, seed=args.seed,
-                                  estimator=args.estimator) if args.with_test else None
-    files = export_controller(v, args.out, args.controller, test_vectors=vectors, estimator=estimator)
+    parts = export_parts(args, v)
+    vectors = _test_vectors(args, v, env, parts) if args.with_test else None
+    files = export_controller(v, args.out, args.controller, test_vectors=vectors, estimator=estimator, parts=parts)
     with_est = f" with the estimator {estimator.name} (tuned for {env.name})" if estimator else ""
-    print(f"exported {args.controller}{with_est} for {v.name} into {files[0].path.parent}:")
+    print(f"exported {args.controller}{with_est}{_parts_note(parts)} for {v.name} into {files[0].path.parent}:")
     for f in files:
         print(f"  {f.path.name:<28} {f.size:>9} bytes  {f.what}")
     print("the vehicle's parameters are compiled in: run `auvdepth export` again after editing the vehicle file")
