@@ -1,6 +1,8 @@
 """The README is the front door (issues 13, 26): its quick start is what CI runs, it stays short, it has a
 task index and a row per command, and every relative link of the README and the docs pages resolves."""
 
+import json
+import os
 import pathlib
 import re
 import subprocess
@@ -88,3 +90,89 @@ def test_the_readmes_python_example_runs(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     assert 0 <= float(r.stdout.split()[-1]) < 0.05                  # the RMS depth error it prints, m
     assert (tmp_path / "dive.png").stat().st_size > 10_000 and (tmp_path / "dive_states.png").exists()
+
+
+def test_writing_a_generated_block_keeps_the_page_readable_and_the_rest_of_it(tmp_path):
+    """write_readme replaces one block atomically through auvdepth.files: the page keeps open()'s mode (a bare
+    mkstemp made it 0600), the text around the block is kept, and no temp file is left beside it."""
+    page = tmp_path / "page.md"
+    page.write_text("head\n<!-- generated: demo -->\nold\n<!-- end: demo -->\ntail\n")
+    page.chmod(0o644)
+    readme_numbers.write_readme({"demo": "new"}, page)
+    assert page.read_text() == "head\n<!-- generated: demo -->\nnew\n<!-- end: demo -->\ntail\n"
+    assert page.stat().st_mode & 0o777 == 0o666 & ~_umask()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["page.md"]
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def test_every_module_of_the_packages_is_in_the_internals_layout():
+    """docs/internals.md's layout names each Python module of model/, control/, codegen/ and scripts/ (top level):
+    a module added without a line there is a part of the code a developer would not find."""
+    root = pathlib.Path(readme_numbers.__file__).resolve().parents[1]
+    layout = (root / "docs" / "internals.md").read_text()
+    modules = [p for folder in ("model", "control", "codegen", "scripts") for p in sorted((root / folder).glob("*.py"))
+               if p.name != "__init__.py"]
+    missing = [f"{p.parent.name}/{p.name}" for p in modules if not re.search(rf"\b{re.escape(p.name)}\b", layout)]
+    assert not missing, f"add a line for each to docs/internals.md's layout: {missing}"
+
+
+def test_the_shifter_studys_prose_in_results_md_is_the_json():
+    """docs/results.md's sentences about the shifter-speed study and the bound say what results.json holds
+    (the tables are generated blocks; these numbers are prose beside them)."""
+    root = pathlib.Path(readme_numbers.__file__).resolve().parents[1]
+    page = " ".join((root / "docs" / "results.md").read_text().split())
+    res = json.loads((root / "docs" / "figures" / "results.json").read_text())
+    rows = [r for r in res["shifter_study"]["rows"] if r["scenario"] == "composite"]
+    at = lambda law, speed: next(r for r in rows if r["controller"] == law and r["rate_m_s"] == speed)
+    smc = [r["rms_error_m"] for r in rows if r["controller"] == "los-smc"]
+    ratios = [r["ratio_to_bound"] for r in res["bound_study"]["rows"]
+              if r["scenario"] == "composite" and r["controller"] == "backstepping-ndo-rate"]
+    slow = at("backstepping-ndo-rate", 0.01)
+    stated = [f"the cosine by {min(smc):.2f}–{max(smc):.2f} m RMS at every speed",
+              f"tracks better: {100 * at('backstepping-ndo', 0.5)['rms_error_m']:.1f} cm against "
+              f"{100 * at('backstepping-ndo-rate', 0.5)['rms_error_m']:.1f} cm at 0.5 m/s",
+              f"all the time ({slow['rms_error_m']:.2f} m RMS;",
+              f"the rate-aware law is {min(ratios):.0f}–{max(ratios):.0f}× the bound on the composite"]
+    assert slow["rate_limited_fraction"] > 0.995                      # "at the rate limit all the time"
+    missing = [s for s in stated if s not in page]
+    assert not missing, f"docs/results.md does not say what results.json holds: {missing}"
+
+
+def test_the_robustness_observations_in_results_md_are_the_json():
+    """docs/results.md's bullets under the robustness table state robustness.json's numbers (cm to 0.1, m to 0.01)."""
+    root = pathlib.Path(readme_numbers.__file__).resolve().parents[1]
+    page = " ".join((root / "docs" / "results.md").read_text().split())
+    res = json.loads((root / "docs" / "figures" / "robustness.json").read_text())["controllers"]
+    rms = lambda law, sweep, value: next(r["rms_error_m"] for r in res[law][sweep] if r["value"] == value)
+    cm = lambda law, sweep, value: f"{100 * rms(law, sweep, value):.1f}"
+    m = lambda law, sweep, value: f"{rms(law, sweep, value):.2f}"
+    ndo, rate, f = "backstepping-ndo", "backstepping-ndo-rate", "factors"
+    paper_laws = ("backstepping-ndo", "backstepping", "backstepping-ndo-u")
+    slow = [rms(c, "shifter_speed_m_s", 0.05) for c in paper_laws]
+    baselines = [r["rms_error_m"] for c in ("pid", "los-pid") for r in res[c][f]]
+    depth = {cm(c, f, "depth_sensor") for c in (*paper_laws, rate)}
+    failed = {c: next(r["failed"] for r in res[c][f] if r["value"] == "realistic") for c in res}
+    stated = [f"backstepping-ndo {cm(ndo, f, 'calm')} → {cm(ndo, f, 'imu')} cm; the DVL alone: {cm(ndo, f, 'dvl')} cm",
+              f"The depth sensor alone: {depth.pop()} cm, for every backstepping law (nmpc {cm('nmpc', f, 'depth_sensor')} cm)",
+              f"Its section alone gives {cm(ndo, f, 'shifter')} cm, and all of `realistic` {cm(ndo, f, 'realistic')} cm; "
+              f"with an unlimited shifter acceleration {cm(ndo, 'shifter_accel_m_s2', 'inf')} cm",
+              f"keeps {cm(rate, f, 'shifter')} cm with the shifter section and {cm(rate, f, 'realistic')} cm under",
+              f"({m(rate, 'shifter_accel_m_s2', 1.0)} m at 1 m/s², {m(rate, 'shifter_accel_m_s2', 0.5)} m at 0.5 m/s²)",
+              f"reach {min(slow):.2f}–{max(slow):.2f} m, the rate-aware law {cm(rate, 'shifter_speed_m_s', 0.05)} cm",
+              f"({cm(ndo, 'depth_noise_m', 0.0)} cm without noise, {cm(ndo, 'depth_noise_m', 0.3)} cm at σ 0.3 m",
+              f"({cm(rate, 'depth_noise_m', 0.0)} → {cm(rate, 'depth_noise_m', 0.3)} cm)",
+              f"({m('los-smc', f, 'calm')} → {m('los-smc', f, 'current')} m with the current alone)",
+              f"does not notice it ({cm(ndo, f, 'current')} cm)", f"without the NDO, {cm('backstepping', f, 'current')} cm",
+              f"nmpc goes from {cm('nmpc', f, 'calm')} to {cm('nmpc', f, 'current')} cm",
+              f"stay at {min(baselines):.2f}–{max(baselines):.2f} m in every section"]
+    assert not depth                                                   # one value for every backstepping law
+    assert rms(rate, "shifter_accel_m_s2", 2.0) < 0.1 < rms(rate, "shifter_accel_m_s2", 1.0)    # "down to 2 m/s²"
+    assert rms(ndo, "depth_noise_m", 0.3) < rms(ndo, "depth_noise_m", 0.0)                       # noise lowers it
+    assert failed.pop("nmpc") == 1 and not any(failed.values())       # "one of nmpc's three runs stops"
+    missing = [s for s in stated if s not in page]
+    assert not missing, f"docs/results.md does not say what robustness.json holds: {missing}"
