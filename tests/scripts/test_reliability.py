@@ -116,7 +116,9 @@ def test_a_folder_where_the_csv_goes(tmp_path):
 def test_full_disk_is_one_line_and_leaves_no_partial_file(tmp_path, args):
     """RLIMIT_FSIZE (``ulimit -f``) makes every write past 20 kB fail, as a full disk does."""
     out = tmp_path / "o"
-    auvdepth("regen", timeout=600)                                  # the libraries exist before the limit
+    # the libraries this command uses exist before the limit: the same command once without it (a cached
+    # run takes a second; `regen` would derive every controller's functions, nmpc's for 9 s, and no plant)
+    assert auvdepth(*args, "--no-plot", "--out", str(tmp_path / "unlimited")).returncode == 0
     r = auvdepth(*args, "--out", str(out), fsize=20_000)
     one_line(r, 2, str(out))
     for name in no_partial_files(out):

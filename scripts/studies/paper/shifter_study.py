@@ -76,12 +76,16 @@ def run_study(vehicle, quick: bool = False) -> ShifterStudy:
         speeds = tuple(sorted((*speeds, REAL_SPEED)))
     rows, series = [], {}
     for key, (make_ref, t_final, _) in STUDY_SCENARIOS.items():
+        # a vehicle study: straight flight and the reference shaped for each shifter speed (issue 21)
+        shaped = [_study_reference(vehicle, make_ref(), r) for r in speeds]
         for c in CONTROLLERS:
-            for r in speeds:
-                # a vehicle study: straight flight and the reference shaped for this shifter (issue 21)
-                ref, how = _study_reference(vehicle, make_ref(), r)
-                s = SimSettings(controller=c, t_final=t_final, x_m_rate_max=r, heading_deg=STUDY_HEADING_DEG)
-                res = run_batch(vehicle, ref, [s]).result(0)
+            # the speeds are the runs of one batch (one library, the lanes filled): a run's numbers do not
+            # depend on the runs beside it, so this is the per-speed runs' result, faster
+            settings = [SimSettings(controller=c, t_final=t_final, x_m_rate_max=r, heading_deg=STUDY_HEADING_DEG)
+                        for r in speeds]
+            batch = run_batch(vehicle, [ref for ref, _ in shaped], settings)
+            for i, (r, (_, how)) in enumerate(zip(speeds, shaped, strict=True)):
+                res = batch.result(i)
                 m = compute_metrics(res)
                 rows.append({"scenario": key, "controller": c, "rate_m_s": r, "flight": STUDY_FLIGHT,
                              "reference": how,
