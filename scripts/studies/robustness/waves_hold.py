@@ -13,7 +13,6 @@ every 0.1 s).  ``python -m auvdepth.scripts.studies.robustness.straight_safe --o
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import pathlib
 import time
@@ -23,7 +22,7 @@ import numpy as np
 from ....control.environment_loop import environment_functions
 from ....control.gains import RATE_LAW
 from ....control.reference import Reference
-from ....files import atomic_write_text
+from ....files import atomic_write_json
 from ....model.dynamics import IX
 from ....model.waves import elevation
 from ...simulation.batch import run_batch
@@ -85,7 +84,10 @@ def hold_case(vehicle, depth: float, environment, seeds: int) -> dict:
     """One case (:func:`hold_settings`): per seed the RMS depth error, the worst pitch and the clearance."""
     ref, runs = hold_settings(vehicle, depth, environment, seeds)
     started = time.perf_counter()
-    b = run_batch(vehicle, ref, runs, decimate=DECIMATE, stats_from=STATS_FROM_S)
+    # The scalar environment driver, not the lanes every other study takes: this study commits each seed's
+    # digits (a test recomputes seed 1 to 1e-12), and the rate law under quantised sensors amplifies libmvec's
+    # ulps in the lanes into per-run differences of up to 1 % (statistically equal: docs/simd.md).
+    b = run_batch(vehicle, ref, runs, decimate=DECIMATE, stats_from=STATS_FROM_S, env_simd=False)
     seconds = time.perf_counter() - started
     clear = [_clearance(vehicle, ref, s, b.t, b.x[i]) for i, s in enumerate(runs)]
     return {"depth_m": depth, "environment": environment.name, "seeds": seeds,
@@ -168,4 +170,4 @@ def render_components(res: dict) -> str:
 
 def write_json(res: dict, path=WAVES_JSON) -> None:
     """``waves.json``, atomically."""
-    atomic_write_text(path, json.dumps(res, indent=1) + "\n")
+    atomic_write_json(path, res, indent=1)
