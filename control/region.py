@@ -85,7 +85,7 @@ class Envelope:
 
 def region_function(vehicle, gains: dict, gamma: float, rate: float, depth: float = 20.0,
                     to_state: np.ndarray | None = None) -> ca.Function:
-    """``region(z[6]) -> [V, V_dot, x_m_cmd_dot / R, (x_m_cmd - mid) / half_travel, residual, guard, ζ (4)]`` (SX).
+    """``region(z[6]) -> [V, V_dot, x_m_cmd_dot / R, (x_m_cmd - mid) / half_travel, residual, guard, ζ (4), χ (4)]``.
 
     z = (η, u, w) with y = (e, θ, q, d̃) = y*(u, w) + ``to_state`` η (identity by default;
     :func:`ellipsoid_map`); depth + e is the depth, v = r = φ = 0, d = ḋ = 0.
@@ -93,7 +93,8 @@ def region_function(vehicle, gains: dict, gamma: float, rate: float, depth: floa
     ``residual`` is V̇ + ξᵀQ(u)ξ built from its terms (:class:`.lyapunov_rate.RateLawLyapunov`),
     so V̇ <= -λ V + residual with λ = :func:`.lyapunov_rate.decay_rate` over the u range;
     ``guard`` is 1 where the |g_q| guard of eq. 26 acts (the identity then fails), else 0;
-    ζ = (e, √γ α, √γ β, √γ d̃), so that V = |ζ|²/2 exactly.
+    ζ = (e, √γ α, √γ β, √γ d̃), so that V = |ζ|²/2 exactly; χ (:func:`quadratic_factors`), so that
+    V̇ = −|χ|² + residual exactly.  SX.
     """
     f = rate_lyapunov_function(vehicle)
     z = ca.SX.sym("z", 6)
@@ -107,17 +108,33 @@ def region_function(vehicle, gains: dict, gamma: float, rate: float, depth: floa
     mid, half = (hi_t + lo_t) / 2, (hi_t - lo_t) / 2
     zeta = ca.vertcat(e, math.sqrt(gamma) * ca.vertcat(alpha, beta, y[3]))
     return ca.Function("region", [z], [ca.vertcat(V, V_dot, x_m_dot / rate, (x_m - mid) / half, residual, guard,
-                                                  zeta)], ["z"], ["values"])
+                                                  zeta, quadratic_factors(gains, gamma, z[4], e, alpha, beta,
+                                                                          y[3]))], ["z"], ["values"])
+
+
+def quadratic_factors(gains: dict, gamma: float, u, e, alpha, beta, d_tilde):
+    """χ (4) with |χ|² = ξᵀQ(u)ξ, ξ = (e, α, β, d̃): Q's two 2×2 blocks completed to squares (LDLᵀ by hand).
+
+    k1 e² + u e α + γ k2 α² = k1 (e + u α / (2 k1))² + (γ k2 − u²/(4 k1)) α², and
+    γ (k3 β² − β d̃ + L d̃²) = γ k3 (β − d̃/(2 k3))² + γ (L − 1/(4 k3)) d̃².  Valid (real) where Q(u) ≻ 0, i.e.
+    R1-R3 hold at u; :func:`certify` uses it only then.  V̇ = −|χ|² + residual exactly, and
+    the enclosure of |χ|² from χ's is far tighter than λ V where Q's eigenvalues spread (w ≠ 0).
+    """
+    k1, k2, k3, L = (gains[n] for n in ("k1", "k2", "k3", "L"))
+    return ca.vertcat(math.sqrt(k1) * (e + u * alpha / (2 * k1)),
+                      ca.sqrt(ca.fmax(gamma * k2 - u ** 2 / (4 * k1), 0)) * alpha,
+                      math.sqrt(gamma * k3) * (beta - d_tilde / (2 * k3)),
+                      math.sqrt(max(gamma * (L - 1 / (4 * k3)), 0.0)) * d_tilde)
 
 
 def bound_function(fn: ca.Function) -> ca.Function:
-    """``(ζ (4), residual, rate use, travel use)`` of ``region``: what the branch-and-bound encloses.
+    """``(ζ (4), residual, rate use, travel use, χ (4))`` of ``region``: what the branch-and-bound encloses.
 
     V is enclosed as |ζ|²/2 from the enclosures of ζ: ζ ≈ η, so its mean-value enclosure is tight
     where V's own (a sum of squares that all vanish at the origin) is not.
     """
     z = ca.SX.sym("z", 6)
-    return ca.Function("region_bounds", [z], [fn(z)[[6, 7, 8, 9, 4, 2, 3]]])
+    return ca.Function("region_bounds", [z], [fn(z)[[6, 7, 8, 9, 4, 2, 3, 10, 11, 12, 13]]])
 
 
 def violates(values: np.ndarray, ball: float) -> np.ndarray:
@@ -223,27 +240,36 @@ class Certificate:
         out = dataclasses.asdict(self)
         out["method"] = ("interval branch-and-bound over boxes of (eta, u, w), y = y*(u, w) + M eta: natural and "
                          "mean-value enclosures of V, the commanded shifter speed and travel"
-                         + (" and of the residual of V_dot <= -lambda V + residual" if self.vdot_proven else "")
+                         + (" and of the residual of V_dot = -xi' Q(u) xi + residual, xi' Q xi bounded below by lambda V"
+                            + (" and by |chi|^2 enclosed" if self.envelope.w_max > 0 else "") if self.vdot_proven else "")
                          + " (control/interval.py, control/region.py)")
         return out
 
 
 def _enclose(form, lo, hi):
-    """Enclosures (4, n) of (V, residual, rate use, travel use) on the boxes, and the Jacobian (for the split).
+    """Enclosures (5, n) of (V, residual, rate use, travel use, ξᵀQξ) on the boxes, and the Jacobian (for the split).
 
-    V = |ζ|²/2 from the enclosures of ζ; the Jacobian's V row is bounded by Σ_k |ζ_k| |∂ζ_k/∂z_i|.
+    V = |ζ|²/2 and ξᵀQξ = |χ|² from the enclosures of ζ and χ (only their lower ends of ξᵀQξ are
+    used); the Jacobian's V row is bounded by Σ_k |ζ_k| |∂ζ_k/∂z_i|.
     """
     ((zlo, zhi),), ((jlo, jhi),) = form.with_jacobian(lo, hi)
-    mig = np.where((zlo[:4] > 0) | (zhi[:4] < 0), np.minimum(np.abs(zlo[:4]), np.abs(zhi[:4])), 0.0)
-    mag = np.maximum(np.abs(zlo[:4]), np.abs(zhi[:4]))
-    v_lo = np.nextafter(0.5 * np.sum(np.nextafter(mig * mig, -np.inf), axis=0) * (1 - 1e-15), -np.inf)
-    v_hi = np.nextafter(0.5 * np.sum(np.nextafter(mag * mag, np.inf), axis=0) * (1 + 1e-15), np.inf)
-    vlo, vhi = np.vstack([v_lo, zlo[4:]]), np.vstack([v_hi, zhi[4:]])
+    v_lo, v_hi, mag = _sum_squares(zlo[:4], zhi[:4], 0.5)
+    q_lo, q_hi, _ = _sum_squares(zlo[7:], zhi[7:], 1.0)
+    vlo, vhi = np.vstack([v_lo, zlo[4:7], q_lo]), np.vstack([v_hi, zhi[4:7], q_hi])
     m = zlo.shape[0]
     jmag = np.maximum(np.abs(jlo), np.abs(jhi)).reshape(6, m, -1)          # entry i m + k: ∂o_k/∂z_i
     jv = np.einsum("ikn,kn->in", jmag[:, :4], mag)[:, None]
-    jac = np.concatenate([jv, jmag[:, 4:]], axis=1).reshape(6 * 4, -1)
+    jac = np.concatenate([jv, jmag[:, 4:7]], axis=1).reshape(6 * 4, -1)
     return vlo, vhi, (-jac, jac)
+
+
+def _sum_squares(lo, hi, factor):
+    """Enclosure of factor · Σ_k x_k² from the enclosures [lo_k, hi_k] (rounded outward), and max |x_k|."""
+    mig = np.where((lo > 0) | (hi < 0), np.minimum(np.abs(lo), np.abs(hi)), 0.0)
+    mag = np.maximum(np.abs(lo), np.abs(hi))
+    s_lo = np.nextafter(factor * np.sum(np.nextafter(mig * mig, -np.inf), axis=0) * (1 - 1e-15), -np.inf)
+    s_hi = np.nextafter(factor * np.sum(np.nextafter(mag * mag, np.inf), axis=0) * (1 + 1e-15), np.inf)
+    return s_lo, s_hi, mag
 
 
 def _split(lo, hi, smear):
@@ -257,10 +283,18 @@ def _split(lo, hi, smear):
     return lo2, hi2
 
 
-def _proven(vlo, vhi, ball, decay):
-    """(4, n): V (never "proven"), V̇ < 0 (by V̇ <= -λ V + residual, or inside the ball), rate, travel."""
+def _proven(vlo, vhi, ball, decay, exact_quadratic=False):
+    """(4, n): V (never "proven"), V̇ < 0, rate, travel.
+
+    V̇ = −ξᵀQξ + residual < 0 where residual's upper end lies below the larger of two lower bounds of
+    ξᵀQξ: λ V_lo (the decay rate) and, with ``exact_quadratic``, |χ|²'s lower end (valid only where Q(u) ≻ 0
+    on the envelope: decay > 0); or inside the ball.
+    """
     # λ V_lo rounded down: V_lo >= 0, and the product's rounding error is below one ulp
-    vdot_ok = (vhi[1] < np.nextafter(decay * np.maximum(vlo[0], 0.0), -np.inf)) | (vhi[0] < ball)
+    quad_lo = np.nextafter(decay * np.maximum(vlo[0], 0.0), -np.inf)
+    if exact_quadratic and decay > 0:
+        quad_lo = np.maximum(quad_lo, vlo[4])
+    vdot_ok = (vhi[1] < quad_lo) | (vhi[0] < ball)
     return np.vstack([np.zeros_like(vdot_ok), vdot_ok, (vlo[2] > -1) & (vhi[2] < 1), (vlo[3] > -1) & (vhi[3] < 1)])
 
 
@@ -274,12 +308,25 @@ def _binding(proven, vhi, ball, on_face):
     return "V_dot" if vhi[0] >= ball else "rate"
 
 
+def _local_scale(proof, vlo):
+    """The smear's scale per output: V̇'s, with heave, is what V̇ must beat on the box (λ V_lo or |χ|²'s lower end).
+
+    With heave the residual's enclosure is loosest across w, and near the ball a global scale (λ c_hint)
+    lets V's smear choose the cut; the local scale makes the residual's Jacobian choose it there.
+    """
+    if not proof["exact_quadratic"]:
+        return proof["scale"]
+    scale = np.repeat(proof["scale"][:, None], vlo.shape[1], axis=1)
+    scale[1] = np.maximum(np.maximum(proof["decay"] * vlo[0], vlo[4]), 1e-12)
+    return scale
+
+
 def _smear(jlo, jhi, lo, hi, scale, active):
     """max over the outputs not yet proven of |J_ki| (hi_i - lo_i) / scale_k, per coordinate (6, n)."""
     width = hi - lo
     m = len(scale)
     mag = np.maximum(np.abs(jlo), np.abs(jhi))                  # (6 m, n): entry i m + k is ∂F_k/∂z_i
-    weight = active / scale[:, None]
+    weight = active / (scale[:, None] if scale.ndim == 1 else scale)
     out = np.zeros_like(lo)
     for i in range(6):
         out[i] = np.max(mag[i * m:(i + 1) * m] * weight, axis=0) * width[i]
@@ -324,16 +371,16 @@ def _search(form, point, box, c_hint, proof, limits, rate, progress):
         vlo, vhi, jac = _enclose(form, lo, hi)
         n_eval += lo.shape[1]
         c_upper = min(c_upper, _point_upper(point, lo, hi, ball, limits["batch"] * 2))
-        proven = _proven(vlo, vhi, ball, decay)
+        proven = _proven(vlo, vhi, ball, decay, proof["exact_quadratic"])
         retry = ~proven[1] & (vlo[0] >= ball) & (vlo[0] < c_upper)
         if retry.any():                          # the second-order form, only where the first-order one failed
             (_, r_hi), = proof["second_order"](lo[:, retry], hi[:, retry])
             vhi[1, retry] = np.minimum(vhi[1, retry], r_hi[0])
-            proven = _proven(vlo, vhi, ball, decay)
+            proven = _proven(vlo, vhi, ball, decay, proof["exact_quadratic"])
         keep = ~(proven[1:].all(axis=0) & ~face) & (vlo[0] < c_upper)
         active = ~proven
         active[1] &= vlo[0] >= ball            # a box reaching into the ball: shrink it (V), not V̇'s enclosure
-        smear = _smear(*jac, lo, hi, proof["scale"], active)
+        smear = _smear(*jac, lo, hi, _local_scale(proof, vlo), active)
         boxes.add(lo[:, keep], hi[:, keep], vlo[0, keep], face[keep], smear[:, keep], c_upper)
         c_cert = max(min(float(boxes.v.min()), c_upper) if boxes.v.size else c_upper, 0.0)   # V >= 0
         gap = (c_upper - c_cert) / c_upper
@@ -365,7 +412,8 @@ def _check_guard(fn, box_lo, box_hi):
 def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope, c_hint: float,
             depth: float = 20.0, tolerance: float = 0.1, ball_fraction: float = BALL_FRACTION, batch: int = 4096,
             max_enclosed: int = MAX_ENCLOSED, time_budget: float = 300.0, max_boxes: int = 2_000_000,
-            progress=sys.stderr, prove_vdot: bool = True, slices: tuple = (1, 1)) -> Certificate:
+            progress=sys.stderr, prove_vdot: bool = True, slices: tuple = (1, 1),
+            c_ball: float | None = None) -> Certificate:
     """Prove a level c_cert of V below which no point of the envelope meets the rate limit or travel end.
 
     Parameters
@@ -395,6 +443,9 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
         Also prove V̇ < 0 (outside the ball), from V̇ <= -λ V + residual with the residual enclosed.
     slices : (int, int)
         Initial cuts of u and w.
+    c_ball : float, optional
+        The ball (overrides ``ball_fraction``): with heave, :func:`.region_check.ball_level` computes it
+        from the sampled points where V̇ >= 0 (the equilibrium moves off the error origin with w).
     """
     if not (math.isfinite(c_hint) and c_hint > 0):
         raise InputError(f"the certificate needs a positive level hint, got {c_hint:g}")
@@ -404,9 +455,11 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
     _check_guard(fn, box_lo, box_hi)
     decay = decay_rate(gains, envelope.u_hi, gamma, envelope.u_lo) * (1 - 1e-9)
     # without prove_vdot the ball is everything: V̇ is neither proven nor counted as a violation
-    ball = ball_fraction * c_hint if prove_vdot else math.inf
+    ball = (ball_fraction * c_hint if c_ball is None else c_ball) if prove_vdot else math.inf
     z = ca.SX.sym("z", 6)
-    proof = dict(ball=ball, decay=decay, scale=np.array([c_hint, max(decay * c_hint, 1e-12), 1.0, 1.0]),
+    # |χ|² with heave only: it changes the frozen and surge searches' paths (and their committed numbers) for nothing
+    proof = dict(ball=ball, decay=decay, exact_quadratic=envelope.w_max > 0 and decay > 0,
+                 scale=np.array([c_hint, max(decay * c_hint, 1e-12), 1.0, 1.0]),
                  second_order=SecondOrderForm(ca.Function("residual", [z], [fn(z)[4]])))
     boxes, c_cert, c_upper, gap, n_eval = _search(
         form, point, (box_lo, box_hi), c_hint, proof,
@@ -416,7 +469,7 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
     if gap <= tolerance and boxes.v.size:
         j = int(np.argmin(boxes.v))
         wlo, whi, _ = _enclose(form, boxes.lo[:, j:j + 1], boxes.hi[:, j:j + 1])
-        binding = _binding(_proven(wlo, whi, ball, decay)[:, 0], whi[:, 0], ball, bool(boxes.face[j]))
+        binding = _binding(_proven(wlo, whi, ball, decay, proof["exact_quadratic"])[:, 0], whi[:, 0], ball, bool(boxes.face[j]))
     return Certificate(float(c_cert), float(c_upper), float(ball) if prove_vdot else None, prove_vdot, float(decay),
                        binding, tolerance, float(gap), bool(gap <= tolerance), int(boxes.v.size), int(n_eval),
                        time.perf_counter() - t0, envelope, box_lo.tolist(), box_hi.tolist())

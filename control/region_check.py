@@ -19,11 +19,39 @@ from ..errors import InputError, bounded_number
 from .closed_loop import SHIFTER_SPEED_RANGE
 from .gains import RATE_LAW, gain_vector
 from .lyapunov_rate import GAIN_NAMES, GAMMA_FACTORS, rate_conditions
-from .region import MAX_ENCLOSED, Envelope, certify, ellipsoid_map, equilibrium, region_function
-from .region_estimate import check_inside, sampled_level
+from .region import BALL_FRACTION, MAX_ENCLOSED, Envelope, certify, ellipsoid_map, equilibrium, region_function
+from .region_estimate import check_inside, sampled_level, vdot_nonnegative_level
 
 #: Random points of the in-command check of the certificate (the test suite uses 10⁶).
 N_CHECK = 50_000
+#: c_ball >= BALL_MARGIN × the largest sampled V with V̇ >= 0 (heave moves the equilibrium off the origin).
+BALL_MARGIN = 10.0
+
+
+def ball_level(fn: ca.Function, envelope: Envelope, c_estimate: float) -> dict:
+    """The ball of the certificate: max(BALL_FRACTION c_estimate, BALL_MARGIN × c_vdot), c_vdot sampled.
+
+    c_vdot (:func:`.region_estimate.vdot_nonnegative_level`) is the largest V found with V̇ >= 0: no
+    smaller ball can hold.  The certificate then proves V̇ < 0 on c_ball <= V < c_cert, so every
+    trajectory that starts in V < c_cert enters V < c_ball and stays there (ultimate boundedness).
+
+    Returns
+    -------
+    dict
+        ``c_ball``, ``c_vdot`` (0 without heave: V̇ < 0 at every sampled point), ``vdot_point``.
+    """
+    found = vdot_nonnegative_level(fn, envelope, 1.5 * math.sqrt(2 * c_estimate))
+    return {"c_ball": max(BALL_FRACTION * c_estimate, BALL_MARGIN * found["c"]), "c_vdot": found["c"],
+            "vdot_point": None if found["z"] is None else found["z"].tolist()}
+
+
+def envelope_model(envelope: Envelope) -> dict:
+    """What the reduced model takes for u and w (``check-gains --json``'s ``u_model`` and ``w_model``)."""
+    u = (f"u = {envelope.u_lo:g} m/s" if envelope.u_hi == envelope.u_lo else
+         f"u any constant in [{envelope.u_lo:g}, {envelope.u_hi:g}] m/s")
+    w = ("w = 0" if envelope.w_max == 0 else f"w any constant in [-{envelope.w_max:g}, {envelope.w_max:g}] m/s")
+    return {"u_model": u + " (u_dot = 0 in V_dot and in the commanded shifter speed)",
+            "w_model": w + (" (w_dot = 0 in V_dot and in the commanded shifter speed)" if envelope.w_max else "")}
 
 
 def budget_for(envelope: Envelope) -> int:
@@ -68,8 +96,10 @@ def certified_region(vehicle, gains: dict, gamma: float, rate: float, envelope: 
     Returns
     -------
     dict
-        ``c`` (= ``c_cert``), ``c_cert``, ``c_ball`` (V̇ < 0 is proven for c_ball <= V < c_cert),
-        ``vdot_proven``, ``c_estimate`` (and ``c_scan``, ``c_refined``), ``gap``
+        ``c`` (= ``c_cert``), ``c_cert``, ``c_ball`` (V̇ < 0 is proven for c_ball <= V < c_cert:
+        :func:`ball_level`), ``c_vdot`` and ``vdot_point`` (the largest sampled V with V̇ >= 0),
+        ``ultimately_bounded`` (c_cert > c_ball: every trajectory from V < c_cert enters V < c_ball and
+        stays), ``u_model`` and ``w_model`` (:func:`envelope_model`), ``vdot_proven``, ``c_estimate`` (and ``c_scan``, ``c_refined``), ``gap``
         (c_estimate − c_cert), ``ratio`` (c_cert / c_estimate), ``certificate`` (method,
         tolerance, ...), ``step_m`` (certified) and ``step_estimate_m``, ``binding``, ``argmin`` (the
         violating point of the estimate), ``check`` (random points in V < c_cert), and the
@@ -84,14 +114,15 @@ def certified_region(vehicle, gains: dict, gamma: float, rate: float, envelope: 
         print(f"  sampled estimate, shifter {rate:g} m/s: c_estimate = {est['c_estimate']:.4g} "
               f"({est['n_points']} points, ipopt {'lowered it' if est['c_refined'] else 'found nothing lower'})",
               file=progress, flush=True)
+    ball = ball_level(fn, envelope, est["c_estimate"])
     cert = certify(vehicle, gains, gamma, rate, envelope, est["c_estimate"], max_enclosed=max_enclosed,
-                   progress=progress)
-    ball = cert.c_ball or 0.0
-    check = check_inside(fn, envelope, cert.c_cert, ball, n_points=n_check) if cert.c_cert > 0 else None
+                   progress=progress, c_ball=ball["c_ball"])
+    check = check_inside(fn, envelope, cert.c_cert, cert.c_ball or 0.0, n_points=n_check) if cert.c_cert > 0 else None
     step_fn = region_function(vehicle, gains, gamma, rate)
     vals = est["values"]
     return {"rate": rate, "depth": 20.0, "gamma": gamma, "c": cert.c_cert, "c_cert": cert.c_cert, "c_ball": cert.c_ball,
-            "vdot_proven": cert.vdot_proven,
+            "vdot_proven": cert.vdot_proven, "c_vdot": ball["c_vdot"], "vdot_point": ball["vdot_point"],
+            "ultimately_bounded": cert.c_cert > (cert.c_ball or 0.0), **envelope_model(envelope),
             "c_estimate": est["c_estimate"], "c_scan": est["c_scan"], "c_refined": est["c_refined"],
             "gap": est["c_estimate"] - cert.c_cert, "ratio": cert.c_cert / est["c_estimate"],
             "certificate": cert.as_dict(), "binding": "rate" if abs(vals[2]) >= 1 else "travel",

@@ -116,6 +116,33 @@ def sampled_level(fn: ca.Function, envelope: Envelope, ball: float, n_rays: int 
     return out
 
 
+def vdot_nonnegative_level(fn: ca.Function, envelope: Envelope, r_max: float, n_rays: int = 2000,
+                           n_radii: int = 60, seed: int = 3) -> dict:
+    """The largest V at a sampled point where V̇ >= 0 (rays of η from the origin, u and w over the envelope).
+
+    With heave the equilibrium moves off the error origin (θ_d's w cos θ), so V̇ >= 0 on a small set
+    around it: no ball smaller than this level can hold V̇ < 0 outside it (a point was found).
+
+    Returns
+    -------
+    dict
+        ``c`` (0 when no such point), ``z`` (the point, or None), ``n_points``.
+    """
+    rng = np.random.default_rng(seed)
+    dirs, params = _directions(rng, n_rays), _params(rng, envelope, n_rays)
+    mapped = fn.map(n_rays)
+    best = {"c": 0.0, "z": None, "n_points": n_rays * n_radii}
+    for r in r_max * np.geomspace(1e-4, 1.0, n_radii):
+        z = np.vstack([dirs * r, params])
+        vals = np.array(mapped(z))
+        bad = vals[1] >= 0
+        if bad.any():
+            j = int(np.flatnonzero(bad)[np.argmax(vals[0, bad])])
+            if vals[0, j] > best["c"]:
+                best.update(c=float(vals[0, j]), z=z[:, j].copy())
+    return best
+
+
 def check_inside(fn: ca.Function, envelope: Envelope, c: float, ball: float, n_points: int = 1_000_000,
                  seed: int = 7, chunk: int = 100_000, evaluate=None) -> dict:
     """Sample (η, u, w) with V < c (rejection from the ball |η| < 1.5 √(2c)) and count violations.

@@ -38,7 +38,8 @@ def add_parser(sub):
     p.add_argument("--envelope", choices=("frozen", "surge", "bounds"), default="frozen",
                    help="backstepping-ndo-rate: u and w of the certified region: frozen at u = U0, w = 0 (default); "
                    "surge: u a free parameter over the bounds file's u_min..u_max (widened to U0), w = 0 (about "
-                   "twice the boxes); bounds: also |w| <= Delta_w (does not converge: docs/guide/stability.md)")
+                   "twice the boxes); bounds: also |w| <= Delta_w, V_dot < 0 proven outside a computed ball (converges only for a "
+                   "small Delta_w, e.g. examples/bounds_step.toml; not for the default file's 0.12: docs/guide/stability.md)")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's)")
     p.add_argument("--eps", action="append", metavar="NAME=VALUE[,...]",
@@ -150,6 +151,11 @@ def _print_region(r, env):
           f"with V < c_cert keeps |x_m_cmd rate| below the limit and the command inside the travel"
           + (f", and V_dot < 0 there unless V < c_ball = {r['c_ball']:.3g} (proven: V_dot <= -{cert['decay_rate']:.4g} V "
              f"+ residual, the residual enclosed)" if r["vdot_proven"] else ""))
+    print(f"  model: {r['u_model']}; {r['w_model']}")
+    if r["vdot_proven"]:
+        print(f"  ball: c_ball = {r['c_ball']:.3g} (the largest sampled V with V_dot >= 0 is {r['c_vdot']:.3g}); "
+              + ("ultimately bounded: every trajectory starting in V < c_cert enters V < c_ball and stays there"
+                 if r["ultimately_bounded"] else "NOT proven: c_cert <= c_ball, nothing is claimed about V_dot"))
     print(f"  sampled estimate: c_estimate = {r['c_estimate']:.4g} (violation at "
           + ", ".join(f"{k}={v:.3g}" for k, v in r["argmin"].items()) + f"); gap {r['gap']:.3g}, "
           f"c_cert / c_estimate = {r['ratio']:.2f}")
