@@ -48,6 +48,8 @@ from .reference import constant
 MAX_ENCLOSED = 140_000
 #: c_ball / c_hint: V̇ < 0 is proven for c_ball <= V < c_cert (inside, the heave term moves the equilibrium).
 BALL_FRACTION = 1e-2
+#: Half-width of the search box in η at u fixed, in units of √(2 c_hint) (times (u_hi/u_lo)² with u free).
+SEARCH_MARGIN = 1.5
 #: Names of the branch-and-bound coordinates: the state y, then the parameters.
 COORDINATES = ("e", "theta", "q", "d_tilde", "u", "w")
 
@@ -413,7 +415,7 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
             depth: float = 20.0, tolerance: float = 0.1, ball_fraction: float = BALL_FRACTION, batch: int = 4096,
             max_enclosed: int = MAX_ENCLOSED, time_budget: float = 300.0, max_boxes: int = 2_000_000,
             progress=sys.stderr, prove_vdot: bool = True, slices: tuple = (1, 1),
-            c_ball: float | None = None) -> Certificate:
+            c_ball: float | None = None, margin: float | None = None) -> Certificate:
     """Prove a level c_cert of V below which no point of the envelope meets the rate limit or travel end.
 
     Parameters
@@ -446,12 +448,21 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
     c_ball : float, optional
         The ball (overrides ``ball_fraction``): with heave, :func:`.region_check.ball_level` computes it
         from the sampled points where V̇ >= 0 (the equilibrium moves off the error origin with w).
+    margin : float, optional
+        Half-width of the search box in units of √(2 c_hint) (:func:`search_box`); default
+        :data:`SEARCH_MARGIN` (u_hi/u_lo)².  M is built at U0; at a lower u, θ_d's k1 e/u stretches the
+        sublevel set in η (with 1.5 the box's face bound the surge certificate at 0.02 m/s: c_cert = 0.0173).
     """
     if not (math.isfinite(c_hint) and c_hint > 0):
         raise InputError(f"the certificate needs a positive level hint, got {c_hint:g}")
+    if not envelope.u_lo > 0:
+        raise InputError(f"the certificate needs a positive surge speed: the envelope's u_min is {envelope.u_lo:g} m/s "
+                         "(u_min in the bounds file)")
+    if margin is None:
+        margin = SEARCH_MARGIN * (envelope.u_hi / envelope.u_lo) ** 2
     t0, fn = time.perf_counter(), region_function(vehicle, gains, gamma, rate, depth, ellipsoid_map(vehicle, gains, gamma, depth))
     form, point = MeanValueForm(bound_function(fn)), fn.map(batch * 2)
-    box_lo, box_hi = search_box(c_hint, envelope)
+    box_lo, box_hi = search_box(c_hint, envelope, margin)
     _check_guard(fn, box_lo, box_hi)
     decay = decay_rate(gains, envelope.u_hi, gamma, envelope.u_lo) * (1 - 1e-9)
     # without prove_vdot the ball is everything: V̇ is neither proven nor counted as a violation

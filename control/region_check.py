@@ -55,8 +55,13 @@ def envelope_model(envelope: Envelope) -> dict:
 
 
 def budget_for(envelope: Envelope) -> int:
-    """Boxes of the certificate: :data:`.region.MAX_ENCLOSED`, twice that with u free (one more dimension)."""
-    return MAX_ENCLOSED * (2 if envelope.u_hi > envelope.u_lo else 1)
+    """Boxes of the certificate: :data:`.region.MAX_ENCLOSED`, three times that with u free, four with w free too.
+
+    One more dimension each; with heave the residual's enclosure is loosest across w.  Measured: the
+    surge envelope at 0.02 m/s stops at a gap of 10.9 % after 280,589 boxes; the step envelope
+    (examples/bounds_step.toml) at 0.05 m/s converges within 497,371 boxes (29 s of CPU).
+    """
+    return MAX_ENCLOSED * (4 if envelope.w_max > 0 else 3 if envelope.u_hi > envelope.u_lo else 1)
 
 
 def largest_step(fn_identity: ca.Function, U0: float, c: float) -> float:

@@ -32,6 +32,7 @@ SLOW = (
     "tests/control/test_region.py::test_vdot_is_proven_outside_the_stated_ball",
     "tests/control/test_region.py::test_without_decay_nothing_is_proven_but_the_rate_part_alone_would_be",
     "tests/control/test_region_heave.py::test_check_gains_certifies_the_step_envelope_with_a_ball",
+    "tests/control/test_region_heave.py::test_a_heave_certificate_stopped_early_is_still_sound",
     "tests/model/test_current.py::test_uniform_current_only_shifts_the_earth_frame_drift",
     "tests/scripts/test_cli.py::test_open_loop_demo",
     "tests/scripts/test_cli_environment.py::test_seeded_runs_repeat_differ_and_match_the_interpreted_path",

@@ -3,6 +3,7 @@
 import math
 import pathlib
 
+import casadi as ca
 import numpy as np
 import pytest
 from auvdepth.control import lyapunov_rate as lr
@@ -11,7 +12,8 @@ from auvdepth.control import region_check as rc
 from auvdepth.control import region_estimate as rest
 from auvdepth.control.bounds import load_bounds
 from auvdepth.control.gains import DEFAULT_GAINS, RATE_LAW
-from auvdepth.control.reference import load_reference
+from auvdepth.control.reference import constant, load_reference
+from auvdepth.model import STATE_NAMES
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
 
@@ -21,6 +23,31 @@ GAMMA = 30 * 1.25 ** 2 / (4 * GAINS["k1"] * GAINS["k2"])
 EXAMPLES = pathlib.Path(__file__).resolve().parents[2] / "examples"
 #: the default bounds file's envelope (composite flight: |w| <= 0.12 m/s) and the step file's
 WIDE = rg.Envelope(1.05, 1.28, 0.12)
+
+
+IX = {n: i for i, n in enumerate(STATE_NAMES)}
+
+
+def _independent_violations(vehicle, envelope, c_cert, c_ball, n=2_000_000, rate=0.05, seed=11):
+    """Points of the physical box (e, θ, q, d̃) × envelope with c_ball <= V < c_cert, from lyapunov_rate directly.
+
+    No code of control/region.py: V, V̇ and ẋ_m,cmd of the closed loop at depth 20 + e, u and w drawn
+    uniformly.  Returns (points kept, points violating the rate limit, the travel, or V̇ < 0).
+    """
+    f = lr.rate_lyapunov_function(vehicle)
+    y = ca.SX.sym("y", 6)
+    x = ca.SX.zeros(12)
+    x[IX["z"]], x[IX["theta"]], x[IX["q"]], x[IX["u"]], x[IX["w"]] = 20 + y[0], y[1], y[2], y[4], y[5]
+    out = f(x, 0, y[3], 0, 0, ca.DM([GAINS[k] for k in lr.GAIN_NAMES]), GAMMA, ca.DM(constant(20).table()))
+    fm = ca.Function("indep", [y], [out[0], out[1], out[4], out[3]]).map(n)
+    rng = np.random.default_rng(seed)
+    half = np.array([0.4, 0.15, 0.06, 0.03])
+    pts = np.vstack([rng.uniform(-half[:, None], half[:, None], (4, n)), rng.uniform(envelope.u_lo, envelope.u_hi, n),
+                     rng.uniform(-envelope.w_max, envelope.w_max, n)])
+    V, V_dot, x_m_dot, x_m = (np.array(a).ravel() for a in fm(pts))
+    keep = (V < c_cert) & (V >= c_ball)
+    bad = (np.abs(x_m_dot) >= rate) | (x_m <= vehicle["x_m_min"]) | (x_m >= vehicle["x_m_max"]) | (V_dot >= 0)
+    return int(keep.sum()), int((keep & bad).sum())
 
 
 def _region(vehicle, gamma=GAMMA, rate=0.05):
@@ -60,16 +87,19 @@ def test_heave_moves_the_equilibrium_and_the_ball_holds_the_points_found(vehicle
     assert frozen["c_vdot"] == 0 and frozen["c_ball"] == pytest.approx(rg.BALL_FRACTION * 0.08)
 
 
+@pytest.mark.slow
 def test_a_heave_certificate_stopped_early_is_still_sound(vehicle):
-    """A small budget on the step envelope: whatever level it proves, 2·10⁵ points of the envelope below it are good."""
+    """A small budget on the step envelope: the level it proves holds at 2·10⁵ points, and at independent ones."""
     env = rg.Envelope(1.2, 1.28, 0.005)
     fn = _region(vehicle)
     ball = rc.ball_level(fn, env, 0.0805)["c_ball"]
-    cert = rg.certify(vehicle, GAINS, GAMMA, 0.05, env, 0.0805, max_enclosed=40_000, progress=None, c_ball=ball)
-    assert cert.vdot_proven and cert.c_ball == ball and 0 < cert.c_cert < cert.c_upper
+    cert = rg.certify(vehicle, GAINS, GAMMA, 0.05, env, 0.0805, max_enclosed=200_000, progress=None, c_ball=ball)
+    assert cert.vdot_proven and cert.c_ball == ball and ball < cert.c_cert < cert.c_upper
     check = rest.check_inside(fn, env, cert.c_cert, ball, n_points=200_000, seed=22)
     assert check["n_points"] == 200_000 and check["n_violations"] == 0
     assert check["max_rate_use"] < 1 and check["max_vdot_outside_ball"] < 0
+    kept, bad = _independent_violations(vehicle, env, cert.c_cert, ball)
+    assert kept > 1000 and bad == 0
 
 
 def test_the_step_bounds_file_covers_a_step_run(vehicle):
@@ -94,3 +124,7 @@ def test_check_gains_certifies_the_step_envelope_with_a_ball(vehicle):
     assert "w any constant in [-0.005, 0.005]" in r["w_model"]
     check = rest.check_inside(_region(vehicle), env, r["c_cert"], r["c_ball"], n_points=1_000_000, seed=22)
     assert check["n_violations"] == 0 and check["max_vdot_outside_ball"] < 0
+    kept, bad = _independent_violations(vehicle, env, r["c_cert"], r["c_ball"])
+    assert kept > 10_000 and bad == 0
+    kept, bad = _independent_violations(vehicle, env, 2 * r["c_estimate"], r["c_ball"])
+    assert bad > 0                                              # the independent check can fail
