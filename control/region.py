@@ -414,20 +414,14 @@ def _check_guard(fn, box_lo, box_hi):
 def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope, c_hint: float,
             depth: float = 20.0, tolerance: float = 0.1, ball_fraction: float = BALL_FRACTION, batch: int = 4096,
             max_enclosed: int = MAX_ENCLOSED, time_budget: float = 300.0, max_boxes: int = 2_000_000,
-            progress=sys.stderr, prove_vdot: bool = True, slices: tuple = (1, 1),
-            c_ball: float | None = None, margin: float | None = None) -> Certificate:
+            progress=sys.stderr, prove_vdot: bool = True, slices: tuple = (1, 1), c_ball: float | None = None,
+            margin: float | None = None) -> Certificate:
     """Prove a level c_cert of V below which no point of the envelope meets the rate limit or travel end.
 
     Parameters
     ----------
-    vehicle : Vehicle
-    gains : dict
-        All six gains of ``backstepping-ndo-rate``.
-    gamma : float
-        Weight of V.
-    rate : float
-        Shifter speed limit R, m/s.
-    envelope : Envelope
+    vehicle, gains, gamma, rate, envelope : Vehicle, dict, float, float, Envelope
+        The vehicle; all the gains of ``backstepping-ndo-rate``; V's weight; the shifter speed limit R, m/s.
     c_hint : float
         V at a known violating point (the sampled estimate): sizes the search box and starts the upper bound.
     depth : float
@@ -437,27 +431,20 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
     ball_fraction : float
         With ``prove_vdot``: V̇ < 0 is proven for V >= c_ball = ball_fraction · c_hint.
     batch, max_enclosed, time_budget, max_boxes : int, int, float, int
-        Boxes split per round; the budget in boxes enclosed (a count: the result does not depend on
-        the load); wall-clock seconds and open boxes at most.  A stopped search keeps its bound.
+        Boxes split per round; the budget in boxes enclosed (a count: the result does not depend on the
+        load); wall-clock seconds and open boxes at most.  A stopped search keeps its bound.
     progress : file or None
         Where a progress line every 2 s goes.
     prove_vdot : bool
         Also prove V̇ < 0 (outside the ball), from V̇ <= -λ V + residual with the residual enclosed.
     slices : (int, int)
         Initial cuts of u and w.
-    c_ball : float, optional
-        The ball (overrides ``ball_fraction``): with heave, :func:`.region_check.ball_level` computes it
-        from the sampled points where V̇ >= 0 (the equilibrium moves off the error origin with w).
-    margin : float, optional
-        Half-width of the search box in units of √(2 c_hint) (:func:`search_box`); default
-        :data:`SEARCH_MARGIN` (u_hi/u_lo)².  M is built at U0; at a lower u, θ_d's k1 e/u stretches the
-        sublevel set in η (with 1.5 the box's face bound the surge certificate at 0.02 m/s: c_cert = 0.0173).
+    c_ball, margin : float, optional
+        The ball, overriding ``ball_fraction`` (:func:`.region_check.ball_level` computes it from the
+        sampled V̇ >= 0 points); the search box's half-width in √(2 c_hint) (:func:`search_box`), default
+        :data:`SEARCH_MARGIN` (u_hi/u_lo)²: M is built at U0, and θ_d's k1 e/u stretches {V < c} at a lower u.
     """
-    if not (math.isfinite(c_hint) and c_hint > 0):
-        raise InputError(f"the certificate needs a positive level hint, got {c_hint:g}")
-    if not envelope.u_lo > 0:
-        raise InputError(f"the certificate needs a positive surge speed: the envelope's u_min is {envelope.u_lo:g} m/s "
-                         "(u_min in the bounds file)")
+    _check_inputs(c_hint, envelope)
     if margin is None:
         margin = SEARCH_MARGIN * (envelope.u_hi / envelope.u_lo) ** 2
     t0, fn = time.perf_counter(), region_function(vehicle, gains, gamma, rate, depth, ellipsoid_map(vehicle, gains, gamma, depth))
@@ -476,14 +463,26 @@ def certify(vehicle, gains: dict, gamma: float, rate: float, envelope: Envelope,
         form, point, (box_lo, box_hi), c_hint, proof,
         dict(tolerance=tolerance, batch=batch, max_enclosed=max_enclosed, time_budget=time_budget,
              max_boxes=max_boxes, slices=slices), rate, progress)
-    binding = "budget"
-    if gap <= tolerance and boxes.v.size:
-        j = int(np.argmin(boxes.v))
-        wlo, whi, _ = _enclose(form, boxes.lo[:, j:j + 1], boxes.hi[:, j:j + 1])
-        binding = _binding(_proven(wlo, whi, ball, decay, proof["exact_quadratic"])[:, 0], whi[:, 0], ball, bool(boxes.face[j]))
+    binding = _final_binding(form, boxes, proof) if gap <= tolerance and boxes.v.size else "budget"
     return Certificate(float(c_cert), float(c_upper), float(ball) if prove_vdot else None, prove_vdot, float(decay),
                        binding, tolerance, float(gap), bool(gap <= tolerance), int(boxes.v.size), int(n_eval),
                        time.perf_counter() - t0, envelope, box_lo.tolist(), box_hi.tolist())
+
+
+def _check_inputs(c_hint, envelope):
+    if not (math.isfinite(c_hint) and c_hint > 0):
+        raise InputError(f"the certificate needs a positive level hint, got {c_hint:g}")
+    if not envelope.u_lo > 0:
+        raise InputError(f"the certificate needs a positive surge speed: the envelope's u_min is {envelope.u_lo:g} m/s "
+                         "(u_min in the bounds file)")
+
+
+def _final_binding(form, boxes, proof):
+    """What binds at the open box of lowest V (:func:`_binding`)."""
+    j = int(np.argmin(boxes.v))
+    wlo, whi, _ = _enclose(form, boxes.lo[:, j:j + 1], boxes.hi[:, j:j + 1])
+    proven = _proven(wlo, whi, proof["ball"], proof["decay"], proof["exact_quadratic"])
+    return _binding(proven[:, 0], whi[:, 0], proof["ball"], bool(boxes.face[j]))
 
 
 def _param_slices(box_lo, box_hi, slices):

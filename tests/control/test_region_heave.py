@@ -45,7 +45,7 @@ def _independent_violations(vehicle, envelope, c_cert, c_ball, n=2_000_000, rate
     pts = np.vstack([rng.uniform(-half[:, None], half[:, None], (4, n)), rng.uniform(envelope.u_lo, envelope.u_hi, n),
                      rng.uniform(-envelope.w_max, envelope.w_max, n)])
     V, V_dot, x_m_dot, x_m = (np.array(a).ravel() for a in fm(pts))
-    keep = (V < c_cert) & (V >= c_ball)
+    keep = (c_cert > V) & (c_ball <= V)
     bad = (np.abs(x_m_dot) >= rate) | (x_m <= vehicle["x_m_min"]) | (x_m >= vehicle["x_m_max"]) | (V_dot >= 0)
     return int(keep.sum()), int((keep & bad).sum())
 
