@@ -13,6 +13,7 @@ from auvdepth.control import region_estimate as rest
 from auvdepth.control.bounds import load_bounds
 from auvdepth.control.gains import DEFAULT_GAINS, RATE_LAW
 from auvdepth.control.reference import constant, load_reference
+from auvdepth.errors import InputError
 from auvdepth.model import STATE_NAMES
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
@@ -128,3 +129,9 @@ def test_check_gains_certifies_the_step_envelope_with_a_ball(vehicle):
     assert kept > 10_000 and bad == 0
     kept, bad = _independent_violations(vehicle, env, 2 * r["c_estimate"], r["c_ball"])
     assert bad > 0                                              # the independent check can fail
+
+
+def test_a_surge_envelope_reaching_zero_is_refused_in_one_line(vehicle):
+    """u_min = 0 would divide the search box's scale by zero: one clear error instead."""
+    with pytest.raises(InputError, match="positive surge speed"):
+        rg.certify(vehicle, GAINS, GAMMA, 0.05, rg.Envelope(0.0, 1.28, 0.0), 0.08, progress=None)
