@@ -37,8 +37,8 @@ def add_parser(sub):
                    help="backstepping-ndo-rate: shifter speed of the region, m/s (default the vehicle file's)")
     p.add_argument("--envelope", choices=("frozen", "surge", "bounds"), default="frozen",
                    help="backstepping-ndo-rate: u and w of the certified region: frozen at u = U0, w = 0 (default); "
-                   "surge: u a free parameter over the bounds file's u_min..u_max (widened to U0), w = 0 (about "
-                   "twice the boxes); bounds: also |w| <= Delta_w, V_dot < 0 proven outside a computed ball (converges only for a "
+                   "surge: u a free parameter over the bounds file's u_min..u_max (widened to U0), w = 0 (three times "
+                   "the boxes); bounds: also |w| <= Delta_w, V_dot < 0 proven outside a computed ball (converges only for a "
                    "small Delta_w, e.g. examples/bounds_step.toml; not for the default file's 0.12: docs/guide/stability.md)")
     p.add_argument("--gains", action="append", metavar="NAME=VALUE[,...]",
                    help="gain overrides, e.g. k1=3,k2=7.5,k3=0.15,L=5,U0=1.28 (default: the paper's)")
