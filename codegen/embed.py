@@ -201,10 +201,11 @@ def _fill(text: str, values: dict) -> str:
     return text
 
 
-def _defaults(vehicle: Vehicle, controller: str) -> dict:
-    """Paper defaults for auvdepth_config_default: the run defaults of a simulation (nothing retyped)."""
+def _defaults(vehicle: Vehicle, controller: str, estimator: str = "none") -> dict:
+    """Defaults for auvdepth_config_default: the run defaults of a simulation (nothing retyped), with the
+    law's estimated gains when the export carries an estimator (as a run with that estimator)."""
     opts = closed_loop.options_vector(vehicle)
-    vals = dict(zip(gain_names(controller), run_gains(vehicle, controller), strict=False))
+    vals = dict(zip(gain_names(controller), run_gains(vehicle, controller, estimator=estimator), strict=False))
     vals.update({n: closed_loop.OPTS.view(opts)[n] for n in CONFIG_OPTS})
     vals.update(zip(UNC_NAMES, closed_loop.NOMINAL_UNC, strict=True))
     ref = PRESETS["constant"]()
@@ -251,9 +252,9 @@ def _config_packing(controller: str) -> dict:
     return {"PACK_INPUTS": "\n".join(pack), "CHECK_CONFIG": "\n".join(checks)}
 
 
-def _config_defaults(vehicle: Vehicle, controller: str) -> dict:
+def _config_defaults(vehicle: Vehicle, controller: str, estimator: str) -> dict:
     """C of auvdepth_config_default (values of :func:`_defaults`) and of the test program's config reader."""
-    d = _defaults(vehicle, controller)
+    d = _defaults(vehicle, controller, estimator)
     default_lines = []
     for n in config_fields(controller):
         v = d["fields"][n]
@@ -267,8 +268,8 @@ def _config_defaults(vehicle: Vehicle, controller: str) -> dict:
             "READ_CONFIG": read_cfg}
 
 
-def _substitutions(vehicle: Vehicle, controller: str) -> dict:
-    """Every ``@NAME@`` of the C templates."""
+def _substitutions(vehicle: Vehicle, controller: str, estimator: str = "none") -> dict:
+    """Every ``@NAME@`` of the C templates (``estimator``: the one exported with the law, or ``none``)."""
     p = vehicle.params
     width = max(len(n) for n in PARAM_NAMES)
     param_lines = "\n".join(f" *   {n:<{width}} = {_c_double(p[n])}" for n in PARAM_NAMES)
@@ -302,7 +303,7 @@ def _substitutions(vehicle: Vehicle, controller: str) -> dict:
         "DIAG_NAMES": diag_names,
         "VECTORS_FORMAT": str(VECTORS_FORMAT),
         "TOLERANCE": repr(C_TOLERANCE),
-        **_config_declarations(controller), **_config_packing(controller), **_config_defaults(vehicle, controller),
+        **_config_declarations(controller), **_config_packing(controller), **_config_defaults(vehicle, controller, estimator),
     }
 
 
@@ -422,7 +423,8 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     tag = f"0x{ident.split('sha256:', 1)[1][:8]}UL"
     code += f"\n/* added by auvdepth export: the identity tag auvdepth_controller.c checks */\n" \
             f"#define AUVDEPTH_INC_IDENTITY_TAG {tag}\n"
-    subs = {**_substitutions(vehicle, controller), **estimator_substitutions(estimator), "IDENTITY": ident,
+    subs = {**_substitutions(vehicle, controller, estimator.name if estimator is not None else "none"),
+            **estimator_substitutions(estimator), "IDENTITY": ident,
             "IDENTITY_TAG": tag}
     files = [("auvdepth_controller.h", _fill(_template("embed_controller.h"), subs), "C API (include this)"),
              ("auvdepth_controller.c", _fill(_template("embed_controller.c"), subs), "C wrapper (compile this)"),

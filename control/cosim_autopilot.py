@@ -88,17 +88,18 @@ def _cfg(name: str, start: float, variability: str = "tunable", type_: str = "Re
                     float(start), type=type_)
 
 
-def _gains(vehicle: Vehicle, controller: str) -> list:
-    """The law's gains as tunable parameters (units from the registry; words from CONFIG_DOC where it has them)."""
+def _gains(vehicle: Vehicle, controller: str, estimator: str) -> list:
+    """The law's gains as tunable parameters (units from the registry; words from CONFIG_DOC where it has them),
+    starting at the defaults of a run with ``estimator`` (a simulation's, :func:`.gains.run_gains`)."""
     law = LAWS.get(controller)
-    values = run_gains(vehicle, controller)
+    values = run_gains(vehicle, controller, estimator=estimator)
     return [Variable(g.name, "parameter", "tunable", _fmi_unit(g.unit),
                      CONFIG_DOC.get(g.name, (g.unit, f"gain {g.name} of {law.label}"))[1], float(v))
             for g, v in zip(law.gains, values, strict=False)]
 
 
-def _parameters(vehicle: Vehicle, controller: str, reference: Reference) -> list:
-    out = _gains(vehicle, controller)
+def _parameters(vehicle: Vehicle, controller: str, reference: Reference, estimator: str) -> list:
+    out = _gains(vehicle, controller, estimator)
     opts = dict(zip(closed_loop.OPT_NAMES, closed_loop.options_vector(vehicle), strict=True))
     out += [_cfg("dt", opts["dt"], "fixed"), _cfg("x_m_rate_max", opts["x_m_rate_max"]),
             _cfg("use_ndo", 1.0, type_="Boolean"), _cfg("g_q_min", opts["g_q_min"]),
@@ -134,10 +135,12 @@ def _estimator_variables(epar) -> list:
     return out
 
 
-def autopilot_variables(vehicle: Vehicle, controller: str, reference: Reference, epar=None, starts=None) -> tuple:
-    """Every variable of the autopilot block (with ``epar``, an estimator's too; ``starts``: start values by name)."""
+def autopilot_variables(vehicle: Vehicle, controller: str, reference: Reference, epar=None, starts=None,
+                        estimator: str = "none") -> tuple:
+    """Every variable of the autopilot block (with ``epar``, the tuning of ``estimator``, that estimator's too;
+    ``starts``: start values by name)."""
     extra = _estimator_variables(epar) if epar is not None else []
-    variables = _inputs() + _outputs() + _parameters(vehicle, controller, reference) + extra
+    variables = _inputs() + _outputs() + _parameters(vehicle, controller, reference, estimator) + extra
     starts = dict(starts or {})
     unknown = set(starts) - {v.name for v in variables if v.start is not None}
     if unknown:
@@ -202,7 +205,7 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, est
     law = LAWS.get(controller)
     if (estimator == "none") != (epar is None):
         raise ValueError("an estimator needs its tuning epar, and 'none' takes none")
-    variables = autopilot_variables(vehicle, controller, reference, epar, starts)
+    variables = autopilot_variables(vehicle, controller, reference, epar, starts, estimator)
     sym = Symbols(variables)
     n_est = 0 if estimator == "none" else N_XE + 1
     state_names = AUTOPILOT_STATE + (() if estimator == "none" else (*EST_STATE_NAMES, "first"))

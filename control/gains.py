@@ -85,7 +85,7 @@ def uncertainty_scales(uncertainty: float) -> tuple[float, float]:
     return 1.0 + uncertainty, 1.0 - uncertainty
 
 
-def gain_vector(controller: str, overrides: dict | None = None) -> np.ndarray:
+def gain_vector(controller: str, overrides: dict | None = None, estimator: str = "none") -> np.ndarray:
     """Gain vector of ``controller`` with ``overrides`` applied.
 
     Parameters
@@ -93,6 +93,9 @@ def gain_vector(controller: str, overrides: dict | None = None) -> np.ndarray:
     controller : str
     overrides : dict, optional
         Gains by name.
+    estimator : str
+        The run's state estimator (``SimSettings.estimator_used``): unless ``none``, the law's
+        :attr:`~.registry.Law.estimated_defaults` replace its defaults (:meth:`~.registry.Law.defaults_for`).
 
     Returns
     -------
@@ -101,7 +104,7 @@ def gain_vector(controller: str, overrides: dict | None = None) -> np.ndarray:
     """
     spec = LAWS.get(controller)
     names = spec.gain_names
-    vals = spec.defaults
+    vals = spec.defaults_for(estimator)
     for k, v in (overrides or {}).items():
         lower_ok = 0.0 if spec.gain(k).zero_ok else None
         if not (isinstance(v, (int, float)) and math.isfinite(v) and (v > 0 or (lower_ok is not None and v == 0))):
@@ -113,7 +116,7 @@ def gain_vector(controller: str, overrides: dict | None = None) -> np.ndarray:
     return g
 
 
-def run_gains(vehicle, controller: str, overrides: dict | None = None) -> np.ndarray:
+def run_gains(vehicle, controller: str, overrides: dict | None = None, estimator: str = "none") -> np.ndarray:
     """Gain vector of a run: defaults, the backstepping U0 from the vehicle file, then ``overrides``.
 
     Parameters
@@ -121,6 +124,9 @@ def run_gains(vehicle, controller: str, overrides: dict | None = None) -> np.nda
     vehicle : Vehicle
     controller : str
     overrides : dict, optional
+    estimator : str
+        The run's state estimator; unless ``none``, the defaults are the law's estimated ones
+        (:func:`gain_vector`).
 
     Returns
     -------
@@ -132,7 +138,7 @@ def run_gains(vehicle, controller: str, overrides: dict | None = None) -> np.nda
     for g in LAWS.get(controller).gains:
         if g.vehicle_default is not None:
             gains.setdefault(g.name, vehicle[g.vehicle_default])
-    return gain_vector(controller, gains)
+    return gain_vector(controller, gains, estimator)
 
 
 def gain_index(controller: str, name: str) -> int:

@@ -437,8 +437,15 @@ _RATE_GAINS = (Gain("k1", 0.4299, "1/s"), Gain("k2", 0.1154, "1/s"), Gain("k3", 
                Gain("T_preview", 12.0, "s"))
 #: Slot of the rate-aware law's preview window in its gain vector.
 RATE_PREVIEW_SLOT = [g.name for g in _RATE_GAINS].index("T_preview")
+#: The rate-aware law's gains in a run with a state estimator (every environment but calm, unless
+#: ``--estimator none``): designed on AUV2000 with the `realistic` sensors, the timing and the estimator in
+#: the loop by ``python -m auvdepth.scripts.studies.robustness.estimator_gains --candidates 60`` (issue 20,
+#: the first of its finalists: every requirement of issue 20 at 0.05 m/s met on seeds 1-20 and by the
+#: 1000-run Monte Carlo, and the 0.02 m/s seed rows; docs/guide/estimator.md, "Gains designed with the
+#: estimator in the loop").  u_min and T_preview keep their defaults; `--gains` overrides any of them.
+RATE_ESTIMATED_GAINS = {"k1": 0.1731, "k2": 0.1117, "k3": 1.4465, "L": 3.3676, "theta_max": 0.7179}
 LAWS.register(Law(RATE_LAW, RATE_LAW, RATE_LAW, _RATE_GAINS, _rate_aware, carries_ndo=True, uses_ndo=True,
-                  supports=frozenset({"embed", "rate-lyapunov"}),
+                  supports=frozenset({"embed", "rate-lyapunov"}), estimated_defaults=RATE_ESTIMATED_GAINS,
                   ndo_from_measurement=True,     # issue 20: else the exported C (init from what it reads) differs
                   # its own colour: los-smc is orange (issue 26: one colour per law in every figure)
                   style=dict(color="tab:cyan", lw=1.6, zorder=5)))

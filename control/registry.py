@@ -129,6 +129,10 @@ class Law:
     supports: frozenset = frozenset()
     #: Line style in plots (matplotlib keyword arguments); empty for the default cycle.
     style: Mapping = dataclasses.field(default_factory=dict)
+    #: Gains by name that replace :attr:`defaults` in a run with a state estimator between the sensors and the
+    #: law (its estimator is not ``none``: the default under every environment but calm), a set designed with
+    #: the sensors and the estimator in the loop.  Empty: the same defaults with and without an estimator.
+    estimated_defaults: Mapping = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
         unknown = set(self.supports) - set(SUPPORTS)
@@ -140,6 +144,9 @@ class Law:
             raise ValueError(f"law {self.name}: {len(self.gains)} gains, the gain vector has {N_GAINS} slots")
         if self.carries_ndo and "L" not in self.gain_names:
             raise ValueError(f"law {self.name}: carries_ndo needs a gain named L")
+        if set(self.estimated_defaults) - set(self.gain_names):
+            raise ValueError(f"law {self.name}: estimated_defaults names gains it does not have: "
+                             f"{sorted(set(self.estimated_defaults) - set(self.gain_names))}")
 
     @property
     def gain_names(self) -> tuple[str, ...]:
@@ -150,6 +157,12 @@ class Law:
     def defaults(self) -> dict:
         """Default gains by name."""
         return {g.name: g.default for g in self.gains}
+
+    def defaults_for(self, estimator: str = "none") -> dict:
+        """Default gains by name of a run whose state estimator is ``estimator``: :attr:`defaults`, with
+        :attr:`estimated_defaults` over them unless ``estimator`` is ``none`` (the law reads raw readings, or
+        the paper's exact state)."""
+        return {**self.defaults, **(self.estimated_defaults if estimator != "none" else {})}
 
     def gain(self, name: str) -> Gain:
         """The gain called ``name``; an unknown name raises :class:`InputError` listing the law's gains."""

@@ -256,6 +256,19 @@ def speed_table(bench: dict) -> str:
     return "\n".join(lines)
 
 
+def estimator_cost_block(bench: dict) -> str:
+    """docs/guide/estimator.md's cost of the estimator: the two environment Monte Carlo studies of a stored
+    ``auvdepth bench --json`` (``montecarlo_estimator_ratio``)."""
+    # a file written before bench --json named its controller is from the command above: its default law
+    law = bench.get("controller", "backstepping-ndo")
+    return (f"`auvdepth bench --json > docs/data/bench.json` on {bench.get('cpu', 'this machine')}: the environment "
+            f"Monte Carlo (`realistic`, {bench['montecarlo_runs']} runs of the composite with {law}, "
+            f"scalar driver) took {bench['montecarlo_env_cpu_s']:.2f} s of CPU with the estimator "
+            f"(`{bench['montecarlo_estimator']}`) and {bench['montecarlo_env_raw_cpu_s']:.2f} s without it "
+            f"(`--estimator none`: the same sensors, plants and gains), one after the other in one run: "
+            f"`montecarlo_estimator_ratio` = {bench['montecarlo_estimator_ratio']:.2f}.")
+
+
 def render_blocks(out_dir) -> dict:
     """Every generated block by name."""
     results = json.loads(RESULTS_JSON.read_text())
@@ -267,7 +280,8 @@ def render_blocks(out_dir) -> dict:
             "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(), **waves_blocks(),
             "straight-shifter": safe_flight.shifter_table_markdown(safe_flight.shifter_table(load_vehicle())),
             "straight-dive": safe_flight.dive_table_markdown(safe_flight.dive_studies(load_vehicle(), 1000)),
-            "speed": speed_table(json.loads(BENCH_JSON.read_text()))}
+            "speed": speed_table(json.loads(BENCH_JSON.read_text())),
+            "estimator-cost": estimator_cost_block(json.loads(BENCH_JSON.read_text()))}
 
 
 def waves_blocks() -> dict:

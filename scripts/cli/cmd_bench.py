@@ -89,7 +89,8 @@ def run(args):
         k for k, m in met.items() if not m["met"])
     if args.json:
         extra = {k: r[k] for k in SIMD_KEYS if k in r}
-        emit_json({**{k: r[k] for k in KEYS}, "scenario_ms": r["scenario_ms"], "batch_wall_s": r["batch_wall_s"],
+        emit_json({**{k: r[k] for k in KEYS}, "controller": r["controller"], "scenario_ms": r["scenario_ms"],
+                   "batch_wall_s": r["batch_wall_s"],
                    "batch_threads": r["batch_threads"], "instructions": r["instructions"], **extra,
                    **{k: r[k] for k in ("montecarlo_runs", "montecarlo_s", "montecarlo_env_s", "montecarlo_cpu_s",
                                         "montecarlo_env_cpu_s", "montecarlo_env_ratio", "montecarlo_env_wall_ratio",

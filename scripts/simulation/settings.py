@@ -58,7 +58,8 @@ class SimSettings:
     substeps: int = 1
     """RK4 sub-steps per control period (compile-time for generated code)."""
     gains: dict = dataclasses.field(default_factory=dict)
-    """Gain overrides by name (see ``gains.GAIN_NAMES``); missing ones take ``gains.DEFAULT_GAINS``."""
+    """Gain overrides by name (see ``gains.GAIN_NAMES``); missing ones take the law's defaults, with an estimator
+    on (:attr:`estimator_used`) its designed ones (``Law.defaults_for``)."""
     fq_scale: float = 1.0
     """The controller's f_q is the nominal one times this (model error, Fig. 9-10)."""
     gq_scale: float = 1.0
@@ -153,7 +154,7 @@ class SimSettings:
 
     def _check_ndo_period(self):
         """The gains (names and values) and, for a law that feeds the NDO back, L dt < 1."""
-        gains = gain_vector(self.controller, self.gains)             # names and values
+        gains = gain_vector(self.controller, self.gains, self.estimator_used)     # names and values
         if LAWS.get(self.controller).uses_ndo:              # laws that feed the NDO back
             L = gains[gain_index(self.controller, "L")]
             if L * self.dt >= 1.0:
@@ -254,7 +255,7 @@ def step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings) -> dict:
     opts = closed_loop.options_vector(vehicle, s.dt, rate, s.pitch_limit_deg, s.depth_max, s.depth_min,
                                       s.g_q_min_frac, heading_options(s), envelope_options(s))
     x0 = np.zeros(len(STATE_NAMES)) if s.x0 is None else np.asarray(s.x0, dtype=float)
-    gains = run_gains(vehicle, s.controller, s.gains)
+    gains = run_gains(vehicle, s.controller, s.gains, s.estimator_used)
     xc0 = np.zeros(closed_loop.N_XC_STEP)          # the law's slots, then the chatter count's direction (0)
     xc0[laws.XC_X_M] = initial_counterweight(vehicle, s.x_m0)
     if has_ndo(s.controller):

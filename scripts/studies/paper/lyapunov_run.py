@@ -246,7 +246,8 @@ def check_run(result, vehicle, *, gains=None, eps=None, variant: str = "printed"
     if result.settings.decimate != 1:
         raise InputError("check_run needs an undecimated run (finite differences of d and q_d)")
     if gains is None:
-        gains = dict(zip(GAIN_NAMES, run_gains(vehicle, result.settings.controller, result.settings.gains)[:5], strict=True))
+        gains = dict(zip(GAIN_NAMES, run_gains(vehicle, result.settings.controller, result.settings.gains,
+                                               result.settings.estimator_used)[:5], strict=True))
     bounds = measure_bounds(result, t_from)
     gc = analyse(gains, eps, bounds, variant)
 

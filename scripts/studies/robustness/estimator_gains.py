@@ -1,13 +1,20 @@
 """Gains of the rate law searched with the sensors and the estimator in the loop, against issue 20's requirements.
 
 ``python -m auvdepth.scripts.studies.robustness.estimator_gains`` draws candidate gain sets of
-``backstepping-ndo-rate`` (k1, k2, k3, the NDO gain L and theta_max) log-uniformly around the defaults
-and runs each on the composite reference through the environment batch, estimator on, on the same noise
-seeds 1..``--eval-seeds``, in the cases of :data:`REQUIREMENTS` (``realistic`` at 0.05 and 0.02 m/s,
+``backstepping-ndo-rate`` (k1, k2, k3, the NDO gain L and theta_max) log-uniformly around the paper's
+defaults (the first round; :data:`FIRST_DESIGN` and the defaults are evaluated too) and runs each on
+the composite reference through the environment batch, estimator on, on the same noise seeds
+1..``--eval-seeds``, in the cases of :data:`REQUIREMENTS` (``realistic`` at 0.05 and 0.02 m/s,
 ``realistic-no-dvl`` at 0.05 m/s).  A candidate is ranked by its failures, then by how far it misses the
 requirements in all (the relative excesses summed), then by its mean RMS at 0.05 m/s.  A second,
-narrower round is drawn around the best of the first.  It prints the defaults, the best-ranked candidate,
-and the lowest mean RMS at 0.05 m/s found at any chatter: the sampled front between RMS and travel.
+narrower round is drawn around the best of the first.  The ``--finalists`` best-ranked candidates are then
+checked as the requirements state them: on seeds 1..:data:`CONFIRM_SEEDS` (every seed's at-rate time at
+0.02 m/s), and with a ``--mc-runs`` Monte Carlo at 0.05 m/s (perturbed plants, drawn sensors: p95 RMS
+<= :data:`MC_P95_MAX`, no failure), and ranked again on those numbers: failures, excess, then the
+largest margin to the closest limit.  The first finalist is the law's estimated default set (the gains a
+run with an estimator flies, ``laws.RATE_ESTIMATED_GAINS``).  It prints the paper's defaults, the first
+design, the best-ranked candidate, the lowest mean RMS at 0.05 m/s found at any chatter (the sampled
+front between RMS and travel) and the finalists.
 
 Unlike ``auvdepth design-gains`` (which keeps L at its default), it searches L: the NDO's
 d_hat = F_hat + L q feeds the gyro's noise to the law through L, and lowering L is what brings the
@@ -22,9 +29,11 @@ import json
 
 import numpy as np
 
-from ....control.gains import DEFAULT_GAINS, RATE_LAW
+from ....control.gains import RATE_LAW
+from ....control.registry import LAWS
 from ....model import load_vehicle
 from ...simulation.environment import load_environment
+from .estimator_montecarlo import montecarlo_check
 from .estimator_study import seed_table
 
 #: The searched gains; u_min stays at its default.
@@ -49,6 +58,14 @@ REQUIREMENTS = ((("realistic", 0.05), "shifter_travel_m_per_min", "worst", TRAVE
                 (("realistic", 0.02), "at_rate_fraction_after_150s", "worst", 0.30),
                 (("realistic-no-dvl", 0.05), "rms_error_m", "mean", 0.08))
 CASES = tuple(dict.fromkeys(r[0] for r in REQUIREMENTS))
+#: Seeds 1..N of the finalists' check (issue 20 states its requirements on seeds 1-20).
+CONFIRM_SEEDS = 20
+#: The Monte Carlo requirement at 0.05 m/s (``montecarlo -n 1000 --environment realistic``): p95 RMS, m.
+MC_CASE, MC_P95_MAX = ("realistic", 0.05), 0.09
+#: The best-ranked set of the previous search (issue 20's second round: ``--candidates 80``, seeds 1-5, no
+#: finalists' check).  A start of this search beside the paper's defaults, so that the search does not
+#: depend on the law's current estimated defaults (which it produced).
+FIRST_DESIGN = {"k1": 0.1518, "k2": 0.1465, "k3": 1.5153, "L": 3.5348, "theta_max": 0.6458}
 
 
 def _evaluate(vehicle, environments: dict, gains: dict, seeds) -> dict:
@@ -65,6 +82,24 @@ def _evaluate(vehicle, environments: dict, gains: dict, seeds) -> dict:
     # 0.05 m/s; a count of requirements missed would prefer missing three by far to four by a hair
     out["rank"] = [failed, sum(_value(out, c, m, w) / lim - 1.0 for c, m, w, lim in misses),
                    _value(out, ("realistic", 0.05), "rms_error_m", "mean")]
+    return out
+
+
+def confirm(vehicle, environments: dict, candidate: dict, mc_runs: int) -> dict:
+    """A finalist checked on seeds 1..:data:`CONFIRM_SEEDS` and by a Monte Carlo at 0.05 m/s, ranked again:
+    by failures, the summed relative excess, then the smallest relative margin (largest first, ``-margin``)."""
+    out = _evaluate(vehicle, environments, candidate["gains"], range(1, CONFIRM_SEEDS + 1))
+    mc = montecarlo_check(vehicle, environments[MC_CASE[0]], candidate["gains"], MC_CASE[1], mc_runs)
+    out["montecarlo"] = mc
+    if mc["rms_p95"] > MC_P95_MAX:
+        out["missed"].append(f"montecarlo {MC_CASE[0]} {MC_CASE[1]:g}: p95 RMS > {MC_P95_MAX:g}")
+        out["rank"][1] += mc["rms_p95"] / MC_P95_MAX - 1.0
+    out["rank"][0] += mc["failed"]
+    # among the sets that meet every requirement, the one farthest from its closest limit: the seed tables
+    # are the requirement's own seeds, but a Monte Carlo's p95 moves with its draws (and the code with time)
+    out["margin"] = min([1.0 - _value(out, c, m, w) / lim for c, m, w, lim in REQUIREMENTS]
+                        + [1.0 - mc["rms_p95"] / MC_P95_MAX])
+    out["rank"][2] = -out["margin"]
     return out
 
 
@@ -85,19 +120,21 @@ def _draw(rng, centre: dict, half_width: float) -> dict:
     return {k: round(v, 4) for k, v in g.items()}
 
 
-def search(vehicle, candidates: int, seed: int, eval_seeds: int) -> dict:
-    """The two rounds of the search (see the module docstring); ``candidates`` per round."""
+def search(vehicle, candidates: int, seed: int, eval_seeds: int, finalists: int = 8, mc_runs: int = 1000) -> dict:
+    """The two rounds of the search and the finalists' check (see the module docstring); ``candidates`` per round."""
     rng, seeds = np.random.default_rng(seed), range(1, eval_seeds + 1)
     environments = {name: load_environment(name) for name, _ in CASES}
-    default = {k: DEFAULT_GAINS[RATE_LAW][k] for k in SEARCHED}
-    evaluated = [_evaluate(vehicle, environments, default, seeds)]
-    evaluated += [_evaluate(vehicle, environments, _draw(rng, default, WIDE), seeds) for _ in range(candidates)]
+    paper = {k: LAWS.get(RATE_LAW).defaults[k] for k in SEARCHED}
+    evaluated = [_evaluate(vehicle, environments, g, seeds) for g in (paper, FIRST_DESIGN)]
+    evaluated += [_evaluate(vehicle, environments, _draw(rng, paper, WIDE), seeds) for _ in range(candidates)]
     centre = min(evaluated, key=lambda c: c["rank"])["gains"]
     evaluated += [_evaluate(vehicle, environments, _draw(rng, centre, NARROW), seeds) for _ in range(candidates)]
     ranked = sorted(evaluated, key=lambda c: c["rank"])
     unfailed = [c for c in evaluated if c["rank"][0] == 0]
+    checked = sorted((confirm(vehicle, environments, c, mc_runs) for c in ranked[:finalists]), key=lambda c: c["rank"])
     return {"eval_seeds": eval_seeds, "seed": seed, "evaluated": len(evaluated), "default": evaluated[0],
-            "best": ranked[:5], "n_within_chatter_limits": sum(within_limits(c) for c in evaluated),
+            "first_design": evaluated[1], "best": ranked[:5], "finalists": checked,
+            "n_within_chatter_limits": sum(within_limits(c) for c in evaluated),
             "lowest_rms_any_chatter": min(unfailed, key=lambda c: c["rank"][2])}
 
 
@@ -115,9 +152,25 @@ def _row(label: str, c: dict) -> str:
 
 
 def markdown(res: dict) -> str:
-    """The guide's table: the defaults, the best-ranked candidate and the lowest RMS at 0.05 m/s at any chatter."""
-    return "\n".join([_row("defaults", res["default"]), _row("best ranked", res["best"][0]),
+    """The guide's table: the paper's defaults, the first design, the best-ranked candidate and the lowest RMS at
+    0.05 m/s at any chatter (seeds 1..eval_seeds)."""
+    return "\n".join([_row("paper defaults", res["default"]), _row("first design", res["first_design"]),
+                      _row("best ranked", res["best"][0]),
                       _row("lowest RMS at any chatter", res["lowest_rms_any_chatter"])])
+
+
+def finalist_row(c: dict) -> str:
+    """A finalist's row: seeds 1..CONFIRM_SEEDS at 0.05 and 0.02 m/s, worst seed, and its Monte Carlo at 0.05 m/s."""
+    a, b, mc = c["cases"]["realistic 0.05"], c["cases"]["realistic 0.02"], c["montecarlo"]
+    return (f"| {gains_argument(c['gains'])} | {a['rms_error_m'][1]:.3f} | {100 * a['at_rate_fraction_after_150s'][1]:.2g} % | "
+            f"{a['shifter_travel_m_per_min'][1]:.2f} | {b['rms_error_m'][1]:.3f} | "
+            f"{100 * b['at_rate_fraction_after_150s'][1]:.2g} % | {mc['failed']} | {mc['rms_p95']:.3f} | "
+            f"{len(c['missed'])} | {100 * c['margin']:.1f} % |")
+
+
+def finalists_markdown(res: dict) -> str:
+    """The finalists' table, best ranked first."""
+    return "\n".join(finalist_row(c) for c in res["finalists"])
 
 
 def main(argv=None) -> int:
@@ -127,13 +180,19 @@ def main(argv=None) -> int:
     p.add_argument("--candidates", type=int, default=150, help="candidates per round (default 150)")
     p.add_argument("--seed", type=int, default=1, help="seed of the draws")
     p.add_argument("--eval-seeds", type=int, default=5, help="noise seeds 1..N per candidate (default 5)")
+    p.add_argument("--finalists", type=int, default=8, help="best-ranked candidates checked on seeds 1-20 and by a "
+                   "Monte Carlo (default 8)")
+    p.add_argument("--mc-runs", type=int, default=1000, help="runs of each finalist's Monte Carlo (default 1000, the "
+                   "requirement's; about 10 s each)")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    res = search(load_vehicle(), args.candidates, args.seed, args.eval_seeds)
+    res = search(load_vehicle(), args.candidates, args.seed, args.eval_seeds, args.finalists, args.mc_runs)
     print(json.dumps(res, indent=1) if args.json else
           f"{res['evaluated']} candidates, {res['n_within_chatter_limits']} within the chatter limits at 0.05 m/s "
           f"(travel <= {TRAVEL_MAX} m/min, at rate <= {AT_RATE_MAX:.0%}; worst of seeds 1-{args.eval_seeds}); "
-          f"the best misses: {'; '.join(res['best'][0]['missed']) or 'none'}\n" + markdown(res))
+          f"the best misses: {'; '.join(res['best'][0]['missed']) or 'none'}\n" + markdown(res) +
+          f"\nfinalists (seeds 1-{CONFIRM_SEEDS}, worst seed; Monte Carlo of {args.mc_runs} runs at 0.05 m/s), best "
+          f"first:\n" + finalists_markdown(res))
     return 0
 
 

@@ -1,10 +1,11 @@
 """The seed table of issue 20: one environment, one shifter speed, seeds 1-N, with and without the estimator.
 
 ``python -m auvdepth.scripts.studies.robustness.estimator_study --environment realistic --rate 0.05 --seeds 20``
-runs the composite reference (the rate law with its defaults, nominal plant) once per noise seed through
-the environment batch and prints, per estimator, the mean and worst RMS and max |e| (t >= 60 s), the
-at-rate fraction after 150 s, the shifter travel and reversals, and the seeds over the requirements of
-issue 20.  The numbers of ``docs/guide/estimator.md`` come from it.
+runs the composite reference (the rate law, nominal plant) once per noise seed through the environment
+batch and prints the mean and worst RMS and max |e| (t >= 60 s), the at-rate fraction after 150 s, the
+shifter travel and reversals: for the raw readings (``none``, the paper's gains), the estimator with the
+paper's gains, and the estimator with its designed gains (the defaults of a run with an estimator,
+``laws.RATE_ESTIMATED_GAINS``).  The numbers of ``docs/guide/estimator.md`` come from it.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from ....control import reference
 from ....control.estimators import ESTIMATORS
 from ....control.gains import RATE_LAW
+from ....control.registry import LAWS
 from ....model import load_vehicle
 from ...simulation.batch import run_batch
 from ...simulation.environment import load_environment
@@ -50,7 +52,20 @@ def seed_table(vehicle, environment, rate: float, seeds, estimator: str | None =
         a = np.array(per[k], dtype=float)
         summary[k] = {"mean": float(np.mean(a)), "worst": float(np.max(a))}
     return {"estimator": base.estimator_used, "environment": environment.name, "rate_m_s": rate,
-            "per_seed": per, "summary": summary}
+            "gains": gains_label(base), "per_seed": per, "summary": summary}
+
+
+def gains_label(s: SimSettings) -> str:
+    """``paper gains``, ``designed gains`` (the law's estimated defaults) or ``other gains``: the set ``s`` flies."""
+    law = LAWS.get(s.controller)
+    flown = {**law.defaults_for(s.estimator_used), **s.gains}
+    return ("paper gains" if flown == law.defaults else "designed gains" if flown == law.defaults_for("complementary")
+            else "other gains")
+
+
+#: The default comparison of the command line: (estimator, paper gains given): raw readings, the estimator with
+#: the paper's gains, the estimator with its designed ones.
+COMPARISON = (("none", False), (None, True), (None, False))
 
 
 #: Edited copies of the environment that show what limits the estimator (``--variant``): each removes one
@@ -97,20 +112,54 @@ def environment_variant(environment, variant: str):
 def _line(t: dict) -> str:
     s = t["summary"]
     f = lambda k, d=3: f"{s[k]['mean']:.{d}f} ({s[k]['worst']:.{d}f})"
-    return (f"{t['environment']} {t['rate_m_s']:g} m/s, estimator {t['estimator']}: RMS {f('rms_error_m')} m, "
+    return (f"{t['environment']} {t['rate_m_s']:g} m/s, estimator {t['estimator']}, {t['gains']}: RMS {f('rms_error_m')} m, "
             f"max|e| {f('max_abs_error_m', 2)} m, at-rate {f('at_rate_fraction_after_150s')}, "
             f"travel {f('shifter_travel_m_per_min', 2)} m/min, reversals {f('shifter_reversals_per_min', 0)}/min, "
             f"failed {s['failed']}  [mean (worst seed)]")
 
 
-def markdown_row(t: dict, prefix: str = "") -> str:
-    """The row of ``docs/guide/estimator.md``'s table for one seed table (the test compares them); ``prefix``
-    goes before the row's label (``designed gains: `` for the designed set's rows)."""
+def markdown_row(t: dict) -> str:
+    """The row of ``docs/guide/estimator.md``'s table for one seed table (the test compares them), labelled
+    with the environment, the shifter speed, the estimator and the gains flown."""
     s = t["summary"]
     pair = lambda k, fmt, scale=1.0: f"{format(scale * s[k]['mean'], fmt)} ({format(scale * s[k]['worst'], fmt)})"
-    return (f"| {prefix}{t['environment']}, {t['rate_m_s']:g} m/s, {t['estimator']} | {pair('rms_error_m', '.3f')} | "
+    return (f"| {t['environment']}, {t['rate_m_s']:g} m/s, {t['estimator']}, {t['gains']} | "
+            f"{pair('rms_error_m', '.3f')} | "
             f"{pair('max_abs_error_m', '.2f')} | {pair('at_rate_fraction_after_150s', '.2g', 100.0)} % | "
             f"{pair('shifter_travel_m_per_min', '.2f')} | {pair('shifter_reversals_per_min', '.0f')} |")
+
+
+def _mean(t: dict, key: str, scale: float = 1.0, fmt: str = ".3f") -> str:
+    return format(scale * t["summary"][key]["mean"], fmt)
+
+
+def _at(t: dict) -> str:
+    return _mean(t, "at_rate_fraction_after_150s", 100.0, ".2g")
+
+
+def _trv(t: dict) -> str:
+    return _mean(t, "shifter_travel_m_per_min", fmt=".2f")
+
+
+def comparison_sentences(tables: list[dict]) -> list[str]:
+    """What the estimator changed, in words: one sentence per (environment, speed) of ``tables`` that holds the
+    three rows of :data:`COMPARISON` (raw readings, the estimator with the paper's gains, with its designed
+    ones), from their means over the seeds (the guide's words; the test compares them)."""
+    groups: dict = {}
+    for t in tables:
+        groups.setdefault((t["environment"], t["rate_m_s"]), {})[(t["estimator"] == "none", t["gains"])] = t
+    out = []
+    for (env, rate), g in groups.items():
+        rows = [g.get(k) for k in ((True, "paper gains"), (False, "paper gains"), (False, "designed gains"))]
+        if None in rows:
+            continue
+        raw, est, des = rows
+        out.append(f"On `{env}` at {rate:g} m/s (means of {len(raw['per_seed']['seed'])} seeds), the estimator with the "
+                   f"paper's gains takes the RMS from {_mean(raw, 'rms_error_m')} to {_mean(est, 'rms_error_m')} m, the "
+                   f"shifter's time at its speed limit from {_at(raw)} to {_at(est)} % and its travel from {_trv(raw)} to "
+                   f"{_trv(est)} m/min; with the designed gains they are {_mean(des, 'rms_error_m')} m, {_at(des)} % and "
+                   f"{_trv(des)} m/min.")
+    return out
 
 
 def variant_row(t: dict, variant: str) -> str:
@@ -134,13 +183,14 @@ def main(argv=None) -> int:
     p.add_argument("--rate", type=float, default=0.05, help="shifter speed, m/s")
     p.add_argument("--seeds", type=int, default=20, help="seeds 1..N")
     p.add_argument("--estimator", action="append", choices=ESTIMATORS.names(),
-                   help="estimator(s) to compare (repeat; default: the environment's default and none)")
+                   help="estimator(s) to compare (repeat; default: none, the environment's default with the paper's "
+                        "gains, and with its designed gains)")
     p.add_argument("--gains", default="", help="gain overrides k1=..,k2=..")
     p.add_argument("--variant", choices=(*VARIANTS, "all"), default="as-is",
                    help="the environment as it is or with one cause removed (see environment_variant); all: the "
                         "guide's table of every variant with the first estimator")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--markdown", action="store_true", help="the rows of the guide's table")
+    p.add_argument("--markdown", action="store_true", help="the rows of the guide's table, and its sentences")
     args = p.parse_args(argv)
     vehicle, env = load_vehicle(), load_environment(args.environment)
     gains = {k: float(v) for k, v in (kv.split("=") for kv in args.gains.split(",") if kv)}
@@ -149,11 +199,13 @@ def main(argv=None) -> int:
                                       (args.estimator or [None])[0], gains)))
         return 0
     env = environment_variant(env, args.variant)
-    tables = [seed_table(vehicle, env, args.rate, range(1, args.seeds + 1), e, gains)
-              for e in (args.estimator or [None, "none"])]
-    prefix = "designed gains: " if args.gains and args.markdown else ""
-    fmt = (lambda t: markdown_row(t, prefix)) if args.markdown else _line
-    print(json.dumps(tables) if args.json else "\n".join(fmt(t) for t in tables))
+    paper = LAWS.get(RATE_LAW).defaults
+    runs = [(e, False) for e in args.estimator] if args.estimator else COMPARISON
+    tables = [seed_table(vehicle, env, args.rate, range(1, args.seeds + 1), e, {**(paper if p else {}), **gains})
+              for e, p in runs]
+    fmt = markdown_row if args.markdown else _line
+    print(json.dumps(tables) if args.json else "\n".join([fmt(t) for t in tables]
+                                                         + (comparison_sentences(tables) if args.markdown else [])))
     return 0
 
 

@@ -58,6 +58,7 @@ from ....control.environment_loop import environment_functions
 from ....control.gains import N_GAINS
 from ....control.laws import N_XC
 from ....control.reference import PRESET_T_FINAL, composite
+from ....control.registry import LAWS
 from ....control.shaper import shape_reference, shaper_limits
 from ....errors import InputError, positive_int
 from ....model.parameters import Vehicle
@@ -199,7 +200,9 @@ def _montecarlo_pair(vehicle, ref, settings, runs, seed) -> dict:
     estimator), then that environment without an estimator: CPU and wall times, and their ratios."""
     spec = MonteCarloSpec(n=runs, seed=seed)
     env = dataclasses.replace(settings, environment=load_environment("realistic"))
-    raw = dataclasses.replace(env, estimator="none")               # the same sensors, no estimator (issue 20)
+    # the same sensors and the same gains (a law's estimated defaults stay on), no estimator (issue 20)
+    raw = dataclasses.replace(env, estimator="none",
+                              gains={**LAWS.get(env.controller).defaults_for(env.estimator_used), **env.gains})
     for s in (settings, env, raw):                                 # compile (or cache hit) untimed
         run_montecarlo(vehicle, ref, dataclasses.replace(s, t_final=1.0), dataclasses.replace(spec, n=2), simd=False)
     wall, cpu = [], []
