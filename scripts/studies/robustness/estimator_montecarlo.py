@@ -63,7 +63,7 @@ def table(vehicle, runs: int = 1000, environment: str = "realistic") -> list[dic
 
 
 def _failed(c: dict) -> str:
-    reasons = ", ".join(c["failures_by_reason"])
+    reasons = ", ".join(r.split(":")[0] for r in c["failures_by_reason"])          # "broached: the vehicle ..."
     return f"{c['failed']}" + (f" ({reasons}: runs {', '.join(map(str, c['failed_runs']))})" if c["failed"] else "")
 
 

@@ -104,6 +104,9 @@ def analyse(path, rms_max: float = 0.15) -> dict:
     authority = np.array([mode_authority(vehicle, p) for p in params])
     growth, modulus, beta = authority[:, 0], authority[:, 1], authority[:, 2]
     base = settings_from_record(record["settings"])
+    # the gains the study flew (its record's resolved set), not today's defaults for its settings: a run
+    # with an estimator flies the law's estimated defaults, which a study made before them did not
+    base = dataclasses.replace(base, gains={**record.get("resolved", {}).get("gains", {}), **base.gains})
     idx = np.nonzero(bad)[0]
     needed = {}
     for rate in SPEED_LADDER:
@@ -120,7 +123,7 @@ def analyse(path, rms_max: float = 0.15) -> dict:
     min_speed = np.array([needed.get(i, np.nan) for i in idx])
     rate = base.x_m_rate_max
     return {"runs": len(runs), "affected": int(bad.sum()), "fraction_affected": float(bad.mean()),
-            "rms_max_m": rms_max, "rate_m_s": rate,
+            "rms_max_m": rms_max, "rate_m_s": rate, "gains": dict(base.gains),
             "environment": (record["settings"].get("environment") or {}).get("name"), "spec": record["spec"],
             "growth_affected_1_s": _stats(growth[bad]), "growth_held_1_s": _stats(growth[~bad]),
             "min_speed_m_s": {f"{r:g}": int(np.sum(min_speed == r)) for r in SPEED_LADDER}
