@@ -1,12 +1,14 @@
 """Linear waves: the JONSWAP spectrum's variance, the equal-energy bins, the orbital velocity's decay with
 depth and its rates (analytic against AD), the Froude-Krylov force, and the plant without waves untouched."""
 
+import json
 import math
+import pathlib
 
 import casadi as ca
 import numpy as np
 import pytest
-from auvdepth.model import mechanisms, waves
+from auvdepth.model import load_vehicle, mechanisms, waves
 from auvdepth.model.dynamics import IX, dynamics_residual, plant_ode_current
 from auvdepth.model.schema import PARAM_NAMES
 from auvdepth.model.water import froude_krylov
@@ -148,3 +150,57 @@ def test_a_calm_sea_gives_the_plant_without_waves_to_the_bit(vehicle):
         a = np.array(calm(x, u, p, [0, 0], V_c, shear)).ravel()
         b = np.array(wavy(x, u, p, [0, 0], V_c, shear, 17.0, sea)).ravel()
         assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("period", [3.0, 6.0, 12.0])
+def test_deep_water_wavelength_is_the_period_in_space_of_the_orbital_kinematics(period):
+    """The steepness check's wavelength (environment file) and the plant's k = omega^2 / g are one relation:
+    one wavelength down-wave the orbital velocity repeats, half a wavelength reverses it."""
+    length = waves.deep_water_wavelength(period)
+    table = [1.0, 0.0, 0.5, 2 * math.pi / period, 0.3]                       # one component travelling north
+    at = lambda x: np.array(ca.evalf(ca.vertcat(*waves.orbital_kinematics(
+        ca.DM([x, 0.0, 1.0]), ca.DM.zeros(3), 0.7, ca.DM(table), waves.STANDARD_GRAVITY, 1)[0]))).ravel()
+    assert np.allclose(at(length), at(0.0), atol=1e-12) and np.allclose(at(length / 2), -at(0.0), atol=1e-12)
+    assert waves.deep_water_period(length) == pytest.approx(period, rel=1e-14)
+
+
+def test_standard_gravity_is_the_default_vehicles():
+    assert load_vehicle().params["g"] == waves.STANDARD_GRAVITY
+
+
+def test_the_waves_pages_derived_numbers_are_the_models():
+    """docs/guide/waves.md's numbers about the sea at T_p = 6 s (band, wavelengths, depth decay, encounter
+    frequency, hull length against the waves) computed from model/waves.py: the page says each as printed."""
+    page = " ".join((pathlib.Path(__file__).resolve().parents[2] / "docs" / "guide" / "waves.md").read_text().split())
+    lo, hi, _ = waves.spectral_bins(0.5, 6.0)
+    w_lo, w_hi, w_p = lo[0], hi[-1], 2 * math.pi / 6.0
+    k = lambda w: w * w / waves.STANDARD_GRAVITY
+    u0, hull = load_vehicle().params["U0"], 1.3
+    longest = waves.deep_water_wavelength(2 * math.pi / w_lo)
+    stated = [f"{w_lo:.2f} to {w_hi:.2g} rad/s at T_p = 6 s",
+              f"about {round(2 * math.pi / ((w_hi - w_lo) / 30), -1):.0f} s with 30 components",
+              f"shorter than about {waves.deep_water_wavelength(2 * math.pi / w_hi):.0f} m",
+              f"{math.exp(-2 * k(w_hi)) * 100:.0f} % at 2 m and {math.exp(-5 * k(w_hi)) * 100:.1f} % at 5 m",
+              f"is {longest:.0f} m long at T_p = 6 s, so deeper than {longest / 2:.0f} m",
+              f"the peak's is {waves.deep_water_wavelength(6.0):.0f} m",
+              f"{k(w_p) * u0 / w_p * 100:.0f} % above ω at the peak",
+              f"k L is {k(w_p) * hull:.2f} at the peak, up to {k(w_hi) * hull:.1f} for the shortest"]
+    missing = [phrase for phrase in stated if phrase not in page]
+    assert not missing, f"docs/guide/waves.md does not say (any more): {missing}"
+
+
+def test_the_waves_pages_choice_of_32_components_states_the_committed_study():
+    """The prose beside the generated components table (docs/guide/waves.md) says what docs/data/waves.json holds:
+    the crest-tail shares of 8, 16 and 32 components and the plant's cost with 32 and 64."""
+    root = pathlib.Path(__file__).resolve().parents[2]
+    page = " ".join((root / "docs" / "guide" / "waves.md").read_text().split())
+    study = json.loads((root / "docs" / "data" / "waves.json").read_text())["components_study"]
+    row = {r["components"]: r for r in study["rows"]}
+    calm = study["plant_instructions_without_waves"]
+    words = {0.5: "half", 0.8: "four fifths", 0.9: "nine tenths"}
+    shares = [words[round(row[n]["crest_tail_ratio"], 1)] for n in (8, 16, 32)]
+    stated = [f"{shares[0]} of it with 8 components, {shares[1]} with 16, {shares[2]} with 32",
+              f"at {row[32]['plant_instructions'] / calm:.1f} times the plant step's cost without waves",
+              f"for {row[64]['plant_instructions'] / row[32]['plant_instructions']:.1f} times more"]
+    missing = [s for s in stated if s not in page]
+    assert not missing, f"docs/guide/waves.md does not say what waves.json holds: {missing}"
