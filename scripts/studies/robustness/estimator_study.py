@@ -42,7 +42,9 @@ def seed_table(vehicle, environment, rate: float, seeds, estimator: str | None =
     base = SimSettings(controller=RATE_LAW, t_final=t_final, environment=environment, x_m_rate_max=rate,
                        estimator=estimator, gains=dict(gains or {}))
     runs = [dataclasses.replace(base, seed=int(s)) for s in seeds]
-    b = run_batch(vehicle, ref, runs, series=False, stats_from=TRANSIENT_S)
+    # the scalar driver: the guide commits per-seed digits of the rate law, which the lanes give only
+    # statistically (docs/simd.md), as the waves study does
+    b = run_batch(vehicle, ref, runs, series=False, stats_from=TRANSIENT_S, env_simd=False)
     ok = b.fail_code == 0
     per = {"seed": [int(s) for s in seeds], "failed": (~ok).astype(int).tolist(),
            "rms_error_m": b.stat("e", "rms").tolist(), "max_abs_error_m": b.stat("e", "absmax").tolist(),
