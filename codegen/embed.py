@@ -198,11 +198,12 @@ def _fill(text: str, values: dict) -> str:
     return text
 
 
-def _defaults(vehicle: Vehicle, controller: str, parts: ExportParts) -> dict:
-    """Paper defaults for auvdepth_config_default: the run defaults of a simulation (nothing retyped), and the
-    parts' values of the export."""
+def _defaults(vehicle: Vehicle, controller: str, parts: ExportParts, estimator: str = "none") -> dict:
+    """Defaults for auvdepth_config_default: the run defaults of a simulation (nothing retyped), with the law's
+    estimated gains when the export carries an estimator (as a run with that estimator), and the parts' values
+    of the export."""
     opts = closed_loop.options_vector(vehicle, heading_opts=parts.heading_opts(), envelope=parts.envelope_opts())
-    vals = dict(zip(gain_names(controller), run_gains(vehicle, controller), strict=False))
+    vals = dict(zip(gain_names(controller), run_gains(vehicle, controller, estimator=estimator), strict=False))
     vals.update({n: closed_loop.OPTS.view(opts)[n] for n in CONFIG_OPTS + part_opts(parts.names)})
     vals.update(zip(UNC_NAMES, closed_loop.NOMINAL_UNC, strict=True))
     ref = PRESETS["constant"]()
@@ -252,9 +253,9 @@ def _config_packing(controller: str, parts: tuple) -> dict:
     return {"PACK_INPUTS": "\n".join(pack), "CHECK_CONFIG": "\n".join(checks)}
 
 
-def _config_defaults(vehicle: Vehicle, controller: str, parts: ExportParts) -> dict:
+def _config_defaults(vehicle: Vehicle, controller: str, parts: ExportParts, estimator: str) -> dict:
     """C of auvdepth_config_default (values of :func:`_defaults`) and of the test program's config reader."""
-    d = _defaults(vehicle, controller, parts)
+    d = _defaults(vehicle, controller, parts, estimator)
     fields = config_fields(controller, parts.names)
     default_lines = []
     for n in fields:
@@ -269,8 +270,8 @@ def _config_defaults(vehicle: Vehicle, controller: str, parts: ExportParts) -> d
             "READ_CONFIG": read_cfg}
 
 
-def _substitutions(vehicle: Vehicle, controller: str, parts: ExportParts = NO_PARTS) -> dict:
-    """Every ``@NAME@`` of the C templates."""
+def _substitutions(vehicle: Vehicle, controller: str, parts: ExportParts = NO_PARTS, estimator: str = "none") -> dict:
+    """Every ``@NAME@`` of the C templates (``estimator``: the one exported with the law, or ``none``)."""
     p = vehicle.params
     width = max(len(n) for n in PARAM_NAMES)
     param_lines = "\n".join(f" *   {n:<{width}} = {_c_double(p[n])}" for n in PARAM_NAMES)
@@ -305,7 +306,7 @@ def _substitutions(vehicle: Vehicle, controller: str, parts: ExportParts = NO_PA
         "VECTORS_FORMAT": str(VECTORS_FORMAT),
         "TOLERANCE": repr(C_TOLERANCE),
         **_config_declarations(controller, parts.names), **_config_packing(controller, parts.names),
-        **_config_defaults(vehicle, controller, parts), **part_substitutions(vehicle, parts),
+        **_config_defaults(vehicle, controller, parts, estimator), **part_substitutions(vehicle, parts),
     }
 
 
@@ -432,7 +433,8 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     tag = f"0x{ident.split('sha256:', 1)[1][:8]}UL"
     code += f"\n/* added by auvdepth export: the identity tag auvdepth_controller.c checks */\n" \
             f"#define AUVDEPTH_INC_IDENTITY_TAG {tag}\n"
-    subs = {**_substitutions(vehicle, controller, parts), **estimator_substitutions(estimator), "IDENTITY": ident,
+    subs = {**_substitutions(vehicle, controller, parts, estimator.name if estimator is not None else "none"),
+            **estimator_substitutions(estimator), "IDENTITY": ident,
             "IDENTITY_TAG": tag}
     files = [("auvdepth_controller.h", _fill(_template("embed_controller.h"), subs), "C API (include this)"),
              ("auvdepth_controller.c", _fill(_template("embed_controller.c"), subs), "C wrapper (compile this)"),

@@ -96,6 +96,9 @@ def analyse(path, rms_max: float = 0.15) -> dict:
     authority = np.array([mode_authority(vehicle, p) for p in params])
     growth, modulus, beta = authority[:, 0], authority[:, 1], authority[:, 2]
     base = settings_from_record(record["settings"])
+    # the gains the study flew (its record's resolved set), not today's defaults for its settings: a run
+    # with an estimator flies the law's estimated defaults, which a study made before them did not
+    base = dataclasses.replace(base, gains={**record.get("resolved", {}).get("gains", {}), **base.gains})
     idx = np.nonzero(bad)[0]
     needed = {}
     for rate in SPEED_LADDER:
@@ -104,6 +107,7 @@ def analyse(path, rms_max: float = 0.15) -> dict:
             break
         s = [dataclasses.replace(base, x_m_rate_max=rate, run_index=runs[i]) for i in todo]
         b = run_batch(vehicle, base_reference(record), s, series=False, stats_from=60.0, p=P[todo], x0=X0[todo],
+                      env_simd=False,                    # the scalar driver: per-plant verdicts, as committed
                       dist=np.column_stack([np.full(len(todo), base.pitch_torque), base.buoyancy_offset + dist[todo, 1]]))
         ok = (b.fail_code == 0) & (b.stat("e", "rms") <= rms_max)
         for i, good in zip(todo, ok, strict=True):
@@ -112,7 +116,7 @@ def analyse(path, rms_max: float = 0.15) -> dict:
     min_speed = np.array([needed.get(i, np.nan) for i in idx])
     rate = base.x_m_rate_max
     return {"runs": len(runs), "affected": int(bad.sum()), "fraction_affected": float(bad.mean()),
-            "rms_max_m": rms_max, "rate_m_s": rate,
+            "rms_max_m": rms_max, "rate_m_s": rate, "gains": dict(base.gains),
             "environment": (record["settings"].get("environment") or {}).get("name"), "spec": record["spec"],
             "growth_affected_1_s": _stats(growth[bad]), "growth_held_1_s": _stats(growth[~bad]),
             "min_speed_m_s": {f"{r:g}": int(np.sum(min_speed == r)) for r in SPEED_LADDER}
