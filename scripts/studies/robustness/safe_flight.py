@@ -15,6 +15,7 @@ import pathlib
 import numpy as np
 
 from ....control.gains import RATE_LAW
+from ....control.laws import RATE_ESTIMATED_GAINS
 from ....control.reference import Reference, composite
 from ....control.shaper import ROA_FRACTION, shape_reference, shaper_limits
 from ....control.supervisor import DEFAULT_BAND_M, DEFAULT_MARGIN_S, DEFAULT_PUSH
@@ -28,12 +29,11 @@ from .plants import MonteCarloSpec, draw_samples, draw_sensor_samples
 #: The dive-and-return: 1 m start, 50 m target, back to the shallowest allowed depth z_min.
 DIVE_DEPTH_M, DIVE_START_M, DIVE_RETURN_S, DIVE_T_FINAL_S, Z_MIN_M = 50.0, 1.0, 200.0, 450.0, 0.5
 #: The dive-and-return's rate law and shaper (measured choices, docs/guide/straight-and-safe.md): with the
-#: registered gains (designed for perfect sensors) and the shaper's default acceleration share 0.1, a big dive
-#: drives some perturbed plants under realistic sensors into a +-30 deg pitch limit cycle at 0.02 m/s (the last
-#: row of the guide's table).  The study flies issue 20's sensor-designed gains of the rate law (helper h20g's
-#: RATE_ESTIMATED_GAINS, designed under `realistic` with the estimator on; given here explicitly until they are
-#: the law's defaults under an environment) and half the acceleration.
-DIVE_GAINS = {"k1": 0.1731, "k2": 0.1117, "k3": 1.4465, "L": 3.3676, "theta_max": 0.7179}
+#: perfect-sensor gains and the shaper's default acceleration share 0.1, a big dive drives some perturbed
+#: plants under realistic sensors into a +-30 deg pitch limit cycle at 0.02 m/s.  The study flies issue 20's
+#: sensor-designed gains (laws.RATE_ESTIMATED_GAINS, the rate law's defaults under an estimator), named
+#: explicitly so that its record says which, and half the acceleration.
+DIVE_GAINS = dict(RATE_ESTIMATED_GAINS)
 DIVE_ROA_FRACTION = 0.05
 #: The last session's stopgap gains (a slower disturbance estimate), measured beside them.
 STOPGAP_GAINS = {"L": 1.0}
