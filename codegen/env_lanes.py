@@ -28,10 +28,11 @@ from ..errors import BuildError, InputError
 from ..model.parameters import Vehicle
 from .compilation import BuildResult, BuildSpec, build
 from .env_library import env_library_name, env_preamble
+from .library import default_lanes
 from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs
 from .simd import CFLAGS as LANE_CFLAGS
-from .simd import DEFAULT_LANES, ISA_NAMES, ISAS, LIBS, MATH_MODES, emit_lane_functions, simd_supported
+from .simd import DEFAULT_LANES, ISA_NAMES, ISAS, LIBS, MATH_MODES, emit_lane_functions
 from .sources import RUN_HEADER, THREADS_HEADER, package_source
 
 __all__ = ["EnvLaneLibrary", "env_lane_library", "env_lane_spec", "env_lanes_for"]
@@ -183,7 +184,7 @@ def env_lanes_for(vehicle: Vehicle, controller: str, substeps: int = 1, estimato
     -------
     EnvLaneLibrary or None
     """
-    if simd is False or (simd is None and not simd_supported()):
+    if simd is False or (simd is None and not default_lanes(controller)):
         return None
     try:
         return env_lane_library(vehicle, controller, substeps, estimator, math, n_waves)

@@ -28,11 +28,13 @@ import collections
 import ctypes
 import json
 import os
+import sys
 import warnings
 
 import numpy as np
 
 from ..control.closed_loop import OPTS, closed_loop_step
+from ..control.registry import LAWS
 from ..errors import BuildError, InputError, positive_int
 from ..model.parameters import Vehicle
 from . import simd as simd_lanes
@@ -405,7 +407,7 @@ class CompiledStep:
                     stats_from=float(stats_from), k0=0)
         arrays = BatchArrays.allocate(n_runs, grid.capacity, self.sizes["x"], self.sizes["y"], series)
         args = arrays.args(stacked, strides, grid)
-        use_simd = simd_supported() if simd is None else bool(simd)
+        use_simd = default_lanes(self.controller) if simd is None else bool(simd)
         lanes = self._lanes_or_none(math, required=simd is not None) if use_simd else None
         used = lanes.batch(args, n_threads, isa=isa) if lanes is not None else self._lib.batch(ctypes.byref(args), n_threads)
         t = t0 + (np.arange(grid.capacity) * decimate) * float(dts[0])
@@ -444,6 +446,22 @@ class CompiledStep:
             stacked.append(a)
             strides.append(sizes[key] if a.ndim == 2 else 0)
         return stacked, strides, n_runs
+
+
+def default_lanes(controller: str) -> bool:
+    """Whether a batch of ``controller`` runs in SIMD lanes when not told (``simd=None``).
+
+    Where the CPU has them, unless the law is registered with ``lanes_by_default=False`` (``nmpc``: its
+    lane library of ~250 k instructions compiles for minutes, docs/simd.md); then one line on stderr says
+    that the scalar driver runs and how to ask for the lanes.
+    """
+    if not simd_supported():
+        return False
+    if controller not in LAWS or LAWS.get(controller).lanes_by_default:
+        return True
+    print(f"auvdepth: {controller} runs its batch in the scalar driver, not in SIMD lanes (its lane library "
+          f"compiles for minutes; simd=True asks for them)", file=sys.stderr, flush=True)
+    return False
 
 
 def compiled_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> CompiledStep:

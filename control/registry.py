@@ -127,6 +127,9 @@ class Law:
     ndo_from_measurement: bool = False
     #: Exports and analyses supported (names of :data:`SUPPORTS`).
     supports: frozenset = frozenset()
+    #: Batches run in SIMD lanes by default (where the CPU has them).  False: the scalar driver unless
+    #: the lanes are asked for (``simd=True``), for a law whose lane library takes minutes to compile.
+    lanes_by_default: bool = True
     #: Line style in plots (matplotlib keyword arguments); empty for the default cycle.
     style: Mapping = dataclasses.field(default_factory=dict)
 
