@@ -34,7 +34,7 @@
  *   4. the plant step: shifter, propeller, RK4 in the current
  *      V_c = current + Gauss-Markov state, which advances once a control
  *      period (g = phi g + gain normal; phi = exp(-T / tau)), and in the sea `sea` drawn once a run
- *      (init_sea: each wave component's frequency uniform in its bin, its phase uniform in [0, 2 pi);
+ *      (auv_init_sea in auv_sea.h: each wave component's frequency uniform in its bin, its phase uniform in [0, 2 pi);
  *      the plant computes the orbital velocities at every RK4 stage).
  * Rows and statistics are written as by driver.c (auv_run.h); this driver keeps no controller-state
  * rows (auv_run_out.xc_out, xc_final are not written) and starts at step 0 (grid.k0 is not read).
@@ -48,6 +48,7 @@
 #include AUV_HEADER
 #include "auv_run.h"
 #include "auv_failure.h"
+#include "auv_sea.h"
 
 #define AUV_EXPORT __attribute__((visibility("default")))
 #define AUV_MAX1(n) ((n) > 0 ? (n) : 1)
@@ -142,24 +143,9 @@ static void init_streams(const double *S, uint64_t seed, uint64_t run, uint64_t 
     }
 }
 
-/* The sea of a run (auvdepth.model.waves.orbital_kinematics' table): the direction, then per component
- * the amplitude, the frequency lo + (hi - lo) u (u uniform number 2 i of the waves' stream) and the phase
- * 2 pi u (number 2 i + 1).  Without waves (AUV_NWAVES 0) only the direction, which the plant does not read. */
-static void init_sea(const double *S, double *sea) {
-    const uint64_t key = auv_stream_key((uint64_t)S[AUV_S_SEED], (uint64_t)S[AUV_S_RUN], AUV_STREAM_WAVES);
-    sea[0] = S[AUV_S_WAVE_DIRECTION];
-    sea[1] = S[AUV_S_WAVE_DIRECTION + 1];
-    for (int i = 0; i < AUV_NWAVES; i++) {
-        double lo = S[AUV_S_WAVE_LOW + i], hi = S[AUV_S_WAVE_HIGH + i];
-        sea[2 + i] = S[AUV_S_WAVE_AMPLITUDE + i];
-        sea[2 + AUV_NWAVES + i] = lo + (hi - lo) * auv_uniform(key, 2 * (uint64_t)i);
-        sea[2 + 2 * AUV_NWAVES + i] = 6.283185307179586 * auv_uniform(key, 2 * (uint64_t)i + 1);
-    }
-}
-
-/* The sea init_sea draws for senv, for the tests that compare it with its Python twin. */
+/* The sea auv_init_sea draws for senv, for the tests that compare it with its Python twin. */
 AUV_EXPORT int auv_env_sea(const double *senv, double *out) {
-    init_sea(senv, out);
+    auv_init_sea(senv, out, 1);
     return AUV_NSEA;
 }
 
@@ -181,6 +167,30 @@ static void write_row(auv_job *j, int64_t *rows, double t, const double *x, cons
 
 /* Set from another thread (auv_env_stop, when a signal arrives): a run stops before its next step, its
  * rows so far kept, as the plain driver's chunked runs stop between chunks.  One flag for the library. */
+/* The channels the law reads at step 0 of a run (its m_hat: the readings through the estimator,
+ * first = 1), from the run's senv and initial state x0: env_run's first control step, alone.  The
+ * inputs build it to start an NDO from what the law reads (env_sensors.first_reading is its
+ * interpreted twin).  Returns 0, or 1 if the estimator failed to evaluate. */
+AUV_EXPORT int auv_env_first_reading(const double *S, const double *x0, double *m_hat) {
+    double meas[AUV_NCH] = {0}, mean[AUV_NCH] = {0}, fresh[3], xe[AUV_MAX1(AUV_NXE)] = {0};
+    double xe_next[AUV_MAX1(AUV_NXE)], first = 1.0, gm[3];
+    auv_sensors sensors;                               /* step 0 reads only the ring's slot 0 */
+    const casadi_real *arg[AUV_MAX1(AUV_SZ_ARG)];
+    casadi_real *res[AUV_MAX1(AUV_SZ_RES)];
+    casadi_int iw[AUV_MAX1(AUV_SZ_IW)];
+    casadi_real w[AUV_MAX1(AUV_SZ_W)];
+    const uint64_t seed = (uint64_t)S[AUV_S_SEED], run = (uint64_t)S[AUV_S_RUN];
+    uint64_t keys[AUV_NCH], key_gm[3];
+    init_streams(S, seed, run, keys, key_gm, gm);
+    for (int g = 0; g < 3; g++) sensors.last_j[g] = sensors.last_checked[g] = -1;
+    for (int c = 0; c < AUV_NCH; c++) sensors.ring[0][c] = x0[channel_state[c]];
+    sense(S, keys, auv_stream_key(seed, run, AUV_STREAM_DROPOUT), 0, &sensors, meas, mean, fresh);
+    arg[AUV_EST_IN_MEAS] = meas; arg[AUV_EST_IN_MEAN] = mean; arg[AUV_EST_IN_FRESH] = fresh;
+    arg[AUV_EST_IN_XE] = xe; arg[AUV_EST_IN_FIRST] = &first; arg[AUV_EST_IN_EPAR] = S + AUV_S_EST;
+    res[AUV_EST_OUT_M_HAT] = m_hat; res[AUV_EST_OUT_XE_NEXT] = xe_next;
+    return AUV_EST(arg, res, iw, w, 0) != 0;
+}
+
 static int stop_requested;
 AUV_EXPORT void auv_env_stop(int on) { __atomic_store_n(&stop_requested, on, __ATOMIC_RELAXED); }
 
@@ -207,7 +217,7 @@ static void env_run(auv_job *j) {
     int64_t k, rows = 0, n_stat = 0;
 
     init_streams(S, seed, run, keys, key_gm, gm);
-    init_sea(S, sea);
+    auv_init_sea(S, sea, 1);
     memcpy(x, in[IN_X0], sizeof xa);
     memcpy(xc, in[IN_XC0], sizeof xca);
     memcpy(a, in[IN_A0], sizeof aa);

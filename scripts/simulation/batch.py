@@ -44,7 +44,7 @@ from ...model.dynamics import STATE_NAMES
 from ...model.parameters import Vehicle
 from ...model.schema import PARAM_NAMES
 from ..phases import phase
-from .env_inputs import env_step_inputs
+from .env_inputs import env_step_inputs, wave_fields
 from .result import SimResult
 from .settings import MAX_STORED_BYTES, step_inputs
 
@@ -210,16 +210,31 @@ def _check_storage(n: int, s0, dec: int, series: bool) -> None:
                          f"or a shorter --t-final)")
 
 
+def _first_reader(vehicle, s):
+    """``reader(senv, x0)``: the first readings in the environment library the batch runs in (its C
+    ``first_reading``, bit for bit the interpreted twin's, in microseconds instead of ~0.4 ms a run).  The
+    library is built at the first call, after the run's inputs are checked."""
+    library = []
+
+    def reader(senv, x0):
+        if not library:
+            n_waves = int(wave_fields(s.environment)["waves"])
+            library.append(compiled_env(vehicle, s.controller, s.substeps, s.estimator_used, n_waves))
+        return library[0].first_reading(senv, x0)
+    return reader
+
+
 def _batch_inputs(vehicle, ref, refs, settings, base, over, n: int, sensors):
     """Each run's settings, reference and generated-code inputs (environment runs take their drawn sensors)."""
     s0 = base[0] if base else settings
-    runs, run_refs, inputs = [], [], []
+    runs, run_refs, inputs, reader = [], [], [], None
     for i in range(n):
         s = _run_settings(base[i] if base is not None else settings, i, over, numbered=base is None)
         _check_shared(s, s0, i)
         r = refs[i] if refs is not None else ref
         if s.environment is not None:
-            inputs.append(env_step_inputs(vehicle, r, s, sensors[i] if sensors is not None else None))
+            reader = reader or _first_reader(vehicle, s)
+            inputs.append(env_step_inputs(vehicle, r, s, sensors[i] if sensors is not None else None, reader))
         else:
             inputs.append(step_inputs(vehicle, r, s))
         runs.append(s), run_refs.append(r)
@@ -229,7 +244,7 @@ def _batch_inputs(vehicle, ref, refs, settings, base, over, n: int, sensors):
 def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, unc=None, dist=None,
               n_runs: int | None = None, decimate: int | None = None, series: bool = True,
               stats_from: float = 0.0, n_threads: int | None = None, simd: bool | None = None,
-              sensors=None, env_simd: bool | None = False) -> BatchResult:
+              sensors=None, env_simd: bool | None = None) -> BatchResult:
     """N closed-loop runs in one call of the generated code, over all cores.
 
     Runs may differ in all but the controller, ``substeps``, ``dt`` and ``t_final`` (one library, one time
@@ -254,10 +269,11 @@ def run_batch(vehicle: Vehicle, ref, settings, *, x0=None, p=None, gains=None, u
         the CPU has them; False forces the scalar driver; True with an environment: the lanes of the
         environment driver, :mod:`auvdepth.codegen.env_lanes`; None with an environment: as ``env_simd``).
     env_simd : bool or None
-        With an environment and ``simd`` None: False (default) the scalar environment driver, so the
-        studies that commit their numbers keep them to the bit; None its lanes where the CPU has them
-        (``montecarlo`` and ``sweep``; their rounding differs by libmvec's ulps, and a law that amplifies
-        them, with quantised sensors, can drift from the scalar run: docs/simd.md); True its lanes.
+        With an environment and ``simd`` None: None (default) the environment driver's lanes where the CPU
+        has them (:func:`~auvdepth.codegen.env_lanes.env_lanes_for`), for every study; False the scalar
+        environment driver, whose bits do not depend on the CPU's vector width (a study that commits
+        per-run digits of a law that amplifies libmvec's ulps under quantised sensors asks for it:
+        docs/simd.md); True the lanes, a failed build raising.
 
     Returns
     -------
