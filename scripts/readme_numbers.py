@@ -256,6 +256,19 @@ def speed_table(bench: dict) -> str:
     return "\n".join(lines)
 
 
+def estimator_cost_block(bench: dict) -> str:
+    """docs/guide/estimator.md's cost of the estimator: the two environment Monte Carlo studies of a stored
+    ``auvdepth bench --json`` (``montecarlo_estimator_ratio``)."""
+    # a file written before bench --json named its controller is from the command above: its default law
+    law = bench.get("controller", "backstepping-ndo")
+    return (f"`auvdepth bench --json > docs/data/bench.json` on {bench.get('cpu', 'this machine')}: the environment "
+            f"Monte Carlo (`realistic`, {bench['montecarlo_runs']} runs of the composite with {law}, "
+            f"scalar driver) took {bench['montecarlo_env_cpu_s']:.2f} s of CPU with the estimator "
+            f"(`{bench['montecarlo_estimator']}`) and {bench['montecarlo_env_raw_cpu_s']:.2f} s without it "
+            f"(`--estimator none`: the same sensors, plants and gains), one after the other in one run: "
+            f"`montecarlo_estimator_ratio` = {bench['montecarlo_estimator_ratio']:.2f}.")
+
+
 #: The README's short speed table (block ``speed-summary``): the targets of issue 24 and the headline speedups,
 #: by the name ``bench``'s targets have, with a label of their own.
 README_SPEED_ROWS = (("whole_run_speedup", "one run in C against the interpreted step"),
@@ -284,7 +297,8 @@ def readme_speed_table(bench: dict) -> str:
 def speed_blocks() -> dict:
     """The two speed tables, rendered from the stored bench run: docs/simd.md's and the README's."""
     bench = json.loads(BENCH_JSON.read_text())
-    return {"speed": speed_table(bench), "speed-summary": readme_speed_table(bench)}
+    return {"speed": speed_table(bench), "speed-summary": readme_speed_table(bench),
+            "estimator-cost": estimator_cost_block(bench)}
 
 
 def render_blocks(out_dir) -> dict:

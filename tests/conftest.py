@@ -32,6 +32,8 @@ SLOW = (
     "tests/control/test_lyapunov_rate.py::test_check_gains_cli_rate_law_reports_certified_and_sampled_levels",
     "tests/control/test_region.py::test_vdot_is_proven_outside_the_stated_ball",
     "tests/control/test_region.py::test_without_decay_nothing_is_proven_but_the_rate_part_alone_would_be",
+    "tests/control/test_region_heave.py::test_check_gains_certifies_the_step_envelope_with_a_ball",
+    "tests/control/test_region_heave.py::test_a_heave_certificate_stopped_early_is_still_sound",
     "tests/model/test_current.py::test_uniform_current_only_shifts_the_earth_frame_drift",
     "tests/scripts/test_cli.py::test_open_loop_demo",
     "tests/scripts/test_cli_environment.py::test_seeded_runs_repeat_differ_and_match_the_interpreted_path",
@@ -59,6 +61,9 @@ SLOW = (
     "tests/optimal/test_bound_record.py::test_no_registered_law_beats_the_recorded_bound",
     # 32-component seas in lanes, exact and libmvec (about 40 s); the other lane tests stay in the subset
     "tests/codegen/test_env_lanes.py::test_waves_in_lanes_exact_and_within_bounds",
+    # the guide's generated dry-run line (the dry run times every law's step, nmpc's too); the README tables'
+    # check is slow for the same reason, and tests/scripts/test_sweep.py keeps a fast dry run in the subset
+    "tests/test_docs.py::test_the_guides_sweep_dry_run_line_is_current",
 )
 #: Fixtures whose setup is the fresh figures run: every test that uses them is slow.
 SLOW_FIXTURES = ("figures_dir",)
