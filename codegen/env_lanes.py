@@ -27,10 +27,11 @@ from ..errors import InputError
 from ..model.parameters import Vehicle
 from .compilation import BuildResult, BuildSpec, build
 from .env_library import env_library_name, env_preamble
+from .library import default_lanes
 from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs
 from .simd import CFLAGS as LANE_CFLAGS
-from .simd import DEFAULT_LANES, ISAS, LIBS, MATH_MODES, LoadedLanes, emit_lane_functions, isa_level, lanes_or_scalar, simd_supported
+from .simd import DEFAULT_LANES, ISAS, LIBS, MATH_MODES, LoadedLanes, emit_lane_functions, isa_level, lanes_or_scalar
 from .sources import RUN_HEADER, SEA_HEADER, THREADS_HEADER, package_source
 
 __all__ = ["EnvLaneLibrary", "env_lane_library", "env_lane_spec", "env_lanes_for"]
@@ -162,7 +163,7 @@ def env_lanes_for(vehicle: Vehicle, controller: str, substeps: int = 1, estimato
     -------
     EnvLaneLibrary or None
     """
-    if simd is False or (simd is None and not simd_supported()):
+    if simd is False or (simd is None and not default_lanes(controller)):
         return None
     return lanes_or_scalar(lambda: env_lane_library(vehicle, controller, substeps, estimator, math, n_waves),
                            bool(simd), "environment", "scalar environment driver")
