@@ -155,14 +155,15 @@ def test_the_robustness_observations_in_results_md_are_the_json():
     paper_laws = ("backstepping-ndo", "backstepping", "backstepping-ndo-u")
     slow = [rms(c, "shifter_speed_m_s", 0.05) for c in paper_laws]
     baselines = [r["rms_error_m"] for c in ("pid", "los-pid") for r in res[c][f]]
-    depth = {cm(c, f, "depth_sensor") for c in (*paper_laws, rate)}
+    depth = {cm(c, f, "depth_sensor") for c in paper_laws}
     failed = {c: next(r["failed"] for r in res[c][f] if r["value"] == "realistic") for c in res}
     stated = [f"backstepping-ndo {cm(ndo, f, 'calm')} → {cm(ndo, f, 'imu')} cm; the DVL alone: {cm(ndo, f, 'dvl')} cm",
-              f"The depth sensor alone: {depth.pop()} cm, for every backstepping law (nmpc {cm('nmpc', f, 'depth_sensor')} cm)",
+              f"The depth sensor alone: {depth.pop()} cm for the paper's backstepping laws, "
+              f"{cm(rate, f, 'depth_sensor')} cm for the rate-aware law (nmpc {cm('nmpc', f, 'depth_sensor')} cm)",
               f"Its section alone gives {cm(ndo, f, 'shifter')} cm, and all of `realistic` {cm(ndo, f, 'realistic')} cm; "
               f"with an unlimited shifter acceleration {cm(ndo, 'shifter_accel_m_s2', 'inf')} cm",
               f"keeps {cm(rate, f, 'shifter')} cm with the shifter section and {cm(rate, f, 'realistic')} cm under",
-              f"({m(rate, 'shifter_accel_m_s2', 1.0)} m at 1 m/s², {m(rate, 'shifter_accel_m_s2', 0.5)} m at 0.5 m/s²)",
+              f"down to 0.5 m/s² ({cm(rate, 'shifter_accel_m_s2', 0.5)} cm there)",
               f"reach {min(slow):.2f}–{max(slow):.2f} m, the rate-aware law {cm(rate, 'shifter_speed_m_s', 0.05)} cm",
               f"({cm(ndo, 'depth_noise_m', 0.0)} cm without noise, {cm(ndo, 'depth_noise_m', 0.3)} cm at σ 0.3 m",
               f"({cm(rate, 'depth_noise_m', 0.0)} → {cm(rate, 'depth_noise_m', 0.3)} cm)",
@@ -171,7 +172,9 @@ def test_the_robustness_observations_in_results_md_are_the_json():
               f"nmpc goes from {cm('nmpc', f, 'calm')} to {cm('nmpc', f, 'current')} cm",
               f"stay at {min(baselines):.2f}–{max(baselines):.2f} m in every section"]
     assert not depth                                                   # one value for every backstepping law
-    assert rms(rate, "shifter_accel_m_s2", 2.0) < 0.1 < rms(rate, "shifter_accel_m_s2", 1.0)    # "down to 2 m/s²"
+    accels = [r["rms_error_m"] for r in res[rate]["shifter_accel_m_s2"]]          # "at every acceleration"
+    assert max(accels) - min(accels) < 0.002 and min(r["value"] for r in res[rate]["shifter_accel_m_s2"]
+                                                     if r["value"] != "inf") == 0.5
     assert rms(ndo, "depth_noise_m", 0.3) < rms(ndo, "depth_noise_m", 0.0)                       # noise lowers it
     assert failed.pop("nmpc") == 1 and not any(failed.values())       # "one of nmpc's three runs stops"
     missing = [s for s in stated if s not in page]
