@@ -155,7 +155,7 @@ def test_every_study_takes_the_lanes_by_default_and_the_scalar_driver_when_asked
 
 def test_no_lanes_when_asked_or_without_avx2(vehicle, monkeypatch):
     assert env_lanes_for(vehicle, "backstepping-ndo", 1, ESTIMATOR, simd=False) is None
-    monkeypatch.setattr("auvdepth.codegen.env_lanes.simd_supported", lambda: False)
+    monkeypatch.setattr("auvdepth.codegen.library.simd_supported", lambda: False)
     assert env_lanes_for(vehicle, "backstepping-ndo", 1, ESTIMATOR) is None
     lib = env_lanes_for(vehicle, "backstepping-ndo", 1, ESTIMATOR, simd=True)
     assert lib.lanes == simd.DEFAULT_LANES
