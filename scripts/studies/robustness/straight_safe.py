@@ -1,7 +1,8 @@
 """Issue 21's requirements, measured: straight flight, shaped-reference overshoots, no broach, the tables of
 :mod:`.safe_flight`, the waves.
 
-Run ``python -m auvdepth.scripts.studies.robustness.straight_safe [--seeds N] [--dives N] [--json]``; the numbers of
+Run ``python -m auvdepth.scripts.studies.robustness.straight_safe [--seeds N] [--dives N] [--only PART]``
+(it prints one JSON object); the numbers of
 docs/guide/straight-and-safe.md come from it, those of docs/guide/waves.md from ``--only waves`` (:mod:`.waves_hold`).
 Every run is a generated batch (the C paths).
 """
@@ -51,11 +52,10 @@ def turn_study(vehicle, seeds: int, write: bool) -> dict:
 
 
 def main(argv=None) -> int:
-    """Print the measurements (``--json``: one JSON object)."""
+    """Print the measurements as one JSON object."""
     p = argparse.ArgumentParser(prog="python -m auvdepth.scripts.studies.robustness.straight_safe")
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--dives", type=int, default=100)
-    p.add_argument("--json", action="store_true")
     p.add_argument("--only", choices=("straight", "overshoot", "dive", "table", "waves", "turns", "causes"), default=None)
     p.add_argument("--write", action="store_true",
                    help="with --only waves, turns, straight or overshoot: write docs/data/waves.json, turns.json, "
