@@ -82,7 +82,7 @@ def _scale(x, c):
 
 
 def _inv(y):
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):     # 1/subnormal is inf: still an enclosure
         lo, hi = 1.0 / y[1], 1.0 / y[0]
     straddles = (y[0] <= 0) & (y[1] >= 0)
     return np.where(straddles, -np.inf, _down(lo)), np.where(straddles, np.inf, _up(hi))
