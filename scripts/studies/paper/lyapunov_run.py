@@ -255,10 +255,7 @@ def check_run(result, vehicle, *, gains=None, eps=None, variant: str = "printed"
     win = t >= t_from
     c = result.col
     omega = np.sqrt(c("e") ** 2 + c("alpha") ** 2 + c("beta") ** 2 + (c("d") - c("d_hat")) ** 2)   # ‖Ω‖
-    kinks = [k for k in reference_kinks(result.reference) if k["t"] <= t[-1]]
-    at_kink = np.zeros_like(t, dtype=bool)
-    for k in kinks:
-        at_kink[int(np.searchsorted(t, k["t"] - 1e-9))] = True
+    kinks, at_kink = _kinks_on_samples(result)
     all_hold, assumptions = _assumptions(result, bounds, at_kink, win)
     eq37 = None
     if gc.ultimate_bound is not None:
@@ -267,6 +264,16 @@ def check_run(result, vehicle, *, gains=None, eps=None, variant: str = "printed"
                     gains=gc, eq37=eq37,
                     assumptions=assumptions, reference_kinks=kinks, q_d_dot_error=_q_d_dot_error(result, at_kink, win),
                                                                                                  failure=result.failure_message())
+
+
+def _kinks_on_samples(result) -> tuple[list, np.ndarray]:
+    """The reference's kinks within the run, and a mask of the first sample at or after each."""
+    t = result.t
+    kinks = [k for k in reference_kinks(result.reference) if k["t"] <= t[-1]]
+    at_kink = np.zeros_like(t, dtype=bool)
+    for k in kinks:
+        at_kink[int(np.searchsorted(t, k["t"] - 1e-9))] = True
+    return kinks, at_kink
 
 
 def _assumptions(result, bounds: dict, at_kink, win) -> tuple[np.ndarray, list]:
