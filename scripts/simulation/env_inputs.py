@@ -144,6 +144,15 @@ def _timing(env, h, s: SimSettings, gains):
     return n_ctrl, sample, delay
 
 
+def _actuator_options(vehicle: Vehicle, env, h: float, rate: float) -> dict:
+    """The shifter, propeller-lag and current-shear fields of the environment plant's options (EOPTS)."""
+    sh, tau, shear = env.shifter, env.propeller["time_constant_s"], env.current["shear_per_m"]
+    return dict(h=h, rate_max=rate, accel_max=sh["accel_max_m_s2"], deadband=sh["deadband_m"],
+                resolution=sh["resolution_m"], t_stuck=sh["stuck_at_s"],
+                prop_alpha=1.0 if tau == 0 else 1.0 - math.exp(-h / tau), n_cmd=vehicle["n0"],
+                shear_north=shear[0], shear_east=shear[1], shear_down=shear[2])
+
+
 def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides: SensorOverrides | None = None,
                     reader=None) -> dict:
     """The inputs of one environment run (keys :data:`~auvdepth.codegen.env_library.ENV_INPUT_KEYS`).
@@ -180,12 +189,7 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
     opts = closed_loop.options_vector(vehicle, env.control["period_s"], rate, s.pitch_limit_deg, s.depth_max,
                                       s.depth_min, s.g_q_min_frac, heading_options(s, ref),
                                       envelope_options(s))
-    tau = env.propeller["time_constant_s"]
     cur = env.current
-    eo = dict(h=h, rate_max=rate, accel_max=sh["accel_max_m_s2"], deadband=sh["deadband_m"],
-              resolution=sh["resolution_m"], t_stuck=sh["stuck_at_s"],
-              prop_alpha=1.0 if tau == 0 else 1.0 - math.exp(-h / tau), n_cmd=vehicle["n0"],
-              shear_north=cur["shear_per_m"][0], shear_east=cur["shear_per_m"][1], shear_down=cur["shear_per_m"][2])
     sigma, bias, res = channel_values(env)
     o = overrides or SensorOverrides()
     sigma = sigma if o.sigma is None else tuple(o.sigma)
@@ -207,4 +211,4 @@ def env_step_inputs(vehicle: Vehicle, ref: Reference, s: SimSettings, overrides:
     a0[2] = 0.0 if env.propeller["start_from_rest"] else vehicle["n0"]
     return {"x0": base["x0"], "xc0": xc0, "a0": a0, "ref": base["ref"], "gains": base["gains"],
             "unc": base["unc"], "dist": base["dist"], "p": base["p"], "opts": opts,
-            "eopts": EOPTS.pack(eo), "senv": senv, "estimator": s.estimator_used}
+            "eopts": EOPTS.pack(_actuator_options(vehicle, env, h, rate)), "senv": senv, "estimator": s.estimator_used}
