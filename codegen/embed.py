@@ -418,13 +418,7 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
         If a file cannot be written (a full disk, ...): then none of the set is published
         (:func:`auvdepth.files.staged_outputs`).
     """
-    check_controller(controller, controllers("embed"))
-    if test_vectors is not None and (test_vectors.readings is not None) != (estimator is not None):
-        raise InputError("test vectors with sensor readings need the estimator they were recorded with, and "
-                         "an estimator needs vectors with readings")
-    if test_vectors is not None and tuple(test_vectors.parts) != parts.names:
-        raise InputError(f"the test vectors were recorded with the parts {list(test_vectors.parts)}, the export "
-                         f"has {list(parts.names)}: record them with the same --heading and envelope")
+    _check_export(controller, test_vectors, estimator, parts)
     out = output_folder(out)
     step, init = controller_function(vehicle, controller, parts.names), init_function()
     functions = [step, init] + ([export_function(estimator)] if estimator is not None else [])
@@ -447,6 +441,18 @@ def export_controller(vehicle: Vehicle, out, controller: str = "backstepping-ndo
     files.append(("README.txt", _readme(vehicle, controller, subs["VEHICLE_SHA256"], with_test, parts),
                   "how to compile and call it"))
     return _publish(out, files, vec, vehicle)
+
+
+
+def _check_export(controller: str, test_vectors, estimator, parts: ExportParts) -> None:
+    """Refuse, in one line, a controller that cannot be exported or vectors recorded with another set-up."""
+    check_controller(controller, controllers("embed"))
+    if test_vectors is not None and (test_vectors.readings is not None) != (estimator is not None):
+        raise InputError("test vectors with sensor readings need the estimator they were recorded with, and "
+                         "an estimator needs vectors with readings")
+    if test_vectors is not None and tuple(test_vectors.parts) != parts.names:
+        raise InputError(f"the test vectors were recorded with the parts {list(test_vectors.parts)}, the export "
+                         f"has {list(parts.names)}: record them with the same --heading and envelope")
 
 
 def _readme(vehicle: Vehicle, controller: str, vehicle_sha: str, with_test: bool, parts: ExportParts) -> str:
