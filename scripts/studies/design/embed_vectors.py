@@ -97,20 +97,31 @@ def record_test_vectors(vehicle: Vehicle, controller: str = "backstepping-ndo", 
     if not (positive_seconds(t_final, "--test-seconds") <= MAX_TEST_SECONDS):
         raise InputError(f"--test-seconds {t_final:g} is longer than {MAX_TEST_SECONDS:g} s (the vectors file "
                          f"holds about 400 bytes a step); a shorter run tests the same code")
-    if isinstance(scenario, Reference):
-        ref, scenario = scenario, scenario.name
-    elif scenario in PRESETS:
-        ref = PRESETS[scenario]()
-    else:
-        raise InputError(f"unknown scenario '{scenario}'; choose one of {', '.join(PRESETS)}")
-    x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES] if x0 is None else x0
-    s = SimSettings(controller=controller, dt=dt, t_final=t_final, x0=tuple(float(v) for v in x0),
-                    x_m0=TEST_X_M0 if x_m0 is None else float(x_m0), environment=environment, seed=seed,
-                    estimator=estimator if environment is not None else None, heading_deg=parts.heading_deg,
-                    envelope=parts.envelope, heading_gains=dict(parts.heading_gains), x_m_rate_max=x_m_rate_max)
+    ref = _reference(scenario)
+    scenario = ref.name if isinstance(scenario, Reference) else scenario
+    s = _run_settings(controller, dt, t_final, x0, x_m0, environment, seed, estimator, parts, x_m_rate_max)
     if environment is not None:
         return _record_environment(vehicle, ref, s, scenario)
     return _record_scalar(vehicle, ref, s, scenario)
+
+
+def _run_settings(controller, dt, t_final, x0, x_m0, environment, seed, estimator, parts,
+                  x_m_rate_max) -> SimSettings:
+    """The recorded run's settings: the test start state and counterweight unless given, the parts' options."""
+    x0 = [TEST_X0.get(n, 0.0) for n in STATE_NAMES] if x0 is None else x0
+    return SimSettings(controller=controller, dt=dt, t_final=t_final, x0=tuple(float(v) for v in x0),
+                       x_m0=TEST_X_M0 if x_m0 is None else float(x_m0), environment=environment, seed=seed,
+                       estimator=estimator if environment is not None else None, heading_deg=parts.heading_deg,
+                       envelope=parts.envelope, heading_gains=dict(parts.heading_gains), x_m_rate_max=x_m_rate_max)
+
+
+def _reference(scenario) -> Reference:
+    """The run's reference: a :class:`Reference` as given, or a preset by name (else one line)."""
+    if isinstance(scenario, Reference):
+        return scenario
+    if scenario in PRESETS:
+        return PRESETS[scenario]()
+    raise InputError(f"unknown scenario '{scenario}'; choose one of {', '.join(PRESETS)}")
 
 
 def _record_scalar(vehicle: Vehicle, ref: Reference, s: SimSettings, scenario: str) -> TestVectors:
