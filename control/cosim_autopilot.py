@@ -199,6 +199,26 @@ def _estimate(sym: Symbols, estimator: str, xe, first):
     return m_hat, xe_next
 
 
+def _law_options(sym, with_heading: bool, with_envelope: bool):
+    """The closed loop's options vector: the block's parameters where it has them, 0 (off) elsewhere."""
+    opts = dict.fromkeys(closed_loop.OPT_NAMES, 0.0)
+    opts.update(dt=sym["dt"], x_m_rate_max=sym["x_m_rate_max"], use_ndo=sym["use_ndo"], n_prop=sym["n_prop"],
+                g_q_min=sym["g_q_min"])
+    opts.update({n: sym[n] for n in (heading.HEADING_OPTS if with_heading else ())})
+    opts.update({n: sym[n] for n in (supervisor.ENVELOPE_OPTS if with_envelope else ())})
+    return ca.vertcat(*[opts[k] for k in closed_loop.OPT_NAMES])
+
+
+def _start_state(sym, law, m_hat, xe, first, n_est: int):
+    """The block's state at t = 0: the NDO's, the counterweight's, the estimator's and its first-call flag."""
+    # The NDO starts with d_hat(0) = 0 (eq. 14) on the q the law reads first: through the estimator's first call.
+    q0 = ca.substitute(m_hat[CHANNELS.index("q")], ca.vertcat(xe, first), ca.vertcat(ca.SX.zeros(N_XE), 1)) \
+        if n_est else sym["q"]
+    F_hat0 = laws.ndo_state_for(0.0, q0, sym["L"]) if law.carries_ndo else 0.0
+    return ca.vertcat(F_hat0, sym["x_m0"], ca.SX.zeros(laws.N_XC - 2), sym["x_m0"], ca.SX.zeros(N_XE if n_est else 0),
+                      ca.SX.ones(n_est and 1))
+
+
 def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, estimator: str = "none",
                     epar=None, starts=None, heading_opts: dict | None = None, envelope: dict | None = None) -> Block:
     """The autopilot block of ``controller`` with ``vehicle`` as its model (baked in, as in every export).
@@ -241,13 +261,9 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, est
     for i, c in enumerate(CHANNELS):
         m[IX[c]] = m_hat[i]
     gains = ca.vertcat(sym.stack(law.gain_names), ca.SX.zeros(N_GAINS - len(law.gains)))
-    opts = dict.fromkeys(closed_loop.OPT_NAMES, 0.0)
-    opts.update(dt=sym["dt"], x_m_rate_max=sym["x_m_rate_max"], use_ndo=sym["use_ndo"], n_prop=sym["n_prop"],
-                g_q_min=sym["g_q_min"])
-    opts.update({n: sym[n] for n in (heading.HEADING_OPTS if heading_opts is not None else ())})
-    opts.update({n: sym[n] for n in (supervisor.ENVELOPE_OPTS if envelope is not None else ())})
+    opts = _law_options(sym, heading_opts is not None, envelope is not None)
     x_m, xc_next, diag = _law(controller, vehicle, ca.vertcat(*m), s[:laws.N_XC], t, _reference_table(sym), gains,
-                              sym.stack(("fq_scale", "gq_scale")), ca.vertcat(*[opts[k] for k in closed_loop.OPT_NAMES]))
+                              sym.stack(("fq_scale", "gq_scale")), opts)
     values = {n: diag[n] for n in DIAGNOSTICS if n != "x_m_law"}
     command = ca.vertcat(*[diag[n] for n in (*laws.LAW_OUTPUTS, "x_G_cmd", "x_m_cmd")])
     values.update(x_m_cmd=ca.if_else(sym["compute_delay"], s[laws.N_XC], x_m), n_cmd=sym["n_prop"],
@@ -257,12 +273,7 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, est
     values.update(delta_r_cmd=diag["delta_r"], delta_r_law=diag["delta_r_cmd"], psi_err=diag["psi_err"],
                   supervisor=diag["supervisor"])
     s_next = ca.cse(ca.vertcat(xc_next, x_m, xe_next, ca.SX.zeros(n_est and 1)))     # first = 0 after a step
-    # The NDO starts with d_hat(0) = 0 (eq. 14) on the q the law reads first: through the estimator's first call.
-    q0 = ca.substitute(m_hat[CHANNELS.index("q")], ca.vertcat(xe, first), ca.vertcat(ca.SX.zeros(N_XE), 1)) \
-        if n_est else sym["q"]
-    F_hat0 = laws.ndo_state_for(0.0, q0, sym["L"]) if law.carries_ndo else 0.0
-    s0 = ca.vertcat(F_hat0, sym["x_m0"], ca.SX.zeros(laws.N_XC - 2), sym["x_m0"], ca.SX.zeros(N_XE if n_est else 0),
-                    ca.SX.ones(n_est and 1))
+    s0 = _start_state(sym, law, m_hat, xe, first, n_est)
     y = ca.cse(output_column(variables, values))
     init, step, outputs = functions(AUTOPILOT_ID, sym, s, t, s0, s_next, y)
     with_est = "" if estimator == "none" else f", estimator {estimator}"
