@@ -181,8 +181,10 @@ def controller_outputs(controller, x, xc, t, ref, gains, unc, opts, p_nom):
         F_next = xc[laws.XC_F_HAT] + dt * laws.ndo_rate(diag["f_q"], diag["g_q"], x_G, diag["d_hat"], L)
     else:
         F_next = xc[laws.XC_F_HAT]
-    # Baseline integrators: conditional integration (frozen while saturated: anti-windup).
-    ints = xc[laws.XC_INTEGRATORS] + ca.if_else(saturated, 0, 1) * dt * int_rates
+    # Baseline integrators: conditional integration (frozen while saturated: anti-windup); an observer's
+    # state in those slots is not an integrator of the error and runs on (Law.integrators_anti_windup).
+    running = ca.if_else(saturated, 0, 1) if spec.integrators_anti_windup else 1
+    ints = xc[laws.XC_INTEGRATORS] + running * dt * int_rates
     autopilot = heading.HEADING_LAWS.get(heading.DEFAULT_HEADING_LAW).rudder
     rudder_opt = heading.scheduled_options(lambda n: _opt(opts, n), t)    # psi_d(t): a heading per segment
     _, rudder_next, rudder_diag = autopilot(x, xc, rudder_opt, dt, p_nom)

@@ -58,6 +58,12 @@ N_TURN = len(TURN)
 #: Intervals of the horizon (N) and their length (DT): 10 s, longer than the optimum's 5-6.5 s anticipation.
 HORIZON_STEPS = 20
 INTERVAL_S = 0.5
+#: RK4 steps per interval of the prediction.  Pitch damping is quadratic (M_qq |q| q): its eigenvalue is
+#: -2 |M_qq| |q| / (I_yy - M_qdot), about -45 |q| 1/s on AUV2000, and one RK4 step of 0.5 s diverges beyond
+#: |q| = 2.785 / (0.5 * 45) = 0.12 rad/s, a pitch rate a fast shifter reaches (0.13-0.27 rad/s on the
+#: composite at 0.5 m/s, where the rollouts went to NaN and the plan to the aft stop).  Four steps of
+#: 0.125 s hold to 0.5 rad/s.
+PREDICTION_SUBSTEPS = 4
 #: Gauss-Newton passes (rollout, sensitivity, QP) per control period.
 GN_PASSES = 3
 #: Active-set steps per QP.
@@ -110,7 +116,7 @@ def prediction_step(p) -> ca.Function:
     s, v_m, delta_q = ca.SX.sym("s", N_P), ca.SX.sym("v_m"), ca.SX.sym("delta_q")
     low, high, turn = ca.SX.sym("x_m_low"), ca.SX.sym("x_m_high"), ca.SX.sym("turn", N_TURN)
     c_hat = ca.SX.sym("current", 2)
-    s_next = rk4(lambda s_: f(s_, v_m, delta_q, low, high, turn, c_hat), s, INTERVAL_S)
+    s_next = rk4(lambda s_: f(s_, v_m, delta_q, low, high, turn, c_hat), s, INTERVAL_S, PREDICTION_SUBSTEPS)
     return ca.Function("nmpc_interval", [s, v_m, delta_q, low, high, turn, c_hat], [s_next],
                        ["s", "v_m", "delta_q", "x_m_low", "x_m_high", "turn", "current"], ["s_next"])
 
@@ -192,8 +198,8 @@ def trajectory_sensitivity(rates, states, delta_q, rate, travel, held):
     """dz_k/dnu_j (N x N, lower-triangular) along a rollout: each interval's map linearised at its midpoint.
 
     Interval k maps ``s_k`` to ``s_k+1``; with ``J_k`` the rates' Jacobian at the interval's midpoint state,
-    its transition is the third-order series ``A_k = I + DT J + DT^2 J^2/2 + DT^3 J^3/6`` and its input
-    column ``b_k = R (DT + DT^2 J/2 + DT^3 J^2/6) e_x_m``.  Then ``dz_k+1/dnu_j = e_z' A_k ... A_j+1 b_j``.
+    its transition ``A_k`` and input column ``R b_k`` are the third-order series of :func:`interval_transition`
+    (per RK4 step of the rollout, composed over the interval).  Then ``dz_k+1/dnu_j = e_z' A_k ... A_j+1 b_j``.
     Unlike :func:`markov_sensitivity` (one linearisation at the present state) it follows the state where
     the plan takes it: across a kink the pitch changes by 0.3-0.6 rad within the horizon, and there the
     present-state sensitivity gave plans that move the shifter the wrong way first (issue 23, h23m).
@@ -201,13 +207,11 @@ def trajectory_sensitivity(rates, states, delta_q, rate, travel, held):
     s, d = ca.SX.sym("s", N_P), ca.SX.sym("d")
     low, high, w, c = ca.SX.sym("low"), ca.SX.sym("high"), ca.SX.sym("turn", N_TURN), ca.SX.sym("current", 2)
     jac = ca.Function("nmpc_rates_jac", [s, d, low, high, w, c], [ca.jacobian(rates(s, 0, d, low, high, w, c), s)])
-    h, eye, e_x_m = INTERVAL_S, ca.DM.eye(N_P), _unit(IP["x_m"])
     A, b = [], []
     for k in range(HORIZON_STEPS):
-        J = jac((states[k] + states[k + 1]) / 2, delta_q, *travel, *held)
-        J2 = ca.mtimes(J, J)
-        A.append(eye + h * J + h**2 / 2 * J2 + h**3 / 6 * ca.mtimes(J2, J))
-        b.append(rate * (h * e_x_m + h**2 / 2 * ca.mtimes(J, e_x_m) + h**3 / 6 * ca.mtimes(J2, e_x_m)))
+        A_k, b_k = interval_transition(jac((states[k] + states[k + 1]) / 2, delta_q, *travel, *held))
+        A.append(A_k)
+        b.append(rate * b_k)
     rows = []
     for k in range(HORIZON_STEPS):
         row, entries = _unit(IP["z"]).T, [ca.SX(0)] * HORIZON_STEPS
@@ -216,6 +220,21 @@ def trajectory_sensitivity(rates, states, delta_q, rate, travel, held):
             row = ca.mtimes(row, A[j])
         rows.append(ca.horzcat(*entries))
     return ca.vertcat(*rows)
+
+
+def interval_transition(J):
+    """``(A, b)`` of one interval of the linear model ``s_dot = J s + e_x_m v``: the third-order series of each
+    of the :data:`PREDICTION_SUBSTEPS` steps, ``A_h = I + h J + h^2 J^2/2 + h^3 J^3/6`` and ``b_h = (h + h^2
+    J/2 + h^3 J^2/6) e_x_m``, composed over the interval (one series over 0.5 s is unstable where the rollout's
+    RK4 step is: :data:`PREDICTION_SUBSTEPS`)."""
+    h, e_x_m = INTERVAL_S / PREDICTION_SUBSTEPS, _unit(IP["x_m"])
+    J2 = ca.mtimes(J, J)
+    A_h = ca.DM.eye(N_P) + h * J + h**2 / 2 * J2 + h**3 / 6 * ca.mtimes(J2, J)
+    b_h = h * e_x_m + h**2 / 2 * ca.mtimes(J, e_x_m) + h**3 / 6 * ca.mtimes(J2, e_x_m)
+    A, b = A_h, b_h
+    for _ in range(PREDICTION_SUBSTEPS - 1):
+        A, b = ca.mtimes(A_h, A), ca.mtimes(A_h, b) + b_h
+    return A, b
 
 
 def cholesky_solve(K, b):
@@ -241,7 +260,8 @@ def box_qp(P, q, lower, upper, nu0, iterations):
     The primal-dual active-set method (Hintermueller, Ito, Kunisch 2003): from the multipliers mu and the
     plan, predict the bounds that are active, solve the equality-constrained QP on the others (one
     Cholesky factorisation of the masked Hessian), set mu = -(P nu + q) on the active bounds.  Exact
-    once the active set repeats; the result is clipped to the box whatever the iteration count.
+    once the active set repeats; the result is clipped to the box whatever the iteration count, and a result
+    that is not finite gives ``nu0`` back.
 
     Parameters
     ----------
@@ -272,7 +292,18 @@ def box_qp(P, q, lower, upper, nu0, iterations):
         rhs = fixed * value + free * (-q - ca.mtimes(P, fixed * value))
         nu = cholesky_solve(K, rhs)
         mu = fixed * -(ca.mtimes(P, nu) + q)
-    return ca.fmin(ca.fmax(nu, lower), upper)
+    # A plan that is not finite (a diverged rollout gives NaN, which the clipping would turn into a full-rate
+    # plan to one stop) keeps the starting plan.
+    return ca.if_else(_finite(nu), ca.fmin(ca.fmax(nu, lower), upper), nu0)
+
+
+def _finite(v):
+    """SX: 1 if every element of ``v`` is finite (|v_i| <= the largest double is false for NaN and inf)."""
+    big = float(np.finfo(float).max)
+    ok = ca.SX(1)
+    for i in range(v.numel()):
+        ok = ca.logic_and(ok, ca.fabs(v[i]) <= big)
+    return ok
 
 
 def _travel_terms(nu, x_m_prev, rate, x_m_low, x_m_high):

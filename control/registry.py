@@ -130,6 +130,10 @@ class Law:
     #: Batches run in SIMD lanes by default (where the CPU has them).  False: the scalar driver unless
     #: the lanes are asked for (``simd=True``), for a law whose lane library takes minutes to compile.
     lanes_by_default: bool = True
+    #: The closed loop freezes the law's integrator slots while the command is saturated (anti-windup).
+    #: False for a law whose slots hold an observer's state (``nmpc``'s current observer), which has to
+    #: follow the measurements whatever the actuator does: frozen, its estimate jumps by K(a) nu's change.
+    integrators_anti_windup: bool = True
     #: Line style in plots (matplotlib keyword arguments); empty for the default cycle.
     style: Mapping = dataclasses.field(default_factory=dict)
     #: Gains by name that replace :attr:`defaults` in a run with a state estimator between the sensors and the
