@@ -20,6 +20,9 @@ SLOW = (
     "tests/control/test_nmpc.py::test_within_three_times_the_bound_on_the_nominal_composite",   # 2 x 300 s nmpc
     "tests/control/test_nmpc.py::test_it_flies_the_robustness_studys_current",     # 3 x 300 s nmpc, environment
     "tests/control/test_nmpc.py::test_it_flies_the_example_current_over_eight_seeds",   # 8 x 300 s nmpc, environment
+    "tests/control/test_nmpc_flight.py::test_it_flies_the_bounds_problem_at_every_speed",     # 5 x (300 + 100) s nmpc
+    "tests/control/test_nmpc_flight.py::test_it_flies_the_shifter_studys_runs_at_every_speed",   # 6 x 300 s nmpc
+    "tests/control/test_nmpc_flight.py::test_it_flies_the_robustness_studys_heaviest_depth_noise",   # 3 x 300 s, env
     "tests/scripts/test_cluster.py",                       # the cluster tests: Dask workers
     "tests/scripts/test_results_regression.py::test_committed_results_json_equals_a_fresh_figures_run",
     "tests/scripts/test_results_regression.py::test_readme_generated_tables_are_the_commands_output",

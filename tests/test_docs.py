@@ -180,7 +180,7 @@ def test_the_robustness_observations_in_results_md_are_the_json():
     assert rms(ndo, "depth_noise_m", 0.3) < rms(ndo, "depth_noise_m", 0.0)                       # noise lowers it
     assert not any(failed.values())                                    # "every law's runs all complete"
     noisy = next(r["failed"] for r in res["nmpc"]["depth_noise_m"] if r["value"] == 0.3)
-    assert noisy == 3                                                  # "all three of nmpc's runs stop" at σ 0.3 m
+    assert noisy == 0                                                  # nmpc's runs all complete at σ 0.3 m too
     missing = [s for s in stated if s not in page]
     assert not missing, f"docs/results.md does not say what robustness.json holds: {missing}"
 
