@@ -188,15 +188,19 @@ def _check_rows(t, fail, data, path) -> int:
 
 
 def label(record: dict, others: list[dict] = ()) -> str:
-    """Legend label of a saved run: its controller (or the record's own ``label``, e.g. ``auvdepth bound``'s) plus
-    the settings that differ from the other runs'."""
+    """Legend label of a saved run: its controller plus the settings that differ from the other runs', or the
+    record's own ``label`` alone (``auvdepth bound``'s replay: its settings are the replay's, not a choice)."""
     s = record["settings"]
-    parts = [record.get("label") or s["controller"]]
-    differing = [k for k in s if k != "controller" and any(o["settings"].get(k) != s[k] for o in others)]
-    # in an overlay only what differs between the runs (issue 26); a run alone shows what it changed
-    for k in differing if others else [k for k in record.get("non_default", {}) if k != "controller"]:
-        v = s[k]
-        parts.append(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}")
+    if record.get("label"):
+        parts = [record["label"]]
+    else:
+        parts = [s["controller"]]
+        sims = [o for o in others if not o.get("label")]        # a bound's replay settings are no difference
+        differing = [k for k in s if k != "controller" and any(o["settings"].get(k) != s[k] for o in sims)]
+        # in an overlay only what differs between the runs (issue 26); a run alone shows what it changed
+        for k in differing if others else [k for k in record.get("non_default", {}) if k != "controller"]:
+            v = s[k]
+            parts.append(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}")
     if any(o["reference"] != record["reference"] for o in others):
         parts.append(f"ref {record['reference']['name']}")
     return ", ".join(parts)

@@ -54,6 +54,20 @@ def test_overlay_labels_show_only_what_differs():
     assert label(a) == "pid, x_m_rate_max=0.05"                     # a run alone: what it changed
 
 
+def test_a_bound_in_an_overlay_is_labelled_as_the_bound():
+    """`auvdepth bound`'s saved replay carries its own label; its settings (the replay's, empty gains) are no
+    difference a user chose, so neither curve lists them (the bound's curve once read "gains={}")."""
+    law = {"settings": {"controller": "backstepping-ndo-rate", "gains": {"k1": 3.0}, "x_m_rate_max": 0.05},
+           "non_default": {"x_m_rate_max": 0.05}, "reference": {"name": "composite"}}
+    bound = {"settings": {**law["settings"], "gains": {}}, "non_default": {"x_m_rate_max": 0.05},
+             "reference": {"name": "composite"}, "label": "optimal bound (0.05 m/s)"}
+    assert (label(bound, [law]), label(law, [bound])) == ("optimal bound (0.05 m/s)", "backstepping-ndo-rate")
+    other = {**law, "settings": {**law["settings"], "x_m_rate_max": 0.1}}
+    assert label(law, [bound, other]) == "backstepping-ndo-rate, x_m_rate_max=0.05"   # the sim runs still differ
+    elsewhere = {**bound, "reference": {"name": "constant"}}
+    assert label(elsewhere, [law]) == "optimal bound (0.05 m/s), ref constant"
+
+
 def test_the_disturbance_panel_shows_every_ndo_run(tmp_path, vehicle, figures):
     ref = reference.composite()
     runs = [simulate(vehicle, ref, SimSettings(controller=c, t_final=5.0)) for c in ("backstepping-ndo", "backstepping-ndo-rate")]
