@@ -479,7 +479,11 @@ def publish_folder(path, owned=lambda name: True):
     path = pathlib.Path(os.path.realpath(path)) if pathlib.Path(path).is_symlink() else pathlib.Path(path)
     _check_publishable(path, owned)
     parent = output_folder(path.resolve().parent)
-    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=parent))
+    try:
+        tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=parent))
+    except OSError as err:                      # e.g. /proc: writable by the mode bits, but takes no folder
+        raise InputError(f"--out {path}: cannot create a folder in {parent} ({err.strerror or err}); "
+                         f"choose another --out") from None
     try:
         yield tmp
         os.chmod(tmp, 0o777 & ~_umask())

@@ -6,6 +6,8 @@ import os
 import pathlib
 import signal
 import stat
+import subprocess
+import sys
 import time
 
 import pytest
@@ -126,6 +128,27 @@ def test_non_writable_out_is_refused_before_the_work(tmp_path):
             raise AssertionError("the body must not run")
     finally:
         os.chmod(out, 0o700)
+
+
+def test_out_where_no_folder_can_be_made_names_out_not_the_staging_folder():
+    """/proc takes no new folder (even for root): the one line names --out and the fix, never the
+    hidden .x.tmp-* folder the set is staged in, and the work never starts."""
+    if not os.path.isdir("/proc/self"):
+        pytest.skip("no /proc on this system")
+    with pytest.raises(InputError) as err, publish_folder("/proc/x"):
+        raise AssertionError("the body must not run")
+    message = str(err.value)
+    assert message.startswith("--out /proc/x: ") and "choose another --out" in message, message
+    assert ".tmp-" not in message and "\n" not in message, message
+
+
+def test_figures_out_where_no_folder_can_be_made_is_one_line_naming_out():
+    if not os.path.isdir("/proc/self"):
+        pytest.skip("no /proc on this system")
+    r = subprocess.run([sys.executable, "-m", "auvdepth", "figures", "--quick", "--out", "/proc/x"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stdout == "", (r.returncode, r.stdout)
+    assert r.stderr.count("\n") == 1 and "--out /proc/x" in r.stderr and ".tmp-" not in r.stderr, r.stderr
 
 
 @pytest.mark.parametrize("returned", [130, 0, 2])
