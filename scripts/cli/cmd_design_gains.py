@@ -107,7 +107,9 @@ def run(args):
     print(f"--gains {gains_argument(best['gains'])}")
     print(f"cost {best['cost']:.5g} (prototype {proto['cost']:.5g}), shifter {', '.join(map(str, res['rates']))} m/s, "
           f"{res['evaluated']} candidates, vehicle {vehicle.name}")
-    for label, r in (("designed", best), ("prototype", proto)):
+    if not res["searched"]:
+        print("no search (--generations 0): the prototype's gains, evaluated; give --generations 1 or more to design")
+    for label, r in (("designed", best), ("prototype", proto)) if res["searched"] else (("prototype", proto),):
         print(f"{label}: {gains_argument(r['gains'])}")
         for rate, m in r["by_rate"].items():
             print(f" at {rate} m/s: cost {m['cost']:.5g}")

@@ -112,12 +112,16 @@ class DesignSettings:
         if not self.rates or not all(isinstance(r, (int, float)) and math.isfinite(r) and r > 0
                                      for r in self.rates):
             raise InputError(f"--rate must be one or more positive shifter speeds in m/s, got {self.rates!r}")
-        for name in ("generations", "population", "elite", "n_montecarlo"):
-            v = getattr(self, name)
-            if not (isinstance(v, int) and v >= (0 if name in ("generations", "n_montecarlo") else 1)):
-                raise InputError(f"--{name.replace('_', '-')} must be a positive integer, got {v!r}")
-        if self.elite > self.population:
-            raise InputError(f"--elite {self.elite} must not exceed --population {self.population}")
+        # the messages name design-gains' options, which are not always the fields' names
+        for option, v, what in (("--generations", self.generations, "search generations (0: the prototype only)"),
+                                ("--montecarlo", self.n_montecarlo, "perturbed plants (0: no Monte Carlo subset)")):
+            if not (isinstance(v, int) and v >= 0):
+                raise InputError(f"{option} {v!r} must be 0 or more {what}")
+        if not (isinstance(self.elite, int) and self.elite >= 1):
+            raise InputError(f"DesignSettings.elite must be a positive integer, got {self.elite!r}")
+        if not (isinstance(self.population, int) and self.population >= self.elite):
+            raise InputError(f"--population {self.population!r} must be at least {self.elite}: each generation's "
+                             f"{self.elite} best candidates set the next one; give --population {self.elite} or more")
         if self.min_step is not None and not (math.isfinite(self.min_step) and self.min_step > 0):
             raise InputError(f"--min-step must be a positive reference step in metres, got {self.min_step:g}")
 
@@ -339,7 +343,8 @@ def design_gains(vehicle, ds: DesignSettings, progress=None) -> dict:
     -------
     dict
         ``best`` and ``prototype`` (each as :func:`evaluate_candidates` gives it),
-        ``rates``, ``evaluated`` (number of candidates) and ``settings``.
+        ``rates``, ``evaluated`` (number of candidates), ``searched`` (False for ``generations`` 0: ``best``
+        is the prototype, not a design) and ``settings``.
     """
     ds.validate()
     rng, box = np.random.default_rng(ds.seed), search_box(ds)
@@ -361,6 +366,7 @@ def design_gains(vehicle, ds: DesignSettings, progress=None) -> dict:
         if progress:
             progress(gen + 1, best["cost"])
     out = {"rates": list(ds.rates), "best": best, "prototype": prototype, "evaluated": evaluated,
+           "searched": ds.generations > 0,
            "settings": dict(dataclasses.asdict(dataclasses.replace(ds, environment=None)),
                             environment=ds.environment.name if ds.environment is not None else None)}
     if ds.min_step is not None:
