@@ -141,15 +141,17 @@ def _print(name, result, summary, csv) -> None:
           f"{g.interval_s:g} s ({g.n_intervals} intervals), RK4 step {g.rk4_step_s:g} s")
     print(f"  ipopt                  {', '.join(result.status)} ({'+'.join(map(str, result.iterations))} iterations, "
           f"{result.solve_s:.1f} s)")
-    print(f"  RMS e, t >= {g.metrics_from_s:g} s       {1000 * result.rms_m:.4g} mm")
-    print(f"  max |e|, t >= {g.metrics_from_s:g} s     {1000 * result.max_abs_m:.4g} mm")
+    # the bound is the verified replay's RMS at the sim's dt (as in the record, `figures` and the guide)
+    print(f"  bound (replay, dt {rp.run.settings.dt:g} s)  RMS {1000 * rp.rms_m:.4g} mm, max |e| {1000 * rp.max_abs_m:.4g} mm "
+          f"(t >= {g.metrics_from_s:g} s)")
+    print(f"  optimum (RK4 points)   RMS {1000 * result.rms_m:.4g} mm, max |e| {1000 * result.max_abs_m:.4g} mm")
     print(f"  regularisation share   {summary['regularisation_share']:.2e} of the objective")
     ratio = summary["law_over_bound"]
     print(f"  rate-aware law         {1000 * result.law_rms_m:.4g} mm RMS "
-          + (f"({ratio:.3g}x the bound)" if result.rms_m > REPLAY_FLOOR_M else "(the bound is ~0: no ratio)"))
+          + (f"({ratio:.3g}x the bound)" if ratio is not None else "(the bound is ~0: no ratio)"))
     floor = " (within the 1 um floor)" if abs(rp.rms_on_grid_m - result.rms_m) <= REPLAY_FLOOR_M else ""
-    print(f"  replay (dt {rp.run.settings.dt:g} s)      RMS {1000 * rp.rms_m:.4g} mm, max |e| {1000 * rp.max_abs_m:.4g} mm; "
-          f"differs by {100 * result.replay_disagreement:.3g} %{floor}; correction at most {100 * rp.max_correction_frac:.3g} % "
+    print(f"  replay check           at the optimum's RK4 points RMS {1000 * rp.rms_on_grid_m:.5g} mm, differs by "
+          f"{100 * result.replay_disagreement:.3g} %{floor}; correction at most {100 * rp.max_correction_frac:.3g} % "
           f"of the rate, x_m within {1e6 * rp.max_x_m_deviation_m:.3g} um of the optimum")
     print(f"  verdict                {'verified' if result.verified else 'FAILED'}")
     print("  int e^2 by part        " + ", ".join(f"{k} {100 * (v['share'] or 0):.3g} %" for k, v in summary["parts"].items()))

@@ -11,13 +11,15 @@ from auvdepth.control.optimal_bound import FULL_SLOTS, IS, N_S, BoundGrid, inter
 from auvdepth.control.reference import composite
 from auvdepth.control.registry import LAWS
 from auvdepth.model.integrators import rk4_step_function
+from auvdepth.scripts.cli import cmd_bound, main
 from auvdepth.scripts.simulation.metrics import compute_metrics
 from auvdepth.scripts.simulation.provenance import CSV_PREFIX, CSV_RECORD_KEY, run_record
 from auvdepth.scripts.simulation.saved_run import label, read_run
 from auvdepth.scripts.simulation.settings import SimSettings
 from auvdepth.scripts.simulation.simulate import simulate
-from auvdepth.scripts.studies.optimal.bound import REPLAY_TOLERANCE, solve_bound, write_bound_run
+from auvdepth.scripts.studies.optimal.bound import REPLAY_TOLERANCE, BoundResult, solve_bound, write_bound_run
 from auvdepth.scripts.studies.optimal.compare import decompose
+from auvdepth.scripts.studies.optimal.replay import ReplayResult
 
 #: The prototype's composite bound (issue 23's table): RMS and max |e| for t >= 60 s, m.
 PROTOTYPE = {0.5: (0.59e-3, 19e-3), 0.05: (1.51e-3, 36e-3)}
@@ -149,3 +151,29 @@ def test_a_bound_record_passes_the_saved_run_schema(vehicle, tmp_path):
     run.write_csv(tmp_path / "b.csv", head=CSV_PREFIX + f"{CSV_RECORD_KEY}: " + json.dumps(record))
     _, back = read_run(tmp_path / "b.csv")
     assert label(back).startswith("optimal bound (0.05 m/s)") and back["bound"]["verdict"] == "verified"
+
+
+def _made_up_bound(vehicle, rate=0.05):
+    """A BoundResult with the 0.05 m/s composite's numbers (optimum 1.539 mm at its RK4 points, replay 1.523 mm
+    at dt = 0.01, law 22.02 mm) around a short real run as the replay, for what is printed and summarised."""
+    run = simulate(vehicle, composite(), SimSettings(t_final=70.0, x_m_rate_max=rate))
+    replay = ReplayResult(run=run, rms_m=1.523e-3, max_abs_m=35.98e-3, max_correction_frac=9e-5,
+                          max_x_m_deviation_m=1.7e-6, rms_on_grid_m=1.5387e-3)
+    empty = np.zeros(0)
+    return BoundResult(rate=rate, grid=BoundGrid(70.0), rms_m=1.5387e-3, max_abs_m=36.0e-3, status=["Solve_Succeeded"],
+                       converged=True, regularisation_share=1e-4, iterations=[25, 78], solve_s=1.0, t=empty,
+                       nodes=empty, v_m=empty, t_points=empty, z_points=empty, e_points=empty, law_rms_m=22.02e-3,
+                       replay=replay)
+
+
+def test_the_bound_is_the_replay_everywhere(vehicle, tmp_path, monkeypatch, capsys):
+    """One definition of "the bound": the verified replay's RMS at the sim's dt (the record's bound_rms_m, what
+    `figures` divides by). `bound`'s summary and its printed ratio use it too, never the optimum's RK4 points."""
+    made_up = _made_up_bound(vehicle)
+    assert made_up.summary()["law_over_bound"] == pytest.approx(22.02 / 1.523, rel=1e-12)
+    assert made_up.summary()["bound_rms_m"] == 1.523e-3
+    monkeypatch.setattr(cmd_bound, "solve_bound", lambda *a, **k: made_up)
+    assert main(["bound", "composite", "--rate", "0.05", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "(14.5x the bound)" in out and "14.3x" not in out, out
+    assert "bound (replay, dt 0.01 s)  RMS 1.523 mm, max |e| 35.98 mm" in out, out

@@ -111,10 +111,19 @@ class BoundResult:
                 "grid": {"interval_s": self.grid.interval_s, "rk4_step_s": self.grid.rk4_step_s,
                          "t_final_s": self.grid.t_final, "metrics_from_s": self.grid.metrics_from_s,
                          "n_intervals": self.grid.n_intervals},
+                # the bound is the verified replay's (at the sim's dt), as in the record and `figures`
+                "bound_rms_m": self.replay.rms_m, "bound_max_abs_m": self.replay.max_abs_m,
                 "rate_aware_law_rms_error_m": self.law_rms_m,
-                "law_over_bound": self.law_rms_m / self.rms_m if self.rms_m > REPLAY_FLOOR_M else None,
+                "law_over_bound": ratio_to_bound(self.law_rms_m, self.replay.rms_m),
                 "replay": self.replay.summary(), "replay_disagreement": self.replay_disagreement,
                 "verdict": "verified" if self.verified else "failed"}
+
+
+def ratio_to_bound(rms_m: float, bound_rms_m: float) -> float | None:
+    """A run's RMS over the bound's: the bound is the verified replay's RMS at the sim's dt
+    (:attr:`ReplayResult.rms_m`, the record's ``bound_rms_m``), not the optimum's at its RK4 points; None for a
+    bound within :data:`REPLAY_FLOOR_M` of zero (the 20 m dive), where a ratio means nothing."""
+    return rms_m / bound_rms_m if bound_rms_m > REPLAY_FLOOR_M else None
 
 
 @dataclasses.dataclass(frozen=True)

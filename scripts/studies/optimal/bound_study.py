@@ -21,7 +21,7 @@ from ...simulation.batch import run_batch
 from ...simulation.metrics import compute_metrics
 from ...simulation.settings import SimSettings, initial_counterweight
 from ..paper.plots import controller_style, plt, save_figure
-from .bound import REPLAY_FLOOR_M
+from .bound import ratio_to_bound
 from .compare import decompose
 from .records import RECORD_COMMANDS, RECORD_PATH, StaleRecord, check_fresh, find_record, load_records
 
@@ -77,10 +77,10 @@ def _law_row(key, controller, rate, run, bound) -> dict:
     m = compute_metrics(run)
     parts = decompose(run.t, run.col("e"), bound["reference"])
     rms = m["rms_error_m"]
-    has_bound = "bound_rms_m" in bound and bound["bound_rms_m"] > REPLAY_FLOOR_M
     return {"scenario": key, "controller": controller, "rate_m_s": rate, "failure": run.failure_message(),
             "rms_error_m": rms, "max_abs_error_m": m["max_abs_error_m"],
-            "ratio_to_bound": rms / bound["bound_rms_m"] if has_bound and not run.fail_code else None,
+            "ratio_to_bound": ratio_to_bound(rms, bound["bound_rms_m"]) if "bound_rms_m" in bound and not run.fail_code
+            else None,
             "parts": parts,
             "excess_over_bound_m2s": ({k: parts[k]["integral_m2s"] - bound["parts"][k]["integral_m2s"] for k in parts}
                                       if "parts" in bound else None)}

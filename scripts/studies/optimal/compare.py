@@ -15,6 +15,7 @@ from ....control.registry import LAWS
 from ...simulation.metrics import compute_metrics
 from ...simulation.settings import SimSettings
 from ...simulation.simulate import simulate
+from .bound import ratio_to_bound
 
 #: Parts of the scored window per reference name: part -> [start, end) s.
 PARTS = {"composite": {"kink_50": (60.0, 70.0), "ramp": (70.0, 95.0), "kink_100": (95.0, 110.0),
@@ -66,6 +67,6 @@ def law_rows(vehicle, ref, rate: float, t_final: float, bound_rms: float, bound_
         excess = {k: parts[k]["integral_m2s"] - bound_parts[k]["integral_m2s"] for k in parts}
         rows.append({"controller": c, "rate_m_s": rate, "failure": run.failure_message(),
                      "rms_error_m": m["rms_error_m"], "max_abs_error_m": m["max_abs_error_m"],
-                     "ratio_to_bound": m["rms_error_m"] / bound_rms if bound_rms > 1e-6 else None,
+                     "ratio_to_bound": ratio_to_bound(m["rms_error_m"], bound_rms),
                      "parts": parts, "excess_over_bound_m2s": excess})
     return rows

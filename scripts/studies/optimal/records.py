@@ -54,10 +54,10 @@ def problem_fingerprint(vehicle: Vehicle, ref: Reference, rate: float, grid: Bou
 def record_entry(result, parts: dict, reference_name: str, fingerprint: str) -> dict:
     """The record of one solved bound: its summary without the warm-start law's numbers, plus the parts."""
     summary = {k: v for k, v in result.summary().items() if k not in ("rate_aware_law_rms_error_m", "law_over_bound")}
-    replay = result.replay
+    # the replay's dt = 0.01 numbers are the bound (what `sim`'s metrics would measure); first, as ever
     return {"reference": reference_name, "rate_m_s": result.rate, "fingerprint": fingerprint,
-            # the replay's dt = 0.01 numbers are the bound (what `sim`'s metrics would measure)
-            "bound_rms_m": replay.rms_m, "bound_max_abs_m": replay.max_abs_m, "parts": parts, **summary}
+            "bound_rms_m": summary["bound_rms_m"], "bound_max_abs_m": summary["bound_max_abs_m"], "parts": parts,
+            **summary}
 
 
 def load_records(path=RECORD_PATH) -> list[dict]:
