@@ -348,7 +348,7 @@ def validate(folder, key: str | None = None) -> str | None:
     if not folder.is_dir():
         return "not built before"
     try:
-        manifest, so = _read_manifest(folder)
+        manifest, so = read_manifest(folder)
     except FileNotFoundError:
         return "manifest missing (interrupted or foreign folder)"
     except (OSError, ValueError, KeyError, TypeError) as err:
@@ -362,7 +362,7 @@ def validate(folder, key: str | None = None) -> str | None:
     return None
 
 
-def _read_manifest(folder: pathlib.Path) -> tuple[dict, pathlib.Path]:
+def read_manifest(folder: pathlib.Path) -> tuple[dict, pathlib.Path]:
     """The manifest and the one library path it may name: ``folder/lib<name>.so``, the file :func:`load` opens.
 
     Raises

@@ -64,11 +64,11 @@ from .embed_vectors import (
     UNC_NAMES,
     VECTORS_FORMAT,
     TestVectors,
-    _source_sha256,
     config_fields,
     diag_names,
     gain_names,
     part_opts,
+    source_sha256,
     write_test_vectors,
 )
 from .loading import identity
@@ -280,7 +280,7 @@ def _substitutions(vehicle: Vehicle, controller: str, parts: ExportParts = NO_PA
         "CONTROLLER_NDO": "1" if LAWS.get(controller).uses_ndo else "0",
         "VEHICLE_NAME": c_string_literal(vehicle.name),
         "VEHICLE_FILE": c_string_literal(pathlib.Path(vehicle.source).name),
-        "VEHICLE_SHA256": _source_sha256(vehicle),
+        "VEHICLE_SHA256": source_sha256(vehicle),
         "X_P_NOTE": "; x_p solved for B = W" if vehicle.x_p_neutral else "",
         "PARAM_TABLE": param_lines,
         "STATE_ORDER": state_order,

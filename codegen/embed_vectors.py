@@ -78,7 +78,7 @@ VECTORS_FORMAT_READINGS = 2
 N_READINGS = 23
 
 
-def _source_sha256(vehicle) -> str:
+def source_sha256(vehicle) -> str:
     try:
         return sha256_file(vehicle.source)
     except OSError:
@@ -167,7 +167,7 @@ def write_test_vectors(path, vec: TestVectors, vehicle: Vehicle | None = None) -
     lines = [f"# auvdepth controller test vectors ({title}): {comment_safe(vec.note)}"]
     if vehicle is not None:
         lines.append(f"# vehicle: {comment_safe(vehicle.name)}; {comment_safe(pathlib.Path(vehicle.source).name)} sha256 "
-                     f"{_source_sha256(vehicle)}")
+                     f"{source_sha256(vehicle)}")
     fields = config_fields(vec.controller, parts)
     with_readings = vec.readings is not None
     lines += [f"# format, steps; config: {' '.join(fields)}; ref[{N_REF}]; x_m0 x0[12] F_hat0",

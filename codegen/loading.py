@@ -13,7 +13,7 @@ import os
 import pathlib
 
 from ..errors import BuildError
-from .compilation import BuildResult, _read_manifest
+from .compilation import BuildResult, read_manifest
 
 #: Libraries already opened, by resolved path (a shared object is never unloaded).
 _LOADED: dict[str, ctypes.CDLL] = {}
@@ -48,7 +48,7 @@ def _open_checked(path: pathlib.Path) -> ctypes.CDLL:
     ``/proc/self/fd/7`` must never come back for another file in this process.
     """
     try:
-        manifest, expected = _read_manifest(path.parent)
+        manifest, expected = read_manifest(path.parent)
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise BuildError(f"{path.parent}: the build manifest cannot be read ({err}); run `auvdepth regen`") from None
     if expected.resolve() != path:

@@ -219,7 +219,7 @@ def _outputs(step: _PlantStep, p_nom, f):
     x_G = mechanisms.centre_of_gravity(p_nom, x_m)[0]
     # True d as in the paper-setting step (eq. 12), at the true state with the controller's model.
     f_q0, g_q0 = depth_plane_terms(x, p_nom)
-    g_q, _ = laws.guard_g_q(unc[1] * g_q0, closed_loop._opt(opts, "g_q_min"))
+    g_q, _ = laws.guard_g_q(unc[1] * g_q0, closed_loop.OPTS.view(opts)["g_q_min"])
     d = f(x)[IX["q"]] - unc[0] * f_q0 - g_q * x_G
     V_here = V_c + shear * x[IX["z"]]
     out.update(e_meas=out["e"], e=x[IX["z"]] - z_d, z_d=z_d, z_d_dot=z_d_dot, x_m=x_m, x_G=x_G, d=d,

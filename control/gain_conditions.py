@@ -40,7 +40,7 @@ def default_eps():
     return None
 
 
-def _gains(gains) -> dict:
+def checked_gains(gains) -> dict:
     """Backstepping gains by name, defaults filled in and validated."""
     vec = gain_vector("backstepping-ndo", dict(gains or {}))
     out = dict(zip(GAIN_NAMES, (float(v) for v in vec[: len(GAIN_NAMES)]), strict=True))
@@ -95,10 +95,11 @@ class Condition:
 
     def as_dict(self) -> dict:
         """JSON-ready dict (non-finite numbers as None)."""
-        return {k: _finite_or_none(v) if isinstance(v, float) else v for k, v in dataclasses.asdict(self).items()}
+        return {k: finite_or_none(v) if isinstance(v, float) else v for k, v in dataclasses.asdict(self).items()}
 
 
-def _finite_or_none(v):
+def finite_or_none(v):
+    """``v`` as a float for JSON, or None where it is missing or not finite (JSON has no inf or NaN)."""
     return float(v) if v is not None and math.isfinite(v) else None
 
 
@@ -217,7 +218,7 @@ def optimise_eps(gains=None, bounds=None, variant: str = "printed", fixed=None) 
     i.e. the smallest μ/ρ = (ultimate bound)²; at the optimum r = ρ.
     """
     _check_variant(variant)
-    g = _gains(gains)
+    g = checked_gains(gains)
     b = validate_bounds(dict(bounds)) if bounds is not None else default_bounds()
     fixed = _eps_partial(fixed)
     y = ca.SX.sym("y", len(EPS_NAMES))
@@ -289,8 +290,8 @@ class GainCheck:
     def as_dict(self) -> dict:
         """JSON-ready: ``conditions, eps, bounds, rho, mu, ultimate_bound`` plus gains, variant, solver."""
         return {"conditions": [c.as_dict() for c in self.conditions], "eps": self.eps, "bounds": self.bounds,
-                "rho": _finite_or_none(self.rho), "mu": _finite_or_none(self.mu),
-                "ultimate_bound": None if self.ultimate_bound is None else _finite_or_none(self.ultimate_bound),
+                "rho": finite_or_none(self.rho), "mu": finite_or_none(self.mu),
+                "ultimate_bound": None if self.ultimate_bound is None else finite_or_none(self.ultimate_bound),
                 "gains": self.gains, "variant": self.variant, "eps_optimised": self.eps_optimised,
                 "solver": self.solver, "ok": self.ok}
 
@@ -320,7 +321,7 @@ def analyse(gains=None, eps=None, bounds=None, variant: str = "printed") -> Gain
         Unknown or non-positive gains or ε, invalid bounds, unknown variant.
     """
     _check_variant(variant)
-    g = _gains(gains)
+    g = checked_gains(gains)
     b = validate_bounds(dict(bounds), "bounds") if bounds is not None else default_bounds()
     given = _eps_partial(eps)
     solver = None

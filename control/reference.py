@@ -180,7 +180,7 @@ def uncertain() -> Reference:
 #: frequencies (rad/s, 1e3 is past the Nyquist rate of any control period used here) far past what the
 #: vehicle can follow; they keep z_d and its extrema finite and computable (issue 14).
 VALUE_LIMITS = {"depth": 2e4, "mean": 2e4, "amplitude": 2e4, "rate": 100.0, "omega": 1e3, "phase": 1e6}
-_KINDS = {"constant": ("depth",), "ramp": ("depth", "rate"), "cosine": ("mean", "amplitude", "omega", "phase")}
+SEGMENT_KINDS = {"constant": ("depth",), "ramp": ("depth", "rate"), "cosine": ("mean", "amplitude", "omega", "phase")}
 #: Segment key -> (type, unit, meaning), for the file-formats reference (a test checks every key has one).
 SEGMENT_INFO = {
     "t_start": ("number", "s", "start of the segment (0 for the first; the previous segment's t_end after)"),
@@ -305,14 +305,14 @@ def _segment_headings(file_heading, given: list, starts: list, path: str) -> tup
 def _segment_values(seg: dict, where: str) -> dict:
     """The numbers of one ``[[segment]]`` by key, each checked (kind, keys, finiteness, limits, times)."""
     kind = seg.get("kind")
-    if not isinstance(kind, str) or kind not in _KINDS:
-        raise InputError(f"{where}: kind must be one of {', '.join(_KINDS)}, got {kind!r}")
-    extra = set(seg) - {"t_start", "t_end", "kind", "heading", *_KINDS[kind]}
+    if not isinstance(kind, str) or kind not in SEGMENT_KINDS:
+        raise InputError(f"{where}: kind must be one of {', '.join(SEGMENT_KINDS)}, got {kind!r}")
+    extra = set(seg) - {"t_start", "t_end", "kind", "heading", *SEGMENT_KINDS[kind]}
     if extra:
         raise InputError(f"{where}: unknown key(s) {sorted(extra)} for a {kind} segment "
-                         f"(it takes {', '.join(_KINDS[kind])})")
+                         f"(it takes {', '.join(SEGMENT_KINDS[kind])})")
     vals = {}
-    for key in ("t_start", *_KINDS[kind], *(("t_end",) if "t_end" in seg else ())):
+    for key in ("t_start", *SEGMENT_KINDS[kind], *(("t_end",) if "t_end" in seg else ())):
         vals[key] = finite_number(seg.get(key), f"{where}: '{key}'")
         limit = VALUE_LIMITS.get(key)
         if limit is not None and abs(vals[key]) > limit:

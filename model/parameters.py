@@ -35,10 +35,10 @@ _TOP_LEVEL = ("name",)
 OPTIONAL = {"counterweight_inertia": 0.0, "Y_uudr": 0.0, "N_uudr": 0.0, "delta_r_max": 0.0,
             "delta_r_rate_max": 1.0}
 #: Parameters that are switches (0 = off, 1 = on); the file may write them as true / false.
-_SWITCHES = ("counterweight_inertia",)
+SWITCHES = ("counterweight_inertia",)
 
 #: Strictly positive parameters (name -> what it is, for the message).
-_POSITIVE = {
+POSITIVE = {
     "rho": "fluid density", "g": "gravity", "m_h": "hull mass", "m_m": "counterweight mass",
     "I_xx": "roll inertia", "I_yy": "pitch inertia", "I_zz": "yaw inertia",
     "x_m_rate_max": "counterweight speed limit", "V_fix": "fixed volume",
@@ -46,7 +46,7 @@ _POSITIVE = {
     "n0": "propeller speed", "K_T": "thrust coefficient", "delta_r_rate_max": "rudder rate limit",
 }
 #: Damping coefficients that must be negative for the hull to be dissipative.
-_NEGATIVE = ("X_uu", "Y_vv", "Z_ww", "M_qq", "N_rr", "K_pp")
+NEGATIVE = ("X_uu", "Y_vv", "Z_ww", "M_qq", "N_rr", "K_pp")
 
 DEFAULT_VEHICLE = "auv2000.toml"
 #: Characters a vehicle name may hold (1 to 80 of them).  The name is copied into generated C
@@ -291,7 +291,7 @@ def _neutral_piston(params: dict) -> float:
 def _number(path, table, name, v):
     if name == "x_p" and v == "neutral":
         return v
-    if name in _SWITCHES:
+    if name in SWITCHES:
         if isinstance(v, bool) or v in (0, 1):
             return float(v)
         raise VehicleError(f"{path}: '{table}.{name}' must be true or false (or 1 / 0), got {v!r}")
@@ -368,7 +368,7 @@ def _check_physical(p: dict, path) -> None:
     _check_signs(p, path)
     _check_rudder(p, path)
     _check_derived_finite(p, path)
-    for name in _SWITCHES:
+    for name in SWITCHES:
         if p[name] not in (0.0, 1.0):
             _fail(path, name, f"= {p[name]:g}: a switch must be 0 (off) or 1 (on)")
     _check_mass_matrix_definite(p, path)
@@ -378,10 +378,10 @@ def _check_physical(p: dict, path) -> None:
 
 def _check_signs(p: dict, path) -> None:
     """Positive sizes, dissipative damping, positive total inertias and masses, an ordered travel."""
-    for name, what in _POSITIVE.items():
+    for name, what in POSITIVE.items():
         if p[name] <= 0:
             _fail(path, name, f"= {p[name]:g}: the {what} must be > 0")
-    for name in _NEGATIVE:
+    for name in NEGATIVE:
         if p[name] >= 0:
             _fail(path, name, f"= {p[name]:g}: this damping coefficient must be < 0 (dissipative)")
     for inertia, added in (("I_xx", "K_pdot"), ("I_yy", "M_qdot"), ("I_zz", "N_rdot")):

@@ -59,13 +59,13 @@ def vehicle_section() -> str:
         rows = []
         for n in names:
             unit, meaning = PARAM_INFO[n]
-            if n in parameters._SWITCHES:
+            if n in parameters.SWITCHES:
                 kind, rng = "bool", "true, false"
             elif n == "x_p":
                 kind, rng = 'number or "neutral"', "inside the cylinder"
             else:
                 kind = "number"
-                rng = "> 0" if n in parameters._POSITIVE else "< 0" if n in parameters._NEGATIVE else "finite"
+                rng = "> 0" if n in parameters.POSITIVE else "< 0" if n in parameters.NEGATIVE else "finite"
             rows.append((f"`{n}`", kind, unit, _fmt(default[table][n]), rng, meaning))
         out += [f"### `[{table}]`", "", _table(("key", "type", "unit", "default", "range", "meaning"), rows), ""]
     return "\n".join([*out, *envelope_section()])
@@ -89,10 +89,10 @@ def reference_section() -> str:
         limit = reference.VALUE_LIMITS.get(key)
         limit = reference.HEADING_LIMIT_DEG if key == "heading" else limit
         rng = (f"0 to {reference.MAX_TIME_S:g}" if key in ("t_start", "t_end") else
-               f"|value| ≤ {limit:g}" if limit else " \\| ".join(reference._KINDS) if key == "kind" else "finite")
+               f"|value| ≤ {limit:g}" if limit else " \\| ".join(reference.SEGMENT_KINDS) if key == "kind" else "finite")
         default = ("the last segment: open-ended" if key == "t_end" else
                    reference.SEGMENT_DEFAULTS.get(key, "required"))
-        uses = ", ".join(k for k, keys in reference._KINDS.items() if key in keys) or "every kind"
+        uses = ", ".join(k for k, keys in reference.SEGMENT_KINDS.items() if key in keys) or "every kind"
         rows.append((f"`{key}`", kind, unit, default, rng.replace(" \\| ", ", "), f"{meaning} ({uses})"))
     return "\n".join([
         "## Reference file", "",
@@ -173,7 +173,7 @@ def sweep_section() -> str:
                 f.name.endswith(("_m", "_n", "_deg", "_ms", "_m_s")) else "-", _fmt(getattr(spec, f.name)),
                 "uniform, normal" if f.name == "distribution" else
                 f"0 to {plants.SPREAD_LIMITS[f.name]:g}" if f.name in plants.SPREAD_LIMITS else "≥ 0", docs[f.name])
-               for f in dataclasses.fields(plants.MonteCarloSpec) if f.name in sweep_spec._PLANT_KEYS]
+               for f in dataclasses.fields(plants.MonteCarloSpec) if f.name in sweep_spec.PLANT_KEYS]
     spreads = [(k, t, {"`buoyancy_spread_n`": "N", "`x0_speed_max_ms`": "m/s"}.get(k, u), d, r, m)
                for k, t, u, d, r, m in spreads]
     axes = ", ".join(f"`{a}`" for a in sweep_spec.SETTING_AXES)

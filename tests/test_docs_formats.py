@@ -17,7 +17,7 @@ def test_the_committed_page_is_the_generators_output():
 def test_every_key_the_loaders_accept_has_its_unit_and_meaning():
     assert set(PARAM_INFO) == set(PARAM_NAMES)
     assert set(bounds.BOUND_INFO) == set(bounds.BOUND_NAMES)
-    assert set(reference.SEGMENT_INFO) == {"t_start", "t_end", "kind", "heading", *(k for ks in reference._KINDS.values() for k in ks)}
+    assert set(reference.SEGMENT_INFO) == {"t_start", "t_end", "kind", "heading", *(k for ks in reference.SEGMENT_KINDS.values() for k in ks)}
     assert set(sweep_spec.TOP_INFO) == set(sweep_spec._TOP)
     docs = docs_formats._field_docs(plants.MonteCarloSpec)
     assert {f.name for f in dataclasses.fields(plants.MonteCarloSpec)} <= set(docs)
@@ -25,7 +25,7 @@ def test_every_key_the_loaders_accept_has_its_unit_and_meaning():
 
 def test_the_page_has_a_row_for_every_key():
     page = docs_formats.render()
-    keys = [*PARAM_NAMES, *bounds.BOUND_NAMES, *reference.SEGMENT_INFO, *sweep_spec._TOP, *sweep_spec._PLANT_KEYS,
+    keys = [*PARAM_NAMES, *bounds.BOUND_NAMES, *reference.SEGMENT_INFO, *sweep_spec._TOP, *sweep_spec.PLANT_KEYS,
             *(k for sec in environment.SCHEMA.values() for k in sec)]
     missing = [k for k in keys if f"| `{k}` |" not in page]
     assert not missing, missing

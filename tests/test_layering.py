@@ -3,8 +3,10 @@
 Every module's syntax tree is walked (imports inside functions included, and the dynamic imports
 ``importlib.import_module("...")`` and ``__import__("...")``): an import that goes up a layer, an import
 cycle between modules (package ``__init__`` edges included), a dynamic import whose module is not a
-literal, or an import inside a function that :data:`OPTIONAL_IMPORTS` does not list, fails.  The checker
-is tested on injected violations, each of which must fail it (the ``test_checker_*`` tests).
+literal, or an import inside a function that :data:`OPTIONAL_IMPORTS` does not list, fails.  So does a
+private name taken from another module (``from .x import _y``, or ``x._y`` of an imported module ``x``):
+what another module needs is public (python-control's docstrings_test walks its package the same way).
+The checker is tested on injected violations, each of which must fail it (the ``test_checker_*`` tests).
 """
 
 from __future__ import annotations
@@ -195,6 +197,36 @@ def violations(sources: dict, allowed=OPTIONAL_IMPORTS) -> list:
             + [f"import cycle: {' -> '.join(c)}" for c in _cycles(graph_of(edges))])
 
 
+def _private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def private_uses(module: str, is_init: bool, text: str, modules) -> list:
+    """Private names one module takes from other package modules: ``from .x import _y`` and ``x._y``."""
+    tree = ast.parse(text)
+    found, bound = [], {}                           # local name -> the package module it is bound to
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        target = _absolute(module, is_init, node.level, node.module)
+        if not target.startswith("auvdepth"):
+            continue
+        for a in node.names:
+            if _private(a.name):
+                found.append(f"{module}:{node.lineno}: takes the private {a.name} from {target}")
+            if f"{target}.{a.name}" in modules:
+                bound[a.asname or a.name] = f"{target}.{a.name}"
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in bound
+                and _private(node.attr)):
+            found.append(f"{module}:{node.lineno}: takes the private {node.attr} from {bound[node.value.id]}")
+    return found
+
+
+def private_imports(sources: dict) -> list:
+    return [v for m, (is_init, text) in sources.items() for v in private_uses(m, is_init, text, sources)]
+
+
 SOURCES = package_sources()
 EDGES = all_edges(SOURCES)
 
@@ -229,6 +261,28 @@ def test_optional_imports_table_is_used():
     for module, targets in OPTIONAL_IMPORTS.items():
         for target in targets:
             assert (module, target) in used, (module, target)
+
+
+def test_no_module_takes_another_modules_private_names():
+    found = private_imports(SOURCES)
+    assert not found, "\n".join(found) + "\n(make the name public, or move it where it belongs)"
+
+
+@pytest.mark.parametrize(("text", "needle"), [
+    ("from ..model.dynamics import _f\n", "auvdepth.control.gains:1: takes the private _f from auvdepth.model.dynamics"),
+    ("from ..model.dynamics import (\n    N,\n    _f,\n)\n", "takes the private _f from auvdepth.model.dynamics"),
+    ("from ..model import dynamics\nX = dynamics._f(1)\n", "auvdepth.control.gains:2: takes the private _f from auvdepth.model.dynamics"),
+    ("from ..model import dynamics as dyn\nX = dyn._F\n", "takes the private _F from auvdepth.model.dynamics"),
+])
+def test_checker_catches_a_private_name_from_another_module(text, needle):
+    found = private_imports(_inject("auvdepth.control.gains", text))
+    assert any(needle in v for v in found), found
+
+
+@pytest.mark.parametrize("text", ["from ..model.dynamics import N as _N\n", "from ..model import __version__\n",
+                                  "import math\nX = math._private\n", "from numpy import _typing\n"])
+def test_checker_passes_a_private_alias_a_dunder_and_outside_modules(text):
+    assert private_imports(_inject("auvdepth.control.gains", text)) == []
 
 
 def test_no_import_cycle_between_modules():

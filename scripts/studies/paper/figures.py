@@ -18,8 +18,7 @@ from . import claims_extra
 from .claims import evaluate_claims
 from .plots import plot_depth_response, plot_state_response
 from .region_sweep import region_sweep_markdown, run_region_sweep
-from .report import _source_name as source_name
-from .report import results_dict, results_markdown
+from .report import results_dict, results_markdown, source_name
 from .scenarios import Outcome, run_list, scenarios
 from .shifter_study import SERIES_PNG, SPEED_PNG, plot_series, plot_speed_study, run_study, study_dict, study_markdown
 

@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from ....control.bounds import BOUND_NAMES
-from ....control.gain_conditions import GAIN_NAMES, GainCheck, _finite_or_none, _gains, analyse, violated_conditions
+from ....control.gain_conditions import GAIN_NAMES, GainCheck, analyse, checked_gains, finite_or_none, violated_conditions
 from ....control.gains import run_gains, uncertainty_scales
 from ....control.reference import resolve
 from ....errors import InputError, SimulationError
@@ -144,7 +144,7 @@ class RunCheck:
         out["from_run"] = {"scenario": self.scenario, "t_final": self.t_final, "t_from": self.t_from,
                            "backend": self.backend, "measured": MEASURED, "eq37": self.eq37,
                            "assumptions": self.assumptions, "reference_kinks": self.reference_kinks,
-                           "q_d_dot_error": _finite_or_none(self.q_d_dot_error), "failure": self.failure}
+                           "q_d_dot_error": finite_or_none(self.q_d_dot_error), "failure": self.failure}
         return out
 
 
@@ -360,7 +360,7 @@ def from_run(scenario: str, vehicle=None, gains=None, eps=None, variant: str = "
     fq, gq = (1.0, 1.0) if uncertainty is None else uncertainty_scales(uncertainty)
     s = SimSettings(controller="backstepping-ndo", t_final=t_final, gains=dict(gains or {}), fq_scale=fq,
                     gq_scale=gq)
-    _gains(s.gains)
+    checked_gains(s.gains)
     result = simulate(vehicle, ref, s, backend=backend)
     if result.fail_code and result.fail_time < t_from:
         raise SimulationError(f"{result.failure_message()}; nothing to measure at t >= {t_from:g} s")

@@ -42,7 +42,7 @@ def _vehicle_rows(vehicle):
             ("B - W", f"{d['B'] - d['W']:.3g} N")]
 
 
-def _source_name(vehicle):
+def source_name(vehicle):
     """The vehicle file as a user would name it: the packaged default by its package path."""
     if vehicle.source.resolve() == default_vehicle_path().resolve():
         return "model/vehicles/" + vehicle.source.name + " (packaged default)"
@@ -86,7 +86,7 @@ def results_dict(vehicle, outcomes, claims, quick=False) -> dict:
                      "metrics": {k: o.metrics[k] for k in (*METRIC_NAMES, "surge_90_s", "failure")},
                      "figures": [f for f in (o.run.scenario.depth_png, o.run.scenario.states_png) if f]})
     s0 = outcomes[0].run.settings if outcomes else SimSettings()
-    return {"vehicle": {"name": vehicle.name, "source": _source_name(vehicle), **_vehicle_dict(vehicle)},
+    return {"vehicle": {"name": vehicle.name, "source": source_name(vehicle), **_vehicle_dict(vehicle)},
             "choices": {"quick": quick, "dt_s": s0.dt, "substeps": s0.substeps,
                         "ideal_actuator": s0.ideal_actuator, "model_error": MODEL_ERROR,
                         "pitch_torque_nm": PITCH_TORQUE_NM, "constant_depths_m": [reference_mod.CONSTANT_DEPTH_M, SHALLOW_DEPTH_M],
@@ -146,7 +146,7 @@ def _choices_section(vehicle, outcomes, quick) -> list:
     if quick:
         lines += ["**Quick mode (`--quick`): shortened final times; numbers are not those of the full runs.**", ""]
     lines += ["## Vehicle and choices", "",
-          f"Vehicle: {vehicle.name} (`{_source_name(vehicle)}`).", "",
+          f"Vehicle: {vehicle.name} (`{source_name(vehicle)}`).", "",
           "| parameter | value |", "|---|---|"]
     lines += [_row(kv) for kv in _vehicle_rows(vehicle)]
     lines += ["",

@@ -80,7 +80,7 @@ TOP_INFO = {
     "plants": ("table", "-", "spreads of the perturbed plants (the montecarlo options, below)"),
     "plot": ("table", "-", "heatmaps: pairs = [[AXIS, AXIS], ...], metric = one of the run metrics"),
 }
-_PLANT_KEYS = tuple(f.name for f in dataclasses.fields(MonteCarloSpec) if f.name not in ("n", "seed"))
+PLANT_KEYS = tuple(f.name for f in dataclasses.fields(MonteCarloSpec) if f.name not in ("n", "seed"))
 _PLOT_KEYS = ("pairs", "metric")
 
 
@@ -401,7 +401,7 @@ def _run_numbers(doc: dict, t_default: float, path) -> dict:
 
 def _plants(plants: dict, per_cell: int, seed: int, path) -> MonteCarloSpec:
     """The ``[plants]`` table: the Monte Carlo spec of each cell's plants."""
-    _unknown("[plants]", plants, _PLANT_KEYS, path)
+    _unknown("[plants]", plants, PLANT_KEYS, path)
     kw = {k: (v if k == "distribution" else _number(v, f"plants.{k}", path)) for k, v in plants.items()}
     if per_cell > MAX_RUNS:
         raise InputError(f"{path}: plants_per_cell must be at most {MAX_RUNS}, got {per_cell}")
