@@ -43,6 +43,7 @@ import tempfile
 import casadi
 
 from ..errors import BuildError
+from ..files import sha256_file
 from .compiler import compiler
 
 __all__ = [
@@ -317,14 +318,6 @@ def _ends_as_generated(path: pathlib.Path) -> bool:
         return False
 
 
-def _sha256_file(path: pathlib.Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def validate(folder, key: str | None = None) -> str | None:
     """Check that a build folder holds an intact library.
 
@@ -357,7 +350,7 @@ def validate(folder, key: str | None = None) -> str | None:
         return "manifest key does not match the folder's spec"
     if so.is_symlink() or not so.is_file():
         return "library missing"
-    if _sha256_file(so) != manifest["library_sha256"]:
+    if sha256_file(so) != manifest["library_sha256"]:
         return "library failed its manifest hash (truncated or foreign file)"
     return None
 
@@ -418,7 +411,7 @@ def _write_manifest(spec, folder, key, so, sources, cc: tuple[str, str]) -> None
         "functions": [f.name() for f in spec.functions],
         "sources": [p.name for p in sources],
         "library": so.name,
-        "library_sha256": _sha256_file(so),
+        "library_sha256": sha256_file(so),
         "created": datetime.datetime.now(datetime.UTC).isoformat(),
         "extra_key": spec.extra_key,
     }
