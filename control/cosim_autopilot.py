@@ -211,14 +211,19 @@ def _law_options(sym, with_heading: bool, with_envelope: bool):
     return ca.vertcat(*[opts[k] for k in closed_loop.OPT_NAMES])
 
 
-def _start_state(sym, law, m_hat, xe, first, n_est: int):
-    """The block's state at t = 0: the NDO's, the counterweight's, the estimator's and its first-call flag."""
+def _start_state(sym, law, m_hat, xe, first, state_names: tuple):
+    """The block's state at t = 0, by the names of ``state_names``: the NDO's, the counterweight's (applied and
+    last command at x_m0), the estimator's first-call flag at 1, every other entry at 0."""
+    start = dict.fromkeys(state_names, 0.0)
     # The NDO starts with d_hat(0) = 0 (eq. 14) on the q the law reads first: through the estimator's first call.
+    with_estimator = "first" in start
     q0 = ca.substitute(m_hat[CHANNELS.index("q")], ca.vertcat(xe, first), ca.vertcat(ca.SX.zeros(N_XE), 1)) \
-        if n_est else sym["q"]
-    F_hat0 = laws.ndo_state_for(0.0, q0, sym["L"]) if law.carries_ndo else 0.0
-    return ca.vertcat(F_hat0, sym["x_m0"], ca.SX.zeros(laws.N_XC - 2), sym["x_m0"], ca.SX.zeros(N_XE if n_est else 0),
-                      ca.SX.ones(n_est and 1))
+        if with_estimator else sym["q"]
+    start["F_hat"] = laws.ndo_state_for(0.0, q0, sym["L"]) if law.carries_ndo else 0.0
+    start["x_m_applied"] = start["x_m_last"] = sym["x_m0"]
+    if with_estimator:
+        start["first"] = 1.0
+    return ca.vertcat(*[start[n] for n in state_names])
 
 
 def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, estimator: str = "none",
@@ -275,7 +280,7 @@ def autopilot_block(vehicle: Vehicle, controller: str, reference: Reference, est
     values.update(delta_r_cmd=diag["delta_r"], delta_r_law=diag["delta_r_cmd"], psi_err=diag["psi_err"],
                   supervisor=diag["supervisor"])
     s_next = ca.cse(ca.vertcat(xc_next, x_m, xe_next, ca.SX.zeros(n_est and 1)))     # first = 0 after a step
-    s0 = _start_state(sym, law, m_hat, xe, first, n_est)
+    s0 = _start_state(sym, law, m_hat, xe, first, state_names)
     y = ca.cse(output_column(variables, values))
     init, step, outputs = functions(AUTOPILOT_ID, sym, s, t, s0, s_next, y)
     with_est = "" if estimator == "none" else f", estimator {estimator}"
