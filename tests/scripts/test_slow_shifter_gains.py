@@ -70,8 +70,20 @@ def test_the_default_slow_run_flies_the_slow_set(vehicle):
     runs = [s, dataclasses.replace(s, gains=dict(RATE_SLOW_SHIFTER_GAINS)), dataclasses.replace(s, gains=dict(RATE_ESTIMATED_GAINS))]
     rms = run_batch(vehicle, ref, runs, series=False, stats_from=60.0).stat("e", "rms")
     assert rms[0] == rms[1] and rms[0] != rms[2]
-    assert [gains_label(r) for r in runs] == ["slow-shifter gains", "slow-shifter gains", "designed gains"]
-    assert gains_label(dataclasses.replace(s, x_m_rate_max=0.05)) == "designed gains"
+    assert [gains_label(r, vehicle) for r in runs] == ["slow-shifter gains", "slow-shifter gains", "designed gains"]
+    assert gains_label(dataclasses.replace(s, x_m_rate_max=0.05), vehicle) == "designed gains"
+
+
+def test_the_label_resolves_the_speed_as_a_run_does(vehicle):
+    """Without --rate the run flies the environment's shifter (SimSettings.shifter_speed): a slow one there
+    flies the slow set, and the study's label says so (it once read only --rate, and said "designed")."""
+    slow_env = load_environment("realistic").replace("shifter", rate_max_m_s=0.02)
+    s = SimSettings(controller=RATE_LAW, environment=slow_env)
+    assert s.x_m_rate_max is None and s.shifter_speed(vehicle) == 0.02
+    assert provenance.resolved(vehicle, s)["gains"] == SLOW                     # what the run flies
+    assert gains_label(s, vehicle) == "slow-shifter gains"
+    assert gains_label(SimSettings(controller=RATE_LAW, environment=load_environment("realistic")), vehicle) == \
+        "designed gains"
 
 
 def test_montecarlo_record_and_fmu_name_the_slow_set(tmp_path, capsys, vehicle):

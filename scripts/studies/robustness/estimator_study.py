@@ -54,14 +54,15 @@ def seed_table(vehicle, environment, rate: float, seeds, estimator: str | None =
         a = np.array(per[k], dtype=float)
         summary[k] = {"mean": float(np.mean(a)), "worst": float(np.max(a))}
     return {"estimator": base.estimator_used, "environment": environment.name, "rate_m_s": rate,
-            "gains": gains_label(base), "per_seed": per, "summary": summary}
+            "gains": gains_label(base, vehicle), "per_seed": per, "summary": summary}
 
 
-def gains_label(s: SimSettings) -> str:
+def gains_label(s: SimSettings, vehicle) -> str:
     """``paper gains``, ``designed gains`` (the law's estimated defaults), ``slow-shifter gains`` (its estimated
-    defaults for a slow shifter, ``Law.slow_shifter_defaults``) or ``other gains``: the set ``s`` flies."""
+    defaults for a slow shifter, ``Law.slow_shifter_defaults``) or ``other gains``: the set ``s`` flies on
+    ``vehicle``, its speed resolved as every run resolves it (:meth:`SimSettings.shifter_speed`)."""
     law = LAWS.get(s.controller)
-    flown = {**law.defaults_for(s.estimator_used, s.x_m_rate_max), **s.gains}
+    flown = {**law.defaults_for(s.estimator_used, s.shifter_speed(vehicle)), **s.gains}
     if flown == law.defaults:
         return "paper gains"
     if flown == law.defaults_for("complementary"):
