@@ -491,25 +491,17 @@ def _nmpc(inputs: LawInputs):
 # horizon's last node; hold_turn, along_rollout and third_pass switch (0 off, else on) the prediction's held
 # turn, the later passes' linearisation along the rollout, and the third Gauss-Newton pass.  The defaults
 # (rho 10, w_slope 5, all three on) were chosen on the nominal composite at 0.01-0.5 m/s (3.9-4.0 mm at all
-# five; docs/guide/nmpc.md lists the neighbours that limit-cycle).  Horizon, intervals and iterations are
-# the module's constants (they fix the generated code's size and time).
+# five; docs/guide/nmpc.md lists the neighbours that limit-cycle).  They are the one setting, with or
+# without a state estimator (issue 23): once the prediction's RK4 step was stable at fast pitch rates, the
+# set that had broached in a current flies it and `realistic` (docs/guide/nmpc.md, "One setting").
+# Horizon, intervals and iterations are the module's constants (they fix the generated code's size and time).
 NMPC_LAW = "nmpc"
-#: nmpc's gains in a run with a state estimator (every environment but calm, unless ``--estimator none``):
-#: the two-pass law (rho 30, no w_slope, the vertical plane, the present-state linearisation).  With an
-#: estimator the law reads the DVL's velocity over ground, while the prediction model is water-relative; in a
-#: current the two differ by the current's body-frame projection (0.2 m/s, turning with the pitch), which d_hat
-#: corrects only at the present state.  On the robustness study's `current` case (seed 1) each of rho 10,
-#: w_slope 5 and the rollout linearisation alone made the composite broach at 60-70 s; the two-pass set flies
-#: it (docs/guide/nmpc.md, "Why two settings").  The held turn alone did not break it, but measured over
-#: ground it holds the current's sway, so it is off too.
-NMPC_ESTIMATED_GAINS = {"rho": 30.0, "w_slope": 0.0, "hold_turn": 0.0, "along_rollout": 0.0, "third_pass": 0.0}
 LAWS.register(Law(NMPC_LAW, "NMPC with reference preview", "nmpc",
                   (_L, Gain("rho", 10.0, "s^2", zero_ok=True), Gain("w_terminal", 5.0, "-", zero_ok=True),
                    Gain("rho_change", 0.0, "s^2", zero_ok=True), Gain("w_slope", 5.0, "-", zero_ok=True),
                    Gain("hold_turn", 1.0, "-", zero_ok=True), Gain("along_rollout", 1.0, "-", zero_ok=True),
                    Gain("third_pass", 1.0, "-", zero_ok=True)),
                   _nmpc, carries_ndo=True, uses_ndo=True, ndo_from_measurement=True,
-                  estimated_defaults=NMPC_ESTIMATED_GAINS,
                   lanes_by_default=False,       # its lane library compiles for minutes (docs/simd.md)
                   integrators_anti_windup=False,   # its integrator slots hold the current observer's xi
                   style=dict(color="darkgoldenrod", lw=1.4, zorder=5)))

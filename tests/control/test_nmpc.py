@@ -236,8 +236,9 @@ def test_the_example_current_file_is_the_studys_case():
 def test_it_flies_the_robustness_studys_current(vehicle):
     """The robustness study's `current` case (calm with realistic's current, heading 0 held, the default
     estimator, seed 1, runs 0-2; ``auvdepth figures``): no run leaves the envelope, and each tracks within
-    0.2 m RMS over t >= 60 s (0.102 m measured on run 0).  With an estimator nmpc flies its estimated
-    defaults (the two-pass set); with the nominal set the composite broached at 26 s (docs/guide/nmpc.md)."""
+    0.2 m RMS over t >= 60 s (0.102 m measured on run 0 by the two-pass set nmpc flew under an estimator
+    before its current observer; the three-pass set, its one setting since, broached at 26 s then:
+    docs/guide/nmpc.md)."""
     runs = [SimSettings(controller=NMPC_LAW, t_final=300.0, environment=_study_current(), seed=1, run_index=k,
                         estimator=DEFAULT_ESTIMATOR, heading_deg=STUDY_HEADING_DEG) for k in range(3)]
     batch = run_batch(vehicle, composite(), runs, series=False, stats_from=60.0)
@@ -249,8 +250,8 @@ def test_it_flies_the_robustness_studys_current(vehicle):
 def test_it_flies_the_example_current_over_eight_seeds(vehicle):
     """examples/current.toml (`auvdepth sim composite --controller nmpc --environment examples/current.toml
     --heading 0 --seed N`), seeds 1-8: with its current observer (:mod:`auvdepth.control.nmpc_current`) no
-    seed leaves the envelope and each tracks within 0.05 m RMS over t >= 60 s (0.020-0.039 m measured over
-    the whole run).  Without the observer seeds 2-6 broached at 31-71 s (issue 23, h23t)."""
+    seed leaves the envelope and each tracks within 0.05 m RMS over t >= 60 s (0.010-0.021 m measured with
+    the one setting).  Without the observer seeds 2-6 broached at 31-71 s (issue 23, h23t)."""
     runs = [SimSettings(controller=NMPC_LAW, t_final=300.0, environment=load_environment(EXAMPLES / "current.toml"),
                         seed=seed, estimator=DEFAULT_ESTIMATOR, heading_deg=0.0) for seed in range(1, 9)]
     batch = run_batch(vehicle, composite(), runs, series=False, stats_from=60.0)
