@@ -235,8 +235,10 @@ class CompiledStep:
     def _with_result(self, build_result: BuildResult) -> CompiledStep:
         return CompiledStep(build_result, self.controller, self.substeps, self._lib, self._spec)
 
-    def lanes(self, math: str = "libmvec", ablate=frozenset()) -> simd_lanes.LaneLibrary:
-        """The lane library of this step (:func:`auvdepth.codegen.simd.lane_library`; built or reused)."""
+    def lanes(self, math: str | None = None, ablate=frozenset()) -> simd_lanes.LaneLibrary:
+        """The lane library of this step (:func:`auvdepth.codegen.simd.lane_library`; built or reused);
+        ``math`` None: the law's own (:func:`lane_math`)."""
+        math = lane_math(self.controller) if math is None else math
         return simd_lanes.lane_library(self._spec.functions[0], self._spec.extra_key, math=math, ablate=ablate)
 
     def stack(self, inputs) -> tuple:
@@ -343,7 +345,7 @@ class CompiledStep:
 
     def batch(self, inputs, n_steps: int, decimate: int = 1, *, n_threads: int | None = None,
               series: bool = True, stats_from: float = 0.0, t0: float = 0.0, simd: bool | None = None,
-              isa: str | None = None, math: str = "libmvec") -> BatchOutput:
+              isa: str | None = None, math: str | None = None) -> BatchOutput:
         """Many independent runs in one call, spread over threads.
 
         Parameters
@@ -371,9 +373,9 @@ class CompiledStep:
         isa : str, optional
             With ``simd``: force one of :data:`auvdepth.codegen.simd.ISA_NAMES`
             (clamped to the CPU's best).
-        math : {"libmvec", "exact"}
+        math : {"libmvec", "exact", "shared"}, optional
             With ``simd``: the lanes' transcendentals (``exact``: bit-identical
-            to the scalar path, and no faster than it).
+            to the scalar path, and slower); default the law's (:func:`lane_math`).
 
         Returns
         -------
@@ -451,6 +453,12 @@ def default_lanes(controller: str) -> bool:
     print(f"auvdepth: {controller} runs its batch in the scalar driver, not in SIMD lanes (its lane library "
           f"compiles for minutes; simd=True asks for them)", file=sys.stderr, flush=True)
     return False
+
+
+def lane_math(controller: str) -> str:
+    """The transcendentals of ``controller``'s plain lanes when not told: its registered ``Law.lane_math``
+    (``exact`` for a law whose runs amplify libmvec's ulps), ``libmvec`` for a step not in the registry."""
+    return LAWS.get(controller).lane_math if controller in LAWS else "libmvec"
 
 
 def compiled_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> CompiledStep:

@@ -50,7 +50,7 @@ def lane_declarations(names, arity) -> list[str]:
         if name in SHARED_MATH:
             out.append(f"static inline __attribute__((always_inline)) double auv_{name}({args}) "
                        f"{{ return auv_m_{name}({call}); }}")
-        else:
+        else:                        # neither static nor inlined: else GCC leaves the loop scalar (simd.py)
             out.append(f"#pragma omp declare simd notinbranch\n"
-                       f"static double auv_{name}({args}) {{ return {name}({call}); }}")
+                       f"__attribute__((noinline)) double auv_{name}({args}) {{ return {name}({call}); }}")
     return out

@@ -49,6 +49,7 @@ import numpy as np
 from ..control.closed_loop import OPTS
 from ..errors import BuildError, InputError
 from .compilation import BuildResult, BuildSpec, build
+from .lane_parts import PART_INSTRUCTIONS, Statement, lane_function_text, split
 from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs
 from .shared_math import MATH_HEADER, lane_declarations
@@ -157,12 +158,12 @@ def math_functions(f: ca.Function) -> list[str]:
     return sorted(names)
 
 
-def _body(f: ca.Function, fn: dict, ablate=frozenset()) -> list[str]:
+def _body(f: ca.Function, fn: dict, ablate=frozenset()) -> list[Statement]:
     """Statements of the lane loop: one per SX instruction (``ablate``: see :func:`emit_lane_step`)."""
     lines = []
     for i in range(f.n_out()):                 # structural zeros of an output are written as 0
         written = set(f.sparsity_out(i).row()) if f.sparsity_out(i).is_column() else set()
-        lines += [f"r{i}[{j} * K + l] = 0.;" for j in range(f.numel_out(i)) if j not in written]
+        lines += [Statement(f"r{i}[{j} * K + l] = 0.;") for j in range(f.numel_out(i)) if j not in written]
     dense_in = [f.sparsity_in(i).row() if f.sparsity_in(i).is_column() else None for i in range(f.n_in())]
     dense_out = [f.sparsity_out(i) for i in range(f.n_out())]
     for k in range(f.n_instructions()):
@@ -173,28 +174,32 @@ def _body(f: ca.Function, fn: dict, ablate=frozenset()) -> list[str]:
             rows = dense_in[i]
             if rows is None:
                 raise InputError(f"{f.name()}: input {f.name_in(i)} is not a column vector; the lane emitter needs one")
-            lines.append(f"w{outs[0]} = a{i}[{rows[nz]} * K + l];")
+            lines.append(Statement(f"w{outs[0]} = a{i}[{rows[nz]} * K + l];", (), (outs[0],)))
         elif op == "OUTPUT":
             i, nz = outs
-            lines.append(f"r{i}[{dense_out[i].row()[nz]} * K + l] = w{ins[0]};")
+            lines.append(Statement(f"r{i}[{dense_out[i].row()[nz]} * K + l] = w{ins[0]};", (ins[0],)))
         elif op == "CONST":
-            lines.append(f"w{outs[0]} = {_c_double(f.instruction_constant(k))};")
-        elif op == "DIV" and "div" in ablate:
-            lines.append(f"w{outs[0]} = w{ins[0]}*w{ins[1]};")
-        elif (op in _MATH1 or op in _MATH2) and "transcendental" in ablate:
-            lines.append(f"w{outs[0]} = w{ins[0]};")
-        elif op in _EXPR:
-            x = f"w{ins[0]}"
-            y = f"w{ins[1]}" if len(ins) > 1 else ""
-            lines.append(f"w{outs[0]} = {_EXPR[op].format(x=x, y=y)};")
-        elif op in _MATH1:
-            lines.append(f"w{outs[0]} = {fn[_math_name(op)]}(w{ins[0]});")
-        elif op in _MATH2:
-            lines.append(f"w{outs[0]} = {fn[_math_name(op)]}(w{ins[0]}, w{ins[1]});")
+            lines.append(Statement(f"w{outs[0]} = {_c_double(f.instruction_constant(k))};", (), (outs[0],)))
         else:
-            raise InputError(f"{f.name()}: SX operation OP_{op} has no lane version; "
-                             f"add it to auvdepth.codegen.simd._EXPR")
+            lines.append(Statement(f"w{outs[0]} = {_expression(f, op, ins, fn, ablate)};", tuple(ins), (outs[0],)))
     return lines
+
+
+def _expression(f: ca.Function, op: str, ins, fn: dict, ablate) -> str:
+    """The C expression of one SX operation on the work variables ``ins``."""
+    x = f"w{ins[0]}"
+    y = f"w{ins[1]}" if len(ins) > 1 else ""
+    if op == "DIV" and "div" in ablate:
+        return f"{x}*{y}"
+    if (op in _MATH1 or op in _MATH2) and "transcendental" in ablate:
+        return x
+    if op in _EXPR:
+        return _EXPR[op].format(x=x, y=y)
+    if op in _MATH1:
+        return f"{fn[_math_name(op)]}({x})"
+    if op in _MATH2:
+        return f"{fn[_math_name(op)]}({x}, {y})"
+    raise InputError(f"{f.name()}: SX operation OP_{op} has no lane version; add it to auvdepth.codegen.simd._EXPR")
 
 
 def _declarations(names: list[str], math: str) -> list[str]:
@@ -206,7 +211,12 @@ def _declarations(names: list[str], math: str) -> list[str]:
     name follows the symbol) and, not seeing the builtin ``sin``, does not
     fuse sin/cos pairs into a scalar ``sincos`` call, which stops vectorisation.
     ``exact``: ``auv_sin`` is a ``declare simd`` wrapper whose clones call the
-    scalar ``sin`` once per lane.  ``shared``: :func:`.shared_math.lane_declarations`.
+    scalar ``sin`` once per lane.  It is ``noinline`` with external linkage
+    (hidden by the flags): GCC 12 vectorises no loop that calls a *static*
+    ``declare simd`` function, nor one into which the wrappers were inlined
+    (both "no vectype"), and the whole lane loop then ran one lane at a time
+    (measured: as slow as the scalar batch).
+    ``shared``: :func:`.shared_math.lane_declarations`.
     """
     if math == "shared":
         return lane_declarations(names, lambda name: 2 if name in _MATH2.values() else 1)
@@ -221,11 +231,12 @@ def _declarations(names: list[str], math: str) -> list[str]:
             args = ", ".join(f"double a{i}" for i in range(arity))
             call = ", ".join(f"a{i}" for i in range(arity))
             out.append(f"#pragma omp declare simd notinbranch\n"
-                       f"static double auv_{name}({args}) {{ return {name}({call}); }}")
+                       f"__attribute__((noinline)) double auv_{name}({args}) {{ return {name}({call}); }}")
     return out
 
 
-def emit_lane_step(f: ca.Function, lanes: int = DEFAULT_LANES, math: str = "libmvec", ablate=frozenset()) -> str:
+def emit_lane_step(f: ca.Function, lanes: int = DEFAULT_LANES, math: str = "libmvec", ablate=frozenset(),
+                   part_size: int = PART_INSTRUCTIONS) -> str:
     """C source of the lane step of ``f``, once per instruction set.
 
     Parameters
@@ -234,11 +245,13 @@ def emit_lane_step(f: ca.Function, lanes: int = DEFAULT_LANES, math: str = "libm
         An SX function with column-vector inputs and outputs.
     lanes : int
         K, runs per call.
-    math : {"libmvec", "exact"}
+    math : {"libmvec", "exact", "shared"}
         Transcendentals (module docstring).
     ablate : set of {"div", "transcendental"}
         For measuring what bounds the step only (wrong results): each
         division becomes a multiplication, each transcendental the identity.
+    part_size : int
+        SX instructions per lane loop: a longer function is written in parts (:mod:`.lane_parts`).
 
     Returns
     -------
@@ -248,11 +261,11 @@ def emit_lane_step(f: ca.Function, lanes: int = DEFAULT_LANES, math: str = "libm
         input i as ``numel_in(i) * K`` doubles (element-major, lane-minor),
         ``res[i]`` output i likewise.
     """
-    return emit_lane_functions({"auv_lanes": f}, lanes, math, ablate)
+    return emit_lane_functions({"auv_lanes": f}, lanes, math, ablate, part_size)
 
 
 def emit_lane_functions(functions: dict, lanes: int = DEFAULT_LANES, math: str = "libmvec",
-                        ablate=frozenset()) -> str:
+                        ablate=frozenset(), part_size: int = PART_INSTRUCTIONS) -> str:
     """C source of the lane versions of several functions, sharing one header (K, helpers, math).
 
     Parameters
@@ -260,7 +273,7 @@ def emit_lane_functions(functions: dict, lanes: int = DEFAULT_LANES, math: str =
     functions : dict
         C name prefix -> SX function: each gets ``static void <prefix>_<isa>(arg, res)`` per
         instruction set, as :func:`emit_lane_step` writes ``auv_lanes_<isa>``.
-    lanes, math, ablate
+    lanes, math, ablate, part_size
         As for :func:`emit_lane_step`.
 
     Returns
@@ -278,23 +291,18 @@ def emit_lane_functions(functions: dict, lanes: int = DEFAULT_LANES, math: str =
              for f in functions.values()]
     out = [*heads, f"#define K {lanes}", "#include <math.h>", _HELPERS, *_declarations(names, math), ""]
     for prefix, f in functions.items():
-        out += _lane_function(f, prefix, fn, frozenset(ablate))
+        out += _lane_function(f, prefix, fn, frozenset(ablate), part_size)
     return "\n".join(out)
 
 
-def _lane_function(f: ca.Function, prefix: str, fn: dict, ablate: frozenset) -> list[str]:
-    """``<prefix>_<isa>`` of ``f`` for each of :data:`ISAS` (the body of :func:`emit_lane_functions`)."""
-    body = _body(f, fn, ablate)
-    n_w = f.sz_w()
-    work = [f"double {', '.join(f'w{i}' for i in range(j, min(j + 16, n_w)))};" for j in range(0, n_w, 16)]
+def _lane_function(f: ca.Function, prefix: str, fn: dict, ablate: frozenset, part_size: int) -> list[str]:
+    """``<prefix>_<isa>`` of ``f`` for each of :data:`ISAS` (the body of :func:`emit_lane_functions`), in
+    parts of ``part_size`` instructions where it is longer (:mod:`.lane_parts`)."""
+    parts = split(_body(f, fn, ablate), part_size)
     out = []
     for isa, target, _ in ISAS:
         attr = f'__attribute__((target("{target}"), noinline)) ' if target else "__attribute__((noinline)) "
-        ins = "".join(f"    const double *restrict a{i} = arg[{i}];\n" for i in range(f.n_in()))
-        res = "".join(f"    double *restrict r{i} = res[{i}];\n" for i in range(f.n_out()))
-        out.append(f"static {attr}void {prefix}_{isa}(const double *const *arg, double *const *res) {{\n"
-                   f"{ins}{res}#pragma omp simd\n    for (int l = 0; l < K; l++) {{\n"
-                   + "".join(f"        {s}\n" for s in work + body) + "    }\n}\n")
+        out.append(lane_function_text(f"{prefix}_{isa}", attr, f.n_in(), f.n_out(), parts, f.sz_w()))
     return out
 
 
@@ -331,7 +339,7 @@ def flop_count(f: ca.Function) -> dict:
 
 
 def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = "libmvec",
-              ablate=frozenset()) -> BuildSpec:
+              ablate=frozenset(), part_size: int = PART_INSTRUCTIONS) -> BuildSpec:
     """The build specification of the lane library of a closed-loop step.
 
     Parameters
@@ -343,9 +351,11 @@ def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = 
         What else identifies the step (the scalar spec's ``extra_key``).
     lanes : int
         Runs per lane group.
-    math : {"libmvec", "exact"}
+    math : {"libmvec", "exact", "shared"}
     ablate : set of str
         As for :func:`emit_lane_step` (a separately named probe library).
+    part_size : int
+        As for :func:`emit_lane_step`.
 
     Returns
     -------
@@ -371,7 +381,7 @@ def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = 
     preamble.append(f'#define AUV_IDENTITY "{identity(name, [f])}"')          # checked at load
     shared = ((MATH_HEADER, package_source(MATH_HEADER)),) if math == "shared" else ()
     return BuildSpec(name=name, functions=(),
-                     extra_sources=(("lane_step.h", emit_lane_step(f, lanes, math, ablate)), *shared,
+                     extra_sources=(("lane_step.h", emit_lane_step(f, lanes, math, ablate, part_size)), *shared,
                                     (THREADS_HEADER, package_source(THREADS_HEADER)),
                                     (RUN_HEADER, package_source(RUN_HEADER)),
                                     ("lanes.c", "\n".join(preamble) + "\n\n" + package_source("lanes.c"))),
@@ -542,12 +552,12 @@ _SPECS: dict[tuple, BuildSpec] = {}
 
 
 def lane_library(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = "libmvec",
-                 ablate=frozenset()) -> LaneLibrary:
+                 ablate=frozenset(), part_size: int = PART_INSTRUCTIONS) -> LaneLibrary:
     """Build (or reuse) and load the lane library of a step (:func:`lane_spec`).
 
     Parameters
     ----------
-    f, key, lanes, math, ablate
+    f, key, lanes, math, ablate, part_size
         As for :func:`lane_spec`.
 
     Returns
@@ -560,9 +570,9 @@ def lane_library(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str
     BuildError
         If the compile fails.
     """
-    spec_key = (f.name(), key, int(lanes), math, frozenset(ablate))
+    spec_key = (f.name(), key, int(lanes), math, frozenset(ablate), int(part_size))
     if spec_key not in _SPECS:                 # emitting takes ~20 ms; the build cache is checked every call
-        _SPECS[spec_key] = lane_spec(f, key, lanes, math, ablate)
+        _SPECS[spec_key] = lane_spec(f, key, lanes, math, ablate, part_size)
     result = build(_SPECS[spec_key])
     if result.key not in _LANE_LIBRARIES:
         name = _SPECS[spec_key].name

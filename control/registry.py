@@ -130,6 +130,11 @@ class Law:
     #: Batches run in SIMD lanes by default (where the CPU has them).  False: the scalar driver unless
     #: the lanes are asked for (``simd=True``), for a law whose lane library takes minutes to compile.
     lanes_by_default: bool = True
+    #: The transcendentals of its plain SIMD lanes (``auvdepth.codegen.simd.MATH_MODES``).  ``libmvec``: the
+    #: vector functions, a few ulps from glibc's scalar ones, which a contracting closed loop keeps at 1e-13 of
+    #: the scalar driver.  ``exact``: glibc's scalar functions once per lane, the scalar library's runs to the
+    #: bit, for a law that amplifies ulps (nmpc's fixed-iteration solver: 1.3e-2 apart with libmvec).
+    lane_math: str = "libmvec"
     #: Line style in plots (matplotlib keyword arguments); empty for the default cycle.
     style: Mapping = dataclasses.field(default_factory=dict)
     #: Gains by name that replace :attr:`defaults` in a run with a state estimator between the sensors and the
