@@ -30,6 +30,7 @@ from ..errors import InputError
 from ..model.parameters import Vehicle
 from .compilation import BuildResult, BuildSpec, build
 from .env_library import env_library_name, env_preamble
+from .lane_parts import library_flags
 from .library import default_lanes
 from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs
@@ -88,7 +89,7 @@ def env_lane_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimato
                                     (SEA_HEADER, package_source(SEA_HEADER)),
                                     ("env_lanes.c", "\n".join(pre) + "\n\n" + package_source("env_lanes.c"))),
                      extra_key=json.dumps({"env": key, "lanes": lanes, "math": math}, sort_keys=True),
-                     cflags=ENV_LANE_CFLAGS, libs=LIBS)
+                     cflags=library_flags(ENV_LANE_CFLAGS, [f.n_instructions() for f in fns]), libs=LIBS)
 
 
 class EnvLaneLibrary(LoadedLanes):

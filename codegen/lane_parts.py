@@ -18,12 +18,19 @@ from __future__ import annotations
 
 import dataclasses
 
-__all__ = ["PART_INSTRUCTIONS", "Part", "Statement", "lane_function_text", "split"]
+__all__ = ["PARTS_OPTIMISATION", "PART_INSTRUCTIONS", "Part", "Statement", "lane_function_text", "library_flags", "split"]
 
 #: SX instructions per part.  GCC compiles a part in time about linear in its size up to some
 #: thousands of instructions (docs/simd.md, "nmpc in lanes"); a longer part costs superlinear compile
 #: time, a shorter one more buffer traffic between the parts.
 PART_INSTRUCTIONS = 4000
+#: The optimisation flags of a lane library with a function in parts, in place of -O3.  On 16 k of
+#: nmpc's instructions (AVX-512 only) GCC took 10.1 s at -O3 (2.8 s of it in loop distribution, useless
+#: on a straight-line body), 7.1 s at -O3 without it and 4.1 s at -O1, which keeps the forced
+#: vectorisation of ``omp simd`` loops.  For AVX2 (two vectors a value, a loop of two iterations) -O1
+#: took 10.9 s, 5.5 of them in induction-variable optimisation over the thousands of addresses of a
+#: part; -fno-ivopts: 7.4 s.  Neither flag changes what an operation rounds to.
+PARTS_OPTIMISATION = ("-O1", "-fno-ivopts")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,6 +63,14 @@ class Part:
             used.update(s.reads)
             used.update(s.writes)
         return sorted(used)
+
+
+def library_flags(flags: tuple, instructions, size: int = PART_INSTRUCTIONS) -> tuple:
+    """A lane library's compiler ``flags``, with -O3 replaced by :data:`PARTS_OPTIMISATION` when one of its
+    functions (``instructions``: their SX instruction counts) has more than ``size`` and is written in parts."""
+    if max(instructions, default=0) <= size:
+        return tuple(flags)
+    return tuple(f for flag in flags for f in (PARTS_OPTIMISATION if flag == "-O3" else (flag,)))
 
 
 def _first_reads(statements) -> tuple[set, set]:

@@ -49,7 +49,7 @@ import numpy as np
 from ..control.closed_loop import OPTS
 from ..errors import BuildError, InputError
 from .compilation import BuildResult, BuildSpec, build
-from .lane_parts import PART_INSTRUCTIONS, Statement, lane_function_text, split
+from .lane_parts import PART_INSTRUCTIONS, Statement, lane_function_text, library_flags, split
 from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs
 from .shared_math import MATH_HEADER, lane_declarations
@@ -386,7 +386,7 @@ def lane_spec(f: ca.Function, key: str, lanes: int = DEFAULT_LANES, math: str = 
                                     (RUN_HEADER, package_source(RUN_HEADER)),
                                     ("lanes.c", "\n".join(preamble) + "\n\n" + package_source("lanes.c"))),
                      extra_key=json.dumps({"step": key, "lanes": lanes, "math": math}, sort_keys=True),
-                     cflags=CFLAGS, libs=LIBS)
+                     cflags=library_flags(CFLAGS, [f.n_instructions()], part_size), libs=LIBS)
 
 
 #: Names of auv_lane_isa's levels.

@@ -510,6 +510,5 @@ LAWS.register(Law(NMPC_LAW, "NMPC with reference preview", "nmpc",
                    Gain("third_pass", 1.0, "-", zero_ok=True)),
                   _nmpc, carries_ndo=True, uses_ndo=True, ndo_from_measurement=True,
                   estimated_defaults=NMPC_ESTIMATED_GAINS,
-                  lanes_by_default=False,       # its lane library compiles for minutes (docs/simd.md)
                   lane_math="exact",            # its solver amplifies libmvec's ulps (docs/simd.md)
                   style=dict(color="darkgoldenrod", lw=1.4, zorder=5)))

@@ -27,6 +27,8 @@ SLOW = (
     "tests/codegen/test_library.py::test_regen_command_reports_what_it_built_and_why",
     "tests/codegen/test_library.py::test_truncated_library_is_detected_and_rebuilt",
     "tests/codegen/test_simd.py::test_every_controller_and_substeps_within_the_bound",
+    # nmpc's environment lane library: about 4 min of CPU to compile on a clean clone (docs/simd.md)
+    "tests/codegen/test_env_lanes.py::test_nmpc_in_the_environment_lanes_is_the_scalar_driver_bit_for_bit",
     "tests/codegen/test_simd.py::test_exact_math_is_bit_identical",
     "tests/control/test_laws.py::test_actuator_limits_respected",
     "tests/control/test_laws.py::test_equal_scaling_cancels_at_equilibrium",

@@ -228,3 +228,18 @@ def test_another_law_in_lanes_within_the_bounds(vehicle):
     assert lanes.simd and not scalar.simd
     _same_outcomes(lanes, scalar)
     assert np.nanmax(np.abs(lanes.x - scalar.x) / np.maximum(np.abs(scalar.x), 1.0)) < STATE_REL_BOUND
+
+
+def test_nmpc_in_the_environment_lanes_is_the_scalar_driver_bit_for_bit(vehicle):
+    """nmpc's law (about 260 k SX instructions, its lane function in parts) with the shared transcendentals:
+    the scalar environment driver's runs to the bit, failures and supervisor runs among them."""
+    runs = [dataclasses.replace(s, controller="nmpc", t_final=15.0) for s in _mixed_runs()[:9]]
+    inputs = [env_step_inputs(vehicle, composite(), s) for s in runs]
+    env = compiled_env(vehicle, "nmpc", 1, ESTIMATOR)
+    scalar = env.batch(inputs, runs[0].n_steps, 3, n_threads=2, stats_from=2.0)
+    lanes = env.batch(inputs, runs[0].n_steps, 3, n_threads=2, stats_from=2.0,
+                      lanes=env_lane_library(vehicle, "nmpc", 1, ESTIMATOR))
+    assert lanes.simd and not scalar.simd and len(set(scalar.fail_code.tolist())) >= 2
+    _same_outcomes(lanes, scalar)
+    for name in ("x", "y", "x_final", "absmax", "rms"):
+        np.testing.assert_array_equal(getattr(lanes, name), getattr(scalar, name), err_msg=name)

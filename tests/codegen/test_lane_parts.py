@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from auvdepth.codegen import library, simd
-from auvdepth.codegen.lane_parts import Statement, split
+from auvdepth.codegen.lane_parts import PART_INSTRUCTIONS, PARTS_OPTIMISATION, Statement, library_flags, split
 from auvdepth.codegen.run_structs import BatchArrays, Grid
 from auvdepth.control.reference import composite
 from auvdepth.scripts.simulation.settings import SimSettings, step_inputs
@@ -46,6 +46,16 @@ def test_short_function_is_one_loop_and_long_one_is_parts(vehicle):
     assert one.count("#pragma omp simd") == 3 and "auv_lanes_avx2_p0" not in one
     assert parts.count("#pragma omp simd") == 3 * n_parts
     assert f"auv_lanes_avx2_p{n_parts - 1}(arg, res, s);" in parts
+
+
+def test_a_library_with_a_function_in_parts_is_compiled_at_the_parts_level(vehicle):
+    short = library.step_spec(vehicle, "pid").functions[0]
+    assert short.n_instructions() <= PART_INSTRUCTIONS
+    assert simd.lane_spec(short, "k").cflags == simd.CFLAGS                       # -O3, as before
+    flags = library_flags(simd.CFLAGS, [short.n_instructions(), PART_INSTRUCTIONS + 1])
+    assert "-O3" not in flags and flags[:len(PARTS_OPTIMISATION)] == PARTS_OPTIMISATION
+    assert flags[len(PARTS_OPTIMISATION):] == simd.CFLAGS[1:]
+    assert simd.lane_spec(short, "k", part_size=300).cflags == flags
 
 
 def _lane_batch(lanes, cs, inputs, n_steps, isa):

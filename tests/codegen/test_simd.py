@@ -188,9 +188,10 @@ def test_lanes_are_faster_than_the_scalar_batch_side_by_side(vehicle):
     assert min(walls[False]) / min(walls[True]) > 1.5
 
 
-#: The laws whose batches take the lanes by default (``Law.lanes_by_default``).  nmpc's do not: its lane library
-#: compiled for 28 min of CPU on a clean clone, and its solver amplifies libmvec's ulps to 1.3e-2 relative on
-#: these runs (docs/simd.md); its scalar-by-default switch is tested in tests/control/test_nmpc.py.
+#: The laws whose batches take the lanes by default (``Law.lanes_by_default``): every registered law.  nmpc's
+#: lane step (about 260 k SX instructions) is written in parts (codegen/lane_parts.py) and its lanes call glibc's
+#: scalar transcendentals (``Law.lane_math = "exact"``): its fixed-iteration solver amplified libmvec's ulps to
+#: 1.3e-2 relative on these runs (docs/simd.md), so for it the bound is the scalar batch's bits.
 LANE_CONTROLLERS = tuple(c for c in CONTROLLERS if LAWS.get(c).lanes_by_default)
 
 
@@ -205,6 +206,13 @@ def test_every_controller_and_substeps_within_the_bound(vehicle, controller):
     np.testing.assert_array_equal(b.fail_code, a.fail_code)
     np.testing.assert_array_equal(b.fail_time, a.fail_time)
     assert np.nanmax(np.abs(b.x - a.x) / np.maximum(np.abs(a.x), 1.0)) < STATE_REL_BOUND
+    if LAWS.get(controller).lane_math == "exact":             # glibc's functions in the lanes: the same bits
+        np.testing.assert_array_equal(b.x, a.x)
+        np.testing.assert_array_equal(b.y, a.y)
+
+
+def test_nmpc_is_among_the_lane_controllers():
+    assert "nmpc" in LANE_CONTROLLERS and LAWS.get("nmpc").lane_math == "exact"
 
 
 def test_default_falls_back_to_scalar_with_a_warning_when_lanes_cannot_build(vehicle, monkeypatch):

@@ -12,7 +12,7 @@ import pathlib
 import casadi as ca
 import numpy as np
 import pytest
-from auvdepth.codegen.library import compiled_step, default_lanes
+from auvdepth.codegen.library import compiled_step, default_lanes, lane_math
 from auvdepth.codegen.simd import simd_supported
 from auvdepth.control import nmpc
 from auvdepth.control.estimators import DEFAULT_ESTIMATOR
@@ -123,11 +123,12 @@ def test_the_held_turn_is_a_steady_turn():
     np.testing.assert_allclose(back, np.array(turn).ravel(), rtol=1e-12)
 
 
-def test_nmpc_batches_run_scalar_unless_lanes_are_asked_for(capsys):
-    """nmpc's lane library compiles for minutes: a default batch takes the scalar driver and says so."""
-    assert not default_lanes(NMPC_LAW)
-    assert "scalar driver" in capsys.readouterr().err
-    assert default_lanes("pid") == simd_supported()
+def test_nmpc_batches_take_the_lanes_with_glibcs_transcendentals(capsys):
+    """nmpc's lane step is written in parts (minutes to compile, not half an hour) and calls glibc's scalar
+    functions once per lane, so its lanes are the scalar driver's runs to the bit (tests/codegen/test_simd.py)."""
+    assert default_lanes(NMPC_LAW) == simd_supported() == default_lanes("pid")
+    assert "scalar driver" not in capsys.readouterr().err
+    assert lane_math(NMPC_LAW) == "exact" and lane_math("pid") == "libmvec"
 
 
 @pytest.fixture(scope="module")
