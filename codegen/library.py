@@ -442,9 +442,9 @@ class CompiledStep:
 def default_lanes(controller: str) -> bool:
     """Whether a batch of ``controller`` runs in SIMD lanes when not told (``simd=None``).
 
-    Where the CPU has them, unless the law is registered with ``lanes_by_default=False`` (``nmpc``: its
-    lane library of ~250 k instructions compiles for minutes, docs/simd.md); then one line on stderr says
-    that the scalar driver runs and how to ask for the lanes.
+    Where the CPU has them, unless the law is registered with ``lanes_by_default=False`` (no law is today:
+    nmpc's lane step of ~260 k instructions is written in parts and compiles in minutes, docs/simd.md); then
+    one line on stderr says that the scalar driver runs and how to ask for the lanes.
     """
     if not simd_supported():
         return False

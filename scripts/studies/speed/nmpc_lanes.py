@@ -4,7 +4,7 @@ nmpc's step is the largest the lane emitter writes (about 260 k SX instructions)
 parts (:mod:`auvdepth.codegen.lane_parts`), and its plain lanes call glibc's scalar transcendentals once
 per lane (``Law.lane_math = "exact"``), so they give the scalar library's runs to the bit.
 
-- :func:`lane_compile_cost`: one fresh build of the plain lane library in a temporary build folder, the
+- :func:`lane_compile_cost`: one fresh build of the plain lane library (forced, into the build cache), the
   compiler's CPU seconds and peak memory (``getrusage`` of the child processes);
 - :func:`plain_lanes_against_scalar`: one batch of composite runs with model error in the lanes and in the
   scalar driver, run by run (bit identity, the largest relative state difference, failures) and their
@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import resource
-import tempfile
 import time
 
 import numpy as np
@@ -54,8 +53,7 @@ def lane_compile_cost(vehicle: Vehicle, controller: str = NMPC_LAW) -> dict:
     spec = simd.lane_spec(f, cs._spec.extra_key, math=math)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="auvdepth-lanes-") as root:
-        build(spec, root=root, force=True)
+    build(spec, force=True)                  # into the build cache: the batches after it load this library
     wall = time.perf_counter() - started
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
