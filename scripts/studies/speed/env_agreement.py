@@ -107,7 +107,8 @@ def main(argv=None) -> int:
     p.add_argument("--runs", type=int, default=32)
     p.add_argument("--t-final", type=float, default=300.0)
     p.add_argument("--laws", default=",".join(c for c in CONTROLLERS if c != "nmpc"),
-                   help="comma-separated registered laws (default: all but nmpc, whose lanes are separate)")
+                   help="comma-separated registered laws (default: all but nmpc, whose lane library compiles "
+                        "for minutes and whose scalar runs are slow: --laws nmpc)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--math-cost", action="store_true",
                    help="instead: each lane transcendental mode's cost against the scalar driver's (backstepping-ndo-rate)")
