@@ -10,13 +10,17 @@ per lane (``Law.lane_math = "exact"``), so they give the scalar library's runs t
   scalar driver, run by run (bit identity, the largest relative state difference, failures) and their
   speed side by side on one thread (runs per second, the fastest of a few alternating rounds).
 
-``python -m auvdepth.scripts.studies.speed.nmpc_lanes --runs 8 --t-final 60 --compile`` prints both as JSON
-(docs/simd.md, "nmpc in lanes"); the environment lanes' agreement is ``env_agreement --laws nmpc``.
+- :func:`environment_lanes_against_scalar` (``--environment``): the same for the environment lanes and the
+  scalar environment driver (realistic, complementary estimator).
+
+``python -m auvdepth.scripts.studies.speed.nmpc_lanes --runs 8 --t-final 60 --compile --environment`` prints
+them as JSON (docs/simd.md, "nmpc in lanes"); a Monte Carlo's agreement is ``env_agreement --laws nmpc``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import resource
 import time
@@ -25,6 +29,8 @@ import numpy as np
 
 from ....codegen import simd
 from ....codegen.compilation import build
+from ....codegen.env_lanes import env_lane_library
+from ....codegen.env_library import compiled_env
 from ....codegen.lane_parts import PART_INSTRUCTIONS
 from ....codegen.library import compiled_step, lane_math
 from ....control.laws import NMPC_LAW
@@ -32,9 +38,11 @@ from ....control.reference import composite
 from ....errors import InputError, one_line_errors
 from ....model import load_vehicle
 from ....model.parameters import Vehicle
+from ...simulation.env_inputs import env_step_inputs
+from ...simulation.environment import load_environment
 from ...simulation.settings import SimSettings, step_inputs
 
-__all__ = ["lane_compile_cost", "main", "plain_lanes_against_scalar"]
+__all__ = ["environment_lanes_against_scalar", "lane_compile_cost", "main", "plain_lanes_against_scalar"]
 
 
 def lane_compile_cost(vehicle: Vehicle, controller: str = NMPC_LAW) -> dict:
@@ -95,12 +103,44 @@ def plain_lanes_against_scalar(vehicle: Vehicle, controller: str = NMPC_LAW, run
             "isa": lanes.isa}
 
 
+def environment_lanes_against_scalar(vehicle: Vehicle, controller: str = NMPC_LAW, runs: int = 8,
+                                     t_final: float = 60.0, rounds: int = 2) -> dict:
+    """``runs`` composite runs under ``realistic`` with the complementary estimator (seed 1, runs 0..runs-1)
+    in the environment lanes and on the scalar environment driver, one thread each, side by side.
+
+    Returns
+    -------
+    dict
+        ``env_bit_identical`` (final states, statistics, failure codes and times, steps done),
+        ``env_scalar_cpu_s`` and ``env_lanes_cpu_s`` (this process's CPU, the fastest of ``rounds``
+        alternating rounds), ``env_lanes_over_scalar``, ``env_fail_codes``.
+    """
+    s = SimSettings(controller=controller, t_final=t_final, environment=load_environment("realistic"),
+                    estimator="complementary", seed=1)
+    inputs = [env_step_inputs(vehicle, composite(), dataclasses.replace(s, run_index=i)) for i in range(runs)]
+    env = compiled_env(vehicle, controller, s.substeps, s.estimator_used)
+    lanes = env_lane_library(vehicle, controller, s.substeps, s.estimator_used)    # built before any clock starts
+    cpu, out = {"scalar": [], "lanes": []}, {}
+    for _ in range(rounds):
+        for name, library in (("scalar", None), ("lanes", lanes)):
+            started = time.process_time()
+            out[name] = env.batch(inputs, s.n_steps, series=False, lanes=library, n_threads=1)
+            cpu[name].append(time.process_time() - started)
+    a, b = out["scalar"], out["lanes"]
+    same = all(np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True)
+               for k in ("x_final", "absmax", "rms", "fail_code", "fail_time", "n_done"))
+    return {"env_bit_identical": bool(same), "env_scalar_cpu_s": min(cpu["scalar"]), "env_lanes_cpu_s": min(cpu["lanes"]),
+            "env_lanes_over_scalar": min(cpu["scalar"]) / min(cpu["lanes"]), "env_fail_codes": a.fail_code.tolist()}
+
+
 def main(argv=None) -> int:
     """Print :func:`plain_lanes_against_scalar` (and, with ``--compile``, :func:`lane_compile_cost`) as JSON."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=8, help="runs of the batch (default 8)")
     p.add_argument("--t-final", type=float, default=60.0, help="seconds per run (default 60)")
     p.add_argument("--compile", action="store_true", help="also time one fresh build of the lane library")
+    p.add_argument("--environment", action="store_true",
+                   help="also the environment lanes against the scalar environment driver (realistic)")
     args = p.parse_args(argv)
     return one_line_errors(p.prog, _run, args)
 
@@ -115,6 +155,8 @@ def _run(args) -> int:
     if args.compile:
         res.update(lane_compile_cost(vehicle))
     res.update(plain_lanes_against_scalar(vehicle, runs=args.runs, t_final=args.t_final))
+    if args.environment:
+        res.update(environment_lanes_against_scalar(vehicle, runs=args.runs, t_final=args.t_final))
     print(json.dumps(res, indent=1))
     return 0
 
