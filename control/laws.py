@@ -502,6 +502,6 @@ LAWS.register(Law(NMPC_LAW, "NMPC with reference preview", "nmpc",
                    Gain("hold_turn", 1.0, "-", zero_ok=True), Gain("along_rollout", 1.0, "-", zero_ok=True),
                    Gain("third_pass", 1.0, "-", zero_ok=True)),
                   _nmpc, carries_ndo=True, uses_ndo=True, ndo_from_measurement=True,
-                  lanes_by_default=False,       # its lane library compiles for minutes (docs/simd.md)
+                  lane_math="exact",            # its solver amplifies libmvec's ulps (docs/simd.md)
                   integrators_anti_windup=False,   # its integrator slots hold the current observer's xi
                   style=dict(color="darkgoldenrod", lw=1.4, zorder=5)))

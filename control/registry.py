@@ -130,6 +130,11 @@ class Law:
     #: Batches run in SIMD lanes by default (where the CPU has them).  False: the scalar driver unless
     #: the lanes are asked for (``simd=True``), for a law whose lane library takes minutes to compile.
     lanes_by_default: bool = True
+    #: The transcendentals of its plain SIMD lanes (``auvdepth.codegen.simd.MATH_MODES``).  ``libmvec``: the
+    #: vector functions, a few ulps from glibc's scalar ones, which a contracting closed loop keeps at 1e-13 of
+    #: the scalar driver.  ``exact``: glibc's scalar functions once per lane, the scalar library's runs to the
+    #: bit, for a law that amplifies ulps (nmpc's fixed-iteration solver: 1.3e-2 apart with libmvec).
+    lane_math: str = "libmvec"
     #: The closed loop freezes the law's integrator slots while the command is saturated (anti-windup).
     #: False for a law whose slots hold an observer's state (``nmpc``'s current observer), which has to
     #: follow the measurements whatever the actuator does: frozen, its estimate jumps by K(a) nu's change.
