@@ -67,7 +67,7 @@ _LOG = "build.log"
 _LOCK = ".lock"
 _PUBLISH_ATTEMPTS = 5
 #: Age after which an unlocked ``.tmp-*``, ``.failed-*`` or ``.trash-*`` folder is removed at the next
-#: build, s: far longer than any build takes (the largest compiles in under a minute; see MAX_SUBSTEPS).
+#: build, s: far longer than any build takes (the largest, nmpc's lanes, in minutes: docs/simd.md).
 STALE_SECONDS = 3600
 #: How CasADi ends every generated .c and .h file: a file that does not end so was cut short (a full
 #: disk or a file size limit: CasADi's writer does not report a failed write).
@@ -98,6 +98,10 @@ class BuildSpec:
         Compiler flags; must produce a shared library.
     libs : tuple of str
         Linker arguments placed after the sources.
+    generated_cflags : tuple of str
+        Flags appended to ``cflags`` for the generated ``<name>.c`` alone, compiled then on its own
+        (e.g. :func:`large_function_cflags`' ``-O0`` for a step too large to optimise); empty (the
+        default): one compiler call for every source.
     """
 
     name: str
@@ -106,11 +110,12 @@ class BuildSpec:
     extra_key: str = ""
     cflags: tuple = ("-O3", "-fPIC", "-shared", "-pthread")
     libs: tuple = ("-lm",)
+    generated_cflags: tuple = ()
 
     def __post_init__(self):
         if not self.name.isidentifier():
             raise ValueError(f"BuildSpec.name must be a C identifier, got {self.name!r}")
-        for field in ("functions", "extra_sources", "cflags", "libs"):
+        for field in ("functions", "extra_sources", "cflags", "libs", "generated_cflags"):
             object.__setattr__(self, field, tuple(getattr(self, field)))
         object.__setattr__(
             self, "extra_sources", tuple((str(n), str(t)) for n, t in self.extra_sources)
@@ -265,7 +270,26 @@ def cache_key(spec: BuildSpec) -> str:
         part(text)
     part("\0".join(spec.cflags))
     part("\0".join(spec.libs))
+    if spec.generated_cflags:                    # only when set: every other library keeps its key
+        part("generated_cflags\0" + "\0".join(spec.generated_cflags))
     return h.hexdigest()
+
+
+#: A generated function of more SX instructions than this is compiled at -O0 (:func:`large_function_cflags`).
+#: GCC's time on one straight-line function grows faster than the function: nmpc's step of 259 k
+#: instructions took 2 min at -O3, its step of 559 k (four RK4 steps an interval) 32 min of wall time,
+#: 470 s of CPU and 7.1 GB at -O1, 28 s and 4.1 GB at -O0.  Without fast-math and FMA contraction
+#: (no -march) every optimisation level performs the same IEEE operations, so the results are the same
+#: to the bit (the same nmpc run's table at -O3 and -O0: byte-identical); -O0 costs run time instead
+#: (about 1.5x on a whole nmpc sim).  Every other law's step is under 20 k instructions.
+LARGE_FUNCTION_INSTRUCTIONS = 100_000
+
+
+def large_function_cflags(functions) -> tuple:
+    """``generated_cflags`` for ``functions``: ``("-O0",)`` if one of them has more SX instructions than
+    :data:`LARGE_FUNCTION_INSTRUCTIONS` (MX functions count as small), else ``()``."""
+    sizes = [f.n_instructions() for f in functions if f.is_a("SXFunction")]
+    return ("-O0",) if sizes and max(sizes) > LARGE_FUNCTION_INSTRUCTIONS else ()
 
 
 def generate(spec: BuildSpec, folder) -> list[pathlib.Path]:
@@ -374,19 +398,28 @@ def read_manifest(folder: pathlib.Path) -> tuple[dict, pathlib.Path]:
 def _compile(spec: BuildSpec, folder: pathlib.Path, sources, cc_path: str) -> pathlib.Path:
     """Compile ``sources`` in ``folder`` into ``lib<name>.so``; log to ``build.log``."""
     so = folder / f"lib{spec.name}.so"
-    cmd = [cc_path, *spec.cflags, "-I", ".", "-o", so.name]
-    cmd += [p.name for p in sources if p.suffix == ".c"]
-    cmd += list(spec.libs)
+    c_files = [p.name for p in sources if p.suffix == ".c"]
+    commands = []
+    if spec.generated_cflags:                          # the generated file alone, with its own flags
+        generated, obj = f"{spec.name}.c", f"{spec.name}.o"
+        object_flags = [f for f in spec.cflags if f != "-shared"]
+        commands.append([cc_path, *object_flags, *spec.generated_cflags, "-I", ".", "-c", "-o", obj, generated])
+        c_files = [obj if name == generated else name for name in c_files]
+    commands.append([cc_path, *spec.cflags, "-I", ".", "-o", so.name, *c_files, *spec.libs])
+    log_text = ""
+    for cmd in commands:
+        try:
+            proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=False)
+            output, ok = proc.stdout + proc.stderr, proc.returncode == 0
+            status = f"exit code {proc.returncode}"
+        except OSError as err:
+            output, ok, status = str(err), False, "could not start"
+        log_text += "$ " + " ".join(cmd) + "\n" + output + f"\n[{status}]\n"
+        if not ok:
+            break
+    ok = ok and so.is_file()
     log = folder / _LOG
-    try:
-        proc = subprocess.run(
-            cmd, cwd=folder, capture_output=True, text=True, check=False
-        )
-        output, ok = proc.stdout + proc.stderr, proc.returncode == 0 and so.is_file()
-        status = f"exit code {proc.returncode}"
-    except OSError as err:
-        output, ok, status = str(err), False, "could not start"
-    log.write_text("$ " + " ".join(cmd) + "\n" + output + f"\n[{status}]\n")
+    log.write_text(log_text)
     if not ok:
         failed = folder.with_name(folder.name.replace(".tmp-", ".failed-", 1))
         os.rename(folder, failed)
@@ -407,6 +440,7 @@ def _write_manifest(spec, folder, key, so, sources, cc: tuple[str, str]) -> None
         "casadi_version": casadi.__version__,
         "compiler": {"path": cc_path, "version": cc_version},
         "cflags": list(spec.cflags),
+        "generated_cflags": list(spec.generated_cflags),
         "libs": list(spec.libs),
         "functions": [f.name() for f in spec.functions],
         "sources": [p.name for p in sources],

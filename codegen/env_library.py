@@ -28,7 +28,7 @@ from ..model.dynamics import IX
 from ..model.parameters import Vehicle
 from ..model.waves import MAX_WAVE_COMPONENTS, wave_table_size
 from .batch_output import BatchOutput
-from .compilation import BuildResult, BuildSpec, build
+from .compilation import BuildResult, BuildSpec, build, large_function_cflags
 from .library import CFLAGS, RunOutput, capacity, default_threads, input_arrays
 from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs, BatchArrays, Grid, Job, job
@@ -138,7 +138,8 @@ def env_spec(vehicle: Vehicle, controller: str, substeps: int = 1, estimator: st
                                     (FAILURE_HEADER, package_source(FAILURE_HEADER)),
                                     (SEA_HEADER, package_source(SEA_HEADER)),
                                     ("env_driver.c", "\n".join(pre) + "\n\n" + package_source("env_driver.c"))),
-                     extra_key=extra_key, cflags=ENV_CFLAGS if math == "shared" else GLIBC_ENV_CFLAGS)
+                     extra_key=extra_key, cflags=ENV_CFLAGS if math == "shared" else GLIBC_ENV_CFLAGS,
+                     generated_cflags=large_function_cflags(fns))
 
 
 def _math_sources(math: str) -> tuple:

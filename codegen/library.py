@@ -38,7 +38,7 @@ from ..errors import InputError, positive_int
 from ..model.parameters import Vehicle
 from . import simd as simd_lanes
 from .batch_output import BatchOutput
-from .compilation import BuildResult, BuildSpec, build
+from .compilation import BuildResult, BuildSpec, build, large_function_cflags
 from .loading import bind, check_identity, identity, load
 from .run_structs import BatchArgs, BatchArrays, Grid, Job, job, pointer_array
 from .simd import simd_supported
@@ -116,7 +116,7 @@ def step_spec(vehicle: Vehicle, controller: str, substeps: int = 1) -> BuildSpec
                                     (RUN_HEADER, package_source(RUN_HEADER)),
                                     (FAILURE_HEADER, package_source(FAILURE_HEADER)),
                                     ("driver.c", "\n".join(preamble) + "\n\n" + package_source("driver.c"))),
-                     extra_key=extra_key, cflags=CFLAGS)
+                     extra_key=extra_key, cflags=CFLAGS, generated_cflags=large_function_cflags((f,)))
 
 
 def register_spec(vehicle: Vehicle, controller: str, substeps: int, spec: BuildSpec) -> None:

@@ -42,6 +42,8 @@ class ShippedStep:
     extra_key : str
     cflags : tuple of str
     libs : tuple of str
+    generated_cflags : tuple of str
+        As in :class:`BuildSpec`.
     """
 
     vehicle: Vehicle
@@ -54,6 +56,7 @@ class ShippedStep:
     extra_key: str
     cflags: tuple
     libs: tuple
+    generated_cflags: tuple = ()
 
     @property
     def size_bytes(self) -> int:
@@ -64,7 +67,8 @@ class ShippedStep:
         """The :class:`BuildSpec` this describes (the functions deserialized)."""
         funcs = tuple(casadi.Function.deserialize(f) for f in self.functions)
         return BuildSpec(name=self.name, functions=funcs, extra_sources=self.extra_sources,
-                         extra_key=self.extra_key, cflags=self.cflags, libs=self.libs)
+                         extra_key=self.extra_key, cflags=self.cflags, libs=self.libs,
+                         generated_cflags=self.generated_cflags)
 
 
 def ship_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> ShippedStep:
@@ -83,7 +87,7 @@ def ship_step(vehicle: Vehicle, controller: str, substeps: int = 1) -> ShippedSt
     spec = step_spec(vehicle, controller, substeps)
     return ShippedStep(vehicle=vehicle, controller=controller, substeps=int(substeps), key=cache_key(spec), name=spec.name,
                        functions=tuple(f.serialize() for f in spec.functions), extra_sources=spec.extra_sources, extra_key=spec.extra_key,
-                       cflags=spec.cflags, libs=spec.libs)
+                       cflags=spec.cflags, libs=spec.libs, generated_cflags=spec.generated_cflags)
 
 
 def install_step(shipped: ShippedStep) -> CompiledStep:

@@ -1,13 +1,16 @@
 """Build cache of auvdepth.codegen.compilation: hits, invalidation, corruption, races, errors."""
 
 import ctypes
+import dataclasses
 import importlib.util
+import json
 import os
 import pathlib
 import subprocess
 import sys
 import time
 
+import casadi
 import pytest
 from auvdepth.codegen import compilation as B
 from auvdepth.codegen import loading
@@ -203,3 +206,32 @@ def test_every_compile_prints_a_notice_and_a_cache_hit_none(tmp_path, capsys):
     assert err == f"auvdepth: compiling {spec.name} (not built before with these settings)...\n"
     B.build(spec, root=tmp_path)
     assert capsys.readouterr().err == ""
+
+
+def test_generated_cflags_compile_the_generated_file_alone_with_the_same_results(root):
+    """A step too large to optimise (nmpc's) is compiled at -O0 on its own; the driver keeps -O3."""
+    plain = B.build(toy.toy_spec())
+    spec = dataclasses.replace(toy.toy_spec(), generated_cflags=("-O0",))
+    separate = B.build(spec)
+    assert separate.key != plain.key and separate.folder != plain.folder
+    log = (separate.folder / "build.log").read_text().splitlines()
+    commands = [line for line in log if line.startswith("$ ")]
+    assert len(commands) == 2
+    assert commands[0].endswith("-O0 -I . -c -o toylib.o toylib.c") and "-O3" in commands[0]
+    assert "toylib.o driver.c" in commands[1] and " -O0" not in commands[1]
+    assert "-O0" in json.loads((separate.folder / "manifest.json").read_text())["generated_cflags"]
+    for a in (0.3, -1.7, 12.25):            # the same IEEE operations: the same doubles
+        assert toy_sum(separate, a) == toy_sum(plain, a)
+
+
+def test_large_function_cflags_choose_O0_above_the_threshold_only():
+    x = casadi.SX.sym("x")
+    small = casadi.Function("small", [x], [casadi.sin(x) * x])
+    assert B.large_function_cflags((small,)) == ()
+    y = x
+    for k in range(B.LARGE_FUNCTION_INSTRUCTIONS // 2 + 10):    # two instructions a round
+        y = y * 1.0000001 + float(k)
+    large = casadi.Function("large", [x], [y])
+    assert large.n_instructions() > B.LARGE_FUNCTION_INSTRUCTIONS
+    assert B.large_function_cflags((small, large)) == ("-O0",)
+    assert B.large_function_cflags((casadi.Function("mx", [casadi.MX.sym("m")], [casadi.MX(1)]),)) == ()

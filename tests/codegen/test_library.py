@@ -362,3 +362,10 @@ def test_regen_command_reports_what_it_built_and_why(fresh_root, tmp_path_factor
 
     assert cli.main(["regen", "--controller", "pid", "--substeps", "0"]) == 2
     assert "substeps" in capsys.readouterr().err
+
+
+def test_only_nmpcs_step_is_compiled_at_O0():
+    """nmpc's step (hundreds of thousands of SX instructions) would take GCC tens of minutes at -O3."""
+    vehicle = load_vehicle()
+    assert library.step_spec(vehicle, "nmpc").generated_cflags == ("-O0",)
+    assert library.step_spec(vehicle, "backstepping-ndo-rate").generated_cflags == ()
