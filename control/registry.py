@@ -135,6 +135,10 @@ class Law:
     #: the scalar driver.  ``exact``: glibc's scalar functions once per lane, the scalar library's runs to the
     #: bit, for a law that amplifies ulps (nmpc's fixed-iteration solver: 1.3e-2 apart with libmvec).
     lane_math: str = "libmvec"
+    #: The closed loop freezes the law's integrator slots while the command is saturated (anti-windup).
+    #: False for a law whose slots hold an observer's state (``nmpc``'s current observer), which has to
+    #: follow the measurements whatever the actuator does: frozen, its estimate jumps by K(a) nu's change.
+    integrators_anti_windup: bool = True
     #: Line style in plots (matplotlib keyword arguments); empty for the default cycle.
     style: Mapping = dataclasses.field(default_factory=dict)
     #: Gains by name that replace :attr:`defaults` in a run with a state estimator between the sensors and the
