@@ -133,6 +133,26 @@ def bound_ratio_table(results: dict) -> str:
     return "\n".join(lines)
 
 
+def bound_summary(results: dict, rates=(0.05, 0.02)) -> str:
+    """The README's sentence: each law's RMS on the composite as a ratio to the bound, at two shifter speeds."""
+    study = results["bound_study"]
+    rows = {(r["controller"], r["rate_m_s"]): r for r in study["rows"] if r["scenario"] == "composite"}
+    bounds = {b["rate_m_s"]: b["bound_rms_m"] for b in study["bounds"] if b["scenario"] == "composite"}
+
+    def ratios(law: str) -> str:
+        cells = []
+        for rate in rates:
+            row = rows[(law, rate)]
+            cells.append(f"{rate:g} m/s: stopped" if row["failure"] else f"{row['ratio_to_bound']:.3g}× at {rate:g} m/s")
+        return ", ".join(cells)
+
+    bound_text = " and ".join(f"{1000 * bounds[r]:.3g} mm at {r:g} m/s" for r in rates)
+    return (f"On the composite (nominal plant, raw reference, from rest), the bound is {bound_text}; the "
+            f"rate-aware law ({RATE_LAW}) flies {ratios(RATE_LAW)} the bound, the causal NMPC (nmpc) "
+            f"{ratios('nmpc')} (every law and speed: [the optimal bound](docs/guide/optimal-bound.md); "
+            f"from `auvdepth figures`, docs/figures/results.json).")
+
+
 def _sim(out_dir, *args) -> dict:
     return command_json(["sim", *args, *RATE_SIM, "--no-plot", "--out", str(out_dir)])
 
@@ -306,7 +326,7 @@ def render_blocks(out_dir) -> dict:
     results = json.loads(RESULTS_JSON.read_text())
     return {"check-gains": check_gains_table(), "montecarlo": montecarlo_table(out_dir),
             "claims": claims_table(results), "shifter-study": shifter_table(results),
-            "bound-ratio": bound_ratio_table(results),
+            "bound-ratio": bound_ratio_table(results), "bound-summary": bound_summary(results),
             "rate-requirements": rate_requirements_table(out_dir), "rate-region": rate_region_table(),
             "robustness": robustness_table(json.loads(ROBUSTNESS_JSON.read_text())),
             "states-read": states_read_table(), "sweep-dry-run": sweep_dry_run_block(), **waves_blocks(), **turns_blocks(),

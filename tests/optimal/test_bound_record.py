@@ -15,7 +15,7 @@ from auvdepth.control.reference import composite, constant, resolve
 from auvdepth.control.registry import LAWS
 from auvdepth.model import parse_vehicle
 from auvdepth.scripts.cli.cmd_figures import bound_ratio_line
-from auvdepth.scripts.readme_numbers import bound_ratio_table
+from auvdepth.scripts.readme_numbers import bound_ratio_table, bound_summary
 from auvdepth.scripts.simulation.batch import run_batch
 from auvdepth.scripts.simulation.metrics import compute_metrics
 from auvdepth.scripts.simulation.settings import SimSettings, initial_counterweight
@@ -152,3 +152,18 @@ def test_figures_prints_the_rate_laws_ratio_at_every_speed():
     assert bound_ratio_line(None).endswith("not compared")
     table = bound_ratio_table({"bound_study": study})
     assert "(**14.5×**)" in table and "no record" in table and "| 20 m dive: bound RMS | 0.00024 mm" in table
+
+
+def test_the_readmes_bound_sentence_states_the_rate_law_and_nmpc_against_the_bound():
+    """The README's generated sentence (issue 23: the rate law's ratio "stated in the README", whatever it is)."""
+    rows = [{"scenario": "composite", "controller": law, "rate_m_s": r, "failure": failure, "rms_error_m": 0.0,
+             "ratio_to_bound": ratio}
+            for law, r, failure, ratio in (("backstepping-ndo-rate", 0.05, None, 14.47),
+                                           ("backstepping-ndo-rate", 0.02, None, 11.72),
+                                           ("nmpc", 0.05, None, 2.594), ("nmpc", 0.02, "broached", None))]
+    bounds = [{"scenario": "composite", "rate_m_s": 0.05, "bound_rms_m": 1.523e-3},
+              {"scenario": "composite", "rate_m_s": 0.02, "bound_rms_m": 2.261e-3}]
+    text = bound_summary({"bound_study": {"rows": rows, "bounds": bounds}})
+    assert "1.52 mm at 0.05 m/s and 2.26 mm at 0.02 m/s" in text
+    assert "(backstepping-ndo-rate) flies 14.5× at 0.05 m/s, 11.7× at 0.02 m/s the bound" in text
+    assert "(nmpc) 2.59× at 0.05 m/s, 0.02 m/s: stopped" in text
