@@ -206,3 +206,15 @@ def test_the_stability_pages_frozen_envelope_row_is_the_generated_region_table()
     cells = [c.strip() for c in frozen.split("|")[1:-1]]
     assert cells[4].startswith(f"c_cert = {region['0.05'][0]}, {region['0.05'][4]}, converged"), cells[4]
     assert cells[5].startswith(f"{region['0.02'][0]}, {region['0.02'][4]}, converged"), cells[5]
+
+
+def test_the_nmpc_guides_solve_times_are_the_stored_bench_runs():
+    """docs/guide/nmpc.md states the stored `auvdepth bench --json` run's nmpc solve times (issue 23: < 25 %)."""
+    bench = json.loads((ROOT / "docs" / "data" / "bench.json").read_text())
+    text = " ".join((ROOT / "docs" / "guide" / "nmpc.md").read_text().split())
+    assert f"median {bench['nmpc_solve_median_ms']:.2f} ms" in text
+    assert (f"worst on the CPU clock {bench['nmpc_solve_cpu_worst_ms']:.2f} ms "
+            f"({100 * bench['nmpc_solve_cpu_worst_period_ratio']:.1f} %)") in text
+    assert (f"wall worst {bench['nmpc_solve_worst_ms']:.2f} ms "
+            f"({100 * bench['nmpc_solve_worst_period_ratio']:.1f} % of the period") in text
+    assert bench["nmpc_solve_worst_period_ratio"] < 0.25
