@@ -147,10 +147,10 @@ def bound_summary(results: dict, rates=(0.05, 0.02)) -> str:
         return ", ".join(cells)
 
     bound_text = " and ".join(f"{1000 * bounds[r]:.3g} mm at {r:g} m/s" for r in rates)
-    return (f"On the composite (nominal plant, raw reference, from rest), the bound is {bound_text}; the "
-            f"rate-aware law ({RATE_LAW}) flies {ratios(RATE_LAW)} the bound, the causal NMPC (nmpc) "
-            f"{ratios('nmpc')} (every law and speed: [the optimal bound](docs/guide/optimal-bound.md); "
-            f"from `auvdepth figures`, docs/figures/results.json).")
+    return (f"On the composite (nominal plant, raw reference, from rest) the bound is {bound_text}. Each "
+            f"law's RMS error over t ≥ 60 s as a ratio to it: the rate-aware law ({RATE_LAW}) "
+            f"{ratios(RATE_LAW)}; the causal NMPC (nmpc) {ratios('nmpc')} (every law and speed: [the optimal "
+            f"bound](docs/guide/optimal-bound.md); from `auvdepth figures`, docs/figures/results.json).")
 
 
 def _sim(out_dir, *args) -> dict:

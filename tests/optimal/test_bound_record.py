@@ -165,5 +165,5 @@ def test_the_readmes_bound_sentence_states_the_rate_law_and_nmpc_against_the_bou
               {"scenario": "composite", "rate_m_s": 0.02, "bound_rms_m": 2.261e-3}]
     text = bound_summary({"bound_study": {"rows": rows, "bounds": bounds}})
     assert "1.52 mm at 0.05 m/s and 2.26 mm at 0.02 m/s" in text
-    assert "(backstepping-ndo-rate) flies 14.5× at 0.05 m/s, 11.7× at 0.02 m/s the bound" in text
-    assert "(nmpc) 2.59× at 0.05 m/s, 0.02 m/s: stopped" in text
+    assert "(backstepping-ndo-rate) 14.5× at 0.05 m/s, 11.7× at 0.02 m/s;" in text
+    assert "(nmpc) 2.59× at 0.05 m/s, 0.02 m/s: stopped (" in text
