@@ -100,7 +100,7 @@ class BuildSpec:
         Linker arguments placed after the sources.
     generated_cflags : tuple of str
         Flags appended to ``cflags`` for the generated ``<name>.c`` alone, compiled then on its own
-        (e.g. :func:`large_function_cflags`' ``-O0`` for a step too large to optimise); empty (the
+        (e.g. :func:`auvdepth.codegen.optimisation.large_function_cflags`' ``-O0`` for a step too large to optimise); empty (the
         default): one compiler call for every source.
     """
 
@@ -273,23 +273,6 @@ def cache_key(spec: BuildSpec) -> str:
     if spec.generated_cflags:                    # only when set: every other library keeps its key
         part("generated_cflags\0" + "\0".join(spec.generated_cflags))
     return h.hexdigest()
-
-
-#: A generated function of more SX instructions than this is compiled at -O0 (:func:`large_function_cflags`).
-#: GCC's time on one straight-line function grows faster than the function: nmpc's step of 259 k
-#: instructions took 2 min at -O3, its step of 559 k (four RK4 steps an interval) 32 min of wall time,
-#: 470 s of CPU and 7.1 GB at -O1, 28 s and 4.1 GB at -O0.  Without fast-math and FMA contraction
-#: (no -march) every optimisation level performs the same IEEE operations, so the results are the same
-#: to the bit (the same nmpc run's table at -O3 and -O0: byte-identical); -O0 costs run time instead
-#: (about 1.5x on a whole nmpc sim).  Every other law's step is under 20 k instructions.
-LARGE_FUNCTION_INSTRUCTIONS = 100_000
-
-
-def large_function_cflags(functions) -> tuple:
-    """``generated_cflags`` for ``functions``: ``("-O0",)`` if one of them has more SX instructions than
-    :data:`LARGE_FUNCTION_INSTRUCTIONS` (MX functions count as small), else ``()``."""
-    sizes = [f.n_instructions() for f in functions if f.is_a("SXFunction")]
-    return ("-O0",) if sizes and max(sizes) > LARGE_FUNCTION_INSTRUCTIONS else ()
 
 
 def generate(spec: BuildSpec, folder) -> list[pathlib.Path]:

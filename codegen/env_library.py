@@ -28,9 +28,10 @@ from ..model.dynamics import IX
 from ..model.parameters import Vehicle
 from ..model.waves import MAX_WAVE_COMPONENTS, wave_table_size
 from .batch_output import BatchOutput
-from .compilation import BuildResult, BuildSpec, build, large_function_cflags
+from .compilation import BuildResult, BuildSpec, build
 from .library import CFLAGS, RunOutput, capacity, default_threads, input_arrays
 from .loading import bind, check_identity, identity, load
+from .optimisation import large_function_cflags
 from .run_structs import BatchArgs, BatchArrays, Grid, Job, job
 from .shared_math import MATH_HEADER, REDIRECT_HEADER, redirect_header
 from .sources import FAILURE_HEADER, RUN_HEADER, SEA_HEADER, THREADS_HEADER, package_source

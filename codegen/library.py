@@ -38,8 +38,9 @@ from ..errors import InputError, positive_int
 from ..model.parameters import Vehicle
 from . import simd as simd_lanes
 from .batch_output import BatchOutput
-from .compilation import BuildResult, BuildSpec, build, large_function_cflags
+from .compilation import BuildResult, BuildSpec, build
 from .loading import bind, check_identity, identity, load
+from .optimisation import large_function_cflags
 from .run_structs import BatchArgs, BatchArrays, Grid, Job, job, pointer_array
 from .simd import simd_supported
 from .sources import FAILURE_HEADER, RUN_HEADER, THREADS_HEADER, package_source

@@ -14,6 +14,7 @@ import casadi
 import pytest
 from auvdepth.codegen import compilation as B
 from auvdepth.codegen import loading
+from auvdepth.codegen import optimisation as O
 from auvdepth.errors import BuildError
 from numpy.testing import assert_allclose
 
@@ -227,11 +228,11 @@ def test_generated_cflags_compile_the_generated_file_alone_with_the_same_results
 def test_large_function_cflags_choose_O0_above_the_threshold_only():
     x = casadi.SX.sym("x")
     small = casadi.Function("small", [x], [casadi.sin(x) * x])
-    assert B.large_function_cflags((small,)) == ()
+    assert O.large_function_cflags((small,)) == ()
     y = x
-    for k in range(B.LARGE_FUNCTION_INSTRUCTIONS // 2 + 10):    # two instructions a round
+    for k in range(O.LARGE_FUNCTION_INSTRUCTIONS // 2 + 10):    # two instructions a round
         y = y * 1.0000001 + float(k)
     large = casadi.Function("large", [x], [y])
-    assert large.n_instructions() > B.LARGE_FUNCTION_INSTRUCTIONS
-    assert B.large_function_cflags((small, large)) == ("-O0",)
-    assert B.large_function_cflags((casadi.Function("mx", [casadi.MX.sym("m")], [casadi.MX(1)]),)) == ()
+    assert large.n_instructions() > O.LARGE_FUNCTION_INSTRUCTIONS
+    assert O.large_function_cflags((small, large)) == ("-O0",)
+    assert O.large_function_cflags((casadi.Function("mx", [casadi.MX.sym("m")], [casadi.MX(1)]),)) == ()
